@@ -1,0 +1,1 @@
+"""Stability analysis on top of the model and the FMU: fits, sweeps, plots."""

@@ -1,0 +1,208 @@
+"""Symbolic derivation of the castor's kinematics and dynamics (sympy).
+
+This module is the derivation of record: it builds every expression from
+the geometric definitions of MODEL.md (nothing is transcribed from the
+paper's printed equations, which contain typos) and writes the numeric
+module ``_generated.py``. Run ``python -m castor.physics.derivation`` after
+a change; ``tests/test_generated_current.py`` fails while the generated
+module is stale. sympy is needed only here, never at run time.
+
+Conventions (MODEL.md section 1):
+    q = [x, y, z, delta, psi, theta]: hinge A, steer, camber, wheel spin.
+    R_a = R_y(-rake) R_z(delta) R_x(psi); arm axes x' y' z' = columns of R_a.
+    C = A + R_a (d, 0, -h), G = A + R_a (x_G0, y_G0, z_G0), axle a = R_a e_y.
+    Arm angular velocity in arm axes [psid, deltad sin psi, deltad cos psi].
+    Wheel angular velocity omega_a + thetad a; wheel inertia diag(Iwx, Iwy,
+    Iwz) in C x''y''z'': y'' = a, x'' = heading e_l (horizontal), z'' = x'' x y''.
+    Contact: u = normalize(e_z - (e_z.a) a), P = C - R u, heading
+    e_l = normalize(a x e_z), lateral e_t = e_z x e_l.
+
+Generated functions (all scalars in, flat tuples out, state order q above):
+    dynamics_terms(q, qd, p) -> M (36, row major), h (6), Qg (6), A (3x6), Adot_qd (3)
+        M: mass matrix; h = dT/dq - Mdot qd (Coriolis, gyroscopic);
+        Qg = -dV_gravity/dq; A: rows e_l.v_P, e_t.v_P, e_z.v_P of the wheel's
+        material point at P; Adot_qd = (dA/dt) qd.
+    contact_rows(q, p) -> A (3x6)
+    geometry(q, p) -> P (3), C (3), G (3), e_l (3), e_t (3), axle a (3), steer axis (3), camber axis (3)
+    energy(q, qd, p) -> T, V_gravity
+    newton_euler(q, qd, qdd, p) -> sum m a_G (3), L_A (3), sum m rho (3), rho_P (3)
+        L_A = sum over bodies of rho x m a_G + dH_G/dt, rho = G - A.
+"""
+
+from __future__ import annotations
+
+import pathlib
+from typing import Sequence
+
+import sympy as sp
+from sympy.printing.pycode import PythonCodePrinter
+
+GENERATED = pathlib.Path(__file__).with_name("_generated.py")
+
+PARAM_SYMBOLS = ("m_arm", "m_wheel", "I_arm_x", "I_arm_y", "I_arm_z", "I_wheel_x",
+                 "I_wheel_y", "I_wheel_z", "R_wheel", "rake", "offset", "h_arm",
+                 "x_G0", "y_G0", "z_G0", "g")
+
+
+def _rot(axis: str, angle: sp.Expr) -> sp.Matrix:
+    c, s = sp.cos(angle), sp.sin(angle)
+    if axis == "x":
+        return sp.Matrix([[1, 0, 0], [0, c, -s], [0, s, c]])
+    if axis == "y":
+        return sp.Matrix([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+    return sp.Matrix([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+class Derivation:
+    """All symbolic quantities of the castor, built once."""
+
+    def __init__(self) -> None:
+        self.q = sp.Matrix(sp.symbols("x y z delta psi theta"))
+        self.qd = sp.Matrix(sp.symbols("xd yd zd deltad psid thetad"))
+        self.qdd = sp.Matrix(sp.symbols("xdd ydd zdd deltadd psidd thetadd"))
+        self.p = sp.symbols(" ".join(PARAM_SYMBOLS))
+        (ma, mw, Iax, Iay, Iaz, Iwx, Iwy, Iwz, R, rake, d, h, xg, yg, zg, g) = self.p
+        x, y, z, delta, psi, theta = self.q
+        xd, yd, zd, deltad, psid, thetad = self.qd
+        ez = sp.Matrix([0, 0, 1])
+
+        Ra = _rot("y", -rake) * _rot("z", delta) * _rot("x", psi)
+        A = sp.Matrix([x, y, z])
+        self.C = A + Ra * sp.Matrix([d, 0, -h])
+        self.G = A + Ra * sp.Matrix([xg, yg, zg])
+        self.axle = Ra[:, 1]
+        self.steer_axis = _rot("y", -rake) * ez
+        self.camber_axis = Ra[:, 0]
+        az = self.axle[2]
+        s = sp.sqrt(1 - az**2)                      # |e_z - az a| = |a x e_z|
+        u = (ez - az * self.axle) / s
+        self.P = self.C - R * u
+        self.e_l = self.axle.cross(ez) / s
+        self.e_t = ez.cross(self.e_l)
+
+        # angular velocities (inertial components)
+        omega_arm_body = sp.Matrix([psid, deltad * sp.sin(psi), deltad * sp.cos(psi)])
+        self.omega_arm = Ra * omega_arm_body
+        self.omega_wheel = self.omega_arm + thetad * self.axle
+        # inertia tensors (inertial components)
+        I_arm = Ra * sp.diag(Iax, Iay, Iaz) * Ra.T
+        z2 = self.e_l.cross(self.axle)
+        I_wheel = (Iwx * self.e_l * self.e_l.T + Iwy * self.axle * self.axle.T
+                   + Iwz * z2 * z2.T)
+
+        self.v_G = self.G.jacobian(self.q) * self.qd
+        self.v_C = self.C.jacobian(self.q) * self.qd
+        self.H_arm = I_arm * self.omega_arm          # about G
+        self.H_wheel = I_wheel * self.omega_wheel    # about C
+        self.T = (ma * self.v_G.dot(self.v_G) + mw * self.v_C.dot(self.v_C)
+                  + self.omega_arm.dot(self.H_arm) + self.omega_wheel.dot(self.H_wheel)) / 2
+        self.V = g * (ma * self.G[2] + mw * self.C[2])
+
+        # Lagrange: M qdd = h + Q, h = dT/dq - (dM/dt) qd. M depends on delta, psi only.
+        self.M = sp.hessian(self.T, self.qd)
+        moving = (3, 4)
+        mom = self.M * self.qd
+        h = sp.zeros(6, 1)
+        for k in moving:
+            dM = self.M.diff(self.q[k])
+            h[k] += (self.qd.T * dM * self.qd)[0] / 2
+            h -= dM * self.qd * self.qd[k]
+        self.h = h
+        self.Qg = -sp.Matrix([self.V]).jacobian(self.q).T
+
+        # contact: material point of the wheel at P
+        v_P = self.v_C + self.omega_wheel.cross(self.P - self.C)
+        rows = sp.Matrix([self.e_l.dot(v_P), self.e_t.dot(v_P), ez.dot(v_P)])
+        self.A = rows.jacobian(self.qd)
+        self.Adot_qd = sp.zeros(3, 1)
+        for k in moving:
+            self.Adot_qd += rows.diff(self.q[k]) * self.qd[k]
+        self.z_P = self.P[2]
+        del mom
+
+        # Newton-Euler pieces: accelerations are d/dt = d/dq qd + d/dqd qdd
+        def ddt(vec: sp.Matrix) -> sp.Matrix:
+            return vec.jacobian(self.q) * self.qd + vec.jacobian(self.qd) * self.qdd
+
+        a_G, a_C = ddt(self.v_G), ddt(self.v_C)
+        rho_G, rho_C = self.G - A, self.C - A
+        self.sum_ma = ma * a_G + mw * a_C
+        self.L_A = (rho_G.cross(ma * a_G) + rho_C.cross(mw * a_C)
+                    + ddt(self.H_arm) + ddt(self.H_wheel))
+        self.sum_m_rho = ma * rho_G + mw * rho_C
+        self.rho_P = self.P - A
+
+
+def _flatten(m: sp.Matrix) -> list[sp.Expr]:
+    return list(m)
+
+
+class _Printer(PythonCodePrinter):
+    def _print_Pow(self, expr: sp.Pow, rational: bool = False) -> str:  # x**2 -> x*x
+        if expr.exp == 2:
+            return f"({self._print(expr.base)})*({self._print(expr.base)})"
+        if expr.exp == -1:
+            return f"1.0/({self._print(expr.base)})"
+        return super()._print_Pow(expr, rational)
+
+
+def _function(name: str, args: Sequence[str], doc: str, exprs: list[sp.Expr]) -> str:
+    printer = _Printer({"fully_qualified_modules": False, "standard": "python3"})
+    replacements, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("t"), optimizations="basic")
+    lines = [f"def {name}({', '.join(args)}):", f'    """{doc}"""']
+    for sym, expr in replacements:
+        lines.append(f"    {sym} = {printer.doprint(expr)}")
+    body = ", ".join(printer.doprint(e) for e in reduced)
+    lines.append(f"    return ({body},)")
+    return "\n".join(lines) + "\n"
+
+
+def generate() -> str:
+    """Source text of ``_generated.py``."""
+    d = Derivation()
+    q = ", ".join(str(s) for s in d.q)
+    qd = ", ".join(str(s) for s in d.qd)
+    qdd = ", ".join(str(s) for s in d.qdd)
+    params = ", ".join(PARAM_SYMBOLS)
+    unpack_p = f"    {params}, = p\n"
+    chunks = []
+
+    def emit(name: str, args: list[str], doc: str, exprs: list[sp.Expr]) -> None:
+        text = _function(name, ["q", *args, "p"], doc, exprs)
+        head, rest = text.split("\n", 2)[0:2], text.split("\n", 2)[2]
+        unpack = f"    {q}, = q\n"
+        if "qd" in args:
+            unpack += f"    {qd}, = qd\n"
+        if "qdd" in args:
+            unpack += f"    {qdd}, = qdd\n"
+        chunks.append("\n".join(head) + "\n" + unpack + unpack_p + rest)
+
+    emit("dynamics_terms", ["qd"], "M (36), h (6), Qg (6), A (18), Adot_qd (3).",
+         _flatten(d.M) + _flatten(d.h) + _flatten(d.Qg) + _flatten(d.A) + _flatten(d.Adot_qd))
+    emit("contact_rows", [], "A (18): contact rows e_l.v_P, e_t.v_P, e_z.v_P, row major.",
+         _flatten(d.A))
+    emit("contact_height", [], "z_P (1): height of the contact point above the ground [m].",
+         [d.z_P])
+    emit("geometry", [], "P, C, G, e_l, e_t, axle, steer axis, camber axis (3 each).",
+         _flatten(d.P) + _flatten(d.C) + _flatten(d.G) + _flatten(d.e_l) + _flatten(d.e_t)
+         + _flatten(d.axle) + _flatten(d.steer_axis) + _flatten(d.camber_axis))
+    emit("energy", ["qd"], "T, V_gravity [J].", [d.T, d.V])
+    emit("newton_euler", ["qd", "qdd"], "sum m a_G (3), L_A (3), sum m rho (3), rho_P (3).",
+         _flatten(d.sum_ma) + _flatten(d.L_A) + _flatten(d.sum_m_rho) + _flatten(d.rho_P))
+
+    header = ('"""Generated by castor.physics.derivation: do not edit.\n\n'
+              "State order q = [x, y, z, delta, psi, theta]; parameter order p =\n"
+              f"[{params}].\n"
+              '"""\n# fmt: off\n# ruff: noqa\n'
+              "from math import sin, cos, sqrt, tan\n\n"
+              f"PARAM_ORDER = {PARAM_SYMBOLS!r}\n\n\n")
+    return header + "\n\n".join(chunks)
+
+
+def main() -> None:
+    GENERATED.write_text(generate())
+    print(f"wrote {GENERATED}")
+
+
+if __name__ == "__main__":
+    main()

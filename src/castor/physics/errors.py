@@ -1,0 +1,43 @@
+"""Exception hierarchy of the castor model.
+
+Every error subclasses a built-in so that callers can catch either the
+specific castor error or the usual ``ValueError`` / ``RuntimeError``.
+"""
+
+from __future__ import annotations
+
+__all__ = ["CastorError", "ParameterError", "InputError", "IntegrationError"]
+
+
+class CastorError(Exception):
+    """Base class of every error raised by the castor model."""
+
+
+class ParameterError(CastorError, ValueError):
+    """A model parameter is outside its allowed range.
+
+    Attributes:
+        name: the parameter's name (an FMU variable name).
+        value: the refused value.
+        allowed: a human-readable description of the allowed range.
+    """
+
+    def __init__(self, name: str, value: object, allowed: str) -> None:
+        self.name = name
+        self.value = value
+        self.allowed = allowed
+        super().__init__(f"parameter '{name}' = {value!r} is invalid: allowed {allowed}")
+
+
+class InputError(CastorError, ValueError):
+    """An input (v, y_support, vy_support, F_load, M_steer) is not a finite number."""
+
+    def __init__(self, name: str, value: object, t: float) -> None:
+        self.name = name
+        self.value = value
+        self.t = t
+        super().__init__(f"input '{name}' = {value!r} at t = {t:.6g} s is invalid: allowed a finite number")
+
+
+class IntegrationError(CastorError, RuntimeError):
+    """The integrator failed (step size underflow, singular constraints, lift-off...)."""

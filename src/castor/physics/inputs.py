@@ -1,0 +1,115 @@
+"""External inputs of the castor: forward speed, support motion, load, steer moment.
+
+An input schedule is evaluated at a time t and gives an :class:`InputValues`
+with the rates that the constraint equations need (dv/dt, the support's
+lateral velocity and acceleration).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Union
+
+from .errors import InputError
+
+__all__ = ["InputValues", "InputSchedule", "PiecewiseInputs", "Signal"]
+
+Signal = Union[float, Callable[[float], float]]
+DERIVATIVE_STEP = 1e-6  # s; central difference for rates of user-given functions of time
+
+
+@dataclass(frozen=True)
+class InputValues:
+    """Input values at one instant (SI units)."""
+
+    v: float            # forward speed of A [m/s]
+    v_dot: float        # its rate [m/s2]
+    y_s: float          # lateral support position [m]
+    vy_s: float         # lateral support velocity [m/s]
+    ay_s: float         # lateral support acceleration [m/s2]
+    F_load: float       # vertical load on A, downwards [N]
+    M_steer: float      # external moment about the steer axis [N m]
+
+    def check(self, t: float) -> None:
+        """Raise InputError if any value is NaN or infinite."""
+        for name in ("v", "v_dot", "y_s", "vy_s", "ay_s", "F_load", "M_steer"):
+            value = getattr(self, name)
+            if not math.isfinite(value):
+                public = {"y_s": "y_support", "vy_s": "vy_support"}.get(name, name)
+                raise InputError(public, value, t)
+
+
+def _derivative(f: Callable[[float], float], t: float) -> float:
+    h = DERIVATIVE_STEP
+    return (f(t + h) - f(t - h)) / (2 * h)
+
+
+class InputSchedule:
+    """Inputs as constants or functions of time t [s].
+
+    ``y_support`` with ``vy_support=None`` is differentiated numerically;
+    constant ``y_support`` and ``vy_support`` mean the ramp
+    y_s(t) = y_support + vy_support t.
+    """
+
+    def __init__(self, v: Signal = 40.0, y_support: Signal = 0.0, vy_support: Signal | None = None,
+                 F_load: Signal = 0.0, M_steer: Signal = 0.0) -> None:
+        self._v = v
+        self._y = y_support
+        self._vy = vy_support
+        self._F = F_load
+        self._M = M_steer
+
+    def at(self, t: float) -> InputValues:
+        """The input values at time t [s]."""
+        v, y, vy = self._v, self._y, self._vy
+        if callable(v):
+            v_now, v_dot = float(v(t)), _derivative(v, t)
+        else:
+            v_now, v_dot = float(v), 0.0
+        if callable(y):
+            y_now = float(y(t))
+            if vy is None:
+                vy_now, ay = _derivative(y, t), (y(t + 1e-4) - 2 * y(t) + y(t - 1e-4)) / 1e-8
+            elif callable(vy):
+                vy_now, ay = float(vy(t)), _derivative(vy, t)
+            else:
+                vy_now, ay = float(vy), 0.0
+        else:
+            rate = 0.0 if vy is None else vy
+            if callable(rate):
+                raise TypeError("vy_support may be a function of time only when y_support is one")
+            vy_now, ay = float(rate), 0.0
+            y_now = float(y) + vy_now * t
+        F = float(self._F(t)) if callable(self._F) else float(self._F)
+        M = float(self._M(t)) if callable(self._M) else float(self._M)
+        return InputValues(v_now, v_dot, y_now, vy_now, ay, F, M)
+
+
+@dataclass(frozen=True)
+class PiecewiseInputs:
+    """Inputs held over a communication step starting at t0 [s] (the FMU's semantics).
+
+    v, F_load and M_steer are constant; y_support is linear in time with
+    rate vy_support: y_s(t) = y_support + vy_support (t - t0).
+    """
+
+    t0: float
+    v: float
+    y_support: float
+    vy_support: float
+    F_load: float
+    M_steer: float
+
+    def at(self, t: float) -> InputValues:
+        return InputValues(self.v, 0.0, self.y_support + self.vy_support * (t - self.t0),
+                           self.vy_support, 0.0, self.F_load, self.M_steer)
+
+    def continues(self, other: "PiecewiseInputs", rel_tol: float = 1e-12) -> bool:
+        """True when ``other`` is the same input signal continued (no restart needed)."""
+        if (self.v, self.vy_support, self.F_load, self.M_steer) != (
+                other.v, other.vy_support, other.F_load, other.M_steer):
+            return False
+        expected = self.y_support + self.vy_support * (other.t0 - self.t0)
+        return abs(expected - other.y_support) <= rel_tol * max(1.0, abs(expected))

@@ -1,0 +1,115 @@
+"""Linearized stability about straight rolling at constant speed.
+
+The constrained dynamics is linearized on the constraint manifold in the
+independent coordinates of :mod:`manifold`, dropping the ignorable
+coordinates x and theta (the equations do not depend on them):
+
+    rigid support:   r = [delta, psi, deltad]          (3 states)
+    elastic support: r = [y, delta, psi, deltad, psid] (5 states)
+
+z and the dependent velocities follow from the constraints, so no
+spurious zero eigenvalue of a constraint invariant appears. The Jacobian is
+taken by central differences (step ``JACOBIAN_STEP``; truncation error of
+order step^2, about 1e-12 relative).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .dynamics import CastorDynamics
+from .inputs import InputValues
+from .manifold import Manifold
+from .parameters import Parameters
+
+__all__ = ["Mode", "state_matrix", "eigenvalues", "modes", "dominant_mode"]
+
+JACOBIAN_STEP = 1e-6        # state perturbation for the central differences
+OSCILLATORY_MIN_FREQ = 1e-6  # rad/s; below this a root counts as real
+
+
+@dataclass(frozen=True)
+class Mode:
+    """One linear mode: eigenvalue s = -zeta omega_n + i omega_s."""
+
+    eigenvalue: complex
+    omega_s: float   # damped natural frequency [rad/s] (0 for a real root)
+    omega_n: float   # undamped natural frequency |s| [rad/s]
+    zeta: float      # damping ratio -Re(s)/|s| [-] (negative: unstable)
+
+    @classmethod
+    def from_eigenvalue(cls, s: complex) -> "Mode":
+        wn = abs(s)
+        return cls(complex(s), abs(s.imag), wn, -s.real / wn if wn > 0 else 0.0)
+
+    @property
+    def oscillatory(self) -> bool:
+        return self.omega_s > OSCILLATORY_MIN_FREQ
+
+    @property
+    def stable(self) -> bool:
+        return self.eigenvalue.real < 0.0
+
+
+def state_matrix(params: Parameters, v: float) -> np.ndarray:
+    """Jacobian of the reduced dynamics about straight rolling at speed v [m/s]."""
+    if not math.isfinite(v):
+        raise ValueError(f"v = {v!r} is invalid: allowed a finite speed [m/s]")
+    params = params.replace(delta_0=0.0, psi_0=0.0, delta_dot_0=0.0, y_0=0.0)
+    dyn = CastorDynamics(params)
+    man = Manifold(dyn)
+    u = InputValues(v, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    keep_pos = [i for i, k in enumerate(man.pos_idx) if k not in (0, 5)]   # drop x, theta
+    n_keep = len(keep_pos)
+    n = n_keep + len(man.vel_idx)
+    q0, qd0 = man.consistent_initial_state(0.0, 0.0, 0.0, 0.0, u)
+    s0 = man.reduce(q0, qd0)
+    keep_state = keep_pos + list(range(man.n_pos, man.n_state))
+
+    def f(r: np.ndarray) -> np.ndarray:
+        s = s0.copy()
+        s[keep_state] = r
+        q, qd = man.full_state(s, u)
+        qdd = dyn.accelerations(q, qd, u).qdd
+        return np.concatenate((qd[man.pos_idx][keep_pos], qdd[man.vel_idx]))
+
+    r0 = s0[keep_state]
+    J = np.empty((n, n))
+    for j in range(n):
+        e = np.zeros(n)
+        e[j] = JACOBIAN_STEP
+        J[:, j] = (f(r0 + e) - f(r0 - e)) / (2 * JACOBIAN_STEP)
+    return J
+
+
+def eigenvalues(params: Parameters, v: float) -> np.ndarray:
+    """Complex eigenvalues [1/s] of the physical modes about straight rolling at v [m/s].
+
+    Sorted by decreasing real part (the least stable first).
+    """
+    ev = np.linalg.eigvals(state_matrix(params, v))
+    return ev[np.argsort(-ev.real)]
+
+
+def modes(params: Parameters, v: float) -> list[Mode]:
+    """The physical modes, one per real root or complex pair (positive imaginary part)."""
+    result = []
+    for s in eigenvalues(params, v):
+        if s.imag < -OSCILLATORY_MIN_FREQ:
+            continue
+        result.append(Mode.from_eigenvalue(s if abs(s.imag) > OSCILLATORY_MIN_FREQ else s.real))
+    return result
+
+
+def dominant_mode(params: Parameters, v: float) -> Mode:
+    """The least damped oscillatory mode (the shimmy mode).
+
+    Raises ValueError if the linearization has no oscillatory mode at v.
+    """
+    osc = [m for m in modes(params, v) if m.oscillatory]
+    if not osc:
+        raise ValueError(f"no oscillatory mode at v = {v} m/s")
+    return min(osc, key=lambda m: m.zeta)

@@ -1,0 +1,112 @@
+"""The constraint manifold: consistent states, impulses, independent coordinates.
+
+The integrator works in independent coordinates (coordinate partitioning):
+
+    rigid support:   positions s = [x, delta, psi, theta],    velocity [deltad]
+    elastic support: positions s = [x, y, delta, psi, theta], velocities [deltad, psid]
+
+The remaining coordinates are projected onto the constraint manifold at
+every evaluation: y = y_s(t) (rigid), z from z_P = 0 (z_P is z plus a
+function of delta and psi, so this is exact in one step), and the dependent
+velocities from A(q) qd = c(t). The constraints therefore hold to rounding
+at every output time; their residuals are reported, not assumed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .dynamics import IDELTA, IPSI, IY, IZ, N_Q, CastorDynamics
+from .errors import IntegrationError
+from .inputs import InputValues
+
+__all__ = ["Manifold"]
+
+
+class Manifold:
+    """Maps between the integrator state and full (q, qd) on the constraint manifold."""
+
+    def __init__(self, dynamics: CastorDynamics) -> None:
+        self.dyn = dynamics
+        rigid = dynamics.rigid
+        self.pos_idx = np.array([0, 3, 4, 5] if rigid else [0, 1, 3, 4, 5])
+        self.vel_idx = np.array([IDELTA] if rigid else [IDELTA, IPSI])
+        self.dep_idx = np.array([i for i in range(N_Q) if i not in self.vel_idx])
+        self.n_pos = len(self.pos_idx)
+        self.n_state = self.n_pos + len(self.vel_idx)
+
+    # ------------------------------------------------------------ positions
+    def positions(self, s_pos: np.ndarray, u: InputValues) -> np.ndarray:
+        """Full q from the independent positions: y from the support, z from z_P = 0."""
+        q = np.zeros(N_Q)
+        q[self.pos_idx] = s_pos
+        if self.dyn.rigid:
+            q[IY] = u.y_s
+        q[IZ] -= self.dyn.contact_height(q)
+        return q
+
+    # ------------------------------------------------------------ velocities
+    def velocities(self, q: np.ndarray, s_vel: np.ndarray, u: InputValues) -> np.ndarray:
+        """Full qd from the independent velocities: A(q) qd = c(t)."""
+        A = self.dyn.velocity_rows(q)
+        c = self.dyn.velocity_rhs(u)
+        qd = np.zeros(N_Q)
+        qd[self.vel_idx] = s_vel
+        rhs = c - A[:, self.vel_idx] @ s_vel
+        try:
+            qd[self.dep_idx] = np.linalg.solve(A[:, self.dep_idx], rhs)
+        except np.linalg.LinAlgError as exc:
+            raise IntegrationError(f"velocity constraints singular at q = {q}") from exc
+        return qd
+
+    def full_state(self, s: np.ndarray, u: InputValues) -> tuple[np.ndarray, np.ndarray]:
+        """(q, qd) on the manifold from the integrator state s."""
+        q = self.positions(s[:self.n_pos], u)
+        return q, self.velocities(q, s[self.n_pos:], u)
+
+    def reduce(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """Integrator state s from full (q, qd)."""
+        return np.concatenate([q[self.pos_idx], qd[self.vel_idx]])
+
+    # ------------------------------------------------------------ projection
+    def impulse(self, q: np.ndarray, qd: np.ndarray, u: InputValues,
+                held: np.ndarray | None = None) -> np.ndarray:
+        """Mass-weighted least change of qd that satisfies the velocity constraints.
+
+        min (qd' - qd)^T M (qd' - qd) subject to A qd' = c (and qd'_i = qd_i
+        for the indices in ``held``): the velocity jump that an impulsive
+        constraint force produces. Returns qd'.
+        """
+        M = self.dyn.system(q, qd, u)[0]
+        A = self.dyn.velocity_rows(q)
+        c = self.dyn.velocity_rhs(u)
+        if held is not None and len(held):
+            rows = np.zeros((len(held), N_Q))
+            rows[np.arange(len(held)), held] = 1.0
+            A = np.vstack([A, rows])
+            c = np.concatenate([c, qd[held]])
+        MiAt = np.linalg.solve(M, A.T)
+        return qd + MiAt @ np.linalg.solve(A @ MiAt, c - A @ qd)
+
+    def consistent_initial_state(self, delta_0: float, psi_0: float, delta_dot_0: float,
+                                 y_0: float, u: InputValues) -> tuple[np.ndarray, np.ndarray]:
+        """Consistent (q, qd) at t = 0 (MODEL.md section 4).
+
+        z from z_P = 0; deltad = delta_dot_0 is held and the other velocities
+        are the mass-weighted least change of straight rolling
+        (xd = v, yd = vy_s, thetad = v / R) onto the velocity constraints.
+        With a rigid support this is unique: psid follows from deltad.
+        """
+        q = np.zeros(N_Q)
+        q[IY] = u.y_s if self.dyn.rigid else y_0
+        q[IDELTA], q[IPSI] = delta_0, psi_0
+        q[IZ] = -self.dyn.contact_height(q)
+        guess = np.zeros(N_Q)
+        guess[0], guess[IY], guess[5] = u.v, u.vy_s, u.v / self.dyn.params.R_wheel
+        guess[IDELTA] = delta_dot_0
+        return q, self.impulse(q, guess, u, held=np.array([IDELTA]))
+
+    def residuals(self, q: np.ndarray, qd: np.ndarray) -> tuple[float, float]:
+        """|z_P| [m] and the norm of the contact point's material velocity [m/s]."""
+        A = self.dyn.velocity_rows(q)
+        return abs(self.dyn.contact_height(q)), float(np.linalg.norm(A[:3] @ qd))

@@ -1,0 +1,208 @@
+"""Castor parameters: a frozen, validated dataclass and the paper's presets.
+
+Field names are the parameter names of the FMU (``FMU_INTERFACE.md``), so a
+user moves between the Python API and Castor.fmu without a translation
+table. Defaults are the paper's Table 1 with sigma = 30 N m s/rad and
+rake = 0 (the Fig. 4 example of de Falco, Di Massa & Pagano 2010).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, fields
+from typing import Any
+
+from .errors import ParameterError
+
+__all__ = ["Parameters", "offset_from_trail", "trail_from_offset", "PARAMETER_UNITS",
+           "PARAMETER_DESCRIPTIONS"]
+
+MAX_INITIAL_ANGLE = 1.2  # rad; beyond ~70 deg the no-slip partition of the velocities degenerates
+MAX_RTOL = 1e-3          # looser integrator tolerances give meaningless stability figures
+
+
+def offset_from_trail(R_wheel: float, rake: float, trail: float) -> float:
+    """Wheel offset d [m] from the trail t [m] (paper eq. 1: t = R tan e - d / cos e)."""
+    return (R_wheel * math.tan(rake) - trail) * math.cos(rake)
+
+
+def trail_from_offset(R_wheel: float, rake: float, offset: float) -> float:
+    """Trail t [m] from the wheel offset d [m] (paper eq. 1)."""
+    return R_wheel * math.tan(rake) - offset / math.cos(rake)
+
+
+@dataclass(frozen=True)
+class Parameters:
+    """Physical and numerical parameters of the 3D castor (SI units).
+
+    Construction validates every field and raises :class:`ParameterError`
+    (a ``ValueError``) naming the parameter, its value and the allowed range.
+    """
+
+    m_arm: float = 18.0          # trailing-arm mass [kg]
+    m_wheel: float = 8.7         # wheel mass [kg]
+    I_arm_x: float = 1.13        # arm inertia about its centre of mass, x' [kg m2]
+    I_arm_y: float = 1.13        # arm inertia, y' (not given by the paper: = I_arm_x) [kg m2]
+    I_arm_z: float = 0.26        # arm inertia, z' (steer axis) [kg m2]
+    I_wheel_x: float = 0.19      # wheel inertia, diametral, x'' [kg m2]
+    I_wheel_y: float = 0.31      # wheel inertia, polar (spin axis) [kg m2]
+    I_wheel_z: float = 0.19      # wheel inertia, diametral, z'' [kg m2]
+    R_wheel: float = 0.278       # wheel radius R [m]
+    rake: float = 0.0            # rake angle e of the steer axis, top backwards > 0 [rad]
+    trail: float = 0.0874        # trail t [m]; the offset d follows from eq. 1
+    h_arm: float = 0.67          # arm height h along the steer axis [m]
+    x_G0: float = 0.03           # arm centre of mass in arm axes, x' [m]
+    y_G0: float = 0.0            # arm centre of mass in arm axes, y' [m]
+    z_G0: float = -0.52          # arm centre of mass in arm axes, z' [m]
+    K_camber: float = 45000.0    # camber (flexural) stiffness Kc [N m/rad]
+    rigid_lateral: bool = True   # rigid lateral support (Ky = infinity) when true
+    K_lateral: float = 1.0e5     # lateral support stiffness Ky, used when not rigid [N/m]
+    sigma: float = 30.0          # steer (anti-shimmy) damping [N m s/rad]
+    g: float = 9.81              # gravity [m/s2]
+    delta_0: float = 0.0         # initial steer angle [rad]
+    delta_dot_0: float = 1.4     # initial steer rate [rad/s] (about 0.01 rad steer amplitude at 40 m/s)
+    psi_0: float = 0.0           # initial camber angle [rad]
+    y_0: float = 0.0             # initial lateral position of A (elastic support) [m]
+    rtol: float = 1e-9           # integrator relative tolerance [-]
+    atol: float = 1e-12          # integrator absolute tolerance [-]
+
+    def __post_init__(self) -> None:
+        _validate(self)
+
+    # ------------------------------------------------------------------ derived
+    @property
+    def offset(self) -> float:
+        """Wheel offset d [m], positive ahead of the steer axis (paper eq. 1)."""
+        return offset_from_trail(self.R_wheel, self.rake, self.trail)
+
+    @property
+    def mass(self) -> float:
+        """Total castor mass m_arm + m_wheel [kg]."""
+        return self.m_arm + self.m_wheel
+
+    @property
+    def hinge_height(self) -> float:
+        """Height [m] of the hinge A above the ground in straight rolling."""
+        return self.h_arm * math.cos(self.rake) - self.offset * math.sin(self.rake) + self.R_wheel
+
+    # ------------------------------------------------------------------ changes
+    def replace(self, **changes: Any) -> "Parameters":
+        """A copy with some fields changed; an unknown name is an error."""
+        unknown = sorted(set(changes) - set(self.names()))
+        if unknown:
+            raise ParameterError(unknown[0], changes[unknown[0]],
+                                 f"one of the parameter names {', '.join(self.names())}")
+        return dataclasses.replace(self, **changes)
+
+    @classmethod
+    def names(cls) -> tuple[str, ...]:
+        """The parameter names, in declaration order."""
+        return tuple(f.name for f in fields(cls))
+
+    def as_dict(self) -> dict[str, float | bool]:
+        """The fields as a plain dictionary."""
+        return dataclasses.asdict(self)
+
+    # ------------------------------------------------------------------ presets
+    @classmethod
+    def table1(cls, **changes: Any) -> "Parameters":
+        """Paper Table 1 (rigid lateral support), sigma = 30 N m s/rad, rake = 0."""
+        return cls().replace(**changes)
+
+    @classmethod
+    def tilted_axis(cls, **changes: Any) -> "Parameters":
+        """The paper's tilted steer axis: rake = 0.47 rad with trail 0.0874 m (Fig. 11)."""
+        return cls(rake=0.47, trail=0.0874).replace(**changes)
+
+    @classmethod
+    def with_offset(cls, rake: float, offset: float, **changes: Any) -> "Parameters":
+        """Table 1 with a given rake [rad] and wheel offset d [m] (trail from eq. 1)."""
+        base = cls().replace(**changes)
+        return base.replace(rake=rake, trail=trail_from_offset(base.R_wheel, rake, offset))
+
+
+PARAMETER_UNITS: dict[str, str] = {
+    "m_arm": "kg", "m_wheel": "kg",
+    "I_arm_x": "kg.m2", "I_arm_y": "kg.m2", "I_arm_z": "kg.m2",
+    "I_wheel_x": "kg.m2", "I_wheel_y": "kg.m2", "I_wheel_z": "kg.m2",
+    "R_wheel": "m", "rake": "rad", "trail": "m", "h_arm": "m",
+    "x_G0": "m", "y_G0": "m", "z_G0": "m",
+    "K_camber": "N.m/rad", "rigid_lateral": "-", "K_lateral": "N/m",
+    "sigma": "N.m.s/rad", "g": "m/s2",
+    "delta_0": "rad", "delta_dot_0": "rad/s", "psi_0": "rad", "y_0": "m",
+    "rtol": "1", "atol": "1",
+}
+
+PARAMETER_DESCRIPTIONS: dict[str, str] = {
+    "m_arm": "trailing-arm mass",
+    "m_wheel": "wheel mass",
+    "I_arm_x": "arm inertia about its centre of mass, arm axis x'",
+    "I_arm_y": "arm inertia about its centre of mass, arm axis y'",
+    "I_arm_z": "arm inertia about its centre of mass, arm axis z' (steer axis)",
+    "I_wheel_x": "wheel diametral inertia, x''",
+    "I_wheel_y": "wheel polar inertia (spin axis)",
+    "I_wheel_z": "wheel diametral inertia, z''",
+    "R_wheel": "wheel radius",
+    "rake": "rake angle of the steer axis, top tilted backwards when positive",
+    "trail": "trail t; the offset d follows from t = R tan(rake) - d/cos(rake)",
+    "h_arm": "arm height along the steer axis",
+    "x_G0": "arm centre of mass, arm axis x'",
+    "y_G0": "arm centre of mass, arm axis y'",
+    "z_G0": "arm centre of mass, arm axis z'",
+    "K_camber": "camber (flexural) stiffness",
+    "rigid_lateral": "rigid lateral support (Ky infinite); false: spring K_lateral",
+    "K_lateral": "lateral support stiffness, used when rigid_lateral is false",
+    "sigma": "steer (anti-shimmy) damping",
+    "g": "gravity",
+    "delta_0": "initial steer angle",
+    "delta_dot_0": "initial steer rate",
+    "psi_0": "initial camber angle",
+    "y_0": "initial lateral position of A (elastic support)",
+    "rtol": "integrator relative tolerance",
+    "atol": "integrator absolute tolerance",
+}
+
+
+def _validate(p: Parameters) -> None:
+    """Raise ParameterError for the first field outside its allowed range."""
+    for f in fields(p):
+        value = getattr(p, f.name)
+        if f.name == "rigid_lateral":
+            if not isinstance(value, (bool, int)) or isinstance(value, float):
+                raise ParameterError(f.name, value, "true or false")
+            continue
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ParameterError(f.name, value, "a real number")
+        if not math.isfinite(value):
+            raise ParameterError(f.name, value, "a finite number")
+
+    for name in ("m_arm", "m_wheel", "R_wheel", "I_arm_x", "I_arm_y", "I_arm_z",
+                 "I_wheel_x", "I_wheel_y", "I_wheel_z"):
+        if getattr(p, name) <= 0.0:
+            raise ParameterError(name, getattr(p, name), "> 0")
+    for name in ("K_camber", "K_lateral", "sigma", "g", "h_arm"):
+        if getattr(p, name) < 0.0:
+            raise ParameterError(name, getattr(p, name), ">= 0")
+
+    for body, (ix, iy, iz) in (("I_arm", (p.I_arm_x, p.I_arm_y, p.I_arm_z)),
+                               ("I_wheel", (p.I_wheel_x, p.I_wheel_y, p.I_wheel_z))):
+        for name, value, other in ((f"{body}_x", ix, iy + iz), (f"{body}_y", iy, ix + iz),
+                                   (f"{body}_z", iz, ix + iy)):
+            if value > other * (1.0 + 1e-12):
+                raise ParameterError(name, value, f"<= {other:g} (sum of the other two "
+                                     "principal inertias: triangle inequality)")
+
+    if not abs(p.rake) < math.pi / 2 - 1e-6:
+        raise ParameterError("rake", p.rake, "-pi/2 < rake < pi/2")
+    if p.hinge_height <= 0.0:
+        raise ParameterError("h_arm", p.h_arm, "a geometry with the hinge above the ground: "
+                             f"h cos(rake) - d sin(rake) + R > 0 (here {p.hinge_height:.4g} m, "
+                             f"d = {p.offset:.4g} m)")
+    for name in ("delta_0", "psi_0"):
+        if abs(getattr(p, name)) > MAX_INITIAL_ANGLE:
+            raise ParameterError(name, getattr(p, name), f"|{name}| <= {MAX_INITIAL_ANGLE} rad")
+    if not 0.0 < p.rtol <= MAX_RTOL:
+        raise ParameterError("rtol", p.rtol, f"0 < rtol <= {MAX_RTOL}")
+    if not p.atol > 0.0:
+        raise ParameterError("atol", p.atol, "> 0")

@@ -1,0 +1,264 @@
+"""Time integration of the castor and its output quantities.
+
+:class:`Simulator` carries one DOP853 integrator across calls (the FMU
+steps it at every communication point and restarts it only when an input
+changes); :func:`simulate` runs a whole time history.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass, field
+from typing import Iterator
+
+import numpy as np
+from scipy.integrate import DOP853
+
+from .dynamics import IDELTA, IPSI, ITHETA, IX, IY, IZ, CastorDynamics
+from .errors import IntegrationError
+from .inputs import InputSchedule, InputValues, PiecewiseInputs, Signal
+from .manifold import Manifold
+from .parameters import Parameters
+from . import _generated as gen
+
+__all__ = ["OUTPUT_NAMES", "OUTPUT_UNITS", "OUTPUT_DESCRIPTIONS", "Simulator", "SimulationResult",
+           "simulate"]
+
+OUTPUT_DESCRIPTIONS: dict[str, tuple[str, str]] = {
+    "delta": ("rad", "steer angle"),
+    "delta_dot": ("rad/s", "steer rate"),
+    "psi": ("rad", "camber angle"),
+    "psi_dot": ("rad/s", "camber rate"),
+    "theta_dot": ("rad/s", "wheel spin rate relative to the arm"),
+    "x": ("m", "position of the hinge A, forward"),
+    "y": ("m", "position of the hinge A, lateral"),
+    "z": ("m", "height of the hinge A above the ground"),
+    "x_P": ("m", "contact point on the ground, x"),
+    "y_P": ("m", "contact point on the ground, y"),
+    "F_long": ("N", "ground force on the wheel along the wheel heading"),
+    "F_lat": ("N", "ground force on the wheel, lateral to the heading"),
+    "F_normal": ("N", "ground force on the wheel, normal (positive pushes the wheel up)"),
+    "F_A_x": ("N", "force of the castor on the support at A, x"),
+    "F_A_y": ("N", "force of the castor on the support at A, y"),
+    "F_A_z": ("N", "force of the castor on the support at A, z"),
+    "M_A_x": ("N.m", "moment of the castor on the support about A, x"),
+    "M_A_y": ("N.m", "moment of the castor on the support about A, y"),
+    "M_A_z": ("N.m", "moment of the castor on the support about A, z"),
+    "residual_contact": ("m", "constraint residual abs(z_P)"),
+    "residual_slip": ("m/s", "constraint residual: slip speed of the wheel's material point at P"),
+    "energy": ("J", "kinetic plus potential energy of the castor"),
+    "contact_ok": ("-", "false when the normal force would have to pull (wheel lift-off)"),
+}
+OUTPUT_NAMES: tuple[str, ...] = tuple(OUTPUT_DESCRIPTIONS)
+OUTPUT_UNITS: dict[str, str] = {k: v[0] for k, v in OUTPUT_DESCRIPTIONS.items()}
+
+
+class Simulator:
+    """Stateful integrator of one castor (constraint-exact coordinate partitioning).
+
+    Args:
+        params: castor parameters (initial conditions and tolerances included).
+        inputs: an :class:`InputSchedule` or :class:`PiecewiseInputs`.
+        t0: initial time [s].
+        t_bound: time the integrator may not step past [s] (inf: unbounded).
+    """
+
+    def __init__(self, params: Parameters, inputs: InputSchedule | PiecewiseInputs,
+                 t0: float = 0.0, t_bound: float = math.inf) -> None:
+        self.params = params
+        self.dyn = CastorDynamics(params)
+        self.manifold = Manifold(self.dyn)
+        self.inputs = inputs
+        self.t_bound = t_bound
+        u = self._inputs_at(t0)
+        q, qd = self.manifold.consistent_initial_state(params.delta_0, params.psi_0,
+                                                       params.delta_dot_0, params.y_0, u)
+        self.t = t0
+        self.s = self.manifold.reduce(q, qd)
+        self._solver: DOP853 | None = None
+        self._dense = None
+        self.n_rhs = 0
+
+    # ------------------------------------------------------------ dynamics
+    def _inputs_at(self, t: float) -> InputValues:
+        u = self.inputs.at(t)
+        u.check(t)
+        return u
+
+    def rhs(self, t: float, s: np.ndarray) -> np.ndarray:
+        """ds/dt of the integrator state [independent positions, velocities]."""
+        self.n_rhs += 1
+        u = self.inputs.at(t)
+        q, qd = self.manifold.full_state(s, u)
+        qdd = self.dyn.accelerations(q, qd, u).qdd
+        return np.concatenate((qd[self.manifold.pos_idx], qdd[self.manifold.vel_idx]))
+
+    def full_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Current (q, qd) on the constraint manifold."""
+        return self.manifold.full_state(self.s, self._inputs_at(self.t))
+
+    # ------------------------------------------------------------ stepping
+    def set_inputs(self, inputs: PiecewiseInputs) -> bool:
+        """Switch to new inputs at the current time; returns True if the integrator restarted.
+
+        If the new inputs do not continue the old ones, the state is made
+        consistent with the new constraints: y jumps to y_s (rigid support)
+        and the velocities take the mass-weighted least change (an impulse).
+        """
+        old = self.inputs
+        if isinstance(old, PiecewiseInputs) and old.continues(inputs):
+            self.inputs = inputs
+            return False
+        u_old, u_new = self._inputs_at(self.t) if old is not None else None, None
+        self.inputs = inputs
+        u_new = self._inputs_at(self.t)
+        q, qd = self.manifold.full_state(self.s, u_old)
+        if self.dyn.rigid:
+            q[IY] = u_new.y_s
+        qd = self.manifold.impulse(q, qd, u_new)
+        self.s = self.manifold.reduce(q, qd)
+        self._solver, self._dense = None, None
+        return True
+
+    def advance(self, t_target: float) -> None:
+        """Integrate to t_target [s] (>= current time). Raises IntegrationError."""
+        if t_target < self.t:
+            raise IntegrationError(f"cannot integrate backwards from t = {self.t} to {t_target}")
+        if t_target == self.t:
+            return
+        solver = self._solver
+        if solver is None:
+            solver = self._solver = DOP853(self.rhs, self.t, self.s, t_bound=self.t_bound,
+                                           rtol=self.params.rtol, atol=self.params.atol)
+            self._dense = None
+        try:
+            while solver.t < t_target:
+                message = solver.step()
+                self._dense = None
+                if solver.status == "failed":
+                    raise IntegrationError(f"integration failed at t = {solver.t:.6g} s: {message}")
+                if not np.all(np.isfinite(solver.y)):
+                    raise IntegrationError(f"state became non-finite at t = {solver.t:.6g} s")
+        except IntegrationError:
+            self._solver = None
+            raise
+        except (np.linalg.LinAlgError, FloatingPointError, ValueError) as exc:
+            self._solver = None
+            raise IntegrationError(f"integration failed near t = {solver.t:.6g} s: {exc}") from exc
+        if solver.t == t_target:
+            self.s = solver.y.copy()
+        else:
+            if self._dense is None:
+                self._dense = solver.dense_output()
+            self.s = self._dense(t_target)
+        self.t = t_target
+
+    # ------------------------------------------------------------ outputs
+    def outputs(self) -> dict[str, float]:
+        """All output quantities (FMU_INTERFACE.md) at the current time."""
+        u = self._inputs_at(self.t)
+        q, qd = self.manifold.full_state(self.s, u)
+        return output_values(self.dyn, self.manifold, q, qd, u)
+
+
+def output_values(dyn: CastorDynamics, manifold: Manifold, q: np.ndarray, qd: np.ndarray,
+                  u: InputValues) -> dict[str, float]:
+    """Outputs at one consistent state (q, qd) with inputs u."""
+    acc = dyn.accelerations(q, qd, u)
+    F_A, M_A = dyn.support_wrench(q, qd, acc.qdd, acc.lam)
+    P = gen.geometry(q, dyn.p)[0:3]
+    res_contact, res_slip = manifold.residuals(q, qd)
+    return {
+        "delta": q[IDELTA], "delta_dot": qd[IDELTA], "psi": q[IPSI], "psi_dot": qd[IPSI],
+        "theta_dot": qd[ITHETA], "x": q[IX], "y": q[IY], "z": q[IZ], "x_P": P[0], "y_P": P[1],
+        "F_long": acc.lam[0], "F_lat": acc.lam[1], "F_normal": acc.lam[2],
+        "F_A_x": F_A[0], "F_A_y": F_A[1], "F_A_z": F_A[2],
+        "M_A_x": M_A[0], "M_A_y": M_A[1], "M_A_z": M_A[2],
+        "residual_contact": res_contact, "residual_slip": res_slip,
+        "energy": dyn.energy(q, qd, u), "contact_ok": bool(acc.lam[2] >= 0.0),
+    }
+
+
+@dataclass
+class SimulationResult:
+    """Time histories of the outputs: ``result.t`` [s] and ``result["delta"]`` etc."""
+
+    t: np.ndarray
+    data: dict[str, np.ndarray]
+    params: Parameters
+    q: np.ndarray = field(repr=False)      # (n, 6) generalized coordinates
+    qd: np.ndarray = field(repr=False)     # (n, 6) generalized velocities
+    n_rhs: int = 0
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name == "time":
+            return self.t
+        return self.data[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.data)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(self.data)
+
+    def to_csv(self, path: str) -> None:
+        """Write time and all outputs as CSV (header: names, SI units as in OUTPUT_UNITS)."""
+        with open(path, "w", newline="") as f:
+            writer = csv.writer(f)
+            writer.writerow(["time", *self.data])
+            columns = [self.t, *(np.asarray(v, dtype=float) for v in self.data.values())]
+            for row in zip(*columns):
+                writer.writerow([f"{value:.17g}" for value in row])
+
+
+def simulate(params: Parameters | None = None, *, v: Signal = 40.0, t_end: float = 1.0,
+             dt_out: float = 1e-3, delta_dot_0: float | None = None, y_support: Signal = 0.0,
+             vy_support: Signal | None = None, F_load: Signal = 0.0, M_steer: Signal = 0.0,
+             t_eval: np.ndarray | None = None) -> SimulationResult:
+    """Simulate the castor from a consistent initial state.
+
+    Args:
+        params: parameters (default: Table 1, sigma = 30, rake = 0).
+        v: forward speed of A [m/s], a constant or a function of time.
+        t_end: end time [s].
+        dt_out: output interval [s] (ignored when ``t_eval`` is given).
+        delta_dot_0: initial steer rate [rad/s] (default ``params.delta_dot_0``).
+        y_support, vy_support: lateral support position [m] and velocity [m/s]
+            (constants: a ramp from y_support at t = 0; a function without
+            vy_support is differentiated numerically).
+        F_load: vertical load on A [N]; M_steer: steer moment [N m].
+        t_eval: output times [s], increasing, within [0, t_end].
+
+    Returns:
+        SimulationResult with the outputs of FMU_INTERFACE.md.
+
+    Raises:
+        ParameterError, InputError, IntegrationError.
+    """
+    params = Parameters() if params is None else params
+    if delta_dot_0 is not None:
+        params = params.replace(delta_dot_0=delta_dot_0)
+    if not (math.isfinite(t_end) and t_end > 0):
+        raise ValueError(f"t_end = {t_end!r} is invalid: allowed a finite number > 0")
+    if t_eval is None:
+        if not (math.isfinite(dt_out) and 0 < dt_out <= t_end):
+            raise ValueError(f"dt_out = {dt_out!r} is invalid: allowed 0 < dt_out <= t_end")
+        n = int(round(t_end / dt_out))
+        t_eval = np.linspace(0.0, n * dt_out, n + 1)
+    t_eval = np.asarray(t_eval, dtype=float)
+    schedule = InputSchedule(v=v, y_support=y_support, vy_support=vy_support, F_load=F_load,
+                             M_steer=M_steer)
+    sim = Simulator(params, schedule, t0=float(t_eval[0]), t_bound=float(t_eval[-1]))
+    rows: list[dict[str, float]] = []
+    qs, qds = [], []
+    for t in t_eval:
+        sim.advance(float(t))
+        u = sim._inputs_at(sim.t)
+        q, qd = sim.manifold.full_state(sim.s, u)
+        rows.append(output_values(sim.dyn, sim.manifold, q, qd, u))
+        qs.append(q)
+        qds.append(qd)
+    data = {name: np.array([r[name] for r in rows]) for name in OUTPUT_NAMES}
+    return SimulationResult(t_eval, data, params, np.array(qs), np.array(qds), sim.n_rhs)
