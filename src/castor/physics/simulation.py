@@ -25,6 +25,8 @@ from . import _generated as gen
 __all__ = ["OUTPUT_NAMES", "OUTPUT_UNITS", "OUTPUT_DESCRIPTIONS", "Simulator", "SimulationResult",
            "simulate"]
 
+MAX_ANGLE = 1.3  # rad; steer or camber beyond this: the castor has diverged (axle near vertical)
+
 OUTPUT_DESCRIPTIONS: dict[str, tuple[str, str]] = {
     "delta": ("rad", "steer angle"),
     "delta_dot": ("rad/s", "steer rate"),
@@ -138,12 +140,11 @@ class Simulator:
                 self._dense = None
                 if solver.status == "failed":
                     raise IntegrationError(f"integration failed at t = {solver.t:.6g} s: {message}")
-                if not np.all(np.isfinite(solver.y)):
-                    raise IntegrationError(f"state became non-finite at t = {solver.t:.6g} s")
+                self._check_range(solver.t, solver.y)
         except IntegrationError:
             self._solver = None
             raise
-        except (np.linalg.LinAlgError, FloatingPointError, ValueError) as exc:
+        except (np.linalg.LinAlgError, ArithmeticError, ValueError) as exc:
             self._solver = None
             raise IntegrationError(f"integration failed near t = {solver.t:.6g} s: {exc}") from exc
         if solver.t == t_target:
@@ -153,6 +154,16 @@ class Simulator:
                 self._dense = solver.dense_output()
             self.s = self._dense(t_target)
         self.t = t_target
+
+    def _check_range(self, t: float, s: np.ndarray) -> None:
+        if not np.all(np.isfinite(s)):
+            raise IntegrationError(f"state became non-finite at t = {t:.6g} s")
+        i_delta = int(np.nonzero(self.manifold.pos_idx == IDELTA)[0][0])
+        for name, value in (("delta", s[i_delta]), ("psi", s[i_delta + 1])):
+            if abs(value) > MAX_ANGLE:
+                raise IntegrationError(
+                    f"{name} = {value:.4g} rad at t = {t:.6g} s left the model's range "
+                    f"(|{name}| <= {MAX_ANGLE} rad): the castor diverged")
 
     # ------------------------------------------------------------ outputs
     def outputs(self) -> dict[str, float]:

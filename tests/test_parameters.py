@@ -1,0 +1,54 @@
+"""Parameters: defaults (paper Table 1), presets, and validation messages."""
+
+import math
+
+import pytest
+
+import castor
+from castor import ParameterError, Parameters
+
+
+def test_defaults_are_table1_with_sigma_30_and_eq1_offset():
+    p = Parameters()
+    assert (p.m_arm, p.m_wheel, p.R_wheel, p.trail, p.h_arm) == (18.0, 8.7, 0.278, 0.0874, 0.67)
+    assert (p.sigma, p.rake, p.K_camber, p.rigid_lateral) == (30.0, 0.0, 45000.0, True)
+    # eq. 1 with rake 0: t = -d
+    assert p.offset == pytest.approx(-0.0874, abs=1e-15)
+    tilted = Parameters.tilted_axis()
+    assert castor.trail_from_offset(tilted.R_wheel, tilted.rake, tilted.offset) == pytest.approx(0.0874, abs=1e-14)
+
+
+def test_with_offset_holds_the_offset_of_the_tilted_case():
+    d47 = Parameters.tilted_axis().offset
+    for rake in (0.3, 0.6):
+        assert Parameters.with_offset(rake, d47).offset == pytest.approx(d47, abs=1e-14)
+
+
+def test_replace_refuses_unknown_names():
+    with pytest.raises(ParameterError, match="'stiffness'"):
+        Parameters().replace(stiffness=1.0)
+
+
+BAD_VALUES = [
+    ("m_arm", 0.0, "> 0"), ("m_wheel", -1.0, "> 0"), ("R_wheel", 0.0, "> 0"),
+    ("I_arm_x", -0.1, "> 0"), ("I_wheel_y", 0.0, "> 0"),
+    ("K_camber", -1.0, ">= 0"), ("K_lateral", -5.0, ">= 0"), ("sigma", -1.0, ">= 0"),
+    ("I_wheel_y", 0.5, "triangle"), ("I_arm_z", 3.0, "triangle"),
+    ("m_arm", math.nan, "finite"), ("trail", math.inf, "finite"),
+    ("rake", 1.6, "pi/2"), ("h_arm", -2.0, ">= 0"), ("rtol", 0.5, "rtol"), ("delta_0", 2.0, "delta_0"),
+]
+
+
+@pytest.mark.parametrize("name,value,allowed", BAD_VALUES)
+def test_each_rule_names_the_parameter_and_range(name, value, allowed):
+    with pytest.raises(ParameterError) as info:
+        Parameters().replace(**{name: value})
+    message = str(info.value)
+    assert f"'{name}'" in message and allowed in message, message
+    assert info.value.name == name
+
+
+def test_wheel_that_cannot_touch_the_ground_is_refused():
+    # trail so negative that the hinge would sit below the ground at rake 1.2 rad
+    with pytest.raises(ParameterError, match="hinge above the ground"):
+        Parameters(rake=1.2, trail=-3.0, h_arm=0.1)
