@@ -7,6 +7,7 @@ changes); :func:`simulate` runs a whole time history.
 
 from __future__ import annotations
 
+import copy
 import csv
 import math
 from dataclasses import dataclass, field
@@ -154,6 +155,44 @@ class Simulator:
                 self._dense = solver.dense_output()
             self.s = self._dense(t_target)
         self.t = t_target
+
+    # ------------------------------------------------------------ state
+    def get_state(self) -> dict:
+        """The whole state, integrator internals included, as plain data (picklable).
+
+        Restoring it with :meth:`from_state` continues bit for bit: the
+        DOP853 step size, stages and error history are saved, not only y.
+        """
+        solver = None
+        if self._solver is not None:
+            solver = {k: copy.deepcopy(v) for k, v in self._solver.__dict__.items()
+                      if not callable(v) and k not in ("K",)}
+        return {"params": self.params.as_dict(), "inputs": copy.deepcopy(self.inputs), "t": self.t,
+                "s": self.s.copy(), "t_bound": self.t_bound, "n_rhs": self.n_rhs, "solver": solver}
+
+    @classmethod
+    def from_state(cls, state: dict) -> "Simulator":
+        """A simulator that continues exactly from a :meth:`get_state` snapshot."""
+        sim = cls.__new__(cls)
+        sim.params = Parameters(**state["params"])
+        sim.dyn = CastorDynamics(sim.params)
+        sim.manifold = Manifold(sim.dyn)
+        sim.inputs = copy.deepcopy(state["inputs"])
+        sim.t_bound = state["t_bound"]
+        sim.t = state["t"]
+        sim.s = state["s"].copy()
+        sim.n_rhs = state["n_rhs"]
+        sim._solver, sim._dense = None, None
+        saved = state["solver"]
+        if saved is not None:
+            solver = DOP853(sim.rhs, saved["t"], saved["y"], t_bound=saved["t_bound"],
+                            rtol=sim.params.rtol, atol=sim.params.atol)
+            for k, v in saved.items():
+                setattr(solver, k, copy.deepcopy(v))
+            solver.K = solver.K_extended[:solver.n_stages + 1]
+            sim._solver = solver
+            sim.n_rhs = state["n_rhs"]
+        return sim
 
     def _check_range(self, t: float, s: np.ndarray) -> None:
         if not np.all(np.isfinite(s)):

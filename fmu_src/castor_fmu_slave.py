@@ -1,0 +1,178 @@
+"""Castor.fmu: the FMI 2.0 co-simulation slave (pythonfmu).
+
+This class only maps FMI variables onto the model package, which travels
+in the FMU's resources under the distinctive name ``castor_fmu_physics``
+(pythonfmu puts the resources folder on sys.path; every FMU in a process
+shares one interpreter, so names must not collide with other packages).
+
+Status policy:
+    invalid parameter at exitInitializationMode -> exception -> fmi2Fatal,
+        its message names the parameter, the value and the allowed range
+        (pythonfmu turns every Python exception into fmi2Fatal);
+    NaN input or integration failure in doStep -> logged error, fmi2Discard;
+        the instance stays at the last good time and refuses further steps.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import pickle
+
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real
+from pythonfmu.enums import Fmi2Status
+from pythonfmu.default_experiment import DefaultExperiment
+
+from castor_fmu_physics.errors import CastorError
+from castor_fmu_physics.inputs import PiecewiseInputs
+from castor_fmu_physics.parameters import PARAMETER_DESCRIPTIONS, PARAMETER_UNITS, Parameters
+from castor_fmu_physics.simulation import OUTPUT_DESCRIPTIONS, Simulator
+
+INPUTS = {  # name: (start, unit, description)
+    "v": (40.0, "m/s", "forward speed of the hinge A"),
+    "y_support": (0.0, "m", "lateral displacement of the support (linear over a step with rate vy_support)"),
+    "vy_support": (0.0, "m/s", "lateral velocity of the support"),
+    "F_load": (0.0, "N", "vertical load on A, downwards"),
+    "M_steer": (0.0, "N.m", "external moment about the steer axis"),
+}
+TIME_TOLERANCE = 1e-9  # s; a doStep must start where the previous one ended
+
+
+def _unit_suffix(unit: str) -> str:
+    return f" [{unit}]"
+
+
+class Castor(Fmi2Slave):
+    """3D castor shimmy model (de Falco, Di Massa & Pagano 2010), rolling without slip."""
+
+    author = "castor-shimmy developers"
+    description = ("3D castor of de Falco, Di Massa & Pagano (2010): trailing arm and wheel rolling "
+                   "without slip, camber and lateral compliance, gyroscopic effects, steer damper; "
+                   "Udwadia-Kalaba equations")
+    version = "0.1.0"
+    license = "MIT"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-3)
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(**kwargs)
+        defaults = Parameters()
+        for name in Parameters.names():
+            value = getattr(defaults, name)
+            setattr(self, name, value)
+            desc = PARAMETER_DESCRIPTIONS[name] + _unit_suffix(PARAMETER_UNITS[name])
+            kind = Boolean if isinstance(value, bool) else Real
+            self.register_variable(kind(name, causality=Fmi2Causality.parameter,
+                                        variability=Fmi2Variability.fixed, description=desc))
+        self.register_variable(Real("offset", causality=Fmi2Causality.calculatedParameter,
+                                    variability=Fmi2Variability.fixed, initial=Fmi2Initial.calculated,
+                                    description="wheel offset d from eq. 1, positive ahead of the steer axis [m]",
+                                    getter=self._offset))
+        for name, (start, unit, desc) in INPUTS.items():
+            setattr(self, name, start)
+            self.register_variable(Real(name, causality=Fmi2Causality.input,
+                                        variability=Fmi2Variability.continuous,
+                                        description=desc + _unit_suffix(unit)))
+        self._start_time = 0.0
+        self._sim: Simulator | None = None
+        self._failed = False
+        self._out = self._initial_outputs(defaults)
+        for name, (unit, desc) in OUTPUT_DESCRIPTIONS.items():
+            boolean = name == "contact_ok"
+            self.register_variable((Boolean if boolean else Real)(
+                                        name, causality=Fmi2Causality.output,
+                                        variability=Fmi2Variability.discrete if boolean
+                                        else Fmi2Variability.continuous,
+                                        initial=Fmi2Initial.exact, description=desc + _unit_suffix(unit),
+                                        getter=lambda name=name: self._out[name]))
+
+    # ------------------------------------------------------------------ helpers
+    def _offset(self) -> float:
+        try:
+            return self._parameters().offset
+        except CastorError:
+            return math.nan
+
+    def _parameters(self) -> Parameters:
+        return Parameters(**{name: getattr(self, name) for name in Parameters.names()})
+
+    def _inputs(self, t0: float) -> PiecewiseInputs:
+        return PiecewiseInputs(t0, *(float(getattr(self, name)) for name in INPUTS))
+
+    def _initial_outputs(self, params: Parameters) -> dict:
+        sim = Simulator(params, self._inputs(self._start_time), t0=self._start_time)
+        return sim.outputs()
+
+    def _error(self, message: str) -> bool:
+        self._failed = True
+        self.log(message, Fmi2Status.error)
+        return False
+
+    # ------------------------------------------------------------------ FMI
+    def setup_experiment(self, start_time: float, stop_time=None, tolerance=None) -> None:
+        self._start_time = float(start_time)
+
+    def exit_initialization_mode(self) -> None:
+        # an invalid parameter raises ParameterError naming it: pythonfmu reports fmi2Fatal
+        params = self._parameters()
+        inputs = self._inputs(self._start_time)
+        for name in INPUTS:
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f"input '{name}' = {getattr(self, name)!r} is invalid at "
+                                 "initialization: allowed a finite number")
+        self._sim = Simulator(params, inputs, t0=self._start_time)
+        self._out = self._sim.outputs()
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        sim = self._sim
+        if sim is None:
+            return self._error("doStep called before exitInitializationMode")
+        if self._failed:
+            return self._error(f"the model failed earlier and stays at t = {sim.t:.9g} s; reset it")
+        if abs(current_time - sim.t) > TIME_TOLERANCE * max(1.0, abs(sim.t)):
+            return self._error(f"doStep at t = {current_time:.12g} s but the model is at "
+                               f"t = {sim.t:.12g} s (no rollback without FMU state)")
+        if not (math.isfinite(step_size) and step_size > 0):
+            return self._error(f"communication step size {step_size!r} is invalid: allowed > 0")
+        for name in INPUTS:
+            value = getattr(self, name)
+            if not math.isfinite(value):
+                return self._error(f"input '{name}' = {value!r} at t = {current_time:.9g} s is "
+                                   "invalid: allowed a finite number")
+        try:
+            sim.set_inputs(self._inputs(sim.t))
+            sim.advance(current_time + step_size)
+            self._out = sim.outputs()
+        except CastorError as exc:
+            return self._error(f"step from t = {current_time:.9g} s failed: {exc}")
+        except Exception as exc:  # a model bug must not become fmi2Fatal without its cause
+            return self._error(f"step from t = {current_time:.9g} s failed unexpectedly: "
+                               f"{type(exc).__name__}: {exc}")
+        if not self._out["contact_ok"]:
+            self.log(f"t = {sim.t:.9g} s: normal force {self._out['F_normal']:.4g} N < 0, the "
+                     "wheel would lift off (the model keeps a bilateral contact)", Fmi2Status.warning)
+        return True
+
+    # ------------------------------------------------------------------ FMU state
+    def _get_fmu_state(self) -> dict:
+        """The whole state: variables, the simulator and its integrator's internals."""
+        state = {name: getattr(self, name) for name in (*Parameters.names(), *INPUTS)}
+        state["_start_time"] = self._start_time
+        state["_failed"] = self._failed
+        state["_out"] = dict(self._out)
+        state["_sim"] = None if self._sim is None else self._sim.get_state()
+        return state
+
+    def _set_fmu_state(self, state: dict) -> None:
+        state = copy.deepcopy(state)
+        sim_state = state.pop("_sim")
+        for name, value in state.items():
+            setattr(self, name, value)
+        self._sim = None if sim_state is None else Simulator.from_state(sim_state)
+
+    @staticmethod
+    def _fmu_state_to_bytes(state: dict) -> bytes:
+        return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
+
+    @staticmethod
+    def _fmu_state_from_bytes(data: bytes) -> dict:
+        return pickle.loads(data)

@@ -1,0 +1,1 @@
+"""Building Castor.fmu and driving it with fmpy."""

@@ -1,0 +1,58 @@
+"""Build Castor.fmu with pythonfmu, carrying the model package in its resources."""
+
+from __future__ import annotations
+
+import pathlib
+import shutil
+import tempfile
+import zipfile
+
+__all__ = ["build_fmu", "REPO_ROOT", "SLAVE_SCRIPT", "DEFAULT_FMU_PATH", "BUNDLED_PACKAGE"]
+
+PACKAGE_DIR = pathlib.Path(__file__).resolve().parents[1]           # src/castor
+REPO_ROOT = PACKAGE_DIR.parents[1]
+SLAVE_SCRIPT = REPO_ROOT / "fmu_src" / "castor_fmu_slave.py"
+DEFAULT_FMU_PATH = REPO_ROOT / "build" / "Castor.fmu"
+BUNDLED_PACKAGE = "castor_fmu_physics"   # distinctive: FMUs in one process share sys.modules
+EXCLUDED = ("derivation.py",)            # sympy derivation: not needed at run time
+
+
+def _bundle_physics(dest: pathlib.Path) -> pathlib.Path:
+    target = dest / BUNDLED_PACKAGE
+    shutil.copytree(PACKAGE_DIR / "physics", target,
+                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc", *EXCLUDED))
+    return target
+
+
+def build_fmu(dest: str | pathlib.Path = DEFAULT_FMU_PATH) -> pathlib.Path:
+    """Build Castor.fmu at ``dest`` (a .fmu path) and return its path.
+
+    The FMU holds the slave script, the physics package as
+    ``castor_fmu_physics`` and a model description post-processed with
+    units, ranges and a default experiment (0 to 1 s, step 1e-3 s).
+    """
+    from pythonfmu.builder import FmuBuilder
+
+    from .model_description import postprocess_model_description
+
+    dest = pathlib.Path(dest).resolve()
+    if dest.suffix != ".fmu":
+        raise ValueError(f"FMU path {str(dest)!r} is invalid: allowed a file name ending in .fmu")
+    if not SLAVE_SCRIPT.exists():
+        raise FileNotFoundError(f"slave script {SLAVE_SCRIPT} not found: building needs a source checkout")
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="castor_fmu_") as tmp:
+        tmp_path = pathlib.Path(tmp)
+        script = tmp_path / SLAVE_SCRIPT.name
+        shutil.copy2(SLAVE_SCRIPT, script)
+        package = _bundle_physics(tmp_path)
+        raw = tmp_path / "raw.fmu"
+        FmuBuilder.build_FMU(script, dest=raw, project_files=[package],
+                             canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+        with zipfile.ZipFile(raw) as src, zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as out:
+            for item in src.infolist():
+                data = src.read(item.filename)
+                if item.filename == "modelDescription.xml":
+                    data = postprocess_model_description(data.decode("utf-8")).encode("utf-8")
+                out.writestr(item, data)
+    return dest

@@ -1,0 +1,83 @@
+"""Post-processing of the modelDescription.xml that pythonfmu writes.
+
+pythonfmu writes no units, no min/max and no InitialUnknowns. This adds
+UnitDefinitions (SI base-unit exponents), a ``unit`` on every dimensional
+Real, min/max on the parameters that have a range, and the
+InitialUnknowns entry that the calculated parameter ``offset`` requires.
+"""
+
+from __future__ import annotations
+
+import re
+import xml.etree.ElementTree as ET
+
+__all__ = ["UNITS", "PARAMETER_RANGES", "postprocess_model_description", "unit_from_description"]
+
+# unit name -> SI base-unit exponents (FMI 2.0 BaseUnit attributes)
+UNITS: dict[str, dict[str, int]] = {
+    "m": {"m": 1}, "kg": {"kg": 1}, "s": {"s": 1}, "rad": {"rad": 1},
+    "m/s": {"m": 1, "s": -1}, "m/s2": {"m": 1, "s": -2}, "rad/s": {"rad": 1, "s": -1},
+    "kg.m2": {"kg": 1, "m": 2}, "N": {"kg": 1, "m": 1, "s": -2},
+    "N.m": {"kg": 1, "m": 2, "s": -2}, "N/m": {"kg": 1, "s": -2},
+    "N.m/rad": {"kg": 1, "m": 2, "s": -2, "rad": -1},
+    "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1}, "J": {"kg": 1, "m": 2, "s": -2},
+}
+
+# parameter -> (min, max) declared in the XML (the model's validation is the authority)
+PARAMETER_RANGES: dict[str, tuple[float | None, float | None]] = {
+    "m_arm": (0.0, None), "m_wheel": (0.0, None), "R_wheel": (0.0, None),
+    "I_arm_x": (0.0, None), "I_arm_y": (0.0, None), "I_arm_z": (0.0, None),
+    "I_wheel_x": (0.0, None), "I_wheel_y": (0.0, None), "I_wheel_z": (0.0, None),
+    "K_camber": (0.0, None), "K_lateral": (0.0, None), "sigma": (0.0, None), "g": (0.0, None),
+    "h_arm": (0.0, None), "rake": (-1.5707963, 1.5707963), "delta_0": (-1.2, 1.2),
+    "psi_0": (-1.2, 1.2), "rtol": (1e-14, 1e-3), "atol": (1e-16, None),
+}
+
+_UNIT_RE = re.compile(r"\[([^\]]+)\]\s*$")
+
+
+def unit_from_description(description: str) -> str | None:
+    """The unit in brackets at the end of a description ('-' and '1' mean dimensionless)."""
+    match = _UNIT_RE.search(description or "")
+    return match.group(1) if match else None
+
+
+def postprocess_model_description(xml_text: str) -> str:
+    """The model description with units, ranges and InitialUnknowns added."""
+    root = ET.fromstring(xml_text)
+    used: set[str] = set()
+    variables = root.find("ModelVariables")
+    calculated: list[int] = []
+    for index, sv in enumerate(variables, start=1):
+        unit = unit_from_description(sv.get("description", ""))
+        real = sv.find("Real")
+        if sv.get("causality") == "calculatedParameter":
+            calculated.append(index)
+        if real is None:
+            continue
+        if unit in UNITS:
+            real.set("unit", unit)
+            used.add(unit)
+        elif unit not in ("-", "1"):
+            raise ValueError(f"variable '{sv.get('name')}' has unit {unit!r} without a definition")
+        lo, hi = PARAMETER_RANGES.get(sv.get("name"), (None, None))
+        if lo is not None:
+            real.set("min", repr(lo))
+        if hi is not None:
+            real.set("max", repr(hi))
+
+    unit_defs = ET.Element("UnitDefinitions")
+    for name in sorted(used):
+        unit_el = ET.SubElement(unit_defs, "Unit", {"name": name})
+        ET.SubElement(unit_el, "BaseUnit", {k: str(v) for k, v in UNITS[name].items()})
+    children = list(root)
+    position = [i for i, el in enumerate(children) if el.tag == "CoSimulation"][0] + 1
+    root.insert(position, unit_defs)
+
+    structure = root.find("ModelStructure")
+    if calculated and structure.find("InitialUnknowns") is None:
+        initial = ET.SubElement(structure, "InitialUnknowns")
+        for index in calculated:
+            ET.SubElement(initial, "Unknown", {"index": str(index)})
+    ET.indent(root)
+    return ET.tostring(root, encoding="unicode", xml_declaration=True)
