@@ -25,3 +25,26 @@ def work_energy_terms(result: castor.SimulationResult, vy_support, M_steer) -> t
     works = [simpson(pw, x=t) for pw in powers]
     dE = result["energy"][-1] - result["energy"][0]
     return dE, float(sum(works)), float(sum(abs(w) for w in works))
+
+
+import pathlib
+import subprocess
+import sys
+
+import pytest
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="session")
+def castor_fmu(tmp_path_factory) -> pathlib.Path:
+    """Castor.fmu built once per test session, in a subprocess.
+
+    pythonfmu imports the slave script while building; loading an FMU in
+    the process that built it would reuse those module objects, so the
+    build runs in a fresh interpreter.
+    """
+    path = tmp_path_factory.mktemp("fmu") / "Castor.fmu"
+    subprocess.run([sys.executable, str(REPO / "build_fmu.py"), "--out", str(path)], check=True,
+                   cwd=REPO, capture_output=True, text=True, timeout=300)
+    return path

@@ -1,0 +1,210 @@
+"""Castor.fmu under fmpy: validation, agreement with the model, steps, instances, inputs, errors, state."""
+
+import xml.etree.ElementTree as ET
+import zipfile
+
+import numpy as np
+import pytest
+from fmpy import simulate_fmu
+from fmpy.validation import validate_fmu
+
+import castor
+from castor import Parameters
+from castor.fmu.model_description import unit_from_description
+from castor.fmu.runner import CastorFMU
+from castor.physics.dynamics import CastorDynamics
+from castor.physics.manifold import Manifold
+from conftest import work_energy_terms  # noqa: F401  (shared helper module)
+
+
+@pytest.fixture(scope="module")
+def fmu(castor_fmu):
+    with CastorFMU(castor_fmu) as instance:
+        yield instance
+
+
+def test_fmu_validates_and_declares_units(castor_fmu):
+    assert validate_fmu(str(castor_fmu)) == []
+    with zipfile.ZipFile(castor_fmu) as z:
+        root = ET.fromstring(z.read("modelDescription.xml"))
+    defined = {u.get("name") for u in root.find("UnitDefinitions")}
+    variables = list(root.find("ModelVariables"))
+    assert len(variables) >= 50
+    for sv in variables:
+        unit = unit_from_description(sv.get("description"))
+        assert unit is not None, f"{sv.get('name')}: description without a [unit]"
+        real = sv.find("Real")
+        if real is not None and unit not in ("-", "1"):
+            assert real.get("unit") == unit and unit in defined, sv.get("name")
+    names = {sv.get("name") for sv in variables}
+    expected = set(Parameters.names()) | set(castor.OUTPUT_NAMES) | {"v", "y_support", "vy_support",
+                                                                     "F_load", "M_steer", "offset"}
+    assert expected <= names, expected - names
+    experiment = root.find("DefaultExperiment")
+    assert (experiment.get("startTime"), experiment.get("stopTime"), experiment.get("stepSize")) == \
+        ("0.0", "1.0", "0.001")
+
+
+def test_default_experiment_reproduces_the_in_process_model(castor_fmu):
+    result = simulate_fmu(str(castor_fmu), output=["delta", "residual_slip"])
+    assert result["time"][-1] == pytest.approx(1.0)
+    reference = castor.simulate(Parameters(), t_end=1.0, dt_out=1e-3)
+    # same code and tolerances on both sides: only rounding differs
+    assert np.abs(result["delta"] - reference["delta"]).max() <= 1e-7
+
+
+def test_results_do_not_depend_on_the_communication_step(fmu):
+    runs = {h: fmu.run(step_size=h, outputs=["delta"]).raise_for_error() for h in (1e-4, 1e-3, 1e-2)}
+    common = np.linspace(0.0, 1.0, 101)
+    ref = np.interp(common, runs[1e-2].t, runs[1e-2]["delta"])
+    for h, r in runs.items():
+        idx = np.round(common / h).astype(int)
+        # one carried integrator: only the dense-output interpolation differs (~rtol |delta|)
+        np.testing.assert_allclose(r["delta"][idx], ref, rtol=0, atol=1e-9, err_msg=f"step {h}")
+
+
+def test_four_interleaved_instances_equal_separate_runs(castor_fmu):
+    sigmas = (0.0, 30.0, 60.0, 120.0)
+    outputs = ["delta", "F_lat", "M_A_z"]
+    separate = {}
+    with CastorFMU(castor_fmu, "separate") as single:
+        for s in sigmas:
+            separate[s] = single.run(parameters={"sigma": s}, stop_time=0.5, outputs=outputs).raise_for_error()
+    instances = [CastorFMU(castor_fmu, f"castor{i}") for i in range(4)]
+    try:
+        for inst, s in zip(instances, sigmas):
+            inst.initialize({"sigma": s})
+        histories = {s: [inst.get(outputs)] for inst, s in zip(instances, sigmas)}
+        for _ in range(500):
+            for inst, s in zip(instances, sigmas):
+                inst.step(1e-3)
+                histories[s].append(inst.get(outputs))
+    finally:
+        for inst in instances:
+            inst.close()
+    for name in outputs:
+        # relative to the quantity's scale over all runs: M_A_z is identically 0 for sigma = 0,
+        # where only rounding noise (alignment-dependent SIMD sums) is compared
+        scale = max(np.abs(separate[s][name]).max() for s in sigmas)
+        for s in sigmas:
+            got = np.array([row[name] for row in histories[s]])
+            np.testing.assert_allclose(got, separate[s][name], rtol=0, atol=1e-12 * scale,
+                                       err_msg=f"sigma {s}, {name}")
+
+
+def test_speed_step_and_support_ramp_keep_constraints_and_energy_balance(fmu):
+    """A step of v at 0.3 s (an impulse: energy jumps there) and a ramp of y_support.
+
+    On each side of the step the energy change equals the work of the
+    support-force outputs, load and damper (Simpson on 2e-4 s samples).
+    """
+    h, t_step, rate = 2e-4, 0.3, 0.05
+    inputs = {"v": lambda t: 40.0 if t < t_step - h / 2 else 30.0,
+              "y_support": lambda t: rate * t, "vy_support": rate, "F_load": 1000.0}
+    r = fmu.run(parameters={"sigma": 60.0, "rtol": 1e-10}, inputs=inputs, step_size=h).raise_for_error()
+    assert r["residual_contact"].max() < 1e-9 and r["residual_slip"].max() < 1e-9
+    k = int(round(t_step / h))
+    np.testing.assert_allclose(r["y"], rate * r.t, atol=1e-12)
+    from scipy.integrate import simpson
+    zdot = np.gradient(r["z"], r.t)
+    # output k (t = 0.3 s) ends the last step at 40 m/s; the impulse acts at the start of step k
+    for lo, hi, v in ((0, k, 40.0), (k + 1, len(r.t) - 1, 30.0)):
+        sl = slice(lo, hi + 1)
+        t = r.t[sl]
+        power = (-r["F_A_x"][sl] * v - r["F_A_y"][sl] * rate - r["F_A_z"][sl] * zdot[sl]
+                 - 60.0 * r["delta_dot"][sl] ** 2)
+        work = simpson(power, x=t)
+        dE = r["energy"][hi] - r["energy"][lo]
+        scale = simpson(np.abs(power), x=t) + abs(dE)
+        # zdot by finite differences of z: its error is O(h^2 zddd), tiny against the scale
+        assert abs(dE - work) < 1e-5 * scale, (lo, hi, dE, work, scale)
+    # the speed step took effect: the wheel spins at v/R after it
+    assert r["theta_dot"][-1] == pytest.approx(30.0 / 0.278, rel=1e-3)
+
+
+def test_wrench_outputs_agree_with_multipliers_and_lagrange_projections():
+    """F_A, M_A (Newton-Euler of arm and wheel) vs independent routes.
+
+    Forces: the Udwadia-Kalaba multipliers of the x and y support rows and
+    the applied load. Moments: along the steer axis the castor carries the
+    damper and steer moment (sigma deltad - M_steer), along the camber axis
+    the camber spring (K_camber psi), both from the Lagrange equations.
+    """
+    from castor.physics import _generated as gen
+    from castor.physics.inputs import InputValues
+    from castor.physics.simulation import output_values
+    rng = np.random.default_rng(7)
+    for rigid in (True, False):
+        p = Parameters(rake=0.47, rigid_lateral=rigid)
+        dyn = CastorDynamics(p)
+        man = Manifold(dyn)
+        for _ in range(10):
+            u = InputValues(rng.uniform(5, 40), rng.normal(), 0.01, rng.normal(0, 0.1), rng.normal(),
+                            rng.uniform(0, 3000), rng.normal(0, 20))
+            q, qd = man.consistent_initial_state(rng.uniform(-0.3, 0.3), rng.uniform(-0.01, 0.01),
+                                                 rng.normal(0, 2), 0.0, u)
+            out = output_values(dyn, man, q, qd, u)
+            acc = dyn.accelerations(q, qd, u)
+            F_A = np.array([out["F_A_x"], out["F_A_y"], out["F_A_z"]])
+            M_A = np.array([out["M_A_x"], out["M_A_y"], out["M_A_z"]])
+            fy = -acc.lam[4] if rigid else p.K_lateral * (q[1] - u.y_s)
+            expected = np.array([-acc.lam[3], fy, u.F_load])
+            np.testing.assert_allclose(F_A, expected, rtol=0, atol=1e-6 * np.abs(expected).max() + 1e-9)
+            geo = gen.geometry(q, dyn.p)
+            steer_axis, camber_axis = np.array(geo[18:21]), np.array(geo[21:24])
+            scale = np.linalg.norm(M_A)
+            assert M_A @ steer_axis == pytest.approx(p.sigma * qd[3] - u.M_steer, abs=1e-6 * scale)
+            assert M_A @ camber_axis == pytest.approx(p.K_camber * q[4], abs=1e-6 * scale)
+
+
+BAD_PARAMETERS = [("m_arm", -1.0), ("R_wheel", 0.0), ("K_camber", -5.0), ("sigma", float("nan")),
+                  ("I_wheel_y", 1.0), ("rake", 2.0), ("h_arm", -3.0), ("g", float("inf"))]
+
+
+@pytest.mark.parametrize("name,value", BAD_PARAMETERS)
+def test_invalid_parameter_is_refused_at_initialization(fmu, name, value):
+    r = fmu.run(parameters={name: value}, stop_time=0.01)
+    assert not r.ok and r.error is not None
+    assert r.error.call == "fmi2ExitInitializationMode" and r.error.status >= 3
+    assert f"'{name}'" in str(r.error) and "allowed" in str(r.error)
+
+
+def test_nan_input_ends_the_step_with_discard_and_keeps_the_partial_result(fmu):
+    r = fmu.run(inputs={"F_load": lambda t: 0.0 if t < 0.2 else float("nan")}, stop_time=0.5)
+    assert not r.ok and r.error.status == 2 and r.error.call == "fmi2DoStep"
+    assert "'F_load'" in str(r.error)
+    assert r.t[-1] == pytest.approx(0.2) and np.all(np.isfinite(r["delta"]))
+    # the instance is reusable after a reset
+    assert fmu.run(stop_time=0.01).ok
+
+
+def test_diverging_castor_is_a_discard_with_its_reason(fmu):
+    r = fmu.run(parameters={"sigma": 0.0, "delta_dot_0": 2.0}, inputs={"v": 20.0}, stop_time=5.0,
+                step_size=1e-2)
+    assert not r.ok and r.error.status == 2 and "diverged" in str(r.error)
+
+
+def test_state_save_restore_and_serialize(castor_fmu):
+    outputs = ["delta", "psi", "F_lat"]
+    with CastorFMU(castor_fmu, "a") as a, CastorFMU(castor_fmu, "b") as b:
+        a.initialize({"sigma": 45.0})
+        for _ in range(500):
+            a.step(1e-3)
+        state, t_saved = a.get_state(), a.time     # t_saved: the master's own (rounded) clock
+        blob = a.serialize_state(state)
+
+        def run_on(inst):
+            rows = []
+            for _ in range(500):
+                inst.step(1e-3)
+                rows.append(list(inst.get(outputs).values()))
+            return np.array(rows)
+
+        first = run_on(a)
+        a.set_state(state, t_saved)
+        second = run_on(a)
+        b.initialize({})
+        b.set_state(b.deserialize_state(blob), t_saved)
+        third = run_on(b)
+    assert np.array_equal(first, second)
+    assert np.array_equal(first, third)
