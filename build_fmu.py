@@ -10,8 +10,10 @@ from castor.fmu.builder import DEFAULT_FMU_PATH, build_fmu
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", default=str(DEFAULT_FMU_PATH), help="FMU path (default: %(default)s)")
+    parser.add_argument("--no-kernel", action="store_true",
+                        help="do not compile the C kernel into the FMU (it then runs on numpy)")
     args = parser.parse_args(argv)
-    print(build_fmu(args.out))
+    print(build_fmu(args.out, compile_kernel=not args.no_kernel))
     return 0
 
 

@@ -121,6 +121,7 @@ class Castor(Fmi2Slave):
                                  "initialization: allowed a finite number")
         self._sim = Simulator(params, inputs, t0=self._start_time)
         self._out = self._sim.outputs()
+        self.log(f"castor kernel backend: {self._sim.kernel.name}", Fmi2Status.ok)
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         sim = self._sim

@@ -8,5 +8,7 @@ sympy = pytest.importorskip("sympy")
 def test_generated_module_is_current():
     from castor.physics import derivation
 
-    assert derivation.GENERATED.read_text() == derivation.generate(), (
-        "castor/physics/_generated.py is stale: run python -m castor.physics.derivation")
+    d = derivation.Derivation()
+    stale = "is stale: run python -m castor.physics.derivation"
+    assert derivation.GENERATED.read_text() == derivation.generate(d), f"_generated.py {stale}"
+    assert derivation.GENERATED_C.read_text() == derivation.generate_c(d), f"_kernel_terms.h {stale}"

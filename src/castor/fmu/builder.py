@@ -17,19 +17,27 @@ BUNDLED_PACKAGE = "castor_fmu_physics"   # distinctive: FMUs in one process shar
 EXCLUDED = ("derivation.py",)            # sympy derivation: not needed at run time
 
 
-def _bundle_physics(dest: pathlib.Path) -> pathlib.Path:
+def _bundle_physics(dest: pathlib.Path, compile_kernel: bool) -> pathlib.Path:
+    """Copy the physics package and compile its C kernel next to it (the FMU's run time
+    then needs no compiler; without the library the FMU falls back to numpy)."""
+    from castor.physics.kernel import LIBRARY_NAME, compile_library
+
     target = dest / BUNDLED_PACKAGE
     shutil.copytree(PACKAGE_DIR / "physics", target,
-                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc", *EXCLUDED))
+                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.so", *EXCLUDED))
+    if compile_kernel:
+        compile_library(target / LIBRARY_NAME)
     return target
 
 
-def build_fmu(dest: str | pathlib.Path = DEFAULT_FMU_PATH) -> pathlib.Path:
+def build_fmu(dest: str | pathlib.Path = DEFAULT_FMU_PATH, compile_kernel: bool = True) -> pathlib.Path:
     """Build Castor.fmu at ``dest`` (a .fmu path) and return its path.
 
     The FMU holds the slave script, the physics package as
     ``castor_fmu_physics`` and a model description post-processed with
     units, ranges and a default experiment (0 to 1 s, step 1e-3 s).
+    With ``compile_kernel`` the C kernel is compiled for this platform and
+    carried in the resources (a missing compiler is then an error).
     """
     from pythonfmu.builder import FmuBuilder
 
@@ -45,7 +53,7 @@ def build_fmu(dest: str | pathlib.Path = DEFAULT_FMU_PATH) -> pathlib.Path:
         tmp_path = pathlib.Path(tmp)
         script = tmp_path / SLAVE_SCRIPT.name
         shutil.copy2(SLAVE_SCRIPT, script)
-        package = _bundle_physics(tmp_path)
+        package = _bundle_physics(tmp_path, compile_kernel)
         raw = tmp_path / "raw.fmu"
         FmuBuilder.build_FMU(script, dest=raw, project_files=[package],
                              canGetAndSetFMUstate=True, canSerializeFMUstate=True)

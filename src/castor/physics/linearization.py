@@ -22,6 +22,7 @@ import numpy as np
 
 from .dynamics import CastorDynamics
 from .inputs import InputValues
+from .kernel import make_kernel
 from .manifold import Manifold
 from .parameters import Parameters
 
@@ -54,13 +55,14 @@ class Mode:
         return self.eigenvalue.real < 0.0
 
 
-def state_matrix(params: Parameters, v: float) -> np.ndarray:
+def state_matrix(params: Parameters, v: float, backend: str | None = None) -> np.ndarray:
     """Jacobian of the reduced dynamics about straight rolling at speed v [m/s]."""
     if not math.isfinite(v):
         raise ValueError(f"v = {v!r} is invalid: allowed a finite speed [m/s]")
     params = params.replace(delta_0=0.0, psi_0=0.0, delta_dot_0=0.0, y_0=0.0)
     dyn = CastorDynamics(params)
     man = Manifold(dyn)
+    kernel = make_kernel(dyn, man, backend)
     u = InputValues(v, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     keep_pos = [i for i, k in enumerate(man.pos_idx) if k not in (0, 5)]   # drop x, theta
     n_keep = len(keep_pos)
@@ -72,9 +74,7 @@ def state_matrix(params: Parameters, v: float) -> np.ndarray:
     def f(r: np.ndarray) -> np.ndarray:
         s = s0.copy()
         s[keep_state] = r
-        q, qd = man.full_state(s, u)
-        qdd = dyn.accelerations(q, qd, u).qdd
-        return np.concatenate((qd[man.pos_idx][keep_pos], qdd[man.vel_idx]))
+        return kernel.rhs(s, u)[keep_state]
 
     r0 = s0[keep_state]
     J = np.empty((n, n))

@@ -19,6 +19,7 @@ from scipy.integrate import DOP853
 from .dynamics import IDELTA, IPSI, ITHETA, IX, IY, IZ, CastorDynamics
 from .errors import IntegrationError
 from .inputs import InputSchedule, InputValues, PiecewiseInputs, Signal
+from .kernel import make_kernel
 from .manifold import Manifold
 from .parameters import Parameters
 from . import _generated as gen
@@ -68,10 +69,11 @@ class Simulator:
     """
 
     def __init__(self, params: Parameters, inputs: InputSchedule | PiecewiseInputs,
-                 t0: float = 0.0, t_bound: float = math.inf) -> None:
+                 t0: float = 0.0, t_bound: float = math.inf, backend: str | None = None) -> None:
         self.params = params
         self.dyn = CastorDynamics(params)
         self.manifold = Manifold(self.dyn)
+        self.kernel = make_kernel(self.dyn, self.manifold, backend)
         self.inputs = inputs
         self.t_bound = t_bound
         u = self._inputs_at(t0)
@@ -92,14 +94,11 @@ class Simulator:
     def rhs(self, t: float, s: np.ndarray) -> np.ndarray:
         """ds/dt of the integrator state [independent positions, velocities]."""
         self.n_rhs += 1
-        u = self.inputs.at(t)
-        q, qd = self.manifold.full_state(s, u)
-        qdd = self.dyn.accelerations(q, qd, u).qdd
-        return np.concatenate((qd[self.manifold.pos_idx], qdd[self.manifold.vel_idx]))
+        return self.kernel.rhs(s, self.inputs.at(t))
 
     def full_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Current (q, qd) on the constraint manifold."""
-        return self.manifold.full_state(self.s, self._inputs_at(self.t))
+        return self.kernel.full_state(self.s, self._inputs_at(self.t))
 
     # ------------------------------------------------------------ stepping
     def set_inputs(self, inputs: PiecewiseInputs) -> bool:
@@ -168,7 +167,8 @@ class Simulator:
             solver = {k: copy.deepcopy(v) for k, v in self._solver.__dict__.items()
                       if not callable(v) and k not in ("K",)}
         return {"params": self.params.as_dict(), "inputs": copy.deepcopy(self.inputs), "t": self.t,
-                "s": self.s.copy(), "t_bound": self.t_bound, "n_rhs": self.n_rhs, "solver": solver}
+                "s": self.s.copy(), "t_bound": self.t_bound, "n_rhs": self.n_rhs, "solver": solver,
+                "backend": self.kernel.name}
 
     @classmethod
     def from_state(cls, state: dict) -> "Simulator":
@@ -177,6 +177,7 @@ class Simulator:
         sim.params = Parameters(**state["params"])
         sim.dyn = CastorDynamics(sim.params)
         sim.manifold = Manifold(sim.dyn)
+        sim.kernel = make_kernel(sim.dyn, sim.manifold, state.get("backend"))
         sim.inputs = copy.deepcopy(state["inputs"])
         sim.t_bound = state["t_bound"]
         sim.t = state["t"]
@@ -207,9 +208,7 @@ class Simulator:
     # ------------------------------------------------------------ outputs
     def outputs(self) -> dict[str, float]:
         """All output quantities (FMU_INTERFACE.md) at the current time."""
-        u = self._inputs_at(self.t)
-        q, qd = self.manifold.full_state(self.s, u)
-        return output_values(self.dyn, self.manifold, q, qd, u)
+        return self.kernel.outputs(self.s, self._inputs_at(self.t))
 
 
 def output_values(dyn: CastorDynamics, manifold: Manifold, q: np.ndarray, qd: np.ndarray,
@@ -266,7 +265,7 @@ class SimulationResult:
 def simulate(params: Parameters | None = None, *, v: Signal = 40.0, t_end: float = 1.0,
              dt_out: float = 1e-3, delta_dot_0: float | None = None, y_support: Signal = 0.0,
              vy_support: Signal | None = None, F_load: Signal = 0.0, M_steer: Signal = 0.0,
-             t_eval: np.ndarray | None = None) -> SimulationResult:
+             t_eval: np.ndarray | None = None, backend: str | None = None) -> SimulationResult:
     """Simulate the castor from a consistent initial state.
 
     Args:
@@ -280,6 +279,8 @@ def simulate(params: Parameters | None = None, *, v: Signal = 40.0, t_end: float
             vy_support is differentiated numerically).
         F_load: vertical load on A [N]; M_steer: steer moment [N m].
         t_eval: output times [s], increasing, within [0, t_end].
+        backend: "c" (compiled kernel), "numpy", or None for the default (see
+            :mod:`castor.physics.kernel`).
 
     Returns:
         SimulationResult with the outputs of FMU_INTERFACE.md.
@@ -300,14 +301,13 @@ def simulate(params: Parameters | None = None, *, v: Signal = 40.0, t_end: float
     t_eval = np.asarray(t_eval, dtype=float)
     schedule = InputSchedule(v=v, y_support=y_support, vy_support=vy_support, F_load=F_load,
                              M_steer=M_steer)
-    sim = Simulator(params, schedule, t0=float(t_eval[0]), t_bound=float(t_eval[-1]))
+    sim = Simulator(params, schedule, t0=float(t_eval[0]), t_bound=float(t_eval[-1]), backend=backend)
     rows: list[dict[str, float]] = []
     qs, qds = [], []
     for t in t_eval:
         sim.advance(float(t))
-        u = sim._inputs_at(sim.t)
-        q, qd = sim.manifold.full_state(sim.s, u)
-        rows.append(output_values(sim.dyn, sim.manifold, q, qd, u))
+        rows.append(sim.outputs())
+        q, qd = sim.full_state()
         qs.append(q)
         qds.append(qd)
     data = {name: np.array([r[name] for r in rows]) for name in OUTPUT_NAMES}

@@ -1,0 +1,216 @@
+"""Evaluation backends of the castor's hot path: compiled C kernel or numpy.
+
+Both implement the same algorithm (coordinate-partitioned state, constraint
+projection, Udwadia-Kalaba) from the same generated expressions; the test
+suite checks that they agree. The C kernel (``castor_kernel.c`` with the
+generated ``_kernel_terms.h``) is found, in order:
+
+1. next to this module (``_castor_kernel.so``; the FMU carries it, compiled
+   when the FMU is built);
+2. in the user cache ``~/.cache/castor-shimmy/`` (or ``$CASTOR_CACHE_DIR``),
+   keyed by a hash of the sources;
+3. compiled there on first use with the system C compiler (``$CC`` or cc).
+
+Without a compiler the numpy backend is used. ``CASTOR_KERNEL=numpy`` forces
+it, ``CASTOR_KERNEL=c`` makes a missing kernel an error.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import pathlib
+import platform
+import shutil
+import subprocess
+import tempfile
+
+import numpy as np
+
+from .dynamics import CastorDynamics
+from .errors import IntegrationError
+from .inputs import InputValues
+from .manifold import Manifold
+
+__all__ = ["NumpyKernel", "CKernel", "make_kernel", "load_library", "compile_library", "LIBRARY_NAME"]
+
+HERE = pathlib.Path(__file__).resolve().parent
+SOURCES = (HERE / "castor_kernel.c", HERE / "_kernel_terms.h")
+LIBRARY_NAME = "_castor_kernel.so"
+CFLAGS = ("-O2", "-shared", "-fPIC", "-std=c99")
+N_OUTPUTS = 23
+
+
+def _source_hash() -> str:
+    h = hashlib.sha256()
+    for path in SOURCES:
+        h.update(path.read_bytes())
+    h.update(" ".join(CFLAGS).encode())
+    h.update(platform.machine().encode())
+    return h.hexdigest()[:16]
+
+
+def compile_library(dest: pathlib.Path) -> pathlib.Path:
+    """Compile the kernel into the shared library ``dest``. Raises RuntimeError."""
+    compiler = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+    if compiler is None:
+        raise RuntimeError("no C compiler found (set CC)")
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=dest.parent) as tmp:
+        out = pathlib.Path(tmp) / dest.name
+        cmd = [compiler, *CFLAGS, "-o", str(out), str(SOURCES[0]), "-lm"]
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+        if proc.returncode != 0:
+            raise RuntimeError(f"compiling the castor kernel failed: {proc.stderr.strip()}")
+        os.replace(out, dest)      # atomic: parallel workers never load a partial file
+    return dest
+
+
+def _cache_dir() -> pathlib.Path:
+    base = os.environ.get("CASTOR_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "castor-shimmy")
+    return pathlib.Path(base)
+
+
+_LIBRARY: ctypes.CDLL | None = None
+_LIBRARY_ERROR: str | None = None
+
+
+def load_library() -> ctypes.CDLL | None:
+    """The compiled kernel, or None (then ``library_error()`` says why)."""
+    global _LIBRARY, _LIBRARY_ERROR
+    if _LIBRARY is not None or _LIBRARY_ERROR is not None:
+        return _LIBRARY
+    bundled = HERE / LIBRARY_NAME
+    candidates = [bundled] if bundled.exists() else []
+    cached = _cache_dir() / _source_hash() / LIBRARY_NAME
+    candidates.append(cached)
+    for path in candidates:
+        if path.exists():
+            try:
+                _LIBRARY = _configure(ctypes.CDLL(str(path)))
+                return _LIBRARY
+            except OSError as exc:
+                _LIBRARY_ERROR = f"loading {path} failed: {exc}"
+    try:
+        _LIBRARY = _configure(ctypes.CDLL(str(compile_library(cached))))
+        _LIBRARY_ERROR = None
+    except (RuntimeError, OSError, subprocess.SubprocessError) as exc:
+        _LIBRARY_ERROR = str(exc)
+    return _LIBRARY
+
+
+def library_error() -> str | None:
+    """Why the compiled kernel is unavailable (None if it is loaded or not tried)."""
+    return _LIBRARY_ERROR
+
+
+def _configure(lib: ctypes.CDLL) -> ctypes.CDLL:
+    ptr = ctypes.c_void_p
+    for name, n in (("castor_rhs", 5), ("castor_full_state", 6), ("castor_accelerations", 7),
+                    ("castor_outputs", 6)):
+        fn = getattr(lib, name)
+        fn.argtypes = [ptr] * n
+        fn.restype = ctypes.c_int
+    return lib
+
+
+def _u_vector(u: InputValues) -> tuple[float, ...]:
+    return (u.v, u.v_dot, u.y_s, u.vy_s, u.ay_s, u.F_load, u.M_steer)
+
+
+class NumpyKernel:
+    """The hot path in numpy (the reference backend)."""
+
+    name = "numpy"
+
+    def __init__(self, dynamics: CastorDynamics, manifold: Manifold) -> None:
+        self.dyn = dynamics
+        self.manifold = manifold
+
+    def rhs(self, s: np.ndarray, u: InputValues) -> np.ndarray:
+        q, qd = self.manifold.full_state(s, u)
+        qdd = self.dyn.accelerations(q, qd, u).qdd
+        return np.concatenate((qd[self.manifold.pos_idx], qdd[self.manifold.vel_idx]))
+
+    def outputs(self, s: np.ndarray, u: InputValues) -> dict[str, float]:
+        from .simulation import output_values
+        q, qd = self.manifold.full_state(s, u)
+        return output_values(self.dyn, self.manifold, q, qd, u)
+
+    def full_state(self, s: np.ndarray, u: InputValues) -> tuple[np.ndarray, np.ndarray]:
+        return self.manifold.full_state(s, u)
+
+
+class CKernel:
+    """The hot path in compiled C, called through ctypes with preallocated buffers."""
+
+    name = "c"
+
+    def __init__(self, dynamics: CastorDynamics, manifold: Manifold, lib: ctypes.CDLL) -> None:
+        from .simulation import OUTPUT_NAMES
+        self.dyn = dynamics
+        self.manifold = manifold
+        self._names = OUTPUT_NAMES
+        pr = dynamics.params
+        self._p = np.array(dynamics.p, dtype=float)
+        self._cfg = np.array([pr.K_camber, pr.sigma, pr.K_lateral, 1.0 if dynamics.rigid else 0.0])
+        self._u = np.zeros(7)
+        self._s = np.zeros(manifold.n_state)
+        self._sdot = np.zeros(manifold.n_state)
+        self._out = np.zeros(N_OUTPUTS)
+        self._full = np.zeros(23)
+        self._q = np.zeros(6)
+        self._qd = np.zeros(6)
+        addr = lambda a: a.ctypes.data  # noqa: E731
+        self._args_rhs = (addr(self._p), addr(self._cfg), addr(self._u), addr(self._s), addr(self._sdot))
+        self._args_out = (addr(self._p), addr(self._cfg), addr(self._u), addr(self._s), addr(self._out),
+                          addr(self._full))
+        self._args_full = (addr(self._p), addr(self._cfg), addr(self._u), addr(self._s), addr(self._q),
+                           addr(self._qd))
+        self._rhs = lib.castor_rhs
+        self._outputs = lib.castor_outputs
+        self._full_state = lib.castor_full_state
+
+    def rhs(self, s: np.ndarray, u: InputValues) -> np.ndarray:
+        self._s[:] = s
+        self._u[:] = _u_vector(u)
+        if self._rhs(*self._args_rhs):
+            raise IntegrationError(f"singular mass matrix or constraints at state {s}")
+        return self._sdot.copy()
+
+    def outputs(self, s: np.ndarray, u: InputValues) -> dict[str, float]:
+        self._s[:] = s
+        self._u[:] = _u_vector(u)
+        if self._outputs(*self._args_out):
+            raise IntegrationError(f"singular mass matrix or constraints at state {s}")
+        out = dict(zip(self._names, self._out.tolist()))
+        out["contact_ok"] = bool(out["contact_ok"])
+        return out
+
+    def full_state(self, s: np.ndarray, u: InputValues) -> tuple[np.ndarray, np.ndarray]:
+        self._s[:] = s
+        self._u[:] = _u_vector(u)
+        if self._full_state(*self._args_full):
+            raise IntegrationError(f"singular velocity constraints at state {s}")
+        return self._q.copy(), self._qd.copy()
+
+
+def make_kernel(dynamics: CastorDynamics, manifold: Manifold, backend: str | None = None
+                ) -> NumpyKernel | CKernel:
+    """The C kernel when available (or required), else numpy.
+
+    ``backend``: "c", "numpy" or None (from ``$CASTOR_KERNEL``, default: C if possible).
+    """
+    choice = (backend or os.environ.get("CASTOR_KERNEL") or "auto").lower()
+    if choice not in ("auto", "c", "numpy"):
+        raise ValueError(f"kernel backend {choice!r} is invalid: allowed 'c', 'numpy' or 'auto'")
+    if choice == "numpy":
+        return NumpyKernel(dynamics, manifold)
+    lib = load_library()
+    if lib is None:
+        if choice == "c":
+            raise RuntimeError(f"the compiled castor kernel is unavailable: {library_error()}")
+        return NumpyKernel(dynamics, manifold)
+    return CKernel(dynamics, manifold, lib)

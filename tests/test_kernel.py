@@ -1,0 +1,48 @@
+"""The compiled C kernel and the numpy backend compute the same dynamics."""
+
+import numpy as np
+import pytest
+
+import castor
+from castor import Parameters
+from castor.physics.dynamics import CastorDynamics
+from castor.physics.inputs import InputValues
+from castor.physics.kernel import CKernel, NumpyKernel, load_library, library_error
+from castor.physics.manifold import Manifold
+
+
+@pytest.fixture(scope="module")
+def lib():
+    library = load_library()
+    assert library is not None, f"the C kernel must compile on the test machines: {library_error()}"
+    return library
+
+
+@pytest.mark.parametrize("rigid", [True, False])
+def test_backends_agree_at_random_states(lib, rigid):
+    rng = np.random.default_rng(3)
+    p = Parameters(rake=0.3, y_G0=0.01, rigid_lateral=rigid, I_wheel_x=0.2)
+    dyn = CastorDynamics(p)
+    man = Manifold(dyn)
+    c, py = CKernel(dyn, man, lib), NumpyKernel(dyn, man)
+    for _ in range(25):
+        s = np.concatenate([[rng.normal()], rng.normal(0, 0.01, 1) if not rigid else [],
+                            rng.uniform(-0.5, 0.5, 1), rng.uniform(-0.05, 0.05, 1), rng.uniform(0, 6, 1),
+                            rng.normal(0, 3, man.n_state - man.n_pos)])
+        u = InputValues(rng.uniform(1, 40), rng.normal(), 0.003, rng.normal(0, 0.1), rng.normal(),
+                        rng.uniform(0, 3e3), rng.normal(0, 30))
+        a, b = c.rhs(s, u), py.rhs(s, u)
+        # same expressions, different evaluation order: rounding only
+        np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-11 * np.abs(b).max())
+        oc, on = c.outputs(s, u), py.outputs(s, u)
+        for name in castor.OUTPUT_NAMES:
+            scale = 1e-10 * (1.0 + abs(on[name]) + (1e3 if name.startswith(("F_", "M_")) else 0.0))
+            assert oc[name] == pytest.approx(on[name], abs=scale), name
+
+
+def test_simulations_agree_between_backends(lib):
+    a = castor.simulate(Parameters(), t_end=0.5, backend="c")
+    b = castor.simulate(Parameters(), t_end=0.5, backend="numpy")
+    # the integrators take the same steps up to rounding: differences stay near rtol
+    np.testing.assert_allclose(a["delta"], b["delta"], rtol=0, atol=1e-10)
+    np.testing.assert_allclose(a["F_lat"], b["F_lat"], rtol=0, atol=1e-7)
