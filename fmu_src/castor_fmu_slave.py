@@ -73,6 +73,8 @@ class Castor(Fmi2Slave):
                                         variability=Fmi2Variability.continuous,
                                         description=desc + _unit_suffix(unit)))
         self._start_time = 0.0
+        self._real_getters: dict | None = None
+        self._last_inputs: tuple[float, ...] = ()
         self._sim: Simulator | None = None
         self._failed = False
         self._out = self._initial_outputs(defaults)
@@ -107,6 +109,17 @@ class Castor(Fmi2Slave):
         self.log(message, Fmi2Status.error)
         return False
 
+    def get_real(self, vrs: list[int]) -> list[float]:
+        """pythonfmu's get_real with the getters looked up once (called every step)."""
+        getters = self._real_getters
+        if getters is None:
+            getters = self._real_getters = {vr: v.getter for vr, v in self.vars.items()
+                                            if isinstance(v, Real)}
+        try:
+            return [float(getters[vr]()) for vr in vrs]
+        except KeyError as exc:
+            raise TypeError(f"variable with valueReference={exc.args[0]} is not of type Real") from None
+
     # ------------------------------------------------------------------ FMI
     def setup_experiment(self, start_time: float, stop_time=None, tolerance=None) -> None:
         self._start_time = float(start_time)
@@ -120,6 +133,7 @@ class Castor(Fmi2Slave):
                 raise ValueError(f"input '{name}' = {getattr(self, name)!r} is invalid at "
                                  "initialization: allowed a finite number")
         self._sim = Simulator(params, inputs, t0=self._start_time)
+        self._last_inputs = tuple(float(getattr(self, name)) for name in INPUTS)
         self._out = self._sim.outputs()
         self.log(f"castor kernel backend: {self._sim.kernel.name}", Fmi2Status.ok)
 
@@ -134,13 +148,17 @@ class Castor(Fmi2Slave):
                                f"t = {sim.t:.12g} s (no rollback without FMU state)")
         if not (math.isfinite(step_size) and step_size > 0):
             return self._error(f"communication step size {step_size!r} is invalid: allowed > 0")
-        for name in INPUTS:
-            value = getattr(self, name)
-            if not math.isfinite(value):
-                return self._error(f"input '{name}' = {value!r} at t = {current_time:.9g} s is "
-                                   "invalid: allowed a finite number")
+        values = tuple(float(getattr(self, name)) for name in INPUTS)
+        if values != self._last_inputs:
+            for name, value in zip(INPUTS, values):
+                if not math.isfinite(value):
+                    return self._error(f"input '{name}' = {value!r} at t = {current_time:.9g} s is "
+                                       "invalid: allowed a finite number")
         try:
-            sim.set_inputs(self._inputs(sim.t))
+            # unchanged constant inputs continue the integrator as they are (the common case)
+            if values != self._last_inputs or values[2] != 0.0:
+                sim.set_inputs(PiecewiseInputs(sim.t, *values))
+                self._last_inputs = values
             sim.advance(current_time + step_size)
             self._out = sim.outputs()
         except CastorError as exc:
@@ -159,6 +177,7 @@ class Castor(Fmi2Slave):
         state = {name: getattr(self, name) for name in (*Parameters.names(), *INPUTS)}
         state["_start_time"] = self._start_time
         state["_failed"] = self._failed
+        state["_last_inputs"] = self._last_inputs
         state["_out"] = dict(self._out)
         state["_sim"] = None if self._sim is None else self._sim.get_state()
         return state

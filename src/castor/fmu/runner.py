@@ -111,6 +111,7 @@ class _LogRouter:
 
 _LOG_ROUTER = _LogRouter()
 _LOADED_LIBRARIES: list = []   # pythonfmu libraries are never unloaded (see CastorFMU._free)
+_ABANDONED_INSTANCES: list = []  # instances after fmi2Fatal: never freed (see CastorFMU._call)
 _INSTANCE_COUNTER = itertools.count()
 
 
@@ -226,8 +227,12 @@ class CastorFMU:
             return fn(*args)
         except FMICallException as exc:
             status = getattr(exc, "status", 3)
-            if status >= 4:                 # fatal: the instance is unusable, make a new one
-                self._free()
+            if status >= 4:
+                # fatal: pythonfmu has already released the instance's Python objects
+                # (cleanPyObject) without clearing its pointers, so fmi2FreeInstance would
+                # release them twice and corrupt the heap. Abandon it; use a new one.
+                _ABANDONED_INSTANCES.append(self._fmu)
+                self._fmu = None
                 self._instantiate()
             raise FmuError(name, status, [m for m in self.messages]) from None
 

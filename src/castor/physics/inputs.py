@@ -60,9 +60,17 @@ class InputSchedule:
         self._vy = vy_support
         self._F = F_load
         self._M = M_steer
+        signals = (v, y_support, vy_support, F_load, M_steer)
+        # constant inputs without a support ramp: one value for all times (the integrator's hot path)
+        self._constant: InputValues | None = None
+        if not any(callable(sig) for sig in signals) and not vy_support:
+            self._constant = InputValues(float(v), 0.0, float(y_support), 0.0, 0.0, float(F_load),
+                                         float(M_steer))
 
     def at(self, t: float) -> InputValues:
         """The input values at time t [s]."""
+        if self._constant is not None:
+            return self._constant
         v, y, vy = self._v, self._y, self._vy
         if callable(v):
             v_now, v_dot = float(v(t)), _derivative(v, t)
@@ -102,7 +110,15 @@ class PiecewiseInputs:
     F_load: float
     M_steer: float
 
+    def __post_init__(self) -> None:
+        held = None
+        if self.vy_support == 0.0:     # no ramp: one value for the whole step (hot path)
+            held = InputValues(self.v, 0.0, self.y_support, 0.0, 0.0, self.F_load, self.M_steer)
+        object.__setattr__(self, "_held", held)
+
     def at(self, t: float) -> InputValues:
+        if self._held is not None:
+            return self._held
         return InputValues(self.v, 0.0, self.y_support + self.vy_support * (t - self.t0),
                            self.vy_support, 0.0, self.F_load, self.M_steer)
 

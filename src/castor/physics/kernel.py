@@ -142,6 +142,13 @@ class NumpyKernel:
     def full_state(self, s: np.ndarray, u: InputValues) -> tuple[np.ndarray, np.ndarray]:
         return self.manifold.full_state(s, u)
 
+    def output_row(self, s: np.ndarray, u: InputValues) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(outputs in OUTPUT_NAMES order, q, qd) as arrays."""
+        from .simulation import OUTPUT_NAMES
+        q, qd = self.manifold.full_state(s, u)
+        out = self.outputs(s, u)
+        return np.array([float(out[n]) for n in OUTPUT_NAMES]), q, qd
+
 
 class CKernel:
     """The hot path in compiled C, called through ctypes with preallocated buffers."""
@@ -188,6 +195,14 @@ class CKernel:
         out = dict(zip(self._names, self._out.tolist()))
         out["contact_ok"] = bool(out["contact_ok"])
         return out
+
+    def output_row(self, s: np.ndarray, u: InputValues) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(outputs in OUTPUT_NAMES order, q, qd) as arrays (copies)."""
+        self._s[:] = s
+        self._u[:] = _u_vector(u)
+        if self._outputs(*self._args_out):
+            raise IntegrationError(f"singular mass matrix or constraints at state {s}")
+        return self._out.copy(), self._full[0:6].copy(), self._full[6:12].copy()
 
     def full_state(self, s: np.ndarray, u: InputValues) -> tuple[np.ndarray, np.ndarray]:
         self._s[:] = s

@@ -58,6 +58,28 @@ OUTPUT_NAMES: tuple[str, ...] = tuple(OUTPUT_DESCRIPTIONS)
 OUTPUT_UNITS: dict[str, str] = {k: v[0] for k, v in OUTPUT_DESCRIPTIONS.items()}
 
 
+def dense_value(dense, t: float) -> np.ndarray:
+    """DOP853 dense output at one time t [s], as scipy's Dop853DenseOutput computes it.
+
+    scipy evaluates the 7th-order interpolant with 14 array operations per
+    call; here its nested form y_old + F6 x + ... is collapsed into scalar
+    weights and one matrix product (same polynomial, rounding aside; tested).
+    Falls back to scipy's own call for any other interpolant.
+    """
+    F = getattr(dense, "F", None)
+    if F is None or not hasattr(dense, "y_old"):
+        return dense(t)
+    x = (t - dense.t_old) / dense.h
+    n = len(F)
+    weights = [0.0] * n
+    w = 1.0
+    # scipy: for i, f in enumerate(reversed(F)): y += f; y *= x if i even else (1 - x)
+    for i in range(n - 1, -1, -1):
+        w *= x if i % 2 == 0 else 1.0 - x
+        weights[n - 1 - i] = w
+    return dense.y_old + np.dot(weights, F)
+
+
 class Simulator:
     """Stateful integrator of one castor (constraint-exact coordinate partitioning).
 
@@ -123,37 +145,81 @@ class Simulator:
         self._solver, self._dense = None, None
         return True
 
-    def advance(self, t_target: float) -> None:
-        """Integrate to t_target [s] (>= current time). Raises IntegrationError."""
-        if t_target < self.t:
-            raise IntegrationError(f"cannot integrate backwards from t = {self.t} to {t_target}")
-        if t_target == self.t:
-            return
-        solver = self._solver
-        if solver is None:
-            solver = self._solver = DOP853(self.rhs, self.t, self.s, t_bound=self.t_bound,
-                                           rtol=self.params.rtol, atol=self.params.atol)
+    def _solver_or_new(self) -> DOP853:
+        if self._solver is None:
+            self._solver = DOP853(self.rhs, self.t, self.s, t_bound=self.t_bound,
+                                  rtol=self.params.rtol, atol=self.params.atol)
             self._dense = None
+        return self._solver
+
+    def _step_solver(self, solver: DOP853) -> None:
         try:
-            while solver.t < t_target:
-                message = solver.step()
-                self._dense = None
-                if solver.status == "failed":
-                    raise IntegrationError(f"integration failed at t = {solver.t:.6g} s: {message}")
-                self._check_range(solver.t, solver.y)
+            message = solver.step()
+            self._dense = None
+            if solver.status == "failed":
+                raise IntegrationError(f"integration failed at t = {solver.t:.6g} s: {message}")
+            self._check_range(solver.t, solver.y)
         except IntegrationError:
             self._solver = None
             raise
         except (np.linalg.LinAlgError, ArithmeticError, ValueError) as exc:
             self._solver = None
             raise IntegrationError(f"integration failed near t = {solver.t:.6g} s: {exc}") from exc
+
+    def advance(self, t_target: float) -> None:
+        """Integrate to t_target [s] (>= current time). Raises IntegrationError.
+
+        The FMU's doStep: one target, no array bookkeeping.
+        """
+        if t_target < self.t:
+            raise IntegrationError(f"cannot integrate backwards from t = {self.t} to {t_target}")
+        if t_target == self.t:
+            return
+        solver = self._solver_or_new()
+        while solver.t < t_target:
+            self._step_solver(solver)
         if solver.t == t_target:
             self.s = solver.y.copy()
         else:
             if self._dense is None:
                 self._dense = solver.dense_output()
-            self.s = self._dense(t_target)
+            self.s = dense_value(self._dense, t_target)
         self.t = t_target
+
+    def advance_many(self, times: np.ndarray) -> np.ndarray:
+        """Integrate through increasing times [s] (>= current time); the states there.
+
+        The dense output of each integrator step is built once and
+        evaluated at all requested times inside it. Ends at times[-1].
+        """
+        times = np.asarray(times, dtype=float)
+        if len(times) == 0:
+            return np.empty((0, self.manifold.n_state))
+        if times[0] < self.t or np.any(np.diff(times) < 0):
+            raise IntegrationError(f"cannot integrate backwards from t = {self.t} (times {times[0]}...)")
+        states = np.empty((len(times), self.manifold.n_state))
+        i = 0
+        while i < len(times) and times[i] == self.t:
+            states[i] = self.s
+            i += 1
+        if i == len(times):
+            return states
+        solver = self._solver_or_new()
+        while i < len(times):
+            if solver.t < times[i]:
+                self._step_solver(solver)
+                continue
+            j = i + int(np.searchsorted(times[i:], solver.t, side="right"))
+            if times[j - 1] == solver.t and j - 1 == i:
+                states[i] = solver.y
+            else:
+                if self._dense is None:
+                    self._dense = solver.dense_output()
+                states[i:j] = self._dense(times[i:j]).T
+            i = j
+        self.t = float(times[-1])
+        self.s = states[-1].copy()
+        return states
 
     # ------------------------------------------------------------ state
     def get_state(self) -> dict:
@@ -302,13 +368,12 @@ def simulate(params: Parameters | None = None, *, v: Signal = 40.0, t_end: float
     schedule = InputSchedule(v=v, y_support=y_support, vy_support=vy_support, F_load=F_load,
                              M_steer=M_steer)
     sim = Simulator(params, schedule, t0=float(t_eval[0]), t_bound=float(t_eval[-1]), backend=backend)
-    rows: list[dict[str, float]] = []
-    qs, qds = [], []
-    for t in t_eval:
-        sim.advance(float(t))
-        rows.append(sim.outputs())
-        q, qd = sim.full_state()
-        qs.append(q)
-        qds.append(qd)
-    data = {name: np.array([r[name] for r in rows]) for name in OUTPUT_NAMES}
-    return SimulationResult(t_eval, data, params, np.array(qs), np.array(qds), sim.n_rhs)
+    states = sim.advance_many(t_eval)
+    n = len(t_eval)
+    table, qs, qds = np.empty((n, len(OUTPUT_NAMES))), np.empty((n, 6)), np.empty((n, 6))
+    for k in range(n):
+        u = sim._inputs_at(float(t_eval[k]))
+        table[k], qs[k], qds[k] = sim.kernel.output_row(states[k], u)
+    data = {name: table[:, i] for i, name in enumerate(OUTPUT_NAMES)}
+    data["contact_ok"] = data["contact_ok"] > 0.5
+    return SimulationResult(t_eval, data, params, qs, qds, sim.n_rhs)
