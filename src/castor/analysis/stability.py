@@ -1,0 +1,105 @@
+"""Stability figures of the castor: linearized modes, critical speeds, minimal damping.
+
+All results come from the linearization about straight rolling
+(:func:`castor.eigenvalues`); critical speeds and damping are root-found,
+not read off a grid.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq
+
+from castor.physics.linearization import dominant_mode, eigenvalues
+from castor.physics.parameters import Parameters
+
+__all__ = ["StabilityPoint", "linear_point", "CriticalSpeed", "critical_speeds", "minimal_damping",
+           "ROOT_XTOL"]
+
+ROOT_XTOL = 1e-10     # m/s or N m s/rad: brentq tolerance of the roots
+
+
+@dataclass(frozen=True)
+class StabilityPoint:
+    """omega_s [rad/s], zeta [-], omega_n [rad/s] of the shimmy mode at one speed, with a verdict."""
+
+    omega_s: float
+    zeta: float
+    omega_n: float
+    ok: bool
+    reason: str = ""
+
+
+def linear_point(params: Parameters, v: float) -> StabilityPoint:
+    """The least damped oscillatory mode at speed v [m/s] (ok False if there is none)."""
+    try:
+        m = dominant_mode(params, v)
+    except ValueError as exc:
+        return StabilityPoint(math.nan, math.nan, math.nan, False, str(exc))
+    return StabilityPoint(m.omega_s, m.zeta, m.omega_n, True)
+
+
+def _zeta(params: Parameters, v: float) -> float:
+    return dominant_mode(params, v).zeta
+
+
+@dataclass(frozen=True)
+class CriticalSpeed:
+    """A speed [m/s] where the shimmy mode's damping ratio crosses zero."""
+
+    v: float
+    becomes_unstable: bool   # True: zeta goes from > 0 to < 0 with increasing speed
+    zeta: float              # zeta at the root (|zeta| ~ 0)
+
+
+def critical_speeds(params: Parameters, v_min: float = 0.5, v_max: float = 40.0,
+                    n_grid: int = 41) -> list[CriticalSpeed]:
+    """All zero crossings of the shimmy mode's zeta on [v_min, v_max] [m/s].
+
+    A grid of ``n_grid`` speeds brackets the sign changes; brentq refines
+    each to ``ROOT_XTOL``. Crossings closer than the grid spacing can be missed.
+    """
+    if not (math.isfinite(v_min) and math.isfinite(v_max) and 0 <= v_min < v_max):
+        raise ValueError(f"speed range [{v_min}, {v_max}] is invalid: allowed 0 <= v_min < v_max")
+    if n_grid < 2:
+        raise ValueError(f"n_grid = {n_grid} is invalid: allowed >= 2")
+    grid = np.linspace(v_min, v_max, n_grid)
+    zetas = []
+    for v in grid:
+        try:
+            zetas.append(_zeta(params, float(v)))
+        except ValueError:
+            zetas.append(math.nan)
+    result = []
+    for a, b, za, zb in zip(grid[:-1], grid[1:], zetas[:-1], zetas[1:]):
+        if math.isfinite(za) and math.isfinite(zb) and za * zb < 0:
+            root = brentq(lambda v: _zeta(params, v), float(a), float(b), xtol=ROOT_XTOL)
+            result.append(CriticalSpeed(root, za > 0, _zeta(params, root)))
+    return result
+
+
+def _max_real(params: Parameters, v: float, sigma: float) -> float:
+    return float(eigenvalues(params.replace(sigma=sigma), v).real.max())
+
+
+def minimal_damping(params: Parameters, v: float, sigma_max: float = 1000.0) -> float:
+    """Least steer damping sigma [N m s/rad] that makes every mode stable at v [m/s].
+
+    0 if the castor is stable without damping. Scans sigma up to sigma_max,
+    then refines the first stabilizing crossing with brentq. Raises
+    ValueError if no damping up to sigma_max stabilizes it (for a tilted axis
+    too much damping can destabilize again: only the lower bound is returned).
+    """
+    if _max_real(params, v, 0.0) < 0:
+        return 0.0
+    grid = np.concatenate([[0.0], np.geomspace(0.5, sigma_max, 60)])
+    previous = 0.0
+    for sigma in grid[1:]:
+        if _max_real(params, v, float(sigma)) < 0:
+            return brentq(lambda s: _max_real(params, v, s), previous, float(sigma), xtol=ROOT_XTOL)
+        previous = float(sigma)
+    raise ValueError(f"no steer damping up to sigma_max = {sigma_max} N m s/rad stabilizes the castor "
+                     f"at v = {v} m/s")

@@ -1,0 +1,268 @@
+"""Stability sweeps over speed and a parameter, by linearization or by the paper's fit.
+
+``method="eig"`` uses the linearization (in process, fast); ``method="fit"``
+drives Castor.fmu through fmpy: each point is one FMU run from straight
+rolling with a small initial steer rate, fitted with eq. 23 over [0.1, 1] s.
+
+Execution: serially, on a process pool (spawned processes: every FMU in a
+process shares one interpreter, so each worker process opens the FMU once
+and resets it between runs), or on a Dask distributed cluster given its
+scheduler address (the FMU path must be readable on the workers).
+Results are identical whichever way they are computed.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import math
+import multiprocessing
+import pathlib
+import platform
+import threading
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass, field
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from castor.physics.parameters import Parameters
+
+from .fit import SMALL_ANGLE, fit_damped_sine
+from .stability import linear_point
+
+__all__ = ["SweepRow", "SweepResult", "sweep", "evaluate_point", "parse_speeds", "CSV_COLUMNS",
+           "FIT_DELTA_DOT_0", "FIT_WINDOW", "FIT_DURATION", "FIT_STEP"]
+
+CSV_COLUMNS = ("v", "parameter", "value", "method", "omega_s", "zeta", "omega_n", "ok", "reason")
+FIT_DELTA_DOT_0 = 0.01      # rad/s: small initial steer rate (amplitude ~3e-4 rad: deep in the linear range)
+FIT_DURATION = 1.0          # s: simulated response
+FIT_STEP = 1e-3             # s: communication step of the FMU run
+FIT_WINDOW = (0.1, 1.0)     # s: fit window (the first 0.1 s holds a fast real mode)
+METHODS = ("eig", "fit")
+
+
+@dataclass(frozen=True)
+class SweepRow:
+    """One point of a sweep (CSV columns)."""
+
+    v: float
+    parameter: str
+    value: float
+    method: str
+    omega_s: float
+    zeta: float
+    omega_n: float
+    ok: bool
+    reason: str = ""
+
+
+@dataclass
+class SweepResult:
+    """Rows of a sweep plus its metadata (parameters, versions, timings)."""
+
+    rows: list[SweepRow]
+    metadata: dict = field(default_factory=dict)
+
+    def select(self, method: str | None = None, value: float | None = None) -> list[SweepRow]:
+        return [r for r in self.rows if (method is None or r.method == method)
+                and (value is None or r.value == value)]
+
+    def curve(self, value: float, method: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(v, omega_s, zeta) arrays of one curve, NaN where the point was refused."""
+        rows = sorted(self.select(method, value), key=lambda r: r.v)
+        v = np.array([r.v for r in rows])
+        w = np.array([r.omega_s if r.ok else math.nan for r in rows])
+        z = np.array([r.zeta if r.ok else math.nan for r in rows])
+        return v, w, z
+
+    def to_csv(self, path: str | pathlib.Path) -> pathlib.Path:
+        """Write the rows as CSV and the metadata as JSON beside it (same stem, .json)."""
+        path = pathlib.Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(path, "w", newline="") as f:
+            writer = csv.writer(f)
+            writer.writerow(CSV_COLUMNS)
+            for r in self.rows:
+                writer.writerow([repr(r.v), r.parameter, repr(r.value), r.method, repr(r.omega_s),
+                                 repr(r.zeta), repr(r.omega_n), r.ok, r.reason])
+        path.with_suffix(".json").write_text(json.dumps(self.metadata, indent=2, default=str))
+        return path
+
+    @classmethod
+    def read_csv(cls, path: str | pathlib.Path) -> "SweepResult":
+        path = pathlib.Path(path)
+        with open(path, newline="") as f:
+            rows = [SweepRow(float(d["v"]), d["parameter"], float(d["value"]), d["method"],
+                             float(d["omega_s"]), float(d["zeta"]), float(d["omega_n"]), d["ok"] == "True",
+                             d["reason"]) for d in csv.DictReader(f)]
+        meta_path = path.with_suffix(".json")
+        meta = json.loads(meta_path.read_text()) if meta_path.exists() else {}
+        return cls(rows, meta)
+
+
+def parse_speeds(text: str) -> np.ndarray:
+    """Speeds from 'START:STOP:COUNT' (inclusive, like numpy.linspace) or 'A,B,C' [m/s]."""
+    try:
+        if ":" in text:
+            start, stop, count = text.split(":")
+            n = int(count)
+            if n < 1:
+                raise ValueError
+            speeds = np.linspace(float(start), float(stop), n)
+        else:
+            speeds = np.array([float(x) for x in text.split(",") if x.strip()])
+    except ValueError:
+        raise ValueError(f"speeds {text!r} are malformed: allowed START:STOP:COUNT (e.g. 0:40:41) "
+                         "or a comma-separated list") from None
+    if len(speeds) == 0 or not np.all(np.isfinite(speeds)) or np.any(speeds < 0):
+        raise ValueError(f"speeds {text!r} are invalid: allowed finite speeds >= 0 m/s")
+    return speeds
+
+
+# ---------------------------------------------------------------- workers
+_WORKER_FMUS: dict[tuple[str, int], object] = {}   # per process and thread: one open CastorFMU
+
+
+def _worker_fmu(fmu_path: str):
+    from castor.fmu.runner import CastorFMU
+    key = (fmu_path, threading.get_ident())
+    fmu = _WORKER_FMUS.get(key)
+    if fmu is None:
+        fmu = _WORKER_FMUS[key] = CastorFMU(fmu_path, instance_name="sweep")
+    return fmu
+
+
+def evaluate_point(params: dict, v: float, method: str, fmu_path: str | None = None) -> tuple[float, float, float,
+                                                                                              bool, str]:
+    """(omega_s, zeta, omega_n, ok, reason) of one point; ``params`` as a Parameters dict."""
+    p = Parameters(**params)
+    if method == "eig":
+        pt = linear_point(p, v)
+        return pt.omega_s, pt.zeta, pt.omega_n, pt.ok, pt.reason
+    if method != "fit":
+        raise ValueError(f"method {method!r} is invalid: allowed {', '.join(METHODS)}")
+    if fmu_path is None:
+        raise ValueError("the fit method needs the path of Castor.fmu")
+    fmu = _worker_fmu(fmu_path)
+    fmu_params = dict(params, delta_dot_0=FIT_DELTA_DOT_0)
+    run = fmu.run(parameters=fmu_params, inputs={"v": v}, stop_time=FIT_DURATION, step_size=FIT_STEP,
+                  outputs=["delta"])
+    t, delta = run.t, run["delta"]
+    if len(t) < 2:
+        return math.nan, math.nan, math.nan, False, f"FMU run failed: {run.error}"
+    # an unstable castor: fit the part of the response that is still small-angle
+    outside = np.nonzero(np.abs(delta) > SMALL_ANGLE)[0]
+    t_end = min(FIT_WINDOW[1], float(t[outside[0] - 1]) if len(outside) else float(t[-1]))
+    note = ""
+    if t_end < FIT_WINDOW[1] - 0.5 * FIT_STEP:
+        cause = "left the small-angle range" if len(outside) else f"stopped ({run.error})"
+        note = f"fit window truncated to [{FIT_WINDOW[0]}, {t_end:.3f}] s: the response {cause}"
+    fit = fit_damped_sine(t, delta, window=(FIT_WINDOW[0], t_end))
+    reason = "; ".join(x for x in (fit.reason, note) if x)
+    return fit.omega_s, fit.zeta, fit.omega_n, fit.ok, reason
+
+
+def _evaluate_task(task: tuple) -> tuple:
+    return evaluate_point(*task)
+
+
+def _progress(iterable: Iterable, total: int, enabled: bool, desc: str) -> Iterable:
+    if not enabled:
+        return iterable
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        return iterable
+    return tqdm(iterable, total=total, desc=desc, unit="pt")
+
+
+def _versions() -> dict[str, str]:
+    import importlib.metadata as md
+    out = {"python": platform.python_version()}
+    for pkg in ("castor-shimmy", "numpy", "scipy", "fmpy", "pythonfmu"):
+        try:
+            out[pkg] = md.version(pkg)
+        except md.PackageNotFoundError:
+            out[pkg] = "not installed"
+    return out
+
+
+def sweep(base: Parameters | None = None, parameter: str | None = None, values: Sequence[float] = (),
+          speeds: Sequence[float] = np.linspace(0.0, 40.0, 41), method: str = "eig",
+          workers: int = 1, scheduler: str | None = None, fmu_path: str | pathlib.Path | None = None,
+          progress: bool = False, curves: Sequence[Parameters] | None = None) -> SweepResult:
+    """Sweep speed and one parameter.
+
+    Args:
+        base: parameters of every point (default Table 1).
+        parameter, values: the varied field and its values; none: one curve of ``base``.
+        speeds: forward speeds [m/s].
+        method: "eig" (linearization) or "fit" (Castor.fmu and eq. 23).
+        workers: processes (1: serial, in this process).
+        scheduler: a Dask scheduler address ("tcp://host:8786"); overrides workers.
+        fmu_path: Castor.fmu for the fit method (default build/Castor.fmu).
+        progress: show a progress bar (tqdm).
+        curves: explicit Parameters for each value (the paper's figure presets),
+            instead of ``base.replace(parameter=value)``.
+
+    Returns:
+        SweepResult: rows ordered by value, then speed, and metadata.
+    """
+    if method not in METHODS:
+        raise ValueError(f"method {method!r} is invalid: allowed {', '.join(METHODS)}")
+    if workers < 1:
+        raise ValueError(f"workers = {workers} is invalid: allowed >= 1")
+    base = Parameters() if base is None else base
+    speeds = [float(v) for v in speeds]
+    if parameter is None:
+        parameter, values, curve_params = "-", [math.nan], [base]
+    else:
+        if parameter not in Parameters.names():
+            raise ValueError(f"unknown parameter '{parameter}': allowed {', '.join(Parameters.names())}")
+        values = [float(x) for x in values]
+        curve_params = list(curves) if curves is not None else [base.replace(**{parameter: x}) for x in values]
+        if len(curve_params) != len(values):
+            raise ValueError("curves and values must have the same length")
+    if method == "fit":
+        from castor.fmu.builder import DEFAULT_FMU_PATH
+        fmu_path = pathlib.Path(fmu_path or DEFAULT_FMU_PATH)
+        if not fmu_path.is_file():
+            raise FileNotFoundError(f"Castor.fmu not found at {fmu_path}: build it with 'castor build'")
+        fmu_path_str: str | None = str(fmu_path.resolve())
+    else:
+        fmu_path_str = None
+    tasks = [(p.as_dict(), v, method, fmu_path_str) for p in curve_params for v in speeds]
+    keys = [(x, v) for x in values for v in speeds]
+    t0 = time.perf_counter()
+    desc = f"{method} sweep"
+    if scheduler:
+        from dask.distributed import Client
+        with Client(scheduler) as client:
+            futures = client.map(_evaluate_task, tasks, pure=False)
+            results = client.gather(futures)
+        mode = f"dask ({scheduler})"
+    elif workers == 1:
+        results = [_evaluate_task(t) for t in _progress(tasks, len(tasks), progress, desc)]
+        mode = "serial"
+    else:
+        ctx = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+            chunk = max(1, len(tasks) // (8 * workers))
+            results = list(_progress(pool.map(_evaluate_task, tasks, chunksize=chunk), len(tasks), progress,
+                                     desc))
+        mode = f"process pool ({workers} workers)"
+    wall = time.perf_counter() - t0
+    rows = [SweepRow(v, parameter, x, method, *res) for (x, v), res in zip(keys, results)]
+    metadata = {
+        "parameter": parameter, "values": values, "speeds": speeds, "method": method,
+        "base_parameters": base.as_dict(), "curve_parameters": [p.as_dict() for p in curve_params],
+        "execution": mode, "wall_time_s": wall, "points": len(rows), "versions": _versions(),
+    }
+    if method == "fit":
+        metadata["fit"] = {"delta_dot_0": FIT_DELTA_DOT_0, "duration_s": FIT_DURATION, "step_s": FIT_STEP,
+                           "window_s": FIT_WINDOW, "fmu": fmu_path_str,
+                           "fmu_sha256": hashlib.sha256(pathlib.Path(fmu_path_str).read_bytes()).hexdigest()}
+    return SweepResult(rows, metadata)

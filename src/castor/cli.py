@@ -1,0 +1,333 @@
+"""The ``castor`` command line: build, simulate, sweep, paper figures, stability maps, planar model."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import pathlib
+import sys
+from typing import Sequence
+
+import numpy as np
+
+EPILOG = """\
+examples:
+  castor build                                    # build/Castor.fmu
+  castor simulate --set sigma=60 --set v=30 --stop-time 2 --out run.csv --plot run.png
+  castor figure 6 --method both --out out/fig6.csv --plot out/fig6.png
+  castor figure all --method eig --out out/figs.csv --plot out/figs.png
+  castor sweep --param K_camber --values 22e3,45e3,60e3 --speeds 0:40:41 --method fit \\
+               --out out/kc.csv --workers 2
+  castor sweep --param sigma --values 30,60 --speeds 5:40:8 --method fit --out s.csv \\
+               --scheduler tcp://127.0.0.1:8786
+  castor map --speeds 1:40:40 --sigmas 0:150:31 --out out/map.csv --plot out/map.png
+  castor planar --speeds 5,20,40
+"""
+
+
+class CliError(Exception):
+    """A user error: printed as one line, exit status 2."""
+
+
+def _parse_sets(items: Sequence[str]) -> tuple[dict[str, float | bool], dict[str, float]]:
+    """--set NAME=VALUE items split into (parameters, inputs)."""
+    from castor.fmu.runner import INPUT_NAMES
+    from castor.physics.parameters import Parameters
+
+    params: dict[str, float | bool] = {}
+    inputs: dict[str, float] = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise CliError(f"--set {item!r} is malformed: allowed NAME=VALUE")
+        if name in INPUT_NAMES:
+            target = inputs
+        elif name in Parameters.names():
+            target = params
+        else:
+            raise CliError(f"unknown parameter or input '{name}': allowed "
+                           f"{', '.join(Parameters.names() + INPUT_NAMES)}")
+        if name == "rigid_lateral":
+            if text.lower() not in ("true", "false", "1", "0"):
+                raise CliError(f"--set rigid_lateral={text!r} is invalid: allowed true or false")
+            target[name] = text.lower() in ("true", "1")
+            continue
+        try:
+            target[name] = float(text)
+        except ValueError:
+            raise CliError(f"--set {name}={text!r} is invalid: allowed a number") from None
+    return params, inputs
+
+
+def _parse_values(text: str) -> list[float]:
+    try:
+        values = [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise CliError(f"--values {text!r} is malformed: allowed comma-separated numbers") from None
+    if not values:
+        raise CliError("--values is empty: allowed comma-separated numbers")
+    return values
+
+
+def _base_parameters(params: dict):
+    from castor.physics.parameters import Parameters
+    return Parameters().replace(**params)
+
+
+def _fmu_path(args: argparse.Namespace) -> pathlib.Path:
+    from castor.fmu.builder import DEFAULT_FMU_PATH
+    path = pathlib.Path(args.fmu or DEFAULT_FMU_PATH)
+    if not path.is_file():
+        raise CliError(f"Castor.fmu not found at {path}: run 'castor build' first (or pass --fmu)")
+    return path
+
+
+# ---------------------------------------------------------------- commands
+def cmd_build(args: argparse.Namespace) -> int:
+    from castor.fmu.builder import build_fmu
+    print(build_fmu(args.out, compile_kernel=not args.no_kernel))
+    return 0
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from castor.fmu.runner import run_fmu
+    params, inputs = _parse_sets(args.set)
+    _base_parameters(params)                   # validate before starting the FMU
+    result = run_fmu(_fmu_path(args), parameters=params, inputs=inputs, stop_time=args.stop_time,
+                     step_size=args.step)
+    out = pathlib.Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    names = list(result.data)
+    table = np.column_stack([result.t] + [result.data[n] for n in names])
+    np.savetxt(out, table, delimiter=",", header=",".join(["time"] + names), comments="")
+    if args.plot:
+        from castor.analysis.plots import plot_residuals, plot_response_fit
+        from castor.analysis.fit import fit_damped_sine
+        fit = fit_damped_sine(result.t, result["delta"])
+        plot_response_fit(result.t, result["delta"], fit, (0.1, args.stop_time),
+                          title="castor simulate: steer response", path=args.plot)
+    if result.error is not None or not result.ok:
+        raise CliError(f"the FMU stopped at t = {result.t[-1] if len(result.t) else 0:g} s: "
+                       f"{result.error} (partial result written to {out})")
+    print(out)
+    return 0
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from castor.analysis.sweep import parse_speeds, sweep
+    params, _ = _parse_sets(args.set)
+    base = _base_parameters(params)
+    speeds = parse_speeds(args.speeds)
+    values = _parse_values(args.values)
+    fmu = _fmu_path(args) if args.method == "fit" else None
+    result = sweep(base, args.param, values, speeds, method=args.method, workers=args.workers,
+                   scheduler=args.scheduler, fmu_path=fmu, progress=not args.quiet)
+    print(result.to_csv(args.out))
+    if args.plot:
+        from castor.analysis.plots import plot_stability_figure
+        plot_stability_figure(result, f"sweep of {args.param}", path=args.plot)
+    return 0
+
+
+def _figure_4_5(args: argparse.Namespace, number: int) -> None:
+    from castor.analysis.fit import fit_damped_sine
+    from castor.analysis.plots import plot_residuals, plot_response_fit
+    from castor.fmu.runner import run_fmu
+    result = run_fmu(_fmu_path(args), stop_time=1.0, step_size=1e-3).raise_for_error()
+    window = (0.1, 1.0)
+    fit = fit_damped_sine(result.t, result["delta"], window=window)
+    out = pathlib.Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    model = fit.model(result.t) if fit.ok else np.full_like(result.t, math.nan)
+    table = np.column_stack([result.t, result["delta"], model, result["delta"] - model,
+                             result["residual_contact"], result["residual_slip"]])
+    np.savetxt(out, table, delimiter=",", header="time,delta,fit,fit_error,residual_contact,residual_slip",
+               comments="")
+    print(out)
+    print(f"fit: omega_s = {fit.omega_s:.4f} rad/s, zeta = {fit.zeta:.5f}, omega_n = {fit.omega_n:.4f} "
+          f"rad/s, misfit = {fit.misfit:.2e}" if fit.ok else f"fit refused: {fit.reason}")
+    if args.plot:
+        if number == 4:
+            plot_response_fit(result.t, result["delta"], fit, window, path=args.plot)
+        else:
+            plot_residuals(result.t, result["residual_contact"], result["residual_slip"], path=args.plot)
+
+
+def _suffixed(path: str | None, number: int, many: bool) -> str | None:
+    if path is None or not many:
+        return path
+    p = pathlib.Path(path)
+    return str(p.with_name(f"{p.stem}_fig{number}{p.suffix}"))
+
+
+def cmd_figure(args: argparse.Namespace) -> int:
+    from castor.analysis.figures import FIGURE_NUMBERS, figure_spec
+    from castor.analysis.plots import plot_stability_figure
+    from castor.analysis.sweep import SweepResult, parse_speeds, sweep
+    if args.number == "all":
+        numbers = [4, 5, *FIGURE_NUMBERS]
+    else:
+        try:
+            numbers = [int(args.number)]
+        except ValueError:
+            raise CliError(f"figure {args.number!r} is invalid: allowed 4 to 13 or all") from None
+        if not 4 <= numbers[0] <= 13:
+            raise CliError(f"figure {numbers[0]} is invalid: allowed 4 to 13 or all")
+    many = len(numbers) > 1
+    speeds = parse_speeds(args.speeds)
+    methods = ["eig", "fit"] if args.method == "both" else [args.method]
+    fmu = _fmu_path(args) if ("fit" in methods or any(n in (4, 5) for n in numbers)) else None
+    for n in numbers:
+        sub = argparse.Namespace(**vars(args))
+        sub.out, sub.plot = _suffixed(args.out, n, many), _suffixed(args.plot, n, many)
+        if n in (4, 5):
+            _figure_4_5(sub, n)
+            continue
+        spec = figure_spec(n)
+        rows, meta = [], {}
+        for method in methods:
+            r = sweep(parameter=spec.parameter, values=spec.values, speeds=speeds, method=method,
+                      workers=args.workers, scheduler=args.scheduler, fmu_path=fmu, curves=spec.curves,
+                      progress=not args.quiet)
+            rows += r.rows
+            meta[method] = r.metadata
+        result = SweepResult(rows, {"figure": n, "note": spec.note, "parameter": spec.parameter, **meta})
+        print(result.to_csv(sub.out))
+        if sub.plot:
+            plot_stability_figure(result, f"Fig. {n}: influence of {spec.parameter} ({spec.note})",
+                                  labels=spec.labels, path=sub.plot)
+    return 0
+
+
+def cmd_map(args: argparse.Namespace) -> int:
+    from castor.analysis.plots import plot_stability_map
+    from castor.analysis.stability import minimal_damping
+    from castor.analysis.sweep import parse_speeds, sweep
+    from castor.physics.planar import planar_from_parameters
+    params, _ = _parse_sets(args.set)
+    base = _base_parameters(params)
+    speeds = parse_speeds(args.speeds)
+    sigmas = parse_speeds(args.sigmas)
+    result = sweep(base, "sigma", list(sigmas), speeds, method="eig", workers=args.workers,
+                   progress=not args.quiet)
+    print(result.to_csv(args.out))
+    if args.plot:
+        zeta = np.array([[r.zeta if r.ok else math.nan for r in result.rows if r.value == s] for s in sigmas]).T
+        crit_v, crit_s = [], []
+        for v in speeds:
+            try:
+                crit_s.append(minimal_damping(base, float(v), sigma_max=float(sigmas[-1])))
+                crit_v.append(float(v))
+            except ValueError:
+                pass
+        planar = None
+        if base.rake == 0.0:
+            pl = planar_from_parameters(base.replace(rigid_lateral=False))
+            planar = (speeds, np.array([pl.minimal_damping(float(v)) for v in speeds]))
+        plot_stability_map(speeds, sigmas, zeta, (np.array(crit_v), np.array(crit_s)), planar,
+                           title="(v, sigma) stability map, zeta = 0 contour", path=args.plot)
+    return 0
+
+
+def cmd_planar(args: argparse.Namespace) -> int:
+    from castor.analysis.sweep import parse_speeds
+    from castor.physics.planar import planar_from_parameters
+    params, _ = _parse_sets(args.set)
+    base = _base_parameters(params)
+    pl = planar_from_parameters(base, K_lateral=args.k_lateral)
+    print(f"planar castor: m = {pl.m:.4g} kg, J = {pl.J:.4g} kg m2, r^2 = {pl.r_squared:.4g} m2, "
+          f"l1 = {pl.l1:.4g} m, l2 = {pl.l2:.4g} m, l = {pl.l:.4g} m, Ky = {pl.Ky:.4g} N/m, "
+          f"sigma = {pl.sigma:.4g} N m s/rad")
+    print("v [m/s], Routh-Hurwitz stable, minimal sigma eq. 3 [N m s/rad], max Re(root) [1/s]")
+    for v in parse_speeds(args.speeds):
+        print(f"{v:g}, {pl.routh_hurwitz_stable(float(v))}, {pl.minimal_damping(float(v)):.6g}, "
+              f"{pl.roots(float(v)).real.max():.6g}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="castor", description="Castor shimmy dynamics: Castor.fmu and "
+                                     "stability analysis (de Falco, Di Massa & Pagano 2010).",
+                                     epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("build", help="build Castor.fmu")
+    p.add_argument("--out", default=None, help="FMU path (default build/Castor.fmu)")
+    p.add_argument("--no-kernel", action="store_true", help="no compiled kernel (the FMU runs on numpy)")
+    p.set_defaults(func=cmd_build)
+
+    def common(p: argparse.ArgumentParser, fmu: bool = True) -> None:
+        p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                       help="parameter (or input) value; repeatable")
+        if fmu:
+            p.add_argument("--fmu", default=None, help="Castor.fmu (default build/Castor.fmu)")
+
+    p = sub.add_parser("simulate", help="one FMU run, CSV of all outputs")
+    common(p)
+    p.add_argument("--stop-time", type=float, default=1.0, help="[s] (default 1)")
+    p.add_argument("--step", type=float, default=1e-3, help="communication step [s] (default 1e-3)")
+    p.add_argument("--out", required=True, help="CSV file")
+    p.add_argument("--plot", default=None, help="PNG of the steer response")
+    p.set_defaults(func=cmd_simulate)
+
+    def parallel(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--workers", type=int, default=1, help="processes (default 1)")
+        p.add_argument("--scheduler", default=None, help="Dask scheduler address, e.g. tcp://127.0.0.1:8786")
+        p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    p = sub.add_parser("sweep", help="stability over speed and one parameter")
+    common(p)
+    p.add_argument("--param", required=True, help="parameter name")
+    p.add_argument("--values", required=True, help="A,B,C")
+    p.add_argument("--speeds", default="0:40:41", help="START:STOP:COUNT or A,B,C [m/s]")
+    p.add_argument("--method", choices=("eig", "fit"), default="eig")
+    p.add_argument("--out", required=True, help="CSV file (metadata JSON beside it)")
+    p.add_argument("--plot", default=None, help="PNG with the omega_s and zeta panels")
+    parallel(p)
+    p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("figure", help="a paper figure: 4-5 (response, residuals), 6-13 (sweeps) or all")
+    p.add_argument("number", help="4 ... 13 or all")
+    p.add_argument("--method", choices=("eig", "fit", "both"), default="eig")
+    p.add_argument("--speeds", default="0:40:41", help="START:STOP:COUNT or A,B,C [m/s]")
+    p.add_argument("--fmu", default=None, help="Castor.fmu (default build/Castor.fmu)")
+    p.add_argument("--out", required=True, help="CSV file (with 'all': one per figure, _figN suffix)")
+    p.add_argument("--plot", default=None, help="PNG file (with 'all': one per figure)")
+    parallel(p)
+    p.set_defaults(func=cmd_figure)
+
+    p = sub.add_parser("map", help="(v, sigma) stability map with the zeta = 0 contour")
+    common(p, fmu=False)
+    p.add_argument("--speeds", default="1:40:40")
+    p.add_argument("--sigmas", default="0:150:31", help="START:STOP:COUNT or A,B,C [N m s/rad]")
+    p.add_argument("--out", required=True)
+    p.add_argument("--plot", default=None)
+    parallel(p)
+    p.set_defaults(func=cmd_map)
+
+    p = sub.add_parser("planar", help="the planar model: Routh-Hurwitz and the damping of eq. 3")
+    common(p, fmu=False)
+    p.add_argument("--speeds", default="5,10,20,40")
+    p.add_argument("--k-lateral", type=float, default=None, help="lateral stiffness [N/m] (default K_lateral)")
+    p.set_defaults(func=cmd_planar)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    from castor.fmu.runner import FmuError
+    from castor.physics.errors import CastorError
+    try:
+        return args.func(args)
+    except (CliError, CastorError, FmuError, FileNotFoundError, ValueError, RuntimeError) as exc:
+        print(f"castor: error: {exc}".splitlines()[0], file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("castor: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
