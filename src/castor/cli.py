@@ -162,9 +162,8 @@ def _suffixed(path: str | None, number: int, many: bool) -> str | None:
 
 
 def cmd_figure(args: argparse.Namespace) -> int:
-    from castor.analysis.figures import FIGURE_NUMBERS, figure_spec
-    from castor.analysis.plots import plot_stability_figure
-    from castor.analysis.sweep import SweepResult, parse_speeds, sweep
+    from castor.analysis.figures import FIGURE_NUMBERS
+    from castor.analysis.sweep import parse_speeds, process_pool
     if args.number == "all":
         numbers = [4, 5, *FIGURE_NUMBERS]
     else:
@@ -178,6 +177,19 @@ def cmd_figure(args: argparse.Namespace) -> int:
     speeds = parse_speeds(args.speeds)
     methods = ["eig", "fit"] if args.method == "both" else [args.method]
     fmu = _fmu_path(args) if ("fit" in methods or any(n in (4, 5) for n in numbers)) else None
+    pool = process_pool(args.workers) if args.workers > 1 and not args.scheduler else None
+    try:
+        _figures(args, numbers, many, speeds, methods, fmu, pool)
+    finally:
+        if pool is not None:
+            pool.shutdown()
+    return 0
+
+
+def _figures(args, numbers, many, speeds, methods, fmu, pool) -> None:
+    from castor.analysis.figures import figure_spec
+    from castor.analysis.plots import plot_stability_figure
+    from castor.analysis.sweep import SweepResult, sweep
     for n in numbers:
         sub = argparse.Namespace(**vars(args))
         sub.out, sub.plot = _suffixed(args.out, n, many), _suffixed(args.plot, n, many)
@@ -189,7 +201,7 @@ def cmd_figure(args: argparse.Namespace) -> int:
         for method in methods:
             r = sweep(parameter=spec.parameter, values=spec.values, speeds=speeds, method=method,
                       workers=args.workers, scheduler=args.scheduler, fmu_path=fmu, curves=spec.curves,
-                      progress=not args.quiet)
+                      progress=not args.quiet, executor=pool)
             rows += r.rows
             meta[method] = r.metadata
         result = SweepResult(rows, {"figure": n, "note": spec.note, "parameter": spec.parameter, **meta})
@@ -197,7 +209,6 @@ def cmd_figure(args: argparse.Namespace) -> int:
         if sub.plot:
             plot_stability_figure(result, f"Fig. {n}: influence of {spec.parameter} ({spec.note})",
                                   labels=spec.labels, path=sub.plot)
-    return 0
 
 
 def cmd_map(args: argparse.Namespace) -> int:

@@ -22,7 +22,7 @@ import pathlib
 import platform
 import threading
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
 from typing import Iterable, Sequence
 
@@ -33,7 +33,7 @@ from castor.physics.parameters import Parameters
 from .fit import SMALL_ANGLE, fit_damped_sine
 from .stability import linear_point
 
-__all__ = ["SweepRow", "SweepResult", "sweep", "evaluate_point", "parse_speeds", "CSV_COLUMNS",
+__all__ = ["SweepRow", "SweepResult", "sweep", "process_pool", "evaluate_point", "parse_speeds", "CSV_COLUMNS",
            "FIT_DELTA_DOT_0", "FIT_WINDOW", "FIT_DURATION", "FIT_STEP"]
 
 CSV_COLUMNS = ("v", "parameter", "value", "method", "omega_s", "zeta", "omega_n", "ok", "reason")
@@ -190,10 +190,22 @@ def _versions() -> dict[str, str]:
     return out
 
 
+def process_pool(workers: int) -> ProcessPoolExecutor:
+    """A pool of ``workers`` spawned processes for :func:`sweep` (use it as a context manager).
+
+    Spawned, not forked: every FMU in a process shares one interpreter and
+    module cache, so each worker starts clean and opens Castor.fmu once.
+    """
+    if workers < 1:
+        raise ValueError(f"workers = {workers} is invalid: allowed >= 1")
+    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+
+
 def sweep(base: Parameters | None = None, parameter: str | None = None, values: Sequence[float] = (),
           speeds: Sequence[float] = np.linspace(0.0, 40.0, 41), method: str = "eig",
           workers: int = 1, scheduler: str | None = None, fmu_path: str | pathlib.Path | None = None,
-          progress: bool = False, curves: Sequence[Parameters] | None = None) -> SweepResult:
+          progress: bool = False, curves: Sequence[Parameters] | None = None,
+          executor: Executor | None = None) -> SweepResult:
     """Sweep speed and one parameter.
 
     Args:
@@ -207,6 +219,8 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
         progress: show a progress bar (tqdm).
         curves: explicit Parameters for each value (the paper's figure presets),
             instead of ``base.replace(parameter=value)``.
+        executor: a running executor (e.g. :func:`process_pool`) to reuse across
+            sweeps; its workers keep their open FMU between sweeps.
 
     Returns:
         SweepResult: rows ordered by value, then speed, and metadata.
@@ -244,12 +258,17 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
             futures = client.map(_evaluate_task, tasks, pure=False)
             results = client.gather(futures)
         mode = f"dask ({scheduler})"
+    elif executor is not None:
+        n = getattr(executor, "_max_workers", workers)
+        chunk = max(1, len(tasks) // (8 * n))
+        results = list(_progress(executor.map(_evaluate_task, tasks, chunksize=chunk), len(tasks), progress,
+                                 desc))
+        mode = f"process pool ({n} workers, shared)"
     elif workers == 1:
         results = [_evaluate_task(t) for t in _progress(tasks, len(tasks), progress, desc)]
         mode = "serial"
     else:
-        ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        with process_pool(workers) as pool:
             chunk = max(1, len(tasks) // (8 * workers))
             results = list(_progress(pool.map(_evaluate_task, tasks, chunksize=chunk), len(tasks), progress,
                                      desc))

@@ -55,6 +55,8 @@ def postprocess_model_description(xml_text: str) -> str:
             calculated.append(index)
         if real is None:
             continue
+        if real.get("start") is not None:   # pythonfmu writes e.g. 8.699999999999999 for 8.7
+            real.set("start", repr(float(f"{float(real.get('start')):.15g}")))
         if unit in UNITS:
             real.set("unit", unit)
             used.add(unit)
@@ -81,3 +83,50 @@ def postprocess_model_description(xml_text: str) -> str:
             ET.SubElement(initial, "Unknown", {"index": str(index)})
     ET.indent(root)
     return ET.tostring(root, encoding="unicode", xml_declaration=True)
+
+
+TABLE_START = "<!-- variables:start (generated from Castor.fmu's modelDescription.xml; a test keeps it current) -->"
+TABLE_END = "<!-- variables:end -->"
+
+
+def variable_table(xml_text: str) -> str:
+    """Markdown table of the FMU's variables: name, causality, unit, start, description."""
+    root = ET.fromstring(xml_text)
+    lines = ["| name | causality | unit | start | description |", "|---|---|---|---|---|"]
+    for sv in root.find("ModelVariables"):
+        typed = next(iter(sv))
+        start = typed.get("start", "")
+        unit = unit_from_description(sv.get("description", "")) or ""
+        description = _UNIT_RE.sub("", sv.get("description", "")).strip()
+        lines.append(f"| `{sv.get('name')}` | {sv.get('causality')} | {unit} | {start} | {description} |")
+    return "\n".join(lines)
+
+
+def update_readme(readme: str, xml_text: str) -> str:
+    """The README text with its variable table replaced by the one of ``xml_text``."""
+    head, sep, rest = readme.partition(TABLE_START)
+    _, sep2, tail = rest.partition(TABLE_END)
+    if not sep or not sep2:
+        raise ValueError("README has no variable-table markers")
+    return f"{head}{TABLE_START}\n{variable_table(xml_text)}\n{TABLE_END}{tail}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m castor.fmu.model_description FMU README``: refresh the README's variable table."""
+    import sys
+    import zipfile
+    args = sys.argv[1:] if argv is None else argv
+    if len(args) != 2:
+        print("usage: python -m castor.fmu.model_description Castor.fmu README.md", file=sys.stderr)
+        return 2
+    with zipfile.ZipFile(args[0]) as z:
+        xml_text = z.read("modelDescription.xml").decode("utf-8")
+    with open(args[1]) as f:
+        text = f.read()
+    with open(args[1], "w") as f:
+        f.write(update_readme(text, xml_text))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
