@@ -34,6 +34,8 @@ INPUTS = {  # name: (start, unit, description)
     "vy_support": (0.0, "m/s", "lateral velocity of the support"),
     "F_load": (0.0, "N", "vertical load on A, downwards"),
     "M_steer": (0.0, "N.m", "external moment about the steer axis"),
+    "ay_support": (0.0, "m/s2", "lateral acceleration of the support over a step (its inertial reaction "
+                   "reaches F_A_y; 0: y_support linear in time)"),
 }
 TIME_TOLERANCE = 1e-9  # s; a doStep must start where the previous one ended
 
@@ -156,7 +158,7 @@ class Castor(Fmi2Slave):
                                        "invalid: allowed a finite number")
         try:
             # unchanged constant inputs continue the integrator as they are (the common case)
-            if values != self._last_inputs or values[2] != 0.0:
+            if values != self._last_inputs or values[2] != 0.0 or values[5] != 0.0:
                 sim.set_inputs(PiecewiseInputs(sim.t, *values))
                 self._last_inputs = values
             sim.advance(current_time + step_size)

@@ -48,3 +48,12 @@ def castor_fmu(tmp_path_factory) -> pathlib.Path:
     subprocess.run([sys.executable, str(REPO / "build_fmu.py"), "--out", str(path)], check=True,
                    cwd=REPO, capture_output=True, text=True, timeout=300)
     return path
+
+
+@pytest.fixture(scope="session")
+def chassis_fmu(tmp_path_factory) -> pathlib.Path:
+    """Chassis.fmu (examples/vehicle_cosim.py's second FMU), built once in a subprocess."""
+    path = tmp_path_factory.mktemp("chassis") / "Chassis.fmu"
+    code = f"from castor.fmu.builder import build_chassis_fmu; build_chassis_fmu({str(path)!r})"
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=REPO, capture_output=True, timeout=300)
+    return path

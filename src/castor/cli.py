@@ -85,8 +85,10 @@ def _fmu_path(args: argparse.Namespace) -> pathlib.Path:
 
 # ---------------------------------------------------------------- commands
 def cmd_build(args: argparse.Namespace) -> int:
-    from castor.fmu.builder import build_fmu
+    from castor.fmu.builder import build_chassis_fmu, build_fmu
     print(build_fmu(args.out, compile_kernel=not args.no_kernel))
+    if args.chassis:
+        print(build_chassis_fmu())
     return 0
 
 
@@ -266,6 +268,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("build", help="build Castor.fmu")
     p.add_argument("--out", default=None, help="FMU path (default build/Castor.fmu)")
     p.add_argument("--no-kernel", action="store_true", help="no compiled kernel (the FMU runs on numpy)")
+    p.add_argument("--chassis", action="store_true",
+                   help="also build build/Chassis.fmu (lateral chassis for the co-simulation example)")
     p.set_defaults(func=cmd_build)
 
     def common(p: argparse.ArgumentParser, fmu: bool = True) -> None:

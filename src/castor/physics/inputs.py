@@ -99,8 +99,9 @@ class InputSchedule:
 class PiecewiseInputs:
     """Inputs held over a communication step starting at t0 [s] (the FMU's semantics).
 
-    v, F_load and M_steer are constant; y_support is linear in time with
-    rate vy_support: y_s(t) = y_support + vy_support (t - t0).
+    v, F_load and M_steer are constant; the support moves with constant
+    acceleration ay_support (default 0: linear in time with rate vy_support):
+    y_s(t) = y_support + vy_support tau + ay_support tau^2 / 2, tau = t - t0.
     """
 
     t0: float
@@ -109,23 +110,26 @@ class PiecewiseInputs:
     vy_support: float
     F_load: float
     M_steer: float
+    ay_support: float = 0.0
 
     def __post_init__(self) -> None:
         held = None
-        if self.vy_support == 0.0:     # no ramp: one value for the whole step (hot path)
+        if self.vy_support == 0.0 and self.ay_support == 0.0:   # one value for the whole step (hot path)
             held = InputValues(self.v, 0.0, self.y_support, 0.0, 0.0, self.F_load, self.M_steer)
         object.__setattr__(self, "_held", held)
 
     def at(self, t: float) -> InputValues:
         if self._held is not None:
             return self._held
-        return InputValues(self.v, 0.0, self.y_support + self.vy_support * (t - self.t0),
-                           self.vy_support, 0.0, self.F_load, self.M_steer)
+        tau = t - self.t0
+        return InputValues(self.v, 0.0, self.y_support + (self.vy_support + 0.5 * self.ay_support * tau) * tau,
+                           self.vy_support + self.ay_support * tau, self.ay_support, self.F_load, self.M_steer)
 
     def continues(self, other: "PiecewiseInputs", rel_tol: float = 1e-12) -> bool:
         """True when ``other`` is the same input signal continued (no restart needed)."""
-        if (self.v, self.vy_support, self.F_load, self.M_steer) != (
-                other.v, other.vy_support, other.F_load, other.M_steer):
+        if (self.v, self.ay_support, self.F_load, self.M_steer) != (
+                other.v, other.ay_support, other.F_load, other.M_steer):
             return False
-        expected = self.y_support + self.vy_support * (other.t0 - self.t0)
-        return abs(expected - other.y_support) <= rel_tol * max(1.0, abs(expected))
+        u = self.at(other.t0)
+        return (abs(u.y_s - other.y_support) <= rel_tol * max(1.0, abs(u.y_s))
+                and abs(u.vy_s - other.vy_support) <= rel_tol * max(1.0, abs(u.vy_s)))

@@ -1,0 +1,103 @@
+#!/usr/bin/env python3
+"""Vehicle-level co-simulation: Castor.fmu on a lateral chassis (Chassis.fmu), fmpy master and SSP.
+
+    python examples/vehicle_cosim.py [--out out] [--show]
+
+Chassis.fmu is a nose-gear strut: a lateral mass on a spring and damper,
+driven by the castor's support force F_A_y. Castor.fmu (rigid_lateral =
+true) follows the chassis through y_support, vy_support, ay_support and v.
+The fixed-step master (castor.fmu.cosim) runs Jacobi and Gauss-Seidel
+couplings at several communication steps against a small-step reference
+and measures the order of convergence; the same system is then written as
+an SSP (SystemStructure.ssd) and run with fmpy.ssp.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import pathlib
+
+import numpy as np
+
+from castor.fmu.cosim import cosimulate, write_ssp
+
+try:
+    from _common import ensure_fmu
+except ImportError:
+    from examples._common import ensure_fmu
+
+STOP = 0.5
+REFERENCE_STEP = 1e-4
+STEPS = (4e-3, 2e-3, 1e-3, 5e-4)
+
+
+def _error(result, reference, step: float) -> float:
+    k = int(round(step / REFERENCE_STEP))
+    return max(np.abs(result.castor["delta"] - reference.castor["delta"][::k]).max()
+               / np.abs(reference.castor["delta"]).max(),
+               np.abs(result.chassis["y"] - reference.chassis["y"][::k]).max()
+               / np.abs(reference.chassis["y"]).max())
+
+
+def main(out_dir: str | pathlib.Path = "out", show: bool = False, fmu: str | None = None,
+         chassis: str | None = None, steps=STEPS) -> dict:
+    castor_fmu, chassis_fmu = ensure_fmu(fmu), ensure_fmu(chassis, chassis=True)
+    reference = cosimulate(castor_fmu, chassis_fmu, REFERENCE_STEP, STOP, scheme="gauss-seidel")
+    errors = {}
+    for scheme in ("jacobi", "gauss-seidel"):
+        errors[scheme] = [_error(cosimulate(castor_fmu, chassis_fmu, h, STOP, scheme=scheme), reference, h)
+                          for h in steps]
+    orders = {s: [math.log(a / b) / math.log(h1 / h2) for a, b, h1, h2 in zip(e, e[1:], steps, steps[1:])]
+              for s, e in errors.items()}
+
+    out = pathlib.Path(out_dir)
+    ssp = write_ssp(out / "nose_gear.ssp", castor_fmu, chassis_fmu)
+    from fmpy.ssp.simulation import simulate_ssp
+    h_ssp = 1e-3
+    s = simulate_ssp(str(ssp), stop_time=STOP, step_size=h_ssp)
+    # fmpy.ssp labels each row with the start of its step and records the values at its end
+    t_ssp = s["time"] + h_ssp
+    k = int(round(h_ssp / REFERENCE_STEP))
+    ref_delta = np.interp(t_ssp, reference.t, reference.castor["delta"])
+    ssp_error = float(np.abs(s["castor.delta"] - ref_delta).max() / np.abs(reference.castor["delta"]).max())
+    del k
+
+    if not show:
+        import matplotlib
+        matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.2), gridspec_kw={"wspace": 0.45})
+    a1.plot(reference.t, reference.castor["delta"], "k", label=f"reference (H = {REFERENCE_STEP:g} s)")
+    a1.plot(t_ssp, s["castor.delta"], "--", label=f"SSP, fmpy.ssp (H = {h_ssp:g} s)")
+    a1b = a1.twinx()
+    a1b.plot(reference.t, 1e3 * reference.chassis["y"], color="tab:red", lw=0.8)
+    a1b.set_ylabel("chassis y [mm]", color="tab:red")
+    a1.set(xlabel="t [s]", ylabel=r"$\delta$ [rad]", title="castor on a lateral chassis")
+    a1.legend(fontsize=8)
+    for scheme, e in errors.items():
+        a2.loglog(steps, e, "o-", label=f"{scheme}: order {np.mean(orders[scheme]):.2f}")
+    a2.set(xlabel="communication step H [s]", ylabel="max relative error", title="convergence")
+    a2.legend(fontsize=8)
+    a2.grid(alpha=0.3, which="both")
+    if show:
+        plt.show()
+    else:
+        out.mkdir(parents=True, exist_ok=True)
+        fig.savefig(out / "vehicle_cosim.png", dpi=120, bbox_inches="tight")
+        plt.close(fig)
+    figures = {"errors": errors, "orders": orders, "ssp_error": ssp_error,
+               "chassis_y_max": float(np.abs(reference.chassis["y"]).max())}
+    for scheme in errors:
+        print(f"{scheme:13s} errors {['%.3g' % e for e in errors[scheme]]} orders "
+              f"{['%.2f' % o for o in orders[scheme]]}")
+    print(f"SSP (fmpy.ssp, Jacobi, H = {h_ssp}): error {ssp_error:.3g}; written to {ssp}")
+    return figures
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--out", default="out")
+    parser.add_argument("--show", action="store_true")
+    args = parser.parse_args()
+    main(args.out, args.show)

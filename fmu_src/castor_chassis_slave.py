@@ -1,0 +1,95 @@
+"""Chassis.fmu: the lateral dynamics of a nose-gear strut / chassis, for co-simulation with Castor.fmu.
+
+A mass on a lateral spring and damper, driven by the force that the castor
+exerts on its support (Castor.fmu's F_A_y):
+
+    m_chassis ydd = -k_lateral y - c_lateral yd + F
+
+Each communication step is integrated exactly for the force held over the
+step (matrix exponential), so a co-simulation's error is the coupling's
+alone. Outputs y, vy, ay (at the end of the step, with the held force) and
+the constant forward speed v feed Castor.fmu's y_support, vy_support,
+ay_support and v.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real
+from pythonfmu.default_experiment import DefaultExperiment
+from pythonfmu.enums import Fmi2Status
+from scipy.linalg import expm
+
+PARAMETERS = {  # name: (default, unit, description, lower bound (exclusive for masses))
+    "m_chassis": (500.0, "kg", "lateral mass of the chassis / strut"),
+    "k_lateral": (2.0e5, "N/m", "lateral stiffness of the strut"),
+    "c_lateral": (2.0e3, "N.s/m", "lateral damping of the strut"),
+    "v_forward": (40.0, "m/s", "forward speed of the vehicle (output v)"),
+    "y_0": (0.0, "m", "initial lateral displacement"),
+    "vy_0": (0.0, "m/s", "initial lateral velocity"),
+}
+
+
+class Chassis(Fmi2Slave):
+    """Lateral mass-spring-damper driven by a force input."""
+
+    author = "castor-shimmy developers"
+    description = "Lateral chassis / nose-gear strut: m ydd = -k y - c yd + F, exact per step"
+    version = "0.1.0"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-3)
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(**kwargs)
+        for name, (value, unit, desc) in PARAMETERS.items():
+            setattr(self, name, value)
+            self.register_variable(Real(name, causality=Fmi2Causality.parameter,
+                                        variability=Fmi2Variability.fixed, description=f"{desc} [{unit}]"))
+        self.F = 0.0
+        self.register_variable(Real("F", causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
+                                    description="lateral force on the chassis (Castor.fmu's F_A_y) [N]"))
+        self.y, self.vy, self.ay, self.v = 0.0, 0.0, 0.0, 40.0
+        for name, unit, desc in (("y", "m", "lateral displacement"), ("vy", "m/s", "lateral velocity"),
+                                 ("ay", "m/s2", "lateral acceleration"), ("v", "m/s", "forward speed")):
+            self.register_variable(Real(name, causality=Fmi2Causality.output, initial=Fmi2Initial.exact,
+                                        variability=Fmi2Variability.continuous, description=f"{desc} [{unit}]"))
+        self._cache: tuple | None = None
+        self._failed = False
+
+    def exit_initialization_mode(self) -> None:
+        for name in PARAMETERS:
+            value = getattr(self, name)
+            if not math.isfinite(value):
+                raise ValueError(f"parameter '{name}' = {value!r} is invalid: allowed a finite number")
+        if self.m_chassis <= 0:
+            raise ValueError(f"parameter 'm_chassis' = {self.m_chassis!r} is invalid: allowed > 0")
+        for name in ("k_lateral", "c_lateral"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"parameter '{name}' = {getattr(self, name)!r} is invalid: allowed >= 0")
+        self.y, self.vy, self.v = float(self.y_0), float(self.vy_0), float(self.v_forward)
+        self.ay = self._acceleration(self.y, self.vy, self.F)
+
+    def _acceleration(self, y: float, vy: float, F: float) -> float:
+        return (-self.k_lateral * y - self.c_lateral * vy + F) / self.m_chassis
+
+    def _propagator(self, h: float) -> np.ndarray:
+        if self._cache is None or self._cache[0] != h:
+            m, k, c = self.m_chassis, self.k_lateral, self.c_lateral
+            # augmented state [y, vy, F/m]: the held force is a constant third state
+            A = np.array([[0.0, 1.0, 0.0], [-k / m, -c / m, 1.0], [0.0, 0.0, 0.0]])
+            self._cache = (h, expm(A * h))
+        return self._cache[1]
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        if self._failed:
+            return False
+        if not math.isfinite(self.F):
+            self._failed = True
+            self.log(f"input 'F' = {self.F!r} at t = {current_time:.9g} s is invalid: allowed a finite number",
+                     Fmi2Status.error)
+            return False
+        x = self._propagator(step_size) @ np.array([self.y, self.vy, self.F / self.m_chassis])
+        self.y, self.vy = float(x[0]), float(x[1])
+        self.ay = self._acceleration(self.y, self.vy, self.F)
+        return True

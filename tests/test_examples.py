@@ -1,0 +1,62 @@
+"""Every example runs, writes its files and shows what it claims."""
+
+import sys
+
+import numpy as np
+import pytest
+from fmpy.validation import validate_fmu
+
+from conftest import REPO
+
+sys.path.insert(0, str(REPO / "examples"))
+
+import fig4_response  # noqa: E402
+import paper_figures  # noqa: E402
+import stability_map  # noqa: E402
+import twin_castor  # noqa: E402
+import vehicle_cosim  # noqa: E402
+
+
+def test_fig4_response(castor_fmu, tmp_path):
+    f = fig4_response.main(tmp_path, fmu=castor_fmu)
+    assert f["omega_s_fit"] == pytest.approx(f["omega_s_eig"], rel=1e-3)
+    assert f["zeta_fit"] == pytest.approx(f["zeta_eig"], abs=1e-3)
+    assert 0.005 < f["amplitude_max"] < 0.02                       # the paper's ~0.01 rad
+    assert f["residual_contact_max"] < 1e-9 and f["residual_slip_max"] < 1e-9
+    assert (tmp_path / "fig4.png").exists() and (tmp_path / "fig5.png").exists()
+
+
+def test_paper_figures(tmp_path):
+    results = paper_figures.main(tmp_path, figures=(6, 13), speeds=np.linspace(0, 40, 9))
+    assert set(results) == {6, 13}
+    assert all((tmp_path / f"fig{n}.{ext}").exists() for n in (6, 13) for ext in ("csv", "json", "png"))
+    assert len(results[6].rows) == 27
+
+
+def test_stability_map_critical_damping_bracketed_by_the_map(tmp_path):
+    r = stability_map.main(tmp_path, speeds=np.array([5.0, 15.0, 30.0]), sigmas=np.linspace(0, 100, 21))
+    for i, s_crit in enumerate(r["critical"]):
+        zeta = r["zeta"][i]
+        below = r["sigmas"] < s_crit
+        assert np.all(zeta[~below] > 0) and (not below.any() or zeta[below][-1] < 0)
+    assert (tmp_path / "stability_map.png").exists()
+
+
+def test_twin_castor_instances_independent_and_forces_add(castor_fmu, tmp_path):
+    f = twin_castor.main(tmp_path, fmu=castor_fmu)["figures"]
+    assert f["independence_max_ddelta"] < 1e-12
+    assert f["sum_vs_twice_support_only"] < 0.02      # superposition, to the steer nonlinearity
+    assert f["total_F_A_y_max"] < 0.2 * f["single_wheel_F_A_y_max"]
+
+
+def test_vehicle_cosim_converges_at_first_order(castor_fmu, chassis_fmu, tmp_path):
+    assert validate_fmu(str(chassis_fmu)) == []
+    f = vehicle_cosim.main(tmp_path, fmu=castor_fmu, chassis=chassis_fmu, steps=(4e-3, 2e-3, 1e-3))
+    for scheme in ("jacobi", "gauss-seidel"):
+        errors = f["errors"][scheme]
+        assert all(a > b for a, b in zip(errors, errors[1:])), errors
+        # zero-order-hold coupling: first order
+        assert all(0.75 < order < 1.35 for order in f["orders"][scheme]), f["orders"][scheme]
+    assert all(g <= j for g, j in zip(f["errors"]["gauss-seidel"], f["errors"]["jacobi"]))
+    assert f["ssp_error"] < 0.05
+    assert (tmp_path / "nose_gear.ssp").exists()
