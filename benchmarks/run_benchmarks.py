@@ -25,7 +25,6 @@ import tempfile
 import time
 from typing import Callable
 
-import numpy as np
 
 import castor
 from castor.physics.inputs import PiecewiseInputs

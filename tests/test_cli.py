@@ -47,6 +47,21 @@ def test_bad_input_exits_nonzero_with_one_line(argv, message, capsys, tmp_path, 
     assert message in err and len(err.splitlines()) == 1 and "Traceback" not in err
 
 
+def test_castor_build_with_defaults_writes_build_castor_fmu(tmp_path):
+    """The bare 'castor build' of the quick start, in a fresh process (building imports the slave)."""
+    import pathlib
+    script = pathlib.Path(sys.executable).with_name("castor")
+    fmu = tmp_path / "Castor.fmu"
+    proc = subprocess.run([str(script), "build", "--out", str(fmu)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert fmu.is_file() and proc.stdout.strip().endswith("Castor.fmu")
+    code = ("import argparse, castor.cli as c, castor.fmu.builder as b; "
+            "b.build_fmu = lambda dest, compile_kernel: dest; "
+            "c.cmd_build(argparse.Namespace(out=None, no_kernel=False, chassis=False))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0 and proc.stdout.strip().endswith("build/Castor.fmu"), proc.stderr
+
+
 def test_console_script_is_installed_and_helps():
     proc = subprocess.run([sys.executable, "-m", "castor.cli", "--help"], capture_output=True, text=True)
     assert proc.returncode == 0 and "castor figure 6" in proc.stdout

@@ -14,7 +14,6 @@ from castor.fmu.model_description import unit_from_description
 from castor.fmu.runner import CastorFMU
 from castor.physics.dynamics import CastorDynamics
 from castor.physics.manifold import Manifold
-from conftest import work_energy_terms  # noqa: F401  (shared helper module)
 
 
 @pytest.fixture(scope="module")

@@ -1,7 +1,6 @@
 """Castor.fmu is self-contained: it runs in a fresh venv holding only its run-time dependencies."""
 
 import subprocess
-import sys
 import textwrap
 import venv
 

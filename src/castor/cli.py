@@ -85,8 +85,8 @@ def _fmu_path(args: argparse.Namespace) -> pathlib.Path:
 
 # ---------------------------------------------------------------- commands
 def cmd_build(args: argparse.Namespace) -> int:
-    from castor.fmu.builder import build_chassis_fmu, build_fmu
-    print(build_fmu(args.out, compile_kernel=not args.no_kernel))
+    from castor.fmu.builder import DEFAULT_FMU_PATH, build_chassis_fmu, build_fmu
+    print(build_fmu(args.out or DEFAULT_FMU_PATH, compile_kernel=not args.no_kernel))
     if args.chassis:
         print(build_chassis_fmu())
     return 0
@@ -104,7 +104,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     table = np.column_stack([result.t] + [result.data[n] for n in names])
     np.savetxt(out, table, delimiter=",", header=",".join(["time"] + names), comments="")
     if args.plot:
-        from castor.analysis.plots import plot_residuals, plot_response_fit
+        from castor.analysis.plots import plot_response_fit
         from castor.analysis.fit import fit_damped_sine
         fit = fit_damped_sine(result.t, result["delta"])
         plot_response_fit(result.t, result["delta"], fit, (0.1, args.stop_time),

@@ -15,7 +15,6 @@ in newtons:
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -186,7 +185,3 @@ class CastorDynamics:
         M_vehicle = L_A - np.cross(rho_P, F_ground) - np.cross(sum_m_rho, g_vec)
         return -F_vehicle, -M_vehicle
 
-
-def rotation_angle_ok(delta: float) -> bool:
-    """True while the steer angle keeps the heading partition regular (|delta| < 80 deg)."""
-    return abs(delta) < math.radians(80.0)
