@@ -109,10 +109,11 @@ def plot_stability_map(speeds: np.ndarray, sigmas: np.ndarray, zeta: np.ndarray,
     fig.colorbar(mesh, ax=ax, label=r"$\zeta$ of the least damped mode [-]")
     ax.contour(V, S, zeta, levels=[0.0], colors="k", linewidths=1.2)
     if critical is not None:
-        ax.plot(*critical, "w.", ms=3, label=r"minimal damping (root-found)")
+        ax.plot(*critical, "o", color="lime", mec="k", mew=0.5, ms=4, label=r"minimal damping (root-found)")
     if planar is not None:
         ax.plot(*planar, "m--", label="planar model, eq. 3")
-    ax.set(xlabel="v [m/s]", ylabel=r"$\sigma$ [N m s/rad]", title=title)
+    ax.set(xlabel="v [m/s]", ylabel=r"$\sigma$ [N m s/rad]", title=title,
+           ylim=(float(np.min(sigmas)), float(np.max(sigmas))))
     if critical is not None or planar is not None:
         ax.legend(fontsize=8, loc="upper left")
     return _save(fig, path)
