@@ -25,6 +25,7 @@ import platform
 import shutil
 import subprocess
 import tempfile
+import warnings
 
 import numpy as np
 
@@ -73,6 +74,7 @@ def _cache_dir() -> pathlib.Path:
     return pathlib.Path(base)
 
 
+_WARNED = False
 _LIBRARY: ctypes.CDLL | None = None
 _LIBRARY_ERROR: str | None = None
 
@@ -227,5 +229,11 @@ def make_kernel(dynamics: CastorDynamics, manifold: Manifold, backend: str | Non
     if lib is None:
         if choice == "c":
             raise RuntimeError(f"the compiled castor kernel is unavailable: {library_error()}")
+        global _WARNED
+        if not _WARNED:
+            _WARNED = True
+            warnings.warn(f"castor: using the numpy backend (about 25x slower): the C kernel is unavailable "
+                          f"({library_error()}); set CASTOR_KERNEL=numpy to silence this", RuntimeWarning,
+                          stacklevel=2)
         return NumpyKernel(dynamics, manifold)
     return CKernel(dynamics, manifold, lib)
