@@ -52,3 +52,14 @@ def test_wheel_that_cannot_touch_the_ground_is_refused():
     # trail so negative that the hinge would sit below the ground at rake 1.2 rad
     with pytest.raises(ParameterError, match="hinge above the ground"):
         Parameters(rake=1.2, trail=-3.0, h_arm=0.1)
+
+
+def test_paper_figure_presets():
+    sigma_curves = Parameters.paper_figure(6)
+    assert [p.sigma for p in sigma_curves] == [0.0, 30.0, 60.0]
+    fig12 = Parameters.paper_figure(12)
+    d47 = Parameters.tilted_axis().offset
+    assert [p.offset for p in fig12] == pytest.approx([d47] * 3, abs=1e-14)     # offset held
+    assert [p.trail for p in Parameters.paper_figure(13)] == pytest.approx([0.0874] * 3)   # trail held
+    with pytest.raises(ValueError, match="figure 5"):
+        Parameters.paper_figure(5)

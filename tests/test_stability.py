@@ -83,7 +83,7 @@ def test_sweep_identical_serial_pool_and_dask(castor_fmu):
     distributed = pytest.importorskip("distributed")
     kwargs = dict(parameter="sigma", values=[30.0, 60.0], speeds=[10.0, 25.0, 40.0], method="fit",
                   fmu_path=castor_fmu)
-    serial = sweep(**kwargs)
+    serial = sweep(workers=1, **kwargs)
     pool = sweep(workers=2, **kwargs)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster:

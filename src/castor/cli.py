@@ -179,7 +179,9 @@ def cmd_figure(args: argparse.Namespace) -> int:
     speeds = parse_speeds(args.speeds)
     methods = ["eig", "fit"] if args.method == "both" else [args.method]
     fmu = _fmu_path(args) if ("fit" in methods or any(n in (4, 5) for n in numbers)) else None
-    pool = process_pool(args.workers) if args.workers > 1 and not args.scheduler else None
+    import os
+    workers = args.workers or ((os.cpu_count() or 1) if "fit" in methods else 1)
+    pool = process_pool(workers) if workers > 1 and not args.scheduler else None
     try:
         _figures(args, numbers, many, speeds, methods, fmu, pool)
     finally:
@@ -287,7 +289,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_simulate)
 
     def parallel(p: argparse.ArgumentParser) -> None:
-        p.add_argument("--workers", type=int, default=1, help="processes (default 1)")
+        p.add_argument("--workers", type=int, default=None,
+                       help="processes (default: one per core for the fit method, 1 for eig)")
         p.add_argument("--scheduler", default=None, help="Dask scheduler address, e.g. tcp://127.0.0.1:8786")
         p.add_argument("--quiet", action="store_true", help="no progress bar")
 

@@ -18,6 +18,7 @@ import hashlib
 import json
 import math
 import multiprocessing
+import os
 import pathlib
 import platform
 import threading
@@ -203,7 +204,7 @@ def process_pool(workers: int) -> ProcessPoolExecutor:
 
 def sweep(base: Parameters | None = None, parameter: str | None = None, values: Sequence[float] = (),
           speeds: Sequence[float] = np.linspace(0.0, 40.0, 41), method: str = "eig",
-          workers: int = 1, scheduler: str | None = None, fmu_path: str | pathlib.Path | None = None,
+          workers: int | None = None, scheduler: str | None = None, fmu_path: str | pathlib.Path | None = None,
           progress: bool = False, curves: Sequence[Parameters] | None = None,
           executor: Executor | None = None) -> SweepResult:
     """Sweep speed and one parameter.
@@ -213,7 +214,9 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
         parameter, values: the varied field and its values; none: one curve of ``base``.
         speeds: forward speeds [m/s].
         method: "eig" (linearization) or "fit" (Castor.fmu and eq. 23).
-        workers: processes (1: serial, in this process).
+        workers: processes (1: serial, in this process). Default: a process pool
+            of one worker per core for the fit method (each point is an FMU run),
+            serial for "eig" (a point costs ~0.3 ms, less than starting a worker).
         scheduler: a Dask scheduler address ("tcp://host:8786"); overrides workers.
         fmu_path: Castor.fmu for the fit method (default build/Castor.fmu).
         progress: show a progress bar (tqdm).
@@ -227,6 +230,8 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
     """
     if method not in METHODS:
         raise ValueError(f"method {method!r} is invalid: allowed {', '.join(METHODS)}")
+    if workers is None:
+        workers = (os.cpu_count() or 1) if method == "fit" else 1
     if workers < 1:
         raise ValueError(f"workers = {workers} is invalid: allowed >= 1")
     base = Parameters() if base is None else base
@@ -264,7 +269,7 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
         results = list(_progress(executor.map(_evaluate_task, tasks, chunksize=chunk), len(tasks), progress,
                                  desc))
         mode = f"process pool ({n} workers, shared)"
-    elif workers == 1:
+    elif workers == 1 or len(tasks) < 2 * workers:
         results = [_evaluate_task(t) for t in _progress(tasks, len(tasks), progress, desc)]
         mode = "serial"
     else:
