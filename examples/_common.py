@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import argparse
 import pathlib
 import subprocess
 import sys
+from typing import Callable
 
 from castor.fmu.builder import DEFAULT_CHASSIS_PATH, DEFAULT_FMU_PATH
 
@@ -21,3 +23,12 @@ def ensure_fmu(path: str | pathlib.Path | None = None, chassis: bool = False) ->
         code = f"from castor.fmu.builder import {builder}; {builder}({str(target)!r})"
         subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)
     return target
+
+
+def run_example(main: Callable[..., object], doc: str | None) -> None:
+    """Command line of an example: ``--out DIR`` and ``--show`` (plots on screen instead of PNGs)."""
+    parser = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", default="out", help="output folder (default out)")
+    parser.add_argument("--show", action="store_true", help="show the plots instead of writing PNGs")
+    args = parser.parse_args()
+    main(args.out, args.show)

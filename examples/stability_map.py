@@ -10,7 +10,6 @@ camber compliance and the gyroscopic couple that the planar model lacks.
 
 from __future__ import annotations
 
-import argparse
 import pathlib
 
 import numpy as np
@@ -19,6 +18,11 @@ import castor
 from castor.analysis.plots import plot_stability_map
 from castor.analysis.stability import minimal_damping
 from castor.analysis.sweep import sweep
+
+try:
+    from _common import run_example
+except ImportError:
+    from examples._common import run_example
 
 
 def main(out_dir: str | pathlib.Path = "out", show: bool = False, speeds=np.linspace(1.0, 40.0, 40),
@@ -46,8 +50,4 @@ def main(out_dir: str | pathlib.Path = "out", show: bool = False, speeds=np.lins
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--out", default="out")
-    parser.add_argument("--show", action="store_true")
-    args = parser.parse_args()
-    main(args.out, args.show)
+    run_example(main, __doc__)

@@ -12,7 +12,6 @@ support motion remains.
 
 from __future__ import annotations
 
-import argparse
 import pathlib
 
 import numpy as np
@@ -20,9 +19,9 @@ import numpy as np
 from castor.fmu.runner import CastorFMU
 
 try:
-    from _common import ensure_fmu
+    from _common import ensure_fmu, run_example
 except ImportError:
-    from examples._common import ensure_fmu
+    from examples._common import ensure_fmu, run_example
 
 H, STOP = 1e-3, 1.0
 AMPLITUDE, OMEGA = 0.002, 8.0          # support motion y_s = A sin(omega t) [m, rad/s]
@@ -93,8 +92,4 @@ def main(out_dir: str | pathlib.Path = "out", show: bool = False, fmu: str | Non
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--out", default="out")
-    parser.add_argument("--show", action="store_true")
-    args = parser.parse_args()
-    main(args.out, args.show)
+    run_example(main, __doc__)

@@ -14,7 +14,6 @@ an SSP (SystemStructure.ssd) and run with fmpy.ssp.
 
 from __future__ import annotations
 
-import argparse
 import math
 import pathlib
 
@@ -23,9 +22,9 @@ import numpy as np
 from castor.fmu.cosim import cosimulate, write_ssp
 
 try:
-    from _common import ensure_fmu
+    from _common import ensure_fmu, run_example
 except ImportError:
-    from examples._common import ensure_fmu
+    from examples._common import ensure_fmu, run_example
 
 STOP = 0.5
 REFERENCE_STEP = 1e-4
@@ -58,10 +57,8 @@ def main(out_dir: str | pathlib.Path = "out", show: bool = False, fmu: str | Non
     s = simulate_ssp(str(ssp), stop_time=STOP, step_size=h_ssp)
     # fmpy.ssp labels each row with the start of its step and records the values at its end
     t_ssp = s["time"] + h_ssp
-    k = int(round(h_ssp / REFERENCE_STEP))
     ref_delta = np.interp(t_ssp, reference.t, reference.castor["delta"])
     ssp_error = float(np.abs(s["castor.delta"] - ref_delta).max() / np.abs(reference.castor["delta"]).max())
-    del k
 
     if not show:
         import matplotlib
@@ -96,8 +93,4 @@ def main(out_dir: str | pathlib.Path = "out", show: bool = False, fmu: str | Non
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--out", default="out")
-    parser.add_argument("--show", action="store_true")
-    args = parser.parse_args()
-    main(args.out, args.show)
+    run_example(main, __doc__)

@@ -146,9 +146,9 @@ class NumpyKernel:
 
     def output_row(self, s: np.ndarray, u: InputValues) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(outputs in OUTPUT_NAMES order, q, qd) as arrays."""
-        from .simulation import OUTPUT_NAMES
+        from .simulation import OUTPUT_NAMES, output_values
         q, qd = self.manifold.full_state(s, u)
-        out = self.outputs(s, u)
+        out = output_values(self.dyn, self.manifold, q, qd, u)
         return np.array([float(out[n]) for n in OUTPUT_NAMES]), q, qd
 
 
