@@ -13,7 +13,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-kernel", action="store_true",
                         help="do not compile the C kernel into the FMU (it then runs on numpy)")
     args = parser.parse_args(argv)
-    print(build_fmu(args.out, compile_kernel=not args.no_kernel))
+    print(build_fmu(args.out, compile_kernel=False if args.no_kernel else None))
     return 0
 
 

@@ -51,6 +51,7 @@ def main(out_dir: str | pathlib.Path = "out", show: bool = False, fmu: str | Non
               for s, e in errors.items()}
 
     out = pathlib.Path(out_dir)
+    reference.to_csv(out / "vehicle_cosim.csv")
     ssp = write_ssp(out / "nose_gear.ssp", castor_fmu, chassis_fmu)
     from fmpy.ssp.simulation import simulate_ssp
     h_ssp = 1e-3

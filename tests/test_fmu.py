@@ -207,24 +207,3 @@ def test_state_save_restore_and_serialize(castor_fmu):
         third = run_on(b)
     assert np.array_equal(first, second)
     assert np.array_equal(first, third)
-
-
-def test_fmu_without_compiled_kernel_falls_back_to_numpy(tmp_path):
-    """An FMU built without the C kernel runs on the numpy backend and gives the same response."""
-    import subprocess
-    import sys
-
-    from conftest import REPO
-    path = tmp_path / "Castor.fmu"
-    subprocess.run([sys.executable, str(REPO / "build_fmu.py"), "--no-kernel", "--out", str(path)], check=True,
-                   capture_output=True, timeout=300)
-    assert not any(n.endswith(".so") and "kernel" in n for n in zipfile.ZipFile(path).namelist())
-    code = ("import sys; from fmpy import simulate_fmu; "
-            "r = simulate_fmu(sys.argv[1], stop_time=0.3, output=['delta']); print(repr(float(r['delta'][-1])))")
-    import os
-    env = dict(os.environ, CASTOR_KERNEL="numpy")     # the bundled package would else compile into the cache
-    proc = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True, env=env,
-                          timeout=300)
-    assert proc.returncode == 0, proc.stderr
-    reference = castor.simulate(Parameters(), t_end=0.3)
-    assert float(proc.stdout) == pytest.approx(reference["delta"][-1], abs=1e-10)

@@ -10,6 +10,9 @@ from typing import Sequence
 
 import numpy as np
 
+from castor.csv_files import write_columns
+
+FIGURE_4_5_COLUMNS = ("time", "delta", "fit", "fit_error", "residual_contact", "residual_slip")
 EPILOG = """\
 examples:
   castor build                                    # build/Castor.fmu
@@ -86,9 +89,10 @@ def _fmu_path(args: argparse.Namespace) -> pathlib.Path:
 # ---------------------------------------------------------------- commands
 def cmd_build(args: argparse.Namespace) -> int:
     from castor.fmu.builder import DEFAULT_FMU_PATH, build_chassis_fmu, build_fmu
-    print(build_fmu(args.out or DEFAULT_FMU_PATH, compile_kernel=not args.no_kernel))
+    path = build_fmu(args.out or DEFAULT_FMU_PATH, compile_kernel=False if args.no_kernel else None)
+    print(path)
     if args.chassis:
-        print(build_chassis_fmu())
+        print(build_chassis_fmu(path.with_name("Chassis.fmu")))
     return 0
 
 
@@ -98,11 +102,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     _base_parameters(params)                   # validate before starting the FMU
     result = run_fmu(_fmu_path(args), parameters=params, inputs=inputs, stop_time=args.stop_time,
                      step_size=args.step)
-    out = pathlib.Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
     names = list(result.data)
-    table = np.column_stack([result.t] + [result.data[n] for n in names])
-    np.savetxt(out, table, delimiter=",", header=",".join(["time"] + names), comments="")
+    out = write_columns(args.out, ["time", *names], [result.t, *(result.data[n] for n in names)])
     if args.plot:
         from castor.analysis.plots import plot_response_fit
         from castor.analysis.fit import fit_damped_sine
@@ -139,13 +140,10 @@ def _figure_4_5(args: argparse.Namespace, number: int) -> None:
     result = run_fmu(_fmu_path(args), stop_time=1.0, step_size=1e-3).raise_for_error()
     window = (0.1, 1.0)
     fit = fit_damped_sine(result.t, result["delta"], window=window)
-    out = pathlib.Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
     model = fit.model(result.t) if fit.ok else np.full_like(result.t, math.nan)
-    table = np.column_stack([result.t, result["delta"], model, result["delta"] - model,
-                             result["residual_contact"], result["residual_slip"]])
-    np.savetxt(out, table, delimiter=",", header="time,delta,fit,fit_error,residual_contact,residual_slip",
-               comments="")
+    out = write_columns(args.out, FIGURE_4_5_COLUMNS,
+                        [result.t, result["delta"], model, result["delta"] - model, result["residual_contact"],
+                         result["residual_slip"]])
     print(out)
     print(f"fit: omega_s = {fit.omega_s:.4f} rad/s, zeta = {fit.zeta:.5f}, omega_n = {fit.omega_n:.4f} "
           f"rad/s, misfit = {fit.misfit:.2e}" if fit.ok else f"fit refused: {fit.reason}")
@@ -268,10 +266,13 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("build", help="build Castor.fmu")
-    p.add_argument("--out", default=None, help="FMU path (default build/Castor.fmu)")
-    p.add_argument("--no-kernel", action="store_true", help="no compiled kernel (the FMU runs on numpy)")
+    p.add_argument("--out", default=None,
+                   help="FMU path (default build/Castor.fmu, relative to the working directory)")
+    p.add_argument("--no-kernel", action="store_true",
+                   help="no compiled kernel (the FMU runs on numpy); without a working C compiler "
+                        "this happens anyway, with a warning")
     p.add_argument("--chassis", action="store_true",
-                   help="also build build/Chassis.fmu (lateral chassis for the co-simulation example)")
+                   help="also build Chassis.fmu beside it (lateral chassis for the co-simulation example)")
     p.set_defaults(func=cmd_build)
 
     def common(p: argparse.ArgumentParser, fmu: bool = True) -> None:

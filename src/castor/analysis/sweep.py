@@ -29,6 +29,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
+from castor.csv_files import number_text, write_json
 from castor.physics.parameters import Parameters
 
 from .fit import SMALL_ANGLE, fit_damped_sine
@@ -59,6 +60,13 @@ class SweepRow:
     ok: bool
     reason: str = ""
 
+    def __post_init__(self) -> None:
+        # plain Python types, whatever the computation returned (numpy scalars)
+        for name in ("v", "value", "omega_s", "zeta", "omega_n"):
+            object.__setattr__(self, name, float(getattr(self, name)))
+        object.__setattr__(self, "ok", bool(self.ok))
+        object.__setattr__(self, "reason", str(self.reason))
+
 
 @dataclass
 class SweepResult:
@@ -87,9 +95,10 @@ class SweepResult:
             writer = csv.writer(f)
             writer.writerow(CSV_COLUMNS)
             for r in self.rows:
-                writer.writerow([repr(r.v), r.parameter, repr(r.value), r.method, repr(r.omega_s),
-                                 repr(r.zeta), repr(r.omega_n), r.ok, r.reason])
-        path.with_suffix(".json").write_text(json.dumps(self.metadata, indent=2, default=str))
+                writer.writerow([number_text(r.v), r.parameter, number_text(r.value), r.method,
+                                 number_text(r.omega_s), number_text(r.zeta), number_text(r.omega_n), r.ok,
+                                 r.reason])
+        write_json(path.with_suffix(".json"), self.metadata)
         return path
 
     @classmethod

@@ -1,25 +1,51 @@
-"""Build Castor.fmu with pythonfmu, carrying the model package in its resources."""
+"""Build Castor.fmu with pythonfmu, carrying the model package in its resources.
+
+Builds are reproducible: the same sources give a byte-identical FMU (sorted
+zip members with fixed time stamps and permissions, a GUID derived from the
+content, and a generation date taken from ``$SOURCE_DATE_EPOCH`` or left out).
+"""
 
 from __future__ import annotations
 
+import datetime
+import hashlib
+import importlib.resources
+import os
 import pathlib
+import re
 import shutil
 import tempfile
+import uuid
+import warnings
 import zipfile
 
-__all__ = ["build_fmu", "build_chassis_fmu", "DEFAULT_CHASSIS_PATH", "REPO_ROOT", "SLAVE_SCRIPT", "DEFAULT_FMU_PATH", "BUNDLED_PACKAGE"]
+__all__ = ["build_fmu", "build_chassis_fmu", "DEFAULT_CHASSIS_PATH", "SLAVE_SCRIPT", "CHASSIS_SCRIPT",
+           "DEFAULT_FMU_PATH", "BUNDLED_PACKAGE", "slave_script"]
 
-PACKAGE_DIR = pathlib.Path(__file__).resolve().parents[1]           # src/castor
-REPO_ROOT = PACKAGE_DIR.parents[1]
-SLAVE_SCRIPT = REPO_ROOT / "fmu_src" / "castor_fmu_slave.py"
-CHASSIS_SCRIPT = REPO_ROOT / "fmu_src" / "castor_chassis_slave.py"
-DEFAULT_FMU_PATH = REPO_ROOT / "build" / "Castor.fmu"
-DEFAULT_CHASSIS_PATH = REPO_ROOT / "build" / "Chassis.fmu"
+PACKAGE_DIR = pathlib.Path(__file__).resolve().parents[1]           # castor/
+SLAVE_SCRIPT = "castor_fmu_slave.py"
+CHASSIS_SCRIPT = "castor_chassis_slave.py"
+# Relative to the working directory, in a checkout as in an installed package.
+DEFAULT_FMU_PATH = pathlib.Path("build") / "Castor.fmu"
+DEFAULT_CHASSIS_PATH = pathlib.Path("build") / "Chassis.fmu"
 BUNDLED_PACKAGE = "castor_fmu_physics"   # distinctive: FMUs in one process share sys.modules
 EXCLUDED = ("derivation.py",)            # sympy derivation: not needed at run time
+ZIP_DATE = (1980, 1, 1, 0, 0, 0)         # the earliest date a zip member can carry
+GUID_PLACEHOLDER = "{00000000-0000-0000-0000-000000000000}"
 
 
-def _bundle_physics(dest: pathlib.Path, compile_kernel: bool) -> pathlib.Path:
+def slave_script(name: str) -> pathlib.Path:
+    """Path of a slave script of ``castor.fmu.slave_sources`` (the top-level ``fmu_src/``
+    of the source tree, shipped inside the wheel)."""
+    resource = importlib.resources.files("castor.fmu.slave_sources") / name
+    path = pathlib.Path(str(resource))
+    if not path.is_file():
+        raise FileNotFoundError(f"slave script {name} not found in castor.fmu.slave_sources ({path}): "
+                                "the installation is incomplete; reinstall castor-shimmy")
+    return path
+
+
+def _bundle_physics(dest: pathlib.Path, compile_kernel: bool | None) -> pathlib.Path:
     """Copy the physics package and compile its C kernel next to it (the FMU's run time
     then needs no compiler; without the library the FMU falls back to numpy)."""
     from castor.physics.kernel import LIBRARY_NAME, compile_library
@@ -27,41 +53,52 @@ def _bundle_physics(dest: pathlib.Path, compile_kernel: bool) -> pathlib.Path:
     target = dest / BUNDLED_PACKAGE
     shutil.copytree(PACKAGE_DIR / "physics", target,
                     ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.so", *EXCLUDED))
-    if compile_kernel:
-        compile_library(target / LIBRARY_NAME)
+    if compile_kernel is False:
+        return target
+    try:
+        compile_library(target / LIBRARY_NAME, source_dir=target)
+    except RuntimeError as exc:
+        if compile_kernel:
+            raise
+        warnings.warn(f"castor: Castor.fmu is built without its C kernel and will run on numpy "
+                      f"(about 25x slower): {exc}", RuntimeWarning, stacklevel=3)
     return target
 
 
-def build_fmu(dest: str | pathlib.Path = DEFAULT_FMU_PATH, compile_kernel: bool = True) -> pathlib.Path:
+def build_fmu(dest: str | pathlib.Path = DEFAULT_FMU_PATH, compile_kernel: bool | None = None) -> pathlib.Path:
     """Build Castor.fmu at ``dest`` (a .fmu path) and return its path.
 
     The FMU holds the slave script, the physics package as
     ``castor_fmu_physics`` and a model description post-processed with
     units, ranges and a default experiment (0 to 1 s, step 1e-3 s).
-    With ``compile_kernel`` the C kernel is compiled for this platform and
-    carried in the resources (a missing compiler is then an error).
+
+    ``compile_kernel``: True compiles the C kernel for this platform into the
+    resources (a missing compiler is an error); None (the default) does so
+    when a compiler works and otherwise warns and builds a numpy-only FMU;
+    False never compiles.
     """
     from pythonfmu.builder import FmuBuilder
 
-    dest = _check_dest(dest, SLAVE_SCRIPT)
+    dest = _check_dest(dest)
     with tempfile.TemporaryDirectory(prefix="castor_fmu_") as tmp:
         tmp_path = pathlib.Path(tmp)
-        script = tmp_path / SLAVE_SCRIPT.name
-        shutil.copy2(SLAVE_SCRIPT, script)
+        script = tmp_path / SLAVE_SCRIPT
+        shutil.copyfile(slave_script(SLAVE_SCRIPT), script)
         package = _bundle_physics(tmp_path, compile_kernel)
         raw = tmp_path / "raw.fmu"
-        FmuBuilder.build_FMU(script, dest=raw, project_files=[package],
-                             canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+        with warnings.catch_warnings():
+            # pythonfmu instantiates the slave to write the XML; its kernel choice is not news here
+            warnings.filterwarnings("ignore", message="castor: using the numpy backend")
+            FmuBuilder.build_FMU(script, dest=raw, project_files=[package],
+                                 canGetAndSetFMUstate=True, canSerializeFMUstate=True)
         _postprocess(raw, dest)
     return dest
 
 
-def _check_dest(dest: str | pathlib.Path, script: pathlib.Path) -> pathlib.Path:
+def _check_dest(dest: str | pathlib.Path) -> pathlib.Path:
     dest = pathlib.Path(dest).resolve()
     if dest.suffix != ".fmu":
         raise ValueError(f"FMU path {str(dest)!r} is invalid: allowed a file name ending in .fmu")
-    if not script.exists():
-        raise FileNotFoundError(f"slave script {script} not found: building needs a source checkout")
     dest.parent.mkdir(parents=True, exist_ok=True)
     return dest
 
@@ -70,23 +107,63 @@ def build_chassis_fmu(dest: str | pathlib.Path = DEFAULT_CHASSIS_PATH) -> pathli
     """Build Chassis.fmu (a lateral chassis for co-simulation with Castor.fmu) at ``dest``."""
     from pythonfmu.builder import FmuBuilder
 
-    dest = _check_dest(dest, CHASSIS_SCRIPT)
+    dest = _check_dest(dest)
     with tempfile.TemporaryDirectory(prefix="castor_chassis_") as tmp:
         tmp_path = pathlib.Path(tmp)
-        script = tmp_path / CHASSIS_SCRIPT.name
-        shutil.copy2(CHASSIS_SCRIPT, script)
+        script = tmp_path / CHASSIS_SCRIPT
+        shutil.copyfile(slave_script(CHASSIS_SCRIPT), script)
         raw = tmp_path / "raw.fmu"
         FmuBuilder.build_FMU(script, dest=raw)
         _postprocess(raw, dest)
     return dest
 
 
+def _generation_date() -> str | None:
+    """ISO date of ``$SOURCE_DATE_EPOCH`` (the reproducible-builds convention), or None."""
+    epoch = os.environ.get("SOURCE_DATE_EPOCH")
+    if not epoch:
+        return None
+    try:
+        moment = datetime.datetime.fromtimestamp(int(epoch), tz=datetime.timezone.utc)
+    except (ValueError, OverflowError, OSError):
+        raise ValueError(f"SOURCE_DATE_EPOCH = {epoch!r} is invalid: allowed whole seconds since 1970") from None
+    return moment.isoformat(timespec="seconds").replace("+00:00", "Z")
+
+
+def _normalize_header(xml_text: str) -> str:
+    """The XML with a placeholder GUID and the generation date fixed or removed."""
+    xml_text = re.sub(r'guid="[^"]*"', f'guid="{GUID_PLACEHOLDER}"', xml_text, count=1)
+    date = _generation_date()
+    replacement = f' generationDateAndTime="{date}"' if date else ""
+    return re.sub(r'\s+generationDateAndTime="[^"]*"', replacement, xml_text, count=1)
+
+
 def _postprocess(raw: pathlib.Path, dest: pathlib.Path) -> None:
-    """Copy the FMU with its model description post-processed (units, ranges)."""
+    """Write the FMU with its model description post-processed (units, ranges) and
+    reproducible: sorted members, fixed dates and modes, content-derived GUID."""
     from .model_description import postprocess_model_description
-    with zipfile.ZipFile(raw) as src, zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as out:
+    members: dict[str, bytes] = {}
+    with zipfile.ZipFile(raw) as src:
         for item in src.infolist():
+            if item.is_dir():
+                continue
             data = src.read(item.filename)
             if item.filename == "modelDescription.xml":
-                data = postprocess_model_description(data.decode("utf-8")).encode("utf-8")
-            out.writestr(item, data)
+                data = _normalize_header(postprocess_model_description(data.decode("utf-8"))).encode("utf-8")
+            members[item.filename] = data
+    digest = hashlib.sha256()
+    for name in sorted(members):
+        digest.update(name.encode() + b"\0" + hashlib.sha256(members[name]).digest())
+    guid = "{" + str(uuid.UUID(bytes=digest.digest()[:16], version=5)) + "}"
+    members["modelDescription.xml"] = members["modelDescription.xml"].replace(
+        GUID_PLACEHOLDER.encode(), guid.encode(), 1)
+    tmp = dest.with_name(dest.name + ".part")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as out:
+        for name in sorted(members):
+            info = zipfile.ZipInfo(name, date_time=ZIP_DATE)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            executable = name.startswith("binaries/")
+            info.external_attr = (0o100755 if executable else 0o100644) << 16
+            info.create_system = 3     # unix, whatever the build host
+            out.writestr(info, members[name])
+    os.replace(tmp, dest)

@@ -37,6 +37,12 @@ class CosimResult:
     castor: dict[str, np.ndarray]
     chassis: dict[str, np.ndarray]
 
+    def to_csv(self, path: str | pathlib.Path) -> pathlib.Path:
+        """Write the histories as CSV: time, castor.NAME ..., chassis.NAME ... (SI units)."""
+        from castor.csv_files import write_columns
+        names = ["time", *(f"castor.{n}" for n in self.castor), *(f"chassis.{n}" for n in self.chassis)]
+        return write_columns(path, names, [self.t, *self.castor.values(), *self.chassis.values()])
+
 
 def cosimulate(castor_fmu: str | pathlib.Path, chassis_fmu: str | pathlib.Path, step: float,
                stop_time: float = 0.5, scheme: str = "gauss-seidel",

@@ -119,7 +119,7 @@ class CastorFMU:
     """A Castor.fmu instance driven through fmpy.
 
     Args:
-        fmu_path: path of Castor.fmu (default: build/Castor.fmu of the checkout).
+        fmu_path: path of Castor.fmu (default: build/Castor.fmu in the working directory).
         instance_name: FMI instance name.
     """
 

@@ -37,31 +37,50 @@ from .manifold import Manifold
 __all__ = ["NumpyKernel", "CKernel", "make_kernel", "load_library", "compile_library", "LIBRARY_NAME"]
 
 HERE = pathlib.Path(__file__).resolve().parent
-SOURCES = (HERE / "castor_kernel.c", HERE / "_kernel_terms.h")
+SOURCE_NAMES = ("castor_kernel.c", "_kernel_terms.h")
+SOURCES = tuple(HERE / name for name in SOURCE_NAMES)
 LIBRARY_NAME = "_castor_kernel.so"
 CFLAGS = ("-O2", "-shared", "-fPIC", "-std=c99")
 N_OUTPUTS = 23
 
 
 def _source_hash() -> str:
+    """Key of the cached library: the sources, flags and machine. Raises RuntimeError
+    when the sources are missing (an incomplete installation)."""
     h = hashlib.sha256()
     for path in SOURCES:
-        h.update(path.read_bytes())
+        try:
+            h.update(path.read_bytes())
+        except OSError as exc:
+            raise RuntimeError(f"the kernel source {path.name} is missing ({exc})") from None
     h.update(" ".join(CFLAGS).encode())
     h.update(platform.machine().encode())
     return h.hexdigest()[:16]
 
 
-def compile_library(dest: pathlib.Path) -> pathlib.Path:
-    """Compile the kernel into the shared library ``dest``. Raises RuntimeError."""
+def compile_library(dest: pathlib.Path, source_dir: pathlib.Path = HERE) -> pathlib.Path:
+    """Compile the kernel sources of ``source_dir`` into the shared library ``dest``.
+
+    The compiler runs in ``source_dir`` on relative names, so the library does
+    not depend on where the sources lie (reproducible FMU builds).
+    Raises RuntimeError (no compiler, missing sources, a failed compilation).
+    """
     compiler = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
     if compiler is None:
         raise RuntimeError("no C compiler found (set CC)")
+    source_dir = pathlib.Path(source_dir)
+    for name in SOURCE_NAMES:
+        if not (source_dir / name).is_file():
+            raise RuntimeError(f"the kernel source {source_dir / name} is missing")
+    dest = pathlib.Path(dest).resolve()
     dest.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=dest.parent) as tmp:
         out = pathlib.Path(tmp) / dest.name
-        cmd = [compiler, *CFLAGS, "-o", str(out), str(SOURCES[0]), "-lm"]
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+        cmd = [compiler, *CFLAGS, "-o", str(out), SOURCE_NAMES[0], "-lm"]
+        try:
+            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120, cwd=source_dir)
+        except (OSError, subprocess.SubprocessError) as exc:
+            raise RuntimeError(f"running the C compiler {compiler!r} failed: {exc}") from None
         if proc.returncode != 0:
             raise RuntimeError(f"compiling the castor kernel failed: {proc.stderr.strip()}")
         os.replace(out, dest)      # atomic: parallel workers never load a partial file
@@ -86,15 +105,20 @@ def load_library() -> ctypes.CDLL | None:
         return _LIBRARY
     bundled = HERE / LIBRARY_NAME
     candidates = [bundled] if bundled.exists() else []
-    cached = _cache_dir() / _source_hash() / LIBRARY_NAME
-    candidates.append(cached)
+    try:
+        cached: pathlib.Path | None = _cache_dir() / _source_hash() / LIBRARY_NAME
+        candidates.append(cached)
+    except RuntimeError as exc:
+        cached, _LIBRARY_ERROR = None, str(exc)
     for path in candidates:
         if path.exists():
             try:
-                _LIBRARY = _configure(ctypes.CDLL(str(path)))
+                _LIBRARY, _LIBRARY_ERROR = _configure(ctypes.CDLL(str(path))), None
                 return _LIBRARY
             except OSError as exc:
                 _LIBRARY_ERROR = f"loading {path} failed: {exc}"
+    if cached is None:
+        return None
     try:
         _LIBRARY = _configure(ctypes.CDLL(str(compile_library(cached))))
         _LIBRARY_ERROR = None

@@ -320,12 +320,12 @@ class SimulationResult:
 
     def to_csv(self, path: str) -> None:
         """Write time and all outputs as CSV (header: names, SI units as in OUTPUT_UNITS)."""
+        # repr of Python floats: the shortest text that reads back exactly (not numpy's repr)
+        columns = [np.asarray(c, dtype=float).tolist() for c in (self.t, *self.data.values())]
         with open(path, "w", newline="") as f:
             writer = csv.writer(f)
             writer.writerow(["time", *self.data])
-            columns = [self.t, *(np.asarray(v, dtype=float) for v in self.data.values())]
-            for row in zip(*columns):
-                writer.writerow([f"{value:.17g}" for value in row])
+            writer.writerows([repr(x) for x in row] for row in zip(*columns))
 
 
 def simulate(params: Parameters | None = None, *, v: Signal = 40.0, t_end: float = 1.0,

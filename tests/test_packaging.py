@@ -1,0 +1,135 @@
+"""What a user installs: the package's own files, reproducible FMUs, and the path without a compiler."""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.resources
+import json
+import os
+import pathlib
+import subprocess
+import sys
+import zipfile
+
+import pytest
+
+import castor
+from castor.fmu.builder import CHASSIS_SCRIPT, SLAVE_SCRIPT, slave_script
+from conftest import REPO
+
+
+def _sha256(path: pathlib.Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def test_the_package_carries_what_building_needs():
+    """The C kernel's sources and the slave scripts are package resources (in the wheel too)."""
+    physics = importlib.resources.files("castor.physics")
+    for name in ("castor_kernel.c", "_kernel_terms.h"):
+        assert (physics / name).is_file(), name
+    for name in (SLAVE_SCRIPT, CHASSIS_SCRIPT):
+        assert slave_script(name).read_text().startswith('"""'), name
+
+
+def test_castor_is_imported_from_the_installation_under_test():
+    """In CI (CASTOR_EXPECT_INSTALLED=1) the tests run against the installed wheel, not src/."""
+    where = pathlib.Path(castor.__file__).resolve()
+    if os.environ.get("CASTOR_EXPECT_INSTALLED") == "1":
+        assert REPO / "src" not in where.parents, f"castor was imported from the source tree: {where}"
+        assert "site-packages" in where.parts
+    else:
+        assert where.name == "__init__.py"
+
+
+def _build(kind: str, dest: pathlib.Path, env: dict | None = None) -> subprocess.CompletedProcess:
+    builder = "build_chassis_fmu" if kind == "chassis" else "build_fmu"
+    code = f"from castor.fmu.builder import {builder}; print({builder}({str(dest)!r}))"
+    return subprocess.run([sys.executable, "-W", "always", "-c", code], capture_output=True, text=True,
+                          timeout=300, env=env, cwd=dest.parent)
+
+
+def test_builds_are_byte_identical(castor_fmu, chassis_fmu, tmp_path):
+    """The same sources give the same bytes: sorted members, fixed dates, a content-derived GUID."""
+    for kind, first in (("castor", castor_fmu), ("chassis", chassis_fmu)):
+        again = tmp_path / kind / first.name
+        again.parent.mkdir()
+        proc = _build(kind, again)
+        assert proc.returncode == 0, proc.stderr
+        assert _sha256(again) == _sha256(first), kind
+    md = zipfile.ZipFile(castor_fmu).read("modelDescription.xml").decode()
+    assert "generationDateAndTime" not in md and 'guid="{00000000' not in md
+
+
+def test_guid_follows_the_content(castor_fmu, tmp_path):
+    """A different model gives a different GUID (the GUID is a hash, not a constant)."""
+    from castor.fmu.builder import _postprocess
+    import xml.etree.ElementTree as ET
+    raw = tmp_path / "changed.fmu"
+    with zipfile.ZipFile(castor_fmu) as src, zipfile.ZipFile(raw, "w") as out:
+        for item in src.infolist():
+            data = src.read(item.filename)
+            if item.filename == "resources/slavemodule.txt":
+                data += b" "
+            out.writestr(item.filename, data)
+    dest = tmp_path / "rebuilt.fmu"
+    _postprocess(raw, dest)
+    guid = lambda p: ET.fromstring(zipfile.ZipFile(p).read("modelDescription.xml")).get("guid")  # noqa: E731
+    assert guid(dest) != guid(castor_fmu) and len(guid(dest)) == 38
+
+
+def test_source_date_epoch_sets_the_generation_date(tmp_path):
+    dest = tmp_path / "Chassis.fmu"
+    proc = _build("chassis", dest, env=dict(os.environ, SOURCE_DATE_EPOCH="1765756800"))
+    assert proc.returncode == 0, proc.stderr
+    md = zipfile.ZipFile(dest).read("modelDescription.xml").decode()
+    assert 'generationDateAndTime="2025-12-15T00:00:00Z"' in md
+
+
+SIMULATE = """
+import json, warnings, sys
+import castor
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    a = castor.simulate(castor.Parameters(), t_end=0.2)
+    b = castor.simulate(castor.Parameters(), t_end=0.2)
+    castor.eigenvalues(castor.Parameters(), 20.0)
+from castor.physics.kernel import library_error
+print(json.dumps({"delta": a["delta"].tolist(), "same": bool((a["delta"] == b["delta"]).all()),
+                  "warnings": [str(w.message) for w in caught], "error": library_error()}))
+"""
+
+
+def test_without_a_compiler_everything_falls_back_to_numpy_with_one_warning(tmp_path):
+    """The real path: CC points nowhere and the kernel cache is empty (no CASTOR_KERNEL override)."""
+    env = {k: v for k, v in os.environ.items() if k != "CASTOR_KERNEL"}
+    env.update(CC="/nonexistent", CASTOR_CACHE_DIR=str(tmp_path / "cache"))
+    proc = subprocess.run([sys.executable, "-c", SIMULATE], capture_output=True, text=True, env=env,
+                          timeout=300, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert len(out["warnings"]) == 1 and "numpy backend" in out["warnings"][0], out["warnings"]
+    assert "/nonexistent" in out["error"] and out["same"]
+    reference = castor.simulate(castor.Parameters(), t_end=0.2, backend="c")
+    # same algorithm, other evaluation order: rounding-level differences only
+    assert max(abs(x - y) for x, y in zip(out["delta"], reference["delta"])) < 1e-10
+    assert not any((tmp_path / "cache").rglob("*.so"))
+
+    fmu = tmp_path / "Castor.fmu"
+    proc = _build("castor", fmu, env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert "built without its C kernel" in proc.stderr and proc.stderr.count("RuntimeWarning") == 1
+    assert not any(n.endswith("_castor_kernel.so") for n in zipfile.ZipFile(fmu).namelist())
+    code = ("import sys; from fmpy import simulate_fmu; "
+            "r = simulate_fmu(sys.argv[1], stop_time=0.2, output=['delta']); print(repr(float(r['delta'][-1])))")
+    proc = subprocess.run([sys.executable, "-c", code, str(fmu)], capture_output=True, text=True, env=env,
+                          timeout=300, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert float(proc.stdout) == pytest.approx(reference["delta"][-1], abs=1e-10)
+
+
+def test_license_file_matches_the_metadata():
+    import tomllib
+    meta = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]
+    assert meta["license"] == "MIT" and (REPO / "LICENSE").read_text().startswith("MIT License")
+    pins = [d for d in meta["dependencies"] if "==" in d]
+    assert pins == [], f"run-time dependencies must be ranges, not pins: {pins}"
