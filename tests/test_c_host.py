@@ -1,4 +1,13 @@
-"""Castor.fmu in a host that is not Python (examples/c_host), with the documented preload and PATH."""
+"""Castor.fmu and Chassis.fmu in a plain C host (examples/c_host/fmu_host.c) that frees the
+instance, unloads the library and returns from main normally, as simulators do.
+
+With pythonfmu's stock export layer these runs crashed at exit (heap corruption:
+the slave module's globals were released once per instantiation, and the
+interpreter state was used after its static destructor ran; see
+src/castor/fmu/pythonfmu_export/PATCHES.md). The FMUs built here carry the
+patched layer. Every run must exit with status 0, whatever the FMU's status:
+after a Discard the host terminates and frees, after a Fatal it calls nothing.
+"""
 
 import os
 import pathlib
@@ -7,34 +16,105 @@ import subprocess
 import sys
 import sysconfig
 import zipfile
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
 
 import castor
+from conftest import REPO
 
-REPO = pathlib.Path(__file__).resolve().parents[1]
+RUNS = 20    # clean exits required of each FMU in a row (the stock layer failed most of them)
 
 
 def libpython() -> pathlib.Path:
     return pathlib.Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("LDLIBRARY")
 
 
-@pytest.mark.skipif(shutil.which("cc") is None or not libpython().exists() or sys.platform != "linux",
-                    reason="needs a C compiler and a shared libpython on Linux")
-def test_c_host_runs_the_fmu_and_matches_the_model(castor_fmu, tmp_path):
-    exe = tmp_path / "castor_host"
-    subprocess.run(["cc", "-o", str(exe), str(REPO / "examples" / "c_host" / "castor_host.c"), "-ldl"],
-                   check=True, capture_output=True)
-    unzipped = tmp_path / "Castor"
-    zipfile.ZipFile(castor_fmu).extractall(unzipped)
+pytestmark = pytest.mark.skipif(shutil.which("cc") is None or not libpython().exists() or sys.platform != "linux",
+                                reason="needs a C compiler and a shared libpython on Linux")
+
+
+@pytest.fixture(scope="module")
+def host(tmp_path_factory) -> pathlib.Path:
+    exe = tmp_path_factory.mktemp("host") / "fmu_host"
+    subprocess.run(["cc", "-O1", "-Wall", "-Werror", "-o", str(exe), str(REPO / "examples" / "c_host" / "fmu_host.c"),
+                    "-ldl", "-lm"], check=True, capture_output=True)
+    return exe
+
+
+def _unzip(fmu: pathlib.Path, where: pathlib.Path) -> pathlib.Path:
+    zipfile.ZipFile(fmu).extractall(where)
+    return where
+
+
+def run_host(host: pathlib.Path, fmu_dir: pathlib.Path, stop: float, step: float, outputs: str,
+             *settings: str) -> tuple[subprocess.CompletedProcess, np.ndarray, str]:
     env = dict(os.environ, LD_PRELOAD=str(libpython()),
                PATH=f"{pathlib.Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}")
-    proc = subprocess.run([str(exe), str(unzipped), "0.5", "0.001"], env=env, capture_output=True, text=True,
-                          timeout=300)
+    proc = subprocess.run([str(host), str(fmu_dir), str(stop), str(step), outputs, *settings], env=env,
+                          capture_output=True, text=True, timeout=300)
+    lines = proc.stdout.splitlines()
+    end = lines[-1] if lines and lines[-1].startswith("end ") else ""
+    rows = np.array([[float(x) for x in line.split()] for line in lines if not line.startswith("end ")])
+    return proc, rows, end
+
+
+@pytest.fixture(scope="module")
+def castor_dir(castor_fmu, tmp_path_factory) -> pathlib.Path:
+    return _unzip(castor_fmu, tmp_path_factory.mktemp("castor_unzipped"))
+
+
+@pytest.fixture(scope="module")
+def chassis_dir(chassis_fmu, tmp_path_factory) -> pathlib.Path:
+    return _unzip(chassis_fmu, tmp_path_factory.mktemp("chassis_unzipped"))
+
+
+def test_castor_in_the_c_host_matches_the_model(host, castor_dir):
+    proc, rows, end = run_host(host, castor_dir, 0.5, 0.001, "delta,F_lat")
     assert proc.returncode == 0, proc.stderr
-    rows = np.loadtxt(proc.stdout.splitlines())
+    assert end.startswith("end ok")
     reference = castor.simulate(castor.Parameters(), t_end=0.5)
     assert rows.shape == (501, 3)
-    np.testing.assert_allclose(rows[:, 1], reference["delta"], atol=1e-9)   # printed with 12 digits
-    np.testing.assert_allclose(rows[:, 2], reference["F_lat"], rtol=1e-9, atol=1e-6)
+    # printed with 17 digits; FMU and in-process run agree to the integrator's rounding
+    np.testing.assert_allclose(rows[:, 1], reference["delta"], atol=1e-12)
+    np.testing.assert_allclose(rows[:, 2], reference["F_lat"], rtol=1e-9, atol=1e-7)
+
+
+@pytest.mark.parametrize("kind", ["castor", "chassis"])
+def test_twenty_runs_free_unload_and_exit_cleanly(host, castor_dir, chassis_dir, kind):
+    fmu_dir, outputs = (castor_dir, "delta") if kind == "castor" else (chassis_dir, "y")
+    with ThreadPoolExecutor(2) as pool:
+        results = list(pool.map(lambda _: run_host(host, fmu_dir, 0.02, 0.001, outputs), range(RUNS)))
+    codes = [proc.returncode for proc, _, _ in results]
+    assert codes == [0] * RUNS, [p.stderr[-500:] for p, _, _ in results if p.returncode]
+    assert all(end.startswith("end ok") and rows.shape == (21, 2) for _, rows, end in results)
+
+
+@pytest.mark.parametrize("kind,settings,status,message", [
+    ("castor", ["sigma=-1"], "fatal", "sigma"),                  # invalid parameter at initialization
+    ("castor", ["sigma=0"], "discard", "diverged"),              # sigma = 0 diverges at t = 0.57 s
+    ("castor", ["v@0.1=nan"], "discard", "'v'"),                 # a NaN input during the run
+    ("chassis", ["m_chassis=-1"], "fatal", "m_chassis"),
+])
+def test_discard_and_fatal_end_cleanly_with_the_fmus_own_message(host, castor_dir, chassis_dir, kind, settings,
+                                                                  status, message):
+    fmu_dir, outputs = (castor_dir, "delta") if kind == "castor" else (chassis_dir, "y")
+    proc, rows, end = run_host(host, fmu_dir, 1.0, 0.001, outputs, *settings)
+    assert proc.returncode == 0, proc.stderr
+    assert end.startswith(f"end {status}"), (end, proc.stderr[-2000:])
+    logged = [line for line in proc.stderr.splitlines() if line.startswith("log ") and not line.startswith("log ok")]
+    # the category is never NULL (the host's logger dereferences it) and the FMU's reason arrives
+    assert any(message in line for line in logged), proc.stderr[-2000:]
+    assert all(line.split()[2] not in ("", "[host]:") for line in logged)
+
+
+def test_instantiate_without_the_resources_returns_null_with_a_reason(host, castor_dir, tmp_path):
+    """A resource location that lacks the slave (here: a missing folder) crashed the stock layer."""
+    broken = tmp_path / "no_resources"
+    shutil.copytree(castor_dir, broken)
+    shutil.rmtree(broken / "resources")
+    proc, rows, end = run_host(host, broken, 0.01, 0.001, "delta")
+    assert proc.returncode == 0, proc.stderr
+    assert end.startswith("end fatal") and len(rows) == 0
+    assert "slavemodule.txt" in proc.stderr and "log fatal logStatusFatal" in proc.stderr

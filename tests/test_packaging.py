@@ -133,3 +133,18 @@ def test_license_file_matches_the_metadata():
     assert meta["license"] == "MIT" and (REPO / "LICENSE").read_text().startswith("MIT License")
     pins = [d for d in meta["dependencies"] if "==" in d]
     assert pins == [], f"run-time dependencies must be ranges, not pins: {pins}"
+
+
+def test_the_fmus_carry_the_patched_export_layer(castor_fmu, chassis_fmu):
+    """Both FMUs ship the layer compiled from pythonfmu_export/, not pythonfmu's stock binary
+    (the test machines have a C++ compiler and the Python headers)."""
+    from castor.fmu.export_layer import compile_export_layer
+    patched = compile_export_layer().read_bytes()
+    import importlib.metadata
+    # the installed distribution's file (the module 'pythonfmu' may be an FMU's bundled copy here)
+    stock = pathlib.Path(importlib.metadata.distribution("pythonfmu").locate_file(
+        "pythonfmu/resources/binaries/linux64/libpythonfmu-export.so")).read_bytes()
+    assert patched != stock
+    for fmu in (castor_fmu, chassis_fmu):
+        model = fmu.stem
+        assert zipfile.ZipFile(fmu).read(f"binaries/linux64/{model}.so") == patched, fmu.name

@@ -65,7 +65,8 @@ def _bundle_physics(dest: pathlib.Path, compile_kernel: bool | None) -> pathlib.
     return target
 
 
-def build_fmu(dest: str | pathlib.Path = DEFAULT_FMU_PATH, compile_kernel: bool | None = None) -> pathlib.Path:
+def build_fmu(dest: str | pathlib.Path = DEFAULT_FMU_PATH, compile_kernel: bool | None = None,
+              patched_export: bool | None = None) -> pathlib.Path:
     """Build Castor.fmu at ``dest`` (a .fmu path) and return its path.
 
     The FMU holds the slave script, the physics package as
@@ -76,6 +77,12 @@ def build_fmu(dest: str | pathlib.Path = DEFAULT_FMU_PATH, compile_kernel: bool 
     resources (a missing compiler is an error); None (the default) does so
     when a compiler works and otherwise warns and builds a numpy-only FMU;
     False never compiles.
+
+    ``patched_export``: the FMI layer in ``binaries/linux64`` is pythonfmu's
+    export layer compiled from ``pythonfmu_export/`` with its crash fixes
+    (see PATCHES.md there). True requires it; None (the default) falls back
+    to pythonfmu's stock binary with a warning when no C++ compiler or no
+    Python headers exist; False always ships the stock binary.
     """
     from pythonfmu.builder import FmuBuilder
 
@@ -91,8 +98,23 @@ def build_fmu(dest: str | pathlib.Path = DEFAULT_FMU_PATH, compile_kernel: bool 
             warnings.filterwarnings("ignore", message="castor: using the numpy backend")
             FmuBuilder.build_FMU(script, dest=raw, project_files=[package],
                                  canGetAndSetFMUstate=True, canSerializeFMUstate=True)
-        _postprocess(raw, dest)
+        _postprocess(raw, dest, _export_binary(patched_export))
     return dest
+
+
+def _export_binary(patched_export: bool | None) -> pathlib.Path | None:
+    """The patched export layer to ship, or None for pythonfmu's stock binary."""
+    if patched_export is False:
+        return None
+    from .export_layer import compile_export_layer
+    try:
+        return compile_export_layer()
+    except RuntimeError as exc:
+        if patched_export:
+            raise
+        warnings.warn(f"castor: the FMU ships pythonfmu's stock binary, which can crash its host at exit "
+                      f"(see the README's known quirks): {exc}", RuntimeWarning, stacklevel=3)
+        return None
 
 
 def _check_dest(dest: str | pathlib.Path) -> pathlib.Path:
@@ -103,8 +125,10 @@ def _check_dest(dest: str | pathlib.Path) -> pathlib.Path:
     return dest
 
 
-def build_chassis_fmu(dest: str | pathlib.Path = DEFAULT_CHASSIS_PATH) -> pathlib.Path:
-    """Build Chassis.fmu (a lateral chassis for co-simulation with Castor.fmu) at ``dest``."""
+def build_chassis_fmu(dest: str | pathlib.Path = DEFAULT_CHASSIS_PATH,
+                      patched_export: bool | None = None) -> pathlib.Path:
+    """Build Chassis.fmu (a lateral chassis for co-simulation with Castor.fmu) at ``dest``
+    (``patched_export`` as for :func:`build_fmu`)."""
     from pythonfmu.builder import FmuBuilder
 
     dest = _check_dest(dest)
@@ -114,7 +138,7 @@ def build_chassis_fmu(dest: str | pathlib.Path = DEFAULT_CHASSIS_PATH) -> pathli
         shutil.copyfile(slave_script(CHASSIS_SCRIPT), script)
         raw = tmp_path / "raw.fmu"
         FmuBuilder.build_FMU(script, dest=raw)
-        _postprocess(raw, dest)
+        _postprocess(raw, dest, _export_binary(patched_export))
     return dest
 
 
@@ -138,9 +162,10 @@ def _normalize_header(xml_text: str) -> str:
     return re.sub(r'\s+generationDateAndTime="[^"]*"', replacement, xml_text, count=1)
 
 
-def _postprocess(raw: pathlib.Path, dest: pathlib.Path) -> None:
-    """Write the FMU with its model description post-processed (units, ranges) and
-    reproducible: sorted members, fixed dates and modes, content-derived GUID."""
+def _postprocess(raw: pathlib.Path, dest: pathlib.Path, export_binary: pathlib.Path | None = None) -> None:
+    """Write the FMU with its model description post-processed (units, ranges), the
+    patched export layer (when given) in ``binaries/linux64``, and reproducible: sorted
+    members, fixed dates and modes, content-derived GUID."""
     from .model_description import postprocess_model_description
     members: dict[str, bytes] = {}
     with zipfile.ZipFile(raw) as src:
@@ -151,6 +176,11 @@ def _postprocess(raw: pathlib.Path, dest: pathlib.Path) -> None:
             if item.filename == "modelDescription.xml":
                 data = _normalize_header(postprocess_model_description(data.decode("utf-8"))).encode("utf-8")
             members[item.filename] = data
+    if export_binary is not None:
+        stock = [n for n in members if n.startswith("binaries/linux64/") and n.endswith(".so")]
+        if len(stock) != 1:
+            raise RuntimeError(f"expected one linux64 binary in the pythonfmu build, found {stock}")
+        members[stock[0]] = export_binary.read_bytes()
     digest = hashlib.sha256()
     for name in sorted(members):
         digest.update(name.encode() + b"\0" + hashlib.sha256(members[name]).digest())
