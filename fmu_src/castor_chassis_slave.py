@@ -49,11 +49,24 @@ class Chassis(Fmi2Slave):
         self.F = 0.0
         self.register_variable(Real("F", causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
                                     description="lateral force on the chassis (Castor.fmu's F_A_y) [N]"))
-        self.y, self.vy, self.ay, self.v = 0.0, 0.0, 0.0, 40.0
+        self.J = 0.0
+        self.register_variable(Real("J", causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
+                                    description="lateral impulse on the chassis at the start of the step "
+                                                "(Castor.fmu's J_A_y): vy jumps by J/m [N.s]"))
+        self._y, self._vy = 0.0, 0.0
+        self._initialized = False
+        # outputs are calculated: before initialization they follow the parameters, and ay
+        # follows the force input at once (direct feedthrough)
+        getters = {"y": lambda: self._y if self._initialized else self.y_0,
+                   "vy": lambda: self._vy if self._initialized else self.vy_0,
+                   "ay": lambda: self._acceleration(*((self._y, self._vy) if self._initialized
+                                                      else (self.y_0, self.vy_0)), self.F),
+                   "v": lambda: self.v_forward}
         for name, unit, desc in (("y", "m", "lateral displacement"), ("vy", "m/s", "lateral velocity"),
                                  ("ay", "m/s2", "lateral acceleration"), ("v", "m/s", "forward speed")):
-            self.register_variable(Real(name, causality=Fmi2Causality.output, initial=Fmi2Initial.exact,
-                                        variability=Fmi2Variability.continuous, description=f"{desc} [{unit}]"))
+            self.register_variable(Real(name, causality=Fmi2Causality.output, initial=Fmi2Initial.calculated,
+                                        variability=Fmi2Variability.continuous, description=f"{desc} [{unit}]",
+                                        getter=getters[name]))
         self._cache: tuple | None = None
         self._failed = False
 
@@ -67,8 +80,8 @@ class Chassis(Fmi2Slave):
         for name in ("k_lateral", "c_lateral"):
             if getattr(self, name) < 0:
                 raise ValueError(f"parameter '{name}' = {getattr(self, name)!r} is invalid: allowed >= 0")
-        self.y, self.vy, self.v = float(self.y_0), float(self.vy_0), float(self.v_forward)
-        self.ay = self._acceleration(self.y, self.vy, self.F)
+        self._y, self._vy = float(self.y_0), float(self.vy_0)
+        self._initialized = True
 
     def _acceleration(self, y: float, vy: float, F: float) -> float:
         return (-self.k_lateral * y - self.c_lateral * vy + F) / self.m_chassis
@@ -84,12 +97,13 @@ class Chassis(Fmi2Slave):
     def do_step(self, current_time: float, step_size: float) -> bool:
         if self._failed:
             return False
-        if not math.isfinite(self.F):
-            self._failed = True
-            self.log(f"input 'F' = {self.F!r} at t = {current_time:.9g} s is invalid: allowed a finite number",
-                     Fmi2Status.error)
-            return False
-        x = self._propagator(step_size) @ np.array([self.y, self.vy, self.F / self.m_chassis])
-        self.y, self.vy = float(x[0]), float(x[1])
-        self.ay = self._acceleration(self.y, self.vy, self.F)
+        for name in ("F", "J"):
+            if not math.isfinite(getattr(self, name)):
+                self._failed = True
+                self.log(f"input '{name}' = {getattr(self, name)!r} at t = {current_time:.9g} s is invalid: "
+                         "allowed a finite number", Fmi2Status.error)
+                return False
+        vy = self._vy + self.J / self.m_chassis        # the impulse at the start of the step
+        x = self._propagator(step_size) @ np.array([self._y, vy, self.F / self.m_chassis])
+        self._y, self._vy = float(x[0]), float(x[1])
         return True

@@ -26,7 +26,7 @@ from pythonfmu.default_experiment import DefaultExperiment
 from castor_fmu_physics.errors import CastorError
 from castor_fmu_physics.inputs import PiecewiseInputs
 from castor_fmu_physics.parameters import PARAMETER_DESCRIPTIONS, PARAMETER_UNITS, Parameters
-from castor_fmu_physics.simulation import OUTPUT_DESCRIPTIONS, Simulator
+from castor_fmu_physics.simulation import IMPULSE_DESCRIPTIONS, OUTPUT_DESCRIPTIONS, Simulator
 
 INPUTS = {  # name: (start, unit, description)
     "v": (40.0, "m/s", "forward speed of the hinge A"),
@@ -79,15 +79,28 @@ class Castor(Fmi2Slave):
         self._last_inputs: tuple[float, ...] = ()
         self._sim: Simulator | None = None
         self._failed = False
-        self._out = self._initial_outputs(defaults)
+        self._lifted_off = False
+        self._out: dict = {}
+        self._out_key: tuple | None = None      # parameters and inputs _out was computed for (init mode)
+        self._impulse = (0.0, 0.0)              # J_A of the jump that started the last step [N s]
+        self._pending_impulse = [0.0, 0.0]      # jumps applied at the current time, before the next step
+        # Outputs are calculated (FMI 2.0): before and in initialization mode they follow the
+        # parameters and inputs set so far; afterwards an input change is applied when an
+        # output is read (direct feedthrough), as doStep would apply it.
         for name, (unit, desc) in OUTPUT_DESCRIPTIONS.items():
             boolean = name == "contact_ok"
             self.register_variable((Boolean if boolean else Real)(
                                         name, causality=Fmi2Causality.output,
                                         variability=Fmi2Variability.discrete if boolean
                                         else Fmi2Variability.continuous,
-                                        initial=Fmi2Initial.exact, description=desc + _unit_suffix(unit),
-                                        getter=lambda name=name: self._out[name]))
+                                        initial=Fmi2Initial.calculated, description=desc + _unit_suffix(unit),
+                                        getter=(lambda name=name: self._fresh_outputs()[name]) if boolean
+                                        else (lambda name=name: self._out[name])))
+        for i, (name, (unit, desc)) in enumerate(IMPULSE_DESCRIPTIONS.items()):
+            self.register_variable(Real(name, causality=Fmi2Causality.output,
+                                        variability=Fmi2Variability.continuous, initial=Fmi2Initial.calculated,
+                                        description=desc + _unit_suffix(unit),
+                                        getter=lambda i=i: self._impulse[i]))
 
     # ------------------------------------------------------------------ helpers
     def _offset(self) -> float:
@@ -106,6 +119,39 @@ class Castor(Fmi2Slave):
         sim = Simulator(params, self._inputs(self._start_time), t0=self._start_time)
         return sim.outputs()
 
+    def _input_values(self) -> tuple[float, ...]:
+        return tuple(float(getattr(self, name)) for name in INPUTS)
+
+    def _fresh_outputs(self) -> dict:
+        """The outputs consistent with the current parameters, inputs and state."""
+        sim = self._sim
+        values = self._input_values()
+        if sim is None:      # instantiated or initialization mode: the initial state of these settings
+            key = (tuple(getattr(self, n) for n in Parameters.names()), values, self._start_time)
+            if key != self._out_key:
+                for name, value in zip(INPUTS, values):
+                    if not math.isfinite(value):
+                        raise ValueError(f"input '{name}' = {value!r} is invalid at initialization: "
+                                         "allowed a finite number")
+                self._out = self._initial_outputs(self._parameters())
+                self._out_key = key
+        elif values != self._last_inputs and not self._failed:
+            self._apply_inputs(values)     # direct feedthrough: the jump happens now, at sim.t
+        return self._out
+
+    def _apply_inputs(self, values: tuple[float, ...]) -> None:
+        """Switch the simulator to the input values at its current time (an impulse if they jump)."""
+        sim = self._sim
+        for name, value in zip(INPUTS, values):
+            if not math.isfinite(value):
+                raise CastorError(f"input '{name}' = {value!r} at t = {sim.t:.9g} s is invalid: "
+                                  "allowed a finite number")
+        if sim.set_inputs(PiecewiseInputs(sim.t, *values)):
+            self._pending_impulse[0] += float(sim.impulse_on_support[0])
+            self._pending_impulse[1] += float(sim.impulse_on_support[1])
+        self._last_inputs = values
+        self._out = sim.outputs()
+
     def _error(self, message: str) -> bool:
         self._failed = True
         self.log(message, Fmi2Status.error)
@@ -117,6 +163,11 @@ class Castor(Fmi2Slave):
         if getters is None:
             getters = self._real_getters = {vr: v.getter for vr, v in self.vars.items()
                                             if isinstance(v, Real)}
+        try:
+            self._fresh_outputs()
+        except CastorError as exc:
+            self._error(f"outputs at t = {self._sim.t if self._sim else self._start_time:.9g} s: {exc}")
+            raise
         try:
             return [float(getters[vr]()) for vr in vrs]
         except KeyError as exc:
@@ -137,6 +188,7 @@ class Castor(Fmi2Slave):
         self._sim = Simulator(params, inputs, t0=self._start_time)
         self._last_inputs = tuple(float(getattr(self, name)) for name in INPUTS)
         self._out = self._sim.outputs()
+        self._out_key = None
         self.log(f"castor kernel backend: {self._sim.kernel.name}", Fmi2Status.ok)
 
     def do_step(self, current_time: float, step_size: float) -> bool:
@@ -158,19 +210,30 @@ class Castor(Fmi2Slave):
                                        "invalid: allowed a finite number")
         try:
             # unchanged constant inputs continue the integrator as they are (the common case)
-            if values != self._last_inputs or values[2] != 0.0 or values[5] != 0.0:
+            if values != self._last_inputs:
+                self._apply_inputs(values)
+            elif values[2] != 0.0 or values[5] != 0.0:
+                # a moving support: the step's inputs start from the held values at sim.t
                 sim.set_inputs(PiecewiseInputs(sim.t, *values))
-                self._last_inputs = values
-            sim.advance(current_time + step_size)
+            self._impulse = tuple(self._pending_impulse)
+            self._pending_impulse = [0.0, 0.0]
+            sim.advance(current_time + step_size, bounded=True)
             self._out = sim.outputs()
         except CastorError as exc:
             return self._error(f"step from t = {current_time:.9g} s failed: {exc}")
         except Exception as exc:  # a model bug must not become fmi2Fatal without its cause
             return self._error(f"step from t = {current_time:.9g} s failed unexpectedly: "
                                f"{type(exc).__name__}: {exc}")
-        if not self._out["contact_ok"]:
-            self.log(f"t = {sim.t:.9g} s: normal force {self._out['F_normal']:.4g} N < 0, the "
-                     "wheel would lift off (the model keeps a bilateral contact)", Fmi2Status.warning)
+        lifted = not self._out["contact_ok"]
+        if lifted != self._lifted_off:      # log the transitions only, not every step
+            self._lifted_off = lifted
+            if lifted:
+                self.log(f"t = {sim.t:.9g} s: normal force {self._out['F_normal']:.4g} N < 0, the wheel "
+                         "would lift off (the model keeps a bilateral contact; logged once until "
+                         "contact is regained)", Fmi2Status.warning)
+            else:
+                self.log(f"t = {sim.t:.9g} s: normal force {self._out['F_normal']:.4g} N >= 0 again, "
+                         "contact regained", Fmi2Status.warning)
         return True
 
     # ------------------------------------------------------------------ FMU state
@@ -181,6 +244,10 @@ class Castor(Fmi2Slave):
         state["_failed"] = self._failed
         state["_last_inputs"] = self._last_inputs
         state["_out"] = dict(self._out)
+        state["_out_key"] = self._out_key
+        state["_lifted_off"] = self._lifted_off
+        state["_impulse"] = tuple(self._impulse)
+        state["_pending_impulse"] = list(self._pending_impulse)
         state["_sim"] = None if self._sim is None else self._sim.get_state()
         return state
 

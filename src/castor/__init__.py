@@ -10,6 +10,7 @@ Public API::
     castor.planar_from_parameters(p).routh_hurwitz_stable(40.0)
 """
 
+from .physics.inputs import Steps
 from .physics.errors import CastorError, InputError, IntegrationError, ParameterError
 from .physics.linearization import Mode, dominant_mode, eigenvalues, modes, state_matrix
 from .physics.parameters import Parameters, offset_from_trail, trail_from_offset
@@ -23,6 +24,6 @@ __all__ = [
     "Mode", "dominant_mode", "eigenvalues", "modes", "state_matrix",
     "Parameters", "offset_from_trail", "trail_from_offset",
     "PlanarCastor", "planar_from_parameters",
-    "OUTPUT_NAMES", "SimulationResult", "Simulator", "simulate",
+    "OUTPUT_NAMES", "SimulationResult", "Simulator", "simulate", "Steps",
     "__version__",
 ]

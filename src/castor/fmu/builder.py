@@ -98,8 +98,32 @@ def build_fmu(dest: str | pathlib.Path = DEFAULT_FMU_PATH, compile_kernel: bool 
             warnings.filterwarnings("ignore", message="castor: using the numpy backend")
             FmuBuilder.build_FMU(script, dest=raw, project_files=[package],
                                  canGetAndSetFMUstate=True, canSerializeFMUstate=True)
-        _postprocess(raw, dest, _export_binary(patched_export))
+        with warnings.catch_warnings():      # the dependency probe runs the model in process
+            warnings.filterwarnings("ignore", message="castor: using the numpy backend")
+            structure = _castor_structure()
+        _postprocess(raw, dest, _export_binary(patched_export), structure)
     return dest
+
+
+def _castor_structure() -> dict:
+    """Castor.fmu's output dependencies, measured on the model (castor.fmu.dependencies)."""
+    from castor.physics.simulation import IMPULSE_DESCRIPTIONS
+    from .dependencies import direct_feedthrough, initial_dependencies
+    outputs, initial = direct_feedthrough(), initial_dependencies()
+    for name in IMPULSE_DESCRIPTIONS:   # step-level: reported after doStep, 0 at the start
+        outputs[name], initial[name] = [], []
+    return {"outputs": outputs, "initial": initial}
+
+
+# Chassis.fmu's dependencies follow from its equations: y and vy are states, v is the
+# parameter v_forward, ay = (F - k y - c vy) / m feeds the force input through.
+CHASSIS_OUTPUT_DEPENDENCIES = {"y": [], "vy": [], "ay": ["F"], "v": []}
+CHASSIS_INITIAL_DEPENDENCIES = {"y": ["y_0"], "vy": ["vy_0"], "v": ["v_forward"],
+                                "ay": ["m_chassis", "k_lateral", "c_lateral", "y_0", "vy_0", "F"]}
+
+
+def _chassis_structure() -> dict:
+    return {"outputs": CHASSIS_OUTPUT_DEPENDENCIES, "initial": CHASSIS_INITIAL_DEPENDENCIES}
 
 
 def _export_binary(patched_export: bool | None) -> pathlib.Path | None:
@@ -138,7 +162,7 @@ def build_chassis_fmu(dest: str | pathlib.Path = DEFAULT_CHASSIS_PATH,
         shutil.copyfile(slave_script(CHASSIS_SCRIPT), script)
         raw = tmp_path / "raw.fmu"
         FmuBuilder.build_FMU(script, dest=raw)
-        _postprocess(raw, dest, _export_binary(patched_export))
+        _postprocess(raw, dest, _export_binary(patched_export), _chassis_structure())
     return dest
 
 
@@ -162,7 +186,8 @@ def _normalize_header(xml_text: str) -> str:
     return re.sub(r'\s+generationDateAndTime="[^"]*"', replacement, xml_text, count=1)
 
 
-def _postprocess(raw: pathlib.Path, dest: pathlib.Path, export_binary: pathlib.Path | None = None) -> None:
+def _postprocess(raw: pathlib.Path, dest: pathlib.Path, export_binary: pathlib.Path | None = None,
+                 structure: dict | None = None) -> None:
     """Write the FMU with its model description post-processed (units, ranges), the
     patched export layer (when given) in ``binaries/linux64``, and reproducible: sorted
     members, fixed dates and modes, content-derived GUID."""
@@ -174,7 +199,8 @@ def _postprocess(raw: pathlib.Path, dest: pathlib.Path, export_binary: pathlib.P
                 continue
             data = src.read(item.filename)
             if item.filename == "modelDescription.xml":
-                data = _normalize_header(postprocess_model_description(data.decode("utf-8"))).encode("utf-8")
+                text = postprocess_model_description(data.decode("utf-8"), structure)
+                data = _normalize_header(text).encode("utf-8")
             members[item.filename] = data
     if export_binary is not None:
         stock = [n for n in members if n.startswith("binaries/linux64/") and n.endswith(".so")]

@@ -4,7 +4,7 @@ The nose gear: Chassis.fmu (lateral mass, spring, damper) carries Castor.fmu
 on a rigid lateral support (rigid_lateral = true). Per communication step H:
 
     chassis -> castor: y -> y_support, vy -> vy_support, ay -> ay_support, v -> v
-    castor -> chassis: F_A_y -> F
+    castor -> chassis: F_A_y -> F, J_A_y -> J (the impulse of a support-velocity jump)
 
 Jacobi: both FMUs step from the values at t_n. Gauss-Seidel: the castor
 steps first (support motion from the chassis state at t_n), then the
@@ -25,8 +25,9 @@ from .runner import CastorFMU
 __all__ = ["CosimResult", "cosimulate", "write_ssp", "SSD_CONNECTIONS"]
 
 SSD_CONNECTIONS = (("chassis", "y", "castor", "y_support"), ("chassis", "vy", "castor", "vy_support"),
-                   ("chassis", "ay", "castor", "ay_support"), ("castor", "F_A_y", "chassis", "F"))
-RECORDED = ("delta", "psi", "F_A_y", "F_lat")
+                   ("chassis", "ay", "castor", "ay_support"), ("castor", "F_A_y", "chassis", "F"),
+                   ("castor", "J_A_y", "chassis", "J"))
+RECORDED = ("delta", "psi", "F_A_y", "F_lat", "J_A_y")
 
 
 @dataclass
@@ -68,10 +69,13 @@ def cosimulate(castor_fmu: str | pathlib.Path, chassis_fmu: str | pathlib.Path, 
         rec_chassis = {k: [ch[k]] for k in ("y", "vy", "ay")}
         for _ in range(n):
             support = {"v": ch["v"], "y_support": ch["y"], "vy_support": ch["vy"], "ay_support": ch["ay"]}
-            force = ca["F_A_y"]
+            force, impulse = ca["F_A_y"], ca["J_A_y"]
             castor.step(step, support)
             ca = castor.get(RECORDED)
-            chassis.step(step, {"F": force if scheme == "jacobi" else ca["F_A_y"]})
+            if scheme == "jacobi":
+                chassis.step(step, {"F": force, "J": impulse})
+            else:
+                chassis.step(step, {"F": ca["F_A_y"], "J": ca["J_A_y"]})
             ch = chassis.get(("y", "vy", "ay", "v"))
             for k in RECORDED:
                 rec_castor[k].append(ca[k])
@@ -93,8 +97,8 @@ def write_ssp(path: str | pathlib.Path, castor_fmu: str | pathlib.Path, chassis_
                        for n, k in kind_of.items())
 
     castor_conn = {"y_support": "input", "vy_support": "input", "ay_support": "input", "F_A_y": "output",
-                   "delta": "output"}
-    chassis_conn = {"F": "input", "y": "output", "vy": "output", "ay": "output"}
+                   "J_A_y": "output", "delta": "output"}
+    chassis_conn = {"F": "input", "J": "input", "y": "output", "vy": "output", "ay": "output"}
     links = "".join(f'<ssd:Connection startElement="{a}" startConnector="{b}" endElement="{c}" '
                     f'endConnector="{d}"/>' for a, b, c, d in SSD_CONNECTIONS)
     ssd = ('<?xml version="1.0" encoding="UTF-8"?>'

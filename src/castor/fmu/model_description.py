@@ -21,7 +21,7 @@ UNITS: dict[str, dict[str, int]] = {
     "N.m": {"kg": 1, "m": 2, "s": -2}, "N/m": {"kg": 1, "s": -2},
     "N.m/rad": {"kg": 1, "m": 2, "s": -2, "rad": -1},
     "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1}, "J": {"kg": 1, "m": 2, "s": -2},
-    "N.s/m": {"kg": 1, "s": -1},
+    "N.s/m": {"kg": 1, "s": -1}, "N.s": {"kg": 1, "m": 1, "s": -1},
 }
 
 # parameter -> (min, max) declared in the XML (the model's validation is the authority)
@@ -43,8 +43,14 @@ def unit_from_description(description: str) -> str | None:
     return match.group(1) if match else None
 
 
-def postprocess_model_description(xml_text: str) -> str:
-    """The model description with units, ranges and InitialUnknowns added."""
+def postprocess_model_description(xml_text: str, structure: dict | None = None) -> str:
+    """The model description with units, ranges and the ModelStructure added.
+
+    ``structure``: {"outputs": {output: [inputs it depends on directly]},
+    "initial": {initial unknown: [parameters and inputs]}} (see
+    :mod:`castor.fmu.dependencies`). Without it the InitialUnknowns hold the
+    calculated parameters only, and outputs keep FMI's default (every input).
+    """
     root = ET.fromstring(xml_text)
     used: set[str] = set()
     variables = root.find("ModelVariables")
@@ -77,13 +83,31 @@ def postprocess_model_description(xml_text: str) -> str:
     position = [i for i, el in enumerate(children) if el.tag == "CoSimulation"][0] + 1
     root.insert(position, unit_defs)
 
-    structure = root.find("ModelStructure")
-    if calculated and structure.find("InitialUnknowns") is None:
-        initial = ET.SubElement(structure, "InitialUnknowns")
-        for index in calculated:
-            ET.SubElement(initial, "Unknown", {"index": str(index)})
+    model_structure = root.find("ModelStructure")
+    index_of = {sv.get("name"): i for i, sv in enumerate(variables, start=1)}
+    if structure is not None:
+        for unknown in model_structure.find("Outputs"):
+            name = variables[int(unknown.get("index")) - 1].get("name")
+            _set_dependencies(unknown, [index_of[d] for d in structure["outputs"][name]])
+    initial_unknowns = sorted(set(calculated) | {
+        i for i, sv in enumerate(variables, start=1)
+        if sv.get("causality") == "output" and sv.get("initial") in ("calculated", "approx")})
+    if initial_unknowns and model_structure.find("InitialUnknowns") is None:
+        initial = ET.SubElement(model_structure, "InitialUnknowns")
+        for index in initial_unknowns:
+            unknown = ET.SubElement(initial, "Unknown", {"index": str(index)})
+            name = variables[index - 1].get("name")
+            if structure is not None and name in structure["initial"]:
+                _set_dependencies(unknown, [index_of[d] for d in structure["initial"][name]])
     ET.indent(root)
     return ET.tostring(root, encoding="unicode", xml_declaration=True)
+
+
+def _set_dependencies(unknown: ET.Element, indices: list[int]) -> None:
+    """FMI 2.0 dependencies: an explicit (possibly empty) list, each of kind 'dependent'."""
+    unknown.set("dependencies", " ".join(str(i) for i in sorted(indices)))
+    if indices:
+        unknown.set("dependenciesKind", " ".join("dependent" for _ in indices))
 
 
 TABLE_START = "<!-- variables:start (generated from Castor.fmu's modelDescription.xml; a test keeps it current) -->"

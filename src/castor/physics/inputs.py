@@ -13,7 +13,7 @@ from typing import Callable, Union
 
 from .errors import InputError
 
-__all__ = ["InputValues", "InputSchedule", "PiecewiseInputs", "Signal"]
+__all__ = ["InputValues", "InputSchedule", "PiecewiseInputs", "Signal", "Steps"]
 
 Signal = Union[float, Callable[[float], float]]
 DERIVATIVE_STEP = 1e-6  # s; central difference for rates of user-given functions of time
@@ -38,6 +38,36 @@ class InputValues:
             if not math.isfinite(value):
                 public = {"y_s": "y_support", "vy_s": "vy_support"}.get(name, name)
                 raise InputError(public, value, t)
+
+
+class Steps:
+    """A piecewise-constant input with jumps at breakpoints, like an FMU input set at
+    communication points: ``Steps(40.0, {0.5: 30.0})`` is 40 before t = 0.5 s and 30 from
+    there on.
+
+    :func:`castor.simulate` integrates up to each breakpoint, then applies the jump
+    as the FMU does (the mass-weighted least change of the velocities, an impulse).
+    Calling it gives the value at t (right-continuous).
+    """
+
+    def __init__(self, initial: float, jumps: dict[float, float] | None = None) -> None:
+        self.initial = float(initial)
+        items = sorted((float(t), float(x)) for t, x in (jumps or {}).items())
+        for t, x in items:
+            if not math.isfinite(t):
+                raise ValueError(f"Steps breakpoint t = {t!r} is invalid: allowed a finite time [s]")
+        self.times = tuple(t for t, _ in items)
+        self.values = tuple(x for _, x in items)
+
+    def __call__(self, t: float) -> float:
+        value = self.initial
+        for tb, x in zip(self.times, self.values):
+            if t >= tb:
+                value = x
+        return value
+
+    def __repr__(self) -> str:
+        return f"Steps({self.initial!r}, {dict(zip(self.times, self.values))!r})"
 
 
 def _derivative(f: Callable[[float], float], t: float) -> float:

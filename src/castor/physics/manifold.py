@@ -77,6 +77,17 @@ class Manifold:
         for the indices in ``held``): the velocity jump that an impulsive
         constraint force produces. Returns qd'.
         """
+        return self.impulse_and_multipliers(q, qd, u, held)[0]
+
+    def impulse_and_multipliers(self, q: np.ndarray, qd: np.ndarray, u: InputValues,
+                                held: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(qd', Lambda) of :meth:`impulse`: M (qd' - qd) = A^T Lambda.
+
+        Lambda holds the impulsive constraint forces [N s], rows as the
+        constraint rows (:mod:`castor.physics.dynamics`): 0-2 ground on wheel,
+        3 support on the castor along x, 4 along y (rigid support), then the
+        ``held`` rows.
+        """
         M = self.dyn.system(q, qd, u)[0]
         A = self.dyn.velocity_rows(q)
         c = self.dyn.velocity_rhs(u)
@@ -86,7 +97,8 @@ class Manifold:
             A = np.vstack([A, rows])
             c = np.concatenate([c, qd[held]])
         MiAt = np.linalg.solve(M, A.T)
-        return qd + MiAt @ np.linalg.solve(A @ MiAt, c - A @ qd)
+        multipliers = np.linalg.solve(A @ MiAt, c - A @ qd)
+        return qd + MiAt @ multipliers, multipliers
 
     def consistent_initial_state(self, delta_0: float, psi_0: float, delta_dot_0: float,
                                  y_0: float, u: InputValues) -> tuple[np.ndarray, np.ndarray]:

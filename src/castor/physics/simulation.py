@@ -18,14 +18,14 @@ from scipy.integrate import DOP853
 
 from .dynamics import IDELTA, IPSI, ITHETA, IX, IY, IZ, CastorDynamics
 from .errors import IntegrationError
-from .inputs import InputSchedule, InputValues, PiecewiseInputs, Signal
+from .inputs import InputSchedule, InputValues, PiecewiseInputs, Signal, Steps
 from .kernel import make_kernel
 from .manifold import Manifold
 from .parameters import Parameters
 from . import _generated as gen
 
-__all__ = ["OUTPUT_NAMES", "OUTPUT_UNITS", "OUTPUT_DESCRIPTIONS", "Simulator", "SimulationResult",
-           "simulate"]
+__all__ = ["OUTPUT_NAMES", "OUTPUT_UNITS", "OUTPUT_DESCRIPTIONS", "IMPULSE_DESCRIPTIONS", "Simulator",
+           "SimulationResult", "simulate"]
 
 MAX_ANGLE = 1.3  # rad; steer or camber beyond this: the castor has diverged (axle near vertical)
 
@@ -55,6 +55,12 @@ OUTPUT_DESCRIPTIONS: dict[str, tuple[str, str]] = {
     "contact_ok": ("-", "false when the normal force would have to pull (wheel lift-off)"),
 }
 OUTPUT_NAMES: tuple[str, ...] = tuple(OUTPUT_DESCRIPTIONS)
+# Step-level outputs (not functions of the state): the impulse of an input jump.
+IMPULSE_DESCRIPTIONS: dict[str, tuple[str, str]] = {
+    "J_A_x": ("N.s", "impulse of the castor on the support at A, x, at the input jump that started the "
+              "last communication step (0 without a jump)"),
+    "J_A_y": ("N.s", "impulse of the castor on the support at A, y (rigid support; 0 elastic), at that jump"),
+}
 OUTPUT_UNITS: dict[str, str] = {k: v[0] for k, v in OUTPUT_DESCRIPTIONS.items()}
 
 
@@ -106,6 +112,8 @@ class Simulator:
         self._solver: DOP853 | None = None
         self._dense = None
         self.n_rhs = 0
+        # [x, y] impulse [N s] the castor gave the support at the last input jump
+        self.impulse_on_support = np.zeros(2)
 
     # ------------------------------------------------------------ dynamics
     def _inputs_at(self, t: float) -> InputValues:
@@ -140,7 +148,9 @@ class Simulator:
         q, qd = self.manifold.full_state(self.s, u_old)
         if self.dyn.rigid:
             q[IY] = u_new.y_s
-        qd = self.manifold.impulse(q, qd, u_new)
+        qd, multipliers = self.manifold.impulse_and_multipliers(q, qd, u_new)
+        # the castor's impulse on the support is the opposite of the support's on the castor
+        self.impulse_on_support = np.array([-multipliers[3], -multipliers[4] if self.dyn.rigid else 0.0])
         self.s = self.manifold.reduce(q, qd)
         self._solver, self._dense = None, None
         return True
@@ -166,15 +176,22 @@ class Simulator:
             self._solver = None
             raise IntegrationError(f"integration failed near t = {solver.t:.6g} s: {exc}") from exc
 
-    def advance(self, t_target: float) -> None:
+    def advance(self, t_target: float, bounded: bool = False) -> None:
         """Integrate to t_target [s] (>= current time). Raises IntegrationError.
 
-        The FMU's doStep: one target, no array bookkeeping.
+        The FMU's doStep: one target, no array bookkeeping. ``bounded``: the
+        integrator takes no step past t_target (a communication point), so the
+        range check never judges a state beyond it.
         """
         if t_target < self.t:
             raise IntegrationError(f"cannot integrate backwards from t = {self.t} to {t_target}")
         if t_target == self.t:
             return
+        if bounded:
+            self.t_bound = t_target
+            if self._solver is not None:
+                self._solver.t_bound = t_target
+                self._solver.status = "running"
         solver = self._solver_or_new()
         while solver.t < t_target:
             self._step_solver(solver)
@@ -234,7 +251,7 @@ class Simulator:
                       if not callable(v) and k not in ("K",)}
         return {"params": self.params.as_dict(), "inputs": copy.deepcopy(self.inputs), "t": self.t,
                 "s": self.s.copy(), "t_bound": self.t_bound, "n_rhs": self.n_rhs, "solver": solver,
-                "backend": self.kernel.name}
+                "backend": self.kernel.name, "impulse_on_support": self.impulse_on_support.copy()}
 
     @classmethod
     def from_state(cls, state: dict) -> "Simulator":
@@ -249,6 +266,7 @@ class Simulator:
         sim.t = state["t"]
         sim.s = state["s"].copy()
         sim.n_rhs = state["n_rhs"]
+        sim.impulse_on_support = np.array(state.get("impulse_on_support", (0.0, 0.0)), dtype=float)
         sim._solver, sim._dense = None, None
         saved = state["solver"]
         if saved is not None:
@@ -336,7 +354,10 @@ def simulate(params: Parameters | None = None, *, v: Signal = 40.0, t_end: float
 
     Args:
         params: parameters (default: Table 1, sigma = 30, rake = 0).
-        v: forward speed of A [m/s], a constant or a function of time.
+        v: forward speed of A [m/s], a constant, a function of time, or
+            :class:`~castor.physics.inputs.Steps` (jumps at breakpoints, applied
+            as the FMU applies an input change at a communication point; every
+            input accepts Steps).
         t_end: end time [s].
         dt_out: output interval [s] (ignored when ``t_eval`` is given).
         delta_dot_0: initial steer rate [rad/s] (default ``params.delta_dot_0``).
@@ -365,15 +386,45 @@ def simulate(params: Parameters | None = None, *, v: Signal = 40.0, t_end: float
         n = int(round(t_end / dt_out))
         t_eval = np.linspace(0.0, n * dt_out, n + 1)
     t_eval = np.asarray(t_eval, dtype=float)
-    schedule = InputSchedule(v=v, y_support=y_support, vy_support=vy_support, F_load=F_load,
-                             M_steer=M_steer)
-    sim = Simulator(params, schedule, t0=float(t_eval[0]), t_bound=float(t_eval[-1]), backend=backend)
-    states = sim.advance_many(t_eval)
+    signals = {"v": v, "y_support": y_support, "vy_support": vy_support, "F_load": F_load, "M_steer": M_steer}
+    breaks = sorted({tb for sig in signals.values() if isinstance(sig, Steps) for tb in sig.times
+                     if t_eval[0] < tb < t_eval[-1]})
+    edges = [float(t_eval[0]), *breaks, float(t_eval[-1])]
+
+    def segment_schedule(t_start: float) -> InputSchedule:
+        # each Steps input frozen at its value on [t_start, next breakpoint)
+        frozen = {k: (sig(t_start) if isinstance(sig, Steps) else sig) for k, sig in signals.items()}
+        vy = signals["vy_support"]
+        if isinstance(vy, Steps) and not callable(y_support):
+            # a constant y_support with a stepped rate: the support position stays continuous,
+            # y_s(t) = y_support + integral of vy_support, written as the ramp y0 + vy t
+            knots = [0.0, *[tb for tb in vy.times if 0.0 < tb < t_start], t_start]
+            travelled = sum(vy(a) * (b - a) for a, b in zip(knots, knots[1:]))
+            frozen["y_support"] = float(y_support) + travelled - vy(t_start) * t_start
+        return InputSchedule(**frozen)
+
+    sim = Simulator(params, segment_schedule(edges[0]), t0=edges[0], t_bound=edges[1], backend=backend)
     n = len(t_eval)
     table, qs, qds = np.empty((n, len(OUTPUT_NAMES))), np.empty((n, 6)), np.empty((n, 6))
-    for k in range(n):
-        u = sim._inputs_at(float(t_eval[k]))
-        table[k], qs[k], qds[k] = sim.kernel.output_row(states[k], u)
+    impulses = np.zeros((n, 2))
+    k = 0
+    for i, (a, b) in enumerate(zip(edges, edges[1:])):
+        if i > 0:   # the jump at a: integrate on from the state the FMU would reach (impulse)
+            sim.t_bound = b
+            sim.set_inputs(segment_schedule(a))
+            if k < n:
+                impulses[k] = sim.impulse_on_support     # reported at the first output after it
+        last = i == len(edges) - 2
+        stop = n if last else int(np.searchsorted(t_eval, b, side="right"))   # times in (a, b]
+        times = t_eval[k:stop]
+        states = sim.advance_many(times) if len(times) else np.empty((0, sim.manifold.n_state))
+        if not last and sim.t < b:
+            sim.advance(b)
+        for j, state in enumerate(states):
+            u = sim._inputs_at(float(times[j]))
+            table[k + j], qs[k + j], qds[k + j] = sim.kernel.output_row(state, u)
+        k = stop
     data = {name: table[:, i] for i, name in enumerate(OUTPUT_NAMES)}
     data["contact_ok"] = data["contact_ok"] > 0.5
+    data["J_A_x"], data["J_A_y"] = impulses[:, 0], impulses[:, 1]
     return SimulationResult(t_eval, data, params, qs, qds, sim.n_rhs)
