@@ -19,7 +19,7 @@ import pathlib
 
 import numpy as np
 
-from castor.fmu.cosim import cosimulate, write_ssp
+from castor.fmu.cosim import cosimulate, simulate_ssp_consistent, write_ssp
 
 try:
     from _common import ensure_fmu, run_example
@@ -52,10 +52,9 @@ def main(out_dir: str | pathlib.Path = "out", show: bool = False, fmu: str | Non
 
     out = pathlib.Path(out_dir)
     reference.to_csv(out / "vehicle_cosim.csv")
-    ssp = write_ssp(out / "nose_gear.ssp", castor_fmu, chassis_fmu)
-    from fmpy.ssp.simulation import simulate_ssp
     h_ssp = 1e-3
-    s = simulate_ssp(str(ssp), stop_time=STOP, step_size=h_ssp)
+    ssp = write_ssp(out / "nose_gear.ssp", castor_fmu, chassis_fmu, step_size=h_ssp, stop_time=STOP)
+    s = simulate_ssp_consistent(ssp, stop_time=STOP, step_size=h_ssp)
     # fmpy.ssp labels each row with the start of its step and records the values at its end
     t_ssp = s["time"] + h_ssp
     ref_delta = np.interp(t_ssp, reference.t, reference.castor["delta"])

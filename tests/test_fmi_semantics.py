@@ -187,3 +187,23 @@ def test_a_bounded_step_ends_exactly_at_the_communication_point():
     for k in range(1, 6):
         sim.advance(k * 1e-3, bounded=True)
         assert sim._solver.t == k * 1e-3     # the integrator stepped no further
+
+
+def test_ssp_carries_the_fixed_step_annotation_and_starts_from_consistent_connections(
+        castor_fmu, chassis_fmu, tmp_path):
+    from castor.fmu.cosim import OMS_NAMESPACE, simulate_ssp_consistent, write_ssp
+    ssp = write_ssp(tmp_path / "gear.ssp", castor_fmu, chassis_fmu, step_size=1e-3, stop_time=0.01)
+    ssd = ET.fromstring(zipfile.ZipFile(ssp).read("SystemStructure.ssd"))
+    master = ssd.find(f".//{{{OMS_NAMESPACE}}}FixedStepMaster")
+    assert master is not None and float(master.get("stepSize")) == 1e-3
+    names = {c.get("endConnector") for c in ssd.iter("{http://ssp-standard.org/SSP1/SystemStructureDescription}"
+                                                         "Connection")}
+    assert {"F", "J", "y_support", "vy_support", "ay_support"} <= names
+    rows = simulate_ssp_consistent(ssp, stop_time=0.01, step_size=1e-3)
+    with CastorFMU(castor_fmu) as fmu:
+        fmu.initialize({"rigid_lateral": True})
+        initial_force = fmu.get(["F_A_y"])["F_A_y"]
+    # the chassis (500 kg, at rest, spring unstretched) takes its first step with the castor's
+    # initial force: vy = F h / m after it (fmpy.ssp alone would pass F = 0 and give vy = 0)
+    assert abs(initial_force) > 1.0 and len(rows) == 10
+    assert rows["chassis.vy"][0] == pytest.approx(initial_force * 1e-3 / 500.0, rel=0.02)

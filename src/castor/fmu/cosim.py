@@ -22,7 +22,9 @@ import numpy as np
 
 from .runner import CastorFMU
 
-__all__ = ["CosimResult", "cosimulate", "write_ssp", "SSD_CONNECTIONS"]
+__all__ = ["CosimResult", "cosimulate", "write_ssp", "simulate_ssp_consistent", "SSD_CONNECTIONS"]
+
+OMS_NAMESPACE = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
 
 SSD_CONNECTIONS = (("chassis", "y", "castor", "y_support"), ("chassis", "vy", "castor", "vy_support"),
                    ("chassis", "ay", "castor", "ay_support"), ("castor", "F_A_y", "chassis", "F"),
@@ -85,12 +87,16 @@ def cosimulate(castor_fmu: str | pathlib.Path, chassis_fmu: str | pathlib.Path, 
                        {k: np.array(v) for k, v in rec_chassis.items()})
 
 
-def write_ssp(path: str | pathlib.Path, castor_fmu: str | pathlib.Path, chassis_fmu: str | pathlib.Path) -> pathlib.Path:
+def write_ssp(path: str | pathlib.Path, castor_fmu: str | pathlib.Path, chassis_fmu: str | pathlib.Path,
+              step_size: float = 1e-3, stop_time: float = 0.5) -> pathlib.Path:
     """An SSP 1.0 archive of the nose gear (SystemStructure.ssd plus both FMUs).
 
-    ``v`` is left unconnected: fmpy.ssp starts every connector at 0.0, which
-    would stop the castor for the first step; the castor's start value of
-    v (40 m/s) equals the chassis's forward speed.
+    The system carries OMSimulator's annotation (``org.openmodelica``, a
+    fixed-step master with ``step_size`` [s]), which that importer requires,
+    and a DefaultExperiment to ``stop_time`` [s]; the SSP standard allows
+    tool annotations, and other importers ignore it. ``v`` is left
+    unconnected: the castor's start value of v (40 m/s) equals the chassis's
+    forward speed.
     """
     def connectors(kind_of: dict[str, str]) -> str:
         return "".join(f'<ssd:Connector name="{n}" kind="{k}"><ssc:Real/></ssd:Connector>'
@@ -103,13 +109,19 @@ def write_ssp(path: str | pathlib.Path, castor_fmu: str | pathlib.Path, chassis_
                     f'endConnector="{d}"/>' for a, b, c, d in SSD_CONNECTIONS)
     ssd = ('<?xml version="1.0" encoding="UTF-8"?>'
            '<ssd:SystemStructureDescription xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
-           'xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" name="NoseGear" version="1.0">'
+           'xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '
+           f'xmlns:oms="{OMS_NAMESPACE}" name="NoseGear" version="1.0">'
            '<ssd:System name="NoseGear"><ssd:Elements>'
            f'<ssd:Component name="castor" source="resources/Castor.fmu" type="application/x-fmu-sharedlibrary">'
            f'<ssd:Connectors>{connectors(castor_conn)}</ssd:Connectors></ssd:Component>'
            f'<ssd:Component name="chassis" source="resources/Chassis.fmu" type="application/x-fmu-sharedlibrary">'
            f'<ssd:Connectors>{connectors(chassis_conn)}</ssd:Connectors></ssd:Component>'
-           f'</ssd:Elements><ssd:Connections>{links}</ssd:Connections></ssd:System>'
+           f'</ssd:Elements><ssd:Connections>{links}</ssd:Connections>'
+           '<ssd:Annotations><ssc:Annotation type="org.openmodelica"><oms:Annotations><oms:SimulationInformation>'
+           f'<oms:FixedStepMaster description="oms-ma" stepSize="{step_size:.6f}" absoluteTolerance="0.000100" '
+           'relativeTolerance="0.000100"/></oms:SimulationInformation></oms:Annotations></ssc:Annotation>'
+           '</ssd:Annotations></ssd:System>'
+           f'<ssd:DefaultExperiment startTime="0.0" stopTime="{stop_time!r}"/>'
            '</ssd:SystemStructureDescription>')
     path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -118,3 +130,61 @@ def write_ssp(path: str | pathlib.Path, castor_fmu: str | pathlib.Path, chassis_
         z.write(castor_fmu, "resources/Castor.fmu")
         z.write(chassis_fmu, "resources/Chassis.fmu")
     return path
+
+
+def simulate_ssp_consistent(ssp: str | pathlib.Path, stop_time: float, step_size: float) -> np.ndarray:
+    """fmpy.ssp's fixed-step Jacobi run of an SSP, started from consistent connections.
+
+    fmpy.ssp starts every connector at 0.0, so at the first step the chassis
+    sees no castor force and the castor no support motion. Here the
+    components are instantiated and initialized by fmpy.ssp's own functions,
+    then the outputs are propagated to the connected inputs until they agree
+    (the FMUs apply inputs at once: direct feedthrough), and the run goes on
+    as fmpy.ssp's. Returns fmpy.ssp's structured array, rows labelled with
+    the start time of their step.
+    """
+    import shutil
+    from fmpy import extract
+    from fmpy.ssp import simulation as fs
+    from fmpy.ssp.ssd import find_components, find_connectors, get_connections, read_ssd
+
+    ssd = read_ssd(str(ssp))
+    fs.add_path(ssd.system)
+    components = find_components(ssd.system)
+    connectors = find_connectors(ssd.system)
+    connections = get_connections(ssd.system)
+    unzipdir = extract(str(ssp))
+    for connector in connectors:
+        connector.value = 0.0
+    for component in components:
+        fs.instantiate_fmu(component, unzipdir, 0.0, stop_time, None)
+    try:
+        for _ in range(10):        # Gauss-Seidel passes over the initial connections
+            for component in components:
+                for connector in component.connectors:
+                    if connector.kind == "input":
+                        fs.set_value(component, connector.name, connector.value)
+                for connector in component.connectors:
+                    if connector.kind == "output":
+                        connector.value = fs.get_value(component, connector.name)
+            changed = 0.0
+            for start, end in connections:
+                changed = max(changed, abs(end.value - start.value) / (1.0 + abs(start.value)))
+                end.value = start.value
+            if changed < 1e-14:
+                break
+        rows, time = [], 0.0
+        n = int(round(stop_time / step_size))
+        for k in range(n):
+            time = k * step_size
+            for component in components:
+                fs.do_step(component, time, step_size)
+            for start, end in connections:
+                end.value = start.value
+            rows.append((time, *(c.value for c in connectors)))
+    finally:
+        for component in components:
+            fs.free_fmu(component)
+        shutil.rmtree(unzipdir, ignore_errors=True)
+    dtype = [("time", np.float64)] + [(c.path, np.float64) for c in connectors]
+    return np.array(rows, dtype=np.dtype(dtype))
