@@ -22,7 +22,7 @@ from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 from scipy.linalg import expm
 
-PARAMETERS = {  # name: (default, unit, description, lower bound (exclusive for masses))
+PARAMETERS = {  # name: (default, unit, description)
     "m_chassis": (500.0, "kg", "lateral mass of the chassis / strut"),
     "k_lateral": (2.0e5, "N/m", "lateral stiffness of the strut"),
     "c_lateral": (2.0e3, "N.s/m", "lateral damping of the strut"),
@@ -30,6 +30,16 @@ PARAMETERS = {  # name: (default, unit, description, lower bound (exclusive for 
     "y_0": (0.0, "m", "initial lateral displacement"),
     "vy_0": (0.0, "m/s", "initial lateral velocity"),
 }
+
+INPUTS = {"F": ("N", "lateral force on the chassis (Castor.fmu's F_A_y)"),
+          "J": ("N.s", "lateral impulse on the chassis at the start of the step (Castor.fmu's J_A_y): "
+                       "vy jumps by J/m")}
+OUTPUTS = {"y": ("m", "lateral displacement"), "vy": ("m/s", "lateral velocity"),
+           "ay": ("m/s2", "lateral acceleration"), "v": ("m/s", "forward speed")}
+# name -> (unit, min, max) of every variable, for the builder's XML post-processing
+VARIABLE_TABLE = {**{n: (u, 0.0 if n in ("m_chassis", "k_lateral", "c_lateral") else None, None)
+                     for n, (_, u, _) in PARAMETERS.items()},
+                  **{n: (u, None, None) for n, (u, _) in {**INPUTS, **OUTPUTS}.items()}}
 
 
 class Chassis(Fmi2Slave):
@@ -45,14 +55,11 @@ class Chassis(Fmi2Slave):
         for name, (value, unit, desc) in PARAMETERS.items():
             setattr(self, name, value)
             self.register_variable(Real(name, causality=Fmi2Causality.parameter,
-                                        variability=Fmi2Variability.fixed, description=f"{desc} [{unit}]"))
-        self.F = 0.0
-        self.register_variable(Real("F", causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
-                                    description="lateral force on the chassis (Castor.fmu's F_A_y) [N]"))
-        self.J = 0.0
-        self.register_variable(Real("J", causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
-                                    description="lateral impulse on the chassis at the start of the step "
-                                                "(Castor.fmu's J_A_y): vy jumps by J/m [N.s]"))
+                                        variability=Fmi2Variability.fixed, description=desc))
+        for name, (unit, desc) in INPUTS.items():
+            setattr(self, name, 0.0)
+            self.register_variable(Real(name, causality=Fmi2Causality.input,
+                                        variability=Fmi2Variability.continuous, description=desc))
         self._y, self._vy = 0.0, 0.0
         self._initialized = False
         # outputs are calculated: before initialization they follow the parameters, and ay
@@ -62,10 +69,9 @@ class Chassis(Fmi2Slave):
                    "ay": lambda: self._acceleration(*((self._y, self._vy) if self._initialized
                                                       else (self.y_0, self.vy_0)), self.F),
                    "v": lambda: self.v_forward}
-        for name, unit, desc in (("y", "m", "lateral displacement"), ("vy", "m/s", "lateral velocity"),
-                                 ("ay", "m/s2", "lateral acceleration"), ("v", "m/s", "forward speed")):
+        for name, (unit, desc) in OUTPUTS.items():
             self.register_variable(Real(name, causality=Fmi2Causality.output, initial=Fmi2Initial.calculated,
-                                        variability=Fmi2Variability.continuous, description=f"{desc} [{unit}]",
+                                        variability=Fmi2Variability.continuous, description=desc,
                                         getter=getters[name]))
         self._cache: tuple | None = None
         self._failed = False

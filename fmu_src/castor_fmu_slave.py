@@ -25,23 +25,21 @@ from pythonfmu.default_experiment import DefaultExperiment
 
 from castor_fmu_physics.errors import CastorError
 from castor_fmu_physics.inputs import PiecewiseInputs
-from castor_fmu_physics.parameters import PARAMETER_DESCRIPTIONS, PARAMETER_UNITS, Parameters
-from castor_fmu_physics.simulation import IMPULSE_DESCRIPTIONS, OUTPUT_DESCRIPTIONS, Simulator
+from castor_fmu_physics.parameters import Parameters
+from castor_fmu_physics.simulation import Simulator
+from castor_fmu_physics import variables as catalogue
 
-INPUTS = {  # name: (start, unit, description)
-    "v": (40.0, "m/s", "forward speed of the hinge A"),
-    "y_support": (0.0, "m", "lateral displacement of the support (linear over a step with rate vy_support)"),
-    "vy_support": (0.0, "m/s", "lateral velocity of the support"),
-    "F_load": (0.0, "N", "vertical load on A, downwards"),
-    "M_steer": (0.0, "N.m", "external moment about the steer axis"),
-    "ay_support": (0.0, "m/s2", "lateral acceleration of the support over a step (its inertial reaction "
-                   "reaches F_A_y; 0: y_support linear in time)"),
-}
+INPUTS = catalogue.INPUT_NAMES      # in PiecewiseInputs' order
 TIME_TOLERANCE = 1e-9  # s; a doStep must start where the previous one ended
 
 
-def _unit_suffix(unit: str) -> str:
-    return f" [{unit}]"
+def _check_inputs(values: tuple[float, ...], t: float | None) -> None:
+    """Refuse an input outside its catalogue range, naming it and the range (CastorError)."""
+    for var, value in zip(catalogue.INPUTS, values):
+        if not catalogue.in_range(var, value):
+            when = "at initialization" if t is None else f"at t = {t:.9g} s"
+            raise CastorError(f"input '{var.name}' = {value!r} {when} is invalid: allowed "
+                              f"{catalogue.range_text(var)}")
 
 
 class Castor(Fmi2Slave):
@@ -57,23 +55,20 @@ class Castor(Fmi2Slave):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
-        defaults = Parameters()
-        for name in Parameters.names():
-            value = getattr(defaults, name)
-            setattr(self, name, value)
-            desc = PARAMETER_DESCRIPTIONS[name] + _unit_suffix(PARAMETER_UNITS[name])
-            kind = Boolean if isinstance(value, bool) else Real
-            self.register_variable(kind(name, causality=Fmi2Causality.parameter,
-                                        variability=Fmi2Variability.fixed, description=desc))
-        self.register_variable(Real("offset", causality=Fmi2Causality.calculatedParameter,
-                                    variability=Fmi2Variability.fixed, initial=Fmi2Initial.calculated,
-                                    description="wheel offset d from eq. 1, positive ahead of the steer axis [m]",
-                                    getter=self._offset))
-        for name, (start, unit, desc) in INPUTS.items():
-            setattr(self, name, start)
-            self.register_variable(Real(name, causality=Fmi2Causality.input,
-                                        variability=Fmi2Variability.continuous,
-                                        description=desc + _unit_suffix(unit)))
+        # every variable from the catalogue (castor_fmu_physics.variables), in its order
+        for var in catalogue.PARAMETERS:
+            setattr(self, var.name, var.start)
+            kind = Boolean if var.is_boolean else Real
+            self.register_variable(kind(var.name, causality=Fmi2Causality.parameter,
+                                        variability=Fmi2Variability.fixed, description=var.description))
+        for var in catalogue.CALCULATED:
+            self.register_variable(Real(var.name, causality=Fmi2Causality.calculatedParameter,
+                                        variability=Fmi2Variability.fixed, initial=Fmi2Initial.calculated,
+                                        description=var.description, getter=self._offset))
+        for var in catalogue.INPUTS:
+            setattr(self, var.name, var.start)
+            self.register_variable(Real(var.name, causality=Fmi2Causality.input,
+                                        variability=Fmi2Variability.continuous, description=var.description))
         self._start_time = 0.0
         self._real_getters: dict | None = None
         self._last_inputs: tuple[float, ...] = ()
@@ -87,20 +82,19 @@ class Castor(Fmi2Slave):
         # Outputs are calculated (FMI 2.0): before and in initialization mode they follow the
         # parameters and inputs set so far; afterwards an input change is applied when an
         # output is read (direct feedthrough), as doStep would apply it.
-        for name, (unit, desc) in OUTPUT_DESCRIPTIONS.items():
-            boolean = name == "contact_ok"
-            self.register_variable((Boolean if boolean else Real)(
+        for var in catalogue.OUTPUTS:
+            name = var.name
+            self.register_variable((Boolean if var.is_boolean else Real)(
                                         name, causality=Fmi2Causality.output,
-                                        variability=Fmi2Variability.discrete if boolean
+                                        variability=Fmi2Variability.discrete if var.is_boolean
                                         else Fmi2Variability.continuous,
-                                        initial=Fmi2Initial.calculated, description=desc + _unit_suffix(unit),
-                                        getter=(lambda name=name: self._fresh_outputs()[name]) if boolean
+                                        initial=Fmi2Initial.calculated, description=var.description,
+                                        getter=(lambda name=name: self._fresh_outputs()[name]) if var.is_boolean
                                         else (lambda name=name: self._out[name])))
-        for i, (name, (unit, desc)) in enumerate(IMPULSE_DESCRIPTIONS.items()):
-            self.register_variable(Real(name, causality=Fmi2Causality.output,
+        for i, var in enumerate(catalogue.IMPULSE_OUTPUTS):
+            self.register_variable(Real(var.name, causality=Fmi2Causality.output,
                                         variability=Fmi2Variability.continuous, initial=Fmi2Initial.calculated,
-                                        description=desc + _unit_suffix(unit),
-                                        getter=lambda i=i: self._impulse[i]))
+                                        description=var.description, getter=lambda i=i: self._impulse[i]))
 
     # ------------------------------------------------------------------ helpers
     def _offset(self) -> float:
@@ -129,10 +123,7 @@ class Castor(Fmi2Slave):
         if sim is None:      # instantiated or initialization mode: the initial state of these settings
             key = (tuple(getattr(self, n) for n in Parameters.names()), values, self._start_time)
             if key != self._out_key:
-                for name, value in zip(INPUTS, values):
-                    if not math.isfinite(value):
-                        raise ValueError(f"input '{name}' = {value!r} is invalid at initialization: "
-                                         "allowed a finite number")
+                _check_inputs(values, None)
                 self._out = self._initial_outputs(self._parameters())
                 self._out_key = key
         elif values != self._last_inputs and not self._failed:
@@ -142,10 +133,7 @@ class Castor(Fmi2Slave):
     def _apply_inputs(self, values: tuple[float, ...]) -> None:
         """Switch the simulator to the input values at its current time (an impulse if they jump)."""
         sim = self._sim
-        for name, value in zip(INPUTS, values):
-            if not math.isfinite(value):
-                raise CastorError(f"input '{name}' = {value!r} at t = {sim.t:.9g} s is invalid: "
-                                  "allowed a finite number")
+        _check_inputs(values, sim.t)
         if sim.set_inputs(PiecewiseInputs(sim.t, *values)):
             self._pending_impulse[0] += float(sim.impulse_on_support[0])
             self._pending_impulse[1] += float(sim.impulse_on_support[1])
@@ -181,10 +169,7 @@ class Castor(Fmi2Slave):
         # an invalid parameter raises ParameterError naming it: pythonfmu reports fmi2Fatal
         params = self._parameters()
         inputs = self._inputs(self._start_time)
-        for name in INPUTS:
-            if not math.isfinite(getattr(self, name)):
-                raise ValueError(f"input '{name}' = {getattr(self, name)!r} is invalid at "
-                                 "initialization: allowed a finite number")
+        _check_inputs(self._input_values(), None)
         self._sim = Simulator(params, inputs, t0=self._start_time)
         self._last_inputs = tuple(float(getattr(self, name)) for name in INPUTS)
         self._out = self._sim.outputs()
@@ -203,11 +188,6 @@ class Castor(Fmi2Slave):
         if not (math.isfinite(step_size) and step_size > 0):
             return self._error(f"communication step size {step_size!r} is invalid: allowed > 0")
         values = tuple(float(getattr(self, name)) for name in INPUTS)
-        if values != self._last_inputs:
-            for name, value in zip(INPUTS, values):
-                if not math.isfinite(value):
-                    return self._error(f"input '{name}' = {value!r} at t = {current_time:.9g} s is "
-                                       "invalid: allowed a finite number")
         try:
             # unchanged constant inputs continue the integrator as they are (the common case)
             if values != self._last_inputs:

@@ -10,7 +10,9 @@ from fmpy.validation import validate_fmu
 
 import castor
 from castor import Parameters
-from castor.fmu.model_description import unit_from_description
+from castor.fmu.model_description import UNITS
+from castor.physics.parameters import PARAMETER_UNITS
+from castor.physics.simulation import IMPULSE_DESCRIPTIONS, OUTPUT_UNITS
 from castor.fmu.runner import CastorFMU
 from castor.physics.dynamics import CastorDynamics
 from castor.physics.manifold import Manifold
@@ -29,12 +31,18 @@ def test_fmu_validates_and_declares_units(castor_fmu):
     defined = {u.get("name") for u in root.find("UnitDefinitions")}
     variables = list(root.find("ModelVariables"))
     assert len(variables) >= 50
+    # the model's own unit tables (parameters, outputs, inputs), not the XML's descriptions
+    model_units = {**PARAMETER_UNITS, **OUTPUT_UNITS, **{k: v[0] for k, v in IMPULSE_DESCRIPTIONS.items()},
+                   "offset": "m", "v": "m/s", "y_support": "m", "vy_support": "m/s", "F_load": "N",
+                   "M_steer": "N.m", "ay_support": "m/s2"}
     for sv in variables:
-        unit = unit_from_description(sv.get("description"))
-        assert unit is not None, f"{sv.get('name')}: description without a [unit]"
+        unit = model_units[sv.get("name")]
         real = sv.find("Real")
         if real is not None and unit not in ("-", "1"):
             assert real.get("unit") == unit and unit in defined, sv.get("name")
+            assert set(UNITS[unit]) <= {"kg", "m", "s", "rad"}
+        elif real is not None:
+            assert real.get("unit") is None, sv.get("name")
     names = {sv.get("name") for sv in variables}
     expected = set(Parameters.names()) | set(castor.OUTPUT_NAMES) | {"v", "y_support", "vy_support",
                                                                      "F_load", "M_steer", "offset"}
@@ -55,10 +63,11 @@ def test_default_experiment_reproduces_the_in_process_model(castor_fmu):
 def test_results_do_not_depend_on_the_communication_step(fmu):
     runs = {h: fmu.run(step_size=h, outputs=["delta"]).raise_for_error() for h in (1e-4, 1e-3, 1e-2)}
     common = np.linspace(0.0, 1.0, 101)
-    ref = np.interp(common, runs[1e-2].t, runs[1e-2]["delta"])
+    # an independent reference: the in-process model at a much tighter tolerance
+    ref = castor.simulate(Parameters(rtol=1e-12, atol=1e-15), t_end=1.0, t_eval=common)["delta"]
     for h, r in runs.items():
         idx = np.round(common / h).astype(int)
-        # one carried integrator: only the dense-output interpolation differs (~rtol |delta|)
+        # each run is within its integrator tolerance (rtol 1e-9 of a 1e-2 rad signal) of the reference
         np.testing.assert_allclose(r["delta"][idx], ref, rtol=0, atol=1e-9, err_msg=f"step {h}")
 
 

@@ -30,13 +30,29 @@ def test_replace_refuses_unknown_names():
 
 
 BAD_VALUES = [
-    ("m_arm", 0.0, "> 0"), ("m_wheel", -1.0, "> 0"), ("R_wheel", 0.0, "> 0"),
-    ("I_arm_x", -0.1, "> 0"), ("I_wheel_y", 0.0, "> 0"),
-    ("K_camber", -1.0, ">= 0"), ("K_lateral", -5.0, ">= 0"), ("sigma", -1.0, ">= 0"),
+    ("m_arm", 0.0, "0 < m_arm <= 100000 kg"), ("m_wheel", -1.0, "0 < m_wheel"),
+    ("R_wheel", 0.0, "0.001 <= R_wheel <= 10 m"), ("R_wheel", 1e-300, "0.001 <= R_wheel"),
+    ("I_arm_x", -0.1, "0 < I_arm_x"), ("I_wheel_y", 0.0, "0 < I_wheel_y"),
+    ("K_camber", -1.0, "0 <= K_camber <= 1e+10 N m/rad"), ("K_lateral", -5.0, "0 <= K_lateral"),
+    ("sigma", -1.0, "0 <= sigma <= 100000 N m s/rad"),
     ("I_wheel_y", 0.5, "triangle"), ("I_arm_z", 3.0, "triangle"),
     ("m_arm", math.nan, "finite"), ("trail", math.inf, "finite"),
-    ("rake", 1.6, "pi/2"), ("h_arm", -2.0, ">= 0"), ("rtol", 0.5, "rtol"), ("delta_0", 2.0, "delta_0"),
+    ("rake", 1.6, "-1.5708 <= rake <= 1.5708 rad"), ("h_arm", -2.0, "0 <= h_arm"), ("rtol", 0.5, "rtol <= 0.001"),
+    ("delta_0", 2.0, "-1.2 <= delta_0 <= 1.2 rad"),
+    # far outside any castor: refused before they can make a step hang or overflow
+    ("K_camber", 1e200, "K_camber <= 1e+10"), ("sigma", 1e9, "sigma <= 100000"),
+    ("K_lateral", 1e300, "K_lateral <= 1e+10"), ("m_arm", 1e300, "m_arm <= 100000"),
+    ("trail", 1e300, "trail <= 10"), ("h_arm", 1e300, "h_arm <= 10"), ("z_G0", 1e300, "z_G0 <= 10"),
+    ("atol", 1e300, "atol <= 0.001"), ("atol", 1e-300, "1e-16 <= atol"), ("rtol", 1e-300, "1e-14 <= rtol"),
+    ("delta_dot_0", 1e300, "delta_dot_0 <= 100"),
 ]
+
+
+def test_the_changed_inertia_is_named_when_the_triangle_inequality_fails():
+    """Lowering I_wheel_x makes I_wheel_y exceed I_wheel_x + I_wheel_z: name I_wheel_x, which was changed."""
+    with pytest.raises(ParameterError) as info:
+        Parameters().replace(I_wheel_x=0.05)
+    assert info.value.name == "I_wheel_x" and "I_wheel_y" in str(info.value) and "triangle" in str(info.value)
 
 
 @pytest.mark.parametrize("name,value,allowed", BAD_VALUES)

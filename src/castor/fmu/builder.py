@@ -126,6 +126,15 @@ def _chassis_structure() -> dict:
     return {"outputs": CHASSIS_OUTPUT_DEPENDENCIES, "initial": CHASSIS_INITIAL_DEPENDENCIES}
 
 
+def _chassis_table() -> dict:
+    """Chassis.fmu's units and ranges, from its slave's VARIABLE_TABLE."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("castor_chassis_slave_table", slave_script(CHASSIS_SCRIPT))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.VARIABLE_TABLE
+
+
 def _export_binary(patched_export: bool | None) -> pathlib.Path | None:
     """The patched export layer to ship, or None for pythonfmu's stock binary."""
     if patched_export is False:
@@ -162,7 +171,7 @@ def build_chassis_fmu(dest: str | pathlib.Path = DEFAULT_CHASSIS_PATH,
         shutil.copyfile(slave_script(CHASSIS_SCRIPT), script)
         raw = tmp_path / "raw.fmu"
         FmuBuilder.build_FMU(script, dest=raw)
-        _postprocess(raw, dest, _export_binary(patched_export), _chassis_structure())
+        _postprocess(raw, dest, _export_binary(patched_export), _chassis_structure(), _chassis_table())
     return dest
 
 
@@ -187,7 +196,7 @@ def _normalize_header(xml_text: str) -> str:
 
 
 def _postprocess(raw: pathlib.Path, dest: pathlib.Path, export_binary: pathlib.Path | None = None,
-                 structure: dict | None = None) -> None:
+                 structure: dict | None = None, table: dict | None = None) -> None:
     """Write the FMU with its model description post-processed (units, ranges), the
     patched export layer (when given) in ``binaries/linux64``, and reproducible: sorted
     members, fixed dates and modes, content-derived GUID."""
@@ -199,7 +208,7 @@ def _postprocess(raw: pathlib.Path, dest: pathlib.Path, export_binary: pathlib.P
                 continue
             data = src.read(item.filename)
             if item.filename == "modelDescription.xml":
-                text = postprocess_model_description(data.decode("utf-8"), structure)
+                text = postprocess_model_description(data.decode("utf-8"), structure, table)
                 data = _normalize_header(text).encode("utf-8")
             members[item.filename] = data
     if export_binary is not None:

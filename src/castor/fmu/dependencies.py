@@ -22,10 +22,11 @@ from castor.physics.errors import CastorError
 from castor.physics.inputs import PiecewiseInputs
 from castor.physics.parameters import Parameters
 from castor.physics.simulation import OUTPUT_NAMES, Simulator
+from castor.physics.variables import INPUT_NAMES
 
 __all__ = ["INPUT_ORDER", "direct_feedthrough", "initial_dependencies"]
 
-INPUT_ORDER = ("v", "y_support", "vy_support", "F_load", "M_steer", "ay_support")   # PiecewiseInputs order
+INPUT_ORDER = INPUT_NAMES     # PiecewiseInputs order
 BASE_INPUTS = (35.0, 0.002, 0.05, 800.0, 3.0, 0.4)
 GENERIC = dict(rake=0.2, y_G0=0.004, delta_0=0.05, psi_0=0.01, delta_dot_0=1.0, y_0=0.001, K_lateral=3e5)
 REL_CHANGE = 1e-7     # far above rounding (~1e-15), far below any physical dependency

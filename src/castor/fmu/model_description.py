@@ -1,17 +1,17 @@
 """Post-processing of the modelDescription.xml that pythonfmu writes.
 
-pythonfmu writes no units, no min/max and no InitialUnknowns. This adds
-UnitDefinitions (SI base-unit exponents), a ``unit`` on every dimensional
-Real, min/max on the parameters that have a range, and the
-InitialUnknowns entry that the calculated parameter ``offset`` requires.
+pythonfmu writes no units, no min/max and no dependencies. This adds, from
+the variable catalogue (:mod:`castor.physics.variables`): UnitDefinitions (SI
+base-unit exponents), a ``unit`` on every dimensional Real, min/max on every
+variable with a range, and the ModelStructure's output dependencies and
+InitialUnknowns (:mod:`castor.fmu.dependencies`).
 """
 
 from __future__ import annotations
 
-import re
 import xml.etree.ElementTree as ET
 
-__all__ = ["UNITS", "PARAMETER_RANGES", "postprocess_model_description", "unit_from_description"]
+__all__ = ["UNITS", "castor_table", "postprocess_model_description", "variable_table"]
 
 # unit name -> SI base-unit exponents (FMI 2.0 BaseUnit attributes)
 UNITS: dict[str, dict[str, int]] = {
@@ -24,39 +24,32 @@ UNITS: dict[str, dict[str, int]] = {
     "N.s/m": {"kg": 1, "s": -1}, "N.s": {"kg": 1, "m": 1, "s": -1},
 }
 
-# parameter -> (min, max) declared in the XML (the model's validation is the authority)
-PARAMETER_RANGES: dict[str, tuple[float | None, float | None]] = {
-    "m_arm": (0.0, None), "m_wheel": (0.0, None), "R_wheel": (0.0, None),
-    "I_arm_x": (0.0, None), "I_arm_y": (0.0, None), "I_arm_z": (0.0, None),
-    "I_wheel_x": (0.0, None), "I_wheel_y": (0.0, None), "I_wheel_z": (0.0, None),
-    "K_camber": (0.0, None), "K_lateral": (0.0, None), "sigma": (0.0, None), "g": (0.0, None),
-    "h_arm": (0.0, None), "rake": (-1.5707963, 1.5707963), "delta_0": (-1.2, 1.2),
-    "psi_0": (-1.2, 1.2), "rtol": (1e-14, 1e-3), "atol": (1e-16, None),
-}
-
-_UNIT_RE = re.compile(r"\[([^\]]+)\]\s*$")
+def castor_table() -> dict[str, tuple[str, float | None, float | None]]:
+    """Castor.fmu's variables: name -> (unit, min, max), from the catalogue."""
+    from castor.physics.variables import CATALOGUE
+    return {v.name: (v.unit, v.low, v.high) for v in CATALOGUE}
 
 
-def unit_from_description(description: str) -> str | None:
-    """The unit in brackets at the end of a description ('-' and '1' mean dimensionless)."""
-    match = _UNIT_RE.search(description or "")
-    return match.group(1) if match else None
-
-
-def postprocess_model_description(xml_text: str, structure: dict | None = None) -> str:
+def postprocess_model_description(xml_text: str, structure: dict | None = None,
+                                  table: dict[str, tuple[str, float | None, float | None]] | None = None) -> str:
     """The model description with units, ranges and the ModelStructure added.
 
     ``structure``: {"outputs": {output: [inputs it depends on directly]},
     "initial": {initial unknown: [parameters and inputs]}} (see
     :mod:`castor.fmu.dependencies`). Without it the InitialUnknowns hold the
     calculated parameters only, and outputs keep FMI's default (every input).
+    ``table``: name -> (unit, min, max) of every variable (default: Castor.fmu's
+    catalogue, :mod:`castor.physics.variables`); a variable missing from it is an error.
     """
+    table = castor_table() if table is None else table
     root = ET.fromstring(xml_text)
     used: set[str] = set()
     variables = root.find("ModelVariables")
     calculated: list[int] = []
     for index, sv in enumerate(variables, start=1):
-        unit = unit_from_description(sv.get("description", ""))
+        if sv.get("name") not in table:
+            raise ValueError(f"variable '{sv.get('name')}' is not in the variable table")
+        unit, lo, hi = table[sv.get("name")]
         real = sv.find("Real")
         if sv.get("causality") == "calculatedParameter":
             calculated.append(index)
@@ -69,7 +62,6 @@ def postprocess_model_description(xml_text: str, structure: dict | None = None) 
             used.add(unit)
         elif unit not in ("-", "1"):
             raise ValueError(f"variable '{sv.get('name')}' has unit {unit!r} without a definition")
-        lo, hi = PARAMETER_RANGES.get(sv.get("name"), (None, None))
         if lo is not None:
             real.set("min", repr(lo))
         if hi is not None:
@@ -115,15 +107,21 @@ TABLE_END = "<!-- variables:end -->"
 
 
 def variable_table(xml_text: str) -> str:
-    """Markdown table of the FMU's variables: name, causality, unit, start, description."""
+    """Markdown table of the FMU's variables: name, causality, unit, start, range, description.
+
+    Units, ranges and descriptions from the XML; outputs have no start (they are
+    calculated), so the table does not depend on rounding of computed values.
+    """
     root = ET.fromstring(xml_text)
-    lines = ["| name | causality | unit | start | description |", "|---|---|---|---|---|"]
+    lines = ["| name | causality | unit | start | range | description |", "|---|---|---|---|---|---|"]
     for sv in root.find("ModelVariables"):
         typed = next(iter(sv))
         start = typed.get("start", "")
-        unit = unit_from_description(sv.get("description", "")) or ""
-        description = _UNIT_RE.sub("", sv.get("description", "")).strip()
-        lines.append(f"| `{sv.get('name')}` | {sv.get('causality')} | {unit} | {start} | {description} |")
+        unit = typed.get("unit", "")
+        lo, hi = typed.get("min"), typed.get("max")
+        span = f"[{lo or '-inf'}, {hi or 'inf'}]" if (lo or hi) else ""
+        lines.append(f"| `{sv.get('name')}` | {sv.get('causality')} | {unit} | {start} | {span} | "
+                     f"{sv.get('description', '')} |")
     return "\n".join(lines)
 
 

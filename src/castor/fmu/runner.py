@@ -29,7 +29,7 @@ from .builder import DEFAULT_FMU_PATH
 __all__ = ["CastorFMU", "FmuRunResult", "FmuError", "run_fmu", "INPUT_NAMES"]
 
 InputSignal = Union[float, Callable[[float], float]]
-INPUT_NAMES = ("v", "y_support", "vy_support", "F_load", "M_steer", "ay_support")
+from castor.physics.variables import INPUT_NAMES  # noqa: E402  (re-exported)
 STATUS_LABELS = ("ok", "warning", "discard", "error", "fatal", "pending")
 TIME_EPS = 1e-9  # s; relative slack when checking that a run reached its stop time
 

@@ -30,13 +30,14 @@ class ParameterError(CastorError, ValueError):
 
 
 class InputError(CastorError, ValueError):
-    """An input (v, y_support, vy_support, F_load, M_steer) is not a finite number."""
+    """An input (v, y_support, vy_support, F_load, M_steer, ay_support) is outside its range."""
 
-    def __init__(self, name: str, value: object, t: float) -> None:
+    def __init__(self, name: str, value: object, t: float, allowed: str = "a finite number") -> None:
         self.name = name
         self.value = value
         self.t = t
-        super().__init__(f"input '{name}' = {value!r} at t = {t:.6g} s is invalid: allowed a finite number")
+        self.allowed = allowed
+        super().__init__(f"input '{name}' = {value!r} at t = {t:.6g} s is invalid: allowed {allowed}")
 
 
 class IntegrationError(CastorError, RuntimeError):

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import Callable, Union
 
 from .errors import InputError
+from .variables import by_name, in_range, range_text
 
 __all__ = ["InputValues", "InputSchedule", "PiecewiseInputs", "Signal", "Steps"]
 
@@ -32,12 +33,16 @@ class InputValues:
     M_steer: float      # external moment about the steer axis [N m]
 
     def check(self, t: float) -> None:
-        """Raise InputError if any value is NaN or infinite."""
-        for name in ("v", "v_dot", "y_s", "vy_s", "ay_s", "F_load", "M_steer"):
+        """Raise InputError if any value is not finite or outside its catalogue range."""
+        for name, public in (("v", "v"), ("y_s", "y_support"), ("vy_s", "vy_support"), ("ay_s", "ay_support"),
+                             ("F_load", "F_load"), ("M_steer", "M_steer")):
             value = getattr(self, name)
-            if not math.isfinite(value):
-                public = {"y_s": "y_support", "vy_s": "vy_support"}.get(name, name)
-                raise InputError(public, value, t)
+            var = by_name(public)
+            if not in_range(var, value):
+                raise InputError(public, value, t, range_text(var) if math.isfinite(value) else
+                                 f"a finite number, {range_text(var)}")
+        if not math.isfinite(self.v_dot):
+            raise InputError("v_dot", self.v_dot, t)
 
 
 class Steps:

@@ -29,12 +29,15 @@ import warnings
 
 import numpy as np
 
-from .dynamics import CastorDynamics
+from . import _generated as gen
+from .dynamics import IDELTA, IPSI, ITHETA, IX, IY, IZ, CastorDynamics
 from .errors import IntegrationError
 from .inputs import InputValues
 from .manifold import Manifold
+from .variables import OUTPUT_NAMES
 
-__all__ = ["NumpyKernel", "CKernel", "make_kernel", "load_library", "compile_library", "LIBRARY_NAME"]
+__all__ = ["NumpyKernel", "CKernel", "make_kernel", "load_library", "compile_library", "LIBRARY_NAME",
+           "output_values"]
 
 HERE = pathlib.Path(__file__).resolve().parent
 SOURCE_NAMES = ("castor_kernel.c", "_kernel_terms.h")
@@ -142,6 +145,24 @@ def _configure(lib: ctypes.CDLL) -> ctypes.CDLL:
     return lib
 
 
+def output_values(dyn: CastorDynamics, manifold: Manifold, q: np.ndarray, qd: np.ndarray,
+                  u: InputValues) -> dict[str, float]:
+    """Outputs at one consistent state (q, qd) with inputs u."""
+    acc = dyn.accelerations(q, qd, u)
+    F_A, M_A = dyn.support_wrench(q, qd, acc.qdd, acc.lam)
+    P = gen.geometry(q, dyn.p)[0:3]
+    res_contact, res_slip = manifold.residuals(q, qd)
+    return {
+        "delta": q[IDELTA], "delta_dot": qd[IDELTA], "psi": q[IPSI], "psi_dot": qd[IPSI],
+        "theta_dot": qd[ITHETA], "x": q[IX], "y": q[IY], "z": q[IZ], "x_P": P[0], "y_P": P[1],
+        "F_long": acc.lam[0], "F_lat": acc.lam[1], "F_normal": acc.lam[2],
+        "F_A_x": F_A[0], "F_A_y": F_A[1], "F_A_z": F_A[2],
+        "M_A_x": M_A[0], "M_A_y": M_A[1], "M_A_z": M_A[2],
+        "residual_contact": res_contact, "residual_slip": res_slip,
+        "energy": dyn.energy(q, qd, u), "contact_ok": bool(acc.lam[2] >= 0.0),
+    }
+
+
 def _u_vector(u: InputValues) -> tuple[float, ...]:
     return (u.v, u.v_dot, u.y_s, u.vy_s, u.ay_s, u.F_load, u.M_steer)
 
@@ -161,7 +182,6 @@ class NumpyKernel:
         return np.concatenate((qd[self.manifold.pos_idx], qdd[self.manifold.vel_idx]))
 
     def outputs(self, s: np.ndarray, u: InputValues) -> dict[str, float]:
-        from .simulation import output_values
         q, qd = self.manifold.full_state(s, u)
         return output_values(self.dyn, self.manifold, q, qd, u)
 
@@ -170,7 +190,6 @@ class NumpyKernel:
 
     def output_row(self, s: np.ndarray, u: InputValues) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(outputs in OUTPUT_NAMES order, q, qd) as arrays."""
-        from .simulation import OUTPUT_NAMES, output_values
         q, qd = self.manifold.full_state(s, u)
         out = output_values(self.dyn, self.manifold, q, qd, u)
         return np.array([float(out[n]) for n in OUTPUT_NAMES]), q, qd
@@ -182,7 +201,6 @@ class CKernel:
     name = "c"
 
     def __init__(self, dynamics: CastorDynamics, manifold: Manifold, lib: ctypes.CDLL) -> None:
-        from .simulation import OUTPUT_NAMES
         self.dyn = dynamics
         self.manifold = manifold
         self._names = OUTPUT_NAMES

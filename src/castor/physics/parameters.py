@@ -14,12 +14,11 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from .errors import ParameterError
+from .variables import PARAMETERS, in_range, range_text
 
 __all__ = ["Parameters", "offset_from_trail", "trail_from_offset", "PARAMETER_UNITS",
            "PARAMETER_DESCRIPTIONS"]
 
-MAX_INITIAL_ANGLE = 1.2  # rad; beyond ~70 deg the no-slip partition of the velocities degenerates
-MAX_RTOL = 1e-3          # looser integrator tolerances give meaningless stability figures
 
 
 def offset_from_trail(R_wheel: float, rake: float, trail: float) -> float:
@@ -93,7 +92,10 @@ class Parameters:
         if unknown:
             raise ParameterError(unknown[0], changes[unknown[0]],
                                  f"one of the parameter names {', '.join(self.names())}")
-        return dataclasses.replace(self, **changes)
+        try:
+            return dataclasses.replace(self, **changes)
+        except ParameterError as exc:
+            raise _blame_the_change(exc, changes) from None
 
     @classmethod
     def names(cls) -> tuple[str, ...]:
@@ -128,87 +130,60 @@ class Parameters:
         return base.replace(rake=rake, trail=trail_from_offset(base.R_wheel, rake, offset))
 
 
-PARAMETER_UNITS: dict[str, str] = {
-    "m_arm": "kg", "m_wheel": "kg",
-    "I_arm_x": "kg.m2", "I_arm_y": "kg.m2", "I_arm_z": "kg.m2",
-    "I_wheel_x": "kg.m2", "I_wheel_y": "kg.m2", "I_wheel_z": "kg.m2",
-    "R_wheel": "m", "rake": "rad", "trail": "m", "h_arm": "m",
-    "x_G0": "m", "y_G0": "m", "z_G0": "m",
-    "K_camber": "N.m/rad", "rigid_lateral": "-", "K_lateral": "N/m",
-    "sigma": "N.m.s/rad", "g": "m/s2",
-    "delta_0": "rad", "delta_dot_0": "rad/s", "psi_0": "rad", "y_0": "m",
-    "rtol": "1", "atol": "1",
-}
+PARAMETER_UNITS: dict[str, str] = {v.name: v.unit for v in PARAMETERS}
+PARAMETER_DESCRIPTIONS: dict[str, str] = {v.name: v.description for v in PARAMETERS}
+INERTIA_TRIPLES = {"I_arm": ("I_arm_x", "I_arm_y", "I_arm_z"), "I_wheel": ("I_wheel_x", "I_wheel_y", "I_wheel_z")}
 
-PARAMETER_DESCRIPTIONS: dict[str, str] = {
-    "m_arm": "trailing-arm mass",
-    "m_wheel": "wheel mass",
-    "I_arm_x": "arm inertia about its centre of mass, arm axis x'",
-    "I_arm_y": "arm inertia about its centre of mass, arm axis y'",
-    "I_arm_z": "arm inertia about its centre of mass, arm axis z' (steer axis)",
-    "I_wheel_x": "wheel diametral inertia, x''",
-    "I_wheel_y": "wheel polar inertia (spin axis)",
-    "I_wheel_z": "wheel diametral inertia, z''",
-    "R_wheel": "wheel radius",
-    "rake": "rake angle of the steer axis, top tilted backwards when positive",
-    "trail": "trail t; the offset d follows from t = R tan(rake) - d/cos(rake)",
-    "h_arm": "arm height along the steer axis",
-    "x_G0": "arm centre of mass, arm axis x'",
-    "y_G0": "arm centre of mass, arm axis y'",
-    "z_G0": "arm centre of mass, arm axis z'",
-    "K_camber": "camber (flexural) stiffness",
-    "rigid_lateral": "rigid lateral support (Ky infinite); false: spring K_lateral",
-    "K_lateral": "lateral support stiffness, used when rigid_lateral is false",
-    "sigma": "steer (anti-shimmy) damping",
-    "g": "gravity",
-    "delta_0": "initial steer angle",
-    "delta_dot_0": "initial steer rate",
-    "psi_0": "initial camber angle",
-    "y_0": "initial lateral position of A (elastic support)",
-    "rtol": "integrator relative tolerance",
-    "atol": "integrator absolute tolerance",
-}
+
+def _blame_the_change(exc: ParameterError, changes: dict) -> ParameterError:
+    """A triangle-inequality error that names the inertia the caller changed (not another one)."""
+    if "triangle" not in str(exc) or exc.name in changes:
+        return exc
+    for names in INERTIA_TRIPLES.values():
+        changed = [n for n in names if n in changes]
+        if exc.name in names and changed:
+            name = changed[0]
+            return ParameterError(name, changes[name], f"a value for which no inertia of "
+                                  f"{', '.join(names)} exceeds the sum of the other two (triangle "
+                                  f"inequality; here {exc.name} = {exc.value!r} would)")
+    return exc
+
+
+def _check_catalogue() -> None:
+    """The dataclass fields are the catalogue's parameters, with its defaults (one source)."""
+    declared = [(f.name, f.default) for f in fields(Parameters)]
+    catalogue = [(v.name, v.start) for v in PARAMETERS]
+    if declared != catalogue:
+        raise RuntimeError(f"Parameters and castor.physics.variables disagree: {declared} != {catalogue}")
 
 
 def _validate(p: Parameters) -> None:
-    """Raise ParameterError for the first field outside its allowed range."""
-    for f in fields(p):
-        value = getattr(p, f.name)
-        if f.name == "rigid_lateral":
-            if not isinstance(value, (bool, int)) or isinstance(value, float):
-                raise ParameterError(f.name, value, "true or false")
+    """Raise ParameterError for the first field outside its allowed range (the catalogue's)."""
+    for var in PARAMETERS:
+        value = getattr(p, var.name)
+        if var.is_boolean:
+            if not isinstance(value, bool) and not (isinstance(value, int) and value in (0, 1)):
+                raise ParameterError(var.name, value, "true or false")
             continue
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ParameterError(f.name, value, "a real number")
+            raise ParameterError(var.name, value, f"a real number, {range_text(var)}")
         if not math.isfinite(value):
-            raise ParameterError(f.name, value, "a finite number")
+            raise ParameterError(var.name, value, f"a finite number, {range_text(var)}")
+        if not in_range(var, value):
+            raise ParameterError(var.name, value, range_text(var))
 
-    for name in ("m_arm", "m_wheel", "R_wheel", "I_arm_x", "I_arm_y", "I_arm_z",
-                 "I_wheel_x", "I_wheel_y", "I_wheel_z"):
-        if getattr(p, name) <= 0.0:
-            raise ParameterError(name, getattr(p, name), "> 0")
-    for name in ("K_camber", "K_lateral", "sigma", "g", "h_arm"):
-        if getattr(p, name) < 0.0:
-            raise ParameterError(name, getattr(p, name), ">= 0")
+    for body, names in INERTIA_TRIPLES.items():
+        values = [getattr(p, n) for n in names]
+        for i, name in enumerate(names):
+            others = sum(values) - values[i]
+            if values[i] > others * (1.0 + 1e-12):
+                raise ParameterError(name, values[i], f"<= {others:g} (the sum of the other two principal "
+                                     "inertias: triangle inequality)")
 
-    for body, (ix, iy, iz) in (("I_arm", (p.I_arm_x, p.I_arm_y, p.I_arm_z)),
-                               ("I_wheel", (p.I_wheel_x, p.I_wheel_y, p.I_wheel_z))):
-        for name, value, other in ((f"{body}_x", ix, iy + iz), (f"{body}_y", iy, ix + iz),
-                                   (f"{body}_z", iz, ix + iy)):
-            if value > other * (1.0 + 1e-12):
-                raise ParameterError(name, value, f"<= {other:g} (sum of the other two "
-                                     "principal inertias: triangle inequality)")
-
-    if not abs(p.rake) < math.pi / 2 - 1e-6:
-        raise ParameterError("rake", p.rake, "-pi/2 < rake < pi/2")
     if p.hinge_height <= 0.0:
         raise ParameterError("h_arm", p.h_arm, "a geometry with the hinge above the ground: "
                              f"h cos(rake) - d sin(rake) + R > 0 (here {p.hinge_height:.4g} m, "
                              f"d = {p.offset:.4g} m)")
-    for name in ("delta_0", "psi_0"):
-        if abs(getattr(p, name)) > MAX_INITIAL_ANGLE:
-            raise ParameterError(name, getattr(p, name), f"|{name}| <= {MAX_INITIAL_ANGLE} rad")
-    if not 0.0 < p.rtol <= MAX_RTOL:
-        raise ParameterError("rtol", p.rtol, f"0 < rtol <= {MAX_RTOL}")
-    if not p.atol > 0.0:
-        raise ParameterError("atol", p.atol, "> 0")
+
+
+_check_catalogue()

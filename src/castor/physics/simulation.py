@@ -19,48 +19,20 @@ from scipy.integrate import DOP853
 from .dynamics import IDELTA, IPSI, ITHETA, IX, IY, IZ, CastorDynamics
 from .errors import IntegrationError
 from .inputs import InputSchedule, InputValues, PiecewiseInputs, Signal, Steps
-from .kernel import make_kernel
+from .kernel import make_kernel, output_values  # noqa: F401  (re-exported)
 from .manifold import Manifold
 from .parameters import Parameters
-from . import _generated as gen
+from .variables import IMPULSE_OUTPUTS, OUTPUTS
 
 __all__ = ["OUTPUT_NAMES", "OUTPUT_UNITS", "OUTPUT_DESCRIPTIONS", "IMPULSE_DESCRIPTIONS", "Simulator",
            "SimulationResult", "simulate"]
 
 MAX_ANGLE = 1.3  # rad; steer or camber beyond this: the castor has diverged (axle near vertical)
 
-OUTPUT_DESCRIPTIONS: dict[str, tuple[str, str]] = {
-    "delta": ("rad", "steer angle"),
-    "delta_dot": ("rad/s", "steer rate"),
-    "psi": ("rad", "camber angle"),
-    "psi_dot": ("rad/s", "camber rate"),
-    "theta_dot": ("rad/s", "wheel spin rate relative to the arm"),
-    "x": ("m", "position of the hinge A, forward"),
-    "y": ("m", "position of the hinge A, lateral"),
-    "z": ("m", "height of the hinge A above the ground"),
-    "x_P": ("m", "contact point on the ground, x"),
-    "y_P": ("m", "contact point on the ground, y"),
-    "F_long": ("N", "ground force on the wheel along the wheel heading"),
-    "F_lat": ("N", "ground force on the wheel, lateral to the heading"),
-    "F_normal": ("N", "ground force on the wheel, normal (positive pushes the wheel up)"),
-    "F_A_x": ("N", "force of the castor on the support at A, x"),
-    "F_A_y": ("N", "force of the castor on the support at A, y"),
-    "F_A_z": ("N", "force of the castor on the support at A, z"),
-    "M_A_x": ("N.m", "moment of the castor on the support about A, x"),
-    "M_A_y": ("N.m", "moment of the castor on the support about A, y"),
-    "M_A_z": ("N.m", "moment of the castor on the support about A, z"),
-    "residual_contact": ("m", "constraint residual abs(z_P)"),
-    "residual_slip": ("m/s", "constraint residual: slip speed of the wheel's material point at P"),
-    "energy": ("J", "kinetic plus potential energy of the castor"),
-    "contact_ok": ("-", "false when the normal force would have to pull (wheel lift-off)"),
-}
+OUTPUT_DESCRIPTIONS: dict[str, tuple[str, str]] = {v.name: (v.unit, v.description) for v in OUTPUTS}
 OUTPUT_NAMES: tuple[str, ...] = tuple(OUTPUT_DESCRIPTIONS)
 # Step-level outputs (not functions of the state): the impulse of an input jump.
-IMPULSE_DESCRIPTIONS: dict[str, tuple[str, str]] = {
-    "J_A_x": ("N.s", "impulse of the castor on the support at A, x, at the input jump that started the "
-              "last communication step (0 without a jump)"),
-    "J_A_y": ("N.s", "impulse of the castor on the support at A, y (rigid support; 0 elastic), at that jump"),
-}
+IMPULSE_DESCRIPTIONS: dict[str, tuple[str, str]] = {v.name: (v.unit, v.description) for v in IMPULSE_OUTPUTS}
 OUTPUT_UNITS: dict[str, str] = {k: v[0] for k, v in OUTPUT_DESCRIPTIONS.items()}
 
 
@@ -293,24 +265,6 @@ class Simulator:
     def outputs(self) -> dict[str, float]:
         """All output quantities (FMU_INTERFACE.md) at the current time."""
         return self.kernel.outputs(self.s, self._inputs_at(self.t))
-
-
-def output_values(dyn: CastorDynamics, manifold: Manifold, q: np.ndarray, qd: np.ndarray,
-                  u: InputValues) -> dict[str, float]:
-    """Outputs at one consistent state (q, qd) with inputs u."""
-    acc = dyn.accelerations(q, qd, u)
-    F_A, M_A = dyn.support_wrench(q, qd, acc.qdd, acc.lam)
-    P = gen.geometry(q, dyn.p)[0:3]
-    res_contact, res_slip = manifold.residuals(q, qd)
-    return {
-        "delta": q[IDELTA], "delta_dot": qd[IDELTA], "psi": q[IPSI], "psi_dot": qd[IPSI],
-        "theta_dot": qd[ITHETA], "x": q[IX], "y": q[IY], "z": q[IZ], "x_P": P[0], "y_P": P[1],
-        "F_long": acc.lam[0], "F_lat": acc.lam[1], "F_normal": acc.lam[2],
-        "F_A_x": F_A[0], "F_A_y": F_A[1], "F_A_z": F_A[2],
-        "M_A_x": M_A[0], "M_A_y": M_A[1], "M_A_z": M_A[2],
-        "residual_contact": res_contact, "residual_slip": res_slip,
-        "energy": dyn.energy(q, qd, u), "contact_ok": bool(acc.lam[2] >= 0.0),
-    }
 
 
 @dataclass

@@ -1,0 +1,178 @@
+"""The variable catalogue: every parameter, input and output of the castor, in one table.
+
+One line per variable: name, causality, type, unit, start (default), allowed
+range and description (docs/ and the README's variable table). It drives
+the validation of :class:`~castor.physics.parameters.Parameters` and of the
+inputs, the FMU slave's registrations, the XML post-processing (units,
+min/max) and the README table. A leaf module: it imports nothing of the
+model, so every other module may import it.
+
+Ranges: a physical envelope wide enough for any castor or nose gear (and for
+the paper's limits, e.g. the planar limit K_camber = 1e9), narrow enough
+that one communication step stays a bounded amount of work. Values outside
+are refused with the variable's name and this range.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+__all__ = ["Variable", "PARAMETERS", "INPUTS", "OUTPUTS", "IMPULSE_OUTPUTS", "CALCULATED", "CATALOGUE",
+           "by_name", "range_text", "in_range", "INPUT_NAMES", "OUTPUT_NAMES", "PARAMETER_NAMES"]
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One variable of Castor.fmu and of the Python API (SI units)."""
+
+    name: str
+    causality: str            # "parameter", "calculatedParameter", "input" or "output"
+    unit: str                 # FMI unit name; "1" dimensionless, "-" none (Boolean)
+    description: str
+    start: float | bool | None = None     # default (parameters, inputs); None for outputs
+    low: float | None = None              # allowed range [low, high] (None: unbounded)
+    high: float | None = None
+    low_open: bool = False                # low itself is excluded
+    high_open: bool = False
+    kind: str = "Real"                    # "Real" or "Boolean"
+
+    @property
+    def is_boolean(self) -> bool:
+        return self.kind == "Boolean"
+
+
+def _p(name, start, unit, description, low=None, high=None, low_open=False, high_open=False,
+       kind="Real") -> Variable:
+    return Variable(name, "parameter", unit, description, start, low, high, low_open, high_open, kind)
+
+
+def _i(name, start, unit, description, low=None, high=None) -> Variable:
+    return Variable(name, "input", unit, description, start, low, high)
+
+
+def _o(name, unit, description, kind="Real") -> Variable:
+    return Variable(name, "output", unit, description, kind=kind)
+
+
+MAX_MASS = 1.0e5          # kg
+MAX_INERTIA = 1.0e5       # kg m2
+MAX_LENGTH = 10.0         # m
+MAX_ANGLE_0 = 1.2         # rad; beyond ~70 deg the no-slip partition of the velocities degenerates
+
+# Defaults: the paper's Table 1 with sigma = 30 N m s/rad and rake = 0 (its Fig. 4 example).
+PARAMETERS: tuple[Variable, ...] = (
+    _p("m_arm", 18.0, "kg", "trailing-arm mass", 0.0, MAX_MASS, low_open=True),
+    _p("m_wheel", 8.7, "kg", "wheel mass", 0.0, MAX_MASS, low_open=True),
+    _p("I_arm_x", 1.13, "kg.m2", "arm inertia about its centre of mass, arm axis x'", 0.0, MAX_INERTIA,
+       low_open=True),
+    _p("I_arm_y", 1.13, "kg.m2", "arm inertia about its centre of mass, arm axis y'", 0.0, MAX_INERTIA,
+       low_open=True),
+    _p("I_arm_z", 0.26, "kg.m2", "arm inertia about its centre of mass, arm axis z' (steer axis)", 0.0,
+       MAX_INERTIA, low_open=True),
+    _p("I_wheel_x", 0.19, "kg.m2", "wheel diametral inertia, x''", 0.0, MAX_INERTIA, low_open=True),
+    _p("I_wheel_y", 0.31, "kg.m2", "wheel polar inertia (spin axis)", 0.0, MAX_INERTIA, low_open=True),
+    _p("I_wheel_z", 0.19, "kg.m2", "wheel diametral inertia, z''", 0.0, MAX_INERTIA, low_open=True),
+    _p("R_wheel", 0.278, "m", "wheel radius", 1e-3, MAX_LENGTH),
+    _p("rake", 0.0, "rad", "rake angle of the steer axis, top tilted backwards when positive",
+       -1.5707953, 1.5707953),
+    _p("trail", 0.0874, "m", "trail t; the offset d follows from t = R tan(rake) - d/cos(rake)",
+       -MAX_LENGTH, MAX_LENGTH),
+    _p("h_arm", 0.67, "m", "arm height along the steer axis", 0.0, MAX_LENGTH),
+    _p("x_G0", 0.03, "m", "arm centre of mass, arm axis x'", -MAX_LENGTH, MAX_LENGTH),
+    _p("y_G0", 0.0, "m", "arm centre of mass, arm axis y'", -MAX_LENGTH, MAX_LENGTH),
+    _p("z_G0", -0.52, "m", "arm centre of mass, arm axis z'", -MAX_LENGTH, MAX_LENGTH),
+    _p("K_camber", 45000.0, "N.m/rad", "camber (flexural) stiffness", 0.0, 1e10),
+    _p("rigid_lateral", True, "-", "rigid lateral support (Ky infinite); false: spring K_lateral",
+       kind="Boolean"),
+    _p("K_lateral", 1.0e5, "N/m", "lateral support stiffness, used when rigid_lateral is false", 0.0, 1e10),
+    _p("sigma", 30.0, "N.m.s/rad", "steer (anti-shimmy) damping", 0.0, 1e5),
+    _p("g", 9.81, "m/s2", "gravity", 0.0, 100.0),
+    _p("delta_0", 0.0, "rad", "initial steer angle", -MAX_ANGLE_0, MAX_ANGLE_0),
+    _p("delta_dot_0", 1.4, "rad/s", "initial steer rate", -100.0, 100.0),
+    _p("psi_0", 0.0, "rad", "initial camber angle", -MAX_ANGLE_0, MAX_ANGLE_0),
+    _p("y_0", 0.0, "m", "initial lateral position of A (elastic support)", -1.0, 1.0),
+    _p("rtol", 1e-9, "1", "integrator relative tolerance", 1e-14, 1e-3),
+    _p("atol", 1e-12, "1", "integrator absolute tolerance", 1e-16, 1e-3),
+)
+
+CALCULATED: tuple[Variable, ...] = (
+    Variable("offset", "calculatedParameter", "m", "wheel offset d from eq. 1, positive ahead of the steer axis"),
+)
+
+INPUTS: tuple[Variable, ...] = (
+    _i("v", 40.0, "m/s", "forward speed of the hinge A", 0.0, 150.0),
+    _i("y_support", 0.0, "m", "lateral displacement of the support (linear over a step with rate vy_support)",
+       -1e3, 1e3),
+    _i("vy_support", 0.0, "m/s", "lateral velocity of the support", -100.0, 100.0),
+    _i("F_load", 0.0, "N", "vertical load on A, downwards", -1e7, 1e7),
+    _i("M_steer", 0.0, "N.m", "external moment about the steer axis", -1e6, 1e6),
+    _i("ay_support", 0.0, "m/s2", "lateral acceleration of the support over a step (its inertial reaction "
+       "reaches F_A_y; 0: y_support linear in time)", -1e4, 1e4),
+)
+
+OUTPUTS: tuple[Variable, ...] = (
+    _o("delta", "rad", "steer angle"),
+    _o("delta_dot", "rad/s", "steer rate"),
+    _o("psi", "rad", "camber angle"),
+    _o("psi_dot", "rad/s", "camber rate"),
+    _o("theta_dot", "rad/s", "wheel spin rate relative to the arm"),
+    _o("x", "m", "position of the hinge A, forward"),
+    _o("y", "m", "position of the hinge A, lateral"),
+    _o("z", "m", "height of the hinge A above the ground"),
+    _o("x_P", "m", "contact point on the ground, x"),
+    _o("y_P", "m", "contact point on the ground, y"),
+    _o("F_long", "N", "ground force on the wheel along the wheel heading"),
+    _o("F_lat", "N", "ground force on the wheel, lateral to the heading"),
+    _o("F_normal", "N", "ground force on the wheel, normal (positive pushes the wheel up)"),
+    _o("F_A_x", "N", "force of the castor on the support at A, x"),
+    _o("F_A_y", "N", "force of the castor on the support at A, y"),
+    _o("F_A_z", "N", "force of the castor on the support at A, z"),
+    _o("M_A_x", "N.m", "moment of the castor on the support about A, x"),
+    _o("M_A_y", "N.m", "moment of the castor on the support about A, y"),
+    _o("M_A_z", "N.m", "moment of the castor on the support about A, z"),
+    _o("residual_contact", "m", "constraint residual abs(z_P)"),
+    _o("residual_slip", "m/s", "constraint residual: slip speed of the wheel's material point at P"),
+    _o("energy", "J", "kinetic plus potential energy of the castor"),
+    _o("contact_ok", "-", "false when the normal force would have to pull (wheel lift-off)", kind="Boolean"),
+)
+
+# Step-level outputs (not functions of the state): the impulse of an input jump.
+IMPULSE_OUTPUTS: tuple[Variable, ...] = (
+    _o("J_A_x", "N.s", "impulse of the castor on the support at A, x, at the input jump that started the "
+       "last communication step (0 without a jump)"),
+    _o("J_A_y", "N.s", "impulse of the castor on the support at A, y (rigid support; 0 elastic), at that jump"),
+)
+
+# In the order of Castor.fmu's ModelVariables (value references).
+CATALOGUE: tuple[Variable, ...] = (*PARAMETERS, *CALCULATED, *INPUTS, *OUTPUTS, *IMPULSE_OUTPUTS)
+_BY_NAME = {v.name: v for v in CATALOGUE}
+PARAMETER_NAMES: tuple[str, ...] = tuple(v.name for v in PARAMETERS)
+INPUT_NAMES: tuple[str, ...] = tuple(v.name for v in INPUTS)
+OUTPUT_NAMES: tuple[str, ...] = tuple(v.name for v in OUTPUTS)     # the kernel's output order
+
+
+def by_name(name: str) -> Variable:
+    """The catalogue entry of ``name`` (KeyError if there is none)."""
+    return _BY_NAME[name]
+
+
+def in_range(var: Variable, value: float) -> bool:
+    """True when the finite ``value`` lies in the variable's allowed range."""
+    if not math.isfinite(value):
+        return False
+    if var.low is not None and (value < var.low or (var.low_open and value == var.low)):
+        return False
+    if var.high is not None and (value > var.high or (var.high_open and value == var.high)):
+        return False
+    return True
+
+
+def range_text(var: Variable) -> str:
+    """The allowed range as words, for error messages: '0 < m_arm <= 1e+05 kg'."""
+    unit = "" if var.unit in ("1", "-") else f" {var.unit.replace('.', ' ')}"
+    low = "" if var.low is None else f"{var.low:g} {'<' if var.low_open else '<='} "
+    high = "" if var.high is None else f" {'<' if var.high_open else '<='} {var.high:g}"
+    if not low and not high:
+        return "a finite number"
+    return f"{low}{var.name}{high}{unit}"
