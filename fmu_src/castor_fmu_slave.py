@@ -5,19 +5,22 @@ in the FMU's resources under the distinctive name ``castor_fmu_physics``
 (pythonfmu puts the resources folder on sys.path; every FMU in a process
 shares one interpreter, so names must not collide with other packages).
 
-Status policy:
-    invalid parameter at exitInitializationMode -> exception -> fmi2Fatal,
-        its message names the parameter, the value and the allowed range
-        (pythonfmu turns every Python exception into fmi2Fatal);
-    NaN input or integration failure in doStep -> logged error, fmi2Discard;
-        the instance stays at the last good time and refuses further steps.
+Status policy (with the patched export layer, castor.fmu.pythonfmu_export):
+    a call that is illegal in the current FMI 2.0 state (section 4.2.4), a
+        value outside its range, an invalid parameter at
+        exitInitializationMode -> FmiCallError -> fmi2Error with a message
+        naming the call and the state, or the variable and its range; the
+        instance stays usable (reset it after a failed initialization);
+    an input outside its range or an integration failure in doStep, a
+        non-finite output -> logged error, fmi2Discard; the instance stays at
+        the last good time and refuses further steps;
+    anything else (a bug) -> fmi2Fatal with its message.
 """
 
 from __future__ import annotations
 
 import copy
 import math
-import pickle
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real
 from pythonfmu.enums import Fmi2Status
@@ -25,12 +28,33 @@ from pythonfmu.default_experiment import DefaultExperiment
 
 from castor_fmu_physics.errors import CastorError
 from castor_fmu_physics.inputs import PiecewiseInputs
-from castor_fmu_physics.parameters import Parameters
+from castor_fmu_physics.parameters import Parameters, blame_the_change
 from castor_fmu_physics.simulation import Simulator
 from castor_fmu_physics import variables as catalogue
+from castor_fmu_physics.state_codec import decode as decode_state, encode as encode_state
 
 INPUTS = catalogue.INPUT_NAMES      # in PiecewiseInputs' order
 TIME_TOLERANCE = 1e-9  # s; a doStep must start where the previous one ended
+MODEL_VERSION = "0.1.0"
+MAX_INTEGRATOR_STEPS = 100_000   # per doStep: bounds its work (a few seconds), else fmi2Discard
+
+
+class FmiCallError(Exception):
+    """A refused call: the patched export layer returns fmi2Error and keeps the instance."""
+
+    fmi2_status = 3
+
+
+# FMI 2.0 co-simulation states (section 4.2.4) and the calls each allows
+INSTANTIATED, INITIALIZATION, STEPPING, STEP_FAILED, TERMINATED, ERROR = (
+    "instantiated", "initialization mode", "slave initialized", "step failed", "terminated", "error")
+ALLOWED = {
+    "fmi2SetupExperiment": (INSTANTIATED,),
+    "fmi2EnterInitializationMode": (INSTANTIATED,),
+    "fmi2ExitInitializationMode": (INITIALIZATION,),
+    "fmi2DoStep": (STEPPING,),
+    "fmi2Terminate": (STEPPING, STEP_FAILED),
+}
 
 
 def _check_inputs(values: tuple[float, ...], t: float | None) -> None:
@@ -73,6 +97,8 @@ class Castor(Fmi2Slave):
         self._real_getters: dict | None = None
         self._last_inputs: tuple[float, ...] = ()
         self._sim: Simulator | None = None
+        self._state = INSTANTIATED
+        self._changed: dict = {}        # parameters set by the master, to name the one at fault
         self._failed = False
         self._lifted_off = False
         self._out: dict = {}
@@ -96,6 +122,45 @@ class Castor(Fmi2Slave):
                                         variability=Fmi2Variability.continuous, initial=Fmi2Initial.calculated,
                                         description=var.description, getter=lambda i=i: self._impulse[i]))
 
+    # ------------------------------------------------------------------ FMI state machine
+    def _require(self, call: str) -> None:
+        if self._state not in ALLOWED[call]:
+            raise FmiCallError(f"{call} is illegal in state '{self._state}' (allowed in: "
+                               f"{', '.join(ALLOWED[call])})")
+
+    def set_real(self, vrs: list[int], values: list[float]) -> None:
+        """fmi2SetReal with the rules of FMI 2.0: fixed parameters only before initialization ends,
+        inputs until termination, never an output or a calculated parameter; values in range."""
+        self._set_values(vrs, values, Real)
+
+    def set_boolean(self, vrs: list[int], values: list[bool]) -> None:
+        self._set_values(vrs, values, Boolean)
+
+    def _set_values(self, vrs, values, kind) -> None:
+        if self._state in (TERMINATED, ERROR):
+            raise FmiCallError(f"fmi2Set{kind.__name__} is illegal in state '{self._state}'")
+        for vr, value in zip(vrs, values):
+            var = self.vars.get(vr)
+            if var is None:
+                raise FmiCallError(f"valueReference {vr} is not a variable of Castor.fmu (allowed 0 to "
+                                   f"{len(self.vars) - 1})")
+            if not isinstance(var, kind):
+                raise FmiCallError(f"variable '{var.name}' (valueReference {vr}) is not of type {kind.__name__}")
+            causality = var.causality
+            if causality in (Fmi2Causality.output, Fmi2Causality.calculatedParameter):
+                raise FmiCallError(f"variable '{var.name}' is an {causality.name}: it cannot be set")
+            if causality == Fmi2Causality.parameter and self._state not in (INSTANTIATED, INITIALIZATION):
+                raise FmiCallError(f"parameter '{var.name}' is fixed: it can be set only before "
+                                   f"fmi2ExitInitializationMode, not in state '{self._state}'")
+            if kind is Real:
+                entry = catalogue.by_name(var.name)
+                if not catalogue.in_range(entry, value):
+                    raise FmiCallError(f"{causality.name} '{var.name}' = {value!r} is invalid: allowed "
+                                       f"{catalogue.range_text(entry)}")
+            var.setter(value)
+            if causality == Fmi2Causality.parameter:
+                self._changed[var.name] = value
+
     # ------------------------------------------------------------------ helpers
     def _offset(self) -> float:
         try:
@@ -117,7 +182,16 @@ class Castor(Fmi2Slave):
         return tuple(float(getattr(self, name)) for name in INPUTS)
 
     def _fresh_outputs(self) -> dict:
-        """The outputs consistent with the current parameters, inputs and state."""
+        """The outputs consistent with the current parameters, inputs and state (FmiCallError
+        naming the variable when a value set so far is refused)."""
+        try:
+            return self._compute_outputs()
+        except CastorError as exc:
+            if self._sim is not None:
+                self._error(f"outputs at t = {self._sim.t:.9g} s: {exc}")
+            raise FmiCallError(str(exc)) from None
+
+    def _compute_outputs(self) -> dict:
         sim = self._sim
         values = self._input_values()
         if sim is None:      # instantiated or initialization mode: the initial state of these settings
@@ -142,6 +216,8 @@ class Castor(Fmi2Slave):
 
     def _error(self, message: str) -> bool:
         self._failed = True
+        if self._state == STEPPING:
+            self._state = STEP_FAILED
         self.log(message, Fmi2Status.error)
         return False
 
@@ -151,42 +227,59 @@ class Castor(Fmi2Slave):
         if getters is None:
             getters = self._real_getters = {vr: v.getter for vr, v in self.vars.items()
                                             if isinstance(v, Real)}
-        try:
-            self._fresh_outputs()
-        except CastorError as exc:
-            self._error(f"outputs at t = {self._sim.t if self._sim else self._start_time:.9g} s: {exc}")
-            raise
-        try:
-            return [float(getters[vr]()) for vr in vrs]
-        except KeyError as exc:
-            raise TypeError(f"variable with valueReference={exc.args[0]} is not of type Real") from None
+        for vr in vrs:
+            if vr not in getters:
+                var = self.vars.get(vr)
+                raise FmiCallError(f"valueReference {vr} is not a variable of Castor.fmu (allowed 0 to "
+                                   f"{len(self.vars) - 1})" if var is None else
+                                   f"variable '{var.name}' (valueReference {vr}) is not of type Real")
+        self._fresh_outputs()
+        return [float(getters[vr]()) for vr in vrs]
 
     # ------------------------------------------------------------------ FMI
     def setup_experiment(self, start_time: float, stop_time=None, tolerance=None) -> None:
+        self._require("fmi2SetupExperiment")
+        if not math.isfinite(start_time):
+            raise FmiCallError(f"fmi2SetupExperiment: startTime = {start_time!r} is invalid: allowed a "
+                               "finite time")
         self._start_time = float(start_time)
 
+    def enter_initialization_mode(self) -> None:
+        self._require("fmi2EnterInitializationMode")
+        self._state = INITIALIZATION
+
     def exit_initialization_mode(self) -> None:
-        # an invalid parameter raises ParameterError naming it: pythonfmu reports fmi2Fatal
-        params = self._parameters()
-        inputs = self._inputs(self._start_time)
-        _check_inputs(self._input_values(), None)
-        self._sim = Simulator(params, inputs, t0=self._start_time)
+        self._require("fmi2ExitInitializationMode")
+        try:
+            params = self._parameters()   # an invalid parameter: ParameterError naming it
+            inputs = self._inputs(self._start_time)
+            _check_inputs(self._input_values(), None)
+            sim = Simulator(params, inputs, t0=self._start_time)
+        except CastorError as exc:
+            self._state = ERROR
+            raise FmiCallError(str(blame_the_change(exc, self._changed))) from None
+        self._sim = sim
+        self._state = STEPPING
         self._last_inputs = tuple(float(getattr(self, name)) for name in INPUTS)
         self._out = self._sim.outputs()
         self._out_key = None
         self.log(f"castor kernel backend: {self._sim.kernel.name}", Fmi2Status.ok)
 
+    def terminate(self) -> None:
+        self._require("fmi2Terminate")
+        self._state = TERMINATED
+
     def do_step(self, current_time: float, step_size: float) -> bool:
+        self._require("fmi2DoStep")
         sim = self._sim
-        if sim is None:
-            return self._error("doStep called before exitInitializationMode")
         if self._failed:
             return self._error(f"the model failed earlier and stays at t = {sim.t:.9g} s; reset it")
         if abs(current_time - sim.t) > TIME_TOLERANCE * max(1.0, abs(sim.t)):
             return self._error(f"doStep at t = {current_time:.12g} s but the model is at "
                                f"t = {sim.t:.12g} s (no rollback without FMU state)")
-        if not (math.isfinite(step_size) and step_size > 0):
-            return self._error(f"communication step size {step_size!r} is invalid: allowed > 0")
+        if not (math.isfinite(step_size) and step_size > 0) or current_time + step_size == current_time:
+            return self._error(f"communication step size {step_size!r} at t = {current_time!r} s is invalid: "
+                               "allowed > 0 and large enough to advance the time")
         values = tuple(float(getattr(self, name)) for name in INPUTS)
         try:
             # unchanged constant inputs continue the integrator as they are (the common case)
@@ -197,8 +290,12 @@ class Castor(Fmi2Slave):
                 sim.set_inputs(PiecewiseInputs(sim.t, *values))
             self._impulse = tuple(self._pending_impulse)
             self._pending_impulse = [0.0, 0.0]
-            sim.advance(current_time + step_size, bounded=True)
+            sim.advance(current_time + step_size, bounded=True, max_steps=MAX_INTEGRATOR_STEPS)
             self._out = sim.outputs()
+            bad = [name for name, value in self._out.items() if not math.isfinite(value)]
+            if bad:
+                return self._error(f"step from t = {current_time:.9g} s gave non-finite outputs "
+                                   f"({', '.join(bad)}): the castor diverged")
         except CastorError as exc:
             return self._error(f"step from t = {current_time:.9g} s failed: {exc}")
         except Exception as exc:  # a model bug must not become fmi2Fatal without its cause
@@ -222,6 +319,7 @@ class Castor(Fmi2Slave):
         state = {name: getattr(self, name) for name in (*Parameters.names(), *INPUTS)}
         state["_start_time"] = self._start_time
         state["_failed"] = self._failed
+        state["_state"] = self._state
         state["_last_inputs"] = self._last_inputs
         state["_out"] = dict(self._out)
         state["_out_key"] = self._out_key
@@ -240,8 +338,19 @@ class Castor(Fmi2Slave):
 
     @staticmethod
     def _fmu_state_to_bytes(state: dict) -> bytes:
-        return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
+        """Serialized state: tagged JSON behind a header (castor_fmu_physics.state_codec), no pickle."""
+        return encode_state(state, "Castor", MODEL_VERSION)
 
     @staticmethod
     def _fmu_state_from_bytes(data: bytes) -> dict:
-        return pickle.loads(data)
+        """The state of serialized bytes; a truncated, corrupted, foreign or crafted blob is refused."""
+        try:
+            state = decode_state(data, "Castor", MODEL_VERSION)
+        except CastorError as exc:
+            raise FmiCallError(f"fmi2DeSerializeFMUstate: {exc}") from None
+        expected = {"_start_time", "_failed", "_state", "_last_inputs", "_out", "_out_key", "_lifted_off",
+                    "_impulse", "_pending_impulse", "_sim", *Parameters.names(), *INPUTS}
+        if set(state) != expected:
+            raise FmiCallError("fmi2DeSerializeFMUstate: the state's variables are not Castor.fmu's "
+                               f"(missing {sorted(expected - set(state))}, extra {sorted(set(state) - expected)})")
+        return state

@@ -173,14 +173,16 @@ BAD_PARAMETERS = [("m_arm", -1.0), ("R_wheel", 0.0), ("K_camber", -5.0), ("sigma
 def test_invalid_parameter_is_refused_at_initialization(fmu, name, value):
     r = fmu.run(parameters={name: value}, stop_time=0.01)
     assert not r.ok and r.error is not None
-    assert r.error.call == "fmi2ExitInitializationMode" and r.error.status >= 3
+    # refused with fmi2Error when set (its range) or at the end of initialization (combined rules)
+    assert r.error.call in ("fmi2SetReal", "fmi2ExitInitializationMode") and r.error.status == 3
     assert f"'{name}'" in str(r.error) and "allowed" in str(r.error)
+    assert fmu.run(stop_time=0.01).ok          # fmi2Error, not fatal: the instance is reusable
 
 
-def test_nan_input_ends_the_step_with_discard_and_keeps_the_partial_result(fmu):
+def test_nan_input_is_refused_when_set_and_keeps_the_partial_result(fmu):
     r = fmu.run(inputs={"F_load": lambda t: 0.0 if t < 0.2 else float("nan")}, stop_time=0.5)
-    assert not r.ok and r.error.status == 2 and r.error.call == "fmi2DoStep"
-    assert "'F_load'" in str(r.error)
+    assert not r.ok and r.error.status == 3 and r.error.call == "fmi2SetReal"
+    assert "'F_load'" in str(r.error) and "allowed" in str(r.error)
     assert r.t[-1] == pytest.approx(0.2) and np.all(np.isfinite(r["delta"]))
     # the instance is reusable after a reset
     assert fmu.run(stop_time=0.01).ok

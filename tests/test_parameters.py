@@ -30,9 +30,9 @@ def test_replace_refuses_unknown_names():
 
 
 BAD_VALUES = [
-    ("m_arm", 0.0, "0 < m_arm <= 100000 kg"), ("m_wheel", -1.0, "0 < m_wheel"),
+    ("m_arm", 0.0, "1e-06 <= m_arm <= 100000 kg"), ("m_wheel", -1.0, "1e-06 <= m_wheel"),
     ("R_wheel", 0.0, "0.001 <= R_wheel <= 10 m"), ("R_wheel", 1e-300, "0.001 <= R_wheel"),
-    ("I_arm_x", -0.1, "0 < I_arm_x"), ("I_wheel_y", 0.0, "0 < I_wheel_y"),
+    ("I_arm_x", -0.1, "1e-09 <= I_arm_x"), ("I_wheel_y", 1e-300, "1e-09 <= I_wheel_y"),
     ("K_camber", -1.0, "0 <= K_camber <= 1e+10 N m/rad"), ("K_lateral", -5.0, "0 <= K_lateral"),
     ("sigma", -1.0, "0 <= sigma <= 100000 N m s/rad"),
     ("I_wheel_y", 0.5, "triangle"), ("I_arm_z", 3.0, "triangle"),

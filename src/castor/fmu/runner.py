@@ -26,12 +26,23 @@ from fmpy.fmi1 import calloc, free
 
 from .builder import DEFAULT_FMU_PATH
 
-__all__ = ["CastorFMU", "FmuRunResult", "FmuError", "run_fmu", "INPUT_NAMES"]
+__all__ = ["CastorFMU", "FmuRunResult", "FmuError", "run_fmu", "INPUT_NAMES", "parse_boolean"]
 
 InputSignal = Union[float, Callable[[float], float]]
 from castor.physics.variables import INPUT_NAMES  # noqa: E402  (re-exported)
 STATUS_LABELS = ("ok", "warning", "discard", "error", "fatal", "pending")
 TIME_EPS = 1e-9  # s; relative slack when checking that a run reached its stop time
+
+
+def parse_boolean(name: str, value: object) -> bool:
+    """A Boolean variable's value: a bool, 0 or 1, or the text true/false (any case); else ValueError."""
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, float, np.integer, np.floating)) and value in (0, 1):
+        return bool(value)
+    if isinstance(value, str) and value.strip().lower() in ("true", "false", "1", "0"):
+        return value.strip().lower() in ("true", "1")
+    raise ValueError(f"Boolean '{name}' = {value!r} is invalid: allowed true, false, 1 or 0")
 
 
 class FmuError(RuntimeError):
@@ -191,7 +202,7 @@ class CastorFMU:
     def _set(self, values: Mapping[str, float | bool]) -> None:
         reals = [(self.variables[n].valueReference, float(v)) for n, v in values.items()
                  if self.variables[n].type == "Real"]
-        bools = [(self.variables[n].valueReference, bool(v)) for n, v in values.items()
+        bools = [(self.variables[n].valueReference, parse_boolean(n, v)) for n, v in values.items()
                  if self.variables[n].type == "Boolean"]
         if reals:
             self._fmu.setReal([r for r, _ in reals], [v for _, v in reals])

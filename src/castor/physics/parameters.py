@@ -17,7 +17,7 @@ from .errors import ParameterError
 from .variables import PARAMETERS, in_range, range_text
 
 __all__ = ["Parameters", "offset_from_trail", "trail_from_offset", "PARAMETER_UNITS",
-           "PARAMETER_DESCRIPTIONS"]
+           "PARAMETER_DESCRIPTIONS", "blame_the_change"]
 
 
 
@@ -95,7 +95,7 @@ class Parameters:
         try:
             return dataclasses.replace(self, **changes)
         except ParameterError as exc:
-            raise _blame_the_change(exc, changes) from None
+            raise blame_the_change(exc, changes) from None
 
     @classmethod
     def names(cls) -> tuple[str, ...]:
@@ -135,7 +135,7 @@ PARAMETER_DESCRIPTIONS: dict[str, str] = {v.name: v.description for v in PARAMET
 INERTIA_TRIPLES = {"I_arm": ("I_arm_x", "I_arm_y", "I_arm_z"), "I_wheel": ("I_wheel_x", "I_wheel_y", "I_wheel_z")}
 
 
-def _blame_the_change(exc: ParameterError, changes: dict) -> ParameterError:
+def blame_the_change(exc: ParameterError, changes: dict) -> ParameterError:
     """A triangle-inequality error that names the inertia the caller changed (not another one)."""
     if "triangle" not in str(exc) or exc.name in changes:
         return exc

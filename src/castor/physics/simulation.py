@@ -148,12 +148,13 @@ class Simulator:
             self._solver = None
             raise IntegrationError(f"integration failed near t = {solver.t:.6g} s: {exc}") from exc
 
-    def advance(self, t_target: float, bounded: bool = False) -> None:
+    def advance(self, t_target: float, bounded: bool = False, max_steps: int | None = None) -> None:
         """Integrate to t_target [s] (>= current time). Raises IntegrationError.
 
         The FMU's doStep: one target, no array bookkeeping. ``bounded``: the
         integrator takes no step past t_target (a communication point), so the
-        range check never judges a state beyond it.
+        range check never judges a state beyond it. ``max_steps``: the most
+        integrator steps this call may take (a bound on its work).
         """
         if t_target < self.t:
             raise IntegrationError(f"cannot integrate backwards from t = {self.t} to {t_target}")
@@ -165,8 +166,16 @@ class Simulator:
                 self._solver.t_bound = t_target
                 self._solver.status = "running"
         solver = self._solver_or_new()
+        steps = 0
         while solver.t < t_target:
+            if max_steps is not None and steps >= max_steps:
+                self._solver = None
+                raise IntegrationError(
+                    f"the integrator needed more than {max_steps} steps between t = {self.t:.9g} s and "
+                    f"{t_target:.9g} s (reached {solver.t:.9g} s): the castor is too stiff or too fast "
+                    "for this communication step; use shorter steps or other parameters")
             self._step_solver(solver)
+            steps += 1
         if solver.t == t_target:
             self.s = solver.y.copy()
         else:

@@ -55,24 +55,24 @@ def _o(name, unit, description, kind="Real") -> Variable:
     return Variable(name, "output", unit, description, kind=kind)
 
 
-MAX_MASS = 1.0e5          # kg
-MAX_INERTIA = 1.0e5       # kg m2
+MIN_MASS, MAX_MASS = 1.0e-6, 1.0e5          # kg; lighter bodies make the mass matrix singular
+MIN_INERTIA, MAX_INERTIA = 1.0e-9, 1.0e5     # kg m2
 MAX_LENGTH = 10.0         # m
 MAX_ANGLE_0 = 1.2         # rad; beyond ~70 deg the no-slip partition of the velocities degenerates
 
 # Defaults: the paper's Table 1 with sigma = 30 N m s/rad and rake = 0 (its Fig. 4 example).
 PARAMETERS: tuple[Variable, ...] = (
-    _p("m_arm", 18.0, "kg", "trailing-arm mass", 0.0, MAX_MASS, low_open=True),
-    _p("m_wheel", 8.7, "kg", "wheel mass", 0.0, MAX_MASS, low_open=True),
-    _p("I_arm_x", 1.13, "kg.m2", "arm inertia about its centre of mass, arm axis x'", 0.0, MAX_INERTIA,
-       low_open=True),
-    _p("I_arm_y", 1.13, "kg.m2", "arm inertia about its centre of mass, arm axis y'", 0.0, MAX_INERTIA,
-       low_open=True),
-    _p("I_arm_z", 0.26, "kg.m2", "arm inertia about its centre of mass, arm axis z' (steer axis)", 0.0,
-       MAX_INERTIA, low_open=True),
-    _p("I_wheel_x", 0.19, "kg.m2", "wheel diametral inertia, x''", 0.0, MAX_INERTIA, low_open=True),
-    _p("I_wheel_y", 0.31, "kg.m2", "wheel polar inertia (spin axis)", 0.0, MAX_INERTIA, low_open=True),
-    _p("I_wheel_z", 0.19, "kg.m2", "wheel diametral inertia, z''", 0.0, MAX_INERTIA, low_open=True),
+    _p("m_arm", 18.0, "kg", "trailing-arm mass", MIN_MASS, MAX_MASS),
+    _p("m_wheel", 8.7, "kg", "wheel mass", MIN_MASS, MAX_MASS),
+    _p("I_arm_x", 1.13, "kg.m2", "arm inertia about its centre of mass, arm axis x'", MIN_INERTIA,
+       MAX_INERTIA),
+    _p("I_arm_y", 1.13, "kg.m2", "arm inertia about its centre of mass, arm axis y'", MIN_INERTIA,
+       MAX_INERTIA),
+    _p("I_arm_z", 0.26, "kg.m2", "arm inertia about its centre of mass, arm axis z' (steer axis)", MIN_INERTIA,
+       MAX_INERTIA),
+    _p("I_wheel_x", 0.19, "kg.m2", "wheel diametral inertia, x''", MIN_INERTIA, MAX_INERTIA),
+    _p("I_wheel_y", 0.31, "kg.m2", "wheel polar inertia (spin axis)", MIN_INERTIA, MAX_INERTIA),
+    _p("I_wheel_z", 0.19, "kg.m2", "wheel diametral inertia, z''", MIN_INERTIA, MAX_INERTIA),
     _p("R_wheel", 0.278, "m", "wheel radius", 1e-3, MAX_LENGTH),
     _p("rake", 0.0, "rad", "rake angle of the steer axis, top tilted backwards when positive",
        -1.5707953, 1.5707953),

@@ -153,8 +153,10 @@ public:
             if (sys_path == nullptr) {
                 handle_py_exception("[ctor] PyObject_GetAttrString", gilState);
             }
+            // castor patch: once per folder (upstream grew sys.path by one entry per instance)
             PyObject* pyResources = PyUnicode_FromString(resourceLocation().c_str());
-            int success = pyResources ? PyList_Insert(sys_path, 0, pyResources) : -1;
+            int present = pyResources ? PySequence_Contains(sys_path, pyResources) : -1;
+            int success = present == 1 ? 0 : (present == 0 ? PyList_Insert(sys_path, 0, pyResources) : -1);
             Py_XDECREF(pyResources);
 
             Py_DECREF(sys_path);
@@ -657,13 +659,23 @@ private:
     // castor patch: always throws (upstream returned silently when no Python error was
     // set, and went on with null objects); the message leads with the exception's own
     // text ("ParameterError: sigma = -1 ...") instead of its repr after pythonfmu's label.
+    //
+    // An exception with the attribute fmi2_status == 3 (fmi2Error: an illegal call, a
+    // refused value) leaves the instance usable and makes the call return fmi2Error;
+    // every other exception is fatal, as upstream.
     void handle_py_exception(const std::string& what, PyGILState_STATE gilState) const
     {
         std::ostringstream oss;
+        bool recoverable = false;
         if (PyErr_Occurred() != nullptr) {
             PyObject *pExcType, *pExcValue, *pExcTraceback;
             PyErr_Fetch(&pExcType, &pExcValue, &pExcTraceback);
             PyErr_NormalizeException(&pExcType, &pExcValue, &pExcTraceback);
+            if (pExcValue != nullptr && PyObject_HasAttrString(pExcValue, "fmi2_status")) {
+                PyObject* status = PyObject_GetAttrString(pExcValue, "fmi2_status");
+                recoverable = status != nullptr && PyLong_Check(status) && PyLong_AsLong(status) == 3;
+                Py_XDECREF(status);
+            }
             oss << pyText(pExcType ? PyObject_GetAttrString(pExcType, "__name__") : nullptr, "Exception");
             oss << ": " << pyText(pExcValue ? PyObject_Str(pExcValue) : nullptr, "unknown error");
             Py_XDECREF(pExcType);
@@ -674,6 +686,12 @@ private:
             oss << "failed without a Python exception";
         }
         oss << " (in " << what << ")";
+        if (recoverable) {
+            clearLogBuffer();
+            PyErr_Clear();
+            PyGILState_Release(gilState);
+            throw std::runtime_error(oss.str());
+        }
         cleanPyObject();
         PyErr_Clear();
         PyGILState_Release(gilState);
