@@ -121,3 +121,22 @@ def test_instantiate_without_the_resources_returns_null_with_a_reason(host, cast
     assert proc.returncode == 0, proc.stderr
     assert end.startswith("end fatal") and len(rows) == 0
     assert "slavemodule.txt" in proc.stderr and "log fatal logStatusFatal" in proc.stderr
+
+
+def test_instantiate_refuses_bad_arguments_without_crashing(castor_fmu, castor_dir, tmp_path):
+    """Each of these crashed the stock layer (SIGSEGV or SIGABRT); now NULL, with a logged reason
+    where a logger exists, and the host unloads and returns normally."""
+    import xml.etree.ElementTree as ET
+    exe = tmp_path / "instantiate_edges"
+    subprocess.run(["cc", "-Wall", "-Werror", "-o", str(exe), str(REPO / "tests" / "c" / "instantiate_edges.c"),
+                    "-ldl"], check=True, capture_output=True)
+    guid = ET.fromstring(zipfile.ZipFile(castor_fmu).read("modelDescription.xml")).get("guid")
+    env = dict(os.environ, LD_PRELOAD=str(libpython()),
+               PATH=f"{pathlib.Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}")
+    proc = subprocess.run([str(exe), str(castor_dir), guid], env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    result = dict(line.split() for line in proc.stdout.splitlines())
+    assert result == {"fmu_root": "null", "missing_folder": "null", "null_location": "null", "null_name": "null",
+                      "non_utf8_name": "null", "null_callbacks": "instance", "valid": "instance"}, proc.stdout
+    for reason in ("slavemodule.txt", "fmuResourceLocation is NULL", "instanceName is NULL", "UTF-8"):
+        assert reason in proc.stderr, (reason, proc.stderr[-2000:])

@@ -218,3 +218,19 @@ def test_state_save_restore_and_serialize(castor_fmu):
         third = run_on(b)
     assert np.array_equal(first, second)
     assert np.array_equal(first, third)
+
+
+@pytest.mark.parametrize("value,expected", [(True, True), (False, False), (0, False), (1, True), ("false", False),
+                                            ("TRUE", True), ("0", False)])
+def test_harness_parses_booleans_strictly(value, expected):
+    from castor.fmu.runner import parse_boolean
+    assert parse_boolean("rigid_lateral", value) is expected
+
+
+@pytest.mark.parametrize("value", ["no", float("nan"), 0.5, 2, None, "yes please"])
+def test_harness_refuses_what_is_not_a_boolean(fmu, value):
+    from castor.fmu.runner import parse_boolean
+    with pytest.raises(ValueError, match="'rigid_lateral'.*allowed true, false, 1 or 0"):
+        parse_boolean("rigid_lateral", value)
+    with pytest.raises(ValueError, match="rigid_lateral"):
+        fmu.run(parameters={"rigid_lateral": value}, stop_time=0.01)
