@@ -63,5 +63,9 @@ def test_castor_build_with_defaults_writes_build_castor_fmu(tmp_path):
 
 
 def test_console_script_is_installed_and_helps():
-    proc = subprocess.run([sys.executable, "-m", "castor.cli", "--help"], capture_output=True, text=True)
+    """The installed 'castor' entry point (next to this Python), not python -m."""
+    import pathlib
+    script = pathlib.Path(sys.executable).with_name("castor")
+    assert script.is_file(), f"no console script at {script}"
+    proc = subprocess.run([str(script), "--help"], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0 and "castor figure 6" in proc.stdout

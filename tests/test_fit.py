@@ -45,17 +45,30 @@ def test_refuses_two_dominant_harmonics():
 
 
 def test_refuses_a_diverging_response():
-    fast, _ = damped(T, X=1e-4, zeta=-0.2)              # x e^{10} over the window
+    """Growth x2.2e4 across the window while the peak (2.2e-3 rad) stays in the small-angle range:
+    only the growth rule can refuse it."""
+    fast, _ = damped(T, X=1e-7, zeta=-0.2)
+    assert np.abs(fast).max() < 0.1
     fit = fit_damped_sine(T, fast)
-    assert not fit.ok and "diverg" in fit.reason
-    large, _ = damped(T, X=0.5, zeta=0.05)              # beyond the small-angle range
+    assert not fit.ok and fit.reason.startswith("response diverges fast (amplitude x")
+    assert math.isfinite(fit.misfit)            # it was fitted, then refused
+
+
+def test_refuses_beyond_the_small_angle_range():
+    large, _ = damped(T, X=0.5, zeta=0.05)
     fit = fit_damped_sine(T, large)
-    assert not fit.ok and "small-angle" in fit.reason
+    assert not fit.ok and fit.reason.startswith("response leaves the small-angle range (max |delta| = 0.")
+    assert math.isnan(fit.misfit)               # refused before any fit
 
 
 def test_refuses_too_few_periods_and_bad_arrays():
     fit = fit_damped_sine(T, 0.01 * np.exp(-3 * T))
-    assert not fit.ok and "zero crossings" in fit.reason
+    assert not fit.ok and fit.reason.startswith("only 0 zero crossings in the window: fewer than 3")
     with pytest.raises(ValueError):
         fit_damped_sine(T[:5], T[:5])
-    assert not fit_damped_sine(T, np.full_like(T, np.nan)).ok
+    nan = fit_damped_sine(T, np.full_like(T, np.nan))
+    assert not nan.ok and nan.reason == "response contains NaN or infinite values"
+    zero = fit_damped_sine(T, np.zeros_like(T))
+    assert not zero.ok and zero.reason == "response is identically zero"
+    narrow = fit_damped_sine(T, damped(T)[0], window=(0.5, 0.503))
+    assert not narrow.ok and narrow.reason == "fewer than 8 samples in the fit window"
