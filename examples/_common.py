@@ -25,10 +25,20 @@ def ensure_fmu(path: str | pathlib.Path | None = None, chassis: bool = False) ->
     return target
 
 
+OUT_DIR = "out/examples"   # not the quick start's out/: the examples never overwrite its files
+
+
+def select_backend(show: bool) -> None:
+    """A display backend only when the plots are shown; files alone need none."""
+    if not show:
+        import matplotlib
+        matplotlib.use("Agg")
+
+
 def run_example(main: Callable[..., object], doc: str | None) -> None:
-    """Command line of an example: ``--out DIR`` and ``--show`` (plots on screen instead of PNGs)."""
+    """Command line of an example: ``--out DIR`` and ``--show`` (plots on screen as well as PNGs)."""
     parser = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", default="out", help="output folder (default out)")
-    parser.add_argument("--show", action="store_true", help="show the plots instead of writing PNGs")
+    parser.add_argument("--out", default=OUT_DIR, help=f"output folder (default {OUT_DIR})")
+    parser.add_argument("--show", action="store_true", help="also show the plots on screen")
     args = parser.parse_args()
     main(args.out, args.show)

@@ -15,22 +15,23 @@ from castor.analysis.plots import plot_residuals, plot_response_fit
 from castor.fmu.runner import run_fmu
 
 try:
-    from _common import ensure_fmu
+    from _common import OUT_DIR, ensure_fmu, select_backend
 except ImportError:  # imported as examples.fig4_response
-    from examples._common import ensure_fmu
+    from examples._common import OUT_DIR, ensure_fmu, select_backend
 
 WINDOW = (0.1, 1.0)   # s: the first 0.1 s holds a fast real mode
 
 
-def main(out_dir: str | pathlib.Path = "out", show: bool = False, fmu: str | None = None) -> dict:
+def main(out_dir: str | pathlib.Path = OUT_DIR, show: bool = False, fmu: str | None = None) -> dict:
     """Run the default experiment (v = 40 m/s, sigma = 30), fit, plot; return the figures."""
+    select_backend(show)
     out = pathlib.Path(out_dir)
     result = run_fmu(ensure_fmu(fmu), stop_time=1.0, step_size=1e-3).raise_for_error()
     fit = fit_damped_sine(result.t, result["delta"], window=WINDOW)
     mode = castor.dominant_mode(castor.Parameters(), 40.0)
-    fig4 = plot_response_fit(result.t, result["delta"], fit, WINDOW, path=None if show else out / "fig4.png")
+    fig4 = plot_response_fit(result.t, result["delta"], fit, WINDOW, path=out / "fig4.png", keep=show)
     fig5 = plot_residuals(result.t, result["residual_contact"], result["residual_slip"],
-                          path=None if show else out / "fig5.png")
+                          path=out / "fig5.png", keep=show)
     if show:
         import matplotlib.pyplot as plt
         plt.show()
@@ -46,8 +47,8 @@ def main(out_dir: str | pathlib.Path = "out", show: bool = False, fmu: str | Non
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--out", default="out")
-    parser.add_argument("--show", action="store_true", help="show the plots instead of writing PNGs")
+    parser.add_argument("--out", default=OUT_DIR)
+    parser.add_argument("--show", action="store_true", help="also show the plots on screen")
     parser.add_argument("--fmu", default=None)
     args = parser.parse_args()
     main(args.out, args.show, args.fmu)

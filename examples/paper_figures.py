@@ -14,14 +14,15 @@ from castor.analysis.plots import plot_stability_figure
 from castor.analysis.sweep import SweepResult, sweep
 
 try:
-    from _common import ensure_fmu
+    from _common import OUT_DIR, ensure_fmu, select_backend
 except ImportError:
-    from examples._common import ensure_fmu
+    from examples._common import OUT_DIR, ensure_fmu, select_backend
 
 
-def main(out_dir: str | pathlib.Path = "out", show: bool = False, method: str = "eig",
+def main(out_dir: str | pathlib.Path = OUT_DIR, show: bool = False, method: str = "eig",
          figures=FIGURE_NUMBERS, speeds=PAPER_SPEEDS, fmu: str | None = None) -> dict[int, SweepResult]:
     """Sweep each figure's three curves; write CSV, JSON and PNG per figure; return the results."""
+    select_backend(show)
     out = pathlib.Path(out_dir)
     methods = ["eig", "fit"] if method == "both" else [method]
     fmu_path = ensure_fmu(fmu) if "fit" in methods else None
@@ -31,11 +32,11 @@ def main(out_dir: str | pathlib.Path = "out", show: bool = False, method: str = 
         rows = []
         for m in methods:
             rows += sweep(parameter=spec.parameter, values=spec.values, speeds=speeds, method=m,
-                          curves=spec.curves, fmu_path=fmu_path).rows
+                          curves=spec.curves, fmu_path=fmu_path, curve_names=spec.curve_names).rows
         result = SweepResult(rows, {"figure": n, "parameter": spec.parameter, "note": spec.note})
         result.to_csv(out / f"fig{n}.csv")
         plot_stability_figure(result, f"Fig. {n}: influence of {spec.parameter} ({spec.note})",
-                              labels=spec.labels, path=None if show else out / f"fig{n}.png")
+                              labels=spec.labels, path=out / f"fig{n}.png", keep=show)
         results[n] = result
         print(f"Fig. {n}: {len(rows)} points -> {out / f'fig{n}.csv'}")
     if show:
@@ -46,7 +47,7 @@ def main(out_dir: str | pathlib.Path = "out", show: bool = False, method: str = 
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--out", default="out")
+    parser.add_argument("--out", default=OUT_DIR)
     parser.add_argument("--method", choices=("eig", "fit", "both"), default="eig")
     parser.add_argument("--figures", default=",".join(map(str, FIGURE_NUMBERS)))
     parser.add_argument("--show", action="store_true")

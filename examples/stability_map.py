@@ -20,14 +20,15 @@ from castor.analysis.stability import minimal_damping
 from castor.analysis.sweep import sweep
 
 try:
-    from _common import run_example
+    from _common import OUT_DIR, run_example, select_backend
 except ImportError:
-    from examples._common import run_example
+    from examples._common import OUT_DIR, run_example, select_backend
 
 
-def main(out_dir: str | pathlib.Path = "out", show: bool = False, speeds=np.linspace(1.0, 40.0, 40),
+def main(out_dir: str | pathlib.Path = OUT_DIR, show: bool = False, speeds=np.linspace(1.0, 40.0, 40),
          sigmas=np.linspace(0.0, 150.0, 31)) -> dict:
     out = pathlib.Path(out_dir)
+    select_backend(show)
     base = castor.Parameters()
     result = sweep(base, "sigma", list(sigmas), speeds, method="eig")
     result.to_csv(out / "stability_map.csv")
@@ -36,7 +37,7 @@ def main(out_dir: str | pathlib.Path = "out", show: bool = False, speeds=np.lins
     planar_model = castor.planar_from_parameters(base.replace(rigid_lateral=False))
     planar = np.array([planar_model.minimal_damping(float(v)) for v in speeds])
     plot_stability_map(speeds, sigmas, zeta, (speeds, critical), (speeds, planar),
-                       title="Table 1 castor: zeta of the shimmy mode", path=None if show else out / "stability_map.png")
+                       title="Table 1 castor: zeta of the shimmy mode", path=out / "stability_map.png", keep=show)
     if show:
         import matplotlib.pyplot as plt
         plt.show()

@@ -19,9 +19,9 @@ import numpy as np
 from castor.fmu.runner import CastorFMU
 
 try:
-    from _common import ensure_fmu, run_example
+    from _common import OUT_DIR, ensure_fmu, run_example, select_backend
 except ImportError:
-    from examples._common import ensure_fmu, run_example
+    from examples._common import OUT_DIR, ensure_fmu, run_example, select_backend
 
 H, STOP = 1e-3, 1.0
 AMPLITUDE, OMEGA = 0.002, 8.0          # support motion y_s = A sin(omega t) [m, rad/s]
@@ -32,7 +32,7 @@ def support(t: float) -> dict[str, float]:
             "ay_support": -AMPLITUDE * OMEGA**2 * np.sin(OMEGA * t)}
 
 
-def main(out_dir: str | pathlib.Path = "out", show: bool = False, fmu: str | None = None) -> dict:
+def main(out_dir: str | pathlib.Path = OUT_DIR, show: bool = False, fmu: str | None = None) -> dict:
     path = ensure_fmu(fmu)
     rates = (1.4, -1.4)
     names = ["delta", "F_A_y"]
@@ -68,9 +68,7 @@ def main(out_dir: str | pathlib.Path = "out", show: bool = False, fmu: str | Non
         "sum_vs_twice_support_only": float(np.abs(total - 2 * support_only["F_A_y"]).max()
                                            / np.abs(2 * support_only["F_A_y"]).max()),
     }
-    if not show:
-        import matplotlib
-        matplotlib.use("Agg")
+    select_backend(show)
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(8, 4))
     ax.plot(t, twin[0]["F_A_y"], label="wheel 1")
@@ -79,13 +77,12 @@ def main(out_dir: str | pathlib.Path = "out", show: bool = False, fmu: str | Non
     ax.set(xlabel="t [s]", ylabel="F_A_y [N]", title="Twin castor under one moving support")
     ax.legend()
     ax.grid(alpha=0.3)
+    out = pathlib.Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out / "twin_castor.png", dpi=120, bbox_inches="tight")
     if show:
         plt.show()
-    else:
-        out = pathlib.Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
-        fig.savefig(out / "twin_castor.png", dpi=120, bbox_inches="tight")
-        plt.close(fig)
+    plt.close(fig)
     for name, value in figures.items():
         print(f"{name:28s} {value:.6g}")
     return {"figures": figures, "t": t, "twin": twin, "total": total}

@@ -22,9 +22,9 @@ import numpy as np
 from castor.fmu.cosim import cosimulate, simulate_ssp_consistent, write_ssp
 
 try:
-    from _common import ensure_fmu, run_example
+    from _common import OUT_DIR, ensure_fmu, run_example, select_backend
 except ImportError:
-    from examples._common import ensure_fmu, run_example
+    from examples._common import OUT_DIR, ensure_fmu, run_example, select_backend
 
 STOP = 0.5
 REFERENCE_STEP = 1e-4
@@ -39,7 +39,7 @@ def _error(result, reference, step: float) -> float:
                / np.abs(reference.chassis["y"]).max())
 
 
-def main(out_dir: str | pathlib.Path = "out", show: bool = False, fmu: str | None = None,
+def main(out_dir: str | pathlib.Path = OUT_DIR, show: bool = False, fmu: str | None = None,
          chassis: str | None = None, steps=STEPS) -> dict:
     castor_fmu, chassis_fmu = ensure_fmu(fmu), ensure_fmu(chassis, chassis=True)
     reference = cosimulate(castor_fmu, chassis_fmu, REFERENCE_STEP, STOP, scheme="gauss-seidel")
@@ -60,9 +60,7 @@ def main(out_dir: str | pathlib.Path = "out", show: bool = False, fmu: str | Non
     ref_delta = np.interp(t_ssp, reference.t, reference.castor["delta"])
     ssp_error = float(np.abs(s["castor.delta"] - ref_delta).max() / np.abs(reference.castor["delta"]).max())
 
-    if not show:
-        import matplotlib
-        matplotlib.use("Agg")
+    select_backend(show)
     import matplotlib.pyplot as plt
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.2), gridspec_kw={"wspace": 0.45})
     a1.plot(reference.t, reference.castor["delta"], "k", label=f"reference (H = {REFERENCE_STEP:g} s)")
@@ -74,15 +72,17 @@ def main(out_dir: str | pathlib.Path = "out", show: bool = False, fmu: str | Non
     a1.legend(fontsize=8)
     for scheme, e in errors.items():
         a2.loglog(steps, e, "o-", label=f"{scheme}: order {np.mean(orders[scheme]):.2f}")
-    a2.set(xlabel="communication step H [s]", ylabel="max relative error", title="convergence")
+    a2.set(xlabel="communication step H [ms]", ylabel="max relative error", title="convergence")
+    from matplotlib.ticker import NullFormatter
+    a2.set_xticks(list(steps), [f"{h * 1e3:g}" for h in steps])     # one label per step: no overlap
+    a2.xaxis.set_minor_formatter(NullFormatter())
     a2.legend(fontsize=8)
     a2.grid(alpha=0.3, which="both")
+    out.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out / "vehicle_cosim.png", dpi=120, bbox_inches="tight")
     if show:
         plt.show()
-    else:
-        out.mkdir(parents=True, exist_ok=True)
-        fig.savefig(out / "vehicle_cosim.png", dpi=120, bbox_inches="tight")
-        plt.close(fig)
+    plt.close(fig)
     figures = {"errors": errors, "orders": orders, "ssp_error": ssp_error,
                "chassis_y_max": float(np.abs(reference.chassis["y"]).max())}
     for scheme in errors:

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import copy
 import math
+import warnings
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real
 from pythonfmu.enums import Fmi2Status
@@ -28,7 +29,7 @@ from pythonfmu.default_experiment import DefaultExperiment
 
 from castor_fmu_physics.errors import CastorError
 from castor_fmu_physics.inputs import PiecewiseInputs
-from castor_fmu_physics.parameters import Parameters, blame_the_change
+from castor_fmu_physics.parameters import InertiaWarning, Parameters, blame_the_change
 from castor_fmu_physics.simulation import Simulator
 from castor_fmu_physics import variables as catalogue
 from castor_fmu_physics.state_codec import decode as decode_state, encode as encode_state
@@ -251,7 +252,11 @@ class Castor(Fmi2Slave):
     def exit_initialization_mode(self) -> None:
         self._require("fmi2ExitInitializationMode")
         try:
-            params = self._parameters()   # an invalid parameter: ParameterError naming it
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always", InertiaWarning)
+                params = self._parameters()   # an invalid parameter: ParameterError naming it
+            for warning in caught:            # e.g. inertias that no rigid body has: accepted, said
+                self.log(f"{warning.message}", Fmi2Status.warning)
             inputs = self._inputs(self._start_time)
             _check_inputs(self._input_values(), None)
             sim = Simulator(params, inputs, t0=self._start_time)

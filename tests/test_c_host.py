@@ -95,7 +95,7 @@ def test_twenty_runs_free_unload_and_exit_cleanly(host, castor_dir, chassis_dir,
 
 @pytest.mark.parametrize("kind,settings,status,message", [
     ("castor", ["sigma=-1"], "error", "sigma"),                  # refused when set: fmi2Error
-    ("castor", ["I_wheel_y=1.0"], "error", "triangle"),          # refused at exitInitializationMode
+    ("castor", ["rake=1.2", "trail=-3", "h_arm=0.1"], "error", "hinge above the ground"),  # at exitInit
     ("castor", ["sigma=0"], "discard", "diverged"),              # sigma = 0 diverges at t = 0.57 s
     ("castor", ["v@0.1=nan"], "error", "'v'"),                   # a NaN input during the run
     ("chassis", ["m_chassis=-1"], "fatal", "m_chassis"),         # the chassis raises: fatal

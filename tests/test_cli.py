@@ -69,3 +69,75 @@ def test_console_script_is_installed_and_helps():
     assert script.is_file(), f"no console script at {script}"
     proc = subprocess.run([str(script), "--help"], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0 and "castor figure 6" in proc.stdout
+
+
+def test_simulate_reports_the_fmus_own_reason_in_one_line(castor_fmu, capsys, tmp_path):
+    assert main(["simulate", "--fmu", str(castor_fmu), "--set", "v=nan", "--out", str(tmp_path / "x.csv")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "input 'v' = nan is invalid" in err and "allowed" in err
+    assert "PyObject_CallMethod" not in err.split("(in")[0]
+
+
+def test_unreachable_scheduler_is_a_one_line_error_after_the_connect_timeout(capsys, tmp_path):
+    import time
+    t0 = time.perf_counter()
+    code = main(["sweep", "--param", "sigma", "--values", "30", "--speeds", "10,20", "--out",
+                 str(tmp_path / "s.csv"), "--scheduler", "tcp://127.0.0.1:9", "--connect-timeout", "2", "--quiet"])
+    elapsed = time.perf_counter() - t0
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1 and "no Dask scheduler reachable at tcp://127.0.0.1:9" in err
+    assert elapsed < 20, elapsed
+
+
+def test_refused_points_are_summarized(capsys, tmp_path):
+    """Fig. 6's sigma = 0 curve diverges fast through the FMU fit; the CLI says how many and why."""
+    from castor.analysis.sweep import SweepResult, SweepRow
+    from castor.cli import _print_refusals
+    rows = [SweepRow(10.0, "sigma", 0.0, "fit", float("nan"), float("nan"), float("nan"), False,
+                     "response diverges fast (amplitude x300 across the window)"),
+            SweepRow(0.0, "sigma", 30.0, "fit", float("nan"), float("nan"), float("nan"), False,
+                     "only 0 zero crossings in the window: fewer than 3 needed"),
+            SweepRow(20.0, "sigma", 0.0, "fit", float("nan"), float("nan"), float("nan"), False,
+                     "response diverges fast (amplitude x900 across the window)"),
+            SweepRow(20.0, "sigma", 30.0, "fit", 20.0, 0.05, 20.0, True)]
+    _print_refusals(SweepResult(rows))
+    out = capsys.readouterr().out.strip()
+    assert out == ("3 of 4 points refused: 2 response diverges fast, 1 only 0 zero crossings in the window "
+                   "(see the reason column)")
+
+
+def test_empty_list_items_are_refused(capsys, tmp_path):
+    for argv, message in ((["sweep", "--param", "sigma", "--values", "30,,60"], "empty item"),
+                          (["sweep", "--param", "sigma", "--values", "30", "--speeds", "5,,10"], "malformed")):
+        assert main([*argv, "--out", str(tmp_path / "s.csv"), "--quiet"]) == 2
+        assert message in capsys.readouterr().err
+
+
+def test_every_option_says_what_it_does():
+    from castor.cli import build_parser
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
+    for name, command in sub.choices.items():
+        for action in command._actions:
+            if action.option_strings and action.dest != "help":
+                assert action.help, f"castor {name} {action.option_strings[0]} has no help"
+    assert "fit method" not in sub.choices["map"].format_help()
+
+
+def test_figure_8_draws_the_published_curves_and_the_physical_variant(tmp_path, capsys):
+    out = tmp_path / "f8.csv"
+    assert main(["figure", "8", "--speeds", "10:40:4", "--out", str(out), "--plot", str(tmp_path / "f8.png"),
+                 "--quiet"]) == 0
+    rows = list(csv.DictReader(out.open()))
+    curves = {(r["parameter"], r["value"]) for r in rows}
+    assert curves == {("I_wheel_y", "0.05"), ("I_wheel_y", "0.31"), ("I_wheel_y", "0.7"),
+                      ("I_wheel_y, diametral 0.35", "0.7")}
+    assert (tmp_path / "f8.png").stat().st_size > 10_000
+
+
+def test_plots_module_selects_no_backend():
+    """--show in the examples needs the interactive backend: importing the plots must not force Agg."""
+    code = ("import matplotlib; matplotlib.use('template'); import castor.analysis.plots; "
+            "print(matplotlib.get_backend())")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0 and proc.stdout.strip() == "template", proc.stderr

@@ -166,7 +166,7 @@ def test_wrench_outputs_agree_with_multipliers_and_lagrange_projections():
 
 
 BAD_PARAMETERS = [("m_arm", -1.0), ("R_wheel", 0.0), ("K_camber", -5.0), ("sigma", float("nan")),
-                  ("I_wheel_y", 1.0), ("rake", 2.0), ("h_arm", -3.0), ("g", float("inf"))]
+                  ("I_wheel_y", -1.0), ("rake", 2.0), ("h_arm", -3.0), ("g", float("inf"))]
 
 
 @pytest.mark.parametrize("name,value", BAD_PARAMETERS)
@@ -234,3 +234,10 @@ def test_harness_refuses_what_is_not_a_boolean(fmu, value):
         parse_boolean("rigid_lateral", value)
     with pytest.raises(ValueError, match="rigid_lateral"):
         fmu.run(parameters={"rigid_lateral": value}, stop_time=0.01)
+
+
+def test_inertias_of_no_rigid_body_run_with_a_logged_warning(fmu):
+    """The paper's Fig. 8 wheel: accepted, and the FMU says why it is unusual (an FMI warning)."""
+    r = fmu.run(parameters={"I_wheel_y": 0.70}, stop_time=0.05)
+    assert r.ok
+    assert any(m.startswith("[warning]") and "triangle inequality" in m for m in r.messages), r.messages

@@ -5,6 +5,8 @@ import math
 import pytest
 
 import castor
+import castor.physics.inputs
+import castor.physics.parameters
 from castor import ParameterError, Parameters
 
 
@@ -35,7 +37,6 @@ BAD_VALUES = [
     ("I_arm_x", -0.1, "1e-09 <= I_arm_x"), ("I_wheel_y", 1e-300, "1e-09 <= I_wheel_y"),
     ("K_camber", -1.0, "0 <= K_camber <= 1e+10 N m/rad"), ("K_lateral", -5.0, "0 <= K_lateral"),
     ("sigma", -1.0, "0 <= sigma <= 100000 N m s/rad"),
-    ("I_wheel_y", 0.5, "triangle"), ("I_arm_z", 3.0, "triangle"),
     ("m_arm", math.nan, "finite"), ("trail", math.inf, "finite"),
     ("rake", 1.6, "-1.5708 <= rake <= 1.5708 rad"), ("h_arm", -2.0, "0 <= h_arm"), ("rtol", 0.5, "rtol <= 0.001"),
     ("delta_0", 2.0, "-1.2 <= delta_0 <= 1.2 rad"),
@@ -48,11 +49,24 @@ BAD_VALUES = [
 ]
 
 
-def test_the_changed_inertia_is_named_when_the_triangle_inequality_fails():
-    """Lowering I_wheel_x makes I_wheel_y exceed I_wheel_x + I_wheel_z: name I_wheel_x, which was changed."""
-    with pytest.raises(ParameterError) as info:
-        Parameters().replace(I_wheel_x=0.05)
-    assert info.value.name == "I_wheel_x" and "I_wheel_y" in str(info.value) and "triangle" in str(info.value)
+@pytest.mark.parametrize("changes,named", [({"I_wheel_y": 0.5}, "I_wheel_y"), ({"I_arm_z": 3.0}, "I_arm_z"),
+                                           ({"I_wheel_x": 0.05}, "I_wheel_x = 0.05")])
+def test_inertias_that_break_the_triangle_inequality_are_accepted_with_a_warning(changes, named):
+    """The paper's Fig. 8 wheel (I_wheel_y = 0.70, diametral 0.19) is no rigid body, but the mass
+    matrix stays positive definite: a warning that names the changed inertia, not an error."""
+    with pytest.warns(castor.physics.parameters.InertiaWarning, match="triangle inequality") as record:
+        p = Parameters().replace(**changes)
+    assert named in str(record[0].message)
+    from castor.physics.dynamics import CastorDynamics
+    import numpy as np
+    M = CastorDynamics(p).system(np.array([0, 0, -0.9, 0.1, 0.05, 0]), np.zeros(6),
+                                 castor.physics.inputs.InputValues(40, 0, 0, 0, 0, 0, 0))[0]
+    assert np.linalg.eigvalsh(M).min() > 0
+
+
+def test_non_positive_inertias_are_still_refused():
+    with pytest.raises(ParameterError, match="I_wheel_y"):
+        Parameters().replace(I_wheel_y=0.0)
 
 
 @pytest.mark.parametrize("name,value,allowed", BAD_VALUES)

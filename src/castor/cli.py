@@ -64,12 +64,17 @@ def _parse_sets(items: Sequence[str]) -> tuple[dict[str, float | bool], dict[str
 
 
 def _parse_values(text: str) -> list[float]:
+    items = text.split(",")
+    if not text.strip():
+        raise CliError("--values is empty: allowed comma-separated numbers")
+    if any(not x.strip() for x in items):
+        raise CliError(f"--values {text!r} is malformed: an empty item; allowed comma-separated numbers")
     try:
-        values = [float(x) for x in text.split(",") if x.strip()]
+        values = [float(x) for x in items]
     except ValueError:
         raise CliError(f"--values {text!r} is malformed: allowed comma-separated numbers") from None
-    if not values:
-        raise CliError("--values is empty: allowed comma-separated numbers")
+    if not all(math.isfinite(x) for x in values):
+        raise CliError(f"--values {text!r} is invalid: allowed finite numbers")
     return values
 
 
@@ -125,8 +130,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     values = _parse_values(args.values)
     fmu = _fmu_path(args) if args.method == "fit" else None
     result = sweep(base, args.param, values, speeds, method=args.method, workers=args.workers,
-                   scheduler=args.scheduler, fmu_path=fmu, progress=not args.quiet)
+                   scheduler=args.scheduler, fmu_path=fmu, progress=not args.quiet,
+                   connect_timeout=args.connect_timeout)
     print(result.to_csv(args.out))
+    _print_refusals(result)
     if args.plot:
         from castor.analysis.plots import plot_stability_figure
         plot_stability_figure(result, f"sweep of {args.param}", path=args.plot)
@@ -203,14 +210,31 @@ def _figures(args, numbers, many, speeds, methods, fmu, pool) -> None:
         for method in methods:
             r = sweep(parameter=spec.parameter, values=spec.values, speeds=speeds, method=method,
                       workers=args.workers, scheduler=args.scheduler, fmu_path=fmu, curves=spec.curves,
-                      progress=not args.quiet, executor=pool)
+                      progress=not args.quiet, executor=pool, curve_names=spec.curve_names,
+                      connect_timeout=args.connect_timeout)
             rows += r.rows
             meta[method] = r.metadata
         result = SweepResult(rows, {"figure": n, "note": spec.note, "parameter": spec.parameter, **meta})
         print(result.to_csv(sub.out))
+        _print_refusals(result)
         if sub.plot:
             plot_stability_figure(result, f"Fig. {n}: influence of {spec.parameter} ({spec.note})",
                                   labels=spec.labels, path=sub.plot)
+
+
+def _print_refusals(result) -> None:
+    """One line: how many points were refused, by reason (the CSV's reason column has the detail)."""
+    counts = result.refusals()
+    if counts:
+        total = sum(counts.values())
+        detail = ", ".join(f"{n} {reason}" for reason, n in sorted(counts.items(), key=lambda kv: -kv[1]))
+        print(f"{total} of {len(result.rows)} points refused: {detail} (see the reason column)")
+
+
+def _use_file_backend() -> None:
+    """Plots go to files: a backend without a display (the CLI never shows a window)."""
+    import matplotlib
+    matplotlib.use("Agg")
 
 
 def cmd_map(args: argparse.Namespace) -> int:
@@ -225,6 +249,7 @@ def cmd_map(args: argparse.Namespace) -> int:
     result = sweep(base, "sigma", list(sigmas), speeds, method="eig", workers=args.workers,
                    progress=not args.quiet)
     print(result.to_csv(args.out))
+    _print_refusals(result)
     if args.plot:
         zeta = np.array([[r.zeta if r.ok else math.nan for r in result.rows if r.value == s] for s in sigmas]).T
         crit_v, crit_s = [], []
@@ -293,14 +318,18 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--workers", type=int, default=None,
                        help="processes (default: one per core for the fit method, 1 for eig)")
         p.add_argument("--scheduler", default=None, help="Dask scheduler address, e.g. tcp://127.0.0.1:8786")
+        p.add_argument("--connect-timeout", type=float, default=10.0,
+                       help="seconds to wait for the --scheduler (default 10)")
         p.add_argument("--quiet", action="store_true", help="no progress bar")
 
     p = sub.add_parser("sweep", help="stability over speed and one parameter")
     common(p)
-    p.add_argument("--param", required=True, help="parameter name")
-    p.add_argument("--values", required=True, help="A,B,C")
-    p.add_argument("--speeds", default="0:40:41", help="START:STOP:COUNT or A,B,C [m/s]")
-    p.add_argument("--method", choices=("eig", "fit"), default="eig")
+    p.add_argument("--param", required=True, help="parameter name (any of the variable table)")
+    p.add_argument("--values", required=True, help="its values, A,B,C (one curve each)")
+    p.add_argument("--speeds", default="0:40:41", help="START:STOP:COUNT or A,B,C [m/s] (default 0:40:41)")
+    p.add_argument("--method", choices=("eig", "fit"), default="eig",
+                   help="eig: linearized eigenvalues (fast); fit: Castor.fmu runs fitted with eq. 23 "
+                        "(default eig)")
     p.add_argument("--out", required=True, help="CSV file (metadata JSON beside it)")
     p.add_argument("--plot", default=None, help="PNG with the omega_s and zeta panels")
     parallel(p)
@@ -308,8 +337,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("figure", help="a paper figure: 4-5 (response, residuals), 6-13 (sweeps) or all")
     p.add_argument("number", help="4 ... 13 or all")
-    p.add_argument("--method", choices=("eig", "fit", "both"), default="eig")
-    p.add_argument("--speeds", default="0:40:41", help="START:STOP:COUNT or A,B,C [m/s]")
+    p.add_argument("--method", choices=("eig", "fit", "both"), default="eig",
+                   help="eig: linearized eigenvalues; fit: Castor.fmu runs fitted with eq. 23 (the "
+                        "paper's method); both (default eig)")
+    p.add_argument("--speeds", default="0:40:41", help="START:STOP:COUNT or A,B,C [m/s] (default 0:40:41)")
     p.add_argument("--fmu", default=None, help="Castor.fmu (default build/Castor.fmu)")
     p.add_argument("--out", required=True, help="CSV file (with 'all': one per figure, _figN suffix)")
     p.add_argument("--plot", default=None, help="PNG file (with 'all': one per figure)")
@@ -318,16 +349,19 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("map", help="(v, sigma) stability map with the zeta = 0 contour")
     common(p, fmu=False)
-    p.add_argument("--speeds", default="1:40:40")
-    p.add_argument("--sigmas", default="0:150:31", help="START:STOP:COUNT or A,B,C [N m s/rad]")
-    p.add_argument("--out", required=True)
-    p.add_argument("--plot", default=None)
-    parallel(p)
+    p.add_argument("--speeds", default="1:40:40", help="START:STOP:COUNT or A,B,C [m/s] (default 1:40:40)")
+    p.add_argument("--sigmas", default="0:150:31",
+                   help="START:STOP:COUNT or A,B,C [N m s/rad] (default 0:150:31)")
+    p.add_argument("--out", required=True, help="CSV file of zeta by linearization (metadata JSON beside it)")
+    p.add_argument("--plot", default=None, help="PNG of the map with the zeta = 0 contour")
+    p.add_argument("--workers", type=int, default=None,
+                   help="processes for the linearized points (default 1: a point takes ~0.3 ms)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_map)
 
     p = sub.add_parser("planar", help="the planar model: Routh-Hurwitz and the damping of eq. 3")
     common(p, fmu=False)
-    p.add_argument("--speeds", default="5,10,20,40")
+    p.add_argument("--speeds", default="5,10,20,40", help="START:STOP:COUNT or A,B,C [m/s] (default 5,10,20,40)")
     p.add_argument("--k-lateral", type=float, default=None, help="lateral stiffness [N/m] (default K_lateral)")
     p.set_defaults(func=cmd_planar)
     return parser
@@ -336,6 +370,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if getattr(args, "plot", None):
+        _use_file_backend()
     from castor.fmu.runner import FmuError
     from castor.physics.errors import CastorError
     try:

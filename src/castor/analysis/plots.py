@@ -1,53 +1,69 @@
-"""Plots of the paper's figures and of stability maps (matplotlib, Agg backend)."""
+"""Plots of the paper's figures and of stability maps (matplotlib).
+
+No backend is chosen here: a caller that only writes files selects one
+without a display (the CLI does, ``matplotlib.use("Agg")``), and one that
+shows the plots keeps the interactive default. With a path, a figure is
+written; it is closed too unless it is meant to be shown (``keep=True``).
+"""
 
 from __future__ import annotations
 
 import pathlib
+import textwrap
 
-import matplotlib
+import matplotlib.pyplot as plt
+from matplotlib.lines import Line2D
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from .fit import FitResult  # noqa: E402
-from .sweep import SweepResult  # noqa: E402
+from .fit import FitResult
+from .sweep import SweepResult
 
 __all__ = ["plot_stability_figure", "plot_response_fit", "plot_residuals", "plot_stability_map"]
 
-STYLES = (":", "-", "--")
-COLORS = ("tab:blue", "tab:orange", "tab:green")
+STYLES = (":", "-", "--", "-.")
+COLORS = ("tab:blue", "tab:orange", "tab:green", "k")
+TITLE_WIDTH = 95      # characters per title line (a long note would widen the PNG)
 
 
-def _save(fig: plt.Figure, path: str | pathlib.Path | None) -> plt.Figure:
+def _save(fig: plt.Figure, path: str | pathlib.Path | None, keep: bool = False) -> plt.Figure:
     if path is not None:
         path = pathlib.Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         fig.savefig(path, dpi=120, bbox_inches="tight")
-        plt.close(fig)
+        if not keep:
+            plt.close(fig)
     return fig
 
 
-def plot_stability_figure(result: SweepResult, title: str, labels: list[str] | None = None,
-                          path: str | pathlib.Path | None = None) -> plt.Figure:
-    """The paper's two panels: omega_s vs v and zeta vs v, one curve per value.
+def _title(text: str) -> str:
+    return "\n".join(textwrap.wrap(text, TITLE_WIDTH))
 
-    Linearized results are lines, fitted ones markers (both when present).
+
+def plot_stability_figure(result: SweepResult, title: str, labels: list[str] | None = None,
+                          path: str | pathlib.Path | None = None, keep: bool = False) -> plt.Figure:
+    """The paper's two panels: omega_s vs v and zeta vs v, one curve per (parameter, value).
+
+    Linearized results are lines, fitted ones markers (both when present). Refused fit
+    points are marked with grey crosses on the v axis of the zeta panel. A curve whose
+    parameter name differs from the first (a variant, e.g. Fig. 8's physical wheel) is
+    drawn in black.
     """
-    values = list(dict.fromkeys(r.value for r in result.rows))
+    keys = result.curve_keys()
     methods = list(dict.fromkeys(r.method for r in result.rows))
-    fig, (ax_w, ax_z) = plt.subplots(1, 2, figsize=(11, 4.2))
-    for i, value in enumerate(values):
-        label = labels[i] if labels else f"{result.metadata.get('parameter', '')} = {value:g}"
+    fig, (ax_w, ax_z) = plt.subplots(1, 2, figsize=(11, 4.4), layout="constrained")
+    for i, (name, value) in enumerate(keys):
+        label = labels[i] if labels and i < len(labels) else f"{name} = {value:g}"
+        style, color = STYLES[i % 4], COLORS[i % 4]
         for method in methods:
-            v, w, z = result.curve(value, method)
-            kw = dict(color=COLORS[i % 3])
+            v, w, z = result.curve(value, method, name)
+            kw = dict(color=color)
             if method == "eig":
-                ax_w.plot(v, w, STYLES[i % 3], label=f"{label} (eig)", **kw)
-                ax_z.plot(v, z, STYLES[i % 3], label=f"{label} (eig)", **kw)
+                ax_w.plot(v, w, style, label=f"{label} (eig)", **kw)
+                ax_z.plot(v, z, style, label=f"{label} (eig)", **kw)
             else:
                 ax_w.plot(v, w, "o", ms=4, mfc="none", label=f"{label} (fit)", **kw)
                 ax_z.plot(v, z, "o", ms=4, mfc="none", label=f"{label} (fit)", **kw)
+    refused = [r for r in result.rows if not r.ok and r.method == "fit"]
     finite = [r for r in result.rows if r.ok and np.isfinite(r.zeta)]
     w_max = max([70.0] + [r.omega_s * 1.05 for r in finite])
     z_lo = min([-0.2] + [r.zeta - 0.02 for r in finite])
@@ -55,52 +71,67 @@ def plot_stability_figure(result: SweepResult, title: str, labels: list[str] | N
     ax_w.set(xlabel="v [m/s]", ylabel=r"$\omega_s$ [rad/s]", xlim=(0, None), ylim=(0, w_max))
     ax_z.set(xlabel="v [m/s]", ylabel=r"$\zeta$ [-]", xlim=(0, None), ylim=(z_lo, z_hi))
     ax_z.axhline(0.0, color="k", lw=0.6)
+    if refused:
+        ax_z.plot([r.v for r in refused], [z_lo + 0.01 * (z_hi - z_lo)] * len(refused), "x", color="0.5",
+                  ms=5, label=f"refused fit points ({len(refused)}; reasons in the CSV)")
     for ax in (ax_w, ax_z):
         ax.grid(alpha=0.3)
     ax_z.legend(fontsize=7, loc="best")
-    fig.suptitle(title)
-    return _save(fig, path)
+    fig.suptitle(_title(title), fontsize=10)
+    return _save(fig, path, keep)
 
 
 def plot_response_fit(t: np.ndarray, delta: np.ndarray, fit: FitResult, window: tuple[float, float],
                       title: str = "Fig. 4: steer response and eq. 23 fit",
-                      path: str | pathlib.Path | None = None) -> plt.Figure:
+                      path: str | pathlib.Path | None = None, keep: bool = False) -> plt.Figure:
     """Response, fitted damped sine and |fit error| on a log scale (the paper's Fig. 4)."""
     fig, (ax, ax_e) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     ax.plot(t, delta, label=r"$\delta(t)$ (Castor.fmu)")
     if fit.ok:
         ax.plot(t, fit.model(t), "--", label=(rf"fit: $\omega_s$ = {fit.omega_s:.3f} rad/s, "
                                               rf"$\zeta$ = {fit.zeta:.4f}"))
-        keep = (t >= window[0]) & (t <= window[1])
-        err = np.abs(delta[keep] - fit.model(t[keep]))
-        ax_e.semilogy(t[keep], np.maximum(err, 1e-18))
+        inside = (t >= window[0]) & (t <= window[1])
+        err = np.abs(delta[inside] - fit.model(t[inside]))
+        ax_e.semilogy(t[inside], np.maximum(err, 1e-18))
     ax.axvspan(0, window[0], color="0.9", label="excluded from the fit")
     ax.set(ylabel=r"$\delta$ [rad]")
     ax.legend(fontsize=8)
     ax_e.set(xlabel="t [s]", ylabel="|fit error| [rad]")
     for a in (ax, ax_e):
         a.grid(alpha=0.3)
-    fig.suptitle(title)
-    return _save(fig, path)
+    fig.suptitle(_title(title))
+    return _save(fig, path, keep)
 
 
 def plot_residuals(t: np.ndarray, contact: np.ndarray, slip: np.ndarray,
-                   title: str = "Fig. 5: constraint residuals", path: str | pathlib.Path | None = None) -> plt.Figure:
-    """|z_P| and the slip speed of the contact point over time (the paper's Fig. 5)."""
+                   title: str = "Fig. 5: constraint residuals", path: str | pathlib.Path | None = None,
+                   keep: bool = False) -> plt.Figure:
+    """|z_P| and the slip speed of the contact point over time (the paper's Fig. 5).
+
+    A residual that is exactly zero at every sample (z solved from z_P = 0) is said so in
+    the legend rather than drawn at a log axis's floor.
+    """
     fig, ax = plt.subplots(figsize=(8, 3.6))
-    ax.semilogy(t, np.maximum(contact, 1e-20), label=r"$|z_P|$ [m]")
-    ax.semilogy(t, np.maximum(slip, 1e-20), label="slip speed at P [m/s]")
-    ax.set(xlabel="t [s]", ylabel="residual", ylim=(1e-20, 1e-6))
+    floor = 1e-20
+    for values, label in ((contact, r"$|z_P|$ [m]"), (slip, "slip speed at P [m/s]")):
+        values = np.asarray(values, dtype=float)
+        if np.all(values == 0.0):
+            ax.plot([], [], " ", label=f"{label}: exactly 0 at every sample")
+        else:
+            ax.semilogy(t, np.maximum(values, floor), label=label)
+    ax.set_yscale("log")
+    ax.set(xlabel="t [s]", ylabel="residual", ylim=(floor, 1e-6))
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    fig.suptitle(title)
-    return _save(fig, path)
+    fig.suptitle(_title(title))
+    return _save(fig, path, keep)
 
 
 def plot_stability_map(speeds: np.ndarray, sigmas: np.ndarray, zeta: np.ndarray,
                        critical: tuple[np.ndarray, np.ndarray] | None = None,
                        planar: tuple[np.ndarray, np.ndarray] | None = None,
-                       title: str = "Stability map", path: str | pathlib.Path | None = None) -> plt.Figure:
+                       title: str = "Stability map", path: str | pathlib.Path | None = None,
+                       keep: bool = False) -> plt.Figure:
     """zeta over (v, sigma) with its zeta = 0 contour; optional critical-damping and planar eq. 3 curves."""
     fig, ax = plt.subplots(figsize=(8, 5))
     V, S = np.meshgrid(speeds, sigmas, indexing="ij")
@@ -108,12 +139,12 @@ def plot_stability_map(speeds: np.ndarray, sigmas: np.ndarray, zeta: np.ndarray,
     mesh = ax.pcolormesh(V, S, zeta, cmap="RdBu", vmin=-lim, vmax=lim, shading="auto")
     fig.colorbar(mesh, ax=ax, label=r"$\zeta$ of the least damped mode [-]")
     ax.contour(V, S, zeta, levels=[0.0], colors="k", linewidths=1.2)
+    handles = [Line2D([], [], color="k", lw=1.2, label=r"$\zeta$ = 0 (stability boundary)")]
     if critical is not None:
         ax.plot(*critical, "o", color="lime", mec="k", mew=0.5, ms=4, label=r"minimal damping (root-found)")
     if planar is not None:
         ax.plot(*planar, "m--", label="planar model, eq. 3")
-    ax.set(xlabel="v [m/s]", ylabel=r"$\sigma$ [N m s/rad]", title=title,
+    ax.set(xlabel="v [m/s]", ylabel=r"$\sigma$ [N m s/rad]", title=_title(title),
            ylim=(float(np.min(sigmas)), float(np.max(sigmas))))
-    if critical is not None or planar is not None:
-        ax.legend(fontsize=8, loc="upper left")
-    return _save(fig, path)
+    ax.legend(handles=handles + ax.get_legend_handles_labels()[0], fontsize=8, loc="upper left")
+    return _save(fig, path, keep)

@@ -36,6 +36,7 @@ from .fit import SMALL_ANGLE, fit_damped_sine
 from .stability import linear_point
 
 __all__ = ["SweepRow", "SweepResult", "sweep", "process_pool", "evaluate_point", "parse_speeds", "CSV_COLUMNS",
+           "SchedulerError",
            "FIT_DELTA_DOT_0", "FIT_WINDOW", "FIT_DURATION", "FIT_STEP"]
 
 CSV_COLUMNS = ("v", "parameter", "value", "method", "omega_s", "zeta", "omega_n", "ok", "reason")
@@ -75,13 +76,28 @@ class SweepResult:
     rows: list[SweepRow]
     metadata: dict = field(default_factory=dict)
 
-    def select(self, method: str | None = None, value: float | None = None) -> list[SweepRow]:
+    def select(self, method: str | None = None, value: float | None = None,
+               parameter: str | None = None) -> list[SweepRow]:
         return [r for r in self.rows if (method is None or r.method == method)
-                and (value is None or r.value == value)]
+                and (value is None or r.value == value) and (parameter is None or r.parameter == parameter)]
 
-    def curve(self, value: float, method: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def curve_keys(self) -> list[tuple[str, float]]:
+        """The (parameter, value) of each curve, in order (a figure may hold two curves of one value)."""
+        return list(dict.fromkeys((r.parameter, r.value) for r in self.rows))
+
+    def refusals(self) -> dict[str, int]:
+        """Refused points by reason (its text before any numbers), for a summary."""
+        counts: dict[str, int] = {}
+        for r in self.rows:
+            if not r.ok:
+                key = r.reason.split("(")[0].split(":")[0].strip() or "refused"
+                counts[key] = counts.get(key, 0) + 1
+        return counts
+
+    def curve(self, value: float, method: str, parameter: str | None = None
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(v, omega_s, zeta) arrays of one curve, NaN where the point was refused."""
-        rows = sorted(self.select(method, value), key=lambda r: r.v)
+        rows = sorted(self.select(method, value, parameter), key=lambda r: r.v)
         v = np.array([r.v for r in rows])
         w = np.array([r.omega_s if r.ok else math.nan for r in rows])
         z = np.array([r.zeta if r.ok else math.nan for r in rows])
@@ -123,7 +139,10 @@ def parse_speeds(text: str) -> np.ndarray:
                 raise ValueError
             speeds = np.linspace(float(start), float(stop), n)
         else:
-            speeds = np.array([float(x) for x in text.split(",") if x.strip()])
+            items = text.split(",")
+            if any(not x.strip() for x in items):
+                raise ValueError
+            speeds = np.array([float(x) for x in items])
     except ValueError:
         raise ValueError(f"speeds {text!r} are malformed: allowed START:STOP:COUNT (e.g. 0:40:41) "
                          "or a comma-separated list") from None
@@ -200,6 +219,29 @@ def _versions() -> dict[str, str]:
     return out
 
 
+class SchedulerError(RuntimeError):
+    """The Dask scheduler could not be reached."""
+
+
+def _dask_results(scheduler: str, tasks: list, progress: bool, desc: str, timeout: float) -> list:
+    """Results of the tasks on a Dask cluster, in order, with a progress bar as futures complete."""
+    try:
+        from dask.distributed import Client, as_completed
+    except ImportError:
+        raise SchedulerError("--scheduler needs dask[distributed]: pip install 'castor-shimmy[dask]'") from None
+    try:
+        client = Client(scheduler, timeout=f"{timeout}s")
+    except (OSError, TimeoutError) as exc:
+        raise SchedulerError(f"no Dask scheduler reachable at {scheduler} within {timeout:g} s ({exc})") from None
+    with client:
+        futures = client.map(_evaluate_task, tasks, pure=False)
+        index = {f.key: i for i, f in enumerate(futures)}
+        results: list = [None] * len(tasks)
+        for future in _progress(as_completed(futures), len(tasks), progress, desc):
+            results[index[future.key]] = future.result()
+    return results
+
+
 def process_pool(workers: int) -> ProcessPoolExecutor:
     """A pool of ``workers`` spawned processes for :func:`sweep` (use it as a context manager).
 
@@ -215,7 +257,8 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
           speeds: Sequence[float] = np.linspace(0.0, 40.0, 41), method: str = "eig",
           workers: int | None = None, scheduler: str | None = None, fmu_path: str | pathlib.Path | None = None,
           progress: bool = False, curves: Sequence[Parameters] | None = None,
-          executor: Executor | None = None) -> SweepResult:
+          executor: Executor | None = None, curve_names: Sequence[str] | None = None,
+          connect_timeout: float = 10.0) -> SweepResult:
     """Sweep speed and one parameter.
 
     Args:
@@ -233,6 +276,9 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
             instead of ``base.replace(parameter=value)``.
         executor: a running executor (e.g. :func:`process_pool`) to reuse across
             sweeps; its workers keep their open FMU between sweeps.
+        curve_names: the ``parameter`` column of each curve (default: ``parameter``
+            for all), to tell apart two curves of one value (e.g. a variant).
+        connect_timeout: seconds to wait for the Dask scheduler before failing.
 
     Returns:
         SweepResult: rows ordered by value, then speed, and metadata.
@@ -254,6 +300,8 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
         curve_params = list(curves) if curves is not None else [base.replace(**{parameter: x}) for x in values]
         if len(curve_params) != len(values):
             raise ValueError("curves and values must have the same length")
+        if any(not math.isfinite(x) for x in values):
+            raise ValueError(f"values {values} are invalid: allowed finite numbers")
     if method == "fit":
         from castor.fmu.builder import DEFAULT_FMU_PATH
         fmu_path = pathlib.Path(fmu_path or DEFAULT_FMU_PATH)
@@ -263,14 +311,14 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
     else:
         fmu_path_str = None
     tasks = [(p.as_dict(), v, method, fmu_path_str) for p in curve_params for v in speeds]
-    keys = [(x, v) for x in values for v in speeds]
+    names = list(curve_names) if curve_names is not None else [parameter] * len(values)
+    if len(names) != len(values):
+        raise ValueError("curve_names and values must have the same length")
+    keys = [(name, x, v) for name, x in zip(names, values) for v in speeds]
     t0 = time.perf_counter()
     desc = f"{method} sweep"
     if scheduler:
-        from dask.distributed import Client
-        with Client(scheduler) as client:
-            futures = client.map(_evaluate_task, tasks, pure=False)
-            results = client.gather(futures)
+        results = _dask_results(scheduler, tasks, progress, desc, connect_timeout)
         mode = f"dask ({scheduler})"
     elif executor is not None:
         n = getattr(executor, "_max_workers", workers)
@@ -288,7 +336,7 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
                                      desc))
         mode = f"process pool ({workers} workers)"
     wall = time.perf_counter() - t0
-    rows = [SweepRow(v, parameter, x, method, *res) for (x, v), res in zip(keys, results)]
+    rows = [SweepRow(v, name, x, method, *res) for (name, x, v), res in zip(keys, results)]
     metadata = {
         "parameter": parameter, "values": values, "speeds": speeds, "method": method,
         "base_parameters": base.as_dict(), "curve_parameters": [p.as_dict() for p in curve_params],

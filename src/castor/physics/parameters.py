@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -17,7 +18,7 @@ from .errors import ParameterError
 from .variables import PARAMETERS, in_range, range_text
 
 __all__ = ["Parameters", "offset_from_trail", "trail_from_offset", "PARAMETER_UNITS",
-           "PARAMETER_DESCRIPTIONS", "blame_the_change"]
+           "PARAMETER_DESCRIPTIONS", "blame_the_change", "InertiaWarning", "triangle_violations"]
 
 
 
@@ -121,7 +122,7 @@ class Parameters:
     def paper_figure(cls, number: int) -> tuple["Parameters", "Parameters", "Parameters"]:
         """The three curves of the paper's figure 6 ... 13 (see :mod:`castor.physics.presets`)."""
         from .presets import figure_presets
-        return figure_presets(number)[2]
+        return figure_presets(number)[2][:3]
 
     @classmethod
     def with_offset(cls, rake: float, offset: float, **changes: Any) -> "Parameters":
@@ -149,6 +150,29 @@ def blame_the_change(exc: ParameterError, changes: dict) -> ParameterError:
     return exc
 
 
+class InertiaWarning(UserWarning):
+    """Principal inertias that no rigid body has (the triangle inequality fails).
+
+    The equations stay well-posed (the mass matrix stays positive definite), so
+    such inertias are accepted, as the paper's Fig. 8 uses them (I_wheel_y = 0.70
+    with diametral inertias of 0.19)."""
+
+
+def triangle_violations(p: Parameters) -> list[str]:
+    """One message per body whose principal inertias break the triangle inequality."""
+    messages = []
+    for body, names in INERTIA_TRIPLES.items():
+        values = [getattr(p, n) for n in names]
+        for i, name in enumerate(names):
+            others = sum(values) - values[i]
+            if values[i] > others * (1.0 + 1e-12):
+                listing = ", ".join(f"{n} = {v:g}" for n, v in zip(names, values))
+                messages.append(f"{listing} [kg m2]: {name} exceeds the sum of the other two ({others:g}), "
+                                "so no rigid body has these principal inertias (triangle inequality); "
+                                "accepted, the mass matrix stays positive definite")
+    return messages
+
+
 def _check_catalogue() -> None:
     """The dataclass fields are the catalogue's parameters, with its defaults (one source)."""
     declared = [(f.name, f.default) for f in fields(Parameters)]
@@ -172,13 +196,8 @@ def _validate(p: Parameters) -> None:
         if not in_range(var, value):
             raise ParameterError(var.name, value, range_text(var))
 
-    for body, names in INERTIA_TRIPLES.items():
-        values = [getattr(p, n) for n in names]
-        for i, name in enumerate(names):
-            others = sum(values) - values[i]
-            if values[i] > others * (1.0 + 1e-12):
-                raise ParameterError(name, values[i], f"<= {others:g} (the sum of the other two principal "
-                                     "inertias: triangle inequality)")
+    for message in triangle_violations(p):
+        warnings.warn(message, InertiaWarning, stacklevel=4)
 
     if p.hinge_height <= 0.0:
         raise ParameterError("h_arm", p.h_arm, "a geometry with the hinge above the ground: "

@@ -9,9 +9,11 @@ from __future__ import annotations
 
 from typing import Callable
 
-from .parameters import Parameters
+import warnings
 
-__all__ = ["FIGURE_NUMBERS", "figure_presets"]
+from .parameters import InertiaWarning, Parameters
+
+__all__ = ["FIGURE_NUMBERS", "figure_presets", "PHYSICAL_WHEEL"]
 
 FIGURE_NUMBERS = tuple(range(6, 14))
 
@@ -21,15 +23,17 @@ def _table() -> dict[int, tuple[str, tuple[float, float, float], Callable[[float
     d47 = Parameters.tilted_axis().offset
 
     def wheel(x: float) -> Parameters:
-        # the paper's 0.70 with diametral 0.19 breaks the triangle inequality: thin disk instead
-        return base.replace(I_wheel_y=x, I_wheel_x=max(base.I_wheel_x, x / 2), I_wheel_z=max(base.I_wheel_z, x / 2))
+        # as published: 0.70 with diametral 0.19 breaks the triangle inequality (accepted with a warning)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", InertiaWarning)
+            return base.replace(I_wheel_y=x)
 
     return {
         6: ("sigma", (0.0, 30.0, 60.0), lambda x: base.replace(sigma=x), "rake 0"),
         7: ("K_camber", (22e3, 45e3, 60e3), lambda x: base.replace(K_camber=x), "rake 0, sigma 30"),
         8: ("I_wheel_y", (0.05, 0.31, 0.70), wheel,
-            "rake 0, sigma 30; for I_wheel_y = 0.70 the diametral inertias are raised to 0.35 "
-            "(thin disk): the paper's 0.70 with 0.19 breaks the triangle inequality"),
+            "rake 0, sigma 30; the paper's I_wheel_y = 0.70 with diametral 0.19 is no rigid body "
+            "(triangle inequality): drawn as published, and a physical variant with diametral 0.35"),
         9: ("I_arm_z", (0.05, 0.26, 0.50), lambda x: base.replace(I_arm_z=x), "rake 0, sigma 30"),
         10: ("z_G0", (-0.25, -0.52, -0.75), lambda x: base.replace(z_G0=x), "rake 0, sigma 30"),
         11: ("sigma", (30.0, 60.0, 120.0), lambda x: Parameters.tilted_axis(sigma=x),
@@ -41,10 +45,23 @@ def _table() -> dict[int, tuple[str, tuple[float, float, float], Callable[[float
     }
 
 
-def figure_presets(number: int) -> tuple[str, tuple[float, float, float], tuple[Parameters, ...], str]:
-    """(varied parameter, its three values, the three Parameters, note) of figure 6 ... 13."""
+PHYSICAL_WHEEL = "I_wheel_y, diametral 0.35"   # Fig. 8's extra curve: a thin disk with I_wheel_y = 0.70
+
+
+def figure_presets(number: int) -> tuple[str, tuple[float, ...], tuple[Parameters, ...], str, tuple[str, ...]]:
+    """(varied parameter, its values, the Parameters of each curve, note, curve names) of figure 6 ... 13.
+
+    Each figure has the paper's three curves; Fig. 8 adds a fourth, the physical variant
+    of its I_wheel_y = 0.70 wheel (diametral inertias 0.35), named ``PHYSICAL_WHEEL``.
+    """
     table = _table()
     if number not in table:
         raise ValueError(f"figure {number!r} is invalid: allowed {FIGURE_NUMBERS[0]} to {FIGURE_NUMBERS[-1]}")
     name, values, make, note = table[number]
-    return name, values, tuple(make(x) for x in values), note
+    curves = tuple(make(x) for x in values)
+    names = (name,) * len(values)
+    if number == 8:
+        values = (*values, 0.70)
+        curves = (*curves, Parameters().replace(I_wheel_y=0.70, I_wheel_x=0.35, I_wheel_z=0.35))
+        names = (*names, PHYSICAL_WHEEL)
+    return name, values, curves, note, names
