@@ -250,3 +250,221 @@ int castor_outputs(const double *p, const double *cfg, const double *u, const do
     }
     return 0;
 }
+
+/* ---------------------------------------------------------------- the integrator
+ * scipy's DOP853 step (scipy.integrate._ivp.rk: rk_step, the error norm of
+ * DOP853._estimate_error_norm, RungeKutta._step_impl's step-size control, and
+ * DOP853._dense_output_impl), the same coefficients (_dop853_coefficients.h),
+ * run here so that a doStep or a simulation is one call instead of a Python
+ * loop. scipy's solver object still owns the state: its arrays are passed in
+ * and updated in place, so FMU states save and restore it as before.
+ *
+ * piece[7]: the held inputs t0, v, y_support, vy_support, F_load, M_steer, ay_support
+ * sc[10]:   t, t_old, h_abs, h_previous, t_bound, rtol, atol, dense_valid, nfev, steps
+ * Returns 0, or 1 singular, 2 non-finite state, 3 steer and 4 camber beyond
+ * max_angle, 5 step size too small, 6 more than max_steps steps.
+ */
+#include "_dop853_coefficients.h"
+
+#define DOP_MAX_N 8
+#define DOP_SAFETY 0.9
+#define DOP_MIN_FACTOR 0.2
+#define DOP_MAX_FACTOR 10.0
+#define DOP_ERROR_EXPONENT (-1.0 / 8.0)
+
+int castor_abi_version(void) { return 2; }
+
+void castor_abi_sizes(int *sizes)
+{
+    /* n_outputs, n_full (the outputs' q and qd buffer), max state size, piece, sc, p, cfg, u */
+    sizes[0] = 23; sizes[1] = 23; sizes[2] = DOP_MAX_N; sizes[3] = 7; sizes[4] = 10;
+    sizes[5] = 16; sizes[6] = 4; sizes[7] = 7;
+}
+
+static void piece_inputs(const double *piece, double t, double *u)
+{
+    const double tau = t - piece[0];
+    u[0] = piece[1];
+    u[1] = 0.0;
+    u[2] = piece[2] + (piece[3] + 0.5 * piece[6] * tau) * tau;
+    u[3] = piece[3] + piece[6] * tau;
+    u[4] = piece[6];
+    u[5] = piece[4];
+    u[6] = piece[5];
+}
+
+static int dop_fun(const double *p, const double *cfg, const double *piece, double t, const double *y,
+                   double *out, double *nfev)
+{
+    double u[7];
+    piece_inputs(piece, t, u);
+    *nfev += 1.0;
+    return castor_rhs(p, cfg, u, y, out);
+}
+
+/* one accepted step from (t, y, f); returns 0 or an error code */
+static int dop_step(const double *p, const double *cfg, const double *piece, int n, double *y, double *f,
+                    double *K, double *y_old, double *sc)
+{
+    double t = sc[0], h_abs = sc[2];
+    const double t_bound = sc[4], rtol = sc[5], atol = sc[6];
+    const double min_step = 10.0 * fabs(nextafter(t, INFINITY) - t);
+    double y_new[DOP_MAX_N], ys[DOP_MAX_N], f_new[DOP_MAX_N];
+    int rejected = 0;
+    if (h_abs < min_step) h_abs = min_step;
+    for (;;) {
+        if (h_abs < min_step) return 5;
+        double h = h_abs, t_new = t + h;
+        if (t_new - t_bound > 0) t_new = t_bound;
+        h = t_new - t;
+        h_abs = fabs(h);
+        /* rk_step: K[0] = f, K[s] = fun(t + c_s h, y + h sum_j a_sj K[j]) */
+        for (int i = 0; i < n; ++i) K[i] = f[i];
+        for (int s = 1; s < DOP_N_STAGES; ++s) {
+            for (int i = 0; i < n; ++i) {
+                double acc = 0.0;
+                for (int j = 0; j < s; ++j) acc += K[j * n + i] * DOP_A[s][j];
+                ys[i] = y[i] + acc * h;
+            }
+            if (dop_fun(p, cfg, piece, t + DOP_C[s] * h, ys, K + s * n, &sc[8])) return 1;
+        }
+        for (int i = 0; i < n; ++i) {
+            double acc = 0.0;
+            for (int j = 0; j < DOP_N_STAGES; ++j) acc += K[j * n + i] * DOP_B[j];
+            y_new[i] = y[i] + h * acc;
+        }
+        if (dop_fun(p, cfg, piece, t + h, y_new, f_new, &sc[8])) return 1;
+        for (int i = 0; i < n; ++i) K[DOP_N_STAGES * n + i] = f_new[i];
+        /* DOP853._estimate_error_norm */
+        double e5 = 0.0, e3 = 0.0;
+        for (int i = 0; i < n; ++i) {
+            const double scale = atol + fmax(fabs(y[i]), fabs(y_new[i])) * rtol;
+            double a5 = 0.0, a3 = 0.0;
+            for (int j = 0; j <= DOP_N_STAGES; ++j) {
+                a5 += K[j * n + i] * DOP_E5[j];
+                a3 += K[j * n + i] * DOP_E3[j];
+            }
+            a5 /= scale;
+            a3 /= scale;
+            e5 += a5 * a5;
+            e3 += a3 * a3;
+        }
+        double error_norm = 0.0;
+        if (!(e5 == 0.0 && e3 == 0.0)) error_norm = fabs(h) * e5 / sqrt((e5 + 0.01 * e3) * n);
+        if (!isfinite(error_norm)) return 2;
+        if (error_norm < 1.0) {
+            double factor = error_norm == 0.0 ? DOP_MAX_FACTOR
+                                              : fmin(DOP_MAX_FACTOR, DOP_SAFETY * pow(error_norm, DOP_ERROR_EXPONENT));
+            if (rejected) factor = fmin(1.0, factor);
+            h_abs *= factor;
+            sc[3] = h;                   /* h_previous */
+            for (int i = 0; i < n; ++i) {
+                y_old[i] = y[i];
+                y[i] = y_new[i];
+                f[i] = f_new[i];
+            }
+            sc[1] = t;                   /* t_old */
+            sc[0] = t_new;
+            sc[2] = h_abs;
+            sc[7] = 0.0;                 /* the dense output belongs to the previous step */
+            return 0;
+        }
+        h_abs *= fmax(DOP_MIN_FACTOR, DOP_SAFETY * pow(error_norm, DOP_ERROR_EXPONENT));
+        rejected = 1;
+    }
+}
+
+/* DOP853._dense_output_impl: the three extra stages and the interpolant F (7 x n) */
+static int dop_dense(const double *p, const double *cfg, const double *piece, int n, const double *y,
+                     const double *f, double *K, const double *y_old, double *F, double *sc)
+{
+    const double h = sc[3], t_old = sc[1];
+    double ys[DOP_MAX_N];
+    for (int s = DOP_N_STAGES + 1; s < DOP_N_STAGES_EXTENDED; ++s) {
+        for (int i = 0; i < n; ++i) {
+            double acc = 0.0;
+            for (int j = 0; j < s; ++j) acc += K[j * n + i] * DOP_A[s][j];
+            ys[i] = y_old[i] + acc * h;
+        }
+        if (dop_fun(p, cfg, piece, t_old + DOP_C[s] * h, ys, K + s * n, &sc[8])) return 1;
+    }
+    for (int i = 0; i < n; ++i) {
+        const double dy = y[i] - y_old[i], f_old = K[i];
+        F[0 * n + i] = dy;
+        F[1 * n + i] = h * f_old - dy;
+        F[2 * n + i] = 2 * dy - h * (f[i] + f_old);
+        for (int r = 0; r < 4; ++r) {
+            double acc = 0.0;
+            for (int j = 0; j < DOP_N_STAGES_EXTENDED; ++j) acc += DOP_D[r][j] * K[j * n + i];
+            F[(3 + r) * n + i] = h * acc;
+        }
+    }
+    sc[7] = 1.0;
+    return 0;
+}
+
+int castor_dop853_advance(const double *p, const double *cfg, const double *piece, int n, double *y, double *f,
+                          double *K, double *y_old, double *F, double *sc, double t_target, double max_steps,
+                          double max_angle, double *y_out)
+{
+    if (n > DOP_MAX_N) return 1;
+    const int i_delta = cfg[3] != 0.0 ? 1 : 2;
+    long steps = 0;
+    while (sc[0] < t_target) {
+        if (steps >= (long)max_steps) return 6;
+        const int code = dop_step(p, cfg, piece, n, y, f, K, y_old, sc);
+        if (code) return code;
+        ++steps;
+        sc[9] += 1.0;
+        for (int i = 0; i < n; ++i)
+            if (!isfinite(y[i])) return 2;
+        if (fabs(y[i_delta]) > max_angle) return 3;
+        if (fabs(y[i_delta + 1]) > max_angle) return 4;
+        if (sc[0] >= sc[4]) break;        /* t_bound reached */
+    }
+    if (sc[0] == t_target) {
+        for (int i = 0; i < n; ++i) y_out[i] = y[i];
+        return 0;
+    }
+    if (sc[7] == 0.0 && dop_dense(p, cfg, piece, n, y, f, K, y_old, F, sc)) return 1;
+    /* Dop853DenseOutput._call_impl: Horner-like in x and (1 - x) over the reversed F */
+    const double x = (t_target - sc[1]) / sc[3];
+    for (int i = 0; i < n; ++i) {
+        double acc = 0.0;
+        for (int k = 0; k < DOP_INTERPOLATOR_POWER; ++k) {
+            acc += F[(DOP_INTERPOLATOR_POWER - 1 - k) * n + i];
+            acc *= (k % 2 == 0) ? x : 1.0 - x;
+        }
+        y_out[i] = acc + y_old[i];
+    }
+    return 0;
+}
+
+/* castor_dop853_advance at each of n_times increasing times; states_out (n_times x n) row by row.
+ * On an error, *done holds the number of states written. */
+int castor_dop853_advance_many(const double *p, const double *cfg, const double *piece, int n, double *y,
+                               double *f, double *K, double *y_old, double *F, double *sc, const double *times,
+                               int n_times, double max_angle, double *states_out, int *done)
+{
+    for (int k = 0; k < n_times; ++k) {
+        const int code = castor_dop853_advance(p, cfg, piece, n, y, f, K, y_old, F, sc, times[k], 1e18,
+                                               max_angle, states_out + (long)k * n);
+        if (code) {
+            *done = k;
+            return code;
+        }
+    }
+    *done = n_times;
+    return 0;
+}
+
+/* castor_outputs at n_times (state, inputs) pairs: U (n_times x 7), S (n_times x n_state),
+ * out (n_times x 23), full (n_times x 23). Returns 0, or 1 + the index of a singular sample. */
+int castor_outputs_many(const double *p, const double *cfg, const double *U, const double *S, int n_state,
+                        int n_times, double *out, double *full)
+{
+    for (int k = 0; k < n_times; ++k)
+        if (castor_outputs(p, cfg, U + 7L * k, S + (long)n_state * k, out + 23L * k, full + 23L * k))
+            return 1 + k;
+    return 0;
+}

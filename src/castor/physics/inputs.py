@@ -33,7 +33,11 @@ class InputValues:
     M_steer: float      # external moment about the steer axis [N m]
 
     def check(self, t: float) -> None:
-        """Raise InputError if any value is not finite or outside its catalogue range."""
+        """Raise InputError if any value is not finite or outside its catalogue range.
+
+        A held value object (constant inputs) is checked once."""
+        if self.__dict__.get("_checked"):
+            return
         for name, public in (("v", "v"), ("y_s", "y_support"), ("vy_s", "vy_support"), ("ay_s", "ay_support"),
                              ("F_load", "F_load"), ("M_steer", "M_steer")):
             value = getattr(self, name)
@@ -43,6 +47,7 @@ class InputValues:
                                  f"a finite number, {range_text(var)}")
         if not math.isfinite(self.v_dot):
             raise InputError("v_dot", self.v_dot, t)
+        object.__setattr__(self, "_checked", True)
 
 
 class Steps:

@@ -40,7 +40,7 @@ __all__ = ["NumpyKernel", "CKernel", "make_kernel", "load_library", "compile_lib
            "output_values"]
 
 HERE = pathlib.Path(__file__).resolve().parent
-SOURCE_NAMES = ("castor_kernel.c", "_kernel_terms.h")
+SOURCE_NAMES = ("castor_kernel.c", "_kernel_terms.h", "_dop853_coefficients.h")
 SOURCES = tuple(HERE / name for name in SOURCE_NAMES)
 LIBRARY_NAME = "_castor_kernel.so"
 CFLAGS = ("-O2", "-shared", "-fPIC", "-std=c99")
@@ -135,13 +135,44 @@ def library_error() -> str | None:
     return _LIBRARY_ERROR
 
 
+ABI_VERSION = 2
+# the buffer sizes Python allocates: n_outputs, n_full, max state, piece, sc, p, cfg, u
+ABI_SIZES = (N_OUTPUTS, 23, 8, 7, 10, 16, 4, 7)
+
+
 def _configure(lib: ctypes.CDLL) -> ctypes.CDLL:
+    """Declare the kernel's functions and check that its buffers are the sizes Python allocates
+    (an ABI check: a library of another version is refused, never written past)."""
+    try:
+        version = lib.castor_abi_version
+        sizes_fn = lib.castor_abi_sizes
+    except AttributeError:
+        raise OSError("the kernel library has no ABI information (an older build): recompile it") from None
+    version.restype = ctypes.c_int
+    sizes = (ctypes.c_int * 8)()
+    sizes_fn.argtypes = [ctypes.c_void_p]
+    sizes_fn.restype = None
+    sizes_fn(sizes)
+    if version() != ABI_VERSION or tuple(sizes) != ABI_SIZES:
+        raise OSError(f"the kernel library's ABI (version {version()}, buffer sizes {tuple(sizes)}) is not "
+                      f"this package's (version {ABI_VERSION}, {ABI_SIZES}): refused")
     ptr = ctypes.c_void_p
     for name, n in (("castor_rhs", 5), ("castor_full_state", 6), ("castor_accelerations", 7),
                     ("castor_outputs", 6)):
         fn = getattr(lib, name)
         fn.argtypes = [ptr] * n
         fn.restype = ctypes.c_int
+    adv = lib.castor_dop853_advance
+    adv.argtypes = [ptr, ptr, ptr, ctypes.c_int, ptr, ptr, ptr, ptr, ptr, ptr, ctypes.c_double, ctypes.c_double,
+                    ctypes.c_double, ptr]
+    adv.restype = ctypes.c_int
+    many = lib.castor_dop853_advance_many
+    many.argtypes = [ptr, ptr, ptr, ctypes.c_int, ptr, ptr, ptr, ptr, ptr, ptr, ptr, ctypes.c_int, ctypes.c_double,
+                     ptr, ptr]
+    many.restype = ctypes.c_int
+    outs = lib.castor_outputs_many
+    outs.argtypes = [ptr, ptr, ptr, ptr, ctypes.c_int, ctypes.c_int, ptr, ptr]
+    outs.restype = ctypes.c_int
     return lib
 
 
@@ -220,6 +251,7 @@ class CKernel:
                           addr(self._full))
         self._args_full = (addr(self._p), addr(self._cfg), addr(self._u), addr(self._s), addr(self._q),
                            addr(self._qd))
+        self.lib = lib
         self._rhs = lib.castor_rhs
         self._outputs = lib.castor_outputs
         self._full_state = lib.castor_full_state
@@ -247,6 +279,18 @@ class CKernel:
         if self._outputs(*self._args_out):
             raise IntegrationError(f"singular mass matrix or constraints at state {s}")
         return self._out.copy(), self._full[0:6].copy(), self._full[6:12].copy()
+
+    def output_table(self, states: np.ndarray, U: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Outputs (n x N_OUTPUTS, OUTPUT_NAMES order), q and qd (n x 6) at n states with inputs U (n x 7)."""
+        states = np.ascontiguousarray(states, dtype=float)
+        U = np.ascontiguousarray(U, dtype=float)
+        n = len(states)
+        out, full = np.empty((n, N_OUTPUTS)), np.empty((n, 23))
+        code = self.lib.castor_outputs_many(self._args_out[0], self._args_out[1], U.ctypes.data, states.ctypes.data,
+                                            states.shape[1], n, out.ctypes.data, full.ctypes.data)
+        if code:
+            raise IntegrationError(f"singular mass matrix or constraints at state {states[code - 1]}")
+        return out, full[:, 0:6], full[:, 6:12]
 
     def full_state(self, s: np.ndarray, u: InputValues) -> tuple[np.ndarray, np.ndarray]:
         self._s[:] = s

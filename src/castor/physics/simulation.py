@@ -19,7 +19,8 @@ from scipy.integrate import DOP853
 from .dynamics import IDELTA, IPSI, ITHETA, IX, IY, IZ, CastorDynamics
 from .errors import IntegrationError
 from .inputs import InputSchedule, InputValues, PiecewiseInputs, Signal, Steps
-from .kernel import make_kernel, output_values  # noqa: F401  (re-exported)
+from .integrator import STEP_ERRORS, CStepper
+from .kernel import CKernel, make_kernel, output_values  # noqa: F401  (re-exported)
 from .manifold import Manifold
 from .parameters import Parameters
 from .variables import IMPULSE_OUTPUTS, OUTPUTS
@@ -74,6 +75,7 @@ class Simulator:
         self.dyn = CastorDynamics(params)
         self.manifold = Manifold(self.dyn)
         self.kernel = make_kernel(self.dyn, self.manifold, backend)
+        self._stepper = self._make_stepper()
         self.inputs = inputs
         self.t_bound = t_bound
         u = self._inputs_at(t0)
@@ -88,6 +90,46 @@ class Simulator:
         self.impulse_on_support = np.zeros(2)
 
     # ------------------------------------------------------------ dynamics
+    def _make_stepper(self) -> CStepper | None:
+        """The compiled DOP853 loop when the C kernel runs (numpy keeps scipy's DOP853)."""
+        if isinstance(self.kernel, CKernel):
+            return CStepper(self.kernel.lib, self.kernel, self.manifold.n_state)
+        return None
+
+    def _held_inputs(self) -> PiecewiseInputs | None:
+        """The inputs as held values the compiled loop evaluates itself, or None (functions of time)."""
+        inputs = self.inputs
+        if isinstance(inputs, PiecewiseInputs):
+            return inputs
+        constant = getattr(inputs, "_constant", None)
+        if constant is not None:
+            return PiecewiseInputs(0.0, constant.v, constant.y_s, 0.0, constant.F_load, constant.M_steer)
+        return None
+
+    def _compiled_advance(self, solver: DOP853, held: PiecewiseInputs, t_target: float,
+                          max_steps: int | None) -> np.ndarray:
+        """The state at t_target by the compiled loop; raises IntegrationError as the Python path does."""
+        code, y = self._stepper.advance(solver, held, t_target, max_steps, MAX_ANGLE)
+        self.n_rhs += int(self._stepper._sc[8])
+        if code == 0:
+            return y.copy()
+        self._compiled_failure(code, solver, max_steps, t_target)
+
+    def _compiled_failure(self, code: int, solver: DOP853, max_steps: int | None, t_target: float) -> None:
+        self._solver = None
+        t = float(solver.t)
+        if code in (3, 4):
+            i_delta = int(np.nonzero(self.manifold.pos_idx == IDELTA)[0][0])
+            name, value = ("delta", solver.y[i_delta]) if code == 3 else ("psi", solver.y[i_delta + 1])
+            raise IntegrationError(f"{name} = {value:.4g} rad at t = {t:.6g} s left the model's range "
+                                   f"(|{name}| <= {MAX_ANGLE} rad): the castor diverged")
+        if code == 6:
+            raise IntegrationError(
+                f"the integrator needed more than {max_steps} steps between t = {self.t:.9g} s and "
+                f"{t_target:.9g} s (reached {t:.9g} s): the castor is too stiff or too fast "
+                "for this communication step; use shorter steps or other parameters")
+        raise IntegrationError(f"integration failed near t = {t:.6g} s: {STEP_ERRORS.get(code, code)}")
+
     def _inputs_at(self, t: float) -> InputValues:
         u = self.inputs.at(t)
         u.check(t)
@@ -166,6 +208,11 @@ class Simulator:
                 self._solver.t_bound = t_target
                 self._solver.status = "running"
         solver = self._solver_or_new()
+        held = self._held_inputs() if self._stepper is not None else None
+        if held is not None:
+            self.s = self._compiled_advance(solver, held, t_target, max_steps)
+            self.t = t_target
+            return
         steps = 0
         while solver.t < t_target:
             if max_steps is not None and steps >= max_steps:
@@ -203,6 +250,16 @@ class Simulator:
         if i == len(times):
             return states
         solver = self._solver_or_new()
+        held = self._held_inputs() if self._stepper is not None else None
+        if held is not None:
+            code, computed, done = self._stepper.advance_many(solver, held, times[i:], MAX_ANGLE)
+            self.n_rhs += int(self._stepper._sc[8])
+            if code:
+                self._compiled_failure(code, solver, None, float(times[i + done]))
+            states[i:] = computed
+            self.t = float(times[-1])
+            self.s = states[-1].copy()
+            return states
         while i < len(times):
             if solver.t < times[i]:
                 self._step_solver(solver)
@@ -242,6 +299,7 @@ class Simulator:
         sim.dyn = CastorDynamics(sim.params)
         sim.manifold = Manifold(sim.dyn)
         sim.kernel = make_kernel(sim.dyn, sim.manifold, state.get("backend"))
+        sim._stepper = sim._make_stepper()
         sim.inputs = copy.deepcopy(state["inputs"])
         sim.t_bound = state["t_bound"]
         sim.t = state["t"]
@@ -307,6 +365,31 @@ class SimulationResult:
             writer = csv.writer(f)
             writer.writerow(["time", *self.data])
             writer.writerows([repr(x) for x in row] for row in zip(*columns))
+
+
+def _output_rows(sim: Simulator, times: np.ndarray, states: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(outputs, q, qd) at the sampled times: one compiled call for all of them where possible."""
+    held = sim._held_inputs()
+    if isinstance(sim.kernel, CKernel):
+        if held is not None:
+            tau = times - held.t0
+            U = np.empty((len(times), 7))
+            U[:, 0], U[:, 1] = held.v, 0.0
+            U[:, 2] = held.y_support + (held.vy_support + 0.5 * held.ay_support * tau) * tau
+            U[:, 3] = held.vy_support + held.ay_support * tau
+            U[:, 4], U[:, 5], U[:, 6] = held.ay_support, held.F_load, held.M_steer
+            sim._inputs_at(float(times[0]))          # the range check of the held values
+            if len(times) > 1:
+                sim._inputs_at(float(times[-1]))
+        else:
+            rows = [sim._inputs_at(float(t)) for t in times]
+            U = np.array([(u.v, u.v_dot, u.y_s, u.vy_s, u.ay_s, u.F_load, u.M_steer) for u in rows])
+        return sim.kernel.output_table(states, U)
+    table, qs, qds = np.empty((len(times), len(OUTPUT_NAMES))), np.empty((len(times), 6)), np.empty((len(times), 6))
+    for j, state in enumerate(states):
+        table[j], qs[j], qds[j] = sim.kernel.output_row(state, sim._inputs_at(float(times[j])))
+    return table, qs, qds
 
 
 def simulate(params: Parameters | None = None, *, v: Signal = 40.0, t_end: float = 1.0,
@@ -383,9 +466,8 @@ def simulate(params: Parameters | None = None, *, v: Signal = 40.0, t_end: float
         states = sim.advance_many(times) if len(times) else np.empty((0, sim.manifold.n_state))
         if not last and sim.t < b:
             sim.advance(b)
-        for j, state in enumerate(states):
-            u = sim._inputs_at(float(times[j]))
-            table[k + j], qs[k + j], qds[k + j] = sim.kernel.output_row(state, u)
+        if len(times):
+            table[k:stop], qs[k:stop], qds[k:stop] = _output_rows(sim, times, states)
         k = stop
     data = {name: table[:, i] for i, name in enumerate(OUTPUT_NAMES)}
     data["contact_ok"] = data["contact_ok"] > 0.5
