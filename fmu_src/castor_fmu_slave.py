@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import copy
 import math
+import operator
 import warnings
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real
@@ -35,6 +36,7 @@ from castor_fmu_physics import variables as catalogue
 from castor_fmu_physics.state_codec import decode as decode_state, encode as encode_state
 
 INPUTS = catalogue.INPUT_NAMES      # in PiecewiseInputs' order
+_input_tuple = operator.attrgetter(*INPUTS)
 TIME_TOLERANCE = 1e-9  # s; a doStep must start where the previous one ended
 MODEL_VERSION = "0.1.0"
 MAX_INTEGRATOR_STEPS = 100_000   # per doStep: bounds its work (a few seconds), else fmi2Discard
@@ -95,7 +97,7 @@ class Castor(Fmi2Slave):
             self.register_variable(Real(var.name, causality=Fmi2Causality.input,
                                         variability=Fmi2Variability.continuous, description=var.description))
         self._start_time = 0.0
-        self._real_getters: dict | None = None
+        self._real_sources: dict | None = None
         self._last_inputs: tuple[float, ...] = ()
         self._sim: Simulator | None = None
         self._state = INSTANTIATED
@@ -180,7 +182,7 @@ class Castor(Fmi2Slave):
         return sim.outputs()
 
     def _input_values(self) -> tuple[float, ...]:
-        return tuple(float(getattr(self, name)) for name in INPUTS)
+        return _input_tuple(self)
 
     def _fresh_outputs(self) -> dict:
         """The outputs consistent with the current parameters, inputs and state (FmiCallError
@@ -223,19 +225,23 @@ class Castor(Fmi2Slave):
         return False
 
     def get_real(self, vrs: list[int]) -> list[float]:
-        """pythonfmu's get_real with the getters looked up once (called every step)."""
-        getters = self._real_getters
-        if getters is None:
-            getters = self._real_getters = {vr: v.getter for vr, v in self.vars.items()
-                                            if isinstance(v, Real)}
-        for vr in vrs:
-            if vr not in getters:
-                var = self.vars.get(vr)
-                raise FmiCallError(f"valueReference {vr} is not a variable of Castor.fmu (allowed 0 to "
-                                   f"{len(self.vars) - 1})" if var is None else
-                                   f"variable '{var.name}' (valueReference {vr}) is not of type Real")
-        self._fresh_outputs()
-        return [float(getters[vr]()) for vr in vrs]
+        """pythonfmu's get_real, faster (called every step): an output is read from the output
+        dictionary by name, any other Real through its getter; both looked up once."""
+        sources = self._real_sources
+        if sources is None:
+            outputs = {v.name for v in catalogue.OUTPUTS}
+            sources = self._real_sources = {vr: (v.name if v.name in outputs else v.getter)
+                                            for vr, v in self.vars.items() if isinstance(v, Real)}
+        try:
+            picked = [sources[vr] for vr in vrs]
+        except KeyError as exc:
+            vr = exc.args[0]
+            var = self.vars.get(vr)
+            raise FmiCallError(f"valueReference {vr} is not a variable of Castor.fmu (allowed 0 to "
+                               f"{len(self.vars) - 1})" if var is None else
+                               f"variable '{var.name}' (valueReference {vr}) is not of type Real") from None
+        out = self._fresh_outputs()
+        return [out[src] if type(src) is str else float(src()) for src in picked]
 
     # ------------------------------------------------------------------ FMI
     def setup_experiment(self, start_time: float, stop_time=None, tolerance=None) -> None:
@@ -285,7 +291,7 @@ class Castor(Fmi2Slave):
         if not (math.isfinite(step_size) and step_size > 0) or current_time + step_size == current_time:
             return self._error(f"communication step size {step_size!r} at t = {current_time!r} s is invalid: "
                                "allowed > 0 and large enough to advance the time")
-        values = tuple(float(getattr(self, name)) for name in INPUTS)
+        values = _input_tuple(self)
         try:
             # unchanged constant inputs continue the integrator as they are (the common case)
             if values != self._last_inputs:
@@ -295,10 +301,12 @@ class Castor(Fmi2Slave):
                 sim.set_inputs(PiecewiseInputs(sim.t, *values))
             self._impulse = tuple(self._pending_impulse)
             self._pending_impulse = [0.0, 0.0]
-            sim.advance(current_time + step_size, bounded=True, max_steps=MAX_INTEGRATOR_STEPS)
+            # the integrator steps freely (its steps span several communication points); a step
+            # that overshoots and leaves the range past the point is retaken to end at it
+            sim.advance(current_time + step_size, max_steps=MAX_INTEGRATOR_STEPS)
             self._out = sim.outputs()
-            bad = [name for name, value in self._out.items() if not math.isfinite(value)]
-            if bad:
+            if not math.isfinite(sum(self._out.values())):     # one NaN or inf makes the sum non-finite
+                bad = [name for name, value in self._out.items() if not math.isfinite(value)]
                 return self._error(f"step from t = {current_time:.9g} s gave non-finite outputs "
                                    f"({', '.join(bad)}): the castor diverged")
         except CastorError as exc:

@@ -410,16 +410,42 @@ int castor_dop853_advance(const double *p, const double *cfg, const double *piec
     if (n > DOP_MAX_N) return 1;
     const int i_delta = cfg[3] != 0.0 ? 1 : 2;
     long steps = 0;
+    int retried = 0;
     while (sc[0] < t_target) {
         if (steps >= (long)max_steps) return 6;
         const int code = dop_step(p, cfg, piece, n, y, f, K, y_old, sc);
         if (code) return code;
         ++steps;
         sc[9] += 1.0;
+        int bad = 0;
         for (int i = 0; i < n; ++i)
-            if (!isfinite(y[i])) return 2;
-        if (fabs(y[i_delta]) > max_angle) return 3;
-        if (fabs(y[i_delta + 1]) > max_angle) return 4;
+            if (!isfinite(y[i])) bad = 2;
+        if (!bad && fabs(y[i_delta]) > max_angle) bad = 3;
+        if (!bad && fabs(y[i_delta + 1]) > max_angle) bad = 4;
+        if (bad && !retried && sc[0] > t_target && sc[1] < t_target) {
+            /* the step went past the target and left the range there: take it again, ending at
+             * the target, and judge the state there (a valid state is never refused for a step
+             * that only overshot) */
+            for (int i = 0; i < n; ++i) {
+                y[i] = y_old[i];
+                f[i] = K[i];
+            }
+            sc[0] = sc[1];
+            sc[2] = fabs(sc[3]);
+            const double bound = sc[4];
+            sc[4] = t_target;
+            retried = 1;
+            const int again = dop_step(p, cfg, piece, n, y, f, K, y_old, sc);
+            sc[4] = bound;
+            if (again) return again;
+            sc[9] += 1.0;
+            bad = 0;
+            for (int i = 0; i < n; ++i)
+                if (!isfinite(y[i])) bad = 2;
+            if (!bad && fabs(y[i_delta]) > max_angle) bad = 3;
+            if (!bad && fabs(y[i_delta + 1]) > max_angle) bad = 4;
+        }
+        if (bad) return bad;
         if (sc[0] >= sc[4]) break;        /* t_bound reached */
     }
     if (sc[0] == t_target) {

@@ -67,13 +67,16 @@ class CStepper:
         self._sc = np.zeros(10)
         self._piece = np.zeros(7)
         self._out = np.zeros(n)
-        self._solver_id = None
         self._inputs = None
         self._args: tuple = ()
+        self._arrays: tuple | None = None
+        self._piece_address, self._F_address = self._piece.ctypes.data, self._F.ctypes.data
+        self._sc_address, self._out_address = self._sc.ctypes.data, self._out.ctypes.data
         self._many = lib.castor_dop853_advance_many
 
     def _load(self, solver, inputs: PiecewiseInputs) -> None:
-        """Copy the solver's scalars into the C buffer (its arrays are shared in place)."""
+        """Copy the solver's scalars into the C buffer (its arrays are shared in place; their
+        addresses are looked up again only when the solver or its arrays change)."""
         if solver.y_old is None:
             solver.y_old = np.zeros(self.n)
         if not (solver.y.flags.c_contiguous and solver.y.flags.writeable):
@@ -81,9 +84,17 @@ class CStepper:
         if not (solver.f.flags.c_contiguous and solver.f.flags.writeable):
             solver.f = np.ascontiguousarray(solver.f, dtype=float).copy()
         sc = self._sc
-        if self._solver_id != id(solver) or sc[0] != solver.t:
-            sc[7] = 0.0                    # another solver or a restored one: recompute the interpolant
-            self._solver_id = id(solver)
+        arrays = (solver, solver.y, solver.f, solver.K_extended, solver.y_old)
+        if self._arrays is None or any(a is not b for a, b in zip(arrays, self._arrays)):
+            if self._arrays is None or arrays[0] is not self._arrays[0]:
+                sc[7] = 0.0                # another solver: recompute the interpolant
+            k = self.kernel
+            self._args = (k._args_rhs[0], k._args_rhs[1], self._piece_address, self.n, solver.y.ctypes.data,
+                          solver.f.ctypes.data, solver.K_extended.ctypes.data, solver.y_old.ctypes.data,
+                          self._F_address, self._sc_address)
+            self._arrays = arrays
+        if sc[0] != solver.t:
+            sc[7] = 0.0                    # a restored solver: recompute the interpolant
         sc[0], sc[1] = solver.t, (solver.t_old if solver.t_old is not None else solver.t)
         sc[2] = solver.h_abs
         sc[3] = solver.h_previous if solver.h_previous is not None else 0.0
@@ -92,10 +103,6 @@ class CStepper:
         if inputs is not self._inputs:
             self._piece[:] = piecewise_vector(inputs)
             self._inputs = inputs
-        k = self.kernel
-        self._args = (k._args_rhs[0], k._args_rhs[1], self._piece.ctypes.data, self.n, solver.y.ctypes.data,
-                      solver.f.ctypes.data, solver.K_extended.ctypes.data, solver.y_old.ctypes.data,
-                      self._F.ctypes.data, sc.ctypes.data)
 
     def advance_many(self, solver, inputs: PiecewiseInputs, times: np.ndarray, max_angle: float
                      ) -> tuple[int, np.ndarray, int]:
@@ -113,7 +120,7 @@ class CStepper:
                 max_angle: float) -> tuple[int, np.ndarray]:
         """Step ``solver`` until it reaches t_target [s]; (C return code, state at t_target)."""
         self._load(solver, inputs)
-        code = self._fn(*self._args, t_target, float(max_steps or 1e18), max_angle, self._out.ctypes.data)
+        code = self._fn(*self._args, t_target, float(max_steps or 1e18), max_angle, self._out_address)
         self._store(solver)
         return code, self._out
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import copy
 import csv
 import math
+import os
 from dataclasses import dataclass, field
 from typing import Iterator
 
@@ -91,8 +92,9 @@ class Simulator:
 
     # ------------------------------------------------------------ dynamics
     def _make_stepper(self) -> CStepper | None:
-        """The compiled DOP853 loop when the C kernel runs (numpy keeps scipy's DOP853)."""
-        if isinstance(self.kernel, CKernel):
+        """The compiled DOP853 loop when the C kernel runs (numpy keeps scipy's DOP853);
+        ``CASTOR_INTEGRATOR=scipy`` keeps scipy's Python loop around the C kernel (for comparison)."""
+        if isinstance(self.kernel, CKernel) and os.environ.get("CASTOR_INTEGRATOR", "compiled") != "scipy":
             return CStepper(self.kernel.lib, self.kernel, self.manifold.n_state)
         return None
 
@@ -176,19 +178,40 @@ class Simulator:
             self._dense = None
         return self._solver
 
-    def _step_solver(self, solver: DOP853) -> None:
+    def _step_solver(self, solver: DOP853, t_target: float | None = None) -> None:
+        """One solver step and the range check. A step that went past ``t_target`` (a
+        communication point) and left the range there is taken again, ending at t_target, and
+        judged there: a valid state is never refused for a step that only overshot."""
         try:
             message = solver.step()
             self._dense = None
             if solver.status == "failed":
                 raise IntegrationError(f"integration failed at t = {solver.t:.6g} s: {message}")
-            self._check_range(solver.t, solver.y)
+            try:
+                self._check_range(solver.t, solver.y)
+            except IntegrationError:
+                if t_target is None or not solver.t_old < t_target < solver.t:
+                    raise
+                self._retake_step_to(solver, t_target)
+                self._check_range(solver.t, solver.y)
         except IntegrationError:
             self._solver = None
             raise
         except (np.linalg.LinAlgError, ArithmeticError, ValueError) as exc:
             self._solver = None
             raise IntegrationError(f"integration failed near t = {solver.t:.6g} s: {exc}") from exc
+
+    def _retake_step_to(self, solver: DOP853, t_target: float) -> None:
+        """Undo the last step of ``solver`` and take it again so that it ends at t_target."""
+        bound = solver.t_bound
+        solver.y, solver.f = solver.y_old.copy(), solver.K[0].copy()
+        solver.t, solver.h_abs = solver.t_old, abs(solver.h_previous)
+        solver.t_bound, solver.status = t_target, "running"
+        message = solver.step()
+        solver.t_bound = bound
+        solver.status = "running" if solver.t < bound else "finished"
+        if message is not None and solver.status == "failed":
+            raise IntegrationError(f"integration failed at t = {solver.t:.6g} s: {message}")
 
     def advance(self, t_target: float, bounded: bool = False, max_steps: int | None = None) -> None:
         """Integrate to t_target [s] (>= current time). Raises IntegrationError.
@@ -221,7 +244,7 @@ class Simulator:
                     f"the integrator needed more than {max_steps} steps between t = {self.t:.9g} s and "
                     f"{t_target:.9g} s (reached {solver.t:.9g} s): the castor is too stiff or too fast "
                     "for this communication step; use shorter steps or other parameters")
-            self._step_solver(solver)
+            self._step_solver(solver, t_target)
             steps += 1
         if solver.t == t_target:
             self.s = solver.y.copy()

@@ -1,0 +1,159 @@
+#!/usr/bin/env python3
+"""Integration at the speed of the compiled kernel: before/after, in one run.
+
+    python benchmarks/bench_integration.py [--fmu build/Castor.fmu]
+
+"Before" is scipy's DOP853 Python loop around the C right-hand side
+(CASTOR_INTEGRATOR=scipy), "after" the compiled loop (the default). Figures:
+the Fig. 4 case (v = 40 m/s, sigma = 30, rtol 1e-9, 1 s, outputs every 1 ms)
+in process with its physical limit (RHS count x RHS time), and Castor.fmu
+under fmpy's simulate_fmu (1000 steps) against an empty pythonfmu FMU with
+the same variables, built here so that the floor is measured on this machine
+in this run. Best of N wall times; compare ratios, not absolute numbers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pathlib
+import subprocess
+import sys
+import tempfile
+import textwrap
+import time
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
+
+EMPTY_SLAVE = textwrap.dedent('''
+    from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, Boolean
+    from pythonfmu.default_experiment import DefaultExperiment
+
+    N_PARAMETERS, N_INPUTS, N_OUTPUTS = {n_parameters}, {n_inputs}, {n_outputs}
+
+
+    class Empty(Fmi2Slave):
+        """As many variables as Castor.fmu, no model: the toolchain's floor."""
+
+        default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-3)
+
+        def __init__(self, **kwargs):
+            super().__init__(**kwargs)
+            for i in range(N_PARAMETERS):
+                setattr(self, f"p{{i}}", 1.0)
+                self.register_variable(Real(f"p{{i}}", causality=Fmi2Causality.parameter,
+                                            variability=Fmi2Variability.fixed))
+            for i in range(N_INPUTS):
+                setattr(self, f"u{{i}}", 0.0)
+                self.register_variable(Real(f"u{{i}}", causality=Fmi2Causality.input))
+            for i in range(N_OUTPUTS):
+                setattr(self, f"y{{i}}", 0.0)
+                self.register_variable(Real(f"y{{i}}", causality=Fmi2Causality.output))
+
+        def do_step(self, current_time, step_size):
+            return True
+''')
+
+TIMER = textwrap.dedent('''
+    import json, sys, time
+    from fmpy import simulate_fmu
+    path, output = sys.argv[1], sys.argv[2]
+    names = None if output == "all" else [output]
+    simulate_fmu(path, output=names)                     # warm-up (extraction, imports)
+    best = min((lambda t0: (simulate_fmu(path, output=names), time.perf_counter() - t0)[1])(time.perf_counter())
+               for _ in range(11))
+    print(json.dumps(best))
+''')
+
+
+def best_of(fn, repeat: int = 7) -> float:
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def in_process(mode: str) -> dict:
+    code = textwrap.dedent('''
+        import json, time, castor
+        from castor.physics.inputs import PiecewiseInputs
+        p = castor.Parameters()
+        castor.simulate(p, t_end=1.0)
+        best = min((lambda t0: (castor.simulate(p, t_end=1.0), time.perf_counter() - t0)[1])(time.perf_counter())
+                   for _ in range(9))
+        r = castor.simulate(p, t_end=1.0)
+        sim = castor.Simulator(p, PiecewiseInputs(0.0, 40.0, 0, 0, 0, 0))
+        s = sim.s.copy()
+        n = 20000
+        t0 = time.perf_counter()
+        for _ in range(n):
+            sim.kernel.rhs(s, sim.inputs.at(0.0))
+        rhs = (time.perf_counter() - t0) / n
+        print(json.dumps({"simulate_s": best, "n_rhs": r.n_rhs, "rhs_s": rhs}))
+    ''')
+    env = dict(os.environ, CASTOR_INTEGRATOR=mode)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
+    return json.loads(out.stdout)
+
+
+def fmu_time(path: pathlib.Path, output: str, mode: str) -> float:
+    env = dict(os.environ, CASTOR_INTEGRATOR=mode)
+    out = subprocess.run([sys.executable, "-c", TIMER, str(path), output], capture_output=True, text=True,
+                         env=env, check=True)
+    return json.loads(out.stdout)
+
+
+def build_empty(dest: pathlib.Path, castor_fmu: pathlib.Path) -> pathlib.Path:
+    from fmpy import read_model_description
+    md = read_model_description(str(castor_fmu))
+    counts = {c: sum(1 for v in md.modelVariables if v.causality == c) for c in ("parameter", "input", "output")}
+    script = dest / "empty_slave.py"
+    script.write_text(EMPTY_SLAVE.format(n_parameters=counts["parameter"], n_inputs=counts["input"],
+                                         n_outputs=counts["output"]))
+    code = (f"from pythonfmu.builder import FmuBuilder; "
+            f"FmuBuilder.build_FMU({str(script)!r}, dest={str(dest / 'Empty.fmu')!r})")
+    subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, cwd=dest)
+    return dest / "Empty.fmu"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--fmu", type=pathlib.Path, default=pathlib.Path("build/Castor.fmu"))
+    parser.add_argument("--json", type=pathlib.Path, default=None)
+    args = parser.parse_args(argv)
+    figures: dict = {}
+    for mode in ("scipy", "compiled"):
+        figures[f"in_process_{mode}"] = in_process(mode)
+    after = figures["in_process_compiled"]
+    limit = after["n_rhs"] * after["rhs_s"]
+    with tempfile.TemporaryDirectory() as tmp:
+        empty = build_empty(pathlib.Path(tmp), args.fmu)
+        for output in ("delta", "all"):
+            figures[f"empty_{output}_s"] = fmu_time(empty, "y0" if output == "delta" else "all", "compiled")
+            for mode in ("scipy", "compiled"):
+                figures[f"castor_{output}_{mode}_s"] = fmu_time(args.fmu, output, mode)
+    rows = [
+        ("castor.simulate, Fig. 4, 1 s", figures["in_process_scipy"]["simulate_s"], after["simulate_s"],
+         f"limit {limit * 1e3:.2f} ms ({after['n_rhs']} RHS x {after['rhs_s'] * 1e6:.2f} us): "
+         f"{after['simulate_s'] / limit:.2f}x the limit (goal <= 2x)"),
+        ("Castor.fmu, simulate_fmu, one output", figures["castor_delta_scipy_s"], figures["castor_delta_compiled_s"],
+         f"empty FMU {figures['empty_delta_s'] * 1e3:.1f} ms: "
+         f"{figures['castor_delta_compiled_s'] / figures['empty_delta_s']:.2f}x (goal <= 2x)"),
+        ("Castor.fmu, simulate_fmu, all outputs", figures["castor_all_scipy_s"], figures["castor_all_compiled_s"],
+         f"empty FMU {figures['empty_all_s'] * 1e3:.1f} ms: "
+         f"{figures['castor_all_compiled_s'] / figures['empty_all_s']:.2f}x (goal <= 1.5x)"),
+    ]
+    print("| what | before (scipy loop) | after (compiled loop) | speed-up | against the floor |")
+    print("|---|---|---|---|---|")
+    for name, before, now, note in rows:
+        print(f"| {name} | {before * 1e3:.1f} ms | {now * 1e3:.1f} ms | {before / now:.1f}x | {note} |")
+    if args.json:
+        args.json.write_text(json.dumps(figures, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
