@@ -23,6 +23,7 @@ import pathlib
 import platform
 import threading
 import time
+import warnings
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass, field
 from typing import Iterable, Sequence
@@ -30,7 +31,7 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from castor.csv_files import number_text, write_json
-from castor.physics.parameters import Parameters
+from castor.physics.parameters import InertiaWarning, Parameters
 
 from .fit import SMALL_ANGLE, fit_damped_sine
 from .stability import linear_point
@@ -167,7 +168,9 @@ def _worker_fmu(fmu_path: str):
 def evaluate_point(params: dict, v: float, method: str, fmu_path: str | None = None) -> tuple[float, float, float,
                                                                                               bool, str]:
     """(omega_s, zeta, omega_n, ok, reason) of one point; ``params`` as a Parameters dict."""
-    p = Parameters(**params)
+    with warnings.catch_warnings():      # a preset of no rigid body (Fig. 8) was announced when it was made
+        warnings.simplefilter("ignore", InertiaWarning)
+        p = Parameters(**params)
     if method == "eig":
         pt = linear_point(p, v)
         return pt.omega_s, pt.zeta, pt.omega_n, pt.ok, pt.reason
