@@ -25,6 +25,7 @@ examples:
                --scheduler tcp://127.0.0.1:8786
   castor map --speeds 1:40:40 --sigmas 0:150:31 --out out/map.csv --plot out/map.png
   castor planar --speeds 5,20,40
+  castor report --out docs/reproduction.md
 """
 
 
@@ -284,6 +285,11 @@ def cmd_planar(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_report(args: argparse.Namespace) -> int:
+    from castor.analysis.report import main as report_main
+    return report_main(["--out", args.out] + (["--no-figures"] if args.no_figures else []))
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="castor", description="Castor shimmy dynamics: Castor.fmu and "
                                      "stability analysis (de Falco, Di Massa & Pagano 2010).",
@@ -364,6 +370,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--speeds", default="5,10,20,40", help="START:STOP:COUNT or A,B,C [m/s] (default 5,10,20,40)")
     p.add_argument("--k-lateral", type=float, default=None, help="lateral stiffness [N/m] (default K_lateral)")
     p.set_defaults(func=cmd_planar)
+
+    p = sub.add_parser("report", help="the reproduction report: the paper, figure by figure, beside this model")
+    p.add_argument("--out", default="docs/reproduction.md",
+                   help="Markdown file; its figures go to a folder of the same stem (default docs/reproduction.md)")
+    p.add_argument("--no-figures", action="store_true", help="write the text only")
+    p.set_defaults(func=cmd_report)
     return parser
 
 
