@@ -308,16 +308,30 @@ class CastorFMU:
         times: list[float] = []
         rows: list[dict[str, float]] = []
         error = None
+        # constants are set once (the FMU holds its inputs); functions of time at every step
+        varying = {n: s for n, s in inputs.items() if callable(s)}
+        if callable(inputs.get("y_support")) and "vy_support" not in inputs:
+            varying["vy_support"] = None      # the secant rate goes with a y_support function
+        reals = [n for n in names if self.variables[n].type == "Real"]
+        vrs = [self.variables[n].valueReference for n in reals]
+        others = [n for n in names if n not in reals]
         try:
             self.initialize(parameters, inputs, start_time, step_size)
             times.append(start_time)
             rows.append(self.get(names))
+            do_step, get_real = self._fmu.doStep, self._fmu.getReal
             for i in range(n_steps):
                 t = start_time + i * step_size
-                self.step(step_size, self.input_values(inputs, t, step_size) if inputs else None)
+                if varying:
+                    values = self.input_values(inputs, t, step_size)
+                    self._call("fmi2SetReal", self._set, {n: values[n] for n in varying})
+                self._call("fmi2DoStep", do_step, self.time, step_size)
                 self.time = start_time + (i + 1) * step_size     # no accumulated round-off
                 times.append(self.time)
-                rows.append(self.get(names))
+                row = dict(zip(reals, self._call("fmi2GetReal", get_real, vrs))) if reals else {}
+                if others:
+                    row.update(self.get(others))
+                rows.append(row)
         except FmuError as exc:
             error = exc
         data = {n: np.array([r[n] for r in rows]) for n in names}
