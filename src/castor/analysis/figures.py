@@ -1,7 +1,7 @@
 """Presets of the paper's figures 6-13: three curves of omega_s and zeta against v.
 
 Each :class:`FigureSpec` names the varied parameter, its three values and
-the full :class:`castor.Parameters` of every curve (MODEL.md section 7).
+the full :class:`castor.Parameters` of every curve (docs/model.md section 7).
 """
 
 from __future__ import annotations

@@ -1,13 +1,13 @@
 """Symbolic derivation of the castor's kinematics and dynamics (sympy).
 
 This module is the derivation of record: it builds every expression from
-the geometric definitions of MODEL.md (nothing is transcribed from the
+the geometric definitions of docs/model.md (nothing is transcribed from the
 paper's printed equations, which contain typos) and writes the numeric
 module ``_generated.py``. Run ``python -m castor.physics.derivation`` after
 a change; ``tests/test_generated_current.py`` fails while the generated
 module is stale. sympy is needed only here, never at run time.
 
-Conventions (MODEL.md section 1):
+Conventions (docs/model.md section 1):
     q = [x, y, z, delta, psi, theta]: hinge A, steer, camber, wheel spin.
     R_a = R_y(-rake) R_z(delta) R_x(psi); arm axes x' y' z' = columns of R_a.
     C = A + R_a (d, 0, -h), G = A + R_a (x_G0, y_G0, z_G0), axle a = R_a e_y.

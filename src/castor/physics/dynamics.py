@@ -2,7 +2,7 @@
 
 Unconstrained castor: M(q) qdd = Q(q, qd, t), with M and the velocity terms
 from the generated Lagrangian (``_generated.py``) and the applied forces of
-MODEL.md section 3. Constraints in acceleration form A qdd = b, rows in this
+docs/model.md section 3. Constraints in acceleration form A qdd = b, rows in this
 order, each a physical velocity component so that its multiplier is a force
 in newtons:
 

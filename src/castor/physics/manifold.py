@@ -102,7 +102,7 @@ class Manifold:
 
     def consistent_initial_state(self, delta_0: float, psi_0: float, delta_dot_0: float,
                                  y_0: float, u: InputValues) -> tuple[np.ndarray, np.ndarray]:
-        """Consistent (q, qd) at t = 0 (MODEL.md section 4).
+        """Consistent (q, qd) at t = 0 (docs/model.md section 4).
 
         z from z_P = 0; deltad = delta_dot_0 is held and the other velocities
         are the mass-weighted least change of straight rolling

@@ -1,6 +1,6 @@
 """Castor parameters: a frozen, validated dataclass and the paper's presets.
 
-Field names are the parameter names of the FMU (``FMU_INTERFACE.md``), so a
+Field names are the parameter names of the FMU (``docs/fmu_interface.md``), so a
 user moves between the Python API and Castor.fmu without a translation
 table. Defaults are the paper's Table 1 with sigma = 30 N m s/rad and
 rake = 0 (the Fig. 4 example of de Falco, Di Massa & Pagano 2010).

@@ -1,4 +1,4 @@
-"""Planar castor (paper section 1, MODEL.md section 6) and its Routh-Hurwitz test.
+"""Planar castor (paper section 1, docs/model.md section 6) and its Routh-Hurwitz test.
 
 A rigid castor of mass m and inertia J = m r^2 about its centre of mass G,
 hinge A moving at speed v with a lateral spring Ky, no sideslip at the

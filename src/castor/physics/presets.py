@@ -1,4 +1,4 @@
-"""Named parameter presets of the paper's figures 6-13 (MODEL.md section 7).
+"""Named parameter presets of the paper's figures 6-13 (docs/model.md section 7).
 
 Each figure varies one parameter over three values; :func:`figure_presets`
 gives the three full parameter sets. Table 1 and the tilted axis are the

@@ -353,7 +353,7 @@ class Simulator:
 
     # ------------------------------------------------------------ outputs
     def outputs(self) -> dict[str, float]:
-        """All output quantities (FMU_INTERFACE.md) at the current time."""
+        """All output quantities (docs/fmu_interface.md) at the current time."""
         return self.kernel.outputs(self.s, self._inputs_at(self.t))
 
 
@@ -439,7 +439,7 @@ def simulate(params: Parameters | None = None, *, v: Signal = 40.0, t_end: float
             :mod:`castor.physics.kernel`).
 
     Returns:
-        SimulationResult with the outputs of FMU_INTERFACE.md.
+        SimulationResult with the outputs of docs/fmu_interface.md.
 
     Raises:
         ParameterError, InputError, IntegrationError.
