@@ -77,6 +77,16 @@ class CStepper:
     def _load(self, solver, inputs: PiecewiseInputs) -> None:
         """Copy the solver's scalars into the C buffer (its arrays are shared in place; their
         addresses are looked up again only when the solver or its arrays change)."""
+        sc = self._sc
+        arrays = self._arrays
+        if (arrays is not None and arrays[0] is solver and solver.t == sc[0] and solver.y is arrays[1]
+                and solver.f is arrays[2] and solver.y_old is arrays[4]):
+            # the solver as this stepper left it (the common case, every doStep): no reload
+            sc[4], sc[8], sc[9] = solver.t_bound, 0.0, 0.0
+            if inputs is not self._inputs:
+                self._piece[:] = piecewise_vector(inputs)
+                self._inputs = inputs
+            return
         if solver.y_old is None:
             solver.y_old = np.zeros(self.n)
         if not (solver.y.flags.c_contiguous and solver.y.flags.writeable):
