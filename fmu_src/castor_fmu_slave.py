@@ -37,6 +37,8 @@ from castor_fmu_physics.state_codec import decode as decode_state, encode as enc
 
 INPUTS = catalogue.INPUT_NAMES      # in PiecewiseInputs' order
 _input_tuple = operator.attrgetter(*INPUTS)
+OUT = {name: i for i, name in enumerate(catalogue.OUTPUT_NAMES)}    # index in the output list
+I_CONTACT, I_NORMAL = OUT["contact_ok"], OUT["F_normal"]
 TIME_TOLERANCE = 1e-9  # s; a doStep must start where the previous one ended
 MODEL_VERSION = "0.1.0"
 MAX_INTEGRATOR_STEPS = 100_000   # per doStep: bounds its work (a few seconds), else fmi2Discard
@@ -104,7 +106,7 @@ class Castor(Fmi2Slave):
         self._changed: dict = {}        # parameters set by the master, to name the one at fault
         self._failed = False
         self._lifted_off = False
-        self._out: dict = {}
+        self._out: list = []       # the outputs in catalogue order (contact_ok as 1.0 / 0.0)
         self._out_key: tuple | None = None      # parameters and inputs _out was computed for (init mode)
         self._impulse = (0.0, 0.0)              # J_A of the jump that started the last step [N s]
         self._pending_impulse = [0.0, 0.0]      # jumps applied at the current time, before the next step
@@ -118,8 +120,8 @@ class Castor(Fmi2Slave):
                                         variability=Fmi2Variability.discrete if var.is_boolean
                                         else Fmi2Variability.continuous,
                                         initial=Fmi2Initial.calculated, description=var.description,
-                                        getter=(lambda name=name: self._fresh_outputs()[name]) if var.is_boolean
-                                        else (lambda name=name: self._out[name])))
+                                        getter=(lambda i=OUT[name]: self._fresh_outputs()[i] > 0.5)
+                                        if var.is_boolean else (lambda i=OUT[name]: self._out[i])))
         for i, var in enumerate(catalogue.IMPULSE_OUTPUTS):
             self.register_variable(Real(var.name, causality=Fmi2Causality.output,
                                         variability=Fmi2Variability.continuous, initial=Fmi2Initial.calculated,
@@ -177,14 +179,14 @@ class Castor(Fmi2Slave):
     def _inputs(self, t0: float) -> PiecewiseInputs:
         return PiecewiseInputs(t0, *(float(getattr(self, name)) for name in INPUTS))
 
-    def _initial_outputs(self, params: Parameters) -> dict:
+    def _initial_outputs(self, params: Parameters) -> list:
         sim = Simulator(params, self._inputs(self._start_time), t0=self._start_time)
-        return sim.outputs()
+        return sim.output_list()
 
     def _input_values(self) -> tuple[float, ...]:
         return _input_tuple(self)
 
-    def _fresh_outputs(self) -> dict:
+    def _fresh_outputs(self) -> list:
         """The outputs consistent with the current parameters, inputs and state (FmiCallError
         naming the variable when a value set so far is refused)."""
         try:
@@ -194,7 +196,7 @@ class Castor(Fmi2Slave):
                 self._error(f"outputs at t = {self._sim.t:.9g} s: {exc}")
             raise FmiCallError(str(exc)) from None
 
-    def _compute_outputs(self) -> dict:
+    def _compute_outputs(self) -> list:
         sim = self._sim
         values = self._input_values()
         if sim is None:      # instantiated or initialization mode: the initial state of these settings
@@ -215,7 +217,7 @@ class Castor(Fmi2Slave):
             self._pending_impulse[0] += float(sim.impulse_on_support[0])
             self._pending_impulse[1] += float(sim.impulse_on_support[1])
         self._last_inputs = values
-        self._out = sim.outputs()
+        self._out = sim.output_list()
 
     def _error(self, message: str) -> bool:
         self._failed = True
@@ -229,8 +231,7 @@ class Castor(Fmi2Slave):
         dictionary by name, any other Real through its getter; both looked up once."""
         sources = self._real_sources
         if sources is None:
-            outputs = {v.name for v in catalogue.OUTPUTS}
-            sources = self._real_sources = {vr: (v.name if v.name in outputs else v.getter)
+            sources = self._real_sources = {vr: (OUT[v.name] if v.name in OUT else v.getter)
                                             for vr, v in self.vars.items() if isinstance(v, Real)}
         try:
             picked = [sources[vr] for vr in vrs]
@@ -241,7 +242,7 @@ class Castor(Fmi2Slave):
                                f"{len(self.vars) - 1})" if var is None else
                                f"variable '{var.name}' (valueReference {vr}) is not of type Real") from None
         out = self._fresh_outputs()
-        return [out[src] if type(src) is str else float(src()) for src in picked]
+        return [out[src] if type(src) is int else float(src()) for src in picked]
 
     # ------------------------------------------------------------------ FMI
     def setup_experiment(self, start_time: float, stop_time=None, tolerance=None) -> None:
@@ -272,7 +273,7 @@ class Castor(Fmi2Slave):
         self._sim = sim
         self._state = STEPPING
         self._last_inputs = tuple(float(getattr(self, name)) for name in INPUTS)
-        self._out = self._sim.outputs()
+        self._out = self._sim.output_list()
         self._out_key = None
         self.log(f"castor kernel backend: {self._sim.kernel.name}", Fmi2Status.ok)
 
@@ -304,9 +305,9 @@ class Castor(Fmi2Slave):
             # the integrator steps freely (its steps span several communication points); a step
             # that overshoots and leaves the range past the point is retaken to end at it
             sim.advance(current_time + step_size, max_steps=MAX_INTEGRATOR_STEPS)
-            self._out = sim.outputs()
-            if not math.isfinite(sum(self._out.values())):     # one NaN or inf makes the sum non-finite
-                bad = [name for name, value in self._out.items() if not math.isfinite(value)]
+            self._out = out = sim.output_list()
+            if not math.isfinite(sum(out)):     # one NaN or inf makes the sum non-finite
+                bad = [name for name, i in OUT.items() if not math.isfinite(out[i])]
                 return self._error(f"step from t = {current_time:.9g} s gave non-finite outputs "
                                    f"({', '.join(bad)}): the castor diverged")
         except CastorError as exc:
@@ -314,15 +315,15 @@ class Castor(Fmi2Slave):
         except Exception as exc:  # a model bug must not become fmi2Fatal without its cause
             return self._error(f"step from t = {current_time:.9g} s failed unexpectedly: "
                                f"{type(exc).__name__}: {exc}")
-        lifted = not self._out["contact_ok"]
+        lifted = self._out[I_CONTACT] < 0.5
         if lifted != self._lifted_off:      # log the transitions only, not every step
             self._lifted_off = lifted
             if lifted:
-                self.log(f"t = {sim.t:.9g} s: normal force {self._out['F_normal']:.4g} N < 0, the wheel "
+                self.log(f"t = {sim.t:.9g} s: normal force {self._out[I_NORMAL]:.4g} N < 0, the wheel "
                          "would lift off (the model keeps a bilateral contact; logged once until "
                          "contact is regained)", Fmi2Status.warning)
             else:
-                self.log(f"t = {sim.t:.9g} s: normal force {self._out['F_normal']:.4g} N >= 0 again, "
+                self.log(f"t = {sim.t:.9g} s: normal force {self._out[I_NORMAL]:.4g} N >= 0 again, "
                          "contact regained", Fmi2Status.warning)
         return True
 
@@ -334,7 +335,7 @@ class Castor(Fmi2Slave):
         state["_failed"] = self._failed
         state["_state"] = self._state
         state["_last_inputs"] = self._last_inputs
-        state["_out"] = dict(self._out)
+        state["_out"] = list(self._out)
         state["_out_key"] = self._out_key
         state["_lifted_off"] = self._lifted_off
         state["_impulse"] = tuple(self._impulse)

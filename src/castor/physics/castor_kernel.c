@@ -494,3 +494,21 @@ int castor_outputs_many(const double *p, const double *cfg, const double *U, con
             return 1 + k;
     return 0;
 }
+
+/* The same calls with their pointers gathered once in a context array (one argument instead
+ * of ten from Python: the per-call cost of a doStep is mostly argument conversion).
+ * advance ctx: p, cfg, piece, n (as an integer), y, f, K, y_old, F, sc, y_out
+ * outputs ctx: p, cfg, u, s, out, full */
+int castor_dop853_advance_ctx(void **ctx, double t_target, double max_steps, double max_angle)
+{
+    return castor_dop853_advance((const double *)ctx[0], (const double *)ctx[1], (const double *)ctx[2],
+                                 (int)(long)ctx[3], (double *)ctx[4], (double *)ctx[5], (double *)ctx[6],
+                                 (double *)ctx[7], (double *)ctx[8], (double *)ctx[9], t_target, max_steps,
+                                 max_angle, (double *)ctx[10]);
+}
+
+int castor_outputs_ctx(void **ctx)
+{
+    return castor_outputs((const double *)ctx[0], (const double *)ctx[1], (const double *)ctx[2],
+                          (const double *)ctx[3], (double *)ctx[4], (double *)ctx[5]);
+}

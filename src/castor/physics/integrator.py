@@ -73,6 +73,7 @@ class CStepper:
         self._piece_address, self._F_address = self._piece.ctypes.data, self._F.ctypes.data
         self._sc_address, self._out_address = self._sc.ctypes.data, self._out.ctypes.data
         self._many = lib.castor_dop853_advance_many
+        self._fn_ctx = lib.castor_dop853_advance_ctx
 
     def _load(self, solver, inputs: PiecewiseInputs) -> None:
         """Copy the solver's scalars into the C buffer (its arrays are shared in place; their
@@ -102,6 +103,8 @@ class CStepper:
             self._args = (k._args_rhs[0], k._args_rhs[1], self._piece_address, self.n, solver.y.ctypes.data,
                           solver.f.ctypes.data, solver.K_extended.ctypes.data, solver.y_old.ctypes.data,
                           self._F_address, self._sc_address)
+            self._ctx = (ctypes.c_void_p * 11)(*self._args, self._out_address)
+            self._ctx_address = ctypes.addressof(self._ctx)
             self._arrays = arrays
         if sc[0] != solver.t:
             sc[7] = 0.0                    # a restored solver: recompute the interpolant
@@ -130,7 +133,7 @@ class CStepper:
                 max_angle: float) -> tuple[int, np.ndarray]:
         """Step ``solver`` until it reaches t_target [s]; (C return code, state at t_target)."""
         self._load(solver, inputs)
-        code = self._fn(*self._args, t_target, float(max_steps or 1e18), max_angle, self._out_address)
+        code = self._fn_ctx(self._ctx_address, t_target, float(max_steps or 1e18), max_angle)
         self._store(solver)
         return code, self._out
 

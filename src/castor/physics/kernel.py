@@ -173,6 +173,10 @@ def _configure(lib: ctypes.CDLL) -> ctypes.CDLL:
     outs = lib.castor_outputs_many
     outs.argtypes = [ptr, ptr, ptr, ptr, ctypes.c_int, ctypes.c_int, ptr, ptr]
     outs.restype = ctypes.c_int
+    lib.castor_dop853_advance_ctx.argtypes = [ptr, ctypes.c_double, ctypes.c_double, ctypes.c_double]
+    lib.castor_dop853_advance_ctx.restype = ctypes.c_int
+    lib.castor_outputs_ctx.argtypes = [ptr]
+    lib.castor_outputs_ctx.restype = ctypes.c_int
     return lib
 
 
@@ -219,6 +223,10 @@ class NumpyKernel:
     def full_state(self, s: np.ndarray, u: InputValues) -> tuple[np.ndarray, np.ndarray]:
         return self.manifold.full_state(s, u)
 
+    def output_list(self, s: np.ndarray, u: InputValues) -> list[float]:
+        """The outputs in OUTPUT_NAMES order as Python floats."""
+        return [float(x) for x in self.output_row(s, u)[0]]
+
     def output_row(self, s: np.ndarray, u: InputValues) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(outputs in OUTPUT_NAMES order, q, qd) as arrays."""
         q, qd = self.manifold.full_state(s, u)
@@ -252,6 +260,9 @@ class CKernel:
         self._args_full = (addr(self._p), addr(self._cfg), addr(self._u), addr(self._s), addr(self._q),
                            addr(self._qd))
         self.lib = lib
+        self._ctx_out = (ctypes.c_void_p * 6)(*self._args_out)     # the outputs' pointers, gathered once
+        self._ctx_out_address = ctypes.addressof(self._ctx_out)
+        self._outputs_ctx = lib.castor_outputs_ctx
         self._rhs = lib.castor_rhs
         self._outputs = lib.castor_outputs
         self._full_state = lib.castor_full_state
@@ -271,6 +282,14 @@ class CKernel:
         out = dict(zip(self._names, self._out.tolist()))
         out["contact_ok"] = bool(out["contact_ok"])
         return out
+
+    def output_list(self, s: np.ndarray, u: InputValues) -> list[float]:
+        """The outputs in OUTPUT_NAMES order as Python floats (the FMU's per-step path)."""
+        self._s[:] = s
+        self._u[:] = _u_vector(u)
+        if self._outputs_ctx(self._ctx_out_address):
+            raise IntegrationError(f"singular mass matrix or constraints at state {s}")
+        return self._out.tolist()
 
     def output_row(self, s: np.ndarray, u: InputValues) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(outputs in OUTPUT_NAMES order, q, qd) as arrays (copies)."""

@@ -356,6 +356,10 @@ class Simulator:
         """All output quantities (docs/fmu_interface.md) at the current time."""
         return self.kernel.outputs(self.s, self._inputs_at(self.t))
 
+    def output_list(self) -> list[float]:
+        """The outputs at the current time in OUTPUT_NAMES order (contact_ok as 1.0 or 0.0)."""
+        return self.kernel.output_list(self.s, self._inputs_at(self.t))
+
 
 @dataclass
 class SimulationResult:
