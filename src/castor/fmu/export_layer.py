@@ -15,9 +15,7 @@ import os
 import pathlib
 import platform
 import shutil
-import subprocess
 import sysconfig
-import tempfile
 
 __all__ = ["SOURCE_DIR", "compile_export_layer", "platform_folder"]
 
@@ -75,15 +73,6 @@ def compile_export_layer() -> pathlib.Path:
     compiler = os.environ.get("CXX") or shutil.which("c++") or shutil.which("g++")
     if compiler is None:
         raise RuntimeError("no C++ compiler found (set CXX)")
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=dest.parent) as tmp:
-        out = pathlib.Path(tmp) / dest.name
-        cmd = [compiler, *CXXFLAGS, "-I.", f"-I{include}", *SOURCES, "-o", str(out)]
-        try:
-            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=SOURCE_DIR)
-        except (OSError, subprocess.SubprocessError) as exc:
-            raise RuntimeError(f"running the C++ compiler {compiler!r} failed: {exc}") from None
-        if proc.returncode != 0:
-            raise RuntimeError(f"compiling the export layer failed: {proc.stderr.strip()[-2000:]}")
-        os.replace(out, dest)     # atomic: parallel builds never copy a partial file
-    return dest
+    from castor.physics.kernel import run_compiler
+    return run_compiler([compiler, *CXXFLAGS, "-I.", f"-I{include}", *SOURCES], dest, SOURCE_DIR,
+                        "the export layer")

@@ -60,7 +60,6 @@ class CStepper:
     """Advances a scipy DOP853 solver with the compiled loop (same steps, same results)."""
 
     def __init__(self, lib: ctypes.CDLL, kernel, n: int) -> None:
-        self._fn = lib.castor_dop853_advance
         self.kernel = kernel
         self.n = n
         self._F = np.zeros((7, n))

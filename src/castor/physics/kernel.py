@@ -61,6 +61,25 @@ def _source_hash() -> str:
     return h.hexdigest()[:16]
 
 
+def run_compiler(args: list[str], dest: pathlib.Path, cwd: pathlib.Path, what: str, timeout: float = 600.0
+                 ) -> pathlib.Path:
+    """Run ``args + ["-o", OUT]`` in ``cwd`` and move OUT to ``dest`` atomically (parallel
+    workers never load a partial file). Raises RuntimeError with the compiler's message."""
+    dest = pathlib.Path(dest).resolve()
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=dest.parent) as tmp:
+        out = pathlib.Path(tmp) / dest.name
+        try:
+            proc = subprocess.run([*args, "-o", str(out)], capture_output=True, text=True, timeout=timeout,
+                                  cwd=cwd)
+        except (OSError, subprocess.SubprocessError) as exc:
+            raise RuntimeError(f"running the compiler {args[0]!r} failed: {exc}") from None
+        if proc.returncode != 0:
+            raise RuntimeError(f"compiling {what} failed: {proc.stderr.strip()[-2000:]}")
+        os.replace(out, dest)
+    return dest
+
+
 def compile_library(dest: pathlib.Path, source_dir: pathlib.Path = HERE) -> pathlib.Path:
     """Compile the kernel sources of ``source_dir`` into the shared library ``dest``.
 
@@ -75,19 +94,8 @@ def compile_library(dest: pathlib.Path, source_dir: pathlib.Path = HERE) -> path
     for name in SOURCE_NAMES:
         if not (source_dir / name).is_file():
             raise RuntimeError(f"the kernel source {source_dir / name} is missing")
-    dest = pathlib.Path(dest).resolve()
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=dest.parent) as tmp:
-        out = pathlib.Path(tmp) / dest.name
-        cmd = [compiler, *CFLAGS, "-o", str(out), SOURCE_NAMES[0], "-lm"]
-        try:
-            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120, cwd=source_dir)
-        except (OSError, subprocess.SubprocessError) as exc:
-            raise RuntimeError(f"running the C compiler {compiler!r} failed: {exc}") from None
-        if proc.returncode != 0:
-            raise RuntimeError(f"compiling the castor kernel failed: {proc.stderr.strip()}")
-        os.replace(out, dest)      # atomic: parallel workers never load a partial file
-    return dest
+    return run_compiler([compiler, *CFLAGS, SOURCE_NAMES[0], "-lm"], dest, source_dir, "the castor kernel",
+                        timeout=120)
 
 
 def _cache_dir() -> pathlib.Path:
