@@ -99,6 +99,39 @@ def in_process(mode: str) -> dict:
     return json.loads(out.stdout)
 
 
+STRAIGHTFORWARD = textwrap.dedent('''
+    # The straightforward implementation: the full coordinates [q, qd] (12 states), M, Q, A, b
+    # from the generated numpy expressions at every call, Udwadia-Kalaba with the pseudo-inverse
+    # (paper eq. 22), scipy's solve_ivp with DOP853 at the same tolerances.
+    import json, time
+    import numpy as np
+    from scipy.integrate import solve_ivp
+    import castor
+    from castor.physics.dynamics import CastorDynamics, udwadia_kalaba
+    from castor.physics.inputs import InputValues
+    from castor.physics.manifold import Manifold
+    p = castor.Parameters()
+    dyn, u = CastorDynamics(p), InputValues(40.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    q0, qd0 = Manifold(dyn).consistent_initial_state(0.0, 0.0, p.delta_dot_0, 0.0, u)
+    def rhs(t, x):
+        q, qd = x[:6], x[6:]
+        M, Q, A, b = dyn.system(q, qd, u)
+        return np.concatenate([qd, udwadia_kalaba(M, Q, A, b)])
+    t_eval = np.linspace(0.0, 1.0, 1001)
+    def run():
+        return solve_ivp(rhs, (0.0, 1.0), np.concatenate([q0, qd0]), method="DOP853", rtol=p.rtol, atol=p.atol,
+                         t_eval=t_eval)
+    run()
+    best = min((lambda t0: (run(), time.perf_counter() - t0)[1])(time.perf_counter()) for _ in range(3))
+    print(json.dumps(best))
+''')
+
+
+def straightforward_time() -> float:
+    out = subprocess.run([sys.executable, "-c", STRAIGHTFORWARD], capture_output=True, text=True, check=True)
+    return json.loads(out.stdout)
+
+
 def fmu_time(path: pathlib.Path, output: str, mode: str) -> float:
     env = dict(os.environ, CASTOR_INTEGRATOR=mode)
     out = subprocess.run([sys.executable, "-c", TIMER, str(path), output], capture_output=True, text=True,
@@ -129,6 +162,7 @@ def main(argv: list[str] | None = None) -> int:
         figures[f"in_process_{mode}"] = in_process(mode)
     after = figures["in_process_compiled"]
     limit = after["n_rhs"] * after["rhs_s"]
+    figures["straightforward_s"] = straightforward_time()
     with tempfile.TemporaryDirectory() as tmp:
         empty = build_empty(pathlib.Path(tmp), args.fmu)
         for output in ("delta", "all"):
@@ -136,6 +170,8 @@ def main(argv: list[str] | None = None) -> int:
             for mode in ("scipy", "compiled"):
                 figures[f"castor_{output}_{mode}_s"] = fmu_time(args.fmu, output, mode)
     rows = [
+        ("straightforward (pinv, full coordinates) vs castor.simulate", figures["straightforward_s"],
+         after["simulate_s"], "goal >= 30x"),
         ("castor.simulate, Fig. 4, 1 s", figures["in_process_scipy"]["simulate_s"], after["simulate_s"],
          f"limit {limit * 1e3:.2f} ms ({after['n_rhs']} RHS x {after['rhs_s'] * 1e6:.2f} us): "
          f"{after['simulate_s'] / limit:.2f}x the limit (goal <= 2x)"),
