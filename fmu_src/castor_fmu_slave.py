@@ -177,7 +177,7 @@ class Castor(Fmi2Slave):
         return Parameters(**{name: getattr(self, name) for name in Parameters.names()})
 
     def _inputs(self, t0: float) -> PiecewiseInputs:
-        return PiecewiseInputs(t0, *(float(getattr(self, name)) for name in INPUTS))
+        return PiecewiseInputs(t0, *_input_tuple(self))
 
     def _initial_outputs(self, params: Parameters) -> list:
         sim = Simulator(params, self._inputs(self._start_time), t0=self._start_time)
@@ -272,7 +272,7 @@ class Castor(Fmi2Slave):
             raise FmiCallError(str(blame_the_change(exc, self._changed))) from None
         self._sim = sim
         self._state = STEPPING
-        self._last_inputs = tuple(float(getattr(self, name)) for name in INPUTS)
+        self._last_inputs = _input_tuple(self)
         self._out = self._sim.output_list()
         self._out_key = None
         self.log(f"castor kernel backend: {self._sim.kernel.name}", Fmi2Status.ok)

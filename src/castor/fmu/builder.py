@@ -18,6 +18,7 @@ import tempfile
 import uuid
 import warnings
 import zipfile
+from typing import Callable
 
 __all__ = ["build_fmu", "build_chassis_fmu", "DEFAULT_CHASSIS_PATH", "SLAVE_SCRIPT", "CHASSIS_SCRIPT",
            "DEFAULT_FMU_PATH", "BUNDLED_PACKAGE", "slave_script"]
@@ -84,24 +85,31 @@ def build_fmu(dest: str | pathlib.Path = DEFAULT_FMU_PATH, compile_kernel: bool 
     to pythonfmu's stock binary with a warning when no C++ compiler or no
     Python headers exist; False always ships the stock binary.
     """
+    return _build(SLAVE_SCRIPT, dest, patched_export, lambda tmp: [_bundle_physics(tmp, compile_kernel)],
+                  _castor_structure, None, canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+
+
+def _build(script_name: str, dest: str | pathlib.Path, patched_export: bool | None,
+           project_files: Callable[[pathlib.Path], list[pathlib.Path]], structure: Callable[[], dict],
+           table: dict | None, **options: bool) -> pathlib.Path:
+    """The common build: the slave script and project files in a temporary folder, pythonfmu's
+    builder, then the post-processing (XML, export layer, reproducible zip) into ``dest``."""
     from pythonfmu.builder import FmuBuilder
 
     dest = _check_dest(dest)
     with tempfile.TemporaryDirectory(prefix="castor_fmu_") as tmp:
         tmp_path = pathlib.Path(tmp)
-        script = tmp_path / SLAVE_SCRIPT
-        shutil.copyfile(slave_script(SLAVE_SCRIPT), script)
-        package = _bundle_physics(tmp_path, compile_kernel)
+        script = tmp_path / script_name
+        shutil.copyfile(slave_script(script_name), script)
+        files = project_files(tmp_path)
         raw = tmp_path / "raw.fmu"
         with warnings.catch_warnings():
-            # pythonfmu instantiates the slave to write the XML; its kernel choice is not news here
+            # pythonfmu instantiates the slave to write the XML, and the dependency probe runs the
+            # model in process: their kernel choice is not news here
             warnings.filterwarnings("ignore", message="castor: using the numpy backend")
-            FmuBuilder.build_FMU(script, dest=raw, project_files=[package],
-                                 canGetAndSetFMUstate=True, canSerializeFMUstate=True)
-        with warnings.catch_warnings():      # the dependency probe runs the model in process
-            warnings.filterwarnings("ignore", message="castor: using the numpy backend")
-            structure = _castor_structure()
-        _postprocess(raw, dest, _export_binary(patched_export), structure)
+            FmuBuilder.build_FMU(script, dest=raw, project_files=files, **options)
+            model_structure = structure()
+        _postprocess(raw, dest, _export_binary(patched_export), model_structure, table)
     return dest
 
 
@@ -162,17 +170,7 @@ def build_chassis_fmu(dest: str | pathlib.Path = DEFAULT_CHASSIS_PATH,
                       patched_export: bool | None = None) -> pathlib.Path:
     """Build Chassis.fmu (a lateral chassis for co-simulation with Castor.fmu) at ``dest``
     (``patched_export`` as for :func:`build_fmu`)."""
-    from pythonfmu.builder import FmuBuilder
-
-    dest = _check_dest(dest)
-    with tempfile.TemporaryDirectory(prefix="castor_chassis_") as tmp:
-        tmp_path = pathlib.Path(tmp)
-        script = tmp_path / CHASSIS_SCRIPT
-        shutil.copyfile(slave_script(CHASSIS_SCRIPT), script)
-        raw = tmp_path / "raw.fmu"
-        FmuBuilder.build_FMU(script, dest=raw)
-        _postprocess(raw, dest, _export_binary(patched_export), _chassis_structure(), _chassis_table())
-    return dest
+    return _build(CHASSIS_SCRIPT, dest, patched_export, lambda tmp: [], _chassis_structure, _chassis_table())
 
 
 def _generation_date() -> str | None:
