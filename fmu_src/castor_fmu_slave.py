@@ -24,7 +24,7 @@ import math
 import operator
 import warnings
 
-from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
 from pythonfmu.default_experiment import DefaultExperiment
 
@@ -40,7 +40,7 @@ _input_tuple = operator.attrgetter(*INPUTS)
 OUT = {name: i for i, name in enumerate(catalogue.OUTPUT_NAMES)}    # index in the output list
 I_CONTACT, I_NORMAL = OUT["contact_ok"], OUT["F_normal"]
 TIME_TOLERANCE = 1e-9  # s; a doStep must start where the previous one ended
-MODEL_VERSION = "0.1.0"
+MODEL_VERSION = "0.2.0"     # 0.2.0: the elastic tyre, K_steer and rigid_camber (state layout changed)
 MAX_INTEGRATOR_STEPS = 100_000   # per doStep: bounds its work (a few seconds), else fmi2Discard
 
 
@@ -87,7 +87,7 @@ class Castor(Fmi2Slave):
         # every variable from the catalogue (castor_fmu_physics.variables), in its order
         for var in catalogue.PARAMETERS:
             setattr(self, var.name, var.start)
-            kind = Boolean if var.is_boolean else Real
+            kind = Boolean if var.is_boolean else Integer if var.is_integer else Real
             self.register_variable(kind(var.name, causality=Fmi2Causality.parameter,
                                         variability=Fmi2Variability.fixed, description=var.description))
         for var in catalogue.CALCULATED:
@@ -141,6 +141,9 @@ class Castor(Fmi2Slave):
     def set_boolean(self, vrs: list[int], values: list[bool]) -> None:
         self._set_values(vrs, values, Boolean)
 
+    def set_integer(self, vrs: list[int], values: list[int]) -> None:
+        self._set_values(vrs, values, Integer)
+
     def _set_values(self, vrs, values, kind) -> None:
         if self._state in (TERMINATED, ERROR):
             raise FmiCallError(f"fmi2Set{kind.__name__} is illegal in state '{self._state}'")
@@ -157,7 +160,7 @@ class Castor(Fmi2Slave):
             if causality == Fmi2Causality.parameter and self._state not in (INSTANTIATED, INITIALIZATION):
                 raise FmiCallError(f"parameter '{var.name}' is fixed: it can be set only before "
                                    f"fmi2ExitInitializationMode, not in state '{self._state}'")
-            if kind is Real:
+            if kind is not Boolean:
                 entry = catalogue.by_name(var.name)
                 if not catalogue.in_range(entry, value):
                     raise FmiCallError(f"{causality.name} '{var.name}' = {value!r} is invalid: allowed "

@@ -66,5 +66,10 @@ def test_a_library_with_other_buffer_sizes_is_refused(tmp_path):
 
 
 def test_the_loaded_kernel_reports_this_packages_abi():
+    from castor.physics.kernel import ABI_SIZES, ABI_VERSION
     lib = load_library()
-    assert lib is not None and lib.castor_abi_version() == 2
+    sizes = (ctypes.c_int * 8)()
+    lib.castor_abi_sizes(sizes)
+    # version 3: the elastic tyre's state and configuration (27 outputs, 13 cfg entries, state <= 10)
+    assert lib.castor_abi_version() == ABI_VERSION == 3
+    assert tuple(sizes) == ABI_SIZES and ABI_SIZES[0] == 27 and ABI_SIZES[6] == 13

@@ -22,6 +22,7 @@ UNITS: dict[str, dict[str, int]] = {
     "N.m/rad": {"kg": 1, "m": 2, "s": -2, "rad": -1},
     "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1}, "J": {"kg": 1, "m": 2, "s": -2},
     "N.s/m": {"kg": 1, "s": -1}, "N.s": {"kg": 1, "m": 1, "s": -1},
+    "1/rad": {"rad": -1}, "m/rad": {"m": 1, "rad": -1}, "N.m2/rad": {"kg": 1, "m": 3, "s": -2, "rad": -1},
 }
 
 def castor_table() -> dict[str, tuple[str, float | None, float | None]]:
@@ -53,6 +54,12 @@ def postprocess_model_description(xml_text: str, structure: dict | None = None,
         real = sv.find("Real")
         if sv.get("causality") == "calculatedParameter":
             calculated.append(index)
+        integer = sv.find("Integer")
+        if integer is not None:
+            if lo is not None:
+                integer.set("min", str(int(lo)))
+            if hi is not None:
+                integer.set("max", str(int(hi)))
         if real is None:
             continue
         if real.get("start") is not None:   # pythonfmu writes e.g. 8.699999999999999 for 8.7

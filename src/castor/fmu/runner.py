@@ -26,7 +26,7 @@ from fmpy.fmi1 import calloc, free
 
 from .builder import DEFAULT_FMU_PATH
 
-__all__ = ["CastorFMU", "FmuRunResult", "FmuError", "run_fmu", "INPUT_NAMES", "parse_boolean"]
+__all__ = ["CastorFMU", "FmuRunResult", "FmuError", "run_fmu", "INPUT_NAMES", "parse_boolean", "parse_integer"]
 
 InputSignal = Union[float, Callable[[float], float]]
 from castor.physics.variables import INPUT_NAMES  # noqa: E402  (re-exported)
@@ -43,6 +43,19 @@ def parse_boolean(name: str, value: object) -> bool:
     if isinstance(value, str) and value.strip().lower() in ("true", "false", "1", "0"):
         return value.strip().lower() in ("true", "1")
     raise ValueError(f"Boolean '{name}' = {value!r} is invalid: allowed true, false, 1 or 0")
+
+
+def parse_integer(name: str, value: object) -> int:
+    """An Integer variable's value: an int, an integral float or its text; else ValueError."""
+    if isinstance(value, str):
+        try:
+            value = float(value.strip())
+        except ValueError:
+            pass
+    if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_)) \
+            and np.isfinite(value) and float(value) == int(value):
+        return int(value)
+    raise ValueError(f"Integer '{name}' = {value!r} is invalid: allowed a whole number")
 
 
 class FmuError(RuntimeError):
@@ -204,17 +217,25 @@ class CastorFMU:
                  if self.variables[n].type == "Real"]
         bools = [(self.variables[n].valueReference, parse_boolean(n, v)) for n, v in values.items()
                  if self.variables[n].type == "Boolean"]
+        ints = [(self.variables[n].valueReference, parse_integer(n, v)) for n, v in values.items()
+                if self.variables[n].type == "Integer"]
         if reals:
             self._fmu.setReal([r for r, _ in reals], [v for _, v in reals])
         if bools:
             self._fmu.setBoolean([r for r, _ in bools], [v for _, v in bools])
+        if ints:
+            self._fmu.setInteger([r for r, _ in ints], [v for _, v in ints])
 
     def get(self, names: Iterable[str]) -> dict[str, float]:
         """Current values of the named variables."""
         names = list(names)
         reals = [n for n in names if self.variables[n].type == "Real"]
         bools = [n for n in names if self.variables[n].type == "Boolean"]
+        ints = [n for n in names if self.variables[n].type == "Integer"]
         out: dict[str, float] = {}
+        if ints:
+            out.update(zip(ints, map(float, self._fmu.getInteger(
+                [self.variables[n].valueReference for n in ints]))))
         if reals:
             out.update(zip(reals, self._fmu.getReal([self.variables[n].valueReference for n in reals])))
         if bools:

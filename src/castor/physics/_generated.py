@@ -793,3 +793,31 @@ def newton_euler(q, qd, qdd, p):
     t200 = sqrt(t79)
     t201 = R_wheel/t200
     return (-t26 + t38, t41 + t43, -t48 + t51, -deltad*(t1*t114*t99 + t102*t115 - t106*t107 + t113*t40 + t40*t63 + t40*t66) - deltad*(t117*t118*t7 + t117*t142 + t120*t137*(-t124*t5 + t125*t94 + t126*t127*t128 + t129*t130 - t131*t132 + t133*t134) - t121*t122 - t123*t91 + t144*t154) + deltadd*(t11*t85 - t69*t91) + deltadd*(t62*t69 + t65*t72) - psid*(t100*t101 + t102*t105 + t96*t97*t99) + psid*(t11*t2*t59*t9*t92*thetad + t11*t45*t47*t83*thetad - t117*t164 - t137*(I_wheel_y*t97 - t156*t87 + t158*t160 - t161*t89 + t162*t163 - t90*t97) - t144*t171 - t22*t91*thetad) - t11*thetadd*(-t74*t93 + t83*t88 - t91) + t29*t51 - t4*t48 + t41*t52 + t42*(-t0*t58 + t63 + t66) + t42*(t11*t45*t7*t83 - t5*t91 - t94*t95) - t43*t53, -deltad*(t101*t114 + t101*t186*t7 + t102*t187 + 2*t108*t13*(-I_arm_x + I_arm_y*t73 + t111) + t113*t98 - t13*t175) - deltad*(t10*t122*t189 + t119*t183 + t120*t190*(I_wheel_y*t94 - t125*t131 + t126*t129 + t126*t141 + t128*t133 + t132*t94) + t136*t142 + t144*t191 + t188*t189*t20) + m_arm*t37*t53 + m_wheel*t25*t52 + psid*(-t1*t135*t67*t92 + t1*t183*t2*thetad - t1*t192*t70 - t136*t164 - t144*t193 - t190*(I_wheel_y*t156 - t156*t90 + t158*t161 - t160*t89 + t163*t168 - t87*t97)) + psidd*(t0*t175 - t179*t59*t7 - t5*t58*t59) - psidd*(t0*t183 + t138*t95 + t139*t84) - t120*thetadd*(t182*t88 + t183 + t61*t93) - t13*(t100*t98 + t102*(I_arm_z*t70 + I_arm_z*t71 - t184 + t185*t2) + 2*t120*t2*t40*t96) - t174*t48 - t180*t9*(t69*t95 + t85) - t180*(t179*t72 + t58*t69) - t181*t51, -deltad*(t117*t191 + t117*t198 + t118*t123 + t120*t199*(t145*t7 - t152*t82) - t121*t188 + t136*t154) - deltad*(2*t1*t102*t7*(t176 - t177 + t178*t76) - t107*t186 + t115*t98 + t187*t40 + t195*t40 + t196*t40) + deltadd*(t118*t69 + t197*t72) + deltadd*(t194*t72 + t65*t69) - psid*(t101*(-I_arm_y*t71 + I_arm_z*t2*t45 + I_arm_z*t47*t9 - t184) + 2*t102*t159*t96 + t105*t98) + psid*(t116*t59*t71*t83 - t117*t193 - t136*t171 + t192*t97 + t197*t47*thetad - t199*(I_wheel_y*t159 + t169*t82)) - t174*t41 + t181*t43 + t26*t4 - t29*t38 + t42*(-t0*t179 + t195 + t196) + t42*(t131*t84 + t198 - t84*t94) - t45*thetadd*(-t182*t74 + t197 + t61*t83), m_arm*t181 - m_wheel*t174, m_arm*t29 + m_wheel*t4, m_arm*t53 - m_wheel*t52, t167*t201 + t172 - t173, -t120*t201*t45 + t4, -R_wheel*t200 - t52,)
+
+
+def tyre_rows(q, p):
+    """heading-rate row, rolling-speed row, yaw-rate row (6 each): value = row . qd."""
+    x, y, z, delta, psi, theta, = q
+    m_arm, m_wheel, I_arm_x, I_arm_y, I_arm_z, I_wheel_x, I_wheel_y, I_wheel_z, R_wheel, rake, offset, h_arm, x_G0, y_G0, z_G0, g, = p
+    t0 = cos(psi)
+    t1 = sin(psi)
+    t2 = cos(rake)
+    t3 = sin(delta)
+    t4 = sin(rake)
+    t5 = t0*t4
+    t6 = -t1*t2 + t3*t5
+    t7 = -t6
+    t8 = 1 - (t7)*(t7)
+    t9 = 1.0/(t8)
+    t10 = t1*t4
+    t11 = t0*t2
+    t12 = t10 + t11*t3
+    t13 = cos(delta)
+    t14 = (t13)*(t13)
+    t15 = t6*t9
+    t16 = t12*t15
+    t17 = t10*t3 + t11
+    t18 = t0*t17
+    t19 = 1/sqrt(t8)
+    t20 = h_arm*t1
+    return (0, 0, 0, t0*t9*(t0*t14*(t16*t4 + t2) + t12*(t14*t5*t7*t9 + t3)), t13*t9*(-t0*(t1*t2*t3 + t16*t17 - t5) + t12*(t1 + t15*t18)), 0, t0*t13*t19, t12*t19, 0, -t19*(t11*t13*(offset*t3 + t13*t20) + t12*(-offset*t13 + t20*t3)), 0, 0, 0, 0, 0, -t1*t6 + t18, t13*t4, 0,)

@@ -3,14 +3,20 @@
 Unconstrained castor: M(q) qdd = Q(q, qd, t), with M and the velocity terms
 from the generated Lagrangian (``_generated.py``) and the applied forces of
 docs/model.md section 3. Constraints in acceleration form A qdd = b, rows in this
-order, each a physical velocity component so that its multiplier is a force
-in newtons:
+order (those that apply), each a physical velocity component so that its
+multiplier is a force in newtons (a moment for "camber"):
 
-    0  e_l . v_P = 0      longitudinal no-slip  -> F_long (ground on wheel)
-    1  e_t . v_P = 0      lateral no-slip       -> F_lat
-    2  e_z . v_P = 0      contact (z_P = 0)     -> F_normal
-    3  xd = v(t)          forward speed         -> support force on A along x
-    4  y = y_s(t)         rigid lateral support -> support force on A along y
+    long     e_l . v_P = 0      longitudinal no-slip  -> F_long (ground on wheel)
+    lat      e_t . v_P = 0      lateral no-slip       -> F_lat (rigid wheel; the elastic tyre
+                                                         replaces it, docs/model.md section 7)
+    contact  e_z . v_P = 0      contact (z_P = 0)     -> F_normal
+    x        xd = v(t)          forward speed         -> support force on A along x
+    y        y = y_s(t)         rigid lateral support -> support force on A along y
+    camber   psid = 0           rigid_camber          -> camber moment of the support [N m]
+
+With the elastic tyre the applied forces depend on the normal force (the
+multiplier of "contact"): Q = Q0 + w F_normal, so the multipliers solve a
+non-symmetric system (A M^-1 (A^T + w e_contact^T)) lam = b - A M^-1 Q0.
 """
 
 from __future__ import annotations
@@ -22,6 +28,7 @@ import numpy as np
 from . import _generated as gen
 from .inputs import InputValues
 from .parameters import Parameters
+from .tyre import TyreForces, TyreModel
 
 __all__ = ["CastorDynamics", "ConstrainedAcceleration", "udwadia_kalaba", "lagrange_multiplier_solve"]
 
@@ -67,11 +74,23 @@ class ConstrainedAcceleration:
     """Result of one evaluation of the constrained dynamics."""
 
     qdd: np.ndarray      # generalized accelerations [m/s2, rad/s2]
-    lam: np.ndarray      # constraint multipliers, rows as in the module docstring [N]
+    lam: np.ndarray      # constraint multipliers, rows as in CastorDynamics.rows [N, N m]
     M: np.ndarray        # mass matrix
-    Q: np.ndarray        # applied plus velocity-dependent generalized forces
+    Q: np.ndarray        # applied plus velocity-dependent generalized forces (tyre forces included)
     A: np.ndarray        # constraint rows
     b: np.ndarray        # right-hand side of A qdd = b
+    rows: tuple[str, ...] = ("long", "lat", "contact", "x", "y")
+    tyre: TyreForces | None = None   # the elastic tyre's state and forces (None: rigid wheel)
+
+    def multiplier(self, row: str) -> float:
+        """The multiplier of a named constraint row, 0.0 when the row does not apply."""
+        return float(self.lam[self.rows.index(row)]) if row in self.rows else 0.0
+
+    @property
+    def ground(self) -> tuple[float, float, float]:
+        """(F_long, F_lat, F_normal) [N]: the ground force on the wheel in the heading frame."""
+        F_lat = self.tyre.F if self.tyre is not None else self.multiplier("lat")
+        return self.multiplier("long"), F_lat, self.multiplier("contact")
 
 
 class CastorDynamics:
@@ -81,7 +100,14 @@ class CastorDynamics:
         self.params = params
         self.p = param_vector(params)
         self.rigid = bool(params.rigid_lateral)
-        self.n_constraints = 5 if self.rigid else 4
+        self.rigid_camber = bool(params.rigid_camber)
+        self.tyre = TyreModel.from_parameters(params) if params.tyre else None
+        self.rows: tuple[str, ...] = (("long",) + (() if self.tyre else ("lat",)) + ("contact", "x")
+                                      + (("y",) if self.rigid else ()) + (("camber",) if self.rigid_camber else ()))
+        self.n_constraints = len(self.rows)
+        # rows of contact_rows() that are constraints (the tyre drops the lateral one)
+        self._contact_sel = [0, 2] if self.tyre else [0, 1, 2]
+        self._i_x = self.rows.index("x")
 
     # ---------------------------------------------------------------- pieces
     def contact_height(self, q: np.ndarray) -> float:
@@ -91,18 +117,25 @@ class CastorDynamics:
     def velocity_rows(self, q: np.ndarray) -> np.ndarray:
         """Constraint rows A(q) (k x 6): A qd = c(t) at velocity level."""
         A = np.zeros((self.n_constraints, N_Q))
-        A[:3] = np.reshape(gen.contact_rows(q, self.p), (3, N_Q))
-        A[3, IX] = 1.0
-        if self.rigid:
-            A[4, IY] = 1.0
+        self._fill_rows(A, np.reshape(gen.contact_rows(q, self.p), (3, N_Q)))
         return A
 
-    def velocity_rhs(self, u: InputValues) -> np.ndarray:
-        """c(t) in A qd = c: zero slip and contact velocity, xd = v, yd = vy_s."""
-        c = np.zeros(self.n_constraints)
-        c[3] = u.v
+    def _fill_rows(self, A: np.ndarray, contact: np.ndarray) -> None:
+        """The constraint rows into A (zeros), from the three contact rows (3 x 6)."""
+        nc = len(self._contact_sel)
+        A[:nc] = contact if nc == 3 else contact[self._contact_sel]
+        A[self._i_x, IX] = 1.0
         if self.rigid:
-            c[4] = u.vy_s
+            A[self._i_x + 1, IY] = 1.0
+        if self.rigid_camber:
+            A[-1, IPSI] = 1.0
+
+    def velocity_rhs(self, u: InputValues) -> np.ndarray:
+        """c(t) in A qd = c: zero slip and contact velocity, xd = v, yd = vy_s, psid = 0."""
+        c = np.zeros(self.n_constraints)
+        c[self._i_x] = u.v
+        if self.rigid:
+            c[self._i_x + 1] = u.vy_s
         return c
 
     def applied_forces(self, q: np.ndarray, qd: np.ndarray, u: InputValues) -> np.ndarray:
@@ -113,6 +146,8 @@ class CastorDynamics:
             Q[IY] = -pr.K_lateral * (q[IY] - u.y_s)
         Q[IZ] = -u.F_load
         Q[IDELTA] = -pr.sigma * qd[IDELTA] + u.M_steer
+        if pr.K_steer != 0.0:
+            Q[IDELTA] -= pr.K_steer * q[IDELTA]
         Q[IPSI] = -pr.K_camber * q[IPSI]
         return Q
 
@@ -124,28 +159,57 @@ class CastorDynamics:
         Q = np.add(out[36:42], out[42:48]) + self.applied_forces(q, qd, u)
         k = self.n_constraints
         A = np.zeros((k, N_Q))
-        A[:3] = np.reshape(out[48:66], (3, N_Q))
-        A[3, IX] = 1.0
+        contact = np.reshape(out[48:66], (3, N_Q))
+        self._fill_rows(A, contact)
         b = np.zeros(k)
-        b[:3] = np.negative(out[66:69])
-        b[3] = u.v_dot
+        b[:len(self._contact_sel)] = np.negative(out[66:69])[self._contact_sel]
+        b[self._i_x] = u.v_dot
         if self.rigid:
-            A[4, IY] = 1.0
-            b[4] = u.ay_s
+            b[self._i_x + 1] = u.ay_s
+        self._contact = contact        # the lateral row, for the tyre's slip velocity
         return M, Q, A, b
 
+    def tyre_kinematics(self, q: np.ndarray, qd: np.ndarray, lateral_row: np.ndarray | None = None
+                        ) -> tuple[float, float, float, float, np.ndarray, np.ndarray]:
+        """(V, slip velocity, heading rate, yaw rate, lateral row, yaw row) of docs/model.md section 7."""
+        rows = np.reshape(gen.tyre_rows(q, self.p), (3, N_Q))
+        if lateral_row is None:
+            lateral_row = np.reshape(gen.contact_rows(q, self.p), (3, N_Q))[1]
+        return (float(rows[1] @ qd), float(lateral_row @ qd), float(rows[0] @ qd), float(rows[2] @ qd),
+                lateral_row, rows[2])
+
     # ---------------------------------------------------------------- solve
-    def accelerations(self, q: np.ndarray, qd: np.ndarray, u: InputValues) -> ConstrainedAcceleration:
+    def accelerations(self, q: np.ndarray, qd: np.ndarray, u: InputValues,
+                      y_tyre: float = 0.0) -> ConstrainedAcceleration:
         """Constrained accelerations and multipliers (full-rank Udwadia-Kalaba form).
 
         For full-row-rank A the fundamental equation reduces to
-        qdd = a + M^-1 A^T lam, lam = (A M^-1 A^T)^-1 (b - A a).
+        qdd = a + M^-1 A^T lam, lam = (A M^-1 A^T)^-1 (b - A a). With the
+        elastic tyre (deflection ``y_tyre`` [m]) the tyre forces add
+        Q0 + w F_normal, see the module docstring.
         """
         M, Q, A, b = self.system(q, qd, u)
-        sol = np.linalg.solve(M, np.column_stack((Q, A.T)))
-        a, MiAt = sol[:, 0], sol[:, 1:]
-        lam = np.linalg.solve(A @ MiAt, b - A @ a)
-        return ConstrainedAcceleration(a + MiAt @ lam, lam, M, Q, A, b)
+        if self.tyre is None:
+            sol = np.linalg.solve(M, np.column_stack((Q, A.T)))
+            a, MiAt = sol[:, 0], sol[:, 1:]
+            lam = np.linalg.solve(A @ MiAt, b - A @ a)
+            return ConstrainedAcceleration(a + MiAt @ lam, lam, M, Q, A, b, self.rows)
+        tyre = self.tyre
+        V, v_sy, r_h, r, lat, yaw = self.tyre_kinematics(q, qd, self._contact[1])
+        alpha, force_per_N, moment_per_N = tyre.force_factors(y_tyre)
+        M_damp = -tyre.damping_coefficient(V) * r
+        Q0 = Q + yaw * M_damp
+        w = lat * force_per_N + yaw * moment_per_N
+        sol = np.linalg.solve(M, np.column_stack((Q0, A.T, w)))
+        a, MiBt = sol[:, 0], sol[:, 1:-1].copy()
+        i_contact = self.rows.index("contact")
+        MiBt[:, i_contact] += sol[:, -1]
+        lam = np.linalg.solve(A @ MiBt, b - A @ a)
+        F_N = lam[i_contact]
+        forces = TyreForces(y=float(y_tyre), alpha=alpha, F=force_per_N * F_N, M_align=moment_per_N * F_N,
+                            M_damp=M_damp, V=V, slip_velocity=v_sy, heading_rate=r_h, yaw_rate=r,
+                            y_dot=tyre.y_dot(y_tyre, V, v_sy, r_h))
+        return ConstrainedAcceleration(a + MiBt @ lam, lam, M, Q0 + w * F_N, A, b, self.rows, forces)
 
     # ---------------------------------------------------------------- outputs
     def energy(self, q: np.ndarray, qd: np.ndarray, u: InputValues) -> float:
@@ -154,34 +218,38 @@ class CastorDynamics:
         E = T + V + 0.5 * self.params.K_camber * q[IPSI] ** 2
         if not self.rigid:
             E += 0.5 * self.params.K_lateral * (q[IY] - u.y_s) ** 2
+        if self.params.K_steer != 0.0:
+            E += 0.5 * self.params.K_steer * q[IDELTA] ** 2
         return E
 
-    def support_force_on_castor(self, q: np.ndarray, lam: np.ndarray, u: InputValues) -> np.ndarray:
+    def support_force_on_castor(self, q: np.ndarray, acc: ConstrainedAcceleration, u: InputValues) -> np.ndarray:
         """Force [N] of the vehicle on the castor at A, inertial axes."""
-        fy = lam[4] if self.rigid else -self.params.K_lateral * (q[IY] - u.y_s)
-        return np.array([lam[3], fy, -u.F_load])
+        fy = acc.multiplier("y") if self.rigid else -self.params.K_lateral * (q[IY] - u.y_s)
+        return np.array([acc.multiplier("x"), fy, -u.F_load])
 
-    def ground_force(self, q: np.ndarray, lam: np.ndarray) -> np.ndarray:
-        """Ground force [N] on the wheel, inertial axes."""
+    def ground_force(self, q: np.ndarray, ground: tuple[float, float, float]) -> np.ndarray:
+        """Ground force [N] on the wheel, inertial axes, from (F_long, F_lat, F_normal)."""
         geo = gen.geometry(q, self.p)
         e_l, e_t = np.array(geo[9:12]), np.array(geo[12:15])
-        return lam[0] * e_l + lam[1] * e_t + lam[2] * np.array([0.0, 0.0, 1.0])
+        return ground[0] * e_l + ground[1] * e_t + ground[2] * np.array([0.0, 0.0, 1.0])
 
-    def support_wrench(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
-                       lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def support_wrench(self, q: np.ndarray, qd: np.ndarray, acc: ConstrainedAcceleration
+                       ) -> tuple[np.ndarray, np.ndarray]:
         """Force [N] and moment about A [N m] that the castor exerts on the support.
 
         Newton-Euler of arm and wheel: the vehicle's force is
         sum m a_G - F_ground - m g, its moment about A
-        sum (rho x m a_G + dH/dt) - rho_P x F_ground - (sum m rho) x g;
-        the castor exerts the opposite on the support.
+        sum (rho x m a_G + dH/dt) - rho_P x F_ground - M_ground - (sum m rho) x g
+        (M_ground: the tyre's moments about e_z); the castor exerts the opposite on the support.
         """
-        ne = gen.newton_euler(q, qd, qdd, self.p)
+        ne = gen.newton_euler(q, qd, acc.qdd, self.p)
         sum_ma, L_A = np.array(ne[0:3]), np.array(ne[3:6])
         sum_m_rho, rho_P = np.array(ne[6:9]), np.array(ne[9:12])
         g_vec = np.array([0.0, 0.0, -self.params.g])
-        F_ground = self.ground_force(q, lam)
+        F_ground = self.ground_force(q, acc.ground)
         F_vehicle = sum_ma - F_ground - self.params.mass * g_vec
         M_vehicle = L_A - np.cross(rho_P, F_ground) - np.cross(sum_m_rho, g_vec)
+        if acc.tyre is not None:
+            M_vehicle[2] -= acc.tyre.M_align + acc.tyre.M_damp
         return -F_vehicle, -M_vehicle
 

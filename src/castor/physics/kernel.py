@@ -44,7 +44,9 @@ SOURCE_NAMES = ("castor_kernel.c", "_kernel_terms.h", "_dop853_coefficients.h")
 SOURCES = tuple(HERE / name for name in SOURCE_NAMES)
 LIBRARY_NAME = "_castor_kernel.so"
 CFLAGS = ("-O2", "-shared", "-fPIC", "-std=c99")
-N_OUTPUTS = 23
+N_OUTPUTS = 27
+N_FULL = 24      # q, qd, qdd, and (F_long, F_lat, F_normal, F_x, F_y, M_camber)
+N_CFG = 13
 
 
 def _source_hash() -> str:
@@ -143,9 +145,9 @@ def library_error() -> str | None:
     return _LIBRARY_ERROR
 
 
-ABI_VERSION = 2
+ABI_VERSION = 3
 # the buffer sizes Python allocates: n_outputs, n_full, max state, piece, sc, p, cfg, u
-ABI_SIZES = (N_OUTPUTS, 23, 8, 7, 10, 16, 4, 7)
+ABI_SIZES = (N_OUTPUTS, N_FULL, 10, 7, 10, 16, N_CFG, 7)
 
 
 def _configure(lib: ctypes.CDLL) -> ctypes.CDLL:
@@ -189,21 +191,32 @@ def _configure(lib: ctypes.CDLL) -> ctypes.CDLL:
 
 
 def output_values(dyn: CastorDynamics, manifold: Manifold, q: np.ndarray, qd: np.ndarray,
-                  u: InputValues) -> dict[str, float]:
-    """Outputs at one consistent state (q, qd) with inputs u."""
-    acc = dyn.accelerations(q, qd, u)
-    F_A, M_A = dyn.support_wrench(q, qd, acc.qdd, acc.lam)
+                  u: InputValues, y_tyre: float = 0.0) -> dict[str, float]:
+    """Outputs at one consistent state (q, qd) with inputs u (and tyre deflection y_tyre [m])."""
+    acc = dyn.accelerations(q, qd, u, y_tyre)
+    F_A, M_A = dyn.support_wrench(q, qd, acc)
     P = gen.geometry(q, dyn.p)[0:3]
     res_contact, res_slip = manifold.residuals(q, qd)
+    F_long, F_lat, F_normal = acc.ground
+    tyre = acc.tyre
     return {
         "delta": q[IDELTA], "delta_dot": qd[IDELTA], "psi": q[IPSI], "psi_dot": qd[IPSI],
         "theta_dot": qd[ITHETA], "x": q[IX], "y": q[IY], "z": q[IZ], "x_P": P[0], "y_P": P[1],
-        "F_long": acc.lam[0], "F_lat": acc.lam[1], "F_normal": acc.lam[2],
+        "F_long": F_long, "F_lat": F_lat, "F_normal": F_normal,
         "F_A_x": F_A[0], "F_A_y": F_A[1], "F_A_z": F_A[2],
         "M_A_x": M_A[0], "M_A_y": M_A[1], "M_A_z": M_A[2],
         "residual_contact": res_contact, "residual_slip": res_slip,
-        "energy": dyn.energy(q, qd, u), "contact_ok": bool(acc.lam[2] >= 0.0),
+        "energy": dyn.energy(q, qd, u), "contact_ok": bool(F_normal >= 0.0),
+        "alpha": tyre.alpha if tyre else 0.0, "y_tyre": tyre.y if tyre else 0.0,
+        "F_tyre": tyre.F if tyre else 0.0, "M_tyre": tyre.M_align if tyre else 0.0,
     }
+
+
+def config_vector(pr) -> np.ndarray:
+    """The kernel's cfg array (castor_kernel.c) from Parameters."""
+    return np.array([pr.K_camber, pr.sigma, pr.K_lateral, 1.0 if pr.rigid_lateral else 0.0, float(pr.tyre),
+                     1.0 if pr.rigid_camber else 0.0, pr.K_steer, pr.sigma_tyre, pr.a_contact, pr.C_F_alpha,
+                     pr.C_M_alpha, pr.kappa_tyre, pr.alpha_sat], dtype=float)
 
 
 def _u_vector(u: InputValues) -> tuple[float, ...]:
@@ -220,13 +233,17 @@ class NumpyKernel:
         self.manifold = manifold
 
     def rhs(self, s: np.ndarray, u: InputValues) -> np.ndarray:
-        q, qd = self.manifold.full_state(s, u)
-        qdd = self.dyn.accelerations(q, qd, u).qdd
-        return np.concatenate((qd[self.manifold.pos_idx], qdd[self.manifold.vel_idx]))
+        man = self.manifold
+        q, qd = man.full_state(s, u)
+        if man.tyre_index is None:
+            qdd = self.dyn.accelerations(q, qd, u).qdd
+            return np.concatenate((qd[man.pos_idx], qdd[man.vel_idx]))
+        acc = self.dyn.accelerations(q, qd, u, s[man.tyre_index])
+        return np.concatenate((qd[man.pos_idx], acc.qdd[man.vel_idx], [acc.tyre.y_dot]))
 
     def outputs(self, s: np.ndarray, u: InputValues) -> dict[str, float]:
         q, qd = self.manifold.full_state(s, u)
-        return output_values(self.dyn, self.manifold, q, qd, u)
+        return output_values(self.dyn, self.manifold, q, qd, u, self.manifold.tyre_deflection(s))
 
     def full_state(self, s: np.ndarray, u: InputValues) -> tuple[np.ndarray, np.ndarray]:
         return self.manifold.full_state(s, u)
@@ -238,7 +255,7 @@ class NumpyKernel:
     def output_row(self, s: np.ndarray, u: InputValues) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(outputs in OUTPUT_NAMES order, q, qd) as arrays."""
         q, qd = self.manifold.full_state(s, u)
-        out = output_values(self.dyn, self.manifold, q, qd, u)
+        out = output_values(self.dyn, self.manifold, q, qd, u, self.manifold.tyre_deflection(s))
         return np.array([float(out[n]) for n in OUTPUT_NAMES]), q, qd
 
 
@@ -253,12 +270,12 @@ class CKernel:
         self._names = OUTPUT_NAMES
         pr = dynamics.params
         self._p = np.array(dynamics.p, dtype=float)
-        self._cfg = np.array([pr.K_camber, pr.sigma, pr.K_lateral, 1.0 if dynamics.rigid else 0.0])
+        self._cfg = config_vector(pr)
         self._u = np.zeros(7)
         self._s = np.zeros(manifold.n_state)
         self._sdot = np.zeros(manifold.n_state)
         self._out = np.zeros(N_OUTPUTS)
-        self._full = np.zeros(23)
+        self._full = np.zeros(N_FULL)
         self._q = np.zeros(6)
         self._qd = np.zeros(6)
         addr = lambda a: a.ctypes.data  # noqa: E731
@@ -312,7 +329,7 @@ class CKernel:
         states = np.ascontiguousarray(states, dtype=float)
         U = np.ascontiguousarray(U, dtype=float)
         n = len(states)
-        out, full = np.empty((n, N_OUTPUTS)), np.empty((n, 23))
+        out, full = np.empty((n, N_OUTPUTS)), np.empty((n, N_FULL))
         code = self.lib.castor_outputs_many(self._args_out[0], self._args_out[1], U.ctypes.data, states.ctypes.data,
                                             states.shape[1], n, out.ctypes.data, full.ctypes.data)
         if code:

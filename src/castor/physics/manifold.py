@@ -5,11 +5,14 @@ The integrator works in independent coordinates (coordinate partitioning):
     rigid support:   positions s = [x, delta, psi, theta],    velocity [deltad]
     elastic support: positions s = [x, y, delta, psi, theta], velocities [deltad, psid]
 
-The remaining coordinates are projected onto the constraint manifold at
-every evaluation: y = y_s(t) (rigid), z from z_P = 0 (z_P is z plus a
-function of delta and psi, so this is exact in one step), and the dependent
-velocities from A(q) qd = c(t). The constraints therefore hold to rounding
-at every output time; their residuals are reported, not assumed.
+(rigid_camber drops psi from the positions and psid from the velocities; the
+elastic tyre frees a velocity: psid on a rigid support, yd on an elastic one,
+and appends its deflection y_tyre to the state.) The remaining coordinates
+are projected onto the constraint manifold at every evaluation: y = y_s(t)
+(rigid), psi = 0 (rigid camber), z from z_P = 0 (z_P is z plus a function of
+delta and psi, so this is exact in one step), and the dependent velocities
+from A(q) qd = c(t). The constraints therefore hold to rounding at every
+output time; their residuals are reported, not assumed.
 """
 
 from __future__ import annotations
@@ -28,12 +31,21 @@ class Manifold:
 
     def __init__(self, dynamics: CastorDynamics) -> None:
         self.dyn = dynamics
-        rigid = dynamics.rigid
-        self.pos_idx = np.array([0, 3, 4, 5] if rigid else [0, 1, 3, 4, 5])
-        self.vel_idx = np.array([IDELTA] if rigid else [IDELTA, IPSI])
+        rigid, camber_free, tyre = dynamics.rigid, not dynamics.rigid_camber, dynamics.tyre is not None
+        self.pos_idx = np.array([i for i, keep in ((0, True), (IY, not rigid), (IDELTA, True), (IPSI, camber_free),
+                                                    (5, True)) if keep])
+        n_vel = N_Q - dynamics.n_constraints
+        free = [i for i, keep in ((IY, tyre and not rigid), (IDELTA, True), (IPSI, camber_free and (tyre or not rigid)))
+                if keep]
+        if len(free) != n_vel:
+            raise IntegrationError(f"no coordinate partition for {dynamics.rows} (free velocities {free})")
+        self.vel_idx = np.array(free)
         self.dep_idx = np.array([i for i in range(N_Q) if i not in self.vel_idx])
         self.n_pos = len(self.pos_idx)
-        self.n_state = self.n_pos + len(self.vel_idx)
+        self.n_state = self.n_pos + len(self.vel_idx) + (1 if tyre else 0)
+        self.tyre_index = self.n_state - 1 if tyre else None   # y_tyre, the last entry of s
+        self.delta_index = int(np.nonzero(self.pos_idx == IDELTA)[0][0])
+        self.psi_index = int(np.nonzero(self.pos_idx == IPSI)[0][0]) if camber_free else None
 
     # ------------------------------------------------------------ positions
     def positions(self, s_pos: np.ndarray, u: InputValues) -> np.ndarray:
@@ -62,11 +74,17 @@ class Manifold:
     def full_state(self, s: np.ndarray, u: InputValues) -> tuple[np.ndarray, np.ndarray]:
         """(q, qd) on the manifold from the integrator state s."""
         q = self.positions(s[:self.n_pos], u)
-        return q, self.velocities(q, s[self.n_pos:], u)
+        return q, self.velocities(q, s[self.n_pos:self.n_pos + len(self.vel_idx)], u)
 
-    def reduce(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-        """Integrator state s from full (q, qd)."""
-        return np.concatenate([q[self.pos_idx], qd[self.vel_idx]])
+    def reduce(self, q: np.ndarray, qd: np.ndarray, y_tyre: float = 0.0) -> np.ndarray:
+        """Integrator state s from full (q, qd) and the tyre deflection [m] (elastic tyre)."""
+        if self.tyre_index is None:
+            return np.concatenate([q[self.pos_idx], qd[self.vel_idx]])
+        return np.concatenate([q[self.pos_idx], qd[self.vel_idx], [y_tyre]])
+
+    def tyre_deflection(self, s: np.ndarray) -> float:
+        """y_tyre [m] of the integrator state (0.0 for the rigid wheel)."""
+        return 0.0 if self.tyre_index is None else float(s[self.tyre_index])
 
     # ------------------------------------------------------------ projection
     def impulse(self, q: np.ndarray, qd: np.ndarray, u: InputValues,
@@ -111,7 +129,7 @@ class Manifold:
         """
         q = np.zeros(N_Q)
         q[IY] = u.y_s if self.dyn.rigid else y_0
-        q[IDELTA], q[IPSI] = delta_0, psi_0
+        q[IDELTA], q[IPSI] = delta_0, 0.0 if self.dyn.rigid_camber else psi_0
         q[IZ] = -self.dyn.contact_height(q)
         guess = np.zeros(N_Q)
         guess[0], guess[IY], guess[5] = u.v, u.vy_s, u.v / self.dyn.params.R_wheel
@@ -119,6 +137,8 @@ class Manifold:
         return q, self.impulse(q, guess, u, held=np.array([IDELTA]))
 
     def residuals(self, q: np.ndarray, qd: np.ndarray) -> tuple[float, float]:
-        """|z_P| [m] and the norm of the contact point's material velocity [m/s]."""
+        """|z_P| [m] and the norm of the contact point's material velocity [m/s] in the
+        constrained directions (longitudinal and normal only with the elastic tyre)."""
         A = self.dyn.velocity_rows(q)
-        return abs(self.dyn.contact_height(q)), float(np.linalg.norm(A[:3] @ qd))
+        n = len(self.dyn._contact_sel)
+        return abs(self.dyn.contact_height(q)), float(np.linalg.norm(A[:n] @ qd))

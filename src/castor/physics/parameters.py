@@ -59,11 +59,21 @@ class Parameters:
     rigid_lateral: bool = True   # rigid lateral support (Ky = infinity) when true
     K_lateral: float = 1.0e5     # lateral support stiffness Ky, used when not rigid [N/m]
     sigma: float = 30.0          # steer (anti-shimmy) damping [N m s/rad]
+    K_steer: float = 0.0         # torsional spring about the steer axis [N m/rad]
+    rigid_camber: bool = False   # camber locked (psi = 0): yaw-only gear models
+    tyre: int = 0                # 0 rigid wheel (no lateral slip), 1 elastic tyre (docs/model.md section 7)
+    sigma_tyre: float = 0.3      # tyre relaxation length [m]
+    a_contact: float = 0.1       # half contact length [m]
+    C_F_alpha: float = 20.0      # cornering stiffness per newton of normal force [1/rad]
+    C_M_alpha: float = 2.0       # aligning stiffness per newton of normal force [m/rad]
+    kappa_tyre: float = 0.0      # tread-width damping [N m2/rad]
+    alpha_sat: float = 0.0       # side-force saturation slip angle, 0: linear [rad]
     g: float = 9.81              # gravity [m/s2]
     delta_0: float = 0.0         # initial steer angle [rad]
     delta_dot_0: float = 1.4     # initial steer rate [rad/s] (about 0.01 rad steer amplitude at 40 m/s)
     psi_0: float = 0.0           # initial camber angle [rad]
     y_0: float = 0.0             # initial lateral position of A (elastic support) [m]
+    y_tyre_0: float = 0.0        # initial lateral tyre deflection [m]
     rtol: float = 1e-9           # integrator relative tolerance [-]
     atol: float = 1e-12          # integrator absolute tolerance [-]
 
@@ -189,6 +199,10 @@ def _validate(p: Parameters) -> None:
             if not isinstance(value, bool) and not (isinstance(value, int) and value in (0, 1)):
                 raise ParameterError(var.name, value, "true or false")
             continue
+        if var.is_integer:
+            if isinstance(value, bool) or not isinstance(value, int) or not in_range(var, value):
+                raise ParameterError(var.name, value, f"an integer, {range_text(var)}")
+            continue
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ParameterError(var.name, value, f"a real number, {range_text(var)}")
         if not math.isfinite(value):
@@ -198,6 +212,13 @@ def _validate(p: Parameters) -> None:
 
     for message in triangle_violations(p):
         warnings.warn(message, InertiaWarning, stacklevel=4)
+
+    if p.rigid_camber and not p.tyre and p.rigid_lateral:
+        raise ParameterError("rigid_camber", p.rigid_camber, "false with a rigid wheel (tyre = 0) on a rigid "
+                             "lateral support: the castor would have no velocity degree of freedom left; "
+                             "set tyre = 1 or rigid_lateral = false")
+    if p.rigid_camber and p.psi_0 != 0.0:
+        raise ParameterError("psi_0", p.psi_0, "0 with rigid_camber (the camber is locked at psi = 0)")
 
     if p.hinge_height <= 0.0:
         raise ParameterError("h_arm", p.h_arm, "a geometry with the hinge above the ground: "

@@ -83,7 +83,7 @@ class Simulator:
         q, qd = self.manifold.consistent_initial_state(params.delta_0, params.psi_0,
                                                        params.delta_dot_0, params.y_0, u)
         self.t = t0
-        self.s = self.manifold.reduce(q, qd)
+        self.s = self.manifold.reduce(q, qd, params.y_tyre_0)
         self._solver: DOP853 | None = None
         self._dense = None
         self.n_rhs = 0
@@ -121,8 +121,9 @@ class Simulator:
         self._solver = None
         t = float(solver.t)
         if code in (3, 4):
-            i_delta = int(np.nonzero(self.manifold.pos_idx == IDELTA)[0][0])
-            name, value = ("delta", solver.y[i_delta]) if code == 3 else ("psi", solver.y[i_delta + 1])
+            man = self.manifold
+            name, value = (("delta", solver.y[man.delta_index]) if code == 3
+                           else ("psi", solver.y[man.psi_index]))
             raise IntegrationError(f"{name} = {value:.4g} rad at t = {t:.6g} s left the model's range "
                                    f"(|{name}| <= {MAX_ANGLE} rad): the castor diverged")
         if code == 6:
@@ -166,8 +167,10 @@ class Simulator:
             q[IY] = u_new.y_s
         qd, multipliers = self.manifold.impulse_and_multipliers(q, qd, u_new)
         # the castor's impulse on the support is the opposite of the support's on the castor
-        self.impulse_on_support = np.array([-multipliers[3], -multipliers[4] if self.dyn.rigid else 0.0])
-        self.s = self.manifold.reduce(q, qd)
+        rows = self.dyn.rows
+        self.impulse_on_support = np.array([-multipliers[rows.index("x")],
+                                            -multipliers[rows.index("y")] if self.dyn.rigid else 0.0])
+        self.s = self.manifold.reduce(q, qd, self.manifold.tyre_deflection(self.s))
         self._solver, self._dense = None, None
         return True
 
@@ -344,8 +347,9 @@ class Simulator:
     def _check_range(self, t: float, s: np.ndarray) -> None:
         if not np.all(np.isfinite(s)):
             raise IntegrationError(f"state became non-finite at t = {t:.6g} s")
-        i_delta = int(np.nonzero(self.manifold.pos_idx == IDELTA)[0][0])
-        for name, value in (("delta", s[i_delta]), ("psi", s[i_delta + 1])):
+        man = self.manifold
+        checked = (("delta", s[man.delta_index]),) + (() if man.psi_index is None else (("psi", s[man.psi_index]),))
+        for name, value in checked:
             if abs(value) > MAX_ANGLE:
                 raise IntegrationError(
                     f"{name} = {value:.4g} rad at t = {t:.6g} s left the model's range "

@@ -35,11 +35,15 @@ class Variable:
     high: float | None = None
     low_open: bool = False                # low itself is excluded
     high_open: bool = False
-    kind: str = "Real"                    # "Real" or "Boolean"
+    kind: str = "Real"                    # "Real", "Integer" or "Boolean"
 
     @property
     def is_boolean(self) -> bool:
         return self.kind == "Boolean"
+
+    @property
+    def is_integer(self) -> bool:
+        return self.kind == "Integer"
 
 
 def _p(name, start, unit, description, low=None, high=None, low_open=False, high_open=False,
@@ -87,11 +91,26 @@ PARAMETERS: tuple[Variable, ...] = (
        kind="Boolean"),
     _p("K_lateral", 1.0e5, "N/m", "lateral support stiffness, used when rigid_lateral is false", 0.0, 1e10),
     _p("sigma", 30.0, "N.m.s/rad", "steer (anti-shimmy) damping", 0.0, 1e5),
+    _p("K_steer", 0.0, "N.m/rad", "torsional spring about the steer axis (centring stiffness)", 0.0, 1e10),
+    _p("rigid_camber", False, "-", "camber locked, psi = 0 (yaw-only gear models); needs an elastic tyre or "
+       "an elastic lateral support", kind="Boolean"),
+    _p("tyre", 0, "1", "wheel model: 0 rigid wheel rolling without lateral slip, 1 elastic tyre (stretched "
+       "string, straight-tangent approximation)", 0, 1, kind="Integer"),
+    _p("sigma_tyre", 0.3, "m", "tyre relaxation length (tyre = 1)", 0.0, MAX_LENGTH, low_open=True),
+    _p("a_contact", 0.1, "m", "half length of the contact patch (tyre = 1)", 0.0, MAX_LENGTH),
+    _p("C_F_alpha", 20.0, "1/rad", "cornering stiffness per newton of normal force (tyre = 1)", 0.0, 1e3),
+    _p("C_M_alpha", 2.0, "m/rad", "aligning stiffness per newton of normal force; positive turns the wheel "
+       "plane towards its velocity (tyre = 1)", -100.0, 100.0),
+    _p("kappa_tyre", 0.0, "N.m2/rad", "tread-width damping: moment -(kappa_tyre / V) times the wheel "
+       "plane's yaw rate (tyre = 1)", 0.0, 1e7),
+    _p("alpha_sat", 0.0, "rad", "slip angle at which the side force saturates; 0: linear tyre (tyre = 1)",
+       0.0, 1.5),
     _p("g", 9.81, "m/s2", "gravity", 0.0, 100.0),
     _p("delta_0", 0.0, "rad", "initial steer angle", -MAX_ANGLE_0, MAX_ANGLE_0),
     _p("delta_dot_0", 1.4, "rad/s", "initial steer rate", -100.0, 100.0),
     _p("psi_0", 0.0, "rad", "initial camber angle", -MAX_ANGLE_0, MAX_ANGLE_0),
     _p("y_0", 0.0, "m", "initial lateral position of A (elastic support)", -1.0, 1.0),
+    _p("y_tyre_0", 0.0, "m", "initial lateral tyre deflection (tyre = 1)", -1.0, 1.0),
     _p("rtol", 1e-9, "1", "integrator relative tolerance", 1e-14, 1e-3),
     _p("atol", 1e-12, "1", "integrator absolute tolerance", 1e-16, 1e-3),
 )
@@ -135,6 +154,10 @@ OUTPUTS: tuple[Variable, ...] = (
     _o("residual_slip", "m/s", "constraint residual: slip speed of the wheel's material point at P"),
     _o("energy", "J", "kinetic plus potential energy of the castor"),
     _o("contact_ok", "-", "false when the normal force would have to pull (wheel lift-off)", kind="Boolean"),
+    _o("alpha", "rad", "tyre slip angle atan(y_tyre / sigma_tyre) (0 for the rigid wheel)"),
+    _o("y_tyre", "m", "lateral tyre deflection at the leading point of the contact patch (0 rigid wheel)"),
+    _o("F_tyre", "N", "tyre side force on the wheel along the lateral heading axis (= F_lat; 0 rigid wheel)"),
+    _o("M_tyre", "N.m", "tyre aligning moment on the wheel plane about the vertical (0 rigid wheel)"),
 )
 
 # Step-level outputs (not functions of the state): the impulse of an input jump.
