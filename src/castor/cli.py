@@ -37,6 +37,7 @@ def _parse_sets(items: Sequence[str]) -> tuple[dict[str, float | bool], dict[str
     """--set NAME=VALUE items split into (parameters, inputs)."""
     from castor.fmu.runner import INPUT_NAMES
     from castor.physics.parameters import Parameters
+    from castor.physics.variables import range_text
 
     params: dict[str, float | bool] = {}
     inputs: dict[str, float] = {}
@@ -52,10 +53,19 @@ def _parse_sets(items: Sequence[str]) -> tuple[dict[str, float | bool], dict[str
         else:
             raise CliError(f"unknown parameter or input '{name}': allowed "
                            f"{', '.join(Parameters.names() + INPUT_NAMES)}")
-        if name == "rigid_lateral":
+        from castor.physics.variables import by_name
+        var = by_name(name)
+        if var.is_boolean:
             if text.lower() not in ("true", "false", "1", "0"):
-                raise CliError(f"--set rigid_lateral={text!r} is invalid: allowed true or false")
+                raise CliError(f"--set {name}={text!r} is invalid: allowed true or false")
             target[name] = text.lower() in ("true", "1")
+            continue
+        if var.is_integer:
+            try:
+                target[name] = int(text)
+            except ValueError:
+                raise CliError(f"--set {name}={text!r} is invalid: allowed a whole number, "
+                               f"{range_text(var)}") from None
             continue
         try:
             target[name] = float(text)
@@ -77,6 +87,15 @@ def _parse_values(text: str) -> list[float]:
     if not all(math.isfinite(x) for x in values):
         raise CliError(f"--values {text!r} is invalid: allowed finite numbers")
     return values
+
+
+def _sweep_load(inputs: dict[str, float]) -> float:
+    """The vertical load F_load [N] of a sweep's --set items; the other inputs do not apply to a sweep."""
+    other = sorted(set(inputs) - {"F_load"})
+    if other:
+        raise CliError(f"--set {other[0]} does not apply to a sweep: allowed parameters and F_load "
+                       "(the speed is swept)")
+    return float(inputs.get("F_load", 0.0))
 
 
 def _base_parameters(params: dict):
@@ -125,14 +144,14 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     from castor.analysis.sweep import parse_speeds, sweep
-    params, _ = _parse_sets(args.set)
+    params, inputs = _parse_sets(args.set)
     base = _base_parameters(params)
     speeds = parse_speeds(args.speeds)
     values = _parse_values(args.values)
     fmu = _fmu_path(args) if args.method == "fit" else None
     result = sweep(base, args.param, values, speeds, method=args.method, workers=args.workers,
                    scheduler=args.scheduler, fmu_path=fmu, progress=not args.quiet,
-                   connect_timeout=args.connect_timeout)
+                   connect_timeout=args.connect_timeout, F_load=_sweep_load(inputs))
     print(result.to_csv(args.out))
     _print_refusals(result)
     if args.plot:
@@ -243,12 +262,13 @@ def cmd_map(args: argparse.Namespace) -> int:
     from castor.analysis.stability import minimal_damping
     from castor.analysis.sweep import parse_speeds, sweep
     from castor.physics.planar import planar_from_parameters
-    params, _ = _parse_sets(args.set)
+    params, inputs = _parse_sets(args.set)
     base = _base_parameters(params)
     speeds = parse_speeds(args.speeds)
     sigmas = parse_speeds(args.sigmas)
+    F_load = _sweep_load(inputs)
     result = sweep(base, "sigma", list(sigmas), speeds, method="eig", workers=args.workers,
-                   progress=not args.quiet)
+                   progress=not args.quiet, F_load=F_load)
     print(result.to_csv(args.out))
     _print_refusals(result)
     if args.plot:
@@ -256,12 +276,12 @@ def cmd_map(args: argparse.Namespace) -> int:
         crit_v, crit_s = [], []
         for v in speeds:
             try:
-                crit_s.append(minimal_damping(base, float(v), sigma_max=float(sigmas[-1])))
+                crit_s.append(minimal_damping(base, float(v), sigma_max=float(sigmas[-1]), F_load=F_load))
                 crit_v.append(float(v))
             except ValueError:
                 pass
         planar = None
-        if base.rake == 0.0:
+        if base.rake == 0.0 and not base.tyre:
             pl = planar_from_parameters(base.replace(rigid_lateral=False))
             planar = (speeds, np.array([pl.minimal_damping(float(v)) for v in speeds]))
         plot_stability_map(speeds, sigmas, zeta, (np.array(crit_v), np.array(crit_s)), planar,

@@ -33,17 +33,17 @@ class StabilityPoint:
     reason: str = ""
 
 
-def linear_point(params: Parameters, v: float) -> StabilityPoint:
-    """The least damped oscillatory mode at speed v [m/s] (ok False if there is none)."""
+def linear_point(params: Parameters, v: float, F_load: float = 0.0) -> StabilityPoint:
+    """The least damped oscillatory mode at speed v [m/s] and load F_load [N] (ok False if there is none)."""
     try:
-        m = dominant_mode(params, v)
+        m = dominant_mode(params, v, F_load)
     except ValueError as exc:
         return StabilityPoint(math.nan, math.nan, math.nan, False, str(exc))
     return StabilityPoint(m.omega_s, m.zeta, m.omega_n, True)
 
 
-def _zeta(params: Parameters, v: float) -> float:
-    return dominant_mode(params, v).zeta
+def _zeta(params: Parameters, v: float, F_load: float = 0.0) -> float:
+    return dominant_mode(params, v, F_load).zeta
 
 
 @dataclass(frozen=True)
@@ -56,7 +56,7 @@ class CriticalSpeed:
 
 
 def critical_speeds(params: Parameters, v_min: float = 0.5, v_max: float = 40.0,
-                    n_grid: int = 41) -> list[CriticalSpeed]:
+                    n_grid: int = 41, F_load: float = 0.0) -> list[CriticalSpeed]:
     """All zero crossings of the shimmy mode's zeta on [v_min, v_max] [m/s].
 
     A grid of ``n_grid`` speeds brackets the sign changes; brentq refines
@@ -70,22 +70,22 @@ def critical_speeds(params: Parameters, v_min: float = 0.5, v_max: float = 40.0,
     zetas = []
     for v in grid:
         try:
-            zetas.append(_zeta(params, float(v)))
+            zetas.append(_zeta(params, float(v), F_load))
         except ValueError:
             zetas.append(math.nan)
     result = []
     for a, b, za, zb in zip(grid[:-1], grid[1:], zetas[:-1], zetas[1:]):
         if math.isfinite(za) and math.isfinite(zb) and za * zb < 0:
-            root = brentq(lambda v: _zeta(params, v), float(a), float(b), xtol=ROOT_XTOL)
-            result.append(CriticalSpeed(root, za > 0, _zeta(params, root)))
+            root = brentq(lambda v: _zeta(params, v, F_load), float(a), float(b), xtol=ROOT_XTOL)
+            result.append(CriticalSpeed(root, za > 0, _zeta(params, root, F_load)))
     return result
 
 
-def _max_real(params: Parameters, v: float, sigma: float) -> float:
-    return float(eigenvalues(params.replace(sigma=sigma), v).real.max())
+def _max_real(params: Parameters, v: float, sigma: float, F_load: float = 0.0) -> float:
+    return float(eigenvalues(params.replace(sigma=sigma), v, F_load).real.max())
 
 
-def minimal_damping(params: Parameters, v: float, sigma_max: float = 1000.0) -> float:
+def minimal_damping(params: Parameters, v: float, sigma_max: float = 1000.0, F_load: float = 0.0) -> float:
     """Least steer damping sigma [N m s/rad] that makes every mode stable at v [m/s].
 
     0 if the castor is stable without damping. Scans sigma up to sigma_max,
@@ -93,13 +93,13 @@ def minimal_damping(params: Parameters, v: float, sigma_max: float = 1000.0) -> 
     ValueError if no damping up to sigma_max stabilizes it (for a tilted axis
     too much damping can destabilize again: only the lower bound is returned).
     """
-    if _max_real(params, v, 0.0) < 0:
+    if _max_real(params, v, 0.0, F_load) < 0:
         return 0.0
     grid = np.concatenate([[0.0], np.geomspace(0.5, sigma_max, 60)])
     previous = 0.0
     for sigma in grid[1:]:
-        if _max_real(params, v, float(sigma)) < 0:
-            return brentq(lambda s: _max_real(params, v, s), previous, float(sigma), xtol=ROOT_XTOL)
+        if _max_real(params, v, float(sigma), F_load) < 0:
+            return brentq(lambda s: _max_real(params, v, s, F_load), previous, float(sigma), xtol=ROOT_XTOL)
         previous = float(sigma)
     raise ValueError(f"no steer damping up to sigma_max = {sigma_max} N m s/rad stabilizes the castor "
                      f"at v = {v} m/s")

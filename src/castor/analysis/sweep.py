@@ -165,14 +165,15 @@ def _worker_fmu(fmu_path: str):
     return fmu
 
 
-def evaluate_point(params: dict, v: float, method: str, fmu_path: str | None = None) -> tuple[float, float, float,
-                                                                                              bool, str]:
-    """(omega_s, zeta, omega_n, ok, reason) of one point; ``params`` as a Parameters dict."""
+def evaluate_point(params: dict, v: float, method: str, fmu_path: str | None = None, F_load: float = 0.0
+                   ) -> tuple[float, float, float, bool, str]:
+    """(omega_s, zeta, omega_n, ok, reason) of one point; ``params`` as a Parameters dict,
+    F_load [N] the vertical load on A (the tyre forces scale with the normal force)."""
     with warnings.catch_warnings():      # a preset of no rigid body (Fig. 8) was announced when it was made
         warnings.simplefilter("ignore", InertiaWarning)
         p = Parameters(**params)
     if method == "eig":
-        pt = linear_point(p, v)
+        pt = linear_point(p, v, F_load)
         return pt.omega_s, pt.zeta, pt.omega_n, pt.ok, pt.reason
     if method != "fit":
         raise ValueError(f"method {method!r} is invalid: allowed {', '.join(METHODS)}")
@@ -180,8 +181,8 @@ def evaluate_point(params: dict, v: float, method: str, fmu_path: str | None = N
         raise ValueError("the fit method needs the path of Castor.fmu")
     fmu = _worker_fmu(fmu_path)
     fmu_params = dict(params, delta_dot_0=FIT_DELTA_DOT_0)
-    run = fmu.run(parameters=fmu_params, inputs={"v": v}, stop_time=FIT_DURATION, step_size=FIT_STEP,
-                  outputs=["delta"])
+    run = fmu.run(parameters=fmu_params, inputs={"v": v, "F_load": F_load}, stop_time=FIT_DURATION,
+                  step_size=FIT_STEP, outputs=["delta"])
     t, delta = run.t, run["delta"]
     if len(t) < 2:
         return math.nan, math.nan, math.nan, False, f"FMU run failed: {run.error}"
@@ -195,6 +196,17 @@ def evaluate_point(params: dict, v: float, method: str, fmu_path: str | None = N
     fit = fit_damped_sine(t, delta, window=(FIT_WINDOW[0], t_end))
     reason = "; ".join(x for x in (fit.reason, note) if x)
     return fit.omega_s, fit.zeta, fit.omega_n, fit.ok, reason
+
+
+def _typed(name: str, value: float):
+    """A swept value as its parameter's type: an Integer or Boolean parameter takes 0 or 1 (ValueError else)."""
+    from castor.physics.variables import by_name
+    var = by_name(name)
+    if var.is_integer or var.is_boolean:
+        if value != int(value):
+            raise ValueError(f"values of '{name}' must be whole numbers, not {value!r}")
+        return bool(value) if var.is_boolean else int(value)
+    return value
 
 
 def _evaluate_task(task: tuple) -> tuple:
@@ -261,7 +273,7 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
           workers: int | None = None, scheduler: str | None = None, fmu_path: str | pathlib.Path | None = None,
           progress: bool = False, curves: Sequence[Parameters] | None = None,
           executor: Executor | None = None, curve_names: Sequence[str] | None = None,
-          connect_timeout: float = 10.0) -> SweepResult:
+          connect_timeout: float = 10.0, F_load: float = 0.0) -> SweepResult:
     """Sweep speed and one parameter.
 
     Args:
@@ -282,6 +294,8 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
         curve_names: the ``parameter`` column of each curve (default: ``parameter``
             for all), to tell apart two curves of one value (e.g. a variant).
         connect_timeout: seconds to wait for the Dask scheduler before failing.
+        F_load: vertical load on A [N] at every point (the elastic tyre's forces scale
+            with the normal force).
 
     Returns:
         SweepResult: rows ordered by value, then speed, and metadata.
@@ -300,7 +314,8 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
         if parameter not in Parameters.names():
             raise ValueError(f"unknown parameter '{parameter}': allowed {', '.join(Parameters.names())}")
         values = [float(x) for x in values]
-        curve_params = list(curves) if curves is not None else [base.replace(**{parameter: x}) for x in values]
+        curve_params = list(curves) if curves is not None else [base.replace(**{parameter: _typed(parameter, x)})
+                                                                 for x in values]
         if len(curve_params) != len(values):
             raise ValueError("curves and values must have the same length")
         if any(not math.isfinite(x) for x in values):
@@ -313,7 +328,9 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
         fmu_path_str: str | None = str(fmu_path.resolve())
     else:
         fmu_path_str = None
-    tasks = [(p.as_dict(), v, method, fmu_path_str) for p in curve_params for v in speeds]
+    if not math.isfinite(F_load):
+        raise ValueError(f"F_load = {F_load!r} is invalid: allowed a finite load [N]")
+    tasks = [(p.as_dict(), v, method, fmu_path_str, float(F_load)) for p in curve_params for v in speeds]
     names = list(curve_names) if curve_names is not None else [parameter] * len(values)
     if len(names) != len(values):
         raise ValueError("curve_names and values must have the same length")
@@ -341,7 +358,7 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
     wall = time.perf_counter() - t0
     rows = [SweepRow(v, name, x, method, *res) for (name, x, v), res in zip(keys, results)]
     metadata = {
-        "parameter": parameter, "values": values, "speeds": speeds, "method": method,
+        "parameter": parameter, "values": values, "speeds": speeds, "method": method, "F_load": float(F_load),
         "base_parameters": base.as_dict(), "curve_parameters": [p.as_dict() for p in curve_params],
         "execution": mode, "wall_time_s": wall, "points": len(rows), "versions": _versions(),
     }

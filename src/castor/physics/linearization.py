@@ -7,6 +7,10 @@ coordinates x and theta (the equations do not depend on them):
     rigid support:   r = [delta, psi, deltad]          (3 states)
     elastic support: r = [y, delta, psi, deltad, psid] (5 states)
 
+(the elastic tyre adds its deflection y_tyre and the velocities it frees,
+rigid_camber removes psi and psid; see :mod:`manifold`). The vertical load
+F_load enters through the normal force that the tyre forces scale with.
+
 z and the dependent velocities follow from the constraints, so no
 spurious zero eigenvalue of a constraint invariant appears. The Jacobian is
 taken by central differences (step ``JACOBIAN_STEP``; truncation error of
@@ -55,18 +59,21 @@ class Mode:
         return self.eigenvalue.real < 0.0
 
 
-def state_matrix(params: Parameters, v: float, backend: str | None = None) -> np.ndarray:
-    """Jacobian of the reduced dynamics about straight rolling at speed v [m/s]."""
+def state_matrix(params: Parameters, v: float, backend: str | None = None, F_load: float = 0.0) -> np.ndarray:
+    """Jacobian of the reduced dynamics about straight rolling at speed v [m/s] under the
+    vertical load F_load [N] on A."""
     if not math.isfinite(v):
         raise ValueError(f"v = {v!r} is invalid: allowed a finite speed [m/s]")
-    params = params.replace(delta_0=0.0, psi_0=0.0, delta_dot_0=0.0, y_0=0.0)
+    if not math.isfinite(F_load):
+        raise ValueError(f"F_load = {F_load!r} is invalid: allowed a finite load [N]")
+    params = params.replace(delta_0=0.0, psi_0=0.0, delta_dot_0=0.0, y_0=0.0, y_tyre_0=0.0)
     dyn = CastorDynamics(params)
     man = Manifold(dyn)
     kernel = make_kernel(dyn, man, backend)
-    u = InputValues(v, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    u = InputValues(v, 0.0, 0.0, 0.0, 0.0, F_load, 0.0)
     keep_pos = [i for i, k in enumerate(man.pos_idx) if k not in (0, 5)]   # drop x, theta
     n_keep = len(keep_pos)
-    n = n_keep + len(man.vel_idx)
+    n = n_keep + man.n_state - man.n_pos
     q0, qd0 = man.consistent_initial_state(0.0, 0.0, 0.0, 0.0, u)
     s0 = man.reduce(q0, qd0)
     keep_state = keep_pos + list(range(man.n_pos, man.n_state))
@@ -85,31 +92,32 @@ def state_matrix(params: Parameters, v: float, backend: str | None = None) -> np
     return J
 
 
-def eigenvalues(params: Parameters, v: float) -> np.ndarray:
-    """Complex eigenvalues [1/s] of the physical modes about straight rolling at v [m/s].
+def eigenvalues(params: Parameters, v: float, F_load: float = 0.0) -> np.ndarray:
+    """Complex eigenvalues [1/s] of the physical modes about straight rolling at v [m/s],
+    under the vertical load F_load [N] on A.
 
     Sorted by decreasing real part (the least stable first).
     """
-    ev = np.linalg.eigvals(state_matrix(params, v))
+    ev = np.linalg.eigvals(state_matrix(params, v, F_load=F_load))
     return ev[np.argsort(-ev.real)]
 
 
-def modes(params: Parameters, v: float) -> list[Mode]:
+def modes(params: Parameters, v: float, F_load: float = 0.0) -> list[Mode]:
     """The physical modes, one per real root or complex pair (positive imaginary part)."""
     result = []
-    for s in eigenvalues(params, v):
+    for s in eigenvalues(params, v, F_load):
         if s.imag < -OSCILLATORY_MIN_FREQ:
             continue
         result.append(Mode.from_eigenvalue(s if abs(s.imag) > OSCILLATORY_MIN_FREQ else s.real))
     return result
 
 
-def dominant_mode(params: Parameters, v: float) -> Mode:
-    """The least damped oscillatory mode (the shimmy mode).
+def dominant_mode(params: Parameters, v: float, F_load: float = 0.0) -> Mode:
+    """The least damped oscillatory mode (the shimmy mode) at v [m/s] and load F_load [N].
 
     Raises ValueError if the linearization has no oscillatory mode at v.
     """
-    osc = [m for m in modes(params, v) if m.oscillatory]
+    osc = [m for m in modes(params, v, F_load) if m.oscillatory]
     if not osc:
         raise ValueError(f"no oscillatory mode at v = {v} m/s")
     return min(osc, key=lambda m: m.zeta)
