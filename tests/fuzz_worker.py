@@ -62,7 +62,9 @@ def run_case(fmu: CastorFMU, case: dict) -> dict:
     if kind in ("parameter", "input_init", "input_run"):
         call("fmi2SetupExperiment", f.setupExperiment, None, 0.0)
         call("fmi2EnterInitializationMode", f.enterInitializationMode)
-        if kind != "input_run":
+        if kind != "input_run" and case.get("integer"):
+            call("fmi2SetInteger", f.setInteger, [vr[case["name"]]], [int(case["value"])])
+        elif kind != "input_run":
             call("fmi2SetReal", f.setReal, [vr[case["name"]]], [case["value"]])
         status, _ = call("fmi2ExitInitializationMode", f.exitInitializationMode)
         if status <= WARNING:

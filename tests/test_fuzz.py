@@ -24,6 +24,7 @@ BATCH = 60
 TIMEOUT = 240          # s per batch: a hang of any case fails it
 WORKER = pathlib.Path(__file__).with_name("fuzz_worker.py")
 BAD_REALS = (-1.0, 0.0, math.nan, math.inf, -math.inf, 1e300, 1e-300)
+BAD_INTEGERS = (-1, 2, 7, -2**31, 2**31 - 1)
 SEQUENCES = {
     "exit twice": ["setup", "enter", "exit", "step", "exit"],
     "enter twice": ["setup", "enter", "enter"],
@@ -51,14 +52,16 @@ def _cases(tmp_path: pathlib.Path) -> list[dict]:
     rng = random.Random(SEED)
     cases = []
     for var in PARAMETERS:
-        if not var.is_boolean:
+        if var.is_integer:
+            cases += [{"kind": "parameter", "name": var.name, "value": v, "integer": True} for v in BAD_INTEGERS]
+        elif not var.is_boolean:
             cases += [{"kind": "parameter", "name": var.name, "value": v} for v in BAD_REALS]
     for var in INPUTS:
         for value in (math.nan, math.inf, -math.inf, 1e300, -1e300, (var.high or 1.0) * 10 + 1):
             cases += [{"kind": kind, "name": var.name, "value": value} for kind in ("input_init", "input_run")]
     # random values around each range's ends, valid or not: either refused by name or finite results
     for _ in range(60):
-        var = rng.choice([v for v in PARAMETERS if not v.is_boolean])
+        var = rng.choice([v for v in PARAMETERS if v.kind == "Real"])
         edge = rng.choice([x for x in (var.low, var.high) if x is not None] or [0.0])
         cases.append({"kind": "parameter", "name": var.name, "value": edge * (1 + rng.uniform(-0.1, 0.1))})
     cases += [{"kind": "sequence", "label": k, "calls": v} for k, v in SEQUENCES.items()]

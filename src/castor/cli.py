@@ -12,6 +12,7 @@ import numpy as np
 
 from castor.csv_files import write_columns
 
+DEFAULT_FIGURE_SPEEDS = "0:40:41"
 FIGURE_4_5_COLUMNS = ("time", "delta", "fit", "fit_error", "residual_contact", "residual_slip")
 EPILOG = """\
 examples:
@@ -19,6 +20,8 @@ examples:
   castor simulate --set sigma=60 --set v=30 --stop-time 2 --out run.csv --plot run.png
   castor figure 6 --method both --out out/fig6.csv --plot out/fig6.png
   castor figure all --method eig --out out/figs.csv --plot out/figs.png
+  castor figure somieski --out out/somieski.csv --plot out/somieski.png
+  castor sweep --param sigma --values 0,30 --set tyre=1 --set F_load=2000 --out out/tyre.csv
   castor sweep --param K_camber --values 22e3,45e3,60e3 --speeds 0:40:41 --method fit \\
                --out out/kc.csv --workers 2
   castor sweep --param sigma --values 30,60 --speeds 5:40:8 --method fit --out s.csv \\
@@ -181,6 +184,32 @@ def _figure_4_5(args: argparse.Namespace, number: int) -> None:
             plot_residuals(result.t, result["residual_contact"], result["residual_slip"], path=args.plot)
 
 
+SOMIESKI_COLUMNS = ("V", "k_critical_castor", "k_critical_reduced", "omega_critical")
+
+
+def _figure_somieski(args: argparse.Namespace) -> int:
+    """Somieski's nose-gear stability boundary: critical steer damping against speed, root-found on
+    the 3D castor with the elastic tyre and on his 3-state model."""
+    from castor.analysis.nose_gear import stability_boundary
+    from castor.analysis.sweep import parse_speeds
+    speeds = parse_speeds(args.speeds if args.speeds != DEFAULT_FIGURE_SPEEDS else "10:80:36")
+    if np.any(speeds <= 0):
+        raise CliError(f"--speeds {args.speeds!r} is invalid for the nose gear: allowed speeds > 0 m/s "
+                       "(the tread-width damping is kappa / V)")
+    points = stability_boundary(speeds)
+    out = write_columns(args.out, SOMIESKI_COLUMNS, [[p.V for p in points], [p.k_castor for p in points],
+                                                     [p.k_reduced for p in points], [p.omega for p in points]])
+    print(out)
+    worst = max(abs(p.k_castor - p.k_reduced) / max(abs(p.k_reduced), 1e-9) for p in points)
+    print(f"critical damping {min(p.k_castor for p in points):.4g} ... {max(p.k_castor for p in points):.4g} "
+          f"N m s/rad over V = {speeds[0]:g} ... {speeds[-1]:g} m/s; 3D castor vs 3-state model: "
+          f"largest relative difference {worst:.2e}")
+    if args.plot:
+        from castor.analysis.plots import plot_somieski_boundary
+        plot_somieski_boundary(points, path=args.plot)
+    return 0
+
+
 def _suffixed(path: str | None, number: int, many: bool) -> str | None:
     if path is None or not many:
         return path
@@ -191,15 +220,17 @@ def _suffixed(path: str | None, number: int, many: bool) -> str | None:
 def cmd_figure(args: argparse.Namespace) -> int:
     from castor.analysis.figures import FIGURE_NUMBERS
     from castor.analysis.sweep import parse_speeds, process_pool
+    if args.number == "somieski":
+        return _figure_somieski(args)
     if args.number == "all":
         numbers = [4, 5, *FIGURE_NUMBERS]
     else:
         try:
             numbers = [int(args.number)]
         except ValueError:
-            raise CliError(f"figure {args.number!r} is invalid: allowed 4 to 13 or all") from None
+            raise CliError(f"figure {args.number!r} is invalid: allowed 4 to 13, all or somieski") from None
         if not 4 <= numbers[0] <= 13:
-            raise CliError(f"figure {numbers[0]} is invalid: allowed 4 to 13 or all")
+            raise CliError(f"figure {numbers[0]} is invalid: allowed 4 to 13, all or somieski")
     many = len(numbers) > 1
     speeds = parse_speeds(args.speeds)
     methods = ["eig", "fit"] if args.method == "both" else [args.method]
@@ -361,12 +392,14 @@ def build_parser() -> argparse.ArgumentParser:
     parallel(p)
     p.set_defaults(func=cmd_sweep)
 
-    p = sub.add_parser("figure", help="a paper figure: 4-5 (response, residuals), 6-13 (sweeps) or all")
-    p.add_argument("number", help="4 ... 13 or all")
+    p = sub.add_parser("figure", help="a paper figure: 4-5 (response, residuals), 6-13 (sweeps) or all; "
+                       "somieski: the nose-gear stability boundary with the elastic tyre")
+    p.add_argument("number", help="4 ... 13, all or somieski")
     p.add_argument("--method", choices=("eig", "fit", "both"), default="eig",
                    help="eig: linearized eigenvalues; fit: Castor.fmu runs fitted with eq. 23 (the "
                         "paper's method); both (default eig)")
-    p.add_argument("--speeds", default="0:40:41", help="START:STOP:COUNT or A,B,C [m/s] (default 0:40:41)")
+    p.add_argument("--speeds", default=DEFAULT_FIGURE_SPEEDS,
+                   help="START:STOP:COUNT or A,B,C [m/s] (default 0:40:41; somieski: 10:80:36)")
     p.add_argument("--fmu", default=None, help="Castor.fmu (default build/Castor.fmu)")
     p.add_argument("--out", required=True, help="CSV file (with 'all': one per figure, _figN suffix)")
     p.add_argument("--plot", default=None, help="PNG file (with 'all': one per figure)")

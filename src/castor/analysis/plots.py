@@ -18,7 +18,8 @@ import numpy as np
 from .fit import FitResult
 from .sweep import SweepResult
 
-__all__ = ["plot_stability_figure", "plot_response_fit", "plot_residuals", "plot_stability_map"]
+__all__ = ["plot_stability_figure", "plot_response_fit", "plot_residuals", "plot_stability_map",
+           "plot_somieski_boundary", "plot_limit_cycle"]
 
 STYLES = (":", "-", "--", "-.")
 COLORS = ("tab:blue", "tab:orange", "tab:green", "k")
@@ -147,4 +148,45 @@ def plot_stability_map(speeds: np.ndarray, sigmas: np.ndarray, zeta: np.ndarray,
     ax.set(xlabel="v [m/s]", ylabel=r"$\sigma$ [N m s/rad]", title=_title(title),
            ylim=(float(np.min(sigmas)), float(np.max(sigmas))))
     ax.legend(handles=handles + ax.get_legend_handles_labels()[0], fontsize=8, loc="upper left")
+    return _save(fig, path, keep)
+
+
+def plot_somieski_boundary(points, path: str | pathlib.Path | None = None, keep: bool = False) -> plt.Figure:
+    """Somieski's stability boundary: critical steer damping against speed, 3D castor (line) and
+    his 3-state model (markers); below the curve the gear shimmies."""
+    V = np.array([p.V for p in points])
+    k3 = np.array([p.k_castor for p in points])
+    kr = np.array([p.k_reduced for p in points])
+    fig, ax = plt.subplots(figsize=(6.5, 4.2), layout="constrained")
+    ax.fill_between(V, 0.0, k3, color="tab:red", alpha=0.12, label="unstable (shimmy)")
+    ax.plot(V, k3, "-", color="k", label="3D castor, elastic tyre")
+    ax.plot(V, kr, "o", mfc="none", color="tab:blue", label="Somieski's 3-state model")
+    ax.set_xlabel("speed V [m/s]")
+    ax.set_ylabel("critical steer damping k [N m s/rad]")
+    ax.set_title(_title("Nose-gear stability boundary (Somieski 1997): K = 1e5 N m/rad, e = 0.1 m, "
+                        "F_z = 9 kN, sigma_t = 0.3 m, a = 0.1 m"))
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    return _save(fig, path, keep)
+
+
+def plot_limit_cycle(t: np.ndarray, delta_linear: np.ndarray, delta_saturated: np.ndarray, alpha: np.ndarray,
+                     title: str, path: str | pathlib.Path | None = None, keep: bool = False) -> plt.Figure:
+    """A linear tyre's divergence beside a saturated tyre's limit cycle: steer angle against time,
+    and the saturated run's phase portrait (slip angle against steer angle)."""
+    fig, (ax_t, ax_p) = plt.subplots(1, 2, figsize=(11, 4.2), layout="constrained")
+    n = len(delta_linear)
+    ax_t.plot(t[:n], delta_linear, color="tab:red", lw=0.8, label="linear tyre (diverges)")
+    ax_t.plot(t, delta_saturated, color="k", lw=0.8, label="saturated tyre (limit cycle)")
+    ax_t.set_xlabel("time [s]")
+    ax_t.set_ylabel("steer angle delta [rad]")
+    ax_t.legend(loc="lower left")
+    ax_t.grid(True, alpha=0.3)
+    late = t > t[-1] * 0.5
+    ax_p.plot(delta_saturated[late], alpha[late], color="k", lw=0.6)
+    ax_p.set_xlabel("steer angle delta [rad]")
+    ax_p.set_ylabel("slip angle alpha [rad]")
+    ax_p.set_title("saturated run, second half")
+    ax_p.grid(True, alpha=0.3)
+    fig.suptitle(_title(title))
     return _save(fig, path, keep)

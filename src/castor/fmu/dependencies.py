@@ -32,8 +32,29 @@ GENERIC = dict(rake=0.2, y_G0=0.004, delta_0=0.05, psi_0=0.01, delta_dot_0=1.0, 
 REL_CHANGE = 1e-7     # far above rounding (~1e-15), far below any physical dependency
 
 
+TYRE = dict(tyre=1, y_tyre_0=0.001, K_steer=2e3, kappa_tyre=40.0, alpha_sat=0.3)
+
+
 def _configurations() -> list[Parameters]:
-    return [Parameters(rigid_lateral=rigid, **GENERIC) for rigid in (True, False)]
+    """Generic states: rigid and elastic support with the rigid wheel, and the elastic tyre with its
+    side force linear (elastic support) and saturated (rigid support)."""
+    return [Parameters(rigid_lateral=rigid, **GENERIC) for rigid in (True, False)] + [
+        Parameters(rigid_lateral=False, **GENERIC, **TYRE),
+        Parameters(rigid_lateral=True, **GENERIC, **dict(TYRE, alpha_sat=0.002))]
+
+
+def _toggled(params: Parameters, name: str) -> Parameters:
+    """params with one parameter changed: a Boolean or Integer flipped (0 <-> 1; a locked camber
+    starts at psi_0 = 0), a Real perturbed. Raises CastorError for a combination that is refused."""
+    value = getattr(params, name)
+    if isinstance(value, bool):
+        changes = {name: not value}
+        if name == "rigid_camber" and not value:
+            changes["psi_0"] = 0.0
+        return params.replace(**changes)
+    if isinstance(value, int):
+        return params.replace(**{name: 1 - value})
+    return params.replace(**{name: _perturbed(value)})
 
 
 def _changed(a: dict, b: dict) -> set[str]:
@@ -78,20 +99,24 @@ def initial_dependencies() -> dict[str, list[str]]:
     """Output name (and ``offset``) -> the parameters and inputs its initial value depends on."""
     names = Parameters.names()
     deps: dict[str, set[str]] = {name: set() for name in (*OUTPUT_NAMES, "offset")}
-    for params in _configurations():
+    unmeasured: dict[str, int] = {}
+    configurations = _configurations()
+    for params in configurations:
         base = Simulator(params, PiecewiseInputs(0.0, *BASE_INPUTS), t0=0.0).outputs()
         base_offset = params.offset
         for name in (*names, *INPUT_ORDER):
             inputs = list(BASE_INPUTS)
+            if name in INPUT_ORDER:
+                i = INPUT_ORDER.index(name)
+                inputs[i] = _perturbed(inputs[i])
+                trial_params = params
+            else:
+                try:
+                    trial_params = _toggled(params, name)
+                except CastorError:
+                    unmeasured[name] = unmeasured.get(name, 0) + 1    # a refused combination here
+                    continue
             try:
-                if name in INPUT_ORDER:
-                    i = INPUT_ORDER.index(name)
-                    inputs[i] = _perturbed(inputs[i])
-                    trial_params = params
-                else:
-                    value = getattr(params, name)
-                    trial_params = params.replace(**{name: (not value) if isinstance(value, bool)
-                                                     else _perturbed(value)})
                 trial = Simulator(trial_params, PiecewiseInputs(0.0, *inputs), t0=0.0).outputs()
             except (CastorError, np.linalg.LinAlgError):
                 changed = set(OUTPUT_NAMES) | {"offset"}    # cannot tell: declare the dependency
@@ -100,6 +125,10 @@ def initial_dependencies() -> dict[str, list[str]]:
                 if name not in INPUT_ORDER and abs(trial_params.offset - base_offset) > 0.0:
                     changed.add("offset")
             for out in changed:
+                deps[out].add(name)
+    for name, count in unmeasured.items():
+        if count == len(configurations):      # no configuration could tell: declare the dependency
+            for out in deps:
                 deps[out].add(name)
     deps["contact_ok"] |= deps["F_normal"]
     order = (*names, *INPUT_ORDER)

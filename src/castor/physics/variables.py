@@ -98,7 +98,7 @@ PARAMETERS: tuple[Variable, ...] = (
        "string, straight-tangent approximation)", 0, 1, kind="Integer"),
     _p("sigma_tyre", 0.3, "m", "tyre relaxation length (tyre = 1)", 0.0, MAX_LENGTH, low_open=True),
     _p("a_contact", 0.1, "m", "half length of the contact patch (tyre = 1)", 0.0, MAX_LENGTH),
-    _p("C_F_alpha", 20.0, "1/rad", "cornering stiffness per newton of normal force (tyre = 1)", 0.0, 1e3),
+    _p("C_F_alpha", 20.0, "1/rad", "cornering stiffness per newton of normal force (tyre = 1)", 0.0, 1e8),
     _p("C_M_alpha", 2.0, "m/rad", "aligning stiffness per newton of normal force; positive turns the wheel "
        "plane towards its velocity (tyre = 1)", -100.0, 100.0),
     _p("kappa_tyre", 0.0, "N.m2/rad", "tread-width damping: moment -(kappa_tyre / V) times the wheel "
