@@ -13,6 +13,7 @@ sys.path.insert(0, str(REPO / "examples"))
 import fig4_response  # noqa: E402
 import paper_figures  # noqa: E402
 import stability_map  # noqa: E402
+import nose_gear_tyre  # noqa: E402
 import twin_castor  # noqa: E402
 import vehicle_cosim  # noqa: E402
 
@@ -60,3 +61,21 @@ def test_vehicle_cosim_converges_at_first_order(castor_fmu, chassis_fmu, tmp_pat
     assert all(g <= j for g, j in zip(f["errors"]["gauss-seidel"], f["errors"]["jacobi"]))
     assert f["ssp_error"] < 0.05
     assert (tmp_path / "nose_gear.ssp").exists()
+
+
+def test_nose_gear_tyre_boundary_limit_cycle_and_map(tmp_path):
+    """Somieski's boundary agrees between the models, the saturated run settles on a bounded cycle
+    after the linear one diverged, and the tyre's map brackets its root-found critical damping."""
+    r = nose_gear_tyre.main(tmp_path, boundary_speeds=np.array([20.0, 40.0, 80.0]),
+                            map_speeds=np.array([10.0, 30.0]), map_sigmas=np.linspace(0.0, 100.0, 11))
+    f = r["figures"]
+    assert f["gear_worst_rel_diff"] < 1e-6
+    assert 0.5 < f["linear_diverged_at_s"] < 3.0 and 0.01 < f["limit_cycle_amplitude"] < 0.3
+    sigmas = np.linspace(0.0, 100.0, 11)
+    for j, k in enumerate(r["critical_tyre"]):
+        assert 0 < k < 100
+        below, above = sigmas[sigmas < k].max(), sigmas[sigmas > k].min()
+        assert r["zeta"][j][list(sigmas).index(below)] < 0 < r["zeta"][j][list(sigmas).index(above)]
+    for name in ("nose_gear_boundary.png", "nose_gear_limit_cycle.png", "tyre_stability_map.png",
+                 "tyre_stability_map.csv"):
+        assert (tmp_path / name).exists(), name

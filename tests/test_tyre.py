@@ -1,4 +1,4 @@
-"""The elastic tyre, the steer spring and the locked camber (docs/model.md section 7)."""
+"""The elastic tyre, the steer spring and the locked camber (docs/model.md section 8)."""
 
 from __future__ import annotations
 
@@ -77,7 +77,7 @@ def test_somieski_stability_boundary_is_reproduced():
 
 # ---------------------------------------------------------------- 3. energy
 def _tyre_powers(r: castor.SimulationResult) -> dict[str, np.ndarray]:
-    """The tyre's powers along a run, from the outputs and the kinematics of docs/model.md 7.3."""
+    """The tyre's powers along a run, from the outputs and the kinematics of docs/model.md 8.3."""
     p = r.params
     dyn = CastorDynamics(p)
     tyre = dyn.tyre
@@ -116,7 +116,7 @@ def test_work_energy_balance_with_the_tyre_and_steer_spring():
 
 def test_tyre_energy_balance_on_somieskis_gear():
     """Castor plus tyre: d(E + E_tyre) = external work - damper - D_tyre + circulatory power
-    (docs/model.md 7.3), the relaxation equation integrated with the motion. Constant normal
+    (docs/model.md 8.3), the relaxation equation integrated with the motion. Constant normal
     force (rake 0, camber locked), varying speed and steer moment; 1e-6 of the |terms|."""
     p = somieski_parameters(sigma=20.0, delta_dot_0=1.0, y_tyre_0=0.002, alpha_sat=0.05, rtol=1e-10)
     v = lambda t: 40 + 5 * np.sin(3 * t)            # noqa: E731

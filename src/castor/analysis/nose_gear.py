@@ -3,7 +3,7 @@
 Somieski (Aerospace Science and Technology 1 (1997) 545-555) studies a yawing
 nose gear: yaw inertia I about the steer axis, centring spring K, steer damper
 k, caster e, and a stretched-string tyre. Written in this project's sign
-convention (docs/model.md section 7.4) his linear model has three states
+convention (docs/model.md section 8.4) his linear model has three states
 [psi, dpsi/dt, y]:
 
     I psi'' = -K psi - (k + kappa/V) psi' - (C_M_alpha + e C_F_alpha) F_z y / sigma_t

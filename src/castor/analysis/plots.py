@@ -132,8 +132,9 @@ def plot_stability_map(speeds: np.ndarray, sigmas: np.ndarray, zeta: np.ndarray,
                        critical: tuple[np.ndarray, np.ndarray] | None = None,
                        planar: tuple[np.ndarray, np.ndarray] | None = None,
                        title: str = "Stability map", path: str | pathlib.Path | None = None,
-                       keep: bool = False) -> plt.Figure:
-    """zeta over (v, sigma) with its zeta = 0 contour; optional critical-damping and planar eq. 3 curves."""
+                       keep: bool = False, planar_label: str = "planar model, eq. 3") -> plt.Figure:
+    """zeta over (v, sigma) with its zeta = 0 contour; optional critical-damping and a second
+    (by default the planar model's eq. 3) curve."""
     fig, ax = plt.subplots(figsize=(8, 5))
     V, S = np.meshgrid(speeds, sigmas, indexing="ij")
     lim = np.nanmax(np.abs(zeta))
@@ -144,7 +145,7 @@ def plot_stability_map(speeds: np.ndarray, sigmas: np.ndarray, zeta: np.ndarray,
     if critical is not None:
         ax.plot(*critical, "o", color="lime", mec="k", mew=0.5, ms=4, label=r"minimal damping (root-found)")
     if planar is not None:
-        ax.plot(*planar, "m--", label="planar model, eq. 3")
+        ax.plot(*planar, "m--", label=planar_label)
     ax.set(xlabel="v [m/s]", ylabel=r"$\sigma$ [N m s/rad]", title=_title(title),
            ylim=(float(np.min(sigmas)), float(np.max(sigmas))))
     ax.legend(handles=handles + ax.get_legend_handles_labels()[0], fontsize=8, loc="upper left")

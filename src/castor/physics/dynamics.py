@@ -8,7 +8,7 @@ multiplier is a force in newtons (a moment for "camber"):
 
     long     e_l . v_P = 0      longitudinal no-slip  -> F_long (ground on wheel)
     lat      e_t . v_P = 0      lateral no-slip       -> F_lat (rigid wheel; the elastic tyre
-                                                         replaces it, docs/model.md section 7)
+                                                         replaces it, docs/model.md section 8)
     contact  e_z . v_P = 0      contact (z_P = 0)     -> F_normal
     x        xd = v(t)          forward speed         -> support force on A along x
     y        y = y_s(t)         rigid lateral support -> support force on A along y
@@ -171,7 +171,7 @@ class CastorDynamics:
 
     def tyre_kinematics(self, q: np.ndarray, qd: np.ndarray, lateral_row: np.ndarray | None = None
                         ) -> tuple[float, float, float, float, np.ndarray, np.ndarray]:
-        """(V, slip velocity, heading rate, yaw rate, lateral row, yaw row) of docs/model.md section 7."""
+        """(V, slip velocity, heading rate, yaw rate, lateral row, yaw row) of docs/model.md section 8."""
         rows = np.reshape(gen.tyre_rows(q, self.p), (3, N_Q))
         if lateral_row is None:
             lateral_row = np.reshape(gen.contact_rows(q, self.p), (3, N_Q))[1]

@@ -61,7 +61,7 @@ class Parameters:
     sigma: float = 30.0          # steer (anti-shimmy) damping [N m s/rad]
     K_steer: float = 0.0         # torsional spring about the steer axis [N m/rad]
     rigid_camber: bool = False   # camber locked (psi = 0): yaw-only gear models
-    tyre: int = 0                # 0 rigid wheel (no lateral slip), 1 elastic tyre (docs/model.md section 7)
+    tyre: int = 0                # 0 rigid wheel (no lateral slip), 1 elastic tyre (docs/model.md section 8)
     sigma_tyre: float = 0.3      # tyre relaxation length [m]
     a_contact: float = 0.1       # half contact length [m]
     C_F_alpha: float = 20.0      # cornering stiffness per newton of normal force [1/rad]

@@ -1,4 +1,4 @@
-"""The elastic tyre: straight-tangent stretched string with relaxation length (docs/model.md section 7).
+"""The elastic tyre: straight-tangent stretched string with relaxation length (docs/model.md section 8).
 
 With ``tyre = 1`` the lateral no-slip constraint of the wheel's material point
 is replaced by a tyre whose lateral deflection y (at the leading edge of the
@@ -27,7 +27,7 @@ f(alpha) = alpha and g(alpha) = alpha, or with alpha_sat > 0: f saturated at
 C_M_alpha turns the wheel plane towards its velocity (Somieski's
 c_M_alpha = -2 m/rad is C_M_alpha = +2 here).
 
-Stored energy and dissipation (docs/model.md section 7.3):
+Stored energy and dissipation (docs/model.md section 8.3):
 
     E_tyre = C_F_alpha F_N Phi(y),  Phi(y) = integral_0^y f(atan(eta / sigma_t)) d eta
     D_tyre = F_tyre |V| y / sigma_t + kappa_tyre r^2 / max(|V|, V_MIN)  (>= 0)
