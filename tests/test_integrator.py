@@ -70,6 +70,7 @@ def test_the_loaded_kernel_reports_this_packages_abi():
     lib = load_library()
     sizes = (ctypes.c_int * 8)()
     lib.castor_abi_sizes(sizes)
-    # version 3: the elastic tyre's state and configuration (27 outputs, 13 cfg entries, state <= 10)
-    assert lib.castor_abi_version() == ABI_VERSION == 3
-    assert tuple(sizes) == ABI_SIZES and ABI_SIZES[0] == 27 and ABI_SIZES[6] == 13
+    # version 4: the elastic tyre's state and configuration (27 outputs, state <= 10), friction and
+    # freeplay (16 cfg entries)
+    assert lib.castor_abi_version() == ABI_VERSION == 4
+    assert tuple(sizes) == ABI_SIZES and ABI_SIZES[0] == 27 and ABI_SIZES[6] == 16

@@ -19,7 +19,7 @@ from .fit import FitResult
 from .sweep import SweepResult
 
 __all__ = ["plot_stability_figure", "plot_response_fit", "plot_residuals", "plot_stability_map",
-           "plot_somieski_boundary", "plot_limit_cycle"]
+           "plot_somieski_boundary", "plot_limit_cycle", "plot_bifurcation_diagram"]
 
 STYLES = (":", "-", "--", "-.")
 COLORS = ("tab:blue", "tab:orange", "tab:green", "k")
@@ -190,4 +190,45 @@ def plot_limit_cycle(t: np.ndarray, delta_linear: np.ndarray, delta_saturated: n
     ax_p.set_title("saturated run, second half")
     ax_p.grid(True, alpha=0.3)
     fig.suptitle(_title(title))
+    return _save(fig, path, keep)
+
+
+def plot_bifurcation_diagram(diagram, title: str, path: str | pathlib.Path | None = None,
+                             keep: bool = False) -> plt.Figure:
+    """Limit-cycle amplitude against the parameter: stable orbits solid, unstable dashed, Hopf points
+    and folds marked, brute-force Castor.fmu points (up and down sweeps) overlaid."""
+    fig, ax = plt.subplots(figsize=(8, 4.8), layout="constrained")
+    orbits = [p for p in diagram.points if p.kind != "hopf"]
+    x = np.array([p.value for p in orbits])
+    a = np.array([p.amplitude for p in orbits])
+    stable = np.array([p.stable for p in orbits])
+    for k in range(len(orbits) - 1):        # one segment per pair, styled by the pair's stability
+        both = stable[k] and stable[k + 1]
+        ax.plot(x[k:k + 2], a[k:k + 2], "-" if both else "--", color="k", lw=1.6 if both else 1.1)
+    handles = [Line2D([], [], color="k", lw=1.6, label="stable limit cycle"),
+               Line2D([], [], color="k", ls="--", lw=1.1, label="unstable limit cycle")]
+    hopf = [p for p in diagram.points if p.kind == "hopf"]
+    if hopf:
+        ax.plot([p.value for p in hopf], [0.0] * len(hopf), "o", color="tab:red", ms=7, zorder=5)
+        handles.append(Line2D([], [], marker="o", color="tab:red", ls="", label="Hopf point"))
+    folds = [p for p in orbits if p.kind == "fold"]
+    if folds:
+        ax.plot([p.value for p in folds], [p.amplitude for p in folds], "s", color="tab:purple", ms=7, zorder=5)
+        handles.append(Line2D([], [], marker="s", color="tab:purple", ls="", label="fold of limit cycles"))
+    doubling = [p for p in orbits if p.kind == "period-doubling"]
+    if doubling:
+        ax.plot([p.value for p in doubling], [p.amplitude for p in doubling], "D", color="tab:green", zorder=5)
+        handles.append(Line2D([], [], marker="D", color="tab:green", ls="", label="period doubling"))
+    for label, marker, color in (("brute-force-up", "^", "tab:blue"), ("brute-force-down", "v", "tab:orange")):
+        pts = [p for p in diagram.brute_force if p.kind == label and np.isfinite(p.amplitude)]
+        if pts:
+            ax.plot([p.value for p in pts], [p.amplitude for p in pts], marker, color=color, mfc="none", ms=6)
+            handles.append(Line2D([], [], marker=marker, color=color, mfc="none", ls="",
+                                  label=f"Castor.fmu runs, speed stepped {label.split('-')[-1]}"))
+    ax.set_xlabel(diagram.parameter + (" [m/s]" if diagram.parameter == "v" else ""))
+    ax.set_ylabel("steer amplitude max |delta| [rad]")
+    ax.set_title(_title(title))
+    ax.grid(True, alpha=0.3)
+    ax.set_ylim(bottom=-0.005)
+    ax.legend(handles=handles, fontsize=8, loc="best")
     return _save(fig, path, keep)

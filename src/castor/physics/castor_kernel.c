@@ -9,8 +9,9 @@
  *
  * Arrays:
  *   p[16]   parameters in _generated.PARAM_ORDER
- *   cfg[13] K_camber, sigma, K_lateral, rigid (1.0 or 0.0), tyre (1.0 or 0.0), rigid_camber,
- *           K_steer, sigma_tyre, a_contact, C_F_alpha, C_M_alpha, kappa_tyre, alpha_sat
+ *   cfg[16] K_camber, sigma, K_lateral, rigid (1.0 or 0.0), tyre (1.0 or 0.0), rigid_camber,
+ *           K_steer, sigma_tyre, a_contact, C_F_alpha, C_M_alpha, kappa_tyre, alpha_sat,
+ *           M_friction, friction_rate, freeplay
  *   u[7]    v, v_dot, y_s, vy_s, ay_s, F_load, M_steer
  *   s[]     positions x, (y: elastic support), delta, (psi: free camber), theta;
  *           velocities (yd: tyre on an elastic support), deltad, (psid: free camber);
@@ -26,7 +27,7 @@
 #define MAXK 6
 #define N_OUT 27
 #define N_FULL 24
-#define N_CFG 13
+#define N_CFG 16
 #define TYRE_V_MIN 0.1   /* m/s: tyre.V_MIN */
 #ifndef M_PI
 #define M_PI 3.14159265358979323846
@@ -182,6 +183,14 @@ int castor_full_state(const double *p, const double *cfg, const double *u, const
     return full_state(&L, p, u, s, q, qd);
 }
 
+/* dynamics.steer_spring_deflection: delta less the dead band of width freeplay */
+static double steer_spring_deflection(double delta, double freeplay)
+{
+    if (freeplay <= 0.0) return delta;
+    const double half = 0.5 * freeplay;
+    return delta > half ? delta - half : delta < -half ? delta + half : 0.0;
+}
+
 static double dot6(const double *a, const double *b)
 {
     double acc = 0.0;
@@ -201,7 +210,8 @@ static int accelerations(const layout *L, const double *p, const double *cfg, co
     if (!L->rigid) Q[1] += -cfg[2] * (q[1] - u[2]);
     Q[2] += -u[5];
     Q[3] += -cfg[1] * qd[3] + u[6];
-    if (cfg[6] != 0.0) Q[3] -= cfg[6] * q[3];
+    if (cfg[6] != 0.0) Q[3] -= cfg[6] * steer_spring_deflection(q[3], cfg[15]);
+    if (cfg[13] != 0.0) Q[3] += -cfg[13] * tanh(qd[3] / cfg[14]);
     Q[4] += -cfg[0] * q[4];
     fill_rows(L, t + 48, u, A, b);
     {
@@ -343,7 +353,10 @@ int castor_outputs(const double *p, const double *cfg, const double *u, const do
     }
     double E = en[0] + en[1] + 0.5 * cfg[0] * q[4] * q[4];
     if (!L.rigid) E += 0.5 * cfg[2] * (q[1] - u[2]) * (q[1] - u[2]);
-    if (cfg[6] != 0.0) E += 0.5 * cfg[6] * q[3] * q[3];
+    if (cfg[6] != 0.0) {
+        const double dz = steer_spring_deflection(q[3], cfg[15]);
+        E += 0.5 * cfg[6] * dz * dz;
+    }
 
     out[0] = q[3]; out[1] = qd[3]; out[2] = q[4]; out[3] = qd[4]; out[4] = qd[5];
     out[5] = q[0]; out[6] = q[1]; out[7] = q[2]; out[8] = geo[0]; out[9] = geo[1];
@@ -387,7 +400,7 @@ int castor_outputs(const double *p, const double *cfg, const double *u, const do
 #define DOP_MAX_FACTOR 10.0
 #define DOP_ERROR_EXPONENT (-1.0 / 8.0)
 
-int castor_abi_version(void) { return 3; }
+int castor_abi_version(void) { return 4; }
 
 void castor_abi_sizes(int *sizes)
 {

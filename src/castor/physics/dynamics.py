@@ -36,6 +36,24 @@ N_Q = 6
 IX, IY, IZ, IDELTA, IPSI, ITHETA = range(N_Q)
 
 
+def steer_spring_deflection(delta: float, freeplay: float) -> float:
+    """The steer spring's deflection [rad]: delta less the dead band of width ``freeplay`` [rad]
+    (0 inside it). The spring moment -K_steer times it is continuous, its slope jumps at the band's
+    edges (DOP853's error control places steps there)."""
+    if freeplay <= 0.0:
+        return delta
+    half = 0.5 * freeplay
+    return delta - half if delta > half else delta + half if delta < -half else 0.0
+
+
+def friction_moment(delta_dot: float, M_friction: float, rate: float) -> float:
+    """Coulomb friction about the steer axis [N m], regularized: -M_friction tanh(delta_dot / rate).
+
+    A smooth law (no events): it differs from the ideal Coulomb moment only for |delta_dot|
+    within a few ``rate`` [rad/s] of zero, and its dissipated power -M delta_dot is >= 0."""
+    return -M_friction * np.tanh(delta_dot / rate)
+
+
 def param_vector(params: Parameters) -> tuple[float, ...]:
     """Parameters in the generated code's order (``_generated.PARAM_ORDER``)."""
     values = {name: getattr(params, name) for name in gen.PARAM_ORDER if name != "offset"}
@@ -147,7 +165,9 @@ class CastorDynamics:
         Q[IZ] = -u.F_load
         Q[IDELTA] = -pr.sigma * qd[IDELTA] + u.M_steer
         if pr.K_steer != 0.0:
-            Q[IDELTA] -= pr.K_steer * q[IDELTA]
+            Q[IDELTA] -= pr.K_steer * steer_spring_deflection(q[IDELTA], pr.freeplay)
+        if pr.M_friction != 0.0:
+            Q[IDELTA] += friction_moment(qd[IDELTA], pr.M_friction, pr.friction_rate)
         Q[IPSI] = -pr.K_camber * q[IPSI]
         return Q
 
@@ -219,7 +239,7 @@ class CastorDynamics:
         if not self.rigid:
             E += 0.5 * self.params.K_lateral * (q[IY] - u.y_s) ** 2
         if self.params.K_steer != 0.0:
-            E += 0.5 * self.params.K_steer * q[IDELTA] ** 2
+            E += 0.5 * self.params.K_steer * steer_spring_deflection(q[IDELTA], self.params.freeplay) ** 2
         return E
 
     def support_force_on_castor(self, q: np.ndarray, acc: ConstrainedAcceleration, u: InputValues) -> np.ndarray:

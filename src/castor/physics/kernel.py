@@ -46,7 +46,7 @@ LIBRARY_NAME = "_castor_kernel.so"
 CFLAGS = ("-O2", "-shared", "-fPIC", "-std=c99")
 N_OUTPUTS = 27
 N_FULL = 24      # q, qd, qdd, and (F_long, F_lat, F_normal, F_x, F_y, M_camber)
-N_CFG = 13
+N_CFG = 16
 
 
 def _source_hash() -> str:
@@ -145,7 +145,7 @@ def library_error() -> str | None:
     return _LIBRARY_ERROR
 
 
-ABI_VERSION = 3
+ABI_VERSION = 4
 # the buffer sizes Python allocates: n_outputs, n_full, max state, piece, sc, p, cfg, u
 ABI_SIZES = (N_OUTPUTS, N_FULL, 10, 7, 10, 16, N_CFG, 7)
 
@@ -216,7 +216,8 @@ def config_vector(pr) -> np.ndarray:
     """The kernel's cfg array (castor_kernel.c) from Parameters."""
     return np.array([pr.K_camber, pr.sigma, pr.K_lateral, 1.0 if pr.rigid_lateral else 0.0, float(pr.tyre),
                      1.0 if pr.rigid_camber else 0.0, pr.K_steer, pr.sigma_tyre, pr.a_contact, pr.C_F_alpha,
-                     pr.C_M_alpha, pr.kappa_tyre, pr.alpha_sat], dtype=float)
+                     pr.C_M_alpha, pr.kappa_tyre, pr.alpha_sat, pr.M_friction, pr.friction_rate, pr.freeplay],
+                    dtype=float)
 
 
 def _u_vector(u: InputValues) -> tuple[float, ...]:

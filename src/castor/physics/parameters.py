@@ -60,6 +60,9 @@ class Parameters:
     K_lateral: float = 1.0e5     # lateral support stiffness Ky, used when not rigid [N/m]
     sigma: float = 30.0          # steer (anti-shimmy) damping [N m s/rad]
     K_steer: float = 0.0         # torsional spring about the steer axis [N m/rad]
+    M_friction: float = 0.0      # Coulomb friction moment about the steer axis [N m]
+    friction_rate: float = 0.01  # regularization width of the friction: M = -M_friction tanh(deltad / rate) [rad/s]
+    freeplay: float = 0.0        # dead band of K_steer: no spring moment for |delta| < freeplay / 2 [rad]
     rigid_camber: bool = False   # camber locked (psi = 0): yaw-only gear models
     tyre: int = 0                # 0 rigid wheel (no lateral slip), 1 elastic tyre (docs/model.md section 8)
     sigma_tyre: float = 0.3      # tyre relaxation length [m]

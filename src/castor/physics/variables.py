@@ -92,6 +92,12 @@ PARAMETERS: tuple[Variable, ...] = (
     _p("K_lateral", 1.0e5, "N/m", "lateral support stiffness, used when rigid_lateral is false", 0.0, 1e10),
     _p("sigma", 30.0, "N.m.s/rad", "steer (anti-shimmy) damping", 0.0, 1e5),
     _p("K_steer", 0.0, "N.m/rad", "torsional spring about the steer axis (centring stiffness)", 0.0, 1e10),
+    _p("M_friction", 0.0, "N.m", "Coulomb friction moment about the steer axis (regularized, width "
+       "friction_rate)", 0.0, 1e6),
+    _p("friction_rate", 0.01, "rad/s", "steer rate over which the friction moment reaches 76 % of "
+       "M_friction (tanh regularization)", 1e-6, 10.0),
+    _p("freeplay", 0.0, "rad", "dead band of the steer spring K_steer: no moment for |delta| below half of it",
+       0.0, 1.0),
     _p("rigid_camber", False, "-", "camber locked, psi = 0 (yaw-only gear models); needs an elastic tyre or "
        "an elastic lateral support", kind="Boolean"),
     _p("tyre", 0, "1", "wheel model: 0 rigid wheel rolling without lateral slip, 1 elastic tyre (stretched "
