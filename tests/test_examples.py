@@ -14,6 +14,7 @@ import fig4_response  # noqa: E402
 import paper_figures  # noqa: E402
 import stability_map  # noqa: E402
 import nose_gear_tyre  # noqa: E402
+import nonlinear_shimmy  # noqa: E402
 import twin_castor  # noqa: E402
 import vehicle_cosim  # noqa: E402
 
@@ -79,3 +80,19 @@ def test_nose_gear_tyre_boundary_limit_cycle_and_map(tmp_path):
     for name in ("nose_gear_boundary.png", "nose_gear_limit_cycle.png", "tyre_stability_map.png",
                  "tyre_stability_map.csv"):
         assert (tmp_path / name).exists(), name
+
+
+def test_nonlinear_shimmy_fold_and_hysteresis(castor_fmu, tmp_path):
+    """The diagram has one fold; the Castor.fmu sweeps disagree (hysteresis) above it and agree
+    (both at rest) below it; the down sweep's amplitude lies on the stable branch within 3 %."""
+    r = nonlinear_shimmy.main(tmp_path, speeds=np.array([20.0, 40.0, 60.0]), duration=2.0, fmu=castor_fmu,
+                              n_points=40)
+    f = r["figures"]
+    assert 25.0 < f["fold_speed"] < 40.0
+    assert f["hysteresis_from"] == 40.0 and f["hysteresis_to"] == 60.0
+    d = r["diagram"]
+    stable = sorted((q.value, q.amplitude) for q in d.points if q.stable)
+    for q in d.brute_force:
+        if q.kind == "brute-force-down" and q.value >= 40.0:
+            assert q.amplitude == pytest.approx(np.interp(q.value, *zip(*stable)), rel=0.03)
+    assert (tmp_path / "nonlinear_shimmy.png").exists() and (tmp_path / "nonlinear_shimmy.csv").exists()

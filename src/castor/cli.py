@@ -29,6 +29,7 @@ examples:
   castor map --speeds 1:40:40 --sigmas 0:150:31 --out out/map.csv --plot out/map.png
   castor planar --speeds 5,20,40
   castor report --out docs/reproduction.md
+  castor limit-cycle --param v --range 5:80 --set tyre=1 --set rigid_camber=true ... --out lc.csv --plot lc.png
 """
 
 
@@ -336,6 +337,55 @@ def cmd_planar(args: argparse.Namespace) -> int:
     return 0
 
 
+def _parse_range(text: str) -> tuple[float, float]:
+    try:
+        a, b = (float(x) for x in text.split(":"))
+    except ValueError:
+        raise CliError(f"--range {text!r} is malformed: allowed START:STOP, e.g. 5:80") from None
+    if not (math.isfinite(a) and math.isfinite(b) and a != b):
+        raise CliError(f"--range {text!r} is invalid: allowed two different finite numbers")
+    return a, b
+
+
+def cmd_limit_cycle(args: argparse.Namespace) -> int:
+    from castor.analysis.limit_cycles import ShootingError, brute_force, diagram, write_diagram_csv
+    from castor.analysis.sweep import process_pool
+    params, inputs = _parse_sets(args.set)
+    base = _base_parameters(params)
+    F_load = _sweep_load(inputs)
+    start, stop = _parse_range(args.range)
+    if args.param != "v" and args.speed is None:
+        raise CliError(f"--param {args.param} needs --speed V [m/s] (the speed is held)")
+    if args.points < 2:
+        raise CliError(f"--points {args.points} is invalid: allowed >= 2")
+    try:
+        result = diagram(base, args.param, start, stop, v=args.speed, F_load=F_load, n_points=args.points,
+                         max_amplitude=args.max_amplitude, seed=args.seed)
+    except (ShootingError, ValueError) as exc:
+        raise CliError(f"limit-cycle: {exc}") from None
+    for note in result.notes:
+        print(note)
+    if args.brute_force and args.param == "v":
+        fmu = _fmu_path(args)
+        speeds = np.linspace(min(start, stop), max(start, stop), args.brute_force)
+        # the down sweep starts on the largest stable orbit found (20 % above it), else at 20 rad/s
+        stable = [p for p in result.points if p.stable and p.amplitude > 0]
+        large = 1.2 * max(2 * math.pi * p.amplitude / p.period for p in stable) if stable else None
+        with process_pool(2) as pool:
+            result.brute_force = brute_force(fmu, base, speeds, F_load=F_load, duration=args.duration,
+                                             executor=pool, large=large)
+        print(f"brute force: {len(speeds)} speeds up and down through {fmu}, {args.duration:g} s each")
+    print(write_diagram_csv(result, args.out))
+    folds = [p for p in result.points if p.kind == "fold"]
+    print(f"{len(result.points)} rows; folds at {', '.join(f'{p.value:.6g}' for p in folds) or 'none'}; "
+          f"amplitude up to {max(p.amplitude for p in result.points):.4g} rad")
+    if args.plot:
+        from castor.analysis.plots import plot_bifurcation_diagram
+        plot_bifurcation_diagram(result, f"limit cycles against {args.param}" +
+                                 (f" ({', '.join(args.set)})" if args.set else ""), path=args.plot)
+    return 0
+
+
 def cmd_report(args: argparse.Namespace) -> int:
     from castor.analysis.report import main as report_main
     return report_main(["--out", args.out] + (["--no-figures"] if args.no_figures else []))
@@ -423,6 +473,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--speeds", default="5,10,20,40", help="START:STOP:COUNT or A,B,C [m/s] (default 5,10,20,40)")
     p.add_argument("--k-lateral", type=float, default=None, help="lateral stiffness [N/m] (default K_lateral)")
     p.set_defaults(func=cmd_planar)
+
+    p = sub.add_parser("limit-cycle", help="bifurcation diagram: limit-cycle amplitude against a parameter "
+                       "(shooting, continuation, brute-force Castor.fmu runs)")
+    p.add_argument("--param", default="v", help="v (the speed, default) or any parameter")
+    p.add_argument("--range", required=True, help="START:STOP of the parameter")
+    p.add_argument("--speed", type=float, default=None, help="the speed [m/s] when --param is not v")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="a parameter or F_load (repeatable)")
+    p.add_argument("--points", type=int, default=60, help="orbits along the branch (default 60)")
+    p.add_argument("--max-amplitude", type=float, default=1.0, help="stop above this steer amplitude [rad]")
+    p.add_argument("--seed", choices=("auto", "hopf", "run"), default="auto",
+                   help="start at the Hopf point, or from a long run at the range's end (auto: Hopf if any)")
+    p.add_argument("--brute-force", type=int, default=40, metavar="N",
+                   help="speeds of the brute-force Castor.fmu runs, up and down (0: none; --param v only)")
+    p.add_argument("--duration", type=float, default=5.0, help="seconds per brute-force speed (default 5)")
+    p.add_argument("--fmu", default=None, help="Castor.fmu (default build/Castor.fmu)")
+    p.add_argument("--out", required=True, help="CSV: parameter, value, amplitude, period, stable, "
+                   "max_multiplier, kind")
+    p.add_argument("--plot", default=None, help="PNG of the bifurcation diagram")
+    p.set_defaults(func=cmd_limit_cycle)
 
     p = sub.add_parser("report", help="the reproduction report: the paper, figure by figure, beside this model")
     p.add_argument("--out", default="docs/reproduction.md",

@@ -610,7 +610,9 @@ def brute_force(fmu_path: str | pathlib.Path, params: Parameters, speeds: Sequen
     the previous one ended in; the amplitude is max |delta| over the last ``window`` seconds.
 
     The up sweep starts from straight rolling disturbed by a steer rate ``small`` [rad/s], the down
-    sweep from one of ``large`` [rad/s] (default 50 small) at the highest speed. With an executor
+    sweep from one of ``large`` [rad/s] at the highest speed (default 20 rad/s, about 0.06 rad of
+    steer at a nose gear's 320 rad/s; give a large orbit's amplitude times its frequency to start
+    on it). With an executor
     (e.g. :func:`castor.analysis.sweep.process_pool` with 2 workers) the two run in parallel.
     """
     speeds = sorted(float(v) for v in speeds)
@@ -619,7 +621,7 @@ def brute_force(fmu_path: str | pathlib.Path, params: Parameters, speeds: Sequen
     if not (0 < window <= duration):
         raise ValueError(f"window = {window!r} is invalid: allowed 0 < window <= duration ({duration})")
     base = params.as_dict()
-    large = 50.0 * small if large is None else large
+    large = 20.0 if large is None else large
     tasks = [(str(fmu_path), base, speeds, F_load, duration, step, window, small),
              (str(fmu_path), base, speeds[::-1], F_load, duration, step, window, large)]
     results = list(executor.map(_sweep_direction, tasks)) if executor is not None else \
