@@ -25,15 +25,8 @@ import numpy as np
 from castor.analysis.limit_cycles import ReducedSystem, brute_force, continue_branch, hopf_point, shoot
 from castor.analysis.nose_gear import somieski_load, somieski_parameters
 from castor.analysis.sweep import process_pool
+from timing import best_of
 
-
-def best_of(fn, repeat: int = 5) -> float:
-    best = math.inf
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def main() -> int:

@@ -22,21 +22,10 @@ import pathlib
 import subprocess
 import sys
 import tempfile
-import time
-from typing import Callable
+from timing import best_of
 
 REPEAT = 7
 
-
-def best_of(fn: Callable[[], object], repeat: int = REPEAT, number: int = 1) -> float:
-    """Best time [s] of ``repeat`` batches of ``number`` calls, per call."""
-    best = float("inf")
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        for _ in range(number):
-            fn()
-        best = min(best, (time.perf_counter() - t0) / number)
-    return best
 
 
 def figures(cases: tuple[str, ...]) -> dict[str, float]:
@@ -58,11 +47,11 @@ def figures(cases: tuple[str, ...]) -> dict[str, float]:
         sim = Simulator(p, PiecewiseInputs(0.0, 40.0, 0.0, 0.0, F_load, 0.0))
         u = sim.inputs.at(0.0)
         s = sim.s.copy()
-        out[f"{case}/rhs_us"] = 1e6 * best_of(lambda: sim.kernel.rhs(s, u), number=2000)
-        out[f"{case}/simulate_ms"] = 1e3 * best_of(lambda: castor.simulate(p, v=40.0, F_load=F_load, t_end=1.0))
+        out[f"{case}/rhs_us"] = 1e6 * best_of(lambda: sim.kernel.rhs(s, u), REPEAT, 2000)
+        out[f"{case}/simulate_ms"] = 1e3 * best_of(lambda: castor.simulate(p, v=40.0, F_load=F_load, t_end=1.0), REPEAT)
         eig = (lambda: castor.eigenvalues(p, 40.0, F_load=F_load)) if case != "rigid" else \
             (lambda: castor.eigenvalues(p, 40.0))
-        out[f"{case}/eig_ms"] = 1e3 * best_of(eig, number=20)
+        out[f"{case}/eig_ms"] = 1e3 * best_of(eig, REPEAT, 20)
     return out
 
 

@@ -22,26 +22,15 @@ import pathlib
 import subprocess
 import sys
 import tempfile
-import time
-from typing import Callable
 
 
 import castor
 from castor.physics.inputs import PiecewiseInputs
 from castor.physics.simulation import Simulator
+from timing import best_of
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 
-
-def best_of(fn: Callable[[], object], repeat: int = 5, number: int = 1) -> float:
-    """Best time [s] of ``repeat`` batches of ``number`` calls, per call."""
-    best = float("inf")
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        for _ in range(number):
-            fn()
-        best = min(best, (time.perf_counter() - t0) / number)
-    return best
 
 
 def model_figures() -> dict[str, float]:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 import pathlib
-import warnings
 
 import numpy as np
 import pytest
@@ -15,7 +14,6 @@ from castor import IntegrationError, Parameters
 from castor.analysis.nose_gear import (SOMIESKI, reduced_state_matrix, somieski_load, somieski_parameters,
                                        stability_boundary)
 from castor.analysis.sweep import sweep
-from castor.physics import _generated as gen
 from castor.physics.dynamics import CastorDynamics
 from castor.physics.errors import ParameterError
 from castor.physics.tyre import V_MIN, TyreModel

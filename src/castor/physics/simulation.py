@@ -17,7 +17,7 @@ from typing import Iterator
 import numpy as np
 from scipy.integrate import DOP853
 
-from .dynamics import IDELTA, IPSI, ITHETA, IX, IY, IZ, CastorDynamics
+from .dynamics import IY, CastorDynamics
 from .errors import IntegrationError
 from .inputs import InputSchedule, InputValues, PiecewiseInputs, Signal, Steps
 from .integrator import STEP_ERRORS, CStepper
