@@ -8,8 +8,8 @@
 the Fig. 4 case (v = 40 m/s, sigma = 30, rtol 1e-9, 1 s, outputs every 1 ms)
 in process with its physical limit (RHS count x RHS time), and Castor.fmu
 under fmpy's simulate_fmu (1000 steps) against an empty pythonfmu FMU with
-the same variables, built here so that the floor is measured on this machine
-in this run. Best of N wall times; compare ratios, not absolute numbers.
+the same variables (causalities and types: fmpy reads each type with its own
+call), built here so that the floor is measured on this machine in this run. Best of N wall times; compare ratios, not absolute numbers.
 """
 
 from __future__ import annotations
@@ -27,29 +27,40 @@ import time
 REPO = pathlib.Path(__file__).resolve().parents[1]
 
 EMPTY_SLAVE = textwrap.dedent('''
-    from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, Boolean
+    from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
     from pythonfmu.default_experiment import DefaultExperiment
 
-    N_PARAMETERS, N_INPUTS, N_OUTPUTS = {n_parameters}, {n_inputs}, {n_outputs}
+    # (causality, type) of each of Castor.fmu's variables, in its order
+    VARIABLES = {variables!r}
+    KINDS = {{"Real": (Real, 0.0), "Integer": (Integer, 0), "Boolean": (Boolean, False)}}
+    PREFIX = {{"parameter": "p", "calculatedParameter": "c", "input": "u", "output": "y"}}
 
 
     class Empty(Fmi2Slave):
-        """As many variables as Castor.fmu, no model: the toolchain's floor."""
+        """Castor.fmu's variables (causality and type), no model: the toolchain's floor."""
 
         default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-3)
 
         def __init__(self, **kwargs):
             super().__init__(**kwargs)
-            for i in range(N_PARAMETERS):
-                setattr(self, f"p{{i}}", 1.0)
-                self.register_variable(Real(f"p{{i}}", causality=Fmi2Causality.parameter,
-                                            variability=Fmi2Variability.fixed))
-            for i in range(N_INPUTS):
-                setattr(self, f"u{{i}}", 0.0)
-                self.register_variable(Real(f"u{{i}}", causality=Fmi2Causality.input))
-            for i in range(N_OUTPUTS):
-                setattr(self, f"y{{i}}", 0.0)
-                self.register_variable(Real(f"y{{i}}", causality=Fmi2Causality.output))
+            counts = {{}}
+            for causality, kind in VARIABLES:
+                i = counts[causality] = counts.get(causality, -1) + 1
+                name = f"{{PREFIX[causality]}}{{i}}"
+                cls, start = KINDS[kind]
+                setattr(self, name, start)
+                if causality == "parameter":
+                    var = cls(name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed)
+                elif causality == "calculatedParameter":
+                    var = cls(name, causality=Fmi2Causality.calculatedParameter,
+                              variability=Fmi2Variability.fixed)
+                elif causality == "input":
+                    var = cls(name, causality=Fmi2Causality.input,
+                              variability=Fmi2Variability.continuous if kind == "Real" else Fmi2Variability.discrete)
+                else:
+                    var = cls(name, causality=Fmi2Causality.output,
+                              variability=Fmi2Variability.continuous if kind == "Real" else Fmi2Variability.discrete)
+                self.register_variable(var)
 
         def do_step(self, current_time, step_size):
             return True
@@ -140,12 +151,13 @@ def fmu_time(path: pathlib.Path, output: str, mode: str) -> float:
 
 
 def build_empty(dest: pathlib.Path, castor_fmu: pathlib.Path) -> pathlib.Path:
+    """An FMU with Castor.fmu's variables (the same causalities and types, Boolean and Integer
+    ones included, since fmpy reads each type with its own call) and a do_step that does nothing."""
     from fmpy import read_model_description
     md = read_model_description(str(castor_fmu))
-    counts = {c: sum(1 for v in md.modelVariables if v.causality == c) for c in ("parameter", "input", "output")}
+    variables = [(v.causality, v.type) for v in md.modelVariables]
     script = dest / "empty_slave.py"
-    script.write_text(EMPTY_SLAVE.format(n_parameters=counts["parameter"], n_inputs=counts["input"],
-                                         n_outputs=counts["output"]))
+    script.write_text(EMPTY_SLAVE.format(variables=variables))
     code = (f"from pythonfmu.builder import FmuBuilder; "
             f"FmuBuilder.build_FMU({str(script)!r}, dest={str(dest / 'Empty.fmu')!r})")
     subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, cwd=dest)

@@ -100,13 +100,16 @@ class Castor(Fmi2Slave):
                                         variability=Fmi2Variability.continuous, description=var.description))
         self._start_time = 0.0
         self._real_sources: dict | None = None
+        self._bool_sources: dict | None = None
+        self._inputs_dirty = True       # an input was set since the simulator last took the inputs
         self._last_inputs: tuple[float, ...] = ()
         self._sim: Simulator | None = None
         self._state = INSTANTIATED
         self._changed: dict = {}        # parameters set by the master, to name the one at fault
         self._failed = False
         self._lifted_off = False
-        self._out: list = []       # the outputs in catalogue order (contact_ok as 1.0 / 0.0)
+        self._out: list | None = []     # the outputs in catalogue order (contact_ok as 1.0 / 0.0); None:
+        self._out_buffer = None           # not read yet since the step, which left them in this buffer
         self._out_key: tuple | None = None      # parameters and inputs _out was computed for (init mode)
         self._impulse = (0.0, 0.0)              # J_A of the jump that started the last step [N s]
         self._pending_impulse = [0.0, 0.0]      # jumps applied at the current time, before the next step
@@ -121,7 +124,7 @@ class Castor(Fmi2Slave):
                                         else Fmi2Variability.continuous,
                                         initial=Fmi2Initial.calculated, description=var.description,
                                         getter=(lambda i=OUT[name]: self._fresh_outputs()[i] > 0.5)
-                                        if var.is_boolean else (lambda i=OUT[name]: self._out[i])))
+                                        if var.is_boolean else (lambda i=OUT[name]: self._fresh_outputs()[i])))
         for i, var in enumerate(catalogue.IMPULSE_OUTPUTS):
             self.register_variable(Real(var.name, causality=Fmi2Causality.output,
                                         variability=Fmi2Variability.continuous, initial=Fmi2Initial.calculated,
@@ -168,6 +171,8 @@ class Castor(Fmi2Slave):
             var.setter(value)
             if causality == Fmi2Causality.parameter:
                 self._changed[var.name] = value
+            elif causality == Fmi2Causality.input:
+                self._inputs_dirty = True
 
     # ------------------------------------------------------------------ helpers
     def _offset(self) -> float:
@@ -201,16 +206,22 @@ class Castor(Fmi2Slave):
 
     def _compute_outputs(self) -> list:
         sim = self._sim
-        values = self._input_values()
+        values = self._input_values() if sim is None or self._inputs_dirty else None
         if sim is None:      # instantiated or initialization mode: the initial state of these settings
             key = (tuple(getattr(self, n) for n in Parameters.names()), values, self._start_time)
             if key != self._out_key:
                 _check_inputs(values, None)
                 self._out = self._initial_outputs(self._parameters())
                 self._out_key = key
-        elif values != self._last_inputs and not self._failed:
-            self._apply_inputs(values)     # direct feedthrough: the jump happens now, at sim.t
-        return self._out
+        elif self._inputs_dirty and not self._failed:
+            if values != self._last_inputs:
+                self._apply_inputs(values)     # direct feedthrough: the jump happens now, at sim.t
+            self._inputs_dirty = False
+        out = self._out
+        if out is None:                    # the step's outputs, read once from the compiled buffer
+            buffer = self._out_buffer
+            out = self._out = buffer if type(buffer) is list else buffer.tolist()
+        return out
 
     def _apply_inputs(self, values: tuple[float, ...]) -> None:
         """Switch the simulator to the input values at its current time (an impulse if they jump)."""
@@ -247,6 +258,23 @@ class Castor(Fmi2Slave):
         out = self._fresh_outputs()
         return [out[src] if type(src) is int else float(src()) for src in picked]
 
+    def get_boolean(self, vrs: list[int]) -> list[bool]:
+        """pythonfmu's get_boolean, faster (fmpy reads contact_ok every step when recording all)."""
+        sources = self._bool_sources
+        if sources is None:
+            sources = self._bool_sources = {vr: (OUT[v.name] if v.name in OUT else v.getter)
+                                            for vr, v in self.vars.items() if isinstance(v, Boolean)}
+        try:
+            picked = [sources[vr] for vr in vrs]
+        except KeyError as exc:
+            vr = exc.args[0]
+            var = self.vars.get(vr)
+            raise FmiCallError(f"valueReference {vr} is not a variable of Castor.fmu (allowed 0 to "
+                               f"{len(self.vars) - 1})" if var is None else
+                               f"variable '{var.name}' (valueReference {vr}) is not of type Boolean") from None
+        out = self._fresh_outputs() if any(type(src) is int for src in picked) else None
+        return [out[src] > 0.5 if type(src) is int else bool(src()) for src in picked]
+
     # ------------------------------------------------------------------ FMI
     def setup_experiment(self, start_time: float, stop_time=None, tolerance=None) -> None:
         self._require("fmi2SetupExperiment")
@@ -276,6 +304,7 @@ class Castor(Fmi2Slave):
         self._sim = sim
         self._state = STEPPING
         self._last_inputs = _input_tuple(self)
+        self._inputs_dirty = False
         self._out = self._sim.output_list()
         self._out_key = None
         self.log(f"castor kernel backend: {self._sim.kernel.name}", Fmi2Status.ok)
@@ -285,48 +314,56 @@ class Castor(Fmi2Slave):
         self._state = TERMINATED
 
     def do_step(self, current_time: float, step_size: float) -> bool:
-        self._require("fmi2DoStep")
+        if self._state is not STEPPING:
+            self._require("fmi2DoStep")
         sim = self._sim
         if self._failed:
             return self._error(f"the model failed earlier and stays at t = {sim.t:.9g} s; reset it")
-        if abs(current_time - sim.t) > TIME_TOLERANCE * max(1.0, abs(sim.t)):
+        t = sim.t
+        if abs(current_time - t) > TIME_TOLERANCE * max(1.0, abs(t)):
             return self._error(f"doStep at t = {current_time:.12g} s but the model is at "
-                               f"t = {sim.t:.12g} s (no rollback without FMU state)")
-        if not (math.isfinite(step_size) and step_size > 0) or current_time + step_size == current_time:
+                               f"t = {t:.12g} s (no rollback without FMU state)")
+        if not (step_size > 0 and math.isfinite(step_size)) or current_time + step_size == current_time:
             return self._error(f"communication step size {step_size!r} at t = {current_time!r} s is invalid: "
                                "allowed > 0 and large enough to advance the time")
-        values = _input_tuple(self)
         try:
             # unchanged constant inputs continue the integrator as they are (the common case)
-            if values != self._last_inputs:
-                self._apply_inputs(values)
-            elif values[2] != 0.0 or values[5] != 0.0:
+            changed = False
+            if self._inputs_dirty:       # an input was set: did it change?
+                values = _input_tuple(self)
+                changed = values != self._last_inputs
+                if changed:
+                    self._apply_inputs(values)
+                self._inputs_dirty = False
+            else:
+                values = self._last_inputs
+            if not changed and (values[2] != 0.0 or values[5] != 0.0):
                 # a moving support: the step's inputs start from the held values at sim.t
-                sim.set_inputs(PiecewiseInputs(sim.t, *values))
-            self._impulse = tuple(self._pending_impulse)
-            self._pending_impulse = [0.0, 0.0]
+                sim.set_inputs(PiecewiseInputs(t, *values))
+            pending = self._pending_impulse
+            if pending[0] or pending[1] or self._impulse[0] or self._impulse[1]:
+                self._impulse = (pending[0], pending[1])
+                self._pending_impulse = [0.0, 0.0]
             # the integrator steps freely (its steps span several communication points); a step
-            # that overshoots and leaves the range past the point is retaken to end at it
-            sim.advance(current_time + step_size, max_steps=MAX_INTEGRATOR_STEPS)
-            self._out = out = sim.output_list()
-            if not math.isfinite(sum(out)):     # one NaN or inf makes the sum non-finite
-                bad = [name for name, i in OUT.items() if not math.isfinite(out[i])]
-                return self._error(f"step from t = {current_time:.9g} s gave non-finite outputs "
-                                   f"({', '.join(bad)}): the castor diverged")
+            # that overshoots and leaves the range past the point is retaken to end at it. One call
+            # advances and computes the outputs (a non-finite one raises, naming it); they are
+            # converted for the master only when it reads one
+            buffer = sim.advance_with_outputs(current_time + step_size, max_steps=MAX_INTEGRATOR_STEPS)
+            self._out, self._out_buffer = None, buffer
         except CastorError as exc:
             return self._error(f"step from t = {current_time:.9g} s failed: {exc}")
         except Exception as exc:  # a model bug must not become fmi2Fatal without its cause
             return self._error(f"step from t = {current_time:.9g} s failed unexpectedly: "
                                f"{type(exc).__name__}: {exc}")
-        lifted = self._out[I_CONTACT] < 0.5
+        lifted = buffer[I_CONTACT] < 0.5
         if lifted != self._lifted_off:      # log the transitions only, not every step
-            self._lifted_off = lifted
+            self._lifted_off = lifted = bool(lifted)
             if lifted:
-                self.log(f"t = {sim.t:.9g} s: normal force {self._out[I_NORMAL]:.4g} N < 0, the wheel "
+                self.log(f"t = {sim.t:.9g} s: normal force {buffer[I_NORMAL]:.4g} N < 0, the wheel "
                          "would lift off (the model keeps a bilateral contact; logged once until "
                          "contact is regained)", Fmi2Status.warning)
             else:
-                self.log(f"t = {sim.t:.9g} s: normal force {self._out[I_NORMAL]:.4g} N >= 0 again, "
+                self.log(f"t = {sim.t:.9g} s: normal force {buffer[I_NORMAL]:.4g} N >= 0 again, "
                          "contact regained", Fmi2Status.warning)
         return True
 
@@ -338,7 +375,8 @@ class Castor(Fmi2Slave):
         state["_failed"] = self._failed
         state["_state"] = self._state
         state["_last_inputs"] = self._last_inputs
-        state["_out"] = list(self._out)
+        out = self._out if self._out is not None else self._out_buffer
+        state["_out"] = out.tolist() if hasattr(out, "tolist") else list(out)    # a copy, as floats
         state["_out_key"] = self._out_key
         state["_lifted_off"] = self._lifted_off
         state["_impulse"] = tuple(self._impulse)
@@ -352,6 +390,8 @@ class Castor(Fmi2Slave):
         for name, value in state.items():
             setattr(self, name, value)
         self._sim = None if sim_state is None else Simulator.from_state(sim_state)
+        self._out_buffer = None
+        self._inputs_dirty = True
 
     @staticmethod
     def _fmu_state_to_bytes(state: dict) -> bytes:

@@ -70,7 +70,25 @@ def test_the_loaded_kernel_reports_this_packages_abi():
     lib = load_library()
     sizes = (ctypes.c_int * 8)()
     lib.castor_abi_sizes(sizes)
-    # version 4: the elastic tyre's state and configuration (27 outputs, state <= 10), friction and
-    # freeplay (16 cfg entries)
-    assert lib.castor_abi_version() == ABI_VERSION == 4
+    # version 5: the elastic tyre's state and configuration (27 outputs, state <= 10), friction and
+    # freeplay (16 cfg entries), the advance that also computes the outputs
+    assert lib.castor_abi_version() == ABI_VERSION == 5
     assert tuple(sizes) == ABI_SIZES and ABI_SIZES[0] == 27 and ABI_SIZES[6] == 16
+
+
+@pytest.mark.parametrize("params", [castor.Parameters(), castor.Parameters(tyre=1, rigid_lateral=False, rake=0.2),
+                                    castor.Parameters(M_friction=3.0, K_steer=500.0, freeplay=0.01)])
+def test_advance_with_outputs_equals_advance_then_outputs(params):
+    """The FMU's doStep path (one compiled call for the step and the outputs) gives the same state and
+    outputs, bit for bit, as advancing and then evaluating the outputs, over 200 communication steps,
+    with a moving support over part of them."""
+    from castor.physics.inputs import PiecewiseInputs
+    from castor.physics.simulation import Simulator
+    inputs = PiecewiseInputs(0.0, 35.0, 0.0, 0.02, 500.0, 1.0, 0.0)
+    a, b = Simulator(params, inputs), Simulator(params, inputs)
+    for k in range(1, 201):
+        t = k * 1e-3
+        out_a = list(a.advance_with_outputs(t, max_steps=100_000))
+        b.advance(t, max_steps=100_000)
+        out_b = b.output_list()
+        assert out_a == out_b and np.array_equal(a.s, b.s), k

@@ -32,6 +32,10 @@ DEFAULT_CHASSIS_PATH = pathlib.Path("build") / "Chassis.fmu"
 BUNDLED_PACKAGE = "castor_fmu_physics"   # distinctive: FMUs in one process share sys.modules
 EXCLUDED = ("derivation.py",)            # sympy derivation: not needed at run time
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)         # the earliest date a zip member can carry
+# Members are stored, not deflated, as pythonfmu writes them: a master such as fmpy's simulate_fmu
+# extracts the archive at every run, and inflating took 4x as long as copying (6.4 ms against
+# 1.5 ms per run, benchmarks/bench_integration.py); the file grows from 0.33 to 1.0 MB.
+ZIP_COMPRESSION = zipfile.ZIP_STORED
 GUID_PLACEHOLDER = "{00000000-0000-0000-0000-000000000000}"
 
 
@@ -221,10 +225,10 @@ def _postprocess(raw: pathlib.Path, dest: pathlib.Path, export_binary: pathlib.P
     members["modelDescription.xml"] = members["modelDescription.xml"].replace(
         GUID_PLACEHOLDER.encode(), guid.encode(), 1)
     tmp = dest.with_name(dest.name + ".part")
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as out:
+    with zipfile.ZipFile(tmp, "w", ZIP_COMPRESSION) as out:
         for name in sorted(members):
             info = zipfile.ZipInfo(name, date_time=ZIP_DATE)
-            info.compress_type = zipfile.ZIP_DEFLATED
+            info.compress_type = ZIP_COMPRESSION
             executable = name.startswith("binaries/")
             info.external_attr = (0o100755 if executable else 0o100644) << 16
             info.create_system = 3     # unix, whatever the build host

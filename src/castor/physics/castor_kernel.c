@@ -400,7 +400,7 @@ int castor_outputs(const double *p, const double *cfg, const double *u, const do
 #define DOP_MAX_FACTOR 10.0
 #define DOP_ERROR_EXPONENT (-1.0 / 8.0)
 
-int castor_abi_version(void) { return 4; }
+int castor_abi_version(void) { return 5; }
 
 void castor_abi_sizes(int *sizes)
 {
@@ -641,4 +641,21 @@ int castor_outputs_ctx(void **ctx)
 {
     return castor_outputs((const double *)ctx[0], (const double *)ctx[1], (const double *)ctx[2],
                           (const double *)ctx[3], (double *)ctx[4], (double *)ctx[5]);
+}
+
+/* castor_dop853_advance_ctx, then the outputs at the target in the same call (one call per doStep).
+ * ctx as castor_dop853_advance_ctx plus ctx[11] = out (N_OUT): the outputs at y_out with the held
+ * inputs at t_target. Returns the advance's code, 1 singular outputs, 7 a non-finite output. */
+int castor_dop853_advance_outputs_ctx(void **ctx, double t_target, double max_steps, double max_angle)
+{
+    const int code = castor_dop853_advance_ctx(ctx, t_target, max_steps, max_angle);
+    if (code) return code;
+    double u[7];
+    double *out = (double *)ctx[11];
+    piece_inputs((const double *)ctx[2], t_target, u);
+    if (castor_outputs((const double *)ctx[0], (const double *)ctx[1], u, (const double *)ctx[10], out, NULL))
+        return 1;
+    for (int i = 0; i < N_OUT; ++i)
+        if (!isfinite(out[i])) return 7;
+    return 0;
 }

@@ -19,13 +19,16 @@ import numpy as np
 
 from .errors import IntegrationError
 from .inputs import PiecewiseInputs
+from .variables import OUTPUT_NAMES
+
+N_OUTPUTS = len(OUTPUT_NAMES)
 
 __all__ = ["COEFFICIENTS_HEADER", "coefficients_header_text", "CStepper", "STEP_ERRORS"]
 
 HERE = pathlib.Path(__file__).resolve().parent
 COEFFICIENTS_HEADER = HERE / "_dop853_coefficients.h"
 STEP_ERRORS = {1: "singular mass matrix or constraints", 2: "state became non-finite",
-               5: "step size became too small", 6: "too many steps"}
+               5: "step size became too small", 6: "too many steps", 7: "an output became non-finite"}
 
 
 def coefficients_header_text() -> str:
@@ -66,6 +69,7 @@ class CStepper:
         self._sc = np.zeros(10)
         self._piece = np.zeros(7)
         self._out = np.zeros(n)
+        self.outputs = np.zeros(N_OUTPUTS)      # the outputs at the target (advance_with_outputs)
         self._inputs = None
         self._args: tuple = ()
         self._arrays: tuple | None = None
@@ -73,6 +77,7 @@ class CStepper:
         self._sc_address, self._out_address = self._sc.ctypes.data, self._out.ctypes.data
         self._many = lib.castor_dop853_advance_many
         self._fn_ctx = lib.castor_dop853_advance_ctx
+        self._fn_outputs_ctx = lib.castor_dop853_advance_outputs_ctx
 
     def _load(self, solver, inputs: PiecewiseInputs) -> None:
         """Copy the solver's scalars into the C buffer (its arrays are shared in place; their
@@ -102,7 +107,7 @@ class CStepper:
             self._args = (k._args_rhs[0], k._args_rhs[1], self._piece_address, self.n, solver.y.ctypes.data,
                           solver.f.ctypes.data, solver.K_extended.ctypes.data, solver.y_old.ctypes.data,
                           self._F_address, self._sc_address)
-            self._ctx = (ctypes.c_void_p * 11)(*self._args, self._out_address)
+            self._ctx = (ctypes.c_void_p * 12)(*self._args, self._out_address, self.outputs.ctypes.data)
             self._ctx_address = ctypes.addressof(self._ctx)
             self._arrays = arrays
         if sc[0] != solver.t:
@@ -136,16 +141,27 @@ class CStepper:
         self._store(solver)
         return code, self._out
 
-    def _store(self, solver) -> None:
-        sc = self._sc
-        if sc[9] > 0:                     # at least one step: scipy's bookkeeping as in OdeSolver.step
-            solver.t_old = float(sc[1])
-            solver.h_previous = np.float64(sc[3])
-        solver.t = np.float64(sc[0])
-        solver.h_abs = np.float64(sc[2])
-        solver.nfev += int(sc[8])
-        if solver.t >= solver.t_bound:
+    def advance_with_outputs(self, solver, inputs: PiecewiseInputs, t_target: float, max_steps: float,
+                             max_angle: float) -> tuple[int, int]:
+        """:meth:`advance`, then the outputs at t_target in the same compiled call (in ``self.outputs``;
+        the state in ``self._out``). Returns (C return code, RHS evaluations)."""
+        self._load(solver, inputs)
+        code = self._fn_outputs_ctx(self._ctx_address, t_target, max_steps, max_angle)
+        return code, self._store(solver)
+
+    def _store(self, solver) -> int:
+        """scipy's bookkeeping as in OdeSolver.step, from the C buffer; returns the RHS evaluations."""
+        t, t_old, h_abs, h_previous, _, _, _, _, nfev, steps = self._sc.tolist()
+        if steps > 0:                     # at least one step
+            solver.t_old = t_old
+            solver.h_previous = h_previous
+        solver.t = t
+        solver.h_abs = h_abs
+        nfev = int(nfev)
+        solver.nfev += nfev
+        if t >= solver.t_bound:
             solver.status = "finished"
+        return nfev
 
 
 def main() -> int:

@@ -145,7 +145,7 @@ def library_error() -> str | None:
     return _LIBRARY_ERROR
 
 
-ABI_VERSION = 4
+ABI_VERSION = 5
 # the buffer sizes Python allocates: n_outputs, n_full, max state, piece, sc, p, cfg, u
 ABI_SIZES = (N_OUTPUTS, N_FULL, 10, 7, 10, 16, N_CFG, 7)
 
@@ -185,6 +185,8 @@ def _configure(lib: ctypes.CDLL) -> ctypes.CDLL:
     outs.restype = ctypes.c_int
     lib.castor_dop853_advance_ctx.argtypes = [ptr, ctypes.c_double, ctypes.c_double, ctypes.c_double]
     lib.castor_dop853_advance_ctx.restype = ctypes.c_int
+    lib.castor_dop853_advance_outputs_ctx.argtypes = [ptr, ctypes.c_double, ctypes.c_double, ctypes.c_double]
+    lib.castor_dop853_advance_outputs_ctx.restype = ctypes.c_int
     lib.castor_outputs_ctx.argtypes = [ptr]
     lib.castor_outputs_ctx.restype = ctypes.c_int
     return lib

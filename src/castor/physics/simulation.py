@@ -257,6 +257,39 @@ class Simulator:
             self.s = dense_value(self._dense, t_target)
         self.t = t_target
 
+    def advance_with_outputs(self, t_target: float, max_steps: int | None = None) -> "np.ndarray | list[float]":
+        """:meth:`advance` to t_target [s], then the outputs there (OUTPUT_NAMES order, contact_ok as
+        1.0 / 0.0): the FMU's doStep. With the compiled loop and held inputs this is one compiled
+        call, and the result is the stepper's buffer (valid until the next call; read it or copy
+        it). Raises IntegrationError, also for a non-finite output (naming it)."""
+        stepper, held = self._stepper, self.inputs
+        if stepper is None or type(held) is not PiecewiseInputs or t_target <= self.t:
+            self.advance(t_target, max_steps=max_steps)
+            out = self.output_list()
+            self._check_outputs(out)
+            return out
+        solver = self._solver
+        if solver is None:
+            solver = self._solver_or_new()
+        code, nfev = stepper.advance_with_outputs(solver, held, t_target, float(max_steps or 1e18), MAX_ANGLE)
+        self.n_rhs += nfev
+        if code:
+            if code == 7:
+                self.s, self.t = stepper._out.copy(), t_target
+                self._check_outputs(stepper.outputs.tolist())
+            self._compiled_failure(code, solver, max_steps, t_target)
+        self.s, self.t = stepper._out.copy(), t_target
+        if held.vy_support != 0.0 or held.ay_support != 0.0:
+            self._inputs_at(t_target)          # a moving support: the range check at the new time
+        return stepper.outputs
+
+    def _check_outputs(self, out: list[float]) -> None:
+        if not math.isfinite(sum(out)):       # one NaN or inf makes the sum non-finite
+            self._solver = None
+            bad = [name for name, x in zip(OUTPUT_NAMES, out) if not math.isfinite(x)]
+            raise IntegrationError(f"non-finite outputs at t = {self.t:.9g} s ({', '.join(bad)}): the castor "
+                                   "diverged")
+
     def advance_many(self, times: np.ndarray) -> np.ndarray:
         """Integrate through increasing times [s] (>= current time); the states there.
 

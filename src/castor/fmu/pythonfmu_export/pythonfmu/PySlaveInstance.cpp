@@ -56,6 +56,35 @@ PyObject* findClass(const std::string& resources, const std::string& moduleName)
         return nullptr;
     }
     PyObject* pGlobals = PyModule_GetDict(pyModule);
+
+    // castor patch: the class found for this module and this script text is kept in the module
+    // itself (a dict __castor_slave_classes__: text -> class) and reused. Upstream compiled and ran
+    // the whole script at every fmi2Instantiate (about 3 ms for Castor.fmu, at every run of fmpy's
+    // simulate_fmu, which extracts the FMU to a new folder and so loads a new copy of this
+    // library each time: a cache in the library would start empty). Python owns the cache, so no
+    // static destructor touches Python at exit.
+    PyObject* classCache = PyDict_GetItemString(pGlobals, "__castor_slave_classes__");   // borrowed
+    if (classCache == nullptr) {
+        PyObject* fresh = PyDict_New();
+        if (fresh != nullptr && PyDict_SetItemString(pGlobals, "__castor_slave_classes__", fresh) == 0) {
+            classCache = fresh;            // now also held by the module's dictionary
+        }
+        Py_XDECREF(fresh);
+    }
+    const std::string scriptText = fileContents.str();
+    PyObject* classKey = PyUnicode_DecodeUTF8(scriptText.data(), static_cast<Py_ssize_t>(scriptText.size()),
+                                              "surrogateescape");
+    if (classCache != nullptr && classKey != nullptr) {
+        PyObject* cached = PyDict_GetItem(classCache, classKey);     // borrowed
+        if (cached != nullptr) {
+            Py_INCREF(cached);
+            Py_DECREF(classKey);
+            Py_DECREF(pyModule);
+            file.close();
+            return cached;
+        }
+    }
+    PyErr_Clear();
     PyObject* pLocals = PyDict_New();
     PyObject* pCode = Py_CompileString(fileContents.str().c_str(), moduleName.c_str(), Py_file_input);
 
@@ -67,6 +96,7 @@ PyObject* findClass(const std::string& resources, const std::string& moduleName)
         // the borrowed globals, and pCode is null on this path
         Py_DECREF(pyModule);
         Py_DECREF(pLocals);
+        Py_XDECREF(classKey);
         file.close();
         return nullptr;
     }
@@ -116,6 +146,10 @@ PyObject* findClass(const std::string& resources, const std::string& moduleName)
 
     PyObject* pyClassName = Py_BuildValue("s", deepestFile.c_str());
     PyObject* pyClass = PyObject_GetAttr(pyModule, pyClassName);
+    if (pyClass != nullptr && classCache != nullptr && classKey != nullptr) {
+        if (PyDict_SetItem(classCache, classKey, pyClass) != 0) PyErr_Clear();   // the cache's own reference
+    }
+    Py_XDECREF(classKey);
 
     // Clean up Python objects
     Py_DECREF(pCode);
