@@ -9,7 +9,8 @@ the Fig. 4 case (v = 40 m/s, sigma = 30, rtol 1e-9, 1 s, outputs every 1 ms)
 in process with its physical limit (RHS count x RHS time), and Castor.fmu
 under fmpy's simulate_fmu (1000 steps) against an empty pythonfmu FMU with
 the same variables (causalities and types: fmpy reads each type with its own
-call), built here so that the floor is measured on this machine in this run. Best of N wall times; compare ratios, not absolute numbers.
+call), built here so that the floor is measured on this machine in this run.
+Best of N wall times; compare ratios, not absolute numbers.
 """
 
 from __future__ import annotations
