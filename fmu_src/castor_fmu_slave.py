@@ -99,8 +99,7 @@ class Castor(Fmi2Slave):
             self.register_variable(Real(var.name, causality=Fmi2Causality.input,
                                         variability=Fmi2Variability.continuous, description=var.description))
         self._start_time = 0.0
-        self._real_sources: dict | None = None
-        self._bool_sources: dict | None = None
+        self._sources: dict = {}         # variable type -> {valueReference: output index or getter}
         self._inputs_dirty = True       # an input was set since the simulator last took the inputs
         self._last_inputs: tuple[float, ...] = ()
         self._sim: Simulator | None = None
@@ -240,38 +239,33 @@ class Castor(Fmi2Slave):
         self.log(message, Fmi2Status.error)
         return False
 
-    def get_real(self, vrs: list[int]) -> list[float]:
-        """pythonfmu's get_real, faster (called every step): an output is read from the output
-        dictionary by name, any other Real through its getter; both looked up once."""
-        sources = self._real_sources
+    def _picked(self, vrs: list[int], kind) -> list:
+        """For each valueReference, its index in the output list or its getter (looked up once per
+        type); FmiCallError for an unknown reference or one of another type."""
+        sources = self._sources.get(kind)
         if sources is None:
-            sources = self._real_sources = {vr: (OUT[v.name] if v.name in OUT else v.getter)
-                                            for vr, v in self.vars.items() if isinstance(v, Real)}
+            sources = self._sources[kind] = {vr: (OUT[v.name] if v.name in OUT else v.getter)
+                                             for vr, v in self.vars.items() if isinstance(v, kind)}
         try:
-            picked = [sources[vr] for vr in vrs]
+            return [sources[vr] for vr in vrs]
         except KeyError as exc:
             vr = exc.args[0]
             var = self.vars.get(vr)
             raise FmiCallError(f"valueReference {vr} is not a variable of Castor.fmu (allowed 0 to "
                                f"{len(self.vars) - 1})" if var is None else
-                               f"variable '{var.name}' (valueReference {vr}) is not of type Real") from None
+                               f"variable '{var.name}' (valueReference {vr}) is not of type {kind.__name__}"
+                               ) from None
+
+    def get_real(self, vrs: list[int]) -> list[float]:
+        """pythonfmu's get_real, faster (called every step): an output from the output list, any other
+        Real through its getter."""
+        picked = self._picked(vrs, Real)
         out = self._fresh_outputs()
         return [out[src] if type(src) is int else float(src()) for src in picked]
 
     def get_boolean(self, vrs: list[int]) -> list[bool]:
         """pythonfmu's get_boolean, faster (fmpy reads contact_ok every step when recording all)."""
-        sources = self._bool_sources
-        if sources is None:
-            sources = self._bool_sources = {vr: (OUT[v.name] if v.name in OUT else v.getter)
-                                            for vr, v in self.vars.items() if isinstance(v, Boolean)}
-        try:
-            picked = [sources[vr] for vr in vrs]
-        except KeyError as exc:
-            vr = exc.args[0]
-            var = self.vars.get(vr)
-            raise FmiCallError(f"valueReference {vr} is not a variable of Castor.fmu (allowed 0 to "
-                               f"{len(self.vars) - 1})" if var is None else
-                               f"variable '{var.name}' (valueReference {vr}) is not of type Boolean") from None
+        picked = self._picked(vrs, Boolean)
         out = self._fresh_outputs() if any(type(src) is int for src in picked) else None
         return [out[src] > 0.5 if type(src) is int else bool(src()) for src in picked]
 

@@ -41,7 +41,6 @@ def _parse_sets(items: Sequence[str]) -> tuple[dict[str, float | bool], dict[str
     """--set NAME=VALUE items split into (parameters, inputs)."""
     from castor.fmu.runner import INPUT_NAMES
     from castor.physics.parameters import Parameters
-    from castor.physics.variables import range_text
 
     params: dict[str, float | bool] = {}
     inputs: dict[str, float] = {}
@@ -57,24 +56,11 @@ def _parse_sets(items: Sequence[str]) -> tuple[dict[str, float | bool], dict[str
         else:
             raise CliError(f"unknown parameter or input '{name}': allowed "
                            f"{', '.join(Parameters.names() + INPUT_NAMES)}")
-        from castor.physics.variables import by_name
-        var = by_name(name)
-        if var.is_boolean:
-            if text.lower() not in ("true", "false", "1", "0"):
-                raise CliError(f"--set {name}={text!r} is invalid: allowed true or false")
-            target[name] = text.lower() in ("true", "1")
-            continue
-        if var.is_integer:
-            try:
-                target[name] = int(text)
-            except ValueError:
-                raise CliError(f"--set {name}={text!r} is invalid: allowed a whole number, "
-                               f"{range_text(var)}") from None
-            continue
+        from castor.physics.variables import by_name, typed_value
         try:
-            target[name] = float(text)
-        except ValueError:
-            raise CliError(f"--set {name}={text!r} is invalid: allowed a number") from None
+            target[name] = typed_value(by_name(name), text)
+        except ValueError as exc:
+            raise CliError(f"--set {item!r}: {exc}") from None
     return params, inputs
 
 

@@ -199,14 +199,9 @@ def evaluate_point(params: dict, v: float, method: str, fmu_path: str | None = N
 
 
 def _typed(name: str, value: float):
-    """A swept value as its parameter's type: an Integer or Boolean parameter takes 0 or 1 (ValueError else)."""
-    from castor.physics.variables import by_name
-    var = by_name(name)
-    if var.is_integer or var.is_boolean:
-        if value != int(value):
-            raise ValueError(f"values of '{name}' must be whole numbers, not {value!r}")
-        return bool(value) if var.is_boolean else int(value)
-    return value
+    """A swept value as its parameter's type (an Integer or Boolean parameter takes 0 or 1)."""
+    from castor.physics.variables import by_name, typed_value
+    return typed_value(by_name(name), value)
 
 
 def _evaluate_task(task: tuple) -> tuple:

@@ -29,33 +29,19 @@ from .builder import DEFAULT_FMU_PATH
 __all__ = ["CastorFMU", "FmuRunResult", "FmuError", "run_fmu", "INPUT_NAMES", "parse_boolean", "parse_integer"]
 
 InputSignal = Union[float, Callable[[float], float]]
-from castor.physics.variables import INPUT_NAMES  # noqa: E402  (re-exported)
+from castor.physics.variables import INPUT_NAMES, Variable, typed_value  # noqa: E402  (re-exported)
 STATUS_LABELS = ("ok", "warning", "discard", "error", "fatal", "pending")
 TIME_EPS = 1e-9  # s; relative slack when checking that a run reached its stop time
 
 
 def parse_boolean(name: str, value: object) -> bool:
     """A Boolean variable's value: a bool, 0 or 1, or the text true/false (any case); else ValueError."""
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, float, np.integer, np.floating)) and value in (0, 1):
-        return bool(value)
-    if isinstance(value, str) and value.strip().lower() in ("true", "false", "1", "0"):
-        return value.strip().lower() in ("true", "1")
-    raise ValueError(f"Boolean '{name}' = {value!r} is invalid: allowed true, false, 1 or 0")
+    return typed_value(Variable(name, "parameter", "-", "", kind="Boolean"), value)
 
 
 def parse_integer(name: str, value: object) -> int:
     """An Integer variable's value: an int, an integral float or its text; else ValueError."""
-    if isinstance(value, str):
-        try:
-            value = float(value.strip())
-        except ValueError:
-            pass
-    if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_)) \
-            and np.isfinite(value) and float(value) == int(value):
-        return int(value)
-    raise ValueError(f"Integer '{name}' = {value!r} is invalid: allowed a whole number")
+    return typed_value(Variable(name, "parameter", "1", "", kind="Integer"), value)
 
 
 class FmuError(RuntimeError):

@@ -174,6 +174,11 @@ class CastorDynamics:
     def system(self, q: np.ndarray, qd: np.ndarray, u: InputValues
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """M, Q, A, b of the constrained system at (q, qd) and inputs u."""
+        return self._system(q, qd, u)[:4]
+
+    def _system(self, q: np.ndarray, qd: np.ndarray, u: InputValues
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """M, Q, A, b and the three contact rows (3 x 6; the lateral one serves the tyre)."""
         out = gen.dynamics_terms(q, qd, self.p)
         M = np.reshape(out[:36], (N_Q, N_Q))
         Q = np.add(out[36:42], out[42:48]) + self.applied_forces(q, qd, u)
@@ -186,8 +191,7 @@ class CastorDynamics:
         b[self._i_x] = u.v_dot
         if self.rigid:
             b[self._i_x + 1] = u.ay_s
-        self._contact = contact        # the lateral row, for the tyre's slip velocity
-        return M, Q, A, b
+        return M, Q, A, b, contact
 
     def tyre_kinematics(self, q: np.ndarray, qd: np.ndarray, lateral_row: np.ndarray | None = None
                         ) -> tuple[float, float, float, float, np.ndarray, np.ndarray]:
@@ -208,14 +212,14 @@ class CastorDynamics:
         elastic tyre (deflection ``y_tyre`` [m]) the tyre forces add
         Q0 + w F_normal, see the module docstring.
         """
-        M, Q, A, b = self.system(q, qd, u)
+        M, Q, A, b, contact = self._system(q, qd, u)
         if self.tyre is None:
             sol = np.linalg.solve(M, np.column_stack((Q, A.T)))
             a, MiAt = sol[:, 0], sol[:, 1:]
             lam = np.linalg.solve(A @ MiAt, b - A @ a)
             return ConstrainedAcceleration(a + MiAt @ lam, lam, M, Q, A, b, self.rows)
         tyre = self.tyre
-        V, v_sy, r_h, r, lat, yaw = self.tyre_kinematics(q, qd, self._contact[1])
+        V, v_sy, r_h, r, lat, yaw = self.tyre_kinematics(q, qd, contact[1])
         alpha, force_per_N, moment_per_N = tyre.force_factors(y_tyre)
         M_damp = -tyre.damping_coefficient(V) * r
         Q0 = Q + yaw * M_damp

@@ -12,12 +12,10 @@ One call advances to a target time and returns the state there.
 from __future__ import annotations
 
 import ctypes
-import math
 import pathlib
 
 import numpy as np
 
-from .errors import IntegrationError
 from .inputs import PiecewiseInputs
 from .variables import OUTPUT_NAMES
 

@@ -19,7 +19,7 @@ import math
 from dataclasses import dataclass
 
 __all__ = ["Variable", "PARAMETERS", "INPUTS", "OUTPUTS", "IMPULSE_OUTPUTS", "CALCULATED", "CATALOGUE",
-           "by_name", "range_text", "in_range", "INPUT_NAMES", "OUTPUT_NAMES", "PARAMETER_NAMES"]
+           "by_name", "range_text", "in_range", "typed_value", "INPUT_NAMES", "OUTPUT_NAMES", "PARAMETER_NAMES"]
 
 
 @dataclass(frozen=True)
@@ -205,3 +205,30 @@ def range_text(var: Variable) -> str:
     if not low and not high:
         return "a finite number"
     return f"{low}{var.name}{high}{unit}"
+
+
+def typed_value(var: Variable, value: object) -> float | int | bool:
+    """``value`` (a number, a numpy scalar or text) as the variable's type; ValueError naming it.
+
+    Boolean: a bool, 0 or 1, or the text true/false/1/0 (any case). Integer: an integral number or
+    its text. Real: anything float() takes. The range is not checked here (:func:`in_range`).
+    """
+    if var.is_boolean:
+        if isinstance(value, str):
+            text = value.strip().lower()
+            if text in ("true", "1", "false", "0"):
+                return text in ("true", "1")
+        elif isinstance(value, (int, float)) or hasattr(value, "dtype"):
+            if value in (0, 1):
+                return bool(value)
+        raise ValueError(f"Boolean '{var.name}' = {value!r} is invalid: allowed true, false, 1 or 0")
+    try:
+        number = float(value.strip() if isinstance(value, str) else value)
+    except (TypeError, ValueError):
+        kind = "a whole number" if var.is_integer else "a number"
+        raise ValueError(f"{var.kind} '{var.name}' = {value!r} is invalid: allowed {kind}") from None
+    if var.is_integer:
+        if type(value).__name__ in ("bool", "bool_") or not math.isfinite(number) or number != int(number):
+            raise ValueError(f"Integer '{var.name}' = {value!r} is invalid: allowed a whole number")
+        return int(number)
+    return number
