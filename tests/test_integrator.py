@@ -2,20 +2,19 @@
 
 from __future__ import annotations
 
-import ctypes
 import subprocess
 
 import numpy as np
 import pytest
 
 import castor
-from castor.physics.integrator import COEFFICIENTS_HEADER, coefficients_header_text
-from castor.physics.kernel import load_library
+from castor.native.coefficients import COEFFICIENTS_HEADER, coefficients_header_text
+from castor.native.library import abi_version, load_library
 
 
 def test_coefficients_header_is_scipys():
     assert COEFFICIENTS_HEADER.read_text() == coefficients_header_text(), \
-        "_dop853_coefficients.h is stale: python -m castor.physics.integrator"
+        "dop853_coefficients.h is stale: python -m castor.native.coefficients"
 
 
 CASES = {
@@ -53,27 +52,34 @@ def test_compiled_fmu_step_matches_scipy_step_by_step():
     np.testing.assert_allclose(sims[0].s, sims[1].s, rtol=1e-10, atol=1e-12)
 
 
-def test_a_library_with_other_buffer_sizes_is_refused(tmp_path):
-    """The ABI check: a kernel whose buffers differ is refused with a clear message, never called."""
-    from castor.physics.kernel import _configure
+def test_a_library_of_another_layout_is_refused(tmp_path):
+    """The ABI check: a library whose layout version differs is refused with a clear message before
+    any other call."""
+    from castor.native.component import ComponentLibrary
     src = tmp_path / "other.c"
-    src.write_text("int castor_abi_version(void) { return 2; }\n"
-                   "void castor_abi_sizes(int *s) { for (int i = 0; i < 8; ++i) s[i] = 24; }\n")
+    src.write_text("unsigned castor_abi_version(void) { return 12345u; }\n")
     lib = tmp_path / "other.so"
     subprocess.run(["cc", "-shared", "-fPIC", "-o", str(lib), str(src)], check=True, capture_output=True)
-    with pytest.raises(OSError, match="ABI .* is not this package's"):
-        _configure(ctypes.CDLL(str(lib)))
+    with pytest.raises(OSError, match="ABI version 12345 is not this package's"):
+        ComponentLibrary(lib, abi_version())
 
 
-def test_the_loaded_kernel_reports_this_packages_abi():
-    from castor.physics.kernel import ABI_SIZES, ABI_VERSION
+def test_the_loaded_library_has_this_packages_layout():
+    """The library's ABI version is the hash of the generated layout (castor_layout.h), which a test
+    keeps current: a catalogue or schema change without a rebuild cannot go unnoticed."""
+    from castor.native import layout
     lib = load_library()
-    sizes = (ctypes.c_int * 8)()
-    lib.castor_abi_sizes(sizes)
-    # version 5: the elastic tyre's state and configuration (27 outputs, state <= 10), friction and
-    # freeplay (16 cfg entries), the advance that also computes the outputs
-    assert lib.castor_abi_version() == ABI_VERSION == 5
-    assert tuple(sizes) == ABI_SIZES and ABI_SIZES[0] == 27 and ABI_SIZES[6] == 16
+    assert lib.castor_abi_version() == abi_version() == layout.abi_version()
+
+
+def test_the_scipy_stepper_over_the_compiled_dynamics_takes_the_same_steps(monkeypatch):
+    """CASTOR_INTEGRATOR=scipy: scipy's DOP853 over the C dynamics against the compiled DOP853 over
+    the same dynamics: the same right-hand side count, and states equal to rounding (1e-12)."""
+    a = castor.simulate(castor.Parameters(sigma=45.0), t_end=0.5, backend="c")
+    monkeypatch.setenv("CASTOR_INTEGRATOR", "scipy")
+    b = castor.simulate(castor.Parameters(sigma=45.0), t_end=0.5, backend="c")
+    assert a.n_rhs == b.n_rhs
+    np.testing.assert_allclose(a["delta"], b["delta"], rtol=0, atol=1e-12 * np.abs(b["delta"]).max())
 
 
 @pytest.mark.parametrize("params", [castor.Parameters(), castor.Parameters(tyre=1, rigid_lateral=False, rake=0.2),

@@ -7,7 +7,8 @@ import castor
 from castor import Parameters
 from castor.physics.dynamics import CastorDynamics
 from castor.physics.inputs import InputValues
-from castor.physics.kernel import CKernel, NumpyKernel, load_library, library_error
+from castor.native.library import library_error, load_library
+from castor.physics.kernel import CKernel, NumpyKernel
 from castor.physics.manifold import Manifold
 
 
@@ -46,13 +47,3 @@ def test_simulations_agree_between_backends(lib):
     # the integrators take the same steps up to rounding: differences stay near rtol
     np.testing.assert_allclose(a["delta"], b["delta"], rtol=0, atol=1e-10)
     np.testing.assert_allclose(a["F_lat"], b["F_lat"], rtol=0, atol=1e-7)
-
-
-def test_fast_dense_output_equals_scipys_interpolant():
-    from castor.physics.inputs import PiecewiseInputs
-    from castor.physics.simulation import Simulator, dense_value
-    sim = Simulator(Parameters(), PiecewiseInputs(0.0, 40.0, 0.0, 0.0, 0.0, 0.0))
-    sim.advance(0.0123)
-    dense = sim._solver.dense_output()
-    for t in np.linspace(dense.t_old, dense.t, 7):
-        np.testing.assert_allclose(dense_value(dense, t), dense(t), rtol=1e-14, atol=1e-15)

@@ -142,10 +142,17 @@ def test_fold_and_hysteresis_with_friction_and_saturation():
     folds = [q for q in d.points if q.kind == "fold"]
     assert len(folds) == 1 and 25.0 < folds[0].value < 40.0
     k = d.points.index(folds[0])
-    before, after = d.points[k - 1], d.points[k + 1]
+    # the fold is marked at the first point past the turn, and the multiplier passes +1 at the turn
+    # itself: so the stability changes once, at the fold point or the one before it (which of the
+    # two depends on where the continuation's steps happen to land)
+    stable = [q.stable for q in d.points]
+    changes = [i for i in range(1, len(stable)) if stable[i] != stable[i - 1]]
+    assert len(changes) == 1 and changes[0] in (k - 1, k), (changes, k)
+    before, after = d.points[k - 2], d.points[k + 1]
     assert before.stable and not after.stable
     assert before.amplitude > after.amplitude
-    assert min(abs(m - 1) for m in np.concatenate([before.multipliers, after.multipliers])) < 0.05
+    near = np.concatenate([q.multipliers for q in d.points[k - 1:k + 1]])
+    assert min(abs(m - 1) for m in near) < 0.05
 
 
 def test_work_energy_balance_with_friction_and_freeplay():

@@ -173,9 +173,13 @@ def test_fmu_tyre_run_matches_the_in_process_model(castor_fmu):
 
 
 # ---------------------------------------------------------------- 5. the default is unchanged
-def test_the_rigid_wheel_is_unchanged_bit_for_bit():
-    """The rigid wheel's results equal those of the last commit before the tyre, exactly (same
-    compiled kernel arithmetic; tests/data/make_rigid_wheel_reference.py made the file)."""
+def test_the_rigid_wheel_is_unchanged():
+    """The rigid wheel's results equal those of the last commit before the tyre (2154c9d;
+    tests/data/make_rigid_wheel_reference.py made the file) to 1e-12 of each output's largest value.
+    The initial state and the input jumps are now projected in C (Cholesky) instead of numpy
+    (LAPACK's LU): rounding differences, 1.2e-13 of the largest value at most, measured. The floor
+    of 1e-12 in SI units covers outputs that are rounding noise in both (residual_slip ~7e-15 m/s,
+    the impulse of a steer-moment jump ~3e-14 N s, zero in exact arithmetic)."""
     from data.make_rigid_wheel_reference import CASES, SPEEDS
     reference = np.load(REFERENCE)
     for name, p in CASES.items():
@@ -186,7 +190,9 @@ def test_the_rigid_wheel_is_unchanged_bit_for_bit():
                 continue
             value = (np.array([castor.eigenvalues(p, v) for v in SPEEDS]) if output == "eigenvalues"
                      else np.asarray(r[output], dtype=float))
-            np.testing.assert_array_equal(value, reference[key], err_msg=key)
+            expected = reference[key]
+            tolerance = 1e-12 * np.abs(expected).max() + 1e-12
+            np.testing.assert_allclose(value, expected, rtol=0, atol=tolerance, err_msg=key)
         for output in ("alpha", "y_tyre", "F_tyre", "M_tyre"):
             assert not np.any(r[output]), output
 

@@ -99,8 +99,7 @@ class ReducedSystem:
 
     def _start(self, r: np.ndarray, T: float) -> Simulator:
         sim = self.sim
-        sim.t, sim.s, sim.t_bound = 0.0, self.full(r), T
-        sim._solver, sim._dense = None, None
+        sim.restart(0.0, self.full(r), T)
         return sim
 
     def flow(self, r: np.ndarray, T: float) -> np.ndarray:

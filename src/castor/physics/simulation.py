@@ -1,63 +1,411 @@
 """Time integration of the castor and its output quantities.
 
-:class:`Simulator` carries one DOP853 integrator across calls (the FMU
-steps it at every communication point and restarts it only when an input
-changes); :func:`simulate` runs a whole time history.
+:class:`Simulator` carries one DOP853 integrator across calls (the FMU steps it at
+every communication point and restarts it only when an input jumps); :func:`simulate`
+runs a whole time history. A Simulator advances through a :class:`Stepper`:
+
+- :class:`CompiledStepper`: the compiled library's castor_sim (model, integrator and
+  held inputs in C: castor.native.csrc.castor_sim), the path the FMUs run;
+- :class:`ScipyStepper`: scipy's DOP853 through its public API, over the C or the numpy
+  dynamics, for inputs given as functions of time and as the test oracle.
+
+Both take the same integrator steps (the compiled DOP853 is scipy's algorithm with its
+coefficients), start from the same consistent state and project input jumps alike.
 """
 
 from __future__ import annotations
 
-import copy
 import csv
+import ctypes
 import math
 import os
 from dataclasses import dataclass, field
-from typing import Iterator
+from typing import Iterator, Protocol
 
 import numpy as np
 from scipy.integrate import DOP853
 
-from .dynamics import IY, CastorDynamics
+from castor.native.schema import MAX_ANGLE, StepStatus
+
+from .dynamics import CastorDynamics
 from .errors import IntegrationError
 from .inputs import InputSchedule, InputValues, PiecewiseInputs, Signal, Steps
-from .integrator import STEP_ERRORS, CStepper
-from .kernel import CKernel, make_kernel, output_values  # noqa: F401  (re-exported)
+from .kernel import CKernel, NumpyKernel, input_table, make_kernel, output_values, parameter_vector  # noqa: F401
 from .manifold import Manifold
 from .parameters import Parameters
-from .variables import IMPULSE_OUTPUTS, OUTPUTS
+from .variables import IMPULSE_OUTPUTS, INPUT_NAMES, OUTPUTS
 
 __all__ = ["OUTPUT_NAMES", "OUTPUT_UNITS", "OUTPUT_DESCRIPTIONS", "IMPULSE_DESCRIPTIONS", "Simulator",
-           "SimulationResult", "simulate"]
-
-MAX_ANGLE = 1.3  # rad; steer or camber beyond this: the castor has diverged (axle near vertical)
+           "SimulationResult", "simulate", "Stepper", "CompiledStepper", "ScipyStepper", "MAX_ANGLE"]
 
 OUTPUT_DESCRIPTIONS: dict[str, tuple[str, str]] = {v.name: (v.unit, v.description) for v in OUTPUTS}
 OUTPUT_NAMES: tuple[str, ...] = tuple(OUTPUT_DESCRIPTIONS)
 # Step-level outputs (not functions of the state): the impulse of an input jump.
 IMPULSE_DESCRIPTIONS: dict[str, tuple[str, str]] = {v.name: (v.unit, v.description) for v in IMPULSE_OUTPUTS}
 OUTPUT_UNITS: dict[str, str] = {k: v[0] for k, v in OUTPUT_DESCRIPTIONS.items()}
+N_OUTPUTS = len(OUTPUT_NAMES)
+_DOUBLE_P = ctypes.POINTER(ctypes.c_double)
+_MESSAGE_SIZE = 1024
 
 
-def dense_value(dense, t: float) -> np.ndarray:
-    """DOP853 dense output at one time t [s], as scipy's Dop853DenseOutput computes it.
+def _held(inputs: InputSchedule | PiecewiseInputs) -> PiecewiseInputs | None:
+    """The inputs as values held from a time on (what the compiled integrator evaluates), or None
+    when they are functions of time."""
+    if isinstance(inputs, PiecewiseInputs):
+        return inputs
+    constant = getattr(inputs, "_constant", None)
+    if constant is not None:
+        return PiecewiseInputs(0.0, constant.v, constant.y_s, 0.0, constant.F_load, constant.M_steer)
+    return None
 
-    scipy evaluates the 7th-order interpolant with 14 array operations per
-    call; here its nested form y_old + F6 x + ... is collapsed into scalar
-    weights and one matrix product (same polynomial, rounding aside; tested).
-    Falls back to scipy's own call for any other interpolant.
-    """
-    F = getattr(dense, "F", None)
-    if F is None or not hasattr(dense, "y_old"):
-        return dense(t)
-    x = (t - dense.t_old) / dense.h
-    n = len(F)
-    weights = [0.0] * n
-    w = 1.0
-    # scipy: for i, f in enumerate(reversed(F)): y += f; y *= x if i even else (1 - x)
-    for i in range(n - 1, -1, -1):
-        w *= x if i % 2 == 0 else 1.0 - x
-        weights[n - 1 - i] = w
-    return dense.y_old + np.dot(weights, F)
+
+def _held_vector(inputs: PiecewiseInputs) -> np.ndarray:
+    """The held inputs in catalogue order (castor_sim's in[])."""
+    return np.array([float(getattr(inputs, name)) for name in INPUT_NAMES], dtype=float)
+
+
+class Stepper(Protocol):
+    """How a :class:`Simulator` advances its state (raises IntegrationError on a failure and then
+    stays at its last good time and state)."""
+
+    @property
+    def t(self) -> float: ...
+    @property
+    def s(self) -> np.ndarray: ...
+    @property
+    def n_rhs(self) -> int: ...
+    @property
+    def impulse(self) -> np.ndarray: ...
+    @property
+    def solver_time(self) -> float: ...
+    def advance(self, t_target: float, max_steps: float) -> None: ...
+    def advance_many(self, times: np.ndarray) -> np.ndarray: ...
+    def set_inputs(self, inputs: InputSchedule | PiecewiseInputs) -> bool: ...
+    def restart(self, t: float, s: np.ndarray, t_bound: float) -> None: ...
+    def set_bound(self, t_bound: float) -> None: ...
+
+
+class CompiledStepper:
+    """castor_sim (castor_sim.h): the model, DOP853 and the held inputs in the compiled library."""
+
+    def __init__(self, lib: ctypes.CDLL, params: Parameters, inputs: PiecewiseInputs, t0: float,
+                 t_bound: float) -> None:
+        _declare_sim(lib)
+        self._lib = lib
+        self._buffer = ctypes.create_string_buffer(int(lib.castor_sim_size()))
+        self._par = parameter_vector(params)
+        self._in = _held_vector(inputs)
+        n = Manifold(CastorDynamics(params)).n_state
+        self._s = np.zeros(n)
+        self._out = np.zeros(N_OUTPUTS)
+        self._full = np.zeros(24)
+        self._impulse = np.zeros(2)
+        self._p_s, self._p_out = self._s.ctypes.data_as(_DOUBLE_P), self._out.ctypes.data_as(_DOUBLE_P)
+        self._p_in = self._in.ctypes.data_as(_DOUBLE_P)
+        if lib.castor_sim_start(self._buffer, self._par.ctypes.data_as(_DOUBLE_P), self._p_in, inputs.t0, t0,
+                                t_bound):
+            raise IntegrationError("the initial velocity constraints are singular")
+        self.inputs = inputs
+
+    def copy(self) -> "CompiledStepper":
+        """An independent stepper in the same state (its integrator included)."""
+        other = CompiledStepper.__new__(CompiledStepper)
+        other.__dict__.update(self.__dict__)
+        other._buffer = ctypes.create_string_buffer(self._buffer.raw, len(self._buffer))
+        for name in ("_par", "_in", "_s", "_out", "_full", "_impulse"):
+            setattr(other, name, getattr(self, name).copy())
+        other._p_s, other._p_out = other._s.ctypes.data_as(_DOUBLE_P), other._out.ctypes.data_as(_DOUBLE_P)
+        other._p_in = other._in.ctypes.data_as(_DOUBLE_P)
+        return other
+
+    def _fail(self, code: int) -> IntegrationError:
+        text = ctypes.create_string_buffer(_MESSAGE_SIZE)
+        self._lib.castor_sim_message(self._buffer, code, text, _MESSAGE_SIZE)
+        return IntegrationError(text.value.decode("utf-8", "replace"))
+
+    @property
+    def t(self) -> float:
+        return float(self._lib.castor_sim_time(self._buffer))
+
+    @property
+    def s(self) -> np.ndarray:
+        self._lib.castor_sim_state(self._buffer, self._p_s)
+        return self._s.copy()
+
+    @property
+    def n_rhs(self) -> int:
+        return int(self._lib.castor_sim_nfev(self._buffer))
+
+    @property
+    def impulse(self) -> np.ndarray:
+        self._lib.castor_sim_impulse(self._buffer, self._impulse.ctypes.data_as(_DOUBLE_P))
+        return self._impulse.copy()
+
+    @property
+    def solver_time(self) -> float:
+        return float(self._lib.castor_sim_solver_time(self._buffer))
+
+    def advance(self, t_target: float, max_steps: float = 1e18) -> None:
+        code = self._lib.castor_sim_advance(self._buffer, t_target, max_steps, None)
+        if code:
+            raise self._fail(code)
+
+    def advance_with_outputs(self, t_target: float, max_steps: float = 1e18) -> np.ndarray:
+        """:meth:`advance`, then the outputs there (OUTPUT_NAMES order; a buffer valid until the
+        next call): one compiled call, as the FMU's doStep."""
+        code = self._lib.castor_sim_advance(self._buffer, t_target, max_steps, self._p_out)
+        if code:
+            raise self._fail(code)
+        return self._out
+
+    def advance_many(self, times: np.ndarray) -> np.ndarray:
+        times = np.ascontiguousarray(times, dtype=float)
+        states = np.empty((len(times), len(self._s)))
+        done = ctypes.c_int(0)
+        code = self._lib.castor_sim_advance_many(self._buffer, times.ctypes.data_as(_DOUBLE_P), len(times),
+                                                 states.ctypes.data_as(_DOUBLE_P), ctypes.byref(done))
+        if code:
+            raise self._fail(code)
+        return states
+
+    def outputs(self) -> tuple[np.ndarray, np.ndarray]:
+        """(outputs, full: q, qd, qdd and the constraint forces) at the current time."""
+        if self._lib.castor_sim_outputs(self._buffer, self._p_out, self._full.ctypes.data_as(_DOUBLE_P)):
+            raise IntegrationError(f"singular mass matrix or constraints at t = {self.t:.9g} s")
+        return self._out.copy(), self._full.copy()
+
+    def output_table(self, times: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Outputs (n x N_OUTPUTS), q and qd (n x 6) of states at their times with the held inputs."""
+        times = np.ascontiguousarray(times, dtype=float)
+        states = np.ascontiguousarray(states, dtype=float)
+        out, full = np.empty((len(times), N_OUTPUTS)), np.empty((len(times), 24))
+        code = self._lib.castor_sim_outputs_many(self._buffer, times.ctypes.data_as(_DOUBLE_P),
+                                                 states.ctypes.data_as(_DOUBLE_P), len(times),
+                                                 out.ctypes.data_as(_DOUBLE_P), full.ctypes.data_as(_DOUBLE_P))
+        if code:
+            raise IntegrationError(f"singular mass matrix or constraints at t = {times[code - 1]:.9g} s")
+        return out, full[:, 0:6], full[:, 6:12]
+
+    def set_inputs(self, inputs: InputSchedule | PiecewiseInputs) -> bool:
+        held = _held(inputs)
+        if held is None:
+            raise TypeError("the compiled stepper holds inputs over a step; inputs that are functions of time "
+                            "need the scipy stepper")
+        self._in[:] = _held_vector(held)
+        code = self._lib.castor_sim_set_inputs(self._buffer, self._p_in, held.t0)
+        if code < 0:
+            raise IntegrationError(f"the constraints after the input jump at t = {self.t:.9g} s are singular")
+        self.inputs = held
+        return code == 1
+
+    def restart(self, t: float, s: np.ndarray, t_bound: float) -> None:
+        s = np.ascontiguousarray(s, dtype=float)
+        self._lib.castor_sim_restart(self._buffer, t, s.ctypes.data_as(_DOUBLE_P), t_bound)
+
+    def set_bound(self, t_bound: float) -> None:
+        self._lib.castor_sim_set_bound(self._buffer, t_bound)
+
+
+_SIM_DECLARED: set[int] = set()
+
+
+def _declare_sim(lib: ctypes.CDLL) -> None:
+    """The argument types of castor_sim's functions (castor_sim.h), once per library."""
+    if id(lib) in _SIM_DECLARED:
+        return
+    p, d, dbl, cint = ctypes.c_void_p, _DOUBLE_P, ctypes.c_double, ctypes.c_int
+    for name, argtypes, restype in (
+            ("castor_sim_size", [], ctypes.c_size_t),
+            ("castor_sim_start", [p, d, d, dbl, dbl, dbl], cint),
+            ("castor_sim_set_inputs", [p, d, dbl], cint),
+            ("castor_sim_advance", [p, dbl, dbl, d], cint),
+            ("castor_sim_advance_many", [p, d, cint, d, ctypes.POINTER(cint)], cint),
+            ("castor_sim_outputs", [p, d, d], cint),
+            ("castor_sim_outputs_many", [p, d, d, cint, d, d], cint),
+            ("castor_sim_restart", [p, dbl, d, dbl], None),
+            ("castor_sim_set_bound", [p, dbl], None),
+            ("castor_sim_time", [p], dbl),
+            ("castor_sim_state", [p, d], cint),
+            ("castor_sim_nfev", [p], dbl),
+            ("castor_sim_solver_time", [p], dbl),
+            ("castor_sim_impulse", [p, d], None),
+            ("castor_sim_message", [p, cint, ctypes.c_char_p, ctypes.c_size_t], cint)):
+        fn = getattr(lib, name)
+        fn.argtypes = argtypes
+        fn.restype = restype
+    _SIM_DECLARED.add(id(lib))
+
+
+class ScipyStepper:
+    """scipy's DOP853 (public API) over a kernel's dynamics, for any inputs."""
+
+    def __init__(self, kernel: CKernel | NumpyKernel, params: Parameters,
+                 inputs: InputSchedule | PiecewiseInputs, t0: float, t_bound: float) -> None:
+        self.kernel = kernel
+        self.manifold = kernel.manifold
+        self.params = params
+        self.inputs = inputs
+        self._t, self._s = float(t0), kernel.initial_state(self._inputs_at(t0))
+        self._t_bound = t_bound
+        self._solver: DOP853 | None = None
+        self._dense = None
+        self._first_step: float | None = None     # the step to restart with after a retaken step
+        self._n_rhs = 0
+        self._impulse = np.zeros(2)
+
+    def copy(self) -> "ScipyStepper":
+        raise NotImplementedError("copying a simulator needs the compiled stepper")
+
+    def _inputs_at(self, t: float) -> InputValues:
+        u = self.inputs.at(t)
+        u.check(t)
+        return u
+
+    def _rhs(self, t: float, s: np.ndarray) -> np.ndarray:
+        self._n_rhs += 1
+        return self.kernel.rhs(s, self.inputs.at(t))
+
+    @property
+    def t(self) -> float:
+        return self._t
+
+    @property
+    def s(self) -> np.ndarray:
+        return self._s.copy()
+
+    @property
+    def n_rhs(self) -> int:
+        return self._n_rhs
+
+    @property
+    def impulse(self) -> np.ndarray:
+        return self._impulse.copy()
+
+    @property
+    def solver_time(self) -> float:
+        return self._solver.t if self._solver is not None else self._t
+
+    def _solver_or_new(self) -> DOP853:
+        if self._solver is None:
+            self._solver = DOP853(self._rhs, self._t, self._s, t_bound=self._t_bound, rtol=self.params.rtol,
+                                  atol=self.params.atol, first_step=self._first_step)
+            self._first_step, self._dense = None, None
+        return self._solver
+
+    def _check_range(self, t: float, s: np.ndarray) -> None:
+        if not np.all(np.isfinite(s)):
+            raise IntegrationError(f"integration failed near t = {t:.6g} s: state became non-finite")
+        man = self.manifold
+        checked = (("delta", s[man.delta_index]),) + (() if man.psi_index is None else (("psi", s[man.psi_index]),))
+        for name, value in checked:
+            if abs(value) > MAX_ANGLE:
+                raise IntegrationError(f"{name} = {value:.4g} rad at t = {t:.6g} s left the model's range "
+                                       f"(|{name}| <= {MAX_ANGLE:g} rad): the castor diverged")
+
+    def _step(self, solver: DOP853, t_target: float | None) -> DOP853:
+        """One solver step and the range check; a step past ``t_target`` that leaves the range there is
+        taken again from its start, ending at t_target, and judged there. Returns the solver in use."""
+        message = solver.step()
+        self._dense = None
+        if solver.status == "failed":
+            raise IntegrationError(f"integration failed near t = {solver.t:.6g} s: {message}")
+        try:
+            self._check_range(solver.t, solver.y)
+        except IntegrationError:
+            if t_target is None or not solver.t_old < t_target < solver.t:
+                raise
+            start, y_start = solver.t_old, solver.dense_output()(solver.t_old)
+            retake = DOP853(self._rhs, start, y_start, t_bound=t_target, rtol=self.params.rtol,
+                            atol=self.params.atol, first_step=solver.step_size)
+            while retake.status == "running":
+                message = retake.step()
+                if retake.status == "failed":
+                    raise IntegrationError(f"integration failed near t = {retake.t:.6g} s: {message}") from None
+            self._check_range(retake.t, retake.y)
+            self._first_step = retake.step_size
+            return retake
+        return solver
+
+    def advance(self, t_target: float, max_steps: float = 1e18) -> None:
+        solver = self._solver_or_new()
+        steps = 0
+        try:
+            while solver.t < t_target:
+                if steps >= max_steps:
+                    raise IntegrationError(
+                        f"the integrator needed more than {max_steps:.0f} steps between t = {self._t:.9g} s and "
+                        f"{t_target:.9g} s (reached {solver.t:.9g} s): the castor is too stiff or too fast for "
+                        "this communication step; use shorter steps or other parameters")
+                solver = self._step(solver, t_target)
+                steps += 1
+                if solver.t_bound == t_target and self._t_bound != t_target:    # a retaken step
+                    self._s, self._t, self._solver = solver.y.copy(), t_target, None
+                    return
+        except (np.linalg.LinAlgError, ArithmeticError, ValueError) as exc:
+            self._solver = None
+            raise IntegrationError(f"integration failed near t = {solver.t:.6g} s: {exc}") from exc
+        except IntegrationError:
+            self._solver = None
+            raise
+        if solver.t == t_target:
+            self._s = solver.y.copy()
+        else:
+            if self._dense is None:
+                self._dense = solver.dense_output()
+            self._s = self._dense(t_target)
+        self._t = t_target
+
+    def advance_many(self, times: np.ndarray) -> np.ndarray:
+        states = np.empty((len(times), self.manifold.n_state))
+        i = 0
+        while i < len(times) and times[i] == self._t:
+            states[i] = self._s
+            i += 1
+        if i == len(times):
+            return states
+        solver = self._solver_or_new()
+        try:
+            while i < len(times):
+                if solver.t < times[i]:
+                    solver = self._step(solver, None)
+                    continue
+                j = i + int(np.searchsorted(times[i:], solver.t, side="right"))
+                if times[j - 1] == solver.t and j - 1 == i:
+                    states[i] = solver.y
+                else:
+                    if self._dense is None:
+                        self._dense = solver.dense_output()
+                    states[i:j] = self._dense(times[i:j]).T
+                i = j
+        except (np.linalg.LinAlgError, ArithmeticError, ValueError) as exc:
+            self._solver = None
+            raise IntegrationError(f"integration failed near t = {solver.t:.6g} s: {exc}") from exc
+        except IntegrationError:
+            self._solver = None
+            raise
+        self._t, self._s = float(times[-1]), states[-1].copy()
+        return states
+
+    def set_inputs(self, inputs: InputSchedule | PiecewiseInputs) -> bool:
+        old = self.inputs
+        if isinstance(old, PiecewiseInputs) and isinstance(inputs, PiecewiseInputs) and old.continues(inputs):
+            self.inputs = inputs
+            return False
+        u_old = self._inputs_at(self._t)
+        self.inputs = inputs
+        self._s, self._impulse = self.kernel.jump(self._s, u_old, self._inputs_at(self._t))
+        self._solver, self._dense = None, None
+        return True
+
+    def restart(self, t: float, s: np.ndarray, t_bound: float) -> None:
+        self._t, self._s, self._t_bound = float(t), np.array(s, dtype=float), t_bound
+        self._solver, self._dense, self._first_step = None, None, None
+
+    def set_bound(self, t_bound: float) -> None:
+        self._t_bound = t_bound
+        if self._solver is not None:
+            self._solver.t_bound = t_bound
+            self._solver.status = "running" if self._solver.t < t_bound else "finished"
 
 
 class Simulator:
@@ -68,6 +416,7 @@ class Simulator:
         inputs: an :class:`InputSchedule` or :class:`PiecewiseInputs`.
         t0: initial time [s].
         t_bound: time the integrator may not step past [s] (inf: unbounded).
+        backend: "c", "numpy" or None (:func:`castor.physics.kernel.make_kernel`).
     """
 
     def __init__(self, params: Parameters, inputs: InputSchedule | PiecewiseInputs,
@@ -76,153 +425,90 @@ class Simulator:
         self.dyn = CastorDynamics(params)
         self.manifold = Manifold(self.dyn)
         self.kernel = make_kernel(self.dyn, self.manifold, backend)
-        self._stepper = self._make_stepper()
         self.inputs = inputs
-        self.t_bound = t_bound
-        u = self._inputs_at(t0)
-        q, qd = self.manifold.consistent_initial_state(params.delta_0, params.psi_0,
-                                                       params.delta_dot_0, params.y_0, u)
-        self.t = t0
-        self.s = self.manifold.reduce(q, qd, params.y_tyre_0)
-        self._solver: DOP853 | None = None
-        self._dense = None
-        self.n_rhs = 0
-        # [x, y] impulse [N s] the castor gave the support at the last input jump
-        self.impulse_on_support = np.zeros(2)
+        self._t_bound = t_bound
+        inputs.at(t0).check(t0)
+        held = _held(inputs)
+        compiled = (isinstance(self.kernel, CKernel) and held is not None
+                    and os.environ.get("CASTOR_INTEGRATOR", "compiled") != "scipy")
+        self.stepper: CompiledStepper | ScipyStepper = (
+            CompiledStepper(self.kernel.lib, params, held, t0, t_bound) if compiled
+            else ScipyStepper(self.kernel, params, inputs, t0, t_bound))
 
-    # ------------------------------------------------------------ dynamics
-    def _make_stepper(self) -> CStepper | None:
-        """The compiled DOP853 loop when the C kernel runs (numpy keeps scipy's DOP853);
-        ``CASTOR_INTEGRATOR=scipy`` keeps scipy's Python loop around the C kernel (for comparison)."""
-        if isinstance(self.kernel, CKernel) and os.environ.get("CASTOR_INTEGRATOR", "compiled") != "scipy":
-            return CStepper(self.kernel.lib, self.kernel, self.manifold.n_state)
-        return None
+    # ------------------------------------------------------------ state
+    @property
+    def t(self) -> float:
+        """The current time [s]."""
+        return self.stepper.t
 
-    def _held_inputs(self) -> PiecewiseInputs | None:
-        """The inputs as held values the compiled loop evaluates itself, or None (functions of time)."""
-        inputs = self.inputs
-        if isinstance(inputs, PiecewiseInputs):
-            return inputs
-        constant = getattr(inputs, "_constant", None)
-        if constant is not None:
-            return PiecewiseInputs(0.0, constant.v, constant.y_s, 0.0, constant.F_load, constant.M_steer)
-        return None
+    @property
+    def s(self) -> np.ndarray:
+        """The integrator state at the current time (a copy)."""
+        return self.stepper.s
 
-    def _compiled_advance(self, solver: DOP853, held: PiecewiseInputs, t_target: float,
-                          max_steps: int | None) -> np.ndarray:
-        """The state at t_target by the compiled loop; raises IntegrationError as the Python path does."""
-        code, y = self._stepper.advance(solver, held, t_target, max_steps, MAX_ANGLE)
-        self.n_rhs += int(self._stepper._sc[8])
-        if code == 0:
-            return y.copy()
-        self._compiled_failure(code, solver, max_steps, t_target)
+    @property
+    def n_rhs(self) -> int:
+        """Right-hand side evaluations so far."""
+        return self.stepper.n_rhs
 
-    def _compiled_failure(self, code: int, solver: DOP853, max_steps: int | None, t_target: float) -> None:
-        self._solver = None
-        t = float(solver.t)
-        if code in (3, 4):
-            man = self.manifold
-            name, value = (("delta", solver.y[man.delta_index]) if code == 3
-                           else ("psi", solver.y[man.psi_index]))
-            raise IntegrationError(f"{name} = {value:.4g} rad at t = {t:.6g} s left the model's range "
-                                   f"(|{name}| <= {MAX_ANGLE} rad): the castor diverged")
-        if code == 6:
-            raise IntegrationError(
-                f"the integrator needed more than {max_steps} steps between t = {self.t:.9g} s and "
-                f"{t_target:.9g} s (reached {t:.9g} s): the castor is too stiff or too fast "
-                "for this communication step; use shorter steps or other parameters")
-        raise IntegrationError(f"integration failed near t = {t:.6g} s: {STEP_ERRORS.get(code, code)}")
+    @property
+    def impulse_on_support(self) -> np.ndarray:
+        """[x, y] impulse [N s] the castor gave the support at the last input jump."""
+        return self.stepper.impulse
+
+    @property
+    def solver_time(self) -> float:
+        """The integrator's own time [s] (its free steps may pass the current time)."""
+        return self.stepper.solver_time
+
+    @property
+    def t_bound(self) -> float:
+        """The time [s] the integrator may not step past."""
+        return self._t_bound
+
+    @t_bound.setter
+    def t_bound(self, value: float) -> None:
+        self._t_bound = value
+        self.stepper.set_bound(value)
+
+    def copy(self) -> "Simulator":
+        """An independent simulator in the same state, its integrator included (compiled stepper)."""
+        other = Simulator.__new__(Simulator)
+        other.__dict__.update(self.__dict__)
+        other.stepper = self.stepper.copy()
+        return other
+
+    def restart(self, t: float, s: np.ndarray, t_bound: float = math.inf) -> None:
+        """Start the integrator afresh at time t [s] from the state s (the inputs stay)."""
+        self._t_bound = t_bound
+        self.stepper.restart(t, s, t_bound)
 
     def _inputs_at(self, t: float) -> InputValues:
         u = self.inputs.at(t)
         u.check(t)
         return u
 
-    def rhs(self, t: float, s: np.ndarray) -> np.ndarray:
-        """ds/dt of the integrator state [independent positions, velocities]."""
-        self.n_rhs += 1
-        return self.kernel.rhs(s, self.inputs.at(t))
-
     def full_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Current (q, qd) on the constraint manifold."""
         return self.kernel.full_state(self.s, self._inputs_at(self.t))
 
     # ------------------------------------------------------------ stepping
-    def set_inputs(self, inputs: PiecewiseInputs) -> bool:
+    def set_inputs(self, inputs: InputSchedule | PiecewiseInputs) -> bool:
         """Switch to new inputs at the current time; returns True if the integrator restarted.
 
-        If the new inputs do not continue the old ones, the state is made
-        consistent with the new constraints: y jumps to y_s (rigid support)
-        and the velocities take the mass-weighted least change (an impulse).
+        If the new inputs do not continue the old ones, the state is made consistent with the new
+        constraints: y jumps to y_s (rigid support) and the velocities take the mass-weighted least
+        change (an impulse, :attr:`impulse_on_support`).
         """
-        old = self.inputs
-        if isinstance(old, PiecewiseInputs) and old.continues(inputs):
-            self.inputs = inputs
-            return False
-        u_old, u_new = self._inputs_at(self.t) if old is not None else None, None
+        restarted = self.stepper.set_inputs(inputs)
         self.inputs = inputs
-        u_new = self._inputs_at(self.t)
-        q, qd = self.manifold.full_state(self.s, u_old)
-        if self.dyn.rigid:
-            q[IY] = u_new.y_s
-        qd, multipliers = self.manifold.impulse_and_multipliers(q, qd, u_new)
-        # the castor's impulse on the support is the opposite of the support's on the castor
-        rows = self.dyn.rows
-        self.impulse_on_support = np.array([-multipliers[rows.index("x")],
-                                            -multipliers[rows.index("y")] if self.dyn.rigid else 0.0])
-        self.s = self.manifold.reduce(q, qd, self.manifold.tyre_deflection(self.s))
-        self._solver, self._dense = None, None
-        return True
-
-    def _solver_or_new(self) -> DOP853:
-        if self._solver is None:
-            self._solver = DOP853(self.rhs, self.t, self.s, t_bound=self.t_bound,
-                                  rtol=self.params.rtol, atol=self.params.atol)
-            self._dense = None
-        return self._solver
-
-    def _step_solver(self, solver: DOP853, t_target: float | None = None) -> None:
-        """One solver step and the range check. A step that went past ``t_target`` (a
-        communication point) and left the range there is taken again, ending at t_target, and
-        judged there: a valid state is never refused for a step that only overshot."""
-        try:
-            message = solver.step()
-            self._dense = None
-            if solver.status == "failed":
-                raise IntegrationError(f"integration failed at t = {solver.t:.6g} s: {message}")
-            try:
-                self._check_range(solver.t, solver.y)
-            except IntegrationError:
-                if t_target is None or not solver.t_old < t_target < solver.t:
-                    raise
-                self._retake_step_to(solver, t_target)
-                self._check_range(solver.t, solver.y)
-        except IntegrationError:
-            self._solver = None
-            raise
-        except (np.linalg.LinAlgError, ArithmeticError, ValueError) as exc:
-            self._solver = None
-            raise IntegrationError(f"integration failed near t = {solver.t:.6g} s: {exc}") from exc
-
-    def _retake_step_to(self, solver: DOP853, t_target: float) -> None:
-        """Undo the last step of ``solver`` and take it again so that it ends at t_target."""
-        bound = solver.t_bound
-        solver.y, solver.f = solver.y_old.copy(), solver.K[0].copy()
-        solver.t, solver.h_abs = solver.t_old, abs(solver.h_previous)
-        solver.t_bound, solver.status = t_target, "running"
-        message = solver.step()
-        solver.t_bound = bound
-        solver.status = "running" if solver.t < bound else "finished"
-        if message is not None and solver.status == "failed":
-            raise IntegrationError(f"integration failed at t = {solver.t:.6g} s: {message}")
+        return restarted
 
     def advance(self, t_target: float, bounded: bool = False, max_steps: int | None = None) -> None:
         """Integrate to t_target [s] (>= current time). Raises IntegrationError.
 
-        The FMU's doStep: one target, no array bookkeeping. ``bounded``: the
-        integrator takes no step past t_target (a communication point), so the
-        range check never judges a state beyond it. ``max_steps``: the most
-        integrator steps this call may take (a bound on its work).
+        ``bounded``: the integrator takes no step past t_target (a communication point).
+        ``max_steps``: the most integrator steps this call may take (a bound on its work).
         """
         if t_target < self.t:
             raise IntegrationError(f"cannot integrate backwards from t = {self.t} to {t_target}")
@@ -230,172 +516,60 @@ class Simulator:
             return
         if bounded:
             self.t_bound = t_target
-            if self._solver is not None:
-                self._solver.t_bound = t_target
-                self._solver.status = "running"
-        solver = self._solver_or_new()
-        held = self._held_inputs() if self._stepper is not None else None
-        if held is not None:
-            self.s = self._compiled_advance(solver, held, t_target, max_steps)
-            self.t = t_target
-            return
-        steps = 0
-        while solver.t < t_target:
-            if max_steps is not None and steps >= max_steps:
-                self._solver = None
-                raise IntegrationError(
-                    f"the integrator needed more than {max_steps} steps between t = {self.t:.9g} s and "
-                    f"{t_target:.9g} s (reached {solver.t:.9g} s): the castor is too stiff or too fast "
-                    "for this communication step; use shorter steps or other parameters")
-            self._step_solver(solver, t_target)
-            steps += 1
-        if solver.t == t_target:
-            self.s = solver.y.copy()
-        else:
-            if self._dense is None:
-                self._dense = solver.dense_output()
-            self.s = dense_value(self._dense, t_target)
-        self.t = t_target
+        self.stepper.advance(t_target, float(max_steps) if max_steps is not None else 1e18)
 
     def advance_with_outputs(self, t_target: float, max_steps: int | None = None) -> "np.ndarray | list[float]":
         """:meth:`advance` to t_target [s], then the outputs there (OUTPUT_NAMES order, contact_ok as
-        1.0 / 0.0): the FMU's doStep. With the compiled loop and held inputs this is one compiled
-        call, and the result is the stepper's buffer (valid until the next call; read it or copy
-        it). Raises IntegrationError, also for a non-finite output (naming it)."""
-        stepper, held = self._stepper, self.inputs
-        if stepper is None or type(held) is not PiecewiseInputs or t_target <= self.t:
-            self.advance(t_target, max_steps=max_steps)
-            out = self.output_list()
-            self._check_outputs(out)
-            return out
-        solver = self._solver
-        if solver is None:
-            solver = self._solver_or_new()
-        code, nfev = stepper.advance_with_outputs(solver, held, t_target, float(max_steps or 1e18), MAX_ANGLE)
-        self.n_rhs += nfev
-        if code:
-            if code == 7:
-                self.s, self.t = stepper._out.copy(), t_target
-                self._check_outputs(stepper.outputs.tolist())
-            self._compiled_failure(code, solver, max_steps, t_target)
-        self.s, self.t = stepper._out.copy(), t_target
-        if held.vy_support != 0.0 or held.ay_support != 0.0:
-            self._inputs_at(t_target)          # a moving support: the range check at the new time
-        return stepper.outputs
-
-    def _check_outputs(self, out: list[float]) -> None:
-        if not math.isfinite(sum(out)):       # one NaN or inf makes the sum non-finite
-            self._solver = None
+        1.0 / 0.0): the FMU's doStep, one compiled call with the compiled stepper (its result is the
+        stepper's buffer, valid until the next call). Raises IntegrationError, also for a non-finite
+        output (naming it)."""
+        limit = float(max_steps) if max_steps is not None else 1e18
+        if isinstance(self.stepper, CompiledStepper):
+            return self.stepper.advance_with_outputs(t_target, limit)
+        self.advance(t_target, max_steps=max_steps)
+        out = self.output_list()
+        if not math.isfinite(sum(out)):
             bad = [name for name, x in zip(OUTPUT_NAMES, out) if not math.isfinite(x)]
             raise IntegrationError(f"non-finite outputs at t = {self.t:.9g} s ({', '.join(bad)}): the castor "
                                    "diverged")
+        return out
 
     def advance_many(self, times: np.ndarray) -> np.ndarray:
-        """Integrate through increasing times [s] (>= current time); the states there.
-
-        The dense output of each integrator step is built once and
-        evaluated at all requested times inside it. Ends at times[-1].
-        """
+        """Integrate through increasing times [s] (>= current time); the states there. Ends at times[-1]."""
         times = np.asarray(times, dtype=float)
         if len(times) == 0:
             return np.empty((0, self.manifold.n_state))
         if times[0] < self.t or np.any(np.diff(times) < 0):
             raise IntegrationError(f"cannot integrate backwards from t = {self.t} (times {times[0]}...)")
-        states = np.empty((len(times), self.manifold.n_state))
-        i = 0
-        while i < len(times) and times[i] == self.t:
-            states[i] = self.s
-            i += 1
-        if i == len(times):
-            return states
-        solver = self._solver_or_new()
-        held = self._held_inputs() if self._stepper is not None else None
-        if held is not None:
-            code, computed, done = self._stepper.advance_many(solver, held, times[i:], MAX_ANGLE)
-            self.n_rhs += int(self._stepper._sc[8])
-            if code:
-                self._compiled_failure(code, solver, None, float(times[i + done]))
-            states[i:] = computed
-            self.t = float(times[-1])
-            self.s = states[-1].copy()
-            return states
-        while i < len(times):
-            if solver.t < times[i]:
-                self._step_solver(solver)
-                continue
-            j = i + int(np.searchsorted(times[i:], solver.t, side="right"))
-            if times[j - 1] == solver.t and j - 1 == i:
-                states[i] = solver.y
-            else:
-                if self._dense is None:
-                    self._dense = solver.dense_output()
-                states[i:j] = self._dense(times[i:j]).T
-            i = j
-        self.t = float(times[-1])
-        self.s = states[-1].copy()
-        return states
-
-    # ------------------------------------------------------------ state
-    def get_state(self) -> dict:
-        """The whole state, integrator internals included, as plain data (picklable).
-
-        Restoring it with :meth:`from_state` continues bit for bit: the
-        DOP853 step size, stages and error history are saved, not only y.
-        """
-        solver = None
-        if self._solver is not None:
-            solver = {k: copy.deepcopy(v) for k, v in self._solver.__dict__.items()
-                      if not callable(v) and k not in ("K",)}
-        return {"params": self.params.as_dict(), "inputs": copy.deepcopy(self.inputs), "t": self.t,
-                "s": self.s.copy(), "t_bound": self.t_bound, "n_rhs": self.n_rhs, "solver": solver,
-                "backend": self.kernel.name, "impulse_on_support": self.impulse_on_support.copy()}
-
-    @classmethod
-    def from_state(cls, state: dict) -> "Simulator":
-        """A simulator that continues exactly from a :meth:`get_state` snapshot."""
-        sim = cls.__new__(cls)
-        sim.params = Parameters(**state["params"])
-        sim.dyn = CastorDynamics(sim.params)
-        sim.manifold = Manifold(sim.dyn)
-        sim.kernel = make_kernel(sim.dyn, sim.manifold, state.get("backend"))
-        sim._stepper = sim._make_stepper()
-        sim.inputs = copy.deepcopy(state["inputs"])
-        sim.t_bound = state["t_bound"]
-        sim.t = state["t"]
-        sim.s = state["s"].copy()
-        sim.n_rhs = state["n_rhs"]
-        sim.impulse_on_support = np.array(state.get("impulse_on_support", (0.0, 0.0)), dtype=float)
-        sim._solver, sim._dense = None, None
-        saved = state["solver"]
-        if saved is not None:
-            solver = DOP853(sim.rhs, saved["t"], saved["y"], t_bound=saved["t_bound"],
-                            rtol=sim.params.rtol, atol=sim.params.atol)
-            for k, v in saved.items():
-                setattr(solver, k, copy.deepcopy(v))
-            solver.K = solver.K_extended[:solver.n_stages + 1]
-            sim._solver = solver
-            sim.n_rhs = state["n_rhs"]
-        return sim
-
-    def _check_range(self, t: float, s: np.ndarray) -> None:
-        if not np.all(np.isfinite(s)):
-            raise IntegrationError(f"state became non-finite at t = {t:.6g} s")
-        man = self.manifold
-        checked = (("delta", s[man.delta_index]),) + (() if man.psi_index is None else (("psi", s[man.psi_index]),))
-        for name, value in checked:
-            if abs(value) > MAX_ANGLE:
-                raise IntegrationError(
-                    f"{name} = {value:.4g} rad at t = {t:.6g} s left the model's range "
-                    f"(|{name}| <= {MAX_ANGLE} rad): the castor diverged")
+        return self.stepper.advance_many(times)
 
     # ------------------------------------------------------------ outputs
     def outputs(self) -> dict[str, float]:
         """All output quantities (docs/fmu_interface.md) at the current time."""
+        if isinstance(self.stepper, CompiledStepper):
+            out = dict(zip(OUTPUT_NAMES, self.stepper.outputs()[0].tolist()))
+            out["contact_ok"] = bool(out["contact_ok"])
+            return out
         return self.kernel.outputs(self.s, self._inputs_at(self.t))
 
     def output_list(self) -> list[float]:
         """The outputs at the current time in OUTPUT_NAMES order (contact_ok as 1.0 or 0.0)."""
+        if isinstance(self.stepper, CompiledStepper):
+            return self.stepper.outputs()[0].tolist()
         return self.kernel.output_list(self.s, self._inputs_at(self.t))
+
+    def output_rows(self, times: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(outputs, q, qd) of states sampled at times [s] with the current inputs."""
+        if isinstance(self.stepper, CompiledStepper):
+            self._inputs_at(float(times[0]))         # the range check of the held values
+            return self.stepper.output_table(times, states)
+        rows = [self._inputs_at(float(t)) for t in times]
+        if isinstance(self.kernel, CKernel):
+            return self.kernel.output_table(states, input_table(rows))
+        table, qs, qds = np.empty((len(times), N_OUTPUTS)), np.empty((len(times), 6)), np.empty((len(times), 6))
+        for j, (state, u) in enumerate(zip(states, rows)):
+            table[j], qs[j], qds[j] = self.kernel.output_row(state, u)
+        return table, qs, qds
 
 
 @dataclass
@@ -429,31 +603,6 @@ class SimulationResult:
             writer = csv.writer(f)
             writer.writerow(["time", *self.data])
             writer.writerows([repr(x) for x in row] for row in zip(*columns))
-
-
-def _output_rows(sim: Simulator, times: np.ndarray, states: np.ndarray
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(outputs, q, qd) at the sampled times: one compiled call for all of them where possible."""
-    held = sim._held_inputs()
-    if isinstance(sim.kernel, CKernel):
-        if held is not None:
-            tau = times - held.t0
-            U = np.empty((len(times), 7))
-            U[:, 0], U[:, 1] = held.v, 0.0
-            U[:, 2] = held.y_support + (held.vy_support + 0.5 * held.ay_support * tau) * tau
-            U[:, 3] = held.vy_support + held.ay_support * tau
-            U[:, 4], U[:, 5], U[:, 6] = held.ay_support, held.F_load, held.M_steer
-            sim._inputs_at(float(times[0]))          # the range check of the held values
-            if len(times) > 1:
-                sim._inputs_at(float(times[-1]))
-        else:
-            rows = [sim._inputs_at(float(t)) for t in times]
-            U = np.array([(u.v, u.v_dot, u.y_s, u.vy_s, u.ay_s, u.F_load, u.M_steer) for u in rows])
-        return sim.kernel.output_table(states, U)
-    table, qs, qds = np.empty((len(times), len(OUTPUT_NAMES))), np.empty((len(times), 6)), np.empty((len(times), 6))
-    for j, state in enumerate(states):
-        table[j], qs[j], qds[j] = sim.kernel.output_row(state, sim._inputs_at(float(times[j])))
-    return table, qs, qds
 
 
 def simulate(params: Parameters | None = None, *, v: Signal = 40.0, t_end: float = 1.0,
@@ -531,7 +680,7 @@ def simulate(params: Parameters | None = None, *, v: Signal = 40.0, t_end: float
         if not last and sim.t < b:
             sim.advance(b)
         if len(times):
-            table[k:stop], qs[k:stop], qds[k:stop] = _output_rows(sim, times, states)
+            table[k:stop], qs[k:stop], qds[k:stop] = sim.output_rows(times, states)
         k = stop
     data = {name: table[:, i] for i, name in enumerate(OUTPUT_NAMES)}
     data["contact_ok"] = data["contact_ok"] > 0.5

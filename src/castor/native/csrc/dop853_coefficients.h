@@ -1,5 +1,5 @@
 /* DOP853 coefficients from scipy.integrate._ivp.dop853_coefficients (Hairer, Norsett
- * & Wanner's DOP853, as scipy uses them), written by castor.physics.integrator;
+ * & Wanner's DOP853, as scipy uses them), written by castor.native.coefficients;
  * a test keeps them equal to scipy's. */
 #ifndef CASTOR_DOP853_COEFFICIENTS_H
 #define CASTOR_DOP853_COEFFICIENTS_H

@@ -2,9 +2,46 @@
  * State order q = [x, y, z, delta, psi, theta]; parameter order p =
  * [m_arm, m_wheel, I_arm_x, I_arm_y, I_arm_z, I_wheel_x, I_wheel_y, I_wheel_z, R_wheel, rake, offset, h_arm, x_G0, y_G0, z_G0, g].
  * Same expressions and output layout as _generated.py. */
+#ifndef CASTOR_TERMS_H
+#define CASTOR_TERMS_H
 #include <math.h>
 
+/* where each part of a function's output starts (row-major matrices) */
+#define CASTOR_DYN_M 0
+#define CASTOR_DYN_H 36
+#define CASTOR_DYN_QG 42
+#define CASTOR_DYN_A 48
+#define CASTOR_DYN_ADOT_QD 66
+#define CASTOR_DYN_SIZE 69
+#define CASTOR_ROWS_LONG 0
+#define CASTOR_ROWS_LAT 6
+#define CASTOR_ROWS_NORMAL 12
+#define CASTOR_ROWS_SIZE 18
+#define CASTOR_GEO_P 0
+#define CASTOR_GEO_C 3
+#define CASTOR_GEO_G 6
+#define CASTOR_GEO_E_L 9
+#define CASTOR_GEO_E_T 12
+#define CASTOR_GEO_AXLE 15
+#define CASTOR_GEO_STEER_AXIS 18
+#define CASTOR_GEO_CAMBER_AXIS 21
+#define CASTOR_GEO_SIZE 24
+#define CASTOR_ENERGY_T 0
+#define CASTOR_ENERGY_V 1
+#define CASTOR_ENERGY_SIZE 2
+#define CASTOR_NE_SUM_MA 0
+#define CASTOR_NE_L_A 3
+#define CASTOR_NE_SUM_M_RHO 6
+#define CASTOR_NE_RHO_P 9
+#define CASTOR_NE_SIZE 12
+#define CASTOR_TYRE_HEADING 0
+#define CASTOR_TYRE_ROLLING 6
+#define CASTOR_TYRE_YAW 12
+#define CASTOR_TYRE_SIZE 18
+
+#if defined(__GNUC__)
 #pragma GCC diagnostic ignored "-Wunused-variable"
+#endif
 
 static void dynamics_terms(const double *q, const double *qd, const double *p, double *out)
 {
@@ -1115,3 +1152,5 @@ static void tyre_rows(const double *q, const double *p, double *out)
     out[16] = t13*t4;
     out[17] = 0;
 }
+
+#endif

@@ -1,0 +1,434 @@
+/* CastorNative.fmu: the FMI 2.0 co-simulation API over the castor component (castor_component.h).
+ *
+ * This file only maps FMI calls onto the component and keeps what FMI asks of the binary
+ * itself: the instance and its callbacks, the GUID check, the FMU states as handles owned by
+ * their instance (a freed or foreign handle is refused, never dereferenced), and log messages
+ * escaped for the host's printf-style logger. The FMU needs no resources, so the resource
+ * location is not read.
+ */
+#define CASTOR_COMPONENT_INTERNAL   /* castor_log */
+#include <stdlib.h>
+#include <string.h>
+#include "fmi2Functions.h"
+#include "castor_component.h"
+#include "castor_guid.h"
+
+#define STATE_TAG 0x43535453u   /* "CSTS": marks a live FMU state of this library */
+
+typedef struct fmu_state {
+    unsigned tag;
+    size_t size;
+    unsigned char *bytes;
+    struct fmu_state *next;
+} fmu_state;
+
+typedef struct {
+    castor_component *component;
+    fmi2CallbackLogger logger;      /* the host's, or NULL */
+    fmi2ComponentEnvironment environment;
+    char *name;
+    fmu_state *states;              /* the live FMU states of this instance */
+} instance;
+
+/* The message as the host's logger takes it: FMI 2.0 loggers treat it as a printf format
+ * (they receive varargs), so every '%' is doubled; text the FMU did not write can then never
+ * become a directive. */
+static void log_to_host(void *env, int status, const char *category, const char *message)
+{
+    instance *inst = (instance *)env;
+    char local[2 * CASTOR_MESSAGE_SIZE + 1];
+    size_t j = 0;
+    if (inst == NULL || inst->logger == NULL) return;
+    for (size_t i = 0; message[i] != '\0' && j + 2 < sizeof(local); ++i) {
+        if (message[i] == '%') local[j++] = '%';
+        local[j++] = message[i];
+    }
+    local[j] = '\0';
+    inst->logger(inst->environment, inst->name, (fmi2Status)status, category, local);
+}
+
+static void early_log(const fmi2CallbackFunctions *functions, fmi2String name, const char *message)
+{
+    if (functions != NULL && functions->logger != NULL)
+        functions->logger(functions->componentEnvironment, name != NULL ? name : "", fmi2Error, "logStatusError",
+                          message);   /* our own text, without '%' */
+}
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
+                              fmi2Boolean visible, fmi2Boolean loggingOn)
+{
+    (void)fmuResourceLocation;   /* the FMU carries no resources */
+    (void)visible;
+    if (functions == NULL) return NULL;
+    if (instanceName == NULL) {
+        early_log(functions, "", "fmi2Instantiate: instanceName is NULL");
+        return NULL;
+    }
+    if (fmuType != fmi2CoSimulation) {
+        early_log(functions, instanceName, "fmi2Instantiate: this FMU supports fmi2CoSimulation only");
+        return NULL;
+    }
+    if (fmuGUID == NULL || strcmp(fmuGUID, CASTOR_GUID) != 0) {
+        early_log(functions, instanceName, "fmi2Instantiate: the fmuGUID is not this FMU's " CASTOR_GUID
+                  ": the model description and the binary come from different builds");
+        return NULL;
+    }
+    instance *inst = (instance *)calloc(1, sizeof(instance));
+    const size_t length = strlen(instanceName);
+    if (inst == NULL || (inst->name = (char *)malloc(length + 1)) == NULL) {
+        free(inst);
+        early_log(functions, instanceName, "fmi2Instantiate: out of memory");
+        return NULL;
+    }
+    memcpy(inst->name, instanceName, length + 1);
+    inst->logger = functions->logger;
+    inst->environment = functions->componentEnvironment;
+    inst->component = castor_component_new(log_to_host, inst);
+    if (inst->component == NULL) {
+        free(inst->name);
+        free(inst);
+        early_log(functions, instanceName, "fmi2Instantiate: out of memory");
+        return NULL;
+    }
+    castor_component_set_debug_logging(inst->component, loggingOn);
+    return inst;
+}
+
+void fmi2FreeInstance(fmi2Component c)
+{
+    instance *inst = (instance *)c;
+    if (inst == NULL) return;
+    while (inst->states != NULL) {
+        fmu_state *next = inst->states->next;
+        inst->states->tag = 0;
+        free(inst->states->bytes);
+        free(inst->states);
+        inst->states = next;
+    }
+    castor_component_free(inst->component);
+    free(inst->name);
+    free(inst);
+}
+
+#define COMPONENT(c) (((instance *)(c))->component)
+#define REQUIRE(c) do { if ((c) == NULL) return fmi2Error; } while (0)
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
+                               const fmi2String categories[])
+{
+    (void)nCategories; (void)categories;   /* every category follows loggingOn */
+    REQUIRE(c);
+    castor_component_set_debug_logging(COMPONENT(c), loggingOn);
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
+                               fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
+{
+    REQUIRE(c);
+    return (fmi2Status)castor_setup_experiment(COMPONENT(c), toleranceDefined, tolerance, startTime,
+                                               stopTimeDefined, stopTime);
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component c)
+{
+    REQUIRE(c);
+    return (fmi2Status)castor_enter_initialization_mode(COMPONENT(c));
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component c)
+{
+    REQUIRE(c);
+    return (fmi2Status)castor_exit_initialization_mode(COMPONENT(c));
+}
+
+fmi2Status fmi2Terminate(fmi2Component c)
+{
+    REQUIRE(c);
+    return (fmi2Status)castor_terminate(COMPONENT(c));
+}
+
+fmi2Status fmi2Reset(fmi2Component c)
+{
+    REQUIRE(c);
+    return (fmi2Status)castor_component_reset(COMPONENT(c));
+}
+
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
+{
+    REQUIRE(c);
+    return (fmi2Status)castor_get_real(COMPONENT(c), vr, nvr, value);
+}
+
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
+{
+    REQUIRE(c);
+    return (fmi2Status)castor_get_integer(COMPONENT(c), vr, nvr, value);
+}
+
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
+{
+    REQUIRE(c);
+    return (fmi2Status)castor_get_boolean(COMPONENT(c), vr, nvr, value);
+}
+
+static fmi2Status no_strings(fmi2Component c, const char *call, const fmi2ValueReference vr[], size_t nvr)
+{
+    if (nvr == 0) return fmi2OK;
+    castor_log(COMPONENT(c), CASTOR_STATUS_ERROR, "%s: valueReference %u is not a String variable (this FMU has "
+               "none)", call, vr != NULL ? vr[0] : 0u);
+    return fmi2Error;
+}
+
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
+{
+    (void)value;
+    REQUIRE(c);
+    return no_strings(c, "fmi2GetString", vr, nvr);
+}
+
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
+{
+    REQUIRE(c);
+    return (fmi2Status)castor_set_real(COMPONENT(c), vr, nvr, value);
+}
+
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[])
+{
+    REQUIRE(c);
+    return (fmi2Status)castor_set_integer(COMPONENT(c), vr, nvr, value);
+}
+
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[])
+{
+    REQUIRE(c);
+    return (fmi2Status)castor_set_boolean(COMPONENT(c), vr, nvr, value);
+}
+
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
+{
+    (void)value;
+    REQUIRE(c);
+    return no_strings(c, "fmi2SetString", vr, nvr);
+}
+
+/* ------------------------------------------------------------------ FMU states */
+
+static fmu_state *owned(instance *inst, fmi2FMUstate state)
+{
+    for (fmu_state *s = inst->states; s != NULL; s = s->next)
+        if ((void *)s == state) return s;
+    return NULL;
+}
+
+static fmi2Status not_owned(fmi2Component c, const char *call)
+{
+    castor_log(COMPONENT(c), CASTOR_STATUS_ERROR, "%s: the FMU state is not one of this instance's (NULL, freed, "
+               "or from another instance)", call);
+    return fmi2Error;
+}
+
+/* a state of size bytes: *reuse when it is this instance's, else a new one */
+static fmu_state *state_of_size(instance *inst, fmu_state *reuse, size_t size)
+{
+    unsigned char *bytes = (unsigned char *)malloc(size > 0 ? size : 1);
+    if (bytes == NULL) return NULL;
+    if (reuse != NULL) {
+        free(reuse->bytes);
+        reuse->bytes = bytes;
+        reuse->size = size;
+        return reuse;
+    }
+    fmu_state *s = (fmu_state *)calloc(1, sizeof(fmu_state));
+    if (s == NULL) {
+        free(bytes);
+        return NULL;
+    }
+    s->tag = STATE_TAG;
+    s->bytes = bytes;
+    s->size = size;
+    s->next = inst->states;
+    inst->states = s;
+    return s;
+}
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
+{
+    REQUIRE(c);
+    instance *inst = (instance *)c;
+    if (FMUstate == NULL) return not_owned(c, "fmi2GetFMUstate");
+    fmu_state *reuse = *FMUstate != NULL ? owned(inst, *FMUstate) : NULL;
+    if (*FMUstate != NULL && reuse == NULL) return not_owned(c, "fmi2GetFMUstate");
+    const size_t size = castor_state_size(inst->component);
+    fmu_state *s = state_of_size(inst, reuse, size);
+    if (s == NULL) {
+        castor_log(inst->component, CASTOR_STATUS_ERROR, "fmi2GetFMUstate: out of memory");
+        return fmi2Error;
+    }
+    const int status = castor_state_save(inst->component, s->bytes, s->size, "fmi2GetFMUstate");
+    if (status == CASTOR_STATUS_OK) *FMUstate = s;
+    return (fmi2Status)status;
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
+{
+    REQUIRE(c);
+    fmu_state *s = owned((instance *)c, FMUstate);
+    if (s == NULL) return not_owned(c, "fmi2SetFMUstate");
+    return (fmi2Status)castor_state_restore(COMPONENT(c), s->bytes, s->size, "fmi2SetFMUstate");
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
+{
+    REQUIRE(c);
+    instance *inst = (instance *)c;
+    if (FMUstate == NULL) return not_owned(c, "fmi2FreeFMUstate");
+    if (*FMUstate == NULL) return fmi2OK;
+    for (fmu_state **link = &inst->states; *link != NULL; link = &(*link)->next)
+        if ((void *)*link == *FMUstate) {
+            fmu_state *s = *link;
+            *link = s->next;
+            s->tag = 0;
+            free(s->bytes);
+            free(s);
+            *FMUstate = NULL;
+            return fmi2OK;
+        }
+    return not_owned(c, "fmi2FreeFMUstate");
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size)
+{
+    REQUIRE(c);
+    fmu_state *s = owned((instance *)c, FMUstate);
+    if (s == NULL) return not_owned(c, "fmi2SerializedFMUstateSize");
+    if (size == NULL) {
+        castor_log(COMPONENT(c), CASTOR_STATUS_ERROR, "fmi2SerializedFMUstateSize: size is NULL");
+        return fmi2Error;
+    }
+    *size = s->size;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size)
+{
+    REQUIRE(c);
+    fmu_state *s = owned((instance *)c, FMUstate);
+    if (s == NULL) return not_owned(c, "fmi2SerializeFMUstate");
+    if (serializedState == NULL || size < s->size) {
+        castor_log(COMPONENT(c), CASTOR_STATUS_ERROR, "fmi2SerializeFMUstate: the buffer holds %lu bytes, the "
+                   "state needs %lu", (unsigned long)(serializedState == NULL ? 0 : size), (unsigned long)s->size);
+        return fmi2Error;
+    }
+    memcpy(serializedState, s->bytes, s->size);
+    return fmi2OK;
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
+                                   fmi2FMUstate *FMUstate)
+{
+    REQUIRE(c);
+    instance *inst = (instance *)c;
+    if (FMUstate == NULL) return not_owned(c, "fmi2DeSerializeFMUstate");
+    fmu_state *reuse = *FMUstate != NULL ? owned(inst, *FMUstate) : NULL;
+    const unsigned char *bytes = (const unsigned char *)serializedState;
+    const int status = castor_state_check(inst->component, bytes, size, "fmi2DeSerializeFMUstate");
+    if (status != CASTOR_STATUS_OK) return (fmi2Status)status;
+    fmu_state *s = state_of_size(inst, reuse, size);
+    if (s == NULL) {
+        castor_log(inst->component, CASTOR_STATUS_ERROR, "fmi2DeSerializeFMUstate: out of memory");
+        return fmi2Error;
+    }
+    memcpy(s->bytes, bytes, size);
+    *FMUstate = s;
+    return fmi2OK;
+}
+
+/* ------------------------------------------------------------------ not provided */
+
+static fmi2Status unsupported(fmi2Component c, const char *call)
+{
+    REQUIRE(c);
+    castor_log(COMPONENT(c), CASTOR_STATUS_ERROR, "%s is not supported by this FMU", call);
+    return fmi2Error;
+}
+
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,
+                                        const fmi2ValueReference vKnown_ref[], size_t nKnown,
+                                        const fmi2Real dvKnown[], fmi2Real dvUnknown[])
+{
+    (void)vUnknown_ref; (void)nUnknown; (void)vKnown_ref; (void)nKnown; (void)dvKnown; (void)dvUnknown;
+    return unsupported(c, "fmi2GetDirectionalDerivative");
+}
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                       const fmi2Integer order[], const fmi2Real value[])
+{
+    (void)vr; (void)nvr; (void)order; (void)value;
+    return unsupported(c, "fmi2SetRealInputDerivatives");
+}
+
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                        const fmi2Integer order[], fmi2Real value[])
+{
+    (void)vr; (void)nvr; (void)order; (void)value;
+    return unsupported(c, "fmi2GetRealOutputDerivatives");
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c) { return unsupported(c, "fmi2CancelStep"); }
+
+/* ------------------------------------------------------------------ the step and its status */
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
+                      fmi2Boolean noSetFMUStatePriorToCurrentPoint)
+{
+    (void)noSetFMUStatePriorToCurrentPoint;
+    REQUIRE(c);
+    return (fmi2Status)castor_do_step(COMPONENT(c), currentCommunicationPoint, communicationStepSize);
+}
+
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value)
+{
+    REQUIRE(c);
+    if (s == fmi2DoStepStatus && value != NULL) {   /* steps are synchronous: never pending */
+        *value = fmi2OK;
+        return fmi2OK;
+    }
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
+{
+    REQUIRE(c);
+    if (s != fmi2LastSuccessfulTime || value == NULL) return fmi2Discard;
+    *value = castor_last_successful_time(COMPONENT(c));
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value)
+{
+    (void)s; (void)value;
+    REQUIRE(c);
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
+{
+    REQUIRE(c);
+    if (s != fmi2Terminated || value == NULL) return fmi2Discard;
+    /* after a discarded step the model cannot go on without a restored state or a reset */
+    *value = castor_fmi_state(COMPONENT(c)) == CASTOR_FMI_STEP_FAILED ? fmi2True : fmi2False;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value)
+{
+    (void)s; (void)value;
+    REQUIRE(c);
+    return fmi2Discard;
+}

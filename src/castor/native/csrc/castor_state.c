@@ -1,0 +1,451 @@
+/* Saved FMU states: a small record, written and read field by field, and validated before
+ * anything of the instance changes (docs/fmu_interface.md, "Saved states").
+ *
+ *   header:  CASTOR-FMU-STATE (16 bytes) | format version (u32) | payload size (u32) | CRC-32 of the
+ *            payload (u32, zlib's)
+ *   payload: per field of CASTOR_STATE_FIELDS, in order: index (u16) | dtype (u8) | 0 (u8) |
+ *            count (u32) | count values (f64, i32 or u8)
+ *
+ * All numbers are little-endian. The reader requires exactly the schema's fields, types and
+ * counts (the integrator's arrays sized by the state size the parameters give), then checks
+ * every value: enumerations and flags, parameters and inputs in their catalogue ranges (and the
+ * parameters' combinations once the model runs), finite and ordered times, a state within the
+ * model's range, a consistent integrator. The checksum finds accidents, not attacks: a
+ * re-signed crafted blob still has to pass every check, and a state that passes them is one the
+ * model could have reached (bounded work per step, finite numbers).
+ */
+#define CASTOR_COMPONENT_INTERNAL
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+#include "castor_component.h"
+
+#define HEADER_SIZE (CASTOR_STATE_MAGIC_SIZE + 12)
+#define FIELD_HEADER_SIZE 8
+
+static uint32_t crc32(const unsigned char *data, size_t size)
+{
+    uint32_t crc = 0xFFFFFFFFu;
+    for (size_t i = 0; i < size; ++i) crc = CASTOR_CRC32_TABLE[(crc ^ data[i]) & 0xFFu] ^ (crc >> 8);
+    return crc ^ 0xFFFFFFFFu;
+}
+
+static void put_u32(unsigned char *p, uint32_t x)
+{
+    for (int i = 0; i < 4; ++i) p[i] = (unsigned char)(x >> (8 * i));
+}
+
+static uint32_t get_u32(const unsigned char *p)
+{
+    return (uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16 | (uint32_t)p[3] << 24;
+}
+
+/* ------------------------------------------------------------------ writing */
+
+typedef struct {
+    unsigned char *p;     /* NULL: only count the size */
+    size_t at;
+    int field;            /* the field being written */
+    int wrong;            /* a writer of another dtype than the schema's was used (a bug) */
+} writer;
+
+static void put(writer *w, const void *data, size_t size)
+{
+    if (w->p) memcpy(w->p + w->at, data, size);
+    w->at += size;
+}
+
+static void begin(writer *w, int field, uint32_t count)
+{
+    unsigned char h[FIELD_HEADER_SIZE] = {(unsigned char)field, (unsigned char)(field >> 8),
+                                          (unsigned char)CASTOR_STATE_FIELDS[field].dtype, 0};
+    put_u32(h + 4, count);
+    w->field = field;
+    put(w, h, sizeof(h));
+}
+
+static void put_f64(writer *w, const double *x, int count)
+{
+    if (CASTOR_STATE_FIELDS[w->field].dtype != CASTOR_F64) w->wrong = 1;
+    for (int k = 0; k < count; ++k) {
+        uint64_t bits;
+        unsigned char b[8];
+        memcpy(&bits, &x[k], 8);
+        for (int i = 0; i < 8; ++i) b[i] = (unsigned char)(bits >> (8 * i));
+        put(w, b, 8);
+    }
+}
+
+static void put_i32(writer *w, int x)
+{
+    unsigned char b[4];
+    if (CASTOR_STATE_FIELDS[w->field].dtype != CASTOR_I32) w->wrong = 1;
+    put_u32(b, (uint32_t)x);
+    put(w, b, 4);
+}
+
+static void put_u8(writer *w, const unsigned char *x, int count)
+{
+    if (CASTOR_STATE_FIELDS[w->field].dtype != CASTOR_U8) w->wrong = 1;
+    put(w, x, (size_t)count);
+}
+
+static void put_flag(writer *w, int flag)
+{
+    const unsigned char b = flag != 0;
+    put_u8(w, &b, 1);
+}
+
+static int state_n(const castor_component *c) { return c->has_sim ? c->sim.model.L.n : 0; }
+
+static uint32_t field_count(int field, int n)
+{
+    const castor_state_field *f = &CASTOR_STATE_FIELDS[field];
+    return f->count ? (uint32_t)f->count : (uint32_t)(f->per_state * n);
+}
+
+static void write_payload(writer *w, const castor_component *c)
+{
+    const int n = state_n(c);
+    const castor_dop853 *d = &c->sim.dop;
+    static const double zero = 0.0;
+    const int sim = c->has_sim;
+    for (int i = 0; i < CASTOR_N_STATE_FIELDS; ++i) {
+        begin(w, i, field_count(i, n));
+        switch (i) {
+        case CASTOR_FIELD_fmi_state: put_i32(w, c->fmi_state); break;
+        case CASTOR_FIELD_start_time: put_f64(w, &c->start_time, 1); break;
+        case CASTOR_FIELD_parameters: put_f64(w, c->par, CASTOR_N_PARAMETERS); break;
+        case CASTOR_FIELD_changed: put_u8(w, c->changed, CASTOR_N_PARAMETERS); break;
+        case CASTOR_FIELD_inputs: put_f64(w, c->in, CASTOR_N_INPUTS); break;
+        case CASTOR_FIELD_last_inputs: put_f64(w, c->last_inputs, CASTOR_N_INPUTS); break;
+        case CASTOR_FIELD_inputs_dirty: put_flag(w, c->inputs_dirty); break;
+        case CASTOR_FIELD_failed: put_flag(w, c->failed); break;
+        case CASTOR_FIELD_lifted_off: put_flag(w, c->lifted_off); break;
+        case CASTOR_FIELD_impulse: put_f64(w, c->impulse, 2); break;
+        case CASTOR_FIELD_pending_impulse: put_f64(w, c->pending_impulse, 2); break;
+        case CASTOR_FIELD_n_state: put_i32(w, n); break;
+        case CASTOR_FIELD_time: put_f64(w, sim ? &c->sim.t : &zero, 1); break;
+        case CASTOR_FIELD_state: put_f64(w, c->sim.s, n); break;
+        case CASTOR_FIELD_held_t0: put_f64(w, sim ? &c->sim.held_t0 : &zero, 1); break;
+        case CASTOR_FIELD_held_inputs: put_f64(w, sim ? c->sim.held : c->in, CASTOR_N_INPUTS); break;
+        case CASTOR_FIELD_n_rhs: put_f64(w, sim ? &d->nfev : &zero, 1); break;
+        case CASTOR_FIELD_solver_started: put_flag(w, sim && d->started); break;
+        case CASTOR_FIELD_solver_stepped: put_flag(w, sim && d->stepped); break;
+        case CASTOR_FIELD_dense_valid: put_flag(w, sim && d->dense_valid); break;
+        case CASTOR_FIELD_solver_t: put_f64(w, sim ? &d->t : &zero, 1); break;
+        case CASTOR_FIELD_solver_t_old: put_f64(w, sim ? &d->t_old : &zero, 1); break;
+        case CASTOR_FIELD_h_abs: put_f64(w, sim ? &d->h_abs : &zero, 1); break;
+        case CASTOR_FIELD_h_previous: put_f64(w, sim ? &d->h_previous : &zero, 1); break;
+        case CASTOR_FIELD_t_bound: put_f64(w, sim ? &d->t_bound : &zero, 1); break;
+        case CASTOR_FIELD_y: put_f64(w, d->y, n); break;
+        case CASTOR_FIELD_f: put_f64(w, d->f, n); break;
+        case CASTOR_FIELD_y_old: put_f64(w, d->y_old, n); break;
+        case CASTOR_FIELD_K: put_f64(w, d->K, CASTOR_DOP_STAGES_EXTENDED * n); break;
+        case CASTOR_FIELD_F: put_f64(w, d->F, CASTOR_DOP_INTERPOLATOR_POWER * n); break;
+        default: w->wrong = 1;
+        }
+    }
+}
+
+size_t castor_state_size(const castor_component *c)
+{
+    writer w = {NULL, 0, 0, 0};
+    write_payload(&w, c);
+    return HEADER_SIZE + w.at;
+}
+
+int castor_state_save(castor_component *c, unsigned char *bytes, size_t size, const char *call)
+{
+    const size_t needed = castor_state_size(c);
+    if (bytes == NULL || size < needed) {
+        castor_log(c, CASTOR_STATUS_ERROR, "%s: the buffer holds %lu bytes, the state needs %lu", call,
+                   (unsigned long)(bytes == NULL ? 0 : size), (unsigned long)needed);
+        return CASTOR_STATUS_ERROR;
+    }
+    writer w = {bytes + HEADER_SIZE, 0, 0, 0};
+    write_payload(&w, c);
+    if (w.wrong) {
+        castor_log(c, CASTOR_STATUS_ERROR, "%s: the state writer disagrees with its schema (field %d)", call,
+                   w.field);
+        return CASTOR_STATUS_ERROR;
+    }
+    memcpy(bytes, CASTOR_STATE_MAGIC, CASTOR_STATE_MAGIC_SIZE);
+    put_u32(bytes + CASTOR_STATE_MAGIC_SIZE, CASTOR_STATE_FORMAT_VERSION);
+    put_u32(bytes + CASTOR_STATE_MAGIC_SIZE + 4, (uint32_t)w.at);
+    put_u32(bytes + CASTOR_STATE_MAGIC_SIZE + 8, crc32(bytes + HEADER_SIZE, w.at));
+    return CASTOR_STATUS_OK;
+}
+
+/* ------------------------------------------------------------------ reading */
+
+typedef struct {
+    const unsigned char *p;
+    size_t size, at;
+    char *why;            /* the reason of a refusal */
+    size_t why_size;
+} reader;
+
+static const char *const DTYPE_NAMES[] = {"f64", "i32", "u8"};
+static const size_t DTYPE_SIZES[] = {8, 4, 1};
+
+/* the next field's header, which must be field `field` with `count` values; 0 or 1 (refused) */
+static int expect(reader *r, int field, uint32_t count)
+{
+    const castor_state_field *f = &CASTOR_STATE_FIELDS[field];
+    if (r->size - r->at < FIELD_HEADER_SIZE) {
+        snprintf(r->why, r->why_size, "the record ends before field '%s'", f->name);
+        return 1;
+    }
+    const unsigned char *h = r->p + r->at;
+    const unsigned index = (unsigned)h[0] | (unsigned)h[1] << 8, dtype = h[2];
+    const uint32_t got = get_u32(h + 4);
+    if (index != (unsigned)field || dtype != (unsigned)f->dtype || h[3] != 0 || got != count) {
+        snprintf(r->why, r->why_size, "field %d is not '%s' of %s[%u] (it declares field %u, type %u, %u values)",
+                 field, f->name, DTYPE_NAMES[f->dtype], (unsigned)count, index, dtype, (unsigned)got);
+        return 1;
+    }
+    r->at += FIELD_HEADER_SIZE;
+    if ((r->size - r->at) / DTYPE_SIZES[f->dtype] < count) {
+        snprintf(r->why, r->why_size, "the record ends inside field '%s'", f->name);
+        return 1;
+    }
+    return 0;
+}
+
+static int get_f64(reader *r, int field, double *x, int count)
+{
+    if (expect(r, field, (uint32_t)count)) return 1;
+    for (int k = 0; k < count; ++k) {
+        uint64_t bits = 0;
+        for (int i = 0; i < 8; ++i) bits |= (uint64_t)r->p[r->at + i] << (8 * i);
+        memcpy(&x[k], &bits, 8);
+        r->at += 8;
+    }
+    return 0;
+}
+
+static int get_i32(reader *r, int field, int *x)
+{
+    if (expect(r, field, 1)) return 1;
+    *x = (int)get_u32(r->p + r->at);
+    r->at += 4;
+    return 0;
+}
+
+static int get_u8(reader *r, int field, unsigned char *x, int count)
+{
+    if (expect(r, field, (uint32_t)count)) return 1;
+    memcpy(x, r->p + r->at, (size_t)count);
+    r->at += (size_t)count;
+    for (int k = 0; k < count; ++k)
+        if (x[k] > 1) {
+            snprintf(r->why, r->why_size, "field '%s' holds %u where only 0 or 1 is allowed",
+                     CASTOR_STATE_FIELDS[field].name, (unsigned)x[k]);
+            return 1;
+        }
+    return 0;
+}
+
+static int get_flag(reader *r, int field, int *flag)
+{
+    unsigned char b;
+    if (get_u8(r, field, &b, 1)) return 1;
+    *flag = b;
+    return 0;
+}
+
+static int all_finite(const double *x, int count)
+{
+    for (int k = 0; k < count; ++k)
+        if (!isfinite(x[k])) return 0;
+    return 1;
+}
+
+static int refuse(reader *r, const char *reason)
+{
+    snprintf(r->why, r->why_size, "%s", reason);
+    return 1;
+}
+
+static int inputs_valid(reader *r, const double *in, const char *field)
+{
+    for (int i = 0; i < CASTOR_N_VARIABLES; ++i) {
+        const castor_variable *v = &CASTOR_VARIABLES[i];
+        if (v->group == CASTOR_IN_INPUTS && !castor_value_in_range(v, in[v->index])) {
+            snprintf(r->why, r->why_size, "field '%s' holds input '%s' outside its range", field, v->name);
+            return 0;
+        }
+    }
+    return 1;
+}
+
+/* decode and validate into *c (a scratch copy); 0, or 1 with the reason in r->why */
+static int read_state(reader *r, castor_component *c)
+{
+    int n = 0, started = 0, stepped = 0, dense_valid = 0;
+    double t = 0.0, held_t0 = 0.0, nfev = 0.0, d_t = 0.0, t_old = 0.0, h_abs = 0.0, h_previous = 0.0,
+           t_bound = 0.0;
+    castor_dop853 *d = &c->sim.dop;
+    if (get_i32(r, CASTOR_FIELD_fmi_state, &c->fmi_state)) return 1;
+    if (c->fmi_state < CASTOR_FMI_INSTANTIATED || c->fmi_state > CASTOR_FMI_ERROR)
+        return refuse(r, "field 'fmi_state' is not an FMI state");
+    if (get_f64(r, CASTOR_FIELD_start_time, &c->start_time, 1)) return 1;
+    if (!isfinite(c->start_time)) return refuse(r, "field 'start_time' is not finite");
+    if (get_f64(r, CASTOR_FIELD_parameters, c->par, CASTOR_N_PARAMETERS)) return 1;
+    if (get_u8(r, CASTOR_FIELD_changed, c->changed, CASTOR_N_PARAMETERS)) return 1;
+    c->has_sim = c->fmi_state == CASTOR_FMI_STEPPING || c->fmi_state == CASTOR_FMI_STEP_FAILED
+                 || c->fmi_state == CASTOR_FMI_TERMINATED;
+    {
+        char why[CASTOR_MESSAGE_SIZE];
+        if (castor_check_parameters(c->par, c->changed, c->has_sim, why, sizeof(why))) {
+            snprintf(r->why, r->why_size, "its %s", why);
+            return 1;
+        }
+    }
+    if (get_f64(r, CASTOR_FIELD_inputs, c->in, CASTOR_N_INPUTS) || !inputs_valid(r, c->in, "inputs")) return 1;
+    if (get_f64(r, CASTOR_FIELD_last_inputs, c->last_inputs, CASTOR_N_INPUTS)) return 1;
+    if (c->has_sim && !inputs_valid(r, c->last_inputs, "last_inputs")) return 1;
+    if (get_flag(r, CASTOR_FIELD_inputs_dirty, &c->inputs_dirty) || get_flag(r, CASTOR_FIELD_failed, &c->failed)
+        || get_flag(r, CASTOR_FIELD_lifted_off, &c->lifted_off))
+        return 1;
+    if ((c->fmi_state == CASTOR_FMI_STEP_FAILED && !c->failed) || (c->fmi_state == CASTOR_FMI_STEPPING && c->failed))
+        return refuse(r, "fields 'fmi_state' and 'failed' disagree");
+    if (get_f64(r, CASTOR_FIELD_impulse, c->impulse, 2) || get_f64(r, CASTOR_FIELD_pending_impulse,
+                                                                   c->pending_impulse, 2))
+        return 1;
+    if (!all_finite(c->impulse, 2) || !all_finite(c->pending_impulse, 2))
+        return refuse(r, "fields 'impulse' and 'pending_impulse' must be finite");
+    if (get_i32(r, CASTOR_FIELD_n_state, &n)) return 1;
+    if (c->has_sim) {
+        if (castor_model_init(&c->sim.model, c->par)) return refuse(r, "its parameters leave no coordinate partition");
+        if (n != c->sim.model.L.n) {
+            snprintf(r->why, r->why_size, "field 'n_state' = %d, but its parameters give %d integrator states", n,
+                     c->sim.model.L.n);
+            return 1;
+        }
+    } else if (n != 0) {
+        return refuse(r, "field 'n_state' must be 0 before initialization ends");
+    }
+    if (get_f64(r, CASTOR_FIELD_time, &t, 1) || get_f64(r, CASTOR_FIELD_state, c->sim.s, n)
+        || get_f64(r, CASTOR_FIELD_held_t0, &held_t0, 1)
+        || get_f64(r, CASTOR_FIELD_held_inputs, c->sim.held, CASTOR_N_INPUTS)
+        || get_f64(r, CASTOR_FIELD_n_rhs, &nfev, 1) || get_flag(r, CASTOR_FIELD_solver_started, &started)
+        || get_flag(r, CASTOR_FIELD_solver_stepped, &stepped) || get_flag(r, CASTOR_FIELD_dense_valid, &dense_valid)
+        || get_f64(r, CASTOR_FIELD_solver_t, &d_t, 1) || get_f64(r, CASTOR_FIELD_solver_t_old, &t_old, 1)
+        || get_f64(r, CASTOR_FIELD_h_abs, &h_abs, 1) || get_f64(r, CASTOR_FIELD_h_previous, &h_previous, 1)
+        || get_f64(r, CASTOR_FIELD_t_bound, &t_bound, 1) || get_f64(r, CASTOR_FIELD_y, d->y, n)
+        || get_f64(r, CASTOR_FIELD_f, d->f, n) || get_f64(r, CASTOR_FIELD_y_old, d->y_old, n)
+        || get_f64(r, CASTOR_FIELD_K, d->K, CASTOR_DOP_STAGES_EXTENDED * n)
+        || get_f64(r, CASTOR_FIELD_F, d->F, CASTOR_DOP_INTERPOLATOR_POWER * n))
+        return 1;
+    if (r->at != r->size) return refuse(r, "bytes follow the last field");
+    if (!c->has_sim) return 0;
+    /* the model's state */
+    if (!isfinite(t) || !isfinite(held_t0) || held_t0 > t) return refuse(r, "its times are not finite and ordered");
+    if (!all_finite(c->sim.s, n)) return refuse(r, "field 'state' is not finite");
+    if (fabs(c->sim.s[c->sim.model.L.i_delta]) > CASTOR_MAX_ANGLE
+        || (c->sim.model.L.i_psi >= 0 && fabs(c->sim.s[c->sim.model.L.i_psi]) > CASTOR_MAX_ANGLE))
+        return refuse(r, "field 'state' lies outside the model's range (|delta|, |psi| <= 1.3 rad)");
+    if (!inputs_valid(r, c->sim.held, "held_inputs")) return 1;
+    if (!(nfev >= 0.0 && nfev < 1e300)) return refuse(r, "field 'n_rhs' is invalid");
+    /* the integrator: finite, ordered, able to continue */
+    if (!isfinite(d_t) || !isfinite(t_old) || !isfinite(h_abs) || !isfinite(h_previous) || isnan(t_bound))
+        return refuse(r, "the solver's times and step sizes are not finite");
+    if (!(d_t >= t && t_old <= d_t && t_bound >= d_t && h_abs >= 0.0))
+        return refuse(r, "the solver's times are not ordered (t_old <= time <= solver_t <= t_bound, h_abs >= 0)");
+    if ((dense_valid && !stepped) || (stepped && !started) || (stepped && !(h_previous > 0.0))
+        || (started && !(h_abs > 0.0) && t_bound != d_t))
+        return refuse(r, "the solver's flags and step sizes disagree");
+    if (d_t > t && !(stepped && t_old <= t)) return refuse(r, "the solver is ahead of the model but has no step");
+    if (!all_finite(d->y, n) || !all_finite(d->f, n) || !all_finite(d->y_old, n)
+        || !all_finite(d->K, CASTOR_DOP_STAGES_EXTENDED * n) || !all_finite(d->F, CASTOR_DOP_INTERPOLATOR_POWER * n))
+        return refuse(r, "the solver's arrays are not finite");
+    c->sim.t = t;
+    c->sim.held_t0 = held_t0;
+    d->n = n;
+    d->started = started;
+    d->stepped = stepped;
+    d->dense_valid = dense_valid;
+    d->t = d_t;
+    d->t_old = t_old;
+    d->h_abs = h_abs;
+    d->h_previous = h_previous;
+    d->t_bound = t_bound;
+    d->nfev = nfev;
+    {   /* tolerances from the parameters, as castor_dop853_start sets them */
+        castor_dop853 fresh;
+        memset(&fresh, 0, sizeof(fresh));
+        castor_dop853_start(&fresh, n, t, c->sim.s, t_bound, c->par[CASTOR_P_rtol], c->par[CASTOR_P_atol]);
+        d->rtol = fresh.rtol;
+        d->atol = fresh.atol;
+    }
+    return 0;
+}
+
+/* the header and checksum, then the fields into *scratch; CASTOR_STATUS_OK or ERROR (logged) */
+static int decode(castor_component *c, const unsigned char *bytes, size_t size, const char *call,
+                  castor_component *scratch)
+{
+    char why[CASTOR_MESSAGE_SIZE] = "";
+    if (bytes == NULL || size < HEADER_SIZE || memcmp(bytes, CASTOR_STATE_MAGIC, CASTOR_STATE_MAGIC_SIZE) != 0) {
+        castor_log(c, CASTOR_STATUS_ERROR, "%s: the %lu bytes are not a serialized Castor FMU state (no %s header%s)",
+                   call, (unsigned long)(bytes == NULL ? 0 : size), CASTOR_STATE_MAGIC,
+                   bytes != NULL && size < HEADER_SIZE ? "; truncated" : "");
+        return CASTOR_STATUS_ERROR;
+    }
+    const uint32_t version = get_u32(bytes + CASTOR_STATE_MAGIC_SIZE);
+    const uint32_t payload = get_u32(bytes + CASTOR_STATE_MAGIC_SIZE + 4);
+    if (version != CASTOR_STATE_FORMAT_VERSION) {
+        castor_log(c, CASTOR_STATUS_ERROR, "%s: the serialized state has format version %u; this FMU reads "
+                   "version %u", call, (unsigned)version, (unsigned)CASTOR_STATE_FORMAT_VERSION);
+        return CASTOR_STATUS_ERROR;
+    }
+    if (payload != size - HEADER_SIZE) {
+        castor_log(c, CASTOR_STATUS_ERROR, "%s: the serialized state is truncated or padded (%lu bytes, its "
+                   "header says %lu)", call, (unsigned long)size, (unsigned long)payload + HEADER_SIZE);
+        return CASTOR_STATUS_ERROR;
+    }
+    if (crc32(bytes + HEADER_SIZE, payload) != get_u32(bytes + CASTOR_STATE_MAGIC_SIZE + 8)) {
+        castor_log(c, CASTOR_STATUS_ERROR, "%s: the serialized state is corrupted (checksum mismatch)", call);
+        return CASTOR_STATUS_ERROR;
+    }
+    reader r = {bytes + HEADER_SIZE, payload, 0, why, sizeof(why)};
+    memset(scratch, 0, sizeof(*scratch));
+    if (read_state(&r, scratch)) {
+        castor_log(c, CASTOR_STATUS_ERROR, "%s: the saved state is refused: %s", call, why);
+        return CASTOR_STATUS_ERROR;
+    }
+    return CASTOR_STATUS_OK;
+}
+
+int castor_state_check(castor_component *c, const unsigned char *bytes, size_t size, const char *call)
+{
+    castor_component *scratch = castor_component_new(NULL, NULL);
+    if (scratch == NULL) {
+        castor_log(c, CASTOR_STATUS_ERROR, "%s: out of memory", call);
+        return CASTOR_STATUS_ERROR;
+    }
+    const int status = decode(c, bytes, size, call, scratch);
+    castor_component_free(scratch);
+    return status;
+}
+
+int castor_state_restore(castor_component *c, const unsigned char *bytes, size_t size, const char *call)
+{
+    castor_component *scratch = castor_component_new(NULL, NULL);
+    if (scratch == NULL) {
+        castor_log(c, CASTOR_STATUS_ERROR, "%s: out of memory", call);
+        return CASTOR_STATUS_ERROR;
+    }
+    const int status = decode(c, bytes, size, call, scratch);
+    if (status == CASTOR_STATUS_OK) {
+        scratch->logger = c->logger;
+        scratch->env = c->env;
+        scratch->debug_logging = c->debug_logging;
+        scratch->out_valid = 0;
+        *c = *scratch;
+    }
+    castor_component_free(scratch);
+    return status;
+}

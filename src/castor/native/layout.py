@@ -1,0 +1,193 @@
+"""The C layer's layout, generated from the variable catalogue: ``csrc/castor_layout.h``.
+
+One table drives Python and C alike (``python -m castor.native.layout`` rewrites the
+header; a test keeps it current). The header holds:
+
+- value references, and the index of every parameter, input and output in the
+  component's arrays, as named enumerators (``CASTOR_VR_sigma``, ``CASTOR_P_sigma``,
+  ``CASTOR_IN_v``, ``CASTOR_OUT_delta``): no positional index is written by hand;
+- the variable table (name, unit, causality, type, range, start) that the C
+  component validates with and that its messages quote;
+- the parameter order of the generated model terms (``castor_terms.h``);
+- the shared enumerations of :mod:`castor.native.schema` (statuses, FMI states),
+  the saved state's field list and its format version, the ABI version (a hash of
+  all of it), and the CRC-32 table of the saved state's checksum.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import pathlib
+import zlib
+
+# the parameter order of the generated model terms (castor_terms.h)
+from castor.physics._generated import PARAM_ORDER as TERMS_PARAMETERS
+from castor.physics.variables import CATALOGUE, IMPULSE_OUTPUTS, INPUTS, OUTPUTS, PARAMETERS, Variable
+
+from . import schema
+
+__all__ = ["HEADER", "TABLES", "header_text", "tables_text", "abi_version", "state_format_version", "CSRC"]
+
+CSRC = pathlib.Path(__file__).resolve().parent / "csrc"
+HEADER = CSRC / "castor_layout.h"
+TABLES = CSRC / "castor_layout.c"
+_CAUSALITY = {"parameter": "CASTOR_PARAMETER", "calculatedParameter": "CASTOR_CALCULATED",
+              "input": "CASTOR_INPUT", "output": "CASTOR_OUTPUT"}
+_DTYPE = {"f64": "CASTOR_F64", "i32": "CASTOR_I32", "u8": "CASTOR_U8"}
+
+
+def _c_double(x: float | None) -> str:
+    if x is None:
+        return "0.0"
+    text = repr(float(x))
+    return text if any(c in text for c in ".en") else text + ".0"
+
+
+def _c_string(text: str) -> str:
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def _group_and_index(var: Variable) -> str:
+    """The array a variable lives in and its index there."""
+    for group, prefix, members in (("PARAMETERS", "P", PARAMETERS), ("INPUTS", "IN", INPUTS),
+                                   ("OUTPUTS", "OUT", OUTPUTS), ("IMPULSES", "IMPULSE", IMPULSE_OUTPUTS)):
+        if var in members:
+            return f"CASTOR_IN_{group}, CASTOR_{prefix}_{var.name}"
+    return "CASTOR_IN_CALCULATED, 0"
+
+
+def _enum(prefix: str, names: list[str], comment: str) -> list[str]:
+    lines = [f"/* {comment} */", "enum {"]
+    lines += [f"    {prefix}{name} = {i}," for i, name in enumerate(names)]
+    return lines + ["};", ""]
+
+
+def state_format_version() -> int:
+    return schema.state_format_version(tuple(v.name for v in PARAMETERS), tuple(v.name for v in INPUTS))
+
+
+def _body() -> list[str]:
+    """Everything but the ABI version line (which hashes the rest)."""
+    lines: list[str] = []
+    lines += [f"#define CASTOR_N_VARIABLES {len(CATALOGUE)}", f"#define CASTOR_N_PARAMETERS {len(PARAMETERS)}",
+              f"#define CASTOR_N_INPUTS {len(INPUTS)}", f"#define CASTOR_N_OUTPUTS {len(OUTPUTS)}",
+              f"#define CASTOR_N_IMPULSES {len(IMPULSE_OUTPUTS)}", f"#define CASTOR_MAX_STATE {schema.MAX_STATE}",
+              f"#define CASTOR_MAX_ANGLE {schema.MAX_ANGLE!r}   /* rad: the model's range of |delta|, |psi| */",
+              f"#define CASTOR_MAX_STEPS_PER_DO_STEP {float(schema.MAX_STEPS_PER_DO_STEP)!r}",
+              f"#define CASTOR_N_TERMS_PARAMETERS {len(TERMS_PARAMETERS)}", ""]
+    lines += _enum("CASTOR_VR_", [v.name for v in CATALOGUE], "value references (FMI), in catalogue order")
+    lines += _enum("CASTOR_P_", [v.name for v in PARAMETERS], "index of each parameter in par[]")
+    lines += _enum("CASTOR_IN_", [v.name for v in INPUTS], "index of each input in in[]")
+    lines += _enum("CASTOR_OUT_", [v.name for v in OUTPUTS], "index of each output in out[]")
+    lines += _enum("CASTOR_IMPULSE_", [v.name for v in IMPULSE_OUTPUTS], "index of each impulse output")
+    lines += _enum("CASTOR_TP_", list(TERMS_PARAMETERS), "index of each parameter of the generated terms")
+    for enum_class, prefix in ((schema.Status, "CASTOR_STATUS_"), (schema.StepStatus, "CASTOR_STEP_"),
+                               (schema.FmiState, "CASTOR_FMI_")):
+        lines += [f"/* castor.native.schema.{enum_class.__name__} */", "enum {"]
+        lines += [f"    {prefix}{member.name} = {int(member)}," for member in enum_class]
+        lines += ["};", ""]
+    lines += ["enum { CASTOR_PARAMETER, CASTOR_CALCULATED, CASTOR_INPUT, CASTOR_OUTPUT };",
+              "enum { CASTOR_REAL, CASTOR_INTEGER, CASTOR_BOOLEAN };",
+              "enum { CASTOR_F64, CASTOR_I32, CASTOR_U8 };",
+              "/* the array a variable's index refers to */",
+              "enum { CASTOR_IN_PARAMETERS, CASTOR_IN_CALCULATED, CASTOR_IN_INPUTS, CASTOR_IN_OUTPUTS, "
+              "CASTOR_IN_IMPULSES };", "",
+              "typedef struct {",
+              "    const char *name, *unit;",
+              "    int causality, kind;",
+              "    int group, index;             /* index in par[], in[], out[] or the impulses */",
+              "    int has_low, low_open, has_high, high_open;",
+              "    double low, high, start;",
+              "} castor_variable;", "",
+              "typedef struct {",
+              "    const char *name;",
+              "    int dtype, count;      /* count: a fixed number, or (count = 0) per_state times n */",
+              "    int per_state;",
+              "} castor_state_field;", "",
+              f"#define CASTOR_STATE_MAGIC {_c_string(schema.STATE_MAGIC.decode())}",
+              f"#define CASTOR_STATE_MAGIC_SIZE {len(schema.STATE_MAGIC)}",
+              f"#define CASTOR_STATE_FORMAT_VERSION {state_format_version()}u",
+              f"#define CASTOR_N_STATE_FIELDS {len(schema.STATE_FIELDS)}", ""]
+    lines += _enum("CASTOR_FIELD_", [f.name for f in schema.STATE_FIELDS], "index of each saved-state field")
+    lines += ["/* internal to the library that includes them (never bound across libraries) */",
+              "#if defined(__GNUC__) && !defined(_WIN32)",
+              "#define CASTOR_HIDDEN __attribute__((visibility(\"hidden\")))",
+              "#else", "#define CASTOR_HIDDEN", "#endif", "",
+              "/* the tables, in castor_layout.c */",
+              "CASTOR_HIDDEN extern const castor_variable CASTOR_VARIABLES[CASTOR_N_VARIABLES];",
+              "/* the parameter order of castor_terms.h as indices of par[]; -1: the offset d (eq. 1) */",
+              "CASTOR_HIDDEN extern const int CASTOR_TERMS_PARAMETER[CASTOR_N_TERMS_PARAMETERS];",
+              "CASTOR_HIDDEN extern const castor_state_field CASTOR_STATE_FIELDS[CASTOR_N_STATE_FIELDS];",
+              "/* CRC-32 (IEEE 802.3, zlib's) of the saved state's payload */",
+              "CASTOR_HIDDEN extern const uint32_t CASTOR_CRC32_TABLE[256];", ""]
+    return lines
+
+
+def _tables() -> list[str]:
+    lines: list[str] = []
+    lines += ["const castor_variable CASTOR_VARIABLES[CASTOR_N_VARIABLES] = {"]
+    for v in CATALOGUE:
+        kind = {"Real": "CASTOR_REAL", "Integer": "CASTOR_INTEGER", "Boolean": "CASTOR_BOOLEAN"}[v.kind]
+        start = 0.0 if v.start is None else float(v.start)
+        lines.append(f"    {{{_c_string(v.name)}, {_c_string(v.unit)}, {_CAUSALITY[v.causality]}, {kind}, "
+                     f"{_group_and_index(v)}, {int(v.low is not None)}, {int(v.low_open)}, {int(v.high is not None)}, "
+                     f"{int(v.high_open)}, {_c_double(v.low)}, {_c_double(v.high)}, {_c_double(start)}}},")
+    lines += ["};", "",
+              "const int CASTOR_TERMS_PARAMETER[CASTOR_N_TERMS_PARAMETERS] = {"]
+    lines += ["    " + ", ".join("-1" if n == "offset" else f"CASTOR_P_{n}" for n in TERMS_PARAMETERS), "};", ""]
+    sizes = {"parameters": "CASTOR_N_PARAMETERS", "inputs": "CASTOR_N_INPUTS"}
+    lines += ["const castor_state_field CASTOR_STATE_FIELDS[CASTOR_N_STATE_FIELDS] = {"]
+    for f in schema.STATE_FIELDS:
+        count = "0" if f.count == "n" else sizes.get(str(f.count), str(f.count))
+        lines.append(f"    {{{_c_string(f.name)}, {_DTYPE[f.dtype]}, {count}, {f.per_state}}},")
+    lines += ["};", "",
+              "const uint32_t CASTOR_CRC32_TABLE[256] = {"]
+    table = []
+    for n in range(256):
+        c = n
+        for _ in range(8):
+            c = (c >> 1) ^ 0xEDB88320 if c & 1 else c >> 1
+        table.append(f"0x{c:08x}u")
+    assert zlib.crc32(b"castor") == _crc32_reference(b"castor", table)
+    lines += ["    " + ", ".join(table[i:i + 6]) + "," for i in range(0, 256, 6)]
+    lines += ["};", ""]
+    return lines
+
+
+def _crc32_reference(data: bytes, table: list[str]) -> int:
+    crc = 0xFFFFFFFF
+    for byte in data:
+        crc = int(table[(crc ^ byte) & 0xFF][:-1], 16) ^ (crc >> 8)
+    return crc ^ 0xFFFFFFFF
+
+
+def abi_version() -> int:
+    """The layout's ABI version (31 bits): a hash of the whole generated layout and tables, so a
+    library built from another catalogue or schema is refused by the Python bindings, never called."""
+    text = "\n".join(_body() + _tables())
+    return int.from_bytes(hashlib.sha256(text.encode()).digest()[:4], "big") & 0x7FFFFFFF
+
+
+def header_text() -> str:
+    lines = ["/* Generated by castor.native.layout from the variable catalogue (castor.physics.variables)",
+             " * and castor.native.schema: do not edit; python -m castor.native.layout rewrites it. */",
+             "#ifndef CASTOR_LAYOUT_H", "#define CASTOR_LAYOUT_H", "", "#include <stdint.h>", "",
+             f"#define CASTOR_ABI_VERSION {abi_version()}", ""]
+    return "\n".join(lines + _body() + ["#endif", ""])
+
+
+def tables_text() -> str:
+    lines = ["/* Generated by castor.native.layout: do not edit; python -m castor.native.layout rewrites it. */",
+             '#include "castor_layout.h"', ""]
+    return "\n".join(lines + _tables())
+
+
+def main() -> int:
+    for path, text in ((HEADER, header_text()), (TABLES, tables_text())):
+        path.write_text(text)
+        print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

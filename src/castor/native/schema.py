@@ -1,0 +1,140 @@
+"""What the C layer and Python share besides the variable catalogue: statuses and the saved state.
+
+The generator :mod:`castor.native.layout` writes these into ``csrc/castor_layout.h``,
+so that C and Python read the same numbers from one place:
+
+- :class:`Status`: the FMI 2.0 status values every call of the co-simulation
+  component returns;
+- :class:`StepStatus`: why an integration stopped (the compiled integrator's codes);
+- :class:`FmiState`: the co-simulation states of FMI 2.0 section 4.2.4;
+- :data:`STATE_FIELDS`: the serialized FMU state, field by field (docs/fmu_interface.md,
+  "Saved states"). Its format version is a hash of this schema and of the
+  catalogue's parameter and input names, so a change of the record cannot forget
+  to change the version.
+
+A leaf module (standard library only): the FMU's bundle imports it too.
+"""
+
+from __future__ import annotations
+
+import enum
+import hashlib
+from dataclasses import dataclass
+
+__all__ = ["Status", "StepStatus", "FmiState", "StateField", "STATE_FIELDS", "STATE_MAGIC", "MAX_STATE",
+           "MAX_ANGLE", "MAX_STEPS_PER_DO_STEP",
+           "DOP_STAGES_EXTENDED", "DOP_INTERPOLATOR_POWER", "state_format_version", "STEP_MESSAGES"]
+
+
+class Status(enum.IntEnum):
+    """fmi2Status: what every call of the component returns."""
+
+    OK = 0
+    WARNING = 1
+    DISCARD = 2
+    ERROR = 3
+    FATAL = 4
+
+
+class StepStatus(enum.IntEnum):
+    """Why the compiled integrator stopped (0: it reached the target)."""
+
+    OK = 0
+    SINGULAR = 1            # singular mass matrix or constraints
+    NONFINITE_STATE = 2     # the state or the error estimate became NaN or infinite
+    STEER_RANGE = 3         # |delta| left the model's range (the castor diverged)
+    CAMBER_RANGE = 4        # |psi| left the model's range
+    STEP_TOO_SMALL = 5      # the step size underflowed
+    TOO_MANY_STEPS = 6      # more than the allowed steps for one call (a bound on its work)
+    NONFINITE_OUTPUT = 7    # an output at the target is NaN or infinite
+    BEYOND_BOUND = 8        # the target lies past the integrator's bound or before its last step
+
+
+# The short reason of each step status, for messages that have no better context.
+STEP_MESSAGES: dict[StepStatus, str] = {
+    StepStatus.SINGULAR: "singular mass matrix or constraints",
+    StepStatus.NONFINITE_STATE: "state became non-finite",
+    StepStatus.STEER_RANGE: "the steer angle left the model's range",
+    StepStatus.CAMBER_RANGE: "the camber angle left the model's range",
+    StepStatus.STEP_TOO_SMALL: "step size became too small",
+    StepStatus.TOO_MANY_STEPS: "too many steps",
+    StepStatus.NONFINITE_OUTPUT: "an output became non-finite",
+    StepStatus.BEYOND_BOUND: "the target time lies outside the integrator's interval",
+}
+
+
+class FmiState(enum.IntEnum):
+    """The co-simulation states of FMI 2.0 (section 4.2.4) that the component tells apart."""
+
+    INSTANTIATED = 0
+    INITIALIZATION = 1
+    STEPPING = 2            # slaveInitialized: doStep allowed
+    STEP_FAILED = 3         # a step was discarded: the instance stays at its last good time
+    TERMINATED = 4
+    ERROR = 5               # initialization refused: reset or free the instance
+
+
+MAX_STATE = 10              # the largest integrator state (elastic support, free camber, tyre: 8)
+MAX_ANGLE = 1.3             # rad: |delta| or |psi| beyond this, the castor has diverged (axle near vertical)
+MAX_STEPS_PER_DO_STEP = 100_000   # integrator steps one doStep may take: bounds its work, else Discard
+DOP_STAGES_EXTENDED = 16    # DOP853's stages with the three of its dense output
+DOP_INTERPOLATOR_POWER = 7
+
+
+@dataclass(frozen=True)
+class StateField:
+    """One field of the serialized state: ``count`` values of ``dtype`` (``"f64"``, ``"i32"`` or
+    ``"u8"``); ``count`` is a number, or a name of the catalogue's sizes (``"parameters"``,
+    ``"inputs"``), or ``"n"`` times ``per_state`` (the integrator state's size)."""
+
+    name: str
+    dtype: str
+    count: int | str = 1
+    per_state: int = 1
+    meaning: str = ""
+
+
+# In serialization order; the C decoder requires exactly these fields, in this order, with these
+# types and sizes (docs/fmu_interface.md, "Saved states").
+STATE_FIELDS: tuple[StateField, ...] = (
+    StateField("fmi_state", "i32", meaning="FmiState"),
+    StateField("start_time", "f64", meaning="fmi2SetupExperiment's startTime [s]"),
+    StateField("parameters", "f64", "parameters", meaning="parameter values in catalogue order"),
+    StateField("changed", "u8", "parameters", meaning="1 for each parameter the master set"),
+    StateField("inputs", "f64", "inputs", meaning="input values as set"),
+    StateField("last_inputs", "f64", "inputs", meaning="the input values the integrator holds"),
+    StateField("inputs_dirty", "u8", meaning="1: an input was set since the integrator took them"),
+    StateField("failed", "u8", meaning="1: a step failed; the instance stays at its last good time"),
+    StateField("lifted_off", "u8", meaning="1: the last step ended with a pulling normal force"),
+    StateField("impulse", "f64", 2, meaning="J_A_x, J_A_y of the last step [N s]"),
+    StateField("pending_impulse", "f64", 2, meaning="impulse of jumps since the last step [N s]"),
+    StateField("n_state", "i32", meaning="integrator state size n; 0 before initialization ends"),
+    StateField("time", "f64", meaning="the model's time [s]"),
+    StateField("state", "f64", "n", meaning="the integrator state at that time"),
+    StateField("held_t0", "f64", meaning="start time of the held inputs [s]"),
+    StateField("held_inputs", "f64", "inputs", meaning="the held inputs of the current step"),
+    StateField("n_rhs", "f64", meaning="right-hand side evaluations so far"),
+    StateField("solver_started", "u8", meaning="1: the solver's derivative and step size are valid"),
+    StateField("solver_stepped", "u8", meaning="1: its last step (t_old, y_old, K) is valid"),
+    StateField("dense_valid", "u8", meaning="1: the dense-output stages and interpolant are valid"),
+    StateField("solver_t", "f64", meaning="the solver's time [s] (at or past the model's time)"),
+    StateField("solver_t_old", "f64", meaning="start of its last step [s]"),
+    StateField("h_abs", "f64", meaning="its next step size [s]"),
+    StateField("h_previous", "f64", meaning="its last step size [s]"),
+    StateField("t_bound", "f64", meaning="the time it may not step past [s] (inf: none)"),
+    StateField("y", "f64", "n", meaning="solver state at solver_t"),
+    StateField("f", "f64", "n", meaning="derivative at solver_t"),
+    StateField("y_old", "f64", "n", meaning="solver state at solver_t_old"),
+    StateField("K", "f64", "n", DOP_STAGES_EXTENDED, "the last step's stages, row by row"),
+    StateField("F", "f64", "n", DOP_INTERPOLATOR_POWER, "the dense-output interpolant, row by row"),
+)
+
+STATE_MAGIC = b"CASTOR-FMU-STATE"
+
+
+def state_format_version(parameter_names: tuple[str, ...], input_names: tuple[str, ...]) -> int:
+    """The serialized state's format version (32 bits): a hash of the schema and of the names
+    whose order the parameter and input fields follow."""
+    text = repr([(f.name, f.dtype, f.count, f.per_state) for f in STATE_FIELDS])
+    text += repr(parameter_names) + repr(input_names) + repr(STATE_MAGIC)
+    return int.from_bytes(hashlib.sha256(text.encode()).digest()[:4], "big") & 0x7FFFFFFF

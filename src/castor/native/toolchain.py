@@ -1,0 +1,204 @@
+"""Compilers and the user cache of compiled libraries, for the kernel, the FMUs and the export layer.
+
+The cache (``$CASTOR_CACHE_DIR``, else ``$XDG_CACHE_HOME/castor-shimmy`` or
+``~/.cache/castor-shimmy``) holds libraries that castor compiled, one folder per
+key (a hash of the sources, flags and compiler). Whatever lies there is outside
+data, so a library is used only when
+
+- the cache folder and the key folder belong to this user and are writable by
+  nobody else (castor creates them with mode 0700, whatever the umask);
+- the library belongs to this user, is writable by nobody else, and its bytes
+  have the SHA-256 written beside it when castor compiled it.
+
+A cache that fails these checks is not used: castor says so once and compiles
+into a private temporary folder instead. A library that fails them is compiled
+again. The compiler runs in its own process group, so an interrupt or a timeout
+stops it and everything it started.
+"""
+
+from __future__ import annotations
+
+import atexit
+import hashlib
+import os
+import pathlib
+import shutil
+import signal
+import stat
+import subprocess
+import sys
+import tempfile
+import warnings
+from typing import Callable, Sequence
+
+__all__ = ["CompileError", "run_compiler", "cache_root", "cached_build", "verified_bytes", "find_compiler",
+           "UntrustedCacheWarning"]
+
+DIGEST_SUFFIX = ".sha256"
+COMPILE_TIMEOUT = 600.0       # s: the export layer's C++ takes about 10 s, the C kernel 2 s
+
+
+class CompileError(RuntimeError):
+    """A compiler is missing or failed; the message says which and why."""
+
+
+class UntrustedCacheWarning(UserWarning):
+    """The cache folder is not private to this user: castor compiles elsewhere."""
+
+
+def find_compiler(kind: str = "c") -> str:
+    """The C (``$CC``, cc, gcc) or C++ (``$CXX``, c++, g++) compiler; CompileError if none."""
+    names = ("CC", "cc", "gcc") if kind == "c" else ("CXX", "c++", "g++")
+    found = os.environ.get(names[0]) or shutil.which(names[1]) or shutil.which(names[2])
+    if not found:
+        raise CompileError(f"no {'C' if kind == 'c' else 'C++'} compiler found (install one or set {names[0]})")
+    return found
+
+
+def run_compiler(args: Sequence[str], dest: pathlib.Path, cwd: pathlib.Path, what: str,
+                 timeout: float = COMPILE_TIMEOUT) -> pathlib.Path:
+    """Run ``args + ["-o", OUT]`` in ``cwd`` and move OUT to ``dest`` atomically (a parallel reader
+    never sees a partial file). The compiler runs in a process group of its own: on an interrupt or
+    after ``timeout`` seconds the whole group is killed. Raises CompileError with its message."""
+    dest = pathlib.Path(dest)
+    with tempfile.TemporaryDirectory(dir=dest.parent, prefix=".compile-") as tmp:
+        out = pathlib.Path(tmp) / dest.name
+        try:
+            proc = subprocess.Popen([*args, "-o", str(out)], cwd=cwd, stdout=subprocess.PIPE,
+                                    stderr=subprocess.PIPE, text=True, start_new_session=True)
+        except OSError as exc:
+            raise CompileError(f"running the compiler {args[0]!r} failed: {exc}") from None
+        try:
+            _, stderr = proc.communicate(timeout=timeout)
+        except BaseException as exc:          # KeyboardInterrupt, timeout: no orphaned compiler
+            _kill_group(proc)
+            if isinstance(exc, subprocess.TimeoutExpired):
+                raise CompileError(f"compiling {what} took more than {timeout:g} s: stopped") from None
+            raise
+        if proc.returncode != 0:
+            raise CompileError(f"compiling {what} failed: {stderr.strip()[-2000:]}")
+        os.chmod(out, 0o700)
+        os.replace(out, dest)
+    return dest
+
+
+def _kill_group(proc: subprocess.Popen) -> None:
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except (ProcessLookupError, PermissionError, AttributeError):
+        proc.kill()
+    proc.wait()
+
+
+# ------------------------------------------------------------------ the cache
+
+_PRIVATE: pathlib.Path | None = None      # the per-process fallback when the cache is not trusted
+_WARNED: set[str] = set()
+
+
+def _configured_root() -> pathlib.Path:
+    base = os.environ.get("CASTOR_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "castor-shimmy")
+    return pathlib.Path(base)
+
+
+def _private_problem(path: pathlib.Path, want_dir: bool) -> str | None:
+    """Why ``path`` is not private to this user (None: it is). Symbolic links are not followed."""
+    try:
+        info = os.lstat(path)
+    except OSError as exc:
+        return f"{path} cannot be read ({exc.strerror})"
+    if want_dir and not stat.S_ISDIR(info.st_mode):
+        return f"{path} is not a directory"
+    if not want_dir and not stat.S_ISREG(info.st_mode):
+        return f"{path} is not a regular file"
+    if hasattr(os, "getuid") and info.st_uid != os.getuid():
+        return f"{path} belongs to another user (uid {info.st_uid})"
+    if info.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+        return f"{path} is writable by its group or others (mode {stat.S_IMODE(info.st_mode):o})"
+    return None
+
+
+def _make_private_dir(path: pathlib.Path) -> str | None:
+    """Create ``path`` with mode 0700 (whatever the umask) if it is missing; None, or why it is not
+    usable (an existing folder is used only if it is already private)."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        os.mkdir(path, 0o700)
+        os.chmod(path, 0o700)
+    except FileExistsError:
+        pass
+    except OSError as exc:
+        return f"{path} cannot be created ({exc.strerror})"
+    return _private_problem(path, want_dir=True)
+
+
+def _private_fallback() -> pathlib.Path:
+    global _PRIVATE
+    if _PRIVATE is None:
+        _PRIVATE = pathlib.Path(tempfile.mkdtemp(prefix="castor-shimmy-"))   # mode 0700
+        atexit.register(shutil.rmtree, _PRIVATE, True)
+    return _PRIVATE
+
+
+def cache_root() -> pathlib.Path:
+    """The cache folder to use: the configured one if it is private to this user, else a private
+    temporary folder of this process (with a warning, once)."""
+    root = _configured_root()
+    problem = _make_private_dir(root)
+    if problem is None:
+        return root
+    if problem not in _WARNED:
+        _WARNED.add(problem)
+        warnings.warn(f"castor: not using the cache {root}: {problem}; compiling into a private temporary "
+                      "folder instead", UntrustedCacheWarning, stacklevel=3)
+    return _private_fallback()
+
+
+def _digest(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def verified_bytes(library: pathlib.Path) -> bytes | None:
+    """The library's bytes when it and its folder are private to this user and match the digest
+    castor wrote when it compiled them; None otherwise."""
+    if _private_problem(library.parent, want_dir=True) or _private_problem(library, want_dir=False):
+        return None
+    record = library.with_name(library.name + DIGEST_SUFFIX)
+    if _private_problem(record, want_dir=False):
+        return None
+    try:
+        data = library.read_bytes()
+        expected = record.read_text().strip()
+    except OSError:
+        return None
+    return data if _digest(data) == expected else None
+
+
+def cached_build(name: str, key_parts: Sequence[bytes | str], build: Callable[[pathlib.Path], None]
+                 ) -> tuple[pathlib.Path, bytes]:
+    """The library ``name`` for ``key_parts`` from the cache, compiled there by ``build(dest)`` if it
+    is missing or fails verification. Returns its path and its verified bytes (ship these, not a
+    re-read of the file). Raises CompileError."""
+    h = hashlib.sha256()
+    for part in key_parts:
+        h.update(part if isinstance(part, bytes) else part.encode())
+        h.update(b"\0")
+    h.update(sys.platform.encode())
+    folder = cache_root() / h.hexdigest()[:20]
+    problem = _make_private_dir(folder)
+    if problem is not None:
+        folder = _private_fallback() / folder.name
+        folder.mkdir(mode=0o700, exist_ok=True)
+    library = folder / name
+    data = verified_bytes(library) if os.path.lexists(library) else None
+    if data is not None:
+        return library, data
+    build(library)
+    data = library.read_bytes()
+    record = library.with_name(library.name + DIGEST_SUFFIX)
+    tmp = record.with_name(f".{record.name}.{os.getpid()}")
+    tmp.write_text(_digest(data) + "\n")
+    os.chmod(tmp, 0o600)
+    os.replace(tmp, record)
+    return library, data
