@@ -1,19 +1,22 @@
 #!/usr/bin/env python3
-"""Build Castor.fmu: ``python build_fmu.py [--out build/Castor.fmu]``."""
+"""Build Castor.fmu: ``python build_fmu.py [--out build/Castor.fmu] [--native]``."""
 
 import argparse
 import sys
 
-from castor.fmu.builder import DEFAULT_FMU_PATH, build_fmu
+from castor.fmu.builder import DEFAULT_FMU_PATH, DEFAULT_NATIVE_PATH, build_fmu, build_native_fmu
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--out", default=str(DEFAULT_FMU_PATH), help="FMU path (default: %(default)s)")
-    parser.add_argument("--no-kernel", action="store_true",
-                        help="do not compile the C kernel into the FMU (it then runs on numpy)")
+    parser.add_argument("--out", help=f"FMU path (default: {DEFAULT_FMU_PATH}, or {DEFAULT_NATIVE_PATH} with --native)")
+    parser.add_argument("--native", action="store_true",
+                        help="build the self-contained CastorNative.fmu (C, no Python) instead")
     args = parser.parse_args(argv)
-    print(build_fmu(args.out, compile_kernel=False if args.no_kernel else None))
+    if args.native:
+        print(build_native_fmu(args.out or DEFAULT_NATIVE_PATH))
+    else:
+        print(build_fmu(args.out or DEFAULT_FMU_PATH))
     return 0
 
 

@@ -56,8 +56,8 @@ def test_castor_build_with_defaults_writes_build_castor_fmu(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert fmu.is_file() and proc.stdout.strip().endswith("Castor.fmu")
     code = ("import argparse, castor.cli as c, castor.fmu.builder as b; "
-            "b.build_fmu = lambda dest, compile_kernel: dest; "
-            "c.cmd_build(argparse.Namespace(out=None, no_kernel=False, chassis=False))")
+            "b.build_fmu = lambda dest: dest; "
+            "c.cmd_build(argparse.Namespace(out=None, native=False, chassis=False))")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0 and proc.stdout.strip().endswith("build/Castor.fmu"), proc.stderr
 

@@ -186,7 +186,7 @@ def test_a_bounded_step_ends_exactly_at_the_communication_point():
     sim = Simulator(castor.Parameters(), PiecewiseInputs(0.0, 40.0, 0, 0, 0, 0))
     for k in range(1, 6):
         sim.advance(k * 1e-3, bounded=True)
-        assert sim._solver.t == k * 1e-3     # the integrator stepped no further
+        assert sim.solver_time == k * 1e-3     # the integrator stepped no further
 
 
 def test_ssp_carries_the_fixed_step_annotation_and_starts_from_consistent_connections(

@@ -23,10 +23,11 @@ def _sha256(path: pathlib.Path) -> str:
 
 
 def test_the_package_carries_what_building_needs():
-    """The C kernel's sources and the slave scripts are package resources (in the wheel too)."""
-    physics = importlib.resources.files("castor.physics")
-    for name in ("castor_kernel.c", "_kernel_terms.h"):
-        assert (physics / name).is_file(), name
+    """The C sources and the slave scripts are package resources (in the wheel too)."""
+    from castor.native.library import FMI_HEADERS, FMI_SOURCES, HEADERS, SOURCES
+    csrc = importlib.resources.files("castor.native") / "csrc"
+    for name in (*SOURCES, *HEADERS, *FMI_SOURCES, *FMI_HEADERS):
+        assert (csrc / name).is_file(), name
     for name in (SLAVE_SCRIPT, CHASSIS_SCRIPT):
         assert slave_script(name).read_text().startswith('"""'), name
 
@@ -60,21 +61,18 @@ def test_builds_are_byte_identical(castor_fmu, chassis_fmu, tmp_path):
     assert "generationDateAndTime" not in md and 'guid="{00000000' not in md
 
 
-def test_guid_follows_the_content(castor_fmu, tmp_path):
-    """A different model gives a different GUID (the GUID is a hash, not a constant)."""
-    from castor.fmu.builder import _postprocess
-    import xml.etree.ElementTree as ET
-    raw = tmp_path / "changed.fmu"
-    with zipfile.ZipFile(castor_fmu) as src, zipfile.ZipFile(raw, "w") as out:
-        for item in src.infolist():
-            data = src.read(item.filename)
-            if item.filename == "resources/slavemodule.txt":
-                data += b" "
-            out.writestr(item.filename, data)
-    dest = tmp_path / "rebuilt.fmu"
-    _postprocess(raw, dest)
-    guid = lambda p: ET.fromstring(zipfile.ZipFile(p).read("modelDescription.xml")).get("guid")  # noqa: E731
-    assert guid(dest) != guid(castor_fmu) and len(guid(dest)) == 38
+def test_guid_follows_the_content(castor_fmu):
+    """The GUID is the hash of the members (the GUID file aside, with the placeholder in the XML):
+    recomputed from the built FMU it is the same, and one changed byte changes it."""
+    from castor.fmu.builder import GUID_FILE, GUID_PLACEHOLDER, _content_guid
+    with zipfile.ZipFile(castor_fmu) as z:
+        members = {name: z.read(name) for name in z.namelist()}
+    guid = members.pop(GUID_FILE).decode()
+    members["modelDescription.xml"] = members["modelDescription.xml"].replace(guid.encode(),
+                                                                              GUID_PLACEHOLDER.encode())
+    assert _content_guid(members) == guid and len(guid) == 38
+    members["resources/slavemodule.txt"] += b" "
+    assert _content_guid(members) != guid
 
 
 def test_source_date_epoch_sets_the_generation_date(tmp_path):
@@ -93,7 +91,7 @@ with warnings.catch_warnings(record=True) as caught:
     a = castor.simulate(castor.Parameters(), t_end=0.2)
     b = castor.simulate(castor.Parameters(), t_end=0.2)
     castor.eigenvalues(castor.Parameters(), 20.0)
-from castor.physics.kernel import library_error
+from castor.native.library import library_error
 print(json.dumps({"delta": a["delta"].tolist(), "same": bool((a["delta"] == b["delta"]).all()),
                   "warnings": [str(w.message) for w in caught], "error": library_error()}))
 """
@@ -116,15 +114,24 @@ def test_without_a_compiler_everything_falls_back_to_numpy_with_one_warning(tmp_
 
     fmu = tmp_path / "Castor.fmu"
     proc = _build("castor", fmu, env=env)
-    assert proc.returncode == 0, proc.stderr
-    assert "built without its C kernel" in proc.stderr and proc.stderr.count("RuntimeWarning") == 1
-    assert not any(n.endswith("_castor_kernel.so") for n in zipfile.ZipFile(fmu).namelist())
+    # the FMU runs its semantics in C: without a compiler the build stops, saying why, and writes nothing
+    assert proc.returncode != 0 and "CompileError" in proc.stderr and "/nonexistent" in proc.stderr
+    assert not fmu.exists() and not list(tmp_path.glob(".Castor.fmu.*"))
+
+
+def test_a_built_fmu_never_compiles_in_the_host(castor_fmu, tmp_path):
+    """Castor.fmu run where no compiler works and the cache is empty: it loads its own bundled library,
+    computes the same numbers as the package, and writes nothing into the host user's cache."""
+    env = {k: v for k, v in os.environ.items() if k != "CASTOR_KERNEL"}
+    env.update(CC="/nonexistent", CXX="/nonexistent", CASTOR_CACHE_DIR=str(tmp_path / "cache"))
     code = ("import sys; from fmpy import simulate_fmu; "
             "r = simulate_fmu(sys.argv[1], stop_time=0.2, output=['delta']); print(repr(float(r['delta'][-1])))")
-    proc = subprocess.run([sys.executable, "-c", code, str(fmu)], capture_output=True, text=True, env=env,
+    proc = subprocess.run([sys.executable, "-c", code, str(castor_fmu)], capture_output=True, text=True, env=env,
                           timeout=300, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
-    assert float(proc.stdout) == pytest.approx(reference["delta"][-1], abs=1e-10)
+    reference = castor.simulate(castor.Parameters(), t_end=0.2, backend="c")
+    assert float(proc.stdout) == pytest.approx(reference["delta"][-1], abs=1e-12)
+    assert not (tmp_path / "cache").exists()
 
 
 def test_license_file_matches_the_metadata():
@@ -132,14 +139,16 @@ def test_license_file_matches_the_metadata():
     meta = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]
     assert meta["license"] == "MIT" and (REPO / "LICENSE").read_text().startswith("MIT License")
     pins = [d for d in meta["dependencies"] if "==" in d]
-    assert pins == [], f"run-time dependencies must be ranges, not pins: {pins}"
+    # ranges, so that castor-shimmy installs beside other packages; the one pin: pythonfmu, whose
+    # Python package Castor.fmu carries beside the C++ export layer compiled from 0.7.0's sources
+    assert pins == ["pythonfmu==0.7.0"], f"run-time dependencies must be ranges, not pins: {pins}"
 
 
 def test_the_fmus_carry_the_patched_export_layer(castor_fmu, chassis_fmu):
     """Both FMUs ship the layer compiled from pythonfmu_export/, not pythonfmu's stock binary
     (the test machines have a C++ compiler and the Python headers)."""
-    from castor.fmu.export_layer import compile_export_layer
-    patched = compile_export_layer().read_bytes()
+    from castor.fmu.export_layer import export_layer_bytes
+    patched = export_layer_bytes()
     import importlib.metadata
     # the installed distribution's file (the module 'pythonfmu' may be an FMU's bundled copy here)
     stock = pathlib.Path(importlib.metadata.distribution("pythonfmu").locate_file(

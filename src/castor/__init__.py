@@ -10,6 +10,8 @@ Public API::
     castor.planar_from_parameters(p).routh_hurwitz_stable(40.0)
 """
 
+from importlib import metadata as _metadata
+
 from .physics.inputs import Steps
 from .physics.errors import CastorError, InputError, IntegrationError, ParameterError
 from .physics.linearization import Mode, dominant_mode, eigenvalues, modes, state_matrix
@@ -17,7 +19,10 @@ from .physics.parameters import Parameters, offset_from_trail, trail_from_offset
 from .physics.planar import PlanarCastor, planar_from_parameters
 from .physics.simulation import OUTPUT_NAMES, SimulationResult, Simulator, simulate
 
-__version__ = "0.1.0"
+try:    # one version: the package's metadata (pyproject.toml)
+    __version__ = _metadata.version("castor-shimmy")
+except _metadata.PackageNotFoundError:      # a source tree that is not installed
+    __version__ = "0+unknown"
 
 __all__ = [
     "CastorError", "InputError", "IntegrationError", "ParameterError",

@@ -17,6 +17,7 @@ FIGURE_4_5_COLUMNS = ("time", "delta", "fit", "fit_error", "residual_contact", "
 EPILOG = """\
 examples:
   castor build                                    # build/Castor.fmu
+  castor build --native                           # build/CastorNative.fmu (no Python needed in the host)
   castor simulate --set sigma=60 --set v=30 --stop-time 2 --out run.csv --plot run.png
   castor figure 6 --method both --out out/fig6.csv --plot out/fig6.png
   castor figure all --method eig --out out/figs.csv --plot out/figs.png
@@ -103,11 +104,18 @@ def _fmu_path(args: argparse.Namespace) -> pathlib.Path:
 
 # ---------------------------------------------------------------- commands
 def cmd_build(args: argparse.Namespace) -> int:
-    from castor.fmu.builder import DEFAULT_FMU_PATH, build_chassis_fmu, build_fmu
-    path = build_fmu(args.out or DEFAULT_FMU_PATH, compile_kernel=False if args.no_kernel else None)
-    print(path)
-    if args.chassis:
-        print(build_chassis_fmu(path.with_name("Chassis.fmu")))
+    from castor.fmu import builder
+    from castor.native.toolchain import CompileError
+    try:
+        if args.native:
+            path = builder.build_native_fmu(args.out or builder.DEFAULT_NATIVE_PATH)
+        else:
+            path = builder.build_fmu(args.out or builder.DEFAULT_FMU_PATH)
+        print(path)
+        if args.chassis:
+            print(builder.build_chassis_fmu(path.with_name("Chassis.fmu")))
+    except CompileError as exc:
+        raise CliError(f"castor build: {exc}") from None
     return 0
 
 
@@ -383,12 +391,13 @@ def build_parser() -> argparse.ArgumentParser:
                                      epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
 
-    p = sub.add_parser("build", help="build Castor.fmu")
+    p = sub.add_parser("build", help="build Castor.fmu (pythonfmu) or, with --native, CastorNative.fmu (C)")
     p.add_argument("--out", default=None,
-                   help="FMU path (default build/Castor.fmu, relative to the working directory)")
-    p.add_argument("--no-kernel", action="store_true",
-                   help="no compiled kernel (the FMU runs on numpy); without a working C compiler "
-                        "this happens anyway, with a warning")
+                   help="FMU path (default build/Castor.fmu, or build/CastorNative.fmu with --native, relative "
+                        "to the working directory)")
+    p.add_argument("--native", action="store_true",
+                   help="the self-contained FMU: C binaries for linux64 and win64 (with mingw-w64) and sources/ "
+                        "for other platforms; a host needs nothing but the FMU")
     p.add_argument("--chassis", action="store_true",
                    help="also build Chassis.fmu beside it (lateral chassis for the co-simulation example)")
     p.set_defaults(func=cmd_build)

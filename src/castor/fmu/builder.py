@@ -1,8 +1,21 @@
-"""Build Castor.fmu with pythonfmu, carrying the model package in its resources.
+"""Build the castor FMUs: Castor.fmu (pythonfmu), CastorNative.fmu (self-contained C) and Chassis.fmu.
 
-Builds are reproducible: the same sources give a byte-identical FMU (sorted
-zip members with fixed time stamps and permissions, a GUID derived from the
-content, and a generation date taken from ``$SOURCE_DATE_EPOCH`` or left out).
+Both castor FMUs run the same compiled co-simulation component (castor.native.csrc),
+declare the same model description (:func:`castor.fmu.model_description.castor_model_description`)
+and differ only in the layer that meets the host:
+
+- **Castor.fmu**: pythonfmu's export layer (patched, ``pythonfmu_export/``) runs a slave script
+  in the host's Python; the slave maps every call onto the component, which the FMU carries as
+  a compiled library in a bundle package of its own name (``castor_fmu_<hash>``: two different
+  builds in one process never share code). Needs a Python 3 with no packages in the host.
+- **CastorNative.fmu**: the component with its FMI 2.0 layer (castor_fmi2.c) compiled for
+  linux64 and, with mingw-w64, win64 (runtime linked statically), plus ``sources/`` for any
+  other platform. Needs nothing but the FMU.
+
+Builds are reproducible (sorted members with fixed dates and modes, a GUID derived from the
+content, the generation date from ``$SOURCE_DATE_EPOCH`` or left out) and atomic (a unique
+temporary file renamed onto the destination). Every FMU carries its GUID, and its binaries
+refuse an instantiation with another one.
 """
 
 from __future__ import annotations
@@ -12,36 +25,51 @@ import hashlib
 import importlib.resources
 import os
 import pathlib
+import platform
 import re
 import shutil
+import sys
 import tempfile
 import uuid
 import warnings
 import zipfile
 from typing import Callable
 
-__all__ = ["build_fmu", "build_chassis_fmu", "DEFAULT_CHASSIS_PATH", "SLAVE_SCRIPT", "CHASSIS_SCRIPT",
-           "DEFAULT_FMU_PATH", "BUNDLED_PACKAGE", "slave_script"]
+__all__ = ["build_fmu", "build_native_fmu", "build_chassis_fmu", "DEFAULT_FMU_PATH", "DEFAULT_NATIVE_PATH",
+           "DEFAULT_CHASSIS_PATH", "SLAVE_SCRIPT", "CHASSIS_SCRIPT", "slave_script", "NativePlatformWarning",
+           "package_version"]
 
-PACKAGE_DIR = pathlib.Path(__file__).resolve().parents[1]           # castor/
 SLAVE_SCRIPT = "castor_fmu_slave.py"
 CHASSIS_SCRIPT = "castor_chassis_slave.py"
 # Relative to the working directory, in a checkout as in an installed package.
 DEFAULT_FMU_PATH = pathlib.Path("build") / "Castor.fmu"
+DEFAULT_NATIVE_PATH = pathlib.Path("build") / "CastorNative.fmu"
 DEFAULT_CHASSIS_PATH = pathlib.Path("build") / "Chassis.fmu"
-BUNDLED_PACKAGE = "castor_fmu_physics"   # distinctive: FMUs in one process share sys.modules
-EXCLUDED = ("derivation.py",)            # sympy derivation: not needed at run time
+NATIVE_IDENTIFIER = "CastorNative"
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)         # the earliest date a zip member can carry
 # Members are stored, not deflated, as pythonfmu writes them: a master such as fmpy's simulate_fmu
-# extracts the archive at every run, and inflating took 4x as long as copying (6.4 ms against
-# 1.5 ms per run, benchmarks/bench_integration.py); the file grows from 0.33 to 1.0 MB.
+# extracts the archive at every run, and inflating took 4x as long as copying.
 ZIP_COMPRESSION = zipfile.ZIP_STORED
 GUID_PLACEHOLDER = "{00000000-0000-0000-0000-000000000000}"
+GUID_FILE = "resources/castor_guid.txt"   # read by the patched export layer at fmi2Instantiate
+GUID_HEADER = "castor_guid.h"             # the native FMU's GUID, compiled into its binaries
+NATIVE_CFLAGS = ("-std=c99", "-O2", "-shared", "-fvisibility=hidden")
+MINGW = "x86_64-w64-mingw32-gcc"
+
+
+class NativePlatformWarning(UserWarning):
+    """A platform's binary was left out of CastorNative.fmu (its compiler is missing)."""
+
+
+def package_version() -> str:
+    """castor-shimmy's version (one source: the package metadata)."""
+    from castor import __version__
+    return __version__
 
 
 def slave_script(name: str) -> pathlib.Path:
-    """Path of a slave script of ``castor.fmu.slave_sources`` (the top-level ``fmu_src/``
-    of the source tree, shipped inside the wheel)."""
+    """Path of a slave script of ``castor.fmu.slave_sources`` (the top-level ``fmu_src/`` of the
+    source tree, shipped inside the wheel)."""
     resource = importlib.resources.files("castor.fmu.slave_sources") / name
     path = pathlib.Path(str(resource))
     if not path.is_file():
@@ -50,117 +78,7 @@ def slave_script(name: str) -> pathlib.Path:
     return path
 
 
-def _bundle_physics(dest: pathlib.Path, compile_kernel: bool | None) -> pathlib.Path:
-    """Copy the physics package and compile its C kernel next to it (the FMU's run time
-    then needs no compiler; without the library the FMU falls back to numpy)."""
-    from castor.physics.kernel import LIBRARY_NAME, compile_library
-
-    target = dest / BUNDLED_PACKAGE
-    shutil.copytree(PACKAGE_DIR / "physics", target,
-                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.so", *EXCLUDED))
-    if compile_kernel is False:
-        return target
-    try:
-        compile_library(target / LIBRARY_NAME, source_dir=target)
-    except RuntimeError as exc:
-        if compile_kernel:
-            raise
-        warnings.warn(f"castor: Castor.fmu is built without its C kernel and will run on numpy "
-                      f"(about 25x slower): {exc}", RuntimeWarning, stacklevel=3)
-    return target
-
-
-def build_fmu(dest: str | pathlib.Path = DEFAULT_FMU_PATH, compile_kernel: bool | None = None,
-              patched_export: bool | None = None) -> pathlib.Path:
-    """Build Castor.fmu at ``dest`` (a .fmu path) and return its path.
-
-    The FMU holds the slave script, the physics package as
-    ``castor_fmu_physics`` and a model description post-processed with
-    units, ranges and a default experiment (0 to 1 s, step 1e-3 s).
-
-    ``compile_kernel``: True compiles the C kernel for this platform into the
-    resources (a missing compiler is an error); None (the default) does so
-    when a compiler works and otherwise warns and builds a numpy-only FMU;
-    False never compiles.
-
-    ``patched_export``: the FMI layer in ``binaries/linux64`` is pythonfmu's
-    export layer compiled from ``pythonfmu_export/`` with its crash fixes
-    (see PATCHES.md there). True requires it; None (the default) falls back
-    to pythonfmu's stock binary with a warning when no C++ compiler or no
-    Python headers exist; False always ships the stock binary.
-    """
-    return _build(SLAVE_SCRIPT, dest, patched_export, lambda tmp: [_bundle_physics(tmp, compile_kernel)],
-                  _castor_structure, None, canGetAndSetFMUstate=True, canSerializeFMUstate=True)
-
-
-def _build(script_name: str, dest: str | pathlib.Path, patched_export: bool | None,
-           project_files: Callable[[pathlib.Path], list[pathlib.Path]], structure: Callable[[], dict],
-           table: dict | None, **options: bool) -> pathlib.Path:
-    """The common build: the slave script and project files in a temporary folder, pythonfmu's
-    builder, then the post-processing (XML, export layer, reproducible zip) into ``dest``."""
-    from pythonfmu.builder import FmuBuilder
-
-    dest = _check_dest(dest)
-    with tempfile.TemporaryDirectory(prefix="castor_fmu_") as tmp:
-        tmp_path = pathlib.Path(tmp)
-        script = tmp_path / script_name
-        shutil.copyfile(slave_script(script_name), script)
-        files = project_files(tmp_path)
-        raw = tmp_path / "raw.fmu"
-        with warnings.catch_warnings():
-            # pythonfmu instantiates the slave to write the XML, and the dependency probe runs the
-            # model in process: their kernel choice is not news here
-            warnings.filterwarnings("ignore", message="castor: using the numpy backend")
-            FmuBuilder.build_FMU(script, dest=raw, project_files=files, **options)
-            model_structure = structure()
-        _postprocess(raw, dest, _export_binary(patched_export), model_structure, table)
-    return dest
-
-
-def _castor_structure() -> dict:
-    """Castor.fmu's output dependencies, measured on the model (castor.fmu.dependencies)."""
-    from castor.physics.simulation import IMPULSE_DESCRIPTIONS
-    from .dependencies import direct_feedthrough, initial_dependencies
-    outputs, initial = direct_feedthrough(), initial_dependencies()
-    for name in IMPULSE_DESCRIPTIONS:   # step-level: reported after doStep, 0 at the start
-        outputs[name], initial[name] = [], []
-    return {"outputs": outputs, "initial": initial}
-
-
-# Chassis.fmu's dependencies follow from its equations: y and vy are states, v is the
-# parameter v_forward, ay = (F - k y - c vy) / m feeds the force input through.
-CHASSIS_OUTPUT_DEPENDENCIES = {"y": [], "vy": [], "ay": ["F"], "v": []}
-CHASSIS_INITIAL_DEPENDENCIES = {"y": ["y_0"], "vy": ["vy_0"], "v": ["v_forward"],
-                                "ay": ["m_chassis", "k_lateral", "c_lateral", "y_0", "vy_0", "F"]}
-
-
-def _chassis_structure() -> dict:
-    return {"outputs": CHASSIS_OUTPUT_DEPENDENCIES, "initial": CHASSIS_INITIAL_DEPENDENCIES}
-
-
-def _chassis_table() -> dict:
-    """Chassis.fmu's units and ranges, from its slave's VARIABLE_TABLE."""
-    import importlib.util
-    spec = importlib.util.spec_from_file_location("castor_chassis_slave_table", slave_script(CHASSIS_SCRIPT))
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module.VARIABLE_TABLE
-
-
-def _export_binary(patched_export: bool | None) -> pathlib.Path | None:
-    """The patched export layer to ship, or None for pythonfmu's stock binary."""
-    if patched_export is False:
-        return None
-    from .export_layer import compile_export_layer
-    try:
-        return compile_export_layer()
-    except RuntimeError as exc:
-        if patched_export:
-            raise
-        warnings.warn(f"castor: the FMU ships pythonfmu's stock binary, which can crash its host at exit "
-                      f"(see the README's known quirks): {exc}", RuntimeWarning, stacklevel=3)
-        return None
-
+# ------------------------------------------------------------------ common pieces
 
 def _check_dest(dest: str | pathlib.Path) -> pathlib.Path:
     dest = pathlib.Path(dest).resolve()
@@ -168,13 +86,6 @@ def _check_dest(dest: str | pathlib.Path) -> pathlib.Path:
         raise ValueError(f"FMU path {str(dest)!r} is invalid: allowed a file name ending in .fmu")
     dest.parent.mkdir(parents=True, exist_ok=True)
     return dest
-
-
-def build_chassis_fmu(dest: str | pathlib.Path = DEFAULT_CHASSIS_PATH,
-                      patched_export: bool | None = None) -> pathlib.Path:
-    """Build Chassis.fmu (a lateral chassis for co-simulation with Castor.fmu) at ``dest``
-    (``patched_export`` as for :func:`build_fmu`)."""
-    return _build(CHASSIS_SCRIPT, dest, patched_export, lambda tmp: [], _chassis_structure, _chassis_table())
 
 
 def _generation_date() -> str | None:
@@ -189,6 +100,220 @@ def _generation_date() -> str | None:
     return moment.isoformat(timespec="seconds").replace("+00:00", "Z")
 
 
+def _content_guid(members: dict[str, bytes]) -> str:
+    """A GUID that is a function of the members' names and bytes (reproducible builds)."""
+    digest = hashlib.sha256()
+    for name in sorted(members):
+        digest.update(name.encode() + b"\0" + hashlib.sha256(members[name]).digest())
+    return "{" + str(uuid.UUID(bytes=digest.digest()[:16], version=5)) + "}"
+
+
+def _write_zip(dest: pathlib.Path, members: dict[str, bytes]) -> pathlib.Path:
+    """The members as a reproducible archive at ``dest``, written to a unique temporary file in the
+    same folder and renamed onto it (concurrent builds and readers never see a partial file)."""
+    fd, tmp_name = tempfile.mkstemp(dir=dest.parent, prefix=f".{dest.name}.", suffix=".part")
+    os.close(fd)
+    tmp = pathlib.Path(tmp_name)
+    try:
+        with zipfile.ZipFile(tmp, "w", ZIP_COMPRESSION) as out:
+            for name in sorted(members):
+                info = zipfile.ZipInfo(name, date_time=ZIP_DATE)
+                info.compress_type = ZIP_COMPRESSION
+                info.external_attr = (0o100755 if name.startswith("binaries/") else 0o100644) << 16
+                info.create_system = 3     # unix, whatever the build host
+                out.writestr(info, members[name])
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, dest)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return dest
+
+
+def _castor_structure() -> dict:
+    """The castor FMUs' output dependencies, measured on the component (castor.fmu.dependencies)."""
+    from castor.physics.variables import IMPULSE_OUTPUTS
+    from .dependencies import direct_feedthrough, initial_dependencies
+    outputs, initial = direct_feedthrough(), initial_dependencies()
+    for var in IMPULSE_OUTPUTS:   # step-level: reported after doStep, 0 at the start
+        outputs[var.name], initial[var.name] = [], []
+    return {"outputs": outputs, "initial": initial}
+
+
+def _model_description(identifier: str, needs_tool: bool, structure: dict, source_files: tuple[str, ...] = ()
+                       ) -> bytes:
+    from .model_description import castor_model_description
+    import pythonfmu
+    tool = f"castor-shimmy {package_version()}" + (f" with PythonFMU {pythonfmu.__version__}" if needs_tool else "")
+    return castor_model_description(identifier, GUID_PLACEHOLDER, needs_tool, structure, package_version(),
+                                    source_files, tool, _generation_date()).encode("utf-8")
+
+
+def _with_guid(members: dict[str, bytes], extra: Callable[[str], dict[str, bytes]]) -> dict[str, bytes]:
+    """The members with the content GUID in the model description, plus ``extra(guid)`` (the members
+    that carry the GUID themselves and so are not part of its hash)."""
+    guid = _content_guid(members)
+    members = dict(members)
+    members["modelDescription.xml"] = members["modelDescription.xml"].replace(GUID_PLACEHOLDER.encode(),
+                                                                              guid.encode(), 1)
+    members.update(extra(guid))
+    return members
+
+
+# ------------------------------------------------------------------ Castor.fmu (pythonfmu)
+
+def _bundle(version: str) -> tuple[str, dict[str, bytes]]:
+    """The bundle package (catalogue, binding, compiled library) under a name that is a hash of its
+    content, and the slave script that imports it: (module name of the slave, resources members)."""
+    from castor.native import component as component_module
+    from castor.native.library import LIBRARY_NAME, abi_version, library_bytes
+    from castor.physics import variables as variables_module
+    from .model_description import MODEL_DESCRIPTION
+    _, library = library_bytes()
+    files = {"variables.py": pathlib.Path(variables_module.__file__).read_bytes(),
+             "component.py": pathlib.Path(component_module.__file__).read_bytes(),
+             LIBRARY_NAME: library}
+    script = slave_script(SLAVE_SCRIPT).read_text()
+    digest = hashlib.sha256(script.encode() + version.encode())
+    for name in sorted(files):
+        digest.update(name.encode() + hashlib.sha256(files[name]).digest())
+    bundle = f"castor_fmu_{digest.hexdigest()[:16]}"
+    files["__init__.py"] = (
+        f'"""Castor.fmu\'s bundle (castor-shimmy {version}, generated by castor.fmu.builder): the variable\n'
+        'catalogue, the binding of the co-simulation component, and the compiled library."""\n\n'
+        "import pathlib\n\nfrom . import component, variables  # noqa: F401\n\n"
+        f"VERSION = {version!r}\nDESCRIPTION = {MODEL_DESCRIPTION!r}\nABI_VERSION = {abi_version()}\n"
+        f"LIBRARY = pathlib.Path(__file__).resolve().with_name({LIBRARY_NAME!r})\n_library = None\n\n\n"
+        "def library() -> component.ComponentLibrary:\n"
+        '    """The bundled library, loaded once and checked against this bundle\'s ABI version."""\n'
+        "    global _library\n    if _library is None:\n"
+        "        _library = component.ComponentLibrary(LIBRARY, ABI_VERSION)\n    return _library\n").encode()
+    slave = script.replace('BUNDLE = "castor_fmu_bundle"', f"BUNDLE = {bundle!r}", 1)
+    if slave == script:
+        raise RuntimeError(f"{SLAVE_SCRIPT} has no BUNDLE line to fill in")
+    members = {f"resources/{bundle}/{name}": data for name, data in files.items()}
+    members[f"resources/{bundle}_slave.py"] = slave.encode()
+    members["resources/slavemodule.txt"] = f"{bundle}_slave".encode()
+    return bundle, members
+
+
+def _pythonfmu_package() -> dict[str, bytes]:
+    """pythonfmu's own package as its builder embeds it in every FMU (the slave imports it)."""
+    import pythonfmu
+    here = pathlib.Path(pythonfmu.__file__).resolve().parent
+    return {f"resources/pythonfmu/{path.name}": path.read_bytes() for path in sorted(here.glob("*.py"))}
+
+
+def build_fmu(dest: str | pathlib.Path = DEFAULT_FMU_PATH) -> pathlib.Path:
+    """Build Castor.fmu at ``dest`` (a .fmu path) and return its path.
+
+    The FMU holds pythonfmu's export layer compiled from the patched sources (``binaries/linux64``;
+    CompileError when no C++ compiler or no Python headers exist: the stock binary crashes hosts and
+    is never shipped), the slave script and the bundle with the compiled component, and the model
+    description of :func:`castor.fmu.model_description.castor_model_description`.
+    """
+    from .export_layer import export_layer_bytes, platform_folder
+    dest = _check_dest(dest)
+    folder = platform_folder()
+    if folder is None:
+        raise RuntimeError(f"Castor.fmu is built on linux64 only (its export layer and library are compiled "
+                           f"here), not on {platform.system()} {platform.machine()}; build CastorNative.fmu "
+                           "with 'castor build --native' or use its sources/")
+    version = package_version()
+    _, members = _bundle(version)
+    members.update(_pythonfmu_package())
+    members[f"binaries/{folder}/Castor.so"] = export_layer_bytes()
+    members["modelDescription.xml"] = _model_description("Castor", True, _castor_structure())
+    return _write_zip(dest, _with_guid(members, lambda guid: {GUID_FILE: guid.encode()}))
+
+
+# ------------------------------------------------------------------ CastorNative.fmu
+
+def _native_sources() -> dict[str, bytes]:
+    from castor.native.library import CSRC, FMI_HEADERS, FMI_SOURCES, HEADERS, SOURCES
+    return {f"sources/{name}": (CSRC / name).read_bytes()
+            for name in (*SOURCES, *FMI_SOURCES, *HEADERS, *FMI_HEADERS)}
+
+
+def _compile_native(sources: dict[str, bytes], compiler: list[str], target: str, flags: tuple[str, ...]
+                    ) -> bytes:
+    """The FMU binary compiled from the sources (with their GUID header) by ``compiler``, cached."""
+    from castor.native.toolchain import cached_build, run_compiler
+    from castor.native.library import FMI_SOURCES, SOURCES
+    c_files = [*SOURCES, *FMI_SOURCES]
+
+    def build(out: pathlib.Path) -> None:
+        with tempfile.TemporaryDirectory(prefix="castor_native_") as tmp:
+            for name, data in sources.items():
+                (pathlib.Path(tmp) / name.rsplit("/", 1)[-1]).write_bytes(data)
+            run_compiler([*compiler, *NATIVE_CFLAGS, *flags, *c_files, "-lm"], out, pathlib.Path(tmp),
+                         f"CastorNative.fmu for {target}", timeout=300)
+
+    key = [target, " ".join(compiler + list(NATIVE_CFLAGS + flags)), *[sources[k] for k in sorted(sources)]]
+    _, data = cached_build(f"{NATIVE_IDENTIFIER}-{target}.bin", key, build)
+    return data
+
+
+def native_targets() -> dict[str, tuple[list[str], tuple[str, ...], str]]:
+    """The platforms this machine builds CastorNative.fmu for: folder -> (compiler, flags, file name)."""
+    from castor.native.toolchain import find_compiler
+    targets: dict[str, tuple[list[str], tuple[str, ...], str]] = {}
+    if sys.platform.startswith("linux") and platform.machine() in ("x86_64", "AMD64"):
+        targets["linux64"] = ([find_compiler("c")], ("-fPIC",), f"{NATIVE_IDENTIFIER}.so")
+    mingw = shutil.which(MINGW)
+    if mingw:
+        # the C runtime and libgcc linked statically: the DLL needs only Windows' own DLLs
+        targets["win64"] = ([mingw], ("-static", "-static-libgcc"), f"{NATIVE_IDENTIFIER}.dll")
+    return targets
+
+
+def build_native_fmu(dest: str | pathlib.Path = DEFAULT_NATIVE_PATH) -> pathlib.Path:
+    """Build CastorNative.fmu at ``dest``: binaries for linux64 and, with mingw-w64 installed
+    (``gcc-mingw-w64-x86-64``), win64, and ``sources/`` with every C file it needs (listed in
+    ``<SourceFiles>``), so that a host on another platform compiles them. No Python in its binaries:
+    ``needsExecutionTool="false"``. A missing platform compiler leaves that platform out, with a
+    NativePlatformWarning."""
+    from castor.native.library import FMI_SOURCES, SOURCES
+    dest = _check_dest(dest)
+    sources = _native_sources()
+    members = dict(sources)
+    members["modelDescription.xml"] = _model_description(NATIVE_IDENTIFIER, False, _castor_structure(),
+                                                         (*SOURCES, *FMI_SOURCES))
+    targets = native_targets()
+    if "win64" not in targets:
+        warnings.warn(f"castor: CastorNative.fmu is built without binaries/win64: {MINGW} is not installed "
+                      "(Debian: apt-get install gcc-mingw-w64-x86-64)", NativePlatformWarning, stacklevel=2)
+
+    def with_guid(guid: str) -> dict[str, bytes]:
+        header = f"/* the GUID of this build of CastorNative.fmu (castor.fmu.builder) */\n" \
+                 f'#define CASTOR_GUID "{guid}"\n'.encode()
+        compiled = {**sources, f"sources/{GUID_HEADER}": header}
+        extra = {f"sources/{GUID_HEADER}": header}
+        for folder, (compiler, flags, name) in targets.items():
+            extra[f"binaries/{folder}/{name}"] = _compile_native(compiled, compiler, folder, flags)
+        return extra
+
+    return _write_zip(dest, _with_guid(members, with_guid))
+
+
+# ------------------------------------------------------------------ Chassis.fmu
+
+# Chassis.fmu's dependencies follow from its equations: y and vy are states, v is the
+# parameter v_forward, ay = (F - k y - c vy) / m feeds the force input through.
+CHASSIS_OUTPUT_DEPENDENCIES = {"y": [], "vy": [], "ay": ["F"], "v": []}
+CHASSIS_INITIAL_DEPENDENCIES = {"y": ["y_0"], "vy": ["vy_0"], "v": ["v_forward"],
+                                "ay": ["m_chassis", "k_lateral", "c_lateral", "y_0", "vy_0", "F"]}
+
+
+def _chassis_table() -> dict:
+    """Chassis.fmu's units and ranges, from its slave's VARIABLE_TABLE."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("castor_chassis_slave_table", slave_script(CHASSIS_SCRIPT))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.VARIABLE_TABLE
+
+
 def _normalize_header(xml_text: str) -> str:
     """The XML with a placeholder GUID and the generation date fixed or removed."""
     xml_text = re.sub(r'guid="[^"]*"', f'guid="{GUID_PLACEHOLDER}"', xml_text, count=1)
@@ -197,40 +322,32 @@ def _normalize_header(xml_text: str) -> str:
     return re.sub(r'\s+generationDateAndTime="[^"]*"', replacement, xml_text, count=1)
 
 
-def _postprocess(raw: pathlib.Path, dest: pathlib.Path, export_binary: pathlib.Path | None = None,
-                 structure: dict | None = None, table: dict | None = None) -> None:
-    """Write the FMU with its model description post-processed (units, ranges), the
-    patched export layer (when given) in ``binaries/linux64``, and reproducible: sorted
-    members, fixed dates and modes, content-derived GUID."""
+def build_chassis_fmu(dest: str | pathlib.Path = DEFAULT_CHASSIS_PATH) -> pathlib.Path:
+    """Build Chassis.fmu (a lateral chassis for co-simulation with Castor.fmu, pythonfmu) at ``dest``,
+    with the patched export layer in ``binaries/linux64`` (the stock binaries are not shipped)."""
+    from pythonfmu.builder import FmuBuilder
+    from .export_layer import export_layer_bytes, platform_folder
     from .model_description import postprocess_model_description
-    members: dict[str, bytes] = {}
-    with zipfile.ZipFile(raw) as src:
-        for item in src.infolist():
-            if item.is_dir():
-                continue
-            data = src.read(item.filename)
-            if item.filename == "modelDescription.xml":
-                text = postprocess_model_description(data.decode("utf-8"), structure, table)
-                data = _normalize_header(text).encode("utf-8")
-            members[item.filename] = data
-    if export_binary is not None:
-        stock = [n for n in members if n.startswith("binaries/linux64/") and n.endswith(".so")]
-        if len(stock) != 1:
-            raise RuntimeError(f"expected one linux64 binary in the pythonfmu build, found {stock}")
-        members[stock[0]] = export_binary.read_bytes()
-    digest = hashlib.sha256()
-    for name in sorted(members):
-        digest.update(name.encode() + b"\0" + hashlib.sha256(members[name]).digest())
-    guid = "{" + str(uuid.UUID(bytes=digest.digest()[:16], version=5)) + "}"
-    members["modelDescription.xml"] = members["modelDescription.xml"].replace(
-        GUID_PLACEHOLDER.encode(), guid.encode(), 1)
-    tmp = dest.with_name(dest.name + ".part")
-    with zipfile.ZipFile(tmp, "w", ZIP_COMPRESSION) as out:
-        for name in sorted(members):
-            info = zipfile.ZipInfo(name, date_time=ZIP_DATE)
-            info.compress_type = ZIP_COMPRESSION
-            executable = name.startswith("binaries/")
-            info.external_attr = (0o100755 if executable else 0o100644) << 16
-            info.create_system = 3     # unix, whatever the build host
-            out.writestr(info, members[name])
-    os.replace(tmp, dest)
+    dest = _check_dest(dest)
+    folder = platform_folder()
+    if folder is None:
+        raise RuntimeError(f"Chassis.fmu is built on linux64 only, not on {platform.system()} {platform.machine()}")
+    binary = export_layer_bytes()
+    with tempfile.TemporaryDirectory(prefix="castor_fmu_") as tmp:
+        script = pathlib.Path(tmp) / CHASSIS_SCRIPT
+        shutil.copyfile(slave_script(CHASSIS_SCRIPT), script)
+        raw = pathlib.Path(tmp) / "raw.fmu"
+        FmuBuilder.build_FMU(script, dest=raw)
+        members: dict[str, bytes] = {}
+        with zipfile.ZipFile(raw) as src:
+            for item in src.infolist():
+                if item.is_dir() or item.filename.startswith("binaries/"):
+                    continue            # pythonfmu's stock binaries: replaced by the patched layer
+                data = src.read(item.filename)
+                if item.filename == "modelDescription.xml":
+                    structure = {"outputs": CHASSIS_OUTPUT_DEPENDENCIES, "initial": CHASSIS_INITIAL_DEPENDENCIES}
+                    text = postprocess_model_description(data.decode("utf-8"), structure, _chassis_table())
+                    data = _normalize_header(text).encode("utf-8")
+                members[item.filename] = data
+    members[f"binaries/{folder}/Chassis.so"] = binary
+    return _write_zip(dest, _with_guid(members, lambda guid: {GUID_FILE: guid.encode()}))

@@ -1,46 +1,94 @@
-"""Which outputs of Castor.fmu depend on which inputs and parameters, found from the model.
+"""Which outputs of the castor FMUs depend on which inputs and parameters, measured on the FMU's code.
 
-FMI 2.0's ModelStructure declares, for each output, the inputs it depends on
-directly (``<Outputs>``), and for each initial unknown the parameters and
-inputs it is computed from (``<InitialUnknowns>``). A master uses the first to
-find algebraic loops, the second to order initialization. Both are measured
-here on the model itself, with the FMU's own semantics: an input change at a
-communication point is applied at once (the velocities take the least
-change, an impulse) and the outputs are those of the new state. Each input
-or parameter is perturbed at generic states (rigid and elastic support,
-tilted axis, off-centre masses, a moving support), and an output depends on
-it when it changes by more than rounding.
+FMI 2.0's ModelStructure declares, for each output, the inputs it depends on directly
+(``<Outputs>``), and for each initial unknown the parameters and inputs it is computed
+from (``<InitialUnknowns>``). A master uses the first to find algebraic loops, the
+second to order initialization. Both are measured here on the co-simulation component
+itself (castor.native.component, the code both FMUs run), with its own semantics: an
+input set at a communication point applies at once (the velocities take the least
+change, an impulse) and the outputs are those of the new state. Each input or
+parameter is perturbed at generic states (rigid and elastic support, the rigid wheel
+and the elastic tyre with its side force linear and saturated, tilted axis, off-centre
+masses, a moving and accelerating support), and an output depends on it when it
+changes by more than rounding.
 """
 
 from __future__ import annotations
 
 import math
 
-import numpy as np
-
+from castor.native.component import Component, Status
+from castor.native.library import component_library
 from castor.physics.errors import CastorError
 from castor.physics.inputs import PiecewiseInputs
 from castor.physics.parameters import Parameters
-from castor.physics.simulation import OUTPUT_NAMES, Simulator
-from castor.physics.variables import INPUT_NAMES
+from castor.physics.variables import CATALOGUE, INPUT_NAMES, OUTPUT_NAMES, PARAMETER_NAMES
 
-__all__ = ["INPUT_ORDER", "direct_feedthrough", "initial_dependencies"]
+__all__ = ["direct_feedthrough", "initial_dependencies", "CONFIGURATIONS"]
 
-INPUT_ORDER = INPUT_NAMES     # PiecewiseInputs order
-BASE_INPUTS = (35.0, 0.002, 0.05, 800.0, 3.0, 0.4)
-GENERIC = dict(rake=0.2, y_G0=0.004, delta_0=0.05, psi_0=0.01, delta_dot_0=1.0, y_0=0.001, K_lateral=3e5)
-REL_CHANGE = 1e-7     # far above rounding (~1e-15), far below any physical dependency
-
-
-TYRE = dict(tyre=1, y_tyre_0=0.001, K_steer=2e3, kappa_tyre=40.0, alpha_sat=0.3)
+BASE_INPUTS = dict(v=35.0, y_support=0.002, vy_support=0.05, F_load=800.0, M_steer=3.0, ay_support=0.4)
+GENERIC = dict(rake=0.2, y_G0=0.004, delta_0=0.05, psi_0=0.03, delta_dot_0=1.0, y_0=0.001, K_lateral=3e5)
+TYRE = dict(tyre=1, y_tyre_0=0.001, K_steer=2e3, kappa_tyre=40.0, C_M_alpha=2.5)
+# far above rounding (the outputs of equal inputs are equal bit for bit), far below any physical effect
+REL_CHANGE = 1e-10
+SETTLE_STEPS, STEP = 20, 1e-3       # the state the feedthrough is measured at: 20 ms into a run
+_VR = {v.name: i for i, v in enumerate(CATALOGUE)}
 
 
 def _configurations() -> list[Parameters]:
-    """Generic states: rigid and elastic support with the rigid wheel, and the elastic tyre with its
-    side force linear (elastic support) and saturated (rigid support)."""
-    return [Parameters(rigid_lateral=rigid, **GENERIC) for rigid in (True, False)] + [
-        Parameters(rigid_lateral=False, **GENERIC, **TYRE),
-        Parameters(rigid_lateral=True, **GENERIC, **dict(TYRE, alpha_sat=0.002))]
+    """Generic states: rigid and elastic support, each with the rigid wheel and the elastic tyre,
+    the tyre's side force linear (alpha_sat = 0) and saturated inside its range (alpha_sat above
+    the initial slip angle, so that the saturation's slope and the aligning moment both act)."""
+    configurations = []
+    for rigid in (True, False):
+        configurations.append(Parameters(rigid_lateral=rigid, **GENERIC))
+        configurations.append(Parameters(rigid_lateral=rigid, **GENERIC, **TYRE))
+        configurations.append(Parameters(rigid_lateral=rigid, **GENERIC, **dict(TYRE, alpha_sat=0.01)))
+    return configurations
+
+
+CONFIGURATIONS = _configurations()
+
+
+def _component(params: Parameters, inputs: dict[str, float]) -> Component:
+    """A component in initialization mode with these parameters and inputs (CastorError if refused)."""
+    messages: list[str] = []
+    c = Component(component_library(), lambda status, category, text: messages.append(text))
+    c.setup_experiment(0.0)
+    c.enter_initialization_mode()
+    reals, integers, booleans = [], [], []
+    for name in PARAMETER_NAMES:
+        value = getattr(params, name)
+        (booleans if isinstance(value, bool) else integers if isinstance(value, int) else reals).append((name, value))
+    reals += list(inputs.items())
+    for setter, pairs in ((c.set_real, reals), (c.set_integer, integers), (c.set_boolean, booleans)):
+        if setter([_VR[n] for n, _ in pairs], [v for _, v in pairs]) != Status.OK:
+            raise CastorError("; ".join(messages))
+    c.messages = messages         # type: ignore[attr-defined]
+    return c
+
+
+def _outputs(c: Component) -> dict[str, float] | None:
+    """The outputs, or None when the component refuses to compute them (a refused combination)."""
+    status, values = c.get_real([_VR[n] for n in OUTPUT_NAMES if n != "contact_ok"])
+    if status != Status.OK:
+        return None
+    return dict(zip([n for n in OUTPUT_NAMES if n != "contact_ok"], values))
+
+
+def _changed(a: dict, b: dict) -> set[str]:
+    out = set()
+    for name, x in a.items():
+        y = b[name]
+        if not (math.isfinite(x) and math.isfinite(y)) or abs(x - y) > REL_CHANGE * (1.0 + abs(x)):
+            out.add(name)
+    return out
+
+
+def _perturbed(value: float) -> float:
+    if 0.0 < value < 1e-3:        # tolerances: stay inside their range
+        return 2.0 * value
+    return value * 1.05 + 0.01
 
 
 def _toggled(params: Parameters, name: str) -> Parameters:
@@ -57,79 +105,58 @@ def _toggled(params: Parameters, name: str) -> Parameters:
     return params.replace(**{name: _perturbed(value)})
 
 
-def _changed(a: dict, b: dict) -> set[str]:
-    out = set()
-    for name in OUTPUT_NAMES:
-        x, y = float(a[name]), float(b[name])
-        if not (math.isfinite(x) and math.isfinite(y)) or abs(x - y) > REL_CHANGE * (1.0 + abs(x)):
-            out.add(name)
-    return out
-
-
-def _perturbed(value: float) -> float:
-    if 0.0 < value < 1e-3:        # tolerances: stay inside their range
-        return 2.0 * value
-    return value * 1.05 + 0.01
-
-
 def direct_feedthrough() -> dict[str, list[str]]:
     """Output name -> the inputs it depends on directly (at a communication point)."""
     deps: dict[str, set[str]] = {name: set() for name in OUTPUT_NAMES}
-    for params in _configurations():
-        sim = Simulator(params, PiecewiseInputs(0.0, *BASE_INPUTS), t0=0.0)
-        sim.advance(0.02)
-        snapshot = sim.get_state()
-        u = sim.inputs.at(sim.t)       # the inputs held at t, continued (no jump)
-        held = (u.v, u.y_s, u.vy_s, u.F_load, u.M_steer, u.ay_s)
-        reference = Simulator.from_state(snapshot)
-        reference.set_inputs(PiecewiseInputs(sim.t, *held))
-        ref_out = reference.outputs()
-        for i, name in enumerate(INPUT_ORDER):
-            trial = Simulator.from_state(snapshot)
-            values = list(held)
-            values[i] = _perturbed(values[i])
-            trial.set_inputs(PiecewiseInputs(sim.t, *values))
-            for out in _changed(ref_out, trial.outputs()):
+    for params in CONFIGURATIONS:
+        c = _component(params, BASE_INPUTS)
+        c.exit_initialization_mode()
+        for k in range(SETTLE_STEPS):
+            if c.do_step(k * STEP, STEP) != Status.OK:
+                raise CastorError(f"the dependency run failed: {c.messages[-1]}")    # type: ignore[attr-defined]
+        t = SETTLE_STEPS * STEP
+        # the inputs continued to t (the moving support's ramp: no jump), then one perturbed at a time
+        u = PiecewiseInputs(0.0, **BASE_INPUTS).at(t)
+        held = dict(BASE_INPUTS, y_support=u.y_s, vy_support=u.vy_s)
+        c.set_real([_VR[n] for n in INPUT_NAMES], [held[n] for n in INPUT_NAMES])
+        _, snapshot = c.save_state()
+        reference = _outputs(c)
+        for name in INPUT_NAMES:
+            c.restore_state(snapshot)
+            c.set_real([_VR[name]], [_perturbed(held[name])])
+            for out in _changed(reference, _outputs(c)):
                 deps[out].add(name)
-    deps["contact_ok"] |= deps["F_normal"]      # its sign: a boolean that flips with the normal force
-    return {name: sorted(d, key=INPUT_ORDER.index) for name, d in deps.items()}
+    deps["contact_ok"] |= deps["F_normal"]      # its sign: a Boolean that flips with the normal force
+    return {name: sorted(d, key=INPUT_NAMES.index) for name, d in deps.items()}
 
 
 def initial_dependencies() -> dict[str, list[str]]:
     """Output name (and ``offset``) -> the parameters and inputs its initial value depends on."""
-    names = Parameters.names()
     deps: dict[str, set[str]] = {name: set() for name in (*OUTPUT_NAMES, "offset")}
     unmeasured: dict[str, int] = {}
-    configurations = _configurations()
-    for params in configurations:
-        base = Simulator(params, PiecewiseInputs(0.0, *BASE_INPUTS), t0=0.0).outputs()
-        base_offset = params.offset
-        for name in (*names, *INPUT_ORDER):
-            inputs = list(BASE_INPUTS)
-            if name in INPUT_ORDER:
-                i = INPUT_ORDER.index(name)
-                inputs[i] = _perturbed(inputs[i])
-                trial_params = params
+    for params in CONFIGURATIONS:
+        base = _outputs(_component(params, BASE_INPUTS))
+        for name in (*PARAMETER_NAMES, *INPUT_NAMES):
+            inputs = dict(BASE_INPUTS)
+            trial_params = params
+            if name in INPUT_NAMES:
+                inputs[name] = _perturbed(inputs[name])
             else:
                 try:
                     trial_params = _toggled(params, name)
                 except CastorError:
                     unmeasured[name] = unmeasured.get(name, 0) + 1    # a refused combination here
                     continue
-            try:
-                trial = Simulator(trial_params, PiecewiseInputs(0.0, *inputs), t0=0.0).outputs()
-            except (CastorError, np.linalg.LinAlgError):
-                changed = set(OUTPUT_NAMES) | {"offset"}    # cannot tell: declare the dependency
-            else:
-                changed = _changed(base, trial)
-                if name not in INPUT_ORDER and abs(trial_params.offset - base_offset) > 0.0:
-                    changed.add("offset")
+            trial = _outputs(_component(trial_params, inputs))
+            changed = set(deps) if trial is None else _changed(base, trial)   # cannot tell: declare it
+            if abs(trial_params.offset - params.offset) > 0.0:
+                changed.add("offset")
             for out in changed:
                 deps[out].add(name)
     for name, count in unmeasured.items():
-        if count == len(configurations):      # no configuration could tell: declare the dependency
+        if count == len(CONFIGURATIONS):      # no configuration could tell: declare the dependency
             for out in deps:
                 deps[out].add(name)
     deps["contact_ok"] |= deps["F_normal"]
-    order = (*names, *INPUT_ORDER)
+    order = (*PARAMETER_NAMES, *INPUT_NAMES)
     return {name: sorted(d, key=order.index) for name, d in deps.items()}

@@ -1,23 +1,22 @@
 """Compile the patched pythonfmu export layer (``pythonfmu_export/``) for this platform.
 
 pythonfmu 0.7.0's stock binary corrupts the heap and crashes hosts (see
-``pythonfmu_export/PATCHES.md`` and the README's "Known quirks"). The
-builder therefore compiles the patched sources into every FMU it builds.
-The library is cached in ``~/.cache/castor-shimmy/`` (or
-``$CASTOR_CACHE_DIR``) under a hash of the sources, flags and Python
-headers, so that a build compiles once (about 10 s).
+``pythonfmu_export/PATCHES.md``). The builder therefore compiles the patched
+sources into every pythonfmu FMU it builds, and fails with a clear message when it
+cannot (no C++ compiler, no Python headers): it never ships the stock binary. The
+library is cached by :mod:`castor.native.toolchain` under a hash of the sources,
+flags, compiler and Python headers, so a build compiles once (about 10 s).
 """
 
 from __future__ import annotations
 
-import hashlib
-import os
 import pathlib
 import platform
-import shutil
 import sysconfig
 
-__all__ = ["SOURCE_DIR", "compile_export_layer", "platform_folder"]
+from castor.native.toolchain import CompileError, cached_build, find_compiler, run_compiler
+
+__all__ = ["SOURCE_DIR", "export_layer_bytes", "platform_folder"]
 
 SOURCE_DIR = pathlib.Path(__file__).resolve().parent / "pythonfmu_export"
 SOURCES = ("pythonfmu/fmi2.cpp", "pythonfmu/PySlaveInstance.cpp")
@@ -35,44 +34,29 @@ def platform_folder() -> str | None:
 def _python_include() -> pathlib.Path:
     include = pathlib.Path(sysconfig.get_paths()["include"])
     if not (include / "Python.h").is_file():
-        raise RuntimeError(f"Python.h not found in {include} (install the Python development headers, "
-                           "e.g. python3-dev)")
+        raise CompileError(f"Python.h not found in {include}: the patched export layer needs the Python "
+                           "development headers (Debian: apt-get install python3-dev)")
     return include
 
 
-def _cache_root() -> pathlib.Path:
-    base = os.environ.get("CASTOR_CACHE_DIR") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "castor-shimmy")
-    return pathlib.Path(base)
+def export_layer_bytes() -> bytes:
+    """The compiled patched export layer (a shared library's bytes), compiled if not cached.
 
-
-def _key(include: pathlib.Path) -> str:
-    h = hashlib.sha256()
-    for path in sorted(SOURCE_DIR.rglob("*")):
-        if path.suffix in (".cpp", ".hpp", ".h"):
-            h.update(str(path.relative_to(SOURCE_DIR)).encode() + path.read_bytes())
-    h.update(" ".join(CXXFLAGS).encode())
-    h.update((include / "patchlevel.h").read_bytes())
-    h.update(platform.machine().encode())
-    return h.hexdigest()[:16]
-
-
-def compile_export_layer() -> pathlib.Path:
-    """Path of the compiled patched export layer (a shared library), compiled if not cached.
-
-    Raises RuntimeError when this platform, a C++ compiler or the Python
-    headers are missing, or the compilation fails.
+    Raises CompileError when this platform, a C++ compiler or the Python headers are missing, or the
+    compilation fails.
     """
     if platform_folder() is None:
-        raise RuntimeError(f"building the export layer is supported on linux64 only, not "
+        raise CompileError(f"building the export layer is supported on linux64 only, not "
                            f"{platform.system()} {platform.machine()}")
     include = _python_include()
-    dest = _cache_root() / f"export-{_key(include)}" / "pythonfmu-export.so"
-    if dest.is_file():
-        return dest
-    compiler = os.environ.get("CXX") or shutil.which("c++") or shutil.which("g++")
-    if compiler is None:
-        raise RuntimeError("no C++ compiler found (set CXX)")
-    from castor.physics.kernel import run_compiler
-    return run_compiler([compiler, *CXXFLAGS, "-I.", f"-I{include}", *SOURCES], dest, SOURCE_DIR,
-                        "the export layer")
+    compiler = find_compiler("c++")
+    parts: list[bytes | str] = [" ".join(CXXFLAGS), compiler, platform.machine(), (include / "patchlevel.h").read_bytes()]
+    for path in sorted(SOURCE_DIR.rglob("*")):
+        if path.suffix in (".cpp", ".hpp", ".h"):
+            parts += [str(path.relative_to(SOURCE_DIR)), path.read_bytes()]
+
+    def build(dest: pathlib.Path) -> None:
+        run_compiler([compiler, *CXXFLAGS, "-I.", f"-I{include}", *SOURCES], dest, SOURCE_DIR, "the export layer")
+
+    _, data = cached_build("pythonfmu-export.so", parts, build)
+    return data

@@ -1,17 +1,31 @@
-"""Post-processing of the modelDescription.xml that pythonfmu writes.
+"""Model descriptions: the castor FMUs' written from the variable catalogue, Chassis.fmu's post-processed.
 
-pythonfmu writes no units, no min/max and no dependencies. This adds, from
-the variable catalogue (:mod:`castor.physics.variables`): UnitDefinitions (SI
-base-unit exponents), a ``unit`` on every dimensional Real, min/max on every
-variable with a range, and the ModelStructure's output dependencies and
-InitialUnknowns (:mod:`castor.fmu.dependencies`).
+:func:`castor_model_description` writes the modelDescription.xml of Castor.fmu and of
+CastorNative.fmu from one function, so that both declare the same variables, value
+references, units, ranges, start values and ModelStructure (measured on the model,
+:mod:`castor.fmu.dependencies`): a script or an SSP swaps one for the other. They
+differ only in their GUID, modelIdentifier, needsExecutionTool and the source files.
+
+:func:`postprocess_model_description` adds units, ranges and dependencies to the XML
+that pythonfmu writes for Chassis.fmu.
 """
 
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
+from typing import Sequence
 
-__all__ = ["UNITS", "castor_table", "postprocess_model_description", "variable_table"]
+__all__ = ["UNITS", "castor_table", "castor_model_description", "postprocess_model_description",
+           "variable_table", "LOG_CATEGORIES"]
+
+LOG_CATEGORIES = (("logStatusWarning", "Log messages with fmi2Warning status."),
+                  ("logStatusDiscard", "Log messages with fmi2Discard status."),
+                  ("logStatusError", "Log messages with fmi2Error status."),
+                  ("logStatusFatal", "Log messages with fmi2Fatal status."),
+                  ("logAll", "Log all messages."))
+MODEL_DESCRIPTION = ("3D castor of de Falco, Di Massa & Pagano (2010): trailing arm and wheel rolling without "
+                     "slip, camber and lateral compliance, gyroscopic effects, steer damper; Udwadia-Kalaba "
+                     "equations")
 
 # unit name -> SI base-unit exponents (FMI 2.0 BaseUnit attributes)
 UNITS: dict[str, dict[str, int]] = {
@@ -24,6 +38,81 @@ UNITS: dict[str, dict[str, int]] = {
     "N.s/m": {"kg": 1, "s": -1}, "N.s": {"kg": 1, "m": 1, "s": -1},
     "1/rad": {"rad": -1}, "m/rad": {"m": 1, "rad": -1}, "N.m2/rad": {"kg": 1, "m": 3, "s": -2, "rad": -1},
 }
+
+def _real_text(x: float) -> str:
+    return repr(float(x))
+
+
+def castor_model_description(model_identifier: str, guid: str, needs_execution_tool: bool, structure: dict,
+                             version: str, source_files: Sequence[str] = (), generation_tool: str = "castor-shimmy",
+                             generation_date: str | None = None) -> str:
+    """The modelDescription.xml of a castor FMU, from the catalogue (castor.physics.variables).
+
+    ``structure``: {"outputs": {output: [inputs it depends on directly]}, "initial": {initial
+    unknown: [parameters and inputs]}} (:mod:`castor.fmu.dependencies`). ``source_files``: the C
+    files a host compiles (``<SourceFiles>``, self-contained FMU).
+    """
+    from castor.physics.variables import CATALOGUE
+    attributes = {"fmiVersion": "2.0", "modelName": "Castor", "guid": guid, "description": MODEL_DESCRIPTION,
+                  "author": "castor-shimmy developers", "version": version, "license": "MIT",
+                  "generationTool": generation_tool, "variableNamingConvention": "structured"}
+    if generation_date:
+        attributes["generationDateAndTime"] = generation_date
+    root = ET.Element("fmiModelDescription", attributes)
+    cosim = ET.SubElement(root, "CoSimulation", {
+        "modelIdentifier": model_identifier, "needsExecutionTool": "true" if needs_execution_tool else "false",
+        "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
+        "canBeInstantiatedOnlyOncePerProcess": "false", "canGetAndSetFMUstate": "true",
+        "canSerializeFMUstate": "true", "canNotUseMemoryManagementFunctions": "true"})
+    if source_files:
+        files = ET.SubElement(cosim, "SourceFiles")
+        for name in source_files:
+            ET.SubElement(files, "File", {"name": name})
+    used = sorted({v.unit for v in CATALOGUE if v.kind == "Real" and v.unit in UNITS})
+    unknown = sorted({v.unit for v in CATALOGUE if v.kind == "Real" and v.unit not in UNITS and v.unit not in ("-", "1")})
+    if unknown:
+        raise ValueError(f"units without a definition: {unknown}")
+    unit_defs = ET.SubElement(root, "UnitDefinitions")
+    for name in used:
+        unit_el = ET.SubElement(unit_defs, "Unit", {"name": name})
+        ET.SubElement(unit_el, "BaseUnit", {k: str(v) for k, v in UNITS[name].items()})
+    categories = ET.SubElement(root, "LogCategories")
+    for name, description in LOG_CATEGORIES:
+        ET.SubElement(categories, "Category", {"name": name, "description": description})
+    ET.SubElement(root, "DefaultExperiment", {"startTime": "0.0", "stopTime": "1.0", "stepSize": "0.001"})
+    variables = ET.SubElement(root, "ModelVariables")
+    for vr, v in enumerate(CATALOGUE):
+        fixed = v.causality in ("parameter", "calculatedParameter")
+        sv = ET.SubElement(variables, "ScalarVariable", {
+            "name": v.name, "valueReference": str(vr), "description": v.description, "causality": v.causality,
+            "variability": "fixed" if fixed else "discrete" if v.is_boolean else "continuous"})
+        if v.causality in ("output", "calculatedParameter"):
+            sv.set("initial", "calculated")
+        typed = ET.SubElement(sv, v.kind)
+        if v.start is not None and v.causality in ("parameter", "input"):
+            typed.set("start", ("true" if v.start else "false") if v.is_boolean else
+                      str(int(v.start)) if v.is_integer else _real_text(v.start))
+        if v.kind == "Real" and v.unit in UNITS:
+            typed.set("unit", v.unit)
+        if not v.is_boolean:
+            for key, bound in (("min", v.low), ("max", v.high)):
+                if bound is not None:
+                    typed.set(key, str(int(bound)) if v.is_integer else _real_text(bound))
+    index_of = {v.name: i for i, v in enumerate(CATALOGUE, start=1)}
+    model_structure = ET.SubElement(root, "ModelStructure")
+    outputs = ET.SubElement(model_structure, "Outputs")
+    for v in CATALOGUE:
+        if v.causality == "output":
+            u = ET.SubElement(outputs, "Unknown", {"index": str(index_of[v.name])})
+            _set_dependencies(u, [index_of[d] for d in structure["outputs"][v.name]])
+    initial = ET.SubElement(model_structure, "InitialUnknowns")
+    for v in CATALOGUE:
+        if v.causality in ("output", "calculatedParameter"):
+            u = ET.SubElement(initial, "Unknown", {"index": str(index_of[v.name])})
+            _set_dependencies(u, [index_of[d] for d in structure["initial"][v.name]])
+    ET.indent(root)
+    return ET.tostring(root, encoding="unicode", xml_declaration=True)
+
 
 def castor_table() -> dict[str, tuple[str, float | None, float | None]]:
     """Castor.fmu's variables: name -> (unit, min, max), from the catalogue."""

@@ -65,6 +65,7 @@ class ComponentLibrary:
             "castor_get_integer": ([p, uint, size, ctypes.POINTER(cint)], cint),
             "castor_set_boolean": ([p, uint, size, ctypes.POINTER(cint)], cint),
             "castor_get_boolean": ([p, uint, size, ctypes.POINTER(cint)], cint),
+            "castor_no_strings": ([p, ctypes.c_char_p, uint, size], cint),
             "castor_fmi_state": ([p], cint),
             "castor_last_successful_time": ([p], dbl),
             "castor_state_size": ([p], size),
@@ -177,6 +178,10 @@ class Component:
         out = (ctypes.c_int * len(vrs))()
         status = Status(self._lib.castor_get_boolean(self._handle, self._refs(vrs), len(vrs), out))
         return status, [bool(x) for x in out]
+
+    def no_strings(self, call: str, vrs: Sequence[int]) -> Status:
+        """fmi2GetString / fmi2SetString: this FMU has no String variable."""
+        return Status(self._lib.castor_no_strings(self._handle, call.encode(), self._refs(vrs), len(vrs)))
 
     # ---------------------------------------------------------------- saved states
     def save_state(self, call: str = "fmi2GetFMUstate") -> tuple[Status, bytes]:

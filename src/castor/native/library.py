@@ -21,8 +21,8 @@ import sys
 from . import layout
 from .toolchain import CompileError, cached_build, find_compiler, run_compiler
 
-__all__ = ["CSRC", "SOURCES", "HEADERS", "FMI_SOURCES", "CFLAGS", "LIBRARY_NAME", "compile_library",
-           "library_bytes", "load_library", "library_error", "abi_version"]
+__all__ = ["CSRC", "SOURCES", "HEADERS", "FMI_SOURCES", "FMI_HEADERS", "CFLAGS", "LIBRARY_NAME", "compile_library",
+           "library_bytes", "load_library", "library_error", "abi_version", "component_library"]
 
 CSRC = layout.CSRC
 # the component library; the self-contained FMU adds FMI_SOURCES
@@ -95,3 +95,19 @@ def load_library() -> ctypes.CDLL | None:
 def library_error() -> str | None:
     """Why the compiled library is unavailable (None if it is loaded or not tried yet)."""
     return _ERROR
+
+
+_COMPONENT_LIBRARY = None
+
+
+def component_library():
+    """The loaded library with the co-simulation component's functions declared
+    (:class:`castor.native.component.ComponentLibrary`); CompileError if it is unavailable."""
+    global _COMPONENT_LIBRARY
+    if _COMPONENT_LIBRARY is None:
+        from .component import ComponentLibrary
+        lib = load_library()
+        if lib is None:
+            raise CompileError(f"the compiled castor library is unavailable: {library_error()}")
+        _COMPONENT_LIBRARY = ComponentLibrary(lib, abi_version())
+    return _COMPONENT_LIBRARY

@@ -107,6 +107,15 @@ class InputSchedule:
             self._constant = InputValues(float(v), 0.0, float(y_support), 0.0, 0.0, float(F_load),
                                          float(M_steer))
 
+    def held(self) -> "PiecewiseInputs | None":
+        """The same inputs as values held from t = 0 (a support ramp included), or None when any is a
+        function of time: what the compiled integrator evaluates itself."""
+        signals = (self._v, self._y, self._vy, self._F, self._M)
+        if any(callable(sig) for sig in signals):
+            return None
+        return PiecewiseInputs(0.0, float(self._v), float(self._y), float(self._vy or 0.0), float(self._F),
+                               float(self._M))
+
     def at(self, t: float) -> InputValues:
         """The input values at time t [s]."""
         if self._constant is not None:

@@ -51,12 +51,7 @@ _MESSAGE_SIZE = 1024
 def _held(inputs: InputSchedule | PiecewiseInputs) -> PiecewiseInputs | None:
     """The inputs as values held from a time on (what the compiled integrator evaluates), or None
     when they are functions of time."""
-    if isinstance(inputs, PiecewiseInputs):
-        return inputs
-    constant = getattr(inputs, "_constant", None)
-    if constant is not None:
-        return PiecewiseInputs(0.0, constant.v, constant.y_s, 0.0, constant.F_load, constant.M_steer)
-    return None
+    return inputs if isinstance(inputs, PiecewiseInputs) else inputs.held()
 
 
 def _held_vector(inputs: PiecewiseInputs) -> np.ndarray:

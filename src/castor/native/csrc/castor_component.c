@@ -493,6 +493,14 @@ int castor_get_boolean(castor_component *c, const unsigned *vr, size_t n, int *v
     return get_whole(c, "fmi2GetBoolean", CASTOR_BOOLEAN, vr, n, value);
 }
 
+int castor_no_strings(castor_component *c, const char *call, const unsigned *vr, size_t n)
+{
+    if (n == 0) return CASTOR_STATUS_OK;
+    castor_log(c, CASTOR_STATUS_ERROR, "%s: valueReference %u is not a String variable (this FMU has none)", call,
+               vr != NULL ? vr[0] : 0u);
+    return CASTOR_STATUS_ERROR;
+}
+
 /* ------------------------------------------------------------------ the step */
 
 static int discard(castor_component *c, double t)

@@ -43,7 +43,10 @@ CASTOR_API int castor_get_integer(castor_component *c, const unsigned *vr, size_
 CASTOR_API int castor_set_boolean(castor_component *c, const unsigned *vr, size_t n, const int *value);
 CASTOR_API int castor_get_boolean(castor_component *c, const unsigned *vr, size_t n, int *value);
 
-/* the FMI state (CASTOR_FMI_), the time of the last good step, and whether it terminated */
+/* fmi2GetString / fmi2SetString: this FMU has no String variable (0 references: OK) */
+CASTOR_API int castor_no_strings(castor_component *c, const char *call, const unsigned *vr, size_t n);
+
+/* the FMI state (CASTOR_FMI_) and the time of the last good step */
 CASTOR_API int castor_fmi_state(const castor_component *c);
 CASTOR_API double castor_last_successful_time(const castor_component *c);
 

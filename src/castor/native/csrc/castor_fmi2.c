@@ -177,19 +177,11 @@ fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
     return (fmi2Status)castor_get_boolean(COMPONENT(c), vr, nvr, value);
 }
 
-static fmi2Status no_strings(fmi2Component c, const char *call, const fmi2ValueReference vr[], size_t nvr)
-{
-    if (nvr == 0) return fmi2OK;
-    castor_log(COMPONENT(c), CASTOR_STATUS_ERROR, "%s: valueReference %u is not a String variable (this FMU has "
-               "none)", call, vr != NULL ? vr[0] : 0u);
-    return fmi2Error;
-}
-
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
 {
     (void)value;
     REQUIRE(c);
-    return no_strings(c, "fmi2GetString", vr, nvr);
+    return (fmi2Status)castor_no_strings(COMPONENT(c), "fmi2GetString", vr, nvr);
 }
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
@@ -214,7 +206,7 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 {
     (void)value;
     REQUIRE(c);
-    return no_strings(c, "fmi2SetString", vr, nvr);
+    return (fmi2Status)castor_no_strings(COMPONENT(c), "fmi2SetString", vr, nvr);
 }
 
 /* ------------------------------------------------------------------ FMU states */

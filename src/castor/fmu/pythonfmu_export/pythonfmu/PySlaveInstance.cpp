@@ -5,6 +5,7 @@
 #include "pythonfmu/PyState.hpp"
 #include "pythonfmu/SlaveInstance.hpp"
 
+#include <cstring>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -350,6 +351,11 @@ public:
     void Reset() override
     {
         py_safe_run([this](PyGILState_STATE gilState) {
+            // castor patch 15: after a fatal error the slave class is gone: refuse, do not crash
+            if (pClass_ == nullptr) {
+                PyGILState_Release(gilState);
+                throw fatal_error("fmi2Reset: the instance failed fatally before; free it");
+            }
             initialize(gilState);
         });
     }
@@ -561,6 +567,7 @@ public:
             if (f == nullptr) {
                 handle_py_exception("[_set_fmu_state] PyObject_CallMethod", gilState);
             }
+            Py_DECREF(f);
             clearLogBuffer();
         });
     }
@@ -599,11 +606,21 @@ public:
             }
             char* c = PyBytes_AsString(pyStateBytes);
             if (c == nullptr) {
+                Py_DECREF(pyStateBytes);
                 handle_py_exception("[SerializeFMUstate] PyBytes_AsString", gilState);
             }
-            for (int i = 0; i < size; i++) {
-                bytes[i] = c[i];
+            // castor patch 16: the state's own length: a smaller buffer is refused, and no byte
+            // past the state is read
+            const size_t length = static_cast<size_t>(PyBytes_Size(pyStateBytes));
+            if (bytes == nullptr || size < length) {
+                Py_DECREF(pyStateBytes);
+                clearLogBuffer();
+                log(fmi2Error, "fmi2SerializeFMUstate: the buffer holds " + std::to_string(bytes ? size : 0) +
+                                   " bytes, the state needs " + std::to_string(length));
+                PyGILState_Release(gilState);
+                throw refused_error("buffer too small");
             }
+            std::memcpy(bytes, c, length);
             Py_DECREF(pyStateBytes);
             clearLogBuffer();
         });
@@ -617,11 +634,11 @@ public:
                 handle_py_exception("[DeSerializeFMUstate] PyBytes_FromStringAndSize", gilState);
             }
             PyObject* pyState = PyObject_CallMethod(pClass_, "_fmu_state_from_bytes", "(O)", pyStateBytes);
+            Py_DECREF(pyStateBytes);     // castor patch 16: released on a refusal too (no leak)
             if (pyState == nullptr) {
                 handle_py_exception("[DeSerializeFMUstate] PyObject_CallMethod", gilState);
             }
             state = reinterpret_cast<fmi2FMUstate*>(pyState);
-            Py_DECREF(pyStateBytes);
             clearLogBuffer();
         });
     }
@@ -710,6 +727,18 @@ private:
                 recoverable = status != nullptr && PyLong_Check(status) && PyLong_AsLong(status) == 3;
                 Py_XDECREF(status);
             }
+            if (recoverable) {
+                // castor patch 14: a refusal's own words, logged once, as an error
+                const std::string reason = pyText(pExcValue ? PyObject_Str(pExcValue) : nullptr, "");
+                Py_XDECREF(pExcType);
+                Py_XDECREF(pExcValue);
+                Py_XDECREF(pExcTraceback);
+                PyErr_Clear();
+                clearLogBuffer();
+                if (!reason.empty()) log(fmi2Error, reason);
+                PyGILState_Release(gilState);
+                throw refused_error(reason);
+            }
             oss << pyText(pExcType ? PyObject_GetAttrString(pExcType, "__name__") : nullptr, "Exception");
             oss << ": " << pyText(pExcValue ? PyObject_Str(pExcValue) : nullptr, "unknown error");
             Py_XDECREF(pExcType);
@@ -720,12 +749,6 @@ private:
             oss << "failed without a Python exception";
         }
         oss << " (in " << what << ")";
-        if (recoverable) {
-            clearLogBuffer();
-            PyErr_Clear();
-            PyGILState_Release(gilState);
-            throw std::runtime_error(oss.str());
-        }
         cleanPyObject();
         PyErr_Clear();
         PyGILState_Release(gilState);

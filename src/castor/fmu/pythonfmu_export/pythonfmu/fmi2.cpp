@@ -4,8 +4,11 @@
 #include "fmi/fmi2Functions.h"
 #include "fmu_except.hpp"
 
+#include <cctype>
 #include <exception>
+#include <fstream>
 #include <limits>
+#include <set>
 #include <memory>
 #include <optional>
 #include <regex>
@@ -29,7 +32,16 @@ protected:
     {
         if (f_ == nullptr || f_->logger == nullptr) return;
         const std::string cat = category.empty() ? statusCategory(s) : category;
-        f_->logger(f_->componentEnvironment, instanceName_.c_str(), s, cat.c_str(), message.c_str());
+        // castor patch 12: the host's logger treats the message as a printf format (it takes
+        // varargs), and messages carry text the FMU did not write (paths, names): every '%' is
+        // doubled, so that no such text becomes a directive
+        std::string escaped;
+        escaped.reserve(message.size() + 8);
+        for (const char ch : message) {
+            if (ch == '%') escaped.push_back('%');
+            escaped.push_back(ch);
+        }
+        f_->logger(f_->componentEnvironment, instanceName_.c_str(), s, cat.c_str(), escaped.c_str());
     }
 
     static const char* statusCategory(fmi2Status s)
@@ -60,10 +72,77 @@ struct Fmi2Component
 
     double lastSuccessfulTime{0};
     bool wantsToTerminate{false};
+    // castor patch 16: the FMU states this instance handed out and has not freed (a freed,
+    // foreign or forged handle is refused, never dereferenced)
+    std::set<fmi2FMUstate> states;
 
     std::unique_ptr<pythonfmu::SlaveInstance> slave;
     std::unique_ptr<Fmi2Logger> logger;
+
+    bool owns(fmi2FMUstate state) const { return state != nullptr && states.count(state) > 0; }
+
+    fmi2Status notOwned(const char* call) const
+    {
+        logger->log(fmi2Error, std::string(call) + ": the FMU state is not one of this instance's (NULL, freed, "
+                                                   "or from another instance)");
+        return fmi2Error;
+    }
+
+    ~Fmi2Component()
+    {
+        for (auto state : states) {
+            try {
+                slave->FreeFMUstate(state);
+            } catch (...) {
+            }
+        }
+    }
 };
+
+
+// castor patch 13: a file URI (RFC 8089) as a local path, percent-decoded; false if it is none
+bool resourcePath(const char* uri, std::string& path)
+{
+    std::string text(uri);
+    if (text.compare(0, 5, "file:") != 0) return false;
+    text.erase(0, 5);
+    if (text.compare(0, 11, "//localhost") == 0 && (text.size() == 11 || text[11] == '/')) {
+        text.erase(0, 11);
+    } else if (text.compare(0, 2, "//") == 0) {
+        if (text.size() < 3 || text[2] != '/') return false;   // another host: not a local folder
+        text.erase(0, 2);
+    }
+    if (text.empty() || text[0] != '/') return false;
+#ifdef _WIN32
+    if (text.size() >= 3 && text[2] == ':') text.erase(0, 1);   // /C:/dir -> C:/dir
+#endif
+    path.clear();
+    for (size_t i = 0; i < text.size(); ++i) {
+        if (text[i] != '%') {
+            path.push_back(text[i]);
+            continue;
+        }
+        if (i + 2 >= text.size() || !std::isxdigit(static_cast<unsigned char>(text[i + 1])) ||
+            !std::isxdigit(static_cast<unsigned char>(text[i + 2]))) {
+            return false;
+        }
+        const char byte = static_cast<char>(std::stoi(text.substr(i + 1, 2), nullptr, 16));
+        if (byte == '\0') return false;
+        path.push_back(byte);
+        i += 2;
+    }
+    return true;
+}
+
+// castor patch 13: the GUID written into the resources by the build (empty: none written)
+std::string builtGuid(const std::string& resources)
+{
+    std::ifstream file(resources + "/castor_guid.txt");
+    std::string guid;
+    if (file) std::getline(file, guid);
+    if (guid.size() > 64) guid.clear();
+    return guid;
+}
 
 } // namespace
 
@@ -111,16 +190,21 @@ fmi2Component fmi2Instantiate(fmi2String instanceName,
         return nullptr;
     }
 
-    // Convert URI %20 to space
-    auto resources = std::regex_replace(std::string(fmuResourceLocation), std::regex("%20"), " ");
-    const auto find = resources.find("file://");
-
-    if (find != std::string::npos) {
-#ifdef _MSC_VER
-        resources.replace(find, 8, "");
-#else
-        resources.replace(find, 7, "");
-#endif
+    // castor patch 13: the resource location as a file URI (RFC 8089: file:///path, file:/path,
+    // file://localhost/path, percent-encoded), and the GUID the FMU was built with
+    std::string resources;
+    if (!resourcePath(fmuResourceLocation, resources)) {
+        Fmi2Logger early(instanceName, functions);
+        early.log(fmi2Error, "fmi2Instantiate: fmuResourceLocation is not a file URI of a local folder "
+                             "(allowed: file:///path, file:/path, file://localhost/path, percent-encoded)");
+        return nullptr;
+    }
+    const std::string expected = builtGuid(resources);
+    if (!expected.empty() && (fmuGUID == nullptr || expected != fmuGUID)) {
+        Fmi2Logger early(instanceName, functions);
+        early.log(fmi2Error, "fmi2Instantiate: the fmuGUID is not this FMU's " + expected +
+                             ": the model description and the FMU come from different builds");
+        return nullptr;
     }
 
     auto logger = std::make_unique<Fmi2Logger>(instanceName, functions);
@@ -160,6 +244,7 @@ fmi2Status fmi2SetDebugLogging(
     const fmi2String categories[])
 {
     const auto component = static_cast<Fmi2Component*>(c);
+    if (component == nullptr) return fmi2Error;   // castor patch 17
 
     std::vector<std::string> categoriesVec;
     if (nCategories > 0) {
@@ -185,12 +270,15 @@ fmi2Status fmi2SetupExperiment(
     fmi2Real stopTime)
 {
     const auto component = static_cast<Fmi2Component*>(c);
+    if (component == nullptr) return fmi2Error;   // castor patch 17
     try {
         component->slave->SetupExperiment(
             startTime,
             stopTimeDefined ? std::optional(stopTime) : std::nullopt,
             toleranceDefined ? std::optional(tolerance) : std::nullopt);
         return fmi2OK;
+    } catch (const pythonfmu::refused_error&) {
+        return fmi2Error;   // castor patch 14: refused and already logged by the slave
     } catch (const pythonfmu::fatal_error& e) {
         component->logger->log(fmi2Fatal, e.what());
         return fmi2Fatal;
@@ -204,9 +292,12 @@ fmi2Status fmi2SetupExperiment(
 fmi2Status fmi2EnterInitializationMode(fmi2Component c)
 {
     const auto component = static_cast<Fmi2Component*>(c);
+    if (component == nullptr) return fmi2Error;   // castor patch 17
     try {
         component->slave->EnterInitializationMode();
         return fmi2OK;
+    } catch (const pythonfmu::refused_error&) {
+        return fmi2Error;   // castor patch 14: refused and already logged by the slave
     } catch (const pythonfmu::fatal_error& e) {
         component->logger->log(fmi2Fatal, e.what());
         return fmi2Fatal;
@@ -220,9 +311,12 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c)
 fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 {
     const auto component = static_cast<Fmi2Component*>(c);
+    if (component == nullptr) return fmi2Error;   // castor patch 17
     try {
         component->slave->ExitInitializationMode();
         return fmi2OK;
+    } catch (const pythonfmu::refused_error&) {
+        return fmi2Error;   // castor patch 14: refused and already logged by the slave
     } catch (const pythonfmu::fatal_error& e) {
         component->logger->log(fmi2Fatal, e.what());
         return fmi2Fatal;
@@ -236,9 +330,12 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 fmi2Status fmi2Terminate(fmi2Component c)
 {
     const auto component = static_cast<Fmi2Component*>(c);
+    if (component == nullptr) return fmi2Error;   // castor patch 17
     try {
         component->slave->Terminate();
         return fmi2OK;
+    } catch (const pythonfmu::refused_error&) {
+        return fmi2Error;   // castor patch 14: refused and already logged by the slave
     } catch (const pythonfmu::fatal_error& e) {
         component->logger->log(fmi2Fatal, e.what());
         return fmi2Fatal;
@@ -252,9 +349,15 @@ fmi2Status fmi2Terminate(fmi2Component c)
 fmi2Status fmi2Reset(fmi2Component c)
 {
     const auto component = static_cast<Fmi2Component*>(c);
+    if (component == nullptr) return fmi2Error;   // castor patch 17
     try {
         component->slave->Reset();
+        // castor patch 15: a reset instance is as instantiated: it does not want to terminate
+        component->wantsToTerminate = false;
+        component->lastSuccessfulTime = std::numeric_limits<double>::quiet_NaN();
         return fmi2OK;
+    } catch (const pythonfmu::refused_error&) {
+        return fmi2Error;   // castor patch 14: refused and already logged by the slave
     } catch (const pythonfmu::fatal_error& e) {
         component->logger->log(fmi2Fatal, e.what());
         return fmi2Fatal;
@@ -272,9 +375,12 @@ fmi2Status fmi2GetReal(
     fmi2Real value[])
 {
     const auto component = static_cast<Fmi2Component*>(c);
+    if (component == nullptr) return fmi2Error;   // castor patch 17
     try {
         component->slave->GetReal(vr, nvr, value);
         return fmi2OK;
+    } catch (const pythonfmu::refused_error&) {
+        return fmi2Error;   // castor patch 14: refused and already logged by the slave
     } catch (const pythonfmu::fatal_error& e) {
         component->logger->log(fmi2Fatal, e.what());
         return fmi2Fatal;
@@ -291,9 +397,12 @@ fmi2Status fmi2GetInteger(
     fmi2Integer value[])
 {
     const auto component = static_cast<Fmi2Component*>(c);
+    if (component == nullptr) return fmi2Error;   // castor patch 17
     try {
         component->slave->GetInteger(vr, nvr, value);
         return fmi2OK;
+    } catch (const pythonfmu::refused_error&) {
+        return fmi2Error;   // castor patch 14: refused and already logged by the slave
     } catch (const pythonfmu::fatal_error& e) {
         component->logger->log(fmi2Fatal, e.what());
         return fmi2Fatal;
@@ -310,9 +419,12 @@ fmi2Status fmi2GetBoolean(
     fmi2Boolean value[])
 {
     const auto component = static_cast<Fmi2Component*>(c);
+    if (component == nullptr) return fmi2Error;   // castor patch 17
     try {
         component->slave->GetBoolean(vr, nvr, value);
         return fmi2OK;
+    } catch (const pythonfmu::refused_error&) {
+        return fmi2Error;   // castor patch 14: refused and already logged by the slave
     } catch (const pythonfmu::fatal_error& e) {
         component->logger->log(fmi2Fatal, e.what());
         return fmi2Fatal;
@@ -329,9 +441,12 @@ fmi2Status fmi2GetString(
     fmi2String value[])
 {
     const auto component = static_cast<Fmi2Component*>(c);
+    if (component == nullptr) return fmi2Error;   // castor patch 17
     try {
         component->slave->GetString(vr, nvr, value);
         return fmi2OK;
+    } catch (const pythonfmu::refused_error&) {
+        return fmi2Error;   // castor patch 14: refused and already logged by the slave
     } catch (const pythonfmu::fatal_error& e) {
         component->logger->log(fmi2Fatal, e.what());
         return fmi2Fatal;
@@ -349,9 +464,12 @@ fmi2Status fmi2SetReal(
     const fmi2Real value[])
 {
     const auto component = static_cast<Fmi2Component*>(c);
+    if (component == nullptr) return fmi2Error;   // castor patch 17
     try {
         component->slave->SetReal(vr, nvr, value);
         return fmi2OK;
+    } catch (const pythonfmu::refused_error&) {
+        return fmi2Error;   // castor patch 14: refused and already logged by the slave
     } catch (const pythonfmu::fatal_error& e) {
         component->logger->log(fmi2Fatal, e.what());
         return fmi2Fatal;
@@ -368,9 +486,12 @@ fmi2Status fmi2SetInteger(
     const fmi2Integer value[])
 {
     const auto component = static_cast<Fmi2Component*>(c);
+    if (component == nullptr) return fmi2Error;   // castor patch 17
     try {
         component->slave->SetInteger(vr, nvr, value);
         return fmi2OK;
+    } catch (const pythonfmu::refused_error&) {
+        return fmi2Error;   // castor patch 14: refused and already logged by the slave
     } catch (const pythonfmu::fatal_error& e) {
         component->logger->log(fmi2Fatal, e.what());
         return fmi2Fatal;
@@ -387,9 +508,12 @@ fmi2Status fmi2SetBoolean(
     const fmi2Boolean value[])
 {
     const auto component = static_cast<Fmi2Component*>(c);
+    if (component == nullptr) return fmi2Error;   // castor patch 17
     try {
         component->slave->SetBoolean(vr, nvr, value);
         return fmi2OK;
+    } catch (const pythonfmu::refused_error&) {
+        return fmi2Error;   // castor patch 14: refused and already logged by the slave
     } catch (const pythonfmu::fatal_error& e) {
         component->logger->log(fmi2Fatal, e.what());
         return fmi2Fatal;
@@ -406,9 +530,12 @@ fmi2Status fmi2SetString(
     const fmi2String value[])
 {
     const auto component = static_cast<Fmi2Component*>(c);
+    if (component == nullptr) return fmi2Error;   // castor patch 17
     try {
         component->slave->SetString(vr, nvr, value);
         return fmi2OK;
+    } catch (const pythonfmu::refused_error&) {
+        return fmi2Error;   // castor patch 14: refused and already logged by the slave
     } catch (const pythonfmu::fatal_error& e) {
         component->logger->log(fmi2Fatal, e.what());
         return fmi2Fatal;
@@ -424,9 +551,22 @@ fmi2Status fmi2GetFMUstate(
     fmi2FMUstate* state)
 {
     const auto component = static_cast<Fmi2Component*>(c);
+    if (component == nullptr) return fmi2Error;   // castor patch 17
+    if (state == nullptr) return component->notOwned("fmi2GetFMUstate");
+    if (*state != nullptr && !component->owns(*state)) return component->notOwned("fmi2GetFMUstate");
     try {
-        component->slave->GetFMUstate(*state);
+        // castor patch 16: a state passed in is reused (its old content released), not leaked
+        fmi2FMUstate fresh = nullptr;
+        component->slave->GetFMUstate(fresh);
+        if (*state != nullptr) {
+            component->slave->FreeFMUstate(*state);
+            component->states.erase(*state);
+        }
+        component->states.insert(fresh);
+        *state = fresh;
         return fmi2OK;
+    } catch (const pythonfmu::refused_error&) {
+        return fmi2Error;   // castor patch 14: refused and already logged by the slave
     } catch (const pythonfmu::fatal_error& e) {
         component->logger->log(fmi2Fatal, e.what());
         return fmi2Fatal;
@@ -441,9 +581,14 @@ fmi2Status fmi2SetFMUstate(
     fmi2FMUstate state)
 {
     const auto component = static_cast<Fmi2Component*>(c);
+    if (component == nullptr) return fmi2Error;   // castor patch 17
+    if (!component->owns(state)) return component->notOwned("fmi2SetFMUstate");
     try {
         component->slave->SetFMUstate(state);
+        component->wantsToTerminate = false;   // castor patch 16: the restored state goes on
         return fmi2OK;
+    } catch (const pythonfmu::refused_error&) {
+        return fmi2Error;   // castor patch 14: refused and already logged by the slave
     } catch (const pythonfmu::fatal_error& e) {
         component->logger->log(fmi2Fatal, e.what());
         return fmi2Fatal;
@@ -458,9 +603,18 @@ fmi2Status fmi2FreeFMUstate(
     fmi2FMUstate* state)
 {
     const auto component = static_cast<Fmi2Component*>(c);
+    if (component == nullptr) return fmi2Error;   // castor patch 17
+    if (state == nullptr) return component->notOwned("fmi2FreeFMUstate");
+    if (*state == nullptr) return fmi2OK;
+    if (!component->owns(*state)) return component->notOwned("fmi2FreeFMUstate");
     try {
+        // castor patch 16: the handle is forgotten and the caller's pointer cleared
         component->slave->FreeFMUstate(*state);
+        component->states.erase(*state);
+        *state = nullptr;
         return fmi2OK;
+    } catch (const pythonfmu::refused_error&) {
+        return fmi2Error;   // castor patch 14: refused and already logged by the slave
     } catch (const pythonfmu::fatal_error& e) {
         component->logger->log(fmi2Fatal, e.what());
         return fmi2Fatal;
@@ -476,9 +630,14 @@ fmi2Status fmi2SerializedFMUstateSize(
     size_t* size)
 {
     const auto component = static_cast<Fmi2Component*>(c);
+    if (component == nullptr) return fmi2Error;   // castor patch 17
+    if (!component->owns(state)) return component->notOwned("fmi2SerializedFMUstateSize");
+    if (size == nullptr) return component->notOwned("fmi2SerializedFMUstateSize");
     try {
         *size = component->slave->SerializedFMUstateSize(state);
         return fmi2OK;
+    } catch (const pythonfmu::refused_error&) {
+        return fmi2Error;   // castor patch 14: refused and already logged by the slave
     } catch (const pythonfmu::fatal_error& e) {
         component->logger->log(fmi2Fatal, e.what());
         return fmi2Fatal;
@@ -495,9 +654,14 @@ fmi2Status fmi2SerializeFMUstate(
     size_t size)
 {
     const auto component = static_cast<Fmi2Component*>(c);
+    if (component == nullptr) return fmi2Error;   // castor patch 17
+    if (!component->owns(state)) return component->notOwned("fmi2SerializeFMUstate");
     try {
+        // castor patch 16: the slave refuses a buffer smaller than the state (refused_error)
         component->slave->SerializeFMUstate(state, bytes, size);
         return fmi2OK;
+    } catch (const pythonfmu::refused_error&) {
+        return fmi2Error;   // castor patch 14: refused and already logged by the slave
     } catch (const pythonfmu::fatal_error& e) {
         component->logger->log(fmi2Fatal, e.what());
         return fmi2Fatal;
@@ -514,9 +678,20 @@ fmi2Status fmi2DeSerializeFMUstate(
     fmi2FMUstate* state)
 {
     const auto component = static_cast<Fmi2Component*>(c);
+    if (component == nullptr) return fmi2Error;   // castor patch 17
+    if (state == nullptr) return component->notOwned("fmi2DeSerializeFMUstate");
     try {
-        component->slave->DeSerializeFMUstate(bytes, size, *state);
+        fmi2FMUstate fresh = nullptr;
+        component->slave->DeSerializeFMUstate(bytes, size, fresh);
+        if (component->owns(*state)) {     // castor patch 16: reused, not leaked
+            component->slave->FreeFMUstate(*state);
+            component->states.erase(*state);
+        }
+        component->states.insert(fresh);
+        *state = fresh;
         return fmi2OK;
+    } catch (const pythonfmu::refused_error&) {
+        return fmi2Error;   // castor patch 14: refused and already logged by the slave
     } catch (const pythonfmu::fatal_error& e) {
         component->logger->log(fmi2Fatal, e.what());
         return fmi2Fatal;
@@ -536,6 +711,7 @@ fmi2Status fmi2GetDirectionalDerivative(
     const fmi2Real[],
     fmi2Real[])
 {
+    if (c == nullptr) return fmi2Error;   // castor patch 17
     static_cast<Fmi2Component*>(c)->logger->log(
         fmi2Error,
         "cppfmu",
@@ -550,6 +726,7 @@ fmi2Status fmi2SetRealInputDerivatives(
     const fmi2Integer[],
     const fmi2Real[])
 {
+    if (c == nullptr) return fmi2Error;   // castor patch 17
     static_cast<Fmi2Component*>(c)->logger->log(
         fmi2Error,
         "cppfmu",
@@ -564,6 +741,7 @@ fmi2Status fmi2GetRealOutputDerivatives(
     const fmi2Integer[],
     fmi2Real[])
 {
+    if (c == nullptr) return fmi2Error;   // castor patch 17
     static_cast<Fmi2Component*>(c)->logger->log(
         fmi2Error,
         "cppfmu",
@@ -578,6 +756,7 @@ fmi2Status fmi2DoStep(
     fmi2Boolean /*noSetFMUStatePriorToCurrentPoint*/)
 {
     const auto component = static_cast<Fmi2Component*>(c);
+    if (component == nullptr) return fmi2Error;   // castor patch 17
     try {
         double endTime = currentCommunicationPoint;
         const auto ok = component->slave->DoStep(
@@ -592,6 +771,8 @@ fmi2Status fmi2DoStep(
         component->lastSuccessfulTime = endTime;
         component->wantsToTerminate = true;
         return fmi2Discard;
+    } catch (const pythonfmu::refused_error&) {
+        return fmi2Error;   // castor patch 14: refused and already logged by the slave
     } catch (const pythonfmu::fatal_error& e) {
         component->logger->log(fmi2Fatal, e.what());
         return fmi2Fatal;
@@ -603,6 +784,7 @@ fmi2Status fmi2DoStep(
 
 fmi2Status fmi2CancelStep(fmi2Component c)
 {
+    if (c == nullptr) return fmi2Error;   // castor patch 17
     static_cast<Fmi2Component*>(c)->logger->log(
         fmi2Error,
         "FMI function not supported: fmi2CancelStep");
@@ -616,6 +798,7 @@ fmi2Status fmi2GetStatus(
     const fmi2StatusKind,
     fmi2Status*)
 {
+    if (c == nullptr) return fmi2Error;   // castor patch 17
     static_cast<Fmi2Component*>(c)->logger->log(
         fmi2Error,
         "FMI function not supported: fmi2GetStatus");
@@ -628,6 +811,7 @@ fmi2Status fmi2GetRealStatus(
     fmi2Real* value)
 {
     const auto component = static_cast<Fmi2Component*>(c);
+    if (component == nullptr) return fmi2Error;   // castor patch 17
     if (s == fmi2LastSuccessfulTime) {
         *value = component->lastSuccessfulTime;
         return fmi2OK;
@@ -644,6 +828,7 @@ fmi2Status fmi2GetIntegerStatus(
     const fmi2StatusKind,
     fmi2Integer*)
 {
+    if (c == nullptr) return fmi2Error;   // castor patch 17
     static_cast<Fmi2Component*>(c)->logger->log(
         fmi2Discard,
         "FMI function not supported: fmi2GetIntegerStatus");
@@ -656,6 +841,7 @@ fmi2Status fmi2GetBooleanStatus(
     fmi2Boolean* value)
 {
     const auto component = static_cast<Fmi2Component*>(c);
+    if (component == nullptr) return fmi2Error;   // castor patch 17
     if (s == fmi2Terminated) {
         *value = component->wantsToTerminate ? fmi2True : fmi2False;
         return fmi2OK;
@@ -670,6 +856,7 @@ fmi2Status fmi2GetStringStatus(
     const fmi2StatusKind,
     fmi2String*)
 {
+    if (c == nullptr) return fmi2Error;   // castor patch 17
     static_cast<Fmi2Component*>(c)->logger->log(
         fmi2Discard, "FMI function not supported: fmi2GetStringStatus");
     return fmi2Discard;
