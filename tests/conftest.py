@@ -51,6 +51,21 @@ def castor_fmu(tmp_path_factory) -> pathlib.Path:
 
 
 @pytest.fixture(scope="session")
+def native_fmu(tmp_path_factory) -> pathlib.Path:
+    """CastorNative.fmu (the self-contained C build), built once per test session in a subprocess."""
+    path = tmp_path_factory.mktemp("native") / "CastorNative.fmu"
+    subprocess.run([sys.executable, str(REPO / "build_fmu.py"), "--native", "--out", str(path)], check=True,
+                   cwd=REPO, capture_output=True, text=True, timeout=300)
+    return path
+
+
+@pytest.fixture(scope="session", params=["Castor", "CastorNative"])
+def any_fmu(request) -> pathlib.Path:
+    """Each castor FMU in turn: Castor.fmu (pythonfmu) and CastorNative.fmu (C), which must behave alike."""
+    return request.getfixturevalue("castor_fmu" if request.param == "Castor" else "native_fmu")
+
+
+@pytest.fixture(scope="session")
 def chassis_fmu(tmp_path_factory) -> pathlib.Path:
     """Chassis.fmu (examples/vehicle_cosim.py's second FMU), built once in a subprocess."""
     path = tmp_path_factory.mktemp("chassis") / "Chassis.fmu"
