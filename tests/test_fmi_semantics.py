@@ -29,13 +29,14 @@ def _structure(fmu) -> tuple[dict, dict, dict]:
     return {sv.get("name"): sv for sv in variables}, deps("Outputs"), deps("InitialUnknowns")
 
 
-def test_both_fmus_validate(castor_fmu, chassis_fmu):
+def test_the_fmus_validate(castor_fmu, native_fmu, chassis_fmu):
     assert validate_fmu(str(castor_fmu)) == []
+    assert validate_fmu(str(native_fmu)) == []
     assert validate_fmu(str(chassis_fmu)) == []
 
 
-def test_outputs_are_calculated_initial_unknowns_with_parameter_dependencies(castor_fmu):
-    variables, outputs, initial = _structure(castor_fmu)
+def test_outputs_are_calculated_initial_unknowns_with_parameter_dependencies(any_fmu):
+    variables, outputs, initial = _structure(any_fmu)
     for name in (*OUTPUT_NAMES, "J_A_x", "J_A_y"):
         sv = variables[name]
         assert sv.get("causality") == "output" and sv.get("initial") == "calculated", name
@@ -46,11 +47,11 @@ def test_outputs_are_calculated_initial_unknowns_with_parameter_dependencies(cas
     assert set(initial["offset"]) == {"R_wheel", "rake", "trail"}
 
 
-def test_initialization_mode_reports_the_values_of_the_parameters_set(castor_fmu):
+def test_initialization_mode_reports_the_values_of_the_parameters_set(any_fmu):
     """delta_dot_0 = 2, rake = 0.47, K_camber = 22e3: getReal in initialization mode equals the
     in-process initial state of these parameters, and the values after exitInitializationMode."""
     reference = Simulator(castor.Parameters(**INIT_CASE), PiecewiseInputs(0.0, 40.0, 0, 0, 0, 0)).outputs()
-    with CastorFMU(castor_fmu) as fmu:
+    with CastorFMU(any_fmu) as fmu:
         f = fmu._fmu
         f.setupExperiment(None, 0.0)
         f.enterInitializationMode()
@@ -66,12 +67,12 @@ def test_initialization_mode_reports_the_values_of_the_parameters_set(castor_fmu
     assert during["delta_dot"] == 2.0
 
 
-def test_an_input_change_reaches_the_dependent_outputs_at_once(castor_fmu):
+def test_an_input_change_reaches_the_dependent_outputs_at_once(any_fmu):
     """fmi2SetReal(F_load = 3000) then fmi2GetReal(F_A_z): the load passes straight to the
     support (the vertical motion is constrained), so F_A_z rises by 3000 N at the same time,
     the state does not advance, and the following step equals a step without the read."""
     def run(read_between: bool):
-        with CastorFMU(castor_fmu) as fmu:
+        with CastorFMU(any_fmu) as fmu:
             fmu.initialize()
             for _ in range(20):
                 fmu.step(1e-3)
@@ -86,13 +87,13 @@ def test_an_input_change_reaches_the_dependent_outputs_at_once(castor_fmu):
     assert run(False)[2] == after
 
 
-def test_declared_dependencies_match_what_the_fmu_does(castor_fmu):
+def test_declared_dependencies_match_what_the_fmu_does(any_fmu):
     """For every input and output: perturb the input at a communication point (from a saved
     FMU state) and read the outputs. An output that changes must be declared dependent, and
     an output declared independent must not change."""
-    _, outputs, _ = _structure(castor_fmu)
+    _, outputs, _ = _structure(any_fmu)
     names = [n for n in OUTPUT_NAMES if n != "contact_ok"]
-    with CastorFMU(castor_fmu) as fmu:
+    with CastorFMU(any_fmu) as fmu:
         # a support at rest off-centre (a moving one is set anew by the master at every step)
         fmu.initialize({"rigid_lateral": True, "y_G0": 0.004}, {"y_support": 0.002, "F_load": 500.0})
         for _ in range(15):
@@ -124,11 +125,11 @@ def test_chassis_acceleration_feeds_the_force_through(chassis_fmu):
         assert ch.get(["vy", "y"]) == pytest.approx({"vy": 0.01, "y": 1e-5}, rel=1e-12)
 
 
-def test_a_speed_step_in_simulate_equals_the_fmu_with_the_same_step(castor_fmu):
+def test_a_speed_step_in_simulate_equals_the_fmu_with_the_same_step(any_fmu):
     """castor.simulate with v = Steps(40, {0.3: 30}) and the FMU with v set to 30 at the
     communication point t = 0.3 s take the same impulse and agree to 1e-9."""
     r = castor.simulate(castor.Parameters(), v=castor.Steps(40.0, {0.3: 30.0}), t_end=0.6)
-    with CastorFMU(castor_fmu) as fmu:
+    with CastorFMU(any_fmu) as fmu:
         run = fmu.run(inputs={"v": lambda t: 40.0 if t < 0.3 - 1e-9 else 30.0}, stop_time=0.6,
                       outputs=["delta", "delta_dot", "x", "J_A_x", "J_A_y", "F_A_x"])
     assert run.ok
@@ -174,8 +175,8 @@ def test_the_impulse_is_the_limit_of_the_support_force_over_a_short_ramp(signal,
     assert max(errors) < 5e-3 and errors[-1] < 2e-3, errors
 
 
-def test_lift_off_is_logged_once_not_every_step(castor_fmu):
-    with CastorFMU(castor_fmu) as fmu:
+def test_lift_off_is_logged_once_not_every_step(any_fmu):
+    with CastorFMU(any_fmu) as fmu:
         result = fmu.run(inputs={"F_load": -2.0e4}, stop_time=0.05)     # pulls the wheel up
         lifted = [m for m in fmu.messages if "lift off" in m]
     assert result.ok and not result["contact_ok"].any()
@@ -190,9 +191,9 @@ def test_a_bounded_step_ends_exactly_at_the_communication_point():
 
 
 def test_ssp_carries_the_fixed_step_annotation_and_starts_from_consistent_connections(
-        castor_fmu, chassis_fmu, tmp_path):
+        any_fmu, chassis_fmu, tmp_path):
     from castor.fmu.cosim import OMS_NAMESPACE, simulate_ssp_consistent, write_ssp
-    ssp = write_ssp(tmp_path / "gear.ssp", castor_fmu, chassis_fmu, step_size=1e-3, stop_time=0.01)
+    ssp = write_ssp(tmp_path / "gear.ssp", any_fmu, chassis_fmu, step_size=1e-3, stop_time=0.01)
     ssd = ET.fromstring(zipfile.ZipFile(ssp).read("SystemStructure.ssd"))
     master = ssd.find(f".//{{{OMS_NAMESPACE}}}FixedStepMaster")
     assert master is not None and float(master.get("stepSize")) == 1e-3
@@ -200,7 +201,7 @@ def test_ssp_carries_the_fixed_step_annotation_and_starts_from_consistent_connec
                                                          "Connection")}
     assert {"F", "J", "y_support", "vy_support", "ay_support"} <= names
     rows = simulate_ssp_consistent(ssp, stop_time=0.01, step_size=1e-3)
-    with CastorFMU(castor_fmu) as fmu:
+    with CastorFMU(any_fmu) as fmu:
         fmu.initialize({"rigid_lateral": True})
         initial_force = fmu.get(["F_A_y"])["F_A_y"]
     # the chassis (500 kg, at rest, spring unstretched) takes its first step with the castor's

@@ -19,14 +19,14 @@ from castor.physics.manifold import Manifold
 
 
 @pytest.fixture(scope="module")
-def fmu(castor_fmu):
-    with CastorFMU(castor_fmu) as instance:
+def fmu(any_fmu):
+    with CastorFMU(any_fmu) as instance:
         yield instance
 
 
-def test_fmu_validates_and_declares_units(castor_fmu):
-    assert validate_fmu(str(castor_fmu)) == []
-    with zipfile.ZipFile(castor_fmu) as z:
+def test_fmu_validates_and_declares_units(any_fmu):
+    assert validate_fmu(str(any_fmu)) == []
+    with zipfile.ZipFile(any_fmu) as z:
         root = ET.fromstring(z.read("modelDescription.xml"))
     defined = {u.get("name") for u in root.find("UnitDefinitions")}
     variables = list(root.find("ModelVariables"))
@@ -52,8 +52,8 @@ def test_fmu_validates_and_declares_units(castor_fmu):
         ("0.0", "1.0", "0.001")
 
 
-def test_default_experiment_reproduces_the_in_process_model(castor_fmu):
-    result = simulate_fmu(str(castor_fmu), output=["delta", "residual_slip"])
+def test_default_experiment_reproduces_the_in_process_model(any_fmu):
+    result = simulate_fmu(str(any_fmu), output=["delta", "residual_slip"])
     assert result["time"][-1] == pytest.approx(1.0)
     reference = castor.simulate(Parameters(), t_end=1.0, dt_out=1e-3)
     # same code and tolerances on both sides: only rounding differs
@@ -71,14 +71,14 @@ def test_results_do_not_depend_on_the_communication_step(fmu):
         np.testing.assert_allclose(r["delta"][idx], ref, rtol=0, atol=1e-9, err_msg=f"step {h}")
 
 
-def test_four_interleaved_instances_equal_separate_runs(castor_fmu):
+def test_four_interleaved_instances_equal_separate_runs(any_fmu):
     sigmas = (0.0, 30.0, 60.0, 120.0)
     outputs = ["delta", "F_lat", "M_A_z"]
     separate = {}
-    with CastorFMU(castor_fmu, "separate") as single:
+    with CastorFMU(any_fmu, "separate") as single:
         for s in sigmas:
             separate[s] = single.run(parameters={"sigma": s}, stop_time=0.5, outputs=outputs).raise_for_error()
-    instances = [CastorFMU(castor_fmu, f"castor{i}") for i in range(4)]
+    instances = [CastorFMU(any_fmu, f"castor{i}") for i in range(4)]
     try:
         for inst, s in zip(instances, sigmas):
             inst.initialize({"sigma": s})
@@ -194,9 +194,9 @@ def test_diverging_castor_is_a_discard_with_its_reason(fmu):
     assert not r.ok and r.error.status == 2 and "diverged" in str(r.error)
 
 
-def test_state_save_restore_and_serialize(castor_fmu):
+def test_state_save_restore_and_serialize(any_fmu):
     outputs = ["delta", "psi", "F_lat"]
-    with CastorFMU(castor_fmu, "a") as a, CastorFMU(castor_fmu, "b") as b:
+    with CastorFMU(any_fmu, "a") as a, CastorFMU(any_fmu, "b") as b:
         a.initialize({"sigma": 45.0})
         for _ in range(500):
             a.step(1e-3)

@@ -157,12 +157,12 @@ def test_fmu_fit_agrees_with_eigenvalues_for_the_tyre(castor_fmu):
     assert min(r.zeta for r in eig.rows) < 0 < max(r.zeta for r in eig.rows)
 
 
-def test_fmu_tyre_run_matches_the_in_process_model(castor_fmu):
+def test_fmu_tyre_run_matches_the_in_process_model(any_fmu):
     """Castor.fmu with tyre = 1 (an Integer parameter) equals castor.simulate to the integrator's
     tolerance (rtol 1e-9: 1e-6 of each output's range)."""
     from castor.fmu.runner import run_fmu
     params = dict(tyre=1, K_steer=500.0, kappa_tyre=20.0, y_tyre_0=0.003, rake=0.1)
-    run = run_fmu(castor_fmu, parameters=params, inputs={"v": 30.0, "F_load": 800.0}, stop_time=0.3,
+    run = run_fmu(any_fmu, parameters=params, inputs={"v": 30.0, "F_load": 800.0}, stop_time=0.3,
                   step_size=1e-3).raise_for_error()
     ref = castor.simulate(Parameters(**params), v=30.0, F_load=800.0, t_end=0.3)
     for name in ("delta", "psi", "alpha", "y_tyre", "F_tyre", "M_tyre", "F_lat", "F_A_y", "M_A_z"):
@@ -254,8 +254,8 @@ def test_bad_tyre_parameters_are_refused_by_name(changes, name):
         Parameters(**changes)
 
 
-def test_fmu_refuses_a_bad_integer_by_name(castor_fmu):
+def test_fmu_refuses_a_bad_integer_by_name(any_fmu):
     from castor.fmu.runner import FmuError, run_fmu
-    result = run_fmu(castor_fmu, parameters={"tyre": 3}, stop_time=0.01, step_size=1e-3)
+    result = run_fmu(any_fmu, parameters={"tyre": 3}, stop_time=0.01, step_size=1e-3)
     assert isinstance(result.error, FmuError)
     assert "'tyre' = 3 is invalid: allowed 0 <= tyre <= 1" in str(result.error) + " ".join(result.messages)

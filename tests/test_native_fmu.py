@@ -1,0 +1,107 @@
+"""CastorNative.fmu against Castor.fmu: one component behind both, so one interface and the same numbers."""
+
+from __future__ import annotations
+
+import subprocess
+import xml.etree.ElementTree as ET
+import zipfile
+
+import numpy as np
+import pytest
+
+from castor.fmu.runner import CastorFMU
+
+# what the two model descriptions may differ in: who they are, and what a host needs to run them
+OWN_ATTRIBUTES = {"guid", "generationTool"}
+OWN_COSIMULATION = {"modelIdentifier", "needsExecutionTool"}
+
+
+def _root(fmu) -> ET.Element:
+    return ET.fromstring(zipfile.ZipFile(fmu).read("modelDescription.xml"))
+
+
+def test_the_two_fmus_declare_the_same_interface(castor_fmu, native_fmu):
+    """Same modelName, variables, value references, units, ranges, start values, log categories,
+    default experiment and ModelStructure (a script or an SSP swaps one for the other); their own GUID
+    and modelIdentifier (both load in one process); only the native one needs no execution tool and
+    lists its sources."""
+    a, b = _root(castor_fmu), _root(native_fmu)
+    assert {k: v for k, v in a.attrib.items() if k not in OWN_ATTRIBUTES} == \
+        {k: v for k, v in b.attrib.items() if k not in OWN_ATTRIBUTES}
+    assert a.get("guid") != b.get("guid")
+    cs_a, cs_b = a.find("CoSimulation"), b.find("CoSimulation")
+    assert (cs_a.get("modelIdentifier"), cs_b.get("modelIdentifier")) == ("Castor", "CastorNative")
+    assert (cs_a.get("needsExecutionTool"), cs_b.get("needsExecutionTool")) == ("true", "false")
+    assert {k: v for k, v in cs_a.attrib.items() if k not in OWN_COSIMULATION} == \
+        {k: v for k, v in cs_b.attrib.items() if k not in OWN_COSIMULATION}
+    listed = [f.get("name") for f in cs_b.find("SourceFiles")]
+    members = zipfile.ZipFile(native_fmu).namelist()
+    assert listed and all(f"sources/{name}" in members for name in listed)
+    assert {n for n in members if n.startswith("sources/") and n.endswith(".c")} == {f"sources/{n}" for n in listed}
+    for section in ("UnitDefinitions", "LogCategories", "DefaultExperiment", "ModelVariables", "ModelStructure"):
+        assert ET.tostring(a.find(section)) == ET.tostring(b.find(section)), section
+
+
+def test_the_native_binary_holds_no_python(native_fmu, tmp_path):
+    """No Python symbol is needed by the linux64 binary: it loads in a process without libpython."""
+    zipfile.ZipFile(native_fmu).extract("binaries/linux64/CastorNative.so", tmp_path)
+    nm = subprocess.run(["nm", "-D", "--undefined-only", str(tmp_path / "binaries/linux64/CastorNative.so")],
+                        capture_output=True, text=True, check=True).stdout
+    needed = {line.split()[-1] for line in nm.splitlines() if line.strip()}
+    assert not [s for s in needed if s.startswith(("Py", "_Py"))], needed
+    exported = subprocess.run(["nm", "-D", "--defined-only", str(tmp_path / "binaries/linux64/CastorNative.so")],
+                              capture_output=True, text=True, check=True).stdout
+    names = {line.split()[-1] for line in exported.splitlines() if line.strip()}
+    # the FMI API and nothing else: the component's functions stay internal (no interposition)
+    assert names and all(n.startswith("fmi2") for n in names), sorted(n for n in names if not n.startswith("fmi2"))
+
+
+CASES = {
+    "Fig. 4": ({}, {}),
+    "tyre, friction, freeplay, elastic support": (
+        dict(tyre=1, rigid_lateral=False, M_friction=2.0, K_steer=800.0, freeplay=0.004, alpha_sat=0.2, rake=0.1),
+        {"F_load": 600.0, "vy_support": 0.05}),
+}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_both_fmus_compute_the_same_numbers_bit_for_bit(castor_fmu, native_fmu, case):
+    """The same component and the same calls: equal outputs at every communication point, bit for bit,
+    including an input jump (v 40 -> 32 m/s at 0.15 s) and its impulse."""
+    parameters, inputs = CASES[case]
+
+    def run(fmu):
+        with CastorFMU(fmu) as f:
+            return f.run(parameters=parameters, inputs={**inputs, "v": lambda t: 40.0 if t < 0.15 else 32.0},
+                         stop_time=0.3, step_size=1e-3).raise_for_error()
+
+    a, b = run(castor_fmu), run(native_fmu)
+    assert a.data.keys() == b.data.keys()
+    for name in a.data:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+    # the speed jump's impulse is the largest; the moving support held by the master restarts each step
+    # from the y_support it set (docs/fmu_interface.md), a consistent state: rounding-level impulses
+    k = int(np.argmax(np.abs(a["J_A_x"])))
+    assert a.t[k] == pytest.approx(0.151) and abs(a["J_A_x"][k]) > 1e-3
+    assert np.abs(np.delete(a["J_A_x"], k)).max() < 1e-9
+
+
+def test_a_state_saved_by_one_fmu_restores_into_the_other(castor_fmu, native_fmu):
+    """The saved state is the component's record in both: serialized by Castor.fmu, deserialized by
+    CastorNative.fmu, the run continues exactly as in the first."""
+    with CastorFMU(castor_fmu, "py") as a, CastorFMU(native_fmu, "c") as b:
+        a.initialize({"sigma": 45.0, "tyre": 1})
+        for _ in range(200):
+            a.step(1e-3)
+        state, t_saved = a.get_state(), a.time
+        blob = a.serialize_state(state)
+        b.initialize({})
+        b.set_state(b.deserialize_state(blob), t_saved)
+        rows = []
+        for inst in (a, b):
+            values = []
+            for _ in range(100):
+                inst.step(1e-3)
+                values.append(list(inst.get(["delta", "y_tyre", "F_A_y"]).values()))
+            rows.append(values)
+    assert rows[0] == rows[1]
