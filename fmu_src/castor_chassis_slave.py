@@ -37,7 +37,8 @@ INPUTS = {"F": ("N", "lateral force on the chassis (Castor.fmu's F_A_y)"),
 OUTPUTS = {"y": ("m", "lateral displacement"), "vy": ("m/s", "lateral velocity"),
            "ay": ("m/s2", "lateral acceleration"), "v": ("m/s", "forward speed")}
 # name -> (unit, min, max) of every variable, for the builder's XML post-processing
-VARIABLE_TABLE = {**{n: (u, 0.0 if n in ("m_chassis", "k_lateral", "c_lateral") else None, None)
+MIN_MASS = 1e-6   # kg: the declared minimum of m_chassis is the smallest value accepted
+VARIABLE_TABLE = {**{n: (u, MIN_MASS if n == "m_chassis" else 0.0 if n in ("k_lateral", "c_lateral") else None, None)
                      for n, (_, u, _) in PARAMETERS.items()},
                   **{n: (u, None, None) for n, (u, _) in {**INPUTS, **OUTPUTS}.items()}}
 
@@ -81,8 +82,8 @@ class Chassis(Fmi2Slave):
             value = getattr(self, name)
             if not math.isfinite(value):
                 raise ValueError(f"parameter '{name}' = {value!r} is invalid: allowed a finite number")
-        if self.m_chassis <= 0:
-            raise ValueError(f"parameter 'm_chassis' = {self.m_chassis!r} is invalid: allowed > 0")
+        if not self.m_chassis >= MIN_MASS:
+            raise ValueError(f"parameter 'm_chassis' = {self.m_chassis!r} is invalid: allowed >= {MIN_MASS:g} kg")
         for name in ("k_lateral", "c_lateral"):
             if getattr(self, name) < 0:
                 raise ValueError(f"parameter '{name}' = {getattr(self, name)!r} is invalid: allowed >= 0")

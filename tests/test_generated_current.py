@@ -1,44 +1,61 @@
-"""The generated numeric module is the output of the current symbolic derivation.
+"""The generated code is the output of its sources: the symbolic derivation and the variable catalogue.
 
-Compared numerically at random states, not as text: the printed form depends on the sympy
-version, the numbers do not. The C terms (_kernel_terms.h) are held to the numpy module by
-test_kernel.py, so a stale header fails there.
+The numeric module is compared with the derivation at random states, not as text: the printed
+form depends on the sympy version, the numbers do not. The C terms (castor_terms.h) are held to
+the numpy module by test_kernel.py, so a stale header fails there. The C layout
+(castor_layout.h/.c) and the DOP853 coefficients are compared as text with what their
+generators write.
 """
 
 import numpy as np
 import pytest
 
-sympy = pytest.importorskip("sympy")
-
 
 def test_generated_module_matches_the_derivation_at_random_states():
+    """Every function the derivation generates (its own table, castor.physics.derivation.functions)
+    against the symbolic expressions evaluated by sympy at random states."""
+    sympy = pytest.importorskip("sympy")
     from castor.physics import _generated as gen
     from castor.physics import derivation
     from castor.physics.dynamics import param_vector
     from castor.physics.parameters import Parameters
 
     d = derivation.Derivation()
-    flat = derivation._flatten
-    cases = {
-        "dynamics_terms": (("qd",), flat(d.M) + flat(d.h) + flat(d.Qg) + flat(d.A) + flat(d.Adot_qd)),
-        "contact_rows": ((), flat(d.A)),
-        "contact_height": ((), [d.z_P]),
-        "geometry": ((), flat(d.P) + flat(d.C) + flat(d.G) + flat(d.e_l) + flat(d.e_t) + flat(d.axle)
-                     + flat(d.steer_axis) + flat(d.camber_axis)),
-        "energy": (("qd",), [d.T, d.V]),
-        "newton_euler": (("qd", "qdd"), flat(d.sum_ma) + flat(d.L_A) + flat(d.sum_m_rho) + flat(d.rho_P)),
-    }
     rng = np.random.default_rng(7)
     p = param_vector(Parameters(rake=0.3, y_G0=0.02, I_wheel_x=0.2))
     symbols = {"q": list(d.q), "qd": list(d.qd), "qdd": list(d.qdd)}
-    for name, (extra, exprs) in cases.items():
-        args = [*symbols["q"], *(s for a in extra for s in symbols[a]), *d.p]
-        reference = sympy.lambdify(args, exprs, modules="math")
+    table = derivation.functions(d)
+    assert {fn.name for fn in table} == {name for name in dir(gen) if callable(getattr(gen, name))
+                                         and not name.startswith("_") and name not in ("sin", "cos", "sqrt", "tan")}
+    for fn in table:
+        args = [*symbols["q"], *(s for a in fn.extra for s in symbols[a]), *d.p]
+        reference = sympy.lambdify(args, fn.exprs, modules="math")
         for _ in range(4):
             q = np.concatenate([rng.normal(0, 1, 3), rng.uniform(-0.6, 0.6, 2), rng.uniform(0, 6, 1)])
             values = {"q": q, "qd": rng.normal(0, 3, 6), "qdd": rng.normal(0, 30, 6)}
-            expected = np.array(reference(*q, *(x for a in extra for x in values[a]), *p), dtype=float)
-            got = np.array(getattr(gen, name)(q, *(values[a] for a in extra), p), dtype=float)
+            expected = np.array(reference(*q, *(x for a in fn.extra for x in values[a]), *p), dtype=float)
+            got = np.array(getattr(gen, fn.name)(q, *(values[a] for a in fn.extra), p), dtype=float)
             # same expressions, other evaluation order: rounding only
             np.testing.assert_allclose(got, expected, rtol=1e-10, atol=1e-10 * (1 + np.abs(expected).max()),
-                                       err_msg=f"_generated.{name} is stale: run python -m castor.physics.derivation")
+                                       err_msg=f"_generated.{fn.name} is stale: run python -m castor.physics.derivation")
+
+
+def test_the_c_layout_is_generated_from_the_current_catalogue():
+    """castor_layout.h and castor_layout.c are what castor.native.layout writes from the catalogue and
+    the schema today (python -m castor.native.layout rewrites them)."""
+    from castor.native import layout
+    assert layout.HEADER.read_text() == layout.header_text(), "castor_layout.h is stale: python -m castor.native.layout"
+    assert layout.TABLES.read_text() == layout.tables_text(), "castor_layout.c is stale: python -m castor.native.layout"
+
+
+def test_no_positional_index_into_the_c_buffers_is_written_by_hand():
+    """The C sources index parameters, inputs, outputs and the terms' parts by generated names only:
+    no par[<number>], in[<number>], out[<number>], cfg[ or piece[ (the old hand-written layouts)."""
+    import re
+    from castor.native.layout import CSRC
+    pattern = re.compile(r"\b(par|in|out|held|cfg|piece|u|sc)\[\d+\]")
+    for path in sorted(CSRC.glob("*.c")):
+        if path.name == "castor_layout.c":
+            continue
+        hits = [line.strip() for line in path.read_text().splitlines() if pattern.search(line)]
+        assert not hits, (path.name, hits)

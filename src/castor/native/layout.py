@@ -81,6 +81,10 @@ def _body() -> list[str]:
     lines += _enum("CASTOR_OUT_", [v.name for v in OUTPUTS], "index of each output in out[]")
     lines += _enum("CASTOR_IMPULSE_", [v.name for v in IMPULSE_OUTPUTS], "index of each impulse output")
     lines += _enum("CASTOR_TP_", list(TERMS_PARAMETERS), "index of each parameter of the generated terms")
+    lines += ["/* castor_outputs' second buffer (castor.native.schema.FULL_LAYOUT): where each part starts */",
+              "enum {"]
+    lines += [f"    CASTOR_FULL_{name.upper()} = {schema.FULL[name].start}," for name, _ in schema.FULL_LAYOUT]
+    lines += [f"    CASTOR_N_FULL = {schema.N_FULL}", "};", ""]
     for enum_class, prefix in ((schema.Status, "CASTOR_STATUS_"), (schema.StepStatus, "CASTOR_STEP_"),
                                (schema.FmiState, "CASTOR_FMI_")):
         lines += [f"/* castor.native.schema.{enum_class.__name__} */", "enum {"]
@@ -96,7 +100,7 @@ def _body() -> list[str]:
               "    const char *name, *unit;",
               "    int causality, kind;",
               "    int group, index;             /* index in par[], in[], out[] or the impulses */",
-              "    int has_low, low_open, has_high, high_open;",
+              "    int has_low, has_high;        /* the range [low, high] is inclusive, as FMI's min and max */",
               "    double low, high, start;",
               "} castor_variable;", "",
               "typedef struct {",
@@ -130,8 +134,8 @@ def _tables() -> list[str]:
         kind = {"Real": "CASTOR_REAL", "Integer": "CASTOR_INTEGER", "Boolean": "CASTOR_BOOLEAN"}[v.kind]
         start = 0.0 if v.start is None else float(v.start)
         lines.append(f"    {{{_c_string(v.name)}, {_c_string(v.unit)}, {_CAUSALITY[v.causality]}, {kind}, "
-                     f"{_group_and_index(v)}, {int(v.low is not None)}, {int(v.low_open)}, {int(v.high is not None)}, "
-                     f"{int(v.high_open)}, {_c_double(v.low)}, {_c_double(v.high)}, {_c_double(start)}}},")
+                     f"{_group_and_index(v)}, {int(v.low is not None)}, {int(v.high is not None)}, "
+                     f"{_c_double(v.low)}, {_c_double(v.high)}, {_c_double(start)}}},")
     lines += ["};", "",
               "const int CASTOR_TERMS_PARAMETER[CASTOR_N_TERMS_PARAMETERS] = {"]
     lines += ["    " + ", ".join("-1" if n == "offset" else f"CASTOR_P_{n}" for n in TERMS_PARAMETERS), "};", ""]

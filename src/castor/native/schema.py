@@ -22,7 +22,7 @@ import hashlib
 from dataclasses import dataclass
 
 __all__ = ["Status", "StepStatus", "FmiState", "StateField", "STATE_FIELDS", "STATE_MAGIC", "MAX_STATE",
-           "MAX_ANGLE", "MAX_STEPS_PER_DO_STEP",
+           "MAX_ANGLE", "MAX_STEPS_PER_DO_STEP", "FULL_LAYOUT", "FULL", "N_FULL",
            "DOP_STAGES_EXTENDED", "DOP_INTERPOLATOR_POWER", "state_format_version", "STEP_MESSAGES"]
 
 
@@ -79,6 +79,19 @@ MAX_ANGLE = 1.3             # rad: |delta| or |psi| beyond this, the castor has 
 MAX_STEPS_PER_DO_STEP = 100_000   # integrator steps one doStep may take: bounds its work, else Discard
 DOP_STAGES_EXTENDED = 16    # DOP853's stages with the three of its dense output
 DOP_INTERPOLATOR_POWER = 7
+
+
+# castor_outputs' second buffer ("full"): where each quantity starts and how many values it has
+FULL_LAYOUT: tuple[tuple[str, int], ...] = (
+    ("q", 6), ("qd", 6), ("qdd", 6),          # generalized coordinates, velocities, accelerations
+    ("F_long", 1), ("F_lat", 1), ("F_normal", 1),   # ground force on the wheel [N]
+    ("F_x", 1), ("F_y", 1), ("M_camber", 1))   # the support's constraint forces [N], the camber lock [N m]
+FULL: dict[str, slice] = {}
+_at = 0
+for _name, _size in FULL_LAYOUT:
+    FULL[_name] = slice(_at, _at + _size)
+    _at += _size
+N_FULL = _at
 
 
 @dataclass(frozen=True)

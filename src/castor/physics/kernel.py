@@ -24,12 +24,13 @@ from .inputs import InputValues
 from .manifold import Manifold
 from .parameters import Parameters
 from .variables import OUTPUT_NAMES, PARAMETERS
+from castor.native.schema import FULL, N_FULL
 
 __all__ = ["NumpyKernel", "CKernel", "CInputs", "make_kernel", "output_values", "parameter_vector",
            "N_OUTPUTS", "N_FULL"]
 
 N_OUTPUTS = len(OUTPUT_NAMES)
-N_FULL = 24      # q, qd, qdd, and (F_long, F_lat, F_normal, F_x, F_y, M_camber): castor_model.h CASTOR_N_FULL
+Q, QD = FULL["q"], FULL["qd"]           # where q and qd lie in castor_outputs' second buffer
 _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
 
 
@@ -193,7 +194,7 @@ class CKernel:
     def output_row(self, s: np.ndarray, u: InputValues) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(outputs in OUTPUT_NAMES order, q, qd) as arrays (copies)."""
         self._outputs(s, u)
-        return self._out.copy(), self._full[0:6].copy(), self._full[6:12].copy()
+        return self._out.copy(), self._full[Q].copy(), self._full[QD].copy()
 
     def output_table(self, states: np.ndarray, U: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Outputs (n x N_OUTPUTS), q and qd (n x 6) at n states with inputs U (n x 7, :func:`input_table`)."""
@@ -206,7 +207,7 @@ class CKernel:
                                             full.ctypes.data_as(_DOUBLE_P))
         if code:
             raise IntegrationError(f"singular mass matrix or constraints at state {states[code - 1]}")
-        return out, full[:, 0:6], full[:, 6:12]
+        return out, full[:, Q], full[:, QD]
 
     def full_state(self, s: np.ndarray, u: InputValues) -> tuple[np.ndarray, np.ndarray]:
         self._load(s, u)

@@ -25,7 +25,7 @@ from typing import Iterator, Protocol
 import numpy as np
 from scipy.integrate import DOP853
 
-from castor.native.schema import MAX_ANGLE, StepStatus
+from castor.native.schema import FULL, MAX_ANGLE, N_FULL
 
 from .dynamics import CastorDynamics
 from .errors import IntegrationError
@@ -93,7 +93,7 @@ class CompiledStepper:
         n = Manifold(CastorDynamics(params)).n_state
         self._s = np.zeros(n)
         self._out = np.zeros(N_OUTPUTS)
-        self._full = np.zeros(24)
+        self._full = np.zeros(N_FULL)
         self._impulse = np.zeros(2)
         self._p_s, self._p_out = self._s.ctypes.data_as(_DOUBLE_P), self._out.ctypes.data_as(_DOUBLE_P)
         self._p_in = self._in.ctypes.data_as(_DOUBLE_P)
@@ -173,13 +173,13 @@ class CompiledStepper:
         """Outputs (n x N_OUTPUTS), q and qd (n x 6) of states at their times with the held inputs."""
         times = np.ascontiguousarray(times, dtype=float)
         states = np.ascontiguousarray(states, dtype=float)
-        out, full = np.empty((len(times), N_OUTPUTS)), np.empty((len(times), 24))
+        out, full = np.empty((len(times), N_OUTPUTS)), np.empty((len(times), N_FULL))
         code = self._lib.castor_sim_outputs_many(self._buffer, times.ctypes.data_as(_DOUBLE_P),
                                                  states.ctypes.data_as(_DOUBLE_P), len(times),
                                                  out.ctypes.data_as(_DOUBLE_P), full.ctypes.data_as(_DOUBLE_P))
         if code:
             raise IntegrationError(f"singular mass matrix or constraints at t = {times[code - 1]:.9g} s")
-        return out, full[:, 0:6], full[:, 6:12]
+        return out, full[:, FULL["q"]], full[:, FULL["qd"]]
 
     def set_inputs(self, inputs: InputSchedule | PiecewiseInputs) -> bool:
         held = _held(inputs)

@@ -31,10 +31,8 @@ class Variable:
     unit: str                 # FMI unit name; "1" dimensionless, "-" none (Boolean)
     description: str
     start: float | bool | None = None     # default (parameters, inputs); None for outputs
-    low: float | None = None              # allowed range [low, high] (None: unbounded)
-    high: float | None = None
-    low_open: bool = False                # low itself is excluded
-    high_open: bool = False
+    low: float | None = None              # allowed range [low, high], inclusive as FMI's min and max
+    high: float | None = None             # (None: unbounded)
     kind: str = "Real"                    # "Real", "Integer" or "Boolean"
 
     @property
@@ -46,9 +44,8 @@ class Variable:
         return self.kind == "Integer"
 
 
-def _p(name, start, unit, description, low=None, high=None, low_open=False, high_open=False,
-       kind="Real") -> Variable:
-    return Variable(name, "parameter", unit, description, start, low, high, low_open, high_open, kind)
+def _p(name, start, unit, description, low=None, high=None, kind="Real") -> Variable:
+    return Variable(name, "parameter", unit, description, start, low, high, kind)
 
 
 def _i(name, start, unit, description, low=None, high=None) -> Variable:
@@ -63,6 +60,7 @@ MIN_MASS, MAX_MASS = 1.0e-6, 1.0e5          # kg; lighter bodies make the mass m
 MIN_INERTIA, MAX_INERTIA = 1.0e-9, 1.0e5     # kg m2
 MAX_LENGTH = 10.0         # m
 MAX_ANGLE_0 = 1.2         # rad; beyond ~70 deg the no-slip partition of the velocities degenerates
+MIN_RELAXATION = 1e-5     # m; shorter tyre relaxation lengths are the rigid wheel (tyre = 0), far stiffer
 
 # Defaults: the paper's Table 1 with sigma = 30 N m s/rad and rake = 0 (its Fig. 4 example).
 PARAMETERS: tuple[Variable, ...] = (
@@ -102,7 +100,7 @@ PARAMETERS: tuple[Variable, ...] = (
        "an elastic lateral support", kind="Boolean"),
     _p("tyre", 0, "1", "wheel model: 0 rigid wheel rolling without lateral slip, 1 elastic tyre (stretched "
        "string, straight-tangent approximation)", 0, 1, kind="Integer"),
-    _p("sigma_tyre", 0.3, "m", "tyre relaxation length (tyre = 1)", 0.0, MAX_LENGTH, low_open=True),
+    _p("sigma_tyre", 0.3, "m", "tyre relaxation length (tyre = 1)", MIN_RELAXATION, MAX_LENGTH),
     _p("a_contact", 0.1, "m", "half length of the contact patch (tyre = 1)", 0.0, MAX_LENGTH),
     _p("C_F_alpha", 20.0, "1/rad", "cornering stiffness per newton of normal force (tyre = 1)", 0.0, 1e8),
     _p("C_M_alpha", 2.0, "m/rad", "aligning stiffness per newton of normal force; positive turns the wheel "
@@ -190,9 +188,9 @@ def in_range(var: Variable, value: float) -> bool:
     """True when the finite ``value`` lies in the variable's allowed range."""
     if not math.isfinite(value):
         return False
-    if var.low is not None and (value < var.low or (var.low_open and value == var.low)):
+    if var.low is not None and value < var.low:
         return False
-    if var.high is not None and (value > var.high or (var.high_open and value == var.high)):
+    if var.high is not None and value > var.high:
         return False
     return True
 
@@ -200,8 +198,8 @@ def in_range(var: Variable, value: float) -> bool:
 def range_text(var: Variable) -> str:
     """The allowed range as words, for error messages: '0 < m_arm <= 1e+05 kg'."""
     unit = "" if var.unit in ("1", "-") else f" {var.unit.replace('.', ' ')}"
-    low = "" if var.low is None else f"{var.low:g} {'<' if var.low_open else '<='} "
-    high = "" if var.high is None else f" {'<' if var.high_open else '<='} {var.high:g}"
+    low = "" if var.low is None else f"{var.low:g} <= "
+    high = "" if var.high is None else f" <= {var.high:g}"
     if not low and not high:
         return "a finite number"
     return f"{low}{var.name}{high}{unit}"

@@ -62,8 +62,8 @@ static const char *range_text(const castor_variable *v, char *text, size_t size)
         for (char *p = unit; *p; ++p)
             if (*p == '.') *p = ' ';
     }
-    if (v->has_low) snprintf(low, sizeof(low), "%g %s ", v->low, v->low_open ? "<" : "<=");
-    if (v->has_high) snprintf(high, sizeof(high), " %s %g", v->high_open ? "<" : "<=", v->high);
+    if (v->has_low) snprintf(low, sizeof(low), "%g <= ", v->low);
+    if (v->has_high) snprintf(high, sizeof(high), " <= %g", v->high);
     if (!v->has_low && !v->has_high) snprintf(text, size, "a finite number");
     else snprintf(text, size, "%s%s%s%s", low, v->name, high, unit);
     return text;
@@ -72,8 +72,8 @@ static const char *range_text(const castor_variable *v, char *text, size_t size)
 int castor_value_in_range(const castor_variable *v, double x)
 {
     if (!isfinite(x)) return 0;
-    if (v->has_low && (x < v->low || (v->low_open && x == v->low))) return 0;
-    if (v->has_high && (x > v->high || (v->high_open && x == v->high))) return 0;
+    if (v->has_low && x < v->low) return 0;
+    if (v->has_high && x > v->high) return 0;
     if (v->kind == CASTOR_INTEGER && x != floor(x)) return 0;
     if (v->kind == CASTOR_BOOLEAN && x != 0.0 && x != 1.0) return 0;
     return 1;

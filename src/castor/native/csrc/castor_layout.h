@@ -5,7 +5,7 @@
 
 #include <stdint.h>
 
-#define CASTOR_ABI_VERSION 1706423496
+#define CASTOR_ABI_VERSION 599977636
 
 #define CASTOR_N_VARIABLES 75
 #define CASTOR_N_PARAMETERS 39
@@ -206,6 +206,20 @@ enum {
     CASTOR_TP_g = 15,
 };
 
+/* castor_outputs' second buffer (castor.native.schema.FULL_LAYOUT): where each part starts */
+enum {
+    CASTOR_FULL_Q = 0,
+    CASTOR_FULL_QD = 6,
+    CASTOR_FULL_QDD = 12,
+    CASTOR_FULL_F_LONG = 18,
+    CASTOR_FULL_F_LAT = 19,
+    CASTOR_FULL_F_NORMAL = 20,
+    CASTOR_FULL_F_X = 21,
+    CASTOR_FULL_F_Y = 22,
+    CASTOR_FULL_M_CAMBER = 23,
+    CASTOR_N_FULL = 24
+};
+
 /* castor.native.schema.Status */
 enum {
     CASTOR_STATUS_OK = 0,
@@ -248,7 +262,7 @@ typedef struct {
     const char *name, *unit;
     int causality, kind;
     int group, index;             /* index in par[], in[], out[] or the impulses */
-    int has_low, low_open, has_high, high_open;
+    int has_low, has_high;        /* the range [low, high] is inclusive, as FMI's min and max */
     double low, high, start;
 } castor_variable;
 

@@ -335,11 +335,11 @@ int castor_rhs(const castor_model *m, const castor_inputs *u, const double *s, d
     return 0;
 }
 
-static void cross(const double *a, const double *b, double *out)
+static void cross(const double *a, const double *b, double *axb)
 {
-    out[0] = a[1] * b[2] - a[2] * b[1];
-    out[1] = a[2] * b[0] - a[0] * b[2];
-    out[2] = a[0] * b[1] - a[1] * b[0];
+    axb[0] = a[1] * b[2] - a[2] * b[1];
+    axb[1] = a[2] * b[0] - a[0] * b[2];
+    axb[2] = a[0] * b[1] - a[1] * b[0];
 }
 
 int castor_outputs(const castor_model *m, const castor_inputs *u, const double *s, double *out, double *full)

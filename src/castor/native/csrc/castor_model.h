@@ -35,11 +35,8 @@
 /* indices of q */
 enum { CASTOR_QX, CASTOR_QY, CASTOR_QZ, CASTOR_QDELTA, CASTOR_QPSI, CASTOR_QTHETA };
 
-/* castor_outputs' second buffer: q, qd, qdd and the constraint forces (0 where a row does not apply) */
-enum {
-    CASTOR_FULL_Q = 0, CASTOR_FULL_QD = 6, CASTOR_FULL_QDD = 12, CASTOR_FULL_F_LONG = 18, CASTOR_FULL_F_LAT,
-    CASTOR_FULL_F_NORMAL, CASTOR_FULL_F_X, CASTOR_FULL_F_Y, CASTOR_FULL_M_CAMBER, CASTOR_N_FULL
-};
+/* castor_outputs' second buffer (CASTOR_FULL_ in castor_layout.h): q, qd, qdd and the constraint forces,
+ * 0 where a row does not apply */
 
 /* the inputs at one instant (castor.physics.inputs.InputValues) */
 typedef struct {
