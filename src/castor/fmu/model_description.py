@@ -16,7 +16,7 @@ import xml.etree.ElementTree as ET
 from typing import Sequence
 
 __all__ = ["UNITS", "castor_table", "castor_model_description", "postprocess_model_description",
-           "variable_table", "LOG_CATEGORIES"]
+           "variable_table", "state_table", "update_docs", "LOG_CATEGORIES"]
 
 LOG_CATEGORIES = (("logStatusWarning", "Log messages with fmi2Warning status."),
                   ("logStatusDiscard", "Log messages with fmi2Discard status."),
@@ -221,6 +221,37 @@ def variable_table(xml_text: str) -> str:
     return "\n".join(lines)
 
 
+STATE_TABLE_START = "<!-- state-fields:start (generated from castor.native.schema.STATE_FIELDS; a test keeps it current) -->"
+STATE_TABLE_END = "<!-- state-fields:end -->"
+
+
+def state_table() -> str:
+    """Markdown table of the saved state's fields (castor.native.schema.STATE_FIELDS), in order."""
+    from castor.native.schema import STATE_FIELDS
+    lines = ["| # | field | type | values | meaning |", "|---|---|---|---|---|"]
+    for i, f in enumerate(STATE_FIELDS):
+        count = f"n x {f.per_state}" if f.count == "n" and f.per_state != 1 else (
+            "n" if f.count == "n" else f"number of {f.count}" if isinstance(f.count, str) else str(f.count))
+        lines.append(f"| {i} | `{f.name}` | {f.dtype} | {count} | {f.meaning} |")
+    return "\n".join(lines)
+
+
+def _replace_between(text: str, start: str, end: str, table: str) -> str:
+    head, sep, rest = text.partition(start)
+    _, sep2, tail = rest.partition(end)
+    if not sep or not sep2:
+        raise ValueError(f"no markers {start!r} ... {end!r}")
+    return f"{head}{start}\n{table}\n{end}{tail}"
+
+
+def update_docs(text: str, xml_text: str) -> str:
+    """A document with its variable table (and its state-field table, if it has one) regenerated."""
+    text = _replace_between(text, TABLE_START, TABLE_END, variable_table(xml_text))
+    if STATE_TABLE_START in text:
+        text = _replace_between(text, STATE_TABLE_START, STATE_TABLE_END, state_table())
+    return text
+
+
 def update_readme(readme: str, xml_text: str) -> str:
     """The README text with its variable table replaced by the one of ``xml_text``."""
     head, sep, rest = readme.partition(TABLE_START)
@@ -231,19 +262,19 @@ def update_readme(readme: str, xml_text: str) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m castor.fmu.model_description FMU README``: refresh the README's variable table."""
+    """``python -m castor.fmu.model_description FMU DOC.md``: refresh a document's generated tables."""
     import sys
     import zipfile
     args = sys.argv[1:] if argv is None else argv
     if len(args) != 2:
-        print("usage: python -m castor.fmu.model_description Castor.fmu README.md", file=sys.stderr)
+        print("usage: python -m castor.fmu.model_description Castor.fmu docs/fmu_interface.md", file=sys.stderr)
         return 2
     with zipfile.ZipFile(args[0]) as z:
         xml_text = z.read("modelDescription.xml").decode("utf-8")
     with open(args[1]) as f:
         text = f.read()
     with open(args[1], "w") as f:
-        f.write(update_readme(text, xml_text))
+        f.write(update_docs(text, xml_text))
     return 0
 
 
