@@ -273,7 +273,7 @@ int castor_exit_initialization_mode(castor_component *c)
     c->fmi_state = CASTOR_FMI_STEPPING;
     memcpy(c->last_inputs, c->in, sizeof(c->in));
     c->inputs_dirty = 0;
-    c->out_valid = castor_sim_outputs(&c->sim, c->out, NULL) == CASTOR_STEP_OK;
+    c->out_valid = 0;                   /* computed (and checked) when first read */
     castor_log(c, CASTOR_STATUS_OK, "initialized at t = %.9g s with %d integrator states", c->sim.t,
                c->sim.model.L.n);
     return CASTOR_STATUS_OK;
@@ -308,6 +308,23 @@ static int apply_inputs(castor_component *c)
     return CASTOR_STATUS_OK;
 }
 
+/* CASTOR_STATUS_ERROR (logged, naming them) when any output is NaN or infinite */
+static int refuse_nonfinite(castor_component *c, double t)
+{
+    char names[512] = "";
+    size_t used = 0;
+    for (int i = 0; i < CASTOR_N_VARIABLES; ++i) {
+        const castor_variable *v = &CASTOR_VARIABLES[i];
+        if (v->group == CASTOR_IN_OUTPUTS && !isfinite(c->out[v->index]) && used + 40 < sizeof(names))
+            used += (size_t)snprintf(names + used, sizeof(names) - used, "%s%s", used ? ", " : "", v->name);
+    }
+    if (used == 0) return CASTOR_STATUS_OK;
+    c->out_valid = 0;
+    castor_log(c, CASTOR_STATUS_ERROR, "non-finite outputs at t = %.9g s (%s): these inputs leave the model's "
+               "range", t, names);
+    return CASTOR_STATUS_ERROR;
+}
+
 /* out[] consistent with the parameters, inputs and state (an input set since the last step applies
  * now: direct feedthrough, as doStep would apply it) */
 static int fresh_outputs(castor_component *c)
@@ -320,6 +337,7 @@ static int fresh_outputs(castor_component *c)
                 return CASTOR_STATUS_ERROR;
             }
             c->out_valid = 1;
+            if (refuse_nonfinite(c, c->start_time)) return CASTOR_STATUS_ERROR;
         }
         return CASTOR_STATUS_OK;
     }
@@ -333,6 +351,7 @@ static int fresh_outputs(castor_component *c)
             return CASTOR_STATUS_ERROR;
         }
         c->out_valid = 1;
+        if (refuse_nonfinite(c, c->sim.t)) return CASTOR_STATUS_ERROR;
     }
     return CASTOR_STATUS_OK;
 }
