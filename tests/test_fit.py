@@ -72,3 +72,66 @@ def test_refuses_too_few_periods_and_bad_arrays():
     assert not zero.ok and zero.reason == "response is identically zero"
     narrow = fit_damped_sine(T, damped(T)[0], window=(0.5, 0.503))
     assert not narrow.ok and narrow.reason == "fewer than 8 samples in the fit window"
+
+
+def test_refuses_a_non_oscillating_tail_that_round_off_makes_cross_zero():
+    """Castor.fmu at 130 m/s (sigma 30): the shimmy mode (-92 + 142i /s) dies inside the skipped 0.1 s,
+    a real mode (-34 /s) is left, and round-off (1e-13) crosses zero many times at the end. A damped
+    sine of ~0.2 rad/s and zeta ~ 1 fits that tail to 0.1 %: the fitted sine itself must be able to
+    cross zero 3 times in the window (omega_s > 2 pi / 0.9 s = 6.98 rad/s)."""
+    noise = np.random.default_rng(1).normal(0.0, 1e-13, T.size)
+    tail = 3e-5 * np.exp(-92.0 * T) * np.sin(142.0 * T) - 2e-5 * np.exp(-34.0 * T) + noise
+    fit = fit_damped_sine(T, tail)
+    assert not fit.ok and fit.reason.startswith("no oscillation at the fitted frequency: omega_s = ")
+    assert "3 needed (above 6.98 rad/s)" in fit.reason
+    assert fit.misfit < 0.02                    # it did fit well: only the frequency rule refuses it
+
+
+def test_frequency_band_follows_the_window_and_the_sampling():
+    from castor.analysis.fit import resolvable_band
+    low, high = resolvable_band(np.linspace(0.1, 1.0, 901))
+    assert low == pytest.approx(2 * math.pi / 0.9, rel=1e-12)       # 3 crossings possible above it
+    assert high == pytest.approx(math.pi / 2 / 1e-3, rel=1e-9)      # 4 samples per period at 1 ms
+    # just inside the band: a clean sine of 2.1 half periods in the window is accepted (phased to
+    # cross zero just after t = 0.1 s, it crosses 3 times) ...
+    w = 2.1 * math.pi / 0.9
+    slow, _ = damped(T, omega_s=w, zeta=0.01, phi=math.pi - 0.1 * w - 0.05)
+    fit = fit_damped_sine(T, slow)
+    assert fit.ok, fit.reason
+    assert fit.omega_s == pytest.approx(2.1 * math.pi / 0.9, rel=1e-6)
+    # ... and one of 3.1 samples per period (2000 rad/s at 1 ms) is refused: beyond the sampling
+    fast, _ = damped(T, omega_s=2000.0, zeta=0.001)
+    fit = fit_damped_sine(T, fast)
+    assert not fit.ok and fit.reason.startswith("fitted frequency beyond the sampling: omega_s = 2e+03 rad/s")
+
+
+def test_high_speed_fit_sweep_agrees_with_the_eigenvalues_or_refuses(castor_fmu, tmp_path):
+    """castor sweep --method fit at 120 ... 150 m/s (sigma 30), through the console script: the shimmy
+    mode (omega_s 128.7-169.6 rad/s, zeta 0.54) is gone before the window starts. A point marked ok must
+    match the linearization (1 %: the fit's own accuracy on a clean response is ~1e-4); a refused one
+    must say why in the reason column."""
+    import csv
+    import pathlib
+    import subprocess
+    import sys
+
+    import castor
+    out = tmp_path / "hf.csv"
+    script = pathlib.Path(sys.executable).with_name("castor")
+    proc = subprocess.run([str(script), "sweep", "--param", "sigma", "--values", "30", "--speeds", "120:150:7",
+                           "--method", "fit", "--workers", "1", "--fmu", str(castor_fmu), "--out", str(out),
+                           "--quiet"], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    rows = list(csv.DictReader(out.open()))
+    assert len(rows) == 7
+    for row in rows:
+        mode = castor.dominant_mode(castor.Parameters(sigma=30.0), float(row["v"]))
+        assert 128.0 < mode.omega_s < 170.0 and 0.5 < mode.zeta < 0.6
+        if row["ok"] == "True":
+            assert float(row["omega_s"]) == pytest.approx(mode.omega_s, rel=1e-2), row
+            assert float(row["zeta"]) == pytest.approx(mode.zeta, rel=1e-2), row
+        else:
+            assert row["reason"] and math.isnan(float(row["omega_s"])), row
+    refused = [r for r in rows if r["ok"] == "False"]
+    assert all(r["reason"].startswith("no oscillation at the fitted frequency") for r in refused), refused
+    assert "7 of 7 points refused: 7 no oscillation at the fitted frequency" in proc.stdout

@@ -7,7 +7,10 @@ The estimator picks its own initial guess (zero crossings, then linear least
 squares for amplitude and phase), fits on a window that skips the initial
 fast transient (or models it with the optional exponential term), and gives
 a verdict: a fit is refused, with its reason, when the window holds too few
-periods, when the response leaves the small-angle range or diverges fast,
+periods (of the response, or of a sine at the fitted frequency: a response
+that died out early leaves a non-oscillating tail that a near-zero
+frequency fits well), when the fitted frequency is beyond what the samples
+resolve, when the response leaves the small-angle range or diverges fast,
 or when the residual holds another dominant harmonic.
 """
 
@@ -19,12 +22,14 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
-__all__ = ["FitResult", "fit_damped_sine", "SMALL_ANGLE", "MAX_MISFIT", "MAX_GROWTH"]
+__all__ = ["FitResult", "fit_damped_sine", "SMALL_ANGLE", "MAX_MISFIT", "MAX_GROWTH", "MIN_HALF_PERIODS",
+           "MIN_SAMPLES_PER_PERIOD", "resolvable_band"]
 
 SMALL_ANGLE = 0.1     # rad; beyond this the linear eq. 23 is not a valid model of the response
 MAX_MISFIT = 0.02     # normalized RMS misfit above which a single damped sine does not fit
 MAX_GROWTH = 100.0    # amplitude growth across the window above which the response diverges fast
-MIN_HALF_PERIODS = 3  # zero crossings needed in the window
+MIN_HALF_PERIODS = 3  # zero crossings needed in the window (of the response and of the fitted sine)
+MIN_SAMPLES_PER_PERIOD = 4   # samples per period of the fitted sine (2 is Nyquist): a faster one may be aliased
 
 
 @dataclass(frozen=True)
@@ -58,6 +63,19 @@ def _zero_crossing_frequency(t: np.ndarray, y: np.ndarray) -> tuple[float, int]:
         return math.nan, len(idx)
     tc = t[idx] - y[idx] * (t[idx + 1] - t[idx]) / (y[idx + 1] - y[idx])
     return math.pi / float(np.mean(np.diff(tc))), len(idx)
+
+
+def resolvable_band(t: np.ndarray) -> tuple[float, float]:
+    """(lowest, highest) damped frequency [rad/s] that samples at times t [s] can identify.
+
+    Lowest: a sine that can cross zero MIN_HALF_PERIODS times over the span, at some phase:
+    omega span / pi > MIN_HALF_PERIODS - 1, the frequency the zero-crossing rule on the data allows.
+    Highest: MIN_SAMPLES_PER_PERIOD samples per period at the median spacing
+    (Nyquist is 2 samples per period, where frequency and damping are no longer identifiable).
+    """
+    span = float(t[-1] - t[0])
+    dt = float(np.median(np.diff(t)))
+    return (MIN_HALF_PERIODS - 1) * math.pi / span, 2 * math.pi / (MIN_SAMPLES_PER_PERIOD * dt)
 
 
 def _linear_amplitude(t: np.ndarray, y: np.ndarray, decay: float, omega: float) -> tuple[float, float]:
@@ -127,6 +145,18 @@ def fit_damped_sine(t: np.ndarray, y: np.ndarray, window: tuple[float, float] | 
     omega = abs(omega)
     residual = y - model(sol.x)
     misfit = float(np.sqrt(np.mean(residual**2) / np.mean(y**2)))
+    # The data's zero crossings may be round-off around a decayed tail: the fitted sine itself
+    # must cross zero often enough in the window, and be slow enough for the samples.
+    low, high = resolvable_band(t)
+    if omega <= low:
+        most = math.ceil(omega * (tt[-1] - tt[0]) / math.pi)
+        return _refused(f"no oscillation at the fitted frequency: omega_s = {omega:.3g} rad/s crosses zero at "
+                        f"most {most} times in [{t[0]:.3g}, {t[-1]:.3g}] s, {MIN_HALF_PERIODS} needed (above "
+                        f"{low:.3g} rad/s): the oscillation died out and the fit follows a non-oscillating tail",
+                        misfit)
+    if omega > high:
+        return _refused(f"fitted frequency beyond the sampling: omega_s = {omega:.3g} rad/s > {high:.3g} "
+                        f"rad/s ({MIN_SAMPLES_PER_PERIOD} samples per period)", misfit)
     growth = math.exp(-decay * (tt[-1] - tt[0]))
     if growth > MAX_GROWTH:
         return _refused(f"response diverges fast (amplitude x{growth:.3g} across the window)", misfit)
