@@ -13,7 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
+from castor.physics.errors import ArgumentError
 from castor.physics.linearization import dominant_mode, eigenvalues
+from castor.physics.operating_point import check_contact, check_input, tyre_speed_refusal
 from castor.physics.parameters import Parameters
 
 __all__ = ["StabilityPoint", "linear_point", "CriticalSpeed", "critical_speeds", "minimal_damping",
@@ -34,7 +36,17 @@ class StabilityPoint:
 
 
 def linear_point(params: Parameters, v: float, F_load: float = 0.0) -> StabilityPoint:
-    """The least damped oscillatory mode at speed v [m/s] and load F_load [N] (ok False if there is none)."""
+    """The least damped oscillatory mode at speed v [m/s] and load F_load [N].
+
+    ok False, with the reason, if there is none or if the elastic tyre runs below its minimum
+    speed; an operating point outside the catalogue's ranges or without contact raises
+    OperatingPointError (castor.physics.operating_point).
+    """
+    v, F_load = check_input("v", v), check_input("F_load", F_load)
+    check_contact(params, F_load)
+    refusal = tyre_speed_refusal(params, v)
+    if refusal:
+        return StabilityPoint(math.nan, math.nan, math.nan, False, refusal)
     try:
         m = dominant_mode(params, v, F_load)
     except ValueError as exc:
@@ -62,10 +74,13 @@ def critical_speeds(params: Parameters, v_min: float = 0.5, v_max: float = 40.0,
     A grid of ``n_grid`` speeds brackets the sign changes; brentq refines
     each to ``ROOT_XTOL``. Crossings closer than the grid spacing can be missed.
     """
-    if not (math.isfinite(v_min) and math.isfinite(v_max) and 0 <= v_min < v_max):
-        raise ValueError(f"speed range [{v_min}, {v_max}] is invalid: allowed 0 <= v_min < v_max")
+    v_min, v_max = check_input("v", v_min), check_input("v", v_max)
+    if not v_min < v_max:
+        raise ArgumentError(f"speed range [{v_min}, {v_max}] is invalid: allowed v_min < v_max")
     if n_grid < 2:
-        raise ValueError(f"n_grid = {n_grid} is invalid: allowed >= 2")
+        raise ArgumentError(f"n_grid = {n_grid} is invalid: allowed >= 2")
+    F_load = check_input("F_load", F_load)
+    check_contact(params, F_load)
     grid = np.linspace(v_min, v_max, n_grid)
     zetas = []
     for v in grid:

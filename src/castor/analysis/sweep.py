@@ -31,6 +31,7 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from castor.csv_files import number_text, write_json
+from castor.physics.operating_point import check_contact, check_input, tyre_speed_refusal
 from castor.physics.parameters import InertiaWarning, Parameters
 
 from .fit import SMALL_ANGLE, fit_damped_sine
@@ -172,6 +173,9 @@ def evaluate_point(params: dict, v: float, method: str, fmu_path: str | None = N
     with warnings.catch_warnings():      # a preset of no rigid body (Fig. 8) was announced when it was made
         warnings.simplefilter("ignore", InertiaWarning)
         p = Parameters(**params)
+    refusal = tyre_speed_refusal(p, v)
+    if refusal:
+        return math.nan, math.nan, math.nan, False, refusal
     if method == "eig":
         pt = linear_point(p, v, F_load)
         return pt.omega_s, pt.zeta, pt.omega_n, pt.ok, pt.reason
@@ -303,6 +307,11 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
         raise ValueError(f"workers = {workers} is invalid: allowed >= 1")
     base = Parameters() if base is None else base
     speeds = [float(v) for v in speeds]
+    # the operating point, as castor.eigenvalues and Castor.fmu check it: one error up front,
+    # not a refused row per point (the tyre's minimum speed is a refused row: see evaluate_point)
+    for v in speeds:
+        check_input("v", v)
+    F_load = check_input("F_load", F_load)
     if parameter is None:
         parameter, values, curve_params = "-", [math.nan], [base]
     else:
@@ -315,6 +324,8 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
             raise ValueError("curves and values must have the same length")
         if any(not math.isfinite(x) for x in values):
             raise ValueError(f"values {values} are invalid: allowed finite numbers")
+    for p in curve_params:
+        check_contact(p, F_load)
     if method == "fit":
         from castor.fmu.builder import DEFAULT_FMU_PATH
         fmu_path = pathlib.Path(fmu_path or DEFAULT_FMU_PATH)
@@ -323,8 +334,6 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
         fmu_path_str: str | None = str(fmu_path.resolve())
     else:
         fmu_path_str = None
-    if not math.isfinite(F_load):
-        raise ValueError(f"F_load = {F_load!r} is invalid: allowed a finite load [N]")
     tasks = [(p.as_dict(), v, method, fmu_path_str, float(F_load)) for p in curve_params for v in speeds]
     names = list(curve_names) if curve_names is not None else [parameter] * len(values)
     if len(names) != len(values):

@@ -14,12 +14,21 @@ F_load enters through the normal force that the tyre forces scale with.
 z and the dependent velocities follow from the constraints, so no
 spurious zero eigenvalue of a constraint invariant appears. The Jacobian is
 taken by central differences (step ``JACOBIAN_STEP``; truncation error of
-order step^2, about 1e-12 relative).
+order step^2, about 1e-12 relative). The saturating tyre characteristics
+(alpha_sat > 0) are linearized exactly: both have slope 1 at the straight
+rolling state alpha = 0, the linear tyre's, so the differences are taken on
+the linear tyre (on the saturated one a step picks up the cubic term of
+g(alpha): relative errors (pi step / (sigma_tyre alpha_sat))^2 / 6, 1e-4 at
+alpha_sat = 3e-4 rad, and a step beyond sigma_tyre tan(alpha_sat) would see the
+saturation itself).
+
+The operating point is checked first (:mod:`castor.physics.operating_point`):
+v and F_load in the catalogue's ranges, the ground pushing the wheel, and
+with the elastic tyre at least its minimum speed; else OperatingPointError.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,6 +37,7 @@ from .dynamics import CastorDynamics
 from .inputs import InputValues
 from .kernel import make_kernel
 from .manifold import Manifold
+from .operating_point import check_operating_point
 from .parameters import Parameters
 
 __all__ = ["Mode", "state_matrix", "eigenvalues", "modes", "dominant_mode"]
@@ -61,12 +71,13 @@ class Mode:
 
 def state_matrix(params: Parameters, v: float, backend: str | None = None, F_load: float = 0.0) -> np.ndarray:
     """Jacobian of the reduced dynamics about straight rolling at speed v [m/s] under the
-    vertical load F_load [N] on A."""
-    if not math.isfinite(v):
-        raise ValueError(f"v = {v!r} is invalid: allowed a finite speed [m/s]")
-    if not math.isfinite(F_load):
-        raise ValueError(f"F_load = {F_load!r} is invalid: allowed a finite load [N]")
-    params = params.replace(delta_0=0.0, psi_0=0.0, delta_dot_0=0.0, y_0=0.0, y_tyre_0=0.0)
+    vertical load F_load [N] on A.
+
+    Raises OperatingPointError (a ValueError) for an operating point outside the model's range.
+    """
+    v, F_load = check_operating_point(params, v, F_load)
+    # straight rolling from rest; a saturating tyre has the linear tyre's slope there (module docstring)
+    params = params.replace(delta_0=0.0, psi_0=0.0, delta_dot_0=0.0, y_0=0.0, y_tyre_0=0.0, alpha_sat=0.0)
     dyn = CastorDynamics(params)
     man = Manifold(dyn)
     kernel = make_kernel(dyn, man, backend)

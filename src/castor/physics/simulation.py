@@ -488,6 +488,9 @@ def simulate(params: Parameters | None = None, *, v: Signal = 40.0, t_end: float
     params = Parameters() if params is None else params
     if delta_dot_0 is not None:
         params = params.replace(delta_dot_0=delta_dot_0)
+    if params.tyre:     # the tyre model's low-speed validity (LowSpeedWarning, at the caller's line)
+        from .operating_point import low_speed_warning, signal_speeds
+        low_speed_warning(params, signal_speeds(v, t_end), stacklevel=2)
     if not (math.isfinite(t_end) and t_end > 0):
         raise ValueError(f"t_end = {t_end!r} is invalid: allowed a finite number > 0")
     if t_eval is None:
