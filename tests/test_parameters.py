@@ -93,3 +93,26 @@ def test_paper_figure_presets():
     assert [p.trail for p in Parameters.paper_figure(13)] == pytest.approx([0.0874] * 3)   # trail held
     with pytest.raises(ValueError, match="figure 5"):
         Parameters.paper_figure(5)
+
+
+def test_a_preset_of_no_rigid_body_is_announced_once_at_the_callers_line():
+    """Fig. 8 printed its InertiaWarning at every point of a sweep (41 times, 82 lines), pointing at
+    dataclasses.py: copies of an announced set (replace without an inertia, a sweep's points) are
+    quiet now, and the one warning points at the caller's line."""
+    import warnings
+    from castor.analysis.figures import figure_spec
+    from castor.analysis.sweep import sweep
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")            # every warn call is recorded, none deduplicated
+        spec = figure_spec(8)
+        sweep(parameter=spec.parameter, values=spec.values, speeds=[10.0, 20.0, 30.0], curves=spec.curves,
+              curve_names=spec.curve_names)
+        spec.curves[2].replace(sigma=60.0)         # no inertia changed: nothing new to say
+    inertia = [w for w in caught if issubclass(w.category, castor.physics.parameters.InertiaWarning)]
+    assert len(inertia) == 1 and "I_wheel_y = 0.7" in str(inertia[0].message)
+    assert inertia[0].filename == __file__
+
+
+def test_an_unknown_name_suggests_the_closest():
+    with pytest.raises(ParameterError, match=r"allowed a parameter name \(did you mean sigma\?\)"):
+        Parameters().replace(sgima=3.0)

@@ -8,17 +8,25 @@ rake = 0 (the Fig. 4 example of de Falco, Di Massa & Pagano 2010).
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import dataclasses
 import math
+import pathlib
+import sys
 import warnings
 from dataclasses import dataclass, fields
-from typing import Any
+from typing import Any, Iterator
 
 from .errors import ParameterError
 from .variables import PARAMETERS, in_range, range_text
 
 __all__ = ["Parameters", "offset_from_trail", "trail_from_offset", "PARAMETER_UNITS",
-           "PARAMETER_DESCRIPTIONS", "blame_the_change", "InertiaWarning", "triangle_violations"]
+           "PARAMETER_DESCRIPTIONS", "blame_the_change", "InertiaWarning", "triangle_violations",
+           "announced"]
+
+# False while building a Parameters whose inertias were announced already (see announced())
+_ANNOUNCE: contextvars.ContextVar[bool] = contextvars.ContextVar("castor_announce_inertias", default=True)
 
 
 
@@ -104,12 +112,19 @@ class Parameters:
         """A copy with some fields changed; an unknown name is an error."""
         unknown = sorted(set(changes) - set(self.names()))
         if unknown:
+            from .variables import closest_names
             raise ParameterError(unknown[0], changes[unknown[0]],
-                                 f"one of the parameter names {', '.join(self.names())}")
+                                 f"a parameter name ({closest_names(unknown[0], self.names())})")
+        # the inertias of self were announced when it was made: warn again only if one changes
+        unchanged = not any(n in changes for names in INERTIA_TRIPLES.values() for n in names)
+        token = _ANNOUNCE.set(False) if unchanged else None
         try:
             return dataclasses.replace(self, **changes)
         except ParameterError as exc:
             raise blame_the_change(exc, changes) from None
+        finally:
+            if token is not None:
+                _ANNOUNCE.reset(token)
 
     @classmethod
     def names(cls) -> tuple[str, ...]:
@@ -163,6 +178,37 @@ def blame_the_change(exc: ParameterError, changes: dict) -> ParameterError:
     return exc
 
 
+@contextlib.contextmanager
+def announced() -> Iterator[None]:
+    """Parameters built inside this block do not warn about their inertias (InertiaWarning): for
+    copies of a set announced already (a preset rebuilt in a worker process, a sweep's points).
+    Unlike warnings.catch_warnings it leaves the warning filters alone, whose every change makes
+    Python forget which warnings it has shown (so a warning would print again at each point)."""
+    token = _ANNOUNCE.set(False)
+    try:
+        yield
+    finally:
+        _ANNOUNCE.reset(token)
+
+
+_PACKAGE = pathlib.Path(__file__).resolve().parents[1]        # src/castor
+
+
+def _callers_stacklevel() -> int:
+    """warnings.warn's stacklevel, seen from _validate, of the first frame outside castor and the
+    dataclass machinery (dataclasses.py, the generated __init__ in '<string>'): the user's call."""
+    frame = sys._getframe(2)      # _validate's caller
+    level = 2
+    while frame is not None:
+        name = frame.f_code.co_filename
+        generated = name == "<string>" or name.startswith("<dataclass")     # a dataclass's __init__
+        inside = generated or name == dataclasses.__file__ or name.startswith(str(_PACKAGE))
+        if not inside:
+            return level
+        frame, level = frame.f_back, level + 1
+    return 2
+
+
 class InertiaWarning(UserWarning):
     """Principal inertias that no rigid body has (the triangle inequality fails).
 
@@ -213,8 +259,9 @@ def _validate(p: Parameters) -> None:
         if not in_range(var, value):
             raise ParameterError(var.name, value, range_text(var))
 
-    for message in triangle_violations(p):
-        warnings.warn(message, InertiaWarning, stacklevel=4)
+    if _ANNOUNCE.get():
+        for message in triangle_violations(p):
+            warnings.warn(message, InertiaWarning, stacklevel=_callers_stacklevel())
 
     if p.rigid_camber and not p.tyre and p.rigid_lateral:
         raise ParameterError("rigid_camber", p.rigid_camber, "false with a rigid wheel (tyre = 0) on a rigid "

@@ -9,9 +9,7 @@ from __future__ import annotations
 
 from typing import Callable
 
-import warnings
-
-from .parameters import InertiaWarning, Parameters
+from .parameters import Parameters
 
 __all__ = ["FIGURE_NUMBERS", "figure_presets", "PHYSICAL_WHEEL"]
 
@@ -23,10 +21,9 @@ def _table() -> dict[int, tuple[str, tuple[float, float, float], Callable[[float
     d47 = Parameters.tilted_axis().offset
 
     def wheel(x: float) -> Parameters:
-        # as published: 0.70 with diametral 0.19 breaks the triangle inequality (accepted with a warning)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", InertiaWarning)
-            return base.replace(I_wheel_y=x)
+        # as published: 0.70 with diametral 0.19 breaks the triangle inequality (accepted with an
+        # InertiaWarning, once, at the caller's line: later copies of the set stay quiet)
+        return base.replace(I_wheel_y=x)
 
     return {
         6: ("sigma", (0.0, 30.0, 60.0), lambda x: base.replace(sigma=x), "rake 0"),

@@ -15,11 +15,14 @@ are refused with the variable's name and this range.
 
 from __future__ import annotations
 
+import difflib
 import math
 from dataclasses import dataclass
+from typing import Sequence
 
 __all__ = ["Variable", "PARAMETERS", "INPUTS", "OUTPUTS", "IMPULSE_OUTPUTS", "CALCULATED", "CATALOGUE",
-           "by_name", "range_text", "in_range", "typed_value", "INPUT_NAMES", "OUTPUT_NAMES", "PARAMETER_NAMES"]
+           "by_name", "range_text", "in_range", "typed_value", "closest_names", "INPUT_NAMES", "OUTPUT_NAMES",
+           "PARAMETER_NAMES"]
 
 
 @dataclass(frozen=True)
@@ -184,6 +187,21 @@ OUTPUT_NAMES: tuple[str, ...] = tuple(v.name for v in OUTPUTS)     # the kernel'
 def by_name(name: str) -> Variable:
     """The catalogue entry of ``name`` (KeyError if there is none)."""
     return _BY_NAME[name]
+
+
+def closest_names(name: str, candidates: Sequence[str], n: int = 3) -> str:
+    """'did you mean X, Y?' for an unknown ``name``: up to n close candidates (difflib; case
+    ignored), or a pointer to the variable table when none is close."""
+    folded = {c.lower(): c for c in candidates}
+    close = difflib.get_close_matches(name.lower(), list(folded), n=n, cutoff=0.6)
+    if not close:      # a part of a name ('I_wheel') is worth showing too
+        close = [c for c in folded if name.lower() in c][:n]
+    if close:
+        return f"did you mean {', '.join(folded[c] for c in close)}?"
+    described = [c for c in candidates if c in _BY_NAME and name.lower() in _BY_NAME[c].description.lower()]
+    if described:      # a word of the description ('stiffness', 'damping')
+        return f"did you mean {', '.join(described[:n + 2])} (their descriptions say '{name}')?"
+    return f"none of the {len(candidates)} names is close (the table: docs/fmu_interface.md)"
 
 
 def in_range(var: Variable, value: float) -> bool:
