@@ -141,3 +141,33 @@ def test_plots_module_selects_no_backend():
             "print(matplotlib.get_backend())")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0 and proc.stdout.strip() == "template", proc.stderr
+
+
+def test_simulate_ends_at_the_stop_time_when_it_is_no_multiple_of_the_step(castor_fmu, tmp_path):
+    """--stop-time 1 --step 0.003 failed ('the FMU stopped at t = 0.999 s: None'): 333 steps of 3 ms
+    and a last one of 1 ms, as fmpy's simulate_fmu does; the end state is the in-process model's."""
+    import pathlib
+    import numpy as np
+    import castor
+    from castor.csv_files import read_columns
+    out = tmp_path / "q.csv"
+    script = pathlib.Path(sys.executable).with_name("castor")
+    proc = subprocess.run([str(script), "simulate", "--fmu", str(castor_fmu), "--stop-time", "1", "--step", "0.003",
+                           "--out", str(out)], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    table = read_columns(out)
+    t = table["time"]
+    assert len(t) == 335 and t[-1] == 1.0
+    np.testing.assert_allclose(t[:-1], 0.003 * np.arange(334), rtol=0, atol=1e-15)
+    # integrator tolerance rtol 1e-9 on a steer amplitude of 1e-2: 1e-10 is a wide margin
+    ref = castor.simulate(castor.Parameters(), v=40.0, t_end=1.0, t_eval=np.array([0.0, 0.999, 1.0]))
+    np.testing.assert_allclose(table["delta"][-2:], ref["delta"][1:], rtol=0, atol=1e-10)
+
+
+def test_step_plan_keeps_whole_multiples_exactly():
+    from castor.fmu.runner import plan_steps
+    assert plan_steps(0.0, 1.0, 1e-3) == (1000, 0.0)          # 1 / 1e-3 is 999.9999999999999 in floats
+    assert plan_steps(0.0, 0.2, 1e-4) == (2000, 0.0)
+    n, last = plan_steps(0.0, 1.0, 0.003)
+    assert n == 333 and last == pytest.approx(0.001, rel=1e-9)
+    assert plan_steps(0.0, 0.0005, 1e-3) == (0, 0.0005)       # shorter than one step: one short step

@@ -15,11 +15,13 @@ import matplotlib.pyplot as plt
 from matplotlib.lines import Line2D
 import numpy as np
 
+from castor.csv_files import replaced_atomically
+
 from .fit import FitResult
 from .sweep import SweepResult
 
 __all__ = ["plot_stability_figure", "plot_response_fit", "plot_residuals", "plot_stability_map",
-           "plot_somieski_boundary", "plot_limit_cycle", "plot_bifurcation_diagram"]
+           "plot_somieski_boundary", "plot_limit_cycle", "plot_bifurcation_diagram", "plot_formats"]
 
 STYLES = (":", "-", "--", "-.")
 COLORS = ("tab:blue", "tab:orange", "tab:green", "k")
@@ -29,11 +31,18 @@ TITLE_WIDTH = 95      # characters per title line (a long note would widen the P
 def _save(fig: plt.Figure, path: str | pathlib.Path | None, keep: bool = False) -> plt.Figure:
     if path is not None:
         path = pathlib.Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=120, bbox_inches="tight")
+        # whole or not at all (a temporary name, then a rename); the format from the suffix, as savefig
+        with replaced_atomically(path, "wb") as f:
+            fig.savefig(f, dpi=120, bbox_inches="tight", format=path.suffix[1:].lower() or "png")
         if not keep:
             plt.close(fig)
     return fig
+
+
+def plot_formats() -> tuple[str, ...]:
+    """The file suffixes matplotlib writes ('.png', '.pdf', '.svg', ...), for checking a path up front."""
+    from matplotlib.backend_bases import FigureCanvasBase
+    return tuple(f".{ext}" for ext in sorted(FigureCanvasBase.get_supported_filetypes()))
 
 
 def _title(text: str) -> str:

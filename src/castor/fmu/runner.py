@@ -4,18 +4,31 @@
 instantiates it once and resets it between runs (re-instantiating only
 after a fatal error). Every run checks that it reached its stop time: an
 FMU that refuses a step returns the part computed so far together with the
-error and the FMU's log messages, never a silently truncated result.
+error and the FMU's log messages, never a silently truncated result. A stop
+time that is no multiple of the step ends with one shorter step, as fmpy's
+own simulate_fmu does.
+
+Interrupts: the slave's Python code runs in this interpreter, and pythonfmu
+turns a KeyboardInterrupt raised inside it into fmi2Fatal (the run would end
+as an FMU error and be kept as a shortened response). While FMI calls run,
+SIGINT is therefore only recorded (:func:`deferred_interrupts`), and the
+harness raises KeyboardInterrupt between two calls: an interrupted run never
+returns, it raises.
 """
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import math
 import pathlib
 import shutil
+import signal
+import threading
+import zipfile
 from ctypes import byref
 from dataclasses import dataclass, field
-from typing import Callable, Iterable, Mapping, Union
+from typing import Callable, Iterable, Iterator, Mapping, Union
 
 import numpy as np
 from fmpy import extract, read_model_description
@@ -26,12 +39,106 @@ from fmpy.fmi1 import calloc, free
 
 from .builder import DEFAULT_FMU_PATH
 
-__all__ = ["CastorFMU", "FmuRunResult", "FmuError", "run_fmu", "INPUT_NAMES", "parse_boolean", "parse_integer"]
+__all__ = ["CastorFMU", "FmuRunResult", "FmuError", "run_fmu", "INPUT_NAMES", "parse_boolean", "parse_integer",
+           "deferred_interrupts", "interrupt_pending", "plan_steps", "check_fmu_file", "MAX_STEPS"]
 
 InputSignal = Union[float, Callable[[float], float]]
-from castor.physics.variables import INPUT_NAMES, Variable, typed_value  # noqa: E402  (re-exported)
+from castor.physics.errors import ArgumentError  # noqa: E402
+from castor.physics.variables import INPUT_NAMES, Variable, closest_names, typed_value  # noqa: E402  (re-exported)
 STATUS_LABELS = ("ok", "warning", "discard", "error", "fatal", "pending")
 TIME_EPS = 1e-9  # s; relative slack when checking that a run reached its stop time
+# Communication steps of one run: ~60 us each with every output recorded, so about a minute, and
+# 28 columns of 1e6 rows (220 MB in memory, ~430 MB as CSV).
+MAX_STEPS = 1_000_000
+
+
+# ---------------------------------------------------------------- interrupts
+class _Deferral:
+    """SIGINT recorded instead of raised, in the main thread, while ``depth`` > 0."""
+
+    def __init__(self) -> None:
+        self.depth = 0
+        self.pending = False
+        self.previous: Callable | None = None
+
+    def record(self, signum: int, frame: object) -> None:
+        self.pending = True
+
+    def deliver(self) -> None:
+        """Hand a recorded SIGINT to the handler it was taken from (KeyboardInterrupt by default)."""
+        if self.pending:
+            self.pending = False
+            handler = self.previous or signal.default_int_handler
+            handler(signal.SIGINT, None)
+
+
+_DEFERRAL = _Deferral()
+
+
+@contextlib.contextmanager
+def deferred_interrupts() -> Iterator[None]:
+    """A block of FMI calls during which SIGINT is recorded, not raised inside the slave.
+
+    The recorded interrupt is raised (KeyboardInterrupt, or whatever the previous handler does)
+    when the outermost block ends, or earlier by :func:`interrupt_pending` between calls. Nested
+    blocks share one deferral; outside the main thread (where no handler can be set) and under an
+    ignored SIGINT it does nothing.
+    """
+    d = _DEFERRAL
+    if d.depth > 0:
+        d.depth += 1
+        try:
+            yield
+        finally:
+            d.depth -= 1
+        return
+    if threading.current_thread() is not threading.main_thread() or not callable(signal.getsignal(signal.SIGINT)):
+        yield
+        return
+    d.previous = signal.signal(signal.SIGINT, d.record)
+    d.depth = 1
+    try:
+        yield
+    finally:
+        d.depth = 0
+        signal.signal(signal.SIGINT, d.previous)
+        d.deliver()     # an interrupt wins over any other exception of the block
+
+
+def interrupt_pending() -> None:
+    """Raise a SIGINT recorded by :func:`deferred_interrupts` now (call it between FMI calls)."""
+    if _DEFERRAL.pending:
+        _DEFERRAL.deliver()
+
+
+def plan_steps(start_time: float, stop_time: float, step_size: float) -> tuple[int, float]:
+    """(number of full steps, length of a last shorter step or 0.0) from start_time to stop_time [s].
+
+    A span within TIME_EPS (relative) of a whole number of steps is that number of steps, exactly
+    as before; otherwise the last step is the remainder, so the run ends at stop_time.
+    """
+    ratio = (stop_time - start_time) / step_size
+    n = int(round(ratio))
+    if n >= 1 and abs(ratio - n) <= TIME_EPS * max(1.0, ratio):
+        return n, 0.0
+    n = int(math.floor(ratio))
+    return n, stop_time - (start_time + n * step_size)
+
+
+def check_fmu_file(path: str | pathlib.Path) -> pathlib.Path:
+    """``path`` if it is an FMU archive (a zip file with a modelDescription.xml); else
+    FileNotFoundError (no such file) or ArgumentError (a file of another kind)."""
+    path = pathlib.Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"Castor.fmu not found at {path}: build it with 'castor build'")
+    try:
+        with zipfile.ZipFile(path) as archive:
+            has_description = "modelDescription.xml" in archive.namelist()
+    except (zipfile.BadZipFile, OSError):
+        raise ArgumentError(f"{path} is not an FMU: not a zip archive (build one with 'castor build')") from None
+    if not has_description:
+        raise ArgumentError(f"{path} is not an FMU: the archive has no modelDescription.xml")
+    return path
 
 
 def parse_boolean(name: str, value: object) -> bool:
@@ -134,10 +241,7 @@ class CastorFMU:
     """
 
     def __init__(self, fmu_path: str | pathlib.Path = DEFAULT_FMU_PATH, instance_name: str = "castor") -> None:
-        path = pathlib.Path(fmu_path)
-        if not path.is_file():
-            raise FileNotFoundError(f"Castor.fmu not found at {path}: build it with 'castor build' "
-                                    "or 'python build_fmu.py'")
+        path = check_fmu_file(fmu_path)
         self.path = path
         self.instance_name = f"{instance_name}#{next(_INSTANCE_COUNTER)}"   # unique: logs are routed by it
         self.model_description = read_model_description(str(path))
@@ -158,7 +262,8 @@ class CastorFMU:
         self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self.unzip_dir,
                               modelIdentifier=md.coSimulation.modelIdentifier,
                               instanceName=self.instance_name)
-        self._fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+        with deferred_interrupts():       # the slave's constructor runs Python code
+            self._fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
         self._used = False
 
     def _free(self) -> None:
@@ -176,11 +281,12 @@ class CastorFMU:
     def close(self) -> None:
         """Free the instance and remove the extracted files."""
         if self._fmu is not None:
-            try:
-                self._fmu.terminate()
-            except FMICallException:
-                pass
-            self._free()
+            with deferred_interrupts():
+                try:
+                    self._fmu.terminate()
+                except FMICallException:
+                    pass
+                self._free()
         _LOG_ROUTER.unregister(self.instance_name)
         shutil.rmtree(self.unzip_dir, ignore_errors=True)
 
@@ -196,7 +302,7 @@ class CastorFMU:
             var = self.variables.get(name)
             if var is None or var.causality != causality:
                 allowed = sorted(n for n, v in self.variables.items() if v.causality == causality)
-                raise ValueError(f"unknown {causality} '{name}': allowed {', '.join(allowed)}")
+                raise ArgumentError(f"unknown {causality} '{name}': {closest_names(name, allowed)}")
 
     def _set(self, values: Mapping[str, float | bool]) -> None:
         reals = [(self.variables[n].valueReference, float(v)) for n, v in values.items()
@@ -263,30 +369,34 @@ class CastorFMU:
         self._check_names(parameters, "parameter")
         self._check_names(inputs, "input")
         self.messages.clear()
-        if self._used:
-            self._call("fmi2Reset", self._fmu.reset)
-        self._used = True
-        self._call("fmi2SetupExperiment", self._fmu.setupExperiment, None, start_time)
-        self._call("fmi2EnterInitializationMode", self._fmu.enterInitializationMode)
-        self._call("fmi2SetReal", self._set, parameters)
-        self._call("fmi2SetReal", self._set, self.input_values(inputs, start_time, step_size))
-        self._call("fmi2ExitInitializationMode", self._fmu.exitInitializationMode)
+        with deferred_interrupts():
+            if self._used:
+                self._call("fmi2Reset", self._fmu.reset)
+            self._used = True
+            self._call("fmi2SetupExperiment", self._fmu.setupExperiment, None, start_time)
+            self._call("fmi2EnterInitializationMode", self._fmu.enterInitializationMode)
+            self._call("fmi2SetReal", self._set, parameters)
+            self._call("fmi2SetReal", self._set, self.input_values(inputs, start_time, step_size))
+            self._call("fmi2ExitInitializationMode", self._fmu.exitInitializationMode)
         self.time = start_time
 
     def step(self, step_size: float, inputs: Mapping[str, float] | None = None) -> None:
         """Set the inputs (values for this step) and do one communication step."""
-        if inputs:
-            self._call("fmi2SetReal", self._set, dict(inputs))
-        self._call("fmi2DoStep", self._fmu.doStep, self.time, step_size)
-        self.time += step_size
+        with deferred_interrupts():
+            if inputs:
+                self._call("fmi2SetReal", self._set, dict(inputs))
+            self._call("fmi2DoStep", self._fmu.doStep, self.time, step_size)
+            self.time += step_size
 
     def get_state(self):
         """FMU state (fmi2GetFMUstate)."""
-        return self._fmu.getFMUstate()
+        with deferred_interrupts():
+            return self._fmu.getFMUstate()
 
     def set_state(self, state, time: float) -> None:
         """Restore an FMU state taken at ``time`` [s]."""
-        self._fmu.setFMUstate(state)
+        with deferred_interrupts():
+            self._fmu.setFMUstate(state)
         self.time = time
 
     def serialize_state(self, state) -> bytes:
@@ -298,23 +408,29 @@ class CastorFMU:
     def run(self, parameters: Mapping[str, float | bool] | None = None,
             inputs: Mapping[str, InputSignal] | None = None, stop_time: float = 1.0,
             step_size: float = 1e-3, outputs: Iterable[str] | None = None,
-            start_time: float = 0.0) -> FmuRunResult:
-        """One run from start_time to stop_time [s] with fixed communication steps [s].
+            start_time: float = 0.0, on_step: Callable[[int], None] | None = None) -> FmuRunResult:
+        """One run from start_time to stop_time [s] with fixed communication steps [s] (a last
+        shorter one when the span is no multiple of the step, see :func:`plan_steps`).
 
         Inputs are constants or functions of time, evaluated at the start of
-        each step. Returns what was computed, with the error if a call failed.
+        each step; ``on_step`` is called with the number of steps done after each
+        (a progress bar). Returns what was computed, with the error if a call failed;
+        ArgumentError for a step, a stop time or more than MAX_STEPS steps that
+        cannot run; KeyboardInterrupt (never an FMU error) on SIGINT.
         """
         if not (math.isfinite(step_size) and step_size > 0):
-            raise ValueError(f"step_size = {step_size!r} is invalid: allowed > 0")
+            raise ArgumentError(f"step_size = {step_size!r} is invalid: allowed a finite number > 0 [s]")
         if not (math.isfinite(stop_time) and stop_time > start_time):
-            raise ValueError(f"stop_time = {stop_time!r} is invalid: allowed > start_time")
+            raise ArgumentError(f"stop_time = {stop_time!r} is invalid: allowed a finite number > start_time "
+                                f"= {start_time!r} [s]")
+        n_full, last = plan_steps(start_time, stop_time, step_size)
+        n_steps = n_full + (1 if last > 0 else 0)
+        if n_steps > MAX_STEPS:
+            raise ArgumentError(f"a run of {stop_time - start_time:g} s in steps of {step_size:g} s is "
+                                f"{n_steps:.3g} communication steps: allowed at most {MAX_STEPS:.0e} per run")
         names = list(self.output_names if outputs is None else outputs)
         self._check_names(names, "output")
         inputs = dict(inputs or {})
-        n_steps = int(round((stop_time - start_time) / step_size))
-        times: list[float] = []
-        rows: list[dict[str, float]] = []
-        error = None
         # constants are set once (the FMU holds its inputs); functions of time at every step
         varying = {n: s for n, s in inputs.items() if callable(s)}
         if callable(inputs.get("y_support")) and "vy_support" not in inputs:
@@ -322,27 +438,48 @@ class CastorFMU:
         reals = [n for n in names if self.variables[n].type == "Real"]
         vrs = [self.variables[n].valueReference for n in reals]
         others = [n for n in names if n not in reals]
-        try:
-            self.initialize(parameters, inputs, start_time, step_size)
-            times.append(start_time)
-            rows.append(self.get(names))
-            do_step, get_real = self._fmu.doStep, self._fmu.getReal
-            for i in range(n_steps):
-                t = start_time + i * step_size
-                if varying:
-                    values = self.input_values(inputs, t, step_size)
-                    self._call("fmi2SetReal", self._set, {n: values[n] for n in varying})
-                self._call("fmi2DoStep", do_step, self.time, step_size)
-                self.time = start_time + (i + 1) * step_size     # no accumulated round-off
-                times.append(self.time)
-                row = dict(zip(reals, self._call("fmi2GetReal", get_real, vrs))) if reals else {}
-                if others:
-                    row.update(self.get(others))
-                rows.append(row)
-        except FmuError as exc:
-            error = exc
-        data = {n: np.array([r[n] for r in rows]) for n in names}
-        return FmuRunResult(np.array(times), data, stop_time, error, list(self.messages))
+        times = np.empty(n_steps + 1)
+        table = np.empty((n_steps + 1, len(reals)))
+        other_table = np.empty((n_steps + 1, len(others)))
+        filled = 0
+        error = None
+        with deferred_interrupts():
+            try:
+                self.initialize(parameters, inputs, start_time, step_size)
+                times[0] = start_time
+                self._record(0, reals, vrs, others, table, other_table)
+                filled = 1
+                do_step = self._fmu.doStep
+                for i in range(n_steps):
+                    h = step_size if i < n_full else last
+                    t = start_time + i * step_size
+                    interrupt_pending()
+                    if varying:
+                        values = self.input_values(inputs, t, h)
+                        self._call("fmi2SetReal", self._set, {n: values[n] for n in varying})
+                    self._call("fmi2DoStep", do_step, self.time, h)
+                    # no accumulated round-off; the last shorter step ends on stop_time itself
+                    self.time = start_time + (i + 1) * step_size if i < n_full else stop_time
+                    times[i + 1] = self.time
+                    self._record(i + 1, reals, vrs, others, table, other_table)
+                    filled = i + 2
+                    if on_step is not None:
+                        on_step(i + 1)
+                interrupt_pending()
+            except FmuError as exc:
+                error = exc
+        data = {n: table[:filled, k] for k, n in enumerate(reals)}
+        data.update({n: other_table[:filled, k] for k, n in enumerate(others)})
+        return FmuRunResult(times[:filled], {n: data[n] for n in names}, stop_time, error, list(self.messages))
+
+    def _record(self, row: int, reals: list[str], vrs: list[int], others: list[str], table: np.ndarray,
+                other_table: np.ndarray) -> None:
+        """The outputs after a step into row ``row`` of the run's tables."""
+        if reals:
+            table[row] = self._call("fmi2GetReal", self._fmu.getReal, vrs)
+        if others:
+            got = self.get(others)
+            other_table[row] = [got[n] for n in others]
 
 
 def run_fmu(fmu_path: str | pathlib.Path = DEFAULT_FMU_PATH, **kwargs) -> FmuRunResult:
