@@ -37,9 +37,10 @@ from typing import Callable, Sequence
 import numpy as np
 from scipy.optimize import brentq
 
-from castor.csv_files import number_text
+from castor.csv_files import number_text, replaced_atomically
 from castor.physics.dynamics import IDELTA
-from castor.physics.errors import CastorError, IntegrationError
+from castor.physics.errors import ArgumentError, CastorError, IntegrationError
+from castor.physics.operating_point import check_contact, check_input
 from castor.physics.inputs import InputSchedule
 from castor.physics.linearization import dominant_mode, state_matrix
 from castor.physics.parameters import Parameters
@@ -389,7 +390,7 @@ def _newton(cont: _Continuation, w: np.ndarray, extra: Callable[[np.ndarray], tu
 def continue_branch(params: Parameters, parameter: str, start: float, stop: float, v: float | None = None,
                     F_load: float = 0.0, n_points: int = 60, max_amplitude: float = 1.0,
                     first_amplitude: float | None = None, step: float = 0.05, max_step: float = 0.2,
-                    tol: float = 1e-9) -> Branch:
+                    tol: float = 1e-9, on_point: Callable[[BranchPoint], None] | None = None) -> Branch:
     """The branch of periodic orbits born at the Hopf point of ``parameter`` in [start, stop].
 
     Args:
@@ -404,6 +405,7 @@ def continue_branch(params: Parameters, parameter: str, start: float, stop: floa
         step, max_step: pseudo-arclength step in scaled variables (parameter relative to its range,
             amplitude to max_amplitude).
         tol: corrector tolerance, relative to the orbit's size.
+        on_point: called with each orbit as it is found (a progress bar).
     """
     at = _parametrization(params, parameter, v)
     hopf = hopf_point(params, parameter, start, stop, v, F_load)
@@ -441,13 +443,16 @@ def continue_branch(params: Parameters, parameter: str, start: float, stop: floa
     first = record(w1, cont.jacobian(w1, cont.G(w1)[1], scale_w))
     second = record(w2, J2)
     points += [first, second]
+    if on_point is not None:
+        for point in points:
+            on_point(point)
     # the amplitude relation p - p_c = c A^2 of the first orbit; the branch's direction
     c = (first.value - p_c) / first.amplitude ** 2
     unstable_side = _unstable_side(at, p_c, span, F_load)      # +1: the equilibrium is unstable for p > p_c
     direction = "supercritical" if np.sign(first.value - p_c) == unstable_side else "subcritical"
 
     stop_reason = _follow(cont, w1, w2, scale_w, record, points, n_points, (start, stop), max_amplitude,
-                          step, max_step, tol)
+                          step, max_step, tol, on_point)
     return Branch(parameter, points, hopf, direction, c, stop_reason)
 
 
@@ -480,7 +485,8 @@ def _recorder(cont: _Continuation, scale_w: np.ndarray, parameter: str
 def continue_from_orbit(params: Parameters, parameter: str, value: float, orbit: PeriodicOrbit,
                         bounds: tuple[float, float], v: float | None = None, F_load: float = 0.0,
                         n_points: int = 30, max_amplitude: float = 1.0, step: float = 0.05, max_step: float = 0.2,
-                        tol: float = 1e-9, first_step: float | None = None) -> list[BranchPoint]:
+                        tol: float = 1e-9, first_step: float | None = None,
+                        on_point: Callable[[BranchPoint], None] | None = None) -> list[BranchPoint]:
     """Pseudo-arclength continuation in ``parameter`` from an orbit found by :func:`shoot` at
     ``value`` (e.g. an unstable orbit that no Hopf point reaches), towards increasing values
     (``first_step`` < 0: decreasing). The orbit itself is the first point."""
@@ -502,14 +508,20 @@ def continue_from_orbit(params: Parameters, parameter: str, value: float, orbit:
     w2, _, J2 = _newton(cont, np.concatenate([w1[:-1], [target]]), fixed_parameter, scale_w, tol)
     record = _recorder(cont, scale_w, parameter)
     points = [record(w1, cont.jacobian(w1, cont.G(w1)[1], scale_w)), record(w2, J2)]
-    _follow(cont, w1, w2, scale_w, record, points, n_points, bounds, max_amplitude, step, max_step, tol)
+    if on_point is not None:
+        for point in points:
+            on_point(point)
+    _follow(cont, w1, w2, scale_w, record, points, n_points, bounds, max_amplitude, step, max_step, tol,
+            on_point)
     return points
 
 
 def _follow(cont: _Continuation, w1: np.ndarray, w2: np.ndarray, scale_w: np.ndarray,
             record: Callable[[np.ndarray, np.ndarray], BranchPoint], points: list[BranchPoint], n_points: int,
-            bounds: tuple[float, float], max_amplitude: float, step: float, max_step: float, tol: float) -> str:
-    """Pseudo-arclength continuation from the secant w1 -> w2, appending to ``points``; the reason it stopped."""
+            bounds: tuple[float, float], max_amplitude: float, step: float, max_step: float, tol: float,
+            on_point: Callable[[BranchPoint], None] | None = None) -> str:
+    """Pseudo-arclength continuation from the secant w1 -> w2, appending to ``points`` (and telling
+    ``on_point``); the reason it stopped."""
     parameter = points[-1].parameter
     n_start = len(points)
     prev, cur = w1 / scale_w, w2 / scale_w
@@ -542,6 +554,8 @@ def _follow(cont: _Continuation, w1: np.ndarray, w2: np.ndarray, scale_w: np.nda
             stop_reason = f"{parameter} left [{lo:g}, {hi:g}]"
             break
         points.append(point)
+        if on_point is not None:
+            on_point(point)
         prev, cur, tangent = cur, new, new_tangent
         ds = min(max_step, ds * (1.5 if iterations <= 3 else 0.7 if iterations > 6 else 1.0))
         if point.amplitude > max_amplitude:
@@ -569,37 +583,40 @@ def _unstable_side(at: ParamFn, p_c: float, span: float, F_load: float) -> float
 def _sweep_direction(task: tuple) -> list[tuple[float, float, str]]:
     """One direction of the brute-force sweep in one process: (speed, amplitude, status) per speed."""
     fmu_path, params, speeds, F_load, duration, step, window, delta_dot_0 = task
-    from castor.fmu.runner import CastorFMU, FmuError
+    from castor.fmu.runner import CastorFMU, FmuError, deferred_interrupts, interrupt_pending
     results = []
     fmu = CastorFMU(fmu_path, instance_name="brute-force")
     state, t = None, 0.0
     n_steps = int(round(duration / step))
     n_window = int(round(window / step))
-    try:
-        for v in speeds:
-            try:
-                if state is None:
-                    fmu.initialize(dict(params, delta_dot_0=delta_dot_0), {"v": v, "F_load": F_load},
-                                   step_size=step)
-                    t = 0.0
-                else:
-                    fmu.set_state(state, t)
-                deltas = []
-                vr = fmu.variables["delta"].valueReference
-                for i in range(n_steps):
-                    fmu.step(step, {"v": v} if i == 0 else None)
-                    if i >= n_steps - n_window:
-                        deltas.append(fmu._fmu.getReal([vr])[0])
-                t = fmu.time
-                if state is not None:
-                    fmu._fmu.freeFMUstate(state)
-                state = fmu.get_state()
-                results.append((float(v), float(np.max(np.abs(deltas))), "ok"))
-            except FmuError as exc:
-                results.append((float(v), math.nan, f"FMU run failed: {exc}"))
-                state = None       # start again from a small disturbance at the next speed
-    finally:
-        fmu.close()
+    # SIGINT between FMI calls only (inside the slave it would become fmi2Fatal, a failed speed)
+    with deferred_interrupts():
+        try:
+            for v in speeds:
+                try:
+                    if state is None:
+                        fmu.initialize(dict(params, delta_dot_0=delta_dot_0), {"v": v, "F_load": F_load},
+                                       step_size=step)
+                        t = 0.0
+                    else:
+                        fmu.set_state(state, t)
+                    deltas = []
+                    vr = fmu.variables["delta"].valueReference
+                    for i in range(n_steps):
+                        fmu.step(step, {"v": v} if i == 0 else None)
+                        interrupt_pending()
+                        if i >= n_steps - n_window:
+                            deltas.append(fmu._fmu.getReal([vr])[0])
+                    t = fmu.time
+                    if state is not None:
+                        fmu._fmu.freeFMUstate(state)
+                    state = fmu.get_state()
+                    results.append((float(v), float(np.max(np.abs(deltas))), "ok"))
+                except FmuError as exc:
+                    results.append((float(v), math.nan, f"FMU run failed: {exc}"))
+                    state = None       # start again from a small disturbance at the next speed
+        finally:
+            fmu.close()
     return results
 
 
@@ -670,19 +687,28 @@ class Diagram:
 
 def diagram(params: Parameters, parameter: str, start: float, stop: float, v: float | None = None,
             F_load: float = 0.0, n_points: int = 60, max_amplitude: float = 1.0, seed: str = "auto",
-            seed_disturbance: float = 5.0) -> Diagram:
+            seed_disturbance: float = 5.0, on_point: Callable[[BranchPoint], None] | None = None) -> Diagram:
     """Branches of periodic orbits over [start, stop] of ``parameter``.
 
     seed: "hopf" (continue from the Hopf point of the shimmy mode), "run" (from the orbit a long
     run settles on at ``stop``, continued both ways, e.g. when dry friction leaves no Hopf point in
-    the range), or "auto" (hopf if there is one, else run).
+    the range), or "auto" (hopf if there is one, else run). ``on_point`` is called with each orbit
+    as it is found (a progress bar).
+
+    The operating point is checked first (castor.physics.operating_point): the speeds of the range
+    (or the held speed) and F_load in the catalogue's ranges, the ground pushing the wheel.
     """
     if seed not in ("auto", "hopf", "run"):
-        raise ValueError(f"seed {seed!r} is invalid: allowed auto, hopf or run")
+        raise ArgumentError(f"seed {seed!r} is invalid: allowed auto, hopf or run")
+    for speed in ((start, stop) if parameter == "v" else (() if v is None else (v,))):
+        check_input("v", speed)
+    F_load = check_input("F_load", F_load)
+    check_contact(params, F_load)
     notes: list[str] = []
     if seed in ("auto", "hopf"):
         try:
-            branch = continue_branch(params, parameter, start, stop, v, F_load, n_points, max_amplitude)
+            branch = continue_branch(params, parameter, start, stop, v, F_load, n_points, max_amplitude,
+                                     on_point=on_point)
         except ValueError as exc:
             if seed == "hopf":
                 raise
@@ -698,15 +724,14 @@ def diagram(params: Parameters, parameter: str, start: float, stop: float, v: fl
                  f"{orbit.period:.6g} s, {'stable' if orbit.stable else 'unstable'}")
     span = abs(stop - start)
     points = continue_from_orbit(params, parameter, stop, orbit, (start, stop), v, F_load, n_points,
-                                 max_amplitude, first_step=-1e-3 * span * np.sign(stop - start))
+                                 max_amplitude, first_step=-1e-3 * span * np.sign(stop - start), on_point=on_point)
     return Diagram(parameter, points, notes)
 
 
 def write_diagram_csv(d: "Diagram | Branch", path: str | pathlib.Path) -> pathlib.Path:
     """The diagram's rows (orbits and brute-force points) as CSV with BRANCH_COLUMNS."""
     path = pathlib.Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w", newline="") as f:
+    with replaced_atomically(path) as f:         # whole or not at all
         writer = csv.writer(f)
         writer.writerow(BRANCH_COLUMNS)
         for p in d.rows():

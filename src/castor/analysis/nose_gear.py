@@ -25,9 +25,10 @@ import numpy as np
 from scipy.optimize import brentq
 
 from castor.physics.linearization import eigenvalues
+from castor.physics.operating_point import check_operating_point
 from castor.physics.parameters import Parameters
 
-from .stability import ROOT_XTOL, minimal_damping
+from .stability import ROOT_XTOL, NoStabilizingDamping, minimal_damping
 
 __all__ = ["SomieskiGear", "SOMIESKI", "somieski_parameters", "somieski_load", "reduced_state_matrix",
            "reduced_minimal_damping", "BoundaryPoint", "stability_boundary"]
@@ -97,7 +98,7 @@ def reduced_minimal_damping(V: float, gear: SomieskiGear = SOMIESKI, k_max: floa
     if _reduced_max_real(V, 0.0, gear) < 0:
         return 0.0
     if _reduced_max_real(V, k_max, gear) >= 0:
-        raise ValueError(f"no steer damping up to {k_max} N m s/rad stabilizes the gear at V = {V} m/s")
+        raise NoStabilizingDamping(f"no steer damping up to {k_max} N m s/rad stabilizes the gear at V = {V} m/s")
     grid = np.concatenate([[0.0], np.geomspace(1e-2, k_max, 80)])
     for lo, hi in zip(grid[:-1], grid[1:]):
         if _reduced_max_real(V, float(hi), gear) < 0:
@@ -121,9 +122,7 @@ def stability_boundary(speeds, gear: SomieskiGear = SOMIESKI, **changes) -> list
     F_load = somieski_load(params, gear)
     points = []
     for V in speeds:
-        V = float(V)
-        if not (math.isfinite(V) and V > 0):
-            raise ValueError(f"speed {V!r} is invalid: allowed > 0 m/s (the tyre's damping is kappa / V)")
+        V, _ = check_operating_point(params, V, F_load)     # with the tyre: V >= TYRE_MIN_SPEED
         k3 = minimal_damping(params, V, sigma_max=1.0e5, F_load=F_load)
         omega = math.nan
         if k3 > 0:

@@ -14,14 +14,14 @@ from __future__ import annotations
 import argparse
 import math
 import pathlib
-import warnings
 from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
 
 import castor
-from castor.physics.parameters import InertiaWarning, Parameters
+from castor.csv_files import replaced_atomically
+from castor.physics.parameters import Parameters, announced
 
 from .figures import figure_spec
 from .fit import fit_damped_sine
@@ -52,8 +52,8 @@ def _zetas(p: Parameters, speeds=TREND_SPEEDS) -> np.ndarray:
 
 
 def _quiet(make: Callable[[], object]):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", InertiaWarning)
+    """make() without InertiaWarnings: the report discusses its presets of no rigid body in its text."""
+    with announced():
         return make()
 
 
@@ -231,7 +231,7 @@ def _arm_y_sensitivity() -> str:
     rows = []
     values = []
     for factor in (0.5, 1.0, 2.0):
-        p = Parameters(I_arm_y=1.13 * factor)
+        p = _quiet(lambda: Parameters(I_arm_y=1.13 * factor))   # a sensitivity probe, not a gear
         values.append((_mode(p, 20.0)[1], _mode(p, 40.0)[1]))
         rows.append(f"I_arm_y = {1.13 * factor:.3f} kg m2: ζ at 20 m/s {values[-1][0]:.4f}, at 40 m/s "
                     f"{values[-1][1]:.4f}")
@@ -312,8 +312,8 @@ def main(argv: list[str] | None = None) -> int:
     out = pathlib.Path(args.out)
     figures = None if args.no_figures else out.parent / out.stem
     text = build_report(figures, relative_dir=out.stem)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(text)
+    with replaced_atomically(out) as f:          # whole or not at all
+        f.write(text)
     print(out)
     return 0
 

@@ -13,15 +13,20 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from castor.physics.errors import ArgumentError
+from castor.physics.errors import ArgumentError, CastorError
 from castor.physics.linearization import dominant_mode, eigenvalues
 from castor.physics.operating_point import check_contact, check_input, tyre_speed_refusal
 from castor.physics.parameters import Parameters
 
 __all__ = ["StabilityPoint", "linear_point", "CriticalSpeed", "critical_speeds", "minimal_damping",
-           "ROOT_XTOL"]
+           "NoStabilizingDamping", "ROOT_XTOL"]
 
 ROOT_XTOL = 1e-10     # m/s or N m s/rad: brentq tolerance of the roots
+
+
+class NoStabilizingDamping(CastorError, ValueError):
+    """No steer damping up to the searched maximum stabilizes the castor at that speed (a result of
+    the model, not a bad argument)."""
 
 
 @dataclass(frozen=True)
@@ -116,5 +121,5 @@ def minimal_damping(params: Parameters, v: float, sigma_max: float = 1000.0, F_l
         if _max_real(params, v, float(sigma), F_load) < 0:
             return brentq(lambda s: _max_real(params, v, s, F_load), previous, float(sigma), xtol=ROOT_XTOL)
         previous = float(sigma)
-    raise ValueError(f"no steer damping up to sigma_max = {sigma_max} N m s/rad stabilizes the castor "
+    raise NoStabilizingDamping(f"no steer damping up to sigma_max = {sigma_max} N m s/rad stabilizes the castor "
                      f"at v = {v} m/s")

@@ -21,24 +21,27 @@ import multiprocessing
 import os
 import pathlib
 import platform
+import signal
 import threading
 import time
-import warnings
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass, field
 from typing import Iterable, Sequence
 
 import numpy as np
 
-from castor.csv_files import number_text, write_json
+from castor.csv_files import number_text, replaced_atomically, write_json
+from castor.progress import progress_bar
+from castor.physics.errors import ArgumentError, CastorError
 from castor.physics.operating_point import check_contact, check_input, tyre_speed_refusal
-from castor.physics.parameters import InertiaWarning, Parameters
+from castor.physics.parameters import Parameters, announced
+from castor.physics.variables import by_name, closest_names, in_range, range_text
 
 from .fit import SMALL_ANGLE, fit_damped_sine
 from .stability import linear_point
 
-__all__ = ["SweepRow", "SweepResult", "sweep", "process_pool", "evaluate_point", "parse_speeds", "CSV_COLUMNS",
-           "SchedulerError",
+__all__ = ["SweepRow", "SweepResult", "sweep", "process_pool", "evaluate_point", "parse_speeds", "parse_grid",
+           "CSV_COLUMNS", "SchedulerError", "WorkerPool", "check_sweep_size", "MAX_GRID", "MAX_POINTS",
            "FIT_DELTA_DOT_0", "FIT_WINDOW", "FIT_DURATION", "FIT_STEP"]
 
 CSV_COLUMNS = ("v", "parameter", "value", "method", "omega_s", "zeta", "omega_n", "ok", "reason")
@@ -47,6 +50,11 @@ FIT_DURATION = 1.0          # s: simulated response
 FIT_STEP = 1e-3             # s: communication step of the FMU run
 FIT_WINDOW = (0.1, 1.0)     # s: fit window (the first 0.1 s holds a fast real mode)
 METHODS = ("eig", "fit")
+MAX_GRID = 100_000          # values in one START:STOP:COUNT list (speeds, parameter values)
+# Points of one sweep: a linearized point costs ~0.3 ms, a fitted one an FMU run of ~25 ms per
+# process, so either limit is about a minute to ten minutes of work; split larger studies.
+MAX_POINTS = {"eig": 200_000, "fit": 20_000}
+POINT_COST_S = {"eig": 3e-4, "fit": 2.5e-2}
 
 
 @dataclass(frozen=True)
@@ -106,10 +114,16 @@ class SweepResult:
         return v, w, z
 
     def to_csv(self, path: str | pathlib.Path) -> pathlib.Path:
-        """Write the rows as CSV and the metadata as JSON beside it (same stem, .json)."""
+        """Write the rows as CSV and the metadata as JSON beside it (same stem, .json).
+
+        Each file is written whole or not at all (a temporary name, then a rename). A path
+        ending in .json is refused (ArgumentError): the metadata would overwrite the rows.
+        """
         path = pathlib.Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with open(path, "w", newline="") as f:
+        if path.suffix.lower() == ".json":
+            raise ArgumentError(f"sweep output {path} is invalid: allowed a .csv file (the metadata JSON is "
+                                f"written beside it, as {path.stem}.json, and would overwrite the rows)")
+        with replaced_atomically(path) as f:
             writer = csv.writer(f)
             writer.writerow(CSV_COLUMNS)
             for r in self.rows:
@@ -131,26 +145,59 @@ class SweepResult:
         return cls(rows, meta)
 
 
-def parse_speeds(text: str) -> np.ndarray:
-    """Speeds from 'START:STOP:COUNT' (inclusive, like numpy.linspace) or 'A,B,C' [m/s]."""
+def parse_grid(text: str, option: str = "--speeds", variable: str = "v") -> np.ndarray:
+    """Values from 'START:STOP:COUNT' (inclusive, like numpy.linspace) or 'A,B,C', each in the
+    catalogue range of ``variable`` (v [m/s] for speeds, a parameter name for its values).
+
+    ArgumentError naming ``option`` if the text is malformed, a value is out of range, or COUNT
+    exceeds MAX_GRID (checked before anything is allocated).
+    """
+    var = by_name(variable)
+    unit = "" if var.unit in ("1", "-") else f" {var.unit.replace('.', ' ')}"
     try:
         if ":" in text:
             start, stop, count = text.split(":")
             n = int(count)
             if n < 1:
                 raise ValueError
-            speeds = np.linspace(float(start), float(stop), n)
+            if n > MAX_GRID:
+                raise ArgumentError(f"{option} {text!r} is too large: {n} values, allowed at most {MAX_GRID}")
+            values = np.linspace(float(start), float(stop), n)
         else:
             items = text.split(",")
             if any(not x.strip() for x in items):
                 raise ValueError
-            speeds = np.array([float(x) for x in items])
+            values = np.array([float(x) for x in items])
+    except ArgumentError:
+        raise
     except ValueError:
-        raise ValueError(f"speeds {text!r} are malformed: allowed START:STOP:COUNT (e.g. 0:40:41) "
-                         "or a comma-separated list") from None
-    if len(speeds) == 0 or not np.all(np.isfinite(speeds)) or np.any(speeds < 0):
-        raise ValueError(f"speeds {text!r} are invalid: allowed finite speeds >= 0 m/s")
-    return speeds
+        raise ArgumentError(f"{option} {text!r} is malformed: allowed START:STOP:COUNT (e.g. 0:40:41, COUNT >= 1) "
+                            "or a comma-separated list") from None
+    if len(values) > MAX_GRID:
+        raise ArgumentError(f"{option} {text!r} is too large: {len(values)} values, allowed at most {MAX_GRID}")
+    for x in values:
+        if not in_range(var, float(x)):
+            raise ArgumentError(f"{option} {text!r} is invalid: {x:g}{unit} is outside the allowed "
+                                f"{range_text(var)}")
+    return values
+
+
+def parse_speeds(text: str, option: str = "--speeds") -> np.ndarray:
+    """Speeds [m/s] from 'START:STOP:COUNT' (inclusive, like numpy.linspace) or 'A,B,C', each in
+    the catalogue range of v (see :func:`parse_grid`)."""
+    return parse_grid(text, option, "v")
+
+
+def check_sweep_size(n_curves: int, n_speeds: int, method: str) -> int:
+    """The number of points of a sweep; ArgumentError if it exceeds MAX_POINTS[method]."""
+    points = n_curves * n_speeds
+    limit = MAX_POINTS.get(method, MAX_POINTS["eig"])
+    if points > limit:
+        hours = points * POINT_COST_S.get(method, POINT_COST_S["eig"]) / 3600
+        raise ArgumentError(f"sweep too large: {n_curves} curves x {n_speeds} speeds = {points} points "
+                            f"({method}, about {hours:.3g} h in one process); allowed at most {limit} points "
+                            "per sweep: split it into several sweeps")
+    return points
 
 
 # ---------------------------------------------------------------- workers
@@ -170,19 +217,18 @@ def evaluate_point(params: dict, v: float, method: str, fmu_path: str | None = N
                    ) -> tuple[float, float, float, bool, str]:
     """(omega_s, zeta, omega_n, ok, reason) of one point; ``params`` as a Parameters dict,
     F_load [N] the vertical load on A (the tyre forces scale with the normal force)."""
-    with warnings.catch_warnings():      # a preset of no rigid body (Fig. 8) was announced when it was made
-        warnings.simplefilter("ignore", InertiaWarning)
+    with announced():      # a preset of no rigid body (Fig. 8) was announced when it was made
         p = Parameters(**params)
+    if method not in METHODS:
+        raise ArgumentError(f"method {method!r} is invalid: allowed {', '.join(METHODS)}")
     refusal = tyre_speed_refusal(p, v)
     if refusal:
         return math.nan, math.nan, math.nan, False, refusal
     if method == "eig":
         pt = linear_point(p, v, F_load)
         return pt.omega_s, pt.zeta, pt.omega_n, pt.ok, pt.reason
-    if method != "fit":
-        raise ValueError(f"method {method!r} is invalid: allowed {', '.join(METHODS)}")
     if fmu_path is None:
-        raise ValueError("the fit method needs the path of Castor.fmu")
+        raise ArgumentError("the fit method needs the path of Castor.fmu")
     fmu = _worker_fmu(fmu_path)
     fmu_params = dict(params, delta_dot_0=FIT_DELTA_DOT_0)
     run = fmu.run(parameters=fmu_params, inputs={"v": v, "F_load": F_load}, stop_time=FIT_DURATION,
@@ -212,14 +258,14 @@ def _evaluate_task(task: tuple) -> tuple:
     return evaluate_point(*task)
 
 
-def _progress(iterable: Iterable, total: int, enabled: bool, desc: str) -> Iterable:
-    if not enabled:
-        return iterable
-    try:
-        from tqdm import tqdm
-    except ImportError:
-        return iterable
-    return tqdm(iterable, total=total, desc=desc, unit="pt")
+def _collect(results: Iterable, total: int, enabled: bool, desc: str) -> list:
+    """The results in order, with a progress bar that closes even on an interrupt."""
+    out = []
+    with progress_bar(total, enabled, desc, unit="pt") as bar:
+        for r in results:
+            out.append(r)
+            bar.update()
+    return out
 
 
 def _versions() -> dict[str, str]:
@@ -233,7 +279,7 @@ def _versions() -> dict[str, str]:
     return out
 
 
-class SchedulerError(RuntimeError):
+class SchedulerError(CastorError, RuntimeError):
     """The Dask scheduler could not be reached."""
 
 
@@ -251,20 +297,51 @@ def _dask_results(scheduler: str, tasks: list, progress: bool, desc: str, timeou
         futures = client.map(_evaluate_task, tasks, pure=False)
         index = {f.key: i for i, f in enumerate(futures)}
         results: list = [None] * len(tasks)
-        for future in _progress(as_completed(futures), len(tasks), progress, desc):
-            results[index[future.key]] = future.result()
+        with progress_bar(len(tasks), progress, desc, unit="pt") as bar:
+            for future in as_completed(futures):
+                results[index[future.key]] = future.result()
+                bar.update()
     return results
 
 
-def process_pool(workers: int) -> ProcessPoolExecutor:
+def _ignore_interrupts() -> None:
+    """A worker's initializer: SIGINT is the parent's to handle (it ends the workers at once)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+class WorkerPool(ProcessPoolExecutor):
+    """A process pool whose workers ignore SIGINT and which, left by an exception (an interrupt),
+    cancels what is queued and ends its workers at once instead of waiting for their tasks."""
+
+    def __exit__(self, exc_type, exc, tb) -> bool:
+        if exc_type is not None:
+            self.shutdown_now()
+            return False
+        return super().__exit__(exc_type, exc, tb)
+
+    def shutdown_now(self) -> None:
+        """Cancel the queued tasks and terminate the workers (their running tasks are lost)."""
+        processes = list((getattr(self, "_processes", None) or {}).values())
+        self.shutdown(wait=False, cancel_futures=True)
+        for p in processes:
+            if p.is_alive():
+                p.terminate()
+        for p in processes:
+            p.join(timeout=5.0)
+
+
+def process_pool(workers: int) -> WorkerPool:
     """A pool of ``workers`` spawned processes for :func:`sweep` (use it as a context manager).
 
     Spawned, not forked: every FMU in a process shares one interpreter and
-    module cache, so each worker starts clean and opens Castor.fmu once.
+    module cache, so each worker starts clean and opens Castor.fmu once. The
+    workers ignore SIGINT: on Ctrl-C the parent leaves the ``with`` block with
+    KeyboardInterrupt, and the pool ends its workers without finishing the queue.
     """
     if workers < 1:
-        raise ValueError(f"workers = {workers} is invalid: allowed >= 1")
-    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+        raise ArgumentError(f"workers = {workers} is invalid: allowed >= 1")
+    return WorkerPool(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                      initializer=_ignore_interrupts)
 
 
 def sweep(base: Parameters | None = None, parameter: str | None = None, values: Sequence[float] = (),
@@ -300,13 +377,20 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
         SweepResult: rows ordered by value, then speed, and metadata.
     """
     if method not in METHODS:
-        raise ValueError(f"method {method!r} is invalid: allowed {', '.join(METHODS)}")
+        raise ArgumentError(f"method {method!r} is invalid: allowed {', '.join(METHODS)}")
     if workers is None:
         workers = (os.cpu_count() or 1) if method == "fit" else 1
     if workers < 1:
-        raise ValueError(f"workers = {workers} is invalid: allowed >= 1")
+        raise ArgumentError(f"workers = {workers} is invalid: allowed >= 1")
+    if not (math.isfinite(connect_timeout) and connect_timeout > 0):
+        raise ArgumentError(f"connect_timeout = {connect_timeout!r} is invalid: allowed a finite number of "
+                            "seconds > 0")
     base = Parameters() if base is None else base
     speeds = [float(v) for v in speeds]
+    if not speeds:
+        raise ArgumentError("speeds are empty: allowed at least one speed [m/s]")
+    n_curves = 1 if parameter is None else len(curves if curves is not None else list(values))
+    check_sweep_size(n_curves, len(speeds), method)
     # the operating point, as castor.eigenvalues and Castor.fmu check it: one error up front,
     # not a refused row per point (the tyre's minimum speed is a refused row: see evaluate_point)
     for v in speeds:
@@ -316,14 +400,14 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
         parameter, values, curve_params = "-", [math.nan], [base]
     else:
         if parameter not in Parameters.names():
-            raise ValueError(f"unknown parameter '{parameter}': allowed {', '.join(Parameters.names())}")
+            raise ArgumentError(f"unknown parameter '{parameter}': {closest_names(parameter, Parameters.names())}")
         values = [float(x) for x in values]
+        if any(not math.isfinite(x) for x in values):
+            raise ArgumentError(f"values {values} are invalid: allowed finite numbers")
         curve_params = list(curves) if curves is not None else [base.replace(**{parameter: _typed(parameter, x)})
                                                                  for x in values]
         if len(curve_params) != len(values):
-            raise ValueError("curves and values must have the same length")
-        if any(not math.isfinite(x) for x in values):
-            raise ValueError(f"values {values} are invalid: allowed finite numbers")
+            raise ArgumentError("curves and values must have the same length")
     for p in curve_params:
         check_contact(p, F_load)
     if method == "fit":
@@ -337,7 +421,7 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
     tasks = [(p.as_dict(), v, method, fmu_path_str, float(F_load)) for p in curve_params for v in speeds]
     names = list(curve_names) if curve_names is not None else [parameter] * len(values)
     if len(names) != len(values):
-        raise ValueError("curve_names and values must have the same length")
+        raise ArgumentError("curve_names and values must have the same length")
     keys = [(name, x, v) for name, x in zip(names, values) for v in speeds]
     t0 = time.perf_counter()
     desc = f"{method} sweep"
@@ -347,17 +431,15 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
     elif executor is not None:
         n = getattr(executor, "_max_workers", workers)
         chunk = max(1, len(tasks) // (8 * n))
-        results = list(_progress(executor.map(_evaluate_task, tasks, chunksize=chunk), len(tasks), progress,
-                                 desc))
+        results = _collect(executor.map(_evaluate_task, tasks, chunksize=chunk), len(tasks), progress, desc)
         mode = f"process pool ({n} workers, shared)"
     elif workers == 1 or len(tasks) < 2 * workers:
-        results = [_evaluate_task(t) for t in _progress(tasks, len(tasks), progress, desc)]
+        results = _collect(map(_evaluate_task, tasks), len(tasks), progress, desc)
         mode = "serial"
     else:
         with process_pool(workers) as pool:
             chunk = max(1, len(tasks) // (8 * workers))
-            results = list(_progress(pool.map(_evaluate_task, tasks, chunksize=chunk), len(tasks), progress,
-                                     desc))
+            results = _collect(pool.map(_evaluate_task, tasks, chunksize=chunk), len(tasks), progress, desc)
         mode = f"process pool ({workers} workers)"
     wall = time.perf_counter() - t0
     rows = [SweepRow(v, name, x, method, *res) for (name, x, v), res in zip(keys, results)]

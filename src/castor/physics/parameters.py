@@ -164,9 +164,35 @@ PARAMETER_DESCRIPTIONS: dict[str, str] = {v.name: v.description for v in PARAMET
 INERTIA_TRIPLES = {"I_arm": ("I_arm_x", "I_arm_y", "I_arm_z"), "I_wheel": ("I_wheel_x", "I_wheel_y", "I_wheel_z")}
 
 
+GEOMETRY = ("h_arm", "trail", "rake", "R_wheel")     # the hinge height h cos(rake) - d sin(rake) + R
+
+
+class _GeometryError(ParameterError):
+    """The hinge below the ground; ``culprit`` one of GEOMETRY, ``height`` [m], ``offset`` d [m]."""
+
+    def __init__(self, p: "Parameters", culprit: str) -> None:
+        self.height, self.offset = p.hinge_height, p.offset
+        self.parameters = p
+        super().__init__(culprit, getattr(p, culprit), _geometry_rule(p, culprit))
+
+
+def _geometry_rule(p: "Parameters", culprit: str) -> str:
+    others = ", ".join(f"{n} = {getattr(p, n):g}" for n in GEOMETRY if n != culprit)
+    return (f"a value that keeps the hinge above the ground: h_arm cos(rake) - d sin(rake) + R_wheel > 0 "
+            f"(here {p.hinge_height:.4g} m with {others} and the offset d = {p.offset:.4g} m)")
+
+
 def blame_the_change(exc: ParameterError, changes: dict) -> ParameterError:
-    """A triangle-inequality error that names the inertia the caller changed (not another one)."""
-    if "triangle" not in str(exc) or exc.name in changes:
+    """An error that names the parameter the caller changed, not another one: an inertia of the
+    triangle inequality, or a field of the hinge geometry (h_arm, trail, rake, R_wheel)."""
+    if exc.name in changes:
+        return exc
+    if isinstance(exc, _GeometryError):
+        changed = [n for n in changes if n in GEOMETRY]
+        if not changed:
+            return exc
+        return _GeometryError(exc.parameters, changed[0])
+    if "triangle" not in str(exc):
         return exc
     for names in INERTIA_TRIPLES.values():
         changed = [n for n in names if n in changes]
@@ -271,9 +297,11 @@ def _validate(p: Parameters) -> None:
         raise ParameterError("psi_0", p.psi_0, "0 with rigid_camber (the camber is locked at psi = 0)")
 
     if p.hinge_height <= 0.0:
-        raise ParameterError("h_arm", p.h_arm, "a geometry with the hinge above the ground: "
-                             f"h cos(rake) - d sin(rake) + R > 0 (here {p.hinge_height:.4g} m, "
-                             f"d = {p.offset:.4g} m)")
+        # name a field the caller set (not the default h_arm); Parameters.replace refines it
+        # to the one it changed (blame_the_change)
+        defaults = Parameters.__dataclass_fields__
+        culprit = next((n for n in GEOMETRY if getattr(p, n) != defaults[n].default), "h_arm")
+        raise _GeometryError(p, culprit)
 
 
 _check_catalogue()

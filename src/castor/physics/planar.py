@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import ParameterError
 from .parameters import Parameters
 
 __all__ = ["PlanarCastor", "planar_from_parameters"]
@@ -41,15 +42,13 @@ class PlanarCastor:
     def __post_init__(self) -> None:
         for name in ("m", "J", "Ky"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0):
-                raise ValueError(f"planar parameter '{name}' = {getattr(self, name)!r} is invalid: "
-                                 "allowed a finite number > 0")
+                raise ParameterError(name, getattr(self, name), "a finite number > 0 (planar model)")
         for name in ("l1", "l2", "sigma"):
             if not math.isfinite(getattr(self, name)):
-                raise ValueError(f"planar parameter '{name}' = {getattr(self, name)!r} is invalid: "
-                                 "allowed a finite number")
+                raise ParameterError(name, getattr(self, name), "a finite number (planar model)")
         if self.l1 + self.l2 <= 0:
-            raise ValueError(f"planar parameters l1 + l2 = {self.l1 + self.l2!r} is invalid: "
-                             "allowed > 0 (contact point behind the hinge)")
+            raise ParameterError("l1 + l2", self.l1 + self.l2, "> 0 (planar model: the contact point behind "
+                                 "the hinge)")
 
     @property
     def l(self) -> float:
@@ -93,8 +92,7 @@ def planar_from_parameters(params: Parameters, K_lateral: float | None = None) -
     I_wheel_z plus the parallel-axis terms); l = -d (the trail for rake 0).
     """
     if abs(params.rake) > 1e-12:
-        raise ValueError(f"parameter 'rake' = {params.rake!r} is invalid for the planar model: "
-                         "allowed 0")
+        raise ParameterError("rake", params.rake, "0 for the planar model (a vertical steer axis)")
     m = params.mass
     d = params.offset
     xg = (params.m_arm * params.x_G0 + params.m_wheel * d) / m
