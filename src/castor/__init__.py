@@ -8,16 +8,27 @@ Public API::
     castor.eigenvalues(p, v=40.0)                # linearized eigenvalues [1/s]
     castor.dominant_mode(p, 40.0).zeta           # shimmy-mode damping ratio
     castor.planar_from_parameters(p).routh_hurwitz_stable(40.0)
+
+The names are imported on first use (PEP 562), so that ``import castor`` and the
+command line's argument checks do not load scipy's integrators until needed.
 """
 
-from .physics.inputs import Steps
-from .physics.errors import CastorError, InputError, IntegrationError, ParameterError
-from .physics.linearization import Mode, dominant_mode, eigenvalues, modes, state_matrix
-from .physics.parameters import Parameters, offset_from_trail, trail_from_offset
-from .physics.planar import PlanarCastor, planar_from_parameters
-from .physics.simulation import OUTPUT_NAMES, SimulationResult, Simulator, simulate
+from __future__ import annotations
+
+import importlib
+from typing import Any
 
 __version__ = "0.1.0"
+
+# public name -> the module that defines it
+_LAZY = {
+    "Steps": ".physics.inputs",
+    **dict.fromkeys(("CastorError", "InputError", "IntegrationError", "ParameterError"), ".physics.errors"),
+    **dict.fromkeys(("Mode", "dominant_mode", "eigenvalues", "modes", "state_matrix"), ".physics.linearization"),
+    **dict.fromkeys(("Parameters", "offset_from_trail", "trail_from_offset"), ".physics.parameters"),
+    **dict.fromkeys(("PlanarCastor", "planar_from_parameters"), ".physics.planar"),
+    **dict.fromkeys(("OUTPUT_NAMES", "SimulationResult", "Simulator", "simulate"), ".physics.simulation"),
+}
 
 __all__ = [
     "CastorError", "InputError", "IntegrationError", "ParameterError",
@@ -27,3 +38,21 @@ __all__ = [
     "OUTPUT_NAMES", "SimulationResult", "Simulator", "simulate", "Steps",
     "__version__",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    if name == "physics":
+        # as when these were imported eagerly: castor.physics.parameters etc. after 'import castor'
+        for sub in sorted(set(_LAZY.values())):
+            importlib.import_module(sub, __name__)
+        return importlib.import_module(".physics", __name__)
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'castor' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module, __name__), name)
+    globals()[name] = value          # once: later look-ups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

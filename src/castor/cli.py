@@ -1,19 +1,30 @@
-"""The ``castor`` command line: build, simulate, sweep, paper figures, stability maps, planar model."""
+"""The ``castor`` command line: build, simulate, sweep, paper figures, stability maps, planar model.
+
+Errors a user can make (a bad option, a value out of range, an unwritable path, a file that is no
+FMU) are one line on stderr and exit status 2, found before any work is done where they can be;
+the project's own error types are caught (CliError, castor.physics.errors, FmuError, OutputError),
+anything else is a bug and shows its traceback. Ctrl-C ends a command with ``castor: interrupted``
+and exit status 130, leaving no partial file (every file is written under a temporary name and
+renamed). Warnings are one line each, ``castor: warning: ...``, each once per command.
+"""
 
 from __future__ import annotations
 
 import argparse
 import math
 import pathlib
+import re
 import sys
+import warnings
 from typing import Sequence
 
 import numpy as np
 
-from castor.csv_files import write_columns
+from castor.csv_files import OutputError, check_output_path, write_columns
 
 DEFAULT_FIGURE_SPEEDS = "0:40:41"
 FIGURE_4_5_COLUMNS = ("time", "delta", "fit", "fit_error", "residual_contact", "residual_slip")
+MAX_VALUES = 10_000          # --values of one sweep (each is a curve)
 EPILOG = """\
 examples:
   castor build                                    # build/Castor.fmu
@@ -31,16 +42,51 @@ examples:
   castor report --out docs/reproduction.md
   castor limit-cycle --param v --range 5:80 --set tyre=1 --set rigid_camber=true ... --out lc.csv --plot lc.png
 """
+# options whose value may start with a minus sign but is no plain number: '--values -10,30'
+LIST_OPTIONS = ("--values", "--speeds", "--sigmas", "--range")
+NEGATIVE_VALUE = re.compile(r"^-(\d|\.\d|inf|nan)", re.IGNORECASE)
 
 
 class CliError(Exception):
     """A user error: printed as one line, exit status 2."""
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (no usage block): 'castor sweep: error: ... (see castor sweep -h)'."""
+
+    def error(self, message: str) -> None:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} -h)\n")
+
+
+def _version() -> str:
+    import importlib.metadata as md
+    try:
+        return md.version("castor-shimmy")
+    except md.PackageNotFoundError:
+        from castor import __version__
+        return __version__
+
+
+def _join_negative_values(argv: Sequence[str]) -> list[str]:
+    """'--values -10,30' as '--values=-10,30': argparse takes '-10,30' for an option (only plain
+    negative numbers pass as values)."""
+    out: list[str] = []
+    args = list(argv)
+    i = 0
+    while i < len(args):
+        if args[i] in LIST_OPTIONS and i + 1 < len(args) and NEGATIVE_VALUE.match(args[i + 1]):
+            out.append(f"{args[i]}={args[i + 1]}")
+            i += 2
+            continue
+        out.append(args[i])
+        i += 1
+    return out
+
+
 def _parse_sets(items: Sequence[str]) -> tuple[dict[str, float | bool], dict[str, float]]:
     """--set NAME=VALUE items split into (parameters, inputs)."""
-    from castor.fmu.runner import INPUT_NAMES
     from castor.physics.parameters import Parameters
+    from castor.physics.variables import INPUT_NAMES, by_name, closest_names, typed_value
 
     params: dict[str, float | bool] = {}
     inputs: dict[str, float] = {}
@@ -54,9 +100,8 @@ def _parse_sets(items: Sequence[str]) -> tuple[dict[str, float | bool], dict[str
         elif name in Parameters.names():
             target = params
         else:
-            raise CliError(f"unknown parameter or input '{name}': allowed "
-                           f"{', '.join(Parameters.names() + INPUT_NAMES)}")
-        from castor.physics.variables import by_name, typed_value
+            raise CliError(f"--set {item!r}: unknown parameter or input '{name}'; "
+                           f"{closest_names(name, Parameters.names() + INPUT_NAMES)}")
         try:
             target[name] = typed_value(by_name(name), text)
         except ValueError as exc:
@@ -64,10 +109,13 @@ def _parse_sets(items: Sequence[str]) -> tuple[dict[str, float | bool], dict[str
     return params, inputs
 
 
-def _parse_values(text: str) -> list[float]:
+def _parse_values(text: str, parameter: str | None = None) -> list[float]:
+    """--values A,B,C: finite numbers, at most MAX_VALUES, each in the catalogue range of ``parameter``."""
     items = text.split(",")
     if not text.strip():
         raise CliError("--values is empty: allowed comma-separated numbers")
+    if len(items) > MAX_VALUES:
+        raise CliError(f"--values has {len(items)} values: allowed at most {MAX_VALUES} (each is a curve)")
     if any(not x.strip() for x in items):
         raise CliError(f"--values {text!r} is malformed: an empty item; allowed comma-separated numbers")
     try:
@@ -76,7 +124,23 @@ def _parse_values(text: str) -> list[float]:
         raise CliError(f"--values {text!r} is malformed: allowed comma-separated numbers") from None
     if not all(math.isfinite(x) for x in values):
         raise CliError(f"--values {text!r} is invalid: allowed finite numbers")
+    if parameter is not None:
+        from castor.physics.variables import by_name, in_range, range_text
+        var = by_name(parameter)
+        for x in values:
+            if not in_range(var, x):
+                raise CliError(f"--values {text!r} is invalid: {parameter} = {x:g} is outside the allowed "
+                               f"{range_text(var)}")
     return values
+
+
+def _param_name(name: str, option: str = "--param") -> str:
+    """A parameter name, or CliError with the closest names."""
+    from castor.physics.parameters import Parameters
+    from castor.physics.variables import closest_names
+    if name not in Parameters.names():
+        raise CliError(f"{option} {name}: unknown parameter '{name}'; {closest_names(name, Parameters.names())}")
+    return name
 
 
 def _sweep_load(inputs: dict[str, float]) -> float:
@@ -95,15 +159,60 @@ def _base_parameters(params: dict):
 
 def _fmu_path(args: argparse.Namespace) -> pathlib.Path:
     from castor.fmu.builder import DEFAULT_FMU_PATH
+    from castor.fmu.runner import check_fmu_file
+    from castor.physics.errors import ArgumentError
     path = pathlib.Path(args.fmu or DEFAULT_FMU_PATH)
     if not path.is_file():
         raise CliError(f"Castor.fmu not found at {path}: run 'castor build' first (or pass --fmu)")
-    return path
+    try:
+        return check_fmu_file(path)
+    except ArgumentError as exc:
+        raise CliError(f"--fmu {path}: {exc}") from None
+
+
+def _speeds(text: str, option: str = "--speeds") -> np.ndarray:
+    from castor.analysis.sweep import parse_speeds
+    return parse_speeds(text, option)
+
+
+def _check_outputs(outs: Sequence[str | None], plots: Sequence[str | None] = (), csv: bool = False) -> None:
+    """Check every --out (a .csv file when a metadata JSON goes beside it) and --plot before any work."""
+    for out in outs:
+        if out is not None:
+            check_output_path(out, "--out", (".csv",) if csv else None)
+    if any(plots):
+        from castor.analysis.plots import plot_formats
+        for plot in plots:
+            if plot:
+                check_output_path(plot, "--plot", plot_formats())
+
+
+def _positive(value: float, option: str, unit: str = "s") -> float:
+    if not (math.isfinite(value) and value > 0):
+        raise CliError(f"{option} {value!r} is invalid: allowed a finite number > 0 [{unit}]")
+    return value
+
+
+def _workers(args: argparse.Namespace) -> None:
+    if args.workers is not None and args.workers < 1:
+        raise CliError(f"--workers {args.workers} is invalid: allowed >= 1")
+    if hasattr(args, "connect_timeout"):
+        _positive(args.connect_timeout, "--connect-timeout")
+
+
+def _sweep_size(n_curves: int, n_speeds: int, method: str, what: str) -> None:
+    from castor.analysis.sweep import check_sweep_size
+    from castor.physics.errors import ArgumentError
+    try:
+        check_sweep_size(n_curves, n_speeds, method)
+    except ArgumentError as exc:
+        raise CliError(f"{what}: {exc}") from None
 
 
 # ---------------------------------------------------------------- commands
 def cmd_build(args: argparse.Namespace) -> int:
     from castor.fmu.builder import DEFAULT_FMU_PATH, build_chassis_fmu, build_fmu
+    check_output_path(args.out or DEFAULT_FMU_PATH, "--out")
     path = build_fmu(args.out or DEFAULT_FMU_PATH, compile_kernel=False if args.no_kernel else None)
     print(path)
     if args.chassis:
@@ -112,11 +221,29 @@ def cmd_build(args: argparse.Namespace) -> int:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from castor.fmu.runner import run_fmu
+    from castor.fmu.runner import MAX_STEPS, CastorFMU, plan_steps
     params, inputs = _parse_sets(args.set)
-    _base_parameters(params)                   # validate before starting the FMU
-    result = run_fmu(_fmu_path(args), parameters=params, inputs=inputs, stop_time=args.stop_time,
-                     step_size=args.step)
+    base = _base_parameters(params)            # validate before starting the FMU
+    stop, step = _positive(args.stop_time, "--stop-time"), _positive(args.step, "--step")
+    n_full, last = plan_steps(0.0, stop, step)
+    n_steps = n_full + (last > 0)
+    if n_steps > MAX_STEPS:
+        raise CliError(f"--stop-time {stop:g} with --step {step:g} is {n_steps:.3g} communication steps: "
+                       f"allowed at most {MAX_STEPS:.0e} (about a minute, a 430 MB CSV); a longer step or a "
+                       "shorter run")
+    _check_outputs([args.out], [args.plot])
+    fmu_path = _fmu_path(args)
+    if base.tyre:
+        from castor.physics.operating_point import low_speed_warning
+        from castor.physics.variables import by_name
+        low_speed_warning(base, [inputs.get("v", by_name("v").start)])
+    from castor.progress import progress_bar
+    # a bar for runs over a few seconds (~60 us per step), updated every 1 % of the steps
+    chunk = max(1, n_steps // 100)
+    with CastorFMU(fmu_path) as fmu, progress_bar(n_steps, not args.quiet and n_steps > 50_000, "simulate",
+                                                   unit="step") as bar:
+        result = fmu.run(parameters=params, inputs=inputs, stop_time=stop, step_size=step,
+                         on_step=lambda k: bar.update(chunk) if k % chunk == 0 else None)
     names = list(result.data)
     out = write_columns(args.out, ["time", *names], [result.t, *(result.data[n] for n in names)])
     if args.plot:
@@ -133,20 +260,24 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from castor.analysis.sweep import parse_speeds, sweep
+    from castor.analysis.sweep import sweep
     params, inputs = _parse_sets(args.set)
     base = _base_parameters(params)
-    speeds = parse_speeds(args.speeds)
-    values = _parse_values(args.values)
+    parameter = _param_name(args.param)
+    speeds = _speeds(args.speeds)
+    values = _parse_values(args.values, parameter)
+    _workers(args)
+    _sweep_size(len(values), len(speeds), args.method, "--values x --speeds")
+    _check_outputs([args.out], [args.plot], csv=True)
     fmu = _fmu_path(args) if args.method == "fit" else None
-    result = sweep(base, args.param, values, speeds, method=args.method, workers=args.workers,
+    result = sweep(base, parameter, values, speeds, method=args.method, workers=args.workers,
                    scheduler=args.scheduler, fmu_path=fmu, progress=not args.quiet,
                    connect_timeout=args.connect_timeout, F_load=_sweep_load(inputs))
     print(result.to_csv(args.out))
     _print_refusals(result)
     if args.plot:
         from castor.analysis.plots import plot_stability_figure
-        plot_stability_figure(result, f"sweep of {args.param}", path=args.plot)
+        plot_stability_figure(result, f"sweep of {parameter}", path=args.plot)
     return 0
 
 
@@ -178,11 +309,13 @@ def _figure_somieski(args: argparse.Namespace) -> int:
     """Somieski's nose-gear stability boundary: critical steer damping against speed, root-found on
     the 3D castor with the elastic tyre and on his 3-state model."""
     from castor.analysis.nose_gear import stability_boundary
-    from castor.analysis.sweep import parse_speeds
-    speeds = parse_speeds(args.speeds if args.speeds != DEFAULT_FIGURE_SPEEDS else "10:80:36")
-    if np.any(speeds <= 0):
-        raise CliError(f"--speeds {args.speeds!r} is invalid for the nose gear: allowed speeds > 0 m/s "
-                       "(the tread-width damping is kappa / V)")
+    from castor.physics.operating_point import TYRE_MIN_SPEED
+    speeds = _speeds(args.speeds if args.speeds != DEFAULT_FIGURE_SPEEDS else "10:80:36")
+    if np.any(speeds < TYRE_MIN_SPEED):
+        raise CliError(f"--speeds {args.speeds!r} is invalid for the nose gear: allowed speeds >= "
+                       f"{TYRE_MIN_SPEED:g} m/s (the elastic tyre's minimum speed, docs/model.md section 8.5)")
+    _sweep_size(1, len(speeds), "eig", "--speeds")
+    _check_outputs([args.out], [args.plot], csv=True)
     points = stability_boundary(speeds)
     out = write_columns(args.out, SOMIESKI_COLUMNS, [[p.V for p in points], [p.k_castor for p in points],
                                                      [p.k_reduced for p in points], [p.omega for p in points]])
@@ -206,7 +339,8 @@ def _suffixed(path: str | None, number: int, many: bool) -> str | None:
 
 def cmd_figure(args: argparse.Namespace) -> int:
     from castor.analysis.figures import FIGURE_NUMBERS
-    from castor.analysis.sweep import parse_speeds, process_pool
+    from castor.analysis.sweep import process_pool
+    _workers(args)
     if args.number == "somieski":
         return _figure_somieski(args)
     if args.number == "all":
@@ -219,17 +353,19 @@ def cmd_figure(args: argparse.Namespace) -> int:
         if not 4 <= numbers[0] <= 13:
             raise CliError(f"figure {numbers[0]} is invalid: allowed 4 to 13, all or somieski")
     many = len(numbers) > 1
-    speeds = parse_speeds(args.speeds)
+    speeds = _speeds(args.speeds)
     methods = ["eig", "fit"] if args.method == "both" else [args.method]
+    for method in methods:
+        _sweep_size(4, len(speeds), method, "--speeds")          # at most 4 curves per figure
+    _check_outputs([_suffixed(args.out, n, many) for n in numbers], [_suffixed(args.plot, n, many) for n in numbers],
+                   csv=True)
     fmu = _fmu_path(args) if ("fit" in methods or any(n in (4, 5) for n in numbers)) else None
+    import contextlib
     import os
     workers = args.workers or ((os.cpu_count() or 1) if "fit" in methods else 1)
     pool = process_pool(workers) if workers > 1 and not args.scheduler else None
-    try:
+    with pool if pool is not None else contextlib.nullcontext():     # an interrupt ends the workers at once
         _figures(args, numbers, many, speeds, methods, fmu, pool)
-    finally:
-        if pool is not None:
-            pool.shutdown()
     return 0
 
 
@@ -276,20 +412,23 @@ def _use_file_backend() -> None:
 
 
 def cmd_map(args: argparse.Namespace) -> int:
-    from castor.analysis.plots import plot_stability_map
     from castor.analysis.stability import minimal_damping
-    from castor.analysis.sweep import parse_speeds, sweep
+    from castor.analysis.sweep import parse_grid, sweep
     from castor.physics.planar import planar_from_parameters
     params, inputs = _parse_sets(args.set)
     base = _base_parameters(params)
-    speeds = parse_speeds(args.speeds)
-    sigmas = parse_speeds(args.sigmas)
+    speeds = _speeds(args.speeds)
+    sigmas = parse_grid(args.sigmas, "--sigmas", "sigma")
     F_load = _sweep_load(inputs)
+    _workers(args)
+    _sweep_size(len(sigmas), len(speeds), "eig", "--sigmas x --speeds")
+    _check_outputs([args.out], [args.plot], csv=True)
     result = sweep(base, "sigma", list(sigmas), speeds, method="eig", workers=args.workers,
                    progress=not args.quiet, F_load=F_load)
     print(result.to_csv(args.out))
     _print_refusals(result)
     if args.plot:
+        from castor.analysis.plots import plot_stability_map
         zeta = np.array([[r.zeta if r.ok else math.nan for r in result.rows if r.value == s] for s in sigmas]).T
         crit_v, crit_s = [], []
         for v in speeds:
@@ -308,56 +447,88 @@ def cmd_map(args: argparse.Namespace) -> int:
 
 
 def cmd_planar(args: argparse.Namespace) -> int:
-    from castor.analysis.sweep import parse_speeds
     from castor.physics.planar import planar_from_parameters
     params, _ = _parse_sets(args.set)
     base = _base_parameters(params)
+    speeds = _speeds(args.speeds)
+    if args.k_lateral is not None:
+        from castor.physics.variables import by_name, in_range, range_text
+        if not in_range(by_name("K_lateral"), args.k_lateral):
+            raise CliError(f"--k-lateral {args.k_lateral!r} is invalid: allowed {range_text(by_name('K_lateral'))}")
     pl = planar_from_parameters(base, K_lateral=args.k_lateral)
     print(f"planar castor: m = {pl.m:.4g} kg, J = {pl.J:.4g} kg m2, r^2 = {pl.r_squared:.4g} m2, "
           f"l1 = {pl.l1:.4g} m, l2 = {pl.l2:.4g} m, l = {pl.l:.4g} m, Ky = {pl.Ky:.4g} N/m, "
           f"sigma = {pl.sigma:.4g} N m s/rad")
     print("v [m/s], Routh-Hurwitz stable, minimal sigma eq. 3 [N m s/rad], max Re(root) [1/s]")
-    for v in parse_speeds(args.speeds):
+    for v in speeds:
         print(f"{v:g}, {pl.routh_hurwitz_stable(float(v))}, {pl.minimal_damping(float(v)):.6g}, "
               f"{pl.roots(float(v)).real.max():.6g}")
     return 0
 
 
-def _parse_range(text: str) -> tuple[float, float]:
+def _parse_range(text: str, parameter: str) -> tuple[float, float]:
+    """--range START:STOP of ``parameter`` (v or a parameter name), both in its catalogue range."""
+    from castor.physics.variables import by_name, in_range, range_text
     try:
         a, b = (float(x) for x in text.split(":"))
     except ValueError:
         raise CliError(f"--range {text!r} is malformed: allowed START:STOP, e.g. 5:80") from None
     if not (math.isfinite(a) and math.isfinite(b) and a != b):
         raise CliError(f"--range {text!r} is invalid: allowed two different finite numbers")
+    var = by_name(parameter)
+    for x in (a, b):
+        if not in_range(var, x):
+            raise CliError(f"--range {text!r} is invalid: {parameter} = {x:g} is outside the allowed "
+                           f"{range_text(var)}")
     return a, b
 
 
 def cmd_limit_cycle(args: argparse.Namespace) -> int:
     from castor.analysis.limit_cycles import ShootingError, brute_force, diagram, write_diagram_csv
     from castor.analysis.sweep import process_pool
+    from castor.progress import progress_bar
     params, inputs = _parse_sets(args.set)
     base = _base_parameters(params)
     F_load = _sweep_load(inputs)
-    start, stop = _parse_range(args.range)
+    if args.param != "v":
+        _param_name(args.param)
+    start, stop = _parse_range(args.range, args.param)
     if args.param != "v" and args.speed is None:
         raise CliError(f"--param {args.param} needs --speed V [m/s] (the speed is held)")
-    if args.points < 2:
-        raise CliError(f"--points {args.points} is invalid: allowed >= 2")
+    if args.speed is not None:
+        from castor.physics.variables import by_name, in_range, range_text
+        if not in_range(by_name("v"), args.speed):
+            raise CliError(f"--speed {args.speed!r} is invalid: allowed {range_text(by_name('v'))}")
+    if not 2 <= args.points <= 10_000:
+        raise CliError(f"--points {args.points} is invalid: allowed 2 ... 10000")
+    _positive(args.max_amplitude, "--max-amplitude", "rad")
+    if not 0 <= args.brute_force <= 10_000:
+        raise CliError(f"--brute-force {args.brute_force} is invalid: allowed 0 ... 10000 speeds")
+    _positive(args.duration, "--duration")
+    brute = args.brute_force and args.param == "v"
+    if brute and args.brute_force * args.duration > 2 * 3600:
+        raise CliError(f"--brute-force {args.brute_force} x --duration {args.duration:g} s is "
+                       f"{args.brute_force * args.duration:.3g} s of simulated time per direction: allowed at "
+                       "most 7200 s")
+    _check_outputs([args.out], [args.plot])
+    fmu = _fmu_path(args) if brute else None
     try:
-        result = diagram(base, args.param, start, stop, v=args.speed, F_load=F_load, n_points=args.points,
-                         max_amplitude=args.max_amplitude, seed=args.seed)
+        with progress_bar(args.points + 3, not args.quiet, "limit cycles", unit="orbit") as bar:
+            result = diagram(base, args.param, start, stop, v=args.speed, F_load=F_load, n_points=args.points,
+                             max_amplitude=args.max_amplitude, seed=args.seed, on_point=lambda p: bar.update())
     except (ShootingError, ValueError) as exc:
         raise CliError(f"limit-cycle: {exc}") from None
     for note in result.notes:
         print(note)
-    if args.brute_force and args.param == "v":
-        fmu = _fmu_path(args)
+    if brute:
         speeds = np.linspace(min(start, stop), max(start, stop), args.brute_force)
         # the down sweep starts on the largest stable orbit found (20 % above it), else at 20 rad/s
         stable = [p for p in result.points if p.stable and p.amplitude > 0]
         large = 1.2 * max(2 * math.pi * p.amplitude / p.period for p in stable) if stable else None
-        with process_pool(2) as pool:
+        if not args.quiet:
+            print(f"brute force: {len(speeds)} speeds up and down through {fmu}, {args.duration:g} s each ...",
+                  file=sys.stderr, flush=True)
+        with process_pool(2) as pool:      # an interrupt ends both workers at once
             result.brute_force = brute_force(fmu, base, speeds, F_load=F_load, duration=args.duration,
                                              executor=pool, large=large)
         print(f"brute force: {len(speeds)} speeds up and down through {fmu}, {args.duration:g} s each")
@@ -374,13 +545,20 @@ def cmd_limit_cycle(args: argparse.Namespace) -> int:
 
 def cmd_report(args: argparse.Namespace) -> int:
     from castor.analysis.report import main as report_main
-    return report_main(["--out", args.out] + (["--no-figures"] if args.no_figures else []))
+    check_output_path(args.out, "--out", (".md",))
+    if not args.no_figures:           # its figures go to a folder of the report's stem
+        out = pathlib.Path(args.out)
+        check_output_path(out.parent / out.stem / "fig6.png", "--out (its figure folder)")
+    return report_main(["--out", args.out] + (["--no-figures"] if args.no_figures else [])
+                       + (["--quiet"] if args.quiet else []))
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="castor", description="Castor shimmy dynamics: Castor.fmu and "
-                                     "stability analysis (de Falco, Di Massa & Pagano 2010).",
-                                     epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = _Parser(prog="castor", description="Castor shimmy dynamics: Castor.fmu and "
+                     "stability analysis (de Falco, Di Massa & Pagano 2010).",
+                     epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"castor {_version()}",
+                        help="print the version of castor-shimmy and exit")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("build", help="build Castor.fmu")
@@ -405,6 +583,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--step", type=float, default=1e-3, help="communication step [s] (default 1e-3)")
     p.add_argument("--out", required=True, help="CSV file")
     p.add_argument("--plot", default=None, help="PNG of the steer response")
+    p.add_argument("--quiet", action="store_true", help="no progress bar (shown for runs over 50000 steps)")
     p.set_defaults(func=cmd_simulate)
 
     def parallel(p: argparse.ArgumentParser) -> None:
@@ -478,31 +657,58 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="CSV: parameter, value, amplitude, period, stable, "
                    "max_multiplier, kind")
     p.add_argument("--plot", default=None, help="PNG of the bifurcation diagram")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_limit_cycle)
 
     p = sub.add_parser("report", help="the reproduction report: the paper, figure by figure, beside this model")
     p.add_argument("--out", default="docs/reproduction.md",
                    help="Markdown file; its figures go to a folder of the same stem (default docs/reproduction.md)")
     p.add_argument("--no-figures", action="store_true", help="write the text only")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_report)
     return parser
 
 
+def _warning_line(message, category, filename, lineno, file=None, line=None) -> None:
+    """warnings.showwarning for the command line: 'castor: warning: ...', one line, each text once."""
+    text = str(message).splitlines()[0] if str(message) else category.__name__
+    if text in _SHOWN:
+        return
+    _SHOWN.add(text)
+    print(f"castor: warning: {text}", file=sys.stderr, flush=True)
+
+
+_SHOWN: set[str] = set()
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one command; the exit status: 0 done, 2 a user error (one line on stderr), 130 interrupted."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(_join_negative_values(sys.argv[1:] if argv is None else argv))
     if getattr(args, "plot", None):
         _use_file_backend()
     from castor.fmu.runner import FmuError
     from castor.physics.errors import CastorError
+    previous = warnings.showwarning
+    warnings.showwarning = _warning_line
+    _SHOWN.clear()
     try:
         return args.func(args)
-    except (CliError, CastorError, FmuError, FileNotFoundError, ValueError, RuntimeError) as exc:
-        print(f"castor: error: {exc}".splitlines()[0], file=sys.stderr)
+    except (CliError, CastorError, FmuError, OutputError) as exc:
+        text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"castor: error: {text}", file=sys.stderr)
+        return 2
+    except FileNotFoundError as exc:     # an input file named on the command line (the checks above say which)
+        if exc.filename is not None:
+            raise                        # an OS error from deep inside: a bug, with its traceback
+        print(f"castor: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("castor: interrupted", file=sys.stderr)
+        sys.stdout.flush()
+        print("castor: interrupted", file=sys.stderr, flush=True)
         return 130
+    finally:
+        warnings.showwarning = previous
 
 
 if __name__ == "__main__":

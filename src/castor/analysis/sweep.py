@@ -37,8 +37,8 @@ from castor.physics.operating_point import check_contact, check_input, tyre_spee
 from castor.physics.parameters import Parameters, announced
 from castor.physics.variables import by_name, closest_names, in_range, range_text
 
-from .fit import SMALL_ANGLE, fit_damped_sine
-from .stability import linear_point
+# the fit (scipy.optimize) and the linearization (the model and its kernel) are imported where a
+# point is evaluated: parsing and checking a sweep's arguments stays light (the CLI's errors are quick)
 
 __all__ = ["SweepRow", "SweepResult", "sweep", "process_pool", "evaluate_point", "parse_speeds", "parse_grid",
            "CSV_COLUMNS", "SchedulerError", "WorkerPool", "check_sweep_size", "MAX_GRID", "MAX_POINTS",
@@ -225,6 +225,7 @@ def evaluate_point(params: dict, v: float, method: str, fmu_path: str | None = N
     if refusal:
         return math.nan, math.nan, math.nan, False, refusal
     if method == "eig":
+        from .stability import linear_point
         pt = linear_point(p, v, F_load)
         return pt.omega_s, pt.zeta, pt.omega_n, pt.ok, pt.reason
     if fmu_path is None:
@@ -236,6 +237,7 @@ def evaluate_point(params: dict, v: float, method: str, fmu_path: str | None = N
     t, delta = run.t, run["delta"]
     if len(t) < 2:
         return math.nan, math.nan, math.nan, False, f"FMU run failed: {run.error}"
+    from .fit import SMALL_ANGLE, fit_damped_sine
     # an unstable castor: fit the part of the response that is still small-angle
     outside = np.nonzero(np.abs(delta) > SMALL_ANGLE)[0]
     t_end = min(FIT_WINDOW[1], float(t[outside[0] - 1]) if len(outside) else float(t[-1]))

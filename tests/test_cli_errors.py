@@ -1,0 +1,137 @@
+"""Errors a user meets on the command line, through the installed console script: one line on
+stderr naming the option and what is allowed, exit status 2, found before any work is done (no
+output file appears), never a traceback; and the small conveniences (--version, python -m castor,
+negative list values, closest names, one warning per command)."""
+
+from __future__ import annotations
+
+import csv
+import pathlib
+import subprocess
+import sys
+
+import pytest
+
+CASTOR = pathlib.Path(sys.executable).with_name("castor")
+
+
+def castor(*args: str, cwd: pathlib.Path | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([str(CASTOR), *args], capture_output=True, text=True, timeout=120, cwd=cwd)
+
+
+def one_line_error(proc: subprocess.CompletedProcess) -> str:
+    assert proc.returncode == 2, (proc.returncode, proc.stdout, proc.stderr)
+    err = proc.stderr.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    return err
+
+
+@pytest.fixture
+def text_file(tmp_path) -> pathlib.Path:
+    path = tmp_path / "notes.txt"
+    path.write_text("not an FMU\n")
+    return path
+
+
+SWEEP = ["sweep", "--param", "sigma", "--values", "30", "--speeds", "10,20", "--quiet"]
+
+
+@pytest.mark.parametrize("args,message", [
+    # output paths, checked before computing (root may write anywhere else: sysfs and a file as a folder refuse)
+    ([*SWEEP, "--out", "/sys/x.csv"], "--out /sys/x.csv cannot be written"),
+    ([*SWEEP, "--out", "{text}/x.csv"], "is not a folder"),
+    ([*SWEEP, "--out", "."], "--out '.' is invalid: allowed a file name"),
+    ([*SWEEP, "--out", "{tmp}"], "is a folder: allowed a file name"),
+    (["simulate", "--out", "/dev/full"], "--out /dev/full is not a regular file"),
+    ([*SWEEP, "--out", "{tmp}/s.csv", "--plot", "{text}/p.png"], "--plot"),
+    ([*SWEEP, "--out", "{tmp}/s.csv", "--plot", "{tmp}/p.xyz"], "--plot {tmp}/p.xyz is invalid: allowed a .png"),
+    # the metadata JSON would overwrite the rows
+    ([*SWEEP, "--out", "{tmp}/results.json"], "allowed a .csv file (here .json)"),
+    (["map", "--speeds", "5,10", "--sigmas", "0,30", "--out", "{tmp}/results.json", "--quiet"],
+     "allowed a .csv file"),
+    # input files and numbers
+    (["simulate", "--fmu", "{text}", "--out", "{tmp}/q.csv"], "is not an FMU: not a zip archive"),
+    ([*SWEEP, "--method", "fit", "--fmu", "{text}", "--out", "{tmp}/s.csv"], "is not an FMU"),
+    ([*SWEEP, "--connect-timeout", "nan", "--out", "{tmp}/s.csv"],
+     "--connect-timeout nan is invalid: allowed a finite"),
+    ([*SWEEP, "--connect-timeout", "-1", "--scheduler", "tcp://127.0.0.1:9", "--out", "{tmp}/s.csv"],
+     "--connect-timeout -1.0 is invalid: allowed a finite number > 0 [s]"),
+    ([*SWEEP, "--workers", "0", "--out", "{tmp}/s.csv"], "--workers 0 is invalid: allowed >= 1"),
+    # sizes that cannot finish, saying how big they are
+    (["sweep", "--param", "sigma", "--values", "30", "--speeds", "0:40:100000000000", "--out", "{tmp}/s.csv"],
+     "--speeds '0:40:100000000000' is too large: 100000000000 values, allowed at most 100000"),
+    (["sweep", "--param", "sigma", "--values", "10,20,30", "--speeds", "0:40:100000", "--out", "{tmp}/s.csv"],
+     "3 curves x 100000 speeds = 300000 points"),
+    (["sweep", "--param", "sigma", "--values", ",".join(["1"] * 20000), "--out", "{tmp}/s.csv"],
+     "--values has 20000 values: allowed at most 10000"),
+    (["simulate", "--stop-time", "1e9", "--out", "{tmp}/q.csv"], "is 1e+12 communication steps: allowed at most 1e+06"),
+    (["simulate", "--step", "1e-9", "--out", "{tmp}/q.csv"], "is 1e+09 communication steps"),
+    (["simulate", "--step", "0", "--out", "{tmp}/q.csv"], "--step 0.0 is invalid: allowed a finite number > 0"),
+    # the right name in the message
+    (["map", "--sigmas", "0:150:0", "--out", "{tmp}/m.csv"], "--sigmas '0:150:0' is malformed"),
+    (["map", "--sigmas", "0:1e6:3", "--out", "{tmp}/m.csv"], "0 <= sigma <= 100000 N m s/rad"),
+    (["sweep", "--param", "sigma", "--values", "30", "--speeds", "0:200:3", "--out", "{tmp}/s.csv"],
+     "200 m/s is outside the allowed 0 <= v <= 150 m/s"),
+    (["simulate", "--set", "rake=1", "--set", "trail=-5", "--out", "{tmp}/q.csv"],
+     "parameter 'trail' = -5.0 is invalid: allowed a value that keeps the hinge above the ground"),
+    (["limit-cycle", "--range", "5:800", "--out", "{tmp}/lc.csv"], "--range '5:800' is invalid: v = 800"),
+    (["sweep", "--param", "sigma", "--out", "{tmp}/s.csv"], "the following arguments are required: --values"),
+])
+def test_user_errors_are_one_line_and_found_before_any_work(args, message, tmp_path, text_file):
+    fill = {"tmp": str(tmp_path), "text": str(text_file)}
+    args = [a.format(**fill) for a in args]
+    before = set(tmp_path.iterdir())
+    err = one_line_error(castor(*args, cwd=tmp_path))
+    assert message.format(**fill) in err, err
+    assert set(tmp_path.iterdir()) == before         # nothing written, no temporary left
+
+
+def test_a_bad_geometry_names_what_the_user_changed(tmp_path):
+    err = one_line_error(castor("simulate", "--set", "trail=-5", "--set", "rake=1", "--out", str(tmp_path / "q.csv")))
+    assert "'trail'" in err and "'h_arm' =" not in err
+
+
+def test_an_unknown_name_prints_the_closest_not_the_whole_list(tmp_path):
+    err = one_line_error(castor("simulate", "--set", "sgima=3", "--out", str(tmp_path / "q.csv")))
+    assert err.endswith("unknown parameter or input 'sgima'; did you mean sigma?") and len(err) < 120, err
+    err = one_line_error(castor(*SWEEP[:2], "Kcamber", *SWEEP[3:], "--out", str(tmp_path / "s.csv")))
+    assert "did you mean K_camber" in err, err
+
+
+def test_negative_list_values_need_no_equals_sign(tmp_path):
+    out = tmp_path / "x.csv"
+    proc = castor("sweep", "--param", "x_G0", "--values", "-0.1,0.03", "--speeds", "10,20", "--out", str(out),
+                  "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    assert sorted({float(r["value"]) for r in csv.DictReader(out.open())}) == [-0.1, 0.03]
+
+
+def test_version_and_python_dash_m():
+    import importlib.metadata
+    version = importlib.metadata.version("castor-shimmy")
+    for argv in ([str(CASTOR), "--version"], [sys.executable, "-m", "castor", "--version"]):
+        proc = subprocess.run(argv, capture_output=True, text=True, timeout=60)
+        assert proc.returncode == 0 and proc.stdout.strip() == f"castor {version}", (argv, proc)
+    proc = subprocess.run([sys.executable, "-m", "castor", "planar", "--speeds", "20"], capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == 0 and proc.stdout.startswith("planar castor:"), proc.stderr
+
+
+def test_fig8_warns_once_in_one_line(tmp_path):
+    """The Fig. 8 preset is no rigid body: 82 lines pointing at dataclasses.py before, one line now."""
+    proc = castor("figure", "8", "--speeds", "10:40:4", "--quiet", "--out", str(tmp_path / "f8.csv"))
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("castor: warning: I_wheel_x = 0.19, I_wheel_y = 0.7"), lines
+
+
+def test_a_bug_is_not_disguised_as_a_user_error(monkeypatch):
+    """main catches the project's own error types only: a ValueError from a bug shows its traceback."""
+    import castor.cli as cli
+
+    def broken(args):
+        raise ValueError("a bug, not the user's fault")
+
+    monkeypatch.setattr(cli, "cmd_planar", broken)
+    with pytest.raises(ValueError, match="a bug"):
+        cli.main(["planar"])

@@ -1,0 +1,120 @@
+"""Ctrl-C: a command ends with 'castor: interrupted' on its own line and exit status 130, leaves no
+file (complete or partial), and an interrupt never becomes an FMU status or a data point.
+
+pythonfmu turns a KeyboardInterrupt raised inside the slave (which runs in the host's interpreter)
+into fmi2Fatal; before the harness deferred SIGINT during FMI calls, an interrupted serial fit sweep
+ran on to the end with rc 0 in 3 of 5 tries, keeping the interrupted run as a shortened response.
+The subprocess tests send SIGINT after the progress bar has counted some work, not after a delay.
+"""
+
+from __future__ import annotations
+
+import os
+import pathlib
+import re
+import signal
+import subprocess
+import sys
+import threading
+
+import numpy as np
+import pytest
+
+from castor.csv_files import replaced_atomically
+from castor.fmu.runner import CastorFMU, deferred_interrupts, interrupt_pending
+
+CASTOR = pathlib.Path(sys.executable).with_name("castor")
+
+
+def interrupt_after(args: list[str], pattern: str, count: int, cwd: pathlib.Path) -> tuple[int, str]:
+    """Run castor, send SIGINT once ``pattern``'s first group (a progress count) reaches ``count``
+    on stderr; (exit status, stderr)."""
+    proc = subprocess.Popen([str(CASTOR), *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=cwd)
+    seen = bytearray()
+    regex = re.compile(pattern.encode())
+    sent = False
+    while True:
+        chunk = os.read(proc.stderr.fileno(), 4096)
+        if not chunk:
+            break
+        seen += chunk
+        if not sent and any(int(m.group(1)) >= count for m in regex.finditer(seen)):
+            proc.send_signal(signal.SIGINT)
+            sent = True
+    proc.wait(timeout=120)
+    proc.stdout.close()
+    proc.stderr.close()
+    assert sent, f"the progress never reached {count}: {seen[-300:]!r}"
+    return proc.returncode, seen.decode("utf-8", "replace")
+
+
+@pytest.mark.parametrize("count", [5, 40])
+def test_serial_fit_sweep_aborts_with_130_and_writes_nothing(castor_fmu, tmp_path, count):
+    rc, err = interrupt_after(["sweep", "--param", "sigma", "--values", "0,30,60", "--speeds", "0:40:161",
+                               "--method", "fit", "--workers", "1", "--fmu", str(castor_fmu), "--out", "s.csv"],
+                              r"\| *(\d+)/483", count, tmp_path)
+    assert rc == 130, err[-500:]
+    assert err.endswith("\ncastor: interrupted\n"), err[-200:]        # on its own line, after the bar
+    assert list(tmp_path.iterdir()) == []                             # no CSV, no JSON, no temporary
+
+
+def test_parallel_fit_sweep_ends_its_workers(castor_fmu, tmp_path):
+    rc, err = interrupt_after(["sweep", "--param", "sigma", "--values", "0,30,60", "--speeds", "0:40:161",
+                               "--method", "fit", "--workers", "2", "--fmu", str(castor_fmu), "--out", "s.csv"],
+                              r"\| *(\d+)/483", 10, tmp_path)
+    assert rc == 130 and err.endswith("\ncastor: interrupted\n"), err[-300:]
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_simulate_aborts_with_130_and_writes_nothing(castor_fmu, tmp_path):
+    """A 1e6-step run (a progress bar in steps); before, SIGINT gave 'columns have different
+    lengths', a 46 MB partial CSV or rc 130, by chance."""
+    rc, err = interrupt_after(["simulate", "--stop-time", "100", "--step", "1e-4", "--fmu", str(castor_fmu),
+                               "--out", "run.csv"], r"\| *(\d+)/1000000", 20000, tmp_path)
+    assert rc == 130 and err.endswith("\ncastor: interrupted\n"), err[-300:]
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_an_interrupt_inside_an_fmi_call_is_raised_between_calls_never_as_an_fmu_error(castor_fmu):
+    """SIGINT from a timer thread lands mostly inside fmi2DoStep (where the run spends its time):
+    run() raises KeyboardInterrupt and returns nothing; the instance is not fatal, and the next run
+    is bit for bit a fresh instance's."""
+    fmu = CastorFMU(castor_fmu)
+    reference = CastorFMU(castor_fmu).run(stop_time=0.2, step_size=1e-4, outputs=["delta"])
+    for delay in (0.005, 0.02, 0.05, 0.1):
+        timer = threading.Timer(delay, os.kill, (os.getpid(), signal.SIGINT))
+        timer.start()
+        with pytest.raises(KeyboardInterrupt):
+            fmu.run(stop_time=50.0, step_size=1e-4, outputs=["delta"])
+        timer.join()
+        assert not any("fatal" in m or "KeyboardInterrupt" in m for m in fmu.messages), fmu.messages
+        again = fmu.run(stop_time=0.2, step_size=1e-4, outputs=["delta"])
+        assert again.ok and np.array_equal(again["delta"], reference["delta"])
+
+
+def test_deferred_interrupts_hold_sigint_until_the_block_or_a_check():
+    with pytest.raises(KeyboardInterrupt):
+        with deferred_interrupts():
+            os.kill(os.getpid(), signal.SIGINT)
+            reached = [i for i in range(10_000)]     # bytecodes run: the handler ran, and only recorded
+            assert len(reached) == 10_000
+    with pytest.raises(KeyboardInterrupt):
+        with deferred_interrupts():
+            os.kill(os.getpid(), signal.SIGINT)
+            sum(range(10_000))
+            interrupt_pending()
+            pytest.fail("interrupt_pending() did not raise")
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_an_interrupted_write_leaves_the_old_file_and_no_temporary(tmp_path):
+    path = tmp_path / "table.csv"
+    path.write_text("old\n")
+    with pytest.raises(KeyboardInterrupt):
+        with replaced_atomically(path) as f:
+            f.write("half of the new table")
+            raise KeyboardInterrupt
+    assert path.read_text() == "old\n" and sorted(p.name for p in tmp_path.iterdir()) == ["table.csv"]
+    with replaced_atomically(path) as f:
+        f.write("new\n")
+    assert path.read_text() == "new\n" and sorted(p.name for p in tmp_path.iterdir()) == ["table.csv"]
