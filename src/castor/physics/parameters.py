@@ -8,17 +8,25 @@ rake = 0 (the Fig. 4 example of de Falco, Di Massa & Pagano 2010).
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import dataclasses
 import math
+import pathlib
+import sys
 import warnings
 from dataclasses import dataclass, fields
-from typing import Any
+from typing import Any, Iterator
 
 from .errors import ParameterError
 from .variables import PARAMETERS, in_range, range_text
 
 __all__ = ["Parameters", "offset_from_trail", "trail_from_offset", "PARAMETER_UNITS",
-           "PARAMETER_DESCRIPTIONS", "blame_the_change", "InertiaWarning", "triangle_violations"]
+           "PARAMETER_DESCRIPTIONS", "blame_the_change", "InertiaWarning", "triangle_violations",
+           "announced"]
+
+# False while building a Parameters whose inertias were announced already (see announced())
+_ANNOUNCE: contextvars.ContextVar[bool] = contextvars.ContextVar("castor_announce_inertias", default=True)
 
 
 
@@ -104,12 +112,19 @@ class Parameters:
         """A copy with some fields changed; an unknown name is an error."""
         unknown = sorted(set(changes) - set(self.names()))
         if unknown:
+            from .variables import closest_names
             raise ParameterError(unknown[0], changes[unknown[0]],
-                                 f"one of the parameter names {', '.join(self.names())}")
+                                 f"a parameter name ({closest_names(unknown[0], self.names())})")
+        # the inertias of self were announced when it was made: warn again only if one changes
+        unchanged = not any(n in changes for names in INERTIA_TRIPLES.values() for n in names)
+        token = _ANNOUNCE.set(False) if unchanged else None
         try:
             return dataclasses.replace(self, **changes)
         except ParameterError as exc:
             raise blame_the_change(exc, changes) from None
+        finally:
+            if token is not None:
+                _ANNOUNCE.reset(token)
 
     @classmethod
     def names(cls) -> tuple[str, ...]:
@@ -149,9 +164,35 @@ PARAMETER_DESCRIPTIONS: dict[str, str] = {v.name: v.description for v in PARAMET
 INERTIA_TRIPLES = {"I_arm": ("I_arm_x", "I_arm_y", "I_arm_z"), "I_wheel": ("I_wheel_x", "I_wheel_y", "I_wheel_z")}
 
 
+GEOMETRY = ("h_arm", "trail", "rake", "R_wheel")     # the hinge height h cos(rake) - d sin(rake) + R
+
+
+class _GeometryError(ParameterError):
+    """The hinge below the ground; ``culprit`` one of GEOMETRY, ``height`` [m], ``offset`` d [m]."""
+
+    def __init__(self, p: "Parameters", culprit: str) -> None:
+        self.height, self.offset = p.hinge_height, p.offset
+        self.parameters = p
+        super().__init__(culprit, getattr(p, culprit), _geometry_rule(p, culprit))
+
+
+def _geometry_rule(p: "Parameters", culprit: str) -> str:
+    others = ", ".join(f"{n} = {getattr(p, n):g}" for n in GEOMETRY if n != culprit)
+    return (f"a value that keeps the hinge above the ground: h_arm cos(rake) - d sin(rake) + R_wheel > 0 "
+            f"(here {p.hinge_height:.4g} m with {others} and the offset d = {p.offset:.4g} m)")
+
+
 def blame_the_change(exc: ParameterError, changes: dict) -> ParameterError:
-    """A triangle-inequality error that names the inertia the caller changed (not another one)."""
-    if "triangle" not in str(exc) or exc.name in changes:
+    """An error that names the parameter the caller changed, not another one: an inertia of the
+    triangle inequality, or a field of the hinge geometry (h_arm, trail, rake, R_wheel)."""
+    if exc.name in changes:
+        return exc
+    if isinstance(exc, _GeometryError):
+        changed = [n for n in changes if n in GEOMETRY]
+        if not changed:
+            return exc
+        return _GeometryError(exc.parameters, changed[0])
+    if "triangle" not in str(exc):
         return exc
     for names in INERTIA_TRIPLES.values():
         changed = [n for n in names if n in changes]
@@ -161,6 +202,37 @@ def blame_the_change(exc: ParameterError, changes: dict) -> ParameterError:
                                   f"{', '.join(names)} exceeds the sum of the other two (triangle "
                                   f"inequality; here {exc.name} = {exc.value!r} would)")
     return exc
+
+
+@contextlib.contextmanager
+def announced() -> Iterator[None]:
+    """Parameters built inside this block do not warn about their inertias (InertiaWarning): for
+    copies of a set announced already (a preset rebuilt in a worker process, a sweep's points).
+    Unlike warnings.catch_warnings it leaves the warning filters alone, whose every change makes
+    Python forget which warnings it has shown (so a warning would print again at each point)."""
+    token = _ANNOUNCE.set(False)
+    try:
+        yield
+    finally:
+        _ANNOUNCE.reset(token)
+
+
+_PACKAGE = pathlib.Path(__file__).resolve().parents[1]        # src/castor
+
+
+def _callers_stacklevel() -> int:
+    """warnings.warn's stacklevel, seen from _validate, of the first frame outside castor and the
+    dataclass machinery (dataclasses.py, the generated __init__ in '<string>'): the user's call."""
+    frame = sys._getframe(2)      # _validate's caller
+    level = 2
+    while frame is not None:
+        name = frame.f_code.co_filename
+        generated = name == "<string>" or name.startswith("<dataclass")     # a dataclass's __init__
+        inside = generated or name == dataclasses.__file__ or name.startswith(str(_PACKAGE))
+        if not inside:
+            return level
+        frame, level = frame.f_back, level + 1
+    return 2
 
 
 class InertiaWarning(UserWarning):
@@ -213,8 +285,9 @@ def _validate(p: Parameters) -> None:
         if not in_range(var, value):
             raise ParameterError(var.name, value, range_text(var))
 
-    for message in triangle_violations(p):
-        warnings.warn(message, InertiaWarning, stacklevel=4)
+    if _ANNOUNCE.get():
+        for message in triangle_violations(p):
+            warnings.warn(message, InertiaWarning, stacklevel=_callers_stacklevel())
 
     if p.rigid_camber and not p.tyre and p.rigid_lateral:
         raise ParameterError("rigid_camber", p.rigid_camber, "false with a rigid wheel (tyre = 0) on a rigid "
@@ -224,9 +297,11 @@ def _validate(p: Parameters) -> None:
         raise ParameterError("psi_0", p.psi_0, "0 with rigid_camber (the camber is locked at psi = 0)")
 
     if p.hinge_height <= 0.0:
-        raise ParameterError("h_arm", p.h_arm, "a geometry with the hinge above the ground: "
-                             f"h cos(rake) - d sin(rake) + R > 0 (here {p.hinge_height:.4g} m, "
-                             f"d = {p.offset:.4g} m)")
+        # name a field the caller set (not the default h_arm); Parameters.replace refines it
+        # to the one it changed (blame_the_change)
+        defaults = Parameters.__dataclass_fields__
+        culprit = next((n for n in GEOMETRY if getattr(p, n) != defaults[n].default), "h_arm")
+        raise _GeometryError(p, culprit)
 
 
 _check_catalogue()
