@@ -37,19 +37,27 @@ void castor_log(castor_component *c, int status, const char *format, ...)
     c->logger(c->env, status, category_of(status), message);
 }
 
-/* x as Python's repr writes a float: the shortest text that reads back to x */
+/* x as Python's repr writes a float: the shortest digits that read back to x, in fixed notation for
+ * exponents -4 to 15 (with ".0" when whole), else scientific */
 static const char *repr(double x, char *text, size_t size)
 {
+    char sci[40];
+    int digits = 1;
     if (isnan(x)) return "nan";
     if (isinf(x)) return x > 0 ? "inf" : "-inf";
-    for (int digits = 1; digits <= 17; ++digits) {
-        snprintf(text, size, "%.*g", digits, x);
-        if (strtod(text, NULL) == x) break;
+    for (; digits < 17; ++digits) {
+        snprintf(sci, sizeof(sci), "%.*e", digits - 1, x);
+        if (strtod(sci, NULL) == x) break;
     }
-    if (!strpbrk(text, ".en")) {
-        const size_t used = strlen(text);
-        if (used + 2 < size) memcpy(text + used, ".0", 3);
+    snprintf(sci, sizeof(sci), "%.*e", digits - 1, x);
+    const int exponent = atoi(strchr(sci, 'e') + 1);
+    if (exponent < -4 || exponent >= 16) {
+        snprintf(text, size, "%s", sci);
+        return text;
     }
+    const int decimals = digits - 1 - exponent > 0 ? digits - 1 - exponent : 0;
+    snprintf(text, size, "%.*f", decimals, x);
+    if (!strchr(text, '.') && strlen(text) + 3 <= size) strcat(text, ".0");
     return text;
 }
 
@@ -132,16 +140,28 @@ int castor_check_parameters(const double *par, const unsigned char *changed, int
     }
     const double height = hinge_height(par);
     if (!(height > 0.0)) {
-        /* blame the geometry parameter the master set, not one it left at its default */
-        static const int geometry[] = {CASTOR_P_h_arm, CASTOR_P_rake, CASTOR_P_trail, CASTOR_P_R_wheel};
+        /* blame a geometry parameter the master set to another value than its default (not the
+         * default h_arm), as castor.Parameters does */
+        static const int geometry[] = {CASTOR_P_h_arm, CASTOR_P_trail, CASTOR_P_rake, CASTOR_P_R_wheel};
+        const int n_geometry = (int)(sizeof(geometry) / sizeof(geometry[0]));
         int blamed = CASTOR_P_h_arm;
-        for (size_t j = 0; j < sizeof(geometry) / sizeof(geometry[0]); ++j)
-            if (changed && changed[geometry[j]]) { blamed = geometry[j]; break; }
+        for (int j = 0; j < n_geometry; ++j)
+            if ((changed == NULL || changed[geometry[j]]) && par[geometry[j]] != parameter(geometry[j])->start) {
+                blamed = geometry[j];
+                break;
+            }
         const double R = par[CASTOR_P_R_wheel], rake = par[CASTOR_P_rake];
         const double d = (R * tan(rake) - par[CASTOR_P_trail]) * cos(rake);
-        snprintf(why, size, "parameter '%s' = %s is invalid: allowed a geometry with the hinge above the ground: "
-                 "h cos(rake) - d sin(rake) + R > 0 (here %.4g m, d = %.4g m)", parameter(blamed)->name,
-                 repr(par[blamed], a, sizeof(a)), height, d);
+        char others[160] = "";
+        size_t used = 0;
+        for (int j = 0; j < n_geometry; ++j) {
+            if (geometry[j] == blamed) continue;
+            used += (size_t)snprintf(others + used, sizeof(others) - used, "%s%s = %g", used ? ", " : "",
+                                     parameter(geometry[j])->name, par[geometry[j]]);
+        }
+        snprintf(why, size, "parameter '%s' = %s is invalid: allowed a value that keeps the hinge above the "
+                 "ground: h_arm cos(rake) - d sin(rake) + R_wheel > 0 (here %.4g m with %s and the offset "
+                 "d = %.4g m)", parameter(blamed)->name, repr(par[blamed], a, sizeof(a)), height, others, d);
         return CASTOR_STATUS_ERROR;
     }
     return CASTOR_STATUS_OK;
