@@ -171,3 +171,23 @@ def test_step_plan_keeps_whole_multiples_exactly():
     n, last = plan_steps(0.0, 1.0, 0.003)
     assert n == 333 and last == pytest.approx(0.001, rel=1e-9)
     assert plan_steps(0.0, 0.0005, 1e-3) == (0, 0.0005)       # shorter than one step: one short step
+
+
+def test_gear_presets_start_every_command_from_the_same_gear(tmp_path):
+    """--gear somieski gives the same numbers as the Python API on castor.physics.presets' gear:
+    a sweep's damping ratios (linearization, equal to rounding) with Somieski's normal force, and
+    --set changing the gear (sigma) after it."""
+    import csv
+    from castor.physics.linearization import dominant_mode
+    from castor.physics.presets import somieski_load, somieski_parameters
+    out = tmp_path / "s.csv"
+    assert main(["sweep", "--gear", "somieski", "--param", "sigma", "--values", "20,40", "--speeds", "30,60",
+                 "--out", str(out), "--quiet"]) == 0
+    rows = list(csv.DictReader(out.open()))
+    for row in rows:
+        p = somieski_parameters(sigma=float(row["value"]))
+        mode = dominant_mode(p, float(row["v"]), F_load=somieski_load(p))
+        assert float(row["zeta"]) == pytest.approx(mode.zeta, rel=1e-12, abs=1e-14), row
+    assert len(rows) == 4
+    with pytest.raises(SystemExit):
+        main(["sweep", "--gear", "boeing", "--param", "sigma", "--values", "1", "--out", str(out)])

@@ -4,6 +4,13 @@ import math
 
 import pytest
 
+from castor.physics.presets import figure_presets
+
+
+def paper_figure(number):
+    """The paper's three curves of figure ``number``."""
+    return figure_presets(number)[2][:3]
+
 import castor
 import castor.physics.inputs
 import castor.physics.parameters
@@ -85,14 +92,14 @@ def test_wheel_that_cannot_touch_the_ground_is_refused():
 
 
 def test_paper_figure_presets():
-    sigma_curves = Parameters.paper_figure(6)
+    sigma_curves = paper_figure(6)
     assert [p.sigma for p in sigma_curves] == [0.0, 30.0, 60.0]
-    fig12 = Parameters.paper_figure(12)
+    fig12 = paper_figure(12)
     d47 = Parameters.tilted_axis().offset
     assert [p.offset for p in fig12] == pytest.approx([d47] * 3, abs=1e-14)     # offset held
-    assert [p.trail for p in Parameters.paper_figure(13)] == pytest.approx([0.0874] * 3)   # trail held
+    assert [p.trail for p in paper_figure(13)] == pytest.approx([0.0874] * 3)   # trail held
     with pytest.raises(ValueError, match="figure 5"):
-        Parameters.paper_figure(5)
+        paper_figure(5)
 
 
 def test_a_preset_of_no_rigid_body_is_announced_once_at_the_callers_line():

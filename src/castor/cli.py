@@ -153,6 +153,15 @@ def _sweep_load(inputs: dict[str, float]) -> float:
     return float(inputs.get("F_load", 0.0))
 
 
+def _settings(args: argparse.Namespace) -> tuple[dict[str, float | bool], dict[str, float]]:
+    """(parameters, inputs) of --gear (its changes from the defaults and its inputs, e.g. Somieski's
+    normal force) with the --set items on top."""
+    from castor.physics.presets import gear
+    gear_parameters, gear_inputs = gear(getattr(args, "gear", "table1"))
+    params, inputs = _parse_sets(getattr(args, "set", []))
+    return {**gear_parameters, **params}, {**gear_inputs, **inputs}
+
+
 def _base_parameters(params: dict):
     from castor.physics.parameters import Parameters
     return Parameters().replace(**params)
@@ -228,7 +237,7 @@ def cmd_build(args: argparse.Namespace) -> int:
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     from castor.fmu.runner import MAX_STEPS, CastorFMU, plan_steps
-    params, inputs = _parse_sets(args.set)
+    params, inputs = _settings(args)
     base = _base_parameters(params)            # validate before starting the FMU
     stop, step = _positive(args.stop_time, "--stop-time"), _positive(args.step, "--step")
     n_full, last = plan_steps(0.0, stop, step)
@@ -267,7 +276,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     from castor.analysis.sweep import sweep
-    params, inputs = _parse_sets(args.set)
+    params, inputs = _settings(args)
     base = _base_parameters(params)
     parameter = _param_name(args.param)
     speeds = _speeds(args.speeds)
@@ -291,7 +300,9 @@ def _figure_4_5(args: argparse.Namespace, number: int) -> None:
     from castor.analysis.fit import fit_damped_sine
     from castor.analysis.plots import plot_residuals, plot_response_fit
     from castor.fmu.runner import run_fmu
-    result = run_fmu(_fmu_path(args), stop_time=1.0, step_size=1e-3).raise_for_error()
+    params, inputs = _settings(args)
+    result = run_fmu(_fmu_path(args), parameters=params, inputs=inputs, stop_time=1.0,
+                     step_size=1e-3).raise_for_error()
     window = (0.1, 1.0)
     fit = fit_damped_sine(result.t, result["delta"], window=window)
     model = fit.model(result.t) if fit.ok else np.full_like(result.t, math.nan)
@@ -385,13 +396,14 @@ def _figures(args, numbers, many, speeds, methods, fmu, pool) -> None:
         if n in (4, 5):
             _figure_4_5(sub, n)
             continue
-        spec = figure_spec(n)
+        params, inputs = _settings(sub)
+        spec = figure_spec(n, _base_parameters(params))
         rows, meta = [], {}
         for method in methods:
             r = sweep(parameter=spec.parameter, values=spec.values, speeds=speeds, method=method,
                       workers=args.workers, scheduler=args.scheduler, fmu_path=fmu, curves=spec.curves,
                       progress=not args.quiet, executor=pool, curve_names=spec.curve_names,
-                      connect_timeout=args.connect_timeout)
+                      connect_timeout=args.connect_timeout, F_load=_sweep_load(inputs))
             rows += r.rows
             meta[method] = r.metadata
         result = SweepResult(rows, {"figure": n, "note": spec.note, "parameter": spec.parameter, **meta})
@@ -421,7 +433,7 @@ def cmd_map(args: argparse.Namespace) -> int:
     from castor.analysis.stability import minimal_damping
     from castor.analysis.sweep import parse_grid, sweep
     from castor.physics.planar import planar_from_parameters
-    params, inputs = _parse_sets(args.set)
+    params, inputs = _settings(args)
     base = _base_parameters(params)
     speeds = _speeds(args.speeds)
     sigmas = parse_grid(args.sigmas, "--sigmas", "sigma")
@@ -454,7 +466,7 @@ def cmd_map(args: argparse.Namespace) -> int:
 
 def cmd_planar(args: argparse.Namespace) -> int:
     from castor.physics.planar import planar_from_parameters
-    params, _ = _parse_sets(args.set)
+    params, _ = _settings(args)
     base = _base_parameters(params)
     speeds = _speeds(args.speeds)
     if args.k_lateral is not None:
@@ -493,7 +505,7 @@ def cmd_limit_cycle(args: argparse.Namespace) -> int:
     from castor.analysis.limit_cycles import ShootingError, brute_force, diagram, write_diagram_csv
     from castor.analysis.sweep import process_pool
     from castor.progress import progress_bar
-    params, inputs = _parse_sets(args.set)
+    params, inputs = _settings(args)
     base = _base_parameters(params)
     F_load = _sweep_load(inputs)
     if args.param != "v":
@@ -578,7 +590,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also build Chassis.fmu beside it (lateral chassis for the co-simulation example)")
     p.set_defaults(func=cmd_build)
 
+    def gear_option(p: argparse.ArgumentParser) -> None:
+        from castor.physics.presets import GEARS
+        p.add_argument("--gear", choices=tuple(GEARS), default="table1",
+                       help="the gear the parameters start from: table1 (the paper's castor, the defaults) or "
+                            "somieski (Somieski's nose gear: elastic tyre, locked camber, his normal force); "
+                            "--set changes it (default table1)")
+
     def common(p: argparse.ArgumentParser, fmu: bool = True) -> None:
+        gear_option(p)
         p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                        help="parameter (or input) value; repeatable")
         if fmu:
@@ -622,6 +642,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "paper's method); both (default eig)")
     p.add_argument("--speeds", default=DEFAULT_FIGURE_SPEEDS,
                    help="START:STOP:COUNT or A,B,C [m/s] (default 0:40:41; somieski: 10:80:36)")
+    gear_option(p)
     p.add_argument("--fmu", default=None, help="Castor.fmu (default build/Castor.fmu)")
     p.add_argument("--out", required=True, help="CSV file (with 'all': one per figure, _figN suffix)")
     p.add_argument("--plot", default=None, help="PNG file (with 'all': one per figure)")
@@ -651,6 +672,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--param", default="v", help="v (the speed, default) or any parameter")
     p.add_argument("--range", required=True, help="START:STOP of the parameter")
     p.add_argument("--speed", type=float, default=None, help="the speed [m/s] when --param is not v")
+    gear_option(p)
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="a parameter or F_load (repeatable)")
     p.add_argument("--points", type=int, default=60, help="orbits along the branch (default 60)")

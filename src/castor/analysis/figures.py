@@ -49,7 +49,8 @@ class FigureSpec:
         return out
 
 
-def figure_spec(number: int) -> FigureSpec:
-    """The preset of figure ``number`` (6 to 13). Raises ValueError for other numbers."""
-    name, values, curves, note, names = figure_presets(number)
+def figure_spec(number: int, base: Parameters | None = None) -> FigureSpec:
+    """The preset of figure ``number`` (6 to 13) on the parameters ``base`` (default: Table 1).
+    Raises ValueError for other numbers."""
+    name, values, curves, note, names = figure_presets(number, base)
     return FigureSpec(number, name, values, curves, note, names)

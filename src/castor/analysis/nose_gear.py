@@ -26,59 +26,12 @@ from scipy.optimize import brentq
 
 from castor.physics.linearization import eigenvalues
 from castor.physics.operating_point import check_operating_point
-from castor.physics.parameters import Parameters
+from castor.physics.presets import SOMIESKI, SomieskiGear, somieski_load, somieski_parameters
 
 from .stability import ROOT_XTOL, NoStabilizingDamping, minimal_damping
 
 __all__ = ["SomieskiGear", "SOMIESKI", "somieski_parameters", "somieski_load", "reduced_state_matrix",
            "reduced_minimal_damping", "BoundaryPoint", "stability_boundary"]
-
-
-@dataclass(frozen=True)
-class SomieskiGear:
-    """Somieski's gear data (SI units, this project's sign convention)."""
-
-    I: float = 1.0             # yaw inertia about the steer axis [kg m2]
-    K: float = 1.0e5           # centring (steer) stiffness [N m/rad]
-    e: float = 0.1             # caster length [m]
-    F_z: float = 9000.0        # normal force [N]
-    sigma_t: float = 0.3       # relaxation length [m]
-    a: float = 0.1             # half contact length [m]
-    C_F_alpha: float = 20.0    # cornering stiffness per newton [1/rad]
-    C_M_alpha: float = 2.0     # aligning stiffness per newton [m/rad] (Somieski's c_M_alpha = -2)
-    kappa: float = 270.0       # tread-width damping [N m2/rad]
-
-
-SOMIESKI = SomieskiGear()
-
-# the castor's own bodies, chosen so that its yaw inertia about the steer axis is I:
-# a 1 kg wheel of diametral inertia 1e-3 kg m2 at the caster, spin inertia negligible
-_WHEEL_MASS, _WHEEL_DIAMETRAL, _WHEEL_SPIN = 1.0, 1.0e-3, 1.0e-6
-
-
-def somieski_parameters(gear: SomieskiGear = SOMIESKI, **changes) -> Parameters:
-    """The 3D castor built as Somieski's gear: rake 0, rigid_camber, rigid lateral support,
-    trail e, yaw inertia I about the steer axis, the elastic tyre with his data.
-
-    Steer damping ``sigma`` is 0 unless given in ``changes``. Apply his normal force with
-    ``F_load = somieski_load(params)``.
-    """
-    I_arm_z = gear.I - _WHEEL_DIAMETRAL - _WHEEL_MASS * gear.e ** 2
-    if I_arm_z <= 0:
-        raise ValueError(f"I = {gear.I} kg m2 is invalid: allowed > {_WHEEL_DIAMETRAL + _WHEEL_MASS * gear.e**2:g}")
-    values = dict(rake=0.0, trail=gear.e, rigid_camber=True, rigid_lateral=True, tyre=1,
-                  m_arm=1.0, m_wheel=_WHEEL_MASS, I_arm_x=1.0, I_arm_y=1.0, I_arm_z=I_arm_z,
-                  I_wheel_x=_WHEEL_DIAMETRAL, I_wheel_y=_WHEEL_SPIN, I_wheel_z=_WHEEL_DIAMETRAL,
-                  x_G0=0.0, y_G0=0.0, z_G0=-0.3, K_steer=gear.K, sigma=0.0, sigma_tyre=gear.sigma_t,
-                  a_contact=gear.a, C_F_alpha=gear.C_F_alpha, C_M_alpha=gear.C_M_alpha, kappa_tyre=gear.kappa,
-                  alpha_sat=0.0, delta_dot_0=0.0)
-    values.update(changes)
-    return Parameters(**values)
-
-
-def somieski_load(params: Parameters, gear: SomieskiGear = SOMIESKI) -> float:
-    """F_load [N] on A that makes the normal force F_z in straight rolling (F_z - m g)."""
-    return gear.F_z - params.mass * params.g
 
 
 def reduced_state_matrix(V: float, k: float, gear: SomieskiGear = SOMIESKI) -> np.ndarray:

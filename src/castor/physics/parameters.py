@@ -147,12 +147,6 @@ class Parameters:
         return cls(rake=0.47, trail=0.0874).replace(**changes)
 
     @classmethod
-    def paper_figure(cls, number: int) -> tuple["Parameters", "Parameters", "Parameters"]:
-        """The three curves of the paper's figure 6 ... 13 (see :mod:`castor.physics.presets`)."""
-        from .presets import figure_presets
-        return figure_presets(number)[2][:3]
-
-    @classmethod
     def with_offset(cls, rake: float, offset: float, **changes: Any) -> "Parameters":
         """Table 1 with a given rake [rad] and wheel offset d [m] (trail from eq. 1)."""
         base = cls().replace(**changes)

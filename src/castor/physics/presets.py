@@ -1,24 +1,36 @@
-"""Named parameter presets of the paper's figures 6-13 (docs/model.md section 7).
+"""Named presets: the gears (Table 1's castor, Somieski's nose gear) and the paper's figures 6-13.
 
-Each figure varies one parameter over three values; :func:`figure_presets`
-gives the three full parameter sets. Table 1 and the tilted axis are the
-classmethods ``Parameters.table1`` and ``Parameters.tilted_axis``.
+One preset API (docs/model.md section 7):
+
+- :func:`gear` gives a gear's parameters (as changes from the defaults, Table 1) and the inputs
+  it runs with, e.g. Somieski's normal force; the command line's ``--gear`` is this;
+- :func:`figure_presets` gives the curves of a paper figure, each figure varying one
+  parameter over three values, on a gear (Table 1 by default);
+- ``Parameters.table1``, ``Parameters.tilted_axis`` and ``Parameters.with_offset`` are the
+  named constructors of Table 1 and its tilted steer axis.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Callable
 
-from .parameters import Parameters
+from .parameters import Parameters, trail_from_offset
 
-__all__ = ["FIGURE_NUMBERS", "figure_presets", "PHYSICAL_WHEEL"]
+__all__ = ["FIGURE_NUMBERS", "figure_presets", "PHYSICAL_WHEEL", "GEARS", "gear", "SomieskiGear", "SOMIESKI",
+           "somieski_parameters", "somieski_load"]
 
 FIGURE_NUMBERS = tuple(range(6, 14))
 
 
-def _table() -> dict[int, tuple[str, tuple[float, float, float], Callable[[float], Parameters], str]]:
-    base = Parameters()                   # Table 1, sigma 30, rake 0
+def _table(base: Parameters) -> dict[int, tuple[str, tuple[float, float, float], Callable[[float], Parameters], str]]:
     d47 = Parameters.tilted_axis().offset
+
+    def tilted(**changes) -> Parameters:
+        return base.replace(rake=0.47, trail=0.0874, **changes)
+
+    def offset_held(rake: float) -> Parameters:
+        return base.replace(rake=rake, trail=trail_from_offset(base.R_wheel, rake, d47), sigma=60.0)
 
     def wheel(x: float) -> Parameters:
         # as published: 0.70 with diametral 0.19 breaks the triangle inequality (accepted with an
@@ -33,9 +45,8 @@ def _table() -> dict[int, tuple[str, tuple[float, float, float], Callable[[float
             "(triangle inequality): drawn as published, and a physical variant with diametral 0.35"),
         9: ("I_arm_z", (0.05, 0.26, 0.50), lambda x: base.replace(I_arm_z=x), "rake 0, sigma 30"),
         10: ("z_G0", (-0.25, -0.52, -0.75), lambda x: base.replace(z_G0=x), "rake 0, sigma 30"),
-        11: ("sigma", (30.0, 60.0, 120.0), lambda x: Parameters.tilted_axis(sigma=x),
-             "rake 0.47 rad, trail 0.0874 m"),
-        12: ("rake", (0.3, 0.47, 0.6), lambda x: Parameters.with_offset(x, d47, sigma=60.0),
+        11: ("sigma", (30.0, 60.0, 120.0), lambda x: tilted(sigma=x), "rake 0.47 rad, trail 0.0874 m"),
+        12: ("rake", (0.3, 0.47, 0.6), offset_held,
              f"sigma 60, offset held at d = {d47:.5f} m (its value for rake 0.47, trail 0.0874)"),
         13: ("rake", (0.0, 0.47, 0.7), lambda x: base.replace(rake=x, sigma=60.0),
              "sigma 60, trail 0.0874 m held"),
@@ -45,13 +56,16 @@ def _table() -> dict[int, tuple[str, tuple[float, float, float], Callable[[float
 PHYSICAL_WHEEL = "I_wheel_y, diametral 0.35"   # Fig. 8's extra curve: a thin disk with I_wheel_y = 0.70
 
 
-def figure_presets(number: int) -> tuple[str, tuple[float, ...], tuple[Parameters, ...], str, tuple[str, ...]]:
-    """(varied parameter, its values, the Parameters of each curve, note, curve names) of figure 6 ... 13.
+def figure_presets(number: int, base: Parameters | None = None
+                   ) -> tuple[str, tuple[float, ...], tuple[Parameters, ...], str, tuple[str, ...]]:
+    """(varied parameter, its values, the Parameters of each curve, note, curve names) of figure 6 ... 13,
+    on the parameters ``base`` (default: Table 1, sigma 30, rake 0, the paper's).
 
     Each figure has the paper's three curves; Fig. 8 adds a fourth, the physical variant
     of its I_wheel_y = 0.70 wheel (diametral inertias 0.35), named ``PHYSICAL_WHEEL``.
     """
-    table = _table()
+    base = Parameters() if base is None else base
+    table = _table(base)
     if number not in table:
         raise ValueError(f"figure {number!r} is invalid: allowed {FIGURE_NUMBERS[0]} to {FIGURE_NUMBERS[-1]}")
     name, values, make, note = table[number]
@@ -59,6 +73,85 @@ def figure_presets(number: int) -> tuple[str, tuple[float, ...], tuple[Parameter
     names = (name,) * len(values)
     if number == 8:
         values = (*values, 0.70)
-        curves = (*curves, Parameters().replace(I_wheel_y=0.70, I_wheel_x=0.35, I_wheel_z=0.35))
+        curves = (*curves, base.replace(I_wheel_y=0.70, I_wheel_x=0.35, I_wheel_z=0.35))
         names = (*names, PHYSICAL_WHEEL)
     return name, values, curves, note, names
+
+
+# ---------------------------------------------------------------- gears
+
+@dataclass(frozen=True)
+class SomieskiGear:
+    """Somieski's gear data (SI units, this project's sign convention)."""
+
+    I: float = 1.0             # yaw inertia about the steer axis [kg m2]
+    K: float = 1.0e5           # centring (steer) stiffness [N m/rad]
+    e: float = 0.1             # caster length [m]
+    F_z: float = 9000.0        # normal force [N]
+    sigma_t: float = 0.3       # relaxation length [m]
+    a: float = 0.1             # half contact length [m]
+    C_F_alpha: float = 20.0    # cornering stiffness per newton [1/rad]
+    C_M_alpha: float = 2.0     # aligning stiffness per newton [m/rad] (Somieski's c_M_alpha = -2)
+    kappa: float = 270.0       # tread-width damping [N m2/rad]
+
+
+SOMIESKI = SomieskiGear()
+
+# the castor's own bodies, chosen so that its yaw inertia about the steer axis is I:
+# a 1 kg wheel of diametral inertia 1e-3 kg m2 at the caster, spin inertia negligible
+_WHEEL_MASS, _WHEEL_DIAMETRAL, _WHEEL_SPIN = 1.0, 1.0e-3, 1.0e-6
+
+
+def somieski_parameters(gear: SomieskiGear = SOMIESKI, **changes) -> Parameters:
+    """The 3D castor built as Somieski's gear: rake 0, rigid_camber, rigid lateral support,
+    trail e, yaw inertia I about the steer axis, the elastic tyre with his data.
+
+    Steer damping ``sigma`` is 0 unless given in ``changes``. Apply his normal force with
+    ``F_load = somieski_load(params)``.
+    """
+    I_arm_z = gear.I - _WHEEL_DIAMETRAL - _WHEEL_MASS * gear.e ** 2
+    if I_arm_z <= 0:
+        raise ValueError(f"I = {gear.I} kg m2 is invalid: allowed > {_WHEEL_DIAMETRAL + _WHEEL_MASS * gear.e**2:g}")
+    values = dict(rake=0.0, trail=gear.e, rigid_camber=True, rigid_lateral=True, tyre=1,
+                  m_arm=1.0, m_wheel=_WHEEL_MASS, I_arm_x=1.0, I_arm_y=1.0, I_arm_z=I_arm_z,
+                  I_wheel_x=_WHEEL_DIAMETRAL, I_wheel_y=_WHEEL_SPIN, I_wheel_z=_WHEEL_DIAMETRAL,
+                  x_G0=0.0, y_G0=0.0, z_G0=-0.3, K_steer=gear.K, sigma=0.0, sigma_tyre=gear.sigma_t,
+                  a_contact=gear.a, C_F_alpha=gear.C_F_alpha, C_M_alpha=gear.C_M_alpha, kappa_tyre=gear.kappa,
+                  alpha_sat=0.0, delta_dot_0=0.0)
+    values.update(changes)
+    return Parameters(**values)
+
+
+def somieski_load(params: Parameters, gear: SomieskiGear = SOMIESKI) -> float:
+    """F_load [N] on A that makes the normal force F_z in straight rolling (F_z - m g)."""
+    return gear.F_z - params.mass * params.g
+
+
+
+def _differences(params: Parameters) -> dict[str, object]:
+    defaults = Parameters()
+    return {name: getattr(params, name) for name in Parameters.names() if getattr(params, name) != getattr(defaults, name)}
+
+
+def _table1() -> tuple[dict[str, object], dict[str, float]]:
+    return {}, {}
+
+
+def _somieski() -> tuple[dict[str, object], dict[str, float]]:
+    params = somieski_parameters()
+    return _differences(params), {"F_load": somieski_load(params)}
+
+
+# gear name -> (parameter changes from the defaults, inputs); the defaults are Table 1's castor
+GEARS: dict[str, Callable[[], tuple[dict[str, object], dict[str, float]]]] = {
+    "table1": _table1,       # the paper's Table 1 (sigma 30 N m s/rad, rake 0): the defaults
+    "somieski": _somieski,   # Somieski's nose gear: elastic tyre, locked camber, his normal force
+}
+
+
+def gear(name: str) -> tuple[dict[str, object], dict[str, float]]:
+    """(the parameters that differ from the defaults, the inputs) of the gear ``name``
+    (:data:`GEARS`); ValueError naming the allowed gears for any other name."""
+    if name not in GEARS:
+        raise ValueError(f"gear {name!r} is invalid: allowed {', '.join(GEARS)}")
+    return GEARS[name]()
