@@ -255,13 +255,6 @@ static int get_flag(reader *r, int field, int *flag)
     return 0;
 }
 
-static int all_finite(const double *x, int count)
-{
-    for (int k = 0; k < count; ++k)
-        if (!isfinite(x[k])) return 0;
-    return 1;
-}
-
 static int refuse(reader *r, const char *reason)
 {
     snprintf(r->why, r->why_size, "%s", reason);
@@ -280,7 +273,31 @@ static int inputs_valid(reader *r, const double *in, const char *field)
     return 1;
 }
 
-/* decode and validate into *c (a scratch copy); 0, or 1 with the reason in r->why */
+/* field `name` holds only finite numbers; else 1 with the reason */
+static int finite_field(reader *r, const char *name, const double *x, int count)
+{
+    for (int k = 0; k < count; ++k)
+        if (!isfinite(x[k])) {
+            snprintf(r->why, r->why_size, "field '%s' holds a non-finite value at [%d]", name, k);
+            return 1;
+        }
+    return 0;
+}
+
+/* the largest difference between a and b relative to their size */
+static double relative_gap(const double *a, const double *b, int n)
+{
+    double gap = 0.0;
+    for (int i = 0; i < n; ++i) gap = fmax(gap, fabs(a[i] - b[i]) / (1.0 + fmax(fabs(a[i]), fabs(b[i]))));
+    return gap;
+}
+
+/* how far a saved state may lie from the solver's own (the same computation on another platform's
+ * libm differs in the last bits; a crafted one by far more) */
+#define STATE_AGREEMENT 1e-9
+
+/* decode and validate into *c (a scratch copy); 0, or 1 with the reason in r->why. Every refusal
+ * names the fields it found wrong or in disagreement. */
 static int read_state(reader *r, castor_component *c)
 {
     int n = 0, started = 0, stepped = 0, dense_valid = 0;
@@ -288,8 +305,11 @@ static int read_state(reader *r, castor_component *c)
            t_bound = 0.0;
     castor_dop853 *d = &c->sim.dop;
     if (get_i32(r, CASTOR_FIELD_fmi_state, &c->fmi_state)) return 1;
-    if (c->fmi_state < CASTOR_FMI_INSTANTIATED || c->fmi_state > CASTOR_FMI_ERROR)
-        return refuse(r, "field 'fmi_state' is not an FMI state");
+    if (c->fmi_state < CASTOR_FMI_INSTANTIATED || c->fmi_state > CASTOR_FMI_ERROR) {
+        snprintf(r->why, r->why_size, "field 'fmi_state' = %d is not an FMI state (allowed %d to %d)", c->fmi_state,
+                 CASTOR_FMI_INSTANTIATED, CASTOR_FMI_ERROR);
+        return 1;
+    }
     if (get_f64(r, CASTOR_FIELD_start_time, &c->start_time, 1)) return 1;
     if (!isfinite(c->start_time)) return refuse(r, "field 'start_time' is not finite");
     if (get_f64(r, CASTOR_FIELD_parameters, c->par, CASTOR_N_PARAMETERS)) return 1;
@@ -299,33 +319,38 @@ static int read_state(reader *r, castor_component *c)
     {
         char why[CASTOR_MESSAGE_SIZE];
         if (castor_check_parameters(c->par, c->changed, c->has_sim, why, sizeof(why))) {
-            snprintf(r->why, r->why_size, "its %s", why);
+            snprintf(r->why, r->why_size, "field 'parameters' holds %s", why);
             return 1;
         }
     }
     if (get_f64(r, CASTOR_FIELD_inputs, c->in, CASTOR_N_INPUTS) || !inputs_valid(r, c->in, "inputs")) return 1;
     if (get_f64(r, CASTOR_FIELD_last_inputs, c->last_inputs, CASTOR_N_INPUTS)) return 1;
     if (c->has_sim && !inputs_valid(r, c->last_inputs, "last_inputs")) return 1;
+    if (!c->has_sim && finite_field(r, "last_inputs", c->last_inputs, CASTOR_N_INPUTS)) return 1;
     if (get_flag(r, CASTOR_FIELD_inputs_dirty, &c->inputs_dirty) || get_flag(r, CASTOR_FIELD_failed, &c->failed)
         || get_flag(r, CASTOR_FIELD_lifted_off, &c->lifted_off))
         return 1;
-    if ((c->fmi_state == CASTOR_FMI_STEP_FAILED && !c->failed) || (c->fmi_state == CASTOR_FMI_STEPPING && c->failed))
-        return refuse(r, "fields 'fmi_state' and 'failed' disagree");
-    if (get_f64(r, CASTOR_FIELD_impulse, c->impulse, 2) || get_f64(r, CASTOR_FIELD_pending_impulse,
-                                                                   c->pending_impulse, 2))
+    if ((c->fmi_state == CASTOR_FMI_STEP_FAILED && !c->failed) || (c->fmi_state == CASTOR_FMI_STEPPING && c->failed)) {
+        snprintf(r->why, r->why_size, "fields 'fmi_state' = %d and 'failed' = %d disagree", c->fmi_state, c->failed);
         return 1;
-    if (!all_finite(c->impulse, 2) || !all_finite(c->pending_impulse, 2))
-        return refuse(r, "fields 'impulse' and 'pending_impulse' must be finite");
+    }
+    if (get_f64(r, CASTOR_FIELD_impulse, c->impulse, 2) || finite_field(r, "impulse", c->impulse, 2)
+        || get_f64(r, CASTOR_FIELD_pending_impulse, c->pending_impulse, 2)
+        || finite_field(r, "pending_impulse", c->pending_impulse, 2))
+        return 1;
     if (get_i32(r, CASTOR_FIELD_n_state, &n)) return 1;
     if (c->has_sim) {
-        if (castor_model_init(&c->sim.model, c->par)) return refuse(r, "its parameters leave no coordinate partition");
+        if (castor_model_init(&c->sim.model, c->par))
+            return refuse(r, "field 'parameters' leaves no coordinate partition");
         if (n != c->sim.model.L.n) {
-            snprintf(r->why, r->why_size, "field 'n_state' = %d, but its parameters give %d integrator states", n,
-                     c->sim.model.L.n);
+            snprintf(r->why, r->why_size, "field 'n_state' = %d, but field 'parameters' gives %d integrator states",
+                     n, c->sim.model.L.n);
             return 1;
         }
     } else if (n != 0) {
-        return refuse(r, "field 'n_state' must be 0 before initialization ends");
+        snprintf(r->why, r->why_size, "field 'n_state' = %d must be 0 with field 'fmi_state' = %d (before "
+                 "initialization ends)", n, c->fmi_state);
+        return 1;
     }
     if (get_f64(r, CASTOR_FIELD_time, &t, 1) || get_f64(r, CASTOR_FIELD_state, c->sim.s, n)
         || get_f64(r, CASTOR_FIELD_held_t0, &held_t0, 1)
@@ -339,28 +364,68 @@ static int read_state(reader *r, castor_component *c)
         || get_f64(r, CASTOR_FIELD_K, d->K, CASTOR_DOP_STAGES_EXTENDED * n)
         || get_f64(r, CASTOR_FIELD_F, d->F, CASTOR_DOP_INTERPOLATOR_POWER * n))
         return 1;
-    if (r->at != r->size) return refuse(r, "bytes follow the last field");
-    if (!c->has_sim) return 0;
+    if (r->at != r->size) {
+        snprintf(r->why, r->why_size, "%lu bytes follow the last field '%s'", (unsigned long)(r->size - r->at),
+                 CASTOR_STATE_FIELDS[CASTOR_N_STATE_FIELDS - 1].name);
+        return 1;
+    }
+    if (!inputs_valid(r, c->sim.held, "held_inputs")) return 1;
+    if (!c->has_sim) {
+        /* before initialization ends the sim does not exist: its fields hold what the writer writes */
+        const double scalars[] = {t, held_t0, nfev, d_t, t_old, h_abs, h_previous, t_bound};
+        static const char *const names[] = {"time", "held_t0", "n_rhs", "solver_t", "solver_t_old", "h_abs",
+                                            "h_previous", "t_bound"};
+        for (size_t k = 0; k < sizeof(scalars) / sizeof(scalars[0]); ++k)
+            if (scalars[k] != 0.0) {
+                snprintf(r->why, r->why_size, "field '%s' must be 0 with field 'fmi_state' = %d (before "
+                         "initialization ends)", names[k], c->fmi_state);
+                return 1;
+            }
+        if (started || stepped || dense_valid) {
+            snprintf(r->why, r->why_size, "fields 'solver_started', 'solver_stepped' and 'dense_valid' must be 0 with "
+                     "field 'fmi_state' = %d (before initialization ends)", c->fmi_state);
+            return 1;
+        }
+        return 0;
+    }
     /* the model's state */
-    if (!isfinite(t) || !isfinite(held_t0) || held_t0 > t) return refuse(r, "its times are not finite and ordered");
-    if (!all_finite(c->sim.s, n)) return refuse(r, "field 'state' is not finite");
+    if (!isfinite(t)) return refuse(r, "field 'time' is not finite");
+    if (!isfinite(held_t0)) return refuse(r, "field 'held_t0' is not finite");
+    if (!(c->start_time <= held_t0 && held_t0 <= t)) {
+        snprintf(r->why, r->why_size, "fields 'start_time' = %.17g, 'held_t0' = %.17g and 'time' = %.17g are not "
+                 "ordered (start_time <= held_t0 <= time)", c->start_time, held_t0, t);
+        return 1;
+    }
+    if (finite_field(r, "state", c->sim.s, n)) return 1;
     if (fabs(c->sim.s[c->sim.model.L.i_delta]) > CASTOR_MAX_ANGLE
         || (c->sim.model.L.i_psi >= 0 && fabs(c->sim.s[c->sim.model.L.i_psi]) > CASTOR_MAX_ANGLE))
         return refuse(r, "field 'state' lies outside the model's range (|delta|, |psi| <= 1.3 rad)");
-    if (!inputs_valid(r, c->sim.held, "held_inputs")) return 1;
-    if (!(nfev >= 0.0 && nfev < 1e300)) return refuse(r, "field 'n_rhs' is invalid");
+    if (!(nfev >= 0.0 && nfev < 1e300)) return refuse(r, "field 'n_rhs' is invalid (allowed 0 <= n_rhs < 1e300)");
     /* the integrator: finite, ordered, able to continue */
-    if (!isfinite(d_t) || !isfinite(t_old) || !isfinite(h_abs) || !isfinite(h_previous) || isnan(t_bound))
-        return refuse(r, "the solver's times and step sizes are not finite");
-    if (!(d_t >= t && t_old <= d_t && t_bound >= d_t && h_abs >= 0.0))
-        return refuse(r, "the solver's times are not ordered (t_old <= time <= solver_t <= t_bound, h_abs >= 0)");
-    if ((dense_valid && !stepped) || (stepped && !started) || (stepped && !(h_previous > 0.0))
-        || (started && !(h_abs > 0.0) && t_bound != d_t))
-        return refuse(r, "the solver's flags and step sizes disagree");
-    if (d_t > t && !(stepped && t_old <= t)) return refuse(r, "the solver is ahead of the model but has no step");
-    if (!all_finite(d->y, n) || !all_finite(d->f, n) || !all_finite(d->y_old, n)
-        || !all_finite(d->K, CASTOR_DOP_STAGES_EXTENDED * n) || !all_finite(d->F, CASTOR_DOP_INTERPOLATOR_POWER * n))
-        return refuse(r, "the solver's arrays are not finite");
+    if (!isfinite(d_t)) return refuse(r, "field 'solver_t' is not finite");
+    if (!isfinite(t_old)) return refuse(r, "field 'solver_t_old' is not finite");
+    if (!isfinite(h_abs) || h_abs < 0.0) return refuse(r, "field 'h_abs' is not a finite size >= 0");
+    if (!isfinite(h_previous)) return refuse(r, "field 'h_previous' is not finite");
+    if (isnan(t_bound)) return refuse(r, "field 't_bound' is NaN");
+    if (!(t <= d_t && t_old <= d_t && d_t <= t_bound)) {
+        snprintf(r->why, r->why_size, "fields 'time' = %.17g, 'solver_t_old' = %.17g, 'solver_t' = %.17g and "
+                 "'t_bound' = %.17g are not ordered (time, solver_t_old <= solver_t <= t_bound)", t, t_old, d_t,
+                 t_bound);
+        return 1;
+    }
+    if (dense_valid && !stepped) return refuse(r, "field 'dense_valid' = 1 needs field 'solver_stepped' = 1");
+    if (stepped && !started) return refuse(r, "field 'solver_stepped' = 1 needs field 'solver_started' = 1");
+    if (stepped && !(h_previous > 0.0))
+        return refuse(r, "field 'h_previous' must be > 0 with field 'solver_stepped' = 1");
+    if (started && !(h_abs > 0.0) && t_bound != d_t)
+        return refuse(r, "field 'h_abs' must be > 0 with field 'solver_started' = 1");
+    if (d_t > t && !(stepped && dense_valid && t_old <= t))
+        return refuse(r, "field 'solver_t' lies after field 'time', but fields 'solver_stepped', 'dense_valid' and "
+                         "'solver_t_old' give no step whose dense output covers it");
+    if (finite_field(r, "y", d->y, n) || finite_field(r, "f", d->f, n) || finite_field(r, "y_old", d->y_old, n)
+        || finite_field(r, "K", d->K, CASTOR_DOP_STAGES_EXTENDED * n)
+        || finite_field(r, "F", d->F, CASTOR_DOP_INTERPOLATOR_POWER * n))
+        return 1;
     c->sim.t = t;
     c->sim.held_t0 = held_t0;
     d->n = n;
@@ -373,12 +438,32 @@ static int read_state(reader *r, castor_component *c)
     d->h_previous = h_previous;
     d->t_bound = t_bound;
     d->nfev = nfev;
+    {   /* the model's state is the solver's at that time: its state, or its dense output */
+        double y[CASTOR_MAX_STATE];
+        if (d_t == t) memcpy(y, d->y, sizeof(double) * (size_t)n);
+        else castor_dop853_interpolate(d, t, y);
+        const double gap = relative_gap(y, c->sim.s, n);
+        if (!(gap <= STATE_AGREEMENT)) {
+            snprintf(r->why, r->why_size, "field 'state' is not the solver's state at field 'time' (fields '%s'%s): "
+                     "relative difference %.3g", d_t == t ? "y" : "F", d_t == t ? "" : ", 'y_old', 'solver_t_old', "
+                     "'h_previous'", gap);
+            return 1;
+        }
+    }
     {   /* tolerances from the parameters, as castor_dop853_start sets them */
         castor_dop853 fresh;
         memset(&fresh, 0, sizeof(fresh));
         castor_dop853_start(&fresh, n, t, c->sim.s, t_bound, c->par[CASTOR_P_rtol], c->par[CASTOR_P_atol]);
         d->rtol = fresh.rtol;
         d->atol = fresh.atol;
+    }
+    {   /* a state the model can report: finite outputs there */
+        double out[CASTOR_N_OUTPUTS];
+        if (castor_sim_outputs(&c->sim, out, NULL) != CASTOR_STEP_OK)
+            return refuse(r, "fields 'state', 'time', 'held_t0' and 'held_inputs' give singular constraints");
+        for (int i = 0; i < CASTOR_N_OUTPUTS; ++i)
+            if (!isfinite(out[i]))
+                return refuse(r, "fields 'state', 'time', 'held_t0' and 'held_inputs' give non-finite outputs");
     }
     return 0;
 }

@@ -195,6 +195,8 @@ static void interpolate(const castor_dop853 *d, double t, double *y_out)
     }
 }
 
+void castor_dop853_interpolate(const castor_dop853 *d, double t, double *y_out) { interpolate(d, t, y_out); }
+
 /* 0, or STEER_RANGE + j for the first watched component out of range, or NONFINITE_STATE */
 static int judge(const castor_dop853 *d, const int *watch, int n_watch, double max_abs)
 {

@@ -39,4 +39,7 @@ CASTOR_HIDDEN void castor_dop853_start(castor_dop853 *d, int n, double t, const 
 CASTOR_HIDDEN int castor_dop853_advance(castor_dop853 *d, castor_rhs_fn fn, void *context, double t_target, double max_steps,
                           const int *watch, int n_watch, double max_abs, double *y_out);
 
+/* The dense output of the last step at t (valid when d->dense_valid) into y_out */
+CASTOR_HIDDEN void castor_dop853_interpolate(const castor_dop853 *d, double t, double *y_out);
+
 #endif
