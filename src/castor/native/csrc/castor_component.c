@@ -273,7 +273,9 @@ int castor_exit_initialization_mode(castor_component *c)
     c->fmi_state = CASTOR_FMI_STEPPING;
     memcpy(c->last_inputs, c->in, sizeof(c->in));
     c->inputs_dirty = 0;
+    /* not valid when singular or not finite: fmi2GetReal then computes them again and says why */
     c->out_valid = castor_sim_outputs(&c->sim, c->out, NULL) == CASTOR_STEP_OK;
+    for (int i = 0; i < CASTOR_N_OUTPUTS; ++i) c->out_valid = c->out_valid && isfinite(c->out[i]);
     castor_log(c, CASTOR_STATUS_OK, "initialized at t = %.9g s with %d integrator states", c->sim.t,
                c->sim.model.L.n);
     return CASTOR_STATUS_OK;
@@ -308,6 +310,27 @@ static int apply_inputs(castor_component *c)
     return CASTOR_STATUS_OK;
 }
 
+static const char *output_name(int index)
+{
+    for (int i = 0; i < CASTOR_N_VARIABLES; ++i)
+        if (CASTOR_VARIABLES[i].group == CASTOR_IN_OUTPUTS && CASTOR_VARIABLES[i].index == index)
+            return CASTOR_VARIABLES[i].name;
+    return "?";
+}
+
+/* 1 when every output in out[] is finite; else 0, logged as an error naming the first (fmi2GetReal
+ * never reports OK with a NaN or an infinity) */
+static int outputs_finite(castor_component *c, const char *what)
+{
+    for (int i = 0; i < CASTOR_N_OUTPUTS; ++i)
+        if (!isfinite(c->out[i])) {
+            castor_log(c, CASTOR_STATUS_ERROR, "%s: output '%s' is not finite at t = %.9g s", what, output_name(i),
+                       c->has_sim ? c->sim.t : c->start_time);
+            return 0;
+        }
+    return 1;
+}
+
 /* out[] consistent with the parameters, inputs and state (an input set since the last step applies
  * now: direct feedthrough, as doStep would apply it) */
 static int fresh_outputs(castor_component *c)
@@ -319,6 +342,7 @@ static int fresh_outputs(castor_component *c)
                 castor_log(c, CASTOR_STATUS_ERROR, "the initial outputs of these parameters are singular");
                 return CASTOR_STATUS_ERROR;
             }
+            if (!outputs_finite(c, "the initial outputs of these parameters")) return CASTOR_STATUS_ERROR;
             c->out_valid = 1;
         }
         return CASTOR_STATUS_OK;
@@ -332,6 +356,7 @@ static int fresh_outputs(castor_component *c)
             castor_log(c, CASTOR_STATUS_ERROR, "the outputs at t = %.9g s are singular", c->sim.t);
             return CASTOR_STATUS_ERROR;
         }
+        if (!outputs_finite(c, "the outputs at the current time")) return CASTOR_STATUS_ERROR;
         c->out_valid = 1;
     }
     return CASTOR_STATUS_OK;
