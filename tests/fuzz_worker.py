@@ -10,11 +10,14 @@ whose exceptions carry the FMI status.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import pathlib
 import pickle
 import sys
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))   # state_mutations
 
 from fmpy.fmi1 import FMICallException
 
@@ -144,11 +147,178 @@ def run_case(fmu: CastorFMU, case: dict) -> dict:
             "messages": list(fmu.messages), "fatal": fatal}
 
 
+# ------------------------------------------------------------------ structure-aware state cases
+
+SCENARIOS = {       # name: (parameters, inputs, steps before the state is taken; -1: in initialization mode)
+    "rigid": ({}, {}, 5),
+    "tyre": ({"tyre": 1}, {}, 5),
+    "elastic": ({"rigid_lateral": False}, {}, 5),
+    "moving": ({}, {"vy_support": 0.5, "ay_support": 2.0, "F_load": 500.0}, 5),
+    "init": ({"sigma": 45.0}, {"v": 30.0}, -1),
+}
+STEP = 1e-3
+AFTER = 3           # steps compared after a refusal, and run after an accepted state
+
+
+class Scenario:
+    """One instance at a scenario's point, its state as handle and bytes, and the outputs of the
+    AFTER steps that follow it in an instance that never saw a saved state (the reference)."""
+
+    def __init__(self, fmu_path: str, name: str) -> None:
+        self.name = name
+        self.fmu = CastorFMU(fmu_path, f"struct-{name}")
+        self.vr = {n: v.valueReference for n, v in self.fmu.variables.items()}
+        self.outputs = [self.vr[n] for n in self.fmu.output_names if self.fmu.variables[n].type == "Real"]
+        self.reference = self._prepare() and self._continue()
+        self.fmu._free()
+        self.fmu._instantiate()
+        self._prepare()
+        f = self.fmu._fmu
+        self.base = f.getFMUstate()
+        self.blob = bytes(f.serializeFMUstate(self.base))
+
+    def _prepare(self) -> bool:
+        params, inputs, steps = SCENARIOS[self.name]
+        f = self.fmu._fmu
+        f.setupExperiment(None, 0.0)
+        f.enterInitializationMode()
+        self.fmu._set({**params, **inputs})
+        if steps >= 0:
+            f.exitInitializationMode()
+            for k in range(steps):
+                f.doStep(k * STEP, STEP)
+        self.time = max(steps, 0) * STEP
+        return True
+
+    def _continue(self) -> list:
+        """The outputs after each of AFTER steps from the scenario's point (exitInitializationMode
+        first for a state taken in initialization mode)."""
+        f = self.fmu._fmu
+        if SCENARIOS[self.name][2] < 0:
+            f.exitInitializationMode()
+        rows = []
+        for k in range(AFTER):
+            f.doStep(self.time + k * STEP, STEP)
+            rows.append(f.getReal(self.outputs))
+        return rows
+
+    def untouched(self) -> bool:
+        """The instance is where the scenario left it: its saved state is the scenario's, byte for
+        byte, and its next steps equal the reference's (then it is put back)."""
+        f = self.fmu._fmu
+        probe = f.getFMUstate()
+        same = bytes(f.serializeFMUstate(probe)) == self.blob
+        f.freeFMUstate(probe)
+        try:
+            same = same and self._continue() == self.reference
+        except FMICallException:
+            same = False
+        f.setFMUstate(self.base)
+        return same
+
+
+def run_state_case(scenario: Scenario, case: dict, data: bytes, names: tuple, phrases: tuple,
+                   record_time: float | None, record_fmi_state: int | None) -> dict:
+    """Deserialize a crafted record into the scenario's instance, set it if accepted, and run."""
+    fmu, f = scenario.fmu, scenario.fmu._fmu
+    statuses: list[tuple[str, int]] = []
+    finite_when_ok = True
+    values: list = []
+
+    def call(name, fn, *args):
+        status, value = _call(fn, *args)
+        statuses.append((name, status))
+        return status, value
+
+    def read() -> None:
+        nonlocal finite_when_ok
+        status, row = call("fmi2GetReal", f.getReal, scenario.outputs)
+        if status == OK:
+            values.append(row)
+            finite_when_ok = finite_when_ok and all(math.isfinite(x) for x in row)
+
+    fmu.messages.clear()
+    status, handle = call("fmi2DeSerializeFMUstate", f.deSerializeFMUstate, data)
+    refused_at = "fmi2DeSerializeFMUstate" if status != OK else None
+    if status == OK:
+        status, _ = call("fmi2SetFMUstate", f.setFMUstate, handle)
+        call("fmi2FreeFMUstate", f.freeFMUstate, handle)
+        if status != OK:
+            refused_at = "fmi2SetFMUstate"
+    messages = list(fmu.messages)
+    untouched = None
+    if refused_at is not None and status < FATAL:
+        untouched = scenario.untouched()
+    elif status == OK:
+        # an accepted crafted state: it runs, or ends in Discard or Error; never OK with a NaN
+        read()
+        t = record_time if record_time is not None else 0.0
+        if record_fmi_state == 0:
+            call("fmi2SetupExperiment", f.setupExperiment, None, t)
+            call("fmi2EnterInitializationMode", f.enterInitializationMode)
+        if record_fmi_state in (0, 1):
+            call("fmi2ExitInitializationMode", f.exitInitializationMode)
+        for _ in range(AFTER):
+            step_status, _ = call("fmi2DoStep", f.doStep, t, STEP)
+            if step_status == OK:
+                t += STEP
+            read()
+        messages = list(fmu.messages)
+    fatal = any(s == FATAL for _, s in statuses)
+    if not fatal:
+        restored, _ = _call(f.setFMUstate, scenario.base)      # back to the scenario's point
+        fatal = restored == FATAL
+        if restored != OK:
+            statuses.append(("fmi2SetFMUstate(base)", restored))
+    return {"id": case["id"], "statuses": statuses, "messages": messages, "fatal": fatal,
+            "finite_when_ok": finite_when_ok, "refused_at": refused_at, "untouched": untouched,
+            "names": list(names), "phrases": list(phrases),
+            "trace": [s for _, s in statuses], "values": repr(values)}
+
+
+def run_state_cases(fmu_path: str, cases: list[dict], out) -> None:
+    import state_mutations as sm
+    scenarios: dict[str, Scenario] = {}
+    for case in cases:
+        name = case["scenario"]
+        if name not in scenarios:
+            scenarios[name] = Scenario(fmu_path, name)
+        scenario = scenarios[name]
+        record_time = record_fmi_state = None
+        if case["kind"] == "struct":
+            mutation = sm.mutate(scenario.blob, case["mutation"], case["target"], case["seed"])
+            data, names, phrases = mutation.blob, mutation.names, mutation.phrases
+            try:
+                rec = mutation.record
+                record_fmi_state = int(rec.get("fmi_state").values[0])
+                record_time = float(rec.get("time").values[0] if record_fmi_state in (2, 3, 4)
+                                    else rec.get("start_time").values[0])
+            except (StopIteration, IndexError, TypeError, ValueError):
+                pass
+        else:       # "raw": truncations and bit flips of the real record, not re-signed
+            data = sm.raw_corruptions(scenario.blob, 1, case["seed"])[0][1]
+            names, phrases = (), ("fmi2DeSerializeFMUstate",)
+        result = run_state_case(scenario, case, data, names, phrases, record_time, record_fmi_state)
+        result["label"] = case.get("mutation") or "raw"
+        result["blob_sha"] = hashlib.sha256(scenario.blob).hexdigest()
+        out.write(json.dumps(result) + "\n")
+        out.flush()
+        if result["fatal"]:         # FMI 2.0: no call after fmi2Fatal; start the scenario again
+            scenario.fmu._fmu = None
+            scenarios.pop(name)
+
+
 def main() -> int:
     fmu_path, cases_path, out_path = sys.argv[1:4]
     cases = json.loads(pathlib.Path(cases_path).read_text())
-    fmu = CastorFMU(fmu_path, "fuzz")
+    state_cases = [c for c in cases if c["kind"] in ("struct", "raw")]
+    cases = [c for c in cases if c["kind"] not in ("struct", "raw")]
     with open(out_path, "w") as out:
+        if state_cases:
+            run_state_cases(fmu_path, state_cases, out)
+        if not cases:
+            return 0
+        fmu = CastorFMU(fmu_path, "fuzz")
         for case in cases:
             fmu.messages.clear()
             result = run_case(fmu, case)

@@ -161,3 +161,156 @@ def test_one_communication_step_is_bounded_work(castor_fmu):
         r = fmu.run(parameters={"K_camber": 1e10, "sigma": 1e5}, stop_time=100.0, step_size=100.0,
                     outputs=["delta"])
     assert not r.ok and r.error.status == 2 and "more than 100000 steps" in str(r.error)
+
+
+# ------------------------------------------------------------------ structure-aware saved states
+#
+# Saved states of five scenarios (rigid wheel, tyre, elastic support, moving support, initialization
+# mode) decoded, altered field by field (tests/state_mutations.py) and signed again with a valid
+# CRC-32, so that only the component's decoder stands between the blob and the instance; plus
+# truncations and bit flips of the real blobs, not re-signed. Both FMUs, through fmpy, in
+# subprocesses with a timeout; each batch again under glibc's checking allocator.
+
+import hashlib  # noqa: E402
+import os  # noqa: E402
+
+import state_mutations  # noqa: E402
+from fuzz_worker import SCENARIOS  # noqa: E402
+
+STATE_SEED = 20270101
+RAW_CASES = 1000            # per FMU
+STATE_TIMEOUT = 120         # s per batch
+MALLOC_DEBUG = pathlib.Path("/usr/lib/x86_64-linux-gnu/libc_malloc_debug.so.0")
+
+
+def checking_allocator_env() -> dict:
+    """PYTHONMALLOC=malloc MALLOC_CHECK_=3 (glibc >= 2.34 reads MALLOC_CHECK_ only with its debug
+    library preloaded) and MALLOC_PERTURB_, which fills freed and new blocks with a pattern."""
+    env = dict(os.environ, PYTHONMALLOC="malloc", MALLOC_CHECK_="3", MALLOC_PERTURB_="165")
+    if MALLOC_DEBUG.exists():
+        env["LD_PRELOAD"] = " ".join(filter(None, [str(MALLOC_DEBUG), os.environ.get("LD_PRELOAD")]))
+    return env
+
+
+def state_cases() -> list[dict]:
+    rng = random.Random(STATE_SEED)
+    cases = [dict(c, kind="struct") for c in state_mutations.structured_cases(tuple(SCENARIOS), STATE_SEED)]
+    cases += [{"kind": "raw", "scenario": rng.choice(list(SCENARIOS)), "seed": rng.randrange(2**31)}
+              for _ in range(RAW_CASES)]
+    for i, case in enumerate(cases):
+        case["id"] = i
+    return cases
+
+
+def _run_worker(fmu: pathlib.Path, cases: list[dict], folder: pathlib.Path, tag: str, env: dict | None,
+                timeout: float = STATE_TIMEOUT, prefix: tuple[str, ...] = ()) -> tuple:
+    cases_file, out_file = folder / f"{tag}.json", folder / f"{tag}.jsonl"
+    cases_file.write_text(json.dumps(cases))
+    try:
+        proc = subprocess.run([*prefix, sys.executable, str(WORKER), str(fmu), str(cases_file), str(out_file)],
+                              capture_output=True, text=True, timeout=timeout, env=env)
+        code, err = proc.returncode, proc.stderr[-3000:]
+    except subprocess.TimeoutExpired:
+        code, err = "timeout", ""
+    lines = out_file.read_text().splitlines() if out_file.exists() else []
+    return code, err, [json.loads(line) for line in lines]
+
+
+@pytest.fixture(scope="module")
+def state_results(castor_fmu, native_fmu, tmp_path_factory):
+    """{(fmu, allocator): (exit code, stderr, results by case id)} and the cases."""
+    tmp = tmp_path_factory.mktemp("states")
+    cases = state_cases()
+    half = len(cases) // 2
+    jobs = [(name, fmu, allocator, part, cases[:half] if part == 0 else cases[half:])
+            for name, fmu in (("Castor", castor_fmu), ("CastorNative", native_fmu))
+            for allocator in ("default", "checking") for part in (0, 1)]
+
+    def run(job):
+        name, fmu, allocator, part, batch = job
+        env = checking_allocator_env() if allocator == "checking" else None
+        return (name, allocator, part), _run_worker(fmu, batch, tmp, f"{name}-{allocator}-{part}", env)
+
+    with ThreadPoolExecutor(2) as pool:
+        done = dict(pool.map(run, jobs))
+    results = {}
+    for name in ("Castor", "CastorNative"):
+        for allocator in ("default", "checking"):
+            parts = [done[(name, allocator, part)] for part in (0, 1)]
+            codes = [p[0] for p in parts]
+            err = "".join(p[1] for p in parts)
+            results[(name, allocator)] = (codes, err, {r["id"]: r for p in parts for r in p[2]})
+    return cases, results
+
+
+def _names_its_field(result: dict) -> bool:
+    text = " ".join(result["messages"])
+    return any(f"'{name}'" in text for name in result["names"]) or any(p in text for p in result["phrases"])
+
+
+def test_crafted_states_neither_crash_nor_hang(state_results):
+    """At least 500 re-signed crafted records and 1000 truncated or bit-flipped ones per FMU, each
+    batch in a subprocess with a timeout: a crash (a signal, glibc's heap check aborting) or a hang
+    shows as an exit code other than 0 or a case without its result line."""
+    cases, results = state_results
+    assert sum(c["kind"] == "struct" for c in cases) >= 500
+    assert sum(c["kind"] == "raw" for c in cases) >= 1000
+    for key, (codes, err, by_id) in results.items():
+        missing = [c for c in cases if c["id"] not in by_id]
+        assert codes == [0, 0] and not missing, f"{key}: exit {codes}; first case not finished: {missing[:1]}; {err}"
+
+
+def test_crafted_states_are_never_fatal_and_refusals_are_errors_naming_the_field(state_results):
+    """No call returns fmi2Fatal; every refused record is refused with fmi2Error by the call that
+    received it, and the message quotes the altered field (or, for a broken header, says what is
+    wrong with it). Refusals are the rule: a decoder that accepted everything would fail here."""
+    cases, results = state_results
+    for key, (_, _, by_id) in results.items():
+        fatal = [cases[i] for i, r in by_id.items() if r["fatal"]]
+        assert not fatal, (key, fatal[:3])
+        refused = [r for r in by_id.values() if r["refused_at"]]
+        assert len(refused) >= 0.7 * len(cases), (key, len(refused))
+        wrong_status = [(cases[r["id"]], r["statuses"]) for r in refused
+                        if [s for n, s in r["statuses"] if n == r["refused_at"]] != [3]]
+        assert not wrong_status, (key, wrong_status[:3])
+        unnamed = [(cases[r["id"]], r["names"], r["messages"][-1:]) for r in refused if not _names_its_field(r)]
+        assert not unnamed, (key, unnamed[:3])
+        raw_accepted = [cases[i] for i, r in by_id.items() if cases[i]["kind"] == "raw" and not r["refused_at"]]
+        assert not raw_accepted, (key, raw_accepted[:3])       # the CRC-32 finds every one of these
+
+
+def test_a_refused_state_leaves_the_instance_untouched(state_results):
+    """After each refusal the instance's own saved state equals, byte for byte, the one it had
+    before, and its next three steps give exactly the outputs of an instance that never saw a
+    crafted blob."""
+    cases, results = state_results
+    for key, (_, _, by_id) in results.items():
+        touched = [cases[i] for i, r in by_id.items() if r["refused_at"] and not r["untouched"]]
+        assert not touched, (key, touched[:3])
+
+
+def test_accepted_crafted_states_never_report_ok_with_non_finite_outputs(state_results):
+    """A crafted record that passes every check is run for three steps, reading all outputs after the
+    restore and after each step: fmi2GetReal never returns fmi2OK with a NaN or an infinity. Some
+    must be accepted and run on (values in range, shifted times, other flags), or this proves nothing."""
+    cases, results = state_results
+    for key, (_, _, by_id) in results.items():
+        accepted = [r for r in by_id.values() if not r["refused_at"]]
+        stepped = [r for r in accepted if ("fmi2DoStep", 0) in map(tuple, r["statuses"])]
+        assert len(accepted) >= 50 and len(stepped) >= 30, (key, len(accepted), len(stepped))
+        nonfinite = [cases[r["id"]] for r in accepted if not r["finite_when_ok"]]
+        assert not nonfinite, (key, nonfinite[:3])
+
+
+def test_both_fmus_and_both_allocators_agree_on_every_crafted_state(state_results):
+    """Castor.fmu and CastorNative.fmu run one component: from the same scenario they save the same
+    bytes, and every crafted record gets the same statuses and the same outputs from both, with the
+    default and with the checking allocator (a read of uninitialized or freed memory would differ)."""
+    cases, results = state_results
+    reference = results[("CastorNative", "default")][2]
+    for key, (_, _, by_id) in results.items():
+        for i, r in by_id.items():
+            other = reference[i]
+            assert r["blob_sha"] == other["blob_sha"], (key, cases[i]["scenario"])
+            assert (r["trace"], r["values"]) == (other["trace"], other["values"]), (key, cases[i], r["statuses"],
+                                                                                   other["statuses"])
