@@ -96,6 +96,9 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         return NULL;
     }
     castor_component_set_debug_logging(inst->component, loggingOn);
+    /* the host's own texts, escaped by log_to_host like every message */
+    castor_log(inst->component, CASTOR_STATUS_OK, "fmi2Instantiate: instance '%s' of CastorNative %s, resources at "
+               "%s (not read)", instanceName, CASTOR_GUID, fmuResourceLocation != NULL ? fmuResourceLocation : "NULL");
     return inst;
 }
 
