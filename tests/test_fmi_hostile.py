@@ -1,0 +1,303 @@
+"""A hostile master at the FMI API's edges, through fmpy's low-level FMU2Slave, against both FMUs.
+
+Every probe (tests/hostile_probe.py) runs in its own process with a timeout, so a crash of the
+host is a failed exit code here, not a dead test session. Each test says what it measures.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+import zipfile
+
+import pytest
+
+PROBE = pathlib.Path(__file__).with_name("hostile_probe.py")
+TIMEOUT = 120
+PRINTF_FOLDERS = ("x_%n%s%n%s_dir", "x_%n%s #hash?q=1&r=%41 sp", "%25%2F%00%x%ZZ", "ünï %c%d%%")
+INSTANCE_NAMES = ("%s%n%x", "%n%n%n%n%s%s%s%s%p%p")
+
+
+def probe(name: str, fmu: pathlib.Path, args: dict | None = None, env: dict | None = None,
+          prefix: tuple[str, ...] = (), timeout: float = TIMEOUT) -> dict:
+    proc = subprocess.run([*prefix, sys.executable, str(PROBE), name, str(fmu), json.dumps(args or {})],
+                          capture_output=True, text=True, timeout=timeout, env=env)
+    assert proc.returncode == 0, f"probe {name} exited with {proc.returncode}: {proc.stderr[-3000:]}"
+    line = [x for x in proc.stdout.splitlines() if x.startswith("RESULT ")][-1]
+    return json.loads(line[len("RESULT "):])
+
+
+def _checking_env() -> dict:
+    from test_fuzz import checking_allocator_env
+    return checking_allocator_env()
+
+
+# ------------------------------------------------------------------ printf directives
+
+@pytest.mark.parametrize("allocator", ["default", "checking"])
+def test_printf_directives_in_the_path_the_instance_name_and_blobs_reach_the_logger_intact(any_fmu, allocator):
+    """The FMU extracted under folders with printf directives, '#', '?', spaces and percent-encoded
+    text (fmpy passes a percent-encoded file URI), instances named with directives, a refused value
+    and crafted blobs: no crash (also under the checking allocator), the messages arrive routed by
+    the instance name, and the texts with '%' in them arrive as written (a logger that took them as
+    a format would print stack words or crash on %n)."""
+    env = _checking_env() if allocator == "checking" else None
+    r = probe("printf", any_fmu, {"folders": PRINTF_FOLDERS, "instances": INSTANCE_NAMES}, env=env)
+    assert len(r["cases"]) == len(PRINTF_FOLDERS) * len(INSTANCE_NAMES)
+    for case in r["cases"]:
+        name = case["instance"]
+        assert case["statuses"] == {"setReal": 3, "doStep": 0, "deSerialize": 3, "truncated": 3}, case
+        text = "\n".join(case["messages"])
+        assert "'F_load' = nan" in text and "'time'" in text and "truncated or padded" in text, case
+        if any_fmu.name == "Castor.fmu":
+            # the export layer names the folder it could not use: the decoded path, '%' intact
+            assert case["null_without_slave"], case
+            assert any(case["empty"] + "/slavemodule.txt" in m for m in case["messages_2"]), case
+        else:
+            # the native FMU echoes its instance name and resource URI in a debug message
+            assert f"instance '{name}'" in text and case["resources"] in text, case
+            assert any(f"instance '{name}-2'" in m for m in case["messages_2"]), case
+
+
+def test_resource_locations_in_every_file_uri_spelling(castor_fmu, native_fmu):
+    """Castor.fmu reads its resources: file:///path, file:/path, file://localhost/path and a fully
+    percent-encoded path all instantiate and run; another host, another scheme, a relative path, a
+    broken or a NUL escape give NULL (with a logged reason), never a crash. CastorNative.fmu needs
+    no resources and runs with any of them."""
+    r = probe("resource_locations", castor_fmu)
+    accepted = ("file:///", "file:/", "file://localhost/", "percent-encoded")
+    assert all(r[k] == "ran" for k in accepted), r
+    assert all(r[k] == "null" for k in r if k not in accepted), r
+    r = probe("resource_locations", castor_fmu, {"folder": "sp %n #?"})
+    assert r["percent-encoded"] == "ran", r
+    r = probe("resource_locations", native_fmu)
+    assert set(r.values()) == {"ran"}, r
+
+
+def test_a_foreign_guid_is_refused_at_instantiate(any_fmu):
+    """fmi2Instantiate with a GUID of another build returns NULL with a reason; the FMU's own runs."""
+    r = probe("guid", any_fmu)
+    assert r["foreign_null"] and r["own"] == 0, r
+    assert any("fmuGUID" in m for m in r["messages"]), r["messages"]
+
+
+# ------------------------------------------------------------------ FMU states
+
+def test_get_fmu_state_into_a_live_handle_reuses_it(any_fmu):
+    """20000 fmi2GetFMUstate calls with the same non-NULL *FMUstate: a leak of the old state would
+    grow the memory by about 20000 x 2 kB = 40 MB; it stays within 2 MB."""
+    r = probe("get_state_reuse", any_fmu)
+    assert r["state_size"] > 1000
+    assert r["growth_kb"] < 2048, r
+
+
+def test_a_freed_foreign_or_forged_state_is_refused(any_fmu):
+    """fmi2FreeFMUstate sets *FMUstate to NULL; the freed handle, another instance's and a forged
+    pointer to bytes that look like a state are each refused with fmi2Error by fmi2SetFMUstate,
+    fmi2SerializedFMUstateSize, fmi2SerializeFMUstate and fmi2FreeFMUstate (never dereferenced),
+    the instance steps on, and the other instance's state still works there."""
+    r = probe("free_state", any_fmu)
+    assert r["cleared"], r
+    for label in ("freed", "foreign", "forged"):
+        assert r[label] == {"set": 3, "size": 3, "serialize": 3, "free": 3}, (label, r[label])
+    assert r["step_after"] == 0 and r["foreign_still_usable"] == 0, r
+
+
+def test_serialize_into_short_and_long_buffers(any_fmu):
+    """A buffer one byte short, of 100 bytes or of 0 bytes is fmi2Error and no byte past the size
+    given is written (guard bytes); an exact or larger buffer gets exactly the state's bytes and
+    nothing after them."""
+    r = probe("serialize_buffers", any_fmu)
+    assert r["size"] == r["reference_size"] > 100
+    for label in ("short", "100", "zero"):
+        assert r[label]["status"] == 3 and r[label]["guard_intact"], (label, r[label])
+    for label in ("exact", "larger"):
+        assert r[label] == {"status": 0, "guard_intact": True, "copied_state": True, "after_state_intact": True}, \
+            (label, r[label])
+
+
+def test_refused_ten_megabyte_blobs_do_not_grow_the_memory(any_fmu):
+    """30 refused 10 MB blobs (a re-signed record with 10 MB after its last field, and a header with
+    10 MB of zeros): each is fmi2Error; keeping them would take 300 MB, the memory grows < 4 MB."""
+    r = probe("big_refused_blobs", any_fmu)
+    assert r["statuses"] == [3], r
+    assert r["growth_kb"] < 4096, r
+    assert any("follow the last field 'F'" in m for m in r["messages"]), r["messages"]
+
+
+def test_last_successful_time_after_a_restored_state(native_fmu):
+    """fmi2LastSuccessfulTime after fmi2SetFMUstate is the restored state's time."""
+    r = probe("last_time_after_restore", native_fmu)
+    assert r["reported"] == r["state_time"], r
+
+
+@pytest.mark.xfail(strict=True, reason="export-layer bug (pythonfmu_export/fmi2.cpp, fmi2SetFMUstate does not "
+                   "update lastSuccessfulTime): reported to the engineer who owns that tree")
+def test_last_successful_time_after_a_restored_state_castor(castor_fmu):
+    """The same for Castor.fmu: it reports the time before the restore (0.005 for a state of 0.002)."""
+    r = probe("last_time_after_restore", castor_fmu)
+    assert r["reported"] == r["state_time"], r
+
+
+def test_status_queries_with_a_null_value_pointer(native_fmu):
+    """fmi2GetRealStatus and fmi2GetBooleanStatus with value = NULL return a status, not a crash."""
+    r = probe("null_status_value", native_fmu)
+    assert r["real"] >= 2 and r["boolean"] >= 2, r
+
+
+@pytest.mark.xfail(strict=True, reason="export-layer bug (pythonfmu_export/fmi2.cpp, fmi2GetRealStatus and "
+                   "fmi2GetBooleanStatus write through a NULL value pointer): SIGSEGV in the host")
+def test_status_queries_with_a_null_value_pointer_castor(castor_fmu):
+    r = probe("null_status_value", castor_fmu)
+    assert r["real"] >= 2 and r["boolean"] >= 2, r
+
+
+# ------------------------------------------------------------------ values, strings, reset, time
+
+def test_a_refused_set_changes_nothing(any_fmu):
+    """fmi2SetReal([v, F_load], [30, nan]) is fmi2Error and v stays 40: the next steps equal, bit for
+    bit, those of an instance that never saw the call (a v set to 30 would show as an impulse J_A_x);
+    fmi2SetReal([sigma, m_arm], [60, -1]) in initialization mode leaves sigma at 30."""
+    r = probe("refused_set_real", any_fmu)
+    refused, plain = r["refused"], r["plain"]
+    assert refused["parameters"] == 3 and refused["sigma"] == 30.0, refused
+    assert refused["inputs"] == 3 and refused["v_after"] == [40.0, 0.0], refused
+    assert refused["rows"] == plain["rows"]
+    assert all(row[2] == 0.0 for row in refused["rows"])
+
+
+def test_string_calls(any_fmu):
+    """fmi2GetString/fmi2SetString with 0 references are fmi2OK; with any reference fmi2Error (the
+    FMU has no String variable), not fatal: the instance steps on."""
+    r = probe("strings", any_fmu)
+    assert (r["get0"], r["set0"], r["get1"], r["set1"], r["get_unknown"], r["step_after"]) == (0, 0, 3, 3, 3, 0), r
+
+
+def test_reset_clears_terminated_and_runs_again(any_fmu):
+    """A diverging castor (delta_dot_0 = 100 rad/s, no damping) ends a 0.5 s step in fmi2Discard and
+    fmi2Terminated is true; after fmi2Reset it is false and the instance runs again, with exactly the
+    outputs of a fresh instance."""
+    r = probe("reset", any_fmu)
+    assert r["discard"] == 2 and r["terminated_after_discard"] is True, r
+    assert r["reset"] == 0 and r["terminated_after_reset"] is False and r["terminated_after_run"] is False, r
+    assert r["runs_after_reset"] == r["fresh"]
+
+
+def test_step_time_checks(any_fmu):
+    """doStep at the model's time +- 2 ns is fmi2Error (not Discard: the instance is not dead), and
+    the next doStep at the right time goes on with the outputs of an instance that never saw the
+    wrong one; at t = 1e6 s a step 0.9 ms late is refused as well, one on time is not."""
+    r = probe("step_times", any_fmu)
+    assert r["off_2ns"] == 3 and r["off_2ns_early"] == 3 and r["then"] == 0, r
+    assert r["time_status"] == pytest.approx(0.003, abs=1e-15)
+    assert r["after"] == r["reference"]
+    assert r["late_at_1e6"] == 3 and r["on_time_at_1e6"] == 0, r
+
+
+def test_in_range_inputs_are_never_refused_mid_step(any_fmu):
+    """vy_support = 99 m/s with ay_support = 1e4 m/s2 (both in range) held over 20 steps: on an
+    elastic support every step is fmi2OK; on the rigid one the castor may diverge (a Discard with
+    the castor's own reason), but no step refuses an input the master set in range."""
+    inputs = {"vy_support": 99.0, "ay_support": 1e4}
+    r = probe("inputs_in_range", any_fmu, {"inputs": inputs, "parameters": {"rigid_lateral": False}})
+    assert r["statuses"] == [0] * 20, r
+    r = probe("inputs_in_range", any_fmu, {"inputs": inputs})
+    first_bad = next((s for s in r["statuses"] if s != 0), 0)
+    assert first_bad in (0, 2), r
+    text = "\n".join(r["messages"])
+    assert "vy_support" not in text and "ay_support" not in text and "allowed" not in text, text
+
+
+# ------------------------------------------------------------------ declared dependencies with the tyre
+
+def _structure(fmu) -> tuple[dict, dict]:
+    root = ET.fromstring(zipfile.ZipFile(fmu).read("modelDescription.xml"))
+    variables = list(root.find("ModelVariables"))
+    name = {i: sv.get("name") for i, sv in enumerate(variables, start=1)}
+
+    def deps(section):
+        return {name[int(u.get("index"))]: {name[int(d)] for d in u.get("dependencies", "").split()}
+                for u in root.find("ModelStructure").find(section)}
+    return deps("Outputs"), deps("InitialUnknowns")
+
+
+def test_declared_dependencies_cover_what_the_fmu_does_with_the_tyre(any_fmu):
+    """With the elastic tyre, rake and a camber start: perturb each input at a communication point
+    (from a saved state) and each parameter before initialization, and read every output. Any output
+    that moves must declare the input (ModelStructure/Outputs) or the parameter (InitialUnknowns):
+    e.g. M_tyre on vy_support and ay_support, F_A_y on sigma_tyre, C_M_alpha and y_tyre_0."""
+    from castor.fmu.runner import CastorFMU
+    outputs_deps, initial_deps = _structure(any_fmu)
+    base_parameters = {"tyre": 1, "rake": 0.1, "psi_0": 0.02, "y_tyre_0": 0.003, "rigid_lateral": False,
+                       "delta_0": 0.01}
+    inputs = {"vy_support": 0.2, "ay_support": 1.0, "F_load": 800.0, "M_steer": 5.0, "y_support": 0.001}
+
+    def moving(t: float) -> dict:
+        # a consistent master: the support's position and rate set where its motion has taken them
+        return {**inputs, "y_support": 0.001 + 0.2 * t + 0.5 * t * t, "vy_support": 0.2 + t}
+    undeclared = []
+    with CastorFMU(any_fmu) as fmu:
+        names = [n for n in fmu.output_names if fmu.variables[n].type == "Real" and n not in ("J_A_x", "J_A_y")]
+        fmu.initialize(base_parameters, inputs)
+        for k in range(10):
+            fmu.step(1e-3, moving(k * 1e-3))
+        fmu._set(moving(fmu.time))
+        state = fmu.get_state()
+        base = fmu.get(names)
+        for name in (*inputs, "v"):
+            fmu.set_state(state, fmu.time)
+            value = fmu.get([name])[name]
+            fmu._set({name: value * 1.05 + 0.01})
+            moved = fmu.get(names)
+            undeclared += [(out, name) for out in names if abs(moved[out] - base[out]) > 1e-7 * (1 + abs(base[out]))
+                           and name not in outputs_deps[out]]
+        fmu.initialize(base_parameters, inputs)
+        reference = fmu.get(names)
+        for name in ("sigma_tyre", "C_M_alpha", "C_F_alpha", "y_tyre_0", "I_arm_y", "a_contact", "rake", "psi_0"):
+            value = base_parameters.get(name, fmu.get([name])[name] if name in fmu.variables else None)
+            fmu.initialize({**base_parameters, name: value * 1.1 + 0.001}, inputs)
+            moved = fmu.get(names)
+            undeclared += [(out, name) for out in names
+                           if abs(moved[out] - reference[out]) > 1e-7 * (1 + abs(reference[out]))
+                           and name not in initial_deps.get(out, set())]
+    assert not undeclared, undeclared
+    assert {"vy_support", "ay_support"} <= outputs_deps["M_tyre"]
+    assert {"sigma_tyre", "C_M_alpha", "y_tyre_0"} <= initial_deps["F_A_y"]
+
+
+# ------------------------------------------------------------------ valgrind
+
+def _slow_selected(config) -> bool:
+    return "slow" in (config.getoption("markexpr") or "") or os.environ.get("CASTOR_SLOW_TESTS") == "1"
+
+
+@pytest.mark.slow
+def test_under_valgrind(request, castor_fmu, native_fmu, tmp_path):
+    """Memcheck over crafted states (80 re-signed records of each kind, 80 bit flips) and the printf
+    probe for both FMUs: valgrind exits with --error-exitcode=99 on any invalid read or write, use of
+    uninitialized memory in a branch, or an invalid free (leaks are not counted: the interpreter keeps
+    memory to the end). Run with `-m slow` or CASTOR_SLOW_TESTS=1; about 3 min."""
+    import shutil
+    if not _slow_selected(request.config):
+        pytest.skip("slow: run with -m slow or CASTOR_SLOW_TESTS=1")
+    if shutil.which("valgrind") is None:
+        pytest.skip("valgrind is not installed (Debian: apt-get install valgrind)")
+    from test_fuzz import _run_worker, state_cases
+    valgrind = ("valgrind", "--tool=memcheck", "--error-exitcode=99", "--leak-check=no", "--track-origins=no",
+                "--num-callers=30", f"--log-file={tmp_path}/valgrind-%p.log")
+    env = dict(os.environ, PYTHONMALLOC="malloc")
+    cases = state_cases()
+    struct = [c for c in cases if c["kind"] == "struct"]
+    sample = struct[::max(1, len(struct) // 80)][:80] + [c for c in cases if c["kind"] == "raw"][:80]
+    for fmu in (castor_fmu, native_fmu):
+        code, err, results = _run_worker(fmu, sample, tmp_path, f"vg-{fmu.stem}", env, timeout=900,
+                                         prefix=valgrind)
+        logs = "".join(p.read_text()[-4000:] for p in tmp_path.glob("valgrind-*.log"))
+        assert code == 0 and len(results) == len(sample), (fmu.name, code, err[-2000:], logs)
+        r = probe("printf", fmu, {"folders": PRINTF_FOLDERS[:2], "instances": INSTANCE_NAMES[:1]}, env=env,
+                  prefix=valgrind, timeout=600)
+        assert [c["statuses"]["deSerialize"] for c in r["cases"]] == [3, 3]
