@@ -23,8 +23,18 @@ PRINTF_FOLDERS = ("x_%n%s%n%s_dir", "x_%n%s #hash?q=1&r=%41 sp", "%25%2F%00%x%ZZ
 INSTANCE_NAMES = ("%s%n%x", "%n%n%n%n%s%s%s%s%p%p")
 
 
+_DONE: dict = {}          # results of probes run ahead, in parallel (the fixture below)
+
+
 def probe(name: str, fmu: pathlib.Path, args: dict | None = None, env: dict | None = None,
           prefix: tuple[str, ...] = (), timeout: float = TIMEOUT) -> dict:
+    key = (name, str(fmu), json.dumps(args or {}), env is not None, prefix)
+    if key in _DONE:
+        return _DONE[key]()
+    return _probe(name, fmu, args, env, prefix, timeout)
+
+
+def _probe(name, fmu, args=None, env=None, prefix=(), timeout=TIMEOUT) -> dict:
     proc = subprocess.run([*prefix, sys.executable, str(PROBE), name, str(fmu), json.dumps(args or {})],
                           capture_output=True, text=True, timeout=timeout, env=env)
     assert proc.returncode == 0, f"probe {name} exited with {proc.returncode}: {proc.stderr[-3000:]}"
@@ -35,6 +45,30 @@ def probe(name: str, fmu: pathlib.Path, args: dict | None = None, env: dict | No
 def _checking_env() -> dict:
     from test_fuzz import checking_allocator_env
     return checking_allocator_env()
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _probes_ahead(castor_fmu, native_fmu):
+    """The plain probes of this module run two at a time before its tests read them (each still in
+    its own process with its timeout): the module takes half the time on 2 cores."""
+    from concurrent.futures import ThreadPoolExecutor
+    plan = [(p, fmu, None) for fmu in (castor_fmu, native_fmu)
+            for p in ("guid", "get_state_reuse", "free_state", "serialize_buffers", "big_refused_blobs",
+                      "refused_set_real", "strings", "reset", "step_times")]
+    plan += [("printf", fmu, {"folders": PRINTF_FOLDERS, "instances": INSTANCE_NAMES})
+             for fmu in (castor_fmu, native_fmu)]
+    plan += [("resource_locations", castor_fmu, None), ("resource_locations", native_fmu, None),
+             ("resource_locations", castor_fmu, {"folder": "sp %n #?"}),
+             ("last_time_after_restore", native_fmu, None), ("null_status_value", native_fmu, None)]
+    plan += [("inputs_in_range", fmu, args) for fmu in (castor_fmu, native_fmu)
+             for args in ({"inputs": {"vy_support": 99.0, "ay_support": 1e4}, "parameters": {"rigid_lateral": False}},
+                          {"inputs": {"vy_support": 99.0, "ay_support": 1e4}})]
+    with ThreadPoolExecutor(2) as pool:
+        for name, fmu, args in plan:
+            future = pool.submit(_probe, name, fmu, args)
+            _DONE[(name, str(fmu), json.dumps(args or {}), False, ())] = future.result
+        yield
+    _DONE.clear()
 
 
 # ------------------------------------------------------------------ printf directives
