@@ -328,21 +328,25 @@ static int apply_inputs(castor_component *c)
     return CASTOR_STATUS_OK;
 }
 
-/* CASTOR_STATUS_ERROR (logged, naming them) when any output is NaN or infinite */
-static int refuse_nonfinite(castor_component *c, double t)
+static const char *output_name(int index)
 {
-    char names[512] = "";
-    size_t used = 0;
-    for (int i = 0; i < CASTOR_N_VARIABLES; ++i) {
-        const castor_variable *v = &CASTOR_VARIABLES[i];
-        if (v->group == CASTOR_IN_OUTPUTS && !isfinite(c->out[v->index]) && used + 40 < sizeof(names))
-            used += (size_t)snprintf(names + used, sizeof(names) - used, "%s%s", used ? ", " : "", v->name);
-    }
-    if (used == 0) return CASTOR_STATUS_OK;
-    c->out_valid = 0;
-    castor_log(c, CASTOR_STATUS_ERROR, "non-finite outputs at t = %.9g s (%s): these inputs leave the model's "
-               "range", t, names);
-    return CASTOR_STATUS_ERROR;
+    for (int i = 0; i < CASTOR_N_VARIABLES; ++i)
+        if (CASTOR_VARIABLES[i].group == CASTOR_IN_OUTPUTS && CASTOR_VARIABLES[i].index == index)
+            return CASTOR_VARIABLES[i].name;
+    return "?";
+}
+
+/* 1 when every output in out[] is finite; else 0, logged as an error naming the first (fmi2GetReal
+ * never reports OK with a NaN or an infinity) */
+static int outputs_finite(castor_component *c, const char *what)
+{
+    for (int i = 0; i < CASTOR_N_OUTPUTS; ++i)
+        if (!isfinite(c->out[i])) {
+            castor_log(c, CASTOR_STATUS_ERROR, "%s: output '%s' is not finite at t = %.9g s", what, output_name(i),
+                       c->has_sim ? c->sim.t : c->start_time);
+            return 0;
+        }
+    return 1;
 }
 
 /* out[] consistent with the parameters, inputs and state (an input set since the last step applies
@@ -356,8 +360,8 @@ static int fresh_outputs(castor_component *c)
                 castor_log(c, CASTOR_STATUS_ERROR, "the initial outputs of these parameters are singular");
                 return CASTOR_STATUS_ERROR;
             }
+            if (!outputs_finite(c, "the initial outputs of these parameters")) return CASTOR_STATUS_ERROR;
             c->out_valid = 1;
-            if (refuse_nonfinite(c, c->start_time)) return CASTOR_STATUS_ERROR;
         }
         return CASTOR_STATUS_OK;
     }
@@ -370,8 +374,8 @@ static int fresh_outputs(castor_component *c)
             castor_log(c, CASTOR_STATUS_ERROR, "the outputs at t = %.9g s are singular", c->sim.t);
             return CASTOR_STATUS_ERROR;
         }
+        if (!outputs_finite(c, "the outputs at the current time")) return CASTOR_STATUS_ERROR;
         c->out_valid = 1;
-        if (refuse_nonfinite(c, c->sim.t)) return CASTOR_STATUS_ERROR;
     }
     return CASTOR_STATUS_OK;
 }
