@@ -278,9 +278,7 @@ def _semantic(record: Record, rng: random.Random, kind: str) -> tuple[str, tuple
         var = rng.choice([v for v in PARAMETERS if v.kind == "Real" and v.name not in ("psi_0",)])
         low = var.low if var.low is not None else -1e3
         high = var.high if var.high is not None else 1e3
-        x = rng.choice((low, high, rng.uniform(low, high)))
-        if var.low_open and x == low:
-            x = high
+        x = rng.choice((low, high, rng.uniform(low, high)))     # ranges are inclusive
         g("parameters").values[PARAMETER_INDEX[var.name]] = x
         return kind, ("parameters",)
     if kind == "parameter_changes_n":
