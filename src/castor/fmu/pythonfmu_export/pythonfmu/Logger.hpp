@@ -31,7 +31,7 @@ public:
         log(s, "", message);
     }
 
-    // castor patch: warnings and errors always reach the host (FMI 2.0: loggingOn
+    // castor patch 5: warnings and errors always reach the host (FMI 2.0: loggingOn
     // switches debug logging); OK messages only with debug logging on.
     void log(fmi2Status s, const std::string& category, const std::string& message)
     {

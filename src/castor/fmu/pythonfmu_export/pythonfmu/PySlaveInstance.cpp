@@ -5,8 +5,8 @@
 #include "pythonfmu/PyState.hpp"
 #include "pythonfmu/SlaveInstance.hpp"
 
-#include <cstring>
-#include <cstdlib>
+#include <cstring>   // castor patch 16: std::memcpy
+#include <cstdlib>   // castor patch 2: std::atexit
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -58,7 +58,7 @@ PyObject* findClass(const std::string& resources, const std::string& moduleName)
     }
     PyObject* pGlobals = PyModule_GetDict(pyModule);
 
-    // castor patch: the class found for this module and this script text is kept in the module
+    // castor patch 11: the class found for this module and this script text is kept in the module
     // itself (a dict __castor_slave_classes__: text -> class) and reused. Upstream compiled and ran
     // the whole script at every fmi2Instantiate (about 3 ms for Castor.fmu, at every run of fmpy's
     // simulate_fmu, which extracts the FMU to a new folder and so loads a new copy of this
@@ -93,11 +93,11 @@ PyObject* findClass(const std::string& resources, const std::string& moduleName)
         PyObject* pResult = PyEval_EvalCode(pCode, pGlobals, pLocals);
         Py_XDECREF(pResult);
     } else {
-        // castor patch: no Py_Finalize here (the host owns the interpreter), no release of
+        // castor patch 1: no Py_Finalize here (the host owns the interpreter), no release of
         // the borrowed globals, and pCode is null on this path
         Py_DECREF(pyModule);
         Py_DECREF(pLocals);
-        Py_XDECREF(classKey);
+        Py_XDECREF(classKey);   // castor patch 11
         file.close();
         return nullptr;
     }
@@ -121,6 +121,7 @@ PyObject* findClass(const std::string& resources, const std::string& moduleName)
             for (Py_ssize_t i = 0; i < PyList_Size(pMROList); ++i) {
                 PyObject* pItem = PyList_GetItem(pMROList, i);
                 std::smatch match;
+                // castor patch 8: every reference released (upstream leaked the repr and its bytes)
                 PyObject* pRepr = PyObject_Repr(pItem);
                 PyObject* pReprBytes = pRepr ? PyUnicode_AsUTF8String(pRepr) : nullptr;
                 const char* className = pReprBytes ? PyBytes_AsString(pReprBytes) : nullptr;
@@ -132,14 +133,14 @@ PyObject* findClass(const std::string& resources, const std::string& moduleName)
 
                 // If regex match is successfull, and found Fmi2Slave at the deepest level then update state
                 if (isMatch && i > deepestChain && match[1] == "Fmi2Slave") {
-                    PyObject* keyBytes = PyUnicode_AsUTF8String(key);
+                    PyObject* keyBytes = PyUnicode_AsUTF8String(key);   // castor patch 8: released
                     const char* keyStr = keyBytes ? PyBytes_AsString(keyBytes) : nullptr;
                     if (keyStr != nullptr) deepestFile = keyStr;
                     Py_XDECREF(keyBytes);
                     deepestChain = i;
                 }
             }
-            Py_DECREF(pMROList);
+            Py_DECREF(pMROList);   // castor patch 8: released
         }
         Py_XDECREF(pMroAttribute);
         PyErr_Clear();
@@ -148,7 +149,7 @@ PyObject* findClass(const std::string& resources, const std::string& moduleName)
     PyObject* pyClassName = Py_BuildValue("s", deepestFile.c_str());
     PyObject* pyClass = PyObject_GetAttr(pyModule, pyClassName);
     if (pyClass != nullptr && classCache != nullptr && classKey != nullptr) {
-        if (PyDict_SetItem(classCache, classKey, pyClass) != 0) PyErr_Clear();   // the cache's own reference
+        if (PyDict_SetItem(classCache, classKey, pyClass) != 0) PyErr_Clear();   // castor patch 11: its own reference
     }
     Py_XDECREF(classKey);
 
@@ -156,7 +157,7 @@ PyObject* findClass(const std::string& resources, const std::string& moduleName)
     Py_DECREF(pCode);
     Py_DECREF(pLocals);
     Py_DECREF(pyModule);
-    // castor patch: pGlobals is borrowed from PyModule_GetDict, not released
+    // castor patch 1: pGlobals is borrowed from PyModule_GetDict, not released
     file.close();
     Py_DECREF(pyClassName);
     return pyClass;
@@ -188,7 +189,7 @@ public:
             if (sys_path == nullptr) {
                 handle_py_exception("[ctor] PyObject_GetAttrString", gilState);
             }
-            // castor patch: once per folder (upstream grew sys.path by one entry per instance)
+            // castor patch 8: once per folder (upstream grew sys.path by one entry per instance)
             PyObject* pyResources = PyUnicode_FromString(resourceLocation().c_str());
             int present = pyResources ? PySequence_Contains(sys_path, pyResources) : -1;
             int success = present == 1 ? 0 : (present == 0 ? PyList_Insert(sys_path, 0, pyResources) : -1);
@@ -200,6 +201,7 @@ public:
             }
 
             std::string moduleName = getline(resourceLocation() + "/slavemodule.txt");
+            // castor patch 7: no slave module in the resources: a reason, not a crash
             if (moduleName.empty()) {
                 PyGILState_Release(gilState);
                 throw fatal_error("no slave module: " + resourceLocation() +
@@ -208,7 +210,7 @@ public:
 
             pClass_ = findClass(resourceLocation(), moduleName);
             if (pClass_ == nullptr) {
-                if (PyErr_Occurred() == nullptr) {
+                if (PyErr_Occurred() == nullptr) {   // castor patch 7: not found, no Python error set
                     PyGILState_Release(gilState);
                     throw fatal_error("the slave module " + moduleName + " was not found in " + resourceLocation());
                 }
@@ -236,6 +238,7 @@ public:
                 const auto categoryAttr = PyObject_GetAttr(msg, categoryField);
                 const auto statusAttr = PyObject_GetAttr(msg, statusField);
 
+                // castor patch 8: the attributes released; an unreadable message is logged as such
                 const auto statusValue = statusAttr ? static_cast<fmi2Status>(PyLong_AsLong(statusAttr)) : fmi2Error;
 
                 PyObject* msgValue = msgAttr ? PyUnicode_AsEncodedString(msgAttr, "utf-8", "replace") : nullptr;
@@ -267,6 +270,7 @@ public:
 
     void initialize(PyGILState_STATE gilState)
     {
+        // castor patch 3: cleared, not only released (cleanPyObject and the destructor test them)
         Py_CLEAR(pInstance_);
         Py_CLEAR(pMessages_);
 
@@ -276,7 +280,7 @@ public:
             "resources", data_.resourceLocation.c_str(),
             "logger", data_.fmiLogger,
             "visible", data_.visible);
-        if (kwargs == nullptr) {
+        if (kwargs == nullptr) {   // castor patch 7: a reason, not a call with NULL arguments
             Py_DECREF(args);
             handle_py_exception("[initialize] Py_BuildValue (is the instance name valid UTF-8?)", gilState);
         }
@@ -567,7 +571,7 @@ public:
             if (f == nullptr) {
                 handle_py_exception("[_set_fmu_state] PyObject_CallMethod", gilState);
             }
-            Py_DECREF(f);
+            Py_DECREF(f);   // castor patch 16: the result released (upstream leaked it)
             clearLogBuffer();
         });
     }
@@ -653,7 +657,7 @@ public:
 private:
     fmu_data data_;
 
-    // mutable: cleanPyObject (const, called from const handlers) clears them
+    // castor patch 3: mutable: cleanPyObject (const, called from const handlers) clears them
     mutable PyObject* pClass_{};
     mutable PyObject* pInstance_{};
     mutable PyObject* pMessages_{};
@@ -701,19 +705,20 @@ private:
         clearLogBuffer();
         clearLogStrBuffer();
         clearStrBuffer();
+        // castor patch 3: cleared, so that the destructor does not release them a second time
         Py_CLEAR(pClass_);
         Py_CLEAR(pInstance_);
         Py_CLEAR(pMessages_);
     }
 
 
-    // castor patch: always throws (upstream returned silently when no Python error was
+    // castor patch 6: always throws (upstream returned silently when no Python error was
     // set, and went on with null objects); the message leads with the exception's own
     // text ("ParameterError: sigma = -1 ...") instead of its repr after pythonfmu's label.
     //
-    // An exception with the attribute fmi2_status == 3 (fmi2Error: an illegal call, a
-    // refused value) leaves the instance usable and makes the call return fmi2Error;
-    // every other exception is fatal, as upstream.
+    // castor patch 10: an exception with the attribute fmi2_status == 3 (fmi2Error: an
+    // illegal call, a refused value) leaves the instance usable and makes the call return
+    // fmi2Error; every other exception is fatal, as upstream.
     void handle_py_exception(const std::string& what, PyGILState_STATE gilState) const
     {
         std::ostringstream oss;
@@ -776,7 +781,7 @@ private:
 namespace
 {
 
-// Never destroyed by a static destructor (see releasePyState).
+// castor patch 2: never destroyed by a static destructor (see releasePyState).
 std::mutex* const pyStateMutex = new std::mutex();
 std::shared_ptr<PyState>* pyStateHolder = nullptr;
 bool exitHandlerRegistered = false;
@@ -816,7 +821,7 @@ extern "C" {
 // Thus, use DllMain on Windows and __attribute__((destructor)) on Linux for signaling to the PyState about de-initialization.
 void finalizePythonInterpreter()
 {
-    releasePyState();
+    releasePyState();   // castor patch 2: once, whichever of this and atexit comes first
 }
 }
 

@@ -67,7 +67,7 @@ namespace pythonfmu
                     auto lock = std::unique_lock{ mutex_ };
                     conditionalVariable_.wait(lock, [&] { return destroyRequested_; });
 
-                    // castor patch: flush the interpreter's streams but do not finalize it.
+                    // castor patch 9: flush the interpreter's streams but do not finalize it.
                     // Py_Finalize here (at dlclose, or at exit) crashed in the garbage
                     // collection of scipy's extension types, and an interpreter that has
                     // loaded numpy cannot be initialized again in the same process (a host

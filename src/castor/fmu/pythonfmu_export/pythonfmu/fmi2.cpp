@@ -4,11 +4,11 @@
 #include "fmi/fmi2Functions.h"
 #include "fmu_except.hpp"
 
-#include <cctype>
+#include <cctype>   // castor patch 13: std::isxdigit
 #include <exception>
-#include <fstream>
+#include <fstream>   // castor patch 13: the GUID file
 #include <limits>
-#include <set>
+#include <set>   // castor patch 16: the states handed out
 #include <memory>
 #include <optional>
 #include <regex>
@@ -26,11 +26,10 @@ public:
     { }
 
 protected:
-    // castor patch: never a null category (hosts build std::string from it); no call
-    // through missing callbacks.
+    // castor patch 4: never a null category (hosts build std::string from it)
     void debugLog(fmi2Status s, const std::string& category, const std::string& message) override
     {
-        if (f_ == nullptr || f_->logger == nullptr) return;
+        if (f_ == nullptr || f_->logger == nullptr) return;   // castor patch 7: NULL callbacks
         const std::string cat = category.empty() ? statusCategory(s) : category;
         // castor patch 12: the host's logger treats the message as a printf format (it takes
         // varargs), and messages carry text the FMU did not write (paths, names): every '%' is
@@ -176,7 +175,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName,
     fmi2Boolean loggingOn)
 {
 
-    // castor patch: refuse null arguments with a logged reason instead of crashing
+    // castor patch 7: refuse null arguments with a logged reason instead of crashing
     // (std::string from a null pointer aborts)
     if (instanceName == nullptr || fmuResourceLocation == nullptr) {
         Fmi2Logger early(instanceName ? instanceName : "", functions);
@@ -552,6 +551,7 @@ fmi2Status fmi2GetFMUstate(
 {
     const auto component = static_cast<Fmi2Component*>(c);
     if (component == nullptr) return fmi2Error;   // castor patch 17
+    // castor patch 16: a state passed in must be one of this instance's
     if (state == nullptr) return component->notOwned("fmi2GetFMUstate");
     if (*state != nullptr && !component->owns(*state)) return component->notOwned("fmi2GetFMUstate");
     try {
@@ -582,6 +582,7 @@ fmi2Status fmi2SetFMUstate(
 {
     const auto component = static_cast<Fmi2Component*>(c);
     if (component == nullptr) return fmi2Error;   // castor patch 17
+    // castor patch 16: a live state of this instance only
     if (!component->owns(state)) return component->notOwned("fmi2SetFMUstate");
     try {
         component->slave->SetFMUstate(state);
@@ -604,6 +605,7 @@ fmi2Status fmi2FreeFMUstate(
 {
     const auto component = static_cast<Fmi2Component*>(c);
     if (component == nullptr) return fmi2Error;   // castor patch 17
+    // castor patch 16: NULL is freed already; a foreign or forged handle is refused
     if (state == nullptr) return component->notOwned("fmi2FreeFMUstate");
     if (*state == nullptr) return fmi2OK;
     if (!component->owns(*state)) return component->notOwned("fmi2FreeFMUstate");
@@ -631,6 +633,7 @@ fmi2Status fmi2SerializedFMUstateSize(
 {
     const auto component = static_cast<Fmi2Component*>(c);
     if (component == nullptr) return fmi2Error;   // castor patch 17
+    // castor patch 16: a live state of this instance only, and a size to write to
     if (!component->owns(state)) return component->notOwned("fmi2SerializedFMUstateSize");
     if (size == nullptr) return component->notOwned("fmi2SerializedFMUstateSize");
     try {
@@ -655,6 +658,7 @@ fmi2Status fmi2SerializeFMUstate(
 {
     const auto component = static_cast<Fmi2Component*>(c);
     if (component == nullptr) return fmi2Error;   // castor patch 17
+    // castor patch 16: a live state of this instance only
     if (!component->owns(state)) return component->notOwned("fmi2SerializeFMUstate");
     try {
         // castor patch 16: the slave refuses a buffer smaller than the state (refused_error)
@@ -679,7 +683,7 @@ fmi2Status fmi2DeSerializeFMUstate(
 {
     const auto component = static_cast<Fmi2Component*>(c);
     if (component == nullptr) return fmi2Error;   // castor patch 17
-    if (state == nullptr) return component->notOwned("fmi2DeSerializeFMUstate");
+    if (state == nullptr) return component->notOwned("fmi2DeSerializeFMUstate");   // castor patch 16
     try {
         fmi2FMUstate fresh = nullptr;
         component->slave->DeSerializeFMUstate(bytes, size, fresh);
