@@ -23,13 +23,22 @@ def _sha256(path: pathlib.Path) -> str:
 
 
 def test_the_package_carries_what_building_needs():
-    """The C sources and the slave scripts are package resources (in the wheel too)."""
+    """The C sources, the slave scripts, and pythonfmu's export layer as upstream files plus castor's
+    patch series (not a patched tree) are package resources (in the wheel too)."""
     from castor.native.library import FMI_HEADERS, FMI_SOURCES, HEADERS, SOURCES
     csrc = importlib.resources.files("castor.native") / "csrc"
     for name in (*SOURCES, *HEADERS, *FMI_SOURCES, *FMI_HEADERS):
         assert (csrc / name).is_file(), name
     for name in (SLAVE_SCRIPT, CHASSIS_SCRIPT):
         assert slave_script(name).read_text().startswith('"""'), name
+    layer = importlib.resources.files("castor.fmu") / "pythonfmu_export"
+    listed = [line.split()[1] for line in (layer / "UPSTREAM.sha1").read_text().splitlines()
+              if line and not line.startswith("#")]
+    assert "pythonfmu/fmi2.cpp" in listed and "LICENSE" in listed
+    for rel in listed:
+        assert (layer / "upstream" / rel).is_file(), rel
+    assert (layer / "patches" / "0001-borrowed-globals.patch").is_file() and (layer / "PATCHES.md").is_file()
+    assert not (layer / "pythonfmu").is_dir() and not (layer / "fmi").is_dir()     # no patched copy
 
 
 def test_castor_is_imported_from_the_installation_under_test():
@@ -145,8 +154,8 @@ def test_license_file_matches_the_metadata():
 
 
 def test_the_fmus_carry_the_patched_export_layer(castor_fmu, chassis_fmu):
-    """Both FMUs ship the layer compiled from pythonfmu_export/, not pythonfmu's stock binary
-    (the test machines have a C++ compiler and the Python headers)."""
+    """Both FMUs ship the layer compiled from pythonfmu_export/upstream/ with patches/ applied, not
+    pythonfmu's stock binary (the test machines have a C++ compiler and the Python headers)."""
     from castor.fmu.export_layer import export_layer_bytes
     patched = export_layer_bytes()
     import importlib.metadata

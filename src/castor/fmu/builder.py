@@ -4,7 +4,7 @@ Both castor FMUs run the same compiled co-simulation component (castor.native.cs
 declare the same model description (:func:`castor.fmu.model_description.castor_model_description`)
 and differ only in the layer that meets the host:
 
-- **Castor.fmu**: pythonfmu's export layer (patched, ``pythonfmu_export/``) runs a slave script
+- **Castor.fmu**: pythonfmu's export layer (upstream + patches, ``pythonfmu_export/``) runs a slave script
   in the host's Python; the slave maps every call onto the component, which the FMU carries as
   a compiled library in a bundle package of its own name (``castor_fmu_<hash>``: two different
   builds in one process never share code). Needs a Python 3 with no packages in the host.

@@ -31,14 +31,8 @@ public:
         log(s, "", message);
     }
 
-    // castor patch 5: warnings and errors always reach the host (FMI 2.0: loggingOn
-    // switches debug logging); OK messages only with debug logging on.
     void log(fmi2Status s, const std::string& category, const std::string& message)
     {
-        if (s != fmi2OK) {
-            debugLog(s, category, message);
-            return;
-        }
         if (debugLogging_) {
             if (categories_.empty() || std::find(categories_.begin(), categories_.end(), category) != categories_.end()) {
                 debugLog(s, category, message);

@@ -12,13 +12,6 @@ namespace pythonfmu {
         explicit fatal_error(const std::string &msg) : std::runtime_error(msg) {}
     };
 
-    // castor patch 14: a call the slave refused (fmi2Error), its reason already logged; the
-    // instance stays usable
-    class refused_error final : public std::runtime_error {
-    public:
-        explicit refused_error(const std::string &msg) : std::runtime_error(msg) {}
-    };
-
 
 }// namespace pythonfmu
 

@@ -5,8 +5,6 @@
 #include "pythonfmu/PyState.hpp"
 #include "pythonfmu/SlaveInstance.hpp"
 
-#include <cstring>   // castor patch 16: std::memcpy
-#include <cstdlib>   // castor patch 2: std::atexit
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -57,35 +55,6 @@ PyObject* findClass(const std::string& resources, const std::string& moduleName)
         return nullptr;
     }
     PyObject* pGlobals = PyModule_GetDict(pyModule);
-
-    // castor patch 11: the class found for this module and this script text is kept in the module
-    // itself (a dict __castor_slave_classes__: text -> class) and reused. Upstream compiled and ran
-    // the whole script at every fmi2Instantiate (about 3 ms for Castor.fmu, at every run of fmpy's
-    // simulate_fmu, which extracts the FMU to a new folder and so loads a new copy of this
-    // library each time: a cache in the library would start empty). Python owns the cache, so no
-    // static destructor touches Python at exit.
-    PyObject* classCache = PyDict_GetItemString(pGlobals, "__castor_slave_classes__");   // borrowed
-    if (classCache == nullptr) {
-        PyObject* fresh = PyDict_New();
-        if (fresh != nullptr && PyDict_SetItemString(pGlobals, "__castor_slave_classes__", fresh) == 0) {
-            classCache = fresh;            // now also held by the module's dictionary
-        }
-        Py_XDECREF(fresh);
-    }
-    const std::string scriptText = fileContents.str();
-    PyObject* classKey = PyUnicode_DecodeUTF8(scriptText.data(), static_cast<Py_ssize_t>(scriptText.size()),
-                                              "surrogateescape");
-    if (classCache != nullptr && classKey != nullptr) {
-        PyObject* cached = PyDict_GetItem(classCache, classKey);     // borrowed
-        if (cached != nullptr) {
-            Py_INCREF(cached);
-            Py_DECREF(classKey);
-            Py_DECREF(pyModule);
-            file.close();
-            return cached;
-        }
-    }
-    PyErr_Clear();
     PyObject* pLocals = PyDict_New();
     PyObject* pCode = Py_CompileString(fileContents.str().c_str(), moduleName.c_str(), Py_file_input);
 
@@ -93,11 +62,12 @@ PyObject* findClass(const std::string& resources, const std::string& moduleName)
         PyObject* pResult = PyEval_EvalCode(pCode, pGlobals, pLocals);
         Py_XDECREF(pResult);
     } else {
-        // castor patch 1: no Py_Finalize here (the host owns the interpreter), no release of
-        // the borrowed globals, and pCode is null on this path
+        PyErr_Print(); // Handle compilation error
+        Py_Finalize();
+        Py_DECREF(pGlobals);
         Py_DECREF(pyModule);
         Py_DECREF(pLocals);
-        Py_XDECREF(classKey);   // castor patch 11
+        Py_DECREF(pCode);
         file.close();
         return nullptr;
     }
@@ -121,43 +91,29 @@ PyObject* findClass(const std::string& resources, const std::string& moduleName)
             for (Py_ssize_t i = 0; i < PyList_Size(pMROList); ++i) {
                 PyObject* pItem = PyList_GetItem(pMROList, i);
                 std::smatch match;
-                // castor patch 8: every reference released (upstream leaked the repr and its bytes)
-                PyObject* pRepr = PyObject_Repr(pItem);
-                PyObject* pReprBytes = pRepr ? PyUnicode_AsUTF8String(pRepr) : nullptr;
-                const char* className = pReprBytes ? PyBytes_AsString(pReprBytes) : nullptr;
-                std::string str(className ? className : "");
-                Py_XDECREF(pReprBytes);
-                Py_XDECREF(pRepr);
-                PyErr_Clear();
+                const char* className = PyBytes_AsString(PyUnicode_AsUTF8String(PyObject_Repr(pItem)));
+
+                std::string str(className);
                 const bool isMatch = std::regex_search(str, match, pattern);
 
                 // If regex match is successfull, and found Fmi2Slave at the deepest level then update state
                 if (isMatch && i > deepestChain && match[1] == "Fmi2Slave") {
-                    PyObject* keyBytes = PyUnicode_AsUTF8String(key);   // castor patch 8: released
-                    const char* keyStr = keyBytes ? PyBytes_AsString(keyBytes) : nullptr;
-                    if (keyStr != nullptr) deepestFile = keyStr;
-                    Py_XDECREF(keyBytes);
+                    deepestFile = PyBytes_AsString(PyUnicode_AsUTF8String(key));
                     deepestChain = i;
                 }
             }
-            Py_DECREF(pMROList);   // castor patch 8: released
         }
-        Py_XDECREF(pMroAttribute);
-        PyErr_Clear();
+        Py_DECREF(pMroAttribute);
     }
 
     PyObject* pyClassName = Py_BuildValue("s", deepestFile.c_str());
     PyObject* pyClass = PyObject_GetAttr(pyModule, pyClassName);
-    if (pyClass != nullptr && classCache != nullptr && classKey != nullptr) {
-        if (PyDict_SetItem(classCache, classKey, pyClass) != 0) PyErr_Clear();   // castor patch 11: its own reference
-    }
-    Py_XDECREF(classKey);
 
     // Clean up Python objects
     Py_DECREF(pCode);
     Py_DECREF(pLocals);
     Py_DECREF(pyModule);
-    // castor patch 1: pGlobals is borrowed from PyModule_GetDict, not released
+    Py_DECREF(pGlobals);
     file.close();
     Py_DECREF(pyClassName);
     return pyClass;
@@ -189,11 +145,7 @@ public:
             if (sys_path == nullptr) {
                 handle_py_exception("[ctor] PyObject_GetAttrString", gilState);
             }
-            // castor patch 8: once per folder (upstream grew sys.path by one entry per instance)
-            PyObject* pyResources = PyUnicode_FromString(resourceLocation().c_str());
-            int present = pyResources ? PySequence_Contains(sys_path, pyResources) : -1;
-            int success = present == 1 ? 0 : (present == 0 ? PyList_Insert(sys_path, 0, pyResources) : -1);
-            Py_XDECREF(pyResources);
+            int success = PyList_Insert(sys_path, 0, PyUnicode_FromString(resourceLocation().c_str()));
 
             Py_DECREF(sys_path);
             if (success != 0) {
@@ -201,19 +153,9 @@ public:
             }
 
             std::string moduleName = getline(resourceLocation() + "/slavemodule.txt");
-            // castor patch 7: no slave module in the resources: a reason, not a crash
-            if (moduleName.empty()) {
-                PyGILState_Release(gilState);
-                throw fatal_error("no slave module: " + resourceLocation() +
-                    "/slavemodule.txt is missing or empty (is fmuResourceLocation the FMU's resources folder?)");
-            }
 
             pClass_ = findClass(resourceLocation(), moduleName);
             if (pClass_ == nullptr) {
-                if (PyErr_Occurred() == nullptr) {   // castor patch 7: not found, no Python error set
-                    PyGILState_Release(gilState);
-                    throw fatal_error("the slave module " + moduleName + " was not found in " + resourceLocation());
-                }
                 handle_py_exception("[ctor] findClass", gilState);
             }
 
@@ -238,25 +180,19 @@ public:
                 const auto categoryAttr = PyObject_GetAttr(msg, categoryField);
                 const auto statusAttr = PyObject_GetAttr(msg, statusField);
 
-                // castor patch 8: the attributes released; an unreadable message is logged as such
-                const auto statusValue = statusAttr ? static_cast<fmi2Status>(PyLong_AsLong(statusAttr)) : fmi2Error;
+                const auto statusValue = static_cast<fmi2Status>(PyLong_AsLong(statusAttr));
 
-                PyObject* msgValue = msgAttr ? PyUnicode_AsEncodedString(msgAttr, "utf-8", "replace") : nullptr;
-                const char* msgStr = msgValue ? PyBytes_AsString(msgValue) : "(unreadable log message)";
-                if (msgValue) logStrBuffer.emplace_back(msgValue);
+                PyObject* msgValue = PyUnicode_AsEncodedString(msgAttr, "utf-8", nullptr);
+                char* msgStr = PyBytes_AsString(msgValue);
+                logStrBuffer.emplace_back(msgValue);
 
                 const char* categoryStr = "";
-                if (categoryAttr != nullptr && categoryAttr != Py_None) {
-                    PyObject* categoryValue = PyUnicode_AsEncodedString(categoryAttr, "utf-8", "replace");
-                    if (categoryValue) {
-                        categoryStr = PyBytes_AsString(categoryValue);
-                        logStrBuffer.emplace_back(categoryValue);
-                    }
+                if (categoryAttr != Py_None) {
+                    PyObject* categoryValue = PyUnicode_AsEncodedString(categoryAttr, "utf-8", nullptr);
+                    categoryStr = PyBytes_AsString(categoryValue);
+                    logStrBuffer.emplace_back(categoryValue);
                 }
-                Py_XDECREF(msgAttr);
-                Py_XDECREF(categoryAttr);
-                Py_XDECREF(statusAttr);
-                PyErr_Clear();
+
 
                 log(statusValue, categoryStr, msgStr);
             }
@@ -270,9 +206,8 @@ public:
 
     void initialize(PyGILState_STATE gilState)
     {
-        // castor patch 3: cleared, not only released (cleanPyObject and the destructor test them)
-        Py_CLEAR(pInstance_);
-        Py_CLEAR(pMessages_);
+        Py_XDECREF(pInstance_);
+        Py_XDECREF(pMessages_);
 
         PyObject* args = PyTuple_New(0);
         PyObject* kwargs = Py_BuildValue("{ss,ss,sn,si}",
@@ -280,10 +215,6 @@ public:
             "resources", data_.resourceLocation.c_str(),
             "logger", data_.fmiLogger,
             "visible", data_.visible);
-        if (kwargs == nullptr) {   // castor patch 7: a reason, not a call with NULL arguments
-            Py_DECREF(args);
-            handle_py_exception("[initialize] Py_BuildValue (is the instance name valid UTF-8?)", gilState);
-        }
         pInstance_ = PyObject_Call(pClass_, args, kwargs);
         Py_DECREF(args);
         Py_DECREF(kwargs);
@@ -355,11 +286,6 @@ public:
     void Reset() override
     {
         py_safe_run([this](PyGILState_STATE gilState) {
-            // castor patch 15: after a fatal error the slave class is gone: refuse, do not crash
-            if (pClass_ == nullptr) {
-                PyGILState_Release(gilState);
-                throw fatal_error("fmi2Reset: the instance failed fatally before; free it");
-            }
             initialize(gilState);
         });
     }
@@ -571,7 +497,6 @@ public:
             if (f == nullptr) {
                 handle_py_exception("[_set_fmu_state] PyObject_CallMethod", gilState);
             }
-            Py_DECREF(f);   // castor patch 16: the result released (upstream leaked it)
             clearLogBuffer();
         });
     }
@@ -610,21 +535,11 @@ public:
             }
             char* c = PyBytes_AsString(pyStateBytes);
             if (c == nullptr) {
-                Py_DECREF(pyStateBytes);
                 handle_py_exception("[SerializeFMUstate] PyBytes_AsString", gilState);
             }
-            // castor patch 16: the state's own length: a smaller buffer is refused, and no byte
-            // past the state is read
-            const size_t length = static_cast<size_t>(PyBytes_Size(pyStateBytes));
-            if (bytes == nullptr || size < length) {
-                Py_DECREF(pyStateBytes);
-                clearLogBuffer();
-                log(fmi2Error, "fmi2SerializeFMUstate: the buffer holds " + std::to_string(bytes ? size : 0) +
-                                   " bytes, the state needs " + std::to_string(length));
-                PyGILState_Release(gilState);
-                throw refused_error("buffer too small");
+            for (int i = 0; i < size; i++) {
+                bytes[i] = c[i];
             }
-            std::memcpy(bytes, c, length);
             Py_DECREF(pyStateBytes);
             clearLogBuffer();
         });
@@ -638,11 +553,11 @@ public:
                 handle_py_exception("[DeSerializeFMUstate] PyBytes_FromStringAndSize", gilState);
             }
             PyObject* pyState = PyObject_CallMethod(pClass_, "_fmu_state_from_bytes", "(O)", pyStateBytes);
-            Py_DECREF(pyStateBytes);     // castor patch 16: released on a refusal too (no leak)
             if (pyState == nullptr) {
                 handle_py_exception("[DeSerializeFMUstate] PyObject_CallMethod", gilState);
             }
             state = reinterpret_cast<fmi2FMUstate*>(pyState);
+            Py_DECREF(pyStateBytes);
             clearLogBuffer();
         });
     }
@@ -657,10 +572,9 @@ public:
 private:
     fmu_data data_;
 
-    // castor patch 3: mutable: cleanPyObject (const, called from const handlers) clears them
-    mutable PyObject* pClass_{};
-    mutable PyObject* pInstance_{};
-    mutable PyObject* pMessages_{};
+    PyObject* pClass_;
+    PyObject* pInstance_{};
+    PyObject* pMessages_{};
 
     mutable std::vector<PyObject*> strBuffer;
     mutable std::vector<PyObject*> logStrBuffer;
@@ -705,111 +619,68 @@ private:
         clearLogBuffer();
         clearLogStrBuffer();
         clearStrBuffer();
-        // castor patch 3: cleared, so that the destructor does not release them a second time
-        Py_CLEAR(pClass_);
-        Py_CLEAR(pInstance_);
-        Py_CLEAR(pMessages_);
+        Py_XDECREF(pClass_);
+        Py_XDECREF(pInstance_);
+        Py_XDECREF(pMessages_);
     }
 
 
-    // castor patch 6: always throws (upstream returned silently when no Python error was
-    // set, and went on with null objects); the message leads with the exception's own
-    // text ("ParameterError: sigma = -1 ...") instead of its repr after pythonfmu's label.
-    //
-    // castor patch 10: an exception with the attribute fmi2_status == 3 (fmi2Error: an
-    // illegal call, a refused value) leaves the instance usable and makes the call return
-    // fmi2Error; every other exception is fatal, as upstream.
     void handle_py_exception(const std::string& what, PyGILState_STATE gilState) const
     {
-        std::ostringstream oss;
-        bool recoverable = false;
-        if (PyErr_Occurred() != nullptr) {
+        const auto err = PyErr_Occurred();
+        if (err != nullptr) {
+            cleanPyObject();
+
             PyObject *pExcType, *pExcValue, *pExcTraceback;
             PyErr_Fetch(&pExcType, &pExcValue, &pExcTraceback);
-            PyErr_NormalizeException(&pExcType, &pExcValue, &pExcTraceback);
-            if (pExcValue != nullptr && PyObject_HasAttrString(pExcValue, "fmi2_status")) {
-                PyObject* status = PyObject_GetAttrString(pExcValue, "fmi2_status");
-                recoverable = status != nullptr && PyLong_Check(status) && PyLong_AsLong(status) == 3;
-                Py_XDECREF(status);
+
+            std::ostringstream oss;
+            oss << "Fatal py exception encountered: ";
+            oss << what << "\n";
+            if (pExcValue != nullptr) {
+                PyObject* pRepr = PyObject_Repr(pExcValue);
+                PyObject* pyStr = PyUnicode_AsEncodedString(pRepr, "utf-8", nullptr);
+                oss << PyBytes_AsString(pyStr);
+                Py_DECREF(pyStr);
+                Py_DECREF(pRepr);
+            } else {
+                oss << "unknown error";
             }
-            if (recoverable) {
-                // castor patch 14: a refusal's own words, logged once, as an error
-                const std::string reason = pyText(pExcValue ? PyObject_Str(pExcValue) : nullptr, "");
-                Py_XDECREF(pExcType);
-                Py_XDECREF(pExcValue);
-                Py_XDECREF(pExcTraceback);
-                PyErr_Clear();
-                clearLogBuffer();
-                if (!reason.empty()) log(fmi2Error, reason);
-                PyGILState_Release(gilState);
-                throw refused_error(reason);
-            }
-            oss << pyText(pExcType ? PyObject_GetAttrString(pExcType, "__name__") : nullptr, "Exception");
-            oss << ": " << pyText(pExcValue ? PyObject_Str(pExcValue) : nullptr, "unknown error");
+
+            PyErr_Clear();
+
             Py_XDECREF(pExcType);
             Py_XDECREF(pExcValue);
             Py_XDECREF(pExcTraceback);
-            PyErr_Clear();
-        } else {
-            oss << "failed without a Python exception";
-        }
-        oss << " (in " << what << ")";
-        cleanPyObject();
-        PyErr_Clear();
-        PyGILState_Release(gilState);
-        throw fatal_error(oss.str());
-    }
 
-    // The UTF-8 text of a new reference (released here), or the fallback.
-    static std::string pyText(PyObject* obj, const char* fallback)
-    {
-        std::string text = fallback;
-        if (obj != nullptr) {
-            PyObject* bytes = PyUnicode_Check(obj) ? PyUnicode_AsEncodedString(obj, "utf-8", "replace") : nullptr;
-            if (bytes != nullptr) {
-                const char* c = PyBytes_AsString(bytes);
-                if (c != nullptr) text = c;
-                Py_DECREF(bytes);
-            }
-            Py_DECREF(obj);
+            PyGILState_Release(gilState);
+
+            throw fatal_error(oss.str());
         }
-        PyErr_Clear();
-        return text;
     }
 };
 
 namespace
 {
 
-// castor patch 2: never destroyed by a static destructor (see releasePyState).
-std::mutex* const pyStateMutex = new std::mutex();
-std::shared_ptr<PyState>* pyStateHolder = nullptr;
-bool exitHandlerRegistered = false;
-
-void releasePyState() noexcept
-{
-    std::shared_ptr<PyState>* holder;
-    {
-        auto const lock = std::lock_guard{*pyStateMutex};
-        holder = pyStateHolder;
-        pyStateHolder = nullptr;
-    }
-    delete holder; // joins the worker, which finalizes an interpreter it started
-}
+std::mutex pyStateMutex{};
+std::shared_ptr<PyState> pyState{};
 
 } // namespace
 
 std::unique_ptr<SlaveInstance> pythonfmu::createInstance(fmu_data data)
 {
     {
-        auto const lock = std::lock_guard{*pyStateMutex};
-        if (nullptr == pyStateHolder) pyStateHolder = new std::shared_ptr<PyState>(std::make_shared<PyState>());
-        if (!exitHandlerRegistered) {
-            // atexit in a shared library runs at its dlclose, or at exit before the libraries' finalizers
-            exitHandlerRegistered = (std::atexit(releasePyState) == 0);
-        }
+        auto const ensurePyStateAlive = [&]() {
+            auto const lock = std::lock_guard{pyStateMutex};
+            if (nullptr == pyState) pyState = std::make_shared<PyState>();
+        };
+
+        ensurePyStateAlive();
+        auto c = std::make_unique<PySlaveInstance>(data);
+        data.pyState = pyState;
+        return c;
     }
-    return std::make_unique<PySlaveInstance>(data);
 }
 
 
@@ -821,7 +692,7 @@ extern "C" {
 // Thus, use DllMain on Windows and __attribute__((destructor)) on Linux for signaling to the PyState about de-initialization.
 void finalizePythonInterpreter()
 {
-    releasePyState();   // castor patch 2: once, whichever of this and atexit comes first
+    pyState = nullptr;
 }
 }
 

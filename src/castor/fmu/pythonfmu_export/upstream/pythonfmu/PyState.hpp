@@ -67,22 +67,8 @@ namespace pythonfmu
                     auto lock = std::unique_lock{ mutex_ };
                     conditionalVariable_.wait(lock, [&] { return destroyRequested_; });
 
-                    // castor patch 9: flush the interpreter's streams but do not finalize it.
-                    // Py_Finalize here (at dlclose, or at exit) crashed in the garbage
-                    // collection of scipy's extension types, and an interpreter that has
-                    // loaded numpy cannot be initialized again in the same process (a host
-                    // that reloads the FMU). The process owns the interpreter until it ends.
                     PyEval_RestoreThread(mainPyThread);
-                    PyObject* sys = PyImport_ImportModule("sys");
-                    for (const char* name : {"stdout", "stderr"}) {
-                        PyObject* stream = sys ? PyObject_GetAttrString(sys, name) : nullptr;
-                        PyObject* result = stream ? PyObject_CallMethod(stream, "flush", nullptr) : nullptr;
-                        Py_XDECREF(result);
-                        Py_XDECREF(stream);
-                    }
-                    Py_XDECREF(sys);
-                    PyErr_Clear();
-                    PyEval_SaveThread();
+                    Py_Finalize();
                 }
         }
 
