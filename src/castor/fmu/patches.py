@@ -4,12 +4,14 @@ The series is a folder of ``NNNN-short-name.patch`` files, numbered from 0001 wi
 ``git format-patch`` output (mail headers, a message, then ``diff --git`` sections) or a plain unified
 diff. They apply in order to a copy of the pristine upstream tree. Unlike ``patch`` this applier
 never guesses: each hunk must match the file exactly (every context and removed line, byte for byte)
-at exactly the line its header names, and where a section carries ``index OLD..NEW`` with full git
-blob ids, the file must hash to OLD before and to NEW after. A patch that does not apply raises
-:class:`PatchError` naming the patch, the file and the hunk, and leaves the tree as it was.
+at exactly the line its header names, and where a section carries ``index OLD..NEW`` (git blob
+ids, full or abbreviated), the file must hash to OLD before and to NEW after. A patch that does not
+apply raises :class:`PatchError` naming the patch, the file and the hunk, and leaves the tree as it
+was.
 
 Supported: changed files, new files (``--- /dev/null``), deleted files (``+++ /dev/null``) and
-``\\ No newline at end of file``. Renames, copies, mode changes and binary patches are refused.
+``\\ No newline at end of file``, with git's ``a/`` and ``b/`` path prefixes, relative to the tree.
+Renames, copies, mode changes and binary patches are refused.
 """
 
 from __future__ import annotations
