@@ -109,7 +109,7 @@ static double hinge_height(const double *par)
 int castor_check_parameters(const double *par, const unsigned char *changed, int check_combinations, char *why,
                             size_t size)
 {
-    char a[64], b[96];
+    char a[64], b[192];      /* b: range_text's parts (63 + 63 + 31 characters) and the name */
     for (int i = 0; i < CASTOR_N_PARAMETERS; ++i) {
         const castor_variable *v = parameter(i);
         if (!castor_value_in_range(v, par[i])) {
@@ -357,7 +357,7 @@ static const castor_variable *lookup(castor_component *c, const char *call, unsi
 static int set_values(castor_component *c, const char *call, int kind, const unsigned *vr, size_t n,
                       const double *value)
 {
-    char a[64], b[96];
+    char a[64], b[192];      /* b: range_text's parts (63 + 63 + 31 characters) and the name */
     if (c->fmi_state == CASTOR_FMI_TERMINATED || c->fmi_state == CASTOR_FMI_ERROR) {
         castor_log(c, CASTOR_STATUS_ERROR, "%s is illegal in state '%s'", call, STATE_NAMES[c->fmi_state]);
         return CASTOR_STATUS_ERROR;
@@ -447,7 +447,7 @@ int castor_get_real(castor_component *c, const unsigned *vr, size_t n, double *v
 static int set_whole(castor_component *c, const char *call, int kind, const unsigned *vr, size_t n, const int *value)
 {
     if (n > 0 && value == NULL) return set_values(c, call, kind, vr, n, NULL);
-    double local[8] = {0.0}, *x = n <= 8 ? local : (double *)malloc(n * sizeof(double));
+    double local[8] = {0.0}, *x = n <= 8 ? local : (double *)calloc(n, sizeof(double));
     if (x == NULL) {
         castor_log(c, CASTOR_STATUS_ERROR, "%s: out of memory for %lu values", call, (unsigned long)n);
         return CASTOR_STATUS_ERROR;
@@ -461,7 +461,7 @@ static int set_whole(castor_component *c, const char *call, int kind, const unsi
 static int get_whole(castor_component *c, const char *call, int kind, const unsigned *vr, size_t n, int *value)
 {
     if (n > 0 && value == NULL) return get_values(c, call, kind, vr, n, NULL);
-    double local[8] = {0.0}, *x = n <= 8 ? local : (double *)malloc(n * sizeof(double));
+    double local[8] = {0.0}, *x = n <= 8 ? local : (double *)calloc(n, sizeof(double));
     if (x == NULL) {
         castor_log(c, CASTOR_STATUS_ERROR, "%s: out of memory for %lu values", call, (unsigned long)n);
         return CASTOR_STATUS_ERROR;

@@ -50,7 +50,7 @@ static double rms(const double *x, int n)
 static int initialize(castor_dop853 *d, castor_rhs_fn fn, void *context)
 {
     const int n = d->n;
-    double scale[CASTOR_MAX_STATE], a[CASTOR_MAX_STATE], y1[CASTOR_MAX_STATE], f1[CASTOR_MAX_STATE];
+    double scale[CASTOR_MAX_STATE], a[CASTOR_MAX_STATE] = {0.0}, y1[CASTOR_MAX_STATE], f1[CASTOR_MAX_STATE];
     int code = eval(d, fn, context, d->t, d->y, d->f);
     if (code) return code;
     const double interval = fabs(d->t_bound - d->t);
