@@ -308,6 +308,25 @@ static int apply_inputs(castor_component *c)
     return CASTOR_STATUS_OK;
 }
 
+/* CASTOR_STATUS_OK when every output is finite, else ERROR with their names logged: a host never
+ * reads a non-finite output with fmi2OK (doStep refuses them too, castor_sim_advance) */
+static int finite_outputs(castor_component *c, double t)
+{
+    char names[CASTOR_MESSAGE_SIZE] = "";
+    size_t used = 0;
+    for (int i = 0; i < CASTOR_N_VARIABLES; ++i) {
+        const castor_variable *v = &CASTOR_VARIABLES[i];
+        if (v->group != CASTOR_IN_OUTPUTS || isfinite(c->out[v->index])) continue;
+        const int n = snprintf(names + used, sizeof(names) - used, "%s%s", used ? ", " : "", v->name);
+        if (n < 0 || (size_t)n >= sizeof(names) - used) break;
+        used += (size_t)n;
+    }
+    if (used == 0) return CASTOR_STATUS_OK;
+    c->out_valid = 0;
+    castor_log(c, CASTOR_STATUS_ERROR, "the outputs at t = %.9g s are not finite (%s): refused", t, names);
+    return CASTOR_STATUS_ERROR;
+}
+
 /* out[] consistent with the parameters, inputs and state (an input set since the last step applies
  * now: direct feedthrough, as doStep would apply it) */
 static int fresh_outputs(castor_component *c)
@@ -319,6 +338,7 @@ static int fresh_outputs(castor_component *c)
                 castor_log(c, CASTOR_STATUS_ERROR, "the initial outputs of these parameters are singular");
                 return CASTOR_STATUS_ERROR;
             }
+            if (finite_outputs(c, c->sim.t)) return CASTOR_STATUS_ERROR;
             c->out_valid = 1;
         }
         return CASTOR_STATUS_OK;
@@ -332,6 +352,7 @@ static int fresh_outputs(castor_component *c)
             castor_log(c, CASTOR_STATUS_ERROR, "the outputs at t = %.9g s are singular", c->sim.t);
             return CASTOR_STATUS_ERROR;
         }
+        if (finite_outputs(c, c->sim.t)) return CASTOR_STATUS_ERROR;
         c->out_valid = 1;
     }
     return CASTOR_STATUS_OK;

@@ -10,9 +10,9 @@
  * counts (the integrator's arrays sized by the state size the parameters give), then checks
  * every value: enumerations and flags, parameters and inputs in their catalogue ranges (and the
  * parameters' combinations once the model runs), finite and ordered times, a state within the
- * model's range, a consistent integrator. The checksum finds accidents, not attacks: a
- * re-signed crafted blob still has to pass every check, and a state that passes them is one the
- * model could have reached (bounded work per step, finite numbers).
+ * model's range, a consistent integrator, finite outputs at its time. The checksum finds
+ * accidents, not attacks: a re-signed crafted blob still has to pass every check, and a state
+ * that passes them is one the model could have reached (bounded work per step, finite numbers).
  */
 #define CASTOR_COMPONENT_INTERNAL
 #include <math.h>
@@ -379,6 +379,12 @@ static int read_state(reader *r, castor_component *c)
         castor_dop853_start(&fresh, n, t, c->sim.s, t_bound, c->par[CASTOR_P_rtol], c->par[CASTOR_P_atol]);
         d->rtol = fresh.rtol;
         d->atol = fresh.atol;
+    }
+    {   /* every state a run reaches has finite outputs (doStep refuses others): values that are each
+         * finite but extreme together (a velocity of 1e300, held inputs from t = -1e300) do not */
+        double out[CASTOR_N_OUTPUTS];
+        if (castor_sim_outputs(&c->sim, out, NULL) != CASTOR_STEP_OK || !all_finite(out, CASTOR_N_OUTPUTS))
+            return refuse(r, "its outputs at its time are singular or not finite (no run reaches such a state)");
     }
     return 0;
 }
