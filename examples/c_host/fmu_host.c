@@ -1,29 +1,43 @@
 /* A plain FMI 2.0 co-simulation host in C, the way simulators use an FMU: it
  * loads the library, instantiates, initializes, steps, terminates, frees the
  * instance, unloads the library and returns from main normally (no _exit).
- * It runs any of this project's FMUs (unzipped) without Python in the host.
+ * It runs any of this project's FMUs (unzipped). C99 and POSIX's dlopen:
  *
- *   cc -o fmu_host fmu_host.c -ldl
- *   LD_PRELOAD=/path/to/libpython3.11.so PATH=/path/to/venv/bin:$PATH \
- *       ./fmu_host UNZIPPED_FMU_DIR STOP STEP OUT1,OUT2,... [NAME=VALUE ...] [NAME@T=VALUE ...]
+ *   cc -std=c99 -o fmu_host fmu_host.c -ldl
+ *   ./fmu_host UNZIPPED_FMU_DIR STOP STEP OUT1,OUT2,... [NAME=VALUE ...] [NAME@T=VALUE ...]
+ *
+ * CastorNative.fmu needs nothing else (it runs with an empty environment,
+ * env -i). Castor.fmu (pythonfmu) needs Python in the host process:
+ *
+ *   LD_PRELOAD=/path/to/libpython3.11.so PATH=/path/to/venv/bin:$PATH ./fmu_host ...
+ *
+ * (the preload makes the interpreter's symbols global, so that numpy's
+ * extension modules resolve them, and the venv's bin first on PATH lets the
+ * embedded interpreter find the venv with numpy and scipy).
  *
  * NAME=VALUE sets a Real before initialization; NAME@T=VALUE sets it before the
  * first step that starts at or after T [s]. Prints "time OUT1 OUT2 ..." rows on
- * stdout, every log message as "log STATUS CATEGORY: MESSAGE" on stderr (the
- * logger dereferences the category: a NULL one would crash here, as it does in
- * C++ hosts), and a last line "end STATUS t=TIME" on stdout, STATUS being the
- * worst FMI status met (ok, warning, discard, error, fatal).
+ * stdout (values with 17 significant digits: they read back to the same
+ * doubles), every log message as "log STATUS CATEGORY [INSTANCE]: MESSAGE" on
+ * stderr (the logger dereferences the category: a NULL one would crash here, as
+ * it does in C++ hosts), and a last line "end STATUS t=TIME" on stdout, STATUS
+ * being the worst FMI status met (ok, warning, discard, error, fatal).
+ *
+ * Log messages: an FMI 2.0 logger receives the message as a printf format with
+ * its arguments (the varargs), so an FMU writes a literal '%' as "%%" (this
+ * project's FMUs escape every '%' of text they did not write themselves). The
+ * host cannot know how many arguments an FMU passed, so it formats a message
+ * only when every '%' in it is a "%%"; any other directive ("%s", "%n", ...)
+ * would read arguments that were never passed, and such a message is printed
+ * verbatim instead: an FMU cannot make this host crash or disclose memory.
  *
  * Exit status: 0 when the run was carried out as the FMI 2.0 standard asks,
  * whatever the FMU's status (after fmi2Discard or fmi2Error the host stops
  * stepping, terminates and frees; after fmi2Fatal it calls no other function
  * of the FMU, as the standard says, and unloads the library); 2 for a usage or
  * loading problem.
- *
- * The preload makes the interpreter's symbols global (numpy's extension
- * modules resolve them), and the venv's bin first on PATH lets the embedded
- * interpreter find the venv with numpy and scipy.
  */
+#define _POSIX_C_SOURCE 200809L     /* dlopen, dlsym, dlclose */
 #include <dlfcn.h>
 #include <math.h>
 #include <stdarg.h>
@@ -48,18 +62,35 @@ typedef struct {
 
 static const char *STATUS[] = {"ok", "warning", "discard", "error", "fatal", "pending"};
 
+/* 1 when every '%' of the message is part of a "%%": formatting it reads no argument */
+static int only_escaped_percents(const char *message)
+{
+    for (const char *p = message; *p != '\0'; ++p)
+        if (*p == '%') {
+            if (p[1] != '%') return 0;
+            ++p;
+        }
+    return 1;
+}
+
 static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
                    fmi2String message, ...)
 {
     (void)env;
     size_t n = strlen(category);            /* deliberately dereferenced */
-    va_list args;
-    va_start(args, message);
     fprintf(stderr, "log %s %.*s [%s]: ", STATUS[status < 0 || status > 5 ? 5 : status], (int)n, category,
             name ? name : "?");
-    vfprintf(stderr, message, args);
+    if (message == NULL) {
+        fprintf(stderr, "(no message)");
+    } else if (only_escaped_percents(message)) {
+        va_list args;
+        va_start(args, message);
+        vfprintf(stderr, message, args);    /* "%%" becomes '%'; no argument is read */
+        va_end(args);
+    } else {
+        fprintf(stderr, "%s", message);     /* directives the host cannot honour: the text as it is */
+    }
     fprintf(stderr, "\n");
-    va_end(args);
 }
 
 static char *read_file(const char *path)
@@ -137,7 +168,9 @@ int main(int argc, char **argv)
 
     fmi2ValueReference outputs[64];
     size_t n_out = 0;
-    char *names = strdup(argv[4]);
+    char *names = malloc(strlen(argv[4]) + 1);
+    if (!names) { fprintf(stderr, "out of memory\n"); return 2; }
+    memcpy(names, argv[4], strlen(argv[4]) + 1);
     for (char *tok = strtok(names, ","); tok && n_out < 64; tok = strtok(NULL, ","))
         if (value_reference(xml, tok, &outputs[n_out++])) return 2;
     free(names);
@@ -160,7 +193,9 @@ int main(int argc, char **argv)
     snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", dir, model);
     void *lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
     if (!lib) { fprintf(stderr, "%s\n", dlerror()); return 2; }
-#define LOAD(type, name) type name = (type)dlsym(lib, #name); if (!name) { fprintf(stderr, "missing %s\n", #name); return 2; }
+    /* ISO C does not convert void * to a function pointer: the symbol's address is copied (POSIX) */
+#define LOAD(type, name) type name; { void *sym_ = dlsym(lib, #name); \
+        if (!sym_) { fprintf(stderr, "missing %s\n", #name); return 2; } memcpy(&name, &sym_, sizeof(name)); }
     LOAD(fmi2Instantiate_t, fmi2Instantiate) LOAD(fmi2SetupExperiment_t, fmi2SetupExperiment)
     LOAD(fmi2Component_t, fmi2EnterInitializationMode) LOAD(fmi2Component_t, fmi2ExitInitializationMode)
     LOAD(fmi2DoStep_t, fmi2DoStep) LOAD(fmi2Values_t, fmi2GetReal) LOAD(fmi2SetValues_t, fmi2SetReal)
