@@ -306,10 +306,6 @@ def test_declared_dependencies_cover_what_the_fmu_does_with_the_tyre(any_fmu):
 
 # ------------------------------------------------------------------ valgrind
 
-def _slow_selected(config) -> bool:
-    return "slow" in (config.getoption("markexpr") or "") or os.environ.get("CASTOR_SLOW_TESTS") == "1"
-
-
 CASTOR_OBJECTS = re.compile(r"CastorNative\.so|/Castor\.so|libcastor\.so|castor_[a-z0-9_]+ \(|dop853")
 
 
@@ -334,10 +330,8 @@ def test_under_valgrind(request, castor_fmu, native_fmu, tmp_path):
     the printf probe, for both FMUs: no invalid read or write, no branch on uninitialised memory and
     no invalid free with a castor object in its stack (leaks are not counted: the interpreter keeps
     memory to the end; CPython's own reports under valgrind are set aside), every case finished.
-    Run with `-m slow` or CASTOR_SLOW_TESTS=1; about 3 min."""
+    About 2 to 3 minutes: marked slow (the fast loop, -m "not slow", leaves it out; CI runs it)."""
     import shutil
-    if not _slow_selected(request.config):
-        pytest.skip("slow: run with -m slow or CASTOR_SLOW_TESTS=1")
     if shutil.which("valgrind") is None:
         pytest.skip("valgrind is not installed (Debian: apt-get install valgrind)")
     from test_fuzz import _run_worker, state_cases

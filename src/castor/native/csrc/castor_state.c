@@ -10,9 +10,9 @@
  * counts (the integrator's arrays sized by the state size the parameters give), then checks
  * every value: enumerations and flags, parameters and inputs in their catalogue ranges (and the
  * parameters' combinations once the model runs), finite and ordered times, a state within the
- * model's range, a consistent integrator. The checksum finds accidents, not attacks: a
- * re-signed crafted blob still has to pass every check, and a state that passes them is one the
- * model could have reached (bounded work per step, finite numbers).
+ * model's range, a consistent integrator, finite outputs at its time. The checksum finds
+ * accidents, not attacks: a re-signed crafted blob still has to pass every check, and a state
+ * that passes them is one the model could have reached (bounded work per step, finite numbers).
  */
 #define CASTOR_COMPONENT_INTERNAL
 #include <math.h>
