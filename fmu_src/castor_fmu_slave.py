@@ -79,6 +79,13 @@ class Castor(Fmi2Slave):
     def terminate(self) -> None:
         _checked(self._c.terminate())
 
+    # fmi2GetRealStatus(fmi2LastSuccessfulTime) and fmi2GetBooleanStatus(fmi2Terminated), export-layer patch 18
+    def last_successful_time(self) -> float:
+        return self._c.last_successful_time
+
+    def wants_to_terminate(self) -> bool:
+        return self._c.wants_to_terminate
+
     def set_real(self, vrs, values) -> None:
         _checked(self._c.set_real(vrs, values))
 

@@ -42,9 +42,9 @@ def test_the_series_applies_cleanly_to_upstream(patched):
                if (patched / rel).read_bytes() != (export_layer.UPSTREAM_DIR / rel).read_bytes()]
     assert [rel.as_posix() for rel in changed] == [
         "pythonfmu/Logger.hpp", "pythonfmu/PySlaveInstance.cpp", "pythonfmu/PyState.hpp",
-        "pythonfmu/fmi2.cpp", "pythonfmu/fmu_except.hpp"]
+        "pythonfmu/SlaveInstance.hpp", "pythonfmu/fmi2.cpp", "pythonfmu/fmu_except.hpp"]
     patches = series(export_layer.PATCH_DIR)
-    assert len(patches) == 17
+    assert len(patches) == 19
     with pytest.raises(PatchError, match="0001-borrowed-globals.patch"):    # applied twice: refused
         apply_series(patched, patches[:1])
 

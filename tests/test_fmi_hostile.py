@@ -164,31 +164,18 @@ def test_refused_ten_megabyte_blobs_do_not_grow_the_memory(any_fmu):
     assert any("follow the last field 'F'" in m for m in r["messages"]), r["messages"]
 
 
-def test_last_successful_time_after_a_restored_state(native_fmu):
-    """fmi2LastSuccessfulTime after fmi2SetFMUstate is the restored state's time."""
-    r = probe("last_time_after_restore", native_fmu)
+def test_last_successful_time_after_a_restored_state(any_fmu):
+    """fmi2LastSuccessfulTime after fmi2SetFMUstate is the restored state's time (Castor.fmu reported
+    the time before the restore, 0.005 for a state of 0.002, until export-layer patch 18)."""
+    r = probe("last_time_after_restore", any_fmu)
     assert r["reported"] == r["state_time"], r
 
 
-@pytest.mark.xfail(strict=True, reason="export-layer bug (pythonfmu_export/fmi2.cpp, fmi2SetFMUstate does not "
-                   "update lastSuccessfulTime): reported to the engineer who owns that tree")
-def test_last_successful_time_after_a_restored_state_castor(castor_fmu):
-    """The same for Castor.fmu: it reports the time before the restore (0.005 for a state of 0.002)."""
-    r = probe("last_time_after_restore", castor_fmu)
-    assert r["reported"] == r["state_time"], r
-
-
-def test_status_queries_with_a_null_value_pointer(native_fmu):
-    """fmi2GetRealStatus and fmi2GetBooleanStatus with value = NULL return a status, not a crash."""
-    r = probe("null_status_value", native_fmu)
-    assert r["real"] >= 2 and r["boolean"] >= 2, r
-
-
-@pytest.mark.xfail(strict=True, reason="export-layer bug (pythonfmu_export/fmi2.cpp, fmi2GetRealStatus and "
-                   "fmi2GetBooleanStatus write through a NULL value pointer): SIGSEGV in the host")
-def test_status_queries_with_a_null_value_pointer_castor(castor_fmu):
-    r = probe("null_status_value", castor_fmu)
-    assert r["real"] >= 2 and r["boolean"] >= 2, r
+def test_status_queries_with_a_null_value_pointer(any_fmu):
+    """fmi2GetRealStatus and fmi2GetBooleanStatus with value = NULL are fmi2Error, not a crash (Castor.fmu
+    wrote through the pointer, a SIGSEGV in the host, until export-layer patch 18)."""
+    r = probe("null_status_value", any_fmu)
+    assert r["real"] == 3 and r["boolean"] == 3, r
 
 
 # ------------------------------------------------------------------ values, strings, reset, time

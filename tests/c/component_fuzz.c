@@ -297,8 +297,8 @@ static int all_outputs_finite(fmi2Component c, fmi2Status *status)
 static int in_range(const castor_variable *v, double x)
 {
     if (!isfinite(x)) return 0;
-    if (v->has_low && (v->low_open ? !(x > v->low) : !(x >= v->low))) return 0;
-    if (v->has_high && (v->high_open ? !(x < v->high) : !(x <= v->high))) return 0;
+    if (v->has_low && !(x >= v->low)) return 0;          /* ranges are inclusive */
+    if (v->has_high && !(x <= v->high)) return 0;
     if (v->kind == CASTOR_INTEGER && x != floor(x)) return 0;
     return 1;
 }
@@ -440,8 +440,8 @@ static void part_a_extremes(void)
         if (v->causality != CASTOR_PARAMETER && v->causality != CASTOR_INPUT) continue;
         double x[6];
         int n = 0;
-        if (v->has_low) x[n++] = v->low_open ? nextafter(v->low, INFINITY) : v->low;
-        if (v->has_high) x[n++] = v->high_open ? nextafter(v->high, -INFINITY) : v->high;
+        if (v->has_low) x[n++] = v->low;
+        if (v->has_high) x[n++] = v->high;
         if (v->has_low && v->has_high) x[n++] = 0.5 * (v->low + v->high);
         /* stiff extremes (M_friction = 1e6: eigenvalues near -4e8 1/s) spend the integrator's step
          * budget in one step of 1 ms; the default run takes steps of 0.1 ms */
@@ -735,9 +735,9 @@ static void part_b_null_arguments(void)
         EXPECT_STATUS(fmi2SerializeFMUstate(c, s, NULL, 100000), fmi2Error, "NULL buffer");
         EXPECT_STATUS(fmi2SerializeFMUstate(c, NULL, &byte, 1), fmi2Error, "NULL FMUstate");
     }
-    EXPECT_STATUS(fmi2GetStatus(c, fmi2DoStepStatus, NULL), fmi2Discard, "NULL value");
-    EXPECT_STATUS(fmi2GetRealStatus(c, fmi2LastSuccessfulTime, NULL), fmi2Discard, "NULL value");
-    EXPECT_STATUS(fmi2GetBooleanStatus(c, fmi2Terminated, NULL), fmi2Discard, "NULL value");
+    EXPECT_STATUS(fmi2GetStatus(c, fmi2DoStepStatus, NULL), fmi2Error, "NULL value");
+    EXPECT_STATUS(fmi2GetRealStatus(c, fmi2LastSuccessfulTime, NULL), fmi2Error, "NULL value");
+    EXPECT_STATUS(fmi2GetBooleanStatus(c, fmi2Terminated, NULL), fmi2Error, "NULL value");
     EXPECT_STATUS(fmi2GetRealStatus(c, (fmi2StatusKind)99, &x), fmi2Discard, "unknown status kind");
     EXPECT_STATUS(fmi2GetBooleanStatus(c, (fmi2StatusKind)-1, &b), fmi2Discard, "unknown status kind");
     EXPECT_STATUS(fmi2GetStatus(c, fmi2PendingStatus, &(fmi2Status){fmi2OK}), fmi2Discard, "pending status");
@@ -1221,7 +1221,8 @@ static size_t mutate(unsigned char **out, int *kind_out, const blob **base_out)
 }
 
 /* the states the fuzz found accepted with non-finite outputs (each value finite, together extreme):
- * refused by the record's check; and the GetReal path refuses non-finite outputs by itself */
+ * refused by the record's checks, naming the field; and the GetReal path refuses non-finite outputs by
+ * itself */
 static void part_c_regressions(void)
 {
     const blob *b = NULL;
@@ -1245,11 +1246,12 @@ static void part_c_regressions(void)
         resign(m, b->size);
         fmi2FMUstate s = NULL;
         const fmi2Status st = S(fmi2DeSerializeFMUstate(c, (const fmi2Byte *)m, b->size, &s));
-        CHECK(st == fmi2Error && s == NULL && strstr(last_message, "not finite") != NULL,
+        CHECK(st == fmi2Error && s == NULL && strstr(last_message, CASTOR_STATE_FIELDS[cases[k].field].name) != NULL,
               "crafted state #%u: DeSerialize returned %s (%s)", (unsigned)k, status_name(st), last_message);
         free(m);
     }
-    /* each value finite and harmless alone: a wheel angle of 1e300 rad is a state with finite outputs */
+    /* each value finite and harmless alone, but the model's state no longer the solver's at that
+     * time: a wheel angle of 1e300 rad in 'state' only is refused, naming both fields */
     {
         unsigned char *m = (unsigned char *)malloc(b->size);
         const double theta = 1e300;
@@ -1260,7 +1262,8 @@ static void part_c_regressions(void)
         for (int i = 0; i < 8; ++i)
             m[b->field_at[CASTOR_FIELD_state] + 8 + 8 * 4 + (size_t)i] = (unsigned char)(bits >> (8 * i));
         resign(m, b->size);
-        EXPECT_STATUS(fmi2DeSerializeFMUstate(c, (const fmi2Byte *)m, b->size, &s), fmi2OK, "theta = 1e300 rad");
+        EXPECT_STATUS(fmi2DeSerializeFMUstate(c, (const fmi2Byte *)m, b->size, &s), fmi2Error, "theta = 1e300 rad");
+        CHECK(strstr(last_message, "'state'") != NULL, "the refusal names 'state': %s", last_message);
         if (s != NULL) S(fmi2FreeFMUstate(c, &s));
         free(m);
     }

@@ -165,13 +165,14 @@ def _with_guid(members: dict[str, bytes], extra: Callable[[str], dict[str, bytes
 def _bundle(version: str) -> tuple[str, dict[str, bytes]]:
     """The bundle package (catalogue, binding, compiled library) under a name that is a hash of its
     content, and the slave script that imports it: (module name of the slave, resources members)."""
-    from castor.native import component as component_module
+    from castor.native import component as component_module, schema as schema_module
     from castor.native.library import LIBRARY_NAME, abi_version, library_bytes
     from castor.physics import variables as variables_module
     from .model_description import MODEL_DESCRIPTION
     _, library = library_bytes()
     files = {"variables.py": pathlib.Path(variables_module.__file__).read_bytes(),
              "component.py": pathlib.Path(component_module.__file__).read_bytes(),
+             "schema.py": pathlib.Path(schema_module.__file__).read_bytes(),
              LIBRARY_NAME: library}
     script = slave_script(SLAVE_SCRIPT).read_text()
     digest = hashlib.sha256(script.encode() + version.encode())

@@ -5,29 +5,19 @@ builder drive in process: the FMI 2.0 semantics both FMUs share, in one C
 implementation. Every call returns an fmi2Status value (:class:`Status`); the
 reasons reach the ``logger`` as plain text (docs/fmu_interface.md).
 
-A leaf module, standard library only (no numpy): Castor.fmu carries it in its
-resources next to the compiled library.
+Standard library only (no numpy): Castor.fmu carries it in its resources, with
+castor.native.schema, next to the compiled library.
 """
 
 from __future__ import annotations
 
 import ctypes
-import enum
 import pathlib
 from typing import Callable, Sequence
 
-__all__ = ["Status", "Component", "ComponentLibrary", "LoggerFunction"]
+from .schema import FmiState, Status
 
-
-class Status(enum.IntEnum):
-    """fmi2Status (castor.native.schema.Status)."""
-
-    OK = 0
-    WARNING = 1
-    DISCARD = 2
-    ERROR = 3
-    FATAL = 4
-
+__all__ = ["Status", "FmiState", "Component", "ComponentLibrary", "LoggerFunction"]
 
 LoggerFunction = Callable[[int, str, str], None]       # (status, category, message)
 _LOGGER = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_char_p)
@@ -145,7 +135,13 @@ class Component:
 
     @property
     def last_successful_time(self) -> float:
+        """The model's time [s] (of its last good step)."""
         return float(self._lib.castor_last_successful_time(self._handle))
+
+    @property
+    def wants_to_terminate(self) -> bool:
+        """True after a discarded step, until a state is restored or the instance reset."""
+        return self.fmi_state == FmiState.STEP_FAILED
 
     # ---------------------------------------------------------------- variables
     @staticmethod

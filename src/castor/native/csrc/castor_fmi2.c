@@ -387,20 +387,26 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
     return (fmi2Status)castor_do_step(COMPONENT(c), currentCommunicationPoint, communicationStepSize);
 }
 
+static fmi2Status null_value(fmi2Component c, const char *call)
+{
+    castor_log(COMPONENT(c), CASTOR_STATUS_ERROR, "%s: value is NULL", call);
+    return fmi2Error;
+}
+
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value)
 {
     REQUIRE(c);
-    if (s == fmi2DoStepStatus && value != NULL) {   /* steps are synchronous: never pending */
-        *value = fmi2OK;
-        return fmi2OK;
-    }
-    return fmi2Discard;
+    if (s != fmi2DoStepStatus) return fmi2Discard;
+    if (value == NULL) return null_value(c, "fmi2GetStatus");
+    *value = fmi2OK;                                 /* steps are synchronous: never pending */
+    return fmi2OK;
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
 {
     REQUIRE(c);
-    if (s != fmi2LastSuccessfulTime || value == NULL) return fmi2Discard;
+    if (s != fmi2LastSuccessfulTime) return fmi2Discard;
+    if (value == NULL) return null_value(c, "fmi2GetRealStatus");
     *value = castor_last_successful_time(COMPONENT(c));
     return fmi2OK;
 }
@@ -415,7 +421,8 @@ fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Int
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
 {
     REQUIRE(c);
-    if (s != fmi2Terminated || value == NULL) return fmi2Discard;
+    if (s != fmi2Terminated) return fmi2Discard;
+    if (value == NULL) return null_value(c, "fmi2GetBooleanStatus");
     /* after a discarded step the model cannot go on without a restored state or a reset */
     *value = castor_fmi_state(COMPONENT(c)) == CASTOR_FMI_STEP_FAILED ? fmi2True : fmi2False;
     return fmi2OK;
