@@ -38,7 +38,6 @@ import numpy as np
 from scipy.optimize import brentq
 
 from castor.csv_files import number_text, replaced_atomically
-from castor.physics.dynamics import IDELTA
 from castor.physics.errors import ArgumentError, CastorError, IntegrationError
 from castor.physics.operating_point import check_contact, check_input
 from castor.physics.inputs import InputSchedule
@@ -73,26 +72,18 @@ class ReducedSystem:
         self.v, self.F_load = float(v), float(F_load)
         self.sim = Simulator(self.params, InputSchedule(v=self.v, F_load=self.F_load), backend=backend)
         man = self.sim.manifold
-        keep_pos = [i for i, k in enumerate(man.pos_idx) if k not in (0, 5)]     # drop x, theta
-        self.keep = np.array(keep_pos + list(range(man.n_pos, man.n_state)))
-        self.n = len(self.keep)
-        self.i_delta = keep_pos.index(man.delta_index)
-        self.i_delta_dot = len(keep_pos) + list(man.vel_idx).index(IDELTA)
+        self.coordinates = man.reduced_coordinates()            # drop x, theta
+        self.keep = self.coordinates.keep                       # indices of r in the integrator state
+        self.n = self.coordinates.n
+        self.i_delta = self.coordinates.delta_index
+        self.i_delta_dot = self.coordinates.delta_dot_index
         self._template = np.zeros(man.n_state)
         self.u = self.sim.inputs.at(0.0)
-        self.names = self._state_names(man)
-
-    @staticmethod
-    def _state_names(man) -> list[str]:
-        q_names = ("x", "y", "z", "delta", "psi", "theta")
-        names = [q_names[k] for k in man.pos_idx if k not in (0, 5)]
-        names += [q_names[k] + "_dot" for k in man.vel_idx]
-        return names + (["y_tyre"] if man.tyre_index is not None else [])
+        self.names = list(self.coordinates.names)
 
     def full(self, r: np.ndarray) -> np.ndarray:
-        s = self._template.copy()
-        s[self.keep] = r
-        return s
+        """The integrator state of r (x = theta = 0)."""
+        return self.coordinates.full(r, self._template)
 
     def rhs(self, r: np.ndarray) -> np.ndarray:
         """dr/dt at r."""

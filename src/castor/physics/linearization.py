@@ -2,7 +2,8 @@
 
 The constrained dynamics is linearized on the constraint manifold in the
 independent coordinates of :mod:`manifold`, dropping the ignorable
-coordinates x and theta (the equations do not depend on them):
+coordinates x and theta (the equations do not depend on them;
+:meth:`Manifold.reduced_coordinates`, also the state of the periodic orbits):
 
     rigid support:   r = [delta, psi, deltad]          (3 states)
     elastic support: r = [y, delta, psi, deltad, psid] (5 states)
@@ -82,19 +83,15 @@ def state_matrix(params: Parameters, v: float, backend: str | None = None, F_loa
     man = Manifold(dyn)
     kernel = make_kernel(dyn, man, backend)
     u = InputValues(v, 0.0, 0.0, 0.0, 0.0, F_load, 0.0)
-    keep_pos = [i for i, k in enumerate(man.pos_idx) if k not in (0, 5)]   # drop x, theta
-    n_keep = len(keep_pos)
-    n = n_keep + man.n_state - man.n_pos
+    reduced = man.reduced_coordinates()          # drop x, theta
+    n = reduced.n
     q0, qd0 = man.consistent_initial_state(0.0, 0.0, 0.0, 0.0, u)
     s0 = man.reduce(q0, qd0)
-    keep_state = keep_pos + list(range(man.n_pos, man.n_state))
 
     def f(r: np.ndarray) -> np.ndarray:
-        s = s0.copy()
-        s[keep_state] = r
-        return kernel.rhs(s, u)[keep_state]
+        return reduced.reduce(kernel.rhs(reduced.full(r, s0), u))
 
-    r0 = s0[keep_state]
+    r0 = reduced.reduce(s0)
     J = np.empty((n, n))
     for j in range(n):
         e = np.zeros(n)

@@ -13,17 +13,55 @@ are projected onto the constraint manifold at every evaluation: y = y_s(t)
 delta and psi, so this is exact in one step), and the dependent velocities
 from A(q) qd = c(t). The constraints therefore hold to rounding at every
 output time; their residuals are reported, not assumed.
+
+The equations do not depend on x and theta (they are cyclic): the
+linearization and the periodic orbits work in the integrator state without
+them, :class:`ReducedCoordinates` (:meth:`Manifold.reduced_coordinates`).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from .dynamics import IDELTA, IPSI, IY, IZ, N_Q, CastorDynamics
+from .dynamics import IDELTA, IPSI, ITHETA, IX, IY, IZ, N_Q, CastorDynamics
 from .errors import IntegrationError
 from .inputs import InputValues
 
-__all__ = ["Manifold"]
+__all__ = ["Manifold", "ReducedCoordinates", "CYCLIC", "Q_NAMES"]
+
+Q_NAMES = ("x", "y", "z", "delta", "psi", "theta")   # the generalized coordinates q, in order
+CYCLIC = (IX, ITHETA)      # x [m] and theta [rad], ignorable: the equations of motion do not depend on them
+
+
+@dataclass(frozen=True)
+class ReducedCoordinates:
+    """The integrator state s without the cyclic coordinates x and theta: r = s[keep].
+
+    r holds the kept positions (y on an elastic support, delta, psi unless rigid_camber), then
+    every independent velocity and, with the elastic tyre, y_tyre; straight rolling is r = 0.
+    """
+
+    keep: np.ndarray          # indices into s of r's components, in order (integer array)
+    delta_index: int          # of delta [rad] in r
+    delta_dot_index: int      # of the steer rate delta_dot [rad/s] in r
+    names: tuple[str, ...]    # of r's components: 'y', 'delta', ..., 'delta_dot', ..., 'y_tyre'
+
+    @property
+    def n(self) -> int:
+        """The dimension of r."""
+        return len(self.keep)
+
+    def reduce(self, s: np.ndarray) -> np.ndarray:
+        """r of the integrator state s (a copy)."""
+        return s[self.keep]
+
+    def full(self, r: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """The integrator state with r in place and x and theta from ``s`` (a copy of s)."""
+        out = s.copy()
+        out[self.keep] = r
+        return out
 
 
 class Manifold:
@@ -46,6 +84,16 @@ class Manifold:
         self.tyre_index = self.n_state - 1 if tyre else None   # y_tyre, the last entry of s
         self.delta_index = int(np.nonzero(self.pos_idx == IDELTA)[0][0])
         self.psi_index = int(np.nonzero(self.pos_idx == IPSI)[0][0]) if camber_free else None
+
+    def reduced_coordinates(self) -> ReducedCoordinates:
+        """The integrator state without the cyclic x and theta (the linearization's coordinates)."""
+        keep_pos = [i for i, k in enumerate(self.pos_idx) if k not in CYCLIC]
+        keep = np.array(keep_pos + list(range(self.n_pos, self.n_state)))
+        names = [Q_NAMES[k] for k in self.pos_idx if k not in CYCLIC]
+        names += [Q_NAMES[k] + "_dot" for k in self.vel_idx]
+        names += ["y_tyre"] if self.tyre_index is not None else []
+        return ReducedCoordinates(keep, keep_pos.index(self.delta_index),
+                                  len(keep_pos) + list(self.vel_idx).index(IDELTA), tuple(names))
 
     # ------------------------------------------------------------ positions
     def positions(self, s_pos: np.ndarray, u: InputValues) -> np.ndarray:
