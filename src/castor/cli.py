@@ -20,7 +20,7 @@ from typing import Sequence
 
 import numpy as np
 
-from castor.csv_files import OutputError, check_output_path, write_columns
+from castor.io.csv_files import OutputError, check_output_path, write_columns
 
 DEFAULT_FIGURE_SPEEDS = "0:40:41"
 FIGURE_4_5_COLUMNS = ("time", "delta", "fit", "fit_error", "residual_contact", "residual_slip")

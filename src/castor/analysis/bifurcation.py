@@ -8,14 +8,13 @@ the Hopf point of the shimmy mode, or from the orbit a long run settles on
 
 from __future__ import annotations
 
-import csv
 import pathlib
 from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
 
-from castor.csv_files import number_text, replaced_atomically
+from castor.io.csv_files import write_rows
 from castor.physics.errors import ArgumentError
 from castor.physics.operating_point import check_contact, check_input
 from castor.physics.parameters import Parameters
@@ -88,11 +87,5 @@ def diagram(params: Parameters, parameter: str, start: float, stop: float, v: fl
 
 def write_diagram_csv(d: "Diagram | Branch", path: str | pathlib.Path) -> pathlib.Path:
     """The diagram's rows (orbits and brute-force points) as CSV with BRANCH_COLUMNS."""
-    path = pathlib.Path(path)
-    with replaced_atomically(path) as f:         # whole or not at all
-        writer = csv.writer(f)
-        writer.writerow(BRANCH_COLUMNS)
-        for p in d.rows():
-            writer.writerow([p.parameter, number_text(p.value), number_text(p.amplitude), number_text(p.period),
-                             p.stable, number_text(p.max_multiplier), p.kind])
-    return path
+    return write_rows(path, BRANCH_COLUMNS, ([p.parameter, p.value, p.amplitude, p.period, p.stable, p.max_multiplier,
+                                              p.kind] for p in d.rows()))       # whole or not at all

@@ -15,7 +15,7 @@ import matplotlib.pyplot as plt
 from matplotlib.lines import Line2D
 import numpy as np
 
-from castor.csv_files import replaced_atomically
+from castor.io.csv_files import replaced_atomically
 
 from .fit import FitResult
 from .sweep import SweepResult

@@ -20,7 +20,7 @@ from typing import Callable
 import numpy as np
 
 import castor
-from castor.csv_files import replaced_atomically
+from castor.io.csv_files import replaced_atomically
 from castor.progress import progress_bar
 from castor.physics.parameters import Parameters, announced
 

@@ -30,7 +30,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from castor.csv_files import number_text, replaced_atomically, write_json
+from castor.io.csv_files import write_json, write_rows
 from castor.progress import progress_bar
 from castor.physics.errors import ArgumentError, CastorError
 from castor.physics.operating_point import check_contact, check_input, tyre_speed_refusal
@@ -123,13 +123,8 @@ class SweepResult:
         if path.suffix.lower() == ".json":
             raise ArgumentError(f"sweep output {path} is invalid: allowed a .csv file (the metadata JSON is "
                                 f"written beside it, as {path.stem}.json, and would overwrite the rows)")
-        with replaced_atomically(path) as f:
-            writer = csv.writer(f)
-            writer.writerow(CSV_COLUMNS)
-            for r in self.rows:
-                writer.writerow([number_text(r.v), r.parameter, number_text(r.value), r.method,
-                                 number_text(r.omega_s), number_text(r.zeta), number_text(r.omega_n), r.ok,
-                                 r.reason])
+        write_rows(path, CSV_COLUMNS, ([r.v, r.parameter, r.value, r.method, r.omega_s, r.zeta, r.omega_n, r.ok,
+                                        r.reason] for r in self.rows))
         write_json(path.with_suffix(".json"), self.metadata)
         return path
 

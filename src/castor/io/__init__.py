@@ -1,0 +1,1 @@
+"""The file formats the tool writes and reads (CSV tables, JSON metadata), below every other layer."""
