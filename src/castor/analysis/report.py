@@ -14,23 +14,22 @@ from __future__ import annotations
 import argparse
 import math
 import pathlib
-from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
 
-import castor
 from castor.io.csv_files import replaced_atomically
-from castor.progress import progress_bar
 from castor.physics.parameters import Parameters, announced
+from castor.physics.simulation import simulate
+from castor.progress import progress_bar
 
 from .figures import figure_spec
+from .findings import Finding, findings, shimmy_mode, speed_index, zeta_trend
 from .fit import fit_damped_sine
 
 __all__ = ["build_report", "main", "REPORT_SPEEDS"]
 
 REPORT_SPEEDS = (5.0, 10.0, 20.0, 40.0)        # m/s: the table's speeds
-TREND_SPEEDS = np.linspace(1.0, 40.0, 40)       # m/s: where a trend is checked
 # The printed axes (tick labels in the paper's text): omega_s 0-70 rad/s everywhere;
 # zeta -0.2 to 0.3 in Figs. 6-10, 0 to 0.3 in Figs. 11-13.
 PRINTED_AXES = {n: ((0.0, 70.0), (-0.2, 0.3)) for n in range(6, 11)}
@@ -43,106 +42,19 @@ PAPER_TABLE_1 = [("m_arm", "ma", "18 kg"), ("m_wheel", "mw", "8.7 kg"), ("K_camb
                  ("I_wheel_y", "Iwy", "0.31 kg m2"), ("I_wheel_z", "Iwz", "0.19 kg m2")]
 
 
-def _mode(p: Parameters, v: float) -> tuple[float, float]:
-    m = castor.dominant_mode(p, v)
-    return float(m.omega_s), float(m.zeta)
-
-
-def _zetas(p: Parameters, speeds=TREND_SPEEDS) -> np.ndarray:
-    return np.array([_mode(p, float(v))[1] for v in speeds])
-
-
 def _quiet(make: Callable[[], object]):
     """make() without InertiaWarnings: the report discusses its presets of no rigid body in its text."""
     with announced():
         return make()
 
 
-@dataclass
-class Finding:
-    quote: str
-    holds: bool
-    numbers: str
-
-
 def _verdict(f: Finding) -> str:
     return f"- > {f.quote}\n\n  **{'holds' if f.holds else 'does not hold'}**: {f.numbers}\n"
-
-
-def _fmt(x: float, digits: int = 3) -> str:
-    return f"{x:.{digits}f}"
 
 
 def _curves(n: int) -> list[tuple[str, Parameters]]:
     spec = _quiet(lambda: figure_spec(n))
     return list(zip(spec.labels, spec.curves))
-
-
-def _findings(n: int) -> list[Finding]:
-    spec = _quiet(lambda: figure_spec(n))
-    curves = spec.curves
-    z = [_zetas(p) for p in curves[:3]]
-    v20, v40 = 19, 39                     # indices of 20 and 40 m/s in TREND_SPEEDS
-    out: list[Finding] = []
-    if n == 6:
-        out.append(Finding("if s is equal to zero (dotted curve) the system is always unstable",
-                           bool(np.all(z[0] < 0)), f"sigma = 0: max zeta over 1-40 m/s = {_fmt(z[0].max())}"))
-        text, ok = [], True
-        for i in (1, 2):
-            k = int(np.argmin(z[i]))
-            ok &= 0 < k < len(TREND_SPEEDS) - 1 and z[i][-1] > z[i][k]
-            text.append(f"sigma = {spec.values[i]:g}: minimum zeta {_fmt(z[i][k])} at {TREND_SPEEDS[k]:g} m/s, "
-                        f"{_fmt(z[i][-1])} at 40 m/s")
-        out.append(Finding("for s different from zero, the stability decreases with the forward velocity up to a "
-                           "minimum and then the system has a recovery of stability due to the gyroscopic "
-                           "stabilizing couple", ok, "; ".join(text)))
-    elif n == 7:
-        w = [[_mode(p, v)[0] for v in (20.0, 40.0)] for p in curves]
-        ok_w = all(w[0][j] < w[1][j] < w[2][j] for j in range(2))
-        ok_z = all(z[0][k] > z[1][k] > z[2][k] for k in (v20, v40))
-        out.append(Finding("a stiffness increase leads to higher natural frequencies and has a negative effect on "
-                           "the stability", ok_w and ok_z,
-                           "omega_s at 40 m/s " + " < ".join(_fmt(x[1], 2) for x in w) + " rad/s; zeta at 40 m/s "
-                           + ", ".join(_fmt(x[v40]) for x in z) + " for Kc = 22, 45, 60 kN m/rad"))
-    elif n == 8:
-        ok = all(z[0][k] < z[1][k] < z[2][k] for k in (v20, v40))
-        phys = _zetas(curves[3])
-        out.append(Finding("increasing the Iwy polar wheel inertia the system results more stable as a greater "
-                           "gyroscopic couple acts on the system", ok,
-                           "zeta at 40 m/s " + ", ".join(_fmt(x[v40]) for x in z) + " for Iwy = 0.05, 0.31, 0.70 "
-                           f"(published inertias); the physical 0.70 wheel (diametral 0.35): {_fmt(phys[v40])}"))
-    elif n == 9:
-        ok = bool(np.all(z[0] > z[1]) and np.all(z[1] > z[2]))
-        out.append(Finding("an increase of the Iaz moment of inertia has a negative effect on the system stability",
-                           ok, "zeta at 20 m/s " + ", ".join(_fmt(x[v20]) for x in z) + " for Iaz = 0.05, 0.26, "
-                           "0.50 kg m2 (lower at every speed 1-40 m/s)" if ok else "not monotone at every speed"))
-    elif n == 10:
-        ok = all(z[0][k] < z[1][k] < z[2][k] for k in (v20, v40))
-        out.append(Finding("higher values of the castor inertia with the respect to the x' axis increases the system "
-                           "stability", ok, "zeta at 40 m/s " + ", ".join(_fmt(x[v40]) for x in z)
-                           + " for zG0 = -0.25, -0.52, -0.75 m (a lower centre of mass)"))
-    elif n == 11:
-        vertical = _zetas(figure_spec(6).curves[1])
-        tilted = z[0]
-        share = float(np.mean(tilted < vertical))
-        out.append(Finding("The comparison with the e = 0 case (Fig. 6) shows that, fixing the trail value t, an "
-                           "increase of the rake angle has mainly a negative effect on the stability",
-                           share > 0.5, f"sigma = 30: zeta is lower with rake 0.47 rad than with rake 0 at "
-                           f"{share:.0%} of the speeds 1-40 m/s (at 20 m/s {_fmt(tilted[v20])} against "
-                           f"{_fmt(vertical[v20])})"))
-    elif n in (12, 13):
-        hi = z[0][v40] > z[1][v40] > z[2][v40]
-        label = "with d constant" if n == 12 else "with t constant"
-        out.append(Finding(f"In both cases the rake angle makes the system less stable especially at high forward "
-                           f"speed velocity ({label})", bool(hi),
-                           "zeta at 40 m/s " + ", ".join(_fmt(x[v40]) for x in z)
-                           + f" for rake = {', '.join(f'{v:g}' for v in spec.values)} rad"))
-        if n == 12:
-            lo = _zetas(curves[0], [5.0])[0] < _zetas(curves[2], [5.0])[0]
-            out.append(Finding("Only for a constant offset the stability increases if the velocity is low enough",
-                               bool(lo), f"d held: zeta at 5 m/s {_fmt(_zetas(curves[0], [5.0])[0])} (rake 0.3) "
-                               f"against {_fmt(_zetas(curves[2], [5.0])[0])} (rake 0.6)"))
-    return out
 
 
 def _values_table(n: int) -> str:
@@ -151,7 +63,7 @@ def _values_table(n: int) -> str:
     for label, p in _curves(n):
         cells = []
         for v in REPORT_SPEEDS:
-            w, z = _mode(p, v)
+            w, z = shimmy_mode(p, v)
             cells.append(f"ω_s {w:.2f}, ζ {z:.3f}")
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
@@ -161,7 +73,7 @@ def _axes_check(n: int) -> str:
     (w_lo, w_hi), (z_lo, z_hi) = PRINTED_AXES[n]
     worst = []
     for label, p in _curves(n):
-        z = _zetas(p)
+        z = zeta_trend(p)
         worst.append(f"{label}: ζ from {z.min():.3f} to {z.max():.3f}")
     return (f"Printed axes: ω_s {w_lo:g} to {w_hi:g} rad/s, ζ {z_lo:g} to {z_hi:g}. This model over 1-40 m/s: "
             + "; ".join(worst) + ".")
@@ -185,12 +97,12 @@ def _tilted_variants() -> str:
         cells = []
         for sigma in (30.0, 60.0, 120.0):
             p = variants(Parameters.tilted_axis(sigma=sigma))[name]
-            z = _zetas(p)
-            cells.append(f"{z.min():.3f}" + (f" ({z[19]:.3f})" if sigma == 60.0 else ""))
+            z = zeta_trend(p)
+            cells.append(f"{z.min():.3f}" + (f" ({z[speed_index(20.0)]:.3f})" if sigma == 60.0 else ""))
         rows.append(f"| {name} | " + " | ".join(cells) + " |")
     # the stated rake trends under the opposite sign
     base = Parameters().replace(sigma=60.0)
-    t_held = [_zetas(base.replace(rake=-e), [40.0])[0] for e in (0.0, 0.47, 0.7)]
+    t_held = [zeta_trend(base.replace(rake=-e), [40.0])[0] for e in (0.0, 0.47, 0.7)]
     rows.append("")
     rows.append("With the opposite sign, the rake trends the paper states change: at constant trail "
                 f"(Fig. 13) ζ at 40 m/s is {', '.join(f'{x:.3f}' for x in t_held)} for |rake| = 0, 0.47, "
@@ -200,11 +112,11 @@ def _tilted_variants() -> str:
 
 def _fig4() -> str:
     p = Parameters()
-    r = castor.simulate(p, v=40.0, t_end=1.0)
+    r = simulate(p, v=40.0, t_end=1.0)
     window = fit_damped_sine(r.t, r["delta"], window=(0.1, 1.0))
     full = fit_damped_sine(r.t, r["delta"], window=(0.0, 1.0))
     both = fit_damped_sine(r.t, r["delta"], window=(0.0, 1.0), transient=True)
-    w, z = _mode(p, 40.0)
+    w, z = shimmy_mode(p, 40.0)
 
     def row(name: str, fit) -> str:
         if fit.ok:
@@ -233,7 +145,7 @@ def _arm_y_sensitivity() -> str:
     values = []
     for factor in (0.5, 1.0, 2.0):
         p = _quiet(lambda: Parameters(I_arm_y=1.13 * factor))   # a sensitivity probe, not a gear
-        values.append((_mode(p, 20.0)[1], _mode(p, 40.0)[1]))
+        values.append((shimmy_mode(p, 20.0)[1], shimmy_mode(p, 40.0)[1]))
         rows.append(f"I_arm_y = {1.13 * factor:.3f} kg m2: ζ at 20 m/s {values[-1][0]:.4f}, at 40 m/s "
                     f"{values[-1][1]:.4f}")
     spread = max(abs(a - b) for x in values for y in values for a, b in zip(x, y))
@@ -265,7 +177,7 @@ def build_report(figure_dir: pathlib.Path | None = None, relative_dir: str = "re
         for n in range(6, 14):
             spec = _quiet(lambda n=n: figure_spec(n))
             parts += [f"## Fig. {n}: {spec.parameter} ({spec.note})", ""]
-            for finding in _findings(n):
+            for finding in findings(n):
                 parts.append(_verdict(finding))
             parts += [_axes_check(n), "", _values_table(n), ""]
             if figure_dir is not None:
