@@ -387,9 +387,7 @@ def cmd_figure(args: argparse.Namespace) -> int:
 
 
 def _figures(args, numbers, many, speeds, methods, fmu, pool) -> None:
-    from castor.analysis.figures import figure_spec
-    from castor.analysis.plots import plot_stability_figure
-    from castor.analysis.sweep import SweepResult, sweep
+    from castor.analysis.figures import figure_spec, figure_sweep, plot_figure
     for n in numbers:
         sub = argparse.Namespace(**vars(args))
         sub.out, sub.plot = _suffixed(args.out, n, many), _suffixed(args.plot, n, many)
@@ -398,20 +396,13 @@ def _figures(args, numbers, many, speeds, methods, fmu, pool) -> None:
             continue
         params, inputs = _settings(sub)
         spec = figure_spec(n, _base_parameters(params))
-        rows, meta = [], {}
-        for method in methods:
-            r = sweep(parameter=spec.parameter, values=spec.values, speeds=speeds, method=method,
-                      workers=args.workers, scheduler=args.scheduler, fmu_path=fmu, curves=spec.curves,
-                      progress=not args.quiet, executor=pool, curve_names=spec.curve_names,
-                      connect_timeout=args.connect_timeout, F_load=_sweep_load(inputs))
-            rows += r.rows
-            meta[method] = r.metadata
-        result = SweepResult(rows, {"figure": n, "note": spec.note, "parameter": spec.parameter, **meta})
+        result = figure_sweep(spec, speeds, methods, workers=args.workers, scheduler=args.scheduler, fmu_path=fmu,
+                              progress=not args.quiet, executor=pool, connect_timeout=args.connect_timeout,
+                              F_load=_sweep_load(inputs))
         print(result.to_csv(sub.out))
         _print_refusals(result)
         if sub.plot:
-            plot_stability_figure(result, f"Fig. {n}: influence of {spec.parameter} ({spec.note})",
-                                  labels=spec.labels, path=sub.plot)
+            plot_figure(spec, result, sub.plot)
 
 
 def _print_refusals(result) -> None:

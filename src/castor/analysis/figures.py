@@ -1,12 +1,16 @@
-"""Presets of the paper's figures 6-13: three curves of omega_s and zeta against v.
+"""The paper's figures 6-13: three curves of omega_s and zeta against v, swept and drawn.
 
 Each :class:`FigureSpec` names the varied parameter, its three values and
 the full :class:`castor.Parameters` of every curve (docs/model.md section 7).
+:func:`figure_sweep` computes a figure's curves and :func:`plot_figure` draws
+them, for ``castor figure`` and the reproduction report alike.
 """
 
 from __future__ import annotations
 
+import pathlib
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 
@@ -14,7 +18,13 @@ from castor.physics.parameters import Parameters
 from castor.physics.variables import by_name
 from castor.physics.presets import FIGURE_NUMBERS, figure_presets
 
-__all__ = ["FigureSpec", "figure_spec", "FIGURE_NUMBERS", "PAPER_SPEEDS"]
+from .sweep import SweepResult, sweep
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+__all__ = ["FigureSpec", "figure_spec", "figure_sweep", "figure_title", "plot_figure", "FIGURE_NUMBERS",
+           "PAPER_SPEEDS"]
 
 PAPER_SPEEDS = np.linspace(0.0, 40.0, 41)   # m/s: the paper's abscissa, 1 m/s apart
 
@@ -54,3 +64,35 @@ def figure_spec(number: int, base: Parameters | None = None) -> FigureSpec:
     Raises ValueError for other numbers."""
     name, values, curves, note, names = figure_presets(number, base)
     return FigureSpec(number, name, values, curves, note, names)
+
+
+def figure_sweep(spec: FigureSpec, speeds: Sequence[float], methods: Sequence[str] = ("eig",),
+                 **options: Any) -> SweepResult:
+    """The curves of one paper figure at ``speeds`` [m/s], one sweep per method ("eig": the
+    linearization, "fit": Castor.fmu runs and eq. 23), as one result: the rows of each method in
+    turn, and the metadata {"figure", "note", "parameter", and each method's sweep metadata}.
+
+    ``options`` go to every :func:`castor.analysis.sweep.sweep` (workers, scheduler, fmu_path,
+    executor, progress, connect_timeout, F_load [N]).
+    """
+    rows, meta = [], {}
+    for method in methods:
+        r = sweep(parameter=spec.parameter, values=spec.values, speeds=speeds, method=method, curves=spec.curves,
+                  curve_names=spec.curve_names, **options)
+        rows += r.rows
+        meta[method] = r.metadata
+    return SweepResult(rows, {"figure": spec.number, "note": spec.note, "parameter": spec.parameter, **meta})
+
+
+def figure_title(spec: FigureSpec) -> str:
+    """'Fig. 6: influence of sigma (...)': the figure, its parameter and the paper's other settings."""
+    return f"Fig. {spec.number}: influence of {spec.parameter} ({spec.note})"
+
+
+def plot_figure(spec: FigureSpec, result: SweepResult, path: str | pathlib.Path | None = None,
+                title: str | None = None) -> "Figure":
+    """The figure's two panels (omega_s [rad/s] and zeta [-] against v [m/s]) with its legend
+    labels, titled ``title`` (default :func:`figure_title`); saved to ``path`` if given."""
+    from .plots import plot_stability_figure      # matplotlib only when drawing
+    return plot_stability_figure(result, title if title is not None else figure_title(spec), labels=spec.labels,
+                                 path=path)

@@ -23,7 +23,7 @@ from castor.physics.parameters import Parameters, announced
 from castor.physics.simulation import simulate
 from castor.progress import progress_bar
 
-from .figures import figure_spec
+from .figures import figure_spec, figure_sweep, plot_figure
 from .findings import Finding, findings, shimmy_mode, speed_index, zeta_trend
 from .fit import fit_damped_sine
 
@@ -211,12 +211,10 @@ def build_report(figure_dir: pathlib.Path | None = None, relative_dir: str = "re
 
 
 def _plot(n: int, path: pathlib.Path) -> None:
-    from .plots import plot_stability_figure
-    from .sweep import sweep
+    """Figure ``n`` by linearization at 0, 2, ..., 40 m/s, as a PNG at ``path``."""
     spec = _quiet(lambda: figure_spec(n))
-    result = _quiet(lambda: sweep(parameter=spec.parameter, values=spec.values, speeds=np.linspace(0, 40, 21),
-                                  method="eig", curves=spec.curves, curve_names=spec.curve_names))
-    plot_stability_figure(result, f"Fig. {n}: {spec.parameter}", labels=spec.labels, path=path)
+    result = _quiet(lambda: figure_sweep(spec, np.linspace(0, 40, 21)))
+    plot_figure(spec, result, path, title=f"Fig. {n}: {spec.parameter}")
 
 
 def main(argv: list[str] | None = None) -> int:
