@@ -421,9 +421,8 @@ def _use_file_backend() -> None:
 
 
 def cmd_map(args: argparse.Namespace) -> int:
-    from castor.analysis.stability import minimal_damping
-    from castor.analysis.sweep import parse_grid, sweep
-    from castor.physics.planar import planar_from_parameters
+    from castor.analysis.stability_map import stability_map
+    from castor.analysis.sweep import parse_grid
     params, inputs = _settings(args)
     base = _base_parameters(params)
     speeds = _speeds(args.speeds)
@@ -432,25 +431,12 @@ def cmd_map(args: argparse.Namespace) -> int:
     _workers(args)
     _sweep_size(len(sigmas), len(speeds), "eig", "--sigmas x --speeds")
     _check_outputs([args.out], [args.plot], csv=True)
-    result = sweep(base, "sigma", list(sigmas), speeds, method="eig", workers=args.workers,
-                   progress=not args.quiet, F_load=F_load)
+    result = stability_map(base, speeds, sigmas, F_load=F_load, workers=args.workers, progress=not args.quiet)
     print(result.to_csv(args.out))
     _print_refusals(result)
     if args.plot:
         from castor.analysis.plots import plot_stability_map
-        zeta = np.array([[r.zeta if r.ok else math.nan for r in result.rows if r.value == s] for s in sigmas]).T
-        crit_v, crit_s = [], []
-        for v in speeds:
-            try:
-                crit_s.append(minimal_damping(base, float(v), sigma_max=float(sigmas[-1]), F_load=F_load))
-                crit_v.append(float(v))
-            except ValueError:
-                pass
-        planar = None
-        if base.rake == 0.0 and not base.tyre:
-            pl = planar_from_parameters(base.replace(rigid_lateral=False))
-            planar = (speeds, np.array([pl.minimal_damping(float(v)) for v in speeds]))
-        plot_stability_map(speeds, sigmas, zeta, (np.array(crit_v), np.array(crit_s)), planar,
+        plot_stability_map(result.speeds, result.sigmas, result.zeta, result.critical_damping, result.planar_bound,
                            title="(v, sigma) stability map, zeta = 0 contour", path=args.plot)
     return 0
 
