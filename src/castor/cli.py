@@ -517,9 +517,7 @@ def cmd_limit_cycle(args: argparse.Namespace) -> int:
         print(note)
     if brute:
         speeds = np.linspace(min(start, stop), max(start, stop), args.brute_force)
-        # the down sweep starts on the largest stable orbit found (20 % above it), else at 20 rad/s
-        stable = [p for p in result.points if p.stable and p.amplitude > 0]
-        large = 1.2 * max(2 * math.pi * p.amplitude / p.period for p in stable) if stable else None
+        large = result.down_sweep_rate()    # on the largest stable orbit found, else brute_force's 20 rad/s
         if not args.quiet:
             print(f"brute force: {len(speeds)} speeds up and down through {fmu}, {args.duration:g} s each ...",
                   file=sys.stderr, flush=True)
@@ -528,8 +526,7 @@ def cmd_limit_cycle(args: argparse.Namespace) -> int:
                                              executor=pool, large=large)
         print(f"brute force: {len(speeds)} speeds up and down through {fmu}, {args.duration:g} s each")
     print(write_diagram_csv(result, args.out))
-    folds = [p for p in result.points if p.kind == "fold"]
-    print(f"{len(result.points)} rows; folds at {', '.join(f'{p.value:.6g}' for p in folds) or 'none'}; "
+    print(f"{len(result.points)} rows; folds at {', '.join(f'{p.value:.6g}' for p in result.folds) or 'none'}; "
           f"amplitude up to {max(p.amplitude for p in result.points):.4g} rad")
     if args.plot:
         from castor.analysis.plots import plot_bifurcation_diagram

@@ -8,6 +8,7 @@ the Hopf point of the shimmy mode, or from the orbit a long run settles on
 
 from __future__ import annotations
 
+import math
 import pathlib
 from dataclasses import dataclass, field
 from typing import Callable
@@ -36,10 +37,22 @@ class Diagram:
     notes: list[str]
     brute_force: list[BranchPoint] = field(default_factory=list)
     hopf: HopfPoint | None = None
-    direction: str = ""
+    direction: str = ""                  # "supercritical" or "subcritical" when seeded at a Hopf point
 
     def rows(self) -> list[BranchPoint]:
+        """The CSV rows: the orbits, then the brute-force points."""
         return self.points + self.brute_force
+
+    @property
+    def folds(self) -> list[BranchPoint]:
+        """The orbits where the parameter turns (a multiplier through +1)."""
+        return [p for p in self.points if p.kind == "fold"]
+
+    def down_sweep_rate(self) -> float | None:
+        """The steer rate [rad/s] for the brute-force down sweep to start on the largest stable
+        orbit: 20 % above its 2 pi A / T; None without a stable orbit (brute_force's default)."""
+        stable = [p for p in self.points if p.stable and p.amplitude > 0]
+        return 1.2 * max(2 * math.pi * p.amplitude / p.period for p in stable) if stable else None
 
 
 def diagram(params: Parameters, parameter: str, start: float, stop: float, v: float | None = None,

@@ -28,8 +28,8 @@ from typing import IO, Any, Iterable, Iterator, Sequence
 
 import numpy as np
 
-__all__ = ["number_text", "cell_text", "write_columns", "write_rows", "read_columns", "plain_json", "write_json", "OutputError",
-           "check_output_path", "replaced_atomically"]
+__all__ = ["number_text", "cell_text", "write_columns", "write_rows", "read_columns", "plain_json", "write_json",
+           "OutputError", "check_output_path", "replaced_atomically"]
 
 
 class OutputError(OSError):
