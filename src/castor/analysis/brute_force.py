@@ -60,11 +60,15 @@ def _sweep_direction(task: tuple) -> list[tuple[float, float, str]]:
     return results
 
 
-def brute_force(fmu_path: str | pathlib.Path, params: Parameters, speeds: Sequence[float], F_load: float = 0.0,
-                duration: float = 5.0, step: float = 1e-3, window: float = 1.0, small: float = 0.01,
-                large: float | None = None, executor: Executor | None = None) -> list[BranchPoint]:
+def brute_force(fmu_path: str | pathlib.Path, params: Parameters, speeds: Sequence[float] | np.ndarray,
+                F_load: float = 0.0, duration: float = 5.0, step: float = 1e-3, window: float = 1.0,
+                small: float = 0.01, large: float | None = None, executor: Executor | None = None
+                ) -> list[BranchPoint]:
     """Long Castor.fmu runs stepped up, then down, in speed: each speed continues from the FMU state
     the previous one ended in; the amplitude is max |delta| over the last ``window`` seconds.
+
+    ``speeds`` [m/s], the load ``F_load`` [N], each speed's run of ``duration`` [s] in
+    communication steps of ``step`` [s]; rows of kind brute-force-up and brute-force-down.
 
     The up sweep starts from straight rolling disturbed by a steer rate ``small`` [rad/s], the down
     sweep from one of ``large`` [rad/s] at the highest speed (default 20 rad/s, about 0.06 rad of

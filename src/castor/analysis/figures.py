@@ -66,7 +66,7 @@ def figure_spec(number: int, base: Parameters | None = None) -> FigureSpec:
     return FigureSpec(number, name, values, curves, note, names)
 
 
-def figure_sweep(spec: FigureSpec, speeds: Sequence[float], methods: Sequence[str] = ("eig",),
+def figure_sweep(spec: FigureSpec, speeds: Sequence[float] | np.ndarray, methods: Sequence[str] = ("eig",),
                  **options: Any) -> SweepResult:
     """The curves of one paper figure at ``speeds`` [m/s], one sweep per method ("eig": the
     linearization, "fit": Castor.fmu runs and eq. 23), as one result: the rows of each method in

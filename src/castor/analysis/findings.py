@@ -39,12 +39,12 @@ def shimmy_mode(p: Parameters, v: float) -> tuple[float, float]:
     return float(m.omega_s), float(m.zeta)
 
 
-def zeta_trend(p: Parameters, speeds: Sequence[float] = TREND_SPEEDS) -> np.ndarray:
+def zeta_trend(p: Parameters, speeds: Sequence[float] | np.ndarray = TREND_SPEEDS) -> np.ndarray:
     """zeta [-] of the shimmy mode at each of ``speeds`` [m/s]."""
     return np.array([shimmy_mode(p, float(v))[1] for v in speeds])
 
 
-def speed_index(v: float, speeds: Sequence[float] = TREND_SPEEDS) -> int:
+def speed_index(v: float, speeds: Sequence[float] | np.ndarray = TREND_SPEEDS) -> int:
     """The index of the speed v [m/s] in ``speeds`` (ValueError if it is not one of them)."""
     hits = np.nonzero(np.asarray(speeds) == v)[0]
     if not len(hits):

@@ -80,11 +80,11 @@ class StabilityMap:
         return None
 
 
-def stability_map(base: Parameters, speeds: Sequence[float], sigmas: Sequence[float], F_load: float = 0.0,
-                  workers: int | None = None, progress: bool = False) -> StabilityMap:
+def stability_map(base: Parameters, speeds: Sequence[float] | np.ndarray, sigmas: Sequence[float] | np.ndarray,
+                  F_load: float = 0.0, workers: int | None = None, progress: bool = False) -> StabilityMap:
     """The map over ``speeds`` [m/s] and steer dampings ``sigmas`` [N m s/rad] at the load
     ``F_load`` [N], by linearization (``workers`` processes, default 1; ``progress``: a bar)."""
-    speeds, sigmas = np.asarray(speeds), np.asarray(sigmas)
-    result = sweep(base, "sigma", list(sigmas), speeds, method="eig", workers=workers, progress=progress,
-                   F_load=F_load)
-    return StabilityMap(base, speeds, sigmas, F_load, result)
+    speed_grid, sigma_grid = np.asarray(speeds), np.asarray(sigmas)
+    result = sweep(base, "sigma", list(sigma_grid), list(speed_grid), method="eig", workers=workers,
+                   progress=progress, F_load=F_load)
+    return StabilityMap(base, speed_grid, sigma_grid, F_load, result)

@@ -342,7 +342,7 @@ def process_pool(workers: int) -> WorkerPool:
 
 
 def sweep(base: Parameters | None = None, parameter: str | None = None, values: Sequence[float] = (),
-          speeds: Sequence[float] = np.linspace(0.0, 40.0, 41), method: str = "eig",
+          speeds: Sequence[float] | np.ndarray = np.linspace(0.0, 40.0, 41), method: str = "eig",
           workers: int | None = None, scheduler: str | None = None, fmu_path: str | pathlib.Path | None = None,
           progress: bool = False, curves: Sequence[Parameters] | None = None,
           executor: Executor | None = None, curve_names: Sequence[str] | None = None,
