@@ -20,7 +20,7 @@ from typing import Sequence
 
 import numpy as np
 
-from castor.csv_files import OutputError, check_output_path, write_columns
+from castor.io.csv_files import OutputError, check_output_path, write_columns
 
 DEFAULT_FIGURE_SPEEDS = "0:40:41"
 FIGURE_4_5_COLUMNS = ("time", "delta", "fit", "fit_error", "residual_contact", "residual_slip")
@@ -387,9 +387,7 @@ def cmd_figure(args: argparse.Namespace) -> int:
 
 
 def _figures(args, numbers, many, speeds, methods, fmu, pool) -> None:
-    from castor.analysis.figures import figure_spec
-    from castor.analysis.plots import plot_stability_figure
-    from castor.analysis.sweep import SweepResult, sweep
+    from castor.analysis.figures import figure_spec, figure_sweep, plot_figure
     for n in numbers:
         sub = argparse.Namespace(**vars(args))
         sub.out, sub.plot = _suffixed(args.out, n, many), _suffixed(args.plot, n, many)
@@ -398,20 +396,13 @@ def _figures(args, numbers, many, speeds, methods, fmu, pool) -> None:
             continue
         params, inputs = _settings(sub)
         spec = figure_spec(n, _base_parameters(params))
-        rows, meta = [], {}
-        for method in methods:
-            r = sweep(parameter=spec.parameter, values=spec.values, speeds=speeds, method=method,
-                      workers=args.workers, scheduler=args.scheduler, fmu_path=fmu, curves=spec.curves,
-                      progress=not args.quiet, executor=pool, curve_names=spec.curve_names,
-                      connect_timeout=args.connect_timeout, F_load=_sweep_load(inputs))
-            rows += r.rows
-            meta[method] = r.metadata
-        result = SweepResult(rows, {"figure": n, "note": spec.note, "parameter": spec.parameter, **meta})
+        result = figure_sweep(spec, speeds, methods, workers=args.workers, scheduler=args.scheduler, fmu_path=fmu,
+                              progress=not args.quiet, executor=pool, connect_timeout=args.connect_timeout,
+                              F_load=_sweep_load(inputs))
         print(result.to_csv(sub.out))
         _print_refusals(result)
         if sub.plot:
-            plot_stability_figure(result, f"Fig. {n}: influence of {spec.parameter} ({spec.note})",
-                                  labels=spec.labels, path=sub.plot)
+            plot_figure(spec, result, sub.plot)
 
 
 def _print_refusals(result) -> None:
@@ -430,9 +421,8 @@ def _use_file_backend() -> None:
 
 
 def cmd_map(args: argparse.Namespace) -> int:
-    from castor.analysis.stability import minimal_damping
-    from castor.analysis.sweep import parse_grid, sweep
-    from castor.physics.planar import planar_from_parameters
+    from castor.analysis.stability_map import stability_map
+    from castor.analysis.sweep import parse_grid
     params, inputs = _settings(args)
     base = _base_parameters(params)
     speeds = _speeds(args.speeds)
@@ -441,25 +431,12 @@ def cmd_map(args: argparse.Namespace) -> int:
     _workers(args)
     _sweep_size(len(sigmas), len(speeds), "eig", "--sigmas x --speeds")
     _check_outputs([args.out], [args.plot], csv=True)
-    result = sweep(base, "sigma", list(sigmas), speeds, method="eig", workers=args.workers,
-                   progress=not args.quiet, F_load=F_load)
+    result = stability_map(base, speeds, sigmas, F_load=F_load, workers=args.workers, progress=not args.quiet)
     print(result.to_csv(args.out))
     _print_refusals(result)
     if args.plot:
         from castor.analysis.plots import plot_stability_map
-        zeta = np.array([[r.zeta if r.ok else math.nan for r in result.rows if r.value == s] for s in sigmas]).T
-        crit_v, crit_s = [], []
-        for v in speeds:
-            try:
-                crit_s.append(minimal_damping(base, float(v), sigma_max=float(sigmas[-1]), F_load=F_load))
-                crit_v.append(float(v))
-            except ValueError:
-                pass
-        planar = None
-        if base.rake == 0.0 and not base.tyre:
-            pl = planar_from_parameters(base.replace(rigid_lateral=False))
-            planar = (speeds, np.array([pl.minimal_damping(float(v)) for v in speeds]))
-        plot_stability_map(speeds, sigmas, zeta, (np.array(crit_v), np.array(crit_s)), planar,
+        plot_stability_map(result.speeds, result.sigmas, result.zeta, result.critical_damping, result.planar_bound,
                            title="(v, sigma) stability map, zeta = 0 contour", path=args.plot)
     return 0
 
@@ -540,9 +517,7 @@ def cmd_limit_cycle(args: argparse.Namespace) -> int:
         print(note)
     if brute:
         speeds = np.linspace(min(start, stop), max(start, stop), args.brute_force)
-        # the down sweep starts on the largest stable orbit found (20 % above it), else at 20 rad/s
-        stable = [p for p in result.points if p.stable and p.amplitude > 0]
-        large = 1.2 * max(2 * math.pi * p.amplitude / p.period for p in stable) if stable else None
+        large = result.down_sweep_rate()    # on the largest stable orbit found, else brute_force's 20 rad/s
         if not args.quiet:
             print(f"brute force: {len(speeds)} speeds up and down through {fmu}, {args.duration:g} s each ...",
                   file=sys.stderr, flush=True)
@@ -551,8 +526,7 @@ def cmd_limit_cycle(args: argparse.Namespace) -> int:
                                              executor=pool, large=large)
         print(f"brute force: {len(speeds)} speeds up and down through {fmu}, {args.duration:g} s each")
     print(write_diagram_csv(result, args.out))
-    folds = [p for p in result.points if p.kind == "fold"]
-    print(f"{len(result.points)} rows; folds at {', '.join(f'{p.value:.6g}' for p in folds) or 'none'}; "
+    print(f"{len(result.points)} rows; folds at {', '.join(f'{p.value:.6g}' for p in result.folds) or 'none'}; "
           f"amplitude up to {max(p.amplitude for p in result.points):.4g} rad")
     if args.plot:
         from castor.analysis.plots import plot_bifurcation_diagram
