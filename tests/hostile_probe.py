@@ -184,6 +184,7 @@ def probe_get_state_reuse(fmu: str, args: dict) -> dict:
     host.start(f, steps=5)
     state = fmi2FMUstate()
     f.fmi2GetFMUstate(f.component, byref(state))
+    first = state.value
     for _ in range(2000):
         f.fmi2GetFMUstate(f.component, byref(state))
     before = rss_kb()
@@ -192,7 +193,7 @@ def probe_get_state_reuse(fmu: str, args: dict) -> dict:
     after = rss_kb()
     size = c_size_t()
     f.fmi2SerializedFMUstateSize(f.component, state, byref(size))
-    return {"growth_kb": after - before, "state_size": size.value}
+    return {"growth_kb": after - before, "state_size": size.value, "same_handle": state.value == first}
 
 
 def probe_free_state(fmu: str, args: dict) -> dict:

@@ -123,10 +123,11 @@ def test_a_foreign_guid_is_refused_at_instantiate(any_fmu):
 # ------------------------------------------------------------------ FMU states
 
 def test_get_fmu_state_into_a_live_handle_reuses_it(any_fmu):
-    """20000 fmi2GetFMUstate calls with the same non-NULL *FMUstate: a leak of the old state would
+    """20000 fmi2GetFMUstate calls with the same non-NULL *FMUstate: the handle keeps its address
+    (Castor.fmu returned a new pointer until export-layer patch 20), and a leak of the old state would
     grow the memory by about 20000 x 2 kB = 40 MB; it stays within 2 MB."""
     r = probe("get_state_reuse", any_fmu)
-    assert r["state_size"] > 1000
+    assert r["state_size"] > 1000 and r["same_handle"], r
     assert r["growth_kb"] < 2048, r
 
 

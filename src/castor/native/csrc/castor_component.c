@@ -109,9 +109,8 @@ static const char *value_text(const castor_variable *v, double x, char *text, si
 
 static double hinge_height(const double *par)
 {
-    const double R = par[CASTOR_P_R_wheel], rake = par[CASTOR_P_rake];
-    const double d = (R * tan(rake) - par[CASTOR_P_trail]) * cos(rake);
-    return par[CASTOR_P_h_arm] * cos(rake) - d * sin(rake) + R;
+    const double rake = par[CASTOR_P_rake];
+    return par[CASTOR_P_h_arm] * cos(rake) - castor_offset(par) * sin(rake) + par[CASTOR_P_R_wheel];
 }
 
 int castor_check_parameters(const double *par, const unsigned char *changed, int check_combinations, char *why,
@@ -150,8 +149,7 @@ int castor_check_parameters(const double *par, const unsigned char *changed, int
                 blamed = geometry[j];
                 break;
             }
-        const double R = par[CASTOR_P_R_wheel], rake = par[CASTOR_P_rake];
-        const double d = (R * tan(rake) - par[CASTOR_P_trail]) * cos(rake);
+        const double d = castor_offset(par);
         char others[160] = "";
         size_t used = 0;
         for (int j = 0; j < n_geometry; ++j) {
@@ -328,21 +326,13 @@ static int apply_inputs(castor_component *c)
     return CASTOR_STATUS_OK;
 }
 
-static const char *output_name(int index)
-{
-    for (int i = 0; i < CASTOR_N_VARIABLES; ++i)
-        if (CASTOR_VARIABLES[i].group == CASTOR_IN_OUTPUTS && CASTOR_VARIABLES[i].index == index)
-            return CASTOR_VARIABLES[i].name;
-    return "?";
-}
-
 /* 1 when every output in out[] is finite; else 0, logged as an error naming the first (fmi2GetReal
  * never reports OK with a NaN or an infinity) */
 static int outputs_finite(castor_component *c, const char *what)
 {
     for (int i = 0; i < CASTOR_N_OUTPUTS; ++i)
         if (!isfinite(c->out[i])) {
-            castor_log(c, CASTOR_STATUS_ERROR, "%s: output '%s' is not finite at t = %.9g s", what, output_name(i),
+            castor_log(c, CASTOR_STATUS_ERROR, "%s: output '%s' is not finite at t = %.9g s", what, castor_output_name(i),
                        c->has_sim ? c->sim.t : c->start_time);
             return 0;
         }
@@ -467,10 +457,7 @@ static int get_values(castor_component *c, const char *call, int kind, const uns
         case CASTOR_IN_INPUTS: value[i] = c->in[v->index]; break;
         case CASTOR_IN_OUTPUTS: value[i] = c->out[v->index]; break;
         case CASTOR_IN_IMPULSES: value[i] = c->impulse[v->index]; break;
-        default: {   /* the offset d (eq. 1) */
-            const double R = c->par[CASTOR_P_R_wheel], rake = c->par[CASTOR_P_rake];
-            value[i] = (R * tan(rake) - c->par[CASTOR_P_trail]) * cos(rake);
-        }
+        default: value[i] = castor_offset(c->par);     /* the calculated parameter, eq. 1 */
         }
     }
     return CASTOR_STATUS_OK;
@@ -570,9 +557,9 @@ int castor_do_step(castor_component *c, double current_time, double step_size)
                    current_time, t, tolerance);
         return CASTOR_STATUS_ERROR;
     }
-    if (!(step_size > 0.0 && isfinite(step_size)) || current_time + step_size == current_time) {
+    if (!(step_size > 0.0 && isfinite(step_size)) || !(current_time + step_size > t)) {
         castor_log(c, CASTOR_STATUS_ERROR, "fmi2DoStep: communicationStepSize = %s at t = %s s is invalid: allowed "
-                   "> 0 and large enough to advance the time", repr(step_size, a, sizeof(a)),
+                   "> 0 and large enough to advance the model's time", repr(step_size, a, sizeof(a)),
                    repr(current_time, b, sizeof(b)));
         return CASTOR_STATUS_ERROR;
     }

@@ -13,10 +13,8 @@
 #include "castor_component.h"
 #include "castor_guid.h"
 
-#define STATE_TAG 0x43535453u   /* "CSTS": marks a live FMU state of this library */
 
 typedef struct fmu_state {
-    unsigned tag;
     size_t size;
     unsigned char *bytes;
     struct fmu_state *next;
@@ -108,7 +106,6 @@ void fmi2FreeInstance(fmi2Component c)
     if (inst == NULL) return;
     while (inst->states != NULL) {
         fmu_state *next = inst->states->next;
-        inst->states->tag = 0;
         free(inst->states->bytes);
         free(inst->states);
         inst->states = next;
@@ -228,11 +225,11 @@ static fmi2Status not_owned(fmi2Component c, const char *call)
     return fmi2Error;
 }
 
-/* a state of size bytes: *reuse when it is this instance's, else a new one */
-static fmu_state *state_of_size(instance *inst, fmu_state *reuse, size_t size)
+/* A handle that takes over bytes[size]: *reuse when it is this instance's (its old bytes freed),
+ * else a new one; NULL when out of memory (bytes freed). The bytes are complete before they are
+ * handed over, so a failure never leaves a handle holding a partial state. */
+static fmu_state *hold(instance *inst, fmu_state *reuse, unsigned char *bytes, size_t size)
 {
-    unsigned char *bytes = (unsigned char *)malloc(size > 0 ? size : 1);
-    if (bytes == NULL) return NULL;
     if (reuse != NULL) {
         free(reuse->bytes);
         reuse->bytes = bytes;
@@ -244,7 +241,6 @@ static fmu_state *state_of_size(instance *inst, fmu_state *reuse, size_t size)
         free(bytes);
         return NULL;
     }
-    s->tag = STATE_TAG;
     s->bytes = bytes;
     s->size = size;
     s->next = inst->states;
@@ -260,14 +256,23 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
     fmu_state *reuse = *FMUstate != NULL ? owned(inst, *FMUstate) : NULL;
     if (*FMUstate != NULL && reuse == NULL) return not_owned(c, "fmi2GetFMUstate");
     const size_t size = castor_state_size(inst->component);
-    fmu_state *s = state_of_size(inst, reuse, size);
+    unsigned char *bytes = (unsigned char *)malloc(size > 0 ? size : 1);
+    if (bytes == NULL) {
+        castor_log(inst->component, CASTOR_STATUS_ERROR, "fmi2GetFMUstate: out of memory");
+        return fmi2Error;
+    }
+    const int status = castor_state_save(inst->component, bytes, size, "fmi2GetFMUstate");
+    if (status != CASTOR_STATUS_OK) {
+        free(bytes);
+        return (fmi2Status)status;
+    }
+    fmu_state *s = hold(inst, reuse, bytes, size);
     if (s == NULL) {
         castor_log(inst->component, CASTOR_STATUS_ERROR, "fmi2GetFMUstate: out of memory");
         return fmi2Error;
     }
-    const int status = castor_state_save(inst->component, s->bytes, s->size, "fmi2GetFMUstate");
-    if (status == CASTOR_STATUS_OK) *FMUstate = s;
-    return (fmi2Status)status;
+    *FMUstate = s;
+    return fmi2OK;
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
@@ -288,7 +293,6 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
         if ((void *)*link == *FMUstate) {
             fmu_state *s = *link;
             *link = s->next;
-            s->tag = 0;
             free(s->bytes);
             free(s);
             *FMUstate = NULL;
@@ -334,12 +338,16 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
     const unsigned char *bytes = (const unsigned char *)serializedState;
     const int status = castor_state_check(inst->component, bytes, size, "fmi2DeSerializeFMUstate");
     if (status != CASTOR_STATUS_OK) return (fmi2Status)status;
-    fmu_state *s = state_of_size(inst, reuse, size);
+    unsigned char *copy = (unsigned char *)malloc(size > 0 ? size : 1);
+    fmu_state *s = NULL;
+    if (copy != NULL) {
+        memcpy(copy, bytes, size);
+        s = hold(inst, reuse, copy, size);
+    }
     if (s == NULL) {
         castor_log(inst->component, CASTOR_STATUS_ERROR, "fmi2DeSerializeFMUstate: out of memory");
         return fmi2Error;
     }
-    memcpy(s->bytes, bytes, size);
     *FMUstate = s;
     return fmi2OK;
 }

@@ -73,6 +73,12 @@ static void cholesky_solve(int n, const double *L, double *b)
 
 size_t castor_model_size(void) { return sizeof(castor_model); }
 
+double castor_offset(const double *par)
+{
+    const double R = par[CASTOR_P_R_wheel], rake = par[CASTOR_P_rake];
+    return (R * tan(rake) - par[CASTOR_P_trail]) * cos(rake);
+}
+
 int castor_model_state_size(const castor_model *m) { return m->L.n; }
 
 /* The coordinate partition (castor.physics.manifold.Manifold); 1 if the rows leave none. */
@@ -106,9 +112,8 @@ int castor_model_init(castor_model *m, const double *par)
         const int j = CASTOR_TERMS_PARAMETER[i];
         if (j >= 0) {
             m->p[i] = par[j];
-        } else {   /* the offset d from the trail, eq. 1: t = R tan(rake) - d / cos(rake) */
-            const double R = par[CASTOR_P_R_wheel], rake = par[CASTOR_P_rake];
-            m->p[i] = (R * tan(rake) - par[CASTOR_P_trail]) * cos(rake);
+        } else {
+            m->p[i] = castor_offset(par);
         }
     }
     m->K_camber = par[CASTOR_P_K_camber];

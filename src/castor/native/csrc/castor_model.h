@@ -64,6 +64,8 @@ typedef struct {
  * beforehand). Returns 0, or 1 when the configuration leaves no coordinate partition. */
 CASTOR_API int castor_model_init(castor_model *m, const double *par);
 CASTOR_API int castor_model_state_size(const castor_model *m);
+/* the wheel offset d [m] from the trail (eq. 1: t = R tan(rake) - d / cos(rake)) */
+CASTOR_HIDDEN double castor_offset(const double *par);
 CASTOR_API size_t castor_model_size(void);
 
 /* ds/dt at the state s; 0, or 1 for a singular mass matrix or constraints (as all below) */

@@ -119,9 +119,10 @@ int castor_sim_advance(castor_sim *S, double t_target, double max_steps, double 
     const int n_watch = watched(S, watch);
     double y[CASTOR_MAX_STATE];
     if (!(t_target >= S->t)) return fail(S, CASTOR_STEP_BEYOND_BOUND, &S->dop, &S->dop, t_target, max_steps);
-    if (t_target == S->t) return out ? castor_sim_outputs(S, out, NULL) : CASTOR_STEP_OK;
     const castor_dop853 backup = S->dop;
-    int code = castor_dop853_advance(&S->dop, rhs, S, t_target, max_steps, watch, n_watch, CASTOR_MAX_ANGLE, y);
+    int code = CASTOR_STEP_OK;
+    if (t_target == S->t) memcpy(y, S->s, sizeof(double) * S->model.L.n);     /* nothing to integrate */
+    else code = castor_dop853_advance(&S->dop, rhs, S, t_target, max_steps, watch, n_watch, CASTOR_MAX_ANGLE, y);
     if (code) return fail(S, code, &S->dop, &backup, t_target, max_steps);
     if (out) {
         castor_inputs u;
@@ -189,7 +190,7 @@ double castor_sim_solver_time(const castor_sim *S) { return S->dop.t; }
 
 void castor_sim_impulse(const castor_sim *S, double *impulse) { memcpy(impulse, S->impulse, sizeof(S->impulse)); }
 
-static const char *output_name(int index)
+const char *castor_output_name(int index)
 {
     for (int i = 0; i < CASTOR_N_VARIABLES; ++i)
         if (CASTOR_VARIABLES[i].group == CASTOR_IN_OUTPUTS && CASTOR_VARIABLES[i].index == index)
@@ -219,7 +220,7 @@ int castor_sim_message(const castor_sim *S, int code, char *text, size_t size)
         for (int i = 0; i < CASTOR_N_OUTPUTS && used >= 0 && (size_t)used < size; ++i) {
             if (isfinite(S->failure_out[i])) continue;
             used += snprintf(text + used, size - (size_t)used, "%s%s", first ? "" : ", ",
-                             output_name(i));
+                             castor_output_name(i));
             first = 0;
         }
         if (used >= 0 && (size_t)used < size)

@@ -61,6 +61,8 @@ CASTOR_API int castor_sim_state(const castor_sim *S, double *s);
 CASTOR_API double castor_sim_nfev(const castor_sim *S);
 CASTOR_API double castor_sim_solver_time(const castor_sim *S);
 CASTOR_API void castor_sim_impulse(const castor_sim *S, double *impulse);
+/* The name of output index (CASTOR_OUT_), "?" for none */
+CASTOR_HIDDEN const char *castor_output_name(int index);
 /* The message of the last failure (code) into text[size]: what failed, where and why. */
 CASTOR_API int castor_sim_message(const castor_sim *S, int code, char *text, size_t size);
 

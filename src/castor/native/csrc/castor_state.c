@@ -438,6 +438,14 @@ static int read_state(reader *r, castor_component *c)
     d->h_previous = h_previous;
     d->t_bound = t_bound;
     d->nfev = nfev;
+    switch (castor_dop853_inconsistency(d)) {    /* the solver's last step as a step writes it */
+    case 1: return refuse(r, "field 'h_previous' is not field 'solver_t' less field 'solver_t_old'");
+    case 2: return refuse(r, "the last stage of field 'K' is not field 'f'");
+    case 3: return refuse(r, "field 'F' is not the interpolant of fields 'K', 'y', 'y_old', 'f' and 'h_previous'");
+    default: break;
+    }
+    if (memcmp(c->sim.held, c->last_inputs, sizeof(c->last_inputs)) != 0)
+        return refuse(r, "field 'held_inputs' is not field 'last_inputs' (the integrator holds the inputs last taken)");
     {   /* the model's state is the solver's at that time: its state, or its dense output */
         double y[CASTOR_MAX_STATE];
         if (d_t == t) memcpy(y, d->y, sizeof(double) * (size_t)n);
@@ -450,13 +458,8 @@ static int read_state(reader *r, castor_component *c)
             return 1;
         }
     }
-    {   /* tolerances from the parameters, as castor_dop853_start sets them */
-        castor_dop853 fresh;
-        memset(&fresh, 0, sizeof(fresh));
-        castor_dop853_start(&fresh, n, t, c->sim.s, t_bound, c->par[CASTOR_P_rtol], c->par[CASTOR_P_atol]);
-        d->rtol = fresh.rtol;
-        d->atol = fresh.atol;
-    }
+    d->rtol = castor_dop853_rtol(c->par[CASTOR_P_rtol]);     /* the tolerances from the parameters */
+    d->atol = c->par[CASTOR_P_atol];
     {   /* a state the model can report: finite outputs there */
         double out[CASTOR_N_OUTPUTS];
         if (castor_sim_outputs(&c->sim, out, NULL) != CASTOR_STEP_OK)

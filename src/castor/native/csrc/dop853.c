@@ -17,6 +17,8 @@
 #error "dop853_coefficients.h does not match dop853.h"
 #endif
 
+double castor_dop853_rtol(double rtol) { return rtol < 100 * DBL_EPSILON ? 100 * DBL_EPSILON : rtol; }
+
 void castor_dop853_start(castor_dop853 *d, int n, double t, const double *y, double t_bound, double rtol,
                          double atol)
 {
@@ -27,7 +29,7 @@ void castor_dop853_start(castor_dop853 *d, int n, double t, const double *y, dou
     d->t = t;
     d->t_old = t;
     d->t_bound = t_bound;
-    d->rtol = rtol < 100 * DBL_EPSILON ? 100 * DBL_EPSILON : rtol;    /* scipy's validate_tol */
+    d->rtol = castor_dop853_rtol(rtol);
     d->atol = atol;
     memcpy(d->y, y, sizeof(double) * n);
 }
@@ -127,7 +129,8 @@ static int step(castor_dop853 *d, castor_rhs_fn fn, void *context)
         }
         double error_norm = 0.0;
         if (!(e5 == 0.0 && e3 == 0.0)) error_norm = fabs(h) * e5 / sqrt((e5 + 0.01 * e3) * n);
-        if (!isfinite(error_norm)) return CASTOR_STEP_NONFINITE_STATE;
+        /* a NaN error norm is a rejection, as in scipy (error_norm < 1 is false; the step shrinks by
+         * MIN_FACTOR, max(0.2, nan) in Python) until it becomes too small */
         if (error_norm < 1.0) {
             double factor = error_norm == 0.0 ? DOP_MAX_FACTOR
                                               : fmin(DOP_MAX_FACTOR, DOP_SAFETY * pow(error_norm, DOP_ERROR_EXPONENT));
@@ -145,26 +148,17 @@ static int step(castor_dop853 *d, castor_rhs_fn fn, void *context)
             d->dense_valid = 0;          /* the interpolant belongs to the previous step */
             return CASTOR_STEP_OK;
         }
-        h_abs *= fmax(DOP_MIN_FACTOR, DOP_SAFETY * pow(error_norm, DOP_ERROR_EXPONENT));
+        h_abs *= isnan(error_norm) ? DOP_MIN_FACTOR : fmax(DOP_MIN_FACTOR, DOP_SAFETY * pow(error_norm, DOP_ERROR_EXPONENT));
         rejected = 1;
     }
 }
 
-/* DOP853._dense_output_impl: the three extra stages and the interpolant F (7 x n) */
-static int dense(castor_dop853 *d, castor_rhs_fn fn, void *context)
+/* the interpolant F (7 x n) of the last step from its 16 stages (DOP853._dense_output_impl) */
+static void interpolant(const castor_dop853 *d, double *F)
 {
     const int n = d->n;
-    const double h = d->h_previous, t_old = d->t_old;
-    double *K = d->K, *F = d->F, ys[CASTOR_MAX_STATE];
-    int code;
-    for (int s = DOP_N_STAGES + 1; s < DOP_N_STAGES_EXTENDED; ++s) {
-        for (int i = 0; i < n; ++i) {
-            double acc = 0.0;
-            for (int j = 0; j < s; ++j) acc += K[j * n + i] * DOP_A[s][j];
-            ys[i] = d->y_old[i] + acc * h;
-        }
-        if ((code = eval(d, fn, context, t_old + DOP_C[s] * h, ys, K + s * n))) return code;
-    }
+    const double h = d->h_previous;
+    const double *K = d->K;
     for (int i = 0; i < n; ++i) {
         const double dy = d->y[i] - d->y_old[i], f_old = K[i];
         F[0 * n + i] = dy;
@@ -176,8 +170,40 @@ static int dense(castor_dop853 *d, castor_rhs_fn fn, void *context)
             F[(3 + r) * n + i] = h * acc;
         }
     }
+}
+
+/* DOP853._dense_output_impl: the three extra stages and the interpolant F */
+static int dense(castor_dop853 *d, castor_rhs_fn fn, void *context)
+{
+    const int n = d->n;
+    const double h = d->h_previous, t_old = d->t_old;
+    double *K = d->K, ys[CASTOR_MAX_STATE] = {0.0};
+    int code;
+    for (int s = DOP_N_STAGES + 1; s < DOP_N_STAGES_EXTENDED; ++s) {
+        for (int i = 0; i < n; ++i) {
+            double acc = 0.0;
+            for (int j = 0; j < s; ++j) acc += K[j * n + i] * DOP_A[s][j];
+            ys[i] = d->y_old[i] + acc * h;
+        }
+        if ((code = eval(d, fn, context, t_old + DOP_C[s] * h, ys, K + s * n))) return code;
+    }
+    interpolant(d, d->F);
     d->dense_valid = 1;
     return CASTOR_STEP_OK;
+}
+
+int castor_dop853_inconsistency(const castor_dop853 *d)
+{
+    const int n = d->n;
+    if (!d->stepped) return 0;
+    if (d->h_previous != d->t - d->t_old) return 1;          /* a step's size is its end less its start */
+    if (memcmp(d->K + DOP_N_STAGES * n, d->f, sizeof(double) * (size_t)n) != 0) return 2;   /* K[12] = f */
+    if (d->dense_valid) {
+        double F[CASTOR_DOP_INTERPOLATOR_POWER * CASTOR_MAX_STATE];
+        interpolant(d, F);
+        if (memcmp(F, d->F, sizeof(double) * (size_t)(CASTOR_DOP_INTERPOLATOR_POWER * n)) != 0) return 3;
+    }
+    return 0;
 }
 
 /* Dop853DenseOutput._call_impl: Horner-like in x and (1 - x) over the reversed F */
@@ -197,13 +223,13 @@ static void interpolate(const castor_dop853 *d, double t, double *y_out)
 
 void castor_dop853_interpolate(const castor_dop853 *d, double t, double *y_out) { interpolate(d, t, y_out); }
 
-/* 0, or STEER_RANGE + j for the first watched component out of range, or NONFINITE_STATE */
-static int judge(const castor_dop853 *d, const int *watch, int n_watch, double max_abs)
+/* 0, or STEER_RANGE + j for the first watched component of y out of range, or NONFINITE_STATE */
+static int judge(const double *y, int n, const int *watch, int n_watch, double max_abs)
 {
-    for (int i = 0; i < d->n; ++i)
-        if (!isfinite(d->y[i])) return CASTOR_STEP_NONFINITE_STATE;
+    for (int i = 0; i < n; ++i)
+        if (!isfinite(y[i])) return CASTOR_STEP_NONFINITE_STATE;
     for (int j = 0; j < n_watch; ++j)
-        if (fabs(d->y[watch[j]]) > max_abs) return CASTOR_STEP_STEER_RANGE + j;
+        if (fabs(y[watch[j]]) > max_abs) return CASTOR_STEP_STEER_RANGE + j;
     return CASTOR_STEP_OK;
 }
 
@@ -219,11 +245,11 @@ int castor_dop853_advance(castor_dop853 *d, castor_rhs_fn fn, void *context, dou
         if (steps >= max_steps) return CASTOR_STEP_TOO_MANY_STEPS;
         if ((code = step(d, fn, context))) return code;
         steps += 1.0;
-        int bad = judge(d, watch, n_watch, max_abs);
+        int bad = judge(d->y, d->n, watch, n_watch, max_abs);
         if (bad && !retried && d->t > t_target && d->t_old < t_target) {
-            /* the step went past the target and left the range there: take it again, ending at
-             * the target, and judge the state there (a valid state is never refused for a step
-             * that only overshot) */
+            /* the step went past the target and left the range there: take it again from its start,
+             * bounded by the target (steps rejected on the way included), and judge the state there:
+             * a valid state is never refused for a step that only overshot */
             const double bound = d->t_bound;
             memcpy(d->y, d->y_old, sizeof(double) * d->n);
             memcpy(d->f, d->K, sizeof(double) * d->n);
@@ -231,10 +257,15 @@ int castor_dop853_advance(castor_dop853 *d, castor_rhs_fn fn, void *context, dou
             d->h_abs = fabs(d->h_previous);
             d->t_bound = t_target;
             retried = 1;
-            code = step(d, fn, context);
+            code = CASTOR_STEP_OK;
+            while (!code && d->t < t_target && !(bad = judge(d->y, d->n, watch, n_watch, max_abs))) {
+                if (steps >= max_steps) code = CASTOR_STEP_TOO_MANY_STEPS;
+                else code = step(d, fn, context);
+                steps += 1.0;
+            }
             d->t_bound = bound;
             if (code) return code;
-            bad = judge(d, watch, n_watch, max_abs);
+            bad = judge(d->y, d->n, watch, n_watch, max_abs);
         }
         if (bad) return bad;
         if (d->t >= d->t_bound) break;
@@ -246,5 +277,5 @@ int castor_dop853_advance(castor_dop853 *d, castor_rhs_fn fn, void *context, dou
     if (!d->stepped || t_target < d->t_old) return CASTOR_STEP_BEYOND_BOUND;   /* nothing to interpolate */
     if (!d->dense_valid && (code = dense(d, fn, context))) return code;
     interpolate(d, t_target, y_out);
-    return CASTOR_STEP_OK;
+    return judge(y_out, d->n, watch, n_watch, max_abs);    /* the state handed out is judged too */
 }

@@ -1,6 +1,7 @@
 /* DOP853 (Hairer, Norsett & Wanner) as scipy.integrate.DOP853 runs it: the same stages,
  * error norm, step-size control, initial step and 7th-order dense output, with the same
- * coefficients (dop853_coefficients.h). The integrator owns its state in one record,
+ * coefficients (dop853_coefficients.h): a NaN error estimate is a rejection, as in scipy. The
+ * integrator owns its state in one record,
  * castor_dop853, which FMU states save and restore field by field (castor_state.c).
  * The right-hand side is a function pointer: the integrator knows nothing of the castor.
  */
@@ -27,6 +28,9 @@ typedef struct {
     double F[CASTOR_DOP_INTERPOLATOR_POWER * CASTOR_MAX_STATE];
 } castor_dop853;
 
+/* the relative tolerance used: rtol raised to 100 machine epsilons, as scipy's validate_tol does */
+CASTOR_HIDDEN double castor_dop853_rtol(double rtol);
+
 /* A fresh integrator at (t, y) that may not step past t_bound (inf: unbounded); rtol is raised to
  * 100 machine epsilons as scipy does. It evaluates nothing until it first advances. */
 CASTOR_HIDDEN void castor_dop853_start(castor_dop853 *d, int n, double t, const double *y, double t_bound, double rtol,
@@ -41,5 +45,10 @@ CASTOR_HIDDEN int castor_dop853_advance(castor_dop853 *d, castor_rhs_fn fn, void
 
 /* The dense output of the last step at t (valid when d->dense_valid) into y_out */
 CASTOR_HIDDEN void castor_dop853_interpolate(const castor_dop853 *d, double t, double *y_out);
+
+/* 0 when the record's last step is consistent (what a step and its dense output write): else 1 its
+ * size is not its end less its start, 2 its last stage is not the derivative f, 3 the interpolant
+ * is not the one of its stages. Exact comparisons: the integrator computes them so. */
+CASTOR_HIDDEN int castor_dop853_inconsistency(const castor_dop853 *d);
 
 #endif
