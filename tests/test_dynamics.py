@@ -57,12 +57,13 @@ def test_normal_row_is_the_gradient_of_the_contact_height():
         q, _, _ = random_state(RNG)
         grad = np.array([(dyn.contact_height(q + h * e) - dyn.contact_height(q - h * e)) / (2 * h)
                          for e in np.eye(6)])
-        np.testing.assert_allclose(dyn.velocity_rows(q)[2], grad, atol=1e-8)  # central difference O(h^2)
+        np.testing.assert_allclose(dyn.velocity_rows(q, InputValues(0, 0, 0, 0, 0, 0, 0))[2], grad, atol=1e-8)  # central difference O(h^2)
 
 
 def test_wheel_spin_alone_moves_the_contact_point_backwards():
     """Rolling sign: thetad = v / R with the axle along +y gives zero slip at xd = v."""
     p = Parameters()
-    A = np.reshape(gen.contact_rows(np.array([0, 0, 0.948, 0, 0, 0.0]), CastorDynamics(p).p), (3, 6))
+    A = np.reshape(gen.contact_rows(np.array([0, 0, 0.948, 0, 0, 0.0]), (0.0, 0.0, 0.0), CastorDynamics(p).p)[:18],
+                   (3, 6))
     qd = np.array([40.0, 0, 0, 0, 0, 40.0 / p.R_wheel])
     np.testing.assert_allclose(A @ qd, 0.0, atol=1e-12)

@@ -34,7 +34,8 @@ def test_fmu_validates_and_declares_units(any_fmu):
     # the model's own unit tables (parameters, outputs, inputs), not the XML's descriptions
     model_units = {**PARAMETER_UNITS, **OUTPUT_UNITS, **{k: v[0] for k, v in IMPULSE_DESCRIPTIONS.items()},
                    "offset": "m", "v": "m/s", "y_support": "m", "vy_support": "m/s", "F_load": "N",
-                   "M_steer": "N.m", "ay_support": "m/s2"}
+                   "M_steer": "N.m", "ay_support": "m/s2", "psi_support": "rad", "r_support": "rad/s",
+                   "rd_support": "rad/s2", "ax_support": "m/s2"}
     for sv in variables:
         unit = model_units[sv.get("name")]
         real = sv.find("Real")
@@ -158,7 +159,7 @@ def test_wrench_outputs_agree_with_multipliers_and_lagrange_projections():
             fy = -acc.lam[4] if rigid else p.K_lateral * (q[1] - u.y_s)
             expected = np.array([-acc.lam[3], fy, u.F_load])
             np.testing.assert_allclose(F_A, expected, rtol=0, atol=1e-6 * np.abs(expected).max() + 1e-9)
-            geo = gen.geometry(q, dyn.p)
+            geo = gen.geometry(q, (0.0, 0.0, 0.0), dyn.p)
             steer_axis, camber_axis = np.array(geo[18:21]), np.array(geo[21:24])
             scale = np.linalg.norm(M_A)
             assert M_A @ steer_axis == pytest.approx(p.sigma * qd[3] - u.M_steer, abs=1e-6 * scale)

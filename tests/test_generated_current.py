@@ -23,7 +23,7 @@ def test_generated_module_matches_the_derivation_at_random_states():
     d = derivation.Derivation()
     rng = np.random.default_rng(7)
     p = param_vector(Parameters(rake=0.3, y_G0=0.02, I_wheel_x=0.2))
-    symbols = {"q": list(d.q), "qd": list(d.qd), "qdd": list(d.qdd)}
+    symbols = {"q": list(d.q), "qd": list(d.qd), "qdd": list(d.qdd), "w": list(d.w)}
     table = derivation.functions(d)
     assert {fn.name for fn in table} == {name for name in dir(gen) if callable(getattr(gen, name))
                                          and not name.startswith("_") and name not in ("sin", "cos", "sqrt", "tan")}
@@ -32,7 +32,8 @@ def test_generated_module_matches_the_derivation_at_random_states():
         reference = sympy.lambdify(args, fn.exprs, modules="math")
         for _ in range(4):
             q = np.concatenate([rng.normal(0, 1, 3), rng.uniform(-0.6, 0.6, 2), rng.uniform(0, 6, 1)])
-            values = {"q": q, "qd": rng.normal(0, 3, 6), "qdd": rng.normal(0, 30, 6)}
+            values = {"q": q, "qd": rng.normal(0, 3, 6), "qdd": rng.normal(0, 30, 6),
+                      "w": np.array([rng.uniform(-4, 4), rng.normal(0, 1), rng.normal(0, 3)])}
             expected = np.array(reference(*q, *(x for a in fn.extra for x in values[a]), *p), dtype=float)
             got = np.array(getattr(gen, fn.name)(q, *(values[a] for a in fn.extra), p), dtype=float)
             # same expressions, other evaluation order: rounding only

@@ -16,6 +16,7 @@ from castor.analysis.nose_gear import (SOMIESKI, reduced_state_matrix, somieski_
 from castor.analysis.sweep import sweep
 from castor.physics.dynamics import CastorDynamics
 from castor.physics.errors import ParameterError
+from castor.physics.inputs import InputValues
 from castor.physics.tyre import V_MIN, TyreModel
 from conftest import work_energy_terms
 
@@ -80,8 +81,9 @@ def _tyre_powers(r: castor.SimulationResult) -> dict[str, np.ndarray]:
     dyn = CastorDynamics(p)
     tyre = dyn.tyre
     V, v_sy, r_h, yaw = (np.empty(len(r.t)) for _ in range(4))
+    still = InputValues(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)      # a support that does not yaw
     for i, (q, qd) in enumerate(zip(r.q, r.qd)):
-        V[i], v_sy[i], r_h[i], yaw[i], _, _ = dyn.tyre_kinematics(q, qd)
+        V[i], v_sy[i], r_h[i], yaw[i], _, _ = dyn.tyre_kinematics(q, qd, still)
     F, M, y = r["F_tyre"], r["M_tyre"], r["y_tyre"]
     M_damp = -p.kappa_tyre / np.maximum(np.abs(V), V_MIN) * yaw
     return {
@@ -232,8 +234,9 @@ def test_relaxation_equation_reduces_to_somieskis_kinematics():
     dyn = CastorDynamics(p)
     psi, psid, y, V = 1e-4, 0.3, 1e-3, 30.0
     man = Manifold(dyn)                    # rigid support, camber locked: s = [x, delta, theta, deltad, y]
-    q, qd = man.full_state(np.array([0.0, psi, 0.0, psid, y]), InputValues(V, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
-    V3, v_sy, r_h, r, _, _ = dyn.tyre_kinematics(q, qd)
+    u = InputValues(V, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    q, qd = man.full_state(np.array([0.0, psi, 0.0, psid, y]), u)
+    V3, v_sy, r_h, r, _, _ = dyn.tyre_kinematics(q, qd, u)
     ydot = dyn.tyre.y_dot(y, V3, v_sy, r_h)
     e, a, sig = SOMIESKI.e, SOMIESKI.a, SOMIESKI.sigma_t
     expected = -(V / sig) * y + V * psi + (e - a) * psid

@@ -26,7 +26,8 @@ from castor.physics.variables import CATALOGUE, INPUT_NAMES, OUTPUT_NAMES, PARAM
 
 __all__ = ["direct_feedthrough", "initial_dependencies", "CONFIGURATIONS"]
 
-BASE_INPUTS = dict(v=35.0, y_support=0.002, vy_support=0.05, F_load=800.0, M_steer=3.0, ay_support=0.4)
+BASE_INPUTS = dict(v=35.0, y_support=0.002, vy_support=0.05, F_load=800.0, M_steer=3.0, ay_support=7.4,
+                   psi_support=0.3, r_support=0.2, rd_support=0.5, ax_support=0.3)
 GENERIC = dict(rake=0.2, y_G0=0.004, delta_0=0.05, psi_0=0.03, delta_dot_0=1.0, y_0=0.001, K_lateral=3e5)
 TYRE = dict(tyre=1, y_tyre_0=0.001, K_steer=2e3, kappa_tyre=40.0, C_M_alpha=2.5)
 # far above rounding (the outputs of equal inputs are equal bit for bit), far below any physical effect
@@ -115,9 +116,11 @@ def direct_feedthrough() -> dict[str, list[str]]:
             if c.do_step(k * STEP, STEP) != Status.OK:
                 raise CastorError(f"the dependency run failed: {c.messages[-1]}")    # type: ignore[attr-defined]
         t = SETTLE_STEPS * STEP
-        # the inputs continued to t (the moving support's ramp: no jump), then one perturbed at a time
+        # the inputs continued to t (the moving and yawing support's signal: no jump), then one perturbed
+        # at a time
         u = PiecewiseInputs(0.0, **BASE_INPUTS).at(t)
-        held = dict(BASE_INPUTS, y_support=u.y_s, vy_support=u.vy_s)
+        held = dict(BASE_INPUTS, v=u.v, y_support=u.y_s, vy_support=u.vy_s, psi_support=u.psi_s, r_support=u.r_s,
+                    ax_support=u.v_dot - u.r_s * u.vy_s, ay_support=u.ay_s + u.r_s * u.v)
         c.set_real([_VR[n] for n in INPUT_NAMES], [held[n] for n in INPUT_NAMES])
         _, snapshot = c.save_state()
         reference = _outputs(c)

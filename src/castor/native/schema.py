@@ -126,6 +126,7 @@ STATE_FIELDS: tuple[StateField, ...] = (
     StateField("state", "f64", "n", meaning="the integrator state at that time"),
     StateField("held_t0", "f64", meaning="start time of the held inputs [s]"),
     StateField("held_inputs", "f64", "inputs", meaning="the held inputs of the current step"),
+    StateField("held_x_s", "f64", meaning="the support point's ground-frame x at held_t0 [m]"),
     StateField("n_rhs", "f64", meaning="right-hand side evaluations so far"),
     StateField("solver_started", "u8", meaning="1: the solver's derivative and step size are valid"),
     StateField("solver_stepped", "u8", meaning="1: its last step (t_old, y_old, K) is valid"),

@@ -44,6 +44,8 @@ from sympy.printing.pycode import PythonCodePrinter
 GENERATED = pathlib.Path(__file__).with_name("_generated.py")
 GENERATED_C = pathlib.Path(__file__).resolve().parents[1] / "native" / "csrc" / "castor_terms.h"
 
+SUPPORT_SYMBOLS = ("psi_s", "r_s", "rd_s")   # the support's heading, yaw rate, yaw acceleration
+
 PARAM_SYMBOLS = ("m_arm", "m_wheel", "I_arm_x", "I_arm_y", "I_arm_z", "I_wheel_x",
                  "I_wheel_y", "I_wheel_z", "R_wheel", "rake", "offset", "h_arm",
                  "x_G0", "y_G0", "z_G0", "g")
@@ -59,88 +61,131 @@ def _rot(axis: str, angle: sp.Expr) -> sp.Matrix:
 
 
 class Derivation:
-    """All symbolic quantities of the castor, built once."""
+    """All symbolic quantities of the castor, built once.
+
+    The support (the vehicle that carries the hinge A) moves in the plane and yaws: its heading
+    psi_s(t), yaw rate r_s and yaw acceleration rd_s are the rheonomic symbols w. The steer axis
+    is fixed in the support frame, so the arm's orientation in the ground frame is
+    R_z(psi_s) R_a. Every body-relative vector is built in support-frame components (where it does
+    not depend on psi_s); scalars (energies, constraint rows) are the same in any frame, and the
+    ground-frame vectors (geometry, Newton-Euler) are R_z(psi_s) times the support-frame ones.
+    The hinge's coordinates x, y, z stay in the ground frame, so psi_s enters through the
+    support-frame components of A's velocity, R_z(psi_s)^T [xd, yd, zd].
+
+    The time derivative of a vector's support-frame components c(q, qd, w) as seen from the
+    ground is D(c) = dc/dq qd + dc/dqd qdd + dc/dpsi_s r_s + dc/dr_s rd_s + r_s e_z x c.
+    """
 
     def __init__(self) -> None:
         self.q = sp.Matrix(sp.symbols("x y z delta psi theta"))
         self.qd = sp.Matrix(sp.symbols("xd yd zd deltad psid thetad"))
         self.qdd = sp.Matrix(sp.symbols("xdd ydd zdd deltadd psidd thetadd"))
+        self.w = sp.Matrix(sp.symbols(" ".join(SUPPORT_SYMBOLS)))
         self.p = sp.symbols(" ".join(PARAM_SYMBOLS))
         (ma, mw, Iax, Iay, Iaz, Iwx, Iwy, Iwz, R, rake, d, h, xg, yg, zg, g) = self.p
         x, y, z, delta, psi, theta = self.q
         xd, yd, zd, deltad, psid, thetad = self.qd
+        psi_s, r_s, rd_s = self.w
         ez = sp.Matrix([0, 0, 1])
+        Rz = _rot("z", psi_s)
+        self.Rz = Rz
 
+        # support-frame components (no psi_s)
         Ra = _rot("y", -rake) * _rot("z", delta) * _rot("x", psi)
-        A = sp.Matrix([x, y, z])
-        self.C = A + Ra * sp.Matrix([d, 0, -h])
-        self.G = A + Ra * sp.Matrix([xg, yg, zg])
-        self.axle = Ra[:, 1]
-        self.steer_axis = _rot("y", -rake) * ez
-        self.camber_axis = Ra[:, 0]
-        az = self.axle[2]
+        rho_C = Ra * sp.Matrix([d, 0, -h])          # C - A
+        rho_G = Ra * sp.Matrix([xg, yg, zg])        # G - A
+        axle = Ra[:, 1]
+        steer_axis = _rot("y", -rake) * ez
+        camber_axis = Ra[:, 0]
+        az = axle[2]
         s = sp.sqrt(1 - az**2)                      # |e_z - az a| = |a x e_z|
-        u = (ez - az * self.axle) / s
-        self.P = self.C - R * u
-        self.e_l = self.axle.cross(ez) / s
-        self.e_t = ez.cross(self.e_l)
+        u = (ez - az * axle) / s
+        rho_P = rho_C - R * u                       # P - A
+        e_l = axle.cross(ez) / s
+        e_t = ez.cross(e_l)
+        A = sp.Matrix([x, y, z])
 
-        # angular velocities (inertial components)
+        # ground-frame vectors
+        self.C = A + Rz * rho_C
+        self.G = A + Rz * rho_G
+        self.P = A + Rz * rho_P
+        self.axle, self.e_l, self.e_t = Rz * axle, Rz * e_l, Rz * e_t
+        self.steer_axis, self.camber_axis = Rz * steer_axis, Rz * camber_axis
+        self.support_axes = (Rz[:, 0], Rz[:, 1])     # forward e_f and lateral e_s of the support
+
+        # velocities and angular velocities (support-frame components)
+        v_A = Rz.T * self.qd[0:3, 0]
+        frame = r_s * ez                             # the support frame's angular velocity
+
+        def velocity(rho: sp.Matrix) -> sp.Matrix:   # of the point A + R_z rho, rho fixed in the arm
+            return v_A + rho.jacobian(self.q) * self.qd + frame.cross(rho)
+
         omega_arm_body = sp.Matrix([psid, deltad * sp.sin(psi), deltad * sp.cos(psi)])
-        self.omega_arm = Ra * omega_arm_body
-        self.omega_wheel = self.omega_arm + thetad * self.axle
-        # inertia tensors (inertial components)
+        omega_arm = Ra * omega_arm_body + frame
+        omega_wheel = omega_arm + thetad * axle
         I_arm = Ra * sp.diag(Iax, Iay, Iaz) * Ra.T
-        z2 = self.e_l.cross(self.axle)
-        I_wheel = (Iwx * self.e_l * self.e_l.T + Iwy * self.axle * self.axle.T
-                   + Iwz * z2 * z2.T)
-
-        self.v_G = self.G.jacobian(self.q) * self.qd
-        self.v_C = self.C.jacobian(self.q) * self.qd
-        self.H_arm = I_arm * self.omega_arm          # about G
-        self.H_wheel = I_wheel * self.omega_wheel    # about C
-        self.T = (ma * self.v_G.dot(self.v_G) + mw * self.v_C.dot(self.v_C)
-                  + self.omega_arm.dot(self.H_arm) + self.omega_wheel.dot(self.H_wheel)) / 2
+        z2 = e_l.cross(axle)
+        I_wheel = Iwx * e_l * e_l.T + Iwy * axle * axle.T + Iwz * z2 * z2.T
+        v_G, v_C = velocity(rho_G), velocity(rho_C)
+        H_arm = I_arm * omega_arm          # about G
+        H_wheel = I_wheel * omega_wheel    # about C
+        self.T = (ma * v_G.dot(v_G) + mw * v_C.dot(v_C) + omega_arm.dot(H_arm) + omega_wheel.dot(H_wheel)) / 2
         self.V = g * (ma * self.G[2] + mw * self.C[2])
 
-        # Lagrange: M qdd = h + Q, h = dT/dq - (dM/dt) qd. M depends on delta, psi only.
+        # Lagrange with a rheonomic frame: T = qd^T M qd / 2 + qd^T B r_s + T0 r_s^2 / 2, the momentum
+        # p = M qd + B r_s, M qdd = h + Q with h = dT/dq - dp/dt (without M qdd). M and B depend on
+        # delta, psi and psi_s; T0 on delta, psi.
         self.M = sp.hessian(self.T, self.qd)
+        self.B = sp.Matrix([self.T]).jacobian(self.qd).T.diff(r_s)
         moving = (3, 4)
-        mom = self.M * self.qd
         h = sp.zeros(6, 1)
+        T0 = self.T.diff(r_s, 2)
         for k in moving:
-            dM = self.M.diff(self.q[k])
-            h[k] += (self.qd.T * dM * self.qd)[0] / 2
-            h -= dM * self.qd * self.qd[k]
+            dM, dB = self.M.diff(self.q[k]), self.B.diff(self.q[k])
+            h[k] += (self.qd.T * dM * self.qd)[0] / 2 + (self.qd.T * dB)[0] * r_s + T0.diff(self.q[k]) * r_s**2 / 2
+            h -= (dM * self.qd + dB * r_s) * self.qd[k]
+        h -= (self.M.diff(psi_s) * self.qd + self.B.diff(psi_s) * r_s) * r_s + self.B * rd_s
         self.h = h
         self.Qg = -sp.Matrix([self.V]).jacobian(self.q).T
 
-        # contact: material point of the wheel at P
-        v_P = self.v_C + self.omega_wheel.cross(self.P - self.C)
-        rows = sp.Matrix([self.e_l.dot(v_P), self.e_t.dot(v_P), ez.dot(v_P)])
+        # contact: material point of the wheel at P; rows . qd + rows_r = e . v_P (rows_r: the
+        # velocity the support's yaw gives it), so the constraint is A qd = -rows_r
+        v_P = v_C + omega_wheel.cross(rho_P - rho_C)
+        rows = sp.Matrix([e_l.dot(v_P), e_t.dot(v_P), ez.dot(v_P)])
         self.A = rows.jacobian(self.qd)
-        self.Adot_qd = sp.zeros(3, 1)
+        self.contact_rhs = -rows.diff(r_s) * r_s
+        self.Adot_qd = sp.zeros(3, 1)                # d(rows)/dt less A qdd
         for k in moving:
             self.Adot_qd += rows.diff(self.q[k]) * self.qd[k]
+        self.Adot_qd += rows.diff(psi_s) * r_s + rows.diff(r_s) * rd_s
         self.z_P = self.P[2]
-        del mom
 
-        # elastic tyre: heading yaw rate r = e_t . de_l/dt and rolling speed V = e_l . v_C
-        self.heading_rate_row = (self.e_t.T * self.e_l.jacobian(self.q))
-        self.rolling_speed_row = (self.e_l.T * self.C.jacobian(self.q))
-        self.yaw_rate_row = sp.Matrix([ez.dot(self.omega_arm)]).jacobian(self.qd)
+        # elastic tyre: heading yaw rate r_h = e_t . de_l/dt, rolling speed V = e_l . v_C and the
+        # wheel plane's yaw rate r = e_z . omega_arm, each a row . qd plus the support's part
+        de_l = e_l.jacobian(self.q) * self.qd + frame.cross(e_l)
+        tyre = sp.Matrix([e_t.dot(de_l), e_l.dot(v_C), ez.dot(omega_arm)])
+        tyre_rows = tyre.jacobian(self.qd)
+        self.heading_rate_row, self.rolling_speed_row, self.yaw_rate_row = (tyre_rows[i, :] for i in range(3))
+        self.tyre_offsets = tyre.diff(r_s) * r_s    # tyre is linear in (qd, r_s)
 
-        # Newton-Euler pieces: accelerations are d/dt = d/dq qd + d/dqd qdd
-        def ddt(vec: sp.Matrix) -> sp.Matrix:
-            return vec.jacobian(self.q) * self.qd + vec.jacobian(self.qd) * self.qdd
+        # support rows: e_f . qd and e_s . qd (A's velocity along the support's axes); their rate less
+        # e qdd is de/dt . qd = r_s e_s . qd and -r_s e_f . qd
+        e_f, e_s = self.support_axes
+        self.support_rows = (e_f.T.row_join(sp.zeros(1, 3)), e_s.T.row_join(sp.zeros(1, 3)))
+        self.support_rates = sp.Matrix([r_s * e_s.dot(self.qd[0:3, 0]), -r_s * e_f.dot(self.qd[0:3, 0])])
 
-        a_G, a_C = ddt(self.v_G), ddt(self.v_C)
-        rho_G, rho_C = self.G - A, self.C - A
-        self.sum_ma = ma * a_G + mw * a_C
-        self.L_A = (rho_G.cross(ma * a_G) + rho_C.cross(mw * a_C)
-                    + ddt(self.H_arm) + ddt(self.H_wheel))
-        self.sum_m_rho = ma * rho_G + mw * rho_C
-        self.rho_P = self.P - A
+        # Newton-Euler pieces in ground components: accelerations from D (the class docstring)
+        def D(vec: sp.Matrix) -> sp.Matrix:
+            return (vec.jacobian(self.q) * self.qd + vec.jacobian(self.qd) * self.qdd + vec.diff(psi_s) * r_s
+                    + vec.diff(r_s) * rd_s + frame.cross(vec))
+
+        a_G, a_C = D(v_G), D(v_C)
+        sum_ma = ma * a_G + mw * a_C
+        L_A = rho_G.cross(ma * a_G) + rho_C.cross(mw * a_C) + D(H_arm) + D(H_wheel)
+        self.sum_ma = Rz * sum_ma
+        self.L_A = Rz * L_A
+        self.sum_m_rho = Rz * (ma * rho_G + mw * rho_C)
+        self.rho_P = Rz * rho_P
 
 
 def _flatten(m: sp.Matrix) -> list[sp.Expr]:
@@ -149,8 +194,8 @@ def _flatten(m: sp.Matrix) -> list[sp.Expr]:
 
 class _Printer(PythonCodePrinter):
     def _print_Pow(self, expr: sp.Pow, rational: bool = False) -> str:  # x**2 -> x*x
-        if expr.exp == 2:
-            return f"({self._print(expr.base)})*({self._print(expr.base)})"
+        if expr.exp == 2:    # parenthesized whole: the Mul printer may put it in a denominator
+            return f"(({self._print(expr.base)})*({self._print(expr.base)}))"
         if expr.exp == -1:
             return f"1.0/({self._print(expr.base)})"
         return super()._print_Pow(expr, rational)
@@ -188,51 +233,57 @@ def functions(d: "Derivation") -> tuple[GeneratedFunction, ...]:
     and the test of their currency (tests/test_generated_current.py) are written from."""
     f = _flatten
     return (
-        GeneratedFunction("dynamics_terms", "DYN", ("qd",), "M (36), h (6), Qg (6), A (18), Adot_qd (3).",
-                          (("M", f(d.M)), ("H", f(d.h)), ("QG", f(d.Qg)), ("A", f(d.A)), ("ADOT_QD", f(d.Adot_qd)))),
-        GeneratedFunction("contact_rows", "ROWS", (), "A (18): contact rows e_l.v_P, e_t.v_P, e_z.v_P, row major.",
-                          (("LONG", f(d.A)[0:6]), ("LAT", f(d.A)[6:12]), ("NORMAL", f(d.A)[12:18]))),
+        GeneratedFunction("dynamics_terms", "DYN", ("qd", "w"),
+                          "M (36), h (6), Qg (6), A (18), Adot_qd (3), contact rhs c (3), B (6).",
+                          (("M", f(d.M)), ("H", f(d.h)), ("QG", f(d.Qg)), ("A", f(d.A)), ("ADOT_QD", f(d.Adot_qd)),
+                           ("CONTACT_C", f(d.contact_rhs)), ("B", f(d.B)))),
+        GeneratedFunction("contact_rows", "ROWS", ("w",),
+                          "A (18): contact rows e_l.v_P, e_t.v_P, e_z.v_P, row major; c (3): A qd = c.",
+                          (("LONG", f(d.A)[0:6]), ("LAT", f(d.A)[6:12]), ("NORMAL", f(d.A)[12:18]),
+                           ("C", f(d.contact_rhs)))),
         GeneratedFunction("contact_height", "HEIGHT", (), "z_P (1): height of the contact point above the ground [m].",
                           (("Z_P", [d.z_P]),)),
-        GeneratedFunction("geometry", "GEO", (), "P, C, G, e_l, e_t, axle, steer axis, camber axis (3 each).",
+        GeneratedFunction("geometry", "GEO", ("w",),
+                          "P, C, G, e_l, e_t, axle, steer axis, camber axis (3 each, ground frame).",
                           (("P", f(d.P)), ("C", f(d.C)), ("G", f(d.G)), ("E_L", f(d.e_l)), ("E_T", f(d.e_t)),
                            ("AXLE", f(d.axle)), ("STEER_AXIS", f(d.steer_axis)), ("CAMBER_AXIS", f(d.camber_axis)))),
-        GeneratedFunction("energy", "ENERGY", ("qd",), "T, V_gravity [J].", (("T", [d.T]), ("V", [d.V]))),
-        GeneratedFunction("newton_euler", "NE", ("qd", "qdd"), "sum m a_G (3), L_A (3), sum m rho (3), rho_P (3).",
+        GeneratedFunction("energy", "ENERGY", ("qd", "w"), "T, V_gravity [J].", (("T", [d.T]), ("V", [d.V]))),
+        GeneratedFunction("newton_euler", "NE", ("qd", "qdd", "w"),
+                          "sum m a_G (3), L_A (3), sum m rho (3), rho_P (3), ground frame.",
                           (("SUM_MA", f(d.sum_ma)), ("L_A", f(d.L_A)), ("SUM_M_RHO", f(d.sum_m_rho)),
                            ("RHO_P", f(d.rho_P)))),
-        GeneratedFunction("tyre_rows", "TYRE", (),
-                          "heading-rate row, rolling-speed row, yaw-rate row (6 each): value = row . qd.",
+        GeneratedFunction("tyre_rows", "TYRE", ("w",),
+                          "heading-rate row, rolling-speed row, yaw-rate row (6 each), their offsets (3): "
+                          "value = row . qd + offset.",
                           (("HEADING", f(d.heading_rate_row)), ("ROLLING", f(d.rolling_speed_row)),
-                           ("YAW", f(d.yaw_rate_row)))),
+                           ("YAW", f(d.yaw_rate_row)), ("OFFSET", f(d.tyre_offsets)))),
+        GeneratedFunction("support_rows", "SUP", ("qd", "w"),
+                          "forward row e_f, lateral row e_s (6 each): A's velocity along the support's axes is "
+                          "row . qd; their rates less row . qdd (2).",
+                          (("FORWARD", f(d.support_rows[0])), ("LATERAL", f(d.support_rows[1])),
+                           ("RATES", f(d.support_rates)))),
     )
 
 
 def generate(d: "Derivation | None" = None) -> str:
     """Source text of ``_generated.py``."""
     d = Derivation() if d is None else d
-    q = ", ".join(str(s) for s in d.q)
-    qd = ", ".join(str(s) for s in d.qd)
-    qdd = ", ".join(str(s) for s in d.qdd)
+    names = {a: ", ".join(str(s) for s in getattr(d, a)) for a in ("q", "qd", "qdd", "w")}
     params = ", ".join(PARAM_SYMBOLS)
     unpack_p = f"    {params}, = p\n"
     chunks = []
     for fn in functions(d):
         text = _function(fn.name, ["q", *fn.extra, "p"], fn.doc, fn.exprs)
         head, rest = text.split("\n", 2)[0:2], text.split("\n", 2)[2]
-        unpack = f"    {q}, = q\n"
-        if "qd" in fn.extra:
-            unpack += f"    {qd}, = qd\n"
-        if "qdd" in fn.extra:
-            unpack += f"    {qdd}, = qdd\n"
+        unpack = "".join(f"    {names[a]}, = {a}\n" for a in ("q", *fn.extra))
         chunks.append("\n".join(head) + "\n" + unpack + unpack_p + rest)
 
     header = ('"""Generated by castor.physics.derivation: do not edit.\n\n'
-              "State order q = [x, y, z, delta, psi, theta]; parameter order p =\n"
-              f"[{params}].\n"
+              "State order q = [x, y, z, delta, psi, theta]; support motion w = [psi_s, r_s, rd_s];\n"
+              f"parameter order p = [{params}].\n"
               '"""\n# fmt: off\n# ruff: noqa\n'
               "from math import sin, cos, sqrt, tan\n\n"
-              f"PARAM_ORDER = {PARAM_SYMBOLS!r}\n\n\n")
+              f"PARAM_ORDER = {PARAM_SYMBOLS!r}\nSUPPORT_ORDER = {SUPPORT_SYMBOLS!r}\n\n\n")
     return header + "\n\n".join(chunks)
 
 
@@ -265,7 +316,7 @@ def generate_c(d: "Derivation | None" = None) -> str:
     def unpack(name: str, syms: Sequence[sp.Symbol]) -> list[str]:
         return [f"const double {s} = {name}[{i}];" for i, s in enumerate(syms)]
 
-    unpacked = {"q": unpack("q", d.q), "qd": unpack("qd", d.qd), "qdd": unpack("qdd", d.qdd)}
+    unpacked = {a: unpack(a, getattr(d, a)) for a in ("q", "qd", "qdd", "w")}
     up_p = unpack("p", d.p)
     pa, oa = "const double *p", "double *out"
     parts, defines = [], ["/* where each part of a function's output starts (row-major matrices) */"]
@@ -276,8 +327,8 @@ def generate_c(d: "Derivation | None" = None) -> str:
         if fn.prefix != "HEIGHT":
             defines += _offsets(fn.prefix, fn.parts)
     header = ("/* Generated by castor.physics.derivation: do not edit.\n"
-              " * State order q = [x, y, z, delta, psi, theta]; parameter order p =\n"
-              f" * [{', '.join(PARAM_SYMBOLS)}].\n"
+              " * State order q = [x, y, z, delta, psi, theta]; support motion w = [psi_s, r_s, rd_s];\n"
+              f" * parameter order p = [{', '.join(PARAM_SYMBOLS)}].\n"
               " * Same expressions and output layout as _generated.py. */\n"
               "#ifndef CASTOR_TERMS_H\n#define CASTOR_TERMS_H\n#include <math.h>\n\n")
     # unused unpacked names are expected: silence the compiler about them

@@ -10,9 +10,16 @@ multiplier is a force in newtons (a moment for "camber"):
     lat      e_t . v_P = 0      lateral no-slip       -> F_lat (rigid wheel; the elastic tyre
                                                          replaces it, docs/model.md section 8)
     contact  e_z . v_P = 0      contact (z_P = 0)     -> F_normal
-    x        xd = v(t)          forward speed         -> support force on A along x
-    y        y = y_s(t)         rigid lateral support -> support force on A along y
+    x        e_f . v_A = v(t)   forward speed         -> support force on A along the support's
+             (- r_s eta elastic)                         heading e_f
+    y        e_s . v_A = vy(t)  rigid lateral support -> support force on A along its lateral axis e_s
+             (y = y_s(t))
     camber   psid = 0           rigid_camber          -> camber moment of the support [N m]
+
+The support yaws (heading psi_s, rate r_s, acceleration rd_s, docs/model.md section 3): v_P, the
+mass matrix and the velocity terms carry its rheonomic parts (generated), and with zero heading,
+yaw rate and yaw acceleration every row is the one it was before. eta = e_s . (A - S) is the
+lateral spring's deflection of an elastic support (S the support point), xi = e_f . (A - S).
 
 With the elastic tyre the applied forces depend on the normal force (the
 multiplier of "contact"): Q = Q0 + w F_normal, so the multipliers solve a
@@ -128,40 +135,68 @@ class CastorDynamics:
         self._i_x = self.rows.index("x")
 
     # ---------------------------------------------------------------- pieces
+    @staticmethod
+    def support_motion(u: InputValues) -> tuple[float, float, float]:
+        """(psi_s, r_s, rd_s): the rheonomic arguments w of the generated terms."""
+        return (u.psi_s, u.r_s, u.rd_s)
+
+    @staticmethod
+    def support_axes(u: InputValues) -> tuple[np.ndarray, np.ndarray]:
+        """(e_f, e_s): the support's forward and lateral axes in the ground frame (x, y components)."""
+        c, s = np.cos(u.psi_s), np.sin(u.psi_s)
+        return np.array([c, s]), np.array([-s, c])
+
+    def support_offsets(self, q: np.ndarray, u: InputValues) -> tuple[float, float]:
+        """(xi, eta) [m]: A - S along the support's forward and lateral axes (S the support point)."""
+        e_f, e_s = self.support_axes(u)
+        d = np.array([q[IX] - u.x_s, q[IY] - u.y_s])
+        return float(e_f @ d), float(e_s[0] * d[0] + e_s[1] * d[1])
+
     def contact_height(self, q: np.ndarray) -> float:
         """Height z_P [m] of the contact point above the ground."""
         return gen.contact_height(q, self.p)[0]
 
-    def velocity_rows(self, q: np.ndarray) -> np.ndarray:
-        """Constraint rows A(q) (k x 6): A qd = c(t) at velocity level."""
+    def velocity_rows(self, q: np.ndarray, u: InputValues) -> np.ndarray:
+        """Constraint rows A(q, t) (k x 6): A qd = c(q, t) at velocity level."""
         A = np.zeros((self.n_constraints, N_Q))
-        self._fill_rows(A, np.reshape(gen.contact_rows(q, self.p), (3, N_Q)))
+        w = self.support_motion(u)
+        self._fill_rows(A, np.reshape(gen.contact_rows(q, w, self.p)[:18], (3, N_Q)), u)
         return A
 
-    def _fill_rows(self, A: np.ndarray, contact: np.ndarray) -> None:
+    def _fill_rows(self, A: np.ndarray, contact: np.ndarray, u: InputValues) -> None:
         """The constraint rows into A (zeros), from the three contact rows (3 x 6)."""
         nc = len(self._contact_sel)
         A[:nc] = contact if nc == 3 else contact[self._contact_sel]
-        A[self._i_x, IX] = 1.0
+        e_f, e_s = self.support_axes(u)
+        A[self._i_x, IX:IY + 1] = e_f
         if self.rigid:
-            A[self._i_x + 1, IY] = 1.0
+            A[self._i_x + 1, IX:IY + 1] = e_s
         if self.rigid_camber:
             A[-1, IPSI] = 1.0
 
-    def velocity_rhs(self, u: InputValues) -> np.ndarray:
-        """c(t) in A qd = c: zero slip and contact velocity, xd = v, yd = vy_s, psid = 0."""
+    def velocity_rhs(self, q: np.ndarray, u: InputValues) -> np.ndarray:
+        """c(q, t) in A qd = c: the contact point's velocity the support's yaw gives it (zero slip and
+        contact velocity without yaw), e_f . v_A = v (- r_s eta, elastic), e_s . v_A = vy_s, psid = 0."""
         c = np.zeros(self.n_constraints)
-        c[self._i_x] = u.v
+        nc = len(self._contact_sel)
+        contact_c = np.array(gen.contact_rows(q, self.support_motion(u), self.p)[18:21])
+        c[:nc] = contact_c[self._contact_sel]
         if self.rigid:
+            c[self._i_x] = u.v
             c[self._i_x + 1] = u.vy_s
+        else:
+            c[self._i_x] = u.v - u.r_s * self.support_offsets(q, u)[1]
         return c
 
     def applied_forces(self, q: np.ndarray, qd: np.ndarray, u: InputValues) -> np.ndarray:
         """Generalized forces of springs, damper, load and steer moment (no gravity)."""
         pr = self.params
         Q = np.zeros(N_Q)
-        if not self.rigid:
-            Q[IY] = -pr.K_lateral * (q[IY] - u.y_s)
+        if not self.rigid:      # the lateral spring along the support's lateral axis e_s
+            _, e_s = self.support_axes(u)
+            force = -pr.K_lateral * self.support_offsets(q, u)[1]
+            Q[IX] = force * e_s[0]
+            Q[IY] = force * e_s[1]
         Q[IZ] = -u.F_load
         Q[IDELTA] = -pr.sigma * qd[IDELTA] + u.M_steer
         if pr.K_steer != 0.0:
@@ -179,28 +214,46 @@ class CastorDynamics:
     def _system(self, q: np.ndarray, qd: np.ndarray, u: InputValues
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """M, Q, A, b and the three contact rows (3 x 6; the lateral one serves the tyre)."""
-        out = gen.dynamics_terms(q, qd, self.p)
+        w = self.support_motion(u)
+        out = gen.dynamics_terms(q, qd, w, self.p)
         M = np.reshape(out[:36], (N_Q, N_Q))
         Q = np.add(out[36:42], out[42:48]) + self.applied_forces(q, qd, u)
         k = self.n_constraints
         A = np.zeros((k, N_Q))
         contact = np.reshape(out[48:66], (3, N_Q))
-        self._fill_rows(A, contact)
+        self._fill_rows(A, contact, u)
         b = np.zeros(k)
         b[:len(self._contact_sel)] = np.negative(out[66:69])[self._contact_sel]
-        b[self._i_x] = u.v_dot
+        rates = gen.support_rows(q, qd, w, self.p)[12:14]     # de/dt . qd of e_f and e_s
         if self.rigid:
-            b[self._i_x + 1] = u.ay_s
+            b[self._i_x] = u.v_dot - rates[0]
+            b[self._i_x + 1] = u.ay_s - rates[1]
+        else:
+            # d/dt of e_f . v_A = v - r_s eta (docs/model.md section 3)
+            xi, eta = self.support_offsets(q, u)
+            lateral = float(self.support_axes(u)[1] @ qd[IX:IY + 1])
+            b[self._i_x] = (u.v_dot - u.rd_s * eta + u.r_s * u.r_s * xi + u.r_s * u.vy_s - u.r_s * lateral
+                            - rates[0])
         return M, Q, A, b, contact
 
-    def tyre_kinematics(self, q: np.ndarray, qd: np.ndarray, lateral_row: np.ndarray | None = None
+    def momentum_coupling(self, q: np.ndarray, u: InputValues) -> tuple[np.ndarray, np.ndarray]:
+        """(M, B): the generalized momentum is M qd + B r_s (B: the support's yaw rate's share)."""
+        out = gen.dynamics_terms(q, np.zeros(N_Q), self.support_motion(u), self.p)
+        return np.reshape(out[:36], (N_Q, N_Q)), np.array(out[72:78])
+
+    def tyre_kinematics(self, q: np.ndarray, qd: np.ndarray, u: InputValues, lateral_row: np.ndarray | None = None
                         ) -> tuple[float, float, float, float, np.ndarray, np.ndarray]:
-        """(V, slip velocity, heading rate, yaw rate, lateral row, yaw row) of docs/model.md section 8."""
-        rows = np.reshape(gen.tyre_rows(q, self.p), (3, N_Q))
+        """(V, slip velocity, heading rate, yaw rate, lateral row, yaw row) of docs/model.md section 8,
+        each value a row . qd plus the support's yaw's part."""
+        w = self.support_motion(u)
+        out = gen.tyre_rows(q, w, self.p)
+        rows, offsets = np.reshape(out[:18], (3, N_Q)), out[18:21]
+        contact = gen.contact_rows(q, w, self.p)
         if lateral_row is None:
-            lateral_row = np.reshape(gen.contact_rows(q, self.p), (3, N_Q))[1]
-        return (float(rows[1] @ qd), float(lateral_row @ qd), float(rows[0] @ qd), float(rows[2] @ qd),
-                lateral_row, rows[2])
+            lateral_row = np.reshape(contact[:18], (3, N_Q))[1]
+        slip_offset = -contact[19]            # e_t . v_P = lat . qd - c_lat
+        return (float(rows[1] @ qd) + offsets[1], float(lateral_row @ qd) + slip_offset,
+                float(rows[0] @ qd) + offsets[0], float(rows[2] @ qd) + offsets[2], lateral_row, rows[2])
 
     # ---------------------------------------------------------------- solve
     def accelerations(self, q: np.ndarray, qd: np.ndarray, u: InputValues,
@@ -219,7 +272,7 @@ class CastorDynamics:
             lam = np.linalg.solve(A @ MiAt, b - A @ a)
             return ConstrainedAcceleration(a + MiAt @ lam, lam, M, Q, A, b, self.rows)
         tyre = self.tyre
-        V, v_sy, r_h, r, lat, yaw = self.tyre_kinematics(q, qd, contact[1])
+        V, v_sy, r_h, r, lat, yaw = self.tyre_kinematics(q, qd, u, contact[1])
         alpha, force_per_N, moment_per_N = tyre.force_factors(y_tyre)
         M_damp = -tyre.damping_coefficient(V) * r
         Q0 = Q + yaw * M_damp
@@ -238,26 +291,28 @@ class CastorDynamics:
     # ---------------------------------------------------------------- outputs
     def energy(self, q: np.ndarray, qd: np.ndarray, u: InputValues) -> float:
         """Kinetic plus potential energy [J] (gravity, camber spring, lateral spring)."""
-        T, V = gen.energy(q, qd, self.p)
+        T, V = gen.energy(q, qd, self.support_motion(u), self.p)
         E = T + V + 0.5 * self.params.K_camber * q[IPSI] ** 2
         if not self.rigid:
-            E += 0.5 * self.params.K_lateral * (q[IY] - u.y_s) ** 2
+            E += 0.5 * self.params.K_lateral * self.support_offsets(q, u)[1] ** 2
         if self.params.K_steer != 0.0:
             E += 0.5 * self.params.K_steer * steer_spring_deflection(q[IDELTA], self.params.freeplay) ** 2
         return E
 
     def support_force_on_castor(self, q: np.ndarray, acc: ConstrainedAcceleration, u: InputValues) -> np.ndarray:
         """Force [N] of the vehicle on the castor at A, inertial axes."""
-        fy = acc.multiplier("y") if self.rigid else -self.params.K_lateral * (q[IY] - u.y_s)
-        return np.array([acc.multiplier("x"), fy, -u.F_load])
+        fs = acc.multiplier("y") if self.rigid else -self.params.K_lateral * self.support_offsets(q, u)[1]
+        e_f, e_s = self.support_axes(u)
+        horizontal = acc.multiplier("x") * e_f + fs * e_s
+        return np.array([horizontal[0], horizontal[1], -u.F_load])
 
-    def ground_force(self, q: np.ndarray, ground: tuple[float, float, float]) -> np.ndarray:
+    def ground_force(self, q: np.ndarray, ground: tuple[float, float, float], u: InputValues) -> np.ndarray:
         """Ground force [N] on the wheel, inertial axes, from (F_long, F_lat, F_normal)."""
-        geo = gen.geometry(q, self.p)
+        geo = gen.geometry(q, self.support_motion(u), self.p)
         e_l, e_t = np.array(geo[9:12]), np.array(geo[12:15])
         return ground[0] * e_l + ground[1] * e_t + ground[2] * np.array([0.0, 0.0, 1.0])
 
-    def support_wrench(self, q: np.ndarray, qd: np.ndarray, acc: ConstrainedAcceleration
+    def support_wrench(self, q: np.ndarray, qd: np.ndarray, acc: ConstrainedAcceleration, u: InputValues
                        ) -> tuple[np.ndarray, np.ndarray]:
         """Force [N] and moment about A [N m] that the castor exerts on the support.
 
@@ -266,11 +321,11 @@ class CastorDynamics:
         sum (rho x m a_G + dH/dt) - rho_P x F_ground - M_ground - (sum m rho) x g
         (M_ground: the tyre's moments about e_z); the castor exerts the opposite on the support.
         """
-        ne = gen.newton_euler(q, qd, acc.qdd, self.p)
+        ne = gen.newton_euler(q, qd, acc.qdd, self.support_motion(u), self.p)
         sum_ma, L_A = np.array(ne[0:3]), np.array(ne[3:6])
         sum_m_rho, rho_P = np.array(ne[6:9]), np.array(ne[9:12])
         g_vec = np.array([0.0, 0.0, -self.params.g])
-        F_ground = self.ground_force(q, acc.ground)
+        F_ground = self.ground_force(q, acc.ground, u)
         F_vehicle = sum_ma - F_ground - self.params.mass * g_vec
         M_vehicle = L_A - np.cross(rho_P, F_ground) - np.cross(sum_m_rho, g_vec)
         if acc.tyre is not None:

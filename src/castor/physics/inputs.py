@@ -1,8 +1,10 @@
-"""External inputs of the castor: forward speed, support motion, load, steer moment.
+"""External inputs of the castor: the support's planar motion, load, steer moment.
 
-An input schedule is evaluated at a time t and gives an :class:`InputValues`
-with the rates that the constraint equations need (dv/dt, the support's
-lateral velocity and acceleration).
+The support (the vehicle that carries the hinge A) moves in the plane as a rigid body: heading
+psi_s, yaw rate r_s, yaw acceleration rd_s; its point S (where A is mounted) has the velocity
+components v (forward) and vy (lateral) in the support frame, and lies at (x_s, y_s) in the
+ground frame (docs/model.md section 3). An input schedule is evaluated at a time t and gives an
+:class:`InputValues` with the rates that the constraint equations need.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ from typing import Callable, Union
 from .errors import InputError
 from .variables import by_name, in_range, range_text
 
-__all__ = ["InputValues", "InputSchedule", "PiecewiseInputs", "Signal", "Steps"]
+__all__ = ["InputValues", "InputSchedule", "PiecewiseInputs", "Signal", "Steps", "support_travel"]
 
 Signal = Union[float, Callable[[float], float]]
 DERIVATIVE_STEP = 1e-6  # s; central difference for rates of user-given functions of time
@@ -22,15 +24,25 @@ DERIVATIVE_STEP = 1e-6  # s; central difference for rates of user-given function
 
 @dataclass(frozen=True)
 class InputValues:
-    """Input values at one instant (SI units)."""
+    """Input values at one instant (SI units); the fields of castor_model.h's castor_inputs.
 
-    v: float            # forward speed of A [m/s]
+    Velocities are support-frame components of the support point's velocity, and their rates are
+    the time derivatives of those components (not of the acceleration's components: the
+    acceleration along the support's lateral axis is ay_s + r_s v, forward v_dot - r_s vy_s).
+    With psi_s = r_s = rd_s = 0 every field means what it meant before the support could yaw.
+    """
+
+    v: float            # forward velocity of the support point, support frame [m/s]
     v_dot: float        # its rate [m/s2]
-    y_s: float          # lateral support position [m]
-    vy_s: float         # lateral support velocity [m/s]
-    ay_s: float         # lateral support acceleration [m/s2]
+    y_s: float          # the support point's ground-frame y [m]
+    vy_s: float         # lateral velocity of the support point, support frame [m/s]
+    ay_s: float         # its rate [m/s2]
     F_load: float       # vertical load on A, downwards [N]
     M_steer: float      # external moment about the steer axis [N m]
+    x_s: float = 0.0    # the support point's ground-frame x [m] (matters only with a heading)
+    psi_s: float = 0.0  # heading of the support [rad]
+    r_s: float = 0.0    # its yaw rate [rad/s]
+    rd_s: float = 0.0   # its yaw acceleration [rad/s2]
 
     def check(self, t: float) -> None:
         """Raise InputError if any value is not finite or outside its catalogue range.
@@ -39,15 +51,57 @@ class InputValues:
         if self.__dict__.get("_checked"):
             return
         for name, public in (("v", "v"), ("y_s", "y_support"), ("vy_s", "vy_support"), ("ay_s", "ay_support"),
-                             ("F_load", "F_load"), ("M_steer", "M_steer")):
+                             ("F_load", "F_load"), ("M_steer", "M_steer"), ("psi_s", "psi_support"),
+                             ("r_s", "r_support"), ("rd_s", "rd_support")):
             value = getattr(self, name)
             var = by_name(public)
             if not in_range(var, value):
                 raise InputError(public, value, t, range_text(var) if math.isfinite(value) else
                                  f"a finite number, {range_text(var)}")
-        if not math.isfinite(self.v_dot):
-            raise InputError("v_dot", self.v_dot, t)
+        for name in ("v_dot", "x_s"):
+            if not math.isfinite(getattr(self, name)):
+                raise InputError(name, getattr(self, name), t)
         object.__setattr__(self, "_checked", True)
+
+
+# Gauss-Legendre, 8 nodes on [-1, 1]: exact for polynomials of degree 15
+_GL_NODES = (-0.9602898564975362, -0.7966664774136267, -0.525532409916329, -0.18343464249564978,
+             0.18343464249564978, 0.525532409916329, 0.7966664774136267, 0.9602898564975362)
+_GL_WEIGHTS = (0.10122853629037706, 0.22238103445337443, 0.3137066458778869, 0.36268378337836166,
+               0.36268378337836166, 0.3137066458778869, 0.22238103445337443, 0.10122853629037706)
+TRAVEL_PANEL_ANGLE = 1.0     # rad: the heading turns at most this much over one quadrature panel
+TRAVEL_MAX_PANELS = 100_000
+
+
+def support_travel(tau: float, psi0: float, r0: float, rd: float, u0: float, du: float, w0: float,
+                   dw: float) -> tuple[float, float]:
+    """Ground-frame displacement (dx, dy) [m] of the support point over tau [s] of a held step.
+
+    The heading is psi0 + r0 t + rd t^2 / 2 and the support-frame velocity components are
+    u0 + du t (forward) and w0 + dw t (lateral); the displacement is the integral of
+    R_z(psi) [u, w]. Closed form without yaw, else composite 8-node Gauss-Legendre with panels
+    over which the heading turns at most TRAVEL_PANEL_ANGLE (its error is then below 1e-16
+    relative). castor_sim.c's support_travel is the same algorithm.
+    """
+    if r0 == 0.0 and rd == 0.0:
+        c, s = math.cos(psi0), math.sin(psi0)
+        U = (u0 + 0.5 * du * tau) * tau
+        W = (w0 + 0.5 * dw * tau) * tau
+        return c * U - s * W, s * U + c * W
+    span = (abs(r0) + abs(rd) * abs(tau)) * abs(tau)
+    n = min(TRAVEL_MAX_PANELS, max(1, math.ceil(span / TRAVEL_PANEL_ANGLE)))
+    h = tau / n
+    dx = dy = 0.0
+    for k in range(n):
+        a = k * h
+        for xi, wi in zip(_GL_NODES, _GL_WEIGHTS):
+            t = a + 0.5 * h * (1.0 + xi)
+            psi = psi0 + (r0 + 0.5 * rd * t) * t
+            c, s = math.cos(psi), math.sin(psi)
+            u, w = u0 + du * t, w0 + dw * t
+            dx += wi * (c * u - s * w)
+            dy += wi * (s * u + c * w)
+    return 0.5 * h * dx, 0.5 * h * dy
 
 
 class Steps:
@@ -94,16 +148,33 @@ class InputSchedule:
     """
 
     def __init__(self, v: Signal = 40.0, y_support: Signal = 0.0, vy_support: Signal | None = None,
-                 F_load: Signal = 0.0, M_steer: Signal = 0.0) -> None:
+                 F_load: Signal = 0.0, M_steer: Signal = 0.0, psi_support: float = 0.0, r_support: float = 0.0,
+                 rd_support: float = 0.0, ax_support: float = 0.0, ay_support: float = 0.0) -> None:
         self._v = v
         self._y = y_support
         self._vy = vy_support
         self._F = F_load
         self._M = M_steer
         signals = (v, y_support, vy_support, F_load, M_steer)
+        # the support's yaw and accelerations: constants, held from t = 0 (PiecewiseInputs' semantics)
+        self._motion = {"psi_support": psi_support, "r_support": r_support, "rd_support": rd_support,
+                        "ax_support": ax_support, "ay_support": ay_support}
+        for name, value in self._motion.items():
+            if callable(value) or isinstance(value, Steps):
+                raise TypeError(f"{name} must be a number: the yawing and accelerating support takes values held "
+                                "from t = 0 (for other histories step castor.Simulator with PiecewiseInputs)")
+            if not math.isfinite(float(value)):
+                raise ValueError(f"{name} = {value!r} is invalid: allowed a finite number")
+        self._piecewise: PiecewiseInputs | None = None
+        if any(float(x) != 0.0 for x in self._motion.values()):
+            if any(callable(sig) for sig in signals):
+                raise TypeError("psi_support, r_support, rd_support, ax_support and ay_support need v, y_support, "
+                                "vy_support, F_load and M_steer to be numbers (held from t = 0), not functions "
+                                "of time")
+            self._piecewise = self.held()
         # constant inputs without a support ramp: one value for all times (the integrator's hot path)
         self._constant: InputValues | None = None
-        if not any(callable(sig) for sig in signals) and not vy_support:
+        if not any(callable(sig) for sig in signals) and not vy_support and self._piecewise is None:
             self._constant = InputValues(float(v), 0.0, float(y_support), 0.0, 0.0, float(F_load),
                                          float(M_steer))
 
@@ -114,12 +185,14 @@ class InputSchedule:
         if any(callable(sig) for sig in signals):
             return None
         return PiecewiseInputs(0.0, float(self._v), float(self._y), float(self._vy or 0.0), float(self._F),
-                               float(self._M))
+                               float(self._M), **{k: float(x) for k, x in self._motion.items()})
 
     def at(self, t: float) -> InputValues:
         """The input values at time t [s]."""
         if self._constant is not None:
             return self._constant
+        if self._piecewise is not None:
+            return self._piecewise.at(t)
         v, y, vy = self._v, self._y, self._vy
         if callable(v):
             v_now, v_dot = float(v(t)), _derivative(v, t)
@@ -148,9 +221,18 @@ class InputSchedule:
 class PiecewiseInputs:
     """Inputs held over a communication step starting at t0 [s] (the FMU's semantics).
 
-    v, F_load and M_steer are constant; the support moves with constant
-    acceleration ay_support (default 0: linear in time with rate vy_support):
-    y_s(t) = y_support + vy_support tau + ay_support tau^2 / 2, tau = t - t0.
+    F_load and M_steer are constant. The support's heading turns with constant yaw acceleration,
+    psi(tau) = psi_support + r_support tau + rd_support tau^2 / 2, tau = t - t0, and its point's
+    support-frame velocity components change linearly at the rates the accelerations
+    (ax_support, ay_support: components of the acceleration along the support's axes) give at
+    t0: v(tau) = v + (ax_support + r_support vy_support) tau, vy(tau) = vy_support +
+    (ay_support - r_support v) tau. The support point travels by the integral of that velocity
+    (:func:`support_travel`) from (x_support, y_support) in the ground frame. Without yaw and
+    forward acceleration this is v constant and y_s(t) = y_support + vy_support tau +
+    ay_support tau^2 / 2, as before the support could yaw.
+
+    ``x_support`` is not an FMU input: the ground-frame x where the support point starts, which a
+    simulator carries from step to step (the FMU's castor_sim keeps it in its state).
     """
 
     t0: float
@@ -160,25 +242,55 @@ class PiecewiseInputs:
     F_load: float
     M_steer: float
     ay_support: float = 0.0
+    psi_support: float = 0.0
+    r_support: float = 0.0
+    rd_support: float = 0.0
+    ax_support: float = 0.0
+    x_support: float = 0.0
 
     def __post_init__(self) -> None:
         held = None
-        if self.vy_support == 0.0 and self.ay_support == 0.0:   # one value for the whole step (hot path)
-            held = InputValues(self.v, 0.0, self.y_support, 0.0, 0.0, self.F_load, self.M_steer)
+        if (self.vy_support == 0.0 and self.ay_support == 0.0 and self.psi_support == 0.0 and self.r_support == 0.0
+                and self.rd_support == 0.0 and self.ax_support == 0.0):
+            # one value for the whole step (hot path); x_s, which nothing reads without a heading, stays
+            # at x_support here: x_s_at gives the travelled value
+            held = InputValues(self.v, 0.0, self.y_support, 0.0, 0.0, self.F_load, self.M_steer, self.x_support)
         object.__setattr__(self, "_held", held)
+
+    @property
+    def rates(self) -> tuple[float, float]:
+        """(dv/dt, dvy/dt) [m/s2]: the rates of the support-frame velocity components over the step."""
+        return (self.ax_support + self.r_support * self.vy_support, self.ay_support - self.r_support * self.v)
+
+    def _travel(self, tau: float) -> tuple[float, float]:
+        du, dw = self.rates
+        return support_travel(tau, self.psi_support, self.r_support, self.rd_support, self.v, du, self.vy_support,
+                              dw)
+
+    def x_s_at(self, t: float) -> float:
+        """The support point's ground-frame x [m] at t (also on the hot path)."""
+        return self.x_support + self._travel(t - self.t0)[0]
 
     def at(self, t: float) -> InputValues:
         if self._held is not None:
             return self._held
         tau = t - self.t0
-        return InputValues(self.v, 0.0, self.y_support + (self.vy_support + 0.5 * self.ay_support * tau) * tau,
-                           self.vy_support + self.ay_support * tau, self.ay_support, self.F_load, self.M_steer)
+        du, dw = self.rates
+        dx, dy = self._travel(tau)
+        return InputValues(self.v + du * tau, du, self.y_support + dy, self.vy_support + dw * tau, dw, self.F_load,
+                           self.M_steer, self.x_support + dx,
+                           self.psi_support + (self.r_support + 0.5 * self.rd_support * tau) * tau,
+                           self.r_support + self.rd_support * tau, self.rd_support)
 
     def continues(self, other: "PiecewiseInputs", rel_tol: float = 1e-12) -> bool:
-        """True when ``other`` is the same input signal continued (no restart needed)."""
-        if (self.v, self.ay_support, self.F_load, self.M_steer) != (
-                other.v, other.ay_support, other.F_load, other.M_steer):
+        """True when ``other`` is the same input signal continued (no restart needed): at its start
+        its instantaneous values equal this signal's there (to ``rel_tol``; F_load and M_steer exactly).
+        castor_sim.c's castor_sim_set_inputs applies the same rule."""
+        if (self.F_load, self.M_steer) != (other.F_load, other.M_steer):
             return False
-        u = self.at(other.t0)
-        return (abs(u.y_s - other.y_support) <= rel_tol * max(1.0, abs(u.y_s))
-                and abs(u.vy_s - other.vy_support) <= rel_tol * max(1.0, abs(u.vy_s)))
+        a, b = self.at(other.t0), other.at(other.t0)
+        for name in ("v", "v_dot", "y_s", "vy_s", "ay_s", "psi_s", "r_s", "rd_s"):
+            x, y = getattr(a, name), getattr(b, name)
+            if not abs(x - y) <= rel_tol * max(1.0, abs(x)):
+                return False
+        return True

@@ -61,9 +61,13 @@ def output_values(dyn: CastorDynamics, manifold: Manifold, q: np.ndarray, qd: np
                   u: InputValues, y_tyre: float = 0.0) -> dict[str, float]:
     """Outputs at one consistent state (q, qd) with inputs u (and tyre deflection y_tyre [m])."""
     acc = dyn.accelerations(q, qd, u, y_tyre)
-    F_A, M_A = dyn.support_wrench(q, qd, acc)
-    P = gen.geometry(q, dyn.p)[0:3]
-    res_contact, res_slip = manifold.residuals(q, qd)
+    F_A, M_A = dyn.support_wrench(q, qd, acc, u)
+    P = gen.geometry(q, dyn.support_motion(u), dyn.p)[0:3]
+    res_contact, res_slip = manifold.residuals(q, qd, u)
+    c, s = np.cos(u.psi_s), np.sin(u.psi_s)
+
+    def support_frame(vec: np.ndarray) -> tuple[float, float, float]:
+        return c * vec[0] + s * vec[1], -s * vec[0] + c * vec[1], vec[2]
     F_long, F_lat, F_normal = acc.ground
     tyre = acc.tyre
     return {
@@ -76,6 +80,8 @@ def output_values(dyn: CastorDynamics, manifold: Manifold, q: np.ndarray, qd: np
         "energy": dyn.energy(q, qd, u), "contact_ok": bool(F_normal >= 0.0),
         "alpha": tyre.alpha if tyre else 0.0, "y_tyre": tyre.y if tyre else 0.0,
         "F_tyre": tyre.F if tyre else 0.0, "M_tyre": tyre.M_align if tyre else 0.0,
+        **dict(zip(("F_support_x", "F_support_y", "F_support_z"), support_frame(F_A))),
+        **dict(zip(("M_support_x", "M_support_y", "M_support_z"), support_frame(M_A))),
     }
 
 
@@ -93,9 +99,9 @@ class NumpyKernel:
         q, qd = man.full_state(s, u)
         if man.tyre_index is None:
             qdd = self.dyn.accelerations(q, qd, u).qdd
-            return np.concatenate((qd[man.pos_idx], qdd[man.vel_idx]))
+            return np.concatenate((qd[man.pos_idx], man.velocity_rates(qd, qdd, u)))
         acc = self.dyn.accelerations(q, qd, u, s[man.tyre_index])
-        return np.concatenate((qd[man.pos_idx], acc.qdd[man.vel_idx], [acc.tyre.y_dot]))
+        return np.concatenate((qd[man.pos_idx], man.velocity_rates(qd, acc.qdd, u), [acc.tyre.y_dot]))
 
     def outputs(self, s: np.ndarray, u: InputValues) -> dict[str, float]:
         q, qd = self.manifold.full_state(s, u)
@@ -108,19 +114,22 @@ class NumpyKernel:
         """The consistent initial state of the parameters' initial conditions (docs/model.md section 4)."""
         p = self.dyn.params
         q, qd = self.manifold.consistent_initial_state(p.delta_0, p.psi_0, p.delta_dot_0, p.y_0, u)
-        return self.manifold.reduce(q, qd, p.y_tyre_0)
+        return self.manifold.reduce(q, qd, p.y_tyre_0, u)
 
     def jump(self, s: np.ndarray, u_old: InputValues, u_new: InputValues) -> tuple[np.ndarray, np.ndarray]:
-        """(state after an input jump, the castor's impulse on the support [N s] along x and y): y
-        follows a rigid support and the velocities take the mass-weighted least change."""
+        """(state after an input jump, the castor's impulse on the support [N s] along ground x and y): y
+        follows a rigid support and the velocities take the mass-weighted least change (the momentum
+        kept when the support's yaw rate jumps)."""
         man, dyn = self.manifold, self.dyn
         q, qd = man.full_state(s, u_old)
         if dyn.rigid:
             q[IY] = u_new.y_s
-        qd, multipliers = man.impulse_and_multipliers(q, qd, u_new)
+        qd, multipliers = man.impulse_and_multipliers(q, qd, u_new, u_old=u_old)
         rows = dyn.rows
-        impulse = np.array([-multipliers[rows.index("x")], -multipliers[rows.index("y")] if dyn.rigid else 0.0])
-        return man.reduce(q, qd, man.tyre_deflection(s)), impulse
+        e_f, e_s = dyn.support_axes(u_new)
+        along = (-multipliers[rows.index("x")], -multipliers[rows.index("y")] if dyn.rigid else 0.0)
+        impulse = np.array([along[0] * e_f[0] + along[1] * e_s[0], along[0] * e_f[1] + along[1] * e_s[1]])
+        return man.reduce(q, qd, man.tyre_deflection(s), u_new), impulse
 
     def output_list(self, s: np.ndarray, u: InputValues) -> list[float]:
         """The outputs in OUTPUT_NAMES order as Python floats."""

@@ -1,4 +1,4 @@
-"""Linearized stability about straight rolling at constant speed.
+"""Linearized stability about straight rolling at constant speed, or about a steady turn.
 
 The constrained dynamics is linearized on the constraint manifold in the
 independent coordinates of :mod:`manifold`, dropping the ignorable
@@ -10,6 +10,12 @@ coordinates x and theta (the equations do not depend on them):
 (the elastic tyre adds its deflection y_tyre and the velocities it frees,
 rigid_camber removes psi and psid; see :mod:`manifold`). The vertical load
 F_load enters through the normal force that the tyre forces scale with.
+
+About a steady turn (the support point on a circle of radius R at speed v, the support heading
+along its velocity: yaw rate v / R, the support frame's velocity components constant) the same
+reduced state is linearized at its equilibrium, found by Newton's method: by the symmetry of the
+ground about the vertical the reduced dynamics do not depend on the heading, so the Jacobian is
+taken at the instant the heading is 0 (y is then the elastic support's deflection).
 
 z and the dependent velocities follow from the constraints, so no
 spurious zero eigenvalue of a constraint invariant appears. The Jacobian is
@@ -30,9 +36,11 @@ from .kernel import make_kernel
 from .manifold import Manifold
 from .parameters import Parameters
 
-__all__ = ["Mode", "state_matrix", "eigenvalues", "modes", "dominant_mode"]
+__all__ = ["Mode", "state_matrix", "eigenvalues", "modes", "dominant_mode", "steady_turn", "SteadyTurn"]
 
 JACOBIAN_STEP = 1e-6        # state perturbation for the central differences
+TURN_TOLERANCE = 1e-12      # the equilibrium's residual |f| relative to its scale
+TURN_MAX_ITERATIONS = 30
 OSCILLATORY_MIN_FREQ = 1e-6  # rad/s; below this a root counts as real
 
 
@@ -59,46 +67,118 @@ class Mode:
         return self.eigenvalue.real < 0.0
 
 
-def state_matrix(params: Parameters, v: float, backend: str | None = None, F_load: float = 0.0) -> np.ndarray:
-    """Jacobian of the reduced dynamics about straight rolling at speed v [m/s] under the
-    vertical load F_load [N] on A."""
+@dataclass(frozen=True)
+class SteadyTurn:
+    """The equilibrium of the reduced state in a steady turn (:func:`steady_turn`)."""
+
+    radius: float               # m, positive: a left turn (the centre on the support's left)
+    v: float                    # m/s
+    reduced_state: np.ndarray   # the reduced state r at equilibrium (module docstring)
+    names: tuple[str, ...]      # what each entry of reduced_state is
+    q: np.ndarray               # the full coordinates there (heading 0)
+    qd: np.ndarray              # the full velocities there
+    residual: float             # |f(r)| at the equilibrium
+
+    @property
+    def delta(self) -> float:
+        """The steady steer angle relative to the support [rad]."""
+        return float(self.q[3])
+
+
+def _check_turn(v: float, F_load: float, radius: float) -> None:
     if not math.isfinite(v):
         raise ValueError(f"v = {v!r} is invalid: allowed a finite speed [m/s]")
     if not math.isfinite(F_load):
         raise ValueError(f"F_load = {F_load!r} is invalid: allowed a finite load [N]")
-    params = params.replace(delta_0=0.0, psi_0=0.0, delta_dot_0=0.0, y_0=0.0, y_tyre_0=0.0)
-    dyn = CastorDynamics(params)
-    man = Manifold(dyn)
-    kernel = make_kernel(dyn, man, backend)
-    u = InputValues(v, 0.0, 0.0, 0.0, 0.0, F_load, 0.0)
-    keep_pos = [i for i, k in enumerate(man.pos_idx) if k not in (0, 5)]   # drop x, theta
-    n_keep = len(keep_pos)
-    n = n_keep + man.n_state - man.n_pos
-    q0, qd0 = man.consistent_initial_state(0.0, 0.0, 0.0, 0.0, u)
-    s0 = man.reduce(q0, qd0)
-    keep_state = keep_pos + list(range(man.n_pos, man.n_state))
-
-    def f(r: np.ndarray) -> np.ndarray:
-        s = s0.copy()
-        s[keep_state] = r
-        return kernel.rhs(s, u)[keep_state]
-
-    r0 = s0[keep_state]
-    J = np.empty((n, n))
-    for j in range(n):
-        e = np.zeros(n)
-        e[j] = JACOBIAN_STEP
-        J[:, j] = (f(r0 + e) - f(r0 - e)) / (2 * JACOBIAN_STEP)
-    return J
+    if math.isnan(radius) or radius == 0.0:
+        raise ValueError(f"radius = {radius!r} is invalid: allowed a nonzero radius [m] (inf: straight running; "
+                         "negative: a right turn)")
+    if math.isfinite(radius) and not abs(v / radius) <= 10.0:
+        raise ValueError(f"radius = {radius!r} m at v = {v!r} m/s is invalid: allowed |v / radius| <= 10 rad/s "
+                         "(r_support's range)")
 
 
-def eigenvalues(params: Parameters, v: float, F_load: float = 0.0) -> np.ndarray:
+class _Reduced:
+    """The reduced dynamics f(r) about straight rolling or a steady turn at the instant of heading 0."""
+
+    def __init__(self, params: Parameters, v: float, backend: str | None, F_load: float, radius: float) -> None:
+        params = params.replace(delta_0=0.0, psi_0=0.0, delta_dot_0=0.0, y_0=0.0, y_tyre_0=0.0)
+        dyn = CastorDynamics(params)
+        self.man = man = Manifold(dyn)
+        self.kernel = make_kernel(dyn, man, backend)
+        r_s = 0.0 if math.isinf(radius) else v / radius
+        self.u = u = InputValues(v, 0.0, 0.0, 0.0, 0.0, F_load, 0.0, r_s=r_s) if r_s else \
+            InputValues(v, 0.0, 0.0, 0.0, 0.0, F_load, 0.0)
+        keep_pos = [i for i, k in enumerate(man.pos_idx) if k not in (0, 5)]   # drop x, theta
+        self.n = len(keep_pos) + man.n_state - man.n_pos
+        q0, qd0 = man.consistent_initial_state(0.0, 0.0, 0.0, 0.0, u)
+        self.s0 = man.reduce(q0, qd0, 0.0, u)
+        self.keep = keep_pos + list(range(man.n_pos, man.n_state))
+        names = {1: "y", 3: "delta", 4: "psi"}
+        vel = {1: "e_s.v_A" if man.quasi_lateral else "yd", 3: "deltad", 4: "psid"}
+        self.names = tuple([names[int(man.pos_idx[i])] for i in keep_pos] + [vel[int(i)] for i in man.vel_idx]
+                           + (["y_tyre"] if man.tyre_index is not None else []))
+
+    def state(self, r: np.ndarray) -> np.ndarray:
+        s = self.s0.copy()
+        s[self.keep] = r
+        return s
+
+    def __call__(self, r: np.ndarray) -> np.ndarray:
+        return self.kernel.rhs(self.state(r), self.u)[self.keep]
+
+    def jacobian(self, r0: np.ndarray) -> np.ndarray:
+        J = np.empty((self.n, self.n))
+        for j in range(self.n):
+            e = np.zeros(self.n)
+            e[j] = JACOBIAN_STEP
+            J[:, j] = (self(r0 + e) - self(r0 - e)) / (2 * JACOBIAN_STEP)
+        return J
+
+
+def _equilibrium(f: _Reduced) -> tuple[np.ndarray, float]:
+    """Newton's method on f(r) = 0 from straight rolling; (r, |f(r)|)."""
+    r = f.s0[f.keep].copy()
+    value = f(r)
+    scale = 1.0 + float(np.abs(f.jacobian(r)).max())
+    for _ in range(TURN_MAX_ITERATIONS):
+        if np.abs(value).max() <= TURN_TOLERANCE * scale:
+            return r, float(np.abs(value).max())
+        r = r - np.linalg.solve(f.jacobian(r), value)
+        value = f(r)
+    raise ValueError(f"no steady turn found: |f| = {np.abs(value).max():.3g} after {TURN_MAX_ITERATIONS} Newton "
+                     "iterations (the castor may not trail at this radius)")
+
+
+def steady_turn(params: Parameters, v: float, radius: float, F_load: float = 0.0,
+                backend: str | None = None) -> SteadyTurn:
+    """The castor's equilibrium when its support point runs on a circle of ``radius`` [m] (positive:
+    a left turn) at speed v [m/s], the support heading along its velocity, under the load F_load [N]."""
+    _check_turn(v, F_load, radius)
+    f = _Reduced(params, v, backend, F_load, radius)
+    r, residual = _equilibrium(f)
+    q, qd = f.kernel.full_state(f.state(r), f.u)
+    return SteadyTurn(radius, v, r, f.names, q, qd, residual)
+
+
+def state_matrix(params: Parameters, v: float, backend: str | None = None, F_load: float = 0.0,
+                 radius: float = math.inf) -> np.ndarray:
+    """Jacobian of the reduced dynamics about straight rolling at speed v [m/s] under the
+    vertical load F_load [N] on A; with a finite ``radius`` [m], about the steady turn of
+    :func:`steady_turn` instead."""
+    _check_turn(v, F_load, radius)
+    f = _Reduced(params, v, backend, F_load, radius)
+    r0 = f.s0[f.keep] if math.isinf(radius) else _equilibrium(f)[0]
+    return f.jacobian(r0)
+
+
+def eigenvalues(params: Parameters, v: float, F_load: float = 0.0, radius: float = math.inf) -> np.ndarray:
     """Complex eigenvalues [1/s] of the physical modes about straight rolling at v [m/s],
-    under the vertical load F_load [N] on A.
+    under the vertical load F_load [N] on A, or about a steady turn of ``radius`` [m].
 
     Sorted by decreasing real part (the least stable first).
     """
-    ev = np.linalg.eigvals(state_matrix(params, v, F_load=F_load))
+    ev = np.linalg.eigvals(state_matrix(params, v, F_load=F_load, radius=radius))
     return ev[np.argsort(-ev.real)]
 
 

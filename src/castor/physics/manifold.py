@@ -6,10 +6,11 @@ The integrator works in independent coordinates (coordinate partitioning):
     elastic support: positions s = [x, y, delta, psi, theta], velocities [deltad, psid]
 
 (rigid_camber drops psi from the positions and psid from the velocities; the
-elastic tyre frees a velocity: psid on a rigid support, yd on an elastic one,
+elastic tyre frees a velocity: psid on a rigid support, on an elastic one the
+velocity of A along the support's lateral axis, e_s . v_A (yd without a heading),
 and appends its deflection y_tyre to the state.) The remaining coordinates
-are projected onto the constraint manifold at every evaluation: y = y_s(t)
-(rigid), psi = 0 (rigid camber), z from z_P = 0 (z_P is z plus a function of
+are projected onto the constraint manifold at every evaluation: y = y_s(t), the
+ground-frame y of the support point (rigid), psi = 0 (rigid camber), z from z_P = 0 (z_P is z plus a function of
 delta and psi, so this is exact in one step), and the dependent velocities
 from A(q) qd = c(t). The constraints therefore hold to rounding at every
 output time; their residuals are reported, not assumed.
@@ -19,11 +20,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from .dynamics import IDELTA, IPSI, IY, IZ, N_Q, CastorDynamics
+from .dynamics import IDELTA, IPSI, IX, IY, IZ, N_Q, CastorDynamics
 from .errors import IntegrationError
 from .inputs import InputValues
 
 __all__ = ["Manifold"]
+
+_NO_HEADING = InputValues(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 class Manifold:
@@ -40,7 +43,10 @@ class Manifold:
         if len(free) != n_vel:
             raise IntegrationError(f"no coordinate partition for {dynamics.rows} (free velocities {free})")
         self.vel_idx = np.array(free)
-        self.dep_idx = np.array([i for i in range(N_Q) if i not in self.vel_idx])
+        # tyre on an elastic support: the free "yd" is the quasi-velocity e_s . v_A, and y joins the
+        # dependent velocities (solved with the row e_s)
+        self.quasi_lateral = bool(tyre and not rigid)
+        self.dep_idx = np.array([i for i in range(N_Q) if i not in self.vel_idx or (self.quasi_lateral and i == IY)])
         self.n_pos = len(self.pos_idx)
         self.n_state = self.n_pos + len(self.vel_idx) + (1 if tyre else 0)
         self.tyre_index = self.n_state - 1 if tyre else None   # y_tyre, the last entry of s
@@ -58,11 +64,20 @@ class Manifold:
         return q
 
     # ------------------------------------------------------------ velocities
+    def _lateral_row(self, u: InputValues) -> np.ndarray:
+        row = np.zeros(N_Q)
+        row[IX:IY + 1] = self.dyn.support_axes(u)[1]
+        return row
+
     def velocities(self, q: np.ndarray, s_vel: np.ndarray, u: InputValues) -> np.ndarray:
-        """Full qd from the independent velocities: A(q) qd = c(t)."""
-        A = self.dyn.velocity_rows(q)
-        c = self.dyn.velocity_rhs(u)
+        """Full qd from the independent velocities: A(q, t) qd = c(q, t)."""
+        A = self.dyn.velocity_rows(q, u)
+        c = self.dyn.velocity_rhs(q, u)
         qd = np.zeros(N_Q)
+        if self.quasi_lateral:
+            A, c = np.vstack([A, self._lateral_row(u)]), np.concatenate([c, [s_vel[0]]])
+            s_vel = np.array(s_vel, dtype=float)
+            s_vel[0] = 0.0
         qd[self.vel_idx] = s_vel
         rhs = c - A[:, self.vel_idx] @ s_vel
         try:
@@ -76,11 +91,29 @@ class Manifold:
         q = self.positions(s[:self.n_pos], u)
         return q, self.velocities(q, s[self.n_pos:self.n_pos + len(self.vel_idx)], u)
 
-    def reduce(self, q: np.ndarray, qd: np.ndarray, y_tyre: float = 0.0) -> np.ndarray:
-        """Integrator state s from full (q, qd) and the tyre deflection [m] (elastic tyre)."""
+    def independent_velocities(self, qd: np.ndarray, u: InputValues) -> np.ndarray:
+        """The integrator's velocities of a full qd (e_s . v_A for the quasi-velocity)."""
+        s_vel = qd[self.vel_idx].copy()
+        if self.quasi_lateral:
+            s_vel[0] = self._lateral_row(u) @ qd
+        return s_vel
+
+    def velocity_rates(self, qd: np.ndarray, qdd: np.ndarray, u: InputValues) -> np.ndarray:
+        """d/dt of :meth:`independent_velocities`: qdd, and e_s . qdd - r_s e_f . qd for the quasi-velocity."""
+        rates = qdd[self.vel_idx].copy()
+        if self.quasi_lateral:
+            e_f, e_s = self.dyn.support_axes(u)
+            rates[0] = e_s @ qdd[IX:IY + 1] - u.r_s * (e_f @ qd[IX:IY + 1])
+        return rates
+
+    def reduce(self, q: np.ndarray, qd: np.ndarray, y_tyre: float = 0.0, u: InputValues | None = None) -> np.ndarray:
+        """Integrator state s from full (q, qd) and the tyre deflection [m] (elastic tyre); ``u`` gives the
+        support's heading for the quasi-velocity (a tyre on an elastic support; default: no heading)."""
+        if u is None:
+            u = _NO_HEADING
         if self.tyre_index is None:
-            return np.concatenate([q[self.pos_idx], qd[self.vel_idx]])
-        return np.concatenate([q[self.pos_idx], qd[self.vel_idx], [y_tyre]])
+            return np.concatenate([q[self.pos_idx], self.independent_velocities(qd, u)])
+        return np.concatenate([q[self.pos_idx], self.independent_velocities(qd, u), [y_tyre]])
 
     def tyre_deflection(self, s: np.ndarray) -> float:
         """y_tyre [m] of the integrator state (0.0 for the rigid wheel)."""
@@ -98,17 +131,24 @@ class Manifold:
         return self.impulse_and_multipliers(q, qd, u, held)[0]
 
     def impulse_and_multipliers(self, q: np.ndarray, qd: np.ndarray, u: InputValues,
-                                held: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                                held: np.ndarray | None = None, u_old: InputValues | None = None
+                                ) -> tuple[np.ndarray, np.ndarray]:
         """(qd', Lambda) of :meth:`impulse`: M (qd' - qd) = A^T Lambda.
 
         Lambda holds the impulsive constraint forces [N s], rows as the
         constraint rows (:mod:`castor.physics.dynamics`): 0-2 ground on wheel,
-        3 support on the castor along x, 4 along y (rigid support), then the
-        ``held`` rows.
+        3 support on the castor along e_f, 4 along e_s (rigid support), then the
+        ``held`` rows. With ``u_old`` (an input jump) the support's yaw rate may jump:
+        the momentum M qd + B r_s before the jump, less the constraints' impulses, is the
+        momentum after it.
         """
         M = self.dyn.system(q, qd, u)[0]
-        A = self.dyn.velocity_rows(q)
-        c = self.dyn.velocity_rhs(u)
+        if u_old is not None and (u_old.r_s != u.r_s or u_old.psi_s != u.psi_s):
+            M_old, B_old = self.dyn.momentum_coupling(q, u_old)
+            M, B = self.dyn.momentum_coupling(q, u)
+            qd = np.linalg.solve(M, M_old @ qd + B_old * u_old.r_s - B * u.r_s)
+        A = self.dyn.velocity_rows(q, u)
+        c = self.dyn.velocity_rhs(q, u)
         if held is not None and len(held):
             rows = np.zeros((len(held), N_Q))
             rows[np.arange(len(held)), held] = 1.0
@@ -124,21 +164,31 @@ class Manifold:
 
         z from z_P = 0; deltad = delta_dot_0 is held and the other velocities
         are the mass-weighted least change of straight rolling
-        (xd = v, yd = vy_s, thetad = v / R) onto the velocity constraints.
-        With a rigid support this is unique: psid follows from deltad.
+        (v_A = v e_f + vy_s e_s, thetad = v / R) onto the velocity constraints.
+        With a rigid support this is unique: psid follows from deltad. A starts at the
+        support point (x = x_s, y = y_s), or on an elastic support on the support's lateral axis through
+        it at the deflection y_0 - y_s (y = y_0 without a heading).
         """
         q = np.zeros(N_Q)
-        q[IY] = u.y_s if self.dyn.rigid else y_0
+        e_f, e_s = self.dyn.support_axes(u)
+        q[0] = u.x_s
+        q[IY] = u.y_s
+        if not self.dyn.rigid:
+            eta = y_0 - u.y_s
+            q[0] += eta * e_s[0]
+            q[IY] = y_0 if u.psi_s == 0.0 else u.y_s + eta * e_s[1]
         q[IDELTA], q[IPSI] = delta_0, 0.0 if self.dyn.rigid_camber else psi_0
         q[IZ] = -self.dyn.contact_height(q)
         guess = np.zeros(N_Q)
-        guess[0], guess[IY], guess[5] = u.v, u.vy_s, u.v / self.dyn.params.R_wheel
+        ground = u.v * e_f + u.vy_s * e_s
+        guess[0], guess[IY], guess[5] = ground[0], ground[1], u.v / self.dyn.params.R_wheel
         guess[IDELTA] = delta_dot_0
         return q, self.impulse(q, guess, u, held=np.array([IDELTA]))
 
-    def residuals(self, q: np.ndarray, qd: np.ndarray) -> tuple[float, float]:
+    def residuals(self, q: np.ndarray, qd: np.ndarray, u: InputValues) -> tuple[float, float]:
         """|z_P| [m] and the norm of the contact point's material velocity [m/s] in the
         constrained directions (longitudinal and normal only with the elastic tyre)."""
-        A = self.dyn.velocity_rows(q)
+        A = self.dyn.velocity_rows(q, u)
+        c = self.dyn.velocity_rhs(q, u)
         n = len(self.dyn._contact_sel)
-        return abs(self.dyn.contact_height(q)), float(np.linalg.norm(A[:n] @ qd))
+        return abs(self.dyn.contact_height(q)), float(np.linalg.norm(A[:n] @ qd - c[:n]))

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import csv
 import ctypes
+import dataclasses
 import math
 import os
 from dataclasses import dataclass, field
@@ -383,6 +384,9 @@ class ScipyStepper:
 
     def set_inputs(self, inputs: InputSchedule | PiecewiseInputs) -> bool:
         old = self.inputs
+        if isinstance(old, PiecewiseInputs) and isinstance(inputs, PiecewiseInputs):
+            # the support point's x is not an input: it carries on (castor_sim's held_x_s)
+            inputs = dataclasses.replace(inputs, x_support=old.x_s_at(inputs.t0))
         if isinstance(old, PiecewiseInputs) and isinstance(inputs, PiecewiseInputs) and old.continues(inputs):
             self.inputs = inputs
             return False

@@ -16,6 +16,7 @@ or that holds anything but the whitelisted types.
 from __future__ import annotations
 
 import base64
+import dataclasses
 import hashlib
 import json
 import math
@@ -70,8 +71,7 @@ def _pack(value: Any) -> Any:
             raise TypeError("dictionary with non-string keys in an FMU state")
         return {"__dict__": {k: _pack(v) for k, v in value.items()}}
     if isinstance(value, PiecewiseInputs):
-        return {"__piecewise__": [_pack(float(getattr(value, f))) for f in
-                                  ("t0", "v", "y_support", "vy_support", "F_load", "M_steer", "ay_support")]}
+        return {"__piecewise__": [_pack(float(getattr(value, f.name))) for f in dataclasses.fields(value)]}
     raise TypeError(f"{type(value).__name__} in an FMU state")
 
 
@@ -110,7 +110,7 @@ def _unpack(value: Any) -> Any:
         return {str(k): _unpack(v) for k, v in inner.items()}
     if "__piecewise__" in value:
         fields = [_unpack(v) for v in value["__piecewise__"]]
-        if len(fields) != 7 or not all(isinstance(x, float) for x in fields):
+        if len(fields) != len(dataclasses.fields(PiecewiseInputs)) or not all(isinstance(x, float) for x in fields):
             raise StateError("the state holds malformed inputs")
         return PiecewiseInputs(*fields)
     raise StateError(f"the state holds an unknown tag {sorted(value)}")

@@ -124,36 +124,42 @@ CALCULATED: tuple[Variable, ...] = (
 )
 
 INPUTS: tuple[Variable, ...] = (
-    _i("v", 40.0, "m/s", "forward speed of the hinge A", 0.0, 150.0),
-    _i("y_support", 0.0, "m", "lateral displacement of the support (linear over a step with rate vy_support)",
-       -1e3, 1e3),
-    _i("vy_support", 0.0, "m/s", "lateral velocity of the support", -100.0, 100.0),
+    _i("v", 40.0, "m/s", "forward velocity of the support point A, along the support's heading", 0.0, 150.0),
+    _i("y_support", 0.0, "m", "ground-frame y of the support point at the step's start (it then travels with "
+       "the support's velocity)", -1e3, 1e3),
+    _i("vy_support", 0.0, "m/s", "lateral velocity of the support point, support frame", -100.0, 100.0),
     _i("F_load", 0.0, "N", "vertical load on A, downwards", -1e7, 1e7),
     _i("M_steer", 0.0, "N.m", "external moment about the steer axis", -1e6, 1e6),
-    _i("ay_support", 0.0, "m/s2", "lateral acceleration of the support over a step (its inertial reaction "
-       "reaches F_A_y; 0: y_support linear in time)", -1e4, 1e4),
+    _i("ay_support", 0.0, "m/s2", "lateral acceleration of the support point, support frame, over a step (its "
+       "inertial reaction reaches F_A_y; 0 without yaw: y_support linear in time)", -1e4, 1e4),
+    _i("psi_support", 0.0, "rad", "heading of the support (the vehicle) in the ground frame at the step's start",
+       -1e4, 1e4),
+    _i("r_support", 0.0, "rad/s", "yaw rate of the support at the step's start", -10.0, 10.0),
+    _i("rd_support", 0.0, "rad/s2", "yaw acceleration of the support over a step", -1e3, 1e3),
+    _i("ax_support", 0.0, "m/s2", "forward acceleration of the support point, support frame, over a step "
+       "(0 without yaw: v constant)", -1e4, 1e4),
 )
 
 OUTPUTS: tuple[Variable, ...] = (
-    _o("delta", "rad", "steer angle"),
+    _o("delta", "rad", "steer angle, relative to the support"),
     _o("delta_dot", "rad/s", "steer rate"),
     _o("psi", "rad", "camber angle"),
     _o("psi_dot", "rad/s", "camber rate"),
     _o("theta_dot", "rad/s", "wheel spin rate relative to the arm"),
-    _o("x", "m", "position of the hinge A, forward"),
-    _o("y", "m", "position of the hinge A, lateral"),
+    _o("x", "m", "position of the hinge A, ground frame x"),
+    _o("y", "m", "position of the hinge A, ground frame y"),
     _o("z", "m", "height of the hinge A above the ground"),
-    _o("x_P", "m", "contact point on the ground, x"),
-    _o("y_P", "m", "contact point on the ground, y"),
+    _o("x_P", "m", "contact point on the ground, ground frame x"),
+    _o("y_P", "m", "contact point on the ground, ground frame y"),
     _o("F_long", "N", "ground force on the wheel along the wheel heading"),
     _o("F_lat", "N", "ground force on the wheel, lateral to the heading"),
     _o("F_normal", "N", "ground force on the wheel, normal (positive pushes the wheel up)"),
-    _o("F_A_x", "N", "force of the castor on the support at A, x"),
-    _o("F_A_y", "N", "force of the castor on the support at A, y"),
-    _o("F_A_z", "N", "force of the castor on the support at A, z"),
-    _o("M_A_x", "N.m", "moment of the castor on the support about A, x"),
-    _o("M_A_y", "N.m", "moment of the castor on the support about A, y"),
-    _o("M_A_z", "N.m", "moment of the castor on the support about A, z"),
+    _o("F_A_x", "N", "force of the castor on the support at A, ground frame x"),
+    _o("F_A_y", "N", "force of the castor on the support at A, ground frame y"),
+    _o("F_A_z", "N", "force of the castor on the support at A, ground frame z"),
+    _o("M_A_x", "N.m", "moment of the castor on the support about A, ground frame x"),
+    _o("M_A_y", "N.m", "moment of the castor on the support about A, ground frame y"),
+    _o("M_A_z", "N.m", "moment of the castor on the support about A, ground frame z"),
     _o("residual_contact", "m", "constraint residual abs(z_P)"),
     _o("residual_slip", "m/s", "constraint residual: slip speed of the wheel's material point at P"),
     _o("energy", "J", "kinetic plus potential energy of the castor"),
@@ -162,13 +168,20 @@ OUTPUTS: tuple[Variable, ...] = (
     _o("y_tyre", "m", "lateral tyre deflection at the leading point of the contact patch (0 rigid wheel)"),
     _o("F_tyre", "N", "tyre side force on the wheel along the lateral heading axis (= F_lat; 0 rigid wheel)"),
     _o("M_tyre", "N.m", "tyre aligning moment on the wheel plane about the vertical (0 rigid wheel)"),
+    _o("F_support_x", "N", "force of the castor on the support at A, support frame, forward"),
+    _o("F_support_y", "N", "force of the castor on the support at A, support frame, lateral (left)"),
+    _o("F_support_z", "N", "force of the castor on the support at A, support frame, up"),
+    _o("M_support_x", "N.m", "moment of the castor on the support about A, support frame, forward axis"),
+    _o("M_support_y", "N.m", "moment of the castor on the support about A, support frame, lateral axis"),
+    _o("M_support_z", "N.m", "moment of the castor on the support about A, support frame, vertical axis"),
 )
 
 # Step-level outputs (not functions of the state): the impulse of an input jump.
 IMPULSE_OUTPUTS: tuple[Variable, ...] = (
-    _o("J_A_x", "N.s", "impulse of the castor on the support at A, x, at the input jump that started the "
-       "last communication step (0 without a jump)"),
-    _o("J_A_y", "N.s", "impulse of the castor on the support at A, y (rigid support; 0 elastic), at that jump"),
+    _o("J_A_x", "N.s", "impulse of the castor on the support at A, ground frame x, at the input jump that started "
+       "the last communication step (0 without a jump)"),
+    _o("J_A_y", "N.s", "impulse of the castor on the support at A, ground frame y, at that jump (the lateral "
+       "part only with a rigid support)"),
 )
 
 # In the order of Castor.fmu's ModelVariables (value references).

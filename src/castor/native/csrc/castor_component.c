@@ -289,6 +289,15 @@ int castor_terminate(castor_component *c)
 
 /* ------------------------------------------------------------------ inputs and outputs */
 
+/* 1 when held inputs change over a step (castor_sim.h): the support point moves sideways or accelerates,
+ * or the support yaws */
+static int moving_support(const double *in)
+{
+    return in[CASTOR_IN_vy_support] != 0.0 || in[CASTOR_IN_ay_support] != 0.0 || in[CASTOR_IN_ax_support] != 0.0
+           || in[CASTOR_IN_r_support] != 0.0 || in[CASTOR_IN_rd_support] != 0.0
+           || (in[CASTOR_IN_v] != 0.0 && sin(in[CASTOR_IN_psi_support]) != 0.0);
+}
+
 /* the held inputs switch to the values set, at the current time (an impulse if they jump) */
 static int apply_inputs(castor_component *c)
 {
@@ -559,9 +568,8 @@ int castor_do_step(castor_component *c, double current_time, double step_size)
         if (changed && apply_inputs(c)) return CASTOR_STATUS_ERROR;
         c->inputs_dirty = 0;
     }
-    if (!changed && (c->last_inputs[CASTOR_IN_vy_support] != 0.0 || c->last_inputs[CASTOR_IN_ay_support] != 0.0)
-        && apply_inputs(c))       /* a moving support: this step's inputs start from the values held at t */
-        return CASTOR_STATUS_ERROR;
+    if (!changed && moving_support(c->last_inputs) && apply_inputs(c))
+        return CASTOR_STATUS_ERROR;   /* a moving support: this step's inputs start from the values held at t */
     if (c->pending_impulse[0] != 0.0 || c->pending_impulse[1] != 0.0 || c->impulse[0] != 0.0
         || c->impulse[1] != 0.0) {
         memcpy(c->impulse, c->pending_impulse, sizeof(c->impulse));

@@ -5,12 +5,12 @@
 
 #include <stdint.h>
 
-#define CASTOR_ABI_VERSION 599977636
+#define CASTOR_ABI_VERSION 1017711606
 
-#define CASTOR_N_VARIABLES 75
+#define CASTOR_N_VARIABLES 85
 #define CASTOR_N_PARAMETERS 39
-#define CASTOR_N_INPUTS 6
-#define CASTOR_N_OUTPUTS 27
+#define CASTOR_N_INPUTS 10
+#define CASTOR_N_OUTPUTS 33
 #define CASTOR_N_IMPULSES 2
 #define CASTOR_MAX_STATE 10
 #define CASTOR_MAX_ANGLE 1.3   /* rad: the model's range of |delta|, |psi| */
@@ -65,35 +65,45 @@ enum {
     CASTOR_VR_F_load = 43,
     CASTOR_VR_M_steer = 44,
     CASTOR_VR_ay_support = 45,
-    CASTOR_VR_delta = 46,
-    CASTOR_VR_delta_dot = 47,
-    CASTOR_VR_psi = 48,
-    CASTOR_VR_psi_dot = 49,
-    CASTOR_VR_theta_dot = 50,
-    CASTOR_VR_x = 51,
-    CASTOR_VR_y = 52,
-    CASTOR_VR_z = 53,
-    CASTOR_VR_x_P = 54,
-    CASTOR_VR_y_P = 55,
-    CASTOR_VR_F_long = 56,
-    CASTOR_VR_F_lat = 57,
-    CASTOR_VR_F_normal = 58,
-    CASTOR_VR_F_A_x = 59,
-    CASTOR_VR_F_A_y = 60,
-    CASTOR_VR_F_A_z = 61,
-    CASTOR_VR_M_A_x = 62,
-    CASTOR_VR_M_A_y = 63,
-    CASTOR_VR_M_A_z = 64,
-    CASTOR_VR_residual_contact = 65,
-    CASTOR_VR_residual_slip = 66,
-    CASTOR_VR_energy = 67,
-    CASTOR_VR_contact_ok = 68,
-    CASTOR_VR_alpha = 69,
-    CASTOR_VR_y_tyre = 70,
-    CASTOR_VR_F_tyre = 71,
-    CASTOR_VR_M_tyre = 72,
-    CASTOR_VR_J_A_x = 73,
-    CASTOR_VR_J_A_y = 74,
+    CASTOR_VR_psi_support = 46,
+    CASTOR_VR_r_support = 47,
+    CASTOR_VR_rd_support = 48,
+    CASTOR_VR_ax_support = 49,
+    CASTOR_VR_delta = 50,
+    CASTOR_VR_delta_dot = 51,
+    CASTOR_VR_psi = 52,
+    CASTOR_VR_psi_dot = 53,
+    CASTOR_VR_theta_dot = 54,
+    CASTOR_VR_x = 55,
+    CASTOR_VR_y = 56,
+    CASTOR_VR_z = 57,
+    CASTOR_VR_x_P = 58,
+    CASTOR_VR_y_P = 59,
+    CASTOR_VR_F_long = 60,
+    CASTOR_VR_F_lat = 61,
+    CASTOR_VR_F_normal = 62,
+    CASTOR_VR_F_A_x = 63,
+    CASTOR_VR_F_A_y = 64,
+    CASTOR_VR_F_A_z = 65,
+    CASTOR_VR_M_A_x = 66,
+    CASTOR_VR_M_A_y = 67,
+    CASTOR_VR_M_A_z = 68,
+    CASTOR_VR_residual_contact = 69,
+    CASTOR_VR_residual_slip = 70,
+    CASTOR_VR_energy = 71,
+    CASTOR_VR_contact_ok = 72,
+    CASTOR_VR_alpha = 73,
+    CASTOR_VR_y_tyre = 74,
+    CASTOR_VR_F_tyre = 75,
+    CASTOR_VR_M_tyre = 76,
+    CASTOR_VR_F_support_x = 77,
+    CASTOR_VR_F_support_y = 78,
+    CASTOR_VR_F_support_z = 79,
+    CASTOR_VR_M_support_x = 80,
+    CASTOR_VR_M_support_y = 81,
+    CASTOR_VR_M_support_z = 82,
+    CASTOR_VR_J_A_x = 83,
+    CASTOR_VR_J_A_y = 84,
 };
 
 /* index of each parameter in par[] */
@@ -147,6 +157,10 @@ enum {
     CASTOR_IN_F_load = 3,
     CASTOR_IN_M_steer = 4,
     CASTOR_IN_ay_support = 5,
+    CASTOR_IN_psi_support = 6,
+    CASTOR_IN_r_support = 7,
+    CASTOR_IN_rd_support = 8,
+    CASTOR_IN_ax_support = 9,
 };
 
 /* index of each output in out[] */
@@ -178,6 +192,12 @@ enum {
     CASTOR_OUT_y_tyre = 24,
     CASTOR_OUT_F_tyre = 25,
     CASTOR_OUT_M_tyre = 26,
+    CASTOR_OUT_F_support_x = 27,
+    CASTOR_OUT_F_support_y = 28,
+    CASTOR_OUT_F_support_z = 29,
+    CASTOR_OUT_M_support_x = 30,
+    CASTOR_OUT_M_support_y = 31,
+    CASTOR_OUT_M_support_z = 32,
 };
 
 /* index of each impulse output */
@@ -274,8 +294,8 @@ typedef struct {
 
 #define CASTOR_STATE_MAGIC "CASTOR-FMU-STATE"
 #define CASTOR_STATE_MAGIC_SIZE 16
-#define CASTOR_STATE_FORMAT_VERSION 686021822u
-#define CASTOR_N_STATE_FIELDS 30
+#define CASTOR_STATE_FORMAT_VERSION 1445112443u
+#define CASTOR_N_STATE_FIELDS 31
 
 /* index of each saved-state field */
 enum {
@@ -295,20 +315,21 @@ enum {
     CASTOR_FIELD_state = 13,
     CASTOR_FIELD_held_t0 = 14,
     CASTOR_FIELD_held_inputs = 15,
-    CASTOR_FIELD_n_rhs = 16,
-    CASTOR_FIELD_solver_started = 17,
-    CASTOR_FIELD_solver_stepped = 18,
-    CASTOR_FIELD_dense_valid = 19,
-    CASTOR_FIELD_solver_t = 20,
-    CASTOR_FIELD_solver_t_old = 21,
-    CASTOR_FIELD_h_abs = 22,
-    CASTOR_FIELD_h_previous = 23,
-    CASTOR_FIELD_t_bound = 24,
-    CASTOR_FIELD_y = 25,
-    CASTOR_FIELD_f = 26,
-    CASTOR_FIELD_y_old = 27,
-    CASTOR_FIELD_K = 28,
-    CASTOR_FIELD_F = 29,
+    CASTOR_FIELD_held_x_s = 16,
+    CASTOR_FIELD_n_rhs = 17,
+    CASTOR_FIELD_solver_started = 18,
+    CASTOR_FIELD_solver_stepped = 19,
+    CASTOR_FIELD_dense_valid = 20,
+    CASTOR_FIELD_solver_t = 21,
+    CASTOR_FIELD_solver_t_old = 22,
+    CASTOR_FIELD_h_abs = 23,
+    CASTOR_FIELD_h_previous = 24,
+    CASTOR_FIELD_t_bound = 25,
+    CASTOR_FIELD_y = 26,
+    CASTOR_FIELD_f = 27,
+    CASTOR_FIELD_y_old = 28,
+    CASTOR_FIELD_K = 29,
+    CASTOR_FIELD_F = 30,
 };
 
 /* internal to the library that includes them (never bound across libraries) */

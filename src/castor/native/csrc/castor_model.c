@@ -95,6 +95,7 @@ static int make_partition(int rigid, int tyre, int rigid_camber, castor_partitio
     if (L->tyre && !L->rigid) L->ind[L->nind++] = CASTOR_QY;
     L->ind[L->nind++] = CASTOR_QDELTA;
     if (!L->rigid_camber && (L->tyre || !L->rigid)) L->ind[L->nind++] = CASTOR_QPSI;
+    L->quasi = L->tyre && !L->rigid;
     L->n = L->npos + L->nind + L->tyre;
     return L->nind != CASTOR_NQ - L->k;
 }
@@ -128,27 +129,69 @@ int castor_model_init(castor_model *m, const double *par)
                           par[CASTOR_P_rigid_camber] != 0.0, &m->L);
 }
 
-/* The constraint rows into A (k x 6, zeroed here) from the three contact rows, and c of A qd = c. */
-static void fill_rows(const castor_partition *L, const double *contact, const castor_inputs *u, double *A,
-                      double *c)
+/* the rheonomic arguments of the generated terms: the support's heading, yaw rate, yaw acceleration */
+static void support_motion(const castor_inputs *u, double *w)
 {
+    w[0] = u->psi_s;
+    w[1] = u->r_s;
+    w[2] = u->rd_s;
+}
+
+/* the support's forward and lateral axes in the ground frame (x, y components) */
+static void support_axes(const castor_inputs *u, double *e_f, double *e_s)
+{
+    const double c = cos(u->psi_s), s = sin(u->psi_s);
+    e_f[0] = c;
+    e_f[1] = s;
+    e_s[0] = -s;
+    e_s[1] = c;
+}
+
+/* A - S along the support's forward (xi) and lateral (eta) axes, S the support point */
+static void support_offsets(const double *q, const castor_inputs *u, double *xi, double *eta)
+{
+    double e_f[2], e_s[2];
+    support_axes(u, e_f, e_s);
+    const double dx = q[CASTOR_QX] - u->x_s, dy = q[CASTOR_QY] - u->y_s;
+    *xi = e_f[0] * dx + e_f[1] * dy;
+    *eta = e_s[0] * dx + e_s[1] * dy;
+}
+
+/* The constraint rows into A (k x 6, zeroed here) from the three contact rows and their right-hand
+ * sides (contact_rows' layout: rows, then c), and c of A qd = c (CastorDynamics.velocity_rhs). */
+static void fill_rows(const castor_partition *L, const double *q, const double *contact, const castor_inputs *u,
+                      double *A, double *c)
+{
+    double e_f[2], e_s[2];
+    support_axes(u, e_f, e_s);
     memset(A, 0, sizeof(double) * L->k * CASTOR_NQ);
     int r = 0;
     for (int i = 0; i < 3; ++i) {
         if (L->tyre && i == 1) continue;
         memcpy(A + r * CASTOR_NQ, contact + i * CASTOR_NQ, sizeof(double) * CASTOR_NQ);
-        c[r++] = 0.0;
+        c[r++] = contact[CASTOR_ROWS_C + i];
     }
-    A[r * CASTOR_NQ + CASTOR_QX] = 1.0; c[r++] = u->v;
-    if (L->rigid) { A[r * CASTOR_NQ + CASTOR_QY] = 1.0; c[r++] = u->vy_s; }
+    A[r * CASTOR_NQ + CASTOR_QX] = e_f[0];
+    A[r * CASTOR_NQ + CASTOR_QY] = e_f[1];
+    if (L->rigid) {
+        c[r++] = u->v;
+        A[r * CASTOR_NQ + CASTOR_QX] = e_s[0];
+        A[r * CASTOR_NQ + CASTOR_QY] = e_s[1];
+        c[r++] = u->vy_s;
+    } else {
+        double xi, eta;
+        support_offsets(q, u, &xi, &eta);
+        c[r++] = u->v - u->r_s * eta;
+    }
     if (L->rigid_camber) { A[r * CASTOR_NQ + CASTOR_QPSI] = 1.0; c[r++] = 0.0; }
 }
 
 static int velocity_rows(const castor_model *m, const double *q, const castor_inputs *u, double *A, double *c)
 {
-    double rows[CASTOR_ROWS_SIZE];
-    contact_rows(q, m->p, rows);
-    fill_rows(&m->L, rows, u, A, c);
+    double rows[CASTOR_ROWS_SIZE], w[3];
+    support_motion(u, w);
+    contact_rows(q, w, m->p, rows);
+    fill_rows(&m->L, q, rows, u, A, c);
     return m->L.k;
 }
 
@@ -169,18 +212,26 @@ static int full_state(const castor_model *m, const castor_inputs *u, const doubl
 {
     const castor_partition *L = &m->L;
     positions(m, u, s, q);
-    double A[CASTOR_MAX_ROWS * CASTOR_NQ], c[CASTOR_MAX_ROWS], Ad[CASTOR_MAX_ROWS * CASTOR_MAX_ROWS];
-    const int k = velocity_rows(m, q, u, A, c);
+    double A[(CASTOR_MAX_ROWS + 1) * CASTOR_NQ], c[CASTOR_MAX_ROWS + 1], Ad[(CASTOR_MAX_ROWS + 1) * (CASTOR_MAX_ROWS + 1)];
+    int k = velocity_rows(m, q, u, A, c);
     int dep[CASTOR_NQ], ndep = 0;
     for (int i = 0; i < CASTOR_NQ; ++i) {
         int is_ind = 0;
-        for (int j = 0; j < L->nind; ++j) if (L->ind[j] == i) is_ind = 1;
+        for (int j = L->quasi; j < L->nind; ++j) if (L->ind[j] == i) is_ind = 1;
         if (!is_ind) dep[ndep++] = i;
     }
-    for (int j = 0; j < L->nind; ++j) qd[L->ind[j]] = s[L->npos + j];
+    if (L->quasi) {      /* the quasi-velocity e_s . v_A: one more row, y among the dependent velocities */
+        double e_f[2], e_s[2];
+        support_axes(u, e_f, e_s);
+        memset(A + k * CASTOR_NQ, 0, sizeof(double) * CASTOR_NQ);
+        A[k * CASTOR_NQ + CASTOR_QX] = e_s[0];
+        A[k * CASTOR_NQ + CASTOR_QY] = e_s[1];
+        c[k++] = s[L->npos];
+    }
+    for (int j = L->quasi; j < L->nind; ++j) qd[L->ind[j]] = s[L->npos + j];
     for (int r = 0; r < k; ++r) {
         double acc = c[r];
-        for (int j = 0; j < L->nind; ++j) acc -= A[r * CASTOR_NQ + L->ind[j]] * qd[L->ind[j]];
+        for (int j = L->quasi; j < L->nind; ++j) acc -= A[r * CASTOR_NQ + L->ind[j]] * qd[L->ind[j]];
         c[r] = acc;
         for (int j = 0; j < ndep; ++j) Ad[r * ndep + j] = A[r * CASTOR_NQ + dep[j]];
     }
@@ -195,10 +246,16 @@ int castor_full_state(const castor_model *m, const castor_inputs *u, const doubl
 }
 
 /* the integrator state from (q, qd) and the tyre deflection (Manifold.reduce) */
-static void reduce(const castor_partition *L, const double *q, const double *qd, double y_tyre, double *s)
+static void reduce(const castor_partition *L, const castor_inputs *u, const double *q, const double *qd,
+                   double y_tyre, double *s)
 {
     for (int j = 0; j < L->npos; ++j) s[j] = q[L->pos[j]];
     for (int j = 0; j < L->nind; ++j) s[L->npos + j] = qd[L->ind[j]];
+    if (L->quasi) {
+        double e_f[2], e_s[2];
+        support_axes(u, e_f, e_s);
+        s[L->npos] = e_s[0] * qd[CASTOR_QX] + e_s[1] * qd[CASTOR_QY];
+    }
     if (L->tyre) s[L->n - 1] = y_tyre;
 }
 
@@ -228,34 +285,53 @@ static int accelerations(const castor_model *m, const castor_inputs *u, const do
     const castor_partition *L = &m->L;
     const int k = L->k;
     double t[CASTOR_DYN_SIZE], M[CASTOR_NQ * CASTOR_NQ], Q[CASTOR_NQ], A[CASTOR_MAX_ROWS * CASTOR_NQ],
-        b[CASTOR_MAX_ROWS];
-    dynamics_terms(q, qd, m->p, t);
+        b[CASTOR_MAX_ROWS], wm[3], sup[CASTOR_SUP_SIZE], contact[CASTOR_ROWS_SIZE], e_f[2], e_s[2], xi = 0.0, eta = 0.0;
+    support_motion(u, wm);
+    support_axes(u, e_f, e_s);
+    dynamics_terms(q, qd, wm, m->p, t);
+    support_rows(q, qd, wm, m->p, sup);
     memcpy(M, t + CASTOR_DYN_M, sizeof(M));
     for (int i = 0; i < CASTOR_NQ; ++i) Q[i] = t[CASTOR_DYN_H + i] + t[CASTOR_DYN_QG + i];
-    if (!L->rigid) Q[CASTOR_QY] += -m->K_lateral * (q[CASTOR_QY] - u->y_s);
+    if (!L->rigid) {              /* the lateral spring along the support's lateral axis e_s */
+        support_offsets(q, u, &xi, &eta);
+        const double force = -m->K_lateral * eta;
+        Q[CASTOR_QX] += force * e_s[0];
+        Q[CASTOR_QY] += force * e_s[1];
+    }
     Q[CASTOR_QZ] += -u->F_load;
     Q[CASTOR_QDELTA] += -m->sigma * qd[CASTOR_QDELTA] + u->M_steer;
     if (m->K_steer != 0.0) Q[CASTOR_QDELTA] -= m->K_steer * steer_spring_deflection(q[CASTOR_QDELTA], m->freeplay);
     if (m->M_friction != 0.0) Q[CASTOR_QDELTA] += -m->M_friction * tanh(qd[CASTOR_QDELTA] / m->friction_rate);
     Q[CASTOR_QPSI] += -m->K_camber * q[CASTOR_QPSI];
-    fill_rows(L, t + CASTOR_DYN_A, u, A, b);
+    memcpy(contact, t + CASTOR_DYN_A, sizeof(double) * 18);
+    memcpy(contact + CASTOR_ROWS_C, t + CASTOR_DYN_CONTACT_C, sizeof(double) * 3);
+    fill_rows(L, q, contact, u, A, b);
     {
         int r = 0;
         for (int i = 0; i < 3; ++i) {
             if (L->tyre && i == 1) continue;
             b[r++] = -t[CASTOR_DYN_ADOT_QD + i];
         }
-        b[r] = u->v_dot;
-        if (L->rigid) b[r + 1] = u->ay_s;
+        if (L->rigid) {
+            b[r] = u->v_dot - sup[CASTOR_SUP_RATES + 0];
+            b[r + 1] = u->ay_s - sup[CASTOR_SUP_RATES + 1];
+        } else {                  /* d/dt of e_f . v_A = v - r_s eta (docs/model.md section 3) */
+            const double lateral = e_s[0] * qd[CASTOR_QX] + e_s[1] * qd[CASTOR_QY];
+            b[r] = u->v_dot - u->rd_s * eta + u->r_s * u->r_s * xi + u->r_s * u->vy_s - u->r_s * lateral
+                   - sup[CASTOR_SUP_RATES + 0];
+        }
         if (L->rigid_camber) b[k - 1] = 0.0;
     }
     double w[CASTOR_NQ];
     if (L->tyre) {
         double tr[CASTOR_TYRE_SIZE];
-        tyre_rows(q, m->p, tr);
+        tyre_rows(q, wm, m->p, tr);
         const double *lat = t + CASTOR_DYN_A + CASTOR_ROWS_LAT, *yaw = tr + CASTOR_TYRE_YAW;
-        const double V = dot6(tr + CASTOR_TYRE_ROLLING, qd), v_sy = dot6(lat, qd);
-        const double r_h = dot6(tr + CASTOR_TYRE_HEADING, qd), r = dot6(yaw, qd);
+        /* each a row . qd plus the support's yaw's part (e_t . v_P = lat . qd - c_lat) */
+        const double V = dot6(tr + CASTOR_TYRE_ROLLING, qd) + tr[CASTOR_TYRE_OFFSET + 1];
+        const double v_sy = dot6(lat, qd) - t[CASTOR_DYN_CONTACT_C + 1];
+        const double r_h = dot6(tr + CASTOR_TYRE_HEADING, qd) + tr[CASTOR_TYRE_OFFSET + 0];
+        const double r = dot6(yaw, qd) + tr[CASTOR_TYRE_OFFSET + 2];
         const double sig = m->sigma_tyre, sat = m->alpha_sat;
         const double alpha = atan(y_tyre / sig);
         double f = alpha, g = alpha;
@@ -331,6 +407,12 @@ int castor_rhs(const castor_model *m, const castor_inputs *u, const double *s, d
     if (accelerations(m, u, q, qd, L->tyre ? s[L->n - 1] : 0.0, qdd, lam, &tyre)) return 1;
     for (int j = 0; j < L->npos; ++j) sdot[j] = qd[L->pos[j]];
     for (int j = 0; j < L->nind; ++j) sdot[L->npos + j] = qdd[L->ind[j]];
+    if (L->quasi) {      /* d/dt (e_s . v_A) = e_s . a_A - r_s e_f . v_A */
+        double e_f[2], e_s[2];
+        support_axes(u, e_f, e_s);
+        sdot[L->npos] = e_s[0] * qdd[CASTOR_QX] + e_s[1] * qdd[CASTOR_QY]
+                        - u->r_s * (e_f[0] * qd[CASTOR_QX] + e_f[1] * qd[CASTOR_QY]);
+    }
     if (L->tyre) sdot[L->n - 1] = tyre.y_dot;
     return 0;
 }
@@ -352,10 +434,11 @@ int castor_outputs(const castor_model *m, const castor_inputs *u, const double *
     if (full_state(m, u, s, q, qd)) return 1;
     if (accelerations(m, u, q, qd, y_tyre, qdd, lam, &tyre)) return 1;
     double ne[CASTOR_NE_SIZE], geo[CASTOR_GEO_SIZE], en[CASTOR_ENERGY_SIZE], zp, A[CASTOR_MAX_ROWS * CASTOR_NQ],
-        c[CASTOR_MAX_ROWS];
-    newton_euler(q, qd, qdd, m->p, ne);
-    geometry(q, m->p, geo);
-    energy(q, qd, m->p, en);
+        c[CASTOR_MAX_ROWS], w[3];
+    support_motion(u, w);
+    newton_euler(q, qd, qdd, w, m->p, ne);
+    geometry(q, w, m->p, geo);
+    energy(q, qd, w, m->p, en);
     contact_height(q, m->p, &zp);
     velocity_rows(m, q, u, A, c);
 
@@ -369,12 +452,16 @@ int castor_outputs(const castor_model *m, const castor_inputs *u, const double *
     cross(ne + CASTOR_NE_SUM_M_RHO, g_vec, rho_x_g);
     double slip2 = 0.0;
     for (int r = 0; r < L->nc; ++r) {
-        double acc = 0.0;
+        double acc = -c[r];
         for (int l = 0; l < CASTOR_NQ; ++l) acc += A[r * CASTOR_NQ + l] * qd[l];
         slip2 += acc * acc;
     }
     double E = en[CASTOR_ENERGY_T] + en[CASTOR_ENERGY_V] + 0.5 * m->K_camber * q[CASTOR_QPSI] * q[CASTOR_QPSI];
-    if (!L->rigid) E += 0.5 * m->K_lateral * (q[CASTOR_QY] - u->y_s) * (q[CASTOR_QY] - u->y_s);
+    if (!L->rigid) {
+        double xi, eta;
+        support_offsets(q, u, &xi, &eta);
+        E += 0.5 * m->K_lateral * eta * eta;
+    }
     if (m->K_steer != 0.0) {
         const double dz = steer_spring_deflection(q[CASTOR_QDELTA], m->freeplay);
         E += 0.5 * m->K_steer * dz * dz;
@@ -413,6 +500,16 @@ int castor_outputs(const castor_model *m, const castor_inputs *u, const double *
     out[CASTOR_OUT_y_tyre] = y_tyre;
     out[CASTOR_OUT_F_tyre] = L->tyre ? tyre.F : 0.0;
     out[CASTOR_OUT_M_tyre] = tyre.M_align;
+    {   /* the castor's wrench on the support in the support frame */
+        double e_f[2], e_s[2];
+        support_axes(u, e_f, e_s);
+        out[CASTOR_OUT_F_support_x] = e_f[0] * F_A[0] + e_f[1] * F_A[1];
+        out[CASTOR_OUT_F_support_y] = e_s[0] * F_A[0] + e_s[1] * F_A[1];
+        out[CASTOR_OUT_F_support_z] = F_A[2];
+        out[CASTOR_OUT_M_support_x] = e_f[0] * M_A[0] + e_f[1] * M_A[1];
+        out[CASTOR_OUT_M_support_y] = e_s[0] * M_A[0] + e_s[1] * M_A[1];
+        out[CASTOR_OUT_M_support_z] = M_A[2];
+    }
     if (full) {
         memcpy(full + CASTOR_FULL_Q, q, sizeof(q));
         memcpy(full + CASTOR_FULL_QD, qd, sizeof(qd));
@@ -439,23 +536,39 @@ int castor_outputs_many(const castor_model *m, const castor_inputs *U, const dou
 }
 
 /* The mass-weighted least change of qd onto A qd' = c (and qd'_held = qd_held unless held < 0):
- * M (qd' - qd) = A^T Lambda (Manifold.impulse_and_multipliers); lambda[k (+1)] unless NULL. */
-static int project_velocities(const castor_model *m, const double *q, const double *qd, const castor_inputs *u,
-                              int held, double *qd_new, double *lambda)
+ * M (qd' - qd*) = A^T Lambda (Manifold.impulse_and_multipliers); lambda[k (+1)] unless NULL. qd* = qd,
+ * or with u_old whose heading or yaw rate differ, the velocities of the momentum kept:
+ * M qd* + B r_s = M_old qd + B_old r_s,old. */
+static int project_velocities(const castor_model *m, const double *q, const double *qd_in, const castor_inputs *u,
+                              const castor_inputs *u_old, int held, double *qd_new, double *lambda)
 {
-    double t[CASTOR_DYN_SIZE], M[CASTOR_NQ * CASTOR_NQ];
+    double t[CASTOR_DYN_SIZE], M[CASTOR_NQ * CASTOR_NQ], w[3], qd[CASTOR_NQ];
     double A[(CASTOR_MAX_ROWS + 1) * CASTOR_NQ], c[CASTOR_MAX_ROWS + 1];
     double X[CASTOR_MAX_ROWS + 1][CASTOR_NQ], S[(CASTOR_MAX_ROWS + 1) * (CASTOR_MAX_ROWS + 1)],
         r[CASTOR_MAX_ROWS + 1];
-    dynamics_terms(q, qd, m->p, t);
+    memcpy(qd, qd_in, sizeof(qd));
+    support_motion(u, w);
+    dynamics_terms(q, qd, w, m->p, t);
     memcpy(M, t + CASTOR_DYN_M, sizeof(M));
+    if (cholesky(CASTOR_NQ, M)) return 1;
+    if (u_old && (u_old->r_s != u->r_s || u_old->psi_s != u->psi_s)) {
+        double t_old[CASTOR_DYN_SIZE], w_old[3], momentum[CASTOR_NQ];
+        support_motion(u_old, w_old);
+        dynamics_terms(q, qd, w_old, m->p, t_old);
+        for (int i = 0; i < CASTOR_NQ; ++i) {
+            double acc = t_old[CASTOR_DYN_B + i] * u_old->r_s - t[CASTOR_DYN_B + i] * u->r_s;
+            for (int j = 0; j < CASTOR_NQ; ++j) acc += t_old[CASTOR_DYN_M + i * CASTOR_NQ + j] * qd_in[j];
+            momentum[i] = acc;
+        }
+        memcpy(qd, momentum, sizeof(qd));
+        cholesky_solve(CASTOR_NQ, M, qd);
+    }
     int k = velocity_rows(m, q, u, A, c);
     if (held >= 0) {
         memset(A + k * CASTOR_NQ, 0, sizeof(double) * CASTOR_NQ);
         A[k * CASTOR_NQ + held] = 1.0;
         c[k++] = qd[held];
     }
-    if (cholesky(CASTOR_NQ, M)) return 1;
     for (int j = 0; j < k; ++j) {
         memcpy(X[j], A + j * CASTOR_NQ, sizeof(double) * CASTOR_NQ);
         cholesky_solve(CASTOR_NQ, M, X[j]);
@@ -479,19 +592,27 @@ static int project_velocities(const castor_model *m, const double *q, const doub
 int castor_initial_state(const castor_model *m, const double *par, const castor_inputs *u, double *s)
 {
     const castor_partition *L = &m->L;
-    double q[CASTOR_NQ] = {0.0}, guess[CASTOR_NQ] = {0.0}, qd[CASTOR_NQ], zp;
-    q[CASTOR_QY] = L->rigid ? u->y_s : par[CASTOR_P_y_0];
+    double q[CASTOR_NQ] = {0.0}, guess[CASTOR_NQ] = {0.0}, qd[CASTOR_NQ], zp, e_f[2], e_s[2];
+    support_axes(u, e_f, e_s);
+    /* A at the support point, or (elastic) on its lateral axis at the deflection y_0 - y_s (Manifold) */
+    q[CASTOR_QX] = u->x_s;
+    q[CASTOR_QY] = u->y_s;
+    if (!L->rigid) {
+        const double eta = par[CASTOR_P_y_0] - u->y_s;
+        q[CASTOR_QX] += eta * e_s[0];
+        q[CASTOR_QY] = u->psi_s == 0.0 ? par[CASTOR_P_y_0] : u->y_s + eta * e_s[1];
+    }
     q[CASTOR_QDELTA] = par[CASTOR_P_delta_0];
     q[CASTOR_QPSI] = L->rigid_camber ? 0.0 : par[CASTOR_P_psi_0];
     contact_height(q, m->p, &zp);
     q[CASTOR_QZ] = -zp;
     /* straight rolling with the given steer rate, projected onto the constraints (docs/model.md 4) */
-    guess[CASTOR_QX] = u->v;
-    guess[CASTOR_QY] = u->vy_s;
+    guess[CASTOR_QX] = u->v * e_f[0] + u->vy_s * e_s[0];
+    guess[CASTOR_QY] = u->v * e_f[1] + u->vy_s * e_s[1];
     guess[CASTOR_QTHETA] = u->v / par[CASTOR_P_R_wheel];
     guess[CASTOR_QDELTA] = par[CASTOR_P_delta_dot_0];
-    if (project_velocities(m, q, guess, u, CASTOR_QDELTA, qd, NULL)) return 1;
-    reduce(L, q, qd, par[CASTOR_P_y_tyre_0], s);
+    if (project_velocities(m, q, guess, u, NULL, CASTOR_QDELTA, qd, NULL)) return 1;
+    reduce(L, u, q, qd, par[CASTOR_P_y_tyre_0], s);
     return 0;
 }
 
@@ -499,13 +620,15 @@ int castor_jump(const castor_model *m, const castor_inputs *u_old, const castor_
                 double *impulse)
 {
     const castor_partition *L = &m->L;
-    double q[CASTOR_NQ], qd[CASTOR_NQ], qd_new[CASTOR_NQ], lambda[CASTOR_MAX_ROWS + 1];
+    double q[CASTOR_NQ], qd[CASTOR_NQ], qd_new[CASTOR_NQ], lambda[CASTOR_MAX_ROWS + 1], e_f[2], e_s[2];
     if (full_state(m, u_old, s, q, qd)) return 1;
     if (L->rigid) q[CASTOR_QY] = u_new->y_s;
-    if (project_velocities(m, q, qd, u_new, -1, qd_new, lambda)) return 1;
-    /* the castor's impulse on the support is the opposite of the support's on the castor */
-    impulse[0] = -lambda[L->nc];
-    impulse[1] = L->rigid ? -lambda[L->nc + 1] : 0.0;
-    reduce(L, q, qd_new, L->tyre ? s[L->n - 1] : 0.0, s);
+    if (project_velocities(m, q, qd, u_new, u_old, -1, qd_new, lambda)) return 1;
+    /* the castor's impulse on the support is the opposite of the support's on the castor (along e_f, e_s) */
+    const double along_f = -lambda[L->nc], along_s = L->rigid ? -lambda[L->nc + 1] : 0.0;
+    support_axes(u_new, e_f, e_s);
+    impulse[0] = along_f * e_f[0] + along_s * e_s[0];
+    impulse[1] = along_f * e_f[1] + along_s * e_s[1];
+    reduce(L, u_new, q, qd_new, L->tyre ? s[L->n - 1] : 0.0, s);
     return 0;
 }

@@ -38,14 +38,17 @@ enum { CASTOR_QX, CASTOR_QY, CASTOR_QZ, CASTOR_QDELTA, CASTOR_QPSI, CASTOR_QTHET
 /* castor_outputs' second buffer (CASTOR_FULL_ in castor_layout.h): q, qd, qdd and the constraint forces,
  * 0 where a row does not apply */
 
-/* the inputs at one instant (castor.physics.inputs.InputValues) */
+/* the inputs at one instant (castor.physics.inputs.InputValues, same fields in the same order): the
+ * support point's support-frame velocity components v, vy_s and their rates v_dot, ay_s, its
+ * ground-frame position x_s, y_s, the support's heading psi_s, yaw rate r_s, yaw acceleration rd_s */
 typedef struct {
-    double v, v_dot, y_s, vy_s, ay_s, F_load, M_steer;
+    double v, v_dot, y_s, vy_s, ay_s, F_load, M_steer, x_s, psi_s, r_s, rd_s;
 } castor_inputs;
 
 /* the coordinate partition of a configuration (castor.physics.manifold.Manifold) */
 typedef struct {
     int rigid, tyre, rigid_camber;
+    int quasi;          /* 1: the first independent velocity is e_s . v_A (tyre on an elastic support) */
     int k;              /* constraint rows: contact rows, xd = v, (y = y_s), (psid = 0) */
     int nc;             /* contact rows that are constraints: 3, or 2 with the tyre */
     int npos, nind, n;  /* positions, independent velocities, state size */
@@ -83,7 +86,8 @@ CASTOR_API int castor_outputs_many(const castor_model *m, const castor_inputs *U
 /* The consistent initial state of par's initial conditions (docs/model.md section 4) */
 CASTOR_API int castor_initial_state(const castor_model *m, const double *par, const castor_inputs *u, double *s);
 /* An input jump at a state s (in place): velocities projected by the mass-weighted least change onto
- * the new constraints; impulse[2]: the castor's impulse on the support along x and y [N s]. */
+ * the new constraints (the momentum M qd + B r_s kept less the constraints' impulses when the yaw rate
+ * jumps); impulse[2]: the castor's impulse on the support along ground x and y [N s]. */
 CASTOR_API int castor_jump(const castor_model *m, const castor_inputs *u_old, const castor_inputs *u_new,
                            double *s, double *impulse);
 

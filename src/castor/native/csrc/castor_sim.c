@@ -8,16 +8,65 @@
 
 size_t castor_sim_size(void) { return sizeof(castor_sim); }
 
+/* Gauss-Legendre, 8 nodes on [-1, 1] (castor.physics.inputs) */
+static const double GL_NODES[8] = {-0.9602898564975362, -0.7966664774136267, -0.525532409916329,
+                                   -0.18343464249564978, 0.18343464249564978, 0.525532409916329,
+                                   0.7966664774136267, 0.9602898564975362};
+static const double GL_WEIGHTS[8] = {0.10122853629037706, 0.22238103445337443, 0.3137066458778869,
+                                     0.36268378337836166, 0.36268378337836166, 0.3137066458778869,
+                                     0.22238103445337443, 0.10122853629037706};
+#define TRAVEL_PANEL_ANGLE 1.0
+#define TRAVEL_MAX_PANELS 100000.0
+
+/* castor.physics.inputs.support_travel: the support point's ground-frame displacement over tau */
+static void support_travel(double tau, double psi0, double r0, double rd, double u0, double du, double w0,
+                           double dw, double *dx, double *dy)
+{
+    if (r0 == 0.0 && rd == 0.0) {
+        const double c = cos(psi0), s = sin(psi0);
+        const double U = (u0 + 0.5 * du * tau) * tau, W = (w0 + 0.5 * dw * tau) * tau;
+        *dx = c * U - s * W;
+        *dy = s * U + c * W;
+        return;
+    }
+    const double span = (fabs(r0) + fabs(rd) * fabs(tau)) * fabs(tau);
+    const int n = (int)fmin(TRAVEL_MAX_PANELS, fmax(1.0, ceil(span / TRAVEL_PANEL_ANGLE)));
+    const double h = tau / n;
+    double sx = 0.0, sy = 0.0;
+    for (int k = 0; k < n; ++k) {
+        const double a = k * h;
+        for (int i = 0; i < 8; ++i) {
+            const double t = a + 0.5 * h * (1.0 + GL_NODES[i]);
+            const double psi = psi0 + (r0 + 0.5 * rd * t) * t;
+            const double c = cos(psi), s = sin(psi), u = u0 + du * t, w = w0 + dw * t;
+            sx += GL_WEIGHTS[i] * (c * u - s * w);
+            sy += GL_WEIGHTS[i] * (s * u + c * w);
+        }
+    }
+    *dx = 0.5 * h * sx;
+    *dy = 0.5 * h * sy;
+}
+
 void castor_sim_inputs_at(const castor_sim *S, double t, castor_inputs *u)
 {
     const double *in = S->held, tau = t - S->held_t0;
-    u->v = in[CASTOR_IN_v];
-    u->v_dot = 0.0;
-    u->y_s = in[CASTOR_IN_y_support] + (in[CASTOR_IN_vy_support] + 0.5 * in[CASTOR_IN_ay_support] * tau) * tau;
-    u->vy_s = in[CASTOR_IN_vy_support] + in[CASTOR_IN_ay_support] * tau;
-    u->ay_s = in[CASTOR_IN_ay_support];
+    const double r0 = in[CASTOR_IN_r_support], rd = in[CASTOR_IN_rd_support];
+    const double du = in[CASTOR_IN_ax_support] + r0 * in[CASTOR_IN_vy_support];
+    const double dw = in[CASTOR_IN_ay_support] - r0 * in[CASTOR_IN_v];
+    double dx, dy;
+    support_travel(tau, in[CASTOR_IN_psi_support], r0, rd, in[CASTOR_IN_v], du, in[CASTOR_IN_vy_support], dw,
+                   &dx, &dy);
+    u->v = in[CASTOR_IN_v] + du * tau;
+    u->v_dot = du;
+    u->y_s = in[CASTOR_IN_y_support] + dy;
+    u->vy_s = in[CASTOR_IN_vy_support] + dw * tau;
+    u->ay_s = dw;
     u->F_load = in[CASTOR_IN_F_load];
     u->M_steer = in[CASTOR_IN_M_steer];
+    u->x_s = S->held_x_s + dx;
+    u->psi_s = in[CASTOR_IN_psi_support] + (r0 + 0.5 * rd * tau) * tau;
+    u->r_s = r0 + rd * tau;
+    u->rd_s = rd;
 }
 
 static int rhs(void *context, double t, const double *y, double *f)
@@ -66,28 +115,33 @@ static int close_to(double a, double b)
     return fabs(a - b) <= CONTINUATION_TOLERANCE * fmax(1.0, fabs(a));
 }
 
+/* the new held inputs continue the old ones when the instantaneous inputs they give at the switch
+ * equal the old ones' there (PiecewiseInputs.continues): the right-hand side stays continuous */
+static int continues(const castor_inputs *a, const castor_inputs *b)
+{
+    return a->F_load == b->F_load && a->M_steer == b->M_steer && close_to(a->v, b->v)
+           && close_to(a->v_dot, b->v_dot) && close_to(a->y_s, b->y_s) && close_to(a->vy_s, b->vy_s)
+           && close_to(a->ay_s, b->ay_s) && close_to(a->psi_s, b->psi_s) && close_to(a->r_s, b->r_s)
+           && close_to(a->rd_s, b->rd_s);
+}
+
 int castor_sim_set_inputs(castor_sim *S, const double *in, double new_t0)
 {
-    castor_inputs u_old, u_new, u_continued;
-    const double *old = S->held;
+    castor_inputs u_old, u_new, u_continued, u_fresh;
     castor_sim_inputs_at(S, S->t, &u_old);
     castor_sim_inputs_at(S, new_t0, &u_continued);
-    if (old[CASTOR_IN_v] == in[CASTOR_IN_v] && old[CASTOR_IN_ay_support] == in[CASTOR_IN_ay_support]
-        && old[CASTOR_IN_F_load] == in[CASTOR_IN_F_load] && old[CASTOR_IN_M_steer] == in[CASTOR_IN_M_steer]
-        && close_to(u_continued.y_s, in[CASTOR_IN_y_support])
-        && close_to(u_continued.vy_s, in[CASTOR_IN_vy_support])) {
-        S->held_t0 = new_t0;         /* the same signal continued: the integrator goes on */
-        memcpy(S->held, in, sizeof(S->held));
-        return 0;
-    }
-    double s[CASTOR_MAX_STATE], impulse[2], held_t0 = S->held_t0, held[CASTOR_N_INPUTS];
+    double s[CASTOR_MAX_STATE], impulse[2], held_t0 = S->held_t0, held[CASTOR_N_INPUTS], held_x_s = S->held_x_s;
     memcpy(held, S->held, sizeof(held));
-    S->held_t0 = new_t0;
+    S->held_t0 = new_t0;             /* the support point's x carries on (it is not an input) */
+    S->held_x_s = u_continued.x_s;
     memcpy(S->held, in, sizeof(S->held));
+    castor_sim_inputs_at(S, new_t0, &u_fresh);
+    if (continues(&u_continued, &u_fresh)) return 0;   /* the same signal continued: the integrator goes on */
     castor_sim_inputs_at(S, S->t, &u_new);
     memcpy(s, S->s, sizeof(s));
     if (castor_jump(&S->model, &u_old, &u_new, s, impulse)) {
         S->held_t0 = held_t0;
+        S->held_x_s = held_x_s;
         memcpy(S->held, held, sizeof(held));
         return -1;
     }

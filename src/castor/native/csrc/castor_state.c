@@ -129,6 +129,7 @@ static void write_payload(writer *w, const castor_component *c)
         case CASTOR_FIELD_state: put_f64(w, c->sim.s, n); break;
         case CASTOR_FIELD_held_t0: put_f64(w, sim ? &c->sim.held_t0 : &zero, 1); break;
         case CASTOR_FIELD_held_inputs: put_f64(w, sim ? c->sim.held : c->in, CASTOR_N_INPUTS); break;
+        case CASTOR_FIELD_held_x_s: put_f64(w, sim ? &c->sim.held_x_s : &zero, 1); break;
         case CASTOR_FIELD_n_rhs: put_f64(w, sim ? &d->nfev : &zero, 1); break;
         case CASTOR_FIELD_solver_started: put_flag(w, sim && d->started); break;
         case CASTOR_FIELD_solver_stepped: put_flag(w, sim && d->stepped); break;
@@ -284,7 +285,7 @@ static int inputs_valid(reader *r, const double *in, const char *field)
 static int read_state(reader *r, castor_component *c)
 {
     int n = 0, started = 0, stepped = 0, dense_valid = 0;
-    double t = 0.0, held_t0 = 0.0, nfev = 0.0, d_t = 0.0, t_old = 0.0, h_abs = 0.0, h_previous = 0.0,
+    double t = 0.0, held_t0 = 0.0, held_x_s = 0.0, nfev = 0.0, d_t = 0.0, t_old = 0.0, h_abs = 0.0, h_previous = 0.0,
            t_bound = 0.0;
     castor_dop853 *d = &c->sim.dop;
     if (get_i32(r, CASTOR_FIELD_fmi_state, &c->fmi_state)) return 1;
@@ -330,6 +331,7 @@ static int read_state(reader *r, castor_component *c)
     if (get_f64(r, CASTOR_FIELD_time, &t, 1) || get_f64(r, CASTOR_FIELD_state, c->sim.s, n)
         || get_f64(r, CASTOR_FIELD_held_t0, &held_t0, 1)
         || get_f64(r, CASTOR_FIELD_held_inputs, c->sim.held, CASTOR_N_INPUTS)
+        || get_f64(r, CASTOR_FIELD_held_x_s, &held_x_s, 1)
         || get_f64(r, CASTOR_FIELD_n_rhs, &nfev, 1) || get_flag(r, CASTOR_FIELD_solver_started, &started)
         || get_flag(r, CASTOR_FIELD_solver_stepped, &stepped) || get_flag(r, CASTOR_FIELD_dense_valid, &dense_valid)
         || get_f64(r, CASTOR_FIELD_solver_t, &d_t, 1) || get_f64(r, CASTOR_FIELD_solver_t_old, &t_old, 1)
@@ -343,6 +345,7 @@ static int read_state(reader *r, castor_component *c)
     if (!c->has_sim) return 0;
     /* the model's state */
     if (!isfinite(t) || !isfinite(held_t0) || held_t0 > t) return refuse(r, "its times are not finite and ordered");
+    if (!isfinite(held_x_s)) return refuse(r, "field 'held_x_s' is not finite");
     if (!all_finite(c->sim.s, n)) return refuse(r, "field 'state' is not finite");
     if (fabs(c->sim.s[c->sim.model.L.i_delta]) > CASTOR_MAX_ANGLE
         || (c->sim.model.L.i_psi >= 0 && fabs(c->sim.s[c->sim.model.L.i_psi]) > CASTOR_MAX_ANGLE))
@@ -363,6 +366,7 @@ static int read_state(reader *r, castor_component *c)
         return refuse(r, "the solver's arrays are not finite");
     c->sim.t = t;
     c->sim.held_t0 = held_t0;
+    c->sim.held_x_s = held_x_s;
     d->n = n;
     d->started = started;
     d->stepped = stepped;
