@@ -262,3 +262,31 @@ def test_fmu_refuses_a_bad_integer_by_name(any_fmu):
     result = run_fmu(any_fmu, parameters={"tyre": 3}, stop_time=0.01, step_size=1e-3)
     assert isinstance(result.error, FmuError)
     assert "'tyre' = 3 is invalid: allowed 0 <= tyre <= 1" in str(result.error) + " ".join(result.messages)
+
+
+TYRE_REFERENCE = pathlib.Path(__file__).with_name("data") / "tyre_reference.npz"
+# The two rounding-sensitive cases (stiff lateral spring with tread damping; Coulomb friction's steep
+# slope near deltad = 0 with a locked camber): at 089a42d its own numpy and C kernels, which differ by
+# rounding only, already disagreed on them by 3.1e-9 of the largest value (measured); 1e-7 covers that.
+TYRE_TOLERANCE = {"tyre_rigid": 1e-12, "tyre_saturated": 1e-12, "tyre_elastic": 1e-7, "tyre_locked_camber": 1e-7}
+
+
+def test_the_tyre_is_unchanged():
+    """The elastic tyre's results with zero heading, yaw rate and yaw acceleration equal those of the last
+    commit before the support could yaw (089a42d; tests/data/make_tyre_reference.py) to 1e-12 of each
+    output's largest value (1e-7 for the two cases that amplify rounding, TYRE_TOLERANCE), plus 1e-12 SI
+    units for outputs that are rounding noise in both (residual_slip, impulses that are 0 exactly)."""
+    from data.make_tyre_reference import CASES, SPEEDS
+    reference = np.load(TYRE_REFERENCE)
+    for name, p in CASES.items():
+        r = castor.simulate(p, t_end=0.3, backend="c", M_steer=castor.Steps(0.0, {0.1: 5.0}), F_load=1000.0,
+                            vy_support=castor.Steps(0.0, {0.2: 0.05}))
+        for key in reference.files:
+            case, _, output = key.partition("/")
+            if case != name:
+                continue
+            value = (np.array([castor.eigenvalues(p, v, F_load=1000.0) for v in SPEEDS]) if output == "eigenvalues"
+                     else np.asarray(r[output], dtype=float))
+            expected = reference[key]
+            tolerance = TYRE_TOLERANCE[name] * np.abs(expected).max() + 1e-12
+            np.testing.assert_allclose(value, expected, rtol=0, atol=tolerance, err_msg=key)

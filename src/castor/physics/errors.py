@@ -30,7 +30,8 @@ class ParameterError(CastorError, ValueError):
 
 
 class InputError(CastorError, ValueError):
-    """An input (v, y_support, vy_support, F_load, M_steer, ay_support) is outside its range."""
+    """An input (v, y_support, vy_support, F_load, M_steer, ay_support, psi_support, r_support, ...) is outside its
+    range."""
 
     def __init__(self, name: str, value: object, t: float, allowed: str = "a finite number") -> None:
         self.name = name

@@ -607,7 +607,9 @@ class SimulationResult:
 def simulate(params: Parameters | None = None, *, v: Signal = 40.0, t_end: float = 1.0,
              dt_out: float = 1e-3, delta_dot_0: float | None = None, y_support: Signal = 0.0,
              vy_support: Signal | None = None, F_load: Signal = 0.0, M_steer: Signal = 0.0,
-             t_eval: np.ndarray | None = None, backend: str | None = None) -> SimulationResult:
+             t_eval: np.ndarray | None = None, backend: str | None = None, psi_support: float = 0.0,
+             r_support: float = 0.0, rd_support: float = 0.0, ax_support: float = 0.0,
+             ay_support: float = 0.0) -> SimulationResult:
     """Simulate the castor from a consistent initial state.
 
     Args:
@@ -624,6 +626,11 @@ def simulate(params: Parameters | None = None, *, v: Signal = 40.0, t_end: float
             vy_support is differentiated numerically).
         F_load: vertical load on A [N]; M_steer: steer moment [N m].
         t_eval: output times [s], increasing, within [0, t_end].
+        psi_support, r_support, rd_support: the support's heading [rad] at t = 0, yaw rate [rad/s]
+            and yaw acceleration [rad/s2]; ax_support, ay_support: the support point's acceleration
+            along the support's axes [m/s2]. Numbers, held from t = 0 as over one FMU step
+            (:class:`~castor.physics.inputs.PiecewiseInputs`); v, y_support and vy_support are then
+            support-frame values at t = 0 and must be numbers too, and no input may be Steps.
         backend: "c" (compiled kernel), "numpy", or None for the default (see
             :mod:`castor.physics.kernel`).
 
@@ -645,8 +652,13 @@ def simulate(params: Parameters | None = None, *, v: Signal = 40.0, t_end: float
         t_eval = np.linspace(0.0, n * dt_out, n + 1)
     t_eval = np.asarray(t_eval, dtype=float)
     signals = {"v": v, "y_support": y_support, "vy_support": vy_support, "F_load": F_load, "M_steer": M_steer}
+    motion = {"psi_support": psi_support, "r_support": r_support, "rd_support": rd_support, "ax_support": ax_support,
+              "ay_support": ay_support}
     breaks = sorted({tb for sig in signals.values() if isinstance(sig, Steps) for tb in sig.times
                      if t_eval[0] < tb < t_eval[-1]})
+    if breaks and any(not callable(x) and float(x) != 0.0 for x in motion.values()):
+        raise TypeError("Steps inputs with a yawing or accelerating support: step castor.Simulator with "
+                        "PiecewiseInputs instead (the heading must continue across the jumps)")
     edges = [float(t_eval[0]), *breaks, float(t_eval[-1])]
 
     def segment_schedule(t_start: float) -> InputSchedule:
@@ -659,7 +671,7 @@ def simulate(params: Parameters | None = None, *, v: Signal = 40.0, t_end: float
             knots = [0.0, *[tb for tb in vy.times if 0.0 < tb < t_start], t_start]
             travelled = sum(vy(a) * (b - a) for a, b in zip(knots, knots[1:]))
             frozen["y_support"] = float(y_support) + travelled - vy(t_start) * t_start
-        return InputSchedule(**frozen)
+        return InputSchedule(**frozen, **motion)
 
     sim = Simulator(params, segment_schedule(edges[0]), t0=edges[0], t_bound=edges[1], backend=backend)
     n = len(t_eval)
