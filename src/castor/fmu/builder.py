@@ -351,3 +351,72 @@ def build_chassis_fmu(dest: str | pathlib.Path = DEFAULT_CHASSIS_PATH) -> pathli
                 members[item.filename] = data
     members[f"binaries/{folder}/Chassis.so"] = binary
     return _write_zip(dest, _with_guid(members, lambda guid: {GUID_FILE: guid.encode()}))
+
+
+# ------------------------------------------------------------------ Vehicle.fmu
+
+VEHICLE_SCRIPT = "castor_vehicle_slave.py"
+VEHICLE_EQUATIONS = "castor_vehicle_equations.py"     # castor/vehicle.py, as Vehicle.fmu carries it
+DEFAULT_VEHICLE_PATH = pathlib.Path("build") / "Vehicle.fmu"
+
+
+def _vehicle_module():
+    import importlib.util
+    import sys
+    from castor import vehicle
+    sys.modules.setdefault("castor_vehicle_equations", vehicle)   # the slave's import, while its table is read
+    spec = importlib.util.spec_from_file_location("castor_vehicle_slave_table", slave_script(VEHICLE_SCRIPT))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def vehicle_structure() -> dict:
+    """Vehicle.fmu's ModelStructure, from its equations (castor.vehicle): the states and the mounts'
+    positions and velocities depend on no input; the accelerations (rd, ax_k, ay_k) on the yaw moment,
+    the thrust and the castors' wrenches (direct feedthrough, the algebraic loop with the castors);
+    initially every output depends on the parameters, and the accelerations on those inputs too."""
+    module = _vehicle_module()
+    direct = ["M_brake", "F_thrust"] + [f"{n}_{k}" for k in (1, 2) for n in ("Fx", "Fy", "Mz")]
+    accelerating = {"rd", *(f"{n}_{k}" for k in (1, 2) for n in ("ax", "ay"))}
+    parameters = list(module.PARAMETERS)
+    outputs = {name: (direct if name in accelerating else []) for name in module.OUTPUTS}
+    initial = {name: parameters + (direct if name in accelerating else []) for name in module.OUTPUTS}
+    return {"outputs": outputs, "initial": initial}
+
+
+def build_vehicle_fmu(dest: str | pathlib.Path = DEFAULT_VEHICLE_PATH) -> pathlib.Path:
+    """Build Vehicle.fmu (a planar vehicle carrying one or two Castor.fmu, pythonfmu; docs/cosimulation.md)
+    at ``dest``, with its equations (castor/vehicle.py) and the patched export layer in ``binaries/linux64``.
+    It can get, set and serialize its FMU state (a master retakes steps with it)."""
+    from pythonfmu.builder import FmuBuilder
+    from .export_layer import export_layer_bytes, platform_folder
+    from .model_description import postprocess_model_description
+    dest = _check_dest(dest)
+    folder = platform_folder()
+    if folder is None:
+        raise RuntimeError(f"Vehicle.fmu is built on linux64 only, not on {platform.system()} {platform.machine()}")
+    binary = export_layer_bytes()
+    module = _vehicle_module()
+    with tempfile.TemporaryDirectory(prefix="castor_fmu_") as tmp:
+        script = pathlib.Path(tmp) / VEHICLE_SCRIPT
+        shutil.copyfile(slave_script(VEHICLE_SCRIPT), script)
+        equations = pathlib.Path(tmp) / "project" / VEHICLE_EQUATIONS
+        equations.parent.mkdir()
+        shutil.copyfile(pathlib.Path(__file__).resolve().parents[1] / "vehicle.py", equations)
+        raw = pathlib.Path(tmp) / "raw.fmu"
+        FmuBuilder.build_FMU(script, dest=raw, project_files=[equations], canGetAndSetFMUstate=True,
+                             canSerializeFMUstate=True)
+        members: dict[str, bytes] = {}
+        with zipfile.ZipFile(raw) as src:
+            for item in src.infolist():
+                if item.is_dir() or item.filename.startswith("binaries/"):
+                    continue            # pythonfmu's stock binaries: replaced by the patched layer
+                data = src.read(item.filename)
+                if item.filename == "modelDescription.xml":
+                    text = postprocess_model_description(data.decode("utf-8"), vehicle_structure(),
+                                                         module.VARIABLE_TABLE)
+                    data = _normalize_header(text).encode("utf-8")
+                members[item.filename] = data
+    members[f"binaries/{folder}/Vehicle.so"] = binary
+    return _write_zip(dest, _with_guid(members, lambda guid: {GUID_FILE: guid.encode()}))

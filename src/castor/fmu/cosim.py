@@ -14,6 +14,7 @@ zero-order-hold couplings with errors of first order in H.
 
 from __future__ import annotations
 
+import math
 import pathlib
 import zipfile
 from dataclasses import dataclass
@@ -188,3 +189,239 @@ def simulate_ssp_consistent(ssp: str | pathlib.Path, stop_time: float, step_size
         shutil.rmtree(unzipdir, ignore_errors=True)
     dtype = [("time", np.float64)] + [(c.path, np.float64) for c in connectors]
     return np.array(rows, dtype=np.dtype(dtype))
+
+
+# ------------------------------------------------------------------ a vehicle with castors (issue 20)
+MASTERS = ("jacobi", "gauss-seidel", "loop")
+LOOP_TOLERANCE = 1e-10          # relative: the loop master's coupling residual at convergence
+LOOP_MAX_ITERATIONS = 20
+VEHICLE_RECORDED = ("X", "Y", "psi", "u", "w", "r")
+
+
+@dataclass
+class VehicleCosimResult:
+    """A co-simulation of a vehicle and its castors at the communication points."""
+
+    t: np.ndarray
+    vehicle: dict[str, np.ndarray]              # VEHICLE_RECORDED and each mount's x_k, y_k
+    castors: list[dict[str, np.ndarray]]        # castor.fmu.vehicle_system.CASTOR_RECORDED, per castor
+    master: str
+    step: float
+    do_steps: dict[str, int]                    # doStep calls per component
+    iterations: np.ndarray                      # per communication step (1 for Jacobi and Gauss-Seidel)
+    unconverged: int = 0                        # loop master: steps that hit the iteration cap
+
+    @property
+    def total_do_steps(self) -> int:
+        return int(sum(self.do_steps.values()))
+
+    def to_csv(self, path: str | pathlib.Path) -> pathlib.Path:
+        """time, vehicle.NAME ..., castor[_k].NAME ... (SI units)."""
+        from castor.csv_files import write_columns
+        names, columns = ["time"], [self.t]
+        for name, values in self.vehicle.items():
+            names.append(f"vehicle.{name}")
+            columns.append(values)
+        prefixes = ["castor"] if len(self.castors) == 1 else [f"castor_{k}" for k in range(1, len(self.castors) + 1)]
+        for prefix, rec in zip(prefixes, self.castors):
+            for name, values in rec.items():
+                names.append(f"{prefix}.{name}")
+                columns.append(values)
+        return write_columns(path, names, columns)
+
+
+class _VehicleRun:
+    """The FMU instances of an SSP (read by castor.fmu.vehicle_system.read_vehicle_ssp) and their wiring."""
+
+    def __init__(self, ssd) -> None:
+        from .vehicle_system import CASTOR_TO_VEHICLE, VEHICLE_TO_CASTOR
+        self.ssd = ssd
+        self.system = ssd.system
+        self.names = self.system.component_names
+        self.fmus: dict[str, CastorFMU] = {}
+        try:
+            self.fmus["vehicle"] = CastorFMU(ssd.fmus["vehicle"], "vehicle")
+            for name in self.names:
+                self.fmus[name] = CastorFMU(ssd.fmus[name], name)
+        except Exception:
+            self.close()
+            raise
+        self.do_steps = {name: 0 for name in self.fmus}
+        self.to_castor = [[(out.format(k=k), inp) for out, inp in VEHICLE_TO_CASTOR] for k in range(1, len(self.names) + 1)]
+        self.to_vehicle = [[(out, inp.format(k=k)) for out, inp in CASTOR_TO_VEHICLE] for k in range(1, len(self.names) + 1)]
+        self.vehicle_outputs = sorted({o for links in self.to_castor for o, _ in links}
+                                      | set(VEHICLE_RECORDED)
+                                      | {f"{c}_{k}" for k in range(1, len(self.names) + 1) for c in ("x", "y")})
+        from .vehicle_system import CASTOR_RECORDED
+        self.castor_outputs = sorted(set(CASTOR_RECORDED) | {o for o, _ in CASTOR_TO_VEHICLE[:]})
+
+    def close(self) -> None:
+        for fmu in self.fmus.values():
+            fmu.close()
+
+    @staticmethod
+    def _typed(fmu: CastorFMU, values: dict[str, str | float]) -> dict[str, float]:
+        out = {}
+        for name, value in values.items():
+            kind = fmu.variables[name].type
+            out[name] = int(float(value)) if kind == "Integer" else float(value)
+        return out
+
+    def initialize(self) -> tuple[dict, list[dict]]:
+        """Initialize every FMU and make the connections at t = 0 consistent (the algebraic loop
+        iterated to 1e-13); the vehicle's and the castors' outputs there."""
+        vehicle = self.fmus["vehicle"]
+        vehicle.initialize(self._typed(vehicle, self.ssd.parameters["vehicle"]), {})
+        V = vehicle.get(self.vehicle_outputs)
+        for k, name in enumerate(self.names):
+            fmu = self.fmus[name]
+            fmu.initialize(self._typed(fmu, self.ssd.parameters[name]), {inp: V[out] for out, inp in self.to_castor[k]})
+        C = [self.fmus[n].get(self.castor_outputs) for n in self.names]
+        for _ in range(30):
+            for k, name in enumerate(self.names):
+                self.fmus[name]._set({inp: V[out] for out, inp in self.to_castor[k]})
+                C[k] = self.fmus[name].get(self.castor_outputs)
+            vehicle._set({inp: C[k][out] for k in range(len(self.names)) for out, inp in self.to_vehicle[k]})
+            new = vehicle.get(self.vehicle_outputs)
+            change = max(abs(new[n] - V[n]) / (1.0 + abs(V[n])) for n in V)
+            V = new
+            if change < 1e-13:
+                break
+        return V, C
+
+    def step(self, name: str, h: float, inputs: dict[str, float] | None = None) -> None:
+        self.fmus[name].step(h, inputs)
+        self.do_steps[name] += 1
+
+
+def _extrapolate(history: list[np.ndarray]) -> np.ndarray:
+    """The next value of a sequence at equal steps: quadratic from the last three, linear from two."""
+    if len(history) >= 3:
+        return 3.0 * history[-1] - 3.0 * history[-2] + history[-3]
+    if len(history) == 2:
+        return 2.0 * history[-1] - history[-2]
+    return history[-1].copy()
+
+
+def cosimulate_vehicle(ssp: str | pathlib.Path, step: float, stop_time: float | None = None, master: str = "loop",
+                       tolerance: float = LOOP_TOLERANCE, max_iterations: int = LOOP_MAX_ITERATIONS
+                       ) -> VehicleCosimResult:
+    """Co-simulate a vehicle and its castors (an SSP of castor.fmu.vehicle_system) with a fixed
+    communication step [s] (docs/cosimulation.md).
+
+    ``master``: "jacobi" (every FMU steps from the values at t_n, held), "gauss-seidel" (the castors
+    first, then the vehicle with their fresh wrenches, held), or "loop": the algebraic loop solved in
+    every step. The loop master saves every FMU's state (fmi2GetFMUstate) and iterates the step: the
+    castors' inputs start at the vehicle's values at t_n and move linearly to its guessed values at
+    t_n+1 (v, vy and the yaw rate; their rates are the inputs ax_support, ay_support, rd_support), the
+    vehicle's wrench inputs move linearly from the castors' values at t_n (after their inputs were set)
+    to those at t_n+1 (Vehicle.fmu's dFx_k ... inputs); after each pass the vehicle's values at t_n+1
+    are the next guess and every FMU is set back (fmi2SetFMUstate), until the guess changes by less
+    than ``tolerance`` relative (1 + |value|), or ``max_iterations`` passes (counted in
+    ``unconverged``). The first guess extrapolates the last three steps' values (quadratic).
+    """
+    from .vehicle_system import read_vehicle_ssp
+    if master not in MASTERS:
+        raise ValueError(f"master {master!r} is invalid: allowed {', '.join(MASTERS)}")
+    if not (math.isfinite(step) and step > 0):
+        raise ValueError(f"step = {step!r} is invalid: allowed a finite step > 0 s")
+    if not (math.isfinite(tolerance) and tolerance > 0):
+        raise ValueError(f"tolerance = {tolerance!r} is invalid: allowed > 0")
+    if int(max_iterations) != max_iterations or max_iterations < 1:
+        raise ValueError(f"max_iterations = {max_iterations!r} is invalid: allowed a whole number >= 1")
+    ssd = read_vehicle_ssp(ssp)
+    stop = ssd.system.stop_time if stop_time is None else stop_time
+    n = int(round(stop / step)) if math.isfinite(stop) and stop > 0 else 0
+    if n < 1 or abs(n * step - stop) > 1e-9 * stop:
+        ssd.close()
+        raise ValueError(f"step = {step!r} s is invalid for stop_time = {stop!r} s: allowed a step that divides it")
+    run = None
+    try:
+        run = _VehicleRun(ssd)
+        return _run_vehicle(run, step, n, master, tolerance, int(max_iterations))
+    finally:
+        if run is not None:
+            run.close()
+        ssd.close()
+
+
+def _run_vehicle(run: _VehicleRun, h: float, n: int, master: str, tolerance: float, max_iterations: int
+                 ) -> VehicleCosimResult:
+    V, C = run.initialize()
+    names, vehicle = run.names, run.fmus["vehicle"]
+    n_c = len(names)
+    v_rec = {k: [V[k]] for k in (*VEHICLE_RECORDED, *(f"{c}_{j}" for j in range(1, n_c + 1) for c in ("x", "y")))}
+    from .vehicle_system import CASTOR_RECORDED
+    c_rec = [{k: [C[j][k]] for k in CASTOR_RECORDED} for j in range(n_c)]
+    iterations, unconverged = [], 0
+    signals = [(f"v_{k}", f"vy_{k}") for k in range(1, n_c + 1)]
+    history: list[np.ndarray] = []
+
+    def ends(values: dict) -> np.ndarray:      # the values the loop iterates on: v_k, vy_k, r
+        return np.array([values[a] for pair in signals for a in pair] + [values["r"]])
+
+    def wrench_inputs(Cs: list[dict]) -> dict[str, float]:
+        return {inp: Cs[j][out] for j in range(n_c) for out, inp in run.to_vehicle[j]}
+
+    for _ in range(n):
+        if master == "jacobi":
+            forces = wrench_inputs(C)
+            for j, name in enumerate(names):
+                run.step(name, h, {inp: V[out] for out, inp in run.to_castor[j]})
+            run.step("vehicle", h, forces)
+            iterations.append(1)
+        elif master == "gauss-seidel":
+            for j, name in enumerate(names):
+                run.step(name, h, {inp: V[out] for out, inp in run.to_castor[j]})
+            C = [run.fmus[nm].get(run.castor_outputs) for nm in names]
+            run.step("vehicle", h, wrench_inputs(C))
+            iterations.append(1)
+        else:
+            start = ends(V)
+            history.append(start)
+            guess = _extrapolate(history[-3:]) if len(history) >= 2 else start.copy()
+            saved = {name: fmu.get_state() for name, fmu in run.fmus.items()}
+            t0 = vehicle.time
+            for it in range(1, max_iterations + 1):
+                if it > 1:
+                    for name, fmu in run.fmus.items():
+                        fmu.set_state(saved[name], t0)
+                rd = (guess[-1] - V["r"]) / h
+                starts, finals = [], []
+                for j, name in enumerate(names):
+                    v0, vy0 = V[signals[j][0]], V[signals[j][1]]
+                    v1, vy1 = guess[2 * j], guess[2 * j + 1]
+                    inputs = {inp: V[out] for out, inp in run.to_castor[j]}
+                    inputs.update(rd_support=rd, ax_support=(v1 - v0) / h - V["r"] * vy0,
+                                  ay_support=(vy1 - vy0) / h + V["r"] * v0)
+                    fmu = run.fmus[name]
+                    fmu._set(inputs)
+                    starts.append(fmu.get(run.castor_outputs))     # the wrench at t_n with these inputs
+                    run.step(name, h)
+                    finals.append(fmu.get(run.castor_outputs))
+                forces = wrench_inputs(starts)
+                ends_f = wrench_inputs(finals)
+                forces.update({f"d{k}": (ends_f[k] - forces[k]) / h for k in list(forces)})
+                run.step("vehicle", h, forces)
+                new = vehicle.get(run.vehicle_outputs)
+                achieved = ends(new)
+                residual = float(np.max(np.abs(achieved - guess) / (1.0 + np.abs(achieved))))
+                guess = achieved
+                if residual <= tolerance:
+                    break
+            else:
+                unconverged += 1
+            iterations.append(it)
+            for name in saved:
+                run.fmus[name].free_state(saved[name])
+        V = vehicle.get(run.vehicle_outputs)
+        C = [run.fmus[nm].get(run.castor_outputs) for nm in names]
+        for k in v_rec:
+            v_rec[k].append(V[k])
+        for j in range(n_c):
+            for k in CASTOR_RECORDED:
+                c_rec[j][k].append(C[j][k])
+    t = np.linspace(0.0, n * h, n + 1)
+    return VehicleCosimResult(t, {k: np.array(v) for k, v in v_rec.items()},
+                              [{k: np.array(v) for k, v in rec.items()} for rec in c_rec], master, h,
+                              dict(run.do_steps), np.array(iterations), unconverged)

@@ -289,6 +289,10 @@ class CastorFMU:
         self._fmu.setFMUstate(state)
         self.time = time
 
+    def free_state(self, state) -> None:
+        """Release an FMU state (fmi2FreeFMUstate)."""
+        self._fmu.freeFMUstate(state)
+
     def serialize_state(self, state) -> bytes:
         return bytes(self._fmu.serializeFMUstate(state))
 
