@@ -8,18 +8,19 @@ import subprocess
 import sys
 from typing import Callable
 
-from castor.fmu.builder import DEFAULT_CHASSIS_PATH, DEFAULT_FMU_PATH
+from castor.fmu.builder import DEFAULT_CHASSIS_PATH, DEFAULT_FMU_PATH, DEFAULT_VEHICLE_PATH
 
 
-def ensure_fmu(path: str | pathlib.Path | None = None, chassis: bool = False) -> pathlib.Path:
-    """The path of Castor.fmu (or Chassis.fmu), built in a fresh process if it does not exist.
+def ensure_fmu(path: str | pathlib.Path | None = None, chassis: bool = False, vehicle: bool = False) -> pathlib.Path:
+    """The path of Castor.fmu (or Chassis.fmu, Vehicle.fmu), built in a fresh process if it does not exist.
 
     A fresh process: pythonfmu imports the slave script while building, and
     an FMU must not be loaded in a process that holds an older copy of it.
     """
-    target = pathlib.Path(path or (DEFAULT_CHASSIS_PATH if chassis else DEFAULT_FMU_PATH))
+    default = DEFAULT_VEHICLE_PATH if vehicle else DEFAULT_CHASSIS_PATH if chassis else DEFAULT_FMU_PATH
+    target = pathlib.Path(path or default)
     if not target.is_file():
-        builder = "build_chassis_fmu" if chassis else "build_fmu"
+        builder = "build_vehicle_fmu" if vehicle else "build_chassis_fmu" if chassis else "build_fmu"
         code = f"from castor.fmu.builder import {builder}; {builder}({str(target)!r})"
         subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)
     return target

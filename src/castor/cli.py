@@ -31,6 +31,8 @@ examples:
   castor planar --speeds 5,20,40
   castor report --out docs/reproduction.md
   castor limit-cycle --param v --range 5:80 --set tyre=1 --set rigid_camber=true ... --out lc.csv --plot lc.png
+  castor cosim out/nose_gear_stable.ssp --write-system NoseGearStable      # write the SSP (FMUs in build/)
+  castor cosim out/nose_gear_stable.ssp --master loop --step 1e-3 --out run.csv --plot run.png
 """
 
 
@@ -385,6 +387,75 @@ def cmd_report(args: argparse.Namespace) -> int:
     return report_main(["--out", args.out] + (["--no-figures"] if args.no_figures else []))
 
 
+# ---------------------------------------------------------------- castor cosim (a vehicle with castors)
+def _cosim_fmus(args: argparse.Namespace) -> tuple[pathlib.Path, pathlib.Path]:
+    """Castor.fmu and Vehicle.fmu for --write-system: the given ones, or build/'s (built when missing)."""
+    from castor.fmu import builder
+    castor_fmu = pathlib.Path(args.fmu or builder.DEFAULT_FMU_PATH)
+    vehicle_fmu = pathlib.Path(args.vehicle_fmu or builder.DEFAULT_VEHICLE_PATH)
+    for path, build, given in ((castor_fmu, builder.build_fmu, args.fmu),
+                               (vehicle_fmu, builder.build_vehicle_fmu, args.vehicle_fmu)):
+        if not path.is_file():
+            if given:
+                raise CliError(f"{path.name} not found at {path}")
+            print(build(path))
+    return castor_fmu, vehicle_fmu
+
+
+def cmd_cosim(args: argparse.Namespace) -> int:
+    from castor.fmu.cosim import MASTERS, cosimulate_vehicle
+    from castor.fmu.vehicle_system import SYSTEMS, write_vehicle_ssp
+    ssp = pathlib.Path(args.ssp)
+    if args.write_system:
+        if args.write_system not in SYSTEMS:
+            raise CliError(f"--write-system {args.write_system!r} is invalid: allowed {', '.join(SYSTEMS)}")
+        castor_fmu, vehicle_fmu = _cosim_fmus(args)
+        print(write_vehicle_ssp(ssp, SYSTEMS[args.write_system], castor_fmu, vehicle_fmu))
+        if not args.out:
+            return 0
+    if not args.out:
+        raise CliError("--out is required (the CSV of the run)")
+    if not ssp.is_file():
+        raise CliError(f"SSP not found at {ssp}: write one with --write-system NAME ({', '.join(SYSTEMS)})")
+    if args.master not in MASTERS:
+        raise CliError(f"--master {args.master!r} is invalid: allowed {', '.join(MASTERS)}")
+    result = cosimulate_vehicle(ssp, args.step, args.stop_time, args.master, tolerance=args.tolerance,
+                                max_iterations=args.max_iterations)
+    print(result.to_csv(args.out))
+    print(f"{args.master}: {len(result.t) - 1} steps of {args.step:g} s, {result.total_do_steps} doStep calls, "
+          f"{result.iterations.mean():.2f} passes per step" + (f", {result.unconverged} steps unconverged"
+                                                              if result.unconverged else ""))
+    if args.plot:
+        from castor.analysis.vehicle_plots import plot_vehicle_run
+        plot_vehicle_run(result, args.plot, title=f"{ssp.stem} ({args.master}, H = {args.step:g} s)")
+        print(args.plot)
+    return 0
+
+
+def _add_cosim_parser(sub) -> None:
+    from castor.fmu.cosim import LOOP_MAX_ITERATIONS, LOOP_TOLERANCE, MASTERS
+    p = sub.add_parser("cosim", help="co-simulate a vehicle with castors (an SSP of Vehicle.fmu and Castor.fmu) "
+                       "with a chosen master")
+    p.add_argument("ssp", help="the SSP (castor.fmu.vehicle_system); with --write-system, where to write it")
+    p.add_argument("--master", default="loop", help=f"{' | '.join(MASTERS)} (default loop: the algebraic loop "
+                   "solved in every step, with FMU state rollback)")
+    p.add_argument("--step", type=float, default=1e-3, help="communication step H [s] (default 1e-3)")
+    p.add_argument("--stop-time", type=float, default=None, help="[s] (default: the SSP's DefaultExperiment)")
+    p.add_argument("--out", default=None, help="CSV of the run: time, vehicle.*, castor*.*")
+    p.add_argument("--plot", default=None, help="PNG: the path from above with the steer angle along it, and "
+                   "delta(t)")
+    p.add_argument("--tolerance", type=float, default=LOOP_TOLERANCE,
+                   help=f"loop master: relative coupling residual (default {LOOP_TOLERANCE:g})")
+    p.add_argument("--max-iterations", type=int, default=LOOP_MAX_ITERATIONS,
+                   help=f"loop master: passes per step at most (default {LOOP_MAX_ITERATIONS})")
+    p.add_argument("--write-system", default=None, metavar="NAME",
+                   help="write this system's SSP at the ssp path first: NoseGearStable, NoseGearShimmy or Trolley")
+    p.add_argument("--fmu", default=None, help="Castor.fmu for --write-system (default build/Castor.fmu)")
+    p.add_argument("--vehicle-fmu", default=None, help="Vehicle.fmu for --write-system (default build/Vehicle.fmu)")
+    p.set_defaults(func=cmd_cosim)
+# ---------------------------------------------------------------- end of castor cosim
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="castor", description="Castor shimmy dynamics: Castor.fmu and "
                                      "stability analysis (de Falco, Di Massa & Pagano 2010).",
@@ -494,6 +565,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="Markdown file; its figures go to a folder of the same stem (default docs/reproduction.md)")
     p.add_argument("--no-figures", action="store_true", help="write the text only")
     p.set_defaults(func=cmd_report)
+    _add_cosim_parser(sub)
     return parser
 
 

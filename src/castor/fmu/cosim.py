@@ -134,7 +134,8 @@ def write_ssp(path: str | pathlib.Path, castor_fmu: str | pathlib.Path, chassis_
 
 
 def simulate_ssp_consistent(ssp: str | pathlib.Path, stop_time: float, step_size: float) -> np.ndarray:
-    """fmpy.ssp's fixed-step Jacobi run of an SSP, started from consistent connections.
+    """fmpy.ssp's fixed-step Jacobi run of an SSP, started from consistent connections, its components'
+    parameter bindings applied.
 
     fmpy.ssp starts every connector at 0.0, so at the first step the chassis
     sees no castor force and the castor no support motion. Here the
@@ -147,7 +148,7 @@ def simulate_ssp_consistent(ssp: str | pathlib.Path, stop_time: float, step_size
     import shutil
     from fmpy import extract
     from fmpy.ssp import simulation as fs
-    from fmpy.ssp.ssd import find_components, find_connectors, get_connections, read_ssd
+    from fmpy.ssp.ssd import Parameter, ParameterSet, find_components, find_connectors, get_connections, read_ssd
 
     ssd = read_ssd(str(ssp))
     fs.add_path(ssd.system)
@@ -158,7 +159,16 @@ def simulate_ssp_consistent(ssp: str | pathlib.Path, stop_time: float, step_size
     for connector in connectors:
         connector.value = 0.0
     for component in components:
-        fs.instantiate_fmu(component, unzipdir, 0.0, stop_time, None)
+        # the component's inline parameter bindings (fmpy.ssp reads them, simulate_ssp does not apply them),
+        # as the parameter set fmpy.ssp's instantiate_fmu takes: names prefixed with the component's
+        bound = ParameterSet(name=component.name)
+        for binding in component.parameterBindings:
+            for parameter_set in binding.parameterValues:
+                for parameter in parameter_set.parameters:
+                    entry = Parameter(name=f"{component.name}.{parameter.name}")
+                    entry.type, entry.value = parameter.type, parameter.value
+                    bound.parameters.append(entry)
+        fs.instantiate_fmu(component, unzipdir, 0.0, stop_time, bound if bound.parameters else None)
     try:
         for _ in range(10):        # Gauss-Seidel passes over the initial connections
             for component in components:
@@ -425,3 +435,80 @@ def _run_vehicle(run: _VehicleRun, h: float, n: int, master: str, tolerance: flo
     return VehicleCosimResult(t, {k: np.array(v) for k, v in v_rec.items()},
                               [{k: np.array(v) for k, v in rec.items()} for rec in c_rec], master, h,
                               dict(run.do_steps), np.array(iterations), unconverged)
+
+
+@dataclass
+class ErrorRow:
+    """One master at one communication step against the monolithic reference."""
+
+    master: str
+    step: float
+    delta_error: float          # max |delta - delta_ref| over the run, relative to max |delta_ref|
+    heading_error: float        # max |psi - psi_ref| of the vehicle [rad]
+    do_steps: int               # doStep calls of all FMUs
+    iterations: float           # mean passes per communication step
+
+
+@dataclass
+class ErrorTable:
+    """The co-simulation errors of each master at each step, their observed orders, and the reference."""
+
+    system: str
+    rows: list[ErrorRow]
+    reference_rhs: int
+    delta_max: float            # max |delta_ref| [rad]
+
+    def errors(self, master: str) -> list[float]:
+        return [r.delta_error for r in self.rows if r.master == master]
+
+    def steps(self, master: str) -> list[float]:
+        return [r.step for r in self.rows if r.master == master]
+
+    def orders(self, master: str) -> list[float]:
+        """log2 of the error ratio between consecutive steps (halved each time)."""
+        e, h = self.errors(master), self.steps(master)
+        return [math.log(a / b) / math.log(h1 / h2) for a, b, h1, h2 in zip(e, e[1:], h, h[1:])]
+
+    def row(self, master: str, step: float) -> ErrorRow:
+        return next(r for r in self.rows if r.master == master and abs(r.step - step) <= 1e-12)
+
+    def markdown(self) -> str:
+        """The table: one line per master and step, with the observed order from the previous step."""
+        lines = ["| master | H [ms] | max abs delta error / max abs delta | max heading error [rad] | observed order "
+                 "| doStep calls | passes per step |", "|---|---|---|---|---|---|---|"]
+        for master in dict.fromkeys(r.master for r in self.rows):
+            orders = [None, *self.orders(master)]
+            for r, order in zip([r for r in self.rows if r.master == master], orders):
+                lines.append(f"| {master} | {r.step * 1e3:g} | {r.delta_error:.3g} | {r.heading_error:.3g} | "
+                             f"{'' if order is None else f'{order:.2f}'} | {r.do_steps} | {r.iterations:.2f} |")
+        return "\n".join(lines)
+
+
+def error_table(ssp: str | pathlib.Path, steps: tuple[float, ...] = (4e-3, 2e-3, 1e-3, 5e-4),
+                masters: tuple[str, ...] = MASTERS, stop_time: float | None = None,
+                reference_rtol: float = 1e-11) -> ErrorTable:
+    """Every master at every step against the monolithic reference (castor.fmu.vehicle_system.monolithic)
+    of the SSP's system, compared at the communication points of each step; the reference is sampled at
+    the finest step, of which the others must be whole multiples."""
+    from .vehicle_system import monolithic, read_vehicle_ssp
+    ssd = read_vehicle_ssp(ssp)
+    system = ssd.system
+    ssd.close()
+    stop = system.stop_time if stop_time is None else stop_time
+    fine = min(steps)
+    ratios = [h / fine for h in steps]
+    if any(abs(q - round(q)) > 1e-9 for q in ratios):
+        raise ValueError(f"steps {steps} are invalid: allowed whole multiples of the finest ({fine:g} s)")
+    n = int(round(stop / fine))
+    times = np.linspace(0.0, n * fine, n + 1)
+    ref = monolithic(system, times, rtol=reference_rtol)
+    delta_max = max(float(np.abs(c["delta"]).max()) for c in ref.castors)
+    rows = []
+    for master in masters:
+        for h, q in zip(steps, ratios):
+            r = cosimulate_vehicle(ssp, h, stop, master)
+            k = int(round(q))
+            d = max(float(np.abs(c["delta"] - rc["delta"][::k]).max()) for c, rc in zip(r.castors, ref.castors))
+            p = float(np.abs(r.vehicle["psi"] - ref.vehicle["psi"][::k]).max())
+            rows.append(ErrorRow(master, h, d / delta_max, p, r.total_do_steps, float(r.iterations.mean())))
+    return ErrorTable(system.name, rows, ref.n_rhs, delta_max)

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 import pathlib
+import re
 import shutil
 import tempfile
 import zipfile
@@ -104,11 +105,12 @@ class VehicleSystem:
 # a yaw moment of differential braking, left then right (about 0.2 rad/s of yaw rate at its peaks).
 _AIRCRAFT = dict(m_vehicle=5000.0, I_vehicle=2.0e4, x_main=-0.5, C_main=2.0e5, x_mount_1=4.0, y_mount_1=0.0,
                  k_speed=5.0e3, t_turn=0.5, T_turn=6.0)
+# The nose wheel starts with a small steer rate (0.2 rad/s, a bump): it dies out at 4 m/s and grows at 6.5 m/s.
 NOSE_GEAR_STABLE = VehicleSystem(
-    "NoseGearStable", dict(_AIRCRAFT, v_0=4.0, M_turn=1.2e4), ({"delta_dot_0": 0.0},), stop_time=7.0,
+    "NoseGearStable", dict(_AIRCRAFT, v_0=4.0, M_turn=1.2e4), ({"delta_dot_0": 0.2},), stop_time=7.0,
     description="aircraft taxiing through an S-turn at 4 m/s: the castoring nose wheel is stable")
 NOSE_GEAR_SHIMMY = VehicleSystem(
-    "NoseGearShimmy", dict(_AIRCRAFT, v_0=6.5, M_turn=1.2e4), ({"delta_dot_0": 0.0},), stop_time=7.0,
+    "NoseGearShimmy", dict(_AIRCRAFT, v_0=6.5, M_turn=1.2e4), ({"delta_dot_0": 0.2},), stop_time=7.0,
     description="the same S-turn at 6.5 m/s: the nose wheel shimmies (growth 0.34 1/s)")
 # A hospital trolley: two fixed rear wheels, two small castors at the front corners.
 _SMALL_CASTOR = dict(m_arm=0.5, m_wheel=0.4, I_arm_x=2e-3, I_arm_y=2e-3, I_arm_z=1e-3, I_wheel_x=3e-4,
@@ -116,7 +118,7 @@ _SMALL_CASTOR = dict(m_arm=0.5, m_wheel=0.4, I_arm_x=2e-3, I_arm_y=2e-3, I_arm_z
                      K_camber=2000.0, sigma=0.3, delta_dot_0=0.0)
 TROLLEY = VehicleSystem(
     "Trolley", dict(m_vehicle=150.0, I_vehicle=40.0, x_main=-0.5, C_main=3000.0, n_castors=2, x_mount_1=0.5,
-                    y_mount_1=0.3, x_mount_2=0.5, y_mount_2=-0.3, v_0=1.5, k_speed=300.0, M_turn=25.0, t_turn=0.3,
+                    y_mount_1=0.3, x_mount_2=0.5, y_mount_2=-0.3, v_0=1.5, k_speed=300.0, M_turn=60.0, t_turn=0.3,
                     T_turn=3.0), (_SMALL_CASTOR, _SMALL_CASTOR), stop_time=4.0, step_size=5e-4,
     description="a hospital trolley pushed through an S-turn at 1.5 m/s on two castors")
 SYSTEMS = {s.name: s for s in (NOSE_GEAR_STABLE, NOSE_GEAR_SHIMMY, TROLLEY)}
@@ -244,15 +246,13 @@ def read_vehicle_ssp(path: str | pathlib.Path) -> SsdSystem:
                     values[parameter.name] = parameter.value
         parameters[element.name] = values
     links = [(c.startElement, c.startConnector, c.endElement, c.endConnector) for c in ssd.system.connections]
-    step = None
+    # fmpy.ssp reads neither OMSimulator's annotation nor the DefaultExperiment's times: the SSD's text
     with zipfile.ZipFile(path) as z:
-        import re
-        m = re.search(r'FixedStepMaster[^>]*stepSize="([^"]+)"', z.read("SystemStructure.ssd").decode("utf-8"))
-        if m:
-            step = float(m.group(1))
-    stop = None
-    if ssd.defaultExperiment is not None and ssd.defaultExperiment.stopTime is not None:
-        stop = float(ssd.defaultExperiment.stopTime)
+        text = z.read("SystemStructure.ssd").decode("utf-8")
+    m = re.search(r'<oms:FixedStepMaster[^>]*\bstepSize="([^"]+)"', text)
+    step = float(m.group(1)) if m else None
+    m = re.search(r'<ssd:DefaultExperiment[^>]*\bstopTime="([^"]+)"', text)
+    stop = float(m.group(1)) if m else None
     if "vehicle" not in fmus:
         shutil.rmtree(folder, ignore_errors=True)
         raise ValueError(f"{path}: no component 'vehicle': castor cosim runs a Vehicle.fmu with its castors "
@@ -296,7 +296,7 @@ class _Coupled:
             self.sizes.append(man.n_state)
         self.n_rhs = 0
 
-    def castor_inputs(self, z: np.ndarray, k: int, acc: tuple[float, float, float], castor_x: float):
+    def castor_inputs(self, z: np.ndarray, k: int, acc: tuple[float, float, float]):
         """castor k's instantaneous inputs for vehicle accelerations acc = (du, dw, dr)."""
         from castor.physics.inputs import InputValues
         X, Y, psi, u, w, r = z[:6]
@@ -325,8 +325,8 @@ class _Coupled:
         # the wrenches are affine in acc: W(acc) = W0 + J acc
         W0, J = [], []
         for k, (kernel, s) in enumerate(zip(self.kernels, states), start=1):
-            base = self.wrench(kernel, s, self.castor_inputs(z, k, (0.0, 0.0, 0.0), 0.0))
-            cols = [self.wrench(kernel, s, self.castor_inputs(z, k, tuple(np.eye(3)[j]), 0.0)) - base for j in range(3)]
+            base = self.wrench(kernel, s, self.castor_inputs(z, k, (0.0, 0.0, 0.0)))
+            cols = [self.wrench(kernel, s, self.castor_inputs(z, k, tuple(np.eye(3)[j]))) - base for j in range(3)]
             W0.append(base)
             J.append(np.column_stack(cols))
         # acc = f(W): vehicle Newton-Euler, affine in the wrenches too: a = a0 + G W (W stacked)
@@ -344,7 +344,7 @@ class _Coupled:
         A = np.eye(3) - sum(Gk @ Jk for Gk, Jk in zip(G, J))
         rhs = a0 + sum(Gk @ Wk for Gk, Wk in zip(G, W0))
         acc = tuple(float(a) for a in np.linalg.solve(A, rhs))
-        inputs = [self.castor_inputs(z, k, acc, 0.0) for k in range(1, len(self.kernels) + 1)]
+        inputs = [self.castor_inputs(z, k, acc) for k in range(1, len(self.kernels) + 1)]
         return acc, inputs
 
     def __call__(self, t: float, z: np.ndarray) -> np.ndarray:
@@ -363,15 +363,13 @@ def monolithic(system: VehicleSystem, times: np.ndarray, rtol: float = 1e-11, at
     """The vehicle and its castors integrated together (one DOP853, ``rtol``/``atol``) from the castors'
     consistent initial states; the vehicle's state and the castors' outputs at ``times`` [s]."""
     from scipy.integrate import solve_ivp
-    from castor.physics.inputs import InputValues  # noqa: F401
     times = np.asarray(times, dtype=float)
     f = _Coupled(system, backend)
     x0 = np.array([0.0, 0.0, 0.0, f.vp.v_0, 0.0, 0.0])
-    z = x0.copy()
     states = []
     for k, kernel in enumerate(f.kernels, start=1):
         # at rest on the support: the initial state's velocities do not depend on the accelerations
-        states.append(kernel.initial_state(f.castor_inputs(x0, k, (0.0, 0.0, 0.0), 0.0)))
+        states.append(kernel.initial_state(f.castor_inputs(x0, k, (0.0, 0.0, 0.0))))
     z = np.concatenate([x0, *states])
     sol = solve_ivp(f, (float(times[0]), float(times[-1])), z, method="DOP853", t_eval=times, rtol=rtol, atol=atol)
     if not sol.success:
