@@ -65,9 +65,9 @@ def main(out_dir: str | pathlib.Path = OUT_DIR, show: bool = False, fmu: str | N
     plt.close(fig2)
     stable, shimmy = runs["nose_gear_stable.ssp"], runs["nose_gear_shimmy.ssp"]
 
-    def late_amplitude(result) -> float:        # the steer oscillation in the last second, about its trend
+    def late_amplitude(result) -> float:        # the steer oscillation in the last 0.5 s, about its trend
         t, d = result.t, result.castors[0]["delta"]
-        last = t >= t[-1] - 1.0
+        last = t >= t[-1] - 0.5
         trend = np.polyval(np.polyfit(t[last], d[last], 3), t[last])
         return float(np.abs(d[last] - trend).max())
 

@@ -72,3 +72,12 @@ def chassis_fmu(tmp_path_factory) -> pathlib.Path:
     code = f"from castor.fmu.builder import build_chassis_fmu; build_chassis_fmu({str(path)!r})"
     subprocess.run([sys.executable, "-c", code], check=True, cwd=REPO, capture_output=True, timeout=300)
     return path
+
+
+@pytest.fixture(scope="session")
+def vehicle_fmu(tmp_path_factory) -> pathlib.Path:
+    """Vehicle.fmu (examples/taxi_turn.py's vehicle), built once in a subprocess."""
+    path = tmp_path_factory.mktemp("vehicle") / "Vehicle.fmu"
+    code = f"from castor.fmu.builder import build_vehicle_fmu; build_vehicle_fmu({str(path)!r})"
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=REPO, capture_output=True, timeout=300)
+    return path

@@ -17,6 +17,7 @@ import nose_gear_tyre  # noqa: E402
 import nonlinear_shimmy  # noqa: E402
 import twin_castor  # noqa: E402
 import vehicle_cosim  # noqa: E402
+import taxi_turn  # noqa: E402
 
 
 def test_fig4_response(castor_fmu, tmp_path):
@@ -96,3 +97,21 @@ def test_nonlinear_shimmy_fold_and_hysteresis(castor_fmu, tmp_path):
         if q.kind == "brute-force-down" and q.value >= 40.0:
             assert q.amplitude == pytest.approx(np.interp(q.value, *zip(*stable)), rel=0.03)
     assert (tmp_path / "nonlinear_shimmy.png").exists() and (tmp_path / "nonlinear_shimmy.csv").exists()
+
+
+def test_taxi_turn_ssps_runs_and_error_table(castor_fmu, vehicle_fmu, tmp_path):
+    """The three SSPs run (loop master, 1 ms) over the first 1.5 s; the nose wheel's steer oscillation
+    dies out at 4 m/s and grows at 6.5 m/s (late amplitude 3 times the stable one's at least); on the
+    stable S-turn's start the loop master converges at second order (within 0.15), Jacobi and
+    Gauss-Seidel at first, and at 1 ms the loop master is >= 100 times closer to the monolithic
+    reference than Jacobi."""
+    r = taxi_turn.main(tmp_path, fmu=castor_fmu, vehicle=vehicle_fmu, steps=(4e-3, 2e-3, 1e-3), stop_time=1.5)
+    f = r["figures"]
+    assert all(abs(o - 2.0) < 0.15 for o in f["loop_orders"]), f["loop_orders"]
+    assert all(abs(o - 1.0) < 0.15 for o in f["jacobi_orders"] + f["gauss_seidel_orders"])
+    assert f["loop_over_jacobi_at_1ms"] >= 100.0
+    assert f["shimmy_late_oscillation"] > 3.0 * f["stable_late_oscillation"]
+    assert 0.01 < f["trolley_delta_max"] < 0.5
+    for name in ("nose_gear_stable.ssp", "nose_gear_shimmy.ssp", "trolley.ssp", "taxi_turn_runs.png",
+                 "taxi_turn_errors.png", "taxi_turn_errors.md", "taxi_turn_errors.csv"):
+        assert (tmp_path / name).exists(), name

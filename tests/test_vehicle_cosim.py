@@ -1,0 +1,178 @@
+"""Vehicle.fmu, the vehicle SSPs and the masters that co-simulate them (docs/cosimulation.md)."""
+
+from __future__ import annotations
+
+import math
+import re
+import subprocess
+import sys
+import zipfile
+
+import numpy as np
+import pytest
+from fmpy.validation import validate_fmu
+
+from castor.fmu.cosim import cosimulate_vehicle, simulate_ssp_consistent
+from castor.fmu.runner import CastorFMU, FmuError
+from castor.fmu.vehicle_system import (NOSE_GEAR_STABLE, SYSTEMS, TROLLEY, VehicleSystem, monolithic,
+                                       read_vehicle_ssp, write_vehicle_ssp)
+from castor.vehicle import VehicleParameters
+from conftest import REPO
+
+
+@pytest.fixture(scope="module")
+def ssps(castor_fmu, vehicle_fmu, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("ssp")
+    return {name: write_vehicle_ssp(folder / f"{name}.ssp", system, castor_fmu, vehicle_fmu)
+            for name, system in SYSTEMS.items()}
+
+
+# ---------------------------------------------------------------- Vehicle.fmu
+def _steady_turn(p: VehicleParameters, M: float) -> tuple[float, float, float]:
+    """(u, w, r) of the vehicle turning steadily under the yaw moment M, no castor forces: closed form.
+    Yaw balance M + x_main F = 0 gives the main gear's force F; the lateral balance m r u = F the yaw
+    rate; the tyre F = -C (w + r x_main) / u the lateral velocity; the governor k (v_0 - u) + m r w = 0
+    the speed (a fixed point, contracting by m r w / (k u) ~ 1e-3)."""
+    F = -M / p.x_main
+    u = p.v_0
+    for _ in range(50):
+        r = F / (p.m_vehicle * u)
+        w = -F / p.C_main * u - r * p.x_main
+        u = p.v_0 + p.m_vehicle * r * w / p.k_speed
+    return u, w, r
+
+
+def test_vehicle_fmu_reaches_the_closed_form_steady_turn(vehicle_fmu):
+    """Under a constant yaw moment and no castor, the FMU's state after 10 s (its slowest mode decays
+    at ~3 1/s with this yaw inertia) is the closed-form steady turn to 1e-9 relative, and a saved FMU
+    state replays bit for bit."""
+    assert validate_fmu(str(vehicle_fmu)) == []
+    p = VehicleParameters(v_0=4.0, k_speed=2e4, I_vehicle=2000.0)
+    u, w, r = _steady_turn(p, 3000.0)
+    with CastorFMU(vehicle_fmu, "vehicle") as fmu:
+        fmu.initialize({"v_0": 4.0, "k_speed": 2e4, "I_vehicle": 2000.0}, {"M_brake": 3000.0})
+        for _ in range(200):
+            fmu.step(0.05)
+        state, t = fmu.get_state(), fmu.time
+        out = fmu.get(("u", "w", "r", "rd", "ay_1", "v_1", "F_load_1"))
+        assert out["u"] == pytest.approx(u, rel=1e-9) and out["w"] == pytest.approx(w, rel=1e-9)
+        assert out["r"] == pytest.approx(r, rel=1e-9) and abs(out["rd"]) < 1e-9
+        # the nose (4 m ahead, on the axis) in the steady turn: lateral acceleration r u (centripetal of
+        # the centre of mass, the body's own rotation adds -r^2 y_mount = 0), forward speed u
+        assert out["ay_1"] == pytest.approx(r * u, rel=1e-8) and out["v_1"] == pytest.approx(u, rel=1e-12)
+        assert out["F_load_1"] == pytest.approx(5000 * 9.81 * 0.5 / 4.5, rel=1e-12)
+        fmu.step(0.05, {"Fy_1": 500.0, "dFy_1": 1e3})
+        first = fmu.get(("X", "Y", "psi", "rd", "ay_1"))
+        fmu.set_state(state, t)
+        fmu.step(0.05, {"Fy_1": 500.0, "dFy_1": 1e3})
+        assert fmu.get(("X", "Y", "psi", "rd", "ay_1")) == first
+        fmu.free_state(state)
+
+
+def test_vehicle_fmu_refuses_bad_parameters_naming_them(vehicle_fmu):
+    with CastorFMU(vehicle_fmu, "vehicle") as fmu:
+        with pytest.raises(FmuError, match=r"m_vehicle.*-5.0 is invalid: allowed >= 0.001"):
+            fmu.initialize({"m_vehicle": -5.0}, {})
+        with pytest.raises(FmuError, match=r"n_castors.*allowed 1 or 2"):
+            fmu.initialize({"n_castors": 3}, {})
+    with pytest.raises(ValueError, match=r"x_main.*behind the castors' mounts"):
+        VehicleParameters(x_main=5.0)
+    with pytest.raises(ValueError, match=r"castor 1: unknown parameter 'sigmaa'"):
+        VehicleSystem("bad", castors=({"sigmaa": 3.0},))
+
+
+# ---------------------------------------------------------------- the SSPs
+def test_the_ssps_carry_the_fixed_step_annotation_and_run_in_fmpy(ssps):
+    """Each SSP: OMSimulator's FixedStepMaster with the system's step, a DefaultExperiment, the bindings;
+    fmpy.ssp's own simulate_ssp runs it as it is (from zero connectors); fmpy.ssp's machinery started
+    from consistent connections (simulate_ssp_consistent) is the Jacobi master of castor.fmu.cosim, two
+    implementations of one algorithm: equal to 1e-12 rad."""
+    from fmpy.ssp.simulation import simulate_ssp
+    for name, ssp in ssps.items():
+        system = SYSTEMS[name]
+        text = zipfile.ZipFile(ssp).read("SystemStructure.ssd").decode()
+        assert re.search(rf'<oms:FixedStepMaster [^>]*stepSize="{system.step_size:.6f}"', text), name
+        assert f'stopTime="{system.stop_time!r}"' in text
+        assert '<ssv:Parameter name="delta_dot_0">' in text
+        rows = simulate_ssp(str(ssp), stop_time=0.02, step_size=1e-3)
+        assert len(rows) == 20 and np.all(np.isfinite(rows["vehicle.psi"]))
+        read = read_vehicle_ssp(ssp)
+        assert read.system.castors == system.castors and read.step_size == system.step_size
+        read.close()
+    s = simulate_ssp_consistent(ssps["NoseGearStable"], stop_time=0.3, step_size=1e-3)
+    r = cosimulate_vehicle(ssps["NoseGearStable"], 1e-3, 0.3, "jacobi")
+    np.testing.assert_allclose(s["castor.delta"], r.castors[0]["delta"][1:], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(s["vehicle.psi"], r.vehicle["psi"][1:], rtol=0, atol=1e-12)
+
+
+# ---------------------------------------------------------------- the masters
+def test_the_loop_master_solves_the_loop_and_converges_at_second_order(ssps):
+    """The trolley (two castors, the tighter loop) over 0.6 s at H = 4, 2, 1 ms against the monolithic
+    reference: the loop master's error falls 4-fold per halving (order 2 within 0.15), Jacobi's and
+    Gauss-Seidel's 2-fold (order 1 within 0.15), the loop master is more than 50 times closer than
+    Jacobi at 1 ms (79 times over this start of the S-turn, measured; the whole S-turn's table in
+    docs/cosimulation.md is the goal's), and it converges in every step within a few passes."""
+    steps, stop = (4e-3, 2e-3, 1e-3), 0.6
+    ref = monolithic(TROLLEY, np.linspace(0.0, stop, int(round(stop / 1e-3)) + 1))
+    errors = {}
+    for master in ("jacobi", "gauss-seidel", "loop"):
+        errors[master] = []
+        for h in steps:
+            r = cosimulate_vehicle(ssps["Trolley"], h, stop, master)
+            k = int(round(h / 1e-3))
+            errors[master].append(max(np.abs(c["delta"] - rc["delta"][::k]).max()
+                                      for c, rc in zip(r.castors, ref.castors)))
+            if master == "loop":
+                assert r.unconverged == 0 and r.iterations.max() <= 5
+                assert r.do_steps["vehicle"] == r.do_steps["castor_1"] == int(r.iterations.sum())
+            else:
+                assert r.total_do_steps == 3 * int(round(stop / h))
+    orders = {m: [math.log2(a / b) for a, b in zip(e, e[1:])] for m, e in errors.items()}
+    print(errors, orders)
+    assert all(abs(o - 2.0) < 0.15 for o in orders["loop"]), orders
+    assert all(abs(o - 1.0) < 0.15 for o in orders["jacobi"] + orders["gauss-seidel"]), orders
+    assert errors["jacobi"][-1] > 50 * errors["loop"][-1]
+
+
+def test_bad_master_arguments_are_refused(ssps):
+    with pytest.raises(ValueError, match="master 'newton' is invalid: allowed jacobi, gauss-seidel, loop"):
+        cosimulate_vehicle(ssps["NoseGearStable"], 1e-3, 0.01, "newton")
+    with pytest.raises(ValueError, match=r"step = 0.003 s is invalid for stop_time = 0.01 s"):
+        cosimulate_vehicle(ssps["NoseGearStable"], 3e-3, 0.01, "loop")
+    with pytest.raises(ValueError, match="max_iterations = 0 is invalid"):
+        cosimulate_vehicle(ssps["NoseGearStable"], 1e-3, 0.01, "loop", max_iterations=0)
+
+
+# ---------------------------------------------------------------- the castor FMU in a turn
+def test_the_castor_fmus_trail_in_a_steady_turn(any_fmu):
+    """Castor.fmu and CastorNative.fmu driven as a vehicle would (the heading advanced every step, the
+    yaw rate and the centripetal acceleration held): after 8 s at 2 m/s on a 4 m circle the steer angle
+    is the trailing geometry's, -asin(trail / R), to 1e-9 rad (tests/test_yawing_support.py)."""
+    R, V, h = 4.0, 2.0, 5e-3
+    with CastorFMU(any_fmu, "castor") as fmu:
+        fmu.initialize({"delta_dot_0": 0.0}, {"v": V, "r_support": V / R, "ay_support": V * V / R})
+        for i in range(int(round(8.0 / h))):
+            fmu.step(h, {"psi_support": (V / R) * i * h})
+        assert fmu.get(["delta"])["delta"] == pytest.approx(-math.asin(0.0874 / R), abs=1e-9)
+
+
+# ---------------------------------------------------------------- the command line
+def test_castor_cosim_writes_the_ssp_the_csv_and_the_plot(castor_fmu, vehicle_fmu, tmp_path):
+    def cli(*args):
+        return subprocess.run([sys.executable, "-m", "castor.cli", *map(str, args)], cwd=tmp_path,
+                              capture_output=True, text=True, timeout=300)
+
+    ssp = tmp_path / "nose.ssp"
+    done = cli("cosim", ssp, "--write-system", "NoseGearStable", "--fmu", castor_fmu, "--vehicle-fmu", vehicle_fmu)
+    assert done.returncode == 0, done.stderr
+    done = cli("cosim", ssp, "--master", "gauss-seidel", "--step", "2e-3", "--stop-time", "0.1", "--out",
+               tmp_path / "run.csv", "--plot", tmp_path / "run.png")
+    assert done.returncode == 0, done.stderr
+    header = (tmp_path / "run.csv").read_text().splitlines()[0].split(",")
+    assert header[0] == "time" and "vehicle.psi" in header and "castor.delta" in header
+    assert len((tmp_path / "run.csv").read_text().splitlines()) == 52
+    assert (tmp_path / "run.png").stat().st_size > 10_000
+    bad = cli("cosim", ssp, "--master", "bogus", "--out", tmp_path / "x.csv")
+    assert bad.returncode == 2 and "--master 'bogus' is invalid: allowed jacobi, gauss-seidel, loop" in bad.stderr
+    bad = cli("cosim", ssp, "--write-system", "Bicycle")
+    assert bad.returncode == 2 and "allowed NoseGearStable, NoseGearShimmy, Trolley" in bad.stderr
