@@ -10,6 +10,7 @@ nav:
   - User guide:
       - The FMUs and their hosts: fmu_interface.md
       - The model: model.md
+      - Vehicle co-simulation: cosimulation.md
       - Reproduction of the paper: reproduction.md
   - API reference:
       - castor: api/castor.md
