@@ -71,6 +71,29 @@ def test_c_and_numpy_agree_and_the_multipliers_are_newton_eulers_force(config):
         assert on["F_support_y"] == pytest.approx(-sn * F_A[0] + cs * F_A[1], abs=1e-9 * (1 + np.abs(F_A).max()))
 
 
+@pytest.mark.parametrize("config", CONFIGURATIONS[:4], ids=("rigid", "elastic", "tyre", "tyre-elastic"))
+def test_c_and_numpy_agree_on_initial_states_and_jumps_of_the_yaw(config):
+    """The consistent initial state with a heading and a yaw rate, and an input jump of the heading, the
+    yaw rate and the support's velocity (the momentum M qd + B r_s kept less the constraints' impulses):
+    the C kernel equals its numpy oracle to 1e-10. After the jump the velocity constraints hold."""
+    lib = load_library()
+    rng = np.random.default_rng(5)
+    p = Parameters(rake=0.25, y_G0=0.01, delta_0=0.1, delta_dot_0=0.7, **config)
+    dyn = CastorDynamics(p)
+    man = Manifold(dyn)
+    c, py = CKernel(dyn, man, lib), NumpyKernel(dyn, man)
+    for _ in range(6):
+        u0, u1 = _random_inputs(rng), _random_inputs(rng)
+        s0c, s0p = c.initial_state(u0), py.initial_state(u0)
+        np.testing.assert_allclose(s0c, s0p, rtol=1e-10, atol=1e-10)
+        (sc, jc), (sp, jp) = c.jump(s0c, u0, u1), py.jump(s0p, u0, u1)
+        np.testing.assert_allclose(sc, sp, rtol=1e-10, atol=1e-10)
+        np.testing.assert_allclose(jc, jp, rtol=1e-9, atol=1e-9 * (1 + np.abs(jp).max()))
+        q, qd = man.full_state(sp, u1)
+        residual = dyn.velocity_rows(q, u1) @ qd - dyn.velocity_rhs(q, u1)
+        assert np.abs(residual).max() < 1e-9 * (1 + np.abs(qd).max())
+
+
 def test_the_support_point_travels_on_its_circle():
     """support_travel with a constant yaw rate and constant support-frame velocity is the arc of a circle
     (closed form R sin(r t), R (1 - cos(r t))), to 1e-13 m over a quarter to three turns; the C library's

@@ -9,7 +9,7 @@ input set at a communication point applies at once (the velocities take the leas
 change, an impulse) and the outputs are those of the new state. Each input or
 parameter is perturbed at generic states (rigid and elastic support, the rigid wheel
 and the elastic tyre with its side force linear and saturated, tilted axis, off-centre
-masses, a moving and accelerating support), and an output depends on it when it
+masses, a moving, accelerating and yawing support), and an output depends on it when it
 changes by more than rounding.
 """
 
