@@ -16,6 +16,7 @@ from castor.analysis.nose_gear import (SOMIESKI, reduced_state_matrix, somieski_
 from castor.analysis.sweep import sweep
 from castor.physics.dynamics import CastorDynamics
 from castor.physics.errors import ParameterError
+from castor.physics.inputs import InputValues
 from castor.physics.tyre import V_MIN, TyreModel
 from conftest import work_energy_terms
 
@@ -80,8 +81,9 @@ def _tyre_powers(r: castor.SimulationResult) -> dict[str, np.ndarray]:
     dyn = CastorDynamics(p)
     tyre = dyn.tyre
     V, v_sy, r_h, yaw = (np.empty(len(r.t)) for _ in range(4))
+    still = InputValues(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)      # a support that does not yaw
     for i, (q, qd) in enumerate(zip(r.q, r.qd)):
-        V[i], v_sy[i], r_h[i], yaw[i], _, _ = dyn.tyre_kinematics(q, qd)
+        V[i], v_sy[i], r_h[i], yaw[i], _, _ = dyn.tyre_kinematics(q, qd, still)
     F, M, y = r["F_tyre"], r["M_tyre"], r["y_tyre"]
     M_damp = -p.kappa_tyre / np.maximum(np.abs(V), V_MIN) * yaw
     return {
@@ -232,8 +234,9 @@ def test_relaxation_equation_reduces_to_somieskis_kinematics():
     dyn = CastorDynamics(p)
     psi, psid, y, V = 1e-4, 0.3, 1e-3, 30.0
     man = Manifold(dyn)                    # rigid support, camber locked: s = [x, delta, theta, deltad, y]
-    q, qd = man.full_state(np.array([0.0, psi, 0.0, psid, y]), InputValues(V, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
-    V3, v_sy, r_h, r, _, _ = dyn.tyre_kinematics(q, qd)
+    u = InputValues(V, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    q, qd = man.full_state(np.array([0.0, psi, 0.0, psid, y]), u)
+    V3, v_sy, r_h, r, _, _ = dyn.tyre_kinematics(q, qd, u)
     ydot = dyn.tyre.y_dot(y, V3, v_sy, r_h)
     e, a, sig = SOMIESKI.e, SOMIESKI.a, SOMIESKI.sigma_t
     expected = -(V / sig) * y + V * psi + (e - a) * psid
@@ -259,3 +262,31 @@ def test_fmu_refuses_a_bad_integer_by_name(any_fmu):
     result = run_fmu(any_fmu, parameters={"tyre": 3}, stop_time=0.01, step_size=1e-3)
     assert isinstance(result.error, FmuError)
     assert "'tyre' = 3 is invalid: allowed 0 <= tyre <= 1" in str(result.error) + " ".join(result.messages)
+
+
+TYRE_REFERENCE = pathlib.Path(__file__).with_name("data") / "tyre_reference.npz"
+# The two rounding-sensitive cases (stiff lateral spring with tread damping; Coulomb friction's steep
+# slope near deltad = 0 with a locked camber): at 089a42d its own numpy and C kernels, which differ by
+# rounding only, already disagreed on them by 3.1e-9 of the largest value (measured); 1e-7 covers that.
+TYRE_TOLERANCE = {"tyre_rigid": 1e-12, "tyre_saturated": 1e-12, "tyre_elastic": 1e-7, "tyre_locked_camber": 1e-7}
+
+
+def test_the_tyre_is_unchanged():
+    """The elastic tyre's results with zero heading, yaw rate and yaw acceleration equal those of the last
+    commit before the support could yaw (089a42d; tests/data/make_tyre_reference.py) to 1e-12 of each
+    output's largest value (1e-7 for the two cases that amplify rounding, TYRE_TOLERANCE), plus 1e-12 SI
+    units for outputs that are rounding noise in both (residual_slip, impulses that are 0 exactly)."""
+    from data.make_tyre_reference import CASES, SPEEDS
+    reference = np.load(TYRE_REFERENCE)
+    for name, p in CASES.items():
+        r = castor.simulate(p, t_end=0.3, backend="c", M_steer=castor.Steps(0.0, {0.1: 5.0}), F_load=1000.0,
+                            vy_support=castor.Steps(0.0, {0.2: 0.05}))
+        for key in reference.files:
+            case, _, output = key.partition("/")
+            if case != name:
+                continue
+            value = (np.array([castor.eigenvalues(p, v, F_load=1000.0) for v in SPEEDS]) if output == "eigenvalues"
+                     else np.asarray(r[output], dtype=float))
+            expected = reference[key]
+            tolerance = TYRE_TOLERANCE[name] * np.abs(expected).max() + 1e-12
+            np.testing.assert_allclose(value, expected, rtol=0, atol=tolerance, err_msg=key)

@@ -1,4 +1,4 @@
-"""Linearized stability about straight rolling at constant speed.
+"""Linearized stability about straight rolling at constant speed, or about a steady turn.
 
 The constrained dynamics is linearized on the constraint manifold in the
 independent coordinates of :mod:`manifold`, dropping the ignorable
@@ -11,6 +11,12 @@ coordinates x and theta (the equations do not depend on them;
 (the elastic tyre adds its deflection y_tyre and the velocities it frees,
 rigid_camber removes psi and psid; see :mod:`manifold`). The vertical load
 F_load enters through the normal force that the tyre forces scale with.
+
+About a steady turn (the support point on a circle of radius R at speed v, the support heading
+along its velocity: yaw rate v / R, the support frame's velocity components constant) the same
+reduced state is linearized at its equilibrium, found by Newton's method: by the symmetry of the
+ground about the vertical the reduced dynamics do not depend on the heading, so the Jacobian is
+taken at the instant the heading is 0 (y is then the elastic support's deflection).
 
 z and the dependent velocities follow from the constraints, so no
 spurious zero eigenvalue of a constraint invariant appears. The Jacobian is
@@ -30,6 +36,7 @@ with the elastic tyre at least its minimum speed; else OperatingPointError.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,9 +48,11 @@ from .manifold import Manifold
 from .operating_point import check_operating_point
 from .parameters import Parameters
 
-__all__ = ["Mode", "state_matrix", "eigenvalues", "modes", "dominant_mode"]
+__all__ = ["Mode", "state_matrix", "eigenvalues", "modes", "dominant_mode", "steady_turn", "SteadyTurn"]
 
 JACOBIAN_STEP = 1e-6        # state perturbation for the central differences
+TURN_TOLERANCE = 1e-12      # the equilibrium's residual |f| relative to its scale
+TURN_MAX_ITERATIONS = 30
 OSCILLATORY_MIN_FREQ = 1e-6  # rad/s; below this a root counts as real
 
 
@@ -70,43 +79,117 @@ class Mode:
         return self.eigenvalue.real < 0.0
 
 
-def state_matrix(params: Parameters, v: float, backend: str | None = None, F_load: float = 0.0) -> np.ndarray:
+@dataclass(frozen=True)
+class SteadyTurn:
+    """The equilibrium of the reduced state in a steady turn (:func:`steady_turn`)."""
+
+    radius: float               # m, positive: a left turn (the centre on the support's left)
+    v: float                    # m/s
+    reduced_state: np.ndarray   # the reduced state r at equilibrium (module docstring)
+    names: tuple[str, ...]      # what each entry of reduced_state is
+    q: np.ndarray               # the full coordinates there (heading 0)
+    qd: np.ndarray              # the full velocities there
+    residual: float             # |f(r)| at the equilibrium
+
+    @property
+    def delta(self) -> float:
+        """The steady steer angle relative to the support [rad]."""
+        return float(self.q[3])
+
+
+def _check_operating_point(params: Parameters, v: float, F_load: float, radius: float) -> tuple[float, float]:
+    """(v, F_load) as floats if the operating point is in the model's range (module docstring) and
+    ``radius`` a valid turn radius; else OperatingPointError or ValueError naming the argument."""
+    v, F_load = check_operating_point(params, v, F_load)
+    if math.isnan(radius) or radius == 0.0:
+        raise ValueError(f"radius = {radius!r} is invalid: allowed a nonzero radius [m] (inf: straight running; "
+                         "negative: a right turn)")
+    if math.isfinite(radius) and not abs(v / radius) <= 10.0:
+        raise ValueError(f"radius = {radius!r} m at v = {v!r} m/s is invalid: allowed |v / radius| <= 10 rad/s "
+                         "(r_support's range)")
+    return v, F_load
+
+
+class _Reduced:
+    """The reduced dynamics f(r) about straight rolling or a steady turn at the instant of heading 0."""
+
+    def __init__(self, params: Parameters, v: float, backend: str | None, F_load: float, radius: float) -> None:
+        straight = math.isinf(radius)
+        params = params.replace(delta_0=0.0, psi_0=0.0, delta_dot_0=0.0, y_0=0.0, y_tyre_0=0.0)
+        if straight:
+            # a saturating tyre has the linear tyre's slope at straight rolling (module docstring)
+            params = params.replace(alpha_sat=0.0)
+        dyn = CastorDynamics(params)
+        man = Manifold(dyn)
+        self.kernel = make_kernel(dyn, man, backend)
+        r_s = 0.0 if straight else v / radius
+        self.u = u = InputValues(v, 0.0, 0.0, 0.0, 0.0, F_load, 0.0, r_s=r_s)
+        self.coordinates = man.reduced_coordinates()          # drop x, theta
+        self.n = self.coordinates.n
+        q0, qd0 = man.consistent_initial_state(0.0, 0.0, 0.0, 0.0, u)
+        self.s0 = man.reduce(q0, qd0, 0.0, u)
+
+    def state(self, r: np.ndarray) -> np.ndarray:
+        return self.coordinates.full(r, self.s0)
+
+    def __call__(self, r: np.ndarray) -> np.ndarray:
+        return self.coordinates.reduce(self.kernel.rhs(self.state(r), self.u))
+
+    def jacobian(self, r0: np.ndarray) -> np.ndarray:
+        J = np.empty((self.n, self.n))
+        for j in range(self.n):
+            e = np.zeros(self.n)
+            e[j] = JACOBIAN_STEP
+            J[:, j] = (self(r0 + e) - self(r0 - e)) / (2 * JACOBIAN_STEP)
+        return J
+
+
+def _equilibrium(f: _Reduced) -> tuple[np.ndarray, float]:
+    """Newton's method on f(r) = 0 from straight rolling; (r, |f(r)|)."""
+    r = f.coordinates.reduce(f.s0)
+    value = f(r)
+    scale = 1.0 + float(np.abs(f.jacobian(r)).max())
+    for _ in range(TURN_MAX_ITERATIONS):
+        if np.abs(value).max() <= TURN_TOLERANCE * scale:
+            return r, float(np.abs(value).max())
+        r = r - np.linalg.solve(f.jacobian(r), value)
+        value = f(r)
+    raise ValueError(f"no steady turn found: |f| = {np.abs(value).max():.3g} after {TURN_MAX_ITERATIONS} Newton "
+                     "iterations (the castor may not trail at this radius)")
+
+
+def steady_turn(params: Parameters, v: float, radius: float, F_load: float = 0.0,
+                backend: str | None = None) -> SteadyTurn:
+    """The castor's equilibrium when its support point runs on a circle of ``radius`` [m] (positive:
+    a left turn) at speed v [m/s], the support heading along its velocity, under the load F_load [N]."""
+    v, F_load = _check_operating_point(params, v, F_load, radius)
+    f = _Reduced(params, v, backend, F_load, radius)
+    r, residual = _equilibrium(f)
+    q, qd = f.kernel.full_state(f.state(r), f.u)
+    return SteadyTurn(radius, v, r, f.coordinates.names, q, qd, residual)
+
+
+def state_matrix(params: Parameters, v: float, backend: str | None = None, F_load: float = 0.0,
+                 radius: float = math.inf) -> np.ndarray:
     """Jacobian of the reduced dynamics about straight rolling at speed v [m/s] under the
-    vertical load F_load [N] on A.
+    vertical load F_load [N] on A; with a finite ``radius`` [m], about the steady turn of
+    :func:`steady_turn` instead.
 
     Raises OperatingPointError (a ValueError) for an operating point outside the model's range.
     """
-    v, F_load = check_operating_point(params, v, F_load)
-    # straight rolling from rest; a saturating tyre has the linear tyre's slope there (module docstring)
-    params = params.replace(delta_0=0.0, psi_0=0.0, delta_dot_0=0.0, y_0=0.0, y_tyre_0=0.0, alpha_sat=0.0)
-    dyn = CastorDynamics(params)
-    man = Manifold(dyn)
-    kernel = make_kernel(dyn, man, backend)
-    u = InputValues(v, 0.0, 0.0, 0.0, 0.0, F_load, 0.0)
-    reduced = man.reduced_coordinates()          # drop x, theta
-    n = reduced.n
-    q0, qd0 = man.consistent_initial_state(0.0, 0.0, 0.0, 0.0, u)
-    s0 = man.reduce(q0, qd0)
-
-    def f(r: np.ndarray) -> np.ndarray:
-        return reduced.reduce(kernel.rhs(reduced.full(r, s0), u))
-
-    r0 = reduced.reduce(s0)
-    J = np.empty((n, n))
-    for j in range(n):
-        e = np.zeros(n)
-        e[j] = JACOBIAN_STEP
-        J[:, j] = (f(r0 + e) - f(r0 - e)) / (2 * JACOBIAN_STEP)
-    return J
+    v, F_load = _check_operating_point(params, v, F_load, radius)
+    f = _Reduced(params, v, backend, F_load, radius)
+    r0 = f.coordinates.reduce(f.s0) if math.isinf(radius) else _equilibrium(f)[0]
+    return f.jacobian(r0)
 
 
-def eigenvalues(params: Parameters, v: float, F_load: float = 0.0) -> np.ndarray:
+def eigenvalues(params: Parameters, v: float, F_load: float = 0.0, radius: float = math.inf) -> np.ndarray:
     """Complex eigenvalues [1/s] of the physical modes about straight rolling at v [m/s],
-    under the vertical load F_load [N] on A.
+    under the vertical load F_load [N] on A, or about a steady turn of ``radius`` [m].
 
     Sorted by decreasing real part (the least stable first).
     """
-    ev = np.linalg.eigvals(state_matrix(params, v, F_load=F_load))
+    ev = np.linalg.eigvals(state_matrix(params, v, F_load=F_load, radius=radius))
     return ev[np.argsort(-ev.real)]
 
 

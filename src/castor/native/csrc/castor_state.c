@@ -129,6 +129,7 @@ static void write_payload(writer *w, const castor_component *c)
         case CASTOR_FIELD_state: put_f64(w, c->sim.s, n); break;
         case CASTOR_FIELD_held_t0: put_f64(w, sim ? &c->sim.held_t0 : &zero, 1); break;
         case CASTOR_FIELD_held_inputs: put_f64(w, sim ? c->sim.held : c->in, CASTOR_N_INPUTS); break;
+        case CASTOR_FIELD_held_x_s: put_f64(w, sim ? &c->sim.held_x_s : &zero, 1); break;
         case CASTOR_FIELD_n_rhs: put_f64(w, sim ? &d->nfev : &zero, 1); break;
         case CASTOR_FIELD_solver_started: put_flag(w, sim && d->started); break;
         case CASTOR_FIELD_solver_stepped: put_flag(w, sim && d->stepped); break;
@@ -301,7 +302,7 @@ static double relative_gap(const double *a, const double *b, int n)
 static int read_state(reader *r, castor_component *c)
 {
     int n = 0, started = 0, stepped = 0, dense_valid = 0;
-    double t = 0.0, held_t0 = 0.0, nfev = 0.0, d_t = 0.0, t_old = 0.0, h_abs = 0.0, h_previous = 0.0,
+    double t = 0.0, held_t0 = 0.0, held_x_s = 0.0, nfev = 0.0, d_t = 0.0, t_old = 0.0, h_abs = 0.0, h_previous = 0.0,
            t_bound = 0.0;
     castor_dop853 *d = &c->sim.dop;
     if (get_i32(r, CASTOR_FIELD_fmi_state, &c->fmi_state)) return 1;
@@ -355,6 +356,7 @@ static int read_state(reader *r, castor_component *c)
     if (get_f64(r, CASTOR_FIELD_time, &t, 1) || get_f64(r, CASTOR_FIELD_state, c->sim.s, n)
         || get_f64(r, CASTOR_FIELD_held_t0, &held_t0, 1)
         || get_f64(r, CASTOR_FIELD_held_inputs, c->sim.held, CASTOR_N_INPUTS)
+        || get_f64(r, CASTOR_FIELD_held_x_s, &held_x_s, 1)
         || get_f64(r, CASTOR_FIELD_n_rhs, &nfev, 1) || get_flag(r, CASTOR_FIELD_solver_started, &started)
         || get_flag(r, CASTOR_FIELD_solver_stepped, &stepped) || get_flag(r, CASTOR_FIELD_dense_valid, &dense_valid)
         || get_f64(r, CASTOR_FIELD_solver_t, &d_t, 1) || get_f64(r, CASTOR_FIELD_solver_t_old, &t_old, 1)
@@ -372,9 +374,9 @@ static int read_state(reader *r, castor_component *c)
     if (!inputs_valid(r, c->sim.held, "held_inputs")) return 1;
     if (!c->has_sim) {
         /* before initialization ends the sim does not exist: its fields hold what the writer writes */
-        const double scalars[] = {t, held_t0, nfev, d_t, t_old, h_abs, h_previous, t_bound};
-        static const char *const names[] = {"time", "held_t0", "n_rhs", "solver_t", "solver_t_old", "h_abs",
-                                            "h_previous", "t_bound"};
+        const double scalars[] = {t, held_t0, held_x_s, nfev, d_t, t_old, h_abs, h_previous, t_bound};
+        static const char *const names[] = {"time", "held_t0", "held_x_s", "n_rhs", "solver_t", "solver_t_old",
+                                            "h_abs", "h_previous", "t_bound"};
         for (size_t k = 0; k < sizeof(scalars) / sizeof(scalars[0]); ++k)
             if (scalars[k] != 0.0) {
                 snprintf(r->why, r->why_size, "field '%s' must be 0 with field 'fmi_state' = %d (before "
@@ -396,6 +398,7 @@ static int read_state(reader *r, castor_component *c)
                  "ordered (start_time <= held_t0 <= time)", c->start_time, held_t0, t);
         return 1;
     }
+    if (!isfinite(held_x_s)) return refuse(r, "field 'held_x_s' is not finite");
     if (finite_field(r, "state", c->sim.s, n)) return 1;
     if (fabs(c->sim.s[c->sim.model.L.i_delta]) > CASTOR_MAX_ANGLE
         || (c->sim.model.L.i_psi >= 0 && fabs(c->sim.s[c->sim.model.L.i_psi]) > CASTOR_MAX_ANGLE))
@@ -428,6 +431,7 @@ static int read_state(reader *r, castor_component *c)
         return 1;
     c->sim.t = t;
     c->sim.held_t0 = held_t0;
+    c->sim.held_x_s = held_x_s;
     d->n = n;
     d->started = started;
     d->stepped = stepped;
