@@ -72,6 +72,23 @@ def test_results_do_not_depend_on_the_communication_step(fmu):
         np.testing.assert_allclose(r["delta"][idx], ref, rtol=0, atol=1e-9, err_msg=f"step {h}")
 
 
+@pytest.mark.parametrize("motion", [{"vy_support": 0.05}, {"vy_support": 0.05, "ay_support": 0.3},
+                                    {"psi_support": 0.1, "r_support": 0.2, "rd_support": 0.1, "ax_support": -0.5}],
+                         ids=["ramp", "accelerating", "yawing"])
+def test_constant_support_motion_holds_from_the_start_as_in_castor_simulate(any_fmu, motion):
+    # constants that move the support mean the motion held from t = 0 in both APIs; the FMU starts
+    # each step from the values set, so the harness sets the continued ones (0.05 m/s for 1 s: the
+    # support would stay near y = 0 if it did not)
+    with CastorFMU(any_fmu) as fmu:
+        run = fmu.run(inputs=dict(motion, v=20.0), outputs=["delta", "x", "y"]).raise_for_error()
+    reference = castor.simulate(Parameters(), v=20.0, t_end=1.0, **motion)
+    # one integrator, one algorithm: the continued inputs differ from the held ones by round-off,
+    # which the step-size control turns into ~1e-10 (rtol 1e-9)
+    for name in ("x", "y"):
+        np.testing.assert_allclose(run[name], reference[name], rtol=0, atol=1e-12, err_msg=name)
+    np.testing.assert_allclose(run["delta"], reference["delta"], rtol=0, atol=1e-8)
+
+
 def test_four_interleaved_instances_equal_separate_runs(any_fmu):
     sigmas = (0.0, 30.0, 60.0, 120.0)
     outputs = ["delta", "F_lat", "M_A_z"]

@@ -282,6 +282,16 @@ class PiecewiseInputs:
                            self.psi_support + (self.r_support + 0.5 * self.rd_support * tau) * tau,
                            self.r_support + self.rd_support * tau, self.rd_support)
 
+    def continued(self, t: float) -> "PiecewiseInputs":
+        """This signal held from t [s] on, as a communication step starting at t takes it: the
+        FMU inputs whose held motion continues this one (:meth:`continues` holds; a master that
+        sets these at every communication point gets the motion held from t0)."""
+        u = self.at(t)
+        du, dw = self.rates
+        return PiecewiseInputs(t, u.v, u.y_s, u.vy_s, self.F_load, self.M_steer,
+                               ay_support=dw + u.r_s * u.v, psi_support=u.psi_s, r_support=u.r_s,
+                               rd_support=self.rd_support, ax_support=du - u.r_s * u.vy_s, x_support=u.x_s)
+
     def continues(self, other: "PiecewiseInputs", rel_tol: float = 1e-12) -> bool:
         """True when ``other`` is the same input signal continued (no restart needed): at its start
         its instantaneous values equal this signal's there (to ``rel_tol``; F_load and M_steer exactly).
