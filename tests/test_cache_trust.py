@@ -70,7 +70,7 @@ def planted(tmp_path_factory) -> pathlib.Path:
 def fresh_cache(tmp_path_factory):
     """`castor build` into an empty CASTOR_CACHE_DIR under umask 000: (cache, FMU, process)."""
     root = tmp_path_factory.mktemp("umask")
-    cache = root / "cache"
+    cache = root / "missing" / "cache"       # its parent is missing too
     proc = _run([str(CASTOR), "build", "--out", str(root / "Castor.fmu")], cache, root, umask=0)
     assert proc.returncode == 0, proc.stderr
     return cache, root / "Castor.fmu", proc
@@ -86,6 +86,7 @@ def test_the_cache_is_private_under_umask_000(fresh_cache):
     digest files 0600: nothing in it is readable or writable by the group or others."""
     cache, fmu, _ = fresh_cache
     assert stat.S_IMODE(cache.stat().st_mode) == 0o700
+    assert stat.S_IMODE(cache.parent.stat().st_mode) == 0o700, "a missing parent was created with the umask's mode"
     libraries = _libraries(cache)
     assert set(libraries) == {"libcastor.so", "pythonfmu-export.so"}, libraries
     for path in [cache, *cache.rglob("*")]:
@@ -124,6 +125,19 @@ def test_a_planted_library_is_neither_loaded_nor_shipped(fresh_cache, planted, t
     assert target.read_bytes() != planted_bytes
     digest = target.with_name(target.name + ".sha256").read_text().strip()
     assert digest == hashlib.sha256(target.read_bytes()).hexdigest()
+
+
+def test_the_library_loaded_is_a_private_copy_of_the_verified_bytes(fresh_cache, tmp_path):
+    """castor.simulate loads its own copy of the bytes it verified, not the cache's file (which could
+    change between the check and the load): another path, outside the cache, the same bytes."""
+    cache = _copy(fresh_cache[0], tmp_path / "cache")
+    proc = _run([sys.executable, "-c", SIMULATE + "; import hashlib; print('SHA256', hashlib.sha256(open(lib._name, 'rb').read()).hexdigest())"],
+                cache, tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    loaded = pathlib.Path(proc.stdout.split("LIBRARY ", 1)[1].split()[0])
+    assert not loaded.resolve().is_relative_to(cache.resolve()), loaded
+    cached = _libraries(cache)["libcastor.so"].read_bytes()
+    assert proc.stdout.split("SHA256 ", 1)[1].split()[0] == hashlib.sha256(cached).hexdigest()
 
 
 @pytest.mark.parametrize("how", ["world-writable", "group-writable", "foreign-owned", "symlink"])

@@ -19,7 +19,7 @@ import platform
 import sys
 
 from . import layout
-from .toolchain import CompileError, cached_build, find_compiler, run_compiler
+from .toolchain import CompileError, cached_build, find_compiler, private_copy, run_compiler
 
 __all__ = ["CSRC", "SOURCES", "HEADERS", "FMI_SOURCES", "FMI_HEADERS", "CFLAGS", "LIBRARY_NAME", "compile_library",
            "library_bytes", "load_library", "library_error", "abi_version", "component_library"]
@@ -80,8 +80,8 @@ def load_library() -> ctypes.CDLL | None:
     if _LIBRARY is not None or _ERROR is not None:
         return _LIBRARY
     try:
-        path, _ = library_bytes()
-        lib = ctypes.CDLL(str(path))
+        path, data = library_bytes()
+        lib = ctypes.CDLL(str(private_copy(LIBRARY_NAME, data)))   # the bytes verified, not the cache's file
         lib.castor_abi_version.restype = ctypes.c_uint
         found = int(lib.castor_abi_version())
         if found != abi_version():

@@ -12,7 +12,8 @@ data, so a library is used only when
 
 A cache that fails these checks is not used: castor says so once and compiles
 into a private temporary folder instead. A library that fails them is compiled
-again. The compiler runs in its own process group, so an interrupt or a timeout
+again. What is loaded is a private copy of the verified bytes (:func:`private_copy`),
+so the file checked is the file loaded. The compiler runs in its own process group, so an interrupt or a timeout
 stops it and everything it started.
 """
 
@@ -31,8 +32,8 @@ import tempfile
 import warnings
 from typing import Callable, Sequence
 
-__all__ = ["CompileError", "run_compiler", "cache_root", "cached_build", "verified_bytes", "find_compiler",
-           "UntrustedCacheWarning"]
+__all__ = ["CompileError", "run_compiler", "cache_root", "cached_build", "verified_bytes", "private_copy",
+           "find_compiler", "UntrustedCacheWarning"]
 
 DIGEST_SUFFIX = ".sha256"
 COMPILE_TIMEOUT = 600.0       # s: the export layer's C++ takes about 10 s, the C kernel 2 s
@@ -122,12 +123,18 @@ def _private_problem(path: pathlib.Path, want_dir: bool) -> str | None:
 def _make_private_dir(path: pathlib.Path) -> str | None:
     """Create ``path`` with mode 0700 (whatever the umask) if it is missing; None, or why it is not
     usable (an existing folder is used only if it is already private)."""
+    missing = []
+    for folder in (path, *path.parents):       # the missing ancestors too get 0700, not the umask's mode
+        if os.path.lexists(folder):
+            break
+        missing.append(folder)
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        os.mkdir(path, 0o700)
-        os.chmod(path, 0o700)
-    except FileExistsError:
-        pass
+        for folder in reversed(missing):
+            try:
+                os.mkdir(folder, 0o700)
+                os.chmod(folder, 0o700)
+            except FileExistsError:        # made meanwhile by a parallel process
+                pass
     except OSError as exc:
         return f"{path} cannot be created ({exc.strerror})"
     return _private_problem(path, want_dir=True)
@@ -173,6 +180,21 @@ def verified_bytes(library: pathlib.Path) -> bytes | None:
     except OSError:
         return None
     return data if _digest(data) == expected else None
+
+
+def private_copy(name: str, data: bytes) -> pathlib.Path:
+    """``data`` written to a file ``name`` of this process's private temporary folder (mode 0700),
+    for loading: the bytes loaded are the bytes verified, whatever happens to the cache meanwhile."""
+    folder = _private_fallback() / f"loaded-{_digest(data)[:20]}"
+    path = folder / name
+    if not path.is_file():
+        folder.mkdir(mode=0o700, exist_ok=True)
+        tmp = folder / f".{name}.{os.getpid()}"
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o700)
+        with os.fdopen(fd, "wb") as out:
+            out.write(data)
+        os.replace(tmp, path)
+    return path
 
 
 def cached_build(name: str, key_parts: Sequence[bytes | str], build: Callable[[pathlib.Path], None]
