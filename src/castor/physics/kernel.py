@@ -13,6 +13,7 @@ from __future__ import annotations
 import ctypes
 import os
 import warnings
+import weakref
 from dataclasses import fields
 
 import numpy as np
@@ -240,12 +241,12 @@ class CKernel:
         return self._s.copy(), self._impulse.copy()
 
 
-_DECLARED: set[int] = set()
+_DECLARED: "weakref.WeakSet[ctypes.CDLL]" = weakref.WeakSet()   # not ids: a freed library's id is reused
 
 
 def _declare(lib: ctypes.CDLL) -> None:
     """The argument types of the model's C functions (castor_model.h), once per library."""
-    if id(lib) in _DECLARED:
+    if lib in _DECLARED:
         return
     p, d, u = ctypes.c_void_p, _DOUBLE_P, ctypes.POINTER(CInputs)
     for name, argtypes, restype in (
@@ -254,7 +255,6 @@ def _declare(lib: ctypes.CDLL) -> None:
             ("castor_model_state_size", [p], ctypes.c_int),
             ("castor_rhs", [p, u, d, d], ctypes.c_int),
             ("castor_full_state", [p, u, d, d, d], ctypes.c_int),
-            ("castor_accelerations", [p, u, d, d, d, d], ctypes.c_int),
             ("castor_outputs", [p, u, d, d, d], ctypes.c_int),
             ("castor_outputs_many", [p, u, d, ctypes.c_int, d, d], ctypes.c_int),
             ("castor_initial_state", [p, d, u, d], ctypes.c_int),
@@ -262,7 +262,7 @@ def _declare(lib: ctypes.CDLL) -> None:
         fn = getattr(lib, name)
         fn.argtypes = argtypes
         fn.restype = restype
-    _DECLARED.add(id(lib))
+    _DECLARED.add(lib)
 
 
 _WARNED = False

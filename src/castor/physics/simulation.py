@@ -20,6 +20,7 @@ import ctypes
 import dataclasses
 import math
 import os
+import weakref
 from dataclasses import dataclass, field
 from typing import Iterator, Protocol
 
@@ -202,12 +203,12 @@ class CompiledStepper:
         self._lib.castor_sim_set_bound(self._buffer, t_bound)
 
 
-_SIM_DECLARED: set[int] = set()
+_SIM_DECLARED: "weakref.WeakSet[ctypes.CDLL]" = weakref.WeakSet()   # not ids: a freed library's id is reused
 
 
 def _declare_sim(lib: ctypes.CDLL) -> None:
     """The argument types of castor_sim's functions (castor_sim.h), once per library."""
-    if id(lib) in _SIM_DECLARED:
+    if lib in _SIM_DECLARED:
         return
     p, d, dbl, cint = ctypes.c_void_p, _DOUBLE_P, ctypes.c_double, ctypes.c_int
     for name, argtypes, restype in (
@@ -229,7 +230,7 @@ def _declare_sim(lib: ctypes.CDLL) -> None:
         fn = getattr(lib, name)
         fn.argtypes = argtypes
         fn.restype = restype
-    _SIM_DECLARED.add(id(lib))
+    _SIM_DECLARED.add(lib)
 
 
 class ScipyStepper:
