@@ -62,7 +62,6 @@ class ComponentLibrary:
             "castor_state_save": ([p, ctypes.c_char_p, size, ctypes.c_char_p], cint),
             "castor_state_restore": ([p, ctypes.c_char_p, size, ctypes.c_char_p], cint),
             "castor_state_check": ([p, ctypes.c_char_p, size, ctypes.c_char_p], cint),
-            "castor_state_format_version": ([], ctypes.c_uint),
         }
         for name, (argtypes, restype) in signatures.items():
             fn = getattr(lib, name)

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 __all__ = ["Status", "StepStatus", "FmiState", "StateField", "STATE_FIELDS", "STATE_MAGIC", "MAX_STATE",
            "MAX_ANGLE", "MAX_STEPS_PER_DO_STEP", "FULL_LAYOUT", "FULL", "N_FULL",
-           "DOP_STAGES_EXTENDED", "DOP_INTERPOLATOR_POWER", "state_format_version", "STEP_MESSAGES"]
+           "DOP_STAGES_EXTENDED", "DOP_INTERPOLATOR_POWER", "state_format_version"]
 
 
 class Status(enum.IntEnum):
@@ -50,19 +50,6 @@ class StepStatus(enum.IntEnum):
     BEYOND_BOUND = 8        # the target lies past the integrator's bound or before its last step
 
 
-# The short reason of each step status, for messages that have no better context.
-STEP_MESSAGES: dict[StepStatus, str] = {
-    StepStatus.SINGULAR: "singular mass matrix or constraints",
-    StepStatus.NONFINITE_STATE: "state became non-finite",
-    StepStatus.STEER_RANGE: "the steer angle left the model's range",
-    StepStatus.CAMBER_RANGE: "the camber angle left the model's range",
-    StepStatus.STEP_TOO_SMALL: "step size became too small",
-    StepStatus.TOO_MANY_STEPS: "too many steps",
-    StepStatus.NONFINITE_OUTPUT: "an output became non-finite",
-    StepStatus.BEYOND_BOUND: "the target time lies outside the integrator's interval",
-}
-
-
 class FmiState(enum.IntEnum):
     """The co-simulation states of FMI 2.0 (section 4.2.4) that the component tells apart."""
 
@@ -74,7 +61,7 @@ class FmiState(enum.IntEnum):
     ERROR = 5               # initialization refused: reset or free the instance
 
 
-MAX_STATE = 10              # the largest integrator state (elastic support, free camber, tyre: 8)
+MAX_STATE = 10              # room for the largest integrator state (elastic support, free camber, tyre: 9)
 MAX_ANGLE = 1.3             # rad: |delta| or |psi| beyond this, the castor has diverged (axle near vertical)
 MAX_STEPS_PER_DO_STEP = 100_000   # integrator steps one doStep may take: bounds its work, else Discard
 DOP_STAGES_EXTENDED = 16    # DOP853's stages with the three of its dense output

@@ -16,11 +16,10 @@ from __future__ import annotations
 
 import struct
 import zlib
-from dataclasses import dataclass
 
 from . import schema
 
-__all__ = ["Record", "decode", "encode", "RecordError", "Dop853State", "solver_state"]
+__all__ = ["Record", "decode", "encode", "RecordError"]
 
 _HEADER = struct.Struct("<16sIII")
 _FIELD = struct.Struct("<HBBI")
@@ -75,30 +74,3 @@ def encode(fields: Record, version: int | None = None) -> bytes:
     payload = b"".join(parts)
     version = state_format_version() if version is None else version
     return _HEADER.pack(schema.STATE_MAGIC, version, len(payload), zlib.crc32(payload)) + payload
-
-
-@dataclass(frozen=True)
-class Dop853State:
-    """The integrator's record (csrc/dop853.h) as a saved state holds it."""
-
-    t: float                 # the solver's time [s] (free steps: at or past the model's time)
-    t_old: float             # start of its last step [s]
-    h_abs: float             # its next step size [s]
-    h_previous: float        # its last step size [s]
-    t_bound: float           # the time it may not step past [s]
-    y: list[float]           # state at t
-    f: list[float]           # derivative at t
-    y_old: list[float]       # state at t_old
-    K: list[float]           # the last step's stages, row by row (16 x n)
-    F: list[float]           # the dense-output interpolant, row by row (7 x n)
-    started: bool
-    stepped: bool
-    dense_valid: bool
-
-
-def solver_state(fields: Record) -> Dop853State:
-    """The integrator's part of a decoded record."""
-    return Dop853State(fields["solver_t"][0], fields["solver_t_old"][0], fields["h_abs"][0],
-                       fields["h_previous"][0], fields["t_bound"][0], fields["y"], fields["f"], fields["y_old"],
-                       fields["K"], fields["F"], bool(fields["solver_started"][0]), bool(fields["solver_stepped"][0]),
-                       bool(fields["dense_valid"][0]))

@@ -229,8 +229,6 @@ double castor_last_successful_time(const castor_component *c)
 
 unsigned castor_abi_version(void) { return CASTOR_ABI_VERSION; }
 
-unsigned castor_state_format_version(void) { return CASTOR_STATE_FORMAT_VERSION; }
-
 static int refuse_call(castor_component *c, const char *call, const char *allowed)
 {
     castor_log(c, CASTOR_STATUS_ERROR, "%s is illegal in state '%s' (allowed in: %s)", call,

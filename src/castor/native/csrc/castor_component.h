@@ -61,7 +61,6 @@ CASTOR_API int castor_state_restore(castor_component *c, const unsigned char *by
 CASTOR_API int castor_state_check(castor_component *c, const unsigned char *bytes, size_t size, const char *call);
 
 CASTOR_API unsigned castor_abi_version(void);
-CASTOR_API unsigned castor_state_format_version(void);
 
 #ifdef CASTOR_COMPONENT_INTERNAL
 /* shared by castor_component.c and castor_state.c */

@@ -396,13 +396,6 @@ static int accelerations(const castor_model *m, const castor_inputs *u, const do
     return 0;
 }
 
-int castor_accelerations(const castor_model *m, const castor_inputs *u, const double *q, const double *qd,
-                         double *qdd, double *lam)
-{
-    tyre_forces tyre;
-    return accelerations(m, u, q, qd, 0.0, qdd, lam, &tyre);
-}
-
 int castor_rhs(const castor_model *m, const castor_inputs *u, const double *s, double *sdot)
 {
     const castor_partition *L = &m->L;

@@ -76,9 +76,6 @@ CASTOR_API int castor_rhs(const castor_model *m, const castor_inputs *u, const d
 /* (q, qd) on the constraint manifold */
 CASTOR_API int castor_full_state(const castor_model *m, const castor_inputs *u, const double *s, double *q,
                                  double *qd);
-/* qdd and the multipliers at a full state (tyre deflection 0) */
-CASTOR_API int castor_accelerations(const castor_model *m, const castor_inputs *u, const double *q,
-                                    const double *qd, double *qdd, double *lam);
 /* out[CASTOR_N_OUTPUTS] (contact_ok as 1.0 / 0.0) and, unless NULL, full[CASTOR_N_FULL] */
 CASTOR_API int castor_outputs(const castor_model *m, const castor_inputs *u, const double *s, double *out,
                               double *full);
