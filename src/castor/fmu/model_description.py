@@ -16,7 +16,7 @@ import xml.etree.ElementTree as ET
 from typing import Sequence
 
 __all__ = ["UNITS", "castor_table", "castor_model_description", "postprocess_model_description",
-           "variable_table", "state_table", "update_docs", "LOG_CATEGORIES"]
+           "variable_table", "state_table", "table1_table", "figure_table", "update_docs", "LOG_CATEGORIES"]
 
 LOG_CATEGORIES = (("logStatusWarning", "Log messages with fmi2Warning status."),
                   ("logStatusDiscard", "Log messages with fmi2Discard status."),
@@ -236,6 +236,85 @@ def state_table() -> str:
     return "\n".join(lines)
 
 
+TABLE1_START = "<!-- table1:start (generated from the defaults of castor.physics.variables; a test keeps it current) -->"
+TABLE1_END = "<!-- table1:end -->"
+FIGURES_START = ("<!-- figures:start (generated from castor.physics.presets.figure_presets; a test keeps it "
+                 "current) -->")
+FIGURES_END = "<!-- figures:end -->"
+
+# The paper's Table 1, row by row: (its symbol in docs/model.md, the catalogue's parameter, a note).
+# The values are the catalogue's defaults, which are Table 1's.
+TABLE1_ROWS = (
+    ("ma", "m_arm", ""), ("mw", "m_wheel", ""), ("Kc", "K_camber", ""),
+    ("Ky", "rigid_lateral", ""), ("R", "R_wheel", ""), ("t", "trail", ""), ("h", "h_arm", ""),
+    ("xG0", "x_G0", ""), ("yG0", "y_G0", ""), ("zG0", "z_G0", ""),
+    ("Iax", "I_arm_x", ""), ("Iay", "I_arm_y", "not in the paper: taken equal to Iax, it enters only at "
+                                                "second order"),
+    ("Iaz", "I_arm_z", ""), ("Iwx", "I_wheel_x", ""), ("Iwy", "I_wheel_y", ""), ("Iwz", "I_wheel_z", ""),
+)
+
+
+def _unit_text(unit: str) -> str:
+    """An FMI unit name as prose writes it: ``N.m.s/rad`` is ``N m s/rad``, ``kg.m2`` is ``kg m²``;
+    "" for the dimensionless ``1`` and the Boolean ``-``."""
+    if unit in ("1", "-"):
+        return ""
+    return unit.replace(".", " ").replace("m2", "m²")
+
+
+def _number_text(x: float) -> str:
+    return f"{x:g}".replace("-", "−")
+
+
+def _value_text(variable) -> str:
+    """A catalogue default with its unit: ``18 kg``, ``45000 N m/rad``, ``true``."""
+    if variable.is_boolean:
+        return "true" if variable.start else "false"
+    unit = _unit_text(variable.unit)
+    return f"{_number_text(variable.start)} {unit}".strip()
+
+
+def table1_table() -> str:
+    """Markdown table of the paper's Table 1 as the model's defaults: symbol, parameter, value, meaning.
+
+    One row per parameter of :data:`TABLE1_ROWS`, its value the catalogue's default
+    (:mod:`castor.physics.variables`) and its meaning the catalogue's description.
+    """
+    from castor.physics.variables import by_name
+    lines = ["| symbol | parameter | value | meaning |", "|---|---|---|---|"]
+    for symbol, name, note in TABLE1_ROWS:
+        v = by_name(name)
+        meaning = f"{v.description} ({note})" if note else v.description
+        lines.append(f"| {symbol} | `{name}` | {_value_text(v)} | {meaning} |")
+    return "\n".join(lines)
+
+
+def figure_table() -> str:
+    """Markdown table of the paper's figures 6-13 as :func:`castor.physics.presets.figure_presets`
+    gives them: figure, the parameter varied, its values, the other settings.
+
+    A curve that is not one of the paper's (Fig. 8's physical wheel) is listed after the values by
+    the name it carries in a sweep's CSV.
+    """
+    import warnings
+    from castor.physics.parameters import InertiaWarning
+    from castor.physics.presets import FIGURE_NUMBERS, figure_presets
+    from castor.physics.variables import by_name
+    lines = ["| figure | varied | values | other settings |", "|---|---|---|---|"]
+    for number in FIGURE_NUMBERS:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", InertiaWarning)     # Fig. 8's published wheel, by design
+            name, values, _, note, names = figure_presets(number)
+        unit = _unit_text(by_name(name).unit)
+        paper = ", ".join(_number_text(x) for x, n in zip(values, names) if n == name)
+        text = f"{paper} {unit}".strip()
+        extra = [f"the curve `{n}` at {_number_text(x)} {unit}".strip() for x, n in zip(values, names) if n != name]
+        if extra:
+            text += "; and " + ", ".join(extra)
+        lines.append(f"| {number} | `{name}` | {text} | {note} |")
+    return "\n".join(lines)
+
+
 def _replace_between(text: str, start: str, end: str, table: str) -> str:
     head, sep, rest = text.partition(start)
     _, sep2, tail = rest.partition(end)
@@ -244,11 +323,29 @@ def _replace_between(text: str, start: str, end: str, table: str) -> str:
     return f"{head}{start}\n{table}\n{end}{tail}"
 
 
-def update_docs(text: str, xml_text: str) -> str:
-    """A document with its variable table (and its state-field table, if it has one) regenerated."""
-    text = _replace_between(text, TABLE_START, TABLE_END, variable_table(xml_text))
-    if STATE_TABLE_START in text:
-        text = _replace_between(text, STATE_TABLE_START, STATE_TABLE_END, state_table())
+def update_docs(text: str, xml_text: str | None = None) -> str:
+    """A document with each generated table it has regenerated: the variable table (from the model
+    description ``xml_text``), the saved-state fields, Table 1 and the figure presets.
+
+    ValueError when the document has none of their markers, or has a variable table and no
+    ``xml_text`` is given.
+    """
+    tables = ((TABLE_START, TABLE_END, None), (STATE_TABLE_START, STATE_TABLE_END, state_table),
+              (TABLE1_START, TABLE1_END, table1_table), (FIGURES_START, FIGURES_END, figure_table))
+    found = False
+    for start, end, make in tables:
+        if start not in text:
+            continue
+        if make is None:
+            if xml_text is None:
+                raise ValueError("the document has a variable table: pass the FMU's model description")
+            table = variable_table(xml_text)
+        else:
+            table = make()
+        text = _replace_between(text, start, end, table)
+        found = True
+    if not found:
+        raise ValueError("the document has no generated tables (no '<!-- ...:start' markers)")
     return text
 
 
@@ -262,19 +359,24 @@ def update_readme(readme: str, xml_text: str) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m castor.fmu.model_description FMU DOC.md``: refresh a document's generated tables."""
+    """``python -m castor.fmu.model_description FMU DOC.md [DOC.md ...]``: refresh the documents'
+    generated tables (the variable table from the FMU's model description)."""
     import sys
     import zipfile
     args = sys.argv[1:] if argv is None else argv
-    if len(args) != 2:
-        print("usage: python -m castor.fmu.model_description Castor.fmu docs/fmu_interface.md", file=sys.stderr)
+    if len(args) < 2:
+        print("usage: python -m castor.fmu.model_description build/Castor.fmu docs/fmu_interface.md "
+              "[docs/model.md ...]", file=sys.stderr)
         return 2
     with zipfile.ZipFile(args[0]) as z:
         xml_text = z.read("modelDescription.xml").decode("utf-8")
-    with open(args[1]) as f:
-        text = f.read()
-    with open(args[1], "w") as f:
-        f.write(update_docs(text, xml_text))
+    for doc in args[1:]:
+        with open(doc) as f:
+            text = f.read()
+        updated = update_docs(text, xml_text)
+        if updated != text:
+            with open(doc, "w") as f:
+                f.write(updated)
     return 0
 
 
