@@ -202,14 +202,16 @@ def continue_branch(params: Parameters, parameter: str, start: float, stop: floa
     Args:
         params: the castor (the varied field's value in it is ignored).
         parameter: "v" (the speed) or any field of :class:`Parameters`.
-        start, stop: the parameter range searched for the Hopf point and followed.
+        start: one end of the parameter range searched for the Hopf point and followed.
+        stop: its other end.
         v: the speed [m/s] when the parameter is not v.
         F_load: vertical load on A [N].
         n_points: orbits to compute along the branch (the Hopf point is one more row).
         max_amplitude: stop when the steer amplitude exceeds this [rad].
         first_amplitude: the first orbit's steer amplitude [rad] (default 1e-3 of max_amplitude).
-        step, max_step: pseudo-arclength step in scaled variables (parameter relative to its range,
-            amplitude to max_amplitude).
+        step: the first pseudo-arclength step, in scaled variables (the parameter relative to its
+            range, the amplitude to max_amplitude).
+        max_step: the largest pseudo-arclength step, in the same scaled variables.
         tol: corrector tolerance, relative to the orbit's size.
         on_point: called with each orbit as it is found (a progress bar).
     """

@@ -74,7 +74,7 @@ class CriticalSpeed:
 
 def critical_speeds(params: Parameters, v_min: float = 0.5, v_max: float = 40.0,
                     n_grid: int = 41, F_load: float = 0.0) -> list[CriticalSpeed]:
-    """All zero crossings of the shimmy mode's zeta on [v_min, v_max] [m/s].
+    """All zero crossings of the shimmy mode's zeta for speeds from v_min to v_max (m/s).
 
     A grid of ``n_grid`` speeds brackets the sign changes; brentq refines
     each to ``ROOT_XTOL``. Crossings closer than the grid spacing can be missed.

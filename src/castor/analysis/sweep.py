@@ -351,7 +351,8 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
 
     Args:
         base: parameters of every point (default Table 1).
-        parameter, values: the varied field and its values; none: one curve of ``base``.
+        parameter: the varied field (any field of :class:`Parameters`); None: one curve of ``base``.
+        values: the varied field's values, one curve each.
         speeds: forward speeds [m/s].
         method: "eig" (linearization) or "fit" (Castor.fmu and eq. 23).
         workers: processes (1: serial, in this process). Default: a process pool
