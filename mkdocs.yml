@@ -8,8 +8,17 @@ theme:
 nav:
   - Home: index.md
   - User guide:
-      - The FMUs and their hosts: fmu_interface.md
+      - Running the FMUs: using_the_fmus.md
+      - "The FMUs: interface and behaviour": fmu_interface.md
+      - Model card: model_card.md
       - The model: model.md
+      - Elastic tyre and nose gears: tyre.md
+      - Nonlinear shimmy: limit_cycles.md
+      - Validation: validation.md
+      - Performance: performance.md
+      - Tooling quirks: tooling.md
+      - Limitations: limitations.md
+      - Development: development.md
       - Reproduction of the paper: reproduction.md
   - API reference:
       - castor: api/castor.md
@@ -34,3 +43,8 @@ markdown_extensions:
   - tables
   - toc:
       permalink: true
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn

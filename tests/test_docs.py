@@ -1,6 +1,9 @@
 """The documentation stays true: its generated tables are current, and the site builds without a warning."""
 
+import importlib.util
 import pathlib
+import subprocess
+import sys
 
 import pytest
 
@@ -35,3 +38,22 @@ def test_update_docs_refuses_a_document_without_tables():
         update_docs("# a page\n")
     with pytest.raises(ValueError, match="model description"):
         update_docs((DOCS / "fmu_interface.md").read_text())
+
+
+def test_every_page_is_in_the_nav():
+    """mkdocs.yml lists every page under docs/ (a page left out builds, but no reader finds it)."""
+    nav = (REPO / "mkdocs.yml").read_text()
+    pages = sorted(p.relative_to(DOCS).as_posix() for p in DOCS.rglob("*.md"))
+    missing = [p for p in pages if f" {p}" not in nav]
+    assert not missing, f"pages missing from mkdocs.yml's nav: {missing}"
+
+
+@pytest.mark.skipif(importlib.util.find_spec("mkdocs") is None or importlib.util.find_spec("mkdocstrings") is None,
+                    reason="mkdocs and mkdocstrings are not installed (pip install -e '.[docs]')")
+def test_the_site_builds_with_warnings_as_errors(tmp_path):
+    """python -m mkdocs build --strict: the user guide, the API reference from the docstrings, every link."""
+    proc = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-q", "-f", str(REPO / "mkdocs.yml"),
+                           "-d", str(tmp_path / "site")], capture_output=True, text=True, cwd=REPO, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    assert (tmp_path / "site" / "index.html").is_file()
+    assert (tmp_path / "site" / "api" / "castor" / "index.html").is_file()
