@@ -7,13 +7,16 @@
  *   ./fmu_host UNZIPPED_FMU_DIR STOP STEP OUT1,OUT2,... [NAME=VALUE ...] [NAME@T=VALUE ...]
  *
  * CastorNative.fmu needs nothing else (it runs with an empty environment,
- * env -i). Castor.fmu (pythonfmu) needs Python in the host process:
+ * env -i). Castor.fmu (pythonfmu) needs Python in the host process, no package:
+ *
+ *   LD_PRELOAD=/path/to/libpython3.11.so ./fmu_host ...
+ *
+ * (its export layer takes the interpreter's symbols from the process; any shared
+ * libpython of Python 3.10 or later). Chassis.fmu's slave imports numpy and scipy:
+ * put the bin of a venv that has them first on PATH, so that the embedded
+ * interpreter finds that venv:
  *
  *   LD_PRELOAD=/path/to/libpython3.11.so PATH=/path/to/venv/bin:$PATH ./fmu_host ...
- *
- * (the preload makes the interpreter's symbols global, so that numpy's
- * extension modules resolve them, and the venv's bin first on PATH lets the
- * embedded interpreter find the venv with numpy and scipy).
  *
  * NAME=VALUE sets a Real before initialization; NAME@T=VALUE sets it before the
  * first step that starts at or after T [s]. Prints "time OUT1 OUT2 ..." rows on
