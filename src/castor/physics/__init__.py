@@ -1,1 +1,2 @@
-"""Physics of the 3D castor (numpy and scipy only): the package that Castor.fmu carries."""
+"""Physics of the 3D castor in numpy and scipy: the variable catalogue, the model, the test oracle of the
+compiled library (castor.native) that the simulations and both FMUs run."""

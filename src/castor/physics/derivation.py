@@ -3,9 +3,11 @@
 This module is the derivation of record: it builds every expression from
 the geometric definitions of docs/model.md (nothing is transcribed from the
 paper's printed equations, which contain typos) and writes the numeric
-module ``_generated.py``. Run ``python -m castor.physics.derivation`` after
-a change; ``tests/test_generated_current.py`` fails while the generated
-module is stale. sympy is needed only here, never at run time.
+module ``_generated.py`` and the same expressions in C,
+``castor/native/csrc/castor_terms.h``. Run ``python -m castor.physics.derivation``
+after a change; ``tests/test_generated_current.py`` (and ``tests/test_kernel.py``
+for the C terms) fails while they are stale. sympy is needed only here, never
+at run time.
 
 Conventions (docs/model.md section 1):
     q = [x, y, z, delta, psi, theta]: hinge A, steer, camber, wheel spin.
