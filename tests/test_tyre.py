@@ -11,6 +11,7 @@ from scipy.integrate import simpson
 
 import castor
 from castor import IntegrationError, Parameters
+from castor.physics.linearization import JACOBIAN_STEP
 from castor.analysis.nose_gear import (SOMIESKI, reduced_state_matrix, somieski_load, somieski_parameters,
                                        stability_boundary)
 from castor.analysis.sweep import sweep
@@ -288,5 +289,11 @@ def test_the_tyre_is_unchanged():
             value = (np.array([castor.eigenvalues(p, v, F_load=1000.0) for v in SPEEDS]) if output == "eigenvalues"
                      else np.asarray(r[output], dtype=float))
             expected = reference[key]
-            tolerance = TYRE_TOLERANCE[name] * np.abs(expected).max() + 1e-12
+            relative = TYRE_TOLERANCE[name]
+            if output == "eigenvalues" and p.alpha_sat > 0:
+                # 089a42d took the differences on the saturated curve, today's linearization on its
+                # slope at alpha = 0 (exact): the old values carry the cubic term's truncation error,
+                # (pi step / (sigma_tyre alpha_sat))^2 / 6 relative (castor.physics.linearization)
+                relative = max(relative, (math.pi * JACOBIAN_STEP / (p.sigma_tyre * p.alpha_sat)) ** 2 / 6)
+            tolerance = relative * np.abs(expected).max() + 1e-12
             np.testing.assert_allclose(value, expected, rtol=0, atol=tolerance, err_msg=key)
