@@ -22,6 +22,7 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))   # state_mutat
 from fmpy.fmi1 import FMICallException
 
 from castor.fmu.runner import CastorFMU
+from castor.native.schema import MAX_ANGLE
 
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 
@@ -169,6 +170,8 @@ class Scenario:
         self.fmu = CastorFMU(fmu_path, f"struct-{name}")
         self.vr = {n: v.valueReference for n, v in self.fmu.variables.items()}
         self.outputs = [self.vr[n] for n in self.fmu.output_names if self.fmu.variables[n].type == "Real"]
+        real_names = [n for n in self.fmu.output_names if self.fmu.variables[n].type == "Real"]
+        self.angles = [real_names.index(n) for n in ("delta", "psi")]     # in the outputs read
         self.reference = self._prepare() and self._continue()
         self.fmu._free()
         self.fmu._instantiate()
@@ -223,6 +226,7 @@ def run_state_case(scenario: Scenario, case: dict, data: bytes, names: tuple, ph
     fmu, f = scenario.fmu, scenario.fmu._fmu
     statuses: list[tuple[str, int]] = []
     finite_when_ok = True
+    angles_in_range = True
     values: list = []
 
     def call(name, fn, *args):
@@ -231,11 +235,12 @@ def run_state_case(scenario: Scenario, case: dict, data: bytes, names: tuple, ph
         return status, value
 
     def read() -> None:
-        nonlocal finite_when_ok
+        nonlocal finite_when_ok, angles_in_range
         status, row = call("fmi2GetReal", f.getReal, scenario.outputs)
         if status == OK:
             values.append(row)
             finite_when_ok = finite_when_ok and all(math.isfinite(x) for x in row)
+            angles_in_range = angles_in_range and all(abs(row[i]) <= MAX_ANGLE for i in scenario.angles)
 
     fmu.messages.clear()
     status, handle = call("fmi2DeSerializeFMUstate", f.deSerializeFMUstate, data)
@@ -271,7 +276,7 @@ def run_state_case(scenario: Scenario, case: dict, data: bytes, names: tuple, ph
         if restored != OK:
             statuses.append(("fmi2SetFMUstate(base)", restored))
     return {"id": case["id"], "statuses": statuses, "messages": messages, "fatal": fatal,
-            "finite_when_ok": finite_when_ok, "refused_at": refused_at, "untouched": untouched,
+            "finite_when_ok": finite_when_ok, "angles_in_range": angles_in_range, "refused_at": refused_at, "untouched": untouched,
             "names": list(names), "phrases": list(phrases),
             "trace": [s for _, s in statuses], "values": repr(values)}
 

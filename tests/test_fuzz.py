@@ -1,4 +1,4 @@
-"""Adversarial calls against Castor.fmu: bad parameters and inputs, illegal call sequences and
+"""Adversarial calls against both castor FMUs: bad parameters and inputs, illegal call sequences and
 corrupted state blobs. Seeded; the cases run in subprocesses with a timeout (tests/fuzz_worker.py).
 
 Required: 0 crashes, 0 hangs, 0 non-finite outputs reported with fmi2OK, 0 fatal statuses, and
@@ -39,12 +39,16 @@ SEQUENCES = {
     "unknown value reference (set)": ["setup", "enter", "set_vr:999", "exit"],
     "unknown value reference (get)": ["setup", "enter", "exit", "get_vr:999"],
     "step at the wrong time": ["setup", "enter", "exit", "step_at:1e20"],
+    "step behind the model's time": ["setup", "enter", "exit", "step", "step", "step_at:0.001"],
     "zero step": ["setup", "enter", "exit", "step_size:0"],
     "negative step": ["setup", "enter", "exit", "step_size:-0.001"],
     "nan step": ["setup", "enter", "exit", "step_size:nan"],
-    "step too small to advance": ["setup", "enter", "exit", "step_at:1e20"],
+    "step too small to advance": ["setup", "enter", "exit", "step", "step_size:1e-30"],
     "terminate twice": ["setup", "enter", "exit", "terminate", "terminate"],
 }
+# the call of each sequence that is illegal (its index; the last call unless listed)
+ILLEGAL_CALL = {"fixed parameter after initialization": 3, "set an output": 2, "set the calculated parameter": 2,
+                "unknown value reference (set)": 2}
 BLOBS = ("truncated", "bitflip", "foreign", "pickle", "other_version", "empty")
 
 
@@ -81,8 +85,10 @@ def _refusal_names_its_cause(case: dict, result: dict) -> bool:
     return "fmi2DeSerializeFMUstate" in text
 
 
-@pytest.fixture(scope="module")
-def fuzz_results(castor_fmu, tmp_path_factory):
+@pytest.fixture(scope="module", params=["Castor", "CastorNative"])
+def fuzz_results(request, tmp_path_factory):
+    """The value and sequence cases run against each FMU (one component, two FMI layers)."""
+    castor_fmu = request.getfixturevalue("castor_fmu" if request.param == "Castor" else "native_fmu")
     tmp = tmp_path_factory.mktemp("fuzz")
     cases = _cases(tmp)
     batches = [cases[i:i + BATCH] for i in range(0, len(cases), BATCH)]
@@ -145,8 +151,10 @@ def test_illegal_sequences_and_bad_blobs_are_refused_with_error(fuzz_results):
     for case in cases:
         r = results[case["id"]]
         if case["kind"] == "sequence":
-            # the illegal call itself gets fmi2Error (or Discard for a refused step); nothing is fatal
-            assert any(s in (2, 3) for _, s in r["statuses"]), (case["label"], r["statuses"])
+            # the illegal call itself gets fmi2Error, every call before it fmi2OK; nothing is fatal
+            illegal = ILLEGAL_CALL.get(case["label"], len(case["calls"]) - 1)
+            got = [s for _, s in r["statuses"]]
+            assert got[:illegal] == [0] * illegal and got[illegal] == 3, (case["label"], r["statuses"])
         if case["kind"] == "state":
             deserialize = [s for name, s in r["statuses"] if name == "fmi2DeSerializeFMUstate"]
             assert deserialize == [3], (case["how"], r["statuses"])
@@ -291,8 +299,10 @@ def test_a_refused_state_leaves_the_instance_untouched(state_results):
 
 def test_accepted_crafted_states_never_report_ok_with_non_finite_outputs(state_results):
     """A crafted record that passes every check is run for three steps, reading all outputs after the
-    restore and after each step: fmi2GetReal never returns fmi2OK with a NaN or an infinity. Some
-    must be accepted and run on (values in range, shifted times, other flags), or this proves nothing."""
+    restore and after each step: fmi2GetReal never returns fmi2OK with a NaN or an infinity, nor with
+    a steer or camber angle outside the model's range (|delta|, |psi| <= MAX_ANGLE, which the reader
+    and the integrator enforce). Some must be accepted and run on (values in range, shifted times,
+    other flags), or this proves nothing."""
     cases, results = state_results
     for key, (_, _, by_id) in results.items():
         accepted = [r for r in by_id.values() if not r["refused_at"]]
@@ -300,6 +310,8 @@ def test_accepted_crafted_states_never_report_ok_with_non_finite_outputs(state_r
         assert len(accepted) >= 50 and len(stepped) >= 30, (key, len(accepted), len(stepped))
         nonfinite = [cases[r["id"]] for r in accepted if not r["finite_when_ok"]]
         assert not nonfinite, (key, nonfinite[:3])
+        out_of_range = [cases[r["id"]] for r in accepted if not r["angles_in_range"]]
+        assert not out_of_range, (key, out_of_range[:3])
 
 
 def test_both_fmus_and_both_allocators_agree_on_every_crafted_state(state_results):
