@@ -43,12 +43,15 @@ VARIABLE_TABLE = {**{n: (u, MIN_MASS if n == "m_chassis" else 0.0 if n in ("k_la
                   **{n: (u, None, None) for n, (u, _) in {**INPUTS, **OUTPUTS}.items()}}
 
 
+VERSION = "0+unknown"   # castor-shimmy's version: castor.fmu.builder writes it in at build time
+
+
 class Chassis(Fmi2Slave):
     """Lateral mass-spring-damper driven by a force input."""
 
     author = "castor-shimmy developers"
     description = "Lateral chassis / nose-gear strut: m ydd = -k y - c yd + F, exact per step"
-    version = "0.1.0"
+    version = VERSION
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-3)
 
     def __init__(self, **kwargs) -> None:

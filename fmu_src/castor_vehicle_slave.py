@@ -76,12 +76,15 @@ VARIABLE_TABLE.update({"m_vehicle": ("kg", 1e-3, None), "I_vehicle": ("kg.m2", 1
 DEFAULTS = eq.VehicleParameters()
 
 
+VERSION = "0+unknown"   # castor-shimmy's version: castor.fmu.builder writes it in at build time
+
+
 class Vehicle(Fmi2Slave):
     """Planar vehicle (rigid body, main gear, speed governor, yaw moment) carrying one or two castors."""
 
     author = "castor-shimmy developers"
     description = "Planar vehicle carrying one or two castors (Castor.fmu): rigid body, main gear, S-turn program"
-    version = "0.1.0"
+    version = VERSION
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=8.0, step_size=1e-3)
 
     def __init__(self, **kwargs) -> None:

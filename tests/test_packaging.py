@@ -166,3 +166,13 @@ def test_the_fmus_carry_the_patched_export_layer(castor_fmu, chassis_fmu):
     for fmu in (castor_fmu, chassis_fmu):
         model = fmu.stem
         assert zipfile.ZipFile(fmu).read(f"binaries/linux64/{model}.so") == patched, fmu.name
+
+
+def test_every_fmu_carries_the_package_version(castor_fmu, native_fmu, chassis_fmu, vehicle_fmu):
+    """One version: each FMU's modelDescription version is castor-shimmy's (the metadata's), the
+    builder writing it into the Chassis and Vehicle slaves, which carry no version of their own."""
+    from fmpy import read_model_description
+    for fmu in (castor_fmu, native_fmu, chassis_fmu, vehicle_fmu):
+        assert read_model_description(str(fmu)).version == castor.__version__, fmu.name
+    for name in (CHASSIS_SCRIPT, "castor_vehicle_slave.py"):
+        assert 'VERSION = "0+unknown"' in slave_script(name).read_text(), name

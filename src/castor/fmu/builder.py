@@ -67,6 +67,18 @@ def package_version() -> str:
     return __version__
 
 
+SLAVE_VERSION_LINE = 'VERSION = "0+unknown"'
+
+
+def _copy_slave(name: str, dest: pathlib.Path) -> None:
+    """The slave script ``name`` at ``dest`` with the package's version written in (the FMU's
+    modelDescription version and the slave's own are castor-shimmy's: one version)."""
+    text = slave_script(name).read_text()
+    if text.count(SLAVE_VERSION_LINE) != 1:
+        raise RuntimeError(f"slave script {name} has no single line {SLAVE_VERSION_LINE!r} to set its version")
+    dest.write_text(text.replace(SLAVE_VERSION_LINE, f"VERSION = {package_version()!r}", 1))
+
+
 def slave_script(name: str) -> pathlib.Path:
     """Path of a slave script of ``castor.fmu.slave_sources`` (the top-level ``fmu_src/`` of the
     source tree, shipped inside the wheel)."""
@@ -336,7 +348,7 @@ def build_chassis_fmu(dest: str | pathlib.Path = DEFAULT_CHASSIS_PATH) -> pathli
     binary = export_layer_bytes()
     with tempfile.TemporaryDirectory(prefix="castor_fmu_") as tmp:
         script = pathlib.Path(tmp) / CHASSIS_SCRIPT
-        shutil.copyfile(slave_script(CHASSIS_SCRIPT), script)
+        _copy_slave(CHASSIS_SCRIPT, script)
         raw = pathlib.Path(tmp) / "raw.fmu"
         FmuBuilder.build_FMU(script, dest=raw)
         members: dict[str, bytes] = {}
@@ -401,7 +413,7 @@ def build_vehicle_fmu(dest: str | pathlib.Path = DEFAULT_VEHICLE_PATH) -> pathli
     module = _vehicle_module()
     with tempfile.TemporaryDirectory(prefix="castor_fmu_") as tmp:
         script = pathlib.Path(tmp) / VEHICLE_SCRIPT
-        shutil.copyfile(slave_script(VEHICLE_SCRIPT), script)
+        _copy_slave(VEHICLE_SCRIPT, script)
         equations = pathlib.Path(tmp) / "project" / VEHICLE_EQUATIONS
         equations.parent.mkdir()
         shutil.copyfile(pathlib.Path(__file__).resolve().parents[1] / "vehicle.py", equations)
