@@ -141,18 +141,23 @@ def test_fold_and_hysteresis_with_friction_and_saturation():
     d = diagram(p, "v", 5.0, 80.0, F_load=somieski_load(p), n_points=40)
     folds = [q for q in d.points if q.kind == "fold"]
     assert len(folds) == 1 and 25.0 < folds[0].value < 40.0
-    k = d.points.index(folds[0])
-    # the fold is marked at the first point past the turn, and the multiplier passes +1 at the turn
-    # itself: so the stability changes once, at the fold point or the one before it (which of the
-    # two depends on where the continuation's steps happen to land)
+    fold = folds[0]
+    k = d.points.index(fold)
+    # the fold is located on the branch: there a Floquet multiplier is +1 (to the corrector's 1e-9
+    # and the multipliers' finite differences, 1e-5), the speed is the branch's least, and the
+    # stability changes there, the larger cycle stable
+    assert min(abs(m - 1) for m in fold.multipliers) < 1e-5
+    assert all(q.value >= fold.value for q in d.points)
     stable = [q.stable for q in d.points]
     changes = [i for i in range(1, len(stable)) if stable[i] != stable[i - 1]]
-    assert len(changes) == 1 and changes[0] in (k - 1, k), (changes, k)
-    before, after = d.points[k - 2], d.points[k + 1]
-    assert before.stable and not after.stable
-    assert before.amplitude > after.amplitude
-    near = np.concatenate([q.multipliers for q in d.points[k - 1:k + 1]])
-    assert min(abs(m - 1) for m in near) < 0.05
+    assert len(changes) == 1 and changes[0] in (k, k + 1), (changes, k)
+    assert d.points[k - 1].stable and not d.points[k + 1].stable
+    assert d.points[k - 1].amplitude > fold.amplitude > d.points[k + 1].amplitude
+    # and it does not depend on where the steps land: a run with steps a third as long finds it to
+    # 1e-7 relative (the parameter is quadratic about the fold in the arclength, located to 1e-7)
+    finer = [q for q in diagram(p, "v", 5.0, 80.0, F_load=somieski_load(p), n_points=120, max_step=0.07).points
+             if q.kind == "fold"]
+    assert len(finer) == 1 and finer[0].value == pytest.approx(fold.value, rel=1e-7)
 
 
 def test_work_energy_balance_with_friction_and_freeplay():

@@ -528,7 +528,10 @@ def cmd_limit_cycle(args: argparse.Namespace) -> int:
                                              executor=pool, large=large)
         print(f"brute force: {len(speeds)} speeds up and down through {fmu}, {args.duration:g} s each")
     print(write_diagram_csv(result, args.out))
-    print(f"{len(result.points)} rows; folds at {', '.join(f'{p.value:.6g}' for p in result.folds) or 'none'}; "
+    counted = f"{len(result.points)} orbits" + (f" and {len(result.brute_force)} brute-force points"
+                                                 if result.brute_force else "")
+    print(f"{len(result.rows())} rows ({counted}); folds at "
+          f"{', '.join(f'{p.value:.6g}' for p in result.folds) or 'none'}; "
           f"amplitude up to {max(p.amplitude for p in result.points):.4g} rad")
     if args.plot:
         from castor.analysis.plots import plot_bifurcation_diagram

@@ -57,13 +57,15 @@ class Diagram:
 
 def diagram(params: Parameters, parameter: str, start: float, stop: float, v: float | None = None,
             F_load: float = 0.0, n_points: int = 60, max_amplitude: float = 1.0, seed: str = "auto",
-            seed_disturbance: float = 5.0, on_point: Callable[[BranchPoint], None] | None = None) -> Diagram:
+            seed_disturbance: float = 5.0, on_point: Callable[[BranchPoint], None] | None = None,
+            max_step: float = 0.2) -> Diagram:
     """Branches of periodic orbits over [start, stop] of ``parameter``.
 
     seed: "hopf" (continue from the Hopf point of the shimmy mode), "run" (from the orbit a long
     run settles on at ``stop``, continued both ways, e.g. when dry friction leaves no Hopf point in
     the range), or "auto" (hopf if there is one, else run). ``on_point`` is called with each orbit
-    as it is found (a progress bar).
+    as it is found (a progress bar). ``max_step`` bounds the pseudo-arclength step (scaled variables);
+    folds are located on the branch whatever the steps (castor.analysis.continuation).
 
     The operating point is checked first (castor.physics.operating_point): the speeds of the range
     (or the held speed) and F_load in the catalogue's ranges, the ground pushing the wheel.
@@ -78,7 +80,7 @@ def diagram(params: Parameters, parameter: str, start: float, stop: float, v: fl
     if seed in ("auto", "hopf"):
         try:
             branch = continue_branch(params, parameter, start, stop, v, F_load, n_points, max_amplitude,
-                                     on_point=on_point)
+                                     max_step=max_step, on_point=on_point)
         except ValueError as exc:
             if seed == "hopf":
                 raise
@@ -94,7 +96,8 @@ def diagram(params: Parameters, parameter: str, start: float, stop: float, v: fl
                  f"{orbit.period:.6g} s, {'stable' if orbit.stable else 'unstable'}")
     span = abs(stop - start)
     points = continue_from_orbit(params, parameter, stop, orbit, (start, stop), v, F_load, n_points,
-                                 max_amplitude, first_step=-1e-3 * span * np.sign(stop - start), on_point=on_point)
+                                 max_amplitude, max_step=max_step, first_step=-1e-3 * span * np.sign(stop - start),
+                                 on_point=on_point)
     return Diagram(parameter, points, notes)
 
 

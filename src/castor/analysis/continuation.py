@@ -79,8 +79,10 @@ def hopf_point(params: Parameters, parameter: str, start: float, stop: float, v:
             system = ReducedSystem(pp, vv, F_load)
             w = vecs[:, k] / vecs[system.i_delta, k]
             return HopfPoint(float(p_c), float(ev[k].imag), w)
+    def shown(z: float) -> str:
+        return f"{z:.3g}" if math.isfinite(z) else "none (no oscillatory mode)"
     raise ValueError(f"no Hopf point of the shimmy mode for {parameter} in [{start}, {stop}] "
-                     f"(damping ratio {values[0]:.3g} ... {values[-1]:.3g})")
+                     f"(damping ratio {shown(values[0])} ... {shown(values[-1])})")
 
 
 @dataclass
@@ -324,12 +326,60 @@ def continue_from_orbit(params: Parameters, parameter: str, value: float, orbit:
     return points
 
 
+def _tangent_parameter_rate(J: np.ndarray, scale_w: np.ndarray, direction: np.ndarray) -> float:
+    """The parameter component of the branch's unit tangent (scaled variables) where dG/dw = J,
+    oriented along ``direction``: 0 at a fold."""
+    t = np.linalg.svd(J * scale_w)[2][-1]           # the null vector of the scaled Jacobian
+    return float(t[-1] if np.dot(t, direction) >= 0 else -t[-1])
+
+
+def _exact_jacobian(cont: _Continuation, w: np.ndarray, scale_w: np.ndarray) -> np.ndarray:
+    """dG/dw at w itself (the corrector's chord Jacobian may be an earlier iterate's)."""
+    return cont.jacobian(w, cont.G(w)[1], scale_w)
+
+
+def _locate_fold(cont: _Continuation, cur: np.ndarray, tangent: np.ndarray, ds: float, new: np.ndarray,
+                 scale_w: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """The fold between the points at arclength 0 (``cur``, scaled) and ``ds`` along ``tangent``:
+    the corrected point where the tangent's parameter component vanishes (Brent's method on the
+    arclength, to 1e-7 of the step), as (w, dG/dw); None when the two ends do not bracket it."""
+    ends = tuple(_tangent_parameter_rate(_exact_jacobian(cont, w * scale_w, scale_w), scale_w, tangent)
+                 for w in (cur, new))
+    if not ends[0] * ends[1] < 0:
+        return None
+    found: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+
+    def rate(s: float) -> float:
+        if s <= 0.0:
+            return ends[0]
+        if s >= ds:
+            return ends[1]
+        predicted = cur + s * tangent
+
+        def arclength(w: np.ndarray):
+            return np.array([float(np.dot(w / scale_w - predicted, tangent))]), (tangent / scale_w)[None, :]
+
+        w = _newton(cont, predicted * scale_w, arclength, scale_w, tol)[0]
+        J = _exact_jacobian(cont, w, scale_w)
+        found[s] = (w, J)
+        return _tangent_parameter_rate(J, scale_w, tangent)
+
+    # p(s) is quadratic about the fold, so an arclength error e moves the parameter by O(e^2)
+    xtol = 1e-7 * ds
+    s_fold = brentq(rate, 0.0, ds, xtol=xtol, rtol=1e-12)
+    if s_fold not in found:             # brentq's best is an end: the turn lies within xtol of it
+        s_fold = min(max(s_fold, xtol), ds - xtol)
+        rate(s_fold)
+    return found[s_fold]
+
+
 def _follow(cont: _Continuation, w1: np.ndarray, w2: np.ndarray, scale_w: np.ndarray,
             record: Callable[[np.ndarray, np.ndarray], BranchPoint], points: list[BranchPoint], n_points: int,
             bounds: tuple[float, float], max_amplitude: float, step: float, max_step: float, tol: float,
             on_point: Callable[[BranchPoint], None] | None = None) -> str:
-    """Pseudo-arclength continuation from the secant w1 -> w2, appending to ``points`` (and telling
-    ``on_point``); the reason it stopped."""
+    """Pseudo-arclength continuation from the secant w1 -> w2, appending to
+    ``points`` (and telling ``on_point``); the reason it stopped. A fold is located where the
+    branch's tangent has no parameter component and added as a point of its own."""
     parameter = points[-1].parameter
     n_start = len(points)
     prev, cur = w1 / scale_w, w2 / scale_w
@@ -337,6 +387,7 @@ def _follow(cont: _Continuation, w1: np.ndarray, w2: np.ndarray, scale_w: np.nda
     stop_reason = f"{n_points} points"
     tangent = (cur - prev) / np.linalg.norm(cur - prev)
     lo, hi = min(bounds), max(bounds)
+    last_step: tuple[np.ndarray, np.ndarray, float] | None = None    # (start, direction, length) that gave cur
     while len(points) - n_start < n_points:
         predicted = cur + ds * tangent
 
@@ -354,16 +405,30 @@ def _follow(cont: _Continuation, w1: np.ndarray, w2: np.ndarray, scale_w: np.nda
         new = w_new / scale_w
         new_tangent = (new - cur) / np.linalg.norm(new - cur)
         point = record(w_new, J_new)
+        fold, fold_before_cur = None, False
         if np.sign(new_tangent[-1]) != np.sign(tangent[-1]) and tangent[-1] != 0:
-            point.kind = "fold"                 # the parameter turned: a multiplier passed +1
+            # the secants turned (a multiplier passed +1): the turn is on this step or on the last one
+            located = _locate_fold(cont, cur, tangent, ds, new, scale_w, tol)
+            if located is None and last_step is not None:
+                located = _locate_fold(cont, last_step[0], last_step[1], last_step[2], cur, scale_w, tol)
+                fold_before_cur = located is not None
+            if located is None:
+                point.kind = "fold"             # not bracketed by the tangents: the first point past it
+            else:
+                fold = record(located[0], located[1], "fold")
         if _passes(points[-1].multipliers, point.multipliers, -1.0):
             point.kind = "period-doubling"
+        if fold is not None and lo <= fold.value <= hi:
+            points.insert(len(points) - 1 if fold_before_cur else len(points), fold)
+            if on_point is not None:
+                on_point(fold)
         if not lo <= point.value <= hi:
             stop_reason = f"{parameter} left [{lo:g}, {hi:g}]"
             break
         points.append(point)
         if on_point is not None:
             on_point(point)
+        last_step = (cur, tangent, ds)
         prev, cur, tangent = cur, new, new_tangent
         ds = min(max_step, ds * (1.5 if iterations <= 3 else 0.7 if iterations > 6 else 1.0))
         if point.amplitude > max_amplitude:
