@@ -43,7 +43,7 @@ class CosimResult:
 
     def to_csv(self, path: str | pathlib.Path) -> pathlib.Path:
         """Write the histories as CSV: time, castor.NAME ..., chassis.NAME ... (SI units)."""
-        from castor.csv_files import write_columns
+        from castor.io.csv_files import write_columns
         names = ["time", *(f"castor.{n}" for n in self.castor), *(f"chassis.{n}" for n in self.chassis)]
         return write_columns(path, names, [self.t, *self.castor.values(), *self.chassis.values()])
 
@@ -227,7 +227,7 @@ class VehicleCosimResult:
 
     def to_csv(self, path: str | pathlib.Path) -> pathlib.Path:
         """time, vehicle.NAME ..., castor[_k].NAME ... (SI units)."""
-        from castor.csv_files import write_columns
+        from castor.io.csv_files import write_columns
         names, columns = ["time"], [self.t]
         for name, values in self.vehicle.items():
             names.append(f"vehicle.{name}")

@@ -96,7 +96,7 @@ class VehicleSystem:
 
     def castor_parameters(self, k: int):
         """castor.Parameters of mount k (1 or 2)."""
-        from castor import Parameters
+        from castor.physics.parameters import Parameters
         return Parameters(**{name: typed_value(by_name(name), value) for name, value in self.castors[k - 1].items()})
 
 
