@@ -29,7 +29,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
+
+if TYPE_CHECKING:       # annotations only: Vehicle.fmu runs this file with the standard library
+    import numpy as np
 
 __all__ = ["VehicleParameters", "derivatives", "accelerations", "mount_motion", "static_loads", "turn_moment",
            "rk4_step", "STATE_NAMES", "MOUNT_NAMES"]
@@ -102,7 +105,7 @@ def static_loads(p: VehicleParameters) -> tuple[float, float]:
     return share, share if p.n_castors == 2 else 0.0
 
 
-def _forces(p: VehicleParameters, state: Sequence[float], t: float, wrenches: Sequence[Sequence[float]],
+def _forces(p: VehicleParameters, state: Sequence[float] | np.ndarray, t: float, wrenches: Sequence[Sequence[float]],
             M_brake: float, F_thrust: float) -> tuple[float, float, float]:
     """(F_x, F_y, M_z): the body-frame force and the yaw moment about the centre of mass."""
     _, _, _, u, w, r = state
@@ -118,16 +121,17 @@ def _forces(p: VehicleParameters, state: Sequence[float], t: float, wrenches: Se
     return Fx, Fy, Mz
 
 
-def accelerations(p: VehicleParameters, state: Sequence[float], t: float, wrenches: Sequence[Sequence[float]],
-                  M_brake: float = 0.0, F_thrust: float = 0.0) -> tuple[float, float, float]:
+def accelerations(p: VehicleParameters, state: Sequence[float] | np.ndarray, t: float,
+                  wrenches: Sequence[Sequence[float]], M_brake: float = 0.0, F_thrust: float = 0.0
+                  ) -> tuple[float, float, float]:
     """(du/dt, dw/dt, dr/dt) under these castor wrenches [N, N, N m] (one triple per mount)."""
     Fx, Fy, Mz = _forces(p, state, t, wrenches, M_brake, F_thrust)
     _, _, _, u, w, r = state
     return Fx / p.m_vehicle + r * w, Fy / p.m_vehicle - r * u, Mz / p.I_vehicle
 
 
-def derivatives(p: VehicleParameters, state: Sequence[float], t: float, wrenches: Sequence[Sequence[float]],
-                M_brake: float = 0.0, F_thrust: float = 0.0) -> list[float]:
+def derivatives(p: VehicleParameters, state: Sequence[float] | np.ndarray, t: float,
+                wrenches: Sequence[Sequence[float]], M_brake: float = 0.0, F_thrust: float = 0.0) -> list[float]:
     """d/dt of the state (X, Y, psi, u, w, r)."""
     _, _, psi, u, w, r = state
     du, dw, dr = accelerations(p, state, t, wrenches, M_brake, F_thrust)

@@ -9,6 +9,7 @@ ground frame (docs/model.md section 3). An input schedule is evaluated at a time
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Callable, Union
@@ -174,18 +175,19 @@ class InputSchedule:
             self._piecewise = self.held()
         # constant inputs without a support ramp: one value for all times (the integrator's hot path)
         self._constant: InputValues | None = None
-        if not any(callable(sig) for sig in signals) and not vy_support and self._piecewise is None:
+        if (not (callable(v) or callable(y_support) or callable(vy_support) or callable(F_load) or callable(M_steer))
+                and not vy_support and self._piecewise is None):
             self._constant = InputValues(float(v), 0.0, float(y_support), 0.0, 0.0, float(F_load),
                                          float(M_steer))
 
     def held(self) -> "PiecewiseInputs | None":
         """The same inputs as values held from t = 0 (a support ramp included), or None when any is a
         function of time: what the compiled integrator evaluates itself."""
-        signals = (self._v, self._y, self._vy, self._F, self._M)
-        if any(callable(sig) for sig in signals):
+        v, y, vy, F, M = self._v, self._y, self._vy, self._F, self._M
+        if callable(v) or callable(y) or callable(vy) or callable(F) or callable(M):
             return None
-        return PiecewiseInputs(0.0, float(self._v), float(self._y), float(self._vy or 0.0), float(self._F),
-                               float(self._M), **{k: float(x) for k, x in self._motion.items()})
+        return PiecewiseInputs(0.0, float(v), float(y), float(vy or 0.0), float(F), float(M),
+                               **{k: float(x) for k, x in self._motion.items()})
 
     def at(self, t: float) -> InputValues:
         """The input values at time t [s]."""
@@ -248,14 +250,16 @@ class PiecewiseInputs:
     ax_support: float = 0.0
     x_support: float = 0.0
 
-    def __post_init__(self) -> None:
-        held = None
+    @functools.cached_property
+    def _held(self) -> InputValues | None:
+        """One value for the whole step when the support neither moves sideways nor yaws (the hot path),
+        else None. Not a field (the saved state holds the fields only); computed once per instance."""
         if (self.vy_support == 0.0 and self.ay_support == 0.0 and self.psi_support == 0.0 and self.r_support == 0.0
                 and self.rd_support == 0.0 and self.ax_support == 0.0):
-            # one value for the whole step (hot path); x_s, which nothing reads without a heading, stays
-            # at x_support here: x_s_at gives the travelled value
-            held = InputValues(self.v, 0.0, self.y_support, 0.0, 0.0, self.F_load, self.M_steer, self.x_support)
-        object.__setattr__(self, "_held", held)
+            # x_s, which nothing reads without a heading, stays at x_support here: x_s_at gives the
+            # travelled value
+            return InputValues(self.v, 0.0, self.y_support, 0.0, 0.0, self.F_load, self.M_steer, self.x_support)
+        return None
 
     @property
     def rates(self) -> tuple[float, float]:

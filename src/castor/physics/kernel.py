@@ -54,7 +54,7 @@ def _c_inputs(u: InputValues, target: CInputs) -> CInputs:
 
 def input_table(rows: list[InputValues]) -> np.ndarray:
     """Inputs (n x 7) in castor_inputs' memory layout."""
-    names = [name for name, _ in CInputs._fields_]
+    names = [field[0] for field in CInputs._fields_]
     return np.array([[getattr(u, name) for name in names] for u in rows], dtype=float).reshape(len(rows), len(names))
 
 
@@ -102,6 +102,7 @@ class NumpyKernel:
             qdd = self.dyn.accelerations(q, qd, u).qdd
             return np.concatenate((qd[man.pos_idx], man.velocity_rates(qd, qdd, u)))
         acc = self.dyn.accelerations(q, qd, u, s[man.tyre_index])
+        assert acc.tyre is not None         # a tyre state: the dynamics have the elastic tyre
         return np.concatenate((qd[man.pos_idx], man.velocity_rates(qd, acc.qdd, u), [acc.tyre.y_dot]))
 
     def outputs(self, s: np.ndarray, u: InputValues) -> dict[str, float]:

@@ -16,6 +16,7 @@ import pathlib
 import sys
 import warnings
 from dataclasses import dataclass, fields
+from types import FrameType
 from typing import Any, Iterator
 
 from .errors import ParameterError
@@ -217,7 +218,7 @@ _PACKAGE = pathlib.Path(__file__).resolve().parents[1]        # src/castor
 def _callers_stacklevel() -> int:
     """warnings.warn's stacklevel, seen from _validate, of the first frame outside castor and the
     dataclass machinery (dataclasses.py, the generated __init__ in '<string>'): the user's call."""
-    frame = sys._getframe(2)      # _validate's caller
+    frame: FrameType | None = sys._getframe(2)      # _validate's caller
     level = 2
     while frame is not None:
         name = frame.f_code.co_filename

@@ -13,7 +13,7 @@ One preset API (docs/model.md section 7):
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
+from typing import Any, Callable
 
 from .parameters import Parameters, trail_from_offset
 
@@ -23,7 +23,7 @@ __all__ = ["FIGURE_NUMBERS", "figure_presets", "PHYSICAL_WHEEL", "GEARS", "gear"
 FIGURE_NUMBERS = tuple(range(6, 14))
 
 
-def _table(base: Parameters) -> dict[int, tuple[str, tuple[float, float, float], Callable[[float], Parameters], str]]:
+def _table(base: Parameters) -> dict[int, tuple[str, tuple[float, ...], Callable[[float], Parameters], str]]:
     d47 = Parameters.tilted_axis().offset
 
     def tilted(**changes) -> Parameters:
@@ -112,6 +112,7 @@ def somieski_parameters(gear: SomieskiGear = SOMIESKI, **changes) -> Parameters:
     I_arm_z = gear.I - _WHEEL_DIAMETRAL - _WHEEL_MASS * gear.e ** 2
     if I_arm_z <= 0:
         raise ValueError(f"I = {gear.I} kg m2 is invalid: allowed > {_WHEEL_DIAMETRAL + _WHEEL_MASS * gear.e**2:g}")
+    values: dict[str, Any]      # Parameters' fields (Any: Parameters(**values) is checked against each field)
     values = dict(rake=0.0, trail=gear.e, rigid_camber=True, rigid_lateral=True, tyre=1,
                   m_arm=1.0, m_wheel=_WHEEL_MASS, I_arm_x=1.0, I_arm_y=1.0, I_arm_z=I_arm_z,
                   I_wheel_x=_WHEEL_DIAMETRAL, I_wheel_y=_WHEEL_SPIN, I_wheel_z=_WHEEL_DIAMETRAL,
@@ -128,28 +129,28 @@ def somieski_load(params: Parameters, gear: SomieskiGear = SOMIESKI) -> float:
 
 
 
-def _differences(params: Parameters) -> dict[str, object]:
+def _differences(params: Parameters) -> dict[str, float | bool]:
     defaults = Parameters()
     return {name: getattr(params, name) for name in Parameters.names() if getattr(params, name) != getattr(defaults, name)}
 
 
-def _table1() -> tuple[dict[str, object], dict[str, float]]:
+def _table1() -> tuple[dict[str, float | bool], dict[str, float]]:
     return {}, {}
 
 
-def _somieski() -> tuple[dict[str, object], dict[str, float]]:
+def _somieski() -> tuple[dict[str, float | bool], dict[str, float]]:
     params = somieski_parameters()
     return _differences(params), {"F_load": somieski_load(params)}
 
 
 # gear name -> (parameter changes from the defaults, inputs); the defaults are Table 1's castor
-GEARS: dict[str, Callable[[], tuple[dict[str, object], dict[str, float]]]] = {
+GEARS: dict[str, Callable[[], tuple[dict[str, float | bool], dict[str, float]]]] = {
     "table1": _table1,       # the paper's Table 1 (sigma 30 N m s/rad, rake 0): the defaults
     "somieski": _somieski,   # Somieski's nose gear: elastic tyre, locked camber, his normal force
 }
 
 
-def gear(name: str) -> tuple[dict[str, object], dict[str, float]]:
+def gear(name: str) -> tuple[dict[str, float | bool], dict[str, float]]:
     """(the parameters that differ from the defaults, the inputs) of the gear ``name``
     (:data:`GEARS`); ValueError naming the allowed gears for any other name."""
     if name not in GEARS:

@@ -22,7 +22,7 @@ import math
 import os
 import weakref
 from dataclasses import dataclass, field
-from typing import Iterator, Protocol
+from typing import Any, Callable, Iterator, Protocol
 
 import numpy as np
 from scipy.integrate import DOP853
@@ -245,7 +245,7 @@ class ScipyStepper:
         self._t, self._s = float(t0), kernel.initial_state(self._inputs_at(t0))
         self._t_bound = t_bound
         self._solver: DOP853 | None = None
-        self._dense = None
+        self._dense: Callable[[float | np.ndarray], np.ndarray] | None = None    # the last step's interpolant
         self._first_step: float | None = None     # the step to restart with after a retaken step
         self._n_rhs = 0
         self._impulse = np.zeros(2)
@@ -429,11 +429,12 @@ class Simulator:
         self._t_bound = t_bound
         inputs.at(t0).check(t0)
         held = _held(inputs)
-        compiled = (isinstance(self.kernel, CKernel) and held is not None
-                    and os.environ.get("CASTOR_INTEGRATOR", "compiled") != "scipy")
-        self.stepper: CompiledStepper | ScipyStepper = (
-            CompiledStepper(self.kernel.lib, params, held, t0, t_bound) if compiled
-            else ScipyStepper(self.kernel, params, inputs, t0, t_bound))
+        self.stepper: CompiledStepper | ScipyStepper
+        if (isinstance(self.kernel, CKernel) and held is not None
+                and os.environ.get("CASTOR_INTEGRATOR", "compiled") != "scipy"):
+            self.stepper = CompiledStepper(self.kernel.lib, params, held, t0, t_bound)
+        else:
+            self.stepper = ScipyStepper(self.kernel, params, inputs, t0, t_bound)
 
     # ------------------------------------------------------------ state
     @property
@@ -667,7 +668,7 @@ def simulate(params: Parameters | None = None, *, v: Signal = 40.0, t_end: float
 
     def segment_schedule(t_start: float) -> InputSchedule:
         # each Steps input frozen at its value on [t_start, next breakpoint)
-        frozen = {k: (sig(t_start) if isinstance(sig, Steps) else sig) for k, sig in signals.items()}
+        frozen: dict[str, Any] = {k: (sig(t_start) if isinstance(sig, Steps) else sig) for k, sig in signals.items()}
         vy = signals["vy_support"]
         if isinstance(vy, Steps) and not callable(y_support):
             # a constant y_support with a stepped rate: the support position stays continuous,
@@ -697,7 +698,7 @@ def simulate(params: Parameters | None = None, *, v: Signal = 40.0, t_end: float
         if len(times):
             table[k:stop], qs[k:stop], qds[k:stop] = sim.output_rows(times, states)
         k = stop
-    data = {name: table[:, i] for i, name in enumerate(OUTPUT_NAMES)}
+    data: dict[str, np.ndarray] = {name: table[:, i] for i, name in enumerate(OUTPUT_NAMES)}
     data["contact_ok"] = data["contact_ok"] > 0.5
     data["J_A_x"], data["J_A_y"] = impulses[:, 0], impulses[:, 1]
     return SimulationResult(t_eval, data, params, qs, qds, sim.n_rhs)

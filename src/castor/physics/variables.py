@@ -252,7 +252,8 @@ def typed_value(var: Variable, value: object) -> float | int | bool:
                 return bool(value)
         raise ValueError(f"Boolean '{var.name}' = {value!r} is invalid: allowed true, false, 1 or 0")
     try:
-        number = float(value.strip() if isinstance(value, str) else value)
+        # any object: float() decides, and its TypeError is the answer below
+        number = float(value.strip() if isinstance(value, str) else value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
         kind = "a whole number" if var.is_integer else "a number"
         raise ValueError(f"{var.kind} '{var.name}' = {value!r} is invalid: allowed {kind}") from None
