@@ -46,10 +46,10 @@ def _sweep_direction(task: tuple) -> list[tuple[float, float, str]]:
                         fmu.step(step, {"v": v} if i == 0 else None)
                         interrupt_pending()
                         if i >= n_steps - n_window:
-                            deltas.append(fmu._fmu.getReal([vr])[0])
+                            deltas.append(fmu._slave.getReal([vr])[0])
                     t = fmu.time
                     if state is not None:
-                        fmu._fmu.freeFMUstate(state)
+                        fmu.free_state(state)
                     state = fmu.get_state()
                     results.append((float(v), float(np.max(np.abs(deltas))), "ok"))
                 except FmuError as exc:

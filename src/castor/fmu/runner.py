@@ -28,7 +28,8 @@ import threading
 import zipfile
 from ctypes import byref
 from dataclasses import dataclass, field
-from typing import Callable, Iterable, Iterator, Mapping, Union
+from types import FrameType
+from typing import Any, Callable, Iterable, Iterator, Mapping, Union
 
 import numpy as np
 from fmpy import extract, read_model_description
@@ -63,7 +64,7 @@ class _Deferral:
     def __init__(self) -> None:
         self.depth = 0
         self.pending = False
-        self.previous: Callable | None = None
+        self.previous: Callable[[int, FrameType | None], Any] | int | None = None    # what signal.signal returned
 
     def record(self, signum: int, frame: object) -> None:
         self.pending = True
@@ -72,7 +73,7 @@ class _Deferral:
         """Hand a recorded SIGINT to the handler it was taken from (KeyboardInterrupt by default)."""
         if self.pending:
             self.pending = False
-            handler = self.previous or signal.default_int_handler
+            handler = self.previous if callable(self.previous) else signal.default_int_handler
             handler(signal.SIGINT, None)
 
 
@@ -147,12 +148,12 @@ def check_fmu_file(path: str | pathlib.Path) -> pathlib.Path:
 
 def parse_boolean(name: str, value: object) -> bool:
     """A Boolean variable's value: a bool, 0 or 1, or the text true/false (any case); else ValueError."""
-    return typed_value(Variable(name, "parameter", "-", "", kind="Boolean"), value)
+    return bool(typed_value(Variable(name, "parameter", "-", "", kind="Boolean"), value))
 
 
 def parse_integer(name: str, value: object) -> int:
     """An Integer variable's value: an int, an integral float or its text; else ValueError."""
-    return typed_value(Variable(name, "parameter", "1", "", kind="Integer"), value)
+    return int(typed_value(Variable(name, "parameter", "1", "", kind="Integer"), value))
 
 
 class FmuError(RuntimeError):
@@ -261,6 +262,13 @@ class CastorFMU:
         self._instantiate()
 
     # ---------------------------------------------------------------- set-up
+    @property
+    def _slave(self) -> FMU2Slave:
+        """The FMU instance; RuntimeError once it is closed."""
+        if self._fmu is None:
+            raise RuntimeError(f"the FMU instance {self.instance_name} is closed")
+        return self._fmu
+
     def _instantiate(self) -> None:
         md = self.model_description
         self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self.unzip_dir,
@@ -316,11 +324,11 @@ class CastorFMU:
         ints = [(self.variables[n].valueReference, parse_integer(n, v)) for n, v in values.items()
                 if self.variables[n].type == "Integer"]
         if reals:
-            self._fmu.setReal([r for r, _ in reals], [v for _, v in reals])
+            self._slave.setReal([r for r, _ in reals], [v for _, v in reals])
         if bools:
-            self._fmu.setBoolean([r for r, _ in bools], [v for _, v in bools])
+            self._slave.setBoolean([r for r, _ in bools], [v for _, v in bools])
         if ints:
-            self._fmu.setInteger([r for r, _ in ints], [v for _, v in ints])
+            self._slave.setInteger([r for r, _ in ints], [v for _, v in ints])
 
     def get(self, names: Iterable[str]) -> dict[str, float]:
         """Current values of the named variables."""
@@ -330,12 +338,12 @@ class CastorFMU:
         ints = [n for n in names if self.variables[n].type == "Integer"]
         out: dict[str, float] = {}
         if ints:
-            out.update(zip(ints, map(float, self._fmu.getInteger(
+            out.update(zip(ints, map(float, self._slave.getInteger(
                 [self.variables[n].valueReference for n in ints]))))
         if reals:
-            out.update(zip(reals, self._fmu.getReal([self.variables[n].valueReference for n in reals])))
+            out.update(zip(reals, self._slave.getReal([self.variables[n].valueReference for n in reals])))
         if bools:
-            out.update(zip(bools, map(float, self._fmu.getBoolean(
+            out.update(zip(bools, map(float, self._slave.getBoolean(
                 [self.variables[n].valueReference for n in bools]))))
         return out
 
@@ -375,13 +383,13 @@ class CastorFMU:
         self.messages.clear()
         with deferred_interrupts():
             if self._used:
-                self._call("fmi2Reset", self._fmu.reset)
+                self._call("fmi2Reset", self._slave.reset)
             self._used = True
-            self._call("fmi2SetupExperiment", self._fmu.setupExperiment, None, start_time)
-            self._call("fmi2EnterInitializationMode", self._fmu.enterInitializationMode)
+            self._call("fmi2SetupExperiment", self._slave.setupExperiment, None, start_time)
+            self._call("fmi2EnterInitializationMode", self._slave.enterInitializationMode)
             self._call("fmi2SetReal", self._set, parameters)
             self._call("fmi2SetReal", self._set, self.input_values(inputs, start_time, step_size))
-            self._call("fmi2ExitInitializationMode", self._fmu.exitInitializationMode)
+            self._call("fmi2ExitInitializationMode", self._slave.exitInitializationMode)
         self.time = start_time
 
     def step(self, step_size: float, inputs: Mapping[str, float] | None = None) -> None:
@@ -389,29 +397,29 @@ class CastorFMU:
         with deferred_interrupts():
             if inputs:
                 self._call("fmi2SetReal", self._set, dict(inputs))
-            self._call("fmi2DoStep", self._fmu.doStep, self.time, step_size)
+            self._call("fmi2DoStep", self._slave.doStep, self.time, step_size)
             self.time += step_size
 
     def get_state(self):
         """FMU state (fmi2GetFMUstate)."""
         with deferred_interrupts():
-            return self._fmu.getFMUstate()
+            return self._slave.getFMUstate()
 
     def set_state(self, state, time: float) -> None:
         """Restore an FMU state taken at ``time`` [s]."""
         with deferred_interrupts():
-            self._fmu.setFMUstate(state)
+            self._slave.setFMUstate(state)
         self.time = time
 
     def free_state(self, state) -> None:
         """Release an FMU state (fmi2FreeFMUstate)."""
-        self._fmu.freeFMUstate(state)
+        self._slave.freeFMUstate(state)
 
     def serialize_state(self, state) -> bytes:
-        return bytes(self._fmu.serializeFMUstate(state))
+        return bytes(self._slave.serializeFMUstate(state))
 
     def deserialize_state(self, data: bytes):
-        return self._fmu.deSerializeFMUstate(bytes(data))
+        return self._slave.deSerializeFMUstate(bytes(data))
 
     def run(self, parameters: Mapping[str, float | bool] | None = None,
             inputs: Mapping[str, InputSignal] | None = None, stop_time: float = 1.0,
@@ -442,7 +450,7 @@ class CastorFMU:
         self._check_names(names, "output")
         inputs = dict(inputs or {})
         # constants are set once (the FMU holds its inputs); functions of time at every step
-        varying = {n: s for n, s in inputs.items() if callable(s)}
+        varying: dict[str, InputSignal | None] = {n: s for n, s in inputs.items() if callable(s)}
         if callable(inputs.get("y_support")) and "vy_support" not in inputs:
             varying["vy_support"] = None      # the secant rate goes with a y_support function
         motion = self._held_motion(inputs, start_time)
@@ -460,7 +468,7 @@ class CastorFMU:
                 times[0] = start_time
                 self._record(0, reals, vrs, others, table, other_table)
                 filled = 1
-                do_step = self._fmu.doStep
+                do_step = self._slave.doStep
                 for i in range(n_steps):
                     h = step_size if i < n_full else last
                     t = start_time + i * step_size
@@ -489,9 +497,11 @@ class CastorFMU:
         """The support's motion held from start_time [s] when its inputs are constants that move it
         (what castor.simulate integrates), else None: the FMU starts every step from the values set
         (docs/fmu_interface.md, Communication steps), so run sets the continued values each step."""
-        if any(callable(inputs.get(n)) for n in SUPPORT_MOTION):
+        given = {n: inputs[n] for n in SUPPORT_MOTION if n in inputs}
+        constants = {n: s for n, s in given.items() if not callable(s)}
+        if len(constants) < len(given):
             return None
-        value = {n: float(inputs[n]) if n in inputs else float(self.variables[n].start) for n in SUPPORT_MOTION}
+        value = {n: float(constants[n]) if n in constants else float(self.variables[n].start) for n in SUPPORT_MOTION}
         if all(value[n] == 0.0 for n in ("vy_support", "ay_support", "r_support", "rd_support", "ax_support")):
             return None
         return PiecewiseInputs(start_time, value["v"], value["y_support"], value["vy_support"], 0.0, 0.0,
@@ -503,7 +513,7 @@ class CastorFMU:
                 other_table: np.ndarray) -> None:
         """The outputs after a step into row ``row`` of the run's tables."""
         if reals:
-            table[row] = self._call("fmi2GetReal", self._fmu.getReal, vrs)
+            table[row] = self._call("fmi2GetReal", self._slave.getReal, vrs)
         if others:
             got = self.get(others)
             other_table[row] = [got[n] for n in others]
