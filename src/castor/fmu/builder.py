@@ -250,7 +250,8 @@ def _compile_native(sources: dict[str, bytes], compiler: list[str], target: str,
             run_compiler([*compiler, *NATIVE_CFLAGS, *flags, *c_files, "-lm"], out, pathlib.Path(tmp),
                          f"CastorNative.fmu for {target}", timeout=300)
 
-    key = [target, " ".join(compiler + list(NATIVE_CFLAGS + flags)), *[sources[k] for k in sorted(sources)]]
+    key: list[bytes | str] = [target, " ".join(compiler + list(NATIVE_CFLAGS + flags)),
+                              *[sources[k] for k in sorted(sources)]]
     _, data = cached_build(f"{NATIVE_IDENTIFIER}-{target}.bin", key, build)
     return data
 
@@ -309,7 +310,10 @@ CHASSIS_INITIAL_DEPENDENCIES = {"y": ["y_0"], "vy": ["vy_0"], "v": ["v_forward"]
 def _chassis_table() -> dict:
     """Chassis.fmu's units and ranges, from its slave's VARIABLE_TABLE."""
     import importlib.util
-    spec = importlib.util.spec_from_file_location("castor_chassis_slave_table", slave_script(CHASSIS_SCRIPT))
+    path = slave_script(CHASSIS_SCRIPT)
+    spec = importlib.util.spec_from_file_location("castor_chassis_slave_table", path)
+    if spec is None or spec.loader is None:
+        raise ImportError(f"{path} cannot be imported")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module.VARIABLE_TABLE

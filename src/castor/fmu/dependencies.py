@@ -16,6 +16,7 @@ changes by more than rounding.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 from castor.native.component import Component, Status
 from castor.native.library import component_library
@@ -28,8 +29,10 @@ __all__ = ["direct_feedthrough", "initial_dependencies", "CONFIGURATIONS"]
 
 BASE_INPUTS = dict(v=35.0, y_support=0.002, vy_support=0.05, F_load=800.0, M_steer=3.0, ay_support=7.4,
                    psi_support=0.3, r_support=0.2, rd_support=0.5, ax_support=0.3)
-GENERIC = dict(rake=0.2, y_G0=0.004, delta_0=0.05, psi_0=0.03, delta_dot_0=1.0, y_0=0.001, K_lateral=3e5)
-TYRE = dict(tyre=1, y_tyre_0=0.001, K_steer=2e3, kappa_tyre=40.0, C_M_alpha=2.5)
+# changes of Parameters (typed Any: Parameters(**GENERIC) is checked against every field, Booleans too)
+GENERIC: dict[str, Any] = dict(rake=0.2, y_G0=0.004, delta_0=0.05, psi_0=0.03, delta_dot_0=1.0, y_0=0.001,
+                               K_lateral=3e5)
+TYRE: dict[str, Any] = dict(tyre=1, y_tyre_0=0.001, K_steer=2e3, kappa_tyre=40.0, C_M_alpha=2.5)
 # far above rounding (the outputs of equal inputs are equal bit for bit), far below any physical effect
 REL_CHANGE = 1e-10
 SETTLE_STEPS, STEP = 20, 1e-3       # the state the feedthrough is measured at: 20 ms into a run
@@ -51,21 +54,30 @@ def _configurations() -> list[Parameters]:
 CONFIGURATIONS = _configurations()
 
 
-def _component(params: Parameters, inputs: dict[str, float]) -> Component:
+class _Logged(Component):
+    """A component that keeps its log messages (``messages``)."""
+
+    def __init__(self) -> None:
+        messages: list[str] = []
+        super().__init__(component_library(), lambda status, category, text: messages.append(text))
+        self.messages = messages
+
+
+def _component(params: Parameters, inputs: dict[str, float]) -> _Logged:
     """A component in initialization mode with these parameters and inputs (CastorError if refused)."""
-    messages: list[str] = []
-    c = Component(component_library(), lambda status, category, text: messages.append(text))
+    c = _Logged()
     c.setup_experiment(0.0)
     c.enter_initialization_mode()
-    reals, integers, booleans = [], [], []
+    reals: list[tuple[str, Any]] = []
+    integers: list[tuple[str, Any]] = []
+    booleans: list[tuple[str, Any]] = []
     for name in PARAMETER_NAMES:
         value = getattr(params, name)
         (booleans if isinstance(value, bool) else integers if isinstance(value, int) else reals).append((name, value))
     reals += list(inputs.items())
     for setter, pairs in ((c.set_real, reals), (c.set_integer, integers), (c.set_boolean, booleans)):
         if setter([_VR[n] for n, _ in pairs], [v for _, v in pairs]) != Status.OK:
-            raise CastorError("; ".join(messages))
-    c.messages = messages         # type: ignore[attr-defined]
+            raise CastorError("; ".join(c.messages))
     return c
 
 
@@ -77,7 +89,15 @@ def _outputs(c: Component) -> dict[str, float] | None:
     return dict(zip([n for n in OUTPUT_NAMES if n != "contact_ok"], values))
 
 
-def _changed(a: dict, b: dict) -> set[str]:
+def _measured(c: _Logged) -> dict[str, float]:
+    """The outputs, which the component must compute here (CastorError naming its message if it refuses)."""
+    outputs = _outputs(c)
+    if outputs is None:
+        raise CastorError(f"the dependency run's outputs were refused: {'; '.join(c.messages)}")
+    return outputs
+
+
+def _changed(a: dict[str, float], b: dict[str, float]) -> set[str]:
     out = set()
     for name, x in a.items():
         y = b[name]
@@ -97,7 +117,7 @@ def _toggled(params: Parameters, name: str) -> Parameters:
     starts at psi_0 = 0), a Real perturbed. Raises CastorError for a combination that is refused."""
     value = getattr(params, name)
     if isinstance(value, bool):
-        changes = {name: not value}
+        changes: dict[str, float | bool] = {name: not value}
         if name == "rigid_camber" and not value:
             changes["psi_0"] = 0.0
         return params.replace(**changes)
@@ -114,7 +134,7 @@ def direct_feedthrough() -> dict[str, list[str]]:
         c.exit_initialization_mode()
         for k in range(SETTLE_STEPS):
             if c.do_step(k * STEP, STEP) != Status.OK:
-                raise CastorError(f"the dependency run failed: {c.messages[-1]}")    # type: ignore[attr-defined]
+                raise CastorError(f"the dependency run failed: {c.messages[-1]}")
         t = SETTLE_STEPS * STEP
         # the inputs continued to t (the moving and yawing support's signal: no jump), then one perturbed
         # at a time
@@ -123,11 +143,11 @@ def direct_feedthrough() -> dict[str, list[str]]:
                     ax_support=u.v_dot - u.r_s * u.vy_s, ay_support=u.ay_s + u.r_s * u.v)
         c.set_real([_VR[n] for n in INPUT_NAMES], [held[n] for n in INPUT_NAMES])
         _, snapshot = c.save_state()
-        reference = _outputs(c)
+        reference = _measured(c)
         for name in INPUT_NAMES:
             c.restore_state(snapshot)
             c.set_real([_VR[name]], [_perturbed(held[name])])
-            for out in _changed(reference, _outputs(c)):
+            for out in _changed(reference, _measured(c)):
                 deps[out].add(name)
     deps["contact_ok"] |= deps["F_normal"]      # its sign: a Boolean that flips with the normal force
     return {name: sorted(d, key=INPUT_NAMES.index) for name, d in deps.items()}
@@ -138,7 +158,7 @@ def initial_dependencies() -> dict[str, list[str]]:
     deps: dict[str, set[str]] = {name: set() for name in (*OUTPUT_NAMES, "offset")}
     unmeasured: dict[str, int] = {}
     for params in CONFIGURATIONS:
-        base = _outputs(_component(params, BASE_INPUTS))
+        base = _measured(_component(params, BASE_INPUTS))
         for name in (*PARAMETER_NAMES, *INPUT_NAMES):
             inputs = dict(BASE_INPUTS)
             trial_params = params

@@ -136,12 +136,13 @@ def postprocess_model_description(xml_text: str, structure: dict | None = None,
     table = castor_table() if table is None else table
     root = ET.fromstring(xml_text)
     used: set[str] = set()
-    variables = root.find("ModelVariables")
+    variables = _child(root, "ModelVariables")
     calculated: list[int] = []
     for index, sv in enumerate(variables, start=1):
-        if sv.get("name") not in table:
-            raise ValueError(f"variable '{sv.get('name')}' is not in the variable table")
-        unit, lo, hi = table[sv.get("name")]
+        var_name = sv.get("name")
+        if var_name is None or var_name not in table:
+            raise ValueError(f"variable '{var_name}' is not in the variable table")
+        unit, lo, hi = table[var_name]
         real = sv.find("Real")
         if sv.get("causality") == "calculatedParameter":
             calculated.append(index)
@@ -153,8 +154,9 @@ def postprocess_model_description(xml_text: str, structure: dict | None = None,
                 integer.set("max", str(int(hi)))
         if real is None:
             continue
-        if real.get("start") is not None:   # pythonfmu writes e.g. 8.699999999999999 for 8.7
-            real.set("start", repr(float(f"{float(real.get('start')):.15g}")))
+        start = real.get("start")
+        if start is not None:   # pythonfmu writes e.g. 8.699999999999999 for 8.7
+            real.set("start", repr(float(f"{float(start):.15g}")))
         if unit in UNITS:
             real.set("unit", unit)
             used.add(unit)
@@ -173,12 +175,12 @@ def postprocess_model_description(xml_text: str, structure: dict | None = None,
     position = [i for i, el in enumerate(children) if el.tag == "CoSimulation"][0] + 1
     root.insert(position, unit_defs)
 
-    model_structure = root.find("ModelStructure")
+    model_structure = _child(root, "ModelStructure")
     index_of = {sv.get("name"): i for i, sv in enumerate(variables, start=1)}
     if structure is not None:
-        for unknown in model_structure.find("Outputs"):
-            name = variables[int(unknown.get("index")) - 1].get("name")
-            _set_dependencies(unknown, [index_of[d] for d in structure["outputs"][name]])
+        for unknown in _child(model_structure, "Outputs"):
+            output_name = variables[int(_attribute(unknown, "index")) - 1].get("name")
+            _set_dependencies(unknown, [index_of[d] for d in structure["outputs"][output_name]])
     initial_unknowns = sorted(set(calculated) | {
         i for i, sv in enumerate(variables, start=1)
         if sv.get("causality") == "output" and sv.get("initial") in ("calculated", "approx")})
@@ -186,11 +188,27 @@ def postprocess_model_description(xml_text: str, structure: dict | None = None,
         initial = ET.SubElement(model_structure, "InitialUnknowns")
         for index in initial_unknowns:
             unknown = ET.SubElement(initial, "Unknown", {"index": str(index)})
-            name = variables[index - 1].get("name")
-            if structure is not None and name in structure["initial"]:
-                _set_dependencies(unknown, [index_of[d] for d in structure["initial"][name]])
+            unknown_name = variables[index - 1].get("name")
+            if structure is not None and unknown_name in structure["initial"]:
+                _set_dependencies(unknown, [index_of[d] for d in structure["initial"][unknown_name]])
     ET.indent(root)
     return ET.tostring(root, encoding="unicode", xml_declaration=True)
+
+
+def _child(parent: ET.Element, tag: str) -> ET.Element:
+    """The element ``tag`` under ``parent``; ValueError when the XML has none (no model description)."""
+    child = parent.find(tag)
+    if child is None:
+        raise ValueError(f"the model description has no <{tag}> in <{parent.tag}>")
+    return child
+
+
+def _attribute(element: ET.Element, name: str) -> str:
+    """The attribute ``name`` of ``element``; ValueError when it is missing."""
+    value = element.get(name)
+    if value is None:
+        raise ValueError(f"<{element.tag}> of the model description has no attribute '{name}'")
+    return value
 
 
 def _set_dependencies(unknown: ET.Element, indices: list[int]) -> None:
@@ -212,7 +230,7 @@ def variable_table(xml_text: str) -> str:
     """
     root = ET.fromstring(xml_text)
     lines = ["| name | causality | unit | start | range | description |", "|---|---|---|---|---|---|"]
-    for sv in root.find("ModelVariables"):
+    for sv in _child(root, "ModelVariables"):
         typed = next(iter(sv))
         start = typed.get("start", "")
         unit = typed.get("unit", "")

@@ -29,7 +29,7 @@ import shutil
 import tempfile
 import zipfile
 from dataclasses import dataclass, field
-from typing import Mapping
+from typing import Any, Mapping
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
@@ -92,7 +92,8 @@ class VehicleSystem:
         for name in values:
             if name not in known:
                 raise ValueError(f"vehicle: unknown parameter '{name}': allowed {', '.join(sorted(known))}")
-        return veh.VehicleParameters(**{k: (int(v) if k == "n_castors" else float(v)) for k, v in values.items()})
+        typed: dict[str, Any] = {k: (int(v) if k == "n_castors" else float(v)) for k, v in values.items()}
+        return veh.VehicleParameters(**typed)
 
     def castor_parameters(self, k: int):
         """castor.Parameters of mount k (1 or 2)."""
@@ -133,7 +134,7 @@ def connections(system: VehicleSystem) -> list[tuple[str, str, str, str]]:
     return links
 
 
-def _ssv_value(value: object) -> str:
+def _ssv_value(value: float) -> str:
     if isinstance(value, bool):
         return f'<ssv:Boolean value="{str(value).lower()}"/>'
     if isinstance(value, int):
@@ -141,7 +142,7 @@ def _ssv_value(value: object) -> str:
     return f'<ssv:Real value="{float(value)!r}"/>'
 
 
-def _bindings(name: str, values: Mapping[str, object]) -> str:
+def _bindings(name: str, values: Mapping[str, float]) -> str:
     if not values:
         return ""
     params = "".join(f'<ssv:Parameter name={quoteattr(k)}>{_ssv_value(v)}</ssv:Parameter>' for k, v in values.items())
@@ -343,7 +344,8 @@ class _Coupled:
         # a = a0 + sum G_k (W0_k + J_k a)
         A = np.eye(3) - sum(Gk @ Jk for Gk, Jk in zip(G, J))
         rhs = a0 + sum(Gk @ Wk for Gk, Wk in zip(G, W0))
-        acc = tuple(float(a) for a in np.linalg.solve(A, rhs))
+        du, dw, dr = (float(a) for a in np.linalg.solve(A, rhs))
+        acc = (du, dw, dr)
         inputs = [self.castor_inputs(z, k, acc) for k in range(1, len(self.kernels) + 1)]
         return acc, inputs
 

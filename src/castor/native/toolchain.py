@@ -197,7 +197,7 @@ def private_copy(name: str, data: bytes) -> pathlib.Path:
     return path
 
 
-def cached_build(name: str, key_parts: Sequence[bytes | str], build: Callable[[pathlib.Path], None]
+def cached_build(name: str, key_parts: Sequence[bytes | str], build: Callable[[pathlib.Path], object]
                  ) -> tuple[pathlib.Path, bytes]:
     """The library ``name`` for ``key_parts`` from the cache, compiled there by ``build(dest)`` if it
     is missing or fails verification. Returns its path and its verified bytes (ship these, not a
