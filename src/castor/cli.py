@@ -16,7 +16,7 @@ import pathlib
 import re
 import sys
 import warnings
-from typing import Sequence
+from typing import NoReturn, Sequence
 
 import numpy as np
 
@@ -57,7 +57,7 @@ class CliError(Exception):
 class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors (no usage block): 'castor sweep: error: ... (see castor sweep -h)'."""
 
-    def error(self, message: str) -> None:
+    def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} -h)\n")
 
 
@@ -253,7 +253,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if base.tyre:
         from castor.physics.operating_point import low_speed_warning
         from castor.physics.variables import by_name
-        low_speed_warning(base, [inputs.get("v", by_name("v").start)])
+        speed = inputs.get("v", by_name("v").start)
+        assert speed is not None        # an input's start value is a number
+        low_speed_warning(base, [speed])
     from castor.progress import progress_bar
     # a bar for runs over a few seconds (~60 us per step), updated every 1 % of the steps
     chunk = max(1, n_steps // 100)
@@ -517,7 +519,7 @@ def cmd_limit_cycle(args: argparse.Namespace) -> int:
         raise CliError(f"limit-cycle: {exc}") from None
     for note in result.notes:
         print(note)
-    if brute:
+    if fmu is not None:     # brute force
         speeds = np.linspace(min(start, stop), max(start, stop), args.brute_force)
         large = result.down_sweep_rate()    # on the largest stable orbit found, else brute_force's 20 rad/s
         if not args.quiet:

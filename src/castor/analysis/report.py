@@ -12,9 +12,10 @@ Pagano, J. Franklin Inst. 347 (2010) 116-129).
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import pathlib
-from typing import Callable
+from typing import Callable, TypeVar
 
 import numpy as np
 
@@ -29,6 +30,8 @@ from .fit import fit_damped_sine
 
 __all__ = ["build_report", "main", "REPORT_SPEEDS"]
 
+T = TypeVar("T")
+
 REPORT_SPEEDS = (5.0, 10.0, 20.0, 40.0)        # m/s: the table's speeds
 # The printed axes (tick labels in the paper's text): omega_s 0-70 rad/s everywhere;
 # zeta -0.2 to 0.3 in Figs. 6-10, 0 to 0.3 in Figs. 11-13.
@@ -42,7 +45,7 @@ PAPER_TABLE_1 = [("m_arm", "ma", "18 kg"), ("m_wheel", "mw", "8.7 kg"), ("K_camb
                  ("I_wheel_y", "Iwy", "0.31 kg m2"), ("I_wheel_z", "Iwz", "0.19 kg m2")]
 
 
-def _quiet(make: Callable[[], object]):
+def _quiet(make: Callable[[], T]) -> T:
     """make() without InertiaWarnings: the report discusses its presets of no rigid body in its text."""
     with announced():
         return make()
@@ -175,7 +178,7 @@ def build_report(figure_dir: pathlib.Path | None = None, relative_dir: str = "re
         figure_dir.mkdir(parents=True, exist_ok=True)
     with progress_bar(8, progress, "report", unit="figure") as bar:
         for n in range(6, 14):
-            spec = _quiet(lambda n=n: figure_spec(n))
+            spec = _quiet(functools.partial(figure_spec, n))
             parts += [f"## Fig. {n}: {spec.parameter} ({spec.note})", ""]
             for finding in findings(n):
                 parts.append(_verdict(finding))

@@ -310,7 +310,7 @@ class WorkerPool(ProcessPoolExecutor):
     """A process pool whose workers ignore SIGINT and which, left by an exception (an interrupt),
     cancels what is queued and ends its workers at once instead of waiting for their tasks."""
 
-    def __exit__(self, exc_type, exc, tb) -> bool:
+    def __exit__(self, exc_type, exc, tb) -> bool | None:
         if exc_type is not None:
             self.shutdown_now()
             return False
@@ -446,7 +446,7 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
         "base_parameters": base.as_dict(), "curve_parameters": [p.as_dict() for p in curve_params],
         "execution": mode, "wall_time_s": wall, "points": len(rows), "versions": _versions(),
     }
-    if method == "fit":
+    if fmu_path_str is not None:        # method "fit"
         metadata["fit"] = {"delta_dot_0": FIT_DELTA_DOT_0, "duration_s": FIT_DURATION, "step_s": FIT_STEP,
                            "window_s": FIT_WINDOW, "fmu": fmu_path_str,
                            "fmu_sha256": hashlib.sha256(pathlib.Path(fmu_path_str).read_bytes()).hexdigest()}

@@ -29,7 +29,9 @@ def plot_vehicle_run(result, path: str | pathlib.Path | None = None, title: str 
         x, y = result.vehicle[f"x_{k}"], result.vehicle[f"y_{k}"]
         points = np.column_stack([x, y]).reshape(-1, 1, 2)
         segments = np.concatenate([points[:-1], points[1:]], axis=1)
-        line = LineCollection(segments, cmap="coolwarm", norm=plt.Normalize(-scale, scale), linewidths=2.5)
+        # an (n, 2, 2) array is a list of segments to matplotlib; its annotation asks for a Sequence
+        line = LineCollection(segments, cmap="coolwarm", norm=plt.Normalize(-scale, scale),  # type: ignore[arg-type]
+                              linewidths=2.5)
         line.set_array(0.5 * (d[:-1] + d[1:]))
         top.add_collection(line)
         top.annotate(f"castor {k}" if len(deltas) > 1 else "castor", (x[-1], y[-1]), fontsize=8)

@@ -93,7 +93,7 @@ def replaced_atomically(path: str | pathlib.Path, mode: str = "w", newline: str 
     except OSError as exc:
         raise OutputError(f"{path} cannot be written: {exc.strerror}") from None
     try:
-        kwargs = {} if "b" in mode else {"newline": newline, "encoding": "utf-8"}
+        kwargs: dict[str, Any] = {} if "b" in mode else {"newline": newline, "encoding": "utf-8"}
         with os.fdopen(fd, mode, **kwargs) as f:
             yield f
         os.replace(tmp, path)
