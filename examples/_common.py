@@ -6,7 +6,7 @@ import argparse
 import pathlib
 import subprocess
 import sys
-from typing import Callable
+from collections.abc import Callable
 
 from castor.fmu.builder import DEFAULT_CHASSIS_PATH, DEFAULT_FMU_PATH, DEFAULT_VEHICLE_PATH
 

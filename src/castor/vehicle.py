@@ -28,8 +28,9 @@ carries this file.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, fields
-from typing import TYPE_CHECKING, Sequence
+from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:       # annotations only: Vehicle.fmu runs this file with the standard library
     import numpy as np

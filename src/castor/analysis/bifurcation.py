@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import math
 import pathlib
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
@@ -98,7 +98,7 @@ def diagram(params: Parameters, parameter: str, start: float, stop: float, v: fl
     return Diagram(parameter, points, notes)
 
 
-def write_diagram_csv(d: "Diagram | Branch", path: str | pathlib.Path) -> pathlib.Path:
+def write_diagram_csv(d: Diagram | Branch, path: str | pathlib.Path) -> pathlib.Path:
     """The diagram's rows (orbits and brute-force points) as CSV with BRANCH_COLUMNS."""
     return write_rows(path, BRANCH_COLUMNS, ([p.parameter, p.value, p.amplitude, p.period, p.stable, p.max_multiplier,
                                               p.kind] for p in d.rows()))       # whole or not at all

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import math
 import pathlib
+from collections.abc import Sequence
 from concurrent.futures import Executor
-from typing import Sequence
 
 import numpy as np
 

@@ -13,8 +13,8 @@ orbit found by shooting (:mod:`castor.analysis.orbits`).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 from scipy.optimize import brentq

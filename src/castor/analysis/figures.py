@@ -9,8 +9,9 @@ them, for ``castor figure`` and the reproduction report alike.
 from __future__ import annotations
 
 import pathlib
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -90,7 +91,7 @@ def figure_title(spec: FigureSpec) -> str:
 
 
 def plot_figure(spec: FigureSpec, result: SweepResult, path: str | pathlib.Path | None = None,
-                title: str | None = None) -> "Figure":
+                title: str | None = None) -> Figure:
     """The figure's two panels (omega_s [rad/s] and zeta [-] against v [m/s]) with its legend
     labels, titled ``title`` (default :func:`figure_title`); saved to ``path`` if given."""
     from .plots import plot_stability_figure      # matplotlib only when drawing

@@ -9,8 +9,8 @@ reproduction report (:mod:`castor.analysis.report`) prints them.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 import numpy as np
 

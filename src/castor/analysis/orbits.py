@@ -16,8 +16,8 @@ Continuation (:mod:`castor.analysis.continuation`) builds on these.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 

@@ -15,7 +15,8 @@ import argparse
 import functools
 import math
 import pathlib
-from typing import Callable, TypeVar
+from collections.abc import Callable
+from typing import TypeVar
 
 import numpy as np
 

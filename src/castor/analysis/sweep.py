@@ -24,9 +24,9 @@ import platform
 import signal
 import threading
 import time
+from collections.abc import Iterable, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass, field
-from typing import Iterable, Sequence
 
 import numpy as np
 
@@ -129,7 +129,7 @@ class SweepResult:
         return path
 
     @classmethod
-    def read_csv(cls, path: str | pathlib.Path) -> "SweepResult":
+    def read_csv(cls, path: str | pathlib.Path) -> SweepResult:
         path = pathlib.Path(path)
         with open(path, newline="") as f:
             rows = [SweepRow(float(d["v"]), d["parameter"], float(d["value"]), d["method"],

@@ -33,7 +33,7 @@ import tempfile
 import uuid
 import warnings
 import zipfile
-from typing import Callable
+from collections.abc import Callable
 
 __all__ = ["build_fmu", "build_native_fmu", "build_chassis_fmu", "DEFAULT_FMU_PATH", "DEFAULT_NATIVE_PATH",
            "DEFAULT_CHASSIS_PATH", "SLAVE_SCRIPT", "CHASSIS_SCRIPT", "slave_script", "NativePlatformWarning",

@@ -13,7 +13,7 @@ that pythonfmu writes for Chassis.fmu.
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
-from typing import Sequence
+from collections.abc import Sequence
 
 __all__ = ["UNITS", "castor_table", "castor_model_description", "postprocess_model_description",
            "variable_table", "state_table", "table1_table", "figure_table", "update_docs", "LOG_CATEGORIES"]

@@ -20,7 +20,7 @@ import dataclasses
 import hashlib
 import pathlib
 import re
-from typing import Sequence
+from collections.abc import Sequence
 
 __all__ = ["PatchError", "Hunk", "FilePatch", "parse_patch", "apply_patch", "apply_series", "series",
            "git_blob_id"]

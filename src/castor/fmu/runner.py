@@ -26,10 +26,11 @@ import shutil
 import signal
 import threading
 import zipfile
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from ctypes import byref
 from dataclasses import dataclass, field
 from types import FrameType
-from typing import Any, Callable, Iterable, Iterator, Mapping, Union
+from typing import Any
 
 import numpy as np
 from fmpy import extract, read_model_description
@@ -43,7 +44,7 @@ from .builder import DEFAULT_FMU_PATH
 __all__ = ["CastorFMU", "FmuRunResult", "FmuError", "run_fmu", "INPUT_NAMES", "parse_boolean", "parse_integer",
            "deferred_interrupts", "interrupt_pending", "plan_steps", "check_fmu_file", "MAX_STEPS"]
 
-InputSignal = Union[float, Callable[[float], float]]
+InputSignal = float | Callable[[float], float]
 from castor.physics.errors import ArgumentError  # noqa: E402
 from castor.physics.inputs import PiecewiseInputs  # noqa: E402
 from castor.physics.variables import INPUT_NAMES, Variable, closest_names, typed_value  # noqa: E402  (re-exported)
@@ -186,7 +187,7 @@ class FmuRunResult:
     def __getitem__(self, name: str) -> np.ndarray:
         return self.t if name == "time" else self.data[name]
 
-    def raise_for_error(self) -> "FmuRunResult":
+    def raise_for_error(self) -> FmuRunResult:
         """Raise the run's FmuError (or a RuntimeError if it stopped short); return self if ok."""
         if self.error is not None:
             raise self.error
@@ -302,7 +303,7 @@ class CastorFMU:
         _LOG_ROUTER.unregister(self.instance_name)
         shutil.rmtree(self.unzip_dir, ignore_errors=True)
 
-    def __enter__(self) -> "CastorFMU":
+    def __enter__(self) -> CastorFMU:
         return self
 
     def __exit__(self, *exc: object) -> None:

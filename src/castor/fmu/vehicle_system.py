@@ -28,8 +28,9 @@ import re
 import shutil
 import tempfile
 import zipfile
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any
 from xml.sax.saxutils import quoteattr
 
 import numpy as np

@@ -24,7 +24,8 @@ import math
 import os
 import pathlib
 import secrets
-from typing import IO, Any, Iterable, Iterator, Sequence
+from collections.abc import Iterable, Iterator, Sequence
+from typing import IO, Any
 
 import numpy as np
 

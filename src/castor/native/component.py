@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import ctypes
 import pathlib
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 from .schema import FmiState, Status
 

@@ -30,7 +30,7 @@ import subprocess
 import sys
 import tempfile
 import warnings
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 __all__ = ["CompileError", "run_compiler", "cache_root", "cached_build", "verified_bytes", "private_copy",
            "find_compiler", "UntrustedCacheWarning"]

@@ -37,8 +37,8 @@ Generated functions (all scalars in, flat tuples out, state order q above):
 from __future__ import annotations
 
 import pathlib
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import sympy as sp
 from sympy.printing.pycode import PythonCodePrinter
@@ -230,7 +230,7 @@ class GeneratedFunction:
         return [e for _, part in self.parts for e in part]
 
 
-def functions(d: "Derivation") -> tuple[GeneratedFunction, ...]:
+def functions(d: Derivation) -> tuple[GeneratedFunction, ...]:
     """The generated functions, in file order: the one table that _generated.py, castor_terms.h
     and the test of their currency (tests/test_generated_current.py) are written from."""
     f = _flatten
@@ -267,7 +267,7 @@ def functions(d: "Derivation") -> tuple[GeneratedFunction, ...]:
     )
 
 
-def generate(d: "Derivation | None" = None) -> str:
+def generate(d: Derivation | None = None) -> str:
     """Source text of ``_generated.py``."""
     d = Derivation() if d is None else d
     names = {a: ", ".join(str(s) for s in getattr(d, a)) for a in ("q", "qd", "qdd", "w")}
@@ -310,7 +310,7 @@ def _offsets(prefix: str, parts: Sequence[tuple[str, list]]) -> list[str]:
     return lines + [f"#define CASTOR_{prefix}_SIZE {at}"]
 
 
-def generate_c(d: "Derivation | None" = None) -> str:
+def generate_c(d: Derivation | None = None) -> str:
     """Source text of ``castor_terms.h``: the same expressions as C functions, and the layout of
     each function's output as named offsets (``CASTOR_DYN_M`` ...), so that no caller indexes by hand."""
     d = Derivation() if d is None else d

@@ -11,15 +11,15 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, Union
 
 from .errors import InputError
 from .variables import by_name, in_range, range_text
 
 __all__ = ["InputValues", "InputSchedule", "PiecewiseInputs", "Signal", "Steps", "support_travel"]
 
-Signal = Union[float, Callable[[float], float]]
+Signal = float | Callable[[float], float]
 DERIVATIVE_STEP = 1e-6  # s; central difference for rates of user-given functions of time
 
 
@@ -180,7 +180,7 @@ class InputSchedule:
             self._constant = InputValues(float(v), 0.0, float(y_support), 0.0, 0.0, float(F_load),
                                          float(M_steer))
 
-    def held(self) -> "PiecewiseInputs | None":
+    def held(self) -> PiecewiseInputs | None:
         """The same inputs as values held from t = 0 (a support ramp included), or None when any is a
         function of time: what the compiled integrator evaluates itself."""
         v, y, vy, F, M = self._v, self._y, self._vy, self._F, self._M
@@ -286,7 +286,7 @@ class PiecewiseInputs:
                            self.psi_support + (self.r_support + 0.5 * self.rd_support * tau) * tau,
                            self.r_support + self.rd_support * tau, self.rd_support)
 
-    def continued(self, t: float) -> "PiecewiseInputs":
+    def continued(self, t: float) -> PiecewiseInputs:
         """This signal held from t [s] on, as a communication step starting at t takes it: the
         FMU inputs whose held motion continues this one (:meth:`continues` holds; a master that
         sets these at every communication point gets the motion held from t0)."""
@@ -296,7 +296,7 @@ class PiecewiseInputs:
                                ay_support=dw + u.r_s * u.v, psi_support=u.psi_s, r_support=u.r_s,
                                rd_support=self.rd_support, ax_support=du - u.r_s * u.vy_s, x_support=u.x_s)
 
-    def continues(self, other: "PiecewiseInputs", rel_tol: float = 1e-12) -> bool:
+    def continues(self, other: PiecewiseInputs, rel_tol: float = 1e-12) -> bool:
         """True when ``other`` is the same input signal continued (no restart needed): at its start
         its instantaneous values equal this signal's there (to ``rel_tol``; F_load and M_steer exactly).
         castor_sim.c's castor_sim_set_inputs applies the same rule."""

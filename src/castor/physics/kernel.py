@@ -242,7 +242,7 @@ class CKernel:
         return self._s.copy(), self._impulse.copy()
 
 
-_DECLARED: "weakref.WeakSet[ctypes.CDLL]" = weakref.WeakSet()   # not ids: a freed library's id is reused
+_DECLARED: weakref.WeakSet[ctypes.CDLL] = weakref.WeakSet()   # not ids: a freed library's id is reused
 
 
 def _declare(lib: ctypes.CDLL) -> None:

@@ -66,7 +66,7 @@ class Mode:
     zeta: float      # damping ratio -Re(s)/|s| [-] (negative: unstable)
 
     @classmethod
-    def from_eigenvalue(cls, s: complex) -> "Mode":
+    def from_eigenvalue(cls, s: complex) -> Mode:
         wn = abs(s)
         return cls(complex(s), abs(s.imag), wn, -s.real / wn if wn > 0 else 0.0)
 

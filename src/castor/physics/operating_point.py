@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from typing import Callable, Iterable, Union
+from collections.abc import Callable, Iterable
 
 from .errors import OperatingPointError
 from .variables import by_name, in_range, range_text
@@ -114,7 +114,7 @@ def low_speed_warning(params, speeds: Iterable[float], stacklevel: int = 2) -> N
                       "tyre (docs/model.md section 8.5)", LowSpeedWarning, stacklevel=stacklevel + 1)
 
 
-def signal_speeds(v: Union[float, Callable[[float], float]], t_end: float, samples: int = 101) -> list[float]:
+def signal_speeds(v: float | Callable[[float], float], t_end: float, samples: int = 101) -> list[float]:
     """The speeds [m/s] a simulation's input v takes on [0, t_end] [s]: a constant, the values of a
     :class:`~castor.physics.inputs.Steps`, or a function of time sampled at ``samples`` times."""
     if not callable(v):

@@ -15,9 +15,10 @@ import math
 import pathlib
 import sys
 import warnings
+from collections.abc import Iterator
 from dataclasses import dataclass, fields
 from types import FrameType
-from typing import Any, Iterator
+from typing import Any
 
 from .errors import ParameterError
 from .variables import PARAMETERS, in_range, range_text
@@ -109,7 +110,7 @@ class Parameters:
         return self.h_arm * math.cos(self.rake) - self.offset * math.sin(self.rake) + self.R_wheel
 
     # ------------------------------------------------------------------ changes
-    def replace(self, **changes: Any) -> "Parameters":
+    def replace(self, **changes: Any) -> Parameters:
         """A copy with some fields changed; an unknown name is an error."""
         unknown = sorted(set(changes) - set(self.names()))
         if unknown:
@@ -138,17 +139,17 @@ class Parameters:
 
     # ------------------------------------------------------------------ presets
     @classmethod
-    def table1(cls, **changes: Any) -> "Parameters":
+    def table1(cls, **changes: Any) -> Parameters:
         """Paper Table 1 (rigid lateral support), sigma = 30 N m s/rad, rake = 0."""
         return cls().replace(**changes)
 
     @classmethod
-    def tilted_axis(cls, **changes: Any) -> "Parameters":
+    def tilted_axis(cls, **changes: Any) -> Parameters:
         """The paper's tilted steer axis: rake = 0.47 rad with trail 0.0874 m (Fig. 11)."""
         return cls(rake=0.47, trail=0.0874).replace(**changes)
 
     @classmethod
-    def with_offset(cls, rake: float, offset: float, **changes: Any) -> "Parameters":
+    def with_offset(cls, rake: float, offset: float, **changes: Any) -> Parameters:
         """Table 1 with a given rake [rad] and wheel offset d [m] (trail from eq. 1)."""
         base = cls().replace(**changes)
         return base.replace(rake=rake, trail=trail_from_offset(base.R_wheel, rake, offset))
@@ -165,13 +166,13 @@ GEOMETRY = ("h_arm", "trail", "rake", "R_wheel")     # the hinge height h cos(ra
 class _GeometryError(ParameterError):
     """The hinge below the ground; ``culprit`` one of GEOMETRY, ``height`` [m], ``offset`` d [m]."""
 
-    def __init__(self, p: "Parameters", culprit: str) -> None:
+    def __init__(self, p: Parameters, culprit: str) -> None:
         self.height, self.offset = p.hinge_height, p.offset
         self.parameters = p
         super().__init__(culprit, getattr(p, culprit), _geometry_rule(p, culprit))
 
 
-def _geometry_rule(p: "Parameters", culprit: str) -> str:
+def _geometry_rule(p: Parameters, culprit: str) -> str:
     others = ", ".join(f"{n} = {getattr(p, n):g}" for n in GEOMETRY if n != culprit)
     return (f"a value that keeps the hinge above the ground: h_arm cos(rake) - d sin(rake) + R_wheel > 0 "
             f"(here {p.hinge_height:.4g} m with {others} and the offset d = {p.offset:.4g} m)")

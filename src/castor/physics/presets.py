@@ -12,8 +12,9 @@ One preset API (docs/model.md section 7):
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 from .parameters import Parameters, trail_from_offset
 

@@ -21,8 +21,9 @@ import dataclasses
 import math
 import os
 import weakref
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterator, Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from scipy.integrate import DOP853
@@ -104,7 +105,7 @@ class CompiledStepper:
             raise IntegrationError("the initial velocity constraints are singular")
         self.inputs = inputs
 
-    def copy(self) -> "CompiledStepper":
+    def copy(self) -> CompiledStepper:
         """An independent stepper in the same state (its integrator included)."""
         other = CompiledStepper.__new__(CompiledStepper)
         other.__dict__.update(self.__dict__)
@@ -203,7 +204,7 @@ class CompiledStepper:
         self._lib.castor_sim_set_bound(self._buffer, t_bound)
 
 
-_SIM_DECLARED: "weakref.WeakSet[ctypes.CDLL]" = weakref.WeakSet()   # not ids: a freed library's id is reused
+_SIM_DECLARED: weakref.WeakSet[ctypes.CDLL] = weakref.WeakSet()   # not ids: a freed library's id is reused
 
 
 def _declare_sim(lib: ctypes.CDLL) -> None:
@@ -250,7 +251,7 @@ class ScipyStepper:
         self._n_rhs = 0
         self._impulse = np.zeros(2)
 
-    def copy(self) -> "ScipyStepper":
+    def copy(self) -> ScipyStepper:
         raise NotImplementedError("copying a simulator needs the compiled stepper")
 
     def _inputs_at(self, t: float) -> InputValues:
@@ -472,7 +473,7 @@ class Simulator:
         self._t_bound = value
         self.stepper.set_bound(value)
 
-    def copy(self) -> "Simulator":
+    def copy(self) -> Simulator:
         """An independent simulator in the same state, its integrator included (compiled stepper)."""
         other = Simulator.__new__(Simulator)
         other.__dict__.update(self.__dict__)
@@ -519,7 +520,7 @@ class Simulator:
             self.t_bound = t_target
         self.stepper.advance(t_target, float(max_steps) if max_steps is not None else 1e18)
 
-    def advance_with_outputs(self, t_target: float, max_steps: int | None = None) -> "np.ndarray | list[float]":
+    def advance_with_outputs(self, t_target: float, max_steps: int | None = None) -> np.ndarray | list[float]:
         """:meth:`advance` to t_target [s], then the outputs there (OUTPUT_NAMES order, contact_ok as
         1.0 / 0.0): the FMU's doStep, one compiled call with the compiled stepper (its result is the
         stepper's buffer, valid until the next call). Raises IntegrationError, also for a non-finite

@@ -72,7 +72,7 @@ class TyreModel:
         self.alpha_sat = float(alpha_sat)
 
     @classmethod
-    def from_parameters(cls, p) -> "TyreModel":
+    def from_parameters(cls, p) -> TyreModel:
         return cls(p.sigma_tyre, p.a_contact, p.C_F_alpha, p.C_M_alpha, p.kappa_tyre, p.alpha_sat)
 
     # ------------------------------------------------------------ characteristics

@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import difflib
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 __all__ = ["Variable", "PARAMETERS", "INPUTS", "OUTPUTS", "IMPULSE_OUTPUTS", "CALCULATED", "CATALOGUE",
            "by_name", "range_text", "in_range", "typed_value", "closest_names", "INPUT_NAMES", "OUTPUT_NAMES",
