@@ -63,7 +63,7 @@ FMPY_WORKER = textwrap.dedent('''
         elapsed = time.perf_counter() - t0
         names = result.dtype.names
         print(json.dumps({"t": elapsed, "rows": len(result), "outputs": len(names) - 1}), flush=True)
-''' % (STOP, STEP))
+''' % (STOP, STEP))  # noqa: UP031 (a code template: with format() its braces would need escaping)
 
 SIMULATE_WORKER = textwrap.dedent('''
     import json, sys, time
@@ -78,7 +78,7 @@ SIMULATE_WORKER = textwrap.dedent('''
         result = run()
         elapsed = time.perf_counter() - t0
         print(json.dumps({"t": elapsed, "last_delta": float(result["delta"][-1])}), flush=True)
-''' % (STOP, STEP))
+''' % (STOP, STEP))  # noqa: UP031 (a code template, as above)
 
 
 class Worker:

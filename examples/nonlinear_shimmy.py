@@ -30,11 +30,12 @@ try:
 except ImportError:
     from examples._common import OUT_DIR, ensure_fmu, run_example, select_backend
 
+SPEEDS = np.linspace(5.0, 80.0, 40)      # m/s: the brute-force runs' speeds
 TITLE = ("Somieski's nose gear, k = 20 N m s/rad, alpha_sat = 0.05 rad, M_friction = 30 N m: "
          "limit cycles against speed")
 
 
-def main(out_dir: str | pathlib.Path = OUT_DIR, show: bool = False, speeds=np.linspace(5.0, 80.0, 40),
+def main(out_dir: str | pathlib.Path = OUT_DIR, show: bool = False, speeds=SPEEDS,
          duration: float = 5.0, fmu: str | pathlib.Path | None = None, n_points: int = 60) -> dict:
     out = pathlib.Path(out_dir)
     select_backend(show)

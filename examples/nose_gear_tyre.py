@@ -31,11 +31,14 @@ except ImportError:
     from examples._common import OUT_DIR, run_example, select_backend
 
 TABLE1_LOAD = 1500.0     # N on the hinge: the tyre's forces scale with the normal force
+BOUNDARY_SPEEDS = np.linspace(10.0, 80.0, 36)   # m/s: Somieski's stability boundary
+MAP_SPEEDS = np.linspace(2.0, 40.0, 20)         # m/s: the (v, sigma) map of the Table 1 castor
+MAP_SIGMAS = np.linspace(0.0, 100.0, 21)        # N m s/rad: its steer damping
 
 
 def main(out_dir: str | pathlib.Path = OUT_DIR, show: bool = False,
-         boundary_speeds=np.linspace(10.0, 80.0, 36), map_speeds=np.linspace(2.0, 40.0, 20),
-         map_sigmas=np.linspace(0.0, 100.0, 21), cycle_time: float = 3.0) -> dict:
+         boundary_speeds=BOUNDARY_SPEEDS, map_speeds=MAP_SPEEDS, map_sigmas=MAP_SIGMAS,
+         cycle_time: float = 3.0) -> dict:
     out = pathlib.Path(out_dir)
     select_backend(show)
 

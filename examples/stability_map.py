@@ -25,8 +25,11 @@ except ImportError:
     from examples._common import OUT_DIR, run_example, select_backend
 
 
-def main(out_dir: str | pathlib.Path = OUT_DIR, show: bool = False, speeds=np.linspace(1.0, 40.0, 40),
-         sigmas=np.linspace(0.0, 150.0, 31)) -> dict:
+SPEEDS = np.linspace(1.0, 40.0, 40)      # m/s
+SIGMAS = np.linspace(0.0, 150.0, 31)     # N m s/rad: steer damping
+
+
+def main(out_dir: str | pathlib.Path = OUT_DIR, show: bool = False, speeds=SPEEDS, sigmas=SIGMAS) -> dict:
     out = pathlib.Path(out_dir)
     select_backend(show)
     base = castor.Parameters()

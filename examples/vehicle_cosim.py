@@ -86,8 +86,8 @@ def main(out_dir: str | pathlib.Path = OUT_DIR, show: bool = False, fmu: str | N
     figures = {"errors": errors, "orders": orders, "ssp_error": ssp_error,
                "chassis_y_max": float(np.abs(reference.chassis["y"]).max())}
     for scheme in errors:
-        print(f"{scheme:13s} errors {['%.3g' % e for e in errors[scheme]]} orders "
-              f"{['%.2f' % o for o in orders[scheme]]}")
+        print(f"{scheme:13s} errors {[f'{e:.3g}' for e in errors[scheme]]} orders "
+              f"{[f'{o:.2f}' for o in orders[scheme]]}")
     print(f"SSP (fmpy.ssp, Jacobi, H = {h_ssp}): error {ssp_error:.3g}; written to {ssp}")
     return figures
 

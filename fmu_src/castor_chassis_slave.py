@@ -53,11 +53,11 @@ class Chassis(Fmi2Slave):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
-        for name, (value, unit, desc) in PARAMETERS.items():
+        for name, (value, _unit, desc) in PARAMETERS.items():
             setattr(self, name, value)
             self.register_variable(Real(name, causality=Fmi2Causality.parameter,
                                         variability=Fmi2Variability.fixed, description=desc))
-        for name, (unit, desc) in INPUTS.items():
+        for name, (_unit, desc) in INPUTS.items():
             setattr(self, name, 0.0)
             self.register_variable(Real(name, causality=Fmi2Causality.input,
                                         variability=Fmi2Variability.continuous, description=desc))
@@ -70,7 +70,7 @@ class Chassis(Fmi2Slave):
                    "ay": lambda: self._acceleration(*((self._y, self._vy) if self._initialized
                                                       else (self.y_0, self.vy_0)), self.F),
                    "v": lambda: self.v_forward}
-        for name, (unit, desc) in OUTPUTS.items():
+        for name, (_unit, desc) in OUTPUTS.items():
             self.register_variable(Real(name, causality=Fmi2Causality.output, initial=Fmi2Initial.calculated,
                                         variability=Fmi2Variability.continuous, description=desc,
                                         getter=getters[name]))

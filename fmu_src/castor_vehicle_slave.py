@@ -87,18 +87,18 @@ class Vehicle(Fmi2Slave):
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
         self._values: dict[str, float] = {}
-        for name, (unit, desc, kind) in PARAMETERS.items():
+        for name, (_unit, desc, kind) in PARAMETERS.items():
             self._values[name] = getattr(DEFAULTS, name)
             cls = Integer if kind == "Integer" else Real
             self.register_variable(cls(name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
                                        description=desc, getter=lambda n=name: self._values[n],
                                        setter=lambda x, n=name: self._set(n, x)))
-        for name, (unit, desc) in INPUTS.items():
+        for name, (_unit, desc) in INPUTS.items():
             self._values[name] = 0.0
             self.register_variable(Real(name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
                                         description=desc, getter=lambda n=name: self._values[n],
                                         setter=lambda x, n=name: self._set(n, x)))
-        for name, (unit, desc) in OUTPUTS.items():
+        for name, (_unit, desc) in OUTPUTS.items():
             self.register_variable(Real(name, causality=Fmi2Causality.output, initial=Fmi2Initial.calculated,
                                         variability=Fmi2Variability.continuous, description=desc,
                                         getter=lambda n=name: self._outputs()[n]))

@@ -38,7 +38,8 @@ def reduced_state_matrix(V: float, k: float, gear: SomieskiGear = SOMIESKI) -> n
     """Somieski's 3-state linear model, state [psi, dpsi/dt, y], at speed V [m/s], damping k [N m s/rad]."""
     g = gear
     return np.array([[0.0, 1.0, 0.0],
-                     [-g.K / g.I, -(k + g.kappa / V) / g.I, -(g.C_M_alpha + g.e * g.C_F_alpha) * g.F_z / g.sigma_t / g.I],
+                     [-g.K / g.I, -(k + g.kappa / V) / g.I,
+                      -(g.C_M_alpha + g.e * g.C_F_alpha) * g.F_z / g.sigma_t / g.I],
                      [V, g.e - g.a, -V / g.sigma_t]])
 
 

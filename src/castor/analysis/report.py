@@ -148,7 +148,7 @@ def _arm_y_sensitivity() -> str:
     rows = []
     values = []
     for factor in (0.5, 1.0, 2.0):
-        p = _quiet(lambda: Parameters(I_arm_y=1.13 * factor))   # a sensitivity probe, not a gear
+        p = _quiet(functools.partial(Parameters, I_arm_y=1.13 * factor))   # a sensitivity probe, not a gear
         values.append((shimmy_mode(p, 20.0)[1], shimmy_mode(p, 40.0)[1]))
         rows.append(f"I_arm_y = {1.13 * factor:.3f} kg m2: ζ at 20 m/s {values[-1][0]:.4f}, at 40 m/s "
                     f"{values[-1][1]:.4f}")
@@ -201,8 +201,9 @@ def build_report(figure_dir: pathlib.Path | None = None, relative_dir: str = "re
               _tilted_variants(), "",
               "What d means for a tilted axis cannot matter in Figs. 11 and 13: their trail fixes the wheel "
               "position through eq. 1 (t = R tan ε - d / cos ε). In Fig. 12 d is held at the value eq. 1 gives "
-              "for rake 0.47 rad, so another reading of d only moves that held value. The project keeps the convention of its model "
-              "specification (rake > 0 tilts the top backwards, h along the steer axis, G in arm axes): the "
+              "for rake 0.47 rad, so another reading of d only moves that held value. The project keeps the "
+              "convention of its model specification (rake > 0 tilts the top backwards, h along the steer "
+              "axis, G in arm axes): the "
               "opposite sign would stabilize the tilted castor but contradicts the paper's stated rake trends.",
               "",
               "### The printed typos the derivation avoids", "",

@@ -51,6 +51,7 @@ FIT_STEP = 1e-3             # s: communication step of the FMU run
 FIT_WINDOW = (0.1, 1.0)     # s: fit window (the first 0.1 s holds a fast real mode)
 METHODS = ("eig", "fit")
 MAX_GRID = 100_000          # values in one START:STOP:COUNT list (speeds, parameter values)
+SPEEDS = np.linspace(0.0, 40.0, 41)     # m/s: sweep's default speeds, 1 m/s apart
 # Points of one sweep: a linearized point costs ~0.3 ms, a fitted one an FMU run of ~25 ms per
 # process, so either limit is about a minute to ten minutes of work; split larger studies.
 MAX_POINTS = {"eig": 200_000, "fit": 20_000}
@@ -342,7 +343,7 @@ def process_pool(workers: int) -> WorkerPool:
 
 
 def sweep(base: Parameters | None = None, parameter: str | None = None, values: Sequence[float] = (),
-          speeds: Sequence[float] | np.ndarray = np.linspace(0.0, 40.0, 41), method: str = "eig",
+          speeds: Sequence[float] | np.ndarray = SPEEDS, method: str = "eig",
           workers: int | None = None, scheduler: str | None = None, fmu_path: str | pathlib.Path | None = None,
           progress: bool = False, curves: Sequence[Parameters] | None = None,
           executor: Executor | None = None, curve_names: Sequence[str] | None = None,

@@ -257,11 +257,12 @@ class _VehicleRun:
             self.close()
             raise
         self.do_steps = {name: 0 for name in self.fmus}
-        self.to_castor = [[(out.format(k=k), inp) for out, inp in VEHICLE_TO_CASTOR] for k in range(1, len(self.names) + 1)]
-        self.to_vehicle = [[(out, inp.format(k=k)) for out, inp in CASTOR_TO_VEHICLE] for k in range(1, len(self.names) + 1)]
+        mounts = range(1, len(self.names) + 1)
+        self.to_castor = [[(out.format(k=k), inp) for out, inp in VEHICLE_TO_CASTOR] for k in mounts]
+        self.to_vehicle = [[(out, inp.format(k=k)) for out, inp in CASTOR_TO_VEHICLE] for k in mounts]
         self.vehicle_outputs = sorted({o for links in self.to_castor for o, _ in links}
                                       | set(VEHICLE_RECORDED)
-                                      | {f"{c}_{k}" for k in range(1, len(self.names) + 1) for c in ("x", "y")})
+                                      | {f"{c}_{k}" for k in mounts for c in ("x", "y")})
         from .vehicle_system import CASTOR_RECORDED
         self.castor_outputs = sorted(set(CASTOR_RECORDED) | {o for o, _ in CASTOR_TO_VEHICLE[:]})
 

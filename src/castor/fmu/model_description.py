@@ -71,7 +71,8 @@ def castor_model_description(model_identifier: str, guid: str, needs_execution_t
         for name in source_files:
             ET.SubElement(files, "File", {"name": name})
     used = sorted({v.unit for v in CATALOGUE if v.kind == "Real" and v.unit in UNITS})
-    unknown = sorted({v.unit for v in CATALOGUE if v.kind == "Real" and v.unit not in UNITS and v.unit not in ("-", "1")})
+    unknown = sorted({v.unit for v in CATALOGUE
+                      if v.kind == "Real" and v.unit not in UNITS and v.unit not in ("-", "1")})
     if unknown:
         raise ValueError(f"units without a definition: {unknown}")
     unit_defs = ET.SubElement(root, "UnitDefinitions")
@@ -241,7 +242,8 @@ def variable_table(xml_text: str) -> str:
     return "\n".join(lines)
 
 
-STATE_TABLE_START = "<!-- state-fields:start (generated from castor.native.schema.STATE_FIELDS; a test keeps it current) -->"
+STATE_TABLE_START = ("<!-- state-fields:start (generated from castor.native.schema.STATE_FIELDS; a test keeps it "
+                     "current) -->")
 STATE_TABLE_END = "<!-- state-fields:end -->"
 
 
@@ -256,7 +258,8 @@ def state_table() -> str:
     return "\n".join(lines)
 
 
-TABLE1_START = "<!-- table1:start (generated from the defaults of castor.physics.variables; a test keeps it current) -->"
+TABLE1_START = ("<!-- table1:start (generated from the defaults of castor.physics.variables; a test keeps it "
+                "current) -->")
 TABLE1_END = "<!-- table1:end -->"
 FIGURES_START = ("<!-- figures:start (generated from castor.physics.presets.figure_presets; a test keeps it "
                  "current) -->")

@@ -432,7 +432,8 @@ class CastorFMU:
         Inputs are constants or functions of time, evaluated at the start of
         each step. Constants that move the support (vy_support, ay_support, r_support,
         rd_support, ax_support nonzero, none of SUPPORT_MOTION a function) hold from
-        start_time, as in castor.simulate: each step gets the support's values there; ``on_step`` is called with the number of steps done after each
+        start_time, as in castor.simulate: each step gets the support's values there;
+        ``on_step`` is called with the number of steps done after each
         (a progress bar). Returns what was computed, with the error if a call failed;
         ArgumentError for a step, a stop time or more than MAX_STEPS steps that
         cannot run; KeyboardInterrupt (never an FMU error) on SIGINT.

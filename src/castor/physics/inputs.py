@@ -118,7 +118,7 @@ class Steps:
     def __init__(self, initial: float, jumps: dict[float, float] | None = None) -> None:
         self.initial = float(initial)
         items = sorted((float(t), float(x)) for t, x in (jumps or {}).items())
-        for t, x in items:
+        for t, _ in items:
             if not math.isfinite(t):
                 raise ValueError(f"Steps breakpoint t = {t!r} is invalid: allowed a finite time [s]")
         self.times = tuple(t for t, _ in items)

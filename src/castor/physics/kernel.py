@@ -167,8 +167,10 @@ class CKernel:
         self._q, self._qd = np.zeros(6), np.zeros(6)
         self._impulse = np.zeros(2)
         ptr = lambda a: a.ctypes.data_as(_DOUBLE_P)  # noqa: E731
-        self._p_s, self._p_sdot, self._p_out, self._p_full = ptr(self._s), ptr(self._sdot), ptr(self._out), ptr(self._full)
-        self._p_q, self._p_qd, self._p_par, self._p_impulse = ptr(self._q), ptr(self._qd), ptr(self._par), ptr(self._impulse)
+        self._p_s, self._p_sdot = ptr(self._s), ptr(self._sdot)
+        self._p_out, self._p_full = ptr(self._out), ptr(self._full)
+        self._p_q, self._p_qd = ptr(self._q), ptr(self._qd)
+        self._p_par, self._p_impulse = ptr(self._par), ptr(self._impulse)
         self._u_ref, self._u2_ref = ctypes.byref(self._u), ctypes.byref(self._u2)
 
     @property

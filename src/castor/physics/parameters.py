@@ -242,7 +242,7 @@ class InertiaWarning(UserWarning):
 def triangle_violations(p: Parameters) -> list[str]:
     """One message per body whose principal inertias break the triangle inequality."""
     messages = []
-    for body, names in INERTIA_TRIPLES.items():
+    for names in INERTIA_TRIPLES.values():
         values = [getattr(p, n) for n in names]
         for i, name in enumerate(names):
             others = sum(values) - values[i]

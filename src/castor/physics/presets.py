@@ -132,7 +132,8 @@ def somieski_load(params: Parameters, gear: SomieskiGear = SOMIESKI) -> float:
 
 def _differences(params: Parameters) -> dict[str, float | bool]:
     defaults = Parameters()
-    return {name: getattr(params, name) for name in Parameters.names() if getattr(params, name) != getattr(defaults, name)}
+    return {name: getattr(params, name) for name in Parameters.names()
+            if getattr(params, name) != getattr(defaults, name)}
 
 
 def _table1() -> tuple[dict[str, float | bool], dict[str, float]]:

@@ -120,4 +120,5 @@ class TyreModel:
 
     def dissipation(self, forces: TyreForces) -> float:
         """D_tyre [W] >= 0: relaxation (string sliding off the patch) and tread-width damping."""
-        return forces.F * abs(forces.V) * forces.y / self.sigma + self.damping_coefficient(forces.V) * forces.yaw_rate ** 2
+        return (forces.F * abs(forces.V) * forces.y / self.sigma
+                + self.damping_coefficient(forces.V) * forces.yaw_rate ** 2)
