@@ -22,7 +22,7 @@ from ctypes import byref, c_size_t, create_string_buffer
 
 from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import FMU2Slave, fmi2Boolean, fmi2CoSimulation, fmi2FMUstate, fmi2Real, fmi2Terminated
+from fmpy.fmi2 import FMU2Slave, fmi2CoSimulation, fmi2FMUstate, fmi2Terminated
 
 from castor.fmu.runner import _LOG_ROUTER
 
@@ -146,7 +146,8 @@ def probe_resource_locations(fmu: str, args: dict) -> dict:
     locations = {"file:///": "file://" + path, "file:/": "file:" + path,
                  "file://localhost/": "file://localhost" + path, "percent-encoded": "file://" + encoded,
                  "other host": "file://example.org" + path, "http": "http://localhost" + path,
-                 "relative": "resources", "bad escape": "file://" + path + "%zz", "nul escape": "file://" + path + "%00"}
+                 "relative": "resources", "bad escape": "file://" + path + "%zz",
+                 "nul escape": "file://" + path + "%00"}
     out = {}
     for i, (label, uri) in enumerate(locations.items()):
         f = host.slave(f"uri{i}", instantiate=False)

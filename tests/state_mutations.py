@@ -407,7 +407,7 @@ def raw_corruptions(blob: bytes, count: int, seed: int) -> list[tuple[str, bytes
     """Truncations and bit flips of a real record, not re-signed: the header or the CRC refuses them."""
     rng = random.Random(seed)
     out = []
-    for i in range(count):
+    for _ in range(count):
         how = rng.choice(("truncate", "bitflip", "bitflips", "byte", "append"))
         if how == "truncate":
             cut = rng.randrange(len(blob))

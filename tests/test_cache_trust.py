@@ -131,7 +131,8 @@ def test_the_library_loaded_is_a_private_copy_of_the_verified_bytes(fresh_cache,
     """castor.simulate loads its own copy of the bytes it verified, not the cache's file (which could
     change between the check and the load): another path, outside the cache, the same bytes."""
     cache = _copy(fresh_cache[0], tmp_path / "cache")
-    proc = _run([sys.executable, "-c", SIMULATE + "; import hashlib; print('SHA256', hashlib.sha256(open(lib._name, 'rb').read()).hexdigest())"],
+    proc = _run([sys.executable, "-c", SIMULATE + "; import hashlib; "
+                 "print('SHA256', hashlib.sha256(open(lib._name, 'rb').read()).hexdigest())"],
                 cache, tmp_path)
     assert proc.returncode == 0, proc.stderr
     loaded = pathlib.Path(proc.stdout.split("LIBRARY ", 1)[1].split()[0])
@@ -203,7 +204,8 @@ def test_two_builds_with_different_code_run_their_own_code_in_one_host(castor_fm
     source = _source_copy_with_sigma(tmp_path / "src", 45.0)
     other = tmp_path / "Other.fmu"
     env = dict(os.environ, PYTHONPATH=str(source))
-    proc = subprocess.run([sys.executable, "-c", f"from castor.fmu.builder import build_fmu; build_fmu({str(other)!r})"],
+    proc = subprocess.run([sys.executable, "-c",
+                           f"from castor.fmu.builder import build_fmu; build_fmu({str(other)!r})"],
                           capture_output=True, text=True, timeout=300, env=env, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     script = textwrap.dedent(f"""

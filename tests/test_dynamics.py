@@ -57,7 +57,8 @@ def test_normal_row_is_the_gradient_of_the_contact_height():
         q, _, _ = random_state(RNG)
         grad = np.array([(dyn.contact_height(q + h * e) - dyn.contact_height(q - h * e)) / (2 * h)
                          for e in np.eye(6)])
-        np.testing.assert_allclose(dyn.velocity_rows(q, InputValues(0, 0, 0, 0, 0, 0, 0))[2], grad, atol=1e-8)  # central difference O(h^2)
+        # central difference O(h^2)
+        np.testing.assert_allclose(dyn.velocity_rows(q, InputValues(0, 0, 0, 0, 0, 0, 0))[2], grad, atol=1e-8)
 
 
 def test_wheel_spin_alone_moves_the_contact_point_backwards():

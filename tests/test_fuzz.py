@@ -171,7 +171,6 @@ def test_one_communication_step_is_bounded_work(castor_fmu):
 # truncations and bit flips of the real blobs, not re-signed. Both FMUs, through fmpy, in
 # subprocesses with a timeout; each batch again under glibc's checking allocator.
 
-import hashlib  # noqa: E402
 import os  # noqa: E402
 
 import state_mutations  # noqa: E402

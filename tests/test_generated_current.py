@@ -38,7 +38,8 @@ def test_generated_module_matches_the_derivation_at_random_states():
             got = np.array(getattr(gen, fn.name)(q, *(values[a] for a in fn.extra), p), dtype=float)
             # same expressions, other evaluation order: rounding only
             np.testing.assert_allclose(got, expected, rtol=1e-10, atol=1e-10 * (1 + np.abs(expected).max()),
-                                       err_msg=f"_generated.{fn.name} is stale: run python -m castor.physics.derivation")
+                                       err_msg=f"_generated.{fn.name} is stale: run "
+                                               "python -m castor.physics.derivation")
 
 
 def test_the_c_layout_is_generated_from_the_current_catalogue():

@@ -64,7 +64,8 @@ def linux_host(unzipped, tmp_path_factory) -> pathlib.Path:
     """tests/c/fig4_host.c for Linux (dlopen), from the FMU's own headers."""
     exe = tmp_path_factory.mktemp("fig4_linux") / "fig4_host"
     proc = subprocess.run([_cc(), "-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-I",
-                           str(unzipped / "sources"), str(HOST), "-ldl", "-o", str(exe)], capture_output=True, text=True)
+                           str(unzipped / "sources"), str(HOST), "-ldl", "-o", str(exe)],
+                          capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     return exe
 

@@ -4,17 +4,16 @@ import math
 
 import pytest
 
+import castor
+import castor.physics.inputs
+import castor.physics.parameters
+from castor import ParameterError, Parameters
 from castor.physics.presets import figure_presets
 
 
 def paper_figure(number):
     """The paper's three curves of figure ``number``."""
     return figure_presets(number)[2][:3]
-
-import castor
-import castor.physics.inputs
-import castor.physics.parameters
-from castor import ParameterError, Parameters
 
 
 def test_defaults_are_table1_with_sigma_30_and_eq1_offset():

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import pathlib
 import random
-import re
 import shutil
 import subprocess
 
@@ -60,7 +59,7 @@ index {git_blob_id(OLD)}..{git_blob_id(NEW)} 100644
 {HUNK}-- 
 2.39.5
 
-"""
+"""  # noqa: W291 (git's "-- " signature line ends in a space)
 
 
 def test_a_format_patch_applies_exactly(tmp_path):
@@ -116,13 +115,14 @@ def test_a_patch_applies_to_all_its_files_or_to_none(tmp_path):
 
 def test_new_and_deleted_files_and_a_missing_final_newline(tmp_path):
     root = _tree(tmp_path, {"gone.txt": b"x\ny\n", "tail.txt": b"a\nb"})
+    blob = git_blob_id(b"one\ntwo\n")
     text = ("diff --git a/new/file.txt b/new/file.txt\nnew file mode 100644\n"
-            "index 0000000000000000000000000000000000000000..%s\n"
+            f"index 0000000000000000000000000000000000000000..{blob}\n"
             "--- /dev/null\n+++ b/new/file.txt\n@@ -0,0 +1,2 @@\n+one\n+two\n"
             "diff --git a/gone.txt b/gone.txt\ndeleted file mode 100644\n"
             "--- a/gone.txt\n+++ /dev/null\n@@ -1,2 +0,0 @@\n-x\n-y\n"
             "--- a/tail.txt\n+++ b/tail.txt\n@@ -1,2 +1,3 @@\n a\n-b\n\\ No newline at end of file\n+b\n+c\n"
-            "\\ No newline at end of file\n") % git_blob_id(b"one\ntwo\n")
+            "\\ No newline at end of file\n")
     apply_patch(root, _patch(tmp_path, text))
     assert (root / "new/file.txt").read_bytes() == b"one\ntwo\n"
     assert not (root / "gone.txt").exists()
@@ -196,7 +196,7 @@ def test_the_applier_agrees_with_git_on_random_edits(tmp_path):
         (repo / "f.c").write_text(old)
         git("add", "f.c")
         (repo / "f.c").write_text(new)
-        diff = subprocess.run(["git", "-C", str(repo), "diff", "--full-index", "-U%d" % rng.randint(0, 4)],
+        diff = subprocess.run(["git", "-C", str(repo), "diff", "--full-index", f"-U{rng.randint(0, 4)}"],
                               check=True, capture_output=True).stdout
         root = _tree(tmp_path / str(case), {"f.c": old.encode()})
         apply_patch(root, _patch(tmp_path, diff, f"{case:04d}-random.patch"))

@@ -139,7 +139,7 @@ def test_stored_energy_is_the_integral_of_the_side_force():
     for sat in (0.0, 0.05):
         tyre = TyreModel(0.3, 0.1, 20.0, 2.0, 0.0, sat)
         for y in (-0.05, 0.003, 0.04):
-            exact = quad(lambda z: 20.0 * 9000.0 * tyre.f(math.atan(z / 0.3)), 0.0, y, points=[0.3 * math.tan(0.05)]
+            exact = quad(lambda z: 20.0 * 9000.0 * tyre.f(math.atan(z / 0.3)), 0.0, y, points=[0.3 * math.tan(0.05)]  # noqa: B023 (quad calls it at once)
                          if sat else None)[0]
             assert tyre.stored_energy(y, 9000.0) == pytest.approx(exact, rel=1e-10)
 

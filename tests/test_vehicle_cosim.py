@@ -14,10 +14,9 @@ from fmpy.validation import validate_fmu
 
 from castor.fmu.cosim import cosimulate_vehicle, simulate_ssp_consistent
 from castor.fmu.runner import CastorFMU, FmuError
-from castor.fmu.vehicle_system import (NOSE_GEAR_STABLE, SYSTEMS, TROLLEY, VehicleSystem, monolithic,
-                                       read_vehicle_ssp, write_vehicle_ssp)
+from castor.fmu.vehicle_system import (SYSTEMS, TROLLEY, VehicleSystem, monolithic, read_vehicle_ssp,
+                                       write_vehicle_ssp)
 from castor.vehicle import VehicleParameters
-from conftest import REPO
 
 
 @pytest.fixture(scope="module")
