@@ -12,9 +12,11 @@ Pagano, J. Franklin Inst. 347 (2010) 116-129).
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import pathlib
-from typing import Callable
+from collections.abc import Callable
+from typing import TypeVar
 
 import numpy as np
 
@@ -29,6 +31,8 @@ from .fit import fit_damped_sine
 
 __all__ = ["build_report", "main", "REPORT_SPEEDS"]
 
+T = TypeVar("T")
+
 REPORT_SPEEDS = (5.0, 10.0, 20.0, 40.0)        # m/s: the table's speeds
 # The printed axes (tick labels in the paper's text): omega_s 0-70 rad/s everywhere;
 # zeta -0.2 to 0.3 in Figs. 6-10, 0 to 0.3 in Figs. 11-13.
@@ -42,7 +46,7 @@ PAPER_TABLE_1 = [("m_arm", "ma", "18 kg"), ("m_wheel", "mw", "8.7 kg"), ("K_camb
                  ("I_wheel_y", "Iwy", "0.31 kg m2"), ("I_wheel_z", "Iwz", "0.19 kg m2")]
 
 
-def _quiet(make: Callable[[], object]):
+def _quiet(make: Callable[[], T]) -> T:
     """make() without InertiaWarnings: the report discusses its presets of no rigid body in its text."""
     with announced():
         return make()
@@ -144,7 +148,7 @@ def _arm_y_sensitivity() -> str:
     rows = []
     values = []
     for factor in (0.5, 1.0, 2.0):
-        p = _quiet(lambda: Parameters(I_arm_y=1.13 * factor))   # a sensitivity probe, not a gear
+        p = _quiet(functools.partial(Parameters, I_arm_y=1.13 * factor))   # a sensitivity probe, not a gear
         values.append((shimmy_mode(p, 20.0)[1], shimmy_mode(p, 40.0)[1]))
         rows.append(f"I_arm_y = {1.13 * factor:.3f} kg m2: ζ at 20 m/s {values[-1][0]:.4f}, at 40 m/s "
                     f"{values[-1][1]:.4f}")
@@ -175,7 +179,7 @@ def build_report(figure_dir: pathlib.Path | None = None, relative_dir: str = "re
         figure_dir.mkdir(parents=True, exist_ok=True)
     with progress_bar(8, progress, "report", unit="figure") as bar:
         for n in range(6, 14):
-            spec = _quiet(lambda n=n: figure_spec(n))
+            spec = _quiet(functools.partial(figure_spec, n))
             parts += [f"## Fig. {n}: {spec.parameter} ({spec.note})", ""]
             for finding in findings(n):
                 parts.append(_verdict(finding))
@@ -197,8 +201,9 @@ def build_report(figure_dir: pathlib.Path | None = None, relative_dir: str = "re
               _tilted_variants(), "",
               "What d means for a tilted axis cannot matter in Figs. 11 and 13: their trail fixes the wheel "
               "position through eq. 1 (t = R tan ε - d / cos ε). In Fig. 12 d is held at the value eq. 1 gives "
-              "for rake 0.47 rad, so another reading of d only moves that held value. The project keeps the convention of its model "
-              "specification (rake > 0 tilts the top backwards, h along the steer axis, G in arm axes): the "
+              "for rake 0.47 rad, so another reading of d only moves that held value. The project keeps the "
+              "convention of its model specification (rake > 0 tilts the top backwards, h along the steer "
+              "axis, G in arm axes): the "
               "opposite sign would stabilize the tilted castor but contradicts the paper's stated rake trends.",
               "",
               "### The printed typos the derivation avoids", "",

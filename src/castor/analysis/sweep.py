@@ -24,9 +24,9 @@ import platform
 import signal
 import threading
 import time
+from collections.abc import Iterable, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass, field
-from typing import Iterable, Sequence
 
 import numpy as np
 
@@ -51,6 +51,7 @@ FIT_STEP = 1e-3             # s: communication step of the FMU run
 FIT_WINDOW = (0.1, 1.0)     # s: fit window (the first 0.1 s holds a fast real mode)
 METHODS = ("eig", "fit")
 MAX_GRID = 100_000          # values in one START:STOP:COUNT list (speeds, parameter values)
+SPEEDS = np.linspace(0.0, 40.0, 41)     # m/s: sweep's default speeds, 1 m/s apart
 # Points of one sweep: a linearized point costs ~0.3 ms, a fitted one an FMU run of ~25 ms per
 # process, so either limit is about a minute to ten minutes of work; split larger studies.
 MAX_POINTS = {"eig": 200_000, "fit": 20_000}
@@ -129,7 +130,7 @@ class SweepResult:
         return path
 
     @classmethod
-    def read_csv(cls, path: str | pathlib.Path) -> "SweepResult":
+    def read_csv(cls, path: str | pathlib.Path) -> SweepResult:
         path = pathlib.Path(path)
         with open(path, newline="") as f:
             rows = [SweepRow(float(d["v"]), d["parameter"], float(d["value"]), d["method"],
@@ -310,7 +311,7 @@ class WorkerPool(ProcessPoolExecutor):
     """A process pool whose workers ignore SIGINT and which, left by an exception (an interrupt),
     cancels what is queued and ends its workers at once instead of waiting for their tasks."""
 
-    def __exit__(self, exc_type, exc, tb) -> bool:
+    def __exit__(self, exc_type, exc, tb) -> bool | None:
         if exc_type is not None:
             self.shutdown_now()
             return False
@@ -342,7 +343,7 @@ def process_pool(workers: int) -> WorkerPool:
 
 
 def sweep(base: Parameters | None = None, parameter: str | None = None, values: Sequence[float] = (),
-          speeds: Sequence[float] | np.ndarray = np.linspace(0.0, 40.0, 41), method: str = "eig",
+          speeds: Sequence[float] | np.ndarray = SPEEDS, method: str = "eig",
           workers: int | None = None, scheduler: str | None = None, fmu_path: str | pathlib.Path | None = None,
           progress: bool = False, curves: Sequence[Parameters] | None = None,
           executor: Executor | None = None, curve_names: Sequence[str] | None = None,
@@ -446,7 +447,7 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
         "base_parameters": base.as_dict(), "curve_parameters": [p.as_dict() for p in curve_params],
         "execution": mode, "wall_time_s": wall, "points": len(rows), "versions": _versions(),
     }
-    if method == "fit":
+    if fmu_path_str is not None:        # method "fit"
         metadata["fit"] = {"delta_dot_0": FIT_DELTA_DOT_0, "duration_s": FIT_DURATION, "step_s": FIT_STEP,
                            "window_s": FIT_WINDOW, "fmu": fmu_path_str,
                            "fmu_sha256": hashlib.sha256(pathlib.Path(fmu_path_str).read_bytes()).hexdigest()}

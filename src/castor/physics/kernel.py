@@ -54,7 +54,7 @@ def _c_inputs(u: InputValues, target: CInputs) -> CInputs:
 
 def input_table(rows: list[InputValues]) -> np.ndarray:
     """Inputs (n x 7) in castor_inputs' memory layout."""
-    names = [name for name, _ in CInputs._fields_]
+    names = [field[0] for field in CInputs._fields_]
     return np.array([[getattr(u, name) for name in names] for u in rows], dtype=float).reshape(len(rows), len(names))
 
 
@@ -102,6 +102,7 @@ class NumpyKernel:
             qdd = self.dyn.accelerations(q, qd, u).qdd
             return np.concatenate((qd[man.pos_idx], man.velocity_rates(qd, qdd, u)))
         acc = self.dyn.accelerations(q, qd, u, s[man.tyre_index])
+        assert acc.tyre is not None         # a tyre state: the dynamics have the elastic tyre
         return np.concatenate((qd[man.pos_idx], man.velocity_rates(qd, acc.qdd, u), [acc.tyre.y_dot]))
 
     def outputs(self, s: np.ndarray, u: InputValues) -> dict[str, float]:
@@ -166,8 +167,10 @@ class CKernel:
         self._q, self._qd = np.zeros(6), np.zeros(6)
         self._impulse = np.zeros(2)
         ptr = lambda a: a.ctypes.data_as(_DOUBLE_P)  # noqa: E731
-        self._p_s, self._p_sdot, self._p_out, self._p_full = ptr(self._s), ptr(self._sdot), ptr(self._out), ptr(self._full)
-        self._p_q, self._p_qd, self._p_par, self._p_impulse = ptr(self._q), ptr(self._qd), ptr(self._par), ptr(self._impulse)
+        self._p_s, self._p_sdot = ptr(self._s), ptr(self._sdot)
+        self._p_out, self._p_full = ptr(self._out), ptr(self._full)
+        self._p_q, self._p_qd = ptr(self._q), ptr(self._qd)
+        self._p_par, self._p_impulse = ptr(self._par), ptr(self._impulse)
         self._u_ref, self._u2_ref = ctypes.byref(self._u), ctypes.byref(self._u2)
 
     @property
@@ -241,7 +244,7 @@ class CKernel:
         return self._s.copy(), self._impulse.copy()
 
 
-_DECLARED: "weakref.WeakSet[ctypes.CDLL]" = weakref.WeakSet()   # not ids: a freed library's id is reused
+_DECLARED: weakref.WeakSet[ctypes.CDLL] = weakref.WeakSet()   # not ids: a freed library's id is reused
 
 
 def _declare(lib: ctypes.CDLL) -> None:

@@ -15,8 +15,10 @@ import math
 import pathlib
 import sys
 import warnings
+from collections.abc import Iterator
 from dataclasses import dataclass, fields
-from typing import Any, Iterator
+from types import FrameType
+from typing import Any
 
 from .errors import ParameterError
 from .variables import PARAMETERS, in_range, range_text
@@ -108,7 +110,7 @@ class Parameters:
         return self.h_arm * math.cos(self.rake) - self.offset * math.sin(self.rake) + self.R_wheel
 
     # ------------------------------------------------------------------ changes
-    def replace(self, **changes: Any) -> "Parameters":
+    def replace(self, **changes: Any) -> Parameters:
         """A copy with some fields changed; an unknown name is an error."""
         unknown = sorted(set(changes) - set(self.names()))
         if unknown:
@@ -137,17 +139,17 @@ class Parameters:
 
     # ------------------------------------------------------------------ presets
     @classmethod
-    def table1(cls, **changes: Any) -> "Parameters":
+    def table1(cls, **changes: Any) -> Parameters:
         """Paper Table 1 (rigid lateral support), sigma = 30 N m s/rad, rake = 0."""
         return cls().replace(**changes)
 
     @classmethod
-    def tilted_axis(cls, **changes: Any) -> "Parameters":
+    def tilted_axis(cls, **changes: Any) -> Parameters:
         """The paper's tilted steer axis: rake = 0.47 rad with trail 0.0874 m (Fig. 11)."""
         return cls(rake=0.47, trail=0.0874).replace(**changes)
 
     @classmethod
-    def with_offset(cls, rake: float, offset: float, **changes: Any) -> "Parameters":
+    def with_offset(cls, rake: float, offset: float, **changes: Any) -> Parameters:
         """Table 1 with a given rake [rad] and wheel offset d [m] (trail from eq. 1)."""
         base = cls().replace(**changes)
         return base.replace(rake=rake, trail=trail_from_offset(base.R_wheel, rake, offset))
@@ -164,13 +166,13 @@ GEOMETRY = ("h_arm", "trail", "rake", "R_wheel")     # the hinge height h cos(ra
 class _GeometryError(ParameterError):
     """The hinge below the ground; ``culprit`` one of GEOMETRY, ``height`` [m], ``offset`` d [m]."""
 
-    def __init__(self, p: "Parameters", culprit: str) -> None:
+    def __init__(self, p: Parameters, culprit: str) -> None:
         self.height, self.offset = p.hinge_height, p.offset
         self.parameters = p
         super().__init__(culprit, getattr(p, culprit), _geometry_rule(p, culprit))
 
 
-def _geometry_rule(p: "Parameters", culprit: str) -> str:
+def _geometry_rule(p: Parameters, culprit: str) -> str:
     others = ", ".join(f"{n} = {getattr(p, n):g}" for n in GEOMETRY if n != culprit)
     return (f"a value that keeps the hinge above the ground: h_arm cos(rake) - d sin(rake) + R_wheel > 0 "
             f"(here {p.hinge_height:.4g} m with {others} and the offset d = {p.offset:.4g} m)")
@@ -217,7 +219,7 @@ _PACKAGE = pathlib.Path(__file__).resolve().parents[1]        # src/castor
 def _callers_stacklevel() -> int:
     """warnings.warn's stacklevel, seen from _validate, of the first frame outside castor and the
     dataclass machinery (dataclasses.py, the generated __init__ in '<string>'): the user's call."""
-    frame = sys._getframe(2)      # _validate's caller
+    frame: FrameType | None = sys._getframe(2)      # _validate's caller
     level = 2
     while frame is not None:
         name = frame.f_code.co_filename
@@ -240,7 +242,7 @@ class InertiaWarning(UserWarning):
 def triangle_violations(p: Parameters) -> list[str]:
     """One message per body whose principal inertias break the triangle inequality."""
     messages = []
-    for body, names in INERTIA_TRIPLES.items():
+    for names in INERTIA_TRIPLES.values():
         values = [getattr(p, n) for n in names]
         for i, name in enumerate(names):
             others = sum(values) - values[i]

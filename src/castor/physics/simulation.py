@@ -21,8 +21,9 @@ import dataclasses
 import math
 import os
 import weakref
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
-from typing import Iterator, Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from scipy.integrate import DOP853
@@ -104,7 +105,7 @@ class CompiledStepper:
             raise IntegrationError("the initial velocity constraints are singular")
         self.inputs = inputs
 
-    def copy(self) -> "CompiledStepper":
+    def copy(self) -> CompiledStepper:
         """An independent stepper in the same state (its integrator included)."""
         other = CompiledStepper.__new__(CompiledStepper)
         other.__dict__.update(self.__dict__)
@@ -203,7 +204,7 @@ class CompiledStepper:
         self._lib.castor_sim_set_bound(self._buffer, t_bound)
 
 
-_SIM_DECLARED: "weakref.WeakSet[ctypes.CDLL]" = weakref.WeakSet()   # not ids: a freed library's id is reused
+_SIM_DECLARED: weakref.WeakSet[ctypes.CDLL] = weakref.WeakSet()   # not ids: a freed library's id is reused
 
 
 def _declare_sim(lib: ctypes.CDLL) -> None:
@@ -245,12 +246,12 @@ class ScipyStepper:
         self._t, self._s = float(t0), kernel.initial_state(self._inputs_at(t0))
         self._t_bound = t_bound
         self._solver: DOP853 | None = None
-        self._dense = None
+        self._dense: Callable[[float | np.ndarray], np.ndarray] | None = None    # the last step's interpolant
         self._first_step: float | None = None     # the step to restart with after a retaken step
         self._n_rhs = 0
         self._impulse = np.zeros(2)
 
-    def copy(self) -> "ScipyStepper":
+    def copy(self) -> ScipyStepper:
         raise NotImplementedError("copying a simulator needs the compiled stepper")
 
     def _inputs_at(self, t: float) -> InputValues:
@@ -429,11 +430,12 @@ class Simulator:
         self._t_bound = t_bound
         inputs.at(t0).check(t0)
         held = _held(inputs)
-        compiled = (isinstance(self.kernel, CKernel) and held is not None
-                    and os.environ.get("CASTOR_INTEGRATOR", "compiled") != "scipy")
-        self.stepper: CompiledStepper | ScipyStepper = (
-            CompiledStepper(self.kernel.lib, params, held, t0, t_bound) if compiled
-            else ScipyStepper(self.kernel, params, inputs, t0, t_bound))
+        self.stepper: CompiledStepper | ScipyStepper
+        if (isinstance(self.kernel, CKernel) and held is not None
+                and os.environ.get("CASTOR_INTEGRATOR", "compiled") != "scipy"):
+            self.stepper = CompiledStepper(self.kernel.lib, params, held, t0, t_bound)
+        else:
+            self.stepper = ScipyStepper(self.kernel, params, inputs, t0, t_bound)
 
     # ------------------------------------------------------------ state
     @property
@@ -471,7 +473,7 @@ class Simulator:
         self._t_bound = value
         self.stepper.set_bound(value)
 
-    def copy(self) -> "Simulator":
+    def copy(self) -> Simulator:
         """An independent simulator in the same state, its integrator included (compiled stepper)."""
         other = Simulator.__new__(Simulator)
         other.__dict__.update(self.__dict__)
@@ -518,7 +520,7 @@ class Simulator:
             self.t_bound = t_target
         self.stepper.advance(t_target, float(max_steps) if max_steps is not None else 1e18)
 
-    def advance_with_outputs(self, t_target: float, max_steps: int | None = None) -> "np.ndarray | list[float]":
+    def advance_with_outputs(self, t_target: float, max_steps: int | None = None) -> np.ndarray | list[float]:
         """:meth:`advance` to t_target [s], then the outputs there (OUTPUT_NAMES order, contact_ok as
         1.0 / 0.0): the FMU's doStep, one compiled call with the compiled stepper (its result is the
         stepper's buffer, valid until the next call). Raises IntegrationError, also for a non-finite
@@ -667,7 +669,7 @@ def simulate(params: Parameters | None = None, *, v: Signal = 40.0, t_end: float
 
     def segment_schedule(t_start: float) -> InputSchedule:
         # each Steps input frozen at its value on [t_start, next breakpoint)
-        frozen = {k: (sig(t_start) if isinstance(sig, Steps) else sig) for k, sig in signals.items()}
+        frozen: dict[str, Any] = {k: (sig(t_start) if isinstance(sig, Steps) else sig) for k, sig in signals.items()}
         vy = signals["vy_support"]
         if isinstance(vy, Steps) and not callable(y_support):
             # a constant y_support with a stepped rate: the support position stays continuous,
@@ -697,7 +699,7 @@ def simulate(params: Parameters | None = None, *, v: Signal = 40.0, t_end: float
         if len(times):
             table[k:stop], qs[k:stop], qds[k:stop] = sim.output_rows(times, states)
         k = stop
-    data = {name: table[:, i] for i, name in enumerate(OUTPUT_NAMES)}
+    data: dict[str, np.ndarray] = {name: table[:, i] for i, name in enumerate(OUTPUT_NAMES)}
     data["contact_ok"] = data["contact_ok"] > 0.5
     data["J_A_x"], data["J_A_y"] = impulses[:, 0], impulses[:, 1]
     return SimulationResult(t_eval, data, params, qs, qds, sim.n_rhs)

@@ -72,7 +72,7 @@ class TyreModel:
         self.alpha_sat = float(alpha_sat)
 
     @classmethod
-    def from_parameters(cls, p) -> "TyreModel":
+    def from_parameters(cls, p) -> TyreModel:
         return cls(p.sigma_tyre, p.a_contact, p.C_F_alpha, p.C_M_alpha, p.kappa_tyre, p.alpha_sat)
 
     # ------------------------------------------------------------ characteristics
@@ -120,4 +120,5 @@ class TyreModel:
 
     def dissipation(self, forces: TyreForces) -> float:
         """D_tyre [W] >= 0: relaxation (string sliding off the patch) and tread-width damping."""
-        return forces.F * abs(forces.V) * forces.y / self.sigma + self.damping_coefficient(forces.V) * forces.yaw_rate ** 2
+        return (forces.F * abs(forces.V) * forces.y / self.sigma
+                + self.damping_coefficient(forces.V) * forces.yaw_rate ** 2)
