@@ -276,7 +276,8 @@ def run_state_case(scenario: Scenario, case: dict, data: bytes, names: tuple, ph
         if restored != OK:
             statuses.append(("fmi2SetFMUstate(base)", restored))
     return {"id": case["id"], "statuses": statuses, "messages": messages, "fatal": fatal,
-            "finite_when_ok": finite_when_ok, "angles_in_range": angles_in_range, "refused_at": refused_at, "untouched": untouched,
+            "finite_when_ok": finite_when_ok, "angles_in_range": angles_in_range, "refused_at": refused_at,
+            "untouched": untouched,
             "names": list(names), "phrases": list(phrases),
             "trace": [s for _, s in statuses], "values": repr(values)}
 

@@ -374,7 +374,7 @@ def _locate_fold(cont: _Continuation, cur: np.ndarray, tangent: np.ndarray, ds: 
 
 
 def _follow(cont: _Continuation, w1: np.ndarray, w2: np.ndarray, scale_w: np.ndarray,
-            record: Callable[[np.ndarray, np.ndarray], BranchPoint], points: list[BranchPoint], n_points: int,
+            record: Callable[..., BranchPoint], points: list[BranchPoint], n_points: int,
             bounds: tuple[float, float], max_amplitude: float, step: float, max_step: float, tol: float,
             on_point: Callable[[BranchPoint], None] | None = None) -> str:
     """Pseudo-arclength continuation from the secant w1 -> w2, appending to

@@ -99,7 +99,9 @@ class VehicleSystem:
     def castor_parameters(self, k: int):
         """castor.Parameters of mount k (1 or 2)."""
         from castor.physics.parameters import Parameters
-        return Parameters(**{name: typed_value(by_name(name), value) for name, value in self.castors[k - 1].items()})
+        values: dict[str, Any] = {name: typed_value(by_name(name), value)
+                                  for name, value in self.castors[k - 1].items()}
+        return Parameters(**values)
 
 
 # Table 1's castor as an aircraft's nose wheel (sigma 30 N m s/rad, rake 0) under a 5000 kg aircraft: the
