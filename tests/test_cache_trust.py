@@ -250,3 +250,12 @@ def test_concurrent_builds_to_one_destination_never_leave_a_corrupt_zip(castor_f
         assert z.testzip() is None
     assert dest.read_bytes() == expected
     assert sorted(p.name for p in tmp_path.iterdir()) == ["Castor.fmu"]
+
+
+def test_a_cold_build_says_what_it_compiles(fresh_cache):
+    """`castor build` into an empty cache is not silent: one line on stderr per compilation (the
+    castor library, the export layer), before each starts; stdout keeps only the FMU's path."""
+    cache, fmu, proc = fresh_cache
+    lines = [line for line in proc.stderr.splitlines() if line.startswith("castor: compiling")]
+    assert len(lines) == 2 and any("export layer" in line for line in lines), proc.stderr
+    assert proc.stdout.strip().splitlines()[-1].endswith("Castor.fmu")

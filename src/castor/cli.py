@@ -773,6 +773,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     previous = warnings.showwarning
     warnings.showwarning = _warning_line
     _SHOWN.clear()
+    from castor.native import toolchain
+    previous_announce = toolchain.announce
+    if not getattr(args, "quiet", False):
+        toolchain.announce = lambda message: print(f"castor: {message} ...", file=sys.stderr, flush=True)
     try:
         return args.func(args)
     except (CliError, CastorError, FmuError, OutputError) as exc:
@@ -790,6 +794,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     finally:
         warnings.showwarning = previous
+        toolchain.announce = previous_announce
 
 
 if __name__ == "__main__":

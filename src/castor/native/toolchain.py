@@ -37,6 +37,8 @@ __all__ = ["CompileError", "run_compiler", "cache_root", "cached_build", "verifi
 
 DIGEST_SUFFIX = ".sha256"
 COMPILE_TIMEOUT = 600.0       # s: the export layer's C++ takes about 10 s, the C kernel 2 s
+# told "compiling WHAT" before each compilation (the CLI prints it: a cold build is otherwise silent)
+announce: Callable[[str], None] | None = None
 
 
 class CompileError(RuntimeError):
@@ -62,6 +64,8 @@ def run_compiler(args: Sequence[str], dest: pathlib.Path, cwd: pathlib.Path, wha
     never sees a partial file). The compiler runs in a process group of its own: on an interrupt or
     after ``timeout`` seconds the whole group is killed. Raises CompileError with its message."""
     dest = pathlib.Path(dest)
+    if announce is not None:
+        announce(f"compiling {what} (once: the result is cached)")
     with tempfile.TemporaryDirectory(dir=dest.parent, prefix=".compile-") as tmp:
         out = pathlib.Path(tmp) / dest.name
         try:
