@@ -72,14 +72,42 @@ def test_the_loaded_library_has_this_packages_layout():
     assert lib.castor_abi_version() == abi_version() == layout.abi_version()
 
 
-def test_the_scipy_stepper_over_the_compiled_dynamics_takes_the_same_steps(monkeypatch):
+SCIPY_OVER_C = """
+import os, sys, numpy as np, castor
+a = castor.simulate(castor.Parameters(sigma=45.0), t_end=0.5, backend="c")
+os.environ["CASTOR_INTEGRATOR"] = "scipy"
+b = castor.simulate(castor.Parameters(sigma=45.0), t_end=0.5, backend="c")
+print(a.n_rhs, b.n_rhs, float(np.abs(a["delta"] - b["delta"]).max()), float(np.abs(b["delta"]).max()))
+"""
+
+
+@pytest.mark.parametrize("blas_kernel,relative", [
+    # scipy's stage sums are numpy dot products, which OpenBLAS computes with FMA on CPUs that have it
+    # (its Haswell and Zen kernels): one rounding per multiply-add instead of two. Over the 0.5 s run
+    # that moves the interpolated steer angle by 2.6e-10 of its largest value (measured on an AMD EPYC;
+    # 0 with the SSE3 kernel below); 1e-9 bounds it, far below the 1e-6 of rtol's truncation error.
+    (None, 1e-9),
+    # OpenBLAS's SSE3 kernel (no FMA) rounds as the compiled loop does: the same numbers, bit for bit
+    ("Prescott", 0.0),
+])
+def test_the_scipy_stepper_over_the_compiled_dynamics_takes_the_same_steps(blas_kernel, relative):
     """CASTOR_INTEGRATOR=scipy: scipy's DOP853 over the C dynamics against the compiled DOP853 over
-    the same dynamics: the same right-hand side count, and states equal to rounding (1e-12)."""
-    a = castor.simulate(castor.Parameters(sigma=45.0), t_end=0.5, backend="c")
-    monkeypatch.setenv("CASTOR_INTEGRATOR", "scipy")
-    b = castor.simulate(castor.Parameters(sigma=45.0), t_end=0.5, backend="c")
-    assert a.n_rhs == b.n_rhs
-    np.testing.assert_allclose(a["delta"], b["delta"], rtol=0, atol=1e-12 * np.abs(b["delta"]).max())
+    the same dynamics: the same right-hand side count, and the same steer angle up to BLAS's rounding
+    (run in a subprocess: OpenBLAS picks its kernel when numpy loads)."""
+    import os
+    import sys
+    env = dict(os.environ, CASTOR_INTEGRATOR="")
+    env.pop("CASTOR_INTEGRATOR")
+    if blas_kernel:
+        blas = np.__config__.CONFIG["Build Dependencies"]["blas"]["name"]
+        if "openblas" not in blas:
+            pytest.skip(f"numpy's BLAS is {blas}, not OpenBLAS: its kernel cannot be chosen")
+        env["OPENBLAS_CORETYPE"] = blas_kernel
+    out = subprocess.run([sys.executable, "-c", SCIPY_OVER_C], env=env, capture_output=True, text=True,
+                         timeout=120, check=True).stdout.split()
+    n_compiled, n_scipy, difference, largest = int(out[0]), int(out[1]), float(out[2]), float(out[3])
+    assert n_compiled == n_scipy
+    assert difference <= relative * largest, (difference, largest)
 
 
 @pytest.mark.parametrize("params", [castor.Parameters(), castor.Parameters(tyre=1, rigid_lateral=False, rake=0.2),
