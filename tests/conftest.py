@@ -1,31 +1,6 @@
-"""Shared helpers of the test suite."""
+"""Session fixtures of the test suite: each FMU built once, in a subprocess (plain helpers: helpers.py)."""
 
 from __future__ import annotations
-
-import numpy as np
-from scipy.integrate import simpson
-
-import castor
-
-
-def work_energy_terms(result: castor.SimulationResult, vy_support, M_steer) -> tuple[float, float, float]:
-    """(change of energy, external work, scale) of a run sampled finely enough for Simpson.
-
-    Power into the castor: the support's force (-F_A) times the velocity of
-    its point of application (v along x, the support velocity along y,
-    zd along z), the steer moment times deltad, minus sigma deltad^2.
-    """
-    t = result.t
-    sigma = result.params.sigma
-    vy = np.array([vy_support(ti) for ti in t]) if callable(vy_support) else np.full_like(t, vy_support)
-    Ms = np.array([M_steer(ti) for ti in t]) if callable(M_steer) else np.full_like(t, M_steer)
-    x_dot, z_dot, dd = result.qd[:, 0], result.qd[:, 2], result["delta_dot"]
-    powers = [-result["F_A_x"] * x_dot, -result["F_A_y"] * vy, -result["F_A_z"] * z_dot,
-              Ms * dd, -sigma * dd**2]
-    works = [simpson(pw, x=t) for pw in powers]
-    dE = result["energy"][-1] - result["energy"][0]
-    return dE, float(sum(works)), float(sum(abs(w) for w in works))
-
 
 import pathlib
 import subprocess
@@ -33,7 +8,7 @@ import sys
 
 import pytest
 
-REPO = pathlib.Path(__file__).resolve().parents[1]
+from helpers import REPO
 
 
 @pytest.fixture(scope="session")

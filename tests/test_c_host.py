@@ -29,7 +29,7 @@ import pytest
 
 import castor
 from castor.native.library import CSRC
-from conftest import REPO
+from helpers import REPO
 
 RUNS = 20    # clean exits required of each FMU in a row (the stock layer failed most of them)
 
@@ -38,8 +38,9 @@ def libpython() -> pathlib.Path:
     return pathlib.Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("LDLIBRARY")
 
 
-pytestmark = pytest.mark.skipif(shutil.which("cc") is None or sys.platform != "linux",
-                                reason="needs a C compiler on Linux")
+# compiles and runs C hosts (valgrind, env -i): c_host, and slow (a minute in all)
+pytestmark = [pytest.mark.skipif(shutil.which("cc") is None or sys.platform != "linux",
+                                reason="needs a C compiler on Linux"), pytest.mark.c_host, pytest.mark.slow]
 
 
 def _needs_libpython() -> None:

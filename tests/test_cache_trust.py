@@ -19,7 +19,10 @@ from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
-from conftest import REPO
+from helpers import REPO
+
+# plants compiled libraries and rebuilds FMUs in fresh caches: c_host, and slow
+pytestmark = [pytest.mark.c_host, pytest.mark.slow]
 
 CASTOR = pathlib.Path(sys.executable).with_name("castor")
 PLANT = textwrap.dedent("""

@@ -78,6 +78,7 @@ def test_simulate_reports_the_fmus_own_reason_in_one_line(castor_fmu, capsys, tm
     assert "PyObject_CallMethod" not in err.split("(in")[0]
 
 
+@pytest.mark.slow
 def test_unreachable_scheduler_is_a_one_line_error_after_the_connect_timeout(capsys, tmp_path):
     import time
     t0 = time.perf_counter()
@@ -135,6 +136,7 @@ def test_figure_8_draws_the_published_curves_and_the_physical_variant(tmp_path, 
     assert (tmp_path / "f8.png").stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_plots_module_selects_no_backend():
     """--show in the examples needs the interactive backend: importing the plots must not force Agg."""
     code = ("import matplotlib; matplotlib.use('template'); import castor.analysis.plots; "

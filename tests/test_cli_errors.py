@@ -98,6 +98,7 @@ def test_an_unknown_name_prints_the_closest_not_the_whole_list(tmp_path):
     assert "did you mean K_camber" in err, err
 
 
+@pytest.mark.slow
 def test_negative_list_values_need_no_equals_sign(tmp_path):
     out = tmp_path / "x.csv"
     proc = castor("sweep", "--param", "x_G0", "--values", "-0.1,0.03", "--speeds", "10,20", "--out", str(out),
@@ -106,6 +107,7 @@ def test_negative_list_values_need_no_equals_sign(tmp_path):
     assert sorted({float(r["value"]) for r in csv.DictReader(out.open())}) == [-0.1, 0.03]
 
 
+@pytest.mark.slow
 def test_version_and_python_dash_m():
     import importlib.metadata
     version = importlib.metadata.version("castor-shimmy")
@@ -117,6 +119,7 @@ def test_version_and_python_dash_m():
     assert proc.returncode == 0 and proc.stdout.startswith("planar castor:"), proc.stderr
 
 
+@pytest.mark.slow
 def test_fig8_warns_once_in_one_line(tmp_path):
     """The Fig. 8 preset is no rigid body: 82 lines pointing at dataclasses.py before, one line now."""
     proc = castor("figure", "8", "--speeds", "10:40:4", "--quiet", "--out", str(tmp_path / "f8.csv"))

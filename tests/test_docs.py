@@ -48,6 +48,7 @@ def test_every_page_is_in_the_nav():
     assert not missing, f"pages missing from mkdocs.yml's nav: {missing}"
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(importlib.util.find_spec("mkdocs") is None or importlib.util.find_spec("mkdocstrings") is None,
                     reason="mkdocs and mkdocstrings are not installed (pip install -e '.[docs]')")
 def test_the_site_builds_with_warnings_as_errors(tmp_path):

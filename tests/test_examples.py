@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
 
-from conftest import REPO
+from helpers import REPO
 
 sys.path.insert(0, str(REPO / "examples"))
 
@@ -18,6 +18,9 @@ import nonlinear_shimmy  # noqa: E402
 import twin_castor  # noqa: E402
 import vehicle_cosim  # noqa: E402
 import taxi_turn  # noqa: E402
+
+# each example runs whole (co-simulations, continuation): slow
+pytestmark = [pytest.mark.slow]
 
 
 def test_fig4_response(castor_fmu, tmp_path):

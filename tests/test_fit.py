@@ -105,6 +105,7 @@ def test_frequency_band_follows_the_window_and_the_sampling():
     assert not fit.ok and fit.reason.startswith("fitted frequency beyond the sampling: omega_s = 2e+03 rad/s")
 
 
+@pytest.mark.slow
 def test_high_speed_fit_sweep_agrees_with_the_eigenvalues_or_refuses(castor_fmu, tmp_path):
     """castor sweep --method fit at 120 ... 150 m/s (sigma 30), through the console script: the shimmy
     mode (omega_s 128.7-169.6 rad/s, zeta 0.54) is gone before the window starts. A point marked ok must

@@ -47,10 +47,30 @@ def _checking_env() -> dict:
     return checking_allocator_env()
 
 
+# the test that reads each probe: a probe runs ahead only when its test is selected (-m "not slow")
+PROBE_TESTS = {
+    "guid": "test_a_foreign_guid_is_refused_at_instantiate",
+    "get_state_reuse": "test_get_fmu_state_into_a_live_handle_reuses_it",
+    "free_state": "test_a_freed_foreign_or_forged_state_is_refused",
+    "serialize_buffers": "test_serialize_into_short_and_long_buffers",
+    "big_refused_blobs": "test_refused_ten_megabyte_blobs_do_not_grow_the_memory",
+    "refused_set_real": "test_a_refused_set_changes_nothing",
+    "strings": "test_string_calls",
+    "reset": "test_reset_clears_terminated_and_runs_again",
+    "step_times": "test_step_time_checks",
+    "printf": "test_printf_directives_in_the_path_the_instance_name_and_blobs_reach_the_logger_intact",
+    "resource_locations": "test_resource_locations_in_every_file_uri_spelling",
+    "last_time_after_restore": "test_last_successful_time_after_a_restored_state",
+    "null_status_value": "test_status_queries_with_a_null_value_pointer",
+    "inputs_in_range": "test_in_range_inputs_are_never_refused_mid_step",
+}
+
+
 @pytest.fixture(scope="module", autouse=True)
-def _probes_ahead(castor_fmu, native_fmu):
+def _probes_ahead(request, castor_fmu, native_fmu):
     """The plain probes of this module run two at a time before its tests read them (each still in
-    its own process with its timeout): the module takes half the time on 2 cores."""
+    its own process with its timeout): the module takes half the time on 2 cores. Only the probes
+    of the selected tests run."""
     from concurrent.futures import ThreadPoolExecutor
     plan = [(p, fmu, None) for fmu in (castor_fmu, native_fmu)
             for p in ("guid", "get_state_reuse", "free_state", "serialize_buffers", "big_refused_blobs",
@@ -63,6 +83,10 @@ def _probes_ahead(castor_fmu, native_fmu):
     plan += [("inputs_in_range", fmu, args) for fmu in (castor_fmu, native_fmu)
              for args in ({"inputs": {"vy_support": 99.0, "ay_support": 1e4}, "parameters": {"rigid_lateral": False}},
                           {"inputs": {"vy_support": 99.0, "ay_support": 1e4}})]
+    selected = {item.originalname for item in request.session.items
+                if getattr(item, "module", None) is request.module}
+    assert set(PROBE_TESTS.values()) <= {name for name in dir(request.module) if name.startswith("test_")}
+    plan = [(name, fmu, args) for name, fmu, args in plan if PROBE_TESTS[name] in selected]
     with ThreadPoolExecutor(2) as pool:
         for name, fmu, args in plan:
             future = pool.submit(_probe, name, fmu, args)
@@ -73,6 +97,7 @@ def _probes_ahead(castor_fmu, native_fmu):
 
 # ------------------------------------------------------------------ printf directives
 
+@pytest.mark.slow
 @pytest.mark.parametrize("allocator", ["default", "checking"])
 def test_printf_directives_in_the_path_the_instance_name_and_blobs_reach_the_logger_intact(any_fmu, allocator):
     """The FMU extracted under folders with printf directives, '#', '?', spaces and percent-encoded
@@ -98,6 +123,7 @@ def test_printf_directives_in_the_path_the_instance_name_and_blobs_reach_the_log
             assert any(f"instance '{name}-2'" in m for m in case["messages_2"]), case
 
 
+@pytest.mark.slow
 def test_resource_locations_in_every_file_uri_spelling(castor_fmu, native_fmu):
     """Castor.fmu reads its resources: file:///path, file:/path, file://localhost/path and a fully
     percent-encoded path all instantiate and run; another host, another scheme, a relative path, a
@@ -113,6 +139,7 @@ def test_resource_locations_in_every_file_uri_spelling(castor_fmu, native_fmu):
     assert set(r.values()) == {"ran"}, r
 
 
+@pytest.mark.slow
 def test_a_foreign_guid_is_refused_at_instantiate(any_fmu):
     """fmi2Instantiate with a GUID of another build returns NULL with a reason; the FMU's own runs."""
     r = probe("guid", any_fmu)
@@ -156,6 +183,7 @@ def test_serialize_into_short_and_long_buffers(any_fmu):
             (label, r[label])
 
 
+@pytest.mark.slow
 def test_refused_ten_megabyte_blobs_do_not_grow_the_memory(any_fmu):
     """30 refused 10 MB blobs (a re-signed record with 10 MB after its last field, and a header with
     10 MB of zeros): each is fmi2Error; keeping them would take 300 MB, the memory grows < 4 MB."""
@@ -165,6 +193,7 @@ def test_refused_ten_megabyte_blobs_do_not_grow_the_memory(any_fmu):
     assert any("follow the last field 'F'" in m for m in r["messages"]), r["messages"]
 
 
+@pytest.mark.slow
 def test_last_successful_time_after_a_restored_state(any_fmu):
     """fmi2LastSuccessfulTime after fmi2SetFMUstate is the restored state's time (Castor.fmu reported
     the time before the restore, 0.005 for a state of 0.002, until export-layer patch 18)."""
@@ -221,6 +250,7 @@ def test_step_time_checks(any_fmu):
     assert r["late_at_1e6"] == 3 and r["on_time_at_1e6"] == 0, r
 
 
+@pytest.mark.slow
 def test_in_range_inputs_are_never_refused_mid_step(any_fmu):
     """vy_support = 99 m/s with ay_support = 1e4 m/s2 (both in range) held over 20 steps: on an
     elastic support every step is fmi2OK; on the rigid one the castor may diverge (a Discard with
@@ -312,6 +342,7 @@ def _castor_errors(folder: pathlib.Path) -> tuple[list[str], int]:
     return found, summaries
 
 
+@pytest.mark.c_host
 @pytest.mark.slow
 def test_under_valgrind(request, castor_fmu, native_fmu, tmp_path):
     """Memcheck (--error-exitcode=99) over crafted states (80 re-signed records, 80 bit flips) and

@@ -10,6 +10,9 @@ import scipy
 
 import fmpy
 
+# pip-installs numpy, scipy and fmpy into a fresh venv
+pytestmark = [pytest.mark.network, pytest.mark.slow]
+
 SCRIPT = textwrap.dedent("""
     import importlib.util, sys
     assert importlib.util.find_spec("castor") is None, "the castor package must not be installed here"

@@ -184,6 +184,9 @@ import os  # noqa: E402
 import state_mutations  # noqa: E402
 from fuzz_worker import SCENARIOS  # noqa: E402
 
+# hundreds of FMU runs in worker processes: slow
+pytestmark = [pytest.mark.slow]
+
 STATE_SEED = 20270101
 RAW_CASES = 1000            # per FMU
 STATE_TIMEOUT = 120         # s per batch

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 
+@pytest.mark.slow
 def test_generated_module_matches_the_derivation_at_random_states():
     """Every function the derivation generates (its own table, castor.physics.derivation.functions)
     against the symbolic expressions evaluated by sympy at random states."""

@@ -27,6 +27,7 @@ CASES = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", list(CASES))
 def test_compiled_loop_takes_scipys_steps(case):
     """Same method and tolerances: the compiled loop and scipy's DOP853 (numpy backend) take the
@@ -52,6 +53,7 @@ def test_compiled_fmu_step_matches_scipy_step_by_step():
     np.testing.assert_allclose(sims[0].s, sims[1].s, rtol=1e-10, atol=1e-12)
 
 
+@pytest.mark.c_host
 def test_a_library_of_another_layout_is_refused(tmp_path):
     """The ABI check: a library whose layout version differs is refused with a clear message before
     any other call."""

@@ -23,6 +23,9 @@ import pytest
 from castor.csv_files import replaced_atomically
 from castor.fmu.runner import CastorFMU, deferred_interrupts, interrupt_pending
 
+# SIGINT delivered to CLI subprocesses mid-run: slow
+pytestmark = [pytest.mark.slow]
+
 CASTOR = pathlib.Path(sys.executable).with_name("castor")
 
 

@@ -16,7 +16,7 @@ from castor.analysis.limit_cycles import (BRANCH_COLUMNS, ReducedSystem, continu
 from castor.analysis.nose_gear import somieski_load, somieski_parameters, stability_boundary
 from castor.analysis.stability import critical_speeds
 from castor.physics.errors import ParameterError
-from conftest import work_energy_terms
+from helpers import work_energy_terms
 
 SATURATED = dict(sigma=20.0, alpha_sat=0.05)     # Somieski's gear, too little damping, saturated tyre
 
@@ -134,6 +134,7 @@ def test_friction_regularization_width_is_small_enough(friction_case):
     assert orbits[0].period == pytest.approx(orbits[1].period, rel=1e-3)
 
 
+@pytest.mark.slow
 def test_fold_and_hysteresis_with_friction_and_saturation():
     """Saturated tyre plus dry friction: no Hopf point (friction holds small motions), a stable large
     cycle that folds back into the unstable friction cycle; at the fold a multiplier passes +1."""
@@ -196,6 +197,7 @@ def test_bad_nonlinear_parameters_are_refused_by_name(changes, name):
         Parameters(**changes)
 
 
+@pytest.mark.slow
 def test_limit_cycle_command_writes_the_diagram(castor_fmu, tmp_path):
     """castor limit-cycle: the CSV columns of the issue, a fold, and brute-force hysteresis (two
     amplitudes at one speed: the up sweep at rest, the down sweep on the large cycle)."""

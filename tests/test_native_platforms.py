@@ -27,7 +27,7 @@ import zipfile
 import numpy as np
 import pytest
 
-from conftest import REPO
+from helpers import REPO
 
 HOST = REPO / "tests" / "c" / "fig4_host.c"
 MINGW = "x86_64-w64-mingw32-gcc"
@@ -36,8 +36,9 @@ FMPY_OUTPUTS = ["delta", "delta_dot", "psi", "F_lat", "F_normal", "M_A_z", "ener
 # Windows' own DLLs: the kernel and the C runtime (msvcrt, or the UCRT and its API sets)
 SYSTEM_DLL = re.compile(r"^(kernel32|msvcrt|ucrtbase|api-ms-win-[a-z0-9-]+)\.dll$", re.IGNORECASE)
 
-pytestmark = pytest.mark.skipif(sys.platform != "linux" or platform.machine() not in ("x86_64", "AMD64"),
-                                reason="the native FMU's tests run on linux64")
+# mingw-w64, wine and fmpy's own compile of sources/: c_host, and slow
+pytestmark = [pytest.mark.skipif(sys.platform != "linux" or platform.machine() not in ("x86_64", "AMD64"),
+                                reason="the native FMU's tests run on linux64"), pytest.mark.c_host, pytest.mark.slow]
 
 
 def _cc() -> str:

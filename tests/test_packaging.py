@@ -15,7 +15,7 @@ import pytest
 
 import castor
 from castor.fmu.builder import CHASSIS_SCRIPT, SLAVE_SCRIPT, slave_script
-from conftest import REPO
+from helpers import REPO
 
 
 def _sha256(path: pathlib.Path) -> str:
@@ -106,6 +106,7 @@ print(json.dumps({"delta": a["delta"].tolist(), "same": bool((a["delta"] == b["d
 """
 
 
+@pytest.mark.slow
 def test_without_a_compiler_everything_falls_back_to_numpy_with_one_warning(tmp_path):
     """The real path: CC points nowhere and the kernel cache is empty (no CASTOR_KERNEL override)."""
     env = {k: v for k, v in os.environ.items() if k != "CASTOR_KERNEL"}

@@ -11,6 +11,9 @@ import zipfile
 
 import pytest
 
+# every README command, run through the installed CLI: slow
+pytestmark = [pytest.mark.slow]
+
 REPO = pathlib.Path(__file__).resolve().parents[1]
 README = (REPO / "README.md").read_text()
 TEST_COMMAND = ".venv/bin/python -m pytest -q"

@@ -2,10 +2,13 @@
 
 import warnings
 
+import pytest
+
 from castor.analysis.report import build_report
-from conftest import REPO
+from helpers import REPO
 
 
+@pytest.mark.slow
 def test_the_committed_reproduction_report_is_current():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

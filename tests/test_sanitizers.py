@@ -24,7 +24,10 @@ from concurrent.futures import ThreadPoolExecutor
 import pytest
 
 from castor.native.library import CSRC, FMI_SOURCES, SOURCES
-from conftest import REPO
+from helpers import REPO
+
+# ASan/UBSan builds of the C sources: c_host, and slow (two minutes in all)
+pytestmark = [pytest.mark.c_host, pytest.mark.slow]
 
 DRIVER = REPO / "tests" / "c" / "component_fuzz.c"
 SANITIZE = ("-fsanitize=address,undefined,float-cast-overflow", "-fno-sanitize-recover=all",

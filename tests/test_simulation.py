@@ -6,7 +6,7 @@ import pytest
 import castor
 from castor import IntegrationError, Parameters
 from castor.analysis.fit import fit_damped_sine
-from conftest import work_energy_terms
+from helpers import work_energy_terms
 
 
 @pytest.fixture(scope="module")

@@ -10,6 +10,7 @@ from castor.analysis.stability import critical_speeds, minimal_damping
 from castor.analysis.sweep import sweep
 
 
+@pytest.mark.slow
 def test_fig6_fmu_fit_agrees_with_linearization(castor_fmu):
     spec = figure_spec(6)
     speeds = [5.0, 10.0, 20.0, 40.0]
@@ -81,6 +82,7 @@ def test_trend_fig13_constant_trail_rake_destabilizes():
     assert np.all(np.diff(zetas(13, V_ALL), axis=0) < 0)
 
 
+@pytest.mark.slow
 def test_sweep_identical_serial_pool_and_dask(castor_fmu):
     distributed = pytest.importorskip("distributed")
     kwargs = dict(parameter="sigma", values=[30.0, 60.0], speeds=[10.0, 25.0, 40.0], method="fit",

@@ -39,6 +39,7 @@ def _grandchild(folder: pathlib.Path, wait: float = 10.0) -> int:
     raise AssertionError("the fake compiler never started its grandchild")
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(sys.platform == "win32", reason="process groups are POSIX")
 def test_a_timeout_kills_the_compiler_and_what_it_started(tmp_path):
     with pytest.raises(CompileError, match="took more than 1 s: stopped"):

@@ -19,7 +19,7 @@ from castor.physics.dynamics import CastorDynamics
 from castor.physics.errors import ParameterError
 from castor.physics.inputs import InputValues
 from castor.physics.tyre import V_MIN, TyreModel
-from conftest import work_energy_terms
+from helpers import work_energy_terms
 
 REFERENCE = pathlib.Path(__file__).with_name("data") / "rigid_wheel_reference.npz"
 

@@ -18,6 +18,9 @@ from castor.fmu.vehicle_system import (SYSTEMS, TROLLEY, VehicleSystem, monolith
                                        write_vehicle_ssp)
 from castor.vehicle import VehicleParameters
 
+# co-simulations of the vehicle SSPs: slow
+pytestmark = [pytest.mark.slow]
+
 
 @pytest.fixture(scope="module")
 def ssps(castor_fmu, vehicle_fmu, tmp_path_factory):
