@@ -23,6 +23,9 @@ from typing import Any
 from .errors import ParameterError
 from .variables import PARAMETERS, in_range, range_text
 
+START: dict[str, Any] = {v.name: v.start for v in PARAMETERS}
+"""The catalogue's defaults, the one source of the dataclass's."""
+
 __all__ = ["Parameters", "offset_from_trail", "trail_from_offset", "PARAMETER_UNITS",
            "PARAMETER_DESCRIPTIONS", "blame_the_change", "InertiaWarning", "triangle_violations",
            "announced"]
@@ -48,47 +51,49 @@ class Parameters:
 
     Construction validates every field and raises :class:`ParameterError`
     (a ``ValueError``) naming the parameter, its value and the allowed range.
+    The defaults, units and ranges are the variable catalogue's
+    (:mod:`castor.physics.variables`, the table in docs/fmu_interface.md).
     """
 
-    m_arm: float = 18.0          # trailing-arm mass [kg]
-    m_wheel: float = 8.7         # wheel mass [kg]
-    I_arm_x: float = 1.13        # arm inertia about its centre of mass, x' [kg m2]
-    I_arm_y: float = 1.13        # arm inertia, y' (not given by the paper: = I_arm_x) [kg m2]
-    I_arm_z: float = 0.26        # arm inertia, z' (steer axis) [kg m2]
-    I_wheel_x: float = 0.19      # wheel inertia, diametral, x'' [kg m2]
-    I_wheel_y: float = 0.31      # wheel inertia, polar (spin axis) [kg m2]
-    I_wheel_z: float = 0.19      # wheel inertia, diametral, z'' [kg m2]
-    R_wheel: float = 0.278       # wheel radius R [m]
-    rake: float = 0.0            # rake angle e of the steer axis, top backwards > 0 [rad]
-    trail: float = 0.0874        # trail t [m]; the offset d follows from eq. 1
-    h_arm: float = 0.67          # arm height h along the steer axis [m]
-    x_G0: float = 0.03           # arm centre of mass in arm axes, x' [m]
-    y_G0: float = 0.0            # arm centre of mass in arm axes, y' [m]
-    z_G0: float = -0.52          # arm centre of mass in arm axes, z' [m]
-    K_camber: float = 45000.0    # camber (flexural) stiffness Kc [N m/rad]
-    rigid_lateral: bool = True   # rigid lateral support (Ky = infinity) when true
-    K_lateral: float = 1.0e5     # lateral support stiffness Ky, used when not rigid [N/m]
-    sigma: float = 30.0          # steer (anti-shimmy) damping [N m s/rad]
-    K_steer: float = 0.0         # torsional spring about the steer axis [N m/rad]
-    M_friction: float = 0.0      # Coulomb friction moment about the steer axis [N m]
-    friction_rate: float = 0.01  # regularization width of the friction: M = -M_friction tanh(deltad / rate) [rad/s]
-    freeplay: float = 0.0        # dead band of K_steer: no spring moment for |delta| < freeplay / 2 [rad]
-    rigid_camber: bool = False   # camber locked (psi = 0): yaw-only gear models
-    tyre: int = 0                # 0 rigid wheel (no lateral slip), 1 elastic tyre (docs/model.md section 8)
-    sigma_tyre: float = 0.3      # tyre relaxation length [m]
-    a_contact: float = 0.1       # half contact length [m]
-    C_F_alpha: float = 20.0      # cornering stiffness per newton of normal force [1/rad]
-    C_M_alpha: float = 2.0       # aligning stiffness per newton of normal force [m/rad]
-    kappa_tyre: float = 0.0      # tread-width damping [N m2/rad]
-    alpha_sat: float = 0.0       # side-force saturation slip angle, 0: linear [rad]
-    g: float = 9.81              # gravity [m/s2]
-    delta_0: float = 0.0         # initial steer angle [rad]
-    delta_dot_0: float = 1.4     # initial steer rate [rad/s] (about 0.01 rad steer amplitude at 40 m/s)
-    psi_0: float = 0.0           # initial camber angle [rad]
-    y_0: float = 0.0             # initial lateral position of A (elastic support) [m]
-    y_tyre_0: float = 0.0        # initial lateral tyre deflection [m]
-    rtol: float = 1e-9           # integrator relative tolerance [-]
-    atol: float = 1e-12          # integrator absolute tolerance [-]
+    m_arm: float = START["m_arm"]         # trailing-arm mass [kg]
+    m_wheel: float = START["m_wheel"]     # wheel mass [kg]
+    I_arm_x: float = START["I_arm_x"]     # arm inertia about its centre of mass, x' [kg m2]
+    I_arm_y: float = START["I_arm_y"]     # arm inertia, y' (not given by the paper: = I_arm_x) [kg m2]
+    I_arm_z: float = START["I_arm_z"]     # arm inertia, z' (steer axis) [kg m2]
+    I_wheel_x: float = START["I_wheel_x"]  # wheel inertia, diametral, x'' [kg m2]
+    I_wheel_y: float = START["I_wheel_y"]  # wheel inertia, polar (spin axis) [kg m2]
+    I_wheel_z: float = START["I_wheel_z"]  # wheel inertia, diametral, z'' [kg m2]
+    R_wheel: float = START["R_wheel"]     # wheel radius R [m]
+    rake: float = START["rake"]           # rake angle e of the steer axis, top backwards > 0 [rad]
+    trail: float = START["trail"]         # trail t [m]; the offset d follows from eq. 1
+    h_arm: float = START["h_arm"]         # arm height h along the steer axis [m]
+    x_G0: float = START["x_G0"]           # arm centre of mass in arm axes, x' [m]
+    y_G0: float = START["y_G0"]           # arm centre of mass in arm axes, y' [m]
+    z_G0: float = START["z_G0"]           # arm centre of mass in arm axes, z' [m]
+    K_camber: float = START["K_camber"]   # camber (flexural) stiffness Kc [N m/rad]
+    rigid_lateral: bool = START["rigid_lateral"]  # rigid lateral support (Ky = infinity) when true
+    K_lateral: float = START["K_lateral"]  # lateral support stiffness Ky, used when not rigid [N/m]
+    sigma: float = START["sigma"]         # steer (anti-shimmy) damping [N m s/rad]
+    K_steer: float = START["K_steer"]     # torsional spring about the steer axis [N m/rad]
+    M_friction: float = START["M_friction"]  # Coulomb friction moment about the steer axis [N m]
+    friction_rate: float = START["friction_rate"]  # width of the friction: M = -M_friction tanh(deltad / rate) [rad/s]
+    freeplay: float = START["freeplay"]   # dead band of K_steer: no moment for |delta| < freeplay / 2 [rad]
+    rigid_camber: bool = START["rigid_camber"]  # camber locked (psi = 0): yaw-only gear models
+    tyre: int = START["tyre"]             # 0 rigid wheel, 1 elastic tyre (docs/model.md section 8)
+    sigma_tyre: float = START["sigma_tyre"]  # tyre relaxation length [m]
+    a_contact: float = START["a_contact"]  # half contact length [m]
+    C_F_alpha: float = START["C_F_alpha"]  # cornering stiffness per newton of normal force [1/rad]
+    C_M_alpha: float = START["C_M_alpha"]  # aligning stiffness per newton of normal force [m/rad]
+    kappa_tyre: float = START["kappa_tyre"]  # tread-width damping [N m2/rad]
+    alpha_sat: float = START["alpha_sat"]  # side-force saturation slip angle, 0: linear [rad]
+    g: float = START["g"]                 # gravity [m/s2]
+    delta_0: float = START["delta_0"]     # initial steer angle [rad]
+    delta_dot_0: float = START["delta_dot_0"]  # initial steer rate [rad/s] (~0.01 rad amplitude at 40 m/s)
+    psi_0: float = START["psi_0"]         # initial camber angle [rad]
+    y_0: float = START["y_0"]             # initial lateral position of A (elastic support) [m]
+    y_tyre_0: float = START["y_tyre_0"]   # initial lateral tyre deflection [m]
+    rtol: float = START["rtol"]           # integrator relative tolerance [-]
+    atol: float = START["atol"]           # integrator absolute tolerance [-]
 
     def __post_init__(self) -> None:
         _validate(self)
@@ -255,9 +260,9 @@ def triangle_violations(p: Parameters) -> list[str]:
 
 
 def _check_catalogue() -> None:
-    """The dataclass fields are the catalogue's parameters, with its defaults (one source)."""
-    declared = [(f.name, f.default) for f in fields(Parameters)]
-    catalogue = [(v.name, v.start) for v in PARAMETERS]
+    """The dataclass's fields are the catalogue's parameters, in its order (their defaults are its own)."""
+    declared = [f.name for f in fields(Parameters)]
+    catalogue = [v.name for v in PARAMETERS]
     if declared != catalogue:
         raise RuntimeError(f"Parameters and castor.physics.variables disagree: {declared} != {catalogue}")
 
