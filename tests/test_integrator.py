@@ -24,6 +24,16 @@ CASES = {
     "elastic, moving support": dict(params=castor.Parameters(rigid_lateral=False), kwargs={"v": 15.0,
                                                                                           "vy_support": 0.02}),
     "speed step": dict(params=castor.Parameters(), kwargs={"v": castor.Steps(40.0, {0.5: 25.0})}),
+    # friction's tanh and the freeplay's kinks: rounding moves a few step rejections (6704 against 6707
+    # right-hand sides without the freeplay, measured), so the runs agree to the integrator's error
+    # (rtol 1e-9 over 1 s of a rate-sensitive moment: 2.6e-8 measured on the steer rate), not step by step
+    "saturated tyre, friction, freeplay": dict(
+        params=castor.Parameters(tyre=1, alpha_sat=0.05, M_friction=2.0, friction_rate=0.05, K_steer=500.0,
+                                 freeplay=0.02, delta_dot_0=3.0), kwargs={"v": 20.0, "F_load": 1000.0},
+        same_steps=False, relative=1e-7),
+    "tyre, locked camber, elastic support": dict(
+        params=castor.Parameters(tyre=1, rigid_camber=True, rigid_lateral=False), kwargs={"v": 15.0,
+                                                                                         "F_load": 1000.0}),
 }
 
 
@@ -31,14 +41,18 @@ CASES = {
 @pytest.mark.parametrize("case", list(CASES))
 def test_compiled_loop_takes_scipys_steps(case):
     """Same method and tolerances: the compiled loop and scipy's DOP853 (numpy backend) take the
-    same steps (same RHS count) and agree to 1e-9 relative; only rounding differs."""
+    same steps (same RHS count) and agree to 1e-9 relative; only rounding differs (on the non-smooth
+    steer moments, to the integrator's error: see the case)."""
     c = CASES[case]
     a = castor.simulate(c["params"], t_end=1.0, backend="c", **c["kwargs"])
     b = castor.simulate(c["params"], t_end=1.0, backend="numpy", **c["kwargs"])
-    assert a.n_rhs == b.n_rhs
+    if c.get("same_steps", True):
+        assert a.n_rhs == b.n_rhs
+    else:
+        assert abs(a.n_rhs - b.n_rhs) <= 0.05 * b.n_rhs
     for name in ("delta", "psi", "delta_dot", "x", "F_A_y", "energy"):
         scale = 1.0 + np.abs(b[name]).max()
-        assert np.abs(a[name] - b[name]).max() <= 1e-9 * scale, name
+        assert np.abs(a[name] - b[name]).max() <= c.get("relative", 1e-9) * scale, name
 
 
 def test_compiled_fmu_step_matches_scipy_step_by_step():

@@ -19,17 +19,41 @@ def lib():
     return library
 
 
-@pytest.mark.parametrize("rigid", [True, False])
-def test_backends_agree_at_random_states(lib, rigid):
+def _configurations() -> list[dict]:
+    """wheel (rigid, tyre, saturated tyre) x support (rigid, elastic) x camber (free, locked) x steer
+    (damper only, friction with a spring and its freeplay); the one impossible combination, a locked
+    camber on a rigid wheel on a rigid support (no velocity freedom left), is left out."""
+    configs = []
+    for wheel in (dict(), dict(tyre=1), dict(tyre=1, alpha_sat=0.05)):
+        for rigid in (True, False):
+            for locked in (False, True):
+                if locked and rigid and not wheel:
+                    continue
+                for steer in (dict(), dict(M_friction=3.0, friction_rate=0.05, K_steer=500.0, freeplay=0.02)):
+                    configs.append(dict(rigid_lateral=rigid, rigid_camber=locked, **wheel, **steer))
+    return configs
+
+
+def _name(config: dict) -> str:
+    return ",".join(f"{k}={v}" for k, v in config.items())
+
+
+@pytest.mark.parametrize("config", _configurations(), ids=_name)
+def test_backends_agree_at_random_states(lib, config):
+    """The compiled library against its numpy oracle (castor.physics.dynamics) at random states and
+    inputs, in every model configuration: the same expressions in another evaluation order, so the
+    right-hand sides agree to rounding (1e-11) and every output to 1e-10 (forces and moments: of 1 kN)."""
     rng = np.random.default_rng(3)
-    p = Parameters(rake=0.3, y_G0=0.01, rigid_lateral=rigid, I_wheel_x=0.2)
+    p = Parameters(rake=0.3, y_G0=0.01, I_wheel_x=0.2, **config)
     dyn = CastorDynamics(p)
     man = Manifold(dyn)
     c, py = CKernel(dyn, man, lib), NumpyKernel(dyn, man)
     for _ in range(25):
-        s = np.concatenate([[rng.normal()], rng.normal(0, 0.01, 1) if not rigid else [],
-                            rng.uniform(-0.5, 0.5, 1), rng.uniform(-0.05, 0.05, 1), rng.uniform(0, 6, 1),
-                            rng.normal(0, 3, man.n_state - man.n_pos)])
+        s = np.concatenate([[rng.normal()], rng.normal(0, 0.01, 1) if not p.rigid_lateral else [],
+                            rng.uniform(-0.5, 0.5, 1), [] if p.rigid_camber else rng.uniform(-0.05, 0.05, 1),
+                            rng.uniform(0, 6, 1), rng.normal(0, 3, man.n_state - man.n_pos)])
+        if p.tyre:
+            s[-1] = rng.normal(0, 0.01)           # the tread deflection [m]
         u = InputValues(rng.uniform(1, 40), rng.normal(), 0.003, rng.normal(0, 0.1), rng.normal(),
                         rng.uniform(0, 3e3), rng.normal(0, 30))
         a, b = c.rhs(s, u), py.rhs(s, u)
