@@ -112,3 +112,25 @@ def test_simulation_with_the_tyre_below_its_minimum_speed_warns_at_the_callers_l
         warnings.simplefilter("error")
         castor.simulate(TYRE, v=20.0, t_end=0.01, F_load=2000.0)      # rolling: no warning
         castor.simulate(castor.Parameters(), v=0.0, t_end=0.01)       # the rigid wheel has no such limit
+
+
+def test_a_pulling_normal_force_is_refused_with_the_tyre_and_announced_on_the_rigid_wheel():
+    """castor.simulate applies the contact condition as the linearization does: with the elastic tyre a
+    pulling F_N (weight + F_load < 0) would reverse the side force C_F_alpha F_N f(alpha), so a load that
+    reaches it, at the start or by a later step, is refused by name before any work; the rigid wheel's
+    bilateral contact runs on and warns once, at the caller's line, from the first output time at which
+    the model's own contact_ok is false (the FMUs log the same event)."""
+    from castor.physics.inputs import Steps
+    from castor.physics.operating_point import LiftOffWarning
+    weight = normal_force(TYRE, 0.0)
+    for load in (-2.0 * weight, Steps(0.0, {0.005: -2.0 * weight})):
+        with pytest.raises(OperatingPointError, match="'F_load'.*would pull"):
+            castor.simulate(TYRE, v=20.0, t_end=0.01, F_load=load)
+    rigid = castor.Parameters()
+    with pytest.warns(LiftOffWarning, match=r"at 5 of 11 output times, first at t = 0.006 s") as record:
+        r = castor.simulate(rigid, t_end=0.01, dt_out=1e-3, F_load=Steps(0.0, {0.0055: -2.0 * weight}))
+    assert len(record) == 1 and record[0].filename == __file__
+    assert r["F_normal"][-1] < 0 and not r["contact_ok"][-1] and r["contact_ok"][:6].all()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        castor.simulate(TYRE, v=20.0, t_end=0.01, F_load=-0.5 * normal_force(TYRE, 0.0))   # still pushing

@@ -24,6 +24,8 @@ import math
 import warnings
 from collections.abc import Callable, Iterable
 
+import numpy as np
+
 from .errors import OperatingPointError
 from .variables import by_name, in_range, range_text
 
@@ -43,6 +45,21 @@ TYRE_MIN_SPEED = 1.0
 
 class LowSpeedWarning(UserWarning):
     """A simulation with the elastic tyre runs below :data:`TYRE_MIN_SPEED` (docs/model.md section 8.5)."""
+
+
+class LiftOffWarning(UserWarning):
+    """The normal force pulled during a simulation: the model's contact is bilateral (docs/fmu_interface.md,
+    "Steps"), so the wheel stayed on the ground where a real one would lift off."""
+
+
+def lift_off_warning(t: np.ndarray, contact_ok: np.ndarray, stacklevel: int = 2) -> None:
+    """Warn (LiftOffWarning) once if ``contact_ok`` is false at any of the times ``t`` [s]."""
+    lost = np.flatnonzero(~np.asarray(contact_ok, dtype=bool))
+    if lost.size:
+        warnings.warn(f"the normal force pulls (wheel lift-off) at {lost.size} of {len(t)} output times, first "
+                      f"at t = {float(t[lost[0]]):g} s: the model keeps the wheel on the ground (a bilateral "
+                      "contact), so the results beyond are no real castor's", LiftOffWarning,
+                      stacklevel=stacklevel + 1)
 
 
 def check_input(name: str, value: float) -> float:

@@ -641,14 +641,19 @@ def simulate(params: Parameters | None = None, *, v: Signal = 40.0, t_end: float
         SimulationResult with the outputs of docs/fmu_interface.md.
 
     Raises:
-        ParameterError, InputError, IntegrationError.
+        ParameterError, InputError, IntegrationError; OperatingPointError for a pulling normal force
+        with the elastic tyre. A pulling normal force on the rigid wheel (its contact is bilateral)
+        warns once (LiftOffWarning).
     """
     params = Parameters() if params is None else params
     if delta_dot_0 is not None:
         params = params.replace(delta_dot_0=delta_dot_0)
     if params.tyre:     # the tyre model's low-speed validity (LowSpeedWarning, at the caller's line)
-        from .operating_point import low_speed_warning, signal_speeds
+        from .operating_point import check_contact, low_speed_warning, signal_speeds
         low_speed_warning(params, signal_speeds(v, t_end), stacklevel=2)
+        # a pulling normal force would reverse the tyre's side force C_F_alpha F_N f(alpha): refused
+        for load in signal_speeds(F_load, t_end):
+            check_contact(params, load)
     if not (math.isfinite(t_end) and t_end > 0):
         raise ValueError(f"t_end = {t_end!r} is invalid: allowed a finite number > 0")
     if t_eval is None:
@@ -702,4 +707,6 @@ def simulate(params: Parameters | None = None, *, v: Signal = 40.0, t_end: float
     data: dict[str, np.ndarray] = {name: table[:, i] for i, name in enumerate(OUTPUT_NAMES)}
     data["contact_ok"] = data["contact_ok"] > 0.5
     data["J_A_x"], data["J_A_y"] = impulses[:, 0], impulses[:, 1]
+    from .operating_point import lift_off_warning       # as the FMUs log it
+    lift_off_warning(t_eval, data["contact_ok"], stacklevel=2)
     return SimulationResult(t_eval, data, params, qs, qds, sim.n_rhs)
