@@ -394,6 +394,31 @@ def probe_inputs_in_range(fmu: str, args: dict) -> dict:
     return {"statuses": statuses, "messages": [m for m in host.messages["probe"] if "illegal" not in m][-4:]}
 
 
+def probe_fatal_then_reset(fmu: str, args: dict) -> dict:
+    """A fatal error (args["values"] set in initialization mode make fmi2ExitInitializationMode
+    raise in the slave: Chassis.fmu's m_chassis = 0), then fmi2Reset twice and the other calls a
+    careless master might still make, then fmi2FreeInstance: the statuses and the messages."""
+    host = Host(fmu)
+    f = host.slave("fatal")
+    f.setupExperiment(None, 0.0)
+    f.enterInitializationMode()
+    host.set(f, args["values"])
+    out: dict = {"exit": status_of(f.exitInitializationMode)[0]}
+    fatal_messages = len(host.messages["fatal"])
+    out["reset"] = status_of(f.reset)[0]
+    out["reset_messages"] = host.messages["fatal"][fatal_messages:]
+    out["reset_again"] = status_of(f.reset)[0]
+    later = {"doStep": (f.doStep, 0.0, 1e-3), "getReal": (f.getReal, [0]), "setReal": (f.setReal, [0], [1.0]),
+             "getFMUstate": (f.getFMUstate,), "terminate": (f.terminate,)}
+    out["later"] = {label: status_of(*call)[0] for label, call in later.items()}
+    f.fmi2FreeInstance(f.component)
+    # the FMU's library still serves a new instance in this process
+    g = host.slave("after")
+    out["new_instance"] = status_of(host.start, g, {}, 0.0, 3)[0]
+    out["messages"] = host.messages["fatal"]
+    return out
+
+
 PROBES = {name[len("probe_"):]: fn for name, fn in globals().items() if name.startswith("probe_")}
 
 

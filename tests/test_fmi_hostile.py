@@ -250,6 +250,23 @@ def test_step_time_checks(any_fmu):
     assert r["late_at_1e6"] == 3 and r["on_time_at_1e6"] == 0, r
 
 
+def test_reset_after_a_fatal_error_refuses_and_does_not_crash(chassis_fmu):
+    """After fmi2Fatal the slave's objects are released; fmi2Reset called them through a NULL
+    pointer (a SIGSEGV in the host, issue 21) and pythonfmu's stock layer answers fmi2OK on freed
+    objects. Castor.fmu returns Fatal for no input, so Chassis.fmu (the same patched export layer)
+    is made fatal: m_chassis = 0 raises in the slave at fmi2ExitInitializationMode. Then, under
+    glibc's checking allocator: fmi2Reset (twice) is fmi2Fatal with its reason, the calls a careless
+    master might still make are refused as fatal (never fmi2OK), fmi2FreeInstance returns, the
+    probe exits 0 and a new instance of the same library runs."""
+    r = probe("fatal_then_reset", chassis_fmu, {"values": {"m_chassis": 0.0}}, env=_checking_env())
+    assert r["exit"] == 4 and "m_chassis" in r["messages"][0], r
+    assert r["reset"] in (3, 4) and r["reset_again"] in (3, 4), r
+    assert r["reset_messages"] and "fmi2Reset" in r["reset_messages"][0] \
+        and "failed fatally before" in r["reset_messages"][0], r["reset_messages"]
+    assert set(r["later"].values()) <= {3, 4}, r["later"]
+    assert r["new_instance"] == 0, r
+
+
 @pytest.mark.slow
 def test_in_range_inputs_are_never_refused_mid_step(any_fmu):
     """vy_support = 99 m/s with ay_support = 1e4 m/s2 (both in range) held over 20 steps: on an
