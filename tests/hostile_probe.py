@@ -24,12 +24,31 @@ from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CoSimulation, fmi2FMUstate, fmi2Terminated
 
-from castor.fmu.runner import _LOG_ROUTER
+from castor.fmu.runner import _LogRouter
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))   # state_mutations
 
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 fmi2LastSuccessfulTime = 2
+
+
+class _Router(_LogRouter):
+    """castor's logger router (messages as "[status] text" per instance name), also keeping each
+    message's (status, category, text): the category is what a host filters on."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.records: dict[str, list[tuple[int, str, str]]] = {}
+
+    def _log(self, component, instance, status, category, message) -> None:
+        super()._log(component, instance, status, category, message)
+        name = instance.decode("utf-8", "replace") if instance else ""
+        self.records.setdefault(name, []).append(
+            (int(status), category.decode("utf-8", "replace") if category else "",
+             message.decode("utf-8", "replace") if message else ""))
+
+
+ROUTER = _Router()
 
 
 def rss_kb() -> int:
@@ -65,7 +84,7 @@ class Host:
         f = FMU2Slave(guid=guid or self.md.guid, unzipDirectory=str(self.dir),
                       modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
         sink = self.messages.setdefault(name, [])
-        f.callbacks_ = _LOG_ROUTER.register(name, sink)
+        f.callbacks_ = ROUTER.register(name, sink)
         if instantiate:
             f.instantiate(callbacks=f.callbacks_, loggingOn=True)
         return f
@@ -416,6 +435,21 @@ def probe_fatal_then_reset(fmu: str, args: dict) -> dict:
     g = host.slave("after")
     out["new_instance"] = status_of(host.start, g, {}, 0.0, 3)[0]
     out["messages"] = host.messages["fatal"]
+    return out
+
+
+def probe_instantiate(fmu: str, args: dict) -> dict:
+    """fmi2Instantiate alone, with the extracted resources: NULL or not, and the messages with
+    their FMI status and category."""
+    host = Host(fmu)
+    f = host.slave("inst", instantiate=False)
+    component = host.raw_instantiate(f, (host.dir / "resources").as_uri())
+    out = {"null": not component, "records": ROUTER.records["inst"]}
+    if component:
+        f.component = component
+        out["start"] = status_of(host.start, f, {}, 0.0, 2)[0]
+        f.fmi2FreeInstance(component)
+    host.close()
     return out
 
 

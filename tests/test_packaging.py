@@ -144,6 +144,62 @@ def test_a_built_fmu_never_compiles_in_the_host(castor_fmu, tmp_path):
     assert not (tmp_path / "cache").exists()
 
 
+FAKE_COMPILER = """#!/bin/sh
+echo "$0 $*" >> "$CASTOR_FAKE_CC_MARKER"
+exit 1
+"""
+
+
+def _with_member(fmu: pathlib.Path, dest: pathlib.Path, suffix: str, change) -> pathlib.Path:
+    """A copy of ``fmu`` whose member ending in ``suffix`` is ``change(bytes)`` (same names, order)."""
+    with zipfile.ZipFile(fmu) as z, zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as out:
+        changed = [info.filename for info in z.infolist() if info.filename.endswith(suffix)]
+        assert len(changed) == 1, changed
+        for info in z.infolist():
+            data = z.read(info)
+            out.writestr(info, change(data) if info.filename in changed else data)
+    return dest
+
+
+@pytest.mark.slow
+def test_a_built_fmu_whose_bundled_library_fails_to_load_fails_cleanly(castor_fmu, tmp_path):
+    """Castor.fmu with its bundled libcastor.so cut to 64 bytes, or overwritten with zeros: in a host
+    where castor is importable, every compiler name (cc, gcc, c++, g++, clang, $CC, $CXX) is a fake
+    that records its call, HOME is empty and CASTOR_CACHE_DIR points to a missing folder,
+    fmi2Instantiate returns NULL with one message naming the library and why it did not load
+    (the bundle has no fallback that compiles or reads a cache): no compiler runs, no cache
+    folder appears. The control: castor itself, in the same environment, does call the fake."""
+    fake = tmp_path / "bin"
+    fake.mkdir()
+    (fake / "cc").write_text(FAKE_COMPILER)
+    (fake / "cc").chmod(0o755)
+    for name in ("gcc", "c++", "g++", "clang", "x86_64-linux-gnu-gcc"):
+        (fake / name).symlink_to("cc")
+    home, cache, marker = tmp_path / "home", tmp_path / "cache", tmp_path / "compiler_ran"
+    home.mkdir()
+    env = {k: v for k, v in os.environ.items() if k not in ("CASTOR_KERNEL", "XDG_CACHE_HOME")}
+    env.update(PATH=f"{fake}{os.pathsep}{env.get('PATH', '')}", HOME=str(home), CC=str(fake / "cc"),
+               CXX=str(fake / "c++"), CASTOR_CACHE_DIR=str(cache), CASTOR_FAKE_CC_MARKER=str(marker))
+    probe = REPO / "tests" / "hostile_probe.py"
+    for label, change in (("truncated", lambda data: data[:64]), ("zeros", lambda data: bytes(len(data)))):
+        broken = _with_member(castor_fmu, tmp_path / f"{label}.fmu", "/libcastor.so", change)
+        proc = subprocess.run([sys.executable, str(probe), "instantiate", str(broken)], capture_output=True,
+                              text=True, env=env, timeout=120, cwd=tmp_path)
+        assert proc.returncode == 0, (label, proc.stderr[-2000:])
+        r = json.loads(proc.stdout.split("RESULT ", 1)[1])
+        assert r["null"], (label, r)
+        assert len(r["records"]) == 1, (label, r["records"])
+        status, category, text = r["records"][0]
+        assert status in (3, 4) and category in ("logStatusError", "logStatusFatal"), (label, r["records"])
+        assert "OSError" in text and "libcastor.so" in text, (label, text)
+        assert not marker.exists(), (label, marker.read_text())
+        assert not cache.exists() and not list(home.iterdir()), (label, list(home.rglob("*")))
+    control = subprocess.run([sys.executable, "-c", "from castor.native import library; "
+                              "library.load_library(); print(library.library_error())"],
+                             capture_output=True, text=True, env=env, timeout=120, cwd=tmp_path)
+    assert control.returncode == 0 and marker.exists(), (control.stdout, control.stderr[-1000:])
+
+
 def test_license_file_matches_the_metadata():
     import tomllib
     meta = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]
