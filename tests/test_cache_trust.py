@@ -178,6 +178,108 @@ def test_an_untrusted_cache_is_not_used(fresh_cache, planted, tmp_path, how):
     assert sorted((p.relative_to(cache), p.stat().st_mtime_ns) for p in cache.rglob("*")) == before
 
 
+def _snapshot(*folders: pathlib.Path) -> list:
+    """Every path under ``folders`` (links not followed) with its mode and mtime."""
+    found = []
+    for folder in folders:
+        for dirpath, dirnames, filenames in os.walk(folder):
+            for name in dirnames + filenames:
+                info = os.lstat(os.path.join(dirpath, name))
+                found.append((os.path.join(dirpath, name), info.st_mode, info.st_mtime_ns))
+    return sorted(found)
+
+
+def _plant(target: pathlib.Path, planted: pathlib.Path) -> None:
+    """The planted library at ``target`` with a digest file that matches it."""
+    shutil.copyfile(planted, target)
+    target.with_name(target.name + ".sha256").write_text(hashlib.sha256(planted.read_bytes()).hexdigest() + "\n")
+
+
+def _warnings_of(stderr: str) -> list[str]:
+    return [line for line in stderr.splitlines() if "UntrustedCacheWarning" in line]
+
+
+@pytest.mark.parametrize("how", ["world-writable", "symlink"])
+def test_an_untrusted_key_folder_is_not_used_and_said_once(fresh_cache, planted, tmp_path, how):
+    """A key folder (the cache's per-library folder) that is mode 0777, or a symbolic link to a
+    private folder elsewhere, inside a private cache, holding a planted library with a digest that
+    matches it: castor warns once (UntrustedCacheWarning, naming the folder and why), as for an
+    untrusted cache root, compiles into a private folder elsewhere, never loads the planted code
+    and changes nothing in the cache. (Until this test the key folder was skipped silently.)"""
+    cache = _copy(fresh_cache[0], tmp_path / "cache")
+    target = _libraries(cache)["libcastor.so"]
+    key = target.parent
+    elsewhere = tmp_path / "elsewhere"
+    if how == "world-writable":
+        _plant(target, planted)
+        key.chmod(0o777)
+    else:
+        shutil.move(key, elsewhere)
+        _plant(elsewhere / target.name, planted)
+        key.symlink_to(elsewhere, target_is_directory=True)
+    before = _snapshot(cache, elsewhere)
+    marker = tmp_path / "code_ran"
+    proc = _run([sys.executable, "-c", SIMULATE], cache, tmp_path, marker)
+    assert proc.returncode == 0, proc.stderr
+    found = _warnings_of(proc.stderr)
+    assert len(found) == 1, proc.stderr
+    reason = "writable by its group or others (mode 777)" if how == "world-writable" else "is a symbolic link"
+    assert f"not using the cache folder {key}: " in found[0] and reason in found[0], found[0]
+    assert not marker.exists(), "a planted library was loaded"
+    loaded = pathlib.Path(proc.stdout.split("LIBRARY ", 1)[1].split()[0])
+    assert not loaded.resolve().is_relative_to(cache.resolve()) and not loaded.resolve().is_relative_to(elsewhere)
+    assert _snapshot(cache, elsewhere) == before
+
+
+@pytest.mark.parametrize("how", ["tampered", "library-766", "digest-666"])
+def test_a_cached_library_that_fails_its_checks_is_compiled_again_and_said_once(fresh_cache, planted, tmp_path,
+                                                                                 how):
+    """In a private cache and key folder: the library with one byte changed (its digest file as
+    castor wrote it), or the planted library with a matching digest but the library at mode 0766 or
+    the digest file at 0666 (writable by others). castor warns once (UntrustedCacheWarning) why,
+    "not the bytes castor compiled" for the changed byte, compiles the library again in place, never
+    loads the planted code, and the cache then holds the compiled bytes (those of a fresh cache),
+    private, with their digest."""
+    cache = _copy(fresh_cache[0], tmp_path / "cache")
+    target = _libraries(cache)["libcastor.so"]
+    good = target.read_bytes()
+    digest_file = target.with_name(target.name + ".sha256")
+    if how == "tampered":
+        data = bytearray(good)
+        data[len(data) // 2] ^= 0xFF
+        target.write_bytes(bytes(data))
+    else:
+        _plant(target, planted)
+        (target if how == "library-766" else digest_file).chmod(0o766 if how == "library-766" else 0o666)
+    marker = tmp_path / "code_ran"
+    proc = _run([sys.executable, "-c", SIMULATE], cache, tmp_path, marker)
+    assert proc.returncode == 0, proc.stderr
+    found = _warnings_of(proc.stderr)
+    assert len(found) == 1, proc.stderr
+    reason = {"tampered": f"{target} is not the bytes castor compiled",
+              "library-766": f"{target} is writable by its group or others (mode 766)",
+              "digest-666": f"{digest_file} is writable by its group or others (mode 666)"}[how]
+    assert reason in found[0] and "compiling it again" in found[0], found[0]
+    assert not marker.exists(), "a planted library was loaded"
+    assert target.read_bytes() == good
+    assert stat.S_IMODE(target.stat().st_mode) == 0o700 and stat.S_IMODE(digest_file.stat().st_mode) == 0o600
+    assert digest_file.read_text().strip() == hashlib.sha256(good).hexdigest()
+
+
+def test_a_library_without_its_digest_is_compiled_again_silently(fresh_cache, tmp_path):
+    """A library whose digest file is missing (a parallel build between its rename and its digest, or
+    a cache castor did not finish writing) is not trusted, compiled again and given its digest, with
+    no UntrustedCacheWarning: nothing there says someone else wrote it."""
+    cache = _copy(fresh_cache[0], tmp_path / "cache")
+    target = _libraries(cache)["libcastor.so"]
+    digest_file = target.with_name(target.name + ".sha256")
+    digest_file.unlink()
+    proc = _run([sys.executable, "-c", SIMULATE], cache, tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert not _warnings_of(proc.stderr), proc.stderr
+    assert digest_file.read_text().strip() == hashlib.sha256(target.read_bytes()).hexdigest()
+
+
 def _source_copy_with_sigma(dest: pathlib.Path, sigma: float) -> pathlib.Path:
     """The castor package copied with another start value of sigma, its C layout regenerated."""
     import castor

@@ -10,9 +10,12 @@ data, so a library is used only when
 - the library belongs to this user, is writable by nobody else, and its bytes
   have the SHA-256 written beside it when castor compiled it.
 
-A cache that fails these checks is not used: castor says so once and compiles
-into a private temporary folder instead. A library that fails them is compiled
-again. What is loaded is a private copy of the verified bytes (:func:`private_copy`),
+A cache folder or key folder that fails these checks is not used: castor says so
+once (:class:`UntrustedCacheWarning`) and compiles into a private temporary folder
+instead. A library that fails them is compiled again, with the same warning when
+the file was not private or its bytes are not the ones castor compiled (a library
+without its digest, as a parallel build leaves it for a moment, is compiled again
+silently). What is loaded is a private copy of the verified bytes (:func:`private_copy`),
 so the file checked is the file loaded. The compiler runs in its own process group, so an interrupt or a timeout
 stops it and everything it started.
 """
@@ -46,7 +49,8 @@ class CompileError(RuntimeError):
 
 
 class UntrustedCacheWarning(UserWarning):
-    """The cache folder is not private to this user: castor compiles elsewhere."""
+    """A cache folder or a cached library is not private to this user, or a library is not the bytes
+    castor compiled: castor does not use it (it compiles elsewhere, or again)."""
 
 
 def find_compiler(kind: str = "c") -> str:
@@ -113,6 +117,8 @@ def _private_problem(path: pathlib.Path, want_dir: bool) -> str | None:
         info = os.lstat(path)
     except OSError as exc:
         return f"{path} cannot be read ({exc.strerror})"
+    if stat.S_ISLNK(info.st_mode):
+        return f"{path} is a symbolic link"
     if want_dir and not stat.S_ISDIR(info.st_mode):
         return f"{path} is not a directory"
     if not want_dir and not stat.S_ISREG(info.st_mode):
@@ -159,31 +165,53 @@ def cache_root() -> pathlib.Path:
     problem = _make_private_dir(root)
     if problem is None:
         return root
-    if problem not in _WARNED:
-        _WARNED.add(problem)
-        warnings.warn(f"castor: not using the cache {root}: {problem}; compiling into a private temporary "
-                      "folder instead", UntrustedCacheWarning, stacklevel=3)
+    _warn_once(f"castor: not using the cache {root}: {problem}; compiling into a private temporary folder instead")
     return _private_fallback()
+
+
+def _warn_once(message: str) -> None:
+    """An UntrustedCacheWarning, once per process for each text."""
+    if message not in _WARNED:
+        _WARNED.add(message)
+        warnings.warn(message, UntrustedCacheWarning, stacklevel=4)
 
 
 def _digest(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
-def verified_bytes(library: pathlib.Path) -> bytes | None:
-    """The library's bytes when it and its folder are private to this user and match the digest
-    castor wrote when it compiled them; None otherwise."""
-    if _private_problem(library.parent, want_dir=True) or _private_problem(library, want_dir=False):
-        return None
+_NO_DIGEST = "no digest"
+
+
+def _checked_bytes(library: pathlib.Path) -> tuple[bytes | None, str | None]:
+    """(the library's bytes, None) when it and its folder are private to this user and match the
+    digest castor wrote when it compiled them; else (None, why), the reason _NO_DIGEST when only
+    the digest file is missing."""
+    problem = _private_problem(library.parent, want_dir=True) or _private_problem(library, want_dir=False)
+    if problem:
+        return None, problem
     record = library.with_name(library.name + DIGEST_SUFFIX)
-    if _private_problem(record, want_dir=False):
-        return None
+    if not os.path.lexists(record):
+        return None, _NO_DIGEST
+    problem = _private_problem(record, want_dir=False)
+    if problem:
+        return None, problem
     try:
         data = library.read_bytes()
         expected = record.read_text().strip()
-    except OSError:
-        return None
-    return data if _digest(data) == expected else None
+    except OSError as exc:
+        return None, f"{library} cannot be read ({exc.strerror})"
+    found = _digest(data)
+    if found != expected:
+        return None, (f"{library} is not the bytes castor compiled (SHA-256 {found[:16]}..., its digest file "
+                      f"says {expected[:16]}...)")
+    return data, None
+
+
+def verified_bytes(library: pathlib.Path) -> bytes | None:
+    """The library's bytes when it and its folder are private to this user and match the digest
+    castor wrote when it compiled them; None otherwise."""
+    return _checked_bytes(library)[0]
 
 
 def private_copy(name: str, data: bytes) -> pathlib.Path:
@@ -214,12 +242,17 @@ def cached_build(name: str, key_parts: Sequence[bytes | str], build: Callable[[p
     folder = cache_root() / h.hexdigest()[:20]
     problem = _make_private_dir(folder)
     if problem is not None:
+        _warn_once(f"castor: not using the cache folder {folder}: {problem}; compiling into a private "
+                   "temporary folder instead")
         folder = _private_fallback() / folder.name
         folder.mkdir(mode=0o700, exist_ok=True)
     library = folder / name
-    data = verified_bytes(library) if os.path.lexists(library) else None
-    if data is not None:
-        return library, data
+    if os.path.lexists(library):
+        data, problem = _checked_bytes(library)
+        if data is not None:
+            return library, data
+        if problem != _NO_DIGEST:
+            _warn_once(f"castor: not using the cached library: {problem}; compiling it again")
     build(library)
     data = library.read_bytes()
     record = library.with_name(library.name + DIGEST_SUFFIX)
