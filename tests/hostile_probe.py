@@ -453,6 +453,59 @@ def probe_instantiate(fmu: str, args: dict) -> dict:
     return out
 
 
+def probe_declared_ranges(fmu: str, args: dict) -> dict:
+    """Every parameter and input that declares a min or max in the model description, set to that
+    exact value and to the next representable value outside it (the next integer for an Integer):
+    a parameter in initialization mode of a fresh instance (then fmi2ExitInitializationMode and one
+    step), an input in initialization mode and at a communication point; args["base"] set first
+    (e.g. the elastic tyre, so that its parameters take part). The statuses and the messages."""
+    host = Host(fmu)
+    base = args.get("base", {})
+    out = []
+    k = 0
+    for var in host.md.modelVariables:
+        if var.name in base:
+            continue
+        if var.causality not in ("parameter", "input") or var.type not in ("Real", "Integer"):
+            continue
+        for side, bound in (("min", var.min), ("max", var.max)):
+            if bound is None:
+                continue
+            if var.type == "Integer":
+                edge, outside = int(bound), int(bound) + (-1 if side == "min" else 1)
+            else:
+                edge = float(bound)
+                outside = math.nextafter(edge, -math.inf if side == "min" else math.inf)
+            for label, value in (("edge", edge), ("outside", outside)):
+                k += 1
+                name = f"r{k}"
+                f = host.slave(name)
+                f.setupExperiment(None, 0.0)
+                f.enterInitializationMode()
+                host.set(f, base)
+                case = {"name": var.name, "causality": var.causality, "side": side, "where": label,
+                        "value": value, "bound": bound}
+                seen = len(host.messages[name])
+                case["set"] = status_of(host.set, f, {var.name: value})[0]
+                case["set_messages"] = host.messages[name][seen:]
+                case["exit"] = status_of(f.exitInitializationMode)[0]
+                if case["exit"] == 0:
+                    case["step"] = status_of(f.doStep, 0.0, 1e-3)[0]
+                case["messages"] = [m for m in host.messages[name] if not m.startswith("[ok]")][-3:]
+                f.fmi2FreeInstance(f.component)
+                if var.causality == "input":
+                    # again at a communication point, after a step at the default values
+                    g = host.slave(name + "-run")
+                    t = host.start(g, base, steps=1)
+                    seen = len(host.messages[name + "-run"])
+                    case["set_running"] = status_of(host.set, g, {var.name: value})[0]
+                    case["set_running_messages"] = host.messages[name + "-run"][seen:]
+                    case["step_running"] = status_of(g.doStep, t, 1e-3)[0]
+                    g.fmi2FreeInstance(g.component)
+                out.append(case)
+    return {"cases": out}
+
+
 PROBES = {name[len("probe_"):]: fn for name, fn in globals().items() if name.startswith("probe_")}
 
 

@@ -17,7 +17,11 @@ import zipfile
 
 import pytest
 
+from castor.physics.variables import INPUTS, PARAMETERS
+
 PROBE = pathlib.Path(__file__).with_name("hostile_probe.py")
+PARAMETERS_WITH_RANGES = [v.name for v in PARAMETERS if v.kind in ("Real", "Integer")
+                          and (v.low is not None or v.high is not None)]
 TIMEOUT = 120
 PRINTF_FOLDERS = ("x_%n%s%n%s_dir", "x_%n%s #hash?q=1&r=%41 sp", "%25%2F%00%x%ZZ", "ünï %c%d%%")
 INSTANCE_NAMES = ("%s%n%x", "%n%n%n%n%s%s%s%s%p%p")
@@ -63,7 +67,9 @@ PROBE_TESTS = {
     "last_time_after_restore": "test_last_successful_time_after_a_restored_state",
     "null_status_value": "test_status_queries_with_a_null_value_pointer",
     "inputs_in_range": "test_in_range_inputs_are_never_refused_mid_step",
+    "declared_ranges": "test_declared_min_and_max_are_accepted_and_the_next_value_out_is_refused",
 }
+RANGE_BASES = ({}, {"tyre": 1})     # the rigid wheel, and the elastic tyre (its parameters take part)
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -83,6 +89,7 @@ def _probes_ahead(request, castor_fmu, native_fmu):
     plan += [("inputs_in_range", fmu, args) for fmu in (castor_fmu, native_fmu)
              for args in ({"inputs": {"vy_support": 99.0, "ay_support": 1e4}, "parameters": {"rigid_lateral": False}},
                           {"inputs": {"vy_support": 99.0, "ay_support": 1e4}})]
+    plan += [("declared_ranges", fmu, {"base": base}) for fmu in (castor_fmu, native_fmu) for base in RANGE_BASES]
     selected = {item.originalname for item in request.session.items
                 if getattr(item, "module", None) is request.module}
     assert set(PROBE_TESTS.values()) <= {name for name in dir(request.module) if name.startswith("test_")}
@@ -280,6 +287,33 @@ def test_in_range_inputs_are_never_refused_mid_step(any_fmu):
     assert first_bad in (0, 2), r
     text = "\n".join(r["messages"])
     assert "vy_support" not in text and "ay_support" not in text and "allowed" not in text, text
+
+
+@pytest.mark.slow
+def test_declared_min_and_max_are_accepted_and_the_next_value_out_is_refused(any_fmu):
+    """Every parameter and input with a min or max in the model description (37 parameters, 10
+    inputs), with the rigid wheel and with the elastic tyre: set to exactly that bound it is fmi2OK,
+    and so are fmi2ExitInitializationMode and a step (an input also when set at a communication
+    point): a declared bound is a value the FMU takes (issue 21: sigma_tyre declared min 0 and
+    refused 0). The next double outside the bound (the next integer for tyre) is fmi2Error at the
+    set, with a message naming the variable and its allowed range, and changes nothing: the
+    initialization and the step that follow are fmi2OK. (The fuzz tries the bounds x (1 +- 0.1) only.)"""
+    for base in RANGE_BASES:
+        cases = probe("declared_ranges", any_fmu, {"base": base})["cases"]
+        assert {c["name"] for c in cases} == set(PARAMETERS_WITH_RANGES + [v.name for v in INPUTS]) - set(base)
+        assert len(cases) == 4 * len({c["name"] for c in cases}), len(cases)     # min and max, on and out
+        for c in cases:
+            where = (base, c["name"], c["side"], c["where"], c["value"])
+            if c["where"] == "edge":
+                assert (c["set"], c["exit"], c["step"]) == (0, 0, 0), (where, c["messages"])
+                if c["causality"] == "input":
+                    assert (c["set_running"], c["step_running"]) == (0, 0), (where, c["set_running_messages"])
+            else:
+                assert c["set"] == 3 and (c["exit"], c["step"]) == (0, 0), (where, c["messages"])
+                refusals = c["set_messages"] + c.get("set_running_messages", [])
+                assert refusals and all(f"'{c['name']}'" in m and "allowed" in m for m in refusals), (where, refusals)
+                if c["causality"] == "input":
+                    assert (c["set_running"], c["step_running"]) == (3, 0), (where, c["set_running_messages"])
 
 
 # ------------------------------------------------------------------ declared dependencies with the tyre
