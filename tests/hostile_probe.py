@@ -506,6 +506,28 @@ def probe_declared_ranges(fmu: str, args: dict) -> dict:
     return {"cases": out}
 
 
+def probe_discard(fmu: str, args: dict) -> dict:
+    """For each args["cases"] label: parameters, the step size: one doStep that the FMU discards,
+    then another at the model's time. Their statuses, fmi2Terminated, fmi2LastSuccessfulTime and
+    each message with its status and category."""
+    host = Host(fmu)
+    out = {}
+    for label, (parameters, h) in args["cases"].items():
+        f = host.slave(label)
+        host.start(f, parameters)
+        seen = len(ROUTER.records.get(label, []))
+        case = {"step": status_of(f.doStep, 0.0, h)[0]}
+        case["records"] = ROUTER.records[label][seen:]
+        case["terminated"] = f.getBooleanStatus(fmi2Terminated)
+        case["last_time"] = f.getRealStatus(fmi2LastSuccessfulTime)
+        seen = len(ROUTER.records[label])
+        case["again"] = status_of(f.doStep, 0.0, h)[0]
+        case["again_records"] = ROUTER.records[label][seen:]
+        f.fmi2FreeInstance(f.component)
+        out[label] = case
+    return out
+
+
 PROBES = {name[len("probe_"):]: fn for name, fn in globals().items() if name.startswith("probe_")}
 
 

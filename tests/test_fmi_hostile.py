@@ -68,7 +68,10 @@ PROBE_TESTS = {
     "null_status_value": "test_status_queries_with_a_null_value_pointer",
     "inputs_in_range": "test_in_range_inputs_are_never_refused_mid_step",
     "declared_ranges": "test_declared_min_and_max_are_accepted_and_the_next_value_out_is_refused",
+    "discard": "test_a_discarded_step_is_status_discard_in_category_log_status_discard",
 }
+DISCARDS = {"cases": {"diverged": [{"delta_dot_0": 100.0, "sigma": 0.0}, 0.5],
+                      "step budget": [{"K_camber": 1e10, "sigma": 1e5}, 100.0]}}
 RANGE_BASES = ({}, {"tyre": 1})     # the rigid wheel, and the elastic tyre (its parameters take part)
 
 
@@ -90,6 +93,7 @@ def _probes_ahead(request, castor_fmu, native_fmu):
              for args in ({"inputs": {"vy_support": 99.0, "ay_support": 1e4}, "parameters": {"rigid_lateral": False}},
                           {"inputs": {"vy_support": 99.0, "ay_support": 1e4}})]
     plan += [("declared_ranges", fmu, {"base": base}) for fmu in (castor_fmu, native_fmu) for base in RANGE_BASES]
+    plan += [("discard", fmu, DISCARDS) for fmu in (castor_fmu, native_fmu)]
     selected = {item.originalname for item in request.session.items
                 if getattr(item, "module", None) is request.module}
     assert set(PROBE_TESTS.values()) <= {name for name in dir(request.module) if name.startswith("test_")}
@@ -244,6 +248,27 @@ def test_reset_clears_terminated_and_runs_again(any_fmu):
     assert r["discard"] == 2 and r["terminated_after_discard"] is True, r
     assert r["reset"] == 0 and r["terminated_after_reset"] is False and r["terminated_after_run"] is False, r
     assert r["runs_after_reset"] == r["fresh"]
+
+
+@pytest.mark.slow
+def test_a_discarded_step_is_status_discard_in_category_log_status_discard(any_fmu):
+    """Through fmpy, two of the Discard reasons of docs/fmu_interface.md: the castor diverging
+    (delta_dot_0 = 100 rad/s, no damping, a 0.5 s step) and more than 100000 integrator steps in one
+    communication step (K_camber = 1e10, sigma = 1e5, a 100 s step). The step returns fmi2Discard
+    (2) and its one message arrives with status fmi2Discard in category logStatusDiscard (issue 21:
+    logged as fmi2Error in logStatusError), naming the reason; fmi2Terminated is true, the last
+    successful time stays 0, and a further step is fmi2Error in logStatusError. The in-process
+    component test checks the status only; this is what a host's log filter sees."""
+    r = probe("discard", any_fmu, DISCARDS)
+    reasons = {"diverged": "the castor diverged", "step budget": "more than 100000 steps"}
+    for label, reason in reasons.items():
+        case = r[label]
+        assert case["step"] == 2 and case["terminated"] is True and case["last_time"] == 0.0, (label, case)
+        assert len(case["records"]) == 1, (label, case["records"])
+        status, category, text = case["records"][0]
+        assert (status, category) == (2, "logStatusDiscard") and reason in text, (label, case["records"])
+        assert case["again"] == 3 and [(s, c) for s, c, _ in case["again_records"]] == [(3, "logStatusError")], \
+            (label, case["again_records"])
 
 
 def test_step_time_checks(any_fmu):
