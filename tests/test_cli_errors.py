@@ -138,3 +138,28 @@ def test_a_bug_is_not_disguised_as_a_user_error(monkeypatch):
     monkeypatch.setattr(cli, "cmd_planar", broken)
     with pytest.raises(ValueError, match="a bug"):
         cli.main(["planar"])
+
+
+def test_a_failed_fmu_write_keeps_the_previous_file_and_leaves_no_temporary(castor_fmu, tmp_path):
+    """`castor build --out X` over an existing X where the file cannot be written whole: a full disk,
+    simulated by RLIMIT_FSIZE = 200 kB in the castor process (Castor.fmu is about 630 kB; the compile
+    cache is warm from the castor_fmu fixture, so nothing else is written). One line on stderr naming
+    X and the reason, exit status 2, no traceback; X keeps its bytes and no .part file is left (the
+    archive is written to a temporary file and renamed only when complete)."""
+    import resource
+    import zipfile
+    folder = tmp_path / "out"
+    folder.mkdir()
+    dest = folder / "Castor.fmu"
+    with zipfile.ZipFile(dest, "w") as z:
+        z.writestr("previous.txt", "the FMU built before\n")
+    before = dest.read_bytes()
+
+    def limit() -> None:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (200_000, 200_000))
+    proc = subprocess.run([str(CASTOR), "build", "--out", str(dest)], capture_output=True, text=True, timeout=300,
+                          cwd=tmp_path, preexec_fn=limit)
+    err = one_line_error(proc)
+    assert err.startswith(f"castor: error: {dest} could not be written: ") and "File too large" in err, err
+    assert dest.read_bytes() == before
+    assert sorted(p.name for p in folder.iterdir()) == ["Castor.fmu"]

@@ -35,6 +35,8 @@ import warnings
 import zipfile
 from collections.abc import Callable
 
+from castor.io.csv_files import OutputError
+
 __all__ = ["build_fmu", "build_native_fmu", "build_chassis_fmu", "DEFAULT_FMU_PATH", "DEFAULT_NATIVE_PATH",
            "DEFAULT_CHASSIS_PATH", "SLAVE_SCRIPT", "CHASSIS_SCRIPT", "slave_script", "NativePlatformWarning",
            "package_version"]
@@ -122,8 +124,13 @@ def _content_guid(members: dict[str, bytes]) -> str:
 
 def _write_zip(dest: pathlib.Path, members: dict[str, bytes]) -> pathlib.Path:
     """The members as a reproducible archive at ``dest``, written to a unique temporary file in the
-    same folder and renamed onto it (concurrent builds and readers never see a partial file)."""
-    fd, tmp_name = tempfile.mkstemp(dir=dest.parent, prefix=f".{dest.name}.", suffix=".part")
+    same folder and renamed onto it (concurrent builds and readers never see a partial file). When
+    the write fails (a full disk, a file size limit, no permission) the temporary file is removed,
+    a previous ``dest`` is left as it was, and OutputError says why in one line."""
+    try:
+        fd, tmp_name = tempfile.mkstemp(dir=dest.parent, prefix=f".{dest.name}.", suffix=".part")
+    except OSError as exc:
+        raise OutputError(f"{dest} cannot be written: {exc.strerror or exc}") from None
     os.close(fd)
     tmp = pathlib.Path(tmp_name)
     try:
@@ -136,6 +143,9 @@ def _write_zip(dest: pathlib.Path, members: dict[str, bytes]) -> pathlib.Path:
                 out.writestr(info, members[name])
         os.chmod(tmp, 0o644)
         os.replace(tmp, dest)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise OutputError(f"{dest} could not be written: {exc.strerror or exc}") from None
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
