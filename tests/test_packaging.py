@@ -225,6 +225,25 @@ def test_the_fmus_carry_the_patched_export_layer(castor_fmu, chassis_fmu):
         assert zipfile.ZipFile(fmu).read(f"binaries/linux64/{model}.so") == patched, fmu.name
 
 
+def test_the_pythonfmu_fmus_ship_linux64_only_and_no_stock_binary(castor_fmu, chassis_fmu, vehicle_fmu):
+    """Castor.fmu, Chassis.fmu and Vehicle.fmu hold one binary, binaries/linux64/<model>.so (the
+    patched layer): no binaries/win64 (pythonfmu's stock Castor.dll carried none of the fixes and
+    crashes hosts; Windows users get CastorNative.fmu) and no other platform folder, and no member
+    has the bytes of a binary that pythonfmu's distribution ships (linux64 .so, win64 .dll)."""
+    import importlib.metadata
+    stock = [importlib.metadata.distribution("pythonfmu").locate_file(f) for f in
+             importlib.metadata.distribution("pythonfmu").files or [] if "/binaries/" in str(f)]
+    stock_bytes = {pathlib.Path(path).read_bytes() for path in stock}
+    assert {pathlib.PurePath(str(p)).parent.name for p in stock} >= {"linux64", "win64"}, stock
+    for fmu in (castor_fmu, chassis_fmu, vehicle_fmu):
+        with zipfile.ZipFile(fmu) as z:
+            names = z.namelist()
+            assert [n for n in names if n.startswith("binaries/")] == [f"binaries/linux64/{fmu.stem}.so"], \
+                (fmu.name, names)
+            assert not [n for n in names if "win64" in n or n.lower().endswith(".dll")], fmu.name
+            assert not [n for n in names if z.read(n) in stock_bytes], fmu.name
+
+
 def test_every_fmu_carries_the_package_version(castor_fmu, native_fmu, chassis_fmu, vehicle_fmu):
     """One version: each FMU's modelDescription version is castor-shimmy's (the metadata's), the
     builder writing it into the Chassis and Vehicle slaves, which carry no version of their own."""
