@@ -58,3 +58,18 @@ def test_the_site_builds_with_warnings_as_errors(tmp_path):
     assert proc.returncode == 0, proc.stderr[-4000:]
     assert (tmp_path / "site" / "index.html").is_file()
     assert (tmp_path / "site" / "api" / "castor" / "index.html").is_file()
+
+
+def test_the_validation_pages_fuzz_counts_are_the_fuzz_tests():
+    """docs/validation.md's hostile-master row states the case counts of tests/test_fuzz.py: the value
+    and sequence cases per FMU, and the crafted saved states (re-signed structure-aware mutations
+    and raw corruptions). It said 934 re-signed after the mutations had grown to 950."""
+    import collections
+    import test_fuzz
+    values = len(test_fuzz._cases(pathlib.Path("/nonexistent")))
+    kinds = collections.Counter(case["kind"] for case in test_fuzz.state_cases())
+    lines = (DOCS / "validation.md").read_text().splitlines()
+    row = next(line for line in lines if line.startswith("| hostile masters"))
+    assert f"{values} seeded adversarial cases on each FMU" in row, row
+    assert (f"{kinds['struct'] + kinds['raw']} crafted saved states on both FMUs ({kinds['struct']} re-signed "
+            f"structure-aware mutations, {kinds['raw']} corrupted blobs)") in row, row
