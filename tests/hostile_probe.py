@@ -429,7 +429,10 @@ def probe_fatal_then_reset(fmu: str, args: dict) -> dict:
     out["reset_again"] = status_of(f.reset)[0]
     later = {"doStep": (f.doStep, 0.0, 1e-3), "getReal": (f.getReal, [0]), "setReal": (f.setReal, [0], [1.0]),
              "getFMUstate": (f.getFMUstate,), "terminate": (f.terminate,)}
-    out["later"] = {label: status_of(*call)[0] for label, call in later.items()}
+    out["later"] = {}
+    for label, call in later.items():
+        seen = len(host.messages["fatal"])
+        out["later"][label] = [status_of(*call)[0], host.messages["fatal"][seen:]]
     f.fmi2FreeInstance(f.component)
     # the FMU's library still serves a new instance in this process
     g = host.slave("after")

@@ -288,14 +288,17 @@ def test_reset_after_a_fatal_error_refuses_and_does_not_crash(chassis_fmu):
     objects. Castor.fmu returns Fatal for no input, so Chassis.fmu (the same patched export layer)
     is made fatal: m_chassis = 0 raises in the slave at fmi2ExitInitializationMode. Then, under
     glibc's checking allocator: fmi2Reset (twice) is fmi2Fatal with its reason, the calls a careless
-    master might still make are refused as fatal (never fmi2OK), fmi2FreeInstance returns, the
-    probe exits 0 and a new instance of the same library runs."""
+    master might still make are fmi2Fatal with the same reason (export-layer patch 21; before it they
+    said "SystemError: null argument to internal routine"), fmi2FreeInstance returns, the probe
+    exits 0 and a new instance of the same library runs."""
     r = probe("fatal_then_reset", chassis_fmu, {"values": {"m_chassis": 0.0}}, env=_checking_env())
     assert r["exit"] == 4 and "m_chassis" in r["messages"][0], r
     assert r["reset"] in (3, 4) and r["reset_again"] in (3, 4), r
     assert r["reset_messages"] and "fmi2Reset" in r["reset_messages"][0] \
         and "failed fatally before" in r["reset_messages"][0], r["reset_messages"]
-    assert set(r["later"].values()) <= {3, 4}, r["later"]
+    for label, (status, messages) in r["later"].items():
+        assert status == 4 and len(messages) == 1 and "failed fatally before" in messages[0] \
+            and "SystemError" not in messages[0], (label, status, messages)
     assert r["new_instance"] == 0, r
 
 
