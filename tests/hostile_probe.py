@@ -24,12 +24,31 @@ from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CoSimulation, fmi2FMUstate, fmi2Terminated
 
-from castor.fmu.runner import _LOG_ROUTER
+from castor.fmu.runner import _LogRouter
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))   # state_mutations
 
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 fmi2LastSuccessfulTime = 2
+
+
+class _Router(_LogRouter):
+    """castor's logger router (messages as "[status] text" per instance name), also keeping each
+    message's (status, category, text): the category is what a host filters on."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.records: dict[str, list[tuple[int, str, str]]] = {}
+
+    def _log(self, component, instance, status, category, message) -> None:
+        super()._log(component, instance, status, category, message)
+        name = instance.decode("utf-8", "replace") if instance else ""
+        self.records.setdefault(name, []).append(
+            (int(status), category.decode("utf-8", "replace") if category else "",
+             message.decode("utf-8", "replace") if message else ""))
+
+
+ROUTER = _Router()
 
 
 def rss_kb() -> int:
@@ -65,7 +84,7 @@ class Host:
         f = FMU2Slave(guid=guid or self.md.guid, unzipDirectory=str(self.dir),
                       modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
         sink = self.messages.setdefault(name, [])
-        f.callbacks_ = _LOG_ROUTER.register(name, sink)
+        f.callbacks_ = ROUTER.register(name, sink)
         if instantiate:
             f.instantiate(callbacks=f.callbacks_, loggingOn=True)
         return f
@@ -392,6 +411,124 @@ def probe_inputs_in_range(fmu: str, args: dict) -> dict:
         statuses.append(status_of(f.doStep, t, 1e-3)[0])
         t += 1e-3
     return {"statuses": statuses, "messages": [m for m in host.messages["probe"] if "illegal" not in m][-4:]}
+
+
+def probe_fatal_then_reset(fmu: str, args: dict) -> dict:
+    """A fatal error (args["values"] set in initialization mode make fmi2ExitInitializationMode
+    raise in the slave: Chassis.fmu's m_chassis = 0), then fmi2Reset twice and the other calls a
+    careless master might still make, then fmi2FreeInstance: the statuses and the messages."""
+    host = Host(fmu)
+    f = host.slave("fatal")
+    f.setupExperiment(None, 0.0)
+    f.enterInitializationMode()
+    host.set(f, args["values"])
+    out: dict = {"exit": status_of(f.exitInitializationMode)[0]}
+    fatal_messages = len(host.messages["fatal"])
+    out["reset"] = status_of(f.reset)[0]
+    out["reset_messages"] = host.messages["fatal"][fatal_messages:]
+    out["reset_again"] = status_of(f.reset)[0]
+    later = {"doStep": (f.doStep, 0.0, 1e-3), "getReal": (f.getReal, [0]), "setReal": (f.setReal, [0], [1.0]),
+             "getFMUstate": (f.getFMUstate,), "terminate": (f.terminate,)}
+    out["later"] = {}
+    for label, call in later.items():
+        seen = len(host.messages["fatal"])
+        out["later"][label] = [status_of(*call)[0], host.messages["fatal"][seen:]]
+    f.fmi2FreeInstance(f.component)
+    # the FMU's library still serves a new instance in this process
+    g = host.slave("after")
+    out["new_instance"] = status_of(host.start, g, {}, 0.0, 3)[0]
+    out["messages"] = host.messages["fatal"]
+    return out
+
+
+def probe_instantiate(fmu: str, args: dict) -> dict:
+    """fmi2Instantiate alone, with the extracted resources: NULL or not, and the messages with
+    their FMI status and category."""
+    host = Host(fmu)
+    f = host.slave("inst", instantiate=False)
+    component = host.raw_instantiate(f, (host.dir / "resources").as_uri())
+    out = {"null": not component, "records": ROUTER.records["inst"]}
+    if component:
+        f.component = component
+        out["start"] = status_of(host.start, f, {}, 0.0, 2)[0]
+        f.fmi2FreeInstance(component)
+    host.close()
+    return out
+
+
+def probe_declared_ranges(fmu: str, args: dict) -> dict:
+    """Every parameter and input that declares a min or max in the model description, set to that
+    exact value and to the next representable value outside it (the next integer for an Integer):
+    a parameter in initialization mode of a fresh instance (then fmi2ExitInitializationMode and one
+    step), an input in initialization mode and at a communication point; args["base"] set first
+    (e.g. the elastic tyre, so that its parameters take part). The statuses and the messages."""
+    host = Host(fmu)
+    base = args.get("base", {})
+    out = []
+    k = 0
+    for var in host.md.modelVariables:
+        if var.name in base:
+            continue
+        if var.causality not in ("parameter", "input") or var.type not in ("Real", "Integer"):
+            continue
+        for side, bound in (("min", var.min), ("max", var.max)):
+            if bound is None:
+                continue
+            if var.type == "Integer":
+                edge, outside = int(bound), int(bound) + (-1 if side == "min" else 1)
+            else:
+                edge = float(bound)
+                outside = math.nextafter(edge, -math.inf if side == "min" else math.inf)
+            for label, value in (("edge", edge), ("outside", outside)):
+                k += 1
+                name = f"r{k}"
+                f = host.slave(name)
+                f.setupExperiment(None, 0.0)
+                f.enterInitializationMode()
+                host.set(f, base)
+                case = {"name": var.name, "causality": var.causality, "side": side, "where": label,
+                        "value": value, "bound": bound}
+                seen = len(host.messages[name])
+                case["set"] = status_of(host.set, f, {var.name: value})[0]
+                case["set_messages"] = host.messages[name][seen:]
+                case["exit"] = status_of(f.exitInitializationMode)[0]
+                if case["exit"] == 0:
+                    case["step"] = status_of(f.doStep, 0.0, 1e-3)[0]
+                case["messages"] = [m for m in host.messages[name] if not m.startswith("[ok]")][-3:]
+                f.fmi2FreeInstance(f.component)
+                if var.causality == "input":
+                    # again at a communication point, after a step at the default values
+                    g = host.slave(name + "-run")
+                    t = host.start(g, base, steps=1)
+                    seen = len(host.messages[name + "-run"])
+                    case["set_running"] = status_of(host.set, g, {var.name: value})[0]
+                    case["set_running_messages"] = host.messages[name + "-run"][seen:]
+                    case["step_running"] = status_of(g.doStep, t, 1e-3)[0]
+                    g.fmi2FreeInstance(g.component)
+                out.append(case)
+    return {"cases": out}
+
+
+def probe_discard(fmu: str, args: dict) -> dict:
+    """For each args["cases"] label: parameters, the step size: one doStep that the FMU discards,
+    then another at the model's time. Their statuses, fmi2Terminated, fmi2LastSuccessfulTime and
+    each message with its status and category."""
+    host = Host(fmu)
+    out = {}
+    for label, (parameters, h) in args["cases"].items():
+        f = host.slave(label)
+        host.start(f, parameters)
+        seen = len(ROUTER.records.get(label, []))
+        case = {"step": status_of(f.doStep, 0.0, h)[0]}
+        case["records"] = ROUTER.records[label][seen:]
+        case["terminated"] = f.getBooleanStatus(fmi2Terminated)
+        case["last_time"] = f.getRealStatus(fmi2LastSuccessfulTime)
+        seen = len(ROUTER.records[label])
+        case["again"] = status_of(f.doStep, 0.0, h)[0]
+        case["again_records"] = ROUTER.records[label][seen:]
+        f.fmi2FreeInstance(f.component)
+        out[label] = case
+    return out
 
 
 PROBES = {name[len("probe_"):]: fn for name, fn in globals().items() if name.startswith("probe_")}

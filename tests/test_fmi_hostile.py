@@ -17,7 +17,11 @@ import zipfile
 
 import pytest
 
+from castor.physics.variables import INPUTS, PARAMETERS
+
 PROBE = pathlib.Path(__file__).with_name("hostile_probe.py")
+PARAMETERS_WITH_RANGES = [v.name for v in PARAMETERS if v.kind in ("Real", "Integer")
+                          and (v.low is not None or v.high is not None)]
 TIMEOUT = 120
 PRINTF_FOLDERS = ("x_%n%s%n%s_dir", "x_%n%s #hash?q=1&r=%41 sp", "%25%2F%00%x%ZZ", "ünï %c%d%%")
 INSTANCE_NAMES = ("%s%n%x", "%n%n%n%n%s%s%s%s%p%p")
@@ -63,7 +67,12 @@ PROBE_TESTS = {
     "last_time_after_restore": "test_last_successful_time_after_a_restored_state",
     "null_status_value": "test_status_queries_with_a_null_value_pointer",
     "inputs_in_range": "test_in_range_inputs_are_never_refused_mid_step",
+    "declared_ranges": "test_declared_min_and_max_are_accepted_and_the_next_value_out_is_refused",
+    "discard": "test_a_discarded_step_is_status_discard_in_category_log_status_discard",
 }
+DISCARDS = {"cases": {"diverged": [{"delta_dot_0": 100.0, "sigma": 0.0}, 0.5],
+                      "step budget": [{"K_camber": 1e10, "sigma": 1e5}, 100.0]}}
+RANGE_BASES = ({}, {"tyre": 1})     # the rigid wheel, and the elastic tyre (its parameters take part)
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -83,6 +92,8 @@ def _probes_ahead(request, castor_fmu, native_fmu):
     plan += [("inputs_in_range", fmu, args) for fmu in (castor_fmu, native_fmu)
              for args in ({"inputs": {"vy_support": 99.0, "ay_support": 1e4}, "parameters": {"rigid_lateral": False}},
                           {"inputs": {"vy_support": 99.0, "ay_support": 1e4}})]
+    plan += [("declared_ranges", fmu, {"base": base}) for fmu in (castor_fmu, native_fmu) for base in RANGE_BASES]
+    plan += [("discard", fmu, DISCARDS) for fmu in (castor_fmu, native_fmu)]
     selected = {item.originalname for item in request.session.items
                 if getattr(item, "module", None) is request.module}
     assert set(PROBE_TESTS.values()) <= {name for name in dir(request.module) if name.startswith("test_")}
@@ -239,6 +250,27 @@ def test_reset_clears_terminated_and_runs_again(any_fmu):
     assert r["runs_after_reset"] == r["fresh"]
 
 
+@pytest.mark.slow
+def test_a_discarded_step_is_status_discard_in_category_log_status_discard(any_fmu):
+    """Through fmpy, two of the Discard reasons of docs/fmu_interface.md: the castor diverging
+    (delta_dot_0 = 100 rad/s, no damping, a 0.5 s step) and more than 100000 integrator steps in one
+    communication step (K_camber = 1e10, sigma = 1e5, a 100 s step). The step returns fmi2Discard
+    (2) and its one message arrives with status fmi2Discard in category logStatusDiscard (issue 21:
+    logged as fmi2Error in logStatusError), naming the reason; fmi2Terminated is true, the last
+    successful time stays 0, and a further step is fmi2Error in logStatusError. The in-process
+    component test checks the status only; this is what a host's log filter sees."""
+    r = probe("discard", any_fmu, DISCARDS)
+    reasons = {"diverged": "the castor diverged", "step budget": "more than 100000 steps"}
+    for label, reason in reasons.items():
+        case = r[label]
+        assert case["step"] == 2 and case["terminated"] is True and case["last_time"] == 0.0, (label, case)
+        assert len(case["records"]) == 1, (label, case["records"])
+        status, category, text = case["records"][0]
+        assert (status, category) == (2, "logStatusDiscard") and reason in text, (label, case["records"])
+        assert case["again"] == 3 and [(s, c) for s, c, _ in case["again_records"]] == [(3, "logStatusError")], \
+            (label, case["again_records"])
+
+
 def test_step_time_checks(any_fmu):
     """doStep at the model's time +- 2 ns is fmi2Error (not Discard: the instance is not dead), and
     the next doStep at the right time goes on with the outputs of an instance that never saw the
@@ -248,6 +280,26 @@ def test_step_time_checks(any_fmu):
     assert r["time_status"] == pytest.approx(0.003, abs=1e-15)
     assert r["after"] == r["reference"]
     assert r["late_at_1e6"] == 3 and r["on_time_at_1e6"] == 0, r
+
+
+def test_reset_after_a_fatal_error_refuses_and_does_not_crash(chassis_fmu):
+    """After fmi2Fatal the slave's objects are released; fmi2Reset called them through a NULL
+    pointer (a SIGSEGV in the host, issue 21) and pythonfmu's stock layer answers fmi2OK on freed
+    objects. Castor.fmu returns Fatal for no input, so Chassis.fmu (the same patched export layer)
+    is made fatal: m_chassis = 0 raises in the slave at fmi2ExitInitializationMode. Then, under
+    glibc's checking allocator: fmi2Reset (twice) is fmi2Fatal with its reason, the calls a careless
+    master might still make are fmi2Fatal with the same reason (export-layer patch 21; before it they
+    said "SystemError: null argument to internal routine"), fmi2FreeInstance returns, the probe
+    exits 0 and a new instance of the same library runs."""
+    r = probe("fatal_then_reset", chassis_fmu, {"values": {"m_chassis": 0.0}}, env=_checking_env())
+    assert r["exit"] == 4 and "m_chassis" in r["messages"][0], r
+    assert r["reset"] in (3, 4) and r["reset_again"] in (3, 4), r
+    assert r["reset_messages"] and "fmi2Reset" in r["reset_messages"][0] \
+        and "failed fatally before" in r["reset_messages"][0], r["reset_messages"]
+    for label, (status, messages) in r["later"].items():
+        assert status == 4 and len(messages) == 1 and "failed fatally before" in messages[0] \
+            and "SystemError" not in messages[0], (label, status, messages)
+    assert r["new_instance"] == 0, r
 
 
 @pytest.mark.slow
@@ -263,6 +315,33 @@ def test_in_range_inputs_are_never_refused_mid_step(any_fmu):
     assert first_bad in (0, 2), r
     text = "\n".join(r["messages"])
     assert "vy_support" not in text and "ay_support" not in text and "allowed" not in text, text
+
+
+@pytest.mark.slow
+def test_declared_min_and_max_are_accepted_and_the_next_value_out_is_refused(any_fmu):
+    """Every parameter and input with a min or max in the model description (37 parameters, 10
+    inputs), with the rigid wheel and with the elastic tyre: set to exactly that bound it is fmi2OK,
+    and so are fmi2ExitInitializationMode and a step (an input also when set at a communication
+    point): a declared bound is a value the FMU takes (issue 21: sigma_tyre declared min 0 and
+    refused 0). The next double outside the bound (the next integer for tyre) is fmi2Error at the
+    set, with a message naming the variable and its allowed range, and changes nothing: the
+    initialization and the step that follow are fmi2OK. (The fuzz tries the bounds x (1 +- 0.1) only.)"""
+    for base in RANGE_BASES:
+        cases = probe("declared_ranges", any_fmu, {"base": base})["cases"]
+        assert {c["name"] for c in cases} == set(PARAMETERS_WITH_RANGES + [v.name for v in INPUTS]) - set(base)
+        assert len(cases) == 4 * len({c["name"] for c in cases}), len(cases)     # min and max, on and out
+        for c in cases:
+            where = (base, c["name"], c["side"], c["where"], c["value"])
+            if c["where"] == "edge":
+                assert (c["set"], c["exit"], c["step"]) == (0, 0, 0), (where, c["messages"])
+                if c["causality"] == "input":
+                    assert (c["set_running"], c["step_running"]) == (0, 0), (where, c["set_running_messages"])
+            else:
+                assert c["set"] == 3 and (c["exit"], c["step"]) == (0, 0), (where, c["messages"])
+                refusals = c["set_messages"] + c.get("set_running_messages", [])
+                assert refusals and all(f"'{c['name']}'" in m and "allowed" in m for m in refusals), (where, refusals)
+                if c["causality"] == "input":
+                    assert (c["set_running"], c["step_running"]) == (3, 0), (where, c["set_running_messages"])
 
 
 # ------------------------------------------------------------------ declared dependencies with the tyre
