@@ -6,7 +6,9 @@ negative list values, closest names, one warning per command)."""
 from __future__ import annotations
 
 import csv
+import os
 import pathlib
+import shutil
 import subprocess
 import sys
 
@@ -126,6 +128,24 @@ def test_fig8_warns_once_in_one_line(tmp_path):
     assert proc.returncode == 0, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("castor: warning: I_wheel_x = 0.19, I_wheel_y = 0.7"), lines
+
+
+@pytest.mark.slow
+def test_a_warning_has_one_castor_prefix(tmp_path):
+    """A cache folder others may write and no working compiler: two warnings, one line each with one
+    prefix (before: 'castor: warning: castor: not using the cache ...')."""
+    cache = tmp_path / "shared-cache"
+    cache.mkdir()
+    cache.chmod(0o777)
+    env = {k: v for k, v in os.environ.items() if k != "CASTOR_KERNEL"}
+    env.update(CASTOR_CACHE_DIR=str(cache), CC=shutil.which("false") or "/bin/false")
+    proc = subprocess.run([str(CASTOR), "map", "--speeds", "5", "--sigmas", "30", "--out", str(tmp_path / "m.csv"),
+                           "--quiet"], capture_output=True, text=True, timeout=120, env=env)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stderr.splitlines()
+    assert lines[0] == (f"castor: warning: not using the cache {cache}: {cache} is writable by its group or others "
+                        "(mode 777); compiling into a private temporary folder instead"), lines
+    assert len(lines) == 2 and lines[1].startswith("castor: warning: using the numpy backend (about 25x"), lines
 
 
 def test_a_bug_is_not_disguised_as_a_user_error(monkeypatch):

@@ -295,7 +295,7 @@ def build_native_fmu(dest: str | pathlib.Path = DEFAULT_NATIVE_PATH) -> pathlib.
                                                          (*SOURCES, *FMI_SOURCES))
     targets = native_targets()
     if "win64" not in targets:
-        warnings.warn(f"castor: CastorNative.fmu is built without binaries/win64: {MINGW} is not installed "
+        warnings.warn(f"CastorNative.fmu is built without binaries/win64: {MINGW} is not installed "
                       "(Debian: apt-get install gcc-mingw-w64-x86-64)", NativePlatformWarning, stacklevel=2)
 
     def with_guid(guid: str) -> dict[str, bytes]:

@@ -161,7 +161,7 @@ def cache_root() -> pathlib.Path:
         return root
     if problem not in _WARNED:
         _WARNED.add(problem)
-        warnings.warn(f"castor: not using the cache {root}: {problem}; compiling into a private temporary "
+        warnings.warn(f"not using the cache {root}: {problem}; compiling into a private temporary "
                       "folder instead", UntrustedCacheWarning, stacklevel=3)
     return _private_fallback()
 

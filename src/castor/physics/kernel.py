@@ -290,7 +290,7 @@ def make_kernel(dynamics: CastorDynamics, manifold: Manifold, backend: str | Non
         global _WARNED
         if not _WARNED:
             _WARNED = True
-            warnings.warn(f"castor: using the numpy backend (about 25x slower): the C library is unavailable "
+            warnings.warn(f"using the numpy backend (about 25x slower): the C library is unavailable "
                           f"({library_error()}); set CASTOR_KERNEL=numpy to silence this", RuntimeWarning,
                           stacklevel=2)
         return NumpyKernel(dynamics, manifold)
