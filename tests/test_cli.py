@@ -71,11 +71,19 @@ def test_console_script_is_installed_and_helps():
     assert proc.returncode == 0 and "castor figure 6" in proc.stdout
 
 
-def test_simulate_reports_the_fmus_own_reason_in_one_line(castor_fmu, capsys, tmp_path):
+def test_an_input_out_of_range_is_refused_by_the_cli_and_by_the_fmu_in_one_line(castor_fmu, capsys, tmp_path):
+    """simulate refuses it before the FMU starts (no file); the FMU's own refusal (a host that sets it) is one
+    line with the reason, not pythonfmu's '(in [setReal] PyObject_CallMethod)'."""
+    from castor.fmu.runner import CastorFMU
     assert main(["simulate", "--fmu", str(castor_fmu), "--set", "v=nan", "--out", str(tmp_path / "x.csv")]) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "input 'v' = nan is invalid" in err and "allowed" in err
-    assert "PyObject_CallMethod" not in err.split("(in")[0]
+    assert err == "castor: error: input 'v' = nan is invalid: allowed 0 <= v <= 150 m/s", err
+    assert list(tmp_path.iterdir()) == []
+    with CastorFMU(castor_fmu) as fmu:
+        result = fmu.run(inputs={"v": float("nan")}, stop_time=0.01, step_size=1e-3)
+    text = str(result.error)
+    assert not result.ok and len(text.splitlines()) == 1, text
+    assert "input 'v' = nan is invalid: allowed 0 <= v <= 150 m/s" in text and "PyObject_CallMethod" not in text
 
 
 @pytest.mark.slow

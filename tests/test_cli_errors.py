@@ -76,6 +76,10 @@ SWEEP = ["sweep", "--param", "sigma", "--values", "30", "--speeds", "10,20", "--
      "200 m/s is outside the allowed 0 <= v <= 150 m/s"),
     (["simulate", "--set", "rake=1", "--set", "trail=-5", "--out", "{tmp}/q.csv"],
      "parameter 'trail' = -5.0 is invalid: allowed a value that keeps the hinge above the ground"),
+    # inputs out of range: refused before the FMU starts, as parameters are (before: by the FMU at t = 0,
+    # leaving a header-only CSV)
+    (["simulate", "--set", "v=-1", "--out", "{tmp}/q.csv"], "input 'v' = -1.0 is invalid: allowed 0 <= v <= 150 m/s"),
+    (["simulate", "--set", "y_support=nan", "--out", "{tmp}/q.csv"], "input 'y_support' = nan is invalid"),
     (["limit-cycle", "--range", "5:800", "--out", "{tmp}/lc.csv"], "--range '5:800' is invalid: v = 800"),
     (["sweep", "--param", "sigma", "--out", "{tmp}/s.csv"], "the following arguments are required: --values"),
 ])

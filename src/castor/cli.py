@@ -113,6 +113,15 @@ def _parse_sets(items: Sequence[str]) -> tuple[dict[str, float | bool], dict[str
     return params, inputs
 
 
+def _check_inputs(inputs: dict[str, float]) -> None:
+    """The FMU's inputs in their catalogue ranges, refused before it starts, as parameters are (the FMU
+    would refuse them at t = 0; a sweep checks its operating point instead)."""
+    from castor.physics.variables import by_name, in_range, range_text
+    for name, value in inputs.items():
+        if not in_range(by_name(name), float(value)):
+            raise CliError(f"input '{name}' = {value!r} is invalid: allowed {range_text(by_name(name))}")
+
+
 def _parse_values(text: str, parameter: str | None = None) -> list[float]:
     """--values A,B,C: finite numbers, at most MAX_VALUES, each in the catalogue range of ``parameter``."""
     items = text.split(",")
@@ -242,6 +251,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from castor.fmu.runner import MAX_STEPS, CastorFMU, plan_steps
     params, inputs = _settings(args)
     base = _base_parameters(params)            # validate before starting the FMU
+    _check_inputs(inputs)
     stop, step = _positive(args.stop_time, "--stop-time"), _positive(args.step, "--step")
     n_full, last = plan_steps(0.0, stop, step)
     n_steps = n_full + (last > 0)
