@@ -578,24 +578,50 @@ def _cosim_fmus(args: argparse.Namespace) -> tuple[pathlib.Path, pathlib.Path]:
     return castor_fmu, vehicle_fmu
 
 
-def cmd_cosim(args: argparse.Namespace) -> int:
-    from castor.fmu.cosim import MASTERS, cosimulate_vehicle
-    from castor.fmu.vehicle_system import SYSTEMS, write_vehicle_ssp
-    ssp = pathlib.Path(args.ssp)
-    if args.write_system:
-        if args.write_system not in SYSTEMS:
-            raise CliError(f"--write-system {args.write_system!r} is invalid: allowed {', '.join(SYSTEMS)}")
-        castor_fmu, vehicle_fmu = _cosim_fmus(args)
-        print(write_vehicle_ssp(ssp, SYSTEMS[args.write_system], castor_fmu, vehicle_fmu))
-        if not args.out:
-            return 0
-    if not args.out:
-        raise CliError("--out is required (the CSV of the run)")
-    if not ssp.is_file():
-        raise CliError(f"SSP not found at {ssp}: write one with --write-system NAME ({', '.join(SYSTEMS)})")
+def _cosim_run(args: argparse.Namespace, ssp: pathlib.Path, system) -> tuple[float, int]:
+    """(stop time [s], communication steps) of the run, every option checked; the SSP's own stop time
+    unless --stop-time (``system``: the one --write-system writes there)."""
+    from castor.fmu.cosim import MASTERS, communication_steps
+    from castor.fmu.vehicle_system import SSP_STOP_TIME, SYSTEMS, ssp_times
     if args.master not in MASTERS:
         raise CliError(f"--master {args.master!r} is invalid: allowed {', '.join(MASTERS)}")
-    result = cosimulate_vehicle(ssp, args.step, args.stop_time, args.master, tolerance=args.tolerance,
+    _positive(args.step, "--step")
+    _positive(args.tolerance, "--tolerance", "relative")
+    if args.max_iterations < 1:
+        raise CliError(f"--max-iterations {args.max_iterations} is invalid: allowed >= 1")
+    if system is not None:
+        stop = system.stop_time
+    elif ssp.is_file():
+        stop = ssp_times(ssp)[1] or SSP_STOP_TIME           # ArgumentError: no SSP archive
+    else:
+        raise CliError(f"SSP not found at {ssp}: write one with --write-system NAME ({', '.join(SYSTEMS)})")
+    if args.stop_time is not None:
+        stop = _positive(args.stop_time, "--stop-time")
+    return stop, communication_steps(args.step, stop)       # ArgumentError: the step does not divide it
+
+
+def cmd_cosim(args: argparse.Namespace) -> int:
+    from castor.fmu.cosim import cosimulate_vehicle
+    from castor.fmu.vehicle_system import SYSTEMS, write_vehicle_ssp
+    ssp = pathlib.Path(args.ssp)
+    if args.write_system and args.write_system not in SYSTEMS:
+        raise CliError(f"--write-system {args.write_system!r} is invalid: allowed {', '.join(SYSTEMS)}")
+    system = SYSTEMS[args.write_system] if args.write_system else None
+    if system is None and not args.out:
+        raise CliError("--out is required (the CSV of the run)")
+    # every path written and every option, before any work (building the FMUs, writing the SSP, the run)
+    if system is not None:
+        check_output_path(ssp, "SSP")
+        if args.out and pathlib.Path(args.out).resolve() == ssp.resolve():
+            raise CliError(f"--out {args.out} is the SSP's path: allowed another file")
+    _check_outputs([args.out], [args.plot] if args.out else [])
+    stop, n_steps = _cosim_run(args, ssp, system) if args.out else (0.0, 0)
+    if system is not None:
+        castor_fmu, vehicle_fmu = _cosim_fmus(args)
+        print(write_vehicle_ssp(ssp, system, castor_fmu, vehicle_fmu))
+        if not args.out:
+            return 0
+    result = cosimulate_vehicle(ssp, args.step, stop, args.master, tolerance=args.tolerance,
                                 max_iterations=args.max_iterations)
     print(result.to_csv(args.out))
     print(f"{args.master}: {len(result.t) - 1} steps of {args.step:g} s, {result.total_do_steps} doStep calls, "

@@ -47,9 +47,8 @@ def plot_vehicle_run(result, path: str | pathlib.Path | None = None, title: str 
     side.grid(alpha=0.3)
     if len(deltas) > 1:
         side.legend(fontsize=8)
-    if path is not None:
-        fig.savefig(path, dpi=120, bbox_inches="tight")
-    return fig
+    from castor.analysis.plots import _save
+    return _save(fig, path, keep=True)        # whole or not at all; the caller keeps the figure
 
 
 def plot_error_table(table, path: str | pathlib.Path | None = None, ax=None):
@@ -73,6 +72,5 @@ def plot_error_table(table, path: str | pathlib.Path | None = None, ax=None):
            title=f"{table.system}: error against the monolithic reference")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
-    if path is not None:
-        fig.savefig(path, dpi=120, bbox_inches="tight")
-    return fig
+    from castor.analysis.plots import _save
+    return _save(fig, path, keep=True)

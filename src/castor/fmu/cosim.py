@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from castor.physics.errors import ArgumentError
+
 from .runner import CastorFMU
 
 __all__ = ["CosimResult", "cosimulate", "write_ssp", "simulate_ssp_consistent", "SSD_CONNECTIONS"]
@@ -205,6 +207,9 @@ def simulate_ssp_consistent(ssp: str | pathlib.Path, stop_time: float, step_size
 MASTERS = ("jacobi", "gauss-seidel", "loop")
 LOOP_TOLERANCE = 1e-10          # relative: the loop master's coupling residual at convergence
 LOOP_MAX_ITERATIONS = 20
+# communication steps of one run: ~1.3 ms each with the loop master (NoseGearStable, Trolley), so about
+# two minutes, and the recorded values as Python floats (~30 columns: ~100 MB)
+MAX_COSIM_STEPS = 100_000
 VEHICLE_RECORDED = ("X", "Y", "psi", "u", "w", "r")
 
 
@@ -314,6 +319,25 @@ def _extrapolate(history: list[np.ndarray]) -> np.ndarray:
     return history[-1].copy()
 
 
+def communication_steps(step: float, stop_time: float) -> int:
+    """The number of communication steps of ``step`` [s] in a run of ``stop_time`` [s]; ArgumentError
+    unless both are finite and > 0, the step divides the stop time and there are at most
+    MAX_COSIM_STEPS."""
+    if not (math.isfinite(step) and step > 0):
+        raise ArgumentError(f"step = {step!r} is invalid: allowed a finite step > 0 s")
+    if not (math.isfinite(stop_time) and stop_time > 0):
+        raise ArgumentError(f"stop_time = {stop_time!r} is invalid: allowed a finite time > 0 s")
+    n = int(round(stop_time / step))
+    if n < 1 or abs(n * step - stop_time) > 1e-9 * stop_time:
+        raise ArgumentError(f"step = {step!r} s is invalid for stop_time = {stop_time!r} s: allowed a step that "
+                            "divides it")
+    if n > MAX_COSIM_STEPS:
+        raise ArgumentError(f"stop_time = {stop_time:g} s in steps of {step:g} s is {n:.3g} communication steps: "
+                            f"allowed at most {MAX_COSIM_STEPS:.0e} (about two minutes); a longer step or a "
+                            "shorter run")
+    return n
+
+
 def cosimulate_vehicle(ssp: str | pathlib.Path, step: float, stop_time: float | None = None, master: str = "loop",
                        tolerance: float = LOOP_TOLERANCE, max_iterations: int = LOOP_MAX_ITERATIONS
                        ) -> VehicleCosimResult:
@@ -330,24 +354,23 @@ def cosimulate_vehicle(ssp: str | pathlib.Path, step: float, stop_time: float | 
     are the next guess and every FMU is set back (fmi2SetFMUstate), until the guess changes by less
     than ``tolerance`` relative (1 + |value|), or ``max_iterations`` passes (counted in
     ``unconverged``). The first guess extrapolates the last three steps' values (quadratic).
+
+    ``stop_time`` [s] defaults to the SSP's. ArgumentError (a ValueError) for an invalid argument,
+    found before any FMU is instantiated.
     """
     from .vehicle_system import read_vehicle_ssp
     if master not in MASTERS:
-        raise ValueError(f"master {master!r} is invalid: allowed {', '.join(MASTERS)}")
+        raise ArgumentError(f"master {master!r} is invalid: allowed {', '.join(MASTERS)}")
     if not (math.isfinite(step) and step > 0):
-        raise ValueError(f"step = {step!r} is invalid: allowed a finite step > 0 s")
+        raise ArgumentError(f"step = {step!r} is invalid: allowed a finite step > 0 s")
     if not (math.isfinite(tolerance) and tolerance > 0):
-        raise ValueError(f"tolerance = {tolerance!r} is invalid: allowed > 0")
+        raise ArgumentError(f"tolerance = {tolerance!r} is invalid: allowed > 0")
     if int(max_iterations) != max_iterations or max_iterations < 1:
-        raise ValueError(f"max_iterations = {max_iterations!r} is invalid: allowed a whole number >= 1")
+        raise ArgumentError(f"max_iterations = {max_iterations!r} is invalid: allowed a whole number >= 1")
     ssd = read_vehicle_ssp(ssp)
-    stop = ssd.system.stop_time if stop_time is None else stop_time
-    n = int(round(stop / step)) if math.isfinite(stop) and stop > 0 else 0
-    if n < 1 or abs(n * step - stop) > 1e-9 * stop:
-        ssd.close()
-        raise ValueError(f"step = {step!r} s is invalid for stop_time = {stop!r} s: allowed a step that divides it")
     run = None
     try:
+        n = communication_steps(step, ssd.system.stop_time if stop_time is None else stop_time)
         run = _VehicleRun(ssd)
         return _run_vehicle(run, step, n, master, tolerance, int(max_iterations))
     finally:

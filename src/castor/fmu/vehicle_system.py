@@ -36,17 +36,20 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from castor import vehicle as veh
+from castor.io.csv_files import replaced_atomically
+from castor.physics.errors import ArgumentError
 from castor.physics.variables import PARAMETERS as CASTOR_PARAMETERS
 from castor.physics.variables import by_name, typed_value
 
 __all__ = ["VehicleSystem", "NOSE_GEAR_STABLE", "NOSE_GEAR_SHIMMY", "TROLLEY", "SYSTEMS", "connections",
            "write_vehicle_ssp", "read_vehicle_ssp", "monolithic", "MonolithicResult", "CASTOR_TO_VEHICLE",
-           "VEHICLE_TO_CASTOR", "SsdSystem"]
+           "VEHICLE_TO_CASTOR", "SsdSystem", "ssp_times", "SSP_STOP_TIME"]
 
 OMS_NAMESPACE = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+SSP_STOP_TIME = 1.0         # s: the stop time of an SSP without a DefaultExperiment's
 
 # (vehicle output, castor input); "{k}" is the mount
 VEHICLE_TO_CASTOR = (("psi", "psi_support"), ("r", "r_support"), ("rd", "rd_support"), ("v_{k}", "v"),
@@ -204,8 +207,8 @@ def write_vehicle_ssp(path: str | pathlib.Path, system: VehicleSystem, castor_fm
            f'<ssd:DefaultExperiment startTime="0.0" stopTime="{system.stop_time!r}"/>'
            '</ssd:SystemStructureDescription>')
     path = pathlib.Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
+    # whole or not at all: a temporary name, renamed when complete
+    with replaced_atomically(path, "wb") as f, zipfile.ZipFile(f, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr("SystemStructure.ssd", ssd)
         z.write(castor_fmu, "resources/Castor.fmu")
         z.write(vehicle_fmu, "resources/Vehicle.fmu")
@@ -229,13 +232,36 @@ class SsdSystem:
         shutil.rmtree(self.folder, ignore_errors=True)
 
 
-def read_vehicle_ssp(path: str | pathlib.Path) -> SsdSystem:
-    """Read an SSP of a vehicle and its castors (fmpy.ssp's reader, schema-validated): extracted to a
-    temporary folder (:meth:`SsdSystem.close` removes it). ValueError when it is not such a system."""
-    from fmpy.ssp.ssd import read_ssd
+def ssp_times(path: str | pathlib.Path) -> tuple[float | None, float | None]:
+    """(step size, stop time) [s] of an SSP: OMSimulator's fixed-step annotation and the
+    DefaultExperiment's stop time, None where it has none; read from SystemStructure.ssd without
+    extracting the archive. FileNotFoundError (no such file) or ArgumentError (no SSP archive)."""
     path = pathlib.Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"SSP not found: {path}")
+    try:
+        with zipfile.ZipFile(path) as z:
+            text = z.read("SystemStructure.ssd").decode("utf-8", "replace")
+    except (zipfile.BadZipFile, OSError):
+        raise ArgumentError(f"{path} is not an SSP: not a zip archive") from None
+    except KeyError:
+        raise ArgumentError(f"{path} is not an SSP: the archive has no SystemStructure.ssd") from None
+    # fmpy.ssp reads neither OMSimulator's annotation nor the DefaultExperiment's times: the SSD's text
+    m = re.search(r'<oms:FixedStepMaster[^>]*\bstepSize="([^"]+)"', text)
+    step = float(m.group(1)) if m else None
+    m = re.search(r'<ssd:DefaultExperiment[^>]*\bstopTime="([^"]+)"', text)
+    stop = float(m.group(1)) if m else None
+    return step, stop
+
+
+def read_vehicle_ssp(path: str | pathlib.Path) -> SsdSystem:
+    """Read an SSP of a vehicle and its castors (fmpy.ssp's reader, schema-validated): extracted to a
+    temporary folder (:meth:`SsdSystem.close` removes it). FileNotFoundError when there is no such
+    file, ArgumentError (a ValueError) when it is no such system. Without a stop time, the system's
+    is SSP_STOP_TIME."""
+    from fmpy.ssp.ssd import read_ssd
+    path = pathlib.Path(path)
+    step, stop = ssp_times(path)
     ssd = read_ssd(str(path))
     folder = pathlib.Path(tempfile.mkdtemp(prefix="castor_ssp_"))
     with zipfile.ZipFile(path) as z:
@@ -250,24 +276,18 @@ def read_vehicle_ssp(path: str | pathlib.Path) -> SsdSystem:
                     values[parameter.name] = parameter.value
         parameters[element.name] = values
     links = [(c.startElement, c.startConnector, c.endElement, c.endConnector) for c in ssd.system.connections]
-    # fmpy.ssp reads neither OMSimulator's annotation nor the DefaultExperiment's times: the SSD's text
-    with zipfile.ZipFile(path) as z:
-        text = z.read("SystemStructure.ssd").decode("utf-8")
-    m = re.search(r'<oms:FixedStepMaster[^>]*\bstepSize="([^"]+)"', text)
-    step = float(m.group(1)) if m else None
-    m = re.search(r'<ssd:DefaultExperiment[^>]*\bstopTime="([^"]+)"', text)
-    stop = float(m.group(1)) if m else None
     if "vehicle" not in fmus:
         shutil.rmtree(folder, ignore_errors=True)
-        raise ValueError(f"{path}: no component 'vehicle': castor cosim runs a Vehicle.fmu with its castors "
+        raise ArgumentError(f"{path}: no component 'vehicle': castor cosim runs a Vehicle.fmu with its castors "
                          "(castor.fmu.vehicle_system.write_vehicle_ssp)")
     castors = sorted((n for n in fmus if n != "vehicle"), key=lambda n: n)
     vehicle_values = {k: (int(float(v)) if k == "n_castors" else float(v)) for k, v in parameters["vehicle"].items()}
     castor_values = tuple({k: typed_value(by_name(k), v) for k, v in parameters[n].items()} for n in castors)
-    system = VehicleSystem(ssd.system.name or path.stem, vehicle_values, castor_values, stop or 1.0, step or 1e-3)
+    system = VehicleSystem(ssd.system.name or path.stem, vehicle_values, castor_values, stop or SSP_STOP_TIME,
+                           step or 1e-3)
     if tuple(castors) != system.component_names or sorted(links) != sorted(connections(system)):
         shutil.rmtree(folder, ignore_errors=True)
-        raise ValueError(f"{path}: its components or connections are not those of a vehicle with castors "
+        raise ArgumentError(f"{path}: its components or connections are not those of a vehicle with castors "
                          "(castor.fmu.vehicle_system.connections)")
     return SsdSystem(folder, fmus, parameters, links, step, stop, system)
 
