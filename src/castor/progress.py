@@ -34,7 +34,11 @@ def progress_bar(total: float | None, enabled: bool = True, desc: str = "", unit
     except ImportError:       # a dependency, but the numbers do not need it
         yield _Silent()
         return
-    bar = tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, dynamic_ncols=True)
+    try:
+        bar = tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, dynamic_ncols=True)
+    except KeyboardInterrupt:   # inside the constructor, which may have drawn the bar: end its line
+        sys.stderr.write("\n")
+        raise
     try:
         yield bar
     finally:

@@ -250,7 +250,10 @@ class CastorFMU:
         path = check_fmu_file(fmu_path)
         self.path = path
         self.instance_name = f"{instance_name}#{next(_INSTANCE_COUNTER)}"   # unique: logs are routed by it
-        self.model_description = read_model_description(str(path))
+        # SIGINT held: a KeyboardInterrupt raised early in the first import of lxml (fmpy's XML parser;
+        # lxml 6.2) is lost there, and the interrupted command ran on to the end
+        with deferred_interrupts():
+            self.model_description = read_model_description(str(path))
         self.unzip_dir = extract(str(path))
         self.variables = {v.name: v for v in self.model_description.modelVariables}
         self.parameter_names = tuple(n for n, v in self.variables.items() if v.causality == "parameter")

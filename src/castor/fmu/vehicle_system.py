@@ -259,10 +259,13 @@ def read_vehicle_ssp(path: str | pathlib.Path) -> SsdSystem:
     temporary folder (:meth:`SsdSystem.close` removes it). FileNotFoundError when there is no such
     file, ArgumentError (a ValueError) when it is no such system. Without a stop time, the system's
     is SSP_STOP_TIME."""
-    from fmpy.ssp.ssd import read_ssd
+    from .runner import deferred_interrupts
     path = pathlib.Path(path)
     step, stop = ssp_times(path)
-    ssd = read_ssd(str(path))
+    # SIGINT held: a KeyboardInterrupt raised early in the first import of lxml (fmpy.ssp's parser) is lost
+    with deferred_interrupts():
+        from fmpy.ssp.ssd import read_ssd
+        ssd = read_ssd(str(path))
     folder = pathlib.Path(tempfile.mkdtemp(prefix="castor_ssp_"))
     with zipfile.ZipFile(path) as z:
         z.extractall(folder)
