@@ -78,6 +78,20 @@ def test_simulate_aborts_with_130_and_writes_nothing(castor_fmu, tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.parametrize("count", [0, 300])
+def test_cosim_aborts_with_130_and_writes_nothing(castor_fmu, vehicle_fmu, tmp_path, count):
+    """castor cosim's bar counts communication steps (7000 for NoseGearStable at 1 ms); at 0 the
+    interrupt lands while the FMUs are unpacked, instantiated and initialized."""
+    from castor.fmu.vehicle_system import SYSTEMS, write_vehicle_ssp
+    ssp = write_vehicle_ssp(tmp_path / "nose.ssp", SYSTEMS["NoseGearStable"], castor_fmu, vehicle_fmu)
+    work = tmp_path / "run"
+    work.mkdir()
+    rc, err = interrupt_after(["cosim", str(ssp), "--out", "run.csv", "--plot", "run.png"], r"\| *(\d+)/7000", count,
+                              work)
+    assert rc == 130 and err.endswith("\ncastor: interrupted\n"), err[-300:]
+    assert list(work.iterdir()) == []
+
+
 def test_an_interrupt_inside_an_fmi_call_is_raised_between_calls_never_as_an_fmu_error(castor_fmu):
     """SIGINT from a timer thread lands mostly inside fmi2DoStep (where the run spends its time):
     run() raises KeyboardInterrupt and returns nothing; the instance is not fatal, and the next run

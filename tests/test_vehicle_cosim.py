@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import pathlib
 import re
 import subprocess
 import sys
@@ -20,6 +21,8 @@ from castor.vehicle import VehicleParameters
 
 # co-simulations of the vehicle SSPs: slow
 pytestmark = [pytest.mark.slow]
+
+CASTOR = pathlib.Path(sys.executable).with_name("castor")
 
 
 @pytest.fixture(scope="module")
@@ -178,3 +181,23 @@ def test_castor_cosim_writes_the_ssp_the_csv_and_the_plot(castor_fmu, vehicle_fm
     assert bad.returncode == 2 and "--master 'bogus' is invalid: allowed jacobi, gauss-seidel, loop" in bad.stderr
     bad = cli("cosim", ssp, "--write-system", "Bicycle")
     assert bad.returncode == 2 and "allowed NoseGearStable, NoseGearShimmy, Trolley" in bad.stderr
+
+
+def test_castor_cosim_checks_its_paths_before_the_run_and_shows_its_progress(ssps, tmp_path):
+    """Through the installed script: a bad --plot is refused before the run (before: after the 8 s run,
+    a traceback, the CSV already written); the run shows a bar of communication steps on stderr, and
+    --quiet prints nothing there."""
+    def cosim(*args):
+        return subprocess.run([str(CASTOR), "cosim", str(ssps["NoseGearStable"]), *args], cwd=tmp_path,
+                              capture_output=True, text=True, timeout=300)
+
+    bad = cosim("--out", "run.csv", "--plot", "run.xyz")
+    assert bad.returncode == 2 and len(bad.stderr.splitlines()) == 1, bad.stderr
+    assert bad.stderr.startswith("castor: error: --plot run.xyz is invalid: allowed a .png"), bad.stderr
+    assert list(tmp_path.iterdir()) == []
+    done = cosim("--master", "jacobi", "--stop-time", "0.05", "--out", "run.csv")
+    assert done.returncode == 0, done.stderr
+    assert re.search(r"cosim: 100%.*\| 50/50 ", done.stderr), done.stderr
+    quiet = cosim("--master", "jacobi", "--stop-time", "0.05", "--out", "quiet.csv", "--quiet")
+    assert quiet.returncode == 0 and quiet.stderr == "", quiet.stderr
+    assert (tmp_path / "quiet.csv").read_text() == (tmp_path / "run.csv").read_text()

@@ -621,8 +621,10 @@ def cmd_cosim(args: argparse.Namespace) -> int:
         print(write_vehicle_ssp(ssp, system, castor_fmu, vehicle_fmu))
         if not args.out:
             return 0
-    result = cosimulate_vehicle(ssp, args.step, stop, args.master, tolerance=args.tolerance,
-                                max_iterations=args.max_iterations)
+    from castor.progress import progress_bar
+    with progress_bar(n_steps, not args.quiet, "cosim", unit="step") as bar:
+        result = cosimulate_vehicle(ssp, args.step, stop, args.master, tolerance=args.tolerance,
+                                    max_iterations=args.max_iterations, on_step=lambda k: bar.update())
     print(result.to_csv(args.out))
     print(f"{args.master}: {len(result.t) - 1} steps of {args.step:g} s, {result.total_do_steps} doStep calls, "
           f"{result.iterations.mean():.2f} passes per step" + (f", {result.unconverged} steps unconverged"
@@ -654,6 +656,7 @@ def _add_cosim_parser(sub) -> None:
                    help="write this system's SSP at the ssp path first: NoseGearStable, NoseGearShimmy or Trolley")
     p.add_argument("--fmu", default=None, help="Castor.fmu for --write-system (default build/Castor.fmu)")
     p.add_argument("--vehicle-fmu", default=None, help="Vehicle.fmu for --write-system (default build/Vehicle.fmu)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_cosim)
 # ---------------------------------------------------------------- end of castor cosim
 

@@ -17,13 +17,14 @@ from __future__ import annotations
 import math
 import pathlib
 import zipfile
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from castor.physics.errors import ArgumentError
 
-from .runner import CastorFMU
+from .runner import CastorFMU, deferred_interrupts, interrupt_pending
 
 __all__ = ["CosimResult", "cosimulate", "write_ssp", "simulate_ssp_consistent", "SSD_CONNECTIONS"]
 
@@ -339,8 +340,8 @@ def communication_steps(step: float, stop_time: float) -> int:
 
 
 def cosimulate_vehicle(ssp: str | pathlib.Path, step: float, stop_time: float | None = None, master: str = "loop",
-                       tolerance: float = LOOP_TOLERANCE, max_iterations: int = LOOP_MAX_ITERATIONS
-                       ) -> VehicleCosimResult:
+                       tolerance: float = LOOP_TOLERANCE, max_iterations: int = LOOP_MAX_ITERATIONS,
+                       on_step: Callable[[int], None] | None = None) -> VehicleCosimResult:
     """Co-simulate a vehicle and its castors (an SSP of castor.fmu.vehicle_system) with a fixed
     communication step [s] (docs/cosimulation.md).
 
@@ -355,8 +356,10 @@ def cosimulate_vehicle(ssp: str | pathlib.Path, step: float, stop_time: float | 
     than ``tolerance`` relative (1 + |value|), or ``max_iterations`` passes (counted in
     ``unconverged``). The first guess extrapolates the last three steps' values (quadratic).
 
-    ``stop_time`` [s] defaults to the SSP's. ArgumentError (a ValueError) for an invalid argument,
-    found before any FMU is instantiated.
+    ``stop_time`` [s] defaults to the SSP's; ``on_step`` is called with the number of communication
+    steps done after each (of :func:`communication_steps`). SIGINT is held during the FMI calls and
+    raised between steps. ArgumentError (a ValueError) for an invalid argument, found before any FMU
+    is instantiated.
     """
     from .vehicle_system import read_vehicle_ssp
     if master not in MASTERS:
@@ -372,15 +375,17 @@ def cosimulate_vehicle(ssp: str | pathlib.Path, step: float, stop_time: float | 
     try:
         n = communication_steps(step, ssd.system.stop_time if stop_time is None else stop_time)
         run = _VehicleRun(ssd)
-        return _run_vehicle(run, step, n, master, tolerance, int(max_iterations))
+        # SIGINT held during the FMI calls (inside a pythonfmu slave it becomes fmi2Fatal), raised between steps
+        with deferred_interrupts():
+            return _run_vehicle(run, step, n, master, tolerance, int(max_iterations), on_step)
     finally:
         if run is not None:
             run.close()
         ssd.close()
 
 
-def _run_vehicle(run: _VehicleRun, h: float, n: int, master: str, tolerance: float, max_iterations: int
-                 ) -> VehicleCosimResult:
+def _run_vehicle(run: _VehicleRun, h: float, n: int, master: str, tolerance: float, max_iterations: int,
+                 on_step: Callable[[int], None] | None = None) -> VehicleCosimResult:
     V, C = run.initialize()
     names, vehicle = run.names, run.fmus["vehicle"]
     n_c = len(names)
@@ -397,7 +402,7 @@ def _run_vehicle(run: _VehicleRun, h: float, n: int, master: str, tolerance: flo
     def wrench_inputs(Cs: list[dict]) -> dict[str, float]:
         return {inp: Cs[j][out] for j in range(n_c) for out, inp in run.to_vehicle[j]}
 
-    for _ in range(n):
+    for done in range(1, n + 1):
         if master == "jacobi":
             forces = wrench_inputs(C)
             for j, name in enumerate(names):
@@ -455,6 +460,9 @@ def _run_vehicle(run: _VehicleRun, h: float, n: int, master: str, tolerance: flo
         for j in range(n_c):
             for k in CASTOR_RECORDED:
                 c_rec[j][k].append(C[j][k])
+        if on_step is not None:
+            on_step(done)
+        interrupt_pending()
     t = np.linspace(0.0, n * h, n + 1)
     return VehicleCosimResult(t, {k: np.array(v) for k, v in v_rec.items()},
                               [{k: np.array(v) for k, v in rec.items()} for rec in c_rec], master, h,
