@@ -16,6 +16,7 @@ import signal
 import subprocess
 import sys
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -32,10 +33,18 @@ CASTOR = pathlib.Path(sys.executable).with_name("castor")
 def interrupt_after(args: list[str], pattern: str, count: int, cwd: pathlib.Path) -> tuple[int, str]:
     """Run castor, send SIGINT once ``pattern``'s first group (a progress count) reaches ``count``
     on stderr; (exit status, stderr)."""
-    proc = subprocess.Popen([str(CASTOR), *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=cwd)
+    rc, err, _, _ = interrupted(args, pattern, count, cwd)
+    return rc, err
+
+
+def interrupted(args: list[str], pattern: str, count: int, cwd: pathlib.Path) -> tuple[int, str, float, list[int]]:
+    """interrupt_after, castor in a session of its own: (exit status, stderr, seconds from SIGINT to
+    its exit, the processes of its session still alive after it: orphans)."""
+    proc = subprocess.Popen([str(CASTOR), *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=cwd,
+                            start_new_session=True)
     seen = bytearray()
     regex = re.compile(pattern.encode())
-    sent = False
+    sent = 0.0
     while True:
         chunk = os.read(proc.stderr.fileno(), 4096)
         if not chunk:
@@ -43,12 +52,29 @@ def interrupt_after(args: list[str], pattern: str, count: int, cwd: pathlib.Path
         seen += chunk
         if not sent and any(int(m.group(1)) >= count for m in regex.finditer(seen)):
             proc.send_signal(signal.SIGINT)
-            sent = True
+            sent = time.monotonic()
     proc.wait(timeout=120)
+    seconds = time.monotonic() - sent
     proc.stdout.close()
     proc.stderr.close()
     assert sent, f"the progress never reached {count}: {seen[-300:]!r}"
-    return proc.returncode, seen.decode("utf-8", "replace")
+    deadline = time.monotonic() + 2.0         # a terminated worker may take a moment to be reaped
+    while (left := session_processes(proc.pid)) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return proc.returncode, seen.decode("utf-8", "replace"), seconds, left
+
+
+def session_processes(sid: int) -> list[int]:
+    """The live processes of session ``sid`` (/proc/PID/stat: the session is the 4th field after the name)."""
+    pids = []
+    for stat in pathlib.Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            continue
+        if int(fields[3]) == sid and fields[0] != "Z":
+            pids.append(int(stat.parent.name))
+    return pids
 
 
 @pytest.mark.parametrize("count", [5, 40])
@@ -90,6 +116,19 @@ def test_cosim_aborts_with_130_and_writes_nothing(castor_fmu, vehicle_fmu, tmp_p
                               work)
     assert rc == 130 and err.endswith("\ncastor: interrupted\n"), err[-300:]
     assert list(work.iterdir()) == []
+
+
+@pytest.mark.parametrize("phase,total,count", [("limit cycles", 13, 3), ("brute force", 20, 2)])
+def test_limit_cycle_aborts_at_once_in_either_phase_and_leaves_no_process(castor_fmu, tmp_path, phase, total, count):
+    """The orbits (in this process) and the brute-force runs (two workers and the manager that relays their
+    progress): rc 130 within seconds (Ctrl-C took 12-16 s in the brute force once), no file, no process left."""
+    rc, err, seconds, left = interrupted(
+        ["limit-cycle", "--gear", "somieski", "--set", "sigma=20", "--set", "alpha_sat=0.05", "--set", "M_friction=30",
+         "--range", "40:80", "--points", "10", "--brute-force", "10", "--fmu", str(castor_fmu), "--out", "lc.csv"],
+        rf"{phase}: [^|]*\|[^|]*\| *(\d+)/{total}", count, tmp_path)
+    assert rc == 130 and err.endswith("\ncastor: interrupted\n"), err[-300:]
+    assert seconds < 5.0 and left == [], (seconds, left)
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_an_interrupt_inside_an_fmi_call_is_raised_between_calls_never_as_an_fmu_error(castor_fmu):

@@ -4,6 +4,10 @@ from __future__ import annotations
 
 import csv
 import math
+import pathlib
+import re
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -219,6 +223,25 @@ def test_limit_cycle_command_writes_the_diagram(castor_fmu, tmp_path):
     down = {float(r["value"]): float(r["amplitude"]) for r in rows if r["kind"] == "brute-force-down"}
     assert any(up[v] < 1e-6 and down[v] > 0.05 for v in up), (up, down)
     assert plot.stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_limit_cycle_command_counts_orbits_and_brute_force_speeds_on_stderr(castor_fmu, tmp_path):
+    """Through the installed script: a bar of orbits, then one of the brute-force speeds (up and down);
+    before, the brute force printed one line and nothing more for 11-47 s. --quiet: nothing on stderr."""
+    castor_script = pathlib.Path(sys.executable).with_name("castor")
+    argv = [str(castor_script), "limit-cycle", "--gear", "somieski", "--set", "sigma=20", "--set", "alpha_sat=0.05",
+            "--set", "M_friction=30", "--range", "40:80", "--points", "4", "--brute-force", "3", "--duration", "1",
+            "--fmu", str(castor_fmu)]
+    shown = subprocess.run([*argv, "--out", "lc.csv"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert shown.returncode == 0, shown.stderr
+    assert re.search(r"limit cycles: [^|]*\|[^|]*\| *\d+/7 ", shown.stderr), shown.stderr
+    assert re.search(r"brute force: 100%\|[^|]*\| 6/6 ", shown.stderr), shown.stderr
+    quiet = subprocess.run([*argv, "--out", "quiet.csv", "--quiet"], cwd=tmp_path, capture_output=True, text=True,
+                           timeout=300)
+    assert quiet.returncode == 0 and quiet.stderr == "", quiet.stderr
+    assert quiet.stdout.replace("quiet.csv", "lc.csv") == shown.stdout
+    assert (tmp_path / "quiet.csv").read_text() == (tmp_path / "lc.csv").read_text()
 
 
 def test_limit_cycle_command_refuses_bad_input(tmp_path):

@@ -533,12 +533,12 @@ def cmd_limit_cycle(args: argparse.Namespace) -> int:
     if fmu is not None:     # brute force
         speeds = np.linspace(min(start, stop), max(start, stop), args.brute_force)
         large = result.down_sweep_rate()    # on the largest stable orbit found, else brute_force's 20 rad/s
-        if not args.quiet:
-            print(f"brute force: {len(speeds)} speeds up and down through {fmu}, {args.duration:g} s each ...",
-                  file=sys.stderr, flush=True)
-        with process_pool(2) as pool:      # an interrupt ends both workers at once
+        # a bar of the speeds done, up and down; an interrupt closes it, then ends both workers at once
+        with process_pool(2) as pool, progress_bar(2 * len(speeds), not args.quiet, "brute force",
+                                                   unit="speed") as bar:
             result.brute_force = brute_force(fmu, base, speeds, F_load=F_load, duration=args.duration,
-                                             executor=pool, large=large)
+                                             executor=pool, large=large,
+                                             on_speed=None if args.quiet else bar.update)
         print(f"brute force: {len(speeds)} speeds up and down through {fmu}, {args.duration:g} s each")
     print(write_diagram_csv(result, args.out))
     counted = f"{len(result.points)} orbits" + (f" and {len(result.brute_force)} brute-force points"

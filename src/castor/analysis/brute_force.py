@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import math
 import pathlib
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import Executor
+from typing import Any
 
 import numpy as np
 
@@ -20,8 +21,9 @@ from .continuation import BranchPoint
 __all__ = ["brute_force"]
 
 
-def _sweep_direction(task: tuple) -> list[tuple[float, float, str]]:
-    """One direction of the brute-force sweep in one process: (speed, amplitude, status) per speed."""
+def _sweep_direction(task: tuple, on_speed: Callable[[], None] | None = None) -> list[tuple[float, float, str]]:
+    """One direction of the brute-force sweep in one process: (speed, amplitude, status) per speed;
+    ``on_speed`` is called after each speed."""
     fmu_path, params, speeds, F_load, duration, step, window, delta_dot_0 = task
     from castor.fmu.runner import CastorFMU, FmuError, deferred_interrupts, interrupt_pending
     results = []
@@ -55,15 +57,42 @@ def _sweep_direction(task: tuple) -> list[tuple[float, float, str]]:
                 except FmuError as exc:
                     results.append((float(v), math.nan, f"FMU run failed: {exc}"))
                     state = None       # start again from a small disturbance at the next speed
+                if on_speed is not None:
+                    on_speed()
         finally:
             fmu.close()
     return results
 
 
+def _sweep_direction_queued(task: tuple, done: Any) -> list[tuple[float, float, str]]:
+    """:func:`_sweep_direction` in a worker, putting one item on the queue ``done`` after each speed."""
+    return _sweep_direction(task, lambda: done.put(1))
+
+
+def _map_reporting(executor: Executor, tasks: list[tuple], on_speed: Callable[[], None]) -> list:
+    """The directions' results on ``executor``, calling ``on_speed`` here as its workers report each speed
+    (through a manager's queue: a worker of a process pool cannot take a plain multiprocessing queue)."""
+    import multiprocessing
+    import queue
+    with multiprocessing.get_context("spawn").Manager() as manager:
+        done = manager.Queue()
+        futures = [executor.submit(_sweep_direction_queued, task, done) for task in tasks]
+        while True:
+            finished = all(f.done() for f in futures)
+            try:
+                while True:                       # what the workers reported so far
+                    done.get(timeout=0.1 if not finished else 0)
+                    on_speed()
+            except queue.Empty:
+                pass
+            if finished:
+                return [f.result() for f in futures]
+
+
 def brute_force(fmu_path: str | pathlib.Path, params: Parameters, speeds: Sequence[float] | np.ndarray,
                 F_load: float = 0.0, duration: float = 5.0, step: float = 1e-3, window: float = 1.0,
-                small: float = 0.01, large: float | None = None, executor: Executor | None = None
-                ) -> list[BranchPoint]:
+                small: float = 0.01, large: float | None = None, executor: Executor | None = None,
+                on_speed: Callable[[], None] | None = None) -> list[BranchPoint]:
     """Long Castor.fmu runs stepped up, then down, in speed: each speed continues from the FMU state
     the previous one ended in; the amplitude is max |delta| over the last ``window`` seconds.
 
@@ -75,6 +104,8 @@ def brute_force(fmu_path: str | pathlib.Path, params: Parameters, speeds: Sequen
     steer at a nose gear's 320 rad/s; give a large orbit's amplitude times its frequency to start
     on it). With an executor
     (e.g. :func:`castor.analysis.sweep.process_pool` with 2 workers) the two run in parallel.
+    ``on_speed`` (e.g. a progress bar's update) is called in this process after each speed of either
+    direction: 2 len(speeds) times.
     """
     speeds = sorted(float(v) for v in speeds)
     if not speeds or speeds[0] < 0:
@@ -85,8 +116,12 @@ def brute_force(fmu_path: str | pathlib.Path, params: Parameters, speeds: Sequen
     large = 20.0 if large is None else large
     tasks = [(str(fmu_path), base, speeds, F_load, duration, step, window, small),
              (str(fmu_path), base, speeds[::-1], F_load, duration, step, window, large)]
-    results = list(executor.map(_sweep_direction, tasks)) if executor is not None else \
-        [_sweep_direction(t) for t in tasks]
+    if executor is None:
+        results = [_sweep_direction(t, on_speed) for t in tasks]
+    elif on_speed is None:
+        results = list(executor.map(_sweep_direction, tasks))
+    else:
+        results = _map_reporting(executor, tasks, on_speed)
     rows = []
     for label, res in zip(("brute-force-up", "brute-force-down"), results):
         for v, amp, status in res:
