@@ -100,6 +100,8 @@ SWEEP = ["sweep", "--param", "sigma", "--values", "30", "--speeds", "10,20", "--
     (["simulate", "--set", "v=-1", "--out", "{tmp}/q.csv"], "input 'v' = -1.0 is invalid: allowed 0 <= v <= 150 m/s"),
     (["simulate", "--set", "y_support=nan", "--out", "{tmp}/q.csv"], "input 'y_support' = nan is invalid"),
     (["limit-cycle", "--range", "5:800", "--out", "{tmp}/lc.csv"], "--range '5:800' is invalid: v = 800"),
+    (["limit-cycle", "--range", "5:80", "--duration", "0.5", "--out", "{tmp}/lc.csv"],
+     "--duration 0.5 is invalid: allowed >= 1 s"),
     (["sweep", "--param", "sigma", "--out", "{tmp}/s.csv"], "the following arguments are required: --values"),
 ])
 def test_user_errors_are_one_line_and_found_before_any_work(args, message, tmp_path, text_file):

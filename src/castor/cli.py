@@ -514,7 +514,9 @@ def cmd_limit_cycle(args: argparse.Namespace) -> int:
     _positive(args.max_amplitude, "--max-amplitude", "rad")
     if not 0 <= args.brute_force <= 10_000:
         raise CliError(f"--brute-force {args.brute_force} is invalid: allowed 0 ... 10000 speeds")
-    _positive(args.duration, "--duration")
+    if not (math.isfinite(args.duration) and args.duration >= 1.0):     # brute_force's window: the last second
+        raise CliError(f"--duration {args.duration!r} is invalid: allowed >= 1 s (the amplitude is max |delta| "
+                       "over each run's last second)")
     brute = args.brute_force and args.param == "v"
     if brute and args.brute_force * args.duration > 2 * 3600:
         raise CliError(f"--brute-force {args.brute_force} x --duration {args.duration:g} s is "
