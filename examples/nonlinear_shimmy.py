@@ -11,7 +11,7 @@ run at 80 m/s and continued down in speed: the stable shimmy cycle folds back
 into the unstable cycle that the friction creates. Castor.fmu runs stepped up
 and down in speed, each from the FMU state the previous one ended in, show the
 hysteresis: the up sweep stays at rest, the down sweep stays on the cycle
-down to the fold.
+down to the fold. Progress bars on stderr (under a minute in all); the summary on stdout.
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ from castor.analysis.limit_cycles import brute_force, diagram, write_diagram_csv
 from castor.analysis.nose_gear import somieski_load, somieski_parameters
 from castor.analysis.plots import plot_bifurcation_diagram
 from castor.analysis.sweep import process_pool
+from castor.progress import progress_bar
 
 try:
     from _common import OUT_DIR, ensure_fmu, run_example, select_backend
@@ -36,17 +37,21 @@ TITLE = ("Somieski's nose gear, k = 20 N m s/rad, alpha_sat = 0.05 rad, M_fricti
 
 
 def main(out_dir: str | pathlib.Path = OUT_DIR, show: bool = False, speeds=SPEEDS,
-         duration: float = 5.0, fmu: str | pathlib.Path | None = None, n_points: int = 60) -> dict:
+         duration: float = 5.0, fmu: str | pathlib.Path | None = None, n_points: int = 60,
+         progress: bool = True) -> dict:
     out = pathlib.Path(out_dir)
     select_backend(show)
     p = somieski_parameters(sigma=20.0, alpha_sat=0.05, M_friction=30.0)
     F_load = somieski_load(p)
-    d = diagram(p, "v", 5.0, 80.0, F_load=F_load, n_points=n_points)
+    # progress on stderr, as castor limit-cycle shows it (about a minute in all); stdout keeps the summary
+    with progress_bar(n_points + 3, progress, "limit cycles", unit="orbit") as bar:
+        d = diagram(p, "v", 5.0, 80.0, F_load=F_load, n_points=n_points, on_point=lambda q: bar.update())
     stable = [q for q in d.points if q.stable]
     large = 1.2 * max(2 * np.pi * q.amplitude / q.period for q in stable)
-    with process_pool(2) as pool:
-        d.brute_force = brute_force(ensure_fmu(fmu), p, speeds, F_load=F_load, duration=duration,
-                                    executor=pool, large=large)
+    fmu_path = ensure_fmu(fmu)
+    with process_pool(2) as pool, progress_bar(2 * len(speeds), progress, "brute force", unit="speed") as bar:
+        d.brute_force = brute_force(fmu_path, p, speeds, F_load=F_load, duration=duration, executor=pool,
+                                    large=large, on_speed=bar.update if progress else None)
     write_diagram_csv(d, out / "nonlinear_shimmy.csv")
     plot_bifurcation_diagram(d, TITLE, path=out / "nonlinear_shimmy.png", keep=show)
     if show:

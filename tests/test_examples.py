@@ -1,5 +1,6 @@
 """Every example runs, writes its files and shows what it claims."""
 
+import re
 import sys
 
 import numpy as np
@@ -86,11 +87,16 @@ def test_nose_gear_tyre_boundary_limit_cycle_and_map(tmp_path):
         assert (tmp_path / name).exists(), name
 
 
-def test_nonlinear_shimmy_fold_and_hysteresis(castor_fmu, tmp_path):
+def test_nonlinear_shimmy_fold_and_hysteresis(castor_fmu, tmp_path, capsys):
     """The diagram has one fold; the Castor.fmu sweeps disagree (hysteresis) above it and agree
-    (both at rest) below it; the down sweep's amplitude lies on the stable branch within 3 %."""
+    (both at rest) below it; the down sweep's amplitude lies on the stable branch within 3 %. Its
+    progress goes to stderr (it printed nothing for a minute), its summary alone to stdout."""
     r = nonlinear_shimmy.main(tmp_path, speeds=np.array([20.0, 40.0, 60.0]), duration=2.0, fmu=castor_fmu,
                               n_points=40)
+    out, err = capsys.readouterr()
+    assert re.search(r"limit cycles: [^|]*\|[^|]*\| *\d+/43 ", err), err
+    assert re.search(r"brute force: 100%[^|]*\|[^|]*\| 6/6 ", err), err
+    assert "limit cycles" not in out and out.splitlines()[-5].startswith("fold_speed "), out
     f = r["figures"]
     assert 25.0 < f["fold_speed"] < 40.0
     assert f["hysteresis_from"] == 40.0 and f["hysteresis_to"] == 60.0
