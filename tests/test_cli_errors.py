@@ -6,7 +6,9 @@ negative list values, closest names, one warning per command)."""
 from __future__ import annotations
 
 import csv
+import os
 import pathlib
+import shutil
 import subprocess
 import sys
 
@@ -45,6 +47,25 @@ SWEEP = ["sweep", "--param", "sigma", "--values", "30", "--speeds", "10,20", "--
     (["simulate", "--out", "/dev/full"], "--out /dev/full is not a regular file"),
     ([*SWEEP, "--out", "{tmp}/s.csv", "--plot", "{text}/p.png"], "--plot"),
     ([*SWEEP, "--out", "{tmp}/s.csv", "--plot", "{tmp}/p.xyz"], "--plot {tmp}/p.xyz is invalid: allowed a .png"),
+    # castor cosim: every path it writes, before it reads the SSP, builds the FMUs or runs (before: after the run,
+    # with tracebacks for --plot and the SSP)
+    (["cosim", "{text}", "--out", "/dev/full"], "--out /dev/full is not a regular file"),
+    (["cosim", "{text}", "--out", "{tmp}/r.csv", "--plot", "/sys/p.png"], "--plot /sys/p.png cannot be written"),
+    (["cosim", "{text}", "--out", "{tmp}/r.csv", "--plot", "{tmp}/p.xyz"],
+     "--plot {tmp}/p.xyz is invalid: allowed a .png"),
+    (["cosim", "/sys/x.ssp", "--write-system", "Trolley"], "SSP /sys/x.ssp cannot be written"),
+    (["cosim", ".", "--write-system", "Trolley"], "SSP '.' is invalid: allowed a file name"),
+    (["cosim", "{tmp}", "--write-system", "Trolley"], "SSP {tmp} is a folder: allowed a file name"),
+    (["cosim", "{tmp}/n.ssp", "--write-system", "Trolley", "--out", "{tmp}/n.ssp"],
+     "--out {tmp}/n.ssp is the SSP's path"),
+    # ... and its numbers and input file
+    (["cosim", "{text}", "--out", "{tmp}/r.csv"], "notes.txt is not an SSP: not a zip archive"),
+    (["cosim", "{tmp}/n.ssp", "--write-system", "NoseGearStable", "--out", "{tmp}/r.csv", "--step", "3e-3"],
+     "step = 0.003 s is invalid for stop_time = 7.0 s: allowed a step that divides it"),
+    (["cosim", "{tmp}/n.ssp", "--write-system", "NoseGearStable", "--out", "{tmp}/r.csv", "--stop-time", "1e9"],
+     "is 1e+12 communication steps: allowed at most 1e+05"),
+    (["cosim", "{text}", "--out", "{tmp}/r.csv", "--tolerance", "nan"], "--tolerance nan is invalid"),
+    (["cosim", "{text}", "--out", "{tmp}/r.csv", "--max-iterations", "0"], "--max-iterations 0 is invalid"),
     # the metadata JSON would overwrite the rows
     ([*SWEEP, "--out", "{tmp}/results.json"], "allowed a .csv file (here .json)"),
     (["map", "--speeds", "5,10", "--sigmas", "0,30", "--out", "{tmp}/results.json", "--quiet"],
@@ -74,7 +95,13 @@ SWEEP = ["sweep", "--param", "sigma", "--values", "30", "--speeds", "10,20", "--
      "200 m/s is outside the allowed 0 <= v <= 150 m/s"),
     (["simulate", "--set", "rake=1", "--set", "trail=-5", "--out", "{tmp}/q.csv"],
      "parameter 'trail' = -5.0 is invalid: allowed a value that keeps the hinge above the ground"),
+    # inputs out of range: refused before the FMU starts, as parameters are (before: by the FMU at t = 0,
+    # leaving a header-only CSV)
+    (["simulate", "--set", "v=-1", "--out", "{tmp}/q.csv"], "input 'v' = -1.0 is invalid: allowed 0 <= v <= 150 m/s"),
+    (["simulate", "--set", "y_support=nan", "--out", "{tmp}/q.csv"], "input 'y_support' = nan is invalid"),
     (["limit-cycle", "--range", "5:800", "--out", "{tmp}/lc.csv"], "--range '5:800' is invalid: v = 800"),
+    (["limit-cycle", "--range", "5:80", "--duration", "0.5", "--out", "{tmp}/lc.csv"],
+     "--duration 0.5 is invalid: allowed >= 1 s"),
     (["sweep", "--param", "sigma", "--out", "{tmp}/s.csv"], "the following arguments are required: --values"),
 ])
 def test_user_errors_are_one_line_and_found_before_any_work(args, message, tmp_path, text_file):
@@ -126,6 +153,24 @@ def test_fig8_warns_once_in_one_line(tmp_path):
     assert proc.returncode == 0, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("castor: warning: I_wheel_x = 0.19, I_wheel_y = 0.7"), lines
+
+
+@pytest.mark.slow
+def test_a_warning_has_one_castor_prefix(tmp_path):
+    """A cache folder others may write and no working compiler: two warnings, one line each with one
+    prefix (before: 'castor: warning: castor: not using the cache ...')."""
+    cache = tmp_path / "shared-cache"
+    cache.mkdir()
+    cache.chmod(0o777)
+    env = {k: v for k, v in os.environ.items() if k != "CASTOR_KERNEL"}
+    env.update(CASTOR_CACHE_DIR=str(cache), CC=shutil.which("false") or "/bin/false")
+    proc = subprocess.run([str(CASTOR), "map", "--speeds", "5", "--sigmas", "30", "--out", str(tmp_path / "m.csv"),
+                           "--quiet"], capture_output=True, text=True, timeout=120, env=env)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stderr.splitlines()
+    assert lines[0] == (f"castor: warning: not using the cache {cache}: {cache} is writable by its group or others "
+                        "(mode 777); compiling into a private temporary folder instead"), lines
+    assert len(lines) == 2 and lines[1].startswith("castor: warning: using the numpy backend (about 25x"), lines
 
 
 def test_a_bug_is_not_disguised_as_a_user_error(monkeypatch):

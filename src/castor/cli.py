@@ -113,6 +113,15 @@ def _parse_sets(items: Sequence[str]) -> tuple[dict[str, float | bool], dict[str
     return params, inputs
 
 
+def _check_inputs(inputs: dict[str, float]) -> None:
+    """The FMU's inputs in their catalogue ranges, refused before it starts, as parameters are (the FMU
+    would refuse them at t = 0; a sweep checks its operating point instead)."""
+    from castor.physics.variables import by_name, in_range, range_text
+    for name, value in inputs.items():
+        if not in_range(by_name(name), float(value)):
+            raise CliError(f"input '{name}' = {value!r} is invalid: allowed {range_text(by_name(name))}")
+
+
 def _parse_values(text: str, parameter: str | None = None) -> list[float]:
     """--values A,B,C: finite numbers, at most MAX_VALUES, each in the catalogue range of ``parameter``."""
     items = text.split(",")
@@ -242,6 +251,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from castor.fmu.runner import MAX_STEPS, CastorFMU, plan_steps
     params, inputs = _settings(args)
     base = _base_parameters(params)            # validate before starting the FMU
+    _check_inputs(inputs)
     stop, step = _positive(args.stop_time, "--stop-time"), _positive(args.step, "--step")
     n_full, last = plan_steps(0.0, stop, step)
     n_steps = n_full + (last > 0)
@@ -504,7 +514,9 @@ def cmd_limit_cycle(args: argparse.Namespace) -> int:
     _positive(args.max_amplitude, "--max-amplitude", "rad")
     if not 0 <= args.brute_force <= 10_000:
         raise CliError(f"--brute-force {args.brute_force} is invalid: allowed 0 ... 10000 speeds")
-    _positive(args.duration, "--duration")
+    if not (math.isfinite(args.duration) and args.duration >= 1.0):     # brute_force's window: the last second
+        raise CliError(f"--duration {args.duration!r} is invalid: allowed >= 1 s (the amplitude is max |delta| "
+                       "over each run's last second)")
     brute = args.brute_force and args.param == "v"
     if brute and args.brute_force * args.duration > 2 * 3600:
         raise CliError(f"--brute-force {args.brute_force} x --duration {args.duration:g} s is "
@@ -523,12 +535,12 @@ def cmd_limit_cycle(args: argparse.Namespace) -> int:
     if fmu is not None:     # brute force
         speeds = np.linspace(min(start, stop), max(start, stop), args.brute_force)
         large = result.down_sweep_rate()    # on the largest stable orbit found, else brute_force's 20 rad/s
-        if not args.quiet:
-            print(f"brute force: {len(speeds)} speeds up and down through {fmu}, {args.duration:g} s each ...",
-                  file=sys.stderr, flush=True)
-        with process_pool(2) as pool:      # an interrupt ends both workers at once
+        # a bar of the speeds done, up and down; an interrupt closes it, then ends both workers at once
+        with process_pool(2) as pool, progress_bar(2 * len(speeds), not args.quiet, "brute force",
+                                                   unit="speed") as bar:
             result.brute_force = brute_force(fmu, base, speeds, F_load=F_load, duration=args.duration,
-                                             executor=pool, large=large)
+                                             executor=pool, large=large,
+                                             on_speed=None if args.quiet else bar.update)
         print(f"brute force: {len(speeds)} speeds up and down through {fmu}, {args.duration:g} s each")
     print(write_diagram_csv(result, args.out))
     counted = f"{len(result.points)} orbits" + (f" and {len(result.brute_force)} brute-force points"
@@ -568,25 +580,53 @@ def _cosim_fmus(args: argparse.Namespace) -> tuple[pathlib.Path, pathlib.Path]:
     return castor_fmu, vehicle_fmu
 
 
-def cmd_cosim(args: argparse.Namespace) -> int:
-    from castor.fmu.cosim import MASTERS, cosimulate_vehicle
-    from castor.fmu.vehicle_system import SYSTEMS, write_vehicle_ssp
-    ssp = pathlib.Path(args.ssp)
-    if args.write_system:
-        if args.write_system not in SYSTEMS:
-            raise CliError(f"--write-system {args.write_system!r} is invalid: allowed {', '.join(SYSTEMS)}")
-        castor_fmu, vehicle_fmu = _cosim_fmus(args)
-        print(write_vehicle_ssp(ssp, SYSTEMS[args.write_system], castor_fmu, vehicle_fmu))
-        if not args.out:
-            return 0
-    if not args.out:
-        raise CliError("--out is required (the CSV of the run)")
-    if not ssp.is_file():
-        raise CliError(f"SSP not found at {ssp}: write one with --write-system NAME ({', '.join(SYSTEMS)})")
+def _cosim_run(args: argparse.Namespace, ssp: pathlib.Path, system) -> tuple[float, int]:
+    """(stop time [s], communication steps) of the run, every option checked; the SSP's own stop time
+    unless --stop-time (``system``: the one --write-system writes there)."""
+    from castor.fmu.cosim import MASTERS, communication_steps
+    from castor.fmu.vehicle_system import SSP_STOP_TIME, SYSTEMS, ssp_times
     if args.master not in MASTERS:
         raise CliError(f"--master {args.master!r} is invalid: allowed {', '.join(MASTERS)}")
-    result = cosimulate_vehicle(ssp, args.step, args.stop_time, args.master, tolerance=args.tolerance,
-                                max_iterations=args.max_iterations)
+    _positive(args.step, "--step")
+    _positive(args.tolerance, "--tolerance", "relative")
+    if args.max_iterations < 1:
+        raise CliError(f"--max-iterations {args.max_iterations} is invalid: allowed >= 1")
+    if system is not None:
+        stop = system.stop_time
+    elif ssp.is_file():
+        stop = ssp_times(ssp)[1] or SSP_STOP_TIME           # ArgumentError: no SSP archive
+    else:
+        raise CliError(f"SSP not found at {ssp}: write one with --write-system NAME ({', '.join(SYSTEMS)})")
+    if args.stop_time is not None:
+        stop = _positive(args.stop_time, "--stop-time")
+    return stop, communication_steps(args.step, stop)       # ArgumentError: the step does not divide it
+
+
+def cmd_cosim(args: argparse.Namespace) -> int:
+    from castor.fmu.cosim import cosimulate_vehicle
+    from castor.fmu.vehicle_system import SYSTEMS, write_vehicle_ssp
+    ssp = pathlib.Path(args.ssp)
+    if args.write_system and args.write_system not in SYSTEMS:
+        raise CliError(f"--write-system {args.write_system!r} is invalid: allowed {', '.join(SYSTEMS)}")
+    system = SYSTEMS[args.write_system] if args.write_system else None
+    if system is None and not args.out:
+        raise CliError("--out is required (the CSV of the run)")
+    # every path written and every option, before any work (building the FMUs, writing the SSP, the run)
+    if system is not None:
+        check_output_path(ssp, "SSP")
+        if args.out and pathlib.Path(args.out).resolve() == ssp.resolve():
+            raise CliError(f"--out {args.out} is the SSP's path: allowed another file")
+    _check_outputs([args.out], [args.plot] if args.out else [])
+    stop, n_steps = _cosim_run(args, ssp, system) if args.out else (0.0, 0)
+    if system is not None:
+        castor_fmu, vehicle_fmu = _cosim_fmus(args)
+        print(write_vehicle_ssp(ssp, system, castor_fmu, vehicle_fmu))
+        if not args.out:
+            return 0
+    from castor.progress import progress_bar
+    with progress_bar(n_steps, not args.quiet, "cosim", unit="step") as bar:
+        result = cosimulate_vehicle(ssp, args.step, stop, args.master, tolerance=args.tolerance,
+                                    max_iterations=args.max_iterations, on_step=lambda k: bar.update())
     print(result.to_csv(args.out))
     print(f"{args.master}: {len(result.t) - 1} steps of {args.step:g} s, {result.total_do_steps} doStep calls, "
           f"{result.iterations.mean():.2f} passes per step" + (f", {result.unconverged} steps unconverged"
@@ -618,6 +658,7 @@ def _add_cosim_parser(sub) -> None:
                    help="write this system's SSP at the ssp path first: NoseGearStable, NoseGearShimmy or Trolley")
     p.add_argument("--fmu", default=None, help="Castor.fmu for --write-system (default build/Castor.fmu)")
     p.add_argument("--vehicle-fmu", default=None, help="Vehicle.fmu for --write-system (default build/Vehicle.fmu)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_cosim)
 # ---------------------------------------------------------------- end of castor cosim
 

@@ -165,7 +165,7 @@ def cache_root() -> pathlib.Path:
     problem = _make_private_dir(root)
     if problem is None:
         return root
-    _warn_once(f"castor: not using the cache {root}: {problem}; compiling into a private temporary folder instead")
+    _warn_once(f"not using the cache {root}: {problem}; compiling into a private temporary folder instead")
     return _private_fallback()
 
 
@@ -242,7 +242,7 @@ def cached_build(name: str, key_parts: Sequence[bytes | str], build: Callable[[p
     folder = cache_root() / h.hexdigest()[:20]
     problem = _make_private_dir(folder)
     if problem is not None:
-        _warn_once(f"castor: not using the cache folder {folder}: {problem}; compiling into a private "
+        _warn_once(f"not using the cache folder {folder}: {problem}; compiling into a private "
                    "temporary folder instead")
         folder = _private_fallback() / folder.name
         folder.mkdir(mode=0o700, exist_ok=True)
@@ -252,7 +252,7 @@ def cached_build(name: str, key_parts: Sequence[bytes | str], build: Callable[[p
         if data is not None:
             return library, data
         if problem != _NO_DIGEST:
-            _warn_once(f"castor: not using the cached library: {problem}; compiling it again")
+            _warn_once(f"not using the cached library: {problem}; compiling it again")
     build(library)
     data = library.read_bytes()
     record = library.with_name(library.name + DIGEST_SUFFIX)
