@@ -38,7 +38,7 @@ def text_file(tmp_path) -> pathlib.Path:
 SWEEP = ["sweep", "--param", "sigma", "--values", "30", "--speeds", "10,20", "--quiet"]
 
 
-@pytest.mark.parametrize("args,message", [
+USER_ERRORS = [
     # output paths, checked before computing (root may write anywhere else: sysfs and a file as a folder refuse)
     ([*SWEEP, "--out", "/sys/x.csv"], "--out /sys/x.csv cannot be written"),
     ([*SWEEP, "--out", "{text}/x.csv"], "is not a folder"),
@@ -103,7 +103,16 @@ SWEEP = ["sweep", "--param", "sigma", "--values", "30", "--speeds", "10,20", "--
     (["limit-cycle", "--range", "5:80", "--duration", "0.5", "--out", "{tmp}/lc.csv"],
      "--duration 0.5 is invalid: allowed >= 1 s"),
     (["sweep", "--param", "sigma", "--out", "{tmp}/s.csv"], "the following arguments are required: --values"),
-])
+]
+# one case of each kind in the fast loop (pytest -m "not slow"); each case is a CLI subprocess of about 0.7 s
+FAST_USER_ERRORS = ("--out /sys/x.csv cannot be written", "--out /dev/full is not a regular file",
+                    "allowed a .csv file (here .json)", "is not an FMU: not a zip archive", "is too large",
+                    "'0:150:0' is malformed", "input 'v' = -1.0", "the following arguments are required")
+
+
+@pytest.mark.parametrize("args,message", [
+    case if any(key in case[1] for key in FAST_USER_ERRORS) else pytest.param(*case, marks=pytest.mark.slow)
+    for case in USER_ERRORS])
 def test_user_errors_are_one_line_and_found_before_any_work(args, message, tmp_path, text_file):
     fill = {"tmp": str(tmp_path), "text": str(text_file)}
     args = [a.format(**fill) for a in args]

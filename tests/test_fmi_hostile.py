@@ -282,6 +282,7 @@ def test_step_time_checks(any_fmu):
     assert r["late_at_1e6"] == 3 and r["on_time_at_1e6"] == 0, r
 
 
+@pytest.mark.slow
 def test_reset_after_a_fatal_error_refuses_and_does_not_crash(chassis_fmu):
     """After fmi2Fatal the slave's objects are released; fmi2Reset called them through a NULL
     pointer (a SIGSEGV in the host, issue 21) and pythonfmu's stock layer answers fmi2OK on freed
