@@ -290,12 +290,11 @@ def _source_copy_with_sigma(dest: pathlib.Path, sigma: float) -> pathlib.Path:
     if not (dest / "castor" / "fmu" / "slave_sources").exists():
         shutil.copytree(slaves, dest / "castor" / "fmu" / "slave_sources",
                         ignore=shutil.ignore_patterns("__pycache__"))
-    for name, old, new in (("variables.py", '_p("sigma", 30.0,', f'_p("sigma", {sigma!r},'),
-                           ("parameters.py", "sigma: float = 30.0 ", f"sigma: float = {sigma!r} ")):
-        path = dest / "castor" / "physics" / name      # the catalogue and the Parameters default agree
-        text = path.read_text()
-        assert text.count(old) == 1, (name, old)
-        path.write_text(text.replace(old, new))
+    # the catalogue holds the one default (Parameters takes it from there)
+    path, old = dest / "castor" / "physics" / "variables.py", '_p("sigma", 30.0,'
+    text = path.read_text()
+    assert text.count(old) == 1, old
+    path.write_text(text.replace(old, f'_p("sigma", {sigma!r},'))
     env = dict(os.environ, PYTHONPATH=str(dest))
     subprocess.run([sys.executable, "-m", "castor.native.layout"], check=True, env=env, capture_output=True,
                    timeout=120, cwd=dest)
