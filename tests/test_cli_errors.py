@@ -64,6 +64,9 @@ USER_ERRORS = [
      "step = 0.003 s is invalid for stop_time = 7.0 s: allowed a step that divides it"),
     (["cosim", "{tmp}/n.ssp", "--write-system", "NoseGearStable", "--out", "{tmp}/r.csv", "--stop-time", "1e9"],
      "is 1e+12 communication steps: allowed at most 1e+05"),
+    (["cosim", "{tmp}/n.ssp", "--write-system", "Trolley", "--out", "{tmp}/r.csv", "--step", "5e-324"],
+     "is inf communication steps"),
+    (["cosim", "{text}", "--out", "{text}"], "is the SSP's path: allowed another file"),
     (["cosim", "{text}", "--out", "{tmp}/r.csv", "--tolerance", "nan"], "--tolerance nan is invalid"),
     (["cosim", "{text}", "--out", "{tmp}/r.csv", "--max-iterations", "0"], "--max-iterations 0 is invalid"),
     # the metadata JSON would overwrite the rows
@@ -88,6 +91,7 @@ USER_ERRORS = [
     (["simulate", "--stop-time", "1e9", "--out", "{tmp}/q.csv"], "is 1e+12 communication steps: allowed at most 1e+06"),
     (["simulate", "--step", "1e-9", "--out", "{tmp}/q.csv"], "is 1e+09 communication steps"),
     (["simulate", "--step", "0", "--out", "{tmp}/q.csv"], "--step 0.0 is invalid: allowed a finite number > 0"),
+    (["simulate", "--step", "5e-324", "--out", "{tmp}/q.csv"], "is inf communication steps"),   # a subnormal step
     # the right name in the message
     (["map", "--sigmas", "0:150:0", "--out", "{tmp}/m.csv"], "--sigmas '0:150:0' is malformed"),
     (["map", "--sigmas", "0:1e6:3", "--out", "{tmp}/m.csv"], "0 <= sigma <= 100000 N m s/rad"),
@@ -217,3 +221,19 @@ def test_a_failed_fmu_write_keeps_the_previous_file_and_leaves_no_temporary(cast
     assert err.startswith(f"castor: error: {dest} could not be written: ") and "File too large" in err, err
     assert dest.read_bytes() == before
     assert sorted(p.name for p in folder.iterdir()) == ["Castor.fmu"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("attribute", ['stopTime="abc"', 'stopTime="0"', 'stopTime="inf"'])
+def test_an_ssp_with_a_malformed_time_is_a_one_line_error(tmp_path, attribute):
+    """The SSP's own stop time (read from its SystemStructure.ssd) is checked like an option: a text that
+    is no number, zero or infinite is named in one line, before any run (before: a ValueError traceback)."""
+    import zipfile
+    ssp = tmp_path / "bad.ssp"
+    with zipfile.ZipFile(ssp, "w") as z:
+        z.writestr("SystemStructure.ssd", f'<ssd:SystemStructureDescription><ssd:DefaultExperiment {attribute}/>'
+                                          "</ssd:SystemStructureDescription>")
+    err = one_line_error(castor("cosim", str(ssp), "--out", str(tmp_path / "r.csv"), cwd=tmp_path))
+    text = attribute.split("=")[1][1:-1]
+    assert f"bad.ssp: its stopTime {text!r} is invalid: allowed a finite time > 0 s" in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.ssp"]

@@ -294,7 +294,7 @@ def test_reset_after_a_fatal_error_refuses_and_does_not_crash(chassis_fmu):
     exits 0 and a new instance of the same library runs."""
     r = probe("fatal_then_reset", chassis_fmu, {"values": {"m_chassis": 0.0}}, env=_checking_env())
     assert r["exit"] == 4 and "m_chassis" in r["messages"][0], r
-    assert r["reset"] in (3, 4) and r["reset_again"] in (3, 4), r
+    assert r["reset"] == 4 and r["reset_again"] == 4, r               # fmi2Fatal (patch 15)
     assert r["reset_messages"] and "fmi2Reset" in r["reset_messages"][0] \
         and "failed fatally before" in r["reset_messages"][0], r["reset_messages"]
     for label, (status, messages) in r["later"].items():

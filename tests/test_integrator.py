@@ -115,12 +115,16 @@ def test_the_scipy_stepper_over_the_compiled_dynamics_takes_the_same_steps(blas_
     env = dict(os.environ, CASTOR_INTEGRATOR="")
     env.pop("CASTOR_INTEGRATOR")
     if blas_kernel:
+        import platform
         blas = np.__config__.CONFIG["Build Dependencies"]["blas"]["name"]
-        if "openblas" not in blas:
-            pytest.skip(f"numpy's BLAS is {blas}, not OpenBLAS: its kernel cannot be chosen")
+        if "openblas" not in blas or platform.machine() not in ("x86_64", "AMD64"):
+            pytest.skip(f"numpy's BLAS is {blas} on {platform.machine()}: OpenBLAS's x86-64 SSE3 kernel cannot be "
+                        "chosen")
         env["OPENBLAS_CORETYPE"] = blas_kernel
-    out = subprocess.run([sys.executable, "-c", SCIPY_OVER_C], env=env, capture_output=True, text=True,
-                         timeout=120, check=True).stdout.split()
+    proc = subprocess.run([sys.executable, "-c", SCIPY_OVER_C], env=env, capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    out = proc.stdout.split()
     n_compiled, n_scipy, difference, largest = int(out[0]), int(out[1]), float(out[2]), float(out[3])
     assert n_compiled == n_scipy
     assert difference <= relative * largest, (difference, largest)

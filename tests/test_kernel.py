@@ -21,7 +21,7 @@ def lib():
 
 def _configurations() -> list[dict]:
     """wheel (rigid, tyre, saturated tyre) x support (rigid, elastic) x camber (free, locked) x steer
-    (damper only, friction with a spring and its freeplay); the one impossible combination, a locked
+    (damper only, friction with a spring and its freeplay): 22 cases; the one impossible combination, a locked
     camber on a rigid wheel on a rigid support (no velocity freedom left), is left out."""
     configs = []
     for wheel in (dict(), dict(tyre=1), dict(tyre=1, alpha_sat=0.05)):
@@ -48,12 +48,16 @@ def test_backends_agree_at_random_states(lib, config):
     dyn = CastorDynamics(p)
     man = Manifold(dyn)
     c, py = CKernel(dyn, man, lib), NumpyKernel(dyn, man)
-    for _ in range(25):
+    reduced = man.reduced_coordinates()
+    for k in range(25):
         s = np.concatenate([[rng.normal()], rng.normal(0, 0.01, 1) if not p.rigid_lateral else [],
                             rng.uniform(-0.5, 0.5, 1), [] if p.rigid_camber else rng.uniform(-0.05, 0.05, 1),
                             rng.uniform(0, 6, 1), rng.normal(0, 3, man.n_state - man.n_pos)])
         if p.tyre:
             s[-1] = rng.normal(0, 0.01)           # the tread deflection [m]
+        if k % 3 == 0:     # inside the freeplay's dead band and on the friction's steep tanh
+            s[man.delta_index] = rng.uniform(-0.5, 0.5) * p.freeplay if p.freeplay else s[man.delta_index]
+            s[reduced.keep[reduced.delta_dot_index]] = rng.uniform(-1.0, 1.0) * p.friction_rate
         u = InputValues(rng.uniform(1, 40), rng.normal(), 0.003, rng.normal(0, 0.1), rng.normal(),
                         rng.uniform(0, 3e3), rng.normal(0, 30))
         a, b = c.rhs(s, u), py.rhs(s, u)

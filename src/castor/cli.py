@@ -17,11 +17,14 @@ import re
 import sys
 import warnings
 from collections.abc import Sequence
-from typing import NoReturn
+from typing import TYPE_CHECKING, NoReturn
 
 import numpy as np
 
 from castor.io.csv_files import OutputError, check_output_path, write_columns
+
+if TYPE_CHECKING:                  # the CLI imports its commands' modules lazily (a fast --help)
+    from castor.fmu.vehicle_system import VehicleSystem
 
 DEFAULT_FIGURE_SPEEDS = "0:40:41"
 FIGURE_4_5_COLUMNS = ("time", "delta", "fit", "fit_error", "residual_contact", "residual_slip")
@@ -253,8 +256,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     base = _base_parameters(params)            # validate before starting the FMU
     _check_inputs(inputs)
     stop, step = _positive(args.stop_time, "--stop-time"), _positive(args.step, "--step")
-    n_full, last = plan_steps(0.0, stop, step)
-    n_steps = n_full + (last > 0)
+    n_steps = stop / step                        # inf for a subnormal step
+    if n_steps <= 2 * MAX_STEPS:
+        n_full, last = plan_steps(0.0, stop, step)
+        n_steps = n_full + (last > 0)
     if n_steps > MAX_STEPS:
         raise CliError(f"--stop-time {stop:g} with --step {step:g} is {n_steps:.3g} communication steps: "
                        f"allowed at most {MAX_STEPS:.0e} (about a minute, a 430 MB CSV); a longer step or a "
@@ -580,7 +585,7 @@ def _cosim_fmus(args: argparse.Namespace) -> tuple[pathlib.Path, pathlib.Path]:
     return castor_fmu, vehicle_fmu
 
 
-def _cosim_run(args: argparse.Namespace, ssp: pathlib.Path, system) -> tuple[float, int]:
+def _cosim_run(args: argparse.Namespace, ssp: pathlib.Path, system: VehicleSystem | None) -> tuple[float, int]:
     """(stop time [s], communication steps) of the run, every option checked; the SSP's own stop time
     unless --stop-time (``system``: the one --write-system writes there)."""
     from castor.fmu.cosim import MASTERS, communication_steps
@@ -614,8 +619,8 @@ def cmd_cosim(args: argparse.Namespace) -> int:
     # every path written and every option, before any work (building the FMUs, writing the SSP, the run)
     if system is not None:
         check_output_path(ssp, "SSP")
-        if args.out and pathlib.Path(args.out).resolve() == ssp.resolve():
-            raise CliError(f"--out {args.out} is the SSP's path: allowed another file")
+    if args.out and pathlib.Path(args.out).resolve() == ssp.resolve():
+        raise CliError(f"--out {args.out} is the SSP's path: allowed another file")
     _check_outputs([args.out], [args.plot] if args.out else [])
     stop, n_steps = _cosim_run(args, ssp, system) if args.out else (0.0, 0)
     if system is not None:

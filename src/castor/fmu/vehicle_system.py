@@ -247,10 +247,20 @@ def ssp_times(path: str | pathlib.Path) -> tuple[float | None, float | None]:
     except KeyError:
         raise ArgumentError(f"{path} is not an SSP: the archive has no SystemStructure.ssd") from None
     # fmpy.ssp reads neither OMSimulator's annotation nor the DefaultExperiment's times: the SSD's text
-    m = re.search(r'<oms:FixedStepMaster[^>]*\bstepSize="([^"]+)"', text)
-    step = float(m.group(1)) if m else None
-    m = re.search(r'<ssd:DefaultExperiment[^>]*\bstopTime="([^"]+)"', text)
-    stop = float(m.group(1)) if m else None
+    def number(pattern: str, name: str) -> float | None:
+        m = re.search(pattern, text)
+        if m is None:
+            return None
+        try:
+            value = float(m.group(1))
+        except ValueError:
+            value = math.nan
+        if not (math.isfinite(value) and value > 0):
+            raise ArgumentError(f"{path}: its {name} {m.group(1)!r} is invalid: allowed a finite time > 0 s")
+        return value
+
+    step = number(r'<oms:FixedStepMaster[^>]*\bstepSize="([^"]+)"', "stepSize")
+    stop = number(r'<ssd:DefaultExperiment[^>]*\bstopTime="([^"]+)"', "stopTime")
     return step, stop
 
 

@@ -29,9 +29,9 @@ import numpy as np
 from .errors import OperatingPointError
 from .variables import by_name, in_range, range_text
 
-__all__ = ["TYRE_MIN_SPEED", "LowSpeedWarning", "check_input", "normal_force", "check_contact",
-           "check_tyre_speed", "tyre_speed_refusal", "check_operating_point", "low_speed_warning",
-           "signal_speeds"]
+__all__ = ["TYRE_MIN_SPEED", "LowSpeedWarning", "LiftOffWarning", "lift_off_warning", "check_input",
+           "normal_force", "check_contact", "check_tyre_speed", "tyre_speed_refusal", "check_operating_point",
+           "low_speed_warning", "signal_speeds"]
 
 # m/s. Below it the tyre's relaxation time sigma_tyre / v exceeds 0.3 s (default sigma_tyre = 0.3 m),
 # longer than any shimmy period, and the deflection follows the contact patch's leading point
