@@ -7,6 +7,7 @@ CASTOR_CACHE_DIR set; plus two builds with different code in one host, and concu
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 import pathlib
 import shutil
@@ -363,3 +364,27 @@ def test_a_cold_build_says_what_it_compiles(fresh_cache):
     lines = [line for line in proc.stderr.splitlines() if line.startswith("castor: compiling")]
     assert len(lines) == 2 and any("export layer" in line for line in lines), proc.stderr
     assert proc.stdout.strip().splitlines()[-1].endswith("Castor.fmu")
+
+
+@pytest.mark.parametrize("where", ["under-proc", "under-a-file"])
+def test_castor_build_with_an_unusable_cache_warns_once_and_still_builds(tmp_path, where):
+    """A CASTOR_CACHE_DIR that cannot be created (under /proc, or below a regular file; root writes
+    anywhere else, so a read-only folder cannot stand in) does not stop `castor build` (before: an
+    OSError traceback): one warning line names the cache and the fallback, the libraries are compiled
+    into a private temporary folder, the FMU is written and runs, and nothing is left outside it."""
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder\n")
+    cache = pathlib.Path("/proc/castor-cache") if where == "under-proc" else blocker / "cache"
+    work = tmp_path / "work"
+    work.mkdir()
+    proc = _run([str(CASTOR), "build"], cache, work)
+    assert proc.returncode == 0, proc.stderr
+    warnings_ = [line for line in proc.stderr.splitlines() if "not using the cache" in line]
+    assert len(warnings_) == 1 and str(cache) in warnings_[0] and "private temporary folder" in warnings_[0], \
+        proc.stderr
+    assert warnings_[0].startswith("castor: warning: not using the cache"), warnings_[0]
+    fmu = work / "build" / "Castor.fmu"
+    assert sorted(p.relative_to(work).as_posix() for p in work.rglob("*")) == ["build", "build/Castor.fmu"]
+    from castor.fmu.runner import run_fmu
+    result = run_fmu(fmu, stop_time=0.01, step_size=1e-3)
+    assert result.error is None and len(result.t) == 11 and all(map(math.isfinite, result.data["delta"]))
