@@ -57,14 +57,7 @@ def cosimulate(castor_fmu: str | pathlib.Path, chassis_fmu: str | pathlib.Path, 
     """Co-simulate the castor on its chassis with a fixed communication step [s]."""
     if scheme not in ("jacobi", "gauss-seidel"):
         raise ValueError(f"scheme {scheme!r} is invalid: allowed 'jacobi' or 'gauss-seidel'")
-    ratio = stop_time / step
-    if not ratio <= 2 * MAX_COSIM_STEPS:         # an infinite ratio (a subnormal step) included
-        raise ArgumentError(f"stop_time = {stop_time:g} s in steps of {step:g} s is {ratio:.3g} communication "
-                            f"steps: allowed at most {MAX_COSIM_STEPS:.0e} (about two minutes); a longer step or "
-                            "a shorter run")
-    n = int(round(ratio))
-    if n < 1 or abs(n * step - stop_time) > 1e-9 * stop_time:
-        raise ValueError(f"step {step} does not divide stop_time {stop_time}")
+    n = communication_steps(step, stop_time)
     castor_params = dict(castor_parameters or {}, rigid_lateral=True)
     with CastorFMU(castor_fmu, "castor") as castor, CastorFMU(chassis_fmu, "chassis") as chassis:
         chassis.initialize(dict(chassis_parameters or {}), {"F": 0.0})
@@ -334,7 +327,7 @@ def communication_steps(step: float, stop_time: float) -> int:
     if not (math.isfinite(stop_time) and stop_time > 0):
         raise ArgumentError(f"stop_time = {stop_time!r} is invalid: allowed a finite time > 0 s")
     ratio = stop_time / step
-    if not ratio <= 2 * MAX_COSIM_STEPS:         # an infinite ratio (a subnormal step) included
+    if not ratio < MAX_COSIM_STEPS + 0.5:        # an infinite ratio (a subnormal step) included
         raise ArgumentError(f"stop_time = {stop_time:g} s in steps of {step:g} s is {ratio:.3g} communication "
                             f"steps: allowed at most {MAX_COSIM_STEPS:.0e} (about two minutes); a longer step or "
                             "a shorter run")
@@ -342,10 +335,6 @@ def communication_steps(step: float, stop_time: float) -> int:
     if n < 1 or abs(n * step - stop_time) > 1e-9 * stop_time:
         raise ArgumentError(f"step = {step!r} s is invalid for stop_time = {stop_time!r} s: allowed a step that "
                             "divides it")
-    if n > MAX_COSIM_STEPS:
-        raise ArgumentError(f"stop_time = {stop_time:g} s in steps of {step:g} s is {n:.3g} communication steps: "
-                            f"allowed at most {MAX_COSIM_STEPS:.0e} (about two minutes); a longer step or a "
-                            "shorter run")
     return n
 
 
