@@ -48,16 +48,82 @@ def test_every_page_is_in_the_nav():
     assert not missing, f"pages missing from mkdocs.yml's nav: {missing}"
 
 
-@pytest.mark.slow
-@pytest.mark.skipif(importlib.util.find_spec("mkdocs") is None or importlib.util.find_spec("mkdocstrings") is None,
-                    reason="mkdocs and mkdocstrings are not installed (pip install -e '.[docs]')")
-def test_the_site_builds_with_warnings_as_errors(tmp_path):
-    """python -m mkdocs build --strict: the user guide, the API reference from the docstrings, every link."""
+_NO_MKDOCS = importlib.util.find_spec("mkdocs") is None or importlib.util.find_spec("mkdocstrings") is None
+
+
+@pytest.fixture(scope="module")
+def site(tmp_path_factory) -> pathlib.Path:
+    """The site as python -m mkdocs build --strict writes it (built once for the tests that read it)."""
+    if _NO_MKDOCS:
+        pytest.skip("mkdocs and mkdocstrings are not installed (pip install -e '.[dev]')")
+    out = tmp_path_factory.mktemp("site-docs") / "site"
     proc = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-q", "-f", str(REPO / "mkdocs.yml"),
-                           "-d", str(tmp_path / "site")], capture_output=True, text=True, cwd=REPO, timeout=600)
+                           "-d", str(out)], capture_output=True, text=True, cwd=REPO, timeout=600)
     assert proc.returncode == 0, proc.stderr[-4000:]
-    assert (tmp_path / "site" / "index.html").is_file()
-    assert (tmp_path / "site" / "api" / "castor" / "index.html").is_file()
+    return out
+
+
+@pytest.mark.slow
+def test_the_site_builds_with_warnings_as_errors(site):
+    """python -m mkdocs build --strict: the user guide, the API reference from the docstrings, every link."""
+    assert (site / "index.html").is_file()
+    assert (site / "api" / "castor" / "index.html").is_file()
+
+
+def _text(html: str) -> str:
+    """The words of an HTML page or of a docstring line: no tags, no Markdown code marks, one space
+    (a tag becomes nothing: ``<code>csrc/</code>,`` reads as the docstring's ``csrc/``,)."""
+    import html as html_module
+    import re
+    words = html_module.unescape(re.sub(r"<[^>]+>", "", html)).replace("`", "")
+    return " ".join(words.split())
+
+
+def _listed_members(page: pathlib.Path) -> list[tuple[str, list[str]]]:
+    """Each ``::: module`` entry of an API page, with the members its options list (none: the module)."""
+    import re
+    entries = []
+    for block in re.split(r"^(?=::: )", page.read_text(), flags=re.M)[1:]:
+        name = block.split()[1]
+        listed = re.search(r"members: \[([^\]]*)\]", block)
+        entries.append((name, [m.strip() for m in listed.group(1).split(",")] if listed else []))
+    return entries
+
+
+@pytest.mark.slow
+def test_the_api_reference_renders_every_listed_name(site):
+    """Every name an API page lists (docs/api/*.md: the modules and the members of castor's entry) has
+    its docstring's first line in the built page. castor imports its names lazily (PEP 562): without the
+    TYPE_CHECKING imports that spell them out, the castor page showed the package docstring only, and
+    the strict build passed all the same."""
+    import importlib
+    import inspect
+    checked = []
+    for page in sorted((DOCS / "api").glob("*.md")):
+        html = _text((site / "api" / page.stem / "index.html").read_text())
+        for module_name, members in _listed_members(page):
+            module = importlib.import_module(module_name)
+            for obj, label in [(module, module_name)] + [(getattr(module, m), f"{module_name}.{m}") for m in members]:
+                doc = inspect.getdoc(obj)
+                assert doc, f"{label} has no docstring"
+                first = _text(doc.splitlines()[0])
+                assert first in html, f"api/{page.stem}: {label}'s docstring ({first!r}) is not on the built page"
+                checked.append(label)
+    assert {"castor.Parameters", "castor.simulate", "castor.eigenvalues", "castor.analysis.fit"} <= set(checked)
+
+
+def test_the_lazy_names_are_spelt_out_for_the_reference():
+    """castor/__init__.py's TYPE_CHECKING imports (what mkdocstrings and mypy read) name the same
+    modules and names as _LAZY (what the package imports on first use), and __all__ lists them all."""
+    import ast
+    import castor
+    tree = ast.parse(pathlib.Path(castor.__file__).read_text())
+    block = next(node for node in tree.body
+                 if isinstance(node, ast.If) and getattr(node.test, "id", "") == "TYPE_CHECKING")
+    spelt = {alias.name: "." + node.module for node in block.body if isinstance(node, ast.ImportFrom)
+             for alias in node.names}
+    assert spelt == castor._LAZY
+    assert set(castor.__all__) == set(spelt) | {"__version__"}
 
 
 def test_the_validation_pages_fuzz_counts_are_the_fuzz_tests():

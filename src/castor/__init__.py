@@ -17,7 +17,15 @@ from __future__ import annotations
 
 import importlib
 from importlib import metadata as _metadata
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:   # what _LAZY imports on first use, spelt out for type checkers and the API reference
+    from .physics.errors import CastorError, InputError, IntegrationError, ParameterError
+    from .physics.inputs import Steps
+    from .physics.linearization import Mode, dominant_mode, eigenvalues, modes, state_matrix
+    from .physics.parameters import Parameters, offset_from_trail, trail_from_offset
+    from .physics.planar import PlanarCastor, planar_from_parameters
+    from .physics.simulation import OUTPUT_NAMES, SimulationResult, Simulator, simulate
 
 try:    # one version: the package's metadata (pyproject.toml)
     __version__ = _metadata.version("castor-shimmy")
