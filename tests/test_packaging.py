@@ -210,6 +210,23 @@ def test_license_file_matches_the_metadata():
     assert pins == ["pythonfmu==0.7.0"], f"run-time dependencies must be ranges, not pins: {pins}"
 
 
+def test_the_extras_fit_their_users_and_ci_installs_them_all():
+    """pip install castor-shimmy[test] brings what the tests import unconditionally (pytest, sympy for the
+    derivation's tests); the checkers and the docs site come from [dev], Dask from [dask]; .ci/run
+    installs every extra, so that no test skips there for a missing package."""
+    import re
+    import tomllib
+    extras = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["optional-dependencies"]
+    names = {extra: {re.split(r"[\[<>=!~ ]", d)[0] for d in deps} for extra, deps in extras.items()}
+    assert names["test"] == {"pytest", "sympy"}, names["test"]
+    assert {"mypy", "ruff"} <= names["dev"] and names["docs"] == {"mkdocs", "mkdocstrings"}
+    assert "castor-shimmy" in names["dev"], "dev brings the docs extra"
+    assert names["dask"] == {"dask"}
+    install = next(line for line in (REPO / ".ci" / "run").read_text().splitlines() if '"${WHEEL}[' in line)
+    installed = set(re.search(r'"\$\{WHEEL\}\[([^\]]*)\]"', install).group(1).split(","))
+    assert installed >= set(extras) - {"docs"}, f".ci/run installs {sorted(installed)} of {sorted(extras)}"
+
+
 def test_the_fmus_carry_the_patched_export_layer(castor_fmu, chassis_fmu):
     """Both FMUs ship the layer compiled from pythonfmu_export/upstream/ with patches/ applied, not
     pythonfmu's stock binary (the test machines have a C++ compiler and the Python headers)."""
