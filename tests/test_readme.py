@@ -53,13 +53,39 @@ def test_quick_start_has_two_commands_and_ci_runs_the_test_command():
     assert TEST_COMMAND in (REPO / ".ci" / "run").read_text()
 
 
+def _quick_start_builds() -> list[str]:
+    """The FMUs the quick start's first command builds, as names in build/ (`castor build [--native]`)."""
+    first = README.split("## Quick start")[1].split("```bash")[1].split("```")[0].strip().splitlines()[0]
+    commands = [part.split() for part in first.split("&&") if "castor build" in part]
+    return ["CastorNative.fmu" if "--native" in words else "Castor.fmu" for words in commands]
+
+
+def test_the_quick_start_builds_what_the_first_fmu_run_uses():
+    """The first FMU run (fmpy and the C host) opens build/CastorNative.fmu: the quick start builds it
+    (it built Castor.fmu only, and the next section's first line was a FileNotFoundError)."""
+    first_run = README.split("## A first FMU run")[1].split("\n## ")[0]
+    used = set(re.findall(r"build/(\w+\.fmu)", first_run))
+    assert used and used <= set(_quick_start_builds()), (used, _quick_start_builds())
+
+
+def test_the_c_hosts_build_output_is_ignored_by_git():
+    """The README's `cc ... -o fmu_host` leaves ./fmu_host in the clone: .gitignore covers it."""
+    binary = re.search(r"^cc .* -o (\S+) ", README, re.M).group(1)
+    proc = subprocess.run(["git", "check-ignore", "-q", "--no-index", binary], cwd=REPO)
+    if proc.returncode == 128:
+        pytest.skip("not a git checkout")
+    assert proc.returncode == 0, f"{binary} (the README's C host) is not git-ignored"
+
+
 @pytest.fixture(scope="module")
 def workdir(tmp_path_factory, castor_fmu, native_fmu) -> pathlib.Path:
-    """A user's folder: the FMUs in build/ as `castor build` leaves them, the examples beside."""
+    """A user's folder after the quick start: in build/ the FMUs its first command builds (no more,
+    so that a README command that needs another fails here), the examples beside."""
     folder = tmp_path_factory.mktemp("readme")
     (folder / "build").mkdir()
-    shutil.copy(castor_fmu, folder / "build" / "Castor.fmu")
-    shutil.copy(native_fmu, folder / "build" / "CastorNative.fmu")
+    built = {"Castor.fmu": castor_fmu, "CastorNative.fmu": native_fmu}
+    for name in _quick_start_builds():
+        shutil.copy(built[name], folder / "build" / name)
     (folder / "examples").symlink_to(REPO / "examples")
     return folder
 
