@@ -207,7 +207,8 @@ def build_report(figure_dir: pathlib.Path | None = None, relative_dir: str = "re
               "opposite sign would stabilize the tilted castor but contradicts the paper's stated rake trends.",
               "",
               "### The printed typos the derivation avoids", "",
-              "The printed equations contain sign errors and typos (eq. 9's zG line, eq. 11's α̇ that must be the "
+              "The printed equations contain sign errors and typos (eq. 9's zG line and the sign of its yG line's "
+              "zG0 term, eq. 11's α̇ that must be the "
               "wheel spin θ̇, the sign of eq. 12's gravity term, eqs. 15-20). The model derives every expression "
               "from the geometric definitions (`castor.physics.derivation`, sympy) instead of transcribing them. "
               "The planar model's eq. 3 (σ ≥ m v (r² - l1 l2) / l) is checked against Routh-Hurwitz on both "

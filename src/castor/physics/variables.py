@@ -165,7 +165,8 @@ OUTPUTS: tuple[Variable, ...] = (
     _o("M_A_z", "N.m", "moment of the castor on the support about A, ground frame z"),
     _o("residual_contact", "m", "constraint residual abs(z_P)"),
     _o("residual_slip", "m/s", "constraint residual: slip speed of the wheel's material point at P"),
-    _o("energy", "J", "kinetic plus potential energy of the castor"),
+    _o("energy", "J", "kinetic plus potential energy of the castor (gravity, camber, lateral and steer springs); "
+       "excludes the potential of F_load (its work enters through F_A_z) and the tyre's stored energy"),
     _o("contact_ok", "-", "false when the normal force would have to pull (wheel lift-off)", kind="Boolean"),
     _o("alpha", "rad", "tyre slip angle atan(y_tyre / sigma_tyre) (0 for the rigid wheel)"),
     _o("y_tyre", "m", "lateral tyre deflection at the leading point of the contact patch (0 rigid wheel)"),
