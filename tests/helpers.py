@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import pathlib
+import signal
+from collections.abc import Iterator
 
 import numpy as np
 from scipy.integrate import simpson
@@ -11,6 +14,27 @@ import castor
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 """The source tree's root (README, examples, build_fmu.py, fmu_src)."""
+
+
+def default_sigint() -> None:
+    """``preexec_fn`` of a child that a test interrupts: SIGINT to its default action before exec.
+
+    A process started with SIGINT ignored (``nohup ... &``, some CI runners) passes the ignore on to
+    its children, and Python then installs no KeyboardInterrupt handler; ``restore_signals`` does not
+    undo an ignore. Python, started with the default action, installs its handler as usual.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+@contextlib.contextmanager
+def sigint_raises() -> Iterator[None]:
+    """SIGINT raises KeyboardInterrupt in this process for the block, even if the test run inherited
+    an ignored SIGINT (see :func:`default_sigint`); the previous handler afterwards."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def work_energy_terms(result: castor.SimulationResult, vy_support, M_steer) -> tuple[float, float, float]:

@@ -39,12 +39,48 @@ def test_simulate_and_figure_through_the_fmu(castor_fmu, tmp_path):
     (["simulate", "--set", "m_arm=-1", "--out", "x.csv"], "'m_arm'"),
     (["simulate", "--fmu", "/nonexistent/Castor.fmu", "--out", "x.csv"], "Castor.fmu not found"),
     (["figure", "14", "--out", "x.csv"], "figure 14 is invalid"),
+    # a plot's name as the CSV --out (it wrote CSV text into x.png)
+    (["simulate", "--out", "x.png"], "--out x.png is a plot's name: allowed a CSV file"),
+    (["limit-cycle", "--range", "5:80", "--out", "lc.PDF"], "--out lc.PDF is a plot's name"),
+    # a step longer than the run (it ran one 1 s step)
+    (["simulate", "--step", "2", "--stop-time", "1", "--out", "x.csv"], "--step 2 is longer than --stop-time 1"),
+    # the speed is --speeds, not a parameter (it suggested 'rake, friction_rate')
+    (["sweep", "--param", "v", "--values", "1", "--out", "x.csv"], "the speed is no parameter of a sweep; "
+                                                                    "give the speeds with --speeds"),
 ])
 def test_bad_input_exits_nonzero_with_one_line(argv, message, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1 and "Traceback" not in err
+
+
+@pytest.mark.parametrize("argv,command", [
+    (["figure", "6", "--set", "sigma=10", "--out", "x.csv"], "castor figure"),
+    (["sweep", "--param", "sigma", "--values", "1", "--out", "x.csv", "--bogus"], "castor sweep"),
+])
+def test_an_unrecognized_argument_points_at_its_subcommands_help(argv, command, capsys):
+    """argparse reports an unknown option from the top-level parser: the hint named 'castor -h', whose
+    help lists no option of the subcommand."""
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    err = capsys.readouterr().err.strip()
+    assert exc.value.code == 2 and len(err.splitlines()) == 1, err
+    assert err.startswith(f"{command}: error: unrecognized arguments: "), err
+    assert err.endswith(f"(see {command} -h)"), err
+
+
+def test_castor_report_writes_to_out_unless_told(monkeypatch):
+    """castor report's default is ./out/reproduction.md (it overwrote the checkout's docs/reproduction.md);
+    --out docs/reproduction.md, the generator docs/development.md names, still writes there."""
+    import sys
+    import types
+    calls = []
+    fake = types.ModuleType("castor.analysis.report")
+    fake.main = lambda argv: calls.append(argv) or 0            # the report itself: tests/test_report.py
+    monkeypatch.setitem(sys.modules, "castor.analysis.report", fake)
+    assert main(["report", "--quiet"]) == 0 and main(["report", "--out", "docs/reproduction.md", "--quiet"]) == 0
+    assert [argv[:2] for argv in calls] == [["--out", "out/reproduction.md"], ["--out", "docs/reproduction.md"]]
 
 
 def test_castor_build_with_defaults_writes_build_castor_fmu(tmp_path):

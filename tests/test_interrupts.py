@@ -5,6 +5,8 @@ pythonfmu turns a KeyboardInterrupt raised inside the slave (which runs in the h
 into fmi2Fatal; before the harness deferred SIGINT during FMI calls, an interrupted serial fit sweep
 ran on to the end with rc 0 in 3 of 5 tries, keeping the interrupted run as a shortened response.
 The subprocess tests send SIGINT after the progress bar has counted some work, not after a delay.
+They hold under an inherited ignored SIGINT (``nohup pytest &``): each child starts with SIGINT's
+default action (helpers.default_sigint), and the in-process ones set Python's handler for the test.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ import pytest
 
 from castor.csv_files import replaced_atomically
 from castor.fmu.runner import CastorFMU, deferred_interrupts, interrupt_pending
+from helpers import default_sigint, sigint_raises
 
 # SIGINT delivered to CLI subprocesses mid-run: slow
 pytestmark = [pytest.mark.slow]
@@ -41,7 +44,7 @@ def interrupted(args: list[str], pattern: str, count: int, cwd: pathlib.Path) ->
     """interrupt_after, castor in a session of its own: (exit status, stderr, seconds from SIGINT to
     its exit, the processes of its session still alive after it: orphans)."""
     proc = subprocess.Popen([str(CASTOR), *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=cwd,
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=default_sigint)
     seen = bytearray()
     regex = re.compile(pattern.encode())
     sent = 0.0
@@ -131,6 +134,14 @@ def test_limit_cycle_aborts_at_once_in_either_phase_and_leaves_no_process(castor
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.fixture
+def python_sigint():
+    """SIGINT raises KeyboardInterrupt here for the test, also when the run inherited it ignored."""
+    with sigint_raises():
+        yield
+
+
+@pytest.mark.usefixtures("python_sigint")
 def test_an_interrupt_inside_an_fmi_call_is_raised_between_calls_never_as_an_fmu_error(castor_fmu):
     """SIGINT from a timer thread lands mostly inside fmi2DoStep (where the run spends its time):
     run() raises KeyboardInterrupt and returns nothing; the instance is not fatal, and the next run
@@ -148,6 +159,7 @@ def test_an_interrupt_inside_an_fmi_call_is_raised_between_calls_never_as_an_fmu
         assert again.ok and np.array_equal(again["delta"], reference["delta"])
 
 
+@pytest.mark.usefixtures("python_sigint")
 def test_deferred_interrupts_hold_sigint_until_the_block_or_a_check():
     with pytest.raises(KeyboardInterrupt):
         with deferred_interrupts():
@@ -161,6 +173,34 @@ def test_deferred_interrupts_hold_sigint_until_the_block_or_a_check():
             interrupt_pending()
             pytest.fail("interrupt_pending() did not raise")
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+SIGTERM_DURING_A_WRITE = """
+import os, signal, sys
+from castor import cli
+from castor.io.csv_files import write_rows
+
+def rows():                     # a long table: SIGTERM arrives while its temporary file is being written
+    yield [0.0]
+    os.kill(os.getpid(), signal.SIGTERM)
+    for i in range(10**9):
+        yield [float(i)]
+
+cli.cmd_simulate = lambda args: (write_rows(args.out, ["x"], rows()), 0)[1]
+sys.exit(cli.main(["simulate", "--out", "run.csv"]))
+"""
+
+
+@pytest.mark.parametrize("sigint", ["default", "ignored"])
+def test_sigterm_while_a_csv_is_written_removes_its_temporary(tmp_path, sigint):
+    """castor's SIGTERM takes Ctrl-C's path: the write's cleanup runs and removes its hidden .part (a
+    SIGTERM killed castor and left a 254 MB .run.csv.PID.HASH.part); 'castor: terminated', status 143.
+    Also when castor runs with SIGINT ignored (nohup), where no SIGINT could carry it."""
+    preexec = default_sigint if sigint == "default" else (lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    proc = subprocess.run([sys.executable, "-c", SIGTERM_DURING_A_WRITE], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=120, preexec_fn=preexec)
+    assert proc.returncode == 143 and proc.stderr == "castor: terminated\n", (proc.returncode, proc.stderr[-2000:])
+    assert list(tmp_path.iterdir()) == []           # neither run.csv nor .run.csv.*.part
 
 
 def test_an_interrupted_write_leaves_the_old_file_and_no_temporary(tmp_path):

@@ -109,6 +109,25 @@ def test_critical_speeds_lie_inside_the_grid_sign_change():
         assert abs(root.zeta) < 1e-6
 
 
+def test_results_print_plain_numbers_and_no_negative_zero():
+    """The result records hold Python numbers: their reprs read back (no np.True_, no np.float64(...)),
+    and a root on the imaginary axis has zeta 0.0, not -0.0 (-Re(s)/|s| of Re(s) = 0.0)."""
+    from castor.analysis.fit import FitResult, fit_damped_sine
+    from castor.analysis.stability import CriticalSpeed, StabilityPoint, linear_point
+    from castor.physics.linearization import Mode
+    p = Parameters()
+    roots = critical_speeds(p, 0.5, 40.0, 41)
+    r = castor.simulate(p, v=40.0, t_end=0.5)
+    records = [roots, castor.dominant_mode(p, 40.0), linear_point(p, 20.0),
+               fit_damped_sine(r.t, r["delta"], window=(0.1, 0.5))]
+    names = {"CriticalSpeed": CriticalSpeed, "Mode": Mode, "StabilityPoint": StabilityPoint, "FitResult": FitResult}
+    for record in records:
+        assert "np." not in repr(record), repr(record)
+        assert eval(repr(record), names) == record          # our own repr, read back
+    on_axis = Mode.from_eigenvalue(np.complex128(0.0 + 3.0j))
+    assert repr(on_axis.zeta) == "0.0" and repr(CriticalSpeed(5.0, np.True_, -0.0).zeta) == "0.0"
+
+
 def test_minimal_damping_is_the_stability_boundary():
     p = Parameters()
     s = minimal_damping(p, 20.0)

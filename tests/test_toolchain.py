@@ -14,6 +14,7 @@ import time
 import pytest
 
 from castor.native.toolchain import CompileError, run_compiler
+from helpers import default_sigint
 
 # a "compiler" that starts a grandchild (as gcc starts cc1plus), says its pid and waits
 FAKE = ["sh", "-c", "sleep 60 & echo $! > grandchild.pid; wait"]
@@ -61,7 +62,7 @@ def test_an_interrupt_kills_the_compiler_and_what_it_started(tmp_path):
         except KeyboardInterrupt:
             sys.exit(130)
     """)
-    proc = subprocess.Popen([sys.executable, "-c", script])
+    proc = subprocess.Popen([sys.executable, "-c", script], preexec_fn=default_sigint)   # also under nohup
     pid = _grandchild(tmp_path)
     proc.send_signal(signal.SIGINT)
     assert proc.wait(timeout=20) == 130

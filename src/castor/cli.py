@@ -5,7 +5,8 @@ FMU) are one line on stderr and exit status 2, found before any work is done whe
 the project's own error types are caught (CliError, castor.physics.errors, FmuError, OutputError),
 anything else is a bug and shows its traceback. Ctrl-C ends a command with ``castor: interrupted``
 and exit status 130, leaving no partial file (every file is written under a temporary name and
-renamed). Warnings are one line each, ``castor: warning: ...``, each once per command.
+renamed); SIGTERM takes the same path and ends with ``castor: terminated`` and exit status 143, its
+temporary files removed too. Warnings are one line each, ``castor: warning: ...``, each once per command.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import argparse
 import math
 import pathlib
 import re
+import signal
 import sys
 import warnings
 from collections.abc import Sequence
@@ -29,6 +31,7 @@ if TYPE_CHECKING:                  # the CLI imports its commands' modules lazil
 DEFAULT_FIGURE_SPEEDS = "0:40:41"
 FIGURE_4_5_COLUMNS = ("time", "delta", "fit", "fit_error", "residual_contact", "residual_slip")
 MAX_VALUES = 10_000          # --values of one sweep (each is a curve)
+REPORT_PATH = "out/reproduction.md"   # castor report's default: the user's out/, not the checkout's docs/
 EPILOG = """\
 examples:
   castor build                                    # build/Castor.fmu
@@ -63,6 +66,17 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} -h)\n")
+
+    def parse_args(self, args: Sequence[str] | None = None,       # type: ignore[override]
+                   namespace: argparse.Namespace | None = None) -> argparse.Namespace:
+        """As argparse's, but an unrecognized argument is reported by its subcommand's parser, whose
+        help lists the options it takes ('castor figure: error: ... (see castor figure -h)')."""
+        parsed, extras = self.parse_known_args(args, namespace)
+        if extras:
+            commands = next((a.choices for a in self._actions if isinstance(a, argparse._SubParsersAction)), {})
+            parser = commands.get(str(getattr(parsed, "command", "")), self)
+            parser.error(f"unrecognized arguments: {' '.join(extras)}")
+        return parsed
 
 
 def _version() -> str:
@@ -151,9 +165,12 @@ def _parse_values(text: str, parameter: str | None = None) -> list[float]:
 
 
 def _param_name(name: str, option: str = "--param") -> str:
-    """A parameter name, or CliError with the closest names."""
+    """A parameter name, or CliError with the closest names (the speed v: where it is given instead)."""
     from castor.physics.parameters import Parameters
     from castor.physics.variables import closest_names
+    if name == "v" and option == "--param":
+        raise CliError("--param v: the speed is no parameter of a sweep; give the speeds with --speeds "
+                       "START:STOP:COUNT or A,B,C [m/s]")
     if name not in Parameters.names():
         raise CliError(f"{option} {name}: unknown parameter '{name}'; {closest_names(name, Parameters.names())}")
     return name
@@ -204,6 +221,11 @@ def _check_outputs(outs: Sequence[str | None], plots: Sequence[str | None] = (),
     """Check every --out (a .csv file when a metadata JSON goes beside it) and --plot before any work."""
     for out in outs:
         if out is not None:
+            suffix = pathlib.Path(out).suffix.lower()
+            if suffix not in ("", ".csv"):          # matplotlib's formats only then (a slow import)
+                from castor.analysis.plots import plot_formats
+                if suffix in plot_formats():
+                    raise CliError(f"--out {out} is a plot's name: allowed a CSV file (the plot goes to --plot)")
             check_output_path(out, "--out", (".csv",) if csv else None)
     if any(plots):
         from castor.analysis.plots import plot_formats
@@ -256,6 +278,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     base = _base_parameters(params)            # validate before starting the FMU
     _check_inputs(inputs)
     stop, step = _positive(args.stop_time, "--stop-time"), _positive(args.step, "--step")
+    if step > stop:
+        raise CliError(f"--step {step:g} is longer than --stop-time {stop:g}: allowed a step <= the stop time [s]")
     n_steps = stop / step                        # inf for a subnormal step
     if n_steps <= 2 * MAX_STEPS:
         n_full, last = plan_steps(0.0, stop, step)
@@ -787,8 +811,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_limit_cycle)
 
     p = sub.add_parser("report", help="the reproduction report: the paper, figure by figure, beside this model")
-    p.add_argument("--out", default="docs/reproduction.md",
-                   help="Markdown file; its figures go to a folder of the same stem (default docs/reproduction.md)")
+    p.add_argument("--out", default=REPORT_PATH,
+                   help=f"Markdown file; its figures go to a folder of the same stem (default {REPORT_PATH}; "
+                        "docs/reproduction.md is the project's own)")
     p.add_argument("--no-figures", action="store_true", help="write the text only")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_report)
@@ -808,6 +833,25 @@ def _warning_line(message, category, filename, lineno, file=None, line=None) -> 
 _SHOWN: set[str] = set()
 
 
+class _Termination:
+    """SIGTERM as an interrupt: the handler raises SIGINT, so that the command stops as on Ctrl-C, through
+    every cleanup (a file being written loses its temporary, workers end) and the deferral of interrupts
+    during FMI calls (castor.fmu.runner); ``received`` tells main to say 'terminated'."""
+
+    def __init__(self) -> None:
+        self.received = False
+
+    def handle(self, signum: int, frame: object) -> None:
+        self.received = True
+        if callable(signal.getsignal(signal.SIGINT)):
+            signal.raise_signal(signal.SIGINT)     # run by Python's SIGINT handler when this one returns
+        else:                                      # SIGINT ignored (nohup): nothing would deliver it
+            raise KeyboardInterrupt
+
+
+_TERMINATION = _Termination()
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one command; the exit status: 0 done, 2 a user error (one line on stderr), 130 interrupted."""
     parser = build_parser()
@@ -821,6 +865,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     _SHOWN.clear()
     from castor.native import toolchain
     previous_announce = toolchain.announce
+    _TERMINATION.received = False
+    import threading
+    in_main = threading.current_thread() is threading.main_thread()     # where a handler can be set
+    previous_term = signal.signal(signal.SIGTERM, _TERMINATION.handle) if in_main else None
     if not getattr(args, "quiet", False):
         toolchain.announce = lambda message: print(f"castor: {message} ...", file=sys.stderr, flush=True)
     try:
@@ -836,11 +884,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except KeyboardInterrupt:
         sys.stdout.flush()
+        if _TERMINATION.received:
+            print("castor: terminated", file=sys.stderr, flush=True)
+            return 128 + signal.SIGTERM
         print("castor: interrupted", file=sys.stderr, flush=True)
         return 130
     finally:
         warnings.showwarning = previous
         toolchain.announce = previous_announce
+        if in_main:
+            signal.signal(signal.SIGTERM, previous_term)
 
 
 if __name__ == "__main__":

@@ -45,6 +45,13 @@ class FitResult:
     ok: bool
     reason: str = ""
 
+    def __post_init__(self) -> None:
+        # plain Python numbers (a repr without np.float64), and no -0.0 for zeta
+        for name in ("omega_s", "omega_n", "amplitude", "phase", "misfit"):
+            object.__setattr__(self, name, float(getattr(self, name)))
+        object.__setattr__(self, "zeta", float(self.zeta) + 0.0)
+        object.__setattr__(self, "ok", bool(self.ok))
+
     def model(self, t: np.ndarray) -> np.ndarray:
         """The fitted damped sine at times t [s] (without the transient term)."""
         decay = self.zeta * self.omega_n

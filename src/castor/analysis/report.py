@@ -1,11 +1,12 @@
 """The reproduction report: the paper, figure by figure, beside this project's results.
 
-``castor report`` (or ``python -m castor.analysis.report``) writes
-``docs/reproduction.md`` and a small figure per paper figure under
-``docs/reproduction/``; ``tests/test_report.py`` fails when the committed
-text is stale. Every number comes from the linearized model (eigenvalues about
-straight rolling), except the Fig. 4 fit, which fits an in-process run with
-eq. 23. The paper's words are quoted from its text (de Falco, Di Massa &
+``castor report --out docs/reproduction.md`` (or ``python -m castor.analysis.report
+--out docs/reproduction.md``) writes the project's ``docs/reproduction.md`` and a small
+figure per paper figure under ``docs/reproduction/`` (without ``--out``:
+``out/reproduction.md``, so that a user's run never overwrites a checkout's docs);
+``tests/test_report.py`` fails when the committed text is stale. Every number comes
+from the linearized model (eigenvalues about straight rolling), except the Fig. 4
+fit, which fits an in-process run with eq. 23. The paper's words are quoted from its text (de Falco, Di Massa &
 Pagano, J. Franklin Inst. 347 (2010) 116-129).
 """
 
@@ -224,8 +225,10 @@ def _plot(n: int, path: pathlib.Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description="Write docs/reproduction.md and its figures.")
-    parser.add_argument("--out", default="docs/reproduction.md", help="Markdown file (default docs/reproduction.md)")
+    from castor.cli import REPORT_PATH
+    parser = argparse.ArgumentParser(description="Write the reproduction report and its figures "
+                                     "(the project's is docs/reproduction.md).")
+    parser.add_argument("--out", default=REPORT_PATH, help=f"Markdown file (default {REPORT_PATH})")
     parser.add_argument("--no-figures", action="store_true", help="write the text only")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)

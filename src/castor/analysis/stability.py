@@ -39,6 +39,13 @@ class StabilityPoint:
     ok: bool
     reason: str = ""
 
+    def __post_init__(self) -> None:
+        # plain Python numbers (a repr without np.float64), and no -0.0 for zeta
+        object.__setattr__(self, "omega_s", float(self.omega_s))
+        object.__setattr__(self, "zeta", float(self.zeta) + 0.0)
+        object.__setattr__(self, "omega_n", float(self.omega_n))
+        object.__setattr__(self, "ok", bool(self.ok))
+
 
 def linear_point(params: Parameters, v: float, F_load: float = 0.0) -> StabilityPoint:
     """The least damped oscillatory mode at speed v [m/s] and load F_load [N].
@@ -70,6 +77,12 @@ class CriticalSpeed:
     v: float
     becomes_unstable: bool   # True: zeta goes from > 0 to < 0 with increasing speed
     zeta: float              # zeta at the root (|zeta| ~ 0)
+
+    def __post_init__(self) -> None:
+        # plain Python numbers (a repr without np.True_ or np.float64), and no -0.0 for zeta
+        object.__setattr__(self, "v", float(self.v))
+        object.__setattr__(self, "becomes_unstable", bool(self.becomes_unstable))
+        object.__setattr__(self, "zeta", float(self.zeta) + 0.0)
 
 
 def critical_speeds(params: Parameters, v_min: float = 0.5, v_max: float = 40.0,

@@ -67,8 +67,11 @@ class Mode:
 
     @classmethod
     def from_eigenvalue(cls, s: complex) -> Mode:
+        """The mode of eigenvalue ``s`` [1/s], in plain Python numbers (a repr without ``np.float64``;
+        ``+ 0.0`` makes the zeta of a root on the imaginary axis 0.0, not -0.0)."""
+        s = complex(s)
         wn = abs(s)
-        return cls(complex(s), abs(s.imag), wn, -s.real / wn if wn > 0 else 0.0)
+        return cls(s, abs(s.imag), wn, (-s.real / wn if wn > 0 else 0.0) + 0.0)
 
     @property
     def oscillatory(self) -> bool:
