@@ -194,6 +194,24 @@ def _settings(args: argparse.Namespace) -> tuple[dict[str, float | bool], dict[s
     return {**gear_parameters, **params}, {**gear_inputs, **inputs}
 
 
+def _gear_title(args: argparse.Namespace) -> str:
+    """The gear as the plots' titles name it (castor.analysis.labels.gear_label): the --gear preset and
+    the parameters and inputs that --set changes from it, with their units."""
+    from castor.analysis.labels import gear_changes, gear_label
+    from castor.physics.presets import gear
+    from castor.physics.variables import by_name
+    name = getattr(args, "gear", "table1")
+    gear_parameters, gear_inputs = gear(name)
+    params, inputs = _settings(args)
+    reference = {**_base_parameters(gear_parameters).as_dict(), **{n: by_name(n).start for n in inputs},
+                 **gear_inputs}
+    current = {**_base_parameters(params).as_dict(), **inputs}
+    order = [item.partition("=")[0].strip() for item in getattr(args, "set", [])]      # as the user gave them
+    changes = gear_changes(reference, current)
+    return gear_label(name, dict(sorted(changes.items(), key=lambda kv: order.index(kv[0]) if kv[0] in order
+                                        else len(order))))
+
+
 def _base_parameters(params: dict):
     from castor.physics.parameters import Parameters
     return Parameters().replace(**params)
@@ -309,8 +327,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         from castor.analysis.plots import plot_response_fit
         from castor.analysis.fit import fit_damped_sine
         fit = fit_damped_sine(result.t, result["delta"])
+        stopped = None if result.error is None and result.ok else str(result.error or "the run did not finish")
         plot_response_fit(result.t, result["delta"], fit, (0.1, args.stop_time),
-                          title="castor simulate: steer response", path=args.plot)
+                          title=f"{_gear_title(args)}: steer response and eq. 23 fit", path=args.plot,
+                          stopped=stopped.splitlines()[0] if stopped else None)
     if result.error is not None or not result.ok:
         raise CliError(f"the FMU stopped at t = {result.t[-1] if len(result.t) else 0:g} s: "
                        f"{result.error} (partial result written to {out})")
@@ -336,7 +356,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     _print_refusals(result)
     if args.plot:
         from castor.analysis.plots import plot_stability_figure
-        plot_stability_figure(result, f"sweep of {parameter}", path=args.plot)
+        from castor.analysis.labels import symbol, unit_text
+        unit = unit_text(parameter)
+        plot_stability_figure(result, f"{_gear_title(args)}: shimmy mode against speed, one curve per "
+                              f"{symbol(parameter)}" + (f" [{unit}]" if unit else ""), path=args.plot)
     return 0
 
 
@@ -357,10 +380,13 @@ def _figure_4_5(args: argparse.Namespace, number: int) -> None:
     print(f"fit: omega_s = {fit.omega_s:.4f} rad/s, zeta = {fit.zeta:.5f}, omega_n = {fit.omega_n:.4f} "
           f"rad/s, misfit = {fit.misfit:.2e}" if fit.ok else f"fit refused: {fit.reason}")
     if args.plot:
+        gear = "" if args.gear == "table1" else f" ({_gear_title(args)})"
         if number == 4:
-            plot_response_fit(result.t, result["delta"], fit, window, path=args.plot)
+            plot_response_fit(result.t, result["delta"], fit, window, path=args.plot,
+                              title=f"Fig. 4: steer response and eq. 23 fit{gear}")
         else:
-            plot_residuals(result.t, result["residual_contact"], result["residual_slip"], path=args.plot)
+            plot_residuals(result.t, result["residual_contact"], result["residual_slip"], path=args.plot,
+                           title=f"Fig. 5: constraint residuals{gear}")
 
 
 SOMIESKI_COLUMNS = ("V", "k_critical_castor", "k_critical_reduced", "omega_critical")
@@ -446,7 +472,9 @@ def _figures(args, numbers, many, speeds, methods, fmu, pool) -> None:
         print(result.to_csv(sub.out))
         _print_refusals(result)
         if sub.plot:
-            plot_figure(spec, result, sub.plot)
+            from castor.analysis.figures import figure_title
+            plot_figure(spec, result, sub.plot, title=figure_title(spec) + (
+                "" if args.gear == "table1" else f"; on {_gear_title(args)}"))
 
 
 def _print_refusals(result) -> None:
@@ -481,7 +509,8 @@ def cmd_map(args: argparse.Namespace) -> int:
     if args.plot:
         from castor.analysis.plots import plot_stability_map
         plot_stability_map(result.speeds, result.sigmas, result.zeta, result.critical_damping, result.planar_bound,
-                           title="(v, sigma) stability map, zeta = 0 contour", path=args.plot)
+                           title=f"{_gear_title(args)}: ζ of the least damped mode over (v, σ), ζ = 0 contour",
+                           path=args.plot)
     return 0
 
 
@@ -574,13 +603,15 @@ def cmd_limit_cycle(args: argparse.Namespace) -> int:
     print(write_diagram_csv(result, args.out))
     counted = f"{len(result.points)} orbits" + (f" and {len(result.brute_force)} brute-force points"
                                                  if result.brute_force else "")
-    print(f"{len(result.rows())} rows ({counted}); folds at "
-          f"{', '.join(f'{p.value:.6g}' for p in result.folds) or 'none'}; "
-          f"amplitude up to {max(p.amplitude for p in result.points):.4g} rad")
+    folds = ", ".join(f"{p.value:.6g}" for p in result.folds)
+    print(f"{len(result.rows())} rows ({counted}); " + (f"folds at {folds}" if folds else "no fold") +
+          f"; amplitude up to {max(p.amplitude for p in result.points):.4g} rad")
     if args.plot:
+        from castor.analysis.labels import symbol
         from castor.analysis.plots import plot_bifurcation_diagram
-        plot_bifurcation_diagram(result, f"limit cycles against {args.param}" +
-                                 (f" ({', '.join(args.set)})" if args.set else ""), path=args.plot)
+        held = "" if args.speed is None else f" at v = {args.speed:g} m/s"
+        plot_bifurcation_diagram(result, f"{_gear_title(args)}: limit cycles against {symbol(args.param)}{held}",
+                                 path=args.plot)
     return 0
 
 

@@ -38,6 +38,7 @@ class Diagram:
     brute_force: list[BranchPoint] = field(default_factory=list)
     hopf: HopfPoint | None = None
     direction: str = ""                  # "supercritical" or "subcritical" when seeded at a Hopf point
+    stop_reason: str = ""                # why the branch ends (its point count, the range, the amplitude cap ...)
 
     def rows(self) -> list[BranchPoint]:
         """The CSV rows: the orbits, then the brute-force points."""
@@ -88,17 +89,20 @@ def diagram(params: Parameters, parameter: str, start: float, stop: float, v: fl
         else:
             notes.append(f"Hopf point at {parameter} = {branch.hopf.value:.8g}, {branch.direction}, "
                          f"p - p_c = {branch.amplitude_coefficient:.4g} A^2; stopped: {branch.stop_reason}")
-            return Diagram(parameter, branch.points, notes, hopf=branch.hopf, direction=branch.direction)
+            return Diagram(parameter, branch.points, notes, hopf=branch.hopf, direction=branch.direction,
+                           stop_reason=branch.stop_reason)
     at = parametrization(params, parameter, v)
     p_seed, v_seed = at(stop)
     orbit = steady_orbit(p_seed, v_seed, F_load, seed_disturbance)
     notes.append(f"seed orbit at {parameter} = {stop:g}: amplitude {orbit.amplitude:.4g} rad, period "
                  f"{orbit.period:.6g} s, {'stable' if orbit.stable else 'unstable'}")
     span = abs(stop - start)
+    reasons: list[str] = []
     points = continue_from_orbit(params, parameter, stop, orbit, (start, stop), v, F_load, n_points,
                                  max_amplitude, max_step=max_step, first_step=-1e-3 * span * np.sign(stop - start),
-                                 on_point=on_point)
-    return Diagram(parameter, points, notes)
+                                 on_point=on_point, on_stop=reasons.append)
+    notes.append(f"stopped: {reasons[0]}")
+    return Diagram(parameter, points, notes, stop_reason=reasons[0])
 
 
 def write_diagram_csv(d: Diagram | Branch, path: str | pathlib.Path) -> pathlib.Path:

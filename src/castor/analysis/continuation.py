@@ -296,10 +296,12 @@ def continue_from_orbit(params: Parameters, parameter: str, value: float, orbit:
                         bounds: tuple[float, float], v: float | None = None, F_load: float = 0.0,
                         n_points: int = 30, max_amplitude: float = 1.0, step: float = 0.05, max_step: float = 0.2,
                         tol: float = 1e-9, first_step: float | None = None,
-                        on_point: Callable[[BranchPoint], None] | None = None) -> list[BranchPoint]:
+                        on_point: Callable[[BranchPoint], None] | None = None,
+                        on_stop: Callable[[str], None] | None = None) -> list[BranchPoint]:
     """Pseudo-arclength continuation in ``parameter`` from an orbit found by :func:`shoot` at
     ``value`` (e.g. an unstable orbit that no Hopf point reaches), towards increasing values
-    (``first_step`` < 0: decreasing). The orbit itself is the first point."""
+    (``first_step`` < 0: decreasing). The orbit itself is the first point. ``on_stop`` is told why
+    the branch ends (as :attr:`Branch.stop_reason`)."""
     at = parametrization(params, parameter, v)
     base = ReducedSystem(*at(value), F_load)
     cont = _Continuation(at, F_load, base)
@@ -321,8 +323,10 @@ def continue_from_orbit(params: Parameters, parameter: str, value: float, orbit:
     if on_point is not None:
         for point in points:
             on_point(point)
-    _follow(cont, w1, w2, scale_w, record, points, n_points, bounds, max_amplitude, step, max_step, tol,
-            on_point)
+    reason = _follow(cont, w1, w2, scale_w, record, points, n_points, bounds, max_amplitude, step, max_step, tol,
+                     on_point)
+    if on_stop is not None:
+        on_stop(reason)
     return points
 
 
@@ -384,7 +388,7 @@ def _follow(cont: _Continuation, w1: np.ndarray, w2: np.ndarray, scale_w: np.nda
     n_start = len(points)
     prev, cur = w1 / scale_w, w2 / scale_w
     ds = step
-    stop_reason = f"{n_points} points"
+    stop_reason = f"the {n_points} points asked for computed"
     tangent = (cur - prev) / np.linalg.norm(cur - prev)
     lo, hi = min(bounds), max(bounds)
     last_step: tuple[np.ndarray, np.ndarray, float] | None = None    # (start, direction, length) that gave cur
@@ -423,7 +427,7 @@ def _follow(cont: _Continuation, w1: np.ndarray, w2: np.ndarray, scale_w: np.nda
             if on_point is not None:
                 on_point(fold)
         if not lo <= point.value <= hi:
-            stop_reason = f"{parameter} left [{lo:g}, {hi:g}]"
+            stop_reason = f"{parameter} reached the end of the range [{lo:g}, {hi:g}]"
             break
         points.append(point)
         if on_point is not None:
@@ -432,7 +436,7 @@ def _follow(cont: _Continuation, w1: np.ndarray, w2: np.ndarray, scale_w: np.nda
         prev, cur, tangent = cur, new, new_tangent
         ds = min(max_step, ds * (1.5 if iterations <= 3 else 0.7 if iterations > 6 else 1.0))
         if point.amplitude > max_amplitude:
-            stop_reason = f"amplitude above {max_amplitude:g} rad"
+            stop_reason = f"amplitude above the {max_amplitude:g} rad asked for"
             break
     return stop_reason
 

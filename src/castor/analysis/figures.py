@@ -16,9 +16,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from castor.physics.parameters import Parameters
-from castor.physics.variables import by_name
 from castor.physics.presets import FIGURE_NUMBERS, figure_presets
 
+from .labels import quantity
 from .sweep import SweepResult, sweep
 
 if TYPE_CHECKING:
@@ -31,8 +31,6 @@ PAPER_SPEEDS = np.linspace(0.0, 40.0, 41)   # m/s: the paper's abscissa, 1 m/s a
 
 
 # legend names and units of the varied parameters
-SYMBOLS = {"sigma": "σ", "K_camber": "K_c", "I_wheel_y": "I_wy", "I_arm_z": "I_az", "z_G0": "z_G0",
-           "rake": "ε"}
 
 
 @dataclass(frozen=True)
@@ -48,12 +46,10 @@ class FigureSpec:
 
     @property
     def labels(self) -> list[str]:
-        """Legend labels with symbol and unit, e.g. 'σ = 30 N m s/rad'."""
-        unit = by_name(self.parameter).unit.replace(".", " ").replace("m2", "m²")
-        symbol = SYMBOLS.get(self.parameter, self.parameter)
+        """Legend labels with symbol and unit, e.g. 'σ = 30 N m s/rad' (castor.analysis.labels)."""
         out = []
         for name, v in zip(self.curve_names or (self.parameter,) * len(self.values), self.values):
-            label = f"{symbol} = {v:g} {unit}".rstrip()
+            label = quantity(self.parameter, v)
             if name != self.parameter:
                 label += f" ({name.split(', ', 1)[-1]}, physical)"
             out.append(label)

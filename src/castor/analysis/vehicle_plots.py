@@ -4,20 +4,38 @@ it, and the steer angles against time; the error table's convergence figure."""
 from __future__ import annotations
 
 import pathlib
+from typing import Any
 
 import numpy as np
 
 __all__ = ["plot_vehicle_run", "plot_error_table"]
 
 
-def plot_vehicle_run(result, path: str | pathlib.Path | None = None, title: str = "", axes=None):
+def plot_vehicle_run(result, path: str | pathlib.Path | None = None, title: str = "", axes=None,
+                     width: float | None = None):
     """Left: the mounts' paths from above, coloured by each castor's steer angle delta (and the vehicle's
     centre of mass, grey); right: delta(t) of each castor. ``result``: a VehicleCosimResult (or any object
-    with t, vehicle and castors). Returns the figure; saved at ``path`` when given."""
+    with t, vehicle and castors). Returns the figure; saved at ``path`` when given. The colour bar lies
+    under the path (its label clear of the right panel's), the castors' names inside the path's axes.
+    ``width`` [in]: e.g. 3.5 for a journal's column (the panels then stacked, a column's font sizes)."""
+    from castor.analysis.plots import _column_fonts
+    return _column_fonts(_draw_vehicle_run)(result, path=path, title=title, axes=axes, width=width)
+
+
+def _draw_vehicle_run(result: Any, path: str | pathlib.Path | None, title: str, axes: Any,
+                      width: float | None) -> Any:
     import matplotlib.pyplot as plt
     from matplotlib.collections import LineCollection
+    from matplotlib.ticker import MaxNLocator
+    from castor.analysis.plots import NARROW, _legend_size
     if axes is None:
-        fig, axes = plt.subplots(1, 2, figsize=(12, 4.6), gridspec_kw={"width_ratios": [1.25, 1], "wspace": 0.3})
+        if width is not None and width < NARROW:
+            fig, axes = plt.subplots(2, 1, figsize=(width, 1.45 * width), layout="constrained",
+                                     gridspec_kw={"height_ratios": [1.3, 1]})
+        else:
+            w = 12.0 if width is None else width
+            fig, axes = plt.subplots(1, 2, figsize=(w, 4.6 * w / 12.0), layout="constrained",
+                                     gridspec_kw={"width_ratios": [1.25, 1]})
     else:
         fig = axes[0].figure
     top, side = axes
@@ -34,19 +52,29 @@ def plot_vehicle_run(result, path: str | pathlib.Path | None = None, title: str 
                               linewidths=2.5)
         line.set_array(0.5 * (d[:-1] + d[1:]))
         top.add_collection(line)
-        top.annotate(f"castor {k}" if len(deltas) > 1 else "castor", (x[-1], y[-1]), fontsize=8)
+        # at the path's end, turned towards the axes' inside (clip: never past the panel)
+        top.annotate(f"castor {k}" if len(deltas) > 1 else "castor", (x[-1], y[-1]), fontsize=7,
+                     xytext=(-4, 4 if k == 1 else -10), textcoords="offset points", ha="right",
+                     annotation_clip=True)
     top.autoscale()
+    top.margins(0.06)
     top.set_aspect("equal", adjustable="datalim")
-    top.set(xlabel="x [m]", ylabel="y [m]", title=(title + ": " if title else "") + "path from above")
+    top.set(xlabel="x [m]", ylabel="y [m]", title="path from above")
     if line is not None:
-        fig.colorbar(line, ax=top, label=r"steer angle $\delta$ [rad]", shrink=0.8)
-    top.legend(fontsize=8, loc="best")
+        bar = fig.colorbar(line, ax=top, label=r"steer angle $\delta$ [rad]", location="bottom", shrink=0.7,
+                           aspect=30)
+        bar.locator = MaxNLocator(5)
+        bar.update_ticks()
+    if title:
+        from castor.analysis.plots import _title
+        fig.suptitle(_title(title, fig), fontsize=10 if width is None or width >= NARROW else 8)
+    top.legend(fontsize=_legend_size(width), loc="best")
     for k, d in enumerate(deltas, start=1):
         side.plot(result.t, d, lw=1, label=f"castor {k}" if len(deltas) > 1 else "castor")
     side.set(xlabel="t [s]", ylabel=r"$\delta$ [rad]", title=r"steer angle $\delta(t)$")
     side.grid(alpha=0.3)
     if len(deltas) > 1:
-        side.legend(fontsize=8)
+        side.legend(fontsize=_legend_size(width))
     from castor.analysis.plots import _save
     return _save(fig, path, keep=True)        # whole or not at all; the caller keeps the figure
 
