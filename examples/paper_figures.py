@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import pathlib
 
-from castor.analysis.figures import FIGURE_NUMBERS, PAPER_SPEEDS, figure_spec
+from castor.analysis.figures import FIGURE_NUMBERS, PAPER_SPEEDS, figure_spec, figure_title
 from castor.analysis.plots import plot_stability_figure
 from castor.analysis.sweep import SweepResult, sweep
 
@@ -35,7 +35,7 @@ def main(out_dir: str | pathlib.Path = OUT_DIR, show: bool = False, method: str 
                           curves=spec.curves, fmu_path=fmu_path, curve_names=spec.curve_names).rows
         result = SweepResult(rows, {"figure": n, "parameter": spec.parameter, "note": spec.note})
         result.to_csv(out / f"fig{n}.csv")
-        plot_stability_figure(result, f"Fig. {n}: influence of {spec.parameter} ({spec.note})",
+        plot_stability_figure(result, figure_title(spec),
                               labels=spec.labels, path=out / f"fig{n}.png", keep=show)
         results[n] = result
         print(f"Fig. {n}: {len(rows)} points -> {out / f'fig{n}.csv'}")

@@ -380,7 +380,7 @@ def _figure_4_5(args: argparse.Namespace, number: int) -> None:
     print(f"fit: omega_s = {fit.omega_s:.4f} rad/s, zeta = {fit.zeta:.5f}, omega_n = {fit.omega_n:.4f} "
           f"rad/s, misfit = {fit.misfit:.2e}" if fit.ok else f"fit refused: {fit.reason}")
     if args.plot:
-        gear = "" if args.gear == "table1" else f" ({_gear_title(args)})"
+        gear = f", {_gear_title(args)}"
         if number == 4:
             plot_response_fit(result.t, result["delta"], fit, window, path=args.plot,
                               title=f"Fig. 4: steer response and eq. 23 fit{gear}")
@@ -473,8 +473,7 @@ def _figures(args, numbers, many, speeds, methods, fmu, pool) -> None:
         _print_refusals(result)
         if sub.plot:
             from castor.analysis.figures import figure_title
-            plot_figure(spec, result, sub.plot, title=figure_title(spec) + (
-                "" if args.gear == "table1" else f"; on {_gear_title(args)}"))
+            plot_figure(spec, result, sub.plot, title=f"{figure_title(spec)}, {_gear_title(args)}")
 
 
 def _print_refusals(result) -> None:

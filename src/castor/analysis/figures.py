@@ -18,7 +18,7 @@ import numpy as np
 from castor.physics.parameters import Parameters
 from castor.physics.presets import FIGURE_NUMBERS, figure_presets
 
-from .labels import quantity
+from .labels import quantity, symbol
 from .sweep import SweepResult, sweep
 
 if TYPE_CHECKING:
@@ -82,8 +82,8 @@ def figure_sweep(spec: FigureSpec, speeds: Sequence[float] | np.ndarray, methods
 
 
 def figure_title(spec: FigureSpec) -> str:
-    """'Fig. 6: influence of sigma (...)': the figure, its parameter and the paper's other settings."""
-    return f"Fig. {spec.number}: influence of {spec.parameter} ({spec.note})"
+    """'Fig. 6: influence of σ (...)': the figure, its parameter and the paper's other settings."""
+    return f"Fig. {spec.number}: influence of {symbol(spec.parameter)} ({spec.note})"
 
 
 def plot_figure(spec: FigureSpec, result: SweepResult, path: str | pathlib.Path | None = None,
