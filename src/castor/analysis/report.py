@@ -221,7 +221,8 @@ def _plot(n: int, path: pathlib.Path) -> None:
     """Figure ``n`` by linearization at 0, 2, ..., 40 m/s, as a PNG at ``path``."""
     spec = _quiet(lambda: figure_spec(n))
     result = _quiet(lambda: figure_sweep(spec, np.linspace(0, 40, 21)))
-    plot_figure(spec, result, path, title=f"Fig. {n}: {spec.parameter}")
+    from .labels import gear_label, symbol
+    plot_figure(spec, result, path, title=f"Fig. {n}: influence of {symbol(spec.parameter)}, {gear_label('table1')}")
 
 
 def main(argv: list[str] | None = None) -> int:
