@@ -221,7 +221,7 @@ class Scenario:
 
 
 def run_state_case(scenario: Scenario, case: dict, data: bytes, names: tuple, phrases: tuple,
-                   record_time: float | None, record_fmi_state: int | None) -> dict:
+                   record_time: float | None, record_phase: int | None) -> dict:
     """Deserialize a crafted record into the scenario's instance, set it if accepted, and run."""
     fmu, f = scenario.fmu, scenario.fmu._fmu
     statuses: list[tuple[str, int]] = []
@@ -258,10 +258,10 @@ def run_state_case(scenario: Scenario, case: dict, data: bytes, names: tuple, ph
         # an accepted crafted state: it runs, or ends in Discard or Error; never OK with a NaN
         read()
         t = record_time if record_time is not None else 0.0
-        if record_fmi_state == 0:
+        if record_phase == 0:
             call("fmi2SetupExperiment", f.setupExperiment, None, t)
             call("fmi2EnterInitializationMode", f.enterInitializationMode)
-        if record_fmi_state in (0, 1):
+        if record_phase in (0, 1):
             call("fmi2ExitInitializationMode", f.exitInitializationMode)
         for _ in range(AFTER):
             step_status, _ = call("fmi2DoStep", f.doStep, t, STEP)
@@ -290,21 +290,21 @@ def run_state_cases(fmu_path: str, cases: list[dict], out) -> None:
         if name not in scenarios:
             scenarios[name] = Scenario(fmu_path, name)
         scenario = scenarios[name]
-        record_time = record_fmi_state = None
+        record_time = record_phase = None
         if case["kind"] == "struct":
             mutation = sm.mutate(scenario.blob, case["mutation"], case["target"], case["seed"])
             data, names, phrases = mutation.blob, mutation.names, mutation.phrases
             try:
                 rec = mutation.record
-                record_fmi_state = int(rec.get("fmi_state").values[0])
-                record_time = float(rec.get("time").values[0] if record_fmi_state in (2, 3, 4)
+                record_phase = int(rec.get("phase").values[0])
+                record_time = float(rec.get("time").values[0] if record_phase in (2, 3, 4)
                                     else rec.get("start_time").values[0])
             except (StopIteration, IndexError, TypeError, ValueError):
                 pass
         else:       # "raw": truncations and bit flips of the real record, not re-signed
             data = sm.raw_corruptions(scenario.blob, 1, case["seed"])[0][1]
             names, phrases = (), ("fmi2DeSerializeFMUstate",)
-        result = run_state_case(scenario, case, data, names, phrases, record_time, record_fmi_state)
+        result = run_state_case(scenario, case, data, names, phrases, record_time, record_phase)
         result["label"] = case.get("mutation") or "raw"
         result["blob_sha"] = hashlib.sha256(scenario.blob).hexdigest()
         out.write(json.dumps(result) + "\n")

@@ -238,15 +238,15 @@ def _semantic(record: Record, rng: random.Random, kind: str) -> tuple[str, tuple
         g("h_abs").values = [rng.choice((0.0, 5e-324, 1e-300, 1e300, 1.7e308, -1e-3))]
         g("h_previous").values = [rng.choice((0.0, 5e-324, 1e-300, 1e300, -1e-3, 1e-3))]
         return kind, ("h_abs", "h_previous", "solver_started", "solver_stepped")
-    if kind == "fmi_state":
+    if kind == "phase":
         value = rng.randrange(6)
-        g("fmi_state").values = [value]
+        g("phase").values = [value]
         g("failed").values = [rng.randrange(2)]
-        return kind, ("fmi_state", "failed", "n_state")
+        return kind, ("phase", "failed", "n_state")
     if kind == "n_state_consistent":
         # n_state and every integrator array resized together: the parameters decide n
         _resize_arrays(record, rng.choice([m for m in (0, 1, n - 1, n + 1, 10, 11) if m != n and m >= 0]))
-        return kind, ("n_state", "parameters", "fmi_state")
+        return kind, ("n_state", "parameters", "phase")
     if kind == "n_state_only":
         g("n_state").values = [rng.choice((n - 1, n + 1, 0, -1, 10, 11, 2**31 - 1, -2**31))]
         return kind, ("n_state", "state")
@@ -330,7 +330,7 @@ def _semantic(record: Record, rng: random.Random, kind: str) -> tuple[str, tuple
 
 SEMANTIC = ("time_after_solver", "solver_old_after_solver", "held_t0_after_time", "held_t0_far_back",
             "bound_before_solver", "start_after_time", "solver_far_ahead", "times_shifted", "flags", "step_sizes",
-            "fmi_state", "n_state_consistent", "n_state_only", "parameter_out_of_range", "parameter_combination",
+            "phase", "n_state_consistent", "n_state_only", "parameter_out_of_range", "parameter_combination",
             "parameter_in_range", "parameter_changes_n", "input_out_of_range", "input_edges", "state_range",
             "state_huge", "solver_arrays_huge", "impulses", "counters")
 RECORD_LEVEL = ("append_bytes", "append_field", "truncate_resigned", "version", "size_header", "magic")

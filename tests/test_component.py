@@ -15,7 +15,7 @@ import pytest
 import castor
 from castor.native.component import Component, Status
 from castor.native.library import component_library
-from castor.native.schema import FmiState
+from castor.native.schema import Phase
 from castor.physics.errors import ParameterError
 from castor.physics.variables import CATALOGUE, by_name, range_text
 
@@ -72,14 +72,19 @@ def test_a_refused_value_is_quoted_as_the_python_api_quotes_it():
 
 
 @pytest.mark.parametrize("calls,refused", [
-    (["exit"], "fmi2ExitInitializationMode is illegal in state 'instantiated'"),
-    (["enter", "enter"], "fmi2EnterInitializationMode is illegal in state 'initialization mode'"),
-    (["step"], "fmi2DoStep is illegal in state 'instantiated'"),
-    (["enter", "exit", "setup"], "fmi2SetupExperiment is illegal in state 'slave initialized'"),
-    (["enter", "exit", "terminate", "step"], "fmi2DoStep is illegal in state 'terminated'"),
-    (["enter", "exit", "terminate", "terminate"], "fmi2Terminate is illegal in state 'terminated'"),
+    (["exit"], "ending initialization is illegal in state 'instantiated' (allowed in: initialization mode)"),
+    (["enter", "enter"], "entering initialization is illegal in state 'initialization mode' (allowed in: "
+                         "instantiated)"),
+    (["step"], "a step is illegal in state 'instantiated' (allowed in: stepping)"),
+    (["enter", "exit", "setup"], "setting up the experiment is illegal in state 'stepping' (allowed in: "
+                                 "instantiated)"),
+    (["enter", "exit", "terminate", "step"], "a step is illegal in state 'terminated'"),
+    (["enter", "exit", "terminate", "terminate"], "terminating is illegal in state 'terminated' (allowed in: "
+                                                  "stepping, step failed)"),
 ])
 def test_illegal_calls_are_errors_that_name_the_call_and_the_state(calls, refused):
+    """In the component's own words (a glue prefixes its standard's name of the call), with the
+    phases its table allows the call in."""
     c, log = new()
     actions = {"enter": c.enter_initialization_mode, "exit": c.exit_initialization_mode,
                "setup": lambda: c.setup_experiment(0.0), "terminate": c.terminate,
@@ -122,7 +127,7 @@ def test_the_step_time_must_be_the_models_within_a_few_ulps():
         b.do_step(k * 1e-3, 1e-3)
     t = a.last_successful_time
     assert a.do_step(t + 2e-9, 1e-3) == Status.ERROR and "but the model is at" in log.last
-    assert a.fmi_state == FmiState.STEPPING
+    assert a.phase == Phase.STEPPING
     assert a.do_step(t, 1e-3) == Status.OK and b.do_step(t, 1e-3) == Status.OK
     assert a.get_real([VR["delta"]]) == b.get_real([VR["delta"]])
     late, log = new()
@@ -145,7 +150,7 @@ def test_a_discarded_step_leaves_the_model_at_its_last_good_time():
         if status == Status.OK:
             t += 1e-2
     assert status == Status.DISCARD and "diverged" in log.last and log.messages[-1][1] == "logStatusDiscard"
-    assert c.fmi_state == FmiState.STEP_FAILED and c.last_successful_time == pytest.approx(t, abs=1e-12)
+    assert c.phase == Phase.STEP_FAILED and c.last_successful_time == pytest.approx(t, abs=1e-12)
     assert c.do_step(t, 1e-2) == Status.ERROR
     assert c.restore_state(saved) == Status.OK and c.do_step(at, 1e-2) == Status.OK
 
@@ -178,8 +183,8 @@ def test_the_geometry_refusal_blames_the_parameter_the_master_set():
     with pytest.raises(ParameterError) as caught:
         castor.Parameters(rake=1.5, trail=-9.0)
     assert log.last == str(caught.value)
-    assert c.fmi_state == FmiState.ERROR
-    assert c.reset() == Status.OK and c.fmi_state == FmiState.INSTANTIATED
+    assert c.phase == Phase.ERROR
+    assert c.reset() == Status.OK and c.phase == Phase.INSTANTIATED
 
 
 def test_every_message_is_plain_text_for_the_fmi_layers_to_escape():

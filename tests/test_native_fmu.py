@@ -105,3 +105,62 @@ def test_a_state_saved_by_one_fmu_restores_into_the_other(castor_fmu, native_fmu
                 values.append(list(inst.get(["delta", "y_tyre", "F_A_y"]).values()))
             rows.append(values)
     assert rows[0] == rows[1]
+
+
+def _refused(fmu: CastorFMU, call, *args) -> str:
+    """The message of a call the FMU refuses with fmi2Error."""
+    from fmpy.fmi1 import FMICallException
+    fmu.messages.clear()
+    with pytest.raises(FMICallException):
+        call(*args)
+    assert fmu.messages and fmu.messages[-1].startswith("[error] "), fmu.messages
+    return fmu.messages[-1][len("[error] "):]
+
+
+def test_each_fmu_prefixes_the_fmi_call_and_names_its_own_model(castor_fmu, native_fmu):
+    """The component speaks its own words; each FMU's glue (castor_fmi2.c, the pythonfmu slave) puts
+    the FMI call it serves in front, and a bad value reference names that FMU's model identifier.
+    Apart from the identifier the two FMUs say the same, word for word."""
+    from castor.physics.variables import CATALOGUE
+    said = {}
+    for path, model in ((castor_fmu, "Castor"), (native_fmu, "CastorNative")):
+        with CastorFMU(path) as fmu:
+            f = fmu._fmu
+            step = _refused(fmu, f.doStep, 0.0, 1e-3)
+            f.setupExperiment(None, 0.0)
+            f.enterInitializationMode()
+            sigma = _refused(fmu, f.setReal, [[v.name for v in CATALOGUE].index("sigma")], [-1.0])
+            unknown = _refused(fmu, f.getReal, [9999])
+            f.exitInitializationMode()
+            fixed = _refused(fmu, f.setReal, [[v.name for v in CATALOGUE].index("sigma")], [40.0])
+        assert step == "fmi2DoStep: a step is illegal in state 'instantiated' (allowed in: stepping)", step
+        assert sigma == "fmi2SetReal: parameter 'sigma' = -1.0 is invalid: allowed 0 <= sigma <= 100000 N m s/rad"
+        assert unknown == (f"fmi2GetReal: valueReference 9999 is not a variable of {model} (allowed 0 to "
+                           f"{len(CATALOGUE) - 1})"), unknown
+        assert fixed.startswith("fmi2SetReal: parameter 'sigma' is fixed"), fixed
+        said[model] = [step, sigma, unknown.replace(model, "MODEL"), fixed]
+    assert said["Castor"] == said["CastorNative"]
+
+
+@pytest.mark.parametrize("tyre,text", [(0.5, "0.5"), (2.0, "2"), (-1e300, "-1e+300")])
+def test_a_crafted_state_with_a_wrong_tyre_quotes_the_value_set(castor_fmu, native_fmu, tyre, text):
+    """A re-signed record whose parameter 'tyre' is 0.5 (or 2, or -1e300) is refused by both FMUs with
+    that value in the message (it read 'tyre = 0' before), and the tyre models by name."""
+    from state_mutations import PARAMETER_INDEX, parse
+    for path in (castor_fmu, native_fmu):
+        with CastorFMU(path) as fmu:
+            fmu.initialize({})
+            fmu.step(1e-3)
+            record = parse(fmu.serialize_state(fmu.get_state()))
+            record.get("parameters").values[PARAMETER_INDEX["tyre"]] = tyre
+            message = _refused(fmu, fmu.deserialize_state, record.encode())
+        assert "fmi2DeSerializeFMUstate: " in message, message
+        assert f"parameter 'tyre' = {text} is invalid: allowed " in message, message
+
+
+def test_the_component_names_no_fmi_version():
+    """castor_component.c and castor_state.c are the model's terms only: every FMI 2.0 name lives in the glue
+    (castor_fmi2.c, the pythonfmu slave)."""
+    from castor.native.library import CSRC
+    for name in ("castor_component.c", "castor_state.c"):
+        assert "fmi2" not in (CSRC / name).read_text().lower(), name

@@ -23,6 +23,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
+from castor.fmu.builder import NATIVE_IDENTIFIER
 from castor.native.library import CSRC, FMI_SOURCES, SOURCES
 from helpers import REPO
 
@@ -48,7 +49,8 @@ def _gcc() -> str | None:
 def guid_dir(tmp_path_factory) -> pathlib.Path:
     """A castor_guid.h for the test build (the FMU's is written by the builder)."""
     where = tmp_path_factory.mktemp("guid")
-    (where / "castor_guid.h").write_text(f'#define CASTOR_GUID "{TEST_GUID}"\n')
+    (where / "castor_guid.h").write_text(f'#define CASTOR_GUID "{TEST_GUID}"\n'
+                                         f'#define CASTOR_MODEL_IDENTIFIER "{NATIVE_IDENTIFIER}"\n')
     return where
 
 

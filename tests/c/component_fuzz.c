@@ -156,8 +156,8 @@ static size_t below(size_t n) { return n == 0 ? 0 : (size_t)(next_random() % n);
 enum { ST_INSTANTIATED, ST_INIT, ST_STEPPING, ST_FAILED, ST_TERMINATED, ST_ERROR, N_STATES };
 static const char *const STATE_LABEL[] = {"instantiated", "initialization mode", "stepping", "step failed",
                                           "terminated", "error"};
-static const int FMI_STATE_OF[] = {CASTOR_FMI_INSTANTIATED, CASTOR_FMI_INITIALIZATION, CASTOR_FMI_STEPPING,
-                                   CASTOR_FMI_STEP_FAILED, CASTOR_FMI_TERMINATED, CASTOR_FMI_ERROR};
+static const int FMI_STATE_OF[] = {CASTOR_PHASE_INSTANTIATED, CASTOR_PHASE_INITIALIZATION, CASTOR_PHASE_STEPPING,
+                                   CASTOR_PHASE_STEP_FAILED, CASTOR_PHASE_TERMINATED, CASTOR_PHASE_ERROR};
 
 #define STEP 1e-3
 
@@ -238,8 +238,8 @@ static fmi2Component instance_in(int state, const char *name)
         CHECK(initialize(c) == fmi2Error, "the buried hinge was not refused at fmi2ExitInitializationMode");
         break;
     }
-    CHECK(castor_fmi_state(COMPONENT(c)) == FMI_STATE_OF[state], "could not bring an instance into state %s "
-          "(it is in %d)", STATE_LABEL[state], castor_fmi_state(COMPONENT(c)));
+    CHECK(castor_phase(COMPONENT(c)) == FMI_STATE_OF[state], "could not bring an instance into state %s "
+          "(it is in %d)", STATE_LABEL[state], castor_phase(COMPONENT(c)));
     return c;
 }
 
@@ -473,7 +473,7 @@ static void part_a_extremes(void)
             fmi2Status g;
             const int finite = all_outputs_finite(c, &g);
             CHECK(finite, "%s = %.17g: fmi2GetReal returned OK with non-finite outputs", v->name, x[k]);
-            if (s < fmi2Error && castor_fmi_state(COMPONENT(c)) == CASTOR_FMI_STEPPING) S(fmi2Terminate(c));
+            if (s < fmi2Error && castor_phase(COMPONENT(c)) == CASTOR_PHASE_STEPPING) S(fmi2Terminate(c));
             fmi2FreeInstance(c);
         }
     }
@@ -799,7 +799,7 @@ static void part_b_sequences(void)
     for (int state = 0; state < N_STATES; ++state) {
         fmi2Component d = instance_in(state, "reset");
         EXPECT_STATUS(fmi2Reset(d), fmi2OK, STATE_LABEL[state]);
-        CHECK(castor_fmi_state(COMPONENT(d)) == CASTOR_FMI_INSTANTIATED, "reset from %s did not instantiate",
+        CHECK(castor_phase(COMPONENT(d)) == CASTOR_PHASE_INSTANTIATED, "reset from %s did not instantiate",
               STATE_LABEL[state]);
         CHECK(initialize(d) == fmi2OK && steps(d, 30, STEP) == fmi2OK, "no run after reset from %s",
               STATE_LABEL[state]);
@@ -952,8 +952,9 @@ static void part_d_escaping(void)
     char text[CASTOR_MESSAGE_SIZE + 100];
     const unsigned long before = n_escaped;
     castor_log(COMPONENT(c), CASTOR_STATUS_ERROR, "%s", "x_%n%s%n%s_dir %x%x%x %% %");
-    CHECK(strcmp(last_message, "x_%n%s%n%s_dir %x%x%x %% %") == 0, "the escaped message reads back as '%s'",
-          last_message);
+    CHECK(strcmp(last_message, "fmi2Instantiate: x_%n%s%n%s_dir %x%x%x %% %") == 0, "the escaped message, after "
+          "the name of the call it came from, reads back as '%s'", last_message);
+    ((instance *)c)->call = NULL;   /* the component's text alone */
     memset(text, '%', sizeof(text) - 1);
     text[sizeof(text) - 1] = '\0';
     castor_log(COMPONENT(c), CASTOR_STATUS_WARNING, "%s", text);   /* truncated to the message size, all '%' */
@@ -1179,7 +1180,7 @@ static size_t mutate(unsigned char **out, int *kind_out, const blob **base_out)
         break;
     }
     case MUT_I32: {   /* fmi_state or n_state */
-        const int g = next_random() % 2 ? CASTOR_FIELD_fmi_state : CASTOR_FIELD_n_state;
+        const int g = next_random() % 2 ? CASTOR_FIELD_phase : CASTOR_FIELD_n_state;
         const uint32_t values[] = {0, 1, 2, 3, 4, 5, 6, 7, 9, 10, 11, 0xFFFFFFFFu, 0x80000000u, 0x7FFFFFFFu};
         put32(m + b->field_at[g] + 8, values[below(sizeof(values) / sizeof(values[0]))]);
         break;
@@ -1335,7 +1336,7 @@ static void part_c_corruption(unsigned long n_total)
                 fmi2Status g;
                 ++n_runs_after_accept;
                 CHECK(all_outputs_finite(runner, &g), "an accepted state gives non-finite outputs with OK");
-                if (castor_fmi_state(COMPONENT(runner)) == CASTOR_FMI_STEPPING) {
+                if (castor_phase(COMPONENT(runner)) == CASTOR_PHASE_STEPPING) {
                     const fmi2Status r = steps(runner, 3, STEP);
                     CHECK(r != fmi2Fatal, "steps after an accepted state");
                     CHECK(all_outputs_finite(runner, &g), "steps after an accepted state: non-finite outputs with OK");
@@ -1347,7 +1348,7 @@ static void part_c_corruption(unsigned long n_total)
          *    verdict, and a refused state leaves the runner untouched */
         {
             unsigned char *runner_before = snapshot(runner, &runner_size);
-            const int r = castor_state_restore(COMPONENT(runner), m, size, "fmi2SetFMUstate");
+            const int r = castor_state_restore(COMPONENT(runner), m, size);
             CHECK((r == CASTOR_STATUS_OK) == (st == fmi2OK), "restore and DeSerialize disagree on a %s mutation "
                   "of '%s'", kind < N_UNSIGNED ? "plain" : "re-signed", base->label);
             if (r != CASTOR_STATUS_OK)

@@ -309,8 +309,8 @@ def build_native_fmu(dest: str | pathlib.Path = DEFAULT_NATIVE_PATH) -> pathlib.
                       "(Debian: apt-get install gcc-mingw-w64-x86-64)", NativePlatformWarning, stacklevel=2)
 
     def with_guid(guid: str) -> dict[str, bytes]:
-        header = f"/* the GUID of this build of CastorNative.fmu (castor.fmu.builder) */\n" \
-                 f'#define CASTOR_GUID "{guid}"\n'.encode()
+        header = f"/* the GUID and model identifier of this build of CastorNative.fmu (castor.fmu.builder) */\n" \
+                 f'#define CASTOR_GUID "{guid}"\n#define CASTOR_MODEL_IDENTIFIER "{NATIVE_IDENTIFIER}"\n'.encode()
         compiled = {**sources, f"sources/{GUID_HEADER}": header}
         extra = {f"sources/{GUID_HEADER}": header}
         for folder, (compiler, flags, name) in targets.items():

@@ -1,9 +1,11 @@
 """The castor co-simulation component (csrc/castor_component.h) in Python, through ctypes.
 
 This is what Castor.fmu's pythonfmu slave delegates to, and what tests and the
-builder drive in process: the FMI 2.0 semantics both FMUs share, in one C
-implementation. Every call returns an fmi2Status value (:class:`Status`); the
-reasons reach the ``logger`` as plain text (docs/fmu_interface.md).
+builder drive in process: the co-simulation semantics both FMUs share, in one C
+implementation that knows no FMI version. Every call returns a :class:`Status`
+(the numbers of FMI's statuses); the reasons reach the ``logger`` as plain text in
+the component's words, without a call name: a glue (the slave) prefixes its own
+(docs/fmu_interface.md).
 
 Standard library only (no numpy): Castor.fmu carries it in its resources, with
 castor.native.schema, next to the compiled library.
@@ -15,13 +17,20 @@ import ctypes
 import pathlib
 from collections.abc import Callable, Sequence
 
-from .schema import FmiState, Status
+from .schema import Phase, Status
 
-__all__ = ["Status", "FmiState", "Component", "ComponentLibrary", "LoggerFunction"]
+__all__ = ["Status", "Phase", "Component", "ComponentLibrary", "LoggerFunction"]
 
 LoggerFunction = Callable[[int, str, str], None]       # (status, category, message)
 _LOGGER = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_char_p)
 _UINTS = ctypes.POINTER(ctypes.c_uint)
+
+
+class _Experiment(ctypes.Structure):
+    """castor_experiment (castor_component.h)."""
+
+    _fields_ = [("start_time", ctypes.c_double), ("has_stop_time", ctypes.c_int), ("stop_time", ctypes.c_double),
+                ("has_tolerance", ctypes.c_int), ("tolerance", ctypes.c_double)]
 
 
 class ComponentLibrary:
@@ -40,11 +49,11 @@ class ComponentLibrary:
                           "it was built from another catalogue or state schema; refused")
         p, size, dbl, uint, cint = ctypes.c_void_p, ctypes.c_size_t, ctypes.c_double, _UINTS, ctypes.c_int
         signatures: dict[str, tuple[list, object]] = {
-            "castor_component_new": ([_LOGGER, p], p),
+            "castor_component_new": ([ctypes.c_char_p, _LOGGER, p], p),
             "castor_component_free": ([p], None),
             "castor_component_set_debug_logging": ([p, cint], None),
             "castor_component_reset": ([p], cint),
-            "castor_setup_experiment": ([p, cint, dbl, dbl, cint, dbl], cint),
+            "castor_setup_experiment": ([p, ctypes.POINTER(_Experiment)], cint),
             "castor_enter_initialization_mode": ([p], cint),
             "castor_exit_initialization_mode": ([p], cint),
             "castor_do_step": ([p, dbl, dbl], cint),
@@ -55,13 +64,13 @@ class ComponentLibrary:
             "castor_get_integer": ([p, uint, size, ctypes.POINTER(cint)], cint),
             "castor_set_boolean": ([p, uint, size, ctypes.POINTER(cint)], cint),
             "castor_get_boolean": ([p, uint, size, ctypes.POINTER(cint)], cint),
-            "castor_no_strings": ([p, ctypes.c_char_p, uint, size], cint),
-            "castor_fmi_state": ([p], cint),
+            "castor_no_strings": ([p, uint, size], cint),
+            "castor_phase": ([p], cint),
             "castor_last_successful_time": ([p], dbl),
             "castor_state_size": ([p], size),
-            "castor_state_save": ([p, ctypes.c_char_p, size, ctypes.c_char_p], cint),
-            "castor_state_restore": ([p, ctypes.c_char_p, size, ctypes.c_char_p], cint),
-            "castor_state_check": ([p, ctypes.c_char_p, size, ctypes.c_char_p], cint),
+            "castor_state_save": ([p, ctypes.c_char_p, size], cint),
+            "castor_state_restore": ([p, ctypes.c_char_p, size], cint),
+            "castor_state_check": ([p, ctypes.c_char_p, size], cint),
         }
         for name, (argtypes, restype) in signatures.items():
             fn = getattr(lib, name)
@@ -73,10 +82,11 @@ class ComponentLibrary:
 
 class Component:
     """One instance of the component. ``logger(status, category, message)`` receives every message
-    (OK-status ones only with debug logging on)."""
+    (OK-status ones only with debug logging on); ``model`` is the model identifier they name
+    (``"Castor"``; None: "this model")."""
 
     def __init__(self, library: ComponentLibrary, logger: LoggerFunction | None = None,
-                 debug_logging: bool = False) -> None:
+                 debug_logging: bool = False, model: str | None = None) -> None:
         self._library = library
         lib = self._lib = library.lib
         self._logger = logger
@@ -86,7 +96,7 @@ class Component:
                 self._logger(int(status), category.decode("utf-8", "replace"), message.decode("utf-8", "replace"))
 
         self._callback = _LOGGER(forward)        # kept alive as long as the instance
-        self._handle = lib.castor_component_new(self._callback, None)
+        self._handle = lib.castor_component_new(None if model is None else model.encode(), self._callback, None)
         if not self._handle:
             raise MemoryError("castor_component_new failed")
         lib.castor_component_set_debug_logging(self._handle, int(debug_logging))
@@ -111,9 +121,11 @@ class Component:
 
     def setup_experiment(self, start_time: float, stop_time: float | None = None,
                          tolerance: float | None = None) -> Status:
-        return Status(self._lib.castor_setup_experiment(
-            self._handle, tolerance is not None, 0.0 if tolerance is None else float(tolerance), float(start_time),
-            stop_time is not None, 0.0 if stop_time is None else float(stop_time)))
+        """The experiment: its start time [s], and optionally its stop time [s] and tolerance."""
+        experiment = _Experiment(float(start_time), stop_time is not None,
+                                 0.0 if stop_time is None else float(stop_time), tolerance is not None,
+                                 0.0 if tolerance is None else float(tolerance))
+        return Status(self._lib.castor_setup_experiment(self._handle, ctypes.byref(experiment)))
 
     def enter_initialization_mode(self) -> Status:
         return Status(self._lib.castor_enter_initialization_mode(self._handle))
@@ -128,9 +140,9 @@ class Component:
         return Status(self._lib.castor_terminate(self._handle))
 
     @property
-    def fmi_state(self) -> int:
-        """castor.native.schema.FmiState."""
-        return int(self._lib.castor_fmi_state(self._handle))
+    def phase(self) -> Phase:
+        """The life-cycle phase (castor.native.schema.Phase)."""
+        return Phase(self._lib.castor_phase(self._handle))
 
     @property
     def last_successful_time(self) -> float:
@@ -140,7 +152,7 @@ class Component:
     @property
     def wants_to_terminate(self) -> bool:
         """True after a discarded step, until a state is restored or the instance reset."""
-        return self.fmi_state == FmiState.STEP_FAILED
+        return self.phase == Phase.STEP_FAILED
 
     # ---------------------------------------------------------------- variables
     @staticmethod
@@ -174,21 +186,21 @@ class Component:
         status = Status(self._lib.castor_get_boolean(self._handle, self._refs(vrs), len(vrs), out))
         return status, [bool(x) for x in out]
 
-    def no_strings(self, call: str, vrs: Sequence[int]) -> Status:
-        """fmi2GetString / fmi2SetString: this FMU has no String variable."""
-        return Status(self._lib.castor_no_strings(self._handle, call.encode(), self._refs(vrs), len(vrs)))
+    def no_strings(self, vrs: Sequence[int]) -> Status:
+        """Getting or setting String values: the model has none (OK for no reference)."""
+        return Status(self._lib.castor_no_strings(self._handle, self._refs(vrs), len(vrs)))
 
     # ---------------------------------------------------------------- saved states
-    def save_state(self, call: str = "fmi2GetFMUstate") -> tuple[Status, bytes]:
+    def save_state(self) -> tuple[Status, bytes]:
         size = int(self._lib.castor_state_size(self._handle))
         buffer = ctypes.create_string_buffer(size)
-        status = Status(self._lib.castor_state_save(self._handle, buffer, size, call.encode()))
+        status = Status(self._lib.castor_state_save(self._handle, buffer, size))
         return status, buffer.raw if status == Status.OK else b""
 
-    def restore_state(self, data: bytes, call: str = "fmi2SetFMUstate") -> Status:
+    def restore_state(self, data: bytes) -> Status:
         data = bytes(data)
-        return Status(self._lib.castor_state_restore(self._handle, data, len(data), call.encode()))
+        return Status(self._lib.castor_state_restore(self._handle, data, len(data)))
 
-    def check_state(self, data: bytes, call: str = "fmi2DeSerializeFMUstate") -> Status:
+    def check_state(self, data: bytes) -> Status:
         data = bytes(data)
-        return Status(self._lib.castor_state_check(self._handle, data, len(data), call.encode()))
+        return Status(self._lib.castor_state_check(self._handle, data, len(data)))

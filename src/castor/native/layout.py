@@ -9,7 +9,7 @@ header; a test keeps it current). The header holds:
 - the variable table (name, unit, causality, type, range, start) that the C
   component validates with and that its messages quote;
 - the parameter order of the generated model terms (``castor_terms.h``);
-- the shared enumerations of :mod:`castor.native.schema` (statuses, FMI states),
+- the shared enumerations of :mod:`castor.native.schema` (statuses, the component's phases),
   the saved state's field list and its format version, the ABI version (a hash of
   all of it), and the CRC-32 table of the saved state's checksum.
 """
@@ -86,7 +86,7 @@ def _body() -> list[str]:
     lines += [f"    CASTOR_FULL_{name.upper()} = {schema.FULL[name].start}," for name, _ in schema.FULL_LAYOUT]
     lines += [f"    CASTOR_N_FULL = {schema.N_FULL}", "};", ""]
     for enum_class, prefix in ((schema.Status, "CASTOR_STATUS_"), (schema.StepStatus, "CASTOR_STEP_"),
-                               (schema.FmiState, "CASTOR_FMI_")):
+                               (schema.Phase, "CASTOR_PHASE_")):
         lines += [f"/* castor.native.schema.{enum_class.__name__} */", "enum {"]
         lines += [f"    {prefix}{member.name} = {int(member)}," for member in enum_class]
         lines += ["};", ""]

@@ -3,10 +3,10 @@
 The generator :mod:`castor.native.layout` writes these into ``csrc/castor_layout.h``,
 so that C and Python read the same numbers from one place:
 
-- :class:`Status`: the FMI 2.0 status values every call of the co-simulation
-  component returns;
+- :class:`Status`: the status every call of the co-simulation component returns (the
+  values of FMI's statuses, which the glue passes on as they are);
 - :class:`StepStatus`: why an integration stopped (the compiled integrator's codes);
-- :class:`FmiState`: the co-simulation states of FMI 2.0 section 4.2.4;
+- :class:`Phase`: the component's life-cycle phases (the saved state records one);
 - :data:`STATE_FIELDS`: the serialized FMU state, field by field (docs/fmu_interface.md,
   "Saved states"). Its format version is a hash of this schema and of the
   catalogue's parameter and input names, so a change of the record cannot forget
@@ -21,13 +21,13 @@ import enum
 import hashlib
 from dataclasses import dataclass
 
-__all__ = ["Status", "StepStatus", "FmiState", "StateField", "STATE_FIELDS", "STATE_MAGIC", "MAX_STATE",
+__all__ = ["Status", "StepStatus", "Phase", "StateField", "STATE_FIELDS", "STATE_MAGIC", "MAX_STATE",
            "MAX_ANGLE", "MAX_STEPS_PER_DO_STEP", "FULL_LAYOUT", "FULL", "N_FULL",
            "DOP_STAGES_EXTENDED", "DOP_INTERPOLATOR_POWER", "state_format_version"]
 
 
 class Status(enum.IntEnum):
-    """fmi2Status: what every call of the component returns."""
+    """What every call of the component returns (the numbers of fmi2Status and fmi3Status)."""
 
     OK = 0
     WARNING = 1
@@ -50,12 +50,13 @@ class StepStatus(enum.IntEnum):
     BEYOND_BOUND = 8        # the target lies past the integrator's bound or before its last step
 
 
-class FmiState(enum.IntEnum):
-    """The co-simulation states of FMI 2.0 (section 4.2.4) that the component tells apart."""
+class Phase(enum.IntEnum):
+    """The component's life-cycle phases, in its own terms (no FMI version's): each call is allowed
+    in some of them (the table of castor_component.c), and the saved state records the current one."""
 
     INSTANTIATED = 0
     INITIALIZATION = 1
-    STEPPING = 2            # slaveInitialized: doStep allowed
+    STEPPING = 2            # initialized: steps allowed
     STEP_FAILED = 3         # a step was discarded: the instance stays at its last good time
     TERMINATED = 4
     ERROR = 5               # initialization refused: reset or free the instance
@@ -97,8 +98,8 @@ class StateField:
 # In serialization order; the C decoder requires exactly these fields, in this order, with these
 # types and sizes (docs/fmu_interface.md, "Saved states").
 STATE_FIELDS: tuple[StateField, ...] = (
-    StateField("fmi_state", "i32", meaning="FmiState"),
-    StateField("start_time", "f64", meaning="fmi2SetupExperiment's startTime [s]"),
+    StateField("phase", "i32", meaning="Phase: the component's life-cycle phase"),
+    StateField("start_time", "f64", meaning="the experiment's start time [s]"),
     StateField("parameters", "f64", "parameters", meaning="parameter values in catalogue order"),
     StateField("changed", "u8", "parameters", meaning="1 for each parameter the master set"),
     StateField("inputs", "f64", "inputs", meaning="input values as set"),

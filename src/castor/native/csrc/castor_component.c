@@ -8,10 +8,53 @@
 #include <string.h>
 #include "castor_component.h"
 
-static const char *const STATE_NAMES[] = {"instantiated", "initialization mode", "slave initialized",
-                                          "step failed", "terminated", "error"};
+static const char *const PHASE_NAMES[] = {"instantiated", "initialization mode", "stepping", "step failed",
+                                          "terminated", "error"};
 static const char *const CAUSALITY_NAMES[] = {"parameter", "calculatedParameter", "input", "output"};
 static const char *const KIND_NAMES[] = {"Real", "Integer", "Boolean"};
+
+/* ------------------------------------------------------------------ the life cycle */
+
+/* Each call's allowed phases, one bit per phase (the Modelica Reference-FMUs' masks): the one
+ * table of the life cycle. A glue adds its standard's own rules (handles, NULL arguments) only. */
+#define IN(phase) (1u << CASTOR_PHASE_##phase)
+#define ANY_PHASE (IN(INSTANTIATED) | IN(INITIALIZATION) | IN(STEPPING) | IN(STEP_FAILED) | IN(TERMINATED) | IN(ERROR))
+static const struct {
+    const char *what;           /* the call in the component's words */
+    unsigned allowed;           /* IN(phase) | ... */
+} CALLS[CASTOR_N_CALLS] = {
+    [CASTOR_CALL_RESET] = {"a reset", ANY_PHASE},
+    [CASTOR_CALL_SETUP] = {"setting up the experiment", IN(INSTANTIATED)},
+    [CASTOR_CALL_ENTER_INITIALIZATION] = {"entering initialization", IN(INSTANTIATED)},
+    [CASTOR_CALL_EXIT_INITIALIZATION] = {"ending initialization", IN(INITIALIZATION)},
+    [CASTOR_CALL_SET] = {"setting values", IN(INSTANTIATED) | IN(INITIALIZATION) | IN(STEPPING) | IN(STEP_FAILED)},
+    [CASTOR_CALL_SET_PARAMETER] = {"setting a parameter", IN(INSTANTIATED) | IN(INITIALIZATION)},
+    [CASTOR_CALL_GET] = {"getting values", ANY_PHASE},
+    [CASTOR_CALL_STEP] = {"a step", IN(STEPPING)},
+    [CASTOR_CALL_TERMINATE] = {"terminating", IN(STEPPING) | IN(STEP_FAILED)},
+    [CASTOR_CALL_SAVE] = {"saving the state", ANY_PHASE},
+    [CASTOR_CALL_RESTORE] = {"restoring a state", ANY_PHASE},
+};
+
+/* the phases of a mask as words: "instantiated, initialization mode" */
+static const char *phases_text(unsigned mask, char *text, size_t size)
+{
+    size_t used = 0;
+    text[0] = '\0';
+    for (int phase = 0; phase <= CASTOR_PHASE_ERROR; ++phase)
+        if ((mask & (1u << phase)) && used < size)
+            used += (size_t)snprintf(text + used, size - used, "%s%s", used ? ", " : "", PHASE_NAMES[phase]);
+    return text;
+}
+
+int castor_call_allowed(castor_component *c, int call)
+{
+    char allowed[128];
+    if (CALLS[call].allowed & (1u << c->phase)) return CASTOR_STATUS_OK;
+    castor_log(c, CASTOR_STATUS_ERROR, "%s is illegal in state '%s' (allowed in: %s)", CALLS[call].what,
+               PHASE_NAMES[c->phase], phases_text(CALLS[call].allowed, allowed, sizeof(allowed)));
+    return CASTOR_STATUS_ERROR;
+}
 
 /* ------------------------------------------------------------------ messages */
 
@@ -72,8 +115,10 @@ static const char *range_text(const castor_variable *v, char *text, size_t size)
     }
     if (v->has_low) snprintf(low, sizeof(low), "%g <= ", v->low);
     if (v->has_high) snprintf(high, sizeof(high), " <= %g", v->high);
-    if (!v->has_low && !v->has_high) snprintf(text, size, "a finite number");
-    else snprintf(text, size, "%s%s%s%s", low, v->name, high, unit);
+    if (v->kind == CASTOR_BOOLEAN) snprintf(text, size, "true or false");
+    else if (!v->has_low && !v->has_high) snprintf(text, size, "a finite number");
+    else snprintf(text, size, "%s%s%s%s%s", v->kind == CASTOR_INTEGER ? "an integer, " : "", low, v->name, high,
+                  unit);
     return text;
 }
 
@@ -95,10 +140,12 @@ static const castor_variable *parameter(int index)
     return NULL;
 }
 
+/* the value as set: a Boolean's 0 or 1 as false or true, an Integer's whole value without decimals, any
+ * other number (a crafted record's tyre = 0.5, a Boolean's 2) as Python's repr writes it */
 static const char *value_text(const castor_variable *v, double x, char *text, size_t size)
 {
-    if (v->kind == CASTOR_BOOLEAN) return x != 0.0 ? "true" : "false";
-    if (v->kind == CASTOR_INTEGER && isfinite(x) && fabs(x) < 1e15) {
+    if (v->kind == CASTOR_BOOLEAN && (x == 0.0 || x == 1.0)) return x != 0.0 ? "true" : "false";
+    if (v->kind == CASTOR_INTEGER && isfinite(x) && fabs(x) < 1e15 && x == floor(x)) {
         snprintf(text, size, "%.0f", x);
         return text;
     }
@@ -188,31 +235,42 @@ static void warn_inertias(castor_component *c)
 
 /* ------------------------------------------------------------------ life cycle */
 
-int castor_component_reset(castor_component *c)
+/* back to the catalogue's start values, keeping the instance's logger and name */
+static void clear(castor_component *c)
 {
     castor_logger logger = c->logger;
     void *env = c->env;
     const int debug = c->debug_logging;
+    char model[sizeof(c->model)];
+    memcpy(model, c->model, sizeof(model));
     memset(c, 0, sizeof(*c));
     c->logger = logger;
     c->env = env;
     c->debug_logging = debug;
+    memcpy(c->model, model, sizeof(model));
     for (int i = 0; i < CASTOR_N_VARIABLES; ++i) {
         const castor_variable *v = &CASTOR_VARIABLES[i];
         if (v->group == CASTOR_IN_PARAMETERS) c->par[v->index] = v->start;
         if (v->group == CASTOR_IN_INPUTS) c->in[v->index] = v->start;
     }
-    c->fmi_state = CASTOR_FMI_INSTANTIATED;
+    c->phase = CASTOR_PHASE_INSTANTIATED;
+}
+
+int castor_component_reset(castor_component *c)
+{
+    if (castor_call_allowed(c, CASTOR_CALL_RESET)) return CASTOR_STATUS_ERROR;
+    clear(c);
     return CASTOR_STATUS_OK;
 }
 
-castor_component *castor_component_new(castor_logger logger, void *env)
+castor_component *castor_component_new(const char *model, castor_logger logger, void *env)
 {
     castor_component *c = (castor_component *)calloc(1, sizeof(castor_component));
     if (c == NULL) return NULL;
     c->logger = logger;
     c->env = env;
-    castor_component_reset(c);
+    snprintf(c->model, sizeof(c->model), "%s", model != NULL && model[0] != '\0' ? model : "this model");
+    clear(c);
     return c;
 }
 
@@ -220,7 +278,7 @@ void castor_component_free(castor_component *c) { free(c); }
 
 void castor_component_set_debug_logging(castor_component *c, int on) { c->debug_logging = on != 0; }
 
-int castor_fmi_state(const castor_component *c) { return c->fmi_state; }
+int castor_phase(const castor_component *c) { return c->phase; }
 
 double castor_last_successful_time(const castor_component *c)
 {
@@ -229,33 +287,35 @@ double castor_last_successful_time(const castor_component *c)
 
 unsigned castor_abi_version(void) { return CASTOR_ABI_VERSION; }
 
-static int refuse_call(castor_component *c, const char *call, const char *allowed)
+/* the start time (the model starts there); a stop time is checked and not needed (steps end where the
+ * caller says), nor is the tolerance (the integrator's are the parameters rtol and atol) */
+int castor_setup_experiment(castor_component *c, const castor_experiment *e)
 {
-    castor_log(c, CASTOR_STATUS_ERROR, "%s is illegal in state '%s' (allowed in: %s)", call,
-               STATE_NAMES[c->fmi_state], allowed);
-    return CASTOR_STATUS_ERROR;
-}
-
-int castor_setup_experiment(castor_component *c, int tolerance_defined, double tolerance, double start_time,
-                            int stop_time_defined, double stop_time)
-{
-    char a[40];
-    (void)tolerance_defined; (void)tolerance; (void)stop_time_defined; (void)stop_time;
-    if (c->fmi_state != CASTOR_FMI_INSTANTIATED) return refuse_call(c, "fmi2SetupExperiment", "instantiated");
-    if (!isfinite(start_time)) {
-        castor_log(c, CASTOR_STATUS_ERROR, "fmi2SetupExperiment: startTime = %s is invalid: allowed a finite time",
-                   repr(start_time, a, sizeof(a)));
+    char a[40], b[40];
+    if (castor_call_allowed(c, CASTOR_CALL_SETUP)) return CASTOR_STATUS_ERROR;
+    if (e == NULL) {
+        castor_log(c, CASTOR_STATUS_ERROR, "no experiment given (NULL)");
         return CASTOR_STATUS_ERROR;
     }
-    c->start_time = start_time;
+    if (!isfinite(e->start_time)) {
+        castor_log(c, CASTOR_STATUS_ERROR, "start time = %s s is invalid: allowed a finite time",
+                   repr(e->start_time, a, sizeof(a)));
+        return CASTOR_STATUS_ERROR;
+    }
+    if (e->has_stop_time && !(e->stop_time >= e->start_time)) {
+        castor_log(c, CASTOR_STATUS_ERROR, "stop time = %s s is invalid: allowed a time at or after the start "
+                   "time %s s", repr(e->stop_time, a, sizeof(a)), repr(e->start_time, b, sizeof(b)));
+        return CASTOR_STATUS_ERROR;
+    }
+    c->start_time = e->start_time;
     c->out_valid = 0;
     return CASTOR_STATUS_OK;
 }
 
 int castor_enter_initialization_mode(castor_component *c)
 {
-    if (c->fmi_state != CASTOR_FMI_INSTANTIATED) return refuse_call(c, "fmi2EnterInitializationMode", "instantiated");
-    c->fmi_state = CASTOR_FMI_INITIALIZATION;
+    if (castor_call_allowed(c, CASTOR_CALL_ENTER_INITIALIZATION)) return CASTOR_STATUS_ERROR;
+    c->phase = CASTOR_PHASE_INITIALIZATION;
     return CASTOR_STATUS_OK;
 }
 
@@ -277,16 +337,15 @@ static int start_sim(castor_component *c, const char *what)
 
 int castor_exit_initialization_mode(castor_component *c)
 {
-    if (c->fmi_state != CASTOR_FMI_INITIALIZATION)
-        return refuse_call(c, "fmi2ExitInitializationMode", "initialization mode");
+    if (castor_call_allowed(c, CASTOR_CALL_EXIT_INITIALIZATION)) return CASTOR_STATUS_ERROR;
     if (start_sim(c, "")) {
-        c->fmi_state = CASTOR_FMI_ERROR;
+        c->phase = CASTOR_PHASE_ERROR;
         c->out_valid = 0;
         return CASTOR_STATUS_ERROR;
     }
     warn_inertias(c);
     c->has_sim = 1;
-    c->fmi_state = CASTOR_FMI_STEPPING;
+    c->phase = CASTOR_PHASE_STEPPING;
     memcpy(c->last_inputs, c->in, sizeof(c->in));
     c->inputs_dirty = 0;
     c->out_valid = 0;                   /* computed (and checked) when first read */
@@ -297,9 +356,8 @@ int castor_exit_initialization_mode(castor_component *c)
 
 int castor_terminate(castor_component *c)
 {
-    if (c->fmi_state != CASTOR_FMI_STEPPING && c->fmi_state != CASTOR_FMI_STEP_FAILED)
-        return refuse_call(c, "fmi2Terminate", "slave initialized, step failed");
-    c->fmi_state = CASTOR_FMI_TERMINATED;
+    if (castor_call_allowed(c, CASTOR_CALL_TERMINATE)) return CASTOR_STATUS_ERROR;
+    c->phase = CASTOR_PHASE_TERMINATED;
     return CASTOR_STATUS_OK;
 }
 
@@ -333,7 +391,7 @@ static int apply_inputs(castor_component *c)
     return CASTOR_STATUS_OK;
 }
 
-/* 1 when every output in out[] is finite; else 0, logged as an error naming the first (fmi2GetReal
+/* 1 when every output in out[] is finite; else 0, logged as an error naming the first (getting values
  * never reports OK with a NaN or an infinity) */
 static int outputs_finite(castor_component *c, const char *what)
 {
@@ -377,54 +435,48 @@ static int fresh_outputs(castor_component *c)
     return CASTOR_STATUS_OK;
 }
 
-static const castor_variable *lookup(castor_component *c, const char *call, unsigned vr, int kind)
+static const castor_variable *lookup(castor_component *c, unsigned vr, int kind)
 {
     if (vr >= CASTOR_N_VARIABLES) {
-        castor_log(c, CASTOR_STATUS_ERROR, "%s: valueReference %u is not a variable of Castor.fmu (allowed 0 to %d)",
-                   call, vr, CASTOR_N_VARIABLES - 1);
+        castor_log(c, CASTOR_STATUS_ERROR, "valueReference %u is not a variable of %s (allowed 0 to %d)", vr, c->model,
+                   CASTOR_N_VARIABLES - 1);
         return NULL;
     }
     const castor_variable *v = &CASTOR_VARIABLES[vr];
     if (v->kind != kind) {
-        castor_log(c, CASTOR_STATUS_ERROR, "%s: variable '%s' (valueReference %u) is not of type %s", call, v->name,
-                   vr, KIND_NAMES[kind]);
+        castor_log(c, CASTOR_STATUS_ERROR, "variable '%s' (valueReference %u) is not of type %s", v->name, vr,
+                   KIND_NAMES[kind]);
         return NULL;
     }
     return v;
 }
 
-/* fmi2Set*: all values are checked before any is set (a refused call changes nothing) */
-static int set_values(castor_component *c, const char *call, int kind, const unsigned *vr, size_t n,
-                      const double *value)
+/* setting values: all are checked before any is set (a refused call changes nothing) */
+static int set_values(castor_component *c, int kind, const unsigned *vr, size_t n, const double *value)
 {
     char a[64], b[192];      /* b: range_text's parts (63 + 63 + 31 characters) and the name */
-    if (c->fmi_state == CASTOR_FMI_TERMINATED || c->fmi_state == CASTOR_FMI_ERROR) {
-        castor_log(c, CASTOR_STATUS_ERROR, "%s is illegal in state '%s'", call, STATE_NAMES[c->fmi_state]);
-        return CASTOR_STATUS_ERROR;
-    }
+    if (castor_call_allowed(c, CASTOR_CALL_SET)) return CASTOR_STATUS_ERROR;
     if (n > 0 && (vr == NULL || value == NULL)) {
-        castor_log(c, CASTOR_STATUS_ERROR, "%s: NULL value reference or value array for %lu values", call,
-                   (unsigned long)n);
+        castor_log(c, CASTOR_STATUS_ERROR, "NULL value reference or value array for %lu values", (unsigned long)n);
         return CASTOR_STATUS_ERROR;
     }
     for (size_t i = 0; i < n; ++i) {
-        const castor_variable *v = lookup(c, call, vr[i], kind);
+        const castor_variable *v = lookup(c, vr[i], kind);
         if (v == NULL) return CASTOR_STATUS_ERROR;
         if (v->causality == CASTOR_OUTPUT || v->causality == CASTOR_CALCULATED) {
-            castor_log(c, CASTOR_STATUS_ERROR, "%s: variable '%s' is an %s: it cannot be set", call, v->name,
+            castor_log(c, CASTOR_STATUS_ERROR, "variable '%s' is an %s: it cannot be set", v->name,
                        CAUSALITY_NAMES[v->causality]);
             return CASTOR_STATUS_ERROR;
         }
-        if (v->causality == CASTOR_PARAMETER && c->fmi_state != CASTOR_FMI_INSTANTIATED
-            && c->fmi_state != CASTOR_FMI_INITIALIZATION) {
-            castor_log(c, CASTOR_STATUS_ERROR, "%s: parameter '%s' is fixed: it can be set only before "
-                       "fmi2ExitInitializationMode, not in state '%s'", call, v->name, STATE_NAMES[c->fmi_state]);
+        if (v->causality == CASTOR_PARAMETER && !(CALLS[CASTOR_CALL_SET_PARAMETER].allowed & (1u << c->phase))) {
+            castor_log(c, CASTOR_STATUS_ERROR, "parameter '%s' is fixed: it can be set only before initialization "
+                       "ends (in: %s), not in state '%s'", v->name,
+                       phases_text(CALLS[CASTOR_CALL_SET_PARAMETER].allowed, b, sizeof(b)), PHASE_NAMES[c->phase]);
             return CASTOR_STATUS_ERROR;
         }
         if (!castor_value_in_range(v, value[i])) {
-            castor_log(c, CASTOR_STATUS_ERROR, "%s: %s '%s' = %s is invalid: allowed %s", call,
-                       CAUSALITY_NAMES[v->causality], v->name, value_text(v, value[i], a, sizeof(a)),
-                       range_text(v, b, sizeof(b)));
+            castor_log(c, CASTOR_STATUS_ERROR, "%s '%s' = %s is invalid: allowed %s", CAUSALITY_NAMES[v->causality],
+                       v->name, value_text(v, value[i], a, sizeof(a)), range_text(v, b, sizeof(b)));
             return CASTOR_STATUS_ERROR;
         }
     }
@@ -442,17 +494,17 @@ static int set_values(castor_component *c, const char *call, int kind, const uns
     return CASTOR_STATUS_OK;
 }
 
-/* fmi2Get*: value[i] of each reference; outputs computed once per call */
-static int get_values(castor_component *c, const char *call, int kind, const unsigned *vr, size_t n, double *value)
+/* getting values: value[i] of each reference; outputs computed once per call */
+static int get_values(castor_component *c, int kind, const unsigned *vr, size_t n, double *value)
 {
+    if (castor_call_allowed(c, CASTOR_CALL_GET)) return CASTOR_STATUS_ERROR;
     if (n > 0 && (vr == NULL || value == NULL)) {
-        castor_log(c, CASTOR_STATUS_ERROR, "%s: NULL value reference or value array for %lu values", call,
-                   (unsigned long)n);
+        castor_log(c, CASTOR_STATUS_ERROR, "NULL value reference or value array for %lu values", (unsigned long)n);
         return CASTOR_STATUS_ERROR;
     }
     int outputs_needed = 0;
     for (size_t i = 0; i < n; ++i) {
-        const castor_variable *v = lookup(c, call, vr[i], kind);
+        const castor_variable *v = lookup(c, vr[i], kind);
         if (v == NULL) return CASTOR_STATUS_ERROR;
         outputs_needed |= v->group == CASTOR_IN_OUTPUTS;
     }
@@ -472,38 +524,38 @@ static int get_values(castor_component *c, const char *call, int kind, const uns
 
 int castor_set_real(castor_component *c, const unsigned *vr, size_t n, const double *value)
 {
-    return set_values(c, "fmi2SetReal", CASTOR_REAL, vr, n, value);
+    return set_values(c, CASTOR_REAL, vr, n, value);
 }
 
 int castor_get_real(castor_component *c, const unsigned *vr, size_t n, double *value)
 {
-    return get_values(c, "fmi2GetReal", CASTOR_REAL, vr, n, value);
+    return get_values(c, CASTOR_REAL, vr, n, value);
 }
 
 /* Integer and Boolean values pass through double (exact for every int) */
-static int set_whole(castor_component *c, const char *call, int kind, const unsigned *vr, size_t n, const int *value)
+static int set_whole(castor_component *c, int kind, const unsigned *vr, size_t n, const int *value)
 {
-    if (n > 0 && value == NULL) return set_values(c, call, kind, vr, n, NULL);
+    if (n > 0 && value == NULL) return set_values(c, kind, vr, n, NULL);
     double local[8] = {0.0}, *x = n <= 8 ? local : (double *)calloc(n, sizeof(double));
     if (x == NULL) {
-        castor_log(c, CASTOR_STATUS_ERROR, "%s: out of memory for %lu values", call, (unsigned long)n);
+        castor_log(c, CASTOR_STATUS_ERROR, "out of memory for %lu values", (unsigned long)n);
         return CASTOR_STATUS_ERROR;
     }
     for (size_t i = 0; i < n; ++i) x[i] = kind == CASTOR_BOOLEAN ? (value[i] != 0) : (double)value[i];
-    const int status = set_values(c, call, kind, vr, n, x);
+    const int status = set_values(c, kind, vr, n, x);
     if (x != local) free(x);
     return status;
 }
 
-static int get_whole(castor_component *c, const char *call, int kind, const unsigned *vr, size_t n, int *value)
+static int get_whole(castor_component *c, int kind, const unsigned *vr, size_t n, int *value)
 {
-    if (n > 0 && value == NULL) return get_values(c, call, kind, vr, n, NULL);
+    if (n > 0 && value == NULL) return get_values(c, kind, vr, n, NULL);
     double local[8] = {0.0}, *x = n <= 8 ? local : (double *)calloc(n, sizeof(double));
     if (x == NULL) {
-        castor_log(c, CASTOR_STATUS_ERROR, "%s: out of memory for %lu values", call, (unsigned long)n);
+        castor_log(c, CASTOR_STATUS_ERROR, "out of memory for %lu values", (unsigned long)n);
         return CASTOR_STATUS_ERROR;
     }
-    const int status = get_values(c, call, kind, vr, n, x);
+    const int status = get_values(c, kind, vr, n, x);
     if (status == CASTOR_STATUS_OK)
         for (size_t i = 0; i < n; ++i) value[i] = kind == CASTOR_BOOLEAN ? x[i] > 0.5 : (int)x[i];
     if (x != local) free(x);
@@ -512,29 +564,29 @@ static int get_whole(castor_component *c, const char *call, int kind, const unsi
 
 int castor_set_integer(castor_component *c, const unsigned *vr, size_t n, const int *value)
 {
-    return set_whole(c, "fmi2SetInteger", CASTOR_INTEGER, vr, n, value);
+    return set_whole(c, CASTOR_INTEGER, vr, n, value);
 }
 
 int castor_get_integer(castor_component *c, const unsigned *vr, size_t n, int *value)
 {
-    return get_whole(c, "fmi2GetInteger", CASTOR_INTEGER, vr, n, value);
+    return get_whole(c, CASTOR_INTEGER, vr, n, value);
 }
 
 int castor_set_boolean(castor_component *c, const unsigned *vr, size_t n, const int *value)
 {
-    return set_whole(c, "fmi2SetBoolean", CASTOR_BOOLEAN, vr, n, value);
+    return set_whole(c, CASTOR_BOOLEAN, vr, n, value);
 }
 
 int castor_get_boolean(castor_component *c, const unsigned *vr, size_t n, int *value)
 {
-    return get_whole(c, "fmi2GetBoolean", CASTOR_BOOLEAN, vr, n, value);
+    return get_whole(c, CASTOR_BOOLEAN, vr, n, value);
 }
 
-int castor_no_strings(castor_component *c, const char *call, const unsigned *vr, size_t n)
+int castor_no_strings(castor_component *c, const unsigned *vr, size_t n)
 {
     if (n == 0) return CASTOR_STATUS_OK;
-    castor_log(c, CASTOR_STATUS_ERROR, "%s: valueReference %u is not a String variable (this FMU has none)", call,
-               vr != NULL ? vr[0] : 0u);
+    castor_log(c, CASTOR_STATUS_ERROR, "valueReference %u is not a String variable (%s has none)",
+               vr != NULL ? vr[0] : 0u, c->model);
     return CASTOR_STATUS_ERROR;
 }
 
@@ -545,7 +597,7 @@ static int discard(castor_component *c, double t)
     char why[CASTOR_MESSAGE_SIZE];
     castor_sim_message(&c->sim, c->sim.failure, why, sizeof(why));
     c->failed = 1;
-    c->fmi_state = CASTOR_FMI_STEP_FAILED;
+    c->phase = CASTOR_PHASE_STEP_FAILED;
     c->out_valid = 0;
     castor_log(c, CASTOR_STATUS_DISCARD, "step from t = %.9g s failed: %s (the model stays at t = %.9g s; "
                "restore an FMU state or reset it)", t, why, c->sim.t);
@@ -555,18 +607,18 @@ static int discard(castor_component *c, double t)
 int castor_do_step(castor_component *c, double current_time, double step_size)
 {
     char a[40], b[40];
-    if (c->fmi_state != CASTOR_FMI_STEPPING) return refuse_call(c, "fmi2DoStep", "slave initialized");
+    if (castor_call_allowed(c, CASTOR_CALL_STEP)) return CASTOR_STATUS_ERROR;
     const double t = c->sim.t;
     const double tolerance = CASTOR_TIME_TOLERANCE_ULPS * DBL_EPSILON * fmax(fabs(t), fabs(current_time));
     if (!(fabs(current_time - t) <= tolerance)) {
-        castor_log(c, CASTOR_STATUS_ERROR, "fmi2DoStep: currentCommunicationPoint = %.17g s, but the model is at "
-                   "t = %.17g s (allowed within %.3g s; a master goes back only with fmi2SetFMUstate)",
+        castor_log(c, CASTOR_STATUS_ERROR, "the step's start time = %.17g s, but the model is at t = %.17g s "
+                   "(allowed within %.3g s; a master goes back only by restoring a saved state)",
                    current_time, t, tolerance);
         return CASTOR_STATUS_ERROR;
     }
     if (!(step_size > 0.0 && isfinite(step_size)) || !(current_time + step_size > t)) {
-        castor_log(c, CASTOR_STATUS_ERROR, "fmi2DoStep: communicationStepSize = %s at t = %s s is invalid: allowed "
-                   "> 0 and large enough to advance the model's time", repr(step_size, a, sizeof(a)),
+        castor_log(c, CASTOR_STATUS_ERROR, "step size = %s s at t = %s s is invalid: allowed > 0 and large enough "
+                   "to advance the model's time", repr(step_size, a, sizeof(a)),
                    repr(current_time, b, sizeof(b)));
         return CASTOR_STATUS_ERROR;
     }

@@ -1,14 +1,29 @@
-/* The castor as an FMI 2.0 co-simulation component: the semantics both FMUs share.
+/* The castor co-simulation component: the semantics both FMUs share, in the model's own terms.
  *
- * Castor.fmu (pythonfmu: its slave maps pythonfmu's calls onto these through ctypes) and
- * CastorNative.fmu (castor_fmi2.c maps the FMI 2.0 C API onto them) behave identically
- * because they run this code: the FMI state machine, the range and combination checks
- * with their messages, the input jumps and their impulses, the step and its Discard
- * reasons, the lift-off log, the non-finite outputs refused, and the saved state with
- * its format (castor_state.c). Every call returns an fmi2Status value (CASTOR_STATUS_)
- * and reports why through the logger, with the message as plain text (no format
- * directives are interpreted; the FMI layers escape it for their hosts).
- * docs/fmu_interface.md describes the behaviour.
+ * It knows no FMI version. A glue file maps one standard's calls onto it: castor_fmi2.c the FMI 2.0
+ * C API (CastorNative.fmu), the pythonfmu slave fmu_src/castor_fmu_slave.py pythonfmu's calls
+ * (Castor.fmu, through ctypes); an FMI 3.0 or Model Exchange glue would sit beside them. The
+ * component holds everything else: the life cycle and each call's allowed phases (one table in
+ * castor_component.c), the range and combination checks with their messages, the input jumps and
+ * their impulses, the step and its Discard reasons, the lift-off log, the non-finite outputs
+ * refused, and the saved state with its format (castor_state.c, independent of any FMI version).
+ *
+ * The calls, by what they do (each returns a CASTOR_STATUS_, the numbers of FMI's statuses):
+ *   instantiate  castor_component_new, castor_component_free, castor_component_reset (back to
+ *                the phase "instantiated", the catalogue's start values)
+ *   set up       castor_setup_experiment: the start time, an optional stop time and tolerance
+ *   initialize   castor_enter_initialization_mode, then castor_exit_initialization_mode: the
+ *                parameters are checked, the model starts at the start time
+ *   set, get     castor_set_real ... castor_get_boolean, by value reference (CASTOR_VR_)
+ *   step         castor_do_step: from the current time over a step size; CASTOR_STATUS_DISCARD
+ *                leaves the model at its last good time (phase "step failed")
+ *   terminate    castor_terminate
+ *   save         castor_state_size, castor_state_save: the record of docs/fmu_interface.md
+ *   restore      castor_state_restore (or only castor_state_check): a refused record changes nothing
+ *
+ * Messages reach the logger as plain text in the component's words (no format directive is
+ * interpreted) and name no call: each glue prefixes the name of the call it is serving, and escapes
+ * the text for its host. docs/fmu_interface.md describes the behaviour.
  */
 #ifndef CASTOR_COMPONENT_H
 #define CASTOR_COMPONENT_H
@@ -24,13 +39,22 @@ typedef struct castor_component castor_component;
 #define CASTOR_TIME_TOLERANCE_ULPS 16.0        /* doStep's time may differ from the model's by this many ulps */
 #define CASTOR_MESSAGE_SIZE 1024
 
-CASTOR_API castor_component *castor_component_new(castor_logger logger, void *env);
+/* model: the model identifier the messages name ("CastorNative"), copied; NULL: "this model" */
+CASTOR_API castor_component *castor_component_new(const char *model, castor_logger logger, void *env);
 CASTOR_API void castor_component_free(castor_component *c);
 CASTOR_API void castor_component_set_debug_logging(castor_component *c, int on);
 CASTOR_API int castor_component_reset(castor_component *c);
 
-CASTOR_API int castor_setup_experiment(castor_component *c, int tolerance_defined, double tolerance,
-                                       double start_time, int stop_time_defined, double stop_time);
+/* the experiment (FMI 2.0 sets it up in a call of its own, FMI 3.0 when initialization begins) */
+typedef struct {
+    double start_time;              /* [s] */
+    int has_stop_time;              /* 1: stop_time is given */
+    double stop_time;               /* [s], at or after start_time */
+    int has_tolerance;              /* 1: tolerance is given (accepted; the integrator uses rtol and atol) */
+    double tolerance;
+} castor_experiment;
+
+CASTOR_API int castor_setup_experiment(castor_component *c, const castor_experiment *experiment);
 CASTOR_API int castor_enter_initialization_mode(castor_component *c);
 CASTOR_API int castor_exit_initialization_mode(castor_component *c);
 CASTOR_API int castor_do_step(castor_component *c, double current_time, double step_size);
@@ -43,22 +67,21 @@ CASTOR_API int castor_get_integer(castor_component *c, const unsigned *vr, size_
 CASTOR_API int castor_set_boolean(castor_component *c, const unsigned *vr, size_t n, const int *value);
 CASTOR_API int castor_get_boolean(castor_component *c, const unsigned *vr, size_t n, int *value);
 
-/* fmi2GetString / fmi2SetString: this FMU has no String variable (0 references: OK) */
-CASTOR_API int castor_no_strings(castor_component *c, const char *call, const unsigned *vr, size_t n);
+/* getting or setting String values: the model has no String variable (0 references: OK) */
+CASTOR_API int castor_no_strings(castor_component *c, const unsigned *vr, size_t n);
 
-/* the FMI state (CASTOR_FMI_) and the time of the last good step */
-CASTOR_API int castor_fmi_state(const castor_component *c);
+/* the life-cycle phase (CASTOR_PHASE_) and the time of the last good step */
+CASTOR_API int castor_phase(const castor_component *c);
 CASTOR_API double castor_last_successful_time(const castor_component *c);
 
 /* Saved states (castor_state.c): the serialized record of docs/fmu_interface.md, "Saved states". */
 CASTOR_API size_t castor_state_size(const castor_component *c);
 /* writes castor_state_size bytes; CASTOR_STATUS_ERROR (logged) when size is smaller */
-CASTOR_API int castor_state_save(castor_component *c, unsigned char *bytes, size_t size, const char *call);
+CASTOR_API int castor_state_save(castor_component *c, unsigned char *bytes, size_t size);
 /* restores a saved state; a refused one leaves the instance untouched (CASTOR_STATUS_ERROR, logged) */
-CASTOR_API int castor_state_restore(castor_component *c, const unsigned char *bytes, size_t size,
-                                    const char *call);
-/* validates without restoring (fmi2DeSerializeFMUstate) */
-CASTOR_API int castor_state_check(castor_component *c, const unsigned char *bytes, size_t size, const char *call);
+CASTOR_API int castor_state_restore(castor_component *c, const unsigned char *bytes, size_t size);
+/* validates without restoring (a glue's deserialization) */
+CASTOR_API int castor_state_check(castor_component *c, const unsigned char *bytes, size_t size);
 
 CASTOR_API unsigned castor_abi_version(void);
 
@@ -68,8 +91,9 @@ struct castor_component {
     castor_logger logger;
     void *env;
     int debug_logging;
+    char model[64];                     /* the model identifier, for messages */
     /* the saved state (castor.native.schema.STATE_FIELDS) */
-    int fmi_state;
+    int phase;
     double start_time;
     double par[CASTOR_N_PARAMETERS];
     unsigned char changed[CASTOR_N_PARAMETERS];
@@ -77,13 +101,21 @@ struct castor_component {
     double last_inputs[CASTOR_N_INPUTS];
     int inputs_dirty, failed, lifted_off;
     double impulse[2], pending_impulse[2];
-    int has_sim;                        /* the sim runs (after fmi2ExitInitializationMode) */
+    int has_sim;                        /* the sim runs (after initialization) */
     castor_sim sim;
     /* derived, not saved */
     int out_valid;                      /* out[] holds the outputs of the current state and inputs */
     double out[CASTOR_N_OUTPUTS];
 };
 
+/* the calls of the life cycle's table (castor_component.c: each one's allowed phases) */
+enum {
+    CASTOR_CALL_RESET, CASTOR_CALL_SETUP, CASTOR_CALL_ENTER_INITIALIZATION, CASTOR_CALL_EXIT_INITIALIZATION,
+    CASTOR_CALL_SET, CASTOR_CALL_SET_PARAMETER, CASTOR_CALL_GET, CASTOR_CALL_STEP, CASTOR_CALL_TERMINATE,
+    CASTOR_CALL_SAVE, CASTOR_CALL_RESTORE, CASTOR_N_CALLS
+};
+/* CASTOR_STATUS_OK when the call is allowed in the current phase, else CASTOR_STATUS_ERROR (logged) */
+CASTOR_HIDDEN int castor_call_allowed(castor_component *c, int call);
 CASTOR_HIDDEN void castor_log(castor_component *c, int status, const char *format, ...)
 #if defined(__GNUC__)
     __attribute__((format(printf, 3, 4)))

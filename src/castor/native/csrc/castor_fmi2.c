@@ -1,17 +1,22 @@
 /* CastorNative.fmu: the FMI 2.0 co-simulation API over the castor component (castor_component.h).
  *
- * This file only maps FMI calls onto the component and keeps what FMI asks of the binary
- * itself: the instance and its callbacks, the GUID check, the FMU states as handles owned by
- * their instance (a freed or foreign handle is refused, never dereferenced), and log messages
- * escaped for the host's printf-style logger. The FMU needs no resources, so the resource
- * location is not read.
+ * Glue only: this file maps FMI 2.0 calls onto the component, which knows no FMI version, and
+ * keeps what FMI 2.0 asks of the binary itself: the instance and its callbacks, the GUID check,
+ * the FMU states as handles owned by their instance (a freed or foreign handle is refused, never
+ * dereferenced), the status queries, and log messages prefixed with the FMI call they come from
+ * and escaped for the host's printf-style logger. The FMU needs no resources, so the resource
+ * location is not read. Another standard (FMI 3.0, Model Exchange) would be another such file.
  */
 #define CASTOR_COMPONENT_INTERNAL   /* castor_log */
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include "fmi2Functions.h"
 #include "castor_component.h"
 #include "castor_guid.h"
+#ifndef CASTOR_MODEL_IDENTIFIER
+#error "castor_guid.h must define CASTOR_MODEL_IDENTIFIER (castor.fmu.builder writes it)"
+#endif
 
 
 typedef struct fmu_state {
@@ -26,17 +31,20 @@ typedef struct {
     fmi2ComponentEnvironment environment;
     char *name;
     fmu_state *states;              /* the live FMU states of this instance */
+    const char *call;               /* the FMI call being served: its messages start with its name */
 } instance;
 
-/* The message as the host's logger takes it: FMI 2.0 loggers treat it as a printf format
- * (they receive varargs), so every '%' is doubled; text the FMU did not write can then never
- * become a directive. */
+/* The message as the host's logger takes it: the call's name first, then the component's text;
+ * FMI 2.0 loggers treat it as a printf format (they receive varargs), so every '%' is doubled,
+ * and text the FMU did not write can never become a directive. */
 static void log_to_host(void *env, int status, const char *category, const char *message)
 {
     instance *inst = (instance *)env;
-    char local[2 * CASTOR_MESSAGE_SIZE + 1];
+    char local[2 * CASTOR_MESSAGE_SIZE + 64];
     size_t j = 0;
     if (inst == NULL || inst->logger == NULL) return;
+    if (inst->call != NULL) j = (size_t)snprintf(local, 48, "%s: ", inst->call);   /* our own names, no '%' */
+    if (j >= 48) j = 47;
     for (size_t i = 0; message[i] != '\0' && j + 2 < sizeof(local); ++i) {
         if (message[i] == '%') local[j++] = '%';
         local[j++] = message[i];
@@ -86,7 +94,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     memcpy(inst->name, instanceName, length + 1);
     inst->logger = functions->logger;
     inst->environment = functions->componentEnvironment;
-    inst->component = castor_component_new(log_to_host, inst);
+    inst->call = "fmi2Instantiate";
+    inst->component = castor_component_new(CASTOR_MODEL_IDENTIFIER, log_to_host, inst);
     if (inst->component == NULL) {
         free(inst->name);
         free(inst);
@@ -95,7 +104,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     }
     castor_component_set_debug_logging(inst->component, loggingOn);
     /* the host's own texts, escaped by log_to_host like every message */
-    castor_log(inst->component, CASTOR_STATUS_OK, "fmi2Instantiate: instance '%s' of CastorNative %s, resources at "
+    castor_log(inst->component, CASTOR_STATUS_OK, "instance '%s' of " CASTOR_MODEL_IDENTIFIER " %s, resources at "
                "%s (not read)", instanceName, CASTOR_GUID, fmuResourceLocation != NULL ? fmuResourceLocation : "NULL");
     return inst;
 }
@@ -116,13 +125,14 @@ void fmi2FreeInstance(fmi2Component c)
 }
 
 #define COMPONENT(c) (((instance *)(c))->component)
-#define REQUIRE(c) do { if ((c) == NULL) return fmi2Error; } while (0)
+/* every call on an instance: a NULL one refused, the call's name noted for its messages */
+#define REQUIRE(c, name) do { if ((c) == NULL) return fmi2Error; ((instance *)(c))->call = (name); } while (0)
 
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
                                const fmi2String categories[])
 {
     (void)nCategories; (void)categories;   /* every category follows loggingOn */
-    REQUIRE(c);
+    REQUIRE(c, "fmi2SetDebugLogging");
     castor_component_set_debug_logging(COMPONENT(c), loggingOn);
     return fmi2OK;
 }
@@ -130,83 +140,84 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
 {
-    REQUIRE(c);
-    return (fmi2Status)castor_setup_experiment(COMPONENT(c), toleranceDefined, tolerance, startTime,
-                                               stopTimeDefined, stopTime);
+    REQUIRE(c, "fmi2SetupExperiment");
+    const castor_experiment experiment = {startTime, stopTimeDefined != fmi2False, stopTime,
+                                          toleranceDefined != fmi2False, tolerance};
+    return (fmi2Status)castor_setup_experiment(COMPONENT(c), &experiment);
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c)
 {
-    REQUIRE(c);
+    REQUIRE(c, "fmi2EnterInitializationMode");
     return (fmi2Status)castor_enter_initialization_mode(COMPONENT(c));
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 {
-    REQUIRE(c);
+    REQUIRE(c, "fmi2ExitInitializationMode");
     return (fmi2Status)castor_exit_initialization_mode(COMPONENT(c));
 }
 
 fmi2Status fmi2Terminate(fmi2Component c)
 {
-    REQUIRE(c);
+    REQUIRE(c, "fmi2Terminate");
     return (fmi2Status)castor_terminate(COMPONENT(c));
 }
 
 fmi2Status fmi2Reset(fmi2Component c)
 {
-    REQUIRE(c);
+    REQUIRE(c, "fmi2Reset");
     return (fmi2Status)castor_component_reset(COMPONENT(c));
 }
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
 {
-    REQUIRE(c);
+    REQUIRE(c, "fmi2GetReal");
     return (fmi2Status)castor_get_real(COMPONENT(c), vr, nvr, value);
 }
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
 {
-    REQUIRE(c);
+    REQUIRE(c, "fmi2GetInteger");
     return (fmi2Status)castor_get_integer(COMPONENT(c), vr, nvr, value);
 }
 
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
 {
-    REQUIRE(c);
+    REQUIRE(c, "fmi2GetBoolean");
     return (fmi2Status)castor_get_boolean(COMPONENT(c), vr, nvr, value);
 }
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
 {
     (void)value;
-    REQUIRE(c);
-    return (fmi2Status)castor_no_strings(COMPONENT(c), "fmi2GetString", vr, nvr);
+    REQUIRE(c, "fmi2GetString");
+    return (fmi2Status)castor_no_strings(COMPONENT(c), vr, nvr);
 }
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
 {
-    REQUIRE(c);
+    REQUIRE(c, "fmi2SetReal");
     return (fmi2Status)castor_set_real(COMPONENT(c), vr, nvr, value);
 }
 
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[])
 {
-    REQUIRE(c);
+    REQUIRE(c, "fmi2SetInteger");
     return (fmi2Status)castor_set_integer(COMPONENT(c), vr, nvr, value);
 }
 
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[])
 {
-    REQUIRE(c);
+    REQUIRE(c, "fmi2SetBoolean");
     return (fmi2Status)castor_set_boolean(COMPONENT(c), vr, nvr, value);
 }
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
 {
     (void)value;
-    REQUIRE(c);
-    return (fmi2Status)castor_no_strings(COMPONENT(c), "fmi2SetString", vr, nvr);
+    REQUIRE(c, "fmi2SetString");
+    return (fmi2Status)castor_no_strings(COMPONENT(c), vr, nvr);
 }
 
 /* ------------------------------------------------------------------ FMU states */
@@ -218,10 +229,10 @@ static fmu_state *owned(instance *inst, fmi2FMUstate state)
     return NULL;
 }
 
-static fmi2Status not_owned(fmi2Component c, const char *call)
+static fmi2Status not_owned(fmi2Component c)
 {
-    castor_log(COMPONENT(c), CASTOR_STATUS_ERROR, "%s: the FMU state is not one of this instance's (NULL, freed, "
-               "or from another instance)", call);
+    castor_log(COMPONENT(c), CASTOR_STATUS_ERROR, "the FMU state is not one of this instance's (NULL, freed, "
+               "or from another instance)");
     return fmi2Error;
 }
 
@@ -250,25 +261,25 @@ static fmu_state *hold(instance *inst, fmu_state *reuse, unsigned char *bytes, s
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
-    REQUIRE(c);
+    REQUIRE(c, "fmi2GetFMUstate");
     instance *inst = (instance *)c;
-    if (FMUstate == NULL) return not_owned(c, "fmi2GetFMUstate");
+    if (FMUstate == NULL) return not_owned(c);
     fmu_state *reuse = *FMUstate != NULL ? owned(inst, *FMUstate) : NULL;
-    if (*FMUstate != NULL && reuse == NULL) return not_owned(c, "fmi2GetFMUstate");
+    if (*FMUstate != NULL && reuse == NULL) return not_owned(c);
     const size_t size = castor_state_size(inst->component);
     unsigned char *bytes = (unsigned char *)malloc(size > 0 ? size : 1);
     if (bytes == NULL) {
-        castor_log(inst->component, CASTOR_STATUS_ERROR, "fmi2GetFMUstate: out of memory");
+        castor_log(inst->component, CASTOR_STATUS_ERROR, "out of memory");
         return fmi2Error;
     }
-    const int status = castor_state_save(inst->component, bytes, size, "fmi2GetFMUstate");
+    const int status = castor_state_save(inst->component, bytes, size);
     if (status != CASTOR_STATUS_OK) {
         free(bytes);
         return (fmi2Status)status;
     }
     fmu_state *s = hold(inst, reuse, bytes, size);
     if (s == NULL) {
-        castor_log(inst->component, CASTOR_STATUS_ERROR, "fmi2GetFMUstate: out of memory");
+        castor_log(inst->component, CASTOR_STATUS_ERROR, "out of memory");
         return fmi2Error;
     }
     *FMUstate = s;
@@ -277,17 +288,17 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
 {
-    REQUIRE(c);
+    REQUIRE(c, "fmi2SetFMUstate");
     fmu_state *s = owned((instance *)c, FMUstate);
-    if (s == NULL) return not_owned(c, "fmi2SetFMUstate");
-    return (fmi2Status)castor_state_restore(COMPONENT(c), s->bytes, s->size, "fmi2SetFMUstate");
+    if (s == NULL) return not_owned(c);
+    return (fmi2Status)castor_state_restore(COMPONENT(c), s->bytes, s->size);
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
-    REQUIRE(c);
+    REQUIRE(c, "fmi2FreeFMUstate");
     instance *inst = (instance *)c;
-    if (FMUstate == NULL) return not_owned(c, "fmi2FreeFMUstate");
+    if (FMUstate == NULL) return not_owned(c);
     if (*FMUstate == NULL) return fmi2OK;
     for (fmu_state **link = &inst->states; *link != NULL; link = &(*link)->next)
         if ((void *)*link == *FMUstate) {
@@ -298,16 +309,16 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
             *FMUstate = NULL;
             return fmi2OK;
         }
-    return not_owned(c, "fmi2FreeFMUstate");
+    return not_owned(c);
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size)
 {
-    REQUIRE(c);
+    REQUIRE(c, "fmi2SerializedFMUstateSize");
     fmu_state *s = owned((instance *)c, FMUstate);
-    if (s == NULL) return not_owned(c, "fmi2SerializedFMUstateSize");
+    if (s == NULL) return not_owned(c);
     if (size == NULL) {
-        castor_log(COMPONENT(c), CASTOR_STATUS_ERROR, "fmi2SerializedFMUstateSize: size is NULL");
+        castor_log(COMPONENT(c), CASTOR_STATUS_ERROR, "size is NULL");
         return fmi2Error;
     }
     *size = s->size;
@@ -316,12 +327,11 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, si
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size)
 {
-    REQUIRE(c);
+    REQUIRE(c, "fmi2SerializeFMUstate");
     fmu_state *s = owned((instance *)c, FMUstate);
-    if (s == NULL) return not_owned(c, "fmi2SerializeFMUstate");
+    if (s == NULL) return not_owned(c);
     if (serializedState == NULL || size < s->size) {
-        castor_log(COMPONENT(c), CASTOR_STATUS_ERROR, "fmi2SerializeFMUstate: the buffer holds %lu bytes, the "
-                   "state needs %lu", (unsigned long)(serializedState == NULL ? 0 : size), (unsigned long)s->size);
+        castor_log(COMPONENT(c), CASTOR_STATUS_ERROR, "the buffer holds %lu bytes, the state needs %lu", (unsigned long)(serializedState == NULL ? 0 : size), (unsigned long)s->size);
         return fmi2Error;
     }
     memcpy(serializedState, s->bytes, s->size);
@@ -331,12 +341,12 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
                                    fmi2FMUstate *FMUstate)
 {
-    REQUIRE(c);
+    REQUIRE(c, "fmi2DeSerializeFMUstate");
     instance *inst = (instance *)c;
-    if (FMUstate == NULL) return not_owned(c, "fmi2DeSerializeFMUstate");
+    if (FMUstate == NULL) return not_owned(c);
     fmu_state *reuse = *FMUstate != NULL ? owned(inst, *FMUstate) : NULL;
     const unsigned char *bytes = (const unsigned char *)serializedState;
-    const int status = castor_state_check(inst->component, bytes, size, "fmi2DeSerializeFMUstate");
+    const int status = castor_state_check(inst->component, bytes, size);
     if (status != CASTOR_STATUS_OK) return (fmi2Status)status;
     unsigned char *copy = (unsigned char *)malloc(size > 0 ? size : 1);
     fmu_state *s = NULL;
@@ -345,7 +355,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
         s = hold(inst, reuse, copy, size);
     }
     if (s == NULL) {
-        castor_log(inst->component, CASTOR_STATUS_ERROR, "fmi2DeSerializeFMUstate: out of memory");
+        castor_log(inst->component, CASTOR_STATUS_ERROR, "out of memory");
         return fmi2Error;
     }
     *FMUstate = s;
@@ -356,8 +366,8 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
 
 static fmi2Status unsupported(fmi2Component c, const char *call)
 {
-    REQUIRE(c);
-    castor_log(COMPONENT(c), CASTOR_STATUS_ERROR, "%s is not supported by this FMU", call);
+    REQUIRE(c, call);
+    castor_log(COMPONENT(c), CASTOR_STATUS_ERROR, "not supported by " CASTOR_MODEL_IDENTIFIER);
     return fmi2Error;
 }
 
@@ -391,30 +401,30 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint)
 {
     (void)noSetFMUStatePriorToCurrentPoint;
-    REQUIRE(c);
+    REQUIRE(c, "fmi2DoStep");
     return (fmi2Status)castor_do_step(COMPONENT(c), currentCommunicationPoint, communicationStepSize);
 }
 
-static fmi2Status null_value(fmi2Component c, const char *call)
+static fmi2Status null_value(fmi2Component c)
 {
-    castor_log(COMPONENT(c), CASTOR_STATUS_ERROR, "%s: value is NULL", call);
+    castor_log(COMPONENT(c), CASTOR_STATUS_ERROR, "value is NULL");
     return fmi2Error;
 }
 
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value)
 {
-    REQUIRE(c);
+    REQUIRE(c, "fmi2GetStatus");
     if (s != fmi2DoStepStatus) return fmi2Discard;
-    if (value == NULL) return null_value(c, "fmi2GetStatus");
+    if (value == NULL) return null_value(c);
     *value = fmi2OK;                                 /* steps are synchronous: never pending */
     return fmi2OK;
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
 {
-    REQUIRE(c);
+    REQUIRE(c, "fmi2GetRealStatus");
     if (s != fmi2LastSuccessfulTime) return fmi2Discard;
-    if (value == NULL) return null_value(c, "fmi2GetRealStatus");
+    if (value == NULL) return null_value(c);
     *value = castor_last_successful_time(COMPONENT(c));
     return fmi2OK;
 }
@@ -422,23 +432,23 @@ fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value)
 {
     (void)s; (void)value;
-    REQUIRE(c);
+    REQUIRE(c, "fmi2GetIntegerStatus");
     return fmi2Discard;
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
 {
-    REQUIRE(c);
+    REQUIRE(c, "fmi2GetBooleanStatus");
     if (s != fmi2Terminated) return fmi2Discard;
-    if (value == NULL) return null_value(c, "fmi2GetBooleanStatus");
+    if (value == NULL) return null_value(c);
     /* after a discarded step the model cannot go on without a restored state or a reset */
-    *value = castor_fmi_state(COMPONENT(c)) == CASTOR_FMI_STEP_FAILED ? fmi2True : fmi2False;
+    *value = castor_phase(COMPONENT(c)) == CASTOR_PHASE_STEP_FAILED ? fmi2True : fmi2False;
     return fmi2OK;
 }
 
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value)
 {
     (void)s; (void)value;
-    REQUIRE(c);
+    REQUIRE(c, "fmi2GetStringStatus");
     return fmi2Discard;
 }

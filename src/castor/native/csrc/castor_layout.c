@@ -94,7 +94,7 @@ const int CASTOR_TERMS_PARAMETER[CASTOR_N_TERMS_PARAMETERS] = {
 };
 
 const castor_state_field CASTOR_STATE_FIELDS[CASTOR_N_STATE_FIELDS] = {
-    {"fmi_state", CASTOR_I32, 1, 1},
+    {"phase", CASTOR_I32, 1, 1},
     {"start_time", CASTOR_F64, 1, 1},
     {"parameters", CASTOR_F64, CASTOR_N_PARAMETERS, 1},
     {"changed", CASTOR_U8, CASTOR_N_PARAMETERS, 1},

@@ -113,7 +113,7 @@ static void write_payload(writer *w, const castor_component *c)
     for (int i = 0; i < CASTOR_N_STATE_FIELDS; ++i) {
         begin(w, i, field_count(i, n));
         switch (i) {
-        case CASTOR_FIELD_fmi_state: put_i32(w, c->fmi_state); break;
+        case CASTOR_FIELD_phase: put_i32(w, c->phase); break;
         case CASTOR_FIELD_start_time: put_f64(w, &c->start_time, 1); break;
         case CASTOR_FIELD_parameters: put_f64(w, c->par, CASTOR_N_PARAMETERS); break;
         case CASTOR_FIELD_changed: put_u8(w, c->changed, CASTOR_N_PARAMETERS); break;
@@ -156,18 +156,19 @@ size_t castor_state_size(const castor_component *c)
     return HEADER_SIZE + w.at;
 }
 
-int castor_state_save(castor_component *c, unsigned char *bytes, size_t size, const char *call)
+int castor_state_save(castor_component *c, unsigned char *bytes, size_t size)
 {
+    if (castor_call_allowed(c, CASTOR_CALL_SAVE)) return CASTOR_STATUS_ERROR;
     const size_t needed = castor_state_size(c);
     if (bytes == NULL || size < needed) {
-        castor_log(c, CASTOR_STATUS_ERROR, "%s: the buffer holds %lu bytes, the state needs %lu", call,
+        castor_log(c, CASTOR_STATUS_ERROR, "the buffer holds %lu bytes, the state needs %lu",
                    (unsigned long)(bytes == NULL ? 0 : size), (unsigned long)needed);
         return CASTOR_STATUS_ERROR;
     }
     writer w = {bytes + HEADER_SIZE, 0, 0, 0};
     write_payload(&w, c);
     if (w.wrong) {
-        castor_log(c, CASTOR_STATUS_ERROR, "%s: the state writer disagrees with its schema (field %d)", call,
+        castor_log(c, CASTOR_STATUS_ERROR, "the state writer disagrees with its schema (field %d)",
                    w.field);
         return CASTOR_STATUS_ERROR;
     }
@@ -305,18 +306,18 @@ static int read_state(reader *r, castor_component *c)
     double t = 0.0, held_t0 = 0.0, held_x_s = 0.0, nfev = 0.0, d_t = 0.0, t_old = 0.0, h_abs = 0.0, h_previous = 0.0,
            t_bound = 0.0;
     castor_dop853 *d = &c->sim.dop;
-    if (get_i32(r, CASTOR_FIELD_fmi_state, &c->fmi_state)) return 1;
-    if (c->fmi_state < CASTOR_FMI_INSTANTIATED || c->fmi_state > CASTOR_FMI_ERROR) {
-        snprintf(r->why, r->why_size, "field 'fmi_state' = %d is not an FMI state (allowed %d to %d)", c->fmi_state,
-                 CASTOR_FMI_INSTANTIATED, CASTOR_FMI_ERROR);
+    if (get_i32(r, CASTOR_FIELD_phase, &c->phase)) return 1;
+    if (c->phase < CASTOR_PHASE_INSTANTIATED || c->phase > CASTOR_PHASE_ERROR) {
+        snprintf(r->why, r->why_size, "field 'phase' = %d is not a phase of the component (allowed %d to %d)",
+                 c->phase, CASTOR_PHASE_INSTANTIATED, CASTOR_PHASE_ERROR);
         return 1;
     }
     if (get_f64(r, CASTOR_FIELD_start_time, &c->start_time, 1)) return 1;
     if (!isfinite(c->start_time)) return refuse(r, "field 'start_time' is not finite");
     if (get_f64(r, CASTOR_FIELD_parameters, c->par, CASTOR_N_PARAMETERS)) return 1;
     if (get_u8(r, CASTOR_FIELD_changed, c->changed, CASTOR_N_PARAMETERS)) return 1;
-    c->has_sim = c->fmi_state == CASTOR_FMI_STEPPING || c->fmi_state == CASTOR_FMI_STEP_FAILED
-                 || c->fmi_state == CASTOR_FMI_TERMINATED;
+    c->has_sim = c->phase == CASTOR_PHASE_STEPPING || c->phase == CASTOR_PHASE_STEP_FAILED
+                 || c->phase == CASTOR_PHASE_TERMINATED;
     {
         char why[CASTOR_MESSAGE_SIZE];
         if (castor_check_parameters(c->par, c->changed, c->has_sim, why, sizeof(why))) {
@@ -331,8 +332,8 @@ static int read_state(reader *r, castor_component *c)
     if (get_flag(r, CASTOR_FIELD_inputs_dirty, &c->inputs_dirty) || get_flag(r, CASTOR_FIELD_failed, &c->failed)
         || get_flag(r, CASTOR_FIELD_lifted_off, &c->lifted_off))
         return 1;
-    if ((c->fmi_state == CASTOR_FMI_STEP_FAILED && !c->failed) || (c->fmi_state == CASTOR_FMI_STEPPING && c->failed)) {
-        snprintf(r->why, r->why_size, "fields 'fmi_state' = %d and 'failed' = %d disagree", c->fmi_state, c->failed);
+    if ((c->phase == CASTOR_PHASE_STEP_FAILED && !c->failed) || (c->phase == CASTOR_PHASE_STEPPING && c->failed)) {
+        snprintf(r->why, r->why_size, "fields 'phase' = %d and 'failed' = %d disagree", c->phase, c->failed);
         return 1;
     }
     if (get_f64(r, CASTOR_FIELD_impulse, c->impulse, 2) || finite_field(r, "impulse", c->impulse, 2)
@@ -349,8 +350,8 @@ static int read_state(reader *r, castor_component *c)
             return 1;
         }
     } else if (n != 0) {
-        snprintf(r->why, r->why_size, "field 'n_state' = %d must be 0 with field 'fmi_state' = %d (before "
-                 "initialization ends)", n, c->fmi_state);
+        snprintf(r->why, r->why_size, "field 'n_state' = %d must be 0 with field 'phase' = %d (before "
+                 "initialization ends)", n, c->phase);
         return 1;
     }
     if (get_f64(r, CASTOR_FIELD_time, &t, 1) || get_f64(r, CASTOR_FIELD_state, c->sim.s, n)
@@ -379,13 +380,13 @@ static int read_state(reader *r, castor_component *c)
                                             "h_abs", "h_previous", "t_bound"};
         for (size_t k = 0; k < sizeof(scalars) / sizeof(scalars[0]); ++k)
             if (scalars[k] != 0.0) {
-                snprintf(r->why, r->why_size, "field '%s' must be 0 with field 'fmi_state' = %d (before "
-                         "initialization ends)", names[k], c->fmi_state);
+                snprintf(r->why, r->why_size, "field '%s' must be 0 with field 'phase' = %d (before "
+                         "initialization ends)", names[k], c->phase);
                 return 1;
             }
         if (started || stepped || dense_valid) {
             snprintf(r->why, r->why_size, "fields 'solver_started', 'solver_stepped' and 'dense_valid' must be 0 with "
-                     "field 'fmi_state' = %d (before initialization ends)", c->fmi_state);
+                     "field 'phase' = %d (before initialization ends)", c->phase);
             return 1;
         }
         return 0;
@@ -476,65 +477,67 @@ static int read_state(reader *r, castor_component *c)
 }
 
 /* the header and checksum, then the fields into *scratch; CASTOR_STATUS_OK or ERROR (logged) */
-static int decode(castor_component *c, const unsigned char *bytes, size_t size, const char *call,
-                  castor_component *scratch)
+static int decode(castor_component *c, const unsigned char *bytes, size_t size, castor_component *scratch)
 {
     char why[CASTOR_MESSAGE_SIZE] = "";
     if (bytes == NULL || size < HEADER_SIZE || memcmp(bytes, CASTOR_STATE_MAGIC, CASTOR_STATE_MAGIC_SIZE) != 0) {
-        castor_log(c, CASTOR_STATUS_ERROR, "%s: the %lu bytes are not a serialized Castor FMU state (no %s header%s)",
-                   call, (unsigned long)(bytes == NULL ? 0 : size), CASTOR_STATE_MAGIC,
+        castor_log(c, CASTOR_STATUS_ERROR, "the %lu bytes are not a serialized Castor FMU state (no %s header%s)",
+                   (unsigned long)(bytes == NULL ? 0 : size), CASTOR_STATE_MAGIC,
                    bytes != NULL && size < HEADER_SIZE ? "; truncated" : "");
         return CASTOR_STATUS_ERROR;
     }
     const uint32_t version = get_u32(bytes + CASTOR_STATE_MAGIC_SIZE);
     const uint32_t payload = get_u32(bytes + CASTOR_STATE_MAGIC_SIZE + 4);
     if (version != CASTOR_STATE_FORMAT_VERSION) {
-        castor_log(c, CASTOR_STATUS_ERROR, "%s: the serialized state has format version %u; this FMU reads "
-                   "version %u", call, (unsigned)version, (unsigned)CASTOR_STATE_FORMAT_VERSION);
+        castor_log(c, CASTOR_STATUS_ERROR, "the serialized state has format version %u; this FMU reads "
+                   "version %u", (unsigned)version, (unsigned)CASTOR_STATE_FORMAT_VERSION);
         return CASTOR_STATUS_ERROR;
     }
     if (payload != size - HEADER_SIZE) {
-        castor_log(c, CASTOR_STATUS_ERROR, "%s: the serialized state is truncated or padded (%lu bytes, its "
-                   "header says %lu)", call, (unsigned long)size, (unsigned long)payload + HEADER_SIZE);
+        castor_log(c, CASTOR_STATUS_ERROR, "the serialized state is truncated or padded (%lu bytes, its "
+                   "header says %lu)", (unsigned long)size, (unsigned long)payload + HEADER_SIZE);
         return CASTOR_STATUS_ERROR;
     }
     if (crc32(bytes + HEADER_SIZE, payload) != get_u32(bytes + CASTOR_STATE_MAGIC_SIZE + 8)) {
-        castor_log(c, CASTOR_STATUS_ERROR, "%s: the serialized state is corrupted (checksum mismatch)", call);
+        castor_log(c, CASTOR_STATUS_ERROR, "the serialized state is corrupted (checksum mismatch)");
         return CASTOR_STATUS_ERROR;
     }
     reader r = {bytes + HEADER_SIZE, payload, 0, why, sizeof(why)};
     memset(scratch, 0, sizeof(*scratch));
     if (read_state(&r, scratch)) {
-        castor_log(c, CASTOR_STATUS_ERROR, "%s: the saved state is refused: %s", call, why);
+        castor_log(c, CASTOR_STATUS_ERROR, "the saved state is refused: %s", why);
         return CASTOR_STATUS_ERROR;
     }
     return CASTOR_STATUS_OK;
 }
 
-int castor_state_check(castor_component *c, const unsigned char *bytes, size_t size, const char *call)
+int castor_state_check(castor_component *c, const unsigned char *bytes, size_t size)
 {
-    castor_component *scratch = castor_component_new(NULL, NULL);
+    if (castor_call_allowed(c, CASTOR_CALL_RESTORE)) return CASTOR_STATUS_ERROR;
+    castor_component *scratch = castor_component_new(NULL, NULL, NULL);
     if (scratch == NULL) {
-        castor_log(c, CASTOR_STATUS_ERROR, "%s: out of memory", call);
+        castor_log(c, CASTOR_STATUS_ERROR, "out of memory");
         return CASTOR_STATUS_ERROR;
     }
-    const int status = decode(c, bytes, size, call, scratch);
+    const int status = decode(c, bytes, size, scratch);
     castor_component_free(scratch);
     return status;
 }
 
-int castor_state_restore(castor_component *c, const unsigned char *bytes, size_t size, const char *call)
+int castor_state_restore(castor_component *c, const unsigned char *bytes, size_t size)
 {
-    castor_component *scratch = castor_component_new(NULL, NULL);
+    if (castor_call_allowed(c, CASTOR_CALL_RESTORE)) return CASTOR_STATUS_ERROR;
+    castor_component *scratch = castor_component_new(NULL, NULL, NULL);
     if (scratch == NULL) {
-        castor_log(c, CASTOR_STATUS_ERROR, "%s: out of memory", call);
+        castor_log(c, CASTOR_STATUS_ERROR, "out of memory");
         return CASTOR_STATUS_ERROR;
     }
-    const int status = decode(c, bytes, size, call, scratch);
+    const int status = decode(c, bytes, size, scratch);
     if (status == CASTOR_STATUS_OK) {
         scratch->logger = c->logger;
         scratch->env = c->env;
         scratch->debug_logging = c->debug_logging;
+        memcpy(scratch->model, c->model, sizeof(scratch->model));
         scratch->out_valid = 0;
         *c = *scratch;
     }
