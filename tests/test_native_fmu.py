@@ -155,7 +155,8 @@ def test_a_crafted_state_with_a_wrong_tyre_quotes_the_value_set(castor_fmu, nati
             record.get("parameters").values[PARAMETER_INDEX["tyre"]] = tyre
             message = _refused(fmu, fmu.deserialize_state, record.encode())
         assert "fmi2DeSerializeFMUstate: " in message, message
-        assert f"parameter 'tyre' = {text} is invalid: allowed " in message, message
+        assert f"parameter 'tyre' = {text} is invalid: allowed a tyre model: 0 (rigid) or 1 (elastic)" in message, \
+            message
 
 
 def test_the_component_names_no_fmi_version():

@@ -262,7 +262,8 @@ def test_fmu_refuses_a_bad_integer_by_name(any_fmu):
     from castor.fmu.runner import FmuError, run_fmu
     result = run_fmu(any_fmu, parameters={"tyre": 3}, stop_time=0.01, step_size=1e-3)
     assert isinstance(result.error, FmuError)
-    assert "'tyre' = 3 is invalid: allowed 0 <= tyre <= 1" in str(result.error) + " ".join(result.messages)
+    said = str(result.error) + " ".join(result.messages)
+    assert "'tyre' = 3 is invalid: allowed a tyre model: 0 (rigid) or 1 (elastic)" in said, said
 
 
 TYRE_REFERENCE = pathlib.Path(__file__).with_name("data") / "tyre_reference.npz"

@@ -964,6 +964,31 @@ static void part_d_escaping(void)
     fmi2FreeInstance(c);
 }
 
+/* the tyre law's switch: a model selector is checked against its choices, whatever range the catalogue
+ * declares (here widened to 0..5), and an unknown model is refused by name, by the checks and by the model */
+static void part_d_tyre_models(void)
+{
+    castor_variable wide = CASTOR_VARIABLES[CASTOR_VR_tyre];
+    double par[CASTOR_N_PARAMETERS];
+    char why[CASTOR_MESSAGE_SIZE] = "";
+    castor_model m;
+    wide.high = 5.0;
+    CHECK(castor_value_in_range(&wide, CASTOR_TYRE_ELASTIC), "the elastic tyre refused");
+    CHECK(!castor_value_in_range(&wide, 2.0) && !castor_value_in_range(&wide, 0.5), "a tyre model 2 or 0.5 "
+          "accepted under a range up to 5");
+    for (int i = 0; i < CASTOR_N_VARIABLES; ++i)
+        if (CASTOR_VARIABLES[i].group == CASTOR_IN_PARAMETERS) par[CASTOR_VARIABLES[i].index] = CASTOR_VARIABLES[i].start;
+    CHECK(castor_model_init(&m, par) == 0 && m.tyre_model == CASTOR_TYRE_RIGID, "the default tyre model");
+    const double unknown[] = {2.0, 0.5, -1.0, NAN, 1e300};
+    for (size_t k = 0; k < sizeof(unknown) / sizeof(unknown[0]); ++k) {
+        par[CASTOR_P_tyre] = unknown[k];
+        CHECK(castor_model_init(&m, par) == 1, "castor_model_init took tyre = %g", unknown[k]);
+        CHECK(castor_check_parameters(par, NULL, 1, why, sizeof(why)) == CASTOR_STATUS_ERROR
+              && strstr(why, "parameter 'tyre' = ") != NULL && strstr(why, "a tyre model: 0 (rigid) or 1 (elastic)"),
+              "tyre = %g: %s", unknown[k], why);
+    }
+}
+
 /* ------------------------------------------------------------------ (c) corrupted states */
 
 #define HEADER 28
@@ -1532,6 +1557,7 @@ int main(int argc, char **argv)
     if (strchr(parts, 'd')) {
         part_d_states();
         part_d_escaping();
+        part_d_tyre_models();
         printf("part d done: %lu calls, %.1f s\n", n_calls, (double)clock() / CLOCKS_PER_SEC);
     }
     if (strchr(parts, 'c')) {

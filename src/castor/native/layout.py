@@ -6,8 +6,11 @@ header; a test keeps it current). The header holds:
 - value references, and the index of every parameter, input and output in the
   component's arrays, as named enumerators (``CASTOR_VR_sigma``, ``CASTOR_P_sigma``,
   ``CASTOR_IN_v``, ``CASTOR_OUT_delta``): no positional index is written by hand;
-- the variable table (name, unit, causality, type, range, start) that the C
-  component validates with and that its messages quote;
+- the variable table (name, unit, causality, type, range, start, and what a refusal
+  says is allowed, castor.physics.variables.allowed_text) that the C component
+  validates with and that its messages quote;
+- the choices of each model selector (``CASTOR_TYRE_RIGID``, ``CASTOR_TYRE_ELASTIC``,
+  ``CASTOR_N_TYRE``), the cases of the C model's switch;
 - the parameter order of the generated model terms (``castor_terms.h``);
 - the shared enumerations of :mod:`castor.native.schema` (statuses, the component's phases),
   the saved state's field list and its format version, the ABI version (a hash of
@@ -22,7 +25,7 @@ import zlib
 
 # the parameter order of the generated model terms (castor_terms.h)
 from castor.physics._generated import PARAM_ORDER as TERMS_PARAMETERS
-from castor.physics.variables import CATALOGUE, IMPULSE_OUTPUTS, INPUTS, OUTPUTS, PARAMETERS, Variable
+from castor.physics.variables import CATALOGUE, IMPULSE_OUTPUTS, INPUTS, OUTPUTS, PARAMETERS, Variable, allowed_text
 
 from . import schema
 
@@ -81,6 +84,11 @@ def _body() -> list[str]:
     lines += _enum("CASTOR_OUT_", [v.name for v in OUTPUTS], "index of each output in out[]")
     lines += _enum("CASTOR_IMPULSE_", [v.name for v in IMPULSE_OUTPUTS], "index of each impulse output")
     lines += _enum("CASTOR_TP_", list(TERMS_PARAMETERS), "index of each parameter of the generated terms")
+    for v in CATALOGUE:
+        if v.choices:
+            prefix = f"CASTOR_{v.name.upper()}_"
+            lines += _enum(prefix, [c.upper() for c in v.choices], f"the choices of the model selector '{v.name}'")
+            lines[-2:-1] = [f"    CASTOR_N_{v.name.upper()} = {len(v.choices)}", "};"]
     lines += ["/* castor_outputs' second buffer (castor.native.schema.FULL_LAYOUT): where each part starts */",
               "enum {"]
     lines += [f"    CASTOR_FULL_{name.upper()} = {schema.FULL[name].start}," for name, _ in schema.FULL_LAYOUT]
@@ -102,6 +110,8 @@ def _body() -> list[str]:
               "    int group, index;             /* index in par[], in[], out[] or the impulses */",
               "    int has_low, has_high;        /* the range [low, high] is inclusive, as FMI's min and max */",
               "    double low, high, start;",
+              "    int n_choices;                /* a model selector: its values are 0 to n_choices - 1 */",
+              "    const char *allowed;          /* what a refusal says is allowed (variables.allowed_text) */",
               "} castor_variable;", "",
               "typedef struct {",
               "    const char *name;",
@@ -135,7 +145,8 @@ def _tables() -> list[str]:
         start = 0.0 if v.start is None else float(v.start)
         lines.append(f"    {{{_c_string(v.name)}, {_c_string(v.unit)}, {_CAUSALITY[v.causality]}, {kind}, "
                      f"{_group_and_index(v)}, {int(v.low is not None)}, {int(v.high is not None)}, "
-                     f"{_c_double(v.low)}, {_c_double(v.high)}, {_c_double(start)}}},")
+                     f"{_c_double(v.low)}, {_c_double(v.high)}, {_c_double(start)}, {len(v.choices)}, "
+                     f"{_c_string(allowed_text(v))}}},")
     lines += ["};", "",
               "const int CASTOR_TERMS_PARAMETER[CASTOR_N_TERMS_PARAMETERS] = {"]
     lines += ["    " + ", ".join("-1" if n == "offset" else f"CASTOR_P_{n}" for n in TERMS_PARAMETERS), "};", ""]

@@ -21,7 +21,7 @@ from types import FrameType
 from typing import Any
 
 from .errors import ParameterError
-from .variables import PARAMETERS, in_range, range_text
+from .variables import PARAMETERS, allowed_text, in_range, range_text
 
 START: dict[str, Any] = {v.name: v.start for v in PARAMETERS}
 """The catalogue's defaults, the one source of the dataclass's."""
@@ -273,18 +273,18 @@ def _validate(p: Parameters) -> None:
         value = getattr(p, var.name)
         if var.is_boolean:
             if not isinstance(value, bool) and not (isinstance(value, int) and value in (0, 1)):
-                raise ParameterError(var.name, value, "true or false")
+                raise ParameterError(var.name, value, allowed_text(var))
             continue
         if var.is_integer:
             if isinstance(value, bool) or not isinstance(value, int) or not in_range(var, value):
-                raise ParameterError(var.name, value, f"an integer, {range_text(var)}")
+                raise ParameterError(var.name, value, allowed_text(var))
             continue
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ParameterError(var.name, value, f"a real number, {range_text(var)}")
         if not math.isfinite(value):
             raise ParameterError(var.name, value, f"a finite number, {range_text(var)}")
         if not in_range(var, value):
-            raise ParameterError(var.name, value, range_text(var))
+            raise ParameterError(var.name, value, allowed_text(var))
 
     if _ANNOUNCE.get():
         for message in triangle_violations(p):

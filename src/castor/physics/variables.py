@@ -21,8 +21,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 __all__ = ["Variable", "PARAMETERS", "INPUTS", "OUTPUTS", "IMPULSE_OUTPUTS", "CALCULATED", "CATALOGUE",
-           "by_name", "range_text", "in_range", "typed_value", "closest_names", "INPUT_NAMES", "OUTPUT_NAMES",
-           "PARAMETER_NAMES"]
+           "by_name", "range_text", "allowed_text", "in_range", "typed_value", "closest_names", "INPUT_NAMES",
+           "OUTPUT_NAMES", "PARAMETER_NAMES"]
 
 
 @dataclass(frozen=True)
@@ -37,6 +37,7 @@ class Variable:
     low: float | None = None              # allowed range [low, high], inclusive as FMI's min and max
     high: float | None = None             # (None: unbounded)
     kind: str = "Real"                    # "Real", "Integer" or "Boolean"
+    choices: tuple[str, ...] = ()         # an Integer that selects a model: the names of its values 0, 1, ...
 
     @property
     def is_boolean(self) -> bool:
@@ -47,8 +48,8 @@ class Variable:
         return self.kind == "Integer"
 
 
-def _p(name, start, unit, description, low=None, high=None, kind="Real") -> Variable:
-    return Variable(name, "parameter", unit, description, start, low, high, kind)
+def _p(name, start, unit, description, low=None, high=None, kind="Real", choices=()) -> Variable:
+    return Variable(name, "parameter", unit, description, start, low, high, kind, tuple(choices))
 
 
 def _i(name, start, unit, description, low=None, high=None) -> Variable:
@@ -102,7 +103,7 @@ PARAMETERS: tuple[Variable, ...] = (
     _p("rigid_camber", False, "-", "camber locked, psi = 0 (yaw-only gear models); needs an elastic tyre or "
        "an elastic lateral support", kind="Boolean"),
     _p("tyre", 0, "1", "wheel model: 0 rigid wheel rolling without lateral slip, 1 elastic tyre (stretched "
-       "string, straight-tangent approximation)", 0, 1, kind="Integer"),
+       "string, straight-tangent approximation)", 0, 1, kind="Integer", choices=("rigid", "elastic")),
     _p("sigma_tyre", 0.3, "m", "tyre relaxation length (tyre = 1)", MIN_RELAXATION, MAX_LENGTH),
     _p("a_contact", 0.1, "m", "half length of the contact patch (tyre = 1)", 0.0, MAX_LENGTH),
     _p("C_F_alpha", 20.0, "1/rad", "cornering stiffness per newton of normal force (tyre = 1)", 0.0, 1e8),
@@ -216,9 +217,12 @@ def closest_names(name: str, candidates: Sequence[str], n: int = 3) -> str:
 
 
 def in_range(var: Variable, value: float) -> bool:
-    """True when the finite ``value`` lies in the variable's allowed range."""
+    """True when the finite ``value`` lies in the variable's allowed range (for a model selector, when
+    it is one of its choices, whatever the range says)."""
     if not math.isfinite(value):
         return False
+    if var.choices:
+        return value in range(len(var.choices))
     if var.low is not None and value < var.low:
         return False
     if var.high is not None and value > var.high:
@@ -227,13 +231,28 @@ def in_range(var: Variable, value: float) -> bool:
 
 
 def range_text(var: Variable) -> str:
-    """The allowed range as words, for error messages: '0 < m_arm <= 1e+05 kg'."""
+    """The allowed range as words, for error messages: '0 < m_arm <= 1e+05 kg'; for a model
+    selector its choices: 'a tyre model: 0 (rigid) or 1 (elastic)'."""
+    if var.choices:
+        named = [f"{i} ({choice})" for i, choice in enumerate(var.choices)]
+        return f"a {var.name} model: {', '.join(named[:-1])} or {named[-1]}" if len(named) > 1 else \
+            f"a {var.name} model: {named[0]}"
     unit = "" if var.unit in ("1", "-") else f" {var.unit.replace('.', ' ')}"
     low = "" if var.low is None else f"{var.low:g} <= "
     high = "" if var.high is None else f" <= {var.high:g}"
     if not low and not high:
         return "a finite number"
     return f"{low}{var.name}{high}{unit}"
+
+
+def allowed_text(var: Variable) -> str:
+    """What a refusal of a number for ``var`` says is allowed (the FMUs' messages are generated from
+    it, castor.native.layout): 'true or false', 'an integer, 0 <= n <= 3', or the range."""
+    if var.is_boolean:
+        return "true or false"
+    if var.is_integer and not var.choices:
+        return f"an integer, {range_text(var)}"
+    return range_text(var)
 
 
 def typed_value(var: Variable, value: object) -> float | int | bool:

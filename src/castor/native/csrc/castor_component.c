@@ -104,27 +104,10 @@ static const char *repr(double x, char *text, size_t size)
     return text;
 }
 
-/* castor.physics.variables.range_text: '0 < m_arm <= 1e+05 kg' */
-static const char *range_text(const castor_variable *v, char *text, size_t size)
-{
-    char low[64] = "", high[64] = "", unit[32] = "";
-    if (strcmp(v->unit, "1") != 0 && strcmp(v->unit, "-") != 0) {
-        snprintf(unit, sizeof(unit), " %s", v->unit);
-        for (char *p = unit; *p; ++p)
-            if (*p == '.') *p = ' ';
-    }
-    if (v->has_low) snprintf(low, sizeof(low), "%g <= ", v->low);
-    if (v->has_high) snprintf(high, sizeof(high), " <= %g", v->high);
-    if (v->kind == CASTOR_BOOLEAN) snprintf(text, size, "true or false");
-    else if (!v->has_low && !v->has_high) snprintf(text, size, "a finite number");
-    else snprintf(text, size, "%s%s%s%s%s", v->kind == CASTOR_INTEGER ? "an integer, " : "", low, v->name, high,
-                  unit);
-    return text;
-}
-
 int castor_value_in_range(const castor_variable *v, double x)
 {
     if (!isfinite(x)) return 0;
+    if (v->n_choices > 0) return x >= 0.0 && x < v->n_choices && x == floor(x);   /* whatever the range */
     if (v->has_low && x < v->low) return 0;
     if (v->has_high && x > v->high) return 0;
     if (v->kind == CASTOR_INTEGER && x != floor(x)) return 0;
@@ -163,12 +146,12 @@ static double hinge_height(const double *par)
 int castor_check_parameters(const double *par, const unsigned char *changed, int check_combinations, char *why,
                             size_t size)
 {
-    char a[64], b[192];      /* b: range_text's parts (63 + 63 + 31 characters) and the name */
+    char a[64];
     for (int i = 0; i < CASTOR_N_PARAMETERS; ++i) {
         const castor_variable *v = parameter(i);
         if (!castor_value_in_range(v, par[i])) {
             snprintf(why, size, "parameter '%s' = %s is invalid: allowed %s", v->name,
-                     value_text(v, par[i], a, sizeof(a)), range_text(v, b, sizeof(b)));
+                     value_text(v, par[i], a, sizeof(a)), v->allowed);
             return CASTOR_STATUS_ERROR;
         }
     }
@@ -454,7 +437,7 @@ static const castor_variable *lookup(castor_component *c, unsigned vr, int kind)
 /* setting values: all are checked before any is set (a refused call changes nothing) */
 static int set_values(castor_component *c, int kind, const unsigned *vr, size_t n, const double *value)
 {
-    char a[64], b[192];      /* b: range_text's parts (63 + 63 + 31 characters) and the name */
+    char a[64], b[128];
     if (castor_call_allowed(c, CASTOR_CALL_SET)) return CASTOR_STATUS_ERROR;
     if (n > 0 && (vr == NULL || value == NULL)) {
         castor_log(c, CASTOR_STATUS_ERROR, "NULL value reference or value array for %lu values", (unsigned long)n);
@@ -476,7 +459,7 @@ static int set_values(castor_component *c, int kind, const unsigned *vr, size_t 
         }
         if (!castor_value_in_range(v, value[i])) {
             castor_log(c, CASTOR_STATUS_ERROR, "%s '%s' = %s is invalid: allowed %s", CAUSALITY_NAMES[v->causality],
-                       v->name, value_text(v, value[i], a, sizeof(a)), range_text(v, b, sizeof(b)));
+                       v->name, value_text(v, value[i], a, sizeof(a)), v->allowed);
             return CASTOR_STATUS_ERROR;
         }
     }

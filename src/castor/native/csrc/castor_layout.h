@@ -5,7 +5,7 @@
 
 #include <stdint.h>
 
-#define CASTOR_ABI_VERSION 1929522309
+#define CASTOR_ABI_VERSION 1628952128
 
 #define CASTOR_N_VARIABLES 85
 #define CASTOR_N_PARAMETERS 39
@@ -226,6 +226,13 @@ enum {
     CASTOR_TP_g = 15,
 };
 
+/* the choices of the model selector 'tyre' */
+enum {
+    CASTOR_TYRE_RIGID = 0,
+    CASTOR_TYRE_ELASTIC = 1,
+    CASTOR_N_TYRE = 2
+};
+
 /* castor_outputs' second buffer (castor.native.schema.FULL_LAYOUT): where each part starts */
 enum {
     CASTOR_FULL_Q = 0,
@@ -284,6 +291,8 @@ typedef struct {
     int group, index;             /* index in par[], in[], out[] or the impulses */
     int has_low, has_high;        /* the range [low, high] is inclusive, as FMI's min and max */
     double low, high, start;
+    int n_choices;                /* a model selector: its values are 0 to n_choices - 1 */
+    const char *allowed;          /* what a refusal says is allowed (variables.allowed_text) */
 } castor_variable;
 
 typedef struct {

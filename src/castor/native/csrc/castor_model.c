@@ -130,8 +130,17 @@ int castor_model_init(castor_model *m, const double *par)
     m->C_M_alpha = par[CASTOR_P_C_M_alpha];
     m->kappa_tyre = par[CASTOR_P_kappa_tyre];
     m->alpha_sat = par[CASTOR_P_alpha_sat];
-    return make_partition(par[CASTOR_P_rigid_lateral] != 0.0, par[CASTOR_P_tyre] != 0.0,
-                          par[CASTOR_P_rigid_camber] != 0.0, &m->L);
+    /* the tyre models (the choices of the catalogue's 'tyre'): how many states each adds */
+    const double model = par[CASTOR_P_tyre];
+    int tyre_states;
+    m->tyre_model = model >= 0.0 && model < CASTOR_N_TYRE && model == floor(model) ? (int)model : -1;
+    switch (m->tyre_model) {
+    case CASTOR_TYRE_RIGID: tyre_states = 0; break;       /* rolling without lateral slip: a constraint */
+    case CASTOR_TYRE_ELASTIC: tyre_states = 1; break;     /* the stretched string's deflection y_tyre */
+    default: return 1;                                    /* no such model */
+    }
+    return make_partition(par[CASTOR_P_rigid_lateral] != 0.0, tyre_states, par[CASTOR_P_rigid_camber] != 0.0,
+                          &m->L);
 }
 
 /* the rheonomic arguments of the generated terms: the support's heading, yaw rate, yaw acceleration */
@@ -284,6 +293,38 @@ typedef struct {
     double alpha, F, M_align, M_damp, y_dot, V, slip_velocity, heading_rate, yaw_rate;
 } tyre_forces;
 
+/* The stretched string (docs/model.md section 8, castor.physics.tyre): the side force and the
+ * aligning moment per newton of normal force into w (the contact row's generalized direction), the
+ * tread damping into Q, the deflection's rate; t: the dynamics terms, wm: the support's motion. */
+static void stretched_string(const castor_model *m, const double *t, const double *q, const double *qd,
+                             const double *wm, double y_tyre, double *Q, double *w, tyre_forces *tyre)
+{
+    double tr[CASTOR_TYRE_SIZE];
+    tyre_rows(q, wm, m->p, tr);
+    const double *lat = t + CASTOR_DYN_A + CASTOR_ROWS_LAT, *yaw = tr + CASTOR_TYRE_YAW;
+    /* each a row . qd plus the support's yaw's part (e_t . v_P = lat . qd - c_lat) */
+    const double V = dot6(tr + CASTOR_TYRE_ROLLING, qd) + tr[CASTOR_TYRE_OFFSET + 1];
+    const double v_sy = dot6(lat, qd) - t[CASTOR_DYN_CONTACT_C + 1];
+    const double r_h = dot6(tr + CASTOR_TYRE_HEADING, qd) + tr[CASTOR_TYRE_OFFSET + 0];
+    const double r = dot6(yaw, qd) + tr[CASTOR_TYRE_OFFSET + 2];
+    const double sig = m->sigma_tyre, sat = m->alpha_sat;
+    const double alpha = atan(y_tyre / sig);
+    double f = alpha, g = alpha;
+    if (sat > 0.0) {
+        f = fmin(fmax(alpha, -sat), sat);
+        g = fabs(alpha) <= sat ? (sat / M_PI) * sin(M_PI * alpha / sat) : 0.0;
+    }
+    const double fN = m->C_F_alpha * f, mN = -m->C_M_alpha * g;
+    const double M_damp = -(m->kappa_tyre / fmax(fabs(V), CASTOR_TYRE_V_MIN)) * r;
+    for (int l = 0; l < CASTOR_NQ; ++l) {
+        Q[l] += yaw[l] * M_damp;
+        w[l] = lat[l] * fN + yaw[l] * mN;
+    }
+    tyre->alpha = alpha; tyre->F = fN; tyre->M_align = mN; tyre->M_damp = M_damp;
+    tyre->y_dot = -(fabs(V) / sig) * y_tyre - (v_sy + m->a_contact * r_h);
+    tyre->V = V; tyre->slip_velocity = v_sy; tyre->heading_rate = r_h; tyre->yaw_rate = r;
+}
+
 static int accelerations(const castor_model *m, const castor_inputs *u, const double *q, const double *qd,
                          double y_tyre, double *qdd, double *lam, tyre_forces *tyre)
 {
@@ -328,31 +369,10 @@ static int accelerations(const castor_model *m, const castor_inputs *u, const do
         if (L->rigid_camber) b[k - 1] = 0.0;
     }
     double w[CASTOR_NQ];
-    if (L->tyre) {
-        double tr[CASTOR_TYRE_SIZE];
-        tyre_rows(q, wm, m->p, tr);
-        const double *lat = t + CASTOR_DYN_A + CASTOR_ROWS_LAT, *yaw = tr + CASTOR_TYRE_YAW;
-        /* each a row . qd plus the support's yaw's part (e_t . v_P = lat . qd - c_lat) */
-        const double V = dot6(tr + CASTOR_TYRE_ROLLING, qd) + tr[CASTOR_TYRE_OFFSET + 1];
-        const double v_sy = dot6(lat, qd) - t[CASTOR_DYN_CONTACT_C + 1];
-        const double r_h = dot6(tr + CASTOR_TYRE_HEADING, qd) + tr[CASTOR_TYRE_OFFSET + 0];
-        const double r = dot6(yaw, qd) + tr[CASTOR_TYRE_OFFSET + 2];
-        const double sig = m->sigma_tyre, sat = m->alpha_sat;
-        const double alpha = atan(y_tyre / sig);
-        double f = alpha, g = alpha;
-        if (sat > 0.0) {
-            f = fmin(fmax(alpha, -sat), sat);
-            g = fabs(alpha) <= sat ? (sat / M_PI) * sin(M_PI * alpha / sat) : 0.0;
-        }
-        const double fN = m->C_F_alpha * f, mN = -m->C_M_alpha * g;
-        const double M_damp = -(m->kappa_tyre / fmax(fabs(V), CASTOR_TYRE_V_MIN)) * r;
-        for (int l = 0; l < CASTOR_NQ; ++l) {
-            Q[l] += yaw[l] * M_damp;
-            w[l] = lat[l] * fN + yaw[l] * mN;
-        }
-        tyre->alpha = alpha; tyre->F = fN; tyre->M_align = mN; tyre->M_damp = M_damp;
-        tyre->y_dot = -(fabs(V) / sig) * y_tyre - (v_sy + m->a_contact * r_h);
-        tyre->V = V; tyre->slip_velocity = v_sy; tyre->heading_rate = r_h; tyre->yaw_rate = r;
+    switch (m->tyre_model) {       /* the tyre law: one case per model (the catalogue's choices of 'tyre') */
+    case CASTOR_TYRE_RIGID: break;                  /* no law: the lateral contact row is a constraint */
+    case CASTOR_TYRE_ELASTIC: stretched_string(m, t, q, qd, wm, y_tyre, Q, w, tyre); break;
+    default: return 1;                              /* no such model (castor_model_init refuses it first) */
     }
 
     if (cholesky(CASTOR_NQ, M)) return 1;

@@ -57,6 +57,7 @@ typedef struct {
 } castor_partition;
 
 typedef struct {
+    int tyre_model;                          /* CASTOR_TYRE_: the tyre law of castor_model.c's switch */
     double p[CASTOR_N_TERMS_PARAMETERS];     /* parameters of the generated terms */
     double K_camber, sigma, K_lateral, K_steer, freeplay, M_friction, friction_rate;
     double sigma_tyre, a_contact, C_F_alpha, C_M_alpha, kappa_tyre, alpha_sat;
@@ -64,7 +65,8 @@ typedef struct {
 } castor_model;
 
 /* The model of the parameters par[CASTOR_N_PARAMETERS] (catalogue order; they are validated
- * beforehand). Returns 0, or 1 when the configuration leaves no coordinate partition. */
+ * beforehand). Returns 0, or 1 when the configuration leaves no coordinate partition or names
+ * no tyre model. */
 CASTOR_API int castor_model_init(castor_model *m, const double *par);
 CASTOR_API int castor_model_state_size(const castor_model *m);
 /* the wheel offset d [m] from the trail (eq. 1: t = R tan(rake) - d / cos(rake)) */
