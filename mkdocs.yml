@@ -9,6 +9,7 @@ nav:
   - Home: index.md
   - User guide:
       - Running the FMUs: using_the_fmus.md
+      - "Where does my gear shimmy?": critical.md
       - "The FMUs: interface and behaviour": fmu_interface.md
       - Model card: model_card.md
       - The model: model.md

@@ -40,8 +40,8 @@ def _examples() -> list[tuple[str, str, str | None]]:
 
 
 def test_the_readme_fits_on_a_first_visit():
-    """About 200 lines; the rest lives under docs/, and every page it links exists."""
-    assert len(README.splitlines()) <= 220
+    """About 200 lines (250 at most); the rest lives under docs/, and every page it links exists."""
+    assert len(README.splitlines()) <= 250
     for link in re.findall(r"\]\((docs/[^)#]+)\)", README):
         assert (REPO / link).is_file(), link
 

@@ -44,6 +44,7 @@ examples:
                --scheduler tcp://127.0.0.1:8786
   castor map --speeds 1:40:40 --sigmas 0:150:31 --out out/map.csv --plot out/map.png
   castor planar --speeds 5,20,40
+  castor critical --set trail=0.12 --set m_arm=25 --set m_wheel=12 --set sigma=15 --fix sigma --up-to 80
   castor report --out docs/reproduction.md
   castor limit-cycle --param v --range 5:80 --set tyre=1 --set rigid_camber=true ... --out lc.csv --plot lc.png
   castor cosim out/nose_gear_stable.ssp --write-system NoseGearStable      # write the SSP (FMUs in build/)
@@ -570,6 +571,111 @@ def cmd_report(args: argparse.Namespace) -> int:
                        + (["--quiet"] if args.quiet else []))
 
 
+# ---------------------------------------------------------------- castor critical (where a gear shimmies)
+def _gear_line(args: argparse.Namespace, changes: dict) -> str:
+    """'gear table1 with m_arm = 25 kg, trail = 0.12 m' (the changes from the defaults, with units)."""
+    from castor.physics.variables import by_name
+    def unit(name: str) -> str:
+        u = by_name(name).unit
+        return "" if u in ("1", "-") else " " + u.replace(".", " ")
+    text = ", ".join(f"{k} = {v:g}{unit(k)}" if not isinstance(v, bool) else f"{k} = {str(v).lower()}"
+                     for k, v in changes.items())
+    return f"gear {getattr(args, 'gear', 'table1')}" + (f" with {text}" if text else " (the defaults)")
+
+
+def _critical_table(report) -> list[str]:
+    """The bands as an aligned table with units."""
+    if not report.bands:
+        return [f"stable over {report.v_min:g} ... {report.v_max:g} m/s: no unstable speed band"]
+    head = ("onset [m/s]", "end [m/s]", "kind", "omega_s onset, end [rad/s]", "f onset, end [Hz]",
+            "least zeta [-]", "at [m/s]")
+    rows = []
+    for b in report.bands:
+        onset = f"{b.onset:.6f}" + (" (range start)" if b.open_below else "")
+        end = f"{b.end:.6f}" + (" (range end)" if b.open_above else "")
+        rows.append((onset, end, b.kind, f"{b.omega_onset:.4g}, {b.omega_end:.4g}",
+                     f"{b.omega_onset / (2 * math.pi):.4g}, {b.omega_end / (2 * math.pi):.4g}",
+                     f"{b.least_zeta:.4g}", f"{b.v_least_zeta:.4f}"))
+    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(head)]
+    def line(cells: Sequence[str]) -> str:
+        return ("  " + "   ".join(c.ljust(w) for c, w in zip(cells, widths))).rstrip()
+    return [f"unstable speed bands ({len(rows)}):", line(head), *(line(r) for r in rows)]
+
+
+def cmd_critical(args: argparse.Namespace) -> int:
+    from castor.analysis.critical import (check_request, critical_report, default_speeds, required_value,
+                                          verify_by_fit)
+    params, inputs = _settings(args)
+    base = _base_parameters(params)
+    F_load = _sweep_load(inputs)
+    speeds = default_speeds(base) if args.speeds is None else _speeds(args.speeds)
+    if args.fix is None and (args.up_to is not None or args.margin is not None):
+        raise CliError(f"{'--up-to' if args.up_to is not None else '--margin'} needs --fix NAME (the parameter "
+                       "to solve for, e.g. --fix sigma)")
+    up_to = float(np.max(speeds)) if args.up_to is None else args.up_to
+    margin = 0.0 if args.margin is None else args.margin
+    if args.fix is not None:
+        _param_name(args.fix, "--fix")
+        check_request(base, args.fix, up_to, margin, speeds)
+    if args.out is not None:
+        check_output_path(args.out, "--out", (".json",))
+    fmu = _fmu_path(args) if args.verify == "fit" else None
+    report = critical_report(base, speeds, F_load=F_load)
+    requirement = None if args.fix is None else required_value(base, args.fix, up_to, margin, speeds, F_load)
+    checks = verify_by_fit(base, report, fmu, F_load) if fmu is not None else ()
+    import dataclasses
+    report = dataclasses.replace(report, requirement=requirement, fit_checks=checks)
+    print(_gear_line(args, report.changes))
+    print(f"speeds {report.v_min:g} ... {report.v_max:g} m/s (grid {report.grid_spacing:g} m/s, edges root-found), "
+          f"F_load = {F_load:g} N; the linearization about straight rolling")
+    for line in _critical_table(report):
+        print(line)
+    print(f"least zeta over {report.v_min:g} ... {report.v_max:g} m/s: {report.least_zeta:.4g} at "
+          f"{report.v_least_zeta:.4f} m/s (dominant mode {report.omega_least_zeta:.4g} rad/s, "
+          f"{report.omega_least_zeta / (2 * math.pi):.4g} Hz)")
+    if requirement is not None:
+        from castor.physics.variables import by_name
+        unit = by_name(requirement.parameter).unit.replace(".", " ")
+        now = "met" if requirement.met else "not met"
+        print(f"for zeta >= {requirement.margin:g} up to {requirement.up_to:g} m/s: {requirement.text()}; now "
+              f"{requirement.parameter} = {requirement.current:g} {unit} ({now})")
+    for c in checks:
+        if c.reason:
+            print(f"fit check at {c.v_edge:.6f} m/s: refused ({c.reason})")
+            continue
+        verdict = "confirmed" if c.confirmed else "NOT confirmed"
+        zero = f", the fitted zeta's zero at {c.v_fit:.4f} m/s" if c.v_fit is not None else ""
+        print(f"fit check at {c.v_edge:.6f} m/s (Castor.fmu runs, eq. 23): zeta = {c.zeta_fit_below:.4g} at "
+              f"{c.v_below:.4g} m/s, {c.zeta_fit_above:.4g} at {c.v_above:.4g} m/s: {verdict}{zero}")
+    if args.out is not None:
+        from castor.io.csv_files import write_json
+        print(write_json(args.out, {"command": "castor critical", "gear": getattr(args, "gear", "table1"),
+                                    "set": list(args.set), "castor_version": _version(), **report.to_dict()}))
+    return 0
+
+
+def _add_critical_parser(sub, common) -> None:
+    p = sub.add_parser("critical", help="where a gear shimmies: the unstable speed bands, the least damping, "
+                       "and with --fix the value of a parameter that keeps it stable",
+                       epilog="example: castor critical --set trail=0.12 --set m_arm=25 --set m_wheel=12 "
+                              "--set sigma=15 --fix sigma --up-to 80 --out out/critical.json")
+    common(p)
+    p.add_argument("--speeds", default=None, help="START:STOP:COUNT or A,B,C [m/s]: the grid that brackets the "
+                   "band edges (default 0:150:301, the catalogue's whole range of v; from 1 m/s with tyre=1)")
+    p.add_argument("--fix", default=None, metavar="NAME",
+                   help="solve for this parameter (sigma, trail, K_lateral, K_steer, ...): the values that keep "
+                        "zeta >= --margin up to --up-to")
+    p.add_argument("--up-to", type=float, default=None, metavar="V",
+                   help="with --fix: the highest speed [m/s] the margin must hold at (default: the top of --speeds)")
+    p.add_argument("--margin", type=float, default=None, metavar="ZETA",
+                   help="with --fix: the least damping ratio [-] to keep, 0 <= ZETA < 1 (default 0: stable)")
+    p.add_argument("--verify", choices=("fit",), default=None,
+                   help="fit: confirm each band edge by Castor.fmu runs either side, fitted with eq. 23 (the "
+                        "paper's method; needs --fmu or build/Castor.fmu)")
+    p.add_argument("--out", default=None, help="JSON file of the results, with units")
+    p.set_defaults(func=cmd_critical)
+
+
 # ---------------------------------------------------------------- castor cosim (a vehicle with castors)
 def _cosim_fmus(args: argparse.Namespace) -> tuple[pathlib.Path, pathlib.Path]:
     """Castor.fmu and Vehicle.fmu for --write-system: the given ones, or build/'s (built when missing)."""
@@ -792,6 +898,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-figures", action="store_true", help="write the text only")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_report)
+    _add_critical_parser(sub, common)
     _add_cosim_parser(sub)
     return parser
 

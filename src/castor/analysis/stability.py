@@ -17,6 +17,7 @@ from castor.physics.errors import ArgumentError, CastorError
 from castor.physics.linearization import dominant_mode, eigenvalues
 from castor.physics.operating_point import check_contact, check_input, tyre_speed_refusal
 from castor.physics.parameters import Parameters
+from castor.physics.variables import by_name
 
 __all__ = ["StabilityPoint", "linear_point", "CriticalSpeed", "critical_speeds", "minimal_damping",
            "NoStabilizingDamping", "ROOT_XTOL"]
@@ -71,14 +72,25 @@ class CriticalSpeed:
     becomes_unstable: bool   # True: zeta goes from > 0 to < 0 with increasing speed
     zeta: float              # zeta at the root (|zeta| ~ 0)
 
+    def __post_init__(self) -> None:     # plain numbers in the repr (no np.True_, np.float64, -0.0)
+        object.__setattr__(self, "v", float(self.v) + 0.0)
+        object.__setattr__(self, "becomes_unstable", bool(self.becomes_unstable))
+        object.__setattr__(self, "zeta", float(self.zeta) + 0.0)
 
-def critical_speeds(params: Parameters, v_min: float = 0.5, v_max: float = 40.0,
-                    n_grid: int = 41, F_load: float = 0.0) -> list[CriticalSpeed]:
-    """All zero crossings of the shimmy mode's zeta for speeds from v_min to v_max (m/s).
 
-    A grid of ``n_grid`` speeds brackets the sign changes; brentq refines
+def critical_speeds(params: Parameters, v_min: float = 0.5, v_max: float | None = None,
+                    n_grid: int = 300, F_load: float = 0.0) -> list[CriticalSpeed]:
+    """All zero crossings of the shimmy mode's zeta for speeds from v_min to v_max [m/s] (default: the
+    top of v's catalogue range, 150 m/s; a lower default once hid the end of a band).
+
+    A grid of ``n_grid`` speeds brackets the sign changes (default 0.5 m/s apart); brentq refines
     each to ``ROOT_XTOL``. Crossings closer than the grid spacing can be missed.
+    :func:`castor.analysis.critical.critical_report` gives the bands these crossings bound, with a
+    real root's divergence too.
     """
+    if v_max is None:
+        v_max = by_name("v").high
+        assert v_max is not None        # v has a range
     v_min, v_max = check_input("v", v_min), check_input("v", v_max)
     if not v_min < v_max:
         raise ArgumentError(f"speed range [{v_min}, {v_max}] is invalid: allowed v_min < v_max")
