@@ -40,6 +40,13 @@ class StabilityPoint:
     ok: bool
     reason: str = ""
 
+    def __post_init__(self) -> None:
+        # plain Python numbers (a repr without np.float64), and no -0.0 for zeta
+        object.__setattr__(self, "omega_s", float(self.omega_s))
+        object.__setattr__(self, "zeta", float(self.zeta) + 0.0)
+        object.__setattr__(self, "omega_n", float(self.omega_n))
+        object.__setattr__(self, "ok", bool(self.ok))
+
 
 def linear_point(params: Parameters, v: float, F_load: float = 0.0) -> StabilityPoint:
     """The least damped oscillatory mode at speed v [m/s] and load F_load [N].
@@ -72,8 +79,9 @@ class CriticalSpeed:
     becomes_unstable: bool   # True: zeta goes from > 0 to < 0 with increasing speed
     zeta: float              # zeta at the root (|zeta| ~ 0)
 
-    def __post_init__(self) -> None:     # plain numbers in the repr (no np.True_, np.float64, -0.0)
-        object.__setattr__(self, "v", float(self.v) + 0.0)
+    def __post_init__(self) -> None:
+        # plain Python numbers (a repr without np.True_ or np.float64), and no -0.0 for zeta
+        object.__setattr__(self, "v", float(self.v))
         object.__setattr__(self, "becomes_unstable", bool(self.becomes_unstable))
         object.__setattr__(self, "zeta", float(self.zeta) + 0.0)
 
