@@ -199,3 +199,28 @@ def test_every_message_is_plain_text_for_the_fmi_layers_to_escape():
     for t in np.arange(0.0, 0.01, 1e-3):
         c.do_step(float(t), 1e-3)
     assert log.messages and not any("%" in m for _, _, m in log.messages)
+
+
+def test_the_library_is_declared_once_from_one_table():
+    """Every function the C headers export (CASTOR_API) has one row in castor.native.component.SIGNATURES,
+    with as many argument types as its C prototype has parameters, the table names no other; and no other
+    module of castor (nor the slaves) declares a library function (ctypes argtypes or restype)."""
+    import pathlib
+    import re
+
+    from castor.native.component import SIGNATURES
+    from castor.native.library import CSRC
+    prototypes = {}
+    for header in CSRC.glob("castor_*.h"):
+        text = re.sub(r"/\*.*?\*/", "", header.read_text(), flags=re.S)
+        for name, arguments in re.findall(r"CASTOR_API[^;(]*?\b(castor_\w+)\s*\(([^)]*)\)\s*;", text):
+            arguments = arguments.strip()
+            prototypes[name] = 0 if arguments in ("", "void") else arguments.count(",") + 1
+    assert len(prototypes) > 40
+    assert set(SIGNATURES) == set(prototypes), set(SIGNATURES) ^ set(prototypes)
+    for name, (argtypes, _) in SIGNATURES.items():
+        assert len(argtypes) == prototypes[name], name
+    root = pathlib.Path(castor.__file__).parent
+    for path in [*root.rglob("*.py"), *root.parents[1].joinpath("fmu_src").glob("*.py")]:
+        if path.name != "component.py" or path.parent.name != "native":
+            assert not re.search(r"\.(argtypes|restype)\s*=", path.read_text()), path

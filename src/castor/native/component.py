@@ -7,6 +7,12 @@ implementation that knows no FMI version. Every call returns a :class:`Status`
 the component's words, without a call name: a glue (the slave) prefixes its own
 (docs/fmu_interface.md).
 
+It is also the library's one binding: :data:`SIGNATURES` declares every function of its C
+API (the model, one castor over time, the component) once, and :func:`declare` applies it,
+with one status check for the calls that return a status (fmpy's ``_fmi2Function``
+pattern): they return a :class:`Status`, and :data:`call_logger`, when set, sees each of
+them. castor.physics.kernel and castor.physics.simulation call the library through it.
+
 Standard library only (no numpy): Castor.fmu carries it in its resources, with
 castor.native.schema, next to the compiled library.
 """
@@ -15,11 +21,13 @@ from __future__ import annotations
 
 import ctypes
 import pathlib
+import weakref
 from collections.abc import Callable, Sequence
 
 from .schema import Phase, Status
 
-__all__ = ["Status", "Phase", "Component", "ComponentLibrary", "LoggerFunction"]
+__all__ = ["Status", "Phase", "Component", "ComponentLibrary", "LoggerFunction", "SIGNATURES", "declare",
+           "abi_version_of", "call_logger"]
 
 LoggerFunction = Callable[[int, str, str], None]       # (status, category, message)
 _LOGGER = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_char_p)
@@ -33,51 +41,126 @@ class _Experiment(ctypes.Structure):
                 ("has_tolerance", ctypes.c_int), ("tolerance", ctypes.c_double)]
 
 
+# ---------------------------------------------------------------- the library's C API, declared once
+
+_P = ctypes.c_void_p               # castor_model *, castor_sim *, castor_component *, castor_inputs *: opaque
+_D = ctypes.POINTER(ctypes.c_double)
+_I = ctypes.POINTER(ctypes.c_int)
+_INT, _DBL, _SIZE, _TEXT = ctypes.c_int, ctypes.c_double, ctypes.c_size_t, ctypes.c_char_p
+
+# name: (argument types, result type); a result of Status goes through the one status check (_checked).
+SIGNATURES: dict[str, tuple[tuple, object]] = {
+    "castor_abi_version": ((), ctypes.c_uint),
+    # the model (castor_model.h): 0, or nonzero for a singular mass matrix or constraints
+    "castor_model_size": ((), _SIZE),
+    "castor_model_init": ((_P, _D), _INT),
+    "castor_model_state_size": ((_P,), _INT),
+    "castor_rhs": ((_P, _P, _D, _D), _INT),
+    "castor_full_state": ((_P, _P, _D, _D, _D), _INT),
+    "castor_outputs": ((_P, _P, _D, _D, _D), _INT),
+    "castor_outputs_many": ((_P, _P, _D, _INT, _D, _D), _INT),
+    "castor_initial_state": ((_P, _D, _P, _D), _INT),
+    "castor_jump": ((_P, _P, _P, _D, _D), _INT),
+    # one castor over time (castor_sim.h): 0, or a StepStatus
+    "castor_sim_size": ((), _SIZE),
+    "castor_sim_start": ((_P, _D, _D, _DBL, _DBL, _DBL), _INT),
+    "castor_sim_set_inputs": ((_P, _D, _DBL), _INT),
+    "castor_sim_advance": ((_P, _DBL, _DBL, _D), _INT),
+    "castor_sim_advance_many": ((_P, _D, _INT, _D, _I), _INT),
+    "castor_sim_outputs": ((_P, _D, _D), _INT),
+    "castor_sim_outputs_many": ((_P, _D, _D, _INT, _D, _D), _INT),
+    "castor_sim_inputs_at": ((_P, _DBL, _P), None),
+    "castor_sim_restart": ((_P, _DBL, _D, _DBL), None),
+    "castor_sim_set_bound": ((_P, _DBL), None),
+    "castor_sim_time": ((_P,), _DBL),
+    "castor_sim_state": ((_P, _D), _INT),
+    "castor_sim_nfev": ((_P,), _DBL),
+    "castor_sim_solver_time": ((_P,), _DBL),
+    "castor_sim_impulse": ((_P, _D), None),
+    "castor_sim_message": ((_P, _INT, _TEXT, _SIZE), _INT),
+    # the co-simulation component (castor_component.h): a Status each
+    "castor_component_new": ((_TEXT, _LOGGER, _P), _P),
+    "castor_component_free": ((_P,), None),
+    "castor_component_set_debug_logging": ((_P, _INT), None),
+    "castor_component_reset": ((_P,), Status),
+    "castor_setup_experiment": ((_P, _P), Status),
+    "castor_enter_initialization_mode": ((_P,), Status),
+    "castor_exit_initialization_mode": ((_P,), Status),
+    "castor_do_step": ((_P, _DBL, _DBL), Status),
+    "castor_terminate": ((_P,), Status),
+    "castor_set_real": ((_P, _UINTS, _SIZE, _D), Status),
+    "castor_get_real": ((_P, _UINTS, _SIZE, _D), Status),
+    "castor_set_integer": ((_P, _UINTS, _SIZE, _I), Status),
+    "castor_get_integer": ((_P, _UINTS, _SIZE, _I), Status),
+    "castor_set_boolean": ((_P, _UINTS, _SIZE, _I), Status),
+    "castor_get_boolean": ((_P, _UINTS, _SIZE, _I), Status),
+    "castor_no_strings": ((_P, _UINTS, _SIZE), Status),
+    "castor_phase": ((_P,), _INT),
+    "castor_last_successful_time": ((_P,), _DBL),
+    "castor_state_size": ((_P,), _SIZE),
+    "castor_state_save": ((_P, _TEXT, _SIZE), Status),
+    "castor_state_restore": ((_P, _TEXT, _SIZE), Status),
+    "castor_state_check": ((_P, _TEXT, _SIZE), Status),
+}
+
+call_logger: Callable[[str, Status], None] | None = None
+"""When set, called with the name and the status of every call that returns a Status (fmpy's call logger)."""
+
+
+def _checked(result: int, function, arguments) -> Status:
+    """The one status check: a Status (ValueError for a number that is none)."""
+    status = Status(result)
+    if call_logger is not None:
+        call_logger(function.__name__, status)
+    return status
+
+
+def _bind(lib: ctypes.CDLL, name: str) -> None:
+    argtypes, restype = SIGNATURES[name]
+    function = getattr(lib, name)
+    function.argtypes = list(argtypes)
+    if restype is Status:
+        function.restype = ctypes.c_int
+        function.errcheck = _checked
+    else:
+        function.restype = restype
+
+
+_DECLARED: weakref.WeakSet[ctypes.CDLL] = weakref.WeakSet()   # not ids: a freed library's id is reused
+
+
+def abi_version_of(lib: ctypes.CDLL) -> int:
+    """The library's ABI version, the one call made before the version is known to match
+    (OSError when it is no castor library)."""
+    try:
+        _bind(lib, "castor_abi_version")
+    except AttributeError:
+        raise OSError(f"{lib._name} is not a castor library (no castor_abi_version)") from None
+    return int(lib.castor_abi_version())
+
+
+def declare(lib: ctypes.CDLL) -> ctypes.CDLL:
+    """Declare every function of :data:`SIGNATURES` on ``lib`` (once per library object); returns it.
+    Call it after the ABI version matched (:func:`abi_version_of`)."""
+    if lib not in _DECLARED:
+        for name in SIGNATURES:
+            _bind(lib, name)
+        _DECLARED.add(lib)
+    return lib
+
+
 class ComponentLibrary:
     """The compiled library, its ABI checked against ``abi_version`` before any other call."""
 
     def __init__(self, path: str | pathlib.Path | ctypes.CDLL, abi_version: int) -> None:
         lib = path if isinstance(path, ctypes.CDLL) else ctypes.CDLL(str(path))
-        try:
-            lib.castor_abi_version.restype = ctypes.c_uint
-            lib.castor_abi_version.argtypes = []
-            found = int(lib.castor_abi_version())
-        except AttributeError:
-            raise OSError(f"{path} is not a castor library (no castor_abi_version)") from None
+        found = abi_version_of(lib)
         if found != abi_version:
             raise OSError(f"the castor library's ABI version {found} is not this package's {abi_version}: "
                           "it was built from another catalogue or state schema; refused")
-        p, size, dbl, uint, cint = ctypes.c_void_p, ctypes.c_size_t, ctypes.c_double, _UINTS, ctypes.c_int
-        signatures: dict[str, tuple[list, object]] = {
-            "castor_component_new": ([ctypes.c_char_p, _LOGGER, p], p),
-            "castor_component_free": ([p], None),
-            "castor_component_set_debug_logging": ([p, cint], None),
-            "castor_component_reset": ([p], cint),
-            "castor_setup_experiment": ([p, ctypes.POINTER(_Experiment)], cint),
-            "castor_enter_initialization_mode": ([p], cint),
-            "castor_exit_initialization_mode": ([p], cint),
-            "castor_do_step": ([p, dbl, dbl], cint),
-            "castor_terminate": ([p], cint),
-            "castor_set_real": ([p, uint, size, ctypes.POINTER(dbl)], cint),
-            "castor_get_real": ([p, uint, size, ctypes.POINTER(dbl)], cint),
-            "castor_set_integer": ([p, uint, size, ctypes.POINTER(cint)], cint),
-            "castor_get_integer": ([p, uint, size, ctypes.POINTER(cint)], cint),
-            "castor_set_boolean": ([p, uint, size, ctypes.POINTER(cint)], cint),
-            "castor_get_boolean": ([p, uint, size, ctypes.POINTER(cint)], cint),
-            "castor_no_strings": ([p, uint, size], cint),
-            "castor_phase": ([p], cint),
-            "castor_last_successful_time": ([p], dbl),
-            "castor_state_size": ([p], size),
-            "castor_state_save": ([p, ctypes.c_char_p, size], cint),
-            "castor_state_restore": ([p, ctypes.c_char_p, size], cint),
-            "castor_state_check": ([p, ctypes.c_char_p, size], cint),
-        }
-        for name, (argtypes, restype) in signatures.items():
-            fn = getattr(lib, name)
-            fn.argtypes = argtypes
-            fn.restype = restype
-        self.lib = lib
+        self.lib = declare(lib)
         self.abi_version = abi_version
+
 
 
 class Component:
@@ -117,7 +200,7 @@ class Component:
         self._lib.castor_component_set_debug_logging(self._handle, int(on))
 
     def reset(self) -> Status:
-        return Status(self._lib.castor_component_reset(self._handle))
+        return self._lib.castor_component_reset(self._handle)
 
     def setup_experiment(self, start_time: float, stop_time: float | None = None,
                          tolerance: float | None = None) -> Status:
@@ -125,19 +208,19 @@ class Component:
         experiment = _Experiment(float(start_time), stop_time is not None,
                                  0.0 if stop_time is None else float(stop_time), tolerance is not None,
                                  0.0 if tolerance is None else float(tolerance))
-        return Status(self._lib.castor_setup_experiment(self._handle, ctypes.byref(experiment)))
+        return self._lib.castor_setup_experiment(self._handle, ctypes.byref(experiment))
 
     def enter_initialization_mode(self) -> Status:
-        return Status(self._lib.castor_enter_initialization_mode(self._handle))
+        return self._lib.castor_enter_initialization_mode(self._handle)
 
     def exit_initialization_mode(self) -> Status:
-        return Status(self._lib.castor_exit_initialization_mode(self._handle))
+        return self._lib.castor_exit_initialization_mode(self._handle)
 
     def do_step(self, current_time: float, step_size: float) -> Status:
-        return Status(self._lib.castor_do_step(self._handle, float(current_time), float(step_size)))
+        return self._lib.castor_do_step(self._handle, float(current_time), float(step_size))
 
     def terminate(self) -> Status:
-        return Status(self._lib.castor_terminate(self._handle))
+        return self._lib.castor_terminate(self._handle)
 
     @property
     def phase(self) -> Phase:
@@ -160,47 +243,47 @@ class Component:
         return (ctypes.c_uint * len(vrs))(*vrs)
 
     def set_real(self, vrs: Sequence[int], values: Sequence[float]) -> Status:
-        return Status(self._lib.castor_set_real(self._handle, self._refs(vrs), len(vrs),
-                                                (ctypes.c_double * len(vrs))(*values)))
+        return self._lib.castor_set_real(self._handle, self._refs(vrs), len(vrs),
+                                         (ctypes.c_double * len(vrs))(*values))
 
     def get_real(self, vrs: Sequence[int]) -> tuple[Status, list[float]]:
         out = (ctypes.c_double * len(vrs))()
-        status = Status(self._lib.castor_get_real(self._handle, self._refs(vrs), len(vrs), out))
+        status = self._lib.castor_get_real(self._handle, self._refs(vrs), len(vrs), out)
         return status, list(out)
 
     def set_integer(self, vrs: Sequence[int], values: Sequence[int]) -> Status:
-        return Status(self._lib.castor_set_integer(self._handle, self._refs(vrs), len(vrs),
-                                                   (ctypes.c_int * len(vrs))(*values)))
+        return self._lib.castor_set_integer(self._handle, self._refs(vrs), len(vrs),
+                                            (ctypes.c_int * len(vrs))(*values))
 
     def get_integer(self, vrs: Sequence[int]) -> tuple[Status, list[int]]:
         out = (ctypes.c_int * len(vrs))()
-        status = Status(self._lib.castor_get_integer(self._handle, self._refs(vrs), len(vrs), out))
+        status = self._lib.castor_get_integer(self._handle, self._refs(vrs), len(vrs), out)
         return status, list(out)
 
     def set_boolean(self, vrs: Sequence[int], values: Sequence[bool]) -> Status:
-        return Status(self._lib.castor_set_boolean(self._handle, self._refs(vrs), len(vrs),
-                                                   (ctypes.c_int * len(vrs))(*(1 if v else 0 for v in values))))
+        return self._lib.castor_set_boolean(self._handle, self._refs(vrs), len(vrs),
+                                            (ctypes.c_int * len(vrs))(*(1 if v else 0 for v in values)))
 
     def get_boolean(self, vrs: Sequence[int]) -> tuple[Status, list[bool]]:
         out = (ctypes.c_int * len(vrs))()
-        status = Status(self._lib.castor_get_boolean(self._handle, self._refs(vrs), len(vrs), out))
+        status = self._lib.castor_get_boolean(self._handle, self._refs(vrs), len(vrs), out)
         return status, [bool(x) for x in out]
 
     def no_strings(self, vrs: Sequence[int]) -> Status:
         """Getting or setting String values: the model has none (OK for no reference)."""
-        return Status(self._lib.castor_no_strings(self._handle, self._refs(vrs), len(vrs)))
+        return self._lib.castor_no_strings(self._handle, self._refs(vrs), len(vrs))
 
     # ---------------------------------------------------------------- saved states
     def save_state(self) -> tuple[Status, bytes]:
         size = int(self._lib.castor_state_size(self._handle))
         buffer = ctypes.create_string_buffer(size)
-        status = Status(self._lib.castor_state_save(self._handle, buffer, size))
+        status = self._lib.castor_state_save(self._handle, buffer, size)
         return status, buffer.raw if status == Status.OK else b""
 
     def restore_state(self, data: bytes) -> Status:
         data = bytes(data)
-        return Status(self._lib.castor_state_restore(self._handle, data, len(data)))
+        return self._lib.castor_state_restore(self._handle, data, len(data))
 
     def check_state(self, data: bytes) -> Status:
         data = bytes(data)
-        return Status(self._lib.castor_state_check(self._handle, data, len(data)))
+        return self._lib.castor_state_check(self._handle, data, len(data))

@@ -19,6 +19,7 @@ import platform
 import sys
 
 from . import layout
+from .component import abi_version_of
 from .toolchain import CompileError, cached_build, find_compiler, private_copy, run_compiler
 
 __all__ = ["CSRC", "SOURCES", "HEADERS", "FMI_SOURCES", "FMI_HEADERS", "CFLAGS", "LIBRARY_NAME", "compile_library",
@@ -82,8 +83,7 @@ def load_library() -> ctypes.CDLL | None:
     try:
         path, data = library_bytes()
         lib = ctypes.CDLL(str(private_copy(LIBRARY_NAME, data)))   # the bytes verified, not the cache's file
-        lib.castor_abi_version.restype = ctypes.c_uint
-        found = int(lib.castor_abi_version())
+        found = abi_version_of(lib)
         if found != abi_version():
             raise OSError(f"the castor library {path} has ABI version {found}, this package {abi_version()}")
         _LIBRARY = lib

@@ -13,7 +13,6 @@ from __future__ import annotations
 import ctypes
 import os
 import warnings
-import weakref
 from dataclasses import fields
 
 import numpy as np
@@ -25,6 +24,7 @@ from .inputs import InputValues
 from .manifold import Manifold
 from .parameters import Parameters
 from .variables import OUTPUT_NAMES, PARAMETERS
+from castor.native.component import declare as _declare   # the library's one signature table
 from castor.native.schema import FULL, N_FULL
 
 __all__ = ["NumpyKernel", "CKernel", "CInputs", "make_kernel", "output_values", "parameter_vector",
@@ -242,30 +242,6 @@ class CKernel:
         if self.lib.castor_jump(self._model, self._u_ref, self._u2_ref, self._p_s, self._p_impulse):
             raise IntegrationError(f"the constraints after the input jump are singular at state {s}")
         return self._s.copy(), self._impulse.copy()
-
-
-_DECLARED: weakref.WeakSet[ctypes.CDLL] = weakref.WeakSet()   # not ids: a freed library's id is reused
-
-
-def _declare(lib: ctypes.CDLL) -> None:
-    """The argument types of the model's C functions (castor_model.h), once per library."""
-    if lib in _DECLARED:
-        return
-    p, d, u = ctypes.c_void_p, _DOUBLE_P, ctypes.POINTER(CInputs)
-    for name, argtypes, restype in (
-            ("castor_model_size", [], ctypes.c_size_t),
-            ("castor_model_init", [p, d], ctypes.c_int),
-            ("castor_model_state_size", [p], ctypes.c_int),
-            ("castor_rhs", [p, u, d, d], ctypes.c_int),
-            ("castor_full_state", [p, u, d, d, d], ctypes.c_int),
-            ("castor_outputs", [p, u, d, d, d], ctypes.c_int),
-            ("castor_outputs_many", [p, u, d, ctypes.c_int, d, d], ctypes.c_int),
-            ("castor_initial_state", [p, d, u, d], ctypes.c_int),
-            ("castor_jump", [p, u, u, d, d], ctypes.c_int)):
-        fn = getattr(lib, name)
-        fn.argtypes = argtypes
-        fn.restype = restype
-    _DECLARED.add(lib)
 
 
 _WARNED = False

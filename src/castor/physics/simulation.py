@@ -20,7 +20,6 @@ import ctypes
 import dataclasses
 import math
 import os
-import weakref
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -28,6 +27,7 @@ from typing import Any, Protocol
 import numpy as np
 from scipy.integrate import DOP853
 
+from castor.native.component import declare as _declare   # the library's one signature table
 from castor.native.schema import FULL, MAX_ANGLE, N_FULL
 
 from .dynamics import CastorDynamics
@@ -88,7 +88,7 @@ class CompiledStepper:
 
     def __init__(self, lib: ctypes.CDLL, params: Parameters, inputs: PiecewiseInputs, t0: float,
                  t_bound: float) -> None:
-        _declare_sim(lib)
+        _declare(lib)
         self._lib = lib
         self._buffer = ctypes.create_string_buffer(int(lib.castor_sim_size()))
         self._par = parameter_vector(params)
@@ -202,36 +202,6 @@ class CompiledStepper:
 
     def set_bound(self, t_bound: float) -> None:
         self._lib.castor_sim_set_bound(self._buffer, t_bound)
-
-
-_SIM_DECLARED: weakref.WeakSet[ctypes.CDLL] = weakref.WeakSet()   # not ids: a freed library's id is reused
-
-
-def _declare_sim(lib: ctypes.CDLL) -> None:
-    """The argument types of castor_sim's functions (castor_sim.h), once per library."""
-    if lib in _SIM_DECLARED:
-        return
-    p, d, dbl, cint = ctypes.c_void_p, _DOUBLE_P, ctypes.c_double, ctypes.c_int
-    for name, argtypes, restype in (
-            ("castor_sim_size", [], ctypes.c_size_t),
-            ("castor_sim_start", [p, d, d, dbl, dbl, dbl], cint),
-            ("castor_sim_set_inputs", [p, d, dbl], cint),
-            ("castor_sim_advance", [p, dbl, dbl, d], cint),
-            ("castor_sim_advance_many", [p, d, cint, d, ctypes.POINTER(cint)], cint),
-            ("castor_sim_outputs", [p, d, d], cint),
-            ("castor_sim_outputs_many", [p, d, d, cint, d, d], cint),
-            ("castor_sim_restart", [p, dbl, d, dbl], None),
-            ("castor_sim_set_bound", [p, dbl], None),
-            ("castor_sim_time", [p], dbl),
-            ("castor_sim_state", [p, d], cint),
-            ("castor_sim_nfev", [p], dbl),
-            ("castor_sim_solver_time", [p], dbl),
-            ("castor_sim_impulse", [p, d], None),
-            ("castor_sim_message", [p, cint, ctypes.c_char_p, ctypes.c_size_t], cint)):
-        fn = getattr(lib, name)
-        fn.argtypes = argtypes
-        fn.restype = restype
-    _SIM_DECLARED.add(lib)
 
 
 class ScipyStepper:
