@@ -4,7 +4,8 @@
 import argparse
 import sys
 
-from castor.fmu.builder import DEFAULT_FMU_PATH, DEFAULT_NATIVE_PATH, build_fmu, build_native_fmu
+from castor.build.builder import build_fmu, build_native_fmu
+from castor.spec.fmus import DEFAULT_FMU_PATH, DEFAULT_NATIVE_PATH
 
 
 def main(argv: list[str] | None = None) -> int:

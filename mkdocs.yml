@@ -23,8 +23,9 @@ nav:
       - Reproduction of the paper: reproduction.md
   - API reference:
       - castor: api/castor.md
+      - castor.spec: api/spec.md
       - castor.analysis: api/analysis.md
-      - castor.fmu: api/fmu.md
+      - castor.build, host, cosim: api/fmu.md
       - castor.native: api/native.md
 plugins:
   - search

@@ -91,7 +91,7 @@ def best_of(fn, repeat: int = 7) -> float:
 def in_process(mode: str) -> dict:
     code = textwrap.dedent('''
         import json, time, castor
-        from castor.physics.inputs import PiecewiseInputs
+        from castor.spec.inputs import PiecewiseInputs
         p = castor.Parameters()
         castor.simulate(p, t_end=1.0)
         best = min((lambda t0: (castor.simulate(p, t_end=1.0), time.perf_counter() - t0)[1])(time.perf_counter())
@@ -119,9 +119,9 @@ STRAIGHTFORWARD = textwrap.dedent('''
     import numpy as np
     from scipy.integrate import solve_ivp
     import castor
-    from castor.physics.dynamics import CastorDynamics, udwadia_kalaba
-    from castor.physics.inputs import InputValues
-    from castor.physics.manifold import Manifold
+    from castor.oracle.dynamics import CastorDynamics, udwadia_kalaba
+    from castor.spec.inputs import InputValues
+    from castor.oracle.manifold import Manifold
     p = castor.Parameters()
     dyn, u = CastorDynamics(p), InputValues(40.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     q0, qd0 = Manifold(dyn).consistent_initial_state(0.0, 0.0, p.delta_dot_0, 0.0, u)

@@ -138,7 +138,7 @@ def _replace_binary(src_fmu: pathlib.Path, dest: pathlib.Path, binary: bytes) ->
 
 def _with_patched_layer(empty: pathlib.Path, dest: pathlib.Path) -> pathlib.Path:
     """The empty FMU with the patched export layer that Castor.fmu carries."""
-    from castor.fmu.export_layer import export_layer_bytes
+    from castor.build.export_layer import export_layer_bytes
     return _replace_binary(empty, dest, export_layer_bytes())
 
 

@@ -31,7 +31,7 @@ REPEAT = 7
 def figures(cases: tuple[str, ...]) -> dict[str, float]:
     """rhs_us, simulate_ms, eig_ms of each case (run with whichever castor is on the path)."""
     import castor
-    from castor.physics.inputs import PiecewiseInputs
+    from castor.spec.inputs import PiecewiseInputs
     from castor.physics.simulation import Simulator
     out: dict[str, float] = {}
     for case in cases:

@@ -8,7 +8,7 @@ import subprocess
 import sys
 from collections.abc import Callable
 
-from castor.fmu.builder import DEFAULT_CHASSIS_PATH, DEFAULT_FMU_PATH, DEFAULT_VEHICLE_PATH
+from castor.spec.fmus import DEFAULT_CHASSIS_PATH, DEFAULT_FMU_PATH, DEFAULT_VEHICLE_PATH
 
 
 def ensure_fmu(path: str | pathlib.Path | None = None, chassis: bool = False, vehicle: bool = False) -> pathlib.Path:
@@ -21,7 +21,7 @@ def ensure_fmu(path: str | pathlib.Path | None = None, chassis: bool = False, ve
     target = pathlib.Path(path or default)
     if not target.is_file():
         builder = "build_vehicle_fmu" if vehicle else "build_chassis_fmu" if chassis else "build_fmu"
-        code = f"from castor.fmu.builder import {builder}; {builder}({str(target)!r})"
+        code = f"from castor.build.builder import {builder}; {builder}({str(target)!r})"
         subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)
     return target
 

@@ -12,7 +12,7 @@ import pathlib
 import castor
 from castor.analysis.fit import fit_damped_sine
 from castor.analysis.plots import plot_residuals, plot_response_fit
-from castor.fmu.runner import run_fmu
+from castor.host.runner import run_fmu
 
 try:
     from _common import OUT_DIR, ensure_fmu, select_backend

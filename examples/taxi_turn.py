@@ -17,8 +17,8 @@ import pathlib
 
 import numpy as np
 
-from castor.fmu.cosim import MASTERS, cosimulate_vehicle, error_table
-from castor.fmu.vehicle_system import NOSE_GEAR_SHIMMY, NOSE_GEAR_STABLE, TROLLEY, write_vehicle_ssp
+from castor.cosim.masters import MASTERS, cosimulate_vehicle, error_table
+from castor.cosim.systems import NOSE_GEAR_SHIMMY, NOSE_GEAR_STABLE, TROLLEY, write_vehicle_ssp
 
 try:
     from _common import OUT_DIR, ensure_fmu, run_example, select_backend

@@ -16,7 +16,7 @@ import pathlib
 
 import numpy as np
 
-from castor.fmu.runner import CastorFMU
+from castor.host.runner import CastorFMU
 
 try:
     from _common import OUT_DIR, ensure_fmu, run_example, select_backend

@@ -6,7 +6,7 @@
 Chassis.fmu is a nose-gear strut: a lateral mass on a spring and damper,
 driven by the castor's support force F_A_y. Castor.fmu (rigid_lateral =
 true) follows the chassis through y_support, vy_support, ay_support and v.
-The fixed-step master (castor.fmu.cosim) runs Jacobi and Gauss-Seidel
+The fixed-step master (castor.cosim.masters) runs Jacobi and Gauss-Seidel
 couplings at several communication steps against a small-step reference
 and measures the order of convergence; the same system is then written as
 an SSP (SystemStructure.ssd) and run with fmpy.ssp.
@@ -19,7 +19,7 @@ import pathlib
 
 import numpy as np
 
-from castor.fmu.cosim import cosimulate, simulate_ssp_consistent, write_ssp
+from castor.cosim.masters import cosimulate, simulate_ssp_consistent, write_ssp
 
 try:
     from _common import OUT_DIR, ensure_fmu, run_example, select_backend

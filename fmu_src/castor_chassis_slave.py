@@ -43,7 +43,7 @@ VARIABLE_TABLE = {**{n: (u, MIN_MASS if n == "m_chassis" else 0.0 if n in ("k_la
                   **{n: (u, None, None) for n, (u, _) in {**INPUTS, **OUTPUTS}.items()}}
 
 
-VERSION = "0+unknown"   # castor-shimmy's version: castor.fmu.builder writes it in at build time
+VERSION = "0+unknown"   # castor-shimmy's version: castor.build.builder writes it in at build time
 
 
 class Chassis(Fmi2Slave):

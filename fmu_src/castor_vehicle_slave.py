@@ -76,7 +76,7 @@ VARIABLE_TABLE.update({"m_vehicle": ("kg", 1e-3, None), "I_vehicle": ("kg.m2", 1
 DEFAULTS = eq.VehicleParameters()
 
 
-VERSION = "0+unknown"   # castor-shimmy's version: castor.fmu.builder writes it in at build time
+VERSION = "0+unknown"   # castor-shimmy's version: castor.build.builder writes it in at build time
 
 
 class Vehicle(Fmi2Slave):

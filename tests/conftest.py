@@ -44,7 +44,7 @@ def any_fmu(request) -> pathlib.Path:
 def chassis_fmu(tmp_path_factory) -> pathlib.Path:
     """Chassis.fmu (examples/vehicle_cosim.py's second FMU), built once in a subprocess."""
     path = tmp_path_factory.mktemp("chassis") / "Chassis.fmu"
-    code = f"from castor.fmu.builder import build_chassis_fmu; build_chassis_fmu({str(path)!r})"
+    code = f"from castor.build.builder import build_chassis_fmu; build_chassis_fmu({str(path)!r})"
     subprocess.run([sys.executable, "-c", code], check=True, cwd=REPO, capture_output=True, timeout=300)
     return path
 
@@ -53,6 +53,6 @@ def chassis_fmu(tmp_path_factory) -> pathlib.Path:
 def vehicle_fmu(tmp_path_factory) -> pathlib.Path:
     """Vehicle.fmu (examples/taxi_turn.py's vehicle), built once in a subprocess."""
     path = tmp_path_factory.mktemp("vehicle") / "Vehicle.fmu"
-    code = f"from castor.fmu.builder import build_vehicle_fmu; build_vehicle_fmu({str(path)!r})"
+    code = f"from castor.build.builder import build_vehicle_fmu; build_vehicle_fmu({str(path)!r})"
     subprocess.run([sys.executable, "-c", code], check=True, cwd=REPO, capture_output=True, timeout=300)
     return path

@@ -21,8 +21,8 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))   # state_mutat
 
 from fmpy.fmi1 import FMICallException
 
-from castor.fmu.runner import CastorFMU
-from castor.native.schema import MAX_ANGLE
+from castor.host.runner import CastorFMU
+from castor.spec.schema import MAX_ANGLE
 
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 

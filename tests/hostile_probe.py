@@ -24,7 +24,7 @@ from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CoSimulation, fmi2FMUstate, fmi2Terminated
 
-from castor.fmu.runner import _LogRouter
+from castor.host.runner import _LogRouter
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))   # state_mutations
 

@@ -6,7 +6,7 @@ they disagree), and the record is written again with a valid CRC-32: the compone
 not the checksum, has to refuse it. Each mutation says which field names a refusal must quote.
 
 Shared by tests/fuzz_worker.py (which applies the mutations inside the host process) and
-tests/test_fuzz.py (which lists the cases). Standard library plus castor.native.schema only.
+tests/test_fuzz.py (which lists the cases). Standard library plus castor.spec.schema only.
 """
 
 from __future__ import annotations
@@ -17,8 +17,8 @@ import struct
 import zlib
 from dataclasses import dataclass, field, replace
 
-from castor.native import schema
-from castor.physics.variables import INPUTS, PARAMETERS
+from castor.spec import schema
+from castor.spec.variables import INPUTS, PARAMETERS
 
 HEADER = struct.Struct("<16sIII")
 FIELD = struct.Struct("<HBBI")

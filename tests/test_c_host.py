@@ -4,7 +4,7 @@ library and returns from main normally, as simulators do.
 Castor.fmu and Chassis.fmu (pythonfmu) run with libpython preloaded. With pythonfmu's stock
 export layer these runs crashed at exit (heap corruption: the slave module's globals were
 released once per instantiation, and the interpreter state was used after its static destructor
-ran; see src/castor/fmu/pythonfmu_export/PATCHES.md). The FMUs built here carry the patched
+ran; see src/castor/build/pythonfmu_export/PATCHES.md). The FMUs built here carry the patched
 layer. CastorNative.fmu (C, no Python) runs with an empty environment (env -i: no LD_PRELOAD,
 no PATH), also under valgrind. Every run must exit with status 0, whatever the FMU's status:
 after a Discard the host terminates and frees, after a Fatal it calls nothing.

@@ -287,12 +287,12 @@ def _source_copy_with_sigma(dest: pathlib.Path, sigma: float) -> pathlib.Path:
     import importlib.resources
     package = pathlib.Path(castor.__file__).resolve().parent
     shutil.copytree(package, dest / "castor", ignore=shutil.ignore_patterns("__pycache__"))
-    slaves = pathlib.Path(str(importlib.resources.files("castor.fmu.slave_sources")))
-    if not (dest / "castor" / "fmu" / "slave_sources").exists():
-        shutil.copytree(slaves, dest / "castor" / "fmu" / "slave_sources",
+    slaves = pathlib.Path(str(importlib.resources.files("castor.build.slave_sources")))
+    if not (dest / "castor" / "build" / "slave_sources").exists():
+        shutil.copytree(slaves, dest / "castor" / "build" / "slave_sources",
                         ignore=shutil.ignore_patterns("__pycache__"))
     # the catalogue holds the one default (Parameters takes it from there)
-    path, old = dest / "castor" / "physics" / "variables.py", '_p("sigma", 30.0,'
+    path, old = dest / "castor" / "spec" / "variables.py", '_p("sigma", 30.0,'
     text = path.read_text()
     assert text.count(old) == 1, old
     path.write_text(text.replace(old, f'_p("sigma", {sigma!r},'))
@@ -310,11 +310,11 @@ def test_two_builds_with_different_code_run_their_own_code_in_one_host(castor_fm
     other = tmp_path / "Other.fmu"
     env = dict(os.environ, PYTHONPATH=str(source))
     proc = subprocess.run([sys.executable, "-c",
-                           f"from castor.fmu.builder import build_fmu; build_fmu({str(other)!r})"],
+                           f"from castor.build.builder import build_fmu; build_fmu({str(other)!r})"],
                           capture_output=True, text=True, timeout=300, env=env, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     script = textwrap.dedent(f"""
-        from castor.fmu.runner import CastorFMU
+        from castor.host.runner import CastorFMU
         rows = []
         for path in ({str(castor_fmu)!r}, {str(other)!r}, {str(castor_fmu)!r}):
             fmu = CastorFMU(path)
@@ -336,7 +336,7 @@ def test_concurrent_builds_to_one_destination_never_leave_a_corrupt_zip(castor_f
     reader sees is complete (testzip, and the bytes of a normal build), no temporary file is left."""
     dest = tmp_path / "Castor.fmu"
     expected = castor_fmu.read_bytes()
-    code = f"from castor.fmu.builder import build_fmu; build_fmu({str(dest)!r})"
+    code = f"from castor.build.builder import build_fmu; build_fmu({str(dest)!r})"
 
     def build(_):
         return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=REPO)
@@ -385,6 +385,6 @@ def test_castor_build_with_an_unusable_cache_warns_once_and_still_builds(tmp_pat
     assert warnings_[0].startswith("castor: warning: not using the cache"), warnings_[0]
     fmu = work / "build" / "Castor.fmu"
     assert sorted(p.relative_to(work).as_posix() for p in work.rglob("*")) == ["build", "build/Castor.fmu"]
-    from castor.fmu.runner import run_fmu
+    from castor.host.runner import run_fmu
     result = run_fmu(fmu, stop_time=0.01, step_size=1e-3)
     assert result.error is None and len(result.t) == 11 and all(map(math.isfinite, result.data["delta"]))

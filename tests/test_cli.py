@@ -55,7 +55,7 @@ def test_castor_build_with_defaults_writes_build_castor_fmu(tmp_path):
     proc = subprocess.run([str(script), "build", "--out", str(fmu)], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert fmu.is_file() and proc.stdout.strip().endswith("Castor.fmu")
-    code = ("import argparse, castor.cli as c, castor.fmu.builder as b; "
+    code = ("import argparse, castor.cli as c, castor.build.builder as b; "
             "b.build_fmu = lambda dest: dest; "
             "c.cmd_build(argparse.Namespace(out=None, native=False, chassis=False))")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
@@ -74,7 +74,7 @@ def test_console_script_is_installed_and_helps():
 def test_an_input_out_of_range_is_refused_by_the_cli_and_by_the_fmu_in_one_line(castor_fmu, capsys, tmp_path):
     """simulate refuses it before the FMU starts (no file); the FMU's own refusal (a host that sets it) is one
     line with the reason, not pythonfmu's '(in [setReal] PyObject_CallMethod)'."""
-    from castor.fmu.runner import CastorFMU
+    from castor.host.runner import CastorFMU
     assert main(["simulate", "--fmu", str(castor_fmu), "--set", "v=nan", "--out", str(tmp_path / "x.csv")]) == 2
     err = capsys.readouterr().err.strip()
     assert err == "castor: error: input 'v' = nan is invalid: allowed 0 <= v <= 150 m/s", err
@@ -159,7 +159,7 @@ def test_simulate_ends_at_the_stop_time_when_it_is_no_multiple_of_the_step(casto
     import pathlib
     import numpy as np
     import castor
-    from castor.csv_files import read_columns
+    from castor.io.csv_files import read_columns
     out = tmp_path / "q.csv"
     script = pathlib.Path(sys.executable).with_name("castor")
     proc = subprocess.run([str(script), "simulate", "--fmu", str(castor_fmu), "--stop-time", "1", "--step", "0.003",
@@ -175,7 +175,7 @@ def test_simulate_ends_at_the_stop_time_when_it_is_no_multiple_of_the_step(casto
 
 
 def test_step_plan_keeps_whole_multiples_exactly():
-    from castor.fmu.runner import plan_steps
+    from castor.host.runner import plan_steps
     assert plan_steps(0.0, 1.0, 1e-3) == (1000, 0.0)          # 1 / 1e-3 is 999.9999999999999 in floats
     assert plan_steps(0.0, 0.2, 1e-4) == (2000, 0.0)
     n, last = plan_steps(0.0, 1.0, 0.003)
@@ -184,12 +184,12 @@ def test_step_plan_keeps_whole_multiples_exactly():
 
 
 def test_gear_presets_start_every_command_from_the_same_gear(tmp_path):
-    """--gear somieski gives the same numbers as the Python API on castor.physics.presets' gear:
+    """--gear somieski gives the same numbers as the Python API on castor.spec.presets' gear:
     a sweep's damping ratios (linearization, equal to rounding) with Somieski's normal force, and
     --set changing the gear (sigma) after it."""
     import csv
     from castor.physics.linearization import dominant_mode
-    from castor.physics.presets import somieski_load, somieski_parameters
+    from castor.spec.presets import somieski_load, somieski_parameters
     out = tmp_path / "s.csv"
     assert main(["sweep", "--gear", "somieski", "--param", "sigma", "--values", "20,40", "--speeds", "30,60",
                  "--out", str(out), "--quiet"]) == 0

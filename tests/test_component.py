@@ -15,9 +15,9 @@ import pytest
 import castor
 from castor.native.component import Component, Status
 from castor.native.library import component_library
-from castor.native.schema import FmiState
-from castor.physics.errors import ParameterError
-from castor.physics.variables import CATALOGUE, by_name, range_text
+from castor.spec.schema import FmiState
+from castor.spec.errors import ParameterError
+from castor.spec.variables import CATALOGUE, by_name, range_text
 
 VR = {v.name: i for i, v in enumerate(CATALOGUE)}
 
@@ -52,7 +52,7 @@ def initialized(**parameters) -> tuple[Component, Logged]:
 
 def test_a_refused_value_is_quoted_as_the_python_api_quotes_it():
     """The component and castor.Parameters refuse the same values with the same words: the value as
-    Python's repr writes it, the range as castor.physics.variables.range_text does (200 random
+    Python's repr writes it, the range as castor.spec.variables.range_text does (200 random
     out-of-range values of several parameters; 200.0, 1e-05, 1e+16 and the like included)."""
     rng = random.Random(5)
     names = ["sigma", "m_arm", "R_wheel", "K_camber", "C_M_alpha", "friction_rate", "rtol"]
@@ -105,7 +105,7 @@ def test_init_mode_outputs_are_the_initial_state_of_the_values_set():
     c.enter_initialization_mode()
     c.set_real([VR["delta_dot_0"], VR["rake"], VR["F_load"]], [2.0, 0.3, 900.0])
     status, values = c.get_real([VR["F_A_y"], VR["energy"], VR["psi_dot"]])
-    from castor.physics.inputs import PiecewiseInputs
+    from castor.spec.inputs import PiecewiseInputs
     reference = castor.Simulator(castor.Parameters(delta_dot_0=2.0, rake=0.3),
                                  PiecewiseInputs(0.0, 40.0, 0.0, 0.0, 900.0, 0.0)).outputs()
     assert status == Status.OK and values == [reference["F_A_y"], reference["energy"], reference["psi_dot"]]

@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from castor.fmu.model_description import (FIGURES_END, FIGURES_START, TABLE1_END, TABLE1_START, figure_table,
+from castor.build.model_description import (FIGURES_END, FIGURES_START, TABLE1_END, TABLE1_START, figure_table,
                                           table1_table, update_docs)
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
@@ -21,12 +21,12 @@ def test_the_model_pages_tables_are_current():
     for start, end, make in ((TABLE1_START, TABLE1_END, table1_table), (FIGURES_START, FIGURES_END, figure_table)):
         assert start in text and end in text, f"docs/model.md lacks the markers {start} ... {end}"
         assert text.split(start)[1].split(end)[0].strip() == make(), (
-            "docs/model.md is stale: python -m castor.fmu.model_description build/Castor.fmu docs/model.md")
+            "docs/model.md is stale: python -m castor.build.model_description build/Castor.fmu docs/model.md")
     assert update_docs(text) == text
 
 
 def test_the_table1_table_shows_the_catalogue_defaults():
-    from castor.physics.variables import by_name
+    from castor.spec.variables import by_name
     table = table1_table()
     assert "| Kc | `K_camber` | 45000 N m/rad |" in table and by_name("K_camber").start == 45000.0
     assert "| zG0 | `z_G0` | −0.52 m |" in table

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from castor import Parameters
-from castor.physics import _generated as gen
-from castor.physics.dynamics import CastorDynamics, lagrange_multiplier_solve, udwadia_kalaba
-from castor.physics.inputs import InputValues
+from castor.oracle import _generated as gen
+from castor.oracle.dynamics import CastorDynamics, lagrange_multiplier_solve, udwadia_kalaba
+from castor.spec.inputs import InputValues
 
 RNG = np.random.default_rng(20100116)
 

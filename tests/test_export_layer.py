@@ -8,8 +8,8 @@ import shutil
 
 import pytest
 
-from castor.fmu import export_layer
-from castor.fmu.patches import PatchError, apply_series, git_blob_id, parse_patch, series
+from castor.build import export_layer
+from castor.build.patches import PatchError, apply_series, git_blob_id, parse_patch, series
 
 LAYER = export_layer.LAYER_DIR
 MARKER = re.compile(r"castor patch (\d+)\b")

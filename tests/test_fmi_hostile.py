@@ -17,7 +17,7 @@ import zipfile
 
 import pytest
 
-from castor.physics.variables import INPUTS, PARAMETERS
+from castor.spec.variables import INPUTS, PARAMETERS
 
 PROBE = pathlib.Path(__file__).with_name("hostile_probe.py")
 PARAMETERS_WITH_RANGES = [v.name for v in PARAMETERS if v.kind in ("Real", "Integer")
@@ -363,7 +363,7 @@ def test_declared_dependencies_cover_what_the_fmu_does_with_the_tyre(any_fmu):
     (from a saved state) and each parameter before initialization, and read every output. Any output
     that moves must declare the input (ModelStructure/Outputs) or the parameter (InitialUnknowns):
     e.g. M_tyre on vy_support and ay_support, F_A_y on sigma_tyre, C_M_alpha and y_tyre_0."""
-    from castor.fmu.runner import CastorFMU
+    from castor.host.runner import CastorFMU
     outputs_deps, initial_deps = _structure(any_fmu)
     base_parameters = {"tyre": 1, "rake": 0.1, "psi_0": 0.02, "y_tyre_0": 0.003, "rigid_lateral": False,
                        "delta_0": 0.01}

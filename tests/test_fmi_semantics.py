@@ -11,8 +11,8 @@ import pytest
 from fmpy.validation import validate_fmu
 
 import castor
-from castor.fmu.runner import INPUT_NAMES, CastorFMU
-from castor.physics.inputs import PiecewiseInputs
+from castor.host.runner import INPUT_NAMES, CastorFMU
+from castor.spec.inputs import PiecewiseInputs
 from castor.physics.simulation import OUTPUT_NAMES, Simulator
 
 INIT_CASE = {"delta_dot_0": 2.0, "rake": 0.47, "K_camber": 22e3}
@@ -192,7 +192,7 @@ def test_a_bounded_step_ends_exactly_at_the_communication_point():
 
 def test_ssp_carries_the_fixed_step_annotation_and_starts_from_consistent_connections(
         any_fmu, chassis_fmu, tmp_path):
-    from castor.fmu.cosim import OMS_NAMESPACE, simulate_ssp_consistent, write_ssp
+    from castor.cosim.masters import OMS_NAMESPACE, simulate_ssp_consistent, write_ssp
     ssp = write_ssp(tmp_path / "gear.ssp", any_fmu, chassis_fmu, step_size=1e-3, stop_time=0.01)
     ssd = ET.fromstring(zipfile.ZipFile(ssp).read("SystemStructure.ssd"))
     master = ssd.find(f".//{{{OMS_NAMESPACE}}}FixedStepMaster")

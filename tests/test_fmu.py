@@ -10,12 +10,12 @@ from fmpy.validation import validate_fmu
 
 import castor
 from castor import Parameters
-from castor.fmu.model_description import UNITS
-from castor.physics.parameters import PARAMETER_UNITS
+from castor.build.model_description import UNITS
+from castor.spec.parameters import PARAMETER_UNITS
 from castor.physics.simulation import IMPULSE_DESCRIPTIONS, OUTPUT_UNITS
-from castor.fmu.runner import CastorFMU
-from castor.physics.dynamics import CastorDynamics
-from castor.physics.manifold import Manifold
+from castor.host.runner import CastorFMU
+from castor.oracle.dynamics import CastorDynamics
+from castor.oracle.manifold import Manifold
 
 
 @pytest.fixture(scope="module")
@@ -156,8 +156,8 @@ def test_wrench_outputs_agree_with_multipliers_and_lagrange_projections():
     damper and steer moment (sigma deltad - M_steer), along the camber axis
     the camber spring (K_camber psi), both from the Lagrange equations.
     """
-    from castor.physics import _generated as gen
-    from castor.physics.inputs import InputValues
+    from castor.oracle import _generated as gen
+    from castor.spec.inputs import InputValues
     from castor.physics.simulation import output_values
     rng = np.random.default_rng(7)
     for rigid in (True, False):
@@ -241,13 +241,13 @@ def test_state_save_restore_and_serialize(any_fmu):
 @pytest.mark.parametrize("value,expected", [(True, True), (False, False), (0, False), (1, True), ("false", False),
                                             ("TRUE", True), ("0", False)])
 def test_harness_parses_booleans_strictly(value, expected):
-    from castor.fmu.runner import parse_boolean
+    from castor.host.runner import parse_boolean
     assert parse_boolean("rigid_lateral", value) is expected
 
 
 @pytest.mark.parametrize("value", ["no", float("nan"), 0.5, 2, None, "yes please"])
 def test_harness_refuses_what_is_not_a_boolean(fmu, value):
-    from castor.fmu.runner import parse_boolean
+    from castor.host.runner import parse_boolean
     with pytest.raises(ValueError, match="'rigid_lateral'.*allowed true, false, 1 or 0"):
         parse_boolean("rigid_lateral", value)
     with pytest.raises(ValueError, match="rigid_lateral"):

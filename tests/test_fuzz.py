@@ -17,7 +17,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
-from castor.physics.variables import INPUTS, PARAMETERS
+from castor.spec.variables import INPUTS, PARAMETERS
 
 SEED = 20261215
 BATCH = 60
@@ -164,7 +164,7 @@ def test_illegal_sequences_and_bad_blobs_are_refused_with_error(fuzz_results):
 def test_one_communication_step_is_bounded_work(castor_fmu):
     """The stiffest allowed castor over a 100 s step: the integrator's step budget ends it with
     fmi2Discard and the reason, instead of holding the master for minutes."""
-    from castor.fmu.runner import CastorFMU
+    from castor.host.runner import CastorFMU
     with CastorFMU(castor_fmu) as fmu:
         r = fmu.run(parameters={"K_camber": 1e10, "sigma": 1e5}, stop_time=100.0, step_size=100.0,
                     outputs=["delta"])

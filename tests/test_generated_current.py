@@ -13,13 +13,13 @@ import pytest
 
 @pytest.mark.slow
 def test_generated_module_matches_the_derivation_at_random_states():
-    """Every function the derivation generates (its own table, castor.physics.derivation.functions)
+    """Every function the derivation generates (its own table, castor.oracle.derivation.functions)
     against the symbolic expressions evaluated by sympy at random states."""
     sympy = pytest.importorskip("sympy")
-    from castor.physics import _generated as gen
-    from castor.physics import derivation
-    from castor.physics.dynamics import param_vector
-    from castor.physics.parameters import Parameters
+    from castor.oracle import _generated as gen
+    from castor.oracle import derivation
+    from castor.oracle.dynamics import param_vector
+    from castor.spec.parameters import Parameters
 
     d = derivation.Derivation()
     rng = np.random.default_rng(7)
@@ -40,7 +40,7 @@ def test_generated_module_matches_the_derivation_at_random_states():
             # same expressions, other evaluation order: rounding only
             np.testing.assert_allclose(got, expected, rtol=1e-10, atol=1e-10 * (1 + np.abs(expected).max()),
                                        err_msg=f"_generated.{fn.name} is stale: run "
-                                               "python -m castor.physics.derivation")
+                                               "python -m castor.oracle.derivation")
 
 
 def test_the_c_layout_is_generated_from_the_current_catalogue():

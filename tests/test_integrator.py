@@ -57,7 +57,7 @@ def test_compiled_loop_takes_scipys_steps(case):
 
 def test_compiled_fmu_step_matches_scipy_step_by_step():
     """doStep semantics (one bounded advance per communication step) in both backends."""
-    from castor.physics.inputs import PiecewiseInputs
+    from castor.spec.inputs import PiecewiseInputs
     sims = [castor.Simulator(castor.Parameters(sigma=45.0), PiecewiseInputs(0.0, 40.0, 0, 0, 0, 0), backend=b)
             for b in ("c", "numpy")]
     for k in range(1, 301):
@@ -136,7 +136,7 @@ def test_advance_with_outputs_equals_advance_then_outputs(params):
     """The FMU's doStep path (one compiled call for the step and the outputs) gives the same state and
     outputs, bit for bit, as advancing and then evaluating the outputs, over 200 communication steps,
     with a moving support over part of them."""
-    from castor.physics.inputs import PiecewiseInputs
+    from castor.spec.inputs import PiecewiseInputs
     from castor.physics.simulation import Simulator
     inputs = PiecewiseInputs(0.0, 35.0, 0.0, 0.02, 500.0, 1.0, 0.0)
     a, b = Simulator(params, inputs), Simulator(params, inputs)

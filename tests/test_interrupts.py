@@ -21,8 +21,8 @@ import time
 import numpy as np
 import pytest
 
-from castor.csv_files import replaced_atomically
-from castor.fmu.runner import CastorFMU, deferred_interrupts, interrupt_pending
+from castor.io.csv_files import replaced_atomically
+from castor.host.runner import CastorFMU, deferred_interrupts, interrupt_pending
 
 # SIGINT delivered to CLI subprocesses mid-run: slow
 pytestmark = [pytest.mark.slow]
@@ -108,7 +108,7 @@ def test_simulate_aborts_with_130_and_writes_nothing(castor_fmu, tmp_path):
 def test_cosim_aborts_with_130_and_writes_nothing(castor_fmu, vehicle_fmu, tmp_path, count):
     """castor cosim's bar counts communication steps (7000 for NoseGearStable at 1 ms); at 0 the
     interrupt lands while the FMUs are unpacked, instantiated and initialized."""
-    from castor.fmu.vehicle_system import SYSTEMS, write_vehicle_ssp
+    from castor.cosim.systems import SYSTEMS, write_vehicle_ssp
     ssp = write_vehicle_ssp(tmp_path / "nose.ssp", SYSTEMS["NoseGearStable"], castor_fmu, vehicle_fmu)
     work = tmp_path / "run"
     work.mkdir()

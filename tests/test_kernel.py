@@ -5,11 +5,11 @@ import pytest
 
 import castor
 from castor import Parameters
-from castor.physics.dynamics import CastorDynamics
-from castor.physics.inputs import InputValues
+from castor.oracle.dynamics import CastorDynamics
+from castor.spec.inputs import InputValues
 from castor.native.library import library_error, load_library
 from castor.physics.kernel import CKernel, NumpyKernel
-from castor.physics.manifold import Manifold
+from castor.oracle.manifold import Manifold
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +40,7 @@ def _name(config: dict) -> str:
 
 @pytest.mark.parametrize("config", _configurations(), ids=_name)
 def test_backends_agree_at_random_states(lib, config):
-    """The compiled library against its numpy oracle (castor.physics.dynamics) at random states and
+    """The compiled library against its numpy oracle (castor.oracle.dynamics) at random states and
     inputs, in every model configuration: the same expressions in another evaluation order, so the
     right-hand sides agree to rounding (1e-11) and every output to 1e-10 (forces and moments: of 1 kN)."""
     rng = np.random.default_rng(3)

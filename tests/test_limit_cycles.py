@@ -19,7 +19,7 @@ from castor.analysis.limit_cycles import (BRANCH_COLUMNS, ReducedSystem, continu
                                           diagram, hopf_point, shoot)
 from castor.analysis.nose_gear import somieski_load, somieski_parameters, stability_boundary
 from castor.analysis.stability import critical_speeds
-from castor.physics.errors import ParameterError
+from castor.spec.errors import ParameterError
 from helpers import work_energy_terms
 
 SATURATED = dict(sigma=20.0, alpha_sat=0.05)     # Somieski's gear, too little damping, saturated tyre
@@ -67,7 +67,7 @@ def test_amplitude_grows_as_the_square_root_near_a_supercritical_hopf(saturated_
 def test_shooting_orbit_is_the_steady_state_of_a_long_fmu_run(castor_fmu):
     """Castor.fmu run for 3 s at 0.1 ms steps (about 195 samples per period): its last 0.5 s agree
     with the shot orbit to 1 % in amplitude and 0.1 % in period."""
-    from castor.fmu.runner import run_fmu
+    from castor.host.runner import run_fmu
     p = somieski_parameters(**SATURATED)
     F = somieski_load(p)
     hopf = hopf_point(p, "v", 10.0, 80.0, F_load=F)
@@ -182,7 +182,7 @@ def test_work_energy_balance_with_friction_and_freeplay():
 def test_freeplay_is_a_dead_band():
     """Inside the band the spring is silent: with freeplay wider than the motion, K_steer changes
     nothing (equal to 1e-12); wider than zero, the moment is K (|delta| - freeplay/2)."""
-    from castor.physics.dynamics import steer_spring_deflection
+    from castor.oracle.dynamics import steer_spring_deflection
     a = castor.simulate(Parameters(delta_dot_0=0.5), t_end=0.3)
     b = castor.simulate(Parameters(delta_dot_0=0.5, K_steer=5e4, freeplay=0.5), t_end=0.3)
     np.testing.assert_allclose(b["delta"], a["delta"], rtol=0, atol=1e-12)

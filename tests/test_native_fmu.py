@@ -9,7 +9,7 @@ import zipfile
 import numpy as np
 import pytest
 
-from castor.fmu.runner import CastorFMU
+from castor.host.runner import CastorFMU
 
 # what the two model descriptions may differ in: who they are, and what a host needs to run them
 OWN_ATTRIBUTES = {"guid", "generationTool"}

@@ -13,7 +13,7 @@ import pytest
 import castor
 from castor.analysis.stability import linear_point
 from castor.analysis.sweep import sweep
-from castor.physics.errors import InputError, OperatingPointError
+from castor.spec.errors import InputError, OperatingPointError
 from castor.physics.operating_point import TYRE_MIN_SPEED, LowSpeedWarning, normal_force
 
 TYRE = castor.Parameters(tyre=1)
@@ -103,7 +103,7 @@ def test_saturated_tyre_linearizes_exactly_as_the_linear_one():
 
 
 def test_simulation_with_the_tyre_below_its_minimum_speed_warns_at_the_callers_line():
-    from castor.physics.inputs import Steps
+    from castor.spec.inputs import Steps
     for v in (0.5, Steps(20.0, {0.005: 0.2}), lambda t: 20.0 - 2000.0 * t):
         with pytest.warns(LowSpeedWarning, match="below its model's minimum speed 1 m/s") as record:
             castor.simulate(TYRE, v=v, t_end=0.01, F_load=2000.0)
@@ -120,7 +120,7 @@ def test_a_pulling_normal_force_is_refused_with_the_tyre_and_announced_on_the_ri
     reaches it, at the start or by a later step, is refused by name before any work; the rigid wheel's
     bilateral contact runs on and warns once, at the caller's line, from the first output time at which
     the model's own contact_ok is false (the FMUs log the same event)."""
-    from castor.physics.inputs import Steps
+    from castor.spec.inputs import Steps
     from castor.physics.operating_point import LiftOffWarning
     weight = normal_force(TYRE, 0.0)
     for load in (-2.0 * weight, Steps(0.0, {0.005: -2.0 * weight})):

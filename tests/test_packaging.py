@@ -14,7 +14,7 @@ import zipfile
 import pytest
 
 import castor
-from castor.fmu.builder import CHASSIS_SCRIPT, SLAVE_SCRIPT, slave_script
+from castor.build.builder import CHASSIS_SCRIPT, SLAVE_SCRIPT, slave_script
 from helpers import REPO
 
 
@@ -31,7 +31,7 @@ def test_the_package_carries_what_building_needs():
         assert (csrc / name).is_file(), name
     for name in (SLAVE_SCRIPT, CHASSIS_SCRIPT):
         assert slave_script(name).read_text().startswith('"""'), name
-    layer = importlib.resources.files("castor.fmu") / "pythonfmu_export"
+    layer = importlib.resources.files("castor.build") / "pythonfmu_export"
     listed = [line.split()[1] for line in (layer / "UPSTREAM.sha1").read_text().splitlines()
               if line and not line.startswith("#")]
     assert "pythonfmu/fmi2.cpp" in listed and "LICENSE" in listed
@@ -53,7 +53,7 @@ def test_castor_is_imported_from_the_installation_under_test():
 
 def _build(kind: str, dest: pathlib.Path, env: dict | None = None) -> subprocess.CompletedProcess:
     builder = "build_chassis_fmu" if kind == "chassis" else "build_fmu"
-    code = f"from castor.fmu.builder import {builder}; print({builder}({str(dest)!r}))"
+    code = f"from castor.build.builder import {builder}; print({builder}({str(dest)!r}))"
     return subprocess.run([sys.executable, "-W", "always", "-c", code], capture_output=True, text=True,
                           timeout=300, env=env, cwd=dest.parent)
 
@@ -73,7 +73,7 @@ def test_builds_are_byte_identical(castor_fmu, chassis_fmu, tmp_path):
 def test_guid_follows_the_content(castor_fmu):
     """The GUID is the hash of the members (the GUID file aside, with the placeholder in the XML):
     recomputed from the built FMU it is the same, and one changed byte changes it."""
-    from castor.fmu.builder import GUID_FILE, GUID_PLACEHOLDER, _content_guid
+    from castor.build.builder import GUID_FILE, GUID_PLACEHOLDER, _content_guid
     with zipfile.ZipFile(castor_fmu) as z:
         members = {name: z.read(name) for name in z.namelist()}
     guid = members.pop(GUID_FILE).decode()
@@ -213,7 +213,7 @@ def test_license_file_matches_the_metadata():
 def test_the_fmus_carry_the_patched_export_layer(castor_fmu, chassis_fmu):
     """Both FMUs ship the layer compiled from pythonfmu_export/upstream/ with patches/ applied, not
     pythonfmu's stock binary (the test machines have a C++ compiler and the Python headers)."""
-    from castor.fmu.export_layer import export_layer_bytes
+    from castor.build.export_layer import export_layer_bytes
     patched = export_layer_bytes()
     import importlib.metadata
     # the installed distribution's file (the module 'pythonfmu' may be an FMU's bundled copy here)

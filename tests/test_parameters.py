@@ -5,10 +5,10 @@ import math
 import pytest
 
 import castor
-import castor.physics.inputs
-import castor.physics.parameters
+import castor.spec.inputs
+import castor.spec.parameters
 from castor import ParameterError, Parameters
-from castor.physics.presets import figure_presets
+from castor.spec.presets import figure_presets
 
 
 def paper_figure(number):
@@ -60,13 +60,13 @@ BAD_VALUES = [
 def test_inertias_that_break_the_triangle_inequality_are_accepted_with_a_warning(changes, named):
     """The paper's Fig. 8 wheel (I_wheel_y = 0.70, diametral 0.19) is no rigid body, but the mass
     matrix stays positive definite: a warning that names the changed inertia, not an error."""
-    with pytest.warns(castor.physics.parameters.InertiaWarning, match="triangle inequality") as record:
+    with pytest.warns(castor.spec.parameters.InertiaWarning, match="triangle inequality") as record:
         p = Parameters().replace(**changes)
     assert named in str(record[0].message)
-    from castor.physics.dynamics import CastorDynamics
+    from castor.oracle.dynamics import CastorDynamics
     import numpy as np
     M = CastorDynamics(p).system(np.array([0, 0, -0.9, 0.1, 0.05, 0]), np.zeros(6),
-                                 castor.physics.inputs.InputValues(40, 0, 0, 0, 0, 0, 0))[0]
+                                 castor.spec.inputs.InputValues(40, 0, 0, 0, 0, 0, 0))[0]
     assert np.linalg.eigvalsh(M).min() > 0
 
 
@@ -114,7 +114,7 @@ def test_a_preset_of_no_rigid_body_is_announced_once_at_the_callers_line():
         sweep(parameter=spec.parameter, values=spec.values, speeds=[10.0, 20.0, 30.0], curves=spec.curves,
               curve_names=spec.curve_names)
         spec.curves[2].replace(sigma=60.0)         # no inertia changed: nothing new to say
-    inertia = [w for w in caught if issubclass(w.category, castor.physics.parameters.InertiaWarning)]
+    inertia = [w for w in caught if issubclass(w.category, castor.spec.parameters.InertiaWarning)]
     assert len(inertia) == 1 and "I_wheel_y = 0.7" in str(inertia[0].message)
     assert inertia[0].filename == __file__
 

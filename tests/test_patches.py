@@ -1,4 +1,4 @@
-"""The strict unified-diff applier (castor.fmu.patches)."""
+"""The strict unified-diff applier (castor.build.patches)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import subprocess
 
 import pytest
 
-from castor.fmu.patches import PatchError, apply_patch, git_blob_id, parse_patch, series
+from castor.build.patches import PatchError, apply_patch, git_blob_id, parse_patch, series
 
 OLD = b"".join(b"line %d\n" % k for k in range(1, 11))
 

@@ -90,8 +90,9 @@ def test_every_readme_command_runs_and_prints_what_the_readme_shows(workdir, ind
 def test_the_interface_documents_tables_are_current(castor_fmu):
     """docs/fmu_interface.md's variable table (from the built model description) and its saved-state
     table (from the schema) are what the generator writes today."""
-    from castor.fmu.model_description import update_docs
+    from castor.build.model_description import update_docs
     xml_text = zipfile.ZipFile(castor_fmu).read("modelDescription.xml").decode("utf-8")
     text = (REPO / "docs" / "fmu_interface.md").read_text()
     assert text == update_docs(text, xml_text), (
-        "docs/fmu_interface.md is stale: python -m castor.fmu.model_description build/Castor.fmu docs/fmu_interface.md")
+        "docs/fmu_interface.md is stale: "
+        "python -m castor.build.model_description build/Castor.fmu docs/fmu_interface.md")

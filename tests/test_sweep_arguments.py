@@ -8,7 +8,7 @@ import pytest
 
 import castor
 from castor.analysis.sweep import MAX_GRID, MAX_POINTS, SweepResult, parse_grid, parse_speeds, sweep
-from castor.physics.errors import ArgumentError, CastorError
+from castor.spec.errors import ArgumentError, CastorError
 
 
 def test_a_million_value_sweep_is_refused_with_its_size_before_any_point():

@@ -15,10 +15,10 @@ from castor.physics.linearization import JACOBIAN_STEP
 from castor.analysis.nose_gear import (SOMIESKI, reduced_state_matrix, somieski_load, somieski_parameters,
                                        stability_boundary)
 from castor.analysis.sweep import sweep
-from castor.physics.dynamics import CastorDynamics
-from castor.physics.errors import ParameterError
-from castor.physics.inputs import InputValues
-from castor.physics.tyre import V_MIN, TyreModel
+from castor.oracle.dynamics import CastorDynamics
+from castor.spec.errors import ParameterError
+from castor.spec.inputs import InputValues
+from castor.oracle.tyre import V_MIN, TyreModel
 from helpers import work_energy_terms
 
 REFERENCE = pathlib.Path(__file__).with_name("data") / "rigid_wheel_reference.npz"
@@ -163,7 +163,7 @@ def test_fmu_fit_agrees_with_eigenvalues_for_the_tyre(castor_fmu):
 def test_fmu_tyre_run_matches_the_in_process_model(any_fmu):
     """Castor.fmu with tyre = 1 (an Integer parameter) equals castor.simulate to the integrator's
     tolerance (rtol 1e-9: 1e-6 of each output's range)."""
-    from castor.fmu.runner import run_fmu
+    from castor.host.runner import run_fmu
     params = dict(tyre=1, K_steer=500.0, kappa_tyre=20.0, y_tyre_0=0.003, rake=0.1)
     run = run_fmu(any_fmu, parameters=params, inputs={"v": 30.0, "F_load": 800.0}, stop_time=0.3,
                   step_size=1e-3).raise_for_error()
@@ -229,8 +229,8 @@ def test_saturated_tyre_settles_on_a_limit_cycle_where_the_linear_one_diverges()
 def test_relaxation_equation_reduces_to_somieskis_kinematics():
     """dy/dt = -(V/sigma) y + V psi + (e - a) dpsi/dt for a yawing wheel, checked on the generated
     kinematics at a small yaw (rake 0, camber locked): agreement to second order in the angle."""
-    from castor.physics.inputs import InputValues
-    from castor.physics.manifold import Manifold
+    from castor.spec.inputs import InputValues
+    from castor.oracle.manifold import Manifold
     p = somieski_parameters()
     dyn = CastorDynamics(p)
     psi, psid, y, V = 1e-4, 0.3, 1e-3, 30.0
@@ -259,7 +259,7 @@ def test_bad_tyre_parameters_are_refused_by_name(changes, name):
 
 
 def test_fmu_refuses_a_bad_integer_by_name(any_fmu):
-    from castor.fmu.runner import FmuError, run_fmu
+    from castor.host.runner import FmuError, run_fmu
     result = run_fmu(any_fmu, parameters={"tyre": 3}, stop_time=0.01, step_size=1e-3)
     assert isinstance(result.error, FmuError)
     assert "'tyre' = 3 is invalid: allowed 0 <= tyre <= 1" in str(result.error) + " ".join(result.messages)

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
 
-from castor.fmu.cosim import cosimulate_vehicle, simulate_ssp_consistent
-from castor.fmu.runner import CastorFMU, FmuError
-from castor.fmu.vehicle_system import (SYSTEMS, TROLLEY, VehicleSystem, monolithic, read_vehicle_ssp,
+from castor.cosim.masters import cosimulate_vehicle, simulate_ssp_consistent
+from castor.host.runner import CastorFMU, FmuError
+from castor.cosim.systems import (SYSTEMS, TROLLEY, VehicleSystem, monolithic, read_vehicle_ssp,
                                        write_vehicle_ssp)
 from castor.vehicle import VehicleParameters
 
@@ -90,7 +90,7 @@ def test_vehicle_fmu_refuses_bad_parameters_naming_them(vehicle_fmu):
 def test_the_ssps_carry_the_fixed_step_annotation_and_run_in_fmpy(ssps):
     """Each SSP: OMSimulator's FixedStepMaster with the system's step, a DefaultExperiment, the bindings;
     fmpy.ssp's own simulate_ssp runs it as it is (from zero connectors); fmpy.ssp's machinery started
-    from consistent connections (simulate_ssp_consistent) is the Jacobi master of castor.fmu.cosim, two
+    from consistent connections (simulate_ssp_consistent) is the Jacobi master of castor.cosim.masters, two
     implementations of one algorithm: equal to 1e-12 rad."""
     from fmpy.ssp.simulation import simulate_ssp
     for name, ssp in ssps.items():

@@ -18,7 +18,7 @@ import pytest
 import castor
 from castor.analysis.sweep import CSV_COLUMNS, SweepResult, sweep
 from castor.cli import FIGURE_4_5_COLUMNS, main
-from castor.csv_files import read_columns
+from castor.io.csv_files import read_columns
 
 NUMERIC_SWEEP_COLUMNS = ("v", "value", "omega_s", "zeta", "omega_n")
 
@@ -95,7 +95,7 @@ def test_cli_tables_read_back(argv, tmp_path):
 
 
 def test_simulate_and_figure_4_csv_read_back(castor_fmu, tmp_path):
-    from castor.fmu.runner import run_fmu
+    from castor.host.runner import run_fmu
     out = tmp_path / "run.csv"
     assert main(["simulate", "--fmu", str(castor_fmu), "--set", "v=30", "--stop-time", "0.2",
                  "--out", str(out)]) == 0
@@ -128,7 +128,7 @@ def test_simulation_result_csv_reads_back(tmp_path):
 
 
 def test_cosimulation_csv_reads_back(castor_fmu, chassis_fmu, tmp_path):
-    from castor.fmu.cosim import cosimulate
+    from castor.cosim.masters import cosimulate
     result = cosimulate(castor_fmu, chassis_fmu, step=2e-3, stop_time=0.02)
     table = read_columns(result.to_csv(tmp_path / "cosim.csv"))
     assert np.array_equal(table["time"], result.t)
@@ -140,7 +140,7 @@ def test_cosimulation_csv_reads_back(castor_fmu, chassis_fmu, tmp_path):
 def test_numpy_scalars_are_written_as_plain_decimals(tmp_path):
     """The numpy-2 repr trap itself: numpy scalars in, plain decimals out."""
     from castor.analysis.sweep import SweepRow
-    from castor.csv_files import number_text, plain_json
+    from castor.io.csv_files import number_text, plain_json
     row = SweepRow(np.float64(10.0), "sigma", np.float32(30.0), "eig", np.float64(25.7343110551253),
                    np.float64(0.0123), np.float64(math.nan), np.bool_(True))
     path = SweepResult([row], {"x": np.float64(1.5), "n": np.int64(3), "a": np.arange(2.0)}).to_csv(tmp_path / "r.csv")

@@ -13,11 +13,11 @@ from scipy.integrate import simpson
 import castor
 from castor import InputError, Parameters
 from castor.native.library import load_library
-from castor.physics.dynamics import CastorDynamics
-from castor.physics.inputs import InputValues, PiecewiseInputs, support_travel
+from castor.oracle.dynamics import CastorDynamics
+from castor.spec.inputs import InputValues, PiecewiseInputs, support_travel
 from castor.physics.kernel import CKernel, NumpyKernel
 from castor.physics.linearization import steady_turn
-from castor.physics.manifold import Manifold
+from castor.oracle.manifold import Manifold
 
 CONFIGURATIONS = [dict(), dict(rigid_lateral=False), dict(tyre=1), dict(tyre=1, rigid_lateral=False),
                   dict(rigid_camber=True, rigid_lateral=False)]

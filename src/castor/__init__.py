@@ -26,10 +26,10 @@ except _metadata.PackageNotFoundError:      # a source tree that is not installe
 
 # public name -> the module that defines it
 _LAZY = {
-    "Steps": ".physics.inputs",
-    **dict.fromkeys(("CastorError", "InputError", "IntegrationError", "ParameterError"), ".physics.errors"),
+    "Steps": ".spec.inputs",
+    **dict.fromkeys(("CastorError", "InputError", "IntegrationError", "ParameterError"), ".spec.errors"),
     **dict.fromkeys(("Mode", "dominant_mode", "eigenvalues", "modes", "state_matrix"), ".physics.linearization"),
-    **dict.fromkeys(("Parameters", "offset_from_trail", "trail_from_offset"), ".physics.parameters"),
+    **dict.fromkeys(("Parameters", "offset_from_trail", "trail_from_offset"), ".spec.parameters"),
     **dict.fromkeys(("PlanarCastor", "planar_from_parameters"), ".physics.planar"),
     **dict.fromkeys(("OUTPUT_NAMES", "SimulationResult", "Simulator", "simulate"), ".physics.simulation"),
 }
@@ -46,7 +46,7 @@ __all__ = [
 
 def __getattr__(name: str) -> Any:
     if name == "physics":
-        # as when these were imported eagerly: castor.physics.parameters etc. after 'import castor'
+        # as when these were imported eagerly: castor.spec.parameters etc. after 'import castor'
         for sub in sorted(set(_LAZY.values())):
             importlib.import_module(sub, __name__)
         return importlib.import_module(".physics", __name__)

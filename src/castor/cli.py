@@ -2,7 +2,7 @@
 
 Errors a user can make (a bad option, a value out of range, an unwritable path, a file that is no
 FMU) are one line on stderr and exit status 2, found before any work is done where they can be;
-the project's own error types are caught (CliError, castor.physics.errors, FmuError, OutputError),
+the project's own error types are caught (CliError, castor.spec.errors, FmuError, OutputError),
 anything else is a bug and shows its traceback. Ctrl-C ends a command with ``castor: interrupted``
 and exit status 130, leaving no partial file (every file is written under a temporary name and
 renamed). Warnings are one line each, ``castor: warning: ...``, each once per command.
@@ -24,7 +24,7 @@ import numpy as np
 from castor.io.csv_files import OutputError, check_output_path, write_columns
 
 if TYPE_CHECKING:                  # the CLI imports its commands' modules lazily (a fast --help)
-    from castor.fmu.vehicle_system import VehicleSystem
+    from castor.cosim.systems import VehicleSystem
 
 DEFAULT_FIGURE_SPEEDS = "0:40:41"
 FIGURE_4_5_COLUMNS = ("time", "delta", "fit", "fit_error", "residual_contact", "residual_slip")
@@ -92,8 +92,8 @@ def _join_negative_values(argv: Sequence[str]) -> list[str]:
 
 def _parse_sets(items: Sequence[str]) -> tuple[dict[str, float | bool], dict[str, float]]:
     """--set NAME=VALUE items split into (parameters, inputs)."""
-    from castor.physics.parameters import Parameters
-    from castor.physics.variables import INPUT_NAMES, by_name, closest_names, typed_value
+    from castor.spec.parameters import Parameters
+    from castor.spec.variables import INPUT_NAMES, by_name, closest_names, typed_value
 
     params: dict[str, float | bool] = {}
     inputs: dict[str, float] = {}
@@ -119,7 +119,7 @@ def _parse_sets(items: Sequence[str]) -> tuple[dict[str, float | bool], dict[str
 def _check_inputs(inputs: dict[str, float]) -> None:
     """The FMU's inputs in their catalogue ranges, refused before it starts, as parameters are (the FMU
     would refuse them at t = 0; a sweep checks its operating point instead)."""
-    from castor.physics.variables import by_name, in_range, range_text
+    from castor.spec.variables import by_name, in_range, range_text
     for name, value in inputs.items():
         if not in_range(by_name(name), float(value)):
             raise CliError(f"input '{name}' = {value!r} is invalid: allowed {range_text(by_name(name))}")
@@ -141,7 +141,7 @@ def _parse_values(text: str, parameter: str | None = None) -> list[float]:
     if not all(math.isfinite(x) for x in values):
         raise CliError(f"--values {text!r} is invalid: allowed finite numbers")
     if parameter is not None:
-        from castor.physics.variables import by_name, in_range, range_text
+        from castor.spec.variables import by_name, in_range, range_text
         var = by_name(parameter)
         for x in values:
             if not in_range(var, x):
@@ -152,8 +152,8 @@ def _parse_values(text: str, parameter: str | None = None) -> list[float]:
 
 def _param_name(name: str, option: str = "--param") -> str:
     """A parameter name, or CliError with the closest names."""
-    from castor.physics.parameters import Parameters
-    from castor.physics.variables import closest_names
+    from castor.spec.parameters import Parameters
+    from castor.spec.variables import closest_names
     if name not in Parameters.names():
         raise CliError(f"{option} {name}: unknown parameter '{name}'; {closest_names(name, Parameters.names())}")
     return name
@@ -171,21 +171,21 @@ def _sweep_load(inputs: dict[str, float]) -> float:
 def _settings(args: argparse.Namespace) -> tuple[dict[str, float | bool], dict[str, float]]:
     """(parameters, inputs) of --gear (its changes from the defaults and its inputs, e.g. Somieski's
     normal force) with the --set items on top."""
-    from castor.physics.presets import gear
+    from castor.spec.presets import gear
     gear_parameters, gear_inputs = gear(getattr(args, "gear", "table1"))
     params, inputs = _parse_sets(getattr(args, "set", []))
     return {**gear_parameters, **params}, {**gear_inputs, **inputs}
 
 
 def _base_parameters(params: dict):
-    from castor.physics.parameters import Parameters
+    from castor.spec.parameters import Parameters
     return Parameters().replace(**params)
 
 
 def _fmu_path(args: argparse.Namespace) -> pathlib.Path:
-    from castor.fmu.builder import DEFAULT_FMU_PATH
-    from castor.fmu.runner import check_fmu_file
-    from castor.physics.errors import ArgumentError
+    from castor.spec.fmus import DEFAULT_FMU_PATH
+    from castor.host.runner import check_fmu_file
+    from castor.spec.errors import ArgumentError
     path = pathlib.Path(args.fmu or DEFAULT_FMU_PATH)
     if not path.is_file():
         raise CliError(f"Castor.fmu not found at {path}: run 'castor build' first (or pass --fmu)")
@@ -227,7 +227,7 @@ def _workers(args: argparse.Namespace) -> None:
 
 def _sweep_size(n_curves: int, n_speeds: int, method: str, what: str) -> None:
     from castor.analysis.sweep import check_sweep_size
-    from castor.physics.errors import ArgumentError
+    from castor.spec.errors import ArgumentError
     try:
         check_sweep_size(n_curves, n_speeds, method)
     except ArgumentError as exc:
@@ -236,9 +236,10 @@ def _sweep_size(n_curves: int, n_speeds: int, method: str, what: str) -> None:
 
 # ---------------------------------------------------------------- commands
 def cmd_build(args: argparse.Namespace) -> int:
-    from castor.fmu import builder
+    from castor.build import builder
     from castor.native.toolchain import CompileError
-    out = args.out or (builder.DEFAULT_NATIVE_PATH if args.native else builder.DEFAULT_FMU_PATH)
+    from castor.spec.fmus import DEFAULT_FMU_PATH, DEFAULT_NATIVE_PATH
+    out = args.out or (DEFAULT_NATIVE_PATH if args.native else DEFAULT_FMU_PATH)
     check_output_path(out, "--out")
     try:
         path = builder.build_native_fmu(out) if args.native else builder.build_fmu(out)
@@ -251,7 +252,7 @@ def cmd_build(args: argparse.Namespace) -> int:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from castor.fmu.runner import MAX_STEPS, CastorFMU, plan_steps
+    from castor.host.runner import MAX_STEPS, CastorFMU, plan_steps
     params, inputs = _settings(args)
     base = _base_parameters(params)            # validate before starting the FMU
     _check_inputs(inputs)
@@ -268,7 +269,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     fmu_path = _fmu_path(args)
     if base.tyre:
         from castor.physics.operating_point import low_speed_warning
-        from castor.physics.variables import by_name
+        from castor.spec.variables import by_name
         speed = inputs.get("v", by_name("v").start)
         assert speed is not None        # an input's start value is a number
         low_speed_warning(base, [speed])
@@ -319,7 +320,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 def _figure_4_5(args: argparse.Namespace, number: int) -> None:
     from castor.analysis.fit import fit_damped_sine
     from castor.analysis.plots import plot_residuals, plot_response_fit
-    from castor.fmu.runner import run_fmu
+    from castor.host.runner import run_fmu
     params, inputs = _settings(args)
     result = run_fmu(_fmu_path(args), parameters=params, inputs=inputs, stop_time=1.0,
                      step_size=1e-3).raise_for_error()
@@ -467,7 +468,7 @@ def cmd_planar(args: argparse.Namespace) -> int:
     base = _base_parameters(params)
     speeds = _speeds(args.speeds)
     if args.k_lateral is not None:
-        from castor.physics.variables import by_name, in_range, range_text
+        from castor.spec.variables import by_name, in_range, range_text
         if not in_range(by_name("K_lateral"), args.k_lateral):
             raise CliError(f"--k-lateral {args.k_lateral!r} is invalid: allowed {range_text(by_name('K_lateral'))}")
     pl = planar_from_parameters(base, K_lateral=args.k_lateral)
@@ -483,7 +484,7 @@ def cmd_planar(args: argparse.Namespace) -> int:
 
 def _parse_range(text: str, parameter: str) -> tuple[float, float]:
     """--range START:STOP of ``parameter`` (v or a parameter name), both in its catalogue range."""
-    from castor.physics.variables import by_name, in_range, range_text
+    from castor.spec.variables import by_name, in_range, range_text
     try:
         a, b = (float(x) for x in text.split(":"))
     except ValueError:
@@ -511,7 +512,7 @@ def cmd_limit_cycle(args: argparse.Namespace) -> int:
     if args.param != "v" and args.speed is None:
         raise CliError(f"--param {args.param} needs --speed V [m/s] (the speed is held)")
     if args.speed is not None:
-        from castor.physics.variables import by_name, in_range, range_text
+        from castor.spec.variables import by_name, in_range, range_text
         if not in_range(by_name("v"), args.speed):
             raise CliError(f"--speed {args.speed!r} is invalid: allowed {range_text(by_name('v'))}")
     if not 2 <= args.points <= 10_000:
@@ -573,9 +574,10 @@ def cmd_report(args: argparse.Namespace) -> int:
 # ---------------------------------------------------------------- castor cosim (a vehicle with castors)
 def _cosim_fmus(args: argparse.Namespace) -> tuple[pathlib.Path, pathlib.Path]:
     """Castor.fmu and Vehicle.fmu for --write-system: the given ones, or build/'s (built when missing)."""
-    from castor.fmu import builder
-    castor_fmu = pathlib.Path(args.fmu or builder.DEFAULT_FMU_PATH)
-    vehicle_fmu = pathlib.Path(args.vehicle_fmu or builder.DEFAULT_VEHICLE_PATH)
+    from castor.build import builder
+    from castor.spec.fmus import DEFAULT_FMU_PATH, DEFAULT_VEHICLE_PATH
+    castor_fmu = pathlib.Path(args.fmu or DEFAULT_FMU_PATH)
+    vehicle_fmu = pathlib.Path(args.vehicle_fmu or DEFAULT_VEHICLE_PATH)
     for path, build, given in ((castor_fmu, builder.build_fmu, args.fmu),
                                (vehicle_fmu, builder.build_vehicle_fmu, args.vehicle_fmu)):
         if not path.is_file():
@@ -588,8 +590,8 @@ def _cosim_fmus(args: argparse.Namespace) -> tuple[pathlib.Path, pathlib.Path]:
 def _cosim_run(args: argparse.Namespace, ssp: pathlib.Path, system: VehicleSystem | None) -> tuple[float, int]:
     """(stop time [s], communication steps) of the run, every option checked; the SSP's own stop time
     unless --stop-time (``system``: the one --write-system writes there)."""
-    from castor.fmu.cosim import MASTERS, communication_steps
-    from castor.fmu.vehicle_system import SSP_STOP_TIME, SYSTEMS, ssp_times
+    from castor.cosim.masters import MASTERS, communication_steps
+    from castor.cosim.systems import SSP_STOP_TIME, SYSTEMS, ssp_times
     if args.master not in MASTERS:
         raise CliError(f"--master {args.master!r} is invalid: allowed {', '.join(MASTERS)}")
     _positive(args.step, "--step")
@@ -608,8 +610,8 @@ def _cosim_run(args: argparse.Namespace, ssp: pathlib.Path, system: VehicleSyste
 
 
 def cmd_cosim(args: argparse.Namespace) -> int:
-    from castor.fmu.cosim import cosimulate_vehicle
-    from castor.fmu.vehicle_system import SYSTEMS, write_vehicle_ssp
+    from castor.cosim.masters import cosimulate_vehicle
+    from castor.cosim.systems import SYSTEMS, write_vehicle_ssp
     ssp = pathlib.Path(args.ssp)
     if args.write_system and args.write_system not in SYSTEMS:
         raise CliError(f"--write-system {args.write_system!r} is invalid: allowed {', '.join(SYSTEMS)}")
@@ -644,10 +646,10 @@ def cmd_cosim(args: argparse.Namespace) -> int:
 
 
 def _add_cosim_parser(sub) -> None:
-    from castor.fmu.cosim import LOOP_MAX_ITERATIONS, LOOP_TOLERANCE, MASTERS
+    from castor.cosim.masters import LOOP_MAX_ITERATIONS, LOOP_TOLERANCE, MASTERS
     p = sub.add_parser("cosim", help="co-simulate a vehicle with castors (an SSP of Vehicle.fmu and Castor.fmu) "
                        "with a chosen master")
-    p.add_argument("ssp", help="the SSP (castor.fmu.vehicle_system); with --write-system, where to write it")
+    p.add_argument("ssp", help="the SSP (castor.cosim.systems); with --write-system, where to write it")
     p.add_argument("--master", default="loop", help=f"{' | '.join(MASTERS)} (default loop: the algebraic loop "
                    "solved in every step, with FMU state rollback)")
     p.add_argument("--step", type=float, default=1e-3, help="communication step H [s] (default 1e-3)")
@@ -688,7 +690,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_build)
 
     def gear_option(p: argparse.ArgumentParser) -> None:
-        from castor.physics.presets import GEARS
+        from castor.spec.presets import GEARS
         p.add_argument("--gear", choices=tuple(GEARS), default="table1",
                        help="the gear the parameters start from: table1 (the paper's castor, the defaults) or "
                             "somieski (Somieski's nose gear: elastic tyre, locked camber, his normal force); "
@@ -814,8 +816,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(_join_negative_values(sys.argv[1:] if argv is None else argv))
     if getattr(args, "plot", None):
         _use_file_backend()
-    from castor.fmu.runner import FmuError
-    from castor.physics.errors import CastorError
+    from castor.host.runner import FmuError
+    from castor.spec.errors import CastorError
     previous = warnings.showwarning
     warnings.showwarning = _warning_line
     _SHOWN.clear()

@@ -1,5 +1,5 @@
 """A planar vehicle that carries one or two castors: the equations of Vehicle.fmu and of the
-monolithic reference (castor.fmu.monolithic).
+monolithic reference (castor.cosim.systems.monolithic).
 
 A rigid body in the ground plane (docs/cosimulation.md): centre of mass at (X, Y), heading psi,
 velocity components u (forward) and w (left) in the body frame, yaw rate r; mass m_vehicle, yaw

@@ -16,9 +16,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from castor.io.csv_files import write_rows
-from castor.physics.errors import ArgumentError
+from castor.spec.errors import ArgumentError
 from castor.physics.operating_point import check_contact, check_input
-from castor.physics.parameters import Parameters
+from castor.spec.parameters import Parameters
 
 from .continuation import Branch, BranchPoint, HopfPoint, continue_branch, continue_from_orbit, parametrization
 from .orbits import steady_orbit

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from castor.physics.parameters import Parameters
+from castor.spec.parameters import Parameters
 
 from .continuation import BranchPoint
 
@@ -25,7 +25,7 @@ def _sweep_direction(task: tuple, on_speed: Callable[[], None] | None = None) ->
     """One direction of the brute-force sweep in one process: (speed, amplitude, status) per speed;
     ``on_speed`` is called after each speed."""
     fmu_path, params, speeds, F_load, duration, step, window, delta_dot_0 = task
-    from castor.fmu.runner import CastorFMU, FmuError, deferred_interrupts, interrupt_pending
+    from castor.host.runner import CastorFMU, FmuError, deferred_interrupts, interrupt_pending
     results = []
     fmu = CastorFMU(fmu_path, instance_name="brute-force")
     state, t = None, 0.0

@@ -19,9 +19,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import brentq
 
-from castor.physics.errors import CastorError, IntegrationError
+from castor.spec.errors import CastorError, IntegrationError
 from castor.physics.linearization import dominant_mode, state_matrix
-from castor.physics.parameters import Parameters
+from castor.spec.parameters import Parameters
 
 from .orbits import (FD_STEP, PeriodicOrbit, ReducedSystem, ShootingError, component_scales, floquet_multipliers,
                      jacobian_columns, peak)

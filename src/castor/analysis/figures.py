@@ -15,9 +15,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from castor.physics.parameters import Parameters
-from castor.physics.variables import by_name
-from castor.physics.presets import FIGURE_NUMBERS, figure_presets
+from castor.spec.parameters import Parameters
+from castor.spec.variables import by_name
+from castor.spec.presets import FIGURE_NUMBERS, figure_presets
 
 from .sweep import SweepResult, sweep
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from castor.physics.linearization import dominant_mode
-from castor.physics.parameters import Parameters, announced
+from castor.spec.parameters import Parameters, announced
 
 from .figures import FigureSpec, figure_spec
 

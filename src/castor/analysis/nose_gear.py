@@ -26,7 +26,7 @@ from scipy.optimize import brentq
 
 from castor.physics.linearization import eigenvalues
 from castor.physics.operating_point import check_operating_point
-from castor.physics.presets import SOMIESKI, SomieskiGear, somieski_load, somieski_parameters
+from castor.spec.presets import SOMIESKI, SomieskiGear, somieski_load, somieski_parameters
 
 from .stability import ROOT_XTOL, NoStabilizingDamping, minimal_damping
 

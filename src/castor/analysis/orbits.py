@@ -1,7 +1,7 @@
 """Periodic orbits of the castor by shooting, with their Floquet multipliers.
 
 * :class:`ReducedSystem` is the flow at fixed parameters, speed and load in
-  the reduced state r (:meth:`castor.physics.manifold.Manifold.reduced_coordinates`:
+  the reduced state r (:meth:`castor.oracle.manifold.Manifold.reduced_coordinates`:
   the integrator state without the cyclic x and theta; straight rolling is r = 0).
 * :func:`shoot` finds a periodic orbit: the state on the Poincare section
   delta = 0 (delta rising) and the period T solve phi_T(r) = r, Newton with a
@@ -21,9 +21,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from castor.physics.errors import CastorError
-from castor.physics.inputs import InputSchedule
-from castor.physics.parameters import Parameters
+from castor.spec.errors import CastorError
+from castor.spec.inputs import InputSchedule
+from castor.spec.parameters import Parameters
 from castor.physics.simulation import Simulator
 
 __all__ = ["ShootingError", "ReducedSystem", "PeriodicOrbit", "shoot", "floquet_multipliers", "steady_orbit",

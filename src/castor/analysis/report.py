@@ -21,7 +21,7 @@ from typing import TypeVar
 import numpy as np
 
 from castor.io.csv_files import replaced_atomically
-from castor.physics.parameters import Parameters, announced
+from castor.spec.parameters import Parameters, announced
 from castor.physics.simulation import simulate
 from castor.progress import progress_bar
 
@@ -209,7 +209,7 @@ def build_report(figure_dir: pathlib.Path | None = None, relative_dir: str = "re
               "### The printed typos the derivation avoids", "",
               "The printed equations contain sign errors and typos (eq. 9's zG line, eq. 11's α̇ that must be the "
               "wheel spin θ̇, the sign of eq. 12's gravity term, eqs. 15-20). The model derives every expression "
-              "from the geometric definitions (`castor.physics.derivation`, sympy) instead of transcribing them. "
+              "from the geometric definitions (`castor.oracle.derivation`, sympy) instead of transcribing them. "
               "The planar model's eq. 3 (σ ≥ m v (r² - l1 l2) / l) is checked against Routh-Hurwitz on both "
               "sides of the bound in `tests/test_planar.py`.", ""]
     return "\n".join(parts)

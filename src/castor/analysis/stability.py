@@ -13,10 +13,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from castor.physics.errors import ArgumentError, CastorError
+from castor.spec.errors import ArgumentError, CastorError
 from castor.physics.linearization import dominant_mode, eigenvalues
 from castor.physics.operating_point import check_contact, check_input, tyre_speed_refusal
-from castor.physics.parameters import Parameters
+from castor.spec.parameters import Parameters
 
 __all__ = ["StabilityPoint", "linear_point", "CriticalSpeed", "critical_speeds", "minimal_damping",
            "NoStabilizingDamping", "ROOT_XTOL"]

@@ -19,7 +19,7 @@ from functools import cached_property
 
 import numpy as np
 
-from castor.physics.parameters import Parameters
+from castor.spec.parameters import Parameters
 from castor.physics.planar import planar_from_parameters
 
 from .stability import minimal_damping

@@ -32,10 +32,10 @@ import numpy as np
 
 from castor.io.csv_files import write_json, write_rows
 from castor.progress import progress_bar
-from castor.physics.errors import ArgumentError, CastorError
+from castor.spec.errors import ArgumentError, CastorError
 from castor.physics.operating_point import check_contact, check_input, tyre_speed_refusal
-from castor.physics.parameters import Parameters, announced
-from castor.physics.variables import by_name, closest_names, in_range, range_text
+from castor.spec.parameters import Parameters, announced
+from castor.spec.variables import by_name, closest_names, in_range, range_text
 
 # the fit (scipy.optimize) and the linearization (the model and its kernel) are imported where a
 # point is evaluated: parsing and checking a sweep's arguments stays light (the CLI's errors are quick)
@@ -201,7 +201,7 @@ _WORKER_FMUS: dict[tuple[str, int], object] = {}   # per process and thread: one
 
 
 def _worker_fmu(fmu_path: str):
-    from castor.fmu.runner import CastorFMU
+    from castor.host.runner import CastorFMU
     key = (fmu_path, threading.get_ident())
     fmu = _WORKER_FMUS.get(key)
     if fmu is None:
@@ -248,7 +248,7 @@ def evaluate_point(params: dict, v: float, method: str, fmu_path: str | None = N
 
 def _typed(name: str, value: float):
     """A swept value as its parameter's type (an Integer or Boolean parameter takes 0 or 1)."""
-    from castor.physics.variables import by_name, typed_value
+    from castor.spec.variables import by_name, typed_value
     return typed_value(by_name(name), value)
 
 
@@ -410,7 +410,7 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
     for p in curve_params:
         check_contact(p, F_load)
     if method == "fit":
-        from castor.fmu.builder import DEFAULT_FMU_PATH
+        from castor.spec.fmus import DEFAULT_FMU_PATH
         fmu_path = pathlib.Path(fmu_path or DEFAULT_FMU_PATH)
         if not fmu_path.is_file():
             raise FileNotFoundError(f"Castor.fmu not found at {fmu_path}: build it with 'castor build'")

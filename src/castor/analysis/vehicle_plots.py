@@ -53,7 +53,7 @@ def plot_vehicle_run(result, path: str | pathlib.Path | None = None, title: str 
 
 def plot_error_table(table, path: str | pathlib.Path | None = None, ax=None):
     """Error against the communication step H, both axes logarithmic, one line per master (an
-    ErrorTable of castor.fmu.cosim). Returns the figure; saved at ``path`` when given."""
+    ErrorTable of castor.cosim.masters). Returns the figure; saved at ``path`` when given."""
     import matplotlib.pyplot as plt
     from matplotlib.ticker import NullFormatter
     if ax is None:

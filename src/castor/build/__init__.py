@@ -1,1 +1,2 @@
-"""Building Castor.fmu and driving it with fmpy."""
+"""Building the FMUs: Castor.fmu, Chassis.fmu and Vehicle.fmu (pythonfmu, with the patched export
+layer) and CastorNative.fmu (C), their model descriptions and measured dependencies."""

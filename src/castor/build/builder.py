@@ -1,7 +1,7 @@
 """Build the castor FMUs: Castor.fmu (pythonfmu), CastorNative.fmu (self-contained C) and Chassis.fmu.
 
 Both castor FMUs run the same compiled co-simulation component (castor.native.csrc),
-declare the same model description (:func:`castor.fmu.model_description.castor_model_description`)
+declare the same model description (:func:`castor.build.model_description.castor_model_description`)
 and differ only in the layer that meets the host:
 
 - **Castor.fmu**: pythonfmu's export layer (upstream + patches, ``pythonfmu_export/``) runs a slave script
@@ -36,17 +36,13 @@ import zipfile
 from collections.abc import Callable
 
 from castor.io.csv_files import OutputError
+from castor.spec.fmus import DEFAULT_CHASSIS_PATH, DEFAULT_FMU_PATH, DEFAULT_NATIVE_PATH, DEFAULT_VEHICLE_PATH
 
-__all__ = ["build_fmu", "build_native_fmu", "build_chassis_fmu", "DEFAULT_FMU_PATH", "DEFAULT_NATIVE_PATH",
-           "DEFAULT_CHASSIS_PATH", "SLAVE_SCRIPT", "CHASSIS_SCRIPT", "slave_script", "NativePlatformWarning",
-           "package_version"]
+__all__ = ["build_fmu", "build_native_fmu", "build_chassis_fmu", "build_vehicle_fmu", "SLAVE_SCRIPT", "CHASSIS_SCRIPT",
+           "slave_script", "NativePlatformWarning", "package_version"]
 
 SLAVE_SCRIPT = "castor_fmu_slave.py"
 CHASSIS_SCRIPT = "castor_chassis_slave.py"
-# Relative to the working directory, in a checkout as in an installed package.
-DEFAULT_FMU_PATH = pathlib.Path("build") / "Castor.fmu"
-DEFAULT_NATIVE_PATH = pathlib.Path("build") / "CastorNative.fmu"
-DEFAULT_CHASSIS_PATH = pathlib.Path("build") / "Chassis.fmu"
 NATIVE_IDENTIFIER = "CastorNative"
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)         # the earliest date a zip member can carry
 # Members are stored, not deflated, as pythonfmu writes them: a master such as fmpy's simulate_fmu
@@ -82,12 +78,12 @@ def _copy_slave(name: str, dest: pathlib.Path) -> None:
 
 
 def slave_script(name: str) -> pathlib.Path:
-    """Path of a slave script of ``castor.fmu.slave_sources`` (the top-level ``fmu_src/`` of the
+    """Path of a slave script of ``castor.build.slave_sources`` (the top-level ``fmu_src/`` of the
     source tree, shipped inside the wheel)."""
-    resource = importlib.resources.files("castor.fmu.slave_sources") / name
+    resource = importlib.resources.files("castor.build.slave_sources") / name
     path = pathlib.Path(str(resource))
     if not path.is_file():
-        raise FileNotFoundError(f"slave script {name} not found in castor.fmu.slave_sources ({path}): "
+        raise FileNotFoundError(f"slave script {name} not found in castor.build.slave_sources ({path}): "
                                 "the installation is incomplete; reinstall castor-shimmy")
     return path
 
@@ -153,8 +149,8 @@ def _write_zip(dest: pathlib.Path, members: dict[str, bytes]) -> pathlib.Path:
 
 
 def _castor_structure() -> dict:
-    """The castor FMUs' output dependencies, measured on the component (castor.fmu.dependencies)."""
-    from castor.physics.variables import IMPULSE_OUTPUTS
+    """The castor FMUs' output dependencies, measured on the component (castor.build.dependencies)."""
+    from castor.spec.variables import IMPULSE_OUTPUTS
     from .dependencies import direct_feedthrough, initial_dependencies
     outputs, initial = direct_feedthrough(), initial_dependencies()
     for var in IMPULSE_OUTPUTS:   # step-level: reported after doStep, 0 at the start
@@ -186,25 +182,29 @@ def _with_guid(members: dict[str, bytes], extra: Callable[[str], dict[str, bytes
 
 def _bundle(version: str) -> tuple[str, dict[str, bytes]]:
     """The bundle package (catalogue, binding, compiled library) under a name that is a hash of its
-    content, and the slave script that imports it: (module name of the slave, resources members)."""
-    from castor.native import component as component_module, schema as schema_module
+    content, and the slave script that imports it: (module name of the slave, resources members).
+
+    The bundle keeps castor's package layout for the modules it carries (``spec/variables.py``,
+    ``spec/schema.py``, ``native/component.py``), so that their relative imports hold in both."""
+    from castor.native import component as component_module
     from castor.native.library import LIBRARY_NAME, abi_version, library_bytes
-    from castor.physics import variables as variables_module
+    from castor.spec import schema as schema_module, variables as variables_module
     from .model_description import MODEL_DESCRIPTION
     _, library = library_bytes()
-    files = {"variables.py": pathlib.Path(variables_module.__file__).read_bytes(),
-             "component.py": pathlib.Path(component_module.__file__).read_bytes(),
-             "schema.py": pathlib.Path(schema_module.__file__).read_bytes(),
-             LIBRARY_NAME: library}
+    files = {}
+    for module in (variables_module, schema_module, component_module):
+        path = pathlib.Path(str(module.__file__))
+        files[f"{module.__name__.split('.')[1]}/{path.name}"] = path.read_bytes()
+    files.update({"spec/__init__.py": b"", "native/__init__.py": b"", LIBRARY_NAME: library})
     script = slave_script(SLAVE_SCRIPT).read_text()
     digest = hashlib.sha256(script.encode() + version.encode())
     for name in sorted(files):
         digest.update(name.encode() + hashlib.sha256(files[name]).digest())
     bundle = f"castor_fmu_{digest.hexdigest()[:16]}"
     files["__init__.py"] = (
-        f'"""Castor.fmu\'s bundle (castor-shimmy {version}, generated by castor.fmu.builder): the variable\n'
+        f'"""Castor.fmu\'s bundle (castor-shimmy {version}, generated by castor.build.builder): the variable\n'
         'catalogue, the binding of the co-simulation component, and the compiled library."""\n\n'
-        "import pathlib\n\nfrom . import component, variables  # noqa: F401\n\n"
+        "import pathlib\n\nfrom .native import component\nfrom .spec import variables  # noqa: F401\n\n"
         f"VERSION = {version!r}\nDESCRIPTION = {MODEL_DESCRIPTION!r}\nABI_VERSION = {abi_version()}\n"
         f"LIBRARY = pathlib.Path(__file__).resolve().with_name({LIBRARY_NAME!r})\n_library = None\n\n\n"
         "def library() -> component.ComponentLibrary:\n"
@@ -233,7 +233,7 @@ def build_fmu(dest: str | pathlib.Path = DEFAULT_FMU_PATH) -> pathlib.Path:
     The FMU holds pythonfmu's export layer compiled from the patched sources (``binaries/linux64``;
     CompileError when no C++ compiler or no Python headers exist: the stock binary crashes hosts and
     is never shipped), the slave script and the bundle with the compiled component, and the model
-    description of :func:`castor.fmu.model_description.castor_model_description`.
+    description of :func:`castor.build.model_description.castor_model_description`.
     """
     from .export_layer import export_layer_bytes, platform_folder
     dest = _check_dest(dest)
@@ -309,7 +309,7 @@ def build_native_fmu(dest: str | pathlib.Path = DEFAULT_NATIVE_PATH) -> pathlib.
                       "(Debian: apt-get install gcc-mingw-w64-x86-64)", NativePlatformWarning, stacklevel=2)
 
     def with_guid(guid: str) -> dict[str, bytes]:
-        header = f"/* the GUID of this build of CastorNative.fmu (castor.fmu.builder) */\n" \
+        header = f"/* the GUID of this build of CastorNative.fmu (castor.build.builder) */\n" \
                  f'#define CASTOR_GUID "{guid}"\n'.encode()
         compiled = {**sources, f"sources/{GUID_HEADER}": header}
         extra = {f"sources/{GUID_HEADER}": header}
@@ -384,7 +384,6 @@ def build_chassis_fmu(dest: str | pathlib.Path = DEFAULT_CHASSIS_PATH) -> pathli
 
 VEHICLE_SCRIPT = "castor_vehicle_slave.py"
 VEHICLE_EQUATIONS = "castor_vehicle_equations.py"     # castor/vehicle.py, as Vehicle.fmu carries it
-DEFAULT_VEHICLE_PATH = pathlib.Path("build") / "Vehicle.fmu"
 
 
 def _vehicle_module():

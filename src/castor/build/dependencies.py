@@ -20,10 +20,10 @@ from typing import Any
 
 from castor.native.component import Component, Status
 from castor.native.library import component_library
-from castor.physics.errors import CastorError
-from castor.physics.inputs import PiecewiseInputs
-from castor.physics.parameters import Parameters
-from castor.physics.variables import CATALOGUE, INPUT_NAMES, OUTPUT_NAMES, PARAMETER_NAMES
+from castor.spec.errors import CastorError
+from castor.spec.inputs import PiecewiseInputs
+from castor.spec.parameters import Parameters
+from castor.spec.variables import CATALOGUE, INPUT_NAMES, OUTPUT_NAMES, PARAMETER_NAMES
 
 __all__ = ["direct_feedthrough", "initial_dependencies", "CONFIGURATIONS"]
 

@@ -4,7 +4,7 @@ pythonfmu 0.7.0's stock binary corrupts the heap and crashes hosts (see
 ``pythonfmu_export/PATCHES.md``). ``pythonfmu_export/upstream/`` holds that release's C++ export
 layer exactly as upstream ships it, and ``pythonfmu_export/patches/`` castor's fixes as a numbered
 series of ``git format-patch`` files. The builder copies upstream into a temporary folder, applies the
-series there with :mod:`castor.fmu.patches` (exact context, no fuzz: a patch that does not apply stops
+series there with :mod:`castor.build.patches` (exact context, no fuzz: a patch that does not apply stops
 the build and names itself), and compiles the result into every pythonfmu FMU it builds. It fails with
 a clear message when it cannot (no C++ compiler, no Python headers): it never ships the stock binary.
 The library is cached by :mod:`castor.native.toolchain` under a hash of the upstream files, the

@@ -3,7 +3,7 @@
 :func:`castor_model_description` writes the modelDescription.xml of Castor.fmu and of
 CastorNative.fmu from one function, so that both declare the same variables, value
 references, units, ranges, start values and ModelStructure (measured on the model,
-:mod:`castor.fmu.dependencies`): a script or an SSP swaps one for the other. They
+:mod:`castor.build.dependencies`): a script or an SSP swaps one for the other. They
 differ only in their GUID, modelIdentifier, needsExecutionTool and the source files.
 
 :func:`postprocess_model_description` adds units, ranges and dependencies to the XML
@@ -48,13 +48,13 @@ def _real_text(x: float) -> str:
 def castor_model_description(model_identifier: str, guid: str, needs_execution_tool: bool, structure: dict,
                              version: str, source_files: Sequence[str] = (), generation_tool: str = "castor-shimmy",
                              generation_date: str | None = None) -> str:
-    """The modelDescription.xml of a castor FMU, from the catalogue (castor.physics.variables).
+    """The modelDescription.xml of a castor FMU, from the catalogue (castor.spec.variables).
 
     ``structure``: {"outputs": {output: [inputs it depends on directly]}, "initial": {initial
-    unknown: [parameters and inputs]}} (:mod:`castor.fmu.dependencies`). ``source_files``: the C
+    unknown: [parameters and inputs]}} (:mod:`castor.build.dependencies`). ``source_files``: the C
     files a host compiles (``<SourceFiles>``, self-contained FMU).
     """
-    from castor.physics.variables import CATALOGUE
+    from castor.spec.variables import CATALOGUE
     attributes = {"fmiVersion": "2.0", "modelName": "Castor", "guid": guid, "description": MODEL_DESCRIPTION,
                   "author": "castor-shimmy developers", "version": version, "license": "MIT",
                   "generationTool": generation_tool, "variableNamingConvention": "structured"}
@@ -119,7 +119,7 @@ def castor_model_description(model_identifier: str, guid: str, needs_execution_t
 
 def castor_table() -> dict[str, tuple[str, float | None, float | None]]:
     """Castor.fmu's variables: name -> (unit, min, max), from the catalogue."""
-    from castor.physics.variables import CATALOGUE
+    from castor.spec.variables import CATALOGUE
     return {v.name: (v.unit, v.low, v.high) for v in CATALOGUE}
 
 
@@ -129,10 +129,10 @@ def postprocess_model_description(xml_text: str, structure: dict | None = None,
 
     ``structure``: {"outputs": {output: [inputs it depends on directly]},
     "initial": {initial unknown: [parameters and inputs]}} (see
-    :mod:`castor.fmu.dependencies`). Without it the InitialUnknowns hold the
+    :mod:`castor.build.dependencies`). Without it the InitialUnknowns hold the
     calculated parameters only, and outputs keep FMI's default (every input).
     ``table``: name -> (unit, min, max) of every variable (default: Castor.fmu's
-    catalogue, :mod:`castor.physics.variables`); a variable missing from it is an error.
+    catalogue, :mod:`castor.spec.variables`); a variable missing from it is an error.
     """
     table = castor_table() if table is None else table
     root = ET.fromstring(xml_text)
@@ -242,14 +242,14 @@ def variable_table(xml_text: str) -> str:
     return "\n".join(lines)
 
 
-STATE_TABLE_START = ("<!-- state-fields:start (generated from castor.native.schema.STATE_FIELDS; a test keeps it "
+STATE_TABLE_START = ("<!-- state-fields:start (generated from castor.spec.schema.STATE_FIELDS; a test keeps it "
                      "current) -->")
 STATE_TABLE_END = "<!-- state-fields:end -->"
 
 
 def state_table() -> str:
-    """Markdown table of the saved state's fields (castor.native.schema.STATE_FIELDS), in order."""
-    from castor.native.schema import STATE_FIELDS
+    """Markdown table of the saved state's fields (castor.spec.schema.STATE_FIELDS), in order."""
+    from castor.spec.schema import STATE_FIELDS
     lines = ["| # | field | type | values | meaning |", "|---|---|---|---|---|"]
     for i, f in enumerate(STATE_FIELDS):
         count = f"n x {f.per_state}" if f.count == "n" and f.per_state != 1 else (
@@ -258,10 +258,10 @@ def state_table() -> str:
     return "\n".join(lines)
 
 
-TABLE1_START = ("<!-- table1:start (generated from the defaults of castor.physics.variables; a test keeps it "
+TABLE1_START = ("<!-- table1:start (generated from the defaults of castor.spec.variables; a test keeps it "
                 "current) -->")
 TABLE1_END = "<!-- table1:end -->"
-FIGURES_START = ("<!-- figures:start (generated from castor.physics.presets.figure_presets; a test keeps it "
+FIGURES_START = ("<!-- figures:start (generated from castor.spec.presets.figure_presets; a test keeps it "
                  "current) -->")
 FIGURES_END = "<!-- figures:end -->"
 
@@ -301,9 +301,9 @@ def table1_table() -> str:
     """Markdown table of the paper's Table 1 as the model's defaults: symbol, parameter, value, meaning.
 
     One row per parameter of :data:`TABLE1_ROWS`, its value the catalogue's default
-    (:mod:`castor.physics.variables`) and its meaning the catalogue's description.
+    (:mod:`castor.spec.variables`) and its meaning the catalogue's description.
     """
-    from castor.physics.variables import by_name
+    from castor.spec.variables import by_name
     lines = ["| symbol | parameter | value | meaning |", "|---|---|---|---|"]
     for symbol, name, note in TABLE1_ROWS:
         v = by_name(name)
@@ -313,16 +313,16 @@ def table1_table() -> str:
 
 
 def figure_table() -> str:
-    """Markdown table of the paper's figures 6-13 as :func:`castor.physics.presets.figure_presets`
+    """Markdown table of the paper's figures 6-13 as :func:`castor.spec.presets.figure_presets`
     gives them: figure, the parameter varied, its values, the other settings.
 
     A curve that is not one of the paper's (Fig. 8's physical wheel) is listed after the values by
     the name it carries in a sweep's CSV.
     """
     import warnings
-    from castor.physics.parameters import InertiaWarning
-    from castor.physics.presets import FIGURE_NUMBERS, figure_presets
-    from castor.physics.variables import by_name
+    from castor.spec.parameters import InertiaWarning
+    from castor.spec.presets import FIGURE_NUMBERS, figure_presets
+    from castor.spec.variables import by_name
     lines = ["| figure | varied | values | other settings |", "|---|---|---|---|"]
     for number in FIGURE_NUMBERS:
         with warnings.catch_warnings():
@@ -382,13 +382,13 @@ def update_readme(readme: str, xml_text: str) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m castor.fmu.model_description FMU DOC.md [DOC.md ...]``: refresh the documents'
+    """``python -m castor.build.model_description FMU DOC.md [DOC.md ...]``: refresh the documents'
     generated tables (the variable table from the FMU's model description)."""
     import sys
     import zipfile
     args = sys.argv[1:] if argv is None else argv
     if len(args) < 2:
-        print("usage: python -m castor.fmu.model_description build/Castor.fmu docs/fmu_interface.md "
+        print("usage: python -m castor.build.model_description build/Castor.fmu docs/fmu_interface.md "
               "[docs/model.md ...]", file=sys.stderr)
         return 2
     with zipfile.ZipFile(args[0]) as z:

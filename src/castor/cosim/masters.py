@@ -22,9 +22,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from castor.physics.errors import ArgumentError
+from castor.spec.errors import ArgumentError
 
-from .runner import CastorFMU, deferred_interrupts, interrupt_pending
+from castor.host.runner import CastorFMU, deferred_interrupts, interrupt_pending
 
 __all__ = ["CosimResult", "cosimulate", "write_ssp", "simulate_ssp_consistent", "SSD_CONNECTIONS"]
 
@@ -218,7 +218,7 @@ class VehicleCosimResult:
 
     t: np.ndarray
     vehicle: dict[str, np.ndarray]              # VEHICLE_RECORDED and each mount's x_k, y_k
-    castors: list[dict[str, np.ndarray]]        # castor.fmu.vehicle_system.CASTOR_RECORDED, per castor
+    castors: list[dict[str, np.ndarray]]        # castor.cosim.systems.CASTOR_RECORDED, per castor
     master: str
     step: float
     do_steps: dict[str, int]                    # doStep calls per component
@@ -245,10 +245,10 @@ class VehicleCosimResult:
 
 
 class _VehicleRun:
-    """The FMU instances of an SSP (read by castor.fmu.vehicle_system.read_vehicle_ssp) and their wiring."""
+    """The FMU instances of an SSP (read by castor.cosim.systems.read_vehicle_ssp) and their wiring."""
 
     def __init__(self, ssd) -> None:
-        from .vehicle_system import CASTOR_TO_VEHICLE, VEHICLE_TO_CASTOR
+        from .systems import CASTOR_TO_VEHICLE, VEHICLE_TO_CASTOR
         self.ssd = ssd
         self.system = ssd.system
         self.names = self.system.component_names
@@ -267,7 +267,7 @@ class _VehicleRun:
         self.vehicle_outputs = sorted({o for links in self.to_castor for o, _ in links}
                                       | set(VEHICLE_RECORDED)
                                       | {f"{c}_{k}" for k in mounts for c in ("x", "y")})
-        from .vehicle_system import CASTOR_RECORDED
+        from .systems import CASTOR_RECORDED
         self.castor_outputs = sorted(set(CASTOR_RECORDED) | {o for o, _ in CASTOR_TO_VEHICLE[:]})
 
     def close(self) -> None:
@@ -341,7 +341,7 @@ def communication_steps(step: float, stop_time: float) -> int:
 def cosimulate_vehicle(ssp: str | pathlib.Path, step: float, stop_time: float | None = None, master: str = "loop",
                        tolerance: float = LOOP_TOLERANCE, max_iterations: int = LOOP_MAX_ITERATIONS,
                        on_step: Callable[[int], None] | None = None) -> VehicleCosimResult:
-    """Co-simulate a vehicle and its castors (an SSP of castor.fmu.vehicle_system) with a fixed
+    """Co-simulate a vehicle and its castors (an SSP of castor.cosim.systems) with a fixed
     communication step [s] (docs/cosimulation.md).
 
     ``master``: "jacobi" (every FMU steps from the values at t_n, held), "gauss-seidel" (the castors
@@ -360,7 +360,7 @@ def cosimulate_vehicle(ssp: str | pathlib.Path, step: float, stop_time: float | 
     raised between steps. ArgumentError (a ValueError) for an invalid argument, found before any FMU
     is instantiated.
     """
-    from .vehicle_system import read_vehicle_ssp
+    from .systems import read_vehicle_ssp
     if master not in MASTERS:
         raise ArgumentError(f"master {master!r} is invalid: allowed {', '.join(MASTERS)}")
     if not (math.isfinite(step) and step > 0):
@@ -389,7 +389,7 @@ def _run_vehicle(run: _VehicleRun, h: float, n: int, master: str, tolerance: flo
     names, vehicle = run.names, run.fmus["vehicle"]
     n_c = len(names)
     v_rec = {k: [V[k]] for k in (*VEHICLE_RECORDED, *(f"{c}_{j}" for j in range(1, n_c + 1) for c in ("x", "y")))}
-    from .vehicle_system import CASTOR_RECORDED
+    from .systems import CASTOR_RECORDED
     c_rec = [{k: [C[j][k]] for k in CASTOR_RECORDED} for j in range(n_c)]
     iterations, unconverged = [], 0
     signals = [(f"v_{k}", f"vy_{k}") for k in range(1, n_c + 1)]
@@ -518,10 +518,10 @@ class ErrorTable:
 def error_table(ssp: str | pathlib.Path, steps: tuple[float, ...] = (4e-3, 2e-3, 1e-3, 5e-4),
                 masters: tuple[str, ...] = MASTERS, stop_time: float | None = None,
                 reference_rtol: float = 1e-11) -> ErrorTable:
-    """Every master at every step against the monolithic reference (castor.fmu.vehicle_system.monolithic)
+    """Every master at every step against the monolithic reference (castor.cosim.systems.monolithic)
     of the SSP's system, compared at the communication points of each step; the reference is sampled at
     the finest step, of which the others must be whole multiples."""
-    from .vehicle_system import monolithic, read_vehicle_ssp
+    from .systems import monolithic, read_vehicle_ssp
     ssd = read_vehicle_ssp(ssp)
     system = ssd.system
     ssd.close()

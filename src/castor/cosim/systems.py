@@ -37,9 +37,9 @@ import numpy as np
 
 from castor import vehicle as veh
 from castor.io.csv_files import replaced_atomically
-from castor.physics.errors import ArgumentError
-from castor.physics.variables import PARAMETERS as CASTOR_PARAMETERS
-from castor.physics.variables import by_name, typed_value
+from castor.spec.errors import ArgumentError
+from castor.spec.variables import PARAMETERS as CASTOR_PARAMETERS
+from castor.spec.variables import by_name, typed_value
 
 __all__ = ["VehicleSystem", "NOSE_GEAR_STABLE", "NOSE_GEAR_SHIMMY", "TROLLEY", "SYSTEMS", "connections",
            "write_vehicle_ssp", "read_vehicle_ssp", "monolithic", "MonolithicResult", "CASTOR_TO_VEHICLE",
@@ -101,7 +101,7 @@ class VehicleSystem:
 
     def castor_parameters(self, k: int):
         """castor.Parameters of mount k (1 or 2)."""
-        from castor.physics.parameters import Parameters
+        from castor.spec.parameters import Parameters
         values: dict[str, Any] = {name: typed_value(by_name(name), value)
                                   for name, value in self.castors[k - 1].items()}
         return Parameters(**values)
@@ -269,7 +269,7 @@ def read_vehicle_ssp(path: str | pathlib.Path) -> SsdSystem:
     temporary folder (:meth:`SsdSystem.close` removes it). FileNotFoundError when there is no such
     file, ArgumentError (a ValueError) when it is no such system. Without a stop time, the system's
     is SSP_STOP_TIME."""
-    from .runner import deferred_interrupts
+    from castor.host.runner import deferred_interrupts
     path = pathlib.Path(path)
     step, stop = ssp_times(path)
     # SIGINT held: a KeyboardInterrupt raised early in the first import of lxml (fmpy.ssp's parser) is lost
@@ -292,7 +292,7 @@ def read_vehicle_ssp(path: str | pathlib.Path) -> SsdSystem:
     if "vehicle" not in fmus:
         shutil.rmtree(folder, ignore_errors=True)
         raise ArgumentError(f"{path}: no component 'vehicle': castor cosim runs a Vehicle.fmu with its castors "
-                         "(castor.fmu.vehicle_system.write_vehicle_ssp)")
+                         "(castor.cosim.systems.write_vehicle_ssp)")
     castors = sorted((n for n in fmus if n != "vehicle"), key=lambda n: n)
     vehicle_values = {k: (int(float(v)) if k == "n_castors" else float(v)) for k, v in parameters["vehicle"].items()}
     castor_values = tuple({k: typed_value(by_name(k), v) for k, v in parameters[n].items()} for n in castors)
@@ -301,7 +301,7 @@ def read_vehicle_ssp(path: str | pathlib.Path) -> SsdSystem:
     if tuple(castors) != system.component_names or sorted(links) != sorted(connections(system)):
         shutil.rmtree(folder, ignore_errors=True)
         raise ArgumentError(f"{path}: its components or connections are not those of a vehicle with castors "
-                         "(castor.fmu.vehicle_system.connections)")
+                         "(castor.cosim.systems.connections)")
     return SsdSystem(folder, fmus, parameters, links, step, stop, system)
 
 
@@ -320,9 +320,9 @@ class _Coupled:
     """The vehicle and its castors as one ODE: z = [X, Y, psi, u, w, r, s_1, (s_2)]."""
 
     def __init__(self, system: VehicleSystem, backend: str | None = "c") -> None:
-        from castor.physics.dynamics import CastorDynamics
+        from castor.oracle.dynamics import CastorDynamics
         from castor.physics.kernel import make_kernel
-        from castor.physics.manifold import Manifold
+        from castor.oracle.manifold import Manifold
         self.vp = system.vehicle_parameters()
         self.loads = veh.static_loads(self.vp)
         self.kernels, self.sizes = [], []
@@ -335,7 +335,7 @@ class _Coupled:
 
     def castor_inputs(self, z: np.ndarray, k: int, acc: tuple[float, float, float]):
         """castor k's instantaneous inputs for vehicle accelerations acc = (du, dw, dr)."""
-        from castor.physics.inputs import InputValues
+        from castor.spec.inputs import InputValues
         X, Y, psi, u, w, r = z[:6]
         x_k, y_k = self.vp.mounts[k - 1]
         du, dw, dr = acc

@@ -39,15 +39,15 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 from fmpy.fmi1 import calloc, free
 
-from .builder import DEFAULT_FMU_PATH
+from castor.spec.fmus import DEFAULT_FMU_PATH
 
 __all__ = ["CastorFMU", "FmuRunResult", "FmuError", "run_fmu", "INPUT_NAMES", "parse_boolean", "parse_integer",
            "deferred_interrupts", "interrupt_pending", "plan_steps", "check_fmu_file", "MAX_STEPS"]
 
 InputSignal = float | Callable[[float], float]
-from castor.physics.errors import ArgumentError  # noqa: E402
-from castor.physics.inputs import PiecewiseInputs  # noqa: E402
-from castor.physics.variables import INPUT_NAMES, Variable, closest_names, typed_value  # noqa: E402  (re-exported)
+from castor.spec.errors import ArgumentError  # noqa: E402
+from castor.spec.inputs import PiecewiseInputs  # noqa: E402
+from castor.spec.variables import INPUT_NAMES, Variable, closest_names, typed_value  # noqa: E402  (re-exported)
 STATUS_LABELS = ("ok", "warning", "discard", "error", "fatal", "pending")
 TIME_EPS = 1e-9  # s; relative slack when checking that a run reached its stop time
 # Communication steps of one run: ~60 us each with every output recorded, so about a minute, and

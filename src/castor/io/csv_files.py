@@ -12,7 +12,7 @@ spreadsheets all parse it), whatever numpy's scalar repr is (numpy 2 writes
 Tables of numbers only are :func:`write_columns`; tables of records with text
 and flags too (a sweep's rows, a bifurcation diagram's) are :func:`write_rows`.
 
-(Formerly ``castor.csv_files``, which still re-exports these names.)
+(Formerly ``castor.io.csv_files``, which still re-exports these names.)
 """
 
 from __future__ import annotations

@@ -21,7 +21,7 @@ COEFFICIENTS_HEADER = CSRC / "dop853_coefficients.h"
 
 
 def coefficients_header_text() -> str:
-    """The C header of scipy's DOP853 coefficients (written by ``python -m castor.physics.integrator``)."""
+    """The C header of scipy's DOP853 coefficients (written by ``python -m castor.native.coefficients``)."""
     from scipy.integrate._ivp import dop853_coefficients as c
 
     def table(name: str, a: np.ndarray) -> str:

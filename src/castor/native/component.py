@@ -6,7 +6,8 @@ implementation. Every call returns an fmi2Status value (:class:`Status`); the
 reasons reach the ``logger`` as plain text (docs/fmu_interface.md).
 
 Standard library only (no numpy): Castor.fmu carries it in its resources, with
-castor.native.schema, next to the compiled library.
+castor.spec.schema, next to the compiled library; hence the relative import below, which
+resolves in castor and in the bundle alike (the bundle keeps the package layout).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import ctypes
 import pathlib
 from collections.abc import Callable, Sequence
 
-from .schema import FmiState, Status
+from ..spec.schema import FmiState, Status
 
 __all__ = ["Status", "FmiState", "Component", "ComponentLibrary", "LoggerFunction"]
 
@@ -129,7 +130,7 @@ class Component:
 
     @property
     def fmi_state(self) -> int:
-        """castor.native.schema.FmiState."""
+        """castor.spec.schema.FmiState."""
         return int(self._lib.castor_fmi_state(self._handle))
 
     @property

@@ -4,7 +4,7 @@ The component (csrc/castor_state.c) writes and validates the record; this module
 the same format for inspection and for tests that alter a state and sign it again:
 
     header:  b"CASTOR-FMU-STATE" | format version (u32) | payload size (u32) | CRC-32 (u32)
-    payload: per field of :data:`castor.native.schema.STATE_FIELDS`: index (u16) | dtype (u8) |
+    payload: per field of :data:`castor.spec.schema.STATE_FIELDS`: index (u16) | dtype (u8) |
              0 (u8) | count (u32) | values
 
 all little-endian. :func:`decode` checks the header, the checksum and the field list, not
@@ -17,7 +17,7 @@ from __future__ import annotations
 import struct
 import zlib
 
-from . import schema
+from castor.spec import schema
 
 __all__ = ["Record", "decode", "encode", "RecordError"]
 

@@ -32,9 +32,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from castor.spec.inputs import InputValues
+from castor.spec.parameters import Parameters
+
 from . import _generated as gen
-from .inputs import InputValues
-from .parameters import Parameters
 from .tyre import TyreForces, TyreModel
 
 __all__ = ["CastorDynamics", "ConstrainedAcceleration", "udwadia_kalaba", "lagrange_multiplier_solve"]

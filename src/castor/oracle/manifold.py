@@ -26,9 +26,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from castor.spec.errors import IntegrationError
+from castor.spec.inputs import InputValues
+
 from .dynamics import IDELTA, IPSI, ITHETA, IX, IY, IZ, N_Q, CastorDynamics
-from .errors import IntegrationError
-from .inputs import InputValues
 
 __all__ = ["Manifold", "ReducedCoordinates", "CYCLIC", "Q_NAMES"]
 
@@ -184,7 +185,7 @@ class Manifold:
         """(qd', Lambda) of :meth:`impulse`: M (qd' - qd) = A^T Lambda.
 
         Lambda holds the impulsive constraint forces [N s], rows as the
-        constraint rows (:mod:`castor.physics.dynamics`): 0-2 ground on wheel,
+        constraint rows (:mod:`castor.oracle.dynamics`): 0-2 ground on wheel,
         3 support on the castor along e_f, 4 along e_s (rigid support), then the
         ``held`` rows. With ``u_old`` (an input jump) the support's yaw rate may jump:
         the momentum M qd + B r_s before the jump, less the constraints' impulses, is the

@@ -1,2 +1,3 @@
-"""Physics of the 3D castor in numpy and scipy: the variable catalogue, the model, the test oracle of the
-compiled library (castor.native) that the simulations and both FMUs run."""
+"""The engine: simulations (castor.simulate), linearization and operating-point checks over the
+compiled library (castor.native), with the numpy model (castor.oracle) as its second backend; and
+the planar model of the closed-form stability limits."""

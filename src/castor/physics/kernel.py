@@ -18,14 +18,14 @@ from dataclasses import fields
 
 import numpy as np
 
-from . import _generated as gen
-from .dynamics import IDELTA, IPSI, ITHETA, IX, IY, IZ, CastorDynamics
-from .errors import IntegrationError
-from .inputs import InputValues
-from .manifold import Manifold
-from .parameters import Parameters
-from .variables import OUTPUT_NAMES, PARAMETERS
-from castor.native.schema import FULL, N_FULL
+from castor.oracle import _generated as gen
+from castor.oracle.dynamics import IDELTA, IPSI, ITHETA, IX, IY, IZ, CastorDynamics
+from castor.oracle.manifold import Manifold
+from castor.spec.errors import IntegrationError
+from castor.spec.inputs import InputValues
+from castor.spec.parameters import Parameters
+from castor.spec.schema import FULL, N_FULL
+from castor.spec.variables import OUTPUT_NAMES, PARAMETERS
 
 __all__ = ["NumpyKernel", "CKernel", "CInputs", "make_kernel", "output_values", "parameter_vector",
            "N_OUTPUTS", "N_FULL"]
@@ -36,7 +36,7 @@ _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
 
 
 class CInputs(ctypes.Structure):
-    """castor_inputs (castor_model.h): the fields of :class:`~castor.physics.inputs.InputValues`."""
+    """castor_inputs (castor_model.h): the fields of :class:`~castor.spec.inputs.InputValues`."""
 
     _fields_ = [(f.name, ctypes.c_double) for f in fields(InputValues)]
 

@@ -41,12 +41,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .dynamics import CastorDynamics
-from .inputs import InputValues
+from castor.oracle.dynamics import CastorDynamics
+from castor.oracle.manifold import Manifold
+from castor.spec.inputs import InputValues
+from castor.spec.parameters import Parameters
+
 from .kernel import make_kernel
-from .manifold import Manifold
 from .operating_point import check_operating_point
-from .parameters import Parameters
 
 __all__ = ["Mode", "state_matrix", "eigenvalues", "modes", "dominant_mode", "steady_turn", "SteadyTurn"]
 

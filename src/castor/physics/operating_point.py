@@ -5,7 +5,7 @@ Every path about straight rolling at constant speed (:func:`castor.eigenvalues` 
 critical speeds, the Hopf points of the limit-cycle continuation) checks its operating point here,
 with the errors naming the variable and its range:
 
-* the catalogue's ranges of the inputs v and F_load (:mod:`castor.physics.variables`), the
+* the catalogue's ranges of the inputs v and F_load (:mod:`castor.spec.variables`), the
   same that Castor.fmu enforces;
 * the contact condition: in straight rolling the ground carries the castor's weight and the
   load, F_N = (m_arm + m_wheel) g + F_load, and it can only push (F_N >= 0); below that the wheel
@@ -26,8 +26,8 @@ from collections.abc import Callable, Iterable
 
 import numpy as np
 
-from .errors import OperatingPointError
-from .variables import by_name, in_range, range_text
+from castor.spec.errors import OperatingPointError
+from castor.spec.variables import by_name, in_range, range_text
 
 __all__ = ["TYRE_MIN_SPEED", "LowSpeedWarning", "LiftOffWarning", "lift_off_warning", "check_input",
            "normal_force", "check_contact", "check_tyre_speed", "tyre_speed_refusal", "check_operating_point",
@@ -133,7 +133,7 @@ def low_speed_warning(params, speeds: Iterable[float], stacklevel: int = 2) -> N
 
 def signal_speeds(v: float | Callable[[float], float], t_end: float, samples: int = 101) -> list[float]:
     """The speeds [m/s] a simulation's input v takes on [0, t_end] [s]: a constant, the values of a
-    :class:`~castor.physics.inputs.Steps`, or a function of time sampled at ``samples`` times."""
+    :class:`~castor.spec.inputs.Steps`, or a function of time sampled at ``samples`` times."""
     if not callable(v):
         return [float(v)]
     times, values = getattr(v, "times", None), getattr(v, "values", None)

@@ -22,8 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ParameterError
-from .parameters import Parameters
+from castor.spec.errors import ParameterError
+from castor.spec.parameters import Parameters
 
 __all__ = ["PlanarCastor", "planar_from_parameters"]
 

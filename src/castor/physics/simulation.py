@@ -28,15 +28,15 @@ from typing import Any, Protocol
 import numpy as np
 from scipy.integrate import DOP853
 
-from castor.native.schema import FULL, MAX_ANGLE, N_FULL
+from castor.oracle.dynamics import CastorDynamics
+from castor.oracle.manifold import Manifold
+from castor.spec.errors import IntegrationError
+from castor.spec.inputs import InputSchedule, InputValues, PiecewiseInputs, Signal, Steps
+from castor.spec.parameters import Parameters
+from castor.spec.schema import FULL, MAX_ANGLE, N_FULL
+from castor.spec.variables import IMPULSE_OUTPUTS, INPUT_NAMES, OUTPUTS
 
-from .dynamics import CastorDynamics
-from .errors import IntegrationError
-from .inputs import InputSchedule, InputValues, PiecewiseInputs, Signal, Steps
 from .kernel import CKernel, NumpyKernel, input_table, make_kernel, output_values, parameter_vector  # noqa: F401
-from .manifold import Manifold
-from .parameters import Parameters
-from .variables import IMPULSE_OUTPUTS, INPUT_NAMES, OUTPUTS
 
 __all__ = ["OUTPUT_NAMES", "OUTPUT_UNITS", "OUTPUT_DESCRIPTIONS", "IMPULSE_DESCRIPTIONS", "Simulator",
            "SimulationResult", "simulate", "Stepper", "CompiledStepper", "ScipyStepper", "MAX_ANGLE"]
@@ -618,7 +618,7 @@ def simulate(params: Parameters | None = None, *, v: Signal = 40.0, t_end: float
     Args:
         params: parameters (default: Table 1, sigma = 30, rake = 0).
         v: forward speed of A [m/s], a constant, a function of time, or
-            :class:`~castor.physics.inputs.Steps` (jumps at breakpoints, applied
+            :class:`~castor.spec.inputs.Steps` (jumps at breakpoints, applied
             as the FMU applies an input change at a communication point; every
             input accepts Steps).
         t_end: end time [s].
@@ -632,7 +632,7 @@ def simulate(params: Parameters | None = None, *, v: Signal = 40.0, t_end: float
         psi_support, r_support, rd_support: the support's heading [rad] at t = 0, yaw rate [rad/s]
             and yaw acceleration [rad/s2]; ax_support, ay_support: the support point's acceleration
             along the support's axes [m/s2]. Numbers, held from t = 0 as over one FMU step
-            (:class:`~castor.physics.inputs.PiecewiseInputs`); v, y_support and vy_support are then
+            (:class:`~castor.spec.inputs.PiecewiseInputs`); v, y_support and vy_support are then
             support-frame values at t = 0 and must be numbers too, and no input may be Steps.
         backend: "c" (compiled kernel), "numpy", or None for the default (see
             :mod:`castor.physics.kernel`).

@@ -52,7 +52,7 @@ class Parameters:
     Construction validates every field and raises :class:`ParameterError`
     (a ``ValueError``) naming the parameter, its value and the allowed range.
     The defaults, units and ranges are the variable catalogue's
-    (:mod:`castor.physics.variables`, the table in docs/fmu_interface.md).
+    (:mod:`castor.spec.variables`, the table in docs/fmu_interface.md).
     """
 
     m_arm: float = START["m_arm"]         # trailing-arm mass [kg]
@@ -264,7 +264,7 @@ def _check_catalogue() -> None:
     declared = [f.name for f in fields(Parameters)]
     catalogue = [v.name for v in PARAMETERS]
     if declared != catalogue:
-        raise RuntimeError(f"Parameters and castor.physics.variables disagree: {declared} != {catalogue}")
+        raise RuntimeError(f"Parameters and castor.spec.variables disagree: {declared} != {catalogue}")
 
 
 def _validate(p: Parameters) -> None:

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 __all__ = ["Status", "StepStatus", "FmiState", "StateField", "STATE_FIELDS", "STATE_MAGIC", "MAX_STATE",
            "MAX_ANGLE", "MAX_STEPS_PER_DO_STEP", "FULL_LAYOUT", "FULL", "N_FULL",
-           "DOP_STAGES_EXTENDED", "DOP_INTERPOLATOR_POWER", "state_format_version"]
+           "DOP_STAGES_EXTENDED", "DOP_INTERPOLATOR_POWER", "TERMS_PARAMETERS", "state_format_version"]
 
 
 class Status(enum.IntEnum):
@@ -66,6 +66,11 @@ MAX_ANGLE = 1.3             # rad: |delta| or |psi| beyond this, the castor has 
 MAX_STEPS_PER_DO_STEP = 100_000   # integrator steps one doStep may take: bounds its work, else Discard
 DOP_STAGES_EXTENDED = 16    # DOP853's stages with the three of its dense output
 DOP_INTERPOLATOR_POWER = 7
+# the parameters of the derivation's generated terms (castor.oracle.derivation: castor_terms.h and the
+# numpy module), in the order of their parameter vector; offset is no catalogue variable (Parameters
+# derives it from the trail)
+TERMS_PARAMETERS = ("m_arm", "m_wheel", "I_arm_x", "I_arm_y", "I_arm_z", "I_wheel_x", "I_wheel_y", "I_wheel_z",
+                    "R_wheel", "rake", "offset", "h_arm", "x_G0", "y_G0", "z_G0", "g")
 
 
 # castor_outputs' second buffer ("full"): where each quantity starts and how many values it has

@@ -2,7 +2,7 @@
 
 One line per variable: name, causality, type, unit, start (default), allowed
 range and description (docs/ and the README's variable table). It drives
-the validation of :class:`~castor.physics.parameters.Parameters` and of the
+the validation of :class:`~castor.spec.parameters.Parameters` and of the
 inputs, the FMU slave's registrations, the XML post-processing (units,
 min/max) and the README table. A leaf module: it imports nothing of the
 model, so every other module may import it.

@@ -61,7 +61,7 @@ static const char *repr(double x, char *text, size_t size)
     return text;
 }
 
-/* castor.physics.variables.range_text: '0 < m_arm <= 1e+05 kg' */
+/* castor.spec.variables.range_text: '0 < m_arm <= 1e+05 kg' */
 static const char *range_text(const castor_variable *v, char *text, size_t size)
 {
     char low[64] = "", high[64] = "", unit[32] = "";

@@ -68,7 +68,7 @@ struct castor_component {
     castor_logger logger;
     void *env;
     int debug_logging;
-    /* the saved state (castor.native.schema.STATE_FIELDS) */
+    /* the saved state (castor.spec.schema.STATE_FIELDS) */
     int fmi_state;
     double start_time;
     double par[CASTOR_N_PARAMETERS];

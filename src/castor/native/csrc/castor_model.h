@@ -7,7 +7,7 @@
  * The remaining coordinates are projected onto the constraint manifold at every
  * evaluation. The accelerations come from the Udwadia-Kalaba equation in its
  * full-rank form. The expressions are generated (castor_terms.h); the numpy
- * implementation in castor.physics is the test oracle of this one.
+ * implementation in castor.oracle is the test oracle of this one.
  */
 #ifndef CASTOR_MODEL_H
 #define CASTOR_MODEL_H
@@ -30,7 +30,7 @@
 
 #define CASTOR_NQ 6                /* generalized coordinates */
 #define CASTOR_MAX_ROWS 6          /* constraint rows */
-#define CASTOR_TYRE_V_MIN 0.1      /* m/s: the tread damping's speed floor (castor.physics.tyre.V_MIN) */
+#define CASTOR_TYRE_V_MIN 0.1      /* m/s: the tread damping's speed floor (castor.oracle.tyre.V_MIN) */
 
 /* indices of q */
 enum { CASTOR_QX, CASTOR_QY, CASTOR_QZ, CASTOR_QDELTA, CASTOR_QPSI, CASTOR_QTHETA };
@@ -38,14 +38,14 @@ enum { CASTOR_QX, CASTOR_QY, CASTOR_QZ, CASTOR_QDELTA, CASTOR_QPSI, CASTOR_QTHET
 /* castor_outputs' second buffer (CASTOR_FULL_ in castor_layout.h): q, qd, qdd and the constraint forces,
  * 0 where a row does not apply */
 
-/* the inputs at one instant (castor.physics.inputs.InputValues, same fields in the same order): the
+/* the inputs at one instant (castor.spec.inputs.InputValues, same fields in the same order): the
  * support point's support-frame velocity components v, vy_s and their rates v_dot, ay_s, its
  * ground-frame position x_s, y_s, the support's heading psi_s, yaw rate r_s, yaw acceleration rd_s */
 typedef struct {
     double v, v_dot, y_s, vy_s, ay_s, F_load, M_steer, x_s, psi_s, r_s, rd_s;
 } castor_inputs;
 
-/* the coordinate partition of a configuration (castor.physics.manifold.Manifold) */
+/* the coordinate partition of a configuration (castor.oracle.manifold.Manifold) */
 typedef struct {
     int rigid, tyre, rigid_camber;
     int quasi;          /* 1: the first independent velocity is e_s . v_A (tyre on an elastic support) */

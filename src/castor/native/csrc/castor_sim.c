@@ -8,7 +8,7 @@
 
 size_t castor_sim_size(void) { return sizeof(castor_sim); }
 
-/* Gauss-Legendre, 8 nodes on [-1, 1] (castor.physics.inputs) */
+/* Gauss-Legendre, 8 nodes on [-1, 1] (castor.spec.inputs) */
 static const double GL_NODES[8] = {-0.9602898564975362, -0.7966664774136267, -0.525532409916329,
                                    -0.18343464249564978, 0.18343464249564978, 0.525532409916329,
                                    0.7966664774136267, 0.9602898564975362};
@@ -18,7 +18,7 @@ static const double GL_WEIGHTS[8] = {0.10122853629037706, 0.22238103445337443, 0
 #define TRAVEL_PANEL_ANGLE 1.0
 #define TRAVEL_MAX_PANELS 100000.0
 
-/* castor.physics.inputs.support_travel: the support point's ground-frame displacement over tau */
+/* castor.spec.inputs.support_travel: the support point's ground-frame displacement over tau */
 static void support_travel(double tau, double psi0, double r0, double rd, double u0, double du, double w0,
                            double dw, double *dx, double *dy)
 {

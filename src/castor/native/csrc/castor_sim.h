@@ -1,8 +1,8 @@
 /* One castor integrated over time with held inputs: the model, its integrator and the inputs
- * of the current communication step (castor.physics.inputs.PiecewiseInputs). The FMU's doStep
+ * of the current communication step (castor.spec.inputs.PiecewiseInputs). The FMU's doStep
  * and castor.Simulator's compiled path are calls of this object.
  *
- * Held inputs: in[] in catalogue order, from held_t0 on (castor.physics.inputs.PiecewiseInputs):
+ * Held inputs: in[] in catalogue order, from held_t0 on (castor.spec.inputs.PiecewiseInputs):
  * F_load and M_steer constant; the heading psi_support + r_support tau + rd_support tau^2 / 2,
  * tau = t - held_t0; the support-frame velocity components v and vy_support changing linearly at
  * the rates (ax_support + r_support vy_support) and (ay_support - r_support v); the support point
