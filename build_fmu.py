@@ -5,7 +5,7 @@ import argparse
 import sys
 
 from castor.build.builder import build_fmu, build_native_fmu
-from castor.spec.fmus import DEFAULT_FMU_PATH, DEFAULT_NATIVE_PATH
+from castor.spec.defaults import DEFAULT_FMU_PATH, DEFAULT_NATIVE_PATH
 
 
 def main(argv: list[str] | None = None) -> int:

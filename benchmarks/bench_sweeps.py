@@ -18,7 +18,7 @@ import time
 
 from castor.analysis.figures import FIGURE_NUMBERS, PAPER_SPEEDS, figure_spec
 from castor.analysis.sweep import process_pool, sweep
-from castor.spec.fmus import DEFAULT_FMU_PATH
+from castor.spec.defaults import DEFAULT_FMU_PATH
 
 
 def all_figures(method: str, workers: int, fmu: pathlib.Path | None) -> tuple[float, int, int]:

@@ -8,7 +8,7 @@ import subprocess
 import sys
 from collections.abc import Callable
 
-from castor.spec.fmus import DEFAULT_CHASSIS_PATH, DEFAULT_FMU_PATH, DEFAULT_VEHICLE_PATH
+from castor.spec.defaults import DEFAULT_CHASSIS_PATH, DEFAULT_FMU_PATH, DEFAULT_VEHICLE_PATH
 
 
 def ensure_fmu(path: str | pathlib.Path | None = None, chassis: bool = False, vehicle: bool = False) -> pathlib.Path:

@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING, NoReturn
 import numpy as np
 
 from castor.io.csv_files import OutputError, check_output_path, write_columns
+from castor.spec.defaults import REPORT_PATH
 
 if TYPE_CHECKING:                  # the CLI imports its commands' modules lazily (a fast --help)
     from castor.cosim.systems import VehicleSystem
@@ -31,7 +32,6 @@ if TYPE_CHECKING:                  # the CLI imports its commands' modules lazil
 DEFAULT_FIGURE_SPEEDS = "0:40:41"
 FIGURE_4_5_COLUMNS = ("time", "delta", "fit", "fit_error", "residual_contact", "residual_slip")
 MAX_VALUES = 10_000          # --values of one sweep (each is a curve)
-REPORT_PATH = "out/reproduction.md"   # castor report's default: the user's out/, not the checkout's docs/
 EPILOG = """\
 examples:
   castor build                                    # build/Castor.fmu
@@ -200,7 +200,7 @@ def _base_parameters(params: dict):
 
 
 def _fmu_path(args: argparse.Namespace) -> pathlib.Path:
-    from castor.spec.fmus import DEFAULT_FMU_PATH
+    from castor.spec.defaults import DEFAULT_FMU_PATH
     from castor.host.runner import check_fmu_file
     from castor.spec.errors import ArgumentError
     path = pathlib.Path(args.fmu or DEFAULT_FMU_PATH)
@@ -260,7 +260,7 @@ def _sweep_size(n_curves: int, n_speeds: int, method: str, what: str) -> None:
 def cmd_build(args: argparse.Namespace) -> int:
     from castor.build import builder
     from castor.native.toolchain import CompileError
-    from castor.spec.fmus import DEFAULT_FMU_PATH, DEFAULT_NATIVE_PATH
+    from castor.spec.defaults import DEFAULT_FMU_PATH, DEFAULT_NATIVE_PATH
     out = args.out or (DEFAULT_NATIVE_PATH if args.native else DEFAULT_FMU_PATH)
     check_output_path(out, "--out")
     try:
@@ -599,7 +599,7 @@ def cmd_report(args: argparse.Namespace) -> int:
 def _cosim_fmus(args: argparse.Namespace) -> tuple[pathlib.Path, pathlib.Path]:
     """Castor.fmu and Vehicle.fmu for --write-system: the given ones, or build/'s (built when missing)."""
     from castor.build import builder
-    from castor.spec.fmus import DEFAULT_FMU_PATH, DEFAULT_VEHICLE_PATH
+    from castor.spec.defaults import DEFAULT_FMU_PATH, DEFAULT_VEHICLE_PATH
     castor_fmu = pathlib.Path(args.fmu or DEFAULT_FMU_PATH)
     vehicle_fmu = pathlib.Path(args.vehicle_fmu or DEFAULT_VEHICLE_PATH)
     for path, build, given in ((castor_fmu, builder.build_fmu, args.fmu),

@@ -225,7 +225,7 @@ def _plot(n: int, path: pathlib.Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from castor.cli import REPORT_PATH
+    from castor.spec.defaults import REPORT_PATH
     parser = argparse.ArgumentParser(description="Write the reproduction report and its figures "
                                      "(the project's is docs/reproduction.md).")
     parser.add_argument("--out", default=REPORT_PATH, help=f"Markdown file (default {REPORT_PATH})")

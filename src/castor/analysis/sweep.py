@@ -410,7 +410,7 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
     for p in curve_params:
         check_contact(p, F_load)
     if method == "fit":
-        from castor.spec.fmus import DEFAULT_FMU_PATH
+        from castor.spec.defaults import DEFAULT_FMU_PATH
         fmu_path = pathlib.Path(fmu_path or DEFAULT_FMU_PATH)
         if not fmu_path.is_file():
             raise FileNotFoundError(f"Castor.fmu not found at {fmu_path}: build it with 'castor build'")

@@ -36,7 +36,7 @@ import zipfile
 from collections.abc import Callable
 
 from castor.io.csv_files import OutputError
-from castor.spec.fmus import DEFAULT_CHASSIS_PATH, DEFAULT_FMU_PATH, DEFAULT_NATIVE_PATH, DEFAULT_VEHICLE_PATH
+from castor.spec.defaults import DEFAULT_CHASSIS_PATH, DEFAULT_FMU_PATH, DEFAULT_NATIVE_PATH, DEFAULT_VEHICLE_PATH
 
 __all__ = ["build_fmu", "build_native_fmu", "build_chassis_fmu", "build_vehicle_fmu", "SLAVE_SCRIPT", "CHASSIS_SCRIPT",
            "slave_script", "NativePlatformWarning", "package_version"]

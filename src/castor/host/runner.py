@@ -39,7 +39,7 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 from fmpy.fmi1 import calloc, free
 
-from castor.spec.fmus import DEFAULT_FMU_PATH
+from castor.spec.defaults import DEFAULT_FMU_PATH
 
 __all__ = ["CastorFMU", "FmuRunResult", "FmuError", "run_fmu", "INPUT_NAMES", "parse_boolean", "parse_integer",
            "deferred_interrupts", "interrupt_pending", "plan_steps", "check_fmu_file", "MAX_STEPS"]

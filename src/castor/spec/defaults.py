@@ -1,0 +1,16 @@
+"""Where castor writes and looks for its files by default: relative to the working directory, in a
+checkout as in an installed package. The builder writes the FMUs there, the host and the command line
+read them there; neither imports the other for it."""
+
+from __future__ import annotations
+
+import pathlib
+
+__all__ = ["DEFAULT_FMU_PATH", "DEFAULT_NATIVE_PATH", "DEFAULT_CHASSIS_PATH", "DEFAULT_VEHICLE_PATH", "REPORT_PATH"]
+
+DEFAULT_FMU_PATH = pathlib.Path("build") / "Castor.fmu"
+DEFAULT_NATIVE_PATH = pathlib.Path("build") / "CastorNative.fmu"
+DEFAULT_CHASSIS_PATH = pathlib.Path("build") / "Chassis.fmu"
+DEFAULT_VEHICLE_PATH = pathlib.Path("build") / "Vehicle.fmu"
+# castor report's default: the user's out/, not the checkout's docs/
+REPORT_PATH = "out/reproduction.md"
