@@ -156,8 +156,8 @@ static size_t below(size_t n) { return n == 0 ? 0 : (size_t)(next_random() % n);
 enum { ST_INSTANTIATED, ST_INIT, ST_STEPPING, ST_FAILED, ST_TERMINATED, ST_ERROR, N_STATES };
 static const char *const STATE_LABEL[] = {"instantiated", "initialization mode", "stepping", "step failed",
                                           "terminated", "error"};
-static const int FMI_STATE_OF[] = {CASTOR_FMI_INSTANTIATED, CASTOR_FMI_INITIALIZATION, CASTOR_FMI_STEPPING,
-                                   CASTOR_FMI_STEP_FAILED, CASTOR_FMI_TERMINATED, CASTOR_FMI_ERROR};
+static const int FMI_STATE_OF[] = {CASTOR_PHASE_INSTANTIATED, CASTOR_PHASE_INITIALIZATION, CASTOR_PHASE_STEPPING,
+                                   CASTOR_PHASE_STEP_FAILED, CASTOR_PHASE_TERMINATED, CASTOR_PHASE_ERROR};
 
 #define STEP 1e-3
 
@@ -238,8 +238,8 @@ static fmi2Component instance_in(int state, const char *name)
         CHECK(initialize(c) == fmi2Error, "the buried hinge was not refused at fmi2ExitInitializationMode");
         break;
     }
-    CHECK(castor_fmi_state(COMPONENT(c)) == FMI_STATE_OF[state], "could not bring an instance into state %s "
-          "(it is in %d)", STATE_LABEL[state], castor_fmi_state(COMPONENT(c)));
+    CHECK(castor_phase(COMPONENT(c)) == FMI_STATE_OF[state], "could not bring an instance into state %s "
+          "(it is in %d)", STATE_LABEL[state], castor_phase(COMPONENT(c)));
     return c;
 }
 
@@ -473,7 +473,7 @@ static void part_a_extremes(void)
             fmi2Status g;
             const int finite = all_outputs_finite(c, &g);
             CHECK(finite, "%s = %.17g: fmi2GetReal returned OK with non-finite outputs", v->name, x[k]);
-            if (s < fmi2Error && castor_fmi_state(COMPONENT(c)) == CASTOR_FMI_STEPPING) S(fmi2Terminate(c));
+            if (s < fmi2Error && castor_phase(COMPONENT(c)) == CASTOR_PHASE_STEPPING) S(fmi2Terminate(c));
             fmi2FreeInstance(c);
         }
     }
@@ -799,7 +799,7 @@ static void part_b_sequences(void)
     for (int state = 0; state < N_STATES; ++state) {
         fmi2Component d = instance_in(state, "reset");
         EXPECT_STATUS(fmi2Reset(d), fmi2OK, STATE_LABEL[state]);
-        CHECK(castor_fmi_state(COMPONENT(d)) == CASTOR_FMI_INSTANTIATED, "reset from %s did not instantiate",
+        CHECK(castor_phase(COMPONENT(d)) == CASTOR_PHASE_INSTANTIATED, "reset from %s did not instantiate",
               STATE_LABEL[state]);
         CHECK(initialize(d) == fmi2OK && steps(d, 30, STEP) == fmi2OK, "no run after reset from %s",
               STATE_LABEL[state]);
@@ -952,8 +952,9 @@ static void part_d_escaping(void)
     char text[CASTOR_MESSAGE_SIZE + 100];
     const unsigned long before = n_escaped;
     castor_log(COMPONENT(c), CASTOR_STATUS_ERROR, "%s", "x_%n%s%n%s_dir %x%x%x %% %");
-    CHECK(strcmp(last_message, "x_%n%s%n%s_dir %x%x%x %% %") == 0, "the escaped message reads back as '%s'",
-          last_message);
+    CHECK(strcmp(last_message, "fmi2Instantiate: x_%n%s%n%s_dir %x%x%x %% %") == 0, "the escaped message, after "
+          "the name of the call it came from, reads back as '%s'", last_message);
+    ((instance *)c)->call = NULL;   /* the component's text alone */
     memset(text, '%', sizeof(text) - 1);
     text[sizeof(text) - 1] = '\0';
     castor_log(COMPONENT(c), CASTOR_STATUS_WARNING, "%s", text);   /* truncated to the message size, all '%' */
@@ -961,6 +962,31 @@ static void part_d_escaping(void)
           (unsigned)strlen(last_message));
     CHECK(n_escaped - before >= CASTOR_MESSAGE_SIZE, "the '%%' were not escaped (%lu)", n_escaped - before);
     fmi2FreeInstance(c);
+}
+
+/* the tyre law's switch: a model selector is checked against its choices, whatever range the catalogue
+ * declares (here widened to 0..5), and an unknown model is refused by name, by the checks and by the model */
+static void part_d_tyre_models(void)
+{
+    castor_variable wide = CASTOR_VARIABLES[CASTOR_VR_tyre];
+    double par[CASTOR_N_PARAMETERS];
+    char why[CASTOR_MESSAGE_SIZE] = "";
+    castor_model m;
+    wide.high = 5.0;
+    CHECK(castor_value_in_range(&wide, CASTOR_TYRE_ELASTIC), "the elastic tyre refused");
+    CHECK(!castor_value_in_range(&wide, 2.0) && !castor_value_in_range(&wide, 0.5), "a tyre model 2 or 0.5 "
+          "accepted under a range up to 5");
+    for (int i = 0; i < CASTOR_N_VARIABLES; ++i)
+        if (CASTOR_VARIABLES[i].group == CASTOR_IN_PARAMETERS) par[CASTOR_VARIABLES[i].index] = CASTOR_VARIABLES[i].start;
+    CHECK(castor_model_init(&m, par) == 0 && m.tyre_model == CASTOR_TYRE_RIGID, "the default tyre model");
+    const double unknown[] = {2.0, 0.5, -1.0, NAN, 1e300};
+    for (size_t k = 0; k < sizeof(unknown) / sizeof(unknown[0]); ++k) {
+        par[CASTOR_P_tyre] = unknown[k];
+        CHECK(castor_model_init(&m, par) == 1, "castor_model_init took tyre = %g", unknown[k]);
+        CHECK(castor_check_parameters(par, NULL, 1, why, sizeof(why)) == CASTOR_STATUS_ERROR
+              && strstr(why, "parameter 'tyre' = ") != NULL && strstr(why, "a tyre model: 0 (rigid) or 1 (elastic)"),
+              "tyre = %g: %s", unknown[k], why);
+    }
 }
 
 /* ------------------------------------------------------------------ (c) corrupted states */
@@ -1179,7 +1205,7 @@ static size_t mutate(unsigned char **out, int *kind_out, const blob **base_out)
         break;
     }
     case MUT_I32: {   /* fmi_state or n_state */
-        const int g = next_random() % 2 ? CASTOR_FIELD_fmi_state : CASTOR_FIELD_n_state;
+        const int g = next_random() % 2 ? CASTOR_FIELD_phase : CASTOR_FIELD_n_state;
         const uint32_t values[] = {0, 1, 2, 3, 4, 5, 6, 7, 9, 10, 11, 0xFFFFFFFFu, 0x80000000u, 0x7FFFFFFFu};
         put32(m + b->field_at[g] + 8, values[below(sizeof(values) / sizeof(values[0]))]);
         break;
@@ -1335,7 +1361,7 @@ static void part_c_corruption(unsigned long n_total)
                 fmi2Status g;
                 ++n_runs_after_accept;
                 CHECK(all_outputs_finite(runner, &g), "an accepted state gives non-finite outputs with OK");
-                if (castor_fmi_state(COMPONENT(runner)) == CASTOR_FMI_STEPPING) {
+                if (castor_phase(COMPONENT(runner)) == CASTOR_PHASE_STEPPING) {
                     const fmi2Status r = steps(runner, 3, STEP);
                     CHECK(r != fmi2Fatal, "steps after an accepted state");
                     CHECK(all_outputs_finite(runner, &g), "steps after an accepted state: non-finite outputs with OK");
@@ -1347,7 +1373,7 @@ static void part_c_corruption(unsigned long n_total)
          *    verdict, and a refused state leaves the runner untouched */
         {
             unsigned char *runner_before = snapshot(runner, &runner_size);
-            const int r = castor_state_restore(COMPONENT(runner), m, size, "fmi2SetFMUstate");
+            const int r = castor_state_restore(COMPONENT(runner), m, size);
             CHECK((r == CASTOR_STATUS_OK) == (st == fmi2OK), "restore and DeSerialize disagree on a %s mutation "
                   "of '%s'", kind < N_UNSIGNED ? "plain" : "re-signed", base->label);
             if (r != CASTOR_STATUS_OK)
@@ -1531,6 +1557,7 @@ int main(int argc, char **argv)
     if (strchr(parts, 'd')) {
         part_d_states();
         part_d_escaping();
+        part_d_tyre_models();
         printf("part d done: %lu calls, %.1f s\n", n_calls, (double)clock() / CLOCKS_PER_SEC);
     }
     if (strchr(parts, 'c')) {

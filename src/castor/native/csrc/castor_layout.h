@@ -5,7 +5,7 @@
 
 #include <stdint.h>
 
-#define CASTOR_ABI_VERSION 462816871
+#define CASTOR_ABI_VERSION 1421164448
 
 #define CASTOR_N_VARIABLES 85
 #define CASTOR_N_PARAMETERS 39
@@ -226,6 +226,13 @@ enum {
     CASTOR_TP_g = 15,
 };
 
+/* the choices of the model selector 'tyre' */
+enum {
+    CASTOR_TYRE_RIGID = 0,
+    CASTOR_TYRE_ELASTIC = 1,
+    CASTOR_N_TYRE = 2
+};
+
 /* castor_outputs' second buffer (castor.spec.schema.FULL_LAYOUT): where each part starts */
 enum {
     CASTOR_FULL_Q = 0,
@@ -262,14 +269,14 @@ enum {
     CASTOR_STEP_BEYOND_BOUND = 8,
 };
 
-/* castor.spec.schema.FmiState */
+/* castor.spec.schema.Phase */
 enum {
-    CASTOR_FMI_INSTANTIATED = 0,
-    CASTOR_FMI_INITIALIZATION = 1,
-    CASTOR_FMI_STEPPING = 2,
-    CASTOR_FMI_STEP_FAILED = 3,
-    CASTOR_FMI_TERMINATED = 4,
-    CASTOR_FMI_ERROR = 5,
+    CASTOR_PHASE_INSTANTIATED = 0,
+    CASTOR_PHASE_INITIALIZATION = 1,
+    CASTOR_PHASE_STEPPING = 2,
+    CASTOR_PHASE_STEP_FAILED = 3,
+    CASTOR_PHASE_TERMINATED = 4,
+    CASTOR_PHASE_ERROR = 5,
 };
 
 enum { CASTOR_PARAMETER, CASTOR_CALCULATED, CASTOR_INPUT, CASTOR_OUTPUT };
@@ -284,6 +291,8 @@ typedef struct {
     int group, index;             /* index in par[], in[], out[] or the impulses */
     int has_low, has_high;        /* the range [low, high] is inclusive, as FMI's min and max */
     double low, high, start;
+    int n_choices;                /* a model selector: its values are 0 to n_choices - 1 */
+    const char *allowed;          /* what a refusal says is allowed (variables.allowed_text) */
 } castor_variable;
 
 typedef struct {
@@ -294,12 +303,12 @@ typedef struct {
 
 #define CASTOR_STATE_MAGIC "CASTOR-FMU-STATE"
 #define CASTOR_STATE_MAGIC_SIZE 16
-#define CASTOR_STATE_FORMAT_VERSION 1445112443u
+#define CASTOR_STATE_FORMAT_VERSION 1416772674u
 #define CASTOR_N_STATE_FIELDS 31
 
 /* index of each saved-state field */
 enum {
-    CASTOR_FIELD_fmi_state = 0,
+    CASTOR_FIELD_phase = 0,
     CASTOR_FIELD_start_time = 1,
     CASTOR_FIELD_parameters = 2,
     CASTOR_FIELD_changed = 3,
