@@ -23,7 +23,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
-from castor.fmu.builder import NATIVE_IDENTIFIER
+from castor.build.builder import NATIVE_IDENTIFIER
 from castor.native.library import CSRC, FMI_SOURCES, SOURCES
 from helpers import REPO
 

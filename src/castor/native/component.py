@@ -14,7 +14,8 @@ pattern): they return a :class:`Status`, and :data:`call_logger`, when set, sees
 them. castor.physics.kernel and castor.physics.simulation call the library through it.
 
 Standard library only (no numpy): Castor.fmu carries it in its resources, with
-castor.native.schema, next to the compiled library.
+castor.spec.schema, next to the compiled library; hence the relative import below, which
+resolves in castor and in the bundle alike (the bundle keeps the package layout).
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ import pathlib
 import weakref
 from collections.abc import Callable, Sequence
 
-from .schema import Phase, Status
+from ..spec.schema import Phase, Status
 
 __all__ = ["Status", "Phase", "Component", "ComponentLibrary", "LoggerFunction", "SIGNATURES", "declare",
            "abi_version_of", "call_logger"]
@@ -224,7 +225,7 @@ class Component:
 
     @property
     def phase(self) -> Phase:
-        """The life-cycle phase (castor.native.schema.Phase)."""
+        """The life-cycle phase (castor.spec.schema.Phase)."""
         return Phase(self._lib.castor_phase(self._handle))
 
     @property

@@ -1,1 +1,0 @@
-"""Building Castor.fmu and driving it with fmpy."""
