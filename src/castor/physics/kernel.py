@@ -143,6 +143,14 @@ class NumpyKernel:
         out = output_values(self.dyn, self.manifold, q, qd, u, self.manifold.tyre_deflection(s))
         return np.array([float(out[n]) for n in OUTPUT_NAMES]), q, qd
 
+    def output_rows(self, states: np.ndarray, rows: list[InputValues]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Outputs (n x N_OUTPUTS), q and qd (n x 6) at n states, each with its inputs."""
+        n = len(states)
+        table, qs, qds = np.empty((n, len(OUTPUT_NAMES))), np.empty((n, 6)), np.empty((n, 6))
+        for j, (state, u) in enumerate(zip(states, rows)):
+            table[j], qs[j], qds[j] = self.output_row(state, u)
+        return table, qs, qds
+
 
 class CKernel:
     """The dynamics in the compiled library, called through ctypes with preallocated buffers."""
@@ -208,6 +216,10 @@ class CKernel:
         """(outputs in OUTPUT_NAMES order, q, qd) as arrays (copies)."""
         self._outputs(s, u)
         return self._out.copy(), self._full[Q].copy(), self._full[QD].copy()
+
+    def output_rows(self, states: np.ndarray, rows: list[InputValues]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Outputs (n x N_OUTPUTS), q and qd (n x 6) at n states, each with its inputs (one compiled call)."""
+        return self.output_table(states, input_table(rows))
 
     def output_table(self, states: np.ndarray, U: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Outputs (n x N_OUTPUTS), q and qd (n x 6) at n states with inputs U (n x 7, :func:`input_table`)."""

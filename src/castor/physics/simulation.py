@@ -63,9 +63,21 @@ def _held_vector(inputs: PiecewiseInputs) -> np.ndarray:
 
 
 class Stepper(Protocol):
-    """How a :class:`Simulator` advances its state (raises IntegrationError on a failure and then
-    stays at its last good time and state)."""
+    """How a :class:`Simulator` advances its state and evaluates its outputs: the whole interface,
+    so that the Simulator never asks which stepper it holds.
 
+    The rules for a stepper (:class:`CompiledStepper` and :class:`ScipyStepper` follow them):
+
+    - it owns its inputs (``inputs``) and evaluates the outputs with them, the inputs it integrates
+      with (after :meth:`set_inputs`, held inputs carry the support point's x on);
+    - a failure raises IntegrationError and leaves it at its last good time and state;
+    - the outputs are in OUTPUT_NAMES order, contact_ok as 1.0 / 0.0 in lists and tables and as a
+      bool in :meth:`outputs`;
+    - it checks the inputs' ranges at the times it evaluates them (InputError).
+    """
+
+    @property
+    def inputs(self) -> InputSchedule | PiecewiseInputs: ...
     @property
     def t(self) -> float: ...
     @property
@@ -76,11 +88,21 @@ class Stepper(Protocol):
     def impulse(self) -> np.ndarray: ...
     @property
     def solver_time(self) -> float: ...
+    def copy(self) -> Stepper: ...
     def advance(self, t_target: float, max_steps: float) -> None: ...
+    def advance_with_outputs(self, t_target: float, max_steps: float) -> np.ndarray | list[float]:
+        """:meth:`advance` to t_target [s] (>= t), then :meth:`output_list` there; IntegrationError also for
+        a non-finite output (naming it)."""
     def advance_many(self, times: np.ndarray) -> np.ndarray: ...
     def set_inputs(self, inputs: InputSchedule | PiecewiseInputs) -> bool: ...
     def restart(self, t: float, s: np.ndarray, t_bound: float) -> None: ...
     def set_bound(self, t_bound: float) -> None: ...
+    def outputs(self) -> dict[str, float]:
+        """The outputs at the current time by name."""
+    def output_list(self) -> list[float]:
+        """The outputs at the current time in OUTPUT_NAMES order."""
+    def output_table(self, times: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(outputs (n x N_OUTPUTS), q, qd (n x 6)) of states at their times [s] with the current inputs."""
 
 
 class CompiledStepper:
@@ -150,7 +172,7 @@ class CompiledStepper:
 
     def advance_with_outputs(self, t_target: float, max_steps: float = 1e18) -> np.ndarray:
         """:meth:`advance`, then the outputs there (OUTPUT_NAMES order; a buffer valid until the
-        next call): one compiled call, as the FMU's doStep."""
+        next call): one compiled call, as the FMU's doStep (the library checks the outputs)."""
         code = self._lib.castor_sim_advance(self._buffer, t_target, max_steps, self._p_out)
         if code:
             raise self._fail(code)
@@ -166,14 +188,24 @@ class CompiledStepper:
             raise self._fail(code)
         return states
 
-    def outputs(self) -> tuple[np.ndarray, np.ndarray]:
-        """(outputs, full: q, qd, qdd and the constraint forces) at the current time."""
+    def _output_buffers(self) -> tuple[np.ndarray, np.ndarray]:
+        """(outputs, full: q, qd, qdd and the constraint forces) at the current time, in the stepper's
+        buffers (valid until the next call)."""
         if self._lib.castor_sim_outputs(self._buffer, self._p_out, self._full.ctypes.data_as(_DOUBLE_P)):
             raise IntegrationError(f"singular mass matrix or constraints at t = {self.t:.9g} s")
-        return self._out.copy(), self._full.copy()
+        return self._out, self._full
+
+    def outputs(self) -> dict[str, float]:
+        out = dict(zip(OUTPUT_NAMES, self._output_buffers()[0].tolist()))
+        out["contact_ok"] = bool(out["contact_ok"])
+        return out
+
+    def output_list(self) -> list[float]:
+        return self._output_buffers()[0].tolist()
 
     def output_table(self, times: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Outputs (n x N_OUTPUTS), q and qd (n x 6) of states at their times with the held inputs."""
+        self.inputs.at(float(times[0])).check(float(times[0]))        # the range check of the held values
         times = np.ascontiguousarray(times, dtype=float)
         states = np.ascontiguousarray(states, dtype=float)
         out, full = np.empty((len(times), N_OUTPUTS)), np.empty((len(times), N_FULL))
@@ -384,6 +416,27 @@ class ScipyStepper:
         self._t, self._s = float(times[-1]), states[-1].copy()
         return states
 
+    def advance_with_outputs(self, t_target: float, max_steps: float = 1e18) -> list[float]:
+        if t_target < self._t:
+            raise IntegrationError(f"cannot integrate backwards from t = {self._t} to {t_target}")
+        if t_target > self._t:
+            self.advance(t_target, max_steps)
+        out = self.output_list()
+        if not math.isfinite(sum(out)):
+            bad = [name for name, x in zip(OUTPUT_NAMES, out) if not math.isfinite(x)]
+            raise IntegrationError(f"non-finite outputs at t = {self._t:.9g} s ({', '.join(bad)}): the castor "
+                                   "diverged")
+        return out
+
+    def outputs(self) -> dict[str, float]:
+        return self.kernel.outputs(self._s, self._inputs_at(self._t))
+
+    def output_list(self) -> list[float]:
+        return self.kernel.output_list(self._s, self._inputs_at(self._t))
+
+    def output_table(self, times: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.kernel.output_rows(states, [self._inputs_at(float(t)) for t in times])
+
     def set_inputs(self, inputs: InputSchedule | PiecewiseInputs) -> bool:
         old = self.inputs
         if isinstance(old, PiecewiseInputs) and isinstance(inputs, PiecewiseInputs):
@@ -430,7 +483,8 @@ class Simulator:
         self._t_bound = t_bound
         inputs.at(t0).check(t0)
         held = _held(inputs)
-        self.stepper: CompiledStepper | ScipyStepper
+        # the one choice of stepper: the compiled one where it applies (a compiled kernel, held inputs)
+        self.stepper: Stepper
         if (isinstance(self.kernel, CKernel) and held is not None
                 and os.environ.get("CASTOR_INTEGRATOR", "compiled") != "scipy"):
             self.stepper = CompiledStepper(self.kernel.lib, params, held, t0, t_bound)
@@ -525,16 +579,7 @@ class Simulator:
         1.0 / 0.0): the FMU's doStep, one compiled call with the compiled stepper (its result is the
         stepper's buffer, valid until the next call). Raises IntegrationError, also for a non-finite
         output (naming it)."""
-        limit = float(max_steps) if max_steps is not None else 1e18
-        if isinstance(self.stepper, CompiledStepper):
-            return self.stepper.advance_with_outputs(t_target, limit)
-        self.advance(t_target, max_steps=max_steps)
-        out = self.output_list()
-        if not math.isfinite(sum(out)):
-            bad = [name for name, x in zip(OUTPUT_NAMES, out) if not math.isfinite(x)]
-            raise IntegrationError(f"non-finite outputs at t = {self.t:.9g} s ({', '.join(bad)}): the castor "
-                                   "diverged")
-        return out
+        return self.stepper.advance_with_outputs(t_target, float(max_steps) if max_steps is not None else 1e18)
 
     def advance_many(self, times: np.ndarray) -> np.ndarray:
         """Integrate through increasing times [s] (>= current time); the states there. Ends at times[-1]."""
@@ -548,30 +593,15 @@ class Simulator:
     # ------------------------------------------------------------ outputs
     def outputs(self) -> dict[str, float]:
         """All output quantities (docs/fmu_interface.md) at the current time."""
-        if isinstance(self.stepper, CompiledStepper):
-            out = dict(zip(OUTPUT_NAMES, self.stepper.outputs()[0].tolist()))
-            out["contact_ok"] = bool(out["contact_ok"])
-            return out
-        return self.kernel.outputs(self.s, self._inputs_at(self.t))
+        return self.stepper.outputs()
 
     def output_list(self) -> list[float]:
         """The outputs at the current time in OUTPUT_NAMES order (contact_ok as 1.0 or 0.0)."""
-        if isinstance(self.stepper, CompiledStepper):
-            return self.stepper.outputs()[0].tolist()
-        return self.kernel.output_list(self.s, self._inputs_at(self.t))
+        return self.stepper.output_list()
 
     def output_rows(self, times: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(outputs, q, qd) of states sampled at times [s] with the current inputs."""
-        if isinstance(self.stepper, CompiledStepper):
-            self._inputs_at(float(times[0]))         # the range check of the held values
-            return self.stepper.output_table(times, states)
-        rows = [self._inputs_at(float(t)) for t in times]
-        if isinstance(self.kernel, CKernel):
-            return self.kernel.output_table(states, input_table(rows))
-        table, qs, qds = np.empty((len(times), N_OUTPUTS)), np.empty((len(times), 6)), np.empty((len(times), 6))
-        for j, (state, u) in enumerate(zip(states, rows)):
-            table[j], qs[j], qds[j] = self.kernel.output_row(state, u)
-        return table, qs, qds
+        return self.stepper.output_table(times, states)
 
 
 @dataclass
