@@ -9,6 +9,7 @@ nav:
   - Home: index.md
   - User guide:
       - Running the FMUs: using_the_fmus.md
+      - "Where does my gear shimmy?": critical.md
       - "The FMUs: interface and behaviour": fmu_interface.md
       - Model card: model_card.md
       - The model: model.md
@@ -23,8 +24,9 @@ nav:
       - Reproduction of the paper: reproduction.md
   - API reference:
       - castor: api/castor.md
+      - castor.spec: api/spec.md
       - castor.analysis: api/analysis.md
-      - castor.fmu: api/fmu.md
+      - castor.build, host, cosim: api/fmu.md
       - castor.native: api/native.md
 plugins:
   - search

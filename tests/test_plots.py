@@ -22,7 +22,7 @@ from castor.analysis.fit import fit_damped_sine  # noqa: E402
 from castor.analysis.labels import gear_changes, gear_label, quantity, unit_text  # noqa: E402
 from castor.analysis.sweep import sweep  # noqa: E402
 from castor.analysis.vehicle_plots import plot_vehicle_run  # noqa: E402
-from castor.physics.variables import by_name  # noqa: E402
+from castor.spec.variables import by_name  # noqa: E402
 
 COLUMN = 3.5      # in: a journal's single column
 
@@ -91,7 +91,7 @@ def test_the_gear_label_names_the_preset_and_what_differs_from_it():
 
 def test_the_cli_titles_name_the_gear_and_only_the_changed_values():
     from castor.cli import _gear_title
-    from castor.physics.presets import gear
+    from castor.spec.presets import gear
     m_arm = Parameters().m_arm
     args = types.SimpleNamespace(gear="table1", set=["sigma=15", "trail=0.12", f"m_arm={m_arm!r}", "F_load=2000"])
     # in the order given, each with its unit; m_arm at its default is no change

@@ -15,8 +15,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from castor.physics.parameters import Parameters
-from castor.physics.presets import FIGURE_NUMBERS, figure_presets
+from castor.spec.parameters import Parameters
+from castor.spec.presets import FIGURE_NUMBERS, figure_presets
 
 from .labels import quantity, symbol
 from .sweep import SweepResult, sweep

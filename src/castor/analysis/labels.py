@@ -4,14 +4,14 @@ One place says how a parameter reads on a figure: :func:`quantity` (``σ = 15 N 
 tyre`` rather than ``tyre = 1``), :func:`unit_text` (the catalogue's unit as a reader writes it) and
 :func:`gear_label`, the name a title gives the gear: its preset's name (or a gear file's) and the
 parameters and inputs that differ from it, with their units. The units come from the variable
-catalogue (``castor.physics.variables``).
+catalogue (``castor.spec.variables``).
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 
-from castor.physics.variables import by_name
+from castor.spec.variables import by_name
 
 __all__ = ["SYMBOLS", "GEAR_NAMES", "unit_text", "symbol", "quantity", "gear_changes", "gear_label"]
 
