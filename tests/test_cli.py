@@ -56,7 +56,7 @@ def test_bad_input_exits_nonzero_with_one_line(argv, message, capsys, tmp_path, 
 
 
 @pytest.mark.parametrize("argv,command", [
-    (["figure", "6", "--set", "sigma=10", "--out", "x.csv"], "castor figure"),
+    (["figure", "6", "--sigma", "10", "--out", "x.csv"], "castor figure"),
     (["sweep", "--param", "sigma", "--values", "1", "--out", "x.csv", "--bogus"], "castor sweep"),
 ])
 def test_an_unrecognized_argument_points_at_its_subcommands_help(argv, command, capsys):
@@ -235,5 +235,4 @@ def test_gear_presets_start_every_command_from_the_same_gear(tmp_path):
         mode = dominant_mode(p, float(row["v"]), F_load=somieski_load(p))
         assert float(row["zeta"]) == pytest.approx(mode.zeta, rel=1e-12, abs=1e-14), row
     assert len(rows) == 4
-    with pytest.raises(SystemExit):
-        main(["sweep", "--gear", "boeing", "--param", "sigma", "--values", "1", "--out", str(out)])
+    assert main(["sweep", "--gear", "boeing", "--param", "sigma", "--values", "1", "--out", str(out)]) == 2

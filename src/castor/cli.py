@@ -48,6 +48,8 @@ examples:
   castor map --speeds 1:40:40 --sigmas 0:150:31 --out out/map.csv --plot out/map.png
   castor planar --speeds 5,20,40
   castor critical --set trail=0.12 --set m_arm=25 --set m_wheel=12 --set sigma=15 --fix sigma --up-to 80
+  castor params damping                           # the catalogue: names, units, defaults, ranges
+  castor params --set trail=0.12 --write gear.toml && castor critical --gear gear.toml
   castor report --out docs/reproduction.md
   castor limit-cycle --param v --range 5:80 --set tyre=1 --set rigid_camber=true ... --out lc.csv --plot lc.png
   castor cosim out/nose_gear_stable.ssp --write-system NoseGearStable      # write the SSP (FMUs in build/)
@@ -187,10 +189,16 @@ def _sweep_load(inputs: dict[str, float]) -> float:
 
 
 def _settings(args: argparse.Namespace) -> tuple[dict[str, float | bool], dict[str, float]]:
-    """(parameters, inputs) of --gear (its changes from the defaults and its inputs, e.g. Somieski's
-    normal force) with the --set items on top."""
+    """(parameters, inputs) of --gear, a preset or a gear file (its changes from the defaults and its
+    inputs, e.g. Somieski's normal force), with the --set items on top."""
+    from castor.physics.errors import CastorError
     from castor.physics.presets import gear
-    gear_parameters, gear_inputs = gear(getattr(args, "gear", "table1"))
+    try:
+        gear_parameters, gear_inputs = gear(getattr(args, "gear", "table1"))
+    except ValueError as exc:       # an unknown preset; a gear file's errors are GearFileError (one line)
+        if isinstance(exc, CastorError):
+            raise
+        raise CliError(str(exc)) from None
     params, inputs = _parse_sets(getattr(args, "set", []))
     return {**gear_parameters, **params}, {**gear_inputs, **inputs}
 
@@ -404,6 +412,9 @@ def cmd_figure(args: argparse.Namespace) -> int:
     from castor.analysis.sweep import process_pool
     _workers(args)
     if args.number == "somieski":
+        if args.set or args.gear != "table1":
+            raise CliError("figure somieski draws Somieski's own gear (docs/tyre.md): --gear and --set do not apply "
+                           "(castor critical --gear somieski --set ... studies a changed one)")
         return _figure_somieski(args)
     if args.number == "all":
         numbers = [4, 5, *FIGURE_NUMBERS]
@@ -415,6 +426,7 @@ def cmd_figure(args: argparse.Namespace) -> int:
         if not 4 <= numbers[0] <= 13:
             raise CliError(f"figure {numbers[0]} is invalid: allowed 4 to 13, all or somieski")
     many = len(numbers) > 1
+    _figure_settings(args, numbers)
     speeds = _speeds(args.speeds)
     methods = ["eig", "fit"] if args.method == "both" else [args.method]
     for method in methods:
@@ -429,6 +441,26 @@ def cmd_figure(args: argparse.Namespace) -> int:
     with pool if pool is not None else contextlib.nullcontext():     # an interrupt ends the workers at once
         _figures(args, numbers, many, speeds, methods, fmu, pool)
     return 0
+
+
+def _figure_settings(args: argparse.Namespace, numbers: Sequence[int]) -> None:
+    """The gear and --set checked before any figure is drawn: a --set of a parameter that a figure's
+    curves set themselves (figure 6 varies sigma, 11 sets rake and trail) is refused, not overridden."""
+    from castor.analysis.figures import figure_spec
+    params, inputs = _settings(args)
+    base = _base_parameters(params)
+    named, _ = _parse_sets(args.set)
+    for n in numbers:
+        if n in (4, 5):
+            continue
+        spec = figure_spec(n, base)
+        for name in named:
+            if any(getattr(curve, name) != getattr(base, name) for curve in spec.curves):
+                raise CliError(f"--set {name}: figure {n} sets {name} itself ({spec.parameter} = "
+                               f"{', '.join(f'{x:g}' for x in spec.values)}; {spec.note}): allowed another parameter")
+    if any(n not in (4, 5) for n in numbers):
+        _sweep_load(inputs)              # a sweep: F_load only
+    _check_inputs(inputs)
 
 
 def _figures(args, numbers, many, speeds, methods, fmu, pool) -> None:
@@ -593,6 +625,62 @@ def cmd_report(args: argparse.Namespace) -> int:
         check_output_path(out.parent / out.stem / "fig6.png", "--out (its figure folder)")
     return report_main(["--out", args.out] + (["--no-figures"] if args.no_figures else [])
                        + (["--quiet"] if args.quiet else []))
+
+
+# ---------------------------------------------------------------- castor params (the catalogue, gear files)
+def cmd_params(args: argparse.Namespace) -> int:
+    from castor.physics.gear_files import gear_file_text, unit_text
+    from castor.physics.variables import INPUTS, PARAMETERS
+    params, inputs = _settings(args)
+    base = _base_parameters(params)             # the settings are a valid gear before anything is written
+    _check_inputs(inputs)
+    if args.write is not None:
+        check_output_path(args.write, "--write", (".toml",))
+        from castor.io.csv_files import replaced_atomically
+        description = f"written by castor params from --gear {args.gear}" + (
+            f" --set {' --set '.join(args.set)}" if args.set else "")
+        with replaced_atomically(args.write, newline=None) as f:
+            f.write(gear_file_text(base.as_dict(), inputs, description))
+        print(args.write)
+        return 0
+    word = (args.word or "").lower()
+    rows = []
+    for var in (*PARAMETERS, *INPUTS):
+        if word and word not in var.name.lower() and word not in var.description.lower():
+            continue
+        value = getattr(base, var.name) if var.causality == "parameter" else inputs.get(var.name, var.start)
+        low = "" if var.low is None else f"{var.low:g}"
+        high = "" if var.high is None else f"{var.high:g}"
+        shown = str(value).lower() if isinstance(value, bool) else f"{value:g}"
+        default = str(var.start).lower() if isinstance(var.start, bool) else f"{var.start:g}"
+        rows.append((var.name, unit_text(var.unit) or "-", shown, default,
+                     "true, false" if var.is_boolean else f"{low} ... {high}", var.description))
+    if not rows:
+        raise CliError(f"castor params {args.word}: no parameter or input has '{args.word}' in its name or "
+                       "description")
+    head = ("name", "unit", "value", "default", "range", "description")
+    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(head[:-1])]
+
+    def line(cells: Sequence[str]) -> str:
+        return "  ".join(c.ljust(w) for c, w in zip(cells, [*widths, 0])).rstrip()
+    print(line(head))
+    for r in rows:
+        print(line(r))
+    return 0
+
+
+def _add_params_parser(sub, gear_option) -> None:
+    p = sub.add_parser("params", help="the parameters and inputs (name, unit, value, default, range, description); "
+                       "--write a gear file of the current settings",
+                       epilog="examples: castor params damping; castor params --set sigma=60 --write gear.toml; "
+                              "castor critical --gear gear.toml")
+    p.add_argument("word", nargs="?", default=None, help="show only the names or descriptions with this word")
+    gear_option(p)
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="parameter (or input) value; repeatable")
+    p.add_argument("--write", default=None, metavar="FILE.toml",
+                   help="write a gear file of the settings (--gear, --set): every parameter, and the inputs set")
+    p.set_defaults(func=cmd_params)
 
 
 # ---------------------------------------------------------------- castor critical (where a gear shimmies)
@@ -818,11 +906,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_build)
 
     def gear_option(p: argparse.ArgumentParser) -> None:
-        from castor.physics.presets import GEARS
-        p.add_argument("--gear", choices=tuple(GEARS), default="table1",
-                       help="the gear the parameters start from: table1 (the paper's castor, the defaults) or "
-                            "somieski (Somieski's nose gear: elastic tyre, locked camber, his normal force); "
-                            "--set changes it (default table1)")
+        p.add_argument("--gear", default="table1", metavar="PRESET|FILE.toml",
+                       help="the gear the parameters start from: a preset, table1 (the paper's castor, the "
+                            "defaults) or somieski (Somieski's nose gear: elastic tyre, locked camber, his normal "
+                            "force), or a gear file (castor params --write writes one); --set changes it "
+                            "(default table1)")
 
     def common(p: argparse.ArgumentParser, fmu: bool = True) -> None:
         gear_option(p)
@@ -869,8 +957,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "paper's method); both (default eig)")
     p.add_argument("--speeds", default=DEFAULT_FIGURE_SPEEDS,
                    help="START:STOP:COUNT or A,B,C [m/s] (default 0:40:41; somieski: 10:80:36)")
-    gear_option(p)
-    p.add_argument("--fmu", default=None, help="Castor.fmu (default build/Castor.fmu)")
+    common(p)
     p.add_argument("--out", required=True, help="CSV file (with 'all': one per figure, _figN suffix)")
     p.add_argument("--plot", default=None, help="PNG file (with 'all': one per figure)")
     parallel(p)
@@ -924,6 +1011,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_report)
     _add_critical_parser(sub, common)
+    _add_params_parser(sub, gear_option)
     _add_cosim_parser(sub)
     return parser
 

@@ -3,7 +3,10 @@
 One preset API (docs/model.md section 7):
 
 - :func:`gear` gives a gear's parameters (as changes from the defaults, Table 1) and the inputs
-  it runs with, e.g. Somieski's normal force; the command line's ``--gear`` is this;
+  it runs with, e.g. Somieski's normal force; the command line's ``--gear`` is this. The gears are
+  gear files shipped in ``gears/`` (:mod:`castor.physics.gear_files`), written from
+  :data:`PRESET_SOURCES` by ``python -m castor.physics.presets``; a user's gear file NAME.toml is
+  read the same way;
 - :func:`figure_presets` gives the curves of a paper figure, each figure varying one
   parameter over three values, on a gear (Table 1 by default);
 - ``Parameters.table1``, ``Parameters.tilted_axis`` and ``Parameters.with_offset`` are the
@@ -12,14 +15,17 @@ One preset API (docs/model.md section 7):
 
 from __future__ import annotations
 
+import pathlib
 from collections.abc import Callable
 from dataclasses import dataclass
+from importlib import resources
 from typing import Any
 
-from .parameters import Parameters, trail_from_offset
+from .gear_files import GEAR_FILE_SUFFIX, GearFile, GearFileError, gear_file_text, parse_gear_text, read_gear_file
+from .parameters import Parameters, announced, trail_from_offset
 
-__all__ = ["FIGURE_NUMBERS", "figure_presets", "PHYSICAL_WHEEL", "GEARS", "gear", "SomieskiGear", "SOMIESKI",
-           "somieski_parameters", "somieski_load"]
+__all__ = ["FIGURE_NUMBERS", "figure_presets", "PHYSICAL_WHEEL", "GEARS", "gear", "gear_file", "SomieskiGear",
+           "SOMIESKI", "somieski_parameters", "somieski_load", "PRESET_SOURCES", "preset_text", "write_preset_files"]
 
 FIGURE_NUMBERS = tuple(range(6, 14))
 
@@ -136,25 +142,79 @@ def _differences(params: Parameters) -> dict[str, float | bool]:
             if getattr(params, name) != getattr(defaults, name)}
 
 
-def _table1() -> tuple[dict[str, float | bool], dict[str, float]]:
-    return {}, {}
+# ---------------------------------------------------------------- the gear presets: gear files in gears/
+GEAR_FOLDER = "gears"        # package data beside this module: one NAME.toml per preset
 
 
-def _somieski() -> tuple[dict[str, float | bool], dict[str, float]]:
-    params = somieski_parameters()
-    return _differences(params), {"F_load": somieski_load(params)}
-
-
-# gear name -> (parameter changes from the defaults, inputs); the defaults are Table 1's castor
-GEARS: dict[str, Callable[[], tuple[dict[str, float | bool], dict[str, float]]]] = {
-    "table1": _table1,       # the paper's Table 1 (sigma 30 N m s/rad, rake 0): the defaults
-    "somieski": _somieski,   # Somieski's nose gear: elastic tyre, locked camber, his normal force
+# preset name -> (description, its values as (parameter changes from the defaults, inputs), whether its file
+# lists every parameter); the gear files in gears/ are written from these (python -m castor.physics.presets;
+# tests/test_gear_files.py keeps them current), and the presets are read from those files
+PRESET_SOURCES: dict[str, tuple[str, Callable[[], tuple[dict[str, float | bool], dict[str, float]]], bool]] = {
+    "table1": ("the paper's Table 1 castor, sigma 30 N m s/rad and rake 0: the catalogue's defaults",
+               lambda: ({}, {}), True),
+    "somieski": ("Somieski's nose gear (docs/tyre.md): elastic tyre, locked camber, rigid lateral support, his "
+                 "normal force 9000 N", lambda: (_differences(somieski_parameters()),
+                                                 {"F_load": somieski_load(somieski_parameters())}), False),
 }
 
 
-def gear(name: str) -> tuple[dict[str, float | bool], dict[str, float]]:
-    """(the parameters that differ from the defaults, the inputs) of the gear ``name``
-    (:data:`GEARS`); ValueError naming the allowed gears for any other name."""
+GEARS: tuple[str, ...] = tuple(PRESET_SOURCES)     # the preset names, "table1" (the defaults) first
+
+
+def _preset_text(name: str) -> str:
+    """The shipped gear file of the preset ``name`` (package data)."""
+    path = resources.files(__package__ or "castor.physics") / GEAR_FOLDER / f"{name}{GEAR_FILE_SUFFIX}"
+    return path.read_text(encoding="utf-8")
+
+
+def gear_file(name: str) -> GearFile:
+    """The gear file of the preset ``name`` or, for a name ending in .toml, the file at that path (on top
+    of the preset it names as its ``base``); ValueError naming the presets for any other name,
+    GearFileError for a file that is no gear."""
+    if name.endswith(GEAR_FILE_SUFFIX):
+        spec = read_gear_file(name)
+        if spec.base not in GEARS:
+            raise GearFileError(f"gear file {name}: base = {spec.base!r} is invalid: allowed {', '.join(GEARS)}")
+        return spec
     if name not in GEARS:
-        raise ValueError(f"gear {name!r} is invalid: allowed {', '.join(GEARS)}")
-    return GEARS[name]()
+        raise ValueError(f"gear {name!r} is invalid: allowed {', '.join(GEARS)} or a gear file NAME.toml")
+    spec = parse_gear_text(_preset_text(name), f"preset {name}")
+    assert spec.base == "table1", spec.base             # a preset starts from the defaults
+    return spec
+
+
+def gear(name: str) -> tuple[dict[str, float | bool], dict[str, float]]:
+    """(the parameters that differ from the defaults, the inputs) of the gear ``name``: a preset
+    (:data:`GEARS`) or a gear file NAME.toml (:func:`gear_file`)."""
+    spec = gear_file(name)
+    params: dict[str, float | bool] = {}
+    inputs: dict[str, float] = {}
+    if spec.base != "table1":
+        params, inputs = gear(spec.base)
+    params, inputs = {**params, **spec.parameters}, {**inputs, **spec.inputs}
+    with announced():        # a file may hold a body that breaks the triangle inequality: warned where it is used
+        return _differences(Parameters().replace(**params)), inputs
+
+
+def preset_text(name: str) -> str:
+    """The gear file of the preset ``name`` as its source writes it (:data:`PRESET_SOURCES`)."""
+    description, values, every_parameter = PRESET_SOURCES[name]
+    params, inputs = values()
+    return gear_file_text(params, inputs, description, every_parameter=every_parameter)
+
+
+def write_preset_files(folder: str | pathlib.Path | None = None) -> list[pathlib.Path]:
+    """Write every preset's gear file into ``folder`` (default: the package's gears/); the paths."""
+    target = pathlib.Path(folder) if folder is not None else pathlib.Path(__file__).with_name(GEAR_FOLDER)
+    target.mkdir(parents=True, exist_ok=True)
+    written = []
+    for name in PRESET_SOURCES:
+        path = target / f"{name}{GEAR_FILE_SUFFIX}"
+        path.write_text(preset_text(name), encoding="utf-8")
+        written.append(path)
+    return written
+
+
+if __name__ == "__main__":
+    for written_path in write_preset_files():
+        print(written_path)
