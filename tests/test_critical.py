@@ -14,7 +14,7 @@ import castor
 from castor import Parameters, planar_from_parameters
 from castor.analysis.critical import (CriticalReport, NoRequiredValue, critical_report, required_value,
                                       verify_by_fit)
-from castor.physics.errors import ArgumentError
+from castor.spec.errors import ArgumentError
 
 # A rigid-wheel gear of its own: heavier, longer trail, softer camber than Table 1
 GEAR_A = Parameters(trail=0.15, m_arm=30.0, m_wheel=10.0, sigma=20.0, K_camber=30000.0, z_G0=-0.4)

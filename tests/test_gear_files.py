@@ -1,4 +1,4 @@
-"""Gear files (castor.physics.gear_files): the presets are the shipped files, a file round-trips through
+"""Gear files (castor.spec.gear_files): the presets are the shipped files, a file round-trips through
 castor params --write, units are checked and never converted, and every mistake is one line naming the
 file, the line and the name; --gear FILE works on every command that takes --set."""
 
@@ -9,21 +9,21 @@ import sys
 import pytest
 
 from castor.cli import build_parser, main
-from castor.physics import presets
-from castor.physics.gear_files import GearFileError, gear_file_text, parse_gear_text, read_gear_file
-from castor.physics.parameters import Parameters
-from castor.physics.variables import PARAMETERS
+from castor.spec import presets
+from castor.spec.gear_files import GearFileError, gear_file_text, parse_gear_text, read_gear_file
+from castor.spec.parameters import Parameters
+from castor.spec.variables import PARAMETERS
 
 
 def test_the_shipped_presets_are_what_their_sources_write():
-    """gears/*.toml is written by python -m castor.physics.presets from PRESET_SOURCES (Somieski's data,
+    """gears/*.toml is written by python -m castor.spec.presets from PRESET_SOURCES (Somieski's data,
     the catalogue's defaults): stale files fail here."""
-    folder = importlib.resources.files("castor.physics") / presets.GEAR_FOLDER
+    folder = importlib.resources.files("castor.spec") / presets.GEAR_FOLDER
     shipped = sorted(f.name for f in folder.iterdir() if f.name.endswith(".toml"))
     assert shipped == sorted(f"{name}.toml" for name in presets.GEARS)
     for name in presets.GEARS:
         assert (folder / f"{name}.toml").read_text() == presets.preset_text(name), (
-            f"gears/{name}.toml is stale: python -m castor.physics.presets")
+            f"gears/{name}.toml is stale: python -m castor.spec.presets")
 
 
 def test_the_presets_load_from_their_files_as_their_sources_give_them():

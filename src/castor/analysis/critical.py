@@ -36,11 +36,11 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
-from castor.physics.errors import ArgumentError, CastorError
+from castor.spec.errors import ArgumentError, CastorError
 from castor.physics.linearization import dominant_mode, modes
 from castor.physics.operating_point import TYRE_MIN_SPEED, check_contact, check_input
-from castor.physics.parameters import Parameters
-from castor.physics.variables import by_name, range_text
+from castor.spec.parameters import Parameters
+from castor.spec.variables import by_name, range_text
 
 __all__ = ["Band", "Requirement", "CriticalReport", "FitCheck", "NoRequiredValue", "critical_report",
            "required_value", "check_request", "verify_by_fit", "growth_rate", "least_zeta", "default_speeds", "UNITS",
@@ -363,7 +363,7 @@ def _unit_text(unit: str) -> str:
 def _design_parameter(params: Parameters, name: str) -> tuple[float, float]:
     """The range [a, b] that --fix ``name`` scans: its catalogue range, on the current value's side of 0
     for a signed parameter. ArgumentError naming it for a parameter that is no design parameter."""
-    from castor.physics.variables import PARAMETER_NAMES, closest_names
+    from castor.spec.variables import PARAMETER_NAMES, closest_names
     if name not in PARAMETER_NAMES:
         raise ArgumentError(f"--fix {name}: unknown parameter '{name}'; {closest_names(name, PARAMETER_NAMES)}")
     var = by_name(name)

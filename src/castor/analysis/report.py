@@ -22,7 +22,7 @@ from typing import TypeVar
 import numpy as np
 
 from castor.io.csv_files import replaced_atomically
-from castor.physics.parameters import Parameters, announced
+from castor.spec.parameters import Parameters, announced
 from castor.physics.simulation import simulate
 from castor.progress import progress_bar
 
@@ -211,7 +211,7 @@ def build_report(figure_dir: pathlib.Path | None = None, relative_dir: str = "re
               "The printed equations contain sign errors and typos (eq. 9's zG line and the sign of its yG line's "
               "zG0 term, eq. 11's α̇ that must be the "
               "wheel spin θ̇, the sign of eq. 12's gravity term, eqs. 15-20). The model derives every expression "
-              "from the geometric definitions (`castor.physics.derivation`, sympy) instead of transcribing them. "
+              "from the geometric definitions (`castor.oracle.derivation`, sympy) instead of transcribing them. "
               "The planar model's eq. 3 (σ ≥ m v (r² - l1 l2) / l) is checked against Routh-Hurwitz on both "
               "sides of the bound in `tests/test_planar.py`.", ""]
     return "\n".join(parts)
@@ -225,7 +225,7 @@ def _plot(n: int, path: pathlib.Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from castor.cli import REPORT_PATH
+    from castor.spec.defaults import REPORT_PATH
     parser = argparse.ArgumentParser(description="Write the reproduction report and its figures "
                                      "(the project's is docs/reproduction.md).")
     parser.add_argument("--out", default=REPORT_PATH, help=f"Markdown file (default {REPORT_PATH})")

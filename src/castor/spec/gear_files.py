@@ -13,7 +13,7 @@ A gear file is a flat TOML table of catalogue names (``castor params`` lists the
 A unit is never converted: one that is not the catalogue's (``"12 cm"`` for trail) is refused, as
 are unknown names (with the closest names), values of the wrong type or out of the catalogue's
 range, each by name and line. The presets (``--gear table1``, ``--gear somieski``) are gear files
-shipped with the package (:mod:`castor.physics.presets`).
+shipped with the package (:mod:`castor.spec.presets`).
 """
 
 from __future__ import annotations

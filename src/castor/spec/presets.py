@@ -4,8 +4,8 @@ One preset API (docs/model.md section 7):
 
 - :func:`gear` gives a gear's parameters (as changes from the defaults, Table 1) and the inputs
   it runs with, e.g. Somieski's normal force; the command line's ``--gear`` is this. The gears are
-  gear files shipped in ``gears/`` (:mod:`castor.physics.gear_files`), written from
-  :data:`PRESET_SOURCES` by ``python -m castor.physics.presets``; a user's gear file NAME.toml is
+  gear files shipped in ``gears/`` (:mod:`castor.spec.gear_files`), written from
+  :data:`PRESET_SOURCES` by ``python -m castor.spec.presets``; a user's gear file NAME.toml is
   read the same way;
 - :func:`figure_presets` gives the curves of a paper figure, each figure varying one
   parameter over three values, on a gear (Table 1 by default);
@@ -147,7 +147,7 @@ GEAR_FOLDER = "gears"        # package data beside this module: one NAME.toml pe
 
 
 # preset name -> (description, its values as (parameter changes from the defaults, inputs), whether its file
-# lists every parameter); the gear files in gears/ are written from these (python -m castor.physics.presets;
+# lists every parameter); the gear files in gears/ are written from these (python -m castor.spec.presets;
 # tests/test_gear_files.py keeps them current), and the presets are read from those files
 PRESET_SOURCES: dict[str, tuple[str, Callable[[], tuple[dict[str, float | bool], dict[str, float]]], bool]] = {
     "table1": ("the paper's Table 1 castor, sigma 30 N m s/rad and rake 0: the catalogue's defaults",
@@ -163,7 +163,7 @@ GEARS: tuple[str, ...] = tuple(PRESET_SOURCES)     # the preset names, "table1" 
 
 def _preset_text(name: str) -> str:
     """The shipped gear file of the preset ``name`` (package data)."""
-    path = resources.files(__package__ or "castor.physics") / GEAR_FOLDER / f"{name}{GEAR_FILE_SUFFIX}"
+    path = resources.files(__package__ or "castor.spec") / GEAR_FOLDER / f"{name}{GEAR_FILE_SUFFIX}"
     return path.read_text(encoding="utf-8")
 
 
