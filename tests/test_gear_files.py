@@ -75,7 +75,7 @@ def test_units_are_checked_with_dots_or_spaces():
     ('\n\ntrail = "12 cm"', "g.toml line 3: trail = '12 cm': the unit 'cm' is not trail's 'm'"),
     ('sigma = "15 N m/rad"', "g.toml line 1: sigma = '15 N m/rad': the unit 'N m/rad' is not sigma's 'N m s/rad'"),
     ('trail = 20', "g.toml line 1: trail = 20.0 is invalid: allowed -10 <= trail <= 10 m"),
-    ('m_arm = true', "g.toml line 1: m_arm = True is invalid: m_arm is a Real, not a Boolean"),
+    ('m_arm = true', "g.toml line 1: m_arm = true is invalid: m_arm is a Real, not a Boolean"),
     ('rigid_lateral = "true m"', "a Boolean takes no unit"),
     ('tyre = 0.5', "g.toml line 1: Integer 'tyre' = 0.5 is invalid: allowed a whole number"),
     ('sigma = "fifteen N m s/rad"', "g.toml line 1: Real 'sigma' = 'fifteen' is invalid: allowed a number"),

@@ -78,7 +78,7 @@ def _line_of(lines: list[str], key: str) -> int:
 
 def _value(var: Variable, raw: object, where: str) -> float | bool:
     """The value of ``var`` written as ``raw`` (a TOML number, boolean or 'NUMBER UNIT' string), checked."""
-    shown = f"{var.name} = {raw!r}"
+    shown = f"{var.name} = {str(raw).lower() if isinstance(raw, bool) else repr(raw)}"     # as TOML writes it
     if isinstance(raw, str):
         number, _, unit = raw.strip().partition(" ")
         if unit.strip():
