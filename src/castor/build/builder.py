@@ -1,4 +1,4 @@
-"""Build the castor FMUs: Castor.fmu (pythonfmu), CastorNative.fmu (self-contained C) and Chassis.fmu.
+"""Build the castor FMUs: Castor.fmu (pythonfmu), CastorNative.fmu (self-contained C), Chassis.fmu and Vehicle.fmu.
 
 Both castor FMUs run the same compiled co-simulation component (castor.native.csrc),
 declare the same model description (:func:`castor.build.model_description.castor_model_description`)
@@ -11,6 +11,9 @@ and differ only in the layer that meets the host:
 - **CastorNative.fmu**: the component with its FMI 2.0 layer (castor_fmi2.c) compiled for
   linux64 and, with mingw-w64, win64 (runtime linked statically), plus ``sources/`` for any
   other platform. Needs nothing but the FMU.
+
+The pythonfmu FMUs (Castor, Chassis, Vehicle) share one recipe (:class:`PythonFmu`,
+:func:`_build_pythonfmu`): each gives its members, the recipe adds the patched export layer and the GUID.
 
 Builds are reproducible (sorted members with fixed dates and modes, a GUID derived from the
 content, the generation date from ``$SOURCE_DATE_EPOCH`` or left out) and atomic (a unique
@@ -34,6 +37,9 @@ import uuid
 import warnings
 import zipfile
 from collections.abc import Callable
+from dataclasses import dataclass
+from types import ModuleType
+from typing import Any
 
 from castor.io.csv_files import OutputError
 from castor.spec.defaults import DEFAULT_CHASSIS_PATH, DEFAULT_FMU_PATH, DEFAULT_NATIVE_PATH, DEFAULT_VEHICLE_PATH
@@ -178,6 +184,80 @@ def _with_guid(members: dict[str, bytes], extra: Callable[[str], dict[str, bytes
     return members
 
 
+# ------------------------------------------------------------------ the pythonfmu FMUs
+
+@dataclass(frozen=True)
+class PythonFmu:
+    """What one pythonfmu FMU (Castor.fmu, Chassis.fmu, Vehicle.fmu) adds to the recipe they share
+    (:func:`_build_pythonfmu`)."""
+
+    identifier: str                             # the model identifier: binaries/<platform>/<identifier>.so
+    members: Callable[[], dict[str, bytes]]     # every member but the export layer's binary and the GUID file
+    platform_hint: str = ""                     # what to do instead on a platform that builds no export layer
+
+
+def _build_pythonfmu(fmu: PythonFmu, dest: str | pathlib.Path) -> pathlib.Path:
+    """The recipe of every pythonfmu FMU: its members, pythonfmu's export layer compiled from the patched
+    sources in ``binaries/linux64`` (the stock binaries are never shipped), the content GUID in the
+    model description and in ``resources/castor_guid.txt`` (the patched layer compares them at
+    fmi2Instantiate), written reproducibly and atomically at ``dest``."""
+    from .export_layer import export_layer_bytes, platform_folder
+    dest = _check_dest(dest)
+    folder = platform_folder()
+    if folder is None:
+        raise RuntimeError(f"{fmu.identifier}.fmu is built on linux64 only (its export layer is compiled here), "
+                           f"not on {platform.system()} {platform.machine()}{fmu.platform_hint}")
+    members = fmu.members()
+    members[f"binaries/{folder}/{fmu.identifier}.so"] = export_layer_bytes()
+    return _write_zip(dest, _with_guid(members, lambda guid: {GUID_FILE: guid.encode()}))
+
+
+def _pythonfmu_builder_members(script: str, structure: dict, table: dict,
+                               project_files: dict[str, pathlib.Path] | None = None, **options: Any
+                               ) -> dict[str, bytes]:
+    """The members pythonfmu's own builder writes for a slave script of ``castor.build.slave_sources``
+    (with the package's version written in, the ``project_files`` beside it under their names, its
+    ``options`` such as canGetAndSetFMUstate), less its stock binaries, the model description given
+    the ``structure`` (ModelStructure), the units and ranges of ``table`` and a reproducible header."""
+    from pythonfmu.builder import FmuBuilder
+    from .model_description import postprocess_model_description
+    with tempfile.TemporaryDirectory(prefix="castor_fmu_") as tmp:
+        copy = pathlib.Path(tmp) / script
+        _copy_slave(script, copy)
+        project = pathlib.Path(tmp) / "project"
+        project.mkdir()
+        for name, source in (project_files or {}).items():
+            shutil.copyfile(source, project / name)
+        raw = pathlib.Path(tmp) / "raw.fmu"
+        FmuBuilder.build_FMU(copy, dest=raw, project_files=sorted(project.iterdir()), **options)
+        members: dict[str, bytes] = {}
+        with zipfile.ZipFile(raw) as src:
+            for item in src.infolist():
+                if item.is_dir() or item.filename.startswith("binaries/"):
+                    continue            # pythonfmu's stock binaries: replaced by the patched layer
+                data = src.read(item.filename)
+                if item.filename == "modelDescription.xml":
+                    text = postprocess_model_description(data.decode("utf-8"), structure, table)
+                    data = _normalize_header(text).encode("utf-8")
+                members[item.filename] = data
+    return members
+
+
+def _slave_module(script: str, modules: dict[str, ModuleType] | None = None) -> ModuleType:
+    """A slave script of ``castor.build.slave_sources`` imported as a module of its own (to read its
+    tables), with ``modules`` importable under the names its FMU gives them."""
+    import importlib.util
+    for name, module in (modules or {}).items():
+        sys.modules.setdefault(name, module)
+    path = slave_script(script)
+    spec = importlib.util.spec_from_file_location(f"{path.stem}_table", path)
+    if spec is None or spec.loader is None:
+        raise ImportError(f"{path} cannot be imported")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 # ------------------------------------------------------------------ Castor.fmu (pythonfmu)
 
 def _bundle(version: str) -> tuple[str, dict[str, bytes]]:
@@ -235,19 +315,14 @@ def build_fmu(dest: str | pathlib.Path = DEFAULT_FMU_PATH) -> pathlib.Path:
     is never shipped), the slave script and the bundle with the compiled component, and the model
     description of :func:`castor.build.model_description.castor_model_description`.
     """
-    from .export_layer import export_layer_bytes, platform_folder
-    dest = _check_dest(dest)
-    folder = platform_folder()
-    if folder is None:
-        raise RuntimeError(f"Castor.fmu is built on linux64 only (its export layer and library are compiled "
-                           f"here), not on {platform.system()} {platform.machine()}; build CastorNative.fmu "
-                           "with 'castor build --native' or use its sources/")
-    version = package_version()
-    _, members = _bundle(version)
-    members.update(_pythonfmu_package())
-    members[f"binaries/{folder}/Castor.so"] = export_layer_bytes()
-    members["modelDescription.xml"] = _model_description("Castor", True, _castor_structure())
-    return _write_zip(dest, _with_guid(members, lambda guid: {GUID_FILE: guid.encode()}))
+    def members() -> dict[str, bytes]:
+        _, members = _bundle(package_version())
+        members.update(_pythonfmu_package())
+        members["modelDescription.xml"] = _model_description("Castor", True, _castor_structure())
+        return members
+
+    return _build_pythonfmu(PythonFmu("Castor", members, "; build CastorNative.fmu with 'castor build --native' "
+                                                         "or use its sources/"), dest)
 
 
 # ------------------------------------------------------------------ CastorNative.fmu
@@ -329,18 +404,6 @@ CHASSIS_INITIAL_DEPENDENCIES = {"y": ["y_0"], "vy": ["vy_0"], "v": ["v_forward"]
                                 "ay": ["m_chassis", "k_lateral", "c_lateral", "y_0", "vy_0", "F"]}
 
 
-def _chassis_table() -> dict:
-    """Chassis.fmu's units and ranges, from its slave's VARIABLE_TABLE."""
-    import importlib.util
-    path = slave_script(CHASSIS_SCRIPT)
-    spec = importlib.util.spec_from_file_location("castor_chassis_slave_table", path)
-    if spec is None or spec.loader is None:
-        raise ImportError(f"{path} cannot be imported")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module.VARIABLE_TABLE
-
-
 def _normalize_header(xml_text: str) -> str:
     """The XML with a placeholder GUID and the generation date fixed or removed."""
     xml_text = re.sub(r'guid="[^"]*"', f'guid="{GUID_PLACEHOLDER}"', xml_text, count=1)
@@ -352,32 +415,9 @@ def _normalize_header(xml_text: str) -> str:
 def build_chassis_fmu(dest: str | pathlib.Path = DEFAULT_CHASSIS_PATH) -> pathlib.Path:
     """Build Chassis.fmu (a lateral chassis for co-simulation with Castor.fmu, pythonfmu) at ``dest``,
     with the patched export layer in ``binaries/linux64`` (the stock binaries are not shipped)."""
-    from pythonfmu.builder import FmuBuilder
-    from .export_layer import export_layer_bytes, platform_folder
-    from .model_description import postprocess_model_description
-    dest = _check_dest(dest)
-    folder = platform_folder()
-    if folder is None:
-        raise RuntimeError(f"Chassis.fmu is built on linux64 only, not on {platform.system()} {platform.machine()}")
-    binary = export_layer_bytes()
-    with tempfile.TemporaryDirectory(prefix="castor_fmu_") as tmp:
-        script = pathlib.Path(tmp) / CHASSIS_SCRIPT
-        _copy_slave(CHASSIS_SCRIPT, script)
-        raw = pathlib.Path(tmp) / "raw.fmu"
-        FmuBuilder.build_FMU(script, dest=raw)
-        members: dict[str, bytes] = {}
-        with zipfile.ZipFile(raw) as src:
-            for item in src.infolist():
-                if item.is_dir() or item.filename.startswith("binaries/"):
-                    continue            # pythonfmu's stock binaries: replaced by the patched layer
-                data = src.read(item.filename)
-                if item.filename == "modelDescription.xml":
-                    structure = {"outputs": CHASSIS_OUTPUT_DEPENDENCIES, "initial": CHASSIS_INITIAL_DEPENDENCIES}
-                    text = postprocess_model_description(data.decode("utf-8"), structure, _chassis_table())
-                    data = _normalize_header(text).encode("utf-8")
-                members[item.filename] = data
-    members[f"binaries/{folder}/Chassis.so"] = binary
-    return _write_zip(dest, _with_guid(members, lambda guid: {GUID_FILE: guid.encode()}))
+    structure = {"outputs": CHASSIS_OUTPUT_DEPENDENCIES, "initial": CHASSIS_INITIAL_DEPENDENCIES}
+    return _build_pythonfmu(PythonFmu("Chassis", lambda: _pythonfmu_builder_members(
+        CHASSIS_SCRIPT, structure, _slave_module(CHASSIS_SCRIPT).VARIABLE_TABLE)), dest)
 
 
 # ------------------------------------------------------------------ Vehicle.fmu
@@ -386,15 +426,10 @@ VEHICLE_SCRIPT = "castor_vehicle_slave.py"
 VEHICLE_EQUATIONS = "castor_vehicle_equations.py"     # castor/vehicle.py, as Vehicle.fmu carries it
 
 
-def _vehicle_module():
-    import importlib.util
-    import sys
+def _vehicle_module() -> ModuleType:
+    """Vehicle.fmu's slave script as a module, its equations (castor.vehicle) under the name it imports."""
     from castor import vehicle
-    sys.modules.setdefault("castor_vehicle_equations", vehicle)   # the slave's import, while its table is read
-    spec = importlib.util.spec_from_file_location("castor_vehicle_slave_table", slave_script(VEHICLE_SCRIPT))
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return _slave_module(VEHICLE_SCRIPT, {pathlib.Path(VEHICLE_EQUATIONS).stem: vehicle})
 
 
 def vehicle_structure() -> dict:
@@ -415,34 +450,12 @@ def build_vehicle_fmu(dest: str | pathlib.Path = DEFAULT_VEHICLE_PATH) -> pathli
     """Build Vehicle.fmu (a planar vehicle carrying one or two Castor.fmu, pythonfmu; docs/cosimulation.md)
     at ``dest``, with its equations (castor/vehicle.py) and the patched export layer in ``binaries/linux64``.
     It can get, set and serialize its FMU state (a master retakes steps with it)."""
-    from pythonfmu.builder import FmuBuilder
-    from .export_layer import export_layer_bytes, platform_folder
-    from .model_description import postprocess_model_description
-    dest = _check_dest(dest)
-    folder = platform_folder()
-    if folder is None:
-        raise RuntimeError(f"Vehicle.fmu is built on linux64 only, not on {platform.system()} {platform.machine()}")
-    binary = export_layer_bytes()
-    module = _vehicle_module()
-    with tempfile.TemporaryDirectory(prefix="castor_fmu_") as tmp:
-        script = pathlib.Path(tmp) / VEHICLE_SCRIPT
-        _copy_slave(VEHICLE_SCRIPT, script)
-        equations = pathlib.Path(tmp) / "project" / VEHICLE_EQUATIONS
-        equations.parent.mkdir()
-        shutil.copyfile(pathlib.Path(__file__).resolve().parents[1] / "vehicle.py", equations)
-        raw = pathlib.Path(tmp) / "raw.fmu"
-        FmuBuilder.build_FMU(script, dest=raw, project_files=[equations], canGetAndSetFMUstate=True,
-                             canSerializeFMUstate=True)
-        members: dict[str, bytes] = {}
-        with zipfile.ZipFile(raw) as src:
-            for item in src.infolist():
-                if item.is_dir() or item.filename.startswith("binaries/"):
-                    continue            # pythonfmu's stock binaries: replaced by the patched layer
-                data = src.read(item.filename)
-                if item.filename == "modelDescription.xml":
-                    text = postprocess_model_description(data.decode("utf-8"), vehicle_structure(),
-                                                         module.VARIABLE_TABLE)
-                    data = _normalize_header(text).encode("utf-8")
-                members[item.filename] = data
-    members[f"binaries/{folder}/Vehicle.so"] = binary
-    return _write_zip(dest, _with_guid(members, lambda guid: {GUID_FILE: guid.encode()}))
+    from castor import vehicle
+
+    def members() -> dict[str, bytes]:
+        return _pythonfmu_builder_members(
+            VEHICLE_SCRIPT, vehicle_structure(), _vehicle_module().VARIABLE_TABLE,
+            {VEHICLE_EQUATIONS: pathlib.Path(str(vehicle.__file__))}, canGetAndSetFMUstate=True,
+            canSerializeFMUstate=True)
+
+    return _build_pythonfmu(PythonFmu("Vehicle", members), dest)
