@@ -238,3 +238,22 @@ def test_castor_critical_refusals_are_one_line(argv, message, tmp_path):
     assert proc.returncode == 2, (proc.stdout, proc.stderr)
     err = proc.stderr.strip()
     assert message in err and len(err.splitlines()) == 1 and "Traceback" not in err, err
+
+
+def test_castor_critical_in_process_prints_the_table_and_writes_the_json(tmp_path, capsys):
+    """The command on the planar gear, in-process on a coarse grid: the band's edges to 1e-6 m/s in the table
+    (its onset the closed form's) and the JSON's numbers (--fix is the slow tests' and the API's)."""
+    out = tmp_path / "c.json"
+    argv = ["critical", "--set", "trail=0.1", "--set", "m_arm=20", "--set", "m_wheel=6", "--set", "sigma=10",
+            "--set", "rigid_camber=true", "--set", "rigid_lateral=false", "--set", "K_lateral=2e5",
+            "--speeds", "0:60:7", "--out", str(out)]
+    from castor.cli import main
+    assert main(argv) == 0
+    text = capsys.readouterr().out
+    pl = planar_from_parameters(GEAR_P)
+    onset = pl.sigma * pl.l / (pl.m * (pl.r_squared - pl.l1 * pl.l2))
+    assert f"{onset:.6f}" in text and "60.000000 (range end)" in text, text
+    assert "least zeta over 0 ... 60 m/s: " in text and "for zeta" not in text, text
+    data = json.loads(out.read_text())
+    assert data["requirement"] is None and data["units"]["least_zeta"] == "1"
+    assert data["bands"][0]["onset"] == pytest.approx(onset, rel=1e-9) and data["set"][0] == "trail=0.1"
