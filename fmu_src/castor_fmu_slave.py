@@ -16,7 +16,6 @@ from __future__ import annotations
 import importlib
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
-from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
 BUNDLE = "castor_fmu_bundle"          # replaced by the builder
@@ -45,7 +44,8 @@ class Castor(Fmi2Slave):
     description = bundle.DESCRIPTION
     version = bundle.VERSION
     license = "MIT"
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-3)
+    # no default_experiment: pythonfmu's builder would write it, but this FMU's model description is
+    # castor.build.model_description's (DefaultExperiment: castor.spec.defaults.DEFAULT_EXPERIMENT)
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
@@ -53,10 +53,9 @@ class Castor(Fmi2Slave):
         self._c = bundle.component.Component(bundle.library(), self._forward, debug_logging=True,
                                              model=Castor.__name__)
         for var in bundle.variables.CATALOGUE:    # value references in catalogue order
-            fixed = var.causality in ("parameter", "calculatedParameter")
-            variability = (Fmi2Variability.fixed if fixed else Fmi2Variability.discrete if var.is_boolean
-                           else Fmi2Variability.continuous)
-            initial = Fmi2Initial.calculated if var.causality in ("output", "calculatedParameter") else None
+            # the catalogue's variability and initial, as the model description declares them
+            variability = getattr(Fmi2Variability, var.variability)
+            initial = None if var.initial is None else getattr(Fmi2Initial, var.initial)
             self.register_variable(_KIND[var.kind](var.name, causality=_CAUSALITY[var.causality],
                                                    variability=variability, initial=initial,
                                                    description=var.description, getter=lambda v=var: v.start,

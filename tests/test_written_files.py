@@ -127,6 +127,19 @@ def test_simulation_result_csv_reads_back(tmp_path):
         assert np.array_equal(table[name], np.asarray(result[name], dtype=float)), name
 
 
+def test_simulation_result_csv_replaces_a_file_whole(tmp_path):
+    """SimulationResult.to_csv writes through castor.io: a temporary file renamed onto the path (a
+    new inode, the old file never truncated in place), nothing else left in the folder."""
+    import os
+    result = castor.simulate(castor.Parameters(), t_end=0.01)
+    path = tmp_path / "sim.csv"
+    path.write_text("an older run\n")
+    before = os.stat(path).st_ino
+    assert result.to_csv(path) == path
+    assert os.stat(path).st_ino != before and sorted(tmp_path.iterdir()) == [path]
+    assert list(read_columns(path)) == ["time", *result.names]
+
+
 def test_cosimulation_csv_reads_back(castor_fmu, chassis_fmu, tmp_path):
     from castor.cosim.masters import cosimulate
     result = cosimulate(castor_fmu, chassis_fmu, step=2e-3, stop_time=0.02)

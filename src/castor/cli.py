@@ -24,7 +24,8 @@ from typing import TYPE_CHECKING, NoReturn
 import numpy as np
 
 from castor.io.csv_files import OutputError, check_output_path, write_columns
-from castor.spec.defaults import REPORT_PATH
+from castor import __version__        # one source: the package metadata
+from castor.spec.defaults import DEFAULT_EXPERIMENT, REPORT_PATH
 
 if TYPE_CHECKING:                  # the CLI imports its commands' modules lazily (a fast --help)
     from castor.cosim.systems import VehicleSystem
@@ -78,15 +79,6 @@ class _Parser(argparse.ArgumentParser):
             parser = commands.get(str(getattr(parsed, "command", "")), self)
             parser.error(f"unrecognized arguments: {' '.join(extras)}")
         return parsed
-
-
-def _version() -> str:
-    import importlib.metadata as md
-    try:
-        return md.version("castor-shimmy")
-    except md.PackageNotFoundError:
-        from castor import __version__
-        return __version__
 
 
 def _join_negative_values(argv: Sequence[str]) -> list[str]:
@@ -675,7 +667,7 @@ def cmd_critical(args: argparse.Namespace) -> int:
     if args.out is not None:
         from castor.io.csv_files import write_json
         print(write_json(args.out, {"command": "castor critical", "gear": getattr(args, "gear", "table1"),
-                                    "set": list(args.set), "castor_version": _version(), **report.to_dict()}))
+                                    "set": list(args.set), "castor_version": __version__, **report.to_dict()}))
     return 0
 
 
@@ -804,7 +796,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="castor", description="Castor shimmy dynamics: Castor.fmu and "
                      "stability analysis (de Falco, Di Massa & Pagano 2010).",
                      epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--version", action="version", version=f"castor {_version()}",
+    parser.add_argument("--version", action="version", version=f"castor {__version__}",
                         help="print the version of castor-shimmy and exit")
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -835,8 +827,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("simulate", help="one FMU run, CSV of all outputs")
     common(p)
-    p.add_argument("--stop-time", type=float, default=1.0, help="[s] (default 1)")
-    p.add_argument("--step", type=float, default=1e-3, help="communication step [s] (default 1e-3)")
+    p.add_argument("--stop-time", type=float, default=DEFAULT_EXPERIMENT.stop_time,
+                   help=f"[s] (default {DEFAULT_EXPERIMENT.stop_time:g})")
+    p.add_argument("--step", type=float, default=DEFAULT_EXPERIMENT.step_size,
+                   help=f"communication step [s] (default {DEFAULT_EXPERIMENT.step_size:g})")
     p.add_argument("--out", required=True, help="CSV file")
     p.add_argument("--plot", default=None, help="PNG of the steer response")
     p.add_argument("--quiet", action="store_true", help="no progress bar (shown for runs over 50000 steps)")

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from castor.physics.linearization import dominant_mode
-from castor.spec.parameters import Parameters, announced
+from castor.spec.parameters import TILTED_RAKE, Parameters, announced
 
 from .figures import FigureSpec, figure_spec
 
@@ -116,7 +116,7 @@ def _fig11(spec: FigureSpec, z: list[np.ndarray]) -> list[Finding]:
     share = float(np.mean(tilted < vertical))
     return [Finding("The comparison with the e = 0 case (Fig. 6) shows that, fixing the trail value t, an "
                     "increase of the rake angle has mainly a negative effect on the stability",
-                    share > 0.5, f"sigma = 30: zeta is lower with rake 0.47 rad than with rake 0 at "
+                    share > 0.5, f"sigma = 30: zeta is lower with rake {TILTED_RAKE:g} rad than with rake 0 at "
                     f"{share:.0%} of the speeds 1-40 m/s (at 20 m/s {_fmt(tilted[V20])} against "
                     f"{_fmt(vertical[V20])})")]
 

@@ -22,7 +22,7 @@ from typing import TypeVar
 import numpy as np
 
 from castor.io.csv_files import replaced_atomically
-from castor.spec.parameters import Parameters, announced
+from castor.spec.parameters import TILTED_RAKE, Parameters, announced
 from castor.physics.simulation import simulate
 from castor.progress import progress_bar
 
@@ -92,7 +92,7 @@ def _tilted_variants() -> str:
         return {
             "the convention kept (rake > 0: top of the axis backwards; h along the axis; G in arm axes; "
             "d perpendicular to the axis)": p,
-            "opposite rake sign (rake -0.47, trail held)": p.replace(rake=-e),
+            f"opposite rake sign (rake -{e:g}, trail held)": p.replace(rake=-e),
             "h measured vertically (h_axis = h / cos rake)": p.replace(h_arm=p.h_arm / math.cos(e)),
             "G given in axes with a vertical z (rotated into the arm axes)":
                 p.replace(x_G0=x * math.cos(e) + z * math.sin(e), z_G0=-x * math.sin(e) + z * math.cos(e)),
@@ -107,11 +107,12 @@ def _tilted_variants() -> str:
         rows.append(f"| {name} | " + " | ".join(cells) + " |")
     # the stated rake trends under the opposite sign
     base = Parameters().replace(sigma=60.0)
-    t_held = [zeta_trend(base.replace(rake=-e), [40.0])[0] for e in (0.0, 0.47, 0.7)]
+    rakes = figure_spec(13).values
+    t_held = [zeta_trend(base.replace(rake=-e), [40.0])[0] for e in rakes]
     rows.append("")
     rows.append("With the opposite sign, the rake trends the paper states change: at constant trail "
-                f"(Fig. 13) ζ at 40 m/s is {', '.join(f'{x:.3f}' for x in t_held)} for |rake| = 0, 0.47, "
-                "0.7 rad.")
+                f"(Fig. 13) ζ at 40 m/s is {', '.join(f'{x:.3f}' for x in t_held)} for |rake| = "
+                f"{', '.join(f'{e:g}' for e in rakes)} rad.")
     return "\n".join(rows)
 
 
@@ -197,12 +198,14 @@ def build_report(figure_dir: pathlib.Path | None = None, relative_dir: str = "re
               "fourth curve above. Both give the paper's trend.", "",
               "### The tilted axis (Figs. 11-13)", "",
               "The paper prints the ζ axes of Figs. 11-13 from 0 to 0.3, so all its curves would be stable. This "
-              "model gives ζ < 0 in mid-speed for rake 0.47 rad (table of Fig. 11 above), although every stated "
+              f"model gives ζ < 0 in mid-speed for rake {TILTED_RAKE:g} rad (table of Fig. 11 above), "
+              "although every stated "
               "trend holds. What the plausible convention changes give (minimum ζ over 1-40 m/s):", "",
               _tilted_variants(), "",
               "What d means for a tilted axis cannot matter in Figs. 11 and 13: their trail fixes the wheel "
               "position through eq. 1 (t = R tan ε - d / cos ε). In Fig. 12 d is held at the value eq. 1 gives "
-              "for rake 0.47 rad, so another reading of d only moves that held value. The project keeps the "
+              f"for rake {TILTED_RAKE:g} rad, so another reading of d only moves that held value. The "
+              "project keeps the "
               "convention of its model specification (rake > 0 tilts the top backwards, h along the steer "
               "axis, G in arm axes): the "
               "opposite sign would stabilize the tilted castor but contradicts the paper's stated rake trends.",

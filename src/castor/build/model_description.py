@@ -15,6 +15,8 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 
+from castor.spec.defaults import DEFAULT_EXPERIMENT
+
 __all__ = ["UNITS", "castor_table", "castor_model_description", "postprocess_model_description",
            "variable_table", "state_table", "table1_table", "figure_table", "update_docs", "LOG_CATEGORIES"]
 
@@ -82,15 +84,16 @@ def castor_model_description(model_identifier: str, guid: str, needs_execution_t
     categories = ET.SubElement(root, "LogCategories")
     for name, description in LOG_CATEGORIES:
         ET.SubElement(categories, "Category", {"name": name, "description": description})
-    ET.SubElement(root, "DefaultExperiment", {"startTime": "0.0", "stopTime": "1.0", "stepSize": "0.001"})
+    ET.SubElement(root, "DefaultExperiment", {"startTime": repr(DEFAULT_EXPERIMENT.start_time),
+                                              "stopTime": repr(DEFAULT_EXPERIMENT.stop_time),
+                                              "stepSize": repr(DEFAULT_EXPERIMENT.step_size)})
     variables = ET.SubElement(root, "ModelVariables")
     for vr, v in enumerate(CATALOGUE):
-        fixed = v.causality in ("parameter", "calculatedParameter")
         sv = ET.SubElement(variables, "ScalarVariable", {
             "name": v.name, "valueReference": str(vr), "description": v.description, "causality": v.causality,
-            "variability": "fixed" if fixed else "discrete" if v.is_boolean else "continuous"})
-        if v.causality in ("output", "calculatedParameter"):
-            sv.set("initial", "calculated")
+            "variability": v.variability})
+        if v.initial is not None:
+            sv.set("initial", v.initial)
         typed = ET.SubElement(sv, v.kind)
         if v.start is not None and v.causality in ("parameter", "input"):
             typed.set("start", ("true" if v.start else "false") if v.is_boolean else

@@ -39,7 +39,7 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 from fmpy.fmi1 import calloc, free
 
-from castor.spec.defaults import DEFAULT_FMU_PATH
+from castor.spec.defaults import DEFAULT_EXPERIMENT, DEFAULT_FMU_PATH
 
 __all__ = ["CastorFMU", "FmuRunResult", "FmuError", "run_fmu", "INPUT_NAMES", "parse_boolean", "parse_integer",
            "deferred_interrupts", "interrupt_pending", "plan_steps", "check_fmu_file", "MAX_STEPS"]
@@ -377,8 +377,9 @@ class CastorFMU:
             raise FmuError(name, status, [m for m in self.messages]) from None
 
     def initialize(self, parameters: Mapping[str, float | bool] | None = None,
-                   inputs: Mapping[str, InputSignal] | None = None, start_time: float = 0.0,
-                   step_size: float = 1e-3) -> None:
+                   inputs: Mapping[str, InputSignal] | None = None,
+                   start_time: float = DEFAULT_EXPERIMENT.start_time,
+                   step_size: float = DEFAULT_EXPERIMENT.step_size) -> None:
         """Reset (if used), set parameters and initial inputs, and initialize at start_time [s]."""
         parameters = dict(parameters or {})
         inputs = dict(inputs or {})
@@ -426,9 +427,10 @@ class CastorFMU:
         return self._slave.deSerializeFMUstate(bytes(data))
 
     def run(self, parameters: Mapping[str, float | bool] | None = None,
-            inputs: Mapping[str, InputSignal] | None = None, stop_time: float = 1.0,
-            step_size: float = 1e-3, outputs: Iterable[str] | None = None,
-            start_time: float = 0.0, on_step: Callable[[int], None] | None = None) -> FmuRunResult:
+            inputs: Mapping[str, InputSignal] | None = None, stop_time: float = DEFAULT_EXPERIMENT.stop_time,
+            step_size: float = DEFAULT_EXPERIMENT.step_size, outputs: Iterable[str] | None = None,
+            start_time: float = DEFAULT_EXPERIMENT.start_time, on_step: Callable[[int], None] | None = None
+            ) -> FmuRunResult:
         """One run from start_time to stop_time [s] with fixed communication steps [s] (a last
         shorter one when the span is no multiple of the step, see :func:`plan_steps`).
 

@@ -53,7 +53,9 @@ def _c_inputs(u: InputValues, target: CInputs) -> CInputs:
 
 
 def input_table(rows: list[InputValues]) -> np.ndarray:
-    """Inputs (n x 7) in castor_inputs' memory layout."""
+    """The inputs at n instants as an array of castor_inputs structs: n rows of CInputs' fields (those of
+    :class:`~castor.spec.inputs.InputValues`, in their order), so that row k's memory is the k-th struct
+    (``castor_outputs_many`` reads it so)."""
     names = [field[0] for field in CInputs._fields_]
     return np.array([[getattr(u, name) for name in names] for u in rows], dtype=float).reshape(len(rows), len(names))
 
@@ -222,7 +224,8 @@ class CKernel:
         return self.output_table(states, input_table(rows))
 
     def output_table(self, states: np.ndarray, U: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Outputs (n x N_OUTPUTS), q and qd (n x 6) at n states with inputs U (n x 7, :func:`input_table`)."""
+        """Outputs (n x N_OUTPUTS), q and qd (n x 6) at n states with inputs U (a row per state,
+        :func:`input_table`)."""
         states = np.ascontiguousarray(states, dtype=float)
         U = np.ascontiguousarray(U, dtype=float)
         n = len(states)

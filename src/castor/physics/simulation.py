@@ -15,11 +15,11 @@ coefficients), start from the same consistent state and project input jumps alik
 
 from __future__ import annotations
 
-import csv
 import ctypes
 import dataclasses
 import math
 import os
+import pathlib
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -28,8 +28,10 @@ import numpy as np
 from scipy.integrate import DOP853
 
 from castor.native.component import declare as _declare   # the library's one signature table
+from castor.io.csv_files import write_columns
 from castor.oracle.dynamics import CastorDynamics
 from castor.oracle.manifold import Manifold
+from castor.spec.defaults import DEFAULT_EXPERIMENT
 from castor.spec.errors import IntegrationError
 from castor.spec.inputs import InputSchedule, InputValues, PiecewiseInputs, Signal, Steps
 from castor.spec.parameters import Parameters
@@ -597,18 +599,15 @@ class SimulationResult:
     def names(self) -> tuple[str, ...]:
         return tuple(self.data)
 
-    def to_csv(self, path: str) -> None:
-        """Write time and all outputs as CSV (header: names, SI units as in OUTPUT_UNITS)."""
-        # repr of Python floats: the shortest text that reads back exactly (not numpy's repr)
-        columns = [np.asarray(c, dtype=float).tolist() for c in (self.t, *self.data.values())]
-        with open(path, "w", newline="") as f:
-            writer = csv.writer(f)
-            writer.writerow(["time", *self.data])
-            writer.writerows([repr(x) for x in row] for row in zip(*columns))
+    def to_csv(self, path: str | pathlib.Path) -> pathlib.Path:
+        """Write time and all outputs as CSV (header: names, SI units as in OUTPUT_UNITS; numbers as the
+        shortest text that reads back exactly, contact_ok as 1.0 / 0.0), whole or not at all
+        (:func:`castor.io.csv_files.write_columns`: a temporary file renamed onto ``path``). Returns the path."""
+        return write_columns(path, ["time", *self.data], [self.t, *self.data.values()])
 
 
-def simulate(params: Parameters | None = None, *, v: Signal = 40.0, t_end: float = 1.0,
-             dt_out: float = 1e-3, delta_dot_0: float | None = None, y_support: Signal = 0.0,
+def simulate(params: Parameters | None = None, *, v: Signal = 40.0, t_end: float = DEFAULT_EXPERIMENT.stop_time,
+             dt_out: float = DEFAULT_EXPERIMENT.step_size, delta_dot_0: float | None = None, y_support: Signal = 0.0,
              vy_support: Signal | None = None, F_load: Signal = 0.0, M_steer: Signal = 0.0,
              t_eval: np.ndarray | None = None, backend: str | None = None, psi_support: float = 0.0,
              r_support: float = 0.0, rd_support: float = 0.0, ax_support: float = 0.0,

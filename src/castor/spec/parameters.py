@@ -150,8 +150,9 @@ class Parameters:
 
     @classmethod
     def tilted_axis(cls, **changes: Any) -> Parameters:
-        """The paper's tilted steer axis: rake = 0.47 rad with trail 0.0874 m (Fig. 11)."""
-        return cls(rake=0.47, trail=0.0874).replace(**changes)
+        """The paper's tilted steer axis (Fig. 11): rake = 0.47 rad (:data:`TILTED_RAKE`) with Table 1's
+        trail, 0.0874 m (:data:`TILTED_TRAIL`)."""
+        return cls(rake=TILTED_RAKE, trail=TILTED_TRAIL).replace(**changes)
 
     @classmethod
     def with_offset(cls, rake: float, offset: float, **changes: Any) -> Parameters:
@@ -159,6 +160,11 @@ class Parameters:
         base = cls().replace(**changes)
         return base.replace(rake=rake, trail=trail_from_offset(base.R_wheel, rake, offset))
 
+
+# The paper's tilted steer axis (Figs. 11-13): this rake with Table 1's trail (the catalogue's default),
+# the one source of the presets, the figures' labels and the report.
+TILTED_RAKE = 0.47                   # rad
+TILTED_TRAIL: float = START["trail"]  # m
 
 PARAMETER_UNITS: dict[str, str] = {v.name: v.unit for v in PARAMETERS}
 PARAMETER_DESCRIPTIONS: dict[str, str] = {v.name: v.description for v in PARAMETERS}

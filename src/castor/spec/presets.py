@@ -16,7 +16,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from .parameters import Parameters, trail_from_offset
+from .parameters import TILTED_RAKE, TILTED_TRAIL, Parameters, trail_from_offset
 
 __all__ = ["FIGURE_NUMBERS", "figure_presets", "PHYSICAL_WHEEL", "GEARS", "gear", "SomieskiGear", "SOMIESKI",
            "somieski_parameters", "somieski_load"]
@@ -26,9 +26,10 @@ FIGURE_NUMBERS = tuple(range(6, 14))
 
 def _table(base: Parameters) -> dict[int, tuple[str, tuple[float, ...], Callable[[float], Parameters], str]]:
     d47 = Parameters.tilted_axis().offset
+    rake, trail = TILTED_RAKE, TILTED_TRAIL
 
     def tilted(**changes) -> Parameters:
-        return base.replace(rake=0.47, trail=0.0874, **changes)
+        return base.replace(rake=rake, trail=trail, **changes)
 
     def offset_held(rake: float) -> Parameters:
         return base.replace(rake=rake, trail=trail_from_offset(base.R_wheel, rake, d47), sigma=60.0)
@@ -46,11 +47,11 @@ def _table(base: Parameters) -> dict[int, tuple[str, tuple[float, ...], Callable
             "(triangle inequality): drawn as published, and a physical variant with diametral 0.35"),
         9: ("I_arm_z", (0.05, 0.26, 0.50), lambda x: base.replace(I_arm_z=x), "rake 0, sigma 30"),
         10: ("z_G0", (-0.25, -0.52, -0.75), lambda x: base.replace(z_G0=x), "rake 0, sigma 30"),
-        11: ("sigma", (30.0, 60.0, 120.0), lambda x: tilted(sigma=x), "rake 0.47 rad, trail 0.0874 m"),
-        12: ("rake", (0.3, 0.47, 0.6), offset_held,
-             f"sigma 60, offset held at d = {d47:.5f} m (its value for rake 0.47, trail 0.0874)"),
-        13: ("rake", (0.0, 0.47, 0.7), lambda x: base.replace(rake=x, sigma=60.0),
-             "sigma 60, trail 0.0874 m held"),
+        11: ("sigma", (30.0, 60.0, 120.0), lambda x: tilted(sigma=x), f"rake {rake:g} rad, trail {trail:g} m"),
+        12: ("rake", (0.3, rake, 0.6), offset_held,
+             f"sigma 60, offset held at d = {d47:.5f} m (its value for rake {rake:g}, trail {trail:g})"),
+        13: ("rake", (0.0, rake, 0.7), lambda x: base.replace(rake=x, sigma=60.0),
+             f"sigma 60, trail {trail:g} m held"),
     }
 
 

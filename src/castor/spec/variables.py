@@ -47,6 +47,20 @@ class Variable:
     def is_integer(self) -> bool:
         return self.kind == "Integer"
 
+    @property
+    def variability(self) -> str:
+        """FMI 2.0 variability, one rule for both FMUs: fixed for (calculated) parameters, discrete
+        for Booleans, continuous for the rest."""
+        if self.causality in ("parameter", "calculatedParameter"):
+            return "fixed"
+        return "discrete" if self.is_boolean else "continuous"
+
+    @property
+    def initial(self) -> str | None:
+        """FMI 2.0 initial: calculated for outputs and calculated parameters; None (not declared, FMI's
+        default exact) for parameters and inputs."""
+        return "calculated" if self.causality in ("output", "calculatedParameter") else None
+
 
 def _p(name, start, unit, description, low=None, high=None, kind="Real", choices=()) -> Variable:
     return Variable(name, "parameter", unit, description, start, low, high, kind, tuple(choices))

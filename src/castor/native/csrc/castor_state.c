@@ -402,8 +402,11 @@ static int read_state(reader *r, castor_component *c)
     if (!isfinite(held_x_s)) return refuse(r, "field 'held_x_s' is not finite");
     if (finite_field(r, "state", c->sim.s, n)) return 1;
     if (fabs(c->sim.s[c->sim.model.L.i_delta]) > CASTOR_MAX_ANGLE
-        || (c->sim.model.L.i_psi >= 0 && fabs(c->sim.s[c->sim.model.L.i_psi]) > CASTOR_MAX_ANGLE))
-        return refuse(r, "field 'state' lies outside the model's range (|delta|, |psi| <= 1.3 rad)");
+        || (c->sim.model.L.i_psi >= 0 && fabs(c->sim.s[c->sim.model.L.i_psi]) > CASTOR_MAX_ANGLE)) {
+        snprintf(r->why, r->why_size, "field 'state' lies outside the model's range (|delta|, |psi| <= %g rad)",
+                 CASTOR_MAX_ANGLE);
+        return 1;
+    }
     if (!(nfev >= 0.0 && nfev < 1e300)) return refuse(r, "field 'n_rhs' is invalid (allowed 0 <= n_rhs < 1e300)");
     /* the integrator: finite, ordered, able to continue */
     if (!isfinite(d_t)) return refuse(r, "field 'solver_t' is not finite");
