@@ -257,3 +257,11 @@ def test_castor_critical_in_process_prints_the_table_and_writes_the_json(tmp_pat
     data = json.loads(out.read_text())
     assert data["requirement"] is None and data["units"]["least_zeta"] == "1"
     assert data["bands"][0]["onset"] == pytest.approx(onset, rel=1e-9) and data["set"][0] == "trail=0.1"
+
+
+def test_verify_fit_says_when_there_is_no_edge_to_check(castor_fmu, capsys):
+    from castor.cli import main
+    assert main(["critical", "--set", "sigma=2000", "--speeds", "0:40:5", "--verify", "fit", "--fmu",
+                 str(castor_fmu)]) == 0
+    out = capsys.readouterr().out
+    assert "no unstable speed band" in out and "fit check: no band edge inside the speeds to confirm" in out, out

@@ -774,6 +774,8 @@ def cmd_critical(args: argparse.Namespace) -> int:
         now = "met" if requirement.met else "not met"
         print(f"for zeta >= {requirement.margin:g} up to {requirement.up_to:g} m/s: {requirement.text()}; now "
               f"{requirement.parameter} = {requirement.current:g} {unit} ({now})")
+    if fmu is not None and not checks:
+        print("fit check: no band edge inside the speeds to confirm (stable throughout, or unstable to the ends)")
     for c in checks:
         if c.reason:
             print(f"fit check at {c.v_edge:.6f} m/s: refused ({c.reason})")
