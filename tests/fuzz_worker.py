@@ -23,6 +23,7 @@ from fmpy.fmi1 import FMICallException
 
 from castor.fmu.runner import CastorFMU
 from castor.native.schema import MAX_ANGLE
+from castor.physics.variables import INPUT_NAMES
 
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 
@@ -220,9 +221,41 @@ class Scenario:
         return same
 
 
+def _steps_after(f, call, record_fmi_state: int | None, t: float, read=None) -> list[int]:
+    """AFTER steps from a restored state (out of initialization mode first): their statuses."""
+    if record_fmi_state == 0:
+        call("fmi2SetupExperiment", f.setupExperiment, None, t)
+        call("fmi2EnterInitializationMode", f.enterInitializationMode)
+    if record_fmi_state in (0, 1):
+        call("fmi2ExitInitializationMode", f.exitInitializationMode)
+    steps = []
+    for _ in range(AFTER):
+        step_status, _ = call("fmi2DoStep", f.doStep, t, STEP)
+        steps.append(step_status)
+        if step_status == OK:
+            t += STEP
+        if read is not None:
+            read()
+    return steps
+
+
+def real_run(scenario: Scenario, inputs: list[float] | None, record_fmi_state: int | None) -> list[int]:
+    """The statuses of the AFTER steps a real run takes from the scenario's point when a master sets
+    the record's inputs (the one thing a master changes there): what an accepted record whose steps
+    end in Discard is compared with."""
+    f = scenario.fmu._fmu
+    f.setFMUstate(scenario.base)
+    if inputs is not None:
+        _call(f.setReal, [scenario.vr[n] for n in INPUT_NAMES], inputs)
+    return _steps_after(f, lambda name, fn, *args: _call(fn, *args), record_fmi_state, scenario.time)
+
+
 def run_state_case(scenario: Scenario, case: dict, data: bytes, names: tuple, phrases: tuple,
-                   record_time: float | None, record_fmi_state: int | None) -> dict:
-    """Deserialize a crafted record into the scenario's instance, set it if accepted, and run."""
+                   record_time: float | None, record_fmi_state: int | None,
+                   record_inputs: list[float] | None = None) -> dict:
+    """Deserialize a crafted record into the scenario's instance, set it if accepted, and run. An
+    accepted record whose next steps end in fmi2Discard is run again as a real run (real_run): it is
+    reachable only if that run discards too."""
     fmu, f = scenario.fmu, scenario.fmu._fmu
     statuses: list[tuple[str, int]] = []
     finite_when_ok = True
@@ -252,23 +285,18 @@ def run_state_case(scenario: Scenario, case: dict, data: bytes, names: tuple, ph
             refused_at = "fmi2SetFMUstate"
     messages = list(fmu.messages)
     untouched = None
+    steps: list[int] = []
+    real_steps: list[int] | None = None
     if refused_at is not None and status < FATAL:
         untouched = scenario.untouched()
     elif status == OK:
         # an accepted crafted state: it runs, or ends in Discard or Error; never OK with a NaN
         read()
         t = record_time if record_time is not None else 0.0
-        if record_fmi_state == 0:
-            call("fmi2SetupExperiment", f.setupExperiment, None, t)
-            call("fmi2EnterInitializationMode", f.enterInitializationMode)
-        if record_fmi_state in (0, 1):
-            call("fmi2ExitInitializationMode", f.exitInitializationMode)
-        for _ in range(AFTER):
-            step_status, _ = call("fmi2DoStep", f.doStep, t, STEP)
-            if step_status == OK:
-                t += STEP
-            read()
+        steps = _steps_after(f, call, record_fmi_state, t, read)
         messages = list(fmu.messages)
+        if DISCARD in steps:
+            real_steps = real_run(scenario, record_inputs, record_fmi_state)
     fatal = any(s == FATAL for _, s in statuses)
     if not fatal:
         restored, _ = _call(f.setFMUstate, scenario.base)      # back to the scenario's point
@@ -277,7 +305,7 @@ def run_state_case(scenario: Scenario, case: dict, data: bytes, names: tuple, ph
             statuses.append(("fmi2SetFMUstate(base)", restored))
     return {"id": case["id"], "statuses": statuses, "messages": messages, "fatal": fatal,
             "finite_when_ok": finite_when_ok, "angles_in_range": angles_in_range, "refused_at": refused_at,
-            "untouched": untouched,
+            "untouched": untouched, "steps": steps, "real_steps": real_steps,
             "names": list(names), "phrases": list(phrases),
             "trace": [s for _, s in statuses], "values": repr(values)}
 
@@ -290,13 +318,14 @@ def run_state_cases(fmu_path: str, cases: list[dict], out) -> None:
         if name not in scenarios:
             scenarios[name] = Scenario(fmu_path, name)
         scenario = scenarios[name]
-        record_time = record_fmi_state = None
+        record_time = record_fmi_state = record_inputs = None
         if case["kind"] == "struct":
             mutation = sm.mutate(scenario.blob, case["mutation"], case["target"], case["seed"])
             data, names, phrases = mutation.blob, mutation.names, mutation.phrases
             try:
                 rec = mutation.record
                 record_fmi_state = int(rec.get("fmi_state").values[0])
+                record_inputs = [float(x) for x in rec.get("inputs").values]
                 record_time = float(rec.get("time").values[0] if record_fmi_state in (2, 3, 4)
                                     else rec.get("start_time").values[0])
             except (StopIteration, IndexError, TypeError, ValueError):
@@ -304,7 +333,8 @@ def run_state_cases(fmu_path: str, cases: list[dict], out) -> None:
         else:       # "raw": truncations and bit flips of the real record, not re-signed
             data = sm.raw_corruptions(scenario.blob, 1, case["seed"])[0][1]
             names, phrases = (), ("fmi2DeSerializeFMUstate",)
-        result = run_state_case(scenario, case, data, names, phrases, record_time, record_fmi_state)
+        result = run_state_case(scenario, case, data, names, phrases, record_time, record_fmi_state,
+                                record_inputs)
         result["label"] = case.get("mutation") or "raw"
         result["blob_sha"] = hashlib.sha256(scenario.blob).hexdigest()
         out.write(json.dumps(result) + "\n")

@@ -293,7 +293,8 @@ def _semantic(record: Record, rng: random.Random, kind: str) -> tuple[str, tuple
             (var.high * 1.5 + 1, (var.low or 0.0) - abs(var.high) - 1, math.nan, math.inf))
         return kind, (fieldname,)
     if kind == "input_edges":
-        # every input at an end of its range, as set, held and last taken: accepted, then run
+        # every input at an end of its range, as set, held and last taken: the solver's last step was
+        # taken with other inputs, so refused (the reachable way there, fmi2SetReal, is reachable_inputs)
         for var in INPUTS:
             x = rng.choice((var.low, var.high))
             for fieldname in ("inputs", "last_inputs", "held_inputs"):
@@ -325,14 +326,75 @@ def _semantic(record: Record, rng: random.Random, kind: str) -> tuple[str, tuple
     if kind == "counters":
         g("n_rhs").values = [rng.choice((-1.0, 1e299, 1e300, 2**53, math.nan, 0.5))]
         return kind, ("n_rhs",)
+    if kind == "reachable_inputs":
+        # a master set inputs within their ranges since the last step: a state the model is in
+        for var in rng.sample(INPUTS, rng.randrange(1, 4)):
+            g("inputs").values[INPUT_INDEX[var.name]] = rng.uniform(var.low, var.high) / rng.choice((1, 10, 1000))
+        g("inputs_dirty").values = [1]
+        return kind, ()
+    if kind == "reachable_bookkeeping":
+        # what only says how the state was reached: a parameter set to its own value, more evaluations
+        # so far, a lift-off message pending, an earlier start of a run that came to the same state
+        stepping = g("fmi_state").values[0] in (2, 3, 4)     # counts and lift-off exist only after initialization
+        choice = rng.choice((0, 1, 2, 3) if stepping else (0, 3))
+        if choice == 0:
+            g("changed").values[rng.randrange(len(PARAMETERS))] = 1
+        elif choice == 1:
+            g("n_rhs").values = [g("n_rhs").values[0] + rng.choice((1.0, 12.0, 1e6, 2.0**40))]
+        elif choice == 2:
+            g("lifted_off").values = [1 - g("lifted_off").values[0]]
+        else:
+            g("start_time").values = [g("start_time").values[0] - rng.choice((1e-3, 1.0, 100.0))]
+        return kind, ()
+    if kind == "reachable_stale":
+        # the dense-output stages and the interpolant of an earlier step, unread until the next dense
+        # output recomputes them (dense_valid = 0)
+        n = _n(record)
+        if n and g("dense_valid").values[0] == 0:
+            k = rng.randrange(13 * n, 16 * n)
+            g("K").values[k] = rng.choice((1.0, -1e3, 1e10))
+            g("F").values[rng.randrange(7 * n)] = rng.choice((1.0, -1e3, 1e10))
+        return kind, ()
     raise ValueError(kind)
+
+
+# the records an independent review found accepted and then failing (issue 30) and those the
+# accepted-then-Discard detector found: each a deterministic edit of a scenario's record, which the
+# decoder must refuse naming one of the fields (fixtures of tests/test_fuzz.py)
+CRAFTED: dict[str, tuple[str, tuple[str, ...]]] = {      # name: (scenario, a refusal quotes one of)
+    "h_abs 1e300, t_bound = solver_t": ("rigid", ("h_abs", "t_bound")),
+    "impulse 1e300": ("rigid", ("impulse",)),
+    "input_edges 531304337": ("rigid", ("K", "held_inputs", "last_inputs", "inputs")),
+    "parameter_in_range 1875055876": ("tyre", ("K", "parameters")),
+    "input_edges 220138285": ("tyre", ("K", "held_inputs", "last_inputs", "inputs")),
+    "input_edges 457495900": ("elastic", ("K", "held_inputs", "last_inputs", "inputs")),
+    "input_edges 768510971": ("moving", ("K", "held_inputs", "last_inputs", "inputs")),
+}
+
+
+def crafted(blob: bytes, name: str) -> Mutation:
+    """The crafted record ``name`` of CRAFTED from its scenario's record."""
+    names = CRAFTED[name][1]
+    if name == "h_abs 1e300, t_bound = solver_t":
+        record = parse(blob)
+        record.get("h_abs").values = [1e300]
+        record.get("t_bound").values = list(record.get("solver_t").values)
+        return Mutation(name, record.encode(), names, record=record)
+    if name == "impulse 1e300":
+        record = parse(blob)
+        record.get("impulse").values = [1e300, 0.0]
+        return Mutation(name, record.encode(), names, record=record)
+    kind, seed = name.split()
+    return replace(mutate(blob, kind, None, int(seed)), label=name, names=names)
 
 
 SEMANTIC = ("time_after_solver", "solver_old_after_solver", "held_t0_after_time", "held_t0_far_back",
             "bound_before_solver", "start_after_time", "solver_far_ahead", "times_shifted", "flags", "step_sizes",
             "fmi_state", "n_state_consistent", "n_state_only", "parameter_out_of_range", "parameter_combination",
             "parameter_in_range", "parameter_changes_n", "input_out_of_range", "input_edges", "state_range",
-            "state_huge", "solver_arrays_huge", "impulses", "counters")
+            "state_huge", "solver_arrays_huge", "impulses", "counters", "reachable_inputs",
+            "reachable_bookkeeping", "reachable_stale")
+REACHABLE = tuple(kind for kind in SEMANTIC if kind.startswith("reachable"))   # must be accepted
 RECORD_LEVEL = ("append_bytes", "append_field", "truncate_resigned", "version", "size_header", "magic")
 
 
@@ -346,6 +408,8 @@ def mutate(blob: bytes, kind: str, target: str | None, seed: int) -> Mutation:
     if kind in STRUCTURAL:
         what, names = _structural_mutation(record, rng, target, kind)
         return Mutation(f"{target} {what}", record.encode(), names, record=record)
+    if kind == "crafted":
+        return crafted(blob, target)
     if kind in SEMANTIC:
         what, names = _semantic(record, rng, kind)
         return Mutation(what, record.encode(), names, record=record)

@@ -194,3 +194,33 @@ def test_every_message_is_plain_text_for_the_fmi_layers_to_escape():
     for t in np.arange(0.0, 0.01, 1e-3):
         c.do_step(float(t), 1e-3)
     assert log.messages and not any("%" in m for _, _, m in log.messages)
+
+
+@pytest.mark.parametrize("parameters", [{}, {"tyre": 1}, {"rigid_lateral": False}, {"rigid_camber": True, "tyre": 1},
+                                        {"trail": 0.005, "rake": 0.3}])
+def test_states_after_the_largest_input_jumps_are_accepted(parameters):
+    """The impulse bound of a restored state (castor_state.c, impulse_bound) refuses no state a run
+    reaches: the support reversed sideways, stopped and sped up to the ends of the input ranges, turned
+    by pi and its yaw rate reversed, at several steer angles, several jumps between two steps (which add
+    up) and the impulse then held by the next step. Every such state saves and restores (fmi2OK), and
+    the impulses are of the momentum's size (|J| > 1 N s: a bound of 0 would refuse them)."""
+    rng = random.Random(30)
+    jumps = [{"v": 150.0, "vy_support": 100.0}, {"v": 0.0, "vy_support": -100.0, "r_support": 10.0},
+             {"v": 150.0, "psi_support": math.pi, "r_support": -10.0}, {"vy_support": 100.0, "ay_support": 1e4}]
+    largest = 0.0
+    for delta_0 in (-1.0, 0.0, 0.6):
+        c, log = initialized(delta_0=delta_0, **parameters)
+        t = 0.0
+        for jump in rng.sample(jumps, len(jumps)):
+            assert c.set_real([VR[n] for n in jump], list(jump.values())) == Status.OK, log.last
+            c.get_real([VR["delta"]])                         # applies the jump now: a pending impulse
+            status, blob = c.save_state()
+            assert status == Status.OK and c.restore_state(blob) == Status.OK, log.last
+            if c.do_step(t, 1e-4) != Status.OK:               # the step holds the impulse
+                break
+            t += 1e-4
+            _, J = c.get_real([VR["J_A_x"], VR["J_A_y"]])
+            largest = max(largest, math.hypot(*J))
+            status, blob = c.save_state()
+            assert status == Status.OK and c.restore_state(blob) == Status.OK, (parameters, delta_0, J, log.last)
+    assert largest > 1.0

@@ -328,3 +328,45 @@ def test_both_fmus_and_both_allocators_agree_on_every_crafted_state(state_result
             assert r["blob_sha"] == other["blob_sha"], (key, cases[i]["scenario"])
             assert (r["trace"], r["values"]) == (other["trace"], other["values"]), (key, cases[i], r["statuses"],
                                                                                    other["statuses"])
+
+
+def test_no_accepted_state_is_discarded_unless_a_real_run_is(state_results):
+    """The accepted-then-Discard detector: a crafted record that passes validation and whose next steps
+    end in fmi2Discard is a state the model could not be in, unless a real run from the scenario's
+    point, with the record's inputs set by fmi2SetReal, discards at the same steps (issue 30: seven
+    such records were accepted before the integrator's fields were bounded by a replay of its step)."""
+    cases, results = state_results
+    for key, (_, _, by_id) in results.items():
+        unreachable = [(cases[i], r["steps"], r["real_steps"], r["messages"][-1:]) for i, r in by_id.items()
+                       if not r["refused_at"] and 2 in r["steps"] and r["real_steps"] != r["steps"]]
+        assert not unreachable, (key, unreachable[:3])
+
+
+def test_reachable_variants_are_accepted(state_results):
+    """Records altered only in ways a real run reaches (inputs set since the last step, a parameter set
+    to its own value, more evaluations counted, a pending lift-off message, an earlier start, stale
+    dense-output stages) are accepted and step on: the bounds refuse no state the model can be in."""
+    cases, results = state_results
+    for key, (_, _, by_id) in results.items():
+        reachable = [(c, by_id[c["id"]]) for c in cases if c.get("mutation") in state_mutations.REACHABLE]
+        assert len(reachable) >= 30
+        refused = [(c, r["messages"][-1:]) for c, r in reachable if r["refused_at"]]
+        assert not refused, (key, refused[:3])
+
+
+@pytest.mark.parametrize("fmu_name", ["Castor", "CastorNative"])
+def test_the_crafted_records_of_issue_30_are_refused(fmu_name, castor_fmu, native_fmu, tmp_path):
+    """The fixtures (state_mutations.CRAFTED): h_abs = 1e300 with t_bound = solver_t (the next step was
+    a Discard), impulse = 1e300 (reported as J_A_x = 1e300 N s), and five fuzzed records accepted and
+    then discarded. Each is refused by fmi2DeSerializeFMUstate with fmi2Error and one line that quotes
+    the field, and the instance is untouched."""
+    fmu = castor_fmu if fmu_name == "Castor" else native_fmu
+    cases = [{"kind": "struct", "scenario": scenario, "mutation": "crafted", "target": name, "seed": 0, "id": i}
+             for i, (name, (scenario, _)) in enumerate(state_mutations.CRAFTED.items())]
+    code, err, results = _run_worker(fmu, cases, tmp_path, "crafted", None)
+    assert code == 0 and len(results) == len(cases), err
+    for case, r in zip(cases, results):
+        assert r["refused_at"] == "fmi2DeSerializeFMUstate" and r["statuses"][0] == ["fmi2DeSerializeFMUstate", 3], (
+            case["target"], r["statuses"], r["messages"])
+        assert _names_its_field(r) and "saved state is refused" in r["messages"][-1], (case["target"], r["messages"])
+        assert r["untouched"], case["target"]

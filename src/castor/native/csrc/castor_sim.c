@@ -230,6 +230,11 @@ int castor_sim_outputs_many(const castor_sim *S, const double *times, const doub
     return 0;
 }
 
+int castor_sim_replay(const castor_sim *S, castor_dop853_replayed *r)
+{
+    return castor_dop853_replay(&S->dop, rhs, (void *)S, r);     /* rhs reads S only */
+}
+
 double castor_sim_time(const castor_sim *S) { return S->t; }
 
 int castor_sim_state(const castor_sim *S, double *s)

@@ -60,6 +60,8 @@ CASTOR_API void castor_sim_inputs_at(const castor_sim *S, double t, castor_input
 CASTOR_API void castor_sim_restart(castor_sim *S, double t, const double *s, double t_bound);
 /* Let the integrator step up to t_bound [s] from now on (>= its time) */
 CASTOR_API void castor_sim_set_bound(castor_sim *S, double t_bound);
+/* The integrator's last step taken again with the held inputs (castor_dop853_replay) */
+CASTOR_HIDDEN int castor_sim_replay(const castor_sim *S, castor_dop853_replayed *r);
 CASTOR_API double castor_sim_time(const castor_sim *S);
 CASTOR_API int castor_sim_state(const castor_sim *S, double *s);
 CASTOR_API double castor_sim_nfev(const castor_sim *S);

@@ -7,12 +7,15 @@
  *            count (u32) | count values (f64, i32 or u8)
  *
  * All numbers are little-endian. The reader requires exactly the schema's fields, types and
- * counts (the integrator's arrays sized by the state size the parameters give), then checks
- * every value: enumerations and flags, parameters and inputs in their catalogue ranges (and the
+ * counts (the integrator's arrays sized by the state size the parameters give), then bounds
+ * every value by what a run produces (docs/fmu_interface.md, "Saved states", field by field):
+ * enumerations and flags that agree, parameters and inputs in their catalogue ranges (and the
  * parameters' combinations once the model runs), finite and ordered times, a state within the
- * model's range, a consistent integrator, finite outputs at its time. The checksum finds
- * accidents, not attacks: a re-signed crafted blob still has to pass every check, and a state
- * that passes them is one the model could have reached (bounded work per step, finite numbers).
+ * model's range, the support's travel and the impulses within what the input ranges cause, an
+ * integrator as a restart leaves it or whose last step, taken again, gives its stages, state and
+ * next step size, finite outputs at its time. The checksum finds accidents, not attacks: a
+ * re-signed crafted blob still has to pass every check, and a state that passes them is one the
+ * model could be in.
  */
 #define CASTOR_COMPONENT_INTERNAL
 #include <math.h>
@@ -293,6 +296,107 @@ static double relative_gap(const double *a, const double *b, int n)
     return gap;
 }
 
+/* the catalogue's variable of group `group` and index `index` */
+static const castor_variable *variable(int group, int index)
+{
+    for (int i = 0; i < CASTOR_N_VARIABLES; ++i)
+        if (CASTOR_VARIABLES[i].group == group && CASTOR_VARIABLES[i].index == index) return &CASTOR_VARIABLES[i];
+    return NULL;
+}
+
+/* the largest |value| an input's range allows */
+static double input_bound(int index)
+{
+    const castor_variable *v = variable(CASTOR_IN_INPUTS, index);
+    return fmax(fabs(v->low), fabs(v->high));
+}
+
+static int all_zero(const double *x, int count)
+{
+    for (int k = 0; k < count; ++k)
+        if (x[k] != 0.0) return 0;
+    return 1;
+}
+
+/* The held inputs' reach over T [s] since the start: V the largest support speed the input ranges
+ * allow, |(v, vy_support)|, and A the largest change of its velocity per second the held inputs give
+ * (castor_sim_inputs_at: ax_support + r_support vy_support forward, ay_support - r_support v sideways).
+ * Each step restarts the held signal from values set in their ranges, so the speed stays below
+ * V + A T and the support point travels at most V T + A T^2 / 2. */
+static void support_reach(double T, double *speed, double *travel)
+{
+    const double v = input_bound(CASTOR_IN_v), vy = input_bound(CASTOR_IN_vy_support);
+    const double r = input_bound(CASTOR_IN_r_support);
+    const double a_f = input_bound(CASTOR_IN_ax_support) + r * vy, a_s = input_bound(CASTOR_IN_ay_support) + r * v;
+    const double V = hypot(v, vy), A = hypot(a_f, a_s);
+    *speed = V + A * T;
+    *travel = V * T + 0.5 * A * T * T;
+}
+
+#define GRID_STEPS 26         /* the steer samples of the impulse bound (every 0.1 rad) */
+#define GRID_CAMBER_STEPS 8   /* the camber's, when free (every 0.325 rad: the inertia varies little with it) */
+#define GRID_MARGIN 2.0        /* for the impulse per unit jump between the samples */
+
+/* the impulses [N s] of unit jumps at the configuration of s: gains[0] = |J| per m/s of the support
+ * velocity's forward plus lateral jumps (|J_f| + |J_s|), gains[1] = |J| per rad/s of yaw rate; 1 when the
+ * constraints there are singular (no jump is possible) */
+static int jump_gains(const castor_sim *S, const double *s, double *gains)
+{
+    castor_inputs u, w;
+    double x[CASTOR_MAX_STATE], J[2];
+    castor_sim_inputs_at(S, S->t, &u);
+    gains[0] = gains[1] = 0.0;
+    for (int k = 0; k < 3; ++k) {
+        w = u;
+        if (k == 0) w.v += 1.0;
+        else if (k == 1) w.vy_s += 1.0;
+        else w.r_s += 1.0;
+        memcpy(x, s, sizeof(x));
+        if (castor_jump(&S->model, &u, &w, x, J)) return 1;
+        gains[k == 2] += hypot(J[0], J[1]);
+    }
+    return 0;
+}
+
+/* The largest impulse of the castor on the support [N s] that input jumps within the catalogue's
+ * ranges can cause by the record's time (docs/fmu_interface.md, "Saved states"). At a configuration a
+ * jump's impulse (castor_jump: the multipliers of the mass-weighted projection) is linear in the jump of
+ * the support point's velocity and of the support's yaw rate: |J| <= g_v |dv| + g_r |dr| with g the
+ * impulses of unit jumps. The velocity before a jump is at most V + A T (support_reach), after it at
+ * most V: |dv| <= 2 (V + A T); the yaw rate likewise |dr| <= 2 (r_max + rd_max T), doubled again for
+ * a heading jump, which turns the yaw terms of the kept momentum. Several jumps at one time add up to
+ * the jump from the first inputs to the last (the projection is linear there). The impulse held from
+ * the last step's start was made at an earlier configuration: g is the largest over the steer range
+ * (and the camber's, when free) sampled on a grid, and at the record's own, times GRID_MARGIN. */
+static double impulse_bound(const castor_sim *S, double T)
+{
+    const castor_partition *L = &S->model.L;
+    double speed, travel, g[2], x[CASTOR_MAX_STATE], g_v = 0.0, g_r = 0.0;
+    support_reach(T, &speed, &travel);
+    const double dv = 2.0 * speed;
+    const double dr = 4.0 * (input_bound(CASTOR_IN_r_support) + input_bound(CASTOR_IN_rd_support) * T);
+    if (!jump_gains(S, S->s, g)) {
+        g_v = g[0];
+        g_r = g[1];
+    }
+    for (int a = 0; a <= GRID_STEPS; ++a)
+        for (int b = 0; b <= (L->i_psi >= 0 ? GRID_CAMBER_STEPS : 0); ++b) {
+            memcpy(x, S->s, sizeof(x));
+            x[L->i_delta] = CASTOR_MAX_ANGLE * (2.0 * a / GRID_STEPS - 1.0);
+            if (L->i_psi >= 0) x[L->i_psi] = CASTOR_MAX_ANGLE * (2.0 * b / GRID_CAMBER_STEPS - 1.0);
+            if (jump_gains(S, x, g)) continue;
+            g_v = fmax(g_v, g[0]);
+            g_r = fmax(g_r, g[1]);
+        }
+    return GRID_MARGIN * (g_v * dv + g_r * dr);
+}
+
+/* how far the solver's recorded stages may lie from its last step taken again (other platforms'
+ * libm round the right-hand side differently in the last bits; held inputs that continue the signal
+ * agree to 1e-12); and the slack on its error norm and next step size */
+#define REPLAY_AGREEMENT 1e-9
+#define REPLAY_SLACK 1e-6
+
 /* how far a saved state may lie from the solver's own (the same computation on another platform's
  * libm differs in the last bits; a crafted one by far more) */
 #define STATE_AGREEMENT 1e-9
@@ -321,6 +425,14 @@ static int read_state(reader *r, castor_component *c)
         char why[CASTOR_MESSAGE_SIZE];
         if (castor_check_parameters(c->par, c->changed, c->has_sim, why, sizeof(why))) {
             snprintf(r->why, r->why_size, "field 'parameters' holds %s", why);
+            return 1;
+        }
+    }
+    for (int i = 0; i < CASTOR_N_PARAMETERS; ++i) {
+        const castor_variable *v = variable(CASTOR_IN_PARAMETERS, i);
+        if (!c->changed[i] && c->par[i] != v->start) {     /* only fmi2Set* changes a value, and marks it */
+            snprintf(r->why, r->why_size, "field 'changed' says parameter '%s' was never set, but field "
+                     "'parameters' holds %.17g for it, not its start value %.17g", v->name, c->par[i], v->start);
             return 1;
         }
     }
@@ -373,7 +485,19 @@ static int read_state(reader *r, castor_component *c)
     }
     if (!inputs_valid(r, c->sim.held, "held_inputs")) return 1;
     if (!c->has_sim) {
-        /* before initialization ends the sim does not exist: its fields hold what the writer writes */
+        /* before initialization ends the sim does not exist: its fields hold what the writer writes, and
+         * nothing has stepped, failed, jumped or taken inputs yet (fmi2Reset clears them too) */
+        if (c->failed || c->lifted_off) {
+            snprintf(r->why, r->why_size, "fields 'failed' = %d and 'lifted_off' = %d must be 0 with field "
+                     "'fmi_state' = %d (before initialization ends)", c->failed, c->lifted_off, c->fmi_state);
+            return 1;
+        }
+        if (!all_zero(c->impulse, 2) || !all_zero(c->pending_impulse, 2))
+            return refuse(r, "fields 'impulse' and 'pending_impulse' must be 0 before initialization ends (no "
+                             "input jump has happened)");
+        if (!all_zero(c->last_inputs, CASTOR_N_INPUTS))
+            return refuse(r, "field 'last_inputs' must be 0 before initialization ends (the integrator has taken "
+                             "no inputs yet)");
         const double scalars[] = {t, held_t0, held_x_s, nfev, d_t, t_old, h_abs, h_previous, t_bound};
         static const char *const names[] = {"time", "held_t0", "held_x_s", "n_rhs", "solver_t", "solver_t_old",
                                             "h_abs", "h_previous", "t_bound"};
@@ -403,25 +527,59 @@ static int read_state(reader *r, castor_component *c)
     if (fabs(c->sim.s[c->sim.model.L.i_delta]) > CASTOR_MAX_ANGLE
         || (c->sim.model.L.i_psi >= 0 && fabs(c->sim.s[c->sim.model.L.i_psi]) > CASTOR_MAX_ANGLE))
         return refuse(r, "field 'state' lies outside the model's range (|delta|, |psi| <= 1.3 rad)");
-    if (!(nfev >= 0.0 && nfev < 1e300)) return refuse(r, "field 'n_rhs' is invalid (allowed 0 <= n_rhs < 1e300)");
+    if (!(nfev >= 0.0 && nfev <= 0x1p53 && nfev == floor(nfev)))
+        return refuse(r, "field 'n_rhs' is invalid (allowed a whole number 0 <= n_rhs <= 2^53)");
+    if (!c->inputs_dirty && memcmp(c->in, c->last_inputs, sizeof(c->in)) != 0)
+        return refuse(r, "field 'inputs' differs from field 'last_inputs' with field 'inputs_dirty' = 0 (an input "
+                         "set since the integrator took them marks the inputs dirty)");
+    {   /* the support point travels from x = 0 at the start (support_reach) */
+        double speed, travel;
+        support_reach(held_t0 - c->start_time, &speed, &travel);
+        if (!(fabs(held_x_s) <= travel * (1.0 + REPLAY_SLACK))) {
+            snprintf(r->why, r->why_size, "field 'held_x_s' = %.17g m lies farther than the support can travel "
+                     "from x = 0 between fields 'start_time' and 'held_t0' within its input ranges (%.6g m)",
+                     held_x_s, travel);
+            return 1;
+        }
+    }
     /* the integrator: finite, ordered, able to continue */
     if (!isfinite(d_t)) return refuse(r, "field 'solver_t' is not finite");
     if (!isfinite(t_old)) return refuse(r, "field 'solver_t_old' is not finite");
     if (!isfinite(h_abs) || h_abs < 0.0) return refuse(r, "field 'h_abs' is not a finite size >= 0");
     if (!isfinite(h_previous)) return refuse(r, "field 'h_previous' is not finite");
-    if (isnan(t_bound)) return refuse(r, "field 't_bound' is NaN");
-    if (!(t <= d_t && t_old <= d_t && d_t <= t_bound)) {
-        snprintf(r->why, r->why_size, "fields 'time' = %.17g, 'solver_t_old' = %.17g, 'solver_t' = %.17g and "
-                 "'t_bound' = %.17g are not ordered (time, solver_t_old <= solver_t <= t_bound)", t, t_old, d_t,
-                 t_bound);
+    if (!(t_bound == INFINITY)) {
+        snprintf(r->why, r->why_size, "field 't_bound' = %.17g must be inf (the component's integrator steps "
+                 "without a bound)", t_bound);
+        return 1;
+    }
+    if (!(t <= d_t && t_old <= d_t)) {
+        snprintf(r->why, r->why_size, "fields 'time' = %.17g, 'solver_t_old' = %.17g and 'solver_t' = %.17g are "
+                 "not ordered (time, solver_t_old <= solver_t)", t, t_old, d_t);
         return 1;
     }
     if (dense_valid && !stepped) return refuse(r, "field 'dense_valid' = 1 needs field 'solver_stepped' = 1");
     if (stepped && !started) return refuse(r, "field 'solver_stepped' = 1 needs field 'solver_started' = 1");
-    if (stepped && !(h_previous > 0.0))
-        return refuse(r, "field 'h_previous' must be > 0 with field 'solver_stepped' = 1");
-    if (started && !(h_abs > 0.0) && t_bound != d_t)
-        return refuse(r, "field 'h_abs' must be > 0 with field 'solver_started' = 1");
+    if (started && !stepped)
+        return refuse(r, "field 'solver_started' = 1 needs field 'solver_stepped' = 1 (the integrator's first step "
+                         "follows its start in the same fmi2DoStep)");
+    if (!started) {   /* castor_dop853_start's record: at the model's state, nothing else set */
+        if (!(d_t == t && t_old == t && h_abs == 0.0 && h_previous == 0.0))
+            return refuse(r, "fields 'solver_t', 'solver_t_old', 'h_abs' and 'h_previous' of an integrator not "
+                             "started (field 'solver_started' = 0) must be field 'time', field 'time', 0 and 0");
+        if (memcmp(d->y, c->sim.s, sizeof(double) * (size_t)n) != 0)
+            return refuse(r, "field 'y' of an integrator not started (field 'solver_started' = 0) must be field "
+                             "'state'");
+        if (!all_zero(d->f, n) || !all_zero(d->y_old, n) || !all_zero(d->K, CASTOR_DOP_STAGES_EXTENDED * n)
+            || !all_zero(d->F, CASTOR_DOP_INTERPOLATOR_POWER * n))
+            return refuse(r, "fields 'f', 'y_old', 'K' and 'F' of an integrator not started (field "
+                             "'solver_started' = 0) must be 0");
+    } else if (!(nfev >= 14.0 + (dense_valid ? 3.0 : 0.0))) {
+        return refuse(r, "field 'n_rhs' is fewer than a started integrator's evaluations (2 to start, 12 per step, "
+                         "3 for its dense output)");
+    }
+    if (!all_zero(c->pending_impulse, 2) && started)
+        return refuse(r, "field 'pending_impulse' is not 0, but field 'solver_started' = 1 (an input jump restarts "
+                         "the integrator)");
     if (d_t > t && !(stepped && dense_valid && t_old <= t))
         return refuse(r, "field 'solver_t' lies after field 'time', but fields 'solver_stepped', 'dense_valid' and "
                          "'solver_t_old' give no step whose dense output covers it");
@@ -429,6 +587,12 @@ static int read_state(reader *r, castor_component *c)
         || finite_field(r, "K", d->K, CASTOR_DOP_STAGES_EXTENDED * n)
         || finite_field(r, "F", d->F, CASTOR_DOP_INTERPOLATOR_POWER * n))
         return 1;
+    if (stepped) {     /* every accepted step begins and ends in the model's range (castor_dop853_advance) */
+        const int i_psi = c->sim.model.L.i_psi, i_delta = c->sim.model.L.i_delta;
+        if (fabs(d->y_old[i_delta]) > CASTOR_MAX_ANGLE || fabs(d->y[i_delta]) > CASTOR_MAX_ANGLE
+            || (i_psi >= 0 && (fabs(d->y_old[i_psi]) > CASTOR_MAX_ANGLE || fabs(d->y[i_psi]) > CASTOR_MAX_ANGLE)))
+            return refuse(r, "fields 'y_old' and 'y' lie outside the model's range (|delta|, |psi| <= 1.3 rad)");
+    }
     c->sim.t = t;
     c->sim.held_t0 = held_t0;
     c->sim.held_x_s = held_x_s;
@@ -442,6 +606,8 @@ static int read_state(reader *r, castor_component *c)
     d->h_previous = h_previous;
     d->t_bound = t_bound;
     d->nfev = nfev;
+    d->rtol = castor_dop853_rtol(c->par[CASTOR_P_rtol]);     /* the tolerances from the parameters */
+    d->atol = c->par[CASTOR_P_atol];
     switch (castor_dop853_inconsistency(d)) {    /* the solver's last step as a step writes it */
     case 1: return refuse(r, "field 'h_previous' is not field 'solver_t' less field 'solver_t_old'");
     case 2: return refuse(r, "the last stage of field 'K' is not field 'f'");
@@ -462,8 +628,42 @@ static int read_state(reader *r, castor_component *c)
             return 1;
         }
     }
-    d->rtol = castor_dop853_rtol(c->par[CASTOR_P_rtol]);     /* the tolerances from the parameters */
-    d->atol = c->par[CASTOR_P_atol];
+    if (stepped) {     /* the last step is the one these parameters and held inputs take from y_old */
+        castor_dop853_replayed again;
+        if (castor_sim_replay(&c->sim, &again))
+            return refuse(r, "the last step from fields 'y_old', 'solver_t_old' over 'h_previous' cannot be taken "
+                             "again with fields 'parameters' and 'held_inputs' (singular constraints)");
+        if (!(again.gap_K <= REPLAY_AGREEMENT && again.gap_y <= REPLAY_AGREEMENT)) {
+            snprintf(r->why, r->why_size, "fields 'K', 'y' and 'f' are not the last step taken again from fields "
+                     "'y_old', 'solver_t_old' over 'h_previous' with fields 'parameters', 'held_inputs', 'held_t0' "
+                     "and 'held_x_s' (relative difference %.3g in the stages, %.3g in y and f)", again.gap_K,
+                     again.gap_y);
+            return 1;
+        }
+        if (!(again.error_norm < 1.0 + REPLAY_SLACK)) {
+            snprintf(r->why, r->why_size, "the last step from fields 'y_old', 'solver_t_old' over 'h_previous' has "
+                     "error norm %.6g: the integrator rejects it (accepted below 1)", again.error_norm);
+            return 1;
+        }
+        if (!(h_abs >= again.h_low * (1.0 - REPLAY_SLACK) && h_abs <= again.h_high * (1.0 + REPLAY_SLACK))) {
+            snprintf(r->why, r->why_size, "field 'h_abs' = %.17g s is not the next step size of the last step "
+                     "(fields 'h_previous' = %.17g s, error norm %.6g: allowed %.17g to %.17g s)", h_abs, h_previous,
+                     again.error_norm, again.h_low, again.h_high);
+            return 1;
+        }
+    }
+    if (!all_zero(c->impulse, 2) || !all_zero(c->pending_impulse, 2)) {
+        const double bound = impulse_bound(&c->sim, t - c->start_time);
+        for (int k = 0; k < 2; ++k) {
+            const double *J = k == 0 ? c->impulse : c->pending_impulse;
+            if (!(hypot(J[0], J[1]) <= bound)) {
+                snprintf(r->why, r->why_size, "field '%s' = (%.6g, %.6g) N s is larger than input jumps within the "
+                         "catalogue's ranges can cause by field 'time' (|J| <= %.6g N s)",
+                         k == 0 ? "impulse" : "pending_impulse", J[0], J[1], bound);
+                return 1;
+            }
+        }
+    }
     {   /* a state the model can report: finite outputs there */
         double out[CASTOR_N_OUTPUTS];
         if (castor_sim_outputs(&c->sim, out, NULL) != CASTOR_STEP_OK)

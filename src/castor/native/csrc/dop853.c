@@ -80,14 +80,63 @@ static int initialize(castor_dop853 *d, castor_rhs_fn fn, void *context)
     return CASTOR_STEP_OK;
 }
 
+/* rk_step from (t, y) with K[0] = f(t, y) over h: the stages K[1..11], the new state y_new,
+ * K[12] = f(t + h, y_new), and DOP853._estimate_error_norm; 0 or the right-hand side's code */
+static int rk_step(castor_dop853 *d, castor_rhs_fn fn, void *context, double t, double h, const double *y, double *K,
+                   double *y_new, double *error_norm)
+{
+    const int n = d->n;
+    const double rtol = d->rtol, atol = d->atol;
+    double ys[CASTOR_MAX_STATE];
+    int code;
+    /* K[s] = fun(t + c_s h, y + h sum_j a_sj K[j]) */
+    for (int s = 1; s < DOP_N_STAGES; ++s) {
+        for (int i = 0; i < n; ++i) {
+            double acc = 0.0;
+            for (int j = 0; j < s; ++j) acc += K[j * n + i] * DOP_A[s][j];
+            ys[i] = y[i] + acc * h;
+        }
+        if ((code = eval(d, fn, context, t + DOP_C[s] * h, ys, K + s * n))) return code;
+    }
+    for (int i = 0; i < n; ++i) {
+        double acc = 0.0;
+        for (int j = 0; j < DOP_N_STAGES; ++j) acc += K[j * n + i] * DOP_B[j];
+        y_new[i] = y[i] + h * acc;
+    }
+    if ((code = eval(d, fn, context, t + h, y_new, K + DOP_N_STAGES * n))) return code;
+    /* DOP853._estimate_error_norm */
+    double e5 = 0.0, e3 = 0.0;
+    for (int i = 0; i < n; ++i) {
+        const double scale = atol + fmax(fabs(y[i]), fabs(y_new[i])) * rtol;
+        double a5 = 0.0, a3 = 0.0;
+        for (int j = 0; j <= DOP_N_STAGES; ++j) {
+            a5 += K[j * n + i] * DOP_E5[j];
+            a3 += K[j * n + i] * DOP_E3[j];
+        }
+        a5 /= scale;
+        a3 /= scale;
+        e5 += a5 * a5;
+        e3 += a3 * a3;
+    }
+    *error_norm = 0.0;
+    if (!(e5 == 0.0 && e3 == 0.0)) *error_norm = fabs(h) * e5 / sqrt((e5 + 0.01 * e3) * n);
+    return CASTOR_STEP_OK;
+}
+
+/* the factor of the next step size after an accepted step of this error norm (< 1) */
+static double accepted_factor(double error_norm)
+{
+    return error_norm == 0.0 ? DOP_MAX_FACTOR : fmin(DOP_MAX_FACTOR, DOP_SAFETY * pow(error_norm, DOP_ERROR_EXPONENT));
+}
+
 /* one accepted step from (t, y, f) */
 static int step(castor_dop853 *d, castor_rhs_fn fn, void *context)
 {
     const int n = d->n;
-    const double t = d->t, t_bound = d->t_bound, rtol = d->rtol, atol = d->atol;
+    const double t = d->t, t_bound = d->t_bound;
     const double min_step = 10.0 * fabs(nextafter(t, INFINITY) - t);
     double *K = d->K;
-    double y_new[CASTOR_MAX_STATE], ys[CASTOR_MAX_STATE], f_new[CASTOR_MAX_STATE];
+    double y_new[CASTOR_MAX_STATE];
     double h_abs = d->h_abs < min_step ? min_step : d->h_abs;
     int rejected = 0, code;
     for (;;) {
@@ -96,50 +145,19 @@ static int step(castor_dop853 *d, castor_rhs_fn fn, void *context)
         if (t_new - t_bound > 0) t_new = t_bound;
         h = t_new - t;
         h_abs = fabs(h);
-        /* rk_step: K[0] = f, K[s] = fun(t + c_s h, y + h sum_j a_sj K[j]) */
+        double error_norm;
         for (int i = 0; i < n; ++i) K[i] = d->f[i];
-        for (int s = 1; s < DOP_N_STAGES; ++s) {
-            for (int i = 0; i < n; ++i) {
-                double acc = 0.0;
-                for (int j = 0; j < s; ++j) acc += K[j * n + i] * DOP_A[s][j];
-                ys[i] = d->y[i] + acc * h;
-            }
-            if ((code = eval(d, fn, context, t + DOP_C[s] * h, ys, K + s * n))) return code;
-        }
-        for (int i = 0; i < n; ++i) {
-            double acc = 0.0;
-            for (int j = 0; j < DOP_N_STAGES; ++j) acc += K[j * n + i] * DOP_B[j];
-            y_new[i] = d->y[i] + h * acc;
-        }
-        if ((code = eval(d, fn, context, t + h, y_new, f_new))) return code;
-        for (int i = 0; i < n; ++i) K[DOP_N_STAGES * n + i] = f_new[i];
-        /* DOP853._estimate_error_norm */
-        double e5 = 0.0, e3 = 0.0;
-        for (int i = 0; i < n; ++i) {
-            const double scale = atol + fmax(fabs(d->y[i]), fabs(y_new[i])) * rtol;
-            double a5 = 0.0, a3 = 0.0;
-            for (int j = 0; j <= DOP_N_STAGES; ++j) {
-                a5 += K[j * n + i] * DOP_E5[j];
-                a3 += K[j * n + i] * DOP_E3[j];
-            }
-            a5 /= scale;
-            a3 /= scale;
-            e5 += a5 * a5;
-            e3 += a3 * a3;
-        }
-        double error_norm = 0.0;
-        if (!(e5 == 0.0 && e3 == 0.0)) error_norm = fabs(h) * e5 / sqrt((e5 + 0.01 * e3) * n);
+        if ((code = rk_step(d, fn, context, t, h, d->y, K, y_new, &error_norm))) return code;
         /* a NaN error norm is a rejection, as in scipy (error_norm < 1 is false; the step shrinks by
          * MIN_FACTOR, max(0.2, nan) in Python) until it becomes too small */
         if (error_norm < 1.0) {
-            double factor = error_norm == 0.0 ? DOP_MAX_FACTOR
-                                              : fmin(DOP_MAX_FACTOR, DOP_SAFETY * pow(error_norm, DOP_ERROR_EXPONENT));
+            double factor = accepted_factor(error_norm);
             if (rejected) factor = fmin(1.0, factor);
             d->h_previous = h;
             for (int i = 0; i < n; ++i) {
                 d->y_old[i] = d->y[i];
                 d->y[i] = y_new[i];
-                d->f[i] = f_new[i];
+                d->f[i] = K[DOP_N_STAGES * n + i];
             }
             d->t_old = t;
             d->t = t_new;
@@ -204,6 +222,34 @@ int castor_dop853_inconsistency(const castor_dop853 *d)
         if (memcmp(F, d->F, sizeof(double) * (size_t)(CASTOR_DOP_INTERPOLATOR_POWER * n)) != 0) return 3;
     }
     return 0;
+}
+
+/* the largest difference between a and b relative to their size */
+static double relative_gap(const double *a, const double *b, int n)
+{
+    double gap = 0.0;
+    for (int i = 0; i < n; ++i) gap = fmax(gap, fabs(a[i] - b[i]) / (1.0 + fmax(fabs(a[i]), fabs(b[i]))));
+    return gap;
+}
+
+int castor_dop853_replay(const castor_dop853 *d, castor_rhs_fn fn, void *context, castor_dop853_replayed *r)
+{
+    const int n = d->n;
+    castor_dop853 e = *d;
+    double error_norm;
+    int code;
+    if ((code = eval(&e, fn, context, d->t_old, d->y_old, e.K))) return code;      /* K[0] = f(t_old, y_old) */
+    if ((code = rk_step(&e, fn, context, d->t_old, d->h_previous, d->y_old, e.K, e.y, &error_norm))) return code;
+    memcpy(e.f, e.K + DOP_N_STAGES * n, sizeof(double) * (size_t)n);
+    if (d->dense_valid && (code = dense(&e, fn, context))) return code;
+    const int stages = d->dense_valid ? DOP_N_STAGES_EXTENDED : DOP_N_STAGES + 1;
+    r->gap_K = relative_gap(e.K, d->K, stages * n);
+    r->gap_y = fmax(relative_gap(e.y, d->y, n), relative_gap(e.f, d->f, n));
+    r->error_norm = error_norm;
+    const double factor = accepted_factor(error_norm);
+    r->h_low = fabs(d->h_previous) * fmin(1.0, factor);     /* after a rejection on the way, or not */
+    r->h_high = fabs(d->h_previous) * factor;
+    return CASTOR_STEP_OK;
 }
 
 /* Dop853DenseOutput._call_impl: Horner-like in x and (1 - x) over the reversed F */

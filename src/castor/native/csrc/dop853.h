@@ -51,4 +51,17 @@ CASTOR_HIDDEN void castor_dop853_interpolate(const castor_dop853 *d, double t, d
  * is not the one of its stages. Exact comparisons: the integrator computes them so. */
 CASTOR_HIDDEN int castor_dop853_inconsistency(const castor_dop853 *d);
 
+/* The last step taken again from (t_old, y_old) over h_previous: how far the record's stages (with
+ * the dense-output ones when dense_valid), y and f lie from it (relative to 1 + their size), its error
+ * norm (< 1 for an accepted step) and the range of next step sizes h_abs it gives (h_previous times
+ * the step-size factor, capped at 1 after a rejection). */
+typedef struct {
+    double gap_K, gap_y, error_norm, h_low, h_high;
+} castor_dop853_replayed;
+
+/* castor_dop853_replayed of the record's last step (needs d->stepped, rtol and atol); 0 or the
+ * right-hand side's code */
+CASTOR_HIDDEN int castor_dop853_replay(const castor_dop853 *d, castor_rhs_fn fn, void *context,
+                                       castor_dop853_replayed *r);
+
 #endif
