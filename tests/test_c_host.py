@@ -161,7 +161,9 @@ def test_instantiate_without_the_resources_returns_null_with_a_reason(host, cast
     proc, rows, end = run_host(host, broken, 0.01, 0.001, "delta")
     assert proc.returncode == 0, proc.stderr
     assert end.startswith("end fatal") and len(rows) == 0
-    assert "slavemodule.txt" in proc.stderr and "log fatal logStatusFatal" in proc.stderr
+    # a refusal of fmi2Instantiate is fmi2Error (export-layer patch 22), as CastorNative.fmu's are
+    assert "slavemodule.txt" in proc.stderr and "log error logStatusError" in proc.stderr
+    assert "logStatusFatal" not in proc.stderr
 
 
 def test_instantiate_refuses_bad_arguments_without_crashing(castor_fmu, castor_dir, tmp_path):
@@ -181,6 +183,26 @@ def test_instantiate_refuses_bad_arguments_without_crashing(castor_fmu, castor_d
                       "non_utf8_name": "null", "null_callbacks": "instance", "valid": "instance"}, proc.stdout
     for reason in ("slavemodule.txt", "fmuResourceLocation is NULL", "instanceName is NULL", "UTF-8"):
         assert reason in proc.stderr, (reason, proc.stderr[-2000:])
+
+
+@pytest.mark.parametrize("folder", ["dä_ü €", b"lat\xe9n1"], ids=["utf8", "latin1"])
+@pytest.mark.parametrize("locale", [None, "C"], ids=["env-i", "LC_ALL=C"])
+def test_castor_fmu_in_a_non_ascii_folder_under_any_locale(host, castor_fmu, tmp_path, folder, locale):
+    """Castor.fmu extracted to a folder whose name is not ASCII (UTF-8, or Latin-1 bytes that are no
+    UTF-8), in a host with an empty environment (env -i: libpython preloaded, nothing else) or with
+    LC_ALL=C: the slave imports and the run equals the one from an ASCII folder bit for bit. Before
+    export-layer patch 23 fmi2Instantiate failed (UnicodeEncodeError in findClass): the embedded
+    interpreter takes ASCII for the file system in the C locale."""
+    _needs_libpython()
+    root = os.fsencode(tmp_path) + b"/" + (folder.encode() if isinstance(folder, str) else folder)
+    unzipped = _unzip(castor_fmu, pathlib.Path(os.fsdecode(root)))
+    plain = _unzip(castor_fmu, tmp_path / "plain")
+    settings = [f"LD_PRELOAD={libpython()}"] + ([f"LC_ALL={locale}"] if locale else [])
+    runs = [subprocess.run([ENV, "-i", *settings, str(host), os.fsencode(where), "0.02", "0.001", "delta,F_lat"],
+                           capture_output=True, text=True, timeout=300) for where in (unzipped, plain)]
+    for proc in runs:
+        assert proc.returncode == 0 and proc.stdout.splitlines()[-1].startswith("end ok"), proc.stderr[-2000:]
+    assert runs[0].stdout == runs[1].stdout
 
 
 # ------------------------------------------------------------------ CastorNative.fmu, no Python

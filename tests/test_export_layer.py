@@ -44,7 +44,7 @@ def test_the_series_applies_cleanly_to_upstream(patched):
         "pythonfmu/Logger.hpp", "pythonfmu/PySlaveInstance.cpp", "pythonfmu/PyState.hpp",
         "pythonfmu/SlaveInstance.hpp", "pythonfmu/fmi2.cpp", "pythonfmu/fmu_except.hpp"]
     patches = series(export_layer.PATCH_DIR)
-    assert len(patches) == 21
+    assert len(patches) == 23
     with pytest.raises(PatchError, match="0001-borrowed-globals.patch"):    # applied twice: refused
         apply_series(patched, patches[:1])
 
