@@ -221,12 +221,12 @@ class Scenario:
         return same
 
 
-def _steps_after(f, call, record_fmi_state: int | None, t: float, read=None) -> list[int]:
+def _steps_after(f, call, record_phase: int | None, t: float, read=None) -> list[int]:
     """AFTER steps from a restored state (out of initialization mode first): their statuses."""
-    if record_fmi_state == 0:
+    if record_phase == 0:
         call("fmi2SetupExperiment", f.setupExperiment, None, t)
         call("fmi2EnterInitializationMode", f.enterInitializationMode)
-    if record_fmi_state in (0, 1):
+    if record_phase in (0, 1):
         call("fmi2ExitInitializationMode", f.exitInitializationMode)
     steps = []
     for _ in range(AFTER):
@@ -239,7 +239,7 @@ def _steps_after(f, call, record_fmi_state: int | None, t: float, read=None) -> 
     return steps
 
 
-def real_run(scenario: Scenario, inputs: list[float] | None, record_fmi_state: int | None) -> list[int]:
+def real_run(scenario: Scenario, inputs: list[float] | None, record_phase: int | None) -> list[int]:
     """The statuses of the AFTER steps a real run takes from the scenario's point when a master sets
     the record's inputs (the one thing a master changes there): what an accepted record whose steps
     end in Discard is compared with."""
@@ -247,11 +247,11 @@ def real_run(scenario: Scenario, inputs: list[float] | None, record_fmi_state: i
     f.setFMUstate(scenario.base)
     if inputs is not None:
         _call(f.setReal, [scenario.vr[n] for n in INPUT_NAMES], inputs)
-    return _steps_after(f, lambda name, fn, *args: _call(fn, *args), record_fmi_state, scenario.time)
+    return _steps_after(f, lambda name, fn, *args: _call(fn, *args), record_phase, scenario.time)
 
 
 def run_state_case(scenario: Scenario, case: dict, data: bytes, names: tuple, phrases: tuple,
-                   record_time: float | None, record_fmi_state: int | None,
+                   record_time: float | None, record_phase: int | None,
                    record_inputs: list[float] | None = None) -> dict:
     """Deserialize a crafted record into the scenario's instance, set it if accepted, and run. An
     accepted record whose next steps end in fmi2Discard is run again as a real run (real_run): it is
@@ -293,10 +293,10 @@ def run_state_case(scenario: Scenario, case: dict, data: bytes, names: tuple, ph
         # an accepted crafted state: it runs, or ends in Discard or Error; never OK with a NaN
         read()
         t = record_time if record_time is not None else 0.0
-        steps = _steps_after(f, call, record_fmi_state, t, read)
+        steps = _steps_after(f, call, record_phase, t, read)
         messages = list(fmu.messages)
         if DISCARD in steps:
-            real_steps = real_run(scenario, record_inputs, record_fmi_state)
+            real_steps = real_run(scenario, record_inputs, record_phase)
     fatal = any(s == FATAL for _, s in statuses)
     if not fatal:
         restored, _ = _call(f.setFMUstate, scenario.base)      # back to the scenario's point
@@ -318,22 +318,22 @@ def run_state_cases(fmu_path: str, cases: list[dict], out) -> None:
         if name not in scenarios:
             scenarios[name] = Scenario(fmu_path, name)
         scenario = scenarios[name]
-        record_time = record_fmi_state = record_inputs = None
+        record_time = record_phase = record_inputs = None
         if case["kind"] == "struct":
             mutation = sm.mutate(scenario.blob, case["mutation"], case["target"], case["seed"])
             data, names, phrases = mutation.blob, mutation.names, mutation.phrases
             try:
                 rec = mutation.record
-                record_fmi_state = int(rec.get("fmi_state").values[0])
+                record_phase = int(rec.get("phase").values[0])
                 record_inputs = [float(x) for x in rec.get("inputs").values]
-                record_time = float(rec.get("time").values[0] if record_fmi_state in (2, 3, 4)
+                record_time = float(rec.get("time").values[0] if record_phase in (2, 3, 4)
                                     else rec.get("start_time").values[0])
             except (StopIteration, IndexError, TypeError, ValueError):
                 pass
         else:       # "raw": truncations and bit flips of the real record, not re-signed
             data = sm.raw_corruptions(scenario.blob, 1, case["seed"])[0][1]
             names, phrases = (), ("fmi2DeSerializeFMUstate",)
-        result = run_state_case(scenario, case, data, names, phrases, record_time, record_fmi_state,
+        result = run_state_case(scenario, case, data, names, phrases, record_time, record_phase,
                                 record_inputs)
         result["label"] = case.get("mutation") or "raw"
         result["blob_sha"] = hashlib.sha256(scenario.blob).hexdigest()
