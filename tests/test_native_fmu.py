@@ -9,7 +9,7 @@ import zipfile
 import numpy as np
 import pytest
 
-from castor.fmu.runner import CastorFMU
+from castor.host.runner import CastorFMU
 
 # what the two model descriptions may differ in: who they are, and what a host needs to run them
 OWN_ATTRIBUTES = {"guid", "generationTool"}
@@ -121,7 +121,7 @@ def test_each_fmu_prefixes_the_fmi_call_and_names_its_own_model(castor_fmu, nati
     """The component speaks its own words; each FMU's glue (castor_fmi2.c, the pythonfmu slave) puts
     the FMI call it serves in front, and a bad value reference names that FMU's model identifier.
     Apart from the identifier the two FMUs say the same, word for word."""
-    from castor.physics.variables import CATALOGUE
+    from castor.spec.variables import CATALOGUE
     said = {}
     for path, model in ((castor_fmu, "Castor"), (native_fmu, "CastorNative")):
         with CastorFMU(path) as fmu:

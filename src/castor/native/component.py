@@ -8,7 +8,8 @@ the component's words, without a call name: a glue (the slave) prefixes its own
 (docs/fmu_interface.md).
 
 Standard library only (no numpy): Castor.fmu carries it in its resources, with
-castor.native.schema, next to the compiled library.
+castor.spec.schema, next to the compiled library; hence the relative import below, which
+resolves in castor and in the bundle alike (the bundle keeps the package layout).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import ctypes
 import pathlib
 from collections.abc import Callable, Sequence
 
-from .schema import Phase, Status
+from ..spec.schema import Phase, Status
 
 __all__ = ["Status", "Phase", "Component", "ComponentLibrary", "LoggerFunction"]
 
@@ -141,7 +142,7 @@ class Component:
 
     @property
     def phase(self) -> Phase:
-        """The life-cycle phase (castor.native.schema.Phase)."""
+        """The life-cycle phase (castor.spec.schema.Phase)."""
         return Phase(self._lib.castor_phase(self._handle))
 
     @property

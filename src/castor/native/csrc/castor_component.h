@@ -92,7 +92,7 @@ struct castor_component {
     void *env;
     int debug_logging;
     char model[64];                     /* the model identifier, for messages */
-    /* the saved state (castor.native.schema.STATE_FIELDS) */
+    /* the saved state (castor.spec.schema.STATE_FIELDS) */
     int phase;
     double start_time;
     double par[CASTOR_N_PARAMETERS];

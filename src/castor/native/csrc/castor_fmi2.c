@@ -15,7 +15,7 @@
 #include "castor_component.h"
 #include "castor_guid.h"
 #ifndef CASTOR_MODEL_IDENTIFIER
-#error "castor_guid.h must define CASTOR_MODEL_IDENTIFIER (castor.fmu.builder writes it)"
+#error "castor_guid.h must define CASTOR_MODEL_IDENTIFIER (castor.build.builder writes it)"
 #endif
 
 
