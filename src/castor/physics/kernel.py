@@ -13,11 +13,11 @@ from __future__ import annotations
 import ctypes
 import os
 import warnings
-import weakref
 from dataclasses import fields
 
 import numpy as np
 
+from castor.native.component import declare as _declare   # the library's one signature table
 from castor.oracle import _generated as gen
 from castor.oracle.dynamics import IDELTA, IPSI, ITHETA, IX, IY, IZ, CastorDynamics
 from castor.oracle.manifold import Manifold
@@ -143,6 +143,14 @@ class NumpyKernel:
         out = output_values(self.dyn, self.manifold, q, qd, u, self.manifold.tyre_deflection(s))
         return np.array([float(out[n]) for n in OUTPUT_NAMES]), q, qd
 
+    def output_rows(self, states: np.ndarray, rows: list[InputValues]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Outputs (n x N_OUTPUTS), q and qd (n x 6) at n states, each with its inputs."""
+        n = len(states)
+        table, qs, qds = np.empty((n, len(OUTPUT_NAMES))), np.empty((n, 6)), np.empty((n, 6))
+        for j, (state, u) in enumerate(zip(states, rows)):
+            table[j], qs[j], qds[j] = self.output_row(state, u)
+        return table, qs, qds
+
 
 class CKernel:
     """The dynamics in the compiled library, called through ctypes with preallocated buffers."""
@@ -209,6 +217,10 @@ class CKernel:
         self._outputs(s, u)
         return self._out.copy(), self._full[Q].copy(), self._full[QD].copy()
 
+    def output_rows(self, states: np.ndarray, rows: list[InputValues]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Outputs (n x N_OUTPUTS), q and qd (n x 6) at n states, each with its inputs (one compiled call)."""
+        return self.output_table(states, input_table(rows))
+
     def output_table(self, states: np.ndarray, U: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Outputs (n x N_OUTPUTS), q and qd (n x 6) at n states with inputs U (n x 7, :func:`input_table`)."""
         states = np.ascontiguousarray(states, dtype=float)
@@ -242,30 +254,6 @@ class CKernel:
         if self.lib.castor_jump(self._model, self._u_ref, self._u2_ref, self._p_s, self._p_impulse):
             raise IntegrationError(f"the constraints after the input jump are singular at state {s}")
         return self._s.copy(), self._impulse.copy()
-
-
-_DECLARED: weakref.WeakSet[ctypes.CDLL] = weakref.WeakSet()   # not ids: a freed library's id is reused
-
-
-def _declare(lib: ctypes.CDLL) -> None:
-    """The argument types of the model's C functions (castor_model.h), once per library."""
-    if lib in _DECLARED:
-        return
-    p, d, u = ctypes.c_void_p, _DOUBLE_P, ctypes.POINTER(CInputs)
-    for name, argtypes, restype in (
-            ("castor_model_size", [], ctypes.c_size_t),
-            ("castor_model_init", [p, d], ctypes.c_int),
-            ("castor_model_state_size", [p], ctypes.c_int),
-            ("castor_rhs", [p, u, d, d], ctypes.c_int),
-            ("castor_full_state", [p, u, d, d, d], ctypes.c_int),
-            ("castor_outputs", [p, u, d, d, d], ctypes.c_int),
-            ("castor_outputs_many", [p, u, d, ctypes.c_int, d, d], ctypes.c_int),
-            ("castor_initial_state", [p, d, u, d], ctypes.c_int),
-            ("castor_jump", [p, u, u, d, d], ctypes.c_int)):
-        fn = getattr(lib, name)
-        fn.argtypes = argtypes
-        fn.restype = restype
-    _DECLARED.add(lib)
 
 
 _WARNED = False
