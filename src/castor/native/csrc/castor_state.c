@@ -431,7 +431,7 @@ static int read_state(reader *r, castor_component *c)
     }
     for (int i = 0; i < CASTOR_N_PARAMETERS; ++i) {
         const castor_variable *v = variable(CASTOR_IN_PARAMETERS, i);
-        if (!c->changed[i] && c->par[i] != v->start) {     /* only fmi2Set* changes a value, and marks it */
+        if (!c->changed[i] && c->par[i] != v->start) {     /* only setting a value changes it, and marks it */
             snprintf(r->why, r->why_size, "field 'changed' says parameter '%s' was never set, but field "
                      "'parameters' holds %.17g for it, not its start value %.17g", v->name, c->par[i], v->start);
             return 1;
@@ -487,7 +487,7 @@ static int read_state(reader *r, castor_component *c)
     if (!inputs_valid(r, c->sim.held, "held_inputs")) return 1;
     if (!c->has_sim) {
         /* before initialization ends the sim does not exist: its fields hold what the writer writes, and
-         * nothing has stepped, failed, jumped or taken inputs yet (fmi2Reset clears them too) */
+         * nothing has stepped, failed, jumped or taken inputs yet (a reset clears them too) */
         if (c->failed || c->lifted_off) {
             snprintf(r->why, r->why_size, "fields 'failed' = %d and 'lifted_off' = %d must be 0 with field "
                      "'phase' = %d (before initialization ends)", c->failed, c->lifted_off, c->phase);
@@ -562,7 +562,7 @@ static int read_state(reader *r, castor_component *c)
     if (stepped && !started) return refuse(r, "field 'solver_stepped' = 1 needs field 'solver_started' = 1");
     if (started && !stepped)
         return refuse(r, "field 'solver_started' = 1 needs field 'solver_stepped' = 1 (the integrator's first step "
-                         "follows its start in the same fmi2DoStep)");
+                         "follows its start in the same step call)");
     if (!started) {   /* castor_dop853_start's record: at the model's state, nothing else set */
         if (!(d_t == t && t_old == t && h_abs == 0.0 && h_previous == 0.0))
             return refuse(r, "fields 'solver_t', 'solver_t_old', 'h_abs' and 'h_previous' of an integrator not "
