@@ -526,8 +526,11 @@ static int read_state(reader *r, castor_component *c)
     if (!isfinite(held_x_s)) return refuse(r, "field 'held_x_s' is not finite");
     if (finite_field(r, "state", c->sim.s, n)) return 1;
     if (fabs(c->sim.s[c->sim.model.L.i_delta]) > CASTOR_MAX_ANGLE
-        || (c->sim.model.L.i_psi >= 0 && fabs(c->sim.s[c->sim.model.L.i_psi]) > CASTOR_MAX_ANGLE))
-        return refuse(r, "field 'state' lies outside the model's range (|delta|, |psi| <= 1.3 rad)");
+        || (c->sim.model.L.i_psi >= 0 && fabs(c->sim.s[c->sim.model.L.i_psi]) > CASTOR_MAX_ANGLE)) {
+        snprintf(r->why, r->why_size, "field 'state' lies outside the model's range (|delta|, |psi| <= %g rad)",
+                 CASTOR_MAX_ANGLE);
+        return 1;
+    }
     if (!(nfev >= 0.0 && nfev <= 0x1p53 && nfev == floor(nfev)))
         return refuse(r, "field 'n_rhs' is invalid (allowed a whole number 0 <= n_rhs <= 2^53)");
     if (!c->inputs_dirty && memcmp(c->in, c->last_inputs, sizeof(c->in)) != 0)
@@ -591,8 +594,11 @@ static int read_state(reader *r, castor_component *c)
     if (stepped) {     /* every accepted step begins and ends in the model's range (castor_dop853_advance) */
         const int i_psi = c->sim.model.L.i_psi, i_delta = c->sim.model.L.i_delta;
         if (fabs(d->y_old[i_delta]) > CASTOR_MAX_ANGLE || fabs(d->y[i_delta]) > CASTOR_MAX_ANGLE
-            || (i_psi >= 0 && (fabs(d->y_old[i_psi]) > CASTOR_MAX_ANGLE || fabs(d->y[i_psi]) > CASTOR_MAX_ANGLE)))
-            return refuse(r, "fields 'y_old' and 'y' lie outside the model's range (|delta|, |psi| <= 1.3 rad)");
+            || (i_psi >= 0 && (fabs(d->y_old[i_psi]) > CASTOR_MAX_ANGLE || fabs(d->y[i_psi]) > CASTOR_MAX_ANGLE))) {
+            snprintf(r->why, r->why_size, "fields 'y_old' and 'y' lie outside the model's range (|delta|, |psi| <= "
+                     "%g rad)", CASTOR_MAX_ANGLE);
+            return 1;
+        }
     }
     c->sim.t = t;
     c->sim.held_t0 = held_t0;
