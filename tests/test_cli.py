@@ -236,3 +236,14 @@ def test_gear_presets_start_every_command_from_the_same_gear(tmp_path):
         assert float(row["zeta"]) == pytest.approx(mode.zeta, rel=1e-12, abs=1e-14), row
     assert len(rows) == 4
     assert main(["sweep", "--gear", "boeing", "--param", "sigma", "--values", "1", "--out", str(out)]) == 2
+
+
+@pytest.mark.slow
+def test_a_reader_that_goes_away_ends_the_command_quietly():
+    """`castor params | head`: the pipe closed before castor writes is exit 141 (128 + SIGPIPE), no traceback."""
+    import signal
+    proc = subprocess.Popen([sys.executable, "-m", "castor", "params"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    proc.stdout.close()                  # the reader is gone before castor has started
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signal.SIGPIPE and err == "", (proc.returncode, err)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import pathlib
 import re
 import signal
@@ -1095,7 +1096,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "quiet", False):
         toolchain.announce = lambda message: print(f"castor: {message} ...", file=sys.stderr, flush=True)
     try:
-        return args.func(args)
+        status = args.func(args)
+        sys.stdout.flush()               # a reader gone away is met here, not in the interpreter's exit
+        return status
+    except BrokenPipeError:              # `castor params | head`: stop quietly, as a Unix filter does
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 128 + signal.SIGPIPE
     except (CliError, CastorError, FmuError, OutputError) as exc:
         text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         print(f"castor: error: {text}", file=sys.stderr)
