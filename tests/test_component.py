@@ -224,3 +224,40 @@ def test_the_library_is_declared_once_from_one_table():
     for path in [*root.rglob("*.py"), *root.parents[1].joinpath("fmu_src").glob("*.py")]:
         if path.name != "component.py" or path.parent.name != "native":
             assert not re.search(r"\.(argtypes|restype)\s*=", path.read_text()), path
+
+
+@pytest.mark.parametrize("changes", [
+    dict(rigid_camber=True), dict(rigid_camber=True, tyre=1, psi_0=0.02), dict(rake=1.5, trail=-9.0),
+    dict(h_arm=0.1, rake=1.2, trail=-3.0), dict(R_wheel=0.01, rake=-1.4, trail=5.0, h_arm=0.0),
+])
+def test_the_component_and_parameters_refuse_a_combination_in_the_same_words(changes):
+    """Each rule of castor.spec.rules, broken: castor.Parameters (the table evaluated in Python) and the
+    component (the table generated into C) name the same parameter, with the same text and numbers, but
+    for the value itself, which each writes its own way (True / true)."""
+    with pytest.raises(ParameterError) as caught:
+        castor.Parameters(**changes)
+    c, log = new()
+    c.setup_experiment(0.0)
+    c.enter_initialization_mode()
+    for name, value in changes.items():
+        kind = by_name(name).kind
+        setter = {"Real": c.set_real, "Integer": c.set_integer, "Boolean": c.set_boolean}[kind]
+        assert setter([VR[name]], [value]) == Status.OK, log.last
+    assert c.exit_initialization_mode() == Status.ERROR
+    error = caught.value
+    assert log.last.startswith(f"parameter '{error.name}' = "), (log.last, str(error))
+    assert log.last.endswith(f" is invalid: allowed {error.allowed}"), (log.last, str(error))
+
+
+def test_the_inertia_warning_is_said_alike_by_parameters_and_the_component():
+    """The paper's Fig. 8 inertias (I_wheel_y = 0.7 > 0.19 + 0.19): one InertiaWarning in Python, one
+    logged warning at initialization, the same text (castor.spec.rules.WARNINGS)."""
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        castor.Parameters(I_wheel_y=0.7)
+    said = [str(w.message) for w in caught if "triangle" in str(w.message)]
+    c, log = initialized(I_wheel_y=0.7)
+    logged = [m for status, _, m in log.messages if status == Status.WARNING]
+    assert len(said) == 1 and logged == said, (said, logged)

@@ -51,6 +51,22 @@ def test_the_c_layout_is_generated_from_the_current_catalogue():
     assert layout.TABLES.read_text() == layout.tables_text(), "castor_layout.c is stale: python -m castor.native.layout"
 
 
+def test_the_c_rules_are_generated_from_the_current_rule_table():
+    """castor_rules.h and castor_rules.c are what castor.native.rule_code writes from castor.spec.rules
+    today (python -m castor.native.rule_code rewrites them); no other C file holds a rule's text."""
+    from castor.native import rule_code
+    from castor.native.library import CSRC
+    from castor.spec import rules
+    assert rule_code.HEADER.read_text() == rule_code.header_text(), \
+        "castor_rules.h is stale: python -m castor.native.rule_code"
+    assert rule_code.SOURCE.read_text() == rule_code.source_text(), \
+        "castor_rules.c is stale: python -m castor.native.rule_code"
+    for path in CSRC.glob("*.c"):
+        if path.name != "castor_rules.c":
+            for rule in (*rules.RULES, *rules.WARNINGS):
+                assert rule.allowed[:40] not in path.read_text(), (path.name, rule.name)
+
+
 def test_no_positional_index_into_the_c_buffers_is_written_by_hand():
     """The C sources index parameters, inputs, outputs and the terms' parts by generated names only:
     no par[<number>], in[<number>], out[<number>], cfg[ or piece[ (the old hand-written layouts)."""

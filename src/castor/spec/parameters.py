@@ -20,6 +20,7 @@ from dataclasses import dataclass, fields
 from types import FrameType
 from typing import Any
 
+from . import rules
 from .errors import ParameterError
 from .variables import PARAMETERS, allowed_text, in_range, range_text
 
@@ -36,8 +37,8 @@ _ANNOUNCE: contextvars.ContextVar[bool] = contextvars.ContextVar("castor_announc
 
 
 def offset_from_trail(R_wheel: float, rake: float, trail: float) -> float:
-    """Wheel offset d [m] from the trail t [m] (paper eq. 1: t = R tan e - d / cos e)."""
-    return (R_wheel * math.tan(rake) - trail) * math.cos(rake)
+    """Wheel offset d [m] from the trail t [m] (paper eq. 1: t = R tan e - d / cos e; castor.spec.rules.DERIVED)."""
+    return float(rules.evaluate("offset", {"R_wheel": R_wheel, "rake": rake, "trail": trail}))
 
 
 def trail_from_offset(R_wheel: float, rake: float, offset: float) -> float:
@@ -111,8 +112,8 @@ class Parameters:
 
     @property
     def hinge_height(self) -> float:
-        """Height [m] of the hinge A above the ground in straight rolling."""
-        return self.h_arm * math.cos(self.rake) - self.offset * math.sin(self.rake) + self.R_wheel
+        """Height [m] of the hinge A above the ground in straight rolling (castor.spec.rules.DERIVED)."""
+        return float(rules.evaluate("hinge_height", self.as_dict()))
 
     # ------------------------------------------------------------------ changes
     def replace(self, **changes: Any) -> Parameters:
@@ -162,47 +163,25 @@ class Parameters:
 
 PARAMETER_UNITS: dict[str, str] = {v.name: v.unit for v in PARAMETERS}
 PARAMETER_DESCRIPTIONS: dict[str, str] = {v.name: v.description for v in PARAMETERS}
-INERTIA_TRIPLES = {"I_arm": ("I_arm_x", "I_arm_y", "I_arm_z"), "I_wheel": ("I_wheel_x", "I_wheel_y", "I_wheel_z")}
+INERTIA_TRIPLES = rules.INERTIA_TRIPLES
+GEOMETRY = rules.GEOMETRY       # the hinge height h cos(rake) - d sin(rake) + R
 
 
-GEOMETRY = ("h_arm", "trail", "rake", "R_wheel")     # the hinge height h cos(rake) - d sin(rake) + R
+class _RuleError(ParameterError):
+    """A broken rule of castor.spec.rules: ``rule``, and the ``values`` that broke it."""
 
-
-class _GeometryError(ParameterError):
-    """The hinge below the ground; ``culprit`` one of GEOMETRY, ``height`` [m], ``offset`` d [m]."""
-
-    def __init__(self, p: Parameters, culprit: str) -> None:
-        self.height, self.offset = p.hinge_height, p.offset
-        self.parameters = p
-        super().__init__(culprit, getattr(p, culprit), _geometry_rule(p, culprit))
-
-
-def _geometry_rule(p: Parameters, culprit: str) -> str:
-    others = ", ".join(f"{n} = {getattr(p, n):g}" for n in GEOMETRY if n != culprit)
-    return (f"a value that keeps the hinge above the ground: h_arm cos(rake) - d sin(rake) + R_wheel > 0 "
-            f"(here {p.hinge_height:.4g} m with {others} and the offset d = {p.offset:.4g} m)")
+    def __init__(self, rule: rules.Rule, values: dict[str, Any], changed: set[str] | None) -> None:
+        self.rule, self.values = rule, values
+        name = rules.blamed(rule, values, START, changed)
+        super().__init__(name, values[name], rules.allowed(rule, values, name))
 
 
 def blame_the_change(exc: ParameterError, changes: dict) -> ParameterError:
-    """An error that names the parameter the caller changed, not another one: an inertia of the
-    triangle inequality, or a field of the hinge geometry (h_arm, trail, rake, R_wheel)."""
-    if exc.name in changes:
+    """An error that names the parameter the caller changed, not another one (a field of the hinge
+    geometry, h_arm, trail, rake, R_wheel: castor.spec.rules.blamed, as the FMUs blame)."""
+    if exc.name in changes or not isinstance(exc, _RuleError):
         return exc
-    if isinstance(exc, _GeometryError):
-        changed = [n for n in changes if n in GEOMETRY]
-        if not changed:
-            return exc
-        return _GeometryError(exc.parameters, changed[0])
-    if "triangle" not in str(exc):
-        return exc
-    for names in INERTIA_TRIPLES.values():
-        changed = [n for n in names if n in changes]
-        if exc.name in names and changed:
-            name = changed[0]
-            return ParameterError(name, changes[name], f"a value for which no inertia of "
-                                  f"{', '.join(names)} exceeds the sum of the other two (triangle "
-                                  f"inequality; here {exc.name} = {exc.value!r} would)")
-    return exc
+    return _RuleError(exc.rule, exc.values, set(changes))
 
 
 @contextlib.contextmanager
@@ -245,18 +224,8 @@ class InertiaWarning(UserWarning):
 
 
 def triangle_violations(p: Parameters) -> list[str]:
-    """One message per body whose principal inertias break the triangle inequality."""
-    messages = []
-    for names in INERTIA_TRIPLES.values():
-        values = [getattr(p, n) for n in names]
-        for i, name in enumerate(names):
-            others = sum(values) - values[i]
-            if values[i] > others * (1.0 + 1e-12):
-                listing = ", ".join(f"{n} = {v:g}" for n, v in zip(names, values))
-                messages.append(f"{listing} [kg m2]: {name} exceeds the sum of the other two ({others:g}), "
-                                "so no rigid body has these principal inertias (triangle inequality); "
-                                "accepted, the mass matrix stays positive definite")
-    return messages
+    """One message per principal inertia that exceeds the sum of the other two (castor.spec.rules.WARNINGS)."""
+    return rules.warnings_of(p.as_dict())
 
 
 def _check_catalogue() -> None:
@@ -290,19 +259,13 @@ def _validate(p: Parameters) -> None:
         for message in triangle_violations(p):
             warnings.warn(message, InertiaWarning, stacklevel=_callers_stacklevel())
 
-    if p.rigid_camber and not p.tyre and p.rigid_lateral:
-        raise ParameterError("rigid_camber", p.rigid_camber, "false with a rigid wheel (tyre = 0) on a rigid "
-                             "lateral support: the castor would have no velocity degree of freedom left; "
-                             "set tyre = 1 or rigid_lateral = false")
-    if p.rigid_camber and p.psi_0 != 0.0:
-        raise ParameterError("psi_0", p.psi_0, "0 with rigid_camber (the camber is locked at psi = 0)")
-
-    if p.hinge_height <= 0.0:
-        # name a field the caller set (not the default h_arm); Parameters.replace refines it
-        # to the one it changed (blame_the_change)
-        defaults = Parameters.__dataclass_fields__
-        culprit = next((n for n in GEOMETRY if getattr(p, n) != defaults[n].default), "h_arm")
-        raise _GeometryError(p, culprit)
+    # the combinations (castor.spec.rules: the FMUs check the same table, generated into C); the parameter
+    # named is one set to another value than its default, which Parameters.replace refines to the one it
+    # changed (blame_the_change)
+    values = p.as_dict()
+    for rule in rules.RULES:
+        if rules.broken(rule, values):
+            raise _RuleError(rule, values, None)
 
 
 _check_catalogue()

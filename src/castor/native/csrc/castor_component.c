@@ -7,6 +7,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include "castor_component.h"
+#include "castor_rules.h"
 
 static const char *const PHASE_NAMES[] = {"instantiated", "initialization mode", "stepping", "step failed",
                                           "terminated", "error"};
@@ -137,12 +138,6 @@ static const char *value_text(const castor_variable *v, double x, char *text, si
 
 /* ------------------------------------------------------------------ parameters */
 
-static double hinge_height(const double *par)
-{
-    const double rake = par[CASTOR_P_rake];
-    return par[CASTOR_P_h_arm] * cos(rake) - castor_offset(par) * sin(rake) + par[CASTOR_P_R_wheel];
-}
-
 int castor_check_parameters(const double *par, const unsigned char *changed, int check_combinations, char *why,
                             size_t size)
 {
@@ -156,64 +151,31 @@ int castor_check_parameters(const double *par, const unsigned char *changed, int
         }
     }
     if (!check_combinations) return CASTOR_STATUS_OK;
-    if (par[CASTOR_P_rigid_camber] != 0.0 && par[CASTOR_P_tyre] == 0.0 && par[CASTOR_P_rigid_lateral] != 0.0) {
-        snprintf(why, size, "parameter 'rigid_camber' = true is invalid: allowed false with a rigid wheel "
-                 "(tyre = 0) on a rigid lateral support: the castor would have no velocity degree of freedom "
-                 "left; set tyre = 1 or rigid_lateral = false");
-        return CASTOR_STATUS_ERROR;
-    }
-    if (par[CASTOR_P_rigid_camber] != 0.0 && par[CASTOR_P_psi_0] != 0.0) {
-        snprintf(why, size, "parameter 'psi_0' = %s is invalid: allowed 0 with rigid_camber (the camber is "
-                 "locked at psi = 0)", repr(par[CASTOR_P_psi_0], a, sizeof(a)));
-        return CASTOR_STATUS_ERROR;
-    }
-    const double height = hinge_height(par);
-    if (!(height > 0.0)) {
-        /* blame a geometry parameter the master set to another value than its default (not the
-         * default h_arm), as castor.Parameters does */
-        static const int geometry[] = {CASTOR_P_h_arm, CASTOR_P_trail, CASTOR_P_rake, CASTOR_P_R_wheel};
-        const int n_geometry = (int)(sizeof(geometry) / sizeof(geometry[0]));
-        int blamed = CASTOR_P_h_arm;
-        for (int j = 0; j < n_geometry; ++j)
-            if ((changed == NULL || changed[geometry[j]]) && par[geometry[j]] != parameter(geometry[j])->start) {
-                blamed = geometry[j];
-                break;
-            }
-        const double d = castor_offset(par);
-        char others[160] = "";
-        size_t used = 0;
-        for (int j = 0; j < n_geometry; ++j) {
-            if (geometry[j] == blamed) continue;
-            used += (size_t)snprintf(others + used, sizeof(others) - used, "%s%s = %g", used ? ", " : "",
-                                     parameter(geometry[j])->name, par[geometry[j]]);
+    /* the combinations: castor.spec.rules, generated into castor_rules.c (castor.Parameters checks the same
+     * table); the parameter named is one the master set to another value than its default */
+    for (int r = 0; r < CASTOR_N_RULES; ++r)
+        if (castor_rule_broken(r, par)) {
+            char allowed[CASTOR_MESSAGE_SIZE];
+            const int blamed = castor_rule_blamed(r, par, changed);
+            const castor_variable *v = parameter(blamed);
+            castor_rule_allowed(r, par, blamed, allowed, sizeof(allowed));
+            snprintf(why, size, "parameter '%s' = %s is invalid: allowed %s", v->name,
+                     value_text(v, par[blamed], a, sizeof(a)), allowed);
+            return CASTOR_STATUS_ERROR;
         }
-        snprintf(why, size, "parameter '%s' = %s is invalid: allowed a value that keeps the hinge above the "
-                 "ground: h_arm cos(rake) - d sin(rake) + R_wheel > 0 (here %.4g m with %s and the offset "
-                 "d = %.4g m)", parameter(blamed)->name, repr(par[blamed], a, sizeof(a)), height, others, d);
-        return CASTOR_STATUS_ERROR;
-    }
     return CASTOR_STATUS_OK;
 }
 
-/* principal inertias that no rigid body has: accepted (the mass matrix stays positive definite), said */
+/* principal inertias that no rigid body has: accepted (the mass matrix stays positive definite), said
+ * (castor.spec.rules.WARNINGS) */
 static void warn_inertias(castor_component *c)
 {
-    static const int bodies[2][3] = {{CASTOR_P_I_arm_x, CASTOR_P_I_arm_y, CASTOR_P_I_arm_z},
-                                     {CASTOR_P_I_wheel_x, CASTOR_P_I_wheel_y, CASTOR_P_I_wheel_z}};
-    for (int b = 0; b < 2; ++b) {
-        const double *p = c->par;
-        const double sum = p[bodies[b][0]] + p[bodies[b][1]] + p[bodies[b][2]];
-        for (int i = 0; i < 3; ++i) {
-            const double others = sum - p[bodies[b][i]];
-            if (p[bodies[b][i]] > others * (1.0 + 1e-12))
-                castor_log(c, CASTOR_STATUS_WARNING, "%s = %g, %s = %g, %s = %g [kg m2]: %s exceeds the sum of "
-                           "the other two (%g), so no rigid body has these principal inertias (triangle "
-                           "inequality); accepted, the mass matrix stays positive definite",
-                           parameter(bodies[b][0])->name, p[bodies[b][0]], parameter(bodies[b][1])->name,
-                           p[bodies[b][1]], parameter(bodies[b][2])->name, p[bodies[b][2]],
-                           parameter(bodies[b][i])->name, others);
+    char text[CASTOR_MESSAGE_SIZE];
+    for (int r = 0; r < CASTOR_N_WARNINGS; ++r)
+        if (castor_warning_raised(r, c->par)) {
+            castor_warning_text(r, c->par, text, sizeof(text));
+            castor_log(c, CASTOR_STATUS_WARNING, "%s", text);
         }
-    }
 }
 
 /* ------------------------------------------------------------------ life cycle */

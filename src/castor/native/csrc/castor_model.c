@@ -8,6 +8,7 @@
 #include <math.h>
 #include <string.h>
 #include "castor_model.h"
+#include "castor_rules.h"
 #include "castor_terms.h"
 
 #ifndef M_PI
@@ -73,11 +74,8 @@ static void cholesky_solve(int n, const double *L, double *b)
 
 size_t castor_model_size(void) { return sizeof(castor_model); }
 
-double castor_offset(const double *par)
-{
-    const double R = par[CASTOR_P_R_wheel], rake = par[CASTOR_P_rake];
-    return (R * tan(rake) - par[CASTOR_P_trail]) * cos(rake);
-}
+/* eq. 1, as castor.spec.rules.DERIVED writes it (generated into castor_rules.c) */
+double castor_offset(const double *par) { return castor_derived_offset(par); }
 
 int castor_model_state_size(const castor_model *m) { return m->L.n; }
 
