@@ -86,7 +86,7 @@ def test_the_gear_label_names_the_preset_and_what_differs_from_it():
     assert gear_changes(reference, current) == {"trail": 0.12, "sigma": 15.0}
     assert gear_label("table1", {"sigma": 15.0, "trail": 0.12}) == "Table 1 castor, σ = 15 N m s/rad, trail = 0.12 m"
     assert gear_label("somieski") == "Somieski's nose gear"
-    assert gear_label("my_gear.toml", {"tyre": 1}) == "my_gear.toml, elastic tyre"     # a gear file: its name
+    assert gear_label("gears/my_gear.toml", {"tyre": 1}) == "my_gear.toml, elastic tyre"     # a gear file: its name
 
 
 def test_the_cli_titles_name_the_gear_and_only_the_changed_values():

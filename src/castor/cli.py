@@ -202,8 +202,8 @@ def _gear_title(args: argparse.Namespace) -> str:
     from castor.spec.presets import gear
     from castor.spec.variables import by_name
     name = getattr(args, "gear", "table1")
+    params, inputs = _settings(args)            # the gear and the --set items checked (one-line errors)
     gear_parameters, gear_inputs = gear(name)
-    params, inputs = _settings(args)
     reference = {**_base_parameters(gear_parameters).as_dict(), **{n: by_name(n).start for n in inputs},
                  **gear_inputs}
     current = {**_base_parameters(params).as_dict(), **inputs}

@@ -10,6 +10,7 @@ catalogue (``castor.spec.variables``).
 from __future__ import annotations
 
 from collections.abc import Mapping
+from pathlib import PurePath
 
 from castor.spec.variables import by_name
 
@@ -54,7 +55,7 @@ def gear_changes(reference: Mapping[str, float | bool], current: Mapping[str, fl
 
 
 def gear_label(gear: str, changes: Mapping[str, float | bool] | None = None) -> str:
-    """The gear as a title names it: the preset's name (``Table 1 castor``) or a gear file's, then what
-    differs from it (``Table 1 castor, σ = 15 N m s/rad, elastic tyre``)."""
-    name = GEAR_NAMES.get(gear, gear)
+    """The gear as a title names it: the preset's name (``Table 1 castor``) or a gear file's (its name
+    without the folder), then what differs from it (``Table 1 castor, σ = 15 N m s/rad, elastic tyre``)."""
+    name = GEAR_NAMES.get(gear, PurePath(gear).name)
     return ", ".join([name, *(quantity(n, v) for n, v in (changes or {}).items())])
