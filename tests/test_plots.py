@@ -251,3 +251,14 @@ def test_the_commands_plots_are_titled_with_the_gear(monkeypatch, tmp_path):
         "sweep": "Table 1 castor, σ = 15 N m s/rad, trail = 0.12 m: shimmy mode against speed, one curve per "
                  "m_wheel [kg]",
         "map": "Table 1 castor, trail = 0.12 m: ζ of the least damped mode over (v, σ), ζ = 0 contour"}
+
+
+def test_a_vehicle_run_on_the_callers_axes_titles_its_own_row():
+    """Drawn into a caller's figure (examples/taxi_turn.py: one row per run), each run's name goes on its
+    own path panel, not into one figure title that the next run would overwrite."""
+    fig, axes = plt.subplots(2, 2)
+    for row, name in zip(axes, ("nose_gear_stable", "trolley")):
+        plot_vehicle_run(_vehicle_run(), None, title=name, axes=row)
+    assert [row[0].get_title() for row in axes] == ["nose_gear_stable: path from above", "trolley: path from above"]
+    assert fig._suptitle is None
+    plt.close(fig)

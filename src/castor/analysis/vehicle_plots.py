@@ -28,6 +28,7 @@ def _draw_vehicle_run(result: Any, path: str | pathlib.Path | None, title: str, 
     from matplotlib.collections import LineCollection
     from matplotlib.ticker import MaxNLocator
     from castor.analysis.plots import NARROW, _legend_size
+    own = axes is None          # a figure of its own: the title above both panels, else on the path's
     if axes is None:
         if width is not None and width < NARROW:
             fig, axes = plt.subplots(2, 1, figsize=(width, 1.45 * width), layout="constrained",
@@ -59,13 +60,13 @@ def _draw_vehicle_run(result: Any, path: str | pathlib.Path | None, title: str, 
     top.autoscale()
     top.margins(0.06)
     top.set_aspect("equal", adjustable="datalim")
-    top.set(xlabel="x [m]", ylabel="y [m]", title="path from above")
+    top.set(xlabel="x [m]", ylabel="y [m]", title=("" if own or not title else f"{title}: ") + "path from above")
     if line is not None:
         bar = fig.colorbar(line, ax=top, label=r"steer angle $\delta$ [rad]", location="bottom", shrink=0.7,
-                           aspect=30)
+                           aspect=30, **({} if own else {"pad": 0.2}))      # below the x label in any layout
         bar.locator = MaxNLocator(5)
         bar.update_ticks()
-    if title:
+    if title and own:
         from castor.analysis.plots import _title
         fig.suptitle(_title(title, fig), fontsize=10 if width is None or width >= NARROW else 8)
     top.legend(fontsize=_legend_size(width), loc="best")
