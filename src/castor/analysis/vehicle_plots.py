@@ -63,7 +63,7 @@ def _draw_vehicle_run(result: Any, path: str | pathlib.Path | None, title: str, 
     top.set(xlabel="x [m]", ylabel="y [m]", title=("" if own or not title else f"{title}: ") + "path from above")
     if line is not None:
         bar = fig.colorbar(line, ax=top, label=r"steer angle $\delta$ [rad]", location="bottom", shrink=0.7,
-                           aspect=30, **({} if own else {"pad": 0.2}))      # below the x label in any layout
+                           aspect=30, pad=0.15 if own else 0.2)      # below the x label in any layout
         bar.locator = MaxNLocator(5)
         bar.update_ticks()
     if title and own:
