@@ -11,6 +11,8 @@ while scipy provides it.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .layout import CSRC
@@ -40,7 +42,30 @@ def coefficients_header_text() -> str:
              f"#define DOP_N_STAGES {c.N_STAGES}", f"#define DOP_N_STAGES_EXTENDED {c.N_STAGES_EXTENDED}",
              f"#define DOP_INTERPOLATOR_POWER {c.INTERPOLATOR_POWER}", ""]
     lines += [table(name, getattr(c, name)) for name in ("A", "B", "C", "E3", "E5", "D")]
+    lines += ["", "/* the method's stability on the negative real axis: |R(z)| <= 1 for -DOP_REAL_STABILITY <= z <= 0,",
+              " * R(z) = 1 + z b^T (I - z A)^-1 1 (real_stability_limit) */",
+              f"#define DOP_REAL_STABILITY {real_stability_limit(c.A, c.B, c.N_STAGES)!r}"]
     return "\n".join(lines + ["", "#endif", ""])
+
+
+def real_stability_limit(A: np.ndarray, B: np.ndarray, n_stages: int) -> float:
+    """The largest x with |R(-x')| <= 1 for all 0 <= x' <= x, R the stability function of the
+    explicit Runge-Kutta method (A, B) of n_stages: an eigenvalue -lambda of the Jacobian is stepped
+    stably while h lambda <= x. Scanned in steps of 1e-3, then bisected to 1e-12 (DOP853: 6.39)."""
+    a = np.asarray(A, dtype=float)[:n_stages, :n_stages]
+    b = np.asarray(B, dtype=float)[:n_stages]
+
+    def amplification(x: float) -> float:
+        return float(abs(1.0 - x * b @ np.linalg.solve(np.eye(n_stages) + x * a, np.ones(n_stages))))
+
+    x = 0.0
+    while amplification(x + 1e-3) <= 1.0:
+        x += 1e-3
+    low, high = x, x + 1e-3
+    while high - low > 1e-12:
+        middle = 0.5 * (low + high)
+        low, high = (middle, high) if amplification(middle) <= 1.0 else (low, middle)
+    return math.floor(low * 1e6) / 1e6          # 6 decimals, not past the limit
 
 
 def main() -> int:

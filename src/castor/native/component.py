@@ -79,6 +79,7 @@ SIGNATURES: dict[str, tuple[tuple, object]] = {
     "castor_sim_solver_time": ((_P,), _DBL),
     "castor_sim_impulse": ((_P, _D), None),
     "castor_sim_message": ((_P, _INT, _TEXT, _SIZE), _INT),
+    "castor_sim_friction_warning": ((_P, _DBL, _TEXT, _SIZE), _INT),
     # the co-simulation component (castor_component.h): a Status each
     "castor_component_new": ((_TEXT, _LOGGER, _P), _P),
     "castor_component_free": ((_P,), None),

@@ -24,6 +24,7 @@ import pathlib
 import zlib
 
 from castor.spec import schema
+from castor.spec.defaults import DEFAULT_EXPERIMENT
 from castor.spec.schema import TERMS_PARAMETERS        # the parameter order of the generated terms (castor_terms.h)
 from castor.spec.variables import CATALOGUE, IMPULSE_OUTPUTS, INPUTS, OUTPUTS, PARAMETERS, Variable, allowed_text
 
@@ -75,6 +76,7 @@ def _body() -> list[str]:
               f"#define CASTOR_N_IMPULSES {len(IMPULSE_OUTPUTS)}", f"#define CASTOR_MAX_STATE {schema.MAX_STATE}",
               f"#define CASTOR_MAX_ANGLE {schema.MAX_ANGLE!r}   /* rad: the model's range of |delta|, |psi| */",
               f"#define CASTOR_MAX_STEPS_PER_DO_STEP {float(schema.MAX_STEPS_PER_DO_STEP)!r}",
+              f"#define CASTOR_DEFAULT_STEP_SIZE {DEFAULT_EXPERIMENT.step_size!r}   /* s: the DefaultExperiment's */",
               f"#define CASTOR_N_TERMS_PARAMETERS {len(TERMS_PARAMETERS)}", ""]
     lines += _enum("CASTOR_VR_", [v.name for v in CATALOGUE], "value references (FMI), in catalogue order")
     lines += _enum("CASTOR_P_", [v.name for v in PARAMETERS], "index of each parameter in par[]")

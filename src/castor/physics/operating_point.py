@@ -29,9 +29,9 @@ import numpy as np
 from castor.spec.errors import OperatingPointError
 from castor.spec.variables import by_name, in_range, range_text
 
-__all__ = ["TYRE_MIN_SPEED", "LowSpeedWarning", "LiftOffWarning", "lift_off_warning", "check_input",
-           "normal_force", "check_contact", "check_tyre_speed", "tyre_speed_refusal", "check_operating_point",
-           "low_speed_warning", "signal_speeds"]
+__all__ = ["TYRE_MIN_SPEED", "LowSpeedWarning", "LiftOffWarning", "StiffFrictionWarning", "lift_off_warning",
+           "check_input", "normal_force", "check_contact", "check_tyre_speed", "tyre_speed_refusal",
+           "check_operating_point", "low_speed_warning", "signal_speeds"]
 
 # m/s. Below it the tyre's relaxation time sigma_tyre / v exceeds 0.3 s (default sigma_tyre = 0.3 m),
 # longer than any shimmy period, and the deflection follows the contact patch's leading point
@@ -50,6 +50,11 @@ class LowSpeedWarning(UserWarning):
 class LiftOffWarning(UserWarning):
     """The normal force pulled during a simulation: the model's contact is bilateral (docs/fmu_interface.md,
     "Steps"), so the wheel stayed on the ground where a real one would lift off."""
+
+
+class StiffFrictionWarning(UserWarning):
+    """The steer friction is so stiff that the explicit integrator needs more than 100 steps per output
+    interval (per communication step in the FMUs, which log the same text at initialization)."""
 
 
 def lift_off_warning(t: np.ndarray, contact_ok: np.ndarray, stacklevel: int = 2) -> None:

@@ -140,6 +140,13 @@ class CompiledStepper:
         other._p_in = other._in.ctypes.data_as(_DOUBLE_P)
         return other
 
+    def friction_warning(self, step: float) -> str:
+        """The FMUs' warning of stiff friction for steps of ``step`` [s] at the current state, or ""
+        (castor_sim_friction_warning: the one text both say)."""
+        text = ctypes.create_string_buffer(_MESSAGE_SIZE)
+        said = self._lib.castor_sim_friction_warning(self._buffer, step, text, _MESSAGE_SIZE)
+        return text.value.decode("utf-8", "replace") if said else ""
+
     def _fail(self, code: int) -> IntegrationError:
         text = ctypes.create_string_buffer(_MESSAGE_SIZE)
         self._lib.castor_sim_message(self._buffer, code, text, _MESSAGE_SIZE)
@@ -684,6 +691,13 @@ def simulate(params: Parameters | None = None, *, v: Signal = 40.0, t_end: float
         return InputSchedule(**frozen, **motion)
 
     sim = Simulator(params, segment_schedule(edges[0]), t0=edges[0], t_bound=edges[1], backend=backend)
+    if isinstance(sim.stepper, CompiledStepper):     # stiff friction, as the FMUs say it (StiffFrictionWarning)
+        stiff = sim.stepper.friction_warning(float(np.min(np.diff(t_eval))) if len(t_eval) > 1 else t_end)
+        if stiff:
+            import warnings
+
+            from .operating_point import StiffFrictionWarning
+            warnings.warn(stiff, StiffFrictionWarning, stacklevel=2)
     n = len(t_eval)
     table, qs, qds = np.empty((n, len(OUTPUT_NAMES))), np.empty((n, 6)), np.empty((n, 6))
     impulses = np.zeros((n, 2))

@@ -327,6 +327,11 @@ int castor_exit_initialization_mode(castor_component *c)
         return CASTOR_STATUS_ERROR;
     }
     warn_inertias(c);
+    {   /* friction so stiff that steps fall far below the default communication step: said once, here */
+        char stiff[CASTOR_MESSAGE_SIZE];
+        if (castor_sim_friction_warning(&c->sim, CASTOR_DEFAULT_STEP_SIZE, stiff, sizeof(stiff)))
+            castor_log(c, CASTOR_STATUS_WARNING, "%s", stiff);
+    }
     c->has_sim = 1;
     c->phase = CASTOR_PHASE_STEPPING;
     memcpy(c->last_inputs, c->in, sizeof(c->in));

@@ -5,7 +5,7 @@
 
 #include <stdint.h>
 
-#define CASTOR_ABI_VERSION 1421164448
+#define CASTOR_ABI_VERSION 1127316485
 
 #define CASTOR_N_VARIABLES 85
 #define CASTOR_N_PARAMETERS 39
@@ -15,6 +15,7 @@
 #define CASTOR_MAX_STATE 10
 #define CASTOR_MAX_ANGLE 1.3   /* rad: the model's range of |delta|, |psi| */
 #define CASTOR_MAX_STEPS_PER_DO_STEP 100000.0
+#define CASTOR_DEFAULT_STEP_SIZE 0.001   /* s: the DefaultExperiment's */
 #define CASTOR_N_TERMS_PARAMETERS 16
 
 /* value references (FMI), in catalogue order */

@@ -235,6 +235,55 @@ int castor_sim_replay(const castor_sim *S, castor_dop853_replayed *r)
     return castor_dop853_replay(&S->dop, rhs, (void *)S, r);     /* rhs reads S only */
 }
 
+/* steps of the explicit integrator per communication step above which stiff friction is said */
+#define FRICTION_STEPS_SAID 100.0
+
+int castor_sim_friction_warning(const castor_sim *S, double step, char *text, size_t size)
+{
+    /* The friction moment -M_friction tanh(delta_dot / friction_rate) (castor_model.c) has the slope
+     * M_friction / friction_rate at delta_dot = 0 (its steepest). Through the steer acceleration per
+     * N m of moment about the steer axis, k = 1 / I_steer (castor_rhs with M_steer, which adds to the
+     * same generalized force, raised by 1 N m: the accelerations are linear in it), it gives the
+     * decaying mode lambda = k M_friction / friction_rate [1/s]; the explicit integrator is stable
+     * only with steps h <= DOP_REAL_STABILITY / lambda (castor_dop853_real_stability). */
+    const castor_model *m = &S->model;
+    double f0[CASTOR_MAX_STATE], f1[CASTOR_MAX_STATE], s1[CASTOR_MAX_STATE], q[CASTOR_NQ], qd0[CASTOR_NQ],
+        qd1[CASTOR_NQ];
+    castor_inputs u;
+    if (size > 0) text[0] = '\0';
+    if (m->M_friction == 0.0 || !(step > 0.0)) return 0;
+    castor_sim_inputs_at(S, S->t, &u);
+    if (castor_rhs(m, &u, S->s, f0)) return 0;
+    u.M_steer += 1.0;
+    if (castor_rhs(m, &u, S->s, f1)) return 0;
+    u.M_steer -= 1.0;
+    for (int i = 0; i < m->L.n; ++i) s1[i] = S->s[i] + (f1[i] - f0[i]);    /* the velocities' change per N m */
+    if (castor_full_state(m, &u, S->s, q, qd0) || castor_full_state(m, &u, s1, q, qd1)) return 0;
+    const double k = qd1[CASTOR_QDELTA] - qd0[CASTOR_QDELTA];           /* rad/s2 per N m: 1 / I_steer */
+    const double lambda = fabs(k) * m->M_friction / m->friction_rate;
+    const double h = castor_dop853_real_stability() / lambda, steps = step / h;
+    if (!(steps > FRICTION_STEPS_SAID)) return 0;
+    const double h_wanted = step / FRICTION_STEPS_SAID;
+    const double rate = m->M_friction * fabs(k) * h_wanted / castor_dop853_real_stability();
+    const double moment = castor_dop853_real_stability() * m->friction_rate / (fabs(k) * h_wanted);
+    const castor_variable *rate_var = NULL;
+    for (int i = 0; i < CASTOR_N_VARIABLES; ++i)
+        if (CASTOR_VARIABLES[i].group == CASTOR_IN_PARAMETERS && CASTOR_VARIABLES[i].index == CASTOR_P_friction_rate)
+            rate_var = &CASTOR_VARIABLES[i];
+    char raise[96] = "";
+    if (rate_var != NULL && rate <= rate_var->high)
+        snprintf(raise, sizeof(raise), ", or raise friction_rate to %.3g rad/s or more (a wider regularization)",
+                 rate);
+    return snprintf(text, size, "M_friction = %g N m over friction_rate = %g rad/s makes the steer stiff: on the "
+                    "steer inertia (%.3g kg m2 here) its slope is a mode decaying at %.3g 1/s, which the explicit "
+                    "integrator steps stably only below %.3g s: %.0f integrator steps per %g s, %.0f times the %g "
+                    "above which this is said (an FMU's communication step may take at most %.0f, then it is "
+                    "discarded). Lower "
+                    "M_friction to %.3g N m or less%s",
+                    m->M_friction, m->friction_rate, 1.0 / fabs(k), lambda, h, steps, step, steps / FRICTION_STEPS_SAID,
+                    FRICTION_STEPS_SAID, CASTOR_MAX_STEPS_PER_DO_STEP, moment, raise) > 0;
+}
+
 double castor_sim_time(const castor_sim *S) { return S->t; }
 
 int castor_sim_state(const castor_sim *S, double *s)

@@ -62,6 +62,10 @@ CASTOR_API void castor_sim_restart(castor_sim *S, double t, const double *s, dou
 CASTOR_API void castor_sim_set_bound(castor_sim *S, double t_bound);
 /* The integrator's last step taken again with the held inputs (castor_dop853_replay) */
 CASTOR_HIDDEN int castor_sim_replay(const castor_sim *S, castor_dop853_replayed *r);
+/* 1 and the warning in text when the steer friction is so stiff that the explicit integrator needs more
+ * than 100 steps per communication step of `step` [s] at the current state (the ratio, the limit and
+ * the remedy); else 0 and "" */
+CASTOR_API int castor_sim_friction_warning(const castor_sim *S, double step, char *text, size_t size);
 CASTOR_API double castor_sim_time(const castor_sim *S);
 CASTOR_API int castor_sim_state(const castor_sim *S, double *s);
 CASTOR_API double castor_sim_nfev(const castor_sim *S);

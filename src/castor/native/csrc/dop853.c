@@ -17,6 +17,8 @@
 #error "dop853_coefficients.h does not match dop853.h"
 #endif
 
+double castor_dop853_real_stability(void) { return DOP_REAL_STABILITY; }
+
 double castor_dop853_rtol(double rtol) { return rtol < 100 * DBL_EPSILON ? 100 * DBL_EPSILON : rtol; }
 
 void castor_dop853_start(castor_dop853 *d, int n, double t, const double *y, double t_bound, double rtol,

@@ -31,6 +31,10 @@ typedef struct {
 /* the relative tolerance used: rtol raised to 100 machine epsilons, as scipy's validate_tol does */
 CASTOR_HIDDEN double castor_dop853_rtol(double rtol);
 
+/* h lambda below which a decaying mode of rate lambda [1/s] is stepped stably (the method's stability
+ * interval on the negative real axis, 6.39, from its coefficients) */
+CASTOR_HIDDEN double castor_dop853_real_stability(void);
+
 /* A fresh integrator at (t, y) that may not step past t_bound (inf: unbounded); rtol is raised to
  * 100 machine epsilons as scipy does. It evaluates nothing until it first advances. */
 CASTOR_HIDDEN void castor_dop853_start(castor_dop853 *d, int n, double t, const double *y, double t_bound, double rtol,
