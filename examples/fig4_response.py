@@ -14,10 +14,7 @@ from castor.analysis.fit import fit_damped_sine
 from castor.analysis.plots import plot_residuals, plot_response_fit
 from castor.host.runner import run_fmu
 
-try:
-    from _common import OUT_DIR, ensure_fmu, select_backend
-except ImportError:  # imported as examples.fig4_response
-    from examples._common import OUT_DIR, ensure_fmu, select_backend
+from _common import OUT_DIR, ensure_fmu, select_backend  # examples/ is on sys.path: the script's folder
 
 WINDOW = (0.1, 1.0)   # s: the first 0.1 s holds a fast real mode
 

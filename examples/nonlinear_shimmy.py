@@ -26,10 +26,7 @@ from castor.analysis.plots import plot_bifurcation_diagram
 from castor.analysis.sweep import process_pool
 from castor.progress import progress_bar
 
-try:
-    from _common import OUT_DIR, ensure_fmu, run_example, select_backend
-except ImportError:
-    from examples._common import OUT_DIR, ensure_fmu, run_example, select_backend
+from _common import OUT_DIR, ensure_fmu, run_example, select_backend  # examples/ is on sys.path: the script's folder
 
 SPEEDS = np.linspace(5.0, 80.0, 40)      # m/s: the brute-force runs' speeds
 TITLE = ("Somieski's nose gear, k = 20 N m s/rad, alpha_sat = 0.05 rad, M_friction = 30 N m: "

@@ -25,10 +25,7 @@ from castor.analysis.plots import plot_limit_cycle, plot_somieski_boundary, plot
 from castor.analysis.stability import minimal_damping
 from castor.analysis.sweep import sweep
 
-try:
-    from _common import OUT_DIR, run_example, select_backend
-except ImportError:
-    from examples._common import OUT_DIR, run_example, select_backend
+from _common import OUT_DIR, run_example, select_backend  # examples/ is on sys.path: the script's folder
 
 TABLE1_LOAD = 1500.0     # N on the hinge: the tyre's forces scale with the normal force
 BOUNDARY_SPEEDS = np.linspace(10.0, 80.0, 36)   # m/s: Somieski's stability boundary

@@ -13,10 +13,7 @@ from castor.analysis.figures import FIGURE_NUMBERS, PAPER_SPEEDS, figure_spec, f
 from castor.analysis.plots import plot_stability_figure
 from castor.analysis.sweep import SweepResult, sweep
 
-try:
-    from _common import OUT_DIR, ensure_fmu, select_backend
-except ImportError:
-    from examples._common import OUT_DIR, ensure_fmu, select_backend
+from _common import OUT_DIR, ensure_fmu, select_backend  # examples/ is on sys.path: the script's folder
 
 
 def main(out_dir: str | pathlib.Path = OUT_DIR, show: bool = False, method: str = "eig",

@@ -19,10 +19,7 @@ from castor.analysis.plots import plot_stability_map
 from castor.analysis.stability import minimal_damping
 from castor.analysis.sweep import sweep
 
-try:
-    from _common import OUT_DIR, run_example, select_backend
-except ImportError:
-    from examples._common import OUT_DIR, run_example, select_backend
+from _common import OUT_DIR, run_example, select_backend  # examples/ is on sys.path: the script's folder
 
 
 SPEEDS = np.linspace(1.0, 40.0, 40)      # m/s

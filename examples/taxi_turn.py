@@ -20,10 +20,7 @@ import numpy as np
 from castor.cosim.masters import MASTERS, cosimulate_vehicle, error_table
 from castor.cosim.systems import NOSE_GEAR_SHIMMY, NOSE_GEAR_STABLE, TROLLEY, write_vehicle_ssp
 
-try:
-    from _common import OUT_DIR, ensure_fmu, run_example, select_backend
-except ImportError:
-    from examples._common import OUT_DIR, ensure_fmu, run_example, select_backend
+from _common import OUT_DIR, ensure_fmu, run_example, select_backend  # examples/ is on sys.path: the script's folder
 
 STEPS = (4e-3, 2e-3, 1e-3, 5e-4)
 RUN_STEP = 1e-3

@@ -18,10 +18,7 @@ import numpy as np
 
 from castor.host.runner import CastorFMU
 
-try:
-    from _common import OUT_DIR, ensure_fmu, run_example, select_backend
-except ImportError:
-    from examples._common import OUT_DIR, ensure_fmu, run_example, select_backend
+from _common import OUT_DIR, ensure_fmu, run_example, select_backend  # examples/ is on sys.path: the script's folder
 
 H, STOP = 1e-3, 1.0
 AMPLITUDE, OMEGA = 0.002, 8.0          # support motion y_s = A sin(omega t) [m, rad/s]

@@ -21,10 +21,7 @@ import numpy as np
 
 from castor.cosim.masters import cosimulate, simulate_ssp_consistent, write_ssp
 
-try:
-    from _common import OUT_DIR, ensure_fmu, run_example, select_backend
-except ImportError:
-    from examples._common import OUT_DIR, ensure_fmu, run_example, select_backend
+from _common import OUT_DIR, ensure_fmu, run_example, select_backend  # examples/ is on sys.path: the script's folder
 
 STOP = 0.5
 REFERENCE_STEP = 1e-4

@@ -70,8 +70,8 @@ class Chassis(Fmi2Slave):
         # follows the force input at once (direct feedthrough)
         getters = {"y": lambda: self._y if self._initialized else self.y_0,
                    "vy": lambda: self._vy if self._initialized else self.vy_0,
-                   "ay": lambda: self._acceleration(*((self._y, self._vy) if self._initialized
-                                                      else (self.y_0, self.vy_0)), self.F),
+                   "ay": lambda: (self._acceleration(self._y, self._vy, self.F) if self._initialized
+                                  else self._acceleration(self.y_0, self.vy_0, self.F)),
                    "v": lambda: self.v_forward}
         for name, (_unit, desc) in OUTPUTS.items():
             self.register_variable(Real(name, causality=Fmi2Causality.output, initial=Fmi2Initial.calculated,

@@ -68,8 +68,9 @@ for _k in (1, 2):
         f"y_{_k}": ("m", f"mount {_k}: ground y (castor's y_support)"),
         f"F_load_{_k}": ("N", f"mount {_k}: static vertical load on castor {_k} (castor's F_load)")})
 # name -> (unit, min, max), for the builder's XML post-processing
-VARIABLE_TABLE = {**{n: (u, None, None) for n, (u, _, _) in PARAMETERS.items()},
-                  **{n: (u, None, None) for n, (u, _) in {**INPUTS, **OUTPUTS}.items()}}
+VARIABLE_TABLE: dict[str, tuple[str, float | None, float | None]] = {
+    **{n: (u, None, None) for n, (u, _, _) in PARAMETERS.items()},
+    **{n: (u, None, None) for n, (u, _) in {**INPUTS, **OUTPUTS}.items()}}
 VARIABLE_TABLE.update({"m_vehicle": ("kg", 1e-3, None), "I_vehicle": ("kg.m2", 1e-6, None),
                        "C_main": ("N/rad", 0.0, None), "n_castors": ("1", 1, 2), "v_0": ("m/s", 1e-3, None),
                        "k_speed": ("N.s/m", 0.0, None), "T_turn": ("s", 1e-6, None), "g": ("m/s2", 0.0, None)})
@@ -155,7 +156,7 @@ class Vehicle(Fmi2Slave):
     def _outputs(self) -> dict[str, float]:
         if self._cache is not None:
             return self._cache
-        p = self._p if self._initialized else self._parameters()
+        p = self._p if self._initialized and self._p is not None else self._parameters()
         x = self._x if self._initialized else [0.0, 0.0, 0.0, p.v_0, 0.0, 0.0]
         wrenches, _ = self._wrenches(self._since)
         acc = eq.accelerations(p, x, self._t, wrenches, self._values["M_brake"], self._values["F_thrust"])
