@@ -4,7 +4,9 @@
   generated CASTOR_MAX_ANGLE, the pages state its value;
 - the default experiment (castor.spec.defaults.DEFAULT_EXPERIMENT): the FMUs declare it and every
   run takes it by default;
-- variability and initial: both FMUs declare what FMI 2.0 allows for each causality.
+- variability and initial: both FMUs declare what FMI 2.0 allows for each causality;
+- the co-simulation error table: README's extract is generated from docs/cosimulation.md's, and the
+  ratios the prose states are the table's.
 """
 
 from __future__ import annotations
@@ -93,3 +95,49 @@ def test_both_fmus_declare_what_fmi_allows(any_fmu):
 def test_the_catalogue_gives_each_kind_its_fmi_attributes(name, variability, initial):
     from castor.spec.variables import by_name
     assert (by_name(name).variability, by_name(name).initial) == (variability, initial)
+
+
+# ---------------------------------------------------------------- the co-simulation error table
+def _ratio_close(stated: float, computed: float, digits: float) -> bool:
+    """A ratio stated in the prose agrees with one of the printed numbers: the printed values carry three
+    significant digits (5e-3 relative each), the statement ``digits`` (its last place)."""
+    return abs(stated - computed) <= 0.011 * computed + digits
+
+
+def test_the_readmes_error_table_is_the_pages():
+    """README's extract is what python -m castor.cosim.pages writes from docs/cosimulation.md's table."""
+    from castor.cosim.pages import update_readme
+    readme, page = (REPO / "README.md").read_text(), (REPO / "docs" / "cosimulation.md").read_text()
+    assert update_readme(readme, page) == readme, (
+        "README's error table is stale: python -m castor.cosim.pages docs/cosimulation.md README.md")
+
+
+def test_the_prose_states_the_tables_ratios():
+    """The ratios the README and the page state are those of the table's printed numbers."""
+    from castor.cosim.pages import printed_rows
+    readme, page = (REPO / "README.md").read_text(), (REPO / "docs" / "cosimulation.md").read_text()
+    at = {r.master: r for r in printed_rows(page) if r.step_ms == 1.0}
+    flat_readme, flat = " ".join(readme.split()), " ".join(page.split())      # the prose across its line breaks
+    closer = at["jacobi"].error / at["loop"].error
+    for text in (flat_readme, flat):
+        stated = re.search(r"the loop master is (\d+) times closer", text)
+        assert stated and _ratio_close(float(stated.group(1)), closer, 0.5), (stated, closer)
+    m = re.search(r"\(([\d.e-]+) / ([\d.e-]+)\) for ([\d.]+) times the doStep calls, and its order is ([\d.]+)", flat)
+    assert m, "docs/cosimulation.md no longer states the 1 ms comparison"
+    assert (float(m.group(1)), float(m.group(2))) == (at["jacobi"].error, at["loop"].error)
+    assert _ratio_close(float(m.group(3)), at["loop"].do_steps / at["jacobi"].do_steps, 0.05)
+    assert m.group(4) == at["loop"].order
+    gains = re.search(r"Gauss–Seidel gains a factor ([\d.]+)", flat)
+    assert gains and _ratio_close(float(gains.group(1)), at["jacobi"].error / at["gauss-seidel"].error, 0.05)
+    # the other systems: 'NoseGearShimmy` 110 times (1.15e-4 against 1.27e-2' from their table's 1 ms column
+    columns = {}
+    for line in page.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) == 7 and cells[1] in ("jacobi", "loop") and cells[0] in ("NoseGearShimmy", "Trolley"):
+            columns[cells[0], cells[1]] = float(cells[4])
+    for system in ("NoseGearShimmy", "Trolley"):
+        stated = re.search(rf"`{system}` (\d+) times \(([\d.e-]+) against ([\d.e-]+)", flat)
+        assert stated, system
+        loop, jacobi = columns[system, "loop"], columns[system, "jacobi"]
+        assert (float(stated.group(2)), float(stated.group(3))) == pytest.approx((loop, jacobi), rel=6e-3), system
+        assert _ratio_close(float(stated.group(1)), jacobi / loop, 0.5), system
