@@ -133,3 +133,22 @@ def test_the_contract_imports_nothing_else_of_castor():
                for module, imported in graph.items() if _unit(module) == "castor.spec"}
     assert graph.keys() >= {"castor.spec.variables", "castor.spec.schema"}, sorted(graph)
     assert {module: others for module, others in outside.items() if others} == {}
+
+
+# docs/development.md's layers, bottom up: a package imports only its own layer's and those below
+LAYERS = (
+    ("castor.spec", "castor.io", "castor.version", "castor.progress", "castor.vehicle"),   # leaves
+    ("castor.native", "castor.oracle"),
+    ("castor.physics",),
+    ("castor.build", "castor.host", "castor.cosim"),
+    ("castor.analysis",),
+    ("castor", "castor.cli", "castor.__main__"),            # the public API and the command line
+)
+
+
+def test_every_package_imports_only_its_layer_and_below():
+    level = {package: k for k, packages in enumerate(LAYERS) for package in packages}
+    graph = package_graph()
+    assert graph.keys() <= level.keys(), f"packages in no layer: {sorted(graph.keys() - level.keys())}"
+    upward = sorted((a, b) for a, imported in graph.items() for b in imported if level[b] > level[a])
+    assert upward == [], f"imports of a higher layer: {upward}"

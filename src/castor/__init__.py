@@ -16,7 +16,6 @@ command line's argument checks do not load scipy's integrators until needed.
 from __future__ import annotations
 
 import importlib
-from importlib import metadata as _metadata
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:   # what _LAZY imports on first use, spelt out for type checkers and the API reference
@@ -27,10 +26,7 @@ if TYPE_CHECKING:   # what _LAZY imports on first use, spelt out for type checke
     from .physics.planar import PlanarCastor, planar_from_parameters
     from .physics.simulation import OUTPUT_NAMES, SimulationResult, Simulator, simulate
 
-try:    # one version: the package's metadata (pyproject.toml)
-    __version__ = _metadata.version("castor-shimmy")
-except _metadata.PackageNotFoundError:      # a source tree that is not installed
-    __version__ = "0+unknown"
+from .version import __version__      # one version: the package's metadata (pyproject.toml)
 
 # public name -> the module that defines it
 _LAZY = {

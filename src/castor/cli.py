@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, NoReturn
 import numpy as np
 
 from castor.io.csv_files import OutputError, check_output_path, write_columns
-from castor import __version__        # one source: the package metadata
+from castor.version import __version__
 from castor.spec.defaults import DEFAULT_EXPERIMENT, REPORT_PATH
 
 if TYPE_CHECKING:                  # the CLI imports its commands' modules lazily (a fast --help)

@@ -67,7 +67,7 @@ class NativePlatformWarning(UserWarning):
 
 def package_version() -> str:
     """castor-shimmy's version (one source: the package metadata)."""
-    from castor import __version__
+    from castor.version import __version__
     return __version__
 
 
