@@ -160,6 +160,7 @@ def test_a_foreign_guid_is_refused_at_instantiate(any_fmu):
 
 # ------------------------------------------------------------------ FMU states
 
+@pytest.mark.slow
 def test_get_fmu_state_into_a_live_handle_reuses_it(any_fmu):
     """20000 fmi2GetFMUstate calls with the same non-NULL *FMUstate: the handle keeps its address
     (Castor.fmu returned a new pointer until export-layer patch 20), and a leak of the old state would
@@ -212,6 +213,7 @@ def test_last_successful_time_after_a_restored_state(any_fmu):
     assert r["reported"] == r["state_time"], r
 
 
+@pytest.mark.slow
 def test_status_queries_with_a_null_value_pointer(any_fmu):
     """fmi2GetRealStatus and fmi2GetBooleanStatus with value = NULL are fmi2Error, not a crash (Castor.fmu
     wrote through the pointer, a SIGSEGV in the host, until export-layer patch 18)."""

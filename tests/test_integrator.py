@@ -55,6 +55,7 @@ def test_compiled_loop_takes_scipys_steps(case):
         assert np.abs(a[name] - b[name]).max() <= c.get("relative", 1e-9) * scale, name
 
 
+@pytest.mark.slow
 def test_compiled_fmu_step_matches_scipy_step_by_step():
     """doStep semantics (one bounded advance per communication step) in both backends."""
     from castor.spec.inputs import PiecewiseInputs
@@ -106,6 +107,7 @@ print(a.n_rhs, b.n_rhs, float(np.abs(a["delta"] - b["delta"]).max()), float(np.a
     # OpenBLAS's SSE3 kernel (no FMA) rounds as the compiled loop does: the same numbers, bit for bit
     ("Prescott", 0.0),
 ])
+@pytest.mark.slow
 def test_the_scipy_stepper_over_the_compiled_dynamics_takes_the_same_steps(blas_kernel, relative):
     """CASTOR_INTEGRATOR=scipy: scipy's DOP853 over the C dynamics against the compiled DOP853 over
     the same dynamics: the same right-hand side count, and the same steer angle up to BLAS's rounding

@@ -12,6 +12,7 @@ count as imports of the root package.
 from __future__ import annotations
 
 import ast
+import functools
 import pathlib
 from collections import defaultdict
 
@@ -59,8 +60,14 @@ def _unit(module: str) -> str:
     return ".".join(module.split(".")[:2])
 
 
+@functools.cache
+def _graph() -> dict[str, frozenset[str]]:
+    return {_module_name(path): frozenset(_imports(path)) for path in sorted(PACKAGE.rglob("*.py"))}
+
+
 def module_graph() -> dict[str, set[str]]:
-    return {_module_name(path): _imports(path) for path in sorted(PACKAGE.rglob("*.py"))}
+    """module -> the castor modules it imports (computed once per session)."""
+    return {module: set(imported) for module, imported in _graph().items()}
 
 
 def package_graph() -> dict[str, set[str]]:

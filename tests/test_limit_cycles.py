@@ -64,6 +64,7 @@ def test_amplitude_grows_as_the_square_root_near_a_supercritical_hopf(saturated_
     assert 0.45 < b < 0.55, b
 
 
+@pytest.mark.slow
 def test_shooting_orbit_is_the_steady_state_of_a_long_fmu_run(castor_fmu):
     """Castor.fmu run for 3 s at 0.1 ms steps (about 195 samples per period): its last 0.5 s agree
     with the shot orbit to 1 % in amplitude and 0.1 % in period."""

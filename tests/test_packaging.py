@@ -58,6 +58,7 @@ def _build(kind: str, dest: pathlib.Path, env: dict | None = None) -> subprocess
                           timeout=300, env=env, cwd=dest.parent)
 
 
+@pytest.mark.slow
 def test_builds_are_byte_identical(castor_fmu, chassis_fmu, tmp_path):
     """The same sources give the same bytes: sorted members, fixed dates, a content-derived GUID."""
     for kind, first in (("castor", castor_fmu), ("chassis", chassis_fmu)):
