@@ -86,7 +86,7 @@ def test_the_gear_label_names_the_preset_and_what_differs_from_it():
     assert gear_changes(reference, current) == {"trail": 0.12, "sigma": 15.0}
     assert gear_label("table1", {"sigma": 15.0, "trail": 0.12}) == "Table 1 castor, σ = 15 N m s/rad, trail = 0.12 m"
     assert gear_label("somieski") == "Somieski's nose gear"
-    assert gear_label("my_gear.toml", {"tyre": 1}) == "my_gear.toml, elastic tyre"     # a gear file: its name
+    assert gear_label("gears/my_gear.toml", {"tyre": 1}) == "my_gear.toml, elastic tyre"     # a gear file: its name
 
 
 def test_the_cli_titles_name_the_gear_and_only_the_changed_values():
@@ -251,3 +251,14 @@ def test_the_commands_plots_are_titled_with_the_gear(monkeypatch, tmp_path):
         "sweep": "Table 1 castor, σ = 15 N m s/rad, trail = 0.12 m: shimmy mode against speed, one curve per "
                  "m_wheel [kg]",
         "map": "Table 1 castor, trail = 0.12 m: ζ of the least damped mode over (v, σ), ζ = 0 contour"}
+
+
+def test_a_vehicle_run_on_the_callers_axes_titles_its_own_row():
+    """Drawn into a caller's figure (examples/taxi_turn.py: one row per run), each run's name goes on its
+    own path panel, not into one figure title that the next run would overwrite."""
+    fig, axes = plt.subplots(2, 2)
+    for row, name in zip(axes, ("nose_gear_stable", "trolley")):
+        plot_vehicle_run(_vehicle_run(), None, title=name, axes=row)
+    assert [row[0].get_title() for row in axes] == ["nose_gear_stable: path from above", "trolley: path from above"]
+    assert fig._suptitle is None
+    plt.close(fig)
