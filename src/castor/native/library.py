@@ -26,9 +26,10 @@ __all__ = ["CSRC", "SOURCES", "HEADERS", "FMI_SOURCES", "FMI_HEADERS", "CFLAGS",
 
 CSRC = layout.CSRC
 # the component library; the self-contained FMU adds FMI_SOURCES
-SOURCES = ("castor_model.c", "dop853.c", "castor_sim.c", "castor_component.c", "castor_state.c", "castor_layout.c")
+SOURCES = ("castor_model.c", "dop853.c", "castor_sim.c", "castor_component.c", "castor_state.c", "castor_layout.c",
+           "castor_libm.c")
 HEADERS = ("castor_model.h", "dop853.h", "castor_sim.h", "castor_component.h", "castor_layout.h", "castor_terms.h",
-           "dop853_coefficients.h")
+           "dop853_coefficients.h", "castor_libm.h")
 FMI_SOURCES = ("castor_fmi2.c",)
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 CFLAGS = ("-std=c99", "-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-DCASTOR_EXPORT_API")

@@ -8,6 +8,7 @@
 #include <math.h>
 #include <string.h>
 #include "castor_model.h"
+#include "castor_libm.h"   /* before the terms: their sin, cos, pow are castor's own */
 #include "castor_terms.h"
 
 #ifndef M_PI

@@ -4,6 +4,7 @@
 #include <float.h>
 #include <math.h>
 #include <string.h>
+#include "castor_libm.h"
 #include "dop853.h"
 #include "dop853_coefficients.h"
 
