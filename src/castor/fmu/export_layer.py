@@ -9,6 +9,11 @@ the build and names itself), and compiles the result into every pythonfmu FMU it
 a clear message when it cannot (no C++ compiler, no Python headers): it never ships the stock binary.
 The library is cached by :mod:`castor.native.toolchain` under a hash of the upstream files, the
 patches, the flags, the compiler and the Python headers, so a build compiles once (about 10 s).
+
+The layer needs no newer glibc than 2.17 and no libstdc++ of the host (manylinux2014; docs/tooling.md):
+libstdc++ is linked statically with its symbols hidden, and castor's ``pythonfmu_export/glibc_baseline.cpp``
+binds the few glibc functions that libstdc++.a refers to by newer versions to their 2.17 ones
+(``--wrap``, :data:`LINK_FLAGS`).
 """
 
 from __future__ import annotations
@@ -29,9 +34,17 @@ __all__ = ["LAYER_DIR", "UPSTREAM_DIR", "PATCH_DIR", "export_layer_bytes", "patc
 LAYER_DIR = pathlib.Path(__file__).resolve().parent / "pythonfmu_export"
 UPSTREAM_DIR = LAYER_DIR / "upstream"
 PATCH_DIR = LAYER_DIR / "patches"
-SOURCES = ("pythonfmu/fmi2.cpp", "pythonfmu/PySlaveInstance.cpp")
-# Py_LIMITED_API: the stable ABI, as pythonfmu's own CMake build uses it
-CXXFLAGS = ("-std=c++17", "-O2", "-shared", "-fPIC", "-DPy_LIMITED_API")
+BASELINE_SOURCE = LAYER_DIR / "glibc_baseline.cpp"   # castor's own: compiled beside upstream's sources
+SOURCES = ("pythonfmu/fmi2.cpp", "pythonfmu/PySlaveInstance.cpp", BASELINE_SOURCE.name)
+# Py_LIMITED_API: the stable ABI, as pythonfmu's own CMake build uses it; sections per function, so
+# that --gc-sections leaves out the parts of libstdc++.a the layer does not use
+CXXFLAGS = ("-std=c++17", "-O2", "-shared", "-fPIC", "-DPy_LIMITED_API", "-ffunction-sections", "-fdata-sections")
+# the glibc functions libstdc++.a (GCC 12, glibc 2.36) refers to by versions newer than 2.17
+WRAPPED = ("pthread_create", "pthread_join", "pthread_once", "fstat64")
+# libstdc++ inside, hidden (a C++ host keeps its own); libpthread.so.0 listed, where glibc < 2.34 keeps
+# the pthread functions
+LINK_FLAGS = ("-static-libstdc++", "-Wl,--exclude-libs,ALL", "-Wl,--gc-sections",
+              "-Wl," + ",".join(f"--wrap={name}" for name in WRAPPED), "-Wl,--no-as-needed", "-l:libpthread.so.0")
 
 
 def platform_folder() -> str | None:
@@ -81,19 +94,21 @@ def export_layer_bytes() -> bytes:
         # applied at every call, cached or not: a series that no longer applies is never hidden by a cache
         try:
             tree = patched_tree(pathlib.Path(tmp) / "src")
+            shutil.copyfile(BASELINE_SOURCE, tree / BASELINE_SOURCE.name)
             patches = series(PATCH_DIR)
         except PatchError as exc:
             raise CompileError(f"the export layer's patch series does not apply to pythonfmu's sources "
                                f"(pythonfmu_export/upstream/): {exc}") from None
-        parts: list[bytes | str] = [" ".join(CXXFLAGS), compiler, platform.machine(),
-                                    (include / "patchlevel.h").read_bytes()]
+        parts: list[bytes | str] = [" ".join(CXXFLAGS + LINK_FLAGS), compiler, platform.machine(),
+                                    (include / "patchlevel.h").read_bytes(), BASELINE_SOURCE.read_bytes()]
         for rel in upstream_files():
             parts += [f"upstream/{rel.as_posix()}", (UPSTREAM_DIR / rel).read_bytes()]
         for patch in patches:
             parts += [f"patches/{patch.name}", patch.read_bytes()]
 
         def build(dest: pathlib.Path) -> None:
-            run_compiler([compiler, *CXXFLAGS, "-I.", f"-I{include}", *SOURCES], dest, tree, "the export layer")
+            run_compiler([compiler, *CXXFLAGS, "-I.", f"-I{include}", *SOURCES, *LINK_FLAGS], dest, tree,
+                         "the export layer")
 
         _, data = cached_build("pythonfmu-export.so", parts, build)
     return data
