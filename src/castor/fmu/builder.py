@@ -286,8 +286,11 @@ def native_targets() -> dict[str, tuple[list[str], tuple[str, ...], str]]:
         targets["linux64"] = ([find_compiler("c")], ("-fPIC",), f"{NATIVE_IDENTIFIER}.so")
     mingw = shutil.which(MINGW)
     if mingw:
-        # the C runtime and libgcc linked statically: the DLL needs only Windows' own DLLs
-        targets["win64"] = ([mingw], ("-static", "-static-libgcc"), f"{NATIVE_IDENTIFIER}.dll")
+        # the C runtime and libgcc linked statically: the DLL needs only Windows' own DLLs; no time
+        # stamp in its header and a fixed preferred base (ld's automatic one hashes the output path,
+        # a temporary one), so that it rebuilds byte for byte
+        targets["win64"] = ([mingw], ("-static", "-static-libgcc", "-Wl,--no-insert-timestamp",
+                                      "-Wl,--disable-auto-image-base"), f"{NATIVE_IDENTIFIER}.dll")
     return targets
 
 

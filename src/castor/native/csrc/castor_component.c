@@ -6,6 +6,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include "castor_libm.h"
 #include "castor_component.h"
 
 static const char *const STATE_NAMES[] = {"instantiated", "initialization mode", "slave initialized",

@@ -2,6 +2,7 @@
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
+#include "castor_libm.h"
 #include "castor_sim.h"
 
 #define CONTINUATION_TOLERANCE 1e-12   /* relative: new held inputs that continue the old signal */
