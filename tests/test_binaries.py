@@ -24,7 +24,6 @@ import zipfile
 
 import pytest
 
-from helpers import REPO
 
 pytestmark = pytest.mark.skipif(sys.platform != "linux" or platform.machine() not in ("x86_64", "AMD64"),
                                 reason="castor builds linux64 binaries on x86-64 Linux")
@@ -64,6 +63,7 @@ def above_baseline(data: bytes) -> list[str]:
     return problems
 
 
+@pytest.mark.c_host
 def test_the_reader_finds_a_version_above_the_baseline():
     """The checker can fail: this Python's own libc (glibc 2.36 on the development machine, at least
     2.17 anywhere) has the default versions of its own symbols, and a library built here that calls a

@@ -5,8 +5,9 @@
 - fmpy's own build of the sources (``fmpy.util.compile_platform_binary`` in older fmpy,
   ``fmpy.build.build_platform_binary`` with CMake since 0.3.23) gives them too;
 - binaries/win64/CastorNative.dll, loaded with LoadLibrary by a host cross-compiled with
-  mingw-w64 (tests/c/fig4_host.c) under wine, runs the Fig. 4 case with the linux64 library's
-  results, and imports nothing but Windows' own DLLs.
+  mingw-w64 (tests/c/fig4_host.c) under wine, gives the linux64 library's results bit for bit
+  over a representative set of configurations (benchmarks/bench_platforms.py's, which measures
+  the whole set at several steps), and imports nothing but Windows' own DLLs.
 
 CI installs gcc-mingw-w64-x86-64, wine64 and valgrind (.ci/run); without them these tests skip
 and say why.
@@ -14,7 +15,6 @@ and say why.
 
 from __future__ import annotations
 
-import os
 import pathlib
 import platform
 import re
@@ -194,47 +194,34 @@ def test_win64_dll_imports_only_windows_system_dlls(unzipped):
     assert needed <= exported, needed - exported
 
 
-def _wine() -> str | None:
-    for candidate in (shutil.which("wine64"), shutil.which("wine"), "/usr/lib/wine/wine64", "/usr/lib/wine/wine",
-                      "/usr/lib/x86_64-linux-gnu/wine/wine64"):
-        if candidate and os.access(candidate, os.X_OK):
-            return candidate
-    return None
-
-
 @pytest.fixture(scope="module")
-def wine_env(tmp_path_factory):
-    """A wine prefix of its own (created at the first start, some seconds), stopped afterwards."""
-    wine = _wine()
-    if wine is None:
-        pytest.skip("wine is not installed (Debian: wine64; CI installs it)")
-    prefix = tmp_path_factory.mktemp("wineprefix")
-    env = {"WINEPREFIX": str(prefix), "WINEDEBUG": "-all", "HOME": str(prefix), "PATH": os.environ.get("PATH", ""),
-           "WINEDLLOVERRIDES": "mscoree,mshtml="}
-    yield wine, env
-    server = shutil.which("wineserver") or str(pathlib.Path(wine).with_name("wineserver"))
-    if os.access(server, os.X_OK):
-        subprocess.run([server, "-k"], env=env, capture_output=True, timeout=60)
-
-
-def test_win64_dll_under_wine_gives_the_linux64_results(unzipped, guid, linux_rows, wine_env, tmp_path):
-    """The Fig. 4 case (defaults, 1 s, 1 ms) in the win64 DLL, loaded with LoadLibrary by a host
-    cross-compiled with mingw-w64, under wine: every column within 1e-12 of its largest magnitude
-    of the linux64 run (measured: bit-identical but for 1 ulp in psi_dot and M_A_z at one point,
-    outputs computed with Windows' libm; the state itself bit-identical)."""
-    dll = unzipped / "binaries" / "win64" / "CastorNative.dll"
-    if shutil.which(MINGW) is None or not dll.is_file():
+def platforms(native_fmu, tmp_path_factory):
+    """Both binaries with their hosts and a wine prefix of its own (benchmarks/bench_platforms.py)."""
+    if shutil.which(MINGW) is None:
         pytest.skip(f"{MINGW} is not installed (Debian: gcc-mingw-w64-x86-64), so no win64 host or DLL")
-    exe = tmp_path / "fig4_host.exe"
-    proc = subprocess.run([MINGW, "-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-static", "-I",
-                           str(unzipped / "sources"), str(HOST), "-o", str(exe)], capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
-    wine, env = wine_env
-    windows_path = "Z:" + str(dll).replace("/", "\\")
-    proc = subprocess.run([wine, str(exe), windows_path, guid], capture_output=True, text=True, timeout=600, env=env,
-                          cwd=tmp_path)
-    assert proc.returncode == 0, (proc.stdout[-500:], proc.stderr[-2000:])
-    assert proc.stdout.startswith("platform win64 fmi 2.0 default"), proc.stdout[:200]
-    rows = fig4_rows(proc.stdout)
-    # (bit for bit is not asserted: it rests on wine's libm agreeing with glibc's to the last bit)
-    assert_close(rows, linux_rows, "win64 under wine")
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    import bench_platforms
+    if bench_platforms.wine_program() is None:
+        pytest.skip("wine is not installed (Debian: wine64; CI installs it)")
+    both = bench_platforms.Platforms(native_fmu, tmp_path_factory.mktemp("platforms"))
+    yield bench_platforms, both
+    both.close()
+
+
+def test_win64_dll_under_wine_gives_the_linux64_bits_in_every_configuration(platforms):
+    """Every configuration of bench_platforms.CONFIGURATIONS (rigid wheel, tilted axis, elastic and
+    yawing support, tyre, saturation, dry friction, freeplay, all at once), 1 s in steps of 1 ms, in
+    the win64 DLL under wine (loaded with LoadLibrary by a host cross-compiled with mingw-w64) and in
+    the linux64 library: the same settings bit for bit, both complete (fmi2OK), and every output
+    row bit-identical. Both binaries compute sin, cos, tan, atan, tanh and pow with castor_libm.c and
+    everything else with IEEE 754's exact operations, so there is nothing to round differently
+    (before castor_libm.c, Windows' maths library made delta differ by up to 1.8e-7 relative with
+    friction; docs/validation.md)."""
+    bench, both = platforms
+    for name, values in bench.CONFIGURATIONS.items():
+        (set_l, rows_l, end_l), (set_w, rows_w, end_w) = both.run(values, 1e-3)
+        assert set_l == set_w and len(set_l) == len(values) + 2, (name, set_l, set_w)
+        assert end_l == end_w == "end ok t=1.000000000", (name, end_l, end_w)
+        assert rows_l.shape == (1001, len(COLUMNS)), (name, rows_l.shape)
+        differing, relative = bench.compare(rows_l, rows_w)
+        assert differing == 0, (name, differing, relative)

@@ -1,17 +1,21 @@
-/* The Fig. 4 case (defaults, v = 40 m/s, 1 s in steps of 1 ms) in CastorNative.fmu's binary,
- * loaded the way a Windows host loads it (LoadLibrary, GetProcAddress) when compiled with
- * mingw-w64, and with dlopen elsewhere, so that the win64 DLL under wine and the linux64 library
- * run the same host code (tests/test_native_platforms.py compares them).
+/* The Fig. 4 case (defaults, v = 40 m/s, 1 s in steps of 1 ms), or another configuration, in
+ * CastorNative.fmu's binary, loaded the way a Windows host loads it (LoadLibrary, GetProcAddress)
+ * when compiled with mingw-w64, and with dlopen elsewhere, so that the win64 DLL under wine and
+ * the linux64 library run the same host code (tests/test_native_platforms.py and
+ * benchmarks/bench_platforms.py compare them).
  *
  *   x86_64-w64-mingw32-gcc -std=c99 -O2 -static -I CSRC -o fig4_host.exe fig4_host.c
- *   wine64 fig4_host.exe 'Z:\path\binaries\win64\CastorNative.dll' '{GUID}'
+ *   wine64 fig4_host.exe 'Z:\path\binaries\win64\CastorNative.dll' '{GUID}' [SETTING...]
  *   cc -std=c99 -O2 -I CSRC -o fig4_host fig4_host.c -ldl
- *   ./fig4_host /path/binaries/linux64/CastorNative.so '{GUID}'
+ *   ./fig4_host /path/binaries/linux64/CastorNative.so '{GUID}' [SETTING...]
  *
- * Prints "platform NAME", then "t delta delta_dot psi psi_dot F_lat F_normal M_A_z energy" rows
- * with 17 significant digits (they read back to the same doubles), and "end STATUS t=TIME".
- * Exit status 0 after a complete FMI life cycle (whatever the FMU's status), 2 when the library
- * or a function cannot be loaded.
+ * A SETTING is h=STEP (s, default 1e-3), n=STEPS (default 1000), or rVR=VALUE, iVR=VALUE, bVR=0|1:
+ * a Real, Integer or Boolean variable set by value reference before initialization (a parameter,
+ * or an input then held). Prints "platform NAME", a "set" line per setting with the value as set
+ * (%a: the exact bits, so both platforms can be seen to set the same), then "t delta delta_dot psi
+ * psi_dot F_lat F_normal M_A_z energy" rows with 17 significant digits (they read back to the same
+ * doubles), and "end STATUS t=TIME". Exit status 0 after a complete FMI life cycle (whatever the
+ * FMU's status), 2 when the library or a function cannot be loaded or a setting is malformed.
  */
 #define __USE_MINGW_ANSI_STDIO 1    /* mingw-w64: C99 printf (exact %.17g), not msvcrt's */
 #define _POSIX_C_SOURCE 200809L
@@ -107,18 +111,53 @@ int main(int argc, char **argv)
     }
     LOAD(fmi2GetVersion) LOAD(fmi2GetTypesPlatform) LOAD(fmi2Instantiate) LOAD(fmi2SetupExperiment)
     LOAD(fmi2EnterInitializationMode) LOAD(fmi2ExitInitializationMode) LOAD(fmi2DoStep) LOAD(fmi2GetReal)
-    LOAD(fmi2Terminate) LOAD(fmi2FreeInstance)
+    LOAD(fmi2SetReal) LOAD(fmi2SetInteger) LOAD(fmi2SetBoolean) LOAD(fmi2Terminate) LOAD(fmi2FreeInstance)
     const fmi2ValueReference outputs[] = {CASTOR_VR_delta, CASTOR_VR_delta_dot, CASTOR_VR_psi, CASTOR_VR_psi_dot,
                                           CASTOR_VR_F_lat, CASTOR_VR_F_normal, CASTOR_VR_M_A_z, CASTOR_VR_energy};
     enum { N_OUT = sizeof(outputs) / sizeof(outputs[0]) };
     const fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
-    const double h = 1e-3;
-    const long n = 1000;
+    double h = 1e-3;
+    long n = 1000;
     double t = 0.0;
     printf("platform %s fmi %s %s\n", PLATFORM, fmi2GetVersion(), fmi2GetTypesPlatform());
     fmi2Component c = fmi2Instantiate("fig4", fmi2CoSimulation, argv[2], "", &callbacks, fmi2False, fmi2False);
     if (c == NULL) worst = fmi2Fatal;
-    int alive = c != NULL && note(fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2True, 1.0)) < fmi2Error
+    for (int a = 3; c != NULL && a < argc; ++a) {
+        const char *arg = argv[a], *equals = strchr(arg, '=');
+        char *end = NULL;
+        if (equals == NULL || equals[1] == '\0') {
+            fprintf(stderr, "setting %d is not NAME=VALUE\n", a - 2);
+            return 2;
+        }
+        const double value = strtod(equals + 1, &end);
+        if (*end != '\0') {
+            fprintf(stderr, "setting %d has no number after '='\n", a - 2);
+            return 2;
+        }
+        if (strncmp(arg, "h=", 2) == 0) {
+            h = value;
+        } else if (strncmp(arg, "n=", 2) == 0) {
+            n = (long)value;
+        } else {
+            const fmi2ValueReference vr = (fmi2ValueReference)strtoul(arg + 1, &end, 10);
+            if (end != equals || (arg[0] != 'r' && arg[0] != 'i' && arg[0] != 'b')) {
+                fprintf(stderr, "setting %d is not h=, n=, rVR=, iVR= or bVR=\n", a - 2);
+                return 2;
+            }
+            if (arg[0] == 'r') {
+                note(fmi2SetReal(c, &vr, 1, &value));
+            } else if (arg[0] == 'i') {
+                const fmi2Integer k = (fmi2Integer)value;
+                note(fmi2SetInteger(c, &vr, 1, &k));
+            } else {
+                const fmi2Boolean b = value != 0.0;
+                note(fmi2SetBoolean(c, &vr, 1, &b));
+            }
+        }
+        printf("set %.*s %a\n", (int)(equals - arg), arg, value);
+    }
+    int alive = c != NULL && worst < fmi2Error
+                && note(fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2True, n * h)) < fmi2Error
                 && note(fmi2EnterInitializationMode(c)) < fmi2Error && note(fmi2ExitInitializationMode(c)) < fmi2Error;
     for (long i = 0; alive && i <= n; ++i) {
         fmi2Real values[N_OUT];

@@ -10,7 +10,7 @@
  * static, the fma paths are off (CASTOR_LIBM_FMA 0: the same bits with or without -mfma),
  * __rem_pio2_large keeps the table of 2/pi for double precision only, and the part of musl's
  * libm.h used is below. Measured against glibc 2.36 on 2e6 random arguments each, every result
- * is within 1 ulp of glibc's (tanh 3 ulp) and 97 % or more are the same bits.
+ * is within 1 ulp of glibc's (tanh 3 ulp), and 94 % (atan) to 99.9 % (pow) are the same bits.
  *
  * musl is under the MIT licence:
  *   Copyright (c) 2005-2020 Rich Felker, et al.
