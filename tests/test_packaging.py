@@ -38,6 +38,7 @@ def test_the_package_carries_what_building_needs():
     for rel in listed:
         assert (layer / "upstream" / rel).is_file(), rel
     assert (layer / "patches" / "0001-borrowed-globals.patch").is_file() and (layer / "PATCHES.md").is_file()
+    assert (layer / "glibc_baseline.cpp").is_file()     # castor's own part, compiled beside upstream's
     assert not (layer / "pythonfmu").is_dir() and not (layer / "fmi").is_dir()     # no patched copy
 
 
@@ -212,13 +213,13 @@ def test_license_file_matches_the_metadata():
 
 def test_the_extras_fit_their_users_and_ci_installs_them_all():
     """pip install castor-shimmy[test] brings what the tests import unconditionally (pytest, sympy for the
-    derivation's tests); the checkers and the docs site come from [dev], Dask from [dask]; .ci/run
+    derivation's tests, pyelftools for the glibc baseline's); the checkers and the docs site come from [dev], Dask from [dask]; .ci/run
     installs every extra, so that no test skips there for a missing package."""
     import re
     import tomllib
     extras = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["optional-dependencies"]
     names = {extra: {re.split(r"[\[<>=!~ ]", d)[0] for d in deps} for extra, deps in extras.items()}
-    assert names["test"] == {"pytest", "sympy"}, names["test"]
+    assert names["test"] == {"pytest", "sympy", "pyelftools"}, names["test"]
     assert {"mypy", "ruff"} <= names["dev"] and names["docs"] == {"mkdocs", "mkdocstrings"}
     assert "castor-shimmy" in names["dev"], "dev brings the docs extra"
     assert names["dask"] == {"dask"}
