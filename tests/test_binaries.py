@@ -115,7 +115,7 @@ def test_every_linux64_binary_of_every_fmu_needs_glibc_2_17_at_most(fixture, req
 
 BUILD_ALL = """
 import sys
-from castor.fmu.builder import build_chassis_fmu, build_fmu, build_native_fmu, build_vehicle_fmu
+from castor.build.builder import build_chassis_fmu, build_fmu, build_native_fmu, build_vehicle_fmu
 out = sys.argv[1]
 for build, name in ((build_fmu, "Castor"), (build_native_fmu, "CastorNative"), (build_chassis_fmu, "Chassis"),
                     (build_vehicle_fmu, "Vehicle")):

@@ -15,9 +15,9 @@ import pytest
 import castor
 from castor.native.component import Component, Status
 from castor.native.library import component_library
-from castor.native.schema import FmiState
-from castor.physics.errors import ParameterError
-from castor.physics.variables import CATALOGUE, by_name, range_text
+from castor.spec.schema import Phase
+from castor.spec.errors import ParameterError
+from castor.spec.variables import CATALOGUE, by_name, range_text
 
 VR = {v.name: i for i, v in enumerate(CATALOGUE)}
 
@@ -52,7 +52,7 @@ def initialized(**parameters) -> tuple[Component, Logged]:
 
 def test_a_refused_value_is_quoted_as_the_python_api_quotes_it():
     """The component and castor.Parameters refuse the same values with the same words: the value as
-    Python's repr writes it, the range as castor.physics.variables.range_text does (200 random
+    Python's repr writes it, the range as castor.spec.variables.range_text does (200 random
     out-of-range values of several parameters; 200.0, 1e-05, 1e+16 and the like included)."""
     rng = random.Random(5)
     names = ["sigma", "m_arm", "R_wheel", "K_camber", "C_M_alpha", "friction_rate", "rtol"]
@@ -72,14 +72,19 @@ def test_a_refused_value_is_quoted_as_the_python_api_quotes_it():
 
 
 @pytest.mark.parametrize("calls,refused", [
-    (["exit"], "fmi2ExitInitializationMode is illegal in state 'instantiated'"),
-    (["enter", "enter"], "fmi2EnterInitializationMode is illegal in state 'initialization mode'"),
-    (["step"], "fmi2DoStep is illegal in state 'instantiated'"),
-    (["enter", "exit", "setup"], "fmi2SetupExperiment is illegal in state 'slave initialized'"),
-    (["enter", "exit", "terminate", "step"], "fmi2DoStep is illegal in state 'terminated'"),
-    (["enter", "exit", "terminate", "terminate"], "fmi2Terminate is illegal in state 'terminated'"),
+    (["exit"], "ending initialization is illegal in state 'instantiated' (allowed in: initialization mode)"),
+    (["enter", "enter"], "entering initialization is illegal in state 'initialization mode' (allowed in: "
+                         "instantiated)"),
+    (["step"], "a step is illegal in state 'instantiated' (allowed in: stepping)"),
+    (["enter", "exit", "setup"], "setting up the experiment is illegal in state 'stepping' (allowed in: "
+                                 "instantiated)"),
+    (["enter", "exit", "terminate", "step"], "a step is illegal in state 'terminated'"),
+    (["enter", "exit", "terminate", "terminate"], "terminating is illegal in state 'terminated' (allowed in: "
+                                                  "stepping, step failed)"),
 ])
 def test_illegal_calls_are_errors_that_name_the_call_and_the_state(calls, refused):
+    """In the component's own words (a glue prefixes its standard's name of the call), with the
+    phases its table allows the call in."""
     c, log = new()
     actions = {"enter": c.enter_initialization_mode, "exit": c.exit_initialization_mode,
                "setup": lambda: c.setup_experiment(0.0), "terminate": c.terminate,
@@ -105,7 +110,7 @@ def test_init_mode_outputs_are_the_initial_state_of_the_values_set():
     c.enter_initialization_mode()
     c.set_real([VR["delta_dot_0"], VR["rake"], VR["F_load"]], [2.0, 0.3, 900.0])
     status, values = c.get_real([VR["F_A_y"], VR["energy"], VR["psi_dot"]])
-    from castor.physics.inputs import PiecewiseInputs
+    from castor.spec.inputs import PiecewiseInputs
     reference = castor.Simulator(castor.Parameters(delta_dot_0=2.0, rake=0.3),
                                  PiecewiseInputs(0.0, 40.0, 0.0, 0.0, 900.0, 0.0)).outputs()
     assert status == Status.OK and values == [reference["F_A_y"], reference["energy"], reference["psi_dot"]]
@@ -122,7 +127,7 @@ def test_the_step_time_must_be_the_models_within_a_few_ulps():
         b.do_step(k * 1e-3, 1e-3)
     t = a.last_successful_time
     assert a.do_step(t + 2e-9, 1e-3) == Status.ERROR and "but the model is at" in log.last
-    assert a.fmi_state == FmiState.STEPPING
+    assert a.phase == Phase.STEPPING
     assert a.do_step(t, 1e-3) == Status.OK and b.do_step(t, 1e-3) == Status.OK
     assert a.get_real([VR["delta"]]) == b.get_real([VR["delta"]])
     late, log = new()
@@ -145,7 +150,7 @@ def test_a_discarded_step_leaves_the_model_at_its_last_good_time():
         if status == Status.OK:
             t += 1e-2
     assert status == Status.DISCARD and "diverged" in log.last and log.messages[-1][1] == "logStatusDiscard"
-    assert c.fmi_state == FmiState.STEP_FAILED and c.last_successful_time == pytest.approx(t, abs=1e-12)
+    assert c.phase == Phase.STEP_FAILED and c.last_successful_time == pytest.approx(t, abs=1e-12)
     assert c.do_step(t, 1e-2) == Status.ERROR
     assert c.restore_state(saved) == Status.OK and c.do_step(at, 1e-2) == Status.OK
 
@@ -178,8 +183,8 @@ def test_the_geometry_refusal_blames_the_parameter_the_master_set():
     with pytest.raises(ParameterError) as caught:
         castor.Parameters(rake=1.5, trail=-9.0)
     assert log.last == str(caught.value)
-    assert c.fmi_state == FmiState.ERROR
-    assert c.reset() == Status.OK and c.fmi_state == FmiState.INSTANTIATED
+    assert c.phase == Phase.ERROR
+    assert c.reset() == Status.OK and c.phase == Phase.INSTANTIATED
 
 
 def test_every_message_is_plain_text_for_the_fmi_layers_to_escape():
@@ -194,3 +199,28 @@ def test_every_message_is_plain_text_for_the_fmi_layers_to_escape():
     for t in np.arange(0.0, 0.01, 1e-3):
         c.do_step(float(t), 1e-3)
     assert log.messages and not any("%" in m for _, _, m in log.messages)
+
+
+def test_the_library_is_declared_once_from_one_table():
+    """Every function the C headers export (CASTOR_API) has one row in castor.native.component.SIGNATURES,
+    with as many argument types as its C prototype has parameters, the table names no other; and no other
+    module of castor (nor the slaves) declares a library function (ctypes argtypes or restype)."""
+    import pathlib
+    import re
+
+    from castor.native.component import SIGNATURES
+    from castor.native.library import CSRC
+    prototypes = {}
+    for header in CSRC.glob("castor_*.h"):
+        text = re.sub(r"/\*.*?\*/", "", header.read_text(), flags=re.S)
+        for name, arguments in re.findall(r"CASTOR_API[^;(]*?\b(castor_\w+)\s*\(([^)]*)\)\s*;", text):
+            arguments = arguments.strip()
+            prototypes[name] = 0 if arguments in ("", "void") else arguments.count(",") + 1
+    assert len(prototypes) > 40
+    assert set(SIGNATURES) == set(prototypes), set(SIGNATURES) ^ set(prototypes)
+    for name, (argtypes, _) in SIGNATURES.items():
+        assert len(argtypes) == prototypes[name], name
+    root = pathlib.Path(castor.__file__).parent
+    for path in [*root.rglob("*.py"), *root.parents[1].joinpath("fmu_src").glob("*.py")]:
+        if path.name != "component.py" or path.parent.name != "native":
+            assert not re.search(r"\.(argtypes|restype)\s*=", path.read_text()), path

@@ -1,0 +1,451 @@
+"""Build the castor FMUs: Castor.fmu (pythonfmu), CastorNative.fmu (self-contained C) and Chassis.fmu.
+
+Both castor FMUs run the same compiled co-simulation component (castor.native.csrc),
+declare the same model description (:func:`castor.build.model_description.castor_model_description`)
+and differ only in the layer that meets the host:
+
+- **Castor.fmu**: pythonfmu's export layer (upstream + patches, ``pythonfmu_export/``) runs a slave script
+  in the host's Python; the slave maps every call onto the component, which the FMU carries as
+  a compiled library in a bundle package of its own name (``castor_fmu_<hash>``: two different
+  builds in one process never share code). Needs a Python 3 with no packages in the host.
+- **CastorNative.fmu**: the component with its FMI 2.0 layer (castor_fmi2.c) compiled for
+  linux64 and, with mingw-w64, win64 (runtime linked statically), plus ``sources/`` for any
+  other platform. Needs nothing but the FMU.
+
+Builds are reproducible (sorted members with fixed dates and modes, a GUID derived from the
+content, the generation date from ``$SOURCE_DATE_EPOCH`` or left out) and atomic (a unique
+temporary file renamed onto the destination). Every FMU carries its GUID, and its binaries
+refuse an instantiation with another one.
+"""
+
+from __future__ import annotations
+
+import datetime
+import hashlib
+import importlib.resources
+import os
+import pathlib
+import platform
+import re
+import shutil
+import sys
+import tempfile
+import uuid
+import warnings
+import zipfile
+from collections.abc import Callable
+
+from castor.io.csv_files import OutputError
+from castor.spec.defaults import DEFAULT_CHASSIS_PATH, DEFAULT_FMU_PATH, DEFAULT_NATIVE_PATH, DEFAULT_VEHICLE_PATH
+
+__all__ = ["build_fmu", "build_native_fmu", "build_chassis_fmu", "build_vehicle_fmu", "SLAVE_SCRIPT", "CHASSIS_SCRIPT",
+           "slave_script", "NativePlatformWarning", "package_version"]
+
+SLAVE_SCRIPT = "castor_fmu_slave.py"
+CHASSIS_SCRIPT = "castor_chassis_slave.py"
+NATIVE_IDENTIFIER = "CastorNative"
+ZIP_DATE = (1980, 1, 1, 0, 0, 0)         # the earliest date a zip member can carry
+# Members are stored, not deflated, as pythonfmu writes them: a master such as fmpy's simulate_fmu
+# extracts the archive at every run, and inflating took 4x as long as copying.
+ZIP_COMPRESSION = zipfile.ZIP_STORED
+GUID_PLACEHOLDER = "{00000000-0000-0000-0000-000000000000}"
+GUID_FILE = "resources/castor_guid.txt"   # read by the patched export layer at fmi2Instantiate
+GUID_HEADER = "castor_guid.h"             # the native FMU's GUID, compiled into its binaries
+NATIVE_CFLAGS = ("-std=c99", "-O2", "-shared", "-fvisibility=hidden")
+MINGW = "x86_64-w64-mingw32-gcc"
+
+
+class NativePlatformWarning(UserWarning):
+    """A platform's binary was left out of CastorNative.fmu (its compiler is missing)."""
+
+
+def package_version() -> str:
+    """castor-shimmy's version (one source: the package metadata)."""
+    from castor import __version__
+    return __version__
+
+
+SLAVE_VERSION_LINE = 'VERSION = "0+unknown"'
+
+
+def _copy_slave(name: str, dest: pathlib.Path) -> None:
+    """The slave script ``name`` at ``dest`` with the package's version written in (the FMU's
+    modelDescription version and the slave's own are castor-shimmy's: one version)."""
+    text = slave_script(name).read_text()
+    if text.count(SLAVE_VERSION_LINE) != 1:
+        raise RuntimeError(f"slave script {name} has no single line {SLAVE_VERSION_LINE!r} to set its version")
+    dest.write_text(text.replace(SLAVE_VERSION_LINE, f"VERSION = {package_version()!r}", 1))
+
+
+def slave_script(name: str) -> pathlib.Path:
+    """Path of a slave script of ``castor.build.slave_sources`` (the top-level ``fmu_src/`` of the
+    source tree, shipped inside the wheel)."""
+    resource = importlib.resources.files("castor.build.slave_sources") / name
+    path = pathlib.Path(str(resource))
+    if not path.is_file():
+        raise FileNotFoundError(f"slave script {name} not found in castor.build.slave_sources ({path}): "
+                                "the installation is incomplete; reinstall castor-shimmy")
+    return path
+
+
+# ------------------------------------------------------------------ common pieces
+
+def _check_dest(dest: str | pathlib.Path) -> pathlib.Path:
+    dest = pathlib.Path(dest).resolve()
+    if dest.suffix != ".fmu":
+        raise ValueError(f"FMU path {str(dest)!r} is invalid: allowed a file name ending in .fmu")
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    return dest
+
+
+def _generation_date() -> str | None:
+    """ISO date of ``$SOURCE_DATE_EPOCH`` (the reproducible-builds convention), or None."""
+    epoch = os.environ.get("SOURCE_DATE_EPOCH")
+    if not epoch:
+        return None
+    try:
+        moment = datetime.datetime.fromtimestamp(int(epoch), tz=datetime.timezone.utc)
+    except (ValueError, OverflowError, OSError):
+        raise ValueError(f"SOURCE_DATE_EPOCH = {epoch!r} is invalid: allowed whole seconds since 1970") from None
+    return moment.isoformat(timespec="seconds").replace("+00:00", "Z")
+
+
+def _content_guid(members: dict[str, bytes]) -> str:
+    """A GUID that is a function of the members' names and bytes (reproducible builds)."""
+    digest = hashlib.sha256()
+    for name in sorted(members):
+        digest.update(name.encode() + b"\0" + hashlib.sha256(members[name]).digest())
+    return "{" + str(uuid.UUID(bytes=digest.digest()[:16], version=5)) + "}"
+
+
+def _write_zip(dest: pathlib.Path, members: dict[str, bytes]) -> pathlib.Path:
+    """The members as a reproducible archive at ``dest``, written to a unique temporary file in the
+    same folder and renamed onto it (concurrent builds and readers never see a partial file). When
+    the write fails (a full disk, a file size limit, no permission) the temporary file is removed,
+    a previous ``dest`` is left as it was, and OutputError says why in one line."""
+    try:
+        fd, tmp_name = tempfile.mkstemp(dir=dest.parent, prefix=f".{dest.name}.", suffix=".part")
+    except OSError as exc:
+        raise OutputError(f"{dest} cannot be written: {exc.strerror or exc}") from None
+    os.close(fd)
+    tmp = pathlib.Path(tmp_name)
+    try:
+        with zipfile.ZipFile(tmp, "w", ZIP_COMPRESSION) as out:
+            for name in sorted(members):
+                info = zipfile.ZipInfo(name, date_time=ZIP_DATE)
+                info.compress_type = ZIP_COMPRESSION
+                info.external_attr = (0o100755 if name.startswith("binaries/") else 0o100644) << 16
+                info.create_system = 3     # unix, whatever the build host
+                out.writestr(info, members[name])
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, dest)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise OutputError(f"{dest} could not be written: {exc.strerror or exc}") from None
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return dest
+
+
+def _castor_structure() -> dict:
+    """The castor FMUs' output dependencies, measured on the component (castor.build.dependencies)."""
+    from castor.spec.variables import IMPULSE_OUTPUTS
+    from .dependencies import direct_feedthrough, initial_dependencies
+    outputs, initial = direct_feedthrough(), initial_dependencies()
+    for var in IMPULSE_OUTPUTS:   # step-level: reported after doStep, 0 at the start
+        outputs[var.name], initial[var.name] = [], []
+    return {"outputs": outputs, "initial": initial}
+
+
+def _model_description(identifier: str, needs_tool: bool, structure: dict, source_files: tuple[str, ...] = ()
+                       ) -> bytes:
+    from .model_description import castor_model_description
+    import pythonfmu
+    tool = f"castor-shimmy {package_version()}" + (f" with PythonFMU {pythonfmu.__version__}" if needs_tool else "")
+    return castor_model_description(identifier, GUID_PLACEHOLDER, needs_tool, structure, package_version(),
+                                    source_files, tool, _generation_date()).encode("utf-8")
+
+
+def _with_guid(members: dict[str, bytes], extra: Callable[[str], dict[str, bytes]]) -> dict[str, bytes]:
+    """The members with the content GUID in the model description, plus ``extra(guid)`` (the members
+    that carry the GUID themselves and so are not part of its hash)."""
+    guid = _content_guid(members)
+    members = dict(members)
+    members["modelDescription.xml"] = members["modelDescription.xml"].replace(GUID_PLACEHOLDER.encode(),
+                                                                              guid.encode(), 1)
+    members.update(extra(guid))
+    return members
+
+
+# ------------------------------------------------------------------ Castor.fmu (pythonfmu)
+
+def _bundle(version: str) -> tuple[str, dict[str, bytes]]:
+    """The bundle package (catalogue, binding, compiled library) under a name that is a hash of its
+    content, and the slave script that imports it: (module name of the slave, resources members).
+
+    The bundle keeps castor's package layout for the modules it carries (``spec/variables.py``,
+    ``spec/schema.py``, ``native/component.py``), so that their relative imports hold in both."""
+    from castor.native import component as component_module
+    from castor.native.library import LIBRARY_NAME, abi_version, library_bytes
+    from castor.spec import schema as schema_module, variables as variables_module
+    from .model_description import MODEL_DESCRIPTION
+    _, library = library_bytes()
+    files = {}
+    for module in (variables_module, schema_module, component_module):
+        path = pathlib.Path(str(module.__file__))
+        files[f"{module.__name__.split('.')[1]}/{path.name}"] = path.read_bytes()
+    files.update({"spec/__init__.py": b"", "native/__init__.py": b"", LIBRARY_NAME: library})
+    script = slave_script(SLAVE_SCRIPT).read_text()
+    digest = hashlib.sha256(script.encode() + version.encode())
+    for name in sorted(files):
+        digest.update(name.encode() + hashlib.sha256(files[name]).digest())
+    bundle = f"castor_fmu_{digest.hexdigest()[:16]}"
+    files["__init__.py"] = (
+        f'"""Castor.fmu\'s bundle (castor-shimmy {version}, generated by castor.build.builder): the variable\n'
+        'catalogue, the binding of the co-simulation component, and the compiled library."""\n\n'
+        "import pathlib\n\nfrom .native import component\nfrom .spec import variables  # noqa: F401\n\n"
+        f"VERSION = {version!r}\nDESCRIPTION = {MODEL_DESCRIPTION!r}\nABI_VERSION = {abi_version()}\n"
+        f"LIBRARY = pathlib.Path(__file__).resolve().with_name({LIBRARY_NAME!r})\n_library = None\n\n\n"
+        "def library() -> component.ComponentLibrary:\n"
+        '    """The bundled library, loaded once and checked against this bundle\'s ABI version."""\n'
+        "    global _library\n    if _library is None:\n"
+        "        _library = component.ComponentLibrary(LIBRARY, ABI_VERSION)\n    return _library\n").encode()
+    slave = script.replace('BUNDLE = "castor_fmu_bundle"', f"BUNDLE = {bundle!r}", 1)
+    if slave == script:
+        raise RuntimeError(f"{SLAVE_SCRIPT} has no BUNDLE line to fill in")
+    members = {f"resources/{bundle}/{name}": data for name, data in files.items()}
+    members[f"resources/{bundle}_slave.py"] = slave.encode()
+    members["resources/slavemodule.txt"] = f"{bundle}_slave".encode()
+    return bundle, members
+
+
+def _pythonfmu_package() -> dict[str, bytes]:
+    """pythonfmu's own package as its builder embeds it in every FMU (the slave imports it)."""
+    import pythonfmu
+    here = pathlib.Path(pythonfmu.__file__).resolve().parent
+    return {f"resources/pythonfmu/{path.name}": path.read_bytes() for path in sorted(here.glob("*.py"))}
+
+
+def build_fmu(dest: str | pathlib.Path = DEFAULT_FMU_PATH) -> pathlib.Path:
+    """Build Castor.fmu at ``dest`` (a .fmu path) and return its path.
+
+    The FMU holds pythonfmu's export layer compiled from the patched sources (``binaries/linux64``;
+    CompileError when no C++ compiler or no Python headers exist: the stock binary crashes hosts and
+    is never shipped), the slave script and the bundle with the compiled component, and the model
+    description of :func:`castor.build.model_description.castor_model_description`.
+    """
+    from .export_layer import export_layer_bytes, platform_folder
+    dest = _check_dest(dest)
+    folder = platform_folder()
+    if folder is None:
+        raise RuntimeError(f"Castor.fmu is built on linux64 only (its export layer and library are compiled "
+                           f"here), not on {platform.system()} {platform.machine()}; build CastorNative.fmu "
+                           "with 'castor build --native' or use its sources/")
+    version = package_version()
+    _, members = _bundle(version)
+    members.update(_pythonfmu_package())
+    members[f"binaries/{folder}/Castor.so"] = export_layer_bytes()
+    members["modelDescription.xml"] = _model_description("Castor", True, _castor_structure())
+    return _write_zip(dest, _with_guid(members, lambda guid: {GUID_FILE: guid.encode()}))
+
+
+# ------------------------------------------------------------------ CastorNative.fmu
+
+def _native_sources() -> dict[str, bytes]:
+    from castor.native.library import CSRC, FMI_HEADERS, FMI_SOURCES, HEADERS, SOURCES
+    return {f"sources/{name}": (CSRC / name).read_bytes()
+            for name in (*SOURCES, *FMI_SOURCES, *HEADERS, *FMI_HEADERS)}
+
+
+def _compile_native(sources: dict[str, bytes], compiler: list[str], target: str, flags: tuple[str, ...]
+                    ) -> bytes:
+    """The FMU binary compiled from the sources (with their GUID header) by ``compiler``, cached."""
+    from castor.native.toolchain import cached_build, run_compiler
+    from castor.native.library import FMI_SOURCES, SOURCES
+    c_files = [*SOURCES, *FMI_SOURCES]
+
+    def build(out: pathlib.Path) -> None:
+        with tempfile.TemporaryDirectory(prefix="castor_native_") as tmp:
+            for name, data in sources.items():
+                (pathlib.Path(tmp) / name.rsplit("/", 1)[-1]).write_bytes(data)
+            run_compiler([*compiler, *NATIVE_CFLAGS, *flags, *c_files, "-lm"], out, pathlib.Path(tmp),
+                         f"CastorNative.fmu for {target}", timeout=300)
+
+    key: list[bytes | str] = [target, " ".join(compiler + list(NATIVE_CFLAGS + flags)),
+                              *[sources[k] for k in sorted(sources)]]
+    _, data = cached_build(f"{NATIVE_IDENTIFIER}-{target}.bin", key, build)
+    return data
+
+
+def native_targets() -> dict[str, tuple[list[str], tuple[str, ...], str]]:
+    """The platforms this machine builds CastorNative.fmu for: folder -> (compiler, flags, file name)."""
+    from castor.native.toolchain import find_compiler
+    targets: dict[str, tuple[list[str], tuple[str, ...], str]] = {}
+    if sys.platform.startswith("linux") and platform.machine() in ("x86_64", "AMD64"):
+        targets["linux64"] = ([find_compiler("c")], ("-fPIC",), f"{NATIVE_IDENTIFIER}.so")
+    mingw = shutil.which(MINGW)
+    if mingw:
+        # the C runtime and libgcc linked statically: the DLL needs only Windows' own DLLs; no time
+        # stamp in its header and a fixed preferred base (ld's automatic one hashes the output path,
+        # a temporary one), so that it rebuilds byte for byte
+        targets["win64"] = ([mingw], ("-static", "-static-libgcc", "-Wl,--no-insert-timestamp",
+                                      "-Wl,--disable-auto-image-base"), f"{NATIVE_IDENTIFIER}.dll")
+    return targets
+
+
+def build_native_fmu(dest: str | pathlib.Path = DEFAULT_NATIVE_PATH) -> pathlib.Path:
+    """Build CastorNative.fmu at ``dest``: binaries for linux64 and, with mingw-w64 installed
+    (``gcc-mingw-w64-x86-64``), win64, and ``sources/`` with every C file it needs (listed in
+    ``<SourceFiles>``), so that a host on another platform compiles them. No Python in its binaries:
+    ``needsExecutionTool="false"``. A missing platform compiler leaves that platform out, with a
+    NativePlatformWarning."""
+    from castor.native.library import FMI_SOURCES, SOURCES
+    dest = _check_dest(dest)
+    sources = _native_sources()
+    members = dict(sources)
+    members["modelDescription.xml"] = _model_description(NATIVE_IDENTIFIER, False, _castor_structure(),
+                                                         (*SOURCES, *FMI_SOURCES))
+    targets = native_targets()
+    if "win64" not in targets:
+        warnings.warn(f"CastorNative.fmu is built without binaries/win64: {MINGW} is not installed "
+                      "(Debian: apt-get install gcc-mingw-w64-x86-64)", NativePlatformWarning, stacklevel=2)
+
+    def with_guid(guid: str) -> dict[str, bytes]:
+        header = f"/* the GUID and model identifier of this build of CastorNative.fmu (castor.build.builder) */\n" \
+                 f'#define CASTOR_GUID "{guid}"\n#define CASTOR_MODEL_IDENTIFIER "{NATIVE_IDENTIFIER}"\n'.encode()
+        compiled = {**sources, f"sources/{GUID_HEADER}": header}
+        extra = {f"sources/{GUID_HEADER}": header}
+        for folder, (compiler, flags, name) in targets.items():
+            extra[f"binaries/{folder}/{name}"] = _compile_native(compiled, compiler, folder, flags)
+        return extra
+
+    return _write_zip(dest, _with_guid(members, with_guid))
+
+
+# ------------------------------------------------------------------ Chassis.fmu
+
+# Chassis.fmu's dependencies follow from its equations: y and vy are states, v is the
+# parameter v_forward, ay = (F - k y - c vy) / m feeds the force input through.
+CHASSIS_OUTPUT_DEPENDENCIES = {"y": [], "vy": [], "ay": ["F"], "v": []}
+CHASSIS_INITIAL_DEPENDENCIES = {"y": ["y_0"], "vy": ["vy_0"], "v": ["v_forward"],
+                                "ay": ["m_chassis", "k_lateral", "c_lateral", "y_0", "vy_0", "F"]}
+
+
+def _chassis_table() -> dict:
+    """Chassis.fmu's units and ranges, from its slave's VARIABLE_TABLE."""
+    import importlib.util
+    path = slave_script(CHASSIS_SCRIPT)
+    spec = importlib.util.spec_from_file_location("castor_chassis_slave_table", path)
+    if spec is None or spec.loader is None:
+        raise ImportError(f"{path} cannot be imported")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.VARIABLE_TABLE
+
+
+def _normalize_header(xml_text: str) -> str:
+    """The XML with a placeholder GUID and the generation date fixed or removed."""
+    xml_text = re.sub(r'guid="[^"]*"', f'guid="{GUID_PLACEHOLDER}"', xml_text, count=1)
+    date = _generation_date()
+    replacement = f' generationDateAndTime="{date}"' if date else ""
+    return re.sub(r'\s+generationDateAndTime="[^"]*"', replacement, xml_text, count=1)
+
+
+def build_chassis_fmu(dest: str | pathlib.Path = DEFAULT_CHASSIS_PATH) -> pathlib.Path:
+    """Build Chassis.fmu (a lateral chassis for co-simulation with Castor.fmu, pythonfmu) at ``dest``,
+    with the patched export layer in ``binaries/linux64`` (the stock binaries are not shipped)."""
+    from pythonfmu.builder import FmuBuilder
+    from .export_layer import export_layer_bytes, platform_folder
+    from .model_description import postprocess_model_description
+    dest = _check_dest(dest)
+    folder = platform_folder()
+    if folder is None:
+        raise RuntimeError(f"Chassis.fmu is built on linux64 only, not on {platform.system()} {platform.machine()}")
+    binary = export_layer_bytes()
+    with tempfile.TemporaryDirectory(prefix="castor_fmu_") as tmp:
+        script = pathlib.Path(tmp) / CHASSIS_SCRIPT
+        _copy_slave(CHASSIS_SCRIPT, script)
+        raw = pathlib.Path(tmp) / "raw.fmu"
+        FmuBuilder.build_FMU(script, dest=raw)
+        members: dict[str, bytes] = {}
+        with zipfile.ZipFile(raw) as src:
+            for item in src.infolist():
+                if item.is_dir() or item.filename.startswith("binaries/"):
+                    continue            # pythonfmu's stock binaries: replaced by the patched layer
+                data = src.read(item.filename)
+                if item.filename == "modelDescription.xml":
+                    structure = {"outputs": CHASSIS_OUTPUT_DEPENDENCIES, "initial": CHASSIS_INITIAL_DEPENDENCIES}
+                    text = postprocess_model_description(data.decode("utf-8"), structure, _chassis_table())
+                    data = _normalize_header(text).encode("utf-8")
+                members[item.filename] = data
+    members[f"binaries/{folder}/Chassis.so"] = binary
+    return _write_zip(dest, _with_guid(members, lambda guid: {GUID_FILE: guid.encode()}))
+
+
+# ------------------------------------------------------------------ Vehicle.fmu
+
+VEHICLE_SCRIPT = "castor_vehicle_slave.py"
+VEHICLE_EQUATIONS = "castor_vehicle_equations.py"     # castor/vehicle.py, as Vehicle.fmu carries it
+
+
+def _vehicle_module():
+    import importlib.util
+    import sys
+    from castor import vehicle
+    sys.modules.setdefault("castor_vehicle_equations", vehicle)   # the slave's import, while its table is read
+    spec = importlib.util.spec_from_file_location("castor_vehicle_slave_table", slave_script(VEHICLE_SCRIPT))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def vehicle_structure() -> dict:
+    """Vehicle.fmu's ModelStructure, from its equations (castor.vehicle): the states and the mounts'
+    positions and velocities depend on no input; the accelerations (rd, ax_k, ay_k) on the yaw moment,
+    the thrust and the castors' wrenches (direct feedthrough, the algebraic loop with the castors);
+    initially every output depends on the parameters, and the accelerations on those inputs too."""
+    module = _vehicle_module()
+    direct = ["M_brake", "F_thrust"] + [f"{n}_{k}" for k in (1, 2) for n in ("Fx", "Fy", "Mz")]
+    accelerating = {"rd", *(f"{n}_{k}" for k in (1, 2) for n in ("ax", "ay"))}
+    parameters = list(module.PARAMETERS)
+    outputs = {name: (direct if name in accelerating else []) for name in module.OUTPUTS}
+    initial = {name: parameters + (direct if name in accelerating else []) for name in module.OUTPUTS}
+    return {"outputs": outputs, "initial": initial}
+
+
+def build_vehicle_fmu(dest: str | pathlib.Path = DEFAULT_VEHICLE_PATH) -> pathlib.Path:
+    """Build Vehicle.fmu (a planar vehicle carrying one or two Castor.fmu, pythonfmu; docs/cosimulation.md)
+    at ``dest``, with its equations (castor/vehicle.py) and the patched export layer in ``binaries/linux64``.
+    It can get, set and serialize its FMU state (a master retakes steps with it)."""
+    from pythonfmu.builder import FmuBuilder
+    from .export_layer import export_layer_bytes, platform_folder
+    from .model_description import postprocess_model_description
+    dest = _check_dest(dest)
+    folder = platform_folder()
+    if folder is None:
+        raise RuntimeError(f"Vehicle.fmu is built on linux64 only, not on {platform.system()} {platform.machine()}")
+    binary = export_layer_bytes()
+    module = _vehicle_module()
+    with tempfile.TemporaryDirectory(prefix="castor_fmu_") as tmp:
+        script = pathlib.Path(tmp) / VEHICLE_SCRIPT
+        _copy_slave(VEHICLE_SCRIPT, script)
+        equations = pathlib.Path(tmp) / "project" / VEHICLE_EQUATIONS
+        equations.parent.mkdir()
+        shutil.copyfile(pathlib.Path(__file__).resolve().parents[1] / "vehicle.py", equations)
+        raw = pathlib.Path(tmp) / "raw.fmu"
+        FmuBuilder.build_FMU(script, dest=raw, project_files=[equations], canGetAndSetFMUstate=True,
+                             canSerializeFMUstate=True)
+        members: dict[str, bytes] = {}
+        with zipfile.ZipFile(raw) as src:
+            for item in src.infolist():
+                if item.is_dir() or item.filename.startswith("binaries/"):
+                    continue            # pythonfmu's stock binaries: replaced by the patched layer
+                data = src.read(item.filename)
+                if item.filename == "modelDescription.xml":
+                    text = postprocess_model_description(data.decode("utf-8"), vehicle_structure(),
+                                                         module.VARIABLE_TABLE)
+                    data = _normalize_header(text).encode("utf-8")
+                members[item.filename] = data
+    members[f"binaries/{folder}/Vehicle.so"] = binary
+    return _write_zip(dest, _with_guid(members, lambda guid: {GUID_FILE: guid.encode()}))
