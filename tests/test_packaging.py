@@ -213,8 +213,9 @@ def test_license_file_matches_the_metadata():
 
 def test_the_extras_fit_their_users_and_ci_installs_them_all():
     """pip install castor-shimmy[test] brings what the tests import unconditionally (pytest, sympy for the
-    derivation's tests, pyelftools for the glibc baseline's); the checkers and the docs site come from [dev], Dask from [dask]; .ci/run
-    installs every extra, so that no test skips there for a missing package."""
+    derivation's tests, pyelftools for the glibc baseline's); the checkers and the docs site come from
+    [dev], Dask from [dask]; .ci/run installs every extra, so that no test skips there for a missing
+    package."""
     import re
     import tomllib
     extras = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["optional-dependencies"]
