@@ -40,7 +40,9 @@ def test_the_c_sources_name_the_angle_range_by_its_macro():
     literal = re.compile(rf"(?<![\d.]){re.escape(repr(MAX_ANGLE))}(?![\d])")
     assert "CASTOR_MAX_ANGLE" in (CSRC / "castor_state.c").read_text()
     offending = [path.name for path in sorted(CSRC.glob("*.[ch]"))
-                 if path.name != "castor_layout.h" and literal.search(path.read_bytes().decode("latin-1"))]
+                 # castor_libm.c: musl's maths, whose tables are its own (hex floats such as 0x1.3b2abd24650ccp-7)
+                 if path.name not in ("castor_layout.h", "castor_libm.c")
+                 and literal.search(path.read_bytes().decode("latin-1"))]
     assert offending == [], f"{MAX_ANGLE} written out instead of CASTOR_MAX_ANGLE in {offending}"
 
 
