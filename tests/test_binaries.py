@@ -82,13 +82,13 @@ def test_the_reader_finds_a_version_above_the_baseline():
 
 
 def test_the_python_apis_library_needs_glibc_2_17_at_most():
-    """The castor library the Python API loads (and Castor.fmu bundles): its sin, cos, tan, atan, tanh
-    and pow are castor's own (castor_libm.c), so no pow@GLIBC_2.29."""
+    """The castor library the Python API loads (and Castor.fmu bundles): its sin, cos, tan, atan, tanh,
+    pow and hypot are castor's own (castor_libm.c), so no pow@GLIBC_2.29 or hypot@GLIBC_2.35."""
     from castor.native.library import library_bytes
     _, data = library_bytes()
     assert above_baseline(data) == []
     imported = set().union(*needed_versions(data).values())
-    assert imported.isdisjoint({"sin", "cos", "sincos", "tan", "atan", "tanh", "pow"}), sorted(imported)
+    assert imported.isdisjoint({"sin", "cos", "sincos", "tan", "atan", "tanh", "pow", "hypot"}), sorted(imported)
 
 
 def _linux_binaries(fmu: pathlib.Path) -> dict[str, bytes]:

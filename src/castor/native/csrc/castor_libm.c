@@ -1,16 +1,17 @@
 /* castor_libm.c: the maths functions of the model that are not exact in IEEE 754
- * (sin, cos, tan, atan, tanh, pow), compiled into every castor binary so that linux64, win64
+ * (sin, cos, tan, atan, tanh, pow, hypot), compiled into every castor binary so that linux64, win64
  * and a host's own build of sources/ compute the same bits, and so that the linux64 binaries
  * need no newer glibc than 2.17 (glibc 2.29 gave pow a new symbol version). See docs/tooling.md.
  *
  * The code is musl's (https://musl.libc.org, src/math/, git 86373b49), itself FreeBSD's msun
- * (Sun's fdlibm) for the trigonometric functions, atan and expm1, and Arm's optimized-routines
+ * (Sun's fdlibm) for the trigonometric functions, atan and expm1, musl's own hypot (exact
+ * squares, one rounding in sqrt), and Arm's optimized-routines
  * for pow (the same algorithm as glibc's pow since 2.28: worst case 0.54 ulp); tanh is fdlibm's
  * s_tanh.c, as glibc has it. Changes: the functions are renamed castor_* and the helpers made
  * static, the fma paths are off (CASTOR_LIBM_FMA 0: the same bits with or without -mfma),
  * __rem_pio2_large keeps the table of 2/pi for double precision only, and the part of musl's
  * libm.h used is below. Measured against glibc 2.36 on 2e6 random arguments each, every result
- * is within 1 ulp of glibc's (tanh 3 ulp), and 94 % (atan) to 99.9 % (pow) are the same bits.
+ * is within 1 ulp of glibc's (tanh 3 ulp), and 86 % (hypot) to 99.9 % (pow) are the same bits.
  *
  * musl is under the MIT licence:
  *   Copyright (c) 2005-2020 Rich Felker, et al.
@@ -1411,6 +1412,74 @@ static double m_expm1(double x)
 	else
 		y = (x-(e+u.f)+1)*twopk;
 	return y;
+}
+
+#undef N
+#undef T
+#undef A
+/* ---------------- musl src/math/hypot.c */
+#if FLT_EVAL_METHOD > 1U && LDBL_MANT_DIG == 64
+#define SPLIT (0x1p32 + 1)
+#else
+#define SPLIT (0x1p27 + 1)
+#endif
+
+static void sq(double_t *hi, double_t *lo, double x)
+{
+	double_t xh, xl, xc;
+
+	xc = (double_t)x*SPLIT;
+	xh = x - xc + xc;
+	xl = x - xh;
+	*hi = (double_t)x*x;
+	*lo = xh*xh - *hi + 2*xh*xl + xl*xl;
+}
+
+double castor_hypot(double x, double y)
+{
+	union {double f; uint64_t i;} ux = {x}, uy = {y}, ut;
+	int ex, ey;
+	double_t hx, lx, hy, ly, z;
+
+	/* arrange |x| >= |y| */
+	ux.i &= -1ULL>>1;
+	uy.i &= -1ULL>>1;
+	if (ux.i < uy.i) {
+		ut = ux;
+		ux = uy;
+		uy = ut;
+	}
+
+	/* special cases */
+	ex = ux.i>>52;
+	ey = uy.i>>52;
+	x = ux.f;
+	y = uy.f;
+	/* note: hypot(inf,nan) == inf */
+	if (ey == 0x7ff)
+		return y;
+	if (ex == 0x7ff || uy.i == 0)
+		return x;
+	/* note: hypot(x,y) ~= x + y*y/x/2 with inexact for small y/x */
+	/* 64 difference is enough for ld80 double_t */
+	if (ex - ey > 64)
+		return x + y;
+
+	/* precise sqrt argument in nearest rounding mode without overflow */
+	/* xh*xh must not overflow and xl*xl must not underflow in sq */
+	z = 1;
+	if (ex > 0x3ff+510) {
+		z = 0x1p700;
+		x *= 0x1p-700;
+		y *= 0x1p-700;
+	} else if (ey < 0x3ff-450) {
+		z = 0x1p-700;
+		x *= 0x1p700;
+		y *= 0x1p700;
+	}
+	sq(&hx, &lx, x);
+	sq(&hy, &ly, y);
+	return z*sqrt(ly+lx+hy+hx);
 }
 
 #undef N

@@ -21,6 +21,7 @@
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
+#include "castor_libm.h"
 #include "castor_component.h"
 
 #define HEADER_SIZE (CASTOR_STATE_MAGIC_SIZE + 12)
