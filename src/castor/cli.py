@@ -202,8 +202,8 @@ def _gear_title(args: argparse.Namespace) -> str:
     from castor.spec.presets import gear
     from castor.spec.variables import by_name
     name = getattr(args, "gear", "table1")
+    params, inputs = _settings(args)            # the gear and the --set items checked (one-line errors)
     gear_parameters, gear_inputs = gear(name)
-    params, inputs = _settings(args)
     reference = {**_base_parameters(gear_parameters).as_dict(), **{n: by_name(n).start for n in inputs},
                  **gear_inputs}
     current = {**_base_parameters(params).as_dict(), **inputs}
@@ -774,6 +774,8 @@ def cmd_critical(args: argparse.Namespace) -> int:
         now = "met" if requirement.met else "not met"
         print(f"for zeta >= {requirement.margin:g} up to {requirement.up_to:g} m/s: {requirement.text()}; now "
               f"{requirement.parameter} = {requirement.current:g} {unit} ({now})")
+    if fmu is not None and not checks:
+        print("fit check: no band edge inside the speeds to confirm (stable throughout, or unstable to the ends)")
     for c in checks:
         if c.reason:
             print(f"fit check at {c.v_edge:.6f} m/s: refused ({c.reason})")
