@@ -107,6 +107,11 @@ USER_ERRORS = [
     (["limit-cycle", "--range", "5:80", "--duration", "0.5", "--out", "{tmp}/lc.csv"],
      "--duration 0.5 is invalid: allowed >= 1 s"),
     (["sweep", "--param", "sigma", "--out", "{tmp}/s.csv"], "the following arguments are required: --values"),
+    # a model selector's choices read as what is allowed; the speed is no --fix parameter (before: "did you
+    # mean rake, friction_rate, ...")
+    (["sweep", "--param", "tyre", "--values", "0,0.5", "--out", "{tmp}/s.csv"],
+     "--values '0,0.5' is invalid: tyre = 0.5; allowed a tyre model: 0 (rigid) or 1 (elastic)"),
+    (["critical", "--fix", "v", "--out", "{tmp}/c.json"], "--fix v: the speed is no parameter to solve for"),
 ]
 # one case of each kind in the fast loop (pytest -m "not slow"); each case is a CLI subprocess of about 0.7 s
 FAST_USER_ERRORS = ("--out /sys/x.csv cannot be written", "--out /dev/full is not a regular file",

@@ -155,8 +155,7 @@ def _parse_values(text: str, parameter: str | None = None) -> list[float]:
         var = by_name(parameter)
         for x in values:
             if not in_range(var, x):
-                raise CliError(f"--values {text!r} is invalid: {parameter} = {x:g} is outside the allowed "
-                               f"{range_text(var)}")
+                raise CliError(f"--values {text!r} is invalid: {parameter} = {x:g}; allowed {range_text(var)}")
     return values
 
 
@@ -167,6 +166,9 @@ def _param_name(name: str, option: str = "--param") -> str:
     if name == "v" and option == "--param":
         raise CliError("--param v: the speed is no parameter of a sweep; give the speeds with --speeds "
                        "START:STOP:COUNT or A,B,C [m/s]")
+    if name == "v":
+        raise CliError(f"{option} v: the speed is no parameter to solve for; the band edges are the critical "
+                       "speeds, and --up-to V [m/s] the speed a --fix parameter must keep the gear stable to")
     if name not in Parameters.names():
         raise CliError(f"{option} {name}: unknown parameter '{name}'; {closest_names(name, Parameters.names())}")
     return name
@@ -572,8 +574,7 @@ def _parse_range(text: str, parameter: str) -> tuple[float, float]:
     var = by_name(parameter)
     for x in (a, b):
         if not in_range(var, x):
-            raise CliError(f"--range {text!r} is invalid: {parameter} = {x:g} is outside the allowed "
-                           f"{range_text(var)}")
+            raise CliError(f"--range {text!r} is invalid: {parameter} = {x:g}; allowed {range_text(var)}")
     return a, b
 
 

@@ -630,26 +630,33 @@ def simulate(params: Parameters | None = None, *, v: Signal = 40.0, t_end: float
         t_end: end time [s].
         dt_out: output interval [s] (ignored when ``t_eval`` is given).
         delta_dot_0: initial steer rate [rad/s] (default ``params.delta_dot_0``).
-        y_support, vy_support: lateral support position [m] and velocity [m/s]
-            (constants: a ramp from y_support at t = 0; a function without
-            vy_support is differentiated numerically).
-        F_load: vertical load on A [N]; M_steer: steer moment [N m].
+        y_support: lateral support position [m] (a constant: a ramp from y_support at t = 0 with
+            velocity vy_support).
+        vy_support: lateral support velocity [m/s] (a function y_support without it is
+            differentiated numerically).
+        F_load: vertical load on A [N].
+        M_steer: steer moment [N m].
         t_eval: output times [s], increasing, within [0, t_end].
-        psi_support, r_support, rd_support: the support's heading [rad] at t = 0, yaw rate [rad/s]
-            and yaw acceleration [rad/s2]; ax_support, ay_support: the support point's acceleration
-            along the support's axes [m/s2]. Numbers, held from t = 0 as over one FMU step
-            (:class:`~castor.spec.inputs.PiecewiseInputs`); v, y_support and vy_support are then
-            support-frame values at t = 0 and must be numbers too, and no input may be Steps.
         backend: "c" (compiled kernel), "numpy", or None for the default (see
             :mod:`castor.physics.kernel`).
+        psi_support: the support's heading [rad] at t = 0. This and the four below are numbers,
+            held from t = 0 as over one FMU step (:class:`~castor.spec.inputs.PiecewiseInputs`);
+            v, y_support and vy_support are then support-frame values at t = 0 and must be
+            numbers too, and no input may be Steps.
+        r_support: the support's yaw rate [rad/s].
+        rd_support: the support's yaw acceleration [rad/s2].
+        ax_support: the support point's acceleration along the support's x axis [m/s2].
+        ay_support: the support point's acceleration along the support's y axis [m/s2].
 
     Returns:
         SimulationResult with the outputs of docs/fmu_interface.md.
 
     Raises:
-        ParameterError, InputError, IntegrationError; OperatingPointError for a pulling normal force
-        with the elastic tyre. A pulling normal force on the rigid wheel (its contact is bilateral)
-        warns once (LiftOffWarning).
+        ParameterError: a parameter out of its range.
+        InputError: an input out of its range.
+        IntegrationError: the integrator failed.
+        OperatingPointError: a pulling normal force with the elastic tyre. A pulling normal force
+            on the rigid wheel (its contact is bilateral) warns once (LiftOffWarning).
     """
     params = Parameters() if params is None else params
     if delta_dot_0 is not None:
