@@ -69,6 +69,8 @@ USER_ERRORS = [
     (["cosim", "{text}", "--out", "{text}"], "is the SSP's path: allowed another file"),
     (["cosim", "{text}", "--out", "{tmp}/r.csv", "--tolerance", "nan"], "--tolerance nan is invalid"),
     (["cosim", "{text}", "--out", "{tmp}/r.csv", "--max-iterations", "0"], "--max-iterations 0 is invalid"),
+    (["cosim", "{text}", "--out", "{tmp}/r.csv", "--iteration", "secant"],
+     "--iteration 'secant' is invalid: allowed newton, fixed-point"),
     # the metadata JSON would overwrite the rows
     ([*SWEEP, "--out", "{tmp}/results.json"], "allowed a .csv file (here .json)"),
     (["map", "--speeds", "5,10", "--sigmas", "0,30", "--out", "{tmp}/results.json", "--quiet"],

@@ -8,6 +8,7 @@ import zipfile
 
 import numpy as np
 import pytest
+from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
 import castor
@@ -208,3 +209,89 @@ def test_ssp_carries_the_fixed_step_annotation_and_starts_from_consistent_connec
     # initial force: vy = F h / m after it (fmpy.ssp alone would pass F = 0 and give vy = 0)
     assert abs(initial_force) > 1.0 and len(rows) == 10
     assert rows["chassis.vy"][0] == pytest.approx(initial_force * 1e-3 / 500.0, rel=0.02)
+
+
+# ---------------------------------------------------------------- fmi2SetupExperiment (issue 28 item 8)
+def _experiment(fmu: CastorFMU, tolerance, start, stop, parameters: dict | None = None) -> None:
+    f = fmu._fmu
+    f.setupExperiment(tolerance, start, stop)
+    f.enterInitializationMode()
+    fmu._set(parameters or {})
+    f.exitInitializationMode()
+    fmu.time = start
+
+
+def _delta_after(fmu: CastorFMU, n: int, h: float = 1e-3) -> list[float]:
+    out = []
+    for _ in range(n):
+        fmu._fmu.doStep(fmu.time, h)
+        fmu.time += h
+        out.append(fmu.get(["delta"])["delta"])
+    return out
+
+
+@pytest.mark.slow
+def test_a_defined_stop_time_is_honoured(any_fmu):
+    """FMI 2.0: a step past a defined stopTime is an error. Ten 1 ms steps reach stopTime = 0.01 s
+    exactly (the last one summed step by step, a rounding past it allowed); the eleventh is fmi2Error,
+    its message names stopTime, and the instance is unchanged (it steps on to the stop as before)."""
+    with CastorFMU(any_fmu) as fmu:
+        _experiment(fmu, None, 0.0, 0.01, {"delta_dot_0": 0.5})
+        _delta_after(fmu, 10)
+        with pytest.raises(FMICallException):
+            fmu._fmu.doStep(fmu.time, 1e-3)
+        assert "ends past the experiment's stopTime = 0.01 s" in fmu.messages[-1], fmu.messages[-1]
+        assert fmu._fmu.getRealStatus(2) == pytest.approx(0.01, abs=1e-15)     # fmi2LastSuccessfulTime
+    # fmpy's simulate_fmu defines the stop time and steps up to it
+    from fmpy import simulate_fmu
+    result = simulate_fmu(str(any_fmu), stop_time=0.05, output_interval=1e-3)
+    assert result["time"][-1] == pytest.approx(0.05, abs=1e-12)
+
+
+@pytest.mark.slow
+def test_a_defined_tolerance_is_the_integrators_rtol(any_fmu):
+    """The tolerance sets the parameter rtol: a run with tolerance 1e-6 equals, bit for bit, a run with
+    rtol = 1e-6 set as a parameter (the independent path), and differs from the default run (rtol 1e-9);
+    without a tolerance the run is the default one, bit for bit; fmpy's relative_tolerance reaches it."""
+    params = {"delta_dot_0": 2.0}
+    runs = {}
+    for label, tolerance, extra in (("tolerance", 1e-6, {}), ("parameter", None, {"rtol": 1e-6}),
+                                    ("undefined", None, {}), ("default", None, {"rtol": 1e-9})):
+        with CastorFMU(any_fmu) as fmu:
+            _experiment(fmu, tolerance, 0.0, None, dict(params, **extra))
+            assert fmu.get(["rtol"])["rtol"] == (1e-6 if label in ("tolerance", "parameter") else 1e-9)
+            runs[label] = _delta_after(fmu, 100)
+    assert runs["tolerance"] == runs["parameter"]
+    assert runs["undefined"] == runs["default"]
+    assert runs["tolerance"] != runs["default"]
+    # tolerance then a parameter rtol: the later one is the integrator's
+    with CastorFMU(any_fmu) as fmu:
+        _experiment(fmu, 1e-6, 0.0, None, {"rtol": 1e-8})
+        assert fmu.get(["rtol"])["rtol"] == 1e-8
+    from fmpy import simulate_fmu
+    a = simulate_fmu(str(any_fmu), stop_time=0.05, output_interval=1e-3, relative_tolerance=1e-6,
+                     start_values=params, output=["delta"])
+    b = simulate_fmu(str(any_fmu), stop_time=0.05, output_interval=1e-3, start_values=dict(params, rtol=1e-6),
+                     output=["delta"])
+    assert np.array_equal(a["delta"], b["delta"])
+
+
+@pytest.mark.parametrize("tolerance, start, stop, message", [
+    (float("nan"), 0.0, None, "tolerance = nan is invalid: allowed 1e-14 <= tolerance <= 0.001"),
+    (-1e-6, 0.0, None, "tolerance = -1e-06 is invalid: allowed 1e-14 <= tolerance <= 0.001"),
+    (0.0, 0.0, None, "tolerance = 0.0 is invalid"),
+    (0.01, 0.0, None, "tolerance = 0.01 is invalid: allowed 1e-14 <= tolerance <= 0.001 (it sets the integrator's"),
+    (None, 1.0, 0.5, "stop time = 0.5 s is invalid: allowed a time at or after the start time 1.0 s"),
+    (None, 0.0, float("nan"), "stop time = nan s is invalid"),
+    (None, float("nan"), 1.0, "start time = nan s is invalid: allowed a finite time"),
+])
+def test_an_inconsistent_experiment_is_refused(any_fmu, tolerance, start, stop, message):
+    """NaN, a stop time before the start, a tolerance outside rtol's range: fmi2Error with the reason, and
+    the instance keeps its set-up (rtol unchanged, initialization still possible)."""
+    with CastorFMU(any_fmu) as fmu:
+        with pytest.raises(FMICallException):
+            fmu._fmu.setupExperiment(tolerance, start, stop)
+        assert fmu.messages[-1].startswith("[error] fmi2SetupExperiment: ") and message in fmu.messages[-1], fmu.messages
+        assert fmu.get(["rtol"])["rtol"] == 1e-9
+        _experiment(fmu, None, 0.0, None)
+        assert len(_delta_after(fmu, 2)) == 2

@@ -13,8 +13,9 @@ import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
 
-from castor.cosim.masters import cosimulate_vehicle, simulate_ssp_consistent
+from castor.cosim.masters import CouplingError, cosimulate_vehicle, simulate_ssp_consistent
 from castor.host.runner import CastorFMU, FmuError
+from castor.spec.errors import IntegrationError
 from castor.cosim.systems import (SYSTEMS, TROLLEY, VehicleSystem, monolithic, read_vehicle_ssp,
                                        write_vehicle_ssp)
 from castor.vehicle import VehicleParameters
@@ -120,28 +121,86 @@ def test_the_loop_master_solves_the_loop_and_converges_at_second_order(ssps):
     steps, stop = (4e-3, 2e-3, 1e-3), 0.6
     ref = monolithic(TROLLEY, np.linspace(0.0, stop, int(round(stop / 1e-3)) + 1))
     errors = {}
-    for master in ("jacobi", "gauss-seidel", "loop"):
+    for master in ("jacobi", "gauss-seidel", "one-pass", "loop"):
         errors[master] = []
         for h in steps:
             r = cosimulate_vehicle(ssps["Trolley"], h, stop, master)
             k = int(round(h / 1e-3))
             errors[master].append(max(np.abs(c["delta"] - rc["delta"][::k]).max()
                                       for c, rc in zip(r.castors, ref.castors)))
+            # the trolley's loop gain (added mass of 2 x 0.9 kg of castor on 150 kg, and its yaw): 0.0147
+            assert 0.005 < r.loop_gain_at_start < 0.02, r.loop_gain_at_start
             if master == "loop":
-                assert r.unconverged == 0 and r.iterations.max() <= 5
+                # Newton: the first step measures the Jacobian (5 passes), Broyden keeps it after
+                assert r.unconverged == 0 and r.iterations.max() <= 8
                 assert r.do_steps["vehicle"] == r.do_steps["castor_1"] == int(r.iterations.sum())
             else:
                 assert r.total_do_steps == 3 * int(round(stop / h))
     orders = {m: [math.log2(a / b) for a, b in zip(e, e[1:])] for m, e in errors.items()}
     print(errors, orders)
-    assert all(abs(o - 2.0) < 0.15 for o in orders["loop"]), orders
+    assert all(abs(o - 2.0) < 0.15 for o in orders["loop"] + orders["one-pass"]), orders
+    # the iteration adds little at a loop gain of 0.015: one pass leaves a residual of that order times the
+    # extrapolation's O(H^3) guess error, so its error is the loop master's within 10 %
+    np.testing.assert_allclose(errors["one-pass"], errors["loop"], rtol=0.1)
     assert all(abs(o - 1.0) < 0.15 for o in orders["jacobi"] + orders["gauss-seidel"]), orders
     assert errors["jacobi"][-1] > 50 * errors["loop"][-1]
 
 
+# a 1.5 kg trolley on the trolley's castors (2 x 0.9 kg): the castors' added mass outweighs the vehicle
+LIGHT_TROLLEY = VehicleSystem("LightTrolley", dict(TROLLEY.vehicle, m_vehicle=1.5, I_vehicle=0.4), TROLLEY.castors,
+                              stop_time=0.7, step_size=1e-3)
+
+
+def test_newton_solves_a_loop_that_fixed_point_iteration_cannot(castor_fmu, vehicle_fmu, tmp_path):
+    """The 1.5 kg trolley: its loop gain (the spectral radius of the coupling map's Jacobian, measured by
+    finite differences) is above 1 (1.33 at t = 0). Fixed-point iteration diverges in the first step with
+    motion (the S-turn from 0.3 s), and Jacobi fails: both name the measured loop gain. Newton converges in
+    every step, at second order against the monolithic reference (which solves the loop exactly): the
+    trapezoidal coupling's error is O(H^2), its next term O(H^3), so over H = 4 to 1 ms the observed order
+    shifts by less than 0.1 (measured 2.00, 2.00); the castors' integrators (rtol 1e-9) lie 300 times
+    below the smallest error."""
+    ssp = write_vehicle_ssp(tmp_path / "light.ssp", LIGHT_TROLLEY, castor_fmu, vehicle_fmu)
+    with pytest.raises(CouplingError, match=r"the loop \(fixed-point\) master failed at t = 0\.3\d* s: the "
+                       r"fixed-point iteration diverges .* loop gain .* is 1\.\d+ >= 1") as fixed:
+        cosimulate_vehicle(ssp, 1e-3, None, "loop", iteration="fixed-point")
+    assert 1.2 < fixed.value.loop_gain < 2.0
+    with pytest.raises(CouplingError, match=r"the jacobi master failed at t = .* loop gain .* measured at t = 0\) "
+                       r"is 1\.33 >= 1"):
+        cosimulate_vehicle(ssp, 1e-3, None, "jacobi")
+    stop = LIGHT_TROLLEY.stop_time
+    ref = monolithic(LIGHT_TROLLEY, np.linspace(0.0, stop, int(round(stop / 1e-3)) + 1))
+    errors = []
+    for h in (4e-3, 2e-3, 1e-3):
+        r = cosimulate_vehicle(ssp, h, None, "loop", iteration="newton")
+        assert r.unconverged == 0 and 1.2 < r.loop_gain < 2.0, (r.unconverged, r.loop_gain)
+        k = int(round(h / 1e-3))
+        errors.append(max(np.abs(c["delta"] - rc["delta"][::k]).max() for c, rc in zip(r.castors, ref.castors)))
+    orders = [math.log2(a / b) for a, b in zip(errors, errors[1:])]
+    assert all(abs(o - 2.0) < 0.1 for o in orders), (errors, orders)
+
+
+def test_the_monolithic_reference_refuses_to_leave_the_models_range(castor_fmu, vehicle_fmu, tmp_path):
+    """The elastic-tyre nose gear at 6 m/s through a 3 s S-turn diverges (|delta| reached 35.7 rad in the
+    reference before it checked the range): the reference stops where the castor FMU refuses (its
+    integrator's range event, castor.spec.schema.MAX_ANGLE), within a communication step."""
+    system = VehicleSystem("T", dict(SYSTEMS["NoseGearStable"].vehicle, v_0=6.0, T_turn=3.0),
+                           ({"delta_dot_0": 0.2, "tyre": 1},), stop_time=2.0)
+    with pytest.raises(IntegrationError, match=r"the monolithic reference of T: castor 1's delta = -?1\.3 rad at "
+                       r"t = 1\.2\d* s left the model's range \(\|delta\| <= 1\.3 rad\): the castor diverged; "
+                       r"it returns no values past it") as ref:
+        monolithic(system, np.linspace(0.0, 2.0, 2001))
+    t_ref = float(re.search(r"at t = ([0-9.]+) s", str(ref.value)).group(1))
+    ssp = write_vehicle_ssp(tmp_path / "t.ssp", system, castor_fmu, vehicle_fmu)
+    with pytest.raises(CouplingError, match=r"delta = .* left the model's range") as run:
+        cosimulate_vehicle(ssp, 1e-3, None, "loop")
+    assert abs(run.value.t - t_ref) <= 1e-3, (run.value.t, t_ref)
+
+
 def test_bad_master_arguments_are_refused(ssps):
-    with pytest.raises(ValueError, match="master 'newton' is invalid: allowed jacobi, gauss-seidel, loop"):
+    with pytest.raises(ValueError, match="master 'newton' is invalid: allowed jacobi, gauss-seidel, one-pass, loop"):
         cosimulate_vehicle(ssps["NoseGearStable"], 1e-3, 0.01, "newton")
+    with pytest.raises(ValueError, match="iteration 'secant' is invalid: allowed newton, fixed-point"):
+        cosimulate_vehicle(ssps["NoseGearStable"], 1e-3, 0.01, "loop", iteration="secant")
     with pytest.raises(ValueError, match=r"step = 0.003 s is invalid for stop_time = 0.01 s"):
         cosimulate_vehicle(ssps["NoseGearStable"], 3e-3, 0.01, "loop")
     with pytest.raises(ValueError, match="max_iterations = 0 is invalid"):

@@ -720,10 +720,12 @@ def _cosim_fmus(args: argparse.Namespace) -> tuple[pathlib.Path, pathlib.Path]:
 def _cosim_run(args: argparse.Namespace, ssp: pathlib.Path, system: VehicleSystem | None) -> tuple[float, int]:
     """(stop time [s], communication steps) of the run, every option checked; the SSP's own stop time
     unless --stop-time (``system``: the one --write-system writes there)."""
-    from castor.cosim.masters import MASTERS, communication_steps
+    from castor.cosim.masters import ITERATIONS, MASTERS, communication_steps
     from castor.cosim.systems import SSP_STOP_TIME, SYSTEMS, ssp_times
     if args.master not in MASTERS:
         raise CliError(f"--master {args.master!r} is invalid: allowed {', '.join(MASTERS)}")
+    if args.iteration not in ITERATIONS:
+        raise CliError(f"--iteration {args.iteration!r} is invalid: allowed {', '.join(ITERATIONS)}")
     _positive(args.step, "--step")
     _positive(args.tolerance, "--tolerance", "relative")
     if args.max_iterations < 1:
@@ -763,11 +765,13 @@ def cmd_cosim(args: argparse.Namespace) -> int:
     from castor.progress import progress_bar
     with progress_bar(n_steps, not args.quiet, "cosim", unit="step") as bar:
         result = cosimulate_vehicle(ssp, args.step, stop, args.master, tolerance=args.tolerance,
-                                    max_iterations=args.max_iterations, on_step=lambda k: bar.update())
+                                    max_iterations=args.max_iterations, on_step=lambda k: bar.update(),
+                                    iteration=args.iteration)
     print(result.to_csv(args.out))
-    print(f"{args.master}: {len(result.t) - 1} steps of {args.step:g} s, {result.total_do_steps} doStep calls, "
-          f"{result.iterations.mean():.2f} passes per step" + (f", {result.unconverged} steps unconverged"
-                                                              if result.unconverged else ""))
+    label = f"{args.master} ({args.iteration})" if args.master == "loop" else args.master
+    print(f"{label}: {len(result.t) - 1} steps of {args.step:g} s, {result.total_do_steps} doStep calls, "
+          f"{result.iterations.mean():.2f} passes per step, loop gain {result.loop_gain:.3g}"
+          + (f", {result.unconverged} steps unconverged" if result.unconverged else ""))
     if args.plot:
         from castor.analysis.vehicle_plots import plot_vehicle_run
         plot_vehicle_run(result, args.plot, title=f"{ssp.stem} ({args.master}, H = {args.step:g} s)")
@@ -776,12 +780,15 @@ def cmd_cosim(args: argparse.Namespace) -> int:
 
 
 def _add_cosim_parser(sub) -> None:
-    from castor.cosim.masters import LOOP_MAX_ITERATIONS, LOOP_TOLERANCE, MASTERS
+    from castor.cosim.masters import ITERATIONS, LOOP_MAX_ITERATIONS, LOOP_TOLERANCE, MASTERS
     p = sub.add_parser("cosim", help="co-simulate a vehicle with castors (an SSP of Vehicle.fmu and Castor.fmu) "
                        "with a chosen master")
     p.add_argument("ssp", help="the SSP (castor.cosim.systems); with --write-system, where to write it")
     p.add_argument("--master", default="loop", help=f"{' | '.join(MASTERS)} (default loop: the algebraic loop "
-                   "solved in every step, with FMU state rollback)")
+                   "solved in every step, with FMU state rollback; one-pass: its interpolation, one pass)")
+    p.add_argument("--iteration", default="newton", help=f"loop master: {' | '.join(ITERATIONS)} (default newton: "
+                   "a Newton step on the coupling residual, its Jacobian by finite differences through saved "
+                   "FMU states; fixed-point diverges once the loop gain reaches 1)")
     p.add_argument("--step", type=float, default=1e-3, help="communication step H [s] (default 1e-3)")
     p.add_argument("--stop-time", type=float, default=None, help="[s] (default: the SSP's DefaultExperiment)")
     p.add_argument("--out", default=None, help="CSV of the run: time, vehicle.*, castor*.*")

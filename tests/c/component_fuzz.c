@@ -487,7 +487,8 @@ enum {
     C_OUTPUT_DERIVATIVES, C_DIRECTIONAL, C_STATUS, C_REAL_STATUS, C_BOOLEAN_STATUS, C_INTEGER_STATUS,
     C_STRING_STATUS, C_DEBUG_LOGGING, C_SET_STRING, C_GET_STRING, C_SET_INTEGER, C_SET_BOOLEAN, C_GET_INTEGER,
     C_GET_BOOLEAN_OUTPUT, C_STEP_WRONG_TIME, C_STEP_NAN, C_STEP_NEGATIVE, C_STEP_ZERO, C_STEP_INFINITE,
-    C_STEP_TINY, C_SETUP_NAN_START, C_SETUP_INF_START, N_CALLS
+    C_STEP_TINY, C_SETUP_NAN_START, C_SETUP_INF_START, C_SETUP_NAN_STOP, C_SETUP_STOP_BEFORE_START,
+    C_SETUP_NAN_TOLERANCE, C_SETUP_NEGATIVE_TOLERANCE, C_SETUP_LARGE_TOLERANCE, N_CALLS
 };
 static const char *const CALL_LABEL[] = {
     "SetupExperiment", "EnterInitializationMode", "ExitInitializationMode", "DoStep", "Terminate", "Reset",
@@ -497,7 +498,9 @@ static const char *const CALL_LABEL[] = {
     "GetBooleanStatus(Terminated)", "GetIntegerStatus", "GetStringStatus", "SetDebugLogging", "SetString",
     "GetString", "SetInteger(tyre)", "SetBoolean(rigid_camber)", "GetInteger(tyre)", "GetBoolean(contact_ok)",
     "DoStep(wrong time)", "DoStep(nan)", "DoStep(-1 ms)", "DoStep(0)", "DoStep(inf)", "DoStep(1e-300)",
-    "SetupExperiment(nan start)", "SetupExperiment(inf start)"};
+    "SetupExperiment(nan start)", "SetupExperiment(inf start)", "SetupExperiment(nan stop)",
+    "SetupExperiment(stop before start)", "SetupExperiment(nan tolerance)", "SetupExperiment(tolerance -1e-6)",
+    "SetupExperiment(tolerance 1)"};
 
 /* the status each call must return in each state: the FMU's state machine (its messages say
  * "allowed in"); status queries of kinds the FMU does not provide return fmi2Discard (FMI 2.0) */
@@ -577,6 +580,11 @@ static fmi2Status make_call(fmi2Component c, int call, fmi2FMUstate own)
     case C_STEP_TINY: return fmi2DoStep(c, t, 1e-300, fmi2True);
     case C_SETUP_NAN_START: return fmi2SetupExperiment(c, fmi2False, 0.0, NAN, fmi2False, 0.0);
     case C_SETUP_INF_START: return fmi2SetupExperiment(c, fmi2False, 0.0, INFINITY, fmi2False, 0.0);
+    case C_SETUP_NAN_STOP: return fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2True, NAN);
+    case C_SETUP_STOP_BEFORE_START: return fmi2SetupExperiment(c, fmi2False, 0.0, 1.0, fmi2True, 0.5);
+    case C_SETUP_NAN_TOLERANCE: return fmi2SetupExperiment(c, fmi2True, NAN, 0.0, fmi2False, 0.0);
+    case C_SETUP_NEGATIVE_TOLERANCE: return fmi2SetupExperiment(c, fmi2True, -1e-6, 0.0, fmi2False, 0.0);
+    case C_SETUP_LARGE_TOLERANCE: return fmi2SetupExperiment(c, fmi2True, 1.0, 0.0, fmi2False, 0.0);
     }
     return fmi2Fatal;
 }
@@ -781,7 +789,30 @@ static void part_b_sequences(void)
         EXPECT_STATUS(fmi2GetReal(c, &vr, 1, &delta), fmi2OK, "outputs after terminate");
         CHECK(isfinite(delta), "delta after terminate is not finite");
     }
-    /* reset then run: the defaults again, the same run as a fresh instance's, bit for bit */
+    /* the experiment: a defined stop time is honoured (a step past it refused, the instance unchanged),
+     * a defined tolerance is rtol, a restored state keeps the experiment, a reset clears it */
+    EXPECT_STATUS(fmi2Reset(c), fmi2OK, "reset");
+    EXPECT_STATUS(fmi2SetupExperiment(c, fmi2True, 1e-7, 0.0, fmi2True, 2 * STEP), fmi2OK, "setup with a stop");
+    CHECK(get_real(c, CASTOR_VR_rtol) == 1e-7, "the tolerance 1e-7 left rtol = %g", get_real(c, CASTOR_VR_rtol));
+    EXPECT_STATUS(fmi2EnterInitializationMode(c), fmi2OK, "enter");
+    EXPECT_STATUS(fmi2ExitInitializationMode(c), fmi2OK, "exit");
+    EXPECT_STATUS(fmi2DoStep(c, 0.0, STEP, 1), fmi2OK, "a step before the stop time");
+    {
+        fmi2FMUstate early = NULL;
+        S(fmi2GetFMUstate(c, &early));
+        EXPECT_STATUS(fmi2DoStep(c, STEP, STEP, 1), fmi2OK, "a step to the stop time");
+        size_t size;
+        unsigned char *before = snapshot(c, &size);
+        EXPECT_STATUS(fmi2DoStep(c, 2 * STEP, STEP, 1), fmi2Error, "a step past the stop time");
+        CHECK(strstr(last_message, "stopTime") != NULL, "the step past the stop time said: %s", last_message);
+        CHECK(same_snapshot(c, before, size), "the refused step past the stop time changed the instance");
+        free(before);
+        EXPECT_STATUS(fmi2SetFMUstate(c, early), fmi2OK, "restore a state before the stop");
+        EXPECT_STATUS(fmi2DoStep(c, STEP, 2 * STEP, 1), fmi2Error, "past the stop time after a restore");
+        S(fmi2FreeFMUstate(c, &early));
+    }
+    /* reset then run: the defaults again (no stop time, rtol's start), the same run as a fresh instance's,
+     * bit for bit */
     EXPECT_STATUS(fmi2Reset(c), fmi2OK, "reset");
     CHECK(get_real(c, CASTOR_VR_sigma) == CASTOR_VARIABLES[CASTOR_VR_sigma].start, "reset kept sigma = %g",
           get_real(c, CASTOR_VR_sigma));

@@ -22,11 +22,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from castor.spec.errors import ArgumentError
+from castor.spec.errors import ArgumentError, CastorError
 
-from castor.host.runner import CastorFMU, deferred_interrupts, interrupt_pending
+from castor.host.runner import CastorFMU, FmuError, deferred_interrupts, interrupt_pending
 
-__all__ = ["CosimResult", "cosimulate", "write_ssp", "simulate_ssp_consistent", "SSD_CONNECTIONS"]
+__all__ = ["CosimResult", "cosimulate", "write_ssp", "simulate_ssp_consistent", "SSD_CONNECTIONS",
+           "cosimulate_vehicle", "VehicleCosimResult", "CouplingError", "loop_gain", "error_table", "MASTERS",
+           "ITERATIONS"]
 
 OMS_NAMESPACE = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
 
@@ -203,9 +205,16 @@ def simulate_ssp_consistent(ssp: str | pathlib.Path, stop_time: float, step_size
 
 
 # ------------------------------------------------------------------ a vehicle with castors (issue 20)
-MASTERS = ("jacobi", "gauss-seidel", "loop")
+MASTERS = ("jacobi", "gauss-seidel", "one-pass", "loop")
+ITERATIONS = ("newton", "fixed-point")      # the loop master's iteration on the algebraic loop
 LOOP_TOLERANCE = 1e-10          # relative: the loop master's coupling residual at convergence
-LOOP_MAX_ITERATIONS = 20
+LOOP_MAX_ITERATIONS = 20        # passes per step, the Jacobian's included
+# forward-difference step of the coupling map's Jacobian, relative to 1 + |value|: the map is affine up to
+# O(step) (the castors' wrenches are affine in the support's accelerations), and a pass's rounding and
+# integrator error (rtol 1e-9 of a 1 m/s velocity change over H) stays 1e-3 of a column
+JACOBIAN_STEP = 1e-6
+NEWTON_CONTRACTION = 0.1        # a Newton step that shrinks the residual less than this measures J anew
+DIVERGING_PASSES = 3            # fixed-point: a residual that grows this many passes in a row diverges
 # communication steps of one run: ~1.3 ms each with the loop master (NoseGearStable, Trolley), so about
 # two minutes, and the recorded values as Python floats (~30 columns: ~100 MB)
 MAX_COSIM_STEPS = 100_000
@@ -222,8 +231,11 @@ class VehicleCosimResult:
     master: str
     step: float
     do_steps: dict[str, int]                    # doStep calls per component
-    iterations: np.ndarray                      # per communication step (1 for Jacobi and Gauss-Seidel)
+    iterations: np.ndarray                      # passes per communication step (1 for all but the loop master)
     unconverged: int = 0                        # loop master: steps that hit the iteration cap
+    loop_gain_at_start: float = math.nan        # loop_gain at t = 0 (measured for every master, uncounted)
+    loop_gain: float = math.nan                 # the largest measured (Newton: at each Jacobian it measured)
+    iteration: str = ""                         # the loop master's: newton or fixed-point
 
     @property
     def total_do_steps(self) -> int:
@@ -304,9 +316,9 @@ class _VehicleRun:
                 break
         return V, C
 
-    def step(self, name: str, h: float, inputs: dict[str, float] | None = None) -> None:
+    def step(self, name: str, h: float, inputs: dict[str, float] | None = None, counted: bool = True) -> None:
         self.fmus[name].step(h, inputs)
-        self.do_steps[name] += 1
+        self.do_steps[name] += counted
 
 
 def _extrapolate(history: list[np.ndarray]) -> np.ndarray:
@@ -340,7 +352,8 @@ def communication_steps(step: float, stop_time: float) -> int:
 
 def cosimulate_vehicle(ssp: str | pathlib.Path, step: float, stop_time: float | None = None, master: str = "loop",
                        tolerance: float = LOOP_TOLERANCE, max_iterations: int = LOOP_MAX_ITERATIONS,
-                       on_step: Callable[[int], None] | None = None) -> VehicleCosimResult:
+                       on_step: Callable[[int], None] | None = None, iteration: str = "newton"
+                       ) -> VehicleCosimResult:
     """Co-simulate a vehicle and its castors (an SSP of castor.cosim.systems) with a fixed
     communication step [s] (docs/cosimulation.md).
 
@@ -363,6 +376,8 @@ def cosimulate_vehicle(ssp: str | pathlib.Path, step: float, stop_time: float | 
     from .systems import read_vehicle_ssp
     if master not in MASTERS:
         raise ArgumentError(f"master {master!r} is invalid: allowed {', '.join(MASTERS)}")
+    if iteration not in ITERATIONS:
+        raise ArgumentError(f"iteration {iteration!r} is invalid: allowed {', '.join(ITERATIONS)}")
     if not (math.isfinite(step) and step > 0):
         raise ArgumentError(f"step = {step!r} is invalid: allowed a finite step > 0 s")
     if not (math.isfinite(tolerance) and tolerance > 0):
@@ -376,15 +391,43 @@ def cosimulate_vehicle(ssp: str | pathlib.Path, step: float, stop_time: float | 
         run = _VehicleRun(ssd)
         # SIGINT held during the FMI calls (inside a pythonfmu slave it becomes fmi2Fatal), raised between steps
         with deferred_interrupts():
-            return _run_vehicle(run, step, n, master, tolerance, int(max_iterations), on_step)
+            return _run_vehicle(run, step, n, master, tolerance, int(max_iterations), on_step, iteration)
     finally:
         if run is not None:
             run.close()
         ssd.close()
 
 
+class CouplingError(CastorError, RuntimeError):
+    """A master could not couple the FMUs. The message names the master, the time, the cause (the FMU's
+    refusal or the iteration's divergence) and the measured loop gain (:func:`loop_gain`).
+
+    Attributes: master, t [s] (the start of the failing step), loop_gain (nan when unmeasured).
+    """
+
+    def __init__(self, master: str, t: float, cause: str, gain: float, where: str) -> None:
+        self.master, self.t, self.loop_gain = master, t, gain
+        if not math.isfinite(gain):
+            verdict = "the loop gain could not be measured"
+        elif gain >= 1.0:
+            verdict = (f"the loop gain (the spectral radius of the coupling map's Jacobian, {where}) is {gain:.3g} "
+                       ">= 1: fixed-point iteration and explicit coupling amplify the loop's error; the loop "
+                       "master with iteration 'newton' solves such a loop")
+        else:
+            verdict = (f"the loop gain (the spectral radius of the coupling map's Jacobian, {where}) is {gain:.3g} "
+                       "< 1: the coupling is not the cause")
+        super().__init__(f"the {master} master failed at t = {t:.6g} s: {cause}; {verdict}")
+
+
+def loop_gain(jacobian: np.ndarray) -> float:
+    """The loop gain: the spectral radius of the Jacobian of the coupling map (the vehicle's values at
+    t_n+1 that a pass gives, against the guessed ones it started from). Fixed-point iteration converges
+    when it is below 1, and its error shrinks by this factor per pass."""
+    return float(np.max(np.abs(np.linalg.eigvals(jacobian))))
+
+
 def _run_vehicle(run: _VehicleRun, h: float, n: int, master: str, tolerance: float, max_iterations: int,
-                 on_step: Callable[[int], None] | None = None) -> VehicleCosimResult:
+                 on_step: Callable[[int], None] | None = None, iteration: str = "newton") -> VehicleCosimResult:
     V, C = run.initialize()
     names, vehicle = run.names, run.fmus["vehicle"]
     n_c = len(names)
@@ -394,6 +437,7 @@ def _run_vehicle(run: _VehicleRun, h: float, n: int, master: str, tolerance: flo
     iterations, unconverged = [], 0
     signals = [(f"v_{k}", f"vy_{k}") for k in range(1, n_c + 1)]
     history: list[np.ndarray] = []
+    label = f"loop ({iteration})" if master == "loop" else master
 
     def ends(values: dict) -> np.ndarray:      # the values the loop iterates on: v_k, vy_k, r
         return np.array([values[a] for pair in signals for a in pair] + [values["r"]])
@@ -401,57 +445,154 @@ def _run_vehicle(run: _VehicleRun, h: float, n: int, master: str, tolerance: flo
     def wrench_inputs(Cs: list[dict]) -> dict[str, float]:
         return {inp: Cs[j][out] for j in range(n_c) for out, inp in run.to_vehicle[j]}
 
+    class Step:
+        """One communication step from saved FMU states: a pass takes a guess of the vehicle's values at
+        t_n+1 (``ends``) and returns the values the vehicle reaches with the castors' inputs moving
+        linearly to it (docs/cosimulation.md, section 4); every pass after the first starts from the
+        saved states (fmi2SetFMUstate)."""
+
+        def __init__(self) -> None:
+            self.saved = {name: fmu.get_state() for name, fmu in run.fmus.items()}
+            self.t0 = vehicle.time
+            self.passes = 0         # counted passes
+            self.used = False
+
+        def __call__(self, guess: np.ndarray, counted: bool = True) -> np.ndarray:
+            if self.used:
+                self.restore()
+            self.used = True
+            self.passes += counted
+            rd = (guess[-1] - V["r"]) / h
+            starts, finals = [], []
+            for j, name in enumerate(names):
+                v0, vy0 = V[signals[j][0]], V[signals[j][1]]
+                v1, vy1 = guess[2 * j], guess[2 * j + 1]
+                inputs = {inp: V[out] for out, inp in run.to_castor[j]}
+                inputs.update(rd_support=rd, ax_support=(v1 - v0) / h - V["r"] * vy0,
+                              ay_support=(vy1 - vy0) / h + V["r"] * v0)
+                fmu = run.fmus[name]
+                fmu.set(inputs)
+                starts.append(fmu.get(run.castor_outputs))     # the wrench at t_n with these inputs
+                run.step(name, h, counted=counted)
+                finals.append(fmu.get(run.castor_outputs))
+            forces = wrench_inputs(starts)
+            ends_f = wrench_inputs(finals)
+            forces.update({f"d{k}": (ends_f[k] - forces[k]) / h for k in list(forces)})
+            run.step("vehicle", h, forces, counted=counted)
+            return ends(vehicle.get(run.vehicle_outputs))
+
+        def jacobian(self, x: np.ndarray, fx: np.ndarray, counted: bool = True) -> np.ndarray:
+            """dF/dx by forward differences (a pass per column)."""
+            J = np.empty((len(x), len(x)))
+            for j in range(len(x)):
+                e = JACOBIAN_STEP * (1.0 + abs(x[j]))
+                xp = x.copy()
+                xp[j] += e
+                J[:, j] = (self(xp, counted) - fx) / e
+            return J
+
+        def gain_here(self, x: np.ndarray) -> float:
+            """The loop gain measured at this step's start (uncounted passes; nan when a pass fails)."""
+            try:
+                return loop_gain(self.jacobian(x, self(x, False), False))
+            except FmuError:
+                return math.nan
+
+        def restore(self) -> None:
+            for name, fmu in run.fmus.items():
+                fmu.set_state(self.saved[name], self.t0)
+
+        def free(self) -> None:
+            for name in self.saved:
+                run.fmus[name].free_state(self.saved[name])
+
+    def residual(x: np.ndarray, fx: np.ndarray) -> float:
+        return float(np.max(np.abs(fx - x) / (1.0 + np.abs(fx))))
+
+    # the loop gain at t = 0, measured for every master (passes not counted as its doSteps)
+    first = Step()
+    gain0 = first.gain_here(ends(V))
+    first.restore()
+    first.free()
+    measured_gain = gain0
+    B: np.ndarray | None = None      # Newton: J - I, kept across steps (Broyden updates), None: to measure
+
     for done in range(1, n + 1):
-        if master == "jacobi":
-            forces = wrench_inputs(C)
-            for j, name in enumerate(names):
-                run.step(name, h, {inp: V[out] for out, inp in run.to_castor[j]})
-            run.step("vehicle", h, forces)
-            iterations.append(1)
-        elif master == "gauss-seidel":
-            for j, name in enumerate(names):
-                run.step(name, h, {inp: V[out] for out, inp in run.to_castor[j]})
-            C = [run.fmus[nm].get(run.castor_outputs) for nm in names]
-            run.step("vehicle", h, wrench_inputs(C))
+        t_n = vehicle.time
+        if master in ("jacobi", "gauss-seidel"):
+            try:
+                if master == "jacobi":
+                    forces = wrench_inputs(C)
+                    for j, name in enumerate(names):
+                        run.step(name, h, {inp: V[out] for out, inp in run.to_castor[j]})
+                    run.step("vehicle", h, forces)
+                else:
+                    for j, name in enumerate(names):
+                        run.step(name, h, {inp: V[out] for out, inp in run.to_castor[j]})
+                    C = [run.fmus[nm].get(run.castor_outputs) for nm in names]
+                    run.step("vehicle", h, wrench_inputs(C))
+            except FmuError as exc:
+                raise CouplingError(master, t_n, str(exc), gain0, "measured at t = 0") from None
             iterations.append(1)
         else:
             start = ends(V)
             history.append(start)
             guess = _extrapolate(history[-3:]) if len(history) >= 2 else start.copy()
-            saved = {name: fmu.get_state() for name, fmu in run.fmus.items()}
-            t0 = vehicle.time
-            for it in range(1, max_iterations + 1):
-                if it > 1:
-                    for name, fmu in run.fmus.items():
-                        fmu.set_state(saved[name], t0)
-                rd = (guess[-1] - V["r"]) / h
-                starts, finals = [], []
-                for j, name in enumerate(names):
-                    v0, vy0 = V[signals[j][0]], V[signals[j][1]]
-                    v1, vy1 = guess[2 * j], guess[2 * j + 1]
-                    inputs = {inp: V[out] for out, inp in run.to_castor[j]}
-                    inputs.update(rd_support=rd, ax_support=(v1 - v0) / h - V["r"] * vy0,
-                                  ay_support=(vy1 - vy0) / h + V["r"] * v0)
-                    fmu = run.fmus[name]
-                    fmu._set(inputs)
-                    starts.append(fmu.get(run.castor_outputs))     # the wrench at t_n with these inputs
-                    run.step(name, h)
-                    finals.append(fmu.get(run.castor_outputs))
-                forces = wrench_inputs(starts)
-                ends_f = wrench_inputs(finals)
-                forces.update({f"d{k}": (ends_f[k] - forces[k]) / h for k in list(forces)})
-                run.step("vehicle", h, forces)
-                new = vehicle.get(run.vehicle_outputs)
-                achieved = ends(new)
-                residual = float(np.max(np.abs(achieved - guess) / (1.0 + np.abs(achieved))))
-                guess = achieved
-                if residual <= tolerance:
-                    break
-            else:
-                unconverged += 1
-            iterations.append(it)
-            for name in saved:
-                run.fmus[name].free_state(saved[name])
+            step = Step()
+            try:
+                x = guess
+                fx = step(x)
+                if master == "one-pass":
+                    pass
+                elif iteration == "fixed-point":
+                    previous = math.inf
+                    growing = 0
+                    while True:
+                        res = residual(x, fx)
+                        if res <= tolerance:
+                            break
+                        growing = growing + 1 if res > previous else 0
+                        if growing >= DIVERGING_PASSES:
+                            gain = step.gain_here(start)
+                            raise CouplingError(label, t_n, f"the fixed-point iteration diverges (the coupling "
+                                                f"residual grew {growing} passes in a row, to {res:.3g})", gain,
+                                                f"measured at t = {t_n:.6g} s")
+                        if step.passes >= max_iterations:
+                            unconverged += 1
+                            break
+                        previous = res
+                        x, fx = fx, step(fx)
+                else:
+                    r = fx - x
+                    while residual(x, fx) > tolerance:
+                        if B is None:
+                            if step.passes + len(x) >= max_iterations:
+                                unconverged += 1
+                                break
+                            J = step.jacobian(x, fx)
+                            measured_gain = max(measured_gain, loop_gain(J)) if math.isfinite(measured_gain) \
+                                else loop_gain(J)
+                            B = J - np.eye(len(x))
+                        if step.passes >= max_iterations:
+                            unconverged += 1
+                            break
+                        dx = np.linalg.solve(B, -r)
+                        x1 = x + dx
+                        f1 = step(x1)
+                        r1 = f1 - x1
+                        if np.max(np.abs(r1)) > NEWTON_CONTRACTION * np.max(np.abs(r)):
+                            B = None        # a poor step: the Jacobian is measured anew
+                        else:               # Broyden's update: B dx = r1 - r
+                            B = B + np.outer(r1 - r - B @ dx, dx) / float(dx @ dx)
+                        x, fx, r = x1, f1, r1
+            except FmuError as exc:
+                cause = str(exc)
+                step.restore()
+                gain = step.gain_here(start)
+                raise CouplingError(label, t_n, cause, gain, f"measured at t = {t_n:.6g} s") from None
+            finally:
+                iterations.append(step.passes)
+                step.free()
         V = vehicle.get(run.vehicle_outputs)
         C = [run.fmus[nm].get(run.castor_outputs) for nm in names]
         for k in v_rec:
@@ -465,7 +606,8 @@ def _run_vehicle(run: _VehicleRun, h: float, n: int, master: str, tolerance: flo
     t = np.linspace(0.0, n * h, n + 1)
     return VehicleCosimResult(t, {k: np.array(v) for k, v in v_rec.items()},
                               [{k: np.array(v) for k, v in rec.items()} for rec in c_rec], master, h,
-                              dict(run.do_steps), np.array(iterations), unconverged)
+                              dict(run.do_steps), np.array(iterations), unconverged, gain0, measured_gain,
+                              iteration if master == "loop" else "")
 
 
 @dataclass
@@ -488,6 +630,7 @@ class ErrorTable:
     rows: list[ErrorRow]
     reference_rhs: int
     delta_max: float            # max |delta_ref| [rad]
+    loop_gain: float = math.nan     # at t = 0 (VehicleCosimResult.loop_gain_at_start)
 
     def errors(self, master: str) -> list[float]:
         return [r.delta_error for r in self.rows if r.master == master]
@@ -534,12 +677,13 @@ def error_table(ssp: str | pathlib.Path, steps: tuple[float, ...] = (4e-3, 2e-3,
     times = np.linspace(0.0, n * fine, n + 1)
     ref = monolithic(system, times, rtol=reference_rtol)
     delta_max = max(float(np.abs(c["delta"]).max()) for c in ref.castors)
-    rows = []
+    rows, gain = [], math.nan
     for master in masters:
         for h, q in zip(steps, ratios):
             r = cosimulate_vehicle(ssp, h, stop, master)
+            gain = r.loop_gain_at_start
             k = int(round(q))
             d = max(float(np.abs(c["delta"] - rc["delta"][::k]).max()) for c, rc in zip(r.castors, ref.castors))
             p = float(np.abs(r.vehicle["psi"] - ref.vehicle["psi"][::k]).max())
             rows.append(ErrorRow(master, h, d / delta_max, p, r.total_do_steps, float(r.iterations.mean())))
-    return ErrorTable(system.name, rows, ref.n_rhs, delta_max)
+    return ErrorTable(system.name, rows, ref.n_rhs, delta_max, gain)

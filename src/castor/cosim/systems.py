@@ -37,7 +37,8 @@ import numpy as np
 
 from castor import vehicle as veh
 from castor.io.csv_files import replaced_atomically
-from castor.spec.errors import ArgumentError
+from castor.spec.errors import ArgumentError, IntegrationError
+from castor.spec.schema import MAX_ANGLE
 from castor.spec.variables import PARAMETERS as CASTOR_PARAMETERS
 from castor.spec.variables import by_name, typed_value
 
@@ -399,7 +400,11 @@ class _Coupled:
 def monolithic(system: VehicleSystem, times: np.ndarray, rtol: float = 1e-11, atol: float = 1e-12,
                backend: str | None = "c") -> MonolithicResult:
     """The vehicle and its castors integrated together (one DOP853, ``rtol``/``atol``) from the castors'
-    consistent initial states; the vehicle's state and the castors' outputs at ``times`` [s]."""
+    consistent initial states; the vehicle's state and the castors' outputs at ``times`` [s].
+
+    The model's range is checked as the FMUs check it (an event of the integration): a castor's |delta|
+    or |psi| reaching castor.spec.schema.MAX_ANGLE, or the vehicle's forward speed reaching 0, ends the
+    run with an IntegrationError naming the time and the quantity; no values past it are returned."""
     from scipy.integrate import solve_ivp
     times = np.asarray(times, dtype=float)
     f = _Coupled(system, backend)
@@ -409,7 +414,31 @@ def monolithic(system: VehicleSystem, times: np.ndarray, rtol: float = 1e-11, at
         # at rest on the support: the initial state's velocities do not depend on the accelerations
         states.append(kernel.initial_state(f.castor_inputs(x0, k, (0.0, 0.0, 0.0))))
     z = np.concatenate([x0, *states])
-    sol = solve_ivp(f, (float(times[0]), float(times[-1])), z, method="DOP853", t_eval=times, rtol=rtol, atol=atol)
+
+    def in_range(t: float, zt: np.ndarray) -> float:
+        """> 0 while every castor's |delta|, |psi| is below MAX_ANGLE and the vehicle's u above 0."""
+        _, inputs = f.solve(t, zt)
+        margins = [float(zt[3])]
+        for kernel, s, u in zip(f.kernels, f.split(zt), inputs):
+            out = kernel.outputs(s, u)
+            margins += [MAX_ANGLE - abs(out["delta"]), MAX_ANGLE - abs(out["psi"])]
+        return min(margins)
+
+    in_range.terminal = True        # type: ignore[attr-defined]
+    sol = solve_ivp(f, (float(times[0]), float(times[-1])), z, method="DOP853", t_eval=times, rtol=rtol, atol=atol,
+                    events=in_range)
+    if sol.status == 1:             # the model's range left: no values past it
+        t_out = float(sol.t_events[0][0])
+        z_out = sol.y_events[0][0]
+        _, inputs = f.solve(t_out, z_out)
+        where = f"the vehicle's forward speed u = {z_out[3]:.4g} m/s at t = {t_out:.6g} s left its range (u > 0)"
+        for k, (kernel, s, u) in enumerate(zip(f.kernels, f.split(z_out), inputs), start=1):
+            out = kernel.outputs(s, u)
+            for name in ("delta", "psi"):
+                if abs(out[name]) >= MAX_ANGLE * (1.0 - 1e-9):
+                    where = (f"castor {k}'s {name} = {out[name]:.4g} rad at t = {t_out:.6g} s left the model's range "
+                             f"(|{name}| <= {MAX_ANGLE:g} rad): the castor diverged")
+        raise IntegrationError(f"the monolithic reference of {system.name}: {where}; it returns no values past it")
     if not sol.success:
         raise RuntimeError(f"the monolithic reference failed: {sol.message}")
     vehicle = {name: sol.y[i] for i, name in enumerate(veh.STATE_NAMES)}

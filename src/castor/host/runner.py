@@ -396,6 +396,11 @@ class CastorFMU:
             self._call("fmi2ExitInitializationMode", self._slave.exitInitializationMode)
         self.time = start_time
 
+    def set(self, values: Mapping[str, float | bool]) -> None:
+        """Set variables by name (FmuError naming the FMU's message when refused)."""
+        with deferred_interrupts():
+            self._call("fmi2SetReal", self._set, dict(values))
+
     def step(self, step_size: float, inputs: Mapping[str, float] | None = None) -> None:
         """Set the inputs (values for this step) and do one communication step."""
         with deferred_interrupts():

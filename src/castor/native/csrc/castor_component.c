@@ -270,11 +270,13 @@ double castor_last_successful_time(const castor_component *c)
 
 unsigned castor_abi_version(void) { return CASTOR_ABI_VERSION; }
 
-/* the start time (the model starts there); a stop time is checked and not needed (steps end where the
- * caller says), nor is the tolerance (the integrator's are the parameters rtol and atol) */
+/* the start time (the model starts there); a stop time, which no step may pass (castor_do_step); a
+ * tolerance, which becomes the parameter rtol (its range; a value of rtol set afterwards replaces it).
+ * Everything is checked before anything changes. */
 int castor_setup_experiment(castor_component *c, const castor_experiment *e)
 {
     char a[40], b[40];
+    const castor_variable *rtol = parameter(CASTOR_P_rtol);
     if (castor_call_allowed(c, CASTOR_CALL_SETUP)) return CASTOR_STATUS_ERROR;
     if (e == NULL) {
         castor_log(c, CASTOR_STATUS_ERROR, "no experiment given (NULL)");
@@ -290,7 +292,18 @@ int castor_setup_experiment(castor_component *c, const castor_experiment *e)
                    "time %s s", repr(e->stop_time, a, sizeof(a)), repr(e->start_time, b, sizeof(b)));
         return CASTOR_STATUS_ERROR;
     }
+    if (e->has_tolerance && !castor_value_in_range(rtol, e->tolerance)) {
+        castor_log(c, CASTOR_STATUS_ERROR, "tolerance = %s is invalid: allowed %g <= tolerance <= %g (it sets the "
+                   "integrator's relative tolerance, the parameter rtol, whose range this is)",
+                   repr(e->tolerance, a, sizeof(a)), rtol->low, rtol->high);
+        return CASTOR_STATUS_ERROR;
+    }
     c->start_time = e->start_time;
+    c->experiment = *e;
+    if (e->has_tolerance) {
+        c->par[CASTOR_P_rtol] = e->tolerance;
+        c->changed[CASTOR_P_rtol] = 1;
+    }
     c->out_valid = 0;
     return CASTOR_STATUS_OK;
 }
@@ -589,7 +602,7 @@ static int discard(castor_component *c, double t)
 
 int castor_do_step(castor_component *c, double current_time, double step_size)
 {
-    char a[40], b[40];
+    char a[40], b[40], d[40];
     if (castor_call_allowed(c, CASTOR_CALL_STEP)) return CASTOR_STATUS_ERROR;
     const double t = c->sim.t;
     const double tolerance = CASTOR_TIME_TOLERANCE_ULPS * DBL_EPSILON * fmax(fabs(t), fabs(current_time));
@@ -603,6 +616,15 @@ int castor_do_step(castor_component *c, double current_time, double step_size)
         castor_log(c, CASTOR_STATUS_ERROR, "step size = %s s at t = %s s is invalid: allowed > 0 and large enough "
                    "to advance the model's time", repr(step_size, a, sizeof(a)),
                    repr(current_time, b, sizeof(b)));
+        return CASTOR_STATUS_ERROR;
+    }
+    /* a defined stop time: no step ends past it (a time summed step by step may pass it by rounding) */
+    const double stop = c->experiment.stop_time;
+    if (c->experiment.has_stop_time
+        && current_time + step_size > stop + fmax(CASTOR_STOP_TIME_TOLERANCE * step_size, tolerance)) {
+        castor_log(c, CASTOR_STATUS_ERROR, "the step from t = %s s over %s s ends past the experiment's stopTime = "
+                   "%s s: allowed steps that end at or before it", repr(current_time, a, sizeof(a)),
+                   repr(step_size, b, sizeof(b)), repr(stop, d, sizeof(d)));
         return CASTOR_STATUS_ERROR;
     }
     /* unchanged inputs continue the integrator as it is (the common case) */

@@ -37,6 +37,7 @@ typedef void (*castor_logger)(void *env, int status, const char *category, const
 typedef struct castor_component castor_component;
 
 #define CASTOR_TIME_TOLERANCE_ULPS 16.0        /* doStep's time may differ from the model's by this many ulps */
+#define CASTOR_STOP_TIME_TOLERANCE 1e-9        /* a step may end past a defined stop time by this much of its size */
 #define CASTOR_MESSAGE_SIZE 1024
 
 /* model: the model identifier the messages name ("CastorNative"), copied; NULL: "this model" */
@@ -48,10 +49,10 @@ CASTOR_API int castor_component_reset(castor_component *c);
 /* the experiment (FMI 2.0 sets it up in a call of its own, FMI 3.0 when initialization begins) */
 typedef struct {
     double start_time;              /* [s] */
-    int has_stop_time;              /* 1: stop_time is given */
+    int has_stop_time;              /* 1: stop_time is given: no step may end past it */
     double stop_time;               /* [s], at or after start_time */
-    int has_tolerance;              /* 1: tolerance is given (accepted; the integrator uses rtol and atol) */
-    double tolerance;
+    int has_tolerance;              /* 1: tolerance is given: it becomes the parameter rtol */
+    double tolerance;               /* within rtol's range (the catalogue's) */
 } castor_experiment;
 
 CASTOR_API int castor_setup_experiment(castor_component *c, const castor_experiment *experiment);
@@ -103,6 +104,8 @@ struct castor_component {
     double impulse[2], pending_impulse[2];
     int has_sim;                        /* the sim runs (after initialization) */
     castor_sim sim;
+    /* the experiment as set up (not saved: a restored state keeps the instance's) */
+    castor_experiment experiment;
     /* derived, not saved */
     int out_valid;                      /* out[] holds the outputs of the current state and inputs */
     double out[CASTOR_N_OUTPUTS];

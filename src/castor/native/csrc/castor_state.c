@@ -538,6 +538,7 @@ int castor_state_restore(castor_component *c, const unsigned char *bytes, size_t
         scratch->env = c->env;
         scratch->debug_logging = c->debug_logging;
         memcpy(scratch->model, c->model, sizeof(scratch->model));
+        scratch->experiment = c->experiment;
         scratch->out_valid = 0;
         *c = *scratch;
     }
