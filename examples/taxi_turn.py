@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """A vehicle that turns, carried on castors: an aircraft's castoring nose wheel through an S-turn
 (stable at 4 m/s, shimmying at 6.5 m/s) and a trolley on two castors, co-simulated from their SSPs;
-the error table of the Jacobi, Gauss-Seidel and loop-solving masters against the monolithic reference.
+the error table of the Jacobi, Gauss-Seidel, one-pass and loop-solving masters against the monolithic
+reference.
 
     python examples/taxi_turn.py [--out out/examples] [--show]
 

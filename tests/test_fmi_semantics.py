@@ -291,7 +291,8 @@ def test_an_inconsistent_experiment_is_refused(any_fmu, tolerance, start, stop, 
     with CastorFMU(any_fmu) as fmu:
         with pytest.raises(FMICallException):
             fmu._fmu.setupExperiment(tolerance, start, stop)
-        assert fmu.messages[-1].startswith("[error] fmi2SetupExperiment: ") and message in fmu.messages[-1], fmu.messages
+        last = fmu.messages[-1]
+        assert last.startswith("[error] fmi2SetupExperiment: ") and message in last, fmu.messages
         assert fmu.get(["rtol"])["rtol"] == 1e-9
         _experiment(fmu, None, 0.0, None)
         assert len(_delta_after(fmu, 2)) == 2
