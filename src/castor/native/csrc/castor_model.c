@@ -9,6 +9,7 @@
 #include <string.h>
 #include "castor_model.h"
 #include "castor_rules.h"
+#include "castor_libm.h"   /* before the terms: their sin, cos, pow are castor's own */
 #include "castor_terms.h"
 
 #ifndef M_PI
