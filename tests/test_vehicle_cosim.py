@@ -237,7 +237,8 @@ def test_castor_cosim_writes_the_ssp_the_csv_and_the_plot(castor_fmu, vehicle_fm
     assert len((tmp_path / "run.csv").read_text().splitlines()) == 52
     assert (tmp_path / "run.png").stat().st_size > 10_000
     bad = cli("cosim", ssp, "--master", "bogus", "--out", tmp_path / "x.csv")
-    assert bad.returncode == 2 and "--master 'bogus' is invalid: allowed jacobi, gauss-seidel, one-pass, loop" in bad.stderr
+    assert bad.returncode == 2
+    assert "--master 'bogus' is invalid: allowed jacobi, gauss-seidel, one-pass, loop" in bad.stderr
     bad = cli("cosim", ssp, "--write-system", "Bicycle")
     assert bad.returncode == 2 and "allowed NoseGearStable, NoseGearShimmy, Trolley" in bad.stderr
 
