@@ -4,7 +4,8 @@
 // libstdc++.a was compiled against this machine's glibc, and a few of its objects refer to
 // symbols that newer glibc releases added. The builder links with --wrap for each of them, so
 // those references land here, and these call the version glibc 2.17 already had (glibc keeps old
-// versions for old binaries: the same function, bound by symbol version).
+// versions for old binaries: the same function, bound by symbol version). The versions named are
+// x86-64's (GLIBC_2.2.5 is its first); castor builds the layer on linux64 only (platform_folder).
 #include <pthread.h>
 #include <sys/stat.h>
 
