@@ -49,11 +49,12 @@ __all__ = [
 
 
 def __getattr__(name: str) -> Any:
-    if name == "physics":
-        # as when these were imported eagerly: castor.spec.parameters etc. after 'import castor'
+    if name in ("physics", "spec"):
+        # the packages of the public names, as when these were imported eagerly: castor.physics.simulation,
+        # castor.spec.parameters etc. after 'import castor'
         for sub in sorted(set(_LAZY.values())):
             importlib.import_module(sub, __name__)
-        return importlib.import_module(".physics", __name__)
+        return importlib.import_module(f".{name}", __name__)
     module = _LAZY.get(name)
     if module is None:
         raise AttributeError(f"module 'castor' has no attribute {name!r}")
