@@ -269,3 +269,77 @@ def test_every_fmu_carries_the_package_version(castor_fmu, native_fmu, chassis_f
         assert read_model_description(str(fmu)).version == castor.__version__, fmu.name
     for name in (CHASSIS_SCRIPT, "castor_vehicle_slave.py"):
         assert 'VERSION = "0+unknown"' in slave_script(name).read_text(), name
+
+
+# ------------------------------------------------------------------ per-build module names
+
+PER_BUILD = r"^(castor_fmu_[0-9a-f]{16}_slave|castor_(chassis|vehicle)_slave_[0-9a-f]{16})$"
+
+
+def test_every_pythonfmu_fmu_names_its_modules_per_build(castor_fmu, chassis_fmu, vehicle_fmu):
+    """Castor.fmu, Chassis.fmu and Vehicle.fmu import their slave (and Vehicle.fmu its equations) under
+    names that are a hash of the build (castor.build.builder._per_build_names; Castor.fmu's bundle):
+    slavemodule.txt names a per-build module whose script is in resources/, no script keeps a fixed
+    name, and Vehicle.fmu's slave imports its equations under theirs."""
+    import re
+    for fmu in (castor_fmu, chassis_fmu, vehicle_fmu):
+        with zipfile.ZipFile(fmu) as z:
+            module = z.read("resources/slavemodule.txt").decode()
+            assert re.match(PER_BUILD, module), (fmu.name, module)
+            assert f"resources/{module}.py" in z.namelist(), fmu.name
+            fixed = {"resources/castor_chassis_slave.py", "resources/castor_vehicle_slave.py",
+                     "resources/castor_vehicle_equations.py", "resources/castor_fmu_slave.py"}
+            assert not fixed & set(z.namelist()), fmu.name
+            if fmu == vehicle_fmu:
+                suffix = module.rsplit("_", 1)[1]
+                assert f"import castor_vehicle_equations_{suffix} as eq" in z.read(f"resources/{module}.py").decode()
+                assert f"resources/castor_vehicle_equations_{suffix}.py" in z.namelist()
+
+
+def test_per_build_names_follow_the_content():
+    """The same resources give the same names (builds stay byte for byte reproducible); one byte more in
+    any resource (here the equations) gives new names to every module of the build, and the slave's
+    imports of the renamed modules follow (import and from-import), other imports untouched."""
+    from castor.build.builder import _per_build_names
+    members = {"resources/slavemodule.txt": b"castor_vehicle_slave",
+               "resources/castor_vehicle_slave.py": b"import math\nimport castor_vehicle_equations as eq\n"
+                                                    b"from castor_vehicle_equations import step\n",
+               "resources/castor_vehicle_equations.py": b"def step(): pass\n", "modelDescription.xml": b"<x/>"}
+    sources = ["castor_vehicle_slave.py", "castor_vehicle_equations.py"]
+    first, again = _per_build_names(dict(members), sources), _per_build_names(dict(members), sources)
+    changed = _per_build_names({**members, "resources/castor_vehicle_equations.py": b"def step(): pass\n\n"},
+                               sources)
+    assert first == again
+    slave, other = first["resources/slavemodule.txt"].decode(), changed["resources/slavemodule.txt"].decode()
+    assert slave != other and slave.startswith("castor_vehicle_slave_") and other.startswith("castor_vehicle_slave_")
+    suffix = slave.rsplit("_", 1)[1]
+    text = first[f"resources/{slave}.py"].decode()
+    assert text == (f"import math\nimport castor_vehicle_equations_{suffix} as eq\n"
+                    f"from castor_vehicle_equations_{suffix} import step\n")
+    assert first["modelDescription.xml"] == b"<x/>"
+
+
+@pytest.mark.slow
+def test_two_pythonfmu_fmus_in_one_process_import_their_own_modules(chassis_fmu, vehicle_fmu, castor_fmu, tmp_path):
+    """Chassis.fmu, Vehicle.fmu and Castor.fmu run in one interpreter (fmpy in a fresh process: pythonfmu's
+    layer imports the slaves into it) and each per-build module in sys.modules is the file of its own
+    extracted FMU; no fixed slave name is imported."""
+    import re
+    code = f"""
+import json, sys
+from fmpy import extract, simulate_fmu
+found = {{}}
+for fmu in {[str(chassis_fmu), str(vehicle_fmu), str(castor_fmu)]!r}:
+    folder = str(extract(fmu))
+    simulate_fmu(folder, stop_time=0.002, step_size=0.001)
+    module = open(folder + "/resources/slavemodule.txt").read()
+    found[module] = (sys.modules[module].__file__, folder)
+print(json.dumps([found, sorted(m for m in sys.modules if m.startswith("castor_") and "_slave" in m)]))
+"""
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    found, imported = json.loads(proc.stdout.splitlines()[-1])
+    assert len(found) == 3 and sorted(found) == imported, (found, imported)
+    for module, (path, folder) in found.items():
+        assert re.match(PER_BUILD, module), module
+        assert pathlib.Path(path).resolve().is_relative_to(pathlib.Path(folder).resolve()), (module, path, folder)

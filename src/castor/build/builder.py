@@ -240,7 +240,34 @@ def _pythonfmu_builder_members(script: str, structure: dict, table: dict,
                     text = postprocess_model_description(data.decode("utf-8"), structure, table)
                     data = _normalize_header(text).encode("utf-8")
                 members[item.filename] = data
-    return members
+    return _per_build_names(members, [script, *(project_files or {})])
+
+
+def _per_build_names(members: dict[str, bytes], sources: list[str]) -> dict[str, bytes]:
+    """The members with the slave script's and its project modules' (``sources``, file names under
+    resources/) module names made per build, ``NAME_<16 hex digits>``: a hash of every resource, as
+    Castor.fmu's bundle is named. pythonfmu's layer imports the slave into the interpreter of the
+    process, whose ``sys.modules`` all FMUs share: two builds under one name would find each other's
+    modules. slavemodule.txt names the renamed script; imports of the renamed modules follow."""
+    stems = [pathlib.Path(name).stem for name in sources if name.endswith(".py")]
+    digest = hashlib.sha256()
+    for name in sorted(members):
+        if name.startswith("resources/") and name != "resources/slavemodule.txt":
+            digest.update(name.encode() + hashlib.sha256(members[name]).digest())
+    renamed = {stem: f"{stem}_{digest.hexdigest()[:16]}" for stem in stems}
+    pattern = re.compile(r"^(\s*(?:import|from)\s+)(" + "|".join(map(re.escape, stems)) + r")\b", re.M)
+    out: dict[str, bytes] = {}
+    for name, data in members.items():
+        stem = pathlib.Path(name).stem
+        if name == f"resources/{stem}.py" and stem in renamed:
+            text = pattern.sub(lambda m: m.group(1) + renamed[m.group(2)], data.decode("utf-8"))
+            out[f"resources/{renamed[stem]}.py"] = text.encode("utf-8")
+        else:
+            out[name] = data
+    if members.get("resources/slavemodule.txt", b"").decode().strip() != stems[0]:
+        raise RuntimeError(f"pythonfmu's slavemodule.txt does not name {sources[0]}")
+    out["resources/slavemodule.txt"] = renamed[stems[0]].encode()
+    return out
 
 
 def _slave_module(script: str, modules: dict[str, ModuleType] | None = None) -> ModuleType:
