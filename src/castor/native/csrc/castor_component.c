@@ -6,6 +6,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include "castor_libm.h"
 #include "castor_component.h"
 #include "castor_rules.h"
 

@@ -2,6 +2,7 @@
  * python -m castor.native.rule_code rewrites it. */
 #include <math.h>
 #include <stdio.h>
+#include "castor_libm.h"   /* castor's sin, cos, tan */
 #include "castor_rules.h"
 
 typedef struct {
