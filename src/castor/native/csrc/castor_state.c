@@ -21,6 +21,7 @@
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
+#include "castor_libm.h"
 #include "castor_component.h"
 
 #define HEADER_SIZE (CASTOR_STATE_MAGIC_SIZE + 12)
@@ -744,6 +745,7 @@ int castor_state_restore(castor_component *c, const unsigned char *bytes, size_t
         scratch->env = c->env;
         scratch->debug_logging = c->debug_logging;
         memcpy(scratch->model, c->model, sizeof(scratch->model));
+        scratch->experiment = c->experiment;
         scratch->out_valid = 0;
         *c = *scratch;
     }
