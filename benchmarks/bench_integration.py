@@ -123,7 +123,7 @@ STRAIGHTFORWARD = textwrap.dedent('''
     from castor.physics.inputs import InputValues
     from castor.physics.manifold import Manifold
     p = castor.Parameters()
-    dyn, u = CastorDynamics(p), InputValues(40.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    dyn, u = CastorDynamics(p), InputValues(v=40.0)
     q0, qd0 = Manifold(dyn).consistent_initial_state(0.0, 0.0, p.delta_dot_0, 0.0, u)
     def rhs(t, x):
         q, qd = x[:6], x[6:]

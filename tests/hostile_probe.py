@@ -401,13 +401,14 @@ def probe_null_status_value(fmu: str, args: dict) -> dict:
 
 
 def probe_inputs_in_range(fmu: str, args: dict) -> dict:
-    """In-range inputs held by the master over many steps: never refused mid-step."""
+    """In-range inputs held by the master over many steps (set again at every communication point, so
+    that each step starts from them): never refused mid-step."""
     host = Host(fmu)
     f = host.slave()
     host.start(f, args.get("parameters", {}))
-    host.set(f, args["inputs"])
     t, statuses = 0.0, []
     for _ in range(args.get("steps", 20)):
+        host.set(f, args["inputs"])
         statuses.append(status_of(f.doStep, t, 1e-3)[0])
         t += 1e-3
     return {"statuses": statuses, "messages": [m for m in host.messages["probe"] if "illegal" not in m][-4:]}

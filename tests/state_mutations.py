@@ -298,7 +298,7 @@ def _semantic(record: Record, rng: random.Random, kind: str) -> tuple[str, tuple
             x = rng.choice((var.low, var.high))
             for fieldname in ("inputs", "last_inputs", "held_inputs"):
                 g(fieldname).values[INPUT_INDEX[var.name]] = x
-        g("inputs_dirty").values = [rng.randrange(2)]
+        g("inputs_set").values = [rng.randrange(2) for _ in g("inputs_set").values]
         return kind, ("inputs", "last_inputs", "held_inputs", "state")
     if kind == "state_range":
         s = g("state").values

@@ -15,8 +15,9 @@ def random_state(rng):
     q = np.array([rng.normal(), rng.normal(0, 0.1), 0.9, rng.uniform(-0.5, 0.5), rng.uniform(-0.3, 0.3),
                   rng.uniform(0, 6)])
     qd = rng.normal(0, 3, 6)
-    u = InputValues(rng.uniform(1, 40), rng.normal(), rng.normal(0, 0.01), rng.normal(0, 0.1), rng.normal(),
-                    rng.uniform(0, 5e3), rng.normal(0, 50))
+    u = InputValues(v=rng.uniform(1, 40), v_dot=rng.normal(), y_support=rng.normal(0, 0.01),
+                    vy_support=rng.normal(0, 0.1), vy_support_dot=rng.normal(), F_load=rng.uniform(0, 5e3),
+                    M_steer=rng.normal(0, 50))
     return q, qd, u
 
 
@@ -58,7 +59,7 @@ def test_normal_row_is_the_gradient_of_the_contact_height():
         grad = np.array([(dyn.contact_height(q + h * e) - dyn.contact_height(q - h * e)) / (2 * h)
                          for e in np.eye(6)])
         # central difference O(h^2)
-        np.testing.assert_allclose(dyn.velocity_rows(q, InputValues(0, 0, 0, 0, 0, 0, 0))[2], grad, atol=1e-8)
+        np.testing.assert_allclose(dyn.velocity_rows(q, InputValues())[2], grad, atol=1e-8)
 
 
 def test_wheel_spin_alone_moves_the_contact_point_backwards():

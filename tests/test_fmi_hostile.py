@@ -305,10 +305,11 @@ def test_reset_after_a_fatal_error_refuses_and_does_not_crash(chassis_fmu):
 
 @pytest.mark.slow
 def test_in_range_inputs_are_never_refused_mid_step(any_fmu):
-    """vy_support = 99 m/s with ay_support = 1e4 m/s2 (both in range) held over 20 steps: on an
-    elastic support every step is fmi2OK; on the rigid one the castor may diverge (a Discard with
-    the castor's own reason), but no step refuses an input the master set in range."""
-    inputs = {"vy_support": 99.0, "ay_support": 1e4}
+    """vy_support = 99 m/s with ay_support = 1e4 m/s2 (both in range) from y_support = 0, set by the
+    master at each of 20 steps (each step starts from them): on an elastic support every step is
+    fmi2OK; on the rigid one the castor may diverge (a Discard with the castor's own reason), but no
+    step refuses an input the master set in range."""
+    inputs = {"y_support": 0.0, "vy_support": 99.0, "ay_support": 1e4}
     r = probe("inputs_in_range", any_fmu, {"inputs": inputs, "parameters": {"rigid_lateral": False}})
     assert r["statuses"] == [0] * 20, r
     r = probe("inputs_in_range", any_fmu, {"inputs": inputs})

@@ -87,6 +87,50 @@ def test_an_input_change_reaches_the_dependent_outputs_at_once(any_fmu):
     assert run(False)[2] == after
 
 
+def test_a_master_that_sets_one_input_leaves_the_others_held(any_fmu):
+    """Inputs are independent (docs/fmu_interface.md, Communication steps): a master sets a moving
+    support once (y_support, vy_support) and then F_load only, a new value at every step. The hinge
+    of the rigid support follows the ramp y_support + vy_support t at every communication point
+    (closed form: the support is never sent back to the y_support set at t = 0); setting F_load
+    leaves y, y_P and delta_dot as they were (none declares a dependency on F_load), to rounding;
+    and y_support reads back as the value set."""
+    _, outputs, _ = _structure(any_fmu)
+    watched = ["y", "y_P", "delta_dot"]
+    assert all("F_load" not in outputs[n] for n in watched)
+    y0, vy, h = 0.002, 0.05, 1e-3
+    with CastorFMU(any_fmu) as fmu:
+        fmu.initialize(inputs={"y_support": y0, "vy_support": vy, "F_load": 500.0})
+        for k in range(1, 201):
+            fmu.step(h)
+            before = fmu.get([*watched, "F_A_z"])
+            # the ramp to rounding: a snap back would be vy t = 5e-5 m per step and more
+            assert before["y"] == pytest.approx(y0 + vy * k * h, abs=1e-12), k
+            fmu._set({"F_load": 500.0 + 10.0 * k})
+            after = fmu.get([*watched, "F_A_z", "y_support"])
+            for name in watched:     # the jump's projection: a velocity constraint unchanged, rounding only
+                assert after[name] == pytest.approx(before[name], rel=1e-12, abs=1e-15), (k, name)
+            assert after["F_A_z"] - before["F_A_z"] == pytest.approx(10.0, abs=1e-6)     # the load applies
+            assert after["y_support"] == y0      # each input keeps its last set value
+
+
+def test_a_held_motion_carried_out_of_its_range_is_refused_by_name(any_fmu):
+    """vy_support = 99 m/s and ay_support = 1e4 m/s2 set once: the held motion reaches 109 m/s after
+    one step, outside vy_support's range (|vy_support| <= 100 m/s), so the next step is fmi2Error
+    naming vy_support and its range, the model stays where it was, and setting vy_support anew
+    lets it go on."""
+    from castor.fmu.runner import FmuError
+    with CastorFMU(any_fmu) as fmu:
+        fmu.initialize({"rigid_lateral": False}, {"vy_support": 99.0, "ay_support": 1e4})
+        fmu.step(1e-3)
+        x = fmu.get(["x"])["x"]
+        with pytest.raises(FmuError):
+            fmu.step(1e-3)
+        text = "\n".join(fmu.messages)
+        assert "vy_support = 109" in text and "-100 <= vy_support <= 100 m/s" in text, text
+        assert fmu.get(["x"])["x"] == x
+        fmu.step(1e-3, {"vy_support": 99.0})
+
+
 def test_declared_dependencies_match_what_the_fmu_does(any_fmu):
     """For every input and output: perturb the input at a communication point (from a saved
     FMU state) and read the outputs. An output that changes must be declared dependent, and

@@ -13,6 +13,7 @@ from castor import Parameters
 from castor.fmu.model_description import UNITS
 from castor.physics.parameters import PARAMETER_UNITS
 from castor.physics.simulation import IMPULSE_DESCRIPTIONS, OUTPUT_UNITS
+from castor.physics.variables import INPUT_NAMES, INPUTS
 from castor.fmu.runner import CastorFMU
 from castor.physics.dynamics import CastorDynamics
 from castor.physics.manifold import Manifold
@@ -33,9 +34,7 @@ def test_fmu_validates_and_declares_units(any_fmu):
     assert len(variables) >= 50
     # the model's own unit tables (parameters, outputs, inputs), not the XML's descriptions
     model_units = {**PARAMETER_UNITS, **OUTPUT_UNITS, **{k: v[0] for k, v in IMPULSE_DESCRIPTIONS.items()},
-                   "offset": "m", "v": "m/s", "y_support": "m", "vy_support": "m/s", "F_load": "N",
-                   "M_steer": "N.m", "ay_support": "m/s2", "psi_support": "rad", "r_support": "rad/s",
-                   "rd_support": "rad/s2", "ax_support": "m/s2"}
+                   "offset": "m", **{v.name: v.unit for v in INPUTS}}
     for sv in variables:
         unit = model_units[sv.get("name")]
         real = sv.find("Real")
@@ -45,8 +44,7 @@ def test_fmu_validates_and_declares_units(any_fmu):
         elif real is not None:
             assert real.get("unit") is None, sv.get("name")
     names = {sv.get("name") for sv in variables}
-    expected = set(Parameters.names()) | set(castor.OUTPUT_NAMES) | {"v", "y_support", "vy_support",
-                                                                     "F_load", "M_steer", "offset"}
+    expected = set(Parameters.names()) | set(castor.OUTPUT_NAMES) | set(INPUT_NAMES) | {"offset"}
     assert expected <= names, expected - names
     experiment = root.find("DefaultExperiment")
     assert (experiment.get("startTime"), experiment.get("stopTime"), experiment.get("stepSize")) == \
@@ -76,13 +74,13 @@ def test_results_do_not_depend_on_the_communication_step(fmu):
                                     {"psi_support": 0.1, "r_support": 0.2, "rd_support": 0.1, "ax_support": -0.5}],
                          ids=["ramp", "accelerating", "yawing"])
 def test_constant_support_motion_holds_from_the_start_as_in_castor_simulate(any_fmu, motion):
-    # constants that move the support mean the motion held from t = 0 in both APIs; the FMU starts
-    # each step from the values set, so the harness sets the continued ones (0.05 m/s for 1 s: the
-    # support would stay near y = 0 if it did not)
+    # constants that move the support mean the motion held from t = 0 in both APIs: the harness sets
+    # them once and the FMU carries the motion on (0.05 m/s for 1 s: the support would stay near y = 0
+    # if each step started again from the y_support set)
     with CastorFMU(any_fmu) as fmu:
         run = fmu.run(inputs=dict(motion, v=20.0), outputs=["delta", "x", "y"]).raise_for_error()
     reference = castor.simulate(Parameters(), v=20.0, t_end=1.0, **motion)
-    # one integrator, one algorithm: the continued inputs differ from the held ones by round-off,
+    # one integrator, one algorithm: the signal re-based at each step differs from the held one by round-off,
     # which the step-size control turns into ~1e-10 (rtol 1e-9)
     for name in ("x", "y"):
         np.testing.assert_allclose(run[name], reference[name], rtol=0, atol=1e-12, err_msg=name)
@@ -165,15 +163,15 @@ def test_wrench_outputs_agree_with_multipliers_and_lagrange_projections():
         dyn = CastorDynamics(p)
         man = Manifold(dyn)
         for _ in range(10):
-            u = InputValues(rng.uniform(5, 40), rng.normal(), 0.01, rng.normal(0, 0.1), rng.normal(),
-                            rng.uniform(0, 3000), rng.normal(0, 20))
+            u = InputValues(v=rng.uniform(5, 40), v_dot=rng.normal(), y_support=0.01, vy_support=rng.normal(0, 0.1),
+                            vy_support_dot=rng.normal(), F_load=rng.uniform(0, 3000), M_steer=rng.normal(0, 20))
             q, qd = man.consistent_initial_state(rng.uniform(-0.3, 0.3), rng.uniform(-0.01, 0.01),
                                                  rng.normal(0, 2), 0.0, u)
             out = output_values(dyn, man, q, qd, u)
             acc = dyn.accelerations(q, qd, u)
             F_A = np.array([out["F_A_x"], out["F_A_y"], out["F_A_z"]])
             M_A = np.array([out["M_A_x"], out["M_A_y"], out["M_A_z"]])
-            fy = -acc.lam[4] if rigid else p.K_lateral * (q[1] - u.y_s)
+            fy = -acc.lam[4] if rigid else p.K_lateral * (q[1] - u.y_support)
             expected = np.array([-acc.lam[3], fy, u.F_load])
             np.testing.assert_allclose(F_A, expected, rtol=0, atol=1e-6 * np.abs(expected).max() + 1e-9)
             geo = gen.geometry(q, (0.0, 0.0, 0.0), dyn.p)

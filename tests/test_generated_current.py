@@ -44,11 +44,13 @@ def test_generated_module_matches_the_derivation_at_random_states():
 
 
 def test_the_c_layout_is_generated_from_the_current_catalogue():
-    """castor_layout.h and castor_layout.c are what castor.native.layout writes from the catalogue and
-    the schema today (python -m castor.native.layout rewrites them)."""
+    """castor_layout.h, castor_layout.c and the inputs' Python fields are what castor.native.layout writes
+    from the catalogue and the schema today (python -m castor.native.layout rewrites them)."""
     from castor.native import layout
     assert layout.HEADER.read_text() == layout.header_text(), "castor_layout.h is stale: python -m castor.native.layout"
     assert layout.TABLES.read_text() == layout.tables_text(), "castor_layout.c is stale: python -m castor.native.layout"
+    assert layout.PYTHON_FIELDS.read_text() == layout.python_fields_text(), \
+        "castor/physics/input_fields.py is stale: python -m castor.native.layout"
 
 
 def test_no_positional_index_into_the_c_buffers_is_written_by_hand():

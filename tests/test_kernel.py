@@ -58,8 +58,8 @@ def test_backends_agree_at_random_states(lib, config):
         if k % 3 == 0:     # inside the freeplay's dead band and on the friction's steep tanh
             s[man.delta_index] = rng.uniform(-0.5, 0.5) * p.freeplay if p.freeplay else s[man.delta_index]
             s[reduced.keep[reduced.delta_dot_index]] = rng.uniform(-1.0, 1.0) * p.friction_rate
-        u = InputValues(rng.uniform(1, 40), rng.normal(), 0.003, rng.normal(0, 0.1), rng.normal(),
-                        rng.uniform(0, 3e3), rng.normal(0, 30))
+        u = InputValues(v=rng.uniform(1, 40), v_dot=rng.normal(), y_support=0.003, vy_support=rng.normal(0, 0.1),
+                        vy_support_dot=rng.normal(), F_load=rng.uniform(0, 3e3), M_steer=rng.normal(0, 30))
         a, b = c.rhs(s, u), py.rhs(s, u)
         # same expressions, different evaluation order: rounding only
         np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-11 * np.abs(b).max())

@@ -66,7 +66,7 @@ def test_inertias_that_break_the_triangle_inequality_are_accepted_with_a_warning
     from castor.physics.dynamics import CastorDynamics
     import numpy as np
     M = CastorDynamics(p).system(np.array([0, 0, -0.9, 0.1, 0.05, 0]), np.zeros(6),
-                                 castor.physics.inputs.InputValues(40, 0, 0, 0, 0, 0, 0))[0]
+                                 castor.physics.inputs.InputValues(v=40))[0]
     assert np.linalg.eigvalsh(M).min() > 0
 
 

@@ -82,7 +82,7 @@ def _tyre_powers(r: castor.SimulationResult) -> dict[str, np.ndarray]:
     dyn = CastorDynamics(p)
     tyre = dyn.tyre
     V, v_sy, r_h, yaw = (np.empty(len(r.t)) for _ in range(4))
-    still = InputValues(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)      # a support that does not yaw
+    still = InputValues()      # a support that does not yaw
     for i, (q, qd) in enumerate(zip(r.q, r.qd)):
         V[i], v_sy[i], r_h[i], yaw[i], _, _ = dyn.tyre_kinematics(q, qd, still)
     F, M, y = r["F_tyre"], r["M_tyre"], r["y_tyre"]
@@ -235,7 +235,7 @@ def test_relaxation_equation_reduces_to_somieskis_kinematics():
     dyn = CastorDynamics(p)
     psi, psid, y, V = 1e-4, 0.3, 1e-3, 30.0
     man = Manifold(dyn)                    # rigid support, camber locked: s = [x, delta, theta, deltad, y]
-    u = InputValues(V, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    u = InputValues(v=V)
     q, qd = man.full_state(np.array([0.0, psi, 0.0, psid, y]), u)
     V3, v_sy, r_h, r, _, _ = dyn.tyre_kinematics(q, qd, u)
     ydot = dyn.tyre.y_dot(y, V3, v_sy, r_h)

@@ -33,8 +33,10 @@ def _random_state(rng, man: Manifold, p: Parameters) -> np.ndarray:
 
 
 def _random_inputs(rng) -> InputValues:
-    return InputValues(rng.uniform(1, 40), rng.normal(), 0.003, rng.normal(0, 0.1), rng.normal(), rng.uniform(0, 3e3),
-                       rng.normal(0, 30), rng.normal(), rng.uniform(-3, 3), rng.normal(0, 1), rng.normal(0, 3))
+    return InputValues(v=rng.uniform(1, 40), v_dot=rng.normal(), y_support=0.003, vy_support=rng.normal(0, 0.1),
+                       vy_support_dot=rng.normal(), F_load=rng.uniform(0, 3e3), M_steer=rng.normal(0, 30),
+                       x_support=rng.normal(), psi_support=rng.uniform(-3, 3), r_support=rng.normal(0, 1),
+                       rd_support=rng.normal(0, 3))
 
 
 # ---------------------------------------------------------------- the two implementations, two derivations
@@ -66,7 +68,7 @@ def test_c_and_numpy_agree_and_the_multipliers_are_newton_eulers_force(config):
         F_A = np.array([on["F_A_x"], on["F_A_y"], on["F_A_z"]])
         np.testing.assert_allclose(F_A, -on_castor, rtol=0, atol=1e-11 * (1.0 + np.abs(F_A).max()))
         # the support-frame outputs are the ground-frame ones rotated by the heading
-        cs, sn = math.cos(u.psi_s), math.sin(u.psi_s)
+        cs, sn = math.cos(u.psi_support), math.sin(u.psi_support)
         assert on["F_support_x"] == pytest.approx(cs * F_A[0] + sn * F_A[1], abs=1e-9 * (1 + np.abs(F_A).max()))
         assert on["F_support_y"] == pytest.approx(-sn * F_A[0] + cs * F_A[1], abs=1e-9 * (1 + np.abs(F_A).max()))
 

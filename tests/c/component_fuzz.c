@@ -364,7 +364,7 @@ static void part_a_values(void)
                     CHECK(memcmp(&back, &x[i], sizeof(double)) == 0, "vr %u set to %.17g reads back %.17g",
                           (unsigned)vr, x[i], back);
                     S(set_real(c, vr, old));
-                    free(before);               /* 'changed' and 'inputs_dirty' are part of the state */
+                    free(before);               /* 'changed' and 'inputs_set' are part of the state */
                     before = snapshot(c, &size);
                 }
                 if (s != fmi2OK) CHECK(same_snapshot(c, before, size), "a refused fmi2SetReal(vr %u = %.17g) in "
@@ -408,7 +408,7 @@ static void part_a_values(void)
                     CHECK(s == fmi2OK, "fmi2Get of vr %u (%s) in state %s returned %s", (unsigned)vr, v->name,
                           STATE_LABEL[state], status_name(s));
             }
-            free(before);       /* reading outputs applies inputs set since the last step (inputs_dirty) */
+            free(before);       /* reading outputs applies inputs set since the last step (inputs_set) */
             before = snapshot(c, &size);
         }
         /* all values are checked before any is set: a refused call changes nothing */

@@ -23,12 +23,14 @@ from castor.native.library import component_library
 from castor.physics.errors import CastorError
 from castor.physics.inputs import PiecewiseInputs
 from castor.physics.parameters import Parameters
-from castor.physics.variables import CATALOGUE, INPUT_NAMES, OUTPUT_NAMES, PARAMETER_NAMES
+from castor.physics.variables import CATALOGUE, INPUT_NAMES, INPUTS, OUTPUT_NAMES, PARAMETER_NAMES
 
 __all__ = ["direct_feedthrough", "initial_dependencies", "CONFIGURATIONS"]
 
-BASE_INPUTS = dict(v=35.0, y_support=0.002, vy_support=0.05, F_load=800.0, M_steer=3.0, ay_support=7.4,
-                   psi_support=0.3, r_support=0.2, rd_support=0.5, ax_support=0.3)
+# every input of the catalogue at a generic value: its start value, else a small part of its range (nonzero, so
+# that every product of inputs in the model shows)
+GENERIC_SHARE = 1e-5
+BASE_INPUTS: dict[str, float] = {v.name: float(v.start or GENERIC_SHARE * (v.high or 1.0)) for v in INPUTS}
 # changes of Parameters (typed Any: Parameters(**GENERIC) is checked against every field, Booleans too)
 GENERIC: dict[str, Any] = dict(rake=0.2, y_G0=0.004, delta_0=0.05, psi_0=0.03, delta_dot_0=1.0, y_0=0.001,
                                K_lateral=3e5)
@@ -136,12 +138,10 @@ def direct_feedthrough() -> dict[str, list[str]]:
             if c.do_step(k * STEP, STEP) != Status.OK:
                 raise CastorError(f"the dependency run failed: {c.messages[-1]}")
         t = SETTLE_STEPS * STEP
-        # the inputs continued to t (the moving and yawing support's signal: no jump), then one perturbed
-        # at a time
+        # one input set at a time (the others hold: the moving and yawing support carries on), perturbed from
+        # the held signal's value at t
         u = PiecewiseInputs(0.0, **BASE_INPUTS).at(t)
-        held = dict(BASE_INPUTS, v=u.v, y_support=u.y_s, vy_support=u.vy_s, psi_support=u.psi_s, r_support=u.r_s,
-                    ax_support=u.v_dot - u.r_s * u.vy_s, ay_support=u.ay_s + u.r_s * u.v)
-        c.set_real([_VR[n] for n in INPUT_NAMES], [held[n] for n in INPUT_NAMES])
+        held = {n: getattr(u, n) for n in INPUT_NAMES}
         _, snapshot = c.save_state()
         reference = _measured(c)
         for name in INPUT_NAMES:

@@ -46,16 +46,12 @@ __all__ = ["CastorFMU", "FmuRunResult", "FmuError", "run_fmu", "INPUT_NAMES", "p
 
 InputSignal = float | Callable[[float], float]
 from castor.physics.errors import ArgumentError  # noqa: E402
-from castor.physics.inputs import PiecewiseInputs  # noqa: E402
 from castor.physics.variables import INPUT_NAMES, Variable, closest_names, typed_value  # noqa: E402  (re-exported)
 STATUS_LABELS = ("ok", "warning", "discard", "error", "fatal", "pending")
 TIME_EPS = 1e-9  # s; relative slack when checking that a run reached its stop time
 # Communication steps of one run: ~60 us each with every output recorded, so about a minute, and
 # 28 columns of 1e6 rows (220 MB in memory, ~430 MB as CSV).
 MAX_STEPS = 1_000_000
-# the inputs that move the support; as constants in CastorFMU.run they hold from its start time
-SUPPORT_MOTION = ("v", "y_support", "vy_support", "ay_support", "psi_support", "r_support", "rd_support",
-                  "ax_support")
 
 
 # ---------------------------------------------------------------- interrupts
@@ -433,9 +429,9 @@ class CastorFMU:
         shorter one when the span is no multiple of the step, see :func:`plan_steps`).
 
         Inputs are constants or functions of time, evaluated at the start of
-        each step. Constants that move the support (vy_support, ay_support, r_support,
-        rd_support, ax_support nonzero, none of SUPPORT_MOTION a function) hold from
-        start_time, as in castor.simulate: each step gets the support's values there;
+        each step. Constants are set once: the FMU holds them, and a support moved by
+        constants (vy_support, ay_support, r_support, rd_support, ax_support nonzero) carries
+        on from start_time as in castor.simulate (docs/fmu_interface.md, Communication steps);
         ``on_step`` is called with the number of steps done after each
         (a progress bar). Returns what was computed, with the error if a call failed;
         ArgumentError for a step, a stop time or more than MAX_STEPS steps that
@@ -458,7 +454,6 @@ class CastorFMU:
         varying: dict[str, InputSignal | None] = {n: s for n, s in inputs.items() if callable(s)}
         if callable(inputs.get("y_support")) and "vy_support" not in inputs:
             varying["vy_support"] = None      # the secant rate goes with a y_support function
-        motion = self._held_motion(inputs, start_time)
         reals = [n for n in names if self.variables[n].type == "Real"]
         vrs = [self.variables[n].valueReference for n in reals]
         others = [n for n in names if n not in reals]
@@ -481,8 +476,6 @@ class CastorFMU:
                     if varying:
                         values = self.input_values(inputs, t, h)
                         self._call("fmi2SetReal", self._set, {n: values[n] for n in varying})
-                    if motion is not None and i > 0:
-                        self._call("fmi2SetReal", self._set, _motion_inputs(motion.continued(t)))
                     self._call("fmi2DoStep", do_step, self.time, h)
                     # no accumulated round-off; the last shorter step ends on stop_time itself
                     self.time = start_time + (i + 1) * step_size if i < n_full else stop_time
@@ -498,22 +491,6 @@ class CastorFMU:
         data.update({n: other_table[:filled, k] for k, n in enumerate(others)})
         return FmuRunResult(times[:filled], {n: data[n] for n in names}, stop_time, error, list(self.messages))
 
-    def _held_motion(self, inputs: Mapping[str, InputSignal], start_time: float) -> PiecewiseInputs | None:
-        """The support's motion held from start_time [s] when its inputs are constants that move it
-        (what castor.simulate integrates), else None: the FMU starts every step from the values set
-        (docs/fmu_interface.md, Communication steps), so run sets the continued values each step."""
-        given = {n: inputs[n] for n in SUPPORT_MOTION if n in inputs}
-        constants = {n: s for n, s in given.items() if not callable(s)}
-        if len(constants) < len(given):
-            return None
-        value = {n: float(constants[n]) if n in constants else float(self.variables[n].start) for n in SUPPORT_MOTION}
-        if all(value[n] == 0.0 for n in ("vy_support", "ay_support", "r_support", "rd_support", "ax_support")):
-            return None
-        return PiecewiseInputs(start_time, value["v"], value["y_support"], value["vy_support"], 0.0, 0.0,
-                               ay_support=value["ay_support"], psi_support=value["psi_support"],
-                               r_support=value["r_support"], rd_support=value["rd_support"],
-                               ax_support=value["ax_support"])
-
     def _record(self, row: int, reals: list[str], vrs: list[int], others: list[str], table: np.ndarray,
                 other_table: np.ndarray) -> None:
         """The outputs after a step into row ``row`` of the run's tables."""
@@ -522,12 +499,6 @@ class CastorFMU:
         if others:
             got = self.get(others)
             other_table[row] = [got[n] for n in others]
-
-
-def _motion_inputs(held: PiecewiseInputs) -> dict[str, float]:
-    """The FMU inputs of a held support motion (SUPPORT_MOTION, rd_support constant)."""
-    return {"v": held.v, "y_support": held.y_support, "vy_support": held.vy_support, "ay_support": held.ay_support,
-            "psi_support": held.psi_support, "r_support": held.r_support, "ax_support": held.ax_support}
 
 
 def run_fmu(fmu_path: str | pathlib.Path = DEFAULT_FMU_PATH, **kwargs) -> FmuRunResult:

@@ -340,9 +340,11 @@ class _Coupled:
         x_k, y_k = self.vp.mounts[k - 1]
         du, dw, dr = acc
         c, s = math.cos(psi), math.sin(psi)
-        # the support-frame velocity components and their rates (InputValues' v_dot and ay_s)
-        return InputValues(u - r * y_k, du - dr * y_k, Y + s * x_k + c * y_k, w + r * x_k, dw + dr * x_k,
-                           self.loads[k - 1], 0.0, X + c * x_k - s * y_k, psi, r, dr)
+        # the support-frame velocity components and their rates (InputValues' v_dot and vy_support_dot)
+        v, vy, v_dot, vy_dot = u - r * y_k, w + r * x_k, du - dr * y_k, dw + dr * x_k
+        return InputValues(v=v, v_dot=v_dot, y_support=Y + s * x_k + c * y_k, vy_support=vy, vy_support_dot=vy_dot,
+                           F_load=self.loads[k - 1], x_support=X + c * x_k - s * y_k, psi_support=psi, r_support=r,
+                           rd_support=dr, ax_support=v_dot - r * vy, ay_support=vy_dot + r * v)
 
     def split(self, z: np.ndarray) -> list[np.ndarray]:
         out, at = [], 6

@@ -9,6 +9,11 @@ header; a test keeps it current). The header holds:
 - the variable table (name, unit, causality, type, range, start) that the C
   component validates with and that its messages quote;
 - the parameter order of the generated model terms (``castor_terms.h``);
+- the instantaneous inputs ``castor_inputs`` (every input under its catalogue name, then the
+  support motion's terms), the map of the held inputs that stay constant over a step
+  (``castor_inputs_held``) and the rule that tells a continued input signal from a jump
+  (``castor_inputs_continue``); the same fields as Python's ``InputValues`` and
+  ``PiecewiseInputs``, which this generator writes too (``castor/physics/input_fields.py``);
 - the shared enumerations of :mod:`castor.native.schema` (statuses, FMI states),
   the saved state's field list and its format version, the ABI version (a hash of
   all of it), and the CRC-32 table of the saved state's checksum.
@@ -22,15 +27,18 @@ import zlib
 
 # the parameter order of the generated model terms (castor_terms.h)
 from castor.physics._generated import PARAM_ORDER as TERMS_PARAMETERS
-from castor.physics.variables import CATALOGUE, IMPULSE_OUTPUTS, INPUTS, OUTPUTS, PARAMETERS, Variable
+from castor.physics.variables import (CATALOGUE, IMPULSE_OUTPUTS, INPUTS, MOTION_TERMS, OUTPUTS, PARAMETERS,
+                                      Variable)
 
 from . import schema
 
-__all__ = ["HEADER", "TABLES", "header_text", "tables_text", "abi_version", "state_format_version", "CSRC"]
+__all__ = ["HEADER", "TABLES", "PYTHON_FIELDS", "header_text", "tables_text", "python_fields_text", "abi_version",
+           "state_format_version", "CSRC"]
 
 CSRC = pathlib.Path(__file__).resolve().parent / "csrc"
 HEADER = CSRC / "castor_layout.h"
 TABLES = CSRC / "castor_layout.c"
+PYTHON_FIELDS = CSRC.parent.parent / "physics" / "input_fields.py"
 _CAUSALITY = {"parameter": "CASTOR_PARAMETER", "calculatedParameter": "CASTOR_CALCULATED",
               "input": "CASTOR_INPUT", "output": "CASTOR_OUTPUT"}
 _DTYPE = {"f64": "CASTOR_F64", "i32": "CASTOR_I32", "u8": "CASTOR_U8"}
@@ -113,6 +121,14 @@ def _body() -> list[str]:
               f"#define CASTOR_STATE_FORMAT_VERSION {state_format_version()}u",
               f"#define CASTOR_N_STATE_FIELDS {len(schema.STATE_FIELDS)}", ""]
     lines += _enum("CASTOR_FIELD_", [f.name for f in schema.STATE_FIELDS], "index of each saved-state field")
+    lines += ["/* the inputs at one instant (castor.physics.inputs.InputValues, the same fields in the same order):",
+              " * every input under its catalogue name, then the support motion's terms */", "typedef struct {"]
+    lines += [f"    double {v.name};{' ' * max(1, 16 - len(v.name))}/* [{v.unit}] */" for v in (*INPUTS, *MOTION_TERMS)]
+    lines += ["} castor_inputs;", "",
+              "/* what holds over a step: 1 for each input of the support's motion (it evolves, castor_sim.h), 0 for",
+              " * one held constant */",
+              "#define CASTOR_INPUT_IS_MOTION {" + ", ".join(str(int(v.hold == "motion")) for v in INPUTS) + "}",
+              ""]
     lines += ["/* internal to the library that includes them (never bound across libraries) */",
               "#if defined(__GNUC__) && !defined(_WIN32)",
               "#define CASTOR_HIDDEN __attribute__((visibility(\"hidden\")))",
@@ -123,7 +139,16 @@ def _body() -> list[str]:
               "CASTOR_HIDDEN extern const int CASTOR_TERMS_PARAMETER[CASTOR_N_TERMS_PARAMETERS];",
               "CASTOR_HIDDEN extern const castor_state_field CASTOR_STATE_FIELDS[CASTOR_N_STATE_FIELDS];",
               "/* CRC-32 (IEEE 802.3, zlib's) of the saved state's payload */",
-              "CASTOR_HIDDEN extern const uint32_t CASTOR_CRC32_TABLE[256];", ""]
+              "CASTOR_HIDDEN extern const uint32_t CASTOR_CRC32_TABLE[256];",
+              "/* u's inputs that hold constant over a step, from the held inputs in[CASTOR_N_INPUTS] */",
+              "CASTOR_HIDDEN void castor_inputs_held(const double *in, castor_inputs *u);",
+              "/* the held inputs in[CASTOR_N_INPUTS] that continue the signal whose instantaneous inputs are u */",
+              "CASTOR_HIDDEN void castor_inputs_continued(const castor_inputs *u, double *in);",
+              "/* 1 when b continues a (the same signal at one instant: the inputs held constant equal, the motion's",
+              " * within rel_tol relative, x_support not compared), else 0 */",
+              "CASTOR_HIDDEN int castor_inputs_continue(const castor_inputs *a, const castor_inputs *b,",
+              "                                         double rel_tol);",
+              ""]
     return lines
 
 
@@ -155,6 +180,17 @@ def _tables() -> list[str]:
     assert zlib.crc32(b"castor") == _crc32_reference(b"castor", table)
     lines += ["    " + ", ".join(table[i:i + 6]) + "," for i in range(0, 256, 6)]
     lines += ["};", ""]
+    lines += ["void castor_inputs_held(const double *in, castor_inputs *u)", "{"]
+    lines += [f"    u->{v.name} = in[CASTOR_IN_{v.name}];" for v in INPUTS if v.hold == "constant"]
+    lines += ["}", "", "void castor_inputs_continued(const castor_inputs *u, double *in)", "{"]
+    lines += [f"    in[CASTOR_IN_{v.name}] = u->{v.name};" for v in INPUTS]
+    lines += ["}", "",
+              "static int close_to(double a, double b, double rel_tol)", "{",
+              "    return fabs(a - b) <= rel_tol * fmax(1.0, fabs(a));", "}", "",
+              "int castor_inputs_continue(const castor_inputs *a, const castor_inputs *b, double rel_tol)", "{"]
+    checks = [f"a->{v.name} == b->{v.name}" for v in INPUTS if v.hold == "constant"]
+    checks += [f"close_to(a->{v.name}, b->{v.name}, rel_tol)" for v in (*INPUTS, *MOTION_TERMS) if v.hold == "motion"]
+    lines += ["    return " + "\n           && ".join(checks) + ";", "}", ""]
     return lines
 
 
@@ -182,12 +218,45 @@ def header_text() -> str:
 
 def tables_text() -> str:
     lines = ["/* Generated by castor.native.layout: do not edit; python -m castor.native.layout rewrites it. */",
-             '#include "castor_layout.h"', ""]
+             "#include <math.h>", '#include "castor_layout.h"', ""]
     return "\n".join(lines + _tables())
 
 
+def _py_float(x: float | bool | None) -> str:
+    return repr(float(x or 0.0))
+
+
+def python_fields_text() -> str:
+    """``castor/physics/input_fields.py``: the fields of InputValues and PiecewiseInputs (dataclass
+    bases that castor.physics.inputs completes with the methods), from the catalogue."""
+    lines = ['"""The fields of the inputs, generated by castor.native.layout from the variable catalogue',
+             "(castor.physics.variables): do not edit; python -m castor.native.layout rewrites it.",
+             "",
+             "castor.physics.inputs adds the methods (InputValues, PiecewiseInputs); castor_layout.h holds the",
+             'same fields for C (castor_inputs)."""', "",
+             "from __future__ import annotations", "",
+             "from dataclasses import dataclass", "",
+             '__all__ = ["InstantFields", "HeldFields"]', "", "",
+             "@dataclass(frozen=True, kw_only=True)",
+             "class InstantFields:",
+             '    """The inputs at one instant (SI units): every input, then the support motion\'s terms',
+             '    (castor.physics.variables.MOTION_TERMS)."""', ""]
+    for v in (*INPUTS, *MOTION_TERMS):
+        lines.append(f"    {v.name}: float = 0.0  # [{v.unit}]")
+    lines += ["", "",
+              "@dataclass(frozen=True)",
+              "class HeldFields:",
+              '    """Inputs held from t0 [s] on (the values set at a communication point; defaults: the FMU\'s start',
+              '    values), in catalogue order, and x_support, the support point\'s ground-frame x at t0 [m]."""', "",
+              "    t0: float"]
+    for v in INPUTS:
+        lines.append(f"    {v.name}: float = {_py_float(v.start)}  # [{v.unit}]")
+    lines += ["    x_support: float = 0.0  # [m]", ""]
+    return "\n".join(lines)
+
+
 def main() -> int:
-    for path, text in ((HEADER, header_text()), (TABLES, tables_text())):
+    for path, text in ((HEADER, header_text()), (TABLES, tables_text()), (PYTHON_FIELDS, python_fields_text())):
         path.write_text(text)
         print(path)
     return 0

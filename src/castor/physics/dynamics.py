@@ -13,7 +13,7 @@ multiplier is a force in newtons (a moment for "camber"):
     x        e_f . v_A = v(t)   forward speed         -> support force on A along the support's
              (- r_s eta elastic)                         heading e_f
     y        e_s . v_A = vy(t)  rigid lateral support -> support force on A along its lateral axis e_s
-             (y = y_s(t))
+             (y = y_support(t))
     camber   psid = 0           rigid_camber          -> camber moment of the support [N m]
 
 The support yaws (heading psi_s, rate r_s, acceleration rd_s, docs/model.md section 3): v_P, the
@@ -138,18 +138,18 @@ class CastorDynamics:
     @staticmethod
     def support_motion(u: InputValues) -> tuple[float, float, float]:
         """(psi_s, r_s, rd_s): the rheonomic arguments w of the generated terms."""
-        return (u.psi_s, u.r_s, u.rd_s)
+        return (u.psi_support, u.r_support, u.rd_support)
 
     @staticmethod
     def support_axes(u: InputValues) -> tuple[np.ndarray, np.ndarray]:
         """(e_f, e_s): the support's forward and lateral axes in the ground frame (x, y components)."""
-        c, s = np.cos(u.psi_s), np.sin(u.psi_s)
+        c, s = np.cos(u.psi_support), np.sin(u.psi_support)
         return np.array([c, s]), np.array([-s, c])
 
     def support_offsets(self, q: np.ndarray, u: InputValues) -> tuple[float, float]:
         """(xi, eta) [m]: A - S along the support's forward and lateral axes (S the support point)."""
         e_f, e_s = self.support_axes(u)
-        d = np.array([q[IX] - u.x_s, q[IY] - u.y_s])
+        d = np.array([q[IX] - u.x_support, q[IY] - u.y_support])
         return float(e_f @ d), float(e_s[0] * d[0] + e_s[1] * d[1])
 
     def contact_height(self, q: np.ndarray) -> float:
@@ -183,9 +183,9 @@ class CastorDynamics:
         c[:nc] = contact_c[self._contact_sel]
         if self.rigid:
             c[self._i_x] = u.v
-            c[self._i_x + 1] = u.vy_s
+            c[self._i_x + 1] = u.vy_support
         else:
-            c[self._i_x] = u.v - u.r_s * self.support_offsets(q, u)[1]
+            c[self._i_x] = u.v - u.r_support * self.support_offsets(q, u)[1]
         return c
 
     def applied_forces(self, q: np.ndarray, qd: np.ndarray, u: InputValues) -> np.ndarray:
@@ -227,12 +227,13 @@ class CastorDynamics:
         rates = gen.support_rows(q, qd, w, self.p)[12:14]     # de/dt . qd of e_f and e_s
         if self.rigid:
             b[self._i_x] = u.v_dot - rates[0]
-            b[self._i_x + 1] = u.ay_s - rates[1]
+            b[self._i_x + 1] = u.vy_support_dot - rates[1]
         else:
             # d/dt of e_f . v_A = v - r_s eta (docs/model.md section 3)
             xi, eta = self.support_offsets(q, u)
             lateral = float(self.support_axes(u)[1] @ qd[IX:IY + 1])
-            b[self._i_x] = (u.v_dot - u.rd_s * eta + u.r_s * u.r_s * xi + u.r_s * u.vy_s - u.r_s * lateral
+            r = u.r_support
+            b[self._i_x] = (u.v_dot - u.rd_support * eta + r * r * xi + r * u.vy_support - r * lateral
                             - rates[0])
         return M, Q, A, b, contact
 

@@ -1,10 +1,12 @@
 """External inputs of the castor: the support's planar motion, load, steer moment.
 
 The support (the vehicle that carries the hinge A) moves in the plane as a rigid body: heading
-psi_s, yaw rate r_s, yaw acceleration rd_s; its point S (where A is mounted) has the velocity
-components v (forward) and vy (lateral) in the support frame, and lies at (x_s, y_s) in the
-ground frame (docs/model.md section 3). An input schedule is evaluated at a time t and gives an
-:class:`InputValues` with the rates that the constraint equations need.
+psi_support, yaw rate r_support, yaw acceleration rd_support; its point S (where A is mounted) has
+the velocity components v (forward) and vy_support (lateral) in the support frame, and lies at
+(x_support, y_support) in the ground frame (docs/model.md section 3). An input schedule is
+evaluated at a time t and gives an :class:`InputValues` with the rates that the constraint
+equations need. The inputs are the catalogue's (:data:`castor.physics.variables.INPUTS`), under
+its names; their fields are generated (:mod:`castor.physics.input_fields`).
 """
 
 from __future__ import annotations
@@ -12,38 +14,40 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Callable
+from typing import Any
 from dataclasses import dataclass
 
 from .errors import InputError
-from .variables import by_name, in_range, range_text
+from .input_fields import HeldFields, InstantFields
+from .variables import INPUT_NAMES, INPUTS, MOTION_TERMS, closest_names, in_range, range_text
 
-__all__ = ["InputValues", "InputSchedule", "PiecewiseInputs", "Signal", "Steps", "support_travel"]
+__all__ = ["InputValues", "InputSchedule", "PiecewiseInputs", "Signal", "Steps", "support_travel", "SCHEDULED_MOTION",
+           "CONSTANT_INPUTS"]
 
 Signal = float | Callable[[float], float]
 DERIVATIVE_STEP = 1e-6  # s; central difference for rates of user-given functions of time
 
 
-@dataclass(frozen=True)
-class InputValues:
-    """Input values at one instant (SI units); the fields of castor_model.h's castor_inputs.
+# the inputs of the support's motion that InputSchedule takes as functions of time (it differentiates
+# them); the others of the motion are numbers held from t = 0, the inputs held constant may be either
+SCHEDULED_MOTION = ("v", "y_support", "vy_support")
+CONSTANT_INPUTS: tuple[str, ...] = tuple(v.name for v in INPUTS if v.hold == "constant")
 
-    Velocities are support-frame components of the support point's velocity, and their rates are
-    the time derivatives of those components (not of the acceleration's components: the
-    acceleration along the support's lateral axis is ay_s + r_s v, forward v_dot - r_s vy_s).
-    With psi_s = r_s = rd_s = 0 every field means what it meant before the support could yaw.
+
+@dataclass(frozen=True, kw_only=True)
+class InputValues(InstantFields):
+    """Input values at one instant (SI units): every input of the catalogue under its name, then
+    the support motion's terms (castor.physics.variables.MOTION_TERMS); the fields of
+    castor_layout.h's castor_inputs, both generated from the catalogue.
+
+    Velocities are support-frame components of the support point's velocity; v_dot and
+    vy_support_dot are the time derivatives of those components, which the physics reads. The
+    inputs' fields are the values a master would set at this instant: for a held motion
+    (:class:`PiecewiseInputs`) ax_support and ay_support are the acceleration along the support's
+    axes there (ax_support = v_dot - r_support vy_support, ay_support = vy_support_dot + r_support v);
+    an :class:`InputSchedule` of functions of time leaves them at 0. With psi_support = r_support =
+    rd_support = 0 every field means what it meant before the support could yaw.
     """
-
-    v: float            # forward velocity of the support point, support frame [m/s]
-    v_dot: float        # its rate [m/s2]
-    y_s: float          # the support point's ground-frame y [m]
-    vy_s: float         # lateral velocity of the support point, support frame [m/s]
-    ay_s: float         # its rate [m/s2]
-    F_load: float       # vertical load on A, downwards [N]
-    M_steer: float      # external moment about the steer axis [N m]
-    x_s: float = 0.0    # the support point's ground-frame x [m] (matters only with a heading)
-    psi_s: float = 0.0  # heading of the support [rad]
-    r_s: float = 0.0    # its yaw rate [rad/s]
-    rd_s: float = 0.0   # its yaw acceleration [rad/s2]
 
     def check(self, t: float) -> None:
         """Raise InputError if any value is not finite or outside its catalogue range.
@@ -51,17 +55,14 @@ class InputValues:
         A held value object (constant inputs) is checked once."""
         if self.__dict__.get("_checked"):
             return
-        for name, public in (("v", "v"), ("y_s", "y_support"), ("vy_s", "vy_support"), ("ay_s", "ay_support"),
-                             ("F_load", "F_load"), ("M_steer", "M_steer"), ("psi_s", "psi_support"),
-                             ("r_s", "r_support"), ("rd_s", "rd_support")):
-            value = getattr(self, name)
-            var = by_name(public)
+        for var in INPUTS:
+            value = getattr(self, var.name)
             if not in_range(var, value):
-                raise InputError(public, value, t, range_text(var) if math.isfinite(value) else
+                raise InputError(var.name, value, t, range_text(var) if math.isfinite(value) else
                                  f"a finite number, {range_text(var)}")
-        for name in ("v_dot", "x_s"):
-            if not math.isfinite(getattr(self, name)):
-                raise InputError(name, getattr(self, name), t)
+        for var in MOTION_TERMS:
+            if not math.isfinite(getattr(self, var.name)):
+                raise InputError(var.name, getattr(self, var.name), t)
         object.__setattr__(self, "_checked", True)
 
 
@@ -141,53 +142,51 @@ def _derivative(f: Callable[[float], float], t: float) -> float:
 
 
 class InputSchedule:
-    """Inputs as constants or functions of time t [s].
+    """Inputs as constants or functions of time t [s], by their catalogue names (defaults: the
+    catalogue's start values).
 
-    ``y_support`` with ``vy_support=None`` is differentiated numerically;
-    constant ``y_support`` and ``vy_support`` mean the ramp
-    y_s(t) = y_support + vy_support t.
+    v, y_support and vy_support (SCHEDULED_MOTION) and the inputs held constant (F_load, M_steer, ...)
+    may be functions of time. ``y_support`` with ``vy_support=None`` is differentiated numerically;
+    constant ``y_support`` and ``vy_support`` mean the ramp y_support + vy_support t. The other
+    inputs of the support's motion (yaw, accelerations) are numbers held from t = 0
+    (:class:`PiecewiseInputs`' semantics).
     """
 
-    def __init__(self, v: Signal = 40.0, y_support: Signal = 0.0, vy_support: Signal | None = None,
-                 F_load: Signal = 0.0, M_steer: Signal = 0.0, psi_support: float = 0.0, r_support: float = 0.0,
-                 rd_support: float = 0.0, ax_support: float = 0.0, ay_support: float = 0.0) -> None:
-        self._v = v
-        self._y = y_support
-        self._vy = vy_support
-        self._F = F_load
-        self._M = M_steer
-        signals = (v, y_support, vy_support, F_load, M_steer)
+    def __init__(self, **signals: Signal | None) -> None:
+        for name in signals:
+            if name not in INPUT_NAMES:
+                raise TypeError(f"'{name}' is not an input: {closest_names(name, INPUT_NAMES)}")
+        self._signals: dict[str, Signal] = {v.name: float(v.start) for v in INPUTS}  # type: ignore[arg-type]
+        self._signals.update({n: s for n, s in signals.items() if s is not None})
+        self._vy: Signal | None = signals.get("vy_support")
         # the support's yaw and accelerations: constants, held from t = 0 (PiecewiseInputs' semantics)
-        self._motion = {"psi_support": psi_support, "r_support": r_support, "rd_support": rd_support,
-                        "ax_support": ax_support, "ay_support": ay_support}
+        self._motion: dict[str, Any] = {v.name: self._signals[v.name] for v in INPUTS
+                        if v.hold == "motion" and v.name not in SCHEDULED_MOTION}
         for name, value in self._motion.items():
             if callable(value) or isinstance(value, Steps):
                 raise TypeError(f"{name} must be a number: the yawing and accelerating support takes values held "
                                 "from t = 0 (for other histories step castor.Simulator with PiecewiseInputs)")
             if not math.isfinite(float(value)):
                 raise ValueError(f"{name} = {value!r} is invalid: allowed a finite number")
+        scheduled = {n: s for n, s in self._signals.items() if n not in self._motion}
+        functions = any(callable(sig) for sig in scheduled.values())
         self._piecewise: PiecewiseInputs | None = None
         if any(float(x) != 0.0 for x in self._motion.values()):
-            if any(callable(sig) for sig in signals):
-                raise TypeError("psi_support, r_support, rd_support, ax_support and ay_support need v, y_support, "
-                                "vy_support, F_load and M_steer to be numbers (held from t = 0), not functions "
-                                "of time")
+            if functions:
+                raise TypeError(f"{', '.join(self._motion)} need {', '.join(scheduled)} to be numbers (held from "
+                                "t = 0), not functions of time")
             self._piecewise = self.held()
         # constant inputs without a support ramp: one value for all times (the integrator's hot path)
         self._constant: InputValues | None = None
-        if (not (callable(v) or callable(y_support) or callable(vy_support) or callable(F_load) or callable(M_steer))
-                and not vy_support and self._piecewise is None):
-            self._constant = InputValues(float(v), 0.0, float(y_support), 0.0, 0.0, float(F_load),
-                                         float(M_steer))
+        if not functions and not self._vy and self._piecewise is None:
+            self._constant = InputValues(**{n: float(s) for n, s in scheduled.items()})  # type: ignore[arg-type]
 
     def held(self) -> PiecewiseInputs | None:
         """The same inputs as values held from t = 0 (a support ramp included), or None when any is a
         function of time: what the compiled integrator evaluates itself."""
-        v, y, vy, F, M = self._v, self._y, self._vy, self._F, self._M
-        if callable(v) or callable(y) or callable(vy) or callable(F) or callable(M):
+        if any(callable(s) for s in self._signals.values()):
             return None
-        return PiecewiseInputs(0.0, float(v), float(y), float(vy or 0.0), float(F), float(M),
-                               **{k: float(x) for k, x in self._motion.items()})
+        return PiecewiseInputs(0.0, **{n: float(s) for n, s in self._signals.items()})  # type: ignore[arg-type]
 
     def at(self, t: float) -> InputValues:
         """The input values at time t [s]."""
@@ -195,7 +194,7 @@ class InputSchedule:
             return self._constant
         if self._piecewise is not None:
             return self._piecewise.at(t)
-        v, y, vy = self._v, self._y, self._vy
+        v, y, vy = self._signals["v"], self._signals["y_support"], self._vy
         if callable(v):
             v_now, v_dot = float(v(t)), _derivative(v, t)
         else:
@@ -214,41 +213,32 @@ class InputSchedule:
                 raise TypeError("vy_support may be a function of time only when y_support is one")
             vy_now, ay = float(rate), 0.0
             y_now = float(y) + vy_now * t
-        F = float(self._F(t)) if callable(self._F) else float(self._F)
-        M = float(self._M(t)) if callable(self._M) else float(self._M)
-        return InputValues(v_now, v_dot, y_now, vy_now, ay, F, M)
+        held = {n: (float(s(t)) if callable(s) else float(s)) for n, s in self._signals.items()
+                if n in CONSTANT_INPUTS}
+        # no yaw or acceleration inputs here (ax_support = ay_support = 0, the values a master sets): the
+        # functions' rates are v_dot and vy_support_dot
+        return InputValues(v=v_now, v_dot=v_dot, y_support=y_now, vy_support=vy_now, vy_support_dot=ay, **held)
 
 
 @dataclass(frozen=True)
-class PiecewiseInputs:
-    """Inputs held over a communication step starting at t0 [s] (the FMU's semantics).
+class PiecewiseInputs(HeldFields):
+    """Inputs held over a communication step starting at t0 [s] (the FMU's semantics): t0, then
+    every input in catalogue order (castor.physics.variables.INPUTS; defaults: the FMU's start
+    values), then x_support.
 
-    F_load and M_steer are constant. The support's heading turns with constant yaw acceleration,
-    psi(tau) = psi_support + r_support tau + rd_support tau^2 / 2, tau = t - t0, and its point's
-    support-frame velocity components change linearly at the rates the accelerations
-    (ax_support, ay_support: components of the acceleration along the support's axes) give at
-    t0: v(tau) = v + (ax_support + r_support vy_support) tau, vy(tau) = vy_support +
+    The inputs held constant (F_load, M_steer, ...) are constant. The support's heading turns with
+    constant yaw acceleration, psi(tau) = psi_support + r_support tau + rd_support tau^2 / 2,
+    tau = t - t0, and its point's support-frame velocity components change linearly at the rates
+    the accelerations (ax_support, ay_support: components of the acceleration along the support's
+    axes) give at t0: v(tau) = v + (ax_support + r_support vy_support) tau, vy(tau) = vy_support +
     (ay_support - r_support v) tau. The support point travels by the integral of that velocity
     (:func:`support_travel`) from (x_support, y_support) in the ground frame. Without yaw and
-    forward acceleration this is v constant and y_s(t) = y_support + vy_support tau +
+    forward acceleration this is v constant and y(t) = y_support + vy_support tau +
     ay_support tau^2 / 2, as before the support could yaw.
 
     ``x_support`` is not an FMU input: the ground-frame x where the support point starts, which a
     simulator carries from step to step (the FMU's castor_sim keeps it in its state).
     """
-
-    t0: float
-    v: float
-    y_support: float
-    vy_support: float
-    F_load: float
-    M_steer: float
-    ay_support: float = 0.0
-    psi_support: float = 0.0
-    r_support: float = 0.0
-    rd_support: float = 0.0
-    ax_support: float = 0.0
-    x_support: float = 0.0
 
     @functools.cached_property
     def _held(self) -> InputValues | None:
@@ -256,10 +246,13 @@ class PiecewiseInputs:
         else None. Not a field (the saved state holds the fields only); computed once per instance."""
         if (self.vy_support == 0.0 and self.ay_support == 0.0 and self.psi_support == 0.0 and self.r_support == 0.0
                 and self.rd_support == 0.0 and self.ax_support == 0.0):
-            # x_s, which nothing reads without a heading, stays at x_support here: x_s_at gives the
-            # travelled value
-            return InputValues(self.v, 0.0, self.y_support, 0.0, 0.0, self.F_load, self.M_steer, self.x_support)
+            # x_support, which nothing reads without a heading, stays at its start here: x_support_at
+            # gives the travelled value
+            return InputValues(**self._constants(), v=self.v, y_support=self.y_support, x_support=self.x_support)
         return None
+
+    def _constants(self) -> dict[str, float]:
+        return {n: getattr(self, n) for n in CONSTANT_INPUTS}
 
     @property
     def rates(self) -> tuple[float, float]:
@@ -271,7 +264,7 @@ class PiecewiseInputs:
         return support_travel(tau, self.psi_support, self.r_support, self.rd_support, self.v, du, self.vy_support,
                               dw)
 
-    def x_s_at(self, t: float) -> float:
+    def x_support_at(self, t: float) -> float:
         """The support point's ground-frame x [m] at t (also on the hot path)."""
         return self.x_support + self._travel(t - self.t0)[0]
 
@@ -281,30 +274,29 @@ class PiecewiseInputs:
         tau = t - self.t0
         du, dw = self.rates
         dx, dy = self._travel(tau)
-        return InputValues(self.v + du * tau, du, self.y_support + dy, self.vy_support + dw * tau, dw, self.F_load,
-                           self.M_steer, self.x_support + dx,
-                           self.psi_support + (self.r_support + 0.5 * self.rd_support * tau) * tau,
-                           self.r_support + self.rd_support * tau, self.rd_support)
+        v, vy, r = self.v + du * tau, self.vy_support + dw * tau, self.r_support + self.rd_support * tau
+        return InputValues(**self._constants(), v=v, v_dot=du, y_support=self.y_support + dy, vy_support=vy,
+                           vy_support_dot=dw, x_support=self.x_support + dx,
+                           psi_support=self.psi_support + (self.r_support + 0.5 * self.rd_support * tau) * tau,
+                           r_support=r, rd_support=self.rd_support, ax_support=du - r * vy, ay_support=dw + r * v)
 
     def continued(self, t: float) -> PiecewiseInputs:
         """This signal held from t [s] on, as a communication step starting at t takes it: the
-        FMU inputs whose held motion continues this one (:meth:`continues` holds; a master that
-        sets these at every communication point gets the motion held from t0)."""
+        FMU inputs whose held motion continues this one (:meth:`continues` holds): every input's
+        instantaneous value at t."""
         u = self.at(t)
-        du, dw = self.rates
-        return PiecewiseInputs(t, u.v, u.y_s, u.vy_s, self.F_load, self.M_steer,
-                               ay_support=dw + u.r_s * u.v, psi_support=u.psi_s, r_support=u.r_s,
-                               rd_support=self.rd_support, ax_support=du - u.r_s * u.vy_s, x_support=u.x_s)
+        return PiecewiseInputs(t, **{n: getattr(u, n) for n in INPUT_NAMES}, x_support=u.x_support)
 
     def continues(self, other: PiecewiseInputs, rel_tol: float = 1e-12) -> bool:
         """True when ``other`` is the same input signal continued (no restart needed): at its start
-        its instantaneous values equal this signal's there (to ``rel_tol``; F_load and M_steer exactly).
-        castor_sim.c's castor_sim_set_inputs applies the same rule."""
-        if (self.F_load, self.M_steer) != (other.F_load, other.M_steer):
-            return False
+        its instantaneous values equal this signal's there (to ``rel_tol``; the inputs held constant
+        exactly; x_support is carried, not compared). castor_layout.c's castor_inputs_continue is the
+        same rule, generated from the catalogue."""
         a, b = self.at(other.t0), other.at(other.t0)
-        for name in ("v", "v_dot", "y_s", "vy_s", "ay_s", "psi_s", "r_s", "rd_s"):
-            x, y = getattr(a, name), getattr(b, name)
-            if not abs(x - y) <= rel_tol * max(1.0, abs(x)):
+        for var in (*INPUTS, *MOTION_TERMS):
+            x, y = getattr(a, var.name), getattr(b, var.name)
+            if var.hold == "constant" and x != y:
+                return False
+            if var.hold == "motion" and not abs(x - y) <= rel_tol * max(1.0, abs(x)):
                 return False
         return True

@@ -65,7 +65,7 @@ def output_values(dyn: CastorDynamics, manifold: Manifold, q: np.ndarray, qd: np
     F_A, M_A = dyn.support_wrench(q, qd, acc, u)
     P = gen.geometry(q, dyn.support_motion(u), dyn.p)[0:3]
     res_contact, res_slip = manifold.residuals(q, qd, u)
-    c, s = np.cos(u.psi_s), np.sin(u.psi_s)
+    c, s = np.cos(u.psi_support), np.sin(u.psi_support)
 
     def support_frame(vec: np.ndarray) -> tuple[float, float, float]:
         return c * vec[0] + s * vec[1], -s * vec[0] + c * vec[1], vec[2]
@@ -125,7 +125,7 @@ class NumpyKernel:
         man, dyn = self.manifold, self.dyn
         q, qd = man.full_state(s, u_old)
         if dyn.rigid:
-            q[IY] = u_new.y_s
+            q[IY] = u_new.y_support
         qd, multipliers = man.impulse_and_multipliers(q, qd, u_new, u_old=u_old)
         rows = dyn.rows
         e_f, e_s = dyn.support_axes(u_new)

@@ -123,7 +123,7 @@ class _Reduced:
         man = Manifold(dyn)
         self.kernel = make_kernel(dyn, man, backend)
         r_s = 0.0 if straight else v / radius
-        self.u = u = InputValues(v, 0.0, 0.0, 0.0, 0.0, F_load, 0.0, r_s=r_s)
+        self.u = u = InputValues(v=v, F_load=F_load, r_support=r_s, ay_support=r_s * v)
         self.coordinates = man.reduced_coordinates()          # drop x, theta
         self.n = self.coordinates.n
         q0, qd0 = man.consistent_initial_state(0.0, 0.0, 0.0, 0.0, u)

@@ -9,7 +9,7 @@ The integrator works in independent coordinates (coordinate partitioning):
 elastic tyre frees a velocity: psid on a rigid support, on an elastic one the
 velocity of A along the support's lateral axis, e_s . v_A (yd without a heading),
 and appends its deflection y_tyre to the state.) The remaining coordinates
-are projected onto the constraint manifold at every evaluation: y = y_s(t), the
+are projected onto the constraint manifold at every evaluation: y = y_support(t), the
 ground-frame y of the support point (rigid), psi = 0 (rigid camber), z from z_P = 0 (z_P is z plus a function of
 delta and psi, so this is exact in one step), and the dependent velocities
 from A(q) qd = c(t). The constraints therefore hold to rounding at every
@@ -64,7 +64,7 @@ class ReducedCoordinates:
         out[self.keep] = r
         return out
 
-_NO_HEADING = InputValues(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+_NO_HEADING = InputValues()
 
 
 class Manifold:
@@ -107,7 +107,7 @@ class Manifold:
         q = np.zeros(N_Q)
         q[self.pos_idx] = s_pos
         if self.dyn.rigid:
-            q[IY] = u.y_s
+            q[IY] = u.y_support
         q[IZ] -= self.dyn.contact_height(q)
         return q
 
@@ -151,7 +151,7 @@ class Manifold:
         rates = qdd[self.vel_idx].copy()
         if self.quasi_lateral:
             e_f, e_s = self.dyn.support_axes(u)
-            rates[0] = e_s @ qdd[IX:IY + 1] - u.r_s * (e_f @ qd[IX:IY + 1])
+            rates[0] = e_s @ qdd[IX:IY + 1] - u.r_support * (e_f @ qd[IX:IY + 1])
         return rates
 
     def reduce(self, q: np.ndarray, qd: np.ndarray, y_tyre: float = 0.0, u: InputValues | None = None) -> np.ndarray:
@@ -191,10 +191,10 @@ class Manifold:
         momentum after it.
         """
         M = self.dyn.system(q, qd, u)[0]
-        if u_old is not None and (u_old.r_s != u.r_s or u_old.psi_s != u.psi_s):
+        if u_old is not None and (u_old.r_support != u.r_support or u_old.psi_support != u.psi_support):
             M_old, B_old = self.dyn.momentum_coupling(q, u_old)
             M, B = self.dyn.momentum_coupling(q, u)
-            qd = np.linalg.solve(M, M_old @ qd + B_old * u_old.r_s - B * u.r_s)
+            qd = np.linalg.solve(M, M_old @ qd + B_old * u_old.r_support - B * u.r_support)
         A = self.dyn.velocity_rows(q, u)
         c = self.dyn.velocity_rhs(q, u)
         if held is not None and len(held):
@@ -214,21 +214,21 @@ class Manifold:
         are the mass-weighted least change of straight rolling
         (v_A = v e_f + vy_s e_s, thetad = v / R) onto the velocity constraints.
         With a rigid support this is unique: psid follows from deltad. A starts at the
-        support point (x = x_s, y = y_s), or on an elastic support on the support's lateral axis through
-        it at the deflection y_0 - y_s (y = y_0 without a heading).
+        support point (x = x_support, y = y_support), or on an elastic support on the support's lateral axis through
+        it at the deflection y_0 - y_support (y = y_0 without a heading).
         """
         q = np.zeros(N_Q)
         e_f, e_s = self.dyn.support_axes(u)
-        q[0] = u.x_s
-        q[IY] = u.y_s
+        q[0] = u.x_support
+        q[IY] = u.y_support
         if not self.dyn.rigid:
-            eta = y_0 - u.y_s
+            eta = y_0 - u.y_support
             q[0] += eta * e_s[0]
-            q[IY] = y_0 if u.psi_s == 0.0 else u.y_s + eta * e_s[1]
+            q[IY] = y_0 if u.psi_support == 0.0 else u.y_support + eta * e_s[1]
         q[IDELTA], q[IPSI] = delta_0, 0.0 if self.dyn.rigid_camber else psi_0
         q[IZ] = -self.dyn.contact_height(q)
         guess = np.zeros(N_Q)
-        ground = u.v * e_f + u.vy_s * e_s
+        ground = u.v * e_f + u.vy_support * e_s
         guess[0], guess[IY], guess[5] = ground[0], ground[1], u.v / self.dyn.params.R_wheel
         guess[IDELTA] = delta_dot_0
         return q, self.impulse(q, guess, u, held=np.array([IDELTA]))

@@ -32,11 +32,11 @@ from castor.native.schema import FULL, MAX_ANGLE, N_FULL
 
 from .dynamics import CastorDynamics
 from .errors import IntegrationError
-from .inputs import InputSchedule, InputValues, PiecewiseInputs, Signal, Steps
+from .inputs import CONSTANT_INPUTS, SCHEDULED_MOTION, InputSchedule, InputValues, PiecewiseInputs, Signal, Steps
 from .kernel import CKernel, NumpyKernel, input_table, make_kernel, output_values, parameter_vector  # noqa: F401
 from .manifold import Manifold
 from .parameters import Parameters
-from .variables import IMPULSE_OUTPUTS, INPUT_NAMES, OUTPUTS
+from .variables import IMPULSE_OUTPUTS, INPUT_NAMES, OUTPUTS, by_name, closest_names
 
 __all__ = ["OUTPUT_NAMES", "OUTPUT_UNITS", "OUTPUT_DESCRIPTIONS", "IMPULSE_DESCRIPTIONS", "Simulator",
            "SimulationResult", "simulate", "Stepper", "CompiledStepper", "ScipyStepper", "MAX_ANGLE"]
@@ -387,8 +387,8 @@ class ScipyStepper:
     def set_inputs(self, inputs: InputSchedule | PiecewiseInputs) -> bool:
         old = self.inputs
         if isinstance(old, PiecewiseInputs) and isinstance(inputs, PiecewiseInputs):
-            # the support point's x is not an input: it carries on (castor_sim's held_x_s)
-            inputs = dataclasses.replace(inputs, x_support=old.x_s_at(inputs.t0))
+            # the support point's x is not an input: it carries on (castor_sim's held_x_support)
+            inputs = dataclasses.replace(inputs, x_support=old.x_support_at(inputs.t0))
         if isinstance(old, PiecewiseInputs) and isinstance(inputs, PiecewiseInputs) and old.continues(inputs):
             self.inputs = inputs
             return False
@@ -607,44 +607,47 @@ class SimulationResult:
             writer.writerows([repr(x) for x in row] for row in zip(*columns))
 
 
-def simulate(params: Parameters | None = None, *, v: Signal = 40.0, t_end: float = 1.0,
-             dt_out: float = 1e-3, delta_dot_0: float | None = None, y_support: Signal = 0.0,
-             vy_support: Signal | None = None, F_load: Signal = 0.0, M_steer: Signal = 0.0,
-             t_eval: np.ndarray | None = None, backend: str | None = None, psi_support: float = 0.0,
-             r_support: float = 0.0, rd_support: float = 0.0, ax_support: float = 0.0,
-             ay_support: float = 0.0) -> SimulationResult:
+def simulate(params: Parameters | None = None, *, t_end: float = 1.0, dt_out: float = 1e-3,
+             delta_dot_0: float | None = None, t_eval: np.ndarray | None = None, backend: str | None = None,
+             **inputs: Signal | None) -> SimulationResult:
     """Simulate the castor from a consistent initial state.
 
     Args:
         params: parameters (default: Table 1, sigma = 30, rake = 0).
-        v: forward speed of A [m/s], a constant, a function of time, or
-            :class:`~castor.physics.inputs.Steps` (jumps at breakpoints, applied
-            as the FMU applies an input change at a communication point; every
-            input accepts Steps).
         t_end: end time [s].
         dt_out: output interval [s] (ignored when ``t_eval`` is given).
         delta_dot_0: initial steer rate [rad/s] (default ``params.delta_dot_0``).
-        y_support, vy_support: lateral support position [m] and velocity [m/s]
-            (constants: a ramp from y_support at t = 0; a function without
-            vy_support is differentiated numerically).
-        F_load: vertical load on A [N]; M_steer: steer moment [N m].
         t_eval: output times [s], increasing, within [0, t_end].
-        psi_support, r_support, rd_support: the support's heading [rad] at t = 0, yaw rate [rad/s]
-            and yaw acceleration [rad/s2]; ax_support, ay_support: the support point's acceleration
-            along the support's axes [m/s2]. Numbers, held from t = 0 as over one FMU step
-            (:class:`~castor.physics.inputs.PiecewiseInputs`); v, y_support and vy_support are then
-            support-frame values at t = 0 and must be numbers too, and no input may be Steps.
         backend: "c" (compiled kernel), "numpy", or None for the default (see
             :mod:`castor.physics.kernel`).
+        **inputs: the inputs by their catalogue names (docs/fmu_interface.md; default: their start
+            values), e.g. ``v`` [m/s], ``F_load`` [N], ``M_steer`` [N m], ``delta_command`` [rad].
+            v, y_support, vy_support and the inputs held constant (F_load, M_steer, ...) are
+            constants, functions of time, or :class:`~castor.physics.inputs.Steps` (jumps at
+            breakpoints, applied as the FMU applies an input change at a communication point).
+            y_support and vy_support: constants give a ramp from y_support at t = 0; a function
+            without vy_support is differentiated numerically. psi_support, r_support, rd_support:
+            the support's heading [rad] at t = 0, yaw rate [rad/s] and yaw acceleration [rad/s2];
+            ax_support, ay_support: the support point's acceleration along the support's axes
+            [m/s2]. Numbers, held from t = 0 as over one FMU step
+            (:class:`~castor.physics.inputs.PiecewiseInputs`); when one is nonzero, v, y_support
+            and vy_support are support-frame values at t = 0 and must be numbers too, and no
+            input may be Steps.
 
     Returns:
         SimulationResult with the outputs of docs/fmu_interface.md.
 
     Raises:
+        TypeError: an unknown input name (with the closest names).
         ParameterError, InputError, IntegrationError; OperatingPointError for a pulling normal force
         with the elastic tyre. A pulling normal force on the rigid wheel (its contact is bilateral)
         warns once (LiftOffWarning).
     """
+    for name in inputs:
+        if name not in INPUT_NAMES:
+            raise TypeError(f"simulate() got an unknown input '{name}': {closest_names(name, INPUT_NAMES)}")
+    v: Any = inputs.get("v", by_name("v").start)
+    F_load: Any = inputs.get("F_load", by_name("F_load").start)
     params = Parameters() if params is None else params
     if delta_dot_0 is not None:
         params = params.replace(delta_dot_0=delta_dot_0)
@@ -662,9 +665,11 @@ def simulate(params: Parameters | None = None, *, v: Signal = 40.0, t_end: float
         n = int(round(t_end / dt_out))
         t_eval = np.linspace(0.0, n * dt_out, n + 1)
     t_eval = np.asarray(t_eval, dtype=float)
-    signals = {"v": v, "y_support": y_support, "vy_support": vy_support, "F_load": F_load, "M_steer": M_steer}
-    motion = {"psi_support": psi_support, "r_support": r_support, "rd_support": rd_support, "ax_support": ax_support,
-              "ay_support": ay_support}
+    # the signals of time (SCHEDULED_MOTION and the inputs held constant), the support's other motion held
+    signals: dict[str, Any] = {n: inputs[n] for n in inputs if n in SCHEDULED_MOTION or n in CONSTANT_INPUTS}
+    signals.setdefault("vy_support", None)
+    motion: dict[str, Any] = {n: x for n, x in inputs.items() if n not in signals}
+    y_support = signals.get("y_support", 0.0)
     breaks = sorted({tb for sig in signals.values() if isinstance(sig, Steps) for tb in sig.times
                      if t_eval[0] < tb < t_eval[-1]})
     if breaks and any(not callable(x) and float(x) != 0.0 for x in motion.values()):

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 __all__ = ["Variable", "PARAMETERS", "INPUTS", "OUTPUTS", "IMPULSE_OUTPUTS", "CALCULATED", "CATALOGUE",
            "by_name", "range_text", "in_range", "typed_value", "closest_names", "INPUT_NAMES", "OUTPUT_NAMES",
-           "PARAMETER_NAMES"]
+           "PARAMETER_NAMES", "MOTION_TERMS", "INSTANT_NAMES"]
 
 
 @dataclass(frozen=True)
@@ -30,13 +30,17 @@ class Variable:
     """One variable of Castor.fmu and of the Python API (SI units)."""
 
     name: str
-    causality: str            # "parameter", "calculatedParameter", "input" or "output"
+    causality: str            # "parameter", "calculatedParameter", "input", "output" ("local": MOTION_TERMS)
     unit: str                 # FMI unit name; "1" dimensionless, "-" none (Boolean)
     description: str
     start: float | bool | None = None     # default (parameters, inputs); None for outputs
     low: float | None = None              # allowed range [low, high], inclusive as FMI's min and max
     high: float | None = None             # (None: unbounded)
     kind: str = "Real"                    # "Real", "Integer" or "Boolean"
+    # inputs: how the value holds over a communication step (castor.physics.inputs.PiecewiseInputs):
+    # "constant", or "motion" (a part of the support's planar motion, which evolves over the step);
+    # "carried" for MOTION_TERMS' x_support (carried from step to step, never compared for a jump)
+    hold: str = "constant"
 
     @property
     def is_boolean(self) -> bool:
@@ -51,8 +55,13 @@ def _p(name, start, unit, description, low=None, high=None, kind="Real") -> Vari
     return Variable(name, "parameter", unit, description, start, low, high, kind)
 
 
-def _i(name, start, unit, description, low=None, high=None) -> Variable:
-    return Variable(name, "input", unit, description, start, low, high)
+def _i(name, start, unit, description, low=None, high=None, hold="constant") -> Variable:
+    return Variable(name, "input", unit, description, start, low, high, hold=hold)
+
+
+def _m(name, start, unit, description, low=None, high=None) -> Variable:
+    """An input of the support's planar motion (held as a motion over a step, not as a constant)."""
+    return _i(name, start, unit, description, low, high, hold="motion")
 
 
 def _o(name, unit, description, kind="Real") -> Variable:
@@ -127,20 +136,31 @@ CALCULATED: tuple[Variable, ...] = (
 )
 
 INPUTS: tuple[Variable, ...] = (
-    _i("v", 40.0, "m/s", "forward velocity of the support point A, along the support's heading", 0.0, 150.0),
-    _i("y_support", 0.0, "m", "ground-frame y of the support point at the step's start (it then travels with "
+    _m("v", 40.0, "m/s", "forward velocity of the support point A, along the support's heading", 0.0, 150.0),
+    _m("y_support", 0.0, "m", "ground-frame y of the support point at the step's start (it then travels with "
        "the support's velocity)", -1e3, 1e3),
-    _i("vy_support", 0.0, "m/s", "lateral velocity of the support point, support frame", -100.0, 100.0),
+    _m("vy_support", 0.0, "m/s", "lateral velocity of the support point, support frame", -100.0, 100.0),
     _i("F_load", 0.0, "N", "vertical load on A, downwards", -1e7, 1e7),
     _i("M_steer", 0.0, "N.m", "external moment about the steer axis", -1e6, 1e6),
-    _i("ay_support", 0.0, "m/s2", "lateral acceleration of the support point, support frame, over a step (its "
+    _m("ay_support", 0.0, "m/s2", "lateral acceleration of the support point, support frame, over a step (its "
        "inertial reaction reaches F_A_y; 0 without yaw: y_support linear in time)", -1e4, 1e4),
-    _i("psi_support", 0.0, "rad", "heading of the support (the vehicle) in the ground frame at the step's start",
+    _m("psi_support", 0.0, "rad", "heading of the support (the vehicle) in the ground frame at the step's start",
        -1e4, 1e4),
-    _i("r_support", 0.0, "rad/s", "yaw rate of the support at the step's start", -10.0, 10.0),
-    _i("rd_support", 0.0, "rad/s2", "yaw acceleration of the support over a step", -1e3, 1e3),
-    _i("ax_support", 0.0, "m/s2", "forward acceleration of the support point, support frame, over a step "
+    _m("r_support", 0.0, "rad/s", "yaw rate of the support at the step's start", -10.0, 10.0),
+    _m("rd_support", 0.0, "rad/s2", "yaw acceleration of the support over a step", -1e3, 1e3),
+    _m("ax_support", 0.0, "m/s2", "forward acceleration of the support point, support frame, over a step "
        "(0 without yaw: v constant)", -1e4, 1e4),
+)
+
+# The instantaneous inputs (castor.physics.inputs.InputValues, castor_model's castor_inputs) hold every
+# input above and these terms of the support's motion, which the held motion gives at each instant.
+MOTION_TERMS: tuple[Variable, ...] = (
+    Variable("v_dot", "local", "m/s2", "rate of v, the support point's forward velocity in the support frame",
+             hold="motion"),
+    Variable("vy_support_dot", "local", "m/s2", "rate of vy_support, its lateral velocity in the support frame "
+             "(the acceleration along the lateral axis is vy_support_dot + r_support v)", hold="motion"),
+    Variable("x_support", "local", "m", "ground-frame x of the support point (not an input: carried from step to "
+             "step)", hold="carried"),
 )
 
 OUTPUTS: tuple[Variable, ...] = (
@@ -193,6 +213,8 @@ _BY_NAME = {v.name: v for v in CATALOGUE}
 PARAMETER_NAMES: tuple[str, ...] = tuple(v.name for v in PARAMETERS)
 INPUT_NAMES: tuple[str, ...] = tuple(v.name for v in INPUTS)
 OUTPUT_NAMES: tuple[str, ...] = tuple(v.name for v in OUTPUTS)     # the kernel's output order
+# the fields of the instantaneous inputs (InputValues, castor_inputs), in order
+INSTANT_NAMES: tuple[str, ...] = INPUT_NAMES + tuple(v.name for v in MOTION_TERMS)
 
 
 def by_name(name: str) -> Variable:

@@ -288,7 +288,7 @@ int castor_exit_initialization_mode(castor_component *c)
     c->has_sim = 1;
     c->fmi_state = CASTOR_FMI_STEPPING;
     memcpy(c->last_inputs, c->in, sizeof(c->in));
-    c->inputs_dirty = 0;
+    memset(c->inputs_set, 0, sizeof(c->inputs_set));
     c->out_valid = 0;                   /* computed (and checked) when first read */
     castor_log(c, CASTOR_STATUS_OK, "initialized at t = %.9g s with %d integrator states", c->sim.t,
                c->sim.model.L.n);
@@ -305,23 +305,43 @@ int castor_terminate(castor_component *c)
 
 /* ------------------------------------------------------------------ inputs and outputs */
 
-/* 1 when held inputs change over a step (castor_sim.h): the support point moves sideways or accelerates,
- * or the support yaws */
-static int moving_support(const double *in)
+/* 1 when an input was set since the integrator took the inputs */
+static int inputs_pending(const castor_component *c)
 {
-    return in[CASTOR_IN_vy_support] != 0.0 || in[CASTOR_IN_ay_support] != 0.0 || in[CASTOR_IN_ax_support] != 0.0
-           || in[CASTOR_IN_r_support] != 0.0 || in[CASTOR_IN_rd_support] != 0.0
-           || (in[CASTOR_IN_v] != 0.0 && sin(in[CASTOR_IN_psi_support]) != 0.0);
+    for (int i = 0; i < CASTOR_N_INPUTS; ++i)
+        if (c->inputs_set[i]) return 1;
+    return 0;
 }
 
-/* the held inputs switch to the values set, at the current time (an impulse if they jump) */
+/* The held inputs switch, at the current time, to the values set and, for every input not set since
+ * the integrator took them, the held signal continued (docs/fmu_interface.md, Communication steps):
+ * setting one input never changes another's held value, and the support's motion carries on from
+ * where it is. A continued signal does not restart the integrator; a jump is an impulse. */
 static int apply_inputs(castor_component *c)
 {
-    const int code = castor_sim_set_inputs(&c->sim, c->in, c->sim.t);
+    castor_inputs u;
+    double held[CASTOR_N_INPUTS];
+    char a[40], b[192];
+    castor_sim_inputs_at(&c->sim, c->sim.t, &u);
+    castor_inputs_continued(&u, held);
+    for (int i = 0; i < CASTOR_N_VARIABLES; ++i) {
+        const castor_variable *v = &CASTOR_VARIABLES[i];
+        if (v->group != CASTOR_IN_INPUTS) continue;
+        if (c->inputs_set[v->index]) {
+            held[v->index] = c->in[v->index];
+        } else if (!castor_value_in_range(v, held[v->index])) {     /* the held motion carried it out */
+            castor_log(c, CASTOR_STATUS_ERROR, "the support's motion held since t = %.9g s reaches %s = %s at "
+                       "t = %.9g s, outside its range (allowed %s): set %s anew", c->sim.held_t0, v->name,
+                       repr(held[v->index], a, sizeof(a)), c->sim.t, range_text(v, b, sizeof(b)), v->name);
+            return CASTOR_STATUS_ERROR;
+        }
+    }
+    const int code = castor_sim_set_inputs(&c->sim, held, c->sim.t);
     if (code < 0) {
         castor_log(c, CASTOR_STATUS_ERROR, "the input change at t = %.9g s leaves singular constraints: refused",
                    c->sim.t);
         memcpy(c->in, c->last_inputs, sizeof(c->in));
+        memset(c->inputs_set, 0, sizeof(c->inputs_set));
         return CASTOR_STATUS_ERROR;
     }
     if (code == 1) {
@@ -329,6 +349,7 @@ static int apply_inputs(castor_component *c)
         c->pending_impulse[1] += c->sim.impulse[1];
     }
     memcpy(c->last_inputs, c->in, sizeof(c->in));
+    memset(c->inputs_set, 0, sizeof(c->inputs_set));
     c->out_valid = 0;
     return CASTOR_STATUS_OK;
 }
@@ -362,10 +383,7 @@ static int fresh_outputs(castor_component *c)
         }
         return CASTOR_STATUS_OK;
     }
-    if (c->inputs_dirty && !c->failed) {
-        if (memcmp(c->in, c->last_inputs, sizeof(c->in)) != 0 && apply_inputs(c)) return CASTOR_STATUS_ERROR;
-        c->inputs_dirty = 0;
-    }
+    if (inputs_pending(c) && !c->failed && apply_inputs(c)) return CASTOR_STATUS_ERROR;
     if (!c->out_valid) {
         if (castor_sim_outputs(&c->sim, c->out, NULL)) {
             castor_log(c, CASTOR_STATUS_ERROR, "the outputs at t = %.9g s are singular", c->sim.t);
@@ -435,10 +453,10 @@ static int set_values(castor_component *c, const char *call, int kind, const uns
             c->changed[v->index] = 1;
         } else {
             c->in[v->index] = value[i];
-            c->inputs_dirty = 1;
+            if (c->has_sim) c->inputs_set[v->index] = 1;     /* before, the sim starts from in[] */
         }
     }
-    if (n > 0) c->out_valid = c->out_valid && c->has_sim && !c->inputs_dirty;
+    if (n > 0) c->out_valid = c->out_valid && c->has_sim && !inputs_pending(c);
     return CASTOR_STATUS_OK;
 }
 
@@ -570,15 +588,9 @@ int castor_do_step(castor_component *c, double current_time, double step_size)
                    repr(current_time, b, sizeof(b)));
         return CASTOR_STATUS_ERROR;
     }
-    /* unchanged inputs continue the integrator as it is (the common case) */
-    int changed = 0;
-    if (c->inputs_dirty) {
-        changed = memcmp(c->in, c->last_inputs, sizeof(c->in)) != 0;
-        if (changed && apply_inputs(c)) return CASTOR_STATUS_ERROR;
-        c->inputs_dirty = 0;
-    }
-    if (!changed && moving_support(c->last_inputs) && apply_inputs(c))
-        return CASTOR_STATUS_ERROR;   /* a moving support: this step's inputs start from the values held at t */
+    /* the inputs set since the last step, the others continued; the held signal starts again at t (the
+     * support's motion re-based, a continued signal goes on without restarting the integrator) */
+    if (apply_inputs(c)) return CASTOR_STATUS_ERROR;
     if (c->pending_impulse[0] != 0.0 || c->pending_impulse[1] != 0.0 || c->impulse[0] != 0.0
         || c->impulse[1] != 0.0) {
         memcpy(c->impulse, c->pending_impulse, sizeof(c->impulse));

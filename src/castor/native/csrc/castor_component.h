@@ -74,8 +74,9 @@ struct castor_component {
     double par[CASTOR_N_PARAMETERS];
     unsigned char changed[CASTOR_N_PARAMETERS];
     double in[CASTOR_N_INPUTS];
-    double last_inputs[CASTOR_N_INPUTS];
-    int inputs_dirty, failed, lifted_off;
+    double last_inputs[CASTOR_N_INPUTS];           /* in[] when the integrator last took them */
+    unsigned char inputs_set[CASTOR_N_INPUTS];     /* 1: set since then (applies at the current time) */
+    int failed, lifted_off;
     double impulse[2], pending_impulse[2];
     int has_sim;                        /* the sim runs (after fmi2ExitInitializationMode) */
     castor_sim sim;

@@ -5,7 +5,7 @@
 
 #include <stdint.h>
 
-#define CASTOR_ABI_VERSION 1017711606
+#define CASTOR_ABI_VERSION 1165134769
 
 #define CASTOR_N_VARIABLES 85
 #define CASTOR_N_PARAMETERS 39
@@ -294,7 +294,7 @@ typedef struct {
 
 #define CASTOR_STATE_MAGIC "CASTOR-FMU-STATE"
 #define CASTOR_STATE_MAGIC_SIZE 16
-#define CASTOR_STATE_FORMAT_VERSION 1445112443u
+#define CASTOR_STATE_FORMAT_VERSION 2029965773u
 #define CASTOR_N_STATE_FIELDS 31
 
 /* index of each saved-state field */
@@ -305,7 +305,7 @@ enum {
     CASTOR_FIELD_changed = 3,
     CASTOR_FIELD_inputs = 4,
     CASTOR_FIELD_last_inputs = 5,
-    CASTOR_FIELD_inputs_dirty = 6,
+    CASTOR_FIELD_inputs_set = 6,
     CASTOR_FIELD_failed = 7,
     CASTOR_FIELD_lifted_off = 8,
     CASTOR_FIELD_impulse = 9,
@@ -315,7 +315,7 @@ enum {
     CASTOR_FIELD_state = 13,
     CASTOR_FIELD_held_t0 = 14,
     CASTOR_FIELD_held_inputs = 15,
-    CASTOR_FIELD_held_x_s = 16,
+    CASTOR_FIELD_held_x_support = 16,
     CASTOR_FIELD_n_rhs = 17,
     CASTOR_FIELD_solver_started = 18,
     CASTOR_FIELD_solver_stepped = 19,
@@ -332,6 +332,28 @@ enum {
     CASTOR_FIELD_F = 30,
 };
 
+/* the inputs at one instant (castor.physics.inputs.InputValues, the same fields in the same order):
+ * every input under its catalogue name, then the support motion's terms */
+typedef struct {
+    double v;               /* [m/s] */
+    double y_support;       /* [m] */
+    double vy_support;      /* [m/s] */
+    double F_load;          /* [N] */
+    double M_steer;         /* [N.m] */
+    double ay_support;      /* [m/s2] */
+    double psi_support;     /* [rad] */
+    double r_support;       /* [rad/s] */
+    double rd_support;      /* [rad/s2] */
+    double ax_support;      /* [m/s2] */
+    double v_dot;           /* [m/s2] */
+    double vy_support_dot;  /* [m/s2] */
+    double x_support;       /* [m] */
+} castor_inputs;
+
+/* what holds over a step: 1 for each input of the support's motion (it evolves, castor_sim.h), 0 for
+ * one held constant */
+#define CASTOR_INPUT_IS_MOTION {1, 1, 1, 0, 0, 1, 1, 1, 1, 1}
+
 /* internal to the library that includes them (never bound across libraries) */
 #if defined(__GNUC__) && !defined(_WIN32)
 #define CASTOR_HIDDEN __attribute__((visibility("hidden")))
@@ -346,5 +368,13 @@ CASTOR_HIDDEN extern const int CASTOR_TERMS_PARAMETER[CASTOR_N_TERMS_PARAMETERS]
 CASTOR_HIDDEN extern const castor_state_field CASTOR_STATE_FIELDS[CASTOR_N_STATE_FIELDS];
 /* CRC-32 (IEEE 802.3, zlib's) of the saved state's payload */
 CASTOR_HIDDEN extern const uint32_t CASTOR_CRC32_TABLE[256];
+/* u's inputs that hold constant over a step, from the held inputs in[CASTOR_N_INPUTS] */
+CASTOR_HIDDEN void castor_inputs_held(const double *in, castor_inputs *u);
+/* the held inputs in[CASTOR_N_INPUTS] that continue the signal whose instantaneous inputs are u */
+CASTOR_HIDDEN void castor_inputs_continued(const castor_inputs *u, double *in);
+/* 1 when b continues a (the same signal at one instant: the inputs held constant equal, the motion's
+ * within rel_tol relative, x_support not compared), else 0 */
+CASTOR_HIDDEN int castor_inputs_continue(const castor_inputs *a, const castor_inputs *b,
+                                         double rel_tol);
 
 #endif

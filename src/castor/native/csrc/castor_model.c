@@ -137,15 +137,15 @@ int castor_model_init(castor_model *m, const double *par)
 /* the rheonomic arguments of the generated terms: the support's heading, yaw rate, yaw acceleration */
 static void support_motion(const castor_inputs *u, double *w)
 {
-    w[0] = u->psi_s;
-    w[1] = u->r_s;
-    w[2] = u->rd_s;
+    w[0] = u->psi_support;
+    w[1] = u->r_support;
+    w[2] = u->rd_support;
 }
 
 /* the support's forward and lateral axes in the ground frame (x, y components) */
 static void support_axes(const castor_inputs *u, double *e_f, double *e_s)
 {
-    const double c = cos(u->psi_s), s = sin(u->psi_s);
+    const double c = cos(u->psi_support), s = sin(u->psi_support);
     e_f[0] = c;
     e_f[1] = s;
     e_s[0] = -s;
@@ -157,7 +157,7 @@ static void support_offsets(const double *q, const castor_inputs *u, double *xi,
 {
     double e_f[2], e_s[2];
     support_axes(u, e_f, e_s);
-    const double dx = q[CASTOR_QX] - u->x_s, dy = q[CASTOR_QY] - u->y_s;
+    const double dx = q[CASTOR_QX] - u->x_support, dy = q[CASTOR_QY] - u->y_support;
     *xi = e_f[0] * dx + e_f[1] * dy;
     *eta = e_s[0] * dx + e_s[1] * dy;
 }
@@ -182,11 +182,11 @@ static void fill_rows(const castor_partition *L, const double *q, const double *
         c[r++] = u->v;
         A[r * CASTOR_NQ + CASTOR_QX] = e_s[0];
         A[r * CASTOR_NQ + CASTOR_QY] = e_s[1];
-        c[r++] = u->vy_s;
+        c[r++] = u->vy_support;
     } else {
         double xi, eta;
         support_offsets(q, u, &xi, &eta);
-        c[r++] = u->v - u->r_s * eta;
+        c[r++] = u->v - u->r_support * eta;
     }
     if (L->rigid_camber) { A[r * CASTOR_NQ + CASTOR_QPSI] = 1.0; c[r++] = 0.0; }
 }
@@ -207,7 +207,7 @@ static void positions(const castor_model *m, const castor_inputs *u, const doubl
     double zp;
     for (int i = 0; i < CASTOR_NQ; ++i) q[i] = 0.0;
     for (int j = 0; j < L->npos; ++j) q[L->pos[j]] = s[j];
-    if (L->rigid) q[CASTOR_QY] = u->y_s;
+    if (L->rigid) q[CASTOR_QY] = u->y_support;
     q[CASTOR_QZ] = 0.0;
     contact_height(q, m->p, &zp);
     q[CASTOR_QZ] = -zp;
@@ -319,10 +319,10 @@ static int accelerations(const castor_model *m, const castor_inputs *u, const do
         }
         if (L->rigid) {
             b[r] = u->v_dot - sup[CASTOR_SUP_RATES + 0];
-            b[r + 1] = u->ay_s - sup[CASTOR_SUP_RATES + 1];
+            b[r + 1] = u->vy_support_dot - sup[CASTOR_SUP_RATES + 1];
         } else {                  /* d/dt of e_f . v_A = v - r_s eta (docs/model.md section 3) */
             const double lateral = e_s[0] * qd[CASTOR_QX] + e_s[1] * qd[CASTOR_QY];
-            b[r] = u->v_dot - u->rd_s * eta + u->r_s * u->r_s * xi + u->r_s * u->vy_s - u->r_s * lateral
+            b[r] = u->v_dot - u->rd_support * eta + u->r_support * u->r_support * xi + u->r_support * u->vy_support - u->r_support * lateral
                    - sup[CASTOR_SUP_RATES + 0];
         }
         if (L->rigid_camber) b[k - 1] = 0.0;
@@ -409,7 +409,7 @@ int castor_rhs(const castor_model *m, const castor_inputs *u, const double *s, d
         double e_f[2], e_s[2];
         support_axes(u, e_f, e_s);
         sdot[L->npos] = e_s[0] * qdd[CASTOR_QX] + e_s[1] * qdd[CASTOR_QY]
-                        - u->r_s * (e_f[0] * qd[CASTOR_QX] + e_f[1] * qd[CASTOR_QY]);
+                        - u->r_support * (e_f[0] * qd[CASTOR_QX] + e_f[1] * qd[CASTOR_QY]);
     }
     if (L->tyre) sdot[L->n - 1] = tyre.y_dot;
     return 0;
@@ -549,12 +549,12 @@ static int project_velocities(const castor_model *m, const double *q, const doub
     dynamics_terms(q, qd, w, m->p, t);
     memcpy(M, t + CASTOR_DYN_M, sizeof(M));
     if (cholesky(CASTOR_NQ, M)) return 1;
-    if (u_old && (u_old->r_s != u->r_s || u_old->psi_s != u->psi_s)) {
+    if (u_old && (u_old->r_support != u->r_support || u_old->psi_support != u->psi_support)) {
         double t_old[CASTOR_DYN_SIZE], w_old[3], momentum[CASTOR_NQ];
         support_motion(u_old, w_old);
         dynamics_terms(q, qd, w_old, m->p, t_old);
         for (int i = 0; i < CASTOR_NQ; ++i) {
-            double acc = t_old[CASTOR_DYN_B + i] * u_old->r_s - t[CASTOR_DYN_B + i] * u->r_s;
+            double acc = t_old[CASTOR_DYN_B + i] * u_old->r_support - t[CASTOR_DYN_B + i] * u->r_support;
             for (int j = 0; j < CASTOR_NQ; ++j) acc += t_old[CASTOR_DYN_M + i * CASTOR_NQ + j] * qd_in[j];
             momentum[i] = acc;
         }
@@ -593,20 +593,20 @@ int castor_initial_state(const castor_model *m, const double *par, const castor_
     double q[CASTOR_NQ] = {0.0}, guess[CASTOR_NQ] = {0.0}, qd[CASTOR_NQ], zp, e_f[2], e_s[2];
     support_axes(u, e_f, e_s);
     /* A at the support point, or (elastic) on its lateral axis at the deflection y_0 - y_s (Manifold) */
-    q[CASTOR_QX] = u->x_s;
-    q[CASTOR_QY] = u->y_s;
+    q[CASTOR_QX] = u->x_support;
+    q[CASTOR_QY] = u->y_support;
     if (!L->rigid) {
-        const double eta = par[CASTOR_P_y_0] - u->y_s;
+        const double eta = par[CASTOR_P_y_0] - u->y_support;
         q[CASTOR_QX] += eta * e_s[0];
-        q[CASTOR_QY] = u->psi_s == 0.0 ? par[CASTOR_P_y_0] : u->y_s + eta * e_s[1];
+        q[CASTOR_QY] = u->psi_support == 0.0 ? par[CASTOR_P_y_0] : u->y_support + eta * e_s[1];
     }
     q[CASTOR_QDELTA] = par[CASTOR_P_delta_0];
     q[CASTOR_QPSI] = L->rigid_camber ? 0.0 : par[CASTOR_P_psi_0];
     contact_height(q, m->p, &zp);
     q[CASTOR_QZ] = -zp;
     /* straight rolling with the given steer rate, projected onto the constraints (docs/model.md 4) */
-    guess[CASTOR_QX] = u->v * e_f[0] + u->vy_s * e_s[0];
-    guess[CASTOR_QY] = u->v * e_f[1] + u->vy_s * e_s[1];
+    guess[CASTOR_QX] = u->v * e_f[0] + u->vy_support * e_s[0];
+    guess[CASTOR_QY] = u->v * e_f[1] + u->vy_support * e_s[1];
     guess[CASTOR_QTHETA] = u->v / par[CASTOR_P_R_wheel];
     guess[CASTOR_QDELTA] = par[CASTOR_P_delta_dot_0];
     if (project_velocities(m, q, guess, u, NULL, CASTOR_QDELTA, qd, NULL)) return 1;
@@ -620,7 +620,7 @@ int castor_jump(const castor_model *m, const castor_inputs *u_old, const castor_
     const castor_partition *L = &m->L;
     double q[CASTOR_NQ], qd[CASTOR_NQ], qd_new[CASTOR_NQ], lambda[CASTOR_MAX_ROWS + 1], e_f[2], e_s[2];
     if (full_state(m, u_old, s, q, qd)) return 1;
-    if (L->rigid) q[CASTOR_QY] = u_new->y_s;
+    if (L->rigid) q[CASTOR_QY] = u_new->y_support;
     if (project_velocities(m, q, qd, u_new, u_old, -1, qd_new, lambda)) return 1;
     /* the castor's impulse on the support is the opposite of the support's on the castor (along e_f, e_s) */
     const double along_f = -lambda[L->nc], along_s = L->rigid ? -lambda[L->nc + 1] : 0.0;

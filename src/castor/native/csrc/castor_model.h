@@ -38,12 +38,7 @@ enum { CASTOR_QX, CASTOR_QY, CASTOR_QZ, CASTOR_QDELTA, CASTOR_QPSI, CASTOR_QTHET
 /* castor_outputs' second buffer (CASTOR_FULL_ in castor_layout.h): q, qd, qdd and the constraint forces,
  * 0 where a row does not apply */
 
-/* the inputs at one instant (castor.physics.inputs.InputValues, same fields in the same order): the
- * support point's support-frame velocity components v, vy_s and their rates v_dot, ay_s, its
- * ground-frame position x_s, y_s, the support's heading psi_s, yaw rate r_s, yaw acceleration rd_s */
-typedef struct {
-    double v, v_dot, y_s, vy_s, ay_s, F_load, M_steer, x_s, psi_s, r_s, rd_s;
-} castor_inputs;
+/* castor_inputs, the inputs at one instant, is generated in castor_layout.h (from the catalogue) */
 
 /* the coordinate partition of a configuration (castor.physics.manifold.Manifold) */
 typedef struct {

@@ -54,19 +54,21 @@ void castor_sim_inputs_at(const castor_sim *S, double t, castor_inputs *u)
     const double du = in[CASTOR_IN_ax_support] + r0 * in[CASTOR_IN_vy_support];
     const double dw = in[CASTOR_IN_ay_support] - r0 * in[CASTOR_IN_v];
     double dx, dy;
+    castor_inputs_held(in, u);          /* the inputs held constant (generated from the catalogue) */
+    /* the support's motion (the catalogue's inputs of hold "motion") */
     support_travel(tau, in[CASTOR_IN_psi_support], r0, rd, in[CASTOR_IN_v], du, in[CASTOR_IN_vy_support], dw,
                    &dx, &dy);
     u->v = in[CASTOR_IN_v] + du * tau;
     u->v_dot = du;
-    u->y_s = in[CASTOR_IN_y_support] + dy;
-    u->vy_s = in[CASTOR_IN_vy_support] + dw * tau;
-    u->ay_s = dw;
-    u->F_load = in[CASTOR_IN_F_load];
-    u->M_steer = in[CASTOR_IN_M_steer];
-    u->x_s = S->held_x_s + dx;
-    u->psi_s = in[CASTOR_IN_psi_support] + (r0 + 0.5 * rd * tau) * tau;
-    u->r_s = r0 + rd * tau;
-    u->rd_s = rd;
+    u->y_support = in[CASTOR_IN_y_support] + dy;
+    u->vy_support = in[CASTOR_IN_vy_support] + dw * tau;
+    u->vy_support_dot = dw;
+    u->x_support = S->held_x_support + dx;
+    u->psi_support = in[CASTOR_IN_psi_support] + (r0 + 0.5 * rd * tau) * tau;
+    u->r_support = r0 + rd * tau;
+    u->rd_support = rd;
+    u->ax_support = du - u->r_support * u->vy_support;    /* the acceleration along the support's axes now */
+    u->ay_support = dw + u->r_support * u->v;
 }
 
 static int rhs(void *context, double t, const double *y, double *f)
@@ -110,38 +112,26 @@ void castor_sim_restart(castor_sim *S, double t, const double *s, double t_bound
 
 void castor_sim_set_bound(castor_sim *S, double t_bound) { S->dop.t_bound = t_bound; }
 
-static int close_to(double a, double b)
-{
-    return fabs(a - b) <= CONTINUATION_TOLERANCE * fmax(1.0, fabs(a));
-}
-
-/* the new held inputs continue the old ones when the instantaneous inputs they give at the switch
- * equal the old ones' there (PiecewiseInputs.continues): the right-hand side stays continuous */
-static int continues(const castor_inputs *a, const castor_inputs *b)
-{
-    return a->F_load == b->F_load && a->M_steer == b->M_steer && close_to(a->v, b->v)
-           && close_to(a->v_dot, b->v_dot) && close_to(a->y_s, b->y_s) && close_to(a->vy_s, b->vy_s)
-           && close_to(a->ay_s, b->ay_s) && close_to(a->psi_s, b->psi_s) && close_to(a->r_s, b->r_s)
-           && close_to(a->rd_s, b->rd_s);
-}
-
 int castor_sim_set_inputs(castor_sim *S, const double *in, double new_t0)
 {
     castor_inputs u_old, u_new, u_continued, u_fresh;
     castor_sim_inputs_at(S, S->t, &u_old);
     castor_sim_inputs_at(S, new_t0, &u_continued);
-    double s[CASTOR_MAX_STATE], impulse[2], held_t0 = S->held_t0, held[CASTOR_N_INPUTS], held_x_s = S->held_x_s;
+    double s[CASTOR_MAX_STATE], impulse[2], held_t0 = S->held_t0, held[CASTOR_N_INPUTS], held_x_support = S->held_x_support;
     memcpy(held, S->held, sizeof(held));
     S->held_t0 = new_t0;             /* the support point's x carries on (it is not an input) */
-    S->held_x_s = u_continued.x_s;
+    S->held_x_support = u_continued.x_support;
     memcpy(S->held, in, sizeof(S->held));
     castor_sim_inputs_at(S, new_t0, &u_fresh);
-    if (continues(&u_continued, &u_fresh)) return 0;   /* the same signal continued: the integrator goes on */
+    /* the new held inputs continue the old ones when the instantaneous inputs they give at the switch
+     * equal the old ones' there (PiecewiseInputs.continues): the right-hand side stays continuous and
+     * the integrator goes on */
+    if (castor_inputs_continue(&u_continued, &u_fresh, CONTINUATION_TOLERANCE)) return 0;
     castor_sim_inputs_at(S, S->t, &u_new);
     memcpy(s, S->s, sizeof(s));
     if (castor_jump(&S->model, &u_old, &u_new, s, impulse)) {
         S->held_t0 = held_t0;
-        S->held_x_s = held_x_s;
+        S->held_x_support = held_x_support;
         memcpy(S->held, held, sizeof(held));
         return -1;
     }

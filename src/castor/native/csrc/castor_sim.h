@@ -3,11 +3,12 @@
  * and castor.Simulator's compiled path are calls of this object.
  *
  * Held inputs: in[] in catalogue order, from held_t0 on (castor.physics.inputs.PiecewiseInputs):
- * F_load and M_steer constant; the heading psi_support + r_support tau + rd_support tau^2 / 2,
+ * the inputs of the catalogue's hold "constant" constant (F_load, M_steer); the heading psi_support + r_support tau + rd_support tau^2 / 2,
  * tau = t - held_t0; the support-frame velocity components v and vy_support changing linearly at
  * the rates (ax_support + r_support vy_support) and (ay_support - r_support v); the support point
- * travelling from (held_x_s, y_support) by the integral of its velocity (support_travel). Without
- * yaw and forward acceleration: v constant, y_s(t) = y_support + vy_support tau + ay_support tau^2 / 2.
+ * travelling from (held_x_support, y_support) by the integral of its velocity (support_travel).
+ * Without yaw and forward acceleration: v constant, the support point's y at y_support + vy_support tau
+ * + ay_support tau^2 / 2.
  */
 #ifndef CASTOR_SIM_H
 #define CASTOR_SIM_H
@@ -21,7 +22,7 @@ typedef struct {
     double s[CASTOR_MAX_STATE];        /* the integrator state at t */
     double held_t0;
     double held[CASTOR_N_INPUTS];
-    double held_x_s;                   /* the support point's ground-frame x at held_t0 [m] */
+    double held_x_support;                   /* the support point's ground-frame x at held_t0 [m] */
     double impulse[2];                 /* the castor's impulse on the support at the last jump [N s] */
     castor_dop853 dop;
     /* the last failure, for its message (castor_sim_message) */

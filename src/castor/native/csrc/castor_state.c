@@ -119,7 +119,7 @@ static void write_payload(writer *w, const castor_component *c)
         case CASTOR_FIELD_changed: put_u8(w, c->changed, CASTOR_N_PARAMETERS); break;
         case CASTOR_FIELD_inputs: put_f64(w, c->in, CASTOR_N_INPUTS); break;
         case CASTOR_FIELD_last_inputs: put_f64(w, c->last_inputs, CASTOR_N_INPUTS); break;
-        case CASTOR_FIELD_inputs_dirty: put_flag(w, c->inputs_dirty); break;
+        case CASTOR_FIELD_inputs_set: put_u8(w, c->inputs_set, CASTOR_N_INPUTS); break;
         case CASTOR_FIELD_failed: put_flag(w, c->failed); break;
         case CASTOR_FIELD_lifted_off: put_flag(w, c->lifted_off); break;
         case CASTOR_FIELD_impulse: put_f64(w, c->impulse, 2); break;
@@ -129,7 +129,7 @@ static void write_payload(writer *w, const castor_component *c)
         case CASTOR_FIELD_state: put_f64(w, c->sim.s, n); break;
         case CASTOR_FIELD_held_t0: put_f64(w, sim ? &c->sim.held_t0 : &zero, 1); break;
         case CASTOR_FIELD_held_inputs: put_f64(w, sim ? c->sim.held : c->in, CASTOR_N_INPUTS); break;
-        case CASTOR_FIELD_held_x_s: put_f64(w, sim ? &c->sim.held_x_s : &zero, 1); break;
+        case CASTOR_FIELD_held_x_support: put_f64(w, sim ? &c->sim.held_x_support : &zero, 1); break;
         case CASTOR_FIELD_n_rhs: put_f64(w, sim ? &d->nfev : &zero, 1); break;
         case CASTOR_FIELD_solver_started: put_flag(w, sim && d->started); break;
         case CASTOR_FIELD_solver_stepped: put_flag(w, sim && d->stepped); break;
@@ -302,7 +302,7 @@ static double relative_gap(const double *a, const double *b, int n)
 static int read_state(reader *r, castor_component *c)
 {
     int n = 0, started = 0, stepped = 0, dense_valid = 0;
-    double t = 0.0, held_t0 = 0.0, held_x_s = 0.0, nfev = 0.0, d_t = 0.0, t_old = 0.0, h_abs = 0.0, h_previous = 0.0,
+    double t = 0.0, held_t0 = 0.0, held_x_support = 0.0, nfev = 0.0, d_t = 0.0, t_old = 0.0, h_abs = 0.0, h_previous = 0.0,
            t_bound = 0.0;
     castor_dop853 *d = &c->sim.dop;
     if (get_i32(r, CASTOR_FIELD_fmi_state, &c->fmi_state)) return 1;
@@ -328,7 +328,7 @@ static int read_state(reader *r, castor_component *c)
     if (get_f64(r, CASTOR_FIELD_last_inputs, c->last_inputs, CASTOR_N_INPUTS)) return 1;
     if (c->has_sim && !inputs_valid(r, c->last_inputs, "last_inputs")) return 1;
     if (!c->has_sim && finite_field(r, "last_inputs", c->last_inputs, CASTOR_N_INPUTS)) return 1;
-    if (get_flag(r, CASTOR_FIELD_inputs_dirty, &c->inputs_dirty) || get_flag(r, CASTOR_FIELD_failed, &c->failed)
+    if (get_u8(r, CASTOR_FIELD_inputs_set, c->inputs_set, CASTOR_N_INPUTS) || get_flag(r, CASTOR_FIELD_failed, &c->failed)
         || get_flag(r, CASTOR_FIELD_lifted_off, &c->lifted_off))
         return 1;
     if ((c->fmi_state == CASTOR_FMI_STEP_FAILED && !c->failed) || (c->fmi_state == CASTOR_FMI_STEPPING && c->failed)) {
@@ -356,7 +356,7 @@ static int read_state(reader *r, castor_component *c)
     if (get_f64(r, CASTOR_FIELD_time, &t, 1) || get_f64(r, CASTOR_FIELD_state, c->sim.s, n)
         || get_f64(r, CASTOR_FIELD_held_t0, &held_t0, 1)
         || get_f64(r, CASTOR_FIELD_held_inputs, c->sim.held, CASTOR_N_INPUTS)
-        || get_f64(r, CASTOR_FIELD_held_x_s, &held_x_s, 1)
+        || get_f64(r, CASTOR_FIELD_held_x_support, &held_x_support, 1)
         || get_f64(r, CASTOR_FIELD_n_rhs, &nfev, 1) || get_flag(r, CASTOR_FIELD_solver_started, &started)
         || get_flag(r, CASTOR_FIELD_solver_stepped, &stepped) || get_flag(r, CASTOR_FIELD_dense_valid, &dense_valid)
         || get_f64(r, CASTOR_FIELD_solver_t, &d_t, 1) || get_f64(r, CASTOR_FIELD_solver_t_old, &t_old, 1)
@@ -374,8 +374,8 @@ static int read_state(reader *r, castor_component *c)
     if (!inputs_valid(r, c->sim.held, "held_inputs")) return 1;
     if (!c->has_sim) {
         /* before initialization ends the sim does not exist: its fields hold what the writer writes */
-        const double scalars[] = {t, held_t0, held_x_s, nfev, d_t, t_old, h_abs, h_previous, t_bound};
-        static const char *const names[] = {"time", "held_t0", "held_x_s", "n_rhs", "solver_t", "solver_t_old",
+        const double scalars[] = {t, held_t0, held_x_support, nfev, d_t, t_old, h_abs, h_previous, t_bound};
+        static const char *const names[] = {"time", "held_t0", "held_x_support", "n_rhs", "solver_t", "solver_t_old",
                                             "h_abs", "h_previous", "t_bound"};
         for (size_t k = 0; k < sizeof(scalars) / sizeof(scalars[0]); ++k)
             if (scalars[k] != 0.0) {
@@ -388,6 +388,12 @@ static int read_state(reader *r, castor_component *c)
                      "field 'fmi_state' = %d (before initialization ends)", c->fmi_state);
             return 1;
         }
+        for (int i = 0; i < CASTOR_N_INPUTS; ++i)
+            if (c->inputs_set[i]) {
+                snprintf(r->why, r->why_size, "field 'inputs_set' must be 0 with field 'fmi_state' = %d (before "
+                         "initialization ends: the integrator starts from field 'inputs')", c->fmi_state);
+                return 1;
+            }
         return 0;
     }
     /* the model's state */
@@ -398,7 +404,7 @@ static int read_state(reader *r, castor_component *c)
                  "ordered (start_time <= held_t0 <= time)", c->start_time, held_t0, t);
         return 1;
     }
-    if (!isfinite(held_x_s)) return refuse(r, "field 'held_x_s' is not finite");
+    if (!isfinite(held_x_support)) return refuse(r, "field 'held_x_support' is not finite");
     if (finite_field(r, "state", c->sim.s, n)) return 1;
     if (fabs(c->sim.s[c->sim.model.L.i_delta]) > CASTOR_MAX_ANGLE
         || (c->sim.model.L.i_psi >= 0 && fabs(c->sim.s[c->sim.model.L.i_psi]) > CASTOR_MAX_ANGLE))
@@ -431,7 +437,7 @@ static int read_state(reader *r, castor_component *c)
         return 1;
     c->sim.t = t;
     c->sim.held_t0 = held_t0;
-    c->sim.held_x_s = held_x_s;
+    c->sim.held_x_support = held_x_support;
     d->n = n;
     d->started = started;
     d->stepped = stepped;
@@ -448,8 +454,18 @@ static int read_state(reader *r, castor_component *c)
     case 3: return refuse(r, "field 'F' is not the interpolant of fields 'K', 'y', 'y_old', 'f' and 'h_previous'");
     default: break;
     }
-    if (memcmp(c->sim.held, c->last_inputs, sizeof(c->last_inputs)) != 0)
-        return refuse(r, "field 'held_inputs' is not field 'last_inputs' (the integrator holds the inputs last taken)");
+    {   /* the inputs not set since the integrator took them are as they were then; the integrator holds those
+         * that stay constant over a step as they were taken (the support's motion it holds continued) */
+        static const int is_motion[CASTOR_N_INPUTS] = CASTOR_INPUT_IS_MOTION;
+        for (int i = 0; i < CASTOR_N_INPUTS; ++i) {
+            if (!c->inputs_set[i] && memcmp(&c->in[i], &c->last_inputs[i], sizeof(double)) != 0)
+                return refuse(r, "field 'inputs' differs from field 'last_inputs' in an input that field "
+                                 "'inputs_set' does not mark as set");
+            if (!is_motion[i] && memcmp(&c->sim.held[i], &c->last_inputs[i], sizeof(double)) != 0)
+                return refuse(r, "field 'held_inputs' is not field 'last_inputs' in an input held constant (the "
+                                 "integrator holds the inputs last taken)");
+        }
+    }
     {   /* the model's state is the solver's at that time: its state, or its dense output */
         double y[CASTOR_MAX_STATE];
         if (d_t == t) memcpy(y, d->y, sizeof(double) * (size_t)n);
