@@ -5,7 +5,8 @@ FMU) are one line on stderr and exit status 2, found before any work is done whe
 the project's own error types are caught (CliError, castor.physics.errors, FmuError, OutputError),
 anything else is a bug and shows its traceback. Ctrl-C ends a command with ``castor: interrupted``
 and exit status 130, leaving no partial file (every file is written under a temporary name and
-renamed). Warnings are one line each, ``castor: warning: ...``, each once per command.
+renamed); SIGTERM takes the same path and ends with ``castor: terminated`` and exit status 143, its
+temporary files removed too. Warnings are one line each, ``castor: warning: ...``, each once per command.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import argparse
 import math
 import pathlib
 import re
+import signal
 import sys
 import warnings
 from collections.abc import Sequence
@@ -29,6 +31,7 @@ if TYPE_CHECKING:                  # the CLI imports its commands' modules lazil
 DEFAULT_FIGURE_SPEEDS = "0:40:41"
 FIGURE_4_5_COLUMNS = ("time", "delta", "fit", "fit_error", "residual_contact", "residual_slip")
 MAX_VALUES = 10_000          # --values of one sweep (each is a curve)
+REPORT_PATH = "out/reproduction.md"   # castor report's default: the user's out/, not the checkout's docs/
 EPILOG = """\
 examples:
   castor build                                    # build/Castor.fmu
@@ -44,6 +47,7 @@ examples:
                --scheduler tcp://127.0.0.1:8786
   castor map --speeds 1:40:40 --sigmas 0:150:31 --out out/map.csv --plot out/map.png
   castor planar --speeds 5,20,40
+  castor critical --set trail=0.12 --set m_arm=25 --set m_wheel=12 --set sigma=15 --fix sigma --up-to 80
   castor report --out docs/reproduction.md
   castor limit-cycle --param v --range 5:80 --set tyre=1 --set rigid_camber=true ... --out lc.csv --plot lc.png
   castor cosim out/nose_gear_stable.ssp --write-system NoseGearStable      # write the SSP (FMUs in build/)
@@ -63,6 +67,17 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} -h)\n")
+
+    def parse_args(self, args: Sequence[str] | None = None,       # type: ignore[override]
+                   namespace: argparse.Namespace | None = None) -> argparse.Namespace:
+        """As argparse's, but an unrecognized argument is reported by its subcommand's parser, whose
+        help lists the options it takes ('castor figure: error: ... (see castor figure -h)')."""
+        parsed, extras = self.parse_known_args(args, namespace)
+        if extras:
+            commands = next((a.choices for a in self._actions if isinstance(a, argparse._SubParsersAction)), {})
+            parser = commands.get(str(getattr(parsed, "command", "")), self)
+            parser.error(f"unrecognized arguments: {' '.join(extras)}")
+        return parsed
 
 
 def _version() -> str:
@@ -151,9 +166,12 @@ def _parse_values(text: str, parameter: str | None = None) -> list[float]:
 
 
 def _param_name(name: str, option: str = "--param") -> str:
-    """A parameter name, or CliError with the closest names."""
+    """A parameter name, or CliError with the closest names (the speed v: where it is given instead)."""
     from castor.physics.parameters import Parameters
     from castor.physics.variables import closest_names
+    if name == "v" and option == "--param":
+        raise CliError("--param v: the speed is no parameter of a sweep; give the speeds with --speeds "
+                       "START:STOP:COUNT or A,B,C [m/s]")
     if name not in Parameters.names():
         raise CliError(f"{option} {name}: unknown parameter '{name}'; {closest_names(name, Parameters.names())}")
     return name
@@ -204,6 +222,11 @@ def _check_outputs(outs: Sequence[str | None], plots: Sequence[str | None] = (),
     """Check every --out (a .csv file when a metadata JSON goes beside it) and --plot before any work."""
     for out in outs:
         if out is not None:
+            suffix = pathlib.Path(out).suffix.lower()
+            if suffix not in ("", ".csv"):          # matplotlib's formats only then (a slow import)
+                from castor.analysis.plots import plot_formats
+                if suffix in plot_formats():
+                    raise CliError(f"--out {out} is a plot's name: allowed a CSV file (the plot goes to --plot)")
             check_output_path(out, "--out", (".csv",) if csv else None)
     if any(plots):
         from castor.analysis.plots import plot_formats
@@ -256,6 +279,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     base = _base_parameters(params)            # validate before starting the FMU
     _check_inputs(inputs)
     stop, step = _positive(args.stop_time, "--stop-time"), _positive(args.step, "--step")
+    if step > stop:
+        raise CliError(f"--step {step:g} is longer than --stop-time {stop:g}: allowed a step <= the stop time [s]")
     n_steps = stop / step                        # inf for a subnormal step
     if n_steps <= 2 * MAX_STEPS:
         n_full, last = plan_steps(0.0, stop, step)
@@ -570,6 +595,111 @@ def cmd_report(args: argparse.Namespace) -> int:
                        + (["--quiet"] if args.quiet else []))
 
 
+# ---------------------------------------------------------------- castor critical (where a gear shimmies)
+def _gear_line(args: argparse.Namespace, changes: dict) -> str:
+    """'gear table1 with m_arm = 25 kg, trail = 0.12 m' (the changes from the defaults, with units)."""
+    from castor.physics.variables import by_name
+    def unit(name: str) -> str:
+        u = by_name(name).unit
+        return "" if u in ("1", "-") else " " + u.replace(".", " ")
+    text = ", ".join(f"{k} = {v:g}{unit(k)}" if not isinstance(v, bool) else f"{k} = {str(v).lower()}"
+                     for k, v in changes.items())
+    return f"gear {getattr(args, 'gear', 'table1')}" + (f" with {text}" if text else " (the defaults)")
+
+
+def _critical_table(report) -> list[str]:
+    """The bands as an aligned table with units."""
+    if not report.bands:
+        return [f"stable over {report.v_min:g} ... {report.v_max:g} m/s: no unstable speed band"]
+    head = ("onset [m/s]", "end [m/s]", "kind", "omega_s onset, end [rad/s]", "f onset, end [Hz]",
+            "least zeta [-]", "at [m/s]")
+    rows = []
+    for b in report.bands:
+        onset = f"{b.onset:.6f}" + (" (range start)" if b.open_below else "")
+        end = f"{b.end:.6f}" + (" (range end)" if b.open_above else "")
+        rows.append((onset, end, b.kind, f"{b.omega_onset:.4g}, {b.omega_end:.4g}",
+                     f"{b.omega_onset / (2 * math.pi):.4g}, {b.omega_end / (2 * math.pi):.4g}",
+                     f"{b.least_zeta:.4g}", f"{b.v_least_zeta:.4f}"))
+    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(head)]
+    def line(cells: Sequence[str]) -> str:
+        return ("  " + "   ".join(c.ljust(w) for c, w in zip(cells, widths))).rstrip()
+    return [f"unstable speed bands ({len(rows)}):", line(head), *(line(r) for r in rows)]
+
+
+def cmd_critical(args: argparse.Namespace) -> int:
+    from castor.analysis.critical import (check_request, critical_report, default_speeds, required_value,
+                                          verify_by_fit)
+    params, inputs = _settings(args)
+    base = _base_parameters(params)
+    F_load = _sweep_load(inputs)
+    speeds = default_speeds(base) if args.speeds is None else _speeds(args.speeds)
+    if args.fix is None and (args.up_to is not None or args.margin is not None):
+        raise CliError(f"{'--up-to' if args.up_to is not None else '--margin'} needs --fix NAME (the parameter "
+                       "to solve for, e.g. --fix sigma)")
+    up_to = float(np.max(speeds)) if args.up_to is None else args.up_to
+    margin = 0.0 if args.margin is None else args.margin
+    if args.fix is not None:
+        _param_name(args.fix, "--fix")
+        check_request(base, args.fix, up_to, margin, speeds)
+    if args.out is not None:
+        check_output_path(args.out, "--out", (".json",))
+    fmu = _fmu_path(args) if args.verify == "fit" else None
+    report = critical_report(base, speeds, F_load=F_load)
+    requirement = None if args.fix is None else required_value(base, args.fix, up_to, margin, speeds, F_load)
+    checks = verify_by_fit(base, report, fmu, F_load) if fmu is not None else ()
+    import dataclasses
+    report = dataclasses.replace(report, requirement=requirement, fit_checks=checks)
+    print(_gear_line(args, report.changes))
+    print(f"speeds {report.v_min:g} ... {report.v_max:g} m/s (grid {report.grid_spacing:g} m/s, edges root-found), "
+          f"F_load = {F_load:g} N; the linearization about straight rolling")
+    for line in _critical_table(report):
+        print(line)
+    print(f"least zeta over {report.v_min:g} ... {report.v_max:g} m/s: {report.least_zeta:.4g} at "
+          f"{report.v_least_zeta:.4f} m/s (dominant mode {report.omega_least_zeta:.4g} rad/s, "
+          f"{report.omega_least_zeta / (2 * math.pi):.4g} Hz)")
+    if requirement is not None:
+        from castor.physics.variables import by_name
+        unit = by_name(requirement.parameter).unit.replace(".", " ")
+        now = "met" if requirement.met else "not met"
+        print(f"for zeta >= {requirement.margin:g} up to {requirement.up_to:g} m/s: {requirement.text()}; now "
+              f"{requirement.parameter} = {requirement.current:g} {unit} ({now})")
+    for c in checks:
+        if c.reason:
+            print(f"fit check at {c.v_edge:.6f} m/s: refused ({c.reason})")
+            continue
+        verdict = "confirmed" if c.confirmed else "NOT confirmed"
+        zero = f", the fitted zeta's zero at {c.v_fit:.4f} m/s" if c.v_fit is not None else ""
+        print(f"fit check at {c.v_edge:.6f} m/s (Castor.fmu runs, eq. 23): zeta = {c.zeta_fit_below:.4g} at "
+              f"{c.v_below:.4g} m/s, {c.zeta_fit_above:.4g} at {c.v_above:.4g} m/s: {verdict}{zero}")
+    if args.out is not None:
+        from castor.io.csv_files import write_json
+        print(write_json(args.out, {"command": "castor critical", "gear": getattr(args, "gear", "table1"),
+                                    "set": list(args.set), "castor_version": _version(), **report.to_dict()}))
+    return 0
+
+
+def _add_critical_parser(sub, common) -> None:
+    p = sub.add_parser("critical", help="where a gear shimmies: the unstable speed bands, the least damping, "
+                       "and with --fix the value of a parameter that keeps it stable",
+                       epilog="example: castor critical --set trail=0.12 --set m_arm=25 --set m_wheel=12 "
+                              "--set sigma=15 --fix sigma --up-to 80 --out out/critical.json")
+    common(p)
+    p.add_argument("--speeds", default=None, help="START:STOP:COUNT or A,B,C [m/s]: the grid that brackets the "
+                   "band edges (default 0:150:301, the catalogue's whole range of v; from 1 m/s with tyre=1)")
+    p.add_argument("--fix", default=None, metavar="NAME",
+                   help="solve for this parameter (sigma, trail, K_lateral, K_steer, ...): the values that keep "
+                        "zeta >= --margin up to --up-to")
+    p.add_argument("--up-to", type=float, default=None, metavar="V",
+                   help="with --fix: the highest speed [m/s] the margin must hold at (default: the top of --speeds)")
+    p.add_argument("--margin", type=float, default=None, metavar="ZETA",
+                   help="with --fix: the least damping ratio [-] to keep, 0 <= ZETA < 1 (default 0: stable)")
+    p.add_argument("--verify", choices=("fit",), default=None,
+                   help="fit: confirm each band edge by Castor.fmu runs either side, fitted with eq. 23 (the "
+                        "paper's method; needs --fmu or build/Castor.fmu)")
+    p.add_argument("--out", default=None, help="JSON file of the results, with units")
+    p.set_defaults(func=cmd_critical)
+
+
 # ---------------------------------------------------------------- castor cosim (a vehicle with castors)
 def _cosim_fmus(args: argparse.Namespace) -> tuple[pathlib.Path, pathlib.Path]:
     """Castor.fmu and Vehicle.fmu for --write-system: the given ones, or build/'s (built when missing)."""
@@ -787,11 +917,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_limit_cycle)
 
     p = sub.add_parser("report", help="the reproduction report: the paper, figure by figure, beside this model")
-    p.add_argument("--out", default="docs/reproduction.md",
-                   help="Markdown file; its figures go to a folder of the same stem (default docs/reproduction.md)")
+    p.add_argument("--out", default=REPORT_PATH,
+                   help=f"Markdown file; its figures go to a folder of the same stem (default {REPORT_PATH}; "
+                        "docs/reproduction.md is the project's own)")
     p.add_argument("--no-figures", action="store_true", help="write the text only")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_report)
+    _add_critical_parser(sub, common)
     _add_cosim_parser(sub)
     return parser
 
@@ -808,6 +940,25 @@ def _warning_line(message, category, filename, lineno, file=None, line=None) -> 
 _SHOWN: set[str] = set()
 
 
+class _Termination:
+    """SIGTERM as an interrupt: the handler raises SIGINT, so that the command stops as on Ctrl-C, through
+    every cleanup (a file being written loses its temporary, workers end) and the deferral of interrupts
+    during FMI calls (castor.fmu.runner); ``received`` tells main to say 'terminated'."""
+
+    def __init__(self) -> None:
+        self.received = False
+
+    def handle(self, signum: int, frame: object) -> None:
+        self.received = True
+        if callable(signal.getsignal(signal.SIGINT)):
+            signal.raise_signal(signal.SIGINT)     # run by Python's SIGINT handler when this one returns
+        else:                                      # SIGINT ignored (nohup): nothing would deliver it
+            raise KeyboardInterrupt
+
+
+_TERMINATION = _Termination()
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one command; the exit status: 0 done, 2 a user error (one line on stderr), 130 interrupted."""
     parser = build_parser()
@@ -821,6 +972,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     _SHOWN.clear()
     from castor.native import toolchain
     previous_announce = toolchain.announce
+    _TERMINATION.received = False
+    import threading
+    in_main = threading.current_thread() is threading.main_thread()     # where a handler can be set
+    previous_term = signal.signal(signal.SIGTERM, _TERMINATION.handle) if in_main else None
     if not getattr(args, "quiet", False):
         toolchain.announce = lambda message: print(f"castor: {message} ...", file=sys.stderr, flush=True)
     try:
@@ -836,11 +991,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except KeyboardInterrupt:
         sys.stdout.flush()
+        if _TERMINATION.received:
+            print("castor: terminated", file=sys.stderr, flush=True)
+            return 128 + signal.SIGTERM
         print("castor: interrupted", file=sys.stderr, flush=True)
         return 130
     finally:
         warnings.showwarning = previous
         toolchain.announce = previous_announce
+        if in_main:
+            signal.signal(signal.SIGTERM, previous_term)
 
 
 if __name__ == "__main__":
