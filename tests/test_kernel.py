@@ -41,8 +41,9 @@ def _name(config: dict) -> str:
 @pytest.mark.parametrize("config", _configurations(), ids=_name)
 def test_backends_agree_at_random_states(lib, config):
     """The compiled library against its numpy oracle (castor.physics.dynamics) at random states and
-    inputs, in every model configuration: the same expressions in another evaluation order, so the
-    right-hand sides agree to rounding (1e-11) and every output to 1e-10 (forces and moments: of 1 kN)."""
+    inputs (a steering command delta_command among them), in every model configuration: the same
+    expressions in another evaluation order, so the right-hand sides agree to rounding (1e-11) and every
+    output to 1e-10 (forces and moments: of 1 kN)."""
     rng = np.random.default_rng(3)
     p = Parameters(rake=0.3, y_G0=0.01, I_wheel_x=0.2, **config)
     dyn = CastorDynamics(p)
@@ -55,11 +56,13 @@ def test_backends_agree_at_random_states(lib, config):
                             rng.uniform(0, 6, 1), rng.normal(0, 3, man.n_state - man.n_pos)])
         if p.tyre:
             s[-1] = rng.normal(0, 0.01)           # the tread deflection [m]
-        if k % 3 == 0:     # inside the freeplay's dead band and on the friction's steep tanh
-            s[man.delta_index] = rng.uniform(-0.5, 0.5) * p.freeplay if p.freeplay else s[man.delta_index]
+        command = rng.uniform(-0.3, 0.3)          # the steer spring's target [rad]
+        if k % 3 == 0:     # inside the freeplay's dead band (centred on the command) and on the friction's tanh
+            s[man.delta_index] = command + rng.uniform(-0.5, 0.5) * p.freeplay if p.freeplay else s[man.delta_index]
             s[reduced.keep[reduced.delta_dot_index]] = rng.uniform(-1.0, 1.0) * p.friction_rate
         u = InputValues(v=rng.uniform(1, 40), v_dot=rng.normal(), y_support=0.003, vy_support=rng.normal(0, 0.1),
-                        vy_support_dot=rng.normal(), F_load=rng.uniform(0, 3e3), M_steer=rng.normal(0, 30))
+                        vy_support_dot=rng.normal(), F_load=rng.uniform(0, 3e3), M_steer=rng.normal(0, 30),
+                        delta_command=command)
         a, b = c.rhs(s, u), py.rhs(s, u)
         # same expressions, different evaluation order: rounding only
         np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-11 * np.abs(b).max())

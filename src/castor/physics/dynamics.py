@@ -44,9 +44,9 @@ IX, IY, IZ, IDELTA, IPSI, ITHETA = range(N_Q)
 
 
 def steer_spring_deflection(delta: float, freeplay: float) -> float:
-    """The steer spring's deflection [rad]: delta less the dead band of width ``freeplay`` [rad]
-    (0 inside it). The spring moment -K_steer times it is continuous, its slope jumps at the band's
-    edges (DOP853's error control places steps there)."""
+    """The steer spring's deflection [rad]: delta (relative to the command delta_command) less the
+    dead band of width ``freeplay`` [rad] (0 inside it). The spring moment -K_steer times it is
+    continuous, its slope jumps at the band's edges (DOP853's error control places steps there)."""
     if freeplay <= 0.0:
         return delta
     half = 0.5 * freeplay
@@ -200,7 +200,8 @@ class CastorDynamics:
         Q[IZ] = -u.F_load
         Q[IDELTA] = -pr.sigma * qd[IDELTA] + u.M_steer
         if pr.K_steer != 0.0:
-            Q[IDELTA] -= pr.K_steer * steer_spring_deflection(q[IDELTA], pr.freeplay)
+            # the spring towards the steering command, its freeplay band centred there
+            Q[IDELTA] -= pr.K_steer * steer_spring_deflection(q[IDELTA] - u.delta_command, pr.freeplay)
         if pr.M_friction != 0.0:
             Q[IDELTA] += friction_moment(qd[IDELTA], pr.M_friction, pr.friction_rate)
         Q[IPSI] = -pr.K_camber * q[IPSI]
@@ -297,7 +298,8 @@ class CastorDynamics:
         if not self.rigid:
             E += 0.5 * self.params.K_lateral * self.support_offsets(q, u)[1] ** 2
         if self.params.K_steer != 0.0:
-            E += 0.5 * self.params.K_steer * steer_spring_deflection(q[IDELTA], self.params.freeplay) ** 2
+            E += 0.5 * self.params.K_steer * steer_spring_deflection(q[IDELTA] - u.delta_command,
+                                                                     self.params.freeplay) ** 2
         return E
 
     def support_force_on_castor(self, q: np.ndarray, acc: ConstrainedAcceleration, u: InputValues) -> np.ndarray:

@@ -26,6 +26,7 @@ class InstantFields:
     r_support: float = 0.0  # [rad/s]
     rd_support: float = 0.0  # [rad/s2]
     ax_support: float = 0.0  # [m/s2]
+    delta_command: float = 0.0  # [rad]
     v_dot: float = 0.0  # [m/s2]
     vy_support_dot: float = 0.0  # [m/s2]
     x_support: float = 0.0  # [m]
@@ -47,4 +48,5 @@ class HeldFields:
     r_support: float = 0.0  # [rad/s]
     rd_support: float = 0.0  # [rad/s2]
     ax_support: float = 0.0  # [m/s2]
+    delta_command: float = 0.0  # [rad]
     x_support: float = 0.0  # [m]

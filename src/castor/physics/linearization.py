@@ -12,6 +12,11 @@ coordinates x and theta (the equations do not depend on them;
 rigid_camber removes psi and psid; see :mod:`manifold`). The vertical load
 F_load enters through the normal force that the tyre forces scale with.
 
+With a held steering command ``delta_command`` (the steer spring's target, docs/model.md 8.4) the
+operating point is the equilibrium of straight rolling under it, found as the steady turn's is:
+the rigid wheel still rolls at delta = 0 (the ground takes the spring's moment; the arm's camber
+and an elastic support give way to the side force), the elastic tyre at a steady slip angle.
+
 About a steady turn (the support point on a circle of radius R at speed v, the support heading
 along its velocity: yaw rate v / R, the support frame's velocity components constant) the same
 reduced state is linearized at its equilibrium, found by Newton's method: by the symmetry of the
@@ -45,8 +50,10 @@ from .dynamics import CastorDynamics
 from .inputs import InputValues
 from .kernel import make_kernel
 from .manifold import Manifold
+from .errors import OperatingPointError
 from .operating_point import check_operating_point
 from .parameters import Parameters
+from .variables import by_name, in_range, range_text
 
 __all__ = ["Mode", "state_matrix", "eigenvalues", "modes", "dominant_mode", "steady_turn", "SteadyTurn"]
 
@@ -100,10 +107,15 @@ class SteadyTurn:
         return float(self.q[3])
 
 
-def _check_operating_point(params: Parameters, v: float, F_load: float, radius: float) -> tuple[float, float]:
-    """(v, F_load) as floats if the operating point is in the model's range (module docstring) and
-    ``radius`` a valid turn radius; else OperatingPointError or ValueError naming the argument."""
+def _check_operating_point(params: Parameters, v: float, F_load: float, radius: float,
+                           delta_command: float = 0.0) -> tuple[float, float]:
+    """(v, F_load) as floats if the operating point is in the model's range (module docstring),
+    ``radius`` a valid turn radius and ``delta_command`` in its range; else OperatingPointError or
+    ValueError naming the argument."""
     v, F_load = check_operating_point(params, v, F_load)
+    command = by_name("delta_command")
+    if not in_range(command, delta_command):
+        raise OperatingPointError("delta_command", delta_command, range_text(command))
     if math.isnan(radius) or radius == 0.0:
         raise ValueError(f"radius = {radius!r} is invalid: allowed a nonzero radius [m] (inf: straight running; "
                          "negative: a right turn)")
@@ -116,7 +128,8 @@ def _check_operating_point(params: Parameters, v: float, F_load: float, radius: 
 class _Reduced:
     """The reduced dynamics f(r) about straight rolling or a steady turn at the instant of heading 0."""
 
-    def __init__(self, params: Parameters, v: float, backend: str | None, F_load: float, radius: float) -> None:
+    def __init__(self, params: Parameters, v: float, backend: str | None, F_load: float, radius: float,
+                 delta_command: float = 0.0) -> None:
         straight = math.isinf(radius)
         params = params.replace(delta_0=0.0, psi_0=0.0, delta_dot_0=0.0, y_0=0.0, y_tyre_0=0.0)
         if straight:
@@ -126,7 +139,7 @@ class _Reduced:
         man = Manifold(dyn)
         self.kernel = make_kernel(dyn, man, backend)
         r_s = 0.0 if straight else v / radius
-        self.u = u = InputValues(v=v, F_load=F_load, r_support=r_s, ay_support=r_s * v)
+        self.u = u = InputValues(v=v, F_load=F_load, r_support=r_s, ay_support=r_s * v, delta_command=delta_command)
         self.coordinates = man.reduced_coordinates()          # drop x, theta
         self.n = self.coordinates.n
         q0, qd0 = man.consistent_initial_state(0.0, 0.0, 0.0, 0.0, u)
@@ -162,37 +175,42 @@ def _equilibrium(f: _Reduced) -> tuple[np.ndarray, float]:
 
 
 def steady_turn(params: Parameters, v: float, radius: float, F_load: float = 0.0,
-                backend: str | None = None) -> SteadyTurn:
+                backend: str | None = None, delta_command: float = 0.0) -> SteadyTurn:
     """The castor's equilibrium when its support point runs on a circle of ``radius`` [m] (positive:
-    a left turn) at speed v [m/s], the support heading along its velocity, under the load F_load [N]."""
-    v, F_load = _check_operating_point(params, v, F_load, radius)
-    f = _Reduced(params, v, backend, F_load, radius)
+    a left turn; inf: straight on) at speed v [m/s], the support heading along its velocity, under the
+    load F_load [N] and the held steering command delta_command [rad]."""
+    v, F_load = _check_operating_point(params, v, F_load, radius, delta_command)
+    f = _Reduced(params, v, backend, F_load, radius, delta_command)
     r, residual = _equilibrium(f)
     q, qd = f.kernel.full_state(f.state(r), f.u)
     return SteadyTurn(radius, v, r, f.coordinates.names, q, qd, residual)
 
 
 def state_matrix(params: Parameters, v: float, backend: str | None = None, F_load: float = 0.0,
-                 radius: float = math.inf) -> np.ndarray:
+                 radius: float = math.inf, delta_command: float = 0.0) -> np.ndarray:
     """Jacobian of the reduced dynamics about straight rolling at speed v [m/s] under the
     vertical load F_load [N] on A; with a finite ``radius`` [m], about the steady turn of
-    :func:`steady_turn` instead.
+    :func:`steady_turn` instead; with a held steering command ``delta_command`` [rad], about the
+    equilibrium under it.
 
     Raises OperatingPointError (a ValueError) for an operating point outside the model's range.
     """
-    v, F_load = _check_operating_point(params, v, F_load, radius)
-    f = _Reduced(params, v, backend, F_load, radius)
-    r0 = f.coordinates.reduce(f.s0) if math.isinf(radius) else _equilibrium(f)[0]
+    v, F_load = _check_operating_point(params, v, F_load, radius, delta_command)
+    f = _Reduced(params, v, backend, F_load, radius, delta_command)
+    straight = math.isinf(radius) and delta_command == 0.0
+    r0 = f.coordinates.reduce(f.s0) if straight else _equilibrium(f)[0]
     return f.jacobian(r0)
 
 
-def eigenvalues(params: Parameters, v: float, F_load: float = 0.0, radius: float = math.inf) -> np.ndarray:
+def eigenvalues(params: Parameters, v: float, F_load: float = 0.0, radius: float = math.inf,
+                delta_command: float = 0.0) -> np.ndarray:
     """Complex eigenvalues [1/s] of the physical modes about straight rolling at v [m/s],
-    under the vertical load F_load [N] on A, or about a steady turn of ``radius`` [m].
+    under the vertical load F_load [N] on A, or about a steady turn of ``radius`` [m], with the
+    held steering command delta_command [rad].
 
     Sorted by decreasing real part (the least stable first).
     """
-    ev = np.linalg.eigvals(state_matrix(params, v, F_load=F_load, radius=radius))
+    ev = np.linalg.eigvals(state_matrix(params, v, F_load=F_load, radius=radius, delta_command=delta_command))
     return ev[np.argsort(-ev.real)]
 
 

@@ -102,12 +102,14 @@ PARAMETERS: tuple[Variable, ...] = (
        kind="Boolean"),
     _p("K_lateral", 1.0e5, "N/m", "lateral support stiffness, used when rigid_lateral is false", 0.0, 1e10),
     _p("sigma", 30.0, "N.m.s/rad", "steer (anti-shimmy) damping", 0.0, 1e5),
-    _p("K_steer", 0.0, "N.m/rad", "torsional spring about the steer axis (centring stiffness)", 0.0, 1e10),
+    _p("K_steer", 0.0, "N.m/rad", "torsional spring about the steer axis, towards delta_command (centring "
+       "stiffness)", 0.0, 1e10),
     _p("M_friction", 0.0, "N.m", "Coulomb friction moment about the steer axis (regularized, width "
        "friction_rate)", 0.0, 1e6),
     _p("friction_rate", 0.01, "rad/s", "steer rate over which the friction moment reaches 76 % of "
        "M_friction (tanh regularization)", 1e-6, 10.0),
-    _p("freeplay", 0.0, "rad", "dead band of the steer spring K_steer: no moment for |delta| below half of it",
+    _p("freeplay", 0.0, "rad", "dead band of the steer spring K_steer: no moment for |delta - delta_command| "
+       "below half of it",
        0.0, 1.0),
     _p("rigid_camber", False, "-", "camber locked, psi = 0 (yaw-only gear models); needs an elastic tyre or "
        "an elastic lateral support", kind="Boolean"),
@@ -151,6 +153,9 @@ INPUTS: tuple[Variable, ...] = (
     _m("rd_support", 0.0, "rad/s2", "yaw acceleration of the support over a step", -1e3, 1e3),
     _m("ax_support", 0.0, "m/s2", "forward acceleration of the support point, support frame, over a step "
        "(0 without yaw: v constant)", -1e4, 1e4),
+    _i("delta_command", 0.0, "rad", "steer angle that a nose-wheel steering actuator (tiller, rudder pedals) drives "
+       "the steer spring K_steer towards: its moment is -K_steer (delta - delta_command), the freeplay band centred "
+       "on delta_command", -MAX_ANGLE_0, MAX_ANGLE_0),
 )
 
 # The instantaneous inputs (castor.physics.inputs.InputValues, castor_model's castor_inputs) hold every

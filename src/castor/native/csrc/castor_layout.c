@@ -53,6 +53,7 @@ const castor_variable CASTOR_VARIABLES[CASTOR_N_VARIABLES] = {
     {"r_support", "rad/s", CASTOR_INPUT, CASTOR_REAL, CASTOR_IN_INPUTS, CASTOR_IN_r_support, 1, 1, -10.0, 10.0, 0.0, 0, "-10 <= r_support <= 10 rad/s"},
     {"rd_support", "rad/s2", CASTOR_INPUT, CASTOR_REAL, CASTOR_IN_INPUTS, CASTOR_IN_rd_support, 1, 1, -1000.0, 1000.0, 0.0, 0, "-1000 <= rd_support <= 1000 rad/s2"},
     {"ax_support", "m/s2", CASTOR_INPUT, CASTOR_REAL, CASTOR_IN_INPUTS, CASTOR_IN_ax_support, 1, 1, -10000.0, 10000.0, 0.0, 0, "-10000 <= ax_support <= 10000 m/s2"},
+    {"delta_command", "rad", CASTOR_INPUT, CASTOR_REAL, CASTOR_IN_INPUTS, CASTOR_IN_delta_command, 1, 1, -1.2, 1.2, 0.0, 0, "-1.2 <= delta_command <= 1.2 rad"},
     {"delta", "rad", CASTOR_OUTPUT, CASTOR_REAL, CASTOR_IN_OUTPUTS, CASTOR_OUT_delta, 0, 0, 0.0, 0.0, 0.0, 0, "a finite number"},
     {"delta_dot", "rad/s", CASTOR_OUTPUT, CASTOR_REAL, CASTOR_IN_OUTPUTS, CASTOR_OUT_delta_dot, 0, 0, 0.0, 0.0, 0.0, 0, "a finite number"},
     {"psi", "rad", CASTOR_OUTPUT, CASTOR_REAL, CASTOR_IN_OUTPUTS, CASTOR_OUT_psi, 0, 0, 0.0, 0.0, 0.0, 0, "a finite number"},
@@ -178,6 +179,7 @@ void castor_inputs_held(const double *in, castor_inputs *u)
 {
     u->F_load = in[CASTOR_IN_F_load];
     u->M_steer = in[CASTOR_IN_M_steer];
+    u->delta_command = in[CASTOR_IN_delta_command];
 }
 
 void castor_inputs_continued(const castor_inputs *u, double *in)
@@ -192,6 +194,7 @@ void castor_inputs_continued(const castor_inputs *u, double *in)
     in[CASTOR_IN_r_support] = u->r_support;
     in[CASTOR_IN_rd_support] = u->rd_support;
     in[CASTOR_IN_ax_support] = u->ax_support;
+    in[CASTOR_IN_delta_command] = u->delta_command;
 }
 
 static int close_to(double a, double b, double rel_tol)
@@ -203,6 +206,7 @@ int castor_inputs_continue(const castor_inputs *a, const castor_inputs *b, doubl
 {
     return a->F_load == b->F_load
            && a->M_steer == b->M_steer
+           && a->delta_command == b->delta_command
            && close_to(a->v, b->v, rel_tol)
            && close_to(a->y_support, b->y_support, rel_tol)
            && close_to(a->vy_support, b->vy_support, rel_tol)

@@ -5,11 +5,11 @@
 
 #include <stdint.h>
 
-#define CASTOR_ABI_VERSION 250423993
+#define CASTOR_ABI_VERSION 1572431033
 
-#define CASTOR_N_VARIABLES 85
+#define CASTOR_N_VARIABLES 86
 #define CASTOR_N_PARAMETERS 39
-#define CASTOR_N_INPUTS 10
+#define CASTOR_N_INPUTS 11
 #define CASTOR_N_OUTPUTS 33
 #define CASTOR_N_IMPULSES 2
 #define CASTOR_MAX_STATE 10
@@ -69,41 +69,42 @@ enum {
     CASTOR_VR_r_support = 47,
     CASTOR_VR_rd_support = 48,
     CASTOR_VR_ax_support = 49,
-    CASTOR_VR_delta = 50,
-    CASTOR_VR_delta_dot = 51,
-    CASTOR_VR_psi = 52,
-    CASTOR_VR_psi_dot = 53,
-    CASTOR_VR_theta_dot = 54,
-    CASTOR_VR_x = 55,
-    CASTOR_VR_y = 56,
-    CASTOR_VR_z = 57,
-    CASTOR_VR_x_P = 58,
-    CASTOR_VR_y_P = 59,
-    CASTOR_VR_F_long = 60,
-    CASTOR_VR_F_lat = 61,
-    CASTOR_VR_F_normal = 62,
-    CASTOR_VR_F_A_x = 63,
-    CASTOR_VR_F_A_y = 64,
-    CASTOR_VR_F_A_z = 65,
-    CASTOR_VR_M_A_x = 66,
-    CASTOR_VR_M_A_y = 67,
-    CASTOR_VR_M_A_z = 68,
-    CASTOR_VR_residual_contact = 69,
-    CASTOR_VR_residual_slip = 70,
-    CASTOR_VR_energy = 71,
-    CASTOR_VR_contact_ok = 72,
-    CASTOR_VR_alpha = 73,
-    CASTOR_VR_y_tyre = 74,
-    CASTOR_VR_F_tyre = 75,
-    CASTOR_VR_M_tyre = 76,
-    CASTOR_VR_F_support_x = 77,
-    CASTOR_VR_F_support_y = 78,
-    CASTOR_VR_F_support_z = 79,
-    CASTOR_VR_M_support_x = 80,
-    CASTOR_VR_M_support_y = 81,
-    CASTOR_VR_M_support_z = 82,
-    CASTOR_VR_J_A_x = 83,
-    CASTOR_VR_J_A_y = 84,
+    CASTOR_VR_delta_command = 50,
+    CASTOR_VR_delta = 51,
+    CASTOR_VR_delta_dot = 52,
+    CASTOR_VR_psi = 53,
+    CASTOR_VR_psi_dot = 54,
+    CASTOR_VR_theta_dot = 55,
+    CASTOR_VR_x = 56,
+    CASTOR_VR_y = 57,
+    CASTOR_VR_z = 58,
+    CASTOR_VR_x_P = 59,
+    CASTOR_VR_y_P = 60,
+    CASTOR_VR_F_long = 61,
+    CASTOR_VR_F_lat = 62,
+    CASTOR_VR_F_normal = 63,
+    CASTOR_VR_F_A_x = 64,
+    CASTOR_VR_F_A_y = 65,
+    CASTOR_VR_F_A_z = 66,
+    CASTOR_VR_M_A_x = 67,
+    CASTOR_VR_M_A_y = 68,
+    CASTOR_VR_M_A_z = 69,
+    CASTOR_VR_residual_contact = 70,
+    CASTOR_VR_residual_slip = 71,
+    CASTOR_VR_energy = 72,
+    CASTOR_VR_contact_ok = 73,
+    CASTOR_VR_alpha = 74,
+    CASTOR_VR_y_tyre = 75,
+    CASTOR_VR_F_tyre = 76,
+    CASTOR_VR_M_tyre = 77,
+    CASTOR_VR_F_support_x = 78,
+    CASTOR_VR_F_support_y = 79,
+    CASTOR_VR_F_support_z = 80,
+    CASTOR_VR_M_support_x = 81,
+    CASTOR_VR_M_support_y = 82,
+    CASTOR_VR_M_support_z = 83,
+    CASTOR_VR_J_A_x = 84,
+    CASTOR_VR_J_A_y = 85,
 };
 
 /* index of each parameter in par[] */
@@ -161,6 +162,7 @@ enum {
     CASTOR_IN_r_support = 7,
     CASTOR_IN_rd_support = 8,
     CASTOR_IN_ax_support = 9,
+    CASTOR_IN_delta_command = 10,
 };
 
 /* index of each output in out[] */
@@ -303,7 +305,7 @@ typedef struct {
 
 #define CASTOR_STATE_MAGIC "CASTOR-FMU-STATE"
 #define CASTOR_STATE_MAGIC_SIZE 16
-#define CASTOR_STATE_FORMAT_VERSION 1468839654u
+#define CASTOR_STATE_FORMAT_VERSION 2134225257u
 #define CASTOR_N_STATE_FIELDS 31
 
 /* index of each saved-state field */
@@ -354,6 +356,7 @@ typedef struct {
     double r_support;       /* [rad/s] */
     double rd_support;      /* [rad/s2] */
     double ax_support;      /* [m/s2] */
+    double delta_command;   /* [rad] */
     double v_dot;           /* [m/s2] */
     double vy_support_dot;  /* [m/s2] */
     double x_support;       /* [m] */
@@ -361,7 +364,7 @@ typedef struct {
 
 /* what holds over a step: 1 for each input of the support's motion (it evolves, castor_sim.h), 0 for
  * one held constant */
-#define CASTOR_INPUT_IS_MOTION {1, 1, 1, 0, 0, 1, 1, 1, 1, 1}
+#define CASTOR_INPUT_IS_MOTION {1, 1, 1, 0, 0, 1, 1, 1, 1, 1, 0}
 
 /* internal to the library that includes them (never bound across libraries) */
 #if defined(__GNUC__) && !defined(_WIN32)

@@ -346,7 +346,8 @@ static int accelerations(const castor_model *m, const castor_inputs *u, const do
     }
     Q[CASTOR_QZ] += -u->F_load;
     Q[CASTOR_QDELTA] += -m->sigma * qd[CASTOR_QDELTA] + u->M_steer;
-    if (m->K_steer != 0.0) Q[CASTOR_QDELTA] -= m->K_steer * steer_spring_deflection(q[CASTOR_QDELTA], m->freeplay);
+    if (m->K_steer != 0.0)      /* the spring towards the steering command, its freeplay band centred there */
+        Q[CASTOR_QDELTA] -= m->K_steer * steer_spring_deflection(q[CASTOR_QDELTA] - u->delta_command, m->freeplay);
     if (m->M_friction != 0.0) Q[CASTOR_QDELTA] += -m->M_friction * tanh(qd[CASTOR_QDELTA] / m->friction_rate);
     Q[CASTOR_QPSI] += -m->K_camber * q[CASTOR_QPSI];
     memcpy(contact, t + CASTOR_DYN_A, sizeof(double) * 18);
@@ -481,7 +482,7 @@ int castor_outputs(const castor_model *m, const castor_inputs *u, const double *
         E += 0.5 * m->K_lateral * eta * eta;
     }
     if (m->K_steer != 0.0) {
-        const double dz = steer_spring_deflection(q[CASTOR_QDELTA], m->freeplay);
+        const double dz = steer_spring_deflection(q[CASTOR_QDELTA] - u->delta_command, m->freeplay);
         E += 0.5 * m->K_steer * dz * dz;
     }
     /* Newton-Euler of arm and wheel: the castor's force and moment on the support (support_wrench) */
