@@ -18,8 +18,8 @@ import pytest
 
 import castor
 from castor import Parameters, Steps
-from castor.fmu.runner import CastorFMU
-from castor.physics.errors import OperatingPointError
+from castor.host.runner import CastorFMU
+from castor.spec.errors import OperatingPointError
 from castor.physics.linearization import eigenvalues, steady_turn
 
 COMMAND = 0.02          # rad

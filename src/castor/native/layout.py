@@ -7,7 +7,7 @@ header; a test keeps it current). The header holds:
   component's arrays, as named enumerators (``CASTOR_VR_sigma``, ``CASTOR_P_sigma``,
   ``CASTOR_IN_v``, ``CASTOR_OUT_delta``): no positional index is written by hand;
 - the variable table (name, unit, causality, type, range, start, and what a refusal
-  says is allowed, castor.physics.variables.allowed_text) that the C component
+  says is allowed, castor.spec.variables.allowed_text) that the C component
   validates with and that its messages quote;
 - the choices of each model selector (``CASTOR_TYRE_RIGID``, ``CASTOR_TYRE_ELASTIC``,
   ``CASTOR_N_TYRE``), the cases of the C model's switch;
@@ -16,8 +16,8 @@ header; a test keeps it current). The header holds:
   support motion's terms), the map of the held inputs that stay constant over a step
   (``castor_inputs_held``) and the rule that tells a continued input signal from a jump
   (``castor_inputs_continue``); the same fields as Python's ``InputValues`` and
-  ``PiecewiseInputs``, which this generator writes too (``castor/physics/input_fields.py``);
-- the shared enumerations of :mod:`castor.native.schema` (statuses, the component's phases),
+  ``PiecewiseInputs``, which this generator writes too (``castor/spec/input_fields.py``);
+- the shared enumerations of :mod:`castor.spec.schema` (statuses, the component's phases),
   the saved state's field list and its format version, the ABI version (a hash of
   all of it), and the CRC-32 table of the saved state's checksum.
 """
@@ -28,12 +28,10 @@ import hashlib
 import pathlib
 import zlib
 
-# the parameter order of the generated model terms (castor_terms.h)
-from castor.physics._generated import PARAM_ORDER as TERMS_PARAMETERS
-from castor.physics.variables import (CATALOGUE, IMPULSE_OUTPUTS, INPUTS, MOTION_TERMS, OUTPUTS, PARAMETERS,
-                                      Variable, allowed_text)
-
-from . import schema
+from castor.spec import schema
+from castor.spec.schema import TERMS_PARAMETERS        # the parameter order of the generated terms (castor_terms.h)
+from castor.spec.variables import (CATALOGUE, IMPULSE_OUTPUTS, INPUTS, MOTION_TERMS, OUTPUTS, PARAMETERS, Variable,
+                                   allowed_text)
 
 __all__ = ["HEADER", "TABLES", "PYTHON_FIELDS", "header_text", "tables_text", "python_fields_text", "abi_version",
            "state_format_version", "CSRC"]
@@ -41,7 +39,7 @@ __all__ = ["HEADER", "TABLES", "PYTHON_FIELDS", "header_text", "tables_text", "p
 CSRC = pathlib.Path(__file__).resolve().parent / "csrc"
 HEADER = CSRC / "castor_layout.h"
 TABLES = CSRC / "castor_layout.c"
-PYTHON_FIELDS = CSRC.parent.parent / "physics" / "input_fields.py"
+PYTHON_FIELDS = CSRC.parent.parent / "spec" / "input_fields.py"
 _CAUSALITY = {"parameter": "CASTOR_PARAMETER", "calculatedParameter": "CASTOR_CALCULATED",
               "input": "CASTOR_INPUT", "output": "CASTOR_OUTPUT"}
 _DTYPE = {"f64": "CASTOR_F64", "i32": "CASTOR_I32", "u8": "CASTOR_U8"}
@@ -97,13 +95,13 @@ def _body() -> list[str]:
             prefix = f"CASTOR_{v.name.upper()}_"
             lines += _enum(prefix, [c.upper() for c in v.choices], f"the choices of the model selector '{v.name}'")
             lines[-2:-1] = [f"    CASTOR_N_{v.name.upper()} = {len(v.choices)}", "};"]
-    lines += ["/* castor_outputs' second buffer (castor.native.schema.FULL_LAYOUT): where each part starts */",
+    lines += ["/* castor_outputs' second buffer (castor.spec.schema.FULL_LAYOUT): where each part starts */",
               "enum {"]
     lines += [f"    CASTOR_FULL_{name.upper()} = {schema.FULL[name].start}," for name, _ in schema.FULL_LAYOUT]
     lines += [f"    CASTOR_N_FULL = {schema.N_FULL}", "};", ""]
     for enum_class, prefix in ((schema.Status, "CASTOR_STATUS_"), (schema.StepStatus, "CASTOR_STEP_"),
                                (schema.Phase, "CASTOR_PHASE_")):
-        lines += [f"/* castor.native.schema.{enum_class.__name__} */", "enum {"]
+        lines += [f"/* castor.spec.schema.{enum_class.__name__} */", "enum {"]
         lines += [f"    {prefix}{member.name} = {int(member)}," for member in enum_class]
         lines += ["};", ""]
     lines += ["enum { CASTOR_PARAMETER, CASTOR_CALCULATED, CASTOR_INPUT, CASTOR_OUTPUT };",
@@ -131,7 +129,7 @@ def _body() -> list[str]:
               f"#define CASTOR_STATE_FORMAT_VERSION {state_format_version()}u",
               f"#define CASTOR_N_STATE_FIELDS {len(schema.STATE_FIELDS)}", ""]
     lines += _enum("CASTOR_FIELD_", [f.name for f in schema.STATE_FIELDS], "index of each saved-state field")
-    lines += ["/* the inputs at one instant (castor.physics.inputs.InputValues, the same fields in the same order):",
+    lines += ["/* the inputs at one instant (castor.spec.inputs.InputValues, the same fields in the same order):",
               " * every input under its catalogue name, then the support motion's terms */", "typedef struct {"]
     lines += [f"    double {v.name};{' ' * max(1, 16 - len(v.name))}/* [{v.unit}] */" for v in (*INPUTS, *MOTION_TERMS)]
     lines += ["} castor_inputs;", "",
@@ -220,8 +218,8 @@ def abi_version() -> int:
 
 
 def header_text() -> str:
-    lines = ["/* Generated by castor.native.layout from the variable catalogue (castor.physics.variables)",
-             " * and castor.native.schema: do not edit; python -m castor.native.layout rewrites it. */",
+    lines = ["/* Generated by castor.native.layout from the variable catalogue (castor.spec.variables)",
+             " * and castor.spec.schema: do not edit; python -m castor.native.layout rewrites it. */",
              "#ifndef CASTOR_LAYOUT_H", "#define CASTOR_LAYOUT_H", "", "#include <stdint.h>", "",
              f"#define CASTOR_ABI_VERSION {abi_version()}", ""]
     return "\n".join(lines + _body() + ["#endif", ""])
@@ -238,12 +236,12 @@ def _py_float(x: float | bool | None) -> str:
 
 
 def python_fields_text() -> str:
-    """``castor/physics/input_fields.py``: the fields of InputValues and PiecewiseInputs (dataclass
-    bases that castor.physics.inputs completes with the methods), from the catalogue."""
+    """``castor/spec/input_fields.py``: the fields of InputValues and PiecewiseInputs (dataclass
+    bases that castor.spec.inputs completes with the methods), from the catalogue."""
     lines = ['"""The fields of the inputs, generated by castor.native.layout from the variable catalogue',
-             "(castor.physics.variables): do not edit; python -m castor.native.layout rewrites it.",
+             "(castor.spec.variables): do not edit; python -m castor.native.layout rewrites it.",
              "",
-             "castor.physics.inputs adds the methods (InputValues, PiecewiseInputs); castor_layout.h holds the",
+             "castor.spec.inputs adds the methods (InputValues, PiecewiseInputs); castor_layout.h holds the",
              'same fields for C (castor_inputs)."""', "",
              "from __future__ import annotations", "",
              "from dataclasses import dataclass", "",
@@ -251,7 +249,7 @@ def python_fields_text() -> str:
              "@dataclass(frozen=True, kw_only=True)",
              "class InstantFields:",
              '    """The inputs at one instant (SI units): every input, then the support motion\'s terms',
-             '    (castor.physics.variables.MOTION_TERMS)."""', ""]
+             '    (castor.spec.variables.MOTION_TERMS)."""', ""]
     for v in (*INPUTS, *MOTION_TERMS):
         lines.append(f"    {v.name}: float = 0.0  # [{v.unit}]")
     lines += ["", "",

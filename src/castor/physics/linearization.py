@@ -46,14 +46,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .dynamics import CastorDynamics
-from .inputs import InputValues
+from castor.oracle.dynamics import CastorDynamics
+from castor.oracle.manifold import Manifold
+from castor.spec.errors import OperatingPointError
+from castor.spec.inputs import InputValues
+from castor.spec.parameters import Parameters
+from castor.spec.variables import by_name, in_range, range_text
+
 from .kernel import make_kernel
-from .manifold import Manifold
-from .errors import OperatingPointError
 from .operating_point import check_operating_point
-from .parameters import Parameters
-from .variables import by_name, in_range, range_text
 
 __all__ = ["Mode", "state_matrix", "eigenvalues", "modes", "dominant_mode", "steady_turn", "SteadyTurn"]
 

@@ -20,7 +20,6 @@ import ctypes
 import dataclasses
 import math
 import os
-import weakref
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -28,15 +27,17 @@ from typing import Any, Protocol
 import numpy as np
 from scipy.integrate import DOP853
 
-from castor.native.schema import FULL, MAX_ANGLE, N_FULL
+from castor.native.component import declare as _declare   # the library's one signature table
+from castor.oracle.dynamics import CastorDynamics
+from castor.oracle.manifold import Manifold
+from castor.spec.errors import IntegrationError
+from castor.spec.inputs import (CONSTANT_INPUTS, SCHEDULED_MOTION, InputSchedule, InputValues, PiecewiseInputs, Signal,
+                                Steps)
+from castor.spec.parameters import Parameters
+from castor.spec.schema import FULL, MAX_ANGLE, N_FULL
+from castor.spec.variables import IMPULSE_OUTPUTS, INPUT_NAMES, OUTPUTS, by_name, closest_names
 
-from .dynamics import CastorDynamics
-from .errors import IntegrationError
-from .inputs import CONSTANT_INPUTS, SCHEDULED_MOTION, InputSchedule, InputValues, PiecewiseInputs, Signal, Steps
 from .kernel import CKernel, NumpyKernel, input_table, make_kernel, output_values, parameter_vector  # noqa: F401
-from .manifold import Manifold
-from .parameters import Parameters
-from .variables import IMPULSE_OUTPUTS, INPUT_NAMES, OUTPUTS, by_name, closest_names
 
 __all__ = ["OUTPUT_NAMES", "OUTPUT_UNITS", "OUTPUT_DESCRIPTIONS", "IMPULSE_DESCRIPTIONS", "Simulator",
            "SimulationResult", "simulate", "Stepper", "CompiledStepper", "ScipyStepper", "MAX_ANGLE"]
@@ -63,9 +64,21 @@ def _held_vector(inputs: PiecewiseInputs) -> np.ndarray:
 
 
 class Stepper(Protocol):
-    """How a :class:`Simulator` advances its state (raises IntegrationError on a failure and then
-    stays at its last good time and state)."""
+    """How a :class:`Simulator` advances its state and evaluates its outputs: the whole interface,
+    so that the Simulator never asks which stepper it holds.
 
+    The rules for a stepper (:class:`CompiledStepper` and :class:`ScipyStepper` follow them):
+
+    - it owns its inputs (``inputs``) and evaluates the outputs with them, the inputs it integrates
+      with (after :meth:`set_inputs`, held inputs carry the support point's x on);
+    - a failure raises IntegrationError and leaves it at its last good time and state;
+    - the outputs are in OUTPUT_NAMES order, contact_ok as 1.0 / 0.0 in lists and tables and as a
+      bool in :meth:`outputs`;
+    - it checks the inputs' ranges at the times it evaluates them (InputError).
+    """
+
+    @property
+    def inputs(self) -> InputSchedule | PiecewiseInputs: ...
     @property
     def t(self) -> float: ...
     @property
@@ -76,11 +89,21 @@ class Stepper(Protocol):
     def impulse(self) -> np.ndarray: ...
     @property
     def solver_time(self) -> float: ...
+    def copy(self) -> Stepper: ...
     def advance(self, t_target: float, max_steps: float) -> None: ...
+    def advance_with_outputs(self, t_target: float, max_steps: float) -> np.ndarray | list[float]:
+        """:meth:`advance` to t_target [s] (>= t), then :meth:`output_list` there; IntegrationError also for
+        a non-finite output (naming it)."""
     def advance_many(self, times: np.ndarray) -> np.ndarray: ...
     def set_inputs(self, inputs: InputSchedule | PiecewiseInputs) -> bool: ...
     def restart(self, t: float, s: np.ndarray, t_bound: float) -> None: ...
     def set_bound(self, t_bound: float) -> None: ...
+    def outputs(self) -> dict[str, float]:
+        """The outputs at the current time by name."""
+    def output_list(self) -> list[float]:
+        """The outputs at the current time in OUTPUT_NAMES order."""
+    def output_table(self, times: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(outputs (n x N_OUTPUTS), q, qd (n x 6)) of states at their times [s] with the current inputs."""
 
 
 class CompiledStepper:
@@ -88,7 +111,7 @@ class CompiledStepper:
 
     def __init__(self, lib: ctypes.CDLL, params: Parameters, inputs: PiecewiseInputs, t0: float,
                  t_bound: float) -> None:
-        _declare_sim(lib)
+        _declare(lib)
         self._lib = lib
         self._buffer = ctypes.create_string_buffer(int(lib.castor_sim_size()))
         self._par = parameter_vector(params)
@@ -150,7 +173,7 @@ class CompiledStepper:
 
     def advance_with_outputs(self, t_target: float, max_steps: float = 1e18) -> np.ndarray:
         """:meth:`advance`, then the outputs there (OUTPUT_NAMES order; a buffer valid until the
-        next call): one compiled call, as the FMU's doStep."""
+        next call): one compiled call, as the FMU's doStep (the library checks the outputs)."""
         code = self._lib.castor_sim_advance(self._buffer, t_target, max_steps, self._p_out)
         if code:
             raise self._fail(code)
@@ -166,14 +189,24 @@ class CompiledStepper:
             raise self._fail(code)
         return states
 
-    def outputs(self) -> tuple[np.ndarray, np.ndarray]:
-        """(outputs, full: q, qd, qdd and the constraint forces) at the current time."""
+    def _output_buffers(self) -> tuple[np.ndarray, np.ndarray]:
+        """(outputs, full: q, qd, qdd and the constraint forces) at the current time, in the stepper's
+        buffers (valid until the next call)."""
         if self._lib.castor_sim_outputs(self._buffer, self._p_out, self._full.ctypes.data_as(_DOUBLE_P)):
             raise IntegrationError(f"singular mass matrix or constraints at t = {self.t:.9g} s")
-        return self._out.copy(), self._full.copy()
+        return self._out, self._full
+
+    def outputs(self) -> dict[str, float]:
+        out = dict(zip(OUTPUT_NAMES, self._output_buffers()[0].tolist()))
+        out["contact_ok"] = bool(out["contact_ok"])
+        return out
+
+    def output_list(self) -> list[float]:
+        return self._output_buffers()[0].tolist()
 
     def output_table(self, times: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Outputs (n x N_OUTPUTS), q and qd (n x 6) of states at their times with the held inputs."""
+        self.inputs.at(float(times[0])).check(float(times[0]))        # the range check of the held values
         times = np.ascontiguousarray(times, dtype=float)
         states = np.ascontiguousarray(states, dtype=float)
         out, full = np.empty((len(times), N_OUTPUTS)), np.empty((len(times), N_FULL))
@@ -202,36 +235,6 @@ class CompiledStepper:
 
     def set_bound(self, t_bound: float) -> None:
         self._lib.castor_sim_set_bound(self._buffer, t_bound)
-
-
-_SIM_DECLARED: weakref.WeakSet[ctypes.CDLL] = weakref.WeakSet()   # not ids: a freed library's id is reused
-
-
-def _declare_sim(lib: ctypes.CDLL) -> None:
-    """The argument types of castor_sim's functions (castor_sim.h), once per library."""
-    if lib in _SIM_DECLARED:
-        return
-    p, d, dbl, cint = ctypes.c_void_p, _DOUBLE_P, ctypes.c_double, ctypes.c_int
-    for name, argtypes, restype in (
-            ("castor_sim_size", [], ctypes.c_size_t),
-            ("castor_sim_start", [p, d, d, dbl, dbl, dbl], cint),
-            ("castor_sim_set_inputs", [p, d, dbl], cint),
-            ("castor_sim_advance", [p, dbl, dbl, d], cint),
-            ("castor_sim_advance_many", [p, d, cint, d, ctypes.POINTER(cint)], cint),
-            ("castor_sim_outputs", [p, d, d], cint),
-            ("castor_sim_outputs_many", [p, d, d, cint, d, d], cint),
-            ("castor_sim_restart", [p, dbl, d, dbl], None),
-            ("castor_sim_set_bound", [p, dbl], None),
-            ("castor_sim_time", [p], dbl),
-            ("castor_sim_state", [p, d], cint),
-            ("castor_sim_nfev", [p], dbl),
-            ("castor_sim_solver_time", [p], dbl),
-            ("castor_sim_impulse", [p, d], None),
-            ("castor_sim_message", [p, cint, ctypes.c_char_p, ctypes.c_size_t], cint)):
-        fn = getattr(lib, name)
-        fn.argtypes = argtypes
-        fn.restype = restype
-    _SIM_DECLARED.add(lib)
 
 
 class ScipyStepper:
@@ -384,6 +387,27 @@ class ScipyStepper:
         self._t, self._s = float(times[-1]), states[-1].copy()
         return states
 
+    def advance_with_outputs(self, t_target: float, max_steps: float = 1e18) -> list[float]:
+        if t_target < self._t:
+            raise IntegrationError(f"cannot integrate backwards from t = {self._t} to {t_target}")
+        if t_target > self._t:
+            self.advance(t_target, max_steps)
+        out = self.output_list()
+        if not math.isfinite(sum(out)):
+            bad = [name for name, x in zip(OUTPUT_NAMES, out) if not math.isfinite(x)]
+            raise IntegrationError(f"non-finite outputs at t = {self._t:.9g} s ({', '.join(bad)}): the castor "
+                                   "diverged")
+        return out
+
+    def outputs(self) -> dict[str, float]:
+        return self.kernel.outputs(self._s, self._inputs_at(self._t))
+
+    def output_list(self) -> list[float]:
+        return self.kernel.output_list(self._s, self._inputs_at(self._t))
+
+    def output_table(self, times: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.kernel.output_rows(states, [self._inputs_at(float(t)) for t in times])
+
     def set_inputs(self, inputs: InputSchedule | PiecewiseInputs) -> bool:
         old = self.inputs
         if isinstance(old, PiecewiseInputs) and isinstance(inputs, PiecewiseInputs):
@@ -430,7 +454,8 @@ class Simulator:
         self._t_bound = t_bound
         inputs.at(t0).check(t0)
         held = _held(inputs)
-        self.stepper: CompiledStepper | ScipyStepper
+        # the one choice of stepper: the compiled one where it applies (a compiled kernel, held inputs)
+        self.stepper: Stepper
         if (isinstance(self.kernel, CKernel) and held is not None
                 and os.environ.get("CASTOR_INTEGRATOR", "compiled") != "scipy"):
             self.stepper = CompiledStepper(self.kernel.lib, params, held, t0, t_bound)
@@ -525,16 +550,7 @@ class Simulator:
         1.0 / 0.0): the FMU's doStep, one compiled call with the compiled stepper (its result is the
         stepper's buffer, valid until the next call). Raises IntegrationError, also for a non-finite
         output (naming it)."""
-        limit = float(max_steps) if max_steps is not None else 1e18
-        if isinstance(self.stepper, CompiledStepper):
-            return self.stepper.advance_with_outputs(t_target, limit)
-        self.advance(t_target, max_steps=max_steps)
-        out = self.output_list()
-        if not math.isfinite(sum(out)):
-            bad = [name for name, x in zip(OUTPUT_NAMES, out) if not math.isfinite(x)]
-            raise IntegrationError(f"non-finite outputs at t = {self.t:.9g} s ({', '.join(bad)}): the castor "
-                                   "diverged")
-        return out
+        return self.stepper.advance_with_outputs(t_target, float(max_steps) if max_steps is not None else 1e18)
 
     def advance_many(self, times: np.ndarray) -> np.ndarray:
         """Integrate through increasing times [s] (>= current time); the states there. Ends at times[-1]."""
@@ -548,30 +564,15 @@ class Simulator:
     # ------------------------------------------------------------ outputs
     def outputs(self) -> dict[str, float]:
         """All output quantities (docs/fmu_interface.md) at the current time."""
-        if isinstance(self.stepper, CompiledStepper):
-            out = dict(zip(OUTPUT_NAMES, self.stepper.outputs()[0].tolist()))
-            out["contact_ok"] = bool(out["contact_ok"])
-            return out
-        return self.kernel.outputs(self.s, self._inputs_at(self.t))
+        return self.stepper.outputs()
 
     def output_list(self) -> list[float]:
         """The outputs at the current time in OUTPUT_NAMES order (contact_ok as 1.0 or 0.0)."""
-        if isinstance(self.stepper, CompiledStepper):
-            return self.stepper.outputs()[0].tolist()
-        return self.kernel.output_list(self.s, self._inputs_at(self.t))
+        return self.stepper.output_list()
 
     def output_rows(self, times: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(outputs, q, qd) of states sampled at times [s] with the current inputs."""
-        if isinstance(self.stepper, CompiledStepper):
-            self._inputs_at(float(times[0]))         # the range check of the held values
-            return self.stepper.output_table(times, states)
-        rows = [self._inputs_at(float(t)) for t in times]
-        if isinstance(self.kernel, CKernel):
-            return self.kernel.output_table(states, input_table(rows))
-        table, qs, qds = np.empty((len(times), N_OUTPUTS)), np.empty((len(times), 6)), np.empty((len(times), 6))
-        for j, (state, u) in enumerate(zip(states, rows)):
-            table[j], qs[j], qds[j] = self.kernel.output_row(state, u)
-        return table, qs, qds
+        return self.stepper.output_table(times, states)
 
 
 @dataclass
@@ -623,14 +624,14 @@ def simulate(params: Parameters | None = None, *, t_end: float = 1.0, dt_out: fl
         **inputs: the inputs by their catalogue names (docs/fmu_interface.md; default: their start
             values), e.g. ``v`` [m/s], ``F_load`` [N], ``M_steer`` [N m], ``delta_command`` [rad].
             v, y_support, vy_support and the inputs held constant (F_load, M_steer, ...) are
-            constants, functions of time, or :class:`~castor.physics.inputs.Steps` (jumps at
+            constants, functions of time, or :class:`~castor.spec.inputs.Steps` (jumps at
             breakpoints, applied as the FMU applies an input change at a communication point).
             y_support and vy_support: constants give a ramp from y_support at t = 0; a function
             without vy_support is differentiated numerically. psi_support, r_support, rd_support:
             the support's heading [rad] at t = 0, yaw rate [rad/s] and yaw acceleration [rad/s2];
             ax_support, ay_support: the support point's acceleration along the support's axes
             [m/s2]. Numbers, held from t = 0 as over one FMU step
-            (:class:`~castor.physics.inputs.PiecewiseInputs`); when one is nonzero, v, y_support
+            (:class:`~castor.spec.inputs.PiecewiseInputs`); when one is nonzero, v, y_support
             and vy_support are support-frame values at t = 0 and must be numbers too, and no
             input may be Steps.
 

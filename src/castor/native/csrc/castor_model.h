@@ -7,7 +7,7 @@
  * The remaining coordinates are projected onto the constraint manifold at every
  * evaluation. The accelerations come from the Udwadia-Kalaba equation in its
  * full-rank form. The expressions are generated (castor_terms.h); the numpy
- * implementation in castor.physics is the test oracle of this one.
+ * implementation in castor.oracle is the test oracle of this one.
  */
 #ifndef CASTOR_MODEL_H
 #define CASTOR_MODEL_H
@@ -30,7 +30,7 @@
 
 #define CASTOR_NQ 6                /* generalized coordinates */
 #define CASTOR_MAX_ROWS 6          /* constraint rows */
-#define CASTOR_TYRE_V_MIN 0.1      /* m/s: the tread damping's speed floor (castor.physics.tyre.V_MIN) */
+#define CASTOR_TYRE_V_MIN 0.1      /* m/s: the tread damping's speed floor (castor.oracle.tyre.V_MIN) */
 
 /* indices of q */
 enum { CASTOR_QX, CASTOR_QY, CASTOR_QZ, CASTOR_QDELTA, CASTOR_QPSI, CASTOR_QTHETA };
@@ -40,7 +40,7 @@ enum { CASTOR_QX, CASTOR_QY, CASTOR_QZ, CASTOR_QDELTA, CASTOR_QPSI, CASTOR_QTHET
 
 /* castor_inputs, the inputs at one instant, is generated in castor_layout.h (from the catalogue) */
 
-/* the coordinate partition of a configuration (castor.physics.manifold.Manifold) */
+/* the coordinate partition of a configuration (castor.oracle.manifold.Manifold) */
 typedef struct {
     int rigid, tyre, rigid_camber;
     int quasi;          /* 1: the first independent velocity is e_s . v_A (tyre on an elastic support) */

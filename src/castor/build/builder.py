@@ -1,7 +1,7 @@
-"""Build the castor FMUs: Castor.fmu (pythonfmu), CastorNative.fmu (self-contained C) and Chassis.fmu.
+"""Build the castor FMUs: Castor.fmu (pythonfmu), CastorNative.fmu (self-contained C), Chassis.fmu and Vehicle.fmu.
 
 Both castor FMUs run the same compiled co-simulation component (castor.native.csrc),
-declare the same model description (:func:`castor.fmu.model_description.castor_model_description`)
+declare the same model description (:func:`castor.build.model_description.castor_model_description`)
 and differ only in the layer that meets the host:
 
 - **Castor.fmu**: pythonfmu's export layer (upstream + patches, ``pythonfmu_export/``) runs a slave script
@@ -11,6 +11,9 @@ and differ only in the layer that meets the host:
 - **CastorNative.fmu**: the component with its FMI 2.0 layer (castor_fmi2.c) compiled for
   linux64 and, with mingw-w64, win64 (runtime linked statically), plus ``sources/`` for any
   other platform. Needs nothing but the FMU.
+
+The pythonfmu FMUs (Castor, Chassis, Vehicle) share one recipe (:class:`PythonFmu`,
+:func:`_build_pythonfmu`): each gives its members, the recipe adds the patched export layer and the GUID.
 
 Builds are reproducible (sorted members with fixed dates and modes, a GUID derived from the
 content, the generation date from ``$SOURCE_DATE_EPOCH`` or left out) and atomic (a unique
@@ -34,19 +37,18 @@ import uuid
 import warnings
 import zipfile
 from collections.abc import Callable
+from dataclasses import dataclass
+from types import ModuleType
+from typing import Any
 
 from castor.io.csv_files import OutputError
+from castor.spec.defaults import DEFAULT_CHASSIS_PATH, DEFAULT_FMU_PATH, DEFAULT_NATIVE_PATH, DEFAULT_VEHICLE_PATH
 
-__all__ = ["build_fmu", "build_native_fmu", "build_chassis_fmu", "DEFAULT_FMU_PATH", "DEFAULT_NATIVE_PATH",
-           "DEFAULT_CHASSIS_PATH", "SLAVE_SCRIPT", "CHASSIS_SCRIPT", "slave_script", "NativePlatformWarning",
-           "package_version"]
+__all__ = ["build_fmu", "build_native_fmu", "build_chassis_fmu", "build_vehicle_fmu", "SLAVE_SCRIPT", "CHASSIS_SCRIPT",
+           "slave_script", "NativePlatformWarning", "package_version"]
 
 SLAVE_SCRIPT = "castor_fmu_slave.py"
 CHASSIS_SCRIPT = "castor_chassis_slave.py"
-# Relative to the working directory, in a checkout as in an installed package.
-DEFAULT_FMU_PATH = pathlib.Path("build") / "Castor.fmu"
-DEFAULT_NATIVE_PATH = pathlib.Path("build") / "CastorNative.fmu"
-DEFAULT_CHASSIS_PATH = pathlib.Path("build") / "Chassis.fmu"
 NATIVE_IDENTIFIER = "CastorNative"
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)         # the earliest date a zip member can carry
 # Members are stored, not deflated, as pythonfmu writes them: a master such as fmpy's simulate_fmu
@@ -82,12 +84,12 @@ def _copy_slave(name: str, dest: pathlib.Path) -> None:
 
 
 def slave_script(name: str) -> pathlib.Path:
-    """Path of a slave script of ``castor.fmu.slave_sources`` (the top-level ``fmu_src/`` of the
+    """Path of a slave script of ``castor.build.slave_sources`` (the top-level ``fmu_src/`` of the
     source tree, shipped inside the wheel)."""
-    resource = importlib.resources.files("castor.fmu.slave_sources") / name
+    resource = importlib.resources.files("castor.build.slave_sources") / name
     path = pathlib.Path(str(resource))
     if not path.is_file():
-        raise FileNotFoundError(f"slave script {name} not found in castor.fmu.slave_sources ({path}): "
+        raise FileNotFoundError(f"slave script {name} not found in castor.build.slave_sources ({path}): "
                                 "the installation is incomplete; reinstall castor-shimmy")
     return path
 
@@ -153,8 +155,8 @@ def _write_zip(dest: pathlib.Path, members: dict[str, bytes]) -> pathlib.Path:
 
 
 def _castor_structure() -> dict:
-    """The castor FMUs' output dependencies, measured on the component (castor.fmu.dependencies)."""
-    from castor.physics.variables import IMPULSE_OUTPUTS
+    """The castor FMUs' output dependencies, measured on the component (castor.build.dependencies)."""
+    from castor.spec.variables import IMPULSE_OUTPUTS
     from .dependencies import direct_feedthrough, initial_dependencies
     outputs, initial = direct_feedthrough(), initial_dependencies()
     for var in IMPULSE_OUTPUTS:   # step-level: reported after doStep, 0 at the start
@@ -182,29 +184,107 @@ def _with_guid(members: dict[str, bytes], extra: Callable[[str], dict[str, bytes
     return members
 
 
+# ------------------------------------------------------------------ the pythonfmu FMUs
+
+@dataclass(frozen=True)
+class PythonFmu:
+    """What one pythonfmu FMU (Castor.fmu, Chassis.fmu, Vehicle.fmu) adds to the recipe they share
+    (:func:`_build_pythonfmu`)."""
+
+    identifier: str                             # the model identifier: binaries/<platform>/<identifier>.so
+    members: Callable[[], dict[str, bytes]]     # every member but the export layer's binary and the GUID file
+    platform_hint: str = ""                     # what to do instead on a platform that builds no export layer
+
+
+def _build_pythonfmu(fmu: PythonFmu, dest: str | pathlib.Path) -> pathlib.Path:
+    """The recipe of every pythonfmu FMU: its members, pythonfmu's export layer compiled from the patched
+    sources in ``binaries/linux64`` (the stock binaries are never shipped), the content GUID in the
+    model description and in ``resources/castor_guid.txt`` (the patched layer compares them at
+    fmi2Instantiate), written reproducibly and atomically at ``dest``."""
+    from .export_layer import export_layer_bytes, platform_folder
+    dest = _check_dest(dest)
+    folder = platform_folder()
+    if folder is None:
+        raise RuntimeError(f"{fmu.identifier}.fmu is built on linux64 only (its export layer is compiled here), "
+                           f"not on {platform.system()} {platform.machine()}{fmu.platform_hint}")
+    members = fmu.members()
+    members[f"binaries/{folder}/{fmu.identifier}.so"] = export_layer_bytes()
+    return _write_zip(dest, _with_guid(members, lambda guid: {GUID_FILE: guid.encode()}))
+
+
+def _pythonfmu_builder_members(script: str, structure: dict, table: dict,
+                               project_files: dict[str, pathlib.Path] | None = None, **options: Any
+                               ) -> dict[str, bytes]:
+    """The members pythonfmu's own builder writes for a slave script of ``castor.build.slave_sources``
+    (with the package's version written in, the ``project_files`` beside it under their names, its
+    ``options`` such as canGetAndSetFMUstate), less its stock binaries, the model description given
+    the ``structure`` (ModelStructure), the units and ranges of ``table`` and a reproducible header."""
+    from pythonfmu.builder import FmuBuilder
+    from .model_description import postprocess_model_description
+    with tempfile.TemporaryDirectory(prefix="castor_fmu_") as tmp:
+        copy = pathlib.Path(tmp) / script
+        _copy_slave(script, copy)
+        project = pathlib.Path(tmp) / "project"
+        project.mkdir()
+        for name, source in (project_files or {}).items():
+            shutil.copyfile(source, project / name)
+        raw = pathlib.Path(tmp) / "raw.fmu"
+        FmuBuilder.build_FMU(copy, dest=raw, project_files=sorted(project.iterdir()), **options)
+        members: dict[str, bytes] = {}
+        with zipfile.ZipFile(raw) as src:
+            for item in src.infolist():
+                if item.is_dir() or item.filename.startswith("binaries/"):
+                    continue            # pythonfmu's stock binaries: replaced by the patched layer
+                data = src.read(item.filename)
+                if item.filename == "modelDescription.xml":
+                    text = postprocess_model_description(data.decode("utf-8"), structure, table)
+                    data = _normalize_header(text).encode("utf-8")
+                members[item.filename] = data
+    return members
+
+
+def _slave_module(script: str, modules: dict[str, ModuleType] | None = None) -> ModuleType:
+    """A slave script of ``castor.build.slave_sources`` imported as a module of its own (to read its
+    tables), with ``modules`` importable under the names its FMU gives them."""
+    import importlib.util
+    for name, module in (modules or {}).items():
+        sys.modules.setdefault(name, module)
+    path = slave_script(script)
+    spec = importlib.util.spec_from_file_location(f"{path.stem}_table", path)
+    if spec is None or spec.loader is None:
+        raise ImportError(f"{path} cannot be imported")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 # ------------------------------------------------------------------ Castor.fmu (pythonfmu)
 
 def _bundle(version: str) -> tuple[str, dict[str, bytes]]:
     """The bundle package (catalogue, binding, compiled library) under a name that is a hash of its
-    content, and the slave script that imports it: (module name of the slave, resources members)."""
-    from castor.native import component as component_module, schema as schema_module
+    content, and the slave script that imports it: (module name of the slave, resources members).
+
+    The bundle keeps castor's package layout for the modules it carries (``spec/variables.py``,
+    ``spec/schema.py``, ``native/component.py``), so that their relative imports hold in both."""
+    from castor.native import component as component_module
     from castor.native.library import LIBRARY_NAME, abi_version, library_bytes
-    from castor.physics import variables as variables_module
+    from castor.spec import schema as schema_module, variables as variables_module
     from .model_description import MODEL_DESCRIPTION
     _, library = library_bytes()
-    files = {"variables.py": pathlib.Path(variables_module.__file__).read_bytes(),
-             "component.py": pathlib.Path(component_module.__file__).read_bytes(),
-             "schema.py": pathlib.Path(schema_module.__file__).read_bytes(),
-             LIBRARY_NAME: library}
+    files = {}
+    for module in (variables_module, schema_module, component_module):
+        path = pathlib.Path(str(module.__file__))
+        files[f"{module.__name__.split('.')[1]}/{path.name}"] = path.read_bytes()
+    files.update({"spec/__init__.py": b"", "native/__init__.py": b"", LIBRARY_NAME: library})
     script = slave_script(SLAVE_SCRIPT).read_text()
     digest = hashlib.sha256(script.encode() + version.encode())
     for name in sorted(files):
         digest.update(name.encode() + hashlib.sha256(files[name]).digest())
     bundle = f"castor_fmu_{digest.hexdigest()[:16]}"
     files["__init__.py"] = (
-        f'"""Castor.fmu\'s bundle (castor-shimmy {version}, generated by castor.fmu.builder): the variable\n'
+        f'"""Castor.fmu\'s bundle (castor-shimmy {version}, generated by castor.build.builder): the variable\n'
         'catalogue, the binding of the co-simulation component, and the compiled library."""\n\n'
-        "import pathlib\n\nfrom . import component, variables  # noqa: F401\n\n"
+        "import pathlib\n\nfrom .native import component\nfrom .spec import variables  # noqa: F401\n\n"
         f"VERSION = {version!r}\nDESCRIPTION = {MODEL_DESCRIPTION!r}\nABI_VERSION = {abi_version()}\n"
         f"LIBRARY = pathlib.Path(__file__).resolve().with_name({LIBRARY_NAME!r})\n_library = None\n\n\n"
         "def library() -> component.ComponentLibrary:\n"
@@ -233,21 +313,16 @@ def build_fmu(dest: str | pathlib.Path = DEFAULT_FMU_PATH) -> pathlib.Path:
     The FMU holds pythonfmu's export layer compiled from the patched sources (``binaries/linux64``;
     CompileError when no C++ compiler or no Python headers exist: the stock binary crashes hosts and
     is never shipped), the slave script and the bundle with the compiled component, and the model
-    description of :func:`castor.fmu.model_description.castor_model_description`.
+    description of :func:`castor.build.model_description.castor_model_description`.
     """
-    from .export_layer import export_layer_bytes, platform_folder
-    dest = _check_dest(dest)
-    folder = platform_folder()
-    if folder is None:
-        raise RuntimeError(f"Castor.fmu is built on linux64 only (its export layer and library are compiled "
-                           f"here), not on {platform.system()} {platform.machine()}; build CastorNative.fmu "
-                           "with 'castor build --native' or use its sources/")
-    version = package_version()
-    _, members = _bundle(version)
-    members.update(_pythonfmu_package())
-    members[f"binaries/{folder}/Castor.so"] = export_layer_bytes()
-    members["modelDescription.xml"] = _model_description("Castor", True, _castor_structure())
-    return _write_zip(dest, _with_guid(members, lambda guid: {GUID_FILE: guid.encode()}))
+    def members() -> dict[str, bytes]:
+        _, members = _bundle(package_version())
+        members.update(_pythonfmu_package())
+        members["modelDescription.xml"] = _model_description("Castor", True, _castor_structure())
+        return members
+
+    return _build_pythonfmu(PythonFmu("Castor", members, "; build CastorNative.fmu with 'castor build --native' "
+                                                         "or use its sources/"), dest)
 
 
 # ------------------------------------------------------------------ CastorNative.fmu
@@ -309,7 +384,7 @@ def build_native_fmu(dest: str | pathlib.Path = DEFAULT_NATIVE_PATH) -> pathlib.
                       "(Debian: apt-get install gcc-mingw-w64-x86-64)", NativePlatformWarning, stacklevel=2)
 
     def with_guid(guid: str) -> dict[str, bytes]:
-        header = f"/* the GUID and model identifier of this build of CastorNative.fmu (castor.fmu.builder) */\n" \
+        header = f"/* the GUID and model identifier of this build of CastorNative.fmu (castor.build.builder) */\n" \
                  f'#define CASTOR_GUID "{guid}"\n#define CASTOR_MODEL_IDENTIFIER "{NATIVE_IDENTIFIER}"\n'.encode()
         compiled = {**sources, f"sources/{GUID_HEADER}": header}
         extra = {f"sources/{GUID_HEADER}": header}
@@ -329,18 +404,6 @@ CHASSIS_INITIAL_DEPENDENCIES = {"y": ["y_0"], "vy": ["vy_0"], "v": ["v_forward"]
                                 "ay": ["m_chassis", "k_lateral", "c_lateral", "y_0", "vy_0", "F"]}
 
 
-def _chassis_table() -> dict:
-    """Chassis.fmu's units and ranges, from its slave's VARIABLE_TABLE."""
-    import importlib.util
-    path = slave_script(CHASSIS_SCRIPT)
-    spec = importlib.util.spec_from_file_location("castor_chassis_slave_table", path)
-    if spec is None or spec.loader is None:
-        raise ImportError(f"{path} cannot be imported")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module.VARIABLE_TABLE
-
-
 def _normalize_header(xml_text: str) -> str:
     """The XML with a placeholder GUID and the generation date fixed or removed."""
     xml_text = re.sub(r'guid="[^"]*"', f'guid="{GUID_PLACEHOLDER}"', xml_text, count=1)
@@ -352,50 +415,21 @@ def _normalize_header(xml_text: str) -> str:
 def build_chassis_fmu(dest: str | pathlib.Path = DEFAULT_CHASSIS_PATH) -> pathlib.Path:
     """Build Chassis.fmu (a lateral chassis for co-simulation with Castor.fmu, pythonfmu) at ``dest``,
     with the patched export layer in ``binaries/linux64`` (the stock binaries are not shipped)."""
-    from pythonfmu.builder import FmuBuilder
-    from .export_layer import export_layer_bytes, platform_folder
-    from .model_description import postprocess_model_description
-    dest = _check_dest(dest)
-    folder = platform_folder()
-    if folder is None:
-        raise RuntimeError(f"Chassis.fmu is built on linux64 only, not on {platform.system()} {platform.machine()}")
-    binary = export_layer_bytes()
-    with tempfile.TemporaryDirectory(prefix="castor_fmu_") as tmp:
-        script = pathlib.Path(tmp) / CHASSIS_SCRIPT
-        _copy_slave(CHASSIS_SCRIPT, script)
-        raw = pathlib.Path(tmp) / "raw.fmu"
-        FmuBuilder.build_FMU(script, dest=raw)
-        members: dict[str, bytes] = {}
-        with zipfile.ZipFile(raw) as src:
-            for item in src.infolist():
-                if item.is_dir() or item.filename.startswith("binaries/"):
-                    continue            # pythonfmu's stock binaries: replaced by the patched layer
-                data = src.read(item.filename)
-                if item.filename == "modelDescription.xml":
-                    structure = {"outputs": CHASSIS_OUTPUT_DEPENDENCIES, "initial": CHASSIS_INITIAL_DEPENDENCIES}
-                    text = postprocess_model_description(data.decode("utf-8"), structure, _chassis_table())
-                    data = _normalize_header(text).encode("utf-8")
-                members[item.filename] = data
-    members[f"binaries/{folder}/Chassis.so"] = binary
-    return _write_zip(dest, _with_guid(members, lambda guid: {GUID_FILE: guid.encode()}))
+    structure = {"outputs": CHASSIS_OUTPUT_DEPENDENCIES, "initial": CHASSIS_INITIAL_DEPENDENCIES}
+    return _build_pythonfmu(PythonFmu("Chassis", lambda: _pythonfmu_builder_members(
+        CHASSIS_SCRIPT, structure, _slave_module(CHASSIS_SCRIPT).VARIABLE_TABLE)), dest)
 
 
 # ------------------------------------------------------------------ Vehicle.fmu
 
 VEHICLE_SCRIPT = "castor_vehicle_slave.py"
 VEHICLE_EQUATIONS = "castor_vehicle_equations.py"     # castor/vehicle.py, as Vehicle.fmu carries it
-DEFAULT_VEHICLE_PATH = pathlib.Path("build") / "Vehicle.fmu"
 
 
-def _vehicle_module():
-    import importlib.util
-    import sys
+def _vehicle_module() -> ModuleType:
+    """Vehicle.fmu's slave script as a module, its equations (castor.vehicle) under the name it imports."""
     from castor import vehicle
-    sys.modules.setdefault("castor_vehicle_equations", vehicle)   # the slave's import, while its table is read
-    spec = importlib.util.spec_from_file_location("castor_vehicle_slave_table", slave_script(VEHICLE_SCRIPT))
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return _slave_module(VEHICLE_SCRIPT, {pathlib.Path(VEHICLE_EQUATIONS).stem: vehicle})
 
 
 def vehicle_structure() -> dict:
@@ -416,34 +450,12 @@ def build_vehicle_fmu(dest: str | pathlib.Path = DEFAULT_VEHICLE_PATH) -> pathli
     """Build Vehicle.fmu (a planar vehicle carrying one or two Castor.fmu, pythonfmu; docs/cosimulation.md)
     at ``dest``, with its equations (castor/vehicle.py) and the patched export layer in ``binaries/linux64``.
     It can get, set and serialize its FMU state (a master retakes steps with it)."""
-    from pythonfmu.builder import FmuBuilder
-    from .export_layer import export_layer_bytes, platform_folder
-    from .model_description import postprocess_model_description
-    dest = _check_dest(dest)
-    folder = platform_folder()
-    if folder is None:
-        raise RuntimeError(f"Vehicle.fmu is built on linux64 only, not on {platform.system()} {platform.machine()}")
-    binary = export_layer_bytes()
-    module = _vehicle_module()
-    with tempfile.TemporaryDirectory(prefix="castor_fmu_") as tmp:
-        script = pathlib.Path(tmp) / VEHICLE_SCRIPT
-        _copy_slave(VEHICLE_SCRIPT, script)
-        equations = pathlib.Path(tmp) / "project" / VEHICLE_EQUATIONS
-        equations.parent.mkdir()
-        shutil.copyfile(pathlib.Path(__file__).resolve().parents[1] / "vehicle.py", equations)
-        raw = pathlib.Path(tmp) / "raw.fmu"
-        FmuBuilder.build_FMU(script, dest=raw, project_files=[equations], canGetAndSetFMUstate=True,
-                             canSerializeFMUstate=True)
-        members: dict[str, bytes] = {}
-        with zipfile.ZipFile(raw) as src:
-            for item in src.infolist():
-                if item.is_dir() or item.filename.startswith("binaries/"):
-                    continue            # pythonfmu's stock binaries: replaced by the patched layer
-                data = src.read(item.filename)
-                if item.filename == "modelDescription.xml":
-                    text = postprocess_model_description(data.decode("utf-8"), vehicle_structure(),
-                                                         module.VARIABLE_TABLE)
-                    data = _normalize_header(text).encode("utf-8")
-                members[item.filename] = data
-    members[f"binaries/{folder}/Vehicle.so"] = binary
-    return _write_zip(dest, _with_guid(members, lambda guid: {GUID_FILE: guid.encode()}))
+    from castor import vehicle
+
+    def members() -> dict[str, bytes]:
+        return _pythonfmu_builder_members(
+            VEHICLE_SCRIPT, vehicle_structure(), _vehicle_module().VARIABLE_TABLE,
+            {VEHICLE_EQUATIONS: pathlib.Path(str(vehicle.__file__))}, canGetAndSetFMUstate=True,
+            canSerializeFMUstate=True)
+
+    return _build_pythonfmu(PythonFmu("Vehicle", members), dest)

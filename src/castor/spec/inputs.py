@@ -5,8 +5,8 @@ psi_support, yaw rate r_support, yaw acceleration rd_support; its point S (where
 the velocity components v (forward) and vy_support (lateral) in the support frame, and lies at
 (x_support, y_support) in the ground frame (docs/model.md section 3). An input schedule is
 evaluated at a time t and gives an :class:`InputValues` with the rates that the constraint
-equations need. The inputs are the catalogue's (:data:`castor.physics.variables.INPUTS`), under
-its names; their fields are generated (:mod:`castor.physics.input_fields`).
+equations need. The inputs are the catalogue's (:data:`castor.spec.variables.INPUTS`), under
+its names; their fields are generated (:mod:`castor.spec.input_fields`).
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ CONSTANT_INPUTS: tuple[str, ...] = tuple(v.name for v in INPUTS if v.hold == "co
 @dataclass(frozen=True, kw_only=True)
 class InputValues(InstantFields):
     """Input values at one instant (SI units): every input of the catalogue under its name, then
-    the support motion's terms (castor.physics.variables.MOTION_TERMS); the fields of
+    the support motion's terms (castor.spec.variables.MOTION_TERMS); the fields of
     castor_layout.h's castor_inputs, both generated from the catalogue.
 
     Velocities are support-frame components of the support point's velocity; v_dot and
@@ -223,7 +223,7 @@ class InputSchedule:
 @dataclass(frozen=True)
 class PiecewiseInputs(HeldFields):
     """Inputs held over a communication step starting at t0 [s] (the FMU's semantics): t0, then
-    every input in catalogue order (castor.physics.variables.INPUTS; defaults: the FMU's start
+    every input in catalogue order (castor.spec.variables.INPUTS; defaults: the FMU's start
     values), then x_support.
 
     The inputs held constant (F_load, M_steer, ...) are constant. The support's heading turns with

@@ -2,7 +2,7 @@
 
 One line per variable: name, causality, type, unit, start (default), allowed
 range and description (docs/ and the README's variable table). It drives
-the validation of :class:`~castor.physics.parameters.Parameters` and of the
+the validation of :class:`~castor.spec.parameters.Parameters` and of the
 inputs, the FMU slave's registrations, the XML post-processing (units,
 min/max) and the README table. A leaf module: it imports nothing of the
 model, so every other module may import it.
@@ -38,7 +38,7 @@ class Variable:
     high: float | None = None             # (None: unbounded)
     kind: str = "Real"                    # "Real", "Integer" or "Boolean"
     choices: tuple[str, ...] = ()         # an Integer that selects a model: the names of its values 0, 1, ...
-    # inputs: how the value holds over a communication step (castor.physics.inputs.PiecewiseInputs):
+    # inputs: how the value holds over a communication step (castor.spec.inputs.PiecewiseInputs):
     # "constant", or "motion" (a part of the support's planar motion, which evolves over the step);
     # "carried" for MOTION_TERMS' x_support (carried from step to step, never compared for a jump)
     hold: str = "constant"
@@ -158,7 +158,7 @@ INPUTS: tuple[Variable, ...] = (
        "on delta_command", -MAX_ANGLE_0, MAX_ANGLE_0),
 )
 
-# The instantaneous inputs (castor.physics.inputs.InputValues, castor_model's castor_inputs) hold every
+# The instantaneous inputs (castor.spec.inputs.InputValues, castor_model's castor_inputs) hold every
 # input above and these terms of the support's motion, which the held motion gives at each instant.
 MOTION_TERMS: tuple[Variable, ...] = (
     Variable("v_dot", "local", "m/s2", "rate of v, the support point's forward velocity in the support frame",
