@@ -48,7 +48,7 @@ from castor.spec.schema import TERMS_PARAMETERS
 GENERATED = pathlib.Path(__file__).with_name("_generated.py")
 GENERATED_C = pathlib.Path(__file__).resolve().parents[1] / "native" / "csrc" / "castor_terms.h"
 
-SUPPORT_SYMBOLS = ("psi_s", "r_s", "rd_s")   # the support's heading, yaw rate, yaw acceleration
+SUPPORT_SYMBOLS = ("psi_support", "r_support", "rd_support")   # the support's heading, yaw rate, yaw acceleration
 
 PARAM_SYMBOLS = TERMS_PARAMETERS        # the generated terms' parameter vector, in castor.spec's order
 
@@ -66,16 +66,16 @@ class Derivation:
     """All symbolic quantities of the castor, built once.
 
     The support (the vehicle that carries the hinge A) moves in the plane and yaws: its heading
-    psi_s(t), yaw rate r_s and yaw acceleration rd_s are the rheonomic symbols w. The steer axis
+    psi_support(t), yaw rate r_support and yaw acceleration rd_support are the rheonomic symbols w. The steer axis
     is fixed in the support frame, so the arm's orientation in the ground frame is
-    R_z(psi_s) R_a. Every body-relative vector is built in support-frame components (where it does
-    not depend on psi_s); scalars (energies, constraint rows) are the same in any frame, and the
-    ground-frame vectors (geometry, Newton-Euler) are R_z(psi_s) times the support-frame ones.
-    The hinge's coordinates x, y, z stay in the ground frame, so psi_s enters through the
-    support-frame components of A's velocity, R_z(psi_s)^T [xd, yd, zd].
+    R_z(psi_support) R_a. Every body-relative vector is built in support-frame components (where it does
+    not depend on psi_support); scalars (energies, constraint rows) are the same in any frame, and the
+    ground-frame vectors (geometry, Newton-Euler) are R_z(psi_support) times the support-frame ones.
+    The hinge's coordinates x, y, z stay in the ground frame, so psi_support enters through the
+    support-frame components of A's velocity, R_z(psi_support)^T [xd, yd, zd].
 
     The time derivative of a vector's support-frame components c(q, qd, w) as seen from the
-    ground is D(c) = dc/dq qd + dc/dqd qdd + dc/dpsi_s r_s + dc/dr_s rd_s + r_s e_z x c.
+    ground is D(c) = dc/dq qd + dc/dqd qdd + dc/dpsi_s r_support + dc/dr_s rd_support + r_support e_z x c.
     """
 
     def __init__(self) -> None:
@@ -87,12 +87,12 @@ class Derivation:
         (ma, mw, Iax, Iay, Iaz, Iwx, Iwy, Iwz, R, rake, d, h, xg, yg, zg, g) = self.p
         x, y, z, delta, psi, theta = self.q
         xd, yd, zd, deltad, psid, thetad = self.qd
-        psi_s, r_s, rd_s = self.w
+        psi_support, r_support, rd_support = self.w
         ez = sp.Matrix([0, 0, 1])
-        Rz = _rot("z", psi_s)
+        Rz = _rot("z", psi_support)
         self.Rz = Rz
 
-        # support-frame components (no psi_s)
+        # support-frame components (no psi_support)
         Ra = _rot("y", -rake) * _rot("z", delta) * _rot("x", psi)
         rho_C = Ra * sp.Matrix([d, 0, -h])          # C - A
         rho_G = Ra * sp.Matrix([xg, yg, zg])        # G - A
@@ -117,7 +117,7 @@ class Derivation:
 
         # velocities and angular velocities (support-frame components)
         v_A = Rz.T * self.qd[0:3, 0]
-        frame = r_s * ez                             # the support frame's angular velocity
+        frame = r_support * ez                             # the support frame's angular velocity
 
         def velocity(rho: sp.Matrix) -> sp.Matrix:   # of the point A + R_z rho, rho fixed in the arm
             return v_A + rho.jacobian(self.q) * self.qd + frame.cross(rho)
@@ -134,19 +134,21 @@ class Derivation:
         self.T = (ma * v_G.dot(v_G) + mw * v_C.dot(v_C) + omega_arm.dot(H_arm) + omega_wheel.dot(H_wheel)) / 2
         self.V = g * (ma * self.G[2] + mw * self.C[2])
 
-        # Lagrange with a rheonomic frame: T = qd^T M qd / 2 + qd^T B r_s + T0 r_s^2 / 2, the momentum
-        # p = M qd + B r_s, M qdd = h + Q with h = dT/dq - dp/dt (without M qdd). M and B depend on
-        # delta, psi and psi_s; T0 on delta, psi.
+        # Lagrange with a rheonomic frame: T = qd^T M qd / 2 + qd^T B r_support + T0 r_support^2 / 2, the momentum
+        # p = M qd + B r_support, M qdd = h + Q with h = dT/dq - dp/dt (without M qdd). M and B depend on
+        # delta, psi and psi_support; T0 on delta, psi.
         self.M = sp.hessian(self.T, self.qd)
-        self.B = sp.Matrix([self.T]).jacobian(self.qd).T.diff(r_s)
+        self.B = sp.Matrix([self.T]).jacobian(self.qd).T.diff(r_support)
         moving = (3, 4)
         h = sp.zeros(6, 1)
-        T0 = self.T.diff(r_s, 2)
+        T0 = self.T.diff(r_support, 2)
         for k in moving:
             dM, dB = self.M.diff(self.q[k]), self.B.diff(self.q[k])
-            h[k] += (self.qd.T * dM * self.qd)[0] / 2 + (self.qd.T * dB)[0] * r_s + T0.diff(self.q[k]) * r_s**2 / 2
-            h -= (dM * self.qd + dB * r_s) * self.qd[k]
-        h -= (self.M.diff(psi_s) * self.qd + self.B.diff(psi_s) * r_s) * r_s + self.B * rd_s
+            h[k] += ((self.qd.T * dM * self.qd)[0] / 2 + (self.qd.T * dB)[0] * r_support
+                     + T0.diff(self.q[k]) * r_support**2 / 2)
+            h -= (dM * self.qd + dB * r_support) * self.qd[k]
+        h -= ((self.M.diff(psi_support) * self.qd + self.B.diff(psi_support) * r_support) * r_support
+              + self.B * rd_support)
         self.h = h
         self.Qg = -sp.Matrix([self.V]).jacobian(self.q).T
 
@@ -155,11 +157,11 @@ class Derivation:
         v_P = v_C + omega_wheel.cross(rho_P - rho_C)
         rows = sp.Matrix([e_l.dot(v_P), e_t.dot(v_P), ez.dot(v_P)])
         self.A = rows.jacobian(self.qd)
-        self.contact_rhs = -rows.diff(r_s) * r_s
+        self.contact_rhs = -rows.diff(r_support) * r_support
         self.Adot_qd = sp.zeros(3, 1)                # d(rows)/dt less A qdd
         for k in moving:
             self.Adot_qd += rows.diff(self.q[k]) * self.qd[k]
-        self.Adot_qd += rows.diff(psi_s) * r_s + rows.diff(r_s) * rd_s
+        self.Adot_qd += rows.diff(psi_support) * r_support + rows.diff(r_support) * rd_support
         self.z_P = self.P[2]
 
         # elastic tyre: heading yaw rate r_h = e_t . de_l/dt, rolling speed V = e_l . v_C and the
@@ -168,18 +170,18 @@ class Derivation:
         tyre = sp.Matrix([e_t.dot(de_l), e_l.dot(v_C), ez.dot(omega_arm)])
         tyre_rows = tyre.jacobian(self.qd)
         self.heading_rate_row, self.rolling_speed_row, self.yaw_rate_row = (tyre_rows[i, :] for i in range(3))
-        self.tyre_offsets = tyre.diff(r_s) * r_s    # tyre is linear in (qd, r_s)
+        self.tyre_offsets = tyre.diff(r_support) * r_support    # tyre is linear in (qd, r_support)
 
         # support rows: e_f . qd and e_s . qd (A's velocity along the support's axes); their rate less
-        # e qdd is de/dt . qd = r_s e_s . qd and -r_s e_f . qd
+        # e qdd is de/dt . qd = r_support e_s . qd and -r_support e_f . qd
         e_f, e_s = self.support_axes
         self.support_rows = (e_f.T.row_join(sp.zeros(1, 3)), e_s.T.row_join(sp.zeros(1, 3)))
-        self.support_rates = sp.Matrix([r_s * e_s.dot(self.qd[0:3, 0]), -r_s * e_f.dot(self.qd[0:3, 0])])
+        self.support_rates = sp.Matrix([r_support * e_s.dot(self.qd[0:3, 0]), -r_support * e_f.dot(self.qd[0:3, 0])])
 
         # Newton-Euler pieces in ground components: accelerations from D (the class docstring)
         def D(vec: sp.Matrix) -> sp.Matrix:
-            return (vec.jacobian(self.q) * self.qd + vec.jacobian(self.qd) * self.qdd + vec.diff(psi_s) * r_s
-                    + vec.diff(r_s) * rd_s + frame.cross(vec))
+            return (vec.jacobian(self.q) * self.qd + vec.jacobian(self.qd) * self.qdd
+                    + vec.diff(psi_support) * r_support + vec.diff(r_support) * rd_support + frame.cross(vec))
 
         a_G, a_C = D(v_G), D(v_C)
         sum_ma = ma * a_G + mw * a_C
@@ -281,7 +283,7 @@ def generate(d: Derivation | None = None) -> str:
         chunks.append("\n".join(head) + "\n" + unpack + unpack_p + rest)
 
     header = ('"""Generated by castor.oracle.derivation: do not edit.\n\n'
-              "State order q = [x, y, z, delta, psi, theta]; support motion w = [psi_s, r_s, rd_s];\n"
+              "State order q = [x, y, z, delta, psi, theta]; support motion w = [psi_support, r_support, rd_support];\n"
               f"parameter order p = [{params}].\n"
               '"""\n# fmt: off\n# ruff: noqa\n'
               "from math import sin, cos, sqrt, tan\n\n"
@@ -329,7 +331,8 @@ def generate_c(d: Derivation | None = None) -> str:
         if fn.prefix != "HEIGHT":
             defines += _offsets(fn.prefix, fn.parts)
     header = ("/* Generated by castor.oracle.derivation: do not edit.\n"
-              " * State order q = [x, y, z, delta, psi, theta]; support motion w = [psi_s, r_s, rd_s];\n"
+              " * State order q = [x, y, z, delta, psi, theta];\n"
+              " * support motion w = [psi_support, r_support, rd_support];\n"
               f" * parameter order p = [{', '.join(PARAM_SYMBOLS)}].\n"
               " * Same expressions and output layout as _generated.py. */\n"
               "#ifndef CASTOR_TERMS_H\n#define CASTOR_TERMS_H\n#include <math.h>\n\n")

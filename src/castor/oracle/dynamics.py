@@ -11,14 +11,14 @@ multiplier is a force in newtons (a moment for "camber"):
                                                          replaces it, docs/model.md section 8)
     contact  e_z . v_P = 0      contact (z_P = 0)     -> F_normal
     x        e_f . v_A = v(t)   forward speed         -> support force on A along the support's
-             (- r_s eta elastic)                         heading e_f
+             (- r_support eta elastic)                   heading e_f
     y        e_s . v_A = vy(t)  rigid lateral support -> support force on A along its lateral axis e_s
              (y = y_support(t))
     camber   psid = 0           rigid_camber          -> camber moment of the support [N m]
 
-The support yaws (heading psi_s, rate r_s, acceleration rd_s, docs/model.md section 3): v_P, the
-mass matrix and the velocity terms carry its rheonomic parts (generated), and with zero heading,
-yaw rate and yaw acceleration every row is the one it was before. eta = e_s . (A - S) is the
+The support yaws (heading psi_support, rate r_support, acceleration rd_support, docs/model.md
+section 3): v_P, the mass matrix and the velocity terms carry its rheonomic parts (generated),
+and with zero heading, yaw rate and yaw acceleration every row is the one it was before. eta = e_s . (A - S) is the
 lateral spring's deflection of an elastic support (S the support point), xi = e_f . (A - S).
 
 With the elastic tyre the applied forces depend on the normal force (the
@@ -138,7 +138,7 @@ class CastorDynamics:
     # ---------------------------------------------------------------- pieces
     @staticmethod
     def support_motion(u: InputValues) -> tuple[float, float, float]:
-        """(psi_s, r_s, rd_s): the rheonomic arguments w of the generated terms."""
+        """(psi_support, r_support, rd_support): the rheonomic arguments w of the generated terms."""
         return (u.psi_support, u.r_support, u.rd_support)
 
     @staticmethod
@@ -177,7 +177,7 @@ class CastorDynamics:
 
     def velocity_rhs(self, q: np.ndarray, u: InputValues) -> np.ndarray:
         """c(q, t) in A qd = c: the contact point's velocity the support's yaw gives it (zero slip and
-        contact velocity without yaw), e_f . v_A = v (- r_s eta, elastic), e_s . v_A = vy_s, psid = 0."""
+        contact velocity without yaw), e_f . v_A = v (- r_support eta, elastic), e_s . v_A = vy_support, psid = 0."""
         c = np.zeros(self.n_constraints)
         nc = len(self._contact_sel)
         contact_c = np.array(gen.contact_rows(q, self.support_motion(u), self.p)[18:21])
@@ -231,7 +231,7 @@ class CastorDynamics:
             b[self._i_x] = u.v_dot - rates[0]
             b[self._i_x + 1] = u.vy_support_dot - rates[1]
         else:
-            # d/dt of e_f . v_A = v - r_s eta (docs/model.md section 3)
+            # d/dt of e_f . v_A = v - r_support eta (docs/model.md section 3)
             xi, eta = self.support_offsets(q, u)
             lateral = float(self.support_axes(u)[1] @ qd[IX:IY + 1])
             r = u.r_support
@@ -240,7 +240,7 @@ class CastorDynamics:
         return M, Q, A, b, contact
 
     def momentum_coupling(self, q: np.ndarray, u: InputValues) -> tuple[np.ndarray, np.ndarray]:
-        """(M, B): the generalized momentum is M qd + B r_s (B: the support's yaw rate's share)."""
+        """(M, B): the generalized momentum is M qd + B r_support (B: the support's yaw rate's share)."""
         out = gen.dynamics_terms(q, np.zeros(N_Q), self.support_motion(u), self.p)
         return np.reshape(out[:36], (N_Q, N_Q)), np.array(out[72:78])
 

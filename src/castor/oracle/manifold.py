@@ -148,7 +148,7 @@ class Manifold:
         return s_vel
 
     def velocity_rates(self, qd: np.ndarray, qdd: np.ndarray, u: InputValues) -> np.ndarray:
-        """d/dt of :meth:`independent_velocities`: qdd, and e_s . qdd - r_s e_f . qd for the quasi-velocity."""
+        """d/dt of :meth:`independent_velocities`: qdd, and e_s . qdd - r_support e_f . qd for the quasi-velocity."""
         rates = qdd[self.vel_idx].copy()
         if self.quasi_lateral:
             e_f, e_s = self.dyn.support_axes(u)
@@ -188,7 +188,7 @@ class Manifold:
         constraint rows (:mod:`castor.oracle.dynamics`): 0-2 ground on wheel,
         3 support on the castor along e_f, 4 along e_s (rigid support), then the
         ``held`` rows. With ``u_old`` (an input jump) the support's yaw rate may jump:
-        the momentum M qd + B r_s before the jump, less the constraints' impulses, is the
+        the momentum M qd + B r_support before the jump, less the constraints' impulses, is the
         momentum after it.
         """
         M = self.dyn.system(q, qd, u)[0]
@@ -213,7 +213,7 @@ class Manifold:
 
         z from z_P = 0; deltad = delta_dot_0 is held and the other velocities
         are the mass-weighted least change of straight rolling
-        (v_A = v e_f + vy_s e_s, thetad = v / R) onto the velocity constraints.
+        (v_A = v e_f + vy_support e_s, thetad = v / R) onto the velocity constraints.
         With a rigid support this is unique: psid follows from deltad. A starts at the
         support point (x = x_support, y = y_support), or on an elastic support on the support's lateral axis through
         it at the deflection y_0 - y_support (y = y_0 without a heading).
