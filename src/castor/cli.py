@@ -24,7 +24,8 @@ from typing import TYPE_CHECKING, NoReturn
 import numpy as np
 
 from castor.io.csv_files import OutputError, check_output_path, write_columns
-from castor.spec.defaults import REPORT_PATH
+from castor.version import __version__
+from castor.spec.defaults import DEFAULT_EXPERIMENT, REPORT_PATH
 
 if TYPE_CHECKING:                  # the CLI imports its commands' modules lazily (a fast --help)
     from castor.cosim.systems import VehicleSystem
@@ -48,6 +49,8 @@ examples:
   castor map --speeds 1:40:40 --sigmas 0:150:31 --out out/map.csv --plot out/map.png
   castor planar --speeds 5,20,40
   castor critical --set trail=0.12 --set m_arm=25 --set m_wheel=12 --set sigma=15 --fix sigma --up-to 80
+  castor params damping                           # the catalogue: names, units, defaults, ranges
+  castor params --set trail=0.12 --write gear.toml && castor critical --gear gear.toml
   castor report --out docs/reproduction.md
   castor limit-cycle --param v --range 5:80 --set tyre=1 --set rigid_camber=true ... --out lc.csv --plot lc.png
   castor cosim out/nose_gear_stable.ssp --write-system NoseGearStable      # write the SSP (FMUs in build/)
@@ -78,15 +81,6 @@ class _Parser(argparse.ArgumentParser):
             parser = commands.get(str(getattr(parsed, "command", "")), self)
             parser.error(f"unrecognized arguments: {' '.join(extras)}")
         return parsed
-
-
-def _version() -> str:
-    import importlib.metadata as md
-    try:
-        return md.version("castor-shimmy")
-    except md.PackageNotFoundError:
-        from castor import __version__
-        return __version__
 
 
 def _join_negative_values(argv: Sequence[str]) -> list[str]:
@@ -187,12 +181,36 @@ def _sweep_load(inputs: dict[str, float]) -> float:
 
 
 def _settings(args: argparse.Namespace) -> tuple[dict[str, float | bool], dict[str, float]]:
-    """(parameters, inputs) of --gear (its changes from the defaults and its inputs, e.g. Somieski's
-    normal force) with the --set items on top."""
+    """(parameters, inputs) of --gear, a preset or a gear file (its changes from the defaults and its
+    inputs, e.g. Somieski's normal force), with the --set items on top."""
+    from castor.spec.errors import CastorError
     from castor.spec.presets import gear
-    gear_parameters, gear_inputs = gear(getattr(args, "gear", "table1"))
+    try:
+        gear_parameters, gear_inputs = gear(getattr(args, "gear", "table1"))
+    except ValueError as exc:       # an unknown preset; a gear file's errors are GearFileError (one line)
+        if isinstance(exc, CastorError):
+            raise
+        raise CliError(str(exc)) from None
     params, inputs = _parse_sets(getattr(args, "set", []))
     return {**gear_parameters, **params}, {**gear_inputs, **inputs}
+
+
+def _gear_title(args: argparse.Namespace) -> str:
+    """The gear as the plots' titles name it (castor.analysis.labels.gear_label): the --gear preset and
+    the parameters and inputs that --set changes from it, with their units."""
+    from castor.analysis.labels import gear_changes, gear_label
+    from castor.spec.presets import gear
+    from castor.spec.variables import by_name
+    name = getattr(args, "gear", "table1")
+    params, inputs = _settings(args)            # the gear and the --set items checked (one-line errors)
+    gear_parameters, gear_inputs = gear(name)
+    reference = {**_base_parameters(gear_parameters).as_dict(), **{n: by_name(n).start for n in inputs},
+                 **gear_inputs}
+    current = {**_base_parameters(params).as_dict(), **inputs}
+    order = [item.partition("=")[0].strip() for item in getattr(args, "set", [])]      # as the user gave them
+    changes = gear_changes(reference, current)
+    return gear_label(name, dict(sorted(changes.items(), key=lambda kv: order.index(kv[0]) if kv[0] in order
+                                        else len(order))))
 
 
 def _base_parameters(params: dict):
@@ -311,8 +329,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         from castor.analysis.plots import plot_response_fit
         from castor.analysis.fit import fit_damped_sine
         fit = fit_damped_sine(result.t, result["delta"])
+        stopped = None if result.error is None and result.ok else str(result.error or "the run did not finish")
         plot_response_fit(result.t, result["delta"], fit, (0.1, args.stop_time),
-                          title="castor simulate: steer response", path=args.plot)
+                          title=f"{_gear_title(args)}: steer response and eq. 23 fit", path=args.plot,
+                          stopped=stopped.splitlines()[0] if stopped else None)
     if result.error is not None or not result.ok:
         raise CliError(f"the FMU stopped at t = {result.t[-1] if len(result.t) else 0:g} s: "
                        f"{result.error} (partial result written to {out})")
@@ -338,7 +358,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     _print_refusals(result)
     if args.plot:
         from castor.analysis.plots import plot_stability_figure
-        plot_stability_figure(result, f"sweep of {parameter}", path=args.plot)
+        from castor.analysis.labels import symbol, unit_text
+        unit = unit_text(parameter)
+        plot_stability_figure(result, f"{_gear_title(args)}: shimmy mode against speed, one curve per "
+                              f"{symbol(parameter)}" + (f" [{unit}]" if unit else ""), path=args.plot)
     return 0
 
 
@@ -359,10 +382,13 @@ def _figure_4_5(args: argparse.Namespace, number: int) -> None:
     print(f"fit: omega_s = {fit.omega_s:.4f} rad/s, zeta = {fit.zeta:.5f}, omega_n = {fit.omega_n:.4f} "
           f"rad/s, misfit = {fit.misfit:.2e}" if fit.ok else f"fit refused: {fit.reason}")
     if args.plot:
+        gear = f", {_gear_title(args)}"
         if number == 4:
-            plot_response_fit(result.t, result["delta"], fit, window, path=args.plot)
+            plot_response_fit(result.t, result["delta"], fit, window, path=args.plot,
+                              title=f"Fig. 4: steer response and eq. 23 fit{gear}")
         else:
-            plot_residuals(result.t, result["residual_contact"], result["residual_slip"], path=args.plot)
+            plot_residuals(result.t, result["residual_contact"], result["residual_slip"], path=args.plot,
+                           title=f"Fig. 5: constraint residuals{gear}")
 
 
 SOMIESKI_COLUMNS = ("V", "k_critical_castor", "k_critical_reduced", "omega_critical")
@@ -405,6 +431,9 @@ def cmd_figure(args: argparse.Namespace) -> int:
     from castor.analysis.sweep import process_pool
     _workers(args)
     if args.number == "somieski":
+        if args.set or args.gear != "table1":
+            raise CliError("figure somieski draws Somieski's own gear (docs/tyre.md): --gear and --set do not apply "
+                           "(castor critical --gear somieski --set ... studies a changed one)")
         return _figure_somieski(args)
     if args.number == "all":
         numbers = [4, 5, *FIGURE_NUMBERS]
@@ -416,6 +445,7 @@ def cmd_figure(args: argparse.Namespace) -> int:
         if not 4 <= numbers[0] <= 13:
             raise CliError(f"figure {numbers[0]} is invalid: allowed 4 to 13, all or somieski")
     many = len(numbers) > 1
+    _figure_settings(args, numbers)
     speeds = _speeds(args.speeds)
     methods = ["eig", "fit"] if args.method == "both" else [args.method]
     for method in methods:
@@ -430,6 +460,26 @@ def cmd_figure(args: argparse.Namespace) -> int:
     with pool if pool is not None else contextlib.nullcontext():     # an interrupt ends the workers at once
         _figures(args, numbers, many, speeds, methods, fmu, pool)
     return 0
+
+
+def _figure_settings(args: argparse.Namespace, numbers: Sequence[int]) -> None:
+    """The gear and --set checked before any figure is drawn: a --set of a parameter that a figure's
+    curves set themselves (figure 6 varies sigma, 11 sets rake and trail) is refused, not overridden."""
+    from castor.analysis.figures import figure_spec
+    params, inputs = _settings(args)
+    base = _base_parameters(params)
+    named, _ = _parse_sets(args.set)
+    for n in numbers:
+        if n in (4, 5):
+            continue
+        spec = figure_spec(n, base)
+        for name in named:
+            if any(getattr(curve, name) != getattr(base, name) for curve in spec.curves):
+                raise CliError(f"--set {name}: figure {n} sets {name} itself ({spec.parameter} = "
+                               f"{', '.join(f'{x:g}' for x in spec.values)}; {spec.note}): allowed another parameter")
+    if any(n not in (4, 5) for n in numbers):
+        _sweep_load(inputs)              # a sweep: F_load only
+    _check_inputs(inputs)
 
 
 def _figures(args, numbers, many, speeds, methods, fmu, pool) -> None:
@@ -448,7 +498,8 @@ def _figures(args, numbers, many, speeds, methods, fmu, pool) -> None:
         print(result.to_csv(sub.out))
         _print_refusals(result)
         if sub.plot:
-            plot_figure(spec, result, sub.plot)
+            from castor.analysis.figures import figure_title
+            plot_figure(spec, result, sub.plot, title=f"{figure_title(spec)}, {_gear_title(args)}")
 
 
 def _print_refusals(result) -> None:
@@ -483,7 +534,8 @@ def cmd_map(args: argparse.Namespace) -> int:
     if args.plot:
         from castor.analysis.plots import plot_stability_map
         plot_stability_map(result.speeds, result.sigmas, result.zeta, result.critical_damping, result.planar_bound,
-                           title="(v, sigma) stability map, zeta = 0 contour", path=args.plot)
+                           title=f"{_gear_title(args)}: ζ of the least damped mode over (v, σ), ζ = 0 contour",
+                           path=args.plot)
     return 0
 
 
@@ -576,13 +628,15 @@ def cmd_limit_cycle(args: argparse.Namespace) -> int:
     print(write_diagram_csv(result, args.out))
     counted = f"{len(result.points)} orbits" + (f" and {len(result.brute_force)} brute-force points"
                                                  if result.brute_force else "")
-    print(f"{len(result.rows())} rows ({counted}); folds at "
-          f"{', '.join(f'{p.value:.6g}' for p in result.folds) or 'none'}; "
-          f"amplitude up to {max(p.amplitude for p in result.points):.4g} rad")
+    folds = ", ".join(f"{p.value:.6g}" for p in result.folds)
+    print(f"{len(result.rows())} rows ({counted}); " + (f"folds at {folds}" if folds else "no fold") +
+          f"; amplitude up to {max(p.amplitude for p in result.points):.4g} rad")
     if args.plot:
+        from castor.analysis.labels import symbol
         from castor.analysis.plots import plot_bifurcation_diagram
-        plot_bifurcation_diagram(result, f"limit cycles against {args.param}" +
-                                 (f" ({', '.join(args.set)})" if args.set else ""), path=args.plot)
+        held = "" if args.speed is None else f" at v = {args.speed:g} m/s"
+        plot_bifurcation_diagram(result, f"{_gear_title(args)}: limit cycles against {symbol(args.param)}{held}",
+                                 path=args.plot)
     return 0
 
 
@@ -594,6 +648,62 @@ def cmd_report(args: argparse.Namespace) -> int:
         check_output_path(out.parent / out.stem / "fig6.png", "--out (its figure folder)")
     return report_main(["--out", args.out] + (["--no-figures"] if args.no_figures else [])
                        + (["--quiet"] if args.quiet else []))
+
+
+# ---------------------------------------------------------------- castor params (the catalogue, gear files)
+def cmd_params(args: argparse.Namespace) -> int:
+    from castor.spec.gear_files import gear_file_text, unit_text
+    from castor.spec.variables import INPUTS, PARAMETERS
+    params, inputs = _settings(args)
+    base = _base_parameters(params)             # the settings are a valid gear before anything is written
+    _check_inputs(inputs)
+    if args.write is not None:
+        check_output_path(args.write, "--write", (".toml",))
+        from castor.io.csv_files import replaced_atomically
+        description = f"written by castor params from --gear {args.gear}" + (
+            f" --set {' --set '.join(args.set)}" if args.set else "")
+        with replaced_atomically(args.write, newline=None) as f:
+            f.write(gear_file_text(base.as_dict(), inputs, description))
+        print(args.write)
+        return 0
+    word = (args.word or "").lower()
+    rows = []
+    for var in (*PARAMETERS, *INPUTS):
+        if word and word not in var.name.lower() and word not in var.description.lower():
+            continue
+        value = getattr(base, var.name) if var.causality == "parameter" else inputs.get(var.name, var.start)
+        low = "" if var.low is None else f"{var.low:g}"
+        high = "" if var.high is None else f"{var.high:g}"
+        shown = str(value).lower() if isinstance(value, bool) else f"{value:g}"
+        default = str(var.start).lower() if isinstance(var.start, bool) else f"{var.start:g}"
+        rows.append((var.name, unit_text(var.unit) or "-", shown, default,
+                     "true, false" if var.is_boolean else f"{low} ... {high}", var.description))
+    if not rows:
+        raise CliError(f"castor params {args.word}: no parameter or input has '{args.word}' in its name or "
+                       "description")
+    head = ("name", "unit", "value", "default", "range", "description")
+    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(head[:-1])]
+
+    def line(cells: Sequence[str]) -> str:
+        return "  ".join(c.ljust(w) for c, w in zip(cells, [*widths, 0])).rstrip()
+    print(line(head))
+    for r in rows:
+        print(line(r))
+    return 0
+
+
+def _add_params_parser(sub, gear_option) -> None:
+    p = sub.add_parser("params", help="the parameters and inputs (name, unit, value, default, range, description); "
+                       "--write a gear file of the current settings",
+                       epilog="examples: castor params damping; castor params --set sigma=60 --write gear.toml; "
+                              "castor critical --gear gear.toml")
+    p.add_argument("word", nargs="?", default=None, help="show only the names or descriptions with this word")
+    gear_option(p)
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="parameter (or input) value; repeatable")
+    p.add_argument("--write", default=None, metavar="FILE.toml",
+                   help="write a gear file of the settings (--gear, --set): every parameter, and the inputs set")
+    p.set_defaults(func=cmd_params)
 
 
 # ---------------------------------------------------------------- castor critical (where a gear shimmies)
@@ -664,6 +774,8 @@ def cmd_critical(args: argparse.Namespace) -> int:
         now = "met" if requirement.met else "not met"
         print(f"for zeta >= {requirement.margin:g} up to {requirement.up_to:g} m/s: {requirement.text()}; now "
               f"{requirement.parameter} = {requirement.current:g} {unit} ({now})")
+    if fmu is not None and not checks:
+        print("fit check: no band edge inside the speeds to confirm (stable throughout, or unstable to the ends)")
     for c in checks:
         if c.reason:
             print(f"fit check at {c.v_edge:.6f} m/s: refused ({c.reason})")
@@ -675,7 +787,7 @@ def cmd_critical(args: argparse.Namespace) -> int:
     if args.out is not None:
         from castor.io.csv_files import write_json
         print(write_json(args.out, {"command": "castor critical", "gear": getattr(args, "gear", "table1"),
-                                    "set": list(args.set), "castor_version": _version(), **report.to_dict()}))
+                                    "set": list(args.set), "castor_version": __version__, **report.to_dict()}))
     return 0
 
 
@@ -804,7 +916,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="castor", description="Castor shimmy dynamics: Castor.fmu and "
                      "stability analysis (de Falco, Di Massa & Pagano 2010).",
                      epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--version", action="version", version=f"castor {_version()}",
+    parser.add_argument("--version", action="version", version=f"castor {__version__}",
                         help="print the version of castor-shimmy and exit")
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -820,11 +932,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_build)
 
     def gear_option(p: argparse.ArgumentParser) -> None:
-        from castor.spec.presets import GEARS
-        p.add_argument("--gear", choices=tuple(GEARS), default="table1",
-                       help="the gear the parameters start from: table1 (the paper's castor, the defaults) or "
-                            "somieski (Somieski's nose gear: elastic tyre, locked camber, his normal force); "
-                            "--set changes it (default table1)")
+        p.add_argument("--gear", default="table1", metavar="PRESET|FILE.toml",
+                       help="the gear the parameters start from: a preset, table1 (the paper's castor, the "
+                            "defaults) or somieski (Somieski's nose gear: elastic tyre, locked camber, his normal "
+                            "force), or a gear file (castor params --write writes one); --set changes it "
+                            "(default table1)")
 
     def common(p: argparse.ArgumentParser, fmu: bool = True) -> None:
         gear_option(p)
@@ -835,8 +947,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("simulate", help="one FMU run, CSV of all outputs")
     common(p)
-    p.add_argument("--stop-time", type=float, default=1.0, help="[s] (default 1)")
-    p.add_argument("--step", type=float, default=1e-3, help="communication step [s] (default 1e-3)")
+    p.add_argument("--stop-time", type=float, default=DEFAULT_EXPERIMENT.stop_time,
+                   help=f"[s] (default {DEFAULT_EXPERIMENT.stop_time:g})")
+    p.add_argument("--step", type=float, default=DEFAULT_EXPERIMENT.step_size,
+                   help=f"communication step [s] (default {DEFAULT_EXPERIMENT.step_size:g})")
     p.add_argument("--out", required=True, help="CSV file")
     p.add_argument("--plot", default=None, help="PNG of the steer response")
     p.add_argument("--quiet", action="store_true", help="no progress bar (shown for runs over 50000 steps)")
@@ -871,8 +985,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "paper's method); both (default eig)")
     p.add_argument("--speeds", default=DEFAULT_FIGURE_SPEEDS,
                    help="START:STOP:COUNT or A,B,C [m/s] (default 0:40:41; somieski: 10:80:36)")
-    gear_option(p)
-    p.add_argument("--fmu", default=None, help="Castor.fmu (default build/Castor.fmu)")
+    common(p)
     p.add_argument("--out", required=True, help="CSV file (with 'all': one per figure, _figN suffix)")
     p.add_argument("--plot", default=None, help="PNG file (with 'all': one per figure)")
     parallel(p)
@@ -926,6 +1039,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_report)
     _add_critical_parser(sub, common)
+    _add_params_parser(sub, gear_option)
     _add_cosim_parser(sub)
     return parser
 

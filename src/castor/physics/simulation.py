@@ -15,11 +15,11 @@ coefficients), start from the same consistent state and project input jumps alik
 
 from __future__ import annotations
 
-import csv
 import ctypes
 import dataclasses
 import math
 import os
+import pathlib
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -28,8 +28,10 @@ import numpy as np
 from scipy.integrate import DOP853
 
 from castor.native.component import declare as _declare   # the library's one signature table
+from castor.io.csv_files import write_columns
 from castor.oracle.dynamics import CastorDynamics
 from castor.oracle.manifold import Manifold
+from castor.spec.defaults import DEFAULT_EXPERIMENT
 from castor.spec.errors import IntegrationError
 from castor.spec.inputs import (CONSTANT_INPUTS, SCHEDULED_MOTION, InputSchedule, InputValues, PiecewiseInputs, Signal,
                                 Steps)
@@ -138,6 +140,13 @@ class CompiledStepper:
         other._p_s, other._p_out = other._s.ctypes.data_as(_DOUBLE_P), other._out.ctypes.data_as(_DOUBLE_P)
         other._p_in = other._in.ctypes.data_as(_DOUBLE_P)
         return other
+
+    def friction_warning(self, step: float) -> str:
+        """The FMUs' warning of stiff friction for steps of ``step`` [s] at the current state, or ""
+        (castor_sim_friction_warning: the one text both say)."""
+        text = ctypes.create_string_buffer(_MESSAGE_SIZE)
+        said = self._lib.castor_sim_friction_warning(self._buffer, step, text, _MESSAGE_SIZE)
+        return text.value.decode("utf-8", "replace") if said else ""
 
     def _fail(self, code: int) -> IntegrationError:
         text = ctypes.create_string_buffer(_MESSAGE_SIZE)
@@ -598,17 +607,15 @@ class SimulationResult:
     def names(self) -> tuple[str, ...]:
         return tuple(self.data)
 
-    def to_csv(self, path: str) -> None:
-        """Write time and all outputs as CSV (header: names, SI units as in OUTPUT_UNITS)."""
-        # repr of Python floats: the shortest text that reads back exactly (not numpy's repr)
-        columns = [np.asarray(c, dtype=float).tolist() for c in (self.t, *self.data.values())]
-        with open(path, "w", newline="") as f:
-            writer = csv.writer(f)
-            writer.writerow(["time", *self.data])
-            writer.writerows([repr(x) for x in row] for row in zip(*columns))
+    def to_csv(self, path: str | pathlib.Path) -> pathlib.Path:
+        """Write time and all outputs as CSV (header: names, SI units as in OUTPUT_UNITS; numbers as the
+        shortest text that reads back exactly, contact_ok as 1.0 / 0.0), whole or not at all
+        (:func:`castor.io.csv_files.write_columns`: a temporary file renamed onto ``path``). Returns the path."""
+        return write_columns(path, ["time", *self.data], [self.t, *self.data.values()])
 
 
-def simulate(params: Parameters | None = None, *, t_end: float = 1.0, dt_out: float = 1e-3,
+def simulate(params: Parameters | None = None, *, t_end: float = DEFAULT_EXPERIMENT.stop_time,
+             dt_out: float = DEFAULT_EXPERIMENT.step_size,
              delta_dot_0: float | None = None, t_eval: np.ndarray | None = None, backend: str | None = None,
              **inputs: Signal | None) -> SimulationResult:
     """Simulate the castor from a consistent initial state.
@@ -691,6 +698,13 @@ def simulate(params: Parameters | None = None, *, t_end: float = 1.0, dt_out: fl
         return InputSchedule(**frozen, **motion)
 
     sim = Simulator(params, segment_schedule(edges[0]), t0=edges[0], t_bound=edges[1], backend=backend)
+    if isinstance(sim.stepper, CompiledStepper):     # stiff friction, as the FMUs say it (StiffFrictionWarning)
+        stiff = sim.stepper.friction_warning(float(np.min(np.diff(t_eval))) if len(t_eval) > 1 else t_end)
+        if stiff:
+            import warnings
+
+            from .operating_point import StiffFrictionWarning
+            warnings.warn(stiff, StiffFrictionWarning, stacklevel=2)
     n = len(t_eval)
     table, qs, qds = np.empty((n, len(OUTPUT_NAMES))), np.empty((n, 6)), np.empty((n, 6))
     impulses = np.zeros((n, 2))

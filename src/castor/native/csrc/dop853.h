@@ -31,6 +31,10 @@ typedef struct {
 /* the relative tolerance used: rtol raised to 100 machine epsilons, as scipy's validate_tol does */
 CASTOR_HIDDEN double castor_dop853_rtol(double rtol);
 
+/* h lambda below which a decaying mode of rate lambda [1/s] is stepped stably (the method's stability
+ * interval on the negative real axis, 6.39, from its coefficients) */
+CASTOR_HIDDEN double castor_dop853_real_stability(void);
+
 /* A fresh integrator at (t, y) that may not step past t_bound (inf: unbounded); rtol is raised to
  * 100 machine epsilons as scipy does. It evaluates nothing until it first advances. */
 CASTOR_HIDDEN void castor_dop853_start(castor_dop853 *d, int n, double t, const double *y, double t_bound, double rtol,
@@ -50,5 +54,18 @@ CASTOR_HIDDEN void castor_dop853_interpolate(const castor_dop853 *d, double t, d
  * size is not its end less its start, 2 its last stage is not the derivative f, 3 the interpolant
  * is not the one of its stages. Exact comparisons: the integrator computes them so. */
 CASTOR_HIDDEN int castor_dop853_inconsistency(const castor_dop853 *d);
+
+/* The last step taken again from (t_old, y_old) over h_previous: how far the record's stages (with
+ * the dense-output ones when dense_valid), y and f lie from it (relative to 1 + their size), its error
+ * norm (< 1 for an accepted step) and the range of next step sizes h_abs it gives (h_previous times
+ * the step-size factor, capped at 1 after a rejection). */
+typedef struct {
+    double gap_K, gap_y, error_norm, h_low, h_high;
+} castor_dop853_replayed;
+
+/* castor_dop853_replayed of the record's last step (needs d->stepped, rtol and atol); 0 or the
+ * right-hand side's code */
+CASTOR_HIDDEN int castor_dop853_replay(const castor_dop853 *d, castor_rhs_fn fn, void *context,
+                                       castor_dop853_replayed *r);
 
 #endif
