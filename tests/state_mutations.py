@@ -299,7 +299,7 @@ def _semantic(record: Record, rng: random.Random, kind: str) -> tuple[str, tuple
             x = rng.choice((var.low, var.high))
             for fieldname in ("inputs", "last_inputs", "held_inputs"):
                 g(fieldname).values[INPUT_INDEX[var.name]] = x
-        g("inputs_dirty").values = [rng.randrange(2)]
+        g("inputs_set").values = [rng.randrange(2) for _ in g("inputs_set").values]
         return kind, ("inputs", "last_inputs", "held_inputs", "state")
     if kind == "state_range":
         s = g("state").values
@@ -328,9 +328,11 @@ def _semantic(record: Record, rng: random.Random, kind: str) -> tuple[str, tuple
         return kind, ("n_rhs",)
     if kind == "reachable_inputs":
         # a master set inputs within their ranges since the last step: a state the model is in
+        # (after initialization each is marked set; before, the integrator will start from them)
+        stepping = g("phase").values[0] in (2, 3, 4)
         for var in rng.sample(INPUTS, rng.randrange(1, 4)):
             g("inputs").values[INPUT_INDEX[var.name]] = rng.uniform(var.low, var.high) / rng.choice((1, 10, 1000))
-        g("inputs_dirty").values = [1]
+            g("inputs_set").values[INPUT_INDEX[var.name]] = int(stepping)
         return kind, ()
     if kind == "reachable_bookkeeping":
         # what only says how the state was reached: a parameter set to its own value, more evaluations

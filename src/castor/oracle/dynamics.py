@@ -11,14 +11,14 @@ multiplier is a force in newtons (a moment for "camber"):
                                                          replaces it, docs/model.md section 8)
     contact  e_z . v_P = 0      contact (z_P = 0)     -> F_normal
     x        e_f . v_A = v(t)   forward speed         -> support force on A along the support's
-             (- r_s eta elastic)                         heading e_f
+             (- r_support eta elastic)                   heading e_f
     y        e_s . v_A = vy(t)  rigid lateral support -> support force on A along its lateral axis e_s
-             (y = y_s(t))
+             (y = y_support(t))
     camber   psid = 0           rigid_camber          -> camber moment of the support [N m]
 
-The support yaws (heading psi_s, rate r_s, acceleration rd_s, docs/model.md section 3): v_P, the
-mass matrix and the velocity terms carry its rheonomic parts (generated), and with zero heading,
-yaw rate and yaw acceleration every row is the one it was before. eta = e_s . (A - S) is the
+The support yaws (heading psi_support, rate r_support, acceleration rd_support, docs/model.md
+section 3): v_P, the mass matrix and the velocity terms carry its rheonomic parts (generated),
+and with zero heading, yaw rate and yaw acceleration every row is the one it was before. eta = e_s . (A - S) is the
 lateral spring's deflection of an elastic support (S the support point), xi = e_f . (A - S).
 
 With the elastic tyre the applied forces depend on the normal force (the
@@ -45,9 +45,9 @@ IX, IY, IZ, IDELTA, IPSI, ITHETA = range(N_Q)
 
 
 def steer_spring_deflection(delta: float, freeplay: float) -> float:
-    """The steer spring's deflection [rad]: delta less the dead band of width ``freeplay`` [rad]
-    (0 inside it). The spring moment -K_steer times it is continuous, its slope jumps at the band's
-    edges (DOP853's error control places steps there)."""
+    """The steer spring's deflection [rad]: delta (relative to the command delta_command) less the
+    dead band of width ``freeplay`` [rad] (0 inside it). The spring moment -K_steer times it is
+    continuous, its slope jumps at the band's edges (DOP853's error control places steps there)."""
     if freeplay <= 0.0:
         return delta
     half = 0.5 * freeplay
@@ -138,19 +138,19 @@ class CastorDynamics:
     # ---------------------------------------------------------------- pieces
     @staticmethod
     def support_motion(u: InputValues) -> tuple[float, float, float]:
-        """(psi_s, r_s, rd_s): the rheonomic arguments w of the generated terms."""
-        return (u.psi_s, u.r_s, u.rd_s)
+        """(psi_support, r_support, rd_support): the rheonomic arguments w of the generated terms."""
+        return (u.psi_support, u.r_support, u.rd_support)
 
     @staticmethod
     def support_axes(u: InputValues) -> tuple[np.ndarray, np.ndarray]:
         """(e_f, e_s): the support's forward and lateral axes in the ground frame (x, y components)."""
-        c, s = np.cos(u.psi_s), np.sin(u.psi_s)
+        c, s = np.cos(u.psi_support), np.sin(u.psi_support)
         return np.array([c, s]), np.array([-s, c])
 
     def support_offsets(self, q: np.ndarray, u: InputValues) -> tuple[float, float]:
         """(xi, eta) [m]: A - S along the support's forward and lateral axes (S the support point)."""
         e_f, e_s = self.support_axes(u)
-        d = np.array([q[IX] - u.x_s, q[IY] - u.y_s])
+        d = np.array([q[IX] - u.x_support, q[IY] - u.y_support])
         return float(e_f @ d), float(e_s[0] * d[0] + e_s[1] * d[1])
 
     def contact_height(self, q: np.ndarray) -> float:
@@ -177,16 +177,16 @@ class CastorDynamics:
 
     def velocity_rhs(self, q: np.ndarray, u: InputValues) -> np.ndarray:
         """c(q, t) in A qd = c: the contact point's velocity the support's yaw gives it (zero slip and
-        contact velocity without yaw), e_f . v_A = v (- r_s eta, elastic), e_s . v_A = vy_s, psid = 0."""
+        contact velocity without yaw), e_f . v_A = v (- r_support eta, elastic), e_s . v_A = vy_support, psid = 0."""
         c = np.zeros(self.n_constraints)
         nc = len(self._contact_sel)
         contact_c = np.array(gen.contact_rows(q, self.support_motion(u), self.p)[18:21])
         c[:nc] = contact_c[self._contact_sel]
         if self.rigid:
             c[self._i_x] = u.v
-            c[self._i_x + 1] = u.vy_s
+            c[self._i_x + 1] = u.vy_support
         else:
-            c[self._i_x] = u.v - u.r_s * self.support_offsets(q, u)[1]
+            c[self._i_x] = u.v - u.r_support * self.support_offsets(q, u)[1]
         return c
 
     def applied_forces(self, q: np.ndarray, qd: np.ndarray, u: InputValues) -> np.ndarray:
@@ -201,7 +201,8 @@ class CastorDynamics:
         Q[IZ] = -u.F_load
         Q[IDELTA] = -pr.sigma * qd[IDELTA] + u.M_steer
         if pr.K_steer != 0.0:
-            Q[IDELTA] -= pr.K_steer * steer_spring_deflection(q[IDELTA], pr.freeplay)
+            # the spring towards the steering command, its freeplay band centred there
+            Q[IDELTA] -= pr.K_steer * steer_spring_deflection(q[IDELTA] - u.delta_command, pr.freeplay)
         if pr.M_friction != 0.0:
             Q[IDELTA] += friction_moment(qd[IDELTA], pr.M_friction, pr.friction_rate)
         Q[IPSI] = -pr.K_camber * q[IPSI]
@@ -228,17 +229,18 @@ class CastorDynamics:
         rates = gen.support_rows(q, qd, w, self.p)[12:14]     # de/dt . qd of e_f and e_s
         if self.rigid:
             b[self._i_x] = u.v_dot - rates[0]
-            b[self._i_x + 1] = u.ay_s - rates[1]
+            b[self._i_x + 1] = u.vy_support_dot - rates[1]
         else:
-            # d/dt of e_f . v_A = v - r_s eta (docs/model.md section 3)
+            # d/dt of e_f . v_A = v - r_support eta (docs/model.md section 3)
             xi, eta = self.support_offsets(q, u)
             lateral = float(self.support_axes(u)[1] @ qd[IX:IY + 1])
-            b[self._i_x] = (u.v_dot - u.rd_s * eta + u.r_s * u.r_s * xi + u.r_s * u.vy_s - u.r_s * lateral
+            r = u.r_support
+            b[self._i_x] = (u.v_dot - u.rd_support * eta + r * r * xi + r * u.vy_support - r * lateral
                             - rates[0])
         return M, Q, A, b, contact
 
     def momentum_coupling(self, q: np.ndarray, u: InputValues) -> tuple[np.ndarray, np.ndarray]:
-        """(M, B): the generalized momentum is M qd + B r_s (B: the support's yaw rate's share)."""
+        """(M, B): the generalized momentum is M qd + B r_support (B: the support's yaw rate's share)."""
         out = gen.dynamics_terms(q, np.zeros(N_Q), self.support_motion(u), self.p)
         return np.reshape(out[:36], (N_Q, N_Q)), np.array(out[72:78])
 
@@ -297,7 +299,8 @@ class CastorDynamics:
         if not self.rigid:
             E += 0.5 * self.params.K_lateral * self.support_offsets(q, u)[1] ** 2
         if self.params.K_steer != 0.0:
-            E += 0.5 * self.params.K_steer * steer_spring_deflection(q[IDELTA], self.params.freeplay) ** 2
+            E += 0.5 * self.params.K_steer * steer_spring_deflection(q[IDELTA] - u.delta_command,
+                                                                     self.params.freeplay) ** 2
         return E
 
     def support_force_on_castor(self, q: np.ndarray, acc: ConstrainedAcceleration, u: InputValues) -> np.ndarray:

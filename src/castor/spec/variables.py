@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 __all__ = ["Variable", "PARAMETERS", "INPUTS", "OUTPUTS", "IMPULSE_OUTPUTS", "CALCULATED", "CATALOGUE",
            "by_name", "range_text", "allowed_text", "in_range", "typed_value", "closest_names", "INPUT_NAMES",
-           "OUTPUT_NAMES", "PARAMETER_NAMES"]
+           "OUTPUT_NAMES", "PARAMETER_NAMES", "MOTION_TERMS", "INSTANT_NAMES"]
 
 
 @dataclass(frozen=True)
@@ -30,7 +30,7 @@ class Variable:
     """One variable of Castor.fmu and of the Python API (SI units)."""
 
     name: str
-    causality: str            # "parameter", "calculatedParameter", "input" or "output"
+    causality: str            # "parameter", "calculatedParameter", "input", "output" ("local": MOTION_TERMS)
     unit: str                 # FMI unit name; "1" dimensionless, "-" none (Boolean)
     description: str
     start: float | bool | None = None     # default (parameters, inputs); None for outputs
@@ -38,6 +38,10 @@ class Variable:
     high: float | None = None             # (None: unbounded)
     kind: str = "Real"                    # "Real", "Integer" or "Boolean"
     choices: tuple[str, ...] = ()         # an Integer that selects a model: the names of its values 0, 1, ...
+    # inputs: how the value holds over a communication step (castor.spec.inputs.PiecewiseInputs):
+    # "constant", or "motion" (a part of the support's planar motion, which evolves over the step);
+    # "carried" for MOTION_TERMS' x_support (carried from step to step, never compared for a jump)
+    hold: str = "constant"
 
     @property
     def is_boolean(self) -> bool:
@@ -66,8 +70,13 @@ def _p(name, start, unit, description, low=None, high=None, kind="Real", choices
     return Variable(name, "parameter", unit, description, start, low, high, kind, tuple(choices))
 
 
-def _i(name, start, unit, description, low=None, high=None) -> Variable:
-    return Variable(name, "input", unit, description, start, low, high)
+def _i(name, start, unit, description, low=None, high=None, hold="constant") -> Variable:
+    return Variable(name, "input", unit, description, start, low, high, hold=hold)
+
+
+def _m(name, start, unit, description, low=None, high=None) -> Variable:
+    """An input of the support's planar motion (held as a motion over a step, not as a constant)."""
+    return _i(name, start, unit, description, low, high, hold="motion")
 
 
 def _o(name, unit, description, kind="Real") -> Variable:
@@ -107,12 +116,14 @@ PARAMETERS: tuple[Variable, ...] = (
        kind="Boolean"),
     _p("K_lateral", 1.0e5, "N/m", "lateral support stiffness, used when rigid_lateral is false", 0.0, 1e10),
     _p("sigma", 30.0, "N.m.s/rad", "steer (anti-shimmy) damping", 0.0, 1e5),
-    _p("K_steer", 0.0, "N.m/rad", "torsional spring about the steer axis (centring stiffness)", 0.0, 1e10),
+    _p("K_steer", 0.0, "N.m/rad", "torsional spring about the steer axis, towards delta_command (centring "
+       "stiffness)", 0.0, 1e10),
     _p("M_friction", 0.0, "N.m", "Coulomb friction moment about the steer axis (regularized, width "
        "friction_rate)", 0.0, 1e6),
     _p("friction_rate", 0.01, "rad/s", "steer rate over which the friction moment reaches 76 % of "
        "M_friction (tanh regularization)", 1e-6, 10.0),
-    _p("freeplay", 0.0, "rad", "dead band of the steer spring K_steer: no moment for |delta| below half of it",
+    _p("freeplay", 0.0, "rad", "dead band of the steer spring K_steer: no moment for |delta - delta_command| "
+       "below half of it",
        0.0, 1.0),
     _p("rigid_camber", False, "-", "camber locked, psi = 0 (yaw-only gear models); needs an elastic tyre or "
        "an elastic lateral support", kind="Boolean"),
@@ -142,20 +153,34 @@ CALCULATED: tuple[Variable, ...] = (
 )
 
 INPUTS: tuple[Variable, ...] = (
-    _i("v", 40.0, "m/s", "forward velocity of the support point A, along the support's heading", 0.0, 150.0),
-    _i("y_support", 0.0, "m", "ground-frame y of the support point at the step's start (it then travels with "
+    _m("v", 40.0, "m/s", "forward velocity of the support point A, along the support's heading", 0.0, 150.0),
+    _m("y_support", 0.0, "m", "ground-frame y of the support point at the step's start (it then travels with "
        "the support's velocity)", -1e3, 1e3),
-    _i("vy_support", 0.0, "m/s", "lateral velocity of the support point, support frame", -100.0, 100.0),
+    _m("vy_support", 0.0, "m/s", "lateral velocity of the support point, support frame", -100.0, 100.0),
     _i("F_load", 0.0, "N", "vertical load on A, downwards", -1e7, 1e7),
     _i("M_steer", 0.0, "N.m", "external moment about the steer axis", -1e6, 1e6),
-    _i("ay_support", 0.0, "m/s2", "lateral acceleration of the support point, support frame, over a step (its "
+    _m("ay_support", 0.0, "m/s2", "lateral acceleration of the support point, support frame, over a step (its "
        "inertial reaction reaches F_A_y; 0 without yaw: y_support linear in time)", -1e4, 1e4),
-    _i("psi_support", 0.0, "rad", "heading of the support (the vehicle) in the ground frame at the step's start",
+    _m("psi_support", 0.0, "rad", "heading of the support (the vehicle) in the ground frame at the step's start",
        -1e4, 1e4),
-    _i("r_support", 0.0, "rad/s", "yaw rate of the support at the step's start", -10.0, 10.0),
-    _i("rd_support", 0.0, "rad/s2", "yaw acceleration of the support over a step", -1e3, 1e3),
-    _i("ax_support", 0.0, "m/s2", "forward acceleration of the support point, support frame, over a step "
+    _m("r_support", 0.0, "rad/s", "yaw rate of the support at the step's start", -10.0, 10.0),
+    _m("rd_support", 0.0, "rad/s2", "yaw acceleration of the support over a step", -1e3, 1e3),
+    _m("ax_support", 0.0, "m/s2", "forward acceleration of the support point, support frame, over a step "
        "(0 without yaw: v constant)", -1e4, 1e4),
+    _i("delta_command", 0.0, "rad", "steer angle that a nose-wheel steering actuator (tiller, rudder pedals) drives "
+       "the steer spring K_steer towards: its moment is -K_steer (delta - delta_command), the freeplay band centred "
+       "on delta_command", -MAX_ANGLE_0, MAX_ANGLE_0),
+)
+
+# The instantaneous inputs (castor.spec.inputs.InputValues, castor_model's castor_inputs) hold every
+# input above and these terms of the support's motion, which the held motion gives at each instant.
+MOTION_TERMS: tuple[Variable, ...] = (
+    Variable("v_dot", "local", "m/s2", "rate of v, the support point's forward velocity in the support frame",
+             hold="motion"),
+    Variable("vy_support_dot", "local", "m/s2", "rate of vy_support, its lateral velocity in the support frame "
+             "(the acceleration along the lateral axis is vy_support_dot + r_support v)", hold="motion"),
+    Variable("x_support", "local", "m", "ground-frame x of the support point (not an input: carried from step to "
+             "step)", hold="carried"),
 )
 
 OUTPUTS: tuple[Variable, ...] = (
@@ -209,6 +234,8 @@ _BY_NAME = {v.name: v for v in CATALOGUE}
 PARAMETER_NAMES: tuple[str, ...] = tuple(v.name for v in PARAMETERS)
 INPUT_NAMES: tuple[str, ...] = tuple(v.name for v in INPUTS)
 OUTPUT_NAMES: tuple[str, ...] = tuple(v.name for v in OUTPUTS)     # the kernel's output order
+# the fields of the instantaneous inputs (InputValues, castor_inputs), in order
+INSTANT_NAMES: tuple[str, ...] = INPUT_NAMES + tuple(v.name for v in MOTION_TERMS)
 
 
 def by_name(name: str) -> Variable:
