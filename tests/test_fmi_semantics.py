@@ -8,6 +8,7 @@ import zipfile
 
 import numpy as np
 import pytest
+from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
 import castor
@@ -85,6 +86,50 @@ def test_an_input_change_reaches_the_dependent_outputs_at_once(any_fmu):
     assert between["F_A_z"] - before["F_A_z"] == pytest.approx(3000.0, abs=1e-6)
     assert between["delta"] == before["delta"] and between["x"] == before["x"]
     assert run(False)[2] == after
+
+
+def test_a_master_that_sets_one_input_leaves_the_others_held(any_fmu):
+    """Inputs are independent (docs/fmu_interface.md, Communication steps): a master sets a moving
+    support once (y_support, vy_support) and then F_load only, a new value at every step. The hinge
+    of the rigid support follows the ramp y_support + vy_support t at every communication point
+    (closed form: the support is never sent back to the y_support set at t = 0); setting F_load
+    leaves y, y_P and delta_dot as they were (none declares a dependency on F_load), to rounding;
+    and y_support reads back as the value set."""
+    _, outputs, _ = _structure(any_fmu)
+    watched = ["y", "y_P", "delta_dot"]
+    assert all("F_load" not in outputs[n] for n in watched)
+    y0, vy, h = 0.002, 0.05, 1e-3
+    with CastorFMU(any_fmu) as fmu:
+        fmu.initialize(inputs={"y_support": y0, "vy_support": vy, "F_load": 500.0})
+        for k in range(1, 201):
+            fmu.step(h)
+            before = fmu.get([*watched, "F_A_z"])
+            # the ramp to rounding: a snap back would be vy t = 5e-5 m per step and more
+            assert before["y"] == pytest.approx(y0 + vy * k * h, abs=1e-12), k
+            fmu._set({"F_load": 500.0 + 10.0 * k})
+            after = fmu.get([*watched, "F_A_z", "y_support"])
+            for name in watched:     # the jump's projection: a velocity constraint unchanged, rounding only
+                assert after[name] == pytest.approx(before[name], rel=1e-12, abs=1e-15), (k, name)
+            assert after["F_A_z"] - before["F_A_z"] == pytest.approx(10.0, abs=1e-6)     # the load applies
+            assert after["y_support"] == y0      # each input keeps its last set value
+
+
+def test_a_held_motion_carried_out_of_its_range_is_refused_by_name(any_fmu):
+    """vy_support = 99 m/s and ay_support = 1e4 m/s2 set once: the held motion reaches 109 m/s after
+    one step, outside vy_support's range (|vy_support| <= 100 m/s), so the next step is fmi2Error
+    naming vy_support and its range, the model stays where it was, and setting vy_support anew
+    lets it go on."""
+    from castor.host.runner import FmuError
+    with CastorFMU(any_fmu) as fmu:
+        fmu.initialize({"rigid_lateral": False}, {"vy_support": 99.0, "ay_support": 1e4})
+        fmu.step(1e-3)
+        x = fmu.get(["x"])["x"]
+        with pytest.raises(FmuError):
+            fmu.step(1e-3)
+        text = "\n".join(fmu.messages)
+        assert "vy_support = 109" in text and "-100 <= vy_support <= 100 m/s" in text, text
+        assert fmu.get(["x"])["x"] == x
+        fmu.step(1e-3, {"vy_support": 99.0})
 
 
 def test_declared_dependencies_match_what_the_fmu_does(any_fmu):
@@ -208,3 +253,90 @@ def test_ssp_carries_the_fixed_step_annotation_and_starts_from_consistent_connec
     # initial force: vy = F h / m after it (fmpy.ssp alone would pass F = 0 and give vy = 0)
     assert abs(initial_force) > 1.0 and len(rows) == 10
     assert rows["chassis.vy"][0] == pytest.approx(initial_force * 1e-3 / 500.0, rel=0.02)
+
+
+# ---------------------------------------------------------------- fmi2SetupExperiment (issue 28 item 8)
+def _experiment(fmu: CastorFMU, tolerance, start, stop, parameters: dict | None = None) -> None:
+    f = fmu._fmu
+    f.setupExperiment(tolerance, start, stop)
+    f.enterInitializationMode()
+    fmu._set(parameters or {})
+    f.exitInitializationMode()
+    fmu.time = start
+
+
+def _delta_after(fmu: CastorFMU, n: int, h: float = 1e-3) -> list[float]:
+    out = []
+    for _ in range(n):
+        fmu._fmu.doStep(fmu.time, h)
+        fmu.time += h
+        out.append(fmu.get(["delta"])["delta"])
+    return out
+
+
+@pytest.mark.slow
+def test_a_defined_stop_time_is_honoured(any_fmu):
+    """FMI 2.0: a step past a defined stopTime is an error. Ten 1 ms steps reach stopTime = 0.01 s
+    exactly (the last one summed step by step, a rounding past it allowed); the eleventh is fmi2Error,
+    its message names stopTime, and the instance is unchanged (it steps on to the stop as before)."""
+    with CastorFMU(any_fmu) as fmu:
+        _experiment(fmu, None, 0.0, 0.01, {"delta_dot_0": 0.5})
+        _delta_after(fmu, 10)
+        with pytest.raises(FMICallException):
+            fmu._fmu.doStep(fmu.time, 1e-3)
+        assert "ends past the experiment's stopTime = 0.01 s" in fmu.messages[-1], fmu.messages[-1]
+        assert fmu._fmu.getRealStatus(2) == pytest.approx(0.01, abs=1e-15)     # fmi2LastSuccessfulTime
+    # fmpy's simulate_fmu defines the stop time and steps up to it
+    from fmpy import simulate_fmu
+    result = simulate_fmu(str(any_fmu), stop_time=0.05, output_interval=1e-3)
+    assert result["time"][-1] == pytest.approx(0.05, abs=1e-12)
+
+
+@pytest.mark.slow
+def test_a_defined_tolerance_is_the_integrators_rtol(any_fmu):
+    """The tolerance sets the parameter rtol: a run with tolerance 1e-6 equals, bit for bit, a run with
+    rtol = 1e-6 set as a parameter (the independent path), and differs from the default run (rtol 1e-9);
+    without a tolerance the run is the default one, bit for bit; fmpy's relative_tolerance reaches it."""
+    params = {"delta_dot_0": 2.0}
+    runs = {}
+    for label, tolerance, extra in (("tolerance", 1e-6, {}), ("parameter", None, {"rtol": 1e-6}),
+                                    ("undefined", None, {}), ("default", None, {"rtol": 1e-9})):
+        with CastorFMU(any_fmu) as fmu:
+            _experiment(fmu, tolerance, 0.0, None, dict(params, **extra))
+            assert fmu.get(["rtol"])["rtol"] == (1e-6 if label in ("tolerance", "parameter") else 1e-9)
+            runs[label] = _delta_after(fmu, 100)
+    assert runs["tolerance"] == runs["parameter"]
+    assert runs["undefined"] == runs["default"]
+    assert runs["tolerance"] != runs["default"]
+    # tolerance then a parameter rtol: the later one is the integrator's
+    with CastorFMU(any_fmu) as fmu:
+        _experiment(fmu, 1e-6, 0.0, None, {"rtol": 1e-8})
+        assert fmu.get(["rtol"])["rtol"] == 1e-8
+    from fmpy import simulate_fmu
+    a = simulate_fmu(str(any_fmu), stop_time=0.05, output_interval=1e-3, relative_tolerance=1e-6,
+                     start_values=params, output=["delta"])
+    b = simulate_fmu(str(any_fmu), stop_time=0.05, output_interval=1e-3, start_values=dict(params, rtol=1e-6),
+                     output=["delta"])
+    assert np.array_equal(a["delta"], b["delta"])
+
+
+@pytest.mark.parametrize("tolerance, start, stop, message", [
+    (float("nan"), 0.0, None, "tolerance = nan is invalid: allowed 1e-14 <= tolerance <= 0.001"),
+    (-1e-6, 0.0, None, "tolerance = -1e-06 is invalid: allowed 1e-14 <= tolerance <= 0.001"),
+    (0.0, 0.0, None, "tolerance = 0.0 is invalid"),
+    (0.01, 0.0, None, "tolerance = 0.01 is invalid: allowed 1e-14 <= tolerance <= 0.001 (it sets the integrator's"),
+    (None, 1.0, 0.5, "stop time = 0.5 s is invalid: allowed a time at or after the start time 1.0 s"),
+    (None, 0.0, float("nan"), "stop time = nan s is invalid"),
+    (None, float("nan"), 1.0, "start time = nan s is invalid: allowed a finite time"),
+])
+def test_an_inconsistent_experiment_is_refused(any_fmu, tolerance, start, stop, message):
+    """NaN, a stop time before the start, a tolerance outside rtol's range: fmi2Error with the reason, and
+    the instance keeps its set-up (rtol unchanged, initialization still possible)."""
+    with CastorFMU(any_fmu) as fmu:
+        with pytest.raises(FMICallException):
+            fmu._fmu.setupExperiment(tolerance, start, stop)
+        last = fmu.messages[-1]
+        assert last.startswith("[error] fmi2SetupExperiment: ") and message in last, fmu.messages
+        assert fmu.get(["rtol"])["rtol"] == 1e-9
+        _experiment(fmu, None, 0.0, None)
+        assert len(_delta_after(fmu, 2)) == 2

@@ -5,11 +5,11 @@
 
 #include <stdint.h>
 
-#define CASTOR_ABI_VERSION 1127316485
+#define CASTOR_ABI_VERSION 1320832866
 
-#define CASTOR_N_VARIABLES 85
+#define CASTOR_N_VARIABLES 86
 #define CASTOR_N_PARAMETERS 39
-#define CASTOR_N_INPUTS 10
+#define CASTOR_N_INPUTS 11
 #define CASTOR_N_OUTPUTS 33
 #define CASTOR_N_IMPULSES 2
 #define CASTOR_MAX_STATE 10
@@ -70,41 +70,42 @@ enum {
     CASTOR_VR_r_support = 47,
     CASTOR_VR_rd_support = 48,
     CASTOR_VR_ax_support = 49,
-    CASTOR_VR_delta = 50,
-    CASTOR_VR_delta_dot = 51,
-    CASTOR_VR_psi = 52,
-    CASTOR_VR_psi_dot = 53,
-    CASTOR_VR_theta_dot = 54,
-    CASTOR_VR_x = 55,
-    CASTOR_VR_y = 56,
-    CASTOR_VR_z = 57,
-    CASTOR_VR_x_P = 58,
-    CASTOR_VR_y_P = 59,
-    CASTOR_VR_F_long = 60,
-    CASTOR_VR_F_lat = 61,
-    CASTOR_VR_F_normal = 62,
-    CASTOR_VR_F_A_x = 63,
-    CASTOR_VR_F_A_y = 64,
-    CASTOR_VR_F_A_z = 65,
-    CASTOR_VR_M_A_x = 66,
-    CASTOR_VR_M_A_y = 67,
-    CASTOR_VR_M_A_z = 68,
-    CASTOR_VR_residual_contact = 69,
-    CASTOR_VR_residual_slip = 70,
-    CASTOR_VR_energy = 71,
-    CASTOR_VR_contact_ok = 72,
-    CASTOR_VR_alpha = 73,
-    CASTOR_VR_y_tyre = 74,
-    CASTOR_VR_F_tyre = 75,
-    CASTOR_VR_M_tyre = 76,
-    CASTOR_VR_F_support_x = 77,
-    CASTOR_VR_F_support_y = 78,
-    CASTOR_VR_F_support_z = 79,
-    CASTOR_VR_M_support_x = 80,
-    CASTOR_VR_M_support_y = 81,
-    CASTOR_VR_M_support_z = 82,
-    CASTOR_VR_J_A_x = 83,
-    CASTOR_VR_J_A_y = 84,
+    CASTOR_VR_delta_command = 50,
+    CASTOR_VR_delta = 51,
+    CASTOR_VR_delta_dot = 52,
+    CASTOR_VR_psi = 53,
+    CASTOR_VR_psi_dot = 54,
+    CASTOR_VR_theta_dot = 55,
+    CASTOR_VR_x = 56,
+    CASTOR_VR_y = 57,
+    CASTOR_VR_z = 58,
+    CASTOR_VR_x_P = 59,
+    CASTOR_VR_y_P = 60,
+    CASTOR_VR_F_long = 61,
+    CASTOR_VR_F_lat = 62,
+    CASTOR_VR_F_normal = 63,
+    CASTOR_VR_F_A_x = 64,
+    CASTOR_VR_F_A_y = 65,
+    CASTOR_VR_F_A_z = 66,
+    CASTOR_VR_M_A_x = 67,
+    CASTOR_VR_M_A_y = 68,
+    CASTOR_VR_M_A_z = 69,
+    CASTOR_VR_residual_contact = 70,
+    CASTOR_VR_residual_slip = 71,
+    CASTOR_VR_energy = 72,
+    CASTOR_VR_contact_ok = 73,
+    CASTOR_VR_alpha = 74,
+    CASTOR_VR_y_tyre = 75,
+    CASTOR_VR_F_tyre = 76,
+    CASTOR_VR_M_tyre = 77,
+    CASTOR_VR_F_support_x = 78,
+    CASTOR_VR_F_support_y = 79,
+    CASTOR_VR_F_support_z = 80,
+    CASTOR_VR_M_support_x = 81,
+    CASTOR_VR_M_support_y = 82,
+    CASTOR_VR_M_support_z = 83,
+    CASTOR_VR_J_A_x = 84,
+    CASTOR_VR_J_A_y = 85,
 };
 
 /* index of each parameter in par[] */
@@ -162,6 +163,7 @@ enum {
     CASTOR_IN_r_support = 7,
     CASTOR_IN_rd_support = 8,
     CASTOR_IN_ax_support = 9,
+    CASTOR_IN_delta_command = 10,
 };
 
 /* index of each output in out[] */
@@ -304,7 +306,7 @@ typedef struct {
 
 #define CASTOR_STATE_MAGIC "CASTOR-FMU-STATE"
 #define CASTOR_STATE_MAGIC_SIZE 16
-#define CASTOR_STATE_FORMAT_VERSION 1416772674u
+#define CASTOR_STATE_FORMAT_VERSION 2134225257u
 #define CASTOR_N_STATE_FIELDS 31
 
 /* index of each saved-state field */
@@ -315,7 +317,7 @@ enum {
     CASTOR_FIELD_changed = 3,
     CASTOR_FIELD_inputs = 4,
     CASTOR_FIELD_last_inputs = 5,
-    CASTOR_FIELD_inputs_dirty = 6,
+    CASTOR_FIELD_inputs_set = 6,
     CASTOR_FIELD_failed = 7,
     CASTOR_FIELD_lifted_off = 8,
     CASTOR_FIELD_impulse = 9,
@@ -325,7 +327,7 @@ enum {
     CASTOR_FIELD_state = 13,
     CASTOR_FIELD_held_t0 = 14,
     CASTOR_FIELD_held_inputs = 15,
-    CASTOR_FIELD_held_x_s = 16,
+    CASTOR_FIELD_held_x_support = 16,
     CASTOR_FIELD_n_rhs = 17,
     CASTOR_FIELD_solver_started = 18,
     CASTOR_FIELD_solver_stepped = 19,
@@ -342,6 +344,29 @@ enum {
     CASTOR_FIELD_F = 30,
 };
 
+/* the inputs at one instant (castor.spec.inputs.InputValues, the same fields in the same order):
+ * every input under its catalogue name, then the support motion's terms */
+typedef struct {
+    double v;               /* [m/s] */
+    double y_support;       /* [m] */
+    double vy_support;      /* [m/s] */
+    double F_load;          /* [N] */
+    double M_steer;         /* [N.m] */
+    double ay_support;      /* [m/s2] */
+    double psi_support;     /* [rad] */
+    double r_support;       /* [rad/s] */
+    double rd_support;      /* [rad/s2] */
+    double ax_support;      /* [m/s2] */
+    double delta_command;   /* [rad] */
+    double v_dot;           /* [m/s2] */
+    double vy_support_dot;  /* [m/s2] */
+    double x_support;       /* [m] */
+} castor_inputs;
+
+/* what holds over a step: 1 for each input of the support's motion (it evolves, castor_sim.h), 0 for
+ * one held constant */
+#define CASTOR_INPUT_IS_MOTION {1, 1, 1, 0, 0, 1, 1, 1, 1, 1, 0}
+
 /* internal to the library that includes them (never bound across libraries) */
 #if defined(__GNUC__) && !defined(_WIN32)
 #define CASTOR_HIDDEN __attribute__((visibility("hidden")))
@@ -356,5 +381,13 @@ CASTOR_HIDDEN extern const int CASTOR_TERMS_PARAMETER[CASTOR_N_TERMS_PARAMETERS]
 CASTOR_HIDDEN extern const castor_state_field CASTOR_STATE_FIELDS[CASTOR_N_STATE_FIELDS];
 /* CRC-32 (IEEE 802.3, zlib's) of the saved state's payload */
 CASTOR_HIDDEN extern const uint32_t CASTOR_CRC32_TABLE[256];
+/* u's inputs that hold constant over a step, from the held inputs in[CASTOR_N_INPUTS] */
+CASTOR_HIDDEN void castor_inputs_held(const double *in, castor_inputs *u);
+/* the held inputs in[CASTOR_N_INPUTS] that continue the signal whose instantaneous inputs are u */
+CASTOR_HIDDEN void castor_inputs_continued(const castor_inputs *u, double *in);
+/* 1 when b continues a (the same signal at one instant: the inputs held constant equal, the motion's
+ * within rel_tol relative, x_support not compared), else 0 */
+CASTOR_HIDDEN int castor_inputs_continue(const castor_inputs *a, const castor_inputs *b,
+                                         double rel_tol);
 
 #endif
