@@ -109,6 +109,9 @@ def test_a_parameter_that_does_not_move_the_boundary_is_refused_by_name(name, ch
     ("stiffness", {}, "unknown parameter 'stiffness'"),
     ("sigma", {"margin": 1.5}, "--margin 1.5 is invalid"),
     ("sigma", {"up_to": 0.0}, "--up-to 0 m/s is invalid"),
+    # above the catalogue's range of v: named as the option (was "operating point 'v' = 200.0 is invalid")
+    ("sigma", {"up_to": 200.0}, "--up-to 200 m/s is invalid: allowed 0 <= v <= 150 m/s"),
+    ("sigma", {"up_to": float("nan")}, "--up-to nan m/s is invalid"),
     ("y_G0", {}, "y_G0 = 0"),
 ])
 def test_bad_requests_are_refused_by_name(name, kwargs, message):

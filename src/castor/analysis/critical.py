@@ -40,7 +40,7 @@ from castor.spec.errors import ArgumentError, CastorError
 from castor.physics.linearization import dominant_mode, modes
 from castor.physics.operating_point import TYRE_MIN_SPEED, check_contact, check_input
 from castor.spec.parameters import Parameters
-from castor.spec.variables import by_name, range_text
+from castor.spec.variables import by_name, in_range, range_text
 
 __all__ = ["Band", "Requirement", "CriticalReport", "FitCheck", "NoRequiredValue", "critical_report",
            "required_value", "check_request", "verify_by_fit", "growth_rate", "least_zeta", "default_speeds", "UNITS",
@@ -399,7 +399,9 @@ def check_request(params: Parameters, parameter: str, up_to: float, margin: floa
     if not (math.isfinite(margin) and 0.0 <= margin < 1.0):
         raise ArgumentError(f"--margin {margin!r} is invalid: allowed 0 <= margin < 1 (a damping ratio)")
     a, b = _design_parameter(params, parameter)
-    up_to = check_input("v", up_to)
+    var = by_name("v")
+    if not (math.isfinite(up_to) and in_range(var, up_to)):
+        raise ArgumentError(f"--up-to {up_to:g} m/s is invalid: allowed {range_text(var)}")
     grid = _check_speeds(params, default_speeds(params) if speeds is None else speeds)
     if up_to <= grid[0]:
         raise ArgumentError(f"--up-to {up_to:g} m/s is invalid: allowed above the lowest speed {grid[0]:g} m/s")
