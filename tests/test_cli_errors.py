@@ -114,6 +114,10 @@ USER_ERRORS = [
     (["sweep", "--param", "tyre", "--values", "0,0.5", "--out", "{tmp}/s.csv"],
      "--values '0,0.5' is invalid: tyre = 0.5; allowed a tyre model: 0 (rigid) or 1 (elastic)"),
     (["critical", "--fix", "v", "--out", "{tmp}/c.json"], "--fix v: the speed is no parameter to solve for"),
+    # "-" is no standard output (before: a file named "-"); a name far from all points to castor params
+    # (before: to docs/fmu_interface.md, which an installed wheel does not have)
+    (["simulate", "--out", "-"], "--out - is invalid: allowed a file name"),
+    (["simulate", "--set", "t_end=1", "--out", "{tmp}/q.csv"], "names is close (castor params lists them)"),
 ]
 # one case of each kind in the fast loop (pytest -m "not slow"); each case is a CLI subprocess of about 0.7 s
 FAST_USER_ERRORS = ("--out /sys/x.csv cannot be written", "--out /dev/full is not a regular file",

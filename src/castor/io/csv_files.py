@@ -54,6 +54,8 @@ def check_output_path(path: str | pathlib.Path, option: str = "output",
     p = pathlib.Path(path)
     if str(path) == "" or p.name in ("", ".", ".."):
         raise OutputError(f"{option} {str(path)!r} is invalid: allowed a file name")
+    if str(path) == "-":
+        raise OutputError(f"{option} - is invalid: allowed a file name (castor writes files, not standard output)")
     if p.is_dir():
         raise OutputError(f"{option} {path} is a folder: allowed a file name")
     if p.exists() and not p.is_file():

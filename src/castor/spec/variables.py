@@ -255,7 +255,7 @@ def closest_names(name: str, candidates: Sequence[str], n: int = 3) -> str:
     described = [c for c in candidates if c in _BY_NAME and name.lower() in _BY_NAME[c].description.lower()]
     if described:      # a word of the description ('stiffness', 'damping')
         return f"did you mean {', '.join(described[:n + 2])} (their descriptions say '{name}')?"
-    return f"none of the {len(candidates)} names is close (the table: docs/fmu_interface.md)"
+    return f"none of the {len(candidates)} names is close (castor params lists them)"
 
 
 def in_range(var: Variable, value: float) -> bool:
