@@ -117,6 +117,9 @@ USER_ERRORS = [
     # "-" is no standard output (before: a file named "-"); a name far from all points to castor params
     # (before: to docs/fmu_interface.md, which an installed wheel does not have)
     (["simulate", "--out", "-"], "--out - is invalid: allowed a file name"),
+    # an input of a gear file is not said to be --set's (before: "--set v does not apply to a sweep")
+    (["critical", "--gear", "{gear}", "--out", "{tmp}/c.json"],
+     "the input v (of --set or the --gear file) does not apply to a sweep"),
     (["simulate", "--set", "t_end=1", "--out", "{tmp}/q.csv"], "names is close (castor params lists them)"),
 ]
 # one case of each kind in the fast loop (pytest -m "not slow"); each case is a CLI subprocess of about 0.7 s
@@ -129,7 +132,9 @@ FAST_USER_ERRORS = ("--out /sys/x.csv cannot be written", "--out /dev/full is no
     case if any(key in case[1] for key in FAST_USER_ERRORS) else pytest.param(*case, marks=pytest.mark.slow)
     for case in USER_ERRORS])
 def test_user_errors_are_one_line_and_found_before_any_work(args, message, tmp_path, text_file):
-    fill = {"tmp": str(tmp_path), "text": str(text_file)}
+    gear = tmp_path / "gear.toml"
+    gear.write_text('v = "13 m/s"\n')
+    fill = {"tmp": str(tmp_path), "text": str(text_file), "gear": str(gear)}
     args = [a.format(**fill) for a in args]
     before = set(tmp_path.iterdir())
     err = one_line_error(castor(*args, cwd=tmp_path))

@@ -175,11 +175,11 @@ def _param_name(name: str, option: str = "--param") -> str:
 
 
 def _sweep_load(inputs: dict[str, float]) -> float:
-    """The vertical load F_load [N] of a sweep's --set items; the other inputs do not apply to a sweep."""
+    """The vertical load F_load [N] of a sweep's --set items and gear file; the other inputs do not apply."""
     other = sorted(set(inputs) - {"F_load"})
     if other:
-        raise CliError(f"--set {other[0]} does not apply to a sweep: allowed parameters and F_load "
-                       "(the speed is swept)")
+        raise CliError(f"the input {other[0]} (of --set or the --gear file) does not apply to a sweep: allowed "
+                       "parameters and F_load (the speed is swept)")
     return float(inputs.get("F_load", 0.0))
 
 
