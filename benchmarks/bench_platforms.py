@@ -4,7 +4,7 @@
     python benchmarks/bench_platforms.py [--native build/CastorNative.fmu] [--steps 1e-4,1e-3,1e-2]
                                          [--json out.json]
 
-For each configuration of :data:`CONFIGURATIONS` (the rigid wheel, the tilted axis, the elastic
+For each configuration of `CONFIGURATIONS` (the rigid wheel, the tilted axis, the elastic
 support with a yawing support, the elastic tyre, its saturation, dry friction, freeplay, and their
 combinations) and each communication step, ``tests/c/fig4_host.c`` runs 1 s of the FMU in the
 linux64 library (dlopen) and, cross-compiled with mingw-w64, in the win64 DLL under wine64. It

@@ -139,3 +139,24 @@ def test_the_validation_pages_fuzz_counts_are_the_fuzz_tests():
     assert f"{values} seeded adversarial cases on each FMU" in row, row
     assert (f"{kinds['struct'] + kinds['raw']} crafted saved states on both FMUs ({kinds['struct']} re-signed "
             f"structure-aware mutations, {kinds['raw']} corrupted blobs)") in row, row
+
+
+_SPHINX_ROLE = r":(?:class|func|mod|meth|attr|data|exc|obj):`"
+
+
+def test_no_docstring_uses_a_sphinx_role():
+    """mkdocstrings renders docstrings as Markdown, not reST: a role such as :class:`Steps` reached the
+    API reference as literal text (92 places). Plain backticks are what the pages render."""
+    import re
+    found = [f"{path.relative_to(REPO)}:{number}" for root in ("src", "fmu_src")
+             for path in sorted((REPO / root).rglob("*.py"))
+             for number, line in enumerate(path.read_text().splitlines(), 1) if re.search(_SPHINX_ROLE, line)]
+    assert not found, f"Sphinx roles in docstrings: {found[:10]}"
+
+
+@pytest.mark.slow
+def test_the_api_reference_shows_no_sphinx_role(site):
+    import re
+    found = [f"{page.relative_to(site)}: {match.group(0)}" for page in sorted((site / "api").rglob("*.html"))
+             for match in re.finditer(r":(?:class|func|mod|meth|attr|data|exc|obj):\S+", _text(page.read_text()))]
+    assert not found, f"the API reference shows reST roles as text: {found[:10]}"

@@ -1,6 +1,6 @@
 """Progress bars for the long commands (tqdm, on stderr).
 
-:func:`progress_bar` closes its bar when the block ends, an exception (an
+`progress_bar` closes its bar when the block ends, an exception (an
 interrupt) included, so that whatever is printed next starts on its own line.
 """
 

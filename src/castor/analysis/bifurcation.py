@@ -1,9 +1,9 @@
 """The bifurcation diagram: branches of periodic orbits over a parameter range, as CSV rows.
 
-:func:`diagram` seeds the continuation (:mod:`castor.analysis.continuation`) at
+`diagram` seeds the continuation (`castor.analysis.continuation`) at
 the Hopf point of the shimmy mode, or from the orbit a long run settles on
-(:func:`castor.analysis.orbits.steady_orbit`); the brute-force Castor.fmu points
-(:mod:`castor.analysis.brute_force`) are added to a :class:`Diagram` by the caller.
+(`castor.analysis.orbits.steady_orbit`); the brute-force Castor.fmu points
+(`castor.analysis.brute_force`) are added to a `Diagram` by the caller.
 """
 
 from __future__ import annotations

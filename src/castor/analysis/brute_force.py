@@ -65,7 +65,7 @@ def _sweep_direction(task: tuple, on_speed: Callable[[], None] | None = None) ->
 
 
 def _sweep_direction_queued(task: tuple, done: Any) -> list[tuple[float, float, str]]:
-    """:func:`_sweep_direction` in a worker, putting one item on the queue ``done`` after each speed."""
+    """`_sweep_direction` in a worker, putting one item on the queue ``done`` after each speed."""
     return _sweep_direction(task, lambda: done.put(1))
 
 
@@ -103,7 +103,7 @@ def brute_force(fmu_path: str | pathlib.Path, params: Parameters, speeds: Sequen
     sweep from one of ``large`` [rad/s] at the highest speed (default 20 rad/s, about 0.06 rad of
     steer at a nose gear's 320 rad/s; give a large orbit's amplitude times its frequency to start
     on it). With an executor
-    (e.g. :func:`castor.analysis.sweep.process_pool` with 2 workers) the two run in parallel.
+    (e.g. `castor.analysis.sweep.process_pool` with 2 workers) the two run in parallel.
     ``on_speed`` (e.g. a progress bar's update) is called in this process after each speed of either
     direction: 2 len(speeds) times.
     """

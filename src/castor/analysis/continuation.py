@@ -1,13 +1,13 @@
 """Branches of periodic orbits by pseudo-arclength continuation, from a Hopf point or an orbit.
 
-:func:`continue_branch` follows the branch of orbits born at a Hopf point in
-any parameter (the speed ``v`` or a field of :class:`Parameters`), so that it
+`continue_branch` follows the branch of orbits born at a Hopf point in
+any parameter (the speed ``v`` or a field of `Parameters`), so that it
 turns at folds. It starts at the Hopf point root-found from the eigenvalues
-(:func:`hopf_point`), reports the branch's direction (supercritical or
+(`hopf_point`), reports the branch's direction (supercritical or
 subcritical) and its amplitude relation p - p_c ~ c A^2, and marks folds (a
 multiplier through +1, where the parameter turns) and period doublings (a
-multiplier through -1). :func:`continue_from_orbit` follows a branch from an
-orbit found by shooting (:mod:`castor.analysis.orbits`).
+multiplier through -1). `continue_from_orbit` follows a branch from an
+orbit found by shooting (`castor.analysis.orbits`).
 """
 
 from __future__ import annotations
@@ -203,7 +203,7 @@ def continue_branch(params: Parameters, parameter: str, start: float, stop: floa
 
     Args:
         params: the castor (the varied field's value in it is ignored).
-        parameter: "v" (the speed) or any field of :class:`Parameters`.
+        parameter: "v" (the speed) or any field of `Parameters`.
         start: one end of the parameter range searched for the Hopf point and followed.
         stop: its other end.
         v: the speed [m/s] when the parameter is not v.
@@ -298,10 +298,10 @@ def continue_from_orbit(params: Parameters, parameter: str, value: float, orbit:
                         tol: float = 1e-9, first_step: float | None = None,
                         on_point: Callable[[BranchPoint], None] | None = None,
                         on_stop: Callable[[str], None] | None = None) -> list[BranchPoint]:
-    """Pseudo-arclength continuation in ``parameter`` from an orbit found by :func:`shoot` at
+    """Pseudo-arclength continuation in ``parameter`` from an orbit found by `shoot` at
     ``value`` (e.g. an unstable orbit that no Hopf point reaches), towards increasing values
     (``first_step`` < 0: decreasing). The orbit itself is the first point. ``on_stop`` is told why
-    the branch ends (as :attr:`Branch.stop_reason`)."""
+    the branch ends (as `Branch.stop_reason`)."""
     at = parametrization(params, parameter, v)
     base = ReducedSystem(*at(value), F_load)
     cont = _Continuation(at, F_load, base)

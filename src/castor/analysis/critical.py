@@ -4,23 +4,23 @@ The gear designer's first question (``castor critical``, docs/critical.md): over
 speeds, where is the castor unstable, how badly, and what value of one parameter (the steer
 damping sigma, the trail, a stiffness) keeps its damping ratio above a margin up to a speed.
 
-Everything comes from the linearization about straight rolling (:func:`castor.eigenvalues`):
+Everything comes from the linearization about straight rolling (`castor.eigenvalues`):
 
 * the growth rate ``max Re(s)`` [1/s] over the physical roots decides stability at a speed
   (the neutral rolling root s = 0 of v = 0 aside: at rest there is nothing to roll);
 * the least damping ratio ``zeta`` [-] is the least of the modes' -Re(s)/|s| (a real unstable
   root counts -1), the damping of the shimmy mode where it is oscillatory;
 * a grid of speeds brackets each sign change of the growth rate, and brentq refines it to
-  :data:`ROOT_XTOL`; the least zeta is refined from its grid minima by bounded minimization;
+  `ROOT_XTOL`; the least zeta is refined from its grid minima by bounded minimization;
 * the required value of a parameter is a root of ``min over v of zeta - margin``, bracketed on a
-  geometric grid over the parameter's catalogue range (:data:`VALUES_PER_DECADE`) and refined by
-  brentq (relative tolerance :data:`VALUE_RTOL`).
+  geometric grid over the parameter's catalogue range (`VALUES_PER_DECADE`) and refined by
+  brentq (relative tolerance `VALUE_RTOL`).
 
 Features narrower than a grid spacing (a band, a stable window of a parameter) can be missed: a
 finer ``speeds`` grid finds them. The walk for a required value stops at the parameter range's end
 at once when the margin holds there too: a gap inside that stretch (values that fail between two
-that pass) is assumed away. :func:`verify_by_fit` confirms the band edges with Castor.fmu
-runs fitted by the paper's eq. 23 (:mod:`castor.analysis.fit`).
+that pass) is assumed away. `verify_by_fit` confirms the band edges with Castor.fmu
+runs fitted by the paper's eq. 23 (`castor.analysis.fit`).
 
 All results are frozen dataclasses of plain floats (SI units, the catalogue's), their
 ``to_dict`` the JSON that ``castor critical --out`` writes.
@@ -188,7 +188,7 @@ class CriticalReport:
     ``least_zeta`` [-]: the least damping ratio over the range, at ``v_least_zeta`` [m/s], where the
     dominant mode's frequency is ``omega_least_zeta`` [rad/s]. ``grid_spacing`` [m/s]: the largest
     spacing of the grid that bracketed the roots (features narrower than it can be missed).
-    ``requirement`` (:func:`required_value`) and ``fit_checks`` (:func:`verify_by_fit`) when asked
+    ``requirement`` (`required_value`) and ``fit_checks`` (`verify_by_fit`) when asked
     for. ``changes``: the gear's parameters that differ from the defaults (Table 1).
     """
 
@@ -252,7 +252,7 @@ def _omega(params: Parameters, v: float, F_load: float) -> float:
 
 
 def default_speeds(params: Parameters | None = None) -> np.ndarray:
-    """The catalogue's whole range of v [m/s], :data:`GRID_SPACING` apart (from the elastic tyre's
+    """The catalogue's whole range of v [m/s], `GRID_SPACING` apart (from the elastic tyre's
     minimum speed with tyre = 1)."""
     var = by_name("v")
     assert var.low is not None and var.high is not None      # v has a range
@@ -339,7 +339,7 @@ def _differences(params: Parameters) -> dict[str, float | bool]:
 def critical_report(params: Parameters, speeds: Sequence[float] | np.ndarray | None = None,
                     F_load: float = 0.0) -> CriticalReport:
     """The unstable speed bands and the least damping ratio of the gear ``params`` over ``speeds``
-    [m/s] (a grid that brackets the roots; default :func:`default_speeds`) under the vertical load
+    [m/s] (a grid that brackets the roots; default `default_speeds`) under the vertical load
     ``F_load`` [N] on A.
 
     Raises ArgumentError for fewer than two speeds and OperatingPointError for speeds or a load
@@ -394,7 +394,7 @@ def _value_grid(a: float, b: float, current: float) -> np.ndarray:
 
 def check_request(params: Parameters, parameter: str, up_to: float, margin: float,
                   speeds: Sequence[float] | np.ndarray | None = None) -> tuple[float, float, np.ndarray]:
-    """The arguments of :func:`required_value` checked before any work: (the range it scans [a, b] in the
+    """The arguments of `required_value` checked before any work: (the range it scans [a, b] in the
     parameter's unit, the speeds [m/s]); ArgumentError or OperatingPointError naming the bad one."""
     if not (math.isfinite(margin) and 0.0 <= margin < 1.0):
         raise ArgumentError(f"--margin {margin!r} is invalid: allowed 0 <= margin < 1 (a damping ratio)")
@@ -410,7 +410,7 @@ def check_request(params: Parameters, parameter: str, up_to: float, margin: floa
 
 def _margin_speeds(grid: np.ndarray, up_to: float) -> np.ndarray:
     """The speeds that bracket the least zeta up to ``up_to``: the grid's below it and up_to itself, at
-    most :data:`MARGIN_SPEEDS` of them (evenly spaced from the lowest when the grid is finer)."""
+    most `MARGIN_SPEEDS` of them (evenly spaced from the lowest when the grid is finer)."""
     inside = np.append(grid[grid < up_to], up_to)
     if len(inside) > MARGIN_SPEEDS:
         inside = np.linspace(inside[0], up_to, MARGIN_SPEEDS)
@@ -420,15 +420,15 @@ def _margin_speeds(grid: np.ndarray, up_to: float) -> np.ndarray:
 def required_value(params: Parameters, parameter: str, up_to: float, margin: float = 0.0,
                    speeds: Sequence[float] | np.ndarray | None = None, F_load: float = 0.0) -> Requirement:
     """The values of ``parameter`` that keep every mode's damping ratio >= ``margin`` [-] at every
-    speed from the lowest of ``speeds`` [m/s] (default :func:`default_speeds`) up to ``up_to`` [m/s],
+    speed from the lowest of ``speeds`` [m/s] (default `default_speeds`) up to ``up_to`` [m/s],
     under the load ``F_load`` [N].
 
-    The least zeta over speed is bracketed on at most :data:`MARGIN_SPEEDS` of the speeds and refined
+    The least zeta over speed is bracketed on at most `MARGIN_SPEEDS` of the speeds and refined
     between them. From the current value the geometric grid of the parameter's range
-    (:data:`VALUES_PER_DECADE`) is walked both ways to the nearest values that meet the margin (or, if
+    (`VALUES_PER_DECADE`) is walked both ways to the nearest values that meet the margin (or, if
     the current value does, to the nearest that do not), and brentq refines each edge.
 
-    Returns the interval holding the current value or the nearest one (:class:`Requirement`). Raises
+    Returns the interval holding the current value or the nearest one (`Requirement`). Raises
     NoRequiredValue, naming the parameter and whether increasing or decreasing it helps, when no
     value of the grid over its catalogue range meets the margin, or when it does not move the
     boundary; ArgumentError for a parameter that is no design parameter, a margin outside [0, 1) or
@@ -558,7 +558,7 @@ def _refusal(parameter: str, scanned: str, values: np.ndarray, slack: list[float
 def verify_by_fit(params: Parameters, report: CriticalReport, fmu_path, F_load: float | None = None,
                   offset: float = 0.05) -> tuple[FitCheck, ...]:
     """Each band edge that is a root (not a range end) checked by Castor.fmu runs: the paper's fit
-    (eq. 23, :func:`castor.analysis.sweep.evaluate_point`) at ``(1 -/+ offset)`` times the edge
+    (eq. 23, `castor.analysis.sweep.evaluate_point`) at ``(1 -/+ offset)`` times the edge
     [m/s], and the fitted zeta's own zero between them (brentq, to 1e-4 m/s)."""
     from .sweep import evaluate_point
     F_load = report.F_load if F_load is None else F_load

@@ -1,8 +1,8 @@
 """The paper's figures 6-13: three curves of omega_s and zeta against v, swept and drawn.
 
-Each :class:`FigureSpec` names the varied parameter, its three values and
-the full :class:`castor.Parameters` of every curve (docs/model.md section 7).
-:func:`figure_sweep` computes a figure's curves and :func:`plot_figure` draws
+Each `FigureSpec` names the varied parameter, its three values and
+the full `castor.Parameters` of every curve (docs/model.md section 7).
+`figure_sweep` computes a figure's curves and `plot_figure` draws
 them, for ``castor figure`` and the reproduction report alike.
 """
 
@@ -69,7 +69,7 @@ def figure_sweep(spec: FigureSpec, speeds: Sequence[float] | np.ndarray, methods
     linearization, "fit": Castor.fmu runs and eq. 23), as one result: the rows of each method in
     turn, and the metadata {"figure", "note", "parameter", and each method's sweep metadata}.
 
-    ``options`` go to every :func:`castor.analysis.sweep.sweep` (workers, scheduler, fmu_path,
+    ``options`` go to every `castor.analysis.sweep.sweep` (workers, scheduler, fmu_path,
     executor, progress, connect_timeout, F_load [N]).
     """
     rows, meta = [], {}
@@ -89,7 +89,7 @@ def figure_title(spec: FigureSpec) -> str:
 def plot_figure(spec: FigureSpec, result: SweepResult, path: str | pathlib.Path | None = None,
                 title: str | None = None) -> Figure:
     """The figure's two panels (omega_s [rad/s] and zeta [-] against v [m/s]) with its legend
-    labels, titled ``title`` (default :func:`figure_title`); saved to ``path`` if given."""
+    labels, titled ``title`` (default `figure_title`); saved to ``path`` if given."""
     from .plots import plot_stability_figure      # matplotlib only when drawing
     return plot_stability_figure(result, title if title is not None else figure_title(spec), labels=spec.labels,
                                  path=path)

@@ -1,10 +1,10 @@
 """The paper's stated trends, figure by figure, checked against the linearized model.
 
-Each of Figs. 6-13 has one check in :data:`FINDINGS` (figure number -> function):
+Each of Figs. 6-13 has one check in `FINDINGS` (figure number -> function):
 it quotes the paper's words and says whether they hold here, with the numbers
-(damping ratios over :data:`TREND_SPEEDS`, read at the speeds of
-:func:`speed_index`). :func:`findings` runs the check of one figure; the
-reproduction report (:mod:`castor.analysis.report`) prints them.
+(damping ratios over `TREND_SPEEDS`, read at the speeds of
+`speed_index`). `findings` runs the check of one figure; the
+reproduction report (`castor.analysis.report`) prints them.
 """
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
 """Human labels for plots and reports: a quantity with its symbol and catalogue unit, and the gear.
 
-One place says how a parameter reads on a figure: :func:`quantity` (``σ = 15 N m s/rad``, ``elastic
-tyre`` rather than ``tyre = 1``), :func:`unit_text` (the catalogue's unit as a reader writes it) and
-:func:`gear_label`, the name a title gives the gear: its preset's name (or a gear file's) and the
+One place says how a parameter reads on a figure: `quantity` (``σ = 15 N m s/rad``, ``elastic
+tyre`` rather than ``tyre = 1``), `unit_text` (the catalogue's unit as a reader writes it) and
+`gear_label`, the name a title gives the gear: its preset's name (or a gear file's) and the
 parameters and inputs that differ from it, with their units. The units come from the variable
 catalogue (``castor.spec.variables``).
 """

@@ -4,31 +4,31 @@ Linear stability says where shimmy starts; this module says how large it
 gets and whether it is reached gently (a supercritical Hopf bifurcation) or
 by a jump with hysteresis (subcritical, a fold of limit cycles).
 
-* :func:`shoot` finds a periodic orbit by shooting on the in-process model:
+* `shoot` finds a periodic orbit by shooting on the in-process model:
   the state on the Poincare section delta = 0 (delta rising) and the period T
   solve phi_T(r) = r, Newton with a finite-difference Jacobian of the flow
   (each column one compiled integration of one period). The Floquet
   multipliers are the eigenvalues of the monodromy matrix d phi_T / d r.
-* :func:`continue_branch` follows the branch of orbits born at a Hopf point
-  in any parameter (the speed ``v`` or a field of :class:`Parameters`) by
+* `continue_branch` follows the branch of orbits born at a Hopf point
+  in any parameter (the speed ``v`` or a field of `Parameters`) by
   pseudo-arclength continuation, so that it turns at folds. It starts at the
   Hopf point root-found from the eigenvalues, reports the branch's direction
   (supercritical or subcritical) and its amplitude relation p - p_c ~ c A^2,
   and marks folds (a multiplier through +1, where the parameter turns) and
   period doublings (a multiplier through -1).
-* :func:`brute_force` is the cross-check through Castor.fmu: long runs stepped
+* `brute_force` is the cross-check through Castor.fmu: long runs stepped
   up and down in speed, each starting from the FMU state the previous one
   ended in (fmi2GetFMUstate / fmi2SetFMUstate). Two amplitudes at one speed
   are hysteresis.
 
-Coordinates are those of the linearization (:mod:`castor.physics.linearization`):
+Coordinates are those of the linearization (`castor.physics.linearization`):
 the integrator state without the ignorable x and theta.
 
-This module is the public face of four: :mod:`castor.analysis.orbits` (shooting,
-Floquet multipliers), :mod:`castor.analysis.continuation` (Hopf points,
+This module is the public face of four: `castor.analysis.orbits` (shooting,
+Floquet multipliers), `castor.analysis.continuation` (Hopf points,
 pseudo-arclength continuation, folds, period doubling),
-:mod:`castor.analysis.brute_force` (the Castor.fmu runs) and
-:mod:`castor.analysis.bifurcation` (the diagram and its CSV). Its names are
+`castor.analysis.brute_force` (the Castor.fmu runs) and
+`castor.analysis.bifurcation` (the diagram and its CSV). Its names are
 theirs, re-exported.
 """
 

@@ -9,7 +9,7 @@ convention (docs/model.md section 8.4) his linear model has three states
     I psi'' = -K psi - (k + kappa/V) psi' - (C_M_alpha + e C_F_alpha) F_z y / sigma_t
     y'      = -(V / sigma_t) y + V psi + (e - a) psi'
 
-:func:`somieski_parameters` builds the same gear from the 3D castor (rake 0,
+`somieski_parameters` builds the same gear from the 3D castor (rake 0,
 camber locked, rigid lateral support, negligible wheel spin inertia), so that
 its linearization must reduce exactly to this model (a test). The stability
 boundary is the least steer damping k that makes every mode stable, root-found

@@ -1,16 +1,16 @@
 """Periodic orbits of the castor by shooting, with their Floquet multipliers.
 
-* :class:`ReducedSystem` is the flow at fixed parameters, speed and load in
-  the reduced state r (:meth:`castor.oracle.manifold.Manifold.reduced_coordinates`:
+* `ReducedSystem` is the flow at fixed parameters, speed and load in
+  the reduced state r (`castor.oracle.manifold.Manifold.reduced_coordinates`:
   the integrator state without the cyclic x and theta; straight rolling is r = 0).
-* :func:`shoot` finds a periodic orbit: the state on the Poincare section
+* `shoot` finds a periodic orbit: the state on the Poincare section
   delta = 0 (delta rising) and the period T solve phi_T(r) = r, Newton with a
   finite-difference Jacobian of the flow (each column one compiled integration
-  of one period). The Floquet multipliers (:func:`floquet_multipliers`) are the
+  of one period). The Floquet multipliers (`floquet_multipliers`) are the
   eigenvalues of the monodromy matrix d phi_T / d r on the section.
-* :func:`steady_orbit` starts shooting from the orbit a long run settles on.
+* `steady_orbit` starts shooting from the orbit a long run settles on.
 
-Continuation (:mod:`castor.analysis.continuation`) builds on these.
+Continuation (`castor.analysis.continuation`) builds on these.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Stability figures of the castor: linearized modes, critical speeds, minimal damping.
 
 All results come from the linearization about straight rolling
-(:func:`castor.eigenvalues`); critical speeds and damping are root-found,
+(`castor.eigenvalues`); critical speeds and damping are root-found,
 not read off a grid.
 """
 
@@ -93,7 +93,7 @@ def critical_speeds(params: Parameters, v_min: float = 0.5, v_max: float | None 
 
     A grid of ``n_grid`` speeds brackets the sign changes (default 0.5 m/s apart); brentq refines
     each to ``ROOT_XTOL``. Crossings closer than the grid spacing can be missed.
-    :func:`castor.analysis.critical.critical_report` gives the bands these crossings bound, with a
+    `castor.analysis.critical.critical_report` gives the bands these crossings bound, with a
     real root's divergence too.
     """
     if v_max is None:

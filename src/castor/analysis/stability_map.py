@@ -1,10 +1,10 @@
 """The (v, sigma) stability map: the shimmy mode's damping over speed and steer damping.
 
-:func:`stability_map` sweeps the steer damping sigma by linearization
-(:func:`castor.analysis.sweep.sweep`, method "eig") and returns a
-:class:`StabilityMap`: its rows (:meth:`StabilityMap.to_csv`), the zeta grid,
+`stability_map` sweeps the steer damping sigma by linearization
+(`castor.analysis.sweep.sweep`, method "eig") and returns a
+`StabilityMap`: its rows (`StabilityMap.to_csv`), the zeta grid,
 the minimal damping root-found at each speed
-(:func:`castor.analysis.stability.minimal_damping`) and, for a vertical steer
+(`castor.analysis.stability.minimal_damping`) and, for a vertical steer
 axis and a rigid wheel, the planar model's bound (eq. 3). The last three are
 computed when first asked for (by a plot).
 """
@@ -43,11 +43,11 @@ class StabilityMap:
         return self.sweep.rows
 
     def refusals(self) -> dict[str, int]:
-        """Refused points by reason (see :meth:`SweepResult.refusals`)."""
+        """Refused points by reason (see `SweepResult.refusals`)."""
         return self.sweep.refusals()
 
     def to_csv(self, path: str | pathlib.Path) -> pathlib.Path:
-        """The rows as CSV, the metadata as JSON beside it (see :meth:`SweepResult.to_csv`)."""
+        """The rows as CSV, the metadata as JSON beside it (see `SweepResult.to_csv`)."""
         return self.sweep.to_csv(path)
 
     @cached_property

@@ -180,7 +180,7 @@ def parse_grid(text: str, option: str = "--speeds", variable: str = "v") -> np.n
 
 def parse_speeds(text: str, option: str = "--speeds") -> np.ndarray:
     """Speeds [m/s] from 'START:STOP:COUNT' (inclusive, like numpy.linspace) or 'A,B,C', each in
-    the catalogue range of v (see :func:`parse_grid`)."""
+    the catalogue range of v (see `parse_grid`)."""
     return parse_grid(text, option, "v")
 
 
@@ -329,7 +329,7 @@ class WorkerPool(ProcessPoolExecutor):
 
 
 def process_pool(workers: int) -> WorkerPool:
-    """A pool of ``workers`` spawned processes for :func:`sweep` (use it as a context manager).
+    """A pool of ``workers`` spawned processes for `sweep` (use it as a context manager).
 
     Spawned, not forked: every FMU in a process shares one interpreter and
     module cache, so each worker starts clean and opens Castor.fmu once. The
@@ -352,7 +352,7 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
 
     Args:
         base: parameters of every point (default Table 1).
-        parameter: the varied field (any field of :class:`Parameters`); None: one curve of ``base``.
+        parameter: the varied field (any field of `Parameters`); None: one curve of ``base``.
         values: the varied field's values, one curve each.
         speeds: forward speeds [m/s].
         method: "eig" (linearization) or "fit" (Castor.fmu and eq. 23).
@@ -364,7 +364,7 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
         progress: show a progress bar (tqdm).
         curves: explicit Parameters for each value (the paper's figure presets),
             instead of ``base.replace(parameter=value)``.
-        executor: a running executor (e.g. :func:`process_pool`) to reuse across
+        executor: a running executor (e.g. `process_pool`) to reuse across
             sweeps; its workers keep their open FMU between sweeps.
         curve_names: the ``parameter`` column of each curve (default: ``parameter``
             for all), to tell apart two curves of one value (e.g. a variant).

@@ -1,7 +1,7 @@
 """Build the castor FMUs: Castor.fmu (pythonfmu), CastorNative.fmu (self-contained C), Chassis.fmu and Vehicle.fmu.
 
 Both castor FMUs run the same compiled co-simulation component (castor.native.csrc),
-declare the same model description (:func:`castor.build.model_description.castor_model_description`)
+declare the same model description (`castor.build.model_description.castor_model_description`)
 and differ only in the layer that meets the host:
 
 - **Castor.fmu**: pythonfmu's export layer (upstream + patches, ``pythonfmu_export/``) runs a slave script
@@ -12,8 +12,8 @@ and differ only in the layer that meets the host:
   linux64 and, with mingw-w64, win64 (runtime linked statically), plus ``sources/`` for any
   other platform. Needs nothing but the FMU.
 
-The pythonfmu FMUs (Castor, Chassis, Vehicle) share one recipe (:class:`PythonFmu`,
-:func:`_build_pythonfmu`): each gives its members, the recipe adds the patched export layer and the GUID.
+The pythonfmu FMUs (Castor, Chassis, Vehicle) share one recipe (`PythonFmu`,
+`_build_pythonfmu`): each gives its members, the recipe adds the patched export layer and the GUID.
 
 Builds are reproducible (sorted members with fixed dates and modes, a GUID derived from the
 content, the generation date from ``$SOURCE_DATE_EPOCH`` or left out) and atomic (a unique
@@ -189,7 +189,7 @@ def _with_guid(members: dict[str, bytes], extra: Callable[[str], dict[str, bytes
 @dataclass(frozen=True)
 class PythonFmu:
     """What one pythonfmu FMU (Castor.fmu, Chassis.fmu, Vehicle.fmu) adds to the recipe they share
-    (:func:`_build_pythonfmu`)."""
+    (`_build_pythonfmu`)."""
 
     identifier: str                             # the model identifier: binaries/<platform>/<identifier>.so
     members: Callable[[], dict[str, bytes]]     # every member but the export layer's binary and the GUID file
@@ -340,7 +340,7 @@ def build_fmu(dest: str | pathlib.Path = DEFAULT_FMU_PATH) -> pathlib.Path:
     The FMU holds pythonfmu's export layer compiled from the patched sources (``binaries/linux64``;
     CompileError when no C++ compiler or no Python headers exist: the stock binary crashes hosts and
     is never shipped), the slave script and the bundle with the compiled component, and the model
-    description of :func:`castor.build.model_description.castor_model_description`.
+    description of `castor.build.model_description.castor_model_description`.
     """
     def members() -> dict[str, bytes]:
         _, members = _bundle(package_version())

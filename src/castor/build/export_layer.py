@@ -4,16 +4,16 @@ pythonfmu 0.7.0's stock binary corrupts the heap and crashes hosts (see
 ``pythonfmu_export/PATCHES.md``). ``pythonfmu_export/upstream/`` holds that release's C++ export
 layer exactly as upstream ships it, and ``pythonfmu_export/patches/`` castor's fixes as a numbered
 series of ``git format-patch`` files. The builder copies upstream into a temporary folder, applies the
-series there with :mod:`castor.build.patches` (exact context, no fuzz: a patch that does not apply stops
+series there with `castor.build.patches` (exact context, no fuzz: a patch that does not apply stops
 the build and names itself), and compiles the result into every pythonfmu FMU it builds. It fails with
 a clear message when it cannot (no C++ compiler, no Python headers): it never ships the stock binary.
-The library is cached by :mod:`castor.native.toolchain` under a hash of the upstream files, the
+The library is cached by `castor.native.toolchain` under a hash of the upstream files, the
 patches, the flags, the compiler and the Python headers, so a build compiles once (about 10 s).
 
 The layer needs no newer glibc than 2.17 and no libstdc++ of the host (manylinux2014; docs/tooling.md):
 libstdc++ is linked statically with its symbols hidden, and castor's ``pythonfmu_export/glibc_baseline.cpp``
 binds the few glibc functions that libstdc++.a refers to by newer versions to their 2.17 ones
-(``--wrap``, :data:`LINK_FLAGS`).
+(``--wrap``, `LINK_FLAGS`).
 """
 
 from __future__ import annotations

@@ -1,12 +1,12 @@
 """Model descriptions: the castor FMUs' written from the variable catalogue, Chassis.fmu's post-processed.
 
-:func:`castor_model_description` writes the modelDescription.xml of Castor.fmu and of
+`castor_model_description` writes the modelDescription.xml of Castor.fmu and of
 CastorNative.fmu from one function, so that both declare the same variables, value
 references, units, ranges, start values and ModelStructure (measured on the model,
-:mod:`castor.build.dependencies`): a script or an SSP swaps one for the other. They
+`castor.build.dependencies`): a script or an SSP swaps one for the other. They
 differ only in their GUID, modelIdentifier, needsExecutionTool and the source files.
 
-:func:`postprocess_model_description` adds units, ranges and dependencies to the XML
+`postprocess_model_description` adds units, ranges and dependencies to the XML
 that pythonfmu writes for Chassis.fmu.
 """
 
@@ -53,7 +53,7 @@ def castor_model_description(model_identifier: str, guid: str, needs_execution_t
     """The modelDescription.xml of a castor FMU, from the catalogue (castor.spec.variables).
 
     ``structure``: {"outputs": {output: [inputs it depends on directly]}, "initial": {initial
-    unknown: [parameters and inputs]}} (:mod:`castor.build.dependencies`). ``source_files``: the C
+    unknown: [parameters and inputs]}} (`castor.build.dependencies`). ``source_files``: the C
     files a host compiles (``<SourceFiles>``, self-contained FMU).
     """
     from castor.spec.variables import CATALOGUE
@@ -132,10 +132,10 @@ def postprocess_model_description(xml_text: str, structure: dict | None = None,
 
     ``structure``: {"outputs": {output: [inputs it depends on directly]},
     "initial": {initial unknown: [parameters and inputs]}} (see
-    :mod:`castor.build.dependencies`). Without it the InitialUnknowns hold the
+    `castor.build.dependencies`). Without it the InitialUnknowns hold the
     calculated parameters only, and outputs keep FMI's default (every input).
     ``table``: name -> (unit, min, max) of every variable (default: Castor.fmu's
-    catalogue, :mod:`castor.spec.variables`); a variable missing from it is an error.
+    catalogue, `castor.spec.variables`); a variable missing from it is an error.
     """
     table = castor_table() if table is None else table
     root = ET.fromstring(xml_text)
@@ -303,8 +303,8 @@ def _value_text(variable) -> str:
 def table1_table() -> str:
     """Markdown table of the paper's Table 1 as the model's defaults: symbol, parameter, value, meaning.
 
-    One row per parameter of :data:`TABLE1_ROWS`, its value the catalogue's default
-    (:mod:`castor.spec.variables`) and its meaning the catalogue's description.
+    One row per parameter of `TABLE1_ROWS`, its value the catalogue's default
+    (`castor.spec.variables`) and its meaning the catalogue's description.
     """
     from castor.spec.variables import by_name
     lines = ["| symbol | parameter | value | meaning |", "|---|---|---|---|"]
@@ -316,7 +316,7 @@ def table1_table() -> str:
 
 
 def figure_table() -> str:
-    """Markdown table of the paper's figures 6-13 as :func:`castor.spec.presets.figure_presets`
+    """Markdown table of the paper's figures 6-13 as `castor.spec.presets.figure_presets`
     gives them: figure, the parameter varied, its values, the other settings.
 
     A curve that is not one of the paper's (Fig. 8's physical wheel) is listed after the values by

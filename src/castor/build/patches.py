@@ -6,7 +6,7 @@ diff. They apply in order to a copy of the pristine upstream tree. Unlike ``patc
 never guesses: each hunk must match the file exactly (every context and removed line, byte for byte)
 at exactly the line its header names, and where a section carries ``index OLD..NEW`` (git blob
 ids, full or abbreviated), the file must hash to OLD before and to NEW after. A patch that does not
-apply raises :class:`PatchError` naming the patch, the file and the hunk, and leaves the tree as it
+apply raises `PatchError` naming the patch, the file and the hunk, and leaves the tree as it
 was.
 
 Supported: changed files, new files (``--- /dev/null``), deleted files (``+++ /dev/null``) and

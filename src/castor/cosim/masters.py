@@ -369,7 +369,7 @@ def cosimulate_vehicle(ssp: str | pathlib.Path, step: float, stop_time: float | 
     ``unconverged``). The first guess extrapolates the last three steps' values (quadratic).
 
     ``stop_time`` [s] defaults to the SSP's; ``on_step`` is called with the number of communication
-    steps done after each (of :func:`communication_steps`). SIGINT is held during the FMI calls and
+    steps done after each (of `communication_steps`). SIGINT is held during the FMI calls and
     raised between steps. ArgumentError (a ValueError) for an invalid argument, found before any FMU
     is instantiated.
     """
@@ -400,7 +400,7 @@ def cosimulate_vehicle(ssp: str | pathlib.Path, step: float, stop_time: float | 
 
 class CouplingError(CastorError, RuntimeError):
     """A master could not couple the FMUs. The message names the master, the time, the cause (the FMU's
-    refusal or the iteration's divergence) and the measured loop gain (:func:`loop_gain`).
+    refusal or the iteration's divergence) and the measured loop gain (`loop_gain`).
 
     Attributes: master, t [s] (the start of the failing step), loop_gain (nan when unmeasured).
     """

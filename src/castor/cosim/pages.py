@@ -1,5 +1,5 @@
 """The co-simulation error table as the pages show it: README's extract is generated from the table of
-docs/cosimulation.md (which :meth:`castor.cosim.masters.ErrorTable.markdown` writes, section 5), so that
+docs/cosimulation.md (which `castor.cosim.masters.ErrorTable.markdown` writes, section 5), so that
 the two never disagree.
 
 ``python -m castor.cosim.pages docs/cosimulation.md README.md`` rewrites README's extract (between its

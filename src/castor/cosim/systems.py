@@ -1,9 +1,9 @@
 """A vehicle that carries castors, as an SSP and as one ODE (docs/cosimulation.md).
 
-:class:`VehicleSystem` describes one system: Vehicle.fmu's parameters and, per mount, Castor.fmu's.
-:func:`write_vehicle_ssp` writes it as an SSP 1.0 archive (the FMUs, their connections, the
+`VehicleSystem` describes one system: Vehicle.fmu's parameters and, per mount, Castor.fmu's.
+`write_vehicle_ssp` writes it as an SSP 1.0 archive (the FMUs, their connections, the
 parameter bindings inline, OMSimulator's fixed-step annotation and a DefaultExperiment);
-:func:`read_vehicle_ssp` reads such an archive back. :func:`monolithic` integrates the same
+`read_vehicle_ssp` reads such an archive back. `monolithic` integrates the same
 vehicle and castors together as one ODE, the reference every co-simulation is measured against:
 the vehicle's equations (castor.vehicle) and each castor's compiled dynamics (CKernel.rhs), one
 DOP853 at a tight tolerance. The castors' wrenches are affine in the vehicle's accelerations (the
@@ -267,7 +267,7 @@ def ssp_times(path: str | pathlib.Path) -> tuple[float | None, float | None]:
 
 def read_vehicle_ssp(path: str | pathlib.Path) -> SsdSystem:
     """Read an SSP of a vehicle and its castors (fmpy.ssp's reader, schema-validated): extracted to a
-    temporary folder (:meth:`SsdSystem.close` removes it). FileNotFoundError when there is no such
+    temporary folder (`SsdSystem.close` removes it). FileNotFoundError when there is no such
     file, ArgumentError (a ValueError) when it is no such system. Without a stop time, the system's
     is SSP_STOP_TIME."""
     from castor.host.runner import deferred_interrupts

@@ -1,6 +1,6 @@
 """Driving Castor.fmu with fmpy: one instance, many runs.
 
-:class:`CastorFMU` extracts the FMU and reads its model description once,
+`CastorFMU` extracts the FMU and reads its model description once,
 instantiates it once and resets it between runs (re-instantiating only
 after a fatal error). Every run checks that it reached its stop time: an
 FMU that refuses a step returns the part computed so far together with the
@@ -11,7 +11,7 @@ own simulate_fmu does.
 Interrupts: the slave's Python code runs in this interpreter, and pythonfmu
 turns a KeyboardInterrupt raised inside it into fmi2Fatal (the run would end
 as an FMU error and be kept as a shortened response). While FMI calls run,
-SIGINT is therefore only recorded (:func:`deferred_interrupts`), and the
+SIGINT is therefore only recorded (`deferred_interrupts`), and the
 harness raises KeyboardInterrupt between two calls: an interrupted run never
 returns, it raises.
 """
@@ -82,7 +82,7 @@ def deferred_interrupts() -> Iterator[None]:
     """A block of FMI calls during which SIGINT is recorded, not raised inside the slave.
 
     The recorded interrupt is raised (KeyboardInterrupt, or whatever the previous handler does)
-    when the outermost block ends, or earlier by :func:`interrupt_pending` between calls. Nested
+    when the outermost block ends, or earlier by `interrupt_pending` between calls. Nested
     blocks share one deferral; outside the main thread (where no handler can be set) and under an
     ignored SIGINT it does nothing.
     """
@@ -108,7 +108,7 @@ def deferred_interrupts() -> Iterator[None]:
 
 
 def interrupt_pending() -> None:
-    """Raise a SIGINT recorded by :func:`deferred_interrupts` now (call it between FMI calls)."""
+    """Raise a SIGINT recorded by `deferred_interrupts` now (call it between FMI calls)."""
     if _DEFERRAL.pending:
         _DEFERRAL.deliver()
 
@@ -433,7 +433,7 @@ class CastorFMU:
             start_time: float = DEFAULT_EXPERIMENT.start_time, on_step: Callable[[int], None] | None = None
             ) -> FmuRunResult:
         """One run from start_time to stop_time [s] with fixed communication steps [s] (a last
-        shorter one when the span is no multiple of the step, see :func:`plan_steps`).
+        shorter one when the span is no multiple of the step, see `plan_steps`).
 
         Inputs are constants or functions of time, evaluated at the start of
         each step. Constants are set once: the FMU holds them, and a support moved by
@@ -509,6 +509,6 @@ class CastorFMU:
 
 
 def run_fmu(fmu_path: str | pathlib.Path = DEFAULT_FMU_PATH, **kwargs) -> FmuRunResult:
-    """Open Castor.fmu, do one :meth:`CastorFMU.run` and close it."""
+    """Open Castor.fmu, do one `CastorFMU.run` and close it."""
     with CastorFMU(fmu_path) as fmu:
         return fmu.run(**kwargs)

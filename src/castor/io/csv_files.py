@@ -1,16 +1,16 @@
 """The files the tool writes: CSV tables of plain decimal numbers and JSON metadata.
 
 Every file is written whole or not at all: to a temporary name in the same
-folder, then renamed over the target (:func:`replaced_atomically`), so an
+folder, then renamed over the target (`replaced_atomically`), so an
 interrupt or a full disk never leaves a half-written file. An output path
-can be checked before any work is done (:func:`check_output_path`).
+can be checked before any work is done (`check_output_path`).
 
 Every number is written as ``repr(float(x))``: the shortest decimal that
 reads back to the same double (``float()``, the csv module, pandas and
 spreadsheets all parse it), whatever numpy's scalar repr is (numpy 2 writes
 ``np.float64(1.5)``). Non-finite values are ``nan``, ``inf`` and ``-inf``.
-Tables of numbers only are :func:`write_columns`; tables of records with text
-and flags too (a sweep's rows, a bifurcation diagram's) are :func:`write_rows`.
+Tables of numbers only are `write_columns`; tables of records with text
+and flags too (a sweep's rows, a bifurcation diagram's) are `write_rows`.
 
 (Formerly ``castor.io.csv_files``, which still re-exports these names.)
 """
@@ -115,7 +115,7 @@ def number_text(x: Any) -> str:
 
 def cell_text(x: Any) -> str:
     """One cell of a record table: text as it is, a flag as True or False, a number as
-    :func:`number_text` (an integer too: ``3.0``)."""
+    `number_text` (an integer too: ``3.0``)."""
     if isinstance(x, str):
         return x
     if isinstance(x, (bool, np.bool_)):
@@ -141,9 +141,9 @@ def write_columns(path: str | pathlib.Path, names: Sequence[str],
 
 
 def write_rows(path: str | pathlib.Path, names: Sequence[str], rows: Iterable[Sequence[Any]]) -> pathlib.Path:
-    """Write records as CSV with a header row, each cell as :func:`cell_text`; return the path.
+    """Write records as CSV with a header row, each cell as `cell_text`; return the path.
 
-    Written whole or not at all (:func:`replaced_atomically`); ValueError for a row whose length
+    Written whole or not at all (`replaced_atomically`); ValueError for a row whose length
     is not that of ``names`` (the file is then left as it was).
     """
     path = pathlib.Path(path)
@@ -158,7 +158,7 @@ def write_rows(path: str | pathlib.Path, names: Sequence[str], rows: Iterable[Se
 
 
 def read_columns(path: str | pathlib.Path) -> dict[str, np.ndarray]:
-    """The columns of a numeric CSV written by :func:`write_columns`, by header name."""
+    """The columns of a numeric CSV written by `write_columns`, by header name."""
     with open(path, newline="") as f:
         reader = csv.reader(f)
         names = next(reader)
@@ -188,7 +188,7 @@ def plain_json(value: Any) -> Any:
 
 
 def write_json(path: str | pathlib.Path, value: Any) -> pathlib.Path:
-    """Write ``value`` as plain, strict JSON (see :func:`plain_json`)."""
+    """Write ``value`` as plain, strict JSON (see `plain_json`)."""
     path = pathlib.Path(path)
     text = json.dumps(plain_json(value), indent=2, allow_nan=False) + "\n"
     with replaced_atomically(path) as f:

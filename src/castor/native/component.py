@@ -2,15 +2,15 @@
 
 This is what Castor.fmu's pythonfmu slave delegates to, and what tests and the
 builder drive in process: the co-simulation semantics both FMUs share, in one C
-implementation that knows no FMI version. Every call returns a :class:`Status`
+implementation that knows no FMI version. Every call returns a `Status`
 (the numbers of FMI's statuses); the reasons reach the ``logger`` as plain text in
 the component's words, without a call name: a glue (the slave) prefixes its own
 (docs/fmu_interface.md).
 
-It is also the library's one binding: :data:`SIGNATURES` declares every function of its C
-API (the model, one castor over time, the component) once, and :func:`declare` applies it,
+It is also the library's one binding: `SIGNATURES` declares every function of its C
+API (the model, one castor over time, the component) once, and `declare` applies it,
 with one status check for the calls that return a status (fmpy's ``_fmi2Function``
-pattern): they return a :class:`Status`, and :data:`call_logger`, when set, sees each of
+pattern): they return a `Status`, and `call_logger`, when set, sees each of
 them. castor.physics.kernel and castor.physics.simulation call the library through it.
 
 Standard library only (no numpy): Castor.fmu carries it in its resources, with
@@ -142,8 +142,8 @@ def abi_version_of(lib: ctypes.CDLL) -> int:
 
 
 def declare(lib: ctypes.CDLL) -> ctypes.CDLL:
-    """Declare every function of :data:`SIGNATURES` on ``lib`` (once per library object); returns it.
-    Call it after the ABI version matched (:func:`abi_version_of`)."""
+    """Declare every function of `SIGNATURES` on ``lib`` (once per library object); returns it.
+    Call it after the ABI version matched (`abi_version_of`)."""
     if lib not in _DECLARED:
         for name in SIGNATURES:
             _bind(lib, name)

@@ -17,7 +17,7 @@ header; a test keeps it current). The header holds:
   (``castor_inputs_held``) and the rule that tells a continued input signal from a jump
   (``castor_inputs_continue``); the same fields as Python's ``InputValues`` and
   ``PiecewiseInputs``, which this generator writes too (``castor/spec/input_fields.py``);
-- the shared enumerations of :mod:`castor.spec.schema` (statuses, the component's phases),
+- the shared enumerations of `castor.spec.schema` (statuses, the component's phases),
   the saved state's field list and its format version, the ABI version (a hash of
   all of it), and the CRC-32 table of the saved state's checksum.
 """

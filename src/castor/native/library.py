@@ -3,7 +3,7 @@
 It holds the model (castor_model.c), the integrator (dop853.c), one castor over time
 (castor_sim.c) and the co-simulation component (castor_component.c, castor_state.c):
 everything but the FMI 2.0 layer of the self-contained FMU. The Python API runs on it
-(:mod:`castor.physics.kernel`), Castor.fmu carries its bytes, and its C API is the only
+(`castor.physics.kernel`), Castor.fmu carries its bytes, and its C API is the only
 one exported (``-fvisibility=hidden``, ``-DCASTOR_EXPORT_API``; ``-Bsymbolic`` binds its
 own calls to itself).
 
@@ -77,7 +77,7 @@ _ERROR: str | None = None
 
 
 def load_library() -> ctypes.CDLL | None:
-    """The loaded library (compiled on first use), or None: then :func:`library_error` says why."""
+    """The loaded library (compiled on first use), or None: then `library_error` says why."""
     global _LIBRARY, _ERROR
     if _LIBRARY is not None or _ERROR is not None:
         return _LIBRARY
@@ -103,7 +103,7 @@ _COMPONENT_LIBRARY = None
 
 def component_library():
     """The loaded library with the co-simulation component's functions declared
-    (:class:`castor.native.component.ComponentLibrary`); CompileError if it is unavailable."""
+    (`castor.native.component.ComponentLibrary`); CompileError if it is unavailable."""
     global _COMPONENT_LIBRARY
     if _COMPONENT_LIBRARY is None:
         from .component import ComponentLibrary

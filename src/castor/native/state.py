@@ -4,11 +4,11 @@ The component (csrc/castor_state.c) writes and validates the record; this module
 the same format for inspection and for tests that alter a state and sign it again:
 
     header:  b"CASTOR-FMU-STATE" | format version (u32) | payload size (u32) | CRC-32 (u32)
-    payload: per field of :data:`castor.spec.schema.STATE_FIELDS`: index (u16) | dtype (u8) |
+    payload: per field of `castor.spec.schema.STATE_FIELDS`: index (u16) | dtype (u8) |
              0 (u8) | count (u32) | values
 
-all little-endian. :func:`decode` checks the header, the checksum and the field list, not
-the values (the component's job); :func:`encode` writes any field values with a valid header
+all little-endian. `decode` checks the header, the checksum and the field list, not
+the values (the component's job); `encode` writes any field values with a valid header
 and checksum.
 """
 

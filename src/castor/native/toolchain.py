@@ -11,11 +11,11 @@ data, so a library is used only when
   have the SHA-256 written beside it when castor compiled it.
 
 A cache folder or key folder that fails these checks is not used: castor says so
-once (:class:`UntrustedCacheWarning`) and compiles into a private temporary folder
+once (`UntrustedCacheWarning`) and compiles into a private temporary folder
 instead. A library that fails them is compiled again, with the same warning when
 the file was not private or its bytes are not the ones castor compiled (a library
 without its digest, as a parallel build leaves it for a moment, is compiled again
-silently). What is loaded is a private copy of the verified bytes (:func:`private_copy`),
+silently). What is loaded is a private copy of the verified bytes (`private_copy`),
 so the file checked is the file loaded. The compiler runs in its own process group, so an interrupt or a timeout
 stops it and everything it started.
 """

@@ -17,7 +17,7 @@ output time; their residuals are reported, not assumed.
 
 The equations do not depend on x and theta (they are cyclic): the
 linearization and the periodic orbits work in the integrator state without
-them, :class:`ReducedCoordinates` (:meth:`Manifold.reduced_coordinates`).
+them, `ReducedCoordinates` (`Manifold.reduced_coordinates`).
 """
 
 from __future__ import annotations
@@ -148,7 +148,7 @@ class Manifold:
         return s_vel
 
     def velocity_rates(self, qd: np.ndarray, qdd: np.ndarray, u: InputValues) -> np.ndarray:
-        """d/dt of :meth:`independent_velocities`: qdd, and e_s . qdd - r_support e_f . qd for the quasi-velocity."""
+        """d/dt of `independent_velocities`: qdd, and e_s . qdd - r_support e_f . qd for the quasi-velocity."""
         rates = qdd[self.vel_idx].copy()
         if self.quasi_lateral:
             e_f, e_s = self.dyn.support_axes(u)
@@ -182,10 +182,10 @@ class Manifold:
     def impulse_and_multipliers(self, q: np.ndarray, qd: np.ndarray, u: InputValues,
                                 held: np.ndarray | None = None, u_old: InputValues | None = None
                                 ) -> tuple[np.ndarray, np.ndarray]:
-        """(qd', Lambda) of :meth:`impulse`: M (qd' - qd) = A^T Lambda.
+        """(qd', Lambda) of `impulse`: M (qd' - qd) = A^T Lambda.
 
         Lambda holds the impulsive constraint forces [N s], rows as the
-        constraint rows (:mod:`castor.oracle.dynamics`): 0-2 ground on wheel,
+        constraint rows (`castor.oracle.dynamics`): 0-2 ground on wheel,
         3 support on the castor along e_f, 4 along e_s (rigid support), then the
         ``held`` rows. With ``u_old`` (an input jump) the support's yaw rate may jump:
         the momentum M qd + B r_support before the jump, less the constraints' impulses, is the

@@ -60,7 +60,7 @@ class TyreForces:
 
 
 class TyreModel:
-    """Characteristics of one elastic tyre (the parameters of :class:`~castor.spec.parameters.Parameters`)."""
+    """Characteristics of one elastic tyre (the parameters of `Parameters`)."""
 
     def __init__(self, sigma_tyre: float, a_contact: float, C_F_alpha: float, C_M_alpha: float,
                  kappa_tyre: float, alpha_sat: float) -> None:

@@ -2,7 +2,7 @@
 
 Both implement the same algorithm (coordinate-partitioned state, constraint
 projection, Udwadia-Kalaba) from the same generated expressions. The C library
-(:mod:`castor.native.library`, sources in ``castor/native/csrc``) is the one
+(`castor.native.library`, sources in ``castor/native/csrc``) is the one
 implementation the FMUs and the simulations run; numpy is its test oracle, and the
 fallback where no C compiler exists. ``CASTOR_KERNEL=numpy`` forces numpy,
 ``CASTOR_KERNEL=c`` makes a missing library an error.
@@ -36,7 +36,7 @@ _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
 
 
 class CInputs(ctypes.Structure):
-    """castor_inputs (castor_model.h): the fields of :class:`~castor.spec.inputs.InputValues`."""
+    """castor_inputs (castor_model.h): the fields of `InputValues`."""
 
     _fields_ = [(f.name, ctypes.c_double) for f in fields(InputValues)]
 
@@ -54,7 +54,7 @@ def _c_inputs(u: InputValues, target: CInputs) -> CInputs:
 
 def input_table(rows: list[InputValues]) -> np.ndarray:
     """The inputs at n instants as an array of castor_inputs structs: n rows of CInputs' fields (those of
-    :class:`~castor.spec.inputs.InputValues`, in their order), so that row k's memory is the k-th struct
+    `InputValues`, in their order), so that row k's memory is the k-th struct
     (``castor_outputs_many`` reads it so)."""
     names = [field[0] for field in CInputs._fields_]
     return np.array([[getattr(u, name) for name in names] for u in rows], dtype=float).reshape(len(rows), len(names))
@@ -225,7 +225,7 @@ class CKernel:
 
     def output_table(self, states: np.ndarray, U: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Outputs (n x N_OUTPUTS), q and qd (n x 6) at n states with inputs U (a row per state,
-        :func:`input_table`)."""
+        `input_table`)."""
         states = np.ascontiguousarray(states, dtype=float)
         U = np.ascontiguousarray(U, dtype=float)
         n = len(states)

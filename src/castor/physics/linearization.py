@@ -1,15 +1,15 @@
 """Linearized stability about straight rolling at constant speed, or about a steady turn.
 
 The constrained dynamics is linearized on the constraint manifold in the
-independent coordinates of :mod:`manifold`, dropping the ignorable
+independent coordinates of `manifold`, dropping the ignorable
 coordinates x and theta (the equations do not depend on them;
-:meth:`Manifold.reduced_coordinates`, also the state of the periodic orbits):
+`Manifold.reduced_coordinates`, also the state of the periodic orbits):
 
     rigid support:   r = [delta, psi, deltad]          (3 states)
     elastic support: r = [y, delta, psi, deltad, psid] (5 states)
 
 (the elastic tyre adds its deflection y_tyre and the velocities it frees,
-rigid_camber removes psi and psid; see :mod:`manifold`). The vertical load
+rigid_camber removes psi and psid; see `manifold`). The vertical load
 F_load enters through the normal force that the tyre forces scale with.
 
 With a held steering command ``delta_command`` (the steer spring's target, docs/model.md 8.4) the
@@ -34,7 +34,7 @@ g(alpha): relative errors (pi step / (sigma_tyre alpha_sat))^2 / 6, 1e-4 at
 alpha_sat = 3e-4 rad, and a step beyond sigma_tyre tan(alpha_sat) would see the
 saturation itself).
 
-The operating point is checked first (:mod:`castor.physics.operating_point`):
+The operating point is checked first (`castor.physics.operating_point`):
 v and F_load in the catalogue's ranges, the ground pushing the wheel, and
 with the elastic tyre at least its minimum speed; else OperatingPointError.
 """
@@ -92,7 +92,7 @@ class Mode:
 
 @dataclass(frozen=True)
 class SteadyTurn:
-    """The equilibrium of the reduced state in a steady turn (:func:`steady_turn`)."""
+    """The equilibrium of the reduced state in a steady turn (`steady_turn`)."""
 
     radius: float               # m, positive: a left turn (the centre on the support's left)
     v: float                    # m/s
@@ -191,7 +191,7 @@ def state_matrix(params: Parameters, v: float, backend: str | None = None, F_loa
                  radius: float = math.inf, delta_command: float = 0.0) -> np.ndarray:
     """Jacobian of the reduced dynamics about straight rolling at speed v [m/s] under the
     vertical load F_load [N] on A; with a finite ``radius`` [m], about the steady turn of
-    :func:`steady_turn` instead; with a held steering command ``delta_command`` [rad], about the
+    `steady_turn` instead; with a held steering command ``delta_command`` [rad], about the
     equilibrium under it.
 
     Raises OperatingPointError (a ValueError) for an operating point outside the model's range.

@@ -1,20 +1,20 @@
 """The operating point about which the castor is linearized or swept: speed, load, contact.
 
-Every path about straight rolling at constant speed (:func:`castor.eigenvalues` and
-:func:`castor.state_matrix`, the sweeps by linearization and by the fit, the stability maps, the
+Every path about straight rolling at constant speed (`castor.eigenvalues` and
+`castor.state_matrix`, the sweeps by linearization and by the fit, the stability maps, the
 critical speeds, the Hopf points of the limit-cycle continuation) checks its operating point here,
 with the errors naming the variable and its range:
 
-* the catalogue's ranges of the inputs v and F_load (:mod:`castor.spec.variables`), the
+* the catalogue's ranges of the inputs v and F_load (`castor.spec.variables`), the
   same that Castor.fmu enforces;
 * the contact condition: in straight rolling the ground carries the castor's weight and the
   load, F_N = (m_arm + m_wheel) g + F_load, and it can only push (F_N >= 0); below that the wheel
   lifts off and there is no straight rolling to linearize about (with the elastic tyre the side
   force would even reverse, as it scales with F_N);
-* with the elastic tyre (tyre = 1), the model's minimum speed :data:`TYRE_MIN_SPEED`
+* with the elastic tyre (tyre = 1), the model's minimum speed `TYRE_MIN_SPEED`
   (docs/model.md section 8.5): near standstill the one-state tyre is no rolling tyre any more.
 
-:func:`low_speed_warning` is the time simulation's counterpart of the last rule: a run may pass
+`low_speed_warning` is the time simulation's counterpart of the last rule: a run may pass
 through low speeds (a gear braking to rest), so it warns instead of refusing.
 """
 
@@ -44,7 +44,7 @@ TYRE_MIN_SPEED = 1.0
 
 
 class LowSpeedWarning(UserWarning):
-    """A simulation with the elastic tyre runs below :data:`TYRE_MIN_SPEED` (docs/model.md section 8.5)."""
+    """A simulation with the elastic tyre runs below `TYRE_MIN_SPEED` (docs/model.md section 8.5)."""
 
 
 class LiftOffWarning(UserWarning):
@@ -138,7 +138,7 @@ def low_speed_warning(params, speeds: Iterable[float], stacklevel: int = 2) -> N
 
 def signal_speeds(v: float | Callable[[float], float], t_end: float, samples: int = 101) -> list[float]:
     """The speeds [m/s] a simulation's input v takes on [0, t_end] [s]: a constant, the values of a
-    :class:`~castor.spec.inputs.Steps`, or a function of time sampled at ``samples`` times."""
+    `Steps`, or a function of time sampled at ``samples`` times."""
     if not callable(v):
         return [float(v)]
     times, values = getattr(v, "times", None), getattr(v, "values", None)

@@ -1,12 +1,12 @@
 """Time integration of the castor and its output quantities.
 
-:class:`Simulator` carries one DOP853 integrator across calls (the FMU steps it at
-every communication point and restarts it only when an input jumps); :func:`simulate`
-runs a whole time history. A Simulator advances through a :class:`Stepper`:
+`Simulator` carries one DOP853 integrator across calls (the FMU steps it at
+every communication point and restarts it only when an input jumps); `simulate`
+runs a whole time history. A Simulator advances through a `Stepper`:
 
-- :class:`CompiledStepper`: the compiled library's castor_sim (model, integrator and
+- `CompiledStepper`: the compiled library's castor_sim (model, integrator and
   held inputs in C: castor.native.csrc.castor_sim), the path the FMUs run;
-- :class:`ScipyStepper`: scipy's DOP853 through its public API, over the C or the numpy
+- `ScipyStepper`: scipy's DOP853 through its public API, over the C or the numpy
   dynamics, for inputs given as functions of time and as the test oracle.
 
 Both take the same integrator steps (the compiled DOP853 is scipy's algorithm with its
@@ -66,16 +66,16 @@ def _held_vector(inputs: PiecewiseInputs) -> np.ndarray:
 
 
 class Stepper(Protocol):
-    """How a :class:`Simulator` advances its state and evaluates its outputs: the whole interface,
+    """How a `Simulator` advances its state and evaluates its outputs: the whole interface,
     so that the Simulator never asks which stepper it holds.
 
-    The rules for a stepper (:class:`CompiledStepper` and :class:`ScipyStepper` follow them):
+    The rules for a stepper (`CompiledStepper` and `ScipyStepper` follow them):
 
     - it owns its inputs (``inputs``) and evaluates the outputs with them, the inputs it integrates
-      with (after :meth:`set_inputs`, held inputs carry the support point's x on);
+      with (after `set_inputs`, held inputs carry the support point's x on);
     - a failure raises IntegrationError and leaves it at its last good time and state;
     - the outputs are in OUTPUT_NAMES order, contact_ok as 1.0 / 0.0 in lists and tables and as a
-      bool in :meth:`outputs`;
+      bool in `outputs`;
     - it checks the inputs' ranges at the times it evaluates them (InputError).
     """
 
@@ -94,7 +94,7 @@ class Stepper(Protocol):
     def copy(self) -> Stepper: ...
     def advance(self, t_target: float, max_steps: float) -> None: ...
     def advance_with_outputs(self, t_target: float, max_steps: float) -> np.ndarray | list[float]:
-        """:meth:`advance` to t_target [s] (>= t), then :meth:`output_list` there; IntegrationError also for
+        """`advance` to t_target [s] (>= t), then `output_list` there; IntegrationError also for
         a non-finite output (naming it)."""
     def advance_many(self, times: np.ndarray) -> np.ndarray: ...
     def set_inputs(self, inputs: InputSchedule | PiecewiseInputs) -> bool: ...
@@ -181,7 +181,7 @@ class CompiledStepper:
             raise self._fail(code)
 
     def advance_with_outputs(self, t_target: float, max_steps: float = 1e18) -> np.ndarray:
-        """:meth:`advance`, then the outputs there (OUTPUT_NAMES order; a buffer valid until the
+        """`advance`, then the outputs there (OUTPUT_NAMES order; a buffer valid until the
         next call): one compiled call, as the FMU's doStep (the library checks the outputs)."""
         code = self._lib.castor_sim_advance(self._buffer, t_target, max_steps, self._p_out)
         if code:
@@ -447,10 +447,10 @@ class Simulator:
 
     Args:
         params: castor parameters (initial conditions and tolerances included).
-        inputs: an :class:`InputSchedule` or :class:`PiecewiseInputs`.
+        inputs: an `InputSchedule` or `PiecewiseInputs`.
         t0: initial time [s].
         t_bound: time the integrator may not step past [s] (inf: unbounded).
-        backend: "c", "numpy" or None (:func:`castor.physics.kernel.make_kernel`).
+        backend: "c", "numpy" or None (`castor.physics.kernel.make_kernel`).
     """
 
     def __init__(self, params: Parameters, inputs: InputSchedule | PiecewiseInputs,
@@ -534,7 +534,7 @@ class Simulator:
 
         If the new inputs do not continue the old ones, the state is made consistent with the new
         constraints: y jumps to y_s (rigid support) and the velocities take the mass-weighted least
-        change (an impulse, :attr:`impulse_on_support`).
+        change (an impulse, `impulse_on_support`).
         """
         restarted = self.stepper.set_inputs(inputs)
         self.inputs = inputs
@@ -555,7 +555,7 @@ class Simulator:
         self.stepper.advance(t_target, float(max_steps) if max_steps is not None else 1e18)
 
     def advance_with_outputs(self, t_target: float, max_steps: int | None = None) -> np.ndarray | list[float]:
-        """:meth:`advance` to t_target [s], then the outputs there (OUTPUT_NAMES order, contact_ok as
+        """`advance` to t_target [s], then the outputs there (OUTPUT_NAMES order, contact_ok as
         1.0 / 0.0): the FMU's doStep, one compiled call with the compiled stepper (its result is the
         stepper's buffer, valid until the next call). Raises IntegrationError, also for a non-finite
         output (naming it)."""
@@ -610,7 +610,7 @@ class SimulationResult:
     def to_csv(self, path: str | pathlib.Path) -> pathlib.Path:
         """Write time and all outputs as CSV (header: names, SI units as in OUTPUT_UNITS; numbers as the
         shortest text that reads back exactly, contact_ok as 1.0 / 0.0), whole or not at all
-        (:func:`castor.io.csv_files.write_columns`: a temporary file renamed onto ``path``). Returns the path."""
+        (`castor.io.csv_files.write_columns`: a temporary file renamed onto ``path``). Returns the path."""
         return write_columns(path, ["time", *self.data], [self.t, *self.data.values()])
 
 
@@ -627,18 +627,18 @@ def simulate(params: Parameters | None = None, *, t_end: float = DEFAULT_EXPERIM
         delta_dot_0: initial steer rate [rad/s] (default ``params.delta_dot_0``).
         t_eval: output times [s], increasing, within [0, t_end].
         backend: "c" (compiled kernel), "numpy", or None for the default (see
-            :mod:`castor.physics.kernel`).
+            `castor.physics.kernel`).
         **inputs: the inputs by their catalogue names (docs/fmu_interface.md; default: their start
             values), e.g. ``v`` [m/s], ``F_load`` [N], ``M_steer`` [N m], ``delta_command`` [rad].
             v, y_support, vy_support and the inputs held constant (F_load, M_steer, ...) are
-            constants, functions of time, or :class:`~castor.spec.inputs.Steps` (jumps at
+            constants, functions of time, or `Steps` (jumps at
             breakpoints, applied as the FMU applies an input change at a communication point).
             y_support and vy_support: constants give a ramp from y_support at t = 0; a function
             without vy_support is differentiated numerically. psi_support, r_support, rd_support:
             the support's heading [rad] at t = 0, yaw rate [rad/s] and yaw acceleration [rad/s2];
             ax_support, ay_support: the support point's acceleration along the support's axes
             [m/s2]. Numbers, held from t = 0 as over one FMU step
-            (:class:`~castor.spec.inputs.PiecewiseInputs`); when one is nonzero, v, y_support
+            (`PiecewiseInputs`); when one is nonzero, v, y_support
             and vy_support are support-frame values at t = 0 and must be numbers too, and no
             input may be Steps.
 

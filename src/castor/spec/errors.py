@@ -47,7 +47,7 @@ class InputError(CastorError, ValueError):
 class OperatingPointError(InputError):
     """The operating point of a linearization or a sweep (speed v, load F_load) is outside the
     model's range: the catalogue's, the contact condition or the tyre's minimum speed
-    (:mod:`castor.physics.operating_point`). Not tied to a time, unlike its base class.
+    (`castor.physics.operating_point`). Not tied to a time, unlike its base class.
 
     Attributes:
         name: the input's name (v or F_load). value: the refused value.

@@ -13,7 +13,7 @@ A gear file is a flat TOML table of catalogue names (``castor params`` lists the
 A unit is never converted: one that is not the catalogue's (``"12 cm"`` for trail) is refused, as
 are unknown names (with the closest names), values of the wrong type or out of the catalogue's
 range, each by name and line. The presets (``--gear table1``, ``--gear somieski``) are gear files
-shipped with the package (:mod:`castor.spec.presets`).
+shipped with the package (`castor.spec.presets`).
 """
 
 from __future__ import annotations
@@ -177,7 +177,7 @@ def _toml_value(var: Variable, value: float | bool) -> str:
 def gear_file_text(parameters: dict[str, float | bool], inputs: dict[str, float], description: str = "",
                    every_parameter: bool = True) -> str:
     """A gear file of ``parameters`` (every catalogue parameter, the defaults where not given, unless
-    ``every_parameter`` is False) and ``inputs``; :func:`parse_gear_text` reads it back to the same values."""
+    ``every_parameter`` is False) and ``inputs``; `parse_gear_text` reads it back to the same values."""
     out = ["# castor gear file: values in the catalogue's units (castor params); a string holds a number and its",
            "# unit, which is checked, never converted. castor COMMAND --gear THIS_FILE runs a command on it."]
     if description:

@@ -4,9 +4,9 @@ The support (the vehicle that carries the hinge A) moves in the plane as a rigid
 psi_support, yaw rate r_support, yaw acceleration rd_support; its point S (where A is mounted) has
 the velocity components v (forward) and vy_support (lateral) in the support frame, and lies at
 (x_support, y_support) in the ground frame (docs/model.md section 3). An input schedule is
-evaluated at a time t and gives an :class:`InputValues` with the rates that the constraint
-equations need. The inputs are the catalogue's (:data:`castor.spec.variables.INPUTS`), under
-its names; their fields are generated (:mod:`castor.spec.input_fields`).
+evaluated at a time t and gives an `InputValues` with the rates that the constraint
+equations need. The inputs are the catalogue's (`castor.spec.variables.INPUTS`), under
+its names; their fields are generated (`castor.spec.input_fields`).
 """
 
 from __future__ import annotations
@@ -43,9 +43,9 @@ class InputValues(InstantFields):
     Velocities are support-frame components of the support point's velocity; v_dot and
     vy_support_dot are the time derivatives of those components, which the physics reads. The
     inputs' fields are the values a master would set at this instant: for a held motion
-    (:class:`PiecewiseInputs`) ax_support and ay_support are the acceleration along the support's
+    (`PiecewiseInputs`) ax_support and ay_support are the acceleration along the support's
     axes there (ax_support = v_dot - r_support vy_support, ay_support = vy_support_dot + r_support v);
-    an :class:`InputSchedule` of functions of time leaves them at 0. With psi_support = r_support =
+    an `InputSchedule` of functions of time leaves them at 0. With psi_support = r_support =
     rd_support = 0 every field means what it meant before the support could yaw.
     """
 
@@ -111,7 +111,7 @@ class Steps:
     communication points: ``Steps(40.0, {0.5: 30.0})`` is 40 before t = 0.5 s and 30 from
     there on.
 
-    :func:`castor.simulate` integrates up to each breakpoint, then applies the jump
+    `castor.simulate` integrates up to each breakpoint, then applies the jump
     as the FMU does (the mass-weighted least change of the velocities, an impulse).
     Calling it gives the value at t (right-continuous).
     """
@@ -149,7 +149,7 @@ class InputSchedule:
     may be functions of time. ``y_support`` with ``vy_support=None`` is differentiated numerically;
     constant ``y_support`` and ``vy_support`` mean the ramp y_support + vy_support t. The other
     inputs of the support's motion (yaw, accelerations) are numbers held from t = 0
-    (:class:`PiecewiseInputs`' semantics).
+    (`PiecewiseInputs`' semantics).
     """
 
     def __init__(self, **signals: Signal | None) -> None:
@@ -232,7 +232,7 @@ class PiecewiseInputs(HeldFields):
     the accelerations (ax_support, ay_support: components of the acceleration along the support's
     axes) give at t0: v(tau) = v + (ax_support + r_support vy_support) tau, vy(tau) = vy_support +
     (ay_support - r_support v) tau. The support point travels by the integral of that velocity
-    (:func:`support_travel`) from (x_support, y_support) in the ground frame. Without yaw and
+    (`support_travel`) from (x_support, y_support) in the ground frame. Without yaw and
     forward acceleration this is v constant and y(t) = y_support + vy_support tau +
     ay_support tau^2 / 2, as before the support could yaw.
 
@@ -282,7 +282,7 @@ class PiecewiseInputs(HeldFields):
 
     def continued(self, t: float) -> PiecewiseInputs:
         """This signal held from t [s] on, as a communication step starting at t takes it: the
-        FMU inputs whose held motion continues this one (:meth:`continues` holds): every input's
+        FMU inputs whose held motion continues this one (`continues` holds): every input's
         instantaneous value at t."""
         u = self.at(t)
         return PiecewiseInputs(t, **{n: getattr(u, n) for n in INPUT_NAMES}, x_support=u.x_support)

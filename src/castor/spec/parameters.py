@@ -50,10 +50,10 @@ def trail_from_offset(R_wheel: float, rake: float, offset: float) -> float:
 class Parameters:
     """Physical and numerical parameters of the 3D castor (SI units).
 
-    Construction validates every field and raises :class:`ParameterError`
+    Construction validates every field and raises `ParameterError`
     (a ``ValueError``) naming the parameter, its value and the allowed range.
     The defaults, units and ranges are the variable catalogue's
-    (:mod:`castor.spec.variables`, the table in docs/fmu_interface.md).
+    (`castor.spec.variables`, the table in docs/fmu_interface.md).
     """
 
     m_arm: float = START["m_arm"]         # trailing-arm mass [kg]
@@ -151,8 +151,8 @@ class Parameters:
 
     @classmethod
     def tilted_axis(cls, **changes: Any) -> Parameters:
-        """The paper's tilted steer axis (Fig. 11): rake = 0.47 rad (:data:`TILTED_RAKE`) with Table 1's
-        trail, 0.0874 m (:data:`TILTED_TRAIL`)."""
+        """The paper's tilted steer axis (Fig. 11): rake = 0.47 rad (`TILTED_RAKE`) with Table 1's
+        trail, 0.0874 m (`TILTED_TRAIL`)."""
         return cls(rake=TILTED_RAKE, trail=TILTED_TRAIL).replace(**changes)
 
     @classmethod

@@ -2,12 +2,12 @@
 
 One preset API (docs/model.md section 7):
 
-- :func:`gear` gives a gear's parameters (as changes from the defaults, Table 1) and the inputs
+- `gear` gives a gear's parameters (as changes from the defaults, Table 1) and the inputs
   it runs with, e.g. Somieski's normal force; the command line's ``--gear`` is this. The gears are
-  gear files shipped in ``gears/`` (:mod:`castor.spec.gear_files`), written from
-  :data:`PRESET_SOURCES` by ``python -m castor.spec.presets``; a user's gear file NAME.toml is
+  gear files shipped in ``gears/`` (`castor.spec.gear_files`), written from
+  `PRESET_SOURCES` by ``python -m castor.spec.presets``; a user's gear file NAME.toml is
   read the same way;
-- :func:`figure_presets` gives the curves of a paper figure, each figure varying one
+- `figure_presets` gives the curves of a paper figure, each figure varying one
   parameter over three values, on a gear (Table 1 by default);
 - ``Parameters.table1``, ``Parameters.tilted_axis`` and ``Parameters.with_offset`` are the
   named constructors of Table 1 and its tilted steer axis.
@@ -186,7 +186,7 @@ def gear_file(name: str) -> GearFile:
 
 def gear(name: str) -> tuple[dict[str, float | bool], dict[str, float]]:
     """(the parameters that differ from the defaults, the inputs) of the gear ``name``: a preset
-    (:data:`GEARS`) or a gear file NAME.toml (:func:`gear_file`)."""
+    (`GEARS`) or a gear file NAME.toml (`gear_file`)."""
     spec = gear_file(name)
     params: dict[str, float | bool] = {}
     inputs: dict[str, float] = {}
@@ -198,7 +198,7 @@ def gear(name: str) -> tuple[dict[str, float | bool], dict[str, float]]:
 
 
 def preset_text(name: str) -> str:
-    """The gear file of the preset ``name`` as its source writes it (:data:`PRESET_SOURCES`)."""
+    """The gear file of the preset ``name`` as its source writes it (`PRESET_SOURCES`)."""
     description, values, every_parameter = PRESET_SOURCES[name]
     params, inputs = values()
     return gear_file_text(params, inputs, description, every_parameter=every_parameter)

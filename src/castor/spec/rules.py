@@ -1,18 +1,18 @@
 """The rules a parameter set keeps beyond each value's range: one table for Python and C.
 
-Each :class:`Rule` says when it is broken (an expression of the parameters), which
+Each `Rule` says when it is broken (an expression of the parameters), which
 parameter a refusal names, and what it allows, with the numbers it quotes.
-:class:`castor.spec.parameters.Parameters` evaluates the table here; the generator
-:mod:`castor.native.rule_code` translates the same expressions and texts into C
+`castor.spec.parameters.Parameters` evaluates the table here; the generator
+`castor.native.rule_code` translates the same expressions and texts into C
 (``castor_rules.c``), which the FMUs'
 component checks with. So the Python API and both FMUs refuse the same sets in the same
 words, with or without a C compiler, and no rule is written twice.
 
 The expressions are Python syntax over the parameter names, the derived quantities of
-:data:`DERIVED`, numbers, ``and``/``or``/``not``, comparisons, ``+ - * /`` and
-``cos``/``sin``/``tan``: the subset that :mod:`castor.native.layout` writes as C. The
+`DERIVED`, numbers, ``and``/``or``/``not``, comparisons, ``+ - * /`` and
+``cos``/``sin``/``tan``: the subset that `castor.native.layout` writes as C. The
 texts are printf formats (``%g``, ``%.4g``, ``%s``) that Python's ``%`` and C's
-``snprintf`` write alike, their arguments expressions too, or :data:`OTHERS` (the rule's
+``snprintf`` write alike, their arguments expressions too, or `OTHERS` (the rule's
 other blamed parameters as ``name = value``).
 
 A leaf module (standard library only).
@@ -44,7 +44,7 @@ DERIVED: dict[str, str] = {
 
 @dataclass(frozen=True)
 class Rule:
-    """A combination the parameters must keep (or, in :data:`WARNINGS`, one that is said)."""
+    """A combination the parameters must keep (or, in `WARNINGS`, one that is said)."""
 
     name: str
     broken: str                       # an expression: true when the parameters break the rule
@@ -103,7 +103,7 @@ def _names(expression: str) -> set[str]:
 
 
 def evaluate(expression: str, values: Mapping[str, float]) -> Any:
-    """The value of a rule's expression (or a quoted name, 'I_arm_x', or a name of :data:`DERIVED`) for
+    """The value of a rule's expression (or a quoted name, 'I_arm_x', or a name of `DERIVED`) for
     the parameter ``values``."""
     scope: dict[str, object] = dict(values)
     for name, derived in DERIVED.items():       # in order: each may use the ones before
@@ -141,5 +141,5 @@ def allowed(rule: Rule, values: Mapping[str, float], name: str) -> str:
 
 
 def warnings_of(values: Mapping[str, float]) -> list[str]:
-    """The texts of the :data:`WARNINGS` that ``values`` raise, in table order."""
+    """The texts of the `WARNINGS` that ``values`` raise, in table order."""
     return [allowed(w, values, w.blame[0]) for w in WARNINGS if broken(w, values)]

@@ -1,13 +1,13 @@
 """What the C layer and Python share besides the variable catalogue: statuses and the saved state.
 
-The generator :mod:`castor.native.layout` writes these into ``csrc/castor_layout.h``,
+The generator `castor.native.layout` writes these into ``csrc/castor_layout.h``,
 so that C and Python read the same numbers from one place:
 
-- :class:`Status`: the status every call of the co-simulation component returns (the
+- `Status`: the status every call of the co-simulation component returns (the
   values of FMI's statuses, which the glue passes on as they are);
-- :class:`StepStatus`: why an integration stopped (the compiled integrator's codes);
-- :class:`Phase`: the component's life-cycle phases (the saved state records one);
-- :data:`STATE_FIELDS`: the serialized FMU state, field by field (docs/fmu_interface.md,
+- `StepStatus`: why an integration stopped (the compiled integrator's codes);
+- `Phase`: the component's life-cycle phases (the saved state records one);
+- `STATE_FIELDS`: the serialized FMU state, field by field (docs/fmu_interface.md,
   "Saved states"). Its format version is a hash of this schema and of the
   catalogue's parameter and input names, so a change of the record cannot forget
   to change the version.

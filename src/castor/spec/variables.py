@@ -2,7 +2,7 @@
 
 One line per variable: name, causality, type, unit, start (default), allowed
 range and description (docs/ and the README's variable table). It drives
-the validation of :class:`~castor.spec.parameters.Parameters` and of the
+the validation of `Parameters` and of the
 inputs, the FMU slave's registrations, the XML post-processing (units,
 min/max) and the README table. A leaf module: it imports nothing of the
 model, so every other module may import it.
@@ -301,7 +301,7 @@ def typed_value(var: Variable, value: object) -> float | int | bool:
     """``value`` (a number, a numpy scalar or text) as the variable's type; ValueError naming it.
 
     Boolean: a bool, 0 or 1, or the text true/false/1/0 (any case). Integer: an integral number or
-    its text. Real: anything float() takes. The range is not checked here (:func:`in_range`).
+    its text. Real: anything float() takes. The range is not checked here (`in_range`).
     """
     if var.is_boolean:
         if isinstance(value, str):
