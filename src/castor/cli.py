@@ -49,6 +49,8 @@ examples:
                --scheduler tcp://127.0.0.1:8786
   castor map --speeds 1:40:40 --sigmas 0:150:31 --out out/map.csv --plot out/map.png
   castor planar --speeds 5,20,40
+  castor atlas --vary sigma=10:120:30 --vary trail=0.05:0.2:30 --speeds 0:80:100 --out atlas.nc
+  castor plot-atlas atlas.nc --x trail --y sigma --at v=40 --plot atlas_v40.png
   castor critical --set trail=0.12 --set m_arm=25 --set m_wheel=12 --set sigma=15 --fix sigma --up-to 80
   castor params damping                           # the catalogue: names, units, defaults, ranges
   castor params --set trail=0.12 --write gear.toml && castor critical --gear gear.toml
@@ -815,6 +817,130 @@ def _add_critical_parser(sub, common) -> None:
     p.set_defaults(func=cmd_critical)
 
 
+# ---------------------------------------------------------------- castor atlas, plot-atlas (design-space atlases)
+def _atlas_extra(what: str) -> None:
+    """CliError naming the [atlas] extra when its packages are missing."""
+    import importlib.util
+    missing = [m for m in ("xarray", "h5netcdf", "zarr") if importlib.util.find_spec(m) is None]
+    if missing:
+        raise CliError(f"{what} needs {', '.join(missing)}: pip install 'castor-shimmy[atlas]'")
+
+
+def _parse_at(items: Sequence[str]) -> dict[str, float]:
+    at: dict[str, float] = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        try:
+            if not sep or not name.strip():
+                raise ValueError
+            at[name.strip()] = float(text)
+        except ValueError:
+            raise CliError(f"--at {item!r} is malformed: allowed NAME=VALUE (a dimension of the atlas)") from None
+    return at
+
+
+def _plot_atlas(path, x: str | None, y: str | None, at: dict[str, float], quantity: str | None, plot: str) -> str:
+    from castor.analysis.atlas import open_atlas
+    from castor.analysis.atlas_plots import atlas_slice, plot_atlas_slice
+    ds = open_atlas(path)
+    dims = list(ds["zeta"].dims)
+    x = x or dims[0]
+    y = y or next(d for d in dims if d != x and d not in at)
+    plot_atlas_slice(atlas_slice(ds, x, y, at, quantity), path=plot)
+    return plot
+
+
+def cmd_atlas(args: argparse.Namespace) -> int:
+    from castor.analysis.atlas import MAX_AXES, AtlasSpec, _check_output, check_axes, compute_atlas, parse_vary
+    _atlas_extra("castor atlas")
+    params, inputs = _settings(args)
+    base = _base_parameters(params)
+    F_load = _sweep_load(inputs)
+    if not args.vary:
+        raise CliError("--vary NAME=START:STOP:COUNT is needed: 1 to 4 parameters to vary (e.g. --vary sigma=10:120:30)")
+    if len(args.vary) > MAX_AXES:
+        raise CliError(f"--vary given {len(args.vary)} times: allowed 1 to {MAX_AXES} parameters")
+    axes = tuple(parse_vary(item) for item in args.vary)
+    speeds = _speeds(args.speeds)
+    check_axes(axes, len(speeds))
+    for a in axes:
+        if a.name in params and a.name in {i.partition("=")[0].strip() for i in args.set}:
+            raise CliError(f"--set {a.name} and --vary {a.name}: allowed one of them")
+    _workers(args)
+    if args.chunk_points < 1:
+        raise CliError(f"--chunk-points {args.chunk_points} is invalid: allowed >= 1")
+    out = pathlib.Path(args.out)
+    _check_output(out)
+    if out.suffix.lower() == ".zarr":
+        import importlib.util
+        if importlib.util.find_spec("dask") is None:
+            raise CliError("--out .zarr needs dask: pip install 'castor-shimmy[atlas]'")
+        if out.exists() and not out.is_dir():
+            raise CliError(f"--out {out} is not a Zarr folder: refusing to replace it")
+    else:
+        check_output_path(out, "--out", (".nc",))
+    _check_outputs([], [args.plot])
+    if args.at and not args.plot:
+        raise CliError("--at needs --plot (the slice to draw)")
+    spec = AtlasSpec(base, axes, speeds, F_load, getattr(args, "gear", "table1"), args.chunk_points)
+    summary = compute_atlas(spec, out, workers=args.workers or 1, scheduler=args.scheduler,
+                            connect_timeout=args.connect_timeout, progress=not args.quiet)
+    print(out)
+    print(f"{summary['points']} points in {summary['chunks']} chunks, {summary['wall_time_s']:.3g} s "
+          f"({summary['execution']}); {summary['points_refused']} refused, "
+          f"{summary['points_no_oscillatory_mode']} without an oscillatory mode")
+    if args.plot:
+        print(_plot_atlas(out, args.x, args.y, _parse_at(args.at), args.of, args.plot))
+    return 0
+
+
+def cmd_plot_atlas(args: argparse.Namespace) -> int:
+    _atlas_extra("castor plot-atlas")
+    path = pathlib.Path(args.atlas)
+    if not path.exists():
+        raise CliError(f"atlas {path} not found")
+    _check_outputs([], [args.plot])
+    print(_plot_atlas(path, args.x, args.y, _parse_at(args.at), args.of, args.plot))
+    return 0
+
+
+def _add_atlas_parsers(sub, common, parallel) -> None:
+    from castor.analysis.atlas import CHUNK_POINTS, MAX_AXES
+    from castor.analysis.atlas_plots import QUANTITIES
+    p = sub.add_parser("atlas", help=f"a design-space atlas: the dominant mode over 1 to {MAX_AXES} parameters and "
+                       "speed, and the critical speeds, to netCDF or Zarr",
+                       epilog="example: castor atlas --vary sigma=10:120:30 --vary trail=0.05:0.2:30 --speeds 0:80:100 "
+                              "--out atlas.nc --plot atlas.png")
+    common(p, fmu=False)
+    p.add_argument("--vary", action="append", default=[], metavar="NAME=START:STOP:COUNT",
+                   help=f"a parameter and its values (START:STOP:COUNT or A,B,C); 1 to {MAX_AXES} of them")
+    p.add_argument("--speeds", default="0:80:81", help="START:STOP:COUNT or A,B,C [m/s] (default 0:80:81)")
+    p.add_argument("--out", required=True, help="the atlas: a .nc (netCDF-4) file or a .zarr folder")
+    p.add_argument("--chunk-points", type=int, default=CHUNK_POINTS,
+                   help=f"grid cells per chunk, computed and written at a time (default {CHUNK_POINTS})")
+    p.add_argument("--plot", default=None, help="PNG of a 2-D slice (as castor plot-atlas draws it)")
+    _slice_options(p, QUANTITIES)
+    parallel(p)
+    p.set_defaults(func=cmd_atlas)
+
+    p = sub.add_parser("plot-atlas", help="a 2-D slice of an atlas: a map of zeta, of the least zeta, or the "
+                       "critical-speed surface",
+                       epilog="example: castor plot-atlas atlas.nc --x trail --y sigma --at v=40 --plot slice.png")
+    p.add_argument("atlas", help="the atlas (.nc or .zarr) castor atlas wrote")
+    p.add_argument("--plot", required=True, help="the PNG (or PDF, SVG) to write")
+    _slice_options(p, QUANTITIES)
+    p.set_defaults(func=cmd_plot_atlas)
+
+
+def _slice_options(p: argparse.ArgumentParser, quantities) -> None:
+    p.add_argument("--x", default=None, help="the slice's x axis: a varied parameter or v (default the first)")
+    p.add_argument("--y", default=None, help="the slice's y axis (default the next dimension not held)")
+    p.add_argument("--at", action="append", default=[], metavar="NAME=VALUE",
+                   help="hold a dimension at its grid value nearest VALUE (v=40: zeta at 40 m/s); repeatable")
+    p.add_argument("--of", default=None, choices=tuple(quantities),
+                   help="zeta (default when v is held or an axis), least_zeta (default otherwise) or v_critical")
+
+
 # ---------------------------------------------------------------- castor cosim (a vehicle with castors)
 def _cosim_fmus(args: argparse.Namespace) -> tuple[pathlib.Path, pathlib.Path]:
     """Castor.fmu and Vehicle.fmu for --write-system: the given ones, or build/'s (built when missing)."""
@@ -1048,6 +1174,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_report)
     _add_critical_parser(sub, common)
+    _add_atlas_parsers(sub, common, parallel)
     _add_params_parser(sub, gear_option)
     _add_cosim_parser(sub)
     return parser

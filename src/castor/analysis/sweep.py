@@ -41,7 +41,7 @@ from castor.spec.variables import by_name, closest_names, in_range, range_text
 # point is evaluated: parsing and checking a sweep's arguments stays light (the CLI's errors are quick)
 
 __all__ = ["SweepRow", "SweepResult", "sweep", "process_pool", "evaluate_point", "parse_speeds", "parse_grid",
-           "CSV_COLUMNS", "SchedulerError", "WorkerPool", "check_sweep_size", "MAX_GRID", "MAX_POINTS",
+           "CSV_COLUMNS", "SchedulerError", "connect_scheduler", "WorkerPool", "check_sweep_size", "MAX_GRID", "MAX_POINTS",
            "FIT_DELTA_DOT_0", "FIT_WINDOW", "FIT_DURATION", "FIT_STEP"]
 
 CSV_COLUMNS = ("v", "parameter", "value", "method", "omega_s", "zeta", "omega_n", "ok", "reason")
@@ -281,16 +281,23 @@ class SchedulerError(CastorError, RuntimeError):
     """The Dask scheduler could not be reached."""
 
 
-def _dask_results(scheduler: str, tasks: list, progress: bool, desc: str, timeout: float) -> list:
-    """Results of the tasks on a Dask cluster, in order, with a progress bar as futures complete."""
+def connect_scheduler(scheduler: str, timeout: float):
+    """A dask.distributed Client of the scheduler at ``scheduler`` ("tcp://host:8786"); SchedulerError
+    when dask is not installed or no scheduler answers within ``timeout`` seconds."""
     try:
-        from dask.distributed import Client, as_completed
+        from dask.distributed import Client
     except ImportError:
         raise SchedulerError("--scheduler needs dask[distributed]: pip install 'castor-shimmy[dask]'") from None
     try:
-        client = Client(scheduler, timeout=f"{timeout}s")
+        return Client(scheduler, timeout=f"{timeout}s")
     except (OSError, TimeoutError) as exc:
         raise SchedulerError(f"no Dask scheduler reachable at {scheduler} within {timeout:g} s ({exc})") from None
+
+
+def _dask_results(scheduler: str, tasks: list, progress: bool, desc: str, timeout: float) -> list:
+    """Results of the tasks on a Dask cluster, in order, with a progress bar as futures complete."""
+    client = connect_scheduler(scheduler, timeout)
+    from dask.distributed import as_completed
     with client:
         futures = client.map(_evaluate_task, tasks, pure=False)
         index = {f.key: i for i, f in enumerate(futures)}

@@ -1,0 +1,164 @@
+"""Many gears over many speeds, chunk by chunk: the evaluation that atlases and tolerance studies share.
+
+A chunk is a block of gears (a base gear with some of its parameters replaced, one row of values per
+gear) and a list of speeds. `evaluate_chunk` returns, for every gear and speed, the dominant
+(least damped oscillatory) mode's damping ratio zeta [-] and damped frequency omega_s [rad/s], and a
+status: `STATUS_OK`, `STATUS_REFUSED` (the gear is no valid gear, loses contact, or the elastic tyre
+runs below its minimum speed) or `STATUS_NO_MODE` (no oscillatory mode at that speed). zeta and
+omega_s are NaN where the status is not OK.
+
+`run_chunks` evaluates a sequence of chunks serially, on a pool of local processes or on a Dask
+cluster, and yields the results in the chunks' order with at most a few chunks in flight (memory
+stays bounded whatever the number of chunks). Each chunk's result depends on that chunk alone, so
+the three ways give bit-identical results.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections import deque
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from concurrent.futures import Future
+from dataclasses import dataclass
+
+import numpy as np
+
+from castor.physics.linearization import dominant_mode
+from castor.physics.operating_point import check_contact, tyre_speed_refusal
+from castor.spec.errors import CastorError, OperatingPointError
+from castor.spec.parameters import Parameters
+from castor.spec.variables import by_name, typed_value
+
+__all__ = ["Chunk", "ChunkResult", "evaluate_chunk", "run_chunks", "critical_speed", "STATUS_OK",
+           "STATUS_REFUSED", "STATUS_NO_MODE", "STATUS_MEANINGS", "IN_FLIGHT_PER_WORKER"]
+
+STATUS_OK = 0            # the dominant mode's zeta and omega_s are given
+STATUS_REFUSED = 1       # no valid gear, no contact, or the elastic tyre below its minimum speed
+STATUS_NO_MODE = 2       # the linearization has no oscillatory mode at that speed
+STATUS_MEANINGS = ("ok", "refused", "no_oscillatory_mode")
+IN_FLIGHT_PER_WORKER = 2  # chunks submitted ahead per worker: enough to keep it busy, few to hold
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """A block of gears over speeds: ``base`` (a Parameters dict) with the parameters ``names`` set to
+    each row of ``values`` (shape (gears, len(names)), catalogue units), at ``speeds`` [m/s] under the
+    vertical load ``F_load`` [N]."""
+
+    base: dict
+    names: tuple[str, ...]
+    values: np.ndarray
+    speeds: np.ndarray
+    F_load: float = 0.0
+
+
+@dataclass(frozen=True)
+class ChunkResult:
+    """zeta [-], omega_s [rad/s] and status (module docstring), each of shape (gears, speeds)."""
+
+    zeta: np.ndarray
+    omega_s: np.ndarray
+    status: np.ndarray
+
+
+def _gear(base: dict, names: Sequence[str], row: np.ndarray) -> Parameters | None:
+    """The gear of one row, or None when it is no valid gear (a rule across parameters refuses it)."""
+    try:
+        with warnings.catch_warnings():          # a grid passes through odd bodies (InertiaWarning)
+            warnings.simplefilter("ignore")
+            return Parameters(**{**base, **{n: typed_value(by_name(n), float(x)) for n, x in zip(names, row)}})
+    except (ValueError, CastorError):
+        return None
+
+
+def evaluate_chunk(chunk: Chunk) -> ChunkResult:
+    """The dominant mode of every gear of ``chunk`` at every speed, by the linearization about
+    straight rolling (`castor.physics.linearization.dominant_mode`)."""
+    values = np.atleast_2d(np.asarray(chunk.values, dtype=float))
+    speeds = np.asarray(chunk.speeds, dtype=float)
+    shape = (values.shape[0], speeds.size)
+    zeta, omega = np.full(shape, math.nan), np.full(shape, math.nan)
+    status = np.full(shape, STATUS_REFUSED, dtype=np.int8)
+    for i, row in enumerate(values):
+        p = _gear(chunk.base, chunk.names, row)
+        if p is None:
+            continue
+        try:
+            check_contact(p, chunk.F_load)
+        except OperatingPointError:
+            continue
+        for j, v in enumerate(speeds):
+            if tyre_speed_refusal(p, float(v)):
+                continue
+            try:
+                m = dominant_mode(p, float(v), chunk.F_load)
+            except OperatingPointError:
+                continue
+            except ValueError:                     # no oscillatory mode
+                status[i, j] = STATUS_NO_MODE
+                continue
+            zeta[i, j], omega[i, j], status[i, j] = m.zeta, m.omega_s, STATUS_OK
+    return ChunkResult(zeta, omega, status)
+
+
+def critical_speed(speeds: np.ndarray, zeta: np.ndarray) -> np.ndarray:
+    """The lowest speed [m/s] at which each row of ``zeta`` (gears x speeds) turns unstable: the lowest
+    speed itself when zeta < 0 there, else the first crossing of zeta from > 0 to < 0 between two grid
+    speeds, linearly interpolated (as `castor.analysis.stability.critical_speeds` brackets its roots,
+    without the root search); NaN when zeta stays >= 0 (or undefined) over the speeds."""
+    z = np.atleast_2d(zeta)
+    v = np.asarray(speeds, dtype=float)
+    out = np.full(z.shape[0], math.nan)
+    if v.size == 0:
+        return out
+    at_start = z[:, 0] < 0
+    out[at_start] = v[0]
+    if v.size > 1:
+        z0, z1 = z[:, :-1], z[:, 1:]
+        with np.errstate(invalid="ignore"):
+            down = (z0 > 0) & (z1 < 0)
+        found = down.any(axis=1) & ~at_start
+        k = down.argmax(axis=1)[found]
+        a, b = z0[found, k], z1[found, k]
+        out[found] = v[k] + (v[k + 1] - v[k]) * a / (a - b)
+    return out
+
+
+def _dask_futures(scheduler: str, timeout: float) -> tuple[Callable[[Chunk], Future], Callable[[bool], None]]:
+    from .sweep import connect_scheduler
+    client = connect_scheduler(scheduler, timeout)
+    return (lambda chunk: client.submit(evaluate_chunk, chunk, pure=False)), (lambda failed: client.close())
+
+
+def run_chunks(chunks: Iterable[Chunk], workers: int = 1, scheduler: str | None = None,
+               connect_timeout: float = 10.0) -> Iterator[ChunkResult]:
+    """`evaluate_chunk` of each chunk, in order: in this process (``workers`` 1), on a pool of
+    ``workers`` spawned processes (`castor.analysis.sweep.process_pool`) or on the Dask cluster at
+    ``scheduler``; at most `IN_FLIGHT_PER_WORKER` chunks per worker are in flight at a time."""
+    if scheduler:
+        submit, close = _dask_futures(scheduler, connect_timeout)
+        limit = IN_FLIGHT_PER_WORKER * 4
+    elif workers > 1:
+        from .sweep import process_pool
+        pool = process_pool(workers)
+        submit, limit = (lambda chunk: pool.submit(evaluate_chunk, chunk)), IN_FLIGHT_PER_WORKER * workers
+
+        def close(failed: bool) -> None:
+            pool.shutdown_now() if failed else pool.shutdown()
+    else:
+        for chunk in chunks:
+            yield evaluate_chunk(chunk)
+        return
+    pending: deque = deque()
+    failed = True
+    try:
+        for chunk in chunks:
+            pending.append(submit(chunk))
+            if len(pending) >= limit:
+                yield pending.popleft().result()
+        while pending:
+            yield pending.popleft().result()
+        failed = False
+    finally:
+        close(failed)
