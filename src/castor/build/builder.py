@@ -15,6 +15,9 @@ and differ only in the layer that meets the host:
 The pythonfmu FMUs (Castor, Chassis, Vehicle) share one recipe (`PythonFmu`,
 `_build_pythonfmu`): each gives its members, the recipe adds the patched export layer and the GUID.
 
+Every FMU carries ``documentation/index.html`` (`castor.build.documentation`), written from its model
+description and a brief of its model (`_with_documentation`).
+
 Builds are reproducible (sorted members with fixed dates and modes, a GUID derived from the
 content, the generation date from ``$SOURCE_DATE_EPOCH`` or left out) and atomic (a unique
 temporary file renamed onto the destination). Every FMU carries its GUID, and its binaries
@@ -36,13 +39,15 @@ import tempfile
 import uuid
 import warnings
 import zipfile
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from types import ModuleType
 from typing import Any
 
 from castor.io.csv_files import OutputError
 from castor.spec.defaults import DEFAULT_CHASSIS_PATH, DEFAULT_FMU_PATH, DEFAULT_NATIVE_PATH, DEFAULT_VEHICLE_PATH
+
+from .documentation import CASTOR_BRIEF, CHASSIS_BRIEF, DOCUMENTATION_PATH, VEHICLE_BRIEF, ModelBrief, fmu_documentation
 
 __all__ = ["build_fmu", "build_native_fmu", "build_chassis_fmu", "build_vehicle_fmu", "SLAVE_SCRIPT", "CHASSIS_SCRIPT",
            "slave_script", "NativePlatformWarning", "package_version"]
@@ -173,6 +178,13 @@ def _model_description(identifier: str, needs_tool: bool, structure: dict, sourc
                                     source_files, tool, _generation_date()).encode("utf-8")
 
 
+def _with_documentation(members: dict[str, bytes], brief: ModelBrief, platforms: Sequence[str]) -> dict[str, bytes]:
+    """The members with ``documentation/index.html`` (`castor.build.documentation.fmu_documentation`) written
+    from their model description (its GUID still the placeholder: the page is part of the hashed content)
+    and ``brief``, for an FMU with binaries for ``platforms``."""
+    return {**members, DOCUMENTATION_PATH: fmu_documentation(members["modelDescription.xml"], brief, platforms)}
+
+
 def _with_guid(members: dict[str, bytes], extra: Callable[[str], dict[str, bytes]]) -> dict[str, bytes]:
     """The members with the content GUID in the model description, plus ``extra(guid)`` (the members
     that carry the GUID themselves and so are not part of its hash)."""
@@ -194,6 +206,7 @@ class PythonFmu:
     identifier: str                             # the model identifier: binaries/<platform>/<identifier>.so
     members: Callable[[], dict[str, bytes]]     # every member but the export layer's binary and the GUID file
     platform_hint: str = ""                     # what to do instead on a platform that builds no export layer
+    brief: ModelBrief = field(kw_only=True)     # the prose of its documentation/index.html
 
 
 def _build_pythonfmu(fmu: PythonFmu, dest: str | pathlib.Path) -> pathlib.Path:
@@ -209,6 +222,7 @@ def _build_pythonfmu(fmu: PythonFmu, dest: str | pathlib.Path) -> pathlib.Path:
                            f"not on {platform.system()} {platform.machine()}{fmu.platform_hint}")
     members = fmu.members()
     members[f"binaries/{folder}/{fmu.identifier}.so"] = export_layer_bytes()
+    members = _with_documentation(members, fmu.brief, [folder])
     return _write_zip(dest, _with_guid(members, lambda guid: {GUID_FILE: guid.encode()}))
 
 
@@ -349,7 +363,7 @@ def build_fmu(dest: str | pathlib.Path = DEFAULT_FMU_PATH) -> pathlib.Path:
         return members
 
     return _build_pythonfmu(PythonFmu("Castor", members, "; build CastorNative.fmu with 'castor build --native' "
-                                                         "or use its sources/"), dest)
+                                                         "or use its sources/", brief=CASTOR_BRIEF), dest)
 
 
 # ------------------------------------------------------------------ CastorNative.fmu
@@ -422,6 +436,7 @@ def build_native_fmu(dest: str | pathlib.Path = DEFAULT_NATIVE_PATH) -> pathlib.
             extra[f"binaries/{folder}/{name}"] = _compile_native(compiled, compiler, folder, flags)
         return extra
 
+    members = _with_documentation(members, CASTOR_BRIEF, sorted(targets))
     return _write_zip(dest, _with_guid(members, with_guid))
 
 
@@ -447,7 +462,7 @@ def build_chassis_fmu(dest: str | pathlib.Path = DEFAULT_CHASSIS_PATH) -> pathli
     with the patched export layer in ``binaries/linux64`` (the stock binaries are not shipped)."""
     structure = {"outputs": CHASSIS_OUTPUT_DEPENDENCIES, "initial": CHASSIS_INITIAL_DEPENDENCIES}
     return _build_pythonfmu(PythonFmu("Chassis", lambda: _pythonfmu_builder_members(
-        CHASSIS_SCRIPT, structure, _slave_module(CHASSIS_SCRIPT).VARIABLE_TABLE)), dest)
+        CHASSIS_SCRIPT, structure, _slave_module(CHASSIS_SCRIPT).VARIABLE_TABLE), brief=CHASSIS_BRIEF), dest)
 
 
 # ------------------------------------------------------------------ Vehicle.fmu
@@ -488,4 +503,4 @@ def build_vehicle_fmu(dest: str | pathlib.Path = DEFAULT_VEHICLE_PATH) -> pathli
             {VEHICLE_EQUATIONS: pathlib.Path(str(vehicle.__file__))}, canGetAndSetFMUstate=True,
             canSerializeFMUstate=True)
 
-    return _build_pythonfmu(PythonFmu("Vehicle", members), dest)
+    return _build_pythonfmu(PythonFmu("Vehicle", members, brief=VEHICLE_BRIEF), dest)
