@@ -7,6 +7,7 @@ Public API::
     r = castor.simulate(p, v=40.0, t_end=1.0)    # time histories, r["delta"], r.t
     castor.eigenvalues(p, v=40.0)                # linearized eigenvalues [1/s]
     castor.dominant_mode(p, 40.0).zeta           # shimmy-mode damping ratio
+    castor.eigenvalues_batch(p, [20.0, 40.0], vary={"sigma": [10.0, 30.0]})   # many gears x speeds at once
     castor.planar_from_parameters(p).routh_hurwitz_stable(40.0)
 
 The names are imported on first use (PEP 562), so that ``import castor`` and the
@@ -22,6 +23,7 @@ if TYPE_CHECKING:   # what _LAZY imports on first use, spelt out for type checke
     from .spec.errors import CastorError, InputError, IntegrationError, ParameterError
     from .spec.inputs import Steps
     from .physics.linearization import Mode, dominant_mode, eigenvalues, modes, state_matrix
+    from .physics.batched import EigenvalueBatch, eigenvalues_batch, state_matrices_batch
     from .spec.parameters import Parameters, offset_from_trail, trail_from_offset
     from .physics.planar import PlanarCastor, planar_from_parameters
     from .physics.simulation import OUTPUT_NAMES, SimulationResult, Simulator, simulate
@@ -33,6 +35,7 @@ _LAZY = {
     "Steps": ".spec.inputs",
     **dict.fromkeys(("CastorError", "InputError", "IntegrationError", "ParameterError"), ".spec.errors"),
     **dict.fromkeys(("Mode", "dominant_mode", "eigenvalues", "modes", "state_matrix"), ".physics.linearization"),
+    **dict.fromkeys(("EigenvalueBatch", "eigenvalues_batch", "state_matrices_batch"), ".physics.batched"),
     **dict.fromkeys(("Parameters", "offset_from_trail", "trail_from_offset"), ".spec.parameters"),
     **dict.fromkeys(("PlanarCastor", "planar_from_parameters"), ".physics.planar"),
     **dict.fromkeys(("OUTPUT_NAMES", "SimulationResult", "Simulator", "simulate"), ".physics.simulation"),
@@ -41,6 +44,7 @@ _LAZY = {
 __all__ = [
     "CastorError", "InputError", "IntegrationError", "ParameterError",
     "Mode", "dominant_mode", "eigenvalues", "modes", "state_matrix",
+    "EigenvalueBatch", "eigenvalues_batch", "state_matrices_batch",
     "Parameters", "offset_from_trail", "trail_from_offset",
     "PlanarCastor", "planar_from_parameters",
     "OUTPUT_NAMES", "SimulationResult", "Simulator", "simulate", "Steps",
