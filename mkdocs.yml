@@ -10,6 +10,7 @@ nav:
   - User guide:
       - Running the FMUs: using_the_fmus.md
       - "Where does my gear shimmy?": critical.md
+      - "Design space and tolerances": robustness.md
       - Gear files: gear_files.md
       - "The FMUs: interface and behaviour": fmu_interface.md
       - Model card: model_card.md

@@ -126,7 +126,8 @@ def test_every_command_that_takes_set_takes_a_gear_file(tmp_path, capsys, monkey
     assert {"simulate", "sweep", "figure", "map", "planar", "limit-cycle", "critical", "params"} <= set(commands)
     required = {"simulate": ["--out", "x.csv"], "sweep": ["--param", "sigma", "--values", "1", "--out", "x.csv"],
                 "figure": ["6", "--out", "x.csv"], "map": ["--out", "x.csv"], "limit-cycle": ["--range", "5:10",
-                                                                                                "--out", "x.csv"]}
+                                                                                                "--out", "x.csv"],
+                "atlas": ["--vary", "sigma=1:2:2", "--out", "x.nc"], "robust": ["--tolerances", "x.toml"]}
     for command in commands:
         assert main([command, *required.get(command, []), "--gear", str(bad)]) == 2, command
         err = capsys.readouterr().err.strip()

@@ -51,6 +51,7 @@ examples:
   castor planar --speeds 5,20,40
   castor atlas --vary sigma=10:120:30 --vary trail=0.05:0.2:30 --speeds 0:80:100 --out atlas.nc
   castor plot-atlas atlas.nc --x trail --y sigma --at v=40 --plot atlas_v40.png
+  castor robust --gear gear.toml --tolerances examples/tolerances.toml --speeds 0:80:100 --samples 10000
   castor critical --set trail=0.12 --set m_arm=25 --set m_wheel=12 --set sigma=15 --fix sigma --up-to 80
   castor params damping                           # the catalogue: names, units, defaults, ranges
   castor params --set trail=0.12 --write gear.toml && castor critical --gear gear.toml
@@ -852,12 +853,12 @@ def _plot_atlas(path, x: str | None, y: str | None, at: dict[str, float], quanti
 
 def cmd_atlas(args: argparse.Namespace) -> int:
     from castor.analysis.atlas import MAX_AXES, AtlasSpec, _check_output, check_axes, compute_atlas, parse_vary
-    _atlas_extra("castor atlas")
     params, inputs = _settings(args)
     base = _base_parameters(params)
     F_load = _sweep_load(inputs)
     if not args.vary:
-        raise CliError("--vary NAME=START:STOP:COUNT is needed: 1 to 4 parameters to vary (e.g. --vary sigma=10:120:30)")
+        raise CliError(f"--vary NAME=START:STOP:COUNT is needed: 1 to {MAX_AXES} parameters to vary (e.g. --vary "
+                       "sigma=10:120:30)")
     if len(args.vary) > MAX_AXES:
         raise CliError(f"--vary given {len(args.vary)} times: allowed 1 to {MAX_AXES} parameters")
     axes = tuple(parse_vary(item) for item in args.vary)
@@ -882,6 +883,7 @@ def cmd_atlas(args: argparse.Namespace) -> int:
     _check_outputs([], [args.plot])
     if args.at and not args.plot:
         raise CliError("--at needs --plot (the slice to draw)")
+    _atlas_extra("castor atlas")
     spec = AtlasSpec(base, axes, speeds, F_load, getattr(args, "gear", "table1"), args.chunk_points)
     summary = compute_atlas(spec, out, workers=args.workers or 1, scheduler=args.scheduler,
                             connect_timeout=args.connect_timeout, progress=not args.quiet)
@@ -905,8 +907,7 @@ def cmd_plot_atlas(args: argparse.Namespace) -> int:
 
 
 def _add_atlas_parsers(sub, common, parallel) -> None:
-    from castor.analysis.atlas import CHUNK_POINTS, MAX_AXES
-    from castor.analysis.atlas_plots import QUANTITIES
+    from castor.analysis.atlas import CHUNK_POINTS, MAX_AXES, SLICE_QUANTITIES as QUANTITIES
     p = sub.add_parser("atlas", help=f"a design-space atlas: the dominant mode over 1 to {MAX_AXES} parameters and "
                        "speed, and the critical speeds, to netCDF or Zarr",
                        epilog="example: castor atlas --vary sigma=10:120:30 --vary trail=0.05:0.2:30 --speeds 0:80:100 "
@@ -939,6 +940,108 @@ def _slice_options(p: argparse.ArgumentParser, quantities) -> None:
                    help="hold a dimension at its grid value nearest VALUE (v=40: zeta at 40 m/s); repeatable")
     p.add_argument("--of", default=None, choices=tuple(quantities),
                    help="zeta (default when v is held or an axis), least_zeta (default otherwise) or v_critical")
+
+
+# ---------------------------------------------------------------- castor robust (shimmy risk under tolerances)
+def _robust_table(result) -> list[str]:
+    """The probabilities at (at most 21 of) the speeds, with their intervals."""
+    n = len(result.speeds)
+    rows = sorted(set(np.linspace(0, n - 1, min(n, 21)).round().astype(int)))
+    out = ["v [m/s]   P(unstable at v) [95% CI]        P(unstable at some speed <= v) [95% CI]"]
+    for k in rows:
+        lo, hi = result.p_unstable_ci[k]
+        lo2, hi2 = result.p_unstable_up_to_ci[k]
+        out.append(f"{result.speeds[k]:7.4g}   {result.p_unstable[k]:.4f} [{lo:.4f}, {hi:.4f}]"
+                   f"           {result.p_unstable_up_to[k]:.4f} [{lo2:.4f}, {hi2:.4f}]")
+    return out
+
+
+def cmd_robust(args: argparse.Namespace) -> int:
+    import importlib.util
+    from castor.analysis.robust import RobustSpec, check_spec, robust
+    from castor.spec.tolerances import read_tolerance_file
+    if importlib.util.find_spec("SALib") is None and args.sobol_samples != 0:
+        raise CliError("castor robust's sensitivities need SALib: pip install 'castor-shimmy[atlas]' (or "
+                       "--sobol-samples 0)")
+    params, inputs = _settings(args)
+    base = _base_parameters(params)
+    F_load = _sweep_load(inputs)
+    tolerances = read_tolerance_file(args.tolerances)
+    speeds = _speeds(args.speeds)
+    _workers(args)
+    suffix = pathlib.Path(args.out).suffix.lower() if args.out else ""
+    if args.out is not None:
+        check_output_path(args.out, "--out", (".json", ".nc"))
+        if suffix == ".nc" and importlib.util.find_spec("xarray") is None:
+            raise CliError("--out .nc needs xarray and h5netcdf: pip install 'castor-shimmy[atlas]'")
+    sobol = args.sobol_samples
+    if sobol is None:                       # the largest power of 2 with n (d + 2) <= --samples, at least 16
+        d = len([t for t in tolerances.tolerances if not t.fixed])
+        sobol = max(16, 1 << max(0, int(math.floor(math.log2(max(1, args.samples // (d + 2)))))))
+    spec = RobustSpec(base, tolerances, speeds, args.samples, args.seed, args.method, args.replicates, sobol,
+                      args.zeta_at, F_load, getattr(args, "gear", "table1"))
+    check_spec(spec)
+    result = robust(spec, workers=args.workers or 1, scheduler=args.scheduler, connect_timeout=args.connect_timeout,
+                    progress=not args.quiet)
+    meta = result.metadata
+    defaults = _base_parameters({})
+    changes = {n: getattr(base, n) for n in base.names() if getattr(base, n) != getattr(defaults, n)}
+    print(f"{_gear_line(args, changes)}, tolerances {tolerances.source.removeprefix('tolerance file ')}: "
+          f"{result.samples} gears ({'quasi-Monte Carlo' if args.method == 'qmc' else 'Monte Carlo'}, "
+          f"seed {args.seed}), "
+          f"{len(speeds)} speeds, {meta['wall_time_s']:.3g} s")
+    print(f"confidence intervals: {meta['confidence_interval']}")
+    if meta["freeplay"]:
+        print(f"freeplay: {meta['freeplay']}")
+    for line in _robust_table(result):
+        print(line)
+    q = result.v_critical_quantiles
+    print("critical speed over the fleet: " + ", ".join(
+        f"{k} {v:.4g} m/s" if v is not None else f"{k} above {speeds[-1]:g} m/s" for k, v in q.items()
+        if k != "fraction_stable_over_speeds") + f"; stable over the speeds: {q['fraction_stable_over_speeds']:.4f}")
+    sens = result.sensitivity
+    if sens:
+        print(f"Sobol indices of {sens['output']} ({sens.get('evaluations', 0)} evaluations, 95% bootstrap CI):"
+              + (f" {sens['note']}" if "note" in sens else ""))
+        for name, ix in sens["indices"].items():
+            print(f"  {name:12s} S1 = {ix['S1']:.3f} +- {ix['S1_conf']:.3f}   "
+                  f"ST = {ix['ST']:.3f} +- {ix['ST_conf']:.3f}")
+    if args.out is not None:
+        document = {**result.to_dict(), "set": list(args.set)}
+        if suffix == ".nc":
+            from castor.analysis.robust import write_netcdf
+            print(write_netcdf(args.out, document))
+        else:
+            from castor.io.csv_files import write_json
+            print(write_json(args.out, document))
+    return 0
+
+
+def _add_robust_parser(sub, common, parallel) -> None:
+    from castor.analysis.robust import METHODS, REPLICATES
+    p = sub.add_parser("robust", help="shimmy risk under tolerances: the probability of instability over speed "
+                       "and the Sobol sensitivities of the critical speed",
+                       epilog="example: castor robust --gear gear.toml --tolerances examples/tolerances.toml "
+                              "--speeds 0:80:100 --samples 10000 --seed 1 --out robust.json")
+    common(p, fmu=False)
+    p.add_argument("--tolerances", required=True, metavar="FILE.toml",
+                   help="the tolerance file: a distribution per parameter, optionally correlations "
+                        "(docs/robustness.md)")
+    p.add_argument("--speeds", default="0:80:81", help="START:STOP:COUNT or A,B,C [m/s] (default 0:80:81)")
+    p.add_argument("--samples", type=int, default=4096, help="gears sampled from the tolerances (default 4096)")
+    p.add_argument("--seed", type=int, default=0, help="the seed of the samples and of the design (default 0)")
+    p.add_argument("--method", choices=METHODS, default="qmc",
+                   help="qmc: scrambled Sobol points in replicates (default); mc: plain Monte Carlo")
+    p.add_argument("--replicates", type=int, default=REPLICATES,
+                   help=f"qmc: independent scramblings whose spread gives the interval (default {REPLICATES})")
+    p.add_argument("--sobol-samples", type=int, default=None, metavar="N",
+                   help="base samples of the Sobol-index design, a power of 2 (N (d + 2) gears; 0: no indices; "
+                        "default the largest with N (d + 2) <= --samples)")
+    p.add_argument("--zeta-at", type=float, default=None, metavar="V",
+                   help="the indices of zeta at this speed [m/s] instead of the critical speed")
+    p.add_argument("--out", default=None, help="the results: a .json or .nc file, with units")
+    parallel(p)
+    p.set_defaults(func=cmd_robust)
 
 
 # ---------------------------------------------------------------- castor cosim (a vehicle with castors)
@@ -1175,6 +1278,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_report)
     _add_critical_parser(sub, common)
     _add_atlas_parsers(sub, common, parallel)
+    _add_robust_parser(sub, common, parallel)
     _add_params_parser(sub, gear_option)
     _add_cosim_parser(sub)
     return parser

@@ -17,8 +17,7 @@ its region of the file as soon as it is done, so memory stays bounded whatever t
 The chunks are the same whichever way they run (serially, on local processes or on a Dask
 cluster), and each is computed on its own, so the file's values are bit-identical.
 
-Needs the ``[atlas]`` extra (xarray, h5netcdf, zarr; Zarr output also dask). docs/critical.md,
-section "Atlases".
+Needs the ``[atlas]`` extra (xarray, h5netcdf, zarr; Zarr output also dask): docs/robustness.md.
 """
 
 from __future__ import annotations
@@ -44,12 +43,13 @@ from castor.spec.variables import INPUT_NAMES, PARAMETER_NAMES, by_name, closest
 from .chunks import STATUS_MEANINGS, Chunk, ChunkResult, critical_speed, run_chunks
 
 __all__ = ["Axis", "Layout", "AtlasSpec", "parse_vary", "check_axes", "compute_atlas", "open_atlas",
-           "ATLAS_SUFFIXES", "MAX_AXES", "MAX_ATLAS_POINTS", "CHUNK_POINTS", "ATLAS_VARIABLES"]
+           "ATLAS_SUFFIXES", "SLICE_QUANTITIES", "MAX_AXES", "MAX_ATLAS_POINTS", "CHUNK_POINTS", "ATLAS_VARIABLES"]
 
 MAX_AXES = 4                 # varied parameters of one atlas
 MAX_ATLAS_POINTS = 10**9     # grid cells of one atlas (about 4 h at ~14 us a point: split larger studies)
 CHUNK_POINTS = 50_000        # grid cells per chunk: ~1.3 MB of results, a task of about a second
 ATLAS_SUFFIXES = (".nc", ".zarr")
+SLICE_QUANTITIES = ("zeta", "least_zeta", "v_critical")      # what a slice (castor plot-atlas) shows
 # the dataset's variables: (dimensions "grid" (parameters and v) or "combination" (parameters), unit, meaning)
 ATLAS_VARIABLES = {
     "zeta": ("grid", "1", "damping ratio of the dominant (least damped oscillatory) mode"),
@@ -274,7 +274,7 @@ class _Zarr:
             fill = 0 if name == "status" else math.nan               # not written: the template's metadata
             array = da.full(shape + ((nv,) if grid else ()), fill, dtype=dtype,
                             chunks=chunk + ((nv,) if grid else ()))
-            attrs = {"units": unit, "long_name": meaning}
+            attrs: dict[str, object] = {"units": unit, "long_name": meaning}
             if name == "status":
                 attrs.update({"flag_values": list(range(len(STATUS_MEANINGS))),
                               "flag_meanings": " ".join(STATUS_MEANINGS)})
@@ -291,7 +291,8 @@ class _Zarr:
         dims = self.dims + ("v",)
         block = xr.Dataset({name: ((dims if ATLAS_VARIABLES[name][0] == "grid" else self.dims), data)
                             for name, data in arrays.items()})
-        block.to_zarr(self.path, mode="r+", consolidated=False, region={**dict(zip(self.dims, region)), "v": slice(0, self.nv)})
+        block.to_zarr(self.path, mode="r+", consolidated=False,
+                      region={**dict(zip(self.dims, region)), "v": slice(0, self.nv)})
 
     def close(self) -> None:
         """Nothing to finish: every region is on disk when its write returns."""

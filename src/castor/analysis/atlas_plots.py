@@ -19,13 +19,15 @@ import numpy as np
 
 from castor.spec.errors import ArgumentError
 
+from .atlas import SLICE_QUANTITIES
+
 from .labels import gear_label, symbol, unit_text
 from .plots import NARROW, _figure, _legend_size, _save, _title
 
-__all__ = ["AtlasSlice", "atlas_slice", "plot_atlas_slice", "QUANTITIES"]
+__all__ = ["AtlasSlice", "atlas_slice", "plot_atlas_slice", "COLOUR_BAR"]
 
-# the quantities a slice can show: (label on the colour bar, the dimension they do not have)
-QUANTITIES = {"zeta": r"$\zeta$ of the dominant mode [-]",
+# the colour bar's label of each quantity a slice can show (castor.analysis.atlas.SLICE_QUANTITIES)
+COLOUR_BAR = {"zeta": r"$\zeta$ of the dominant mode [-]",
               "least_zeta": r"least $\zeta$ over the speeds [-]",
               "v_critical": "critical speed [m/s]"}
 
@@ -68,15 +70,15 @@ def atlas_slice(ds, x: str, y: str, at: Mapping[str, float] | None = None, quant
                                 f"({', '.join(d for d in dims if d not in (x, y)) or 'none'})")
     if quantity is None:
         quantity = "zeta" if ("v" in at or "v" in (x, y)) else "least_zeta"
-    if quantity not in QUANTITIES:
-        raise ArgumentError(f"--of {quantity}: allowed {', '.join(QUANTITIES)}")
+    if quantity not in SLICE_QUANTITIES:
+        raise ArgumentError(f"--of {quantity}: allowed {', '.join(SLICE_QUANTITIES)}")
     if quantity != "zeta" and ("v" in at or "v" in (x, y)):
         raise ArgumentError(f"--of {quantity} has no speed axis: drop v from --x, --y and --at (or --of zeta)")
     needed = [d for d in dims if d not in (x, y) and (quantity == "zeta" or d != "v")]
     missing = [d for d in needed if d not in at]
     if missing:
-        raise ArgumentError(f"--at {missing[0]}=VALUE is needed: a 2-D slice holds every other dimension "
-                            f"({', '.join(f'{d} in {float(ds[d].min()):g} ... {float(ds[d].max()):g}' for d in missing)})")
+        ranges = ", ".join(f"{d} in {float(ds[d].min()):g} ... {float(ds[d].max()):g}" for d in missing)
+        raise ArgumentError(f"--at {missing[0]}=VALUE is needed: a 2-D slice holds every other dimension ({ranges})")
     data = ds[quantity].sel({d: at[d] for d in needed}, method="nearest")
     held = {d: float(data[d]) for d in needed}
     data = data.transpose(x, y)
@@ -105,7 +107,7 @@ def plot_atlas_slice(s: AtlasSlice, title: str | None = None, path: str | pathli
             ax.contour(X, Y, values, levels=[0.0], colors="k", linewidths=1.2)
             from matplotlib.lines import Line2D
             handles.append(Line2D([], [], color="k", lw=1.2, label=r"$\zeta$ = 0 (stability boundary)"))
-    fig.colorbar(mesh, ax=ax, label=QUANTITIES[s.quantity])
+    fig.colorbar(mesh, ax=ax, label=COLOUR_BAR[s.quantity])
     ax.set(xlabel=_axis_label(s.x), ylabel=_axis_label(s.y))
     if handles:
         ax.legend(handles=handles, fontsize=_legend_size(width), loc="upper left")

@@ -24,10 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from castor.physics.linearization import dominant_mode
-from castor.physics.operating_point import check_contact, tyre_speed_refusal
-from castor.spec.errors import CastorError, OperatingPointError
-from castor.spec.parameters import Parameters
+from castor.spec.errors import CastorError, ParameterError
+from castor.spec.parameters import Parameters, announced
 from castor.spec.variables import by_name, typed_value
 
 __all__ = ["Chunk", "ChunkResult", "evaluate_chunk", "run_chunks", "critical_speed", "STATUS_OK",
@@ -62,43 +60,48 @@ class ChunkResult:
     status: np.ndarray
 
 
-def _gear(base: dict, names: Sequence[str], row: np.ndarray) -> Parameters | None:
-    """The gear of one row, or None when it is no valid gear (a rule across parameters refuses it)."""
-    try:
-        with warnings.catch_warnings():          # a grid passes through odd bodies (InertiaWarning)
-            warnings.simplefilter("ignore")
-            return Parameters(**{**base, **{n: typed_value(by_name(n), float(x)) for n, x in zip(names, row)}})
-    except (ValueError, CastorError):
-        return None
+def _valid_rows(base: Parameters, names: Sequence[str], values: np.ndarray) -> np.ndarray:
+    """Which rows are valid gears (`Parameters` takes them): a rule across parameters can refuse one."""
+    ok = np.ones(len(values), dtype=bool)
+    for i, row in enumerate(values):
+        try:
+            with warnings.catch_warnings():          # a grid passes through odd bodies (InertiaWarning)
+                warnings.simplefilter("ignore")
+                base.replace(**{n: typed_value(by_name(n), float(x)) for n, x in zip(names, row)})
+        except (ValueError, CastorError):
+            ok[i] = False
+    return ok
 
 
 def evaluate_chunk(chunk: Chunk) -> ChunkResult:
-    """The dominant mode of every gear of ``chunk`` at every speed, by the linearization about
-    straight rolling (`castor.physics.linearization.dominant_mode`)."""
+    """The dominant mode of every gear of ``chunk`` at every speed, by the batched linearization about
+    straight rolling (`castor.physics.batched.eigenvalues_batch` and its ``dominant``, which equal
+    `castor.dominant_mode` point by point). A row that is no valid gear is refused whole."""
+    from castor.physics.batched import eigenvalues_batch
     values = np.atleast_2d(np.asarray(chunk.values, dtype=float))
     speeds = np.asarray(chunk.speeds, dtype=float)
     shape = (values.shape[0], speeds.size)
     zeta, omega = np.full(shape, math.nan), np.full(shape, math.nan)
     status = np.full(shape, STATUS_REFUSED, dtype=np.int8)
-    for i, row in enumerate(values):
-        p = _gear(chunk.base, chunk.names, row)
-        if p is None:
-            continue
-        try:
-            check_contact(p, chunk.F_load)
-        except OperatingPointError:
-            continue
-        for j, v in enumerate(speeds):
-            if tyre_speed_refusal(p, float(v)):
-                continue
-            try:
-                m = dominant_mode(p, float(v), chunk.F_load)
-            except OperatingPointError:
-                continue
-            except ValueError:                     # no oscillatory mode
-                status[i, j] = STATUS_NO_MODE
-                continue
-            zeta[i, j], omega[i, j], status[i, j] = m.zeta, m.omega_s, STATUS_OK
+    with announced():
+        base = Parameters(**chunk.base)
+    rows = np.arange(len(values))
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            batch = eigenvalues_batch(base, speeds, chunk.F_load,
+                                      vary={n: values[:, k] for k, n in enumerate(chunk.names)})
+    except ParameterError:                         # some rows are no gear: the others alone
+        rows = np.flatnonzero(_valid_rows(base, chunk.names, values))
+        if not rows.size:
+            return ChunkResult(zeta, omega, status)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            batch = eigenvalues_batch(base, speeds, chunk.F_load,
+                                      vary={n: values[rows, k] for k, n in enumerate(chunk.names)})
+    dominant = batch.dominant()
+    zeta[rows], omega[rows] = dominant.zeta, dominant.omega_s
+    status[rows] = np.where(dominant.ok, STATUS_OK, np.where(batch.ok, STATUS_NO_MODE, STATUS_REFUSED))
     return ChunkResult(zeta, omega, status)
 
 

@@ -41,7 +41,8 @@ from castor.spec.variables import by_name, closest_names, in_range, range_text
 # point is evaluated: parsing and checking a sweep's arguments stays light (the CLI's errors are quick)
 
 __all__ = ["SweepRow", "SweepResult", "sweep", "process_pool", "evaluate_point", "parse_speeds", "parse_grid",
-           "CSV_COLUMNS", "SchedulerError", "connect_scheduler", "WorkerPool", "check_sweep_size", "MAX_GRID", "MAX_POINTS",
+           "CSV_COLUMNS", "SchedulerError", "connect_scheduler",
+           "WorkerPool", "check_sweep_size", "MAX_GRID", "MAX_POINTS",
            "FIT_DELTA_DOT_0", "FIT_WINDOW", "FIT_DURATION", "FIT_STEP"]
 
 CSV_COLUMNS = ("v", "parameter", "value", "method", "omega_s", "zeta", "omega_n", "ok", "reason")
