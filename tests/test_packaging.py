@@ -25,9 +25,9 @@ def _sha256(path: pathlib.Path) -> str:
 def test_the_package_carries_what_building_needs():
     """The C sources, the slave scripts, and pythonfmu's export layer as upstream files plus castor's
     patch series (not a patched tree) are package resources (in the wheel too)."""
-    from castor.native.library import FMI_HEADERS, FMI_SOURCES, HEADERS, SOURCES
+    from castor.native.library import FMI3_HEADERS, FMI3_SOURCES, FMI_HEADERS, FMI_SOURCES, HEADERS, SOURCES
     csrc = importlib.resources.files("castor.native") / "csrc"
-    for name in (*SOURCES, *HEADERS, *FMI_SOURCES, *FMI_HEADERS):
+    for name in (*SOURCES, *HEADERS, *FMI_SOURCES, *FMI_HEADERS, *FMI3_SOURCES, *FMI3_HEADERS):
         assert (csrc / name).is_file(), name
     for name in (SLAVE_SCRIPT, CHASSIS_SCRIPT):
         assert slave_script(name).read_text().startswith('"""'), name

@@ -24,7 +24,7 @@ from concurrent.futures import ThreadPoolExecutor
 import pytest
 
 from castor.build.builder import NATIVE_IDENTIFIER
-from castor.native.library import CSRC, FMI_SOURCES, SOURCES
+from castor.native.library import CSRC, FMI3_SOURCES, FMI_SOURCES, SOURCES
 from helpers import REPO
 
 # ASan/UBSan builds of the C sources: c_host, and slow (two minutes in all)
@@ -101,7 +101,7 @@ def assert_clean(proc: subprocess.CompletedProcess, summary: dict) -> None:
 def test_every_c_file_is_in_the_sanitizer_build():
     """A C file added to csrc but not to the library's lists would ship unchecked (and would be
     missing from the FMU's sources/); the driver must include the FMI layer it tests."""
-    assert {p.name for p in CSRC.glob("*.c")} == set(SOURCES) | set(FMI_SOURCES)
+    assert {p.name for p in CSRC.glob("*.c")} == set(SOURCES) | set(FMI_SOURCES) | set(FMI3_SOURCES)
     assert FMI_SOURCES == ("castor_fmi2.c",) and '#include "castor_fmi2.c"' in DRIVER.read_text()
 
 

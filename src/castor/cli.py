@@ -26,7 +26,7 @@ import numpy as np
 
 from castor.io.csv_files import OutputError, check_output_path, write_columns
 from castor.version import __version__
-from castor.spec.defaults import DEFAULT_EXPERIMENT, REPORT_PATH
+from castor.spec.defaults import DEFAULT_EXPERIMENT, NATIVE_PATHS, REPORT_PATH
 
 if TYPE_CHECKING:                  # the CLI imports its commands' modules lazily (a fast --help)
     from castor.cosim.systems import VehicleSystem
@@ -38,6 +38,7 @@ EPILOG = """\
 examples:
   castor build                                    # build/Castor.fmu
   castor build --native                           # build/CastorNative.fmu (no Python needed in the host)
+  castor build --native --fmi 3                   # build/CastorNative3.fmu (FMI 3.0)
   castor simulate --set sigma=60 --set v=30 --stop-time 2 --out run.csv --plot run.png
   castor figure 6 --method both --out out/fig6.csv --plot out/fig6.png
   castor figure all --method eig --out out/figs.csv --plot out/figs.png
@@ -282,11 +283,16 @@ def _sweep_size(n_curves: int, n_speeds: int, method: str, what: str) -> None:
 def cmd_build(args: argparse.Namespace) -> int:
     from castor.build import builder
     from castor.native.toolchain import CompileError
-    from castor.spec.defaults import DEFAULT_FMU_PATH, DEFAULT_NATIVE_PATH
-    out = args.out or (DEFAULT_NATIVE_PATH if args.native else DEFAULT_FMU_PATH)
+    from castor.spec.defaults import DEFAULT_FMU_PATH
+    if args.fmi != 2 and not args.native:
+        raise CliError(f"--fmi {args.fmi} needs --native: Castor.fmu (pythonfmu) is FMI 2.0 only")
+    out = args.out or (NATIVE_PATHS[args.fmi] if args.native else DEFAULT_FMU_PATH)
     check_output_path(out, "--out")
     try:
-        path = builder.build_native_fmu(out) if args.native else builder.build_fmu(out)
+        if args.native:
+            path = builder.build_native_fmu3(out) if args.fmi == 3 else builder.build_native_fmu(out)
+        else:
+            path = builder.build_fmu(out)
         print(path)
         if args.chassis:
             print(builder.build_chassis_fmu(path.with_name("Chassis.fmu")))
@@ -936,6 +942,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--native", action="store_true",
                    help="the self-contained FMU: C binaries for linux64 and win64 (with mingw-w64) and sources/ "
                         "for other platforms; a host needs nothing but the FMU")
+    p.add_argument("--fmi", type=int, choices=sorted(NATIVE_PATHS), default=2,
+                   help="the FMI version of the --native FMU: 2 (build/CastorNative.fmu, co-simulation) or 3 "
+                        "(build/CastorNative3.fmu, FMI 3.0 co-simulation of the same component); default 2")
     p.add_argument("--chassis", action="store_true",
                    help="also build Chassis.fmu beside it (lateral chassis for the co-simulation example)")
     p.set_defaults(func=cmd_build)

@@ -42,10 +42,11 @@ from types import ModuleType
 from typing import Any
 
 from castor.io.csv_files import OutputError
-from castor.spec.defaults import DEFAULT_CHASSIS_PATH, DEFAULT_FMU_PATH, DEFAULT_NATIVE_PATH, DEFAULT_VEHICLE_PATH
+from castor.spec.defaults import (DEFAULT_CHASSIS_PATH, DEFAULT_FMU_PATH, DEFAULT_NATIVE3_PATH, DEFAULT_NATIVE_PATH,
+                                  DEFAULT_VEHICLE_PATH)
 
 __all__ = ["build_fmu", "build_native_fmu", "build_chassis_fmu", "build_vehicle_fmu", "SLAVE_SCRIPT", "CHASSIS_SCRIPT",
-           "slave_script", "NativePlatformWarning", "package_version"]
+           "slave_script", "NativePlatformWarning", "package_version", "build_native_fmu3"]
 
 SLAVE_SCRIPT = "castor_fmu_slave.py"
 CHASSIS_SCRIPT = "castor_chassis_slave.py"
@@ -360,23 +361,24 @@ def _native_sources() -> dict[str, bytes]:
             for name in (*SOURCES, *FMI_SOURCES, *HEADERS, *FMI_HEADERS)}
 
 
-def _compile_native(sources: dict[str, bytes], compiler: list[str], target: str, flags: tuple[str, ...]
-                    ) -> bytes:
-    """The FMU binary compiled from the sources (with their GUID header) by ``compiler``, cached."""
+def _compile_native(sources: dict[str, bytes], compiler: list[str], target: str, flags: tuple[str, ...],
+                    glue: tuple[str, ...] | None = None, identifier: str = NATIVE_IDENTIFIER) -> bytes:
+    """The FMU binary compiled from the sources (with their GUID header) by ``compiler``, cached: the
+    component and an FMI ``glue`` (default the FMI 2.0 one), for the model ``identifier``."""
     from castor.native.toolchain import cached_build, run_compiler
     from castor.native.library import FMI_SOURCES, SOURCES
-    c_files = [*SOURCES, *FMI_SOURCES]
+    c_files = [*SOURCES, *(FMI_SOURCES if glue is None else glue)]
 
     def build(out: pathlib.Path) -> None:
         with tempfile.TemporaryDirectory(prefix="castor_native_") as tmp:
             for name, data in sources.items():
                 (pathlib.Path(tmp) / name.rsplit("/", 1)[-1]).write_bytes(data)
             run_compiler([*compiler, *NATIVE_CFLAGS, *flags, *c_files, "-lm"], out, pathlib.Path(tmp),
-                         f"CastorNative.fmu for {target}", timeout=300)
+                         f"{identifier}.fmu for {target}", timeout=300)
 
-    key: list[bytes | str] = [target, " ".join(compiler + list(NATIVE_CFLAGS + flags)),
+    key: list[bytes | str] = [target, " ".join(compiler + list(NATIVE_CFLAGS + flags)), *c_files,
                               *[sources[k] for k in sorted(sources)]]
-    _, data = cached_build(f"{NATIVE_IDENTIFIER}-{target}.bin", key, build)
+    _, data = cached_build(f"{identifier}-{target}.bin", key, build)
     return data
 
 
@@ -420,6 +422,51 @@ def build_native_fmu(dest: str | pathlib.Path = DEFAULT_NATIVE_PATH) -> pathlib.
         extra = {f"sources/{GUID_HEADER}": header}
         for folder, (compiler, flags, name) in targets.items():
             extra[f"binaries/{folder}/{name}"] = _compile_native(compiled, compiler, folder, flags)
+        return extra
+
+    return _write_zip(dest, _with_guid(members, with_guid))
+
+
+# ------------------------------------------------------------------ CastorNative3.fmu (FMI 3.0)
+
+NATIVE3_IDENTIFIER = "CastorNative3"
+# FMI 2.0's platform folders (native_targets) as FMI 3.0 names them
+FMI3_PLATFORMS = {"linux64": "x86_64-linux", "win64": "x86_64-windows"}
+
+
+def build_native_fmu3(dest: str | pathlib.Path = DEFAULT_NATIVE3_PATH) -> pathlib.Path:
+    """Build CastorNative3.fmu at ``dest``: the FMI 3.0 co-simulation FMU of the same component, through
+    its FMI 3.0 glue (castor_fmi3.c), with the FMI 2.0 FMU's variables, value references, units, ranges
+    and start values (`castor.build.model_description_fmi3`). Binaries for ``x86_64-linux`` and, with
+    mingw-w64, ``x86_64-windows`` (the toolchain of `native_targets`), and ``sources/`` with its
+    ``buildDescription.xml``; reproducible like CastorNative.fmu. A missing platform compiler leaves
+    that platform out, with a NativePlatformWarning."""
+    from castor.native.library import CSRC, FMI3_HEADERS, FMI3_SOURCES, HEADERS, SOURCES
+    from .model_description_fmi3 import TIME_VALUE_REFERENCE, castor_build_description, castor_model_description_fmi3
+    dest = _check_dest(dest)
+    sources = {f"sources/{name}": (CSRC / name).read_bytes() for name in (*SOURCES, *FMI3_SOURCES, *HEADERS,
+                                                                         *FMI3_HEADERS)}
+    sources["sources/buildDescription.xml"] = castor_build_description(
+        NATIVE3_IDENTIFIER, (*SOURCES, *FMI3_SOURCES)).encode("utf-8")
+    members = dict(sources)
+    members["modelDescription.xml"] = castor_model_description_fmi3(
+        NATIVE3_IDENTIFIER, GUID_PLACEHOLDER, _castor_structure(), package_version(),
+        f"castor-shimmy {package_version()}", _generation_date()).encode("utf-8")
+    targets = native_targets()
+    if "win64" not in targets:
+        warnings.warn(f"CastorNative3.fmu is built without binaries/x86_64-windows: {MINGW} is not installed "
+                      "(Debian: apt-get install gcc-mingw-w64-x86-64)", NativePlatformWarning, stacklevel=2)
+
+    def with_guid(guid: str) -> dict[str, bytes]:
+        header = (f"/* the instantiation token, model identifier and value reference of 'time' of this build of "
+                  f"CastorNative3.fmu (castor.build.builder) */\n#define CASTOR_GUID \"{guid}\"\n"
+                  f"#define CASTOR_MODEL_IDENTIFIER \"{NATIVE3_IDENTIFIER}\"\n"
+                  f"#define CASTOR_VR_TIME {TIME_VALUE_REFERENCE}u\n").encode()
+        compiled = {**sources, f"sources/{GUID_HEADER}": header}
+        extra = {f"sources/{GUID_HEADER}": header}
+        for folder, (compiler, flags, name) in targets.items():
+            extra[f"binaries/{FMI3_PLATFORMS[folder]}/{NATIVE3_IDENTIFIER}{pathlib.Path(name).suffix}"] = \
+                _compile_native(compiled, compiler, FMI3_PLATFORMS[folder], flags, FMI3_SOURCES, NATIVE3_IDENTIFIER)
         return extra
 
     return _write_zip(dest, _with_guid(members, with_guid))

@@ -22,8 +22,9 @@ from . import layout
 from .component import abi_version_of
 from .toolchain import CompileError, cached_build, find_compiler, private_copy, run_compiler
 
-__all__ = ["CSRC", "SOURCES", "HEADERS", "FMI_SOURCES", "FMI_HEADERS", "CFLAGS", "LIBRARY_NAME", "compile_library",
-           "library_bytes", "load_library", "library_error", "abi_version", "component_library"]
+__all__ = ["CSRC", "SOURCES", "HEADERS", "FMI_SOURCES", "FMI_HEADERS", "FMI3_SOURCES", "FMI3_HEADERS", "CFLAGS",
+           "LIBRARY_NAME", "compile_library", "library_bytes", "load_library", "library_error", "abi_version",
+           "component_library"]
 
 CSRC = layout.CSRC
 # the component library; the self-contained FMU adds FMI_SOURCES
@@ -33,6 +34,9 @@ HEADERS = ("castor_model.h", "dop853.h", "castor_sim.h", "castor_component.h", "
            "castor_terms.h", "dop853_coefficients.h", "castor_libm.h")
 FMI_SOURCES = ("castor_fmi2.c",)
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+# the FMI 3.0 layer of CastorNative3.fmu, over the same component
+FMI3_SOURCES = ("castor_fmi3.c",)
+FMI3_HEADERS = ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")
 CFLAGS = ("-std=c99", "-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-DCASTOR_EXPORT_API")
 LIBRARY_NAME = {"win32": "castor.dll", "darwin": "libcastor.dylib"}.get(sys.platform, "libcastor.so")
 

@@ -8,10 +8,12 @@ import pathlib
 from typing import NamedTuple
 
 __all__ = ["DEFAULT_FMU_PATH", "DEFAULT_NATIVE_PATH", "DEFAULT_CHASSIS_PATH", "DEFAULT_VEHICLE_PATH", "REPORT_PATH",
-           "Experiment", "DEFAULT_EXPERIMENT"]
+           "Experiment", "DEFAULT_EXPERIMENT", "DEFAULT_NATIVE3_PATH", "NATIVE_PATHS"]
 
 DEFAULT_FMU_PATH = pathlib.Path("build") / "Castor.fmu"
 DEFAULT_NATIVE_PATH = pathlib.Path("build") / "CastorNative.fmu"
+DEFAULT_NATIVE3_PATH = pathlib.Path("build") / "CastorNative3.fmu"     # the FMI 3.0 build of the same component
+NATIVE_PATHS = {2: DEFAULT_NATIVE_PATH, 3: DEFAULT_NATIVE3_PATH}         # the FMI versions castor build --native writes
 DEFAULT_CHASSIS_PATH = pathlib.Path("build") / "Chassis.fmu"
 DEFAULT_VEHICLE_PATH = pathlib.Path("build") / "Vehicle.fmu"
 # castor report's default: the user's out/, not the checkout's docs/
