@@ -34,6 +34,15 @@ def native_fmu(tmp_path_factory) -> pathlib.Path:
     return path
 
 
+@pytest.fixture(scope="session")
+def native3_fmu(tmp_path_factory) -> pathlib.Path:
+    """CastorNative3.fmu (the FMI 3.0 build of the same component), built once per test session in a subprocess."""
+    path = tmp_path_factory.mktemp("native3") / "CastorNative3.fmu"
+    code = f"from castor.build.builder import build_native_fmu3; build_native_fmu3({str(path)!r})"
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=REPO, capture_output=True, timeout=300)
+    return path
+
+
 @pytest.fixture(scope="session", params=["Castor", "CastorNative"])
 def any_fmu(request) -> pathlib.Path:
     """Each castor FMU in turn: Castor.fmu (pythonfmu) and CastorNative.fmu (C), which must behave alike."""

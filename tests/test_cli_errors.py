@@ -117,6 +117,9 @@ USER_ERRORS = [
     # "-" is no standard output (before: a file named "-"); a name far from all points to castor params
     # (before: to docs/fmu_interface.md, which an installed wheel does not have)
     (["simulate", "--out", "-"], "--out - is invalid: allowed a file name"),
+    # the FMI version of castor build: 2 or 3, and 3 for the native FMU only
+    (["build", "--native", "--fmi", "4"], "argument --fmi: invalid choice: 4 (choose from 2, 3)"),
+    (["build", "--fmi", "3"], "--fmi 3 needs --native: Castor.fmu (pythonfmu) is FMI 2.0 only"),
     # an input of a gear file is not said to be --set's (before: "--set v does not apply to a sweep")
     (["critical", "--gear", "{gear}", "--out", "{tmp}/c.json"],
      "the input v (of --set or the --gear file) does not apply to a sweep"),
