@@ -292,14 +292,14 @@ def _bundle(version: str) -> tuple[str, dict[str, bytes]]:
     content, and the slave script that imports it: (module name of the slave, resources members).
 
     The bundle keeps castor's package layout for the modules it carries (``spec/variables.py``,
-    ``spec/schema.py``, ``native/component.py``), so that their relative imports hold in both."""
+    ``spec/schema.py``, ``spec/continuous.py``, ``native/component.py``), so that their relative imports hold in both."""
     from castor.native import component as component_module
     from castor.native.library import LIBRARY_NAME, abi_version, library_bytes
-    from castor.spec import schema as schema_module, variables as variables_module
+    from castor.spec import continuous as continuous_module, schema as schema_module, variables as variables_module
     from .model_description import MODEL_DESCRIPTION
     _, library = library_bytes()
     files = {}
-    for module in (variables_module, schema_module, component_module):
+    for module in (variables_module, schema_module, continuous_module, component_module):
         path = pathlib.Path(str(module.__file__))
         files[f"{module.__name__.split('.')[1]}/{path.name}"] = path.read_bytes()
     files.update({"spec/__init__.py": b"", "native/__init__.py": b"", LIBRARY_NAME: library})

@@ -25,9 +25,10 @@ import pathlib
 import weakref
 from collections.abc import Callable, Sequence
 
-from ..spec.schema import Phase, Status
+from ..spec.continuous import CONTINUOUS_STATES, EVENT_INDICATORS
+from ..spec.schema import MAX_STATE, Interface, Phase, Status
 
-__all__ = ["Status", "Phase", "Component", "ComponentLibrary", "LoggerFunction", "SIGNATURES", "declare",
+__all__ = ["Status", "Phase", "Interface", "EventInfo", "Component", "ComponentLibrary", "LoggerFunction", "SIGNATURES", "declare",
            "abi_version_of", "call_logger"]
 
 LoggerFunction = Callable[[int, str, str], None]       # (status, category, message)
@@ -40,6 +41,14 @@ class _Experiment(ctypes.Structure):
 
     _fields_ = [("start_time", ctypes.c_double), ("has_stop_time", ctypes.c_int), ("stop_time", ctypes.c_double),
                 ("has_tolerance", ctypes.c_int), ("tolerance", ctypes.c_double)]
+
+
+class EventInfo(ctypes.Structure):
+    """castor_event_info (castor_component.h): what the event iteration tells the host."""
+
+    _fields_ = [("new_discrete_states_needed", ctypes.c_int), ("terminate_simulation", ctypes.c_int),
+                ("nominals_changed", ctypes.c_int), ("values_changed", ctypes.c_int),
+                ("next_event_time_defined", ctypes.c_int), ("next_event_time", ctypes.c_double)]
 
 
 # ---------------------------------------------------------------- the library's C API, declared once
@@ -103,6 +112,19 @@ SIGNATURES: dict[str, tuple[tuple, object]] = {
     "castor_state_save": ((_P, _TEXT, _SIZE), Status),
     "castor_state_restore": ((_P, _TEXT, _SIZE), Status),
     "castor_state_check": ((_P, _TEXT, _SIZE), Status),
+    # the continuous-time API (castor_continuous.c): Model Exchange's half of the component
+    "castor_component_set_interface": ((_P, _INT, _INT), Status),
+    "castor_set_time": ((_P, _DBL), Status),
+    "castor_set_continuous_states": ((_P, _D, _SIZE), Status),
+    "castor_get_continuous_states": ((_P, _D, _SIZE), Status),
+    "castor_get_derivatives": ((_P, _D, _SIZE), Status),
+    "castor_get_event_indicators": ((_P, _D, _SIZE), Status),
+    "castor_get_nominal_states": ((_P, _D, _SIZE), Status),
+    "castor_enter_event_mode": ((_P,), Status),
+    "castor_new_discrete_states": ((_P, _P), Status),
+    "castor_enter_continuous_time_mode": ((_P,), Status),
+    "castor_completed_integrator_step": ((_P, _I, _I), Status),
+    "castor_continuous_slots": ((_P, _I), _INT),
 }
 
 call_logger: Callable[[str, Status], None] | None = None
@@ -289,3 +311,61 @@ class Component:
     def check_state(self, data: bytes) -> Status:
         data = bytes(data)
         return self._lib.castor_state_check(self._handle, data, len(data))
+
+    # ---------------------------------------------------------------- the continuous-time API (Model Exchange)
+    def set_interface(self, interface: Interface, declares_states: bool = True) -> Status:
+        """Serve ``interface`` (in the phase "instantiated"); ``declares_states``: the state variables
+        ``state.<slot>`` and their derivatives are readable by value reference."""
+        return self._lib.castor_component_set_interface(self._handle, int(interface), int(declares_states))
+
+    def set_time(self, time: float) -> Status:
+        """The model's time [s] (event or continuous-time mode)."""
+        return self._lib.castor_set_time(self._handle, float(time))
+
+    def set_continuous_states(self, x: Sequence[float]) -> Status:
+        """The continuous states, one value per slot of castor.spec.continuous.CONTINUOUS_STATES."""
+        return self._lib.castor_set_continuous_states(self._handle, (ctypes.c_double * len(x))(*x), len(x))
+
+    def _vector(self, function: Callable, n: int) -> tuple[Status, list[float]]:
+        out = (ctypes.c_double * n)()
+        status = function(self._handle, out, n)
+        return status, list(out)
+
+    def get_continuous_states(self) -> tuple[Status, list[float]]:
+        return self._vector(self._lib.castor_get_continuous_states, len(CONTINUOUS_STATES))
+
+    def get_derivatives(self) -> tuple[Status, list[float]]:
+        """The continuous states' time derivatives at the current time, states and inputs."""
+        return self._vector(self._lib.castor_get_derivatives, len(CONTINUOUS_STATES))
+
+    def get_event_indicators(self) -> tuple[Status, list[float]]:
+        """castor.spec.continuous.EVENT_INDICATORS' values (each changes sign at its event)."""
+        return self._vector(self._lib.castor_get_event_indicators, len(EVENT_INDICATORS))
+
+    def get_nominal_states(self) -> tuple[Status, list[float]]:
+        return self._vector(self._lib.castor_get_nominal_states, len(CONTINUOUS_STATES))
+
+    def enter_event_mode(self) -> Status:
+        return self._lib.castor_enter_event_mode(self._handle)
+
+    def new_discrete_states(self) -> tuple[Status, EventInfo]:
+        """One pass of the event iteration, and what it tells the host."""
+        info = EventInfo()
+        status = self._lib.castor_new_discrete_states(self._handle, ctypes.byref(info))
+        return status, info
+
+    def enter_continuous_time_mode(self) -> Status:
+        return self._lib.castor_enter_continuous_time_mode(self._handle)
+
+    def completed_integrator_step(self) -> tuple[Status, bool, bool]:
+        """(status, enter event mode, terminate simulation) after the host's integrator step."""
+        enter, terminate = ctypes.c_int(), ctypes.c_int()
+        status = self._lib.castor_completed_integrator_step(self._handle, ctypes.byref(enter), ctypes.byref(terminate))
+        return status, bool(enter.value), bool(terminate.value)
+
+    def continuous_slots(self) -> list[int]:
+        """The slot (castor.spec.continuous.CONTINUOUS_STATES' index) of each integrator state; [] before
+        initialization ends."""
+        out = (ctypes.c_int * MAX_STATE)()
+        n = int(self._lib.castor_continuous_slots(self._handle, out))
+        return list(out)[:n]

@@ -30,6 +30,7 @@ import zlib
 
 from castor.spec import schema
 from castor.spec.defaults import DEFAULT_EXPERIMENT
+from castor.spec.continuous import CONTINUOUS_STATES, EVENT_INDICATORS, derivative_name, state_name
 from castor.spec.schema import TERMS_PARAMETERS        # the parameter order of the generated terms (castor_terms.h)
 from castor.spec.variables import (CATALOGUE, IMPULSE_OUTPUTS, INPUTS, MOTION_TERMS, OUTPUTS, PARAMETERS, Variable,
                                    allowed_text)
@@ -102,7 +103,7 @@ def _body() -> list[str]:
     lines += [f"    CASTOR_FULL_{name.upper()} = {schema.FULL[name].start}," for name, _ in schema.FULL_LAYOUT]
     lines += [f"    CASTOR_N_FULL = {schema.N_FULL}", "};", ""]
     for enum_class, prefix in ((schema.Status, "CASTOR_STATUS_"), (schema.StepStatus, "CASTOR_STEP_"),
-                               (schema.Phase, "CASTOR_PHASE_")):
+                               (schema.Phase, "CASTOR_PHASE_"), (schema.Interface, "CASTOR_INTERFACE_")):
         lines += [f"/* castor.spec.schema.{enum_class.__name__} */", "enum {"]
         lines += [f"    {prefix}{member.name} = {int(member)}," for member in enum_class]
         lines += ["};", ""]
@@ -131,6 +132,7 @@ def _body() -> list[str]:
               f"#define CASTOR_STATE_FORMAT_VERSION {state_format_version()}u",
               f"#define CASTOR_N_STATE_FIELDS {len(schema.STATE_FIELDS)}", ""]
     lines += _enum("CASTOR_FIELD_", [f.name for f in schema.STATE_FIELDS], "index of each saved-state field")
+    lines += _continuous_layout()
     lines += ["/* the inputs at one instant (castor.spec.inputs.InputValues, the same fields in the same order):",
               " * every input under its catalogue name, then the support motion's terms */", "typedef struct {"]
     lines += [f"    double {v.name};{' ' * max(1, 16 - len(v.name))}/* [{v.unit}] */" for v in (*INPUTS, *MOTION_TERMS)]
@@ -145,6 +147,8 @@ def _body() -> list[str]:
               "#else", "#define CASTOR_HIDDEN", "#endif", "",
               "/* the tables, in castor_layout.c */",
               "CASTOR_HIDDEN extern const castor_variable CASTOR_VARIABLES[CASTOR_N_VARIABLES];",
+              "CASTOR_HIDDEN extern const castor_state_slot CASTOR_STATE_SLOTS[CASTOR_N_CONTINUOUS_STATES];",
+              "CASTOR_HIDDEN extern const char *const CASTOR_EVENT_INDICATOR_NAMES[CASTOR_N_EVENT_INDICATORS];",
               "/* the parameter order of castor_terms.h as indices of par[]; -1: the offset d (eq. 1) */",
               "CASTOR_HIDDEN extern const int CASTOR_TERMS_PARAMETER[CASTOR_N_TERMS_PARAMETERS];",
               "CASTOR_HIDDEN extern const castor_state_field CASTOR_STATE_FIELDS[CASTOR_N_STATE_FIELDS];",
@@ -162,6 +166,48 @@ def _body() -> list[str]:
     return lines
 
 
+_ORDERS = {"position": "CASTOR_SLOT_POSITION", "velocity": "CASTOR_SLOT_VELOCITY", "tyre": "CASTOR_SLOT_TYRE"}
+
+
+def _continuous_layout() -> list[str]:
+    """Model Exchange's layout (castor.spec.continuous): the coordinates of q, the continuous-state
+    slots with their value references, the event indicators."""
+    lines = _enum("CASTOR_Q", [name.upper() for name in schema.COORDINATES],
+                  "the generalized coordinates q (castor.spec.schema.COORDINATES)")
+    lines += [f"#define CASTOR_N_CONTINUOUS_STATES {len(CONTINUOUS_STATES)}",
+              f"#define CASTOR_N_EVENT_INDICATORS {len(EVENT_INDICATORS)}",
+              "/* value references of the continuous states (Model Exchange) after the catalogue's, then of their",
+              " * derivatives: state.<slot> is CASTOR_VR_FIRST_STATE + CASTOR_X_<slot>, der(state.<slot>)",
+              " * CASTOR_VR_FIRST_DERIVATIVE + CASTOR_X_<slot> */",
+              "#define CASTOR_VR_FIRST_STATE CASTOR_N_VARIABLES",
+              "#define CASTOR_VR_FIRST_DERIVATIVE (CASTOR_N_VARIABLES + CASTOR_N_CONTINUOUS_STATES)",
+              "#define CASTOR_VR_END_OF_STATES (CASTOR_N_VARIABLES + 2 * CASTOR_N_CONTINUOUS_STATES)", ""]
+    lines += _enum("CASTOR_X_", [s.name for s in CONTINUOUS_STATES],
+                   "the continuous-state slots (castor.spec.continuous.CONTINUOUS_STATES)")
+    lines += _enum("CASTOR_Z_", [z.name for z in EVENT_INDICATORS],
+                   "the event indicators (castor.spec.continuous.EVENT_INDICATORS)")
+    lines += ["/* what a slot holds: a coordinate of q, the rate of one, or the tyre's deflection */",
+              "enum { CASTOR_SLOT_POSITION, CASTOR_SLOT_VELOCITY, CASTOR_SLOT_TYRE };", "",
+              "typedef struct {",
+              "    const char *name, *derivative_name, *unit, *derivative_unit;",
+              "    int order;                    /* CASTOR_SLOT_ */",
+              "    int coordinate;               /* CASTOR_Q of q; -1 for the tyre's deflection */",
+              "    double nominal;",
+              "} castor_state_slot;", ""]
+    return lines
+
+
+def _continuous_tables() -> list[str]:
+    lines = ["const castor_state_slot CASTOR_STATE_SLOTS[CASTOR_N_CONTINUOUS_STATES] = {"]
+    for s in CONTINUOUS_STATES:
+        coordinate = f"CASTOR_Q{s.coordinate.upper()}" if s.coordinate in schema.COORDINATES else "-1"
+        lines.append(f"    {{{_c_string(state_name(s))}, {_c_string(derivative_name(s))}, {_c_string(s.unit)}, "
+                     f"{_c_string(s.derivative_unit)}, {_ORDERS[s.order]}, {coordinate}, {_c_double(s.nominal)}}},")
+    lines += ["};", "", "const char *const CASTOR_EVENT_INDICATOR_NAMES[CASTOR_N_EVENT_INDICATORS] = {"]
+    lines += [f"    {_c_string(z.name)}," for z in EVENT_INDICATORS]
+    return lines + ["};", ""]
+
+
 def _tables() -> list[str]:
     lines: list[str] = []
     lines += ["const castor_variable CASTOR_VARIABLES[CASTOR_N_VARIABLES] = {"]
@@ -172,8 +218,9 @@ def _tables() -> list[str]:
                      f"{_group_and_index(v)}, {int(v.low is not None)}, {int(v.high is not None)}, "
                      f"{_c_double(v.low)}, {_c_double(v.high)}, {_c_double(start)}, {len(v.choices)}, "
                      f"{_c_string(allowed_text(v))}}},")
-    lines += ["};", "",
-              "const int CASTOR_TERMS_PARAMETER[CASTOR_N_TERMS_PARAMETERS] = {"]
+    lines += ["};", ""]
+    lines += _continuous_tables()
+    lines += ["const int CASTOR_TERMS_PARAMETER[CASTOR_N_TERMS_PARAMETERS] = {"]
     lines += ["    " + ", ".join("-1" if n == "offset" else f"CASTOR_P_{n}" for n in TERMS_PARAMETERS), "};", ""]
     sizes = {"parameters": "CASTOR_N_PARAMETERS", "inputs": "CASTOR_N_INPUTS"}
     lines += ["const castor_state_field CASTOR_STATE_FIELDS[CASTOR_N_STATE_FIELDS] = {"]

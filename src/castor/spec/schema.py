@@ -21,7 +21,7 @@ import enum
 import hashlib
 from dataclasses import dataclass
 
-__all__ = ["Status", "StepStatus", "Phase", "StateField", "STATE_FIELDS", "STATE_MAGIC", "MAX_STATE",
+__all__ = ["Status", "StepStatus", "Phase", "Interface", "StateField", "STATE_FIELDS", "STATE_MAGIC", "MAX_STATE", "COORDINATES",
            "MAX_ANGLE", "MAX_STEPS_PER_DO_STEP", "FULL_LAYOUT", "FULL", "N_FULL",
            "DOP_STAGES_EXTENDED", "DOP_INTERPOLATOR_POWER", "TERMS_PARAMETERS", "state_format_version"]
 
@@ -60,8 +60,20 @@ class Phase(enum.IntEnum):
     STEP_FAILED = 3         # a step was discarded: the instance stays at its last good time
     TERMINATED = 4
     ERROR = 5               # initialization refused: reset or free the instance
+    EVENT_MODE = 6          # Model Exchange: initialized, at an event (inputs may jump: their impulses)
+    CONTINUOUS_TIME_MODE = 7   # Model Exchange: between events (the host integrates the states)
 
 
+class Interface(enum.IntEnum):
+    """Which interface an instance serves: co-simulation (the component steps) or Model Exchange
+    (the host integrates the continuous states, castor_continuous.c)."""
+
+    CO_SIMULATION = 0
+    MODEL_EXCHANGE = 1
+
+
+# the generalized coordinates q of the C model, in order (castor_model.h's CASTOR_Q...)
+COORDINATES = ("x", "y", "z", "delta", "psi", "theta")
 MAX_STATE = 10              # room for the largest integrator state (elastic support, free camber, tyre: 9)
 MAX_ANGLE = 1.3             # rad: |delta| or |psi| beyond this, the castor has diverged (axle near vertical)
 MAX_STEPS_PER_DO_STEP = 100_000   # integrator steps one doStep may take: bounds its work, else Discard

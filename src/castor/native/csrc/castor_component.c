@@ -11,7 +11,8 @@
 #include "castor_rules.h"
 
 static const char *const PHASE_NAMES[] = {"instantiated", "initialization mode", "stepping", "step failed",
-                                          "terminated", "error"};
+                                          "terminated", "error", "event mode", "continuous-time mode"};
+#define N_PHASES ((int)(sizeof(PHASE_NAMES) / sizeof(PHASE_NAMES[0])))
 static const char *const CAUSALITY_NAMES[] = {"parameter", "calculatedParameter", "input", "output"};
 static const char *const KIND_NAMES[] = {"Real", "Integer", "Boolean"};
 
@@ -20,7 +21,9 @@ static const char *const KIND_NAMES[] = {"Real", "Integer", "Boolean"};
 /* Each call's allowed phases, one bit per phase (the Modelica Reference-FMUs' masks): the one
  * table of the life cycle. A glue adds its standard's own rules (handles, NULL arguments) only. */
 #define IN(phase) (1u << CASTOR_PHASE_##phase)
-#define ANY_PHASE (IN(INSTANTIATED) | IN(INITIALIZATION) | IN(STEPPING) | IN(STEP_FAILED) | IN(TERMINATED) | IN(ERROR))
+#define ANY_PHASE (IN(INSTANTIATED) | IN(INITIALIZATION) | IN(STEPPING) | IN(STEP_FAILED) | IN(TERMINATED) | IN(ERROR) \
+                   | IN(EVENT_MODE) | IN(CONTINUOUS_TIME_MODE))
+#define INITIALIZED (IN(EVENT_MODE) | IN(CONTINUOUS_TIME_MODE))     /* Model Exchange's phases */
 static const struct {
     const char *what;           /* the call in the component's words */
     unsigned allowed;           /* IN(phase) | ... */
@@ -29,13 +32,26 @@ static const struct {
     [CASTOR_CALL_SETUP] = {"setting up the experiment", IN(INSTANTIATED)},
     [CASTOR_CALL_ENTER_INITIALIZATION] = {"entering initialization", IN(INSTANTIATED)},
     [CASTOR_CALL_EXIT_INITIALIZATION] = {"ending initialization", IN(INITIALIZATION)},
-    [CASTOR_CALL_SET] = {"setting values", IN(INSTANTIATED) | IN(INITIALIZATION) | IN(STEPPING) | IN(STEP_FAILED)},
+    [CASTOR_CALL_SET] = {"setting values", IN(INSTANTIATED) | IN(INITIALIZATION) | IN(STEPPING) | IN(STEP_FAILED)
+                         | INITIALIZED},
     [CASTOR_CALL_SET_PARAMETER] = {"setting a parameter", IN(INSTANTIATED) | IN(INITIALIZATION)},
     [CASTOR_CALL_GET] = {"getting values", ANY_PHASE},
     [CASTOR_CALL_STEP] = {"a step", IN(STEPPING)},
-    [CASTOR_CALL_TERMINATE] = {"terminating", IN(STEPPING) | IN(STEP_FAILED)},
+    [CASTOR_CALL_TERMINATE] = {"terminating", IN(STEPPING) | IN(STEP_FAILED) | INITIALIZED},
     [CASTOR_CALL_SAVE] = {"saving the state", ANY_PHASE},
     [CASTOR_CALL_RESTORE] = {"restoring a state", ANY_PHASE},
+    /* the continuous-time API (castor_continuous.c); an instance of Model Exchange never steps */
+    [CASTOR_CALL_SET_INTERFACE] = {"choosing the interface", IN(INSTANTIATED)},
+    [CASTOR_CALL_SET_TIME] = {"setting the time", INITIALIZED},
+    [CASTOR_CALL_SET_STATES] = {"setting the continuous states", IN(CONTINUOUS_TIME_MODE)},
+    [CASTOR_CALL_GET_STATES] = {"getting the continuous states", INITIALIZED | IN(TERMINATED)},
+    [CASTOR_CALL_GET_DERIVATIVES] = {"getting the derivatives", INITIALIZED | IN(TERMINATED)},
+    [CASTOR_CALL_GET_EVENT_INDICATORS] = {"getting the event indicators", INITIALIZED | IN(TERMINATED)},
+    [CASTOR_CALL_GET_NOMINALS] = {"getting the states' nominal values", ANY_PHASE},
+    [CASTOR_CALL_ENTER_EVENT_MODE] = {"entering event mode", INITIALIZED},
+    [CASTOR_CALL_NEW_DISCRETE_STATES] = {"the event iteration", IN(EVENT_MODE)},
+    [CASTOR_CALL_ENTER_CONTINUOUS_TIME_MODE] = {"entering continuous-time mode", IN(EVENT_MODE)},
+    [CASTOR_CALL_COMPLETED_INTEGRATOR_STEP] = {"completing an integrator step", IN(CONTINUOUS_TIME_MODE)},
 };
 
 /* the phases of a mask as words: "instantiated, initialization mode" */
@@ -43,7 +59,7 @@ static const char *phases_text(unsigned mask, char *text, size_t size)
 {
     size_t used = 0;
     text[0] = '\0';
-    for (int phase = 0; phase <= CASTOR_PHASE_ERROR; ++phase)
+    for (int phase = 0; phase < N_PHASES; ++phase)
         if ((mask & (1u << phase)) && used < size)
             used += (size_t)snprintf(text + used, size - used, "%s%s", used ? ", " : "", PHASE_NAMES[phase]);
     return text;
@@ -51,7 +67,7 @@ static const char *phases_text(unsigned mask, char *text, size_t size)
 
 int castor_call_allowed(castor_component *c, int call)
 {
-    char allowed[128];
+    char allowed[256];
     if (CALLS[call].allowed & (1u << c->phase)) return CASTOR_STATUS_OK;
     castor_log(c, CASTOR_STATUS_ERROR, "%s is illegal in state '%s' (allowed in: %s)", CALLS[call].what,
                PHASE_NAMES[c->phase], phases_text(CALLS[call].allowed, allowed, sizeof(allowed)));
@@ -186,13 +202,15 @@ static void clear(castor_component *c)
 {
     castor_logger logger = c->logger;
     void *env = c->env;
-    const int debug = c->debug_logging;
+    const int debug = c->debug_logging, interface = c->interface, declares_states = c->declares_states;
     char model[sizeof(c->model)];
     memcpy(model, c->model, sizeof(model));
     memset(c, 0, sizeof(*c));
     c->logger = logger;
     c->env = env;
     c->debug_logging = debug;
+    c->interface = interface;
+    c->declares_states = declares_states;
     memcpy(c->model, model, sizeof(model));
     for (int i = 0; i < CASTOR_N_VARIABLES; ++i) {
         const castor_variable *v = &CASTOR_VARIABLES[i];
@@ -303,13 +321,15 @@ int castor_exit_initialization_mode(castor_component *c)
         return CASTOR_STATUS_ERROR;
     }
     warn_inertias(c);
-    {   /* friction so stiff that steps fall far below the default communication step: said once, here */
+    if (c->interface != CASTOR_INTERFACE_MODEL_EXCHANGE) {   /* friction so stiff that steps fall far below the default communication step: said once, here */
         char stiff[CASTOR_MESSAGE_SIZE];
         if (castor_sim_friction_warning(&c->sim, CASTOR_DEFAULT_STEP_SIZE, stiff, sizeof(stiff)))
             castor_log(c, CASTOR_STATUS_WARNING, "%s", stiff);
     }
     c->has_sim = 1;
-    c->phase = CASTOR_PHASE_STEPPING;
+    /* Model Exchange starts at its initial event (castor_continuous.c) */
+    c->phase = c->interface == CASTOR_INTERFACE_MODEL_EXCHANGE ? CASTOR_PHASE_EVENT_MODE : CASTOR_PHASE_STEPPING;
+    c->states_jumped = 0;
     memcpy(c->last_inputs, c->in, sizeof(c->in));
     memset(c->inputs_set, 0, sizeof(c->inputs_set));
     c->out_valid = 0;                   /* computed (and checked) when first read */
@@ -358,7 +378,10 @@ static int apply_inputs(castor_component *c)
             return CASTOR_STATUS_ERROR;
         }
     }
-    const int code = castor_sim_set_inputs(&c->sim, held, c->sim.t);
+    /* in Model Exchange's continuous-time mode the inputs are continuous: the held signal re-based, no impulse */
+    int code = 0;
+    if (c->phase == CASTOR_PHASE_CONTINUOUS_TIME_MODE) castor_continuous_rebase(c, held);
+    else code = castor_sim_set_inputs(&c->sim, held, c->sim.t);
     if (code < 0) {
         castor_log(c, CASTOR_STATUS_ERROR, "the input change at t = %.9g s leaves singular constraints: refused",
                    c->sim.t);
@@ -366,14 +389,21 @@ static int apply_inputs(castor_component *c)
         memset(c->inputs_set, 0, sizeof(c->inputs_set));
         return CASTOR_STATUS_ERROR;
     }
-    if (code == 1) {
-        c->pending_impulse[0] += c->sim.impulse[0];
-        c->pending_impulse[1] += c->sim.impulse[1];
+    if (code == 1) {    /* co-simulation: the next step's impulse; Model Exchange: this event's */
+        double *J = c->interface == CASTOR_INTERFACE_MODEL_EXCHANGE ? c->impulse : c->pending_impulse;
+        J[0] += c->sim.impulse[0];
+        J[1] += c->sim.impulse[1];
+        c->states_jumped = 1;
     }
     memcpy(c->last_inputs, c->in, sizeof(c->in));
     memset(c->inputs_set, 0, sizeof(c->inputs_set));
     c->out_valid = 0;
     return CASTOR_STATUS_OK;
+}
+
+int castor_apply_pending_inputs(castor_component *c)
+{
+    return inputs_pending(c) && !c->failed ? apply_inputs(c) : CASTOR_STATUS_OK;
 }
 
 /* 1 when every output in out[] is finite; else 0, logged as an error naming the first (getting values
@@ -421,7 +451,7 @@ static const castor_variable *lookup(castor_component *c, unsigned vr, int kind)
 {
     if (vr >= CASTOR_N_VARIABLES) {
         castor_log(c, CASTOR_STATUS_ERROR, "valueReference %u is not a variable of %s (allowed 0 to %d)", vr, c->model,
-                   CASTOR_N_VARIABLES - 1);
+                   (c->declares_states ? CASTOR_VR_END_OF_STATES : CASTOR_N_VARIABLES) - 1);
         return NULL;
     }
     const castor_variable *v = &CASTOR_VARIABLES[vr];
@@ -443,6 +473,13 @@ static int set_values(castor_component *c, int kind, const unsigned *vr, size_t 
         return CASTOR_STATUS_ERROR;
     }
     for (size_t i = 0; i < n; ++i) {
+        if (castor_is_state_reference(c, vr[i])) {
+            castor_log(c, CASTOR_STATUS_ERROR, "variable '%s' (valueReference %u) is a continuous state's: it cannot be "
+                       "set (Model Exchange sets the continuous states together)",
+                       vr[i] < CASTOR_VR_FIRST_DERIVATIVE ? CASTOR_STATE_SLOTS[vr[i] - CASTOR_VR_FIRST_STATE].name
+                       : CASTOR_STATE_SLOTS[vr[i] - CASTOR_VR_FIRST_DERIVATIVE].derivative_name, vr[i]);
+            return CASTOR_STATUS_ERROR;
+        }
         const castor_variable *v = lookup(c, vr[i], kind);
         if (v == NULL) return CASTOR_STATUS_ERROR;
         if (v->causality == CASTOR_OUTPUT || v->causality == CASTOR_CALCULATED) {
@@ -484,14 +521,28 @@ static int get_values(castor_component *c, int kind, const unsigned *vr, size_t 
         castor_log(c, CASTOR_STATUS_ERROR, "NULL value reference or value array for %lu values", (unsigned long)n);
         return CASTOR_STATUS_ERROR;
     }
-    int outputs_needed = 0;
+    int outputs_needed = 0, states_needed = 0;
+    double x[CASTOR_N_CONTINUOUS_STATES], dx[CASTOR_N_CONTINUOUS_STATES];
     for (size_t i = 0; i < n; ++i) {
+        if (castor_is_state_reference(c, vr[i]) && kind == CASTOR_REAL) {
+            states_needed = 1;
+            continue;
+        }
         const castor_variable *v = lookup(c, vr[i], kind);
         if (v == NULL) return CASTOR_STATUS_ERROR;
         outputs_needed |= v->group == CASTOR_IN_OUTPUTS;
     }
     if (outputs_needed && fresh_outputs(c)) return CASTOR_STATUS_ERROR;
+    if (states_needed) {     /* before initialization ends: the initial state of these settings */
+        if (!c->has_sim && start_sim(c, "the continuous states before initialization: ")) return CASTOR_STATUS_ERROR;
+        if (castor_continuous_values(c, x, dx)) return CASTOR_STATUS_ERROR;
+    }
     for (size_t i = 0; i < n; ++i) {
+        if (castor_is_state_reference(c, vr[i])) {
+            value[i] = vr[i] < CASTOR_VR_FIRST_DERIVATIVE ? x[vr[i] - CASTOR_VR_FIRST_STATE]
+                                                         : dx[vr[i] - CASTOR_VR_FIRST_DERIVATIVE];
+            continue;
+        }
         const castor_variable *v = &CASTOR_VARIABLES[vr[i]];
         switch (v->group) {
         case CASTOR_IN_PARAMETERS: value[i] = c->par[v->index]; break;

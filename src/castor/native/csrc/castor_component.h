@@ -1,8 +1,8 @@
 /* The castor co-simulation component: the semantics both FMUs share, in the model's own terms.
  *
  * It knows no FMI version. A glue file maps one standard's calls onto it: castor_fmi2.c the FMI 2.0
- * C API (CastorNative.fmu), the pythonfmu slave fmu_src/castor_fmu_slave.py pythonfmu's calls
- * (Castor.fmu, through ctypes); an FMI 3.0 or Model Exchange glue would sit beside them. The
+ * C API (CastorNative.fmu, co-simulation and Model Exchange), the pythonfmu slave fmu_src/castor_fmu_slave.py
+ * pythonfmu's calls (Castor.fmu, through ctypes); an FMI 3.0 glue would sit beside them. The
  * component holds everything else: the life cycle and each call's allowed phases (one table in
  * castor_component.c), the range and combination checks with their messages, the input jumps and
  * their impulses, the step and its Discard reasons, the lift-off log, the non-finite outputs
@@ -86,6 +86,43 @@ CASTOR_API int castor_state_check(castor_component *c, const unsigned char *byte
 
 CASTOR_API unsigned castor_abi_version(void);
 
+/* ------------------------------------------------------------------ the continuous-time API
+ * Model Exchange's half of the component (castor_continuous.c, whose opening comment describes it):
+ * the host integrates the continuous states, the component gives their derivatives, the event
+ * indicators and the event iteration. The states are the slots of castor.spec.continuous
+ * (CASTOR_X_, CASTOR_N_CONTINUOUS_STATES of them; the inactive ones read 0), the indicators its
+ * CASTOR_Z_ (CASTOR_N_EVENT_INDICATORS). Each nx / nz must be that number. */
+
+/* the interface (CASTOR_INTERFACE_) and whether the state variables state.<slot> and der(state.<slot>)
+ * (value references CASTOR_VR_FIRST_STATE to CASTOR_VR_END_OF_STATES - 1) are declared to the host; in the
+ * phase "instantiated" only; a reset keeps both; default: co-simulation, not declared */
+CASTOR_API int castor_component_set_interface(castor_component *c, int interface, int declares_states);
+CASTOR_API int castor_set_time(castor_component *c, double time);
+CASTOR_API int castor_set_continuous_states(castor_component *c, const double *x, size_t nx);
+CASTOR_API int castor_get_continuous_states(castor_component *c, double *x, size_t nx);
+CASTOR_API int castor_get_derivatives(castor_component *c, double *dx, size_t nx);
+CASTOR_API int castor_get_event_indicators(castor_component *c, double *z, size_t nz);
+CASTOR_API int castor_get_nominal_states(castor_component *c, double *nominal, size_t nx);
+CASTOR_API int castor_enter_event_mode(castor_component *c);
+
+/* what the event iteration tells the host (FMI's event info, in the component's words) */
+typedef struct {
+    int new_discrete_states_needed;     /* 1: iterate again */
+    int terminate_simulation;
+    int nominals_changed;               /* the nominal values of the states changed */
+    int values_changed;                 /* the states jumped (an input's impulse): read them again */
+    int next_event_time_defined;
+    double next_event_time;             /* [s] */
+} castor_event_info;
+
+CASTOR_API int castor_new_discrete_states(castor_component *c, castor_event_info *info);
+CASTOR_API int castor_enter_continuous_time_mode(castor_component *c);
+CASTOR_API int castor_completed_integrator_step(castor_component *c, int *enter_event_mode,
+                                                int *terminate_simulation);
+/* the slot (CASTOR_X_) of each member of the integrator state s into slot_of[CASTOR_MAX_STATE]; returns
+ * s's size n, 0 before initialization ends (castor_sim.h's model, castor_rhs, give ds/dt) */
+CASTOR_API int castor_continuous_slots(const castor_component *c, int *slot_of);
+
 #ifdef CASTOR_COMPONENT_INTERNAL
 /* shared by castor_component.c and castor_state.c */
 struct castor_component {
@@ -110,13 +147,22 @@ struct castor_component {
     /* derived, not saved */
     int out_valid;                      /* out[] holds the outputs of the current state and inputs */
     double out[CASTOR_N_OUTPUTS];
+    /* the interface (set once, kept by a reset; not saved: a restored state must fit it) */
+    int interface;                      /* CASTOR_INTERFACE_ */
+    int declares_states;                /* 1: the state variables' value references are the host's */
+    int states_jumped;                  /* Model Exchange: an input's impulse changed the states in this event */
 };
 
 /* the calls of the life cycle's table (castor_component.c: each one's allowed phases) */
 enum {
     CASTOR_CALL_RESET, CASTOR_CALL_SETUP, CASTOR_CALL_ENTER_INITIALIZATION, CASTOR_CALL_EXIT_INITIALIZATION,
     CASTOR_CALL_SET, CASTOR_CALL_SET_PARAMETER, CASTOR_CALL_GET, CASTOR_CALL_STEP, CASTOR_CALL_TERMINATE,
-    CASTOR_CALL_SAVE, CASTOR_CALL_RESTORE, CASTOR_N_CALLS
+    CASTOR_CALL_SAVE, CASTOR_CALL_RESTORE,
+    /* the continuous-time API (castor_continuous.c) */
+    CASTOR_CALL_SET_INTERFACE, CASTOR_CALL_SET_TIME, CASTOR_CALL_SET_STATES, CASTOR_CALL_GET_STATES,
+    CASTOR_CALL_GET_DERIVATIVES, CASTOR_CALL_GET_EVENT_INDICATORS, CASTOR_CALL_GET_NOMINALS,
+    CASTOR_CALL_ENTER_EVENT_MODE, CASTOR_CALL_NEW_DISCRETE_STATES, CASTOR_CALL_ENTER_CONTINUOUS_TIME_MODE,
+    CASTOR_CALL_COMPLETED_INTEGRATOR_STEP, CASTOR_N_CALLS
 };
 /* CASTOR_STATUS_OK when the call is allowed in the current phase, else CASTOR_STATUS_ERROR (logged) */
 CASTOR_HIDDEN int castor_call_allowed(castor_component *c, int call);
@@ -129,6 +175,17 @@ CASTOR_HIDDEN void castor_log(castor_component *c, int status, const char *forma
 CASTOR_HIDDEN int castor_check_parameters(const double *par, const unsigned char *changed, int check_combinations,
                             char *why, size_t size);
 CASTOR_HIDDEN int castor_value_in_range(const castor_variable *var, double value);
+/* castor_component.c for castor_continuous.c: the inputs set since the integrator took them applied now
+ * (in continuous-time mode they continue, else a jump is an impulse); OK or ERROR (logged) */
+CASTOR_HIDDEN int castor_apply_pending_inputs(castor_component *c);
+/* castor_continuous.c for castor_component.c and castor_state.c */
+CASTOR_HIDDEN int castor_is_state_reference(const castor_component *c, unsigned vr);
+/* the slots' values x and derivatives dx[CASTOR_N_CONTINUOUS_STATES] of the current sim; OK or ERROR (logged) */
+CASTOR_HIDDEN int castor_continuous_values(castor_component *c, double *x, double *dx);
+/* the held inputs in[] switched to at the current time as a continued signal (no impulse) */
+CASTOR_HIDDEN void castor_continuous_rebase(castor_component *c, const double *in);
+/* 0 when a saved state's phase fits the instance's interface, else 1 and the reason in why[size] */
+CASTOR_HIDDEN int castor_continuous_phase_refused(const castor_component *c, int phase, char *why, size_t size);
 #endif
 
 #endif

@@ -91,6 +91,29 @@ const castor_variable CASTOR_VARIABLES[CASTOR_N_VARIABLES] = {
     {"J_A_y", "N.s", CASTOR_OUTPUT, CASTOR_REAL, CASTOR_IN_IMPULSES, CASTOR_IMPULSE_J_A_y, 0, 0, 0.0, 0.0, 0.0, 0, "a finite number"},
 };
 
+const castor_state_slot CASTOR_STATE_SLOTS[CASTOR_N_CONTINUOUS_STATES] = {
+    {"state.x", "der(state.x)", "m", "m/s", CASTOR_SLOT_POSITION, CASTOR_QX, 1.0},
+    {"state.y", "der(state.y)", "m", "m/s", CASTOR_SLOT_POSITION, CASTOR_QY, 0.01},
+    {"state.delta", "der(state.delta)", "rad", "rad/s", CASTOR_SLOT_POSITION, CASTOR_QDELTA, 0.1},
+    {"state.psi", "der(state.psi)", "rad", "rad/s", CASTOR_SLOT_POSITION, CASTOR_QPSI, 0.01},
+    {"state.theta", "der(state.theta)", "rad", "rad/s", CASTOR_SLOT_POSITION, CASTOR_QTHETA, 1.0},
+    {"state.v_lateral", "der(state.v_lateral)", "m/s", "m/s2", CASTOR_SLOT_VELOCITY, CASTOR_QY, 0.1},
+    {"state.delta_dot", "der(state.delta_dot)", "rad/s", "rad/s2", CASTOR_SLOT_VELOCITY, CASTOR_QDELTA, 1.0},
+    {"state.psi_dot", "der(state.psi_dot)", "rad/s", "rad/s2", CASTOR_SLOT_VELOCITY, CASTOR_QPSI, 0.1},
+    {"state.y_tyre", "der(state.y_tyre)", "m", "m/s", CASTOR_SLOT_TYRE, -1, 0.001},
+};
+
+const char *const CASTOR_EVENT_INDICATOR_NAMES[CASTOR_N_EVENT_INDICATORS] = {
+    "freeplay_upper",
+    "freeplay_lower",
+    "normal_force",
+    "saturation_upper",
+    "saturation_lower",
+    "damping_floor_upper",
+    "damping_floor_lower",
+    "rolling_reversal",
+};
+
 const int CASTOR_TERMS_PARAMETER[CASTOR_N_TERMS_PARAMETERS] = {
     CASTOR_P_m_arm, CASTOR_P_m_wheel, CASTOR_P_I_arm_x, CASTOR_P_I_arm_y, CASTOR_P_I_arm_z, CASTOR_P_I_wheel_x, CASTOR_P_I_wheel_y, CASTOR_P_I_wheel_z, CASTOR_P_R_wheel, CASTOR_P_rake, -1, CASTOR_P_h_arm, CASTOR_P_x_G0, CASTOR_P_y_G0, CASTOR_P_z_G0, CASTOR_P_g
 };

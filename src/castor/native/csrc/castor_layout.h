@@ -5,7 +5,7 @@
 
 #include <stdint.h>
 
-#define CASTOR_ABI_VERSION 1320832866
+#define CASTOR_ABI_VERSION 632675803
 
 #define CASTOR_N_VARIABLES 86
 #define CASTOR_N_PARAMETERS 39
@@ -280,6 +280,14 @@ enum {
     CASTOR_PHASE_STEP_FAILED = 3,
     CASTOR_PHASE_TERMINATED = 4,
     CASTOR_PHASE_ERROR = 5,
+    CASTOR_PHASE_EVENT_MODE = 6,
+    CASTOR_PHASE_CONTINUOUS_TIME_MODE = 7,
+};
+
+/* castor.spec.schema.Interface */
+enum {
+    CASTOR_INTERFACE_CO_SIMULATION = 0,
+    CASTOR_INTERFACE_MODEL_EXCHANGE = 1,
 };
 
 enum { CASTOR_PARAMETER, CASTOR_CALCULATED, CASTOR_INPUT, CASTOR_OUTPUT };
@@ -344,6 +352,60 @@ enum {
     CASTOR_FIELD_F = 30,
 };
 
+/* the generalized coordinates q (castor.spec.schema.COORDINATES) */
+enum {
+    CASTOR_QX = 0,
+    CASTOR_QY = 1,
+    CASTOR_QZ = 2,
+    CASTOR_QDELTA = 3,
+    CASTOR_QPSI = 4,
+    CASTOR_QTHETA = 5,
+};
+
+#define CASTOR_N_CONTINUOUS_STATES 9
+#define CASTOR_N_EVENT_INDICATORS 8
+/* value references of the continuous states (Model Exchange) after the catalogue's, then of their
+ * derivatives: state.<slot> is CASTOR_VR_FIRST_STATE + CASTOR_X_<slot>, der(state.<slot>)
+ * CASTOR_VR_FIRST_DERIVATIVE + CASTOR_X_<slot> */
+#define CASTOR_VR_FIRST_STATE CASTOR_N_VARIABLES
+#define CASTOR_VR_FIRST_DERIVATIVE (CASTOR_N_VARIABLES + CASTOR_N_CONTINUOUS_STATES)
+#define CASTOR_VR_END_OF_STATES (CASTOR_N_VARIABLES + 2 * CASTOR_N_CONTINUOUS_STATES)
+
+/* the continuous-state slots (castor.spec.continuous.CONTINUOUS_STATES) */
+enum {
+    CASTOR_X_x = 0,
+    CASTOR_X_y = 1,
+    CASTOR_X_delta = 2,
+    CASTOR_X_psi = 3,
+    CASTOR_X_theta = 4,
+    CASTOR_X_v_lateral = 5,
+    CASTOR_X_delta_dot = 6,
+    CASTOR_X_psi_dot = 7,
+    CASTOR_X_y_tyre = 8,
+};
+
+/* the event indicators (castor.spec.continuous.EVENT_INDICATORS) */
+enum {
+    CASTOR_Z_freeplay_upper = 0,
+    CASTOR_Z_freeplay_lower = 1,
+    CASTOR_Z_normal_force = 2,
+    CASTOR_Z_saturation_upper = 3,
+    CASTOR_Z_saturation_lower = 4,
+    CASTOR_Z_damping_floor_upper = 5,
+    CASTOR_Z_damping_floor_lower = 6,
+    CASTOR_Z_rolling_reversal = 7,
+};
+
+/* what a slot holds: a coordinate of q, the rate of one, or the tyre's deflection */
+enum { CASTOR_SLOT_POSITION, CASTOR_SLOT_VELOCITY, CASTOR_SLOT_TYRE };
+
+typedef struct {
+    const char *name, *derivative_name, *unit, *derivative_unit;
+    int order;                    /* CASTOR_SLOT_ */
+    int coordinate;               /* CASTOR_Q of q; -1 for the tyre's deflection */
+    double nominal;
+} castor_state_slot;
+
 /* the inputs at one instant (castor.spec.inputs.InputValues, the same fields in the same order):
  * every input under its catalogue name, then the support motion's terms */
 typedef struct {
@@ -376,6 +438,8 @@ typedef struct {
 
 /* the tables, in castor_layout.c */
 CASTOR_HIDDEN extern const castor_variable CASTOR_VARIABLES[CASTOR_N_VARIABLES];
+CASTOR_HIDDEN extern const castor_state_slot CASTOR_STATE_SLOTS[CASTOR_N_CONTINUOUS_STATES];
+CASTOR_HIDDEN extern const char *const CASTOR_EVENT_INDICATOR_NAMES[CASTOR_N_EVENT_INDICATORS];
 /* the parameter order of castor_terms.h as indices of par[]; -1: the offset d (eq. 1) */
 CASTOR_HIDDEN extern const int CASTOR_TERMS_PARAMETER[CASTOR_N_TERMS_PARAMETERS];
 CASTOR_HIDDEN extern const castor_state_field CASTOR_STATE_FIELDS[CASTOR_N_STATE_FIELDS];

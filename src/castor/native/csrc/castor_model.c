@@ -650,3 +650,18 @@ int castor_jump(const castor_model *m, const castor_inputs *u_old, const castor_
     reduce(L, u_new, q, qd_new, L->tyre ? s[L->n - 1] : 0.0, s);
     return 0;
 }
+
+int castor_switches(const castor_model *m, const castor_inputs *u, const double *s, castor_switch_values *w)
+{
+    const castor_partition *L = &m->L;
+    double q[CASTOR_NQ], qd[CASTOR_NQ], qdd[CASTOR_NQ], lam[CASTOR_MAX_ROWS];
+    tyre_forces tyre;
+    memset(&tyre, 0, sizeof(tyre));
+    if (full_state(m, u, s, q, qd)) return 1;
+    if (accelerations(m, u, q, qd, L->tyre ? s[L->n - 1] : 0.0, qdd, lam, &tyre)) return 1;
+    w->steer_deflection = q[CASTOR_QDELTA] - u->delta_command;
+    w->F_normal = lam[L->nc - 1];
+    w->alpha = tyre.alpha;
+    w->rolling_speed = tyre.V;
+    return 0;
+}

@@ -32,8 +32,7 @@
 #define CASTOR_MAX_ROWS 6          /* constraint rows */
 #define CASTOR_TYRE_V_MIN 0.1      /* m/s: the tread damping's speed floor (castor.oracle.tyre.V_MIN) */
 
-/* indices of q */
-enum { CASTOR_QX, CASTOR_QY, CASTOR_QZ, CASTOR_QDELTA, CASTOR_QPSI, CASTOR_QTHETA };
+/* the indices of q, CASTOR_QX ... CASTOR_QTHETA, are generated in castor_layout.h (castor.spec.schema.COORDINATES) */
 
 /* castor_outputs' second buffer (CASTOR_FULL_ in castor_layout.h): q, qd, qdd and the constraint forces,
  * 0 where a row does not apply */
@@ -86,5 +85,17 @@ CASTOR_API int castor_initial_state(const castor_model *m, const double *par, co
  * jumps); impulse[2]: the castor's impulse on the support along ground x and y [N s]. */
 CASTOR_API int castor_jump(const castor_model *m, const castor_inputs *u_old, const castor_inputs *u_new,
                            double *s, double *impulse);
+
+/* The arguments of the right-hand side's non-smooth terms at the state s (Model Exchange's event
+ * indicators, castor_continuous.c): where each switches is said in castor.spec.continuous. */
+typedef struct {
+    double steer_deflection;    /* delta - delta_command [rad]: the freeplay band is |.| <= freeplay / 2 */
+    double F_normal;            /* the ground's normal force [N]: < 0 would lift the wheel off */
+    double alpha;               /* the elastic tyre's slip angle atan(y_tyre / sigma_tyre) [rad] (0: rigid) */
+    double rolling_speed;       /* the elastic tyre's rolling speed V [m/s] (0: rigid) */
+} castor_switch_values;
+
+CASTOR_HIDDEN int castor_switches(const castor_model *m, const castor_inputs *u, const double *s,
+                                  castor_switch_values *w);
 
 #endif

@@ -412,9 +412,9 @@ static int read_state(reader *r, castor_component *c)
            t_bound = 0.0;
     castor_dop853 *d = &c->sim.dop;
     if (get_i32(r, CASTOR_FIELD_phase, &c->phase)) return 1;
-    if (c->phase < CASTOR_PHASE_INSTANTIATED || c->phase > CASTOR_PHASE_ERROR) {
+    if (c->phase < CASTOR_PHASE_INSTANTIATED || c->phase > CASTOR_PHASE_CONTINUOUS_TIME_MODE) {
         snprintf(r->why, r->why_size, "field 'phase' = %d is not a phase of the component (allowed %d to %d)",
-                 c->phase, CASTOR_PHASE_INSTANTIATED, CASTOR_PHASE_ERROR);
+                 c->phase, CASTOR_PHASE_INSTANTIATED, CASTOR_PHASE_CONTINUOUS_TIME_MODE);
         return 1;
     }
     if (get_f64(r, CASTOR_FIELD_start_time, &c->start_time, 1)) return 1;
@@ -422,7 +422,8 @@ static int read_state(reader *r, castor_component *c)
     if (get_f64(r, CASTOR_FIELD_parameters, c->par, CASTOR_N_PARAMETERS)) return 1;
     if (get_u8(r, CASTOR_FIELD_changed, c->changed, CASTOR_N_PARAMETERS)) return 1;
     c->has_sim = c->phase == CASTOR_PHASE_STEPPING || c->phase == CASTOR_PHASE_STEP_FAILED
-                 || c->phase == CASTOR_PHASE_TERMINATED;
+                 || c->phase == CASTOR_PHASE_TERMINATED || c->phase == CASTOR_PHASE_EVENT_MODE
+                 || c->phase == CASTOR_PHASE_CONTINUOUS_TIME_MODE;
     {
         char why[CASTOR_MESSAGE_SIZE];
         if (castor_check_parameters(c->par, c->changed, c->has_sim, why, sizeof(why))) {
@@ -445,7 +446,8 @@ static int read_state(reader *r, castor_component *c)
     if (get_u8(r, CASTOR_FIELD_inputs_set, c->inputs_set, CASTOR_N_INPUTS) || get_flag(r, CASTOR_FIELD_failed, &c->failed)
         || get_flag(r, CASTOR_FIELD_lifted_off, &c->lifted_off))
         return 1;
-    if ((c->phase == CASTOR_PHASE_STEP_FAILED && !c->failed) || (c->phase == CASTOR_PHASE_STEPPING && c->failed)) {
+    if ((c->phase == CASTOR_PHASE_STEP_FAILED && !c->failed)
+        || (c->phase != CASTOR_PHASE_STEP_FAILED && c->phase != CASTOR_PHASE_TERMINATED && c->has_sim && c->failed)) {
         snprintf(r->why, r->why_size, "fields 'phase' = %d and 'failed' = %d disagree", c->phase, c->failed);
         return 1;
     }
@@ -724,7 +726,7 @@ static int decode(castor_component *c, const unsigned char *bytes, size_t size, 
     }
     reader r = {bytes + HEADER_SIZE, payload, 0, why, sizeof(why)};
     memset(scratch, 0, sizeof(*scratch));
-    if (read_state(&r, scratch)) {
+    if (read_state(&r, scratch) || castor_continuous_phase_refused(c, scratch->phase, why, sizeof(why))) {
         castor_log(c, CASTOR_STATUS_ERROR, "the saved state is refused: %s", why);
         return CASTOR_STATUS_ERROR;
     }
@@ -759,6 +761,9 @@ int castor_state_restore(castor_component *c, const unsigned char *bytes, size_t
         scratch->debug_logging = c->debug_logging;
         memcpy(scratch->model, c->model, sizeof(scratch->model));
         scratch->experiment = c->experiment;
+        scratch->interface = c->interface;
+        scratch->declares_states = c->declares_states;
+        scratch->states_jumped = 0;
         scratch->out_valid = 0;
         *c = *scratch;
     }
