@@ -248,9 +248,9 @@ def test_a_saved_state_restores_in_model_exchange_and_not_in_co_simulation():
 def test_calls_in_the_wrong_phase_or_with_the_wrong_sizes_are_refused_with_a_message():
     me, log = model_exchange()
     assert me.do_step(0.0, 0.001) == Status.ERROR
-    assert log.last == "a step is illegal in state 'continuous-time mode' (allowed in: stepping)"
+    assert log.last == "a step is illegal in an instance of Model Exchange (co-simulation's, allowed in: stepping)"
     assert me.new_discrete_states()[0] == Status.ERROR
-    assert "the event iteration is illegal in state 'continuous-time mode'" in log.last
+    assert log.last == "the event iteration is illegal in state 'continuous-time mode' (allowed in: event mode)"
     assert me.set_continuous_states([0.0] * (N_X - 1)) == Status.ERROR
     assert log.last == f"{N_X - 1} continuous states given: this model has {N_X}"
     assert me.set_continuous_states([float("nan")] * N_X) == Status.ERROR
@@ -260,8 +260,8 @@ def test_calls_in_the_wrong_phase_or_with_the_wrong_sizes_are_refused_with_a_mes
     assert me.set_interface(Interface.CO_SIMULATION) == Status.ERROR
     cs, cs_log = co_simulation()
     assert cs.set_time(0.5) == Status.ERROR
-    assert cs_log.last.startswith("setting the time is illegal in state 'stepping' (allowed in: event mode, "
-                                  "continuous-time mode)")
+    assert cs_log.last == ("setting the time is illegal in an instance of co-simulation (Model Exchange's, allowed "
+                           "in: event mode, continuous-time mode)")
     assert cs.get_derivatives()[0] == Status.ERROR
     assert cs.get_real([FIRST_STATE])[0] == Status.ERROR      # not declared: Castor.fmu's variables only
     assert cs.get_nominal_states() == (Status.OK, [s.nominal for s in CONTINUOUS_STATES])

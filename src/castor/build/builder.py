@@ -306,7 +306,8 @@ def _bundle(version: str) -> tuple[str, dict[str, bytes]]:
     content, and the slave script that imports it: (module name of the slave, resources members).
 
     The bundle keeps castor's package layout for the modules it carries (``spec/variables.py``,
-    ``spec/schema.py``, ``spec/continuous.py``, ``native/component.py``), so that their relative imports hold in both."""
+    ``spec/schema.py``, ``spec/continuous.py``, ``native/component.py``), so that their relative imports hold
+    in both."""
     from castor.native import component as component_module
     from castor.native.library import LIBRARY_NAME, abi_version, library_bytes
     from castor.spec import continuous as continuous_module, schema as schema_module, variables as variables_module

@@ -28,7 +28,8 @@ from collections.abc import Callable, Sequence
 from ..spec.continuous import CONTINUOUS_STATES, EVENT_INDICATORS
 from ..spec.schema import MAX_STATE, Interface, Phase, Status
 
-__all__ = ["Status", "Phase", "Interface", "EventInfo", "Component", "ComponentLibrary", "LoggerFunction", "SIGNATURES", "declare",
+__all__ = ["Status", "Phase", "Interface", "EventInfo",
+           "Component", "ComponentLibrary", "LoggerFunction", "SIGNATURES", "declare",
            "abi_version_of", "call_logger"]
 
 LoggerFunction = Callable[[int, str, str], None]       # (status, category, message)

@@ -17,7 +17,10 @@ header; a test keeps it current). The header holds:
   (``castor_inputs_held``) and the rule that tells a continued input signal from a jump
   (``castor_inputs_continue``); the same fields as Python's ``InputValues`` and
   ``PiecewiseInputs``, which this generator writes too (``castor/spec/input_fields.py``);
-- the shared enumerations of `castor.spec.schema` (statuses, the component's phases),
+- Model Exchange's continuous-state slots (``CASTOR_X_``, their value references after the
+  catalogue's, ``CASTOR_STATE_SLOTS``) and event indicators (``CASTOR_Z_``), from
+  `castor.spec.continuous`, and the coordinates of q (``CASTOR_QX`` ...);
+- the shared enumerations of `castor.spec.schema` (statuses, the component's phases and interfaces),
   the saved state's field list and its format version, the ABI version (a hash of
   all of it), and the CRC-32 table of the saved state's checksum.
 """

@@ -21,7 +21,8 @@ import enum
 import hashlib
 from dataclasses import dataclass
 
-__all__ = ["Status", "StepStatus", "Phase", "Interface", "StateField", "STATE_FIELDS", "STATE_MAGIC", "MAX_STATE", "COORDINATES",
+__all__ = ["Status", "StepStatus", "Phase", "Interface",
+           "StateField", "STATE_FIELDS", "STATE_MAGIC", "MAX_STATE", "COORDINATES",
            "MAX_ANGLE", "MAX_STEPS_PER_DO_STEP", "FULL_LAYOUT", "FULL", "N_FULL",
            "DOP_STAGES_EXTENDED", "DOP_INTERPOLATOR_POWER", "TERMS_PARAMETERS", "state_format_version"]
 

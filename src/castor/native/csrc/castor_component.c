@@ -65,12 +65,26 @@ static const char *phases_text(unsigned mask, char *text, size_t size)
     return text;
 }
 
+/* the phases an instance of its interface passes through (a message names only those) */
+static unsigned interface_phases(const castor_component *c)
+{
+    return c->interface == CASTOR_INTERFACE_MODEL_EXCHANGE ? ANY_PHASE & ~(IN(STEPPING) | IN(STEP_FAILED))
+                                                          : ANY_PHASE & ~INITIALIZED;
+}
+
 int castor_call_allowed(castor_component *c, int call)
 {
     char allowed[256];
     if (CALLS[call].allowed & (1u << c->phase)) return CASTOR_STATUS_OK;
-    castor_log(c, CASTOR_STATUS_ERROR, "%s is illegal in state '%s' (allowed in: %s)", CALLS[call].what,
-               PHASE_NAMES[c->phase], phases_text(CALLS[call].allowed, allowed, sizeof(allowed)));
+    const unsigned mine = CALLS[call].allowed & interface_phases(c);
+    if (mine == 0)       /* the other interface's call */
+        castor_log(c, CASTOR_STATUS_ERROR, "%s is illegal in an instance of %s (%s's, allowed in: %s)",
+                   CALLS[call].what, c->interface == CASTOR_INTERFACE_MODEL_EXCHANGE ? "Model Exchange" : "co-simulation",
+                   c->interface == CASTOR_INTERFACE_MODEL_EXCHANGE ? "co-simulation" : "Model Exchange",
+                   phases_text(CALLS[call].allowed, allowed, sizeof(allowed)));
+    else
+        castor_log(c, CASTOR_STATUS_ERROR, "%s is illegal in state '%s' (allowed in: %s)", CALLS[call].what,
+                   PHASE_NAMES[c->phase], phases_text(mine, allowed, sizeof(allowed)));
     return CASTOR_STATUS_ERROR;
 }
 
