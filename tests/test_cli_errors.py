@@ -216,8 +216,9 @@ def test_a_bug_is_not_disguised_as_a_user_error(monkeypatch):
 
 def test_a_failed_fmu_write_keeps_the_previous_file_and_leaves_no_temporary(castor_fmu, tmp_path):
     """`castor build --out X` over an existing X where the file cannot be written whole: a full disk,
-    simulated by RLIMIT_FSIZE = 200 kB in the castor process (Castor.fmu is about 630 kB; the compile
-    cache is warm from the castor_fmu fixture, so nothing else is written). One line on stderr naming
+    simulated by RLIMIT_FSIZE = 400 kB in the castor process (Castor.fmu is about 630 kB; the compile
+    cache is warm from the castor_fmu fixture, so nothing else is written but the private copy of the
+    compiled library that castor loads, about 210 kB). One line on stderr naming
     X and the reason, exit status 2, no traceback; X keeps its bytes and no .part file is left (the
     archive is written to a temporary file and renamed only when complete)."""
     import resource
@@ -230,7 +231,7 @@ def test_a_failed_fmu_write_keeps_the_previous_file_and_leaves_no_temporary(cast
     before = dest.read_bytes()
 
     def limit() -> None:
-        resource.setrlimit(resource.RLIMIT_FSIZE, (200_000, 200_000))
+        resource.setrlimit(resource.RLIMIT_FSIZE, (400_000, 400_000))
     proc = subprocess.run([str(CASTOR), "build", "--out", str(dest)], capture_output=True, text=True, timeout=300,
                           cwd=tmp_path, preexec_fn=limit)
     err = one_line_error(proc)
