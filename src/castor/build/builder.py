@@ -485,6 +485,7 @@ def build_native_fmu3(dest: str | pathlib.Path = DEFAULT_NATIVE3_PATH) -> pathli
                 _compile_native(compiled, compiler, FMI3_PLATFORMS[folder], flags, FMI3_SOURCES, NATIVE3_IDENTIFIER)
         return extra
 
+    members = _with_documentation(members, CASTOR_BRIEF, sorted(FMI3_PLATFORMS[folder] for folder in targets))
     return _write_zip(dest, _with_guid(members, with_guid))
 
 
