@@ -14,8 +14,9 @@ from castor.physics.batched import eigenvalues_batch, state_matrices_batch
 from castor.spec.errors import ArgumentError, ParameterError
 
 # The batch evaluates the same C right-hand side at the same states as castor.state_matrix, with the same
-# central differences and the same Newton iterations: what differs is only the rounding of a few sums,
-# which the differences' step 1e-6 amplifies to ~1e-10 of the largest eigenvalue at worst.
+# central differences and the same Newton iterations, so that it is mostly bit-identical; the start of a
+# turn's iterations comes from C (castor_initial_state) where the scalar path's comes from numpy, and
+# rounding there moves the matrices by ~1e-12 (the differences' step 1e-6 amplifies it).
 RTOL = 1e-10
 
 # (name, the base gear, speeds [m/s], radius [m], delta_command [rad])
@@ -50,11 +51,15 @@ def test_the_batch_equals_castor_eigenvalues(name, base, speeds, radius, command
     rng = np.random.default_rng(sum(map(ord, name)))
     p = castor.Parameters(**base)
     gears = random_gears(rng, 3, bool(p.tyre))
-    batch = eigenvalues_batch(p, speeds, radius=radius, delta_command=command, vary=gears)
+    matrices = state_matrices_batch(p, speeds, radius=radius, delta_command=command, vary=gears)
+    batch = matrices.eigenvalues()
     assert batch.shape == (3, len(speeds))
     for c in range(3):
         gear = p.replace(**{k: float(x[c]) for k, x in gears.items()})
         for k, v in enumerate(speeds):
+            A = castor.state_matrix(gear, v, radius=radius, delta_command=command)
+            np.testing.assert_allclose(matrices.matrices[c, k, :len(A), :len(A)], A, rtol=0,
+                                       atol=RTOL * np.abs(A).max(), err_msg=f"{name}: gear {c} at v = {v} m/s")
             expected = castor.eigenvalues(gear, v, radius=radius, delta_command=command)
             got = batch.eigenvalues[c, k]
             n = len(expected)
@@ -122,3 +127,15 @@ def test_a_bad_array_is_one_error_naming_it():
         eigenvalues_batch(p, [10.0, 20.0, 30.0], F_load=[0.0, 1.0])
     with pytest.raises(ArgumentError, match=r"v is invalid: allowed a number or an array of numbers"):
         eigenvalues_batch(p, ["fast"])
+
+
+def test_without_the_library_the_batch_is_numpys(monkeypatch):
+    """CASTOR_KERNEL=numpy: the batch runs castor.state_matrix on the numpy model, which agrees with the
+    compiled one to rounding (1e-10 of the largest eigenvalue, as above)."""
+    p = castor.Parameters(rigid_lateral=False)
+    compiled = eigenvalues_batch(p, [10.0, 30.0], vary={"sigma": [5.0, 50.0]})
+    monkeypatch.setenv("CASTOR_KERNEL", "numpy")
+    numpy_path = eigenvalues_batch(p, [10.0, 30.0], vary={"sigma": [5.0, 50.0]})
+    assert numpy_path.ok.all() and (numpy_path.size == compiled.size).all()
+    scale = np.nanmax(np.abs(compiled.eigenvalues))
+    np.testing.assert_allclose(numpy_path.eigenvalues, compiled.eigenvalues, rtol=0, atol=RTOL * scale)

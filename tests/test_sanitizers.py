@@ -1,5 +1,6 @@
 """The C layer of CastorNative.fmu (castor.native.csrc: the model, DOP853, the component, the
-saved-state record and the FMI 2.0 layer) under AddressSanitizer and UndefinedBehaviorSanitizer,
+saved-state record and the FMI 2.0 layer) and the library's batched linearization
+(tests/c/linearize_fuzz.c) under AddressSanitizer and UndefinedBehaviorSanitizer,
 and its sources as warning-free C99 for gcc and mingw-w64.
 
 tests/c/component_fuzz.c drives the FMI 2.0 API as a hostile or careless host would: bad values
@@ -127,6 +128,21 @@ def test_fmi_api_under_address_and_undefined_behaviour_sanitizers(fuzz_exe):
     runs_out = [line for line in proc_b.stdout.splitlines() if line.startswith("run: ")]
     assert len(runs_out) == 6 and all("2000 steps, OK" in line for line in runs_out[:5]), runs_out
     assert "Discard" in runs_out[5], runs_out
+
+
+def test_batched_linearization_under_sanitizers(fuzz_exe, tmp_path):
+    """castor_linearize.h's API (castor.physics.batched's) driven by tests/c/linearize_fuzz.c: every
+    configuration at in-range and hostile operating points and reduced states, refused arguments,
+    corrupted parameter sets: exit 0, no sanitizer report, every promise of the header kept."""
+    exe = tmp_path / "linearize_fuzz"
+    sources = [str(CSRC / name) for name in SOURCES]
+    build = subprocess.run([_gcc() or "cc", "-std=c99", "-O1", *SANITIZE, "-I", str(CSRC),
+                            str(REPO / "tests" / "c" / "linearize_fuzz.c"), *sources, "-lm", "-o", str(exe)],
+                           capture_output=True, text=True, timeout=300)
+    assert build.returncode == 0, build.stderr[-3000:]
+    proc, summary = run_fuzz(exe)
+    assert_clean(proc, summary)
+    assert summary["points_ok"] > 10_000 and summary["points_failed"] > 100 and summary["refused"] == 10, summary
 
 
 @pytest.mark.slow

@@ -62,6 +62,10 @@ SIGNATURES: dict[str, tuple[tuple, object]] = {
     "castor_outputs_many": ((_P, _P, _D, _INT, _D, _D), _INT),
     "castor_initial_state": ((_P, _D, _P, _D), _INT),
     "castor_jump": ((_P, _P, _P, _D, _D), _INT),
+    # the batched linearization (castor_linearize.h): the number of failed points; -1 for bad arguments
+    "castor_linearize_many": ((_D, _INT, _I, _P, _TEXT, _D, _INT, _DBL, _I, _D, _D, _D, _TEXT), _INT),
+    "castor_reduced_size_many": ((_D, _INT, _I), _INT),
+    "castor_check_parameters_many": ((_D, _INT, _TEXT, _TEXT, _SIZE), _INT),
     # one castor over time (castor_sim.h): 0, or a StepStatus
     "castor_sim_size": ((), _SIZE),
     "castor_sim_start": ((_P, _D, _D, _DBL, _DBL, _DBL), _INT),

@@ -1,7 +1,8 @@
 """The compiled castor library of this machine: built from ``csrc/``, cached, verified, loaded.
 
 It holds the model (castor_model.c), the integrator (dop853.c), one castor over time
-(castor_sim.c) and the co-simulation component (castor_component.c, castor_state.c):
+(castor_sim.c), the batched linearization (castor_linearize.c) and the co-simulation component
+(castor_component.c, castor_state.c):
 everything but the FMI 2.0 layer of the self-contained FMU. The Python API runs on it
 (`castor.physics.kernel`), Castor.fmu carries its bytes, and its C API is the only
 one exported (``-fvisibility=hidden``, ``-DCASTOR_EXPORT_API``; ``-Bsymbolic`` binds its
@@ -28,9 +29,9 @@ __all__ = ["CSRC", "SOURCES", "HEADERS", "FMI_SOURCES", "FMI_HEADERS", "CFLAGS",
 CSRC = layout.CSRC
 # the component library; the self-contained FMU adds FMI_SOURCES
 SOURCES = ("castor_model.c", "dop853.c", "castor_sim.c", "castor_component.c", "castor_state.c", "castor_layout.c",
-           "castor_rules.c", "castor_libm.c")
+           "castor_rules.c", "castor_libm.c", "castor_linearize.c")
 HEADERS = ("castor_model.h", "dop853.h", "castor_sim.h", "castor_component.h", "castor_layout.h", "castor_rules.h",
-           "castor_terms.h", "dop853_coefficients.h", "castor_libm.h")
+           "castor_terms.h", "dop853_coefficients.h", "castor_libm.h", "castor_linearize.h")
 FMI_SOURCES = ("castor_fmi2.c",)
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 CFLAGS = ("-std=c99", "-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-DCASTOR_EXPORT_API")

@@ -24,33 +24,60 @@ the elastic support, free camber and tyre): eigenvalues are sorted as `castor.ei
 them (by decreasing real part) and padded with NaN beyond ``size``; a refused point is all NaN.
 `EigenvalueBatch.dominant` selects the least damped oscillatory mode as `castor.dominant_mode`
 does, for every point at once.
+
+Inside, one compiled call per `CHUNK` points (castor_linearize.c) evaluates the reduced dynamics
+and their Jacobians at the points' straight-rolling states: the same right-hand side (castor_rhs)
+at the same states with the same central differences as `castor.state_matrix` (step
+JACOBIAN_STEP, truncation error O(step^2), about 1e-12 relative; linearization's module
+docstring), so that the matrices are the scalar path's to the last bit, or to rounding in a turn.
+The equilibria of a turn or a steering command are Newton's iterations of the scalar path,
+vectorized in numpy over the chunk (stacked LAPACK solves, one compiled call per iteration for f
+and J at every point still iterating). The eigenvalues are numpy's stacked eigvals, one stack per
+state size. Without the compiled library (CASTOR_KERNEL=numpy, or no compiler) the batch loops
+over `castor.state_matrix` on the numpy model, with the same results to rounding.
 """
 
 from __future__ import annotations
 
+import ctypes
 import functools
 import math
+import os
+import re
 import types
 from collections.abc import Mapping, Sequence
+import dataclasses
 from dataclasses import dataclass
 from typing import Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from castor.native.component import declare
+from castor.oracle.dynamics import CastorDynamics
+from castor.oracle.manifold import Manifold
 from castor.spec.errors import ArgumentError, CastorError, ParameterError
+from castor.spec.inputs import InputValues
 from castor.spec.parameters import Parameters, announced
+from castor.spec.schema import MAX_STATE
 from castor.spec.variables import PARAMETER_NAMES, PARAMETERS, by_name, closest_names, typed_value
 
-from .linearization import OSCILLATORY_MIN_FREQ, _check_operating_point, state_matrix
+from .linearization import (JACOBIAN_STEP, OSCILLATORY_MIN_FREQ, TURN_MAX_ITERATIONS, TURN_TOLERANCE,
+                            _check_operating_point, no_turn_message, state_matrix)
 from .operating_point import TYRE_MIN_SPEED
 
 __all__ = ["StateMatrixBatch", "EigenvalueBatch", "DominantModes", "state_matrices_batch", "eigenvalues_batch",
            "parameter_table", "MAX_TURN_RATE"]
 
 MAX_TURN_RATE = 10.0        # rad/s: |v / radius|, r_support's range (as castor.state_matrix refuses it)
+CHUNK = 4096                # points per compiled call: its buffers stay small whatever the batch's size
+SINGULAR = "singular mass matrix or constraints at the operating point"
 _INDEX = {name: i for i, name in enumerate(PARAMETER_NAMES)}
 _OPERATING_POINT = ("v", "F_load", "radius", "delta_command")
+_STRIDE = MAX_STATE - 2     # CASTOR_LIN_MAX (castor_linearize.h): the compiled outputs' stride
+_INPUT_FIELDS = tuple(f.name for f in dataclasses.fields(InputValues))     # castor_inputs' fields, in order
+_D = ctypes.POINTER(ctypes.c_double)
+_INTS = ctypes.POINTER(ctypes.c_int)
 
 
 @dataclass(frozen=True)
@@ -188,7 +215,26 @@ def parameter_table(params: Parameters | Sequence[Parameters],
 
 
 def _validate(table: np.ndarray, changed: set[str]) -> None:
-    """ParameterError for the first configuration a `Parameters` would refuse, naming it."""
+    """ParameterError for the first configuration a `Parameters` would refuse, naming it: the checks of
+    castor.Parameters in C (castor_check_parameters_many: the catalogue's ranges and the rules of
+    castor.spec.rules, generated into castor_rules.c), or `Parameters` itself without the library."""
+    lib = _library()
+    if lib is not None:
+        par = np.ascontiguousarray(table, dtype=float)
+        blamed = bytes(1 if name in changed else 0 for name in PARAMETER_NAMES)
+        why = ctypes.create_string_buffer(1024)
+        first = int(lib.castor_check_parameters_many(par.ctypes.data_as(_D), len(par), blamed, why, len(why)))
+        if first < 0:
+            raise RuntimeError("castor_check_parameters_many refused its arguments")
+        if first == 0:
+            return
+        text = why.value.decode("utf-8", "replace")
+        found = re.match(r"parameter '(\w+)' = .*? is invalid: allowed (.*)", text, re.S)
+        if found is None:
+            raise ParameterError("?", math.nan, f"{text} (configuration {first - 1})")
+        name, allowed = found.groups()
+        value = typed_value(by_name(name), float(table[first - 1, _INDEX[name]]))
+        raise ParameterError(name, value, f"{allowed} (configuration {first - 1})")
     for i, row in enumerate(table):
         try:
             _parameters(row)
@@ -304,10 +350,157 @@ def state_matrices_batch(params: Parameters | Sequence[Parameters], v: ArrayLike
     return StateMatrixBatch(matrices, size, ok, reason, np.array(points["v"]))
 
 
+def _library() -> ctypes.CDLL | None:
+    """The compiled library with its signatures declared; None with CASTOR_KERNEL=numpy or without it
+    (then castor.state_matrix's kernel says why, or falls back to numpy)."""
+    if (os.environ.get("CASTOR_KERNEL") or "").lower() == "numpy":
+        return None
+    from castor.native.library import load_library
+    lib = load_library()
+    return None if lib is None else declare(lib)
+
+
 def _linearize(table: np.ndarray, points: dict[str, np.ndarray], todo: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray, dict[tuple[int, int], str]]:
-    """(size, matrices NaN-padded, {point: why it failed}) at the points ``todo``: castor.state_matrix
-    at each."""
+    """(size, matrices NaN-padded, {point: why it failed}) at the points ``todo``."""
+    lib = _library()
+    if lib is None:
+        return _linearize_scalar(table, points, todo)
+    return _linearize_compiled(lib, table, points, todo)
+
+
+def _linearize_compiled(lib: ctypes.CDLL, table: np.ndarray, points: dict[str, np.ndarray], todo: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray, dict[tuple[int, int], str]]:
+    """`_linearize` by the compiled library, `CHUNK` points per call (castor_linearize_many): the
+    Jacobian at straight rolling, or at the equilibrium that Newton's method finds (here, in numpy, all
+    points of a chunk at once, with the scalar path's iterations: `_newton`)."""
+    n_c, n_p = todo.shape
+    par = np.ascontiguousarray(table, dtype=float)
+    size = np.zeros(n_c, dtype=np.intc)
+    if lib.castor_reduced_size_many(par.ctypes.data_as(_D), n_c, size.ctypes.data_as(_INTS)) != 0:
+        raise RuntimeError("castor_reduced_size_many refused its arguments")
+    n_max = int(size.max())
+    matrices = np.full((n_c, n_p, n_max, n_max), math.nan)
+    failed: dict[tuple[int, int], str] = {}
+    flat = np.flatnonzero(todo)
+    for start in range(0, len(flat), CHUNK):
+        c, k = np.divmod(flat[start:start + CHUNK], n_p)
+        J, why = _chunk(lib, par, c, *(points[name][c, k] for name in _OPERATING_POINT))
+        matrices[c, k] = J[:, :n_max, :n_max]
+        for i, text in why.items():
+            failed[int(c[i]), int(k[i])] = text
+    return size.astype(int), matrices, failed
+
+
+class _Points:
+    """One chunk's points for castor_linearize_many: the buffers of its arguments and outputs."""
+
+    def __init__(self, lib: ctypes.CDLL, par: np.ndarray, configuration: np.ndarray, U: np.ndarray,
+                 linear_tyre: np.ndarray) -> None:
+        self.lib, self.par = lib, par
+        self.set_of = np.ascontiguousarray(configuration, dtype=np.intc)
+        self.U = np.ascontiguousarray(U, dtype=float)
+        self.linear_tyre = np.ascontiguousarray(linear_tyre, dtype=np.uint8)
+        m = len(self.set_of)
+        self.n_r = np.zeros(m, dtype=np.intc)
+        self.r, self.f = np.empty((m, _STRIDE)), np.empty((m, _STRIDE))
+        self.J = np.empty((m, _STRIDE, _STRIDE))
+        self.bad = np.zeros(m, dtype=np.uint8)
+
+    def evaluate(self, r_in: np.ndarray | None = None) -> None:
+        """r, f(r), its Jacobian J and the failures at the straight-rolling states, or at r_in."""
+        start = None if r_in is None else np.ascontiguousarray(r_in, dtype=float)   # alive over the call
+        r_ptr = None if start is None else start.ctypes.data_as(_D)
+        code = self.lib.castor_linearize_many(
+            self.par.ctypes.data_as(_D), len(self.par), self.set_of.ctypes.data_as(_INTS),
+            self.U.ctypes.data_as(ctypes.c_void_p), self.linear_tyre.ctypes.data_as(ctypes.c_char_p), r_ptr,
+            len(self.set_of), JACOBIAN_STEP, self.n_r.ctypes.data_as(_INTS), self.r.ctypes.data_as(_D),
+            self.f.ctypes.data_as(_D), self.J.ctypes.data_as(_D), self.bad.ctypes.data_as(ctypes.c_char_p))
+        if code < 0:
+            raise RuntimeError("castor_linearize_many refused its arguments")
+
+
+def _chunk(lib: ctypes.CDLL, par: np.ndarray, c: np.ndarray, v: np.ndarray, F_load: np.ndarray,
+           radius: np.ndarray, command: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
+    """The Jacobians (m x _STRIDE x _STRIDE, NaN-padded) of m points of configurations c, and why
+    some failed, as castor.state_matrix at each (castor.physics.linearization._Reduced)."""
+    m = len(c)
+    straight = np.isinf(radius)
+    r_s = np.where(straight, 0.0, v / np.where(straight, 1.0, radius))
+    U = np.zeros((m, len(_INPUT_FIELDS)))
+    for name, values in (("v", v), ("F_load", F_load), ("r_support", r_s), ("ay_support", r_s * v),
+                         ("delta_command", command)):
+        U[:, _INPUT_FIELDS.index(name)] = values
+    pts = _Points(lib, par, c, U, straight)
+    pts.evaluate()
+    why = {int(i): SINGULAR for i in np.flatnonzero(pts.bad)}
+    J = pts.J.copy()
+    turn = np.flatnonzero(~(straight & (command == 0.0)) & (pts.bad == 0))
+    if turn.size:
+        J_turn, why_turn = _newton(_Points(lib, par, c[turn], U[turn], straight[turn]))
+        J[turn] = J_turn
+        why |= {int(turn[i]): text for i, text in why_turn.items()}
+    J[list(why)] = math.nan
+    return J, why
+
+
+def _newton(pts: _Points) -> tuple[np.ndarray, dict[int, str]]:
+    """The Jacobians at the equilibria of pts's points and why some have none: Newton's method from
+    straight rolling, each point's iterations those of castor.physics.linearization._equilibrium (the
+    same tolerance, the same stacked LAPACK solves: the same iterates)."""
+    pts.evaluate()
+    m, n_r = len(pts.n_r), pts.n_r.astype(int)
+    block = (np.arange(_STRIDE)[None, :] < n_r[:, None])
+    J_block = block[:, :, None] & block[:, None, :]
+    why: dict[int, str] = {int(i): SINGULAR for i in np.flatnonzero(pts.bad)}
+    r, f, J = pts.r.copy(), pts.f.copy(), pts.J.copy()
+    scale = 1.0 + np.where(J_block, np.abs(J), -math.inf).reshape(m, -1).max(axis=1)
+    active = pts.bad == 0
+    for _ in range(TURN_MAX_ITERATIONS):
+        residual = np.where(block, np.abs(f), -math.inf).max(axis=1)
+        active &= ~(residual <= TURN_TOLERANCE * scale)
+        if not active.any():
+            break
+        for n in np.unique(n_r[active]):
+            sel = np.flatnonzero(active & (n_r == n))
+            for i, step in _solve(J[sel, :n, :n], f[sel, :n]).items():
+                if isinstance(step, str):
+                    why[int(sel[i])] = step
+                    active[sel[i]] = False
+                else:
+                    r[sel[i], :n] = r[sel[i], :n] - step
+        pts.evaluate(r)
+        for j in np.flatnonzero(active & (pts.bad != 0)):
+            why[int(j)] = SINGULAR
+            active[j] = False
+        f[active], J[active] = pts.f[active], pts.J[active]
+    else:
+        residual = np.where(block, np.abs(f), -math.inf).max(axis=1)
+        for j in np.flatnonzero(active):
+            why[int(j)] = no_turn_message(float(residual[j]))
+    J[list(why)] = math.nan
+    return J, why
+
+
+def _solve(A: np.ndarray, b: np.ndarray) -> dict[int, np.ndarray | str]:
+    """x of A x = b for each of the stacked systems (np.linalg.solve's, the scalar path's), or the text
+    of its LinAlgError where one is singular."""
+    try:
+        x = np.linalg.solve(A, b[..., None])[..., 0]
+        return dict(enumerate(x))
+    except np.linalg.LinAlgError:
+        out: dict[int, np.ndarray | str] = {}
+        for i in range(len(A)):
+            try:
+                out[i] = np.linalg.solve(A[i], b[i])
+            except np.linalg.LinAlgError as exc:
+                out[i] = str(exc)
+        return out
+
+
+def _linearize_scalar(table: np.ndarray, points: dict[str, np.ndarray], todo: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray, dict[tuple[int, int], str]]:
+    """`_linearize` without the compiled library: castor.state_matrix at each point (numpy's kernel)."""
     n_c, n_p = todo.shape
     configs = [_parameters(row) for row in table]
     blocks: dict[tuple[int, int], np.ndarray] = {}
@@ -332,11 +525,8 @@ def _linearize(table: np.ndarray, points: dict[str, np.ndarray], todo: np.ndarra
 
 
 def _state_size(p: Parameters) -> int:
-    """The reduced state's size of a configuration (the coordinate partition of castor.oracle.manifold):
-    the positions y (elastic support), delta, psi (free camber); the velocities y_dot (tyre on an
-    elastic support), delta_dot, psi_dot (free camber with the tyre or an elastic support); y_tyre."""
-    elastic, free, tyre = not p.rigid_lateral, not p.rigid_camber, bool(p.tyre)
-    return (elastic + 1 + free) + (tyre and elastic) + 1 + (free and (tyre or elastic)) + tyre
+    """The reduced state's size of a configuration (the coordinate partition of castor.oracle.manifold)."""
+    return Manifold(CastorDynamics(p)).reduced_coordinates().n
 
 
 def eigenvalues_batch(params: Parameters | Sequence[Parameters], v: ArrayLike, F_load: ArrayLike = 0.0,

@@ -171,8 +171,13 @@ def _equilibrium(f: _Reduced) -> tuple[np.ndarray, float]:
             return r, float(np.abs(value).max())
         r = r - np.linalg.solve(f.jacobian(r), value)
         value = f(r)
-    raise ValueError(f"no steady turn found: |f| = {np.abs(value).max():.3g} after {TURN_MAX_ITERATIONS} Newton "
-                     "iterations (the castor may not trail at this radius)")
+    raise ValueError(no_turn_message(float(np.abs(value).max())))
+
+
+def no_turn_message(residual: float) -> str:
+    """Why Newton's method found no equilibrium: its residual |f| after TURN_MAX_ITERATIONS."""
+    return (f"no steady turn found: |f| = {residual:.3g} after {TURN_MAX_ITERATIONS} Newton iterations (the "
+            "castor may not trail at this radius)")
 
 
 def steady_turn(params: Parameters, v: float, radius: float, F_load: float = 0.0,
