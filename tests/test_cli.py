@@ -93,7 +93,7 @@ def test_castor_build_with_defaults_writes_build_castor_fmu(tmp_path):
     assert fmu.is_file() and proc.stdout.strip().endswith("Castor.fmu")
     code = ("import argparse, castor.cli as c, castor.build.builder as b; "
             "b.build_fmu = lambda dest: dest; "
-            "c.cmd_build(argparse.Namespace(out=None, native=False, chassis=False))")
+            "c.cmd_build(argparse.Namespace(out=None, native=False, chassis=False, fmi=2))")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0 and proc.stdout.strip().endswith("build/Castor.fmu"), proc.stderr
 
