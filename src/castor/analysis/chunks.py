@@ -28,7 +28,7 @@ from castor.spec.errors import CastorError, ParameterError
 from castor.spec.parameters import Parameters, announced
 from castor.spec.variables import by_name, typed_value
 
-__all__ = ["Chunk", "ChunkResult", "evaluate_chunk", "run_chunks", "critical_speed", "STATUS_OK",
+__all__ = ["Chunk", "ChunkResult", "evaluate_chunk", "run_chunks", "ChunkRunner", "critical_speed", "STATUS_OK",
            "STATUS_REFUSED", "STATUS_NO_MODE", "STATUS_MEANINGS", "IN_FLIGHT_PER_WORKER"]
 
 STATUS_OK = 0            # the dominant mode's zeta and omega_s are given
@@ -128,40 +128,53 @@ def critical_speed(speeds: np.ndarray, zeta: np.ndarray) -> np.ndarray:
     return out
 
 
-def _dask_futures(scheduler: str, timeout: float) -> tuple[Callable[[Chunk], Future], Callable[[bool], None]]:
-    from .sweep import connect_scheduler
-    client = connect_scheduler(scheduler, timeout)
-    return (lambda chunk: client.submit(evaluate_chunk, chunk, pure=False)), (lambda failed: client.close())
+class ChunkRunner:
+    """Where chunks run, held open across many `map` calls (one pool or Dask client for a whole study):
+    in this process (``workers`` 1), on a pool of ``workers`` spawned processes
+    (`castor.analysis.sweep.process_pool`) or on the Dask cluster at ``scheduler``. A context manager:
+    leaving it by an exception (an interrupt) ends the pool's workers at once."""
+
+    def __init__(self, workers: int = 1, scheduler: str | None = None, connect_timeout: float = 10.0) -> None:
+        self.workers, self.scheduler, self.connect_timeout = workers, scheduler, connect_timeout
+        self._submit: Callable[[Chunk], Future] | None = None
+        self._close: Callable[[bool], None] = lambda failed: None
+        self._limit = 1
+
+    def __enter__(self) -> ChunkRunner:
+        if self.scheduler:
+            from .sweep import connect_scheduler
+            client = connect_scheduler(self.scheduler, self.connect_timeout)
+            self._submit = lambda chunk: client.submit(evaluate_chunk, chunk, pure=False)
+            self._close = lambda failed: client.close()
+            self._limit = IN_FLIGHT_PER_WORKER * max(1, len(client.scheduler_info().get("workers", {})))
+        elif self.workers > 1:
+            from .sweep import process_pool
+            pool = process_pool(self.workers)
+            self._submit = lambda chunk: pool.submit(evaluate_chunk, chunk)
+            self._close = lambda failed: pool.shutdown_now() if failed else pool.shutdown()
+            self._limit = IN_FLIGHT_PER_WORKER * self.workers
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self._close(exc_type is not None)
+
+    def map(self, chunks: Iterable[Chunk]) -> Iterator[ChunkResult]:
+        """`evaluate_chunk` of each chunk, in order, at most `IN_FLIGHT_PER_WORKER` per worker in flight."""
+        if self._submit is None:
+            for chunk in chunks:
+                yield evaluate_chunk(chunk)
+            return
+        pending: deque = deque()
+        for chunk in chunks:
+            pending.append(self._submit(chunk))
+            if len(pending) >= self._limit:
+                yield pending.popleft().result()
+        while pending:
+            yield pending.popleft().result()
 
 
 def run_chunks(chunks: Iterable[Chunk], workers: int = 1, scheduler: str | None = None,
                connect_timeout: float = 10.0) -> Iterator[ChunkResult]:
-    """`evaluate_chunk` of each chunk, in order: in this process (``workers`` 1), on a pool of
-    ``workers`` spawned processes (`castor.analysis.sweep.process_pool`) or on the Dask cluster at
-    ``scheduler``; at most `IN_FLIGHT_PER_WORKER` chunks per worker are in flight at a time."""
-    if scheduler:
-        submit, close = _dask_futures(scheduler, connect_timeout)
-        limit = IN_FLIGHT_PER_WORKER * 4
-    elif workers > 1:
-        from .sweep import process_pool
-        pool = process_pool(workers)
-        submit, limit = (lambda chunk: pool.submit(evaluate_chunk, chunk)), IN_FLIGHT_PER_WORKER * workers
-
-        def close(failed: bool) -> None:
-            pool.shutdown_now() if failed else pool.shutdown()
-    else:
-        for chunk in chunks:
-            yield evaluate_chunk(chunk)
-        return
-    pending: deque = deque()
-    failed = True
-    try:
-        for chunk in chunks:
-            pending.append(submit(chunk))
-            if len(pending) >= limit:
-                yield pending.popleft().result()
-        while pending:
-            yield pending.popleft().result()
-        failed = False
-    finally:
-        close(failed)
+    """`evaluate_chunk` of each chunk, in order, on a `ChunkRunner` of its own."""
+    with ChunkRunner(workers, scheduler, connect_timeout) as runner:
+        yield from runner.map(chunks)

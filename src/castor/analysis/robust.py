@@ -44,7 +44,7 @@ from castor.spec.parameters import Parameters
 from castor.spec.tolerances import Tolerance, Tolerances
 from castor.spec.variables import by_name
 
-from .chunks import STATUS_OK, Chunk, critical_speed, run_chunks
+from .chunks import STATUS_OK, Chunk, ChunkRunner, critical_speed
 
 __all__ = ["RobustSpec", "RobustResult", "robust", "unit_to_values", "sobol_indices", "wilson_interval",
            "replicate_interval", "write_netcdf", "METHODS", "REPLICATES", "CONFIDENCE", "MAX_SAMPLES", "CHUNK_GEARS"]
@@ -169,9 +169,10 @@ def _freeplay_rows(spec: RobustSpec, names: list[str], values: np.ndarray) -> tu
     return [names[i] for i in keep] + ["K_steer"], rows, base, len(gains)
 
 
-def _zetas(spec: RobustSpec, names: list[str], values: np.ndarray, speeds: np.ndarray, workers: int,
-           scheduler: str | None, connect_timeout: float) -> Iterator[tuple[slice, np.ndarray]]:
+def _zetas(spec: RobustSpec, names: list[str], values: np.ndarray, speeds: np.ndarray,
+           runner: ChunkRunner) -> Iterator[tuple[slice, np.ndarray]]:
     """(gear rows, zeta over speeds with NaN where no dominant mode) in chunks of ``spec.chunk_gears``."""
+    from .freeplay import DF_GAINS
     freeplay = "freeplay" in names
     step = spec.chunk_gears
 
@@ -183,8 +184,7 @@ def _zetas(spec: RobustSpec, names: list[str], values: np.ndarray, speeds: np.nd
                 yield Chunk(base, tuple(n), rows, speeds, spec.F_load)
             else:
                 yield Chunk(spec.base.as_dict(), tuple(names), block, speeds, spec.F_load)
-    from .freeplay import DF_GAINS
-    for k, result in enumerate(run_chunks(chunks(), workers, scheduler, connect_timeout)):
+    for k, result in enumerate(runner.map(chunks())):
         z = np.where(result.status == STATUS_OK, result.zeta, np.nan)
         if freeplay:                      # the least zeta over the gains (NaN only when no gain has a mode)
             z = z.reshape(-1, len(DF_GAINS), len(speeds))
@@ -238,7 +238,7 @@ def sobol_indices(names: Sequence[str], model: Callable[[np.ndarray], np.ndarray
                    "ST_conf": float(si["ST_conf"][k])} for k, name in enumerate(names)}
 
 
-def _sensitivity(spec: RobustSpec, workers: int, scheduler: str | None, connect_timeout: float) -> dict | None:
+def _sensitivity(spec: RobustSpec, runner: ChunkRunner) -> dict | None:
     spread = [t.name for t in spec.tolerances.tolerances if not t.fixed]
     if spec.sobol_samples == 0:
         return None
@@ -261,7 +261,7 @@ def _sensitivity(spec: RobustSpec, workers: int, scheduler: str | None, connect_
         full[:, [names.index(n) for n in spread]] = u
         values = unit_to_values(spec.tolerances, spec.base, full, correlated=False)
         y = np.empty(len(u))
-        for rows, z in _zetas(spec, names, values, speeds, workers, scheduler, connect_timeout):
+        for rows, z in _zetas(spec, names, values, speeds, runner):
             if spec.zeta_at is None:
                 v = critical_speed(speeds, z)
                 censored[0] += int(np.isnan(v).sum())
@@ -329,19 +329,21 @@ def robust(spec: RobustSpec, workers: int = 1, scheduler: str | None = None, con
     unstable = np.zeros((len(units), len(speeds)))
     up_to = np.zeros((len(units), len(speeds)))
     no_mode = np.zeros(len(speeds))
-    v_crit: list[np.ndarray] = []
-    total = sum(len(u) for u in units)
-    with progress_bar(total, progress, "robust", unit="gear") as bar:
-        for r, u in enumerate(units):
-            values = unit_to_values(spec.tolerances, spec.base, u)
-            for rows, z in _zetas(spec, names, values, speeds, workers, scheduler, connect_timeout):
+    replicate = np.concatenate([np.full(len(u), r) for r, u in enumerate(units)])
+    values = unit_to_values(spec.tolerances, spec.base, np.concatenate(units))
+    v_crit = np.empty(len(values))
+    total = len(values)
+    with ChunkRunner(workers, scheduler, connect_timeout) as runner:
+        with progress_bar(total, progress, "robust", unit="gear") as bar:
+            for rows, z in _zetas(spec, names, values, speeds, runner):
                 with np.errstate(invalid="ignore"):
                     neg = z < 0
-                unstable[r] += neg.sum(axis=0)
-                up_to[r] += np.logical_or.accumulate(neg, axis=1).sum(axis=0)
+                np.add.at(unstable, replicate[rows], neg)
+                np.add.at(up_to, replicate[rows], np.logical_or.accumulate(neg, axis=1))
                 no_mode += np.isnan(z).sum(axis=0)
-                v_crit.append(critical_speed(speeds, z))
+                v_crit[rows] = critical_speed(speeds, z)
                 bar.update(rows.stop - rows.start)
+        sensitivity = _sensitivity(spec, runner)
     sizes = np.array([len(u) for u in units], dtype=float)
     if spec.method == "mc":
         p, p_ci = unstable[0] / total, wilson_interval(unstable[0], total)
@@ -353,13 +355,12 @@ def robust(spec: RobustSpec, workers: int = 1, scheduler: str | None = None, con
         interval = (f"randomized QMC, {CONFIDENCE:.0%}: Student's t over {len(units)} independently scrambled Sobol "
                     f"replicates of {int(sizes[0])} samples each, at least +-1/{int(sizes[0])} (one sample of a "
                     "replicate) wide")
-    vc = np.concatenate(v_crit)
+    vc = v_crit
     stable = np.isnan(vc)
     quantiles: dict[str, float | None] = {"fraction_stable_over_speeds": float(stable.mean())}
     for level in (0.05, 0.5, 0.95):            # a gear stable over the speeds: above every critical speed
         x = float(np.quantile(np.where(stable, np.inf, vc), level, method="inverted_cdf"))
         quantiles[f"q{round(level * 100):02d}"] = x if math.isfinite(x) else None
-    sensitivity = _sensitivity(spec, workers, scheduler, connect_timeout)
     from .freeplay import DF_GAINS
     metadata = {
         "command": "castor robust", "gear": spec.gear, "gear_parameters": spec.base.as_dict(),
