@@ -123,6 +123,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--points", type=int, default=1_000_000)
     parser.add_argument("--small", type=int, default=100_000)
     parser.add_argument("--samples", type=int, default=10_000)
+    parser.add_argument("--skip-atlas", action="store_true", help="only the per-point cost and castor robust")
     args = parser.parse_args(argv)
     all_cores = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else set()
     print(f"machine: {machine()}")
@@ -133,18 +134,20 @@ def main(argv: list[str] | None = None) -> int:
         cost = per_point_cost()
         print(f"batched per-point cost: {cost * 1e6:.1f} us (100 gears x 100 speeds a call, one core)")
         rows = []
-        for points in (args.small, args.points):
+        for points in () if args.skip_atlas else (args.small, args.points):
             wall, rss, chunks = atlas(points, folder)
             rows.append((points, wall, rss, chunks))
             print(f"atlas of {points} points: {wall:.1f} s in {chunks} chunks, {wall / (cost * points):.2f}x the "
                   f"per-point cost x {points}; peak RSS {rss:.0f} MB")
-        print(f"peak RSS {rows[1][2]:.0f} MB at {rows[1][0]} points, {rows[0][2]:.0f} MB at {rows[0][0]} "
-              f"({rows[1][2] / rows[0][2]:.2f}x for {rows[1][0] / rows[0][0]:.0f}x the points)")
+        if rows:
+            print(f"peak RSS {rows[1][2]:.0f} MB at {rows[1][0]} points, {rows[0][2]:.0f} MB at {rows[0][0]} "
+                  f"({rows[1][2] / rows[0][2]:.2f}x for {rows[1][0] / rows[0][0]:.0f}x the points)")
         if all_cores:
             os.sched_setaffinity(0, all_cores)
         t_risk = robust_run(args.samples, 2, 0, folder)
+        ideal = args.samples * 100 * cost / 2
         print(f"castor robust, {args.samples} samples x 100 speeds, 2 workers, no Sobol design: {t_risk:.1f} s "
-              "(goal < 60 s)")
+              f"(goal < 60 s); {t_risk / ideal:.2f}x the per-point cost x the points / 2 workers ({ideal:.1f} s)")
         t_all = robust_run(args.samples, 2, None, folder)
         print(f"the same with the default Sobol design (4 tolerances: 1024 x 6 gears more): {t_all:.1f} s")
     return 0
