@@ -87,8 +87,10 @@ int main(void)
                 r_in[k * CASTOR_LIN_MAX + i] = in_range ? 1e-3 * (uniform() - 0.5) : hostile(1.0);
         }
         const int at_r = round % 4 >= 2;
+        for (int i = 0; i < N_POINTS * CASTOR_LIN_MAX; ++i) f[i] = NAN;
+        const int with_f = round % 5 != 4;
         const int n_failed = castor_linearize_many(par, n_sets, set_of, U, linear, at_r ? r_in : NULL, N_POINTS,
-                                                   1e-6, n_r, r, f, round % 3 ? J : NULL, failed);
+                                                   1e-6, n_r, r, with_f ? f : NULL, round % 3 ? J : NULL, failed);
         ++calls;
         if (n_failed < 0 || n_failed > N_POINTS) { fail("castor_linearize_many returns a count"); continue; }
         int counted = 0;
@@ -100,7 +102,7 @@ int main(void)
                 if (!isnan(f[k * CASTOR_LIN_MAX])) fail("a failed point's f is NaN");
             } else {
                 ++points_ok;
-                if (in_range && !at_r)
+                if (in_range && !at_r && with_f)
                     for (int i = 0; i < n_r[k]; ++i)
                         if (!isfinite(f[k * CASTOR_LIN_MAX + i])) fail("an in-range point's f is finite");
                 for (int i = n_r[k]; i < CASTOR_LIN_MAX; ++i)
@@ -123,7 +125,7 @@ int main(void)
     codes[nc++] = castor_linearize_many(par, n_sets, set_of, U, linear, NULL, -1, 1e-6, n_r, r, f, J, failed);
     codes[nc++] = castor_linearize_many(par, n_sets, bad_set, U, linear, NULL, N_POINTS, 1e-6, n_r, r, f, J, failed);
     codes[nc++] = castor_linearize_many(par, n_sets, set_of, NULL, linear, NULL, N_POINTS, 1e-6, n_r, r, f, J, failed);
-    codes[nc++] = castor_linearize_many(par, n_sets, set_of, U, linear, NULL, N_POINTS, 1e-6, n_r, r, NULL, J, failed);
+    codes[nc++] = castor_linearize_many(par, n_sets, set_of, U, linear, NULL, N_POINTS, 1e-6, n_r, NULL, f, J, failed);
     for (int i = 0; i < 4; ++i)
         codes[nc++] = castor_linearize_many(par, n_sets, set_of, U, linear, NULL, N_POINTS, steps[i], n_r, r, f, J,
                                             failed);

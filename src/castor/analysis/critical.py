@@ -11,7 +11,8 @@ Everything comes from the linearization about straight rolling (`castor.eigenval
 * the least damping ratio ``zeta`` [-] is the least of the modes' -Re(s)/|s| (a real unstable
   root counts -1), the damping of the shimmy mode where it is oscillatory;
 * a grid of speeds brackets each sign change of the growth rate, and brentq refines it to
-  `ROOT_XTOL`; the least zeta is refined from its grid minima by bounded minimization;
+  `ROOT_XTOL`; the least zeta is refined from its grid minima by bounded minimization (the grids
+  in one batched linearization, castor.eigenvalues_batch; the refinements point by point);
 * the required value of a parameter is a root of ``min over v of zeta - margin``, bracketed on a
   geometric grid over the parameter's catalogue range (`VALUES_PER_DECADE`) and refined by
   brentq (relative tolerance `VALUE_RTOL`).
@@ -37,7 +38,7 @@ import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
 from castor.spec.errors import ArgumentError, CastorError
-from castor.physics.linearization import dominant_mode, modes
+from castor.physics.linearization import OSCILLATORY_MIN_FREQ, dominant_mode, modes
 from castor.physics.operating_point import TYRE_MIN_SPEED, check_contact, check_input
 from castor.spec.parameters import Parameters
 from castor.spec.variables import by_name, in_range, range_text
@@ -243,6 +244,29 @@ def least_zeta(params: Parameters, v: float, F_load: float = 0.0) -> float:
     return min(m.zeta for m in _roots_at(params, v, F_load))
 
 
+def _on_grid(params: Parameters, grid: np.ndarray, F_load: float) -> tuple[np.ndarray, np.ndarray]:
+    """(`growth_rate`, `least_zeta`) at every speed of ``grid`` [m/s] from one batched linearization
+    (castor.eigenvalues_batch: the eigenvalues of castor.eigenvalues), with the rules of `_roots_at`
+    and `castor.Mode` applied to all at once: the same numbers as the scalar functions. A speed the
+    batch refuses, or where no root is left, goes to the scalar functions (their error)."""
+    from castor.physics.batched import eigenvalues_batch
+    speeds = np.asarray(grid, dtype=float)
+    batch = eigenvalues_batch(params, speeds, F_load)
+    s = batch.eigenvalues[0]
+    root = np.isfinite(s) & ~(s.imag < -OSCILLATORY_MIN_FREQ)         # modes(): one per pair or real root
+    s = np.where(np.abs(s.imag) > OSCILLATORY_MIN_FREQ, s, s.real + 0j)
+    wn = np.hypot(s.real, s.imag)                                       # abs(complex)'s rounding
+    root &= ~((speeds == 0.0)[:, None] & ~(wn > ZERO_ROOT))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        zeta = np.where(wn > 0, -s.real / wn, 0.0) + 0.0
+    growth = np.max(np.where(root, s.real, -np.inf), axis=1)
+    least = np.min(np.where(root, zeta, np.inf), axis=1)
+    for k in np.flatnonzero(~batch.ok[0] | ~root.any(axis=1)):
+        growth[k] = growth_rate(params, float(speeds[k]), F_load)
+        least[k] = least_zeta(params, float(speeds[k]), F_load)
+    return growth, least
+
+
 def _omega(params: Parameters, v: float, F_load: float) -> float:
     """The dominant mode's damped frequency [rad/s] at v, 0 without an oscillatory mode."""
     try:
@@ -301,7 +325,7 @@ def _edge(f: Callable[[float], float], a: float, b: float) -> float:
 
 
 def _bands(params: Parameters, grid: np.ndarray, F_load: float) -> tuple[Band, ...]:
-    growth = np.array([growth_rate(params, float(v), F_load) for v in grid])
+    growth = _on_grid(params, grid, F_load)[0]
     unstable = growth > 0.0
     bands = []
     i, n = 0, len(grid)
@@ -322,7 +346,7 @@ def _bands(params: Parameters, grid: np.ndarray, F_load: float) -> tuple[Band, .
         onset = float(grid[0]) if i == 0 else _edge(g, float(grid[i - 1]), float(grid[i]))
         end = float(grid[-1]) if j == n - 1 else _edge(g, float(grid[j]), float(grid[j + 1]))
         inside = np.concatenate([[onset], grid[i:j + 1], [end]])
-        worst, v_worst = _least_zeta_on(z, inside, np.array([z(float(v)) for v in inside]))
+        worst, v_worst = _least_zeta_on(z, inside, _on_grid(params, inside, F_load)[1])
         real_worst = any(not m.oscillatory and m.eigenvalue.real > 0 for m in _roots_at(params, v_worst, F_load))
         bands.append(Band(onset, end, _omega(params, onset, F_load), _omega(params, end, F_load), worst, v_worst,
                           "divergence" if real_worst else "shimmy", open_below=i == 0, open_above=j == n - 1))
@@ -348,7 +372,7 @@ def critical_report(params: Parameters, speeds: Sequence[float] | np.ndarray | N
     grid = _check_speeds(params, default_speeds(params) if speeds is None else speeds)
     F_load = check_input("F_load", F_load)
     check_contact(params, F_load)
-    zetas = np.array([least_zeta(params, float(v), F_load) for v in grid])
+    zetas = _on_grid(params, grid, F_load)[1]
     worst, v_worst = _least_zeta_on(lambda v: least_zeta(params, v, F_load), grid, zetas)
     return CriticalReport(float(grid[0]), float(grid[-1]), float(np.diff(grid).max()), F_load,
                           _bands(params, grid, F_load), worst, v_worst, _omega(params, v_worst, F_load),
@@ -449,7 +473,7 @@ def required_value(params: Parameters, parameter: str, up_to: float, margin: flo
                     warnings.simplefilter("ignore")
                     p = params.replace(**{parameter: float(x)})
                     check_contact(p, F_load)
-                    zetas = np.array([least_zeta(p, float(v), F_load) for v in grid])
+                    zetas = _on_grid(p, grid, F_load)[1]
                     z, v = _least_zeta_on(lambda v: least_zeta(p, v, F_load), grid, zetas, xatol=MARGIN_XATOL)
                     seen[x] = (z - margin, v)
             except (ValueError, CastorError):

@@ -14,6 +14,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from castor.spec.errors import ArgumentError, CastorError
+from castor.physics.batched import eigenvalues_batch
 from castor.physics.linearization import dominant_mode, eigenvalues
 from castor.physics.operating_point import check_contact, check_input, tyre_speed_refusal
 from castor.spec.parameters import Parameters
@@ -107,12 +108,8 @@ def critical_speeds(params: Parameters, v_min: float = 0.5, v_max: float | None 
     F_load = check_input("F_load", F_load)
     check_contact(params, F_load)
     grid = np.linspace(v_min, v_max, n_grid)
-    zetas = []
-    for v in grid:
-        try:
-            zetas.append(_zeta(params, float(v), F_load))
-        except ValueError:
-            zetas.append(math.nan)
+    # the grid in one batched linearization: castor.dominant_mode's zeta, NaN where it raises ValueError
+    zetas = eigenvalues_batch(params, grid, F_load).dominant().zeta[0].tolist()
     result = []
     for a, b, za, zb in zip(grid[:-1], grid[1:], zetas[:-1], zetas[1:]):
         if math.isfinite(za) and math.isfinite(zb) and za * zb < 0:

@@ -246,6 +246,32 @@ def evaluate_point(params: dict, v: float, method: str, fmu_path: str | None = N
     return fit.omega_s, fit.zeta, fit.omega_n, fit.ok, reason
 
 
+def _linear_points(curves: Sequence[Parameters], speeds: Sequence[float], F_load: float, progress: bool,
+                   desc: str) -> list[tuple[float, float, float, bool, str]]:
+    """evaluate_point's results of method "eig" at every curve and speed, by the batched
+    linearization (castor.physics.batched: the same numbers as castor.dominant_mode, point by
+    point), a few thousand points per call; the refusals in evaluate_point's words."""
+    from castor.physics.batched import CHUNK, eigenvalues_batch
+    out: list[tuple[float, float, float, bool, str]] = []
+    per_call = max(1, CHUNK // len(speeds))
+    with progress_bar(len(curves) * len(speeds), progress, desc, unit="pt") as bar:
+        for start in range(0, len(curves), per_call):
+            group = curves[start:start + per_call]
+            modes = eigenvalues_batch(group, speeds, F_load).dominant()
+            for c, p in enumerate(group):
+                for k, v in enumerate(speeds):
+                    refusal = tyre_speed_refusal(p, v)
+                    if refusal:
+                        out.append((math.nan, math.nan, math.nan, False, refusal))
+                    elif modes.ok[c, k]:
+                        out.append((float(modes.omega_s[c, k]), float(modes.zeta[c, k]) + 0.0,
+                                    float(modes.omega_n[c, k]), True, ""))
+                    else:
+                        out.append((math.nan, math.nan, math.nan, False, str(modes.reason[c, k])))
+            bar.update(len(group) * len(speeds))
+    return out
+
+
 def _typed(name: str, value: float):
     """A swept value as its parameter's type (an Integer or Boolean parameter takes 0 or 1)."""
     from castor.spec.variables import by_name, typed_value
@@ -358,7 +384,8 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
         method: "eig" (linearization) or "fit" (Castor.fmu and eq. 23).
         workers: processes (1: serial, in this process). Default: a process pool
             of one worker per core for the fit method (each point is an FMU run),
-            serial for "eig" (a point costs ~0.3 ms, less than starting a worker).
+            serial for "eig" (serially the batched linearization, castor.eigenvalues_batch, a few
+            microseconds a point; in workers, castor.dominant_mode at each point, the same numbers).
         scheduler: a Dask scheduler address ("tcp://host:8786"); overrides workers.
         fmu_path: Castor.fmu for the fit method (default build/Castor.fmu).
         progress: show a progress bar (tqdm).
@@ -417,7 +444,8 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
         fmu_path_str: str | None = str(fmu_path.resolve())
     else:
         fmu_path_str = None
-    tasks = [(p.as_dict(), v, method, fmu_path_str, float(F_load)) for p in curve_params for v in speeds]
+    fields = [p.as_dict() for p in curve_params]         # once per curve, shared by its points' tasks
+    tasks = [(d, v, method, fmu_path_str, float(F_load)) for d in fields for v in speeds]
     names = list(curve_names) if curve_names is not None else [parameter] * len(values)
     if len(names) != len(values):
         raise ArgumentError("curve_names and values must have the same length")
@@ -432,6 +460,9 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
         chunk = max(1, len(tasks) // (8 * n))
         results = _collect(executor.map(_evaluate_task, tasks, chunksize=chunk), len(tasks), progress, desc)
         mode = f"process pool ({n} workers, shared)"
+    elif method == "eig" and (workers == 1 or len(tasks) < 2 * workers):
+        results = _linear_points(curve_params, speeds, float(F_load), progress, desc)
+        mode = "serial"
     elif workers == 1 or len(tasks) < 2 * workers:
         results = _collect(map(_evaluate_task, tasks), len(tasks), progress, desc)
         mode = "serial"
@@ -444,7 +475,7 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
     rows = [SweepRow(v, name, x, method, *res) for (name, x, v), res in zip(keys, results)]
     metadata = {
         "parameter": parameter, "values": values, "speeds": speeds, "method": method, "F_load": float(F_load),
-        "base_parameters": base.as_dict(), "curve_parameters": [p.as_dict() for p in curve_params],
+        "base_parameters": base.as_dict(), "curve_parameters": fields,
         "execution": mode, "wall_time_s": wall, "points": len(rows), "versions": _versions(),
     }
     if fmu_path_str is not None:        # method "fit"

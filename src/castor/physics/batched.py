@@ -407,15 +407,16 @@ class _Points:
         self.J = np.empty((m, _STRIDE, _STRIDE))
         self.bad = np.zeros(m, dtype=np.uint8)
 
-    def evaluate(self, r_in: np.ndarray | None = None) -> None:
-        """r, f(r), its Jacobian J and the failures at the straight-rolling states, or at r_in."""
+    def evaluate(self, r_in: np.ndarray | None = None, with_f: bool = True) -> None:
+        """r, f(r) (``with_f``), its Jacobian J and the failures at the straight-rolling states, or at r_in."""
         start = None if r_in is None else np.ascontiguousarray(r_in, dtype=float)   # alive over the call
         r_ptr = None if start is None else start.ctypes.data_as(_D)
         code = self.lib.castor_linearize_many(
             self.par.ctypes.data_as(_D), len(self.par), self.set_of.ctypes.data_as(_INTS),
             self.U.ctypes.data_as(ctypes.c_void_p), self.linear_tyre.ctypes.data_as(ctypes.c_char_p), r_ptr,
             len(self.set_of), JACOBIAN_STEP, self.n_r.ctypes.data_as(_INTS), self.r.ctypes.data_as(_D),
-            self.f.ctypes.data_as(_D), self.J.ctypes.data_as(_D), self.bad.ctypes.data_as(ctypes.c_char_p))
+            self.f.ctypes.data_as(_D) if with_f else None, self.J.ctypes.data_as(_D),
+            self.bad.ctypes.data_as(ctypes.c_char_p))
         if code < 0:
             raise RuntimeError("castor_linearize_many refused its arguments")
 
@@ -431,11 +432,16 @@ def _chunk(lib: ctypes.CDLL, par: np.ndarray, c: np.ndarray, v: np.ndarray, F_lo
     for name, values in (("v", v), ("F_load", F_load), ("r_support", r_s), ("ay_support", r_s * v),
                          ("delta_command", command)):
         U[:, _INPUT_FIELDS.index(name)] = values
-    pts = _Points(lib, par, c, U, straight)
-    pts.evaluate()
-    why = {int(i): SINGULAR for i in np.flatnonzero(pts.bad)}
-    J = pts.J.copy()
-    turn = np.flatnonzero(~(straight & (command == 0.0)) & (pts.bad == 0))
+    rolling = straight & (command == 0.0)          # about straight rolling: the Jacobian there, no Newton
+    J = np.full((m, _STRIDE, _STRIDE), math.nan)
+    why: dict[int, str] = {}
+    at = np.flatnonzero(rolling)
+    if at.size:
+        pts = _Points(lib, par, c[at], U[at], straight[at])
+        pts.evaluate(with_f=False)
+        J[at] = pts.J
+        why |= {int(at[i]): SINGULAR for i in np.flatnonzero(pts.bad)}
+    turn = np.flatnonzero(~rolling)
     if turn.size:
         J_turn, why_turn = _newton(_Points(lib, par, c[turn], U[turn], straight[turn]))
         J[turn] = J_turn

@@ -62,7 +62,7 @@ int castor_linearize_many(const double *par, int n_sets, const int *set_of, cons
                           const unsigned char *linear_tyre, const double *r_in, int n, double step, int *n_r,
                           double *r_out, double *f_out, double *J_out, unsigned char *failed)
 {
-    if (!par || !set_of || !U || !linear_tyre || !n_r || !r_out || !f_out || !failed || n < 0 || n_sets < 1
+    if (!par || !set_of || !U || !linear_tyre || !n_r || !r_out || !failed || n < 0 || n_sets < 1
         || !(isfinite(step) && step > 0.0))
         return -1;
     for (int k = 0; k < n; ++k)
@@ -73,9 +73,9 @@ int castor_linearize_many(const double *par, int n_sets, const int *set_of, cons
     int n_failed = 0;
     for (int k = 0; k < n; ++k) {
         const size_t at = (size_t)k * CASTOR_LIN_MAX;
-        double *r = r_out + at, *f = f_out + at, *J = J_out ? J_out + at * CASTOR_LIN_MAX : NULL;
+        double *r = r_out + at, *f = f_out ? f_out + at : NULL, *J = J_out ? J_out + at * CASTOR_LIN_MAX : NULL;
         fill_nan(r, CASTOR_LIN_MAX);
-        fill_nan(f, CASTOR_LIN_MAX);
+        if (f) fill_nan(f, CASTOR_LIN_MAX);
         if (J) fill_nan(J, (size_t)CASTOR_LIN_MAX * CASTOR_LIN_MAX);
         n_r[k] = 0;
         failed[k] = 1;
@@ -93,7 +93,7 @@ int castor_linearize_many(const double *par, int n_sets, const int *set_of, cons
         n_r[k] = nr;
         int bad = castor_initial_state(m, pm.par, u, s0);
         for (int i = 0; i < nr; ++i) rk[i] = r_in ? r_in[at + i] : s0[keep[i]];
-        bad = bad || reduced_rhs(m, u, s0, keep, nr, rk, fk);
+        if (f) bad = bad || reduced_rhs(m, u, s0, keep, nr, rk, fk);
         for (int j = 0; J && !bad && j < nr; ++j) {      /* central differences, as _Reduced.jacobian */
             double rp[CASTOR_LIN_MAX], rm[CASTOR_LIN_MAX];
             for (int i = 0; i < nr; ++i) {              /* r +/- step e_j, as numpy adds the vector e_j */
@@ -110,7 +110,7 @@ int castor_linearize_many(const double *par, int n_sets, const int *set_of, cons
             continue;
         }
         memcpy(r, rk, sizeof(double) * (size_t)nr);
-        memcpy(f, fk, sizeof(double) * (size_t)nr);
+        if (f) memcpy(f, fk, sizeof(double) * (size_t)nr);
         failed[k] = 0;
     }
     return n_failed;

@@ -21,8 +21,8 @@
  * 0, and with linear_tyre[k] nonzero its alpha_sat too: straight running, where the saturating tyre
  * has the linear one's slope) with the inputs U[k]. Each point starts from the consistent
  * straight-rolling state of those inputs (castor_initial_state); r is its reduced state, or r_in[k]
- * unless r_in is NULL. Writes the reduced state's size n_r[k], r_out[k] (the r evaluated at),
- * f_out[k] = dr/dt there and, unless J_out is NULL, the Jacobian J_out[k] (row major,
+ * unless r_in is NULL. Writes the reduced state's size n_r[k], r_out[k] (the r evaluated at) and,
+ * unless NULL, f_out[k] = dr/dt there and the Jacobian J_out[k] (row major,
  * J[i][j] = d f_i / d r_j) by central differences of step ``step`` (truncation error O(step^2)), each
  * with the stride CASTOR_LIN_MAX (J: its square); failed[k] 1 where the configuration has no
  * coordinate partition or the mass matrix or the constraints are singular (its outputs NaN), else 0.
