@@ -17,16 +17,16 @@ import os
 for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ[_name] = "1"          # before numpy: LAPACK on one thread, as the scalar path
 
-import argparse
-import math
-import platform
-import sys
-import time
+import argparse  # noqa: E402 (after the threads' variables)
+import math  # noqa: E402
+import platform  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
 
-import numpy as np
+import numpy as np  # noqa: E402
 
-import castor
-from castor.physics.batched import eigenvalues_batch
+import castor  # noqa: E402
+from castor.physics.batched import eigenvalues_batch  # noqa: E402
 
 # (name, the gear, speeds' range [m/s], radius [m], delta_command [rad])
 CASES = [
