@@ -11,6 +11,9 @@ castor (v_k, vy_k, ax_k, ay_k, y_k, and psi, r, rd for all), with the accelerati
 inputs: direct feedthrough of the wrenches to rd, ax_k and ay_k (after a step, the wrenches'
 held signal continued to its end). FMU states are supported (fmi2GetFMUstate/SetFMUstate, and
 serialized), so a master can retake a step.
+
+VehicleNative.fmu is the same vehicle in C (castor/native/csrc/vehicle_*.c, no Python in the host):
+this FMU, running castor.vehicle's equations, is the test oracle of that implementation.
 """
 
 from __future__ import annotations
@@ -24,56 +27,11 @@ from pythonfmu.enums import Fmi2Status
 
 import castor_vehicle_equations as eq
 
-SUBSTEP = 2.5e-4      # s: the longest Runge-Kutta substep (the vehicle's time scales are >= 0.02 s)
 STATE_VERSION = 1
-
-PARAMETERS = {  # name: (unit, description, kind)
-    "m_vehicle": ("kg", "vehicle mass", "Real"),
-    "I_vehicle": ("kg.m2", "yaw inertia about the centre of mass", "Real"),
-    "x_main": ("m", "main gear axle, body x from the centre of mass (behind: negative)", "Real"),
-    "C_main": ("N/rad", "cornering stiffness of the main gear (all its tyres)", "Real"),
-    "n_castors": ("1", "castors carried (1 or 2): the vertical load shares", "Integer"),
-    "x_mount_1": ("m", "mount of castor 1, body x", "Real"),
-    "y_mount_1": ("m", "mount of castor 1, body y", "Real"),
-    "x_mount_2": ("m", "mount of castor 2, body x", "Real"),
-    "y_mount_2": ("m", "mount of castor 2, body y", "Real"),
-    "v_0": ("m/s", "initial forward speed, and the speed governor's reference", "Real"),
-    "k_speed": ("N.s/m", "speed governor gain: thrust F_thrust + k_speed (v_0 - u)", "Real"),
-    "M_turn": ("N.m", "amplitude of the S-turn yaw-moment program (0: none)", "Real"),
-    "t_turn": ("s", "start of the S-turn program", "Real"),
-    "T_turn": ("s", "duration of the S-turn program (left, then right)", "Real"),
-    "g": ("m/s2", "gravity", "Real"),
-}
-INPUTS = {"M_brake": ("N.m", "yaw moment of differential braking (added to the program)"),
-          "F_thrust": ("N", "forward thrust (added to the governor's)")}
-for _k in (1, 2):
-    INPUTS.update({
-        f"Fx_{_k}": ("N", f"force of castor {_k} on the vehicle, body x (its F_support_x)"),
-        f"Fy_{_k}": ("N", f"force of castor {_k} on the vehicle, body y (its F_support_y)"),
-        f"Mz_{_k}": ("N.m", f"yaw moment of castor {_k} on the vehicle about its mount (its M_support_z)"),
-        f"dFx_{_k}": ("N/s", f"rate of Fx_{_k} over the step (0: held)"),
-        f"dFy_{_k}": ("N/s", f"rate of Fy_{_k} over the step (0: held)"),
-        f"dMz_{_k}": ("N.m/s", f"rate of Mz_{_k} over the step (0: held)")})
-OUTPUTS = {"X": ("m", "centre of mass, ground x"), "Y": ("m", "centre of mass, ground y"),
-           "psi": ("rad", "heading (castors' psi_support)"), "u": ("m/s", "forward velocity of the centre of mass"),
-           "w": ("m/s", "lateral velocity of the centre of mass"), "r": ("rad/s", "yaw rate (castors' r_support)"),
-           "rd": ("rad/s2", "yaw acceleration (castors' rd_support)")}
-for _k in (1, 2):
-    OUTPUTS.update({
-        f"v_{_k}": ("m/s", f"mount {_k}: forward velocity, body frame (castor's v)"),
-        f"vy_{_k}": ("m/s", f"mount {_k}: lateral velocity, body frame (castor's vy_support)"),
-        f"ax_{_k}": ("m/s2", f"mount {_k}: forward acceleration, body frame (castor's ax_support)"),
-        f"ay_{_k}": ("m/s2", f"mount {_k}: lateral acceleration, body frame (castor's ay_support)"),
-        f"x_{_k}": ("m", f"mount {_k}: ground x"),
-        f"y_{_k}": ("m", f"mount {_k}: ground y (castor's y_support)"),
-        f"F_load_{_k}": ("N", f"mount {_k}: static vertical load on castor {_k} (castor's F_load)")})
-# name -> (unit, min, max), for the builder's XML post-processing
-VARIABLE_TABLE: dict[str, tuple[str, float | None, float | None]] = {
-    **{n: (u, None, None) for n, (u, _, _) in PARAMETERS.items()},
-    **{n: (u, None, None) for n, (u, _) in {**INPUTS, **OUTPUTS}.items()}}
-VARIABLE_TABLE.update({"m_vehicle": ("kg", 1e-3, None), "I_vehicle": ("kg.m2", 1e-6, None),
-                       "C_main": ("N/rad", 0.0, None), "n_castors": ("1", 1, 2), "v_0": ("m/s", 1e-3, None),
-                       "k_speed": ("N.s/m", 0.0, None), "T_turn": ("s", 1e-6, None), "g": ("m/s2", 0.0, None)})
+# the variable catalogue (value references in this order) is the equations module's, shared with
+# VehicleNative.fmu's C (castor.native.vehicle_layout generates its header from it)
+PARAMETERS, INPUTS, OUTPUTS = eq.PARAMETERS, eq.INPUTS, eq.OUTPUTS
+VARIABLE_TABLE = eq.variable_table()      # name -> (unit, min, max), for the builder's XML post-processing
 DEFAULTS = eq.VehicleParameters()
 
 
@@ -190,7 +148,7 @@ class Vehicle(Fmi2Slave):
                          "finite number", Fmi2Status.error)
                 return False
         wrenches, rates = self._wrenches(self._since)
-        n_sub = max(1, math.ceil(step_size / SUBSTEP - 1e-9))
+        n_sub = eq.substeps(step_size)
         x = eq.rk4_step(self._p, self._x, current_time, step_size, wrenches, rates, self._values["M_brake"],
                         self._values["F_thrust"], n_sub)
         if not all(math.isfinite(a) for a in x) or x[3] <= 0.0:

@@ -23,6 +23,14 @@ Each mount k moves as a point of the body: velocity (u - r y_k, w + r x_k) and a
 inputs v, vy_support, ax_support, ay_support of its castor (with psi_support = psi, r_support = r,
 rd_support = dr/dt and y_support the mount's ground-frame y). Standard library only: Vehicle.fmu
 carries this file.
+
+The variable catalogue of both vehicle FMUs lives here too (PARAMETERS, INPUTS, OUTPUTS, RANGES,
+`variable_names`: names, units, descriptions, ranges, start values and, by their order, the value
+references). Vehicle.fmu (pythonfmu) runs these equations; VehicleNative.fmu runs a C implementation
+of them (castor/native/csrc/vehicle_model.c, its layout generated from this catalogue by
+castor.native.vehicle_layout), for which this module is the declared test oracle: the tests compare
+the two FMUs on the same inputs (tests/test_vehicle_native.py). A change of the equations here must
+be made there too, and those tests say where it was not.
 """
 
 from __future__ import annotations
@@ -36,11 +44,87 @@ if TYPE_CHECKING:       # annotations only: Vehicle.fmu runs this file with the 
     import numpy as np
 
 __all__ = ["VehicleParameters", "derivatives", "accelerations", "mount_motion", "static_loads", "turn_moment",
-           "rk4_step", "STATE_NAMES", "MOUNT_NAMES"]
+           "rk4_step", "substeps", "STATE_NAMES", "MOUNT_NAMES", "PARAMETERS", "INPUTS", "OUTPUTS", "RANGES",
+           "SUBSTEP", "X_MAIN_ALLOWED", "allowed_text", "variable_names", "variable_table"]
 
 STATE_NAMES = ("X", "Y", "psi", "u", "w", "r")
 MOUNT_NAMES = ("v", "vy", "ax", "ay", "x", "y")     # per mount, suffixed _1, _2 in Vehicle.fmu
 U_MIN = 0.1      # m/s: the main gear's slip angle uses max(u, U_MIN) (standing still it has no meaning)
+SUBSTEP = 2.5e-4      # s: the longest Runge-Kutta substep of a communication step (time scales >= 0.02 s)
+
+# The vehicle FMUs' variables, in value-reference order: the parameters, the inputs, the outputs.
+PARAMETERS = {  # name: (unit, description, kind); the start values are VehicleParameters' defaults
+    "m_vehicle": ("kg", "vehicle mass", "Real"),
+    "I_vehicle": ("kg.m2", "yaw inertia about the centre of mass", "Real"),
+    "x_main": ("m", "main gear axle, body x from the centre of mass (behind: negative)", "Real"),
+    "C_main": ("N/rad", "cornering stiffness of the main gear (all its tyres)", "Real"),
+    "n_castors": ("1", "castors carried (1 or 2): the vertical load shares", "Integer"),
+    "x_mount_1": ("m", "mount of castor 1, body x", "Real"),
+    "y_mount_1": ("m", "mount of castor 1, body y", "Real"),
+    "x_mount_2": ("m", "mount of castor 2, body x", "Real"),
+    "y_mount_2": ("m", "mount of castor 2, body y", "Real"),
+    "v_0": ("m/s", "initial forward speed, and the speed governor's reference", "Real"),
+    "k_speed": ("N.s/m", "speed governor gain: thrust F_thrust + k_speed (v_0 - u)", "Real"),
+    "M_turn": ("N.m", "amplitude of the S-turn yaw-moment program (0: none)", "Real"),
+    "t_turn": ("s", "start of the S-turn program", "Real"),
+    "T_turn": ("s", "duration of the S-turn program (left, then right)", "Real"),
+    "g": ("m/s2", "gravity", "Real"),
+}
+INPUTS = {"M_brake": ("N.m", "yaw moment of differential braking (added to the program)"),
+          "F_thrust": ("N", "forward thrust (added to the governor's)")}    # name: (unit, description); start 0
+for _k in (1, 2):
+    INPUTS.update({
+        f"Fx_{_k}": ("N", f"force of castor {_k} on the vehicle, body x (its F_support_x)"),
+        f"Fy_{_k}": ("N", f"force of castor {_k} on the vehicle, body y (its F_support_y)"),
+        f"Mz_{_k}": ("N.m", f"yaw moment of castor {_k} on the vehicle about its mount (its M_support_z)"),
+        f"dFx_{_k}": ("N/s", f"rate of Fx_{_k} over the step (0: held)"),
+        f"dFy_{_k}": ("N/s", f"rate of Fy_{_k} over the step (0: held)"),
+        f"dMz_{_k}": ("N.m/s", f"rate of Mz_{_k} over the step (0: held)")})
+OUTPUTS = {"X": ("m", "centre of mass, ground x"), "Y": ("m", "centre of mass, ground y"),
+           "psi": ("rad", "heading (castors' psi_support)"), "u": ("m/s", "forward velocity of the centre of mass"),
+           "w": ("m/s", "lateral velocity of the centre of mass"), "r": ("rad/s", "yaw rate (castors' r_support)"),
+           "rd": ("rad/s2", "yaw acceleration (castors' rd_support)")}
+for _k in (1, 2):
+    OUTPUTS.update({
+        f"v_{_k}": ("m/s", f"mount {_k}: forward velocity, body frame (castor's v)"),
+        f"vy_{_k}": ("m/s", f"mount {_k}: lateral velocity, body frame (castor's vy_support)"),
+        f"ax_{_k}": ("m/s2", f"mount {_k}: forward acceleration, body frame (castor's ax_support)"),
+        f"ay_{_k}": ("m/s2", f"mount {_k}: lateral acceleration, body frame (castor's ay_support)"),
+        f"x_{_k}": ("m", f"mount {_k}: ground x"),
+        f"y_{_k}": ("m", f"mount {_k}: ground y (castor's y_support)"),
+        f"F_load_{_k}": ("N", f"mount {_k}: static vertical load on castor {_k} (castor's F_load)")})
+# name -> (min, max), inclusive, of the parameters that have a range (every value must be finite)
+RANGES: dict[str, tuple[float | None, float | None]] = {
+    "m_vehicle": (1e-3, None), "I_vehicle": (1e-6, None), "C_main": (0.0, None), "n_castors": (1, 2),
+    "v_0": (1e-3, None), "k_speed": (0.0, None), "T_turn": (1e-6, None), "g": (0.0, None)}
+# what the combination rule of x_main says is allowed (% the castors' mean mount x [m])
+X_MAIN_ALLOWED = "behind the castors' mounts (x_main < %g m), so that both carry weight"
+
+
+def allowed_text(name: str) -> str:
+    """What a refusal of parameter ``name`` says is allowed (its range; every value must be finite)."""
+    low, high = RANGES.get(name, (None, None))
+    if low is not None and high is not None:
+        return f"{low:g} or {high:g}" if PARAMETERS[name][2] == "Integer" and high == low + 1 \
+            else f"{low:g} <= {name} <= {high:g}"
+    if low is not None:
+        return f">= {low:g}"
+    if high is not None:
+        return f"<= {high:g}"
+    return "a finite number"
+
+
+def variable_names() -> list[str]:
+    """Every variable of the vehicle FMUs in value-reference order (VR = position)."""
+    return [*PARAMETERS, *INPUTS, *OUTPUTS]
+
+
+def variable_table() -> dict[str, tuple[str, float | None, float | None]]:
+    """name -> (unit, min, max) of every variable (the builder's XML post-processing)."""
+    table: dict[str, tuple[str, float | None, float | None]] = {
+        n: (u, *RANGES.get(n, (None, None))) for n, (u, _, _) in PARAMETERS.items()}
+    table.update({n: (u, None, None) for n, (u, _) in {**INPUTS, **OUTPUTS}.items()})
+    return table
 
 
 @dataclass(frozen=True)
@@ -64,21 +148,16 @@ class VehicleParameters:
     g: float = 9.81                # m/s2
 
     def __post_init__(self) -> None:
-        for f in fields(self):
+        for f in fields(self):      # each in catalogue order: finite, then within RANGES
             value = getattr(self, f.name)
+            low, high = RANGES.get(f.name, (None, None))
             if not math.isfinite(value):
                 raise ValueError(f"parameter '{f.name}' = {value!r} is invalid: allowed a finite number")
-        for name, low in (("m_vehicle", 1e-3), ("I_vehicle", 1e-6), ("T_turn", 1e-6), ("v_0", 1e-3)):
-            if not getattr(self, name) >= low:
-                raise ValueError(f"parameter '{name}' = {getattr(self, name)!r} is invalid: allowed >= {low:g}")
-        for name in ("C_main", "k_speed", "g"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"parameter '{name}' = {getattr(self, name)!r} is invalid: allowed >= 0")
-        if self.n_castors not in (1, 2):
-            raise ValueError(f"parameter 'n_castors' = {self.n_castors!r} is invalid: allowed 1 or 2")
+            if (low is not None and value < low) or (high is not None and value > high):
+                raise ValueError(f"parameter '{f.name}' = {value!r} is invalid: allowed {allowed_text(f.name)}")
         if not self.x_main < self.mount_x_mean:
-            raise ValueError(f"parameter 'x_main' = {self.x_main!r} is invalid: allowed behind the castors' mounts "
-                             f"(x_main < {self.mount_x_mean:g} m), so that both carry weight")
+            raise ValueError(f"parameter 'x_main' = {self.x_main!r} is invalid: allowed "
+                             + X_MAIN_ALLOWED % self.mount_x_mean)
 
     @property
     def mounts(self) -> tuple[tuple[float, float], ...]:
@@ -150,6 +229,11 @@ def mount_motion(p: VehicleParameters, state: Sequence[float], acc: Sequence[flo
     return {"v": u - r * y_k, "vy": w + r * x_k,
             "ax": du - r * w - dr * y_k - r * r * x_k, "ay": dw + r * u + dr * x_k - r * r * y_k,
             "x": X + c * x_k - s * y_k, "y": Y + s * x_k + c * y_k}
+
+
+def substeps(h: float) -> int:
+    """The Runge-Kutta substeps of a communication step of h [s]: the fewest of at most SUBSTEP."""
+    return max(1, math.ceil(h / SUBSTEP - 1e-9))
 
 
 def rk4_step(p: VehicleParameters, state: Sequence[float], t: float, h: float, wrenches: Sequence[Sequence[float]],

@@ -1,4 +1,5 @@
-"""Build the castor FMUs: Castor.fmu (pythonfmu), CastorNative.fmu (self-contained C), Chassis.fmu and Vehicle.fmu.
+"""Build the castor FMUs: Castor.fmu (pythonfmu), CastorNative.fmu (self-contained C), Chassis.fmu, Vehicle.fmu
+and VehicleNative.fmu (Vehicle.fmu's vehicle in C, self-contained as CastorNative.fmu).
 
 Both castor FMUs run the same compiled co-simulation component (castor.native.csrc),
 declare the same model description (`castor.build.model_description.castor_model_description`)
@@ -42,10 +43,12 @@ from types import ModuleType
 from typing import Any
 
 from castor.io.csv_files import OutputError
-from castor.spec.defaults import DEFAULT_CHASSIS_PATH, DEFAULT_FMU_PATH, DEFAULT_NATIVE_PATH, DEFAULT_VEHICLE_PATH
+from castor.spec.defaults import (DEFAULT_CHASSIS_PATH, DEFAULT_FMU_PATH, DEFAULT_NATIVE_PATH, DEFAULT_VEHICLE_NATIVE_PATH,
+                                  DEFAULT_VEHICLE_PATH)
 
 __all__ = ["build_fmu", "build_native_fmu", "build_chassis_fmu", "build_vehicle_fmu", "SLAVE_SCRIPT", "CHASSIS_SCRIPT",
-           "slave_script", "NativePlatformWarning", "package_version"]
+           "slave_script", "NativePlatformWarning", "package_version", "build_vehicle_native_fmu",
+           "vehicle_native_model_description"]
 
 SLAVE_SCRIPT = "castor_fmu_slave.py"
 CHASSIS_SCRIPT = "castor_chassis_slave.py"
@@ -480,12 +483,96 @@ def build_vehicle_fmu(dest: str | pathlib.Path = DEFAULT_VEHICLE_PATH) -> pathli
     """Build Vehicle.fmu (a planar vehicle carrying one or two Castor.fmu, pythonfmu; docs/cosimulation.md)
     at ``dest``, with its equations (castor/vehicle.py) and the patched export layer in ``binaries/linux64``.
     It can get, set and serialize its FMU state (a master retakes steps with it)."""
+    return _build_pythonfmu(PythonFmu("Vehicle", _vehicle_members), dest)
+
+
+# ------------------------------------------------------------------ VehicleNative.fmu
+
+VEHICLE_NATIVE_IDENTIFIER = "VehicleNative"
+# the vehicle's component (castor.native.csrc: its model, saved state and generated layout, castor's libm)
+# and its FMI 2.0 glue
+VEHICLE_NATIVE_SOURCES = ("vehicle_model.c", "vehicle_component.c", "vehicle_state.c", "vehicle_layout.c",
+                          "castor_libm.c", "vehicle_fmi2.c")
+VEHICLE_NATIVE_HEADERS = ("vehicle_model.h", "vehicle_component.h", "vehicle_layout.h", "castor_libm.h")
+
+
+def _vehicle_members() -> dict[str, bytes]:
+    """Vehicle.fmu's members as pythonfmu's builder writes them (less the export layer and the GUID)."""
     from castor import vehicle
+    return _pythonfmu_builder_members(
+        VEHICLE_SCRIPT, vehicle_structure(), _vehicle_module().VARIABLE_TABLE,
+        {VEHICLE_EQUATIONS: pathlib.Path(str(vehicle.__file__))}, canGetAndSetFMUstate=True,
+        canSerializeFMUstate=True)
 
-    def members() -> dict[str, bytes]:
-        return _pythonfmu_builder_members(
-            VEHICLE_SCRIPT, vehicle_structure(), _vehicle_module().VARIABLE_TABLE,
-            {VEHICLE_EQUATIONS: pathlib.Path(str(vehicle.__file__))}, canGetAndSetFMUstate=True,
-            canSerializeFMUstate=True)
 
-    return _build_pythonfmu(PythonFmu("Vehicle", members), dest)
+def vehicle_native_model_description() -> bytes:
+    """VehicleNative.fmu's modelDescription.xml: Vehicle.fmu's (the same variables, value references, units,
+    ranges, start values and ModelStructure, from one catalogue), with its model identifier, no execution
+    tool and the C files a host compiles (``<SourceFiles>``)."""
+    import xml.etree.ElementTree as ET
+    root = ET.fromstring(_vehicle_members()["modelDescription.xml"])
+    root.set("generationTool", f"castor-shimmy {package_version()}")
+    root.set("description", "Planar vehicle carrying one or two castors: rigid body, main gear, S-turn program "
+                            "(castor.vehicle's equations in C)")
+    cosim = root.find("CoSimulation")
+    if cosim is None:
+        raise RuntimeError("Vehicle.fmu's model description has no <CoSimulation>")
+    cosim.set("modelIdentifier", VEHICLE_NATIVE_IDENTIFIER)
+    cosim.set("needsExecutionTool", "false")
+    files = ET.SubElement(cosim, "SourceFiles")
+    for name in VEHICLE_NATIVE_SOURCES:
+        ET.SubElement(files, "File", {"name": name})
+    ET.indent(root)
+    return ET.tostring(root, encoding="unicode", xml_declaration=True).encode("utf-8")
+
+
+def _compile_vehicle_native(sources: dict[str, bytes], compiler: list[str], target: str, flags: tuple[str, ...]
+                            ) -> bytes:
+    """VehicleNative.fmu's binary for ``target``, compiled from the sources (with their GUID header), cached."""
+    from castor.native.toolchain import cached_build, run_compiler
+
+    def build(out: pathlib.Path) -> None:
+        with tempfile.TemporaryDirectory(prefix="castor_vehicle_native_") as tmp:
+            for name, data in sources.items():
+                (pathlib.Path(tmp) / name.rsplit("/", 1)[-1]).write_bytes(data)
+            run_compiler([*compiler, *NATIVE_CFLAGS, *flags, *VEHICLE_NATIVE_SOURCES, "-lm"], out, pathlib.Path(tmp),
+                         f"VehicleNative.fmu for {target}", timeout=300)
+
+    key: list[bytes | str] = [target, " ".join(compiler + list(NATIVE_CFLAGS + flags)),
+                              *[sources[k] for k in sorted(sources)]]
+    _, data = cached_build(f"{VEHICLE_NATIVE_IDENTIFIER}-{target}.bin", key, build)
+    return data
+
+
+def build_vehicle_native_fmu(dest: str | pathlib.Path = DEFAULT_VEHICLE_NATIVE_PATH) -> pathlib.Path:
+    """Build VehicleNative.fmu at ``dest``: Vehicle.fmu's vehicle in C (castor/native/csrc/vehicle_*.c), with
+    binaries for linux64 and, with mingw-w64, win64 (as CastorNative.fmu's), and ``sources/``. It declares
+    Vehicle.fmu's model description (same value references) and needs no Python: an SSP of
+    CastorNative.fmu and VehicleNative.fmu runs in any FMI 2.0 host. A missing platform compiler leaves that
+    platform out, with a NativePlatformWarning."""
+    from castor.native.library import CSRC
+    dest = _check_dest(dest)
+    sources = {f"sources/{name}": (CSRC / name).read_bytes() for name in (*VEHICLE_NATIVE_SOURCES,
+                                                                           *VEHICLE_NATIVE_HEADERS)}
+    from castor.native.library import FMI_HEADERS
+    sources.update({f"sources/{name}": (CSRC / name).read_bytes() for name in FMI_HEADERS})
+    members = dict(sources)
+    members["modelDescription.xml"] = vehicle_native_model_description()
+    targets = native_targets()
+    if "win64" not in targets:
+        warnings.warn(f"VehicleNative.fmu is built without binaries/win64: {MINGW} is not installed "
+                      "(Debian: apt-get install gcc-mingw-w64-x86-64)", NativePlatformWarning, stacklevel=2)
+
+    def with_guid(guid: str) -> dict[str, bytes]:
+        header = (f"/* the GUID and model identifier of this build of VehicleNative.fmu (castor.build.builder) */\n"
+                  f'#define CASTOR_GUID "{guid}"\n#define CASTOR_MODEL_IDENTIFIER "{VEHICLE_NATIVE_IDENTIFIER}"\n'
+                  ).encode()
+        compiled = {**sources, f"sources/{GUID_HEADER}": header}
+        extra = {f"sources/{GUID_HEADER}": header}
+        for folder, (compiler, flags, _name) in targets.items():
+            suffix = ".dll" if folder.startswith("win") else ".so"
+            extra[f"binaries/{folder}/{VEHICLE_NATIVE_IDENTIFIER}{suffix}"] = _compile_vehicle_native(
+                compiled, compiler, folder, flags)
+        return extra
+
+    return _write_zip(dest, _with_guid(members, with_guid))

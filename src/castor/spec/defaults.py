@@ -8,12 +8,13 @@ import pathlib
 from typing import NamedTuple
 
 __all__ = ["DEFAULT_FMU_PATH", "DEFAULT_NATIVE_PATH", "DEFAULT_CHASSIS_PATH", "DEFAULT_VEHICLE_PATH", "REPORT_PATH",
-           "Experiment", "DEFAULT_EXPERIMENT"]
+           "Experiment", "DEFAULT_EXPERIMENT", "DEFAULT_VEHICLE_NATIVE_PATH"]
 
 DEFAULT_FMU_PATH = pathlib.Path("build") / "Castor.fmu"
 DEFAULT_NATIVE_PATH = pathlib.Path("build") / "CastorNative.fmu"
 DEFAULT_CHASSIS_PATH = pathlib.Path("build") / "Chassis.fmu"
 DEFAULT_VEHICLE_PATH = pathlib.Path("build") / "Vehicle.fmu"
+DEFAULT_VEHICLE_NATIVE_PATH = pathlib.Path("build") / "VehicleNative.fmu"
 # castor report's default: the user's out/, not the checkout's docs/
 REPORT_PATH = "out/reproduction.md"
 
