@@ -56,3 +56,13 @@ def vehicle_fmu(tmp_path_factory) -> pathlib.Path:
     code = f"from castor.build.builder import build_vehicle_fmu; build_vehicle_fmu({str(path)!r})"
     subprocess.run([sys.executable, "-c", code], check=True, cwd=REPO, capture_output=True, timeout=300)
     return path
+
+
+@pytest.fixture(scope="session")
+def vehicle_native_fmu(tmp_path_factory) -> pathlib.Path:
+    """VehicleNative.fmu (Vehicle.fmu's vehicle in C), built once in a subprocess (its model description
+    comes from pythonfmu's builder, which imports the slave script)."""
+    path = tmp_path_factory.mktemp("vehicle_native") / "VehicleNative.fmu"
+    code = f"from castor.build.builder import build_vehicle_native_fmu; build_vehicle_native_fmu({str(path)!r})"
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=REPO, capture_output=True, timeout=300)
+    return path

@@ -80,3 +80,20 @@ def test_no_positional_index_into_the_c_buffers_is_written_by_hand():
             continue
         hits = [line.strip() for line in path.read_text().splitlines() if pattern.search(line)]
         assert not hits, (path.name, hits)
+
+
+def test_the_vehicle_layout_is_generated_from_the_current_catalogue():
+    """VehicleNative.fmu's vehicle_layout.h and vehicle_layout.c are what castor.native.vehicle_layout writes
+    from castor.vehicle's catalogue today (python -m castor.native.vehicle_layout rewrites them); no other
+    vehicle C file spells a variable's name or range."""
+    import re
+
+    from castor.native import vehicle_layout
+    from castor.native.library import CSRC
+    assert vehicle_layout.HEADER.read_text() == vehicle_layout.header_text(), \
+        "vehicle_layout.h is stale: python -m castor.native.vehicle_layout"
+    assert vehicle_layout.TABLES.read_text() == vehicle_layout.tables_text(), \
+        "vehicle_layout.c is stale: python -m castor.native.vehicle_layout"
+    for path in sorted(CSRC.glob("vehicle_*.c")):
+        if path.name != "vehicle_layout.c":
+            assert not re.search(r"1e-0?3|1e-0?6|\"m_vehicle\"", path.read_text()), path.name

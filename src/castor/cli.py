@@ -55,6 +55,7 @@ examples:
   castor report --out docs/reproduction.md
   castor limit-cycle --param v --range 5:80 --set tyre=1 --set rigid_camber=true ... --out lc.csv --plot lc.png
   castor cosim out/nose_gear_stable.ssp --write-system NoseGearStable      # write the SSP (FMUs in build/)
+  castor cosim out/ngs_native.ssp --write-system NoseGearStable --native   # C FMUs only: no Python in the host
   castor cosim out/nose_gear_stable.ssp --master loop --step 1e-3 --out run.csv --plot run.png
 """
 # options whose value may start with a minus sign but is no plain number: '--values -10,30'
@@ -290,6 +291,9 @@ def cmd_build(args: argparse.Namespace) -> int:
         print(path)
         if args.chassis:
             print(builder.build_chassis_fmu(path.with_name("Chassis.fmu")))
+        if args.vehicle:
+            print(builder.build_vehicle_native_fmu(path.with_name("VehicleNative.fmu")) if args.native
+                  else builder.build_vehicle_fmu(path.with_name("Vehicle.fmu")))
     except CompileError as exc:
         raise CliError(f"castor build: {exc}") from None
     return 0
@@ -817,13 +821,17 @@ def _add_critical_parser(sub, common) -> None:
 
 # ---------------------------------------------------------------- castor cosim (a vehicle with castors)
 def _cosim_fmus(args: argparse.Namespace) -> tuple[pathlib.Path, pathlib.Path]:
-    """Castor.fmu and Vehicle.fmu for --write-system: the given ones, or build/'s (built when missing)."""
+    """The castor's and the vehicle's FMU for --write-system: the given ones, or build/'s (built when missing):
+    Castor.fmu and Vehicle.fmu, or with --native CastorNative.fmu and VehicleNative.fmu (no Python in the host)."""
     from castor.build import builder
-    from castor.spec.defaults import DEFAULT_FMU_PATH, DEFAULT_VEHICLE_PATH
-    castor_fmu = pathlib.Path(args.fmu or DEFAULT_FMU_PATH)
-    vehicle_fmu = pathlib.Path(args.vehicle_fmu or DEFAULT_VEHICLE_PATH)
-    for path, build, given in ((castor_fmu, builder.build_fmu, args.fmu),
-                               (vehicle_fmu, builder.build_vehicle_fmu, args.vehicle_fmu)):
+    from castor.spec.defaults import (DEFAULT_FMU_PATH, DEFAULT_NATIVE_PATH, DEFAULT_VEHICLE_NATIVE_PATH,
+                                      DEFAULT_VEHICLE_PATH)
+    native = getattr(args, "native", False)
+    castor_fmu = pathlib.Path(args.fmu or (DEFAULT_NATIVE_PATH if native else DEFAULT_FMU_PATH))
+    vehicle_fmu = pathlib.Path(args.vehicle_fmu or (DEFAULT_VEHICLE_NATIVE_PATH if native else DEFAULT_VEHICLE_PATH))
+    build_castor = builder.build_native_fmu if native else builder.build_fmu
+    build_vehicle = builder.build_vehicle_native_fmu if native else builder.build_vehicle_fmu
+    for path, build, given in ((castor_fmu, build_castor, args.fmu), (vehicle_fmu, build_vehicle, args.vehicle_fmu)):
         if not path.is_file():
             if given:
                 raise CliError(f"{path.name} not found at {path}")
@@ -914,8 +922,12 @@ def _add_cosim_parser(sub) -> None:
                    help=f"loop master: passes per step at most (default {LOOP_MAX_ITERATIONS})")
     p.add_argument("--write-system", default=None, metavar="NAME",
                    help="write this system's SSP at the ssp path first: NoseGearStable, NoseGearShimmy or Trolley")
-    p.add_argument("--fmu", default=None, help="Castor.fmu for --write-system (default build/Castor.fmu)")
-    p.add_argument("--vehicle-fmu", default=None, help="Vehicle.fmu for --write-system (default build/Vehicle.fmu)")
+    p.add_argument("--fmu", default=None, help="Castor.fmu for --write-system (default build/Castor.fmu, or "
+                   "build/CastorNative.fmu with --native)")
+    p.add_argument("--vehicle-fmu", default=None, help="Vehicle.fmu for --write-system (default build/Vehicle.fmu, or "
+                   "build/VehicleNative.fmu with --native)")
+    p.add_argument("--native", action="store_true", help="--write-system: the self-contained FMUs, CastorNative.fmu "
+                   "and VehicleNative.fmu (C: the SSP runs in a host without Python)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_cosim)
 # ---------------------------------------------------------------- end of castor cosim
@@ -938,6 +950,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "for other platforms; a host needs nothing but the FMU")
     p.add_argument("--chassis", action="store_true",
                    help="also build Chassis.fmu beside it (lateral chassis for the co-simulation example)")
+    p.add_argument("--vehicle", action="store_true",
+                   help="also build the vehicle of castor cosim beside it: Vehicle.fmu, or with --native "
+                        "VehicleNative.fmu (the same vehicle in C)")
     p.set_defaults(func=cmd_build)
 
     def gear_option(p: argparse.ArgumentParser) -> None:

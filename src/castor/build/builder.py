@@ -43,8 +43,8 @@ from types import ModuleType
 from typing import Any
 
 from castor.io.csv_files import OutputError
-from castor.spec.defaults import (DEFAULT_CHASSIS_PATH, DEFAULT_FMU_PATH, DEFAULT_NATIVE_PATH, DEFAULT_VEHICLE_NATIVE_PATH,
-                                  DEFAULT_VEHICLE_PATH)
+from castor.spec.defaults import (DEFAULT_CHASSIS_PATH, DEFAULT_FMU_PATH, DEFAULT_NATIVE_PATH,
+                                  DEFAULT_VEHICLE_NATIVE_PATH, DEFAULT_VEHICLE_PATH)
 
 __all__ = ["build_fmu", "build_native_fmu", "build_chassis_fmu", "build_vehicle_fmu", "SLAVE_SCRIPT", "CHASSIS_SCRIPT",
            "slave_script", "NativePlatformWarning", "package_version", "build_vehicle_native_fmu",

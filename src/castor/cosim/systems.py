@@ -160,7 +160,9 @@ def _bindings(name: str, values: Mapping[str, float]) -> str:
 
 def write_vehicle_ssp(path: str | pathlib.Path, system: VehicleSystem, castor_fmu: str | pathlib.Path,
                       vehicle_fmu: str | pathlib.Path) -> pathlib.Path:
-    """The SSP 1.0 archive of ``system``: SystemStructure.ssd with resources/Castor.fmu and Vehicle.fmu.
+    """The SSP 1.0 archive of ``system``: SystemStructure.ssd with the two FMUs under resources/ by their
+    file names (Castor.fmu and Vehicle.fmu, or the self-contained CastorNative.fmu and VehicleNative.fmu:
+    the same variables, so either pair makes the same system).
 
     Parameters are bound inline (ssv), Booleans excepted (fmpy.ssp sets any Boolean binding true: the
     systems here use the castor's default rigid_lateral = true). The system carries OMSimulator's
@@ -174,6 +176,10 @@ def write_vehicle_ssp(path: str | pathlib.Path, system: VehicleSystem, castor_fm
             if isinstance(value, bool):
                 raise ValueError(f"{name}: Boolean parameter '{key}' cannot be bound (fmpy.ssp sets every Boolean "
                                  "binding true): allowed Real and Integer parameters")
+    castor_name, vehicle_name = pathlib.Path(castor_fmu).name, pathlib.Path(vehicle_fmu).name
+    if castor_name == vehicle_name:
+        raise ValueError(f"the castor's and the vehicle's FMU are both named {castor_name!r}: allowed two file names "
+                         "(the SSP holds both under resources/)")
     links = connections(system)
     vehicle_kinds: dict[str, str] = {}
     castor_kinds: dict[str, dict[str, str]] = {n: {} for n in system.component_names}
@@ -186,11 +192,12 @@ def write_vehicle_ssp(path: str | pathlib.Path, system: VehicleSystem, castor_fm
         kinds.update({"delta": "output", "x_P": "output", "y_P": "output"})
     vehicle_values = dict(system.vehicle)
     vehicle_values.setdefault("n_castors", len(system.castors))
-    elements = (f'<ssd:Component name="vehicle" source="resources/Vehicle.fmu" type="application/x-fmu-sharedlibrary">'
+    elements = (f'<ssd:Component name="vehicle" source={quoteattr("resources/" + vehicle_name)} '
+                'type="application/x-fmu-sharedlibrary">'
                 f'<ssd:Connectors>{connectors(vehicle_kinds)}</ssd:Connectors>'
                 f'{_bindings("vehicle", vehicle_values)}</ssd:Component>')
     for name, values in zip(system.component_names, system.castors):
-        elements += (f'<ssd:Component name="{name}" source="resources/Castor.fmu" '
+        elements += (f'<ssd:Component name="{name}" source={quoteattr("resources/" + castor_name)} '
                      f'type="application/x-fmu-sharedlibrary"><ssd:Connectors>{connectors(castor_kinds[name])}'
                      f'</ssd:Connectors>{_bindings(name, values)}</ssd:Component>')
     wires = "".join(f'<ssd:Connection startElement="{a}" startConnector="{b}" endElement="{c}" endConnector="{d}"/>'
@@ -211,8 +218,8 @@ def write_vehicle_ssp(path: str | pathlib.Path, system: VehicleSystem, castor_fm
     # whole or not at all: a temporary name, renamed when complete
     with replaced_atomically(path, "wb") as f, zipfile.ZipFile(f, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr("SystemStructure.ssd", ssd)
-        z.write(castor_fmu, "resources/Castor.fmu")
-        z.write(vehicle_fmu, "resources/Vehicle.fmu")
+        z.write(castor_fmu, f"resources/{castor_name}")
+        z.write(vehicle_fmu, f"resources/{vehicle_name}")
     return path
 
 
