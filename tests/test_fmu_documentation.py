@@ -86,7 +86,7 @@ def _assert_self_contained(parser: _Tables, page: bytes) -> None:
     assert b"url(" not in page and b"@import" not in page
 
 
-@pytest.mark.parametrize("fixture", ["castor_fmu", "native_fmu", "chassis_fmu", "vehicle_fmu"])
+@pytest.mark.parametrize("fixture", ["castor_fmu", "native_fmu", "chassis_fmu", "vehicle_fmu", "vehicle_native_fmu"])
 def test_every_fmu_documents_every_variable_of_its_model_description(fixture, request):
     """Each FMU the project builds carries documentation/index.html, well-formed (it parses as XML),
     self-contained, with one row per variable of its own modelDescription.xml and the same value

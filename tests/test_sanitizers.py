@@ -23,7 +23,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
-from castor.build.builder import NATIVE_IDENTIFIER
+from castor.build.builder import NATIVE_IDENTIFIER, VEHICLE_NATIVE_IDENTIFIER, VEHICLE_NATIVE_SOURCES
 from castor.native.library import CSRC, FMI_SOURCES, SOURCES
 from helpers import REPO
 
@@ -101,7 +101,7 @@ def assert_clean(proc: subprocess.CompletedProcess, summary: dict) -> None:
 def test_every_c_file_is_in_the_sanitizer_build():
     """A C file added to csrc but not to the library's lists would ship unchecked (and would be
     missing from the FMU's sources/); the driver must include the FMI layer it tests."""
-    assert {p.name for p in CSRC.glob("*.c")} == set(SOURCES) | set(FMI_SOURCES)
+    assert {p.name for p in CSRC.glob("*.c")} == set(SOURCES) | set(FMI_SOURCES) | set(VEHICLE_NATIVE_SOURCES)
     assert FMI_SOURCES == ("castor_fmi2.c",) and '#include "castor_fmi2.c"' in DRIVER.read_text()
 
 
@@ -196,3 +196,53 @@ def test_sources_are_warning_free_at_every_optimization_level(guid_dir, tmp_path
         pytest.skip(f"{compiler} is not installed")
     flags, out = (GCC_FLAGS, tmp_path / "x.so") if compiler == "gcc" else (MINGW_FLAGS, tmp_path / "x.dll")
     assert not _warnings(found, flags, out, guid_dir, ALL_LEVELS)
+
+
+# ------------------------------------------------------------------ VehicleNative.fmu's C
+
+VEHICLE_DRIVER = REPO / "tests" / "c" / "vehicle_fuzz.c"
+
+
+@pytest.fixture(scope="module")
+def vehicle_guid_dir(tmp_path_factory) -> pathlib.Path:
+    where = tmp_path_factory.mktemp("vehicle_guid")
+    (where / "castor_guid.h").write_text(f'#define CASTOR_GUID "{TEST_GUID}"\n'
+                                         f'#define CASTOR_MODEL_IDENTIFIER "{VEHICLE_NATIVE_IDENTIFIER}"\n')
+    return where
+
+
+def test_the_vehicle_under_address_and_undefined_behaviour_sanitizers(fuzz_exe, vehicle_guid_dir, tmp_path):
+    """tests/c/vehicle_fuzz.c over VehicleNative.fmu's C (its component, saved state, model and FMI 2.0 glue):
+    every call in every phase, bad values for every value reference, NULLs and foreign handles, 3000
+    seeded corruptions of a real saved state (half re-signed, so that the record's checks run), a run of
+    5000 steps: exit 0, no sanitizer report, every refusal fmi2Error and harmless, no fmi2Fatal, no log
+    message with an unescaped '%'. (fuzz_exe: the sanitizers were found to work.)"""
+    cc = _gcc()
+    exe = tmp_path / "vehicle_fuzz"
+    proc = subprocess.run([cc, "-std=c99", "-O1", *SANITIZE, "-I", str(vehicle_guid_dir), "-I", str(CSRC),
+                           str(VEHICLE_DRIVER), *(str(CSRC / name) for name in VEHICLE_NATIVE_SOURCES), "-lm",
+                           "-o", str(exe)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    run = subprocess.run([str(exe), "3000", "1"], capture_output=True, text=True, timeout=600,
+                         env=dict(os.environ, ASAN_OPTIONS="detect_leaks=1"))
+    report = REPORT.search(run.stderr)
+    assert report is None, run.stderr[max(0, report.start() - 200):report.start() + 4000]
+    assert run.returncode == 0, run.stderr[-3000:]
+    ok, checks, mutations, accepted = run.stdout.split()
+    assert ok == "ok" and int(checks) > 50_000 and int(mutations) == 3000, run.stdout
+    assert 0 < int(accepted) < 3000, run.stdout      # re-signed records reach the deep checks, most refused
+
+
+@pytest.mark.parametrize("compiler", ["gcc", MINGW])
+def test_the_vehicle_sources_are_warning_free_c99(vehicle_guid_dir, tmp_path, compiler):
+    """VehicleNative.fmu's own sources as C99 with -Wall -Wextra -Wpedantic -Werror, at -O1, -O2 and -Os, for
+    gcc and mingw-w64 (hosts compile sources/ with their own flags; castor_libm.c, which it shares with
+    CastorNative.fmu, is checked above)."""
+    found = _gcc() if compiler == "gcc" else shutil.which(MINGW)
+    if found is None:
+        pytest.skip(f"{compiler} is not installed")
+    own = [str(CSRC / name) for name in VEHICLE_NATIVE_SOURCES if name != "castor_libm.c"]
+    for level in LEVELS:
+        proc = subprocess.run([found, *WARNINGS, level, "-c", "-I", str(vehicle_guid_dir), *own],
+                              cwd=tmp_path, capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 0, (level, proc.stderr[-2000:])

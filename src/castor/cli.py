@@ -291,7 +291,7 @@ def cmd_build(args: argparse.Namespace) -> int:
         print(path)
         if args.chassis:
             print(builder.build_chassis_fmu(path.with_name("Chassis.fmu")))
-        if args.vehicle:
+        if getattr(args, "vehicle", False):       # (a Namespace built by a script may lack it)
             print(builder.build_vehicle_native_fmu(path.with_name("VehicleNative.fmu")) if args.native
                   else builder.build_vehicle_fmu(path.with_name("Vehicle.fmu")))
     except CompileError as exc:
