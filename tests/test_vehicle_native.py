@@ -71,6 +71,21 @@ def test_the_native_vehicle_declares_the_catalogue_and_validates(vehicle_native_
     assert {f"sources/{f.get('name')}" for f in cosim.find("SourceFiles")} <= names
 
 
+@pytest.mark.slow
+def test_the_native_vehicle_rebuilds_byte_for_byte(vehicle_native_fmu, tmp_path):
+    """Another build in another folder gives the same bytes (the win64 DLL too when mingw-w64 is there):
+    sorted members, fixed dates, a content-derived GUID, the model description from the same catalogue."""
+    import hashlib
+    import sys
+    again = tmp_path / "elsewhere" / "VehicleNative.fmu"
+    code = f"from castor.build.builder import build_vehicle_native_fmu; build_vehicle_native_fmu({str(again)!r})"
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert hashlib.sha256(again.read_bytes()).digest() == hashlib.sha256(vehicle_native_fmu.read_bytes()).digest()
+    if shutil.which("x86_64-w64-mingw32-gcc"):
+        assert "binaries/win64/VehicleNative.dll" in zipfile.ZipFile(again).namelist()
+
+
 def _drive(path: pathlib.Path, steps: int = 1500, h: float = 1e-3) -> np.ndarray:
     """The outputs of a run with the S-turn and random wrenches (with rates) and braking set every third
     step, and a save-and-replay of 100 steps in the middle that must repeat them bit for bit."""
