@@ -11,9 +11,11 @@ import pytest
 
 from castor.host.runner import CastorFMU
 
-# what the two model descriptions may differ in: who they are, and what a host needs to run them
+# what the two model descriptions may differ in: who they are, what a host needs to run them, and the
+# derivatives that only the C glue serves (castor_derivatives.c; pythonfmu's export layer has no such calls)
 OWN_ATTRIBUTES = {"guid", "generationTool"}
-OWN_COSIMULATION = {"modelIdentifier", "needsExecutionTool"}
+OWN_COSIMULATION = {"modelIdentifier", "needsExecutionTool", "providesDirectionalDerivative",
+                    "maxOutputDerivativeOrder"}
 
 
 def _root(fmu) -> ET.Element:

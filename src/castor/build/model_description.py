@@ -49,12 +49,14 @@ def _real_text(x: float) -> str:
 
 def castor_model_description(model_identifier: str, guid: str, needs_execution_tool: bool, structure: dict,
                              version: str, source_files: Sequence[str] = (), generation_tool: str = "castor-shimmy",
-                             generation_date: str | None = None) -> str:
+                             generation_date: str | None = None, derivatives: bool = False) -> str:
     """The modelDescription.xml of a castor FMU, from the catalogue (castor.spec.variables).
 
     ``structure``: {"outputs": {output: [inputs it depends on directly]}, "initial": {initial
     unknown: [parameters and inputs]}} (`castor.build.dependencies`). ``source_files``: the C
-    files a host compiles (``<SourceFiles>``, self-contained FMU).
+    files a host compiles (``<SourceFiles>``, self-contained FMU). ``derivatives``: the FMU's glue
+    serves the component's derivatives (castor_derivatives.c: directional derivatives and the outputs'
+    first time derivatives; CastorNative.fmu's FMI 2.0 glue does, pythonfmu's export layer does not).
     """
     from castor.spec.variables import CATALOGUE
     attributes = {"fmiVersion": "2.0", "modelName": "Castor", "guid": guid, "description": MODEL_DESCRIPTION,
@@ -68,6 +70,9 @@ def castor_model_description(model_identifier: str, guid: str, needs_execution_t
         "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
         "canBeInstantiatedOnlyOncePerProcess": "false", "canGetAndSetFMUstate": "true",
         "canSerializeFMUstate": "true", "canNotUseMemoryManagementFunctions": "true"})
+    if derivatives:
+        cosim.set("providesDirectionalDerivative", "true")
+        cosim.set("maxOutputDerivativeOrder", "1")
     if source_files:
         files = ET.SubElement(cosim, "SourceFiles")
         for name in source_files:

@@ -103,6 +103,9 @@ SIGNATURES: dict[str, tuple[tuple, object]] = {
     "castor_state_save": ((_P, _TEXT, _SIZE), Status),
     "castor_state_restore": ((_P, _TEXT, _SIZE), Status),
     "castor_state_check": ((_P, _TEXT, _SIZE), Status),
+    # derivatives (castor_derivatives.c)
+    "castor_directional_derivative": ((_P, _UINTS, _SIZE, _UINTS, _SIZE, _D, _D), Status),
+    "castor_get_output_derivatives": ((_P, _UINTS, _SIZE, _I, _D), Status),
 }
 
 call_logger: Callable[[str, Status], None] | None = None

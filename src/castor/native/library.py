@@ -28,7 +28,7 @@ __all__ = ["CSRC", "SOURCES", "HEADERS", "FMI_SOURCES", "FMI_HEADERS", "CFLAGS",
 CSRC = layout.CSRC
 # the component library; the self-contained FMU adds FMI_SOURCES
 SOURCES = ("castor_model.c", "dop853.c", "castor_sim.c", "castor_component.c", "castor_state.c", "castor_layout.c",
-           "castor_rules.c", "castor_libm.c")
+           "castor_rules.c", "castor_libm.c", "castor_derivatives.c")
 HEADERS = ("castor_model.h", "dop853.h", "castor_sim.h", "castor_component.h", "castor_layout.h", "castor_rules.h",
            "castor_terms.h", "dop853_coefficients.h", "castor_libm.h")
 FMI_SOURCES = ("castor_fmi2.c",)

@@ -36,6 +36,7 @@ static const struct {
     [CASTOR_CALL_TERMINATE] = {"terminating", IN(STEPPING) | IN(STEP_FAILED)},
     [CASTOR_CALL_SAVE] = {"saving the state", ANY_PHASE},
     [CASTOR_CALL_RESTORE] = {"restoring a state", ANY_PHASE},
+    [CASTOR_CALL_DERIVATIVE] = {"a derivative", IN(INITIALIZATION) | IN(STEPPING) | IN(TERMINATED)},
 };
 
 /* the phases of a mask as words: "instantiated, initialization mode" */
@@ -416,6 +417,8 @@ static int fresh_outputs(castor_component *c)
     }
     return CASTOR_STATUS_OK;
 }
+
+int castor_current_outputs(castor_component *c) { return fresh_outputs(c); }
 
 static const castor_variable *lookup(castor_component *c, unsigned vr, int kind)
 {

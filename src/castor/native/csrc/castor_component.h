@@ -86,6 +86,28 @@ CASTOR_API int castor_state_check(castor_component *c, const unsigned char *byte
 
 CASTOR_API unsigned castor_abi_version(void);
 
+/* Derivatives (castor_derivatives.c; docs/fmu_interface.md, "Directional derivatives"), allowed in
+ * initialization mode, stepping and terminated. Central differences of the component's own functions,
+ * two evaluations of the model per call whatever the number of knowns and unknowns, error of order
+ * DBL_EPSILON^(2/3) relative to the output's scale.
+ *
+ * castor_directional_derivative: sensitivity[k] = sum_j d unknown[k] / d known[j] * seed[j] (k < n_unknown)
+ *   unknown: outputs (Real; the impulses J_A_x, J_A_y give 0), known: inputs (a value reference named
+ *   twice adds its seeds), seed: finite. The derivative of what castor_get_real returns after
+ *   castor_set_real of the inputs moved along the seed, at the current state and the inputs in effect: an
+ *   input set at a communication point applies at once (the velocities' least change, castor_jump), so
+ *   the derivative holds that jump's dependence; in initialization mode that of the initial state. The
+ *   state and the inputs are left as they were (nothing is set). CASTOR_STATUS_ERROR, logged naming the
+ *   variable, for an unknown value reference, a non-output unknown, a non-input known, a non-finite seed. */
+CASTOR_API int castor_directional_derivative(castor_component *c, const unsigned *unknown, size_t n_unknown,
+                                             const unsigned *known, size_t n_known, const double *seed,
+                                             double *sensitivity);
+/* castor_get_output_derivatives: value[k] = d out(vr[k]) / dt at the current time (after a step: at its
+ * end) along the model's trajectory with the held inputs (of their ramps and the support's motion);
+ * order[k] must be 1; vr: continuous outputs (not the impulses). */
+CASTOR_API int castor_get_output_derivatives(castor_component *c, const unsigned *vr, size_t n, const int *order,
+                                             double *value);
+
 #ifdef CASTOR_COMPONENT_INTERNAL
 /* shared by castor_component.c and castor_state.c */
 struct castor_component {
@@ -116,7 +138,7 @@ struct castor_component {
 enum {
     CASTOR_CALL_RESET, CASTOR_CALL_SETUP, CASTOR_CALL_ENTER_INITIALIZATION, CASTOR_CALL_EXIT_INITIALIZATION,
     CASTOR_CALL_SET, CASTOR_CALL_SET_PARAMETER, CASTOR_CALL_GET, CASTOR_CALL_STEP, CASTOR_CALL_TERMINATE,
-    CASTOR_CALL_SAVE, CASTOR_CALL_RESTORE, CASTOR_N_CALLS
+    CASTOR_CALL_SAVE, CASTOR_CALL_RESTORE, CASTOR_CALL_DERIVATIVE, CASTOR_N_CALLS
 };
 /* CASTOR_STATUS_OK when the call is allowed in the current phase, else CASTOR_STATUS_ERROR (logged) */
 CASTOR_HIDDEN int castor_call_allowed(castor_component *c, int call);
@@ -129,6 +151,9 @@ CASTOR_HIDDEN void castor_log(castor_component *c, int status, const char *forma
 CASTOR_HIDDEN int castor_check_parameters(const double *par, const unsigned char *changed, int check_combinations,
                             char *why, size_t size);
 CASTOR_HIDDEN int castor_value_in_range(const castor_variable *var, double value);
+/* out[] consistent with the parameters, inputs and state, as getting outputs makes it (an input set
+ * since the last step applied now); CASTOR_STATUS_ERROR logged */
+CASTOR_HIDDEN int castor_current_outputs(castor_component *c);
 #endif
 
 #endif
