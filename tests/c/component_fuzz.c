@@ -520,6 +520,8 @@ static fmi2Status expected_status(int call, int state)
     case C_SET_INPUT: return ended ? fmi2Error : fmi2OK;
     case C_GET_OUTPUT: case C_GET_BOOLEAN_OUTPUT: return state == ST_ERROR ? fmi2Error : fmi2OK;
     case C_INTEGER_STATUS: case C_STRING_STATUS: return fmi2Discard;
+    case C_OUTPUT_DERIVATIVES: case C_DIRECTIONAL:      /* castor_derivatives.c */
+        return init || stepping || state == ST_TERMINATED ? fmi2OK : fmi2Error;
     default: return fmi2Error;   /* unsupported functions, strings, bad step or start arguments */
     }
 }
@@ -749,7 +751,21 @@ static void part_b_null_arguments(void)
     EXPECT_STATUS(fmi2GetRealStatus(c, (fmi2StatusKind)99, &x), fmi2Discard, "unknown status kind");
     EXPECT_STATUS(fmi2GetBooleanStatus(c, (fmi2StatusKind)-1, &b), fmi2Discard, "unknown status kind");
     EXPECT_STATUS(fmi2GetStatus(c, fmi2PendingStatus, &(fmi2Status){fmi2OK}), fmi2Discard, "pending status");
-    EXPECT_STATUS(fmi2GetDirectionalDerivative(c, NULL, 0, NULL, 0, NULL, NULL), fmi2Error, "not supported");
+    {   /* the derivatives' bad arguments: each refused, naming it, the instance unchanged */
+        const fmi2ValueReference delta = CASTOR_VR_delta, v_in = CASTOR_VR_v, bad = 1000, m_arm = CASTOR_VR_m_arm;
+        const fmi2Integer second = 2;
+        const fmi2Real nan_seed = NAN;
+        fmi2Real dx;
+        EXPECT_STATUS(fmi2GetDirectionalDerivative(c, NULL, 1, NULL, 1, NULL, NULL), fmi2Error, "NULL arrays");
+        EXPECT_STATUS(fmi2GetDirectionalDerivative(c, &delta, 1, &bad, 1, &x, &dx), fmi2Error, "unknown known");
+        EXPECT_STATUS(fmi2GetDirectionalDerivative(c, &bad, 1, &v_in, 1, &x, &dx), fmi2Error, "unknown unknown");
+        EXPECT_STATUS(fmi2GetDirectionalDerivative(c, &delta, 1, &m_arm, 1, &x, &dx), fmi2Error, "parameter known");
+        EXPECT_STATUS(fmi2GetDirectionalDerivative(c, &v_in, 1, &v_in, 1, &x, &dx), fmi2Error, "input unknown");
+        EXPECT_STATUS(fmi2GetDirectionalDerivative(c, &delta, 1, &v_in, 1, &nan_seed, &dx), fmi2Error, "NaN seed");
+        EXPECT_STATUS(fmi2GetRealOutputDerivatives(c, NULL, 1, NULL, NULL), fmi2Error, "NULL arrays");
+        EXPECT_STATUS(fmi2GetRealOutputDerivatives(c, &delta, 1, &second, &dx), fmi2Error, "order 2");
+        EXPECT_STATUS(fmi2GetRealOutputDerivatives(c, &bad, 1, &second, &dx), fmi2Error, "unknown output");
+    }
     S(fmi2FreeFMUstate(c, &s));
     CHECK(same_snapshot(c, before, size), "the refused NULL-argument calls changed the instance");
     free(before);
