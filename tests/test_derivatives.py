@@ -81,6 +81,14 @@ def _outputs_with(fmu: CastorFMU, state, inputs: dict[str, float], names: list[s
     return np.array(list(fmu.get(names).values()))
 
 
+def _central(fmu: CastorFMU, state, base: dict[str, float], seed: dict[str, float], step: float,
+             names: list[str]) -> np.ndarray:
+    """(f(base + step seed) - f(base - step seed)) / (2 step) of the outputs through fmi2SetReal / GetReal."""
+    ends = [_outputs_with(fmu, state, {n: base[n] + k * step * seed.get(n, 0.0) for n in base}, names)
+            for k in (1.0, -1.0)]
+    return (ends[0] - ends[1]) / (2 * step)
+
+
 @pytest.mark.parametrize("case", CASES)
 def test_directional_derivatives_equal_central_differences_through_set_and_get(at_points, case):
     """For each input alone and for one mixed seed: fmi2GetDirectionalDerivative of every output equals
@@ -101,12 +109,7 @@ def test_directional_derivatives_equal_central_differences_through_set_and_get(a
     for seed in [*({n: 1.0} for n in base), mixed]:
         unit = min(max(1.0, abs(base[n])) / abs(s) for n, s in seed.items())
         h = REF_STEP * unit
-
-        def central(step: float) -> np.ndarray:
-            ends = [_outputs_with(fmu, state, {n: base[n] + k * step * seed.get(n, 0.0) for n in base}, names)
-                    for k in (1.0, -1.0)]
-            return (ends[0] - ends[1]) / (2 * step)
-        coarse, fine = central(h), central(h / 2)
+        coarse, fine = (_central(fmu, state, base, seed, step, names) for step in (h, h / 2))
         reference = (4 * fine - coarse) / 3
         curvature = np.abs(coarse - fine) / (0.75 * h * h)          # c of D(h) = f' + c h^2
         fmu.set_state(state, fmu.time)
