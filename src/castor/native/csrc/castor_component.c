@@ -40,6 +40,7 @@ static const struct {
     [CASTOR_CALL_TERMINATE] = {"terminating", IN(STEPPING) | IN(STEP_FAILED) | INITIALIZED},
     [CASTOR_CALL_SAVE] = {"saving the state", ANY_PHASE},
     [CASTOR_CALL_RESTORE] = {"restoring a state", ANY_PHASE},
+    [CASTOR_CALL_DERIVATIVE] = {"a derivative", IN(INITIALIZATION) | IN(STEPPING) | IN(TERMINATED)},
     /* the continuous-time API (castor_continuous.c); an instance of Model Exchange never steps */
     [CASTOR_CALL_SET_INTERFACE] = {"choosing the interface", IN(INSTANTIATED)},
     [CASTOR_CALL_SET_TIME] = {"setting the time", INITIALIZED},
@@ -460,6 +461,8 @@ static int fresh_outputs(castor_component *c)
     }
     return CASTOR_STATUS_OK;
 }
+
+int castor_current_outputs(castor_component *c) { return fresh_outputs(c); }
 
 static const castor_variable *lookup(castor_component *c, unsigned vr, int kind)
 {

@@ -86,6 +86,27 @@ CASTOR_API int castor_state_check(castor_component *c, const unsigned char *byte
 
 CASTOR_API unsigned castor_abi_version(void);
 
+/* Derivatives (castor_derivatives.c; docs/fmu_interface.md, "Directional derivatives"), allowed in
+ * initialization mode, stepping and terminated. Central differences of the component's own functions,
+ * two evaluations of the model per call whatever the number of knowns and unknowns, error of order
+ * DBL_EPSILON^(2/3) relative to the output's scale.
+ *
+ * castor_directional_derivative: sensitivity[k] = sum_j d unknown[k] / d known[j] * seed[j] (k < n_unknown)
+ *   unknown: outputs (Real; the impulses J_A_x, J_A_y give 0), known: inputs (a value reference named
+ *   twice adds its seeds), seed: finite. The derivative of what castor_get_real returns after
+ *   castor_set_real of the inputs moved along the seed, at the current state and the inputs in effect: an
+ *   input set at a communication point applies at once (the velocities' least change, castor_jump), so
+ *   the derivative holds that jump's dependence; in initialization mode that of the initial state. The
+ *   state and the inputs are left as they were (nothing is set). CASTOR_STATUS_ERROR, logged naming the
+ *   variable, for an unknown value reference, a non-output unknown, a non-input known, a non-finite seed. */
+CASTOR_API int castor_directional_derivative(castor_component *c, const unsigned *unknown, size_t n_unknown,
+                                             const unsigned *known, size_t n_known, const double *seed,
+                                             double *sensitivity);
+/* castor_get_output_derivatives: value[k] = d out(vr[k]) / dt at the current time (after a step: at its
+ * end) along the model's trajectory with the held inputs (of their ramps and the support's motion);
+ * order[k] must be 1; vr: continuous outputs (not the impulses). */
+CASTOR_API int castor_get_output_derivatives(castor_component *c, const unsigned *vr, size_t n, const int *order,
+                                             double *value);
 /* ------------------------------------------------------------------ the continuous-time API
  * Model Exchange's half of the component (castor_continuous.c, whose opening comment describes it):
  * the host integrates the continuous states, the component gives their derivatives, the event
@@ -162,7 +183,9 @@ enum {
     CASTOR_CALL_SET_INTERFACE, CASTOR_CALL_SET_TIME, CASTOR_CALL_SET_STATES, CASTOR_CALL_GET_STATES,
     CASTOR_CALL_GET_DERIVATIVES, CASTOR_CALL_GET_EVENT_INDICATORS, CASTOR_CALL_GET_NOMINALS,
     CASTOR_CALL_ENTER_EVENT_MODE, CASTOR_CALL_NEW_DISCRETE_STATES, CASTOR_CALL_ENTER_CONTINUOUS_TIME_MODE,
-    CASTOR_CALL_COMPLETED_INTEGRATOR_STEP, CASTOR_N_CALLS
+    CASTOR_CALL_COMPLETED_INTEGRATOR_STEP,
+    /* the derivatives (castor_derivatives.c) */
+    CASTOR_CALL_DERIVATIVE, CASTOR_N_CALLS
 };
 /* CASTOR_STATUS_OK when the call is allowed in the current phase, else CASTOR_STATUS_ERROR (logged) */
 CASTOR_HIDDEN int castor_call_allowed(castor_component *c, int call);
@@ -175,6 +198,9 @@ CASTOR_HIDDEN void castor_log(castor_component *c, int status, const char *forma
 CASTOR_HIDDEN int castor_check_parameters(const double *par, const unsigned char *changed, int check_combinations,
                             char *why, size_t size);
 CASTOR_HIDDEN int castor_value_in_range(const castor_variable *var, double value);
+/* out[] consistent with the parameters, inputs and state, as getting outputs makes it (an input set
+ * since the last step applied now); CASTOR_STATUS_ERROR logged */
+CASTOR_HIDDEN int castor_current_outputs(castor_component *c);
 /* castor_component.c for castor_continuous.c: the inputs set since the integrator took them applied now
  * (in continuous-time mode they continue, else a jump is an impulse); OK or ERROR (logged) */
 CASTOR_HIDDEN int castor_apply_pending_inputs(castor_component *c);
