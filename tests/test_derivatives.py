@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 
+import castor
 from castor.host.runner import CastorFMU
 
 REF_STEP = 1e-5
@@ -180,3 +181,84 @@ def test_bad_arguments_are_refused_naming_them(at_points):
     assert "'J_A_x'" in _refused(fmu, fmu._slave.getRealOutputDerivatives, [vr["J_A_x"]], [1])
     # a refusal changes nothing: the next call succeeds
     assert fmu._slave.getDirectionalDerivative([vr["F_A_z"]], [vr["F_load"]], [1.0])[0] == pytest.approx(1.0)
+
+
+# ---------------------------------------------------------------- input derivatives
+
+RATES = {"F_load": 2e4, "M_steer": 50.0, "delta_command": 0.2}     # [N/s], [N m/s], [rad/s]
+RAMP_STEPS, RAMP_STEP = 10, 5e-3
+
+
+def _ramped(fmu: CastorFMU) -> None:
+    """Initialized, with the RATES set once at t = 0 (fmi2SetRealInputDerivatives, order 1)."""
+    fmu.initialize({})
+    vr = {n: v.valueReference for n, v in fmu.variables.items()}
+    fmu._slave.setRealInputDerivatives([vr[n] for n in RATES], [1] * len(RATES), list(RATES.values()))
+
+
+def test_an_input_derivative_ramps_the_input_over_the_steps(native_fmu):
+    """F_load, M_steer and delta_command given first derivatives once at t = 0 ramp linearly over ten steps
+    (the derivative holds until set again): the outputs equal castor.simulate's with the inputs as linear
+    functions of time, a separate integration of the same model (rtol 1e-9 each: 1e-7 of the output's
+    unit scale), F_A_z the ramped load itself (direct feedthrough), and its time derivative the load's rate."""
+    with CastorFMU(native_fmu) as fmu:
+        _ramped(fmu)
+        for _ in range(RAMP_STEPS):
+            fmu.step(RAMP_STEP)
+        names = _outputs(fmu)
+        got = np.array(list(fmu.get(names).values()))
+        rate = fmu._slave.getRealOutputDerivatives([fmu.variables["F_A_z"].valueReference], [1])[0]
+        scale = _scales(fmu, names, got)
+    t_end = RAMP_STEPS * RAMP_STEP
+    reference = castor.simulate(t_end=t_end, **{n: (lambda r: (lambda t: r * t))(r) for n, r in RATES.items()})
+    expected = np.array([float(reference[n][-1]) for n in names])
+    worst = int(np.argmax(np.abs(got - expected) / scale))
+    assert np.all(np.abs(got - expected) <= 1e-7 * scale), (names[worst], got[worst], expected[worst])
+    assert got[names.index("F_A_z")] == pytest.approx(RATES["F_load"] * t_end, rel=1e-12)
+    assert rate == pytest.approx(RATES["F_load"], rel=1e-6)     # the output derivative's central difference
+
+
+def test_input_derivatives_survive_a_saved_state(native_fmu):
+    """A state saved mid-ramp and restored (also through serialization) continues bit for bit as the run
+    that was not interrupted; a derivative set to 0 ends the ramp where it is."""
+    with CastorFMU(native_fmu) as fmu:
+        _ramped(fmu)
+        for _ in range(3):
+            fmu.step(RAMP_STEP)
+        state, t = fmu.get_state(), fmu.time
+        blob = fmu.serialize_state(state)
+        names = _outputs(fmu)
+
+        def run_on() -> list[float]:
+            for _ in range(3):
+                fmu.step(RAMP_STEP)
+            return list(fmu.get(names).values())
+        straight = run_on()
+        fmu.set_state(state, t)
+        assert run_on() == straight
+        fmu.set_state(fmu.deserialize_state(blob), t)
+        assert run_on() == straight
+        vr = fmu.variables["F_load"].valueReference
+        fmu._slave.setRealInputDerivatives([vr], [1], [0.0])
+        held = fmu.get(["F_A_z"])["F_A_z"]
+        fmu.step(RAMP_STEP)
+        assert held == pytest.approx(RATES["F_load"] * fmu.time - RATES["F_load"] * RAMP_STEP, rel=1e-12)
+        assert fmu.get(["F_A_z", "F_load"]) == pytest.approx({"F_A_z": held, "F_load": held}, rel=1e-12)
+
+
+def test_input_derivatives_that_cannot_be_honoured_are_refused(native_fmu):
+    """Order 2, an input of the support's motion (its rates are inputs of their own), a non-finite rate and
+    an output each give fmi2Error with a message naming them; a refused call changes nothing."""
+    with CastorFMU(native_fmu) as fmu:
+        fmu.initialize({})
+        vr = {n: v.valueReference for n, v in fmu.variables.items()}
+        sid = fmu._slave.setRealInputDerivatives
+        message = _refused(fmu, sid, [vr["F_load"]], [2], [1.0])
+        assert "order 2" in message and "'F_load'" in message
+        message = _refused(fmu, sid, [vr["psi_support"]], [1], [0.5])
+        assert "'psi_support'" in message and "F_load, M_steer, delta_command" in message
+        assert "'M_steer'" in _refused(fmu, sid, [vr["M_steer"]], [1], [math.inf])
+        assert "'delta'" in _refused(fmu, sid, [vr["delta"]], [1], [1.0])
+        assert "'F_load'" in _refused(fmu, sid, [vr["M_steer"], vr["F_load"]], [1, 1], [1.0, math.nan])
+        fmu.step(RAMP_STEP)
+        assert fmu.get(["F_A_z", "M_steer"]) == {"F_A_z": pytest.approx(0.0, abs=1e-9), "M_steer": 0.0}

@@ -15,7 +15,7 @@ from castor.host.runner import CastorFMU
 # derivatives that only the C glue serves (castor_derivatives.c; pythonfmu's export layer has no such calls)
 OWN_ATTRIBUTES = {"guid", "generationTool"}
 OWN_COSIMULATION = {"modelIdentifier", "needsExecutionTool", "providesDirectionalDerivative",
-                    "maxOutputDerivativeOrder"}
+                    "maxOutputDerivativeOrder", "canInterpolateInputs"}
 
 
 def _root(fmu) -> ET.Element:

@@ -993,6 +993,51 @@ static void part_d_states(void)
 }
 
 /* the escaping of log messages: a text with printf directives arrives with every '%' doubled */
+/* the derivatives' accepted calls (castor_derivatives.c): ramps of the inputs held constant through
+ * steps, a saved state and its serialization; directional and output derivatives along the way, all
+ * finite; and the ramps' refusals (a motion input, order 2, a NaN rate) leaving the instance as it was */
+static void part_d_derivatives(void)
+{
+    fmi2Component c = new_instance("derivatives");
+    const fmi2ValueReference ramped[] = {CASTOR_VR_F_load, CASTOR_VR_M_steer, CASTOR_VR_delta_command};
+    const fmi2ValueReference outputs[] = {CASTOR_VR_delta, CASTOR_VR_F_A_z, CASTOR_VR_energy, CASTOR_VR_J_A_x};
+    const fmi2ValueReference psi = CASTOR_VR_psi_support;
+    const fmi2Integer ones[] = {1, 1, 1, 1}, two = 2;
+    const fmi2Real rates[] = {2e4, 50.0, 0.2}, seeds[] = {1.0, -2.0, 0.5}, nan_rate = NAN;
+    fmi2Real sensitivity[4], rate[3];
+    fmi2FMUstate s = NULL;
+    size_t size = 0;
+    S(initialize(c));
+    EXPECT_STATUS(fmi2SetRealInputDerivatives(c, ramped, 3, ones, rates), fmi2OK, "three ramps");
+    S(steps(c, 3, STEP));
+    EXPECT_STATUS(fmi2GetFMUstate(c, &s), fmi2OK, "a state mid-ramp");
+    EXPECT_STATUS(fmi2SerializedFMUstateSize(c, s, &size), fmi2OK, "its size");
+    unsigned char *blob = (unsigned char *)malloc(size);
+    CHECK(blob != NULL, "out of memory");
+    if (blob != NULL) {
+        EXPECT_STATUS(fmi2SerializeFMUstate(c, s, (fmi2Byte *)blob, size), fmi2OK, "serialized");
+        EXPECT_STATUS(fmi2DeSerializeFMUstate(c, (const fmi2Byte *)blob, size, &s), fmi2OK, "deserialized");
+        free(blob);
+    }
+    S(steps(c, 3, STEP));
+    EXPECT_STATUS(fmi2SetFMUstate(c, s), fmi2OK, "restored mid-ramp");
+    EXPECT_STATUS(fmi2GetDirectionalDerivative(c, outputs, 4, ramped, 3, seeds, sensitivity), fmi2OK, "directional");
+    for (int k = 0; k < 4; ++k) CHECK(isfinite(sensitivity[k]), "directional derivative %d not finite", k);
+    EXPECT_STATUS(fmi2GetRealOutputDerivatives(c, outputs, 3, ones, rate), fmi2OK, "output derivatives");
+    for (int k = 0; k < 3; ++k) CHECK(isfinite(rate[k]), "output derivative %d not finite", k);
+    size_t before_size = 0;
+    unsigned char *before = snapshot(c, &before_size);
+    EXPECT_STATUS(fmi2SetRealInputDerivatives(c, &psi, 1, ones, rates), fmi2Error, "a motion input");
+    EXPECT_STATUS(fmi2SetRealInputDerivatives(c, ramped, 1, &two, rates), fmi2Error, "order 2");
+    EXPECT_STATUS(fmi2SetRealInputDerivatives(c, ramped, 1, ones, &nan_rate), fmi2Error, "NaN rate");
+    EXPECT_STATUS(fmi2SetRealInputDerivatives(c, NULL, 1, NULL, NULL), fmi2Error, "NULL arrays");
+    CHECK(before != NULL && same_snapshot(c, before, before_size), "a refused input derivative changed the instance");
+    free(before);
+    S(steps(c, 3, STEP));
+    S(fmi2FreeFMUstate(c, &s));
+    fmi2FreeInstance(c);
+}
+
 static void part_d_escaping(void)
 {
     fmi2Component c = new_instance("escape");
@@ -1604,6 +1649,7 @@ int main(int argc, char **argv)
     if (strchr(parts, 'd')) {
         part_d_states();
         part_d_escaping();
+        part_d_derivatives();
         part_d_tyre_models();
         printf("part d done: %lu calls, %.1f s\n", n_calls, (double)clock() / CLOCKS_PER_SEC);
     }

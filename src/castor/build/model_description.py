@@ -55,8 +55,9 @@ def castor_model_description(model_identifier: str, guid: str, needs_execution_t
     ``structure``: {"outputs": {output: [inputs it depends on directly]}, "initial": {initial
     unknown: [parameters and inputs]}} (`castor.build.dependencies`). ``source_files``: the C
     files a host compiles (``<SourceFiles>``, self-contained FMU). ``derivatives``: the FMU's glue
-    serves the component's derivatives (castor_derivatives.c: directional derivatives and the outputs'
-    first time derivatives; CastorNative.fmu's FMI 2.0 glue does, pythonfmu's export layer does not).
+    serves the component's derivatives (castor_derivatives.c: directional derivatives, the outputs'
+    first time derivatives and the inputs' first derivatives; CastorNative.fmu's FMI 2.0 glue does,
+    pythonfmu's export layer does not).
     """
     from castor.spec.variables import CATALOGUE
     attributes = {"fmiVersion": "2.0", "modelName": "Castor", "guid": guid, "description": MODEL_DESCRIPTION,
@@ -71,6 +72,7 @@ def castor_model_description(model_identifier: str, guid: str, needs_execution_t
         "canBeInstantiatedOnlyOncePerProcess": "false", "canGetAndSetFMUstate": "true",
         "canSerializeFMUstate": "true", "canNotUseMemoryManagementFunctions": "true"})
     if derivatives:
+        cosim.set("canInterpolateInputs", "true")
         cosim.set("providesDirectionalDerivative", "true")
         cosim.set("maxOutputDerivativeOrder", "1")
     if source_files:

@@ -120,6 +120,7 @@ SIGNATURES: dict[str, tuple[tuple, object]] = {
     # derivatives (castor_derivatives.c)
     "castor_directional_derivative": ((_P, _UINTS, _SIZE, _UINTS, _SIZE, _D, _D), Status),
     "castor_get_output_derivatives": ((_P, _UINTS, _SIZE, _I, _D), Status),
+    "castor_set_input_derivatives": ((_P, _UINTS, _SIZE, _I, _D), Status),
     # the continuous-time API (castor_continuous.c): Model Exchange's half of the component
     "castor_component_set_interface": ((_P, _INT, _INT), Status),
     "castor_set_time": ((_P, _DBL), Status),

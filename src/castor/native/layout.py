@@ -159,6 +159,9 @@ def _body() -> list[str]:
               "CASTOR_HIDDEN extern const uint32_t CASTOR_CRC32_TABLE[256];",
               "/* u's inputs that hold constant over a step, from the held inputs in[CASTOR_N_INPUTS] */",
               "CASTOR_HIDDEN void castor_inputs_held(const double *in, castor_inputs *u);",
+              "/* u's inputs that hold constant over a step ramped at rate[CASTOR_N_INPUTS] per second over tau [s]",
+              " * (the input derivatives of a step, fmi2SetRealInputDerivatives) */",
+              "CASTOR_HIDDEN void castor_inputs_ramp(const double *rate, double tau, castor_inputs *u);",
               "/* the held inputs in[CASTOR_N_INPUTS] that continue the signal whose instantaneous inputs are u */",
               "CASTOR_HIDDEN void castor_inputs_continued(const castor_inputs *u, double *in);",
               "/* 1 when b continues a (the same signal at one instant: the inputs held constant equal, the motion's",
@@ -243,6 +246,8 @@ def _tables() -> list[str]:
     lines += ["};", ""]
     lines += ["void castor_inputs_held(const double *in, castor_inputs *u)", "{"]
     lines += [f"    u->{v.name} = in[CASTOR_IN_{v.name}];" for v in INPUTS if v.hold == "constant"]
+    lines += ["}", "", "void castor_inputs_ramp(const double *rate, double tau, castor_inputs *u)", "{"]
+    lines += [f"    u->{v.name} += rate[CASTOR_IN_{v.name}] * tau;" for v in INPUTS if v.hold == "constant"]
     lines += ["}", "", "void castor_inputs_continued(const castor_inputs *u, double *in)", "{"]
     lines += [f"    in[CASTOR_IN_{v.name}] = u->{v.name};" for v in INPUTS]
     lines += ["}", "",

@@ -123,6 +123,8 @@ STATE_FIELDS: tuple[StateField, ...] = (
     StateField("inputs", "f64", "inputs", meaning="input values as set"),
     StateField("last_inputs", "f64", "inputs", meaning="the input values as set when the integrator last took them"),
     StateField("inputs_set", "u8", "inputs", meaning="1 for each input set since the integrator took them"),
+    StateField("input_rates", "f64", "inputs", meaning="the input derivatives as set (order 1, per second; 0 for "
+               "the support's motion)"),
     StateField("failed", "u8", meaning="1: a step failed; the instance stays at its last good time"),
     StateField("lifted_off", "u8", meaning="1: the last step ended with a pulling normal force"),
     StateField("impulse", "f64", 2, meaning="J_A_x, J_A_y of the last step [N s]"),
@@ -133,6 +135,8 @@ STATE_FIELDS: tuple[StateField, ...] = (
     StateField("held_t0", "f64", meaning="start time of the held inputs [s]"),
     StateField("held_inputs", "f64", "inputs", meaning="the held inputs of the current step"),
     StateField("held_x_support", "f64", meaning="the support point's ground-frame x at held_t0 [m]"),
+    StateField("held_rates", "f64", "inputs", meaning="the rates at which the held inputs ramp from held_t0 on "
+               "(per second)"),
     StateField("n_rhs", "f64", meaning="right-hand side evaluations so far"),
     StateField("solver_started", "u8", meaning="1: the solver's derivative and step size are valid"),
     StateField("solver_stepped", "u8", meaning="1: its last step (t_old, y_old, K) is valid"),

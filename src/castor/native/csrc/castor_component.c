@@ -324,6 +324,7 @@ static int start_sim(castor_component *c, const char *what)
                    "(the constraints leave no consistent velocities)", what);
         return CASTOR_STATUS_ERROR;
     }
+    memcpy(c->sim.held_rate, c->rate, sizeof(c->rate));    /* the input derivatives set so far ramp from the start */
     return CASTOR_STATUS_OK;
 }
 
@@ -386,21 +387,23 @@ static int apply_inputs(castor_component *c)
         if (v->group != CASTOR_IN_INPUTS) continue;
         if (c->inputs_set[v->index]) {
             held[v->index] = c->in[v->index];
-        } else if (!castor_value_in_range(v, held[v->index])) {     /* the held motion carried it out */
-            castor_log(c, CASTOR_STATUS_ERROR, "the support's motion held since t = %.9g s reaches %s = %s at "
-                       "t = %.9g s, outside its range (allowed %s): set %s anew", c->sim.held_t0, v->name,
-                       repr(held[v->index], a, sizeof(a)), c->sim.t, v->allowed, v->name);
+        } else if (!castor_value_in_range(v, held[v->index])) {     /* the held motion or a ramp carried it out */
+            castor_log(c, CASTOR_STATUS_ERROR, "the %s held since t = %.9g s reaches %s = %s at "
+                       "t = %.9g s, outside its range (allowed %s): set %s anew",
+                       c->sim.held_rate[v->index] != 0.0 ? "ramp (input derivative)" : "support's motion",
+                       c->sim.held_t0, v->name, repr(held[v->index], a, sizeof(a)), c->sim.t, v->allowed, v->name);
             return CASTOR_STATUS_ERROR;
         }
     }
     /* in Model Exchange's continuous-time mode the inputs are continuous: the held signal re-based, no impulse */
     int code = 0;
     if (c->phase == CASTOR_PHASE_CONTINUOUS_TIME_MODE) castor_continuous_rebase(c, held);
-    else code = castor_sim_set_inputs(&c->sim, held, c->sim.t);
+    else code = castor_sim_set_inputs_ramped(&c->sim, held, c->rate, c->sim.t);
     if (code < 0) {
         castor_log(c, CASTOR_STATUS_ERROR, "the input change at t = %.9g s leaves singular constraints: refused",
                    c->sim.t);
         memcpy(c->in, c->last_inputs, sizeof(c->in));
+        memcpy(c->rate, c->sim.held_rate, sizeof(c->rate));
         memset(c->inputs_set, 0, sizeof(c->inputs_set));
         return CASTOR_STATUS_ERROR;
     }

@@ -107,6 +107,13 @@ CASTOR_API int castor_directional_derivative(castor_component *c, const unsigned
  * order[k] must be 1; vr: continuous outputs (not the impulses). */
 CASTOR_API int castor_get_output_derivatives(castor_component *c, const unsigned *vr, size_t n, const int *order,
                                              double *value);
+/* castor_set_input_derivatives: from the current time on, input vr[k] ramps at value[k] per second (order[k]
+ * must be 1) until its derivative is set again; its value starts from the one set at this time, else from
+ * its held value here (which it then takes as set). Co-simulation only, in the phases that set inputs; vr:
+ * the inputs held constant over a step (the catalogue's hold "constant": F_load, M_steer, delta_command),
+ * the support's motion having its own rates as inputs; value: finite. */
+CASTOR_API int castor_set_input_derivatives(castor_component *c, const unsigned *vr, size_t n, const int *order,
+                                            const double *value);
 /* ------------------------------------------------------------------ the continuous-time API
  * Model Exchange's half of the component (castor_continuous.c, whose opening comment describes it):
  * the host integrates the continuous states, the component gives their derivatives, the event
@@ -159,6 +166,7 @@ struct castor_component {
     double in[CASTOR_N_INPUTS];
     double last_inputs[CASTOR_N_INPUTS];           /* in[] when the integrator last took them */
     unsigned char inputs_set[CASTOR_N_INPUTS];     /* 1: set since then (applies at the current time) */
+    double rate[CASTOR_N_INPUTS];       /* the input derivatives as set (order 1) [1/s]; 0 for the motion's */
     int failed, lifted_off;
     double impulse[2], pending_impulse[2];
     int has_sim;                        /* the sim runs (after initialization) */

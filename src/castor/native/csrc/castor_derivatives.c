@@ -260,3 +260,86 @@ int castor_get_output_derivatives(castor_component *c, const unsigned *vr, size_
     }
     return CASTOR_STATUS_OK;
 }
+
+/* ------------------------------------------------------------------ the inputs' derivatives */
+
+/* "F_load, M_steer, delta_command": the inputs held constant over a step, which alone take derivatives */
+static const char *rampable_text(char *text, size_t size)
+{
+    static const int is_motion[CASTOR_N_INPUTS] = CASTOR_INPUT_IS_MOTION;
+    size_t used = 0;
+    text[0] = '\0';
+    for (int i = 0; i < CASTOR_N_INPUTS && used < size; ++i)
+        if (!is_motion[i])
+            used += (size_t)snprintf(text + used, size - used, "%s%s", used ? ", " : "", input_variable(i)->name);
+    return text;
+}
+
+int castor_set_input_derivatives(castor_component *c, const unsigned *vr, size_t n, const int *order,
+                                 const double *value)
+{
+    static const int is_motion[CASTOR_N_INPUTS] = CASTOR_INPUT_IS_MOTION;
+    char names[256];
+    double held[CASTOR_N_INPUTS];
+    if (castor_call_allowed(c, CASTOR_CALL_SET)) return CASTOR_STATUS_ERROR;
+    if (c->interface == CASTOR_INTERFACE_MODEL_EXCHANGE) {
+        castor_log(c, CASTOR_STATUS_ERROR, "input derivatives are co-simulation's: in Model Exchange the host "
+                   "sets the inputs at every instant");
+        return CASTOR_STATUS_ERROR;
+    }
+    if (n > 0 && (vr == NULL || order == NULL || value == NULL)) {
+        castor_log(c, CASTOR_STATUS_ERROR, "NULL value reference, order or value array for %lu values",
+                   (unsigned long)n);
+        return CASTOR_STATUS_ERROR;
+    }
+    for (size_t k = 0; k < n; ++k) {       /* all checked before any is set (a refused call changes nothing) */
+        const castor_variable *v = real_variable(c, vr[k], "input");
+        if (v == NULL) return CASTOR_STATUS_ERROR;
+        if (v->causality != CASTOR_INPUT) {
+            castor_log(c, CASTOR_STATUS_ERROR, "'%s' (valueReference %u) is a%s %s: derivatives are set for inputs",
+                       v->name, vr[k], v->causality == CASTOR_OUTPUT ? "n" : "", CAUSALITY[v->causality]);
+            return CASTOR_STATUS_ERROR;
+        }
+        if (is_motion[v->index]) {
+            castor_log(c, CASTOR_STATUS_ERROR, "input '%s' is part of the support's planar motion, which its own "
+                       "inputs continue over a step (the rates r_support, rd_support, ax_support, ay_support; "
+                       "docs/fmu_interface.md, Communication steps): derivatives are taken by the inputs held "
+                       "constant (%s)", v->name, rampable_text(names, sizeof(names)));
+            return CASTOR_STATUS_ERROR;
+        }
+        if (order[k] != 1) {
+            castor_log(c, CASTOR_STATUS_ERROR, "order %d of input '%s' is not provided: allowed 1 (the input "
+                       "then changes linearly over the step)", order[k], v->name);
+            return CASTOR_STATUS_ERROR;
+        }
+        if (!isfinite(value[k])) {
+            castor_log(c, CASTOR_STATUS_ERROR, "the derivative of input '%s' is %g: allowed a finite rate [%s/s]",
+                       v->name, value[k], v->unit);
+            return CASTOR_STATUS_ERROR;
+        }
+    }
+    if (c->has_sim) {         /* the held values here, from which an input not set since the step ramps on */
+        castor_inputs u;
+        castor_sim_inputs_at(&c->sim, c->sim.t, &u);
+        castor_inputs_continued(&u, held);
+        for (size_t k = 0; k < n; ++k) {
+            const castor_variable *v = &CASTOR_VARIABLES[vr[k]];
+            if (!c->inputs_set[v->index] && !castor_value_in_range(v, held[v->index])) {
+                castor_log(c, CASTOR_STATUS_ERROR, "the ramp held since t = %.9g s reaches %s = %g at t = %.9g s, "
+                           "outside its range (allowed %s): set %s anew", c->sim.held_t0, v->name, held[v->index],
+                           c->sim.t, v->allowed, v->name);
+                return CASTOR_STATUS_ERROR;
+            }
+        }
+    }
+    for (size_t k = 0; k < n; ++k) {
+        const int i = CASTOR_VARIABLES[vr[k]].index;
+        if (c->has_sim) {
+            if (!c->inputs_set[i]) c->in[i] = held[i];
+            c->inputs_set[i] = 1;
+        }
+        c->rate[i] = value[k];
+    }
+    if (n > 0) c->out_valid = 0;
+    return CASTOR_STATUS_OK;
+}

@@ -380,6 +380,13 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
     return (fmi2Status)castor_get_output_derivatives(COMPONENT(c), vr, nvr, order, value);
 }
 
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                       const fmi2Integer order[], const fmi2Real value[])
+{
+    REQUIRE(c, "fmi2SetRealInputDerivatives");
+    return (fmi2Status)castor_set_input_derivatives(COMPONENT(c), vr, nvr, order, value);
+}
+
 /* ------------------------------------------------------------------ not provided */
 
 static fmi2Status unsupported(fmi2Component c, const char *call)
@@ -390,12 +397,6 @@ static fmi2Status unsupported(fmi2Component c, const char *call)
 }
 
 
-fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                       const fmi2Integer order[], const fmi2Real value[])
-{
-    (void)vr; (void)nvr; (void)order; (void)value;
-    return unsupported(c, "fmi2SetRealInputDerivatives");
-}
 
 
 fmi2Status fmi2CancelStep(fmi2Component c) { return unsupported(c, "fmi2CancelStep"); }

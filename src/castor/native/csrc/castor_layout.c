@@ -126,6 +126,7 @@ const castor_state_field CASTOR_STATE_FIELDS[CASTOR_N_STATE_FIELDS] = {
     {"inputs", CASTOR_F64, CASTOR_N_INPUTS, 1},
     {"last_inputs", CASTOR_F64, CASTOR_N_INPUTS, 1},
     {"inputs_set", CASTOR_U8, CASTOR_N_INPUTS, 1},
+    {"input_rates", CASTOR_F64, CASTOR_N_INPUTS, 1},
     {"failed", CASTOR_U8, 1, 1},
     {"lifted_off", CASTOR_U8, 1, 1},
     {"impulse", CASTOR_F64, 2, 1},
@@ -136,6 +137,7 @@ const castor_state_field CASTOR_STATE_FIELDS[CASTOR_N_STATE_FIELDS] = {
     {"held_t0", CASTOR_F64, 1, 1},
     {"held_inputs", CASTOR_F64, CASTOR_N_INPUTS, 1},
     {"held_x_support", CASTOR_F64, 1, 1},
+    {"held_rates", CASTOR_F64, CASTOR_N_INPUTS, 1},
     {"n_rhs", CASTOR_F64, 1, 1},
     {"solver_started", CASTOR_U8, 1, 1},
     {"solver_stepped", CASTOR_U8, 1, 1},
@@ -203,6 +205,13 @@ void castor_inputs_held(const double *in, castor_inputs *u)
     u->F_load = in[CASTOR_IN_F_load];
     u->M_steer = in[CASTOR_IN_M_steer];
     u->delta_command = in[CASTOR_IN_delta_command];
+}
+
+void castor_inputs_ramp(const double *rate, double tau, castor_inputs *u)
+{
+    u->F_load += rate[CASTOR_IN_F_load] * tau;
+    u->M_steer += rate[CASTOR_IN_M_steer] * tau;
+    u->delta_command += rate[CASTOR_IN_delta_command] * tau;
 }
 
 void castor_inputs_continued(const castor_inputs *u, double *in)

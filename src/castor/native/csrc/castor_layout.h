@@ -5,7 +5,7 @@
 
 #include <stdint.h>
 
-#define CASTOR_ABI_VERSION 632675803
+#define CASTOR_ABI_VERSION 1986493451
 
 #define CASTOR_N_VARIABLES 86
 #define CASTOR_N_PARAMETERS 39
@@ -314,8 +314,8 @@ typedef struct {
 
 #define CASTOR_STATE_MAGIC "CASTOR-FMU-STATE"
 #define CASTOR_STATE_MAGIC_SIZE 16
-#define CASTOR_STATE_FORMAT_VERSION 2134225257u
-#define CASTOR_N_STATE_FIELDS 31
+#define CASTOR_STATE_FORMAT_VERSION 2115070056u
+#define CASTOR_N_STATE_FIELDS 33
 
 /* index of each saved-state field */
 enum {
@@ -326,30 +326,32 @@ enum {
     CASTOR_FIELD_inputs = 4,
     CASTOR_FIELD_last_inputs = 5,
     CASTOR_FIELD_inputs_set = 6,
-    CASTOR_FIELD_failed = 7,
-    CASTOR_FIELD_lifted_off = 8,
-    CASTOR_FIELD_impulse = 9,
-    CASTOR_FIELD_pending_impulse = 10,
-    CASTOR_FIELD_n_state = 11,
-    CASTOR_FIELD_time = 12,
-    CASTOR_FIELD_state = 13,
-    CASTOR_FIELD_held_t0 = 14,
-    CASTOR_FIELD_held_inputs = 15,
-    CASTOR_FIELD_held_x_support = 16,
-    CASTOR_FIELD_n_rhs = 17,
-    CASTOR_FIELD_solver_started = 18,
-    CASTOR_FIELD_solver_stepped = 19,
-    CASTOR_FIELD_dense_valid = 20,
-    CASTOR_FIELD_solver_t = 21,
-    CASTOR_FIELD_solver_t_old = 22,
-    CASTOR_FIELD_h_abs = 23,
-    CASTOR_FIELD_h_previous = 24,
-    CASTOR_FIELD_t_bound = 25,
-    CASTOR_FIELD_y = 26,
-    CASTOR_FIELD_f = 27,
-    CASTOR_FIELD_y_old = 28,
-    CASTOR_FIELD_K = 29,
-    CASTOR_FIELD_F = 30,
+    CASTOR_FIELD_input_rates = 7,
+    CASTOR_FIELD_failed = 8,
+    CASTOR_FIELD_lifted_off = 9,
+    CASTOR_FIELD_impulse = 10,
+    CASTOR_FIELD_pending_impulse = 11,
+    CASTOR_FIELD_n_state = 12,
+    CASTOR_FIELD_time = 13,
+    CASTOR_FIELD_state = 14,
+    CASTOR_FIELD_held_t0 = 15,
+    CASTOR_FIELD_held_inputs = 16,
+    CASTOR_FIELD_held_x_support = 17,
+    CASTOR_FIELD_held_rates = 18,
+    CASTOR_FIELD_n_rhs = 19,
+    CASTOR_FIELD_solver_started = 20,
+    CASTOR_FIELD_solver_stepped = 21,
+    CASTOR_FIELD_dense_valid = 22,
+    CASTOR_FIELD_solver_t = 23,
+    CASTOR_FIELD_solver_t_old = 24,
+    CASTOR_FIELD_h_abs = 25,
+    CASTOR_FIELD_h_previous = 26,
+    CASTOR_FIELD_t_bound = 27,
+    CASTOR_FIELD_y = 28,
+    CASTOR_FIELD_f = 29,
+    CASTOR_FIELD_y_old = 30,
+    CASTOR_FIELD_K = 31,
+    CASTOR_FIELD_F = 32,
 };
 
 /* the generalized coordinates q (castor.spec.schema.COORDINATES) */
@@ -447,6 +449,9 @@ CASTOR_HIDDEN extern const castor_state_field CASTOR_STATE_FIELDS[CASTOR_N_STATE
 CASTOR_HIDDEN extern const uint32_t CASTOR_CRC32_TABLE[256];
 /* u's inputs that hold constant over a step, from the held inputs in[CASTOR_N_INPUTS] */
 CASTOR_HIDDEN void castor_inputs_held(const double *in, castor_inputs *u);
+/* u's inputs that hold constant over a step ramped at rate[CASTOR_N_INPUTS] per second over tau [s]
+ * (the input derivatives of a step, fmi2SetRealInputDerivatives) */
+CASTOR_HIDDEN void castor_inputs_ramp(const double *rate, double tau, castor_inputs *u);
 /* the held inputs in[CASTOR_N_INPUTS] that continue the signal whose instantaneous inputs are u */
 CASTOR_HIDDEN void castor_inputs_continued(const castor_inputs *u, double *in);
 /* 1 when b continues a (the same signal at one instant: the inputs held constant equal, the motion's

@@ -56,6 +56,7 @@ void castor_sim_inputs_at(const castor_sim *S, double t, castor_inputs *u)
     const double dw = in[CASTOR_IN_ay_support] - r0 * in[CASTOR_IN_v];
     double dx, dy;
     castor_inputs_held(in, u);          /* the inputs held constant (generated from the catalogue) */
+    castor_inputs_ramp(S->held_rate, tau, u);       /* their ramps (0 unless input derivatives are set) */
     /* the support's motion (the catalogue's inputs of hold "motion") */
     support_travel(tau, in[CASTOR_IN_psi_support], r0, rd, in[CASTOR_IN_v], du, in[CASTOR_IN_vy_support], dw,
                    &dx, &dy);
@@ -115,25 +116,39 @@ void castor_sim_set_bound(castor_sim *S, double t_bound) { S->dop.t_bound = t_bo
 
 int castor_sim_set_inputs(castor_sim *S, const double *in, double new_t0)
 {
+    double rate[CASTOR_N_INPUTS];
+    memcpy(rate, S->held_rate, sizeof(rate));
+    return castor_sim_set_inputs_ramped(S, in, rate, new_t0);
+}
+
+int castor_sim_set_inputs_ramped(castor_sim *S, const double *in, const double *rate, double new_t0)
+{
     castor_inputs u_old, u_new, u_continued, u_fresh;
     castor_sim_inputs_at(S, S->t, &u_old);
     castor_sim_inputs_at(S, new_t0, &u_continued);
     double s[CASTOR_MAX_STATE], impulse[2], held_t0 = S->held_t0, held[CASTOR_N_INPUTS], held_x_support = S->held_x_support;
+    double held_rate[CASTOR_N_INPUTS];
     memcpy(held, S->held, sizeof(held));
+    memcpy(held_rate, S->held_rate, sizeof(held_rate));
     S->held_t0 = new_t0;             /* the support point's x carries on (it is not an input) */
     S->held_x_support = u_continued.x_support;
     memcpy(S->held, in, sizeof(S->held));
+    memcpy(S->held_rate, rate, sizeof(S->held_rate));
     castor_sim_inputs_at(S, new_t0, &u_fresh);
     /* the new held inputs continue the old ones when the instantaneous inputs they give at the switch
      * equal the old ones' there (PiecewiseInputs.continues): the right-hand side stays continuous and
-     * the integrator goes on */
-    if (castor_inputs_continue(&u_continued, &u_fresh, CONTINUATION_TOLERANCE)) return 0;
+     * the integrator goes on; with other rates its right-hand side bends there, so it restarts */
+    if (castor_inputs_continue(&u_continued, &u_fresh, CONTINUATION_TOLERANCE)) {
+        if (memcmp(held_rate, S->held_rate, sizeof(held_rate)) != 0) castor_sim_restart(S, S->t, S->s, S->dop.t_bound);
+        return 0;
+    }
     castor_sim_inputs_at(S, S->t, &u_new);
     memcpy(s, S->s, sizeof(s));
     if (castor_jump(&S->model, &u_old, &u_new, s, impulse)) {
         S->held_t0 = held_t0;
         S->held_x_support = held_x_support;
         memcpy(S->held, held, sizeof(held));
+        memcpy(S->held_rate, held_rate, sizeof(held_rate));
         return -1;
     }
     memcpy(S->impulse, impulse, sizeof(impulse));

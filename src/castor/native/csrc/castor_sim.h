@@ -3,7 +3,8 @@
  * and castor.Simulator's compiled path are calls of this object.
  *
  * Held inputs: in[] in catalogue order, from held_t0 on (castor.spec.inputs.PiecewiseInputs):
- * the inputs of the catalogue's hold "constant" constant (F_load, M_steer); the heading psi_support + r_support tau + rd_support tau^2 / 2,
+ * the inputs of the catalogue's hold "constant" constant (F_load, M_steer), or ramped at held_rate (the
+ * input derivatives a master set); the heading psi_support + r_support tau + rd_support tau^2 / 2,
  * tau = t - held_t0; the support-frame velocity components v and vy_support changing linearly at
  * the rates (ax_support + r_support vy_support) and (ay_support - r_support v); the support point
  * travelling from (held_x_support, y_support) by the integral of its velocity (support_travel).
@@ -23,6 +24,8 @@ typedef struct {
     double held_t0;
     double held[CASTOR_N_INPUTS];
     double held_x_support;                   /* the support point's ground-frame x at held_t0 [m] */
+    double held_rate[CASTOR_N_INPUTS];  /* the inputs held constant ramp at these rates from held_t0 on [1/s];
+                                         * 0 for the support's motion (castor_inputs_ramp) */
     double impulse[2];                 /* the castor's impulse on the support at the last jump [N s] */
     castor_dop853 dop;
     /* the last failure, for its message (castor_sim_message) */
@@ -42,6 +45,9 @@ CASTOR_API int castor_sim_start(castor_sim *S, const double *par, const double *
  * impulse[] is set and the integrator restarts), or -1 when the projection is singular (nothing
  * changed). */
 CASTOR_API int castor_sim_set_inputs(castor_sim *S, const double *in, double held_t0);
+/* castor_sim_set_inputs with the held inputs' rates rate[CASTOR_N_INPUTS] (castor_inputs_ramp) from held_t0
+ * on: inputs that continue the held ones with other rates restart the integrator without a jump (0) */
+CASTOR_HIDDEN int castor_sim_set_inputs_ramped(castor_sim *S, const double *in, const double *rate, double held_t0);
 /* Integrate to t_target [s] (>= t) in at most max_steps integrator steps; out (unless NULL) receives
  * the outputs there. Returns 0 or a CASTOR_STEP_ code; on failure the sim stays at its last good
  * time and state. */

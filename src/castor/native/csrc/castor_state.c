@@ -112,7 +112,7 @@ static void write_payload(writer *w, const castor_component *c)
 {
     const int n = state_n(c);
     const castor_dop853 *d = &c->sim.dop;
-    static const double zero = 0.0;
+    static const double zero = 0.0, no_rates[CASTOR_N_INPUTS] = {0.0};
     const int sim = c->has_sim;
     for (int i = 0; i < CASTOR_N_STATE_FIELDS; ++i) {
         begin(w, i, field_count(i, n));
@@ -124,6 +124,7 @@ static void write_payload(writer *w, const castor_component *c)
         case CASTOR_FIELD_inputs: put_f64(w, c->in, CASTOR_N_INPUTS); break;
         case CASTOR_FIELD_last_inputs: put_f64(w, c->last_inputs, CASTOR_N_INPUTS); break;
         case CASTOR_FIELD_inputs_set: put_u8(w, c->inputs_set, CASTOR_N_INPUTS); break;
+        case CASTOR_FIELD_input_rates: put_f64(w, c->rate, CASTOR_N_INPUTS); break;
         case CASTOR_FIELD_failed: put_flag(w, c->failed); break;
         case CASTOR_FIELD_lifted_off: put_flag(w, c->lifted_off); break;
         case CASTOR_FIELD_impulse: put_f64(w, c->impulse, 2); break;
@@ -134,6 +135,7 @@ static void write_payload(writer *w, const castor_component *c)
         case CASTOR_FIELD_held_t0: put_f64(w, sim ? &c->sim.held_t0 : &zero, 1); break;
         case CASTOR_FIELD_held_inputs: put_f64(w, sim ? c->sim.held : c->in, CASTOR_N_INPUTS); break;
         case CASTOR_FIELD_held_x_support: put_f64(w, sim ? &c->sim.held_x_support : &zero, 1); break;
+        case CASTOR_FIELD_held_rates: put_f64(w, sim ? c->sim.held_rate : no_rates, CASTOR_N_INPUTS); break;
         case CASTOR_FIELD_n_rhs: put_f64(w, sim ? &d->nfev : &zero, 1); break;
         case CASTOR_FIELD_solver_started: put_flag(w, sim && d->started); break;
         case CASTOR_FIELD_solver_stepped: put_flag(w, sim && d->stepped); break;
@@ -306,6 +308,21 @@ static const castor_variable *variable(int group, int index)
     return NULL;
 }
 
+/* 1 when the rates are finite and 0 for every input of the support's motion (only the inputs held
+ * constant ramp, castor_set_input_derivatives); else 0 with the reason */
+static int rates_valid(reader *r, const double *rate, const char *field)
+{
+    static const int is_motion[CASTOR_N_INPUTS] = CASTOR_INPUT_IS_MOTION;
+    if (finite_field(r, field, rate, CASTOR_N_INPUTS)) return 0;
+    for (int i = 0; i < CASTOR_N_INPUTS; ++i)
+        if (is_motion[i] && rate[i] != 0.0) {
+            snprintf(r->why, r->why_size, "field '%s' holds a rate for input '%s' of the support's motion (allowed "
+                     "0: the motion's rates are inputs of their own)", field, variable(CASTOR_IN_INPUTS, i)->name);
+            return 0;
+        }
+    return 1;
+}
+
 /* the largest |value| an input's range allows */
 static double input_bound(int index)
 {
@@ -443,8 +460,9 @@ static int read_state(reader *r, castor_component *c)
     if (get_f64(r, CASTOR_FIELD_last_inputs, c->last_inputs, CASTOR_N_INPUTS)) return 1;
     if (c->has_sim && !inputs_valid(r, c->last_inputs, "last_inputs")) return 1;
     if (!c->has_sim && finite_field(r, "last_inputs", c->last_inputs, CASTOR_N_INPUTS)) return 1;
-    if (get_u8(r, CASTOR_FIELD_inputs_set, c->inputs_set, CASTOR_N_INPUTS) || get_flag(r, CASTOR_FIELD_failed, &c->failed)
-        || get_flag(r, CASTOR_FIELD_lifted_off, &c->lifted_off))
+    if (get_u8(r, CASTOR_FIELD_inputs_set, c->inputs_set, CASTOR_N_INPUTS)
+        || get_f64(r, CASTOR_FIELD_input_rates, c->rate, CASTOR_N_INPUTS) || !rates_valid(r, c->rate, "input_rates")
+        || get_flag(r, CASTOR_FIELD_failed, &c->failed) || get_flag(r, CASTOR_FIELD_lifted_off, &c->lifted_off))
         return 1;
     if ((c->phase == CASTOR_PHASE_STEP_FAILED && !c->failed)
         || (c->phase != CASTOR_PHASE_STEP_FAILED && c->phase != CASTOR_PHASE_TERMINATED && c->has_sim && c->failed)) {
@@ -473,6 +491,7 @@ static int read_state(reader *r, castor_component *c)
         || get_f64(r, CASTOR_FIELD_held_t0, &held_t0, 1)
         || get_f64(r, CASTOR_FIELD_held_inputs, c->sim.held, CASTOR_N_INPUTS)
         || get_f64(r, CASTOR_FIELD_held_x_support, &held_x_support, 1)
+        || get_f64(r, CASTOR_FIELD_held_rates, c->sim.held_rate, CASTOR_N_INPUTS)
         || get_f64(r, CASTOR_FIELD_n_rhs, &nfev, 1) || get_flag(r, CASTOR_FIELD_solver_started, &started)
         || get_flag(r, CASTOR_FIELD_solver_stepped, &stepped) || get_flag(r, CASTOR_FIELD_dense_valid, &dense_valid)
         || get_f64(r, CASTOR_FIELD_solver_t, &d_t, 1) || get_f64(r, CASTOR_FIELD_solver_t_old, &t_old, 1)
@@ -487,7 +506,7 @@ static int read_state(reader *r, castor_component *c)
                  CASTOR_STATE_FIELDS[CASTOR_N_STATE_FIELDS - 1].name);
         return 1;
     }
-    if (!inputs_valid(r, c->sim.held, "held_inputs")) return 1;
+    if (!inputs_valid(r, c->sim.held, "held_inputs") || !rates_valid(r, c->sim.held_rate, "held_rates")) return 1;
     if (!c->has_sim) {
         /* before initialization ends the sim does not exist: its fields hold what the writer writes, and
          * nothing has stepped, failed, jumped or taken inputs yet (a reset clears them too) */
@@ -499,6 +518,8 @@ static int read_state(reader *r, castor_component *c)
         if (!all_zero(c->impulse, 2) || !all_zero(c->pending_impulse, 2))
             return refuse(r, "fields 'impulse' and 'pending_impulse' must be 0 before initialization ends (no "
                              "input jump has happened)");
+        if (!all_zero(c->sim.held_rate, CASTOR_N_INPUTS))
+            return refuse(r, "field 'held_rates' must be 0 before initialization ends (nothing is held yet)");
         if (!all_zero(c->last_inputs, CASTOR_N_INPUTS))
             return refuse(r, "field 'last_inputs' must be 0 before initialization ends (the integrator has taken "
                              "no inputs yet)");
@@ -634,9 +655,10 @@ static int read_state(reader *r, castor_component *c)
             if (!c->inputs_set[i] && memcmp(&c->in[i], &c->last_inputs[i], sizeof(double)) != 0)
                 return refuse(r, "field 'inputs' differs from field 'last_inputs' in an input that field "
                                  "'inputs_set' does not mark as set");
-            if (!is_motion[i] && memcmp(&c->sim.held[i], &c->last_inputs[i], sizeof(double)) != 0)
-                return refuse(r, "field 'held_inputs' is not field 'last_inputs' in an input held constant (the "
-                                 "integrator holds the inputs last taken)");
+            if (!is_motion[i] && c->sim.held_rate[i] == 0.0
+                && memcmp(&c->sim.held[i], &c->last_inputs[i], sizeof(double)) != 0)
+                return refuse(r, "field 'held_inputs' is not field 'last_inputs' in an input held constant without "
+                                 "a ramp (the integrator holds the inputs last taken)");
         }
     }
     {   /* the model's state is the solver's at that time: its state, or its dense output */
