@@ -21,7 +21,13 @@ import pytest
 from fmpy.fmi1 import FMICallException
 
 import castor
-from castor.host.runner import CastorFMU
+from castor.host.runner import INPUT_NAMES, CastorFMU
+from castor.native.component import Component, Interface, Status
+from castor.native.library import component_library
+from castor.spec.continuous import CONTINUOUS_STATES
+from castor.spec.variables import CATALOGUE, OUTPUT_NAMES, by_name
+
+VR = {v.name: i for i, v in enumerate(CATALOGUE)}
 
 REF_STEP = 1e-5
 EPS3 = float(np.finfo(float).eps) ** (1 / 3)      # the FMU's relative step
@@ -262,3 +268,74 @@ def test_input_derivatives_that_cannot_be_honoured_are_refused(native_fmu):
         assert "'F_load'" in _refused(fmu, sid, [vr["M_steer"], vr["F_load"]], [1, 1], [1.0, math.nan])
         fmu.step(RAMP_STEP)
         assert fmu.get(["F_A_z", "M_steer"]) == {"F_A_z": pytest.approx(0.0, abs=1e-9), "M_steer": 0.0}
+
+
+# ---------------------------------------------------------------- Model Exchange (the component in process)
+
+ME_CASES = {
+    "rigid": ({}, {}),
+    "elastic support": (dict(rigid_lateral=False, K_lateral=3e5, y_0=0.001, sigma=500.0), dict(vy_support=0.1)),
+    "tyre on an elastic support": (dict(tyre=1, rigid_lateral=False, alpha_sat=0.2, y_tyre_0=0.001), {}),
+    "yawing support": ({}, dict(r_support=0.5, ay_support=20.0, rd_support=0.2, F_load=500.0)),
+}
+
+
+def _continuous_time(parameters: dict, inputs: dict) -> Component:
+    c = Component(component_library())
+    assert c.set_interface(Interface.MODEL_EXCHANGE) == Status.OK
+    assert c.setup_experiment(0.0) == Status.OK and c.enter_initialization_mode() == Status.OK
+    for name, value in {**parameters, **inputs}.items():
+        setter = {"Real": c.set_real, "Integer": c.set_integer, "Boolean": c.set_boolean}[by_name(name).kind]
+        assert setter([VR[name]], [value]) == Status.OK
+    assert c.exit_initialization_mode() == Status.OK and c.new_discrete_states()[0] == Status.OK
+    assert c.enter_continuous_time_mode() == Status.OK
+    return c
+
+
+@pytest.mark.parametrize("case", ME_CASES)
+def test_state_derivatives_equal_central_differences_of_the_hosts_calls(case):
+    """Model Exchange's continuous-time mode: the directional derivatives of der(state.<slot>) and of the
+    outputs with respect to each active state (castor_set_continuous_states) and each input
+    (castor_set_real, continuous there: no jump) equal Richardson-extrapolated central differences of
+    castor_get_derivatives and castor_get_real, within the first test's tolerance (the scale: the largest
+    magnitude among the unknowns of a unit); an inactive slot's column is 0."""
+    c = _continuous_time(*ME_CASES[case])
+    n_x, first_state = len(CONTINUOUS_STATES), len(CATALOGUE)
+    outputs = [n for n in OUTPUT_NAMES if n not in NOISE_OUTPUTS and n != "contact_ok"]
+    unknown = [*(first_state + n_x + k for k in range(n_x)), *(VR[n] for n in outputs)]
+    units = [*(s.derivative_unit for s in CONTINUOUS_STATES), *(by_name(n).unit for n in outputs)]
+    x0 = c.get_continuous_states()[1]
+    active = set(c.continuous_slots())
+    base = dict(zip(INPUT_NAMES, c.get_real([VR[n] for n in INPUT_NAMES])[1]))
+
+    def f(slot: int | None, name: str | None, step: float) -> np.ndarray:
+        x = [v + (step if k == slot else 0.0) for k, v in enumerate(x0)]
+        assert c.set_continuous_states(x) == Status.OK
+        assert c.set_real([VR[n] for n in base], [base[n] + (step if n == name else 0.0) for n in base]) == Status.OK
+        values = [*c.get_derivatives()[1], *c.get_real([VR[n] for n in outputs])[1]]
+        assert c.set_continuous_states(x0) == Status.OK
+        assert c.set_real([VR[n] for n in base], list(base.values())) == Status.OK
+        return np.array(values)
+
+    f0 = f(None, None, 0.0)
+    largest = {u: max(abs(v) for w, v in zip(units, f0) if w == u) for u in set(units)}
+    scale = np.array([max(largest[u], 1e-12) for u in units])
+    for slot, name in [*((k, None) for k in range(n_x)), *((None, n) for n in INPUT_NAMES)]:
+        size = max(1.0, abs(x0[slot] if slot is not None else base[str(name)]))
+        h = REF_STEP * size
+        coarse, fine = ((f(slot, name, s) - f(slot, name, -s)) / (2 * s) for s in (h, h / 2))
+        reference = (4 * fine - coarse) / 3
+        curvature = np.abs(coarse - fine) / (0.75 * h * h)
+        known = first_state + slot if slot is not None else VR[str(name)]
+        status, values = c.directional_derivative(unknown, [known], [1.0])
+        assert status == Status.OK
+        derivative = np.array(values)
+        if slot is not None and slot not in active:
+            assert not derivative.any(), f"{case}: the inactive slot {CONTINUOUS_STATES[slot].name} moves something"
+            continue
+        tolerance = 2 * curvature * (EPS3 * size) ** 2 + ABS_TOL * scale / size + REL_TOL * np.abs(reference)
+        worst = int(np.argmax(np.abs(derivative - reference) - tolerance))
+        assert np.all(np.abs(derivative - reference) <= tolerance), (
+            f"{case}, d/d {name or CONTINUOUS_STATES[int(slot)].name}: unknown {worst} = {derivative[worst]!r}, "
+            f"reference {reference[worst]!r}, tolerance {tolerance[worst]:.3g}")
+    c.close()

@@ -378,3 +378,27 @@ class Component:
         out = (ctypes.c_int * MAX_STATE)()
         n = int(self._lib.castor_continuous_slots(self._handle, out))
         return list(out)[:n]
+
+    # ---------------------------------------------------------------- derivatives (castor_derivatives.c)
+    def directional_derivative(self, unknowns: Sequence[int], knowns: Sequence[int],
+                               seed: Sequence[float]) -> tuple[Status, list[float]]:
+        """Σ_j ∂unknown/∂known_j · seed_j: outputs (and declared state derivatives) with respect to inputs
+        (and declared states), at the current state (docs/fmu_interface.md, "Directional derivatives")."""
+        out = (ctypes.c_double * len(unknowns))()
+        status = self._lib.castor_directional_derivative(self._handle, self._refs(unknowns), len(unknowns),
+                                                         self._refs(knowns), len(knowns),
+                                                         (ctypes.c_double * len(seed))(*seed), out)
+        return status, list(out)
+
+    def output_derivatives(self, vrs: Sequence[int]) -> tuple[Status, list[float]]:
+        """The outputs' first time derivatives at the current time."""
+        out = (ctypes.c_double * len(vrs))()
+        orders = (ctypes.c_int * len(vrs))(*([1] * len(vrs)))
+        status = self._lib.castor_get_output_derivatives(self._handle, self._refs(vrs), len(vrs), orders, out)
+        return status, list(out)
+
+    def set_input_derivatives(self, vrs: Sequence[int], rates: Sequence[float]) -> Status:
+        """First derivatives [unit/s] of inputs held constant over a step: they ramp from now on."""
+        orders = (ctypes.c_int * len(vrs))(*([1] * len(vrs)))
+        return self._lib.castor_set_input_derivatives(self._handle, self._refs(vrs), len(vrs), orders,
+                                                      (ctypes.c_double * len(rates))(*rates))

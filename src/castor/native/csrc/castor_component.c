@@ -40,7 +40,8 @@ static const struct {
     [CASTOR_CALL_TERMINATE] = {"terminating", IN(STEPPING) | IN(STEP_FAILED) | INITIALIZED},
     [CASTOR_CALL_SAVE] = {"saving the state", ANY_PHASE},
     [CASTOR_CALL_RESTORE] = {"restoring a state", ANY_PHASE},
-    [CASTOR_CALL_DERIVATIVE] = {"a derivative", IN(INITIALIZATION) | IN(STEPPING) | IN(TERMINATED)},
+    [CASTOR_CALL_DERIVATIVE] = {"a derivative", IN(INITIALIZATION) | IN(STEPPING) | IN(TERMINATED)
+                                | IN(EVENT_MODE) | IN(CONTINUOUS_TIME_MODE)},
     /* the continuous-time API (castor_continuous.c); an instance of Model Exchange never steps */
     [CASTOR_CALL_SET_INTERFACE] = {"choosing the interface", IN(INSTANTIATED)},
     [CASTOR_CALL_SET_TIME] = {"setting the time", INITIALIZED},

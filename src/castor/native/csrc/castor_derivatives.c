@@ -72,49 +72,58 @@ static double difference_step(const double *x, const double *d, int n)
     return isfinite(h) ? EPS3 * h : 0.0;
 }
 
-/* ------------------------------------------------------------------ outputs with respect to inputs */
+/* ------------------------------------------------------------------ outputs and state derivatives */
 
-/* the outputs as a function of the inputs at the current instant */
+/* The map (states s, inputs u) -> (outputs, ds/dt) at the current instant. The knowns are the held
+ * inputs in effect now and, when declared (Model Exchange's state.<slot>), the integrator state's members
+ * by their slots; the unknowns the outputs and the state derivatives der(state.<slot>). */
 typedef struct {
     const castor_component *c;
     int initial;                        /* 1: initialization mode: the initial state of the inputs */
+    int jump;                           /* 1: an input set now jumps (castor_jump); 0: continuous-time mode */
+    int n;                              /* integrator states */
+    int slot_of[CASTOR_MAX_STATE];      /* the slot of each (castor_continuous_slots) */
     castor_inputs u0;                   /* the inputs in effect now */
-    double x[CASTOR_N_INPUTS];          /* the held inputs in effect now */
+    double x[CASTOR_N_INPUTS + CASTOR_MAX_STATE];   /* the point: the held inputs, then s */
     castor_sim probe;                   /* the sim with the perturbed inputs held from now on */
-} input_map;
+} point_map;
 
-static void input_map_init(input_map *f, const castor_component *c, int initial)
+static void point_map_init(point_map *f, castor_component *c)
 {
     const castor_sim *S = &c->sim;
     f->c = c;
-    f->initial = initial;
+    f->initial = !c->has_sim;
+    f->jump = c->phase != CASTOR_PHASE_CONTINUOUS_TIME_MODE;     /* as castor_component.c's apply_inputs */
+    f->n = c->has_sim ? castor_continuous_slots(c, f->slot_of) : 0;
     castor_sim_inputs_at(S, S->t, &f->u0);
-    if (initial) memcpy(f->x, c->in, sizeof(f->x));
+    if (f->initial) memcpy(f->x, c->in, sizeof(double) * CASTOR_N_INPUTS);
     else castor_inputs_continued(&f->u0, f->x);
+    memcpy(f->x + CASTOR_N_INPUTS, S->s, sizeof(double) * (size_t)f->n);
     f->probe = *S;
     f->probe.held_t0 = S->t;                    /* as castor_sim_set_inputs re-bases them */
     f->probe.held_x_support = f->u0.x_support;
 }
 
-/* out = the outputs after the inputs x + h d are set now (0, or 1 when singular) */
-static int input_map_eval(input_map *f, double h, const double *d, double *out)
+/* out (unless NULL) and sdot (unless NULL) at the point x + h d (0, or 1 when singular) */
+static int point_map_eval(point_map *f, double h, const double *d, double *out, double *sdot)
 {
     const castor_sim *S = &f->c->sim;
     castor_inputs u;
     double s[CASTOR_MAX_STATE], impulse[2];
     for (int i = 0; i < CASTOR_N_INPUTS; ++i) f->probe.held[i] = f->x[i] + h * d[i];
+    for (int j = 0; j < f->n; ++j) s[j] = f->x[CASTOR_N_INPUTS + j] + h * d[CASTOR_N_INPUTS + j];
     castor_sim_inputs_at(&f->probe, S->t, &u);
     if (f->initial) {
         if (castor_initial_state(&S->model, f->c->par, &u, s)) return 1;
-    } else {
-        memcpy(s, S->s, sizeof(s));
-        if (castor_jump(&S->model, &f->u0, &u, s, impulse)) return 1;
+    } else if (f->jump && castor_jump(&S->model, &f->u0, &u, s, impulse)) {
+        return 1;
     }
-    return castor_outputs(&S->model, &u, s, out, NULL);
+    if (out != NULL && castor_outputs(&S->model, &u, s, out, NULL)) return 1;
+    return sdot != NULL && castor_rhs(&S->model, &u, s, sdot);
 }
 
-/* 1 when x + k h d is inside every input's range for each k of ks[n_k] */
-static int inside(const input_map *f, double h, const double *d, const double *ks, int n_k)
+/* 1 when the inputs of x + k h d are inside their ranges for each k of ks[n_k] */
+static int inside(const point_map *f, double h, const double *d, const double *ks, int n_k)
 {
     for (int i = 0; i < CASTOR_N_INPUTS; ++i) {
         if (d[i] == 0.0) continue;
@@ -125,10 +134,58 @@ static int inside(const input_map *f, double h, const double *d, const double *k
     return 1;
 }
 
+/* the slot of state.<slot> or der(state.<slot>) references, else -1 */
+static int state_slot(unsigned vr, unsigned first)
+{
+    return vr >= first && vr < first + CASTOR_N_CONTINUOUS_STATES ? (int)(vr - first) : -1;
+}
+
+/* the index j in s of slot k, or -1 for an inactive slot */
+static int member_of(const point_map *f, int slot)
+{
+    for (int j = 0; j < f->n; ++j)
+        if (f->slot_of[j] == slot) return j;
+    return -1;
+}
+
+/* a known (input or declared state) or unknown (output or declared state derivative); 0 when refused (logged) */
+static int check_reference(castor_component *c, unsigned vr, int known)
+{
+    const char *what = known ? "known" : "unknown";
+    if (castor_is_state_reference(c, vr)) {
+        const int is_state = state_slot(vr, CASTOR_VR_FIRST_STATE) >= 0;
+        if (is_state != known) {
+            castor_log(c, CASTOR_STATUS_ERROR, "%s valueReference %u is a continuous state's %s: the knowns of a "
+                       "directional derivative are inputs and states, the unknowns outputs and state derivatives",
+                       what, vr, is_state ? "value" : "derivative");
+            return 0;
+        }
+        if (!c->has_sim) {
+            castor_log(c, CASTOR_STATUS_ERROR, "%s valueReference %u is a continuous state's: the states exist once "
+                       "initialization ends", what, vr);
+            return 0;
+        }
+        return 1;
+    }
+    const castor_variable *v = real_variable(c, vr, what);
+    if (v == NULL) return 0;
+    if (v->causality != (known ? CASTOR_INPUT : CASTOR_OUTPUT)) {
+        castor_log(c, CASTOR_STATUS_ERROR, "%s '%s' (valueReference %u) is a%s %s: the %ss of a directional "
+                   "derivative are %s", what, v->name, vr,
+                   v->causality == CASTOR_INPUT || v->causality == CASTOR_OUTPUT ? "n" : "", CAUSALITY[v->causality],
+                   what, known ? "inputs (and the continuous states)" : "outputs (and the state derivatives)");
+        return 0;
+    }
+    return 1;
+}
+
 int castor_directional_derivative(castor_component *c, const unsigned *unknown, size_t n_unknown,
                                   const unsigned *known, size_t n_known, const double *seed, double *sensitivity)
 {
-    double d[CASTOR_N_INPUTS] = {0.0}, plus[CASTOR_N_OUTPUTS], minus[CASTOR_N_OUTPUTS], J[CASTOR_N_OUTPUTS];
+    double d[CASTOR_N_INPUTS + CASTOR_MAX_STATE] = {0.0}, plus[CASTOR_N_OUTPUTS], minus[CASTOR_N_OUTPUTS],
+        J[CASTOR_N_OUTPUTS] = {0.0}, sdot_plus[CASTOR_MAX_STATE], sdot_minus[CASTOR_MAX_STATE],
+        Jdot[CASTOR_MAX_STATE] = {0.0}, sdot0[CASTOR_MAX_STATE];
+    int want_outputs = 0, want_derivatives = 0;
     if (castor_call_allowed(c, CASTOR_CALL_DERIVATIVE)) return CASTOR_STATUS_ERROR;
     if ((n_unknown > 0 && (unknown == NULL || sensitivity == NULL)) || (n_known > 0 && (known == NULL || seed == NULL))) {
         castor_log(c, CASTOR_STATUS_ERROR, "NULL value reference, seed or sensitivity array (%lu unknowns, %lu knowns)",
@@ -136,39 +193,34 @@ int castor_directional_derivative(castor_component *c, const unsigned *unknown, 
         return CASTOR_STATUS_ERROR;
     }
     for (size_t k = 0; k < n_unknown; ++k) {
-        const castor_variable *v = real_variable(c, unknown[k], "unknown");
-        if (v == NULL) return CASTOR_STATUS_ERROR;
-        if (v->causality != CASTOR_OUTPUT) {
-            castor_log(c, CASTOR_STATUS_ERROR, "unknown '%s' (valueReference %u) is a%s %s: the unknowns of a "
-                       "directional derivative are outputs", v->name, unknown[k],
-                       v->causality == CASTOR_INPUT ? "n" : "", CAUSALITY[v->causality]);
-            return CASTOR_STATUS_ERROR;
-        }
+        if (!check_reference(c, unknown[k], 0)) return CASTOR_STATUS_ERROR;
+        if (castor_is_state_reference(c, unknown[k])) want_derivatives = 1;
+        else want_outputs |= CASTOR_VARIABLES[unknown[k]].group == CASTOR_IN_OUTPUTS;
     }
     for (size_t j = 0; j < n_known; ++j) {
-        const castor_variable *v = real_variable(c, known[j], "known");
-        if (v == NULL) return CASTOR_STATUS_ERROR;
-        if (v->causality != CASTOR_INPUT) {
-            castor_log(c, CASTOR_STATUS_ERROR, "known '%s' (valueReference %u) is a%s %s: the knowns of a "
-                       "directional derivative are inputs", v->name, known[j],
-                       v->causality == CASTOR_OUTPUT ? "n" : "", CAUSALITY[v->causality]);
-            return CASTOR_STATUS_ERROR;
-        }
+        if (!check_reference(c, known[j], 1)) return CASTOR_STATUS_ERROR;
         if (!isfinite(seed[j])) {
-            castor_log(c, CASTOR_STATUS_ERROR, "the seed of known '%s' is %g: allowed a finite number", v->name,
-                       seed[j]);
+            castor_log(c, CASTOR_STATUS_ERROR, "the seed of known valueReference %u%s%s%s is %g: allowed a finite "
+                       "number", known[j], known[j] < CASTOR_N_VARIABLES ? " ('" : "",
+                       known[j] < CASTOR_N_VARIABLES ? CASTOR_VARIABLES[known[j]].name : "",
+                       known[j] < CASTOR_N_VARIABLES ? "')" : "", seed[j]);
             return CASTOR_STATUS_ERROR;
         }
-        d[v->index] += seed[j];        /* a known named twice adds its seeds */
     }
     /* the current state and inputs, as castor_get_real sees them (an input set since the step applied) */
     if (castor_current_outputs(c)) return CASTOR_STATUS_ERROR;
-    input_map f;
-    input_map_init(&f, c, !c->has_sim);
-    const double h = difference_step(f.x, d, CASTOR_N_INPUTS);
-    if (h == 0.0) {
-        memset(J, 0, sizeof(J));
-    } else {
+    point_map f;
+    point_map_init(&f, c);
+    for (size_t j = 0; j < n_known; ++j) {      /* a known named twice adds its seeds; an inactive slot none */
+        if (castor_is_state_reference(c, known[j])) {
+            const int member = member_of(&f, state_slot(known[j], CASTOR_VR_FIRST_STATE));
+            if (member >= 0) d[CASTOR_N_INPUTS + member] += seed[j];
+        } else {
+            d[CASTOR_VARIABLES[known[j]].index] += seed[j];
+        }
+    }
+    const double h = difference_step(f.x, d, CASTOR_N_INPUTS + f.n);
+    if (h != 0.0 && (want_outputs || want_derivatives)) {
         static const double CENTRAL[] = {-1.0, 1.0}, FORWARD[] = {1.0, 2.0}, BACKWARD[] = {-1.0, -2.0};
         const double *ks = inside(&f, h, d, CENTRAL, 2) ? CENTRAL : inside(&f, h, d, FORWARD, 2) ? FORWARD
                            : inside(&f, h, d, BACKWARD, 2) ? BACKWARD : NULL;
@@ -177,23 +229,34 @@ int castor_directional_derivative(castor_component *c, const unsigned *unknown, 
                        "without leaving their ranges", h);
             return CASTOR_STATUS_ERROR;
         }
-        if (input_map_eval(&f, ks[0] * h, d, ks == CENTRAL ? minus : plus)
-            || input_map_eval(&f, ks[1] * h, d, ks == CENTRAL ? plus : minus)) {
-            castor_log(c, CASTOR_STATUS_ERROR, "the outputs near t = %.9g s are singular for inputs moved by %g "
-                       "along the seed", c->sim.t, h);
+        double *o1 = want_outputs ? (ks == CENTRAL ? minus : plus) : NULL, *o2 = want_outputs ? (ks == CENTRAL ? plus : minus) : NULL;
+        double *r1 = want_derivatives ? (ks == CENTRAL ? sdot_minus : sdot_plus) : NULL,
+               *r2 = want_derivatives ? (ks == CENTRAL ? sdot_plus : sdot_minus) : NULL;
+        if (point_map_eval(&f, ks[0] * h, d, o1, r1) || point_map_eval(&f, ks[1] * h, d, o2, r2)
+            || (ks != CENTRAL && want_derivatives && point_map_eval(&f, 0.0, d, NULL, sdot0))) {
+            castor_log(c, CASTOR_STATUS_ERROR, "the model near t = %.9g s is singular for knowns moved by %g along "
+                       "the seed", c->sim.t, h);
             return CASTOR_STATUS_ERROR;
         }
-        for (int i = 0; i < CASTOR_N_OUTPUTS; ++i) {
-            if (ks == CENTRAL) J[i] = (plus[i] - minus[i]) / (2.0 * h);
-            else J[i] = ks[0] * (4.0 * plus[i] - minus[i] - 3.0 * c->out[i]) / (2.0 * h);   /* minus: at 2h */
-        }
+        /* central: (f(h) - f(-h)) / 2h; one-sided (minus holds f(2h) or f(-2h)): +-(4 f(+-h) - f(+-2h) - 3 f(0)) / 2h */
+        for (int i = 0; want_outputs && i < CASTOR_N_OUTPUTS; ++i)
+            J[i] = ks == CENTRAL ? (plus[i] - minus[i]) / (2.0 * h)
+                                 : ks[0] * (4.0 * plus[i] - minus[i] - 3.0 * c->out[i]) / (2.0 * h);
+        for (int j = 0; want_derivatives && j < f.n; ++j)
+            Jdot[j] = ks == CENTRAL ? (sdot_plus[j] - sdot_minus[j]) / (2.0 * h)
+                                    : ks[0] * (4.0 * sdot_plus[j] - sdot_minus[j] - 3.0 * sdot0[j]) / (2.0 * h);
     }
     for (size_t k = 0; k < n_unknown; ++k) {
-        const castor_variable *v = &CASTOR_VARIABLES[unknown[k]];
-        sensitivity[k] = v->group == CASTOR_IN_OUTPUTS ? J[v->index] : 0.0;   /* the impulses: 0 */
+        if (castor_is_state_reference(c, unknown[k])) {
+            const int member = member_of(&f, state_slot(unknown[k], CASTOR_VR_FIRST_DERIVATIVE));
+            sensitivity[k] = member >= 0 ? Jdot[member] : 0.0;       /* an inactive slot's derivative is 0 */
+        } else {
+            const castor_variable *v = &CASTOR_VARIABLES[unknown[k]];
+            sensitivity[k] = v->group == CASTOR_IN_OUTPUTS ? J[v->index] : 0.0;   /* the impulses: 0 */
+        }
         if (!isfinite(sensitivity[k])) {
-            castor_log(c, CASTOR_STATUS_ERROR, "the derivative of '%s' is not finite at t = %.9g s", v->name,
-                       c->sim.t);
+            castor_log(c, CASTOR_STATUS_ERROR, "the derivative of unknown valueReference %u is not finite at "
+                       "t = %.9g s", unknown[k], c->sim.t);
             return CASTOR_STATUS_ERROR;
         }
     }

@@ -677,11 +677,11 @@ static int read_state(reader *r, castor_component *c)
         castor_dop853_replayed again;
         if (castor_sim_replay(&c->sim, &again))
             return refuse(r, "the last step from fields 'y_old', 'solver_t_old' over 'h_previous' cannot be taken "
-                             "again with fields 'parameters' and 'held_inputs' (singular constraints)");
+                             "again with fields 'parameters', 'held_inputs' and 'held_rates' (singular constraints)");
         if (!(again.gap_K <= REPLAY_AGREEMENT && again.gap_y <= REPLAY_AGREEMENT)) {
             snprintf(r->why, r->why_size, "fields 'K', 'y' and 'f' are not the last step taken again from fields "
-                     "'y_old', 'solver_t_old' over 'h_previous' with fields 'parameters', 'held_inputs', 'held_t0' "
-                     "and 'held_x_support' (relative difference %.3g in the stages, %.3g in y and f)", again.gap_K,
+                     "'y_old', 'solver_t_old' over 'h_previous' with fields 'parameters', 'held_inputs', "
+                     "'held_rates', 'held_t0' and 'held_x_support' (relative difference %.3g in the stages, %.3g in y and f)", again.gap_K,
                      again.gap_y);
             return 1;
         }
@@ -712,10 +712,12 @@ static int read_state(reader *r, castor_component *c)
     {   /* a state the model can report: finite outputs there */
         double out[CASTOR_N_OUTPUTS];
         if (castor_sim_outputs(&c->sim, out, NULL) != CASTOR_STEP_OK)
-            return refuse(r, "fields 'state', 'time', 'held_t0' and 'held_inputs' give singular constraints");
+            return refuse(r, "fields 'state', 'time', 'held_t0', 'held_inputs' and 'held_rates' give singular "
+                             "constraints");
         for (int i = 0; i < CASTOR_N_OUTPUTS; ++i)
             if (!isfinite(out[i]))
-                return refuse(r, "fields 'state', 'time', 'held_t0' and 'held_inputs' give non-finite outputs");
+                return refuse(r, "fields 'state', 'time', 'held_t0', 'held_inputs' and 'held_rates' give "
+                                 "non-finite outputs");
     }
     return 0;
 }
