@@ -202,6 +202,11 @@ def _ramped(fmu: CastorFMU) -> None:
     fmu._slave.setRealInputDerivatives([vr[n] for n in RATES], [1] * len(RATES), list(RATES.values()))
 
 
+def _ramp(rate: float):
+    """The input rate t [unit] from 0 at t = 0 (a signal of castor.simulate)."""
+    return lambda t: rate * t
+
+
 def test_an_input_derivative_ramps_the_input_over_the_steps(native_fmu):
     """F_load, M_steer and delta_command given first derivatives once at t = 0 ramp linearly over ten steps
     (the derivative holds until set again): the outputs equal castor.simulate's with the inputs as linear
@@ -216,7 +221,7 @@ def test_an_input_derivative_ramps_the_input_over_the_steps(native_fmu):
         rate = fmu._slave.getRealOutputDerivatives([fmu.variables["F_A_z"].valueReference], [1])[0]
         scale = _scales(fmu, names, got)
     t_end = RAMP_STEPS * RAMP_STEP
-    reference = castor.simulate(t_end=t_end, **{n: (lambda r: (lambda t: r * t))(r) for n, r in RATES.items()})
+    reference = castor.simulate(t_end=t_end, **{n: _ramp(r) for n, r in RATES.items()})
     expected = np.array([float(reference[n][-1]) for n in names])
     worst = int(np.argmax(np.abs(got - expected) / scale))
     assert np.all(np.abs(got - expected) <= 1e-7 * scale), (names[worst], got[worst], expected[worst])
