@@ -87,18 +87,24 @@ CASTOR_API int castor_state_check(castor_component *c, const unsigned char *byte
 CASTOR_API unsigned castor_abi_version(void);
 
 /* Derivatives (castor_derivatives.c; docs/fmu_interface.md, "Directional derivatives"), allowed in
- * initialization mode, stepping and terminated. Central differences of the component's own functions,
- * two evaluations of the model per call whatever the number of knowns and unknowns, error of order
- * DBL_EPSILON^(2/3) relative to the output's scale.
+ * initialization mode, stepping, terminated, event and continuous-time mode. Central differences of the
+ * component's own functions, two evaluations of the model per call (per direction) whatever the number
+ * of knowns and unknowns, error (h^2 / 6) |D^3 f| (the third derivative along the seed) plus a rounding
+ * of order DBL_EPSILON^(2/3) of the output's scale (h: DBL_EPSILON^(1/3) of the knowns' size).
  *
  * castor_directional_derivative: sensitivity[k] = sum_j d unknown[k] / d known[j] * seed[j] (k < n_unknown)
- *   unknown: outputs (Real; the impulses J_A_x, J_A_y give 0), known: inputs (a value reference named
- *   twice adds its seeds), seed: finite. The derivative of what castor_get_real returns after
- *   castor_set_real of the inputs moved along the seed, at the current state and the inputs in effect: an
- *   input set at a communication point applies at once (the velocities' least change, castor_jump), so
- *   the derivative holds that jump's dependence; in initialization mode that of the initial state. The
- *   state and the inputs are left as they were (nothing is set). CASTOR_STATUS_ERROR, logged naming the
- *   variable, for an unknown value reference, a non-output unknown, a non-input known, a non-finite seed. */
+ *   unknown: outputs (Real; the impulses J_A_x, J_A_y give 0) and, when declared, the state derivatives
+ *   der(state.<slot>) (CASTOR_VR_FIRST_DERIVATIVE + slot); known: inputs and, when declared, the continuous
+ *   states state.<slot> (CASTOR_VR_FIRST_STATE + slot; after initialization); a value reference named twice
+ *   adds its seeds; an inactive slot has zero derivatives; seed: finite. The derivative of what
+ *   castor_get_real (castor_get_derivatives) returns after castor_set_real (castor_set_continuous_states)
+ *   of the knowns moved along the seed, at the current time, state and inputs in effect: an input set
+ *   outside continuous-time mode applies at once (the velocities' least change, castor_jump), so the
+ *   derivative holds that jump's dependence; in continuous-time mode an input is continuous (no jump); in
+ *   initialization mode the outputs are those of the initial state. Nothing is set: the state and the
+ *   inputs stay as they were. CASTOR_STATUS_ERROR, logged naming the variable, for an unknown value
+ *   reference, an unknown that is no output (or state derivative), a known that is no input (or state),
+ *   a non-finite seed. The FMI 2.0 and 3.0 glues pass their arguments straight through. */
 CASTOR_API int castor_directional_derivative(castor_component *c, const unsigned *unknown, size_t n_unknown,
                                              const unsigned *known, size_t n_known, const double *seed,
                                              double *sensitivity);

@@ -1,5 +1,8 @@
 /* Derivatives of the castor component (castor_component.h, "Derivatives"): directional derivatives of
- * the outputs with respect to the inputs, and the outputs' time derivatives at the current time.
+ * the outputs (and, in Model Exchange, of the state derivatives) with respect to the inputs (and the
+ * continuous states), the outputs' time derivatives at the current time, and the inputs' first
+ * derivatives that a co-simulation master sets (ramps of the inputs held constant over a step, which
+ * castor_sim holds as held_rate).
  *
  * Both are central differences of the component's own functions, in C, with one step rule:
  *
@@ -22,7 +25,8 @@
  * new state; so the derivative holds that jump's dependence on the inputs, at the current state and the
  * inputs in effect (the held signal continued to the current time, with any input set since the last
  * step applied). In initialization mode the outputs are those of the initial state of the inputs
- * (castor_initial_state), and so is the derivative. The impulses J_A_x, J_A_y belong to the last
+ * (castor_initial_state), and so is the derivative. In Model Exchange's continuous-time mode an input
+ * is continuous (castor_continuous.c): no jump, and none in the derivative. The impulses J_A_x, J_A_y belong to the last
  * step's jumps, which setting an input does not change: their derivative is 0.
  */
 #define CASTOR_COMPONENT_INTERNAL
