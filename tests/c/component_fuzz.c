@@ -1036,6 +1036,48 @@ static void part_d_derivatives(void)
     S(steps(c, 3, STEP));
     S(fmi2FreeFMUstate(c, &s));
     fmi2FreeInstance(c);
+    {   /* Model Exchange's directional derivatives on the component: every state and input as knowns, every
+         * state derivative and output as unknowns; a state known before initialization ends and a NaN seed
+         * refused */
+        castor_component *me = castor_component_new("me", NULL, NULL);
+        const castor_experiment experiment = {0.0, 0, 0.0, 0, 0.0};
+        unsigned knowns[CASTOR_N_CONTINUOUS_STATES + CASTOR_N_INPUTS], unknowns[CASTOR_N_CONTINUOUS_STATES + 3];
+        double seed[CASTOR_N_CONTINUOUS_STATES + CASTOR_N_INPUTS], out[CASTOR_N_CONTINUOUS_STATES + 3];
+        castor_event_info info;
+        int n_known = 0, n_unknown = 0;
+        CHECK(me != NULL, "out of memory");
+        if (me == NULL) return;
+        for (int k = 0; k < CASTOR_N_CONTINUOUS_STATES; ++k) {
+            knowns[n_known] = CASTOR_VR_FIRST_STATE + k;
+            seed[n_known++] = 1.0 + k;
+            unknowns[n_unknown++] = CASTOR_VR_FIRST_DERIVATIVE + k;
+        }
+        for (int i = 0; i < CASTOR_N_VARIABLES; ++i)
+            if (CASTOR_VARIABLES[i].group == CASTOR_IN_INPUTS) {
+                knowns[n_known] = (unsigned)i;
+                seed[n_known++] = 0.5;
+            }
+        unknowns[n_unknown++] = CASTOR_VR_delta;
+        unknowns[n_unknown++] = CASTOR_VR_F_A_y;
+        unknowns[n_unknown++] = CASTOR_VR_J_A_x;
+        CHECK(castor_component_set_interface(me, CASTOR_INTERFACE_MODEL_EXCHANGE, 1) == CASTOR_STATUS_OK, "ME");
+        CHECK(castor_setup_experiment(me, &experiment) == CASTOR_STATUS_OK, "ME setup");
+        CHECK(castor_enter_initialization_mode(me) == CASTOR_STATUS_OK, "ME initialization");
+        CHECK(castor_directional_derivative(me, unknowns, (size_t)n_unknown, knowns, (size_t)n_known, seed, out)
+              == CASTOR_STATUS_ERROR, "a state known before initialization ends accepted");
+        CHECK(castor_exit_initialization_mode(me) == CASTOR_STATUS_OK, "ME end of initialization");
+        CHECK(castor_directional_derivative(me, unknowns, (size_t)n_unknown, knowns, (size_t)n_known, seed, out)
+              == CASTOR_STATUS_OK, "ME directional derivative in event mode");
+        CHECK(castor_new_discrete_states(me, &info) == CASTOR_STATUS_OK, "ME event iteration");
+        CHECK(castor_enter_continuous_time_mode(me) == CASTOR_STATUS_OK, "ME continuous-time mode");
+        CHECK(castor_directional_derivative(me, unknowns, (size_t)n_unknown, knowns, (size_t)n_known, seed, out)
+              == CASTOR_STATUS_OK, "ME directional derivative");
+        for (int k = 0; k < n_unknown; ++k) CHECK(isfinite(out[k]), "ME directional derivative %d not finite", k);
+        seed[0] = NAN;
+        CHECK(castor_directional_derivative(me, unknowns, (size_t)n_unknown, knowns, (size_t)n_known, seed, out)
+              == CASTOR_STATUS_ERROR, "ME NaN seed accepted");
+        castor_component_free(me);
+    }
 }
 
 static void part_d_escaping(void)
