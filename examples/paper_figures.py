@@ -1,7 +1,10 @@
 #!/usr/bin/env python3
 """The paper's Figs. 6-13: omega_s and zeta against speed, three curves each.
 
-    python examples/paper_figures.py [--out out] [--method eig|fit|both] [--figures 6,7] [--show]
+    python examples/paper_figures.py [--out out] [--method eig|fit|both] [--figures 6,7] [--fmu F] [--show]
+
+The fit method runs in process on the compiled castor library (the FMUs' numbers, bit for bit);
+``--fmu build/Castor.fmu`` runs it through that FMU instead (built when missing).
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ def main(out_dir: str | pathlib.Path = OUT_DIR, show: bool = False, method: str 
     select_backend(show)
     out = pathlib.Path(out_dir)
     methods = ["eig", "fit"] if method == "both" else [method]
-    fmu_path = ensure_fmu(fmu) if "fit" in methods else None
+    fmu_path = ensure_fmu(fmu) if "fit" in methods and fmu is not None else None   # None: in process
     results = {}
     for n in figures:
         spec = figure_spec(n)
@@ -47,6 +50,7 @@ if __name__ == "__main__":
     parser.add_argument("--out", default=OUT_DIR)
     parser.add_argument("--method", choices=("eig", "fit", "both"), default="eig")
     parser.add_argument("--figures", default=",".join(map(str, FIGURE_NUMBERS)))
+    parser.add_argument("--fmu", default=None, help="an FMU for the fit method (default: in process)")
     parser.add_argument("--show", action="store_true")
     args = parser.parse_args()
-    main(args.out, args.show, args.method, [int(x) for x in args.figures.split(",")])
+    main(args.out, args.show, args.method, [int(x) for x in args.figures.split(",")], fmu=args.fmu)

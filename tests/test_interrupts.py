@@ -90,9 +90,11 @@ def test_serial_fit_sweep_aborts_with_130_and_writes_nothing(castor_fmu, tmp_pat
     assert list(tmp_path.iterdir()) == []                             # no CSV, no JSON, no temporary
 
 
-def test_parallel_fit_sweep_ends_its_workers(castor_fmu, tmp_path):
+@pytest.mark.parametrize("driven", [True, False], ids=["spawned-FMU-workers", "forked-in-process-workers"])
+def test_parallel_fit_sweep_ends_its_workers(castor_fmu, tmp_path, driven):
+    fmu = ["--fmu", str(castor_fmu)] if driven else []
     rc, err = interrupt_after(["sweep", "--param", "sigma", "--values", "0,30,60", "--speeds", "0:40:161",
-                               "--method", "fit", "--workers", "2", "--fmu", str(castor_fmu), "--out", "s.csv"],
+                               "--method", "fit", "--workers", "2", *fmu, "--out", "s.csv"],
                               r"\| *(\d+)/483", 10, tmp_path)
     assert rc == 130 and err.endswith("\ncastor: interrupted\n"), err[-300:]
     assert list(tmp_path.iterdir()) == []

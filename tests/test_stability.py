@@ -89,10 +89,13 @@ def test_sweep_identical_serial_pool_and_dask(castor_fmu):
                   fmu_path=castor_fmu)
     serial = sweep(workers=1, **kwargs)
     pool = sweep(workers=2, **kwargs)
+    in_process = dict(kwargs, fmu_path=None)            # the fit's runs in process (castor.analysis.fit_runs)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster:
         dask = sweep(scheduler=cluster.scheduler_address, **kwargs)
+        dask_in_process = sweep(scheduler=cluster.scheduler_address, **in_process)
     assert serial.rows == pool.rows == dask.rows       # the same FMU runs: bit-identical results
+    assert sweep(workers=1, **in_process).rows == dask_in_process.rows == serial.rows   # and the FMU's, in process
     assert all(r.ok for r in serial.rows)
     assert "process pool" in pool.metadata["execution"] and "dask" in dask.metadata["execution"]
 

@@ -353,7 +353,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     _workers(args)
     _sweep_size(len(values), len(speeds), args.method, "--values x --speeds")
     _check_outputs([args.out], [args.plot], csv=True)
-    fmu = _fmu_path(args) if args.method == "fit" else None
+    fmu = _fmu_path(args) if args.method == "fit" and args.fmu else None      # FMU-driven; else in process
     result = sweep(base, parameter, values, speeds, method=args.method, workers=args.workers,
                    scheduler=args.scheduler, fmu_path=fmu, progress=not args.quiet,
                    connect_timeout=args.connect_timeout, F_load=_sweep_load(inputs))
@@ -455,11 +455,13 @@ def cmd_figure(args: argparse.Namespace) -> int:
         _sweep_size(4, len(speeds), method, "--speeds")          # at most 4 curves per figure
     _check_outputs([_suffixed(args.out, n, many) for n in numbers], [_suffixed(args.plot, n, many) for n in numbers],
                    csv=True)
-    fmu = _fmu_path(args) if ("fit" in methods or any(n in (4, 5) for n in numbers)) else None
+    if any(n in (4, 5) for n in numbers):
+        _fmu_path(args)                  # checked before any figure is drawn
+    fmu = _fmu_path(args) if "fit" in methods and args.fmu else None      # FMU-driven fits; else in process
     import contextlib
     import os
     workers = args.workers or ((os.cpu_count() or 1) if "fit" in methods else 1)
-    pool = process_pool(workers) if workers > 1 and not args.scheduler else None
+    pool = process_pool(workers, fmu_free=fmu is None) if workers > 1 and not args.scheduler else None
     with pool if pool is not None else contextlib.nullcontext():     # an interrupt ends the workers at once
         _figures(args, numbers, many, speeds, methods, fmu, pool)
     return 0
@@ -973,13 +975,16 @@ def build_parser() -> argparse.ArgumentParser:
                        help="seconds to wait for the --scheduler (default 10)")
         p.add_argument("--quiet", action="store_true", help="no progress bar")
 
+    fit_fmu = ("an FMU (Castor.fmu or CastorNative.fmu) that --method fit drives through fmpy (default: the runs "
+               "in process, on the compiled castor library that both FMUs run: the same numbers, faster)")
     p = sub.add_parser("sweep", help="stability over speed and one parameter")
-    common(p)
+    common(p, fmu=False)
+    p.add_argument("--fmu", default=None, help=fit_fmu)
     p.add_argument("--param", required=True, help="parameter name (any of the variable table)")
     p.add_argument("--values", required=True, help="its values, A,B,C (one curve each)")
     p.add_argument("--speeds", default="0:40:41", help="START:STOP:COUNT or A,B,C [m/s] (default 0:40:41)")
     p.add_argument("--method", choices=("eig", "fit"), default="eig",
-                   help="eig: linearized eigenvalues (fast); fit: Castor.fmu runs fitted with eq. 23 "
+                   help="eig: linearized eigenvalues (fast); fit: runs of the castor fitted with eq. 23 "
                         "(default eig)")
     p.add_argument("--out", required=True, help="CSV file (metadata JSON beside it)")
     p.add_argument("--plot", default=None, help="PNG with the omega_s and zeta panels")
@@ -990,11 +995,13 @@ def build_parser() -> argparse.ArgumentParser:
                        "somieski: the nose-gear stability boundary with the elastic tyre")
     p.add_argument("number", help="4 ... 13, all or somieski")
     p.add_argument("--method", choices=("eig", "fit", "both"), default="eig",
-                   help="eig: linearized eigenvalues; fit: Castor.fmu runs fitted with eq. 23 (the "
+                   help="eig: linearized eigenvalues; fit: runs of the castor fitted with eq. 23 (the "
                         "paper's method); both (default eig)")
     p.add_argument("--speeds", default=DEFAULT_FIGURE_SPEEDS,
                    help="START:STOP:COUNT or A,B,C [m/s] (default 0:40:41; somieski: 10:80:36)")
-    common(p)
+    common(p, fmu=False)
+    p.add_argument("--fmu", default=None, help="Castor.fmu for figures 4 and 5 (default build/Castor.fmu); given, "
+                   f"also {fit_fmu}")
     p.add_argument("--out", required=True, help="CSV file (with 'all': one per figure, _figN suffix)")
     p.add_argument("--plot", default=None, help="PNG file (with 'all': one per figure)")
     parallel(p)

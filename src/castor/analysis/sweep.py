@@ -1,13 +1,17 @@
 """Stability sweeps over speed and a parameter, by linearization or by the paper's fit.
 
 ``method="eig"`` uses the linearization (in process, fast); ``method="fit"``
-drives Castor.fmu through fmpy: each point is one FMU run from straight
-rolling with a small initial steer rate, fitted with eq. 23 over [0.1, 1] s.
+fits eq. 23 over [0.1, 1] s to one run per point from straight rolling with a
+small initial steer rate: in process on the compiled castor library by default,
+the FMUs' response bit for bit (`castor.analysis.fit_runs`), or through an FMU
+under fmpy when its path is given (an FMU-driven sweep).
 
-Execution: serially, on a process pool (spawned processes: every FMU in a
-process shares one interpreter, so each worker process opens the FMU once
-and resets it between runs), or on a Dask distributed cluster given its
-scheduler address (the FMU path must be readable on the workers).
+Execution: serially, on a process pool, or on a Dask distributed cluster given
+its scheduler address (an FMU's path must be readable on the workers). A pool
+for runs in process forks its workers on Linux, after this process has loaded
+what a point needs, so each starts in milliseconds; a pool for FMU-driven runs
+spawns them (every pythonfmu FMU in a process shares one interpreter, so each
+worker starts clean, opens the FMU once and resets it between runs).
 Results are identical whichever way they are computed.
 """
 
@@ -22,10 +26,11 @@ import os
 import pathlib
 import platform
 import signal
-import threading
+import sys
 import time
 from collections.abc import Iterable, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -36,6 +41,8 @@ from castor.spec.errors import ArgumentError, CastorError
 from castor.physics.operating_point import check_contact, check_input, tyre_speed_refusal
 from castor.spec.parameters import Parameters, announced
 from castor.spec.variables import by_name, closest_names, in_range, range_text
+
+from .fit_runs import WorkerStartError  # noqa: F401  (castor.analysis.sweep.WorkerStartError)
 
 # the fit (scipy.optimize) and the linearization (the model and its kernel) are imported where a
 # point is evaluated: parsing and checking a sweep's arguments stays light (the CLI's errors are quick)
@@ -52,10 +59,14 @@ FIT_WINDOW = (0.1, 1.0)     # s: fit window (the first 0.1 s holds a fast real m
 METHODS = ("eig", "fit")
 MAX_GRID = 100_000          # values in one START:STOP:COUNT list (speeds, parameter values)
 SPEEDS = np.linspace(0.0, 40.0, 41)     # m/s: sweep's default speeds, 1 m/s apart
-# Points of one sweep: a linearized point costs ~0.3 ms, a fitted one an FMU run of ~25 ms per
-# process, so either limit is about a minute to ten minutes of work; split larger studies.
+# Points of one sweep: a linearized point costs ~0.3 ms, a fitted one a run of ~10 ms in process
+# (~25 ms through Castor.fmu) per process, so either limit is about a minute to ten minutes of
+# work; split larger studies.
 MAX_POINTS = {"eig": 200_000, "fit": 20_000}
-POINT_COST_S = {"eig": 3e-4, "fit": 2.5e-2}
+POINT_COST_S = {"eig": 3e-4, "fit": 1e-2}
+# tasks per worker and pool: small chunks (a fitted point is ~10 ms, a message ~0.1 ms) keep the
+# workers busy to the end, the last chunk short
+CHUNKS_PER_WORKER = 16
 
 
 @dataclass(frozen=True)
@@ -197,26 +208,18 @@ def check_sweep_size(n_curves: int, n_speeds: int, method: str) -> int:
 
 
 # ---------------------------------------------------------------- workers
-_WORKER_FMUS: dict[tuple[str, int], object] = {}   # per process and thread: one open CastorFMU
-
-
-def _worker_fmu(fmu_path: str):
-    from castor.host.runner import CastorFMU
-    key = (fmu_path, threading.get_ident())
-    fmu = _WORKER_FMUS.get(key)
-    if fmu is None:
-        fmu = _WORKER_FMUS[key] = CastorFMU(fmu_path, instance_name="sweep")
-    return fmu
-
-
 def evaluate_point(params: dict, v: float, method: str, fmu_path: str | None = None, F_load: float = 0.0
                    ) -> tuple[float, float, float, bool, str]:
     """(omega_s, zeta, omega_n, ok, reason) of one point; ``params`` as a Parameters dict,
-    F_load [N] the vertical load on A (the tyre forces scale with the normal force)."""
-    with announced():      # a preset of no rigid body (Fig. 8) was announced when it was made
-        p = Parameters(**params)
+    F_load [N] the vertical load on A (the tyre forces scale with the normal force). The fit
+    method runs in process (``fmu_path`` None) or through the FMU at ``fmu_path``
+    (`castor.analysis.fit_runs`), from the initial steer rate FIT_DELTA_DOT_0."""
     if method not in METHODS:
         raise ArgumentError(f"method {method!r} is invalid: allowed {', '.join(METHODS)}")
+    if method == "fit":
+        params = dict(params, delta_dot_0=FIT_DELTA_DOT_0)
+    with announced():      # a preset of no rigid body (Fig. 8) was announced when it was made
+        p = Parameters(**params)
     refusal = tyre_speed_refusal(p, v)
     if refusal:
         return math.nan, math.nan, math.nan, False, refusal
@@ -224,15 +227,16 @@ def evaluate_point(params: dict, v: float, method: str, fmu_path: str | None = N
         from .stability import linear_point
         pt = linear_point(p, v, F_load)
         return pt.omega_s, pt.zeta, pt.omega_n, pt.ok, pt.reason
-    if fmu_path is None:
-        raise ArgumentError("the fit method needs the path of Castor.fmu")
-    fmu = _worker_fmu(fmu_path)
-    fmu_params = dict(params, delta_dot_0=FIT_DELTA_DOT_0)
-    run = fmu.run(parameters=fmu_params, inputs={"v": v, "F_load": F_load}, stop_time=FIT_DURATION,
-                  step_size=FIT_STEP, outputs=["delta"])
-    t, delta = run.t, run["delta"]
+    from .fit_runs import fmu_run, library_run
+    if fmu_path is None:     # in process, on the compiled library: the FMUs' response bit for bit
+        run = library_run(p, v, F_load, FIT_DURATION, FIT_STEP)
+        failed = "run failed"
+    else:
+        run = fmu_run(fmu_path, params, v, F_load, FIT_DURATION, FIT_STEP)
+        failed = "FMU run failed"
+    t, delta = run.t, run.delta
     if len(t) < 2:
-        return math.nan, math.nan, math.nan, False, f"FMU run failed: {run.error}"
+        return math.nan, math.nan, math.nan, False, f"{failed}: {run.error}"
     from .fit import SMALL_ANGLE, fit_damped_sine
     # an unstable castor: fit the part of the response that is still small-angle
     outside = np.nonzero(np.abs(delta) > SMALL_ANGLE)[0]
@@ -281,6 +285,17 @@ class SchedulerError(CastorError, RuntimeError):
     """The Dask scheduler could not be reached."""
 
 
+def _pool_results(pool: Executor, tasks: list, workers: int, progress: bool, desc: str) -> list:
+    """Results of the tasks on a process pool, in order, in chunks of a few points; a worker
+    that died (a crash in an FMU's binary) is one WorkerStartError, not a traceback."""
+    chunk = max(1, len(tasks) // (CHUNKS_PER_WORKER * workers))
+    try:
+        return _collect(pool.map(_evaluate_task, tasks, chunksize=chunk), len(tasks), progress, desc)
+    except BrokenProcessPool:
+        raise WorkerStartError("a worker process of the sweep ended abruptly (a crash in the FMU's binary, or "
+                               "killed): run the sweep with one worker to see the failing point") from None
+
+
 def _dask_results(scheduler: str, tasks: list, progress: bool, desc: str, timeout: float) -> list:
     """Results of the tasks on a Dask cluster, in order, with a progress bar as futures complete."""
     try:
@@ -311,6 +326,8 @@ class WorkerPool(ProcessPoolExecutor):
     """A process pool whose workers ignore SIGINT and which, left by an exception (an interrupt),
     cancels what is queued and ends its workers at once instead of waiting for their tasks."""
 
+    forked = False       # its workers are forked (`process_pool` with fmu_free): no FMU-driven sweeps
+
     def __exit__(self, exc_type, exc, tb) -> bool | None:
         if exc_type is not None:
             self.shutdown_now()
@@ -328,18 +345,40 @@ class WorkerPool(ProcessPoolExecutor):
             p.join(timeout=5.0)
 
 
-def process_pool(workers: int) -> WorkerPool:
-    """A pool of ``workers`` spawned processes for `sweep` (use it as a context manager).
+def _forks_safely() -> bool:
+    """Whether this platform forks workers safely: Linux (macOS's system libraries do not survive
+    a fork, Windows has none)."""
+    return sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods()
 
-    Spawned, not forked: every FMU in a process shares one interpreter and
-    module cache, so each worker starts clean and opens Castor.fmu once. The
-    workers ignore SIGINT: on Ctrl-C the parent leaves the ``with`` block with
+
+def _preload() -> None:
+    """Import and load in this process what a point computed in process needs (the fit's runs, the
+    linearization), so that forked workers start with it."""
+    from . import fit_runs, stability  # noqa: F401
+    fit_runs.preload()
+
+
+def process_pool(workers: int, fmu_free: bool = False) -> WorkerPool:
+    """A pool of ``workers`` processes for `sweep` (use it as a context manager).
+
+    ``fmu_free``: its workers open no FMU (the fit in process, the linearization). On Linux they
+    are forked from this process after it has loaded what a point needs (`_preload`), so each
+    starts in milliseconds; elsewhere they are spawned. Otherwise (an FMU-driven sweep, or
+    `castor.analysis.brute_force`) they are spawned, not forked: every pythonfmu FMU in a
+    process shares one interpreter and module cache, so each worker starts clean and opens the
+    FMU once (about half a second: an interpreter, numpy, scipy, fmpy and the FMU's Python).
+    The workers ignore SIGINT: on Ctrl-C the parent leaves the ``with`` block with
     KeyboardInterrupt, and the pool ends its workers without finishing the queue.
     """
     if workers < 1:
         raise ArgumentError(f"workers = {workers} is invalid: allowed >= 1")
-    return WorkerPool(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+    forked = fmu_free and _forks_safely()
+    if forked:
+        _preload()
+    pool = WorkerPool(max_workers=workers, mp_context=multiprocessing.get_context("fork" if forked else "spawn"),
                       initializer=_ignore_interrupts)
+    pool.forked = forked
+    return pool
 
 
 def sweep(base: Parameters | None = None, parameter: str | None = None, values: Sequence[float] = (),
@@ -355,17 +394,20 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
         parameter: the varied field (any field of `Parameters`); None: one curve of ``base``.
         values: the varied field's values, one curve each.
         speeds: forward speeds [m/s].
-        method: "eig" (linearization) or "fit" (Castor.fmu and eq. 23).
+        method: "eig" (linearization) or "fit" (a run per point and eq. 23).
         workers: processes (1: serial, in this process). Default: a process pool
-            of one worker per core for the fit method (each point is an FMU run),
+            of one worker per core for the fit method (each point is a run),
             serial for "eig" (a point costs ~0.3 ms, less than starting a worker).
         scheduler: a Dask scheduler address ("tcp://host:8786"); overrides workers.
-        fmu_path: Castor.fmu for the fit method (default build/Castor.fmu).
+        fmu_path: for the fit method, an FMU (Castor.fmu or CastorNative.fmu) to run
+            each point through fmpy; None (default): in process, on the compiled castor
+            library, the same numbers bit for bit (`castor.analysis.fit_runs`).
         progress: show a progress bar (tqdm).
         curves: explicit Parameters for each value (the paper's figure presets),
             instead of ``base.replace(parameter=value)``.
         executor: a running executor (e.g. `process_pool`) to reuse across
-            sweeps; its workers keep their open FMU between sweeps.
+            sweeps; its workers keep their open FMU between sweeps (an FMU-driven
+            sweep needs spawned workers: ``process_pool(n)``, not ``fmu_free``).
         curve_names: the ``parameter`` column of each curve (default: ``parameter``
             for all), to tell apart two curves of one value (e.g. a variant).
         connect_timeout: seconds to wait for the Dask scheduler before failing.
@@ -409,14 +451,16 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
             raise ArgumentError("curves and values must have the same length")
     for p in curve_params:
         check_contact(p, F_load)
-    if method == "fit":
-        from castor.spec.defaults import DEFAULT_FMU_PATH
-        fmu_path = pathlib.Path(fmu_path or DEFAULT_FMU_PATH)
-        if not fmu_path.is_file():
-            raise FileNotFoundError(f"Castor.fmu not found at {fmu_path}: build it with 'castor build'")
-        fmu_path_str: str | None = str(fmu_path.resolve())
-    else:
-        fmu_path_str = None
+    fmu_path_str: str | None = None
+    if method == "fit" and fmu_path is not None:       # FMU-driven
+        from castor.host.runner import check_fmu_file
+        fmu_path_str = str(check_fmu_file(fmu_path).resolve())
+        if getattr(executor, "forked", False):
+            raise ArgumentError("executor: its workers are forked (process_pool(n, fmu_free=True)), and an "
+                                "FMU-driven sweep needs spawned ones: allowed process_pool(n)")
+    elif method == "fit":
+        from .fit_runs import library_available
+        library_available()           # one clear error here, not one per point in the workers
     tasks = [(p.as_dict(), v, method, fmu_path_str, float(F_load)) for p in curve_params for v in speeds]
     names = list(curve_names) if curve_names is not None else [parameter] * len(values)
     if len(names) != len(values):
@@ -429,17 +473,15 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
         mode = f"dask ({scheduler})"
     elif executor is not None:
         n = getattr(executor, "_max_workers", workers)
-        chunk = max(1, len(tasks) // (8 * n))
-        results = _collect(executor.map(_evaluate_task, tasks, chunksize=chunk), len(tasks), progress, desc)
+        results = _pool_results(executor, tasks, n, progress, desc)
         mode = f"process pool ({n} workers, shared)"
     elif workers == 1 or len(tasks) < 2 * workers:
         results = _collect(map(_evaluate_task, tasks), len(tasks), progress, desc)
         mode = "serial"
     else:
-        with process_pool(workers) as pool:
-            chunk = max(1, len(tasks) // (8 * workers))
-            results = _collect(pool.map(_evaluate_task, tasks, chunksize=chunk), len(tasks), progress, desc)
-        mode = f"process pool ({workers} workers)"
+        with process_pool(workers, fmu_free=fmu_path_str is None) as pool:
+            results = _pool_results(pool, tasks, workers, progress, desc)
+        mode = f"process pool ({workers} workers{', forked' if pool.forked else ''})"
     wall = time.perf_counter() - t0
     rows = [SweepRow(v, name, x, method, *res) for (name, x, v), res in zip(keys, results)]
     metadata = {
@@ -447,8 +489,14 @@ def sweep(base: Parameters | None = None, parameter: str | None = None, values: 
         "base_parameters": base.as_dict(), "curve_parameters": [p.as_dict() for p in curve_params],
         "execution": mode, "wall_time_s": wall, "points": len(rows), "versions": _versions(),
     }
-    if fmu_path_str is not None:        # method "fit"
-        metadata["fit"] = {"delta_dot_0": FIT_DELTA_DOT_0, "duration_s": FIT_DURATION, "step_s": FIT_STEP,
-                           "window_s": FIT_WINDOW, "fmu": fmu_path_str,
-                           "fmu_sha256": hashlib.sha256(pathlib.Path(fmu_path_str).read_bytes()).hexdigest()}
+    if method == "fit":
+        fit: dict[str, object] = {"delta_dot_0": FIT_DELTA_DOT_0, "duration_s": FIT_DURATION, "step_s": FIT_STEP,
+                                  "window_s": FIT_WINDOW}
+        if fmu_path_str is not None:
+            fit.update(fmu=fmu_path_str, fmu_sha256=hashlib.sha256(pathlib.Path(fmu_path_str).read_bytes()).hexdigest())
+        else:
+            from castor.native.library import library_bytes
+            fit.update(runs="in process, on the compiled castor library",
+                       library_sha256=hashlib.sha256(library_bytes()[1]).hexdigest())
+        metadata["fit"] = fit
     return SweepResult(rows, metadata)
