@@ -97,7 +97,8 @@ def report(label: str, fmu: str | None, repeat: int) -> dict:
     w = startup(fmu)
     r = sorted(s["ratios"])
     print(f"{label}:")
-    print(f"  a point, serial:          {s['point_ms']:8.2f} ms   (serial sweep median {statistics.median(s['serial_s']):.3f} s)")
+    print(f"  a point, serial:          {s['point_ms']:8.2f} ms   (serial sweep median "
+          f"{statistics.median(s['serial_s']):.3f} s)")
     print(f"  worker start-up:          {', '.join(f'{1e3 * x:.0f}' for x in w['start_up_s'])} ms "
           f"({w['workers_used']} workers; {100 * max(w['start_up_s']) / statistics.median(s['serial_s']):.1f} % of "
           f"the serial sweep)")
