@@ -12,6 +12,7 @@ import pytest
 import castor
 from castor.physics.batched import eigenvalues_batch, state_matrices_batch
 from castor.spec.errors import ArgumentError, ParameterError
+from castor.spec.variables import by_name, range_text
 
 # The batch evaluates the same C right-hand side at the same states as castor.state_matrix, with the same
 # central differences and the same Newton iterations, so that it is mostly bit-identical; the start of a
@@ -139,3 +140,20 @@ def test_without_the_library_the_batch_is_numpys(monkeypatch):
     assert numpy_path.ok.all() and (numpy_path.size == compiled.size).all()
     scale = np.nanmax(np.abs(compiled.eigenvalues))
     np.testing.assert_allclose(numpy_path.eigenvalues, compiled.eigenvalues, rtol=0, atol=RTOL * scale)
+
+
+@pytest.mark.parametrize("kernel", ["c", "numpy"])
+def test_an_invalid_configuration_can_be_refused_instead(monkeypatch, kernel):
+    """invalid="refuse": a configuration Parameters refuses is refused at all its points with its error's
+    message; the others are as they are alone."""
+    monkeypatch.setenv("CASTOR_KERNEL", kernel)
+    p = castor.Parameters()
+    batch = eigenvalues_batch(p, [10.0, 20.0], vary={"sigma": [5.0, -1.0, 50.0, math.nan]}, invalid="refuse")
+    assert batch.ok.tolist() == [[True, True], [False, False], [True, True], [False, False]]
+    allowed = range_text(by_name("sigma"))
+    assert batch.reason[1, 0] == batch.reason[1, 1] == \
+        f"parameter 'sigma' = -1.0 is invalid: allowed {allowed} (configuration 1)"
+    assert batch.reason[3, 0].startswith("parameter 'sigma' = nan is invalid") and np.isnan(batch.eigenvalues[3]).all()
+    alone = eigenvalues_batch(p, [10.0, 20.0], vary={"sigma": [5.0, 50.0]})
+    np.testing.assert_array_equal(batch.eigenvalues[[0, 2]], alone.eigenvalues)
+    assert not batch.dominant().ok[1].any()

@@ -9,7 +9,9 @@ parameter names to 1-D arrays of values, one per configuration, that replace the
 atlas over 1-4 parameters passes its flattened grid, a Monte Carlo its samples; no `Parameters`
 object is built per configuration). Every configuration is validated as `Parameters` validates:
 a value outside its range, or a combination a rule of castor.spec.rules refuses, raises one
-`ParameterError` naming the parameter, the configuration and the allowed range.
+`ParameterError` naming the parameter, the configuration and the allowed range (with
+``invalid="refuse"``, the configuration is refused at all its points instead, that error's message
+its reason).
 
 Operating points: ``v`` [m/s], ``F_load`` [N], ``radius`` [m] (inf: straight running) and
 ``delta_command`` [rad], each a number, a 1-D array over the points, or a 2-D array
@@ -179,10 +181,9 @@ class EigenvalueBatch:
 
 # ---------------------------------------------------------------- the configurations
 
-def parameter_table(params: Parameters | Sequence[Parameters],
-                    vary: Mapping[str, ArrayLike] | None = None) -> np.ndarray:
-    """The configurations as a table (n_configurations x the catalogue's parameters, in its order,
-    Booleans and Integers as numbers), validated as `Parameters` validates (module docstring)."""
+def _configurations(params: Parameters | Sequence[Parameters], vary: Mapping[str, ArrayLike] | None
+                    ) -> tuple[np.ndarray, set[str]]:
+    """The configurations' table, not validated, and the names varied (`parameter_table`)."""
     bases = [params] if isinstance(params, Parameters) else list(params)
     if not bases or not all(isinstance(p, Parameters) for p in bases):
         raise ArgumentError("params is invalid: allowed a Parameters or a non-empty sequence of Parameters")
@@ -209,37 +210,59 @@ def parameter_table(params: Parameters | Sequence[Parameters],
     table = np.broadcast_to(base_table, (n_c, len(PARAMETER_NAMES))).copy()
     for name, column in columns.items():
         table[:, _INDEX[name]] = column
-    if columns:
-        _validate(table, set(columns))
+    return table, set(columns)
+
+
+def parameter_table(params: Parameters | Sequence[Parameters],
+                    vary: Mapping[str, ArrayLike] | None = None) -> np.ndarray:
+    """The configurations as a table (n_configurations x the catalogue's parameters, in its order,
+    Booleans and Integers as numbers), validated as `Parameters` validates (module docstring):
+    ParameterError for the first configuration it refuses."""
+    table, changed = _configurations(params, vary)
+    errors = _invalid(table, changed)
+    if errors:
+        raise errors[min(errors)]
     return table
 
 
-def _validate(table: np.ndarray, changed: set[str]) -> None:
-    """ParameterError for the first configuration a `Parameters` would refuse, naming it: the checks of
-    castor.Parameters in C (castor_check_parameters_many: the catalogue's ranges and the rules of
-    castor.spec.rules, generated into castor_rules.c), or `Parameters` itself without the library."""
+def _invalid(table: np.ndarray, changed: set[str]) -> dict[int, ParameterError]:
+    """The configurations a `Parameters` would refuse, each with its ParameterError (naming it): the
+    checks of castor.Parameters in C (castor_check_parameters_many: the catalogue's ranges and the rules
+    of castor.spec.rules, generated into castor_rules.c), or `Parameters` itself without the library.
+    Only the varied parameters (``changed``) can be wrong: without any, every configuration is valid."""
+    errors: dict[int, ParameterError] = {}
+    if not changed:
+        return errors
     lib = _library()
-    if lib is not None:
-        par = np.ascontiguousarray(table, dtype=float)
-        blamed = bytes(1 if name in changed else 0 for name in PARAMETER_NAMES)
-        why = ctypes.create_string_buffer(1024)
-        first = int(lib.castor_check_parameters_many(par.ctypes.data_as(_D), len(par), blamed, why, len(why)))
+    if lib is None:
+        for i, row in enumerate(table):
+            try:
+                _parameters(row)
+            except ParameterError as exc:
+                errors[i] = ParameterError(exc.name, exc.value, f"{exc.allowed} (configuration {i})")
+        return errors
+    par = np.ascontiguousarray(table, dtype=float)
+    blamed = bytes(1 if name in changed else 0 for name in PARAMETER_NAMES)
+    why = ctypes.create_string_buffer(1024)
+    start = 0
+    while start < len(par):
+        first = int(lib.castor_check_parameters_many(par[start:].ctypes.data_as(_D), len(par) - start, blamed, why,
+                                                     len(why)))
         if first < 0:
             raise RuntimeError("castor_check_parameters_many refused its arguments")
         if first == 0:
-            return
+            break
+        i = start + first - 1
         text = why.value.decode("utf-8", "replace")
         found = re.match(r"parameter '(\w+)' = .*? is invalid: allowed (.*)", text, re.S)
         if found is None:
-            raise ParameterError("?", math.nan, f"{text} (configuration {first - 1})")
-        name, allowed = found.groups()
-        value = typed_value(by_name(name), float(table[first - 1, _INDEX[name]]))
-        raise ParameterError(name, value, f"{allowed} (configuration {first - 1})")
-    for i, row in enumerate(table):
-        try:
-            _parameters(row)
-        except ParameterError as exc:
-            raise ParameterError(exc.name, exc.value, f"{exc.allowed} (configuration {i})") from None
+            errors[i] = ParameterError("?", math.nan, f"{text} (configuration {i})")
+        else:
+            name, allowed = found.groups()
+            value = typed_value(by_name(name), float(table[i, _INDEX[name]]))
+            errors[i] = ParameterError(name, value, f"{allowed} (configuration {i})")
+        start = i + 1
+    return errors
 
 
 def _parameters(row: np.ndarray) -> Parameters:
@@ -316,7 +339,7 @@ def _reason(m_arm: float, m_wheel: float, g: float, tyre: float, v: float, F_loa
 
 def state_matrices_batch(params: Parameters | Sequence[Parameters], v: ArrayLike, F_load: ArrayLike = 0.0,
                          radius: ArrayLike = math.inf, delta_command: ArrayLike = 0.0,
-                         vary: Mapping[str, ArrayLike] | None = None) -> StateMatrixBatch:
+                         vary: Mapping[str, ArrayLike] | None = None, invalid: str = "raise") -> StateMatrixBatch:
     """`castor.state_matrix` of every configuration at every operating point (module docstring).
 
     Args:
@@ -325,25 +348,38 @@ def state_matrices_batch(params: Parameters | Sequence[Parameters], v: ArrayLike
             straight running, negative: a right turn); delta_command: held steering commands [rad].
             Each a number, a 1-D array (the points) or a 2-D array (configurations x points).
         vary: parameter name -> 1-D array of values, one per configuration, replacing params'.
+        invalid: "raise": a configuration `Parameters` refuses raises its ParameterError (the first
+            one's); "refuse": it is refused at every point, its reason the ParameterError's message
+            (a Monte Carlo's sample that breaks a rule of castor.spec.rules, say).
 
-    Raises ParameterError for a configuration `Parameters` refuses and ArgumentError for arrays of
-    the wrong shape; an operating point outside the model's range is a refusal (``ok`` false).
+    Raises ParameterError for a configuration `Parameters` refuses (with invalid="raise") and
+    ArgumentError for arrays of the wrong shape; an operating point outside the model's range is a
+    refusal (``ok`` false).
     """
-    table = parameter_table(params, vary)
+    if invalid not in ("raise", "refuse"):
+        raise ArgumentError(f"invalid = {invalid!r} is invalid: allowed 'raise' or 'refuse'")
+    table, changed = _configurations(params, vary)
+    errors = _invalid(table, changed)
+    if errors and invalid == "raise":
+        raise errors[min(errors)]
     n_c = len(table)
     points = _grid(n_c, v=v, F_load=F_load, radius=radius, delta_command=delta_command)
-    refused = _refused(table, points)
+    bad_rows = np.zeros(n_c, dtype=bool)
+    bad_rows[list(errors)] = True
+    refused = _refused(table, points) & ~bad_rows[:, None]
     shape = refused.shape
     reason = np.full(shape, "", dtype=object)
+    for c, error in errors.items():
+        reason[c, :] = str(error)
     for c, k in zip(*np.nonzero(refused)):
         reason[c, k] = _reason(table[c, _INDEX["m_arm"]], table[c, _INDEX["m_wheel"]], table[c, _INDEX["g"]],
                                table[c, _INDEX["tyre"]], *(float(points[n][c, k]) for n in _OPERATING_POINT))
         if not reason[c, k]:
             raise RuntimeError(f"castor.physics.batched: point {(c, k)} refused, but castor.state_matrix takes it")
-    size, matrices, failed = _linearize(table, points, ~refused)
+    size, matrices, failed = _linearize(table, points, ~refused & ~bad_rows[:, None])
     for (c, k), text in failed.items():
         reason[c, k] = text
-    ok = ~refused
+    ok = ~refused & ~bad_rows[:, None]
     for c, k in failed:
         ok[c, k] = False
     matrices[~ok] = math.nan
@@ -379,7 +415,7 @@ def _linearize_compiled(lib: ctypes.CDLL, table: np.ndarray, points: dict[str, n
     size = np.zeros(n_c, dtype=np.intc)
     if lib.castor_reduced_size_many(par.ctypes.data_as(_D), n_c, size.ctypes.data_as(_INTS)) != 0:
         raise RuntimeError("castor_reduced_size_many refused its arguments")
-    n_max = int(size.max())
+    n_max = max(int(size.max()), 1)
     matrices = np.full((n_c, n_p, n_max, n_max), math.nan)
     failed: dict[tuple[int, int], str] = {}
     flat = np.flatnonzero(todo)
@@ -508,7 +544,12 @@ def _linearize_scalar(table: np.ndarray, points: dict[str, np.ndarray], todo: np
                       ) -> tuple[np.ndarray, np.ndarray, dict[tuple[int, int], str]]:
     """`_linearize` without the compiled library: castor.state_matrix at each point (numpy's kernel)."""
     n_c, n_p = todo.shape
-    configs = [_parameters(row) for row in table]
+    configs: dict[int, Parameters] = {}
+    for c in range(n_c):
+        try:
+            configs[c] = _parameters(table[c])
+        except ParameterError:          # refused whole (state_matrices_batch's invalid="refuse"): no points
+            pass
     blocks: dict[tuple[int, int], np.ndarray] = {}
     failed: dict[tuple[int, int], str] = {}
     size = np.zeros(n_c, dtype=int)
@@ -521,9 +562,9 @@ def _linearize_scalar(table: np.ndarray, points: dict[str, np.ndarray], todo: np
             failed[c, k] = str(exc)
     for (c, _), A in blocks.items():
         size[c] = len(A)
-    for c in np.flatnonzero(size == 0):
-        size[c] = _state_size(configs[c])
-    n_max = int(size.max())
+    for row in np.flatnonzero(size == 0):
+        size[row] = _state_size(configs[int(row)]) if int(row) in configs else 0
+    n_max = max(int(size.max()), 1)
     matrices = np.full((n_c, n_p, n_max, n_max), math.nan)
     for (c, k), A in blocks.items():
         matrices[c, k, :len(A), :len(A)] = A
@@ -537,7 +578,7 @@ def _state_size(p: Parameters) -> int:
 
 def eigenvalues_batch(params: Parameters | Sequence[Parameters], v: ArrayLike, F_load: ArrayLike = 0.0,
                       radius: ArrayLike = math.inf, delta_command: ArrayLike = 0.0,
-                      vary: Mapping[str, ArrayLike] | None = None) -> EigenvalueBatch:
+                      vary: Mapping[str, ArrayLike] | None = None, invalid: str = "raise") -> EigenvalueBatch:
     """`castor.eigenvalues` of every configuration at every operating point: the arguments of
     `state_matrices_batch`; the result an `EigenvalueBatch` (``.dominant()``: the shimmy modes).
 
@@ -548,4 +589,4 @@ def eigenvalues_batch(params: Parameters | Sequence[Parameters], v: ArrayLike, F
                                   vary={"sigma": s.ravel(), "trail": t.ravel()})
         zeta = batch.dominant().zeta.reshape(30, 30, 100)
     """
-    return state_matrices_batch(params, v, F_load, radius, delta_command, vary).eigenvalues()
+    return state_matrices_batch(params, v, F_load, radius, delta_command, vary, invalid).eigenvalues()
