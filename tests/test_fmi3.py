@@ -3,8 +3,9 @@
 The FMI 3.0 FMU must validate against the FMI 3.0 schema (fmpy ships its XSDs), declare the FMI
 2.0 FMU's variables with the same value references, units, ranges and start values, and compute
 the same numbers bit for bit in co-simulation (the same component, the same calls); its FMU state
-is the component's record, so it is the FMI 2.0 FMU's byte for byte. A call in the wrong phase
-or of a type the model has not is fmi3Error with a message that names the FMI 3.0 call.
+is the component's record, so it is the FMI 2.0 FMU's byte for byte. Its Model Exchange interface,
+integrated by fmpy's CVode, agrees with co-simulation to the integrators' tolerances. A call in the
+wrong phase or of a type the model has not is fmi3Error with a message that names the FMI 3.0 call.
 """
 
 from __future__ import annotations
@@ -20,7 +21,9 @@ from fmpy.fmi3 import FMU3Slave
 from fmpy.model_description import read_model_description
 from fmpy.validation import validate_fmu
 
-from castor.build.model_description_fmi3 import FMI3_TYPES, TIME_VALUE_REFERENCE
+from castor.build.model_description_fmi3 import (EVENT_INDICATOR_REFERENCES, FMI3_TYPES, INDICATOR_PREFIX,
+                                                 TIME_VALUE_REFERENCE)
+from castor.spec.continuous import CONTINUOUS_STATES, EVENT_INDICATORS, derivative_name, state_name
 from castor.spec.variables import CATALOGUE
 
 VR = {v.name: vr for vr, v in enumerate(CATALOGUE)}
@@ -67,10 +70,13 @@ def test_it_validates_against_the_fmi3_schema(native3_fmu):
     binaries sit in FMI 3.0's platform folders."""
     assert validate_fmu(str(native3_fmu)) == []
     md = read_model_description(str(native3_fmu), validate=True)
-    assert md.fmiVersion == "3.0" and md.coSimulation.modelIdentifier == "CastorNative3"
-    assert md.modelExchange is None
-    assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
-    assert not md.coSimulation.providesDirectionalDerivative
+    assert md.fmiVersion == "3.0"
+    for interface in (md.coSimulation, md.modelExchange):
+        assert interface.modelIdentifier == "CastorNative3"
+        assert interface.canGetAndSetFMUstate and interface.canSerializeFMUstate
+        assert not interface.providesDirectionalDerivative
+    assert md.numberOfContinuousStates == len(CONTINUOUS_STATES)
+    assert md.numberOfEventIndicators == len(EVENT_INDICATORS)
     members = zipfile.ZipFile(native3_fmu).namelist()
     listed = [f for c in md.buildConfigurations for s in c.sourceFileSets for f in s.sourceFiles]
     assert sorted(f"sources/{f}" for f in listed) == sorted(n for n in members if n.endswith(".c"))
@@ -79,19 +85,26 @@ def test_it_validates_against_the_fmi3_schema(native3_fmu):
 
 
 def test_the_variables_are_the_fmi2_fmus(native_fmu, native3_fmu):
-    """Every variable of CastorNative.fmu, with its value reference, causality, unit, range, start value
-    and description, as FMI 3.0's type of its FMI 2.0 one; plus FMI 3.0's independent 'time' at a
-    reference of its own. The outputs' and initial unknowns' dependencies are the same variables."""
+    """Every variable of CastorNative.fmu, with its value reference, causality, unit, range, start value,
+    nominal and description, as FMI 3.0's type of its FMI 2.0 one; the continuous states and their
+    derivatives at the references after the catalogue's (castor.spec.continuous); plus what FMI 3.0 has
+    and FMI 2.0 has not: the independent 'time' and the event indicators as variables, at references of
+    their own. The outputs' and initial unknowns' dependencies are the same variables."""
     two, three = read_model_description(str(native_fmu)), read_model_description(str(native3_fmu))
     by_name = {v.name: v for v in three.modelVariables}
-    assert set(by_name) == {v.name for v in two.modelVariables} | {"time"}
+    states = [state_name(slot) for slot in CONTINUOUS_STATES] + [derivative_name(slot) for slot in CONTINUOUS_STATES]
+    indicators = [INDICATOR_PREFIX + i.name for i in EVENT_INDICATORS]
+    assert set(by_name) == {v.name for v in two.modelVariables} | {"time", *states, *indicators}
     time = by_name.pop("time")
     assert (time.causality, time.valueReference, time.type, time.unit) == \
         ("independent", TIME_VALUE_REFERENCE, "Float64", "s")
+    assert [by_name.pop(name).valueReference for name in indicators] == list(EVENT_INDICATOR_REFERENCES)
+    assert [by_name[name].valueReference for name in states] == \
+        list(range(len(CATALOGUE), len(CATALOGUE) + 2 * len(CONTINUOUS_STATES)))
     for v2 in two.modelVariables:
         v3 = by_name[v2.name]
         assert v3.type == FMI3_TYPES[v2.type], v2.name
-        for attribute in ("valueReference", "causality", "initial", "unit", "min", "max", "description"):
+        for attribute in ("valueReference", "causality", "initial", "unit", "min", "max", "nominal", "description"):
             assert getattr(v3, attribute) == getattr(v2, attribute), (v2.name, attribute)
         assert (v3.start is None) == (v2.start is None), v2.name
         if v2.start is not None:
@@ -100,14 +113,21 @@ def test_the_variables_are_the_fmi2_fmus(native_fmu, native3_fmu):
         # FMI 3.0 allows 'continuous' for floats only
         assert v3.variability == (v2.variability if v2.type == "Real" or v2.variability != "continuous"
                                   else "discrete"), v2.name
+    for slot in CONTINUOUS_STATES:
+        derivative = by_name[derivative_name(slot)]
+        assert derivative.derivative is by_name[state_name(slot)], slot.name
 
     def dependencies(unknowns):
         return {u.variable.name: sorted(d.name for d in (u.dependencies or [])) for u in unknowns}
 
     assert dependencies(three.outputs) == dependencies(two.outputs)
-    assert dependencies(three.initialUnknowns) == dependencies(two.initialUnknowns)
+    initial3 = dependencies(three.initialUnknowns)
+    assert {k: v for k, v in initial3.items() if k in by_name and by_name[k].name not in states} == \
+        {k: v for k, v in dependencies(two.initialUnknowns).items() if k not in states}
+    assert set(states) <= set(initial3)
+    assert [u.variable.name for u in three.derivatives] == [derivative_name(slot) for slot in CONTINUOUS_STATES]
     assert three.defaultExperiment.stopTime == two.defaultExperiment.stopTime
-    assert [u.name for u in three.unitDefinitions] == sorted({u.name for u in two.unitDefinitions} | {"s"})
+    assert {u.name for u in three.unitDefinitions} >= {u.name for u in two.unitDefinitions} | {"s"}
 
 
 CASES = {
@@ -235,7 +255,9 @@ def test_wrong_phase_calls_are_errors_with_a_message(unzipped3):
         f.exitInitializationMode()
         assert slave.refused(f.setFloat64, [VR["sigma"]], [40.0]).startswith(
             "fmi3SetFloat64: parameter 'sigma' is fixed")
-        assert slave.refused(f.enterEventMode).startswith("fmi3EnterEventMode: a co-simulation instance")
+        assert slave.refused(f.enterEventMode) == (
+            "fmi3EnterEventMode: entering event mode is illegal in an instance of co-simulation (Model Exchange's, "
+            "allowed in: event mode, continuous-time mode)")
         f.doStep(0.0, 1e-3)
         assert slave.refused(f.doStep, 1e-3, 2e-3).startswith(
             "fmi3DoStep: the step from t = 0.001 s over 0.002 s ends past the experiment's stopTime = 0.002 s")
@@ -248,8 +270,8 @@ def test_wrong_phase_calls_are_errors_with_a_message(unzipped3):
 
 
 def test_what_the_fmu_does_not_provide_is_refused_at_instantiation(unzipped3):
-    """Event mode in co-simulation, Model Exchange and scheduled execution: no instance, and the host's
-    logger hears why."""
+    """Event mode in co-simulation, another FMU's token and scheduled execution: no instance, and the
+    host's logger hears why."""
     messages = []
 
     def log(env, status, category, message):
@@ -275,3 +297,83 @@ def test_what_the_fmu_does_not_provide_is_refused_at_instantiation(unzipped3):
         f"fmi3InstantiateCoSimulation: the instantiationToken is not this FMU's {md.guid}: the model description "
         "and the binary come from different builds",
         "fmi3InstantiateScheduledExecution: CastorNative3 provides no scheduled execution (it has no clocks)"]
+
+
+ME_OUTPUTS = ["delta", "delta_dot", "psi", "F_A_y"]
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_model_exchange_agrees_with_co_simulation(native3_fmu, case):
+    """fmpy's CVode on the Model Exchange interface against the co-simulation interface (DOP853 inside the
+    FMU): at CVode's relative tolerance 1e-10 every output agrees to 1e-6 of its largest magnitude
+    (measured 1.1e-7 on Fig. 4, 8.5e-9 on the elastic tyre), and the difference shrinks by more than
+    10x from 1e-8 to 1e-10 (measured 40-90x): it is CVode's error, converging, not a model difference."""
+    def run(**options):
+        return fmpy.simulate_fmu(str(native3_fmu), stop_time=0.3, output_interval=1e-3, start_values=CASES[case],
+                                 output=ME_OUTPUTS, **options)
+
+    cs = run(step_size=1e-3)
+    errors = {}
+    for tolerance in (1e-8, 1e-10):
+        me = run(fmi_type="ModelExchange", relative_tolerance=tolerance)
+        np.testing.assert_allclose(me["time"], cs["time"], rtol=0, atol=1e-12)
+        errors[tolerance] = {name: float(np.max(np.abs(me[name] - cs[name])) / np.max(np.abs(cs[name])))
+                             for name in ME_OUTPUTS}
+    assert max(errors[1e-10].values()) < 1e-6, errors
+    assert all(errors[1e-10][name] < errors[1e-8][name] / 10 for name in ME_OUTPUTS), errors
+
+
+def test_model_exchange_calls_and_their_phases(unzipped3):
+    """The continuous-time API through FMI 3.0's Model Exchange calls: the numbers of states and indicators,
+    the states read after initialization, a derivative that is the rate of its state, the calls of the
+    other mode refused with the phases allowed, and the event indicators read as the variables
+    indicator.<name> too."""
+    from fmpy.fmi3 import FMU3Model
+    md = read_model_description(str(unzipped3))
+    messages: list[str] = []
+    fmu = FMU3Model(guid=md.guid, unzipDirectory=str(unzipped3), modelIdentifier="CastorNative3")
+    fmu.instantiate(logMessage=lambda env, status, category, message: messages.append(message.decode()))
+    n, nz = len(CONTINUOUS_STATES), len(EVENT_INDICATORS)
+    slot = {s.name: k for k, s in enumerate(CONTINUOUS_STATES)}
+    try:
+        fmu.enterInitializationMode(startTime=0.0)
+        fmu.exitInitializationMode()                        # Model Exchange: in event mode now
+        assert fmu.getNumberOfContinuousStates() == n and fmu.getNumberOfEventIndicators() == nz
+        def read(call, size: int) -> list[float]:
+            values = (ctypes.c_double * size)()
+            call(values, size)
+            return list(values)
+
+        x = read(fmu.getContinuousStates, n)
+        dx = read(fmu.getContinuousStateDerivatives, n)
+        assert x[slot["delta_dot"]] == fmu.getFloat64([VR["delta_dot"]])[0]
+        assert dx[slot["delta"]] == x[slot["delta_dot"]]    # d(delta)/dt is the steer rate
+        assert read(fmu.getNominalsOfContinuousStates, n) == [s.nominal for s in CONTINUOUS_STATES]
+        z = read(fmu.getEventIndicators, nz)
+        assert fmu.getFloat64(list(EVENT_INDICATOR_REFERENCES)) == z
+        assert z[[i.name for i in EVENT_INDICATORS].index("normal_force")] > 0     # the wheel is on the ground
+        states = (ctypes.c_double * n)(*x)
+        with pytest.raises(FMICallException):
+            fmu.setContinuousStates(states, n)
+        assert messages[-1] == ("fmi3SetContinuousStates: setting the continuous states is illegal in state "
+                                "'event mode' (allowed in: continuous-time mode)")
+        assert fmu.updateDiscreteStates() == (False, False, False, False, False, 0.0)
+        fmu.enterContinuousTimeMode()
+        states[slot["delta"]] += 0.01
+        fmu.setTime(1e-3)
+        fmu.setContinuousStates(states, n)
+        assert fmu.getFloat64([VR["delta"], TIME_VALUE_REFERENCE]) == [states[slot["delta"]], 1e-3]
+        assert fmu.completedIntegratorStep() == (False, False)
+        flags = [ctypes.c_bool() for _ in range(3)]
+        last = ctypes.c_double()
+        with pytest.raises(FMICallException):
+            fmu.fmi3DoStep(fmu.component, 1e-3, 1e-3, True, *[ctypes.byref(f) for f in flags], ctypes.byref(last))
+        assert messages[-1].startswith("fmi3DoStep: a step is illegal in an instance of Model Exchange"), messages[-1]
+        with pytest.raises(FMICallException):
+            fmu.setFloat64([EVENT_INDICATOR_REFERENCES[0]], [1.0])
+        assert messages[-1] == (f"fmi3SetFloat64: variable 'indicator.{EVENT_INDICATORS[0].name}' (valueReference "
+                                f"{EVENT_INDICATOR_REFERENCES[0]}) is an event indicator, calculated: it cannot be set")
+        fmu.enterEventMode()
+        fmu.terminate()
+    finally:
+        fmu.freeInstance()

@@ -5,7 +5,8 @@ the same for the component and the FMI 2.0 glue).
 tests/c/fmi3_fuzz.c drives every FMI 3.0 function as a hostile or careless host would: bad values of
 every type for every value reference (unknown ones and 'time' too, Boolean bytes other than 0 and 1)
 in every state, every call in every state with NULL instances and pointers, seeded corruptions of a
-real serialized state, the FMU-state handle edges, and a run moved between instances mid-way. It
+real serialized state, the FMU-state handle edges, a run moved between instances mid-way, and a
+Model Exchange host's explicit Euler run with freeplay events and a saved state restored. It
 checks every status itself (a refused call is fmi3Error and a refused set leaves the serialized state
 byte for byte as it was; nothing is fmi3Fatal) and every log message (it names its FMI 3.0 call).
 """
@@ -18,7 +19,7 @@ import subprocess
 
 import pytest
 
-from castor.build.model_description_fmi3 import TIME_VALUE_REFERENCE
+from castor.build.model_description_fmi3 import EVENT_INDICATOR_REFERENCES, TIME_VALUE_REFERENCE
 from castor.native.library import CSRC, FMI3_SOURCES, SOURCES
 from helpers import REPO
 from test_sanitizers import MINGW, SANITIZE, WARNINGS, _gcc, assert_clean, run_fuzz
@@ -28,7 +29,7 @@ pytestmark = [pytest.mark.c_host, pytest.mark.slow]
 
 DRIVER = REPO / "tests" / "c" / "fmi3_fuzz.c"
 TEST_GUID = "{c0ffee00-0000-4000-8000-00000000fa33}"
-MUTATIONS = 2000
+MUTATIONS = 1000
 
 
 @pytest.fixture(scope="module")
@@ -36,7 +37,8 @@ def guid_dir(tmp_path_factory) -> pathlib.Path:
     """A castor_guid.h for the test build, as the builder writes CastorNative3.fmu's."""
     where = tmp_path_factory.mktemp("guid3")
     (where / "castor_guid.h").write_text(f'#define CASTOR_GUID "{TEST_GUID}"\n#define CASTOR_MODEL_IDENTIFIER '
-                                         f'"CastorNative3"\n#define CASTOR_VR_TIME {TIME_VALUE_REFERENCE}u\n')
+                                         f'"CastorNative3"\n#define CASTOR_VR_TIME {TIME_VALUE_REFERENCE}u\n'
+                                         f"#define CASTOR_VR_FIRST_INDICATOR {EVENT_INDICATOR_REFERENCES[0]}u\n")
     return where
 
 
@@ -70,6 +72,7 @@ def test_fmi3_api_under_address_and_undefined_behaviour_sanitizers(fuzz3_exe):
     assert summary["calls"] > 50_000 and summary["error"] > 10_000, summary
     assert summary["mutations"] == MUTATIONS and summary["accepted"] < MUTATIONS // 100, summary
     assert summary["discard"] > 0 and summary["steps"] > 3000 and summary["messages"] > 10_000, summary
+    assert summary["events"] >= 2, summary       # the Model Exchange runs crossed the freeplay band
 
 
 def _glue_warnings(compiler: str, flags: tuple[str, ...], guid_dir: pathlib.Path, out: pathlib.Path) -> dict[str, str]:

@@ -12,14 +12,17 @@
  *   (d) FMU-state edges: reuse of *FMUState, FreeFMUState's NULL, foreign and freed handles,
  *       serialization into small buffers;
  *   (e) a run with the tyre and freeplay, its state serialized mid-run, deserialized in another
- *       instance and run on there: the same numbers, bit for bit.
+ *       instance and run on there: the same numbers, bit for bit;
+ *   (f) Model Exchange: a host's explicit Euler run with freeplay events (indicators' sign changes
+ *       handled in event mode), an FMU state saved and restored mid-run, every call in both modes.
  *
  * Every refused call must return fmi3Error (never fmi3Fatal) and a refused set leaves the instance's
  * serialized state byte for byte as it was; every message must name the FMI 3.0 call it comes from
  * ("fmi3...: "). Prints "FAIL ..." lines and a last "summary ..." line; exit 0 when no check failed.
  *
  * It includes castor_fmi3.c (white box: the instance's component). Compile with the component's C
- * files and a castor_guid.h (CASTOR_GUID, CASTOR_MODEL_IDENTIFIER, CASTOR_VR_TIME) on the include path:
+ * files and a castor_guid.h (CASTOR_GUID, CASTOR_MODEL_IDENTIFIER, CASTOR_VR_TIME,
+ * CASTOR_VR_FIRST_INDICATOR) on the include path:
  *
  *   cc -std=c99 -g -fsanitize=address,undefined -I GUIDDIR -I CSRC tests/c/fmi3_fuzz.c CSRC/castor_*.c \
  *      CSRC/dop853.c -lm          (castor_fmi2.c and castor_fmi3.c excluded from the list)
@@ -34,7 +37,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-static unsigned long n_checks, n_failures, n_calls, n_messages, n_status[5], n_mutations, n_accepted, n_steps;
+static unsigned long n_checks, n_failures, n_calls, n_messages, n_status[5], n_mutations, n_accepted, n_steps, n_events;
 static char last_message[2 * CASTOR_MESSAGE_SIZE];
 
 static void failed(int line, const char *format, ...)
@@ -103,7 +106,8 @@ static uint64_t next_random(void)
 
 /* ------------------------------------------------------------------ instances and their states */
 
-enum { ST_INSTANTIATED, ST_INIT, ST_STEPPING, ST_FAILED, ST_TERMINATED, ST_ERROR, N_STATES };
+/* the component's phases (CASTOR_PHASE_ has the same numbers); the last two are Model Exchange's */
+enum { ST_INSTANTIATED, ST_INIT, ST_STEPPING, ST_FAILED, ST_TERMINATED, ST_ERROR, ST_EVENT, ST_CONTINUOUS, N_STATES };
 #define STEP 1e-3
 
 static fmi3Instance new_instance(void)
@@ -111,6 +115,14 @@ static fmi3Instance new_instance(void)
     fmi3Instance c = fmi3InstantiateCoSimulation("fuzz", CASTOR_GUID, NULL, fmi3False, fmi3True, fmi3False,
                                                  fmi3False, NULL, 0, &environment, logger, NULL);
     CHECK(c != NULL, "fmi3InstantiateCoSimulation returned NULL");
+    if (c == NULL) exit(3);
+    return c;
+}
+
+static fmi3Instance new_model(void)
+{
+    fmi3Instance c = fmi3InstantiateModelExchange("fuzz", CASTOR_GUID, NULL, fmi3False, fmi3True, &environment, logger);
+    CHECK(c != NULL, "fmi3InstantiateModelExchange returned NULL");
     if (c == NULL) exit(3);
     return c;
 }
@@ -140,8 +152,14 @@ static fmi3Status step(fmi3Instance c, double h)
 
 static fmi3Instance instance_in(int state)
 {
-    fmi3Instance c = new_instance();
+    fmi3Instance c = state >= ST_EVENT ? new_model() : new_instance();
     switch (state) {
+    case ST_EVENT:
+    case ST_CONTINUOUS:
+        S(fmi3EnterInitializationMode(c, fmi3False, 0.0, 0.0, fmi3False, 0.0));
+        S(fmi3ExitInitializationMode(c));
+        if (state == ST_CONTINUOUS) S(fmi3EnterContinuousTimeMode(c));
+        break;
     case ST_INSTANTIATED: break;
     case ST_INIT: S(fmi3EnterInitializationMode(c, fmi3False, 0.0, 0.0, fmi3False, 0.0)); break;
     case ST_STEPPING:
@@ -199,13 +217,16 @@ static const unsigned char BYTES[] = {0, 1, 2, 255};
 
 static void part_a(void)
 {
-    const fmi3ValueReference extra[] = {CASTOR_N_VARIABLES, CASTOR_N_VARIABLES + 1, CASTOR_VR_TIME,
-                                        CASTOR_VR_TIME - 1, CASTOR_VR_TIME + 1, UINT32_MAX};
+    const fmi3ValueReference extra[] = {CASTOR_VR_END_OF_STATES, CASTOR_VR_END_OF_STATES + 1, CASTOR_VR_TIME,
+                                        CASTOR_VR_TIME - 1, CASTOR_VR_FIRST_INDICATOR,
+                                        CASTOR_VR_FIRST_INDICATOR + CASTOR_N_EVENT_INDICATORS - 1,
+                                        CASTOR_VR_FIRST_INDICATOR + CASTOR_N_EVENT_INDICATORS, UINT32_MAX};
     for (int state = 0; state < N_STATES; ++state) {
         fmi3Instance c = instance_in(state);
-        const size_t n_refs = CASTOR_N_VARIABLES + sizeof(extra) / sizeof(extra[0]);
+        const size_t n_refs = CASTOR_VR_END_OF_STATES + sizeof(extra) / sizeof(extra[0]);
         for (size_t k = 0; k < n_refs; ++k) {
-            const fmi3ValueReference vr = k < CASTOR_N_VARIABLES ? (fmi3ValueReference)k : extra[k - CASTOR_N_VARIABLES];
+            const fmi3ValueReference vr = k < CASTOR_VR_END_OF_STATES ? (fmi3ValueReference)k
+                                                                       : extra[k - CASTOR_VR_END_OF_STATES];
             fmi3Float64 x = NAN;
             fmi3Int32 i = 0;
             fmi3Boolean b = fmi3False;
@@ -213,6 +234,7 @@ static void part_a(void)
             S(fmi3GetInt32(c, &vr, 1, &i, 1));
             S(fmi3GetBoolean(c, &vr, 1, &b, 1));
             if (got == fmi3OK) CHECK(!isnan(x) || state == ST_FAILED, "vr %u read NaN with OK", (unsigned)vr);
+            CHECK(got != fmi3Discard || state >= ST_EVENT, "a get of vr %u was discarded", (unsigned)vr);
             for (size_t j = 0; j < sizeof(REALS) / sizeof(REALS[0]) + sizeof(BYTES); ++j) {
                 size_t size = 0;
                 unsigned char *before = snapshot(c, &size);
@@ -236,7 +258,9 @@ static void part_a(void)
         fmi3ValueReference refs[100];
         fmi3Float64 xs[100];
         fmi3Boolean bs[100];
-        for (size_t k = 0; k < 100; ++k) refs[k] = k % 7 == 3 ? CASTOR_VR_TIME : (fmi3ValueReference)(k % CASTOR_N_VARIABLES);
+        for (size_t k = 0; k < 100; ++k)
+            refs[k] = k % 7 == 3 ? CASTOR_VR_TIME : k % 11 == 5 ? CASTOR_VR_FIRST_INDICATOR + (fmi3ValueReference)(k % 8)
+                      : (fmi3ValueReference)(k % CASTOR_VR_END_OF_STATES);
         S(fmi3GetFloat64(c, refs, 100, xs, 100));
         S(fmi3GetBoolean(c, refs, 100, bs, 100));
         const fmi3ValueReference booleans[20] = {CASTOR_VR_rigid_lateral, CASTOR_VR_rigid_lateral};
@@ -251,7 +275,7 @@ static void part_a(void)
         EXPECT(fmi3SetInt32(c, NULL, 3, NULL, 3), fmi3Error);
         EXPECT(fmi3GetBoolean(c, &one, 1, NULL, 1), fmi3Error);
         EXPECT(fmi3GetFloat64(c, NULL, 0, NULL, 0), fmi3OK);
-        EXPECT(fmi3SetBoolean(c, NULL, 0, NULL, 0), state <= ST_FAILED ? fmi3OK : fmi3Error);   /* the phases' rule */
+        EXPECT(fmi3SetBoolean(c, NULL, 0, NULL, 0), state <= ST_FAILED || state >= ST_EVENT ? fmi3OK : fmi3Error);   /* the phases' rule */
         /* the types the model has not: 0 references are OK, 1 is an error naming it */
         fmi3Float32 f32 = 0;
         fmi3Int8 i8 = 0;
@@ -260,8 +284,10 @@ static void part_a(void)
         size_t sizes[1] = {1};
         fmi3Binary binary = (fmi3Binary)"x";
         fmi3Clock clock = fmi3False;
-        for (size_t k = 0; k < 3; ++k) {
-            const fmi3ValueReference vr = k == 0 ? 0u : k == 1 ? (fmi3ValueReference)CASTOR_VR_TIME : UINT32_MAX;
+        for (size_t k = 0; k < 5; ++k) {
+            const fmi3ValueReference vr = k == 0 ? 0u : k == 1 ? (fmi3ValueReference)CASTOR_VR_TIME : k == 2 ? UINT32_MAX
+                                          : k == 3 ? (fmi3ValueReference)CASTOR_VR_FIRST_INDICATOR + 2u
+                                          : (fmi3ValueReference)CASTOR_VR_FIRST_STATE;
             EXPECT(fmi3GetFloat32(c, &vr, 1, &f32, 1), fmi3Error);
             EXPECT(fmi3SetInt8(c, &vr, 1, &i8, 1), fmi3Error);
             EXPECT(fmi3GetUInt64(c, &vr, 1, &u64, 1), fmi3Error);
@@ -288,22 +314,35 @@ static void every_call(fmi3Instance c)
     fmi3UInt64 u[2];
     fmi3DependencyKind kinds[2];
     S(fmi3SetDebugLogging(c, fmi3True, 0, NULL));
-    EXPECT(fmi3EnterEventMode(c), fmi3Error);
+    const int me = INSTANCE(c)->interface == MODEL_EXCHANGE;
+    double xs[CASTOR_N_CONTINUOUS_STATES] = {0}, zs[CASTOR_N_EVENT_INDICATORS];
+    /* Model Exchange's calls: errors in a co-simulation instance; in a Model Exchange one as its phase says */
+#define ME_CALL(call) do { if (me) S(call); else EXPECT(call, fmi3Error); } while (0)
+    ME_CALL(fmi3EnterEventMode(c));
+    ME_CALL(fmi3UpdateDiscreteStates(c, &a, &b, &d, &e, &f, &t));
+    ME_CALL(fmi3UpdateDiscreteStates(c, NULL, NULL, NULL, NULL, NULL, NULL));
+    ME_CALL(fmi3SetTime(c, 0.5));
+    ME_CALL(fmi3SetTime(c, NAN));
+    S(fmi3GetContinuousStates(c, xs, CASTOR_N_CONTINUOUS_STATES));      /* a terminated co-simulation's too */
+    S(fmi3GetContinuousStateDerivatives(c, xs, CASTOR_N_CONTINUOUS_STATES));
+    S(fmi3GetEventIndicators(c, zs, CASTOR_N_EVENT_INDICATORS));
+    ME_CALL(fmi3EnterContinuousTimeMode(c));
+    xs[0] = NAN;
+    ME_CALL(fmi3SetContinuousStates(c, xs, CASTOR_N_CONTINUOUS_STATES));
+    ME_CALL(fmi3CompletedIntegratorStep(c, fmi3True, &a, &b));
+    EXPECT(fmi3CompletedIntegratorStep(c, fmi3True, NULL, &b), fmi3Error);
     EXPECT(fmi3EnterStepMode(c), fmi3Error);
     EXPECT(fmi3EnterConfigurationMode(c), fmi3Error);
     EXPECT(fmi3ExitConfigurationMode(c), fmi3Error);
     EXPECT(fmi3EvaluateDiscreteStates(c), fmi3Error);
-    EXPECT(fmi3UpdateDiscreteStates(c, &a, &b, &d, &e, &f, &t), fmi3Error);
-    EXPECT(fmi3UpdateDiscreteStates(c, NULL, NULL, NULL, NULL, NULL, NULL), fmi3Error);
-    EXPECT(fmi3EnterContinuousTimeMode(c), fmi3Error);
-    EXPECT(fmi3CompletedIntegratorStep(c, fmi3True, &a, &b), fmi3Error);
-    EXPECT(fmi3SetTime(c, 0.5), fmi3Error);
-    EXPECT(fmi3SetContinuousStates(c, x, 4), fmi3Error);
+    EXPECT(fmi3SetContinuousStates(c, x, 4), fmi3Error);               /* the wrong counts and NULLs */
     EXPECT(fmi3GetContinuousStateDerivatives(c, x, 4), fmi3Error);
     EXPECT(fmi3GetEventIndicators(c, x, 4), fmi3Error);
-    EXPECT(fmi3GetContinuousStates(c, NULL, 4), fmi3Error);
+    EXPECT(fmi3GetContinuousStates(c, NULL, CASTOR_N_CONTINUOUS_STATES), fmi3Error);
     EXPECT(fmi3GetNominalsOfContinuousStates(c, x, 4), fmi3Error);
-    EXPECT(fmi3GetNumberOfEventIndicators(c, &n), fmi3Error);
+    EXPECT(fmi3GetNominalsOfContinuousStates(c, xs, CASTOR_N_CONTINUOUS_STATES), fmi3OK);
+    EXPECT(fmi3GetNumberOfEventIndicators(c, &n), fmi3OK);
+    CHECK(n == CASTOR_N_EVENT_INDICATORS, "%lu event indicators", (unsigned long)n);
     EXPECT(fmi3GetNumberOfContinuousStates(c, NULL), fmi3Error);
     EXPECT(fmi3GetOutputDerivatives(c, vr, 2, orders, x, 2), fmi3Error);
     EXPECT(fmi3GetDirectionalDerivative(c, vr, 2, vr, 2, x, 2, x + 2, 2), fmi3Error);
@@ -375,8 +414,10 @@ static void part_b(void)
           "a wrong token was instantiated");
     CHECK(fmi3InstantiateCoSimulation("x", CASTOR_GUID, NULL, 0, 0, fmi3True, 0, NULL, 0, &environment, logger,
                                       NULL) == NULL, "eventModeUsed was instantiated");
-    CHECK(fmi3InstantiateModelExchange("x", CASTOR_GUID, NULL, 0, 0, &environment, logger) == NULL,
-          "Model Exchange was instantiated");
+    CHECK(fmi3InstantiateModelExchange("x", "{wrong}", NULL, 0, 0, &environment, logger) == NULL,
+          "Model Exchange was instantiated with a wrong token");
+    CHECK(fmi3InstantiateModelExchange(NULL, CASTOR_GUID, NULL, 0, 0, &environment, logger) == NULL,
+          "Model Exchange was instantiated without a name");
     CHECK(fmi3InstantiateScheduledExecution("x", CASTOR_GUID, NULL, 0, 0, &environment, logger, NULL, NULL,
                                             NULL) == NULL, "scheduled execution was instantiated");
     /* a host's texts with directives go in as data */
@@ -513,6 +554,87 @@ static void part_e(void)
     fmi3FreeInstance(b);        /* with its live state s */
 }
 
+/* a host's explicit Euler over Model Exchange, with the event iteration at each indicator's sign change;
+ * returns the number of events */
+static int euler(fmi3Instance c, int n_steps, double h, double *trace)
+{
+    double x[CASTOR_N_CONTINUOUS_STATES], dx[CASTOR_N_CONTINUOUS_STATES], z[CASTOR_N_EVENT_INDICATORS],
+        before[CASTOR_N_EVENT_INDICATORS];
+    const fmi3ValueReference delta = CASTOR_VR_delta;
+    int events = 0;
+    S(fmi3GetEventIndicators(c, before, CASTOR_N_EVENT_INDICATORS));
+    for (int k = 0; k < n_steps; ++k) {
+        fmi3Boolean enter = fmi3False, terminate = fmi3False;
+        if (S(fmi3GetContinuousStates(c, x, CASTOR_N_CONTINUOUS_STATES)) != fmi3OK
+            || S(fmi3GetContinuousStateDerivatives(c, dx, CASTOR_N_CONTINUOUS_STATES)) != fmi3OK)
+            return -1;
+        for (int i = 0; i < CASTOR_N_CONTINUOUS_STATES; ++i) x[i] += h * dx[i];
+        S(fmi3SetTime(c, now(c) + h));
+        S(fmi3SetContinuousStates(c, x, CASTOR_N_CONTINUOUS_STATES));
+        S(fmi3CompletedIntegratorStep(c, fmi3True, &enter, &terminate));
+        CHECK(!enter && !terminate, "completedIntegratorStep asked for an event or the end");
+        S(fmi3GetEventIndicators(c, z, CASTOR_N_EVENT_INDICATORS));
+        int crossed = 0;
+        for (int i = 0; i < CASTOR_N_EVENT_INDICATORS; ++i) crossed |= (z[i] > 0) != (before[i] > 0);
+        if (crossed) {
+            fmi3Boolean again = fmi3True, stop, nominals, values, defined;
+            fmi3Float64 next;
+            ++events;
+            ++n_events;
+            EXPECT(fmi3EnterEventMode(c), fmi3OK);
+            for (int iteration = 0; again && iteration < 10; ++iteration)
+                EXPECT(fmi3UpdateDiscreteStates(c, &again, &stop, &nominals, &values, &defined, &next), fmi3OK);
+            CHECK(!again, "the event iteration did not end");
+            EXPECT(fmi3EnterContinuousTimeMode(c), fmi3OK);
+        }
+        memcpy(before, z, sizeof(z));
+        if (trace != NULL) S(fmi3GetFloat64(c, &delta, 1, &trace[k], 1));
+    }
+    return events;
+}
+
+static void part_f(void)
+{
+    enum { N = 400 };
+    static double first[N], second[N];
+    for (int state = ST_EVENT; state <= ST_CONTINUOUS; ++state) {
+        fmi3Instance c = instance_in(state);
+        every_call(c);
+        fmi3FreeInstance(c);
+    }
+    /* freeplay in the steer spring, and a steer rate that crosses the band's edges */
+    fmi3Instance c = new_model();
+    S(set_real(c, CASTOR_VR_K_steer, 2000.0));
+    S(set_real(c, CASTOR_VR_freeplay, 0.01));
+    S(set_real(c, CASTOR_VR_delta_dot_0, 1.0));
+    EXPECT(fmi3EnterInitializationMode(c, fmi3False, 0.0, 0.0, fmi3False, 0.0), fmi3OK);
+    EXPECT(fmi3ExitInitializationMode(c), fmi3OK);
+    fmi3Boolean again, stop, nominals, values, defined;
+    fmi3Float64 next;
+    EXPECT(fmi3UpdateDiscreteStates(c, &again, &stop, &nominals, &values, &defined, &next), fmi3OK);
+    EXPECT(fmi3EnterContinuousTimeMode(c), fmi3OK);
+    CHECK(euler(c, N, 1e-4, NULL) > 0, "no freeplay event in the first run");
+    size_t size = 0;
+    unsigned char *blob = snapshot(c, &size);
+    const int events = euler(c, N, 1e-4, first);
+    fmi3FMUState s = NULL;
+    EXPECT(fmi3DeserializeFMUState(c, blob, size, &s), fmi3OK);
+    EXPECT(fmi3SetFMUState(c, s), fmi3OK);
+    CHECK(euler(c, N, 1e-4, second) == events, "the restored run met other events");
+    CHECK(memcmp(first, second, sizeof(first)) == 0, "the restored Model Exchange run went another way");
+    /* an input set in continuous-time mode, then one in event mode (an impulse: the states jump) */
+    S(set_real(c, CASTOR_VR_v, 30.0));
+    CHECK(euler(c, 10, 1e-4, NULL) >= 0, "the run after an input change failed");
+    EXPECT(fmi3EnterEventMode(c), fmi3OK);
+    S(set_real(c, CASTOR_VR_v, 20.0));
+    EXPECT(fmi3UpdateDiscreteStates(c, &again, &stop, &nominals, &values, &defined, &next), fmi3OK);
+    CHECK(values, "a speed jump in event mode did not change the states' values");
+    EXPECT(fmi3EnterContinuousTimeMode(c), fmi3OK);
+    EXPECT(fmi3Terminate(c), fmi3OK);
+    free(blob);
+    fmi3FreeInstance(c);
+}
+
 int main(int argc, char **argv)
 {
     unsigned long mutations = 500;
@@ -525,8 +647,10 @@ int main(int argc, char **argv)
     part_c(mutations);
     part_d();
     part_e();
+    part_f();
     printf("summary checks=%lu failures=%lu calls=%lu messages=%lu ok=%lu error=%lu discard=%lu fatal=%lu "
-           "mutations=%lu accepted=%lu steps=%lu\n", n_checks, n_failures, n_calls, n_messages, n_status[fmi3OK],
-           n_status[fmi3Error], n_status[fmi3Discard], n_status[fmi3Fatal], n_mutations, n_accepted, n_steps);
+           "mutations=%lu accepted=%lu steps=%lu events=%lu\n", n_checks, n_failures, n_calls, n_messages,
+           n_status[fmi3OK], n_status[fmi3Error], n_status[fmi3Discard], n_status[fmi3Fatal], n_mutations, n_accepted,
+           n_steps, n_events);
     return n_failures == 0 ? 0 : 1;
 }

@@ -451,14 +451,15 @@ FMI3_PLATFORMS = {"linux64": "x86_64-linux", "win64": "x86_64-windows"}
 
 
 def build_native_fmu3(dest: str | pathlib.Path = DEFAULT_NATIVE3_PATH) -> pathlib.Path:
-    """Build CastorNative3.fmu at ``dest``: the FMI 3.0 co-simulation FMU of the same component, through
-    its FMI 3.0 glue (castor_fmi3.c), with the FMI 2.0 FMU's variables, value references, units, ranges
-    and start values (`castor.build.model_description_fmi3`). Binaries for ``x86_64-linux`` and, with
+    """Build CastorNative3.fmu at ``dest``: the FMI 3.0 FMU (Model Exchange and co-simulation) of the same
+    component, through its FMI 3.0 glue (castor_fmi3.c), with the FMI 2.0 FMU's variables, value references,
+    units, ranges and start values (`castor.build.model_description_fmi3`). Binaries for ``x86_64-linux`` and, with
     mingw-w64, ``x86_64-windows`` (the toolchain of `native_targets`), and ``sources/`` with its
     ``buildDescription.xml``; reproducible like CastorNative.fmu. A missing platform compiler leaves
     that platform out, with a NativePlatformWarning."""
     from castor.native.library import CSRC, FMI3_HEADERS, FMI3_SOURCES, HEADERS, SOURCES
-    from .model_description_fmi3 import TIME_VALUE_REFERENCE, castor_build_description, castor_model_description_fmi3
+    from .model_description_fmi3 import (EVENT_INDICATOR_REFERENCES, TIME_VALUE_REFERENCE, castor_build_description,
+                                         castor_model_description_fmi3)
     dest = _check_dest(dest)
     sources = {f"sources/{name}": (CSRC / name).read_bytes() for name in (*SOURCES, *FMI3_SOURCES, *HEADERS,
                                                                          *FMI3_HEADERS)}
@@ -477,7 +478,8 @@ def build_native_fmu3(dest: str | pathlib.Path = DEFAULT_NATIVE3_PATH) -> pathli
         header = (f"/* the instantiation token, model identifier and value reference of 'time' of this build of "
                   f"CastorNative3.fmu (castor.build.builder) */\n#define CASTOR_GUID \"{guid}\"\n"
                   f"#define CASTOR_MODEL_IDENTIFIER \"{NATIVE3_IDENTIFIER}\"\n"
-                  f"#define CASTOR_VR_TIME {TIME_VALUE_REFERENCE}u\n").encode()
+                  f"#define CASTOR_VR_TIME {TIME_VALUE_REFERENCE}u\n"
+                  f"#define CASTOR_VR_FIRST_INDICATOR {EVENT_INDICATOR_REFERENCES[0]}u\n").encode()
         compiled = {**sources, f"sources/{GUID_HEADER}": header}
         extra = {f"sources/{GUID_HEADER}": header}
         for folder, (compiler, flags, name) in targets.items():

@@ -1,4 +1,4 @@
-"""CastorNative3.fmu's FMI 3.0 model description and build description, from the same catalogue as FMI 2.0's.
+"""CastorNative3.fmu's FMI 3.0 model description and build description, from the same tables as FMI 2.0's.
 
 `castor_model_description_fmi3` is the sibling of
 `castor.build.model_description.castor_model_description`: it walks the same variable table
@@ -13,7 +13,13 @@ and writes them as FMI 3.0 declares them:
   only): an Integer or Boolean input or output is ``discrete``;
 - FMI 3.0 requires one independent variable: ``time`` (unit s) at `TIME_VALUE_REFERENCE`, outside
   the catalogue's references (the binary answers it in its glue, castor_fmi3.c);
-- the ModelStructure names value references, not indices (``<Output>``, ``<InitialUnknown>``);
+- Model Exchange's continuous states ``state.<slot>`` and their derivatives ``der(state.<slot>)`` are
+  castor.spec.continuous's slots at the FMI 2.0 FMU's value references (after the catalogue's), the
+  event indicators its indicators; FMI 3.0 declares an event indicator as a variable
+  (``indicator.<name>``, unit of its switching function), at `EVENT_INDICATOR_REFERENCES` after
+  ``time`` (the glue computes them);
+- the ModelStructure names value references, not indices (``<Output>``,
+  ``<ContinuousStateDerivative>``, ``<InitialUnknown>``, ``<EventIndicator>``);
 - the C sources are listed in ``sources/buildDescription.xml`` (`castor_build_description`), not in
   the model description.
 """
@@ -23,16 +29,21 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 
+from castor.spec.continuous import CONTINUOUS_STATES, EVENT_INDICATORS, derivative_name, state_name
 from castor.spec.defaults import DEFAULT_EXPERIMENT
 
 from .model_description import LOG_CATEGORIES, MODEL_DESCRIPTION, UNITS, _real_text
 
-__all__ = ["FMI3_TYPES", "TIME_VALUE_REFERENCE", "castor_model_description_fmi3", "castor_build_description"]
+__all__ = ["FMI3_TYPES", "TIME_VALUE_REFERENCE", "EVENT_INDICATOR_REFERENCES", "INDICATOR_PREFIX",
+           "castor_model_description_fmi3", "castor_build_description"]
 
 # the catalogue's kinds as FMI 3.0 types
 FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
 # the independent variable's value reference: far outside the catalogue's (0, 1, ...) and whatever is added to it
 TIME_VALUE_REFERENCE = 1_000_000
+# the event indicators' variables, in castor.spec.continuous's order, right after 'time' (the glue's references)
+EVENT_INDICATOR_REFERENCES = tuple(TIME_VALUE_REFERENCE + 1 + k for k in range(len(EVENT_INDICATORS)))
+INDICATOR_PREFIX = "indicator."
 
 
 def _variability(variable) -> str:
@@ -51,7 +62,8 @@ def _dependencies(element: ET.Element, references: Sequence[int]) -> None:
 
 def castor_model_description_fmi3(model_identifier: str, token: str, structure: dict, version: str,
                                   generation_tool: str = "castor-shimmy", generation_date: str | None = None) -> str:
-    """The FMI 3.0 modelDescription.xml of CastorNative3.fmu (co-simulation), from the catalogue.
+    """The FMI 3.0 modelDescription.xml of CastorNative3.fmu (Model Exchange and co-simulation), from the
+    catalogue and castor.spec.continuous.
 
     ``token``: the instantiationToken (the build's GUID). ``structure``: {"outputs": {output:
     [inputs it depends on directly]}, "initial": {initial unknown: [parameters and inputs]}}, as
@@ -64,13 +76,17 @@ def castor_model_description_fmi3(model_identifier: str, token: str, structure: 
     if generation_date:
         attributes["generationDateAndTime"] = generation_date
     root = ET.Element("fmiModelDescription", attributes)
+    common = {"modelIdentifier": model_identifier, "needsExecutionTool": "false",
+              "canBeInstantiatedOnlyOncePerProcess": "false", "canGetAndSetFMUState": "true",
+              "canSerializeFMUState": "true", "providesDirectionalDerivatives": "false"}
+    ET.SubElement(root, "ModelExchange", {**common, "needsCompletedIntegratorStep": "true",
+                                          "providesEvaluateDiscreteStates": "false"})
     ET.SubElement(root, "CoSimulation", {
-        "modelIdentifier": model_identifier, "needsExecutionTool": "false",
-        "canBeInstantiatedOnlyOncePerProcess": "false", "canGetAndSetFMUState": "true",
-        "canSerializeFMUState": "true", "providesDirectionalDerivatives": "false",
-        "canHandleVariableCommunicationStepSize": "true", "maxOutputDerivativeOrder": "0",
+        **common, "canHandleVariableCommunicationStepSize": "true", "maxOutputDerivativeOrder": "0",
         "providesIntermediateUpdate": "false", "mightReturnEarlyFromDoStep": "false", "hasEventMode": "false"})
-    used = sorted({"s"} | {v.unit for v in CATALOGUE if v.kind == "Real" and v.unit in UNITS})
+    used = sorted({"s"} | {v.unit for v in CATALOGUE if v.kind == "Real" and v.unit in UNITS}
+                  | {u for slot in CONTINUOUS_STATES for u in (slot.unit, slot.derivative_unit)}
+                  | {i.unit for i in EVENT_INDICATORS if i.unit in UNITS})
     unknown = sorted({v.unit for v in CATALOGUE
                       if v.kind == "Real" and v.unit not in UNITS and v.unit not in ("-", "1")})
     if unknown:
@@ -104,17 +120,47 @@ def castor_model_description_fmi3(model_identifier: str, token: str, structure: 
             for key, bound in (("min", v.low), ("max", v.high)):
                 if bound is not None:
                     typed.set(key, str(int(bound)) if v.is_integer else _real_text(bound))
+    n_catalogue, n_states = len(CATALOGUE), len(CONTINUOUS_STATES)
+    states = [n_catalogue + k for k in range(n_states)]                  # the FMI 2.0 FMU's references
+    derivatives = [n_catalogue + n_states + k for k in range(n_states)]
+    for k, slot in enumerate(CONTINUOUS_STATES):
+        ET.SubElement(variables, "Float64", {
+            "name": state_name(slot), "valueReference": str(states[k]),
+            "description": f"continuous state: {slot.description}", "causality": "local",
+            "variability": "continuous", "initial": "calculated", "unit": slot.unit,
+            "nominal": _real_text(slot.nominal)})
+    for k, slot in enumerate(CONTINUOUS_STATES):
+        ET.SubElement(variables, "Float64", {
+            "name": derivative_name(slot), "valueReference": str(derivatives[k]),
+            "description": f"time derivative of {state_name(slot)} (0 while the slot is inactive)",
+            "causality": "local", "variability": "continuous", "initial": "calculated",
+            "unit": slot.derivative_unit, "derivative": str(states[k])})
+    for vr, indicator in zip(EVENT_INDICATOR_REFERENCES, EVENT_INDICATORS):
+        typed = ET.SubElement(variables, "Float64", {
+            "name": INDICATOR_PREFIX + indicator.name, "valueReference": str(vr),
+            "description": f"event indicator: {indicator.description}", "causality": "local",
+            "variability": "continuous", "initial": "calculated"})
+        if indicator.unit in UNITS:
+            typed.set("unit", indicator.unit)
     reference = {v.name: vr for vr, v in enumerate(CATALOGUE)}
     model_structure = ET.SubElement(root, "ModelStructure")
     for v in CATALOGUE:
         if v.causality == "output":
             _dependencies(ET.SubElement(model_structure, "Output", {"valueReference": str(reference[v.name])}),
                           [reference[d] for d in structure["outputs"][v.name]])
+    # without a dependencies list: each depends on every state and input (which states are active depends on
+    # the parameters), as FMI 2.0's <Derivatives> say
+    for vr in derivatives:
+        ET.SubElement(model_structure, "ContinuousStateDerivative", {"valueReference": str(vr)})
     for v in CATALOGUE:
         if v.causality in ("output", "calculatedParameter"):
             _dependencies(ET.SubElement(model_structure, "InitialUnknown",
                                         {"valueReference": str(reference[v.name])}),
                           [reference[d] for d in structure["initial"][v.name]])
+    for vr in (*states, *derivatives):      # calculated from every parameter and input
+        ET.SubElement(model_structure, "InitialUnknown", {"valueReference": str(vr)})
+    for vr in EVENT_INDICATOR_REFERENCES:
+        ET.SubElement(model_structure, "EventIndicator", {"valueReference": str(vr)})
     ET.indent(root)
     return ET.tostring(root, encoding="unicode", xml_declaration=True)
 

@@ -2,8 +2,9 @@
  *
  * Glue only, as castor_fmi2.c is for FMI 2.0: this file maps FMI 3.0 calls onto the component,
  * which knows no FMI version, and keeps what FMI 3.0 asks of the binary itself: the instance and
- * its callback, the instantiation token, the interface it was instantiated for, the independent
- * variable `time` (a value reference outside the component's, CASTOR_VR_TIME of castor_guid.h), the
+ * its callback, the instantiation token, the interface it was instantiated for, the variables FMI 3.0
+ * has and FMI 2.0 has not: the independent variable `time` and the event indicators (value references
+ * outside the component's: CASTOR_VR_TIME and CASTOR_VR_FIRST_INDICATOR + k of castor_guid.h), the
  * FMU states as handles owned by their instance (a freed or foreign handle is refused, never
  * dereferenced), and log messages prefixed with the FMI call they come from. FMI 3.0's logger takes
  * the message as plain text (no format, no varargs), so no escaping is needed; the component never
@@ -11,8 +12,10 @@
  *
  * The variables keep the FMI 2.0 FMU's value references, units, ranges and start values; their
  * types map fmi2Real -> Float64, fmi2Integer -> Int32, fmi2Boolean -> Boolean (docs/fmu_interface.md,
- * "FMI 3.0"). The other FMI 3.0 types, clocks, configuration mode, event mode in co-simulation,
- * early return and scheduled execution are refused with a message.
+ * "FMI 3.0"). Model Exchange maps onto the component's continuous-time API (castor_continuous.c): the
+ * continuous states are castor.spec.continuous's slots, as in FMI 2.0. The other FMI 3.0 types,
+ * clocks, configuration mode, event mode in co-simulation, early return and scheduled execution are
+ * refused with a message.
  */
 #define CASTOR_COMPONENT_INTERNAL   /* castor_log, castor_call_allowed, CASTOR_VARIABLES */
 #include <stdint.h>
@@ -28,9 +31,15 @@
 #ifndef CASTOR_VR_TIME
 #error "castor_guid.h must define CASTOR_VR_TIME, the value reference of 'time' (castor.build.builder writes it)"
 #endif
-#if CASTOR_VR_TIME < CASTOR_N_VARIABLES
-#error "CASTOR_VR_TIME must lie outside the component's value references"
+#ifndef CASTOR_VR_FIRST_INDICATOR
+#error "castor_guid.h must define CASTOR_VR_FIRST_INDICATOR, the event indicators' first value reference"
 #endif
+#if CASTOR_VR_TIME < CASTOR_VR_END_OF_STATES || CASTOR_VR_FIRST_INDICATOR <= CASTOR_VR_TIME
+#error "CASTOR_VR_TIME and the event indicators must lie after the component's value references"
+#endif
+/* the glue's variables: 'time' and the event indicators */
+#define IS_INDICATOR(vr) ((vr) >= CASTOR_VR_FIRST_INDICATOR && (vr) - CASTOR_VR_FIRST_INDICATOR < CASTOR_N_EVENT_INDICATORS)
+#define IS_GLUE_REFERENCE(vr) ((vr) == CASTOR_VR_TIME || IS_INDICATOR(vr))
 
 /* the component takes value references as unsigned and Integers as int: the same sizes as FMI 3.0's */
 typedef char vr_is_unsigned[sizeof(fmi3ValueReference) == sizeof(unsigned) ? 1 : -1];
@@ -117,6 +126,9 @@ static instance *instantiate(const char *call, int interface, fmi3String instanc
         return NULL;
     }
     castor_component_set_debug_logging(inst->component, loggingOn);
+    /* the model description declares the state variables to both interfaces */
+    castor_component_set_interface(inst->component, interface == MODEL_EXCHANGE ? CASTOR_INTERFACE_MODEL_EXCHANGE
+                                   : CASTOR_INTERFACE_CO_SIMULATION, 1);
     /* the host's own texts go in as %s arguments, never as a format */
     castor_log(inst->component, CASTOR_STATUS_OK, "instance '%s' of " CASTOR_MODEL_IDENTIFIER " %s, resources at "
                "%s (not read)", instanceName, CASTOR_GUID, resourcePath != NULL ? resourcePath : "NULL");
@@ -151,10 +163,9 @@ fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String in
                                           fmi3InstanceEnvironment instanceEnvironment,
                                           fmi3LogMessageCallback logMessage)
 {
-    (void)instanceName; (void)instantiationToken; (void)resourcePath; (void)visible; (void)loggingOn;
-    early_log(logMessage, instanceEnvironment, "fmi3InstantiateModelExchange: " CASTOR_MODEL_IDENTIFIER
-              " provides co-simulation only");
-    return NULL;
+    (void)visible;
+    return instantiate("fmi3InstantiateModelExchange", MODEL_EXCHANGE, instanceName, instantiationToken,
+                       resourcePath, loggingOn, instanceEnvironment, logMessage);
 }
 
 fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3String instantiationToken,
@@ -229,7 +240,7 @@ fmi3Status fmi3ExitInitializationMode(fmi3Instance c)
 fmi3Status fmi3EnterEventMode(fmi3Instance c)
 {
     REQUIRE(c, "fmi3EnterEventMode");
-    return refuse(c, "a co-simulation instance of " CASTOR_MODEL_IDENTIFIER " has no event mode");
+    return (fmi3Status)castor_enter_event_mode(COMPONENT(c));
 }
 
 fmi3Status fmi3Terminate(fmi3Instance c)
@@ -266,21 +277,31 @@ static int counts_agree(fmi3Instance c, size_t nvr, size_t nvalues, const void *
 /* the model's time: the start time until it runs, then the time of its last good step */
 static double model_time(fmi3Instance c) { return castor_last_successful_time(COMPONENT(c)); }
 
-static size_t time_references(const fmi3ValueReference vr[], size_t n)
+static size_t glue_references(const fmi3ValueReference vr[], size_t n, int *indicators)
 {
     size_t k = 0;
-    for (size_t i = 0; i < n; ++i) k += vr[i] == CASTOR_VR_TIME;
+    *indicators = 0;
+    for (size_t i = 0; i < n; ++i) {
+        k += IS_GLUE_REFERENCE(vr[i]);
+        *indicators |= IS_INDICATOR(vr[i]);
+    }
     return k;
 }
 
 fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 values[],
                           size_t nValues)
 {
+    double z[CASTOR_N_EVENT_INDICATORS] = {0.0};
+    int indicators;
     REQUIRE(c, "fmi3GetFloat64");
     if (!counts_agree(c, nvr, nValues, vr, values)) return fmi3Error;
-    const size_t k = time_references(vr, nvr);
+    const size_t k = glue_references(vr, nvr, &indicators);
     if (k == 0) return (fmi3Status)castor_get_real(COMPONENT(c), vr, nvr, values);
-    /* 'time' is the glue's: the others are the component's, gathered in one call */
+    if (indicators) {
+        const int status = castor_get_event_indicators(COMPONENT(c), z, CASTOR_N_EVENT_INDICATORS);
+        if (status != CASTOR_STATUS_OK) return (fmi3Status)status;
+    }
+    /* the glue's variables are the glue's: the others are the component's, gathered in one call */
     const size_t m = nvr - k;
     unsigned *refs = (unsigned *)malloc((m > 0 ? m : 1) * sizeof(unsigned));
     double *x = (double *)malloc((m > 0 ? m : 1) * sizeof(double));
@@ -289,10 +310,12 @@ fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t 
         castor_log(COMPONENT(c), CASTOR_STATUS_ERROR, "out of memory for %lu values", (unsigned long)nvr);
     } else {
         for (size_t i = 0, j = 0; i < nvr; ++i)
-            if (vr[i] != CASTOR_VR_TIME) refs[j++] = vr[i];
+            if (!IS_GLUE_REFERENCE(vr[i])) refs[j++] = vr[i];
         status = castor_get_real(COMPONENT(c), refs, m, x);
         if (status == CASTOR_STATUS_OK)
-            for (size_t i = 0, j = 0; i < nvr; ++i) values[i] = vr[i] == CASTOR_VR_TIME ? model_time(c) : x[j++];
+            for (size_t i = 0, j = 0; i < nvr; ++i)
+                values[i] = vr[i] == CASTOR_VR_TIME ? model_time(c)
+                            : IS_INDICATOR(vr[i]) ? z[vr[i] - CASTOR_VR_FIRST_INDICATOR] : x[j++];
     }
     free(refs);
     free(x);
@@ -304,10 +327,18 @@ fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t 
 {
     REQUIRE(c, "fmi3SetFloat64");
     if (!counts_agree(c, nvr, nValues, vr, values)) return fmi3Error;
-    if (time_references(vr, nvr) > 0) {
-        castor_log(COMPONENT(c), CASTOR_STATUS_ERROR, "variable 'time' (valueReference %u) is the independent "
-                   "variable: it cannot be set", (unsigned)CASTOR_VR_TIME);
-        return fmi3Error;
+    for (size_t i = 0; i < nvr; ++i) {
+        if (vr[i] == CASTOR_VR_TIME) {
+            castor_log(COMPONENT(c), CASTOR_STATUS_ERROR, "variable 'time' (valueReference %u) is the independent "
+                       "variable: it cannot be set", (unsigned)vr[i]);
+            return fmi3Error;
+        }
+        if (IS_INDICATOR(vr[i])) {
+            castor_log(COMPONENT(c), CASTOR_STATUS_ERROR, "variable 'indicator.%s' (valueReference %u) is an event "
+                       "indicator, calculated: it cannot be set",
+                       CASTOR_EVENT_INDICATOR_NAMES[vr[i] - CASTOR_VR_FIRST_INDICATOR], (unsigned)vr[i]);
+            return fmi3Error;
+        }
     }
     return (fmi3Status)castor_set_real(COMPONENT(c), vr, nvr, values);
 }
@@ -376,10 +407,12 @@ static fmi3Status no_such_type(fmi3Instance c, const char *call, const char *typ
     REQUIRE(c, call);
     if (nvr == 0) return fmi3OK;
     if (vr == NULL) return refuse(c, "valueReferences is NULL");
-    if (vr[0] == CASTOR_VR_TIME)
-        castor_log(COMPONENT(c), CASTOR_STATUS_ERROR, "variable 'time' (valueReference %u) is a Float64, not a %s "
-                   "(" CASTOR_MODEL_IDENTIFIER " has no %s variable)", (unsigned)vr[0], type, type);
-    else if (vr[0] < CASTOR_N_VARIABLES)
+    if (IS_GLUE_REFERENCE(vr[0]))
+        castor_log(COMPONENT(c), CASTOR_STATUS_ERROR, "variable '%s%s' (valueReference %u) is a Float64, not a %s "
+                   "(" CASTOR_MODEL_IDENTIFIER " has no %s variable)", vr[0] == CASTOR_VR_TIME ? "time" : "indicator.",
+                   vr[0] == CASTOR_VR_TIME ? "" : CASTOR_EVENT_INDICATOR_NAMES[vr[0] - CASTOR_VR_FIRST_INDICATOR],
+                   (unsigned)vr[0], type, type);
+    else if (vr[0] < CASTOR_N_VARIABLES)     /* the state variables are Float64s: the component names them */
         castor_log(COMPONENT(c), CASTOR_STATUS_ERROR, "variable '%s' (valueReference %u) is a %s, not a %s ("
                    CASTOR_MODEL_IDENTIFIER " has no %s variable)", CASTOR_VARIABLES[vr[0]].name, (unsigned)vr[0],
                    TYPE_NAMES[CASTOR_VARIABLES[vr[0]].kind], type, type);
@@ -574,7 +607,6 @@ fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 currentCommunicationPoint, fmi
 {
     (void)noSetFMUStatePriorToCurrentPoint;
     REQUIRE(c, "fmi3DoStep");
-    if (INSTANCE(c)->interface != CO_SIMULATION) return refuse(c, "a Model Exchange instance takes no steps");
     if (eventHandlingNeeded == NULL || terminateSimulation == NULL || earlyReturn == NULL
         || lastSuccessfulTime == NULL)
         return refuse(c, "eventHandlingNeeded, terminateSimulation, earlyReturn and lastSuccessfulTime must not be "
@@ -727,75 +759,100 @@ fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance c)
                        " (providesEvaluateDiscreteStates=\"false\")");
 }
 
-/* ------------------------------------------------------------------ Model Exchange (not provided yet) */
+/* ------------------------------------------------------------------ Model Exchange */
 
-#define NO_MODEL_EXCHANGE "a co-simulation instance has no Model Exchange calls"
+static fmi3Boolean *nonnull(fmi3Boolean *p, fmi3Boolean *spare) { return p != NULL ? p : spare; }
+
 fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *discreteStatesNeedUpdate,
                                     fmi3Boolean *terminateSimulation, fmi3Boolean *nominalsOfContinuousStatesChanged,
                                     fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined,
                                     fmi3Float64 *nextEventTime)
 {
-    (void)discreteStatesNeedUpdate; (void)terminateSimulation; (void)nominalsOfContinuousStatesChanged;
-    (void)valuesOfContinuousStatesChanged; (void)nextEventTimeDefined; (void)nextEventTime;
-    return unsupported(c, "fmi3UpdateDiscreteStates", NO_MODEL_EXCHANGE);
+    castor_event_info info;
+    fmi3Boolean spare;
+    REQUIRE(c, "fmi3UpdateDiscreteStates");
+    memset(&info, 0, sizeof(info));
+    const int status = castor_new_discrete_states(COMPONENT(c), &info);
+    if (status > CASTOR_STATUS_WARNING) return (fmi3Status)status;
+    /* a host may leave out what it does not read */
+    *nonnull(discreteStatesNeedUpdate, &spare) = info.new_discrete_states_needed != 0;
+    *nonnull(terminateSimulation, &spare) = info.terminate_simulation != 0;
+    *nonnull(nominalsOfContinuousStatesChanged, &spare) = info.nominals_changed != 0;
+    *nonnull(valuesOfContinuousStatesChanged, &spare) = info.values_changed != 0;
+    *nonnull(nextEventTimeDefined, &spare) = info.next_event_time_defined != 0;
+    if (nextEventTime != NULL) *nextEventTime = info.next_event_time_defined ? info.next_event_time : 0.0;
+    return (fmi3Status)status;
 }
 
 fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance c)
 {
-    return unsupported(c, "fmi3EnterContinuousTimeMode", NO_MODEL_EXCHANGE);
+    REQUIRE(c, "fmi3EnterContinuousTimeMode");
+    return (fmi3Status)castor_enter_continuous_time_mode(COMPONENT(c));
 }
 
 fmi3Status fmi3CompletedIntegratorStep(fmi3Instance c, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
                                        fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation)
 {
-    (void)noSetFMUStatePriorToCurrentPoint; (void)enterEventMode; (void)terminateSimulation;
-    return unsupported(c, "fmi3CompletedIntegratorStep", NO_MODEL_EXCHANGE);
+    int enter = 0, terminate = 0;
+    (void)noSetFMUStatePriorToCurrentPoint;
+    REQUIRE(c, "fmi3CompletedIntegratorStep");
+    if (enterEventMode == NULL || terminateSimulation == NULL)
+        return refuse(c, "enterEventMode or terminateSimulation is NULL");
+    const int status = castor_completed_integrator_step(COMPONENT(c), &enter, &terminate);
+    *enterEventMode = enter != 0;
+    *terminateSimulation = terminate != 0;
+    return (fmi3Status)status;
 }
 
 fmi3Status fmi3SetTime(fmi3Instance c, fmi3Float64 time)
 {
-    (void)time;
-    return unsupported(c, "fmi3SetTime", NO_MODEL_EXCHANGE);
+    REQUIRE(c, "fmi3SetTime");
+    return (fmi3Status)castor_set_time(COMPONENT(c), time);
 }
 
 fmi3Status fmi3SetContinuousStates(fmi3Instance c, const fmi3Float64 continuousStates[], size_t nContinuousStates)
 {
-    (void)continuousStates; (void)nContinuousStates;
-    return unsupported(c, "fmi3SetContinuousStates", NO_MODEL_EXCHANGE);
+    REQUIRE(c, "fmi3SetContinuousStates");
+    return (fmi3Status)castor_set_continuous_states(COMPONENT(c), continuousStates, nContinuousStates);
 }
 
 fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance c, fmi3Float64 derivatives[], size_t nContinuousStates)
 {
-    (void)derivatives; (void)nContinuousStates;
-    return unsupported(c, "fmi3GetContinuousStateDerivatives", NO_MODEL_EXCHANGE);
+    REQUIRE(c, "fmi3GetContinuousStateDerivatives");
+    return (fmi3Status)castor_get_derivatives(COMPONENT(c), derivatives, nContinuousStates);
 }
 
 fmi3Status fmi3GetEventIndicators(fmi3Instance c, fmi3Float64 eventIndicators[], size_t nEventIndicators)
 {
-    (void)eventIndicators; (void)nEventIndicators;
-    return unsupported(c, "fmi3GetEventIndicators", NO_MODEL_EXCHANGE);
+    REQUIRE(c, "fmi3GetEventIndicators");
+    return (fmi3Status)castor_get_event_indicators(COMPONENT(c), eventIndicators, nEventIndicators);
 }
 
 fmi3Status fmi3GetContinuousStates(fmi3Instance c, fmi3Float64 continuousStates[], size_t nContinuousStates)
 {
-    (void)continuousStates; (void)nContinuousStates;
-    return unsupported(c, "fmi3GetContinuousStates", NO_MODEL_EXCHANGE);
+    REQUIRE(c, "fmi3GetContinuousStates");
+    return (fmi3Status)castor_get_continuous_states(COMPONENT(c), continuousStates, nContinuousStates);
 }
 
 fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance c, fmi3Float64 nominals[], size_t nContinuousStates)
 {
-    (void)nominals; (void)nContinuousStates;
-    return unsupported(c, "fmi3GetNominalsOfContinuousStates", NO_MODEL_EXCHANGE);
+    REQUIRE(c, "fmi3GetNominalsOfContinuousStates");
+    return (fmi3Status)castor_get_nominal_states(COMPONENT(c), nominals, nContinuousStates);
 }
 
+/* the numbers the model description declares (the same in every phase) */
 fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance c, size_t *nEventIndicators)
 {
-    (void)nEventIndicators;
-    return unsupported(c, "fmi3GetNumberOfEventIndicators", NO_MODEL_EXCHANGE);
+    REQUIRE(c, "fmi3GetNumberOfEventIndicators");
+    if (nEventIndicators == NULL) return refuse(c, "nEventIndicators is NULL");
+    *nEventIndicators = CASTOR_N_EVENT_INDICATORS;
+    return fmi3OK;
 }
 
 fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance c, size_t *nContinuousStates)
 {
-    (void)nContinuousStates;
-    return unsupported(c, "fmi3GetNumberOfContinuousStates", NO_MODEL_EXCHANGE);
+    REQUIRE(c, "fmi3GetNumberOfContinuousStates");
+    if (nContinuousStates == NULL) return refuse(c, "nContinuousStates is NULL");
+    *nContinuousStates = CASTOR_N_CONTINUOUS_STATES;
+    return fmi3OK;
 }
