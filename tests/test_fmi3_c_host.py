@@ -1,6 +1,7 @@
 """CastorNative3.fmu in a plain FMI 3.0 C host (tests/c/fmi3_host.c: dlopen, the standard's headers,
-nothing else) with an empty environment (env -i) and under valgrind; its numbers are the FMI 2.0
-FMU's in the FMI 2.0 host (examples/c_host/fmu_host.c), bit for bit."""
+nothing else) with an empty environment (env -i) and under valgrind, in co-simulation and Model
+Exchange (the host's own Runge-Kutta integrator); its co-simulation numbers are the FMI 2.0 FMU's in
+the FMI 2.0 host (examples/c_host/fmu_host.c), bit for bit."""
 
 from __future__ import annotations
 
@@ -68,26 +69,60 @@ def test_fmi3_in_a_c_host_with_an_empty_environment_equals_fmi2(hosts, dirs):
     assert np.array_equal(again, rows)
 
 
-def test_fmi3_under_valgrind_has_no_errors_and_no_leaks(hosts, dirs):
-    """Memcheck over the whole life cycle, the FMU-state round trip included (empty environment): exit 0,
-    "ERROR SUMMARY: 0 errors", 0 bytes definitely lost, the same numbers as without valgrind."""
+def test_fmi3_model_exchange_in_a_c_host_agrees_with_co_simulation(hosts, dirs):
+    """The Fig. 4 case through Model Exchange under env -i, the host integrating with the classical
+    Runge-Kutta method at 2 and 4 steps per millisecond: exit 0, nothing logged, and its distance to the
+    co-simulation run (DOP853 inside the FMU) is RK4's error: below 1e-7 of each signal's largest
+    magnitude at 4 steps (measured 3e-9) and more than 8x smaller than at 2 (fourth order: 16x; measured
+    12x, the co-simulation run's own error a floor)."""
+    (host3, _), (three, _) = hosts, dirs
+    outputs = ("delta", "F_A_y")
+    cs, _ = parse_rows(run_empty_env(host3, three, *FIG4, ",".join(outputs)).stdout)
+    errors = []
+    for per_interval in (2, 4):
+        proc = run_empty_env(host3, three, *FIG4, ",".join(outputs), f"me={per_interval}")
+        rows, end = parse_rows(proc.stdout)
+        assert proc.returncode == 0 and end == "end ok t=1.000000000" and proc.stderr == "", proc.stderr[-2000:]
+        assert rows.shape == cs.shape == (1001, 3)
+        np.testing.assert_array_equal(rows[:, 0], cs[:, 0])
+        errors.append(max(float(np.max(np.abs(rows[:, i] - cs[:, i])) / np.max(np.abs(cs[:, i]))) for i in (1, 2)))
+    assert errors[1] < 1e-7 and errors[0] > 8 * errors[1], errors
+
+
+def _memcheck(host: pathlib.Path, fmu_dir: pathlib.Path, *args: str) -> subprocess.CompletedProcess:
+    """The host under valgrind's memcheck (empty environment), asserted clean: exit 0, "ERROR SUMMARY: 0
+    errors", 0 bytes definitely lost."""
     valgrind = shutil.which("valgrind")
     if valgrind is None:
         pytest.skip("valgrind is not installed (CI installs it with apt)")
-    (host3, _), (three, _) = hosts, dirs
     wrapper = (valgrind, "--error-exitcode=97", "--leak-check=full", "--show-leak-kinds=definite",
                "--errors-for-leak-kinds=definite")
-    args = ("0.2", "0.001", "delta,F_lat", "sigma=45", "state@0.1")
-    proc = run_empty_env(host3, three, *args, wrapper=wrapper)
+    proc = run_empty_env(host, fmu_dir, *args, wrapper=wrapper)
     assert proc.returncode == 0, proc.stderr[-3000:]
     errors = re.search(r"ERROR SUMMARY: (\d+) errors", proc.stderr)
     assert errors and errors.group(1) == "0", proc.stderr[-3000:]
     lost = re.search(r"definitely lost: ([\d,]+) bytes", proc.stderr)
     assert (lost and lost.group(1) == "0") or "All heap blocks were freed" in proc.stderr, proc.stderr[-3000:]
+    return proc
+
+
+def test_fmi3_under_valgrind_has_no_errors_and_no_leaks(hosts, dirs):
+    """Memcheck over the whole life cycle of both interfaces, an FMU-state round trip in each: co-simulation
+    gives the same numbers as without valgrind; Model Exchange with the steer spring's freeplay passes
+    the band's edges (events handled in event mode) on either side of the round trip."""
+    (host3, _), (three, _) = hosts, dirs
+    args = ("0.2", "0.001", "delta,F_lat", "sigma=45", "state@0.1")
+    proc = _memcheck(host3, three, *args)
     rows, end = parse_rows(proc.stdout)
     plain, _ = parse_rows(run_empty_env(host3, three, *args).stdout)
     assert end == "end ok t=0.200000000" and rows.shape == (201, 3)
     np.testing.assert_array_equal(rows, plain)
+    proc = _memcheck(host3, three, "0.05", "0.001", "delta", "K_steer=2000", "freeplay=0.01", "delta_dot_0=1", "me=2",
+                     "state@0.02")
+    rows, end = parse_rows(proc.stdout)
+    assert end == "end ok t=0.050000000" and rows.shape == (51, 2)
+    events = [float(t) for t in re.findall(r"^event at t=([\d.]+)$", proc.stderr, re.M)]
+    assert len(events) >= 2 and min(events) < 0.02 < max(events), proc.stderr[-2000:]
 
 
 def test_the_fmi3_binary_exports_fmi3_only_and_needs_no_python(dirs):
