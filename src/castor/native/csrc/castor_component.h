@@ -2,7 +2,7 @@
  *
  * It knows no FMI version. A glue file maps one standard's calls onto it: castor_fmi2.c the FMI 2.0
  * C API (CastorNative.fmu, co-simulation and Model Exchange), the pythonfmu slave fmu_src/castor_fmu_slave.py
- * pythonfmu's calls (Castor.fmu, through ctypes); an FMI 3.0 glue would sit beside them. The
+ * pythonfmu's calls (Castor.fmu, through ctypes), castor_fmi3.c the FMI 3.0 C API (CastorNative3.fmu). The
  * component holds everything else: the life cycle and each call's allowed phases (one table in
  * castor_component.c), the range and combination checks with their messages, the input jumps and
  * their impulses, the step and its Discard reasons, the lift-off log, the non-finite outputs
