@@ -2,7 +2,7 @@
  *
  * It knows no FMI version. A glue file maps one standard's calls onto it: castor_fmi2.c the FMI 2.0
  * C API (CastorNative.fmu, co-simulation and Model Exchange), the pythonfmu slave fmu_src/castor_fmu_slave.py
- * pythonfmu's calls (Castor.fmu, through ctypes); an FMI 3.0 glue would sit beside them. The
+ * pythonfmu's calls (Castor.fmu, through ctypes), castor_fmi3.c the FMI 3.0 C API (CastorNative3.fmu). The
  * component holds everything else: the life cycle and each call's allowed phases (one table in
  * castor_component.c), the range and combination checks with their messages, the input jumps and
  * their impulses, the step and its Discard reasons, the lift-off log, the non-finite outputs
@@ -87,18 +87,24 @@ CASTOR_API int castor_state_check(castor_component *c, const unsigned char *byte
 CASTOR_API unsigned castor_abi_version(void);
 
 /* Derivatives (castor_derivatives.c; docs/fmu_interface.md, "Directional derivatives"), allowed in
- * initialization mode, stepping and terminated. Central differences of the component's own functions,
- * two evaluations of the model per call whatever the number of knowns and unknowns, error of order
- * DBL_EPSILON^(2/3) relative to the output's scale.
+ * initialization mode, stepping, terminated, event and continuous-time mode. Central differences of the
+ * component's own functions, two evaluations of the model per call (per direction) whatever the number
+ * of knowns and unknowns, error (h^2 / 6) |D^3 f| (the third derivative along the seed) plus a rounding
+ * of order DBL_EPSILON^(2/3) of the output's scale (h: DBL_EPSILON^(1/3) of the knowns' size).
  *
  * castor_directional_derivative: sensitivity[k] = sum_j d unknown[k] / d known[j] * seed[j] (k < n_unknown)
- *   unknown: outputs (Real; the impulses J_A_x, J_A_y give 0), known: inputs (a value reference named
- *   twice adds its seeds), seed: finite. The derivative of what castor_get_real returns after
- *   castor_set_real of the inputs moved along the seed, at the current state and the inputs in effect: an
- *   input set at a communication point applies at once (the velocities' least change, castor_jump), so
- *   the derivative holds that jump's dependence; in initialization mode that of the initial state. The
- *   state and the inputs are left as they were (nothing is set). CASTOR_STATUS_ERROR, logged naming the
- *   variable, for an unknown value reference, a non-output unknown, a non-input known, a non-finite seed. */
+ *   unknown: outputs (Real; the impulses J_A_x, J_A_y give 0) and, when declared, the state derivatives
+ *   der(state.<slot>) (CASTOR_VR_FIRST_DERIVATIVE + slot); known: inputs and, when declared, the continuous
+ *   states state.<slot> (CASTOR_VR_FIRST_STATE + slot; after initialization); a value reference named twice
+ *   adds its seeds; an inactive slot has zero derivatives; seed: finite. The derivative of what
+ *   castor_get_real (castor_get_derivatives) returns after castor_set_real (castor_set_continuous_states)
+ *   of the knowns moved along the seed, at the current time, state and inputs in effect: an input set
+ *   outside continuous-time mode applies at once (the velocities' least change, castor_jump), so the
+ *   derivative holds that jump's dependence; in continuous-time mode an input is continuous (no jump); in
+ *   initialization mode the outputs are those of the initial state. Nothing is set: the state and the
+ *   inputs stay as they were. CASTOR_STATUS_ERROR, logged naming the variable, for an unknown value
+ *   reference, an unknown that is no output (or state derivative), a known that is no input (or state),
+ *   a non-finite seed. The FMI 2.0 and 3.0 glues pass their arguments straight through. */
 CASTOR_API int castor_directional_derivative(castor_component *c, const unsigned *unknown, size_t n_unknown,
                                              const unsigned *known, size_t n_known, const double *seed,
                                              double *sensitivity);
@@ -107,6 +113,13 @@ CASTOR_API int castor_directional_derivative(castor_component *c, const unsigned
  * order[k] must be 1; vr: continuous outputs (not the impulses). */
 CASTOR_API int castor_get_output_derivatives(castor_component *c, const unsigned *vr, size_t n, const int *order,
                                              double *value);
+/* castor_set_input_derivatives: from the current time on, input vr[k] ramps at value[k] per second (order[k]
+ * must be 1) until its derivative is set again; its value starts from the one set at this time, else from
+ * its held value here (which it then takes as set). Co-simulation only, in the phases that set inputs; vr:
+ * the inputs held constant over a step (the catalogue's hold "constant": F_load, M_steer, delta_command),
+ * the support's motion having its own rates as inputs; value: finite. */
+CASTOR_API int castor_set_input_derivatives(castor_component *c, const unsigned *vr, size_t n, const int *order,
+                                            const double *value);
 /* ------------------------------------------------------------------ the continuous-time API
  * Model Exchange's half of the component (castor_continuous.c, whose opening comment describes it):
  * the host integrates the continuous states, the component gives their derivatives, the event
@@ -159,6 +172,7 @@ struct castor_component {
     double in[CASTOR_N_INPUTS];
     double last_inputs[CASTOR_N_INPUTS];           /* in[] when the integrator last took them */
     unsigned char inputs_set[CASTOR_N_INPUTS];     /* 1: set since then (applies at the current time) */
+    double rate[CASTOR_N_INPUTS];       /* the input derivatives as set (order 1) [1/s]; 0 for the motion's */
     int failed, lifted_off;
     double impulse[2], pending_impulse[2];
     int has_sim;                        /* the sim runs (after initialization) */
