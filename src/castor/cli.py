@@ -891,8 +891,8 @@ def cmd_atlas(args: argparse.Namespace) -> int:
         import importlib.util
         if importlib.util.find_spec("dask") is None:
             raise CliError("--out .zarr needs dask: pip install 'castor-shimmy[atlas]'")
-        if out.exists() and not out.is_dir():
-            raise CliError(f"--out {out} is not a Zarr folder: refusing to replace it")
+        if out.exists() and not (out.is_dir() and ((out / "zarr.json").is_file() or (out / ".zgroup").is_file())):
+            raise CliError(f"--out {out} exists and is no Zarr store: refusing to replace it")
     else:
         check_output_path(out, "--out", (".nc",))
     _check_outputs([], [args.plot])
