@@ -15,7 +15,10 @@ default of `castor sweep --method fit`) and through Castor.fmu under fmpy (``--f
   a warm-up in this process; the median ratio and its range;
 * how much of their wall time the workers ran (their CPU time over it): below 100 % the machine's
   other load held them, which caps any speed-up (on Linux, with the scheduler's autogroups, a
-  session's processes share one fair share of a busy machine however many they are).
+  session's processes share one fair share of a busy machine however many they are);
+* the speed-up the work itself allows on two free cores: the serial sweep's CPU time over the
+  busier worker's CPU time on its points (an estimate from CPU times, which the other load does not
+  inflate; the measured start-up comes on top).
 
 Every run's rows must equal the first serial run's (the script exits 1 otherwise). Compare the
 ratios within a run, and the load average printed with them.
@@ -71,24 +74,26 @@ def startup(fmu: str | None, workers: int = 2) -> dict:
         median = statistics.median(end - start for start, end, _ in points)
         start_ups.append(points[0][1] - median)
         shares.append(sum(cpu for *_, cpu in points) / sum(end - start for start, end, _ in points))
-    return {"start_up_s": sorted(start_ups), "cpu_share": min(shares), "workers_used": len(by_pid)}
+    return {"start_up_s": sorted(start_ups), "cpu_share": min(shares), "workers_used": len(by_pid),
+            "worker_cpu_s": max(sum(cpu for *_, cpu in points) for points in by_pid.values())}
 
 
 def speed_up(fmu: str | None, repeat: int) -> dict:
     """Serial and 2-worker sweeps alternated: their wall times [s], the ratios, rows checked equal."""
     reference = _rows(_sweep(1, fmu))                      # warm-up: imports, the library, the FMU
-    serial, pooled, ratios, equal = [], [], [], True
+    serial, pooled, ratios, cpu, equal = [], [], [], [], True
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         r1 = _sweep(1, fmu)
         t1 = time.perf_counter()
+        cpu.append(time.process_time() - c0)
         r2 = _sweep(2, fmu)
         t2 = time.perf_counter()
         serial.append(t1 - t0)
         pooled.append(t2 - t1)
         ratios.append((t1 - t0) / (t2 - t1))
         equal &= _rows(r1) == reference == _rows(r2)
-    return {"serial_s": serial, "two_workers_s": pooled, "ratios": ratios, "equal": equal,
+    return {"serial_s": serial, "two_workers_s": pooled, "ratios": ratios, "equal": equal, "serial_cpu_s": cpu,
             "point_ms": 1e3 * statistics.median(serial) / len(reference)}
 
 
@@ -105,6 +110,8 @@ def report(label: str, fmu: str | None, repeat: int) -> dict:
     print(f"  1 -> 2 workers speed-up:  {statistics.median(r):8.2f} x   (range {r[0]:.2f} - {r[-1]:.2f} over {repeat}; "
           f"2-worker sweep median {statistics.median(s['two_workers_s']):.3f} s)")
     print(f"  workers ran               {100 * w['cpu_share']:7.0f} %   of their wall time (the least of the two)")
+    print(f"  on two free cores:        {statistics.median(s['serial_cpu_s']) / w['worker_cpu_s']:8.2f} x   (CPU "
+          f"times: serial sweep {statistics.median(s['serial_cpu_s']):.3f} s, busier worker {w['worker_cpu_s']:.3f} s)")
     print(f"  rows equal to serial:     {s['equal']}")
     return {"speed_up": s, "start_up": w}
 
