@@ -973,9 +973,6 @@ def cmd_robust(args: argparse.Namespace) -> int:
     import importlib.util
     from castor.analysis.robust import RobustSpec, check_spec, robust
     from castor.spec.tolerances import read_tolerance_file
-    if importlib.util.find_spec("SALib") is None and args.sobol_samples != 0:
-        raise CliError("castor robust's sensitivities need SALib: pip install 'castor-shimmy[atlas]' (or "
-                       "--sobol-samples 0)")
     params, inputs = _settings(args)
     base = _base_parameters(params)
     F_load = _sweep_load(inputs)
@@ -987,6 +984,10 @@ def cmd_robust(args: argparse.Namespace) -> int:
         check_output_path(args.out, "--out", (".json", ".nc"))
         if suffix == ".nc" and importlib.util.find_spec("xarray") is None:
             raise CliError("--out .nc needs xarray and h5netcdf: pip install 'castor-shimmy[atlas]'")
+    # a missing package after the arguments: a bad gear file or range is named first, as by every command
+    if importlib.util.find_spec("SALib") is None and args.sobol_samples != 0:
+        raise CliError("castor robust's sensitivities need SALib: pip install 'castor-shimmy[atlas]' (or "
+                       "--sobol-samples 0)")
     sobol = args.sobol_samples
     if sobol is None:                       # the largest power of 2 with n (d + 2) <= --samples, at least 16
         d = len([t for t in tolerances.tolerances if not t.fixed])
