@@ -125,3 +125,28 @@ def test_both_fmus_log_the_components_warning(which, request):
     assert len(said) == 1 and said[0].startswith("[warning]"), fmu.messages
     c, log = initialized(M_friction=1e6)
     assert friction_warnings(log)[0] in said[0]
+
+
+def test_every_stepper_says_the_librarys_one_text():
+    """The Stepper protocol's friction_warning, asked of whichever stepper castor.simulate holds: with inputs
+    as functions of time (the scipy stepper over the compiled kernel) castor.simulate warns with the
+    compiled stepper's text word for word (the library's castor_sim_friction_warning, called for the same
+    state and step: the same DOP853 takes the same stable step); the numpy kernel, with no library to
+    ask, says None (nothing to warn) rather than a text of its own. M_friction = 6e3 N m: 163 steps per
+    1 ms, just above the 100 that are said, so that the run is short."""
+    from castor.physics.simulation import CompiledStepper, ScipyStepper, Simulator
+    from castor.spec.inputs import InputSchedule
+    p = castor.Parameters(M_friction=6e3)
+    compiled = Simulator(p, InputSchedule()).stepper
+    assert isinstance(compiled, CompiledStepper)
+    text = compiled.friction_warning(1e-3)
+    assert SAID in text and "163 integrator steps per 0.001 s" in text
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        castor.simulate(p, t_end=1e-3, v=lambda t: 40.0)
+    assert [str(w.message) for w in caught if issubclass(w.category, StiffFrictionWarning)] == [text]
+    scipy_c = Simulator(p, InputSchedule(v=lambda t: 40.0)).stepper
+    assert isinstance(scipy_c, ScipyStepper) and scipy_c.friction_warning(1e-3) == text
+    numpy = Simulator(p, InputSchedule(), backend="numpy").stepper
+    assert isinstance(numpy, ScipyStepper) and numpy.friction_warning(1e-3) is None
+    assert Simulator(castor.Parameters(), InputSchedule(v=lambda t: 40.0)).stepper.friction_warning(1e-3) == ""

@@ -106,6 +106,10 @@ class Stepper(Protocol):
         """The outputs at the current time in OUTPUT_NAMES order."""
     def output_table(self, times: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(outputs (n x N_OUTPUTS), q, qd (n x 6)) of states at their times [s] with the current inputs."""
+    def friction_warning(self, step: float) -> str | None:
+        """The FMUs' warning of stiff friction for steps of ``step`` [s] at the current state (the text
+        of the compiled library's castor_sim_friction_warning, its one source), "" when there is none,
+        None when it cannot be measured (no compiled library)."""
 
 
 class CompiledStepper:
@@ -265,6 +269,18 @@ class ScipyStepper:
 
     def copy(self) -> ScipyStepper:
         raise NotImplementedError("copying a simulator needs the compiled stepper")
+
+    def friction_warning(self, step: float) -> str | None:
+        """The compiled library's text (castor_sim_friction_warning) for the current state and the inputs
+        at the current time, held: the same integrator (DOP853) takes the same stable step. None over
+        the numpy kernel: without the library there is no text to say."""
+        if not isinstance(self.kernel, CKernel):
+            return None
+        u = self._inputs_at(self._t)
+        held = PiecewiseInputs(self._t, **{n: getattr(u, n) for n in INPUT_NAMES}, x_support=u.x_support)
+        probe = CompiledStepper(self.kernel.lib, self.params, held, self._t, math.inf)
+        probe.restart(self._t, self._s, math.inf)
+        return probe.friction_warning(step)
 
     def _inputs_at(self, t: float) -> InputValues:
         u = self.inputs.at(t)
@@ -700,13 +716,13 @@ def simulate(params: Parameters | None = None, *, t_end: float = DEFAULT_EXPERIM
         return InputSchedule(**frozen, **motion)
 
     sim = Simulator(params, segment_schedule(edges[0]), t0=edges[0], t_bound=edges[1], backend=backend)
-    if isinstance(sim.stepper, CompiledStepper):     # stiff friction, as the FMUs say it (StiffFrictionWarning)
-        stiff = sim.stepper.friction_warning(float(np.min(np.diff(t_eval))) if len(t_eval) > 1 else t_end)
-        if stiff:
-            import warnings
+    # stiff friction, as the FMUs say it (StiffFrictionWarning); nothing where it cannot be measured
+    stiff = sim.stepper.friction_warning(float(np.min(np.diff(t_eval))) if len(t_eval) > 1 else t_end)
+    if stiff:
+        import warnings
 
-            from .operating_point import StiffFrictionWarning
-            warnings.warn(stiff, StiffFrictionWarning, stacklevel=2)
+        from .operating_point import StiffFrictionWarning
+        warnings.warn(stiff, StiffFrictionWarning, stacklevel=2)
     n = len(t_eval)
     table, qs, qds = np.empty((n, len(OUTPUT_NAMES))), np.empty((n, 6)), np.empty((n, 6))
     impulses = np.zeros((n, 2))
