@@ -73,7 +73,8 @@ def test_a_margin_asks_for_more_damping_than_stability(planar):
     p = GEAR_P.replace(sigma=margin.low)
     zeta = min(m.zeta for m in castor.modes(p, margin.v_binding_low))
     assert zeta == pytest.approx(0.01, abs=1e-6)
-    with pytest.raises(NoRequiredValue, match=r"keeps zeta >= 0.05 up to 60 m/s \(increasing sigma helps"):
+    with pytest.raises(NoRequiredValue, match=r"keeps zeta >= 0.05 up to 60 m/s \(increasing sigma helps up to an "
+                                              "optimum inside the range, past which it lowers zeta again: "):
         required_value(GEAR_P, "sigma", 60.0, 0.05, TO_60)
 
 
@@ -167,7 +168,7 @@ def test_gear_a_bands_and_sigma_agree_with_a_brute_force_scan():
 @pytest.mark.slow
 def test_a_parameter_that_cannot_meet_the_margin_says_which_way_helps():
     with pytest.raises(NoRequiredValue, match=r"no value in .* keeps zeta >= 0 up to 100 m/s \(decreasing I_arm_z "
-                                              "helps"):
+                                              "helps: the least zeta is at best"):
         required_value(GEAR_A, "I_arm_z", 100.0)
 
 
@@ -268,3 +269,18 @@ def test_verify_fit_says_when_there_is_no_edge_to_check(castor_fmu, capsys):
                  str(castor_fmu)]) == 0
     out = capsys.readouterr().out
     assert "no unstable speed band" in out and "fit check: no band edge inside the speeds to confirm" in out, out
+
+
+def test_the_advice_follows_the_computed_least_zeta():
+    """The direction a refusal names (_direction) from the least zeta computed on the scanned values
+    (here given): rising to the range's end is "helps"; rising to a value inside the range and falling
+    past it says so (not a bare "increasing helps"); falling at first towards the best says that."""
+    from castor.analysis.critical import _direction
+    values = np.array([1.0, 2.0, 4.0, 8.0, 16.0])
+    assert _direction("sigma", values, np.array([-0.5, -0.4, -0.3, -0.2, -0.1]), 1, 4) == "increasing sigma helps"
+    assert _direction("sigma", values, np.array([-0.1, -0.2, -0.3, -0.4, -0.5]), 3, 0) == "decreasing sigma helps"
+    interior = _direction("sigma", values, np.array([-0.5, -0.4, -0.1, -0.3, -0.6]), 0, 2)
+    assert interior == "increasing sigma helps up to an optimum inside the range, past which it lowers zeta again"
+    dip = _direction("sigma", values, np.array([-0.3, -0.4, -0.5, -0.2, -0.1]), 0, 4)
+    assert dip == "increasing sigma lowers zeta at first, then raises it"
+    assert "helps" not in dip

@@ -547,11 +547,28 @@ def _refusal(parameter: str, scanned: str, values: np.ndarray, slack: list[float
     if np.isfinite(s[k_now]) and s[best] <= s[k_now] + 1e-12:
         direction = f"its current value {values[k_now]:.4g}{_unit_text(var.unit)} is the best"
     else:
-        direction = ("increasing" if values[best] > values[k_now] else "decreasing") + f" {parameter} helps"
+        direction = _direction(parameter, values, s, k_now, best)
     return NoRequiredValue(
         f"--fix {parameter}: no value in {scanned} keeps zeta >= {margin:g} up to {up_to:g} m/s "
         f"({direction}: the least zeta is at best {s[best] + margin:.4g}, at {parameter} = {values[best]:.4g}"
         f"{_unit_text(var.unit)})")
+
+
+def _direction(parameter: str, values: np.ndarray, slack: np.ndarray, k_now: int, best: int) -> str:
+    """Which way to move ``parameter`` from the grid's value ``k_now``, from the least zeta computed on
+    the grid (``slack``): the sign of its change towards the best value (``best``) at the current one
+    (the neighbour on that side). An optimum inside the range is said as one (past it, moving on
+    lowers zeta again); a first step towards it that lowers zeta (the current value a local best,
+    or a dip between) is said as that, not as help."""
+    toward = 1 if best > k_now else -1
+    word = "increasing" if toward > 0 else "decreasing"
+    first = slack[k_now + toward] - slack[k_now] if np.isfinite(slack[k_now]) else math.nan
+    if not first > 0.0:         # the first step towards the best lowers zeta, or cannot be compared
+        return (f"{word} {parameter} lowers zeta at first, then raises it" if first <= 0.0 else
+                f"{word} {parameter} reaches a better value")
+    if best in (0, len(values) - 1):
+        return f"{word} {parameter} helps"
+    return f"{word} {parameter} helps up to an optimum inside the range, past which it lowers zeta again"
 
 
 # ---------------------------------------------------------------- the fit's confirmation
