@@ -125,6 +125,27 @@ def test_a_sweeps_plot_names_the_gear_the_curves_with_units_and_the_method(tyre_
         plt.close(fig)
 
 
+def test_refused_eigenvalue_points_are_marked_with_a_legend_entry():
+    """The elastic tyre below its minimum speed (1 m/s) refuses v = 0 and 0.5 m/s: the eigenvalue curve has a
+    gap there (NaN), and hollow grey markers on the zeta panel's v axis stand at those speeds, named in the
+    legend with their count; the other points are drawn."""
+    result = sweep(Parameters(), "tyre", [1], [0.0, 0.5, 10.0, 20.0])
+    refused = [r.v for r in result.rows if not r.ok]
+    assert refused == [0.0, 0.5]
+    fig = plots.plot_stability_figure(result, "t", keep=True)
+    try:
+        ax_z = fig.axes[1]
+        marks = [line for line in ax_z.get_lines() if line.get_label().startswith("refused eigenvalue points")]
+        assert len(marks) == 1 and marks[0].get_label() == "refused eigenvalue points (2; reasons in the CSV)"
+        assert list(marks[0].get_xdata()) == refused and marks[0].get_markerfacecolor() == "none"
+        assert marks[0].get_label() in _legend(ax_z)
+        curve = next(line for line in ax_z.get_lines() if line.get_label() == "elastic tyre (eigenvalues)")
+        z = np.asarray(curve.get_ydata(), dtype=float)
+        assert np.isnan(z[:2]).all() and np.isfinite(z[2:]).all()
+    finally:
+        plt.close(fig)
+
+
 def test_sigma_curves_carry_their_unit_in_the_legend():
     result = sweep(Parameters(), "sigma", [15.0], [10.0, 20.0])
     fig = plots.plot_stability_figure(result, "t", keep=True)

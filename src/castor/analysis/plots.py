@@ -32,6 +32,7 @@ STYLES = (":", "-", "--", "-.")
 COLORS = ("tab:blue", "tab:orange", "tab:green", "k")
 TITLE_WIDTH = 95      # characters per title line at 8 in (a long note would widen the PNG)
 METHOD_NAMES = {"eig": "eigenvalues", "fit": "FMU fit"}
+REFUSED_NAMES = {"eig": "eigenvalue", "fit": "fit"}     # the legend's "refused ... points"
 
 
 def _save(fig: plt.Figure, path: str | pathlib.Path | None, keep: bool = False) -> plt.Figure:
@@ -118,7 +119,9 @@ def plot_stability_figure(result: SweepResult, title: str, labels: list[str] | N
 
     Linearized results are lines, fitted ones markers (both when present), the legend naming the
     method ("eigenvalues", "FMU fit") and each curve's value with its unit (castor.analysis.labels).
-    Refused fit points are marked with grey crosses on the v axis of the zeta panel. A curve whose
+    Refused points are marked on the v axis of the zeta panel, the curve's own lines having a gap
+    there: fit points by grey crosses, eigenvalue points by hollow grey triangles, each with a
+    legend entry that counts them (the reasons are in the CSV). A curve whose
     parameter name differs from the first (a variant, e.g. Fig. 8's physical wheel) is drawn in
     black. ``width`` [in]: e.g. 3.5 for a journal's column (the panels then stacked).
     """
@@ -138,7 +141,7 @@ def plot_stability_figure(result: SweepResult, title: str, labels: list[str] | N
             else:
                 ax_w.plot(v, w, "o", ms=4, mfc="none", label=text, **kw)
                 ax_z.plot(v, z, "o", ms=4, mfc="none", label=text, **kw)
-    refused = [r for r in result.rows if not r.ok and r.method == "fit"]
+    refused = {method: [r for r in result.rows if not r.ok and r.method == method] for method in ("fit", "eig")}
     finite = [r for r in result.rows if r.ok and np.isfinite(r.zeta)]
     w_max = max([70.0] + [r.omega_s * 1.05 for r in finite])
     z_lo = min([-0.2] + [r.zeta - 0.02 for r in finite])
@@ -146,9 +149,12 @@ def plot_stability_figure(result: SweepResult, title: str, labels: list[str] | N
     ax_w.set(xlabel="v [m/s]", ylabel=r"$\omega_s$ [rad/s]", xlim=(0, None), ylim=(0, w_max))
     ax_z.set(xlabel="v [m/s]", ylabel=r"$\zeta$ [-]", xlim=(0, None), ylim=(z_lo, z_hi))
     ax_z.axhline(0.0, color="k", lw=0.6)
-    if refused:
-        ax_z.plot([r.v for r in refused], [z_lo + 0.01 * (z_hi - z_lo)] * len(refused), "x", color="0.5",
-                  ms=5, label=f"refused fit points ({len(refused)}; reasons in the CSV)")
+    for method, marker, extra in (("fit", "x", {}), ("eig", "^", {"mfc": "none"})):
+        if refused[method]:
+            rows = refused[method]
+            ax_z.plot([r.v for r in rows], [z_lo + 0.01 * (z_hi - z_lo)] * len(rows), marker, color="0.5", ms=5,
+                      ls="none", label=f"refused {REFUSED_NAMES[method]} points ({len(rows)}; reasons in the CSV)",
+                      **extra)
     for ax in (ax_w, ax_z):
         ax.grid(alpha=0.3)
     ax_z.legend(fontsize=_legend_size(width, 7), loc="best")
