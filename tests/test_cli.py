@@ -247,3 +247,19 @@ def test_a_reader_that_goes_away_ends_the_command_quietly():
     proc.stdout.close()                  # the reader is gone before castor has started
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 128 + signal.SIGPIPE and err == "", (proc.returncode, err)
+
+
+@pytest.mark.parametrize("command", [["sweep", "--param", "sigma", "--values", "30", "--out", "x.csv"],
+                                     ["map", "--out", "x.csv"], ["planar"], ["critical"],
+                                     ["figure", "6", "--out", "x.csv"]])
+@pytest.mark.parametrize("speeds", ["80:0:10", "40,20,5", "10,10"])
+def test_speeds_out_of_order_are_refused_by_every_command(command, speeds, capsys, tmp_path, monkeypatch):
+    """Speeds are a grid read from low to high: a reversed range or a list out of order (or repeated) is
+    refused in one line naming --speeds and the form it takes, by each command that takes --speeds (it
+    was sorted silently), before any work."""
+    monkeypatch.chdir(tmp_path)
+    assert main([*command, "--speeds", speeds]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.endswith(f"--speeds {speeds!r} is invalid: allowed increasing speeds, START:STOP:COUNT with "
+                        "START < STOP (e.g. 0:80:9) or a comma-separated list in increasing order"), err
+    assert len(err.splitlines()) == 1 and not list(tmp_path.iterdir())

@@ -799,8 +799,9 @@ def _add_critical_parser(sub, common) -> None:
                        epilog="example: castor critical --set trail=0.12 --set m_arm=25 --set m_wheel=12 "
                               "--set sigma=15 --fix sigma --up-to 80 --out out/critical.json")
     common(p)
-    p.add_argument("--speeds", default=None, help="START:STOP:COUNT or A,B,C [m/s]: the grid that brackets the "
-                   "band edges (default 0:150:301, the catalogue's whole range of v; from 1 m/s with tyre=1)")
+    p.add_argument("--speeds", default=None, help="START:STOP:COUNT or A,B,C [m/s], increasing: the grid that "
+                   "brackets the band edges (default 0:150:301, the catalogue's whole range of v; from 1 m/s with "
+                   "tyre=1)")
     p.add_argument("--fix", default=None, metavar="NAME",
                    help="solve for this parameter (sigma, trail, K_lateral, K_steer, ...): the values that keep "
                         "zeta >= --margin up to --up-to")
@@ -977,7 +978,7 @@ def build_parser() -> argparse.ArgumentParser:
     common(p)
     p.add_argument("--param", required=True, help="parameter name (any of the variable table)")
     p.add_argument("--values", required=True, help="its values, A,B,C (one curve each)")
-    p.add_argument("--speeds", default="0:40:41", help="START:STOP:COUNT or A,B,C [m/s] (default 0:40:41)")
+    p.add_argument("--speeds", default="0:40:41", help="START:STOP:COUNT or A,B,C [m/s], increasing (default 0:40:41)")
     p.add_argument("--method", choices=("eig", "fit"), default="eig",
                    help="eig: linearized eigenvalues (fast); fit: Castor.fmu runs fitted with eq. 23 "
                         "(default eig)")
@@ -993,7 +994,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="eig: linearized eigenvalues; fit: Castor.fmu runs fitted with eq. 23 (the "
                         "paper's method); both (default eig)")
     p.add_argument("--speeds", default=DEFAULT_FIGURE_SPEEDS,
-                   help="START:STOP:COUNT or A,B,C [m/s] (default 0:40:41; somieski: 10:80:36)")
+                   help="START:STOP:COUNT or A,B,C [m/s], increasing (default 0:40:41; somieski: 10:80:36)")
     common(p)
     p.add_argument("--out", required=True, help="CSV file (with 'all': one per figure, _figN suffix)")
     p.add_argument("--plot", default=None, help="PNG file (with 'all': one per figure)")
@@ -1002,7 +1003,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("map", help="(v, sigma) stability map with the zeta = 0 contour")
     common(p, fmu=False)
-    p.add_argument("--speeds", default="1:40:40", help="START:STOP:COUNT or A,B,C [m/s] (default 1:40:40)")
+    p.add_argument("--speeds", default="1:40:40", help="START:STOP:COUNT or A,B,C [m/s], increasing (default 1:40:40)")
     p.add_argument("--sigmas", default="0:150:31",
                    help="START:STOP:COUNT or A,B,C [N m s/rad] (default 0:150:31)")
     p.add_argument("--out", required=True, help="CSV file of zeta by linearization (metadata JSON beside it)")
@@ -1014,7 +1015,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("planar", help="the planar model: Routh-Hurwitz and the damping of eq. 3")
     common(p, fmu=False)
-    p.add_argument("--speeds", default="5,10,20,40", help="START:STOP:COUNT or A,B,C [m/s] (default 5,10,20,40)")
+    p.add_argument("--speeds", default="5,10,20,40",
+                   help="START:STOP:COUNT or A,B,C [m/s], increasing (default 5,10,20,40)")
     p.add_argument("--k-lateral", type=float, default=None, help="lateral stiffness [N/m] (default K_lateral)")
     p.set_defaults(func=cmd_planar)
 

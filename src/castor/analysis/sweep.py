@@ -180,8 +180,14 @@ def parse_grid(text: str, option: str = "--speeds", variable: str = "v") -> np.n
 
 def parse_speeds(text: str, option: str = "--speeds") -> np.ndarray:
     """Speeds [m/s] from 'START:STOP:COUNT' (inclusive, like numpy.linspace) or 'A,B,C', each in
-    the catalogue range of v (see `parse_grid`)."""
-    return parse_grid(text, option, "v")
+    the catalogue range of v (see `parse_grid`), in increasing order: a grid over speed, which every
+    command that takes it (sweep, figure, map, planar, critical) reads from low to high. A reversed
+    range (80:0:10) or a list out of order is refused (ArgumentError naming ``option``), not sorted."""
+    values = parse_grid(text, option, "v")
+    if np.any(np.diff(values) <= 0.0):
+        raise ArgumentError(f"{option} {text!r} is invalid: allowed increasing speeds, START:STOP:COUNT with "
+                            "START < STOP (e.g. 0:80:9) or a comma-separated list in increasing order")
+    return values
 
 
 def check_sweep_size(n_curves: int, n_speeds: int, method: str) -> int:
