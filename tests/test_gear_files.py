@@ -64,6 +64,23 @@ def test_castor_params_write_round_trips(tmp_path, capsys):
     assert "Ky = 1e+05 N/m, sigma = 42.5 N m s/rad" in capsys.readouterr().out    # the file's spring and damper
 
 
+def test_params_write_replaces_a_file_only_with_force(tmp_path, capsys):
+    """An existing gear file (maybe edited by hand) is not overwritten: one line naming --write and
+    --force, exit 2, the file's bytes unchanged; with --force it is replaced by the new settings (the
+    usual update in place, --gear FILE --set ... --write FILE)."""
+    gear = tmp_path / "g.toml"
+    assert main(["params", "--set", "sigma=42.5", "--write", str(gear)]) == 0
+    gear.write_text(gear.read_text() + "# my note\n")
+    before = gear.read_bytes()
+    capsys.readouterr()
+    assert main(["params", "--gear", str(gear), "--set", "sigma=50", "--write", str(gear)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"castor: error: --write {gear} exists: a gear file is not replaced unless --force is given", err
+    assert gear.read_bytes() == before
+    assert main(["params", "--gear", str(gear), "--set", "sigma=50", "--write", str(gear), "--force"]) == 0
+    assert read_gear_file(gear).parameters["sigma"] == 50.0 and b"# my note" not in gear.read_bytes()
+
+
 def test_units_are_checked_with_dots_or_spaces():
     spec = parse_gear_text('sigma = "15 N m s/rad"\nK_steer = "1e3 N.m/rad"\ng = "9.81 m / s2"\ntrail = 0.12\n'
                            'C_F_alpha = "20 1/rad"\nrtol = 1e-8\n')

@@ -661,6 +661,8 @@ def cmd_params(args: argparse.Namespace) -> int:
     _check_inputs(inputs)
     if args.write is not None:
         check_output_path(args.write, "--write", (".toml",))
+        if pathlib.Path(args.write).exists() and not args.force:    # a gear file may hold the user's edits
+            raise CliError(f"--write {args.write} exists: a gear file is not replaced unless --force is given")
         from castor.io.csv_files import replaced_atomically
         description = f"written by castor params from --gear {args.gear}" + (
             f" --set {' --set '.join(args.set)}" if args.set else "")
@@ -705,6 +707,8 @@ def _add_params_parser(sub, gear_option) -> None:
                    help="parameter (or input) value; repeatable")
     p.add_argument("--write", default=None, metavar="FILE.toml",
                    help="write a gear file of the settings (--gear, --set): every parameter, and the inputs set")
+    p.add_argument("--force", action="store_true",
+                   help="let --write replace an existing file (e.g. --gear gear.toml --set ... --write gear.toml)")
     p.set_defaults(func=cmd_params)
 
 
