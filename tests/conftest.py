@@ -34,6 +34,15 @@ def native_fmu(tmp_path_factory) -> pathlib.Path:
     return path
 
 
+@pytest.fixture(scope="session")
+def native3_fmu(tmp_path_factory) -> pathlib.Path:
+    """CastorNative3.fmu (the FMI 3.0 build of the same component), built once per test session in a subprocess."""
+    path = tmp_path_factory.mktemp("native3") / "CastorNative3.fmu"
+    code = f"from castor.build.builder import build_native_fmu3; build_native_fmu3({str(path)!r})"
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=REPO, capture_output=True, timeout=300)
+    return path
+
+
 @pytest.fixture(scope="session", params=["Castor", "CastorNative"])
 def any_fmu(request) -> pathlib.Path:
     """Each castor FMU in turn: Castor.fmu (pythonfmu) and CastorNative.fmu (C), which must behave alike."""
@@ -54,5 +63,15 @@ def vehicle_fmu(tmp_path_factory) -> pathlib.Path:
     """Vehicle.fmu (examples/taxi_turn.py's vehicle), built once in a subprocess."""
     path = tmp_path_factory.mktemp("vehicle") / "Vehicle.fmu"
     code = f"from castor.build.builder import build_vehicle_fmu; build_vehicle_fmu({str(path)!r})"
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=REPO, capture_output=True, timeout=300)
+    return path
+
+
+@pytest.fixture(scope="session")
+def vehicle_native_fmu(tmp_path_factory) -> pathlib.Path:
+    """VehicleNative.fmu (Vehicle.fmu's vehicle in C), built once in a subprocess (its model description
+    comes from pythonfmu's builder, which imports the slave script)."""
+    path = tmp_path_factory.mktemp("vehicle_native") / "VehicleNative.fmu"
+    code = f"from castor.build.builder import build_vehicle_native_fmu; build_vehicle_native_fmu({str(path)!r})"
     subprocess.run([sys.executable, "-c", code], check=True, cwd=REPO, capture_output=True, timeout=300)
     return path

@@ -117,6 +117,9 @@ USER_ERRORS = [
     # "-" is no standard output (before: a file named "-"); a name far from all points to castor params
     # (before: to docs/fmu_interface.md, which an installed wheel does not have)
     (["simulate", "--out", "-"], "--out - is invalid: allowed a file name"),
+    # the FMI version of castor build: 2 or 3, and 3 for the native FMU only
+    (["build", "--native", "--fmi", "4"], "argument --fmi: invalid choice: 4 (choose from 2, 3)"),
+    (["build", "--fmi", "3"], "--fmi 3 needs --native: Castor.fmu (pythonfmu) is FMI 2.0 only"),
     # an input of a gear file is not said to be --set's (before: "--set v does not apply to a sweep")
     (["critical", "--gear", "{gear}", "--out", "{tmp}/c.json"],
      "the input v (of --set or the --gear file) does not apply to a sweep"),
@@ -216,8 +219,9 @@ def test_a_bug_is_not_disguised_as_a_user_error(monkeypatch):
 
 def test_a_failed_fmu_write_keeps_the_previous_file_and_leaves_no_temporary(castor_fmu, tmp_path):
     """`castor build --out X` over an existing X where the file cannot be written whole: a full disk,
-    simulated by RLIMIT_FSIZE = 200 kB in the castor process (Castor.fmu is about 630 kB; the compile
-    cache is warm from the castor_fmu fixture, so nothing else is written). One line on stderr naming
+    simulated by RLIMIT_FSIZE = 400 kB in the castor process (Castor.fmu is about 630 kB; the compile
+    cache is warm from the castor_fmu fixture, so nothing else is written but the private copy of the
+    compiled library that castor loads, about 210 kB). One line on stderr naming
     X and the reason, exit status 2, no traceback; X keeps its bytes and no .part file is left (the
     archive is written to a temporary file and renamed only when complete)."""
     import resource
@@ -230,7 +234,7 @@ def test_a_failed_fmu_write_keeps_the_previous_file_and_leaves_no_temporary(cast
     before = dest.read_bytes()
 
     def limit() -> None:
-        resource.setrlimit(resource.RLIMIT_FSIZE, (200_000, 200_000))
+        resource.setrlimit(resource.RLIMIT_FSIZE, (400_000, 400_000))
     proc = subprocess.run([str(CASTOR), "build", "--out", str(dest)], capture_output=True, text=True, timeout=300,
                           cwd=tmp_path, preexec_fn=limit)
     err = one_line_error(proc)

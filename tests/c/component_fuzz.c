@@ -520,6 +520,8 @@ static fmi2Status expected_status(int call, int state)
     case C_SET_INPUT: return ended ? fmi2Error : fmi2OK;
     case C_GET_OUTPUT: case C_GET_BOOLEAN_OUTPUT: return state == ST_ERROR ? fmi2Error : fmi2OK;
     case C_INTEGER_STATUS: case C_STRING_STATUS: return fmi2Discard;
+    case C_OUTPUT_DERIVATIVES: case C_DIRECTIONAL:      /* castor_derivatives.c */
+        return init || stepping || state == ST_TERMINATED ? fmi2OK : fmi2Error;
     default: return fmi2Error;   /* unsupported functions, strings, bad step or start arguments */
     }
 }
@@ -749,7 +751,21 @@ static void part_b_null_arguments(void)
     EXPECT_STATUS(fmi2GetRealStatus(c, (fmi2StatusKind)99, &x), fmi2Discard, "unknown status kind");
     EXPECT_STATUS(fmi2GetBooleanStatus(c, (fmi2StatusKind)-1, &b), fmi2Discard, "unknown status kind");
     EXPECT_STATUS(fmi2GetStatus(c, fmi2PendingStatus, &(fmi2Status){fmi2OK}), fmi2Discard, "pending status");
-    EXPECT_STATUS(fmi2GetDirectionalDerivative(c, NULL, 0, NULL, 0, NULL, NULL), fmi2Error, "not supported");
+    {   /* the derivatives' bad arguments: each refused, naming it, the instance unchanged */
+        const fmi2ValueReference delta = CASTOR_VR_delta, v_in = CASTOR_VR_v, bad = 1000, m_arm = CASTOR_VR_m_arm;
+        const fmi2Integer second = 2;
+        const fmi2Real nan_seed = NAN;
+        fmi2Real dx;
+        EXPECT_STATUS(fmi2GetDirectionalDerivative(c, NULL, 1, NULL, 1, NULL, NULL), fmi2Error, "NULL arrays");
+        EXPECT_STATUS(fmi2GetDirectionalDerivative(c, &delta, 1, &bad, 1, &x, &dx), fmi2Error, "unknown known");
+        EXPECT_STATUS(fmi2GetDirectionalDerivative(c, &bad, 1, &v_in, 1, &x, &dx), fmi2Error, "unknown unknown");
+        EXPECT_STATUS(fmi2GetDirectionalDerivative(c, &delta, 1, &m_arm, 1, &x, &dx), fmi2Error, "parameter known");
+        EXPECT_STATUS(fmi2GetDirectionalDerivative(c, &v_in, 1, &v_in, 1, &x, &dx), fmi2Error, "input unknown");
+        EXPECT_STATUS(fmi2GetDirectionalDerivative(c, &delta, 1, &v_in, 1, &nan_seed, &dx), fmi2Error, "NaN seed");
+        EXPECT_STATUS(fmi2GetRealOutputDerivatives(c, NULL, 1, NULL, NULL), fmi2Error, "NULL arrays");
+        EXPECT_STATUS(fmi2GetRealOutputDerivatives(c, &delta, 1, &second, &dx), fmi2Error, "order 2");
+        EXPECT_STATUS(fmi2GetRealOutputDerivatives(c, &bad, 1, &second, &dx), fmi2Error, "unknown output");
+    }
     S(fmi2FreeFMUstate(c, &s));
     CHECK(same_snapshot(c, before, size), "the refused NULL-argument calls changed the instance");
     free(before);
@@ -977,6 +993,93 @@ static void part_d_states(void)
 }
 
 /* the escaping of log messages: a text with printf directives arrives with every '%' doubled */
+/* the derivatives' accepted calls (castor_derivatives.c): ramps of the inputs held constant through
+ * steps, a saved state and its serialization; directional and output derivatives along the way, all
+ * finite; and the ramps' refusals (a motion input, order 2, a NaN rate) leaving the instance as it was */
+static void part_d_derivatives(void)
+{
+    fmi2Component c = new_instance("derivatives");
+    const fmi2ValueReference ramped[] = {CASTOR_VR_F_load, CASTOR_VR_M_steer, CASTOR_VR_delta_command};
+    const fmi2ValueReference outputs[] = {CASTOR_VR_delta, CASTOR_VR_F_A_z, CASTOR_VR_energy, CASTOR_VR_J_A_x};
+    const fmi2ValueReference psi = CASTOR_VR_psi_support;
+    const fmi2Integer ones[] = {1, 1, 1, 1}, two = 2;
+    const fmi2Real rates[] = {2e4, 50.0, 0.2}, seeds[] = {1.0, -2.0, 0.5}, nan_rate = NAN;
+    fmi2Real sensitivity[4], rate[3];
+    fmi2FMUstate s = NULL;
+    size_t size = 0;
+    S(initialize(c));
+    EXPECT_STATUS(fmi2SetRealInputDerivatives(c, ramped, 3, ones, rates), fmi2OK, "three ramps");
+    S(steps(c, 3, STEP));
+    EXPECT_STATUS(fmi2GetFMUstate(c, &s), fmi2OK, "a state mid-ramp");
+    EXPECT_STATUS(fmi2SerializedFMUstateSize(c, s, &size), fmi2OK, "its size");
+    unsigned char *blob = (unsigned char *)malloc(size);
+    CHECK(blob != NULL, "out of memory");
+    if (blob != NULL) {
+        EXPECT_STATUS(fmi2SerializeFMUstate(c, s, (fmi2Byte *)blob, size), fmi2OK, "serialized");
+        EXPECT_STATUS(fmi2DeSerializeFMUstate(c, (const fmi2Byte *)blob, size, &s), fmi2OK, "deserialized");
+        free(blob);
+    }
+    S(steps(c, 3, STEP));
+    EXPECT_STATUS(fmi2SetFMUstate(c, s), fmi2OK, "restored mid-ramp");
+    EXPECT_STATUS(fmi2GetDirectionalDerivative(c, outputs, 4, ramped, 3, seeds, sensitivity), fmi2OK, "directional");
+    for (int k = 0; k < 4; ++k) CHECK(isfinite(sensitivity[k]), "directional derivative %d not finite", k);
+    EXPECT_STATUS(fmi2GetRealOutputDerivatives(c, outputs, 3, ones, rate), fmi2OK, "output derivatives");
+    for (int k = 0; k < 3; ++k) CHECK(isfinite(rate[k]), "output derivative %d not finite", k);
+    size_t before_size = 0;
+    unsigned char *before = snapshot(c, &before_size);
+    EXPECT_STATUS(fmi2SetRealInputDerivatives(c, &psi, 1, ones, rates), fmi2Error, "a motion input");
+    EXPECT_STATUS(fmi2SetRealInputDerivatives(c, ramped, 1, &two, rates), fmi2Error, "order 2");
+    EXPECT_STATUS(fmi2SetRealInputDerivatives(c, ramped, 1, ones, &nan_rate), fmi2Error, "NaN rate");
+    EXPECT_STATUS(fmi2SetRealInputDerivatives(c, NULL, 1, NULL, NULL), fmi2Error, "NULL arrays");
+    CHECK(before != NULL && same_snapshot(c, before, before_size), "a refused input derivative changed the instance");
+    free(before);
+    S(steps(c, 3, STEP));
+    S(fmi2FreeFMUstate(c, &s));
+    fmi2FreeInstance(c);
+    {   /* Model Exchange's directional derivatives on the component: every state and input as knowns, every
+         * state derivative and output as unknowns; a state known before initialization ends and a NaN seed
+         * refused */
+        castor_component *me = castor_component_new("me", NULL, NULL);
+        const castor_experiment experiment = {0.0, 0, 0.0, 0, 0.0};
+        unsigned knowns[CASTOR_N_CONTINUOUS_STATES + CASTOR_N_INPUTS], unknowns[CASTOR_N_CONTINUOUS_STATES + 3];
+        double seed[CASTOR_N_CONTINUOUS_STATES + CASTOR_N_INPUTS], out[CASTOR_N_CONTINUOUS_STATES + 3];
+        castor_event_info info;
+        int n_known = 0, n_unknown = 0;
+        CHECK(me != NULL, "out of memory");
+        if (me == NULL) return;
+        for (int k = 0; k < CASTOR_N_CONTINUOUS_STATES; ++k) {
+            knowns[n_known] = CASTOR_VR_FIRST_STATE + k;
+            seed[n_known++] = 1.0 + k;
+            unknowns[n_unknown++] = CASTOR_VR_FIRST_DERIVATIVE + k;
+        }
+        for (int i = 0; i < CASTOR_N_VARIABLES; ++i)
+            if (CASTOR_VARIABLES[i].group == CASTOR_IN_INPUTS) {
+                knowns[n_known] = (unsigned)i;
+                seed[n_known++] = 0.5;
+            }
+        unknowns[n_unknown++] = CASTOR_VR_delta;
+        unknowns[n_unknown++] = CASTOR_VR_F_A_y;
+        unknowns[n_unknown++] = CASTOR_VR_J_A_x;
+        CHECK(castor_component_set_interface(me, CASTOR_INTERFACE_MODEL_EXCHANGE, 1) == CASTOR_STATUS_OK, "ME");
+        CHECK(castor_setup_experiment(me, &experiment) == CASTOR_STATUS_OK, "ME setup");
+        CHECK(castor_enter_initialization_mode(me) == CASTOR_STATUS_OK, "ME initialization");
+        CHECK(castor_directional_derivative(me, unknowns, (size_t)n_unknown, knowns, (size_t)n_known, seed, out)
+              == CASTOR_STATUS_ERROR, "a state known before initialization ends accepted");
+        CHECK(castor_exit_initialization_mode(me) == CASTOR_STATUS_OK, "ME end of initialization");
+        CHECK(castor_directional_derivative(me, unknowns, (size_t)n_unknown, knowns, (size_t)n_known, seed, out)
+              == CASTOR_STATUS_OK, "ME directional derivative in event mode");
+        CHECK(castor_new_discrete_states(me, &info) == CASTOR_STATUS_OK, "ME event iteration");
+        CHECK(castor_enter_continuous_time_mode(me) == CASTOR_STATUS_OK, "ME continuous-time mode");
+        CHECK(castor_directional_derivative(me, unknowns, (size_t)n_unknown, knowns, (size_t)n_known, seed, out)
+              == CASTOR_STATUS_OK, "ME directional derivative");
+        for (int k = 0; k < n_unknown; ++k) CHECK(isfinite(out[k]), "ME directional derivative %d not finite", k);
+        seed[0] = NAN;
+        CHECK(castor_directional_derivative(me, unknowns, (size_t)n_unknown, knowns, (size_t)n_known, seed, out)
+              == CASTOR_STATUS_ERROR, "ME NaN seed accepted");
+        castor_component_free(me);
+    }
+}
+
 static void part_d_escaping(void)
 {
     fmi2Component c = new_instance("escape");
@@ -1588,6 +1691,7 @@ int main(int argc, char **argv)
     if (strchr(parts, 'd')) {
         part_d_states();
         part_d_escaping();
+        part_d_derivatives();
         part_d_tyre_models();
         printf("part d done: %lu calls, %.1f s\n", n_calls, (double)clock() / CLOCKS_PER_SEC);
     }

@@ -1,4 +1,5 @@
-"""Build the castor FMUs: Castor.fmu (pythonfmu), CastorNative.fmu (self-contained C), Chassis.fmu and Vehicle.fmu.
+"""Build the castor FMUs: Castor.fmu (pythonfmu), CastorNative.fmu (self-contained C), Chassis.fmu, Vehicle.fmu
+and VehicleNative.fmu (Vehicle.fmu's vehicle in C, self-contained as CastorNative.fmu).
 
 Both castor FMUs run the same compiled co-simulation component (castor.native.csrc),
 declare the same model description (`castor.build.model_description.castor_model_description`)
@@ -45,12 +46,14 @@ from types import ModuleType
 from typing import Any
 
 from castor.io.csv_files import OutputError
-from castor.spec.defaults import DEFAULT_CHASSIS_PATH, DEFAULT_FMU_PATH, DEFAULT_NATIVE_PATH, DEFAULT_VEHICLE_PATH
+from castor.spec.defaults import (DEFAULT_CHASSIS_PATH, DEFAULT_FMU_PATH, DEFAULT_NATIVE3_PATH, DEFAULT_NATIVE_PATH,
+                                  DEFAULT_VEHICLE_NATIVE_PATH, DEFAULT_VEHICLE_PATH)
 
 from .documentation import CASTOR_BRIEF, CHASSIS_BRIEF, DOCUMENTATION_PATH, VEHICLE_BRIEF, ModelBrief, fmu_documentation
 
 __all__ = ["build_fmu", "build_native_fmu", "build_chassis_fmu", "build_vehicle_fmu", "SLAVE_SCRIPT", "CHASSIS_SCRIPT",
-           "slave_script", "NativePlatformWarning", "package_version"]
+           "slave_script", "NativePlatformWarning", "package_version", "build_native_fmu3", "build_vehicle_native_fmu",
+           "vehicle_native_model_description"]
 
 SLAVE_SCRIPT = "castor_fmu_slave.py"
 CHASSIS_SCRIPT = "castor_chassis_slave.py"
@@ -169,13 +172,13 @@ def _castor_structure() -> dict:
     return {"outputs": outputs, "initial": initial}
 
 
-def _model_description(identifier: str, needs_tool: bool, structure: dict, source_files: tuple[str, ...] = ()
-                       ) -> bytes:
+def _model_description(identifier: str, needs_tool: bool, structure: dict, source_files: tuple[str, ...] = (),
+                       derivatives: bool = False) -> bytes:
     from .model_description import castor_model_description
     import pythonfmu
     tool = f"castor-shimmy {package_version()}" + (f" with PythonFMU {pythonfmu.__version__}" if needs_tool else "")
     return castor_model_description(identifier, GUID_PLACEHOLDER, needs_tool, structure, package_version(),
-                                    source_files, tool, _generation_date()).encode("utf-8")
+                                    source_files, tool, _generation_date(), derivatives).encode("utf-8")
 
 
 def _with_documentation(members: dict[str, bytes], brief: ModelBrief, platforms: Sequence[str]) -> dict[str, bytes]:
@@ -306,14 +309,15 @@ def _bundle(version: str) -> tuple[str, dict[str, bytes]]:
     content, and the slave script that imports it: (module name of the slave, resources members).
 
     The bundle keeps castor's package layout for the modules it carries (``spec/variables.py``,
-    ``spec/schema.py``, ``native/component.py``), so that their relative imports hold in both."""
+    ``spec/schema.py``, ``spec/continuous.py``, ``native/component.py``), so that their relative imports hold
+    in both."""
     from castor.native import component as component_module
     from castor.native.library import LIBRARY_NAME, abi_version, library_bytes
-    from castor.spec import schema as schema_module, variables as variables_module
+    from castor.spec import continuous as continuous_module, schema as schema_module, variables as variables_module
     from .model_description import MODEL_DESCRIPTION
     _, library = library_bytes()
     files = {}
-    for module in (variables_module, schema_module, component_module):
+    for module in (variables_module, schema_module, continuous_module, component_module):
         path = pathlib.Path(str(module.__file__))
         files[f"{module.__name__.split('.')[1]}/{path.name}"] = path.read_bytes()
     files.update({"spec/__init__.py": b"", "native/__init__.py": b"", LIBRARY_NAME: library})
@@ -374,23 +378,24 @@ def _native_sources() -> dict[str, bytes]:
             for name in (*SOURCES, *FMI_SOURCES, *HEADERS, *FMI_HEADERS)}
 
 
-def _compile_native(sources: dict[str, bytes], compiler: list[str], target: str, flags: tuple[str, ...]
-                    ) -> bytes:
-    """The FMU binary compiled from the sources (with their GUID header) by ``compiler``, cached."""
+def _compile_native(sources: dict[str, bytes], compiler: list[str], target: str, flags: tuple[str, ...],
+                    glue: tuple[str, ...] | None = None, identifier: str = NATIVE_IDENTIFIER) -> bytes:
+    """The FMU binary compiled from the sources (with their GUID header) by ``compiler``, cached: the
+    component and an FMI ``glue`` (default the FMI 2.0 one), for the model ``identifier``."""
     from castor.native.toolchain import cached_build, run_compiler
     from castor.native.library import FMI_SOURCES, SOURCES
-    c_files = [*SOURCES, *FMI_SOURCES]
+    c_files = [*SOURCES, *(FMI_SOURCES if glue is None else glue)]
 
     def build(out: pathlib.Path) -> None:
         with tempfile.TemporaryDirectory(prefix="castor_native_") as tmp:
             for name, data in sources.items():
                 (pathlib.Path(tmp) / name.rsplit("/", 1)[-1]).write_bytes(data)
             run_compiler([*compiler, *NATIVE_CFLAGS, *flags, *c_files, "-lm"], out, pathlib.Path(tmp),
-                         f"CastorNative.fmu for {target}", timeout=300)
+                         f"{identifier}.fmu for {target}", timeout=300)
 
-    key: list[bytes | str] = [target, " ".join(compiler + list(NATIVE_CFLAGS + flags)),
+    key: list[bytes | str] = [target, " ".join(compiler + list(NATIVE_CFLAGS + flags)), *c_files,
                               *[sources[k] for k in sorted(sources)]]
-    _, data = cached_build(f"{NATIVE_IDENTIFIER}-{target}.bin", key, build)
+    _, data = cached_build(f"{identifier}-{target}.bin", key, build)
     return data
 
 
@@ -421,7 +426,7 @@ def build_native_fmu(dest: str | pathlib.Path = DEFAULT_NATIVE_PATH) -> pathlib.
     sources = _native_sources()
     members = dict(sources)
     members["modelDescription.xml"] = _model_description(NATIVE_IDENTIFIER, False, _castor_structure(),
-                                                         (*SOURCES, *FMI_SOURCES))
+                                                         (*SOURCES, *FMI_SOURCES), derivatives=True)
     targets = native_targets()
     if "win64" not in targets:
         warnings.warn(f"CastorNative.fmu is built without binaries/win64: {MINGW} is not installed "
@@ -437,6 +442,54 @@ def build_native_fmu(dest: str | pathlib.Path = DEFAULT_NATIVE_PATH) -> pathlib.
         return extra
 
     members = _with_documentation(members, CASTOR_BRIEF, sorted(targets))
+    return _write_zip(dest, _with_guid(members, with_guid))
+
+
+# ------------------------------------------------------------------ CastorNative3.fmu (FMI 3.0)
+
+NATIVE3_IDENTIFIER = "CastorNative3"
+# FMI 2.0's platform folders (native_targets) as FMI 3.0 names them
+FMI3_PLATFORMS = {"linux64": "x86_64-linux", "win64": "x86_64-windows"}
+
+
+def build_native_fmu3(dest: str | pathlib.Path = DEFAULT_NATIVE3_PATH) -> pathlib.Path:
+    """Build CastorNative3.fmu at ``dest``: the FMI 3.0 FMU (Model Exchange and co-simulation) of the same
+    component, through its FMI 3.0 glue (castor_fmi3.c), with the FMI 2.0 FMU's variables, value references,
+    units, ranges and start values (`castor.build.model_description_fmi3`). Binaries for ``x86_64-linux`` and, with
+    mingw-w64, ``x86_64-windows`` (the toolchain of `native_targets`), and ``sources/`` with its
+    ``buildDescription.xml``; reproducible like CastorNative.fmu. A missing platform compiler leaves
+    that platform out, with a NativePlatformWarning."""
+    from castor.native.library import CSRC, FMI3_HEADERS, FMI3_SOURCES, HEADERS, SOURCES
+    from .model_description_fmi3 import (EVENT_INDICATOR_REFERENCES, TIME_VALUE_REFERENCE, castor_build_description,
+                                         castor_model_description_fmi3)
+    dest = _check_dest(dest)
+    sources = {f"sources/{name}": (CSRC / name).read_bytes() for name in (*SOURCES, *FMI3_SOURCES, *HEADERS,
+                                                                         *FMI3_HEADERS)}
+    sources["sources/buildDescription.xml"] = castor_build_description(
+        NATIVE3_IDENTIFIER, (*SOURCES, *FMI3_SOURCES)).encode("utf-8")
+    members = dict(sources)
+    members["modelDescription.xml"] = castor_model_description_fmi3(
+        NATIVE3_IDENTIFIER, GUID_PLACEHOLDER, _castor_structure(), package_version(),
+        f"castor-shimmy {package_version()}", _generation_date()).encode("utf-8")
+    targets = native_targets()
+    if "win64" not in targets:
+        warnings.warn(f"CastorNative3.fmu is built without binaries/x86_64-windows: {MINGW} is not installed "
+                      "(Debian: apt-get install gcc-mingw-w64-x86-64)", NativePlatformWarning, stacklevel=2)
+
+    def with_guid(guid: str) -> dict[str, bytes]:
+        header = (f"/* the instantiation token, model identifier and value reference of 'time' of this build of "
+                  f"CastorNative3.fmu (castor.build.builder) */\n#define CASTOR_GUID \"{guid}\"\n"
+                  f"#define CASTOR_MODEL_IDENTIFIER \"{NATIVE3_IDENTIFIER}\"\n"
+                  f"#define CASTOR_VR_TIME {TIME_VALUE_REFERENCE}u\n"
+                  f"#define CASTOR_VR_FIRST_INDICATOR {EVENT_INDICATOR_REFERENCES[0]}u\n").encode()
+        compiled = {**sources, f"sources/{GUID_HEADER}": header}
+        extra = {f"sources/{GUID_HEADER}": header}
+        for folder, (compiler, flags, name) in targets.items():
+            extra[f"binaries/{FMI3_PLATFORMS[folder]}/{NATIVE3_IDENTIFIER}{pathlib.Path(name).suffix}"] = \
+                _compile_native(compiled, compiler, FMI3_PLATFORMS[folder], flags, FMI3_SOURCES, NATIVE3_IDENTIFIER)
+        return extra
+
+    members = _with_documentation(members, CASTOR_BRIEF, sorted(FMI3_PLATFORMS[folder] for folder in targets))
     return _write_zip(dest, _with_guid(members, with_guid))
 
 
@@ -495,12 +548,97 @@ def build_vehicle_fmu(dest: str | pathlib.Path = DEFAULT_VEHICLE_PATH) -> pathli
     """Build Vehicle.fmu (a planar vehicle carrying one or two Castor.fmu, pythonfmu; docs/cosimulation.md)
     at ``dest``, with its equations (castor/vehicle.py) and the patched export layer in ``binaries/linux64``.
     It can get, set and serialize its FMU state (a master retakes steps with it)."""
+    return _build_pythonfmu(PythonFmu("Vehicle", _vehicle_members, brief=VEHICLE_BRIEF), dest)
+
+
+# ------------------------------------------------------------------ VehicleNative.fmu
+
+VEHICLE_NATIVE_IDENTIFIER = "VehicleNative"
+# the vehicle's component (castor.native.csrc: its model, saved state and generated layout, castor's libm)
+# and its FMI 2.0 glue
+VEHICLE_NATIVE_SOURCES = ("vehicle_model.c", "vehicle_component.c", "vehicle_state.c", "vehicle_layout.c",
+                          "castor_libm.c", "vehicle_fmi2.c")
+VEHICLE_NATIVE_HEADERS = ("vehicle_model.h", "vehicle_component.h", "vehicle_layout.h", "castor_libm.h")
+
+
+def _vehicle_members() -> dict[str, bytes]:
+    """Vehicle.fmu's members as pythonfmu's builder writes them (less the export layer and the GUID)."""
     from castor import vehicle
+    return _pythonfmu_builder_members(
+        VEHICLE_SCRIPT, vehicle_structure(), _vehicle_module().VARIABLE_TABLE,
+        {VEHICLE_EQUATIONS: pathlib.Path(str(vehicle.__file__))}, canGetAndSetFMUstate=True,
+        canSerializeFMUstate=True)
 
-    def members() -> dict[str, bytes]:
-        return _pythonfmu_builder_members(
-            VEHICLE_SCRIPT, vehicle_structure(), _vehicle_module().VARIABLE_TABLE,
-            {VEHICLE_EQUATIONS: pathlib.Path(str(vehicle.__file__))}, canGetAndSetFMUstate=True,
-            canSerializeFMUstate=True)
 
-    return _build_pythonfmu(PythonFmu("Vehicle", members, brief=VEHICLE_BRIEF), dest)
+def vehicle_native_model_description() -> bytes:
+    """VehicleNative.fmu's modelDescription.xml: Vehicle.fmu's (the same variables, value references, units,
+    ranges, start values and ModelStructure, from one catalogue), with its model identifier, no execution
+    tool and the C files a host compiles (``<SourceFiles>``)."""
+    import xml.etree.ElementTree as ET
+    root = ET.fromstring(_vehicle_members()["modelDescription.xml"])
+    root.set("generationTool", f"castor-shimmy {package_version()}")
+    root.set("description", "Planar vehicle carrying one or two castors: rigid body, main gear, S-turn program "
+                            "(castor.vehicle's equations in C)")
+    cosim = root.find("CoSimulation")
+    if cosim is None:
+        raise RuntimeError("Vehicle.fmu's model description has no <CoSimulation>")
+    cosim.set("modelIdentifier", VEHICLE_NATIVE_IDENTIFIER)
+    cosim.set("needsExecutionTool", "false")
+    files = ET.SubElement(cosim, "SourceFiles")
+    for name in VEHICLE_NATIVE_SOURCES:
+        ET.SubElement(files, "File", {"name": name})
+    ET.indent(root)
+    return ET.tostring(root, encoding="unicode", xml_declaration=True).encode("utf-8")
+
+
+def _compile_vehicle_native(sources: dict[str, bytes], compiler: list[str], target: str, flags: tuple[str, ...]
+                            ) -> bytes:
+    """VehicleNative.fmu's binary for ``target``, compiled from the sources (with their GUID header), cached."""
+    from castor.native.toolchain import cached_build, run_compiler
+
+    def build(out: pathlib.Path) -> None:
+        with tempfile.TemporaryDirectory(prefix="castor_vehicle_native_") as tmp:
+            for name, data in sources.items():
+                (pathlib.Path(tmp) / name.rsplit("/", 1)[-1]).write_bytes(data)
+            run_compiler([*compiler, *NATIVE_CFLAGS, *flags, *VEHICLE_NATIVE_SOURCES, "-lm"], out, pathlib.Path(tmp),
+                         f"VehicleNative.fmu for {target}", timeout=300)
+
+    key: list[bytes | str] = [target, " ".join(compiler + list(NATIVE_CFLAGS + flags)),
+                              *[sources[k] for k in sorted(sources)]]
+    _, data = cached_build(f"{VEHICLE_NATIVE_IDENTIFIER}-{target}.bin", key, build)
+    return data
+
+
+def build_vehicle_native_fmu(dest: str | pathlib.Path = DEFAULT_VEHICLE_NATIVE_PATH) -> pathlib.Path:
+    """Build VehicleNative.fmu at ``dest``: Vehicle.fmu's vehicle in C (castor/native/csrc/vehicle_*.c), with
+    binaries for linux64 and, with mingw-w64, win64 (as CastorNative.fmu's), and ``sources/``. It declares
+    Vehicle.fmu's model description (same value references) and needs no Python: an SSP of
+    CastorNative.fmu and VehicleNative.fmu runs in any FMI 2.0 host. A missing platform compiler leaves that
+    platform out, with a NativePlatformWarning."""
+    from castor.native.library import CSRC
+    dest = _check_dest(dest)
+    sources = {f"sources/{name}": (CSRC / name).read_bytes() for name in (*VEHICLE_NATIVE_SOURCES,
+                                                                           *VEHICLE_NATIVE_HEADERS)}
+    from castor.native.library import FMI_HEADERS
+    sources.update({f"sources/{name}": (CSRC / name).read_bytes() for name in FMI_HEADERS})
+    members = dict(sources)
+    members["modelDescription.xml"] = vehicle_native_model_description()
+    targets = native_targets()
+    if "win64" not in targets:
+        warnings.warn(f"VehicleNative.fmu is built without binaries/win64: {MINGW} is not installed "
+                      "(Debian: apt-get install gcc-mingw-w64-x86-64)", NativePlatformWarning, stacklevel=2)
+    members = _with_documentation(members, VEHICLE_BRIEF, sorted(targets))
+
+    def with_guid(guid: str) -> dict[str, bytes]:
+        header = (f"/* the GUID and model identifier of this build of VehicleNative.fmu (castor.build.builder) */\n"
+                  f'#define CASTOR_GUID "{guid}"\n#define CASTOR_MODEL_IDENTIFIER "{VEHICLE_NATIVE_IDENTIFIER}"\n'
+                  ).encode()
+        compiled = {**sources, f"sources/{GUID_HEADER}": header}
+        extra = {f"sources/{GUID_HEADER}": header}
+        for folder, (compiler, flags, _name) in targets.items():
+            suffix = ".dll" if folder.startswith("win") else ".so"
+            extra[f"binaries/{folder}/{VEHICLE_NATIVE_IDENTIFIER}{suffix}"] = _compile_vehicle_native(
+                compiled, compiler, folder, flags)
+        return extra
+
+    return _write_zip(dest, _with_guid(members, with_guid))

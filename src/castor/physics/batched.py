@@ -9,7 +9,9 @@ parameter names to 1-D arrays of values, one per configuration, that replace the
 atlas over 1-4 parameters passes its flattened grid, a Monte Carlo its samples; no `Parameters`
 object is built per configuration). Every configuration is validated as `Parameters` validates:
 a value outside its range, or a combination a rule of castor.spec.rules refuses, raises one
-`ParameterError` naming the parameter, the configuration and the allowed range.
+`ParameterError` naming the parameter, the configuration and the allowed range (with
+``invalid="refuse"``, the configuration is refused at all its points instead, that error's message
+its reason).
 
 Operating points: ``v`` [m/s], ``F_load`` [N], ``radius`` [m] (inf: straight running) and
 ``delta_command`` [rad], each a number, a 1-D array over the points, or a 2-D array
@@ -24,33 +26,60 @@ the elastic support, free camber and tyre): eigenvalues are sorted as `castor.ei
 them (by decreasing real part) and padded with NaN beyond ``size``; a refused point is all NaN.
 `EigenvalueBatch.dominant` selects the least damped oscillatory mode as `castor.dominant_mode`
 does, for every point at once.
+
+Inside, one compiled call per `CHUNK` points (castor_linearize.c) evaluates the reduced dynamics
+and their Jacobians at the points' straight-rolling states: the same right-hand side (castor_rhs)
+at the same states with the same central differences as `castor.state_matrix` (step
+JACOBIAN_STEP, truncation error O(step^2), about 1e-12 relative; linearization's module
+docstring), so that the matrices are the scalar path's to the last bit, or to rounding in a turn.
+The equilibria of a turn or a steering command are Newton's iterations of the scalar path,
+vectorized in numpy over the chunk (stacked LAPACK solves, one compiled call per iteration for f
+and J at every point still iterating). The eigenvalues are numpy's stacked eigvals, one stack per
+state size. Without the compiled library (CASTOR_KERNEL=numpy, or no compiler) the batch loops
+over `castor.state_matrix` on the numpy model, with the same results to rounding.
 """
 
 from __future__ import annotations
 
+import ctypes
 import functools
 import math
+import os
+import re
 import types
 from collections.abc import Mapping, Sequence
+import dataclasses
 from dataclasses import dataclass
 from typing import Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from castor.native.component import declare
+from castor.oracle.dynamics import CastorDynamics
+from castor.oracle.manifold import Manifold
 from castor.spec.errors import ArgumentError, CastorError, ParameterError
+from castor.spec.inputs import InputValues
 from castor.spec.parameters import Parameters, announced
+from castor.spec.schema import MAX_STATE
 from castor.spec.variables import PARAMETER_NAMES, PARAMETERS, by_name, closest_names, typed_value
 
-from .linearization import OSCILLATORY_MIN_FREQ, _check_operating_point, state_matrix
+from .linearization import (JACOBIAN_STEP, OSCILLATORY_MIN_FREQ, TURN_MAX_ITERATIONS, TURN_TOLERANCE,
+                            _check_operating_point, no_turn_message, state_matrix)
 from .operating_point import TYRE_MIN_SPEED
 
 __all__ = ["StateMatrixBatch", "EigenvalueBatch", "DominantModes", "state_matrices_batch", "eigenvalues_batch",
            "parameter_table", "MAX_TURN_RATE"]
 
 MAX_TURN_RATE = 10.0        # rad/s: |v / radius|, r_support's range (as castor.state_matrix refuses it)
+CHUNK = 4096                # points per compiled call: its buffers stay small whatever the batch's size
+SINGULAR = "singular mass matrix or constraints at the operating point"
 _INDEX = {name: i for i, name in enumerate(PARAMETER_NAMES)}
 _OPERATING_POINT = ("v", "F_load", "radius", "delta_command")
+_STRIDE = MAX_STATE - 2     # CASTOR_LIN_MAX (castor_linearize.h): the compiled outputs' stride
+_INPUT_FIELDS = tuple(f.name for f in dataclasses.fields(InputValues))     # castor_inputs' fields, in order
+_D = ctypes.POINTER(ctypes.c_double)
+_INTS = ctypes.POINTER(ctypes.c_int)
 
 
 @dataclass(frozen=True)
@@ -152,10 +181,9 @@ class EigenvalueBatch:
 
 # ---------------------------------------------------------------- the configurations
 
-def parameter_table(params: Parameters | Sequence[Parameters],
-                    vary: Mapping[str, ArrayLike] | None = None) -> np.ndarray:
-    """The configurations as a table (n_configurations x the catalogue's parameters, in its order,
-    Booleans and Integers as numbers), validated as `Parameters` validates (module docstring)."""
+def _configurations(params: Parameters | Sequence[Parameters], vary: Mapping[str, ArrayLike] | None
+                    ) -> tuple[np.ndarray, set[str]]:
+    """The configurations' table, not validated, and the names varied (`parameter_table`)."""
     bases = [params] if isinstance(params, Parameters) else list(params)
     if not bases or not all(isinstance(p, Parameters) for p in bases):
         raise ArgumentError("params is invalid: allowed a Parameters or a non-empty sequence of Parameters")
@@ -182,18 +210,59 @@ def parameter_table(params: Parameters | Sequence[Parameters],
     table = np.broadcast_to(base_table, (n_c, len(PARAMETER_NAMES))).copy()
     for name, column in columns.items():
         table[:, _INDEX[name]] = column
-    if columns:
-        _validate(table, set(columns))
+    return table, set(columns)
+
+
+def parameter_table(params: Parameters | Sequence[Parameters],
+                    vary: Mapping[str, ArrayLike] | None = None) -> np.ndarray:
+    """The configurations as a table (n_configurations x the catalogue's parameters, in its order,
+    Booleans and Integers as numbers), validated as `Parameters` validates (module docstring):
+    ParameterError for the first configuration it refuses."""
+    table, changed = _configurations(params, vary)
+    errors = _invalid(table, changed)
+    if errors:
+        raise errors[min(errors)]
     return table
 
 
-def _validate(table: np.ndarray, changed: set[str]) -> None:
-    """ParameterError for the first configuration a `Parameters` would refuse, naming it."""
-    for i, row in enumerate(table):
-        try:
-            _parameters(row)
-        except ParameterError as exc:
-            raise ParameterError(exc.name, exc.value, f"{exc.allowed} (configuration {i})") from None
+def _invalid(table: np.ndarray, changed: set[str]) -> dict[int, ParameterError]:
+    """The configurations a `Parameters` would refuse, each with its ParameterError (naming it): the
+    checks of castor.Parameters in C (castor_check_parameters_many: the catalogue's ranges and the rules
+    of castor.spec.rules, generated into castor_rules.c), or `Parameters` itself without the library.
+    Only the varied parameters (``changed``) can be wrong: without any, every configuration is valid."""
+    errors: dict[int, ParameterError] = {}
+    if not changed:
+        return errors
+    lib = _library()
+    if lib is None:
+        for i, row in enumerate(table):
+            try:
+                _parameters(row)
+            except ParameterError as exc:
+                errors[i] = ParameterError(exc.name, exc.value, f"{exc.allowed} (configuration {i})")
+        return errors
+    par = np.ascontiguousarray(table, dtype=float)
+    blamed = bytes(1 if name in changed else 0 for name in PARAMETER_NAMES)
+    why = ctypes.create_string_buffer(1024)
+    start = 0
+    while start < len(par):
+        first = int(lib.castor_check_parameters_many(par[start:].ctypes.data_as(_D), len(par) - start, blamed, why,
+                                                     len(why)))
+        if first < 0:
+            raise RuntimeError("castor_check_parameters_many refused its arguments")
+        if first == 0:
+            break
+        i = start + first - 1
+        text = why.value.decode("utf-8", "replace")
+        found = re.match(r"parameter '(\w+)' = .*? is invalid: allowed (.*)", text, re.S)
+        if found is None:
+            errors[i] = ParameterError("?", math.nan, f"{text} (configuration {i})")
+        else:
+            name, allowed = found.groups()
+            value = typed_value(by_name(name), float(table[i, _INDEX[name]]))
+            errors[i] = ParameterError(name, value, f"{allowed} (configuration {i})")
+        start = i + 1
+    return errors
 
 
 def _parameters(row: np.ndarray) -> Parameters:
@@ -270,7 +339,7 @@ def _reason(m_arm: float, m_wheel: float, g: float, tyre: float, v: float, F_loa
 
 def state_matrices_batch(params: Parameters | Sequence[Parameters], v: ArrayLike, F_load: ArrayLike = 0.0,
                          radius: ArrayLike = math.inf, delta_command: ArrayLike = 0.0,
-                         vary: Mapping[str, ArrayLike] | None = None) -> StateMatrixBatch:
+                         vary: Mapping[str, ArrayLike] | None = None, invalid: str = "raise") -> StateMatrixBatch:
     """`castor.state_matrix` of every configuration at every operating point (module docstring).
 
     Args:
@@ -279,37 +348,208 @@ def state_matrices_batch(params: Parameters | Sequence[Parameters], v: ArrayLike
             straight running, negative: a right turn); delta_command: held steering commands [rad].
             Each a number, a 1-D array (the points) or a 2-D array (configurations x points).
         vary: parameter name -> 1-D array of values, one per configuration, replacing params'.
+        invalid: "raise": a configuration `Parameters` refuses raises its ParameterError (the first
+            one's); "refuse": it is refused at every point, its reason the ParameterError's message
+            (a Monte Carlo's sample that breaks a rule of castor.spec.rules, say).
 
-    Raises ParameterError for a configuration `Parameters` refuses and ArgumentError for arrays of
-    the wrong shape; an operating point outside the model's range is a refusal (``ok`` false).
+    Raises ParameterError for a configuration `Parameters` refuses (with invalid="raise") and
+    ArgumentError for arrays of the wrong shape; an operating point outside the model's range is a
+    refusal (``ok`` false).
     """
-    table = parameter_table(params, vary)
+    if invalid not in ("raise", "refuse"):
+        raise ArgumentError(f"invalid = {invalid!r} is invalid: allowed 'raise' or 'refuse'")
+    table, changed = _configurations(params, vary)
+    errors = _invalid(table, changed)
+    if errors and invalid == "raise":
+        raise errors[min(errors)]
     n_c = len(table)
     points = _grid(n_c, v=v, F_load=F_load, radius=radius, delta_command=delta_command)
-    refused = _refused(table, points)
+    bad_rows = np.zeros(n_c, dtype=bool)
+    bad_rows[list(errors)] = True
+    refused = _refused(table, points) & ~bad_rows[:, None]
     shape = refused.shape
     reason = np.full(shape, "", dtype=object)
+    for c, error in errors.items():
+        reason[c, :] = str(error)
     for c, k in zip(*np.nonzero(refused)):
         reason[c, k] = _reason(table[c, _INDEX["m_arm"]], table[c, _INDEX["m_wheel"]], table[c, _INDEX["g"]],
                                table[c, _INDEX["tyre"]], *(float(points[n][c, k]) for n in _OPERATING_POINT))
         if not reason[c, k]:
             raise RuntimeError(f"castor.physics.batched: point {(c, k)} refused, but castor.state_matrix takes it")
-    size, matrices, failed = _linearize(table, points, ~refused)
+    size, matrices, failed = _linearize(table, points, ~refused & ~bad_rows[:, None])
     for (c, k), text in failed.items():
         reason[c, k] = text
-    ok = ~refused
+    ok = ~refused & ~bad_rows[:, None]
     for c, k in failed:
         ok[c, k] = False
     matrices[~ok] = math.nan
     return StateMatrixBatch(matrices, size, ok, reason, np.array(points["v"]))
 
 
+def _library() -> ctypes.CDLL | None:
+    """The compiled library with its signatures declared; None with CASTOR_KERNEL=numpy or without it
+    (then castor.state_matrix's kernel says why, or falls back to numpy)."""
+    if (os.environ.get("CASTOR_KERNEL") or "").lower() == "numpy":
+        return None
+    from castor.native.library import load_library
+    lib = load_library()
+    return None if lib is None else declare(lib)
+
+
 def _linearize(table: np.ndarray, points: dict[str, np.ndarray], todo: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray, dict[tuple[int, int], str]]:
-    """(size, matrices NaN-padded, {point: why it failed}) at the points ``todo``: castor.state_matrix
-    at each."""
+    """(size, matrices NaN-padded, {point: why it failed}) at the points ``todo``."""
+    lib = _library()
+    if lib is None:
+        return _linearize_scalar(table, points, todo)
+    return _linearize_compiled(lib, table, points, todo)
+
+
+def _linearize_compiled(lib: ctypes.CDLL, table: np.ndarray, points: dict[str, np.ndarray], todo: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray, dict[tuple[int, int], str]]:
+    """`_linearize` by the compiled library, `CHUNK` points per call (castor_linearize_many): the
+    Jacobian at straight rolling, or at the equilibrium that Newton's method finds (here, in numpy, all
+    points of a chunk at once, with the scalar path's iterations: `_newton`)."""
     n_c, n_p = todo.shape
-    configs = [_parameters(row) for row in table]
+    par = np.ascontiguousarray(table, dtype=float)
+    size = np.zeros(n_c, dtype=np.intc)
+    if lib.castor_reduced_size_many(par.ctypes.data_as(_D), n_c, size.ctypes.data_as(_INTS)) != 0:
+        raise RuntimeError("castor_reduced_size_many refused its arguments")
+    n_max = max(int(size.max()), 1)
+    matrices = np.full((n_c, n_p, n_max, n_max), math.nan)
+    failed: dict[tuple[int, int], str] = {}
+    flat = np.flatnonzero(todo)
+    for start in range(0, len(flat), CHUNK):
+        c, k = np.divmod(flat[start:start + CHUNK], n_p)
+        J, why = _chunk(lib, par, c, *(points[name][c, k] for name in _OPERATING_POINT))
+        matrices[c, k] = J[:, :n_max, :n_max]
+        for i, text in why.items():
+            failed[int(c[i]), int(k[i])] = text
+    return size.astype(int), matrices, failed
+
+
+class _Points:
+    """One chunk's points for castor_linearize_many: the buffers of its arguments and outputs."""
+
+    def __init__(self, lib: ctypes.CDLL, par: np.ndarray, configuration: np.ndarray, U: np.ndarray,
+                 linear_tyre: np.ndarray) -> None:
+        self.lib, self.par = lib, par
+        self.set_of = np.ascontiguousarray(configuration, dtype=np.intc)
+        self.U = np.ascontiguousarray(U, dtype=float)
+        self.linear_tyre = np.ascontiguousarray(linear_tyre, dtype=np.uint8)
+        m = len(self.set_of)
+        self.n_r = np.zeros(m, dtype=np.intc)
+        self.r, self.f = np.empty((m, _STRIDE)), np.empty((m, _STRIDE))
+        self.J = np.empty((m, _STRIDE, _STRIDE))
+        self.bad = np.zeros(m, dtype=np.uint8)
+
+    def evaluate(self, r_in: np.ndarray | None = None, with_f: bool = True) -> None:
+        """r, f(r) (``with_f``), its Jacobian J and the failures at the straight-rolling states, or at r_in."""
+        start = None if r_in is None else np.ascontiguousarray(r_in, dtype=float)   # alive over the call
+        r_ptr = None if start is None else start.ctypes.data_as(_D)
+        code = self.lib.castor_linearize_many(
+            self.par.ctypes.data_as(_D), len(self.par), self.set_of.ctypes.data_as(_INTS),
+            self.U.ctypes.data_as(ctypes.c_void_p), self.linear_tyre.ctypes.data_as(ctypes.c_char_p), r_ptr,
+            len(self.set_of), JACOBIAN_STEP, self.n_r.ctypes.data_as(_INTS), self.r.ctypes.data_as(_D),
+            self.f.ctypes.data_as(_D) if with_f else None, self.J.ctypes.data_as(_D),
+            self.bad.ctypes.data_as(ctypes.c_char_p))
+        if code < 0:
+            raise RuntimeError("castor_linearize_many refused its arguments")
+
+
+def _chunk(lib: ctypes.CDLL, par: np.ndarray, c: np.ndarray, v: np.ndarray, F_load: np.ndarray,
+           radius: np.ndarray, command: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
+    """The Jacobians (m x _STRIDE x _STRIDE, NaN-padded) of m points of configurations c, and why
+    some failed, as castor.state_matrix at each (castor.physics.linearization._Reduced)."""
+    m = len(c)
+    straight = np.isinf(radius)
+    r_s = np.where(straight, 0.0, v / np.where(straight, 1.0, radius))
+    U = np.zeros((m, len(_INPUT_FIELDS)))
+    for name, values in (("v", v), ("F_load", F_load), ("r_support", r_s), ("ay_support", r_s * v),
+                         ("delta_command", command)):
+        U[:, _INPUT_FIELDS.index(name)] = values
+    rolling = straight & (command == 0.0)          # about straight rolling: the Jacobian there, no Newton
+    J = np.full((m, _STRIDE, _STRIDE), math.nan)
+    why: dict[int, str] = {}
+    at = np.flatnonzero(rolling)
+    if at.size:
+        pts = _Points(lib, par, c[at], U[at], straight[at])
+        pts.evaluate(with_f=False)
+        J[at] = pts.J
+        why |= {int(at[i]): SINGULAR for i in np.flatnonzero(pts.bad)}
+    turn = np.flatnonzero(~rolling)
+    if turn.size:
+        J_turn, why_turn = _newton(_Points(lib, par, c[turn], U[turn], straight[turn]))
+        J[turn] = J_turn
+        why |= {int(turn[i]): text for i, text in why_turn.items()}
+    J[list(why)] = math.nan
+    return J, why
+
+
+def _newton(pts: _Points) -> tuple[np.ndarray, dict[int, str]]:
+    """The Jacobians at the equilibria of pts's points and why some have none: Newton's method from
+    straight rolling, each point's iterations those of castor.physics.linearization._equilibrium (the
+    same tolerance, the same stacked LAPACK solves: the same iterates)."""
+    pts.evaluate()
+    m, n_r = len(pts.n_r), pts.n_r.astype(int)
+    block = (np.arange(_STRIDE)[None, :] < n_r[:, None])
+    J_block = block[:, :, None] & block[:, None, :]
+    why: dict[int, str] = {int(i): SINGULAR for i in np.flatnonzero(pts.bad)}
+    r, f, J = pts.r.copy(), pts.f.copy(), pts.J.copy()
+    scale = 1.0 + np.where(J_block, np.abs(J), -math.inf).reshape(m, -1).max(axis=1)
+    active = pts.bad == 0
+    for _ in range(TURN_MAX_ITERATIONS):
+        residual = np.where(block, np.abs(f), -math.inf).max(axis=1)
+        active &= ~(residual <= TURN_TOLERANCE * scale)
+        if not active.any():
+            break
+        for n in np.unique(n_r[active]):
+            sel = np.flatnonzero(active & (n_r == n))
+            for i, step in _solve(J[sel, :n, :n], f[sel, :n]).items():
+                if isinstance(step, str):
+                    why[int(sel[i])] = step
+                    active[sel[i]] = False
+                else:
+                    r[sel[i], :n] = r[sel[i], :n] - step
+        pts.evaluate(r)
+        for j in np.flatnonzero(active & (pts.bad != 0)):
+            why[int(j)] = SINGULAR
+            active[j] = False
+        f[active], J[active] = pts.f[active], pts.J[active]
+    else:
+        residual = np.where(block, np.abs(f), -math.inf).max(axis=1)
+        for j in np.flatnonzero(active):
+            why[int(j)] = no_turn_message(float(residual[j]))
+    J[list(why)] = math.nan
+    return J, why
+
+
+def _solve(A: np.ndarray, b: np.ndarray) -> dict[int, np.ndarray | str]:
+    """x of A x = b for each of the stacked systems (np.linalg.solve's, the scalar path's), or the text
+    of its LinAlgError where one is singular."""
+    try:
+        x = np.linalg.solve(A, b[..., None])[..., 0]
+        return dict(enumerate(x))
+    except np.linalg.LinAlgError:
+        out: dict[int, np.ndarray | str] = {}
+        for i in range(len(A)):
+            try:
+                out[i] = np.linalg.solve(A[i], b[i])
+            except np.linalg.LinAlgError as exc:
+                out[i] = str(exc)
+        return out
+
+
+def _linearize_scalar(table: np.ndarray, points: dict[str, np.ndarray], todo: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray, dict[tuple[int, int], str]]:
+    """`_linearize` without the compiled library: castor.state_matrix at each point (numpy's kernel)."""
+    n_c, n_p = todo.shape
+    configs: dict[int, Parameters] = {}
+    for c in range(n_c):
+        try:
+            configs[c] = _parameters(table[c])
+        except ParameterError:          # refused whole (state_matrices_batch's invalid="refuse"): no points
+            pass
     blocks: dict[tuple[int, int], np.ndarray] = {}
     failed: dict[tuple[int, int], str] = {}
     size = np.zeros(n_c, dtype=int)
@@ -322,9 +562,9 @@ def _linearize(table: np.ndarray, points: dict[str, np.ndarray], todo: np.ndarra
             failed[c, k] = str(exc)
     for (c, _), A in blocks.items():
         size[c] = len(A)
-    for c in np.flatnonzero(size == 0):
-        size[c] = _state_size(configs[c])
-    n_max = int(size.max())
+    for row in np.flatnonzero(size == 0):
+        size[row] = _state_size(configs[int(row)]) if int(row) in configs else 0
+    n_max = max(int(size.max()), 1)
     matrices = np.full((n_c, n_p, n_max, n_max), math.nan)
     for (c, k), A in blocks.items():
         matrices[c, k, :len(A), :len(A)] = A
@@ -332,16 +572,13 @@ def _linearize(table: np.ndarray, points: dict[str, np.ndarray], todo: np.ndarra
 
 
 def _state_size(p: Parameters) -> int:
-    """The reduced state's size of a configuration (the coordinate partition of castor.oracle.manifold):
-    the positions y (elastic support), delta, psi (free camber); the velocities y_dot (tyre on an
-    elastic support), delta_dot, psi_dot (free camber with the tyre or an elastic support); y_tyre."""
-    elastic, free, tyre = not p.rigid_lateral, not p.rigid_camber, bool(p.tyre)
-    return (elastic + 1 + free) + (tyre and elastic) + 1 + (free and (tyre or elastic)) + tyre
+    """The reduced state's size of a configuration (the coordinate partition of castor.oracle.manifold)."""
+    return Manifold(CastorDynamics(p)).reduced_coordinates().n
 
 
 def eigenvalues_batch(params: Parameters | Sequence[Parameters], v: ArrayLike, F_load: ArrayLike = 0.0,
                       radius: ArrayLike = math.inf, delta_command: ArrayLike = 0.0,
-                      vary: Mapping[str, ArrayLike] | None = None) -> EigenvalueBatch:
+                      vary: Mapping[str, ArrayLike] | None = None, invalid: str = "raise") -> EigenvalueBatch:
     """`castor.eigenvalues` of every configuration at every operating point: the arguments of
     `state_matrices_batch`; the result an `EigenvalueBatch` (``.dominant()``: the shimmy modes).
 
@@ -352,4 +589,4 @@ def eigenvalues_batch(params: Parameters | Sequence[Parameters], v: ArrayLike, F
                                   vary={"sigma": s.ravel(), "trail": t.ravel()})
         zeta = batch.dominant().zeta.reshape(30, 30, 100)
     """
-    return state_matrices_batch(params, v, F_load, radius, delta_command, vary).eigenvalues()
+    return state_matrices_batch(params, v, F_load, radius, delta_command, vary, invalid).eigenvalues()

@@ -21,7 +21,8 @@ import enum
 import hashlib
 from dataclasses import dataclass
 
-__all__ = ["Status", "StepStatus", "Phase", "StateField", "STATE_FIELDS", "STATE_MAGIC", "MAX_STATE",
+__all__ = ["Status", "StepStatus", "Phase", "Interface",
+           "StateField", "STATE_FIELDS", "STATE_MAGIC", "MAX_STATE", "COORDINATES",
            "MAX_ANGLE", "MAX_STEPS_PER_DO_STEP", "FULL_LAYOUT", "FULL", "N_FULL",
            "DOP_STAGES_EXTENDED", "DOP_INTERPOLATOR_POWER", "TERMS_PARAMETERS", "state_format_version"]
 
@@ -60,8 +61,20 @@ class Phase(enum.IntEnum):
     STEP_FAILED = 3         # a step was discarded: the instance stays at its last good time
     TERMINATED = 4
     ERROR = 5               # initialization refused: reset or free the instance
+    EVENT_MODE = 6          # Model Exchange: initialized, at an event (inputs may jump: their impulses)
+    CONTINUOUS_TIME_MODE = 7   # Model Exchange: between events (the host integrates the states)
 
 
+class Interface(enum.IntEnum):
+    """Which interface an instance serves: co-simulation (the component steps) or Model Exchange
+    (the host integrates the continuous states, castor_continuous.c)."""
+
+    CO_SIMULATION = 0
+    MODEL_EXCHANGE = 1
+
+
+# the generalized coordinates q of the C model, in order (castor_model.h's CASTOR_Q...)
+COORDINATES = ("x", "y", "z", "delta", "psi", "theta")
 MAX_STATE = 10              # room for the largest integrator state (elastic support, free camber, tyre: 9)
 MAX_ANGLE = 1.3             # rad: |delta| or |psi| beyond this, the castor has diverged (axle near vertical)
 MAX_STEPS_PER_DO_STEP = 100_000   # integrator steps one doStep may take: bounds its work, else Discard
@@ -110,6 +123,8 @@ STATE_FIELDS: tuple[StateField, ...] = (
     StateField("inputs", "f64", "inputs", meaning="input values as set"),
     StateField("last_inputs", "f64", "inputs", meaning="the input values as set when the integrator last took them"),
     StateField("inputs_set", "u8", "inputs", meaning="1 for each input set since the integrator took them"),
+    StateField("input_rates", "f64", "inputs", meaning="the input derivatives as set (order 1, per second; 0 for "
+               "the support's motion)"),
     StateField("failed", "u8", meaning="1: a step failed; the instance stays at its last good time"),
     StateField("lifted_off", "u8", meaning="1: the last step ended with a pulling normal force"),
     StateField("impulse", "f64", 2, meaning="J_A_x, J_A_y of the last step [N s]"),
@@ -120,6 +135,8 @@ STATE_FIELDS: tuple[StateField, ...] = (
     StateField("held_t0", "f64", meaning="start time of the held inputs [s]"),
     StateField("held_inputs", "f64", "inputs", meaning="the held inputs of the current step"),
     StateField("held_x_support", "f64", meaning="the support point's ground-frame x at held_t0 [m]"),
+    StateField("held_rates", "f64", "inputs", meaning="the rates at which the held inputs ramp from held_t0 on "
+               "(per second)"),
     StateField("n_rhs", "f64", meaning="right-hand side evaluations so far"),
     StateField("solver_started", "u8", meaning="1: the solver's derivative and step size are valid"),
     StateField("solver_stepped", "u8", meaning="1: its last step (t_old, y_old, K) is valid"),

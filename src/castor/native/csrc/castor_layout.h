@@ -5,7 +5,7 @@
 
 #include <stdint.h>
 
-#define CASTOR_ABI_VERSION 1320832866
+#define CASTOR_ABI_VERSION 1986493451
 
 #define CASTOR_N_VARIABLES 86
 #define CASTOR_N_PARAMETERS 39
@@ -280,6 +280,14 @@ enum {
     CASTOR_PHASE_STEP_FAILED = 3,
     CASTOR_PHASE_TERMINATED = 4,
     CASTOR_PHASE_ERROR = 5,
+    CASTOR_PHASE_EVENT_MODE = 6,
+    CASTOR_PHASE_CONTINUOUS_TIME_MODE = 7,
+};
+
+/* castor.spec.schema.Interface */
+enum {
+    CASTOR_INTERFACE_CO_SIMULATION = 0,
+    CASTOR_INTERFACE_MODEL_EXCHANGE = 1,
 };
 
 enum { CASTOR_PARAMETER, CASTOR_CALCULATED, CASTOR_INPUT, CASTOR_OUTPUT };
@@ -306,8 +314,8 @@ typedef struct {
 
 #define CASTOR_STATE_MAGIC "CASTOR-FMU-STATE"
 #define CASTOR_STATE_MAGIC_SIZE 16
-#define CASTOR_STATE_FORMAT_VERSION 2134225257u
-#define CASTOR_N_STATE_FIELDS 31
+#define CASTOR_STATE_FORMAT_VERSION 2115070056u
+#define CASTOR_N_STATE_FIELDS 33
 
 /* index of each saved-state field */
 enum {
@@ -318,31 +326,87 @@ enum {
     CASTOR_FIELD_inputs = 4,
     CASTOR_FIELD_last_inputs = 5,
     CASTOR_FIELD_inputs_set = 6,
-    CASTOR_FIELD_failed = 7,
-    CASTOR_FIELD_lifted_off = 8,
-    CASTOR_FIELD_impulse = 9,
-    CASTOR_FIELD_pending_impulse = 10,
-    CASTOR_FIELD_n_state = 11,
-    CASTOR_FIELD_time = 12,
-    CASTOR_FIELD_state = 13,
-    CASTOR_FIELD_held_t0 = 14,
-    CASTOR_FIELD_held_inputs = 15,
-    CASTOR_FIELD_held_x_support = 16,
-    CASTOR_FIELD_n_rhs = 17,
-    CASTOR_FIELD_solver_started = 18,
-    CASTOR_FIELD_solver_stepped = 19,
-    CASTOR_FIELD_dense_valid = 20,
-    CASTOR_FIELD_solver_t = 21,
-    CASTOR_FIELD_solver_t_old = 22,
-    CASTOR_FIELD_h_abs = 23,
-    CASTOR_FIELD_h_previous = 24,
-    CASTOR_FIELD_t_bound = 25,
-    CASTOR_FIELD_y = 26,
-    CASTOR_FIELD_f = 27,
-    CASTOR_FIELD_y_old = 28,
-    CASTOR_FIELD_K = 29,
-    CASTOR_FIELD_F = 30,
+    CASTOR_FIELD_input_rates = 7,
+    CASTOR_FIELD_failed = 8,
+    CASTOR_FIELD_lifted_off = 9,
+    CASTOR_FIELD_impulse = 10,
+    CASTOR_FIELD_pending_impulse = 11,
+    CASTOR_FIELD_n_state = 12,
+    CASTOR_FIELD_time = 13,
+    CASTOR_FIELD_state = 14,
+    CASTOR_FIELD_held_t0 = 15,
+    CASTOR_FIELD_held_inputs = 16,
+    CASTOR_FIELD_held_x_support = 17,
+    CASTOR_FIELD_held_rates = 18,
+    CASTOR_FIELD_n_rhs = 19,
+    CASTOR_FIELD_solver_started = 20,
+    CASTOR_FIELD_solver_stepped = 21,
+    CASTOR_FIELD_dense_valid = 22,
+    CASTOR_FIELD_solver_t = 23,
+    CASTOR_FIELD_solver_t_old = 24,
+    CASTOR_FIELD_h_abs = 25,
+    CASTOR_FIELD_h_previous = 26,
+    CASTOR_FIELD_t_bound = 27,
+    CASTOR_FIELD_y = 28,
+    CASTOR_FIELD_f = 29,
+    CASTOR_FIELD_y_old = 30,
+    CASTOR_FIELD_K = 31,
+    CASTOR_FIELD_F = 32,
 };
+
+/* the generalized coordinates q (castor.spec.schema.COORDINATES) */
+enum {
+    CASTOR_QX = 0,
+    CASTOR_QY = 1,
+    CASTOR_QZ = 2,
+    CASTOR_QDELTA = 3,
+    CASTOR_QPSI = 4,
+    CASTOR_QTHETA = 5,
+};
+
+#define CASTOR_N_CONTINUOUS_STATES 9
+#define CASTOR_N_EVENT_INDICATORS 8
+/* value references of the continuous states (Model Exchange) after the catalogue's, then of their
+ * derivatives: state.<slot> is CASTOR_VR_FIRST_STATE + CASTOR_X_<slot>, der(state.<slot>)
+ * CASTOR_VR_FIRST_DERIVATIVE + CASTOR_X_<slot> */
+#define CASTOR_VR_FIRST_STATE CASTOR_N_VARIABLES
+#define CASTOR_VR_FIRST_DERIVATIVE (CASTOR_N_VARIABLES + CASTOR_N_CONTINUOUS_STATES)
+#define CASTOR_VR_END_OF_STATES (CASTOR_N_VARIABLES + 2 * CASTOR_N_CONTINUOUS_STATES)
+
+/* the continuous-state slots (castor.spec.continuous.CONTINUOUS_STATES) */
+enum {
+    CASTOR_X_x = 0,
+    CASTOR_X_y = 1,
+    CASTOR_X_delta = 2,
+    CASTOR_X_psi = 3,
+    CASTOR_X_theta = 4,
+    CASTOR_X_v_lateral = 5,
+    CASTOR_X_delta_dot = 6,
+    CASTOR_X_psi_dot = 7,
+    CASTOR_X_y_tyre = 8,
+};
+
+/* the event indicators (castor.spec.continuous.EVENT_INDICATORS) */
+enum {
+    CASTOR_Z_freeplay_upper = 0,
+    CASTOR_Z_freeplay_lower = 1,
+    CASTOR_Z_normal_force = 2,
+    CASTOR_Z_saturation_upper = 3,
+    CASTOR_Z_saturation_lower = 4,
+    CASTOR_Z_damping_floor_upper = 5,
+    CASTOR_Z_damping_floor_lower = 6,
+    CASTOR_Z_rolling_reversal = 7,
+};
+
+/* what a slot holds: a coordinate of q, the rate of one, or the tyre's deflection */
+enum { CASTOR_SLOT_POSITION, CASTOR_SLOT_VELOCITY, CASTOR_SLOT_TYRE };
+
+typedef struct {
+    const char *name, *derivative_name, *unit, *derivative_unit;
+    int order;                    /* CASTOR_SLOT_ */
+    int coordinate;               /* CASTOR_Q of q; -1 for the tyre's deflection */
+    double nominal;
+} castor_state_slot;
 
 /* the inputs at one instant (castor.spec.inputs.InputValues, the same fields in the same order):
  * every input under its catalogue name, then the support motion's terms */
@@ -376,6 +440,8 @@ typedef struct {
 
 /* the tables, in castor_layout.c */
 CASTOR_HIDDEN extern const castor_variable CASTOR_VARIABLES[CASTOR_N_VARIABLES];
+CASTOR_HIDDEN extern const castor_state_slot CASTOR_STATE_SLOTS[CASTOR_N_CONTINUOUS_STATES];
+CASTOR_HIDDEN extern const char *const CASTOR_EVENT_INDICATOR_NAMES[CASTOR_N_EVENT_INDICATORS];
 /* the parameter order of castor_terms.h as indices of par[]; -1: the offset d (eq. 1) */
 CASTOR_HIDDEN extern const int CASTOR_TERMS_PARAMETER[CASTOR_N_TERMS_PARAMETERS];
 CASTOR_HIDDEN extern const castor_state_field CASTOR_STATE_FIELDS[CASTOR_N_STATE_FIELDS];
@@ -383,6 +449,9 @@ CASTOR_HIDDEN extern const castor_state_field CASTOR_STATE_FIELDS[CASTOR_N_STATE
 CASTOR_HIDDEN extern const uint32_t CASTOR_CRC32_TABLE[256];
 /* u's inputs that hold constant over a step, from the held inputs in[CASTOR_N_INPUTS] */
 CASTOR_HIDDEN void castor_inputs_held(const double *in, castor_inputs *u);
+/* u's inputs that hold constant over a step ramped at rate[CASTOR_N_INPUTS] per second over tau [s]
+ * (the input derivatives of a step, fmi2SetRealInputDerivatives) */
+CASTOR_HIDDEN void castor_inputs_ramp(const double *rate, double tau, castor_inputs *u);
 /* the held inputs in[CASTOR_N_INPUTS] that continue the signal whose instantaneous inputs are u */
 CASTOR_HIDDEN void castor_inputs_continued(const castor_inputs *u, double *in);
 /* 1 when b continues a (the same signal at one instant: the inputs held constant equal, the motion's
