@@ -251,7 +251,8 @@ def test_a_reader_that_goes_away_ends_the_command_quietly():
 
 @pytest.mark.parametrize("command", [["sweep", "--param", "sigma", "--values", "30", "--out", "x.csv"],
                                      ["map", "--out", "x.csv"], ["planar"], ["critical"],
-                                     ["figure", "6", "--out", "x.csv"]])
+                                     ["figure", "6", "--out", "x.csv"],
+                                     ["atlas", "--vary", "sigma=10:120:3", "--out", "x.nc"]])
 @pytest.mark.parametrize("speeds", ["80:0:10", "40,20,5", "10,10"])
 def test_speeds_out_of_order_are_refused_by_every_command(command, speeds, capsys, tmp_path, monkeypatch):
     """Speeds are a grid read from low to high: a reversed range or a list out of order (or repeated) is

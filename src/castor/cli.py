@@ -935,7 +935,7 @@ def _add_atlas_parsers(sub, common, parallel) -> None:
     common(p, fmu=False)
     p.add_argument("--vary", action="append", default=[], metavar="NAME=START:STOP:COUNT",
                    help=f"a parameter and its values (START:STOP:COUNT or A,B,C); 1 to {MAX_AXES} of them")
-    p.add_argument("--speeds", default="0:80:81", help="START:STOP:COUNT or A,B,C [m/s] (default 0:80:81)")
+    p.add_argument("--speeds", default="0:80:81", help="START:STOP:COUNT or A,B,C [m/s], increasing (default 0:80:81)")
     p.add_argument("--out", required=True, help="the atlas: a .nc (netCDF-4) file or a .zarr folder")
     p.add_argument("--chunk-points", type=int, default=CHUNK_POINTS,
                    help=f"grid cells per chunk, computed and written at a time (default {CHUNK_POINTS})")
@@ -1047,7 +1047,7 @@ def _add_robust_parser(sub, common, parallel) -> None:
     p.add_argument("--tolerances", required=True, metavar="FILE.toml",
                    help="the tolerance file: a distribution per parameter, optionally correlations "
                         "(docs/robustness.md)")
-    p.add_argument("--speeds", default="0:80:81", help="START:STOP:COUNT or A,B,C [m/s] (default 0:80:81)")
+    p.add_argument("--speeds", default="0:80:81", help="START:STOP:COUNT or A,B,C [m/s], increasing (default 0:80:81)")
     p.add_argument("--samples", type=int, default=4096, help="gears sampled from the tolerances (default 4096)")
     p.add_argument("--seed", type=int, default=0, help="the seed of the samples and of the design (default 0)")
     p.add_argument("--method", choices=METHODS, default="qmc",
