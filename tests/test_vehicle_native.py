@@ -10,6 +10,7 @@ for bit (built against glibc's libm instead, they agree bit for bit; checked whe
 
 from __future__ import annotations
 
+import ctypes
 import math
 import pathlib
 import re
@@ -66,6 +67,13 @@ def test_the_native_vehicle_declares_the_catalogue_and_validates(vehicle_native_
     cosim = root.find("CoSimulation")
     assert cosim.get("modelIdentifier") == "VehicleNative" and cosim.get("needsExecutionTool") == "false"
     assert cosim.get("canGetAndSetFMUstate") == cosim.get("canSerializeFMUstate") == "true"
+    me = root.find("ModelExchange")
+    assert me.get("modelIdentifier") == "VehicleNative" and root.get("numberOfEventIndicators") == "0"
+    # Model Exchange's states are the outputs X ... r, each with its der(...) (1-based indices)
+    for name, _vr, *_ in rows:
+        if name.startswith("der("):
+            sv = [s for s in root.find("ModelVariables") if s.get("name") == name][0]
+            assert rows[int(sv[0].get("derivative")) - 1][0] == name[4:-1], name
     names = set(zipfile.ZipFile(vehicle_native_fmu).namelist())
     assert {"binaries/linux64/VehicleNative.so", "sources/vehicle_model.c"} <= names
     assert {f"sources/{f.get('name')}" for f in cosim.find("SourceFiles")} <= names
@@ -124,8 +132,10 @@ def test_the_native_vehicle_matches_vehicle_fmu_on_the_same_inputs(vehicle_fmu, 
     """1.5 s of an S-turn with random wrenches, rates and braking: every output of VehicleNative.fmu equals
     Vehicle.fmu's to ROUND_OFF of its scale (the module's docstring says why not bit for bit); each FMU
     replays a saved state bit for bit. The variables are the same (the model descriptions share one
-    catalogue): the pythonfmu FMU's list, value references and ranges are the native one's."""
-    assert [r[:3] + r[5:] for r in _variables(vehicle_fmu)] == [r[:3] + r[5:] for r in _variables(vehicle_native_fmu)]
+    catalogue): the pythonfmu FMU's list, value references and ranges are the native one's, which adds the
+    derivatives of Model Exchange after them."""
+    oracle_variables = [r[:3] + r[5:] for r in _variables(vehicle_fmu)]
+    assert oracle_variables == [r[:3] + r[5:] for r in _variables(vehicle_native_fmu)][:len(oracle_variables)]
     oracle, native = _drive(vehicle_fmu), _drive(vehicle_native_fmu)
     scale = np.abs(oracle).max(axis=0) + 1e-300
     worst = (np.abs(native - oracle) / scale).max()
@@ -158,8 +168,10 @@ def test_bad_values_and_wrong_phases_are_refused_naming_the_cause(vehicle_native
             fmu.set({"g": 1.0})
         with pytest.raises(FmuError, match=r"variable 'X' is an output: it cannot be set"):
             fmu.set({"X": 1.0})
-        with pytest.raises(FmuError, match=r"valueReference 50 is not a variable of VehicleNative \(allowed 0 to 49\)"):
-            fmu._call("fmi2GetReal", slave.getReal, [50])
+        with pytest.raises(FmuError, match=r"variable 'der\(u\)' is a derivative: it cannot be set"):
+            fmu.set({"der(u)": 1.0})
+        with pytest.raises(FmuError, match=r"valueReference 56 is not a variable of VehicleNative \(allowed 0 to 55\)"):
+            fmu._call("fmi2GetReal", slave.getReal, [56])
         with pytest.raises(FmuError, match=r"step's start time = 0.5 s, but the model is at t = 0 s"):
             fmu._call("fmi2DoStep", slave.doStep, 0.5, 1e-3)
         with pytest.raises(FmuError, match=r"ending initialization is illegal in state 'stepping'"):
@@ -355,3 +367,101 @@ def test_the_trolley_runs_in_a_c_host_without_python_and_under_valgrind(system_h
     proc, _ = _run_plan(system_host, short, valgrind, "--error-exitcode=97", "--leak-check=full",
                         "--show-leak-kinds=definite", "--errors-for-leak-kinds=definite")
     assert re.search(r"ERROR SUMMARY: 0 errors", proc.stderr), proc.stderr[-3000:]
+
+
+# ---------------------------------------------------------------- Model Exchange
+ME_START = {"M_turn": 1.2e4, "t_turn": 0.1, "T_turn": 1.0, "v_0": 4.0, "M_brake": 300.0, "Fy_1": 150.0,
+            "dFy_1": 50.0, "Mz_2": -80.0}
+
+
+def test_model_exchange_under_cvode_agrees_with_co_simulation(vehicle_native_fmu):
+    """fmpy's CVode (rtol 1e-10) over VehicleNative.fmu's Model Exchange interface and its co-simulation
+    interface (Runge-Kutta in substeps of 0.25 ms, within 1e-12 of the exact solution over 2 s: its error
+    is h^4-small) on an S-turn with braking and wrenches, one ramping: the state and the yaw acceleration
+    agree to 1e-6 of each one's scale (CVode's tolerance carried over 2 s; measured 4e-8)."""
+    from fmpy import simulate_fmu
+    names = ["X", "Y", "psi", "u", "w", "r", "rd", "ay_1"]
+    common = dict(start_values=ME_START, stop_time=2.0, output=names, output_interval=0.01)
+    me = simulate_fmu(str(vehicle_native_fmu), fmi_type="ModelExchange", solver="CVode", relative_tolerance=1e-10,
+                      **common)
+    cs = simulate_fmu(str(vehicle_native_fmu), fmi_type="CoSimulation", step_size=1e-3, **common)
+    assert len(me) == len(cs) == 201
+    for name in names:
+        np.testing.assert_allclose(me[name], cs[name], rtol=0, atol=1e-6 * np.abs(cs[name]).max(), err_msg=name)
+    assert np.abs(cs["r"]).max() > 0.05           # the vehicle turned
+
+
+def test_model_exchange_calls_are_refused_where_fmi_forbids_them(vehicle_native_fmu):
+    """Model Exchange in fmpy's FMU2Model: the other interface's calls, states set in event mode, a NaN or a
+    wrong number of states, a forward speed at 0 and a co-simulation state record are refused with
+    fmi2Error and a message that names the cause; then the instance goes on, and its FMU state restores."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi1 import FMICallException
+    from fmpy.fmi2 import FMU2Model, FMU2Slave
+
+    from castor.host.runner import _LOG_ROUTER
+    md = read_model_description(str(vehicle_native_fmu))
+    where = extract(str(vehicle_native_fmu))
+    messages: list[str] = []
+    instances = []
+
+    def make(cls, name):
+        f = cls(guid=md.guid, unzipDirectory=where, modelIdentifier="VehicleNative", instanceName=name)
+        f.instantiate(callbacks=_LOG_ROUTER.register(name, messages), loggingOn=True)
+        f.setupExperiment(startTime=0.0)
+        f.enterInitializationMode()
+        f.exitInitializationMode()
+        instances.append((name, f))
+        return f
+
+    def refused(pattern: str, call, *args) -> None:
+        messages.clear()
+        with pytest.raises(FMICallException):
+            call(*args)
+        assert any(re.search(pattern, m) for m in messages), (pattern, messages)
+
+    def array(values) -> ctypes.Array:
+        return (ctypes.c_double * len(values))(*values)
+
+    try:
+        me, cs = make(FMU2Model, "vehicle_me"), make(FMU2Slave, "vehicle_cs")
+        x = array([0.0, 0.0, 0.0, 4.0, 0.0, 0.0])
+        out = array([0.0] * 6)
+        for f, name, args, pattern in (
+                (me, "fmi2DoStep", (ctypes.c_double(0.0), ctypes.c_double(1e-3), ctypes.c_int(1)),
+                 r"fmi2DoStep: a call of co-simulation: this instance was instantiated for Model Exchange"),
+                (cs, "fmi2SetTime", (ctypes.c_double(0.1),),
+                 r"fmi2SetTime: a call of Model Exchange: this instance was instantiated for co-simulation")):
+            messages.clear()
+            function = getattr(f.dll, name)          # fmpy binds only the instance's own interface
+            function.restype = ctypes.c_int
+            status = function(ctypes.c_void_p(f.component), *args)
+            assert status == 3 and any(re.search(pattern, m) for m in messages), messages
+        refused(r"setting the continuous states is illegal in state 'event mode' \(allowed in: continuous-time",
+                me.setContinuousStates, x, 6)
+        me.newDiscreteStates()
+        me.enterContinuousTimeMode()
+        refused(r"state 'psi' = nan is invalid: allowed a finite number", me.setContinuousStates,
+                array([0.0, 0.0, math.nan, 4.0, 0.0, 0.0]), 6)
+        refused(r"5 continuous states is invalid: allowed 6", me.setContinuousStates, x, 5)
+        me.setContinuousStates(array([0.0] * 6), 6)
+        refused(r"the forward speed u = 0.0 m/s at t = 0 s is outside the model's range \(allowed > 0\)",
+                me.getDerivatives, out, 6)
+        refused(r"the vehicle's state left its range", me.completedIntegratorStep)
+        me.setContinuousStates(x, 6)
+        me.setTime(0.5)
+        me.getDerivatives(out, 6)
+        assert list(out)[:3] == [4.0, 0.0, 0.0]                 # dX/dt = u, heading along x
+        refused(r"its phase 2 belongs to the other interface \(this instance is Model Exchange\)",
+                me.deSerializeFMUstate, bytes(cs.serializeFMUstate(cs.getFMUstate())))
+        state = me.getFMUstate()
+        me.setContinuousStates(array([2.0 * a for a in x]), 6)
+        me.setFMUstate(state)
+        me.getContinuousStates(out, 6)
+        assert list(out) == list(x)
+    finally:
+        for name, f in instances:
+            f.terminate()
+            f.freeInstance()
+            _LOG_ROUTER.unregister(name)
+        shutil.rmtree(where, ignore_errors=True)

@@ -45,6 +45,7 @@ if TYPE_CHECKING:       # annotations only: Vehicle.fmu runs this file with the 
 
 __all__ = ["VehicleParameters", "derivatives", "accelerations", "mount_motion", "static_loads", "turn_moment",
            "rk4_step", "substeps", "STATE_NAMES", "MOUNT_NAMES", "PARAMETERS", "INPUTS", "OUTPUTS", "RANGES",
+           "DERIVATIVES",
            "SUBSTEP", "X_MAIN_ALLOWED", "allowed_text", "variable_names", "variable_table"]
 
 STATE_NAMES = ("X", "Y", "psi", "u", "w", "r")
@@ -93,6 +94,11 @@ for _k in (1, 2):
         f"x_{_k}": ("m", f"mount {_k}: ground x"),
         f"y_{_k}": ("m", f"mount {_k}: ground y (castor's y_support)"),
         f"F_load_{_k}": ("N", f"mount {_k}: static vertical load on castor {_k} (castor's F_load)")})
+# Model Exchange (VehicleNative.fmu): the continuous states are the outputs X ... r (STATE_NAMES), and their
+# derivatives the variables der(X) ... der(r) after the outputs (Vehicle.fmu, co-simulation only, has none)
+_PER_SECOND = {"m": "m/s", "rad": "rad/s", "m/s": "m/s2", "rad/s": "rad/s2"}
+DERIVATIVES = {f"der({n})": (_PER_SECOND[OUTPUTS[n][0]], f"time derivative of {n} (Model Exchange)")
+               for n in STATE_NAMES}
 # name -> (min, max), inclusive, of the parameters that have a range (every value must be finite)
 RANGES: dict[str, tuple[float | None, float | None]] = {
     "m_vehicle": (1e-3, None), "I_vehicle": (1e-6, None), "C_main": (0.0, None), "n_castors": (1, 2),
@@ -115,15 +121,16 @@ def allowed_text(name: str) -> str:
 
 
 def variable_names() -> list[str]:
-    """Every variable of the vehicle FMUs in value-reference order (VR = position)."""
-    return [*PARAMETERS, *INPUTS, *OUTPUTS]
+    """Every variable of VehicleNative.fmu in value-reference order (VR = position); Vehicle.fmu has them
+    all but the derivatives, at the same value references."""
+    return [*PARAMETERS, *INPUTS, *OUTPUTS, *DERIVATIVES]
 
 
 def variable_table() -> dict[str, tuple[str, float | None, float | None]]:
     """name -> (unit, min, max) of every variable (the builder's XML post-processing)."""
     table: dict[str, tuple[str, float | None, float | None]] = {
         n: (u, *RANGES.get(n, (None, None))) for n, (u, _, _) in PARAMETERS.items()}
-    table.update({n: (u, None, None) for n, (u, _) in {**INPUTS, **OUTPUTS}.items()})
+    table.update({n: (u, None, None) for n, (u, _) in {**INPUTS, **OUTPUTS, **DERIVATIVES}.items()})
     return table
 
 

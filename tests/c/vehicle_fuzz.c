@@ -8,7 +8,9 @@
  *   - seeded corruptions of real serialized states (byte changes, half of them re-signed with the
  *     record's CRC-32 so that its own checks run, and truncations): a refused one changes nothing, an
  *     accepted one is restored and stepped;
- *   - a long run with random wrenches, rates and braking.
+ *   - a long run with random wrenches, rates and braking;
+ *   - Model Exchange: every call in every phase of its life cycle (the other interface's calls too),
+ *     states and arrays of every bad kind, and corruptions of a Model Exchange state.
  * Nothing may be fmi2Fatal; every log message has only doubled '%'. Prints "ok CHECKS MUTATIONS
  * ACCEPTED" and exits 0, or names the first failure and exits 1.
  *
@@ -53,9 +55,11 @@ static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status sta
 
 static const fmi2CallbackFunctions CALLBACKS = {logger, calloc, free, NULL, NULL};
 
+static fmi2Type interface = fmi2CoSimulation;     /* of the instances make() creates */
+
 static fmi2Component make(void)
 {
-    return fmi2Instantiate("v", fmi2CoSimulation, CASTOR_GUID, "file:///nowhere", &CALLBACKS, fmi2False, fmi2True);
+    return fmi2Instantiate("v", interface, CASTOR_GUID, "file:///nowhere", &CALLBACKS, fmi2False, fmi2True);
 }
 
 /* the instance's serialized state, malloc'ed into *bytes (size returned; 0 on failure) */
@@ -98,6 +102,15 @@ static fmi2Component in_phase(int phase)
         return c;
     }
     fmi2ExitInitializationMode(c);
+    if (interface == fmi2ModelExchange) {      /* P_STEPPING: continuous-time mode, P_STEP_FAILED: event mode */
+        const double x[6] = {0.1, 0.2, 0.01, 4.0, 0.02, 0.03};
+        fmi2NewDiscreteStates(c, &(fmi2EventInfo){0});
+        if (phase != P_STEP_FAILED) fmi2EnterContinuousTimeMode(c);
+        fmi2SetTime(c, 1e-3);
+        if (phase != P_STEP_FAILED) fmi2SetContinuousStates(c, x, 6);
+        if (phase == P_TERMINATED) fmi2Terminate(c);
+        return c;
+    }
     fmi2DoStep(c, 0.0, 1e-3, fmi2True);
     if (phase == P_STEP_FAILED || phase == P_TERMINATED) {
         fmi2SetReal(c, &thrust, 1, &huge);
@@ -153,6 +166,61 @@ static int every_call_in_every_phase(void)
     return 0;
 }
 
+#define N_ME_CALLS 14
+static fmi2Status me_call(fmi2Component c, int which)
+{
+    double x[8] = {0.1, 0.2, 0.01, 4.0, 0.02, 0.03, 0.0, 0.0};
+    const double bad[6] = {0.0, NAN, 0.0, 4.0, 0.0, 0.0};
+    fmi2EventInfo info;
+    fmi2Boolean a, b;
+    switch (which) {
+    case 0: return fmi2SetTime(c, 2e-3);
+    case 1: return fmi2SetTime(c, NAN);
+    case 2: return fmi2SetContinuousStates(c, x, 6);
+    case 3: return fmi2SetContinuousStates(c, bad, 6);
+    case 4: return fmi2SetContinuousStates(c, x, 7);
+    case 5: return fmi2GetDerivatives(c, x, 6);
+    case 6: return fmi2GetContinuousStates(c, x, 5);
+    case 7: return fmi2GetNominalsOfContinuousStates(c, x, 6);
+    case 8: return fmi2GetEventIndicators(c, x, 1);
+    case 9: return fmi2EnterEventMode(c);
+    case 10: return fmi2NewDiscreteStates(c, &info);
+    case 11: return fmi2EnterContinuousTimeMode(c);
+    case 12: return fmi2CompletedIntegratorStep(c, fmi2True, &a, &b);
+    default: return fmi2DoStep(c, 0.0, 1e-3, fmi2True);
+    }
+}
+
+/* Model Exchange: every call (both interfaces') in every phase; a refused one changes nothing */
+static int model_exchange(void)
+{
+    interface = fmi2ModelExchange;
+    for (int phase = 0; phase < N_PHASES; ++phase)
+        for (int which = 0; which < N_ME_CALLS + N_CALLS; ++which) {
+            fmi2Component c = in_phase(phase);
+            unsigned char *before;
+            CHECK(c != NULL, "instantiate for Model Exchange");
+            const size_t size = snapshot(c, &before);
+            const fmi2Status status = which < N_ME_CALLS ? me_call(c, which) : call(c, which - N_ME_CALLS);
+            CHECK(status != fmi2Fatal && status != fmi2Pending, "ME phase %d call %d: status %d", phase, which,
+                  status);
+            if (status == fmi2Error && unchanged(c, before, size, "Model Exchange call")) return 1;
+            free(before);
+            fmi2FreeInstance(c);
+        }
+    /* the NULL arrays and the other interface's instance */
+    fmi2Component c = in_phase(P_STEPPING);
+    CHECK(fmi2GetDerivatives(c, NULL, 6) == fmi2Error && fmi2SetContinuousStates(c, NULL, 6) == fmi2Error
+          && fmi2NewDiscreteStates(c, NULL) == fmi2Error, "ME NULL arrays");
+    fmi2FreeInstance(c);
+    interface = fmi2CoSimulation;
+    c = in_phase(P_STEPPING);
+    double x[6];
+    CHECK(fmi2SetTime(c, 0.5) == fmi2Error && fmi2GetContinuousStates(c, x, 6) == fmi2Error, "ME calls in CS");
+    fmi2FreeInstance(c);
+    return 0;
+}
+
 static int bad_values(void)
 {
     static const double values[] = {NAN, INFINITY, -INFINITY, 1e308, -1e308, -1.0, 0.0, 0.5, 1.0, 2.0, 3.0, 1e-300};
@@ -187,7 +255,7 @@ static int null_arguments(void)
     CHECK(fmi2Instantiate("v", fmi2CoSimulation, CASTOR_GUID, NULL, NULL, fmi2False, fmi2False) == NULL, "NULL cb");
     CHECK(fmi2Instantiate(NULL, fmi2CoSimulation, CASTOR_GUID, NULL, &CALLBACKS, fmi2False, fmi2False) == NULL, "name");
     CHECK(fmi2Instantiate("v", fmi2CoSimulation, "{nope}", NULL, &CALLBACKS, fmi2False, fmi2False) == NULL, "guid");
-    CHECK(fmi2Instantiate("v", fmi2ModelExchange, CASTOR_GUID, NULL, &CALLBACKS, fmi2False, fmi2False) == NULL, "ME");
+    CHECK(fmi2Instantiate("v", (fmi2Type)7, CASTOR_GUID, NULL, &CALLBACKS, fmi2False, fmi2False) == NULL, "type");
     CHECK(fmi2GetReal(NULL, &vr, 1, &x) == fmi2Error && fmi2DoStep(NULL, 0, 1, 0) == fmi2Error, "NULL component");
     fmi2FreeInstance(NULL);
     fmi2Component c = in_phase(P_STEPPING), other = in_phase(P_STEPPING);
@@ -294,8 +362,11 @@ int main(int argc, char **argv)
     const long count = argc > 1 ? atol(argv[1]) : 2000;
     if (argc > 2) rng_state ^= (unsigned long long)atoll(argv[2]) * 0x9E3779B97F4A7C15ull;
     long accepted = 0;
-    if (every_call_in_every_phase() || bad_values() || null_arguments() || mutations(count, &accepted) || long_run())
+    if (every_call_in_every_phase() || bad_values() || null_arguments() || mutations(count, &accepted) || long_run()
+        || model_exchange())
         return 1;
+    interface = fmi2ModelExchange;      /* corruptions of a Model Exchange state (in continuous-time mode) */
+    if (mutations(count / 4, &accepted)) return 1;
     if (bad_percent) {
         fprintf(stderr, "FAIL: a log message has an undoubled '%%'\n");
         return 1;

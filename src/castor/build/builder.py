@@ -571,20 +571,53 @@ def _vehicle_members() -> dict[str, bytes]:
 def vehicle_native_model_description() -> bytes:
     """VehicleNative.fmu's modelDescription.xml: Vehicle.fmu's (the same variables, value references, units,
     ranges, start values and ModelStructure, from one catalogue), with its model identifier, no execution
-    tool and the C files a host compiles (``<SourceFiles>``)."""
+    tool and the C files a host compiles (``<SourceFiles>``); and Model Exchange: the continuous states are
+    the outputs X ... r, their derivatives the variables der(X) ... der(r) after the outputs
+    (castor.vehicle.DERIVATIVES), no event indicator."""
     import xml.etree.ElementTree as ET
+
+    from castor import vehicle
     root = ET.fromstring(_vehicle_members()["modelDescription.xml"])
     root.set("generationTool", f"castor-shimmy {package_version()}")
     root.set("description", "Planar vehicle carrying one or two castors: rigid body, main gear, S-turn program "
                             "(castor.vehicle's equations in C)")
+    root.set("numberOfEventIndicators", "0")
     cosim = root.find("CoSimulation")
-    if cosim is None:
-        raise RuntimeError("Vehicle.fmu's model description has no <CoSimulation>")
+    variables = root.find("ModelVariables")
+    structure = root.find("ModelStructure")
+    if cosim is None or variables is None or structure is None:
+        raise RuntimeError("Vehicle.fmu's model description has no <CoSimulation>, <ModelVariables> or "
+                           "<ModelStructure>")
     cosim.set("modelIdentifier", VEHICLE_NATIVE_IDENTIFIER)
     cosim.set("needsExecutionTool", "false")
-    files = ET.SubElement(cosim, "SourceFiles")
-    for name in VEHICLE_NATIVE_SOURCES:
-        ET.SubElement(files, "File", {"name": name})
+    me = ET.Element("ModelExchange", {
+        "modelIdentifier": VEHICLE_NATIVE_IDENTIFIER, "needsExecutionTool": "false",
+        "completedIntegratorStepNotNeeded": "false", "canBeInstantiatedOnlyOncePerProcess": "false",
+        "canNotUseMemoryManagementFunctions": "true", "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true"})
+    root.insert(list(root).index(cosim), me)          # FMI 2.0's order: ModelExchange, then CoSimulation
+    for interface in (me, cosim):
+        files = ET.SubElement(interface, "SourceFiles")
+        for name in VEHICLE_NATIVE_SOURCES:
+            ET.SubElement(files, "File", {"name": name})
+    index = {sv.get("name"): i for i, sv in enumerate(variables, start=1)}
+    names = vehicle.variable_names()
+    for name, (unit, description) in vehicle.DERIVATIVES.items():
+        state = name[len("der("):-1]
+        sv = ET.SubElement(variables, "ScalarVariable", {
+            "name": name, "valueReference": str(names.index(name)), "description": description,
+            "causality": "local", "variability": "continuous", "initial": "calculated"})
+        ET.SubElement(sv, "Real", {"unit": unit, "derivative": str(index[state])})
+        index[name] = len(variables)
+    derivatives = ET.Element("Derivatives")       # after <Outputs>; depending on every state and input
+    for name in vehicle.DERIVATIVES:
+        ET.SubElement(derivatives, "Unknown", {"index": str(index[name])})
+    outputs = structure.find("Outputs")
+    structure.insert(list(structure).index(outputs) + 1 if outputs is not None else 0, derivatives)
+    initial = structure.find("InitialUnknowns")
+    if initial is None:
+        raise RuntimeError("Vehicle.fmu's model description has no <InitialUnknowns>")
+    for name in vehicle.DERIVATIVES:           # after every other (their indices are the largest)
+        ET.SubElement(initial, "Unknown", {"index": str(index[name])})
     ET.indent(root)
     return ET.tostring(root, encoding="unicode", xml_declaration=True).encode("utf-8")
 

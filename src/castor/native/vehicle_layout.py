@@ -6,7 +6,8 @@ Vehicle.fmu's slave and its model description use too), with VehicleParameters' 
 values. ``python -m castor.native.vehicle_layout`` rewrites both files; a test keeps them current. The
 header holds:
 
-- value references (``VEHICLE_VR_m_vehicle`` ...: the catalogue's order, as Vehicle.fmu numbers them) and
+- value references (``VEHICLE_VR_m_vehicle`` ...: the catalogue's order, as Vehicle.fmu numbers them; then
+  Model Exchange's derivatives, ``VEHICLE_VR_der_X`` for der(X) ...) and
   the index of every parameter, input and output in the component's arrays (``VEHICLE_P_``,
   ``VEHICLE_IN_``, ``VEHICLE_OUT_``): no positional index is written by hand;
 - the variable table (name, unit, causality, type, range, start, and what a refusal says is allowed,
@@ -73,9 +74,14 @@ def state_format_version() -> int:
     return int.from_bytes(hashlib.sha256(text.encode()).digest()[:4], "big") & 0x7FFFFFFF
 
 
+def _c_name(name: str) -> str:
+    """A variable's name as a C identifier: der(X) -> der_X."""
+    return name.replace("der(", "der_").replace(")", "")
+
+
 def _enum(prefix: str, names: list[str], comment: str) -> list[str]:
     lines = [f"/* {comment} */", "enum {"]
-    lines += [f"    {prefix}{name} = {i}," for i, name in enumerate(names)]
+    lines += [f"    {prefix}{_c_name(name)} = {i}," for i, name in enumerate(names)]
     return lines + ["};", ""]
 
 
@@ -83,6 +89,9 @@ def _body() -> list[str]:
     lines = [f"#define VEHICLE_N_VARIABLES {len(vehicle.variable_names())}",
              f"#define VEHICLE_N_PARAMETERS {len(vehicle.PARAMETERS)}",
              f"#define VEHICLE_N_INPUTS {len(vehicle.INPUTS)}", f"#define VEHICLE_N_OUTPUTS {len(vehicle.OUTPUTS)}",
+             f"#define VEHICLE_N_DERIVATIVES {len(vehicle.DERIVATIVES)}   /* Model Exchange: der(X) ... der(r) */",
+             "#define VEHICLE_N_OUT_BUFFER (VEHICLE_N_OUTPUTS + VEHICLE_N_DERIVATIVES)   /* out[]: the outputs, then "
+             "the derivatives */",
              f"#define VEHICLE_N_STATE {len(vehicle.STATE_NAMES)}",
              f"#define VEHICLE_SUBSTEP {vehicle.SUBSTEP!r}   /* s: the longest Runge-Kutta substep */",
              f"#define VEHICLE_U_MIN {vehicle.U_MIN!r}   /* m/s: the main gear's slip angle uses max(u, U_MIN) */",
@@ -96,12 +105,13 @@ def _body() -> list[str]:
         lines += [f"/* castor.spec.schema.{enum_class.__name__} */", "enum {"]
         lines += [f"    {prefix}{member.name} = {int(member)}," for member in enum_class]
         lines += ["};", ""]
-    lines += ["enum { VEHICLE_PARAMETER, VEHICLE_INPUT, VEHICLE_OUTPUT };",
+    lines += ["enum { VEHICLE_PARAMETER, VEHICLE_INPUT, VEHICLE_OUTPUT, VEHICLE_LOCAL };",
+              "enum { VEHICLE_CO_SIMULATION, VEHICLE_MODEL_EXCHANGE };   /* the interface of an instance */",
               "enum { VEHICLE_REAL, VEHICLE_INTEGER };", "",
               "typedef struct {",
               "    const char *name, *unit;",
               "    int causality, kind;",
-              "    int index;                    /* in par[], in[] or out[], by causality */",
+              "    int index;                    /* in par[], in[] or out[] (outputs, then the derivatives) */",
               "    int has_low, has_high;        /* the range [low, high] is inclusive, as FMI's min and max */",
               "    double low, high, start;",
               "    const char *allowed;          /* what a refusal says is allowed (castor.vehicle.allowed_text) */",
@@ -125,15 +135,17 @@ def _body() -> list[str]:
 def _tables() -> list[str]:
     starts = start_values()
     causality = {**{n: "VEHICLE_PARAMETER" for n in vehicle.PARAMETERS}, **{n: "VEHICLE_INPUT" for n in vehicle.INPUTS},
-                 **{n: "VEHICLE_OUTPUT" for n in vehicle.OUTPUTS}}
+                 **{n: "VEHICLE_OUTPUT" for n in vehicle.OUTPUTS}, **{n: "VEHICLE_LOCAL" for n in vehicle.DERIVATIVES}}
     index = {**{n: i for group in (vehicle.PARAMETERS, vehicle.INPUTS, vehicle.OUTPUTS) for i, n in enumerate(group)}}
+    index.update({n: len(vehicle.OUTPUTS) + i for i, n in enumerate(vehicle.DERIVATIVES)})
     lines = ["const vehicle_variable VEHICLE_VARIABLES[VEHICLE_N_VARIABLES] = {"]
     for name in vehicle.variable_names():
         if name in vehicle.PARAMETERS:
             unit, kind = vehicle.PARAMETERS[name][0], vehicle.PARAMETERS[name][2]
             allowed = vehicle.allowed_text(name)
         else:
-            unit, kind, allowed = {**vehicle.INPUTS, **vehicle.OUTPUTS}[name][0], "Real", "a finite number"
+            unit, kind, allowed = ({**vehicle.INPUTS, **vehicle.OUTPUTS, **vehicle.DERIVATIVES}[name][0], "Real",
+                                   "a finite number")
         low, high = vehicle.RANGES.get(name, (None, None))
         lines.append(f"    {{{_c_string(name)}, {_c_string(unit)}, {causality[name]}, "
                      f"{'VEHICLE_INTEGER' if kind == 'Integer' else 'VEHICLE_REAL'}, {index[name]}, "

@@ -13,15 +13,17 @@
 #define STOP_TIME_TOLERANCE 1e-9        /* a step may end past a defined stop time by this much of its size */
 
 static const char *const PHASE_NAMES[] = {"instantiated", "initialization mode", "stepping", "step failed",
-                                          "terminated", "error"};
-static const char *const CAUSALITY_NAMES[] = {"parameter", "input", "output"};
+                                          "terminated", "error", "event mode", "continuous-time mode"};
+static const char *const CAUSALITY_NAMES[] = {"parameter", "input", "output", "local"};
 static const char *const KIND_NAMES[] = {"Real", "Integer"};
 
 /* ------------------------------------------------------------------ the life cycle */
 
 /* Each call's allowed phases, one bit per phase: the one table of the life cycle (as the castor's) */
 #define IN(phase) (1u << VEHICLE_PHASE_##phase)
-#define ANY_PHASE (IN(INSTANTIATED) | IN(INITIALIZATION) | IN(STEPPING) | IN(STEP_FAILED) | IN(TERMINATED) | IN(ERROR))
+#define ANY_PHASE (IN(INSTANTIATED) | IN(INITIALIZATION) | IN(STEPPING) | IN(STEP_FAILED) | IN(TERMINATED) | IN(ERROR) \
+                   | IN(EVENT_MODE) | IN(CONTINUOUS_TIME_MODE))
+#define MODEL_EXCHANGE (IN(EVENT_MODE) | IN(CONTINUOUS_TIME_MODE))
 static const struct {
     const char *what;
     unsigned allowed;
@@ -30,20 +32,27 @@ static const struct {
     [VEHICLE_CALL_SETUP] = {"setting up the experiment", IN(INSTANTIATED)},
     [VEHICLE_CALL_ENTER_INITIALIZATION] = {"entering initialization", IN(INSTANTIATED)},
     [VEHICLE_CALL_EXIT_INITIALIZATION] = {"ending initialization", IN(INITIALIZATION)},
-    [VEHICLE_CALL_SET] = {"setting values", IN(INSTANTIATED) | IN(INITIALIZATION) | IN(STEPPING) | IN(STEP_FAILED)},
+    [VEHICLE_CALL_SET] = {"setting values", IN(INSTANTIATED) | IN(INITIALIZATION) | IN(STEPPING) | IN(STEP_FAILED)
+                                            | MODEL_EXCHANGE},
     [VEHICLE_CALL_SET_PARAMETER] = {"setting a parameter", IN(INSTANTIATED) | IN(INITIALIZATION)},
     [VEHICLE_CALL_GET] = {"getting values", ANY_PHASE},
     [VEHICLE_CALL_STEP] = {"a step", IN(STEPPING)},
-    [VEHICLE_CALL_TERMINATE] = {"terminating", IN(STEPPING) | IN(STEP_FAILED)},
+    [VEHICLE_CALL_TERMINATE] = {"terminating", IN(STEPPING) | IN(STEP_FAILED) | MODEL_EXCHANGE},
     [VEHICLE_CALL_SAVE] = {"saving the state", ANY_PHASE},
     [VEHICLE_CALL_RESTORE] = {"restoring a state", ANY_PHASE},
+    [VEHICLE_CALL_SET_TIME] = {"setting the time", MODEL_EXCHANGE},
+    [VEHICLE_CALL_SET_STATES] = {"setting the continuous states", IN(CONTINUOUS_TIME_MODE)},
+    [VEHICLE_CALL_ENTER_EVENT_MODE] = {"entering event mode", MODEL_EXCHANGE},
+    [VEHICLE_CALL_NEW_DISCRETE_STATES] = {"the event iteration", IN(EVENT_MODE)},
+    [VEHICLE_CALL_ENTER_CONTINUOUS_TIME_MODE] = {"entering continuous-time mode", IN(EVENT_MODE)},
+    [VEHICLE_CALL_COMPLETED_INTEGRATOR_STEP] = {"completing an integrator step", IN(CONTINUOUS_TIME_MODE)},
 };
 
 static const char *phases_text(unsigned mask, char *text, size_t size)
 {
     size_t used = 0;
     text[0] = '\0';
-    for (int phase = 0; phase <= VEHICLE_PHASE_ERROR; ++phase)
+    for (int phase = 0; phase <= VEHICLE_PHASE_CONTINUOUS_TIME_MODE; ++phase)
         if ((mask & (1u << phase)) && used < size)
             used += (size_t)snprintf(text + used, size - used, "%s%s", used ? ", " : "", PHASE_NAMES[phase]);
     return text;
@@ -60,7 +69,8 @@ int vehicle_call_allowed(vehicle_component *c, int call)
 
 int vehicle_initialized(int phase)
 {
-    return phase == VEHICLE_PHASE_STEPPING || phase == VEHICLE_PHASE_STEP_FAILED || phase == VEHICLE_PHASE_TERMINATED;
+    return phase == VEHICLE_PHASE_STEPPING || phase == VEHICLE_PHASE_STEP_FAILED || phase == VEHICLE_PHASE_TERMINATED
+           || phase == VEHICLE_PHASE_EVENT_MODE || phase == VEHICLE_PHASE_CONTINUOUS_TIME_MODE;
 }
 
 /* ------------------------------------------------------------------ messages */
@@ -165,13 +175,14 @@ static void clear(vehicle_component *c)
 {
     vehicle_logger logger = c->logger;
     void *env = c->env;
-    const int debug = c->debug_logging;
+    const int debug = c->debug_logging, interface = c->interface;
     char model[sizeof(c->model)];
     memcpy(model, c->model, sizeof(model));
     memset(c, 0, sizeof(*c));
     c->logger = logger;
     c->env = env;
     c->debug_logging = debug;
+    c->interface = interface;
     memcpy(c->model, model, sizeof(model));
     for (int i = 0; i < VEHICLE_N_VARIABLES; ++i) {
         const vehicle_variable *v = &VEHICLE_VARIABLES[i];
@@ -181,10 +192,11 @@ static void clear(vehicle_component *c)
     c->phase = VEHICLE_PHASE_INSTANTIATED;
 }
 
-vehicle_component *vehicle_component_new(const char *model, vehicle_logger logger, void *env)
+vehicle_component *vehicle_component_new(const char *model, int interface, vehicle_logger logger, void *env)
 {
     vehicle_component *c = (vehicle_component *)calloc(1, sizeof(vehicle_component));
     if (c == NULL) return NULL;
+    c->interface = interface == VEHICLE_MODEL_EXCHANGE ? VEHICLE_MODEL_EXCHANGE : VEHICLE_CO_SIMULATION;
     c->logger = logger;
     c->env = env;
     snprintf(c->model, sizeof(c->model), "%s", model != NULL && model[0] != '\0' ? model : "this model");
@@ -204,6 +216,8 @@ int vehicle_component_reset(vehicle_component *c)
 }
 
 int vehicle_phase(const vehicle_component *c) { return c->phase; }
+
+int vehicle_interface(const vehicle_component *c) { return c->interface; }
 
 double vehicle_last_successful_time(const vehicle_component *c)
 {
@@ -260,7 +274,7 @@ int vehicle_exit_initialization_mode(vehicle_component *c)
     memset(c->x, 0, sizeof(c->x));
     c->x[VEHICLE_X_u] = c->par[VEHICLE_P_v_0];
     c->t = c->start_time;
-    c->phase = VEHICLE_PHASE_STEPPING;
+    c->phase = c->interface == VEHICLE_MODEL_EXCHANGE ? VEHICLE_PHASE_EVENT_MODE : VEHICLE_PHASE_STEPPING;
     c->out_valid = 0;
     vehicle_log(c, VEHICLE_STATUS_OK, "initialized at t = %.9g s", c->t);
     return VEHICLE_STATUS_OK;
@@ -291,6 +305,7 @@ int vehicle_outputs(const double *par, const double *in, double t, const double 
 {
     vehicle_wrenches now, rates;
     double acc[3], loads[2], motion[6];
+    const int n_buffer = VEHICLE_N_OUT_BUFFER;
     static const int first[2] = {VEHICLE_OUT_v_1, VEHICLE_OUT_v_2};
     wrenches_at(in, since, &now, &rates);
     vehicle_accelerations(par, x, t, &now, in[VEHICLE_IN_M_brake], in[VEHICLE_IN_F_thrust], acc);
@@ -302,7 +317,8 @@ int vehicle_outputs(const double *par, const double *in, double t, const double 
         for (int i = 0; i < 6; ++i) out[first[k] + i] = motion[i];   /* v, vy, ax, ay, x, y: MOUNT_NAMES */
         out[first[k] + 6] = loads[k];
     }
-    for (int i = 0; i < VEHICLE_N_OUTPUTS; ++i)
+    vehicle_derivatives(par, x, t, &now, in[VEHICLE_IN_M_brake], in[VEHICLE_IN_F_thrust], out + VEHICLE_N_OUTPUTS);
+    for (int i = 0; i < n_buffer; ++i)
         if (!isfinite(out[i])) {
             snprintf(why, size, "output '%s' is not finite at t = %.9g s",
                      VEHICLE_VARIABLES[VEHICLE_VR_X + i].name, t);
@@ -365,8 +381,9 @@ static int set_values(vehicle_component *c, int kind, const unsigned *vr, size_t
     for (size_t i = 0; i < n; ++i) {
         const vehicle_variable *v = lookup(c, vr[i], kind);
         if (v == NULL) return VEHICLE_STATUS_ERROR;
-        if (v->causality == VEHICLE_OUTPUT) {
-            vehicle_log(c, VEHICLE_STATUS_ERROR, "variable '%s' is an output: it cannot be set", v->name);
+        if (v->causality == VEHICLE_OUTPUT || v->causality == VEHICLE_LOCAL) {
+            vehicle_log(c, VEHICLE_STATUS_ERROR, "variable '%s' is %s: it cannot be set", v->name,
+                        v->causality == VEHICLE_OUTPUT ? "an output" : "a derivative");
             return VEHICLE_STATUS_ERROR;
         }
         if (v->causality == VEHICLE_PARAMETER && !(CALLS[VEHICLE_CALL_SET_PARAMETER].allowed & (1u << c->phase))) {
@@ -406,7 +423,7 @@ static int get_values(vehicle_component *c, int kind, const unsigned *vr, size_t
     for (size_t i = 0; i < n; ++i) {
         const vehicle_variable *v = lookup(c, vr[i], kind);
         if (v == NULL) return VEHICLE_STATUS_ERROR;
-        outputs_needed |= v->causality == VEHICLE_OUTPUT;
+        outputs_needed |= v->causality == VEHICLE_OUTPUT || v->causality == VEHICLE_LOCAL;
     }
     if (outputs_needed && fresh_outputs(c)) return VEHICLE_STATUS_ERROR;
     for (size_t i = 0; i < n; ++i) {
@@ -516,5 +533,131 @@ int vehicle_do_step(vehicle_component *c, double current_time, double step_size)
     c->t = current_time + step_size;
     c->since += step_size;
     c->out_valid = 0;
+    return VEHICLE_STATUS_OK;
+}
+
+/* ------------------------------------------------------------------ Model Exchange */
+
+/* n values at p: VEHICLE_STATUS_OK, or an error naming what was expected */
+static int array_ok(vehicle_component *c, const void *p, size_t n, size_t expected, const char *what)
+{
+    if (n != expected) {
+        vehicle_log(c, VEHICLE_STATUS_ERROR, "%lu %s is invalid: allowed %lu", (unsigned long)n, what,
+                    (unsigned long)expected);
+        return VEHICLE_STATUS_ERROR;
+    }
+    if (n > 0 && p == NULL) {
+        vehicle_log(c, VEHICLE_STATUS_ERROR, "NULL array for %lu %s", (unsigned long)n, what);
+        return VEHICLE_STATUS_ERROR;
+    }
+    return VEHICLE_STATUS_OK;
+}
+
+/* the time: the wrenches' held signal runs on with it (as over a step) */
+int vehicle_set_time(vehicle_component *c, double t)
+{
+    char a[40], b[40];
+    if (vehicle_call_allowed(c, VEHICLE_CALL_SET_TIME)) return VEHICLE_STATUS_ERROR;
+    if (!(isfinite(t) && t >= c->start_time)) {
+        vehicle_log(c, VEHICLE_STATUS_ERROR, "time = %s s is invalid: allowed a finite time at or after the start "
+                    "time %s s", vehicle_repr(t, a, sizeof(a)), vehicle_repr(c->start_time, b, sizeof(b)));
+        return VEHICLE_STATUS_ERROR;
+    }
+    c->since = fmax(0.0, c->since + (t - c->t));
+    c->t = t;
+    c->out_valid = 0;
+    return VEHICLE_STATUS_OK;
+}
+
+int vehicle_set_states(vehicle_component *c, const double *x, size_t n)
+{
+    char a[40];
+    if (vehicle_call_allowed(c, VEHICLE_CALL_SET_STATES)
+        || array_ok(c, x, n, VEHICLE_N_STATE, "continuous states")) return VEHICLE_STATUS_ERROR;
+    for (size_t i = 0; i < n; ++i)
+        if (!isfinite(x[i])) {
+            vehicle_log(c, VEHICLE_STATUS_ERROR, "state '%s' = %s is invalid: allowed a finite number",
+                        VEHICLE_VARIABLES[VEHICLE_VR_X + i].name, vehicle_repr(x[i], a, sizeof(a)));
+            return VEHICLE_STATUS_ERROR;
+        }
+    memcpy(c->x, x, sizeof(c->x));
+    c->out_valid = 0;
+    return VEHICLE_STATUS_OK;
+}
+
+int vehicle_get_states(vehicle_component *c, double *x, size_t n)
+{
+    if (vehicle_call_allowed(c, VEHICLE_CALL_GET) || array_ok(c, x, n, VEHICLE_N_STATE, "continuous states"))
+        return VEHICLE_STATUS_ERROR;
+    if (vehicle_initialized(c->phase)) {
+        memcpy(x, c->x, sizeof(c->x));
+    } else {        /* the initial state of these parameters */
+        memset(x, 0, n * sizeof(double));
+        x[VEHICLE_X_u] = c->par[VEHICLE_P_v_0];
+    }
+    return VEHICLE_STATUS_OK;
+}
+
+/* der(X) ... der(r) at the current time, state and inputs; the forward speed must be in the model's range */
+int vehicle_get_derivatives(vehicle_component *c, double *dx, size_t n)
+{
+    char a[40];
+    if (vehicle_call_allowed(c, VEHICLE_CALL_GET) || array_ok(c, dx, n, VEHICLE_N_STATE, "derivatives"))
+        return VEHICLE_STATUS_ERROR;
+    if (vehicle_initialized(c->phase) && !(c->x[VEHICLE_X_u] > 0.0)) {
+        vehicle_log(c, VEHICLE_STATUS_ERROR, "the forward speed u = %s m/s at t = %.9g s is outside the model's "
+                    "range (allowed > 0)", vehicle_repr(c->x[VEHICLE_X_u], a, sizeof(a)), c->t);
+        return VEHICLE_STATUS_ERROR;
+    }
+    if (fresh_outputs(c)) return VEHICLE_STATUS_ERROR;
+    memcpy(dx, c->out + VEHICLE_N_OUTPUTS, n * sizeof(double));
+    return VEHICLE_STATUS_OK;
+}
+
+int vehicle_get_nominals(vehicle_component *c, double *x, size_t n)
+{
+    if (vehicle_call_allowed(c, VEHICLE_CALL_GET) || array_ok(c, x, n, VEHICLE_N_STATE, "nominal values"))
+        return VEHICLE_STATUS_ERROR;
+    for (size_t i = 0; i < n; ++i) x[i] = 1.0;
+    return VEHICLE_STATUS_OK;
+}
+
+int vehicle_get_event_indicators(vehicle_component *c, double *z, size_t n)
+{
+    if (vehicle_call_allowed(c, VEHICLE_CALL_GET) || array_ok(c, z, n, 0, "event indicators (the vehicle is smooth)"))
+        return VEHICLE_STATUS_ERROR;
+    return VEHICLE_STATUS_OK;
+}
+
+int vehicle_enter_event_mode(vehicle_component *c)
+{
+    if (vehicle_call_allowed(c, VEHICLE_CALL_ENTER_EVENT_MODE)) return VEHICLE_STATUS_ERROR;
+    c->phase = VEHICLE_PHASE_EVENT_MODE;
+    return VEHICLE_STATUS_OK;
+}
+
+/* no discrete state, no time event: the iteration ends at once */
+int vehicle_new_discrete_states(vehicle_component *c)
+{
+    return vehicle_call_allowed(c, VEHICLE_CALL_NEW_DISCRETE_STATES);
+}
+
+int vehicle_enter_continuous_time_mode(vehicle_component *c)
+{
+    if (vehicle_call_allowed(c, VEHICLE_CALL_ENTER_CONTINUOUS_TIME_MODE)) return VEHICLE_STATUS_ERROR;
+    c->phase = VEHICLE_PHASE_CONTINUOUS_TIME_MODE;
+    return VEHICLE_STATUS_OK;
+}
+
+/* the state the host's integrator reached must be in the model's range (as a co-simulation step's) */
+int vehicle_completed_integrator_step(vehicle_component *c)
+{
+    char a[40];
+    if (vehicle_call_allowed(c, VEHICLE_CALL_COMPLETED_INTEGRATOR_STEP)) return VEHICLE_STATUS_ERROR;
+    if (!(c->x[VEHICLE_X_u] > 0.0)) {
+        vehicle_log(c, VEHICLE_STATUS_ERROR, "the vehicle's state left its range at t = %.9g s (forward speed %s "
+                    "m/s; allowed > 0)", c->t, vehicle_repr(c->x[VEHICLE_X_u], a, sizeof(a)));
+        return VEHICLE_STATUS_ERROR;
+    }
     return VEHICLE_STATUS_OK;
 }

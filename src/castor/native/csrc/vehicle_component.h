@@ -1,7 +1,9 @@
 /* The vehicle's co-simulation component (VehicleNative.fmu): the semantics, in the model's own terms.
  *
- * It knows no FMI version: vehicle_fmi2.c maps the FMI 2.0 C API onto it, as castor_fmi2.c does for
- * the castor's component (castor_component.h), whose shape this one follows call for call. The
+ * It knows no FMI version: vehicle_fmi2.c maps the FMI 2.0 C API onto it (co-simulation and Model
+ * Exchange), as castor_fmi2.c does for the castor's component (castor_component.h), whose shape this
+ * one follows call for call. In Model Exchange the host integrates the state (X, Y, psi, u, w, r) from
+ * the derivatives der(X) ... der(r); the model has no events (no event indicator, no time event). The
  * component holds the life cycle and each call's allowed phases (one table in vehicle_component.c),
  * the range checks with their messages (the variable table of vehicle_layout.h, generated from the
  * catalogue in castor.vehicle), the held wrenches and their rates, the step (vehicle_model.c) and its
@@ -38,7 +40,9 @@ typedef struct {
     double tolerance;
 } vehicle_experiment;
 
-VEHICLE_HIDDEN vehicle_component *vehicle_component_new(const char *model, vehicle_logger logger, void *env);
+/* interface: VEHICLE_CO_SIMULATION or VEHICLE_MODEL_EXCHANGE (kept by a reset) */
+VEHICLE_HIDDEN vehicle_component *vehicle_component_new(const char *model, int interface, vehicle_logger logger,
+                                                        void *env);
 VEHICLE_HIDDEN void vehicle_component_free(vehicle_component *c);
 VEHICLE_HIDDEN void vehicle_component_set_debug_logging(vehicle_component *c, int on);
 VEHICLE_HIDDEN int vehicle_component_reset(vehicle_component *c);
@@ -53,6 +57,19 @@ VEHICLE_HIDDEN int vehicle_set_integer(vehicle_component *c, const unsigned *vr,
 VEHICLE_HIDDEN int vehicle_get_integer(vehicle_component *c, const unsigned *vr, size_t n, int *value);
 /* Boolean and String values: the model has none (0 references: OK) */
 VEHICLE_HIDDEN int vehicle_no_values(vehicle_component *c, const unsigned *vr, size_t n, const char *kind);
+/* Model Exchange (the phases "event mode" and "continuous-time mode"); n: VEHICLE_N_STATE values, or 0
+ * event indicators */
+VEHICLE_HIDDEN int vehicle_set_time(vehicle_component *c, double t);
+VEHICLE_HIDDEN int vehicle_set_states(vehicle_component *c, const double *x, size_t n);
+VEHICLE_HIDDEN int vehicle_get_states(vehicle_component *c, double *x, size_t n);
+VEHICLE_HIDDEN int vehicle_get_derivatives(vehicle_component *c, double *dx, size_t n);
+VEHICLE_HIDDEN int vehicle_get_nominals(vehicle_component *c, double *x, size_t n);
+VEHICLE_HIDDEN int vehicle_get_event_indicators(vehicle_component *c, double *z, size_t n);
+VEHICLE_HIDDEN int vehicle_enter_event_mode(vehicle_component *c);
+VEHICLE_HIDDEN int vehicle_new_discrete_states(vehicle_component *c);
+VEHICLE_HIDDEN int vehicle_enter_continuous_time_mode(vehicle_component *c);
+VEHICLE_HIDDEN int vehicle_completed_integrator_step(vehicle_component *c);
+VEHICLE_HIDDEN int vehicle_interface(const vehicle_component *c);
 VEHICLE_HIDDEN int vehicle_phase(const vehicle_component *c);
 VEHICLE_HIDDEN double vehicle_last_successful_time(const vehicle_component *c);
 
@@ -69,6 +86,7 @@ struct vehicle_component {
     void *env;
     int debug_logging;
     char model[64];
+    int interface;                  /* VEHICLE_CO_SIMULATION or VEHICLE_MODEL_EXCHANGE */
     /* the saved state (vehicle_layout.h's VEHICLE_STATE fields) */
     int phase;
     double start_time;
@@ -81,13 +99,15 @@ struct vehicle_component {
     /* not saved */
     vehicle_experiment experiment;
     int out_valid;
-    double out[VEHICLE_N_OUTPUTS];
+    double out[VEHICLE_N_OUT_BUFFER];     /* the outputs, then the derivatives */
 };
 
 enum {
     VEHICLE_CALL_RESET, VEHICLE_CALL_SETUP, VEHICLE_CALL_ENTER_INITIALIZATION, VEHICLE_CALL_EXIT_INITIALIZATION,
     VEHICLE_CALL_SET, VEHICLE_CALL_SET_PARAMETER, VEHICLE_CALL_GET, VEHICLE_CALL_STEP, VEHICLE_CALL_TERMINATE,
-    VEHICLE_CALL_SAVE, VEHICLE_CALL_RESTORE, VEHICLE_N_CALLS
+    VEHICLE_CALL_SAVE, VEHICLE_CALL_RESTORE, VEHICLE_CALL_SET_TIME, VEHICLE_CALL_SET_STATES,
+    VEHICLE_CALL_ENTER_EVENT_MODE, VEHICLE_CALL_NEW_DISCRETE_STATES, VEHICLE_CALL_ENTER_CONTINUOUS_TIME_MODE,
+    VEHICLE_CALL_COMPLETED_INTEGRATOR_STEP, VEHICLE_N_CALLS
 };
 VEHICLE_HIDDEN int vehicle_call_allowed(vehicle_component *c, int call);
 VEHICLE_HIDDEN void vehicle_log(vehicle_component *c, int status, const char *format, ...)
@@ -102,8 +122,8 @@ VEHICLE_HIDDEN int vehicle_initialized(int phase);
 /* 0, or VEHICLE_STATUS_ERROR with the reason (naming the parameter) in why[size]; combinations too when asked */
 VEHICLE_HIDDEN int vehicle_check_parameters(const double *par, int check_combinations, char *why, size_t size);
 VEHICLE_HIDDEN int vehicle_value_in_range(const vehicle_variable *v, double value);
-/* the outputs of (par, in, t, x, since) in out[]; 0, or VEHICLE_STATUS_ERROR with the first non-finite
- * output's name in why[size] */
+/* the outputs and the derivatives of (par, in, t, x, since) in out[VEHICLE_N_OUT_BUFFER]; 0, or
+ * VEHICLE_STATUS_ERROR with the first non-finite one's name in why[size] */
 VEHICLE_HIDDEN int vehicle_outputs(const double *par, const double *in, double t, const double *x, double since,
                                    double *out, char *why, size_t size);
 #endif

@@ -1,9 +1,10 @@
-/* VehicleNative.fmu: the FMI 2.0 co-simulation API over the vehicle's component (vehicle_component.h).
+/* VehicleNative.fmu: the FMI 2.0 API, co-simulation and Model Exchange, over vehicle_component.h.
  *
  * Glue only, the castor's (castor_fmi2.c) call for call: the instance and its callbacks, the GUID
  * check, the FMU states as handles owned by their instance (a freed or foreign handle is refused,
  * never dereferenced), the status queries, and log messages prefixed with the FMI call they come
- * from and escaped for the host's printf-style logger. The FMU needs no resources. It is a copy of
+ * from and escaped for the host's printf-style logger, and Model Exchange's calls (the vehicle has no
+ * events). The FMU needs no resources. It is a copy of
  * castor_fmi2.c's FMI 2.0 handling over another component (the two are compiled into different
  * FMUs, each exporting the fmi2 names): a change of one glue's FMI rules belongs in both.
  */
@@ -75,8 +76,9 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         early_log(functions, "", "fmi2Instantiate: instanceName is NULL");
         return NULL;
     }
-    if (fmuType != fmi2CoSimulation) {
-        early_log(functions, instanceName, "fmi2Instantiate: this FMU supports fmi2CoSimulation only");
+    if (fmuType != fmi2CoSimulation && fmuType != fmi2ModelExchange) {
+        early_log(functions, instanceName, "fmi2Instantiate: fmuType is neither fmi2ModelExchange nor "
+                  "fmi2CoSimulation");
         return NULL;
     }
     if (fmuGUID == NULL || strcmp(fmuGUID, CASTOR_GUID) != 0) {
@@ -95,7 +97,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     inst->logger = functions->logger;
     inst->environment = functions->componentEnvironment;
     inst->call = "fmi2Instantiate";
-    inst->component = vehicle_component_new(CASTOR_MODEL_IDENTIFIER, log_to_host, inst);
+    inst->component = vehicle_component_new(CASTOR_MODEL_IDENTIFIER, fmuType == fmi2ModelExchange
+                                            ? VEHICLE_MODEL_EXCHANGE : VEHICLE_CO_SIMULATION, log_to_host, inst);
     if (inst->component == NULL) {
         free(inst->name);
         free(inst);
@@ -220,6 +223,14 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
     (void)value;
     REQUIRE(c, "fmi2SetString");
     return (fmi2Status)vehicle_no_values(COMPONENT(c), vr, nvr, "String");
+}
+
+/* a call of the other interface's (fmi2DoStep in a Model Exchange instance, fmi2SetTime in a co-simulation one) */
+static fmi2Status wrong_interface(fmi2Component c, const char *needed)
+{
+    vehicle_log(COMPONENT(c), VEHICLE_STATUS_ERROR, "a call of %s: this instance was instantiated for %s", needed,
+                vehicle_interface(COMPONENT(c)) == VEHICLE_MODEL_EXCHANGE ? "Model Exchange" : "co-simulation");
+    return fmi2Error;
 }
 
 /* ------------------------------------------------------------------ FMU states */
@@ -404,6 +415,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
 {
     (void)noSetFMUStatePriorToCurrentPoint;
     REQUIRE(c, "fmi2DoStep");
+    if (vehicle_interface(COMPONENT(c)) != VEHICLE_CO_SIMULATION) return wrong_interface(c, "co-simulation");
     return (fmi2Status)vehicle_do_step(COMPONENT(c), currentCommunicationPoint, communicationStepSize);
 }
 
@@ -453,4 +465,85 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2Stri
     (void)s; (void)value;
     REQUIRE(c, "fmi2GetStringStatus");
     return fmi2Discard;
+}
+
+/* ------------------------------------------------------------------ Model Exchange (vehicle_component.h) */
+
+#define REQUIRE_ME(c, name) do { REQUIRE(c, name); if (vehicle_interface(COMPONENT(c)) != VEHICLE_MODEL_EXCHANGE) \
+                                     return wrong_interface(c, "Model Exchange"); } while (0)
+
+fmi2Status fmi2EnterEventMode(fmi2Component c)
+{
+    REQUIRE_ME(c, "fmi2EnterEventMode");
+    return (fmi2Status)vehicle_enter_event_mode(COMPONENT(c));
+}
+
+fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *eventInfo)
+{
+    REQUIRE_ME(c, "fmi2NewDiscreteStates");
+    if (eventInfo == NULL) return null_value(c);
+    const int status = vehicle_new_discrete_states(COMPONENT(c));
+    if (status == VEHICLE_STATUS_OK) {      /* no discrete state, no time event: the iteration has converged */
+        eventInfo->newDiscreteStatesNeeded = fmi2False;
+        eventInfo->terminateSimulation = fmi2False;
+        eventInfo->nominalsOfContinuousStatesChanged = fmi2False;
+        eventInfo->valuesOfContinuousStatesChanged = fmi2False;
+        eventInfo->nextEventTimeDefined = fmi2False;
+        eventInfo->nextEventTime = 0.0;
+    }
+    return (fmi2Status)status;
+}
+
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c)
+{
+    REQUIRE_ME(c, "fmi2EnterContinuousTimeMode");
+    return (fmi2Status)vehicle_enter_continuous_time_mode(COMPONENT(c));
+}
+
+fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation)
+{
+    (void)noSetFMUStatePriorToCurrentPoint;
+    REQUIRE_ME(c, "fmi2CompletedIntegratorStep");
+    if (enterEventMode == NULL || terminateSimulation == NULL) return null_value(c);
+    const int status = vehicle_completed_integrator_step(COMPONENT(c));
+    *enterEventMode = fmi2False;            /* no event indicator, no step event */
+    *terminateSimulation = fmi2False;
+    return (fmi2Status)status;
+}
+
+fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time)
+{
+    REQUIRE_ME(c, "fmi2SetTime");
+    return (fmi2Status)vehicle_set_time(COMPONENT(c), time);
+}
+
+fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx)
+{
+    REQUIRE_ME(c, "fmi2SetContinuousStates");
+    return (fmi2Status)vehicle_set_states(COMPONENT(c), x, nx);
+}
+
+fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx)
+{
+    REQUIRE_ME(c, "fmi2GetDerivatives");
+    return (fmi2Status)vehicle_get_derivatives(COMPONENT(c), derivatives, nx);
+}
+
+fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni)
+{
+    REQUIRE_ME(c, "fmi2GetEventIndicators");
+    return (fmi2Status)vehicle_get_event_indicators(COMPONENT(c), eventIndicators, ni);
+}
+
+fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx)
+{
+    REQUIRE_ME(c, "fmi2GetContinuousStates");
+    return (fmi2Status)vehicle_get_states(COMPONENT(c), x, nx);
+}
+
+fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx)
+{
+    REQUIRE_ME(c, "fmi2GetNominalsOfContinuousStates");
+    return (fmi2Status)vehicle_get_nominals(COMPONENT(c), x_nominal, nx);
 }

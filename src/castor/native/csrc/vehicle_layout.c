@@ -52,4 +52,10 @@ const vehicle_variable VEHICLE_VARIABLES[VEHICLE_N_VARIABLES] = {
     {"x_2", "m", VEHICLE_OUTPUT, VEHICLE_REAL, 18, 0, 0, 0.0, 0.0, 0.0, "a finite number"},
     {"y_2", "m", VEHICLE_OUTPUT, VEHICLE_REAL, 19, 0, 0, 0.0, 0.0, 0.0, "a finite number"},
     {"F_load_2", "N", VEHICLE_OUTPUT, VEHICLE_REAL, 20, 0, 0, 0.0, 0.0, 0.0, "a finite number"},
+    {"der(X)", "m/s", VEHICLE_LOCAL, VEHICLE_REAL, 21, 0, 0, 0.0, 0.0, 0.0, "a finite number"},
+    {"der(Y)", "m/s", VEHICLE_LOCAL, VEHICLE_REAL, 22, 0, 0, 0.0, 0.0, 0.0, "a finite number"},
+    {"der(psi)", "rad/s", VEHICLE_LOCAL, VEHICLE_REAL, 23, 0, 0, 0.0, 0.0, 0.0, "a finite number"},
+    {"der(u)", "m/s2", VEHICLE_LOCAL, VEHICLE_REAL, 24, 0, 0, 0.0, 0.0, 0.0, "a finite number"},
+    {"der(w)", "m/s2", VEHICLE_LOCAL, VEHICLE_REAL, 25, 0, 0, 0.0, 0.0, 0.0, "a finite number"},
+    {"der(r)", "rad/s2", VEHICLE_LOCAL, VEHICLE_REAL, 26, 0, 0, 0.0, 0.0, 0.0, "a finite number"},
 };

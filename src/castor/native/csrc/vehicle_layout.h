@@ -3,10 +3,12 @@
 #ifndef VEHICLE_LAYOUT_H
 #define VEHICLE_LAYOUT_H
 
-#define VEHICLE_N_VARIABLES 50
+#define VEHICLE_N_VARIABLES 56
 #define VEHICLE_N_PARAMETERS 15
 #define VEHICLE_N_INPUTS 14
 #define VEHICLE_N_OUTPUTS 21
+#define VEHICLE_N_DERIVATIVES 6   /* Model Exchange: der(X) ... der(r) */
+#define VEHICLE_N_OUT_BUFFER (VEHICLE_N_OUTPUTS + VEHICLE_N_DERIVATIVES)   /* out[]: the outputs, then the derivatives */
 #define VEHICLE_N_STATE 6
 #define VEHICLE_SUBSTEP 0.00025   /* s: the longest Runge-Kutta substep */
 #define VEHICLE_U_MIN 0.1   /* m/s: the main gear's slip angle uses max(u, U_MIN) */
@@ -64,6 +66,12 @@ enum {
     VEHICLE_VR_x_2 = 47,
     VEHICLE_VR_y_2 = 48,
     VEHICLE_VR_F_load_2 = 49,
+    VEHICLE_VR_der_X = 50,
+    VEHICLE_VR_der_Y = 51,
+    VEHICLE_VR_der_psi = 52,
+    VEHICLE_VR_der_u = 53,
+    VEHICLE_VR_der_w = 54,
+    VEHICLE_VR_der_r = 55,
 };
 
 /* index of each parameter in par[] */
@@ -159,13 +167,14 @@ enum {
     VEHICLE_PHASE_CONTINUOUS_TIME_MODE = 7,
 };
 
-enum { VEHICLE_PARAMETER, VEHICLE_INPUT, VEHICLE_OUTPUT };
+enum { VEHICLE_PARAMETER, VEHICLE_INPUT, VEHICLE_OUTPUT, VEHICLE_LOCAL };
+enum { VEHICLE_CO_SIMULATION, VEHICLE_MODEL_EXCHANGE };   /* the interface of an instance */
 enum { VEHICLE_REAL, VEHICLE_INTEGER };
 
 typedef struct {
     const char *name, *unit;
     int causality, kind;
-    int index;                    /* in par[], in[] or out[], by causality */
+    int index;                    /* in par[], in[] or out[] (outputs, then the derivatives) */
     int has_low, has_high;        /* the range [low, high] is inclusive, as FMI's min and max */
     double low, high, start;
     const char *allowed;          /* what a refusal says is allowed (castor.vehicle.allowed_text) */
@@ -175,7 +184,7 @@ typedef struct {
  * payload's fields in this order, little-endian: phase (i32 x 1), start_time (f64 x 1), parameters (f64 x parameters), inputs (f64 x inputs), time (f64 x 1), state (f64 x 6), since (f64 x 1), failed (u8 x 1) */
 #define VEHICLE_STATE_MAGIC "VEHICLE-FMUSTATE"
 #define VEHICLE_STATE_MAGIC_SIZE 16
-#define VEHICLE_STATE_FORMAT_VERSION 990454461u
+#define VEHICLE_STATE_FORMAT_VERSION 123576140u
 #define VEHICLE_STATE_PAYLOAD_SIZE 309
 #define VEHICLE_STATE_SIZE 337
 

@@ -7,10 +7,11 @@
  *            (f64 each) | failed (u8)
  *
  * All numbers little-endian. The reader requires exactly this size, magic and version and a matching
- * checksum, then bounds every value by what a run produces: a phase of the life cycle and a failed
- * flag that agrees with it, parameters in their catalogue ranges (and the x_main rule once the model
- * runs), finite inputs, finite and ordered times (the model at or after its start, the inputs' clock
- * within the time run), a state that is zero before initialization and afterwards has a positive
+ * checksum, then bounds every value by what a run produces: a phase of the life cycle (of the
+ * instance's interface, co-simulation or Model Exchange) and a failed flag that agrees with it,
+ * parameters in their catalogue ranges (and the x_main rule once the model runs), finite inputs,
+ * finite and ordered times (the model at or after its start, the inputs' clock within the time
+ * run), a state that is zero before initialization and afterwards has a positive
  * forward speed, and finite outputs at it. The checksum finds accidents; a re-signed crafted record
  * still passes every check or is refused.
  */
@@ -134,12 +135,21 @@ static int read_record(const vehicle_component *c, const unsigned char *bytes, s
     p = get_f64(p, s->x, VEHICLE_N_STATE);
     p = get_f64(p, &s->since, 1);
     const unsigned char failed = *p;
-    if (phase > VEHICLE_PHASE_ERROR) {
+    if (phase > VEHICLE_PHASE_CONTINUOUS_TIME_MODE) {
         snprintf(why, why_size, "phase %u is not one of the life cycle's (0 to %d)", (unsigned)phase,
-                 VEHICLE_PHASE_ERROR);
+                 VEHICLE_PHASE_CONTINUOUS_TIME_MODE);
         return 1;
     }
     s->phase = (int)phase;
+    /* a co-simulation instance steps, a Model Exchange one has its event and continuous-time modes */
+    const int model_exchange = s->phase == VEHICLE_PHASE_EVENT_MODE || s->phase == VEHICLE_PHASE_CONTINUOUS_TIME_MODE;
+    const int co_simulation = s->phase == VEHICLE_PHASE_STEPPING || s->phase == VEHICLE_PHASE_STEP_FAILED;
+    if ((model_exchange && c->interface != VEHICLE_MODEL_EXCHANGE)
+        || (co_simulation && c->interface != VEHICLE_CO_SIMULATION)) {
+        snprintf(why, why_size, "its phase %d belongs to the other interface (this instance is %s)", s->phase,
+                 c->interface == VEHICLE_MODEL_EXCHANGE ? "Model Exchange" : "co-simulation");
+        return 1;
+    }
     /* a discarded step sets the flag (phase "step failed"), which terminating keeps and only a reset clears */
     const int agrees = failed == 0 ? s->phase != VEHICLE_PHASE_STEP_FAILED
                      : failed == 1 && (s->phase == VEHICLE_PHASE_STEP_FAILED || s->phase == VEHICLE_PHASE_TERMINATED);
@@ -183,7 +193,7 @@ static int read_record(const vehicle_component *c, const unsigned char *bytes, s
         return 1;
     }
     if (running) {
-        double out[VEHICLE_N_OUTPUTS];
+        double out[VEHICLE_N_OUT_BUFFER];
         if (vehicle_outputs(s->par, s->in, s->t, s->x, s->since, out, why, why_size)) return 1;
     }
     s->out_valid = 0;
