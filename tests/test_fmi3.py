@@ -11,6 +11,7 @@ wrong phase or of a type the model has not is fmi3Error with a message that name
 from __future__ import annotations
 
 import ctypes
+import xml.etree.ElementTree as ET
 import zipfile
 
 import fmpy
@@ -74,7 +75,12 @@ def test_it_validates_against_the_fmi3_schema(native3_fmu):
     for interface in (md.coSimulation, md.modelExchange):
         assert interface.modelIdentifier == "CastorNative3"
         assert interface.canGetAndSetFMUstate and interface.canSerializeFMUstate
-        assert not interface.providesDirectionalDerivative
+    root = ET.fromstring(zipfile.ZipFile(native3_fmu).read("modelDescription.xml"))   # what fmpy does not read
+    for tag in ("ModelExchange", "CoSimulation"):
+        element = root.find(tag)
+        assert element is not None, tag
+        assert element.get("providesDirectionalDerivatives") == element.get("providesAdjointDerivatives") == "true"
+    assert root.find("CoSimulation").get("maxOutputDerivativeOrder") == "1"
     assert md.numberOfContinuousStates == len(CONTINUOUS_STATES)
     assert md.numberOfEventIndicators == len(EVENT_INDICATORS)
     members = zipfile.ZipFile(native3_fmu).namelist()
@@ -325,9 +331,10 @@ def test_model_exchange_agrees_with_co_simulation(native3_fmu, case):
 
 def test_model_exchange_calls_and_their_phases(unzipped3):
     """The continuous-time API through FMI 3.0's Model Exchange calls: the numbers of states and indicators,
-    the states read after initialization, a derivative that is the rate of its state, the calls of the
-    other mode refused with the phases allowed, and the event indicators read as the variables
-    indicator.<name> too."""
+    the states read after initialization, a derivative that is the rate of its state, a state derivative's
+    directional derivative against a central difference (step 1e-6 rad: truncation ~1e-12 relative) and
+    its adjoint equal to it, the calls of the other mode refused with the phases allowed, and the event
+    indicators read as the variables indicator.<name> too."""
     from fmpy.fmi3 import FMU3Model
     md = read_model_description(str(unzipped3))
     messages: list[str] = []
@@ -364,6 +371,18 @@ def test_model_exchange_calls_and_their_phases(unzipped3):
         fmu.setContinuousStates(states, n)
         assert fmu.getFloat64([VR["delta"], TIME_VALUE_REFERENCE]) == [states[slot["delta"]], 1e-3]
         assert fmu.completedIntegratorStep() == (False, False)
+        # d der(state.delta_dot) / d state.delta against a central difference of the host's own calls
+        unknown, known = len(CATALOGUE) + n + slot["delta_dot"], len(CATALOGUE) + slot["delta"]
+        derivative = fmu.getDirectionalDerivative([unknown], [known], [1.0])[0]
+        sides = []
+        for sign in (1, -1):
+            shifted = (ctypes.c_double * n)(*states)
+            shifted[slot["delta"]] += sign * 1e-6
+            fmu.setContinuousStates(shifted, n)
+            sides.append(read(fmu.getContinuousStateDerivatives, n)[slot["delta_dot"]])
+        fmu.setContinuousStates(states, n)
+        assert derivative == pytest.approx((sides[0] - sides[1]) / 2e-6, rel=1e-6)
+        assert fmu.getAdjointDerivative([unknown], [known], [1.0], 1)[0] == derivative
         flags = [ctypes.c_bool() for _ in range(3)]
         last = ctypes.c_double()
         with pytest.raises(FMICallException):
@@ -377,3 +396,82 @@ def test_model_exchange_calls_and_their_phases(unzipped3):
         fmu.terminate()
     finally:
         fmu.freeInstance()
+
+
+DERIVATIVE_UNKNOWNS = ["delta", "delta_dot", "F_A_y", "M_A_z", "F_lat"]
+DERIVATIVE_KNOWNS = ["v", "F_load", "M_steer", "y_support"]
+
+
+def test_directional_and_adjoint_derivatives(native_fmu, unzipped3, tmp_path):
+    """fmi3GetDirectionalDerivative is the FMI 2.0 FMU's fmi2GetDirectionalDerivative at the same point, bit
+    for bit (one component); against central differences of fmi3SetFloat64 / fmi3GetFloat64 about the
+    point (the FMU state restored between them, step 1e-5 of the input's size: truncation ~1e-10) it agrees
+    to 1e-6 relative, 1e-8 of the outputs' scale absolute (docs/fmu_interface.md, "Directional
+    derivatives"); fmi3GetAdjointDerivative satisfies w . (J v) = (J^T w) . v to 1e-7 of the terms' size,
+    and the output derivatives are the FMI 2.0 FMU's too."""
+    from fmpy.fmi2 import FMU2Slave
+    unknowns, knowns = [VR[n] for n in DERIVATIVE_UNKNOWNS], [VR[n] for n in DERIVATIVE_KNOWNS]
+    rng = np.random.default_rng(3)
+    v, w = rng.normal(size=len(knowns)), rng.normal(size=len(unknowns))
+    slave = Slave(unzipped3)
+    f = slave.fmu
+    try:
+        f.enterInitializationMode(startTime=0.0)
+        f.exitInitializationMode()
+        _run_steps(f, 0.0, 20)
+        jv = f.getDirectionalDerivative(unknowns, knowns, list(v), len(unknowns))
+        jtw = f.getAdjointDerivative(unknowns, knowns, list(w), len(knowns))
+        rates = f.getOutputDerivatives(unknowns, [1] * len(unknowns))
+        state, u0 = f.getFMUState(), np.array(f.getFloat64(knowns))
+        columns = []
+        for j in range(len(knowns)):
+            h = 1e-5 * max(abs(u0[j]), 1.0)
+            sides = []
+            for sign in (1, -1):
+                f.setFMUState(state)
+                f.setFloat64([knowns[j]], [u0[j] + sign * h])
+                sides.append(np.array(f.getFloat64(unknowns)))
+            columns.append((sides[0] - sides[1]) / (2 * h))
+        f.setFMUState(state)
+        f.freeFMUState(state)
+    finally:
+        slave.close()
+    reference = np.array(columns).T @ v
+    scale = np.max(np.abs(reference))
+    np.testing.assert_allclose(jv, reference, rtol=1e-6, atol=1e-8 * scale)
+    np.testing.assert_allclose(np.dot(w, jv), np.dot(jtw, v), rtol=1e-7, atol=1e-7 * np.abs(w) @ np.abs(jv))
+    where = tmp_path / "two"
+    zipfile.ZipFile(native_fmu).extractall(where)
+    md = read_model_description(str(where))
+    two = FMU2Slave(guid=md.guid, unzipDirectory=str(where), modelIdentifier="CastorNative")
+    two.instantiate()
+    try:
+        two.setupExperiment(startTime=0.0)
+        two.enterInitializationMode()
+        two.exitInitializationMode()
+        for k in range(20):
+            two.doStep(k * 1e-3, 1e-3)
+        assert two.getDirectionalDerivative(unknowns, knowns, list(v)) == jv
+        assert two.getRealOutputDerivatives(unknowns, [1] * len(unknowns)) == rates
+    finally:
+        two.freeInstance()
+
+
+def test_derivative_arguments_are_refused_naming_them(unzipped3):
+    """Counts that are not one per scalar, the glue's variables and an input as an unknown: fmi3Error."""
+    slave = Slave(unzipped3)
+    f = slave.fmu
+    try:
+        f.enterInitializationMode(startTime=0.0)
+        f.exitInitializationMode()
+        assert slave.refused(f.getDirectionalDerivative, [VR["delta"]], [VR["v"]], [1.0, 2.0], 1) == \
+            "fmi3GetDirectionalDerivative: nSeed = 2, nSensitivity = 1: allowed nSeed = 1 and nSensitivity = 1 " \
+            "(every variable is a scalar)"
+        assert slave.refused(f.getAdjointDerivative, [TIME_VALUE_REFERENCE], [VR["v"]], [1.0], 1).startswith(
+            "fmi3GetAdjointDerivative: 'time' and the event indicators are no unknowns or knowns of a derivative")
+        assert slave.refused(f.getDirectionalDerivative, [VR["v"]], [VR["v"]], [1.0], 1).startswith(
+            "fmi3GetDirectionalDerivative: ")
+        assert slave.refused(f.getAdjointDerivative, [VR["delta"]], [VR["v"]], [float("nan")], 1) == \
+            "fmi3GetAdjointDerivative: seed[0] is not finite: allowed a finite seed"
+    finally:
+        slave.close()

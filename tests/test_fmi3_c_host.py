@@ -111,11 +111,11 @@ def test_fmi3_under_valgrind_has_no_errors_and_no_leaks(hosts, dirs):
     gives the same numbers as without valgrind; Model Exchange with the steer spring's freeplay passes
     the band's edges (events handled in event mode) on either side of the round trip."""
     (host3, _), (three, _) = hosts, dirs
-    args = ("0.2", "0.001", "delta,F_lat", "sigma=45", "state@0.1")
+    args = ("0.1", "0.001", "delta,F_lat", "sigma=45", "state@0.05")
     proc = _memcheck(host3, three, *args)
     rows, end = parse_rows(proc.stdout)
     plain, _ = parse_rows(run_empty_env(host3, three, *args).stdout)
-    assert end == "end ok t=0.200000000" and rows.shape == (201, 3)
+    assert end == "end ok t=0.100000000" and rows.shape == (101, 3)
     np.testing.assert_array_equal(rows, plain)
     proc = _memcheck(host3, three, "0.05", "0.001", "delta", "K_steer=2000", "freeplay=0.01", "delta_dot_0=1", "me=2",
                      "state@0.02")

@@ -549,6 +549,24 @@ static void part_e(void)
     CHECK(fabs(now(b) - 1.0) < 1e-12, "the restored instance is at t = %.17g, not 1 s", now(b));
     trace(b, N, second);
     CHECK(memcmp(first, second, sizeof(first)) == 0, "the run moved to another instance went another way");
+    /* derivatives at a point: directional, adjoint (w . J v = J^T w . v), the outputs' rates */
+    const fmi3ValueReference unknowns[3] = {CASTOR_VR_delta, CASTOR_VR_F_A_y, CASTOR_VR_F_lat},
+                             knowns[2] = {CASTOR_VR_v, CASTOR_VR_M_steer};
+    const fmi3Float64 v[2] = {0.3, -1.0}, w[3] = {1.0, 0.01, -0.02};
+    const fmi3Int32 orders[3] = {1, 1, 1};
+    fmi3Float64 jv[3], jtw[2], rates[3];
+    EXPECT(fmi3GetDirectionalDerivative(b, unknowns, 3, knowns, 2, v, 2, jv, 3), fmi3OK);
+    EXPECT(fmi3GetAdjointDerivative(b, unknowns, 3, knowns, 2, w, 3, jtw, 2), fmi3OK);
+    const double left = w[0] * jv[0] + w[1] * jv[1] + w[2] * jv[2], right = jtw[0] * v[0] + jtw[1] * v[1];
+    CHECK(fabs(left - right) <= 1e-6 * (fabs(left) + fabs(right) + 1e-12), "w.Jv = %.17g, J^T w.v = %.17g", left, right);
+    EXPECT(fmi3GetOutputDerivatives(b, unknowns, 3, orders, rates, 3), fmi3OK);
+    EXPECT(fmi3GetOutputDerivatives(b, unknowns, 3, orders, rates, 2), fmi3Error);
+    EXPECT(fmi3GetDirectionalDerivative(b, unknowns, 3, knowns, 2, v, 1, jv, 3), fmi3Error);
+    EXPECT(fmi3GetAdjointDerivative(b, unknowns, 3, knowns, 2, NULL, 3, jtw, 2), fmi3Error);
+    EXPECT(fmi3GetAdjointDerivative(b, unknowns, 3, NULL, 2, w, 3, jtw, 2), fmi3Error);
+    EXPECT(fmi3GetAdjointDerivative(b, unknowns, 3, knowns, 0, w, 3, NULL, 0), fmi3OK);
+    const fmi3ValueReference glue[1] = {CASTOR_VR_FIRST_INDICATOR};
+    EXPECT(fmi3GetDirectionalDerivative(b, glue, 1, knowns, 1, v, 1, jv, 1), fmi3Error);
     free(blob);
     fmi3FreeInstance(a);
     fmi3FreeInstance(b);        /* with its live state s */
@@ -622,6 +640,16 @@ static void part_f(void)
     EXPECT(fmi3SetFMUState(c, s), fmi3OK);
     CHECK(euler(c, N, 1e-4, second) == events, "the restored run met other events");
     CHECK(memcmp(first, second, sizeof(first)) == 0, "the restored Model Exchange run went another way");
+    {   /* the state derivatives' derivatives with respect to the states and an input */
+        const fmi3ValueReference unknowns[2] = {CASTOR_VR_FIRST_DERIVATIVE + CASTOR_X_delta_dot,
+                                                CASTOR_VR_FIRST_DERIVATIVE + CASTOR_X_y_tyre},
+                                 knowns[3] = {CASTOR_VR_FIRST_STATE + CASTOR_X_delta, CASTOR_VR_FIRST_STATE + CASTOR_X_psi,
+                                              CASTOR_VR_M_steer};
+        const fmi3Float64 seed[3] = {1.0, 0.5, 2.0};
+        fmi3Float64 out[3];
+        EXPECT(fmi3GetDirectionalDerivative(c, unknowns, 2, knowns, 3, seed, 3, out, 2), fmi3OK);
+        EXPECT(fmi3GetAdjointDerivative(c, unknowns, 2, knowns, 3, seed, 2, out, 3), fmi3OK);
+    }
     /* an input set in continuous-time mode, then one in event mode (an impulse: the states jump) */
     S(set_real(c, CASTOR_VR_v, 30.0));
     CHECK(euler(c, 10, 1e-4, NULL) >= 0, "the run after an input change failed");

@@ -20,6 +20,9 @@ and writes them as FMI 3.0 declares them:
   ``time`` (the glue computes them);
 - the ModelStructure names value references, not indices (``<Output>``,
   ``<ContinuousStateDerivative>``, ``<InitialUnknown>``, ``<EventIndicator>``);
+- the directional derivatives (and the adjoint ones, from them) and the outputs' first time
+  derivatives are declared, as FMI 2.0's; the inputs' derivatives are not (FMI 3.0 would declare
+  them as variables of their own);
 - the C sources are listed in ``sources/buildDescription.xml`` (`castor_build_description`), not in
   the model description.
 """
@@ -78,11 +81,12 @@ def castor_model_description_fmi3(model_identifier: str, token: str, structure: 
     root = ET.Element("fmiModelDescription", attributes)
     common = {"modelIdentifier": model_identifier, "needsExecutionTool": "false",
               "canBeInstantiatedOnlyOncePerProcess": "false", "canGetAndSetFMUState": "true",
-              "canSerializeFMUState": "true", "providesDirectionalDerivatives": "false"}
+              "canSerializeFMUState": "true", "providesDirectionalDerivatives": "true",
+              "providesAdjointDerivatives": "true"}
     ET.SubElement(root, "ModelExchange", {**common, "needsCompletedIntegratorStep": "true",
                                           "providesEvaluateDiscreteStates": "false"})
     ET.SubElement(root, "CoSimulation", {
-        **common, "canHandleVariableCommunicationStepSize": "true", "maxOutputDerivativeOrder": "0",
+        **common, "canHandleVariableCommunicationStepSize": "true", "maxOutputDerivativeOrder": "1",
         "providesIntermediateUpdate": "false", "mightReturnEarlyFromDoStep": "false", "hasEventMode": "false"})
     used = sorted({"s"} | {v.unit for v in CATALOGUE if v.kind == "Real" and v.unit in UNITS}
                   | {u for slot in CONTINUOUS_STATES for u in (slot.unit, slot.derivative_unit)}

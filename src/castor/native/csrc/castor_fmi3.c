@@ -13,7 +13,10 @@
  * The variables keep the FMI 2.0 FMU's value references, units, ranges and start values; their
  * types map fmi2Real -> Float64, fmi2Integer -> Int32, fmi2Boolean -> Boolean (docs/fmu_interface.md,
  * "FMI 3.0"). Model Exchange maps onto the component's continuous-time API (castor_continuous.c): the
- * continuous states are castor.spec.continuous's slots, as in FMI 2.0. The other FMI 3.0 types,
+ * continuous states are castor.spec.continuous's slots, as in FMI 2.0. The directional derivatives and
+ * the outputs' time derivatives are the component's (castor_derivatives.c); the adjoint derivatives are
+ * columns of its directional ones. Input derivatives (FMI 3.0 declares them as variables of their own)
+ * are not provided; the other FMI 3.0 types,
  * clocks, configuration mode, event mode in co-simulation, early return and scheduled execution are
  * refused with a message.
  */
@@ -630,9 +633,87 @@ fmi3Status fmi3EnterStepMode(fmi3Instance c)
 fmi3Status fmi3GetOutputDerivatives(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
                                     const fmi3Int32 orders[], fmi3Float64 values[], size_t nValues)
 {
-    (void)vr; (void)nvr; (void)orders; (void)values; (void)nValues;
+    int indicators;
     REQUIRE(c, "fmi3GetOutputDerivatives");
-    return refuse(c, "not supported by " CASTOR_MODEL_IDENTIFIER " (maxOutputDerivativeOrder=\"0\")");
+    if (!counts_agree(c, nvr, nValues, vr, values)) return fmi3Error;
+    if (glue_references(vr, nvr, &indicators) > 0)
+        return refuse(c, "the output derivatives are the outputs': 'time' and the event indicators have none");
+    return (fmi3Status)castor_get_output_derivatives(COMPONENT(c), vr, nvr, (const int *)orders, values);
+}
+
+/* ------------------------------------------------------------------ derivatives */
+
+/* the component's derivatives know the catalogue's and the states' references; the glue's have none */
+static int derivative_arguments(fmi3Instance c, const fmi3ValueReference unknowns[], size_t nUnknowns,
+                                const fmi3ValueReference knowns[], size_t nKnowns)
+{
+    int indicators;
+    if ((nUnknowns > 0 && unknowns == NULL) || (nKnowns > 0 && knowns == NULL)) return 1;   /* the component's */
+    if (glue_references(unknowns, nUnknowns, &indicators) + glue_references(knowns, nKnowns, &indicators) > 0) {
+        refuse(c, "'time' and the event indicators are no unknowns or knowns of a derivative: allowed unknowns "
+               "outputs and der(state.<slot>), knowns inputs and state.<slot>");
+        return 0;
+    }
+    return 1;
+}
+
+/* every variable is a scalar: a directional derivative's seed has one value per known, its sensitivity one per
+ * unknown; an adjoint one's the reverse */
+static int seed_count(fmi3Instance c, size_t nSeed, size_t seeds, size_t nSensitivity, size_t sensitivities)
+{
+    if (nSeed == seeds && nSensitivity == sensitivities) return 1;
+    castor_log(COMPONENT(c), CASTOR_STATUS_ERROR, "nSeed = %lu, nSensitivity = %lu: allowed nSeed = %lu and "
+               "nSensitivity = %lu (every variable is a scalar)", (unsigned long)nSeed, (unsigned long)nSensitivity,
+               (unsigned long)seeds, (unsigned long)sensitivities);
+    return 0;
+}
+
+/* sensitivity = J seed, J = d unknowns / d knowns: the component's central differences */
+fmi3Status fmi3GetDirectionalDerivative(fmi3Instance c, const fmi3ValueReference unknowns[], size_t nUnknowns,
+                                        const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
+                                        size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity)
+{
+    REQUIRE(c, "fmi3GetDirectionalDerivative");
+    if (!seed_count(c, nSeed, nKnowns, nSensitivity, nUnknowns)
+        || !derivative_arguments(c, unknowns, nUnknowns, knowns, nKnowns))
+        return fmi3Error;
+    return (fmi3Status)castor_directional_derivative(COMPONENT(c), unknowns, nUnknowns, knowns, nKnowns, seed,
+                                                     sensitivity);
+}
+
+/* sensitivity = J^T seed: one directional derivative per known (its column of J), each of the component's
+ * error bound; the seed is checked finite before any is computed */
+fmi3Status fmi3GetAdjointDerivative(fmi3Instance c, const fmi3ValueReference unknowns[], size_t nUnknowns,
+                                    const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
+                                    size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity)
+{
+    REQUIRE(c, "fmi3GetAdjointDerivative");
+    if (!seed_count(c, nSeed, nUnknowns, nSensitivity, nKnowns)
+        || !derivative_arguments(c, unknowns, nUnknowns, knowns, nKnowns))
+        return fmi3Error;
+    if ((nUnknowns > 0 && seed == NULL) || (nKnowns > 0 && sensitivity == NULL))
+        return refuse(c, "NULL seed or sensitivity array");
+    for (size_t k = 0; k < nUnknowns; ++k)
+        if (!(seed[k] - seed[k] == 0.0)) {      /* NaN or infinite */
+            castor_log(COMPONENT(c), CASTOR_STATUS_ERROR, "seed[%lu] is not finite: allowed a finite seed",
+                       (unsigned long)k);
+            return fmi3Error;
+        }
+    double *column = (double *)malloc((nUnknowns > 0 ? nUnknowns : 1) * sizeof(double));
+    if (column == NULL) return refuse(c, "out of memory");
+    int status = CASTOR_STATUS_OK;
+    const double one = 1.0;
+    for (size_t j = 0; j < nKnowns && status <= CASTOR_STATUS_WARNING; ++j) {
+        const int s = castor_directional_derivative(COMPONENT(c), unknowns, nUnknowns, &knowns[j], 1, &one, column);
+        if (s > status) status = s;
+        double sum = 0.0;
+        for (size_t k = 0; k < nUnknowns; ++k) sum += seed[k] * column[k];
+        sensitivity[j] = sum;
+    }
+    if (nKnowns == 0 && nUnknowns > 0)      /* the unknowns checked all the same */
+        status = castor_directional_derivative(COMPONENT(c), unknowns, nUnknowns, NULL, 0, NULL, column);
+    free(column);
+    return (fmi3Status)status;
 }
 
 /* ------------------------------------------------------------------ not provided */
@@ -641,26 +722,6 @@ static fmi3Status unsupported(fmi3Instance c, const char *call, const char *why)
 {
     REQUIRE(c, call);
     return refuse(c, why);
-}
-
-#define NO_DERIVATIVES "not supported by " CASTOR_MODEL_IDENTIFIER " (providesDirectionalDerivatives=\"false\")"
-fmi3Status fmi3GetDirectionalDerivative(fmi3Instance c, const fmi3ValueReference unknowns[], size_t nUnknowns,
-                                        const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
-                                        size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity)
-{
-    (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed; (void)sensitivity;
-    (void)nSensitivity;
-    return unsupported(c, "fmi3GetDirectionalDerivative", NO_DERIVATIVES);
-}
-
-fmi3Status fmi3GetAdjointDerivative(fmi3Instance c, const fmi3ValueReference unknowns[], size_t nUnknowns,
-                                    const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
-                                    size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity)
-{
-    (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed; (void)sensitivity;
-    (void)nSensitivity;
-    return unsupported(c, "fmi3GetAdjointDerivative", "not supported by " CASTOR_MODEL_IDENTIFIER
-                       " (providesAdjointDerivatives=\"false\")");
 }
 
 #define NO_PER_ELEMENT "not supported by " CASTOR_MODEL_IDENTIFIER " (providesPerElementDependencies=\"false\": " \
