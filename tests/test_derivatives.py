@@ -20,7 +20,14 @@ import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 
-from castor.host.runner import CastorFMU
+import castor
+from castor.host.runner import INPUT_NAMES, CastorFMU
+from castor.native.component import Component, Interface, Status
+from castor.native.library import component_library
+from castor.spec.continuous import CONTINUOUS_STATES
+from castor.spec.variables import CATALOGUE, OUTPUT_NAMES, by_name
+
+VR = {v.name: i for i, v in enumerate(CATALOGUE)}
 
 REF_STEP = 1e-5
 EPS3 = float(np.finfo(float).eps) ** (1 / 3)      # the FMU's relative step
@@ -180,3 +187,160 @@ def test_bad_arguments_are_refused_naming_them(at_points):
     assert "'J_A_x'" in _refused(fmu, fmu._slave.getRealOutputDerivatives, [vr["J_A_x"]], [1])
     # a refusal changes nothing: the next call succeeds
     assert fmu._slave.getDirectionalDerivative([vr["F_A_z"]], [vr["F_load"]], [1.0])[0] == pytest.approx(1.0)
+
+
+# ---------------------------------------------------------------- input derivatives
+
+RATES = {"F_load": 2e4, "M_steer": 50.0, "delta_command": 0.2}     # [N/s], [N m/s], [rad/s]
+RAMP_STEPS, RAMP_STEP = 10, 5e-3
+
+
+def _ramped(fmu: CastorFMU) -> None:
+    """Initialized, with the RATES set once at t = 0 (fmi2SetRealInputDerivatives, order 1)."""
+    fmu.initialize({})
+    vr = {n: v.valueReference for n, v in fmu.variables.items()}
+    fmu._slave.setRealInputDerivatives([vr[n] for n in RATES], [1] * len(RATES), list(RATES.values()))
+
+
+def _ramp(rate: float):
+    """The input rate t [unit] from 0 at t = 0 (a signal of castor.simulate)."""
+    return lambda t: rate * t
+
+
+def test_an_input_derivative_ramps_the_input_over_the_steps(native_fmu):
+    """F_load, M_steer and delta_command given first derivatives once at t = 0 ramp linearly over ten steps
+    (the derivative holds until set again): the outputs equal castor.simulate's with the inputs as linear
+    functions of time, a separate integration of the same model (rtol 1e-9 each: 1e-7 of the output's
+    unit scale), F_A_z the ramped load itself (direct feedthrough), and its time derivative the load's rate."""
+    with CastorFMU(native_fmu) as fmu:
+        _ramped(fmu)
+        for _ in range(RAMP_STEPS):
+            fmu.step(RAMP_STEP)
+        names = _outputs(fmu)
+        got = np.array(list(fmu.get(names).values()))
+        rate = fmu._slave.getRealOutputDerivatives([fmu.variables["F_A_z"].valueReference], [1])[0]
+        scale = _scales(fmu, names, got)
+    t_end = RAMP_STEPS * RAMP_STEP
+    reference = castor.simulate(t_end=t_end, **{n: _ramp(r) for n, r in RATES.items()})
+    expected = np.array([float(reference[n][-1]) for n in names])
+    worst = int(np.argmax(np.abs(got - expected) / scale))
+    assert np.all(np.abs(got - expected) <= 1e-7 * scale), (names[worst], got[worst], expected[worst])
+    assert got[names.index("F_A_z")] == pytest.approx(RATES["F_load"] * t_end, rel=1e-12)
+    assert rate == pytest.approx(RATES["F_load"], rel=1e-6)     # the output derivative's central difference
+
+
+def test_input_derivatives_survive_a_saved_state(native_fmu):
+    """A state saved mid-ramp and restored (also through serialization) continues bit for bit as the run
+    that was not interrupted; a derivative set to 0 ends the ramp where it is."""
+    with CastorFMU(native_fmu) as fmu:
+        _ramped(fmu)
+        for _ in range(3):
+            fmu.step(RAMP_STEP)
+        state, t = fmu.get_state(), fmu.time
+        blob = fmu.serialize_state(state)
+        names = _outputs(fmu)
+
+        def run_on() -> list[float]:
+            for _ in range(3):
+                fmu.step(RAMP_STEP)
+            return list(fmu.get(names).values())
+        straight = run_on()
+        fmu.set_state(state, t)
+        assert run_on() == straight
+        fmu.set_state(fmu.deserialize_state(blob), t)
+        assert run_on() == straight
+        vr = fmu.variables["F_load"].valueReference
+        fmu._slave.setRealInputDerivatives([vr], [1], [0.0])
+        held = fmu.get(["F_A_z"])["F_A_z"]
+        fmu.step(RAMP_STEP)
+        assert held == pytest.approx(RATES["F_load"] * fmu.time - RATES["F_load"] * RAMP_STEP, rel=1e-12)
+        assert fmu.get(["F_A_z", "F_load"]) == pytest.approx({"F_A_z": held, "F_load": held}, rel=1e-12)
+
+
+def test_input_derivatives_that_cannot_be_honoured_are_refused(native_fmu):
+    """Order 2, an input of the support's motion (its rates are inputs of their own), a non-finite rate and
+    an output each give fmi2Error with a message naming them; a refused call changes nothing."""
+    with CastorFMU(native_fmu) as fmu:
+        fmu.initialize({})
+        vr = {n: v.valueReference for n, v in fmu.variables.items()}
+        sid = fmu._slave.setRealInputDerivatives
+        message = _refused(fmu, sid, [vr["F_load"]], [2], [1.0])
+        assert "order 2" in message and "'F_load'" in message
+        message = _refused(fmu, sid, [vr["psi_support"]], [1], [0.5])
+        assert "'psi_support'" in message and "F_load, M_steer, delta_command" in message
+        assert "'M_steer'" in _refused(fmu, sid, [vr["M_steer"]], [1], [math.inf])
+        assert "'delta'" in _refused(fmu, sid, [vr["delta"]], [1], [1.0])
+        assert "'F_load'" in _refused(fmu, sid, [vr["M_steer"], vr["F_load"]], [1, 1], [1.0, math.nan])
+        fmu.step(RAMP_STEP)
+        assert fmu.get(["F_A_z", "M_steer"]) == {"F_A_z": pytest.approx(0.0, abs=1e-9), "M_steer": 0.0}
+
+
+# ---------------------------------------------------------------- Model Exchange (the component in process)
+
+ME_CASES = {
+    "rigid": ({}, {}),
+    "elastic support": (dict(rigid_lateral=False, K_lateral=3e5, y_0=0.001, sigma=500.0), dict(vy_support=0.1)),
+    "tyre on an elastic support": (dict(tyre=1, rigid_lateral=False, alpha_sat=0.2, y_tyre_0=0.001), {}),
+    "yawing support": ({}, dict(r_support=0.5, ay_support=20.0, rd_support=0.2, F_load=500.0)),
+}
+
+
+def _continuous_time(parameters: dict, inputs: dict) -> Component:
+    c = Component(component_library())
+    assert c.set_interface(Interface.MODEL_EXCHANGE) == Status.OK
+    assert c.setup_experiment(0.0) == Status.OK and c.enter_initialization_mode() == Status.OK
+    for name, value in {**parameters, **inputs}.items():
+        setter = {"Real": c.set_real, "Integer": c.set_integer, "Boolean": c.set_boolean}[by_name(name).kind]
+        assert setter([VR[name]], [value]) == Status.OK
+    assert c.exit_initialization_mode() == Status.OK and c.new_discrete_states()[0] == Status.OK
+    assert c.enter_continuous_time_mode() == Status.OK
+    return c
+
+
+@pytest.mark.parametrize("case", ME_CASES)
+def test_state_derivatives_equal_central_differences_of_the_hosts_calls(case):
+    """Model Exchange's continuous-time mode: the directional derivatives of der(state.<slot>) and of the
+    outputs with respect to each active state (castor_set_continuous_states) and each input
+    (castor_set_real, continuous there: no jump) equal Richardson-extrapolated central differences of
+    castor_get_derivatives and castor_get_real, within the first test's tolerance (the scale: the largest
+    magnitude among the unknowns of a unit); an inactive slot's column is 0."""
+    c = _continuous_time(*ME_CASES[case])
+    n_x, first_state = len(CONTINUOUS_STATES), len(CATALOGUE)
+    outputs = [n for n in OUTPUT_NAMES if n not in NOISE_OUTPUTS and n != "contact_ok"]
+    unknown = [*(first_state + n_x + k for k in range(n_x)), *(VR[n] for n in outputs)]
+    units = [*(s.derivative_unit for s in CONTINUOUS_STATES), *(by_name(n).unit for n in outputs)]
+    x0 = c.get_continuous_states()[1]
+    active = set(c.continuous_slots())
+    base = dict(zip(INPUT_NAMES, c.get_real([VR[n] for n in INPUT_NAMES])[1]))
+
+    def f(slot: int | None, name: str | None, step: float) -> np.ndarray:
+        x = [v + (step if k == slot else 0.0) for k, v in enumerate(x0)]
+        assert c.set_continuous_states(x) == Status.OK
+        assert c.set_real([VR[n] for n in base], [base[n] + (step if n == name else 0.0) for n in base]) == Status.OK
+        values = [*c.get_derivatives()[1], *c.get_real([VR[n] for n in outputs])[1]]
+        assert c.set_continuous_states(x0) == Status.OK
+        assert c.set_real([VR[n] for n in base], list(base.values())) == Status.OK
+        return np.array(values)
+
+    f0 = f(None, None, 0.0)
+    largest = {u: max(abs(v) for w, v in zip(units, f0) if w == u) for u in set(units)}
+    scale = np.array([max(largest[u], 1e-12) for u in units])
+    for slot, name in [*((k, None) for k in range(n_x)), *((None, n) for n in INPUT_NAMES)]:
+        size = max(1.0, abs(x0[slot] if slot is not None else base[str(name)]))
+        h = REF_STEP * size
+        coarse, fine = ((f(slot, name, s) - f(slot, name, -s)) / (2 * s) for s in (h, h / 2))
+        reference = (4 * fine - coarse) / 3
+        curvature = np.abs(coarse - fine) / (0.75 * h * h)
+        known = first_state + slot if slot is not None else VR[str(name)]
+        status, values = c.directional_derivative(unknown, [known], [1.0])
+        assert status == Status.OK
+        derivative = np.array(values)
+        if slot is not None and slot not in active:
+            assert not derivative.any(), f"{case}: the inactive slot {CONTINUOUS_STATES[slot].name} moves something"
+            continue
+        tolerance = 2 * curvature * (EPS3 * size) ** 2 + ABS_TOL * scale / size + REL_TOL * np.abs(reference)
+        worst = int(np.argmax(np.abs(derivative - reference) - tolerance))
+        assert np.all(np.abs(derivative - reference) <= tolerance), (
+            f"{case}, d/d {name or CONTINUOUS_STATES[int(slot)].name}: unknown {worst} = {derivative[worst]!r}, "
+            f"reference {reference[worst]!r}, tolerance {tolerance[worst]:.3g}")
+    c.close()
