@@ -184,3 +184,27 @@ def test_the_example_tolerance_file_reads():
     tol = read_tolerance_file(root / "examples" / "tolerances.toml")
     assert tol.names == ("sigma", "trail", "K_camber", "m_arm", "I_arm_z") and tol.correlated == ("m_arm", "I_arm_z")
     assert tol.tolerances[0].sd == 6.0 and tol.tolerances[1].low == 0.115
+
+
+@pytest.mark.parametrize("versions, refused", [({"SALib": "1.5.1", "pandas": "3.1.2"}, True),
+                                               ({"SALib": "1.5.1", "pandas": "2.3.3"}, False),
+                                               ({"SALib": "1.6.0", "pandas": "3.1.2"}, False)])
+def test_salib_beside_a_pandas_it_cannot_run_with_is_named_before_any_work(monkeypatch, capsys, tmp_path, versions,
+                                                                          refused):
+    """SALib 1.5 (numpy 1.26's) fails inside pandas 3 (pd.unique of a list): castor robust says so, with
+    the remedy, in one line, instead of a traceback after the samples were computed."""
+    from importlib import metadata
+
+    from castor.analysis.robust import check_salib
+    from castor.cli import main
+    monkeypatch.setattr(metadata, "version", lambda name: versions[name])
+    if not refused:
+        check_salib()
+        return
+    with pytest.raises(ImportError, match=r"SALib 1\.5\.1 does not run with pandas 3\.1\.2 .*pandas<3"):
+        check_salib()
+    tol = tmp_path / "tol.toml"
+    tol.write_text('[sigma]\ndistribution = "normal"\nsd = 5\n')
+    assert main(["robust", "--tolerances", str(tol), "--speeds", "10:20:2", "--samples", "8"]) == 2
+    err = capsys.readouterr().err
+    assert "pandas<3" in err and "--sobol-samples 0" in err and err.count("\n") == 1

@@ -978,7 +978,7 @@ def _robust_table(result) -> list[str]:
 
 def cmd_robust(args: argparse.Namespace) -> int:
     import importlib.util
-    from castor.analysis.robust import RobustSpec, check_spec, robust
+    from castor.analysis.robust import RobustSpec, check_salib, check_spec, robust
     from castor.spec.tolerances import read_tolerance_file
     params, inputs = _settings(args)
     base = _base_parameters(params)
@@ -992,9 +992,11 @@ def cmd_robust(args: argparse.Namespace) -> int:
         if suffix == ".nc" and importlib.util.find_spec("xarray") is None:
             raise CliError("--out .nc needs xarray and h5netcdf: pip install 'castor-shimmy[atlas]'")
     # a missing package after the arguments: a bad gear file or range is named first, as by every command
-    if importlib.util.find_spec("SALib") is None and args.sobol_samples != 0:
-        raise CliError("castor robust's sensitivities need SALib: pip install 'castor-shimmy[atlas]' (or "
-                       "--sobol-samples 0)")
+    if args.sobol_samples != 0:
+        try:
+            check_salib()
+        except ImportError as e:
+            raise CliError(f"{e} (or --sobol-samples 0)") from None
     sobol = args.sobol_samples
     if sobol is None:                       # the largest power of 2 with n (d + 2) <= --samples, at least 16
         d = len([t for t in tolerances.tolerances if not t.fixed])

@@ -221,11 +221,33 @@ def replicate_interval(estimates: np.ndarray, size: int, level: float = CONFIDEN
 
 
 # ---------------------------------------------------------------- sensitivities
+def check_salib() -> None:
+    """Raise ImportError, with the remedy, when SALib is missing or cannot run beside this pandas:
+    SALib 1.5 (the last for numpy 1.26) calls pd.unique on a list, which pandas 3 refuses."""
+    from importlib import metadata
+    try:
+        salib = metadata.version("SALib")
+    except metadata.PackageNotFoundError:
+        raise ImportError("castor robust's sensitivities need SALib: pip install 'castor-shimmy[atlas]'") from None
+    try:
+        pandas = metadata.version("pandas")
+    except metadata.PackageNotFoundError:
+        return
+    if _major_minor(salib) < (1, 6) and _major_minor(pandas) >= (3, 0):
+        raise ImportError(f"SALib {salib} does not run with pandas {pandas} (it needs pandas < 3): "
+                          "pip install 'pandas<3', or SALib >= 1.6 (which needs numpy 2)")
+
+
+def _major_minor(version: str) -> tuple[int, ...]:
+    return tuple(int("".join(ch for ch in part if ch.isdigit()) or 0) for part in version.split(".")[:2])
+
+
 def sobol_indices(names: Sequence[str], model: Callable[[np.ndarray], np.ndarray], n: int, seed: int = 0,
                   level: float = CONFIDENCE) -> dict[str, dict[str, float]]:
     """Sobol first-order and total indices of ``model`` (unit-cube points (m, d) -> outputs (m,)) for
     independent uniform inputs ``names``, with SALib: Saltelli's design of ``n`` (a power of 2) scrambled
     Sobol base points, n (d + 2) evaluations, and its estimators with bootstrap intervals at ``level``."""
+    check_salib()
     from SALib.analyze import sobol as analyze
     from SALib.sample import sobol as sample
     problem = {"num_vars": len(names), "names": list(names), "bounds": [[0.0, 1.0]] * len(names)}
