@@ -465,3 +465,45 @@ def test_model_exchange_calls_are_refused_where_fmi_forbids_them(vehicle_native_
             f.freeInstance()
             _LOG_ROUTER.unregister(name)
         shutil.rmtree(where, ignore_errors=True)
+
+
+@pytest.mark.slow
+@pytest.mark.c_host
+def test_model_exchange_in_a_c_host_without_python_and_under_valgrind(vehicle_native_fmu, tmp_path):
+    """tests/c/me_host.c integrates VehicleNative.fmu's Model Exchange interface by its own Runge-Kutta at
+    0.25 ms under env -i: its states equal the co-simulation interface's (the FMU's Runge-Kutta in
+    substeps of 0.25 ms: the same scheme on the same grid) to 1e-12 of each state's scale; under valgrind
+    memcheck, no error over 400 steps."""
+    from fmpy import simulate_fmu
+    exe = tmp_path / "me_host"
+    proc = subprocess.run(["cc", "-std=c99", "-O1", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-I", str(CSRC),
+                           "-o", str(exe), str(REPO / "tests" / "c" / "me_host.c"), "-ldl"], capture_output=True,
+                          text=True)
+    assert proc.returncode == 0, proc.stderr
+    folder = tmp_path / "fmu"
+    zipfile.ZipFile(vehicle_native_fmu).extractall(folder)
+    root = ET.fromstring((folder / "modelDescription.xml").read_text())
+    vr = {sv.get("name"): sv.get("valueReference") for sv in root.find("ModelVariables")}
+    settings = [f"{vr[name]}={value!r}" for name, value in ME_START.items()]
+    library = str(folder / "binaries" / "linux64" / "VehicleNative.so")
+
+    def run(steps: int, *wrapper: str) -> tuple[subprocess.CompletedProcess, np.ndarray]:
+        proc = subprocess.run([ENV, "-i", *wrapper, str(exe), library, root.get("guid"), "6", "2.5e-4", str(steps),
+                               "40", *settings], capture_output=True, text=True, timeout=300)
+        lines = proc.stdout.splitlines()
+        assert proc.returncode == 0 and lines and lines[-1].startswith("end ok"), (proc.stdout[-300:],
+                                                                                   proc.stderr[-2000:])
+        return proc, np.array([[float(x) for x in line.split()] for line in lines[:-1]])
+
+    _, rows = run(8000)
+    cs = simulate_fmu(str(vehicle_native_fmu), fmi_type="CoSimulation", start_values=ME_START, stop_time=2.0,
+                      step_size=1e-2, output_interval=1e-2, output=list(vehicle.STATE_NAMES))
+    expected = np.column_stack([cs["time"], *(cs[n] for n in vehicle.STATE_NAMES)])
+    assert rows.shape == expected.shape == (201, 7)
+    np.testing.assert_allclose(rows, expected, rtol=0, atol=1e-12 * np.abs(expected).max())
+    valgrind = shutil.which("valgrind")
+    if valgrind is None:
+        pytest.skip("valgrind is not installed (CI installs it with apt)")
+    proc, _ = run(400, valgrind, "--error-exitcode=97", "--leak-check=full", "--show-leak-kinds=definite",
+                  "--errors-for-leak-kinds=definite")
+    assert re.search(r"ERROR SUMMARY: 0 errors", proc.stderr), proc.stderr[-3000:]
