@@ -157,3 +157,18 @@ def test_an_invalid_configuration_can_be_refused_instead(monkeypatch, kernel):
     alone = eigenvalues_batch(p, [10.0, 20.0], vary={"sigma": [5.0, 50.0]})
     np.testing.assert_array_equal(batch.eigenvalues[[0, 2]], alone.eigenvalues)
     assert not batch.dominant().ok[1].any()
+
+
+def test_slices_of_a_large_batch_are_the_whole_batch(monkeypatch):
+    """eigenvalues_batch takes a large grid a slice of configurations at a time (bounded memory): with
+    slices of one configuration, gears of different state sizes and a refused one, the same result."""
+    import castor.physics.batched as batched
+    p = castor.Parameters()
+    vary = {"rigid_lateral": [1, 0, 1, 0], "sigma": [5.0, 10.0, -1.0, 40.0]}
+    whole = eigenvalues_batch(p, [2.0, 30.0], vary=vary, invalid="refuse")
+    monkeypatch.setattr(batched, "EIGENVALUE_ROWS", 2)
+    sliced = eigenvalues_batch(p, [2.0, 30.0], vary=vary, invalid="refuse")
+    np.testing.assert_array_equal(sliced.eigenvalues, whole.eigenvalues)
+    assert sliced.size.tolist() == whole.size.tolist() == [3, 5, 3, 5]
+    assert (sliced.ok == whole.ok).all() and (sliced.reason == whole.reason).all() and not whole.ok[2].any()
+    assert whole.reason[2, 0].endswith("(configuration 2)") and sliced.reason[2, 0] == whole.reason[2, 0]

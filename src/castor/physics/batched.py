@@ -73,6 +73,7 @@ __all__ = ["StateMatrixBatch", "EigenvalueBatch", "DominantModes", "state_matric
 
 MAX_TURN_RATE = 10.0        # rad/s: |v / radius|, r_support's range (as castor.state_matrix refuses it)
 CHUNK = 4096                # points per compiled call: its buffers stay small whatever the batch's size
+EIGENVALUE_ROWS = 65536     # points whose state matrices eigenvalues_batch holds at once (~25 MB at most)
 SINGULAR = "singular mass matrix or constraints at the operating point"
 _INDEX = {name: i for i, name in enumerate(PARAMETER_NAMES)}
 _OPERATING_POINT = ("v", "F_load", "radius", "delta_command")
@@ -356,14 +357,28 @@ def state_matrices_batch(params: Parameters | Sequence[Parameters], v: ArrayLike
     ArgumentError for arrays of the wrong shape; an operating point outside the model's range is a
     refusal (``ok`` false).
     """
+    table, points, errors = _prepare(params, v, F_load, radius, delta_command, vary, invalid)
+    return _matrices(table, points, errors)
+
+
+def _prepare(params: Parameters | Sequence[Parameters], v: ArrayLike, F_load: ArrayLike, radius: ArrayLike,
+             delta_command: ArrayLike, vary: Mapping[str, ArrayLike] | None, invalid: str
+             ) -> tuple[np.ndarray, dict[str, np.ndarray], dict[int, ParameterError]]:
+    """The checked arguments of `state_matrices_batch`: (the configurations' table, the operating
+    points on the grid, the invalid configurations' errors)."""
     if invalid not in ("raise", "refuse"):
         raise ArgumentError(f"invalid = {invalid!r} is invalid: allowed 'raise' or 'refuse'")
     table, changed = _configurations(params, vary)
     errors = _invalid(table, changed)
     if errors and invalid == "raise":
         raise errors[min(errors)]
+    return table, _grid(len(table), v=v, F_load=F_load, radius=radius, delta_command=delta_command), errors
+
+
+def _matrices(table: np.ndarray, points: dict[str, np.ndarray], errors: dict[int, ParameterError]
+              ) -> StateMatrixBatch:
+    """`state_matrices_batch` of checked arguments (`_prepare`)."""
     n_c = len(table)
-    points = _grid(n_c, v=v, F_load=F_load, radius=radius, delta_command=delta_command)
     bad_rows = np.zeros(n_c, dtype=bool)
     bad_rows[list(errors)] = True
     refused = _refused(table, points) & ~bad_rows[:, None]
@@ -589,4 +604,21 @@ def eigenvalues_batch(params: Parameters | Sequence[Parameters], v: ArrayLike, F
                                   vary={"sigma": s.ravel(), "trail": t.ravel()})
         zeta = batch.dominant().zeta.reshape(30, 30, 100)
     """
-    return state_matrices_batch(params, v, F_load, radius, delta_command, vary, invalid).eigenvalues()
+    table, points, errors = _prepare(params, v, F_load, radius, delta_command, vary, invalid)
+    n_c, n_p = points["v"].shape
+    rows = max(1, EIGENVALUE_ROWS // max(n_p, 1))       # configurations per slice: the matrices stay small
+    parts = []
+    for start in range(0, n_c, rows):
+        part = {name: a[start:start + rows] for name, a in points.items()}
+        mine = {c - start: e for c, e in errors.items() if start <= c < start + rows}
+        parts.append(_matrices(table[start:start + rows], part, mine).eigenvalues())
+    if len(parts) == 1:
+        return parts[0]
+    n_max = max(b.eigenvalues.shape[-1] for b in parts)
+    ev = np.full((n_c, n_p, n_max), complex(math.nan, math.nan))
+    at = 0
+    for b in parts:
+        ev[at:at + len(b.size), :, :b.eigenvalues.shape[-1]] = b.eigenvalues
+        at += len(b.size)
+    return EigenvalueBatch(ev, np.concatenate([b.size for b in parts]), np.concatenate([b.ok for b in parts]),
+                           np.concatenate([b.reason for b in parts]), np.concatenate([b.v for b in parts]))
