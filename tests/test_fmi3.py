@@ -11,6 +11,7 @@ wrong phase or of a type the model has not is fmi3Error with a message that name
 from __future__ import annotations
 
 import ctypes
+import pathlib
 import xml.etree.ElementTree as ET
 import zipfile
 
@@ -475,3 +476,16 @@ def test_derivative_arguments_are_refused_naming_them(unzipped3):
             "fmi3GetAdjointDerivative: seed[0] is not finite: allowed a finite seed"
     finally:
         slave.close()
+
+
+def test_castors_fmi2_host_refuses_it_in_one_line(native3_fmu, tmp_path):
+    """castor simulate (whose host, castor.host.runner, drives FMI 2.0 FMUs) names the FMI version and the
+    FMI 2.0 twin in one line, exit 2 (it was fmpy's traceback: no binaries/linux64)."""
+    import subprocess
+    import sys
+    castor = pathlib.Path(sys.executable).with_name("castor")
+    proc = subprocess.run([str(castor), "simulate", "--fmu", str(native3_fmu), "--out", str(tmp_path / "r.csv")],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert "is an FMI 3.0 FMU: castor runs FMI 2.0 co-simulation FMUs" in proc.stderr, proc.stderr
+    assert not (tmp_path / "r.csv").exists()

@@ -22,6 +22,7 @@ import contextlib
 import itertools
 import math
 import pathlib
+import re
 import shutil
 import signal
 import threading
@@ -136,10 +137,16 @@ def check_fmu_file(path: str | pathlib.Path) -> pathlib.Path:
     try:
         with zipfile.ZipFile(path) as archive:
             has_description = "modelDescription.xml" in archive.namelist()
+            head = archive.read("modelDescription.xml")[:4096] if has_description else b""
     except (zipfile.BadZipFile, OSError):
         raise ArgumentError(f"{path} is not an FMU: not a zip archive (build one with 'castor build')") from None
     if not has_description:
         raise ArgumentError(f"{path} is not an FMU: the archive has no modelDescription.xml")
+    version = re.search(rb'fmiVersion="([^"]*)"', head)
+    if version and not version.group(1).startswith(b"2."):
+        raise ArgumentError(f"{path} is an FMI {version.group(1).decode(errors='replace')} FMU: castor runs FMI 2.0 "
+                            "co-simulation FMUs (CastorNative3.fmu's FMI 2.0 twin is CastorNative.fmu, 'castor build "
+                            "--native'; fmpy runs either)")
     return path
 
 
