@@ -679,6 +679,8 @@ def cmd_params(args: argparse.Namespace) -> int:
     _check_inputs(inputs)
     if args.write is not None:
         check_output_path(args.write, "--write", (".toml",))
+        if pathlib.Path(args.write).exists() and not args.force:    # a gear file may hold the user's edits
+            raise CliError(f"--write {args.write} exists: a gear file is not replaced unless --force is given")
         from castor.io.csv_files import replaced_atomically
         description = f"written by castor params from --gear {args.gear}" + (
             f" --set {' --set '.join(args.set)}" if args.set else "")
@@ -723,6 +725,8 @@ def _add_params_parser(sub, gear_option) -> None:
                    help="parameter (or input) value; repeatable")
     p.add_argument("--write", default=None, metavar="FILE.toml",
                    help="write a gear file of the settings (--gear, --set): every parameter, and the inputs set")
+    p.add_argument("--force", action="store_true",
+                   help="let --write replace an existing file (e.g. --gear gear.toml --set ... --write gear.toml)")
     p.set_defaults(func=cmd_params)
 
 
@@ -817,8 +821,9 @@ def _add_critical_parser(sub, common) -> None:
                        epilog="example: castor critical --set trail=0.12 --set m_arm=25 --set m_wheel=12 "
                               "--set sigma=15 --fix sigma --up-to 80 --out out/critical.json")
     common(p)
-    p.add_argument("--speeds", default=None, help="START:STOP:COUNT or A,B,C [m/s]: the grid that brackets the "
-                   "band edges (default 0:150:301, the catalogue's whole range of v; from 1 m/s with tyre=1)")
+    p.add_argument("--speeds", default=None, help="START:STOP:COUNT or A,B,C [m/s], increasing: the grid that "
+                   "brackets the band edges (default 0:150:301, the catalogue's whole range of v; from 1 m/s with "
+                   "tyre=1)")
     p.add_argument("--fix", default=None, metavar="NAME",
                    help="solve for this parameter (sigma, trail, K_lateral, K_steer, ...): the values that keep "
                         "zeta >= --margin up to --up-to")
@@ -891,8 +896,8 @@ def cmd_atlas(args: argparse.Namespace) -> int:
         import importlib.util
         if importlib.util.find_spec("dask") is None:
             raise CliError("--out .zarr needs dask: pip install 'castor-shimmy[atlas]'")
-        if out.exists() and not out.is_dir():
-            raise CliError(f"--out {out} is not a Zarr folder: refusing to replace it")
+        if out.exists() and not (out.is_dir() and ((out / "zarr.json").is_file() or (out / ".zgroup").is_file())):
+            raise CliError(f"--out {out} exists and is no Zarr store: refusing to replace it")
     else:
         check_output_path(out, "--out", (".nc",))
     _check_outputs([], [args.plot])
@@ -930,7 +935,7 @@ def _add_atlas_parsers(sub, common, parallel) -> None:
     common(p, fmu=False)
     p.add_argument("--vary", action="append", default=[], metavar="NAME=START:STOP:COUNT",
                    help=f"a parameter and its values (START:STOP:COUNT or A,B,C); 1 to {MAX_AXES} of them")
-    p.add_argument("--speeds", default="0:80:81", help="START:STOP:COUNT or A,B,C [m/s] (default 0:80:81)")
+    p.add_argument("--speeds", default="0:80:81", help="START:STOP:COUNT or A,B,C [m/s], increasing (default 0:80:81)")
     p.add_argument("--out", required=True, help="the atlas: a .nc (netCDF-4) file or a .zarr folder")
     p.add_argument("--chunk-points", type=int, default=CHUNK_POINTS,
                    help=f"grid cells per chunk, computed and written at a time (default {CHUNK_POINTS})")
@@ -1043,7 +1048,7 @@ def _add_robust_parser(sub, common, parallel) -> None:
     p.add_argument("--tolerances", required=True, metavar="FILE.toml",
                    help="the tolerance file: a distribution per parameter, optionally correlations "
                         "(docs/robustness.md)")
-    p.add_argument("--speeds", default="0:80:81", help="START:STOP:COUNT or A,B,C [m/s] (default 0:80:81)")
+    p.add_argument("--speeds", default="0:80:81", help="START:STOP:COUNT or A,B,C [m/s], increasing (default 0:80:81)")
     p.add_argument("--samples", type=int, default=4096, help="gears sampled from the tolerances (default 4096)")
     p.add_argument("--seed", type=int, default=0, help="the seed of the samples and of the design (default 0)")
     p.add_argument("--method", choices=METHODS, default="qmc",
@@ -1239,7 +1244,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fmu", default=None, help=fit_fmu)
     p.add_argument("--param", required=True, help="parameter name (any of the variable table)")
     p.add_argument("--values", required=True, help="its values, A,B,C (one curve each)")
-    p.add_argument("--speeds", default="0:40:41", help="START:STOP:COUNT or A,B,C [m/s] (default 0:40:41)")
+    p.add_argument("--speeds", default="0:40:41", help="START:STOP:COUNT or A,B,C [m/s], increasing (default 0:40:41)")
     p.add_argument("--method", choices=("eig", "fit"), default="eig",
                    help="eig: linearized eigenvalues (fast); fit: runs of the castor fitted with eq. 23 "
                         "(default eig)")
@@ -1255,7 +1260,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="eig: linearized eigenvalues; fit: runs of the castor fitted with eq. 23 (the "
                         "paper's method); both (default eig)")
     p.add_argument("--speeds", default=DEFAULT_FIGURE_SPEEDS,
-                   help="START:STOP:COUNT or A,B,C [m/s] (default 0:40:41; somieski: 10:80:36)")
+                   help="START:STOP:COUNT or A,B,C [m/s], increasing (default 0:40:41; somieski: 10:80:36)")
     common(p, fmu=False)
     p.add_argument("--fmu", default=None, help="Castor.fmu for figures 4 and 5 (default build/Castor.fmu); given, "
                    f"also {fit_fmu}")
@@ -1266,7 +1271,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("map", help="(v, sigma) stability map with the zeta = 0 contour")
     common(p, fmu=False)
-    p.add_argument("--speeds", default="1:40:40", help="START:STOP:COUNT or A,B,C [m/s] (default 1:40:40)")
+    p.add_argument("--speeds", default="1:40:40", help="START:STOP:COUNT or A,B,C [m/s], increasing (default 1:40:40)")
     p.add_argument("--sigmas", default="0:150:31",
                    help="START:STOP:COUNT or A,B,C [N m s/rad] (default 0:150:31)")
     p.add_argument("--out", required=True, help="CSV file of zeta by linearization (metadata JSON beside it)")
@@ -1278,7 +1283,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("planar", help="the planar model: Routh-Hurwitz and the damping of eq. 3")
     common(p, fmu=False)
-    p.add_argument("--speeds", default="5,10,20,40", help="START:STOP:COUNT or A,B,C [m/s] (default 5,10,20,40)")
+    p.add_argument("--speeds", default="5,10,20,40",
+                   help="START:STOP:COUNT or A,B,C [m/s], increasing (default 5,10,20,40)")
     p.add_argument("--k-lateral", type=float, default=None, help="lateral stiffness [N/m] (default K_lateral)")
     p.set_defaults(func=cmd_planar)
 
