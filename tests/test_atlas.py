@@ -80,18 +80,50 @@ def test_critical_speeds_interpolate_the_first_crossing(atlases):
     for i in range(4):
         for j in range(3):
             z, v_c = zeta[i, j], float(ds.v_critical.values[i, j])
-            down = [k for k in range(len(SPEEDS) - 1) if z[k] > 0 > z[k + 1]]
-            if z[0] < 0:
-                assert v_c == SPEEDS[0]
-            elif not down:
+            first = [k for k in range(len(SPEEDS)) if z[k] < 0]
+            if not first:
                 assert math.isnan(v_c)
+            elif first[0] == 0 or not z[first[0] - 1] >= 0:
+                assert v_c == SPEEDS[first[0]]
             else:
-                k = down[0]
-                assert SPEEDS[k] < v_c < SPEEDS[k + 1]
+                k = first[0] - 1
+                assert SPEEDS[k] <= v_c < SPEEDS[k + 1]
                 assert np.interp(v_c, SPEEDS[k:k + 2], z[k:k + 2]) == pytest.approx(0.0, abs=1e-12)
             assert float(ds.least_zeta.values[i, j]) == np.nanmin(z)
     assert np.isnan(ds.v_critical.values[-1]).all() and np.isfinite(ds.v_critical.values[0]).all()
     assert critical_speed(np.array([0.0, 1.0]), np.array([[1.0, -1.0]]))[0] == 0.5
+
+
+@pytest.mark.parametrize("zeta,expected", [
+    ([1.0, -1.0, -2.0, 1.0], 0.5),           # the first crossing, interpolated
+    ([-1.0, 1.0, 1.0, 1.0], 0.0),            # unstable at the lowest speed
+    ([0.0, -1.0, 1.0, 1.0], 0.0),            # zeta = 0 at a grid speed: the crossing is there
+    ([math.nan, -1.0, -2.0, 1.0], 1.0),      # no mode at the lowest speed, then unstable (once NaN)
+    ([1.0, math.nan, -1.0, 1.0], 2.0),       # a gap below the first unstable speed (once NaN)
+    ([2.0, 1.0, -1.0, math.nan], 1.5),
+    ([1.0, math.nan, 1.0, 0.0], math.nan),   # never < 0
+])
+def test_critical_speed_is_the_first_unstable_grid_speed_or_the_crossing_below_it(zeta, expected):
+    """v_critical on the grid 0, 1, 2, 3 m/s by hand: a gear unstable after speeds without an
+    oscillatory mode is unstable there, not stable over the speeds (it was NaN)."""
+    got = critical_speed(np.array([0.0, 1.0, 2.0, 3.0]), np.array([zeta]))[0]
+    assert got == pytest.approx(expected, abs=1e-15, nan_ok=True)
+
+
+def test_a_gear_without_a_mode_at_rest_shimmies_in_the_atlas_where_critical_speeds_finds_it():
+    """Table 1 with sigma 25.71, trail 0.05 (a cell of a sigma x trail atlas) has no oscillatory mode at
+    0 m/s and shimmies from 2.85 m/s (castor.analysis.stability.critical_speeds, root-found): its
+    v_critical lies within one grid step above that onset (it was NaN, "stable over the speeds")."""
+    from castor.analysis.chunks import Chunk, evaluate_chunk
+    from castor.analysis.stability import critical_speeds
+    speeds = np.linspace(0.0, 80.0, 20)
+    base = Parameters()
+    result = evaluate_chunk(Chunk(base.as_dict(), ("sigma", "trail"), np.array([[180.0 / 7.0, 0.05]]), speeds))
+    assert result.status[0, 0] == STATUS_NO_MODE
+    onset = critical_speeds(base.replace(sigma=180.0 / 7.0, trail=0.05), v_min=0.5, v_max=80.0)[0]
+    assert onset.becomes_unstable
+    v_c = critical_speed(speeds, result.zeta)[0]
+    assert onset.v <= v_c <= onset.v + speeds[1], f"v_critical {v_c} against the onset {onset.v} m/s"
 
 
 @pytest.mark.slow

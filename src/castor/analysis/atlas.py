@@ -56,9 +56,10 @@ ATLAS_VARIABLES = {
     "omega_s": ("grid", "rad/s", "damped natural frequency of the dominant mode"),
     "status": ("grid", "1", "0 ok, 1 refused (no valid gear, no contact, the tyre below its minimum speed), "
                             "2 no oscillatory mode"),
-    "v_critical": ("combination", "m/s", "lowest speed at which zeta < 0: the lowest grid speed if zeta < 0 "
-                                         "there, else zeta's first crossing of 0 interpolated linearly between "
-                                         "grid speeds; NaN if zeta >= 0 over the speeds"),
+    "v_critical": ("combination", "m/s", "lowest speed at which zeta < 0: the first grid speed with zeta < 0, "
+                                         "or zeta's crossing of 0 interpolated linearly from the grid speed below "
+                                         "where zeta >= 0 there (not where it is undefined); NaN if zeta is "
+                                         "nowhere < 0 over the speeds"),
     "least_zeta": ("combination", "1", "least zeta of the dominant mode over the speeds (NaN: none defined)"),
 }
 

@@ -106,25 +106,27 @@ def evaluate_chunk(chunk: Chunk) -> ChunkResult:
 
 
 def critical_speed(speeds: np.ndarray, zeta: np.ndarray) -> np.ndarray:
-    """The lowest speed [m/s] at which each row of ``zeta`` (gears x speeds) turns unstable: the lowest
-    speed itself when zeta < 0 there, else the first crossing of zeta from > 0 to < 0 between two grid
-    speeds, linearly interpolated (as `castor.analysis.stability.critical_speeds` brackets its roots,
-    without the root search); NaN when zeta stays >= 0 (or undefined) over the speeds."""
+    """The lowest speed [m/s] at which each row of ``zeta`` (gears x speeds) turns unstable: the first
+    grid speed with zeta < 0, or, when zeta >= 0 at the grid speed below it, zeta's crossing of 0
+    between the two, linearly interpolated (as `castor.analysis.stability.critical_speeds` brackets
+    its roots, without the root search). Where zeta is undefined (NaN: no oscillatory mode, refused)
+    at the speed below, the first unstable grid speed itself. NaN when zeta is nowhere < 0."""
     z = np.atleast_2d(zeta)
     v = np.asarray(speeds, dtype=float)
     out = np.full(z.shape[0], math.nan)
     if v.size == 0:
         return out
-    at_start = z[:, 0] < 0
-    out[at_start] = v[0]
-    if v.size > 1:
-        z0, z1 = z[:, :-1], z[:, 1:]
-        with np.errstate(invalid="ignore"):
-            down = (z0 > 0) & (z1 < 0)
-        found = down.any(axis=1) & ~at_start
-        k = down.argmax(axis=1)[found]
-        a, b = z0[found, k], z1[found, k]
-        out[found] = v[k] + (v[k + 1] - v[k]) * a / (a - b)
+    with np.errstate(invalid="ignore"):
+        neg = z < 0
+    found = neg.any(axis=1)
+    k = neg.argmax(axis=1)
+    out[found] = v[k[found]]
+    rows = np.flatnonzero(found & (k > 0))
+    k = k[rows]
+    a, b = z[rows, k - 1], z[rows, k]
+    bracket = a >= 0                                 # a defined zeta >= 0 below: the crossing lies between
+    rows, k, a, b = rows[bracket], k[bracket], a[bracket], b[bracket]
+    out[rows] = v[k - 1] + (v[k] - v[k - 1]) * a / (a - b)
     return out
 
 
