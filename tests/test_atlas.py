@@ -195,6 +195,9 @@ def test_castor_atlas_and_plot_atlas_write_the_file_and_the_slices(tmp_path, cap
     (["sigma=1:2:3", "sigma=1:2:2"], "--vary sigma given twice"),
     ([f"{n}=1:2:2" for n in ("sigma", "trail", "K_camber", "K_lateral", "m_arm")], "allowed 1 to 4 parameters"),
     (["sigma"], "--vary 'sigma' is malformed"),
+    (["sigma=120:10:3"], "--vary sigma '120:10:3' is invalid: allowed increasing values"),
+    (["sigma=10,5,20"], "--vary sigma '10,5,20' is invalid: allowed increasing values"),
+    (["sigma=10,10,20"], "--vary sigma '10,10,20' is invalid: allowed increasing values"),
 ])
 def test_bad_atlas_arguments_are_one_line(vary, message, tmp_path, capsys):
     argv = ["atlas", *[x for v in vary for x in ("--vary", v)], "--out", str(tmp_path / "x.nc")]
@@ -202,3 +205,17 @@ def test_bad_atlas_arguments_are_one_line(vary, message, tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1, err
     assert not list(tmp_path.iterdir())
+
+
+def test_bad_slices_of_an_atlas_are_one_line(tmp_path, capsys):
+    """plot-atlas --at v=nan, and a 1-D atlas with its only other dimension held (no --y left), were
+    tracebacks (a KeyError of xarray, a StopIteration)."""
+    _needs_the_atlas_extra()
+    out = tmp_path / "a.nc"
+    compute_atlas(AtlasSpec(Parameters(), (Axis("sigma", np.array([10.0, 60.0])),), np.array([5.0, 20.0])), out)
+    for extra, message in ((["--x", "sigma", "--y", "v", "--at", "v=nan"], "--at 'v=nan' is invalid: allowed"),
+                           (["--x", "sigma", "--at", "v=20"], "--y: no dimension left for a 2-D slice")):
+        assert main(["plot-atlas", str(out), *extra, "--plot", str(tmp_path / "x.png")]) == 2
+        err = capsys.readouterr().err.strip()
+        assert message in err and len(err.splitlines()) == 1, err
+    assert not (tmp_path / "x.png").exists()

@@ -169,7 +169,9 @@ def test_castor_robust_writes_json_and_refuses_in_one_line(tmp_path, capsys):
     for argv, message in ((["--samples", "0"], "--samples 0 is invalid"),
                           (["--sobol-samples", "100"], "--sobol-samples 100 is invalid: allowed 0 (none) or a power"),
                           (["--replicates", "1"], "--replicates 1 is invalid"),
-                          (["--speeds", "10,300"], "300")):
+                          (["--speeds", "10,300"], "300"),
+                          (["--zeta-at", "nan"], "--zeta-at nan is invalid: allowed a speed [m/s]"),
+                          (["--zeta-at", "200"], "--zeta-at 200 is invalid: allowed a speed [m/s]")):
         assert main(["robust", "--tolerances", str(tol), *argv, "--out", str(tmp_path / "x.json")]) == 2
         err = capsys.readouterr().err.strip()
         assert message in err and len(err.splitlines()) == 1, err

@@ -855,6 +855,9 @@ def _parse_at(items: Sequence[str]) -> dict[str, float]:
             if not sep or not name.strip():
                 raise ValueError
             at[name.strip()] = float(text)
+            if not math.isfinite(at[name.strip()]):
+                raise CliError(f"--at {item!r} is invalid: allowed NAME=VALUE with a finite VALUE (the grid "
+                               "value nearest it is taken)")
         except ValueError:
             raise CliError(f"--at {item!r} is malformed: allowed NAME=VALUE (a dimension of the atlas)") from None
     return at
@@ -866,7 +869,10 @@ def _plot_atlas(path, x: str | None, y: str | None, at: dict[str, float], quanti
     ds = open_atlas(path)
     dims = list(ds["zeta"].dims)
     x = x or dims[0]
-    y = y or next(d for d in dims if d != x and d not in at)
+    y = y or next((d for d in dims if d != x and d not in at), None)
+    if y is None:
+        raise CliError(f"--y: no dimension left for a 2-D slice: this atlas has {', '.join(dims)}, --x is {x} and "
+                       f"--at holds {', '.join(at)}: allowed a --y among them (hold one fewer with --at)")
     plot_atlas_slice(atlas_slice(ds, x, y, at, quantity), path=plot)
     return plot
 
@@ -934,7 +940,7 @@ def _add_atlas_parsers(sub, common, parallel) -> None:
                               "--out atlas.nc --plot atlas.png")
     common(p, fmu=False)
     p.add_argument("--vary", action="append", default=[], metavar="NAME=START:STOP:COUNT",
-                   help=f"a parameter and its values (START:STOP:COUNT or A,B,C); 1 to {MAX_AXES} of them")
+                   help=f"a parameter and its values (START:STOP:COUNT or A,B,C, increasing); 1 to {MAX_AXES} of them")
     p.add_argument("--speeds", default="0:80:81", help="START:STOP:COUNT or A,B,C [m/s], increasing (default 0:80:81)")
     p.add_argument("--out", required=True, help="the atlas: a .nc (netCDF-4) file or a .zarr folder")
     p.add_argument("--chunk-points", type=int, default=CHUNK_POINTS,

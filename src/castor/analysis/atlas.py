@@ -102,8 +102,12 @@ def parse_vary(text: str, option: str = "--vary") -> Axis:
     if not sep or not name or not grid.strip():
         raise ArgumentError(f"{option} {text!r} is malformed: allowed NAME=START:STOP:COUNT or NAME=A,B,C")
     _check_name(name, option)
-    values = parse_grid(grid.strip(), f"{option} {name}", name)
-    return Axis(name, np.asarray(values, dtype=float))
+    values = np.asarray(parse_grid(grid.strip(), f"{option} {name}", name), dtype=float)
+    if np.any(np.diff(values) <= 0):                # a coordinate xarray selects in and plots draw
+        raise ArgumentError(f"{option} {name} {grid.strip()!r} is invalid: allowed increasing values, "
+                            "START:STOP:COUNT with START < STOP (e.g. 10:120:30) or a comma-separated list in "
+                            "increasing order")
+    return Axis(name, values)
 
 
 def check_axes(axes: Sequence[Axis], n_speeds: int) -> None:

@@ -42,7 +42,7 @@ from castor.physics.operating_point import check_contact, check_input
 from castor.spec.errors import ArgumentError
 from castor.spec.parameters import Parameters
 from castor.spec.tolerances import Tolerance, Tolerances
-from castor.spec.variables import by_name
+from castor.spec.variables import by_name, in_range, range_text
 
 from .chunks import STATUS_OK, Chunk, ChunkRunner, critical_speed
 
@@ -331,8 +331,12 @@ def check_spec(spec: RobustSpec) -> None:
         raise ArgumentError(f"chunk_gears = {spec.chunk_gears} is invalid: allowed >= 1")
     if len(spec.speeds) < 1:
         raise ArgumentError("--speeds is empty: allowed at least one speed [m/s]")
-    for v in [*spec.speeds, *([] if spec.zeta_at is None else [spec.zeta_at])]:
+    for v in spec.speeds:
         check_input("v", float(v))
+    if spec.zeta_at is not None:
+        if not in_range(by_name("v"), float(spec.zeta_at)):
+            raise ArgumentError(f"--zeta-at {spec.zeta_at:g} is invalid: allowed a speed [m/s], "
+                                f"{range_text(by_name('v'))}")
     check_input("F_load", spec.F_load)
     check_contact(spec.base, spec.F_load)
 
