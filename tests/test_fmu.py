@@ -13,6 +13,7 @@ from castor import Parameters
 from castor.build.model_description import UNITS
 from castor.spec.parameters import PARAMETER_UNITS
 from castor.physics.simulation import IMPULSE_DESCRIPTIONS, OUTPUT_UNITS
+from castor.spec.continuous import CONTINUOUS_STATES, derivative_name, state_name
 from castor.spec.variables import INPUT_NAMES, INPUTS
 from castor.host.runner import CastorFMU
 from castor.oracle.dynamics import CastorDynamics
@@ -34,7 +35,9 @@ def test_fmu_validates_and_declares_units(any_fmu):
     assert len(variables) >= 50
     # the model's own unit tables (parameters, outputs, inputs), not the XML's descriptions
     model_units = {**PARAMETER_UNITS, **OUTPUT_UNITS, **{k: v[0] for k, v in IMPULSE_DESCRIPTIONS.items()},
-                   "offset": "m", **{v.name: v.unit for v in INPUTS}}
+                   "offset": "m", **{v.name: v.unit for v in INPUTS},
+                   **{state_name(s): s.unit for s in CONTINUOUS_STATES},            # Model Exchange's (native)
+                   **{derivative_name(s): s.derivative_unit for s in CONTINUOUS_STATES}}
     for sv in variables:
         unit = model_units[sv.get("name")]
         real = sv.find("Real")

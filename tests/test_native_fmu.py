@@ -10,6 +10,8 @@ import numpy as np
 import pytest
 
 from castor.host.runner import CastorFMU
+from castor.spec.continuous import CONTINUOUS_STATES, EVENT_INDICATORS, derivative_name, state_name
+from castor.spec.variables import CATALOGUE
 
 # what the two model descriptions may differ in: who they are, and what a host needs to run them
 OWN_ATTRIBUTES = {"guid", "generationTool"}
@@ -27,7 +29,8 @@ def test_the_two_fmus_declare_the_same_interface(castor_fmu, native_fmu):
     lists its sources."""
     a, b = _root(castor_fmu), _root(native_fmu)
     assert {k: v for k, v in a.attrib.items() if k not in OWN_ATTRIBUTES} == \
-        {k: v for k, v in b.attrib.items() if k not in OWN_ATTRIBUTES}
+        {k: v for k, v in b.attrib.items() if k not in OWN_ATTRIBUTES | {"numberOfEventIndicators"}}
+    b = _without_model_exchange(b)
     assert a.get("guid") != b.get("guid")
     cs_a, cs_b = a.find("CoSimulation"), b.find("CoSimulation")
     assert (cs_a.get("modelIdentifier"), cs_b.get("modelIdentifier")) == ("Castor", "CastorNative")
@@ -39,7 +42,46 @@ def test_the_two_fmus_declare_the_same_interface(castor_fmu, native_fmu):
     assert listed and all(f"sources/{name}" in members for name in listed)
     assert {n for n in members if n.startswith("sources/") and n.endswith(".c")} == {f"sources/{n}" for n in listed}
     for section in ("UnitDefinitions", "LogCategories", "DefaultExperiment", "ModelVariables", "ModelStructure"):
-        assert ET.tostring(a.find(section)) == ET.tostring(b.find(section)), section
+        assert [(e.tag, e.attrib) for e in a.find(section).iter()] == \
+            [(e.tag, e.attrib) for e in b.find(section).iter()], section
+
+
+def _without_model_exchange(root: ET.Element) -> ET.Element:
+    """The native model description less what Model Exchange adds (castor.spec.continuous): the element,
+    the state variables after the catalogue's, the Derivatives and their initial unknowns."""
+    n = len(CATALOGUE)
+    root.remove(root.find("ModelExchange"))
+    variables = root.find("ModelVariables")
+    for sv in list(variables)[n:]:
+        variables.remove(sv)
+    structure = root.find("ModelStructure")
+    structure.remove(structure.find("Derivatives"))
+    initial = structure.find("InitialUnknowns")
+    for unknown in list(initial):
+        if int(unknown.get("index")) > n:
+            initial.remove(unknown)
+    return root
+
+
+def test_the_native_fmu_offers_model_exchange_with_the_states_of_the_slot_table(native_fmu):
+    """One ModelExchange element beside CoSimulation; a state variable per slot of castor.spec.continuous
+    with its nominal, a derivative pointing to it; Derivatives in slot order; as many event indicators as
+    castor.spec.continuous lists (fmpy reads the counts)."""
+    from fmpy import read_model_description
+    root = _root(native_fmu)
+    assert [e.tag for e in root][:2] == ["ModelExchange", "CoSimulation"]
+    variables = list(root.find("ModelVariables"))
+    n, k = len(CATALOGUE), len(CONTINUOUS_STATES)
+    states, derivatives = variables[n:n + k], variables[n + k:]
+    assert [sv.get("name") for sv in states] == [state_name(s) for s in CONTINUOUS_STATES]
+    assert [sv.get("name") for sv in derivatives] == [derivative_name(s) for s in CONTINUOUS_STATES]
+    assert [int(sv.get("valueReference")) for sv in states + derivatives] == list(range(n, n + 2 * k))
+    assert [float(sv.find("Real").get("nominal")) for sv in states] == [s.nominal for s in CONTINUOUS_STATES]
+    assert [int(sv.find("Real").get("derivative")) for sv in derivatives] == list(range(n + 1, n + k + 1))
+    listed = [int(u.get("index")) for u in root.find("ModelStructure").find("Derivatives")]
+    assert listed == list(range(n + k + 1, n + 2 * k + 1))
+    md = read_model_description(str(native_fmu))
+    assert (md.numberOfContinuousStates, md.numberOfEventIndicators) == (k, len(EVENT_INDICATORS))
 
 
 def test_the_native_binary_holds_no_python(native_fmu, tmp_path):
@@ -135,10 +177,12 @@ def test_each_fmu_prefixes_the_fmi_call_and_names_its_own_model(castor_fmu, nati
             fixed = _refused(fmu, f.setReal, [[v.name for v in CATALOGUE].index("sigma")], [40.0])
         assert step == "fmi2DoStep: a step is illegal in state 'instantiated' (allowed in: stepping)", step
         assert sigma == "fmi2SetReal: parameter 'sigma' = -1.0 is invalid: allowed 0 <= sigma <= 100000 N m s/rad"
+        # the native FMU's variables go on with Model Exchange's states and their derivatives
+        last = len(CATALOGUE) - 1 + (2 * len(CONTINUOUS_STATES) if model == "CastorNative" else 0)
         assert unknown == (f"fmi2GetReal: valueReference 9999 is not a variable of {model} (allowed 0 to "
-                           f"{len(CATALOGUE) - 1})"), unknown
+                           f"{last})"), unknown
         assert fixed.startswith("fmi2SetReal: parameter 'sigma' is fixed"), fixed
-        said[model] = [step, sigma, unknown.replace(model, "MODEL"), fixed]
+        said[model] = [step, sigma, unknown.replace(model, "MODEL").replace(f"to {last})", "to LAST)"), fixed]
     assert said["Castor"] == said["CastorNative"]
 
 

@@ -76,6 +76,7 @@ ALLOWED = {
     "calculatedParameter": ({"fixed", "tunable"}, ("calculated", "approx")),
     "input": ({"discrete", "continuous"}, (None,)),
     "output": ({"discrete", "continuous"}, ("calculated", "exact", "approx")),
+    "local": ({"constant", "fixed", "tunable", "discrete", "continuous"}, ("calculated", "exact", "approx")),
 }
 
 

@@ -169,13 +169,13 @@ def _castor_structure() -> dict:
     return {"outputs": outputs, "initial": initial}
 
 
-def _model_description(identifier: str, needs_tool: bool, structure: dict, source_files: tuple[str, ...] = ()
-                       ) -> bytes:
+def _model_description(identifier: str, needs_tool: bool, structure: dict, source_files: tuple[str, ...] = (),
+                       model_exchange: bool = False) -> bytes:
     from .model_description import castor_model_description
     import pythonfmu
     tool = f"castor-shimmy {package_version()}" + (f" with PythonFMU {pythonfmu.__version__}" if needs_tool else "")
     return castor_model_description(identifier, GUID_PLACEHOLDER, needs_tool, structure, package_version(),
-                                    source_files, tool, _generation_date()).encode("utf-8")
+                                    source_files, tool, _generation_date(), model_exchange).encode("utf-8")
 
 
 def _with_documentation(members: dict[str, bytes], brief: ModelBrief, platforms: Sequence[str]) -> dict[str, bytes]:
@@ -422,7 +422,7 @@ def build_native_fmu(dest: str | pathlib.Path = DEFAULT_NATIVE_PATH) -> pathlib.
     sources = _native_sources()
     members = dict(sources)
     members["modelDescription.xml"] = _model_description(NATIVE_IDENTIFIER, False, _castor_structure(),
-                                                         (*SOURCES, *FMI_SOURCES))
+                                                         (*SOURCES, *FMI_SOURCES), model_exchange=True)
     targets = native_targets()
     if "win64" not in targets:
         warnings.warn(f"CastorNative.fmu is built without binaries/win64: {MINGW} is not installed "

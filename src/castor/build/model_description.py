@@ -15,6 +15,7 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 
+from castor.spec.continuous import CONTINUOUS_STATES, EVENT_INDICATORS, derivative_name, state_name
 from castor.spec.defaults import DEFAULT_EXPERIMENT
 
 __all__ = ["UNITS", "castor_table", "castor_model_description", "postprocess_model_description",
@@ -49,12 +50,14 @@ def _real_text(x: float) -> str:
 
 def castor_model_description(model_identifier: str, guid: str, needs_execution_tool: bool, structure: dict,
                              version: str, source_files: Sequence[str] = (), generation_tool: str = "castor-shimmy",
-                             generation_date: str | None = None) -> str:
+                             generation_date: str | None = None, model_exchange: bool = False) -> str:
     """The modelDescription.xml of a castor FMU, from the catalogue (castor.spec.variables).
 
     ``structure``: {"outputs": {output: [inputs it depends on directly]}, "initial": {initial
     unknown: [parameters and inputs]}} (`castor.build.dependencies`). ``source_files``: the C
-    files a host compiles (``<SourceFiles>``, self-contained FMU).
+    files a host compiles (``<SourceFiles>``, self-contained FMU). ``model_exchange``: the FMU offers
+    Model Exchange too (`_add_model_exchange`: the element, the continuous states of
+    castor.spec.continuous after the catalogue's variables, their derivatives and event indicators).
     """
     from castor.spec.variables import CATALOGUE
     attributes = {"fmiVersion": "2.0", "modelName": "Castor", "guid": guid, "description": MODEL_DESCRIPTION,
@@ -63,6 +66,8 @@ def castor_model_description(model_identifier: str, guid: str, needs_execution_t
     if generation_date:
         attributes["generationDateAndTime"] = generation_date
     root = ET.Element("fmiModelDescription", attributes)
+    if model_exchange:
+        _add_model_exchange_element(root, model_identifier, source_files)
     cosim = ET.SubElement(root, "CoSimulation", {
         "modelIdentifier": model_identifier, "needsExecutionTool": "true" if needs_execution_tool else "false",
         "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
@@ -104,6 +109,8 @@ def castor_model_description(model_identifier: str, guid: str, needs_execution_t
             for key, bound in (("min", v.low), ("max", v.high)):
                 if bound is not None:
                     typed.set(key, str(int(bound)) if v.is_integer else _real_text(bound))
+    if model_exchange:
+        _add_state_variables(variables, len(CATALOGUE))
     index_of = {v.name: i for i, v in enumerate(CATALOGUE, start=1)}
     model_structure = ET.SubElement(root, "ModelStructure")
     outputs = ET.SubElement(model_structure, "Outputs")
@@ -111,13 +118,59 @@ def castor_model_description(model_identifier: str, guid: str, needs_execution_t
         if v.causality == "output":
             u = ET.SubElement(outputs, "Unknown", {"index": str(index_of[v.name])})
             _set_dependencies(u, [index_of[d] for d in structure["outputs"][v.name]])
+    if model_exchange:
+        _add_derivatives(model_structure, len(CATALOGUE))
     initial = ET.SubElement(model_structure, "InitialUnknowns")
     for v in CATALOGUE:
         if v.causality in ("output", "calculatedParameter"):
             u = ET.SubElement(initial, "Unknown", {"index": str(index_of[v.name])})
             _set_dependencies(u, [index_of[d] for d in structure["initial"][v.name]])
+    if model_exchange:      # the states and derivatives are calculated from every parameter and input
+        for index in range(len(CATALOGUE) + 1, len(CATALOGUE) + 2 * len(CONTINUOUS_STATES) + 1):
+            ET.SubElement(initial, "Unknown", {"index": str(index)})
     ET.indent(root)
     return ET.tostring(root, encoding="unicode", xml_declaration=True)
+
+
+def _add_model_exchange_element(root: ET.Element, model_identifier: str, source_files: Sequence[str]) -> None:
+    """``<ModelExchange>`` (before ``<CoSimulation>``, as the schema orders them) and the number of event
+    indicators (castor.spec.continuous.EVENT_INDICATORS)."""
+    root.set("numberOfEventIndicators", str(len(EVENT_INDICATORS)))
+    me = ET.SubElement(root, "ModelExchange", {
+        "modelIdentifier": model_identifier, "needsExecutionTool": "false", "completedIntegratorStepNotNeeded":
+        "false", "canBeInstantiatedOnlyOncePerProcess": "false", "canNotUseMemoryManagementFunctions": "true",
+        "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true"})
+    if source_files:
+        files = ET.SubElement(me, "SourceFiles")
+        for name in source_files:
+            ET.SubElement(files, "File", {"name": name})
+
+
+def _add_state_variables(variables: ET.Element, n_catalogue: int) -> None:
+    """The continuous states state.<slot> (value references after the catalogue's, in slot order), then
+    their derivatives der(state.<slot>), each with its unit and the state's nominal value."""
+    n = len(CONTINUOUS_STATES)
+    for k, slot in enumerate(CONTINUOUS_STATES):
+        sv = ET.SubElement(variables, "ScalarVariable", {
+            "name": state_name(slot), "valueReference": str(n_catalogue + k),
+            "description": f"continuous state: {slot.description}", "causality": "local",
+            "variability": "continuous", "initial": "calculated"})
+        ET.SubElement(sv, "Real", {"unit": slot.unit, "nominal": _real_text(slot.nominal)})
+    for k, slot in enumerate(CONTINUOUS_STATES):
+        sv = ET.SubElement(variables, "ScalarVariable", {
+            "name": derivative_name(slot), "valueReference": str(n_catalogue + n + k),
+            "description": f"time derivative of {state_name(slot)} (0 while the slot is inactive)",
+            "causality": "local", "variability": "continuous", "initial": "calculated"})
+        ET.SubElement(sv, "Real", {"unit": slot.derivative_unit, "derivative": str(n_catalogue + k + 1)})
+
+
+def _add_derivatives(model_structure: ET.Element, n_catalogue: int) -> None:
+    """``<Derivatives>``: every derivative, in slot order. Without a dependencies list: each depends on
+    every state and input (which states are active depends on the parameters)."""
+    derivatives = ET.SubElement(model_structure, "Derivatives")
+    n = len(CONTINUOUS_STATES)
+    for k in range(n):
+        ET.SubElement(derivatives, "Unknown", {"index": str(n_catalogue + n + k + 1)})
 
 
 def castor_table() -> dict[str, tuple[str, float | None, float | None]]:

@@ -1,11 +1,13 @@
-/* CastorNative.fmu: the FMI 2.0 co-simulation API over the castor component (castor_component.h).
+/* CastorNative.fmu: the FMI 2.0 co-simulation and Model Exchange APIs over the castor component
+ * (castor_component.h; Model Exchange's half in castor_continuous.c).
  *
  * Glue only: this file maps FMI 2.0 calls onto the component, which knows no FMI version, and
  * keeps what FMI 2.0 asks of the binary itself: the instance and its callbacks, the GUID check,
  * the FMU states as handles owned by their instance (a freed or foreign handle is refused, never
  * dereferenced), the status queries, and log messages prefixed with the FMI call they come from
  * and escaped for the host's printf-style logger. The FMU needs no resources, so the resource
- * location is not read. Another standard (FMI 3.0, Model Exchange) would be another such file.
+ * location is not read. Both interfaces declare the continuous states' variables (one model
+ * description). Another standard (FMI 3.0) would be another such file.
  */
 #define CASTOR_COMPONENT_INTERNAL   /* castor_log */
 #include <stdio.h>
@@ -75,8 +77,9 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         early_log(functions, "", "fmi2Instantiate: instanceName is NULL");
         return NULL;
     }
-    if (fmuType != fmi2CoSimulation) {
-        early_log(functions, instanceName, "fmi2Instantiate: this FMU supports fmi2CoSimulation only");
+    if (fmuType != fmi2CoSimulation && fmuType != fmi2ModelExchange) {
+        early_log(functions, instanceName, "fmi2Instantiate: fmuType is neither fmi2ModelExchange nor "
+                  "fmi2CoSimulation");
         return NULL;
     }
     if (fmuGUID == NULL || strcmp(fmuGUID, CASTOR_GUID) != 0) {
@@ -103,6 +106,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         return NULL;
     }
     castor_component_set_debug_logging(inst->component, loggingOn);
+    castor_component_set_interface(inst->component, fmuType == fmi2ModelExchange ? CASTOR_INTERFACE_MODEL_EXCHANGE
+                                   : CASTOR_INTERFACE_CO_SIMULATION, 1);
     /* the host's own texts, escaped by log_to_host like every message */
     castor_log(inst->component, CASTOR_STATUS_OK, "instance '%s' of " CASTOR_MODEL_IDENTIFIER " %s, resources at "
                "%s (not read)", instanceName, CASTOR_GUID, fmuResourceLocation != NULL ? fmuResourceLocation : "NULL");
@@ -451,4 +456,83 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2Stri
     (void)s; (void)value;
     REQUIRE(c, "fmi2GetStringStatus");
     return fmi2Discard;
+}
+
+/* ------------------------------------------------------------------ Model Exchange (castor_continuous.c) */
+
+fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time)
+{
+    REQUIRE(c, "fmi2SetTime");
+    return (fmi2Status)castor_set_time(COMPONENT(c), time);
+}
+
+fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx)
+{
+    REQUIRE(c, "fmi2SetContinuousStates");
+    return (fmi2Status)castor_set_continuous_states(COMPONENT(c), x, nx);
+}
+
+fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx)
+{
+    REQUIRE(c, "fmi2GetContinuousStates");
+    return (fmi2Status)castor_get_continuous_states(COMPONENT(c), x, nx);
+}
+
+fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx)
+{
+    REQUIRE(c, "fmi2GetDerivatives");
+    return (fmi2Status)castor_get_derivatives(COMPONENT(c), derivatives, nx);
+}
+
+fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni)
+{
+    REQUIRE(c, "fmi2GetEventIndicators");
+    return (fmi2Status)castor_get_event_indicators(COMPONENT(c), eventIndicators, ni);
+}
+
+fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx)
+{
+    REQUIRE(c, "fmi2GetNominalsOfContinuousStates");
+    return (fmi2Status)castor_get_nominal_states(COMPONENT(c), x_nominal, nx);
+}
+
+fmi2Status fmi2EnterEventMode(fmi2Component c)
+{
+    REQUIRE(c, "fmi2EnterEventMode");
+    return (fmi2Status)castor_enter_event_mode(COMPONENT(c));
+}
+
+fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *eventInfo)
+{
+    castor_event_info info;
+    REQUIRE(c, "fmi2NewDiscreteStates");
+    if (eventInfo == NULL) return null_value(c);
+    const int status = castor_new_discrete_states(COMPONENT(c), &info);
+    if (status > CASTOR_STATUS_WARNING) return (fmi2Status)status;
+    eventInfo->newDiscreteStatesNeeded = info.new_discrete_states_needed ? fmi2True : fmi2False;
+    eventInfo->terminateSimulation = info.terminate_simulation ? fmi2True : fmi2False;
+    eventInfo->nominalsOfContinuousStatesChanged = info.nominals_changed ? fmi2True : fmi2False;
+    eventInfo->valuesOfContinuousStatesChanged = info.values_changed ? fmi2True : fmi2False;
+    eventInfo->nextEventTimeDefined = info.next_event_time_defined ? fmi2True : fmi2False;
+    eventInfo->nextEventTime = info.next_event_time;
+    return (fmi2Status)status;
+}
+
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c)
+{
+    REQUIRE(c, "fmi2EnterContinuousTimeMode");
+    return (fmi2Status)castor_enter_continuous_time_mode(COMPONENT(c));
+}
+
+fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation)
+{
+    int enter = 0, terminate = 0;
+    (void)noSetFMUStatePriorToCurrentPoint;
+    REQUIRE(c, "fmi2CompletedIntegratorStep");
+    if (enterEventMode == NULL || terminateSimulation == NULL) return null_value(c);
+    const int status = castor_completed_integrator_step(COMPONENT(c), &enter, &terminate);
+    *enterEventMode = enter ? fmi2True : fmi2False;
+    *terminateSimulation = terminate ? fmi2True : fmi2False;
+    return (fmi2Status)status;
 }
