@@ -294,6 +294,67 @@ def test_native_fmu_under_valgrind_has_no_errors_and_no_leaks(host, native_dir):
     np.testing.assert_allclose(rows, plain, rtol=1e-12, atol=0)
 
 
+# ------------------------------------------------------------------ CastorNative.fmu's Model Exchange
+
+@pytest.fixture(scope="module")
+def me_host(tmp_path_factory) -> pathlib.Path:
+    """The example Model Exchange host (examples/c_host/fmu_me_host.c): C99, dlopen, libm."""
+    exe = tmp_path_factory.mktemp("me_host") / "fmu_me_host"
+    proc = subprocess.run(["cc", "-std=c99", "-O1", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-o", str(exe),
+                           str(REPO / "examples" / "c_host" / "fmu_me_host.c"), "-ldl", "-lm"], capture_output=True,
+                          text=True)
+    assert proc.returncode == 0, proc.stderr
+    return exe
+
+
+def _me_rows(stdout: str) -> tuple[np.ndarray, list[float], str]:
+    lines = stdout.splitlines()
+    events = [float(line.split()[1]) for line in lines if line.startswith("event ")]
+    rows, end = parse_rows("\n".join(line for line in lines if not line.startswith("event ")))
+    return rows, events, end
+
+
+def test_model_exchange_in_the_c_host_agrees_with_co_simulation(host, me_host, native_dir):
+    """Fig. 4 under env -i, integrated by the host (classical Runge-Kutta at 1 ms) through Model Exchange,
+    against co-simulation in the CS host: delta within 1e-8 rad at every millisecond (RK4's error at 1 ms,
+    measured by halving: 6e-10 rad at 1 s; the component's DOP853 at rtol 1e-9), no event, exit 0."""
+    proc = run_empty_env(me_host, native_dir, *FIG4, "delta,F_lat")
+    rows, events, end = _me_rows(proc.stdout)
+    assert proc.returncode == 0 and end == "end ok t=1.000000000" and proc.stderr == "", proc.stderr[-2000:]
+    cs, cs_end = parse_rows(run_empty_env(host, native_dir, *FIG4, "delta,F_lat").stdout)
+    assert rows.shape == cs.shape == (1001, 3) and events == []
+    np.testing.assert_allclose(rows[:, 1], cs[:, 1], rtol=0, atol=1e-8)
+    np.testing.assert_allclose(rows[:, 2], cs[:, 2], rtol=0, atol=1e-5 * np.max(np.abs(cs[:, 2])))
+
+
+ME_EVENTS = ("K_steer=800", "freeplay=0.004", "v@0.2=32")     # freeplay's edges, and an input jump at 0.2 s
+
+
+def test_model_exchange_events_and_an_input_jump_in_the_c_host_under_valgrind(me_host, native_dir):
+    """The event sequence (freeplay's edges, v jumping 40 -> 32 m/s in event mode at 0.2 s) under memcheck
+    with an empty environment: exit 0, no error, nothing definitely lost; events at each edge crossing
+    (to the step, the host does not locate roots) and at 0.2 s, the same rows as without valgrind."""
+    valgrind = shutil.which("valgrind")
+    if valgrind is None:
+        pytest.skip("valgrind is not installed (CI installs it with apt)")
+    wrapper = (valgrind, "--error-exitcode=97", "--leak-check=full", "--show-leak-kinds=definite",
+               "--errors-for-leak-kinds=definite")
+    args = ("0.3", "0.001", "delta,v,J_A_x", *ME_EVENTS)
+    proc = run_empty_env(me_host, native_dir, *args, wrapper=wrapper)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    errors = re.search(r"ERROR SUMMARY: (\d+) errors", proc.stderr)
+    assert errors and errors.group(1) == "0", proc.stderr[-3000:]
+    lost = re.search(r"definitely lost: ([\d,]+) bytes", proc.stderr)
+    assert (lost and lost.group(1) == "0") or "All heap blocks were freed" in proc.stderr, proc.stderr[-3000:]
+    rows, events, end = _me_rows(proc.stdout)
+    plain_rows, plain_events, _ = _me_rows(run_empty_env(me_host, native_dir, *args).stdout)
+    assert end == "end ok t=0.300000000" and np.array_equal(rows, plain_rows) and events == plain_events
+    assert 0.2 in events and len(events) >= 5, events
+    after = rows[:, 0] >= 0.2
+    assert np.all(rows[after, 2] == 32.0) and np.all(rows[~after, 2] == 40.0)
+    assert rows[np.argmax(after), 3] > 1.0          # J_A_x: the jump's impulse, reported after the event
+
+
 # ------------------------------------------------------------------ the host's logger
 
 def test_the_hosts_logger_prints_escaped_messages_formatted_and_others_verbatim(host, tmp_path):

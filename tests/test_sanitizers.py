@@ -106,13 +106,14 @@ def test_every_c_file_is_in_the_sanitizer_build():
 
 
 def test_fmi_api_under_address_and_undefined_behaviour_sanitizers(fuzz_exe):
-    """Bad values, illegal sequences, NULLs, >= 1000 corrupted states, handle edges and long runs:
+    """Bad values, illegal sequences, NULLs, >= 1000 corrupted states, handle edges, long runs and Model
+    Exchange (part f):
     exit 0, no sanitizer report (heap, stack, leaks, UB, float-to-int overflow), every refusal
     fmi2Error and harmless, no fmi2Fatal, no log message with an unescaped '%' directive.
     The parts run in two processes at once (the in-range stiff extremes of part a take longest)."""
     with ThreadPoolExecutor(2) as pool:
         runs = list(pool.map(lambda parts: run_fuzz(fuzz_exe, "--seed", "1", "--mutations", str(MUTATIONS),
-                                                    "--parts", parts), ["a", "bcde"]))
+                                                    "--parts", parts), ["a", "bcdef"]))
     for proc, summary in runs:
         assert_clean(proc, summary)
     (proc_a, values), (proc_b, rest) = runs
@@ -127,6 +128,7 @@ def test_fmi_api_under_address_and_undefined_behaviour_sanitizers(fuzz_exe):
     runs_out = [line for line in proc_b.stdout.splitlines() if line.startswith("run: ")]
     assert len(runs_out) == 6 and all("2000 steps, OK" in line for line in runs_out[:5]), runs_out
     assert "Discard" in runs_out[5], runs_out
+    assert "part f done" in proc_b.stdout, proc_b.stdout          # Model Exchange's calls, runs and states
 
 
 @pytest.mark.slow

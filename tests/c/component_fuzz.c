@@ -11,7 +11,10 @@
  *   (d) FMU-state edges: reuse of *FMUstate, FreeFMUstate's NULL, foreign and freed handles,
  *       serialization into small and large buffers with guard bytes;
  *   (e) long runs with the tyre, friction, freeplay, the elastic support and moving inputs,
- *       with states saved, serialized and restored in other instances mid-run.
+ *       with states saved, serialized and restored in other instances mid-run;
+ *   (f) Model Exchange: its calls in every phase, NULL and wrongly sized arrays, non-finite states,
+ *       a host's integration (Runge-Kutta) through state events and an input jump with the event
+ *       iteration, its FMU states saved, serialized and restored, refused by a co-simulation instance.
  *
  * Every refused call must return fmi2Error (never fmi2Fatal) and leave the instance as it was
  * (its serialized state byte for byte); no call may return fmi2Fatal; every log message must be
@@ -24,7 +27,7 @@
  *
  *   cc -std=c99 -g -fsanitize=address,undefined -fno-sanitize-recover=all -I GUIDDIR -I CSRC \
  *      tests/c/component_fuzz.c CSRC/castor_{model,sim,component,state,layout}.c CSRC/dop853.c -lm
- *   ./a.out [--seed N] [--mutations N] [--parts abcde] [--slow 1]
+ *   ./a.out [--seed N] [--mutations N] [--parts abcdef] [--slow 1]
  */
 #include "castor_fmi2.c"
 
@@ -334,8 +337,9 @@ static int edge_values(const castor_variable *v, double *x)
     return n;
 }
 
-static const fmi2ValueReference UNKNOWN_VR[] = {CASTOR_N_VARIABLES, CASTOR_N_VARIABLES + 1, 1000, 0x7FFFFFFFu,
-                                                0xFFFFFFFEu, 0xFFFFFFFFu};
+/* past the catalogue's variables come Model Exchange's states and derivatives (declared in both interfaces) */
+static const fmi2ValueReference UNKNOWN_VR[] = {CASTOR_VR_END_OF_STATES, CASTOR_VR_END_OF_STATES + 1, 1000,
+                                                0x7FFFFFFFu, 0xFFFFFFFEu, 0xFFFFFFFFu};
 
 static void part_a_values(void)
 {
@@ -663,8 +667,9 @@ static void part_b_null_arguments(void)
     fmi2CallbackFunctions no_logger = {NULL, calloc, free, NULL, NULL};
     CHECK(fmi2Instantiate("a", fmi2CoSimulation, CASTOR_GUID, NULL, NULL, 0, 0) == NULL, "NULL callbacks accepted");
     CHECK(fmi2Instantiate(NULL, fmi2CoSimulation, CASTOR_GUID, NULL, &CALLBACKS, 0, 0) == NULL, "NULL name accepted");
-    CHECK(fmi2Instantiate("a", fmi2ModelExchange, CASTOR_GUID, NULL, &CALLBACKS, 0, 0) == NULL,
-          "fmi2ModelExchange accepted");
+    fmi2Component me = fmi2Instantiate("a", fmi2ModelExchange, CASTOR_GUID, NULL, &CALLBACKS, 0, 0);
+    CHECK(me != NULL, "fmi2ModelExchange refused");     /* both interfaces, part f */
+    fmi2FreeInstance(me);
     CHECK(fmi2Instantiate("a", (fmi2Type)7, CASTOR_GUID, NULL, &CALLBACKS, 0, 0) == NULL, "fmuType 7 accepted");
     CHECK(fmi2Instantiate("a", fmi2CoSimulation, NULL, NULL, &CALLBACKS, 0, 0) == NULL, "NULL GUID accepted");
     CHECK(fmi2Instantiate("a", fmi2CoSimulation, "{00000000-0000-0000-0000-000000000000}", NULL, &CALLBACKS, 0, 0)
@@ -1558,12 +1563,204 @@ static void part_e_long_runs(void)
     }
 }
 
+/* ------------------------------------------------------------------ (f) Model Exchange */
+
+#define NX CASTOR_N_CONTINUOUS_STATES
+#define NZ CASTOR_N_EVENT_INDICATORS
+
+static fmi2Component new_me_instance(const char *name)
+{
+    fmi2Component c = fmi2Instantiate(name, fmi2ModelExchange, CASTOR_GUID, "file:///nonexistent/resources",
+                                      &CALLBACKS, fmi2False, fmi2False);
+    CHECK(c != NULL, "fmi2Instantiate(%s, fmi2ModelExchange) returned NULL", name);
+    if (c == NULL) exit(3);
+    return c;
+}
+
+/* the event iteration until no new discrete states are needed; 1 when the states jumped */
+static int event_iteration(fmi2Component c)
+{
+    fmi2EventInfo info = {fmi2True, fmi2False, fmi2False, fmi2False, fmi2False, 0.0};
+    int changed = 0, passes = 0;
+    while (info.newDiscreteStatesNeeded && passes++ < 10) {
+        EXPECT_STATUS(fmi2NewDiscreteStates(c, &info), fmi2OK, "the event iteration");
+        changed |= info.valuesOfContinuousStatesChanged == fmi2True;
+    }
+    CHECK(!info.newDiscreteStatesNeeded && !info.terminateSimulation && !info.nextEventTimeDefined,
+          "the event iteration asks for more (the model has no discrete state, no time event)");
+    return changed;
+}
+
+/* n classical Runge-Kutta steps of h from t with the events the indicators show and v jumping to
+ * v_jump at step jump_at (< 0: never); the number of state events */
+static int me_steps(fmi2Component c, double *t, int n, double h, int jump_at, double v_jump)
+{
+    static const double a[4] = {0.0, 0.5, 0.5, 1.0};
+    double x[NX], y[NX], k[4][NX], z[NZ], z_old[NZ];
+    int events = 0;
+    EXPECT_STATUS(fmi2GetContinuousStates(c, x, NX), fmi2OK, "the states");
+    EXPECT_STATUS(fmi2GetEventIndicators(c, z_old, NZ), fmi2OK, "the indicators");
+    for (int i = 0; i < n; ++i) {
+        for (int s = 0; s < 4; ++s) {
+            for (int j = 0; j < NX; ++j) y[j] = s == 0 ? x[j] : x[j] + a[s] * h * k[s - 1][j];
+            S(fmi2SetTime(c, *t + a[s] * h));
+            S(fmi2SetContinuousStates(c, y, NX));
+            EXPECT_STATUS(fmi2GetDerivatives(c, k[s], NX), fmi2OK, "the derivatives in a run");
+        }
+        for (int j = 0; j < NX; ++j) x[j] += h / 6.0 * (k[0][j] + 2.0 * k[1][j] + 2.0 * k[2][j] + k[3][j]);
+        *t += h;
+        ++n_steps;
+        fmi2Boolean enter = fmi2True, terminate = fmi2True;
+        S(fmi2SetTime(c, *t));
+        S(fmi2SetContinuousStates(c, x, NX));
+        EXPECT_STATUS(fmi2CompletedIntegratorStep(c, fmi2True, &enter, &terminate), fmi2OK, "a completed step");
+        CHECK(!enter && !terminate, "completedIntegratorStep asks for an event or the end");
+        S(fmi2GetEventIndicators(c, z, NZ));
+        int crossed = 0;
+        for (int j = 0; j < NZ; ++j) crossed |= (z[j] > 0.0) != (z_old[j] > 0.0);
+        if (!crossed && i != jump_at) {
+            memcpy(z_old, z, sizeof(z));
+            continue;
+        }
+        events += crossed;
+        EXPECT_STATUS(fmi2EnterEventMode(c), fmi2OK, "entering event mode");
+        if (i == jump_at) {
+            EXPECT_STATUS(fmi2SetContinuousStates(c, x, NX), fmi2Error, "setting the states in event mode");
+            EXPECT_STATUS(set_real(c, CASTOR_VR_v, v_jump), fmi2OK, "an input jump in event mode");
+        }
+        const int changed = event_iteration(c);
+        CHECK(changed == (i == jump_at), "valuesOfContinuousStatesChanged = %d at step %d (jump at %d)", changed, i,
+              jump_at);
+        EXPECT_STATUS(fmi2EnterContinuousTimeMode(c), fmi2OK, "back to continuous time");
+        S(fmi2GetContinuousStates(c, x, NX));
+        S(fmi2GetEventIndicators(c, z_old, NZ));
+    }
+    return events;
+}
+
+static void part_f_model_exchange(void)
+{
+    double x[NX + 1], dx[NX + 1], z[NZ + 1], nominal[NX + 1];
+    fmi2EventInfo info;
+    fmi2Boolean enter, terminate;
+    size_t size;
+    fmi2Component c = new_me_instance("model exchange");
+    /* before initialization: the nominals only */
+    EXPECT_STATUS(fmi2GetNominalsOfContinuousStates(c, nominal, NX), fmi2OK, "nominals when instantiated");
+    CHECK(nominal[CASTOR_X_delta] == CASTOR_STATE_SLOTS[CASTOR_X_delta].nominal, "the nominal of delta");
+    EXPECT_STATUS(fmi2GetDerivatives(c, dx, NX), fmi2Error, "derivatives when instantiated");
+    EXPECT_STATUS(fmi2SetTime(c, 0.0), fmi2Error, "setting the time when instantiated");
+    EXPECT_STATUS(fmi2EnterEventMode(c), fmi2Error, "event mode when instantiated");
+    EXPECT_STATUS(fmi2DoStep(c, 0.0, STEP, fmi2True), fmi2Error, "doStep of Model Exchange");
+    S(set_real(c, CASTOR_VR_K_steer, 800.0));
+    S(set_real(c, CASTOR_VR_freeplay, 0.004));
+    S(set_real(c, CASTOR_VR_alpha_sat, 0.2));
+    {
+        const fmi2ValueReference vr = CASTOR_VR_tyre;
+        const fmi2Integer elastic = CASTOR_TYRE_ELASTIC;
+        S(fmi2SetInteger(c, &vr, 1, &elastic));
+    }
+    CHECK(initialize(c) == fmi2OK, "Model Exchange initializes");
+    CHECK(((instance *)c)->component->phase == CASTOR_PHASE_EVENT_MODE, "event mode after initialization");
+    EXPECT_STATUS(fmi2NewDiscreteStates(c, NULL), fmi2Error, "a NULL event info");
+    EXPECT_STATUS(fmi2NewDiscreteStates(c, &info), fmi2OK, "the initial event iteration");
+    EXPECT_STATUS(fmi2CompletedIntegratorStep(c, fmi2True, &enter, &terminate), fmi2Error, "a step in event mode");
+    EXPECT_STATUS(fmi2EnterContinuousTimeMode(c), fmi2OK, "continuous time");
+    EXPECT_STATUS(fmi2NewDiscreteStates(c, &info), fmi2Error, "the event iteration in continuous time");
+    EXPECT_STATUS(fmi2EnterContinuousTimeMode(c), fmi2Error, "continuous time twice");
+    /* NULL and wrongly sized arrays, non-finite states: refused, nothing changed */
+    unsigned char *before = snapshot(c, &size);
+    EXPECT_STATUS(fmi2GetContinuousStates(c, NULL, NX), fmi2Error, "NULL states");
+    EXPECT_STATUS(fmi2GetContinuousStates(c, x, NX + 1), fmi2Error, "too many states");
+    EXPECT_STATUS(fmi2GetDerivatives(c, dx, NX - 1), fmi2Error, "too few derivatives");
+    EXPECT_STATUS(fmi2GetDerivatives(c, NULL, NX), fmi2Error, "NULL derivatives");
+    EXPECT_STATUS(fmi2GetEventIndicators(c, z, NZ + 1), fmi2Error, "too many indicators");
+    EXPECT_STATUS(fmi2GetEventIndicators(c, NULL, NZ), fmi2Error, "NULL indicators");
+    EXPECT_STATUS(fmi2GetNominalsOfContinuousStates(c, nominal, 0), fmi2Error, "no nominals");
+    EXPECT_STATUS(fmi2SetContinuousStates(c, NULL, NX), fmi2Error, "NULL states set");
+    EXPECT_STATUS(fmi2CompletedIntegratorStep(c, fmi2True, NULL, &terminate), fmi2Error, "NULL enterEventMode");
+    EXPECT_STATUS(fmi2CompletedIntegratorStep(c, fmi2True, &enter, NULL), fmi2Error, "NULL terminateSimulation");
+    EXPECT_STATUS(fmi2SetTime(c, NAN), fmi2Error, "a NaN time");
+    EXPECT_STATUS(fmi2SetTime(c, INFINITY), fmi2Error, "an infinite time");
+    S(fmi2GetContinuousStates(c, x, NX));
+    for (size_t k = 0; k < sizeof(SPECIAL) / sizeof(SPECIAL[0]); ++k) {
+        double bad[NX];
+        memcpy(bad, x, sizeof(bad));
+        bad[CASTOR_X_delta] = SPECIAL[k];
+        const fmi2Status s = S(fmi2SetContinuousStates(c, bad, NX));
+        CHECK(isfinite(SPECIAL[k]) ? s == fmi2OK : s == fmi2Error, "state delta = %g: %s", SPECIAL[k], status_name(s));
+        if (s == fmi2OK) {     /* evaluated or refused, never a crash or a Fatal */
+            S(fmi2GetDerivatives(c, dx, NX));
+            S(fmi2GetEventIndicators(c, z, NZ));
+            S(fmi2CompletedIntegratorStep(c, fmi2True, &enter, &terminate));
+        }
+    }
+    S(fmi2SetContinuousStates(c, x, NX));
+    CHECK(same_snapshot(c, before, size), "refused Model Exchange calls changed the instance");
+    free(before);
+    /* a host's integration through state events and an input jump, saved and restored mid-run */
+    double t = 0.0;
+    const int events = me_steps(c, &t, 150, 1e-3, 100, 32.0);
+    CHECK(events >= 4, "only %d state events in 0.15 s of a shimmying castor with freeplay", events);
+    fmi2FMUstate saved = NULL, copy = NULL;
+    EXPECT_STATUS(fmi2GetFMUstate(c, &saved), fmi2OK, "saving a Model Exchange state");
+    S(fmi2SerializedFMUstateSize(c, saved, &size));
+    fmi2Byte *bytes = (fmi2Byte *)malloc(size);
+    CHECK(bytes != NULL && S(fmi2SerializeFMUstate(c, saved, bytes, size)) == fmi2OK, "serializing it");
+    double x_saved[NX], x_later[NX];
+    S(fmi2GetContinuousStates(c, x_saved, NX));
+    const double t_saved = t;
+    me_steps(c, &t, 50, 1e-3, -1, 0.0);
+    EXPECT_STATUS(fmi2SetFMUstate(c, saved), fmi2OK, "restoring it");
+    S(fmi2GetContinuousStates(c, x_later, NX));
+    CHECK(memcmp(x_saved, x_later, sizeof(x_saved)) == 0, "the restored states differ");
+    t = t_saved;
+    me_steps(c, &t, 20, 1e-3, -1, 0.0);
+    fmi2Component other = new_me_instance("model exchange, restored");
+    if (bytes != NULL) {
+        EXPECT_STATUS(fmi2DeSerializeFMUstate(other, bytes, size, &copy), fmi2OK, "deserializing into another");
+        EXPECT_STATUS(fmi2SetFMUstate(other, copy), fmi2OK, "restoring in another instance");
+        t = t_saved;
+        me_steps(other, &t, 20, 1e-3, -1, 0.0);
+        fmi2Component cs = new_instance("co-simulation, given a Model Exchange state");
+        fmi2FMUstate refused = NULL;
+        EXPECT_STATUS(fmi2DeSerializeFMUstate(cs, bytes, size, &refused), fmi2Error, "an ME state in CS");
+        CHECK(strstr(last_message, "is Model Exchange's") != NULL, "the refusal says why: %s", last_message);
+        initialize(cs);
+        unsigned char *cs_bytes = snapshot(cs, &size);
+        if (cs_bytes != NULL) {
+            EXPECT_STATUS(fmi2DeSerializeFMUstate(other, (fmi2Byte *)cs_bytes, size, &refused), fmi2Error,
+                          "a CS state in ME");
+            free(cs_bytes);
+        }
+        fmi2FreeInstance(cs);
+    }
+    free(bytes);
+    S(fmi2Terminate(other));
+    fmi2FreeInstance(other);
+    /* a state out of the model's range ends the run with an error */
+    S(fmi2GetContinuousStates(c, x, NX));
+    x[CASTOR_X_delta] = 1.5;
+    S(fmi2SetContinuousStates(c, x, NX));
+    EXPECT_STATUS(fmi2CompletedIntegratorStep(c, fmi2True, &enter, &terminate), fmi2Error, "delta out of range");
+    S(fmi2FreeFMUstate(c, &saved));
+    EXPECT_STATUS(fmi2Terminate(c), fmi2OK, "terminating Model Exchange");
+    EXPECT_STATUS(fmi2GetDerivatives(c, dx, NX), fmi2OK, "derivatives when terminated");
+    EXPECT_STATUS(fmi2SetTime(c, 1.0), fmi2Error, "setting the time when terminated");
+    fmi2FreeInstance(c);
+    /* the Model Exchange calls on a NULL instance */
+    EXPECT_STATUS(fmi2SetTime(NULL, 0.0), fmi2Error, "NULL instance");
+    EXPECT_STATUS(fmi2GetDerivatives(NULL, dx, NX), fmi2Error, "NULL instance");
+    EXPECT_STATUS(fmi2NewDiscreteStates(NULL, &info), fmi2Error, "NULL instance");
+    EXPECT_STATUS(fmi2CompletedIntegratorStep(NULL, fmi2True, &enter, &terminate), fmi2Error, "NULL instance");
+}
+
 /* ------------------------------------------------------------------ main */
 
 int main(int argc, char **argv)
 {
     unsigned long seed = 1, mutations = 2000;
-    const char *parts = "abcde";
+    const char *parts = "abcdef";
     for (int i = 1; i + 1 < argc; i += 2) {
         if (strcmp(argv[i], "--seed") == 0) seed = strtoul(argv[i + 1], NULL, 10);
         else if (strcmp(argv[i], "--mutations") == 0) mutations = strtoul(argv[i + 1], NULL, 10);
@@ -1597,6 +1794,10 @@ int main(int argc, char **argv)
         part_c_corruption(mutations);
         for (int i = 0; i < n_blobs; ++i) free(blobs[i].bytes);
         printf("part c done: %lu calls, %.1f s\n", n_calls, (double)clock() / CLOCKS_PER_SEC);
+    }
+    if (strchr(parts, 'f')) {
+        part_f_model_exchange();
+        printf("part f done: %lu calls, %.1f s\n", n_calls, (double)clock() / CLOCKS_PER_SEC);
     }
     if (strchr(parts, 'e')) {
         part_e_long_runs();
