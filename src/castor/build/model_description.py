@@ -19,7 +19,7 @@ from castor.spec.continuous import CONTINUOUS_STATES, EVENT_INDICATORS, derivati
 from castor.spec.defaults import DEFAULT_EXPERIMENT
 
 __all__ = ["UNITS", "castor_table", "castor_model_description", "postprocess_model_description",
-           "variable_table", "state_table", "table1_table", "figure_table", "update_docs", "LOG_CATEGORIES"]
+           "variable_table", "state_table", "continuous_table", "table1_table", "figure_table", "update_docs", "LOG_CATEGORIES"]
 
 LOG_CATEGORIES = (("logStatusWarning", "Log messages with fmi2Warning status."),
                   ("logStatusDiscard", "Log messages with fmi2Discard status."),
@@ -314,6 +314,26 @@ def state_table() -> str:
     return "\n".join(lines)
 
 
+CONTINUOUS_START = "<!-- continuous:start (generated from castor.spec.continuous; a test keeps it current) -->"
+CONTINUOUS_END = "<!-- continuous:end -->"
+
+
+def continuous_table() -> str:
+    """Markdown tables of Model Exchange's continuous states (slot, value references of the state and its
+    derivative, units, nominal, what it holds) and event indicators (castor.spec.continuous)."""
+    from castor.spec.variables import CATALOGUE
+    n, k = len(CATALOGUE), len(CONTINUOUS_STATES)
+    lines = ["| slot | state | valueReference | derivative | valueReference | unit | nominal | holds |",
+             "|---|---|---|---|---|---|---|---|"]
+    for i, s in enumerate(CONTINUOUS_STATES):
+        lines.append(f"| {i} | `{state_name(s)}` | {n + i} | `{derivative_name(s)}` | {n + k + i} | {s.unit} | "
+                     f"{s.nominal:g} | {s.description} |")
+    lines += ["", "| indicator | unit | changes sign where |", "|---|---|---|"]
+    for i, z in enumerate(EVENT_INDICATORS):
+        lines.append(f"| {i} `{z.name}` | {z.unit} | {z.description} |")
+    return "\n".join(lines)
+
+
 TABLE1_START = ("<!-- table1:start (generated from the defaults of castor.spec.variables; a test keeps it "
                 "current) -->")
 TABLE1_END = "<!-- table1:end -->"
@@ -404,12 +424,14 @@ def _replace_between(text: str, start: str, end: str, table: str) -> str:
 
 def update_docs(text: str, xml_text: str | None = None) -> str:
     """A document with each generated table it has regenerated: the variable table (from the model
-    description ``xml_text``), the saved-state fields, Table 1 and the figure presets.
+    description ``xml_text``), the saved-state fields, Model Exchange's states and indicators, Table 1 and
+    the figure presets.
 
     ValueError when the document has none of their markers, or has a variable table and no
     ``xml_text`` is given.
     """
     tables = ((TABLE_START, TABLE_END, None), (STATE_TABLE_START, STATE_TABLE_END, state_table),
+              (CONTINUOUS_START, CONTINUOUS_END, continuous_table),
               (TABLE1_START, TABLE1_END, table1_table), (FIGURES_START, FIGURES_END, figure_table))
     found = False
     for start, end, make in tables:

@@ -72,10 +72,10 @@ EVENT_INDICATORS: tuple[EventIndicator, ...] = (
     EventIndicator("saturation_upper", "rad", "alpha - alpha_sat: the tyre's side force saturates above "
                    "(elastic tyre, alpha_sat > 0)"),
     EventIndicator("saturation_lower", "rad", "alpha + alpha_sat: and below"),
-    EventIndicator("damping_floor_upper", "m/s", "V - 0.1 m/s: the tread damping's speed floor max(|V|, 0.1 m/s), "
+    EventIndicator("damping_floor_upper", "m/s", "V - 0.1 m/s: the tread damping's speed floor max(abs(V), 0.1 m/s), "
                    "V the wheel's rolling speed (elastic tyre)"),
     EventIndicator("damping_floor_lower", "m/s", "V + 0.1 m/s: the floor's other edge"),
-    EventIndicator("rolling_reversal", "m/s", "V: |V| in the string's relaxation (elastic tyre)"),
+    EventIndicator("rolling_reversal", "m/s", "V: abs(V) in the string's relaxation (elastic tyre)"),
 )
 
 
