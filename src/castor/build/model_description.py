@@ -19,7 +19,8 @@ from castor.spec.continuous import CONTINUOUS_STATES, EVENT_INDICATORS, derivati
 from castor.spec.defaults import DEFAULT_EXPERIMENT
 
 __all__ = ["UNITS", "castor_table", "castor_model_description", "postprocess_model_description",
-           "variable_table", "state_table", "continuous_table", "table1_table", "figure_table", "update_docs", "LOG_CATEGORIES"]
+           "variable_table", "state_table", "continuous_table", "table1_table", "figure_table", "update_docs",
+           "LOG_CATEGORIES"]
 
 LOG_CATEGORIES = (("logStatusWarning", "Log messages with fmi2Warning status."),
                   ("logStatusDiscard", "Log messages with fmi2Discard status."),
