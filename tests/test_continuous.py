@@ -228,6 +228,24 @@ def test_a_yawing_support_needs_no_input_from_the_host():
     np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-8, err_msg="yawing support: ME vs CS")
 
 
+def test_lift_off_is_logged_at_the_event_once_per_transition():
+    """F_load = -262 N: the initial event logs the lift-off (F_normal -0.24 N at t = 0), the event at
+    0.03 s, past the normal force's first zero, the contact regained; a second pass of the iteration and
+    an event with no transition log nothing (co-simulation's words, once per transition)."""
+    me, log = model_exchange({}, {"F_load": -262.0})
+    said = [m for _, m in log.messages]
+    assert len(said) == 1 and said[0].startswith("t = 0 s: normal force -0.24")
+    assert "the wheel would lift off (the model keeps a bilateral contact; logged once" in said[0]
+    integrate(me, 0.0, 0.03)
+    assert outputs(me, ["F_normal"])[0] > 0.0
+    for _ in range(2):
+        assert me.enter_event_mode() == Status.OK and me.new_discrete_states()[0] == Status.OK
+        assert me.new_discrete_states()[0] == Status.OK
+        assert me.enter_continuous_time_mode() == Status.OK
+    said = [m for _, m in log.messages]
+    assert len(said) == 2 and said[1].startswith("t = 0.03 s: normal force ") and "contact regained" in said[1]
+
+
 def test_a_saved_state_restores_in_model_exchange_and_not_in_co_simulation():
     """get/set FMU state in continuous-time mode: the states and time come back exactly; a co-simulation
     instance refuses the record, naming the phase."""

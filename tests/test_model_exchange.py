@@ -80,21 +80,19 @@ def test_freeplay_events_fall_on_the_band_edges_at_the_co_simulation_crossing_ti
     np.testing.assert_allclose(events, crossings, rtol=0, atol=1e-6)
 
 
-def test_lift_off_is_an_event_logged_where_the_normal_force_crosses_zero(native_fmu, capfd):
-    """F_load = -262 N leaves about 0 to 2 N of normal force, which the shimmy's oscillation takes through
-    0: Model Exchange logs each transition once, at the event where F_normal = 0 (as co-simulation logs
-    it at the step that sees it), at the co-simulation run's crossing times within 1e-5 s. (fmpy's own
-    logger prints the messages: a logger passed to simulate_fmu crashes fmpy's next run in the process.)"""
+def test_lift_off_is_an_event_where_the_normal_force_crosses_zero(native_fmu):
+    """F_load = -262 N leaves about -0.3 to 2 N of normal force, which the shimmy's oscillation takes
+    through 0: CVode stops where F_normal = 0 (within 1e-6 N of the ~200 N/s it changes at), at the
+    co-simulation run's crossings (0.1 ms samples) within 1e-5 s. (That each transition is logged once is
+    tests/test_continuous.py's: fmpy's logger proxy has one slot per process, which other tests' hosts hold.)"""
     start = {"F_load": -262.0}
-    capfd.readouterr()
     me = _me(native_fmu, start, 0.3, output=("F_normal",), record_events=True)
-    said = [line for line in capfd.readouterr().out.splitlines() if "lift off" in line or "contact regained" in line]
-    assert all(line.startswith("[WARNING] fmi2NewDiscreteStates: t = ") for line in said), said
-    times = np.array([float(line.split("t = ")[1].split(" s")[0]) for line in said])
+    t = me["time"]
+    events = np.unique(t[np.where(np.diff(t) == 0)[0]])
+    events = events[events > 0.0]
+    assert np.max(np.abs(np.interp(events, t, me["F_normal"]))) < 1e-6
     cs = _cs(native_fmu, start, 0.3, output=("F_normal",), interval=1e-4)
     crossings = _crossings(cs["time"], cs["F_normal"])
-    assert said and "lift off" in said[0] and times[0] == 0.0        # F_normal < 0 at the start already
-    assert len(crossings) >= 2 and len(said) == len(crossings) + 1, (said, crossings)
-    assert all(("lift off" in line) == (k % 2 == 0) for k, line in enumerate(said)), said
-    np.testing.assert_allclose(times[1:], crossings, rtol=0, atol=1e-5)
+    assert len(crossings) >= 4 and len(events) == len(crossings), (events, crossings)
+    np.testing.assert_allclose(events, crossings, rtol=0, atol=1e-5)
     assert (me["F_normal"] < 0).any() and (me["F_normal"] > 0).any()

@@ -48,7 +48,8 @@ def test_the_two_fmus_declare_the_same_interface(castor_fmu, native_fmu):
 
 def _without_model_exchange(root: ET.Element) -> ET.Element:
     """The native model description less what Model Exchange adds (castor.spec.continuous): the element,
-    the state variables after the catalogue's, the Derivatives and their initial unknowns."""
+    the state variables after the catalogue's, the outputs' dependencies on them, the Derivatives and their
+    initial unknowns."""
     n = len(CATALOGUE)
     root.remove(root.find("ModelExchange"))
     variables = root.find("ModelVariables")
@@ -56,6 +57,13 @@ def _without_model_exchange(root: ET.Element) -> ET.Element:
         variables.remove(sv)
     structure = root.find("ModelStructure")
     structure.remove(structure.find("Derivatives"))
+    for unknown in structure.find("Outputs"):
+        inputs = [i for i in unknown.get("dependencies").split() if int(i) <= n]
+        unknown.set("dependencies", " ".join(inputs))
+        if inputs:
+            unknown.set("dependenciesKind", " ".join("dependent" for _ in inputs))
+        elif "dependenciesKind" in unknown.attrib:
+            del unknown.attrib["dependenciesKind"]
     initial = structure.find("InitialUnknowns")
     for unknown in list(initial):
         if int(unknown.get("index")) > n:
@@ -80,6 +88,15 @@ def test_the_native_fmu_offers_model_exchange_with_the_states_of_the_slot_table(
     assert [int(sv.find("Real").get("derivative")) for sv in derivatives] == list(range(n + 1, n + k + 1))
     listed = [int(u.get("index")) for u in root.find("ModelStructure").find("Derivatives")]
     assert listed == list(range(n + k + 1, n + 2 * k + 1))
+    # the measured dependencies (castor.build.dependencies): der(state.delta) is state.delta_dot, delta the state
+    index = {sv.get("name"): i for i, sv in enumerate(variables, start=1)}
+    derivative_of_delta = root.find("ModelStructure").find("Derivatives")[[s.name for s in CONTINUOUS_STATES]
+                                                                          .index("delta")]
+    assert derivative_of_delta.get("dependencies") == str(index["state.delta_dot"])
+    outputs = {variables[int(u.get("index")) - 1].get("name"): u.get("dependencies").split()
+               for u in root.find("ModelStructure").find("Outputs")}
+    assert outputs["delta"] == [str(index["state.delta"])]
+    assert str(index["state.delta_dot"]) in outputs["F_normal"] and str(index["F_load"]) in outputs["F_normal"]
     md = read_model_description(str(native_fmu))
     assert (md.numberOfContinuousStates, md.numberOfEventIndicators) == (k, len(EVENT_INDICATORS))
 

@@ -169,6 +169,15 @@ def _castor_structure() -> dict:
     return {"outputs": outputs, "initial": initial}
 
 
+def _native_structure() -> dict:
+    """CastorNative.fmu's: the castor FMUs' with Model Exchange's (castor.build.dependencies): each output
+    lists the continuous states and the inputs it depends on in either interface, each derivative its own."""
+    from .dependencies import continuous_dependencies
+    structure = _castor_structure()
+    structure["continuous"] = continuous_dependencies()
+    return structure
+
+
 def _model_description(identifier: str, needs_tool: bool, structure: dict, source_files: tuple[str, ...] = (),
                        model_exchange: bool = False) -> bytes:
     from .model_description import castor_model_description
@@ -421,7 +430,7 @@ def build_native_fmu(dest: str | pathlib.Path = DEFAULT_NATIVE_PATH) -> pathlib.
     dest = _check_dest(dest)
     sources = _native_sources()
     members = dict(sources)
-    members["modelDescription.xml"] = _model_description(NATIVE_IDENTIFIER, False, _castor_structure(),
+    members["modelDescription.xml"] = _model_description(NATIVE_IDENTIFIER, False, _native_structure(),
                                                          (*SOURCES, *FMI_SOURCES), model_exchange=True)
     targets = native_targets()
     if "win64" not in targets:

@@ -3,7 +3,9 @@
 FMI 2.0's ModelStructure declares, for each output, the inputs it depends on directly
 (``<Outputs>``), and for each initial unknown the parameters and inputs it is computed
 from (``<InitialUnknowns>``). A master uses the first to find algebraic loops, the
-second to order initialization. Both are measured here on the co-simulation component
+second to order initialization; with Model Exchange, each output and each state derivative
+lists the continuous states and inputs it depends on (``<Outputs>``, ``<Derivatives>``). All are
+measured here on the co-simulation component
 itself (castor.native.component, the code both FMUs run), with its own semantics: an
 input set at a communication point applies at once (the velocities take the least
 change, an impulse) and the outputs are those of the new state. Each input or
@@ -18,14 +20,15 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from castor.native.component import Component, Status
+from castor.native.component import Component, Interface, Status
+from castor.spec.continuous import CONTINUOUS_STATES
 from castor.native.library import component_library
 from castor.spec.errors import CastorError
 from castor.spec.inputs import PiecewiseInputs
 from castor.spec.parameters import Parameters
 from castor.spec.variables import CATALOGUE, INPUT_NAMES, INPUTS, OUTPUT_NAMES, PARAMETER_NAMES
 
-__all__ = ["direct_feedthrough", "initial_dependencies", "CONFIGURATIONS"]
+__all__ = ["direct_feedthrough", "initial_dependencies", "continuous_dependencies", "CONFIGURATIONS"]
 
 # every input of the catalogue at a generic value: its start value, else a small part of its range (nonzero, so
 # that every product of inputs in the model shows)
@@ -183,3 +186,53 @@ def initial_dependencies() -> dict[str, list[str]]:
     deps["contact_ok"] |= deps["F_normal"]
     order = (*PARAMETER_NAMES, *INPUT_NAMES)
     return {name: sorted(d, key=order.index) for name, d in deps.items()}
+
+
+def continuous_dependencies() -> dict[str, dict[str, list[str]]]:
+    """Model Exchange's dependencies: {"outputs": {output: [the slots of castor.spec.continuous and the inputs
+    its value depends on]}, "derivatives": {slot: [the slots and inputs its derivative depends on]}}. Each active
+    slot and each input is perturbed in continuous-time mode at the initial state of every configuration
+    (an input set there is continuous: no impulse); a model description is static, so a dependency in
+    any configuration is declared."""
+    slots = [s.name for s in CONTINUOUS_STATES]
+    outputs: dict[str, set[str]] = {name: set() for name in OUTPUT_NAMES}
+    derivatives: dict[str, set[str]] = {name: set() for name in slots}
+    for params in CONFIGURATIONS:
+        c = _Logged()
+        c.set_interface(Interface.MODEL_EXCHANGE)
+        c.setup_experiment(0.0)
+        c.enter_initialization_mode()
+        for name, value in BASE_INPUTS.items():
+            c.set_real([_VR[name]], [value])
+        for name in PARAMETER_NAMES:
+            value = getattr(params, name)
+            setter = c.set_boolean if isinstance(value, bool) else c.set_integer if isinstance(value, int) \
+                else c.set_real
+            setter([_VR[name]], [value])
+        if c.exit_initialization_mode() != Status.OK or c.new_discrete_states()[0] != Status.OK \
+                or c.enter_continuous_time_mode() != Status.OK:
+            raise CastorError(f"the dependency run failed: {'; '.join(c.messages)}")
+        _, snapshot = c.save_state()
+        _, x = c.get_continuous_states()
+        reference, reference_dx = _measured(c), dict(zip(slots, c.get_derivatives()[1]))
+        trials: list[tuple[str, Any]] = [(slots[k], k) for k in c.continuous_slots()]
+        trials += [(name, name) for name in INPUT_NAMES]
+        for known, what in trials:
+            c.restore_state(snapshot)
+            if isinstance(what, int):
+                moved = list(x)
+                moved[what] = _perturbed(moved[what])
+                c.set_continuous_states(moved)
+            else:
+                c.set_real([_VR[what]], [_perturbed(BASE_INPUTS[what])])
+            status, dx = c.get_derivatives()
+            if status != Status.OK:
+                raise CastorError(f"the dependency run's derivatives were refused: {'; '.join(c.messages)}")
+            for name in _changed(reference_dx, dict(zip(slots, dx))):
+                derivatives[name].add(known)
+            for name in _changed(reference, _measured(c)):
+                outputs[name].add(known)
+    outputs["contact_ok"] |= outputs["F_normal"]
+    order = (*slots, *INPUT_NAMES)
+    return {"outputs": {name: sorted(d, key=order.index) for name, d in outputs.items()},
+            "derivatives": {name: sorted(d, key=order.index) for name, d in derivatives.items()}}

@@ -113,14 +113,20 @@ def castor_model_description(model_identifier: str, guid: str, needs_execution_t
     if model_exchange:
         _add_state_variables(variables, len(CATALOGUE))
     index_of = {v.name: i for i, v in enumerate(CATALOGUE, start=1)}
+    continuous = structure.get("continuous") if model_exchange else None
+    # Model Exchange's knowns: a slot's name is its state's (castor.spec.continuous), an input's its own
+    known_index = {**index_of, **{s.name: len(CATALOGUE) + k + 1 for k, s in enumerate(CONTINUOUS_STATES)}}
     model_structure = ET.SubElement(root, "ModelStructure")
     outputs = ET.SubElement(model_structure, "Outputs")
     for v in CATALOGUE:
         if v.causality == "output":
             u = ET.SubElement(outputs, "Unknown", {"index": str(index_of[v.name])})
-            _set_dependencies(u, [index_of[d] for d in structure["outputs"][v.name]])
+            known = [index_of[d] for d in structure["outputs"][v.name]]
+            if continuous is not None:
+                known += [known_index[d] for d in continuous["outputs"].get(v.name, ())]
+            _set_dependencies(u, known)
     if model_exchange:
-        _add_derivatives(model_structure, len(CATALOGUE))
+        _add_derivatives(model_structure, len(CATALOGUE), continuous, known_index)
     initial = ET.SubElement(model_structure, "InitialUnknowns")
     for v in CATALOGUE:
         if v.causality in ("output", "calculatedParameter"):
@@ -165,13 +171,16 @@ def _add_state_variables(variables: ET.Element, n_catalogue: int) -> None:
         ET.SubElement(sv, "Real", {"unit": slot.derivative_unit, "derivative": str(n_catalogue + k + 1)})
 
 
-def _add_derivatives(model_structure: ET.Element, n_catalogue: int) -> None:
-    """``<Derivatives>``: every derivative, in slot order. Without a dependencies list: each depends on
-    every state and input (which states are active depends on the parameters)."""
+def _add_derivatives(model_structure: ET.Element, n_catalogue: int, continuous: dict | None,
+                     index_of: dict[str, int]) -> None:
+    """``<Derivatives>``: every derivative, in slot order, with the states and inputs it depends on
+    (``continuous["derivatives"]``, measured; without it no list: each depends on every known)."""
     derivatives = ET.SubElement(model_structure, "Derivatives")
     n = len(CONTINUOUS_STATES)
-    for k in range(n):
-        ET.SubElement(derivatives, "Unknown", {"index": str(n_catalogue + n + k + 1)})
+    for k, slot in enumerate(CONTINUOUS_STATES):
+        u = ET.SubElement(derivatives, "Unknown", {"index": str(n_catalogue + n + k + 1)})
+        if continuous is not None:
+            _set_dependencies(u, [index_of[d] for d in continuous["derivatives"][slot.name]])
 
 
 def castor_table() -> dict[str, tuple[str, float | None, float | None]]:
@@ -271,7 +280,8 @@ def _attribute(element: ET.Element, name: str) -> str:
 
 def _set_dependencies(unknown: ET.Element, indices: list[int]) -> None:
     """FMI 2.0 dependencies: an explicit (possibly empty) list, each of kind 'dependent'."""
-    unknown.set("dependencies", " ".join(str(i) for i in sorted(indices)))
+    indices = sorted(set(indices))
+    unknown.set("dependencies", " ".join(str(i) for i in indices))
     if indices:
         unknown.set("dependenciesKind", " ".join("dependent" for _ in indices))
 
