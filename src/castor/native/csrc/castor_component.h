@@ -20,6 +20,8 @@
  *   terminate    castor_terminate
  *   save         castor_state_size, castor_state_save: the record of docs/fmu_interface.md
  *   restore      castor_state_restore (or only castor_state_check): a refused record changes nothing
+ *   continuous   castor_set_time ... castor_completed_integrator_step: Model Exchange's half, in
+ *                castor_continuous.c (the section below)
  *
  * Messages reach the logger as plain text in the component's words (no format directive is
  * interpreted) and name no call: each glue prefixes the name of the call it is serving, and escapes
