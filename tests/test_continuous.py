@@ -285,6 +285,28 @@ def test_calls_in_the_wrong_phase_or_with_the_wrong_sizes_are_refused_with_a_mes
     assert cs.get_nominal_states() == (Status.OK, [s.nominal for s in CONTINUOUS_STATES])
 
 
+def test_a_state_saved_after_the_solver_went_back_in_time_restores():
+    """Inputs set at 0.05 s, then the host's solver retries from 0.04 s (a rejected step): the held signal is
+    re-based there (co-simulation's record keeps start <= held_t0 <= time), the state saved then restores,
+    and the derivatives there are those of a run that never went past 0.04 s (the same held motion)."""
+    me, log = model_exchange({}, {"r_support": 0.5})
+    integrate(me, 0.0, 0.05)
+    assert me.set_real([VR["M_steer"]], [1.0]) == Status.OK and me.get_derivatives()[0] == Status.OK
+    assert me.set_time(0.04) == Status.OK
+    psi_support = me.get_real([VR["psi_support"]])[1][0]
+    status, blob = me.save_state()
+    assert status == Status.OK and me.restore_state(blob) == Status.OK, log.last
+    assert me.set_time(-1.0) == Status.ERROR and "at or after the experiment's start time 0 s" in log.last
+    assert psi_support == 0.0          # the input reads back as set; the held heading is the model's
+    _, x = me.get_continuous_states()
+    _, dx = me.get_derivatives()
+    again, _ = model_exchange({}, {"r_support": 0.5})      # never past 0.04 s: the held motion from t = 0
+    integrate(again, 0.0, 0.04)
+    again.set_real([VR["M_steer"]], [1.0])
+    again.set_continuous_states(x)
+    np.testing.assert_allclose(again.get_derivatives()[1], dx, rtol=1e-12, atol=1e-12)
+
+
 def test_a_state_out_of_the_models_range_ends_the_integration_with_a_message():
     me, log = model_exchange()
     _, x = me.get_continuous_states()

@@ -187,11 +187,19 @@ int castor_component_set_interface(castor_component *c, int interface, int decla
 int castor_set_time(castor_component *c, double time)
 {
     if (castor_call_allowed(c, CASTOR_CALL_SET_TIME)) return CASTOR_STATUS_ERROR;
-    if (!isfinite(time)) {
-        castor_log(c, CASTOR_STATUS_ERROR, "time = %g s is invalid: allowed a finite time", time);
+    if (!isfinite(time) || time < c->start_time) {
+        castor_log(c, CASTOR_STATUS_ERROR, "time = %.17g s is invalid: allowed a finite time at or after the "
+                   "experiment's start time %.17g s", time, c->start_time);
         return CASTOR_STATUS_ERROR;
     }
     c->sim.t = time;
+    if (time < c->sim.held_t0) {     /* a solver's retry before the held signal's start: the signal re-based */
+        castor_inputs u;
+        double held[CASTOR_N_INPUTS];
+        castor_sim_inputs_at(&c->sim, time, &u);
+        castor_inputs_continued(&u, held);
+        castor_continuous_rebase(c, held);
+    }
     keep_record(c);
     return CASTOR_STATUS_OK;
 }
