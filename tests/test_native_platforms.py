@@ -106,8 +106,10 @@ def test_sources_alone_compile_into_a_binary_with_the_shipped_results(unzipped, 
     case to 1e-12, and bit for bit on x86-64 (the same compiler; no FMA contraction at the
     default -march), in the C host and in fmpy with the binary in place of the shipped one."""
     sources = sorted((unzipped / "sources").glob("*.c"))
-    listed = [f.get("name") for f in ET.parse(unzipped / "modelDescription.xml").getroot().iter("File")]
+    root = ET.parse(unzipped / "modelDescription.xml").getroot()
+    listed = [f.get("name") for f in root.find("CoSimulation").iter("File")]
     assert sorted(listed) == [p.name for p in sources], (listed, sources)
+    assert [f.get("name") for f in root.find("ModelExchange").iter("File")] == listed     # one binary, both
     built = tmp_path / "CastorNative.so"
     proc = subprocess.run([_cc(), "-shared", "-fPIC", "-O2", *[p.name for p in sources], "-lm", "-o", str(built)],
                           cwd=unzipped / "sources", capture_output=True, text=True, timeout=300)
