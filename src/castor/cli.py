@@ -59,6 +59,7 @@ examples:
   castor report --out docs/reproduction.md
   castor limit-cycle --param v --range 5:80 --set tyre=1 --set rigid_camber=true ... --out lc.csv --plot lc.png
   castor cosim out/nose_gear_stable.ssp --write-system NoseGearStable      # write the SSP (FMUs in build/)
+  castor cosim out/ngs_native.ssp --write-system NoseGearStable --native   # C FMUs only: no Python in the host
   castor cosim out/nose_gear_stable.ssp --master loop --step 1e-3 --out run.csv --plot run.png
 """
 # options whose value may start with a minus sign but is no plain number: '--values -10,30'
@@ -289,6 +290,9 @@ def cmd_build(args: argparse.Namespace) -> int:
     from castor.spec.defaults import DEFAULT_FMU_PATH
     if args.fmi != 2 and not args.native:
         raise CliError(f"--fmi {args.fmi} needs --native: Castor.fmu (pythonfmu) is FMI 2.0 only")
+    if args.fmi != 2 and getattr(args, "vehicle", False):
+        raise CliError(f"--vehicle with --fmi {args.fmi} is invalid: the vehicle's FMUs are FMI 2.0 only "
+                       "(allowed with --fmi 2)")
     out = args.out or (NATIVE_PATHS[args.fmi] if args.native else DEFAULT_FMU_PATH)
     check_output_path(out, "--out")
     try:
@@ -299,6 +303,9 @@ def cmd_build(args: argparse.Namespace) -> int:
         print(path)
         if args.chassis:
             print(builder.build_chassis_fmu(path.with_name("Chassis.fmu")))
+        if getattr(args, "vehicle", False):       # (a Namespace built by a script may lack it)
+            print(builder.build_vehicle_native_fmu(path.with_name("VehicleNative.fmu")) if args.native
+                  else builder.build_vehicle_fmu(path.with_name("Vehicle.fmu")))
     except CompileError as exc:
         raise CliError(f"castor build: {exc}") from None
     return 0
@@ -362,7 +369,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     _workers(args)
     _sweep_size(len(values), len(speeds), args.method, "--values x --speeds")
     _check_outputs([args.out], [args.plot], csv=True)
-    fmu = _fmu_path(args) if args.method == "fit" else None
+    fmu = _fmu_path(args) if args.method == "fit" and args.fmu else None      # FMU-driven; else in process
     result = sweep(base, parameter, values, speeds, method=args.method, workers=args.workers,
                    scheduler=args.scheduler, fmu_path=fmu, progress=not args.quiet,
                    connect_timeout=args.connect_timeout, F_load=_sweep_load(inputs))
@@ -464,11 +471,13 @@ def cmd_figure(args: argparse.Namespace) -> int:
         _sweep_size(4, len(speeds), method, "--speeds")          # at most 4 curves per figure
     _check_outputs([_suffixed(args.out, n, many) for n in numbers], [_suffixed(args.plot, n, many) for n in numbers],
                    csv=True)
-    fmu = _fmu_path(args) if ("fit" in methods or any(n in (4, 5) for n in numbers)) else None
+    if any(n in (4, 5) for n in numbers):
+        _fmu_path(args)                  # checked before any figure is drawn
+    fmu = _fmu_path(args) if "fit" in methods and args.fmu else None      # FMU-driven fits; else in process
     import contextlib
     import os
     workers = args.workers or ((os.cpu_count() or 1) if "fit" in methods else 1)
-    pool = process_pool(workers) if workers > 1 and not args.scheduler else None
+    pool = process_pool(workers, fmu_free=fmu is None) if workers > 1 and not args.scheduler else None
     with pool if pool is not None else contextlib.nullcontext():     # an interrupt ends the workers at once
         _figures(args, numbers, many, speeds, methods, fmu, pool)
     return 0
@@ -966,9 +975,6 @@ def cmd_robust(args: argparse.Namespace) -> int:
     import importlib.util
     from castor.analysis.robust import RobustSpec, check_spec, robust
     from castor.spec.tolerances import read_tolerance_file
-    if importlib.util.find_spec("SALib") is None and args.sobol_samples != 0:
-        raise CliError("castor robust's sensitivities need SALib: pip install 'castor-shimmy[atlas]' (or "
-                       "--sobol-samples 0)")
     params, inputs = _settings(args)
     base = _base_parameters(params)
     F_load = _sweep_load(inputs)
@@ -980,6 +986,10 @@ def cmd_robust(args: argparse.Namespace) -> int:
         check_output_path(args.out, "--out", (".json", ".nc"))
         if suffix == ".nc" and importlib.util.find_spec("xarray") is None:
             raise CliError("--out .nc needs xarray and h5netcdf: pip install 'castor-shimmy[atlas]'")
+    # a missing package after the arguments: a bad gear file or range is named first, as by every command
+    if importlib.util.find_spec("SALib") is None and args.sobol_samples != 0:
+        raise CliError("castor robust's sensitivities need SALib: pip install 'castor-shimmy[atlas]' (or "
+                       "--sobol-samples 0)")
     sobol = args.sobol_samples
     if sobol is None:                       # the largest power of 2 with n (d + 2) <= --samples, at least 16
         d = len([t for t in tolerances.tolerances if not t.fixed])
@@ -1052,13 +1062,17 @@ def _add_robust_parser(sub, common, parallel) -> None:
 
 # ---------------------------------------------------------------- castor cosim (a vehicle with castors)
 def _cosim_fmus(args: argparse.Namespace) -> tuple[pathlib.Path, pathlib.Path]:
-    """Castor.fmu and Vehicle.fmu for --write-system: the given ones, or build/'s (built when missing)."""
+    """The castor's and the vehicle's FMU for --write-system: the given ones, or build/'s (built when missing):
+    Castor.fmu and Vehicle.fmu, or with --native CastorNative.fmu and VehicleNative.fmu (no Python in the host)."""
     from castor.build import builder
-    from castor.spec.defaults import DEFAULT_FMU_PATH, DEFAULT_VEHICLE_PATH
-    castor_fmu = pathlib.Path(args.fmu or DEFAULT_FMU_PATH)
-    vehicle_fmu = pathlib.Path(args.vehicle_fmu or DEFAULT_VEHICLE_PATH)
-    for path, build, given in ((castor_fmu, builder.build_fmu, args.fmu),
-                               (vehicle_fmu, builder.build_vehicle_fmu, args.vehicle_fmu)):
+    from castor.spec.defaults import (DEFAULT_FMU_PATH, DEFAULT_NATIVE_PATH, DEFAULT_VEHICLE_NATIVE_PATH,
+                                      DEFAULT_VEHICLE_PATH)
+    native = getattr(args, "native", False)
+    castor_fmu = pathlib.Path(args.fmu or (DEFAULT_NATIVE_PATH if native else DEFAULT_FMU_PATH))
+    vehicle_fmu = pathlib.Path(args.vehicle_fmu or (DEFAULT_VEHICLE_NATIVE_PATH if native else DEFAULT_VEHICLE_PATH))
+    build_castor = builder.build_native_fmu if native else builder.build_fmu
+    build_vehicle = builder.build_vehicle_native_fmu if native else builder.build_vehicle_fmu
+    for path, build, given in ((castor_fmu, build_castor, args.fmu), (vehicle_fmu, build_vehicle, args.vehicle_fmu)):
         if not path.is_file():
             if given:
                 raise CliError(f"{path.name} not found at {path}")
@@ -1149,8 +1163,12 @@ def _add_cosim_parser(sub) -> None:
                    help=f"loop master: passes per step at most (default {LOOP_MAX_ITERATIONS})")
     p.add_argument("--write-system", default=None, metavar="NAME",
                    help="write this system's SSP at the ssp path first: NoseGearStable, NoseGearShimmy or Trolley")
-    p.add_argument("--fmu", default=None, help="Castor.fmu for --write-system (default build/Castor.fmu)")
-    p.add_argument("--vehicle-fmu", default=None, help="Vehicle.fmu for --write-system (default build/Vehicle.fmu)")
+    p.add_argument("--fmu", default=None, help="Castor.fmu for --write-system (default build/Castor.fmu, or "
+                   "build/CastorNative.fmu with --native)")
+    p.add_argument("--vehicle-fmu", default=None, help="Vehicle.fmu for --write-system (default build/Vehicle.fmu, or "
+                   "build/VehicleNative.fmu with --native)")
+    p.add_argument("--native", action="store_true", help="--write-system: the self-contained FMUs, CastorNative.fmu "
+                   "and VehicleNative.fmu (C: the SSP runs in a host without Python)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_cosim)
 # ---------------------------------------------------------------- end of castor cosim
@@ -1176,6 +1194,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "(build/CastorNative3.fmu, FMI 3.0 co-simulation of the same component); default 2")
     p.add_argument("--chassis", action="store_true",
                    help="also build Chassis.fmu beside it (lateral chassis for the co-simulation example)")
+    p.add_argument("--vehicle", action="store_true",
+                   help="also build the vehicle of castor cosim beside it: Vehicle.fmu, or with --native "
+                        "VehicleNative.fmu (the same vehicle in C)")
     p.set_defaults(func=cmd_build)
 
     def gear_option(p: argparse.ArgumentParser) -> None:
@@ -1211,13 +1232,16 @@ def build_parser() -> argparse.ArgumentParser:
                        help="seconds to wait for the --scheduler (default 10)")
         p.add_argument("--quiet", action="store_true", help="no progress bar")
 
+    fit_fmu = ("an FMU (Castor.fmu or CastorNative.fmu) that --method fit drives through fmpy (default: the runs "
+               "in process, on the compiled castor library that both FMUs run: the same numbers, faster)")
     p = sub.add_parser("sweep", help="stability over speed and one parameter")
-    common(p)
+    common(p, fmu=False)
+    p.add_argument("--fmu", default=None, help=fit_fmu)
     p.add_argument("--param", required=True, help="parameter name (any of the variable table)")
     p.add_argument("--values", required=True, help="its values, A,B,C (one curve each)")
     p.add_argument("--speeds", default="0:40:41", help="START:STOP:COUNT or A,B,C [m/s] (default 0:40:41)")
     p.add_argument("--method", choices=("eig", "fit"), default="eig",
-                   help="eig: linearized eigenvalues (fast); fit: Castor.fmu runs fitted with eq. 23 "
+                   help="eig: linearized eigenvalues (fast); fit: runs of the castor fitted with eq. 23 "
                         "(default eig)")
     p.add_argument("--out", required=True, help="CSV file (metadata JSON beside it)")
     p.add_argument("--plot", default=None, help="PNG with the omega_s and zeta panels")
@@ -1228,11 +1252,13 @@ def build_parser() -> argparse.ArgumentParser:
                        "somieski: the nose-gear stability boundary with the elastic tyre")
     p.add_argument("number", help="4 ... 13, all or somieski")
     p.add_argument("--method", choices=("eig", "fit", "both"), default="eig",
-                   help="eig: linearized eigenvalues; fit: Castor.fmu runs fitted with eq. 23 (the "
+                   help="eig: linearized eigenvalues; fit: runs of the castor fitted with eq. 23 (the "
                         "paper's method); both (default eig)")
     p.add_argument("--speeds", default=DEFAULT_FIGURE_SPEEDS,
                    help="START:STOP:COUNT or A,B,C [m/s] (default 0:40:41; somieski: 10:80:36)")
-    common(p)
+    common(p, fmu=False)
+    p.add_argument("--fmu", default=None, help="Castor.fmu for figures 4 and 5 (default build/Castor.fmu); given, "
+                   f"also {fit_fmu}")
     p.add_argument("--out", required=True, help="CSV file (with 'all': one per figure, _figN suffix)")
     p.add_argument("--plot", default=None, help="PNG file (with 'all': one per figure)")
     parallel(p)

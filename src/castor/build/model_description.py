@@ -51,14 +51,18 @@ def _real_text(x: float) -> str:
 
 def castor_model_description(model_identifier: str, guid: str, needs_execution_tool: bool, structure: dict,
                              version: str, source_files: Sequence[str] = (), generation_tool: str = "castor-shimmy",
-                             generation_date: str | None = None, model_exchange: bool = False) -> str:
+                             generation_date: str | None = None, derivatives: bool = False,
+                             model_exchange: bool = False) -> str:
     """The modelDescription.xml of a castor FMU, from the catalogue (castor.spec.variables).
 
     ``structure``: {"outputs": {output: [inputs it depends on directly]}, "initial": {initial
     unknown: [parameters and inputs]}} (`castor.build.dependencies`). ``source_files``: the C
-    files a host compiles (``<SourceFiles>``, self-contained FMU). ``model_exchange``: the FMU offers
-    Model Exchange too (`_add_model_exchange`: the element, the continuous states of
-    castor.spec.continuous after the catalogue's variables, their derivatives and event indicators).
+    files a host compiles (``<SourceFiles>``, self-contained FMU). ``derivatives``: the FMU's glue
+    serves the component's derivatives (castor_derivatives.c: directional derivatives, the outputs'
+    first time derivatives and the inputs' first derivatives; CastorNative.fmu's FMI 2.0 glue does,
+    pythonfmu's export layer does not). ``model_exchange``: the FMU offers Model Exchange too
+    (`_add_model_exchange_element`: the element, the continuous states of castor.spec.continuous after
+    the catalogue's variables, their derivatives and event indicators).
     """
     from castor.spec.variables import CATALOGUE
     attributes = {"fmiVersion": "2.0", "modelName": "Castor", "guid": guid, "description": MODEL_DESCRIPTION,
@@ -68,12 +72,16 @@ def castor_model_description(model_identifier: str, guid: str, needs_execution_t
         attributes["generationDateAndTime"] = generation_date
     root = ET.Element("fmiModelDescription", attributes)
     if model_exchange:
-        _add_model_exchange_element(root, model_identifier, source_files)
+        _add_model_exchange_element(root, model_identifier, source_files, derivatives)
     cosim = ET.SubElement(root, "CoSimulation", {
         "modelIdentifier": model_identifier, "needsExecutionTool": "true" if needs_execution_tool else "false",
         "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
         "canBeInstantiatedOnlyOncePerProcess": "false", "canGetAndSetFMUstate": "true",
         "canSerializeFMUstate": "true", "canNotUseMemoryManagementFunctions": "true"})
+    if derivatives:
+        cosim.set("canInterpolateInputs", "true")
+        cosim.set("providesDirectionalDerivative", "true")
+        cosim.set("maxOutputDerivativeOrder", "1")
     if source_files:
         files = ET.SubElement(cosim, "SourceFiles")
         for name in source_files:
@@ -139,14 +147,18 @@ def castor_model_description(model_identifier: str, guid: str, needs_execution_t
     return ET.tostring(root, encoding="unicode", xml_declaration=True)
 
 
-def _add_model_exchange_element(root: ET.Element, model_identifier: str, source_files: Sequence[str]) -> None:
-    """``<ModelExchange>`` (before ``<CoSimulation>``, as the schema orders them) and the number of event
-    indicators (castor.spec.continuous.EVENT_INDICATORS)."""
+def _add_model_exchange_element(root: ET.Element, model_identifier: str, source_files: Sequence[str],
+                                derivatives: bool) -> None:
+    """``<ModelExchange>`` (before ``<CoSimulation>``, as the schema orders them; ``derivatives``: with the
+    directional derivatives of castor_derivatives.c) and the number of event indicators
+    (castor.spec.continuous.EVENT_INDICATORS)."""
     root.set("numberOfEventIndicators", str(len(EVENT_INDICATORS)))
     me = ET.SubElement(root, "ModelExchange", {
         "modelIdentifier": model_identifier, "needsExecutionTool": "false", "completedIntegratorStepNotNeeded":
         "false", "canBeInstantiatedOnlyOncePerProcess": "false", "canNotUseMemoryManagementFunctions": "true",
         "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true"})
+    if derivatives:
+        me.set("providesDirectionalDerivative", "true")
     if source_files:
         files = ET.SubElement(me, "SourceFiles")
         for name in source_files:
