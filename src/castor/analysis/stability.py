@@ -133,9 +133,14 @@ def minimal_damping(params: Parameters, v: float, sigma_max: float = 1000.0, F_l
     if _max_real(params, v, 0.0, F_load) < 0:
         return 0.0
     grid = np.concatenate([[0.0], np.geomspace(0.5, sigma_max, 60)])
+    # the scan in one batched linearization (the same max Re(s) as _max_real); a sigma the batch refuses
+    # (outside its range) goes to _max_real, which raises as the scan point by point did on reaching it
+    growth = eigenvalues_batch(params, v, F_load, vary={"sigma": grid[1:]}, invalid="refuse").growth_rate[:, 0]
     previous = 0.0
-    for sigma in grid[1:]:
-        if _max_real(params, v, float(sigma), F_load) < 0:
+    for sigma, rate in zip(grid[1:], growth):
+        if not math.isfinite(rate):
+            rate = _max_real(params, v, float(sigma), F_load)
+        if rate < 0:
             return brentq(lambda s: _max_real(params, v, s, F_load), previous, float(sigma), xtol=ROOT_XTOL)
         previous = float(sigma)
     raise NoStabilizingDamping(f"no steer damping up to sigma_max = {sigma_max} N m s/rad stabilizes the castor "
