@@ -147,15 +147,24 @@ def castor_model_description_fmi3(model_identifier: str, token: str, structure: 
         if indicator.unit in UNITS:
             typed.set("unit", indicator.unit)
     reference = {v.name: vr for vr, v in enumerate(CATALOGUE)}
+    # Model Exchange's knowns, when measured (structure["continuous"], castor.build.dependencies): a slot's
+    # name is its state's, an input's its own
+    continuous = structure.get("continuous")
+    known = {**reference, **{slot.name: states[k] for k, slot in enumerate(CONTINUOUS_STATES)}}
     model_structure = ET.SubElement(root, "ModelStructure")
     for v in CATALOGUE:
         if v.causality == "output":
+            depends = {reference[d] for d in structure["outputs"][v.name]}
+            if continuous is not None:
+                depends |= {known[d] for d in continuous["outputs"].get(v.name, ())}
             _dependencies(ET.SubElement(model_structure, "Output", {"valueReference": str(reference[v.name])}),
-                          [reference[d] for d in structure["outputs"][v.name]])
-    # without a dependencies list: each depends on every state and input (which states are active depends on
-    # the parameters), as FMI 2.0's <Derivatives> say
-    for vr in derivatives:
-        ET.SubElement(model_structure, "ContinuousStateDerivative", {"valueReference": str(vr)})
+                          sorted(depends))
+    # without a measured list: each depends on every state and input (which states are active depends on the
+    # parameters), as FMI 2.0's <Derivatives> say
+    for vr, slot in zip(derivatives, CONTINUOUS_STATES):
+        element = ET.SubElement(model_structure, "ContinuousStateDerivative", {"valueReference": str(vr)})
+        if continuous is not None:
+            _dependencies(element, sorted({known[d] for d in continuous["derivatives"][slot.name]}))
     for v in CATALOGUE:
         if v.causality in ("output", "calculatedParameter"):
             _dependencies(ET.SubElement(model_structure, "InitialUnknown",
