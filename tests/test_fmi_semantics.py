@@ -154,7 +154,9 @@ def test_declared_dependencies_match_what_the_fmu_does(any_fmu):
                 moved = abs(changed[out] - base[out]) > 1e-7 * (1 + abs(base[out]))
                 if moved:
                     assert name in outputs[out], f"{out} changes with {name} but does not declare it"
-    assert outputs["delta"] == [] and "F_load" in outputs["F_A_z"] and "v" in outputs["delta_dot"]
+    # CastorNative.fmu's outputs list Model Exchange's states too (state.delta ...): its inputs only here
+    inputs = {out: [d for d in known if d in INPUT_NAMES] for out, known in outputs.items()}
+    assert inputs["delta"] == [] and "F_load" in inputs["F_A_z"] and "v" in inputs["delta_dot"]
     assert outputs["J_A_x"] == [] and outputs["residual_slip"] == []
 
 
