@@ -98,13 +98,13 @@ def settings(description: ET.Element, values: dict[str, float | int | bool], ste
 
 def run_host(command: list[str], env: dict[str, str] | None = None, cwd: pathlib.Path | None = None
              ) -> tuple[list[str], np.ndarray, str]:
-    """(the 'set' lines, the output rows, the 'end' line) of one fig4_host run."""
+    """(the 'set' lines and the 'derivatives' line, the output rows, the 'end' line) of one fig4_host run."""
     proc = subprocess.run(command, capture_output=True, text=True, timeout=900, env=env, cwd=cwd)
     if proc.returncode != 0:
         raise RuntimeError(f"{command[0]} failed ({proc.returncode}): {proc.stderr[-2000:]}")
     lines = [line.rstrip("\r") for line in proc.stdout.splitlines()]
     rows = np.array([[float(x) for x in line.split()] for line in lines if line[:1].isdigit()])
-    return [line for line in lines if line.startswith("set ")], rows, lines[-1]
+    return [line for line in lines if line.startswith(("set ", "derivatives "))], rows, lines[-1]
 
 
 def compare(linux: np.ndarray, windows: np.ndarray) -> tuple[int, dict[str, float]]:

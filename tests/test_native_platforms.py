@@ -212,15 +212,17 @@ def test_win64_dll_under_wine_gives_the_linux64_bits_in_every_configuration(plat
     """Every configuration of bench_platforms.CONFIGURATIONS (rigid wheel, tilted axis, elastic and
     yawing support, tyre, saturation, dry friction, freeplay, all at once), 1 s in steps of 1 ms, in
     the win64 DLL under wine (loaded with LoadLibrary by a host cross-compiled with mingw-w64) and in
-    the linux64 library: the same settings bit for bit, both complete (fmi2OK), and every output
-    row bit-identical. Both binaries compute sin, cos, tan, atan, tanh, pow and hypot with castor_libm.c and
+    the linux64 library: the same settings bit for bit, both complete (fmi2OK), every output row
+    bit-identical, and so the derivatives at the end. Both binaries compute sin, cos, tan, atan, tanh, pow and hypot with castor_libm.c and
     everything else with IEEE 754's exact operations, so there is nothing to round differently
     (before castor_libm.c, Windows' maths library made delta differ by up to 1.8e-7 relative with
     friction; docs/validation.md)."""
     bench, both = platforms
     for name, values in bench.CONFIGURATIONS.items():
         (set_l, rows_l, end_l), (set_w, rows_w, end_w) = both.run(values, 1e-3)
-        assert set_l == set_w and len(set_l) == len(values) + 2, (name, set_l, set_w)
+        # the settings, then the derivatives at the end (directional and in time): the same bits
+        assert set_l == set_w and len(set_l) == len(values) + 3, (name, set_l, set_w)
+        assert set_l[-1].startswith("derivatives ") and len(set_l[-1].split()) == 1 + 3 * 8, (name, set_l[-1])
         assert end_l == end_w == "end ok t=1.000000000", (name, end_l, end_w)
         assert rows_l.shape == (1001, len(COLUMNS)), (name, rows_l.shape)
         differing, relative = bench.compare(rows_l, rows_w)

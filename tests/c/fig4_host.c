@@ -14,7 +14,9 @@
  * or an input then held). Prints "platform NAME", a "set" line per setting with the value as set
  * (%a: the exact bits, so both platforms can be seen to set the same), then "t delta delta_dot psi
  * psi_dot F_lat F_normal M_A_z energy" rows with 17 significant digits (they read back to the same
- * doubles), and "end STATUS t=TIME". Exit status 0 after a complete FMI life cycle (whatever the
+ * doubles), after a complete run a "derivatives" line (fmi2GetDirectionalDerivative of those outputs
+ * along F_load, then along v, then fmi2GetRealOutputDerivatives of order 1, 17 digits each), and
+ * "end STATUS t=TIME". Exit status 0 after a complete FMI life cycle (whatever the
  * FMU's status), 2 when the library or a function cannot be loaded or a setting is malformed.
  */
 #define __USE_MINGW_ANSI_STDIO 1    /* mingw-w64: C99 printf (exact %.17g), not msvcrt's */
@@ -112,6 +114,7 @@ int main(int argc, char **argv)
     LOAD(fmi2GetVersion) LOAD(fmi2GetTypesPlatform) LOAD(fmi2Instantiate) LOAD(fmi2SetupExperiment)
     LOAD(fmi2EnterInitializationMode) LOAD(fmi2ExitInitializationMode) LOAD(fmi2DoStep) LOAD(fmi2GetReal)
     LOAD(fmi2SetReal) LOAD(fmi2SetInteger) LOAD(fmi2SetBoolean) LOAD(fmi2Terminate) LOAD(fmi2FreeInstance)
+    LOAD(fmi2GetDirectionalDerivative) LOAD(fmi2GetRealOutputDerivatives)
     const fmi2ValueReference outputs[] = {CASTOR_VR_delta, CASTOR_VR_delta_dot, CASTOR_VR_psi, CASTOR_VR_psi_dot,
                                           CASTOR_VR_F_lat, CASTOR_VR_F_normal, CASTOR_VR_M_A_z, CASTOR_VR_energy};
     enum { N_OUT = sizeof(outputs) / sizeof(outputs[0]) };
@@ -167,6 +170,22 @@ int main(int argc, char **argv)
         for (int k = 0; k < N_OUT; ++k) printf(" %.17g", values[k]);
         printf("\n");
         if (i == n || note(fmi2DoStep(c, t, h, fmi2True)) >= fmi2Discard) break;
+    }
+    if (alive && worst < fmi2Error) {   /* the derivatives at the end: along F_load, along v, in time */
+        const fmi2ValueReference knowns[] = {CASTOR_VR_F_load, CASTOR_VR_v};
+        const fmi2Integer orders[N_OUT] = {1, 1, 1, 1, 1, 1, 1, 1};
+        const fmi2Real one = 1.0;
+        fmi2Real values[3][N_OUT];
+        int ok = 1;
+        for (int k = 0; k < 2; ++k)
+            ok = ok && note(fmi2GetDirectionalDerivative(c, outputs, N_OUT, &knowns[k], 1, &one, values[k])) == fmi2OK;
+        ok = ok && note(fmi2GetRealOutputDerivatives(c, outputs, N_OUT, orders, values[2])) == fmi2OK;
+        if (ok) {
+            printf("derivatives");
+            for (int k = 0; k < 3; ++k)
+                for (int j = 0; j < N_OUT; ++j) printf(" %.17g", values[k][j]);
+            printf("\n");
+        }
     }
     if (c != NULL && worst != fmi2Fatal) {
         if (worst < fmi2Error) note(fmi2Terminate(c));

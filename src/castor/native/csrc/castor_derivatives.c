@@ -4,15 +4,16 @@
  * derivatives that a co-simulation master sets (ramps of the inputs held constant over a step, which
  * castor_sim holds as held_rate).
  *
- * Both are central differences of the component's own functions, in C, with one step rule:
+ * The derivatives are central differences of the component's own functions, in C, with one step rule:
  *
  *   along a direction d from the point x, the step is h = EPS3 min over d_i != 0 of max(1, |x_i|) / |d_i|,
  *   EPS3 = DBL_EPSILON^(1/3) (6.06e-6): no component moves by more than EPS3 of its size (or of its unit);
  *   J d = (f(x + h d) - f(x - h d)) / (2 h), two evaluations of the model per direction whatever the
  *   number of knowns and unknowns;
- *   the error is (h^2 / 6) |f'''[d, d, d]| (truncation) + ~ DBL_EPSILON |f| / h (rounding), both of order
- *   EPS3^2 = 3.7e-11 relative to the output's scale |f| per unit change of x (docs/fmu_interface.md,
- *   "Directional derivatives"). Where x + h d or x - h d leaves an input's range (v at 0), the
+ *   the error is (h^2 / 6) |D^3 f[d, d, d]| (truncation) + ~ DBL_EPSILON |f| / h (rounding): both of order
+ *   EPS3^2 = 3.7e-11 of the output's scale |f| per unit change of x where f varies on the scale of a unit
+ *   change, the truncation larger where it varies faster (docs/fmu_interface.md, "Directional
+ *   derivatives"). Where x + h d or x - h d leaves an input's range (v at 0), the
  *   one-sided second-order difference (4 f(x + h d) - f(x + 2 h d) - 3 f(x)) / (2 h), or its mirror,
  *   takes its place: two new evaluations and f(x), the current outputs, with twice the error.
  *
@@ -26,8 +27,8 @@
  * inputs in effect (the held signal continued to the current time, with any input set since the last
  * step applied). In initialization mode the outputs are those of the initial state of the inputs
  * (castor_initial_state), and so is the derivative. In Model Exchange's continuous-time mode an input
- * is continuous (castor_continuous.c): no jump, and none in the derivative. The impulses J_A_x, J_A_y belong to the last
- * step's jumps, which setting an input does not change: their derivative is 0.
+ * is continuous (castor_continuous.c): no jump, and none in the derivative. The impulses J_A_x, J_A_y
+ * belong to the last step's jumps, which setting an input does not change: their derivative is 0.
  */
 #define CASTOR_COMPONENT_INTERNAL
 #include <float.h>
