@@ -213,8 +213,9 @@ def test_win64_dll_under_wine_gives_the_linux64_bits_in_every_configuration(plat
     yawing support, tyre, saturation, dry friction, freeplay, all at once), 1 s in steps of 1 ms, in
     the win64 DLL under wine (loaded with LoadLibrary by a host cross-compiled with mingw-w64) and in
     the linux64 library: the same settings bit for bit, both complete (fmi2OK), every output row
-    bit-identical, and so the derivatives at the end. Both binaries compute sin, cos, tan, atan, tanh, pow and hypot with castor_libm.c and
-    everything else with IEEE 754's exact operations, so there is nothing to round differently
+    bit-identical, and so the derivatives at the end. Both binaries compute sin, cos, tan, atan, tanh,
+    pow and hypot with castor_libm.c and everything else with IEEE 754's exact operations, so there is
+    nothing to round differently
     (before castor_libm.c, Windows' maths library made delta differ by up to 1.8e-7 relative with
     friction; docs/validation.md)."""
     bench, both = platforms
