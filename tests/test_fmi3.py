@@ -489,3 +489,16 @@ def test_castors_fmi2_host_refuses_it_in_one_line(native3_fmu, tmp_path):
     assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
     assert "is an FMI 3.0 FMU: castor runs FMI 2.0 co-simulation FMUs" in proc.stderr, proc.stderr
     assert not (tmp_path / "r.csv").exists()
+
+
+def test_the_build_is_reproducible(native3_fmu, tmp_path):
+    """A second build in another folder gives the same bytes (the GUID is the content's, the members'
+    dates fixed, the binaries compiled reproducibly as CastorNative.fmu's), and the token is the GUID that
+    the binaries compare at instantiation."""
+    from castor.build.builder import build_native_fmu3
+    again = build_native_fmu3(tmp_path / "elsewhere" / "CastorNative3.fmu")
+    assert again.read_bytes() == native3_fmu.read_bytes()
+    archive = zipfile.ZipFile(again)
+    token = ET.fromstring(archive.read("modelDescription.xml")).get("instantiationToken")
+    assert f'#define CASTOR_GUID "{token}"'.encode() in archive.read("sources/castor_guid.h")
+    assert token.encode() in archive.read("binaries/x86_64-linux/CastorNative3.so")
