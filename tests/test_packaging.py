@@ -214,14 +214,15 @@ def test_license_file_matches_the_metadata():
 
 def test_the_extras_fit_their_users_and_ci_installs_them_all():
     """pip install castor-shimmy[test] brings what the tests import unconditionally (pytest, sympy for the
-    derivation's tests, pyelftools for the glibc baseline's); the checkers and the docs site come from
+    derivation's tests, pyelftools for the glibc baseline's) and what the README's test command runs
+    (pytest-xdist: -n 2 --dist loadfile); the checkers and the docs site come from
     [dev], Dask from [dask]; .ci/run installs every extra, so that no test skips there for a missing
     package."""
     import re
     import tomllib
     extras = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["optional-dependencies"]
     names = {extra: {re.split(r"[\[<>=!~ ]", d)[0] for d in deps} for extra, deps in extras.items()}
-    assert names["test"] == {"pytest", "sympy", "pyelftools"}, names["test"]
+    assert names["test"] == {"pytest", "sympy", "pyelftools", "pytest-xdist"}, names["test"]
     assert {"mypy", "ruff"} <= names["dev"] and names["docs"] == {"mkdocs", "mkdocstrings"}
     assert "castor-shimmy" in names["dev"], "dev brings the docs extra"
     assert names["dask"] == {"dask"}
