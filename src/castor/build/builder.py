@@ -172,13 +172,23 @@ def _castor_structure() -> dict:
     return {"outputs": outputs, "initial": initial}
 
 
+def _native_structure() -> dict:
+    """CastorNative.fmu's: the castor FMUs' with Model Exchange's (castor.build.dependencies): each output
+    lists the continuous states and the inputs it depends on in either interface, each derivative its own."""
+    from .dependencies import continuous_dependencies
+    structure = _castor_structure()
+    structure["continuous"] = continuous_dependencies()
+    return structure
+
+
 def _model_description(identifier: str, needs_tool: bool, structure: dict, source_files: tuple[str, ...] = (),
-                       derivatives: bool = False) -> bytes:
+                       derivatives: bool = False, model_exchange: bool = False) -> bytes:
     from .model_description import castor_model_description
     import pythonfmu
     tool = f"castor-shimmy {package_version()}" + (f" with PythonFMU {pythonfmu.__version__}" if needs_tool else "")
     return castor_model_description(identifier, GUID_PLACEHOLDER, needs_tool, structure, package_version(),
-                                    source_files, tool, _generation_date(), derivatives).encode("utf-8")
+                                    source_files, tool, _generation_date(), derivatives,
+                                    model_exchange).encode("utf-8")
 
 
 def _with_documentation(members: dict[str, bytes], brief: ModelBrief, platforms: Sequence[str]) -> dict[str, bytes]:
@@ -425,8 +435,9 @@ def build_native_fmu(dest: str | pathlib.Path = DEFAULT_NATIVE_PATH) -> pathlib.
     dest = _check_dest(dest)
     sources = _native_sources()
     members = dict(sources)
-    members["modelDescription.xml"] = _model_description(NATIVE_IDENTIFIER, False, _castor_structure(),
-                                                         (*SOURCES, *FMI_SOURCES), derivatives=True)
+    members["modelDescription.xml"] = _model_description(NATIVE_IDENTIFIER, False, _native_structure(),
+                                                         (*SOURCES, *FMI_SOURCES), derivatives=True,
+                                                         model_exchange=True)
     targets = native_targets()
     if "win64" not in targets:
         warnings.warn(f"CastorNative.fmu is built without binaries/win64: {MINGW} is not installed "
@@ -448,6 +459,18 @@ def build_native_fmu(dest: str | pathlib.Path = DEFAULT_NATIVE_PATH) -> pathlib.
 # ------------------------------------------------------------------ CastorNative3.fmu (FMI 3.0)
 
 NATIVE3_IDENTIFIER = "CastorNative3"
+
+
+def _fmi3_structure() -> dict:
+    """CastorNative3.fmu's ModelStructure: the castor FMUs' (`_castor_structure`) with Model Exchange's
+    dependencies of the outputs and state derivatives on the states and inputs, as CastorNative.fmu declares
+    them, once castor.build.dependencies measures them (``continuous_dependencies``)."""
+    from . import dependencies
+    structure = _castor_structure()
+    measure = getattr(dependencies, "continuous_dependencies", None)
+    if measure is not None:
+        structure["continuous"] = measure()
+    return structure
 # FMI 2.0's platform folders (native_targets) as FMI 3.0 names them
 FMI3_PLATFORMS = {"linux64": "x86_64-linux", "win64": "x86_64-windows"}
 
@@ -469,7 +492,7 @@ def build_native_fmu3(dest: str | pathlib.Path = DEFAULT_NATIVE3_PATH) -> pathli
         NATIVE3_IDENTIFIER, (*SOURCES, *FMI3_SOURCES)).encode("utf-8")
     members = dict(sources)
     members["modelDescription.xml"] = castor_model_description_fmi3(
-        NATIVE3_IDENTIFIER, GUID_PLACEHOLDER, _castor_structure(), package_version(),
+        NATIVE3_IDENTIFIER, GUID_PLACEHOLDER, _fmi3_structure(), package_version(),
         f"castor-shimmy {package_version()}", _generation_date()).encode("utf-8")
     targets = native_targets()
     if "win64" not in targets:

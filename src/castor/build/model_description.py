@@ -15,10 +15,12 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 
+from castor.spec.continuous import CONTINUOUS_STATES, EVENT_INDICATORS, derivative_name, state_name
 from castor.spec.defaults import DEFAULT_EXPERIMENT
 
 __all__ = ["UNITS", "castor_table", "castor_model_description", "postprocess_model_description",
-           "variable_table", "state_table", "table1_table", "figure_table", "update_docs", "LOG_CATEGORIES"]
+           "variable_table", "state_table", "continuous_table", "table1_table", "figure_table", "update_docs",
+           "LOG_CATEGORIES"]
 
 LOG_CATEGORIES = (("logStatusWarning", "Log messages with fmi2Warning status."),
                   ("logStatusDiscard", "Log messages with fmi2Discard status."),
@@ -49,7 +51,8 @@ def _real_text(x: float) -> str:
 
 def castor_model_description(model_identifier: str, guid: str, needs_execution_tool: bool, structure: dict,
                              version: str, source_files: Sequence[str] = (), generation_tool: str = "castor-shimmy",
-                             generation_date: str | None = None, derivatives: bool = False) -> str:
+                             generation_date: str | None = None, derivatives: bool = False,
+                             model_exchange: bool = False) -> str:
     """The modelDescription.xml of a castor FMU, from the catalogue (castor.spec.variables).
 
     ``structure``: {"outputs": {output: [inputs it depends on directly]}, "initial": {initial
@@ -57,7 +60,9 @@ def castor_model_description(model_identifier: str, guid: str, needs_execution_t
     files a host compiles (``<SourceFiles>``, self-contained FMU). ``derivatives``: the FMU's glue
     serves the component's derivatives (castor_derivatives.c: directional derivatives, the outputs'
     first time derivatives and the inputs' first derivatives; CastorNative.fmu's FMI 2.0 glue does,
-    pythonfmu's export layer does not).
+    pythonfmu's export layer does not). ``model_exchange``: the FMU offers Model Exchange too
+    (`_add_model_exchange_element`: the element, the continuous states of castor.spec.continuous after
+    the catalogue's variables, their derivatives and event indicators).
     """
     from castor.spec.variables import CATALOGUE
     attributes = {"fmiVersion": "2.0", "modelName": "Castor", "guid": guid, "description": MODEL_DESCRIPTION,
@@ -66,6 +71,8 @@ def castor_model_description(model_identifier: str, guid: str, needs_execution_t
     if generation_date:
         attributes["generationDateAndTime"] = generation_date
     root = ET.Element("fmiModelDescription", attributes)
+    if model_exchange:
+        _add_model_exchange_element(root, model_identifier, source_files, derivatives)
     cosim = ET.SubElement(root, "CoSimulation", {
         "modelIdentifier": model_identifier, "needsExecutionTool": "true" if needs_execution_tool else "false",
         "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
@@ -111,20 +118,81 @@ def castor_model_description(model_identifier: str, guid: str, needs_execution_t
             for key, bound in (("min", v.low), ("max", v.high)):
                 if bound is not None:
                     typed.set(key, str(int(bound)) if v.is_integer else _real_text(bound))
+    if model_exchange:
+        _add_state_variables(variables, len(CATALOGUE))
     index_of = {v.name: i for i, v in enumerate(CATALOGUE, start=1)}
+    continuous = structure.get("continuous") if model_exchange else None
+    # Model Exchange's knowns: a slot's name is its state's (castor.spec.continuous), an input's its own
+    known_index = {**index_of, **{s.name: len(CATALOGUE) + k + 1 for k, s in enumerate(CONTINUOUS_STATES)}}
     model_structure = ET.SubElement(root, "ModelStructure")
     outputs = ET.SubElement(model_structure, "Outputs")
     for v in CATALOGUE:
         if v.causality == "output":
             u = ET.SubElement(outputs, "Unknown", {"index": str(index_of[v.name])})
-            _set_dependencies(u, [index_of[d] for d in structure["outputs"][v.name]])
+            known = [index_of[d] for d in structure["outputs"][v.name]]
+            if continuous is not None:
+                known += [known_index[d] for d in continuous["outputs"].get(v.name, ())]
+            _set_dependencies(u, known)
+    if model_exchange:
+        _add_derivatives(model_structure, len(CATALOGUE), continuous, known_index)
     initial = ET.SubElement(model_structure, "InitialUnknowns")
     for v in CATALOGUE:
         if v.causality in ("output", "calculatedParameter"):
             u = ET.SubElement(initial, "Unknown", {"index": str(index_of[v.name])})
             _set_dependencies(u, [index_of[d] for d in structure["initial"][v.name]])
+    if model_exchange:      # the states and derivatives are calculated from every parameter and input
+        for index in range(len(CATALOGUE) + 1, len(CATALOGUE) + 2 * len(CONTINUOUS_STATES) + 1):
+            ET.SubElement(initial, "Unknown", {"index": str(index)})
     ET.indent(root)
     return ET.tostring(root, encoding="unicode", xml_declaration=True)
+
+
+def _add_model_exchange_element(root: ET.Element, model_identifier: str, source_files: Sequence[str],
+                                derivatives: bool) -> None:
+    """``<ModelExchange>`` (before ``<CoSimulation>``, as the schema orders them; ``derivatives``: with the
+    directional derivatives of castor_derivatives.c) and the number of event indicators
+    (castor.spec.continuous.EVENT_INDICATORS)."""
+    root.set("numberOfEventIndicators", str(len(EVENT_INDICATORS)))
+    me = ET.SubElement(root, "ModelExchange", {
+        "modelIdentifier": model_identifier, "needsExecutionTool": "false", "completedIntegratorStepNotNeeded":
+        "false", "canBeInstantiatedOnlyOncePerProcess": "false", "canNotUseMemoryManagementFunctions": "true",
+        "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true"})
+    if derivatives:
+        me.set("providesDirectionalDerivative", "true")
+    if source_files:
+        files = ET.SubElement(me, "SourceFiles")
+        for name in source_files:
+            ET.SubElement(files, "File", {"name": name})
+
+
+def _add_state_variables(variables: ET.Element, n_catalogue: int) -> None:
+    """The continuous states state.<slot> (value references after the catalogue's, in slot order), then
+    their derivatives der(state.<slot>), each with its unit and the state's nominal value."""
+    n = len(CONTINUOUS_STATES)
+    for k, slot in enumerate(CONTINUOUS_STATES):
+        sv = ET.SubElement(variables, "ScalarVariable", {
+            "name": state_name(slot), "valueReference": str(n_catalogue + k),
+            "description": f"continuous state: {slot.description}", "causality": "local",
+            "variability": "continuous", "initial": "calculated"})
+        ET.SubElement(sv, "Real", {"unit": slot.unit, "nominal": _real_text(slot.nominal)})
+    for k, slot in enumerate(CONTINUOUS_STATES):
+        sv = ET.SubElement(variables, "ScalarVariable", {
+            "name": derivative_name(slot), "valueReference": str(n_catalogue + n + k),
+            "description": f"time derivative of {state_name(slot)} (0 while the slot is inactive)",
+            "causality": "local", "variability": "continuous", "initial": "calculated"})
+        ET.SubElement(sv, "Real", {"unit": slot.derivative_unit, "derivative": str(n_catalogue + k + 1)})
+
+
+def _add_derivatives(model_structure: ET.Element, n_catalogue: int, continuous: dict | None,
+                     index_of: dict[str, int]) -> None:
+    """``<Derivatives>``: every derivative, in slot order, with the states and inputs it depends on
+    (``continuous["derivatives"]``, measured; without it no list: each depends on every known)."""
+    derivatives = ET.SubElement(model_structure, "Derivatives")
+    n = len(CONTINUOUS_STATES)
+    for k, slot in enumerate(CONTINUOUS_STATES):
+        u = ET.SubElement(derivatives, "Unknown", {"index": str(n_catalogue + n + k + 1)})
+        if continuous is not None:
+            _set_dependencies(u, [index_of[d] for d in continuous["derivatives"][slot.name]])
 
 
 def castor_table() -> dict[str, tuple[str, float | None, float | None]]:
@@ -224,7 +292,8 @@ def _attribute(element: ET.Element, name: str) -> str:
 
 def _set_dependencies(unknown: ET.Element, indices: list[int]) -> None:
     """FMI 2.0 dependencies: an explicit (possibly empty) list, each of kind 'dependent'."""
-    unknown.set("dependencies", " ".join(str(i) for i in sorted(indices)))
+    indices = sorted(set(indices))
+    unknown.set("dependencies", " ".join(str(i) for i in indices))
     if indices:
         unknown.set("dependenciesKind", " ".join("dependent" for _ in indices))
 
@@ -265,6 +334,26 @@ def state_table() -> str:
         count = f"n x {f.per_state}" if f.count == "n" and f.per_state != 1 else (
             "n" if f.count == "n" else f"number of {f.count}" if isinstance(f.count, str) else str(f.count))
         lines.append(f"| {i} | `{f.name}` | {f.dtype} | {count} | {f.meaning} |")
+    return "\n".join(lines)
+
+
+CONTINUOUS_START = "<!-- continuous:start (generated from castor.spec.continuous; a test keeps it current) -->"
+CONTINUOUS_END = "<!-- continuous:end -->"
+
+
+def continuous_table() -> str:
+    """Markdown tables of Model Exchange's continuous states (slot, value references of the state and its
+    derivative, units, nominal, what it holds) and event indicators (castor.spec.continuous)."""
+    from castor.spec.variables import CATALOGUE
+    n, k = len(CATALOGUE), len(CONTINUOUS_STATES)
+    lines = ["| slot | state | valueReference | derivative | valueReference | unit | nominal | holds |",
+             "|---|---|---|---|---|---|---|---|"]
+    for i, s in enumerate(CONTINUOUS_STATES):
+        lines.append(f"| {i} | `{state_name(s)}` | {n + i} | `{derivative_name(s)}` | {n + k + i} | {s.unit} | "
+                     f"{s.nominal:g} | {s.description} |")
+    lines += ["", "| indicator | unit | changes sign where |", "|---|---|---|"]
+    for i, z in enumerate(EVENT_INDICATORS):
+        lines.append(f"| {i} `{z.name}` | {z.unit} | {z.description} |")
     return "\n".join(lines)
 
 
@@ -358,12 +447,14 @@ def _replace_between(text: str, start: str, end: str, table: str) -> str:
 
 def update_docs(text: str, xml_text: str | None = None) -> str:
     """A document with each generated table it has regenerated: the variable table (from the model
-    description ``xml_text``), the saved-state fields, Table 1 and the figure presets.
+    description ``xml_text``), the saved-state fields, Model Exchange's states and indicators, Table 1 and
+    the figure presets.
 
     ValueError when the document has none of their markers, or has a variable table and no
     ``xml_text`` is given.
     """
     tables = ((TABLE_START, TABLE_END, None), (STATE_TABLE_START, STATE_TABLE_END, state_table),
+              (CONTINUOUS_START, CONTINUOUS_END, continuous_table),
               (TABLE1_START, TABLE1_END, table1_table), (FIGURES_START, FIGURES_END, figure_table))
     found = False
     for start, end, make in tables:
