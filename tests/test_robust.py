@@ -210,3 +210,23 @@ def test_salib_beside_a_pandas_it_cannot_run_with_is_named_before_any_work(monke
     assert main(["robust", "--tolerances", str(tol), "--speeds", "10:20:2", "--samples", "8"]) == 2
     err = capsys.readouterr().err
     assert "pandas<3" in err and "--sobol-samples 0" in err and err.count("\n") == 1
+
+
+@pytest.mark.slow
+def test_castor_robust_netcdf_holds_the_json_with_units_and_names(tmp_path, capsys):
+    """--out r.nc (read back with xarray) holds the numbers --out r.json holds for the same seed, and every
+    variable and coordinate carries units and a long_name."""
+    xr = pytest.importorskip("xarray")
+    pytest.importorskip("h5netcdf")
+    tol = tmp_path / "tol.toml"
+    tol.write_text('[sigma]\ndistribution = "normal"\nsd = 5\n')
+    common = ["robust", "--set", "sigma=60", "--tolerances", str(tol), "--speeds", "10,30", "--samples", "8",
+              "--replicates", "2", "--sobol-samples", "16", "--quiet", "--out"]
+    assert main([*common, str(tmp_path / "r.json")]) == 0 and main([*common, str(tmp_path / "r.nc")]) == 0
+    doc = json.loads((tmp_path / "r.json").read_text())
+    with xr.open_dataset(tmp_path / "r.nc", engine="h5netcdf") as ds:
+        for name in ds.variables:
+            assert ds[name].attrs.get("units") and ds[name].attrs.get("long_name"), name
+        assert ds.v.values.tolist() == doc["speeds"] and ds.p_unstable.values.tolist() == doc["p_unstable"]
+        assert ds.p_unstable_ci_high.values.tolist() == [hi for _, hi in doc["p_unstable_ci"]]
+        assert float(ds.ST.sel(parameter="sigma")) == doc["sensitivity"]["indices"]["sigma"]["ST"]

@@ -414,20 +414,27 @@ def write_netcdf(path, document: dict):
     from castor.io.csv_files import replaced_atomically
     v = np.asarray(document["speeds"])
     data = {}
-    for name in ("p_unstable", "p_unstable_up_to"):
+    for name, what in (("p_unstable", "probability that a gear is unstable (zeta < 0) at v"),
+                       ("p_unstable_up_to", "probability that a gear is unstable at some grid speed <= v")):
         ci = np.asarray(document[f"{name}_ci"])
-        data[name] = (("v",), np.asarray(document[name]), {"units": "1"})
-        data[f"{name}_ci_low"] = (("v",), ci[:, 0], {"units": "1"})
-        data[f"{name}_ci_high"] = (("v",), ci[:, 1], {"units": "1"})
-    data["p_no_mode"] = (("v",), np.asarray(document["p_no_mode"]), {"units": "1"})
-    coords = {"v": ("v", v, {"units": "m/s"})}
+        data[name] = (("v",), np.asarray(document[name]), {"units": "1", "long_name": what})
+        for end, k in (("low", 0), ("high", 1)):
+            data[f"{name}_ci_{end}"] = (("v",), ci[:, k], {"units": "1", "long_name": f"{end} end of the 95 % "
+                                                          f"confidence interval of {name}"})
+    data["p_no_mode"] = (("v",), np.asarray(document["p_no_mode"]),
+                         {"units": "1", "long_name": "fraction of the gears without an oscillatory mode at v"})
+    coords = {"v": ("v", v, {"units": "m/s", "long_name": "forward speed"})}
     sens = document.get("sensitivity") or {}
     indices = sens.get("indices") or {}
     if indices:
         names = list(indices)
-        coords["parameter"] = ("parameter", np.array(names, dtype=object), {"units": "-"})
-        for key in ("S1", "S1_conf", "ST", "ST_conf"):
-            data[key] = (("parameter",), np.array([indices[n][key] for n in names]), {"units": "1"})
+        coords["parameter"] = ("parameter", np.array(names, dtype=object),
+                               {"units": "-", "long_name": "toleranced parameter (catalogue name)"})
+        output = sens.get("output", "the output")
+        for key, what in (("S1", "first-order Sobol index"), ("S1_conf", "half-width of the 95 % interval of S1"),
+                          ("ST", "total Sobol index"), ("ST_conf", "half-width of the 95 % interval of ST")):
+            data[key] = (("parameter",), np.array([indices[n][key] for n in names]),
+                         {"units": "1", "long_name": f"{what} of {output}"})
     rest = {k: v for k, v in document.items() if k not in data and k not in ("speeds", "p_unstable_ci",
                                                                               "p_unstable_up_to_ci")}
     ds = xr.Dataset(data, coords=coords, attrs={"title": "castor robust: shimmy risk under tolerances",
