@@ -64,10 +64,13 @@ def _variable_table(parser: _Tables) -> list[dict[str, str]]:
 
 
 def _expected_fmi2(xml_text: bytes) -> list[dict[str, str]]:
-    """The variables of an FMI 2.0 model description, read here: ScalarVariable and its typed child."""
+    """The variables of an FMI 2.0 model description, read here: ScalarVariable and its typed child (FMI
+    3.0: the typed elements of ModelVariables, each its own)."""
     rows = []
-    for sv in ET.fromstring(xml_text).iter("ScalarVariable"):
-        typed = list(sv)[0]
+    root = ET.fromstring(xml_text)
+    fmi3 = root.get("fmiVersion", "").startswith("3")
+    for sv in (list(root.find("ModelVariables")) if fmi3 else root.iter("ScalarVariable")):
+        typed = sv if fmi3 else list(sv)[0]
         rows.append({"VR": sv.get("valueReference"), "name": sv.get("name"), "causality": sv.get("causality"),
                      "variability": sv.get("variability"), "type": typed.tag, "unit": typed.get("unit", ""),
                      "start": typed.get("start", ""), "min": typed.get("min", ""), "max": typed.get("max", ""),
@@ -86,7 +89,8 @@ def _assert_self_contained(parser: _Tables, page: bytes) -> None:
     assert b"url(" not in page and b"@import" not in page
 
 
-@pytest.mark.parametrize("fixture", ["castor_fmu", "native_fmu", "chassis_fmu", "vehicle_fmu", "vehicle_native_fmu"])
+@pytest.mark.parametrize("fixture", ["castor_fmu", "native_fmu", "native3_fmu", "chassis_fmu", "vehicle_fmu",
+                                     "vehicle_native_fmu"])
 def test_every_fmu_documents_every_variable_of_its_model_description(fixture, request):
     """Each FMU the project builds carries documentation/index.html, well-formed (it parses as XML),
     self-contained, with one row per variable of its own modelDescription.xml and the same value
