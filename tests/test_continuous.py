@@ -228,6 +228,24 @@ def test_a_yawing_support_needs_no_input_from_the_host():
     np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-8, err_msg="yawing support: ME vs CS")
 
 
+def test_lift_off_is_logged_at_the_event_once_per_transition():
+    """F_load = -262 N: the initial event logs the lift-off (F_normal -0.24 N at t = 0), the event at
+    0.03 s, past the normal force's first zero, the contact regained; a second pass of the iteration and
+    an event with no transition log nothing (co-simulation's words, once per transition)."""
+    me, log = model_exchange({}, {"F_load": -262.0})
+    said = [m for _, m in log.messages]
+    assert len(said) == 1 and said[0].startswith("t = 0 s: normal force -0.24")
+    assert "the wheel would lift off (the model keeps a bilateral contact; logged once" in said[0]
+    integrate(me, 0.0, 0.03)
+    assert outputs(me, ["F_normal"])[0] > 0.0
+    for _ in range(2):
+        assert me.enter_event_mode() == Status.OK and me.new_discrete_states()[0] == Status.OK
+        assert me.new_discrete_states()[0] == Status.OK
+        assert me.enter_continuous_time_mode() == Status.OK
+    said = [m for _, m in log.messages]
+    assert len(said) == 2 and said[1].startswith("t = 0.03 s: normal force ") and "contact regained" in said[1]
+
+
 def test_a_saved_state_restores_in_model_exchange_and_not_in_co_simulation():
     """get/set FMU state in continuous-time mode: the states and time come back exactly; a co-simulation
     instance refuses the record, naming the phase."""
@@ -265,6 +283,28 @@ def test_calls_in_the_wrong_phase_or_with_the_wrong_sizes_are_refused_with_a_mes
     assert cs.get_derivatives()[0] == Status.ERROR
     assert cs.get_real([FIRST_STATE])[0] == Status.ERROR      # not declared: Castor.fmu's variables only
     assert cs.get_nominal_states() == (Status.OK, [s.nominal for s in CONTINUOUS_STATES])
+
+
+def test_a_state_saved_after_the_solver_went_back_in_time_restores():
+    """Inputs set at 0.05 s, then the host's solver retries from 0.04 s (a rejected step): the held signal is
+    re-based there (co-simulation's record keeps start <= held_t0 <= time), the state saved then restores,
+    and the derivatives there are those of a run that never went past 0.04 s (the same held motion)."""
+    me, log = model_exchange({}, {"r_support": 0.5})
+    integrate(me, 0.0, 0.05)
+    assert me.set_real([VR["M_steer"]], [1.0]) == Status.OK and me.get_derivatives()[0] == Status.OK
+    assert me.set_time(0.04) == Status.OK
+    psi_support = me.get_real([VR["psi_support"]])[1][0]
+    status, blob = me.save_state()
+    assert status == Status.OK and me.restore_state(blob) == Status.OK, log.last
+    assert me.set_time(-1.0) == Status.ERROR and "at or after the experiment's start time 0 s" in log.last
+    assert psi_support == 0.0          # the input reads back as set; the held heading is the model's
+    _, x = me.get_continuous_states()
+    _, dx = me.get_derivatives()
+    again, _ = model_exchange({}, {"r_support": 0.5})      # never past 0.04 s: the held motion from t = 0
+    integrate(again, 0.0, 0.04)
+    again.set_real([VR["M_steer"]], [1.0])
+    again.set_continuous_states(x)
+    np.testing.assert_allclose(again.get_derivatives()[1], dx, rtol=1e-12, atol=1e-12)
 
 
 def test_a_state_out_of_the_models_range_ends_the_integration_with_a_message():
