@@ -318,3 +318,19 @@ def test_a_state_out_of_the_models_range_ends_the_integration_with_a_message():
 
 def test_the_state_variables_are_named_after_the_slots():
     assert [state_name(s) for s in CONTINUOUS_STATES][:3] == ["state.x", "state.y", "state.delta"]
+
+
+@pytest.mark.parametrize("slot", ["psi", "delta_dot"])
+def test_a_huge_finite_state_is_a_discard_not_a_nan_derivative(slot):
+    """A state the host's integrator overshot to 1e308 is finite, so set_continuous_states takes it, but the
+    right-hand side overflows (der(state.delta_dot) is inf - inf there): a solver must get Discard and the
+    reason, never OK with a NaN it would integrate."""
+    me, log = model_exchange()
+    _, x = me.get_continuous_states()
+    x[SLOT[slot]] = 1e308
+    assert me.set_continuous_states(x) == Status.OK
+    assert me.get_derivatives()[0] == Status.DISCARD
+    assert log.last.startswith("the derivative der(state.delta_dot) = ")     # nan or -nan: the sign is libm's
+    assert "nan at t = 0 s is not finite: the state lies outside the model's domain" in log.last
+    assert me.get_event_indicators()[0] == Status.DISCARD
+    assert log.last.startswith("the event indicator normal_force = ") and "nan at t = 0 s is not finite" in log.last

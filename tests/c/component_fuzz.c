@@ -1081,6 +1081,16 @@ static void part_d_derivatives(void)
         seed[0] = NAN;
         CHECK(castor_directional_derivative(me, unknowns, (size_t)n_unknown, knowns, (size_t)n_known, seed, out)
               == CASTOR_STATUS_ERROR, "ME NaN seed accepted");
+        {   /* a huge finite state overflows the right-hand side: Discard, never OK with a NaN */
+            double x[CASTOR_N_CONTINUOUS_STATES], dx[CASTOR_N_CONTINUOUS_STATES], z[CASTOR_N_EVENT_INDICATORS];
+            CHECK(castor_get_continuous_states(me, x, CASTOR_N_CONTINUOUS_STATES) == CASTOR_STATUS_OK, "ME states");
+            x[CASTOR_X_delta_dot] = 1e308;
+            CHECK(castor_set_continuous_states(me, x, CASTOR_N_CONTINUOUS_STATES) == CASTOR_STATUS_OK, "ME huge");
+            CHECK(castor_get_derivatives(me, dx, CASTOR_N_CONTINUOUS_STATES) == CASTOR_STATUS_DISCARD,
+                  "ME derivatives at a huge state not a Discard");
+            CHECK(castor_get_event_indicators(me, z, CASTOR_N_EVENT_INDICATORS) == CASTOR_STATUS_DISCARD,
+                  "ME event indicators at a huge state not a Discard");
+        }
         castor_component_free(me);
     }
 }

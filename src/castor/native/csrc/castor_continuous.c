@@ -250,6 +250,13 @@ int castor_get_derivatives(castor_component *c, double *dx, size_t nx)
                    "constraints): the state lies outside the model's domain", c->sim.t);
         return CASTOR_STATUS_DISCARD;
     }
+    for (int j = 0; j < n; ++j)     /* a huge finite state overflows the right-hand side */
+        if (!isfinite(sdot[j])) {
+            castor_log(c, CASTOR_STATUS_DISCARD, "the derivative %s = %g at t = %.9g s is not finite: the "
+                       "state lies outside the model's domain", CASTOR_STATE_SLOTS[slot_of[j]].derivative_name,
+                       sdot[j], c->sim.t);
+            return CASTOR_STATUS_DISCARD;
+        }
     for (int k = 0; k < CASTOR_N_CONTINUOUS_STATES; ++k) dx[k] = 0.0;
     for (int j = 0; j < n; ++j) dx[slot_of[j]] = sdot[j];
     return CASTOR_STATUS_OK;
@@ -283,6 +290,12 @@ static int indicators(castor_component *c, double *z, double *F_normal)
         z[CASTOR_Z_damping_floor_lower] = w.rolling_speed + CASTOR_TYRE_V_MIN;
         z[CASTOR_Z_rolling_reversal] = w.rolling_speed;
     }
+    for (int k = 0; k < CASTOR_N_EVENT_INDICATORS; ++k)
+        if (!isfinite(z[k])) {
+            castor_log(c, CASTOR_STATUS_DISCARD, "the event indicator %s = %g at t = %.9g s is not finite: the "
+                       "state lies outside the model's domain", CASTOR_EVENT_INDICATOR_NAMES[k], z[k], c->sim.t);
+            return CASTOR_STATUS_DISCARD;
+        }
     *F_normal = w.F_normal;
     return CASTOR_STATUS_OK;
 }
