@@ -631,6 +631,9 @@ static void part_f(void)
     fmi3Float64 next;
     EXPECT(fmi3UpdateDiscreteStates(c, &again, &stop, &nominals, &values, &defined, &next), fmi3OK);
     EXPECT(fmi3EnterContinuousTimeMode(c), fmi3OK);
+    EXPECT(fmi3EnterStepMode(c), fmi3Error);        /* named as Model Exchange's refusal, not co-simulation's */
+    CHECK(strstr(last_message, "illegal in an instance of Model Exchange") != NULL, "fmi3EnterStepMode on an "
+          "instance of Model Exchange: %s", last_message);
     CHECK(euler(c, N, 1e-4, NULL) > 0, "no freeplay event in the first run");
     size_t size = 0;
     unsigned char *blob = snapshot(c, &size);

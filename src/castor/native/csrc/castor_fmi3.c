@@ -626,6 +626,8 @@ fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 currentCommunicationPoint, fmi
 fmi3Status fmi3EnterStepMode(fmi3Instance c)
 {
     REQUIRE(c, "fmi3EnterStepMode");
+    if (INSTANCE(c)->interface == MODEL_EXCHANGE)
+        return refuse(c, "step mode is illegal in an instance of Model Exchange (co-simulation's)");
     return refuse(c, "a co-simulation instance of " CASTOR_MODEL_IDENTIFIER " is in step mode from the end of "
                   "initialization (it has no event mode to leave)");
 }
