@@ -344,3 +344,55 @@ def test_state_derivatives_equal_central_differences_of_the_hosts_calls(case):
             f"{case}, d/d {name or CONTINUOUS_STATES[int(slot)].name}: unknown {worst} = {derivative[worst]!r}, "
             f"reference {reference[worst]!r}, tolerance {tolerance[worst]:.3g}")
     c.close()
+
+
+def test_model_exchange_directional_derivatives_through_fmpy(native_fmu):
+    """CastorNative.fmu as Model Exchange in fmpy (FMU2Model): fmi2GetDirectionalDerivative of every
+    der(state.<slot>) along state.delta and along F_load equals the central difference of the host's own
+    fmi2SetContinuousStates / fmi2SetReal and fmi2GetDerivatives (step 1e-6 of the value's size: its
+    truncation and rounding below 1e-7 of the derivatives' scale), the same numbers as in process."""
+    import ctypes
+
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Model
+    from castor.spec.continuous import derivative_name, state_name
+
+    md = read_model_description(str(native_fmu))
+    assert md.modelExchange is not None and md.modelExchange.providesDirectionalDerivative
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    where = extract(str(native_fmu))
+    fmu = FMU2Model(guid=md.guid, unzipDirectory=where, modelIdentifier=md.modelExchange.modelIdentifier,
+                    instanceName="me_derivatives")
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    fmu.newDiscreteStates()
+    fmu.enterContinuousTimeMode()
+    n = len(CONTINUOUS_STATES)
+    unknown = [vr[derivative_name(s)] for s in CONTINUOUS_STATES]
+    buffer = (ctypes.c_double * n)()
+    fmu.getContinuousStates(buffer, n)
+    x0 = list(buffer)
+    k = [s.name for s in CONTINUOUS_STATES].index("delta")
+
+    def derivatives(x: list[float], F_load: float) -> np.ndarray:
+        fmu.setContinuousStates((ctypes.c_double * n)(*x), n)
+        fmu.setReal([vr["F_load"]], [F_load])
+        out = (ctypes.c_double * n)()
+        fmu.getDerivatives(out, n)
+        return np.array(list(out))
+
+    f0 = derivatives(x0, 0.0)
+    scale = float(np.max(np.abs(f0)))
+    for known, step in ((vr[state_name(CONTINUOUS_STATES[k])], 1e-6 * max(1.0, abs(x0[k]))), (vr["F_load"], 1e-6)):
+        along_state = known != vr["F_load"]
+        moved = [[v + (s if j == k and along_state else 0.0) for j, v in enumerate(x0)] for s in (step, -step)]
+        loads = [0.0 if along_state else s for s in (step, -step)]
+        reference = (derivatives(moved[0], loads[0]) - derivatives(moved[1], loads[1])) / (2 * step)
+        derivatives(x0, 0.0)
+        derivative = np.array(fmu.getDirectionalDerivative(unknown, [known], [1.0]))
+        np.testing.assert_allclose(derivative, reference, rtol=1e-6, atol=1e-7 * scale / max(1.0, abs(x0[k])),
+                                   err_msg=f"d der(x) / d {known}")
+    fmu.terminate()
+    fmu.freeInstance()
