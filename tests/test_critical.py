@@ -271,6 +271,26 @@ def test_verify_fit_says_when_there_is_no_edge_to_check(castor_fmu, capsys):
     assert "no unstable speed band" in out and "fit check: no band edge inside the speeds to confirm" in out, out
 
 
+@pytest.mark.slow
+def test_verify_fit_runs_in_process_without_an_fmu_and_agrees_with_one(castor_fmu, tmp_path, monkeypatch, capsys):
+    """--verify fit with no --fmu in a directory without build/Castor.fmu: the runs are in process (as
+    castor sweep --method fit's), and the planar gear's one edge gets the same check, number for number, as
+    through Castor.fmu (the in-process runs are the FMUs' response bit for bit: docs/critical.md)."""
+    from castor.cli import main
+    monkeypatch.chdir(tmp_path)
+    argv = ["critical", "--set", "trail=0.1", "--set", "m_arm=20", "--set", "m_wheel=6", "--set", "sigma=10",
+            "--set", "rigid_camber=true", "--set", "rigid_lateral=false", "--set", "K_lateral=2e5",
+            "--speeds", "0:60:7", "--verify", "fit", "--out", "c.json"]
+    assert main(argv) == 0
+    text = capsys.readouterr().out
+    assert "(runs in process, eq. 23)" in text and ": confirmed" in text, text
+    (in_process,) = json.loads((tmp_path / "c.json").read_text())["fit_checks"]
+    assert main([*argv, "--fmu", str(castor_fmu), "--out", "f.json"]) == 0
+    assert "(Castor.fmu runs, eq. 23)" in capsys.readouterr().out
+    (through_fmu,) = json.loads((tmp_path / "f.json").read_text())["fit_checks"]
+    assert in_process == through_fmu and in_process["confirmed"]
+
+
 def test_the_advice_follows_the_computed_least_zeta():
     """The direction a refusal names (_direction) from the least zeta computed on the scanned values
     (here given): rising to the range's end is "helps"; rising to a value inside the range and falling

@@ -778,10 +778,11 @@ def cmd_critical(args: argparse.Namespace) -> int:
         check_request(base, args.fix, up_to, margin, speeds)
     if args.out is not None:
         check_output_path(args.out, "--out", (".json",))
-    fmu = _fmu_path(args) if args.verify == "fit" else None
+    verify = args.verify == "fit"
+    fmu = _fmu_path(args) if verify and args.fmu else None      # FMU-driven fits; else in process (as sweep)
     report = critical_report(base, speeds, F_load=F_load)
     requirement = None if args.fix is None else required_value(base, args.fix, up_to, margin, speeds, F_load)
-    checks = verify_by_fit(base, report, fmu, F_load) if fmu is not None else ()
+    checks = verify_by_fit(base, report, fmu, F_load) if verify else ()
     import dataclasses
     report = dataclasses.replace(report, requirement=requirement, fit_checks=checks)
     print(_gear_line(args, report.changes))
@@ -798,15 +799,16 @@ def cmd_critical(args: argparse.Namespace) -> int:
         now = "met" if requirement.met else "not met"
         print(f"for zeta >= {requirement.margin:g} up to {requirement.up_to:g} m/s: {requirement.text()}; now "
               f"{requirement.parameter} = {requirement.current:g} {unit} ({now})")
-    if fmu is not None and not checks:
+    if verify and not checks:
         print("fit check: no band edge inside the speeds to confirm (stable throughout, or unstable to the ends)")
+    runs = f"{fmu.name} runs" if fmu is not None else "runs in process"
     for c in checks:
         if c.reason:
             print(f"fit check at {c.v_edge:.6f} m/s: refused ({c.reason})")
             continue
         verdict = "confirmed" if c.confirmed else "NOT confirmed"
         zero = f", the fitted zeta's zero at {c.v_fit:.4f} m/s" if c.v_fit is not None else ""
-        print(f"fit check at {c.v_edge:.6f} m/s (Castor.fmu runs, eq. 23): zeta = {c.zeta_fit_below:.4g} at "
+        print(f"fit check at {c.v_edge:.6f} m/s ({runs}, eq. 23): zeta = {c.zeta_fit_below:.4g} at "
               f"{c.v_below:.4g} m/s, {c.zeta_fit_above:.4g} at {c.v_above:.4g} m/s: {verdict}{zero}")
     if args.out is not None:
         from castor.io.csv_files import write_json
@@ -820,7 +822,10 @@ def _add_critical_parser(sub, common) -> None:
                        "and with --fix the value of a parameter that keeps it stable",
                        epilog="example: castor critical --set trail=0.12 --set m_arm=25 --set m_wheel=12 "
                               "--set sigma=15 --fix sigma --up-to 80 --out out/critical.json")
-    common(p)
+    common(p, fmu=False)
+    p.add_argument("--fmu", default=None, help="with --verify fit: an FMU (Castor.fmu or CastorNative.fmu) that "
+                   "the runs go through, by fmpy (default: the runs in process, on the compiled castor library "
+                   "that both FMUs run: the same numbers, faster)")
     p.add_argument("--speeds", default=None, help="START:STOP:COUNT or A,B,C [m/s], increasing: the grid that "
                    "brackets the band edges (default 0:150:301, the catalogue's whole range of v; from 1 m/s with "
                    "tyre=1)")
@@ -832,8 +837,8 @@ def _add_critical_parser(sub, common) -> None:
     p.add_argument("--margin", type=float, default=None, metavar="ZETA",
                    help="with --fix: the least damping ratio [-] to keep, 0 <= ZETA < 1 (default 0: stable)")
     p.add_argument("--verify", choices=("fit",), default=None,
-                   help="fit: confirm each band edge by Castor.fmu runs either side, fitted with eq. 23 (the "
-                        "paper's method; needs --fmu or build/Castor.fmu)")
+                   help="fit: confirm each band edge by runs of the castor either side, fitted with eq. 23 (the "
+                        "paper's method; in process, or through --fmu PATH)")
     p.add_argument("--out", default=None, help="JSON file of the results, with units")
     p.set_defaults(func=cmd_critical)
 

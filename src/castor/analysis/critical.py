@@ -596,18 +596,24 @@ def _direction(parameter: str, values: np.ndarray, slack: np.ndarray, k_now: int
 
 
 # ---------------------------------------------------------------- the fit's confirmation
-def verify_by_fit(params: Parameters, report: CriticalReport, fmu_path, F_load: float | None = None,
+def verify_by_fit(params: Parameters, report: CriticalReport, fmu_path=None, F_load: float | None = None,
                   offset: float = 0.05) -> tuple[FitCheck, ...]:
-    """Each band edge that is a root (not a range end) checked by Castor.fmu runs: the paper's fit
+    """Each band edge that is a root (not a range end) checked by runs of the castor: the paper's fit
     (eq. 23, `castor.analysis.sweep.evaluate_point`) at ``(1 -/+ offset)`` times the edge
-    [m/s], and the fitted zeta's own zero between them (brentq, to 1e-4 m/s)."""
+    [m/s], and the fitted zeta's own zero between them (brentq, to 1e-4 m/s). The runs are in
+    process on the compiled castor library (``fmu_path`` None, as `castor.analysis.sweep.sweep`
+    does: the FMUs' response bit for bit) or through the FMU at ``fmu_path``."""
     from .sweep import evaluate_point
     F_load = report.F_load if F_load is None else F_load
     fields = params.as_dict()
     checks = []
+    fmu = None if fmu_path is None else str(fmu_path)
+    if fmu is None:
+        from .fit_runs import library_available
+        library_available()           # one clear error, not a refusal per run
 
     def fit_zeta(v: float) -> tuple[float, str]:
-        _, zeta, _, ok, reason = evaluate_point(fields, v, "fit", str(fmu_path), F_load)
+        _, zeta, _, ok, reason = evaluate_point(fields, v, "fit", fmu, F_load)
         return (zeta if ok else math.nan), reason
 
     def fitted(v: float) -> float:
