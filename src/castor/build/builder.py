@@ -460,17 +460,6 @@ def build_native_fmu(dest: str | pathlib.Path = DEFAULT_NATIVE_PATH) -> pathlib.
 
 NATIVE3_IDENTIFIER = "CastorNative3"
 
-
-def _fmi3_structure() -> dict:
-    """CastorNative3.fmu's ModelStructure: the castor FMUs' (`_castor_structure`) with Model Exchange's
-    dependencies of the outputs and state derivatives on the states and inputs, as CastorNative.fmu declares
-    them, once castor.build.dependencies measures them (``continuous_dependencies``)."""
-    from . import dependencies
-    structure = _castor_structure()
-    measure = getattr(dependencies, "continuous_dependencies", None)
-    if measure is not None:
-        structure["continuous"] = measure()
-    return structure
 # FMI 2.0's platform folders (native_targets) as FMI 3.0 names them
 FMI3_PLATFORMS = {"linux64": "x86_64-linux", "win64": "x86_64-windows"}
 
@@ -492,7 +481,7 @@ def build_native_fmu3(dest: str | pathlib.Path = DEFAULT_NATIVE3_PATH) -> pathli
         NATIVE3_IDENTIFIER, (*SOURCES, *FMI3_SOURCES)).encode("utf-8")
     members = dict(sources)
     members["modelDescription.xml"] = castor_model_description_fmi3(
-        NATIVE3_IDENTIFIER, GUID_PLACEHOLDER, _fmi3_structure(), package_version(),
+        NATIVE3_IDENTIFIER, GUID_PLACEHOLDER, _native_structure(), package_version(),
         f"castor-shimmy {package_version()}", _generation_date()).encode("utf-8")
     targets = native_targets()
     if "win64" not in targets:
