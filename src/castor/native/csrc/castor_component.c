@@ -543,7 +543,7 @@ static int get_values(castor_component *c, int kind, const unsigned *vr, size_t 
         return CASTOR_STATUS_ERROR;
     }
     int outputs_needed = 0, states_needed = 0;
-    double x[CASTOR_N_CONTINUOUS_STATES], dx[CASTOR_N_CONTINUOUS_STATES];
+    double x[CASTOR_N_CONTINUOUS_STATES] = {0}, dx[CASTOR_N_CONTINUOUS_STATES] = {0};   /* read only when states_needed */
     for (size_t i = 0; i < n; ++i) {
         if (castor_is_state_reference(c, vr[i]) && kind == CASTOR_REAL) {
             states_needed = 1;
