@@ -30,6 +30,17 @@ def _alive(pid: int) -> bool:
     return not (status.exists() and "State:\tZ" in status.read_text())
 
 
+def _dies(pid: int, within: float = 5.0) -> bool:
+    """Whether pid is dead within ``within`` s: a SIGKILLed process still needs the CPU to exit, which a
+    loaded machine (2 cores, xdist workers) may not give it in a fixed 0.2 s; its own sleep is 60 s."""
+    deadline = time.monotonic() + within
+    while _alive(pid):
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.05)
+    return True
+
+
 def _grandchild(folder: pathlib.Path, wait: float = 10.0) -> int:
     path = folder / "grandchild.pid"
     deadline = time.monotonic() + wait
@@ -46,8 +57,7 @@ def test_a_timeout_kills_the_compiler_and_what_it_started(tmp_path):
     with pytest.raises(CompileError, match="took more than 1 s: stopped"):
         run_compiler(FAKE, tmp_path / "out.so", tmp_path, "a fake library", timeout=1.0)
     pid = _grandchild(tmp_path)
-    time.sleep(0.2)
-    assert not _alive(pid), "the compiler's child outlived the timeout"
+    assert _dies(pid), "the compiler's child outlived the timeout"
     assert not list(tmp_path.glob(".compile-*")), "the temporary folder was left behind"
 
 
@@ -66,5 +76,4 @@ def test_an_interrupt_kills_the_compiler_and_what_it_started(tmp_path):
     pid = _grandchild(tmp_path)
     proc.send_signal(signal.SIGINT)
     assert proc.wait(timeout=20) == 130
-    time.sleep(0.2)
-    assert not _alive(pid), "the compiler's child outlived the interrupt"
+    assert _dies(pid), "the compiler's child outlived the interrupt"
