@@ -67,6 +67,25 @@ def test_zero_tolerances_are_the_deterministic_answer():
     assert r.sensitivity is not None and r.sensitivity["indices"] == {}
 
 
+@pytest.mark.parametrize("method", ["qmc", "mc"])
+def test_zero_tolerances_have_a_zero_width_interval_and_a_spread_keeps_its_width(method):
+    """No tolerance spreads: every sample is the gear, so the interval is the exact 0 or 1 (not widened to
+    +-1/(points per replicate), nor Wilson's); sigma spreading by 10 % about the band's edge keeps a
+    non-zero width (at least 1/4 for QMC's 4 points per replicate)."""
+    gear = Parameters(sigma=20.0)
+    speeds = np.array([2.0, 10.0])                    # stable, unstable (Table 1's band at sigma 20)
+    fixed = robust(RobustSpec(gear, _tolerances('[sigma]\ndistribution = "normal"\nsd = 0\n'), speeds,
+                              samples=8, replicates=2, method=method, sobol_samples=0))
+    np.testing.assert_array_equal(fixed.p_unstable, [0.0, 1.0])
+    np.testing.assert_array_equal(fixed.p_unstable_ci, np.stack([fixed.p_unstable] * 2, axis=-1))
+    np.testing.assert_array_equal(fixed.p_unstable_up_to_ci, np.stack([fixed.p_unstable_up_to] * 2, axis=-1))
+    assert "zero width" in fixed.metadata["confidence_interval"]
+    spread = robust(RobustSpec(gear, _tolerances('[sigma]\ndistribution = "normal"\nsd = 2\n'), speeds,
+                               samples=8, replicates=2, method=method, sobol_samples=0))
+    width = spread.p_unstable_ci[:, 1] - spread.p_unstable_ci[:, 0]
+    assert (width >= (0.25 if method == "qmc" else 0.1)).all(), spread.p_unstable_ci
+
+
 def test_sobol_indices_of_an_additive_function():
     """Y = 1 x1 + 2 x2 + 3 x3 on the unit cube: S1 = ST = a_i^2 / sum a^2 (1/14, 4/14, 9/14), within 0.03
     (4096 base samples; SALib's intervals are about 0.01 there) and within their intervals' 3x."""

@@ -14,7 +14,8 @@ Estimates, each with a 95 % confidence interval:
   (scipy.stats.qmc.Sobol, seeded), each of samples / replicates points; the estimate is the
   replicates' mean and its interval Student's t over them (randomized QMC: the replicates are
   independent and unbiased, so the interval is exact in its assumptions, not asymptotic in the
-  Sobol sequence's). Plain Monte Carlo (``method="mc"``): the Wilson score interval.
+  Sobol sequence's). Plain Monte Carlo (``method="mc"``): the Wilson score interval. When no
+  tolerance spreads, every sample is the nominal gear: the exact value, an interval of zero width.
 * Sensitivities: the Sobol first-order and total indices (S1, ST) of the critical speed (the lowest
   speed of instability, interpolated between grid speeds; a gear stable over the speeds counts as
   the top speed, and the censored fraction is reported), or of zeta at one speed, for each
@@ -371,7 +372,11 @@ def robust(spec: RobustSpec, workers: int = 1, scheduler: str | None = None, con
                 bar.update(rows.stop - rows.start)
         sensitivity = _sensitivity(spec, runner)
     sizes = np.array([len(u) for u in units], dtype=float)
-    if spec.method == "mc":
+    if all(t.fixed for t in spec.tolerances.tolerances):    # every sample the nominal gear: no uncertainty
+        p, q = unstable.sum(axis=0) / total, up_to.sum(axis=0) / total
+        p_ci, q_ci = np.stack([p, p], axis=-1), np.stack([q, q], axis=-1)
+        interval = "none: no tolerance spreads, every sample is the nominal gear: the exact value, zero width"
+    elif spec.method == "mc":
         p, p_ci = unstable[0] / total, wilson_interval(unstable[0], total)
         q, q_ci = up_to[0] / total, wilson_interval(up_to[0], total)
         interval = f"Wilson score interval, {CONFIDENCE:.0%}, over {total} Monte Carlo samples"
