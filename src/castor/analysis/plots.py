@@ -152,9 +152,10 @@ def plot_stability_figure(result: SweepResult, title: str, labels: list[str] | N
     for method, marker, extra in (("fit", "x", {}), ("eig", "^", {"mfc": "none"})):
         if refused[method]:
             rows = refused[method]
-            ax_z.plot([r.v for r in rows], [z_lo + 0.01 * (z_hi - z_lo)] * len(rows), marker, color="0.5", ms=5,
+            # a row just above the axis, not clipped: a refusal at v = 0 sits on the left edge (xlim starts there)
+            ax_z.plot([r.v for r in rows], [z_lo + 0.04 * (z_hi - z_lo)] * len(rows), marker, color="0.5", ms=5,
                       ls="none", label=f"refused {REFUSED_NAMES[method]} points ({len(rows)}; reasons in the CSV)",
-                      **extra)
+                      clip_on=False, **extra)
     for ax in (ax_w, ax_z):
         ax.grid(alpha=0.3)
     ax_z.legend(fontsize=_legend_size(width, 7), loc="best")
